@@ -1,0 +1,62 @@
+use std::path::PathBuf;
+
+/// Everything that can go wrong when making, loading or saving a heightfield.
+#[derive(Debug, thiserror::Error)]
+pub enum HeightfieldError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// File involved.
+        path: PathBuf,
+        /// Underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Fewer than 2 samples along an axis.
+    #[error("heightfield {width}x{depth} is too small: both sizes must be at least 2")]
+    TooSmall {
+        /// Samples along X.
+        width: u64,
+        /// Samples along Z.
+        depth: u64,
+    },
+    /// More samples than the configured limit (checked before allocating).
+    #[error("heightfield {width}x{depth} has {samples} samples, more than the limit of {limit}")]
+    TooLarge {
+        /// Samples along X.
+        width: u64,
+        /// Samples along Z.
+        depth: u64,
+        /// `width * depth`.
+        samples: u64,
+        /// The configured limit.
+        limit: u64,
+    },
+    /// The data length does not match `width × depth × bytes per sample`.
+    #[error("expected {expected} bytes for the given size, found {actual}")]
+    SizeMismatch {
+        /// Bytes needed.
+        expected: u64,
+        /// Bytes present.
+        actual: u64,
+    },
+    /// A sample is NaN or infinite.
+    #[error("sample {index} (x={x}, z={z}) is not finite")]
+    NonFinite {
+        /// Index in row-major order.
+        index: usize,
+        /// Column.
+        x: u32,
+        /// Row.
+        z: u32,
+    },
+    /// The image could not be decoded (corrupt, truncated, not a PNG).
+    #[error("cannot decode image: {0}")]
+    Decode(String),
+    /// The image decoded but its pixel format cannot be used as heights.
+    #[error("unsupported pixel format: {0}")]
+    UnsupportedFormat(String),
+    /// A parameter (spacing, scale, ...) is out of range.
+    #[error("invalid parameter: {0}")]
+    InvalidParameter(String),
+}

@@ -1,0 +1,18 @@
+//! Heightfields: storage, sampling, import/export and procedural generation.
+//!
+//! A [`Heightfield`] of `width × depth` samples spans X (columns) and Z (rows). Row 0 is
+//! at the smallest Z, column 0 at the smallest X. Sample `(x, z)` sits at terrain-local
+//! position `(x · spacing, height, z · spacing)`; the world position adds `origin` (f64).
+//! Heights are stored as f32 metres relative to `origin.y`.
+
+mod error;
+mod field;
+mod generate;
+mod io;
+mod noise;
+
+pub use error::HeightfieldError;
+pub use field::{Heightfield, SampleRect};
+pub use generate::GenerateParams;
+pub use io::{ImportOptions, ImportReport, PngExport, DEFAULT_MAX_SAMPLES};
+pub use noise::Noise2;

@@ -1,0 +1,133 @@
+use super::Aabb3;
+use glam::{DMat4, DVec4, Mat4, Vec3, Vec4};
+
+/// A plane `n·p + d = 0`; points with `n·p + d >= 0` are on the inner side.
+/// `n` is unit length for planes made by [`Frustum`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plane {
+    /// Unit normal, pointing into the frustum.
+    pub normal: Vec3,
+    /// Offset: `n·p + d` is the signed distance of `p` in metres.
+    pub d: f32,
+}
+
+impl Plane {
+    /// Signed distance of `p` from the plane (positive inside).
+    pub fn signed_distance(&self, p: Vec3) -> f32 {
+        self.normal.dot(p) + self.d
+    }
+}
+
+/// Where a box lies relative to a frustum.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Containment {
+    /// Fully outside at least one plane: nothing of the box can be visible.
+    Outside,
+    /// Crosses at least one plane (may or may not actually touch the frustum volume).
+    Intersecting,
+    /// Fully inside all six planes.
+    Inside,
+}
+
+/// Bit set of frustum planes still to test (bit `i` = plane `i`). A child of a node that
+/// is fully inside plane `i` need not test plane `i` again.
+pub type PlaneMask = u8;
+
+/// The six planes of a view frustum, extracted from a view-projection matrix
+/// (Gribb & Hartmann) for wgpu/D3D clip space (`-w <= x,y <= w`, `0 <= z <= w`).
+///
+/// Plane order: left, right, bottom, top, near, far. Box tests are conservative: a box
+/// is reported [`Containment::Outside`] only when it lies fully outside one plane by
+/// more than a small tolerance, so float rounding never drops a visible box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frustum {
+    /// Inward-facing unit planes: left, right, bottom, top, near, far.
+    pub planes: [Plane; 6],
+}
+
+/// Mask with all six planes set.
+pub const ALL_PLANES: PlaneMask = 0b11_1111;
+
+impl Frustum {
+    /// Extract the planes of `view_proj` (world → clip, depth range 0..1).
+    ///
+    /// The extraction runs in f64 so that a far/near ratio of 10⁶ still gives
+    /// well-conditioned planes; the result is stored in f32.
+    pub fn from_view_projection(view_proj: Mat4) -> Self {
+        Self::from_view_projection_f64(view_proj.as_dmat4())
+    }
+
+    /// As [`Frustum::from_view_projection`], from an f64 matrix.
+    pub fn from_view_projection_f64(m: DMat4) -> Self {
+        let r0 = m.row(0);
+        let r1 = m.row(1);
+        let r2 = m.row(2);
+        let r3 = m.row(3);
+        let raw: [DVec4; 6] = [r3 + r0, r3 - r0, r3 + r1, r3 - r1, r2, r3 - r2];
+        let planes = raw.map(|p| {
+            let len = p.truncate().length();
+            let p = if len > 0.0 { p / len } else { p };
+            let v: Vec4 = p.as_vec4();
+            Plane {
+                normal: v.truncate(),
+                d: v.w,
+            }
+        });
+        Self { planes }
+    }
+
+    /// Tolerance (metres) for the box test: a box counts as outside a plane only when
+    /// it is farther out than this, relative to the box's distance from the origin.
+    fn tolerance(plane: &Plane, p: Vec3) -> f32 {
+        1e-5 * (plane.d.abs() + p.abs().max_element()) + 1e-6
+    }
+
+    /// Classify `aabb` against the planes in `mask`. Returns the containment and the mask
+    /// of planes that the box still crosses (children need to test only those).
+    #[inline]
+    pub fn classify_masked(&self, aabb: &Aabb3, mask: PlaneMask) -> (Containment, PlaneMask) {
+        let mut out_mask = 0;
+        for (i, plane) in self.planes.iter().enumerate() {
+            let bit = 1u8 << i;
+            if mask & bit == 0 {
+                continue;
+            }
+            let n = plane.normal;
+            // Vertex of the box farthest along the normal (p-vertex) and nearest (n-vertex).
+            let pv = Vec3::select(n.cmpge(Vec3::ZERO), aabb.max, aabb.min);
+            let nv = Vec3::select(n.cmpge(Vec3::ZERO), aabb.min, aabb.max);
+            let dp = plane.signed_distance(pv);
+            if dp < -Self::tolerance(plane, pv) {
+                return (Containment::Outside, 0);
+            }
+            if plane.signed_distance(nv) < 0.0 {
+                out_mask |= bit;
+            }
+        }
+        if out_mask == 0 {
+            (Containment::Inside, 0)
+        } else {
+            (Containment::Intersecting, out_mask)
+        }
+    }
+
+    /// Classify `aabb` against all six planes.
+    pub fn classify(&self, aabb: &Aabb3) -> Containment {
+        self.classify_masked(aabb, ALL_PLANES).0
+    }
+
+    /// The eight corners of the frustum volume for `view_proj` (near face then far face,
+    /// each in the order (-1,-1), (1,-1), (1,1), (-1,1) in NDC x,y). Used for debug drawing.
+    pub fn corners(view_proj: Mat4) -> [Vec3; 8] {
+        let inv = view_proj.as_dmat4().inverse();
+        let mut out = [Vec3::ZERO; 8];
+        let xy = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)];
+        for (zi, z) in [0.0, 1.0].into_iter().enumerate() {
+            for (i, (x, y)) in xy.iter().enumerate() {
+                let p = inv * DVec4::new(*x, *y, z, 1.0);
+                out[zi * 4 + i] = (p.truncate() / p.w).as_vec3();
+            }
+        }
+        out
+    }
+}

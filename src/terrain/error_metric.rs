@@ -1,0 +1,77 @@
+//! Geometric error of a coarse mesh against the full-resolution samples.
+//!
+//! A node at level `k` is drawn as a grid whose vertices are every `2^k`-th sample
+//! (clamped to the heightfield's last row/column); each coarse cell is split along its
+//! `(xa, za)`–`(xb, zb)` diagonal like the full-resolution cells. The error of a coarse
+//! cell is the largest `|h(sample) − mesh(sample)|` over the samples in the closed cell.
+//! Between samples both surfaces are piecewise linear on a common refinement whose
+//! vertices are the samples (the coarse edges run along fine edges and diagonals), so
+//! the maximum over samples is the maximum over the whole surface.
+
+use crate::heightfield::{Heightfield, SampleRect};
+
+/// Call `f(ci, cj, xa, za, xb, zb)` for each coarse cell of a node with cell rectangle
+/// `(x0, z0, x1, z1)` at `level`: `(ci, cj)` is the coarse cell's index in the node,
+/// `[xa, xb] × [za, zb]` its closed sample range. With `only`, just the cells whose
+/// samples intersect that rectangle.
+pub(crate) fn for_each_coarse_cell(
+    (x0, z0, x1, z1): (u32, u32, u32, u32),
+    level: u32,
+    only: Option<SampleRect>,
+    mut f: impl FnMut(u32, u32, u32, u32, u32, u32),
+) {
+    let step = 1u32 << level;
+    let nx = (x1 - x0).div_ceil(step);
+    let nz = (z1 - z0).div_ceil(step);
+    let range = |a0: u32, n: u32, lo: u32, hi: u32| -> (u32, u32) {
+        // Cells c with a0 + c·step <= hi and min(a0 + (c+1)·step, end) >= lo.
+        if hi < a0 {
+            return (1, 0);
+        }
+        let c_hi = ((hi - a0) / step).min(n - 1);
+        let c_lo = if lo <= a0 { 0 } else { (lo - a0).div_ceil(step) - 1 };
+        (c_lo, c_hi)
+    };
+    let ((ci0, ci1), (cj0, cj1)) = match only {
+        None => ((0, nx - 1), (0, nz - 1)),
+        Some(r) => (range(x0, nx, r.x0, r.x1), range(z0, nz, r.z0, r.z1)),
+    };
+    if ci0 > ci1 || cj0 > cj1 {
+        return;
+    }
+    for cj in cj0..=cj1 {
+        let za = z0 + cj * step;
+        let zb = (za + step).min(z1);
+        for ci in ci0..=ci1 {
+            let xa = x0 + ci * step;
+            let xb = (xa + step).min(x1);
+            f(ci, cj, xa, za, xb, zb);
+        }
+    }
+}
+
+/// Largest vertical distance (metres) between the samples of the closed cell
+/// `[xa, xb] × [za, zb]` and the two triangles through its corners.
+pub(crate) fn cell_error(hf: &Heightfield, xa: u32, za: u32, xb: u32, zb: u32) -> f32 {
+    let h00 = hf.get(xa, za);
+    let h10 = hf.get(xb, za);
+    let h01 = hf.get(xa, zb);
+    let h11 = hf.get(xb, zb);
+    let inv_w = 1.0 / (xb - xa) as f32;
+    let inv_d = 1.0 / (zb - za) as f32;
+    let mut err = 0f32;
+    for z in za..=zb {
+        let v = (z - za) as f32 * inv_d;
+        let row = &hf.row(z)[xa as usize..=xb as usize];
+        for (dx, &h) in row.iter().enumerate() {
+            let u = dx as f32 * inv_w;
+            let p = if u >= v {
+                h00 + (h10 - h00) * u + (h11 - h10) * v
+            } else {
+                h00 + (h01 - h00) * v + (h11 - h01) * u
+            };
+            err = err.max((h - p).abs());
+        }
+    }
+    err
+}

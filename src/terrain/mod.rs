@@ -1,0 +1,23 @@
+//! Terrain LOD: the min/max/error quadtree, CDLOD distance-range and screen-space-error
+//! selection with frustum culling, and brush edits.
+//!
+//! Typical use: build a [`Terrain`] once, then each frame call
+//! [`Terrain::select_into`] with the camera and draw the returned nodes.
+
+mod brush;
+mod brute;
+mod context;
+mod error_metric;
+mod quadtree;
+mod select_ranges;
+mod select_sse;
+mod selection;
+#[allow(clippy::module_inception)]
+mod terrain;
+
+pub use brush::{Brush, BrushError, BrushKind};
+pub use brute::brute_force_leaf_lod;
+pub use quadtree::{NodeId, QuadTree, QuadTreeError, MAX_LEVELS};
+pub use select_ranges::LodRanges;
+pub use selection::{LodError, LodMode, LodSelection, LodSettings, LodStats, SelectedNode};
+pub use terrain::Terrain;

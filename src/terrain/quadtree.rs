@@ -1,0 +1,464 @@
+//! The implicit min/max/error quadtree over a heightfield.
+//!
+//! Level 0 holds the leaves (`leaf_size` cells on a side); level `levels-1` is the root.
+//! A node at level `k` covers `leaf_size · 2^k` cells on a side, starting at cell
+//! `(i · S, j · S)` with `S = leaf_size · 2^k`. The tree covers the next power-of-two
+//! domain and clips: nodes that start outside the heightfield do not exist, nodes that
+//! cross its far edge are clipped to it.
+//!
+//! Storage is implicit, one array per level like a mip pyramid:
+//! * `minmax`: `[min, max]` f32 height of every node's samples (closed range, so the
+//!   border samples shared with neighbours count for both) — 8 bytes per node;
+//! * `error` + `error_cell`: for levels ≥ 1, the node's geometric error (f32 metres) and
+//!   which of its coarse cells attains it (u16) — 6 bytes per node. Leaves are drawn at
+//!   full resolution, so their error is 0 and not stored.
+//!
+//! For 16385² samples and 32-cell leaves that is 349 525 nodes and 3.2 MiB.
+
+use super::error_metric::{cell_error, for_each_coarse_cell};
+use crate::heightfield::{Heightfield, SampleRect};
+use crate::math::Aabb3;
+use glam::Vec3;
+
+/// Most levels a tree may have.
+pub const MAX_LEVELS: usize = 24;
+
+/// Identifies one node: its level and its index within the level.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct NodeId {
+    /// 0 = leaf.
+    pub level: u8,
+    /// Column index within the level.
+    pub x: u32,
+    /// Row index within the level.
+    pub z: u32,
+}
+
+impl NodeId {
+    /// Packed into a u64 (level in the top byte), ordering by level, then z, then x.
+    #[inline]
+    pub fn key(&self) -> u64 {
+        ((self.level as u64) << 56) | ((self.z as u64) << 28) | self.x as u64
+    }
+    /// Inverse of [`NodeId::key`].
+    #[inline]
+    pub fn from_key(k: u64) -> Self {
+        Self {
+            level: (k >> 56) as u8,
+            z: ((k >> 28) & 0x0FFF_FFFF) as u32,
+            x: (k & 0x0FFF_FFFF) as u32,
+        }
+    }
+    /// The node one level up that contains this one.
+    #[inline]
+    pub fn parent(&self) -> NodeId {
+        NodeId {
+            level: self.level + 1,
+            x: self.x / 2,
+            z: self.z / 2,
+        }
+    }
+    /// Child in quadrant `q` (bit 0: +X half, bit 1: +Z half). Level must be ≥ 1.
+    #[inline]
+    pub fn child(&self, q: u8) -> NodeId {
+        NodeId {
+            level: self.level - 1,
+            x: self.x * 2 + (q & 1) as u32,
+            z: self.z * 2 + (q >> 1) as u32,
+        }
+    }
+}
+
+/// Why a quadtree cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum QuadTreeError {
+    /// `leaf_size` must be a power of two in 2..=256.
+    #[error("leaf size {0} must be a power of two between 2 and 256")]
+    LeafSize(u32),
+    /// The heightfield needs more levels than [`MAX_LEVELS`].
+    #[error("heightfield needs {0} quadtree levels, more than the maximum {MAX_LEVELS}; use a larger leaf size")]
+    TooManyLevels(u32),
+}
+
+/// Implicit quadtree with per-node min/max heights and geometric error.
+#[derive(Clone, Debug, PartialEq)]
+pub struct QuadTree {
+    leaf_size: u32,
+    levels: u32,
+    /// Cells along X / Z (`width - 1`, `depth - 1`).
+    cells: (u32, u32),
+    spacing: f32,
+    /// Nodes along X / Z per level.
+    dims: Vec<(u32, u32)>,
+    /// Start of each level in `minmax`.
+    mm_offset: Vec<usize>,
+    /// Start of each level (≥ 1) in `error`; index 0 unused.
+    err_offset: Vec<usize>,
+    minmax: Vec<[f32; 2]>,
+    error: Vec<f32>,
+    error_cell: Vec<u16>,
+    /// Per level, the largest node box height seen (an upper bound after edits).
+    level_max_extent: Vec<f32>,
+}
+
+impl QuadTree {
+    /// Build the tree over `hf` with leaves of `leaf_size` cells (a power of two, 2..=256;
+    /// 32 is a good default). Uses all cores for the error pass.
+    pub fn build(hf: &Heightfield, leaf_size: u32) -> Result<Self, QuadTreeError> {
+        if !(2..=256).contains(&leaf_size) || !leaf_size.is_power_of_two() {
+            return Err(QuadTreeError::LeafSize(leaf_size));
+        }
+        let cells = (hf.width() - 1, hf.depth() - 1);
+        let span = cells.0.max(cells.1) as u64;
+        let mut levels = 1u32;
+        while (leaf_size as u64) << (levels - 1) < span {
+            levels += 1;
+        }
+        if levels as usize > MAX_LEVELS {
+            return Err(QuadTreeError::TooManyLevels(levels));
+        }
+        let mut dims = Vec::new();
+        let mut mm_offset = Vec::new();
+        let mut err_offset = vec![0];
+        let (mut mm_total, mut err_total) = (0usize, 0usize);
+        for k in 0..levels {
+            let s = (leaf_size as u64) << k;
+            let d = (
+                (cells.0 as u64).div_ceil(s) as u32,
+                (cells.1 as u64).div_ceil(s) as u32,
+            );
+            dims.push(d);
+            mm_offset.push(mm_total);
+            mm_total += d.0 as usize * d.1 as usize;
+            if k >= 1 {
+                err_offset.push(err_total);
+                err_total += d.0 as usize * d.1 as usize;
+            }
+        }
+        let mut t = Self {
+            leaf_size,
+            levels,
+            cells,
+            spacing: hf.spacing(),
+            dims,
+            mm_offset,
+            err_offset,
+            minmax: vec![[0.0; 2]; mm_total],
+            error: vec![0.0; err_total],
+            error_cell: vec![0; err_total],
+            level_max_extent: vec![0.0; levels as usize],
+        };
+        t.update_region(hf, hf.full_rect());
+        Ok(t)
+    }
+
+    /// Cells on a side of a leaf.
+    pub fn leaf_size(&self) -> u32 {
+        self.leaf_size
+    }
+    /// Number of levels (root level is `levels() - 1`).
+    pub fn levels(&self) -> u32 {
+        self.levels
+    }
+    /// Sample spacing of the heightfield, metres.
+    pub fn spacing(&self) -> f32 {
+        self.spacing
+    }
+    /// Cells along X and Z.
+    pub fn cells(&self) -> (u32, u32) {
+        self.cells
+    }
+    /// Nodes along X and Z at `level`.
+    pub fn level_dims(&self, level: u32) -> (u32, u32) {
+        self.dims[level as usize]
+    }
+    /// Total number of nodes over all levels.
+    pub fn node_count(&self) -> usize {
+        self.minmax.len()
+    }
+    /// The root node.
+    pub fn root(&self) -> NodeId {
+        NodeId {
+            level: (self.levels - 1) as u8,
+            x: 0,
+            z: 0,
+        }
+    }
+    /// Bytes used by the node arrays (min/max, error, error cell), not counting the
+    /// small per-level tables.
+    pub fn memory_bytes(&self) -> usize {
+        self.minmax.len() * 8 + self.error.len() * 4 + self.error_cell.len() * 2
+    }
+    /// Whether `n` is a node of this tree.
+    #[inline]
+    pub fn exists(&self, n: NodeId) -> bool {
+        (n.level as u32) < self.levels && {
+            let d = self.dims[n.level as usize];
+            n.x < d.0 && n.z < d.1
+        }
+    }
+    /// Side length of a node at `level`, in cells (unclipped).
+    #[inline]
+    pub fn node_cells(&self, level: u32) -> u32 {
+        self.leaf_size << level
+    }
+    /// Cell rectangle `[x0, x1) × [z0, z1)` of a node, clipped to the heightfield.
+    #[inline]
+    pub fn cell_rect(&self, n: NodeId) -> (u32, u32, u32, u32) {
+        let s = self.node_cells(n.level as u32) as u64;
+        let x0 = n.x as u64 * s;
+        let z0 = n.z as u64 * s;
+        (
+            x0 as u32,
+            z0 as u32,
+            (x0 + s).min(self.cells.0 as u64) as u32,
+            (z0 + s).min(self.cells.1 as u64) as u32,
+        )
+    }
+    /// `[min, max]` height of a node's samples, metres.
+    #[inline]
+    pub fn min_max(&self, n: NodeId) -> [f32; 2] {
+        let d = self.dims[n.level as usize];
+        self.minmax[self.mm_offset[n.level as usize] + (n.z * d.0 + n.x) as usize]
+    }
+    /// Geometric error of a node in metres: the largest vertical distance between a
+    /// heightfield sample inside the node and the node's mesh (a grid of `leaf_size`
+    /// quads per side, i.e. every `2^level`-th sample, cells split along the
+    /// `(x, z)`–`(x+1, z+1)` diagonal). 0 for leaves.
+    #[inline]
+    pub fn error(&self, n: NodeId) -> f32 {
+        if n.level == 0 {
+            return 0.0;
+        }
+        let d = self.dims[n.level as usize];
+        self.error[self.err_offset[n.level as usize] + (n.z * d.0 + n.x) as usize]
+    }
+    /// Terrain-local bounding box of a node (metres, relative to the heightfield origin).
+    #[inline]
+    pub fn node_aabb(&self, n: NodeId) -> Aabb3 {
+        let (x0, z0, x1, z1) = self.cell_rect(n);
+        let [lo, hi] = self.min_max(n);
+        let s = self.spacing;
+        Aabb3 {
+            min: Vec3::new(x0 as f32 * s, lo, z0 as f32 * s),
+            max: Vec3::new(x1 as f32 * s, hi, z1 as f32 * s),
+        }
+    }
+    /// Largest node box height (`max - min`) at `level`, metres. After edits this is an
+    /// upper bound (it only grows until the tree is rebuilt).
+    pub fn level_max_extent(&self, level: u32) -> f32 {
+        self.level_max_extent[level as usize]
+    }
+
+    /// Range of node indices at `level` whose closed sample range touches `r`.
+    fn touched(&self, level: u32, r: SampleRect) -> (u32, u32, u32, u32) {
+        let s = self.node_cells(level);
+        let d = self.dims[level as usize];
+        let lo = |v: u32| if v == 0 { 0 } else { (v - 1) / s };
+        (
+            lo(r.x0),
+            lo(r.z0),
+            (r.x1 / s).min(d.0 - 1),
+            (r.z1 / s).min(d.1 - 1),
+        )
+    }
+
+    /// Recompute min/max and error of every node whose samples intersect `r` (after the
+    /// heights in `r` changed). Work is proportional to the touched nodes: leaves and
+    /// min/max are recomputed directly; a node's error rescans only the coarse cells
+    /// that touch `r`, unless the cell that held its maximum changed, in which case the
+    /// node is rescanned.
+    pub fn update_region(&mut self, hf: &Heightfield, r: SampleRect) {
+        let full = r == hf.full_rect();
+        // Leaves: min/max from samples.
+        let (i0, j0, i1, j1) = self.touched(0, r);
+        let d0 = self.dims[0];
+        let mut ext = self.level_max_extent[0];
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                let n = NodeId { level: 0, x: i, z: j };
+                let (x0, z0, x1, z1) = self.cell_rect(n);
+                let mut lo = f32::INFINITY;
+                let mut hi = f32::NEG_INFINITY;
+                for z in z0..=z1 {
+                    for &h in &hf.row(z)[x0 as usize..=x1 as usize] {
+                        lo = lo.min(h);
+                        hi = hi.max(h);
+                    }
+                }
+                self.minmax[(j * d0.0 + i) as usize] = [lo, hi];
+                ext = ext.max(hi - lo);
+            }
+        }
+        self.level_max_extent[0] = ext;
+        for k in 1..self.levels {
+            let (i0, j0, i1, j1) = self.touched(k, r);
+            let d = self.dims[k as usize];
+            let mut ext = self.level_max_extent[k as usize];
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    let n = NodeId {
+                        level: k as u8,
+                        x: i,
+                        z: j,
+                    };
+                    let mut lo = f32::INFINITY;
+                    let mut hi = f32::NEG_INFINITY;
+                    for q in 0..4 {
+                        let c = n.child(q);
+                        if self.exists(c) {
+                            let [a, b] = self.min_max(c);
+                            lo = lo.min(a);
+                            hi = hi.max(b);
+                        }
+                    }
+                    self.minmax[self.mm_offset[k as usize] + (j * d.0 + i) as usize] = [lo, hi];
+                    ext = ext.max(hi - lo);
+                }
+            }
+            self.level_max_extent[k as usize] = ext;
+            self.update_errors(hf, k, (i0, j0, i1, j1), if full { None } else { Some(r) });
+        }
+    }
+
+    /// Error pass for level `k` over the node index range; `changed == None` rescans
+    /// every node fully (build), in parallel row bands.
+    fn update_errors(
+        &mut self,
+        hf: &Heightfield,
+        k: u32,
+        (i0, j0, i1, j1): (u32, u32, u32, u32),
+        changed: Option<SampleRect>,
+    ) {
+        let d = self.dims[k as usize];
+        let off = self.err_offset[k as usize];
+        let this = &*self;
+        match changed {
+            None => {
+                let nodes = d.0 as usize * d.1 as usize;
+                let mut err = vec![(0f32, 0u16); nodes];
+                let threads = std::thread::available_parallelism()
+                    .map(|n| n.get())
+                    .unwrap_or(1);
+                let rows_per = (d.1 as usize).div_ceil(threads).max(1);
+                std::thread::scope(|s| {
+                    for (band, chunk) in err.chunks_mut(rows_per * d.0 as usize).enumerate() {
+                        s.spawn(move || {
+                            for (idx, out) in chunk.iter_mut().enumerate() {
+                                let g = band * rows_per * d.0 as usize + idx;
+                                let n = NodeId {
+                                    level: k as u8,
+                                    x: (g % d.0 as usize) as u32,
+                                    z: (g / d.0 as usize) as u32,
+                                };
+                                *out = this.scan_node(hf, n, None);
+                            }
+                        });
+                    }
+                });
+                for (g, (e, c)) in err.into_iter().enumerate() {
+                    self.error[off + g] = e;
+                    self.error_cell[off + g] = c;
+                }
+            }
+            Some(r) => {
+                for j in j0..=j1 {
+                    for i in i0..=i1 {
+                        let n = NodeId {
+                            level: k as u8,
+                            x: i,
+                            z: j,
+                        };
+                        let idx = off + (j * d.0 + i) as usize;
+                        let old_cell = self.error_cell[idx];
+                        let (e, c) = self.scan_node(hf, n, Some(r));
+                        let (e, c) = if self.cell_touches(n, old_cell, r) {
+                            // The old maximum may have shrunk: rescan the whole node.
+                            self.scan_node(hf, n, None)
+                        } else if e > self.error[idx] {
+                            (e, c)
+                        } else {
+                            (self.error[idx], old_cell)
+                        };
+                        self.error[idx] = e;
+                        self.error_cell[idx] = c;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Whether coarse cell number `cell` of node `n` has a sample inside `r`.
+    fn cell_touches(&self, n: NodeId, cell: u16, r: SampleRect) -> bool {
+        let (x0, z0, x1, z1) = self.cell_rect(n);
+        let step = 1u32 << n.level;
+        let ci = cell as u32 % self.leaf_size;
+        let cj = cell as u32 / self.leaf_size;
+        let xa = x0 + ci * step;
+        let za = z0 + cj * step;
+        let xb = (xa + step).min(x1);
+        let zb = (za + step).min(z1);
+        xa <= r.x1 && xb >= r.x0 && za <= r.z1 && zb >= r.z0
+    }
+
+    /// Max error over the node's coarse cells (only those touching `only` if given), and
+    /// the index of the cell that attains it.
+    fn scan_node(&self, hf: &Heightfield, n: NodeId, only: Option<SampleRect>) -> (f32, u16) {
+        let rect = self.cell_rect(n);
+        let mut best = (0f32, 0u16);
+        for_each_coarse_cell(rect, n.level as u32, only, |ci, cj, xa, za, xb, zb| {
+            let e = cell_error(hf, xa, za, xb, zb);
+            if e > best.0 {
+                best = (e, (cj * self.leaf_size + ci) as u16);
+            }
+        });
+        best
+    }
+
+    /// Check the tree against its heightfield from scratch: every node's min/max equals
+    /// the min/max of its samples, parents contain their children, errors equal a full
+    /// rescan. O(samples × levels); for tests and debugging.
+    pub fn validate(&self, hf: &Heightfield) -> Result<(), String> {
+        if (hf.width() - 1, hf.depth() - 1) != self.cells {
+            return Err("heightfield size changed".into());
+        }
+        for k in 0..self.levels {
+            let d = self.dims[k as usize];
+            for j in 0..d.1 {
+                for i in 0..d.0 {
+                    let n = NodeId {
+                        level: k as u8,
+                        x: i,
+                        z: j,
+                    };
+                    let (x0, z0, x1, z1) = self.cell_rect(n);
+                    if x0 >= x1 || z0 >= z1 {
+                        return Err(format!("{n:?} is empty"));
+                    }
+                    let mut lo = f32::INFINITY;
+                    let mut hi = f32::NEG_INFINITY;
+                    for z in z0..=z1 {
+                        for x in x0..=x1 {
+                            lo = lo.min(hf.get(x, z));
+                            hi = hi.max(hf.get(x, z));
+                        }
+                    }
+                    if self.min_max(n) != [lo, hi] {
+                        return Err(format!(
+                            "{n:?} min/max {:?} != samples {:?}",
+                            self.min_max(n),
+                            [lo, hi]
+                        ));
+                    }
+                    if k >= 1 {
+                        let (e, _) = self.scan_node(hf, n, None);
+                        if e != self.error(n) {
+                            return Err(format!("{n:?} error {} != rescan {e}", self.error(n)));
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
