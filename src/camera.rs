@@ -63,7 +63,11 @@ impl Camera {
         let f = forward.normalize_or(Vec3::NEG_Z);
         let mut u = up.normalize_or(Vec3::Y);
         if f.cross(u).length_squared() < 1e-8 {
-            u = if f.y.abs() < 0.9 { Vec3::Y } else { Vec3::NEG_Z };
+            u = if f.y.abs() < 0.9 {
+                Vec3::Y
+            } else {
+                Vec3::NEG_Z
+            };
         }
         let view = Mat4::look_to_rh(Vec3::ZERO, f, u);
         self.position = position;

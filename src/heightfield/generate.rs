@@ -131,10 +131,9 @@ fn fill_row(row: &mut [f32], z: f64, oct: &[Octave], amp_sum: f32, ridged: f32, 
         let mut ridge = 0.0f32;
         let mut weight = 1.0f32;
         for o in oct {
-            let n = o.noise.sample(
-                x as f64 * o.freq + o.offset.0,
-                z * o.freq + o.offset.1,
-            );
+            let n = o
+                .noise
+                .sample(x as f64 * o.freq + o.offset.0, z * o.freq + o.offset.1);
             fbm += n * o.amp;
             // Ridged multifractal: sharp crests where the noise crosses zero; finer
             // octaves are weighted by the coarser ridge so valleys stay smoother.

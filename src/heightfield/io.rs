@@ -237,8 +237,9 @@ impl Heightfield {
                 }
             })
             .collect();
-        let img = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(self.width(), self.depth(), px)
-            .ok_or_else(|| HeightfieldError::InvalidParameter("image buffer size".into()))?;
+        let img =
+            image::ImageBuffer::<image::Luma<u16>, _>::from_raw(self.width(), self.depth(), px)
+                .ok_or_else(|| HeightfieldError::InvalidParameter("image buffer size".into()))?;
         let mut out = Vec::new();
         img.write_to(&mut Cursor::new(&mut out), image::ImageFormat::Png)
             .map_err(|e| HeightfieldError::Decode(e.to_string()))?;

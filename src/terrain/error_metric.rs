@@ -29,7 +29,11 @@ pub(crate) fn for_each_coarse_cell(
             return (1, 0);
         }
         let c_hi = ((hi - a0) / step).min(n - 1);
-        let c_lo = if lo <= a0 { 0 } else { (lo - a0).div_ceil(step) - 1 };
+        let c_lo = if lo <= a0 {
+            0
+        } else {
+            (lo - a0).div_ceil(step) - 1
+        };
         (c_lo, c_hi)
     };
     let ((ci0, ci1), (cj0, cj1)) = match only {

@@ -276,7 +276,11 @@ impl QuadTree {
         let mut ext = self.level_max_extent[0];
         for j in j0..=j1 {
             for i in i0..=i1 {
-                let n = NodeId { level: 0, x: i, z: j };
+                let n = NodeId {
+                    level: 0,
+                    x: i,
+                    z: j,
+                };
                 let (x0, z0, x1, z1) = self.cell_rect(n);
                 let mut lo = f32::INFINITY;
                 let mut hi = f32::NEG_INFINITY;

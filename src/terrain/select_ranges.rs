@@ -103,7 +103,9 @@ impl Ranges<'_, '_> {
         } else {
             let mut draw = 0u8;
             for q in 0..4u8 {
-                if existing & (1 << q) != 0 && self.visit(n.child(q), child_mask) == Outcome::OutOfRange {
+                if existing & (1 << q) != 0
+                    && self.visit(n.child(q), child_mask) == Outcome::OutOfRange
+                {
                     draw |= 1 << q;
                 }
             }

@@ -25,7 +25,7 @@ impl Hasher for KeyHasher {
     }
     fn write(&mut self, bytes: &[u8]) {
         for &b in bytes {
-            self.0 = (self.0.rotate_left(5) ^ b as u64).wrapping_mul(0x51_7CC1_B727_220A_95);
+            self.0 = (self.0.rotate_left(5) ^ b as u64).wrapping_mul(0x517C_C1B7_2722_0A95);
         }
     }
     fn write_u64(&mut self, k: u64) {
@@ -99,7 +99,8 @@ pub(crate) fn select_sse(ctx: &SelectCtx<'_>, s: &LodSettings, out: &mut LodSele
         let e = sc.cut[&key];
         let aabb = ctx.tree.node_aabb(n);
         let q = ctx.existing_quadrants(n);
-        out.nodes.push(ctx.make_node(n, &aabb, q, [f32::INFINITY; 2], e.rho));
+        out.nodes
+            .push(ctx.make_node(n, &aabb, q, [f32::INFINITY; 2], e.rho));
         let stats = &mut out.stats;
         stats.selected += 1;
         stats.selected_per_level[n.level as usize] += 1;
