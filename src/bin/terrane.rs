@@ -1,1 +1,371 @@
-fn main() {}
+//! `terrane`: headless tools over the Terrane library (benchmarks, pictures, terrain
+//! generation). The binary only parses arguments and calls the library.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use glam::{DVec3, UVec2};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use terrane::bench::{flyover_path, run_lod_bench, LodBenchConfig};
+use terrane::debug::{draw_lod_map, MapOptions};
+use terrane::heightfield::{GenerateParams, Heightfield, ImportOptions};
+use terrane::terrain::{LodMode, LodSettings, Terrain};
+use terrane::Camera;
+
+#[derive(Parser)]
+#[command(
+    name = "terrane",
+    version,
+    about = "Terrane terrain engine: headless tools"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Benchmarks (headless, no GPU).
+    #[command(subcommand)]
+    Bench(BenchCmd),
+    /// Draw a top-down picture of one frame's LOD selection (PNG).
+    Map(MapArgs),
+    /// Generate a procedural heightfield and save it as a 16-bit PNG.
+    Generate(GenerateArgs),
+}
+
+#[derive(Subcommand)]
+enum BenchCmd {
+    /// LOD selection and culling along a deterministic flyover, vs a brute-force baseline.
+    Lod(LodArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Mode {
+    Ranges,
+    Sse,
+}
+
+#[derive(Args, Clone)]
+struct TerrainArgs {
+    /// Procedural N×N heightfield (ignored with --heightmap).
+    #[arg(long, default_value_t = 4097)]
+    size: u32,
+    /// Seed of the procedural terrain and the camera path.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Load a heightmap: .png (8/16-bit), .r16/.raw (u16 LE) or .f32 (f32 LE); RAW needs
+    /// --raw-width and --raw-depth.
+    #[arg(long)]
+    heightmap: Option<PathBuf>,
+    /// Samples per row of a RAW heightmap.
+    #[arg(long)]
+    raw_width: Option<u32>,
+    /// Rows of a RAW heightmap.
+    #[arg(long)]
+    raw_depth: Option<u32>,
+    /// Sample spacing, metres.
+    #[arg(long, default_value_t = 1.0)]
+    spacing: f32,
+    /// Metres per unit (integer formats: full scale; f32: multiplier).
+    #[arg(long)]
+    height_scale: Option<f32>,
+    /// Cells per quadtree leaf (power of two, 2..=256).
+    #[arg(long, default_value_t = 32)]
+    leaf_size: u32,
+}
+
+#[derive(Args, Clone)]
+struct ViewArgs {
+    /// LOD policy.
+    #[arg(long, value_enum, default_value_t = Mode::Ranges)]
+    mode: Mode,
+    /// SSE: max projected error, pixels.
+    #[arg(long, default_value_t = 1.0)]
+    pixel_error: f32,
+    /// SSE: node budget.
+    #[arg(long, default_value_t = 4096)]
+    budget: u32,
+    /// Ranges: view distance in metres (default: the far plane).
+    #[arg(long)]
+    view_distance: Option<f32>,
+    /// Ranges: LOD distance ratio.
+    #[arg(long, default_value_t = 2.0)]
+    lod_ratio: f32,
+    /// Viewport width, pixels.
+    #[arg(long, default_value_t = 1920)]
+    width: u32,
+    /// Viewport height, pixels.
+    #[arg(long, default_value_t = 1080)]
+    height: u32,
+    /// Vertical field of view, degrees.
+    #[arg(long, default_value_t = 60.0)]
+    fov: f32,
+    /// Far plane, metres.
+    #[arg(long, default_value_t = 40000.0)]
+    far: f32,
+    /// Frames on the camera path.
+    #[arg(long, default_value_t = 600)]
+    frames: usize,
+}
+
+#[derive(Args)]
+struct LodArgs {
+    #[command(flatten)]
+    terrain: TerrainArgs,
+    #[command(flatten)]
+    view: ViewArgs,
+    /// Also compare SSE and ranges triangle counts at the same max pixel error.
+    #[arg(long)]
+    compare: bool,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct MapArgs {
+    #[command(flatten)]
+    terrain: TerrainArgs,
+    #[command(flatten)]
+    view: ViewArgs,
+    /// Output PNG.
+    #[arg(long, default_value = "lod.png")]
+    out: PathBuf,
+    /// Frame of the camera path to draw.
+    #[arg(long, default_value_t = 0)]
+    frame: usize,
+    /// Explicit camera position "x,y,z" (world metres) instead of the path.
+    #[arg(long)]
+    camera: Option<String>,
+    /// With --camera: yaw in degrees (0 looks along -Z).
+    #[arg(long, default_value_t = 0.0)]
+    yaw: f32,
+    /// With --camera: pitch in degrees (negative looks down).
+    #[arg(long, default_value_t = -20.0)]
+    pitch: f32,
+    /// Longest image side, pixels.
+    #[arg(long, default_value_t = 1024)]
+    map_size: u32,
+}
+
+#[derive(Args)]
+struct GenerateArgs {
+    #[command(flatten)]
+    terrain: TerrainArgs,
+    /// Output 16-bit PNG.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("terrane: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+type Res<T> = Result<T, Box<dyn std::error::Error>>;
+
+fn load(a: &TerrainArgs) -> Res<(Heightfield, String)> {
+    let opts = ImportOptions {
+        spacing: a.spacing,
+        height_scale: a.height_scale,
+        ..ImportOptions::default()
+    };
+    let Some(path) = &a.heightmap else {
+        let p = GenerateParams {
+            spacing: a.spacing,
+            amplitude: a.height_scale.unwrap_or(600.0),
+            ..GenerateParams::new(a.size, a.size, a.seed)
+        };
+        return Ok((
+            Heightfield::generate(&p)?,
+            format!("procedural seed={}", a.seed),
+        ));
+    };
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let raw_dims = || -> Res<(u32, u32)> {
+        match (a.raw_width, a.raw_depth) {
+            (Some(w), Some(d)) => Ok((w, d)),
+            _ => Err("RAW heightmaps need --raw-width and --raw-depth".into()),
+        }
+    };
+    let hf = match ext.as_str() {
+        "png" => {
+            let (hf, rep) = Heightfield::from_png_path(path, &opts)?;
+            for w in rep.warnings {
+                eprintln!("terrane: warning: {w}");
+            }
+            hf
+        }
+        "r16" | "raw" => {
+            let (w, d) = raw_dims()?;
+            Heightfield::from_raw_u16_path(path, w, d, &opts)?
+        }
+        "f32" | "r32" => {
+            let (w, d) = raw_dims()?;
+            Heightfield::from_raw_f32_path(path, w, d, &opts)?
+        }
+        _ => {
+            return Err(format!(
+                "{}: unknown heightmap extension (png, r16, raw, f32, r32)",
+                path.display()
+            )
+            .into())
+        }
+    };
+    Ok((hf, path.display().to_string()))
+}
+
+fn settings(v: &ViewArgs) -> LodSettings {
+    LodSettings {
+        mode: match v.mode {
+            Mode::Ranges => LodMode::Ranges,
+            Mode::Sse => LodMode::ScreenSpaceError,
+        },
+        view_distance: v.view_distance,
+        lod_ratio: v.lod_ratio,
+        max_pixel_error: v.pixel_error,
+        node_budget: v.budget,
+        ..LodSettings::default()
+    }
+}
+
+fn run(cli: Cli) -> Res<()> {
+    match cli.cmd {
+        Cmd::Bench(BenchCmd::Lod(a)) => {
+            if a.view.frames == 0 {
+                return Err("--frames must be at least 1".into());
+            }
+            let t0 = std::time::Instant::now();
+            let (hf, source) = load(&a.terrain)?;
+            let t_load = t0.elapsed();
+            let t0 = std::time::Instant::now();
+            let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
+            let t_build = t0.elapsed();
+            let cfg = LodBenchConfig {
+                settings: settings(&a.view),
+                frames: a.view.frames,
+                viewport: UVec2::new(a.view.width, a.view.height),
+                fov_y: a.view.fov.to_radians(),
+                far: a.view.far,
+                seed: a.terrain.seed,
+                compare: a.compare,
+                source,
+            };
+            let r = run_lod_bench(&terrain, &cfg)?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                println!(
+                    "heightfield {}x{} ({}), load/generate {:.2} s, quadtree build {:.2} s, {} levels, {:.2} MiB",
+                    r.heightfield.width,
+                    r.heightfield.depth,
+                    r.heightfield.source,
+                    t_load.as_secs_f64(),
+                    t_build.as_secs_f64(),
+                    r.quadtree_levels,
+                    r.quadtree_bytes as f64 / (1 << 20) as f64
+                );
+                println!(
+                    "mode {}, {} frames at {}x{}: select median {:.1} us (p99 {:.1}, max {:.1}); brute force {:.1} us; speedup {:.1}x",
+                    r.mode, r.frames, r.viewport[0], r.viewport[1], r.select_us.median, r.select_us.p99,
+                    r.select_us.max, r.brute_us.median, r.speedup_vs_brute
+                );
+                println!(
+                    "nodes visited {} selected {} culled {} (medians); triangles {}; max pixel error median {:.2} px; budget hit {} frames; view distance too small {} frames",
+                    r.nodes.visited_median, r.nodes.selected_median, r.nodes.culled_median, r.triangles_median,
+                    r.max_pixel_error, r.budget_hit_frames, r.view_distance_too_small_frames
+                );
+                if let Some(c) = &r.sse_vs_ranges {
+                    println!(
+                        "sse/ranges triangles at the same max pixel error: median ratio {:.3} over {} frames ({} vs {} triangles, {:.2} px)",
+                        c.triangle_ratio_median, c.frames_compared, c.sse_triangles_median, c.ranges_triangles_median,
+                        c.pixel_error_median
+                    );
+                }
+            }
+            Ok(())
+        }
+        Cmd::Map(a) => {
+            let (hf, _) = load(&a.terrain)?;
+            let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
+            let v = &a.view;
+            let cam = match &a.camera {
+                Some(s) => {
+                    let p: Vec<f64> = s
+                        .split(',')
+                        .map(|x| x.trim().parse::<f64>())
+                        .collect::<Result<_, _>>()?;
+                    if p.len() != 3 {
+                        return Err("--camera wants x,y,z".into());
+                    }
+                    let mut c = Camera::from_yaw_pitch(
+                        DVec3::new(p[0], p[1], p[2]),
+                        a.yaw.to_radians(),
+                        a.pitch.to_radians(),
+                    );
+                    c.viewport = UVec2::new(v.width, v.height);
+                    c.fov_y = v.fov.to_radians();
+                    c.far = v.far;
+                    c
+                }
+                None => {
+                    let path = flyover_path(
+                        terrain.heightfield(),
+                        v.frames.max(1),
+                        UVec2::new(v.width, v.height),
+                        v.fov.to_radians(),
+                        v.far,
+                        a.terrain.seed,
+                    );
+                    *path
+                        .get(a.frame)
+                        .ok_or("--frame is past the end of the path (see --frames)")?
+                }
+            };
+            let sel = terrain.select(&cam, &settings(v))?;
+            let pm = draw_lod_map(
+                &terrain,
+                &cam,
+                &sel,
+                &MapOptions {
+                    max_size: a.map_size,
+                },
+            )?;
+            pm.save_png(&a.out)?;
+            let s = sel.stats;
+            println!(
+                "{}: {} nodes ({} visited, {} culled), {} triangles, max pixel error {:.2} px",
+                a.out.display(),
+                s.selected,
+                s.visited,
+                s.culled,
+                s.triangles,
+                s.max_pixel_error
+            );
+            Ok(())
+        }
+        Cmd::Generate(a) => {
+            let (hf, _) = load(&a.terrain)?;
+            let m = hf.write_png16(&a.out)?;
+            println!(
+                "{}: {}x{} samples, 0 = {:.3} m, 65535 = {:.3} m",
+                a.out.display(),
+                hf.width(),
+                hf.depth(),
+                m.min,
+                m.max
+            );
+            Ok(())
+        }
+    }
+}

@@ -66,14 +66,26 @@ impl Noise2 {
     /// Noise at `(x, y)` (lattice spacing 1).
     #[inline]
     pub fn sample(&self, x: f64, y: f64) -> f32 {
-        let xf = x.floor();
-        let yf = y.floor();
+        let xf = fast_floor(x);
+        let yf = fast_floor(y);
         self.sample_split(
-            xf as i64 as i32,
-            yf as i64 as i32,
-            (x - xf) as f32,
-            (y - yf) as f32,
+            xf as i32,
+            yf as i32,
+            (x - xf as f64) as f32,
+            (y - yf as f64) as f32,
         )
+    }
+}
+
+/// `floor` without a libm call (baseline x86-64 has no rounding instruction); exact for
+/// |x| < 2⁶³, saturating beyond.
+#[inline(always)]
+fn fast_floor(x: f64) -> i64 {
+    let i = x as i64;
+    if (i as f64) > x {
+        i - 1
+    } else {
+        i
     }
 }
 

@@ -80,7 +80,13 @@ impl<'a> SelectCtx<'a> {
     pub fn triangles(&self, n: NodeId, quadrants: u8) -> u64 {
         let t = self.tree;
         let (x0, z0, x1, z1) = t.cell_rect(n);
-        let half = t.node_cells(n.level as u32) / 2;
+        let full = t.node_cells(n.level as u32);
+        if x1 - x0 == full && z1 - z0 == full {
+            // Unclipped: each quadrant is (leaf_size/2)² quads.
+            let h = (t.leaf_size() / 2) as u64;
+            return 2 * h * h * quadrants.count_ones() as u64;
+        }
+        let half = full / 2;
         let step = 1u32 << n.level;
         let mut tris = 0u64;
         for q in 0..4u8 {

@@ -215,11 +215,16 @@ impl QuadTree {
             (z0 + s).min(self.cells.1 as u64) as u32,
         )
     }
+    /// Dense index of a node over all levels, `0..node_count()`.
+    #[inline]
+    pub fn node_index(&self, n: NodeId) -> usize {
+        let d = self.dims[n.level as usize];
+        self.mm_offset[n.level as usize] + (n.z * d.0 + n.x) as usize
+    }
     /// `[min, max]` height of a node's samples, metres.
     #[inline]
     pub fn min_max(&self, n: NodeId) -> [f32; 2] {
-        let d = self.dims[n.level as usize];
-        self.minmax[self.mm_offset[n.level as usize] + (n.z * d.0 + n.x) as usize]
+        self.minmax[self.node_index(n)]
     }
     /// Geometric error of a node in metres: the largest vertical distance between a
     /// heightfield sample inside the node and the node's mesh (a grid of `leaf_size`

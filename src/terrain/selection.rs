@@ -162,8 +162,8 @@ impl Default for LodStats {
 /// frames with [`super::Terrain::select_into`] to avoid allocations.
 #[derive(Clone, Debug, Default)]
 pub struct LodSelection {
-    /// Nodes to draw, in a deterministic order (ranges: depth-first; SSE: by level from
-    /// coarse to fine, then row, then column).
+    /// Nodes to draw, in a deterministic depth-first order (children in quadrant order
+    /// 0..4; in ranges mode a partial node follows its selected children).
     pub nodes: Vec<SelectedNode>,
     /// Statistics.
     pub stats: LodStats,
