@@ -15,7 +15,7 @@
 //!
 //! let hf = Heightfield::generate(&GenerateParams::new(257, 257, 7)).unwrap();
 //! let terrain = Terrain::new(hf, 32).unwrap();
-//! let cam = Camera::look_at(DVec3::new(128.0, 300.0, -50.0), DVec3::new(128.0, 0.0, 128.0), Vec3::Y);
+//! let cam = Camera::look_at(DVec3::new(128.0, 1000.0, -50.0), DVec3::new(128.0, 0.0, 128.0), Vec3::Y);
 //! let sel = terrain.select(&cam, &LodSettings::default()).unwrap();
 //! assert!(sel.stats.selected > 0);
 //! ```

@@ -319,8 +319,10 @@ fn bad_cameras_and_settings_are_errors() {
     let mut c = Camera::default();
     c.viewport.x = 0;
     assert!(t.select(&c, &LodSettings::default()).is_err());
-    let mut c = Camera::default();
-    c.near = 0.0;
+    let c = Camera {
+        near: 0.0,
+        ..Camera::default()
+    };
     assert!(t.select(&c, &LodSettings::default()).is_err());
     let c = Camera::default();
     for s in [

@@ -144,6 +144,8 @@ pub fn draw_lod_map(
     // Frustum edges and camera, terrain-local metres → pixels.
     let origin = hf.origin();
     let to_px = |v: glam::Vec3| (v.x / sp * scale, v.z / sp * scale);
+    // Frustum edges clipped to the terrain's height slab, so the outline shows the part
+    // of the frustum that can touch the terrain.
     let corners = Frustum::corners(camera.view_projection(origin));
     let edges = [
         (0, 1),
@@ -161,14 +163,16 @@ pub fn draw_lod_map(
     ];
     let mut pb = PathBuilder::new();
     for (a, b) in edges {
-        let (ax, ay) = to_px(corners[a]);
-        let (bx, by) = to_px(corners[b]);
-        if [ax, ay, bx, by]
-            .iter()
-            .all(|v| v.is_finite() && v.abs() < 1e7)
-        {
-            pb.move_to(ax, ay);
-            pb.line_to(bx, by);
+        if let Some((p, q)) = clip_to_slab(corners[a], corners[b], lo, hi) {
+            let (ax, ay) = to_px(p);
+            let (bx, by) = to_px(q);
+            if [ax, ay, bx, by]
+                .iter()
+                .all(|v| v.is_finite() && v.abs() < 1e7)
+            {
+                pb.move_to(ax, ay);
+                pb.line_to(bx, by);
+            }
         }
     }
     let eye = camera.local_position(origin);
@@ -196,4 +200,28 @@ pub fn draw_lod_map(
         );
     }
     Ok(pm)
+}
+
+/// The part of segment `a`–`b` with `lo <= y <= hi`, if any.
+fn clip_to_slab(
+    a: glam::Vec3,
+    b: glam::Vec3,
+    lo: f32,
+    hi: f32,
+) -> Option<(glam::Vec3, glam::Vec3)> {
+    let (mut t0, mut t1) = (0f32, 1f32);
+    let dy = b.y - a.y;
+    if dy.abs() < 1e-12 {
+        if a.y < lo || a.y > hi {
+            return None;
+        }
+    } else {
+        let (ta, tb) = ((lo - a.y) / dy, (hi - a.y) / dy);
+        t0 = t0.max(ta.min(tb));
+        t1 = t1.min(ta.max(tb));
+        if t0 > t1 {
+            return None;
+        }
+    }
+    Some((a + (b - a) * t0, a + (b - a) * t1))
 }
