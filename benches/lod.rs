@@ -88,5 +88,32 @@ fn culling(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, selection, culling);
+fn edits(c: &mut Criterion) {
+    use glam::DVec2;
+    use terrane::terrain::{Brush, BrushKind};
+    let hf = Heightfield::generate(&GenerateParams::new(1025, 1025, 1)).unwrap();
+    let mut t = Terrain::new(hf, 32).unwrap();
+    let mut g = c.benchmark_group("edit_1025");
+    // A 20 m brush moving along a circle, alternating raise and lower so the terrain
+    // stays bounded; each iteration is one brush application plus the quadtree update.
+    let mut i = 0u64;
+    for (name, radius) in [("brush_20m", 20.0f32), ("brush_100m", 100.0)] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                i += 1;
+                let a = i as f64 * 0.01;
+                let brush = Brush {
+                    kind: if i % 2 == 0 { BrushKind::Raise } else { BrushKind::Lower },
+                    center: DVec2::new(512.0 + 300.0 * a.cos(), 512.0 + 300.0 * a.sin()),
+                    radius,
+                    strength: 0.5,
+                };
+                black_box(t.apply_brush(&brush).unwrap())
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, selection, culling, edits);
 criterion_main!(benches);

@@ -380,3 +380,16 @@ fn raw_bad_inputs() {
     let e = Heightfield::from_raw_u16_path("/nonexistent/x.r16", 2, 2, &opts).unwrap_err();
     assert!(matches!(e, HeightfieldError::Io { .. }));
 }
+
+#[test]
+fn bundled_asset_loads_and_builds() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/hills_257.png");
+    let opts = ImportOptions { height_scale: Some(300.0), spacing: 2.0, ..Default::default() };
+    let (hf, rep) = Heightfield::from_png_path(path, &opts).unwrap();
+    assert_eq!(rep.format, "png-gray16");
+    assert_eq!((hf.width(), hf.depth()), (257, 257));
+    let (lo, hi) = hf.height_range();
+    assert!(lo == 0.0 && (hi - 300.0).abs() < 1e-3, "{lo}..{hi}");
+    let t = terrane::terrain::Terrain::new(hf, 16).unwrap();
+    t.tree().validate(t.heightfield()).unwrap();
+}

@@ -69,6 +69,9 @@ struct TerrainArgs {
     /// Metres per unit (integer formats: full scale; f32: multiplier).
     #[arg(long)]
     height_scale: Option<f32>,
+    /// Procedural: wavelength of the coarsest noise octave, metres.
+    #[arg(long, default_value_t = 2048.0)]
+    feature_size: f32,
     /// Cells per quadtree leaf (power of two, 2..=256).
     #[arg(long, default_value_t = 32)]
     leaf_size: u32,
@@ -180,6 +183,7 @@ fn load(a: &TerrainArgs) -> Res<(Heightfield, String)> {
         let p = GenerateParams {
             spacing: a.spacing,
             amplitude: a.height_scale.unwrap_or(600.0),
+            feature_size: a.feature_size,
             ..GenerateParams::new(a.size, a.size, a.seed)
         };
         return Ok((

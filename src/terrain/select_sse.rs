@@ -8,8 +8,15 @@
 //! split, any edge-neighbour one level coarser is split first, so neighbouring nodes
 //! never differ by more than one level (a restricted quadtree).
 //!
-//! Per-node state lives in dense arrays indexed by [`QuadTree::node_index`] and stamped
-//! with a frame counter, so nothing is cleared or hashed per frame.
+//! Per-node state lives in one dense array indexed by [`QuadTree::node_index`] and
+//! stamped with a frame counter, so nothing is cleared or hashed per frame.
+//!
+//! When the budget is not reached, the order of refinement does not matter: the result
+//! is the least set of splits closed under "split every node over the error bound" and
+//! "split a coarser neighbour before its neighbour", which is unique. So a first pass
+//! refines in stack order (O(1) per node); only when that pass runs into the budget is
+//! the selection redone in largest-error-first order with a binary heap (and the next
+//! selection starts with the heap, as budget-limited frames tend to follow each other).
 
 use super::context::SelectCtx;
 use super::quadtree::{NodeId, QuadTree};
@@ -21,53 +28,71 @@ use std::collections::BinaryHeap;
 const IN_CUT: u8 = 1;
 const SPLIT: u8 = 2;
 
+/// 8 bytes per node, so a lookup touches one cache line.
 #[derive(Clone, Copy, Debug, Default)]
 struct NodeState {
     rho: f32,
-    /// `IN_CUT` or `SPLIT` (valid only when the stamp matches).
+    /// Selection pass that wrote this entry; other values mean "untouched".
+    stamp: u16,
+    /// `IN_CUT` or `SPLIT`, and for split nodes the visible children in bits 4..8.
     state: u8,
     /// Planes the node still crosses (its children must test them).
     mask: PlaneMask,
-    /// For split nodes: which children were visible (and so inserted).
-    vis: u8,
 }
 
 /// Reusable allocations for SSE selection.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct SseScratch {
-    stamp: Vec<u32>,
     nodes: Vec<NodeState>,
-    generation: u32,
-    /// (ρ bits, !key): ρ ≥ 0 so its bits order like the value; ties pop the smaller key.
+    generation: u16,
+    /// Heap pass: (ρ bits, !key). ρ ≥ 0 so its bits order like the value; ties pop the
+    /// smaller key.
     heap: BinaryHeap<(u32, u64)>,
+    /// Stack pass: node keys.
+    stack: Vec<u64>,
+    use_heap: bool,
+    /// The previous selection hit the budget: start with the heap pass (the result is
+    /// the same either way, this only saves the stack pass).
+    last_hit: bool,
     count: usize,
 }
 
 impl SseScratch {
-    fn begin(&mut self, tree: &QuadTree) {
+    fn begin(&mut self, tree: &QuadTree, use_heap: bool) {
         let n = tree.node_count();
-        if self.stamp.len() != n {
-            self.stamp = vec![0; n];
+        if self.nodes.len() != n {
             self.nodes = vec![NodeState::default(); n];
             self.generation = 0;
         }
         self.generation = self.generation.wrapping_add(1);
         if self.generation == 0 {
-            self.stamp.fill(0);
+            self.nodes.fill(NodeState::default());
             self.generation = 1;
         }
         self.heap.clear();
+        self.stack.clear();
+        self.use_heap = use_heap;
         self.count = 0;
     }
 
     #[inline]
     fn get(&self, idx: usize) -> Option<&NodeState> {
-        (self.stamp[idx] == self.generation).then(|| &self.nodes[idx])
+        let n = &self.nodes[idx];
+        (n.stamp == self.generation).then_some(n)
+    }
+
+    #[inline]
+    fn pop(&mut self) -> Option<u64> {
+        if self.use_heap {
+            self.heap.pop().map(|(_, nk)| !nk)
+        } else {
+            self.stack.pop()
+        }
     }
 
     #[inline]
     fn in_cut(&self, idx: usize) -> bool {
-        self.get(idx).is_some_and(|s| s.state == IN_CUT)
+        self.get(idx).is_some_and(|s| s.state & 3 == IN_CUT)
     }
 }
 
@@ -82,34 +107,52 @@ struct Sse<'a, 'b> {
 pub(crate) fn select_sse(ctx: &SelectCtx<'_>, s: &LodSettings, out: &mut LodSelection) {
     let tree = ctx.tree;
     let mut sc = std::mem::take(&mut out.scratch);
-    sc.begin(tree);
     out.stats.node_budget = s.node_budget;
-    let mut st = Sse {
-        ctx,
-        budget: s.node_budget,
-        max_pixel_error: s.max_pixel_error,
-        sc: &mut sc,
-        stats: &mut out.stats,
-    };
+    let initial = out.stats;
     let root = tree.root();
-    if let Some((mask, aabb)) = st.classify(root, ALL_PLANES) {
+    let mut visible = false;
+    let first_pass_heap = sc.last_hit;
+    for use_heap in [first_pass_heap, true] {
+        out.stats = initial;
+        sc.begin(tree, use_heap);
+        let mut st = Sse {
+            ctx,
+            budget: s.node_budget,
+            max_pixel_error: s.max_pixel_error,
+            sc: &mut sc,
+            stats: &mut out.stats,
+        };
+        let Some((mask, aabb)) = st.classify(root, ALL_PLANES) else {
+            break;
+        };
+        visible = true;
         if st.budget == 0 {
             st.stats.budget_hit = true;
-        } else {
-            st.insert(root, mask, &aabb);
-            // Only nodes above the error bound are queued, so the loop ends when the
-            // queue is empty or the budget stops a split.
-            while let Some((_, nk)) = st.sc.heap.pop() {
-                let n = NodeId::from_key(!nk);
-                if !st.sc.in_cut(tree.node_index(n)) {
-                    continue; // split earlier as a forced neighbour
-                }
-                if !st.split(n) {
-                    st.stats.budget_hit = true;
-                    break;
-                }
+            break;
+        }
+        st.insert(root, mask, &aabb);
+        // Only nodes above the error bound are queued, so the loop ends when the queue
+        // is empty or the budget stops a split.
+        let mut hit = false;
+        while let Some(key) = st.sc.pop() {
+            let n = NodeId::from_key(key);
+            if !st.sc.in_cut(tree.node_index(n)) {
+                continue; // split earlier as a forced neighbour
+            }
+            if !st.split(n) {
+                hit = true;
+                break;
             }
         }
+        if hit && use_heap {
+            st.stats.budget_hit = true;
+        }
+        if !hit || use_heap {
+            break;
+        }
+    }
+    sc.last_hit = out.stats.budget_hit;
+    if visible && s.node_budget > 0 {
         out.nodes.reserve(sc.count);
         emit(ctx, &sc, root, out);
     }
@@ -121,9 +164,9 @@ fn emit(ctx: &SelectCtx<'_>, sc: &SseScratch, n: NodeId, out: &mut LodSelection)
     let Some(&ns) = sc.get(ctx.tree.node_index(n)) else {
         return;
     };
-    if ns.state == SPLIT {
+    if ns.state & 3 == SPLIT {
         for q in 0..4u8 {
-            if ns.vis & (1 << q) != 0 {
+            if ns.state & (16 << q) != 0 {
                 emit(ctx, sc, n.child(q), out);
             }
         }
@@ -166,16 +209,19 @@ impl Sse<'_, '_> {
         let tree = self.ctx.tree;
         let rho = self.ctx.pixel_error(n, aabb);
         let idx = tree.node_index(n);
-        self.sc.stamp[idx] = self.sc.generation;
         self.sc.nodes[idx] = NodeState {
             rho,
+            stamp: self.sc.generation,
             state: IN_CUT,
             mask,
-            vis: 0,
         };
         self.sc.count += 1;
         if rho > self.max_pixel_error {
-            self.sc.heap.push((rho.to_bits(), !n.key()));
+            if self.sc.use_heap {
+                self.sc.heap.push((rho.to_bits(), !n.key()));
+            } else {
+                self.sc.stack.push(n.key());
+            }
         }
     }
 
@@ -230,9 +276,7 @@ impl Sse<'_, '_> {
             return false;
         }
         self.sc.count -= 1;
-        let ns = &mut self.sc.nodes[idx];
-        ns.state = SPLIT;
-        ns.vis = vis;
+        self.sc.nodes[idx].state = SPLIT | vis << 4;
         for (c, m, aabb) in &visible[..count] {
             self.insert(*c, *m, aabb);
         }
