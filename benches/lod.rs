@@ -103,7 +103,11 @@ fn edits(c: &mut Criterion) {
                 i += 1;
                 let a = i as f64 * 0.01;
                 let brush = Brush {
-                    kind: if i % 2 == 0 { BrushKind::Raise } else { BrushKind::Lower },
+                    kind: if i % 2 == 0 {
+                        BrushKind::Raise
+                    } else {
+                        BrushKind::Lower
+                    },
                     center: DVec2::new(512.0 + 300.0 * a.cos(), 512.0 + 300.0 * a.sin()),
                     radius,
                     strength: 0.5,

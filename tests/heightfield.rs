@@ -384,7 +384,11 @@ fn raw_bad_inputs() {
 #[test]
 fn bundled_asset_loads_and_builds() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/hills_257.png");
-    let opts = ImportOptions { height_scale: Some(300.0), spacing: 2.0, ..Default::default() };
+    let opts = ImportOptions {
+        height_scale: Some(300.0),
+        spacing: 2.0,
+        ..Default::default()
+    };
     let (hf, rep) = Heightfield::from_png_path(path, &opts).unwrap();
     assert_eq!(rep.format, "png-gray16");
     assert_eq!((hf.width(), hf.depth()), (257, 257));

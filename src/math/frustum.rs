@@ -76,31 +76,31 @@ impl Frustum {
         Self { planes }
     }
 
-    /// Tolerance (metres) for the box test: a box counts as outside a plane only when
-    /// it is farther out than this, relative to the box's distance from the origin.
-    fn tolerance(plane: &Plane, p: Vec3) -> f32 {
-        1e-5 * (plane.d.abs() + p.abs().max_element()) + 1e-6
-    }
-
     /// Classify `aabb` against the planes in `mask`. Returns the containment and the mask
     /// of planes that the box still crosses (children need to test only those).
+    ///
+    /// Centre/extent form: with `c` the box centre and `e` its half size, the box is
+    /// outside plane `i` when `n·c + d + |n|·e < -tol` and inside when
+    /// `n·c + d - |n|·e ≥ 0`, with `tol = 1e-5 · (|d| + max|box coordinate|) + 1e-6`
+    /// metres, which covers the f32 rounding of the test: a box touching the frustum is
+    /// never reported outside.
     #[inline]
     pub fn classify_masked(&self, aabb: &Aabb3, mask: PlaneMask) -> (Containment, PlaneMask) {
+        let c = (aabb.min + aabb.max) * 0.5;
+        let e = (aabb.max - aabb.min) * 0.5;
+        let scale = aabb.min.abs().max(aabb.max.abs()).max_element();
         let mut out_mask = 0;
         for (i, plane) in self.planes.iter().enumerate() {
             let bit = 1u8 << i;
             if mask & bit == 0 {
                 continue;
             }
-            let n = plane.normal;
-            // Vertex of the box farthest along the normal (p-vertex) and nearest (n-vertex).
-            let pv = Vec3::select(n.cmpge(Vec3::ZERO), aabb.max, aabb.min);
-            let nv = Vec3::select(n.cmpge(Vec3::ZERO), aabb.min, aabb.max);
-            let dp = plane.signed_distance(pv);
-            if dp < -Self::tolerance(plane, pv) {
+            let dist = plane.normal.dot(c) + plane.d;
+            let r = plane.normal.abs().dot(e);
+            if dist + r < -(1e-5 * (plane.d.abs() + scale) + 1e-6) {
                 return (Containment::Outside, 0);
             }
-            if plane.signed_distance(nv) < 0.0 {
+            if dist - r < 0.0 {
                 out_mask |= bit;
             }
         }

@@ -2,7 +2,7 @@
 //! frustum, and helpers that turn a node into a [`SelectedNode`].
 
 use super::quadtree::{NodeId, QuadTree};
-use super::selection::{LodError, LodSettings, SelectedNode};
+use super::selection::{LodError, LodSelection, LodSettings, SelectedNode};
 use crate::math::{Aabb3, Frustum};
 use crate::Camera;
 use glam::{DVec3, Vec3};
@@ -64,12 +64,11 @@ impl<'a> SelectCtx<'a> {
     }
 
     /// Quadrant mask of the children of `n` that exist (all four for leaves, which are
-    /// drawn as four quarter patches, clipped like any node).
+    /// drawn as four quarter patches, clipped like any node). `rect` is the node's
+    /// [`QuadTree::cell_rect`].
     #[inline]
-    pub fn existing_quadrants(&self, n: NodeId) -> u8 {
-        let t = self.tree;
-        let (x0, z0, x1, z1) = t.cell_rect(n);
-        let half = t.node_cells(n.level as u32) / 2;
+    pub fn existing_quadrants(&self, n: NodeId, (x0, z0, x1, z1): Rect) -> u8 {
+        let half = self.tree.node_cells(n.level as u32) / 2;
         let has_x = x0 + half < x1;
         let has_z = z0 + half < z1;
         1 | (has_x as u8) << 1 | (has_z as u8) << 2 | ((has_x && has_z) as u8) << 3
@@ -77,9 +76,8 @@ impl<'a> SelectCtx<'a> {
 
     /// Triangles of the drawn quadrants of `n`.
     #[inline]
-    pub fn triangles(&self, n: NodeId, quadrants: u8) -> u64 {
+    fn triangles(&self, n: NodeId, (x0, z0, x1, z1): Rect, quadrants: u8) -> u64 {
         let t = self.tree;
-        let (x0, z0, x1, z1) = t.cell_rect(n);
         let full = t.node_cells(n.level as u32);
         if x1 - x0 == full && z1 - z0 == full {
             // Unclipped: each quadrant is (leaf_size/2)² quads.
@@ -102,17 +100,21 @@ impl<'a> SelectCtx<'a> {
         tris
     }
 
+    /// Append a node to the selection and count it in the stats.
     #[inline]
-    pub fn make_node(
+    #[allow(clippy::too_many_arguments)]
+    pub fn push_node(
         &self,
         n: NodeId,
+        rect: Rect,
         aabb: &Aabb3,
         quadrants: u8,
         morph: [f32; 2],
         pixel_error: f32,
-    ) -> SelectedNode {
+        out: &mut LodSelection,
+    ) {
         let t = self.tree;
-        SelectedNode {
+        out.nodes.push(SelectedNode {
             id: n,
             quadrants,
             min_xz: [aabb.min.x, aabb.min.z],
@@ -121,6 +123,14 @@ impl<'a> SelectCtx<'a> {
             max_height: aabb.max.y,
             morph,
             pixel_error,
-        }
+        });
+        let stats = &mut out.stats;
+        stats.selected += 1;
+        stats.selected_per_level[n.level as usize] += 1;
+        stats.triangles += self.triangles(n, rect, quadrants);
+        stats.max_pixel_error = stats.max_pixel_error.max(pixel_error);
     }
 }
+
+/// A node's cell rectangle `(x0, z0, x1, z1)`, see [`QuadTree::cell_rect`].
+pub(crate) type Rect = (u32, u32, u32, u32);

@@ -241,7 +241,11 @@ impl QuadTree {
     /// Terrain-local bounding box of a node (metres, relative to the heightfield origin).
     #[inline]
     pub fn node_aabb(&self, n: NodeId) -> Aabb3 {
-        let (x0, z0, x1, z1) = self.cell_rect(n);
+        self.aabb_of(n, self.cell_rect(n))
+    }
+    /// As [`QuadTree::node_aabb`], with the node's [`QuadTree::cell_rect`] given.
+    #[inline]
+    pub(crate) fn aabb_of(&self, n: NodeId, (x0, z0, x1, z1): (u32, u32, u32, u32)) -> Aabb3 {
         let [lo, hi] = self.min_max(n);
         let s = self.spacing;
         Aabb3 {

@@ -83,7 +83,8 @@ impl Ranges<'_, '_> {
         let stats = &mut self.out.stats;
         stats.visited += 1;
         stats.visited_per_level[level] += 1;
-        let aabb = ctx.tree.node_aabb(n);
+        let rect = ctx.tree.cell_rect(n);
+        let aabb = ctx.tree.aabb_of(n, rect);
         let mut child_mask = mask;
         if mask != 0 {
             let (c, m) = ctx.frustum.classify_masked(&aabb, mask);
@@ -97,7 +98,7 @@ impl Ranges<'_, '_> {
         if !aabb.intersects_sphere(ctx.cam, self.r.range[level]) {
             return Outcome::OutOfRange;
         }
-        let existing = ctx.existing_quadrants(n);
+        let existing = ctx.existing_quadrants(n, rect);
         let draw = if level == 0 || !aabb.intersects_sphere(ctx.cam, self.r.range[level - 1]) {
             existing
         } else {
@@ -113,13 +114,7 @@ impl Ranges<'_, '_> {
         };
         if draw != 0 {
             let rho = ctx.pixel_error(n, &aabb);
-            let node = ctx.make_node(n, &aabb, draw, self.r.morph[level], rho);
-            let stats = &mut self.out.stats;
-            stats.selected += 1;
-            stats.selected_per_level[level] += 1;
-            stats.triangles += ctx.triangles(n, draw);
-            stats.max_pixel_error = stats.max_pixel_error.max(rho);
-            self.out.nodes.push(node);
+            ctx.push_node(n, rect, &aabb, draw, self.r.morph[level], rho, self.out);
         }
         Outcome::Handled
     }

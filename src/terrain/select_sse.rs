@@ -172,15 +172,10 @@ fn emit(ctx: &SelectCtx<'_>, sc: &SseScratch, n: NodeId, out: &mut LodSelection)
         }
         return;
     }
-    let aabb = ctx.tree.node_aabb(n);
-    let q = ctx.existing_quadrants(n);
-    out.nodes
-        .push(ctx.make_node(n, &aabb, q, [f32::INFINITY; 2], ns.rho));
-    let stats = &mut out.stats;
-    stats.selected += 1;
-    stats.selected_per_level[n.level as usize] += 1;
-    stats.triangles += ctx.triangles(n, q);
-    stats.max_pixel_error = stats.max_pixel_error.max(ns.rho);
+    let rect = ctx.tree.cell_rect(n);
+    let aabb = ctx.tree.aabb_of(n, rect);
+    let q = ctx.existing_quadrants(n, rect);
+    ctx.push_node(n, rect, &aabb, q, [f32::INFINITY; 2], ns.rho, out);
 }
 
 impl Sse<'_, '_> {
@@ -258,7 +253,7 @@ impl Sse<'_, '_> {
         }
         let idx = tree.node_index(n);
         let mask = self.sc.nodes[idx].mask;
-        let existing = self.ctx.existing_quadrants(n);
+        let existing = self.ctx.existing_quadrants(n, tree.cell_rect(n));
         let mut visible = [(NodeId::from_key(0), 0u8, Aabb3::new(Vec3::ZERO, Vec3::ZERO)); 4];
         let mut count = 0usize;
         let mut vis = 0u8;
