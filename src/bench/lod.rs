@@ -28,6 +28,10 @@ pub struct LodBenchConfig {
     pub compare: bool,
     /// Describes where the heightfield came from (`"procedural seed=1"`, a path).
     pub source: String,
+    /// Seconds spent loading or generating the heightfield (reported, not measured here).
+    pub load_s: f64,
+    /// Seconds spent building the quadtree (reported, not measured here).
+    pub build_s: f64,
 }
 
 /// Heightfield facts in the report.
@@ -39,6 +43,10 @@ pub struct HeightfieldInfo {
     pub depth: u32,
     /// Where it came from.
     pub source: String,
+    /// Seconds to load or generate it.
+    pub load_s: f64,
+    /// Seconds to build the quadtree over it.
+    pub quadtree_build_s: f64,
 }
 
 /// Median node counts per frame.
@@ -183,6 +191,8 @@ pub fn run_lod_bench(
             width: hf.width(),
             depth: hf.depth(),
             source: cfg.source.clone(),
+            load_s: cfg.load_s,
+            quadtree_build_s: cfg.build_s,
         },
         mode: cfg.settings.mode.name().into(),
         frames: cams.len(),

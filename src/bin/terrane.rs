@@ -264,6 +264,8 @@ fn run(cli: Cli) -> Res<()> {
                 seed: a.terrain.seed,
                 compare: a.compare,
                 source,
+                load_s: t_load.as_secs_f64(),
+                build_s: t_build.as_secs_f64(),
             };
             let r = run_lod_bench(&terrain, &cfg)?;
             if a.json {
@@ -274,8 +276,8 @@ fn run(cli: Cli) -> Res<()> {
                     r.heightfield.width,
                     r.heightfield.depth,
                     r.heightfield.source,
-                    t_load.as_secs_f64(),
-                    t_build.as_secs_f64(),
+                    r.heightfield.load_s,
+                    r.heightfield.quadtree_build_s,
                     r.quadtree_levels,
                     r.quadtree_bytes as f64 / (1 << 20) as f64
                 );
