@@ -120,11 +120,14 @@ impl Camera {
         self.viewport.y as f32 / (2.0 * (self.fov_y * 0.5).tan())
     }
 
-    /// Check the camera's numbers: finite position, 0 < fov < π, non-zero viewport,
-    /// 0 < near < far, all finite.
+    /// Check the camera's numbers: finite position, unit orientation, 0 < fov < π,
+    /// non-zero viewport, 0 < near < far, all finite.
     pub fn validate(&self) -> Result<(), CameraError> {
         if !self.position.is_finite() || !self.orientation.is_finite() {
             return Err(CameraError::NonFinite);
+        }
+        if (self.orientation.length() - 1.0).abs() > 1e-3 {
+            return Err(CameraError::Orientation);
         }
         if !(self.fov_y > 0.0 && self.fov_y < std::f32::consts::PI) {
             return Err(CameraError::FieldOfView(self.fov_y));
@@ -145,6 +148,9 @@ pub enum CameraError {
     /// Position or orientation has a NaN or infinite component.
     #[error("camera position or orientation is not finite")]
     NonFinite,
+    /// The orientation is not a unit quaternion.
+    #[error("camera orientation is not a unit quaternion")]
+    Orientation,
     /// Vertical field of view outside (0, π) radians.
     #[error("vertical field of view {0} rad is outside (0, pi)")]
     FieldOfView(f32),

@@ -99,7 +99,7 @@ fn terrains() -> Vec<Terrain> {
 fn ranges_cover_visible_cells_exactly_once() {
     let mut rng = SplitMix64::new(11);
     for t in terrains() {
-        for _ in 0..40 {
+        for _ in 0..150 {
             let cam = random_camera(&t, &mut rng);
             let settings = LodSettings {
                 view_distance: Some(rng.range_f32(20.0, 2000.0)),
@@ -153,7 +153,7 @@ fn ranges_levels_follow_distance() {
 fn sse_covers_respects_budget_and_neighbours() {
     let mut rng = SplitMix64::new(13);
     for t in terrains() {
-        for _ in 0..40 {
+        for _ in 0..150 {
             let cam = random_camera(&t, &mut rng);
             let budget = rng.range_u32(0, 300);
             let s = LodSettings::sse(rng.range_f32(0.2, 8.0), budget);
@@ -317,6 +317,9 @@ fn bad_cameras_and_settings_are_errors() {
     c.position.x = f64::NAN;
     assert!(t.select(&c, &LodSettings::default()).is_err());
     let mut c = Camera::default();
+    c.orientation = glam::Quat::from_xyzw(0.0, 0.0, 0.0, 0.0);
+    assert!(t.select(&c, &LodSettings::default()).is_err());
+    let mut c = Camera::default();
     c.viewport.x = 0;
     assert!(t.select(&c, &LodSettings::default()).is_err());
     let c = Camera {
@@ -350,6 +353,20 @@ fn bad_cameras_and_settings_are_errors() {
 }
 
 #[test]
+fn leaf_sizes_are_checked() {
+    let hf = terrane::heightfield::Heightfield::flat(10, 10, 0.0).unwrap();
+    for bad in [0, 1, 3, 12, 512] {
+        assert!(Terrain::new(hf.clone(), bad).is_err(), "leaf size {bad} accepted");
+    }
+    // 9 cells: leaf 2 needs nodes of 2, 4, 8, 16 cells; leaf 4: 4, 8, 16; leaf 256: one.
+    for (ok, levels) in [(2, 4), (4, 3), (256, 1)] {
+        let t = Terrain::new(hf.clone(), ok).unwrap();
+        assert_eq!(t.tree().levels(), levels);
+        t.tree().validate(t.heightfield()).unwrap();
+    }
+}
+
+#[test]
 fn camera_inside_node_forces_refinement() {
     // A camera in the middle of the terrain, just above the ground: SSE must refine the
     // nodes around it to leaves (their error is infinite in pixels).
@@ -377,7 +394,7 @@ fn random_cameras_exercise_the_selection() {
     let mut rng = SplitMix64::new(11);
     let (mut nonempty, mut multi_level, mut partial, mut culled) = (0, 0, 0, 0);
     for t in terrains() {
-        for _ in 0..40 {
+        for _ in 0..150 {
             let cam = random_camera(&t, &mut rng);
             let sel = t.select(&cam, &LodSettings::default()).unwrap();
             nonempty += (!sel.nodes.is_empty()) as u32;

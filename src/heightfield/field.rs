@@ -95,9 +95,10 @@ impl Heightfield {
         })
     }
 
-    /// A flat heightfield at `height` metres, spacing 1 m, origin zero.
+    /// A flat heightfield at `height` metres, spacing 1 m, origin zero. At most
+    /// [`super::DEFAULT_MAX_SAMPLES`] samples.
     pub fn flat(width: u32, depth: u32, height: f32) -> Result<Self, HeightfieldError> {
-        check_size(width as u64, depth as u64, u64::MAX)?;
+        check_size(width as u64, depth as u64, super::DEFAULT_MAX_SAMPLES)?;
         Self::new(
             width,
             depth,

@@ -75,6 +75,9 @@ pub enum QuadTreeError {
     /// `leaf_size` must be a power of two in 2..=256.
     #[error("leaf size {0} must be a power of two between 2 and 256")]
     LeafSize(u32),
+    /// More than 2²⁸ leaves along one axis (node ids pack indices in 28 bits).
+    #[error("heightfield needs {0} leaves along one axis, more than 2^28; use a larger leaf size")]
+    TooManyLeaves(u64),
     /// The heightfield needs more levels than [`MAX_LEVELS`].
     #[error("heightfield needs {0} quadtree levels, more than the maximum {MAX_LEVELS}; use a larger leaf size")]
     TooManyLevels(u32),
@@ -116,6 +119,10 @@ impl QuadTree {
         }
         if levels as usize > MAX_LEVELS {
             return Err(QuadTreeError::TooManyLevels(levels));
+        }
+        let leaves = span.div_ceil(leaf_size as u64);
+        if leaves > 1 << 28 {
+            return Err(QuadTreeError::TooManyLeaves(leaves));
         }
         let mut dims = Vec::new();
         let mut mm_offset = Vec::new();
