@@ -356,7 +356,10 @@ fn bad_cameras_and_settings_are_errors() {
 fn leaf_sizes_are_checked() {
     let hf = terrane::heightfield::Heightfield::flat(10, 10, 0.0).unwrap();
     for bad in [0, 1, 3, 12, 512] {
-        assert!(Terrain::new(hf.clone(), bad).is_err(), "leaf size {bad} accepted");
+        assert!(
+            Terrain::new(hf.clone(), bad).is_err(),
+            "leaf size {bad} accepted"
+        );
     }
     // 9 cells: leaf 2 needs nodes of 2, 4, 8, 16 cells; leaf 4: 4, 8, 16; leaf 256: one.
     for (ok, levels) in [(2, 4), (4, 3), (256, 1)] {

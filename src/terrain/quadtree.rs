@@ -252,8 +252,13 @@ impl QuadTree {
     }
     /// As [`QuadTree::node_aabb`], with the node's [`QuadTree::cell_rect`] given.
     #[inline]
-    pub(crate) fn aabb_of(&self, n: NodeId, (x0, z0, x1, z1): (u32, u32, u32, u32)) -> Aabb3 {
-        let [lo, hi] = self.min_max(n);
+    pub(crate) fn aabb_of(&self, n: NodeId, rect: (u32, u32, u32, u32)) -> Aabb3 {
+        self.aabb_at(self.node_index(n), rect)
+    }
+    /// Box of the node with dense index `idx` and cell rectangle `rect`.
+    #[inline]
+    pub(crate) fn aabb_at(&self, idx: usize, (x0, z0, x1, z1): (u32, u32, u32, u32)) -> Aabb3 {
+        let [lo, hi] = self.minmax[idx];
         let s = self.spacing;
         Aabb3 {
             min: Vec3::new(x0 as f32 * s, lo, z0 as f32 * s),

@@ -122,7 +122,7 @@ pub(crate) fn select_sse(ctx: &SelectCtx<'_>, s: &LodSettings, out: &mut LodSele
             sc: &mut sc,
             stats: &mut out.stats,
         };
-        let Some((mask, aabb)) = st.classify(root, ALL_PLANES) else {
+        let Some((mask, aabb, idx)) = st.classify(root, ALL_PLANES) else {
             break;
         };
         visible = true;
@@ -130,7 +130,7 @@ pub(crate) fn select_sse(ctx: &SelectCtx<'_>, s: &LodSettings, out: &mut LodSele
             st.stats.budget_hit = true;
             break;
         }
-        st.insert(root, mask, &aabb);
+        st.insert(root, idx, mask, &aabb);
         // Only nodes above the error bound are queued, so the loop ends when the queue
         // is empty or the budget stops a split.
         let mut hit = false;
@@ -179,16 +179,18 @@ fn emit(ctx: &SelectCtx<'_>, sc: &SseScratch, n: NodeId, out: &mut LodSelection)
 }
 
 impl Sse<'_, '_> {
-    /// Frustum-test a node; `None` when culled, else the planes it still crosses and
-    /// its box.
+    /// Frustum-test a node; `None` when culled, else the planes it still crosses, its
+    /// box and its dense index.
     #[inline]
-    fn classify(&mut self, n: NodeId, mask: PlaneMask) -> Option<(PlaneMask, Aabb3)> {
+    fn classify(&mut self, n: NodeId, mask: PlaneMask) -> Option<(PlaneMask, Aabb3, usize)> {
         let level = n.level as usize;
         self.stats.visited += 1;
         self.stats.visited_per_level[level] += 1;
-        let aabb = self.ctx.tree.node_aabb(n);
+        let tree = self.ctx.tree;
+        let idx = tree.node_index(n);
+        let aabb = tree.aabb_at(idx, tree.cell_rect(n));
         if mask == 0 {
-            return Some((0, aabb));
+            return Some((0, aabb, idx));
         }
         let (c, m) = self.ctx.frustum.classify_masked(&aabb, mask);
         if c == Containment::Outside {
@@ -196,14 +198,13 @@ impl Sse<'_, '_> {
             self.stats.culled_per_level[level] += 1;
             None
         } else {
-            Some((m, aabb))
+            Some((m, aabb, idx))
         }
     }
 
-    fn insert(&mut self, n: NodeId, mask: PlaneMask, aabb: &Aabb3) {
-        let tree = self.ctx.tree;
+    #[inline]
+    fn insert(&mut self, n: NodeId, idx: usize, mask: PlaneMask, aabb: &Aabb3) {
         let rho = self.ctx.pixel_error(n, aabb);
-        let idx = tree.node_index(n);
         self.sc.nodes[idx] = NodeState {
             rho,
             stamp: self.sc.generation,
@@ -227,16 +228,21 @@ impl Sse<'_, '_> {
             return false;
         }
         let tree = self.ctx.tree;
-        let parent = n.parent();
         if (n.level as u32) + 1 < tree.levels() {
+            // Of the four edge neighbours, two are siblings (same parent, never coarser);
+            // only the ones across the parent's edges can be one level coarser.
             let (dx, dz) = tree.level_dims(n.level as u32);
-            let neighbours = [
-                (n.x.wrapping_sub(1), n.z),
-                (n.x + 1, n.z),
-                (n.x, n.z.wrapping_sub(1)),
-                (n.x, n.z + 1),
-            ];
-            for (x, z) in neighbours {
+            let nx = if n.x & 1 == 0 {
+                n.x.wrapping_sub(1)
+            } else {
+                n.x + 1
+            };
+            let nz = if n.z & 1 == 0 {
+                n.z.wrapping_sub(1)
+            } else {
+                n.z + 1
+            };
+            for (x, z) in [(nx, n.z), (n.x, nz)] {
                 if x >= dx || z >= dz {
                     continue;
                 }
@@ -246,7 +252,7 @@ impl Sse<'_, '_> {
                     z,
                 }
                 .parent();
-                if p != parent && self.sc.in_cut(tree.node_index(p)) && !self.split(p) {
+                if self.sc.in_cut(tree.node_index(p)) && !self.split(p) {
                     return false;
                 }
             }
@@ -254,14 +260,19 @@ impl Sse<'_, '_> {
         let idx = tree.node_index(n);
         let mask = self.sc.nodes[idx].mask;
         let existing = self.ctx.existing_quadrants(n, tree.cell_rect(n));
-        let mut visible = [(NodeId::from_key(0), 0u8, Aabb3::new(Vec3::ZERO, Vec3::ZERO)); 4];
+        let mut visible = [(
+            NodeId::from_key(0),
+            0u8,
+            Aabb3::new(Vec3::ZERO, Vec3::ZERO),
+            0usize,
+        ); 4];
         let mut count = 0usize;
         let mut vis = 0u8;
         for q in 0..4u8 {
             if existing & (1 << q) != 0 {
                 let c = n.child(q);
-                if let Some((m, aabb)) = self.classify(c, mask) {
-                    visible[count] = (c, m, aabb);
+                if let Some((m, aabb, ci)) = self.classify(c, mask) {
+                    visible[count] = (c, m, aabb, ci);
                     count += 1;
                     vis |= 1 << q;
                 }
@@ -272,8 +283,8 @@ impl Sse<'_, '_> {
         }
         self.sc.count -= 1;
         self.sc.nodes[idx].state = SPLIT | vis << 4;
-        for (c, m, aabb) in &visible[..count] {
-            self.insert(*c, *m, aabb);
+        for (c, m, aabb, ci) in &visible[..count] {
+            self.insert(*c, *ci, *m, aabb);
         }
         true
     }
