@@ -263,7 +263,12 @@ fn selection_is_deterministic() {
     assert_eq!(a.heightfield(), b.heightfield());
     for _ in 0..20 {
         let cam = random_camera(&a, &mut rng);
-        for s in [LodSettings::default(), LodSettings::sse(1.0, 500)] {
+        // Budgets that bind and that do not, interleaved through one reused output.
+        for s in [
+            LodSettings::default(),
+            LodSettings::sse(1.0, 500),
+            LodSettings::sse(0.5, 40),
+        ] {
             let x = a.select(&cam, &s).unwrap();
             let y = b.select(&cam, &s).unwrap();
             assert_eq!(x, y);

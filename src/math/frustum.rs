@@ -84,11 +84,10 @@ impl Frustum {
     /// `n·c + d - |n|·e ≥ 0`, with `tol = 1e-5 · (|d| + max|box coordinate|) + 1e-6`
     /// metres, which covers the f32 rounding of the test: a box touching the frustum is
     /// never reported outside.
-    #[inline]
+    #[inline(always)]
     pub fn classify_masked(&self, aabb: &Aabb3, mask: PlaneMask) -> (Containment, PlaneMask) {
         let c = (aabb.min + aabb.max) * 0.5;
         let e = (aabb.max - aabb.min) * 0.5;
-        let scale = aabb.min.abs().max(aabb.max.abs()).max_element();
         let mut out_mask = 0;
         for (i, plane) in self.planes.iter().enumerate() {
             let bit = 1u8 << i;
@@ -97,8 +96,11 @@ impl Frustum {
             }
             let dist = plane.normal.dot(c) + plane.d;
             let r = plane.normal.abs().dot(e);
-            if dist + r < -(1e-5 * (plane.d.abs() + scale) + 1e-6) {
-                return (Containment::Outside, 0);
+            if dist + r < 0.0 {
+                let scale = aabb.min.abs().max(aabb.max.abs()).max_element();
+                if dist + r < -(1e-5 * (plane.d.abs() + scale) + 1e-6) {
+                    return (Containment::Outside, 0);
+                }
             }
             if dist - r < 0.0 {
                 out_mask |= bit;
@@ -112,6 +114,7 @@ impl Frustum {
     }
 
     /// Classify `aabb` against all six planes.
+    #[inline(always)]
     pub fn classify(&self, aabb: &Aabb3) -> Containment {
         self.classify_masked(aabb, ALL_PLANES).0
     }

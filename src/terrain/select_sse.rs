@@ -15,8 +15,8 @@
 //! is the least set of splits closed under "split every node over the error bound" and
 //! "split a coarser neighbour before its neighbour", which is unique. So a first pass
 //! refines in stack order (O(1) per node); only when that pass runs into the budget is
-//! the selection redone in largest-error-first order with a binary heap (and the next
-//! selection starts with the heap, as budget-limited frames tend to follow each other).
+//! the selection redone in largest-error-first order with a binary heap. Both passes
+//! are deterministic functions of the inputs (no state carries over between frames).
 
 use super::context::SelectCtx;
 use super::quadtree::{NodeId, QuadTree};
@@ -51,9 +51,6 @@ pub(crate) struct SseScratch {
     /// Stack pass: node keys.
     stack: Vec<u64>,
     use_heap: bool,
-    /// The previous selection hit the budget: start with the heap pass (the result is
-    /// the same either way, this only saves the stack pass).
-    last_hit: bool,
     count: usize,
 }
 
@@ -111,8 +108,7 @@ pub(crate) fn select_sse(ctx: &SelectCtx<'_>, s: &LodSettings, out: &mut LodSele
     let initial = out.stats;
     let root = tree.root();
     let mut visible = false;
-    let first_pass_heap = sc.last_hit;
-    for use_heap in [first_pass_heap, true] {
+    for use_heap in [false, true] {
         out.stats = initial;
         sc.begin(tree, use_heap);
         let mut st = Sse {
@@ -151,7 +147,6 @@ pub(crate) fn select_sse(ctx: &SelectCtx<'_>, s: &LodSettings, out: &mut LodSele
             break;
         }
     }
-    sc.last_hit = out.stats.budget_hit;
     if visible && s.node_budget > 0 {
         out.nodes.reserve(sc.count);
         emit(ctx, &sc, root, out);
