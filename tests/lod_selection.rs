@@ -321,8 +321,10 @@ fn bad_cameras_and_settings_are_errors() {
     let mut c = Camera::default();
     c.position.x = f64::NAN;
     assert!(t.select(&c, &LodSettings::default()).is_err());
-    let mut c = Camera::default();
-    c.orientation = glam::Quat::from_xyzw(0.0, 0.0, 0.0, 0.0);
+    let c = Camera {
+        orientation: glam::Quat::from_xyzw(0.0, 0.0, 0.0, 0.0),
+        ..Camera::default()
+    };
     assert!(t.select(&c, &LodSettings::default()).is_err());
     let mut c = Camera::default();
     c.viewport.x = 0;
