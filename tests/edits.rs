@@ -28,10 +28,12 @@ fn assert_same_as_rebuild(t: &Terrain) {
 #[test]
 fn brushes_update_like_a_rebuild() {
     let mut rng = SplitMix64::new(5);
-    for (w, d, leaf) in [(97, 61, 8), (130, 129, 16), (33, 200, 4)] {
+    // Small brushes inside big coarse cells exercise the changed-samples-only path,
+    // lowering brushes on the maximum the whole-node rescan.
+    for (w, d, leaf) in [(97, 61, 8), (130, 129, 16), (33, 200, 4), (150, 90, 2)] {
         let mut t = terrain(w, d, rng.next_u64(), leaf);
         let (ex, ez) = t.heightfield().extent();
-        for i in 0..60 {
+        for i in 0..150 {
             let kind = match i % 5 {
                 0 => BrushKind::Raise,
                 1 => BrushKind::Lower,
@@ -47,7 +49,11 @@ fn brushes_update_like_a_rebuild() {
                     rng.range_f64(-20.0, ex as f64 + 20.0),
                     rng.range_f64(-20.0, ez as f64 + 20.0),
                 ),
-                radius: rng.range_f32(0.5, 40.0),
+                radius: if i % 3 == 0 {
+                    rng.range_f32(0.5, 4.0)
+                } else {
+                    rng.range_f32(0.5, 40.0)
+                },
                 strength: rng.range_f32(0.0, 30.0),
             };
             let before = t.heightfield().clone();

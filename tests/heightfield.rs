@@ -397,3 +397,34 @@ fn bundled_asset_loads_and_builds() {
     let t = terrane::terrain::Terrain::new(hf, 16).unwrap();
     t.tree().validate(t.heightfield()).unwrap();
 }
+
+#[test]
+fn random_corruption_never_panics() {
+    // Flip random bytes of a valid PNG (and of RAW inputs) many times: every result is
+    // Ok or Err, never a panic, and a successful decode has the header's size.
+    let good = png_bytes(40, 30, |x, z| image::Luma([(x * 1500 + z * 3) as u16]));
+    let mut rng = terrane::rng::SplitMix64::new(99);
+    let opts = ImportOptions::default();
+    for _ in 0..400 {
+        let mut b = good.clone();
+        for _ in 0..rng.range_u32(1, 8) {
+            let i = rng.range_u32(0, b.len() as u32 - 1) as usize;
+            b[i] = rng.next_u64() as u8;
+        }
+        let cut = rng.range_u32(0, b.len() as u32) as usize;
+        for bytes in [&b[..], &b[..cut]] {
+            if let Ok((hf, _)) = Heightfield::from_png_bytes(bytes, &opts) {
+                assert!(hf.width() >= 2 && hf.depth() >= 2);
+                assert!(hf.heights().iter().all(|h| h.is_finite()));
+            }
+        }
+        let raw: Vec<u8> = (0..rng.range_u32(0, 64))
+            .map(|_| rng.next_u64() as u8)
+            .collect();
+        let (w, d) = (rng.range_u32(0, 6), rng.range_u32(0, 6));
+        if let Ok(hf) = Heightfield::from_raw_f32_bytes(&raw, w, d, &opts) {
+            assert!(hf.heights().iter().all(|h| h.is_finite()));
+        }
+        let _ = Heightfield::from_raw_u16_bytes(&raw, w, d, &opts);
+    }
+}

@@ -5,7 +5,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use glam::{DVec3, UVec2};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use terrane::bench::{flyover_path, run_lod_bench, LodBenchConfig};
+use terrane::bench::{flyover_path, run_edit_bench, run_lod_bench, LodBenchConfig};
 use terrane::debug::{draw_lod_map, MapOptions};
 use terrane::heightfield::{GenerateParams, Heightfield, ImportOptions};
 use terrane::terrain::{LodMode, LodSettings, Terrain};
@@ -37,6 +37,23 @@ enum Cmd {
 enum BenchCmd {
     /// LOD selection and culling along a deterministic flyover, vs a brute-force baseline.
     Lod(LodArgs),
+    /// Brush edits with their quadtree update, at seeded random positions.
+    Edit(EditArgs),
+}
+
+#[derive(Args)]
+struct EditArgs {
+    #[command(flatten)]
+    terrain: TerrainArgs,
+    /// Brush radius, metres.
+    #[arg(long, default_value_t = 20.0)]
+    radius: f32,
+    /// Number of brushes.
+    #[arg(long, default_value_t = 500)]
+    count: usize,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -298,6 +315,23 @@ fn run(cli: Cli) -> Res<()> {
                         c.pixel_error_median
                     );
                 }
+            }
+            Ok(())
+        }
+        Cmd::Bench(BenchCmd::Edit(a)) => {
+            if a.count == 0 {
+                return Err("--count must be at least 1".into());
+            }
+            let (hf, _) = load(&a.terrain)?;
+            let mut terrain = Terrain::new(hf, a.terrain.leaf_size)?;
+            let r = run_edit_bench(&mut terrain, a.radius, a.count, a.terrain.seed)?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                println!(
+                    "{}x{}: {} brushes of {} m with quadtree update: median {:.1} us, p99 {:.1} us, max {:.1} us",
+                    r.heightfield[0], r.heightfield[1], r.edits, r.radius, r.edit_us.median, r.edit_us.p99, r.edit_us.max
+                );
             }
             Ok(())
         }

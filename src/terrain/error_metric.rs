@@ -57,6 +57,17 @@ pub(crate) fn for_each_coarse_cell(
 /// Largest vertical distance (metres) between the samples of the closed cell
 /// `[xa, xb] × [za, zb]` and the two triangles through its corners.
 pub(crate) fn cell_error(hf: &Heightfield, xa: u32, za: u32, xb: u32, zb: u32) -> f32 {
+    cell_error_in(hf, (xa, za, xb, zb), (xa, za, xb, zb))
+}
+
+/// As [`cell_error`], over the samples of `sub` only (a sub-rectangle of the cell).
+/// The per-sample arithmetic is the same as for the whole cell, so the values agree
+/// bit for bit with a full scan.
+pub(crate) fn cell_error_in(
+    hf: &Heightfield,
+    (xa, za, xb, zb): (u32, u32, u32, u32),
+    (sx0, sz0, sx1, sz1): (u32, u32, u32, u32),
+) -> f32 {
     let h00 = hf.get(xa, za);
     let h10 = hf.get(xb, za);
     let h01 = hf.get(xa, zb);
@@ -64,11 +75,11 @@ pub(crate) fn cell_error(hf: &Heightfield, xa: u32, za: u32, xb: u32, zb: u32) -
     let inv_w = 1.0 / (xb - xa) as f32;
     let inv_d = 1.0 / (zb - za) as f32;
     let mut err = 0f32;
-    for z in za..=zb {
+    for z in sz0..=sz1 {
         let v = (z - za) as f32 * inv_d;
-        let row = &hf.row(z)[xa as usize..=xb as usize];
-        for (dx, &h) in row.iter().enumerate() {
-            let u = dx as f32 * inv_w;
+        let row = &hf.row(z)[sx0 as usize..=sx1 as usize];
+        for (i, &h) in row.iter().enumerate() {
+            let u = (sx0 - xa + i as u32) as f32 * inv_w;
             let p = if u >= v {
                 h00 + (h10 - h00) * u + (h11 - h10) * v
             } else {

@@ -15,7 +15,7 @@
 //!
 //! For 16385² samples and 32-cell leaves that is 349 525 nodes and 3.2 MiB.
 
-use super::error_metric::{cell_error, for_each_coarse_cell};
+use super::error_metric::{cell_error, cell_error_in, for_each_coarse_cell};
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::math::Aabb3;
 use glam::Vec3;
@@ -287,8 +287,8 @@ impl QuadTree {
     /// Recompute min/max and error of every node whose samples intersect `r` (after the
     /// heights in `r` changed). Work is proportional to the touched nodes: leaves and
     /// min/max are recomputed directly; a node's error rescans only the coarse cells
-    /// that touch `r`, unless the cell that held its maximum changed, in which case the
-    /// node is rescanned.
+    /// that touch `r`, unless the cell that held its maximum changed and is now below
+    /// the old maximum, in which case the node is rescanned.
     pub fn update_region(&mut self, hf: &Heightfield, r: SampleRect) {
         let full = r == hf.full_rect();
         // Leaves: min/max from samples.
@@ -396,14 +396,18 @@ impl QuadTree {
                         };
                         let idx = off + (j * d.0 + i) as usize;
                         let old_cell = self.error_cell[idx];
+                        let old = self.error[idx];
                         let (e, c) = self.scan_node(hf, n, Some(r));
-                        let (e, c) = if self.cell_touches(n, old_cell, r) {
-                            // The old maximum may have shrunk: rescan the whole node.
-                            self.scan_node(hf, n, None)
-                        } else if e > self.error[idx] {
+                        // Untouched cells and unchanged samples keep their deviations, all
+                        // ≤ `old`; `e` covers every changed deviation. If the cell that held
+                        // `old` was touched and `e < old`, the new maximum is unknown:
+                        // rescan the node.
+                        let (e, c) = if e >= old {
                             (e, c)
+                        } else if self.cell_touches(n, old_cell, r) {
+                            self.scan_node(hf, n, None)
                         } else {
-                            (self.error[idx], old_cell)
+                            (old, old_cell)
                         };
                         self.error[idx] = e;
                         self.error_cell[idx] = c;
@@ -426,13 +430,29 @@ impl QuadTree {
         xa <= r.x1 && xb >= r.x0 && za <= r.z1 && zb >= r.z0
     }
 
-    /// Max error over the node's coarse cells (only those touching `only` if given), and
-    /// the index of the cell that attains it.
+    /// Max error over the node's coarse cells, and the index of the cell that attains it.
+    ///
+    /// With `only = Some(r)` (after the samples in `r` changed), just the cells touching
+    /// `r`; a cell whose corners are all outside `r` keeps its triangles, so only its
+    /// samples inside `r` are rescanned. The result is then the maximum over the changed
+    /// samples' deviations in such cells and over all samples of the other touched cells;
+    /// [`QuadTree::update_errors`] combines it with the node's old error.
     fn scan_node(&self, hf: &Heightfield, n: NodeId, only: Option<SampleRect>) -> (f32, u16) {
         let rect = self.cell_rect(n);
         let mut best = (0f32, 0u16);
         for_each_coarse_cell(rect, n.level as u32, only, |ci, cj, xa, za, xb, zb| {
-            let e = cell_error(hf, xa, za, xb, zb);
+            let e = match only {
+                Some(r) => {
+                    let inside = |x: u32, z: u32| x >= r.x0 && x <= r.x1 && z >= r.z0 && z <= r.z1;
+                    if inside(xa, za) || inside(xb, za) || inside(xa, zb) || inside(xb, zb) {
+                        cell_error(hf, xa, za, xb, zb)
+                    } else {
+                        let sub = (xa.max(r.x0), za.max(r.z0), xb.min(r.x1), zb.min(r.z1));
+                        cell_error_in(hf, (xa, za, xb, zb), sub)
+                    }
+                }
+                None => cell_error(hf, xa, za, xb, zb),
+            };
             if e > best.0 {
                 best = (e, (cj * self.leaf_size + ci) as u16);
             }
