@@ -19,7 +19,7 @@ use terrane::Camera;
 )]
 struct Cli {
     #[command(subcommand)]
-    cmd: Cmd,
+    cmd: Option<Cmd>,
 }
 
 #[derive(Subcommand)]
@@ -261,7 +261,13 @@ fn settings(v: &ViewArgs) -> LodSettings {
 }
 
 fn run(cli: Cli) -> Res<()> {
-    match cli.cmd {
+    let Some(cmd) = cli.cmd else {
+        use clap::CommandFactory;
+        Cli::command().print_help()?;
+        println!("\nThe interactive viewer is not built yet (it arrives with the renderer); try `terrane bench lod`.");
+        return Ok(());
+    };
+    match cmd {
         Cmd::Bench(BenchCmd::Lod(a)) => {
             if a.view.frames == 0 {
                 return Err("--frames must be at least 1".into());
