@@ -9,9 +9,7 @@ use std::hint::black_box;
 use terrane::bench::flyover_path;
 use terrane::heightfield::{GenerateParams, Heightfield};
 use terrane::math::{Containment, Frustum};
-use terrane::terrain::{
-    brute_force_leaf_lod, LodRanges, LodSelection, LodSettings, NodeId, Terrain,
-};
+use terrane::terrain::{brute_force_leaf_lod, LodRanges, LodSelection, LodSettings, Terrain};
 
 fn setup() -> (Terrain, Vec<terrane::Camera>) {
     let hf = Heightfield::generate(&GenerateParams::new(4097, 4097, 1)).unwrap();
@@ -51,11 +49,7 @@ fn selection(c: &mut Criterion) {
 fn culling(c: &mut Criterion) {
     let (t, cams) = setup();
     let tree = t.tree();
-    let (nx, nz) = tree.level_dims(0);
-    let boxes: Vec<_> = (0..nz)
-        .flat_map(|z| (0..nx).map(move |x| NodeId { level: 0, x, z }))
-        .map(|n| tree.node_aabb(n))
-        .collect();
+    let boxes: Vec<_> = tree.level_nodes(0).map(|n| tree.node_aabb(n)).collect();
     let origin = t.heightfield().origin();
     let frusta: Vec<Frustum> = cams
         .iter()

@@ -4,24 +4,14 @@ mod common;
 use common::*;
 use glam::DVec2;
 use terrane::rng::SplitMix64;
-use terrane::terrain::{Brush, BrushKind, NodeId, QuadTree, Terrain};
+use terrane::terrain::{Brush, BrushKind, QuadTree, Terrain};
 
 fn assert_same_as_rebuild(t: &Terrain) {
     let fresh = QuadTree::build(t.heightfield(), t.tree().leaf_size()).unwrap();
     let tree = t.tree();
-    for k in 0..tree.levels() {
-        let (nx, nz) = tree.level_dims(k);
-        for z in 0..nz {
-            for x in 0..nx {
-                let id = NodeId {
-                    level: k as u8,
-                    x,
-                    z,
-                };
-                assert_eq!(tree.min_max(id), fresh.min_max(id), "{id:?} min/max");
-                assert_eq!(tree.error(id), fresh.error(id), "{id:?} error");
-            }
-        }
+    for id in tree.nodes() {
+        assert_eq!(tree.min_max(id), fresh.min_max(id), "{id:?} min/max");
+        assert_eq!(tree.error(id), fresh.error(id), "{id:?} error");
     }
 }
 

@@ -5,7 +5,7 @@ mod common;
 use common::*;
 use glam::DVec3;
 use terrane::rng::SplitMix64;
-use terrane::terrain::{LodMode, LodSelection, LodSettings, NodeId, Terrain};
+use terrane::terrain::{LodMode, LodSelection, LodSettings, Terrain};
 use terrane::Camera;
 
 /// Cells that must be drawn: their box is not fully outside a frustum plane and, in
@@ -233,23 +233,13 @@ fn sse_unlimited_budget_meets_error_bound_by_brute_force() {
 fn geometric_error_matches_brute_force() {
     for t in terrains() {
         let tree = t.tree();
-        for k in 0..tree.levels() {
-            let (nx, nz) = tree.level_dims(k);
-            for z in 0..nz {
-                for x in 0..nx {
-                    let id = NodeId {
-                        level: k as u8,
-                        x,
-                        z,
-                    };
-                    let e = tree.error(id) as f64;
-                    let b = brute_error(&t, id);
-                    assert!(
-                        (e - b).abs() <= 1e-3 * (1.0 + b),
-                        "{id:?}: {e} vs brute {b}"
-                    );
-                }
-            }
+        for id in tree.nodes() {
+            let e = tree.error(id) as f64;
+            let b = brute_error(&t, id);
+            assert!(
+                (e - b).abs() <= 1e-3 * (1.0 + b),
+                "{id:?}: {e} vs brute {b}"
+            );
         }
         tree.validate(t.heightfield()).unwrap();
     }

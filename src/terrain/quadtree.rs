@@ -196,6 +196,21 @@ impl QuadTree {
     pub fn memory_bytes(&self) -> usize {
         self.minmax.len() * 8 + self.error.len() * 4 + self.error_cell.len() * 2
     }
+    /// Every node of `level`, row by row (z outer, x inner).
+    pub fn level_nodes(&self, level: u32) -> impl Iterator<Item = NodeId> + '_ {
+        let (nx, nz) = self.dims[level as usize];
+        (0..nz).flat_map(move |z| {
+            (0..nx).map(move |x| NodeId {
+                level: level as u8,
+                x,
+                z,
+            })
+        })
+    }
+    /// Every node of the tree, leaves first, each level row by row.
+    pub fn nodes(&self) -> impl Iterator<Item = NodeId> + '_ {
+        (0..self.levels).flat_map(move |k| self.level_nodes(k))
+    }
     /// Whether `n` is a node of this tree.
     #[inline]
     pub fn exists(&self, n: NodeId) -> bool {
@@ -467,40 +482,30 @@ impl QuadTree {
         if (hf.width() - 1, hf.depth() - 1) != self.cells {
             return Err("heightfield size changed".into());
         }
-        for k in 0..self.levels {
-            let d = self.dims[k as usize];
-            for j in 0..d.1 {
-                for i in 0..d.0 {
-                    let n = NodeId {
-                        level: k as u8,
-                        x: i,
-                        z: j,
-                    };
-                    let (x0, z0, x1, z1) = self.cell_rect(n);
-                    if x0 >= x1 || z0 >= z1 {
-                        return Err(format!("{n:?} is empty"));
-                    }
-                    let mut lo = f32::INFINITY;
-                    let mut hi = f32::NEG_INFINITY;
-                    for z in z0..=z1 {
-                        for x in x0..=x1 {
-                            lo = lo.min(hf.get(x, z));
-                            hi = hi.max(hf.get(x, z));
-                        }
-                    }
-                    if self.min_max(n) != [lo, hi] {
-                        return Err(format!(
-                            "{n:?} min/max {:?} != samples {:?}",
-                            self.min_max(n),
-                            [lo, hi]
-                        ));
-                    }
-                    if k >= 1 {
-                        let (e, _) = self.scan_node(hf, n, None);
-                        if e != self.error(n) {
-                            return Err(format!("{n:?} error {} != rescan {e}", self.error(n)));
-                        }
-                    }
+        for n in self.nodes() {
+            let (x0, z0, x1, z1) = self.cell_rect(n);
+            if x0 >= x1 || z0 >= z1 {
+                return Err(format!("{n:?} is empty"));
+            }
+            let mut lo = f32::INFINITY;
+            let mut hi = f32::NEG_INFINITY;
+            for z in z0..=z1 {
+                for x in x0..=x1 {
+                    lo = lo.min(hf.get(x, z));
+                    hi = hi.max(hf.get(x, z));
+                }
+            }
+            if self.min_max(n) != [lo, hi] {
+                return Err(format!(
+                    "{n:?} min/max {:?} != samples {:?}",
+                    self.min_max(n),
+                    [lo, hi]
+                ));
+            }
+            if n.level >= 1 {
+                let (e, _) = self.scan_node(hf, n, None);
+                if e != self.error(n) {
+                    return Err(format!("{n:?} error {} != rescan {e}", self.error(n)));
                 }
             }
         }
