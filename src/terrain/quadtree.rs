@@ -23,6 +23,15 @@ use glam::Vec3;
 /// Most levels a tree may have.
 pub const MAX_LEVELS: usize = 24;
 
+/// Per-level tables have this many slots (a power of two ≥ [`MAX_LEVELS`]) so that a
+/// level index masked with `LEVEL_SLOTS - 1` needs no bounds check on the hot paths.
+const LEVEL_SLOTS: usize = 32;
+
+#[inline(always)]
+fn slot(level: u32) -> usize {
+    level as usize & (LEVEL_SLOTS - 1)
+}
+
 /// Identifies one node: its level and its index within the level.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct NodeId {
@@ -92,11 +101,11 @@ pub struct QuadTree {
     cells: (u32, u32),
     spacing: f32,
     /// Nodes along X / Z per level.
-    dims: Vec<(u32, u32)>,
+    dims: [(u32, u32); LEVEL_SLOTS],
     /// Start of each level in `minmax`.
-    mm_offset: Vec<usize>,
+    mm_offset: [usize; LEVEL_SLOTS],
     /// Start of each level (≥ 1) in `error`; index 0 unused.
-    err_offset: Vec<usize>,
+    err_offset: [usize; LEVEL_SLOTS],
     minmax: Vec<[f32; 2]>,
     error: Vec<f32>,
     error_cell: Vec<u16>,
@@ -124,9 +133,9 @@ impl QuadTree {
         if leaves > 1 << 28 {
             return Err(QuadTreeError::TooManyLeaves(leaves));
         }
-        let mut dims = Vec::new();
-        let mut mm_offset = Vec::new();
-        let mut err_offset = vec![0];
+        let mut dims = [(0, 0); LEVEL_SLOTS];
+        let mut mm_offset = [0; LEVEL_SLOTS];
+        let mut err_offset = [0; LEVEL_SLOTS];
         let (mut mm_total, mut err_total) = (0usize, 0usize);
         for k in 0..levels {
             let s = (leaf_size as u64) << k;
@@ -134,11 +143,11 @@ impl QuadTree {
                 (cells.0 as u64).div_ceil(s) as u32,
                 (cells.1 as u64).div_ceil(s) as u32,
             );
-            dims.push(d);
-            mm_offset.push(mm_total);
+            dims[k as usize] = d;
+            mm_offset[k as usize] = mm_total;
             mm_total += d.0 as usize * d.1 as usize;
             if k >= 1 {
-                err_offset.push(err_total);
+                err_offset[k as usize] = err_total;
                 err_total += d.0 as usize * d.1 as usize;
             }
         }
@@ -177,7 +186,7 @@ impl QuadTree {
     }
     /// Nodes along X and Z at `level`.
     pub fn level_dims(&self, level: u32) -> (u32, u32) {
-        self.dims[level as usize]
+        self.dims[slot(level)]
     }
     /// Total number of nodes over all levels.
     pub fn node_count(&self) -> usize {
@@ -198,7 +207,7 @@ impl QuadTree {
     }
     /// Every node of `level`, row by row (z outer, x inner).
     pub fn level_nodes(&self, level: u32) -> impl Iterator<Item = NodeId> + '_ {
-        let (nx, nz) = self.dims[level as usize];
+        let (nx, nz) = self.dims[slot(level)];
         (0..nz).flat_map(move |z| {
             (0..nx).map(move |x| NodeId {
                 level: level as u8,
@@ -215,7 +224,7 @@ impl QuadTree {
     #[inline]
     pub fn exists(&self, n: NodeId) -> bool {
         (n.level as u32) < self.levels && {
-            let d = self.dims[n.level as usize];
+            let d = self.dims[slot(n.level as u32)];
             n.x < d.0 && n.z < d.1
         }
     }
@@ -240,8 +249,8 @@ impl QuadTree {
     /// Dense index of a node over all levels, `0..node_count()`.
     #[inline]
     pub fn node_index(&self, n: NodeId) -> usize {
-        let d = self.dims[n.level as usize];
-        self.mm_offset[n.level as usize] + (n.z * d.0 + n.x) as usize
+        let d = self.dims[slot(n.level as u32)];
+        self.mm_offset[slot(n.level as u32)] + (n.z * d.0 + n.x) as usize
     }
     /// `[min, max]` height of a node's samples, metres.
     #[inline]
@@ -257,8 +266,8 @@ impl QuadTree {
         if n.level == 0 {
             return 0.0;
         }
-        let d = self.dims[n.level as usize];
-        self.error[self.err_offset[n.level as usize] + (n.z * d.0 + n.x) as usize]
+        let d = self.dims[slot(n.level as u32)];
+        self.error[self.err_offset[slot(n.level as u32)] + (n.z * d.0 + n.x) as usize]
     }
     /// Terrain-local bounding box of a node (metres, relative to the heightfield origin).
     #[inline]
@@ -289,7 +298,7 @@ impl QuadTree {
     /// Range of node indices at `level` whose closed sample range touches `r`.
     fn touched(&self, level: u32, r: SampleRect) -> (u32, u32, u32, u32) {
         let s = self.node_cells(level);
-        let d = self.dims[level as usize];
+        let d = self.dims[slot(level)];
         let lo = |v: u32| if v == 0 { 0 } else { (v - 1) / s };
         (
             lo(r.x0),
