@@ -29,15 +29,24 @@ impl Aabb3 {
     }
 
     /// Euclidean distance from `p` to the closest point of the box; 0 when `p` is inside.
+    #[inline]
     pub fn distance_to_point(&self, p: Vec3) -> f32 {
-        let d = (self.min - p).max(p - self.max).max(Vec3::ZERO);
-        d.length()
+        self.distance_squared_to_point(p).sqrt()
+    }
+
+    /// Squared distance from `p` to the closest point of the box.
+    #[inline]
+    pub fn distance_squared_to_point(&self, p: Vec3) -> f32 {
+        (self.min - p)
+            .max(p - self.max)
+            .max(Vec3::ZERO)
+            .length_squared()
     }
 
     /// Whether the box intersects the closed ball of `radius` around `center`.
+    #[inline]
     pub fn intersects_sphere(&self, center: Vec3, radius: f32) -> bool {
-        let d = (self.min - center).max(center - self.max).max(Vec3::ZERO);
-        d.length_squared() <= radius * radius
+        self.distance_squared_to_point(center) <= radius * radius
     }
 
     /// Whether `p` lies in the closed box.

@@ -51,11 +51,17 @@ impl<'a> SelectCtx<'a> {
     /// with non-zero error.
     #[inline]
     pub fn pixel_error(&self, n: NodeId, aabb: &Aabb3) -> f32 {
+        self.pixel_error_at(n, aabb.distance_squared_to_point(self.cam))
+    }
+
+    /// As [`SelectCtx::pixel_error`], from the squared camera–box distance.
+    #[inline]
+    pub fn pixel_error_at(&self, n: NodeId, dist_sq: f32) -> f32 {
         let e = self.tree.error(n);
         if e == 0.0 {
             return 0.0;
         }
-        let d = aabb.distance_to_point(self.cam);
+        let d = dist_sq.sqrt();
         if d <= 0.0 {
             f32::INFINITY
         } else {

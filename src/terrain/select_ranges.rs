@@ -42,6 +42,8 @@ impl LodRanges {
 struct Ranges<'a, 'b> {
     ctx: &'a SelectCtx<'b>,
     r: LodRanges,
+    /// `range[k]²`, compared with squared box distances.
+    range_sq: [f32; MAX_LEVELS],
     out: &'a mut LodSelection,
 }
 
@@ -72,7 +74,13 @@ pub(crate) fn select_ranges(
             out.stats.view_distance_too_small = true;
         }
     }
-    let mut st = Ranges { ctx, r, out };
+    let range_sq = r.range.map(|v| v * v);
+    let mut st = Ranges {
+        ctx,
+        r,
+        range_sq,
+        out,
+    };
     st.visit(tree.root(), ALL_PLANES);
 }
 
@@ -95,11 +103,12 @@ impl Ranges<'_, '_> {
             }
             child_mask = m;
         }
-        if !aabb.intersects_sphere(ctx.cam, self.r.range[level]) {
+        let dist_sq = aabb.distance_squared_to_point(ctx.cam);
+        if dist_sq > self.range_sq[level] {
             return Outcome::OutOfRange;
         }
         let existing = ctx.existing_quadrants(n, rect);
-        let draw = if level == 0 || !aabb.intersects_sphere(ctx.cam, self.r.range[level - 1]) {
+        let draw = if level == 0 || dist_sq > self.range_sq[level - 1] {
             existing
         } else {
             let mut draw = 0u8;
@@ -113,7 +122,7 @@ impl Ranges<'_, '_> {
             draw
         };
         if draw != 0 {
-            let rho = ctx.pixel_error(n, &aabb);
+            let rho = ctx.pixel_error_at(n, dist_sq);
             ctx.push_node(n, rect, &aabb, draw, self.r.morph[level], rho, self.out);
         }
         Outcome::Handled
