@@ -317,7 +317,6 @@ impl QuadTree {
         let full = r == hf.full_rect();
         // Leaves: min/max from samples.
         let (i0, j0, i1, j1) = self.touched(0, r);
-        let d0 = self.dims[0];
         let mut ext = self.level_max_extent[0];
         for j in j0..=j1 {
             for i in i0..=i1 {
@@ -335,14 +334,14 @@ impl QuadTree {
                         hi = hi.max(h);
                     }
                 }
-                self.minmax[(j * d0.0 + i) as usize] = [lo, hi];
+                let idx = self.node_index(n);
+                self.minmax[idx] = [lo, hi];
                 ext = ext.max(hi - lo);
             }
         }
         self.level_max_extent[0] = ext;
         for k in 1..self.levels {
             let (i0, j0, i1, j1) = self.touched(k, r);
-            let d = self.dims[k as usize];
             let mut ext = self.level_max_extent[k as usize];
             for j in j0..=j1 {
                 for i in i0..=i1 {
@@ -361,7 +360,8 @@ impl QuadTree {
                             hi = hi.max(b);
                         }
                     }
-                    self.minmax[self.mm_offset[k as usize] + (j * d.0 + i) as usize] = [lo, hi];
+                    let idx = self.node_index(n);
+                    self.minmax[idx] = [lo, hi];
                     ext = ext.max(hi - lo);
                 }
             }
