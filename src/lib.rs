@@ -27,6 +27,7 @@ pub mod debug;
 pub mod heightfield;
 pub mod math;
 pub mod rng;
+pub mod spatial;
 pub mod terrain;
 
 pub use camera::{Camera, CameraError};

@@ -1,0 +1,243 @@
+//! Binned SAH builder (Wald 2007), iterative, emitting nodes in depth-first order.
+
+use super::node::{Blas, BvhNode};
+use glam::Vec3;
+
+/// Builder knobs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BuildParams {
+    /// SAH bins per axis (2..=64, default 16).
+    pub bins: u32,
+    /// Largest number of triangles in a leaf (1..=255, default 4).
+    pub max_leaf: u32,
+    /// Cost of visiting an inner node relative to one triangle test (default 1).
+    pub traversal_cost: f32,
+    /// Cost of one triangle test (default 1).
+    pub intersect_cost: f32,
+}
+
+impl Default for BuildParams {
+    fn default() -> Self {
+        Self {
+            bins: 16,
+            max_leaf: 4,
+            traversal_cost: 1.0,
+            intersect_cost: 1.0,
+        }
+    }
+}
+
+/// Why a BVH could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BvhError {
+    /// More triangles than the node encoding holds (2²⁴).
+    #[error("{0} triangles is more than the 16 777 215 a BVH holds")]
+    TooManyTriangles(usize),
+    /// A vertex is NaN or infinite.
+    #[error("triangle {0} has a non-finite vertex")]
+    NonFinite(usize),
+    /// A parameter is out of range.
+    #[error("invalid BVH parameter: {0}")]
+    Params(&'static str),
+}
+
+#[derive(Clone, Copy)]
+struct Bounds {
+    min: Vec3,
+    max: Vec3,
+}
+
+impl Bounds {
+    const EMPTY: Bounds = Bounds {
+        min: Vec3::splat(f32::INFINITY),
+        max: Vec3::splat(f32::NEG_INFINITY),
+    };
+    #[inline]
+    fn grow(&mut self, o: &Bounds) {
+        self.min = self.min.min(o.min);
+        self.max = self.max.max(o.max);
+    }
+    #[inline]
+    fn grow_point(&mut self, p: Vec3) {
+        self.min = self.min.min(p);
+        self.max = self.max.max(p);
+    }
+    #[inline]
+    fn area(&self) -> f32 {
+        let d = (self.max - self.min).max(Vec3::ZERO);
+        2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
+    }
+}
+
+impl Blas {
+    /// Build over `triangles` (any soup: shared or unshared vertices, degenerate and
+    /// coplanar triangles allowed). An empty input gives an empty tree that never hits.
+    pub fn build(triangles: &[[Vec3; 3]], params: BuildParams) -> Result<Self, BvhError> {
+        if !(2..=64).contains(&params.bins) {
+            return Err(BvhError::Params("bins must be in 2..=64"));
+        }
+        if !(1..=255).contains(&params.max_leaf) {
+            return Err(BvhError::Params("max_leaf must be in 1..=255"));
+        }
+        if !(params.traversal_cost.is_finite()
+            && params.intersect_cost.is_finite()
+            && params.traversal_cost >= 0.0
+            && params.intersect_cost > 0.0)
+        {
+            return Err(BvhError::Params("costs must be finite, intersect_cost > 0"));
+        }
+        if triangles.len() >= 1 << 24 {
+            return Err(BvhError::TooManyTriangles(triangles.len()));
+        }
+        if let Some(i) = triangles
+            .iter()
+            .position(|t| !t.iter().all(|v| v.is_finite()))
+        {
+            return Err(BvhError::NonFinite(i));
+        }
+        let n = triangles.len();
+        let mut blas = Blas {
+            params,
+            ..Blas::default()
+        };
+        if n == 0 {
+            return Ok(blas);
+        }
+        let bounds: Vec<Bounds> = triangles
+            .iter()
+            .map(|t| Bounds {
+                min: t[0].min(t[1]).min(t[2]),
+                max: t[0].max(t[1]).max(t[2]),
+            })
+            .collect();
+        let centroids: Vec<Vec3> = bounds.iter().map(|b| (b.min + b.max) * 0.5).collect();
+        let mut idx: Vec<u32> = (0..n as u32).collect();
+        let mut nodes: Vec<BvhNode> = Vec::with_capacity(2 * n.div_ceil(params.max_leaf as usize));
+        let bins = params.bins as usize;
+        // Depth-first, iterative: pop a range, emit its node, push right then left.
+        let mut stack: Vec<(usize, usize)> = vec![(0, n)];
+        while let Some((start, end)) = stack.pop() {
+            let mut nb = Bounds::EMPTY;
+            let mut cb = Bounds::EMPTY;
+            for &i in &idx[start..end] {
+                nb.grow(&bounds[i as usize]);
+                cb.grow_point(centroids[i as usize]);
+            }
+            let count = end - start;
+            let node_at = nodes.len();
+            nodes.push(BvhNode {
+                min: nb.min.to_array(),
+                skip: 0,
+                max: nb.max.to_array(),
+                prims: 0,
+            });
+            let split = if count <= params.max_leaf as usize {
+                None
+            } else {
+                Some(
+                    split_range(
+                        &mut idx[start..end],
+                        &bounds,
+                        &centroids,
+                        &cb,
+                        bins,
+                        &params,
+                    )
+                    .unwrap_or(count / 2),
+                )
+            };
+            match split {
+                None => nodes[node_at].prims = ((count as u32) << 24) | start as u32,
+                Some(mid) => {
+                    stack.push((start + mid, end));
+                    stack.push((start, start + mid));
+                }
+            }
+        }
+        // Skip indices: subtree sizes, children after parents, so walk backwards.
+        let mut size = vec![0u32; nodes.len()];
+        for i in (0..nodes.len()).rev() {
+            size[i] = if nodes[i].is_leaf() {
+                1
+            } else {
+                let l = i + 1;
+                let r = l + size[l] as usize;
+                1 + size[l] + size[r]
+            };
+            nodes[i].skip = i as u32 + size[i];
+        }
+        blas.tris = idx.iter().map(|&i| triangles[i as usize]).collect();
+        blas.tri_ids = idx;
+        blas.nodes = nodes;
+        blas.built_cost = blas.sah_cost();
+        Ok(blas)
+    }
+}
+
+/// Choose the best binned-SAH split of `idx` and partition it; returns the size of the
+/// left part (1..len), or `None` when all centroids coincide (caller splits by count).
+fn split_range(
+    idx: &mut [u32],
+    bounds: &[Bounds],
+    centroids: &[Vec3],
+    cb: &Bounds,
+    bins: usize,
+    p: &super::BuildParams,
+) -> Option<usize> {
+    let extent = cb.max - cb.min;
+    let mut best: Option<(f32, usize, usize)> = None; // (cost, axis, split bin)
+    for axis in 0..3 {
+        if extent[axis].is_nan() || extent[axis] <= 0.0 {
+            continue;
+        }
+        let scale = bins as f32 / extent[axis];
+        let bin_of = |c: Vec3| (((c[axis] - cb.min[axis]) * scale) as usize).min(bins - 1);
+        let mut bb = [Bounds::EMPTY; 64];
+        let mut bc = [0u32; 64];
+        for &i in idx.iter() {
+            let b = bin_of(centroids[i as usize]);
+            bb[b].grow(&bounds[i as usize]);
+            bc[b] += 1;
+        }
+        // Sweep: left areas/counts for planes 1..bins.
+        let mut left_area = [0f32; 64];
+        let mut left_count = [0u32; 64];
+        let mut acc = Bounds::EMPTY;
+        let mut cnt = 0;
+        for b in 0..bins - 1 {
+            acc.grow(&bb[b]);
+            cnt += bc[b];
+            left_area[b] = acc.area();
+            left_count[b] = cnt;
+        }
+        let mut acc = Bounds::EMPTY;
+        let mut cnt = 0;
+        for b in (1..bins).rev() {
+            acc.grow(&bb[b]);
+            cnt += bc[b];
+            let (lc, rc) = (left_count[b - 1], cnt);
+            if lc == 0 || rc == 0 {
+                continue;
+            }
+            let cost = p.traversal_cost
+                + p.intersect_cost * (left_area[b - 1] * lc as f32 + acc.area() * rc as f32);
+            if best.is_none_or(|(c, _, _)| cost < c) {
+                best = Some((cost, axis, b));
+            }
+        }
+    }
+    let (_, axis, split) = best?;
+    let scale = bins as f32 / extent[axis];
+    let in_left = |i: u32| {
+        ((((centroids[i as usize][axis] - cb.min[axis]) * scale) as usize).min(bins - 1)) < split
+    };
+    // In-place partition.
+    let mut l = 0;
+    for k in 0..idx.len() {
+        if in_left(idx[k]) {
+            idx.swap(l, k);
+            l += 1;
+        }
+    }
+    (l > 0 && l < idx.len()).then_some(l)
+}

@@ -1,0 +1,19 @@
+//! A bounding volume hierarchy over a triangle soup (the bottom level of picking).
+//!
+//! * Built with binned SAH ([`BuildParams`]: bins, leaf size, cost constants).
+//! * Nodes are 32 bytes ([`BvhNode`]) in one flat array in depth-first order: the left
+//!   child of node `i` is `i + 1`, and every node stores its **skip** (escape) index,
+//!   the node after its subtree, so closest-hit traversal needs no stack
+//!   ([`Blas::closest_hit`]). A near-first stack traversal is kept for comparison
+//!   ([`Blas::closest_hit_stack`]).
+//! * [`Blas::refit`] updates boxes bottom-up after vertices move; [`Blas::sah_cost`]
+//!   measures tree quality so callers can rebuild when refits degrade it.
+//! * [`Blas::validate`] checks every invariant; tests call it after each build/refit.
+
+mod build;
+mod node;
+mod traverse;
+mod validate;
+
+pub use build::{BuildParams, BvhError};
+pub use node::{Blas, BlasHit, BvhNode};

@@ -1,0 +1,205 @@
+//! Closest-hit and any-hit traversal: stackless (skip indices) and near-first (stack).
+
+use super::node::{Blas, BlasHit, BvhNode};
+use crate::math::{Ray, RayError};
+use crate::spatial::triangle::WatertightRay;
+use glam::Vec3;
+
+/// Per-ray constants of the slab test.
+struct BoxRay {
+    org: Vec3,
+    inv: Vec3,
+    /// Lanes where the direction is exactly zero: the ray is inside that slab for all
+    /// `t` or never, decided by the origin alone (no `0 · ∞`).
+    zero: glam::BVec3,
+    any_zero: bool,
+}
+
+/// `1 + 2γ₃` (Ize 2013): scaling the far distance by it keeps the slab test
+/// conservative under f32 rounding, so no box that the exact ray touches is skipped.
+const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON / (1.0 - 3.0 * f32::EPSILON));
+
+impl BoxRay {
+    fn new(ray: &Ray) -> Self {
+        let zero = ray.dir.cmpeq(Vec3::ZERO);
+        Self {
+            org: ray.origin,
+            inv: Vec3::select(zero, Vec3::ZERO, ray.dir.recip()),
+            zero,
+            any_zero: zero.any(),
+        }
+    }
+
+    /// Entry distance into the node's box within `[t_min, t_max]`, if any.
+    #[inline]
+    fn enter(&self, n: &BvhNode, t_min: f32, t_max: f32) -> Option<f32> {
+        let (bmin, bmax) = (n.min_v(), n.max_v());
+        let t1 = (bmin - self.org) * self.inv;
+        let t2 = (bmax - self.org) * self.inv;
+        let mut lo = t1.min(t2);
+        let mut hi = t1.max(t2);
+        if self.any_zero {
+            let inside = self.org.cmpge(bmin) & self.org.cmple(bmax);
+            if (self.zero & !inside).any() {
+                return None;
+            }
+            lo = Vec3::select(self.zero, Vec3::NEG_INFINITY, lo);
+            hi = Vec3::select(self.zero, Vec3::INFINITY, hi);
+        }
+        let near = lo.max_element().max(t_min);
+        let far = hi.min_element().min(t_max) * FAR_SCALE;
+        (near <= far).then_some(near)
+    }
+}
+
+impl Blas {
+    fn check(ray: &Ray) -> Result<(), RayError> {
+        ray.validate()
+    }
+
+    #[inline]
+    fn leaf_hit(
+        &self,
+        n: &BvhNode,
+        wr: &WatertightRay,
+        t_min: f32,
+        best: &mut Option<BlasHit>,
+        t_max: &mut f32,
+    ) {
+        let (first, count) = n.leaf_range();
+        for k in first..first + count {
+            let [a, b, c] = self.tris[k];
+            if let Some(h) = wr.intersect(a, b, c, t_min, *t_max) {
+                let tri = self.tri_ids[k];
+                // Equal t (a shared edge): keep the lower triangle id, deterministic.
+                if h.t < *t_max || best.is_none_or(|b| tri < b.triangle) {
+                    *t_max = h.t;
+                    *best = Some(BlasHit {
+                        t: h.t,
+                        u: h.u,
+                        v: h.v,
+                        triangle: tri,
+                    });
+                }
+            }
+        }
+    }
+
+    /// Closest hit of `ray` (stackless traversal along skip indices). `Ok(None)` when the
+    /// ray misses; an error for a zero/NaN/infinite ray.
+    pub fn closest_hit(&self, ray: &Ray) -> Result<Option<BlasHit>, RayError> {
+        Self::check(ray)?;
+        let br = BoxRay::new(ray);
+        let wr = WatertightRay::new(ray);
+        let mut best = None;
+        let mut t_max = ray.t_max;
+        let mut i = 0usize;
+        let nodes = &self.nodes;
+        while i < nodes.len() {
+            let n = &nodes[i];
+            if br.enter(n, ray.t_min, t_max).is_some() {
+                if n.is_leaf() {
+                    self.leaf_hit(n, &wr, ray.t_min, &mut best, &mut t_max);
+                    i = n.skip as usize;
+                } else {
+                    i += 1;
+                }
+            } else {
+                i = n.skip as usize;
+            }
+        }
+        Ok(best)
+    }
+
+    /// Closest hit with a near-first traversal and an explicit stack (kept to compare
+    /// against [`Blas::closest_hit`]); same results.
+    pub fn closest_hit_stack(&self, ray: &Ray) -> Result<Option<BlasHit>, RayError> {
+        Self::check(ray)?;
+        if self.nodes.is_empty() {
+            return Ok(None);
+        }
+        let br = BoxRay::new(ray);
+        let wr = WatertightRay::new(ray);
+        let mut best = None;
+        let mut t_max = ray.t_max;
+        let nodes = &self.nodes;
+        let mut stack = [(0u32, 0f32); 64];
+        let mut sp = 0usize;
+        let Some(t0) = br.enter(&nodes[0], ray.t_min, t_max) else {
+            return Ok(None);
+        };
+        stack[0] = (0, t0);
+        sp += 1;
+        while sp > 0 {
+            sp -= 1;
+            let (i, t_enter) = stack[sp];
+            if t_enter > t_max * FAR_SCALE {
+                continue;
+            }
+            let n = &nodes[i as usize];
+            if n.is_leaf() {
+                self.leaf_hit(n, &wr, ray.t_min, &mut best, &mut t_max);
+                continue;
+            }
+            let l = i + 1;
+            let r = nodes[l as usize].skip;
+            let tl = br.enter(&nodes[l as usize], ray.t_min, t_max);
+            let tr = br.enter(&nodes[r as usize], ray.t_min, t_max);
+            if sp + 2 > stack.len() {
+                // Deeper than the stack: finish this ray without one (same result).
+                return self.closest_hit(ray);
+            }
+            match (tl, tr) {
+                (Some(a), Some(b)) => {
+                    // Push the far child first so the near one is popped next.
+                    let (near, far) = if a <= b {
+                        ((l, a), (r, b))
+                    } else {
+                        ((r, b), (l, a))
+                    };
+                    stack[sp] = far;
+                    stack[sp + 1] = near;
+                    sp += 2;
+                }
+                (Some(a), None) => {
+                    stack[sp] = (l, a);
+                    sp += 1;
+                }
+                (None, Some(b)) => {
+                    stack[sp] = (r, b);
+                    sp += 1;
+                }
+                (None, None) => {}
+            }
+        }
+        Ok(best)
+    }
+
+    /// Whether anything is hit within the ray's interval (occlusion test; stops at the
+    /// first hit).
+    pub fn any_hit(&self, ray: &Ray) -> Result<bool, RayError> {
+        Self::check(ray)?;
+        let br = BoxRay::new(ray);
+        let wr = WatertightRay::new(ray);
+        let mut i = 0usize;
+        while i < self.nodes.len() {
+            let n = &self.nodes[i];
+            if br.enter(n, ray.t_min, ray.t_max).is_some() {
+                if n.is_leaf() {
+                    let (first, count) = n.leaf_range();
+                    for [a, b, c] in &self.tris[first..first + count] {
+                        if wr.intersect(*a, *b, *c, ray.t_min, ray.t_max).is_some() {
+                            return Ok(true);
+                        }
+                    }
+                    i = n.skip as usize;
+                } else {
+                    i += 1;
+                }
+            } else {
+                i = n.skip as usize;
+            }
+        }
+        Ok(false)
+    }
+}

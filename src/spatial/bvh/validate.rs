@@ -1,0 +1,117 @@
+//! Structural checks and bottom-up refit.
+
+use super::node::Blas;
+use glam::Vec3;
+
+impl Blas {
+    /// Check every invariant: skip indices equal `i + subtree size`, inner nodes have two
+    /// children (`i + 1` and `nodes[i + 1].skip`), every box contains its children and
+    /// its leaf triangles, and every triangle is in exactly one leaf.
+    pub fn validate(&self) -> Result<(), String> {
+        let n = self.nodes.len();
+        if n == 0 {
+            return if self.tris.is_empty() {
+                Ok(())
+            } else {
+                Err("triangles but no nodes".into())
+            };
+        }
+        if self.nodes[0].skip as usize != n {
+            return Err(format!(
+                "root skip {} != node count {n}",
+                self.nodes[0].skip
+            ));
+        }
+        let mut seen = vec![false; self.tris.len()];
+        let contains = |amin: Vec3, amax: Vec3, bmin: Vec3, bmax: Vec3| {
+            amin.cmple(bmin).all() && amax.cmpge(bmax).all()
+        };
+        for (i, node) in self.nodes.iter().enumerate() {
+            let skip = node.skip as usize;
+            if skip <= i || skip > n {
+                return Err(format!("node {i}: skip {skip} out of range"));
+            }
+            if node.is_leaf() {
+                if skip != i + 1 {
+                    return Err(format!("leaf {i}: skip {skip} != {}", i + 1));
+                }
+                let (first, count) = node.leaf_range();
+                if count == 0 || first + count > self.tris.len() {
+                    return Err(format!("leaf {i}: bad range {first}+{count}"));
+                }
+                for (k, tri) in self.tris.iter().enumerate().skip(first).take(count) {
+                    if std::mem::replace(&mut seen[k], true) {
+                        return Err(format!("triangle slot {k} in two leaves"));
+                    }
+                    for &v in tri {
+                        if !contains(node.min_v(), node.max_v(), v, v) {
+                            return Err(format!("leaf {i} does not contain triangle {k}"));
+                        }
+                    }
+                }
+            } else {
+                let l = i + 1;
+                if l >= skip {
+                    return Err(format!("inner {i} has no left child"));
+                }
+                let r = self.nodes[l].skip as usize;
+                if r >= skip || self.nodes[r].skip as usize != skip {
+                    return Err(format!(
+                        "inner {i}: right child {r} inconsistent with skip {skip}"
+                    ));
+                }
+                for c in [l, r] {
+                    let cn = &self.nodes[c];
+                    if !contains(node.min_v(), node.max_v(), cn.min_v(), cn.max_v()) {
+                        return Err(format!("node {i} does not contain child {c}"));
+                    }
+                }
+            }
+        }
+        if let Some(k) = seen.iter().position(|s| !s) {
+            return Err(format!("triangle slot {k} unreachable"));
+        }
+        let mut ids: Vec<u32> = self.tri_ids.clone();
+        ids.sort_unstable();
+        if ids.iter().enumerate().any(|(i, &id)| id as usize != i) {
+            return Err("triangle ids are not a permutation".into());
+        }
+        Ok(())
+    }
+
+    /// Replace the triangles (same count and order as given to [`Blas::build`]) and
+    /// refit every box bottom-up; the tree topology is kept. Errors when the count
+    /// differs or a vertex is not finite.
+    pub fn refit(&mut self, triangles: &[[Vec3; 3]]) -> Result<(), super::BvhError> {
+        if triangles.len() != self.tris.len() {
+            return Err(super::BvhError::Params(
+                "refit needs the same triangle count",
+            ));
+        }
+        if let Some(i) = triangles
+            .iter()
+            .position(|t| !t.iter().all(|v| v.is_finite()))
+        {
+            return Err(super::BvhError::NonFinite(i));
+        }
+        for (slot, &id) in self.tri_ids.iter().enumerate() {
+            self.tris[slot] = triangles[id as usize];
+        }
+        for i in (0..self.nodes.len()).rev() {
+            let (min, max) = if self.nodes[i].is_leaf() {
+                let (first, count) = self.nodes[i].leaf_range();
+                self.tris[first..first + count].iter().flatten().fold(
+                    (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                    |(lo, hi), v| (lo.min(*v), hi.max(*v)),
+                )
+            } else {
+                let l = &self.nodes[i + 1];
+                let r = &self.nodes[l.skip as usize];
+                (l.min_v().min(r.min_v()), l.max_v().max(r.max_v()))
+            };
+            self.nodes[i].min = min.to_array();
+            self.nodes[i].max = max.to_array();
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,117 @@
+//! Watertight ray–triangle intersection (Woop, Benthin & Wald, "Watertight Ray/Triangle
+//! Intersection", JCGT 2013).
+//!
+//! The ray is transformed so that it runs along +Z from the origin (a permutation of
+//! axes plus a shear); the 2D edge functions of the triangle are then evaluated at the
+//! origin, in double precision when one of them is exactly zero. Rays through a shared
+//! edge or vertex of a closed mesh therefore hit at least one of the triangles there
+//! (never none); both may report the hit, at the same `t`.
+
+use crate::math::Ray;
+use glam::Vec3;
+
+/// Per-ray constants of the watertight test.
+#[derive(Clone, Copy, Debug)]
+pub struct WatertightRay {
+    org: Vec3,
+    kx: usize,
+    ky: usize,
+    kz: usize,
+    sx: f32,
+    sy: f32,
+    sz: f32,
+}
+
+/// A ray–triangle hit: `t` along the ray and the barycentric weights of the second and
+/// third vertex (`point = (1 − u − v)·v0 + u·v1 + v·v2`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TriangleHit {
+    /// Ray parameter of the hit.
+    pub t: f32,
+    /// Weight of `v1`.
+    pub u: f32,
+    /// Weight of `v2`.
+    pub v: f32,
+}
+
+impl WatertightRay {
+    /// Precompute for `ray` (which must be valid: see [`Ray::validate`]).
+    pub fn new(ray: &Ray) -> Self {
+        let d = ray.dir;
+        let a = d.abs();
+        let kz = if a.x >= a.y && a.x >= a.z {
+            0
+        } else if a.y >= a.z {
+            1
+        } else {
+            2
+        };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        if d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        Self {
+            org: ray.origin,
+            kx,
+            ky,
+            kz,
+            sx: d[kx] / d[kz],
+            sy: d[ky] / d[kz],
+            sz: 1.0 / d[kz],
+        }
+    }
+
+    /// Intersect the triangle `(v0, v1, v2)`; hits with `t` outside `[t_min, t_max]` are
+    /// rejected. Both windings are hit (no back-face culling).
+    #[inline]
+    pub fn intersect(
+        &self,
+        v0: Vec3,
+        v1: Vec3,
+        v2: Vec3,
+        t_min: f32,
+        t_max: f32,
+    ) -> Option<TriangleHit> {
+        let a = v0 - self.org;
+        let b = v1 - self.org;
+        let c = v2 - self.org;
+        let (kx, ky, kz) = (self.kx, self.ky, self.kz);
+        let ax = a[kx] - self.sx * a[kz];
+        let ay = a[ky] - self.sy * a[kz];
+        let bx = b[kx] - self.sx * b[kz];
+        let by = b[ky] - self.sy * b[kz];
+        let cx = c[kx] - self.sx * c[kz];
+        let cy = c[ky] - self.sy * c[kz];
+        let mut u = cx * by - cy * bx;
+        let mut v = ax * cy - ay * cx;
+        let mut w = bx * ay - by * ax;
+        if u == 0.0 || v == 0.0 || w == 0.0 {
+            let (ax, ay, bx, by, cx, cy) = (
+                ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
+            );
+            u = (cx * by - cy * bx) as f32;
+            v = (ax * cy - ay * cx) as f32;
+            w = (bx * ay - by * ax) as f32;
+        }
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            return None;
+        }
+        let det = u + v + w;
+        if det == 0.0 {
+            return None;
+        }
+        let az = self.sz * a[kz];
+        let bz = self.sz * b[kz];
+        let cz = self.sz * c[kz];
+        let t = (u * az + v * bz + w * cz) / det;
+        if !(t >= t_min && t <= t_max) {
+            return None;
+        }
+        Some(TriangleHit {
+            t,
+            u: v / det,
+            v: w / det,
+        })
+    }
+}
