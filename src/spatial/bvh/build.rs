@@ -1,7 +1,7 @@
 //! Binned SAH builder (Wald 2007), iterative, emitting nodes in depth-first order.
 
 use super::node::{Blas, BvhNode};
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 
 /// Builder knobs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,16 +41,17 @@ pub enum BvhError {
     Params(&'static str),
 }
 
+/// SIMD-width bounds (glam's `Vec3A` is a 16-byte SSE register on x86-64).
 #[derive(Clone, Copy)]
 struct Bounds {
-    min: Vec3,
-    max: Vec3,
+    min: Vec3A,
+    max: Vec3A,
 }
 
 impl Bounds {
     const EMPTY: Bounds = Bounds {
-        min: Vec3::splat(f32::INFINITY),
-        max: Vec3::splat(f32::NEG_INFINITY),
+        min: Vec3A::splat(f32::INFINITY),
+        max: Vec3A::splat(f32::NEG_INFINITY),
     };
     #[inline]
     fn grow(&mut self, o: &Bounds) {
@@ -58,13 +59,13 @@ impl Bounds {
         self.max = self.max.max(o.max);
     }
     #[inline]
-    fn grow_point(&mut self, p: Vec3) {
+    fn grow_point(&mut self, p: Vec3A) {
         self.min = self.min.min(p);
         self.max = self.max.max(p);
     }
     #[inline]
     fn area(&self) -> f32 {
-        let d = (self.max - self.min).max(Vec3::ZERO);
+        let d = (self.max - self.min).max(Vec3A::ZERO);
         2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
     }
 }
@@ -103,15 +104,21 @@ impl Blas {
         if n == 0 {
             return Ok(blas);
         }
-        let bounds: Vec<Bounds> = triangles
+        // Primitive references are partitioned in place, so every pass over a node's
+        // range reads memory sequentially.
+        let mut refs: Vec<PrimRef> = triangles
             .iter()
-            .map(|t| Bounds {
-                min: t[0].min(t[1]).min(t[2]),
-                max: t[0].max(t[1]).max(t[2]),
+            .enumerate()
+            .map(|(i, t)| {
+                let min = Vec3A::from(t[0].min(t[1]).min(t[2]));
+                let max = Vec3A::from(t[0].max(t[1]).max(t[2]));
+                PrimRef {
+                    b: Bounds { min, max },
+                    c: (min + max) * 0.5,
+                    id: i as u32,
+                }
             })
             .collect();
-        let centroids: Vec<Vec3> = bounds.iter().map(|b| (b.min + b.max) * 0.5).collect();
-        let mut idx: Vec<u32> = (0..n as u32).collect();
         let mut nodes: Vec<BvhNode> = Vec::with_capacity(2 * n.div_ceil(params.max_leaf as usize));
         let bins = params.bins as usize;
         // Depth-first, iterative: pop a range, emit its node, push right then left.
@@ -119,9 +126,9 @@ impl Blas {
         while let Some((start, end)) = stack.pop() {
             let mut nb = Bounds::EMPTY;
             let mut cb = Bounds::EMPTY;
-            for &i in &idx[start..end] {
-                nb.grow(&bounds[i as usize]);
-                cb.grow_point(centroids[i as usize]);
+            for r in &refs[start..end] {
+                nb.grow(&r.b);
+                cb.grow_point(r.c);
             }
             let count = end - start;
             let node_at = nodes.len();
@@ -134,17 +141,7 @@ impl Blas {
             let split = if count <= params.max_leaf as usize {
                 None
             } else {
-                Some(
-                    split_range(
-                        &mut idx[start..end],
-                        &bounds,
-                        &centroids,
-                        &cb,
-                        bins,
-                        &params,
-                    )
-                    .unwrap_or(count / 2),
-                )
+                Some(split_range(&mut refs[start..end], &cb, bins, &params).unwrap_or(count / 2))
             };
             match split {
                 None => nodes[node_at].prims = ((count as u32) << 24) | start as u32,
@@ -166,39 +163,53 @@ impl Blas {
             };
             nodes[i].skip = i as u32 + size[i];
         }
-        blas.tris = idx.iter().map(|&i| triangles[i as usize]).collect();
-        blas.tri_ids = idx;
+        blas.tris = refs.iter().map(|r| triangles[r.id as usize]).collect();
+        blas.tri_ids = refs.iter().map(|r| r.id).collect();
         blas.nodes = nodes;
         blas.built_cost = blas.sah_cost();
         Ok(blas)
     }
 }
 
-/// Choose the best binned-SAH split of `idx` and partition it; returns the size of the
+/// A triangle's box, centroid and input index, moved around during the build.
+#[derive(Clone, Copy)]
+struct PrimRef {
+    b: Bounds,
+    c: Vec3A,
+    id: u32,
+}
+
+/// Choose the best binned-SAH split of `refs` and partition it; returns the size of the
 /// left part (1..len), or `None` when all centroids coincide (caller splits by count).
 fn split_range(
-    idx: &mut [u32],
-    bounds: &[Bounds],
-    centroids: &[Vec3],
+    refs: &mut [PrimRef],
     cb: &Bounds,
     bins: usize,
     p: &super::BuildParams,
 ) -> Option<usize> {
     let extent = cb.max - cb.min;
     let mut best: Option<(f32, usize, usize)> = None; // (cost, axis, split bin)
+    let scale = Vec3A::select(
+        extent.cmpgt(Vec3A::ZERO),
+        Vec3A::splat(bins as f32) / extent,
+        Vec3A::ZERO,
+    );
+    // Bin all three axes in one pass over the primitives.
+    let mut bb = [[Bounds::EMPTY; 64]; 3];
+    let mut bc = [[0u32; 64]; 3];
+    for r in refs.iter() {
+        let f = (r.c - cb.min) * scale;
+        for axis in 0..3 {
+            let b = (f[axis] as usize).min(bins - 1);
+            bb[axis][b].grow(&r.b);
+            bc[axis][b] += 1;
+        }
+    }
     for axis in 0..3 {
         if extent[axis].is_nan() || extent[axis] <= 0.0 {
             continue;
         }
-        let scale = bins as f32 / extent[axis];
-        let bin_of = |c: Vec3| (((c[axis] - cb.min[axis]) * scale) as usize).min(bins - 1);
-        let mut bb = [Bounds::EMPTY; 64];
-        let mut bc = [0u32; 64];
-        for &i in idx.iter() {
-            let b = bin_of(centroids[i as usize]);
-            bb[b].grow(&bounds[i as usize]);
-            bc[b] += 1;
-        }
+        let (bb, bc) = (&bb[axis], &bc[axis]);
         // Sweep: left areas/counts for planes 1..bins.
         let mut left_area = [0f32; 64];
         let mut left_count = [0u32; 64];
@@ -227,17 +238,15 @@ fn split_range(
         }
     }
     let (_, axis, split) = best?;
-    let scale = bins as f32 / extent[axis];
-    let in_left = |i: u32| {
-        ((((centroids[i as usize][axis] - cb.min[axis]) * scale) as usize).min(bins - 1)) < split
-    };
+    let in_left =
+        |r: &PrimRef| ((((r.c[axis] - cb.min[axis]) * scale[axis]) as usize).min(bins - 1)) < split;
     // In-place partition.
     let mut l = 0;
-    for k in 0..idx.len() {
-        if in_left(idx[k]) {
-            idx.swap(l, k);
+    for k in 0..refs.len() {
+        if in_left(&refs[k]) {
+            refs.swap(l, k);
             l += 1;
         }
     }
-    (l > 0 && l < idx.len()).then_some(l)
+    (l > 0 && l < refs.len()).then_some(l)
 }
