@@ -96,79 +96,92 @@ impl Blas {
         {
             return Err(BvhError::NonFinite(i));
         }
-        let n = triangles.len();
         let mut blas = Blas {
             params,
             ..Blas::default()
         };
-        if n == 0 {
-            return Ok(blas);
-        }
-        // Primitive references are partitioned in place, so every pass over a node's
-        // range reads memory sequentially.
-        let mut refs: Vec<PrimRef> = triangles
-            .iter()
-            .enumerate()
-            .map(|(i, t)| {
-                let min = Vec3A::from(t[0].min(t[1]).min(t[2]));
-                let max = Vec3A::from(t[0].max(t[1]).max(t[2]));
-                PrimRef {
-                    b: Bounds { min, max },
-                    c: (min + max) * 0.5,
-                    id: i as u32,
-                }
-            })
-            .collect();
-        let mut nodes: Vec<BvhNode> = Vec::with_capacity(2 * n.div_ceil(params.max_leaf as usize));
-        let bins = params.bins as usize;
-        // Depth-first, iterative: pop a range, emit its node, push right then left.
-        let mut stack: Vec<(usize, usize)> = vec![(0, n)];
-        while let Some((start, end)) = stack.pop() {
-            let mut nb = Bounds::EMPTY;
-            let mut cb = Bounds::EMPTY;
-            for r in &refs[start..end] {
-                nb.grow(&r.b);
-                cb.grow_point(r.c);
-            }
-            let count = end - start;
-            let node_at = nodes.len();
-            nodes.push(BvhNode {
-                min: nb.min.to_array(),
-                skip: 0,
-                max: nb.max.to_array(),
-                prims: 0,
-            });
-            let split = if count <= params.max_leaf as usize {
-                None
-            } else {
-                Some(split_range(&mut refs[start..end], &cb, bins, &params).unwrap_or(count / 2))
-            };
-            match split {
-                None => nodes[node_at].prims = ((count as u32) << 24) | start as u32,
-                Some(mid) => {
-                    stack.push((start + mid, end));
-                    stack.push((start, start + mid));
-                }
-            }
-        }
-        // Skip indices: subtree sizes, children after parents, so walk backwards.
-        let mut size = vec![0u32; nodes.len()];
-        for i in (0..nodes.len()).rev() {
-            size[i] = if nodes[i].is_leaf() {
-                1
-            } else {
-                let l = i + 1;
-                let r = l + size[l] as usize;
-                1 + size[l] + size[r]
-            };
-            nodes[i].skip = i as u32 + size[i];
-        }
-        blas.tris = refs.iter().map(|r| triangles[r.id as usize]).collect();
-        blas.tri_ids = refs.iter().map(|r| r.id).collect();
+        let (nodes, order) = build_tree(
+            triangles
+                .iter()
+                .map(|t| (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2]))),
+            &params,
+        );
+        blas.tris = order.iter().map(|&i| triangles[i as usize]).collect();
+        blas.tri_ids = order;
         blas.nodes = nodes;
         blas.built_cost = blas.sah_cost();
         Ok(blas)
     }
+}
+
+/// Build the node array over primitives given by their boxes (finite, checked by the
+/// caller; fewer than 2²⁴). Returns the nodes and the primitive order of the leaves.
+pub(crate) fn build_tree(
+    prim_bounds: impl Iterator<Item = (Vec3, Vec3)>,
+    params: &BuildParams,
+) -> (Vec<BvhNode>, Vec<u32>) {
+    // Primitive references are partitioned in place, so every pass over a node's range
+    // reads memory sequentially.
+    let mut refs: Vec<PrimRef> = prim_bounds
+        .enumerate()
+        .map(|(i, (min, max))| {
+            let (min, max) = (Vec3A::from(min), Vec3A::from(max));
+            PrimRef {
+                b: Bounds { min, max },
+                c: (min + max) * 0.5,
+                id: i as u32,
+            }
+        })
+        .collect();
+    let n = refs.len();
+    if n == 0 {
+        return (Vec::new(), Vec::new());
+    }
+    let mut nodes: Vec<BvhNode> = Vec::with_capacity(2 * n.div_ceil(params.max_leaf as usize));
+    let bins = params.bins as usize;
+    // Depth-first, iterative: pop a range, emit its node, push right then left.
+    let mut stack: Vec<(usize, usize)> = vec![(0, n)];
+    while let Some((start, end)) = stack.pop() {
+        let mut nb = Bounds::EMPTY;
+        let mut cb = Bounds::EMPTY;
+        for r in &refs[start..end] {
+            nb.grow(&r.b);
+            cb.grow_point(r.c);
+        }
+        let count = end - start;
+        let node_at = nodes.len();
+        nodes.push(BvhNode {
+            min: nb.min.to_array(),
+            skip: 0,
+            max: nb.max.to_array(),
+            prims: 0,
+        });
+        let split = if count <= params.max_leaf as usize {
+            None
+        } else {
+            Some(split_range(&mut refs[start..end], &cb, bins, params).unwrap_or(count / 2))
+        };
+        match split {
+            None => nodes[node_at].prims = ((count as u32) << 24) | start as u32,
+            Some(mid) => {
+                stack.push((start + mid, end));
+                stack.push((start, start + mid));
+            }
+        }
+    }
+    // Skip indices: subtree sizes, children after parents, so walk backwards.
+    let mut size = vec![0u32; nodes.len()];
+    for i in (0..nodes.len()).rev() {
+        size[i] = if nodes[i].is_leaf() {
+            1
+        } else {
+            let l = i + 1;
+            let r = l + size[l] as usize;
+            1 + size[l] + size[r]
+        };
+        nodes[i].skip = i as u32 + size[i];
+    }
+    (nodes, refs.iter().map(|r| r.id).collect())
 }
 
 /// A triangle's box, centroid and input index, moved around during the build.

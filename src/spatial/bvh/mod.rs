@@ -15,5 +15,7 @@ mod node;
 mod traverse;
 mod validate;
 
+pub(crate) use build::build_tree;
 pub use build::{BuildParams, BvhError};
 pub use node::{Blas, BlasHit, BvhNode};
+pub(crate) use traverse::BoxRay;

@@ -79,6 +79,8 @@ pub struct BlasHit {
     pub v: f32,
     /// Index of the triangle in the input given to [`Blas::build`].
     pub triangle: u32,
+    /// Where the triangle is stored in leaf order.
+    pub(crate) slot: u32,
 }
 
 impl Blas {
@@ -93,6 +95,10 @@ impl Blas {
     /// Bytes of nodes, triangles and ids.
     pub fn memory_bytes(&self) -> usize {
         self.nodes.len() * 32 + self.tris.len() * 36 + self.tri_ids.len() * 4
+    }
+    /// The vertices of the triangle a hit found (as stored now).
+    pub fn hit_triangle(&self, hit: &BlasHit) -> [Vec3; 3] {
+        self.tris[hit.slot as usize]
     }
     /// Root box, or `None` when empty.
     pub fn bounds(&self) -> Option<(Vec3, Vec3)> {

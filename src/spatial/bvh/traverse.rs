@@ -6,7 +6,7 @@ use crate::spatial::triangle::WatertightRay;
 use glam::Vec3;
 
 /// Per-ray constants of the slab test.
-struct BoxRay {
+pub(crate) struct BoxRay {
     org: Vec3,
     inv: Vec3,
     /// Lanes where the direction is exactly zero: the ray is inside that slab for all
@@ -17,10 +17,10 @@ struct BoxRay {
 
 /// `1 + 2γ₃` (Ize 2013): scaling the far distance by it keeps the slab test
 /// conservative under f32 rounding, so no box that the exact ray touches is skipped.
-const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON / (1.0 - 3.0 * f32::EPSILON));
+pub(crate) const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON / (1.0 - 3.0 * f32::EPSILON));
 
 impl BoxRay {
-    fn new(ray: &Ray) -> Self {
+    pub(crate) fn new(ray: &Ray) -> Self {
         let zero = ray.dir.cmpeq(Vec3::ZERO);
         Self {
             org: ray.origin,
@@ -32,7 +32,7 @@ impl BoxRay {
 
     /// Entry distance into the node's box within `[t_min, t_max]`, if any.
     #[inline]
-    fn enter(&self, n: &BvhNode, t_min: f32, t_max: f32) -> Option<f32> {
+    pub(crate) fn enter(&self, n: &BvhNode, t_min: f32, t_max: f32) -> Option<f32> {
         let (bmin, bmax) = (n.min_v(), n.max_v());
         let t1 = (bmin - self.org) * self.inv;
         let t2 = (bmax - self.org) * self.inv;
@@ -79,6 +79,7 @@ impl Blas {
                         u: h.u,
                         v: h.v,
                         triangle: tri,
+                        slot: k as u32,
                     });
                 }
             }

@@ -1,0 +1,15 @@
+//! Terrain picking: rays against the triangulated heightfield through a two-level BVH.
+//!
+//! The terrain is cut into square chunks (default 64×64 cells). Each chunk has a
+//! [`Blas`] over its triangles in **chunk-local** f32 coordinates (relative to the
+//! chunk's f64 world origin), so picking 10⁶ m from the world origin is as precise as at
+//! the origin. A top-level BVH over the chunk boxes (terrain-local, padded for the f32
+//! rounding of the ray origin) finds the chunks a ray can reach.
+//!
+//! Status (issue 3, in progress): closest hit, refit after edits with rebuild on SAH
+//! degradation. Not yet: arbitrary affine instances in the TLAS, batch/any-hit/AABB
+//! queries, `terrane bench pick` and the comparison with other BVH crates.
+
+mod picker;
+
+pub use picker::{PickHit, PickerError, PickerParams, PickerStats, TerrainPicker, WorldRay};

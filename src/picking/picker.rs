@@ -1,0 +1,347 @@
+use crate::heightfield::{Heightfield, SampleRect};
+use crate::math::{Ray, RayError};
+use crate::spatial::bvh::{build_tree, Blas, BoxRay, BuildParams, BvhError, BvhNode};
+use glam::{DVec3, Vec3};
+
+/// A ray in world space: f64 origin, f32 direction (need not be unit length; `t` is in
+/// units of `dir`), interval `[0, t_max]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WorldRay {
+    /// Start, world metres.
+    pub origin: DVec3,
+    /// Direction (finite, non-zero).
+    pub dir: Vec3,
+    /// Largest accepted `t` (`f32::INFINITY` for none).
+    pub t_max: f32,
+}
+
+/// A terrain hit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PickHit {
+    /// Ray parameter.
+    pub t: f32,
+    /// World position of the hit (f64).
+    pub position: DVec3,
+    /// Unit geometric normal of the hit triangle, facing up (+Y side).
+    pub normal: Vec3,
+    /// Chunk column and row.
+    pub chunk: (u32, u32),
+    /// Triangle within the chunk: `2 · (local_z · chunk_cells + local_x) + k`, `k = 0`
+    /// for the `(x,z),(x+1,z),(x+1,z+1)` half of the cell, 1 for the other.
+    pub triangle: u32,
+    /// Barycentric weights of the triangle's three vertices.
+    pub barycentric: [f32; 3],
+}
+
+/// Picker knobs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PickerParams {
+    /// Cells per chunk side (default 64, 1..=1024).
+    pub chunk_cells: u32,
+    /// BLAS builder parameters.
+    pub bvh: BuildParams,
+    /// Rebuild a chunk's BLAS when refits grew its SAH cost past this multiple of the
+    /// cost after its last build (default 1.3).
+    pub rebuild_ratio: f32,
+}
+
+impl Default for PickerParams {
+    fn default() -> Self {
+        Self {
+            chunk_cells: 64,
+            bvh: BuildParams::default(),
+            rebuild_ratio: 1.3,
+        }
+    }
+}
+
+/// Counters for the debug UI and benchmarks.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PickerStats {
+    /// Chunks.
+    pub chunks: u32,
+    /// Triangles over all chunks.
+    pub triangles: u64,
+    /// BLAS refits since construction.
+    pub refits: u64,
+    /// BLAS rebuilds triggered by SAH degradation.
+    pub rebuilds: u64,
+    /// Largest current/built SAH cost ratio over the chunks.
+    pub worst_sah_ratio: f32,
+}
+
+#[derive(Clone, Debug)]
+struct Chunk {
+    blas: Blas,
+    /// World origin of the chunk-local frame.
+    origin: DVec3,
+    /// Cell rectangle `[x0, x1) × [z0, z1)`.
+    cells: (u32, u32, u32, u32),
+    refits_since_build: u32,
+}
+
+/// Closest-hit ray casts against a heightfield's triangulated surface.
+#[derive(Clone, Debug)]
+pub struct TerrainPicker {
+    params: PickerParams,
+    chunks_x: u32,
+    chunks_z: u32,
+    chunks: Vec<Chunk>,
+    tlas: Vec<BvhNode>,
+    /// Chunk index for each TLAS leaf slot.
+    tlas_order: Vec<u32>,
+    terrain_origin: DVec3,
+    stats: PickerStats,
+}
+
+/// Why a picker could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PickerError {
+    /// Chunk size out of range.
+    #[error("chunk_cells must be in 1..=1024")]
+    ChunkSize,
+    /// A BVH could not be built.
+    #[error(transparent)]
+    Bvh(#[from] BvhError),
+}
+
+fn chunk_triangles(
+    hf: &Heightfield,
+    (x0, z0, x1, z1): (u32, u32, u32, u32),
+    origin: DVec3,
+) -> Vec<[Vec3; 3]> {
+    let sp = hf.spacing() as f64;
+    let o = hf.origin();
+    let p = |x: u32, z: u32| {
+        (DVec3::new(
+            o.x + x as f64 * sp,
+            o.y + hf.get(x, z) as f64,
+            o.z + z as f64 * sp,
+        ) - origin)
+            .as_vec3()
+    };
+    let mut v = Vec::with_capacity(((x1 - x0) * (z1 - z0) * 2) as usize);
+    for z in z0..z1 {
+        for x in x0..x1 {
+            v.push([p(x, z), p(x + 1, z), p(x + 1, z + 1)]);
+            v.push([p(x, z), p(x + 1, z + 1), p(x, z + 1)]);
+        }
+    }
+    v
+}
+
+impl TerrainPicker {
+    /// Build chunk BLASes and the TLAS over `hf`.
+    pub fn new(hf: &Heightfield, params: PickerParams) -> Result<Self, PickerError> {
+        if !(1..=1024).contains(&params.chunk_cells) {
+            return Err(PickerError::ChunkSize);
+        }
+        let c = params.chunk_cells;
+        let (cx, cz) = (hf.width() - 1, hf.depth() - 1);
+        let (chunks_x, chunks_z) = (cx.div_ceil(c), cz.div_ceil(c));
+        let sp = hf.spacing() as f64;
+        let mut chunks = Vec::with_capacity((chunks_x * chunks_z) as usize);
+        for j in 0..chunks_z {
+            for i in 0..chunks_x {
+                let cells = (i * c, j * c, ((i + 1) * c).min(cx), ((j + 1) * c).min(cz));
+                let origin =
+                    hf.origin() + DVec3::new(cells.0 as f64 * sp, 0.0, cells.1 as f64 * sp);
+                let blas = Blas::build(&chunk_triangles(hf, cells, origin), params.bvh)?;
+                chunks.push(Chunk {
+                    blas,
+                    origin,
+                    cells,
+                    refits_since_build: 0,
+                });
+            }
+        }
+        let mut p = Self {
+            params,
+            chunks_x,
+            chunks_z,
+            chunks,
+            tlas: Vec::new(),
+            tlas_order: Vec::new(),
+            terrain_origin: hf.origin(),
+            stats: PickerStats::default(),
+        };
+        let (nodes, order) = build_tree(p.chunk_boxes().into_iter(), &params.bvh);
+        p.tlas = nodes;
+        p.tlas_order = order;
+        p.stats.chunks = p.chunks.len() as u32;
+        p.stats.triangles = p
+            .chunks
+            .iter()
+            .map(|c| c.blas.triangle_count() as u64)
+            .sum();
+        p.stats.worst_sah_ratio = 1.0;
+        Ok(p)
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> PickerStats {
+        self.stats
+    }
+
+    /// Chunk boxes in terrain-local f32, padded by a relative 1e-6 of their distance
+    /// from the terrain origin (plus 1 mm) so the f32 rounding of a ray origin there
+    /// cannot make the TLAS skip a chunk that the exact ray reaches.
+    fn chunk_boxes(&self) -> Vec<(Vec3, Vec3)> {
+        self.chunks
+            .iter()
+            .map(|c| {
+                let (lo, hi) = c.blas.bounds().expect("chunks have triangles");
+                let off = (c.origin - self.terrain_origin).as_vec3();
+                let (lo, hi) = (lo + off, hi + off);
+                let pad = Vec3::splat(1e-3) + lo.abs().max(hi.abs()) * 1e-6;
+                (lo - pad, hi + pad)
+            })
+            .collect()
+    }
+
+    /// Closest hit of `ray` on the terrain surface, or `None`. Errors for a non-finite
+    /// origin, a zero/non-finite direction or a NaN/negative `t_max`.
+    pub fn closest_hit(&self, ray: &WorldRay) -> Result<Option<PickHit>, RayError> {
+        let local = (ray.origin - self.terrain_origin).as_vec3();
+        if !ray.origin.is_finite() {
+            return Err(RayError::Origin);
+        }
+        let tray = Ray::with_interval(local, ray.dir, 0.0, ray.t_max)?;
+        let br = BoxRay::new(&tray);
+        let mut best: Option<(crate::spatial::bvh::BlasHit, u32)> = None;
+        let mut t_max = ray.t_max;
+        let mut i = 0usize;
+        while i < self.tlas.len() {
+            let n = &self.tlas[i];
+            if br.enter(n, 0.0, t_max).is_none() {
+                i = n.skip as usize;
+                continue;
+            }
+            if !n.is_leaf() {
+                i += 1;
+                continue;
+            }
+            let (first, count) = n.leaf_range();
+            for &ci in &self.tlas_order[first..first + count] {
+                let c = &self.chunks[ci as usize];
+                let cray = Ray {
+                    origin: (ray.origin - c.origin).as_vec3(),
+                    dir: ray.dir,
+                    t_min: 0.0,
+                    t_max,
+                };
+                if let Some(h) = c.blas.closest_hit(&cray)? {
+                    if best.is_none_or(|(b, bc)| h.t < b.t || (h.t == b.t && ci < bc)) {
+                        t_max = h.t;
+                        best = Some((h, ci));
+                    }
+                }
+            }
+            i = n.skip as usize;
+        }
+        Ok(best.map(|(h, ci)| self.make_hit(h, ci)))
+    }
+
+    fn make_hit(&self, h: crate::spatial::bvh::BlasHit, ci: u32) -> PickHit {
+        let c = &self.chunks[ci as usize];
+        let tri = c.blas.hit_triangle(&h);
+        let mut normal = (tri[1] - tri[0])
+            .cross(tri[2] - tri[0])
+            .normalize_or(Vec3::Y);
+        if normal.y < 0.0 {
+            normal = -normal;
+        }
+        // Position from the barycentric weights in chunk-local f32, then into f64.
+        let w = 1.0 - h.u - h.v;
+        let local = tri[0] * w + tri[1] * h.u + tri[2] * h.v;
+        PickHit {
+            t: h.t,
+            position: c.origin + local.as_dvec3(),
+            normal,
+            chunk: (ci % self.chunks_x, ci / self.chunks_x),
+            triangle: h.triangle,
+            barycentric: [w, h.u, h.v],
+        }
+    }
+
+    /// Bring the picker up to date after the heights in `rect` changed (the rectangle a
+    /// brush returns): refit the BLAS of every chunk that uses those samples (rebuilding
+    /// it when its SAH cost grew past `rebuild_ratio` × its built cost), then refit the
+    /// TLAS. Returns the number of chunks touched.
+    pub fn update(&mut self, hf: &Heightfield, rect: SampleRect) -> Result<usize, PickerError> {
+        let c = self.params.chunk_cells;
+        // Chunk i uses samples [i·c, (i+1)·c].
+        let lo = |v: u32| if v == 0 { 0 } else { (v - 1) / c };
+        let (i0, j0) = (lo(rect.x0), lo(rect.z0));
+        let (i1, j1) = (
+            (rect.x1 / c).min(self.chunks_x - 1),
+            (rect.z1 / c).min(self.chunks_z - 1),
+        );
+        let mut touched = 0;
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                let ch = &mut self.chunks[(j * self.chunks_x + i) as usize];
+                let tris = chunk_triangles(hf, ch.cells, ch.origin);
+                ch.blas.refit(&tris)?;
+                ch.refits_since_build += 1;
+                self.stats.refits += 1;
+                if ch.blas.sah_cost() > self.params.rebuild_ratio * ch.blas.built_sah_cost() {
+                    ch.blas = Blas::build(&tris, self.params.bvh)?;
+                    ch.refits_since_build = 0;
+                    self.stats.rebuilds += 1;
+                }
+                touched += 1;
+            }
+        }
+        // Refit the TLAS bottom-up from the chunk boxes.
+        let boxes = self.chunk_boxes();
+        for k in (0..self.tlas.len()).rev() {
+            let (min, max) = if self.tlas[k].is_leaf() {
+                let (first, count) = self.tlas[k].leaf_range();
+                self.tlas_order[first..first + count].iter().fold(
+                    (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                    |(a, b), &ci| (a.min(boxes[ci as usize].0), b.max(boxes[ci as usize].1)),
+                )
+            } else {
+                let l = &self.tlas[k + 1];
+                let r = &self.tlas[l.skip as usize];
+                (l.min_v().min(r.min_v()), l.max_v().max(r.max_v()))
+            };
+            self.tlas[k].min = min.to_array();
+            self.tlas[k].max = max.to_array();
+        }
+        self.stats.worst_sah_ratio = self
+            .chunks
+            .iter()
+            .map(|c| c.blas.sah_cost() / c.blas.built_sah_cost().max(f32::MIN_POSITIVE))
+            .fold(0.0, f32::max);
+        Ok(touched)
+    }
+
+    /// Check every chunk BLAS and that the TLAS boxes contain the chunk boxes.
+    pub fn validate(&self) -> Result<(), String> {
+        for (i, c) in self.chunks.iter().enumerate() {
+            c.blas.validate().map_err(|e| format!("chunk {i}: {e}"))?;
+        }
+        let boxes = self.chunk_boxes();
+        let mut seen = vec![false; self.chunks.len()];
+        for (k, n) in self.tlas.iter().enumerate() {
+            if n.is_leaf() {
+                let (first, count) = n.leaf_range();
+                for &ci in &self.tlas_order[first..first + count] {
+                    let (lo, hi) = boxes[ci as usize];
+                    if !(n.min_v().cmple(lo).all() && n.max_v().cmpge(hi).all()) {
+                        return Err(format!("TLAS leaf {k} does not contain chunk {ci}"));
+                    }
+                    if std::mem::replace(&mut seen[ci as usize], true) {
+                        return Err(format!("chunk {ci} twice in the TLAS"));
+                    }
+                }
+            }
+        }
+        if seen.iter().any(|s| !s) {
+            return Err("a chunk is missing from the TLAS".into());
+        }
+        Ok(())
+    }
+}
