@@ -77,7 +77,8 @@ struct Chunk {
     origin: DVec3,
     /// Cell rectangle `[x0, x1) × [z0, z1)`.
     cells: (u32, u32, u32, u32),
-    refits_since_build: u32,
+    /// Current SAH cost / cost after the last build.
+    sah_ratio: f32,
 }
 
 /// Closest-hit ray casts against a heightfield's triangulated surface.
@@ -151,7 +152,7 @@ impl TerrainPicker {
                     blas,
                     origin,
                     cells,
-                    refits_since_build: 0,
+                    sah_ratio: 1.0,
                 });
             }
         }
@@ -283,11 +284,11 @@ impl TerrainPicker {
                 let ch = &mut self.chunks[(j * self.chunks_x + i) as usize];
                 let tris = chunk_triangles(hf, ch.cells, ch.origin);
                 ch.blas.refit(&tris)?;
-                ch.refits_since_build += 1;
                 self.stats.refits += 1;
-                if ch.blas.sah_cost() > self.params.rebuild_ratio * ch.blas.built_sah_cost() {
+                ch.sah_ratio = ch.blas.sah_cost() / ch.blas.built_sah_cost().max(f32::MIN_POSITIVE);
+                if ch.sah_ratio > self.params.rebuild_ratio {
                     ch.blas = Blas::build(&tris, self.params.bvh)?;
-                    ch.refits_since_build = 0;
+                    ch.sah_ratio = 1.0;
                     self.stats.rebuilds += 1;
                 }
                 touched += 1;
@@ -310,11 +311,7 @@ impl TerrainPicker {
             self.tlas[k].min = min.to_array();
             self.tlas[k].max = max.to_array();
         }
-        self.stats.worst_sah_ratio = self
-            .chunks
-            .iter()
-            .map(|c| c.blas.sah_cost() / c.blas.built_sah_cost().max(f32::MIN_POSITIVE))
-            .fold(0.0, f32::max);
+        self.stats.worst_sah_ratio = self.chunks.iter().map(|c| c.sah_ratio).fold(0.0, f32::max);
         Ok(touched)
     }
 
