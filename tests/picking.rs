@@ -216,8 +216,16 @@ fn picks_match_f64_reference() {
         )
         .unwrap();
         picker.validate().unwrap();
-        for ray in ray_cases(&hf, &mut rng, 700) {
-            hits += check(&hf, &picker, ray) as usize;
+        let rays = ray_cases(&hf, &mut rng, 700);
+        let batch = picker.closest_hits(&rays);
+        for (ray, b) in rays.iter().zip(batch) {
+            let hit = check(&hf, &picker, *ray);
+            hits += hit as usize;
+            assert_eq!(b.unwrap(), picker.closest_hit(ray).unwrap());
+            assert_eq!(
+                picker.any_hit(ray).unwrap(),
+                picker.closest_hit(ray).unwrap().is_some()
+            );
         }
     }
     assert!(hits > 800, "{hits}");

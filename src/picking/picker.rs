@@ -243,6 +243,47 @@ impl TerrainPicker {
         Ok(best.map(|(h, ci)| self.make_hit(h, ci)))
     }
 
+    /// [`TerrainPicker::closest_hit`] for each ray, in order.
+    pub fn closest_hits(&self, rays: &[WorldRay]) -> Vec<Result<Option<PickHit>, RayError>> {
+        rays.iter().map(|r| self.closest_hit(r)).collect()
+    }
+
+    /// Whether the ray hits the terrain anywhere in `[0, t_max]` (occlusion; stops at the
+    /// first hit found).
+    pub fn any_hit(&self, ray: &WorldRay) -> Result<bool, RayError> {
+        if !ray.origin.is_finite() {
+            return Err(RayError::Origin);
+        }
+        let local = (ray.origin - self.terrain_origin).as_vec3();
+        let tray = Ray::with_interval(local, ray.dir, 0.0, ray.t_max)?;
+        let br = BoxRay::new(&tray);
+        let mut i = 0usize;
+        while i < self.tlas.len() {
+            let n = &self.tlas[i];
+            if br.enter(n, 0.0, ray.t_max).is_none() {
+                i = n.skip as usize;
+                continue;
+            }
+            if n.is_leaf() {
+                let (first, count) = n.leaf_range();
+                for &ci in &self.tlas_order[first..first + count] {
+                    let c = &self.chunks[ci as usize];
+                    let cray = Ray {
+                        origin: (ray.origin - c.origin).as_vec3(),
+                        ..tray
+                    };
+                    if c.blas.any_hit(&cray)? {
+                        return Ok(true);
+                    }
+                }
+                i = n.skip as usize;
+            } else {
+                i += 1;
+            }
+        }
+        Ok(false)
+    }
+
     fn make_hit(&self, h: crate::spatial::bvh::BlasHit, ci: u32) -> PickHit {
         let c = &self.chunks[ci as usize];
         let tri = c.blas.hit_triangle(&h);
