@@ -56,6 +56,20 @@ fn check(hf: &Heightfield, picker: &TerrainPicker, ray: WorldRay) -> bool {
     let d = ray.dir.as_dvec3();
     let t_max = ray.t_max as f64;
     let got = picker.closest_hit(&ray).unwrap();
+    // The DDA reference (used by `bench pick`) agrees with the all-cells reference.
+    let dda = terrane::picking::reference_hit(hf, ray.origin, d, t_max);
+    let all = reference(hf, ray.origin, d, t_max, 0.0);
+    assert_eq!(
+        dda.is_some(),
+        all.is_some(),
+        "DDA {dda:?} vs all cells {all:?} for {ray:?}"
+    );
+    if let (Some(a), Some(b)) = (dda, all) {
+        assert!(
+            (a - b).abs() <= 1e-9 * b.max(1.0),
+            "DDA {a} vs all cells {b}"
+        );
+    }
     match reference(hf, ray.origin, d, t_max, 0.0) {
         Some(t_ref) => {
             let h = got

@@ -5,7 +5,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use glam::{DVec3, UVec2};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use terrane::bench::{flyover_path, run_edit_bench, run_lod_bench, LodBenchConfig};
+use terrane::bench::{flyover_path, run_edit_bench, run_lod_bench, run_pick_bench, LodBenchConfig};
 use terrane::debug::{draw_lod_map, MapOptions};
 use terrane::heightfield::{GenerateParams, Heightfield, ImportOptions};
 use terrane::terrain::{LodMode, LodSettings, Terrain};
@@ -39,6 +39,23 @@ enum BenchCmd {
     Lod(LodArgs),
     /// Brush edits with their quadtree update, at seeded random positions.
     Edit(EditArgs),
+    /// Terrain picking: closest-hit throughput, f64 reference check, refit after a brush.
+    Pick(PickArgs),
+}
+
+#[derive(Args)]
+struct PickArgs {
+    #[command(flatten)]
+    terrain: TerrainArgs,
+    /// Rays to cast.
+    #[arg(long, default_value_t = 1_000_000)]
+    rays: usize,
+    /// Rays compared with the f64 DDA reference.
+    #[arg(long, default_value_t = 10_000)]
+    check: usize,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -64,9 +81,10 @@ enum Mode {
 
 #[derive(Args, Clone)]
 struct TerrainArgs {
-    /// Procedural N×N heightfield (ignored with --heightmap).
-    #[arg(long, default_value_t = 4097)]
-    size: u32,
+    /// Procedural N×N heightfield (ignored with --heightmap); default 4097, 1025 for
+    /// `bench pick`.
+    #[arg(long)]
+    size: Option<u32>,
     /// Seed of the procedural terrain and the camera path.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -191,6 +209,11 @@ fn main() -> ExitCode {
 type Res<T> = Result<T, Box<dyn std::error::Error>>;
 
 fn load(a: &TerrainArgs) -> Res<(Heightfield, String)> {
+    load_sized(a, 4097)
+}
+
+fn load_sized(a: &TerrainArgs, default_size: u32) -> Res<(Heightfield, String)> {
+    let size = a.size.unwrap_or(default_size);
     let opts = ImportOptions {
         spacing: a.spacing,
         height_scale: a.height_scale,
@@ -201,7 +224,7 @@ fn load(a: &TerrainArgs) -> Res<(Heightfield, String)> {
             spacing: a.spacing,
             amplitude: a.height_scale.unwrap_or(600.0),
             feature_size: a.feature_size,
-            ..GenerateParams::new(a.size, a.size, a.seed)
+            ..GenerateParams::new(size, size, a.seed)
         };
         return Ok((
             Heightfield::generate(&p)?,
@@ -337,6 +360,21 @@ fn run(cli: Cli) -> Res<()> {
                 println!(
                     "{}x{}: {} brushes of {} m with quadtree update: median {:.1} us, p99 {:.1} us, max {:.1} us",
                     r.heightfield[0], r.heightfield[1], r.edits, r.radius, r.edit_us.median, r.edit_us.p99, r.edit_us.max
+                );
+            }
+            Ok(())
+        }
+        Cmd::Bench(BenchCmd::Pick(a)) => {
+            let (hf, _) = load_sized(&a.terrain, 1025)?;
+            let r = run_pick_bench(&hf, a.rays, a.check, a.terrain.seed)?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                println!(
+                    "{}x{}: {} triangles in {} chunks, build {:.0} ms; {:.3} M rays/s stackless, {:.3} M rays/s stack; {} of {} hit; {} misses and {} t mismatches vs the f64 reference over {} rays; update after a 20 m brush {:.3} ms",
+                    r.heightfield[0], r.heightfield[1], r.triangles, r.chunks, r.build_ms,
+                    r.stackless_rays_per_s / 1e6, r.stack_rays_per_s / 1e6, r.hits, r.rays,
+                    r.misses_vs_reference, r.t_mismatches, r.checked, r.refit_ms
                 );
             }
             Ok(())

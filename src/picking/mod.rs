@@ -6,10 +6,12 @@
 //! the origin. A top-level BVH over the chunk boxes (terrain-local, padded for the f32
 //! rounding of the ray origin) finds the chunks a ray can reach.
 //!
-//! Status (issue 3, in progress): closest hit, refit after edits with rebuild on SAH
-//! degradation. Not yet: arbitrary affine instances in the TLAS, batch/any-hit/AABB
-//! queries, `terrane bench pick` and the comparison with other BVH crates.
+//! Status (issue 3, in progress): closest hit (single and batch), any hit, refit after
+//! edits with rebuild on SAH degradation, an f64 DDA reference. Not yet: arbitrary
+//! affine instances in the TLAS, AABB queries, the comparison with other BVH crates.
 
 mod picker;
+mod reference;
 
 pub use picker::{PickHit, PickerError, PickerParams, PickerStats, TerrainPicker, WorldRay};
+pub use reference::reference_hit;

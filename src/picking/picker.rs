@@ -43,6 +43,9 @@ pub struct PickerParams {
     /// Rebuild a chunk's BLAS when refits grew its SAH cost past this multiple of the
     /// cost after its last build (default 1.3).
     pub rebuild_ratio: f32,
+    /// Traverse chunk BLASes near-first with a stack instead of stackless along skip
+    /// indices (default false; `terrane bench pick` measures both).
+    pub stack_traversal: bool,
 }
 
 impl Default for PickerParams {
@@ -51,6 +54,7 @@ impl Default for PickerParams {
             chunk_cells: 64,
             bvh: BuildParams::default(),
             rebuild_ratio: 1.3,
+            stack_traversal: false,
         }
     }
 }
@@ -179,6 +183,11 @@ impl TerrainPicker {
         Ok(p)
     }
 
+    /// Switch the BLAS traversal (see [`PickerParams::stack_traversal`]).
+    pub fn set_stack_traversal(&mut self, on: bool) {
+        self.params.stack_traversal = on;
+    }
+
     /// Counters.
     pub fn stats(&self) -> PickerStats {
         self.stats
@@ -231,7 +240,12 @@ impl TerrainPicker {
                     t_min: 0.0,
                     t_max,
                 };
-                if let Some(h) = c.blas.closest_hit(&cray)? {
+                let hit = if self.params.stack_traversal {
+                    c.blas.closest_hit_stack(&cray)?
+                } else {
+                    c.blas.closest_hit(&cray)?
+                };
+                if let Some(h) = hit {
                     if best.is_none_or(|(b, bc)| h.t < b.t || (h.t == b.t && ci < bc)) {
                         t_max = h.t;
                         best = Some((h, ci));

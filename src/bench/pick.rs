@@ -1,0 +1,140 @@
+use crate::heightfield::Heightfield;
+use crate::picking::{reference_hit, PickerError, PickerParams, TerrainPicker, WorldRay};
+use crate::rng::SplitMix64;
+use crate::terrain::{Brush, BrushKind, Terrain};
+use glam::{DVec2, DVec3};
+use serde::Serialize;
+use std::time::Instant;
+
+/// The JSON `terrane bench pick --json` prints.
+#[derive(Clone, Debug, Serialize)]
+pub struct PickBenchReport {
+    /// Samples along X and Z.
+    pub heightfield: [u32; 2],
+    /// Triangles over all chunks.
+    pub triangles: u64,
+    /// Chunks.
+    pub chunks: u32,
+    /// Picker construction (all BLASes and the TLAS), milliseconds, one thread.
+    pub build_ms: f64,
+    /// Rays cast.
+    pub rays: usize,
+    /// Closest-hit rays per second with the default traversal, one thread.
+    pub rays_per_s: f64,
+    /// Rays that hit.
+    pub hits: usize,
+    /// Rays compared with the f64 DDA reference.
+    pub checked: usize,
+    /// Checked rays the reference hits and the picker misses.
+    pub misses_vs_reference: usize,
+    /// Checked rays where both hit but `t` differs by more than a relative 1e-5.
+    pub t_mismatches: usize,
+    /// Picker update after one 20 m brush (refit of the touched chunks + TLAS), ms.
+    pub refit_ms: f64,
+    /// Rays per second with stackless BLAS traversal.
+    pub stackless_rays_per_s: f64,
+    /// Rays per second with near-first stack BLAS traversal.
+    pub stack_rays_per_s: f64,
+}
+
+/// Rays from random points 300–600 m above the terrain's base towards random points on
+/// its ground plane (the base height), all over its extent.
+pub fn pick_rays(hf: &Heightfield, count: usize, seed: u64) -> Vec<WorldRay> {
+    let mut rng = SplitMix64::new(seed);
+    let (ex, ez) = hf.extent();
+    let o = hf.origin();
+    let base = o.y + hf.height_range().0 as f64;
+    (0..count)
+        .map(|_| {
+            let from = DVec3::new(
+                o.x + rng.range_f64(0.0, ex as f64),
+                base + rng.range_f64(300.0, 600.0),
+                o.z + rng.range_f64(0.0, ez as f64),
+            );
+            let to = DVec3::new(
+                o.x + rng.range_f64(0.0, ex as f64),
+                base,
+                o.z + rng.range_f64(0.0, ez as f64),
+            );
+            WorldRay {
+                origin: from,
+                dir: (to - from).as_vec3(),
+                t_max: f32::INFINITY,
+            }
+        })
+        .collect()
+}
+
+/// Build a picker over `hf`, cast `rays` seeded rays with both traversals, compare the
+/// first `check` with the f64 reference, and time the update after one 20 m brush.
+pub fn run_pick_bench(
+    hf: &Heightfield,
+    rays: usize,
+    check: usize,
+    seed: u64,
+) -> Result<PickBenchReport, PickerError> {
+    let t0 = Instant::now();
+    let mut picker = TerrainPicker::new(hf, PickerParams::default())?;
+    let build_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let rays_v = pick_rays(hf, rays, seed);
+    let time = |picker: &TerrainPicker| {
+        let t0 = Instant::now();
+        let hits = rays_v
+            .iter()
+            .filter(|r| matches!(picker.closest_hit(r), Ok(Some(_))))
+            .count();
+        (
+            hits,
+            rays_v.len() as f64 / t0.elapsed().as_secs_f64().max(1e-9),
+        )
+    };
+    picker.set_stack_traversal(false);
+    let (hits, stackless) = time(&picker);
+    picker.set_stack_traversal(true);
+    let (_, stack) = time(&picker);
+    picker.set_stack_traversal(false);
+    let (mut misses, mut mismatches) = (0, 0);
+    let checked = check.min(rays_v.len());
+    for r in &rays_v[..checked] {
+        let want = reference_hit(hf, r.origin, r.dir.as_dvec3(), r.t_max as f64);
+        let got = picker.closest_hit(r).ok().flatten();
+        match (want, got) {
+            (Some(_), None) => misses += 1,
+            (Some(t), Some(h)) if (h.t as f64 - t).abs() > 1e-5 * t.max(1.0) => mismatches += 1,
+            _ => {}
+        }
+    }
+    let mut terrain = Terrain::new(hf.clone(), 32).map_err(|_| PickerError::ChunkSize)?;
+    let (ex, ez) = hf.extent();
+    let o = hf.origin();
+    let brush = Brush {
+        kind: BrushKind::Raise,
+        center: DVec2::new(o.x + ex as f64 / 2.0, o.z + ez as f64 / 2.0),
+        radius: 20.0,
+        strength: 2.0,
+    };
+    let refit_ms = match terrain.apply_brush(&brush) {
+        Ok(Some(r)) => {
+            let t0 = Instant::now();
+            picker.update(terrain.heightfield(), r)?;
+            t0.elapsed().as_secs_f64() * 1e3
+        }
+        _ => 0.0,
+    };
+    let s = picker.stats();
+    Ok(PickBenchReport {
+        heightfield: [hf.width(), hf.depth()],
+        triangles: s.triangles,
+        chunks: s.chunks,
+        build_ms,
+        rays: rays_v.len(),
+        rays_per_s: stackless,
+        hits,
+        checked,
+        misses_vs_reference: misses,
+        t_mismatches: mismatches,
+        refit_ms,
+        stackless_rays_per_s: stackless,
+        stack_rays_per_s: stack,
+    })
+}
