@@ -15,7 +15,7 @@ pub struct PickBenchReport {
     pub triangles: u64,
     /// Chunks.
     pub chunks: u32,
-    /// Picker construction (all BLASes and the TLAS), milliseconds, one thread.
+    /// Picker construction (all BLASes, built on all cores, and the TLAS), milliseconds.
     pub build_ms: f64,
     /// Rays cast.
     pub rays: usize,

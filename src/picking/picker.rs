@@ -145,20 +145,49 @@ impl TerrainPicker {
         let (cx, cz) = (hf.width() - 1, hf.depth() - 1);
         let (chunks_x, chunks_z) = (cx.div_ceil(c), cz.div_ceil(c));
         let sp = hf.spacing() as f64;
-        let mut chunks = Vec::with_capacity((chunks_x * chunks_z) as usize);
-        for j in 0..chunks_z {
-            for i in 0..chunks_x {
+        let specs: Vec<((u32, u32, u32, u32), DVec3)> = (0..chunks_z)
+            .flat_map(|j| (0..chunks_x).map(move |i| (i, j)))
+            .map(|(i, j)| {
                 let cells = (i * c, j * c, ((i + 1) * c).min(cx), ((j + 1) * c).min(cz));
                 let origin =
                     hf.origin() + DVec3::new(cells.0 as f64 * sp, 0.0, cells.1 as f64 * sp);
-                let blas = Blas::build(&chunk_triangles(hf, cells, origin), params.bvh)?;
-                chunks.push(Chunk {
-                    blas,
-                    origin,
-                    cells,
-                    sah_ratio: 1.0,
-                });
-            }
+                (cells, origin)
+            })
+            .collect();
+        // Chunks are independent: build them on all cores (same result on any count).
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(specs.len().max(1));
+        let per = specs.len().div_ceil(threads).max(1);
+        let built: Vec<Result<Vec<Chunk>, BvhError>> = std::thread::scope(|s| {
+            let handles: Vec<_> = specs
+                .chunks(per)
+                .map(|part| {
+                    s.spawn(move || {
+                        part.iter()
+                            .map(|&(cells, origin)| {
+                                Ok(Chunk {
+                                    blas: Blas::build(
+                                        &chunk_triangles(hf, cells, origin),
+                                        params.bvh,
+                                    )?,
+                                    origin,
+                                    cells,
+                                    sah_ratio: 1.0,
+                                })
+                            })
+                            .collect()
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("chunk build thread"))
+                .collect()
+        });
+        let mut chunks = Vec::with_capacity(specs.len());
+        for part in built {
+            chunks.extend(part?);
         }
         let mut p = Self {
             params,
