@@ -102,14 +102,13 @@ fn pick(c: &mut Criterion) {
     g.sample_size(10);
     g.throughput(Throughput::Elements(RAYS as u64));
 
+    // One closure per implementation, each casting the whole batch and counting hits.
     let picker = TerrainPicker::new(&hf, PickerParams::default()).unwrap();
-    g.bench_function("terrane", |b| {
-        b.iter(|| {
-            rays.iter()
-                .filter(|r| matches!(picker.closest_hit(r), Ok(Some(_))))
-                .count()
-        })
-    });
+    let terrane = || {
+        rays.iter()
+            .filter(|r| matches!(picker.closest_hit(r), Ok(Some(_))))
+            .count()
+    };
 
     let otris = obvhs_tris(&tris);
     let orays: Vec<_> = rays.iter().map(obvhs_ray).collect();
@@ -118,37 +117,33 @@ fn pick(c: &mut Criterion) {
         obvhs::BvhBuildParams::medium_build(),
         &mut Duration::default(),
     );
-    g.bench_function("obvhs_cwbvh", |b| {
-        b.iter(|| {
-            orays
-                .iter()
-                .filter(|r| {
-                    let mut hit = obvhs::ray::RayHit::none();
-                    cw.ray_traverse(**r, &mut hit, |ray, id| {
-                        otris[cw.primitive_indices[id] as usize].intersect(ray)
-                    })
+    let obvhs_cwbvh = || {
+        orays
+            .iter()
+            .filter(|r| {
+                let mut hit = obvhs::ray::RayHit::none();
+                cw.ray_traverse(**r, &mut hit, |ray, id| {
+                    otris[cw.primitive_indices[id] as usize].intersect(ray)
                 })
-                .count()
-        })
-    });
+            })
+            .count()
+    };
     let b2 = obvhs::bvh2::builder::build_bvh2_from_tris(
         &otris,
         obvhs::BvhBuildParams::fastest_build(),
         &mut Duration::default(),
     );
-    g.bench_function("obvhs_bvh2", |b| {
-        b.iter(|| {
-            orays
-                .iter()
-                .filter(|r| {
-                    let mut hit = obvhs::ray::RayHit::none();
-                    b2.ray_traverse(**r, &mut hit, |ray, id| {
-                        otris[b2.primitive_indices[id] as usize].intersect(ray)
-                    })
+    let obvhs_bvh2 = || {
+        orays
+            .iter()
+            .filter(|r| {
+                let mut hit = obvhs::ray::RayHit::none();
+                b2.ray_traverse(**r, &mut hit, |ray, id| {
+                    otris[b2.primitive_indices[id] as usize].intersect(ray)
                 })
-                .count()
-        })
-    });
+            })
+            .count()
+    };
 
     let mut shapes = bvh_tris(&tris);
     let bv = bvh::bvh::Bvh::build(&mut shapes);
@@ -162,19 +157,7 @@ fn pick(c: &mut Criterion) {
             )
         })
         .collect();
-    // Same work check: every implementation hits the same number of rays (±a few at
-    // shared edges, where the non-watertight tests can miss).
-    let count_obvhs = |f: &dyn Fn(&obvhs::ray::Ray) -> bool| orays.iter().filter(|r| f(r)).count();
-    let hits = [
-        rays.iter()
-            .filter(|r| matches!(picker.closest_hit(r), Ok(Some(_))))
-            .count(),
-        count_obvhs(&|r| {
-            let mut hit = obvhs::ray::RayHit::none();
-            cw.ray_traverse(*r, &mut hit, |ray, id| {
-                otris[cw.primitive_indices[id] as usize].intersect(ray)
-            })
-        }),
+    let bvh_crate = || {
         brays
             .iter()
             .filter(|r| {
@@ -184,26 +167,22 @@ fn pick(c: &mut Criterion) {
                     .fold(f32::INFINITY, f32::min)
                     .is_finite()
             })
-            .count(),
-    ];
+            .count()
+    };
+
+    // Same work check: every implementation hits (almost) the same rays; the
+    // non-watertight tests can miss a ray through a shared edge.
     eprintln!(
-        "hits of {RAYS} rays: terrane {}, obvhs_cwbvh {}, bvh {}",
-        hits[0], hits[1], hits[2]
+        "hits of {RAYS} rays: terrane {}, obvhs_cwbvh {}, obvhs_bvh2 {}, bvh {}",
+        terrane(),
+        obvhs_cwbvh(),
+        obvhs_bvh2(),
+        bvh_crate()
     );
-    g.bench_function("bvh", |b| {
-        b.iter(|| {
-            brays
-                .iter()
-                .filter(|r| {
-                    bv.traverse(*r, &shapes)
-                        .iter()
-                        .map(|s| r.intersects_triangle(&s.a, &s.b, &s.c).distance)
-                        .fold(f32::INFINITY, f32::min)
-                        .is_finite()
-                })
-                .count()
-        })
-    });
+    g.bench_function("terrane", |b| b.iter(terrane));
+    g.bench_function("obvhs_cwbvh", |b| b.iter(obvhs_cwbvh));
+    g.bench_function("obvhs_bvh2", |b| b.iter(obvhs_bvh2));
+    g.bench_function("bvh", |b| b.iter(bvh_crate));
     g.finish();
 }
 
