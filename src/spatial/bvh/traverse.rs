@@ -86,6 +86,32 @@ impl Blas {
         }
     }
 
+    /// Stackless walk along skip indices: descend into a node whose box the ray enters
+    /// within `[t_min, *t_max]`, skip its subtree otherwise; `leaf` may shrink `t_max`
+    /// and returns true to stop.
+    #[inline]
+    fn walk(
+        &self,
+        br: &BoxRay,
+        t_min: f32,
+        t_max: &mut f32,
+        mut leaf: impl FnMut(&BvhNode, &mut f32) -> bool,
+    ) {
+        let mut i = 0usize;
+        while i < self.nodes.len() {
+            let n = &self.nodes[i];
+            let entered = br.enter(n, t_min, *t_max).is_some();
+            if entered && !n.is_leaf() {
+                i += 1;
+                continue;
+            }
+            if entered && leaf(n, t_max) {
+                return;
+            }
+            i = n.skip as usize;
+        }
+    }
+
     /// Closest hit of `ray` (stackless traversal along skip indices). `Ok(None)` when the
     /// ray misses; an error for a zero/NaN/infinite ray.
     pub fn closest_hit(&self, ray: &Ray) -> Result<Option<BlasHit>, RayError> {
@@ -94,21 +120,10 @@ impl Blas {
         let wr = WatertightRay::new(ray);
         let mut best = None;
         let mut t_max = ray.t_max;
-        let mut i = 0usize;
-        let nodes = &self.nodes;
-        while i < nodes.len() {
-            let n = &nodes[i];
-            if br.enter(n, ray.t_min, t_max).is_some() {
-                if n.is_leaf() {
-                    self.leaf_hit(n, &wr, ray.t_min, &mut best, &mut t_max);
-                    i = n.skip as usize;
-                } else {
-                    i += 1;
-                }
-            } else {
-                i = n.skip as usize;
-            }
-        }
+        self.walk(&br, ray.t_min, &mut t_max, |n, t_max| {
+            self.leaf_hit(n, &wr, ray.t_min, &mut best, t_max);
+            false
+        });
         Ok(best)
     }
 
@@ -182,25 +197,15 @@ impl Blas {
         Self::check(ray)?;
         let br = BoxRay::new(ray);
         let wr = WatertightRay::new(ray);
-        let mut i = 0usize;
-        while i < self.nodes.len() {
-            let n = &self.nodes[i];
-            if br.enter(n, ray.t_min, ray.t_max).is_some() {
-                if n.is_leaf() {
-                    let (first, count) = n.leaf_range();
-                    for [a, b, c] in &self.tris[first..first + count] {
-                        if wr.intersect(*a, *b, *c, ray.t_min, ray.t_max).is_some() {
-                            return Ok(true);
-                        }
-                    }
-                    i = n.skip as usize;
-                } else {
-                    i += 1;
-                }
-            } else {
-                i = n.skip as usize;
-            }
-        }
-        Ok(false)
+        let mut found = false;
+        let mut t_max = ray.t_max;
+        self.walk(&br, ray.t_min, &mut t_max, |n, t_max| {
+            let (first, count) = n.leaf_range();
+            found = self.tris[first..first + count]
+                .iter()
+                .any(|[a, b, c]| wr.intersect(*a, *b, *c, ray.t_min, *t_max).is_some());
+            found
+        });
+        Ok(found)
     }
 }
