@@ -1,6 +1,8 @@
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::math::{Ray, RayError};
-use crate::spatial::bvh::{build_tree, Blas, BoxRay, BuildParams, BvhError, BvhNode};
+use crate::spatial::bvh::{
+    build_tree, refit_nodes, walk, Blas, BlasHit, BoxRay, BuildParams, BvhError, BvhNode, EMPTY,
+};
 use glam::{DVec3, Vec3};
 
 /// A ray in world space: f64 origin, f32 direction (need not be unit length; `t` is in
@@ -238,51 +240,63 @@ impl TerrainPicker {
             .collect()
     }
 
-    /// Closest hit of `ray` on the terrain surface, or `None`. Errors for a non-finite
-    /// origin, a zero/non-finite direction or a NaN/negative `t_max`.
-    pub fn closest_hit(&self, ray: &WorldRay) -> Result<Option<PickHit>, RayError> {
-        let local = (ray.origin - self.terrain_origin).as_vec3();
+    /// The ray in terrain-local f32, checked.
+    fn local_ray(&self, ray: &WorldRay) -> Result<Ray, RayError> {
         if !ray.origin.is_finite() {
             return Err(RayError::Origin);
         }
-        let tray = Ray::with_interval(local, ray.dir, 0.0, ray.t_max)?;
-        let br = BoxRay::new(&tray);
-        let mut best: Option<(crate::spatial::bvh::BlasHit, u32)> = None;
-        let mut t_max = ray.t_max;
-        let mut i = 0usize;
-        while i < self.tlas.len() {
-            let n = &self.tlas[i];
-            if br.enter(n, 0.0, t_max).is_none() {
-                i = n.skip as usize;
-                continue;
-            }
-            if !n.is_leaf() {
-                i += 1;
-                continue;
-            }
+        let local = (ray.origin - self.terrain_origin).as_vec3();
+        Ray::with_interval(local, ray.dir, 0.0, ray.t_max)
+    }
+
+    /// Walk the TLAS; `visit(chunk index, chunk-local ray)` is called for every chunk
+    /// whose box the ray reaches within the current `t_max` and may shrink it (through
+    /// the ray's `t_max`) or return true to stop.
+    fn walk_chunks(
+        &self,
+        ray: &WorldRay,
+        tray: &Ray,
+        mut visit: impl FnMut(u32, &Ray, &mut f32) -> bool,
+    ) {
+        let br = BoxRay::new(tray);
+        let mut t_max = tray.t_max;
+        walk(&self.tlas, &br, 0.0, &mut t_max, |n, t_max| {
             let (first, count) = n.leaf_range();
             for &ci in &self.tlas_order[first..first + count] {
                 let c = &self.chunks[ci as usize];
                 let cray = Ray {
                     origin: (ray.origin - c.origin).as_vec3(),
-                    dir: ray.dir,
-                    t_min: 0.0,
-                    t_max,
+                    t_max: *t_max,
+                    ..*tray
                 };
-                let hit = if self.params.stack_traversal {
-                    c.blas.closest_hit_stack(&cray)?
-                } else {
-                    c.blas.closest_hit(&cray)?
-                };
-                if let Some(h) = hit {
-                    if best.is_none_or(|(b, bc)| h.t < b.t || (h.t == b.t && ci < bc)) {
-                        t_max = h.t;
-                        best = Some((h, ci));
-                    }
+                if visit(ci, &cray, t_max) {
+                    return true;
                 }
             }
-            i = n.skip as usize;
-        }
+            false
+        });
+    }
+
+    /// Closest hit of `ray` on the terrain surface, or `None`. Errors for a non-finite
+    /// origin, a zero/non-finite direction or a NaN/negative `t_max`.
+    pub fn closest_hit(&self, ray: &WorldRay) -> Result<Option<PickHit>, RayError> {
+        let tray = self.local_ray(ray)?;
+        let mut best: Option<(BlasHit, u32)> = None;
+        self.walk_chunks(ray, &tray, |ci, cray, t_max| {
+            let blas = &self.chunks[ci as usize].blas;
+            let hit = if self.params.stack_traversal {
+                blas.closest_stack(cray)
+            } else {
+                blas.closest_stackless(cray)
+            };
+            if let Some(h) = hit {
+                if best.is_none_or(|(b, bc)| h.t < b.t || (h.t == b.t && ci < bc)) {
+                    *t_max = h.t;
+                    best = Some((h, ci));
+                }
+            }
+            false
+        });
         Ok(best.map(|(h, ci)| self.make_hit(h, ci)))
     }
 
@@ -294,40 +308,16 @@ impl TerrainPicker {
     /// Whether the ray hits the terrain anywhere in `[0, t_max]` (occlusion; stops at the
     /// first hit found).
     pub fn any_hit(&self, ray: &WorldRay) -> Result<bool, RayError> {
-        if !ray.origin.is_finite() {
-            return Err(RayError::Origin);
-        }
-        let local = (ray.origin - self.terrain_origin).as_vec3();
-        let tray = Ray::with_interval(local, ray.dir, 0.0, ray.t_max)?;
-        let br = BoxRay::new(&tray);
-        let mut i = 0usize;
-        while i < self.tlas.len() {
-            let n = &self.tlas[i];
-            if br.enter(n, 0.0, ray.t_max).is_none() {
-                i = n.skip as usize;
-                continue;
-            }
-            if n.is_leaf() {
-                let (first, count) = n.leaf_range();
-                for &ci in &self.tlas_order[first..first + count] {
-                    let c = &self.chunks[ci as usize];
-                    let cray = Ray {
-                        origin: (ray.origin - c.origin).as_vec3(),
-                        ..tray
-                    };
-                    if c.blas.any_hit(&cray)? {
-                        return Ok(true);
-                    }
-                }
-                i = n.skip as usize;
-            } else {
-                i += 1;
-            }
-        }
-        Ok(false)
+        let tray = self.local_ray(ray)?;
+        let mut found = false;
+        self.walk_chunks(ray, &tray, |ci, cray, _| {
+            found = self.chunks[ci as usize].blas.any(cray);
+            found
+        });
+        Ok(found)
     }
 
-    fn make_hit(&self, h: crate::spatial::bvh::BlasHit, ci: u32) -> PickHit {
+    fn make_hit(&self, h: BlasHit, ci: u32) -> PickHit {
         let c = &self.chunks[ci as usize];
         let tri = c.blas.hit_triangle(&h);
         let mut normal = (tri[1] - tri[0])
@@ -380,21 +370,14 @@ impl TerrainPicker {
         }
         // Refit the TLAS bottom-up from the chunk boxes.
         let boxes = self.chunk_boxes();
-        for k in (0..self.tlas.len()).rev() {
-            let (min, max) = if self.tlas[k].is_leaf() {
-                let (first, count) = self.tlas[k].leaf_range();
-                self.tlas_order[first..first + count].iter().fold(
-                    (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-                    |(a, b), &ci| (a.min(boxes[ci as usize].0), b.max(boxes[ci as usize].1)),
-                )
-            } else {
-                let l = &self.tlas[k + 1];
-                let r = &self.tlas[l.skip as usize];
-                (l.min_v().min(r.min_v()), l.max_v().max(r.max_v()))
-            };
-            self.tlas[k].min = min.to_array();
-            self.tlas[k].max = max.to_array();
-        }
+        let order = &self.tlas_order;
+        refit_nodes(&mut self.tlas, |first, count| {
+            order[first..first + count]
+                .iter()
+                .fold(EMPTY, |(a, b), &ci| {
+                    (a.min(boxes[ci as usize].0), b.max(boxes[ci as usize].1))
+                })
+        });
         self.stats.worst_sah_ratio = self.chunks.iter().map(|c| c.sah_ratio).fold(0.0, f32::max);
         Ok(touched)
     }

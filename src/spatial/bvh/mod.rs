@@ -18,4 +18,5 @@ mod validate;
 pub(crate) use build::build_tree;
 pub use build::{BuildParams, BvhError};
 pub use node::{Blas, BlasHit, BvhNode};
-pub(crate) use traverse::BoxRay;
+pub(crate) use traverse::{walk, BoxRay};
+pub(crate) use validate::{refit_nodes, EMPTY};

@@ -52,11 +52,33 @@ impl BoxRay {
     }
 }
 
-impl Blas {
-    fn check(ray: &Ray) -> Result<(), RayError> {
-        ray.validate()
+/// Stackless walk of a depth-first node array along skip indices: descend into a node
+/// whose box the ray enters within `[t_min, *t_max]`, skip its subtree otherwise; `leaf`
+/// may shrink `t_max` and returns true to stop. Shared by the BLAS and the picker's TLAS.
+#[inline]
+pub(crate) fn walk(
+    nodes: &[BvhNode],
+    br: &BoxRay,
+    t_min: f32,
+    t_max: &mut f32,
+    mut leaf: impl FnMut(&BvhNode, &mut f32) -> bool,
+) {
+    let mut i = 0usize;
+    while i < nodes.len() {
+        let n = &nodes[i];
+        let entered = br.enter(n, t_min, *t_max).is_some();
+        if entered && !n.is_leaf() {
+            i += 1;
+            continue;
+        }
+        if entered && leaf(n, t_max) {
+            return;
+        }
+        i = n.skip as usize;
     }
+}
 
+impl Blas {
     #[inline]
     fn leaf_hit(
         &self,
@@ -86,53 +108,44 @@ impl Blas {
         }
     }
 
-    /// Stackless walk along skip indices: descend into a node whose box the ray enters
-    /// within `[t_min, *t_max]`, skip its subtree otherwise; `leaf` may shrink `t_max`
-    /// and returns true to stop.
-    #[inline]
-    fn walk(
-        &self,
-        br: &BoxRay,
-        t_min: f32,
-        t_max: &mut f32,
-        mut leaf: impl FnMut(&BvhNode, &mut f32) -> bool,
-    ) {
-        let mut i = 0usize;
-        while i < self.nodes.len() {
-            let n = &self.nodes[i];
-            let entered = br.enter(n, t_min, *t_max).is_some();
-            if entered && !n.is_leaf() {
-                i += 1;
-                continue;
-            }
-            if entered && leaf(n, t_max) {
-                return;
-            }
-            i = n.skip as usize;
-        }
-    }
-
     /// Closest hit of `ray` (stackless traversal along skip indices). `Ok(None)` when the
     /// ray misses; an error for a zero/NaN/infinite ray.
     pub fn closest_hit(&self, ray: &Ray) -> Result<Option<BlasHit>, RayError> {
-        Self::check(ray)?;
-        let br = BoxRay::new(ray);
-        let wr = WatertightRay::new(ray);
-        let mut best = None;
-        let mut t_max = ray.t_max;
-        self.walk(&br, ray.t_min, &mut t_max, |n, t_max| {
-            self.leaf_hit(n, &wr, ray.t_min, &mut best, t_max);
-            false
-        });
-        Ok(best)
+        ray.validate()?;
+        Ok(self.closest_stackless(ray))
     }
 
     /// Closest hit with a near-first traversal and an explicit stack (kept to compare
     /// against [`Blas::closest_hit`]); same results.
     pub fn closest_hit_stack(&self, ray: &Ray) -> Result<Option<BlasHit>, RayError> {
-        Self::check(ray)?;
+        ray.validate()?;
+        Ok(self.closest_stack(ray))
+    }
+
+    /// Whether anything is hit within the ray's interval (occlusion test; stops at the
+    /// first hit).
+    pub fn any_hit(&self, ray: &Ray) -> Result<bool, RayError> {
+        ray.validate()?;
+        Ok(self.any(ray))
+    }
+
+    /// [`Blas::closest_hit`] for a ray already validated.
+    pub(crate) fn closest_stackless(&self, ray: &Ray) -> Option<BlasHit> {
+        let br = BoxRay::new(ray);
+        let wr = WatertightRay::new(ray);
+        let mut best = None;
+        let mut t_max = ray.t_max;
+        walk(&self.nodes, &br, ray.t_min, &mut t_max, |n, t_max| {
+            self.leaf_hit(n, &wr, ray.t_min, &mut best, t_max);
+            false
+        });
+        best
+    }
+
+    /// [`Blas::closest_hit_stack`] for a ray already validated.
+    pub(crate) fn closest_stack(&self, ray: &Ray) -> Option<BlasHit> {
         if self.nodes.is_empty() {
-            return Ok(None);
+            return None;
         }
         let br = BoxRay::new(ray);
         let wr = WatertightRay::new(ray);
@@ -141,9 +154,7 @@ impl Blas {
         let nodes = &self.nodes;
         let mut stack = [(0u32, 0f32); 64];
         let mut sp = 0usize;
-        let Some(t0) = br.enter(&nodes[0], ray.t_min, t_max) else {
-            return Ok(None);
-        };
+        let t0 = br.enter(&nodes[0], ray.t_min, t_max)?;
         stack[0] = (0, t0);
         sp += 1;
         while sp > 0 {
@@ -163,7 +174,7 @@ impl Blas {
             let tr = br.enter(&nodes[r as usize], ray.t_min, t_max);
             if sp + 2 > stack.len() {
                 // Deeper than the stack: finish this ray without one (same result).
-                return self.closest_hit(ray);
+                return self.closest_stackless(ray);
             }
             match (tl, tr) {
                 (Some(a), Some(b)) => {
@@ -188,24 +199,22 @@ impl Blas {
                 (None, None) => {}
             }
         }
-        Ok(best)
+        best
     }
 
-    /// Whether anything is hit within the ray's interval (occlusion test; stops at the
-    /// first hit).
-    pub fn any_hit(&self, ray: &Ray) -> Result<bool, RayError> {
-        Self::check(ray)?;
+    /// [`Blas::any_hit`] for a ray already validated.
+    pub(crate) fn any(&self, ray: &Ray) -> bool {
         let br = BoxRay::new(ray);
         let wr = WatertightRay::new(ray);
         let mut found = false;
         let mut t_max = ray.t_max;
-        self.walk(&br, ray.t_min, &mut t_max, |n, t_max| {
+        walk(&self.nodes, &br, ray.t_min, &mut t_max, |n, t_max| {
             let (first, count) = n.leaf_range();
             found = self.tris[first..first + count]
                 .iter()
                 .any(|[a, b, c]| wr.intersect(*a, *b, *c, ray.t_min, *t_max).is_some());
             found
         });
-        Ok(found)
+        found
     }
 }

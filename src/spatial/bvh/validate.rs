@@ -1,6 +1,6 @@
 //! Structural checks and bottom-up refit.
 
-use super::node::Blas;
+use super::node::{Blas, BvhNode};
 use glam::Vec3;
 
 impl Blas {
@@ -97,21 +97,37 @@ impl Blas {
         for (slot, &id) in self.tri_ids.iter().enumerate() {
             self.tris[slot] = triangles[id as usize];
         }
-        for i in (0..self.nodes.len()).rev() {
-            let (min, max) = if self.nodes[i].is_leaf() {
-                let (first, count) = self.nodes[i].leaf_range();
-                self.tris[first..first + count].iter().flatten().fold(
-                    (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-                    |(lo, hi), v| (lo.min(*v), hi.max(*v)),
-                )
-            } else {
-                let l = &self.nodes[i + 1];
-                let r = &self.nodes[l.skip as usize];
-                (l.min_v().min(r.min_v()), l.max_v().max(r.max_v()))
-            };
-            self.nodes[i].min = min.to_array();
-            self.nodes[i].max = max.to_array();
-        }
+        let tris = &self.tris;
+        refit_nodes(&mut self.nodes, |first, count| {
+            tris[first..first + count]
+                .iter()
+                .flatten()
+                .fold(EMPTY, |(lo, hi), v| (lo.min(*v), hi.max(*v)))
+        });
         Ok(())
+    }
+}
+
+/// An empty box for folds.
+pub(crate) const EMPTY: (Vec3, Vec3) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+
+/// Recompute every box of a depth-first node array bottom-up, keeping the topology:
+/// leaves from `leaf_bounds(first, count)`, inner nodes from their two children. Shared
+/// by the BLAS refit and the picker's TLAS refit.
+pub(crate) fn refit_nodes(
+    nodes: &mut [BvhNode],
+    leaf_bounds: impl Fn(usize, usize) -> (Vec3, Vec3),
+) {
+    for i in (0..nodes.len()).rev() {
+        let (min, max) = if nodes[i].is_leaf() {
+            let (first, count) = nodes[i].leaf_range();
+            leaf_bounds(first, count)
+        } else {
+            let l = &nodes[i + 1];
+            let r = &nodes[l.skip as usize];
+            (l.min_v().min(r.min_v()), l.max_v().max(r.max_v()))
+        };
+        nodes[i].min = min.to_array();
+        nodes[i].max = max.to_array();
     }
 }
