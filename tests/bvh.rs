@@ -77,6 +77,11 @@ fn check_all(blas: &Blas, tris: &[[Vec3; 3]], rng: &mut SplitMix64, rays: usize)
             .map(|h| (h.t, h.triangle));
         assert_eq!(a, want, "stackless vs brute force for {ray:?}");
         assert_eq!(b, want, "stack vs brute force for {ray:?}");
+        let w = blas
+            .closest_hit_wide(&ray)
+            .unwrap()
+            .map(|h| (h.t, h.triangle));
+        assert_eq!(w, want, "wide vs brute force for {ray:?}");
         assert_eq!(blas.any_hit(&ray).unwrap(), want.is_some());
         hits += want.is_some() as usize;
     }

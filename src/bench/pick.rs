@@ -1,5 +1,7 @@
 use crate::heightfield::Heightfield;
-use crate::picking::{reference_hit, PickerError, PickerParams, TerrainPicker, WorldRay};
+use crate::picking::{
+    reference_hit, PickerError, PickerParams, TerrainPicker, Traversal, WorldRay,
+};
 use crate::rng::SplitMix64;
 use crate::terrain::{Brush, BrushKind, Terrain};
 use glam::{DVec2, DVec3};
@@ -35,6 +37,8 @@ pub struct PickBenchReport {
     pub stackless_rays_per_s: f64,
     /// Rays per second with near-first stack BLAS traversal.
     pub stack_rays_per_s: f64,
+    /// Rays per second with the 4-wide near-first traversal.
+    pub wide_rays_per_s: f64,
 }
 
 /// Rays from random points 300–600 m above the terrain's base towards random points on
@@ -88,11 +92,12 @@ pub fn run_pick_bench(
             rays_v.len() as f64 / t0.elapsed().as_secs_f64().max(1e-9),
         )
     };
-    picker.set_stack_traversal(false);
-    let (hits, stackless) = time(&picker);
-    picker.set_stack_traversal(true);
+    picker.set_traversal(Traversal::Stackless);
+    let (_, stackless) = time(&picker);
+    picker.set_traversal(Traversal::NearFirst);
     let (_, stack) = time(&picker);
-    picker.set_stack_traversal(false);
+    picker.set_traversal(Traversal::Wide);
+    let (hits, wide) = time(&picker);
     let (mut misses, mut mismatches) = (0, 0);
     let checked = check.min(rays_v.len());
     for r in &rays_v[..checked] {
@@ -128,7 +133,7 @@ pub fn run_pick_bench(
         chunks: s.chunks,
         build_ms,
         rays: rays_v.len(),
-        rays_per_s: stackless,
+        rays_per_s: wide,
         hits,
         checked,
         misses_vs_reference: misses,
@@ -136,5 +141,6 @@ pub fn run_pick_bench(
         refit_ms,
         stackless_rays_per_s: stackless,
         stack_rays_per_s: stack,
+        wide_rays_per_s: wide,
     })
 }

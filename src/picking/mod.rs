@@ -13,5 +13,7 @@
 mod picker;
 mod reference;
 
-pub use picker::{PickHit, PickerError, PickerParams, PickerStats, TerrainPicker, WorldRay};
+pub use picker::{
+    PickHit, PickerError, PickerParams, PickerStats, TerrainPicker, Traversal, WorldRay,
+};
 pub use reference::reference_hit;

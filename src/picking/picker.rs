@@ -1,7 +1,8 @@
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::math::{Ray, RayError};
 use crate::spatial::bvh::{
-    build_tree, refit_nodes, walk, Blas, BlasHit, BoxRay, BuildParams, BvhError, BvhNode, EMPTY,
+    build_tree, refit_nodes, walk, walk_near_first, Blas, BlasHit, BoxRay, BuildParams, BvhError,
+    BvhNode, EMPTY,
 };
 use glam::{DVec3, Vec3};
 
@@ -45,9 +46,21 @@ pub struct PickerParams {
     /// Rebuild a chunk's BLAS when refits grew its SAH cost past this multiple of the
     /// cost after its last build (default 1.3).
     pub rebuild_ratio: f32,
-    /// Traverse chunk BLASes near-first with a stack instead of stackless along skip
-    /// indices (default false; `terrane bench pick` measures both).
-    pub stack_traversal: bool,
+    /// How closest-hit queries walk the chunk BLASes (default [`Traversal::Wide`], the
+    /// fastest here; `terrane bench pick` measures all three).
+    pub traversal: Traversal,
+}
+
+/// BLAS traversal used by [`TerrainPicker::closest_hit`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Traversal {
+    /// Along skip indices, no stack, children in build order.
+    Stackless,
+    /// Binary nodes near-first with a stack.
+    NearFirst,
+    /// The 4-wide form near-first (four boxes per SIMD test).
+    #[default]
+    Wide,
 }
 
 impl Default for PickerParams {
@@ -56,7 +69,7 @@ impl Default for PickerParams {
             chunk_cells: 64,
             bvh: BuildParams::default(),
             rebuild_ratio: 1.3,
-            stack_traversal: false,
+            traversal: Traversal::default(),
         }
     }
 }
@@ -201,7 +214,11 @@ impl TerrainPicker {
             terrain_origin: hf.origin(),
             stats: PickerStats::default(),
         };
-        let (nodes, order) = build_tree(p.chunk_boxes().into_iter(), &params.bvh);
+        let tlas_params = BuildParams {
+            max_leaf: 1,
+            ..params.bvh
+        };
+        let (nodes, order) = build_tree(p.chunk_boxes().into_iter(), &tlas_params);
         p.tlas = nodes;
         p.tlas_order = order;
         p.stats.chunks = p.chunks.len() as u32;
@@ -214,9 +231,9 @@ impl TerrainPicker {
         Ok(p)
     }
 
-    /// Switch the BLAS traversal (see [`PickerParams::stack_traversal`]).
-    pub fn set_stack_traversal(&mut self, on: bool) {
-        self.params.stack_traversal = on;
+    /// Switch the BLAS traversal (see [`PickerParams::traversal`]).
+    pub fn set_traversal(&mut self, t: Traversal) {
+        self.params.traversal = t;
     }
 
     /// Counters.
@@ -256,11 +273,12 @@ impl TerrainPicker {
         &self,
         ray: &WorldRay,
         tray: &Ray,
+        near_first: bool,
         mut visit: impl FnMut(u32, &Ray, &mut f32) -> bool,
     ) {
         let br = BoxRay::new(tray);
         let mut t_max = tray.t_max;
-        walk(&self.tlas, &br, 0.0, &mut t_max, |n, t_max| {
+        let mut leaf = |n: &BvhNode, t_max: &mut f32| {
             let (first, count) = n.leaf_range();
             for &ci in &self.tlas_order[first..first + count] {
                 let c = &self.chunks[ci as usize];
@@ -274,7 +292,12 @@ impl TerrainPicker {
                 }
             }
             false
-        });
+        };
+        if near_first {
+            walk_near_first(&self.tlas, &br, 0.0, &mut t_max, &mut leaf);
+        } else {
+            walk(&self.tlas, 0, &br, 0.0, &mut t_max, &mut leaf);
+        }
     }
 
     /// Closest hit of `ray` on the terrain surface, or `None`. Errors for a non-finite
@@ -282,12 +305,12 @@ impl TerrainPicker {
     pub fn closest_hit(&self, ray: &WorldRay) -> Result<Option<PickHit>, RayError> {
         let tray = self.local_ray(ray)?;
         let mut best: Option<(BlasHit, u32)> = None;
-        self.walk_chunks(ray, &tray, |ci, cray, t_max| {
+        self.walk_chunks(ray, &tray, true, |ci, cray, t_max| {
             let blas = &self.chunks[ci as usize].blas;
-            let hit = if self.params.stack_traversal {
-                blas.closest_stack(cray)
-            } else {
-                blas.closest_stackless(cray)
+            let hit = match self.params.traversal {
+                Traversal::Stackless => blas.closest_stackless(cray),
+                Traversal::NearFirst => blas.closest_stack(cray),
+                Traversal::Wide => blas.closest_wide(cray),
             };
             if let Some(h) = hit {
                 if best.is_none_or(|(b, bc)| h.t < b.t || (h.t == b.t && ci < bc)) {
@@ -310,7 +333,7 @@ impl TerrainPicker {
     pub fn any_hit(&self, ray: &WorldRay) -> Result<bool, RayError> {
         let tray = self.local_ray(ray)?;
         let mut found = false;
-        self.walk_chunks(ray, &tray, |ci, cray, _| {
+        self.walk_chunks(ray, &tray, false, |ci, cray, _| {
             found = self.chunks[ci as usize].blas.any(cray);
             found
         });

@@ -108,6 +108,7 @@ impl Blas {
         );
         blas.tris = order.iter().map(|&i| triangles[i as usize]).collect();
         blas.tri_ids = order;
+        blas.wide = super::wide::Wide::from_binary(&nodes);
         blas.nodes = nodes;
         blas.built_cost = blas.sah_cost();
         Ok(blas)

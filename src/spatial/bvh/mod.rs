@@ -14,9 +14,10 @@ mod build;
 mod node;
 mod traverse;
 mod validate;
+mod wide;
 
 pub(crate) use build::build_tree;
 pub use build::{BuildParams, BvhError};
 pub use node::{Blas, BlasHit, BvhNode};
-pub(crate) use traverse::{walk, BoxRay};
+pub(crate) use traverse::{walk, walk_near_first, BoxRay};
 pub(crate) use validate::{refit_nodes, EMPTY};

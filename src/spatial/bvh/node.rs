@@ -66,6 +66,8 @@ pub struct Blas {
     /// SAH cost right after the last build.
     pub(crate) built_cost: f32,
     pub(crate) params: super::BuildParams,
+    /// 4-wide traversal form derived from `nodes`.
+    pub(crate) wide: super::wide::Wide,
 }
 
 /// Closest hit found in a [`Blas`].
@@ -94,7 +96,10 @@ impl Blas {
     }
     /// Bytes of nodes, triangles and ids.
     pub fn memory_bytes(&self) -> usize {
-        self.nodes.len() * 32 + self.tris.len() * 36 + self.tri_ids.len() * 4
+        self.nodes.len() * 32
+            + self.tris.len() * 36
+            + self.tri_ids.len() * 4
+            + self.wide.memory_bytes()
     }
     /// The vertices of the triangle a hit found (as stored now).
     pub fn hit_triangle(&self, hit: &BlasHit) -> [Vec3; 3] {

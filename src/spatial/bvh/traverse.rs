@@ -30,6 +30,11 @@ impl BoxRay {
         }
     }
 
+    /// Origin, reciprocal direction (0 in zero lanes) and the zero lanes.
+    pub(crate) fn parts(&self) -> (Vec3, Vec3, glam::BVec3) {
+        (self.org, self.inv, self.zero)
+    }
+
     /// Entry distance into the node's box within `[t_min, t_max]`, if any.
     #[inline]
     pub(crate) fn enter(&self, n: &BvhNode, t_min: f32, t_max: f32) -> Option<f32> {
@@ -52,19 +57,24 @@ impl BoxRay {
     }
 }
 
-/// Stackless walk of a depth-first node array along skip indices: descend into a node
-/// whose box the ray enters within `[t_min, *t_max]`, skip its subtree otherwise; `leaf`
-/// may shrink `t_max` and returns true to stop. Shared by the BLAS and the picker's TLAS.
+/// Stackless walk of the subtree of node `root` of a depth-first node array along skip
+/// indices: descend into a node whose box the ray enters within `[t_min, *t_max]`, skip
+/// its subtree otherwise; `leaf` may shrink `t_max` and returns true to stop (then the
+/// walk returns true). Shared by the BLAS and the picker's TLAS.
 #[inline]
 pub(crate) fn walk(
     nodes: &[BvhNode],
+    root: usize,
     br: &BoxRay,
     t_min: f32,
     t_max: &mut f32,
-    mut leaf: impl FnMut(&BvhNode, &mut f32) -> bool,
-) {
-    let mut i = 0usize;
-    while i < nodes.len() {
+    leaf: &mut impl FnMut(&BvhNode, &mut f32) -> bool,
+) -> bool {
+    let Some(end) = nodes.get(root).map(|n| n.skip as usize) else {
+        return false;
+    };
+    let mut i = root;
+    while i < end {
         let n = &nodes[i];
         let entered = br.enter(n, t_min, *t_max).is_some();
         if entered && !n.is_leaf() {
@@ -72,10 +82,78 @@ pub(crate) fn walk(
             continue;
         }
         if entered && leaf(n, t_max) {
-            return;
+            return true;
         }
         i = n.skip as usize;
     }
+    false
+}
+
+/// Near-first walk with an explicit stack: of the two children the ray enters, the one
+/// entered first is visited first, and a node whose entry lies beyond the current
+/// `t_max` is dropped, so closest-hit searches stop early. Same contract as [`walk`];
+/// a subtree deeper than the fixed stack is finished with the stackless walk.
+#[inline]
+pub(crate) fn walk_near_first(
+    nodes: &[BvhNode],
+    br: &BoxRay,
+    t_min: f32,
+    t_max: &mut f32,
+    leaf: &mut impl FnMut(&BvhNode, &mut f32) -> bool,
+) -> bool {
+    let Some(t0) = nodes.first().and_then(|n| br.enter(n, t_min, *t_max)) else {
+        return false;
+    };
+    let mut stack = [(0u32, 0f32); 64];
+    stack[0] = (0, t0);
+    let mut sp = 1usize;
+    while sp > 0 {
+        sp -= 1;
+        let (i, t_enter) = stack[sp];
+        if t_enter > *t_max * FAR_SCALE {
+            continue;
+        }
+        let n = &nodes[i as usize];
+        if n.is_leaf() {
+            if leaf(n, t_max) {
+                return true;
+            }
+            continue;
+        }
+        if sp + 2 > stack.len() {
+            if walk(nodes, i as usize, br, t_min, t_max, leaf) {
+                return true;
+            }
+            continue;
+        }
+        let l = i + 1;
+        let r = nodes[l as usize].skip;
+        let tl = br.enter(&nodes[l as usize], t_min, *t_max);
+        let tr = br.enter(&nodes[r as usize], t_min, *t_max);
+        match (tl, tr) {
+            (Some(a), Some(b)) => {
+                // Push the far child first so the near one is popped next.
+                let (near, far) = if a <= b {
+                    ((l, a), (r, b))
+                } else {
+                    ((r, b), (l, a))
+                };
+                stack[sp] = far;
+                stack[sp + 1] = near;
+                sp += 2;
+            }
+            (Some(a), None) => {
+                stack[sp] = (l, a);
+                sp += 1;
+            }
+            (None, Some(b)) => {
+                stack[sp] = (r, b);
+                sp += 1;
+            }
+            (None, None) => {}
+        }
+    }
+    false
 }
 
 impl Blas {
@@ -88,7 +166,19 @@ impl Blas {
         best: &mut Option<BlasHit>,
         t_max: &mut f32,
     ) {
-        let (first, count) = n.leaf_range();
+        self.leaf_prims(n.prims, wr, t_min, best, t_max)
+    }
+
+    #[inline]
+    fn leaf_prims(
+        &self,
+        prims: u32,
+        wr: &WatertightRay,
+        t_min: f32,
+        best: &mut Option<BlasHit>,
+        t_max: &mut f32,
+    ) {
+        let (first, count) = ((prims & 0x00FF_FFFF) as usize, (prims >> 24) as usize);
         for k in first..first + count {
             let [a, b, c] = self.tris[k];
             if let Some(h) = wr.intersect(a, b, c, t_min, *t_max) {
@@ -131,74 +221,64 @@ impl Blas {
 
     /// [`Blas::closest_hit`] for a ray already validated.
     pub(crate) fn closest_stackless(&self, ray: &Ray) -> Option<BlasHit> {
-        let br = BoxRay::new(ray);
-        let wr = WatertightRay::new(ray);
-        let mut best = None;
-        let mut t_max = ray.t_max;
-        walk(&self.nodes, &br, ray.t_min, &mut t_max, |n, t_max| {
-            self.leaf_hit(n, &wr, ray.t_min, &mut best, t_max);
-            false
-        });
-        best
+        self.closest_with(ray, false)
     }
 
     /// [`Blas::closest_hit_stack`] for a ray already validated.
     pub(crate) fn closest_stack(&self, ray: &Ray) -> Option<BlasHit> {
-        if self.nodes.is_empty() {
-            return None;
-        }
+        self.closest_with(ray, true)
+    }
+
+    #[inline]
+    fn closest_with(&self, ray: &Ray, near_first: bool) -> Option<BlasHit> {
         let br = BoxRay::new(ray);
         let wr = WatertightRay::new(ray);
         let mut best = None;
         let mut t_max = ray.t_max;
-        let nodes = &self.nodes;
-        let mut stack = [(0u32, 0f32); 64];
-        let mut sp = 0usize;
-        let t0 = br.enter(&nodes[0], ray.t_min, t_max)?;
-        stack[0] = (0, t0);
-        sp += 1;
-        while sp > 0 {
-            sp -= 1;
-            let (i, t_enter) = stack[sp];
-            if t_enter > t_max * FAR_SCALE {
-                continue;
-            }
-            let n = &nodes[i as usize];
-            if n.is_leaf() {
-                self.leaf_hit(n, &wr, ray.t_min, &mut best, &mut t_max);
-                continue;
-            }
-            let l = i + 1;
-            let r = nodes[l as usize].skip;
-            let tl = br.enter(&nodes[l as usize], ray.t_min, t_max);
-            let tr = br.enter(&nodes[r as usize], ray.t_min, t_max);
-            if sp + 2 > stack.len() {
-                // Deeper than the stack: finish this ray without one (same result).
-                return self.closest_stackless(ray);
-            }
-            match (tl, tr) {
-                (Some(a), Some(b)) => {
-                    // Push the far child first so the near one is popped next.
-                    let (near, far) = if a <= b {
-                        ((l, a), (r, b))
-                    } else {
-                        ((r, b), (l, a))
-                    };
-                    stack[sp] = far;
-                    stack[sp + 1] = near;
-                    sp += 2;
-                }
-                (Some(a), None) => {
-                    stack[sp] = (l, a);
-                    sp += 1;
-                }
-                (None, Some(b)) => {
-                    stack[sp] = (r, b);
-                    sp += 1;
-                }
-                (None, None) => {}
-            }
+        let mut leaf = |n: &BvhNode, t_max: &mut f32| {
+            self.leaf_hit(n, &wr, ray.t_min, &mut best, t_max);
+            false
+        };
+        if near_first {
+            walk_near_first(&self.nodes, &br, ray.t_min, &mut t_max, &mut leaf);
+        } else {
+            walk(&self.nodes, 0, &br, ray.t_min, &mut t_max, &mut leaf);
         }
+        best
+    }
+
+    /// Closest hit through the 4-wide form of the tree (near-first, four boxes per SIMD
+    /// test); same results as [`Blas::closest_hit`].
+    pub fn closest_hit_wide(&self, ray: &Ray) -> Result<Option<BlasHit>, RayError> {
+        ray.validate()?;
+        Ok(self.closest_wide(ray))
+    }
+
+    /// [`Blas::closest_hit_wide`] for a ray already validated.
+    #[inline]
+    pub(crate) fn closest_wide(&self, ray: &Ray) -> Option<BlasHit> {
+        let br = BoxRay::new(ray);
+        let wr = WatertightRay::new(ray);
+        let mut best = None;
+        let mut t_max = ray.t_max;
+        let tris = self.tris.as_ptr() as *const u8;
+        self.wide.walk(
+            &br,
+            ray.t_min,
+            &mut t_max,
+            &mut |prims, t_max| {
+                self.leaf_prims(prims, &wr, ray.t_min, &mut best, t_max);
+                false
+            },
+            |prims| {
+                let (first, count) = ((prims & 0x00FF_FFFF) as usize, (prims >> 24) as usize);
+                let start = tris.wrapping_add(first * 36);
+                for line in (0..count * 36).step_by(64) {
+                    super::wide::prefetch(start.wrapping_add(line));
+                }
+                super::wide::prefetch(start.wrapping_add(count * 36 - 1));
+            },
+        );
         best
     }
 
@@ -206,15 +286,19 @@ impl Blas {
     pub(crate) fn any(&self, ray: &Ray) -> bool {
         let br = BoxRay::new(ray);
         let wr = WatertightRay::new(ray);
-        let mut found = false;
         let mut t_max = ray.t_max;
-        walk(&self.nodes, &br, ray.t_min, &mut t_max, |n, t_max| {
-            let (first, count) = n.leaf_range();
-            found = self.tris[first..first + count]
-                .iter()
-                .any(|[a, b, c]| wr.intersect(*a, *b, *c, ray.t_min, *t_max).is_some());
-            found
-        });
-        found
+        walk(
+            &self.nodes,
+            0,
+            &br,
+            ray.t_min,
+            &mut t_max,
+            &mut |n, t_max| {
+                let (first, count) = n.leaf_range();
+                self.tris[first..first + count]
+                    .iter()
+                    .any(|[a, b, c]| wr.intersect(*a, *b, *c, ray.t_min, *t_max).is_some())
+            },
+        )
     }
 }

@@ -76,7 +76,9 @@ impl Blas {
         if ids.iter().enumerate().any(|(i, &id)| id as usize != i) {
             return Err("triangle ids are not a permutation".into());
         }
-        Ok(())
+        self.wide
+            .validate(&self.nodes)
+            .map_err(|e| format!("wide form: {e}"))
     }
 
     /// Replace the triangles (same count and order as given to [`Blas::build`]) and
@@ -104,6 +106,7 @@ impl Blas {
                 .flatten()
                 .fold(EMPTY, |(lo, hi), v| (lo.min(*v), hi.max(*v)))
         });
+        self.wide.refit(&self.nodes);
         Ok(())
     }
 }

@@ -1,0 +1,379 @@
+//! A 4-wide traversal form of a binary node array (Wald et al. 2008's BVH4 "collapse").
+//!
+//! The binary tree stays the canonical structure (built, refitted and validated); this
+//! form is derived from it: every wide node holds the boxes of up to four binary nodes
+//! side by side (structure of arrays, one 128-byte node on two cache lines), so one
+//! SIMD slab test checks four boxes and a ray walks about half as many levels. The
+//! collapse always opens the inner child with the largest surface area first. A refit
+//! copies the boxes again from the binary nodes each slot came from.
+
+use super::node::BvhNode;
+use super::traverse::{BoxRay, FAR_SCALE};
+use glam::{BVec4A, Vec4};
+
+/// What a slot of a [`WideNode`] holds.
+const EMPTY_SLOT: u32 = 0;
+const INNER_SLOT: u32 = 1;
+const LEAF_SLOT: u32 = 2;
+
+/// Four child boxes in SIMD lanes, with what each child is.
+#[repr(C, align(64))]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct WideNode {
+    lo: [Vec4; 3],
+    hi: [Vec4; 3],
+    /// Inner slot: index of the wide node; leaf slot: the binary leaf's `prims`.
+    child: [u32; 4],
+    kind: [u32; 4],
+}
+
+/// The wide form of one binary node array.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Wide {
+    nodes: Vec<WideNode>,
+    /// For each wide node and slot, the binary node it copies (for refits and checks).
+    src: Vec<[u32; 4]>,
+}
+
+impl Wide {
+    /// Collapse `bin` (depth-first, two children per inner node) into 4-wide nodes.
+    pub(crate) fn from_binary(bin: &[BvhNode]) -> Self {
+        let mut w = Wide::default();
+        if bin.is_empty() {
+            return w;
+        }
+        if bin[0].is_leaf() {
+            // A one-leaf tree: a wide root with that leaf in slot 0.
+            w.push(bin, &[0]);
+            return w;
+        }
+        // Each wide node is created for a binary inner node and filled with up to four
+        // of its descendants; inner descendants get wide nodes of their own (pre-order,
+        // so parents come before children).
+        let mut todo = vec![(0u32, 0usize)]; // (binary inner node, wide node index)
+        w.nodes.push(Self::blank());
+        w.src.push([u32::MAX; 4]);
+        while let Some((b, at)) = todo.pop() {
+            let mut slots: Vec<u32> = children(bin, b as usize).to_vec();
+            while slots.len() < 4 {
+                // Open the inner slot with the largest area.
+                let Some((k, _)) = slots
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, &s)| !bin[s as usize].is_leaf())
+                    .max_by(|a, b| {
+                        bin[*a.1 as usize]
+                            .area()
+                            .total_cmp(&bin[*b.1 as usize].area())
+                    })
+                else {
+                    break;
+                };
+                let s = slots.swap_remove(k);
+                slots.extend(children(bin, s as usize));
+            }
+            slots.sort_unstable();
+            let mut node = Self::blank();
+            let mut src = [u32::MAX; 4];
+            for (k, &s) in slots.iter().enumerate() {
+                let n = &bin[s as usize];
+                src[k] = s;
+                if n.is_leaf() {
+                    node.kind[k] = LEAF_SLOT;
+                    node.child[k] = n.prims;
+                } else {
+                    node.kind[k] = INNER_SLOT;
+                    node.child[k] = w.nodes.len() as u32;
+                    todo.push((s, w.nodes.len()));
+                    w.nodes.push(Self::blank());
+                    w.src.push([u32::MAX; 4]);
+                }
+            }
+            w.nodes[at] = node;
+            w.src[at] = src;
+        }
+        w.refit(bin);
+        w
+    }
+
+    fn blank() -> WideNode {
+        WideNode {
+            lo: [Vec4::INFINITY; 3],
+            hi: [Vec4::NEG_INFINITY; 3],
+            child: [0; 4],
+            kind: [EMPTY_SLOT; 4],
+        }
+    }
+
+    fn push(&mut self, bin: &[BvhNode], slots: &[u32]) {
+        let mut node = Self::blank();
+        let mut src = [u32::MAX; 4];
+        for (k, &s) in slots.iter().enumerate() {
+            node.kind[k] = LEAF_SLOT;
+            node.child[k] = bin[s as usize].prims;
+            src[k] = s;
+        }
+        self.nodes.push(node);
+        self.src.push(src);
+        self.refit(bin);
+    }
+
+    /// Copy every slot's box from its binary node again (after a binary refit).
+    pub(crate) fn refit(&mut self, bin: &[BvhNode]) {
+        for (node, src) in self.nodes.iter_mut().zip(&self.src) {
+            for (k, &s) in src.iter().enumerate() {
+                if s == u32::MAX {
+                    continue;
+                }
+                let n = &bin[s as usize];
+                for a in 0..3 {
+                    node.lo[a][k] = n.min[a];
+                    node.hi[a][k] = n.max[a];
+                }
+            }
+        }
+    }
+
+    /// Bytes of the wide nodes and their source table.
+    pub(crate) fn memory_bytes(&self) -> usize {
+        self.nodes.len() * std::mem::size_of::<WideNode>() + self.src.len() * 16
+    }
+
+    /// Check that the wide form is the binary tree regrouped: every binary leaf is
+    /// reached exactly once, every slot's box equals its binary node's box, and every
+    /// wide node's slots lie inside the binary subtree of the node that created it.
+    pub(crate) fn validate(&self, bin: &[BvhNode]) -> Result<(), String> {
+        if bin.is_empty() {
+            return if self.nodes.is_empty() {
+                Ok(())
+            } else {
+                Err("wide nodes without a binary tree".into())
+            };
+        }
+        let mut seen = vec![false; bin.len()];
+        let mut stack = vec![0u32];
+        let mut reached = vec![false; self.nodes.len()];
+        while let Some(i) = stack.pop() {
+            let i = i as usize;
+            if std::mem::replace(&mut reached[i], true) {
+                return Err(format!("wide node {i} reached twice"));
+            }
+            let (node, src) = (&self.nodes[i], &self.src[i]);
+            for (k, &s) in src.iter().enumerate() {
+                match node.kind[k] {
+                    EMPTY_SLOT => continue,
+                    INNER_SLOT | LEAF_SLOT => {}
+                    other => return Err(format!("wide node {i}: slot kind {other}")),
+                }
+                let s = s as usize;
+                let Some(n) = bin.get(s) else {
+                    return Err(format!("wide node {i}: slot {k} source {s} out of range"));
+                };
+                for a in 0..3 {
+                    if node.lo[a][k] != n.min[a] || node.hi[a][k] != n.max[a] {
+                        return Err(format!("wide node {i} slot {k}: box differs from node {s}"));
+                    }
+                }
+                if node.kind[k] == LEAF_SLOT {
+                    if !n.is_leaf() || node.child[k] != n.prims {
+                        return Err(format!("wide node {i} slot {k}: not binary leaf {s}"));
+                    }
+                    if std::mem::replace(&mut seen[s], true) {
+                        return Err(format!("binary leaf {s} in two wide slots"));
+                    }
+                } else {
+                    if n.is_leaf() {
+                        return Err(format!("wide node {i} slot {k}: {s} is a leaf"));
+                    }
+                    let c = node.child[k] as usize;
+                    if c >= self.nodes.len() || c <= i {
+                        return Err(format!("wide node {i} slot {k}: child {c} out of order"));
+                    }
+                    // The child's slots must be descendants of `s`.
+                    let end = n.skip;
+                    if self.src[c]
+                        .iter()
+                        .any(|&d| d != u32::MAX && (d <= s as u32 || d >= end))
+                    {
+                        return Err(format!("wide node {c}: slot outside binary node {s}"));
+                    }
+                    stack.push(c as u32);
+                }
+            }
+        }
+        if let Some(i) = reached.iter().position(|r| !r) {
+            return Err(format!("wide node {i} unreachable"));
+        }
+        if let Some(s) = (0..bin.len()).find(|&s| bin[s].is_leaf() && !seen[s]) {
+            return Err(format!("binary leaf {s} not in the wide form"));
+        }
+        Ok(())
+    }
+
+    /// Near-first walk: at every wide node the up to four children the ray enters are
+    /// visited in order of entry distance; a child entered beyond the current `t_max` is
+    /// dropped. `leaf(prims, t_max)` gets a binary leaf's `count << 24 | first`, may
+    /// shrink `t_max` and returns true to stop (then the walk returns true);
+    /// `fetch_leaf(prims)` is called when a leaf is first entered, to prefetch its data.
+    #[inline]
+    pub(crate) fn walk(
+        &self,
+        br: &BoxRay,
+        t_min: f32,
+        t_max: &mut f32,
+        leaf: &mut impl FnMut(u32, &mut f32) -> bool,
+        fetch_leaf: impl Fn(u32),
+    ) -> bool {
+        if self.nodes.is_empty() {
+            return false;
+        }
+        let ray = WideRay::new(br);
+        // Entries: (child, kind, entry t). Depth is bounded by the binary depth, which
+        // the 2²⁴-triangle limit keeps far below 3 × 64 pushes per level.
+        let mut stack = [(0u32, INNER_SLOT, 0f32); 192];
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let (c, kind, t_enter) = stack[sp];
+            if t_enter > *t_max * FAR_SCALE {
+                continue;
+            }
+            if kind == LEAF_SLOT {
+                if leaf(c, t_max) {
+                    return true;
+                }
+                continue;
+            }
+            let node = &self.nodes[c as usize];
+            let (mask, near) = ray.enter4(node, t_min, *t_max);
+            let mut bits = mask.bitmask();
+            if bits == 0 {
+                continue;
+            }
+            // Collect the entered slots and push them far to near.
+            let near = near.to_array();
+            let mut hits = [(0u32, 0u32, 0f32); 4];
+            let mut n = 0;
+            while bits != 0 {
+                let k = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if node.kind[k] == INNER_SLOT {
+                    let p = &self.nodes[node.child[k] as usize] as *const WideNode as *const u8;
+                    prefetch(p);
+                    prefetch(p.wrapping_add(64));
+                } else {
+                    fetch_leaf(node.child[k]);
+                }
+                hits[n] = (node.child[k], node.kind[k], near[k]);
+                n += 1;
+            }
+            let hits = &mut hits[..n];
+            // Insertion sort, descending by entry t (n ≤ 4).
+            for a in 1..hits.len() {
+                let mut b = a;
+                while b > 0 && hits[b - 1].2 < hits[b].2 {
+                    hits.swap(b - 1, b);
+                    b -= 1;
+                }
+            }
+            if sp + hits.len() > stack.len() {
+                // Unreachable for trees the builder makes; stay correct regardless.
+                for &(c, kind, _) in hits.iter().rev() {
+                    if self.walk_from(c, kind, br, t_min, t_max, leaf) {
+                        return true;
+                    }
+                }
+                continue;
+            }
+            stack[sp..sp + hits.len()].copy_from_slice(hits);
+            sp += hits.len();
+        }
+        false
+    }
+
+    /// Recursive fallback used only when the fixed stack would overflow.
+    fn walk_from(
+        &self,
+        c: u32,
+        kind: u32,
+        br: &BoxRay,
+        t_min: f32,
+        t_max: &mut f32,
+        leaf: &mut impl FnMut(u32, &mut f32) -> bool,
+    ) -> bool {
+        if kind == LEAF_SLOT {
+            return leaf(c, t_max);
+        }
+        let node = &self.nodes[c as usize];
+        let ray = WideRay::new(br);
+        let (mask, _) = ray.enter4(node, t_min, *t_max);
+        for k in 0..4 {
+            if mask.test(k) && self.walk_from(node.child[k], node.kind[k], br, t_min, t_max, leaf) {
+                return true;
+            }
+        }
+        false
+    }
+}
+
+/// The two binary children of inner node `i`.
+fn children(bin: &[BvhNode], i: usize) -> [u32; 2] {
+    let l = i + 1;
+    [l as u32, bin[l].skip]
+}
+
+/// Per-ray constants of the 4-wide slab test, splatted across lanes.
+struct WideRay {
+    org: [Vec4; 3],
+    inv: [Vec4; 3],
+    zero: [bool; 3],
+}
+
+impl WideRay {
+    fn new(br: &BoxRay) -> Self {
+        let (o, inv, zero) = br.parts();
+        Self {
+            org: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
+            inv: [Vec4::splat(inv.x), Vec4::splat(inv.y), Vec4::splat(inv.z)],
+            zero: [zero.x, zero.y, zero.z],
+        }
+    }
+
+    /// Which of the four boxes the ray enters within `[t_min, t_max]`, and where (the
+    /// same conservative test as [`BoxRay::enter`], four boxes at once; empty slots have
+    /// inverted boxes and never pass).
+    #[inline(always)]
+    fn enter4(&self, n: &WideNode, t_min: f32, t_max: f32) -> (BVec4A, Vec4) {
+        let mut near = Vec4::splat(t_min);
+        let mut far = Vec4::splat(t_max);
+        let mut inside = BVec4A::splat(true);
+        for a in 0..3 {
+            if self.zero[a] {
+                // Parallel to this slab: inside it for all t or never.
+                inside &= self.org[a].cmpge(n.lo[a]) & self.org[a].cmple(n.hi[a]);
+            } else {
+                let t1 = (n.lo[a] - self.org[a]) * self.inv[a];
+                let t2 = (n.hi[a] - self.org[a]) * self.inv[a];
+                near = near.max(t1.min(t2));
+                far = far.min(t1.max(t2));
+            }
+        }
+        // Empty slots: lo = +inf, hi = -inf; with a zero lane `inside` is false, and
+        // otherwise t1, t2 are ±inf with near = +inf or far = -inf.
+        let valid = n.lo[0].cmple(n.hi[0]);
+        (near.cmple(far * FAR_SCALE) & inside & valid, near)
+    }
+}
+
+/// Hint the CPU to start loading the cache line at `p` (never faults).
+#[inline(always)]
+pub(crate) fn prefetch(p: *const u8) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: prefetch is a hint; it does not dereference `p` and cannot fault, and SSE
+    // is part of the x86-64 baseline.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p as *const i8)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
