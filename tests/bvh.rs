@@ -346,3 +346,135 @@ fn watertight_matches_f64_reference() {
     }
     assert!(compared > 500, "{compared}");
 }
+
+#[test]
+fn very_deep_trees_stay_exact() {
+    // Triangles at exponentially growing distances make binned SAH peel off one or two
+    // at a time: a tree deeper than the traversal's fixed stacks.
+    let tris: Vec<[Vec3; 3]> = (0..220)
+        .map(|i| {
+            let x = 1.45f32.powi(i);
+            let s = x * 0.1;
+            [
+                Vec3::new(x, -s, -s),
+                Vec3::new(x, s, -s),
+                Vec3::new(x, 0.0, s),
+            ]
+        })
+        .collect();
+    let blas = Blas::build(&tris, BuildParams::default()).unwrap();
+    assert!(blas.depth() > 64, "depth {}", blas.depth());
+    let mut rng = SplitMix64::new(8);
+    for i in 0..300 {
+        // Rays along -X from beyond the farthest triangle hit every triangle's plane.
+        let k = rng.range_u32(0, 219) as i32;
+        let x = 1.45f32.powi(k);
+        let o = Vec3::new(
+            if i % 2 == 0 { 1e38 } else { x * 1.2 },
+            rng.range_f32(-0.05, 0.05) * x,
+            rng.range_f32(-0.05, 0.05) * x,
+        );
+        let ray = if i % 3 == 2 {
+            // Through every box's corner region and no triangle: a full traversal.
+            let d = Vec3::new(
+                1.0,
+                rng.range_f32(0.085, 0.095),
+                rng.range_f32(0.085, 0.095),
+            );
+            Ray::new(Vec3::ZERO, d).unwrap()
+        } else {
+            Ray::new(o, Vec3::NEG_X).unwrap()
+        };
+        let want = brute(&tris, &ray);
+        for got in [
+            blas.closest_hit(&ray).unwrap(),
+            blas.closest_hit_stack(&ray).unwrap(),
+            blas.closest_hit_wide(&ray).unwrap(),
+        ] {
+            assert_eq!(got.map(|h| (h.t, h.triangle)), want, "{ray:?}");
+        }
+    }
+    blas.validate().unwrap();
+}
+
+/// Independent overlap reference: clip the triangle by the box's six half-spaces
+/// (Sutherland–Hodgman in f64); they overlap when something is left.
+fn clip_overlaps(tri: [DVec3; 3], min: DVec3, max: DVec3) -> bool {
+    let mut poly: Vec<DVec3> = tri.to_vec();
+    for axis in 0..3 {
+        for (bound, keep_below) in [(min[axis], false), (max[axis], true)] {
+            let inside = |p: &DVec3| {
+                if keep_below {
+                    p[axis] <= bound
+                } else {
+                    p[axis] >= bound
+                }
+            };
+            let mut out = Vec::new();
+            for k in 0..poly.len() {
+                let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+                match (inside(&a), inside(&b)) {
+                    (true, true) => out.push(b),
+                    (true, false) | (false, true) => {
+                        let t = (bound - a[axis]) / (b[axis] - a[axis]);
+                        let mut p = a + (b - a) * t;
+                        p[axis] = bound;
+                        out.push(p);
+                        if inside(&b) {
+                            out.push(b);
+                        }
+                    }
+                    (false, false) => {}
+                }
+            }
+            poly = out;
+            if poly.is_empty() {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+#[test]
+fn box_queries_match_brute_force() {
+    use terrane::spatial::triangle_box::triangle_overlaps_box;
+    let mut rng = SplitMix64::new(12);
+    let mut agree = 0;
+    // The SAT test against the clipping reference (random, so never exactly touching).
+    for _ in 0..20_000 {
+        let tri = [0; 3].map(|_| v3(&mut rng, -10.0, 10.0).as_dvec3());
+        let c = v3(&mut rng, -10.0, 10.0).as_dvec3();
+        let h = v3(&mut rng, 0.1, 6.0).as_dvec3();
+        let (min, max) = (c - h, c + h);
+        assert_eq!(
+            triangle_overlaps_box(tri, min, max),
+            clip_overlaps(tri, min, max),
+            "{tri:?} {min} {max}"
+        );
+        agree += triangle_overlaps_box(tri, min, max) as usize;
+    }
+    assert!(agree > 2000, "{agree}");
+    // The BVH query against testing every triangle.
+    let tris = soup(&mut rng, 2000);
+    let blas = Blas::build(&tris, BuildParams::default()).unwrap();
+    let mut found = 0;
+    for _ in 0..300 {
+        let c = v3(&mut rng, -60.0, 60.0);
+        let h = v3(&mut rng, 0.0, 15.0);
+        let (min, max) = (c - h, c + h);
+        let want: Vec<u32> = (0..tris.len() as u32)
+            .filter(|&i| {
+                let t = tris[i as usize].map(|v| v.as_dvec3());
+                triangle_overlaps_box(t, min.as_dvec3(), max.as_dvec3())
+            })
+            .collect();
+        assert_eq!(blas.triangles_in_box(min, max), want);
+        found += want.len();
+    }
+    assert!(found > 300, "{found}");
+    assert!(blas.triangles_in_box(Vec3::ONE, Vec3::ZERO).is_empty());
+    assert!(blas
+        .triangles_in_box(Vec3::splat(f32::NAN), Vec3::ONE)
+        .is_empty());
+}

@@ -1,6 +1,8 @@
-//! Spatial acceleration structures. So far: a bounding volume hierarchy over triangles
-//! ([`bvh::Blas`]) with a watertight ray–triangle test ([`triangle`]). The TLAS, the
-//! terrain picker and the 2D structures build on these (issues 3 and 4).
+//! Spatial acceleration structures: a bounding volume hierarchy over triangles
+//! ([`bvh::Blas`]) with a watertight ray–triangle test ([`triangle`]) and an exact
+//! triangle–box overlap test ([`triangle_box`]). The terrain picker's two-level BVH
+//! builds on these (`picking`); the 2D structures are issue 4.
 
 pub mod bvh;
 pub mod triangle;
+pub mod triangle_box;

@@ -5,19 +5,24 @@
 //!   child of node `i` is `i + 1`, and every node stores its **skip** (escape) index,
 //!   the node after its subtree, so closest-hit traversal needs no stack
 //!   ([`Blas::closest_hit`]). A near-first stack traversal is kept for comparison
-//!   ([`Blas::closest_hit_stack`]).
+//!   ([`Blas::closest_hit_stack`]), and a 4-wide form collapsed from the binary tree
+//!   (SIMD slab test of four children at once, near-first) is the fastest here
+//!   ([`Blas::closest_hit_wide`]).
 //! * [`Blas::refit`] updates boxes bottom-up after vertices move; [`Blas::sah_cost`]
 //!   measures tree quality so callers can rebuild when refits degrade it.
+//! * [`Blas::triangles_in_box`] finds the triangles overlapping a box (exact SAT test).
 //! * [`Blas::validate`] checks every invariant; tests call it after each build/refit.
 
 mod build;
 mod node;
+mod query;
 mod traverse;
 mod validate;
 mod wide;
 
 pub(crate) use build::build_tree;
 pub use build::{BuildParams, BvhError};
+pub(crate) use node::tree_depth;
 pub use node::{Blas, BlasHit, BvhNode};
-pub(crate) use traverse::{walk, walk_near_first, BoxRay};
+pub(crate) use traverse::{walk, walk_boxes, walk_near_first, BoxRay};
 pub(crate) use validate::{refit_nodes, EMPTY};

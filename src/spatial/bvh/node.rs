@@ -90,6 +90,10 @@ impl Blas {
     pub fn nodes(&self) -> &[BvhNode] {
         &self.nodes
     }
+    /// Levels of the binary tree (1 for a single leaf, 0 when empty).
+    pub fn depth(&self) -> u32 {
+        tree_depth(&self.nodes)
+    }
     /// Number of triangles.
     pub fn triangle_count(&self) -> usize {
         self.tris.len()
@@ -136,4 +140,19 @@ impl Blas {
     pub fn built_sah_cost(&self) -> f32 {
         self.built_cost
     }
+}
+
+/// Levels of a depth-first node array (children follow their parents).
+pub(crate) fn tree_depth(nodes: &[BvhNode]) -> u32 {
+    let mut depth = vec![0u32; nodes.len()];
+    let mut max = 0;
+    for i in 0..nodes.len() {
+        let d = if i == 0 { 1 } else { depth[i] };
+        max = max.max(d);
+        if !nodes[i].is_leaf() {
+            depth[i + 1] = d + 1;
+            depth[nodes[i + 1].skip as usize] = d + 1;
+        }
+    }
+    max
 }

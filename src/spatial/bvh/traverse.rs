@@ -89,6 +89,30 @@ pub(crate) fn walk(
     false
 }
 
+/// Stackless walk over the nodes whose (closed) boxes overlap `[min, max]`, calling
+/// `leaf(first, count)` for every such leaf in depth-first order.
+pub(crate) fn walk_boxes(
+    nodes: &[BvhNode],
+    min: Vec3,
+    max: Vec3,
+    mut leaf: impl FnMut(usize, usize),
+) {
+    let mut i = 0usize;
+    while i < nodes.len() {
+        let n = &nodes[i];
+        let overlaps = n.min_v().cmple(max).all() && n.max_v().cmpge(min).all();
+        if overlaps && !n.is_leaf() {
+            i += 1;
+            continue;
+        }
+        if overlaps {
+            let (first, count) = n.leaf_range();
+            leaf(first, count);
+        }
+        i = n.skip as usize;
+    }
+}
+
 /// Near-first walk with an explicit stack: of the two children the ray enters, the one
 /// entered first is visited first, and a node whose entry lies beyond the current
 /// `t_max` is dropped, so closest-hit searches stop early. Same contract as [`walk`];

@@ -228,13 +228,20 @@ impl Wide {
             return false;
         }
         let ray = WideRay::new(br);
-        // Entries: (child, kind, entry t). Depth is bounded by the binary depth, which
-        // the 2²⁴-triangle limit keeps far below 3 × 64 pushes per level.
-        let mut stack = [(0u32, INNER_SLOT, 0f32); 192];
+        // Entries: (child, kind, entry t), near entries on top. A tree deeper than the
+        // fixed stack spills its oldest entries to the heap (never for the terrain).
+        let mut stack = [(0u32, INNER_SLOT, 0f32); 96];
+        let mut spill: Vec<(u32, u32, f32)> = Vec::new();
         let mut sp = 1usize;
-        while sp > 0 {
-            sp -= 1;
-            let (c, kind, t_enter) = stack[sp];
+        loop {
+            let (c, kind, t_enter) = if sp > 0 {
+                sp -= 1;
+                stack[sp]
+            } else if let Some(e) = spill.pop() {
+                e
+            } else {
+                break;
+            };
             if t_enter > *t_max * FAR_SCALE {
                 continue;
             }
@@ -277,40 +284,11 @@ impl Wide {
                 }
             }
             if sp + hits.len() > stack.len() {
-                // Unreachable for trees the builder makes; stay correct regardless.
-                for &(c, kind, _) in hits.iter().rev() {
-                    if self.walk_from(c, kind, br, t_min, t_max, leaf) {
-                        return true;
-                    }
-                }
-                continue;
+                spill.extend_from_slice(&stack[..sp]);
+                sp = 0;
             }
             stack[sp..sp + hits.len()].copy_from_slice(hits);
             sp += hits.len();
-        }
-        false
-    }
-
-    /// Recursive fallback used only when the fixed stack would overflow.
-    fn walk_from(
-        &self,
-        c: u32,
-        kind: u32,
-        br: &BoxRay,
-        t_min: f32,
-        t_max: &mut f32,
-        leaf: &mut impl FnMut(u32, &mut f32) -> bool,
-    ) -> bool {
-        if kind == LEAF_SLOT {
-            return leaf(c, t_max);
-        }
-        let node = &self.nodes[c as usize];
-        let ray = WideRay::new(br);
-        let (mask, _) = ray.enter4(node, t_min, *t_max);
-        for k in 0..4 {
-            if mask.test(k) && self.walk_from(node.child[k], node.kind[k], br, t_min, t_max, leaf) {
-                return true;
-            }
         }
         false
     }
