@@ -1,19 +1,32 @@
-//! Terrain picking: rays against the triangulated heightfield through a two-level BVH.
+//! Picking: rays and boxes against the triangulated terrain and a game's own meshes
+//! through one two-level BVH.
 //!
 //! The terrain is cut into square chunks (default 64×64 cells). Each chunk has a
-//! [`Blas`] over its triangles in **chunk-local** f32 coordinates (relative to the
-//! chunk's f64 world origin), so picking 10⁶ m from the world origin is as precise as at
-//! the origin. A top-level BVH over the chunk boxes (terrain-local, padded for the f32
-//! rounding of the ray origin) finds the chunks a ray can reach.
+//! [`Blas`](crate::spatial::bvh::Blas) over its triangles in **chunk-local** f32
+//! coordinates (relative to the chunk's f64 world origin), so picking 10⁶ m from the
+//! world origin is as precise as at the origin. Mesh instances are BLASes of their own
+//! under any invertible affine transform ([`TerrainPicker::add_instance`]). A top-level
+//! BVH over the chunk and instance boxes (terrain-local f32, padded for the rounding of
+//! the ray origin) finds what a ray can reach, nearest first.
 //!
-//! Status (issue 3, in progress): closest hit (single and batch), any hit, refit after
-//! edits with rebuild on SAH degradation, an f64 DDA reference. Not yet: arbitrary
-//! affine instances in the TLAS, AABB queries, the comparison with other BVH crates.
+//! * [`TerrainPicker::closest_hit`] / [`closest_hits`](TerrainPicker::closest_hits) /
+//!   [`any_hit`](TerrainPicker::any_hit): rays; errors for bad rays, `None` for a miss.
+//! * [`TerrainPicker::triangles_in_box`] / [`chunks_in_box`](TerrainPicker::chunks_in_box):
+//!   box queries (exact triangle–box test).
+//! * [`TerrainPicker::update`] after a brush: refit the touched chunks (rebuild on SAH
+//!   growth) and the TLAS; [`TerrainPicker::stats`] and
+//!   [`chunk_stats`](TerrainPicker::chunk_stats) for the debug UI.
+//! * [`reference_hit`]: an f64 DDA over the heightfield's cells that shares no code with
+//!   the BVH, for tests and `terrane bench pick`.
 
+mod cast;
+mod instances;
 mod picker;
+mod query;
 mod reference;
 
 pub use picker::{
-    PickHit, PickerError, PickerParams, PickerStats, TerrainPicker, Traversal, WorldRay,
+    BoxHit, ChunkStats, InstanceId, PickHit, PickTarget, PickerError, PickerParams, PickerStats,
+    TerrainPicker, Traversal, WorldRay,
 };
 pub use reference::reference_hit;

@@ -1,10 +1,10 @@
 use crate::heightfield::{Heightfield, SampleRect};
-use crate::math::{Ray, RayError};
 use crate::spatial::bvh::{
-    build_tree, refit_nodes, walk, walk_near_first, Blas, BlasHit, BoxRay, BuildParams, BvhError,
+    build_tree, outward_f32, refit_nodes, tree_depth, validate_nodes, Blas, BuildParams, BvhError,
     BvhNode, EMPTY,
 };
-use glam::{DVec3, Vec3};
+use glam::{DAffine3, DVec3, Vec3};
+use std::sync::Arc;
 
 /// A ray in world space: f64 origin, f32 direction (need not be unit length; `t` is in
 /// units of `dir`), interval `[0, t_max]`.
@@ -18,22 +18,59 @@ pub struct WorldRay {
     pub t_max: f32,
 }
 
-/// A terrain hit.
+/// What a ray or box query found: a terrain chunk or a mesh instance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum PickTarget {
+    /// Terrain chunk (column, row).
+    Terrain {
+        /// Chunk column and row.
+        chunk: (u32, u32),
+    },
+    /// A mesh instance added with [`TerrainPicker::add_instance`].
+    Instance(InstanceId),
+}
+
+/// Handle of a mesh instance in a [`TerrainPicker`] (stable until removed; never reused).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct InstanceId(pub(crate) u32);
+
+impl InstanceId {
+    /// The number behind the handle (ascending in the order instances were added).
+    pub fn get(self) -> u32 {
+        self.0
+    }
+}
+
+/// A ray hit on the terrain or on an instance.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PickHit {
-    /// Ray parameter.
+    /// Ray parameter (world units of `dir`).
     pub t: f32,
     /// World position of the hit (f64).
     pub position: DVec3,
-    /// Unit geometric normal of the hit triangle, facing up (+Y side).
+    /// Unit geometric normal of the hit triangle in world space: facing up (+Y side) on
+    /// the terrain, facing the ray (against `dir`) on an instance.
     pub normal: Vec3,
-    /// Chunk column and row.
-    pub chunk: (u32, u32),
-    /// Triangle within the chunk: `2 · (local_z · chunk_cells + local_x) + k`, `k = 0`
-    /// for the `(x,z),(x+1,z),(x+1,z+1)` half of the cell, 1 for the other.
+    /// What was hit.
+    pub target: PickTarget,
+    /// Triangle index. Terrain: within the chunk, `2 · (local_z · w + local_x) + k`,
+    /// where `w` is the chunk's width in cells (`chunk_cells`, less in the last column
+    /// of a terrain whose cells do not divide evenly), `k = 0` for the
+    /// `(x,z),(x+1,z),(x+1,z+1)` half of the cell and 1 for the other; see
+    /// [`TerrainPicker::triangle_cell`]. Instance: the index in the triangles its
+    /// [`Blas`] was built from.
     pub triangle: u32,
     /// Barycentric weights of the triangle's three vertices.
     pub barycentric: [f32; 3],
+}
+
+/// A triangle that overlaps a query box.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct BoxHit {
+    /// Chunk or instance.
+    pub target: PickTarget,
+    /// Triangle index, numbered as in [`PickHit::triangle`].
+    pub triangle: u32,
 }
 
 /// Picker knobs.
@@ -77,44 +114,94 @@ impl Default for PickerParams {
 /// Counters for the debug UI and benchmarks.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PickerStats {
-    /// Chunks.
+    /// Terrain chunks.
     pub chunks: u32,
-    /// Triangles over all chunks.
+    /// Mesh instances.
+    pub instances: u32,
+    /// Terrain triangles over all chunks.
     pub triangles: u64,
-    /// BLAS refits since construction.
+    /// Chunk BLAS refits since construction.
     pub refits: u64,
-    /// BLAS rebuilds triggered by SAH degradation.
+    /// Chunk BLAS rebuilds triggered by SAH degradation since construction.
     pub rebuilds: u64,
     /// Largest current/built SAH cost ratio over the chunks.
     pub worst_sah_ratio: f32,
+    /// TLAS nodes (32 bytes each).
+    pub tlas_nodes: u32,
+    /// TLAS levels.
+    pub tlas_depth: u32,
+    /// Binary BLAS nodes over all chunks.
+    pub blas_nodes: u64,
+    /// Deepest chunk BLAS (levels).
+    pub blas_depth: u32,
+    /// Bytes of all chunk BLASes (nodes, wide form, triangles, ids) and the TLAS;
+    /// instance meshes are shared with the caller and not counted.
+    pub memory_bytes: u64,
+}
+
+/// One chunk's BLAS, for the debug UI.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChunkStats {
+    /// Chunk column and row.
+    pub chunk: (u32, u32),
+    /// Triangles.
+    pub triangles: u32,
+    /// Binary nodes.
+    pub nodes: u32,
+    /// Levels.
+    pub depth: u32,
+    /// SAH cost now (see [`Blas::sah_cost`]).
+    pub sah_cost: f32,
+    /// SAH cost after the last (re)build.
+    pub built_sah_cost: f32,
+    /// Refits since construction.
+    pub refits: u32,
+    /// Rebuilds since construction.
+    pub rebuilds: u32,
 }
 
 #[derive(Clone, Debug)]
-struct Chunk {
-    blas: Blas,
+pub(crate) struct Chunk {
+    pub(crate) blas: Blas,
     /// World origin of the chunk-local frame.
-    origin: DVec3,
+    pub(crate) origin: DVec3,
     /// Cell rectangle `[x0, x1) × [z0, z1)`.
-    cells: (u32, u32, u32, u32),
+    pub(crate) cells: (u32, u32, u32, u32),
     /// Current SAH cost / cost after the last build.
     sah_ratio: f32,
+    refits: u32,
+    rebuilds: u32,
 }
 
-/// Closest-hit ray casts against a heightfield's triangulated surface.
+/// A mesh placed in the picker's scene.
+#[derive(Clone, Debug)]
+pub(crate) struct Instance {
+    pub(crate) id: InstanceId,
+    pub(crate) blas: Arc<Blas>,
+    pub(crate) world_from_local: DAffine3,
+    pub(crate) local_from_world: DAffine3,
+}
+
+/// Closest-hit ray casts and box queries against a heightfield's triangulated surface
+/// and any mesh instances placed next to it, through one two-level BVH.
 #[derive(Clone, Debug)]
 pub struct TerrainPicker {
-    params: PickerParams,
-    chunks_x: u32,
+    pub(crate) params: PickerParams,
+    pub(crate) chunks_x: u32,
     chunks_z: u32,
-    chunks: Vec<Chunk>,
-    tlas: Vec<BvhNode>,
-    /// Chunk index for each TLAS leaf slot.
-    tlas_order: Vec<u32>,
-    terrain_origin: DVec3,
+    pub(crate) chunks: Vec<Chunk>,
+    pub(crate) instances: Vec<Instance>,
+    next_instance: u32,
+    /// TLAS over primitives `0..chunks.len()` (chunks) then the instances in order.
+    pub(crate) tlas: Vec<BvhNode>,
+    /// Primitive index for each TLAS leaf slot.
+    pub(crate) tlas_order: Vec<u32>,
+    /// Frame of the TLAS (terrain-local f32).
+    pub(crate) terrain_origin: DVec3,
     stats: PickerStats,
 }
 
-/// Why a picker could not be built.
+/// Why a picker could not be built or changed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PickerError {
     /// Chunk size out of range.
@@ -123,6 +210,21 @@ pub enum PickerError {
     /// A BVH could not be built.
     #[error(transparent)]
     Bvh(#[from] BvhError),
+    /// An instance transform has a NaN/infinite entry or cannot be inverted.
+    #[error("instance transform must be finite and invertible")]
+    Transform,
+    /// An instance mesh has no triangles.
+    #[error("instance mesh has no triangles")]
+    EmptyMesh,
+    /// No instance with this id (removed, or from another picker).
+    #[error("no instance {0:?}")]
+    UnknownInstance(InstanceId),
+    /// All 2³² instance ids have been handed out.
+    #[error("instance ids exhausted")]
+    TooManyInstances,
+    /// A query box has a NaN/infinite bound or `min > max` on an axis.
+    #[error("query box must be finite with min <= max")]
+    InvalidBox,
 }
 
 fn chunk_triangles(
@@ -148,6 +250,14 @@ fn chunk_triangles(
         }
     }
     v
+}
+
+/// Pad a terrain-local f32 box by a relative 1e-6 of its distance from the frame
+/// origin (plus 1 mm), so the f32 rounding of a ray origin there cannot make the TLAS
+/// skip a primitive that the exact ray reaches.
+fn pad(lo: Vec3, hi: Vec3) -> (Vec3, Vec3) {
+    let p = Vec3::splat(1e-3) + lo.abs().max(hi.abs()) * 1e-6;
+    (lo - p, hi + p)
 }
 
 impl TerrainPicker {
@@ -189,6 +299,8 @@ impl TerrainPicker {
                                     origin,
                                     cells,
                                     sah_ratio: 1.0,
+                                    refits: 0,
+                                    rebuilds: 0,
                                 })
                             })
                             .collect()
@@ -209,25 +321,14 @@ impl TerrainPicker {
             chunks_x,
             chunks_z,
             chunks,
+            instances: Vec::new(),
+            next_instance: 0,
             tlas: Vec::new(),
             tlas_order: Vec::new(),
             terrain_origin: hf.origin(),
             stats: PickerStats::default(),
         };
-        let tlas_params = BuildParams {
-            max_leaf: 1,
-            ..params.bvh
-        };
-        let (nodes, order) = build_tree(p.chunk_boxes().into_iter(), &tlas_params);
-        p.tlas = nodes;
-        p.tlas_order = order;
-        p.stats.chunks = p.chunks.len() as u32;
-        p.stats.triangles = p
-            .chunks
-            .iter()
-            .map(|c| c.blas.triangle_count() as u64)
-            .sum();
-        p.stats.worst_sah_ratio = 1.0;
+        p.rebuild_tlas();
         Ok(p)
     }
 
@@ -241,131 +342,136 @@ impl TerrainPicker {
         self.stats
     }
 
-    /// Chunk boxes in terrain-local f32, padded by a relative 1e-6 of their distance
-    /// from the terrain origin (plus 1 mm) so the f32 rounding of a ray origin there
-    /// cannot make the TLAS skip a chunk that the exact ray reaches.
-    fn chunk_boxes(&self) -> Vec<(Vec3, Vec3)> {
+    /// Per-chunk BLAS figures, row by row.
+    pub fn chunk_stats(&self) -> Vec<ChunkStats> {
         self.chunks
             .iter()
-            .map(|c| {
-                let (lo, hi) = c.blas.bounds().expect("chunks have triangles");
-                let off = (c.origin - self.terrain_origin).as_vec3();
-                let (lo, hi) = (lo + off, hi + off);
-                let pad = Vec3::splat(1e-3) + lo.abs().max(hi.abs()) * 1e-6;
-                (lo - pad, hi + pad)
+            .enumerate()
+            .map(|(i, c)| ChunkStats {
+                chunk: self.chunk_coords(i as u32),
+                triangles: c.blas.triangle_count() as u32,
+                nodes: c.blas.nodes().len() as u32,
+                depth: c.blas.depth(),
+                sah_cost: c.blas.sah_cost(),
+                built_sah_cost: c.blas.built_sah_cost(),
+                refits: c.refits,
+                rebuilds: c.rebuilds,
             })
             .collect()
     }
 
-    /// The ray in terrain-local f32, checked.
-    fn local_ray(&self, ray: &WorldRay) -> Result<Ray, RayError> {
-        if !ray.origin.is_finite() {
-            return Err(RayError::Origin);
-        }
-        let local = (ray.origin - self.terrain_origin).as_vec3();
-        Ray::with_interval(local, ray.dir, 0.0, ray.t_max)
+    /// Chunks in columns and rows.
+    pub fn chunk_grid(&self) -> (u32, u32) {
+        (self.chunks_x, self.chunks_z)
     }
 
-    /// Walk the TLAS; `visit(chunk index, chunk-local ray)` is called for every chunk
-    /// whose box the ray reaches within the current `t_max` and may shrink it (through
-    /// the ray's `t_max`) or return true to stop.
-    fn walk_chunks(
-        &self,
-        ray: &WorldRay,
-        tray: &Ray,
-        near_first: bool,
-        mut visit: impl FnMut(u32, &Ray, &mut f32) -> bool,
-    ) {
-        let br = BoxRay::new(tray);
-        let mut t_max = tray.t_max;
-        let mut leaf = |n: &BvhNode, t_max: &mut f32| {
-            let (first, count) = n.leaf_range();
-            for &ci in &self.tlas_order[first..first + count] {
-                let c = &self.chunks[ci as usize];
-                let cray = Ray {
-                    origin: (ray.origin - c.origin).as_vec3(),
-                    t_max: *t_max,
-                    ..*tray
-                };
-                if visit(ci, &cray, t_max) {
-                    return true;
-                }
-            }
-            false
+    /// The heightfield cell `(x, z)` and half (`0` or `1`, as in [`PickHit::triangle`])
+    /// of a terrain triangle; `None` for an instance or an index out of range.
+    pub fn triangle_cell(&self, target: PickTarget, triangle: u32) -> Option<(u32, u32, u32)> {
+        let PickTarget::Terrain { chunk: (i, j) } = target else {
+            return None;
         };
-        if near_first {
-            walk_near_first(&self.tlas, &br, 0.0, &mut t_max, &mut leaf);
+        if i >= self.chunks_x || j >= self.chunks_z {
+            return None;
+        }
+        let (x0, z0, x1, z1) = self.chunks[(j * self.chunks_x + i) as usize].cells;
+        let w = x1 - x0;
+        let cell = triangle / 2;
+        (cell < w * (z1 - z0)).then(|| (x0 + cell % w, z0 + cell / w, triangle % 2))
+    }
+
+    /// A fresh instance id (ids are never reused).
+    pub(crate) fn take_instance_id(&mut self) -> Result<u32, PickerError> {
+        let id = self.next_instance;
+        self.next_instance = id.checked_add(1).ok_or(PickerError::TooManyInstances)?;
+        Ok(id)
+    }
+
+    pub(crate) fn chunk_coords(&self, ci: u32) -> (u32, u32) {
+        (ci % self.chunks_x, ci / self.chunks_x)
+    }
+
+    /// TLAS box of primitive `p` (chunk or instance) in terrain-local f32, padded.
+    fn prim_box(&self, p: usize) -> (Vec3, Vec3) {
+        if let Some(c) = self.chunks.get(p) {
+            let (lo, hi) = c.blas.bounds().expect("chunks have triangles");
+            let off = (c.origin - self.terrain_origin).as_vec3();
+            pad(lo + off, hi + off)
         } else {
-            walk(&self.tlas, 0, &br, 0.0, &mut t_max, &mut leaf);
-        }
-    }
-
-    /// Closest hit of `ray` on the terrain surface, or `None`. Errors for a non-finite
-    /// origin, a zero/non-finite direction or a NaN/negative `t_max`.
-    pub fn closest_hit(&self, ray: &WorldRay) -> Result<Option<PickHit>, RayError> {
-        let tray = self.local_ray(ray)?;
-        let mut best: Option<(BlasHit, u32)> = None;
-        self.walk_chunks(ray, &tray, true, |ci, cray, t_max| {
-            let blas = &self.chunks[ci as usize].blas;
-            let hit = match self.params.traversal {
-                Traversal::Stackless => blas.closest_stackless(cray),
-                Traversal::NearFirst => blas.closest_stack(cray),
-                Traversal::Wide => blas.closest_wide(cray),
-            };
-            if let Some(h) = hit {
-                if best.is_none_or(|(b, bc)| h.t < b.t || (h.t == b.t && ci < bc)) {
-                    *t_max = h.t;
-                    best = Some((h, ci));
-                }
+            let inst = &self.instances[p - self.chunks.len()];
+            let (lo, hi) = inst.blas.bounds().expect("instances have triangles");
+            let (lo, hi) = (lo.as_dvec3(), hi.as_dvec3());
+            let (mut wlo, mut whi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+            for k in 0..8 {
+                let corner = DVec3::new(
+                    if k & 1 == 0 { lo.x } else { hi.x },
+                    if k & 2 == 0 { lo.y } else { hi.y },
+                    if k & 4 == 0 { lo.z } else { hi.z },
+                );
+                let w = inst.world_from_local.transform_point3(corner) - self.terrain_origin;
+                wlo = wlo.min(w);
+                whi = whi.max(w);
             }
-            false
-        });
-        Ok(best.map(|(h, ci)| self.make_hit(h, ci)))
-    }
-
-    /// [`TerrainPicker::closest_hit`] for each ray, in order.
-    pub fn closest_hits(&self, rays: &[WorldRay]) -> Vec<Result<Option<PickHit>, RayError>> {
-        rays.iter().map(|r| self.closest_hit(r)).collect()
-    }
-
-    /// Whether the ray hits the terrain anywhere in `[0, t_max]` (occlusion; stops at the
-    /// first hit found).
-    pub fn any_hit(&self, ray: &WorldRay) -> Result<bool, RayError> {
-        let tray = self.local_ray(ray)?;
-        let mut found = false;
-        self.walk_chunks(ray, &tray, false, |ci, cray, _| {
-            found = self.chunks[ci as usize].blas.any(cray);
-            found
-        });
-        Ok(found)
-    }
-
-    fn make_hit(&self, h: BlasHit, ci: u32) -> PickHit {
-        let c = &self.chunks[ci as usize];
-        let tri = c.blas.hit_triangle(&h);
-        let mut normal = (tri[1] - tri[0])
-            .cross(tri[2] - tri[0])
-            .normalize_or(Vec3::Y);
-        if normal.y < 0.0 {
-            normal = -normal;
+            let (lo, hi) = outward_f32(wlo, whi);
+            pad(lo, hi)
         }
-        // Position from the barycentric weights in chunk-local f32, then into f64.
-        let w = 1.0 - h.u - h.v;
-        let local = tri[0] * w + tri[1] * h.u + tri[2] * h.v;
-        PickHit {
-            t: h.t,
-            position: c.origin + local.as_dvec3(),
-            normal,
-            chunk: (ci % self.chunks_x, ci / self.chunks_x),
-            triangle: h.triangle,
-            barycentric: [w, h.u, h.v],
-        }
+    }
+
+    fn prim_boxes(&self) -> Vec<(Vec3, Vec3)> {
+        (0..self.chunks.len() + self.instances.len())
+            .map(|p| self.prim_box(p))
+            .collect()
+    }
+
+    /// Build the TLAS again over all chunks and instances (one primitive per leaf).
+    pub(crate) fn rebuild_tlas(&mut self) {
+        let tlas_params = BuildParams {
+            max_leaf: 1,
+            ..self.params.bvh
+        };
+        let (nodes, order) = build_tree(self.prim_boxes().into_iter(), &tlas_params);
+        self.tlas = nodes;
+        self.tlas_order = order;
+        self.refresh_stats();
+    }
+
+    fn refresh_stats(&mut self) {
+        let s = &mut self.stats;
+        s.chunks = self.chunks.len() as u32;
+        s.instances = self.instances.len() as u32;
+        s.triangles = self
+            .chunks
+            .iter()
+            .map(|c| c.blas.triangle_count() as u64)
+            .sum();
+        s.worst_sah_ratio = self.chunks.iter().map(|c| c.sah_ratio).fold(0.0, f32::max);
+        s.tlas_nodes = self.tlas.len() as u32;
+        s.tlas_depth = tree_depth(&self.tlas);
+        s.blas_nodes = self
+            .chunks
+            .iter()
+            .map(|c| c.blas.nodes().len() as u64)
+            .sum();
+        s.blas_depth = self
+            .chunks
+            .iter()
+            .map(|c| c.blas.depth())
+            .max()
+            .unwrap_or(0);
+        s.memory_bytes = self
+            .chunks
+            .iter()
+            .map(|c| c.blas.memory_bytes() as u64)
+            .sum::<u64>()
+            + self.tlas.len() as u64 * 32
+            + self.tlas_order.len() as u64 * 4;
     }
 
     /// Bring the picker up to date after the heights in `rect` changed (the rectangle a
     /// brush returns): refit the BLAS of every chunk that uses those samples (rebuilding
     /// it when its SAH cost grew past `rebuild_ratio` × its built cost), then refit the
-    /// TLAS. Returns the number of chunks touched.
+    /// TLAS. Returns the number of chunks touched. `hf` must be the heightfield the
+    /// picker was built from (same size), edited.
     pub fn update(&mut self, hf: &Heightfield, rect: SampleRect) -> Result<usize, PickerError> {
         let c = self.params.chunk_cells;
         // Chunk i uses samples [i·c, (i+1)·c].
@@ -381,54 +487,56 @@ impl TerrainPicker {
                 let ch = &mut self.chunks[(j * self.chunks_x + i) as usize];
                 let tris = chunk_triangles(hf, ch.cells, ch.origin);
                 ch.blas.refit(&tris)?;
+                ch.refits += 1;
                 self.stats.refits += 1;
                 ch.sah_ratio = ch.blas.sah_cost() / ch.blas.built_sah_cost().max(f32::MIN_POSITIVE);
                 if ch.sah_ratio > self.params.rebuild_ratio {
                     ch.blas = Blas::build(&tris, self.params.bvh)?;
                     ch.sah_ratio = 1.0;
+                    ch.rebuilds += 1;
                     self.stats.rebuilds += 1;
                 }
                 touched += 1;
             }
         }
-        // Refit the TLAS bottom-up from the chunk boxes.
-        let boxes = self.chunk_boxes();
+        self.refit_tlas();
+        Ok(touched)
+    }
+
+    /// Refit the TLAS bottom-up from the primitive boxes (topology kept).
+    pub(crate) fn refit_tlas(&mut self) {
+        let boxes = self.prim_boxes();
         let order = &self.tlas_order;
         refit_nodes(&mut self.tlas, |first, count| {
             order[first..first + count]
                 .iter()
-                .fold(EMPTY, |(a, b), &ci| {
-                    (a.min(boxes[ci as usize].0), b.max(boxes[ci as usize].1))
+                .fold(EMPTY, |(a, b), &p| {
+                    (a.min(boxes[p as usize].0), b.max(boxes[p as usize].1))
                 })
         });
-        self.stats.worst_sah_ratio = self.chunks.iter().map(|c| c.sah_ratio).fold(0.0, f32::max);
-        Ok(touched)
+        self.refresh_stats();
     }
 
-    /// Check every chunk BLAS and that the TLAS boxes contain the chunk boxes.
+    /// Check every chunk and instance BLAS, the TLAS structure, and that every TLAS leaf
+    /// contains its primitive's box and every primitive is in exactly one leaf.
     pub fn validate(&self) -> Result<(), String> {
         for (i, c) in self.chunks.iter().enumerate() {
             c.blas.validate().map_err(|e| format!("chunk {i}: {e}"))?;
         }
-        let boxes = self.chunk_boxes();
-        let mut seen = vec![false; self.chunks.len()];
-        for (k, n) in self.tlas.iter().enumerate() {
-            if n.is_leaf() {
-                let (first, count) = n.leaf_range();
-                for &ci in &self.tlas_order[first..first + count] {
-                    let (lo, hi) = boxes[ci as usize];
-                    if !(n.min_v().cmple(lo).all() && n.max_v().cmpge(hi).all()) {
-                        return Err(format!("TLAS leaf {k} does not contain chunk {ci}"));
-                    }
-                    if std::mem::replace(&mut seen[ci as usize], true) {
-                        return Err(format!("chunk {ci} twice in the TLAS"));
-                    }
-                }
-            }
+        for inst in &self.instances {
+            inst.blas
+                .validate()
+                .map_err(|e| format!("instance {:?}: {e}", inst.id))?;
         }
-        if seen.iter().any(|s| !s) {
-            return Err("a chunk is missing from the TLAS".into());
+        let boxes = self.prim_boxes();
+        let mut ids: Vec<u32> = self.tlas_order.clone();
+        ids.sort_unstable();
+        if ids.len() != boxes.len() || ids.iter().enumerate().any(|(i, &p)| p as usize != i) {
+            return Err("TLAS primitives are not the chunks and instances".into());
         }
-        Ok(())
+        validate_nodes(&self.tlas, boxes.len(), |slot| {
+            boxes[self.tlas_order[slot] as usize]
+        })
+        .map_err(|e| format!("TLAS: {e}"))
     }
 }

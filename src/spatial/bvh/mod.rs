@@ -16,6 +16,7 @@
 mod build;
 mod node;
 mod query;
+pub(crate) use query::outward_f32;
 mod traverse;
 mod validate;
 mod wide;
@@ -25,4 +26,4 @@ pub use build::{BuildParams, BvhError};
 pub(crate) use node::tree_depth;
 pub use node::{Blas, BlasHit, BvhNode};
 pub(crate) use traverse::{walk, walk_boxes, walk_near_first, BoxRay};
-pub(crate) use validate::{refit_nodes, EMPTY};
+pub(crate) use validate::{refit_nodes, validate_nodes, EMPTY};

@@ -6,74 +6,21 @@ use glam::Vec3;
 impl Blas {
     /// Check every invariant: skip indices equal `i + subtree size`, inner nodes have two
     /// children (`i + 1` and `nodes[i + 1].skip`), every box contains its children and
-    /// its leaf triangles, and every triangle is in exactly one leaf.
+    /// its leaf triangles, every triangle is in exactly one leaf, and the 4-wide form
+    /// regroups exactly this tree.
     pub fn validate(&self) -> Result<(), String> {
-        let n = self.nodes.len();
-        if n == 0 {
-            return if self.tris.is_empty() {
-                Ok(())
-            } else {
-                Err("triangles but no nodes".into())
-            };
+        if self.nodes.is_empty() && !self.tris.is_empty() {
+            return Err("triangles but no nodes".into());
         }
-        if self.nodes[0].skip as usize != n {
-            return Err(format!(
-                "root skip {} != node count {n}",
-                self.nodes[0].skip
-            ));
-        }
-        let mut seen = vec![false; self.tris.len()];
-        let contains = |amin: Vec3, amax: Vec3, bmin: Vec3, bmax: Vec3| {
-            amin.cmple(bmin).all() && amax.cmpge(bmax).all()
-        };
-        for (i, node) in self.nodes.iter().enumerate() {
-            let skip = node.skip as usize;
-            if skip <= i || skip > n {
-                return Err(format!("node {i}: skip {skip} out of range"));
-            }
-            if node.is_leaf() {
-                if skip != i + 1 {
-                    return Err(format!("leaf {i}: skip {skip} != {}", i + 1));
-                }
-                let (first, count) = node.leaf_range();
-                if count == 0 || first + count > self.tris.len() {
-                    return Err(format!("leaf {i}: bad range {first}+{count}"));
-                }
-                for (k, tri) in self.tris.iter().enumerate().skip(first).take(count) {
-                    if std::mem::replace(&mut seen[k], true) {
-                        return Err(format!("triangle slot {k} in two leaves"));
-                    }
-                    for &v in tri {
-                        if !contains(node.min_v(), node.max_v(), v, v) {
-                            return Err(format!("leaf {i} does not contain triangle {k}"));
-                        }
-                    }
-                }
-            } else {
-                let l = i + 1;
-                if l >= skip {
-                    return Err(format!("inner {i} has no left child"));
-                }
-                let r = self.nodes[l].skip as usize;
-                if r >= skip || self.nodes[r].skip as usize != skip {
-                    return Err(format!(
-                        "inner {i}: right child {r} inconsistent with skip {skip}"
-                    ));
-                }
-                for c in [l, r] {
-                    let cn = &self.nodes[c];
-                    if !contains(node.min_v(), node.max_v(), cn.min_v(), cn.max_v()) {
-                        return Err(format!("node {i} does not contain child {c}"));
-                    }
-                }
-            }
-        }
-        if let Some(k) = seen.iter().position(|s| !s) {
-            return Err(format!("triangle slot {k} unreachable"));
-        }
+        let tris = &self.tris;
+        validate_nodes(&self.nodes, tris.len(), |k| {
+            tris[k]
+                .iter()
+                .fold(EMPTY, |(lo, hi), v| (lo.min(*v), hi.max(*v)))
+        })?;
         let mut ids: Vec<u32> = self.tri_ids.clone();
         ids.sort_unstable();
-        if ids.iter().enumerate().any(|(i, &id)| id as usize != i) {
+        if ids.len() != tris.len() || ids.iter().enumerate().any(|(i, &id)| id as usize != i) {
             return Err("triangle ids are not a permutation".into());
         }
         self.wide
@@ -133,4 +80,76 @@ pub(crate) fn refit_nodes(
         nodes[i].min = min.to_array();
         nodes[i].max = max.to_array();
     }
+}
+
+/// Structural check of a depth-first node array over `prims` primitive slots: skip
+/// indices equal `i + subtree size`, inner nodes have two children (`i + 1` and
+/// `nodes[i + 1].skip`), every box contains its children and the boxes of its leaf
+/// slots (`prim_box(slot)`), and every slot is in exactly one leaf. Shared by the BLAS
+/// and the picker's TLAS.
+pub(crate) fn validate_nodes(
+    nodes: &[BvhNode],
+    prims: usize,
+    prim_box: impl Fn(usize) -> (Vec3, Vec3),
+) -> Result<(), String> {
+    let n = nodes.len();
+    if n == 0 {
+        return if prims == 0 {
+            Ok(())
+        } else {
+            Err(format!("{prims} primitives but no nodes"))
+        };
+    }
+    if nodes[0].skip as usize != n {
+        return Err(format!("root skip {} != node count {n}", nodes[0].skip));
+    }
+    let mut seen = vec![false; prims];
+    let contains = |amin: Vec3, amax: Vec3, bmin: Vec3, bmax: Vec3| {
+        amin.cmple(bmin).all() && amax.cmpge(bmax).all()
+    };
+    for (i, node) in nodes.iter().enumerate() {
+        let skip = node.skip as usize;
+        if skip <= i || skip > n {
+            return Err(format!("node {i}: skip {skip} out of range"));
+        }
+        if node.is_leaf() {
+            if skip != i + 1 {
+                return Err(format!("leaf {i}: skip {skip} != {}", i + 1));
+            }
+            let (first, count) = node.leaf_range();
+            if count == 0 || first + count > prims {
+                return Err(format!("leaf {i}: bad range {first}+{count}"));
+            }
+            for (k, seen) in seen.iter_mut().enumerate().skip(first).take(count) {
+                if std::mem::replace(seen, true) {
+                    return Err(format!("primitive slot {k} in two leaves"));
+                }
+                let (lo, hi) = prim_box(k);
+                if !contains(node.min_v(), node.max_v(), lo, hi) {
+                    return Err(format!("leaf {i} does not contain primitive slot {k}"));
+                }
+            }
+        } else {
+            let l = i + 1;
+            if l >= skip {
+                return Err(format!("inner {i} has no left child"));
+            }
+            let r = nodes[l].skip as usize;
+            if r >= skip || nodes[r].skip as usize != skip {
+                return Err(format!(
+                    "inner {i}: right child {r} inconsistent with skip {skip}"
+                ));
+            }
+            for c in [l, r] {
+                let cn = &nodes[c];
+                if !contains(node.min_v(), node.max_v(), cn.min_v(), cn.max_v()) {
+                    return Err(format!("node {i} does not contain child {c}"));
+                }
+            }
+        }
+    }
+    if let Some(k) = seen.iter().position(|s| !s) {
+        return Err(format!("primitive slot {k} unreachable"));
+    }
+    Ok(())
 }

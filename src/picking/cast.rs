@@ -1,0 +1,159 @@
+//! Ray casts through the TLAS into chunk and instance BLASes.
+
+use super::picker::{PickHit, PickTarget, TerrainPicker, Traversal, WorldRay};
+use crate::math::{Ray, RayError};
+use crate::spatial::bvh::{walk, walk_near_first, Blas, BlasHit, BoxRay, BvhNode};
+use glam::Vec3;
+
+impl TerrainPicker {
+    /// The ray in terrain-local f32 (the TLAS frame), checked.
+    fn local_ray(&self, ray: &WorldRay) -> Result<Ray, RayError> {
+        if !ray.origin.is_finite() {
+            return Err(RayError::Origin);
+        }
+        let local = (ray.origin - self.terrain_origin).as_vec3();
+        Ray::with_interval(local, ray.dir, 0.0, ray.t_max)
+    }
+
+    /// The BLAS of primitive `p` and the ray in its local frame (`None` when the
+    /// instance transform maps the ray out of f32 range: it cannot hit then).
+    #[inline]
+    fn prim_ray(&self, p: u32, ray: &WorldRay, tray: &Ray, t_max: f32) -> Option<(&Blas, Ray)> {
+        if let Some(c) = self.chunks.get(p as usize) {
+            let origin = (ray.origin - c.origin).as_vec3();
+            return Some((
+                &c.blas,
+                Ray {
+                    origin,
+                    t_max,
+                    ..*tray
+                },
+            ));
+        }
+        let inst = &self.instances[p as usize - self.chunks.len()];
+        let o = inst.local_from_world.transform_point3(ray.origin).as_vec3();
+        let d = inst
+            .local_from_world
+            .transform_vector3(ray.dir.as_dvec3())
+            .as_vec3();
+        // t is preserved by an affine map, so the interval carries over unchanged.
+        Ray::with_interval(o, d, 0.0, t_max)
+            .ok()
+            .map(|r| (&*inst.blas, r))
+    }
+
+    /// Walk the TLAS; `visit(primitive, its BLAS, local ray, t_max)` is called for every
+    /// chunk or instance whose box the ray reaches within the current `t_max`, nearest
+    /// box first when `near_first`; it may shrink `t_max` or return true to stop.
+    fn walk_prims(
+        &self,
+        ray: &WorldRay,
+        tray: &Ray,
+        near_first: bool,
+        mut visit: impl FnMut(u32, &Blas, &Ray, &mut f32) -> bool,
+    ) {
+        let br = BoxRay::new(tray);
+        let mut t_max = tray.t_max;
+        let mut leaf = |n: &BvhNode, t_max: &mut f32| {
+            let (first, count) = n.leaf_range();
+            for &p in &self.tlas_order[first..first + count] {
+                if let Some((blas, r)) = self.prim_ray(p, ray, tray, *t_max) {
+                    if visit(p, blas, &r, t_max) {
+                        return true;
+                    }
+                }
+            }
+            false
+        };
+        if near_first {
+            walk_near_first(&self.tlas, &br, 0.0, &mut t_max, &mut leaf);
+        } else {
+            walk(&self.tlas, 0, &br, 0.0, &mut t_max, &mut leaf);
+        }
+    }
+
+    /// Closest hit of `ray` on the terrain surface or an instance, or `None`. Errors for
+    /// a non-finite origin, a zero/non-finite direction or a NaN/negative `t_max`. At
+    /// equal `t` (a ray through a shared edge or vertex) exactly one triangle is
+    /// reported: the chunk or instance added first, then the lowest triangle index.
+    pub fn closest_hit(&self, ray: &WorldRay) -> Result<Option<PickHit>, RayError> {
+        let tray = self.local_ray(ray)?;
+        let mut best: Option<(BlasHit, u32)> = None;
+        self.walk_prims(ray, &tray, true, |p, blas, r, t_max| {
+            let hit = match self.params.traversal {
+                Traversal::Stackless => blas.closest_stackless(r),
+                Traversal::NearFirst => blas.closest_stack(r),
+                Traversal::Wide => blas.closest_wide(r),
+            };
+            if let Some(h) = hit {
+                if best.is_none_or(|(b, bp)| h.t < b.t || (h.t == b.t && p < bp)) {
+                    *t_max = h.t;
+                    best = Some((h, p));
+                }
+            }
+            false
+        });
+        Ok(best.map(|(h, p)| self.make_hit(ray, h, p)))
+    }
+
+    /// [`TerrainPicker::closest_hit`] for each ray, in order.
+    pub fn closest_hits(&self, rays: &[WorldRay]) -> Vec<Result<Option<PickHit>, RayError>> {
+        rays.iter().map(|r| self.closest_hit(r)).collect()
+    }
+
+    /// Whether the ray hits the terrain or an instance anywhere in `[0, t_max]`
+    /// (occlusion; stops at the first hit found).
+    pub fn any_hit(&self, ray: &WorldRay) -> Result<bool, RayError> {
+        let tray = self.local_ray(ray)?;
+        let mut found = false;
+        self.walk_prims(ray, &tray, false, |_, blas, r, _| {
+            found = blas.any(r);
+            found
+        });
+        Ok(found)
+    }
+
+    fn make_hit(&self, ray: &WorldRay, h: BlasHit, p: u32) -> PickHit {
+        let w = 1.0 - h.u - h.v;
+        if let Some(c) = self.chunks.get(p as usize) {
+            let tri = c.blas.hit_triangle(&h);
+            let mut normal = (tri[1] - tri[0])
+                .cross(tri[2] - tri[0])
+                .normalize_or(Vec3::Y);
+            if normal.y < 0.0 {
+                normal = -normal;
+            }
+            // Position from the barycentric weights in chunk-local f32, then into f64.
+            let local = tri[0] * w + tri[1] * h.u + tri[2] * h.v;
+            return PickHit {
+                t: h.t,
+                position: c.origin + local.as_dvec3(),
+                normal,
+                target: PickTarget::Terrain {
+                    chunk: self.chunk_coords(p),
+                },
+                triangle: h.triangle,
+                barycentric: [w, h.u, h.v],
+            };
+        }
+        let inst = &self.instances[p as usize - self.chunks.len()];
+        let tri = inst.blas.hit_triangle(&h).map(|v| v.as_dvec3());
+        let local = tri[0] * w as f64 + tri[1] * h.u as f64 + tri[2] * h.v as f64;
+        // Normals transform by the inverse transpose of the linear part.
+        let n_local = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
+        let mut normal = (inst.local_from_world.matrix3.transpose() * n_local)
+            .as_vec3()
+            .normalize_or(Vec3::Y);
+        if normal.dot(ray.dir) > 0.0 {
+            normal = -normal;
+        }
+        PickHit {
+            t: h.t,
+            position: inst.world_from_local.transform_point3(local),
+            normal,
+            target: PickTarget::Instance(inst.id),
+            triangle: h.triangle,
+            barycentric: [w, h.u, h.v],
+        }
+    }
+}

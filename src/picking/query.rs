@@ -1,0 +1,92 @@
+//! Box queries: the chunks and triangles that overlap an axis-aligned world box.
+
+use super::picker::{BoxHit, PickTarget, PickerError, TerrainPicker};
+use crate::spatial::bvh::{outward_f32, walk_boxes};
+use crate::spatial::triangle_box::triangle_overlaps_box;
+use glam::DVec3;
+
+impl TerrainPicker {
+    fn check_box(min: DVec3, max: DVec3) -> Result<(), PickerError> {
+        if min.is_finite() && max.is_finite() && min.cmple(max).all() {
+            Ok(())
+        } else {
+            Err(PickerError::InvalidBox)
+        }
+    }
+
+    /// TLAS primitives (chunk or instance indices) whose boxes overlap the world box.
+    fn prims_in_box(&self, min: DVec3, max: DVec3) -> Vec<u32> {
+        let (lo, hi) = outward_f32(min - self.terrain_origin, max - self.terrain_origin);
+        let mut out = Vec::new();
+        walk_boxes(&self.tlas, lo, hi, |first, count| {
+            out.extend_from_slice(&self.tlas_order[first..first + count]);
+        });
+        out.sort_unstable();
+        out
+    }
+
+    /// Every triangle (terrain or instance, as the ray casts see them) that overlaps the
+    /// closed world box `[min, max]` (metres), by an exact f64 triangle–box test; in
+    /// [`BoxHit`]'s order (terrain chunks by column then row, then instances in the
+    /// order added; then triangle index).
+    /// Errors for a non-finite box or `min > max`.
+    pub fn triangles_in_box(&self, min: DVec3, max: DVec3) -> Result<Vec<BoxHit>, PickerError> {
+        Self::check_box(min, max)?;
+        let mut out = Vec::new();
+        for p in self.prims_in_box(min, max) {
+            if let Some(c) = self.chunks.get(p as usize) {
+                let target = PickTarget::Terrain {
+                    chunk: self.chunk_coords(p),
+                };
+                c.blas
+                    .for_each_in_box(min - c.origin, max - c.origin, |triangle, _| {
+                        out.push(BoxHit { target, triangle })
+                    });
+            } else {
+                let inst = &self.instances[p as usize - self.chunks.len()];
+                let target = PickTarget::Instance(inst.id);
+                // Cull with the local box around the query box's corners, then test
+                // exactly in world space.
+                let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+                for k in 0..8 {
+                    let corner = DVec3::new(
+                        if k & 1 == 0 { min.x } else { max.x },
+                        if k & 2 == 0 { min.y } else { max.y },
+                        if k & 4 == 0 { min.z } else { max.z },
+                    );
+                    let l = inst.local_from_world.transform_point3(corner);
+                    lo = lo.min(l);
+                    hi = hi.max(l);
+                }
+                let (lo, hi) = outward_f32(lo, hi);
+                inst.blas.for_each_candidate(lo, hi, |triangle, t| {
+                    let w = t.map(|v| inst.world_from_local.transform_point3(v.as_dvec3()));
+                    if triangle_overlaps_box(w, min, max) {
+                        out.push(BoxHit { target, triangle });
+                    }
+                });
+            }
+        }
+        out.sort_unstable();
+        Ok(out)
+    }
+
+    /// Terrain chunks (column, row) whose triangles' bounds overlap the world box, row
+    /// by row. Errors for a non-finite box or `min > max`.
+    pub fn chunks_in_box(&self, min: DVec3, max: DVec3) -> Result<Vec<(u32, u32)>, PickerError> {
+        Self::check_box(min, max)?;
+        Ok(self
+            .prims_in_box(min, max)
+            .into_iter()
+            .filter(|&p| (p as usize) < self.chunks.len())
+            .filter(|&p| {
+                // The TLAS boxes are padded; answer with the chunk's exact bounds.
+                let c = &self.chunks[p as usize];
+                let (lo, hi) = c.blas.bounds().expect("chunks have triangles");
+                let (lo, hi) = (c.origin + lo.as_dvec3(), c.origin + hi.as_dvec3());
+                lo.cmple(max).all() && hi.cmpge(min).all()
+            })
+            .map(|p| self.chunk_coords(p))
+            .collect())
+    }
+}
