@@ -1,3 +1,4 @@
+use super::stats::Summary;
 use crate::heightfield::Heightfield;
 use crate::picking::{
     reference_hit, PickerError, PickerParams, TerrainPicker, Traversal, WorldRay,
@@ -31,8 +32,16 @@ pub struct PickBenchReport {
     pub misses_vs_reference: usize,
     /// Checked rays where both hit but `t` differs by more than a relative 1e-5.
     pub t_mismatches: usize,
-    /// Picker update after one 20 m brush (refit of the touched chunks + TLAS), ms.
+    /// Picker update after a 20 m brush (refit of the touched chunks + TLAS), ms: the
+    /// median over `edit_frames` frames, each applying the brush once (moving along a
+    /// line through the terrain's centre).
     pub refit_ms: f64,
+    /// Slowest of those updates, ms (includes any SAH-triggered rebuild).
+    pub refit_ms_max: f64,
+    /// Brush frames timed.
+    pub edit_frames: usize,
+    /// Chunk BLAS rebuilds triggered during those frames.
+    pub edit_rebuilds: u64,
     /// Rays per second with stackless BLAS traversal.
     pub stackless_rays_per_s: f64,
     /// Rays per second with near-first stack BLAS traversal.
@@ -112,20 +121,26 @@ pub fn run_pick_bench(
     let mut terrain = Terrain::new(hf.clone(), 32).map_err(|_| PickerError::ChunkSize)?;
     let (ex, ez) = hf.extent();
     let o = hf.origin();
-    let brush = Brush {
-        kind: BrushKind::Raise,
-        center: DVec2::new(o.x + ex as f64 / 2.0, o.z + ez as f64 / 2.0),
-        radius: 20.0,
-        strength: 2.0,
-    };
-    let refit_ms = match terrain.apply_brush(&brush) {
-        Ok(Some(r)) => {
+    let edit_frames = 100;
+    let before = picker.stats().rebuilds;
+    let mut times = Vec::with_capacity(edit_frames);
+    for f in 0..edit_frames {
+        let brush = Brush {
+            kind: BrushKind::Raise,
+            center: DVec2::new(
+                o.x + ex as f64 * (0.3 + 0.4 * f as f64 / edit_frames as f64),
+                o.z + ez as f64 / 2.0,
+            ),
+            radius: 20.0,
+            strength: 2.0,
+        };
+        if let Ok(Some(r)) = terrain.apply_brush(&brush) {
             let t0 = Instant::now();
             picker.update(terrain.heightfield(), r)?;
-            t0.elapsed().as_secs_f64() * 1e3
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
         }
-        _ => 0.0,
-    };
+    }
+    let refit = Summary::of(&times);
     let s = picker.stats();
     Ok(PickBenchReport {
         heightfield: [hf.width(), hf.depth()],
@@ -138,7 +153,10 @@ pub fn run_pick_bench(
         checked,
         misses_vs_reference: misses,
         t_mismatches: mismatches,
-        refit_ms,
+        refit_ms: refit.median,
+        refit_ms_max: refit.max,
+        edit_frames: times.len(),
+        edit_rebuilds: s.rebuilds - before,
         stackless_rays_per_s: stackless,
         stack_rays_per_s: stack,
         wide_rays_per_s: wide,

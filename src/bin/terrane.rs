@@ -371,10 +371,10 @@ fn run(cli: Cli) -> Res<()> {
                 println!("{}", serde_json::to_string_pretty(&r)?);
             } else {
                 println!(
-                    "{}x{}: {} triangles in {} chunks, build {:.0} ms; {:.3} M rays/s stackless, {:.3} M rays/s stack, {:.3} M rays/s wide; {} of {} hit; {} misses and {} t mismatches vs the f64 reference over {} rays; update after a 20 m brush {:.3} ms",
+                    "{}x{}: {} triangles in {} chunks, build {:.0} ms; {:.3} M rays/s stackless, {:.3} M rays/s stack, {:.3} M rays/s wide; {} of {} hit; {} misses and {} t mismatches vs the f64 reference over {} rays; update after a 20 m brush {:.3} ms median, {:.3} ms max over {} frames",
                     r.heightfield[0], r.heightfield[1], r.triangles, r.chunks, r.build_ms,
                     r.stackless_rays_per_s / 1e6, r.stack_rays_per_s / 1e6, r.wide_rays_per_s / 1e6, r.hits, r.rays,
-                    r.misses_vs_reference, r.t_mismatches, r.checked, r.refit_ms
+                    r.misses_vs_reference, r.t_mismatches, r.checked, r.refit_ms, r.refit_ms_max, r.edit_frames
                 );
             }
             Ok(())

@@ -171,6 +171,8 @@ pub(crate) struct Chunk {
     sah_ratio: f32,
     refits: u32,
     rebuilds: u32,
+    /// BLAS levels (kept with the BLAS: refits do not change it).
+    depth: u32,
 }
 
 /// A mesh placed in the picker's scene.
@@ -227,26 +229,37 @@ pub enum PickerError {
     InvalidBox,
 }
 
+/// Vertex `(x, z)` of `hf` in the frame at `origin` (f32 after an f64 subtraction).
+#[inline]
+fn vertex(hf: &Heightfield, x: u32, z: u32, origin: DVec3) -> Vec3 {
+    let sp = hf.spacing() as f64;
+    let o = hf.origin();
+    (DVec3::new(
+        o.x + x as f64 * sp,
+        o.y + hf.get(x, z) as f64,
+        o.z + z as f64 * sp,
+    ) - origin)
+        .as_vec3()
+}
+
+/// The two triangles of cell `(x, z)`: `(x,z),(x+1,z),(x+1,z+1)` and
+/// `(x,z),(x+1,z+1),(x,z+1)`.
+#[inline]
+fn cell_triangles(hf: &Heightfield, x: u32, z: u32, origin: DVec3) -> [[Vec3; 3]; 2] {
+    let p = |x, z| vertex(hf, x, z, origin);
+    let (a, b, c, d) = (p(x, z), p(x + 1, z), p(x + 1, z + 1), p(x, z + 1));
+    [[a, b, c], [a, c, d]]
+}
+
 fn chunk_triangles(
     hf: &Heightfield,
     (x0, z0, x1, z1): (u32, u32, u32, u32),
     origin: DVec3,
 ) -> Vec<[Vec3; 3]> {
-    let sp = hf.spacing() as f64;
-    let o = hf.origin();
-    let p = |x: u32, z: u32| {
-        (DVec3::new(
-            o.x + x as f64 * sp,
-            o.y + hf.get(x, z) as f64,
-            o.z + z as f64 * sp,
-        ) - origin)
-            .as_vec3()
-    };
     let mut v = Vec::with_capacity(((x1 - x0) * (z1 - z0) * 2) as usize);
     for z in z0..z1 {
         for x in x0..x1 {
-            v.push([p(x, z), p(x + 1, z), p(x + 1, z + 1)]);
-            v.push([p(x, z), p(x + 1, z + 1), p(x, z + 1)]);
+            v.extend(cell_triangles(hf, x, z, origin));
         }
     }
     v
@@ -291,11 +304,11 @@ impl TerrainPicker {
                     s.spawn(move || {
                         part.iter()
                             .map(|&(cells, origin)| {
+                                let blas =
+                                    Blas::build(&chunk_triangles(hf, cells, origin), params.bvh)?;
                                 Ok(Chunk {
-                                    blas: Blas::build(
-                                        &chunk_triangles(hf, cells, origin),
-                                        params.bvh,
-                                    )?,
+                                    depth: blas.depth(),
+                                    blas,
                                     origin,
                                     cells,
                                     sah_ratio: 1.0,
@@ -351,7 +364,7 @@ impl TerrainPicker {
                 chunk: self.chunk_coords(i as u32),
                 triangles: c.blas.triangle_count() as u32,
                 nodes: c.blas.nodes().len() as u32,
-                depth: c.blas.depth(),
+                depth: c.depth,
                 sah_cost: c.blas.sah_cost(),
                 built_sah_cost: c.blas.built_sah_cost(),
                 refits: c.refits,
@@ -452,12 +465,7 @@ impl TerrainPicker {
             .iter()
             .map(|c| c.blas.nodes().len() as u64)
             .sum();
-        s.blas_depth = self
-            .chunks
-            .iter()
-            .map(|c| c.blas.depth())
-            .max()
-            .unwrap_or(0);
+        s.blas_depth = self.chunks.iter().map(|c| c.depth).max().unwrap_or(0);
         s.memory_bytes = self
             .chunks
             .iter()
@@ -482,16 +490,35 @@ impl TerrainPicker {
             (rect.z1 / c).min(self.chunks_z - 1),
         );
         let mut touched = 0;
+        let mut changed = Vec::new();
         for j in j0..=j1 {
             for i in i0..=i1 {
                 let ch = &mut self.chunks[(j * self.chunks_x + i) as usize];
-                let tris = chunk_triangles(hf, ch.cells, ch.origin);
-                ch.blas.refit(&tris)?;
+                // Cells that use a changed sample: x in [x0 - 1, x1], within the chunk.
+                let (cx0, cz0, cx1, cz1) = ch.cells;
+                let (ax0, ax1) = (rect.x0.saturating_sub(1).max(cx0), (rect.x1 + 1).min(cx1));
+                let (az0, az1) = (rect.z0.saturating_sub(1).max(cz0), (rect.z1 + 1).min(cz1));
+                if ax0 >= ax1 || az0 >= az1 {
+                    continue;
+                }
+                let w = cx1 - cx0;
+                changed.clear();
+                for z in az0..az1 {
+                    for x in ax0..ax1 {
+                        let id = 2 * ((z - cz0) * w + (x - cx0));
+                        let [a, b] = cell_triangles(hf, x, z, ch.origin);
+                        changed.push((id, a));
+                        changed.push((id + 1, b));
+                    }
+                }
+                ch.blas.refit_some(&changed)?;
                 ch.refits += 1;
                 self.stats.refits += 1;
                 ch.sah_ratio = ch.blas.sah_cost() / ch.blas.built_sah_cost().max(f32::MIN_POSITIVE);
                 if ch.sah_ratio > self.params.rebuild_ratio {
-                    ch.blas = Blas::build(&tris, self.params.bvh)?;
+                    ch.blas =
+                        Blas::build(&chunk_triangles(hf, ch.cells, ch.origin), self.params.bvh)?;
+                    ch.depth = ch.blas.depth();
                     ch.sah_ratio = 1.0;
                     ch.rebuilds += 1;
                     self.stats.rebuilds += 1;

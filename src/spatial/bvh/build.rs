@@ -107,6 +107,10 @@ impl Blas {
             &params,
         );
         blas.tris = order.iter().map(|&i| triangles[i as usize]).collect();
+        blas.slots = vec![0; order.len()];
+        for (slot, &id) in order.iter().enumerate() {
+            blas.slots[id as usize] = slot as u32;
+        }
         blas.tri_ids = order;
         blas.wide = super::wide::Wide::from_binary(&nodes);
         blas.nodes = nodes;

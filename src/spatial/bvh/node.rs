@@ -63,6 +63,8 @@ pub struct Blas {
     pub(crate) tris: Vec<[Vec3; 3]>,
     /// For each triangle in leaf order, its index in the builder's input.
     pub(crate) tri_ids: Vec<u32>,
+    /// For each input index, where the triangle is in leaf order (inverse of `tri_ids`).
+    pub(crate) slots: Vec<u32>,
     /// SAH cost right after the last build.
     pub(crate) built_cost: f32,
     pub(crate) params: super::BuildParams,
@@ -103,6 +105,7 @@ impl Blas {
         self.nodes.len() * 32
             + self.tris.len() * 36
             + self.tri_ids.len() * 4
+            + self.slots.len() * 4
             + self.wide.memory_bytes()
     }
     /// The vertices of the triangle a hit found (as stored now).

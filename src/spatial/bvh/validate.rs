@@ -23,6 +23,15 @@ impl Blas {
         if ids.len() != tris.len() || ids.iter().enumerate().any(|(i, &id)| id as usize != i) {
             return Err("triangle ids are not a permutation".into());
         }
+        if self.slots.len() != tris.len()
+            || self
+                .tri_ids
+                .iter()
+                .enumerate()
+                .any(|(slot, &id)| self.slots[id as usize] as usize != slot)
+        {
+            return Err("slot table is not the inverse of the triangle ids".into());
+        }
         self.wide
             .validate(&self.nodes)
             .map_err(|e| format!("wide form: {e}"))
@@ -46,6 +55,33 @@ impl Blas {
         for (slot, &id) in self.tri_ids.iter().enumerate() {
             self.tris[slot] = triangles[id as usize];
         }
+        self.refit_boxes();
+        Ok(())
+    }
+
+    /// Replace some triangles, given as `(input index, vertices)`, and refit every box
+    /// bottom-up (the topology is kept). Cheaper than [`Blas::refit`] when few
+    /// triangles moved. Errors for an index out of range or a non-finite vertex (then
+    /// nothing is changed).
+    pub fn refit_some(&mut self, changed: &[(u32, [Vec3; 3])]) -> Result<(), super::BvhError> {
+        for (k, (id, t)) in changed.iter().enumerate() {
+            if *id as usize >= self.tris.len() {
+                return Err(super::BvhError::Params(
+                    "refit_some: triangle index out of range",
+                ));
+            }
+            if !t.iter().all(|v| v.is_finite()) {
+                return Err(super::BvhError::NonFinite(k));
+            }
+        }
+        for (id, t) in changed {
+            self.tris[self.slots[*id as usize] as usize] = *t;
+        }
+        self.refit_boxes();
+        Ok(())
+    }
+
+    fn refit_boxes(&mut self) {
         let tris = &self.tris;
         refit_nodes(&mut self.nodes, |first, count| {
             tris[first..first + count]
@@ -54,7 +90,6 @@ impl Blas {
                 .fold(EMPTY, |(lo, hi), v| (lo.min(*v), hi.max(*v)))
         });
         self.wide.refit(&self.nodes);
-        Ok(())
     }
 }
 

@@ -54,33 +54,36 @@ impl Wide {
         w.nodes.push(Self::blank());
         w.src.push([u32::MAX; 4]);
         while let Some((b, at)) = todo.pop() {
-            let mut slots: Vec<u32> = children(bin, b as usize).to_vec();
-            while slots.len() < 4 {
+            let mut slots = [0u32; 4];
+            slots[..2].copy_from_slice(&children(bin, b as usize));
+            let mut n = 2;
+            while n < 4 {
                 // Open the inner slot with the largest area.
-                let Some((k, _)) = slots
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, &s)| !bin[s as usize].is_leaf())
-                    .max_by(|a, b| {
-                        bin[*a.1 as usize]
+                let Some(k) = (0..n)
+                    .filter(|&k| !bin[slots[k] as usize].is_leaf())
+                    .max_by(|&a, &b| {
+                        bin[slots[a] as usize]
                             .area()
-                            .total_cmp(&bin[*b.1 as usize].area())
+                            .total_cmp(&bin[slots[b] as usize].area())
                     })
                 else {
                     break;
                 };
-                let s = slots.swap_remove(k);
-                slots.extend(children(bin, s as usize));
+                let [l, r] = children(bin, slots[k] as usize);
+                slots[k] = l;
+                slots[n] = r;
+                n += 1;
             }
+            let slots = &mut slots[..n];
             slots.sort_unstable();
             let mut node = Self::blank();
             let mut src = [u32::MAX; 4];
             for (k, &s) in slots.iter().enumerate() {
-                let n = &bin[s as usize];
+                let bn = &bin[s as usize];
                 src[k] = s;
-                if n.is_leaf() {
+                if bn.is_leaf() {
                     node.kind[k] = LEAF_SLOT;
-                    node.child[k] = n.prims;
+                    node.child[k] = bn.prims;
                 } else {
                     node.kind[k] = INNER_SLOT;
                     node.child[k] = w.nodes.len() as u32;
