@@ -478,3 +478,32 @@ fn box_queries_match_brute_force() {
         .triangles_in_box(Vec3::splat(f32::NAN), Vec3::ONE)
         .is_empty());
 }
+
+#[test]
+fn partial_refit_equals_full_refit() {
+    let mut rng = SplitMix64::new(13);
+    let mut tris = soup(&mut rng, 600);
+    let mut a = Blas::build(&tris, BuildParams::default()).unwrap();
+    let mut b = a.clone();
+    for _ in 0..20 {
+        let mut changed = Vec::new();
+        for _ in 0..rng.range_u32(1, 40) {
+            let id = rng.range_u32(0, 599);
+            let d = v3(&mut rng, -4.0, 4.0);
+            let t = tris[id as usize].map(|v| v + d);
+            tris[id as usize] = t;
+            changed.push((id, t));
+        }
+        a.refit_some(&changed).unwrap();
+        b.refit(&tris).unwrap();
+        a.validate().unwrap();
+        assert_eq!(a.nodes(), b.nodes());
+        check_all(&a, &tris, &mut rng, 30);
+    }
+    let nodes = a.nodes().to_vec();
+    assert!(a.refit_some(&[(600, tris[0])]).is_err());
+    let mut bad = tris[1];
+    bad[0].y = f32::INFINITY;
+    assert!(a.refit_some(&[(0, tris[0]), (1, bad)]).is_err());
+    assert_eq!(a.nodes(), &nodes[..], "a failed refit changes nothing");
+}
