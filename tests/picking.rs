@@ -115,6 +115,17 @@ fn check(hf: &Heightfield, picker: &TerrainPicker, ray: WorldRay) -> bool {
     }
 }
 
+fn picker_for(hf: &Heightfield, chunk_cells: u32) -> TerrainPicker {
+    TerrainPicker::new(
+        hf,
+        PickerParams {
+            chunk_cells,
+            ..Default::default()
+        },
+    )
+    .unwrap()
+}
+
 fn terrain(w: u32, d: u32, seed: u64, origin: DVec3) -> Heightfield {
     let mut p = GenerateParams::new(w, d, seed);
     p.amplitude = 40.0;
@@ -255,14 +266,7 @@ fn far_from_origin_is_as_precise() {
     let mut rng = SplitMix64::new(10);
     let far = DVec3::new(1.0e6, 250.0, -1.0e6);
     let hf = terrain(81, 81, 3, far);
-    let picker = TerrainPicker::new(
-        &hf,
-        PickerParams {
-            chunk_cells: 32,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let picker = picker_for(&hf, 32);
     let mut hits = 0;
     for ray in ray_cases(&hf, &mut rng, 500) {
         let mut ray = ray;
@@ -276,14 +280,7 @@ fn far_from_origin_is_as_precise() {
 fn edits_refit_and_stay_exact() {
     let mut rng = SplitMix64::new(11);
     let hf = terrain(97, 97, 4, DVec3::ZERO);
-    let mut picker = TerrainPicker::new(
-        &hf,
-        PickerParams {
-            chunk_cells: 16,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let mut picker = picker_for(&hf, 16);
     let mut t = Terrain::new(hf, 8).unwrap();
     for i in 0..25 {
         let b = Brush {
@@ -476,14 +473,7 @@ fn brute_scene(
 fn instances_pick_like_brute_force() {
     let mut rng = SplitMix64::new(21);
     let hf = terrain(65, 65, 7, DVec3::ZERO);
-    let mut picker = TerrainPicker::new(
-        &hf,
-        PickerParams {
-            chunk_cells: 16,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let mut picker = picker_for(&hf, 16);
     let (lo, hi) = hf.height_range();
     let mut scene = Vec::new();
     for k in 0..6 {

@@ -265,6 +265,24 @@ fn chunk_triangles(
     v
 }
 
+/// The box around the eight corners of `[min, max]` mapped by `xf`, minus `shift`.
+pub(crate) fn transformed_box(
+    xf: &DAffine3,
+    min: DVec3,
+    max: DVec3,
+    shift: DVec3,
+) -> (DVec3, DVec3) {
+    (0..8).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), k| {
+        let corner = DVec3::select(
+            glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0),
+            max,
+            min,
+        );
+        let w = xf.transform_point3(corner) - shift;
+        (lo.min(w), hi.max(w))
+    })
+}
+
 /// Pad a terrain-local f32 box by a relative 1e-6 of its distance from the frame
 /// origin (plus 1 mm), so the f32 rounding of a ray origin there cannot make the TLAS
 /// skip a primitive that the exact ray reaches.
@@ -413,18 +431,12 @@ impl TerrainPicker {
         } else {
             let inst = &self.instances[p - self.chunks.len()];
             let (lo, hi) = inst.blas.bounds().expect("instances have triangles");
-            let (lo, hi) = (lo.as_dvec3(), hi.as_dvec3());
-            let (mut wlo, mut whi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
-            for k in 0..8 {
-                let corner = DVec3::new(
-                    if k & 1 == 0 { lo.x } else { hi.x },
-                    if k & 2 == 0 { lo.y } else { hi.y },
-                    if k & 4 == 0 { lo.z } else { hi.z },
-                );
-                let w = inst.world_from_local.transform_point3(corner) - self.terrain_origin;
-                wlo = wlo.min(w);
-                whi = whi.max(w);
-            }
+            let (wlo, whi) = transformed_box(
+                &inst.world_from_local,
+                lo.as_dvec3(),
+                hi.as_dvec3(),
+                self.terrain_origin,
+            );
             let (lo, hi) = outward_f32(wlo, whi);
             pad(lo, hi)
         }

@@ -1,6 +1,6 @@
 //! Box queries: the chunks and triangles that overlap an axis-aligned world box.
 
-use super::picker::{BoxHit, PickTarget, PickerError, TerrainPicker};
+use super::picker::{transformed_box, BoxHit, PickTarget, PickerError, TerrainPicker};
 use crate::spatial::bvh::{outward_f32, walk_boxes};
 use crate::spatial::triangle_box::triangle_overlaps_box;
 use glam::DVec3;
@@ -47,17 +47,7 @@ impl TerrainPicker {
                 let target = PickTarget::Instance(inst.id);
                 // Cull with the local box around the query box's corners, then test
                 // exactly in world space.
-                let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
-                for k in 0..8 {
-                    let corner = DVec3::new(
-                        if k & 1 == 0 { min.x } else { max.x },
-                        if k & 2 == 0 { min.y } else { max.y },
-                        if k & 4 == 0 { min.z } else { max.z },
-                    );
-                    let l = inst.local_from_world.transform_point3(corner);
-                    lo = lo.min(l);
-                    hi = hi.max(l);
-                }
+                let (lo, hi) = transformed_box(&inst.local_from_world, min, max, DVec3::ZERO);
                 let (lo, hi) = outward_f32(lo, hi);
                 inst.blas.for_each_candidate(lo, hi, |triangle, t| {
                     let w = t.map(|v| inst.world_from_local.transform_point3(v.as_dvec3()));
