@@ -24,7 +24,7 @@ impl TerrainPicker {
     /// Place `mesh` (a BLAS over triangles in its own local frame; share one `Arc`
     /// between many instances) in the world with `world_from_local` (any invertible
     /// affine map: translation, rotation, scale, shear). Rebuilds the TLAS (cost grows
-    /// with chunks + instances, a few microseconds per hundred). Errors for an empty
+    /// with chunks + instances; not timed yet). Errors for an empty
     /// mesh or a non-finite or singular transform.
     pub fn add_instance(
         &mut self,
