@@ -26,30 +26,14 @@ fn reference(hf: &Heightfield, o: DVec3, d: DVec3, t_max: f64, eps: f64) -> Opti
     let mut best: Option<f64> = None;
     for z in 0..hf.depth() - 1 {
         for x in 0..hf.width() - 1 {
-            for [a, b, c] in [
+            for tri in [
                 [p(x, z), p(x + 1, z), p(x + 1, z + 1)],
                 [p(x, z), p(x + 1, z + 1), p(x, z + 1)],
             ] {
-                let e1 = b - a;
-                let e2 = c - a;
-                let pv = d.cross(e2);
-                let det = e1.dot(pv);
-                if det.abs() < 1e-300 {
-                    continue;
-                }
-                let tv = o - a;
-                let u = tv.dot(pv) / det;
-                let qv = tv.cross(e1);
-                let v = d.dot(qv) / det;
-                let t = e2.dot(qv) / det;
-                if u >= -eps
-                    && v >= -eps
-                    && u + v <= 1.0 + eps
-                    && t >= 0.0
-                    && t <= t_max
-                    && best.is_none_or(|bt| t < bt)
-                {
-                    best = Some(t);
+                if let Some(t) = tri_t(o, d, tri, t_max, eps) {
+                    if best.is_none_or(|bt| t < bt) {
+                        best = Some(t);
+                    }
                 }
             }
         }
@@ -340,8 +324,9 @@ fn bad_rays_are_errors() {
     .is_err());
 }
 
-/// f64 Möller–Trumbore (no culling): `t` of the hit within `[0, t_max]`.
-fn tri_t(o: DVec3, d: DVec3, [a, b, c]: [DVec3; 3], t_max: f64) -> Option<f64> {
+/// f64 Möller–Trumbore (no culling): `t` of the hit within `[0, t_max]`; `eps` widens
+/// the triangle (barycentric slack).
+fn tri_t(o: DVec3, d: DVec3, [a, b, c]: [DVec3; 3], t_max: f64, eps: f64) -> Option<f64> {
     let (e1, e2) = (b - a, c - a);
     let pv = d.cross(e2);
     let det = e1.dot(pv);
@@ -353,7 +338,7 @@ fn tri_t(o: DVec3, d: DVec3, [a, b, c]: [DVec3; 3], t_max: f64) -> Option<f64> {
     let qv = tv.cross(e1);
     let v = d.dot(qv) / det;
     let t = e2.dot(qv) / det;
-    (u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t >= 0.0 && t <= t_max).then_some(t)
+    (u >= -eps && v >= -eps && u + v <= 1.0 + eps && t >= 0.0 && t <= t_max).then_some(t)
 }
 
 /// A closed box mesh (12 triangles) of half-size `h` around the local origin, plus a
@@ -459,7 +444,7 @@ fn brute_scene(
     for (id, tris, xf) in inst {
         for t in tris {
             let w = t.map(|v| xf.transform_point3(v.as_dvec3()));
-            if let Some(t) = tri_t(ray.origin, d, w, ray.t_max as f64) {
+            if let Some(t) = tri_t(ray.origin, d, w, ray.t_max as f64, 0.0) {
                 if best.is_none_or(|(bt, _)| t < bt) {
                     best = Some((t, PickTarget::Instance(*id)));
                 }
