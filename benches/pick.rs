@@ -15,7 +15,15 @@ use terrane::bench::pick_rays;
 use terrane::heightfield::{GenerateParams, Heightfield};
 use terrane::picking::{PickerParams, TerrainPicker, WorldRay};
 
-const RAYS: usize = 20_000;
+/// Rays per batch: the `terrane bench pick` default (1 000 000) unless
+/// `TERRANE_BENCH_RAYS` says otherwise (a small batch stays in cache and measures
+/// compute rather than the memory traffic of a real picking load).
+fn ray_count() -> usize {
+    std::env::var("TERRANE_BENCH_RAYS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1_000_000)
+}
 
 fn terrain() -> Heightfield {
     Heightfield::generate(&GenerateParams::new(1025, 1025, 1)).unwrap()
@@ -97,10 +105,11 @@ fn bvh_tris(t: &[[Vec3; 3]]) -> Vec<BvhTri> {
 fn pick(c: &mut Criterion) {
     let hf = terrain();
     let tris = triangles(&hf);
-    let rays = pick_rays(&hf, RAYS, 1);
+    let n_rays = ray_count();
+    let rays = pick_rays(&hf, n_rays, 1);
     let mut g = c.benchmark_group("pick_1025");
     g.sample_size(10);
-    g.throughput(Throughput::Elements(RAYS as u64));
+    g.throughput(Throughput::Elements(n_rays as u64));
 
     // One closure per implementation, each casting the whole batch and counting hits.
     let picker = TerrainPicker::new(&hf, PickerParams::default()).unwrap();
@@ -173,7 +182,7 @@ fn pick(c: &mut Criterion) {
     // Same work check: every implementation hits (almost) the same rays; the
     // non-watertight tests can miss a ray through a shared edge.
     eprintln!(
-        "hits of {RAYS} rays: terrane {}, obvhs_cwbvh {}, obvhs_bvh2 {}, bvh {}",
+        "hits of {n_rays} rays: terrane {}, obvhs_cwbvh {}, obvhs_bvh2 {}, bvh {}",
         terrane(),
         obvhs_cwbvh(),
         obvhs_bvh2(),

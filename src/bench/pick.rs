@@ -78,16 +78,18 @@ pub fn pick_rays(hf: &Heightfield, count: usize, seed: u64) -> Vec<WorldRay> {
         .collect()
 }
 
-/// Build a picker over `hf`, cast `rays` seeded rays with both traversals, compare the
-/// first `check` with the f64 reference, and time the update after one 20 m brush.
+/// Build a picker over `hf` with `params`, cast `rays` seeded rays with each traversal,
+/// compare the first `check` with the f64 reference, and time the update after a 20 m
+/// brush.
 pub fn run_pick_bench(
     hf: &Heightfield,
+    params: PickerParams,
     rays: usize,
     check: usize,
     seed: u64,
 ) -> Result<PickBenchReport, PickerError> {
     let t0 = Instant::now();
-    let mut picker = TerrainPicker::new(hf, PickerParams::default())?;
+    let mut picker = TerrainPicker::new(hf, params)?;
     let build_ms = t0.elapsed().as_secs_f64() * 1e3;
     let rays_v = pick_rays(hf, rays, seed);
     let time = |picker: &TerrainPicker| {

@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use terrane::bench::{flyover_path, run_edit_bench, run_lod_bench, run_pick_bench, LodBenchConfig};
 use terrane::debug::{draw_lod_map, MapOptions};
 use terrane::heightfield::{GenerateParams, Heightfield, ImportOptions};
+use terrane::picking::PickerParams;
 use terrane::terrain::{LodMode, LodSettings, Terrain};
 use terrane::Camera;
 
@@ -53,6 +54,15 @@ struct PickArgs {
     /// Rays compared with the f64 DDA reference.
     #[arg(long, default_value_t = 10_000)]
     check: usize,
+    /// Cells per chunk side (one BLAS per chunk).
+    #[arg(long, default_value_t = PickerParams::default().chunk_cells)]
+    chunk_cells: u32,
+    /// Largest BLAS leaf: cells for terrain chunks (1..=64), triangles for meshes.
+    #[arg(long, default_value_t = PickerParams::default().bvh.max_leaf)]
+    bvh_leaf: u32,
+    /// SAH bins per axis (2..=64).
+    #[arg(long, default_value_t = PickerParams::default().bvh.bins)]
+    bvh_bins: u32,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     json: bool,
@@ -366,7 +376,13 @@ fn run(cli: Cli) -> Res<()> {
         }
         Cmd::Bench(BenchCmd::Pick(a)) => {
             let (hf, _) = load_sized(&a.terrain, 1025)?;
-            let r = run_pick_bench(&hf, a.rays, a.check, a.terrain.seed)?;
+            let mut params = PickerParams {
+                chunk_cells: a.chunk_cells,
+                ..PickerParams::default()
+            };
+            params.bvh.max_leaf = a.bvh_leaf;
+            params.bvh.bins = a.bvh_bins;
+            let r = run_pick_bench(&hf, params, a.rays, a.check, a.terrain.seed)?;
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&r)?);
             } else {

@@ -2,7 +2,14 @@
 
 use super::picker::{PickHit, PickTarget, TerrainPicker, Traversal, WorldRay};
 use crate::math::{Ray, RayError};
-use crate::spatial::bvh::{walk, walk_near_first, Blas, BlasHit, BoxRay, BvhNode};
+use crate::spatial::bvh::{walk, walk_near_first, Blas, BlasHit, BoxRay, GridBlas};
+
+/// A TLAS primitive's tree: a terrain chunk's height-grid BLAS or an instance's mesh.
+#[derive(Clone, Copy)]
+enum Tree<'a> {
+    Chunk(&'a GridBlas),
+    Mesh(&'a Blas),
+}
 use glam::Vec3;
 
 impl TerrainPicker {
@@ -15,14 +22,14 @@ impl TerrainPicker {
         Ray::with_interval(local, ray.dir, 0.0, ray.t_max)
     }
 
-    /// The BLAS of primitive `p` and the ray in its local frame (`None` when the
-    /// instance transform maps the ray out of f32 range: it cannot hit then).
+    /// Primitive `p`'s tree and the ray in its local frame (`None` when the instance
+    /// transform maps the ray out of f32 range: it cannot hit then).
     #[inline]
-    fn prim_ray(&self, p: u32, ray: &WorldRay, tray: &Ray, t_max: f32) -> Option<(&Blas, Ray)> {
+    fn prim_ray(&self, p: u32, ray: &WorldRay, tray: &Ray, t_max: f32) -> Option<(Tree<'_>, Ray)> {
         if let Some(c) = self.chunks.get(p as usize) {
             let origin = (ray.origin - c.origin).as_vec3();
             return Some((
-                &c.blas,
+                Tree::Chunk(&c.blas),
                 Ray {
                     origin,
                     t_max,
@@ -39,36 +46,47 @@ impl TerrainPicker {
         // t is preserved by an affine map, so the interval carries over unchanged.
         Ray::with_interval(o, d, 0.0, t_max)
             .ok()
-            .map(|r| (&*inst.blas, r))
+            .map(|r| (Tree::Mesh(&inst.blas), r))
     }
 
-    /// Walk the TLAS; `visit(primitive, its BLAS, local ray, t_max)` is called for every
-    /// chunk or instance whose box the ray reaches within the current `t_max`, nearest
-    /// box first when `near_first`; it may shrink `t_max` or return true to stop.
+    /// Walk the TLAS with `how`; `visit(primitive, its tree, local ray, t_max)` is called
+    /// for every chunk or instance whose box the ray reaches within the current `t_max`
+    /// (nearest box first for the near-first walks); it may shrink `t_max` or return
+    /// true to stop.
     fn walk_prims(
         &self,
         ray: &WorldRay,
         tray: &Ray,
-        near_first: bool,
-        mut visit: impl FnMut(u32, &Blas, &Ray, &mut f32) -> bool,
+        how: Traversal,
+        mut visit: impl FnMut(u32, Tree<'_>, &Ray, &mut f32) -> bool,
     ) {
         let br = BoxRay::new(tray);
         let mut t_max = tray.t_max;
-        let mut leaf = |n: &BvhNode, t_max: &mut f32| {
-            let (first, count) = n.leaf_range();
+        let mut leaf = |prims: u32, t_max: &mut f32| {
+            let (first, count) = ((prims & 0x00FF_FFFF) as usize, (prims >> 24) as usize);
             for &p in &self.tlas_order[first..first + count] {
-                if let Some((blas, r)) = self.prim_ray(p, ray, tray, *t_max) {
-                    if visit(p, blas, &r, t_max) {
+                if let Some((tree, r)) = self.prim_ray(p, ray, tray, *t_max) {
+                    if visit(p, tree, &r, t_max) {
                         return true;
                     }
                 }
             }
             false
         };
-        if near_first {
-            walk_near_first(&self.tlas, &br, 0.0, &mut t_max, &mut leaf);
-        } else {
-            walk(&self.tlas, 0, &br, 0.0, &mut t_max, &mut leaf);
+        match how {
+            Traversal::Stackless => {
+                walk(&self.tlas, 0, &br, 0.0, &mut t_max, &mut |n, t| {
+                    leaf(n.prims, t)
+                });
+            }
+            Traversal::NearFirst => {
+                walk_near_first(&self.tlas, &br, 0.0, &mut t_max, &mut |n, t| {
+                    leaf(n.prims, t)
+                });
+            }
+            Traversal::Wide => {
+                self.tlas_wide.walk(&br, 0.0, &mut t_max, &mut leaf, |_| {});
+            }
         }
     }
 
@@ -79,11 +97,15 @@ impl TerrainPicker {
     pub fn closest_hit(&self, ray: &WorldRay) -> Result<Option<PickHit>, RayError> {
         let tray = self.local_ray(ray)?;
         let mut best: Option<(BlasHit, u32)> = None;
-        self.walk_prims(ray, &tray, true, |p, blas, r, t_max| {
-            let hit = match self.params.traversal {
-                Traversal::Stackless => blas.closest_stackless(r),
-                Traversal::NearFirst => blas.closest_stack(r),
-                Traversal::Wide => blas.closest_wide(r),
+        let traversal = self.params.traversal;
+        self.walk_prims(ray, &tray, traversal, |p, tree, r, t_max| {
+            let hit = match (tree, traversal) {
+                (Tree::Chunk(g), Traversal::Stackless) => g.closest_binary(r, false),
+                (Tree::Chunk(g), Traversal::NearFirst) => g.closest_binary(r, true),
+                (Tree::Chunk(g), Traversal::Wide) => g.closest_wide(r),
+                (Tree::Mesh(b), Traversal::Stackless) => b.closest_stackless(r),
+                (Tree::Mesh(b), Traversal::NearFirst) => b.closest_stack(r),
+                (Tree::Mesh(b), Traversal::Wide) => b.closest_wide(r),
             };
             if let Some(h) = hit {
                 if best.is_none_or(|(b, bp)| h.t < b.t || (h.t == b.t && p < bp)) {
@@ -106,8 +128,11 @@ impl TerrainPicker {
     pub fn any_hit(&self, ray: &WorldRay) -> Result<bool, RayError> {
         let tray = self.local_ray(ray)?;
         let mut found = false;
-        self.walk_prims(ray, &tray, false, |_, blas, r, _| {
-            found = blas.any(r);
+        self.walk_prims(ray, &tray, Traversal::Stackless, |_, tree, r, _| {
+            found = match tree {
+                Tree::Chunk(g) => g.any(r),
+                Tree::Mesh(b) => b.any(r),
+            };
             found
         });
         Ok(found)
@@ -116,7 +141,7 @@ impl TerrainPicker {
     fn make_hit(&self, ray: &WorldRay, h: BlasHit, p: u32) -> PickHit {
         let w = 1.0 - h.u - h.v;
         if let Some(c) = self.chunks.get(p as usize) {
-            let tri = c.blas.hit_triangle(&h);
+            let tri = c.blas.triangle(h.triangle);
             let mut normal = (tri[1] - tri[0])
                 .cross(tri[2] - tri[0])
                 .normalize_or(Vec3::Y);

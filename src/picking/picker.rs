@@ -1,7 +1,7 @@
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::spatial::bvh::{
     build_tree, outward_f32, refit_nodes, tree_depth, validate_nodes, Blas, BuildParams, BvhError,
-    BvhNode, EMPTY,
+    BvhNode, GridBlas, Wide, EMPTY,
 };
 use glam::{DAffine3, DVec3, Vec3};
 use std::sync::Arc;
@@ -76,7 +76,7 @@ pub struct BoxHit {
 /// Picker knobs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PickerParams {
-    /// Cells per chunk side (default 64, 1..=1024).
+    /// Cells per chunk side (default 64, 1..=256).
     pub chunk_cells: u32,
     /// BLAS builder parameters.
     pub bvh: BuildParams,
@@ -104,7 +104,10 @@ impl Default for PickerParams {
     fn default() -> Self {
         Self {
             chunk_cells: 64,
-            bvh: BuildParams::default(),
+            bvh: BuildParams {
+                max_leaf: 8,
+                ..BuildParams::default()
+            },
             rebuild_ratio: 1.3,
             traversal: Traversal::default(),
         }
@@ -162,7 +165,7 @@ pub struct ChunkStats {
 
 #[derive(Clone, Debug)]
 pub(crate) struct Chunk {
-    pub(crate) blas: Blas,
+    pub(crate) blas: GridBlas,
     /// World origin of the chunk-local frame.
     pub(crate) origin: DVec3,
     /// Cell rectangle `[x0, x1) × [z0, z1)`.
@@ -198,6 +201,8 @@ pub struct TerrainPicker {
     pub(crate) tlas: Vec<BvhNode>,
     /// Primitive index for each TLAS leaf slot.
     pub(crate) tlas_order: Vec<u32>,
+    /// 4-wide form of the TLAS (closest-hit walks with [`Traversal::Wide`]).
+    pub(crate) tlas_wide: Wide,
     /// Frame of the TLAS (terrain-local f32).
     pub(crate) terrain_origin: DVec3,
     stats: PickerStats,
@@ -207,7 +212,7 @@ pub struct TerrainPicker {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PickerError {
     /// Chunk size out of range.
-    #[error("chunk_cells must be in 1..=1024")]
+    #[error("chunk_cells must be in 1..=256")]
     ChunkSize,
     /// A BVH could not be built.
     #[error(transparent)]
@@ -242,27 +247,20 @@ fn vertex(hf: &Heightfield, x: u32, z: u32, origin: DVec3) -> Vec3 {
         .as_vec3()
 }
 
-/// The two triangles of cell `(x, z)`: `(x,z),(x+1,z),(x+1,z+1)` and
-/// `(x,z),(x+1,z+1),(x,z+1)`.
-#[inline]
-fn cell_triangles(hf: &Heightfield, x: u32, z: u32, origin: DVec3) -> [[Vec3; 3]; 2] {
-    let p = |x, z| vertex(hf, x, z, origin);
-    let (a, b, c, d) = (p(x, z), p(x + 1, z), p(x + 1, z + 1), p(x, z + 1));
-    [[a, b, c], [a, c, d]]
-}
-
-fn chunk_triangles(
+/// The BLAS of the chunk with cells `[x0, x1) × [z0, z1)`, vertices in the frame at
+/// `origin`.
+fn chunk_blas(
     hf: &Heightfield,
     (x0, z0, x1, z1): (u32, u32, u32, u32),
     origin: DVec3,
-) -> Vec<[Vec3; 3]> {
-    let mut v = Vec::with_capacity(((x1 - x0) * (z1 - z0) * 2) as usize);
-    for z in z0..z1 {
-        for x in x0..x1 {
-            v.extend(cell_triangles(hf, x, z, origin));
-        }
-    }
-    v
+    params: BuildParams,
+) -> Result<GridBlas, BvhError> {
+    let xs = (x0..=x1).map(|x| vertex(hf, x, z0, origin).x).collect();
+    let zs = (z0..=z1).map(|z| vertex(hf, x0, z, origin).z).collect();
+    let ys = (z0..=z1)
+        .flat_map(|z| (x0..=x1).map(move |x| vertex(hf, x, z, origin).y))
+        .collect();
+    GridBlas::build(xs, zs, ys, params)
 }
 
 /// The box around the eight corners of `[min, max]` mapped by `xf`, minus `shift`.
@@ -294,7 +292,7 @@ fn pad(lo: Vec3, hi: Vec3) -> (Vec3, Vec3) {
 impl TerrainPicker {
     /// Build chunk BLASes and the TLAS over `hf`.
     pub fn new(hf: &Heightfield, params: PickerParams) -> Result<Self, PickerError> {
-        if !(1..=1024).contains(&params.chunk_cells) {
+        if !(1..=256).contains(&params.chunk_cells) {
             return Err(PickerError::ChunkSize);
         }
         let c = params.chunk_cells;
@@ -322,8 +320,7 @@ impl TerrainPicker {
                     s.spawn(move || {
                         part.iter()
                             .map(|&(cells, origin)| {
-                                let blas =
-                                    Blas::build(&chunk_triangles(hf, cells, origin), params.bvh)?;
+                                let blas = chunk_blas(hf, cells, origin, params.bvh)?;
                                 Ok(Chunk {
                                     depth: blas.depth(),
                                     blas,
@@ -356,6 +353,7 @@ impl TerrainPicker {
             next_instance: 0,
             tlas: Vec::new(),
             tlas_order: Vec::new(),
+            tlas_wide: Wide::default(),
             terrain_origin: hf.origin(),
             stats: PickerStats::default(),
         };
@@ -455,6 +453,7 @@ impl TerrainPicker {
             ..self.params.bvh
         };
         let (nodes, order) = build_tree(self.prim_boxes().into_iter(), &tlas_params);
+        self.tlas_wide = Wide::from_binary(&nodes);
         self.tlas = nodes;
         self.tlas_order = order;
         self.refresh_stats();
@@ -484,6 +483,7 @@ impl TerrainPicker {
             .map(|c| c.blas.memory_bytes() as u64)
             .sum::<u64>()
             + self.tlas.len() as u64 * 32
+            + self.tlas_wide.memory_bytes() as u64
             + self.tlas_order.len() as u64 * 4;
     }
 
@@ -502,7 +502,6 @@ impl TerrainPicker {
             (rect.z1 / c).min(self.chunks_z - 1),
         );
         let mut touched = 0;
-        let mut changed = Vec::new();
         for j in j0..=j1 {
             for i in i0..=i1 {
                 let ch = &mut self.chunks[(j * self.chunks_x + i) as usize];
@@ -513,23 +512,16 @@ impl TerrainPicker {
                 if ax0 >= ax1 || az0 >= az1 {
                     continue;
                 }
-                let w = cx1 - cx0;
-                changed.clear();
-                for z in az0..az1 {
-                    for x in ax0..ax1 {
-                        let id = 2 * ((z - cz0) * w + (x - cx0));
-                        let [a, b] = cell_triangles(hf, x, z, ch.origin);
-                        changed.push((id, a));
-                        changed.push((id + 1, b));
-                    }
-                }
-                ch.blas.refit_some(&changed)?;
+                // Samples of those cells, in chunk-local grid coordinates.
+                let local = (ax0 - cx0, az0 - cz0, ax1 - cx0, az1 - cz0);
+                let origin = ch.origin;
+                ch.blas
+                    .set_heights(local, |x, z| vertex(hf, cx0 + x, cz0 + z, origin).y)?;
                 ch.refits += 1;
                 self.stats.refits += 1;
                 ch.sah_ratio = ch.blas.sah_cost() / ch.blas.built_sah_cost().max(f32::MIN_POSITIVE);
                 if ch.sah_ratio > self.params.rebuild_ratio {
-                    ch.blas =
-                        Blas::build(&chunk_triangles(hf, ch.cells, ch.origin), self.params.bvh)?;
+                    ch.blas = chunk_blas(hf, ch.cells, ch.origin, self.params.bvh)?;
                     ch.depth = ch.blas.depth();
                     ch.sah_ratio = 1.0;
                     ch.rebuilds += 1;
@@ -553,6 +545,7 @@ impl TerrainPicker {
                     (a.min(boxes[p as usize].0), b.max(boxes[p as usize].1))
                 })
         });
+        self.tlas_wide.refit(&self.tlas);
         self.refresh_stats();
     }
 
@@ -576,6 +569,9 @@ impl TerrainPicker {
         validate_nodes(&self.tlas, boxes.len(), |slot| {
             boxes[self.tlas_order[slot] as usize]
         })
-        .map_err(|e| format!("TLAS: {e}"))
+        .map_err(|e| format!("TLAS: {e}"))?;
+        self.tlas_wide
+            .validate(&self.tlas)
+            .map_err(|e| format!("TLAS wide form: {e}"))
     }
 }

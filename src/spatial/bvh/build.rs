@@ -27,6 +27,26 @@ impl Default for BuildParams {
     }
 }
 
+impl BuildParams {
+    /// Check every knob's range.
+    pub(crate) fn check(&self) -> Result<(), BvhError> {
+        if !(2..=64).contains(&self.bins) {
+            return Err(BvhError::Params("bins must be in 2..=64"));
+        }
+        if !(1..=255).contains(&self.max_leaf) {
+            return Err(BvhError::Params("max_leaf must be in 1..=255"));
+        }
+        if !(self.traversal_cost.is_finite()
+            && self.intersect_cost.is_finite()
+            && self.traversal_cost >= 0.0
+            && self.intersect_cost > 0.0)
+        {
+            return Err(BvhError::Params("costs must be finite, intersect_cost > 0"));
+        }
+        Ok(())
+    }
+}
+
 /// Why a BVH could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BvhError {
@@ -74,19 +94,7 @@ impl Blas {
     /// Build over `triangles` (any soup: shared or unshared vertices, degenerate and
     /// coplanar triangles allowed). An empty input gives an empty tree that never hits.
     pub fn build(triangles: &[[Vec3; 3]], params: BuildParams) -> Result<Self, BvhError> {
-        if !(2..=64).contains(&params.bins) {
-            return Err(BvhError::Params("bins must be in 2..=64"));
-        }
-        if !(1..=255).contains(&params.max_leaf) {
-            return Err(BvhError::Params("max_leaf must be in 1..=255"));
-        }
-        if !(params.traversal_cost.is_finite()
-            && params.intersect_cost.is_finite()
-            && params.traversal_cost >= 0.0
-            && params.intersect_cost > 0.0)
-        {
-            return Err(BvhError::Params("costs must be finite, intersect_cost > 0"));
-        }
+        params.check()?;
         if triangles.len() >= 1 << 24 {
             return Err(BvhError::TooManyTriangles(triangles.len()));
         }
@@ -124,6 +132,16 @@ impl Blas {
 pub(crate) fn build_tree(
     prim_bounds: impl Iterator<Item = (Vec3, Vec3)>,
     params: &BuildParams,
+) -> (Vec<BvhNode>, Vec<u32>) {
+    build_tree_on(prim_bounds, params, [true; 3])
+}
+
+/// [`build_tree`] splitting only across the axes where `axes` is true (the height-grid
+/// BLAS splits across x and z only, so that its leaves are rectangles of cells).
+pub(crate) fn build_tree_on(
+    prim_bounds: impl Iterator<Item = (Vec3, Vec3)>,
+    params: &BuildParams,
+    axes: [bool; 3],
 ) -> (Vec<BvhNode>, Vec<u32>) {
     // Primitive references are partitioned in place, so every pass over a node's range
     // reads memory sequentially.
@@ -164,7 +182,7 @@ pub(crate) fn build_tree(
         let split = if count <= params.max_leaf as usize {
             None
         } else {
-            Some(split_range(&mut refs[start..end], &cb, bins, params).unwrap_or(count / 2))
+            Some(split_range(&mut refs[start..end], &cb, bins, params, axes).unwrap_or(count / 2))
         };
         match split {
             None => nodes[node_at].prims = ((count as u32) << 24) | start as u32,
@@ -204,6 +222,7 @@ fn split_range(
     cb: &Bounds,
     bins: usize,
     p: &super::BuildParams,
+    axes: [bool; 3],
 ) -> Option<usize> {
     let extent = cb.max - cb.min;
     let mut best: Option<(f32, usize, usize)> = None; // (cost, axis, split bin)
@@ -224,7 +243,7 @@ fn split_range(
         }
     }
     for axis in 0..3 {
-        if extent[axis].is_nan() || extent[axis] <= 0.0 {
+        if !axes[axis] || extent[axis].is_nan() || extent[axis] <= 0.0 {
             continue;
         }
         let (bb, bc) = (&bb[axis], &bc[axis]);

@@ -14,12 +14,16 @@
 //! * [`Blas::validate`] checks every invariant; tests call it after each build/refit.
 
 mod build;
+mod grid;
+mod grid_wide;
+pub(crate) use grid::GridBlas;
 mod node;
 mod query;
 pub(crate) use query::outward_f32;
 mod traverse;
 mod validate;
 mod wide;
+pub(crate) use wide::Wide;
 
 pub(crate) use build::build_tree;
 pub use build::{BuildParams, BvhError};

@@ -119,25 +119,7 @@ impl Blas {
     /// SAH cost (traversal cost × Σ inner areas + intersection cost × Σ leaf area ×
     /// count, all divided by the root area). 0 for an empty tree.
     pub fn sah_cost(&self) -> f32 {
-        let Some(root) = self.nodes.first() else {
-            return 0.0;
-        };
-        let ra = root.area();
-        if ra <= 0.0 {
-            return 0.0;
-        }
-        let p = &self.params;
-        self.nodes
-            .iter()
-            .map(|n| {
-                if n.is_leaf() {
-                    p.intersect_cost * n.area() * n.leaf_range().1 as f32
-                } else {
-                    p.traversal_cost * n.area()
-                }
-            })
-            .sum::<f32>()
-            / ra
+        sah_cost(&self.nodes, &self.params)
     }
     /// SAH cost right after the last build (compare with [`Blas::sah_cost`] after refits).
     pub fn built_sah_cost(&self) -> f32 {
@@ -158,4 +140,27 @@ pub(crate) fn tree_depth(nodes: &[BvhNode]) -> u32 {
         }
     }
     max
+}
+
+/// SAH cost of a node array (traversal cost × Σ inner areas + intersection cost × Σ leaf
+/// area × primitive count, over the root area); 0 for an empty or flat tree.
+pub(crate) fn sah_cost(nodes: &[BvhNode], p: &super::BuildParams) -> f32 {
+    let Some(root) = nodes.first() else {
+        return 0.0;
+    };
+    let ra = root.area();
+    if ra <= 0.0 {
+        return 0.0;
+    }
+    nodes
+        .iter()
+        .map(|n| {
+            if n.is_leaf() {
+                p.intersect_cost * n.area() * n.leaf_range().1 as f32
+            } else {
+                p.traversal_cost * n.area()
+            }
+        })
+        .sum::<f32>()
+        / ra
 }

@@ -12,9 +12,9 @@ use super::traverse::{BoxRay, FAR_SCALE};
 use glam::{BVec4A, Vec4};
 
 /// What a slot of a [`WideNode`] holds.
-const EMPTY_SLOT: u32 = 0;
-const INNER_SLOT: u32 = 1;
-const LEAF_SLOT: u32 = 2;
+pub(crate) const EMPTY_SLOT: u32 = 0;
+pub(crate) const INNER_SLOT: u32 = 1;
+pub(crate) const LEAF_SLOT: u32 = 2;
 
 /// Four child boxes in SIMD lanes, with what each child is.
 #[repr(C, align(64))]
@@ -146,78 +146,26 @@ impl Wide {
     /// reached exactly once, every slot's box equals its binary node's box, and every
     /// wide node's slots lie inside the binary subtree of the node that created it.
     pub(crate) fn validate(&self, bin: &[BvhNode]) -> Result<(), String> {
-        if bin.is_empty() {
-            return if self.nodes.is_empty() {
-                Ok(())
-            } else {
-                Err("wide nodes without a binary tree".into())
-            };
-        }
-        let mut seen = vec![false; bin.len()];
-        let mut stack = vec![0u32];
-        let mut reached = vec![false; self.nodes.len()];
-        while let Some(i) = stack.pop() {
-            let i = i as usize;
-            if std::mem::replace(&mut reached[i], true) {
-                return Err(format!("wide node {i} reached twice"));
-            }
-            let (node, src) = (&self.nodes[i], &self.src[i]);
-            for (k, &s) in src.iter().enumerate() {
-                match node.kind[k] {
-                    EMPTY_SLOT => continue,
-                    INNER_SLOT | LEAF_SLOT => {}
-                    other => return Err(format!("wide node {i}: slot kind {other}")),
-                }
-                let s = s as usize;
-                let Some(n) = bin.get(s) else {
-                    return Err(format!("wide node {i}: slot {k} source {s} out of range"));
-                };
+        validate_collapse(
+            bin,
+            self.nodes.len(),
+            |i| (self.nodes[i].kind, self.nodes[i].child, self.src[i]),
+            |i, k, n| {
+                let node = &self.nodes[i];
                 for a in 0..3 {
                     if node.lo[a][k] != n.min[a] || node.hi[a][k] != n.max[a] {
-                        return Err(format!("wide node {i} slot {k}: box differs from node {s}"));
+                        return Err(format!("wide node {i} slot {k}: box differs"));
                     }
                 }
-                if node.kind[k] == LEAF_SLOT {
-                    if !n.is_leaf() || node.child[k] != n.prims {
-                        return Err(format!("wide node {i} slot {k}: not binary leaf {s}"));
-                    }
-                    if std::mem::replace(&mut seen[s], true) {
-                        return Err(format!("binary leaf {s} in two wide slots"));
-                    }
-                } else {
-                    if n.is_leaf() {
-                        return Err(format!("wide node {i} slot {k}: {s} is a leaf"));
-                    }
-                    let c = node.child[k] as usize;
-                    if c >= self.nodes.len() || c <= i {
-                        return Err(format!("wide node {i} slot {k}: child {c} out of order"));
-                    }
-                    // The child's slots must be descendants of `s`.
-                    let end = n.skip;
-                    if self.src[c]
-                        .iter()
-                        .any(|&d| d != u32::MAX && (d <= s as u32 || d >= end))
-                    {
-                        return Err(format!("wide node {c}: slot outside binary node {s}"));
-                    }
-                    stack.push(c as u32);
+                if node.kind[k] == LEAF_SLOT && node.child[k] != n.prims {
+                    return Err(format!("wide node {i} slot {k}: not its binary leaf"));
                 }
-            }
-        }
-        if let Some(i) = reached.iter().position(|r| !r) {
-            return Err(format!("wide node {i} unreachable"));
-        }
-        if let Some(s) = (0..bin.len()).find(|&s| bin[s].is_leaf() && !seen[s]) {
-            return Err(format!("binary leaf {s} not in the wide form"));
-        }
-        Ok(())
+                Ok(())
+            },
+        )
     }
 
-    /// Near-first walk: at every wide node the up to four children the ray enters are
-    /// visited in order of entry distance; a child entered beyond the current `t_max` is
-    /// dropped. `leaf(prims, t_max)` gets a binary leaf's `count << 24 | first`, may
-    /// shrink `t_max` and returns true to stop (then the walk returns true);
-    /// `fetch_leaf(prims)` is called when a leaf is first entered, to prefetch its data.
+    /// Near-first walk (see [`walk_lanes`]).
     #[inline]
     pub(crate) fn walk(
         &self,
@@ -227,74 +175,205 @@ impl Wide {
         leaf: &mut impl FnMut(u32, &mut f32) -> bool,
         fetch_leaf: impl Fn(u32),
     ) -> bool {
-        if self.nodes.is_empty() {
-            return false;
-        }
-        let ray = WideRay::new(br);
-        // Entries: (child, kind, entry t), near entries on top. A tree deeper than the
-        // fixed stack spills its oldest entries to the heap (never for the terrain).
-        let mut stack = [(0u32, INNER_SLOT, 0f32); 96];
-        let mut spill: Vec<(u32, u32, f32)> = Vec::new();
-        let mut sp = 1usize;
-        loop {
-            let (c, kind, t_enter) = if sp > 0 {
-                sp -= 1;
-                stack[sp]
-            } else if let Some(e) = spill.pop() {
-                e
-            } else {
-                break;
-            };
-            if t_enter > *t_max * FAR_SCALE {
-                continue;
-            }
-            if kind == LEAF_SLOT {
-                if leaf(c, t_max) {
-                    return true;
-                }
-                continue;
-            }
-            let node = &self.nodes[c as usize];
-            let (mask, near) = ray.enter4(node, t_min, *t_max);
-            let mut bits = mask.bitmask();
-            if bits == 0 {
-                continue;
-            }
-            // Collect the entered slots and push them far to near.
-            let near = near.to_array();
-            let mut hits = [(0u32, 0u32, 0f32); 4];
-            let mut n = 0;
-            while bits != 0 {
-                let k = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                if node.kind[k] == INNER_SLOT {
-                    let p = &self.nodes[node.child[k] as usize] as *const WideNode as *const u8;
-                    prefetch(p);
-                    prefetch(p.wrapping_add(64));
-                } else {
-                    fetch_leaf(node.child[k]);
-                }
-                hits[n] = (node.child[k], node.kind[k], near[k]);
-                n += 1;
-            }
-            let hits = &mut hits[..n];
-            // Insertion sort, descending by entry t (n ≤ 4).
-            for a in 1..hits.len() {
-                let mut b = a;
-                while b > 0 && hits[b - 1].2 < hits[b].2 {
-                    hits.swap(b - 1, b);
-                    b -= 1;
-                }
-            }
-            if sp + hits.len() > stack.len() {
-                spill.extend_from_slice(&stack[..sp]);
-                sp = 0;
-            }
-            stack[sp..sp + hits.len()].copy_from_slice(hits);
-            sp += hits.len();
-        }
-        false
+        walk_lanes(
+            &self.nodes,
+            &WideRay::new(br),
+            t_min,
+            t_max,
+            leaf,
+            fetch_leaf,
+        )
     }
+
+    /// The wide nodes and, per node and slot, the binary node it copies.
+    pub(crate) fn parts(&self) -> (&[WideNode], &[[u32; 4]]) {
+        (&self.nodes, &self.src)
+    }
+}
+
+/// A node with four child slots tested at once (a [`WideNode`], or a layout derived
+/// from one).
+pub(crate) trait Lanes {
+    /// Per-ray constants of the four-box test.
+    type Ray;
+    /// Bitmask of the slots the ray enters within `[t_min, t_max]`, and where.
+    fn enter(&self, ray: &Self::Ray, t_min: f32, t_max: f32) -> (u32, [f32; 4]);
+    /// Slot `k`'s kind (`INNER_SLOT` or `LEAF_SLOT` for entered slots) and child: the
+    /// node index of an inner slot, the leaf code handed to `leaf` for a leaf slot.
+    fn child(&self, k: usize) -> (u32, u32);
+}
+
+impl Lanes for WideNode {
+    type Ray = WideRay;
+    #[inline(always)]
+    fn enter(&self, ray: &WideRay, t_min: f32, t_max: f32) -> (u32, [f32; 4]) {
+        let (mask, near) = ray.enter4(self, t_min, t_max);
+        (mask.bitmask(), near.to_array())
+    }
+    #[inline(always)]
+    fn child(&self, k: usize) -> (u32, u32) {
+        (self.kind[k], self.child[k])
+    }
+}
+
+/// Near-first walk of a wide node array from node 0: at every node the up to four
+/// children the ray enters are visited in order of entry distance; a child entered
+/// beyond the current `t_max` is dropped. `leaf(code, t_max)` gets a leaf slot's code,
+/// may shrink `t_max` and returns true to stop (then the walk returns true);
+/// `fetch_leaf(code)` is called when a leaf is first entered, to prefetch its data.
+#[inline(always)]
+pub(crate) fn walk_lanes<N: Lanes>(
+    nodes: &[N],
+    ray: &N::Ray,
+    t_min: f32,
+    t_max: &mut f32,
+    leaf: &mut impl FnMut(u32, &mut f32) -> bool,
+    fetch_leaf: impl Fn(u32),
+) -> bool {
+    if nodes.is_empty() {
+        return false;
+    }
+    // Entries: (child, kind, entry t), near entries on top. A tree deeper than the
+    // fixed stack spills its oldest entries to the heap (never for the terrain).
+    let mut stack = [(0u32, INNER_SLOT, 0f32); 32];
+    let mut spill: Vec<(u32, u32, f32)> = Vec::new();
+    let mut sp = 1usize;
+    loop {
+        let (c, kind, t_enter) = if sp > 0 {
+            sp -= 1;
+            stack[sp]
+        } else if let Some(e) = spill.pop() {
+            e
+        } else {
+            break;
+        };
+        if t_enter > *t_max * FAR_SCALE {
+            continue;
+        }
+        if kind == LEAF_SLOT {
+            if leaf(c, t_max) {
+                return true;
+            }
+            continue;
+        }
+        let node = &nodes[c as usize];
+        let (mut bits, near) = node.enter(ray, t_min, *t_max);
+        if bits == 0 {
+            continue;
+        }
+        // Collect the entered slots and push them far to near.
+        let mut hits = [(0u32, 0u32, 0f32); 4];
+        let mut n = 0;
+        while bits != 0 {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let (kind, child) = node.child(k);
+            if kind == INNER_SLOT {
+                let p = nodes.as_ptr().wrapping_add(child as usize) as *const u8;
+                for line in (0..std::mem::size_of::<N>()).step_by(64) {
+                    prefetch(p.wrapping_add(line));
+                }
+            } else {
+                fetch_leaf(child);
+            }
+            hits[n] = (child, kind, near[k]);
+            n += 1;
+        }
+        let hits = &mut hits[..n];
+        // Insertion sort, descending by entry t (n ≤ 4).
+        for a in 1..hits.len() {
+            let mut b = a;
+            while b > 0 && hits[b - 1].2 < hits[b].2 {
+                hits.swap(b - 1, b);
+                b -= 1;
+            }
+        }
+        if sp + 4 > stack.len() {
+            spill.extend_from_slice(&stack[..sp]);
+            sp = 0;
+        }
+        // One entry at a time: a variable-length slice copy would call memcpy.
+        for &e in hits.iter() {
+            stack[sp] = e;
+            sp += 1;
+        }
+    }
+    false
+}
+
+/// Check a collapse of the binary tree `bin` into `count` wide nodes, given per node
+/// its slots' kinds, children and binary sources: every binary leaf is reached exactly
+/// once, every wide node exactly once from node 0, children come after parents, and a
+/// child's slots lie inside the binary subtree of the slot that points at it.
+/// `check_slot(node, slot, binary node)` checks a used slot's own data.
+pub(crate) fn validate_collapse(
+    bin: &[BvhNode],
+    count: usize,
+    slots: impl Fn(usize) -> ([u32; 4], [u32; 4], [u32; 4]),
+    check_slot: impl Fn(usize, usize, &BvhNode) -> Result<(), String>,
+) -> Result<(), String> {
+    if bin.is_empty() {
+        return if count == 0 {
+            Ok(())
+        } else {
+            Err("wide nodes without a binary tree".into())
+        };
+    }
+    let mut seen = vec![false; bin.len()];
+    let mut stack = vec![0u32];
+    let mut reached = vec![false; count];
+    while let Some(i) = stack.pop() {
+        let i = i as usize;
+        if std::mem::replace(&mut reached[i], true) {
+            return Err(format!("wide node {i} reached twice"));
+        }
+        let (kinds, childs, src) = slots(i);
+        for (k, &s) in src.iter().enumerate() {
+            match kinds[k] {
+                EMPTY_SLOT => continue,
+                INNER_SLOT | LEAF_SLOT => {}
+                other => return Err(format!("wide node {i}: slot kind {other}")),
+            }
+            let s = s as usize;
+            let Some(n) = bin.get(s) else {
+                return Err(format!("wide node {i}: slot {k} source {s} out of range"));
+            };
+            check_slot(i, k, n)?;
+            if kinds[k] == LEAF_SLOT {
+                if !n.is_leaf() {
+                    return Err(format!("wide node {i} slot {k}: {s} is not a leaf"));
+                }
+                if std::mem::replace(&mut seen[s], true) {
+                    return Err(format!("binary leaf {s} in two wide slots"));
+                }
+            } else {
+                if n.is_leaf() {
+                    return Err(format!("wide node {i} slot {k}: {s} is a leaf"));
+                }
+                let c = childs[k] as usize;
+                if c >= count || c <= i {
+                    return Err(format!("wide node {i} slot {k}: child {c} out of order"));
+                }
+                // The child's slots must be descendants of `s`.
+                let end = n.skip;
+                if slots(c)
+                    .2
+                    .iter()
+                    .any(|&d| d != u32::MAX && (d <= s as u32 || d >= end))
+                {
+                    return Err(format!("wide node {c}: slot outside binary node {s}"));
+                }
+                stack.push(c as u32);
+            }
+        }
+    }
+    if let Some(i) = reached.iter().position(|r| !r) {
+        return Err(format!("wide node {i} unreachable"));
+    }
+    if let Some(s) = (0..bin.len()).find(|&s| bin[s].is_leaf() && !seen[s]) {
+        return Err(format!("binary leaf {s} not in the wide form"));
+    }
+    Ok(())
 }
 
 /// The two binary children of inner node `i`.
@@ -304,14 +383,14 @@ fn children(bin: &[BvhNode], i: usize) -> [u32; 2] {
 }
 
 /// Per-ray constants of the 4-wide slab test, splatted across lanes.
-struct WideRay {
+pub(crate) struct WideRay {
     org: [Vec4; 3],
     inv: [Vec4; 3],
     zero: [bool; 3],
 }
 
 impl WideRay {
-    fn new(br: &BoxRay) -> Self {
+    pub(crate) fn new(br: &BoxRay) -> Self {
         let (o, inv, zero) = br.parts();
         Self {
             org: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],

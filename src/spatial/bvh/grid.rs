@@ -1,0 +1,581 @@
+//! A BLAS over a regular height grid (one terrain chunk).
+//!
+//! The primitives are the grid's cells, two triangles each, split exactly as the
+//! heightfield is drawn: `(x,z),(x+1,z),(x+1,z+1)` and `(x,z),(x+1,z+1),(x,z+1)`. The
+//! tree is built by the same binned SAH as [`Blas`](super::Blas), splitting across x and
+//! z only, so every leaf is a rectangle of cells. Triangles are not stored: a leaf test
+//! reads the cells' heights and runs the same watertight test on the cells of its
+//! rectangle that the ray's footprint can cross (row by row, each row's column range
+//! widened by a bound on the f32 rounding, so no cell the exact ray crosses is skipped).
+//! That is about 25 bytes per cell instead of about 110 for a stored triangle soup, so
+//! the whole 1025² terrain's trees fit in a few megabytes of cache.
+
+use super::build::build_tree_on;
+use super::grid_wide::{CellRay, CellRect, GridWide};
+use super::node::{sah_cost, tree_depth, BlasHit, BvhNode};
+use super::traverse::{walk, walk_boxes, walk_near_first, BoxRay};
+use super::validate::{refit_nodes, validate_nodes};
+use super::wide::{prefetch, walk_lanes};
+use super::{BuildParams, BvhError};
+use crate::math::Ray;
+use crate::spatial::triangle::WatertightRay;
+use crate::spatial::triangle_box::triangle_overlaps_box;
+use glam::{DVec3, Vec3};
+
+/// Largest grid side in cells (the wide form stores cell coordinates in bytes).
+pub(crate) const MAX_GRID_SIDE: u32 = 256;
+
+/// A BLAS over a `w × h`-cell height grid in a local f32 frame.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct GridBlas {
+    w: u32,
+    h: u32,
+    /// Vertex x of each column `0..=w`.
+    xs: Vec<f32>,
+    /// Vertex z of each row `0..=h`.
+    zs: Vec<f32>,
+    /// Vertex heights, `(w + 1) × (h + 1)`, row by row.
+    ys: Vec<f32>,
+    /// Column and row per unit x and z (the grid is uniform).
+    inv_step: [f32; 2],
+    nodes: Vec<BvhNode>,
+    /// Cells in leaf order, `x | z << 16`, ascending within each leaf (so a leaf's first
+    /// and last cells are the corners of its rectangle).
+    cells: Vec<u32>,
+    wide: GridWide,
+    params: BuildParams,
+    built_cost: f32,
+}
+
+/// A leaf's cell rectangle `[x0, x1) × [z0, z1)`.
+#[derive(Clone, Copy, Debug)]
+struct Rect {
+    x0: u32,
+    z0: u32,
+    x1: u32,
+    z1: u32,
+}
+
+/// Shrink `[t0, t1]` to where `o + d·t` lies in `[a, b]` (`inv` = 1/d, unused when
+/// `d == 0`); false when nothing is left.
+#[inline(always)]
+fn clip(o: f32, d: f32, inv: f32, a: f32, b: f32, t0: &mut f32, t1: &mut f32) -> bool {
+    if d == 0.0 {
+        return o >= a && o <= b && *t0 <= *t1;
+    }
+    let (ta, tb) = ((a - o) * inv, (b - o) * inv);
+    let (lo, hi) = if ta <= tb { (ta, tb) } else { (tb, ta) };
+    *t0 = t0.max(lo);
+    *t1 = t1.min(hi);
+    *t0 <= *t1
+}
+
+/// The range of `o + d·t` over `[t0, t1]` (both finite unless `d == 0`).
+#[inline(always)]
+fn span(o: f32, d: f32, t0: f32, t1: f32) -> (f32, f32) {
+    if d == 0.0 {
+        return (o, o);
+    }
+    let (a, b) = (o + d * t0, o + d * t1);
+    if a <= b {
+        (a, b)
+    } else {
+        (b, a)
+    }
+}
+
+impl GridBlas {
+    /// Build over a grid with vertex columns at `xs` (`w + 1`, strictly increasing and
+    /// uniform), rows at `zs` (`h + 1`) and heights `ys` (`(w + 1) × (h + 1)`, row by
+    /// row). `params.max_leaf` counts cells (at most 64).
+    pub(crate) fn build(
+        xs: Vec<f32>,
+        zs: Vec<f32>,
+        ys: Vec<f32>,
+        params: BuildParams,
+    ) -> Result<Self, BvhError> {
+        params.check()?;
+        if params.max_leaf > 64 {
+            return Err(BvhError::Params("a height grid's max_leaf must be <= 64"));
+        }
+        let (w, h) = (xs.len().saturating_sub(1), zs.len().saturating_sub(1));
+        if w == 0 || h == 0 || w.max(h) > MAX_GRID_SIDE as usize {
+            return Err(BvhError::Params("height grid sides must be 1..=256 cells"));
+        }
+        if ys.len() != (w + 1) * (h + 1) {
+            return Err(BvhError::Params(
+                "height grid needs (w + 1) × (h + 1) heights",
+            ));
+        }
+        if w * h * 2 >= 1 << 24 {
+            return Err(BvhError::TooManyTriangles(w * h * 2));
+        }
+        let uniform = |v: &[f32]| {
+            let n = v.len() - 1;
+            let step = (v[n] - v[0]) / n as f32;
+            step > 0.0
+                && v.windows(2).all(|p| p[0] < p[1])
+                && v.iter()
+                    .enumerate()
+                    .all(|(i, &x)| (x - (v[0] + i as f32 * step)).abs() <= step * 1e-3)
+        };
+        if !(xs.iter().chain(&zs).all(|v| v.is_finite()) && uniform(&xs) && uniform(&zs)) {
+            return Err(BvhError::Params(
+                "height grid columns and rows must be finite, increasing and uniform",
+            ));
+        }
+        if let Some(i) = ys.iter().position(|y| !y.is_finite()) {
+            return Err(BvhError::NonFinite(i));
+        }
+        let inv_step = [w as f32 / (xs[w] - xs[0]), h as f32 / (zs[h] - zs[0])];
+        let mut g = GridBlas {
+            w: w as u32,
+            h: h as u32,
+            xs,
+            zs,
+            ys,
+            inv_step,
+            params,
+            ..Self::default()
+        };
+        let all: Vec<u32> = (0..h as u32)
+            .flat_map(|z| (0..w as u32).map(move |x| x | z << 16))
+            .collect();
+        let (nodes, order) = build_tree_on(
+            all.iter().map(|&c| g.cell_box(c)),
+            &params,
+            [true, false, true],
+        );
+        g.cells = order.iter().map(|&i| all[i as usize]).collect();
+        for n in nodes.iter().filter(|n| n.is_leaf()) {
+            let (first, count) = n.leaf_range();
+            g.cells[first..first + count].sort_unstable_by_key(|&c| (c >> 16, c & 0xFFFF));
+        }
+        let rects = GridWide::binary_rects(&nodes, |first, count| {
+            let r = g.leaf_rect(first, count);
+            CellRect {
+                x0: r.x0,
+                z0: r.z0,
+                x1: r.x1 - 1,
+                z1: r.z1 - 1,
+            }
+        });
+        g.wide = GridWide::from_binary(&nodes, &rects)
+            .ok_or(BvhError::Params("height grid too large for its wide form"))?;
+        g.nodes = nodes;
+        g.built_cost = g.sah_cost();
+        Ok(g)
+    }
+
+    /// The binary node array.
+    pub(crate) fn nodes(&self) -> &[BvhNode] {
+        &self.nodes
+    }
+
+    /// Levels of the binary tree.
+    pub(crate) fn depth(&self) -> u32 {
+        tree_depth(&self.nodes)
+    }
+
+    /// Triangles (two per cell).
+    pub(crate) fn triangle_count(&self) -> usize {
+        self.cells.len() * 2
+    }
+
+    /// Bytes of nodes, wide form, cell order and vertex data.
+    pub(crate) fn memory_bytes(&self) -> usize {
+        self.nodes.len() * 32
+            + self.wide.memory_bytes()
+            + (self.cells.len() + self.xs.len() + self.zs.len() + self.ys.len()) * 4
+    }
+
+    /// Root box.
+    pub(crate) fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        self.nodes.first().map(|n| (n.min_v(), n.max_v()))
+    }
+
+    /// SAH cost now (leaf cost counts cells).
+    pub(crate) fn sah_cost(&self) -> f32 {
+        sah_cost(&self.nodes, &self.params)
+    }
+
+    /// SAH cost after the build.
+    pub(crate) fn built_sah_cost(&self) -> f32 {
+        self.built_cost
+    }
+
+    #[inline(always)]
+    fn y(&self, x: u32, z: u32) -> f32 {
+        self.ys[(z * (self.w + 1) + x) as usize]
+    }
+
+    /// Vertex `(x, z)` of the grid.
+    #[inline(always)]
+    fn vertex(&self, x: u32, z: u32) -> Vec3 {
+        Vec3::new(self.xs[x as usize], self.y(x, z), self.zs[z as usize])
+    }
+
+    /// The two triangles of cell `(x, z)`.
+    #[inline(always)]
+    fn cell_triangles(&self, x: u32, z: u32) -> [[Vec3; 3]; 2] {
+        let (a, b) = (self.vertex(x, z), self.vertex(x + 1, z));
+        let (c, d) = (self.vertex(x + 1, z + 1), self.vertex(x, z + 1));
+        [[a, b, c], [a, c, d]]
+    }
+
+    /// Vertices of triangle `id` (`2 · (z · w + x) + k`).
+    pub(crate) fn triangle(&self, id: u32) -> [Vec3; 3] {
+        let cell = id / 2;
+        self.cell_triangles(cell % self.w, cell / self.w)[(id % 2) as usize]
+    }
+
+    fn cell_box(&self, c: u32) -> (Vec3, Vec3) {
+        self.rect_box(Rect {
+            x0: c & 0xFFFF,
+            z0: c >> 16,
+            x1: (c & 0xFFFF) + 1,
+            z1: (c >> 16) + 1,
+        })
+    }
+
+    /// Box of the vertices of a cell rectangle.
+    fn rect_box(&self, r: Rect) -> (Vec3, Vec3) {
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        for z in r.z0..=r.z1 {
+            let row = (z * (self.w + 1)) as usize;
+            for &y in &self.ys[row + r.x0 as usize..=row + r.x1 as usize] {
+                lo = lo.min(y);
+                hi = hi.max(y);
+            }
+        }
+        (
+            Vec3::new(self.xs[r.x0 as usize], lo, self.zs[r.z0 as usize]),
+            Vec3::new(self.xs[r.x1 as usize], hi, self.zs[r.z1 as usize]),
+        )
+    }
+
+    #[inline(always)]
+    fn leaf_rect(&self, first: usize, count: usize) -> Rect {
+        let (a, b) = (self.cells[first], self.cells[first + count - 1]);
+        Rect {
+            x0: a & 0xFFFF,
+            z0: a >> 16,
+            x1: (b & 0xFFFF) + 1,
+            z1: (b >> 16) + 1,
+        }
+    }
+
+    /// Call `f(x, z)` for every cell of `r` whose closed footprint the ray can cross
+    /// within `[t0, t1]` (a superset: bounds are widened by `slack` metres); stops and
+    /// returns true when `f` does.
+    #[inline(always)]
+    fn for_cells_on_ray(
+        &self,
+        q: &GridRay,
+        r: Rect,
+        mut t0: f32,
+        mut t1: f32,
+        mut f: impl FnMut(u32, u32, &mut f32) -> bool,
+    ) -> bool {
+        let (o, d, inv, s) = (q.org, q.dir, q.inv, q.slack);
+        let (xs, zs) = (&self.xs, &self.zs);
+        if !clip(
+            o.x,
+            d.x,
+            inv.x,
+            xs[r.x0 as usize] - s,
+            xs[r.x1 as usize] + s,
+            &mut t0,
+            &mut t1,
+        ) || !clip(
+            o.z,
+            d.z,
+            inv.z,
+            zs[r.z0 as usize] - s,
+            zs[r.z1 as usize] + s,
+            &mut t0,
+            &mut t1,
+        ) {
+            return false;
+        }
+        let cell_of = |v: f32, base: f32, inv_step: f32, lo: u32, hi: u32| -> u32 {
+            // Truncation is floor for v >= 0; `as` saturates (and maps NaN to 0); the clamp
+            // keeps it inside the rectangle.
+            (((v - base) * inv_step).max(0.0) as u32).clamp(lo, hi - 1)
+        };
+        let (za, zb) = span(o.z, d.z, t0, t1);
+        let r0 = cell_of(za - s, zs[0], self.inv_step[1], r.z0, r.z1);
+        let r1 = cell_of(zb + s, zs[0], self.inv_step[1], r.z0, r.z1);
+        let mut t_max = t1;
+        for z in r0..=r1 {
+            let (mut ta, mut tb) = (t0, t_max.min(t1));
+            if !clip(
+                o.z,
+                d.z,
+                inv.z,
+                zs[z as usize] - s,
+                zs[z as usize + 1] + s,
+                &mut ta,
+                &mut tb,
+            ) {
+                continue;
+            }
+            let (xa, xb) = span(o.x, d.x, ta, tb);
+            let c0 = cell_of(xa - s, xs[0], self.inv_step[0], r.x0, r.x1);
+            let c1 = cell_of(xb + s, xs[0], self.inv_step[0], r.x0, r.x1);
+            for x in c0..=c1 {
+                if f(x, z, &mut t_max) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// Closest hit in leaf `prims`, shrinking `t_max`.
+    #[inline(always)]
+    fn leaf_closest(
+        &self,
+        rect: Rect,
+        q: &GridRay,
+        t_min: f32,
+        best: &mut Option<BlasHit>,
+        t_max: &mut f32,
+    ) {
+        let mut cur = *t_max;
+        self.for_cells_on_ray(q, rect, t_min, *t_max, |x, z, row_max| {
+            for (k, [a, b, c]) in self.cell_triangles(x, z).into_iter().enumerate() {
+                if let Some(h) = q.wt.intersect(a, b, c, t_min, cur) {
+                    let tri = 2 * (z * self.w + x) + k as u32;
+                    // Equal t (a shared edge): keep the lower triangle id, deterministic.
+                    if h.t < cur || best.is_none_or(|b| tri < b.triangle) {
+                        cur = h.t;
+                        *row_max = h.t;
+                        *best = Some(BlasHit {
+                            t: h.t,
+                            u: h.u,
+                            v: h.v,
+                            triangle: tri,
+                            slot: tri,
+                        });
+                    }
+                }
+            }
+            false
+        });
+        *t_max = cur;
+    }
+
+    /// Closest hit along skip indices (`near_first`: binary near-first with a stack).
+    pub(crate) fn closest_binary(&self, ray: &Ray, near_first: bool) -> Option<BlasHit> {
+        let q = GridRay::new(ray, self);
+        let br = BoxRay::new(ray);
+        let mut best = None;
+        let mut t_max = ray.t_max;
+        let mut leaf = |n: &BvhNode, t_max: &mut f32| {
+            let (first, count) = n.leaf_range();
+            self.leaf_closest(
+                self.leaf_rect(first, count),
+                &q,
+                ray.t_min,
+                &mut best,
+                t_max,
+            );
+            false
+        };
+        if near_first {
+            walk_near_first(&self.nodes, &br, ray.t_min, &mut t_max, &mut leaf);
+        } else {
+            walk(&self.nodes, 0, &br, ray.t_min, &mut t_max, &mut leaf);
+        }
+        best
+    }
+
+    /// Closest hit through the 4-wide form.
+    #[inline]
+    pub(crate) fn closest_wide(&self, ray: &Ray) -> Option<BlasHit> {
+        let q = GridRay::new(ray, self);
+        let mut best = None;
+        let mut t_max = ray.t_max;
+        let cr = CellRay::new(ray.origin, ray.dir, self.inv_step, q.slack);
+        let ys = self.ys.as_ptr();
+        let row = self.w as usize + 1;
+        walk_lanes(
+            self.wide.nodes(),
+            &cr,
+            ray.t_min,
+            &mut t_max,
+            &mut |code, t_max| {
+                let r = CellRect::unpack(code);
+                let rect = Rect {
+                    x0: r.x0,
+                    z0: r.z0,
+                    x1: r.x1 + 1,
+                    z1: r.z1 + 1,
+                };
+                self.leaf_closest(rect, &q, ray.t_min, &mut best, t_max);
+                false
+            },
+            |code| {
+                // The leaf's vertex rows: first and last sample of each.
+                let r = CellRect::unpack(code);
+                for z in r.z0 as usize..=r.z1 as usize + 1 {
+                    prefetch(ys.wrapping_add(z * row + r.x0 as usize) as *const u8);
+                    prefetch(ys.wrapping_add(z * row + r.x1 as usize + 1) as *const u8);
+                }
+            },
+        );
+        best
+    }
+
+    /// Whether anything is hit within the ray's interval.
+    pub(crate) fn any(&self, ray: &Ray) -> bool {
+        let q = GridRay::new(ray, self);
+        let br = BoxRay::new(ray);
+        let mut t_max = ray.t_max;
+        walk(
+            &self.nodes,
+            0,
+            &br,
+            ray.t_min,
+            &mut t_max,
+            &mut |n, t_max| {
+                let (first, count) = n.leaf_range();
+                let t = *t_max;
+                self.for_cells_on_ray(&q, self.leaf_rect(first, count), ray.t_min, t, |x, z, _| {
+                    self.cell_triangles(x, z)
+                        .iter()
+                        .any(|[a, b, c]| q.wt.intersect(*a, *b, *c, ray.t_min, t).is_some())
+                })
+            },
+        )
+    }
+
+    /// Call `f(triangle id, vertices)` for every triangle that overlaps the f64 box
+    /// `[min, max]` (exact test), in leaf order.
+    pub(crate) fn for_each_in_box(
+        &self,
+        min: DVec3,
+        max: DVec3,
+        mut f: impl FnMut(u32, &[Vec3; 3]),
+    ) {
+        let (cmin, cmax) = super::outward_f32(min, max);
+        if !(cmin.cmple(cmax).all()) {
+            return;
+        }
+        walk_boxes(&self.nodes, cmin, cmax, |first, count| {
+            let r = self.leaf_rect(first, count);
+            for z in r.z0..r.z1 {
+                if self.zs[z as usize] > cmax.z || self.zs[z as usize + 1] < cmin.z {
+                    continue;
+                }
+                for x in r.x0..r.x1 {
+                    if self.xs[x as usize] > cmax.x || self.xs[x as usize + 1] < cmin.x {
+                        continue;
+                    }
+                    for (k, t) in self.cell_triangles(x, z).iter().enumerate() {
+                        if triangle_overlaps_box(t.map(|v| v.as_dvec3()), min, max) {
+                            f(2 * (z * self.w + x) + k as u32, t);
+                        }
+                    }
+                }
+            }
+        });
+    }
+
+    /// Set the heights of the samples `[x0, x1] × [z0, z1]` (grid vertex coordinates,
+    /// inclusive, clamped to the grid) from `height(x, z)` and refit every box
+    /// bottom-up (the topology is kept). Errors for a non-finite height (then nothing is
+    /// changed).
+    pub(crate) fn set_heights(
+        &mut self,
+        (x0, z0, x1, z1): (u32, u32, u32, u32),
+        height: impl Fn(u32, u32) -> f32,
+    ) -> Result<(), BvhError> {
+        let (x1, z1) = (x1.min(self.w), z1.min(self.h));
+        let rows = z0..=z1;
+        for z in rows.clone() {
+            for x in x0..=x1 {
+                if !height(x, z).is_finite() {
+                    return Err(BvhError::NonFinite((z * (self.w + 1) + x) as usize));
+                }
+            }
+        }
+        for z in rows {
+            for x in x0..=x1 {
+                self.ys[(z * (self.w + 1) + x) as usize] = height(x, z);
+            }
+        }
+        let mut nodes = std::mem::take(&mut self.nodes);
+        let this = &*self;
+        refit_nodes(&mut nodes, |first, count| {
+            this.rect_box(this.leaf_rect(first, count))
+        });
+        self.nodes = nodes;
+        self.wide.refit(&self.nodes);
+        Ok(())
+    }
+
+    /// Check the tree (see [`validate_nodes`]), that the leaves hold every cell once as
+    /// a rectangle in row order, and the wide form.
+    pub(crate) fn validate(&self) -> Result<(), String> {
+        let (w, h) = (self.w, self.h);
+        if self.cells.len() != (w * h) as usize || self.ys.len() != ((w + 1) * (h + 1)) as usize {
+            return Err("grid sizes inconsistent".into());
+        }
+        if self.cells.iter().any(|&c| c & 0xFFFF >= w || c >> 16 >= h) {
+            return Err("cell outside the grid".into());
+        }
+        validate_nodes(&self.nodes, self.cells.len(), |k| {
+            self.cell_box(self.cells[k])
+        })?;
+        for (i, n) in self.nodes.iter().enumerate().filter(|(_, n)| n.is_leaf()) {
+            let (first, count) = n.leaf_range();
+            let r = self.leaf_rect(first, count);
+            let want = (r.z0..r.z1).flat_map(|z| (r.x0..r.x1).map(move |x| x | z << 16));
+            if r.x1 <= r.x0
+                || r.z1 <= r.z0
+                || !want.eq(self.cells[first..first + count].iter().copied())
+            {
+                return Err(format!("leaf {i}: cells are not a rectangle in row order"));
+            }
+            let (lo, hi) = self.rect_box(r);
+            let (nlo, nhi) = (n.min_v(), n.max_v());
+            if !(nlo.cmple(lo).all() && nhi.cmpge(hi).all()) {
+                return Err(format!("leaf {i} does not contain its cells"));
+            }
+        }
+        self.wide
+            .validate(&self.nodes, &self.xs, &self.zs)
+            .map_err(|e| format!("wide form: {e}"))
+    }
+}
+
+/// Per-ray constants of the grid leaf test.
+struct GridRay {
+    org: Vec3,
+    dir: Vec3,
+    /// 1/dir (unused in zero lanes).
+    inv: Vec3,
+    /// Metres by which cell bounds are widened: a bound on the f32 rounding of points
+    /// `org + dir·t` within the grid, with a wide margin.
+    slack: f32,
+    wt: WatertightRay,
+}
+
+impl GridRay {
+    fn new(ray: &Ray, g: &GridBlas) -> Self {
+        let ext = g.xs[0]
+            .abs()
+            .max(g.xs[g.w as usize].abs())
+            .max(g.zs[0].abs())
+            .max(g.zs[g.h as usize].abs());
+        Self {
+            org: ray.origin,
+            dir: ray.dir,
+            inv: ray.dir.recip(),
+            slack: (ray.origin.abs().max_element() + ext) * 1e-6 + 1e-6,
+            wt: WatertightRay::new(ray),
+        }
+    }
+}
