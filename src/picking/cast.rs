@@ -2,7 +2,7 @@
 
 use super::picker::{PickHit, PickTarget, TerrainPicker, Traversal, WorldRay};
 use crate::math::{Ray, RayError};
-use crate::spatial::bvh::{walk, walk_near_first, Blas, BlasHit, BoxRay, GridBlas};
+use crate::spatial::bvh::{walk, walk_near_first, Blas, BlasHit, BoxRay, GridBlas, GridDir};
 
 /// A TLAS primitive's tree: a terrain chunk's height-grid BLAS or an instance's mesh.
 #[derive(Clone, Copy)]
@@ -98,11 +98,13 @@ impl TerrainPicker {
         let tray = self.local_ray(ray)?;
         let mut best: Option<(BlasHit, u32)> = None;
         let traversal = self.params.traversal;
+        // Chunk frames differ by translation only: direction constants are shared.
+        let gdir = GridDir::new(&tray, self.spacing);
         self.walk_prims(ray, &tray, traversal, |p, tree, r, t_max| {
             let hit = match (tree, traversal) {
-                (Tree::Chunk(g), Traversal::Stackless) => g.closest_binary(r, false),
-                (Tree::Chunk(g), Traversal::NearFirst) => g.closest_binary(r, true),
-                (Tree::Chunk(g), Traversal::Wide) => g.closest_wide(r),
+                (Tree::Chunk(g), Traversal::Stackless) => g.closest_binary(r, &gdir, false),
+                (Tree::Chunk(g), Traversal::NearFirst) => g.closest_binary(r, &gdir, true),
+                (Tree::Chunk(g), Traversal::Wide) => g.closest_wide(r, &gdir),
                 (Tree::Mesh(b), Traversal::Stackless) => b.closest_stackless(r),
                 (Tree::Mesh(b), Traversal::NearFirst) => b.closest_stack(r),
                 (Tree::Mesh(b), Traversal::Wide) => b.closest_wide(r),
@@ -128,9 +130,10 @@ impl TerrainPicker {
     pub fn any_hit(&self, ray: &WorldRay) -> Result<bool, RayError> {
         let tray = self.local_ray(ray)?;
         let mut found = false;
+        let gdir = GridDir::new(&tray, self.spacing);
         self.walk_prims(ray, &tray, Traversal::Stackless, |_, tree, r, _| {
             found = match tree {
-                Tree::Chunk(g) => g.any(r),
+                Tree::Chunk(g) => g.any(r, &gdir),
                 Tree::Mesh(b) => b.any(r),
             };
             found

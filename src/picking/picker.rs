@@ -203,6 +203,8 @@ pub struct TerrainPicker {
     pub(crate) tlas_order: Vec<u32>,
     /// 4-wide form of the TLAS (closest-hit walks with [`Traversal::Wide`]).
     pub(crate) tlas_wide: Wide,
+    /// Heightfield sample spacing, metres.
+    pub(crate) spacing: f32,
     /// Frame of the TLAS (terrain-local f32).
     pub(crate) terrain_origin: DVec3,
     stats: PickerStats,
@@ -260,7 +262,7 @@ fn chunk_blas(
     let ys = (z0..=z1)
         .flat_map(|z| (x0..=x1).map(move |x| vertex(hf, x, z, origin).y))
         .collect();
-    GridBlas::build(xs, zs, ys, params)
+    GridBlas::build(xs, zs, ys, hf.spacing(), params)
 }
 
 /// The box around the eight corners of `[min, max]` mapped by `xf`, minus `shift`.
@@ -354,6 +356,7 @@ impl TerrainPicker {
             tlas: Vec::new(),
             tlas_order: Vec::new(),
             tlas_wide: Wide::default(),
+            spacing: hf.spacing(),
             terrain_origin: hf.origin(),
             stats: PickerStats::default(),
         };

@@ -62,6 +62,12 @@ impl WatertightRay {
         }
     }
 
+    /// The same ray constants for a ray with the same direction from `org`.
+    #[inline(always)]
+    pub fn with_origin(&self, org: Vec3) -> Self {
+        Self { org, ..*self }
+    }
+
     /// Intersect the triangle `(v0, v1, v2)`; hits with `t` outside `[t_min, t_max]` are
     /// rejected. Both windings are hit (no back-face culling).
     #[inline]

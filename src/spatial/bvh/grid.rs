@@ -11,11 +11,11 @@
 //! the whole 1025² terrain's trees fit in a few megabytes of cache.
 
 use super::build::build_tree_on;
-use super::grid_wide::{CellRay, CellRect, GridWide};
+use super::grid_wide::{CellDir, CellRay, CellRect, GridWide};
 use super::node::{sah_cost, tree_depth, BlasHit, BvhNode};
 use super::traverse::{walk, walk_boxes, walk_near_first, BoxRay};
 use super::validate::{refit_nodes, validate_nodes};
-use super::wide::{prefetch, walk_lanes};
+use super::wide::walk_lanes;
 use super::{BuildParams, BvhError};
 use crate::math::Ray;
 use crate::spatial::triangle::WatertightRay;
@@ -45,6 +45,8 @@ pub(crate) struct GridBlas {
     wide: GridWide,
     params: BuildParams,
     built_cost: f32,
+    /// Largest coordinate magnitude in the root box (for the rounding slack).
+    extent: f32,
 }
 
 /// A leaf's cell rectangle `[x0, x1) × [z0, z1)`.
@@ -64,9 +66,8 @@ fn clip(o: f32, d: f32, inv: f32, a: f32, b: f32, t0: &mut f32, t1: &mut f32) ->
         return o >= a && o <= b && *t0 <= *t1;
     }
     let (ta, tb) = ((a - o) * inv, (b - o) * inv);
-    let (lo, hi) = if ta <= tb { (ta, tb) } else { (tb, ta) };
-    *t0 = t0.max(lo);
-    *t1 = t1.min(hi);
+    *t0 = max(*t0, min(ta, tb));
+    *t1 = min(*t1, max(ta, tb));
     *t0 <= *t1
 }
 
@@ -77,21 +78,39 @@ fn span(o: f32, d: f32, t0: f32, t1: f32) -> (f32, f32) {
         return (o, o);
     }
     let (a, b) = (o + d * t0, o + d * t1);
-    if a <= b {
-        (a, b)
+    (min(a, b), max(a, b))
+}
+
+/// Minimum of two values that are never NaN here (one `minss`, unlike `f32::min`).
+#[inline(always)]
+fn min(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
     } else {
-        (b, a)
+        b
+    }
+}
+
+/// Maximum of two values that are never NaN here.
+#[inline(always)]
+fn max(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
     }
 }
 
 impl GridBlas {
-    /// Build over a grid with vertex columns at `xs` (`w + 1`, strictly increasing and
-    /// uniform), rows at `zs` (`h + 1`) and heights `ys` (`(w + 1) × (h + 1)`, row by
-    /// row). `params.max_leaf` counts cells (at most 64).
+    /// Build over a grid with vertex columns at `xs` (`w + 1`) and rows at `zs`
+    /// (`h + 1`), both starting at 0 and `spacing` metres apart (within a relative
+    /// 1e-3), and heights `ys` (`(w + 1) × (h + 1)`, row by row). `params.max_leaf`
+    /// counts cells (at most 64).
     pub(crate) fn build(
         xs: Vec<f32>,
         zs: Vec<f32>,
         ys: Vec<f32>,
+        spacing: f32,
         params: BuildParams,
     ) -> Result<Self, BvhError> {
         params.check()?;
@@ -107,27 +126,27 @@ impl GridBlas {
                 "height grid needs (w + 1) × (h + 1) heights",
             ));
         }
-        if w * h * 2 >= 1 << 24 {
-            return Err(BvhError::TooManyTriangles(w * h * 2));
-        }
         let uniform = |v: &[f32]| {
-            let n = v.len() - 1;
-            let step = (v[n] - v[0]) / n as f32;
-            step > 0.0
+            v[0] == 0.0
                 && v.windows(2).all(|p| p[0] < p[1])
                 && v.iter()
                     .enumerate()
-                    .all(|(i, &x)| (x - (v[0] + i as f32 * step)).abs() <= step * 1e-3)
+                    .all(|(i, &x)| (x - i as f32 * spacing).abs() <= spacing * 1e-3)
         };
-        if !(xs.iter().chain(&zs).all(|v| v.is_finite()) && uniform(&xs) && uniform(&zs)) {
+        if !(spacing.is_finite()
+            && spacing > 0.0
+            && xs.iter().chain(&zs).all(|v| v.is_finite())
+            && uniform(&xs)
+            && uniform(&zs))
+        {
             return Err(BvhError::Params(
-                "height grid columns and rows must be finite, increasing and uniform",
+                "height grid columns and rows must start at 0, `spacing` apart",
             ));
         }
         if let Some(i) = ys.iter().position(|y| !y.is_finite()) {
             return Err(BvhError::NonFinite(i));
         }
-        let inv_step = [w as f32 / (xs[w] - xs[0]), h as f32 / (zs[h] - zs[0])];
+        let inv_step = [1.0 / spacing; 2];
         let mut g = GridBlas {
             w: w as u32,
             h: h as u32,
@@ -163,6 +182,7 @@ impl GridBlas {
         g.wide = GridWide::from_binary(&nodes, &rects)
             .ok_or(BvhError::Params("height grid too large for its wide form"))?;
         g.nodes = nodes;
+        g.extent = g.root_extent();
         g.built_cost = g.sah_cost();
         Ok(g)
     }
@@ -192,6 +212,11 @@ impl GridBlas {
     /// Root box.
     pub(crate) fn bounds(&self) -> Option<(Vec3, Vec3)> {
         self.nodes.first().map(|n| (n.min_v(), n.max_v()))
+    }
+
+    fn root_extent(&self) -> f32 {
+        self.bounds()
+            .map_or(0.0, |(lo, hi)| lo.abs().max(hi.abs()).max_element())
     }
 
     /// SAH cost now (leaf cost counts cells).
@@ -265,20 +290,24 @@ impl GridBlas {
         }
     }
 
-    /// Call `f(x, z)` for every cell of `r` whose closed footprint the ray can cross
-    /// within `[t0, t1]` (a superset: bounds are widened by `slack` metres); stops and
-    /// returns true when `f` does.
+    /// Test the cells of leaf rectangle `r` that the ray can cross within
+    /// `[t_min, *t_max]`, rows and columns in the ray's order: a cell is skipped when its
+    /// footprint (widened by the slack) is not crossed or the ray passes wholly above or
+    /// below its four heights there; the others get the watertight test of both
+    /// triangles. Closest hit (`ANY = false`): keeps the nearest in `best` (lower
+    /// triangle id at equal `t`), shrinking `t_max`. `ANY`: returns true at the first hit.
     #[inline(always)]
-    fn for_cells_on_ray(
+    fn leaf_scan<const ANY: bool>(
         &self,
-        q: &GridRay,
         r: Rect,
-        mut t0: f32,
-        mut t1: f32,
-        mut f: impl FnMut(u32, u32, &mut f32) -> bool,
+        q: &GridRay,
+        t_min: f32,
+        best: &mut Option<BlasHit>,
+        t_max: &mut f32,
     ) -> bool {
-        let (o, d, inv, s) = (q.org, q.dir, q.inv, q.slack);
+        let (o, d, inv, s) = (q.org, q.dir.dir, q.dir.inv, q.slack);
         let (xs, zs) = (&self.xs, &self.zs);
+        let (mut t0, mut t1) = (t_min, *t_max);
         if !clip(
             o.x,
             d.x,
@@ -298,17 +327,18 @@ impl GridBlas {
         ) {
             return false;
         }
-        let cell_of = |v: f32, base: f32, inv_step: f32, lo: u32, hi: u32| -> u32 {
-            // Truncation is floor for v >= 0; `as` saturates (and maps NaN to 0); the clamp
-            // keeps it inside the rectangle.
-            (((v - base) * inv_step).max(0.0) as u32).clamp(lo, hi - 1)
+        // Truncation is floor for v >= 0; `as` saturates (negative and NaN to 0); the
+        // clamp keeps the cell inside the rectangle.
+        let cell_of = |v: f32, inv_step: f32, lo: u32, hi: u32| -> u32 {
+            ((v * inv_step) as u32).clamp(lo, hi - 1)
         };
         let (za, zb) = span(o.z, d.z, t0, t1);
-        let r0 = cell_of(za - s, zs[0], self.inv_step[1], r.z0, r.z1);
-        let r1 = cell_of(zb + s, zs[0], self.inv_step[1], r.z0, r.z1);
-        let mut t_max = t1;
-        for z in r0..=r1 {
-            let (mut ta, mut tb) = (t0, t_max.min(t1));
+        let r0 = cell_of(za - s, self.inv_step[1], r.z0, r.z1);
+        let r1 = cell_of(zb + s, self.inv_step[1], r.z0, r.z1);
+        let row = self.w + 1;
+        for i in 0..=r1 - r0 {
+            let z = if d.z < 0.0 { r1 - i } else { r0 + i };
+            let (mut ta, mut tb) = (t0, min(t1, *t_max));
             if !clip(
                 o.z,
                 d.z,
@@ -321,66 +351,67 @@ impl GridBlas {
                 continue;
             }
             let (xa, xb) = span(o.x, d.x, ta, tb);
-            let c0 = cell_of(xa - s, xs[0], self.inv_step[0], r.x0, r.x1);
-            let c1 = cell_of(xb + s, xs[0], self.inv_step[0], r.x0, r.x1);
-            for x in c0..=c1 {
-                if f(x, z, &mut t_max) {
-                    return true;
+            let c0 = cell_of(xa - s, self.inv_step[0], r.x0, r.x1);
+            let c1 = cell_of(xb + s, self.inv_step[0], r.x0, r.x1);
+            let (za, zb) = (zs[z as usize], zs[z as usize + 1]);
+            for j in 0..=c1 - c0 {
+                let x = if d.x < 0.0 { c1 - j } else { c0 + j };
+                let (mut tc0, mut tc1) = (ta, min(tb, *t_max));
+                let (xa, xb) = (xs[x as usize], xs[x as usize + 1]);
+                if !clip(o.x, d.x, inv.x, xa - s, xb + s, &mut tc0, &mut tc1) {
+                    continue;
+                }
+                let i00 = (z * row + x) as usize;
+                let (y00, y10) = (self.ys[i00], self.ys[i00 + 1]);
+                let (y01, y11) = (self.ys[i00 + row as usize], self.ys[i00 + row as usize + 1]);
+                let (ya, yb) = span(o.y, d.y, tc0, tc1);
+                if ya > max(max(y00, y10), max(y01, y11)) + s
+                    || yb < min(min(y00, y10), min(y01, y11)) - s
+                {
+                    continue;
+                }
+                let (a, b) = (Vec3::new(xa, y00, za), Vec3::new(xb, y10, za));
+                let (c, dd) = (Vec3::new(xb, y11, zb), Vec3::new(xa, y01, zb));
+                for (k, (v1, v2)) in [(b, c), (c, dd)].into_iter().enumerate() {
+                    if let Some(h) = q.wt.intersect(a, v1, v2, t_min, *t_max) {
+                        if ANY {
+                            return true;
+                        }
+                        let tri = 2 * (z * self.w + x) + k as u32;
+                        // Equal t (a shared edge): keep the lower triangle id.
+                        if h.t < *t_max || best.is_none_or(|b| tri < b.triangle) {
+                            *t_max = h.t;
+                            *best = Some(BlasHit {
+                                t: h.t,
+                                u: h.u,
+                                v: h.v,
+                                triangle: tri,
+                                slot: tri,
+                            });
+                        }
+                    }
                 }
             }
         }
         false
     }
 
-    /// Closest hit in leaf `prims`, shrinking `t_max`.
-    #[inline(always)]
-    fn leaf_closest(
+    /// Closest hit of `ray` (in this grid's frame; `dir` made from its direction with
+    /// this grid's spacing) along skip indices, or near-first with a stack.
+    pub(crate) fn closest_binary(
         &self,
-        rect: Rect,
-        q: &GridRay,
-        t_min: f32,
-        best: &mut Option<BlasHit>,
-        t_max: &mut f32,
-    ) {
-        let mut cur = *t_max;
-        self.for_cells_on_ray(q, rect, t_min, *t_max, |x, z, row_max| {
-            for (k, [a, b, c]) in self.cell_triangles(x, z).into_iter().enumerate() {
-                if let Some(h) = q.wt.intersect(a, b, c, t_min, cur) {
-                    let tri = 2 * (z * self.w + x) + k as u32;
-                    // Equal t (a shared edge): keep the lower triangle id, deterministic.
-                    if h.t < cur || best.is_none_or(|b| tri < b.triangle) {
-                        cur = h.t;
-                        *row_max = h.t;
-                        *best = Some(BlasHit {
-                            t: h.t,
-                            u: h.u,
-                            v: h.v,
-                            triangle: tri,
-                            slot: tri,
-                        });
-                    }
-                }
-            }
-            false
-        });
-        *t_max = cur;
-    }
-
-    /// Closest hit along skip indices (`near_first`: binary near-first with a stack).
-    pub(crate) fn closest_binary(&self, ray: &Ray, near_first: bool) -> Option<BlasHit> {
-        let q = GridRay::new(ray, self);
+        ray: &Ray,
+        dir: &GridDir,
+        near_first: bool,
+    ) -> Option<BlasHit> {
+        let q = GridRay::new(ray, dir, self);
         let br = BoxRay::new(ray);
         let mut best = None;
         let mut t_max = ray.t_max;
         let mut leaf = |n: &BvhNode, t_max: &mut f32| {
             let (first, count) = n.leaf_range();
-            self.leaf_closest(
-                self.leaf_rect(first, count),
-                &q,
-                ray.t_min,
-                &mut best,
-                t_max,
-            );
+            let r = self.leaf_rect(first, count);
+            self.leaf_scan::<false>(r, &q, ray.t_min, &mut best, t_max);
             false
         };
         if near_first {
@@ -391,15 +422,13 @@ impl GridBlas {
         best
     }
 
-    /// Closest hit through the 4-wide form.
+    /// Closest hit through the 4-wide form (same contract as [`GridBlas::closest_binary`]).
     #[inline]
-    pub(crate) fn closest_wide(&self, ray: &Ray) -> Option<BlasHit> {
-        let q = GridRay::new(ray, self);
+    pub(crate) fn closest_wide(&self, ray: &Ray, dir: &GridDir) -> Option<BlasHit> {
+        let q = GridRay::new(ray, dir, self);
         let mut best = None;
         let mut t_max = ray.t_max;
-        let cr = CellRay::new(ray.origin, ray.dir, self.inv_step, q.slack);
-        let ys = self.ys.as_ptr();
-        let row = self.w as usize + 1;
+        let cr = CellRay::new(ray.origin, &dir.cell, self.inv_step, q.slack);
         walk_lanes(
             self.wide.nodes(),
             &cr,
@@ -413,26 +442,21 @@ impl GridBlas {
                     x1: r.x1 + 1,
                     z1: r.z1 + 1,
                 };
-                self.leaf_closest(rect, &q, ray.t_min, &mut best, t_max);
+                self.leaf_scan::<false>(rect, &q, ray.t_min, &mut best, t_max);
                 false
             },
-            |code| {
-                // The leaf's vertex rows: first and last sample of each.
-                let r = CellRect::unpack(code);
-                for z in r.z0 as usize..=r.z1 as usize + 1 {
-                    prefetch(ys.wrapping_add(z * row + r.x0 as usize) as *const u8);
-                    prefetch(ys.wrapping_add(z * row + r.x1 as usize + 1) as *const u8);
-                }
-            },
+            // Prefetching a leaf's height rows measured no faster.
+            |_| {},
         );
         best
     }
 
-    /// Whether anything is hit within the ray's interval.
-    pub(crate) fn any(&self, ray: &Ray) -> bool {
-        let q = GridRay::new(ray, self);
+    /// Whether anything is hit within the ray's interval (stops at the first hit).
+    pub(crate) fn any(&self, ray: &Ray, dir: &GridDir) -> bool {
+        let q = GridRay::new(ray, dir, self);
         let br = BoxRay::new(ray);
         let mut t_max = ray.t_max;
+        let mut none = None;
         walk(
             &self.nodes,
             0,
@@ -441,12 +465,8 @@ impl GridBlas {
             &mut t_max,
             &mut |n, t_max| {
                 let (first, count) = n.leaf_range();
-                let t = *t_max;
-                self.for_cells_on_ray(&q, self.leaf_rect(first, count), ray.t_min, t, |x, z, _| {
-                    self.cell_triangles(x, z)
-                        .iter()
-                        .any(|[a, b, c]| q.wt.intersect(*a, *b, *c, ray.t_min, t).is_some())
-                })
+                let r = self.leaf_rect(first, count);
+                self.leaf_scan::<true>(r, &q, ray.t_min, &mut none, t_max)
             },
         )
     }
@@ -512,6 +532,7 @@ impl GridBlas {
             this.rect_box(this.leaf_rect(first, count))
         });
         self.nodes = nodes;
+        self.extent = self.root_extent();
         self.wide.refit(&self.nodes);
         Ok(())
     }
@@ -551,31 +572,50 @@ impl GridBlas {
     }
 }
 
-/// Per-ray constants of the grid leaf test.
-struct GridRay {
-    org: Vec3,
+/// Direction-only constants of a ray for height grids of one spacing: made once per
+/// ray and shared by every grid (chunk) it visits, whose frames differ by translation.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct GridDir {
     dir: Vec3,
-    /// 1/dir (unused in zero lanes).
+    /// 1/dir (infinite in zero lanes, where it is never used).
     inv: Vec3,
+    /// The watertight test's constants (origin set per grid).
+    wt: WatertightRay,
+    /// The direction in cell units for the wide nodes' test.
+    cell: CellDir,
+}
+
+impl GridDir {
+    /// For a valid ray direction and grids `spacing` metres per cell.
+    pub(crate) fn new(ray: &Ray, spacing: f32) -> Self {
+        Self {
+            dir: ray.dir,
+            inv: ray.dir.recip(),
+            wt: WatertightRay::new(ray),
+            cell: CellDir::new(ray.dir, [1.0 / spacing; 2]),
+        }
+    }
+}
+
+/// Per-grid constants: the ray's origin in the grid's frame and the rounding slack.
+struct GridRay<'a> {
+    org: Vec3,
+    dir: &'a GridDir,
     /// Metres by which cell bounds are widened: a bound on the f32 rounding of points
-    /// `org + dir·t` within the grid, with a wide margin.
+    /// `org + dir·t` within the grid's box, with a wide margin.
     slack: f32,
     wt: WatertightRay,
 }
 
-impl GridRay {
-    fn new(ray: &Ray, g: &GridBlas) -> Self {
-        let ext = g.xs[0]
-            .abs()
-            .max(g.xs[g.w as usize].abs())
-            .max(g.zs[0].abs())
-            .max(g.zs[g.h as usize].abs());
+impl<'a> GridRay<'a> {
+    #[inline(always)]
+    fn new(ray: &Ray, dir: &'a GridDir, g: &GridBlas) -> Self {
+        let ext = g.extent;
         Self {
             org: ray.origin,
-            dir: ray.dir,
-            inv: ray.dir.recip(),
+            dir,
             slack: (ray.origin.abs().max_element() + ext) * 1e-6 + 1e-6,
-            wt: WatertightRay::new(ray),
+            wt: dir.wt.with_origin(ray.origin),
         }
     }
 }

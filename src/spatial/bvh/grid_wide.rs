@@ -53,7 +53,7 @@ impl CellRect {
 /// |---|---|
 /// | 0..16 | `ylo`: lowest height per slot (+∞ in an empty slot) |
 /// | 16..32 | `yhi`: highest height per slot (−∞ in an empty slot) |
-/// | 32..48 | `x0`, `x1`, `z0`, `z1`: first and last cell column and row per slot |
+/// | 32..48 | `rect`: first cell column per slot (4 bytes), last column, first row, last row |
 /// | 48..56 | `child`: wide node index of an inner slot |
 /// | 56..60 | `kind`: empty, inner or leaf |
 #[repr(C, align(64))]
@@ -61,10 +61,7 @@ impl CellRect {
 pub(crate) struct GridNode {
     ylo: Vec4,
     yhi: Vec4,
-    x0: [u8; 4],
-    x1: [u8; 4],
-    z0: [u8; 4],
-    z1: [u8; 4],
+    rect: [u8; 16],
     child: [u16; 4],
     kind: [u8; 4],
     _pad: [u8; 4],
@@ -73,10 +70,39 @@ pub(crate) struct GridNode {
 impl GridNode {
     fn rect(&self, k: usize) -> CellRect {
         CellRect {
-            x0: self.x0[k] as u32,
-            z0: self.z0[k] as u32,
-            x1: self.x1[k] as u32,
-            z1: self.z1[k] as u32,
+            x0: self.rect[k] as u32,
+            x1: self.rect[4 + k] as u32,
+            z0: self.rect[8 + k] as u32,
+            z1: self.rect[12 + k] as u32,
+        }
+    }
+
+    /// The rectangle bytes as four lanes each: first column, last column, first row,
+    /// last row.
+    #[inline(always)]
+    fn rect_lanes(&self) -> [Vec4; 4] {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: SSE2 is part of the x86-64 baseline; the unaligned load reads exactly
+        // the 16 bytes of `rect`.
+        unsafe {
+            use std::arch::x86_64::*;
+            let b = _mm_loadu_si128(self.rect.as_ptr() as *const __m128i);
+            let z = _mm_setzero_si128();
+            let (lo, hi) = (_mm_unpacklo_epi8(b, z), _mm_unpackhi_epi8(b, z));
+            [
+                _mm_cvtepi32_ps(_mm_unpacklo_epi16(lo, z)).into(),
+                _mm_cvtepi32_ps(_mm_unpackhi_epi16(lo, z)).into(),
+                _mm_cvtepi32_ps(_mm_unpacklo_epi16(hi, z)).into(),
+                _mm_cvtepi32_ps(_mm_unpackhi_epi16(hi, z)).into(),
+            ]
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let l = |o: usize| {
+                let r = &self.rect[o..o + 4];
+                Vec4::new(r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32)
+            };
+            [l(0), l(4), l(8), l(12)]
         }
     }
 }
@@ -105,10 +131,7 @@ impl GridWide {
             let mut n = GridNode {
                 ylo: Vec4::INFINITY,
                 yhi: Vec4::NEG_INFINITY,
-                x0: [0; 4],
-                x1: [0; 4],
-                z0: [0; 4],
-                z1: [0; 4],
+                rect: [0; 16],
                 child: [0; 4],
                 kind: [EMPTY_SLOT as u8; 4],
                 _pad: [0; 4],
@@ -121,8 +144,9 @@ impl GridWide {
                 let r = rects[src[k] as usize];
                 n.kind[k] = kind as u8;
                 n.child[k] = if kind == INNER_SLOT { child as u16 } else { 0 };
-                (n.x0[k], n.x1[k], n.z0[k], n.z1[k]) =
-                    (r.x0 as u8, r.x1 as u8, r.z0 as u8, r.z1 as u8);
+                for (lane, v) in [r.x0, r.x1, r.z0, r.z1].into_iter().enumerate() {
+                    n.rect[4 * lane + k] = v as u8;
+                }
             }
             g.nodes.push(n);
         }
@@ -221,8 +245,26 @@ impl GridWide {
     }
 }
 
-/// Per-ray constants of the grid node test: the ray in cell units across x and z
-/// (metres in y), splatted across lanes.
+/// Direction-only constants of the grid node test (cell units across x and z, metres
+/// in y), shared by every grid of one spacing a ray visits.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct CellDir {
+    inv: [f32; 3],
+    zero: [bool; 3],
+}
+
+impl CellDir {
+    /// For direction `dir` (metres) and `inv_step` cells per metre across x and z.
+    pub(crate) fn new(dir: glam::Vec3, inv_step: [f32; 2]) -> Self {
+        let d = [dir.x * inv_step[0], dir.y, dir.z * inv_step[1]];
+        Self {
+            inv: d.map(|v| if v == 0.0 { 0.0 } else { 1.0 / v }),
+            zero: d.map(|v| v == 0.0),
+        }
+    }
+}
+
+/// Per-grid constants of the grid node test, splatted across lanes.
 pub(crate) struct CellRay {
     org: [Vec4; 3],
     inv: [Vec4; 3],
@@ -232,25 +274,19 @@ pub(crate) struct CellRay {
 }
 
 impl CellRay {
-    /// `org`, `dir`: the ray in the grid's frame (metres); `inv_step`: cells per metre
-    /// across x and z, with the grid's first vertex at x = z = 0; `slack`: metres of
-    /// rounding to allow for.
-    pub(crate) fn new(org: glam::Vec3, dir: glam::Vec3, inv_step: [f32; 2], slack: f32) -> Self {
+    /// `org`: the ray origin in the grid's frame (metres, first vertex at x = z = 0);
+    /// `dir` from the same `inv_step` (cells per metre); `slack`: metres of rounding to
+    /// allow for.
+    #[inline(always)]
+    pub(crate) fn new(org: glam::Vec3, dir: &CellDir, inv_step: [f32; 2], slack: f32) -> Self {
         let o = [org.x * inv_step[0], org.y, org.z * inv_step[1]];
-        let d = [dir.x * inv_step[0], dir.y, dir.z * inv_step[1]];
-        let inv = |v: f32| if v == 0.0 { 0.0 } else { 1.0 / v };
         Self {
             org: o.map(Vec4::splat),
-            inv: d.map(|v| Vec4::splat(inv(v))),
-            zero: d.map(|v| v == 0.0),
+            inv: dir.inv.map(Vec4::splat),
+            zero: dir.zero,
             eps: Vec4::splat(slack * inv_step[0].max(inv_step[1]) + 2e-3),
         }
     }
-}
-
-#[inline(always)]
-fn lanes(b: [u8; 4]) -> Vec4 {
-    Vec4::new(b[0] as f32, b[1] as f32, b[2] as f32, b[3] as f32)
 }
 
 impl Lanes for GridNode {
@@ -259,8 +295,9 @@ impl Lanes for GridNode {
     #[inline(always)]
     fn enter(&self, ray: &CellRay, t_min: f32, t_max: f32) -> (u32, [f32; 4]) {
         let one = Vec4::ONE + ray.eps;
-        let lo = [lanes(self.x0) - ray.eps, self.ylo, lanes(self.z0) - ray.eps];
-        let hi = [lanes(self.x1) + one, self.yhi, lanes(self.z1) + one];
+        let [x0, x1, z0, z1] = self.rect_lanes();
+        let lo = [x0 - ray.eps, self.ylo, z0 - ray.eps];
+        let hi = [x1 + one, self.yhi, z1 + one];
         let mut near = Vec4::splat(t_min);
         let mut far = Vec4::splat(t_max);
         let mut inside = BVec4A::splat(true);

@@ -16,7 +16,7 @@
 mod build;
 mod grid;
 mod grid_wide;
-pub(crate) use grid::GridBlas;
+pub(crate) use grid::{GridBlas, GridDir};
 mod node;
 mod query;
 pub(crate) use query::outward_f32;

@@ -233,23 +233,31 @@ pub(crate) fn walk_lanes<N: Lanes>(
     if nodes.is_empty() {
         return false;
     }
-    // Entries: (child, kind, entry t), near entries on top. A tree deeper than the
-    // fixed stack spills its oldest entries to the heap (never for the terrain).
+    // Deferred entries: (child, kind, entry t), near entries on top. A tree deeper
+    // than the fixed stack spills its oldest entries to the heap (never for the
+    // terrain). The nearest entered child is visited next without a stack round trip.
     let mut stack = [(0u32, INNER_SLOT, 0f32); 32];
     let mut spill: Vec<(u32, u32, f32)> = Vec::new();
-    let mut sp = 1usize;
+    let mut sp = 0usize;
+    let mut next = Some((0u32, INNER_SLOT));
     loop {
-        let (c, kind, t_enter) = if sp > 0 {
-            sp -= 1;
-            stack[sp]
-        } else if let Some(e) = spill.pop() {
-            e
-        } else {
-            break;
+        let (c, kind) = match next.take() {
+            Some(e) => e,
+            None => {
+                let (c, kind, t_enter) = if sp > 0 {
+                    sp -= 1;
+                    stack[sp]
+                } else if let Some(e) = spill.pop() {
+                    e
+                } else {
+                    break;
+                };
+                if t_enter > *t_max * FAR_SCALE {
+                    continue;
+                }
+                (c, kind)
+            }
         };
-        if t_enter > *t_max * FAR_SCALE {
-            continue;
-        }
         if kind == LEAF_SLOT {
             if leaf(c, t_max) {
                 return true;
@@ -261,7 +269,16 @@ pub(crate) fn walk_lanes<N: Lanes>(
         if bits == 0 {
             continue;
         }
-        // Collect the entered slots and push them far to near.
+        if bits & (bits - 1) == 0 {
+            // One child entered: go straight on.
+            let (kind, child) = node.child(bits.trailing_zeros() as usize);
+            if kind == LEAF_SLOT {
+                fetch_leaf(child);
+            }
+            next = Some((child, kind));
+            continue;
+        }
+        // Several: collect them, visit the nearest next, defer the others far to near.
         let mut hits = [(0u32, 0u32, 0f32); 4];
         let mut n = 0;
         while bits != 0 {
@@ -280,7 +297,7 @@ pub(crate) fn walk_lanes<N: Lanes>(
             n += 1;
         }
         let hits = &mut hits[..n];
-        // Insertion sort, descending by entry t (n ≤ 4).
+        // Insertion sort, descending by entry t (n ≤ 4): the nearest ends up last.
         for a in 1..hits.len() {
             let mut b = a;
             while b > 0 && hits[b - 1].2 < hits[b].2 {
@@ -292,11 +309,13 @@ pub(crate) fn walk_lanes<N: Lanes>(
             spill.extend_from_slice(&stack[..sp]);
             sp = 0;
         }
+        let (nearest, rest) = hits.split_last().expect("two or more entries");
         // One entry at a time: a variable-length slice copy would call memcpy.
-        for &e in hits.iter() {
+        for &e in rest {
             stack[sp] = e;
             sp += 1;
         }
+        next = Some((nearest.0, nearest.1));
     }
     false
 }
