@@ -5,7 +5,7 @@ use glam::{DAffine3, DMat3, DQuat, DVec2, DVec3, Vec3};
 use std::sync::Arc;
 use terrane::heightfield::{GenerateParams, Heightfield};
 use terrane::picking::{
-    BoxHit, InstanceId, PickTarget, PickerError, PickerParams, TerrainPicker, WorldRay,
+    BoxHit, InstanceId, PickTarget, PickerError, PickerParams, TerrainPicker, Traversal, WorldRay,
 };
 use terrane::rng::SplitMix64;
 use terrane::spatial::bvh::{Blas, BuildParams};
@@ -245,6 +245,73 @@ fn picks_match_f64_reference() {
     assert!(hits > 800, "{hits}");
 }
 
+/// For every chunk and leaf size, the three traversals give exactly the same hits
+/// (same `t`, chunk and triangle); every configuration matches the f64 reference, and
+/// they agree with each other up to the f32 rounding of their different chunk frames.
+/// Bad sizes are errors.
+#[test]
+fn traversals_chunks_and_leaves_agree() {
+    let mut rng = SplitMix64::new(12);
+    let hf = terrain(150, 77, 5, DVec3::new(-40.0, 3.0, 17.0));
+    let rays = ray_cases(&hf, &mut rng, 300);
+    let mut first: Option<Vec<Option<f32>>> = None;
+    for (chunk, leaf, bins) in [
+        (64, 32, 16),
+        (256, 64, 8),
+        (1, 1, 2),
+        (13, 5, 16),
+        (100, 16, 32),
+    ] {
+        let mut params = PickerParams {
+            chunk_cells: chunk,
+            ..Default::default()
+        };
+        params.bvh.max_leaf = leaf;
+        params.bvh.bins = bins;
+        let mut picker = TerrainPicker::new(&hf, params).unwrap();
+        picker.validate().unwrap();
+        let hits = |p: &TerrainPicker| -> Vec<_> {
+            rays.iter()
+                .map(|r| {
+                    p.closest_hit(r)
+                        .unwrap()
+                        .map(|h| (h.t, h.target, h.triangle))
+                })
+                .collect()
+        };
+        let wide = hits(&picker);
+        for how in [Traversal::NearFirst, Traversal::Stackless] {
+            picker.set_traversal(how);
+            assert_eq!(hits(&picker), wide, "chunk {chunk} leaf {leaf} {how:?}");
+        }
+        picker.set_traversal(Traversal::Wide);
+        for r in &rays {
+            check(&hf, &picker, *r);
+        }
+        let ts: Vec<Option<f32>> = wide.iter().map(|h| h.map(|h| h.0)).collect();
+        match &first {
+            None => first = Some(ts),
+            Some(f) => {
+                for (a, b) in f.iter().zip(&ts) {
+                    assert_eq!(a.is_some(), b.is_some(), "chunk {chunk} leaf {leaf}");
+                    if let (Some(a), Some(b)) = (a, b) {
+                        assert!((a - b).abs() <= 1e-5 * a.max(1.0), "{a} vs {b}");
+                    }
+                }
+            }
+        }
+    }
+    assert!(first.unwrap().iter().filter(|h| h.is_some()).count() > 150);
+    for (chunk, leaf) in [(257, 8), (64, 65), (64, 0)] {
+        let mut params = PickerParams {
+            chunk_cells: chunk,
+            ..Default::default()
+        };
+        params.bvh.max_leaf = leaf;
+        assert!(TerrainPicker::new(&hf, params).is_err(), "{chunk} {leaf}");
+    }
+}
+
 #[test]
 fn far_from_origin_is_as_precise() {
     let mut rng = SplitMix64::new(10);
@@ -283,6 +350,12 @@ fn edits_refit_and_stay_exact() {
         picker.validate().unwrap();
         for ray in ray_cases(t.heightfield(), &mut rng, 40) {
             check(t.heightfield(), &picker, ray);
+            // The binary walks see the same refitted trees.
+            let wide = picker.closest_hit(&ray).unwrap();
+            for how in [Traversal::Stackless, Traversal::NearFirst, Traversal::Wide] {
+                picker.set_traversal(how);
+                assert_eq!(picker.closest_hit(&ray).unwrap(), wide, "{how:?}");
+            }
         }
     }
     let s = picker.stats();

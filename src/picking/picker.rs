@@ -105,7 +105,7 @@ impl Default for PickerParams {
         Self {
             chunk_cells: 64,
             bvh: BuildParams {
-                max_leaf: 8,
+                max_leaf: 32,
                 ..BuildParams::default()
             },
             rebuild_ratio: 1.3,

@@ -619,3 +619,237 @@ impl<'a> GridRay<'a> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    /// A `w × h` grid with spacing `sp` and rough heights.
+    fn grid(rng: &mut SplitMix64, w: u32, h: u32, sp: f32, leaf: u32) -> GridBlas {
+        let xs = (0..=w).map(|i| i as f32 * sp).collect();
+        let zs = (0..=h).map(|i| i as f32 * sp).collect();
+        let ys = (0..(w + 1) * (h + 1))
+            .map(|_| {
+                // Flat patches (shared heights) and rough ones.
+                if rng.next_f64() < 0.3 {
+                    2.0
+                } else {
+                    rng.range_f32(-3.0, 6.0)
+                }
+            })
+            .collect();
+        let params = BuildParams {
+            max_leaf: leaf,
+            ..BuildParams::default()
+        };
+        GridBlas::build(xs, zs, ys, sp, params).unwrap()
+    }
+
+    /// Closest hit over every triangle with the same watertight test (lowest id at
+    /// equal t): what the accelerated walks must return exactly.
+    fn brute(g: &GridBlas, ray: &Ray) -> Option<(f32, u32)> {
+        let wt = WatertightRay::new(ray);
+        let mut best: Option<(f32, u32)> = None;
+        for id in 0..g.triangle_count() as u32 {
+            let [a, b, c] = g.triangle(id);
+            if let Some(h) = wt.intersect(a, b, c, ray.t_min, ray.t_max) {
+                if best.is_none_or(|(t, _)| h.t < t) {
+                    best = Some((h.t, id));
+                }
+            }
+        }
+        best
+    }
+
+    fn rays(rng: &mut SplitMix64, g: &GridBlas, n: usize) -> Vec<Ray> {
+        let (ex, ez) = (g.xs[g.w as usize], g.zs[g.h as usize]);
+        let sp = g.xs[1];
+        let mut v = Vec::new();
+        for i in 0..n {
+            let (o, d) = match i % 6 {
+                // From above towards a random point.
+                0 => {
+                    let o = Vec3::new(
+                        rng.range_f32(-5.0, ex + 5.0),
+                        rng.range_f32(8.0, 40.0),
+                        rng.range_f32(-5.0, ez + 5.0),
+                    );
+                    let to = Vec3::new(rng.range_f32(0.0, ex), 0.0, rng.range_f32(0.0, ez));
+                    (o, to - o)
+                }
+                // Grazing, nearly horizontal.
+                1 => {
+                    let o = Vec3::new(-2.0, rng.range_f32(-1.0, 5.0), rng.range_f32(0.0, ez));
+                    (
+                        o,
+                        Vec3::new(1.0, rng.range_f32(-0.05, 0.02), rng.range_f32(-0.5, 0.5)),
+                    )
+                }
+                // Vertical through a grid vertex or along a cell edge.
+                2 => {
+                    let x = rng.range_u32(0, g.w + 1) as f32 * sp;
+                    let z = if rng.next_f64() < 0.5 {
+                        rng.range_u32(0, g.h + 1) as f32 * sp
+                    } else {
+                        rng.range_f32(0.0, ez)
+                    };
+                    (Vec3::new(x, 50.0, z), Vec3::NEG_Y)
+                }
+                // In a vertical plane along a grid line (x or z constant), descending.
+                3 => {
+                    let down = -rng.range_f32(0.2, 2.0);
+                    if rng.next_f64() < 0.5 {
+                        let x = rng.range_u32(0, g.w + 1) as f32 * sp;
+                        (Vec3::new(x, 20.0, -3.0), Vec3::new(0.0, down, 1.0))
+                    } else {
+                        let z = rng.range_u32(0, g.h + 1) as f32 * sp;
+                        (Vec3::new(ex + 3.0, 20.0, z), Vec3::new(-1.0, down, 0.0))
+                    }
+                }
+                // Along a cell diagonal through vertices.
+                4 => {
+                    let z = rng.range_u32(0, g.h) as f32 * sp;
+                    (
+                        Vec3::new(-sp, 10.0, z - sp),
+                        Vec3::new(sp, -rng.range_f32(0.1, 1.5), sp),
+                    )
+                }
+                // Starting below the surface, any direction.
+                _ => {
+                    let o = Vec3::new(rng.range_f32(0.0, ex), -1.0, rng.range_f32(0.0, ez));
+                    let d = Vec3::new(
+                        rng.range_f32(-1.0, 1.0),
+                        rng.range_f32(-0.2, 1.0),
+                        rng.range_f32(-1.0, 1.0),
+                    );
+                    (o, d)
+                }
+            };
+            let t_max = if i % 5 == 0 {
+                rng.range_f32(0.5, 30.0)
+            } else {
+                f32::INFINITY
+            };
+            if let Ok(r) = Ray::with_interval(o, d, 0.0, t_max) {
+                v.push(r);
+            }
+        }
+        v
+    }
+
+    fn check(g: &GridBlas, rays: &[Ray], sp: f32) -> usize {
+        let mut hits = 0;
+        for r in rays {
+            let want = brute(g, r);
+            let dir = GridDir::new(r, sp);
+            let key = |h: Option<BlasHit>| h.map(|h| (h.t, h.triangle));
+            assert_eq!(key(g.closest_wide(r, &dir)), want, "wide {r:?}");
+            assert_eq!(
+                key(g.closest_binary(r, &dir, false)),
+                want,
+                "stackless {r:?}"
+            );
+            assert_eq!(key(g.closest_binary(r, &dir, true)), want, "stack {r:?}");
+            assert_eq!(g.any(r, &dir), want.is_some(), "any {r:?}");
+            hits += want.is_some() as usize;
+        }
+        hits
+    }
+
+    #[test]
+    fn walks_equal_brute_force_exactly() {
+        let mut rng = SplitMix64::new(21);
+        let mut hits = 0;
+        for (w, h, sp, leaf) in [
+            (1, 1, 1.0, 1),
+            (7, 3, 0.5, 1),
+            (16, 16, 1.0, 4),
+            (33, 20, 2.0, 7),
+            (64, 64, 1.0, 32),
+            (40, 9, 0.25, 64),
+        ] {
+            let g = grid(&mut rng, w, h, sp, leaf);
+            g.validate().unwrap();
+            let rays = rays(&mut rng, &g, 600);
+            hits += check(&g, &rays, sp);
+        }
+        assert!(hits > 1500, "{hits}");
+    }
+
+    #[test]
+    fn edits_refit_and_match_brute_force() {
+        let mut rng = SplitMix64::new(22);
+        let mut g = grid(&mut rng, 48, 40, 1.0, 16);
+        let built = g.sah_cost();
+        for _ in 0..20 {
+            let (x0, z0) = (rng.range_u32(0, 49), rng.range_u32(0, 41));
+            let (x1, z1) = (x0 + rng.range_u32(0, 10), z0 + rng.range_u32(0, 10));
+            let bump = rng.range_f32(-8.0, 12.0);
+            g.set_heights((x0, z0, x1, z1), |x, z| bump + (x + z) as f32 * 0.1)
+                .unwrap();
+            g.validate().unwrap();
+            let rays = rays(&mut rng, &g, 60);
+            check(&g, &rays, 1.0);
+        }
+        assert!(g.sah_cost() != built);
+        // A NaN height is refused and changes nothing.
+        let before = g.ys.clone();
+        assert!(g.set_heights((0, 0, 5, 5), |_, _| f32::NAN).is_err());
+        assert_eq!(g.ys, before);
+        g.validate().unwrap();
+    }
+
+    #[test]
+    fn validate_catches_damage() {
+        let mut rng = SplitMix64::new(23);
+        let g = grid(&mut rng, 20, 20, 1.0, 8);
+        g.validate().unwrap();
+        // A height raised without a refit leaves its leaf box short.
+        let mut bad = g.clone();
+        bad.ys[30] += 100.0;
+        assert!(bad.validate().is_err());
+        // A shrunken node box.
+        let mut bad = g.clone();
+        let leaf = bad.nodes.iter().position(|n| n.is_leaf()).unwrap();
+        bad.nodes[leaf].max[1] -= 1.0;
+        assert!(bad.validate().is_err());
+        // Two leaves' cells swapped: no longer rectangles in row order.
+        let mut bad = g.clone();
+        let n = bad.cells.len();
+        bad.cells.swap(0, n - 1);
+        assert!(bad.validate().is_err());
+        // A binary node widened inside its parent (still a valid binary tree), so the
+        // wide form's copy of its height range is stale.
+        let mut bad = g.clone();
+        let root = bad.nodes[0];
+        let i = (1..bad.nodes.len())
+            .find(|&i| bad.nodes[i].min[1] > root.min[1] || bad.nodes[i].max[1] < root.max[1])
+            .unwrap();
+        bad.nodes[i].min[1] = root.min[1];
+        bad.nodes[i].max[1] = root.max[1];
+        let err = bad.validate().unwrap_err();
+        assert!(err.contains("wide form"), "{err}");
+    }
+
+    #[test]
+    fn bad_grids_are_errors() {
+        let p = BuildParams::default();
+        let line = |n: u32, sp: f32| (0..=n).map(|i| i as f32 * sp).collect::<Vec<_>>();
+        let ys = |w: u32, h: u32| vec![0.0; ((w + 1) * (h + 1)) as usize];
+        assert!(GridBlas::build(line(4, 1.0), line(4, 1.0), ys(4, 4), 1.0, p).is_ok());
+        // Empty, too large, wrong height count, non-uniform, NaN height, bad leaf.
+        assert!(GridBlas::build(vec![0.0], line(4, 1.0), vec![0.0; 5], 1.0, p).is_err());
+        assert!(GridBlas::build(line(257, 1.0), line(1, 1.0), ys(257, 1), 1.0, p).is_err());
+        assert!(GridBlas::build(line(4, 1.0), line(4, 1.0), ys(4, 3), 1.0, p).is_err());
+        assert!(GridBlas::build(line(4, 1.0), line(4, 2.0), ys(4, 4), 1.0, p).is_err());
+        let mut nan = ys(4, 4);
+        nan[7] = f32::NAN;
+        assert!(GridBlas::build(line(4, 1.0), line(4, 1.0), nan, 1.0, p).is_err());
+        let big_leaf = BuildParams { max_leaf: 65, ..p };
+        assert!(GridBlas::build(line(4, 1.0), line(4, 1.0), ys(4, 4), 1.0, big_leaf).is_err());
+        // The largest grid builds (one byte per cell coordinate in the wide form).
+        let g = GridBlas::build(line(256, 1.0), line(256, 1.0), ys(256, 256), 1.0, p).unwrap();
+        g.validate().unwrap();
+    }
+}
