@@ -1,10 +1,13 @@
 //! Picking: rays and boxes against the triangulated terrain and a game's own meshes
 //! through one two-level BVH.
 //!
-//! The terrain is cut into square chunks (default 64×64 cells). Each chunk has a
-//! [`Blas`](crate::spatial::bvh::Blas) over its triangles in **chunk-local** f32
-//! coordinates (relative to the chunk's f64 world origin), so picking 10⁶ m from the
-//! world origin is as precise as at the origin. Mesh instances are BLASes of their own
+//! The terrain is cut into square chunks (default 64×64 cells, at most 256). Each chunk
+//! has a BLAS over its cells in **chunk-local** f32 coordinates (relative to the chunk's
+//! f64 world origin), so picking 10⁶ m from the world origin is as precise as at the
+//! origin. The chunk BLAS is built like a [`Blas`](crate::spatial::bvh::Blas) (binned
+//! SAH, 32-byte depth-first nodes with skip indices) but its leaves are rectangles of
+//! cells whose two triangles each are read from the chunk's heights, not stored, which
+//! keeps a 1025² terrain's trees in a few megabytes. Mesh instances are BLASes of their own
 //! under any invertible affine transform ([`TerrainPicker::add_instance`]). A top-level
 //! BVH over the chunk and instance boxes (terrain-local f32, padded for the rounding of
 //! the ray origin) finds what a ray can reach, nearest first.

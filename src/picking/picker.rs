@@ -78,7 +78,9 @@ pub struct BoxHit {
 pub struct PickerParams {
     /// Cells per chunk side (default 64, 1..=256).
     pub chunk_cells: u32,
-    /// BLAS builder parameters.
+    /// Chunk BLAS builder parameters. A chunk's primitives are its cells (two triangles
+    /// each), so `max_leaf` counts cells here (1..=64, default 32); `bins`, the costs
+    /// as for [`Blas`]. Instance meshes bring their own [`Blas`].
     pub bvh: BuildParams,
     /// Rebuild a chunk's BLAS when refits grew its SAH cost past this multiple of the
     /// cost after its last build (default 1.3).
@@ -137,8 +139,9 @@ pub struct PickerStats {
     pub blas_nodes: u64,
     /// Deepest chunk BLAS (levels).
     pub blas_depth: u32,
-    /// Bytes of all chunk BLASes (nodes, wide form, triangles, ids) and the TLAS;
-    /// instance meshes are shared with the caller and not counted.
+    /// Bytes of all chunk BLASes (binary and wide nodes, cell order, vertex heights and
+    /// coordinates) and the TLAS; instance meshes are shared with the caller and not
+    /// counted.
     pub memory_bytes: u64,
 }
 

@@ -12,6 +12,9 @@
 //!   measures tree quality so callers can rebuild when refits degrade it.
 //! * [`Blas::triangles_in_box`] finds the triangles overlapping a box (exact SAT test).
 //! * [`Blas::validate`] checks every invariant; tests call it after each build/refit.
+//! * The picker's terrain chunks use a height-grid variant (crate-internal `GridBlas`):
+//!   cells as primitives, x/z-only splits so leaves are cell rectangles, triangles read
+//!   from the heights, and a 64-byte 4-wide form.
 
 mod build;
 mod grid;
