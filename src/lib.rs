@@ -26,6 +26,7 @@ pub mod camera;
 pub mod debug;
 pub mod heightfield;
 pub mod math;
+pub mod physics2d;
 pub mod picking;
 pub mod rng;
 pub mod spatial;
