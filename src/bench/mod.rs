@@ -1,15 +1,17 @@
 //! Workloads shared by `terrane bench` and the criterion benches: deterministic camera
-//! paths, the LOD benchmark with its brute-force baseline, the edit benchmark and the
-//! picking benchmark.
+//! paths, the LOD benchmark with its brute-force baseline, the edit benchmark, the
+//! picking benchmark and the moving-sprites broadphase benchmark.
 
 mod camera_path;
 mod edit;
 mod lod;
 mod pick;
+mod sprites;
 mod stats;
 
 pub use camera_path::flyover_path;
 pub use edit::{run_edit_bench, EditBenchReport};
 pub use lod::{run_lod_bench, LodBenchConfig, LodBenchReport};
 pub use pick::{pick_rays, run_pick_bench, PickBenchReport};
+pub use sprites::{run_sprites_bench, BackendReport, SpriteScene, SpritesBenchReport};
 pub use stats::Summary;

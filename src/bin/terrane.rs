@@ -5,7 +5,9 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use glam::{DVec3, UVec2};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use terrane::bench::{flyover_path, run_edit_bench, run_lod_bench, run_pick_bench, LodBenchConfig};
+use terrane::bench::{
+    flyover_path, run_edit_bench, run_lod_bench, run_pick_bench, run_sprites_bench, LodBenchConfig,
+};
 use terrane::debug::{draw_lod_map, MapOptions};
 use terrane::heightfield::{GenerateParams, Heightfield, ImportOptions};
 use terrane::picking::PickerParams;
@@ -42,6 +44,27 @@ enum BenchCmd {
     Edit(EditArgs),
     /// Terrain picking: closest-hit throughput, f64 reference check, refit after a brush.
     Pick(PickArgs),
+    /// 2D broadphases on moving boxes: update and all-pairs time per frame.
+    Sprites(SpritesArgs),
+}
+
+#[derive(Args)]
+struct SpritesArgs {
+    /// Boxes (half-sizes 0.5..2 in a world of side 3·√count).
+    #[arg(long, default_value_t = 100_000)]
+    count: usize,
+    /// Frames timed.
+    #[arg(long, default_value_t = 100)]
+    frames: usize,
+    /// Seed of the scene.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Keep every frame's pairs and check both backends found the same sets.
+    #[arg(long)]
+    check: bool,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -371,6 +394,26 @@ fn run(cli: Cli) -> Res<()> {
                     "{}x{}: {} brushes of {} m with quadtree update: median {:.1} us, p99 {:.1} us, max {:.1} us",
                     r.heightfield[0], r.heightfield[1], r.edits, r.radius, r.edit_us.median, r.edit_us.p99, r.edit_us.max
                 );
+            }
+            Ok(())
+        }
+        Cmd::Bench(BenchCmd::Sprites(a)) => {
+            if a.frames == 0 {
+                return Err("--frames must be at least 1".into());
+            }
+            let r = run_sprites_bench(a.count, a.frames, a.seed, a.check)?;
+            if a.check && !r.backends_agree {
+                return Err("the backends found different pair sets".into());
+            }
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                for (name, b) in [("hash", &r.hash), ("quadtree", &r.quadtree)] {
+                    println!(
+                        "{name}: {} boxes, {:.0} pairs/frame: update {:.3} ms + pairs {:.3} ms = frame {:.3} ms (median of {} frames), {} bytes",
+                        r.count, r.pairs_per_frame, b.update_ms_median, b.pairs_ms_median, b.frame_ms_median, r.frames, b.memory_bytes
+                    );
+                }
             }
             Ok(())
         }

@@ -2,13 +2,15 @@
 //! overlaps. Best when objects are of similar size (cell size ≈ the common size).
 //!
 //! Layout, for speed with thousands of moving objects:
-//! * a cell's entries (box copy + object index) live in fixed blocks of
-//!   [`BLOCK`] entries, chained when a cell holds more; blocks sit in one slab, so the
-//!   all-pairs pass streams through memory instead of chasing per-cell allocations;
-//! * every object keeps where its entries are, so a move that stays in the same cells
-//!   (most moves) is a few box writes and no hash lookup;
+//! * every object's box and cell range sit in one dense array by index: a move that
+//!   stays in the same cells (most moves) is one write there and no hash lookup;
+//! * a cell holds object indices only, in one-cache-line blocks of [`BLOCK`], chained
+//!   when it holds more; blocks sit in one slab, so the all-pairs pass streams through
+//!   memory; a move into or out of a cell appends or swap-removes there (no
+//!   back-pointers to fix);
 //! * a pair is reported by the one cell that holds the lower-left corner of the two
-//!   boxes' intersection, so it is found once without a visited set.
+//!   boxes' intersection (from their integer cell ranges), so it is found once without
+//!   a visited set; overlap tests run branch-free into bit masks.
 //!
 //! Objects spanning more than `max_cells_per_object` cells go to an oversize list and
 //! are tested against everything instead (never an unbounded cell loop). Cell
@@ -18,19 +20,21 @@ use super::types::{
     sort_hits, sort_nearest, Aabb2, Broadphase, BroadphaseError, BroadphaseStats, Handle, Ray2,
     RayHit2, Slots,
 };
+use crate::spatial::bvh::prefetch;
 use glam::Vec2;
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
-/// Entries per cell block.
-pub const BLOCK: usize = 8;
+/// Object indices per cell block (one 64-byte line with the block header).
+pub const BLOCK: usize = 11;
 const NONE: u32 = u32::MAX;
 const COORD_LIMIT: f32 = (1u32 << 30) as f32;
 
 /// Spatial hash knobs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HashParams {
-    /// Cell side, world units (default 4; about the size of a common object).
+    /// Cell side, world units (default 6: about 1.5× the size of a common object;
+    /// measured best for boxes 1–4 units wide, see the README).
     pub cell_size: f32,
     /// Objects spanning more cells than this go to the oversize list (default 64).
     pub max_cells_per_object: u32,
@@ -39,14 +43,14 @@ pub struct HashParams {
 impl Default for HashParams {
     fn default() -> Self {
         Self {
-            cell_size: 4.0,
+            cell_size: 6.0,
             max_cells_per_object: 64,
         }
     }
 }
 
 /// Integer cell rectangle, inclusive.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 struct Range {
     x0: i32,
     y0: i32,
@@ -58,21 +62,15 @@ impl Range {
     fn count(&self) -> u64 {
         (self.x1 as i64 - self.x0 as i64 + 1) as u64 * (self.y1 as i64 - self.y0 as i64 + 1) as u64
     }
+    #[inline(always)]
+    fn contains(&self, x: i32, y: i32) -> bool {
+        x >= self.x0 && x <= self.x1 && y >= self.y0 && y <= self.y1
+    }
 }
 
-/// Where one entry of an object is: block and slot.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-struct Ref {
-    block: u32,
-    slot: u32,
-}
-
+/// Cold per-object data.
 #[derive(Clone, Debug)]
 struct Obj {
-    aabb: Aabb2,
-    range: Range,
-    /// Entry locations, one per cell of `range` (row by row); empty when oversize.
-    refs: Vec<Ref>,
     /// Index in the oversize list, or `NONE`.
     oversize: u32,
 }
@@ -80,21 +78,20 @@ struct Obj {
 #[repr(C, align(64))]
 #[derive(Clone, Debug)]
 struct Block {
-    boxes: [Aabb2; BLOCK],
     ids: [u32; BLOCK],
     key: (i32, i32),
-    len: u32,
+    len: u16,
+    /// Whether this is a cell's first block (the map points at it).
+    head: bool,
+    live: bool,
     /// Next block of the same cell, or `NONE`.
     next: u32,
     /// Last block of the chain (valid in the head block).
     tail: u32,
-    /// Whether this is a cell's first block (the map points at it).
-    head: bool,
-    live: bool,
 }
 
-/// FxHash-style hasher: fast, and deterministic (no random seed), so iteration-free use
-/// of the map keeps results independent of the process.
+/// FxHash-style hasher: fast, and deterministic (no random seed), so results never
+/// depend on the process.
 #[derive(Default, Clone, Copy)]
 struct CellHasher(u64);
 
@@ -123,6 +120,13 @@ pub struct SpatialHash {
     params: HashParams,
     inv_cell: f32,
     objs: Slots<Obj>,
+    /// Box of every slot, by index (16 bytes each: the array pair tests gather from,
+    /// small enough to stay in L2 for 10⁵ objects).
+    boxes: Vec<Aabb2>,
+    /// Cell range of every slot, by index.
+    ranges: Vec<Range>,
+    /// Generation of every slot, by index (to make handles without touching `objs`).
+    gens: Vec<u32>,
     blocks: Vec<Block>,
     free_blocks: Vec<u32>,
     map: CellMap,
@@ -131,6 +135,26 @@ pub struct SpatialHash {
     /// Union of every box ever inserted or moved to (grows only; bounds ray walks).
     bounds: Option<Aabb2>,
     last_pairs: u32,
+    /// Reused buffer.
+    heads: Vec<u32>,
+}
+
+/// `floor(v · inv)` clamped to ±2³⁰ (without a libm call: x86-64's baseline has no
+/// SSE4.1 rounding instruction).
+#[inline(always)]
+fn cell_of(v: f32, inv: f32) -> i32 {
+    let x = (v * inv).clamp(-COORD_LIMIT, COORD_LIMIT);
+    let i = x as i32;
+    i - ((i as f32) > x) as i32
+}
+
+#[inline(always)]
+fn ordered(a: u32, b: u32) -> (u32, u32) {
+    if a < b {
+        (a, b)
+    } else {
+        (b, a)
+    }
 }
 
 impl SpatialHash {
@@ -147,12 +171,16 @@ impl SpatialHash {
             params,
             inv_cell: 1.0 / params.cell_size,
             objs: Slots::default(),
+            boxes: Vec::new(),
+            ranges: Vec::new(),
+            gens: Vec::new(),
             blocks: Vec::new(),
             free_blocks: Vec::new(),
             map: CellMap::default(),
             oversize: Vec::new(),
             bounds: None,
             last_pairs: 0,
+            heads: Vec::new(),
         })
     }
 
@@ -163,7 +191,7 @@ impl SpatialHash {
 
     #[inline(always)]
     fn cell(&self, v: f32) -> i32 {
-        (v * self.inv_cell).floor().clamp(-COORD_LIMIT, COORD_LIMIT) as i32
+        cell_of(v, self.inv_cell)
     }
 
     #[inline(always)]
@@ -176,16 +204,19 @@ impl SpatialHash {
         }
     }
 
+    fn fits_cells(&self, r: &Range) -> bool {
+        r.count() <= self.params.max_cells_per_object as u64
+    }
+
     fn alloc_block(&mut self, key: (i32, i32), head: bool) -> u32 {
         let b = Block {
-            boxes: [Aabb2::new(Vec2::ZERO, Vec2::ZERO); BLOCK],
             ids: [0; BLOCK],
             key,
             len: 0,
-            next: NONE,
-            tail: NONE,
             head,
             live: true,
+            next: NONE,
+            tail: NONE,
         };
         if let Some(i) = self.free_blocks.pop() {
             self.blocks[i as usize] = b;
@@ -196,8 +227,8 @@ impl SpatialHash {
         }
     }
 
-    /// Append object `id` to cell `key`; returns where.
-    fn push_entry(&mut self, key: (i32, i32), id: u32, aabb: Aabb2) -> Ref {
+    /// Append object `id` to cell `key`.
+    fn push_entry(&mut self, key: (i32, i32), id: u32) {
         let head = match self.map.get(&key) {
             Some(&h) => h,
             None => {
@@ -215,43 +246,27 @@ impl SpatialHash {
             tail = nb;
         }
         let b = &mut self.blocks[tail as usize];
-        let slot = b.len;
-        b.boxes[slot as usize] = aabb;
-        b.ids[slot as usize] = id;
+        b.ids[b.len as usize] = id;
         b.len += 1;
-        Ref { block: tail, slot }
     }
 
-    /// Remove the entry at `r` (of object `id`) from its cell: the cell's last entry
-    /// moves into the hole (its owner's ref is updated); empty blocks are freed.
-    fn remove_entry(&mut self, r: Ref) {
-        let key = self.blocks[r.block as usize].key;
+    /// Remove object `id` from cell `key`: the cell's last entry moves into its place;
+    /// empty blocks are freed.
+    fn remove_entry(&mut self, key: (i32, i32), id: u32) {
         let head = self.map[&key];
         let tail = self.blocks[head as usize].tail;
-        let last = self.blocks[tail as usize].len - 1;
-        if (tail, last) != (r.block, r.slot) {
-            let (mb, mid) = {
-                let t = &self.blocks[tail as usize];
-                (t.boxes[last as usize], t.ids[last as usize])
-            };
-            let b = &mut self.blocks[r.block as usize];
-            b.boxes[r.slot as usize] = mb;
-            b.ids[r.slot as usize] = mid;
-            let moved = self.objs.items[mid as usize]
-                .value
-                .as_mut()
-                .expect("entry of a live object");
-            let from = Ref {
-                block: tail,
-                slot: last,
-            };
-            let k = moved
-                .refs
-                .iter()
-                .position(|x| *x == from)
-                .expect("moved entry is referenced");
-            moved.refs[k] = r;
-        }
+        let mut b = head;
+        let slot = loop {
+            let blk = &self.blocks[b as usize];
+            if let Some(k) = blk.ids[..blk.len as usize].iter().position(|&x| x == id) {
+                break k;
+            }
+            b = blk.next;
+            assert!(b != NONE, "object {id} not in cell {key:?}");
+        };
+        let last = self.blocks[tail as usize].len as usize - 1;
+        let moved = self.blocks[tail as usize].ids[last];
+        self.blocks[b as usize].ids[slot] = moved;
         self.blocks[tail as usize].len -= 1;
         if self.blocks[tail as usize].len == 0 {
             if tail == head {
@@ -259,7 +274,6 @@ impl SpatialHash {
                 self.blocks[head as usize].live = false;
                 self.free_blocks.push(head);
             } else {
-                // Unlink the tail: find its predecessor.
                 let mut p = head;
                 while self.blocks[p as usize].next != tail {
                     p = self.blocks[p as usize].next;
@@ -272,60 +286,61 @@ impl SpatialHash {
         }
     }
 
-    /// Put object `id` (whose `aabb` and `range` are set, with no entries) into its
-    /// cells or the oversize list.
+    /// Put object `id` (its `hot` entry set) into its cells or the oversize list.
     fn place(&mut self, id: u32) {
-        let (aabb, range) = {
-            let o = self.objs.items[id as usize].value.as_ref().expect("live");
-            (o.aabb, o.range)
-        };
-        if range.count() > self.params.max_cells_per_object as u64 {
+        let range = self.ranges[id as usize];
+        if !self.fits_cells(&range) {
             let pos = self.oversize.len() as u32;
             self.oversize.push(id);
-            self.objs.items[id as usize]
-                .value
-                .as_mut()
-                .expect("live")
-                .oversize = pos;
+            self.obj_mut(id).oversize = pos;
             return;
         }
-        let mut refs = Vec::with_capacity(range.count() as usize);
         for y in range.y0..=range.y1 {
             for x in range.x0..=range.x1 {
-                refs.push(self.push_entry((x, y), id, aabb));
+                self.push_entry((x, y), id);
             }
         }
-        self.objs.items[id as usize]
-            .value
-            .as_mut()
-            .expect("live")
-            .refs = refs;
     }
 
-    /// Take object `id` out of its cells or the oversize list.
+    /// Take object `id` out of its cells (those of its current `hot` range) or the
+    /// oversize list.
     fn unplace(&mut self, id: u32) {
-        let (refs, over) = {
-            let o = self.objs.items[id as usize].value.as_mut().expect("live");
-            (
-                std::mem::take(&mut o.refs),
-                std::mem::replace(&mut o.oversize, NONE),
-            )
-        };
+        let over = std::mem::replace(&mut self.obj_mut(id).oversize, NONE);
         if over != NONE {
             self.oversize.swap_remove(over as usize);
             if let Some(&m) = self.oversize.get(over as usize) {
-                self.objs.items[m as usize]
-                    .value
-                    .as_mut()
-                    .expect("live")
-                    .oversize = over;
+                self.obj_mut(m).oversize = over;
             }
             return;
         }
-        // An object has one entry per cell, so the entry `remove_entry` moves into a
-        // hole always belongs to another object: our remaining refs stay valid.
-        for r in refs {
-            self.remove_entry(r);
+        let range = self.ranges[id as usize];
+        for y in range.y0..=range.y1 {
+            for x in range.x0..=range.x1 {
+                self.remove_entry((x, y), id);
+            }
+        }
+    }
+
+    fn obj_mut(&mut self, id: u32) -> &mut Obj {
+        self.objs.items[id as usize].value.as_mut().expect("live")
+    }
+
+    /// Move object `id` from the cells of `old` to those of `new` (both within the cell
+    /// limit), touching only the cells that differ: most moves cross one cell edge.
+    fn move_cells(&mut self, id: u32, old: Range, new: Range) {
+        for y in old.y0..=old.y1 {
+            for x in old.x0..=old.x1 {
+                if !new.contains(x, y) {
+                    self.remove_entry((x, y), id);
+                }
+            }
+        }
+        for y in new.y0..=new.y1 {
+            for x in new.x0..=new.x1 {
+                if !old.contains(x, y) {
+                    self.push_entry((x, y), id);
+                }
+            }
         }
     }
 
@@ -347,11 +362,8 @@ impl SpatialHash {
             }
         } else {
             for (i, b) in self.blocks.iter().enumerate() {
-                if b.live && b.head {
-                    let (x, y) = b.key;
-                    if x >= r.x0 && x <= r.x1 && y >= r.y0 && y <= r.y1 {
-                        f(i as u32);
-                    }
+                if b.live && b.head && r.contains(b.key.0, b.key.1) {
+                    f(i as u32);
                 }
             }
         }
@@ -362,28 +374,24 @@ impl SpatialHash {
         let mut b = h;
         while b != NONE {
             let blk = &self.blocks[b as usize];
-            for k in 0..blk.len as usize {
-                f(blk.ids[k], &blk.boxes[k]);
+            for &id in &blk.ids[..blk.len as usize] {
+                f(id, &self.boxes[id as usize]);
             }
             b = blk.next;
         }
     }
 
     fn live_box(&self, id: u32) -> Aabb2 {
-        self.objs.items[id as usize]
-            .value
-            .as_ref()
-            .expect("live")
-            .aabb
+        self.boxes[id as usize]
     }
-}
 
-#[inline(always)]
-fn ordered(a: u32, b: u32) -> (u32, u32) {
-    if a < b {
-        (a, b)
-    } else {
-        (b, a)
+    /// Handle of live slot `i` (from the dense generation array).
+    #[inline(always)]
+    fn handle(&self, i: u32) -> Handle {
+        Handle {
+            index: i,
+            generation: self.gens[i as usize],
+        }
     }
 }
 
@@ -391,12 +399,16 @@ impl Broadphase for SpatialHash {
     fn insert(&mut self, aabb: Aabb2) -> Result<Handle, BroadphaseError> {
         aabb.check()?;
         let range = self.range(&aabb);
-        let h = self.objs.insert(Obj {
-            aabb,
-            range,
-            refs: Vec::new(),
-            oversize: NONE,
-        })?;
+        let h = self.objs.insert(Obj { oversize: NONE })?;
+        let i = h.index as usize;
+        if self.boxes.len() <= i {
+            self.boxes.resize(i + 1, aabb);
+            self.ranges.resize(i + 1, range);
+            self.gens.resize(i + 1, 0);
+        }
+        self.boxes[i] = aabb;
+        self.ranges[i] = range;
+        self.gens[i] = h.generation;
         self.place(h.index);
         self.grow_bounds(&aabb);
         Ok(h)
@@ -405,21 +417,20 @@ impl Broadphase for SpatialHash {
     fn update(&mut self, h: Handle, aabb: Aabb2) -> Result<(), BroadphaseError> {
         aabb.check()?;
         let range = self.range(&aabb);
-        let o = self.objs.get_mut(h).ok_or(BroadphaseError::UnknownHandle)?;
-        o.aabb = aabb;
-        if o.range == range {
-            // Same cells: rewrite the box copies in place.
-            for r in &o.refs {
-                self.blocks[r.block as usize].boxes[r.slot as usize] = aabb;
+        let o = self.objs.get(h).ok_or(BroadphaseError::UnknownHandle)?;
+        let was_oversize = o.oversize != NONE;
+        let i = h.index as usize;
+        let old = self.ranges[i];
+        self.boxes[i] = aabb;
+        if old != range {
+            if was_oversize || !self.fits_cells(&range) {
+                self.unplace(h.index);
+                self.ranges[i] = range;
+                self.place(h.index);
+            } else {
+                self.ranges[i] = range;
+                self.move_cells(h.index, old, range);
             }
-        } else {
-            self.unplace(h.index);
-            self.objs.items[h.index as usize]
-                .value
-                .as_mut()
-                .expect("live")
-                .range = range;
-            self.place(h.index);
         }
         self.grow_bounds(&aabb);
         Ok(())
@@ -431,11 +442,12 @@ impl Broadphase for SpatialHash {
         }
         self.unplace(h.index);
         self.objs.remove(h);
+        self.gens[h.index as usize] = self.objs.items[h.index as usize].generation;
         Ok(())
     }
 
     fn get(&self, h: Handle) -> Option<Aabb2> {
-        self.objs.get(h).map(|o| o.aabb)
+        self.objs.get(h).map(|_| self.boxes[h.index as usize])
     }
 
     fn len(&self) -> usize {
@@ -444,61 +456,101 @@ impl Broadphase for SpatialHash {
 
     fn pairs(&mut self, out: &mut Vec<(Handle, Handle)>) {
         out.clear();
+        let boxes = &self.boxes;
         let inv = self.inv_cell;
-        let cell = |v: f32| (v * inv).floor().clamp(-COORD_LIMIT, COORD_LIMIT) as i32;
-        let mut raw: Vec<(u32, u32)> = Vec::new();
-        for h in 0..self.blocks.len() {
-            let head = &self.blocks[h];
-            if !(head.live && head.head) {
-                continue;
+        let gens = &self.gens;
+        let handle = |i: u32| Handle {
+            index: i,
+            generation: gens[i as usize],
+        };
+        let mut heads = std::mem::take(&mut self.heads);
+        heads.clear();
+        heads.extend(
+            self.blocks
+                .iter()
+                .enumerate()
+                .filter(|(_, b)| b.live && b.head)
+                .map(|(i, _)| i as u32),
+        );
+        // Entries are gathered by object index: start loading a cell's entries two
+        // cells ahead so the gathers overlap instead of waiting one by one.
+        const AHEAD: usize = 4;
+        let fetch = |h: u32| {
+            let b = &self.blocks[h as usize];
+            for &i in &b.ids[..b.len as usize] {
+                prefetch(boxes.as_ptr().wrapping_add(i as usize) as *const u8);
+                prefetch(gens.as_ptr().wrapping_add(i as usize) as *const u8);
             }
-            let key = head.key;
-            // Pairs inside each block, then between a block and the later ones.
-            let mut b = h as u32;
-            while b != NONE {
-                let blk = &self.blocks[b as usize];
-                let n = blk.len as usize;
-                for i in 0..n {
-                    let bi = blk.boxes[i];
-                    let test = |bj: &Aabb2, j: u32, raw: &mut Vec<(u32, u32)>| {
-                        if bi.overlaps(bj)
-                            && cell(bi.min.x.max(bj.min.x)) == key.0
-                            && cell(bi.min.y.max(bj.min.y)) == key.1
-                        {
-                            raw.push(ordered(blk.ids[i], j));
-                        }
-                    };
-                    for j in i + 1..n {
-                        test(&blk.boxes[j], blk.ids[j], &mut raw);
+        };
+        for &h in heads.iter().take(AHEAD) {
+            fetch(h);
+        }
+        let mut ids: Vec<u32> = Vec::with_capacity(64);
+        let mut es: Vec<(Aabb2, u32)> = Vec::with_capacity(64);
+        for (k, &hi) in heads.iter().enumerate() {
+            if let Some(&n) = heads.get(k + AHEAD) {
+                fetch(n);
+            }
+            let key = self.blocks[hi as usize].key;
+            ids.clear();
+            let mut c = hi;
+            while c != NONE {
+                let cb = &self.blocks[c as usize];
+                // Element by element: a short slice copy would call memcpy.
+                for &id in &cb.ids[..cb.len as usize] {
+                    ids.push(id);
+                }
+                c = cb.next;
+            }
+            es.clear();
+            for &i in &ids {
+                let b = boxes[i as usize];
+                // Bit 0: the entry's range starts in this cell's column; bit 1: in its
+                // row. Both ranges hold this cell and floor is monotonic, so the cell
+                // holding the pair's intersection's lower-left corner is this one iff
+                // the two entries' bits together cover both axes.
+                let f = (cell_of(b.min.x, inv) == key.0) as u32
+                    | (((cell_of(b.min.y, inv) == key.1) as u32) << 1);
+                es.push((b, f));
+            }
+            let n = es.len();
+            for i in 0..n {
+                let (a, fa) = es[i];
+                // Overlap and corner tests without branches, 64 at a time into a bit
+                // mask: its bits are exactly the pairs this cell reports.
+                for (c, chunk) in es[i + 1..].chunks(64).enumerate() {
+                    let mut mask = 0u64;
+                    for (k, (b, fb)) in chunk.iter().enumerate() {
+                        let hit = (a.min.x <= b.max.x)
+                            & (b.min.x <= a.max.x)
+                            & (a.min.y <= b.max.y)
+                            & (b.min.y <= a.max.y)
+                            & ((fa | fb) == 3);
+                        mask |= (hit as u64) << k;
                     }
-                    let mut c = blk.next;
-                    while c != NONE {
-                        let cb = &self.blocks[c as usize];
-                        for j in 0..cb.len as usize {
-                            test(&cb.boxes[j], cb.ids[j], &mut raw);
-                        }
-                        c = cb.next;
+                    while mask != 0 {
+                        let j = i + 1 + c * 64 + mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        let (x, y) = ordered(ids[i], ids[j]);
+                        out.push((handle(x), handle(y)));
                     }
                 }
-                b = blk.next;
             }
         }
         // Oversize objects against everything (each oversize pair once).
         for (k, &a) in self.oversize.iter().enumerate() {
-            let ba = self.live_box(a);
+            let ba = boxes[a as usize];
             for (i, o) in self.objs.iter() {
                 if i == a || (o.oversize != NONE && (o.oversize as usize) < k) {
                     continue;
                 }
-                if ba.overlaps(&o.aabb) {
-                    raw.push(ordered(a, i));
+                if ba.overlaps(&boxes[i as usize]) {
+                    let (x, y) = ordered(a, i);
+                    out.push((handle(x), handle(y)));
                 }
             }
         }
-        out.extend(
-            raw.iter()
-                .map(|&(a, b)| (self.objs.handle(a), self.objs.handle(b))),
-        );
+        self.heads = heads;
         self.last_pairs = out.len() as u32;
     }
 
@@ -514,11 +566,7 @@ impl Broadphase for SpatialHash {
                     return;
                 }
                 // Report from the first cell of (object range ∩ query range) only.
-                let r = self.objs.items[id as usize]
-                    .value
-                    .as_ref()
-                    .expect("live")
-                    .range;
+                let r = self.ranges[id as usize];
                 if key == (r.x0.max(q.x0), r.y0.max(q.y0)) {
                     ids.push(id);
                 }
@@ -530,7 +578,7 @@ impl Broadphase for SpatialHash {
             }
         }
         ids.sort_unstable();
-        out.extend(ids.iter().map(|&i| self.objs.handle(i)));
+        out.extend(ids.iter().map(|&i| self.handle(i)));
         Ok(())
     }
 
@@ -563,7 +611,7 @@ impl Broadphase for SpatialHash {
                 // A walk longer than testing everything: test everything.
                 for (i, o) in self.objs.iter() {
                     if o.oversize == NONE {
-                        if let Some(t) = o.aabb.ray_entry(ray) {
+                        if let Some(t) = self.boxes[i as usize].ray_entry(ray) {
                             hits.push((i, t));
                         }
                     }
@@ -614,7 +662,7 @@ impl Broadphase for SpatialHash {
         hits.sort_unstable_by_key(|h| h.0);
         hits.dedup_by_key(|h| h.0);
         out.extend(hits.iter().map(|&(i, t)| RayHit2 {
-            handle: self.objs.handle(i),
+            handle: self.handle(i),
             t,
         }));
         sort_hits(out);
@@ -677,7 +725,8 @@ impl Broadphase for SpatialHash {
                 // Rings cost more than a scan: scan everything instead.
                 cand.clear();
                 for (i, o) in self.objs.iter() {
-                    cand.push((i, o.aabb.distance(p)));
+                    let _ = o;
+                    cand.push((i, self.boxes[i as usize].distance(p)));
                 }
                 scanned_all = true;
                 break;
@@ -708,10 +757,7 @@ impl Broadphase for SpatialHash {
         let _ = scanned_all;
         cand.sort_unstable_by_key(|c| c.0);
         cand.dedup_by_key(|c| c.0);
-        let mut v: Vec<(Handle, f32)> = cand
-            .iter()
-            .map(|&(i, d)| (self.objs.handle(i), d))
-            .collect();
+        let mut v: Vec<(Handle, f32)> = cand.iter().map(|&(i, d)| (self.handle(i), d)).collect();
         sort_nearest(&mut v, k);
         *out = v;
         Ok(())
@@ -720,11 +766,11 @@ impl Broadphase for SpatialHash {
     fn stats(&self) -> BroadphaseStats {
         let mut max = 0u32;
         let mut total = 0u64;
-        for (&_, &h) in &self.map {
+        for &h in self.map.values() {
             let mut n = 0u32;
             let mut b = h;
             while b != NONE {
-                n += self.blocks[b as usize].len;
+                n += self.blocks[b as usize].len as u32;
                 b = self.blocks[b as usize].next;
             }
             max = max.max(n);
@@ -744,78 +790,55 @@ impl Broadphase for SpatialHash {
             depth: 0,
             pairs: self.last_pairs,
             memory_bytes: (self.objs.memory_bytes()
-                + self
-                    .objs
-                    .iter()
-                    .map(|(_, o)| o.refs.capacity() * 8)
-                    .sum::<usize>()
+                + self.boxes.capacity() * 16
+                + self.ranges.capacity() * 16
+                + self.gens.capacity() * 4
                 + self.blocks.capacity() * std::mem::size_of::<Block>()
                 + self.free_blocks.capacity() * 4
                 + self.map.capacity() * 16
-                + self.oversize.capacity() * 4) as u64,
+                + self.oversize.capacity() * 4
+                + self.heads.capacity() * 4) as u64,
         }
     }
 
     fn validate(&self) -> Result<(), String> {
-        // Every live object: in exactly the cells of its box (box copies equal), or in
-        // the oversize list; refs point at its own entries.
-        let mut entries_expected = 0usize;
+        // Every live object: its range is its box's, and it is in every cell of it
+        // exactly once, or in the oversize list.
+        let mut expected = 0u64;
         for (i, o) in self.objs.iter() {
-            if o.range != self.range(&o.aabb) {
+            let range = self.ranges[i as usize];
+            if self.gens[i as usize] != self.objs.items[i as usize].generation {
+                return Err(format!("object {i}: stale generation mirror"));
+            }
+            if range != self.range(&self.boxes[i as usize]) {
                 return Err(format!("object {i}: stale cell range"));
             }
-            if o.range.count() > self.params.max_cells_per_object as u64 {
+            if !self.fits_cells(&range) {
                 if o.oversize == NONE || self.oversize.get(o.oversize as usize) != Some(&i) {
                     return Err(format!("object {i}: should be in the oversize list"));
-                }
-                if !o.refs.is_empty() {
-                    return Err(format!("oversize object {i} has cell entries"));
                 }
                 continue;
             }
             if o.oversize != NONE {
                 return Err(format!("object {i}: in the oversize list but fits cells"));
             }
-            if o.refs.len() as u64 != o.range.count() {
-                return Err(format!(
-                    "object {i}: {} entries for {} cells",
-                    o.refs.len(),
-                    o.range.count()
-                ));
-            }
-            let mut k = 0;
-            for y in o.range.y0..=o.range.y1 {
-                for x in o.range.x0..=o.range.x1 {
-                    let r = o.refs[k];
-                    k += 1;
-                    let Some(b) = self.blocks.get(r.block as usize) else {
-                        return Err(format!("object {i}: ref to missing block"));
+            for y in range.y0..=range.y1 {
+                for x in range.x0..=range.x1 {
+                    let Some(&head) = self.map.get(&(x, y)) else {
+                        return Err(format!("object {i}: cell ({x}, {y}) missing"));
                     };
-                    if !b.live || b.key != (x, y) || r.slot >= b.len {
-                        return Err(format!("object {i}: ref not in cell ({x}, {y})"));
-                    }
-                    if b.ids[r.slot as usize] != i || b.boxes[r.slot as usize] != o.aabb {
-                        return Err(format!("object {i}: entry in ({x}, {y}) is not its own"));
-                    }
-                    // The block must belong to the chain of its cell.
-                    let head = *self
-                        .map
-                        .get(&(x, y))
-                        .ok_or(format!("cell ({x}, {y}) not in the map"))?;
-                    let mut c = head;
-                    while c != NONE && c != r.block {
-                        c = self.blocks[c as usize].next;
-                    }
-                    if c == NONE {
-                        return Err(format!("object {i}: block not in cell ({x}, {y})'s chain"));
+                    let mut n = 0;
+                    self.for_entries(head, |id, _| n += (id == i) as u32);
+                    if n != 1 {
+                        return Err(format!("object {i}: {n} entries in cell ({x}, {y})"));
                     }
                 }
             }
-            entries_expected += o.refs.len();
+            expected += range.count();
         }
-        // No stale entries: the chains hold exactly the expected number, no empty
-        // cells, chains consistent.
-        let mut entries = 0usize;
+        // No stale entries: every entry is a live object whose range holds the cell,
+        // chains are consistent, no empty cell is kept.
+        let mut entries = 0u64;
         for (&key, &h) in &self.map {
             let hb = &self.blocks[h as usize];
             if !(hb.live && hb.head && hb.key == key) {
@@ -831,7 +854,17 @@ impl Broadphase for SpatialHash {
                 if blk.next != NONE && (blk.len as usize) < BLOCK {
                     return Err(format!("cell {key:?}: a non-tail block is not full"));
                 }
-                entries += blk.len as usize;
+                for &id in &blk.ids[..blk.len as usize] {
+                    let live = self
+                        .objs
+                        .items
+                        .get(id as usize)
+                        .is_some_and(|s| s.value.is_some());
+                    if !live || !self.ranges[id as usize].contains(key.0, key.1) {
+                        return Err(format!("cell {key:?}: stale entry {id}"));
+                    }
+                }
+                entries += blk.len as u64;
                 last = b;
                 b = blk.next;
             }
@@ -839,10 +872,8 @@ impl Broadphase for SpatialHash {
                 return Err(format!("cell {key:?}: tail pointer wrong"));
             }
         }
-        if entries != entries_expected {
-            return Err(format!(
-                "{entries} entries in cells, {entries_expected} expected (stale entries)"
-            ));
+        if entries != expected {
+            return Err(format!("{entries} entries in cells, {expected} expected"));
         }
         let live_blocks = self.blocks.iter().filter(|b| b.live).count();
         if live_blocks + self.free_blocks.len() != self.blocks.len() {

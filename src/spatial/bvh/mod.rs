@@ -26,7 +26,7 @@ pub(crate) use query::outward_f32;
 mod traverse;
 mod validate;
 mod wide;
-pub(crate) use wide::Wide;
+pub(crate) use wide::{prefetch, Wide};
 
 pub(crate) use build::build_tree;
 pub use build::{BuildParams, BvhError};
