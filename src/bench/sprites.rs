@@ -3,8 +3,8 @@
 
 use super::stats::Summary;
 use crate::physics2d::{
-    Aabb2, Broadphase, BroadphaseError, BroadphaseStats, Handle, HashParams, LooseQuadtree,
-    QuadtreeParams, SpatialHash,
+    Aabb2, BodyDesc, Broadphase, BroadphaseError, BroadphaseStats, Handle, HashParams,
+    LooseQuadtree, QuadtreeParams, Shape, SpatialHash, TileGrid, World, WorldError, WorldParams,
 };
 use crate::rng::SplitMix64;
 use glam::Vec2;
@@ -109,6 +109,13 @@ pub struct SpritesBenchReport {
     pub hash: BackendReport,
     /// Loose quadtree (loose factor 2).
     pub quadtree: BackendReport,
+    /// [`World::step`] on the same boxes as dynamic bodies (no gravity, the scene's
+    /// velocities, inside a wall of solid tiles; spatial hash), ms per step (median).
+    pub world_step_ms_median: f64,
+    /// Substeps the last world step took.
+    pub world_substeps: u32,
+    /// Contacts after the last world step.
+    pub world_contacts: usize,
 }
 
 /// Run `frames` frames of the scene through one backend; returns its report and the
@@ -180,6 +187,7 @@ pub fn run_sprites_bench(
     })?;
     let (h, hp, per_frame) = run_backend(hash, count, frames, seed, check);
     let (q, qp, _) = run_backend(quad, count, frames, seed, check);
+    let (world_ms, substeps, contacts) = run_world(count, frames, seed)?;
     Ok(SpritesBenchReport {
         count,
         frames,
@@ -188,5 +196,55 @@ pub fn run_sprites_bench(
         backends_agree: !check || hp == qp,
         hash: h,
         quadtree: q,
+        world_step_ms_median: world_ms,
+        world_substeps: substeps,
+        world_contacts: contacts,
     })
+}
+
+/// The scene's boxes as dynamic bodies in a world walled by solid tiles; returns the
+/// median step time (ms), the last step's substeps and contacts.
+fn run_world(count: usize, frames: usize, seed: u64) -> Result<(f64, u32, usize), BroadphaseError> {
+    let scene = SpriteScene::new(count, seed);
+    let dt = 1.0 / 60.0;
+    let params = WorldParams {
+        gravity: Vec2::ZERO,
+        ..WorldParams::default()
+    };
+    let wrap = |e: WorldError| match e {
+        WorldError::Broadphase(b) => b,
+        _ => BroadphaseError::Params("world setup"),
+    };
+    let mut world = World::new(params, SpatialHash::new(HashParams::default())?).map_err(wrap)?;
+    // A one-tile wall around the world, tiles of 4 units.
+    let n = (scene.side / 4.0).ceil() as u32 + 2;
+    let mut g = TileGrid::new(n, n, 4.0, Vec2::splat(-4.0));
+    for k in 0..n {
+        g.set(k, 0, true);
+        g.set(k, n - 1, true);
+        g.set(0, k, true);
+        g.set(n - 1, k, true);
+    }
+    world.set_tiles(g).map_err(wrap)?;
+    for i in 0..count {
+        let mut d = BodyDesc::dynamic(
+            Shape::Aabb {
+                half: scene.halves[i],
+            },
+            scene.centers[i],
+        );
+        d.velocity = scene.velocities[i] / dt;
+        world.add_body(d).map_err(wrap)?;
+    }
+    let mut t = Vec::with_capacity(frames);
+    for _ in 0..frames {
+        let t0 = Instant::now();
+        world.step(dt).map_err(wrap)?;
+        t.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    Ok((
+        Summary::of(&t).median,
+        world.last_substeps(),
+        world.contacts().len(),
+    ))
 }

@@ -414,6 +414,10 @@ fn run(cli: Cli) -> Res<()> {
                         r.count, r.pairs_per_frame, b.update_ms_median, b.pairs_ms_median, b.frame_ms_median, r.frames, b.memory_bytes
                     );
                 }
+                println!(
+                    "world: step {:.3} ms (median), {} substeps, {} contacts",
+                    r.world_step_ms_median, r.world_substeps, r.world_contacts
+                );
             }
             Ok(())
         }

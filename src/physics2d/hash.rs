@@ -143,8 +143,20 @@ pub struct SpatialHash {
 /// SSE4.1 rounding instruction).
 #[inline(always)]
 fn cell_of(v: f32, inv: f32) -> i32 {
-    let x = (v * inv).clamp(-COORD_LIMIT, COORD_LIMIT);
-    let i = x as i32;
+    let x = v * inv;
+    // Plain comparisons (one min/max instruction each; `f32::clamp` adds NaN and
+    // argument checks). `x` is never NaN: boxes are finite and `inv` positive.
+    #[allow(clippy::manual_clamp)]
+    let x = if x < -COORD_LIMIT {
+        -COORD_LIMIT
+    } else if x > COORD_LIMIT {
+        COORD_LIMIT
+    } else {
+        x
+    };
+    // SAFETY: `x` is finite and within ±2³⁰ here, so the truncation is in range
+    // (`as i32` would add saturation and NaN checks on this hot path).
+    let i: i32 = unsafe { x.to_int_unchecked() };
     i - ((i as f32) > x) as i32
 }
 
@@ -518,7 +530,8 @@ impl Broadphase for SpatialHash {
                 let (a, fa) = es[i];
                 // Overlap and corner tests without branches, 64 at a time into a bit
                 // mask: its bits are exactly the pairs this cell reports.
-                for (c, chunk) in es[i + 1..].chunks(64).enumerate() {
+                let mut base = i + 1;
+                for chunk in es[i + 1..].chunks(64) {
                     let mut mask = 0u64;
                     for (k, (b, fb)) in chunk.iter().enumerate() {
                         let hit = (a.min.x <= b.max.x)
@@ -529,11 +542,12 @@ impl Broadphase for SpatialHash {
                         mask |= (hit as u64) << k;
                     }
                     while mask != 0 {
-                        let j = i + 1 + c * 64 + mask.trailing_zeros() as usize;
+                        let j = base + mask.trailing_zeros() as usize;
                         mask &= mask - 1;
                         let (x, y) = ordered(ids[i], ids[j]);
                         out.push((handle(x), handle(y)));
                     }
+                    base += 64;
                 }
             }
         }
