@@ -28,6 +28,10 @@ use std::hash::{BuildHasherDefault, Hasher};
 /// Object indices per cell block (one 64-byte line with the block header).
 pub const BLOCK: usize = 11;
 const NONE: u32 = u32::MAX;
+/// Entries are `index | flags << 30`; flag bit 0: the object's cell range starts in
+/// this cell's column, bit 1: in its row. The pair pass uses them to test only the
+/// pairs a cell reports (see [`SpatialHash::pairs`]).
+const ID_MASK: u32 = (1 << 30) - 1;
 const COORD_LIMIT: f32 = (1u32 << 30) as f32;
 
 /// Spatial hash knobs.
@@ -160,6 +164,58 @@ fn cell_of(v: f32, inv: f32) -> i32 {
     i - ((i as f32) > x) as i32
 }
 
+/// Overlapping pairs among `boxes` (`i < j`), as object indices, branch-free tests
+/// into bit masks.
+#[inline(always)]
+fn pairs_within(ids: &[u32], boxes: &[Aabb2], f: &mut impl FnMut(u32, u32)) {
+    for (i, a) in boxes.iter().enumerate() {
+        let mut base = i + 1;
+        for chunk in boxes[i + 1..].chunks(64) {
+            let mut mask = overlap_mask(a, chunk);
+            while mask != 0 {
+                let j = base + mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                f(ids[i], ids[j]);
+            }
+            base += 64;
+        }
+    }
+}
+
+/// Overlapping pairs between two disjoint sets of boxes, as object indices.
+#[inline(always)]
+fn pairs_across(ia: &[u32], ba: &[Aabb2], ib: &[u32], bb: &[Aabb2], f: &mut impl FnMut(u32, u32)) {
+    for (i, a) in ba.iter().enumerate() {
+        let mut base = 0;
+        for chunk in bb.chunks(64) {
+            let mut mask = overlap_mask(a, chunk);
+            while mask != 0 {
+                let j = base + mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                f(ia[i], ib[j]);
+            }
+            base += 64;
+        }
+    }
+}
+
+/// Bit `k` set when `a` overlaps `bs[k]` (at most 64 boxes), without branches.
+#[inline(always)]
+fn overlap_mask(a: &Aabb2, bs: &[Aabb2]) -> u64 {
+    let mut mask = 0u64;
+    for (k, b) in bs.iter().enumerate() {
+        let hit = (a.min.x <= b.max.x) & (b.min.x <= a.max.x) & (a.min.y <= b.max.y) & (b.min.y <= a.max.y);
+        mask |= (hit as u64) << k;
+    }
+    mask
+}
+
+#[inline(always)]
+fn ordered_handles(a: u32, b: u32, handle: &impl Fn(u32) -> Handle) -> (Handle, Handle) {
+    let (x, y) = ordered(a, b);
+    (handle(x), handle(y))
+}
+
 #[inline(always)]
 fn ordered(a: u32, b: u32) -> (u32, u32) {
     if a < b {
@@ -239,8 +295,16 @@ impl SpatialHash {
         }
     }
 
+    /// The entry word of object `id` in cell `key` (its current range's flags).
+    #[inline(always)]
+    fn tag(&self, key: (i32, i32), id: u32) -> u32 {
+        let r = &self.ranges[id as usize];
+        id | ((r.x0 == key.0) as u32) << 30 | ((r.y0 == key.1) as u32) << 31
+    }
+
     /// Append object `id` to cell `key`.
     fn push_entry(&mut self, key: (i32, i32), id: u32) {
+        let word = self.tag(key, id);
         let head = match self.map.get(&key) {
             Some(&h) => h,
             None => {
@@ -258,8 +322,23 @@ impl SpatialHash {
             tail = nb;
         }
         let b = &mut self.blocks[tail as usize];
-        b.ids[b.len as usize] = id;
+        b.ids[b.len as usize] = word;
         b.len += 1;
+    }
+
+    /// Rewrite object `id`'s entry word in cell `key` (its range's start changed).
+    fn retag_entry(&mut self, key: (i32, i32), id: u32) {
+        let word = self.tag(key, id);
+        let mut b = self.map[&key];
+        while b != NONE {
+            let blk = &mut self.blocks[b as usize];
+            if let Some(e) = blk.ids[..blk.len as usize].iter_mut().find(|e| **e & ID_MASK == id) {
+                *e = word;
+                return;
+            }
+            b = blk.next;
+        }
+        unreachable!("object {id} not in cell {key:?}");
     }
 
     /// Remove object `id` from cell `key`: the cell's last entry moves into its place;
@@ -270,7 +349,7 @@ impl SpatialHash {
         let mut b = head;
         let slot = loop {
             let blk = &self.blocks[b as usize];
-            if let Some(k) = blk.ids[..blk.len as usize].iter().position(|&x| x == id) {
+            if let Some(k) = blk.ids[..blk.len as usize].iter().position(|&x| x & ID_MASK == id) {
                 break k;
             }
             b = blk.next;
@@ -351,6 +430,8 @@ impl SpatialHash {
             for x in new.x0..=new.x1 {
                 if !old.contains(x, y) {
                     self.push_entry((x, y), id);
+                } else if ((x == old.x0) != (x == new.x0)) || ((y == old.y0) != (y == new.y0)) {
+                    self.retag_entry((x, y), id);
                 }
             }
         }
@@ -386,7 +467,8 @@ impl SpatialHash {
         let mut b = h;
         while b != NONE {
             let blk = &self.blocks[b as usize];
-            for &id in &blk.ids[..blk.len as usize] {
+            for &e in &blk.ids[..blk.len as usize] {
+                let id = e & ID_MASK;
                 f(id, &self.boxes[id as usize]);
             }
             b = blk.next;
@@ -411,6 +493,9 @@ impl Broadphase for SpatialHash {
     fn insert(&mut self, aabb: Aabb2) -> Result<Handle, BroadphaseError> {
         aabb.check()?;
         let range = self.range(&aabb);
+        if self.objs.len() as u32 >= ID_MASK {
+            return Err(BroadphaseError::Full);
+        }
         let h = self.objs.insert(Obj { oversize: NONE })?;
         let i = h.index as usize;
         if self.boxes.len() <= i {
@@ -469,7 +554,6 @@ impl Broadphase for SpatialHash {
     fn pairs(&mut self, out: &mut Vec<(Handle, Handle)>) {
         out.clear();
         let boxes = &self.boxes;
-        let inv = self.inv_cell;
         let gens = &self.gens;
         let handle = |i: u32| Handle {
             index: i,
@@ -490,66 +574,49 @@ impl Broadphase for SpatialHash {
         let fetch = |h: u32| {
             let b = &self.blocks[h as usize];
             for &i in &b.ids[..b.len as usize] {
-                prefetch(boxes.as_ptr().wrapping_add(i as usize) as *const u8);
-                prefetch(gens.as_ptr().wrapping_add(i as usize) as *const u8);
+                let i = (i & ID_MASK) as usize;
+                prefetch(boxes.as_ptr().wrapping_add(i) as *const u8);
+                prefetch(gens.as_ptr().wrapping_add(i) as *const u8);
             }
         };
         for &h in heads.iter().take(AHEAD) {
             fetch(h);
         }
-        let mut ids: Vec<u32> = Vec::with_capacity(64);
-        let mut es: Vec<(Aabb2, u32)> = Vec::with_capacity(64);
+        // Each cell's entries by flags: H starts here on both axes (the object's home
+        // cell), X only in this column, Y only in this row, Z in neither. A pair's
+        // intersection's lower-left corner lies in this cell iff, on each axis, one of
+        // the two starts here (both ranges hold the cell, and floor is monotonic): so
+        // only H×H, H×(X ∪ Y ∪ Z) and X×Y are tested, each pair in exactly one cell.
+        let mut groups: [(Vec<u32>, Vec<Aabb2>); 4] = Default::default();
         for (k, &hi) in heads.iter().enumerate() {
             if let Some(&n) = heads.get(k + AHEAD) {
                 fetch(n);
             }
-            let key = self.blocks[hi as usize].key;
-            ids.clear();
+            for g in groups.iter_mut() {
+                g.0.clear();
+                g.1.clear();
+            }
             let mut c = hi;
             while c != NONE {
                 let cb = &self.blocks[c as usize];
-                // Element by element: a short slice copy would call memcpy.
-                for &id in &cb.ids[..cb.len as usize] {
-                    ids.push(id);
+                for &e in &cb.ids[..cb.len as usize] {
+                    let id = e & ID_MASK;
+                    let g = &mut groups[(e >> 30) as usize];
+                    g.0.push(id);
+                    g.1.push(boxes[id as usize]);
                 }
                 c = cb.next;
             }
-            es.clear();
-            for &i in &ids {
-                let b = boxes[i as usize];
-                // Bit 0: the entry's range starts in this cell's column; bit 1: in its
-                // row. Both ranges hold this cell and floor is monotonic, so the cell
-                // holding the pair's intersection's lower-left corner is this one iff
-                // the two entries' bits together cover both axes.
-                let f = (cell_of(b.min.x, inv) == key.0) as u32
-                    | (((cell_of(b.min.y, inv) == key.1) as u32) << 1);
-                es.push((b, f));
+            let [z, x, y, h] = &groups;
+            pairs_within(&h.0, &h.1, &mut |a, b| out.push(ordered_handles(a, b, &handle)));
+            for o in [x, y, z] {
+                pairs_across(&h.0, &h.1, &o.0, &o.1, &mut |a, b| {
+                    out.push(ordered_handles(a, b, &handle))
+                });
             }
-            let n = es.len();
-            for i in 0..n {
-                let (a, fa) = es[i];
-                // Overlap and corner tests without branches, 64 at a time into a bit
-                // mask: its bits are exactly the pairs this cell reports.
-                let mut base = i + 1;
-                for chunk in es[i + 1..].chunks(64) {
-                    let mut mask = 0u64;
-                    for (k, (b, fb)) in chunk.iter().enumerate() {
-                        let hit = (a.min.x <= b.max.x)
-                            & (b.min.x <= a.max.x)
-                            & (a.min.y <= b.max.y)
-                            & (b.min.y <= a.max.y)
-                            & ((fa | fb) == 3);
-                        mask |= (hit as u64) << k;
-                    }
-                    while mask != 0 {
-                        let j = base + mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
-                        let (x, y) = ordered(ids[i], ids[j]);
-                        out.push((handle(x), handle(y)));
-                    }
-                    base += 64;
-                }
-            }
+            pairs_across(&x.0, &x.1, &y.0, &y.1, &mut |a, b| {
+                out.push(ordered_handles(a, b, &handle))
+            });
         }
         // Oversize objects against everything (each oversize pair once).
         for (k, &a) in self.oversize.iter().enumerate() {
@@ -868,7 +935,8 @@ impl Broadphase for SpatialHash {
                 if blk.next != NONE && (blk.len as usize) < BLOCK {
                     return Err(format!("cell {key:?}: a non-tail block is not full"));
                 }
-                for &id in &blk.ids[..blk.len as usize] {
+                for &e in &blk.ids[..blk.len as usize] {
+                    let id = e & ID_MASK;
                     let live = self
                         .objs
                         .items
@@ -876,6 +944,9 @@ impl Broadphase for SpatialHash {
                         .is_some_and(|s| s.value.is_some());
                     if !live || !self.ranges[id as usize].contains(key.0, key.1) {
                         return Err(format!("cell {key:?}: stale entry {id}"));
+                    }
+                    if e != self.tag(key, id) {
+                        return Err(format!("cell {key:?}: entry {id} has stale flags"));
                     }
                 }
                 entries += blk.len as u64;
