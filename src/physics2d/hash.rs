@@ -164,47 +164,15 @@ fn cell_of(v: f32, inv: f32) -> i32 {
     i - ((i as f32) > x) as i32
 }
 
-/// Overlapping pairs among `boxes` (`i < j`), as object indices, branch-free tests
-/// into bit masks.
-#[inline(always)]
-fn pairs_within(ids: &[u32], boxes: &[Aabb2], f: &mut impl FnMut(u32, u32)) {
-    for (i, a) in boxes.iter().enumerate() {
-        let mut base = i + 1;
-        for chunk in boxes[i + 1..].chunks(64) {
-            let mut mask = overlap_mask(a, chunk);
-            while mask != 0 {
-                let j = base + mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                f(ids[i], ids[j]);
-            }
-            base += 64;
-        }
-    }
-}
-
-/// Overlapping pairs between two disjoint sets of boxes, as object indices.
-#[inline(always)]
-fn pairs_across(ia: &[u32], ba: &[Aabb2], ib: &[u32], bb: &[Aabb2], f: &mut impl FnMut(u32, u32)) {
-    for (i, a) in ba.iter().enumerate() {
-        let mut base = 0;
-        for chunk in bb.chunks(64) {
-            let mut mask = overlap_mask(a, chunk);
-            while mask != 0 {
-                let j = base + mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                f(ia[i], ib[j]);
-            }
-            base += 64;
-        }
-    }
-}
-
 /// Bit `k` set when `a` overlaps `bs[k]` (at most 64 boxes), without branches.
 #[inline(always)]
 fn overlap_mask(a: &Aabb2, bs: &[Aabb2]) -> u64 {
     let mut mask = 0u64;
     for (k, b) in bs.iter().enumerate() {
-        let hit = (a.min.x <= b.max.x) & (b.min.x <= a.max.x) & (a.min.y <= b.max.y) & (b.min.y <= a.max.y);
+        let hit = (a.min.x <= b.max.x)
+            & (b.min.x <= a.max.x)
+            & (a.min.y <= b.max.y)
+            & (b.min.y <= a.max.y);
         mask |= (hit as u64) << k;
     }
     mask
@@ -332,7 +300,10 @@ impl SpatialHash {
         let mut b = self.map[&key];
         while b != NONE {
             let blk = &mut self.blocks[b as usize];
-            if let Some(e) = blk.ids[..blk.len as usize].iter_mut().find(|e| **e & ID_MASK == id) {
+            if let Some(e) = blk.ids[..blk.len as usize]
+                .iter_mut()
+                .find(|e| **e & ID_MASK == id)
+            {
                 *e = word;
                 return;
             }
@@ -349,7 +320,10 @@ impl SpatialHash {
         let mut b = head;
         let slot = loop {
             let blk = &self.blocks[b as usize];
-            if let Some(k) = blk.ids[..blk.len as usize].iter().position(|&x| x & ID_MASK == id) {
+            if let Some(k) = blk.ids[..blk.len as usize]
+                .iter()
+                .position(|&x| x & ID_MASK == id)
+            {
                 break k;
             }
             b = blk.next;
@@ -587,36 +561,59 @@ impl Broadphase for SpatialHash {
         // intersection's lower-left corner lies in this cell iff, on each axis, one of
         // the two starts here (both ranges hold the cell, and floor is monotonic): so
         // only H×H, H×(X ∪ Y ∪ Z) and X×Y are tested, each pair in exactly one cell.
-        let mut groups: [(Vec<u32>, Vec<Aabb2>); 4] = Default::default();
+        let mut ids: Vec<u32> = Vec::with_capacity(64);
+        let mut es: Vec<Aabb2> = Vec::with_capacity(64);
         for (k, &hi) in heads.iter().enumerate() {
             if let Some(&n) = heads.get(k + AHEAD) {
                 fetch(n);
             }
-            for g in groups.iter_mut() {
-                g.0.clear();
-                g.1.clear();
+            // Lay the cell's entries out as [H, X, Y, Z] (counting sort by flags).
+            let mut count = [0usize; 4];
+            let mut c = hi;
+            while c != NONE {
+                let cb = &self.blocks[c as usize];
+                for &e in &cb.ids[..cb.len as usize] {
+                    count[(3 - (e >> 30)) as usize] += 1;
+                }
+                c = cb.next;
             }
+            let n = count.iter().sum();
+            let (x0, y0, y1) = (
+                count[0],
+                count[0] + count[1],
+                count[0] + count[1] + count[2],
+            );
+            let mut at = [0, x0, y0, y1];
+            ids.clear();
+            ids.resize(n, 0);
+            es.clear();
+            es.resize(n, Aabb2::new(Vec2::ZERO, Vec2::ZERO));
             let mut c = hi;
             while c != NONE {
                 let cb = &self.blocks[c as usize];
                 for &e in &cb.ids[..cb.len as usize] {
                     let id = e & ID_MASK;
-                    let g = &mut groups[(e >> 30) as usize];
-                    g.0.push(id);
-                    g.1.push(boxes[id as usize]);
+                    let g = (3 - (e >> 30)) as usize;
+                    ids[at[g]] = id;
+                    es[at[g]] = boxes[id as usize];
+                    at[g] += 1;
                 }
                 c = cb.next;
             }
-            let [z, x, y, h] = &groups;
-            pairs_within(&h.0, &h.1, &mut |a, b| out.push(ordered_handles(a, b, &handle)));
-            for o in [x, y, z] {
-                pairs_across(&h.0, &h.1, &o.0, &o.1, &mut |a, b| {
-                    out.push(ordered_handles(a, b, &handle))
-                });
+            // H entries against every later entry (H, X, Y, Z); X entries against Y.
+            for i in 0..y0 {
+                let (lo, hi_j) = if i < x0 { (i + 1, n) } else { (y0, y1) };
+                let mut base = lo;
+                for chunk in es[lo..hi_j].chunks(64) {
+                    let mut mask = overlap_mask(&es[i], chunk);
+                    while mask != 0 {
+                        let j = base + mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        out.push(ordered_handles(ids[i], ids[j], &handle));
+                    }
+                    base += 64;
+                }
             }
-            pairs_across(&x.0, &x.1, &y.0, &y.1, &mut |a, b| {
-                out.push(ordered_handles(a, b, &handle))
-            });
         }
         // Oversize objects against everything (each oversize pair once).
         for (k, &a) in self.oversize.iter().enumerate() {
