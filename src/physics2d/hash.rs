@@ -136,8 +136,9 @@ pub struct SpatialHash {
     map: CellMap,
     /// Oversize objects (slot indices).
     oversize: Vec<u32>,
-    /// Union of every box ever inserted or moved to (grows only; bounds ray walks).
-    bounds: Option<Aabb2>,
+    /// Union of every box ever inserted or moved to (grows only; bounds ray walks);
+    /// inverted (+∞, −∞) while empty.
+    bounds: Aabb2,
     last_pairs: u32,
     /// Reused buffer.
     heads: Vec<u32>,
@@ -214,7 +215,7 @@ impl SpatialHash {
             free_blocks: Vec::new(),
             map: CellMap::default(),
             oversize: Vec::new(),
-            bounds: None,
+            bounds: Aabb2::new(Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
             last_pairs: 0,
             heads: Vec::new(),
         })
@@ -390,6 +391,22 @@ impl SpatialHash {
         self.objs.items[id as usize].value.as_mut().expect("live")
     }
 
+    /// The slow part of a move: object `id`'s cell range becomes `range`.
+    #[inline(never)]
+    fn change_cells(&mut self, id: u32, range: Range) {
+        let i = id as usize;
+        let old = self.ranges[i];
+        let was_oversize = self.objs.items[i].value.as_ref().expect("live").oversize != NONE;
+        if was_oversize || !self.fits_cells(&range) {
+            self.unplace(id);
+            self.ranges[i] = range;
+            self.place(id);
+        } else {
+            self.ranges[i] = range;
+            self.move_cells(id, old, range);
+        }
+    }
+
     /// Move object `id` from the cells of `old` to those of `new` (both within the cell
     /// limit), touching only the cells that differ: most moves cross one cell edge.
     fn move_cells(&mut self, id: u32, old: Range, new: Range) {
@@ -411,8 +428,19 @@ impl SpatialHash {
         }
     }
 
+    #[inline(always)]
     fn grow_bounds(&mut self, b: &Aabb2) {
-        self.bounds = Some(self.bounds.map_or(*b, |u| u.union(b)));
+        self.bounds.min = self.bounds.min.min(b.min);
+        self.bounds.max = self.bounds.max.max(b.max);
+    }
+
+    /// The grown bounds, or `None` before the first object.
+    fn bounds(&self) -> Option<Aabb2> {
+        self.bounds
+            .min
+            .cmple(self.bounds.max)
+            .all()
+            .then_some(self.bounds)
     }
 
     /// The head blocks of the cells in `r` that exist (looked up when `r` is small,
@@ -485,23 +513,17 @@ impl Broadphase for SpatialHash {
         Ok(h)
     }
 
+    #[inline]
     fn update(&mut self, h: Handle, aabb: Aabb2) -> Result<(), BroadphaseError> {
         aabb.check()?;
         let range = self.range(&aabb);
-        let o = self.objs.get(h).ok_or(BroadphaseError::UnknownHandle)?;
-        let was_oversize = o.oversize != NONE;
+        if self.objs.get(h).is_none() {
+            return Err(BroadphaseError::UnknownHandle);
+        }
         let i = h.index as usize;
-        let old = self.ranges[i];
         self.boxes[i] = aabb;
-        if old != range {
-            if was_oversize || !self.fits_cells(&range) {
-                self.unplace(h.index);
-                self.ranges[i] = range;
-                self.place(h.index);
-            } else {
-                self.ranges[i] = range;
-                self.move_cells(h.index, old, range);
-            }
+        if self.ranges[i] != range {
+            self.change_cells(h.index, range);
         }
         self.grow_bounds(&aabb);
         Ok(())
@@ -561,8 +583,9 @@ impl Broadphase for SpatialHash {
         // intersection's lower-left corner lies in this cell iff, on each axis, one of
         // the two starts here (both ranges hold the cell, and floor is monotonic): so
         // only H×H, H×(X ∪ Y ∪ Z) and X×Y are tested, each pair in exactly one cell.
-        let mut ids: Vec<u32> = Vec::with_capacity(64);
-        let mut es: Vec<Aabb2> = Vec::with_capacity(64);
+        // Scratch, grown to the largest cell (only the first `n` entries are used).
+        let mut ids: Vec<u32> = vec![0; 64];
+        let mut es: Vec<Aabb2> = vec![Aabb2::new(Vec2::ZERO, Vec2::ZERO); 64];
         for (k, &hi) in heads.iter().enumerate() {
             if let Some(&n) = heads.get(k + AHEAD) {
                 fetch(n);
@@ -670,7 +693,7 @@ impl Broadphase for SpatialHash {
             }
         }
         // Clip the ray to the bounds of everything (so infinite rays end).
-        if let Some((t0, t1)) = self.bounds.and_then(|b| ray_interval(&b, ray)) {
+        if let Some((t0, t1)) = self.bounds().and_then(|b| ray_interval(&b, ray)) {
             let s = self.params.cell_size;
             let p0 = ray.origin + ray.dir * t0;
             let p1 = ray.origin + ray.dir * t1;
@@ -767,7 +790,7 @@ impl Broadphase for SpatialHash {
             .collect();
         let s = self.params.cell_size;
         let (px, py) = (self.cell(p.x), self.cell(p.y));
-        let bounds = self.bounds.expect("objects exist");
+        let bounds = self.bounds().expect("objects exist");
         let br = self.range(&bounds);
         // Rings of cells around p's cell; ring r's cells are at least (r − 1)·s away.
         let max_r = [
