@@ -564,7 +564,7 @@ impl Broadphase for SpatialHash {
                 .filter(|(_, b)| b.live && b.head)
                 .map(|(i, _)| i as u32),
         );
-        // Entries are gathered by object index: start loading a cell's entries two
+        // Entries are gathered by object index: start loading a cell's boxes four
         // cells ahead so the gathers overlap instead of waiting one by one.
         const AHEAD: usize = 4;
         let fetch = |h: u32| {
@@ -572,7 +572,6 @@ impl Broadphase for SpatialHash {
             for &i in &b.ids[..b.len as usize] {
                 let i = (i & ID_MASK) as usize;
                 prefetch(boxes.as_ptr().wrapping_add(i) as *const u8);
-                prefetch(gens.as_ptr().wrapping_add(i) as *const u8);
             }
         };
         for &h in heads.iter().take(AHEAD) {
