@@ -5,8 +5,9 @@
 //!
 //! The root grows (doubles towards the object) when something lands outside it, so
 //! there is no fixed world; nodes deeper than needed are never made, and empty nodes are
-//! freed. Pairs are found by querying the tree with each object's box and reporting a
-//! pair from the object that is shallower (or, at equal depth, lower-indexed).
+//! freed. All pairs come from one dual traversal of the tree (a node's own objects,
+//! its objects against each child subtree, and sibling subtrees against each other,
+//! pruned wherever loose bounds do not meet), so each pair is found exactly once.
 
 use super::hash::ray_interval;
 use super::types::{
@@ -308,14 +309,27 @@ impl LooseQuadtree {
 
     /// Visit every node whose loose bounds pass `hit` and whose subtree is not empty,
     /// depth first (children in quadrant order).
-    fn walk(&self, mut hit: impl FnMut(&Aabb2, &Node) -> bool, mut visit: impl FnMut(&Node)) {
-        let mut stack = vec![self.root];
+    fn walk(&self, hit: impl FnMut(&Aabb2, &Node) -> bool, mut visit: impl FnMut(&Node)) {
+        let mut stack = Vec::new();
+        self.walk_with(&mut stack, hit, |_, n| visit(n));
+    }
+
+    /// [`Self::walk`] with a caller's stack; `visit` also gets the node index.
+    #[allow(dead_code)]
+    fn walk_with(
+        &self,
+        stack: &mut Vec<u32>,
+        mut hit: impl FnMut(&Aabb2, &Node) -> bool,
+        mut visit: impl FnMut(u32, &Node),
+    ) {
+        stack.clear();
+        stack.push(self.root);
         while let Some(i) = stack.pop() {
             let n = &self.nodes[i as usize];
             if n.count == 0 || !hit(&self.loose(n), n) {
                 continue;
             }
-            visit(n);
+            visit(i, n);
             for &c in n.children.iter().rev() {
                 if c != NONE {
                     stack.push(c);
@@ -338,6 +352,98 @@ impl LooseQuadtree {
             }
         }
         b
+    }
+}
+
+/// All-pairs by a dual traversal of the tree (every pair once, pruned by loose bounds:
+/// a subtree's objects all lie inside its root's loose bounds).
+impl LooseQuadtree {
+    fn children_of(&self, n: u32) -> impl Iterator<Item = u32> + '_ {
+        self.nodes[n as usize]
+            .children
+            .iter()
+            .copied()
+            .filter(move |&c| c != NONE && self.nodes[c as usize].count > 0)
+    }
+
+    fn union_of(&self, objs: &[u32]) -> Option<Aabb2> {
+        objs.iter()
+            .map(|&a| self.live(a).aabb)
+            .reduce(|x, y| x.union(&y))
+    }
+
+    fn test_sets(&self, a: &[u32], b: &[u32], raw: &mut Vec<(u32, u32)>) {
+        for &x in a {
+            let bx = self.live(x).aabb;
+            for &y in b {
+                if bx.overlaps(&self.live(y).aabb) {
+                    raw.push((x, y));
+                }
+            }
+        }
+    }
+
+    /// Every pair inside the subtree of `n`.
+    fn join(&self, n: u32, raw: &mut Vec<(u32, u32)>) {
+        let objs = &self.nodes[n as usize].objs;
+        for (i, &x) in objs.iter().enumerate() {
+            let bx = self.live(x).aabb;
+            for &y in &objs[i + 1..] {
+                if bx.overlaps(&self.live(y).aabb) {
+                    raw.push((x, y));
+                }
+            }
+        }
+        let kids: Vec<u32> = self.children_of(n).collect();
+        if let Some(u) = self.union_of(objs) {
+            for &c in &kids {
+                self.objs_vs_subtree(objs, &u, c, raw);
+            }
+        }
+        for (i, &c) in kids.iter().enumerate() {
+            self.join(c, raw);
+            for &d in &kids[i + 1..] {
+                self.cross(c, d, raw);
+            }
+        }
+    }
+
+    /// Every pair between `objs` (boxes within `u`) and the subtree of `m`.
+    fn objs_vs_subtree(&self, objs: &[u32], u: &Aabb2, m: u32, raw: &mut Vec<(u32, u32)>) {
+        let mn = &self.nodes[m as usize];
+        if !self.loose(mn).overlaps(u) {
+            return;
+        }
+        self.test_sets(objs, &mn.objs, raw);
+        for c in self.children_of(m) {
+            self.objs_vs_subtree(objs, u, c, raw);
+        }
+    }
+
+    /// Every pair between the disjoint subtrees of `a` and `b`.
+    fn cross(&self, a: u32, b: u32, raw: &mut Vec<(u32, u32)>) {
+        let (an, bn) = (&self.nodes[a as usize], &self.nodes[b as usize]);
+        if !self.loose(an).overlaps(&self.loose(bn)) {
+            return;
+        }
+        self.test_sets(&an.objs, &bn.objs, raw);
+        if let Some(u) = self.union_of(&an.objs) {
+            for c in self.children_of(b) {
+                self.objs_vs_subtree(&an.objs, &u, c, raw);
+            }
+        }
+        if let Some(u) = self.union_of(&bn.objs) {
+            for c in self.children_of(a) {
+                self.objs_vs_subtree(&bn.objs, &u, c, raw);
+            }
+        }
+        let (ka, kb): (Vec<u32>, Vec<u32>) =
+            (self.children_of(a).collect(), self.children_of(b).collect());
+        for &ca in &ka {
+            for &cb in &kb {
+                self.cross(ca, cb, raw);
+            }
+        }
     }
 }
 
@@ -386,39 +492,12 @@ impl Broadphase for LooseQuadtree {
 
     fn pairs(&mut self, out: &mut Vec<(Handle, Handle)>) {
         out.clear();
-        let mut raw: Vec<(u32, u32)> = Vec::new();
-        let mut order = Vec::new();
-        self.walk(
-            |_, _| true,
-            |n| order.extend(n.objs.iter().map(|&i| (i, n.depth))),
-        );
-        let rr = self.root_reach(&self.nodes[self.root as usize]);
-        for &(a, da) in &order {
-            let ba = self.live(a).aabb;
-            self.walk(
-                |loose, n| {
-                    if n.parent == NONE {
-                        rr.overlaps(&ba)
-                    } else {
-                        loose.overlaps(&ba)
-                    }
-                },
-                |n| {
-                    if n.depth < da {
-                        return;
-                    }
-                    for &b in &n.objs {
-                        if (n.depth, b) > (da, a) && ba.overlaps(&self.live(b).aabb) {
-                            raw.push(if a < b { (a, b) } else { (b, a) });
-                        }
-                    }
-                },
-            );
-        }
-        out.extend(
-            raw.iter()
-                .map(|&(a, b)| (self.objs.handle(a), self.objs.handle(b))),
-        );
+        let mut raw = Vec::new();
+        self.join(self.root, &mut raw);
+        out.extend(raw.iter().map(|&(a, b)| {
+            let (x, y) = if a < b { (a, b) } else { (b, a) };
+            (self.objs.handle(x), self.objs.handle(y))
+        }));
         self.last_pairs = out.len() as u32;
     }
 
