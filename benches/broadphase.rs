@@ -130,7 +130,9 @@ fn group(c: &mut Criterion, name: &str, count: usize) {
                         Aabb::new(Vector::new(a.min.x, a.min.y), Vector::new(a.max.x, a.max.y));
                     bvh.insert_or_update_partially(bb, i as u32, 0.0);
                 }
+                // As rapier's broad phase does: refit, then incremental re-optimisation.
                 bvh.refit(&mut ws);
+                bvh.optimize_incremental(&mut ws);
                 let mut n = 0usize;
                 bvh.traverse_bvtt_single_tree::<false>(&mut ws, &mut |_, _| n += 1);
                 black_box(n)

@@ -423,3 +423,32 @@ fn pair_order_is_deterministic() {
     };
     assert_eq!(run(), run());
 }
+
+#[test]
+fn broadphase_pictures_draw() {
+    use terrane::debug::draw_broadphase_map;
+    let mut rng = SplitMix64::new(12);
+    let boxes: Vec<Aabb2> = (0..200).map(|_| random_box(&mut rng, 50.0, true)).collect();
+    let view = Aabb2::new(Vec2::ZERO, Vec2::splat(50.0));
+    let mut h = hash(2.0);
+    let mut q = LooseQuadtree::new(QuadtreeParams::default()).unwrap();
+    for b in &boxes {
+        h.insert(*b).unwrap();
+        q.insert(*b).unwrap();
+    }
+    for bp in [&h as &dyn Broadphase, &q as &dyn Broadphase] {
+        let mut regions = 0;
+        bp.for_each_region(&mut |_, n| regions += (n > 0) as u32);
+        assert!(regions > 0);
+        let pm = draw_broadphase_map(bp, &boxes, view, 128).unwrap();
+        assert_eq!((pm.width(), pm.height()), (128, 128));
+        // Some pixels carry the box colour.
+        assert!(pm.pixels().iter().any(|p| p.red() > 150 && p.blue() < 120));
+        assert!(draw_broadphase_map(bp, &boxes, view, 8).is_err());
+    }
+    assert_eq!(h.stats().cells as usize, {
+        let mut n = 0;
+        h.for_each_region(&mut |_, _| n += 1);
+        n
+    });
+}

@@ -2,14 +2,18 @@
 //! generation). The binary only parses arguments and calls the library.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use glam::{DVec3, UVec2};
+use glam::{DVec3, UVec2, Vec2};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use terrane::bench::{
     flyover_path, run_edit_bench, run_lod_bench, run_pick_bench, run_sprites_bench, LodBenchConfig,
+    SpriteScene,
 };
-use terrane::debug::{draw_lod_map, MapOptions};
+use terrane::debug::{draw_broadphase_map, draw_lod_map, MapOptions};
 use terrane::heightfield::{GenerateParams, Heightfield, ImportOptions};
+use terrane::physics2d::{
+    Aabb2, Broadphase, HashParams, LooseQuadtree, QuadtreeParams, SpatialHash,
+};
 use terrane::picking::PickerParams;
 use terrane::terrain::{LodMode, LodSettings, Terrain};
 use terrane::Camera;
@@ -107,6 +111,18 @@ struct EditArgs {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+enum MapWhat {
+    Lod,
+    Sprites,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Backend {
+    Hash,
+    Quadtree,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 enum Mode {
     Ranges,
     Sse,
@@ -195,6 +211,16 @@ struct LodArgs {
 
 #[derive(Args)]
 struct MapArgs {
+    /// What to draw: the terrain LOD selection, or a 2D broadphase on the sprites
+    /// benchmark's boxes.
+    #[arg(value_enum, default_value_t = MapWhat::Lod)]
+    what: MapWhat,
+    /// Sprites: boxes to draw.
+    #[arg(long, default_value_t = 2000)]
+    count: usize,
+    /// Sprites: which broadphase.
+    #[arg(long, value_enum, default_value_t = Backend::Hash)]
+    backend: Backend,
     #[command(flatten)]
     terrain: TerrainArgs,
     #[command(flatten)]
@@ -440,6 +466,32 @@ fn run(cli: Cli) -> Res<()> {
                     r.misses_vs_reference, r.t_mismatches, r.checked, r.refit_ms, r.refit_ms_max, r.edit_frames
                 );
             }
+            Ok(())
+        }
+        Cmd::Map(a) if matches!(a.what, MapWhat::Sprites) => {
+            let scene = SpriteScene::new(a.count, a.terrain.seed);
+            let boxes: Vec<Aabb2> = (0..a.count).map(|i| scene.aabb(i)).collect();
+            let mut bp: Box<dyn Broadphase> = match a.backend {
+                Backend::Hash => Box::new(SpatialHash::new(HashParams::default())?),
+                Backend::Quadtree => Box::new(LooseQuadtree::new(QuadtreeParams::default())?),
+            };
+            for b in &boxes {
+                bp.insert(*b)?;
+            }
+            let mut pairs = Vec::new();
+            bp.pairs(&mut pairs);
+            let view = Aabb2::new(Vec2::ZERO, Vec2::splat(scene.side));
+            draw_broadphase_map(bp.as_ref(), &boxes, view, a.map_size)?.save_png(&a.out)?;
+            let st = bp.stats();
+            println!(
+                "{}: {} boxes, {} pairs, {} cells/nodes in use (max {} objects, mean {:.2})",
+                a.out.display(),
+                a.count,
+                pairs.len(),
+                st.cells,
+                st.max_per_cell,
+                st.mean_per_cell
+            );
             Ok(())
         }
         Cmd::Map(a) => {

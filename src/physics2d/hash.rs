@@ -863,6 +863,18 @@ impl Broadphase for SpatialHash {
         Ok(())
     }
 
+    fn for_each_region(&self, f: &mut dyn FnMut(Aabb2, u32)) {
+        let s = self.params.cell_size;
+        for (i, b) in self.blocks.iter().enumerate() {
+            if b.live && b.head {
+                let mut n = 0u32;
+                self.for_entries(i as u32, |_, _| n += 1);
+                let lo = Vec2::new(b.key.0 as f32, b.key.1 as f32) * s;
+                f(Aabb2::new(lo, lo + Vec2::splat(s)), n);
+            }
+        }
+    }
+
     fn stats(&self) -> BroadphaseStats {
         let mut max = 0u32;
         let mut total = 0u64;

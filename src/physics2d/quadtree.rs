@@ -611,6 +611,18 @@ impl Broadphase for LooseQuadtree {
         Ok(())
     }
 
+    fn for_each_region(&self, f: &mut dyn FnMut(Aabb2, u32)) {
+        self.walk(
+            |_, _| true,
+            |n| {
+                f(
+                    Aabb2::from_center(n.center, Vec2::splat(n.half)),
+                    n.objs.len() as u32,
+                )
+            },
+        );
+    }
+
     fn stats(&self) -> BroadphaseStats {
         let live: Vec<&Node> = self.nodes.iter().filter(|n| n.live).collect();
         let used = live.iter().filter(|n| !n.objs.is_empty()).count() as u32;

@@ -223,6 +223,9 @@ pub trait Broadphase {
     ) -> Result<(), BroadphaseError>;
     /// Counters.
     fn stats(&self) -> BroadphaseStats;
+    /// Every region the structure uses (hash: occupied cells; quadtree: nodes, their
+    /// squares without the loose margin) with the objects it holds, for debug drawing.
+    fn for_each_region(&self, f: &mut dyn FnMut(Aabb2, u32));
     /// Check every invariant of the structure.
     fn validate(&self) -> Result<(), String>;
 }
