@@ -21,18 +21,28 @@ pub fn draw_broadphase_map(
     let scale = size as f32 / ext;
     let mut pix = Pixmap::new(size, size).ok_or(MapError::Size)?;
     pix.fill(Color::from_rgba8(16, 18, 24, 255));
-    // World y up, image y down.
+    // World y up, image y down; clipped to the image (tiny-skia expects on-canvas
+    // rectangles), `None` when nothing is left.
+    let side = size as f32;
     let to_px = |b: &Aabb2| {
-        let x0 = (b.min.x - view.min.x) * scale;
-        let x1 = (b.max.x - view.min.x) * scale;
-        let y0 = (view.max.y - b.max.y) * scale;
-        let y1 = (view.max.y - b.min.y) * scale;
-        Rect::from_ltrb(x0, y0, x1.max(x0 + 0.5), y1.max(y0 + 0.5))
+        let x0 = ((b.min.x - view.min.x) * scale).max(0.0);
+        let x1 = ((b.max.x - view.min.x) * scale).min(side);
+        let y0 = ((view.max.y - b.max.y) * scale).max(0.0);
+        let y1 = ((view.max.y - b.min.y) * scale).min(side);
+        if !(x0 < side && y0 < side && x1 > 0.0 && y1 > 0.0) {
+            return None;
+        }
+        // At least one pixel, so no sub-pixel rectangle reaches tiny-skia.
+        let (x0, y0) = (x0.min(side - 1.0), y0.min(side - 1.0));
+        Rect::from_ltrb(x0, y0, x1.max(x0 + 1.0), y1.max(y0 + 1.0))
     };
     let mut regions = Vec::new();
     bp.for_each_region(&mut |b, n| regions.push((b, n)));
     let max_n = regions.iter().map(|r| r.1).max().unwrap_or(1).max(1);
-    let mut paint = Paint::default();
+    let mut paint = Paint {
+        anti_alias: false,
+        ..Paint::default()
+    };
     for (b, n) in &regions {
         if let Some(r) = to_px(b) {
             let t = (*n as f32 / max_n as f32).sqrt();

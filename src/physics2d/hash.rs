@@ -165,6 +165,51 @@ fn cell_of(v: f32, inv: f32) -> i32 {
     i - ((i as f32) > x) as i32
 }
 
+/// The pairs one single-block cell reports (entries laid out as [H, X, Y, Z] in local
+/// arrays; H against every later entry, X against Y).
+#[inline(always)]
+fn single_block_pairs(
+    words: &[u32],
+    boxes: &[Aabb2],
+    (ids, es): (&mut [u32; BLOCK], &mut [Aabb2; BLOCK]),
+    f: &mut impl FnMut(u32, u32),
+) {
+    let mut count = [0usize; 4];
+    for &e in words {
+        count[(3 - (e >> 30)) as usize] += 1;
+    }
+    let (x0, y0) = (count[0], count[0] + count[1]);
+    let y1 = y0 + count[2];
+    let n = words.len();
+    let mut at = [0, x0, y0, y1];
+    for &e in words {
+        let g = (3 - (e >> 30)) as usize;
+        let id = e & ID_MASK;
+        let k = at[g];
+        ids[k] = id;
+        es[k] = boxes[id as usize];
+        at[g] = k + 1;
+    }
+    for i in 0..x0 {
+        let mut mask = overlap_mask(&es[i], &es[i + 1..n]);
+        while mask != 0 {
+            let j = i + 1 + mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            f(ids[i], ids[j]);
+        }
+    }
+    if y1 > y0 {
+        for i in x0..y0 {
+            let mut mask = overlap_mask(&es[i], &es[y0..y1]);
+            while mask != 0 {
+                let j = y0 + mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                f(ids[i], ids[j]);
+            }
+        }
+    }
+}
+
 /// Bit `k` set when `a` overlaps `bs[k]` (at most 64 boxes), without branches.
 #[inline(always)]
 fn overlap_mask(a: &Aabb2, bs: &[Aabb2]) -> u64 {
@@ -233,6 +278,32 @@ impl SpatialHash {
 
     #[inline(always)]
     fn range(&self, b: &Aabb2) -> Range {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: SSE2 is part of the x86-64 baseline. The four lanes are the box's
+        // corners times the inverse cell size, clamped to ±2³⁰ (finite boxes, so no
+        // NaN), so the truncating conversion is in range; the result is `cell_of` on
+        // each lane (truncate, then subtract 1 where that rounded up).
+        unsafe {
+            use std::arch::x86_64::*;
+            let v = _mm_mul_ps(
+                _mm_set_ps(b.max.y, b.max.x, b.min.y, b.min.x),
+                _mm_set1_ps(self.inv_cell),
+            );
+            let v = _mm_min_ps(
+                _mm_max_ps(v, _mm_set1_ps(-COORD_LIMIT)),
+                _mm_set1_ps(COORD_LIMIT),
+            );
+            let t = _mm_cvttps_epi32(v);
+            let up = _mm_castps_si128(_mm_cmpgt_ps(_mm_cvtepi32_ps(t), v));
+            let r: [i32; 4] = std::mem::transmute(_mm_add_epi32(t, up));
+            Range {
+                x0: r[0],
+                y0: r[1],
+                x1: r[2],
+                y1: r[3],
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
         Range {
             x0: self.cell(b.min.x),
             y0: self.cell(b.min.y),
@@ -585,9 +656,22 @@ impl Broadphase for SpatialHash {
         // Scratch, grown to the largest cell (only the first `n` entries are used).
         let mut ids: Vec<u32> = vec![0; 64];
         let mut es: Vec<Aabb2> = vec![Aabb2::new(Vec2::ZERO, Vec2::ZERO); 64];
+        let mut local_ids = [0u32; BLOCK];
+        let mut local_es = [Aabb2::new(Vec2::ZERO, Vec2::ZERO); BLOCK];
         for (k, &hi) in heads.iter().enumerate() {
             if let Some(&n) = heads.get(k + AHEAD) {
                 fetch(n);
+            }
+            let head = &self.blocks[hi as usize];
+            if head.next == NONE {
+                // Most cells fit one block: lay them out in fixed local arrays.
+                single_block_pairs(
+                    &head.ids[..head.len as usize],
+                    boxes,
+                    (&mut local_ids, &mut local_es),
+                    &mut |a, b| out.push(ordered_handles(a, b, &handle)),
+                );
+                continue;
             }
             // Lay the cell's entries out as [H, X, Y, Z] (counting sort by flags).
             let mut count = [0usize; 4];
