@@ -165,13 +165,17 @@ fn cell_of(v: f32, inv: f32) -> i32 {
     i - ((i as f32) > x) as i32
 }
 
-/// The pairs one single-block cell reports (entries laid out as [H, X, Y, Z] in local
-/// arrays; H against every later entry, X against Y).
+/// Entries a cell may have to use the fixed-array pair path (two blocks).
+const SMALL: usize = 2 * BLOCK;
+
+/// The pairs a cell of at most [`SMALL`] entries reports (its entry words in `words`),
+/// laid out as [H, X, Y, Z] in fixed local arrays: H against every later entry, X
+/// against Y.
 #[inline(always)]
-fn single_block_pairs(
+fn small_cell_pairs(
     words: &[u32],
     boxes: &[Aabb2],
-    (ids, es): (&mut [u32; BLOCK], &mut [Aabb2; BLOCK]),
+    (ids, es): (&mut [u32; SMALL], &mut [Aabb2; SMALL]),
     f: &mut impl FnMut(u32, u32),
 ) {
     let mut count = [0usize; 4];
@@ -656,17 +660,27 @@ impl Broadphase for SpatialHash {
         // Scratch, grown to the largest cell (only the first `n` entries are used).
         let mut ids: Vec<u32> = vec![0; 64];
         let mut es: Vec<Aabb2> = vec![Aabb2::new(Vec2::ZERO, Vec2::ZERO); 64];
-        let mut local_ids = [0u32; BLOCK];
-        let mut local_es = [Aabb2::new(Vec2::ZERO, Vec2::ZERO); BLOCK];
+        let mut local_words = [0u32; SMALL];
+        let mut local_ids = [0u32; SMALL];
+        let mut local_es = [Aabb2::new(Vec2::ZERO, Vec2::ZERO); SMALL];
         for (k, &hi) in heads.iter().enumerate() {
             if let Some(&n) = heads.get(k + AHEAD) {
                 fetch(n);
             }
             let head = &self.blocks[hi as usize];
-            if head.next == NONE {
-                // Most cells fit one block: lay them out in fixed local arrays.
-                single_block_pairs(
-                    &head.ids[..head.len as usize],
+            let second = (head.next != NONE).then(|| &self.blocks[head.next as usize]);
+            if second.is_none_or(|b| b.next == NONE) {
+                // Most cells fit one or two blocks: lay them out in fixed local arrays.
+                let n1 = head.len as usize;
+                local_words[..n1].copy_from_slice(&head.ids[..n1]);
+                let mut n = n1;
+                if let Some(b) = second {
+                    let n2 = b.len as usize;
+                    local_words[n1..n1 + n2].copy_from_slice(&b.ids[..n2]);
+                    n += n2;
+                }
+                small_cell_pairs(
+                    &local_words[..n],
                     boxes,
                     (&mut local_ids, &mut local_es),
                     &mut |a, b| out.push(ordered_handles(a, b, &handle)),
