@@ -30,6 +30,23 @@ fn terrane_frame<B: Broadphase>(
     out.len()
 }
 
+/// broccoli's input: each box as a rect with a mutable reference to its id.
+fn broccoli_items<'a>(
+    s: &SpriteScene,
+    ids: &'a mut [u32],
+) -> Vec<(broccoli::axgeom::Rect<f32>, &'a mut u32)> {
+    ids.iter_mut()
+        .enumerate()
+        .map(|(i, id)| {
+            let a = s.aabb(i);
+            (
+                broccoli::axgeom::rect(a.min.x, a.max.x, a.min.y, a.max.y),
+                id,
+            )
+        })
+        .collect()
+}
+
 fn group(c: &mut Criterion, name: &str, count: usize) {
     let mut g = c.benchmark_group(name);
     g.sample_size(20);
@@ -64,17 +81,7 @@ fn group(c: &mut Criterion, name: &str, count: usize) {
         g.bench_function("broccoli", |b| {
             b.iter(|| {
                 s.step();
-                let mut items: Vec<(broccoli::axgeom::Rect<f32>, &mut u32)> = ids
-                    .iter_mut()
-                    .enumerate()
-                    .map(|(i, id)| {
-                        let a = s.aabb(i);
-                        (
-                            broccoli::axgeom::rect(a.min.x, a.max.x, a.min.y, a.max.y),
-                            id,
-                        )
-                    })
-                    .collect();
+                let mut items = broccoli_items(&s, &mut ids);
                 let mut tree = broccoli::Tree::new(&mut items);
                 let mut n = 0usize;
                 tree.find_colliding_pairs(|_, _| n += 1);
@@ -153,17 +160,7 @@ fn same_work(count: usize) {
     let mut out = Vec::new();
     bp.pairs(&mut out);
     let mut ids: Vec<u32> = (0..count as u32).collect();
-    let mut items: Vec<(broccoli::axgeom::Rect<f32>, &mut u32)> = ids
-        .iter_mut()
-        .enumerate()
-        .map(|(i, id)| {
-            let a = s.aabb(i);
-            (
-                broccoli::axgeom::rect(a.min.x, a.max.x, a.min.y, a.max.y),
-                id,
-            )
-        })
-        .collect();
+    let mut items = broccoli_items(&s, &mut ids);
     let mut tree = broccoli::Tree::new(&mut items);
     let mut n = 0usize;
     tree.find_colliding_pairs(|_, _| n += 1);

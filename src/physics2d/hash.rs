@@ -790,7 +790,7 @@ impl Broadphase for SpatialHash {
             }
         }
         // Clip the ray to the bounds of everything (so infinite rays end).
-        if let Some((t0, t1)) = self.bounds().and_then(|b| ray_interval(&b, ray)) {
+        if let Some((t0, t1)) = self.bounds().and_then(|b| b.ray_interval(ray)) {
             let s = self.params.cell_size;
             let p0 = ray.origin + ray.dir * t0;
             let p1 = ray.origin + ray.dir * t1;
@@ -1106,23 +1106,4 @@ impl Broadphase for SpatialHash {
         }
         Ok(())
     }
-}
-
-/// The `t` interval where the ray is inside the closed box, within `[0, max_t]`.
-pub(crate) fn ray_interval(b: &Aabb2, ray: &Ray2) -> Option<(f32, f32)> {
-    let (mut t0, mut t1) = (0.0f32, ray.max_t);
-    for a in 0..2 {
-        let (o, d) = (ray.origin[a], ray.dir[a]);
-        if d == 0.0 {
-            if o < b.min[a] || o > b.max[a] {
-                return None;
-            }
-        } else {
-            let inv = 1.0 / d;
-            let (ta, tb) = ((b.min[a] - o) * inv, (b.max[a] - o) * inv);
-            t0 = t0.max(ta.min(tb));
-            t1 = t1.min(ta.max(tb));
-        }
-    }
-    (t0 <= t1).then_some((t0, t1))
 }

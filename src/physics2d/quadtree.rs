@@ -9,7 +9,6 @@
 //! its objects against each child subtree, and sibling subtrees against each other,
 //! pruned wherever loose bounds do not meet), so each pair is found exactly once.
 
-use super::hash::ray_interval;
 use super::types::{
     sort_hits, sort_nearest, Aabb2, Broadphase, BroadphaseError, BroadphaseStats, Handle, Ray2,
     RayHit2, Slots,
@@ -532,7 +531,11 @@ impl Broadphase for LooseQuadtree {
         out.clear();
         let rr = self.root_reach(&self.nodes[self.root as usize]);
         self.walk(
-            |loose, n| ray_interval(if n.parent == NONE { &rr } else { loose }, ray).is_some(),
+            |loose, n| {
+                (if n.parent == NONE { &rr } else { loose })
+                    .ray_interval(ray)
+                    .is_some()
+            },
             |n| {
                 for &b in &n.objs {
                     if let Some(t) = self.live(b).aabb.ray_entry(ray) {

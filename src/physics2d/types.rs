@@ -73,6 +73,11 @@ impl Aabb2 {
     /// Where `ray` enters the closed box, within `[0, ray.max_t]`: `Some(0)` when it
     /// starts inside. Zero direction components are handled exactly (no `0·∞`).
     pub fn ray_entry(&self, ray: &Ray2) -> Option<f32> {
+        self.ray_interval(ray).map(|(t0, _)| t0)
+    }
+
+    /// The `t` interval where `ray` is inside the closed box, within `[0, ray.max_t]`.
+    pub fn ray_interval(&self, ray: &Ray2) -> Option<(f32, f32)> {
         let (mut t0, mut t1) = (0.0f32, ray.max_t);
         for a in 0..2 {
             let (o, d) = (ray.origin[a], ray.dir[a]);
@@ -87,7 +92,7 @@ impl Aabb2 {
                 t1 = t1.min(ta.max(tb));
             }
         }
-        (t0 <= t1).then_some(t0)
+        (t0 <= t1).then_some((t0, t1))
     }
 }
 
