@@ -314,7 +314,6 @@ impl LooseQuadtree {
     }
 
     /// [`Self::walk`] with a caller's stack; `visit` also gets the node index.
-    #[allow(dead_code)]
     fn walk_with(
         &self,
         stack: &mut Vec<u32>,
