@@ -17,8 +17,8 @@
 //! coordinates saturate at ±2³⁰, so objects far outside any expected world still work.
 
 use super::types::{
-    sort_hits, sort_nearest, Aabb2, Broadphase, BroadphaseError, BroadphaseStats, Handle, Ray2,
-    RayHit2, Slots,
+    nearest_start, set_nearest, sort_hits, Aabb2, Broadphase, BroadphaseError, BroadphaseStats,
+    Handle, Ray2, RayHit2, Slots,
 };
 use crate::spatial::bvh::prefetch;
 use glam::Vec2;
@@ -873,11 +873,7 @@ impl Broadphase for SpatialHash {
         k: usize,
         out: &mut Vec<(Handle, f32)>,
     ) -> Result<(), BroadphaseError> {
-        if !p.is_finite() {
-            return Err(BroadphaseError::NonFinite);
-        }
-        out.clear();
-        if k == 0 || self.objs.len() == 0 {
+        if !nearest_start(p, k, self.objs.len(), out)? {
             return Ok(());
         }
         let mut cand: Vec<(u32, f32)> = self
@@ -901,7 +897,6 @@ impl Broadphase for SpatialHash {
         .unwrap_or(0);
         let mut visited: u64 = 0;
         let mut r: i64 = 0;
-        let mut scanned_all = false;
         loop {
             // Enough candidates and the next ring cannot be nearer: done.
             // An object spanning several cells is found once per cell: count it once.
@@ -922,11 +917,9 @@ impl Broadphase for SpatialHash {
             if visited > (self.objs.len() + self.map.len()) as u64 * 2 {
                 // Rings cost more than a scan: scan everything instead.
                 cand.clear();
-                for (i, o) in self.objs.iter() {
-                    let _ = o;
+                for (i, _) in self.objs.iter() {
                     cand.push((i, self.boxes[i as usize].distance(p)));
                 }
-                scanned_all = true;
                 break;
             }
             let mut look = |x: i64, y: i64| {
@@ -952,12 +945,9 @@ impl Broadphase for SpatialHash {
             }
             r += 1;
         }
-        let _ = scanned_all;
         cand.sort_unstable_by_key(|c| c.0);
         cand.dedup_by_key(|c| c.0);
-        let mut v: Vec<(Handle, f32)> = cand.iter().map(|&(i, d)| (self.handle(i), d)).collect();
-        sort_nearest(&mut v, k);
-        *out = v;
+        set_nearest(out, cand.iter().map(|&(i, d)| (self.handle(i), d)), k);
         Ok(())
     }
 

@@ -10,8 +10,8 @@
 //! pruned wherever loose bounds do not meet), so each pair is found exactly once.
 
 use super::types::{
-    sort_hits, sort_nearest, Aabb2, Broadphase, BroadphaseError, BroadphaseStats, Handle, Ray2,
-    RayHit2, Slots,
+    nearest_start, set_nearest, sort_hits, Aabb2, Broadphase, BroadphaseError, BroadphaseStats,
+    Handle, Ray2, RayHit2, Slots,
 };
 use glam::Vec2;
 use std::cmp::Ordering;
@@ -556,11 +556,7 @@ impl Broadphase for LooseQuadtree {
         k: usize,
         out: &mut Vec<(Handle, f32)>,
     ) -> Result<(), BroadphaseError> {
-        if !p.is_finite() {
-            return Err(BroadphaseError::NonFinite);
-        }
-        out.clear();
-        if k == 0 || self.objs.len() == 0 {
+        if !nearest_start(p, k, self.objs.len(), out)? {
             return Ok(());
         }
         // Best-first over nodes by the distance to their (root: widened) loose bounds.
@@ -604,12 +600,7 @@ impl Broadphase for LooseQuadtree {
                 }
             }
         }
-        let mut v: Vec<(Handle, f32)> = best
-            .iter()
-            .map(|&(i, d)| (self.objs.handle(i), d))
-            .collect();
-        sort_nearest(&mut v, k);
-        *out = v;
+        set_nearest(out, best.iter().map(|&(i, d)| (self.objs.handle(i), d)), k);
         Ok(())
     }
 

@@ -346,8 +346,29 @@ pub(crate) fn sort_hits(hits: &mut [RayHit2]) {
     });
 }
 
-/// Keep the `k` nearest of `(handle, distance)` candidates, sorted by distance then index.
-pub(crate) fn sort_nearest(c: &mut Vec<(Handle, f32)>, k: usize) {
-    c.sort_unstable_by(|a, b| a.1.total_cmp(&b.1).then(a.0.index.cmp(&b.0.index)));
-    c.truncate(k);
+/// Shared start of `nearest`: errors for a non-finite point, clears `out`, and says
+/// whether there is anything to search (`k > 0` and objects exist).
+pub(crate) fn nearest_start(
+    p: Vec2,
+    k: usize,
+    objects: usize,
+    out: &mut Vec<(Handle, f32)>,
+) -> Result<bool, BroadphaseError> {
+    if !p.is_finite() {
+        return Err(BroadphaseError::NonFinite);
+    }
+    out.clear();
+    Ok(k > 0 && objects > 0)
+}
+
+/// Keep in `out` the `k` nearest `(handle, distance)` candidates, by distance then index.
+pub(crate) fn set_nearest(
+    out: &mut Vec<(Handle, f32)>,
+    cand: impl Iterator<Item = (Handle, f32)>,
+    k: usize,
+) {
+    out.clear();
+    out.extend(cand);
+    out.sort_unstable_by(|a, b| a.1.total_cmp(&b.1).then(a.0.index.cmp(&b.0.index)));
+    out.truncate(k);
 }

@@ -13,7 +13,7 @@
 use super::build::build_tree_on;
 use super::grid_wide::{CellDir, CellRay, CellRect, GridWide};
 use super::node::{sah_cost, tree_depth, BlasHit, BvhNode};
-use super::traverse::{walk, walk_boxes, walk_near_first, BoxRay};
+use super::traverse::{walk, walk_binary, walk_boxes, BoxRay};
 use super::validate::{refit_nodes, validate_nodes};
 use super::wide::walk_lanes;
 use super::{BuildParams, BvhError};
@@ -414,11 +414,14 @@ impl GridBlas {
             self.leaf_scan::<false>(r, &q, ray.t_min, &mut best, t_max);
             false
         };
-        if near_first {
-            walk_near_first(&self.nodes, &br, ray.t_min, &mut t_max, &mut leaf);
-        } else {
-            walk(&self.nodes, 0, &br, ray.t_min, &mut t_max, &mut leaf);
-        }
+        walk_binary(
+            &self.nodes,
+            &br,
+            ray.t_min,
+            &mut t_max,
+            near_first,
+            &mut leaf,
+        );
         best
     }
 

@@ -180,6 +180,24 @@ pub(crate) fn walk_near_first(
     false
 }
 
+/// Walk a depth-first node array from the root with either binary walk: near-first
+/// with a stack, or stackless along skip indices (same contract as [`walk`]).
+#[inline]
+pub(crate) fn walk_binary(
+    nodes: &[BvhNode],
+    br: &BoxRay,
+    t_min: f32,
+    t_max: &mut f32,
+    near_first: bool,
+    leaf: &mut impl FnMut(&BvhNode, &mut f32) -> bool,
+) -> bool {
+    if near_first {
+        walk_near_first(nodes, br, t_min, t_max, leaf)
+    } else {
+        walk(nodes, 0, br, t_min, t_max, leaf)
+    }
+}
+
 impl Blas {
     #[inline]
     fn leaf_hit(
@@ -263,11 +281,14 @@ impl Blas {
             self.leaf_hit(n, &wr, ray.t_min, &mut best, t_max);
             false
         };
-        if near_first {
-            walk_near_first(&self.nodes, &br, ray.t_min, &mut t_max, &mut leaf);
-        } else {
-            walk(&self.nodes, 0, &br, ray.t_min, &mut t_max, &mut leaf);
-        }
+        walk_binary(
+            &self.nodes,
+            &br,
+            ray.t_min,
+            &mut t_max,
+            near_first,
+            &mut leaf,
+        );
         best
     }
 
