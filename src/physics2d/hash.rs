@@ -175,7 +175,7 @@ const SMALL: usize = 2 * BLOCK;
 fn small_cell_pairs(
     words: &[u32],
     boxes: &[Aabb2],
-    (ids, es): (&mut [u32; SMALL], &mut [Aabb2; SMALL]),
+    (ids, es): (&mut [u32; SMALL], &mut [SBox; SMALL + 3]),
     f: &mut impl FnMut(u32, u32),
 ) {
     let mut count = [0usize; 4];
@@ -191,11 +191,11 @@ fn small_cell_pairs(
         let id = e & ID_MASK;
         let k = at[g];
         ids[k] = id;
-        es[k] = boxes[id as usize];
+        es[k] = SBox::new(&boxes[id as usize]);
         at[g] = k + 1;
     }
     for i in 0..x0 {
-        let mut mask = overlap_mask(&es[i], &es[i + 1..n]);
+        let mut mask = overlap_mask(&es[i], &es[i + 1..], n - i - 1);
         while mask != 0 {
             let j = i + 1 + mask.trailing_zeros() as usize;
             mask &= mask - 1;
@@ -204,7 +204,7 @@ fn small_cell_pairs(
     }
     if y1 > y0 {
         for i in x0..y0 {
-            let mut mask = overlap_mask(&es[i], &es[y0..y1]);
+            let mut mask = overlap_mask(&es[i], &es[y0..], y1 - y0);
             while mask != 0 {
                 let j = y0 + mask.trailing_zeros() as usize;
                 mask &= mask - 1;
@@ -214,16 +214,80 @@ fn small_cell_pairs(
     }
 }
 
-/// Bit `k` set when `a` overlaps `bs[k]` (at most 64 boxes), without branches.
+/// A box in the pair pass's test form `[min.x, min.y, −max.x, −max.y]`: `a` and `b`
+/// overlap iff every lane of `b` is ≤ the same lane of [`SBox::probe`]`(a)`, one
+/// four-lane compare.
+#[repr(C, align(16))]
+#[derive(Clone, Copy, Debug)]
+struct SBox([f32; 4]);
+
+impl SBox {
+    /// Padding after a cell's boxes: overlaps nothing (`min = +∞`).
+    const NEVER: SBox = SBox([f32::INFINITY; 4]);
+
+    #[inline(always)]
+    fn new(b: &Aabb2) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: SSE2 is part of the x86-64 baseline; `Aabb2` is four `f32`s
+        // (`min.x, min.y, max.x, max.y`, `repr(C)`), read unaligned.
+        unsafe {
+            use std::arch::x86_64::*;
+            let v = _mm_loadu_ps(b as *const Aabb2 as *const f32);
+            let sign = _mm_set_ps(-0.0, -0.0, 0.0, 0.0);
+            std::mem::transmute::<__m128, SBox>(_mm_xor_ps(v, sign))
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        SBox([b.min.x, b.min.y, -b.max.x, -b.max.y])
+    }
+
+    /// `[max.x, max.y, −min.x, −min.y]`.
+    #[inline(always)]
+    fn probe(&self) -> [f32; 4] {
+        let v = self.0;
+        [-v[2], -v[3], -v[0], -v[1]]
+    }
+}
+
+/// Readable boxes `overlap_mask` needs for `len` tested ones (it tests four at a time).
 #[inline(always)]
-fn overlap_mask(a: &Aabb2, bs: &[Aabb2]) -> u64 {
+fn padded(len: usize) -> usize {
+    len.next_multiple_of(4)
+}
+
+/// Bit `k` set when `a` overlaps `bs[k]`, for `k < len ≤ 64`; `bs` holds at least
+/// [`padded`]`(len)` boxes. Four boxes per step, without branches.
+#[inline(always)]
+fn overlap_mask(a: &SBox, bs: &[SBox], len: usize) -> u64 {
+    debug_assert!(len <= 64);
+    assert!(padded(len) <= bs.len());
+    let p = a.probe();
     let mut mask = 0u64;
-    for (k, b) in bs.iter().enumerate() {
-        let hit = (a.min.x <= b.max.x)
-            & (b.min.x <= a.max.x)
-            & (a.min.y <= b.max.y)
-            & (b.min.y <= a.max.y);
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE2 is part of the x86-64 baseline; the loads read boxes
+    // `0..padded(len)` of `bs` (in bounds, asserted above), each one whole 16-aligned
+    // `SBox`.
+    unsafe {
+        use std::arch::x86_64::*;
+        let pv = _mm_loadu_ps(p.as_ptr());
+        let ones = _mm_set1_epi32(-1);
+        let base = bs.as_ptr() as *const f32;
+        for q in 0..padded(len) / 4 {
+            let at = base.add(16 * q);
+            let c = |k: usize| _mm_castps_si128(_mm_cmple_ps(_mm_load_ps(at.add(4 * k)), pv));
+            // Lane masks of the four boxes, packed to one byte per lane: box k's four
+            // bytes form 32-bit lane k, all ones iff every lane compare held.
+            let bytes = _mm_packs_epi16(_mm_packs_epi32(c(0), c(1)), _mm_packs_epi32(c(2), c(3)));
+            let hits = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(bytes, ones)));
+            mask |= (hits as u64) << (4 * q);
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    for (k, b) in bs[..len].iter().enumerate() {
+        let hit = (b.0[0] <= p[0]) & (b.0[1] <= p[1]) & (b.0[2] <= p[2]) & (b.0[3] <= p[3]);
         mask |= (hit as u64) << k;
+    }
+    if len < 64 {
+        mask &= (1u64 << len) - 1;
     }
     mask
 }
@@ -659,10 +723,10 @@ impl Broadphase for SpatialHash {
         // only H×H, H×(X ∪ Y ∪ Z) and X×Y are tested, each pair in exactly one cell.
         // Scratch, grown to the largest cell (only the first `n` entries are used).
         let mut ids: Vec<u32> = vec![0; 64];
-        let mut es: Vec<Aabb2> = vec![Aabb2::new(Vec2::ZERO, Vec2::ZERO); 64];
+        let mut es: Vec<SBox> = Vec::new();
         let mut local_words = [0u32; SMALL];
         let mut local_ids = [0u32; SMALL];
-        let mut local_es = [Aabb2::new(Vec2::ZERO, Vec2::ZERO); SMALL];
+        let mut local_es = [SBox::NEVER; SMALL + 3];
         for (k, &hi) in heads.iter().enumerate() {
             if let Some(&n) = heads.get(k + AHEAD) {
                 fetch(n);
@@ -672,11 +736,12 @@ impl Broadphase for SpatialHash {
             if second.is_none_or(|b| b.next == NONE) {
                 // Most cells fit one or two blocks: lay them out in fixed local arrays.
                 let n1 = head.len as usize;
-                local_words[..n1].copy_from_slice(&head.ids[..n1]);
+                // Whole blocks (a fixed-size copy, no memcpy call); only `n` are used.
+                local_words[..BLOCK].copy_from_slice(&head.ids);
                 let mut n = n1;
                 if let Some(b) = second {
                     let n2 = b.len as usize;
-                    local_words[n1..n1 + n2].copy_from_slice(&b.ids[..n2]);
+                    local_words[n1..n1 + BLOCK].copy_from_slice(&b.ids);
                     n += n2;
                 }
                 small_cell_pairs(
@@ -707,7 +772,8 @@ impl Broadphase for SpatialHash {
             ids.clear();
             ids.resize(n, 0);
             es.clear();
-            es.resize(n, Aabb2::new(Vec2::ZERO, Vec2::ZERO));
+            // Three more readable boxes: `overlap_mask` tests four at a time.
+            es.resize(n + 3, SBox::NEVER);
             let mut c = hi;
             while c != NONE {
                 let cb = &self.blocks[c as usize];
@@ -715,7 +781,7 @@ impl Broadphase for SpatialHash {
                     let id = e & ID_MASK;
                     let g = (3 - (e >> 30)) as usize;
                     ids[at[g]] = id;
-                    es[at[g]] = boxes[id as usize];
+                    es[at[g]] = SBox::new(&boxes[id as usize]);
                     at[g] += 1;
                 }
                 c = cb.next;
@@ -723,15 +789,14 @@ impl Broadphase for SpatialHash {
             // H entries against every later entry (H, X, Y, Z); X entries against Y.
             for i in 0..y0 {
                 let (lo, hi_j) = if i < x0 { (i + 1, n) } else { (y0, y1) };
-                let mut base = lo;
-                for chunk in es[lo..hi_j].chunks(64) {
-                    let mut mask = overlap_mask(&es[i], chunk);
+                for base in (lo..hi_j).step_by(64) {
+                    let len = (hi_j - base).min(64);
+                    let mut mask = overlap_mask(&es[i], &es[base..], len);
                     while mask != 0 {
                         let j = base + mask.trailing_zeros() as usize;
                         mask &= mask - 1;
                         out.push(ordered_handles(ids[i], ids[j], &handle));
                     }
-                    base += 64;
                 }
             }
         }

@@ -3,8 +3,9 @@
 use glam::Vec2;
 
 /// A closed axis-aligned box in the 2D world (`min <= p <= max`), world units (metres
-/// by convention; x right, y up).
+/// by convention; x right, y up). `repr(C)`: four `f32`s, `min.x, min.y, max.x, max.y`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
 pub struct Aabb2 {
     /// Lower corner.
     pub min: Vec2,
