@@ -116,7 +116,121 @@ impl Hasher for CellHasher {
     }
 }
 
-type CellMap = HashMap<(i32, i32), u32, BuildHasherDefault<CellHasher>>;
+type ChunkMap = HashMap<(i32, i32), u32, BuildHasherDefault<CellHasher>>;
+
+/// Cells per chunk side in [`CellIndex`].
+const CHUNK: i32 = 4;
+
+/// The head blocks of a 4×4-cell chunk, by `x + 4·y` within it (`NONE`: empty cell);
+/// one cache line.
+#[repr(C, align(64))]
+#[derive(Clone, Debug)]
+struct Chunk {
+    heads: [u32; (CHUNK * CHUNK) as usize],
+}
+
+/// Cell → head block: a hash map of 4×4-cell chunks, each one cache line of head
+/// indices. Its map is 16× smaller than one of cells (it stays in cache even for 10⁵
+/// objects), and a move's neighbouring cells share a chunk. Empty chunks are freed: an
+/// occupied chunk costs 64 bytes, an empty one nothing.
+#[derive(Clone, Debug, Default)]
+struct CellIndex {
+    map: ChunkMap,
+    chunks: Vec<Chunk>,
+    free: Vec<u32>,
+    /// Occupied cells.
+    cells: usize,
+}
+
+impl CellIndex {
+    /// Chunk key and slot within the chunk of cell `key` (floor division: coordinates
+    /// are within ±2³⁰).
+    #[inline(always)]
+    fn split(key: (i32, i32)) -> ((i32, i32), usize) {
+        (
+            (key.0 >> 2, key.1 >> 2),
+            ((key.0 & (CHUNK - 1)) | (key.1 & (CHUNK - 1)) << 2) as usize,
+        )
+    }
+
+    /// Head block of cell `key`, if occupied.
+    #[inline(always)]
+    fn get(&self, key: (i32, i32)) -> Option<u32> {
+        let (c, k) = Self::split(key);
+        let h = self.chunks[*self.map.get(&c)? as usize].heads[k];
+        (h != NONE).then_some(h)
+    }
+
+    /// Make `head` the head block of empty cell `key`.
+    fn insert(&mut self, key: (i32, i32), head: u32) {
+        let (c, k) = Self::split(key);
+        let ci = match self.map.get(&c) {
+            Some(&ci) => ci,
+            None => {
+                let chunk = Chunk {
+                    heads: [NONE; (CHUNK * CHUNK) as usize],
+                };
+                let ci = match self.free.pop() {
+                    Some(ci) => {
+                        self.chunks[ci as usize] = chunk;
+                        ci
+                    }
+                    None => {
+                        self.chunks.push(chunk);
+                        self.chunks.len() as u32 - 1
+                    }
+                };
+                self.map.insert(c, ci);
+                ci
+            }
+        };
+        debug_assert_eq!(self.chunks[ci as usize].heads[k], NONE);
+        self.chunks[ci as usize].heads[k] = head;
+        self.cells += 1;
+    }
+
+    /// Mark occupied cell `key` empty (freeing its chunk when that empties).
+    fn remove(&mut self, key: (i32, i32)) {
+        let (c, k) = Self::split(key);
+        let ci = self.map[&c];
+        let chunk = &mut self.chunks[ci as usize];
+        debug_assert_ne!(chunk.heads[k], NONE);
+        chunk.heads[k] = NONE;
+        self.cells -= 1;
+        if chunk.heads.iter().all(|&h| h == NONE) {
+            self.map.remove(&c);
+            self.free.push(ci);
+        }
+    }
+
+    /// Occupied cells.
+    fn len(&self) -> usize {
+        self.cells
+    }
+
+    /// Every occupied cell and its head block, in a deterministic order.
+    fn for_each(&self, mut f: impl FnMut((i32, i32), u32)) {
+        let mut keys: Vec<((i32, i32), u32)> = self.map.iter().map(|(&c, &i)| (c, i)).collect();
+        keys.sort_unstable();
+        for (c, ci) in keys {
+            for (k, &h) in self.chunks[ci as usize].heads.iter().enumerate() {
+                if h != NONE {
+                    let k = k as i32;
+                    f((c.0 * CHUNK + (k & (CHUNK - 1)), c.1 * CHUNK + (k >> 2)), h);
+                }
+            }
+        }
+    }
+
+    /// Occupied chunks.
+    fn chunks(&self) -> usize {
+        self.map.len()
+    }
+
+    fn memory_bytes(&self) -> usize {
+        self.map.capacity() * 16 + self.chunks.capacity() * 64 + self.free.capacity() * 4
+    }
+}
 
 /// A uniform-grid spatial hash broadphase (see the module docs).
 #[derive(Clone, Debug)]
@@ -133,7 +247,7 @@ pub struct SpatialHash {
     gens: Vec<u32>,
     blocks: Vec<Block>,
     free_blocks: Vec<u32>,
-    map: CellMap,
+    cells: CellIndex,
     /// Oversize objects (slot indices).
     oversize: Vec<u32>,
     /// Union of every box ever inserted or moved to (grows only; bounds ray walks);
@@ -326,7 +440,7 @@ impl SpatialHash {
             gens: Vec::new(),
             blocks: Vec::new(),
             free_blocks: Vec::new(),
-            map: CellMap::default(),
+            cells: CellIndex::default(),
             oversize: Vec::new(),
             bounds: Aabb2::new(Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
             last_pairs: 0,
@@ -413,12 +527,12 @@ impl SpatialHash {
     /// Append object `id` to cell `key`.
     fn push_entry(&mut self, key: (i32, i32), id: u32) {
         let word = self.tag(key, id);
-        let head = match self.map.get(&key) {
-            Some(&h) => h,
+        let head = match self.cells.get(key) {
+            Some(h) => h,
             None => {
                 let h = self.alloc_block(key, true);
                 self.blocks[h as usize].tail = h;
-                self.map.insert(key, h);
+                self.cells.insert(key, h);
                 h
             }
         };
@@ -437,7 +551,7 @@ impl SpatialHash {
     /// Rewrite object `id`'s entry word in cell `key` (its range's start changed).
     fn retag_entry(&mut self, key: (i32, i32), id: u32) {
         let word = self.tag(key, id);
-        let mut b = self.map[&key];
+        let mut b = self.cells.get(key).expect("occupied cell");
         while b != NONE {
             let blk = &mut self.blocks[b as usize];
             if let Some(e) = blk.ids[..blk.len as usize]
@@ -455,7 +569,7 @@ impl SpatialHash {
     /// Remove object `id` from cell `key`: the cell's last entry moves into its place;
     /// empty blocks are freed.
     fn remove_entry(&mut self, key: (i32, i32), id: u32) {
-        let head = self.map[&key];
+        let head = self.cells.get(key).expect("occupied cell");
         let tail = self.blocks[head as usize].tail;
         let mut b = head;
         let slot = loop {
@@ -475,7 +589,7 @@ impl SpatialHash {
         self.blocks[tail as usize].len -= 1;
         if self.blocks[tail as usize].len == 0 {
             if tail == head {
-                self.map.remove(&key);
+                self.cells.remove(key);
                 self.blocks[head as usize].live = false;
                 self.free_blocks.push(head);
             } else {
@@ -585,11 +699,11 @@ impl SpatialHash {
     /// The head blocks of the cells in `r` that exist (looked up when `r` is small,
     /// scanned otherwise), in a deterministic order.
     fn cells_in(&self, r: Range, mut f: impl FnMut(u32)) {
-        let occupied = self.map.len() as u64;
+        let occupied = self.cells.len() as u64;
         if r.count() <= occupied.saturating_mul(2) {
             for y in r.y0..=r.y1 {
                 for x in r.x0..=r.x1 {
-                    if let Some(&h) = self.map.get(&(x, y)) {
+                    if let Some(h) = self.cells.get((x, y)) {
                         f(h);
                     }
                 }
@@ -870,7 +984,7 @@ impl Broadphase for SpatialHash {
                     }
                 });
             };
-            if steps > (self.objs.len() + self.map.len()) as u64 {
+            if steps > (self.objs.len() + self.cells.len()) as u64 {
                 // A walk longer than testing everything: test everything.
                 for (i, o) in self.objs.iter() {
                     if o.oversize == NONE {
@@ -894,7 +1008,7 @@ impl Broadphase for SpatialHash {
                     }
                 };
                 let look = |x: i32, y: i32, hits: &mut Vec<(u32, f32)>| {
-                    if let Some(&h) = self.map.get(&(x, y)) {
+                    if let Some(h) = self.cells.get((x, y)) {
                         visit(h, hits);
                     }
                 };
@@ -979,7 +1093,7 @@ impl Broadphase for SpatialHash {
             }
             let ring = if r == 0 { 1 } else { 8 * r as u64 };
             visited += ring;
-            if visited > (self.objs.len() + self.map.len()) as u64 * 2 {
+            if visited > (self.objs.len() + self.cells.len()) as u64 * 2 {
                 // Rings cost more than a scan: scan everything instead.
                 cand.clear();
                 for (i, _) in self.objs.iter() {
@@ -991,7 +1105,7 @@ impl Broadphase for SpatialHash {
                 if x.abs() > COORD_LIMIT as i64 || y.abs() > COORD_LIMIT as i64 {
                     return;
                 }
-                if let Some(&h) = self.map.get(&(x as i32, y as i32)) {
+                if let Some(h) = self.cells.get((x as i32, y as i32)) {
                     self.for_entries(h, |id, b| cand.push((id, b.distance(p))));
                 }
             };
@@ -1031,7 +1145,7 @@ impl Broadphase for SpatialHash {
     fn stats(&self) -> BroadphaseStats {
         let mut max = 0u32;
         let mut total = 0u64;
-        for &h in self.map.values() {
+        self.cells.for_each(|_, h| {
             let mut n = 0u32;
             let mut b = h;
             while b != NONE {
@@ -1040,8 +1154,8 @@ impl Broadphase for SpatialHash {
             }
             max = max.max(n);
             total += n as u64;
-        }
-        let cells = self.map.len() as u32;
+        });
+        let cells = self.cells.len() as u32;
         BroadphaseStats {
             objects: self.objs.len() as u32,
             cells,
@@ -1060,7 +1174,7 @@ impl Broadphase for SpatialHash {
                 + self.gens.capacity() * 4
                 + self.blocks.capacity() * std::mem::size_of::<Block>()
                 + self.free_blocks.capacity() * 4
-                + self.map.capacity() * 16
+                + self.cells.memory_bytes()
                 + self.oversize.capacity() * 4
                 + self.heads.capacity() * 4) as u64,
         }
@@ -1089,7 +1203,7 @@ impl Broadphase for SpatialHash {
             }
             for y in range.y0..=range.y1 {
                 for x in range.x0..=range.x1 {
-                    let Some(&head) = self.map.get(&(x, y)) else {
+                    let Some(head) = self.cells.get((x, y)) else {
                         return Err(format!("object {i}: cell ({x}, {y}) missing"));
                     };
                     let mut n = 0;
@@ -1104,7 +1218,24 @@ impl Broadphase for SpatialHash {
         // No stale entries: every entry is a live object whose range holds the cell,
         // chains are consistent, no empty cell is kept.
         let mut entries = 0u64;
-        for (&key, &h) in &self.map {
+        let mut cells = Vec::new();
+        self.cells.for_each(|key, h| cells.push((key, h)));
+        if cells.len() != self.cells.len() {
+            return Err("occupied cell count wrong".into());
+        }
+        if cells
+            .iter()
+            .map(|c| CellIndex::split(c.0).0)
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+            != self.cells.chunks()
+        {
+            return Err("an empty chunk is kept".into());
+        }
+        if self.cells.chunks() + self.cells.free.len() != self.cells.chunks.len() {
+            return Err("chunk free list inconsistent".into());
+        }
+        for (key, h) in cells {
             let hb = &self.blocks[h as usize];
             if !(hb.live && hb.head && hb.key == key) {
                 return Err(format!("cell {key:?}: bad head block"));
