@@ -72,6 +72,14 @@ impl Range {
     }
 }
 
+/// The range of a removed slot (no box has it: `x0 > x1`).
+const DEAD: Range = Range {
+    x0: i32::MAX,
+    y0: i32::MAX,
+    x1: i32::MIN,
+    y1: i32::MIN,
+};
+
 /// Cold per-object data.
 #[derive(Clone, Debug)]
 struct Obj {
@@ -140,6 +148,9 @@ struct CellIndex {
     free: Vec<u32>,
     /// Occupied cells.
     cells: usize,
+    /// Chunk-coordinate bounds of every chunk ever made (grows only; bounds ray and
+    /// nearest-neighbour walks), or `None` before the first.
+    extent: Option<Range>,
 }
 
 impl CellIndex {
@@ -181,6 +192,16 @@ impl CellIndex {
                     }
                 };
                 self.map.insert(c, ci);
+                let e = self.extent.get_or_insert(Range {
+                    x0: c.0,
+                    y0: c.1,
+                    x1: c.0,
+                    y1: c.1,
+                });
+                e.x0 = e.x0.min(c.0);
+                e.y0 = e.y0.min(c.1);
+                e.x1 = e.x1.max(c.0);
+                e.y1 = e.y1.max(c.1);
                 ci
             }
         };
@@ -222,6 +243,17 @@ impl CellIndex {
         }
     }
 
+    /// Cell range covering every cell ever occupied (grows only), or `None` before
+    /// the first.
+    fn extent(&self) -> Option<Range> {
+        self.extent.map(|e| Range {
+            x0: e.x0 * CHUNK,
+            y0: e.y0 * CHUNK,
+            x1: e.x1 * CHUNK + (CHUNK - 1),
+            y1: e.y1 * CHUNK + (CHUNK - 1),
+        })
+    }
+
     /// Occupied chunks.
     fn chunks(&self) -> usize {
         self.map.len()
@@ -250,9 +282,6 @@ pub struct SpatialHash {
     cells: CellIndex,
     /// Oversize objects (slot indices).
     oversize: Vec<u32>,
-    /// Union of every box ever inserted or moved to (grows only; bounds ray walks);
-    /// inverted (+∞, −∞) while empty.
-    bounds: Aabb2,
     last_pairs: u32,
     /// Reused buffer.
     heads: Vec<u32>,
@@ -442,7 +471,6 @@ impl SpatialHash {
             free_blocks: Vec::new(),
             cells: CellIndex::default(),
             oversize: Vec::new(),
-            bounds: Aabb2::new(Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
             last_pairs: 0,
             heads: Vec::new(),
         })
@@ -649,8 +677,8 @@ impl SpatialHash {
     fn change_cells(&mut self, id: u32, range: Range) {
         let i = id as usize;
         let old = self.ranges[i];
-        let was_oversize = self.objs.items[i].value.as_ref().expect("live").oversize != NONE;
-        if was_oversize || !self.fits_cells(&range) {
+        // Oversize exactly when the range does not fit (see `place`).
+        if !self.fits_cells(&old) || !self.fits_cells(&range) {
             self.unplace(id);
             self.ranges[i] = range;
             self.place(id);
@@ -681,19 +709,28 @@ impl SpatialHash {
         }
     }
 
-    #[inline(always)]
-    fn grow_bounds(&mut self, b: &Aabb2) {
-        self.bounds.min = self.bounds.min.min(b.min);
-        self.bounds.max = self.bounds.max.max(b.max);
-    }
-
-    /// The grown bounds, or `None` before the first object.
+    /// World box of every cell ever occupied (grows only; bounds ray walks), or
+    /// `None` before the first (oversize objects are tested directly).
     fn bounds(&self) -> Option<Aabb2> {
-        self.bounds
-            .min
-            .cmple(self.bounds.max)
-            .all()
-            .then_some(self.bounds)
+        // The cells at the ±2³⁰ coordinate limit hold everything beyond it: unbounded.
+        let s = self.params.cell_size;
+        let lo = |c: i32| {
+            if c <= -(1 << 30) {
+                -f32::MAX
+            } else {
+                (c as f32 * s).max(-f32::MAX)
+            }
+        };
+        let hi = |c: i32| {
+            if c >= 1 << 30 {
+                f32::MAX
+            } else {
+                ((c as f32 + 1.0) * s).min(f32::MAX)
+            }
+        };
+        self.cells
+            .extent()
+            .map(|e| Aabb2::new(Vec2::new(lo(e.x0), lo(e.y0)), Vec2::new(hi(e.x1), hi(e.y1))))
     }
 
     /// The head blocks of the cells in `r` that exist (looked up when `r` is small,
@@ -762,7 +799,6 @@ impl Broadphase for SpatialHash {
         self.ranges[i] = range;
         self.gens[i] = h.generation;
         self.place(h.index);
-        self.grow_bounds(&aabb);
         Ok(h)
     }
 
@@ -770,15 +806,16 @@ impl Broadphase for SpatialHash {
     fn update(&mut self, h: Handle, aabb: Aabb2) -> Result<(), BroadphaseError> {
         aabb.check()?;
         let range = self.range(&aabb);
-        if self.objs.get(h).is_none() {
+        // Live iff the generation mirror matches and the range is not the removed
+        // marker (the dense arrays only: this runs for every object every frame).
+        let i = h.index as usize;
+        if self.gens.get(i) != Some(&h.generation) || self.ranges[i] == DEAD {
             return Err(BroadphaseError::UnknownHandle);
         }
-        let i = h.index as usize;
         self.boxes[i] = aabb;
         if self.ranges[i] != range {
             self.change_cells(h.index, range);
         }
-        self.grow_bounds(&aabb);
         Ok(())
     }
 
@@ -789,6 +826,7 @@ impl Broadphase for SpatialHash {
         self.unplace(h.index);
         self.objs.remove(h);
         self.gens[h.index as usize] = self.objs.items[h.index as usize].generation;
+        self.ranges[h.index as usize] = DEAD;
         Ok(())
     }
 
@@ -821,10 +859,14 @@ impl Broadphase for SpatialHash {
         // cells ahead so the gathers overlap instead of waiting one by one.
         const AHEAD: usize = 4;
         let fetch = |h: u32| {
-            let b = &self.blocks[h as usize];
-            for &i in &b.ids[..b.len as usize] {
-                let i = (i & ID_MASK) as usize;
-                prefetch(boxes.as_ptr().wrapping_add(i) as *const u8);
+            let mut c = h;
+            while c != NONE {
+                let b = &self.blocks[c as usize];
+                for &i in &b.ids[..b.len as usize] {
+                    let i = (i & ID_MASK) as usize;
+                    prefetch(boxes.as_ptr().wrapping_add(i) as *const u8);
+                }
+                c = b.next;
             }
         };
         for &h in heads.iter().take(AHEAD) {
@@ -1062,8 +1104,12 @@ impl Broadphase for SpatialHash {
             .collect();
         let s = self.params.cell_size;
         let (px, py) = (self.cell(p.x), self.cell(p.y));
-        let bounds = self.bounds().expect("objects exist");
-        let br = self.range(&bounds);
+        let br = self.cells.extent().unwrap_or(Range {
+            x0: px,
+            y0: py,
+            x1: px,
+            y1: py,
+        });
         // Rings of cells around p's cell; ring r's cells are at least (r − 1)·s away.
         let max_r = [
             (px as i64 - br.x0 as i64).abs(),
@@ -1184,6 +1230,11 @@ impl Broadphase for SpatialHash {
         // Every live object: its range is its box's, and it is in every cell of it
         // exactly once, or in the oversize list.
         let mut expected = 0u64;
+        for (i, slot) in self.objs.items.iter().enumerate() {
+            if slot.value.is_none() && (self.ranges[i] != DEAD || self.gens[i] != slot.generation) {
+                return Err(format!("removed slot {i}: stale mirror"));
+            }
+        }
         for (i, o) in self.objs.iter() {
             let range = self.ranges[i as usize];
             if self.gens[i as usize] != self.objs.items[i as usize].generation {
