@@ -47,7 +47,7 @@ pub struct HashParams {
 impl Default for HashParams {
     fn default() -> Self {
         Self {
-            cell_size: 6.0,
+            cell_size: 10.0,
             max_cells_per_object: 64,
         }
     }
@@ -308,52 +308,146 @@ fn cell_of(v: f32, inv: f32) -> i32 {
     i - ((i as f32) > x) as i32
 }
 
-/// Entries a cell may have to use the fixed-array pair path (two blocks).
-const SMALL: usize = 2 * BLOCK;
+/// Blocks a cell may have to use the fixed-array pair path.
+const SMALL_BLOCKS: usize = 4;
+/// Entries a cell may have to use the fixed-array pair path.
+const SMALL: usize = SMALL_BLOCKS * BLOCK;
+/// Pairs a small cell can report, plus the three slots a four-lane store may write
+/// past the last.
+const SMALL_PAIRS: usize = SMALL * (SMALL - 1) / 2 + 3;
 
-/// The pairs a cell of at most [`SMALL`] entries reports (its entry words in `words`),
-/// laid out as [H, X, Y, Z] in fixed local arrays: H against every later entry, X
-/// against Y.
+/// Bit positions of each 4-bit mask, left-packed into 16-bit lanes (unused lanes 0).
+const LEFT_PACK: [u64; 16] = {
+    let mut t = [0u64; 16];
+    let mut m = 0;
+    while m < 16 {
+        let (mut lane, mut q) = (0, 0);
+        while q < 4 {
+            if m & (1 << q) != 0 {
+                t[m] |= (q as u64) << (16 * lane);
+                lane += 1;
+            }
+            q += 1;
+        }
+        m += 1;
+    }
+    t
+};
+
+/// Set bits of each 4-bit mask (x86-64's baseline has no popcount instruction).
+const POP4: [u8; 16] = [0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4];
+
+/// Scratch for [`small_cell_pairs`], reused across cells.
+struct SmallScratch {
+    words: [u32; SMALL],
+    /// Object indices by local position (256 so a `u8` position needs no check).
+    ids: [u32; 256],
+    es: [SBox; SMALL + 3],
+    /// Reported pairs as local positions `i << 8 | j`.
+    pairs: [u16; SMALL_PAIRS],
+}
+
+impl SmallScratch {
+    fn new() -> Box<Self> {
+        Box::new(Self {
+            words: [0; SMALL],
+            ids: [0; 256],
+            es: [SBox::NEVER; SMALL + 3],
+            pairs: [0; SMALL_PAIRS],
+        })
+    }
+}
+
+/// Appends to `pairs` (from `*pos`) `i << 8 | (j0 + k)` for every `k < len` where `a`
+/// overlaps `bs[k]`; `bs` holds at least [`padded`]`(len)` boxes and `pairs` at least
+/// `*pos + len + 3` slots. Four boxes per step, branch-free: each step stores four
+/// left-packed candidates and advances `*pos` by the number of hits, so emission costs
+/// no mispredicted loop exits.
+#[inline(always)]
+fn compact_overlaps(
+    a: &SBox,
+    bs: &[SBox],
+    len: usize,
+    i: usize,
+    j0: usize,
+    pairs: &mut [u16],
+    pos: &mut usize,
+) {
+    debug_assert!(i < 256 && j0 + padded(len) <= 256);
+    let groups = padded(len) / 4;
+    assert!(groups * 4 <= bs.len() && *pos + len + 3 <= pairs.len());
+    let lanes = ((i << 8 | j0) as u64) * 0x0001_0001_0001_0001;
+    for q in 0..groups {
+        let mut hits = overlap4(a, &bs[4 * q..4 * q + 4]);
+        let rest = len - 4 * q;
+        if rest < 4 {
+            hits &= (1 << rest) - 1;
+        }
+        let v = LEFT_PACK[hits as usize] + lanes + (4 * q as u64) * 0x0001_0001_0001_0001;
+        let at = *pos;
+        pairs[at..at + 4].copy_from_slice(&[
+            v as u16,
+            (v >> 16) as u16,
+            (v >> 32) as u16,
+            (v >> 48) as u16,
+        ]);
+        *pos = at + POP4[hits as usize] as usize;
+    }
+}
+
+/// The pairs a cell of at most [`SMALL`] entries reports (its entry words in
+/// `sc.words[..n]`), laid out as [H, X, Y, Z] in fixed local arrays: H against every
+/// later entry, X against Y; `f` gets the object indices of each.
 #[inline(always)]
 fn small_cell_pairs(
-    words: &[u32],
+    n: usize,
     boxes: &[Aabb2],
-    (ids, es): (&mut [u32; SMALL], &mut [SBox; SMALL + 3]),
+    sc: &mut SmallScratch,
     f: &mut impl FnMut(u32, u32),
 ) {
+    let words = &sc.words[..n];
     let mut count = [0usize; 4];
     for &e in words {
         count[(3 - (e >> 30)) as usize] += 1;
     }
     let (x0, y0) = (count[0], count[0] + count[1]);
     let y1 = y0 + count[2];
-    let n = words.len();
     let mut at = [0, x0, y0, y1];
     for &e in words {
         let g = (3 - (e >> 30)) as usize;
         let id = e & ID_MASK;
         let k = at[g];
-        ids[k] = id;
-        es[k] = SBox::new(&boxes[id as usize]);
+        sc.ids[k] = id;
+        sc.es[k] = SBox::new(&boxes[id as usize]);
         at[g] = k + 1;
     }
+    let mut pos = 0;
     for i in 0..x0 {
-        let mut mask = overlap_mask(&es[i], &es[i + 1..], n - i - 1);
-        while mask != 0 {
-            let j = i + 1 + mask.trailing_zeros() as usize;
-            mask &= mask - 1;
-            f(ids[i], ids[j]);
-        }
+        compact_overlaps(
+            &sc.es[i],
+            &sc.es[i + 1..],
+            n - i - 1,
+            i,
+            i + 1,
+            &mut sc.pairs,
+            &mut pos,
+        );
     }
     if y1 > y0 {
         for i in x0..y0 {
-            let mut mask = overlap_mask(&es[i], &es[y0..], y1 - y0);
-            while mask != 0 {
-                let j = y0 + mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                f(ids[i], ids[j]);
-            }
+            compact_overlaps(
+                &sc.es[i],
+                &sc.es[y0..],
+                y1 - y0,
+                i,
+                y0,
+                &mut sc.pairs,
+                &mut pos,
+            );
         }
+    }
+    for &p in &sc.pairs[..pos] {
+        f(sc.ids[(p >> 8) as usize], sc.ids[(p & 0xff) as usize]);
     }
 }
 
@@ -397,37 +491,43 @@ fn padded(len: usize) -> usize {
     len.next_multiple_of(4)
 }
 
+/// Bit `q` set when `a` overlaps `bs[q]`, for the four boxes of `bs`, without
+/// branches.
+#[inline(always)]
+fn overlap4(a: &SBox, bs: &[SBox]) -> u32 {
+    let bs: &[SBox; 4] = bs.try_into().expect("four boxes");
+    let p = a.probe();
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE2 is part of the x86-64 baseline; each load reads one whole 16-aligned
+    // `SBox` of `bs`.
+    unsafe {
+        use std::arch::x86_64::*;
+        let pv = _mm_loadu_ps(p.as_ptr());
+        let c = |q: usize| _mm_castps_si128(_mm_cmple_ps(_mm_load_ps(bs[q].0.as_ptr()), pv));
+        // Lane masks of the four boxes, packed to one byte per lane: box q's four bytes
+        // form 32-bit lane q, all ones iff every lane compare held.
+        let bytes = _mm_packs_epi16(_mm_packs_epi32(c(0), c(1)), _mm_packs_epi32(c(2), c(3)));
+        _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(bytes, _mm_set1_epi32(-1)))) as u32
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let mut m = 0;
+        for (q, b) in bs.iter().enumerate() {
+            let hit = (b.0[0] <= p[0]) & (b.0[1] <= p[1]) & (b.0[2] <= p[2]) & (b.0[3] <= p[3]);
+            m |= (hit as u32) << q;
+        }
+        m
+    }
+}
+
 /// Bit `k` set when `a` overlaps `bs[k]`, for `k < len ≤ 64`; `bs` holds at least
 /// [`padded`]`(len)` boxes. Four boxes per step, without branches.
 #[inline(always)]
 fn overlap_mask(a: &SBox, bs: &[SBox], len: usize) -> u64 {
-    debug_assert!(len <= 64);
-    assert!(padded(len) <= bs.len());
-    let p = a.probe();
+    assert!(len <= 64 && padded(len) <= bs.len());
     let mut mask = 0u64;
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: SSE2 is part of the x86-64 baseline; the loads read boxes
-    // `0..padded(len)` of `bs` (in bounds, asserted above), each one whole 16-aligned
-    // `SBox`.
-    unsafe {
-        use std::arch::x86_64::*;
-        let pv = _mm_loadu_ps(p.as_ptr());
-        let ones = _mm_set1_epi32(-1);
-        let base = bs.as_ptr() as *const f32;
-        for q in 0..padded(len) / 4 {
-            let at = base.add(16 * q);
-            let c = |k: usize| _mm_castps_si128(_mm_cmple_ps(_mm_load_ps(at.add(4 * k)), pv));
-            // Lane masks of the four boxes, packed to one byte per lane: box k's four
-            // bytes form 32-bit lane k, all ones iff every lane compare held.
-            let bytes = _mm_packs_epi16(_mm_packs_epi32(c(0), c(1)), _mm_packs_epi32(c(2), c(3)));
-            let hits = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(bytes, ones)));
-            mask |= (hits as u64) << (4 * q);
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    for (k, b) in bs[..len].iter().enumerate() {
-        let hit = (b.0[0] <= p[0]) & (b.0[1] <= p[1]) & (b.0[2] <= p[2]) & (b.0[3] <= p[3]);
-        mask |= (hit as u64) << k;
+    for q in 0..padded(len) / 4 {
+        mask |= (overlap4(a, &bs[4 * q..4 * q + 4]) as u64) << (4 * q);
     }
     if len < 64 {
         mask &= (1u64 << len) - 1;
@@ -880,32 +980,28 @@ impl Broadphase for SpatialHash {
         // Scratch, grown to the largest cell (only the first `n` entries are used).
         let mut ids: Vec<u32> = vec![0; 64];
         let mut es: Vec<SBox> = Vec::new();
-        let mut local_words = [0u32; SMALL];
-        let mut local_ids = [0u32; SMALL];
-        let mut local_es = [SBox::NEVER; SMALL + 3];
+        let mut sc = SmallScratch::new();
         for (k, &hi) in heads.iter().enumerate() {
             if let Some(&n) = heads.get(k + AHEAD) {
                 fetch(n);
             }
-            let head = &self.blocks[hi as usize];
-            let second = (head.next != NONE).then(|| &self.blocks[head.next as usize]);
-            if second.is_none_or(|b| b.next == NONE) {
-                // Most cells fit one or two blocks: lay them out in fixed local arrays.
-                let n1 = head.len as usize;
-                // Whole blocks (a fixed-size copy, no memcpy call); only `n` are used.
-                local_words[..BLOCK].copy_from_slice(&head.ids);
-                let mut n = n1;
-                if let Some(b) = second {
-                    let n2 = b.len as usize;
-                    local_words[n1..n1 + BLOCK].copy_from_slice(&b.ids);
-                    n += n2;
+            // Most cells fit a few blocks: copy them whole (fixed-size copies, no
+            // memcpy call; only `n` entries are used) into fixed local arrays.
+            let mut n = 0;
+            let mut c = hi;
+            for _ in 0..SMALL_BLOCKS {
+                if c == NONE {
+                    break;
                 }
-                small_cell_pairs(
-                    &local_words[..n],
-                    boxes,
-                    (&mut local_ids, &mut local_es),
-                    &mut |a, b| out.push(ordered_handles(a, b, &handle)),
-                );
+                let b = &self.blocks[c as usize];
+                sc.words[n..n + BLOCK].copy_from_slice(&b.ids);
+                n += b.len as usize;
+                c = b.next;
+            }
+            if c == NONE {
+                small_cell_pairs(n, boxes, &mut sc, &mut |a, b| {
+                    out.push(ordered_handles(a, b, &handle))
+                });
                 continue;
             }
             // Lay the cell's entries out as [H, X, Y, Z] (counting sort by flags).
