@@ -1,16 +1,23 @@
 //! A uniform spatial hash: square cells in a hash map, each object in every cell its box
-//! overlaps. Best when objects are of similar size (cell size ≈ the common size).
+//! overlaps. Best when objects are of similar size (cell size ≈ 3–5× the common size,
+//! see [`HashParams::cell_size`]).
 //!
 //! Layout, for speed with thousands of moving objects:
-//! * every object's box and cell range sit in one dense array by index: a move that
-//!   stays in the same cells (most moves) is one write there and no hash lookup;
+//! * every object's box sits in one dense array by index (its cell range is computed
+//!   from it, not stored): a move that stays in the same cells (most moves) is one
+//!   write there and no hash lookup;
 //! * a cell holds object indices only, in one-cache-line blocks of [`BLOCK`], chained
 //!   when it holds more; blocks sit in one slab, so the all-pairs pass streams through
 //!   memory; a move into or out of a cell appends or swap-removes there (no
 //!   back-pointers to fix);
+//! * the cell map is keyed by 4×4-cell chunks whose head indices fill one cache line,
+//!   so the map stays in cache and a move's cells usually share one lookup;
 //! * a pair is reported by the one cell that holds the lower-left corner of the two
 //!   boxes' intersection (from their integer cell ranges), so it is found once without
-//!   a visited set; overlap tests run branch-free into bit masks.
+//!   a visited set;
+//! * overlap tests run four boxes per SSE2 step on a `[min, −max]` box form (one
+//!   compare per box); a cell's pairs are written out branch-free (left-packed
+//!   candidate stores), so emission costs no mispredicted loop exits.
 //!
 //! Objects spanning more than `max_cells_per_object` cells go to an oversize list and
 //! are tested against everything instead (never an unbounded cell loop). Cell
@@ -72,12 +79,10 @@ impl Range {
     }
 }
 
-/// The range of a removed slot (no box has it: `x0 > x1`).
-const DEAD: Range = Range {
-    x0: i32::MAX,
-    y0: i32::MAX,
-    x1: i32::MIN,
-    y1: i32::MIN,
+/// The box of a removed slot (NaN: no live box has it; boxes are checked finite).
+const DEAD: Aabb2 = Aabb2 {
+    min: Vec2::NAN,
+    max: Vec2::NAN,
 };
 
 /// Cold per-object data.
@@ -273,8 +278,6 @@ pub struct SpatialHash {
     /// Box of every slot, by index (16 bytes each: the array pair tests gather from,
     /// small enough to stay in L2 for 10⁵ objects).
     boxes: Vec<Aabb2>,
-    /// Cell range of every slot, by index.
-    ranges: Vec<Range>,
     /// Generation of every slot, by index (to make handles without touching `objs`).
     gens: Vec<u32>,
     blocks: Vec<Block>,
@@ -565,7 +568,6 @@ impl SpatialHash {
             inv_cell: 1.0 / params.cell_size,
             objs: Slots::default(),
             boxes: Vec::new(),
-            ranges: Vec::new(),
             gens: Vec::new(),
             blocks: Vec::new(),
             free_blocks: Vec::new(),
@@ -645,10 +647,16 @@ impl SpatialHash {
         }
     }
 
+    /// Cell range of live object `id` (of its current box).
+    #[inline(always)]
+    fn range_of(&self, id: u32) -> Range {
+        self.range(&self.boxes[id as usize])
+    }
+
     /// The entry word of object `id` in cell `key` (its current range's flags).
     #[inline(always)]
     fn tag(&self, key: (i32, i32), id: u32) -> u32 {
-        let r = &self.ranges[id as usize];
+        let r = &self.range_of(id);
         id | ((r.x0 == key.0) as u32) << 30 | ((r.y0 == key.1) as u32) << 31
     }
 
@@ -733,9 +741,9 @@ impl SpatialHash {
         }
     }
 
-    /// Put object `id` (its `hot` entry set) into its cells or the oversize list.
-    fn place(&mut self, id: u32) {
-        let range = self.ranges[id as usize];
+    /// Put object `id` (its box already set, with cell range `range`) into its cells
+    /// or the oversize list.
+    fn place(&mut self, id: u32, range: Range) {
         if !self.fits_cells(&range) {
             let pos = self.oversize.len() as u32;
             self.oversize.push(id);
@@ -749,9 +757,9 @@ impl SpatialHash {
         }
     }
 
-    /// Take object `id` out of its cells (those of its current `hot` range) or the
-    /// oversize list.
-    fn unplace(&mut self, id: u32) {
+    /// Take object `id` out of its cells (those of `range`, where it was placed) or
+    /// the oversize list.
+    fn unplace(&mut self, id: u32, range: Range) {
         let over = std::mem::replace(&mut self.obj_mut(id).oversize, NONE);
         if over != NONE {
             self.oversize.swap_remove(over as usize);
@@ -760,7 +768,6 @@ impl SpatialHash {
             }
             return;
         }
-        let range = self.ranges[id as usize];
         for y in range.y0..=range.y1 {
             for x in range.x0..=range.x1 {
                 self.remove_entry((x, y), id);
@@ -772,18 +779,15 @@ impl SpatialHash {
         self.objs.items[id as usize].value.as_mut().expect("live")
     }
 
-    /// The slow part of a move: object `id`'s cell range becomes `range`.
+    /// The slow part of a move: object `id`'s cell range goes from `old` to `range`
+    /// (its box is already the new one).
     #[inline(never)]
-    fn change_cells(&mut self, id: u32, range: Range) {
-        let i = id as usize;
-        let old = self.ranges[i];
+    fn change_cells(&mut self, id: u32, old: Range, range: Range) {
         // Oversize exactly when the range does not fit (see `place`).
         if !self.fits_cells(&old) || !self.fits_cells(&range) {
-            self.unplace(id);
-            self.ranges[i] = range;
-            self.place(id);
+            self.unplace(id, old);
+            self.place(id, range);
         } else {
-            self.ranges[i] = range;
             self.move_cells(id, old, range);
         }
     }
@@ -892,13 +896,11 @@ impl Broadphase for SpatialHash {
         let i = h.index as usize;
         if self.boxes.len() <= i {
             self.boxes.resize(i + 1, aabb);
-            self.ranges.resize(i + 1, range);
             self.gens.resize(i + 1, 0);
         }
         self.boxes[i] = aabb;
-        self.ranges[i] = range;
         self.gens[i] = h.generation;
-        self.place(h.index);
+        self.place(h.index, range);
         Ok(h)
     }
 
@@ -906,15 +908,17 @@ impl Broadphase for SpatialHash {
     fn update(&mut self, h: Handle, aabb: Aabb2) -> Result<(), BroadphaseError> {
         aabb.check()?;
         let range = self.range(&aabb);
-        // Live iff the generation mirror matches and the range is not the removed
-        // marker (the dense arrays only: this runs for every object every frame).
+        // Live iff the generation mirror matches and the box is not the removed
+        // marker (the dense arrays only: this runs for every object every frame). The
+        // old cell range comes from the old box, read from the line the write needs.
         let i = h.index as usize;
-        if self.gens.get(i) != Some(&h.generation) || self.ranges[i] == DEAD {
+        if self.gens.get(i) != Some(&h.generation) || self.boxes[i].min.x.is_nan() {
             return Err(BroadphaseError::UnknownHandle);
         }
+        let old = self.range(&self.boxes[i]);
         self.boxes[i] = aabb;
-        if self.ranges[i] != range {
-            self.change_cells(h.index, range);
+        if old != range {
+            self.change_cells(h.index, old, range);
         }
         Ok(())
     }
@@ -923,10 +927,10 @@ impl Broadphase for SpatialHash {
         if self.objs.get(h).is_none() {
             return Err(BroadphaseError::UnknownHandle);
         }
-        self.unplace(h.index);
+        self.unplace(h.index, self.range_of(h.index));
         self.objs.remove(h);
         self.gens[h.index as usize] = self.objs.items[h.index as usize].generation;
-        self.ranges[h.index as usize] = DEAD;
+        self.boxes[h.index as usize] = DEAD;
         Ok(())
     }
 
@@ -1081,7 +1085,7 @@ impl Broadphase for SpatialHash {
                     return;
                 }
                 // Report from the first cell of (object range ∩ query range) only.
-                let r = self.ranges[id as usize];
+                let r = self.range_of(id);
                 if key == (r.x0.max(q.x0), r.y0.max(q.y0)) {
                     ids.push(id);
                 }
@@ -1312,7 +1316,6 @@ impl Broadphase for SpatialHash {
             pairs: self.last_pairs,
             memory_bytes: (self.objs.memory_bytes()
                 + self.boxes.capacity() * 16
-                + self.ranges.capacity() * 16
                 + self.gens.capacity() * 4
                 + self.blocks.capacity() * std::mem::size_of::<Block>()
                 + self.free_blocks.capacity() * 4
@@ -1323,21 +1326,20 @@ impl Broadphase for SpatialHash {
     }
 
     fn validate(&self) -> Result<(), String> {
-        // Every live object: its range is its box's, and it is in every cell of it
-        // exactly once, or in the oversize list.
+        // Every live object is in every cell of its box's range exactly once, or in the
+        // oversize list.
         let mut expected = 0u64;
         for (i, slot) in self.objs.items.iter().enumerate() {
-            if slot.value.is_none() && (self.ranges[i] != DEAD || self.gens[i] != slot.generation) {
+            if slot.value.is_none()
+                && (!self.boxes[i].min.x.is_nan() || self.gens[i] != slot.generation)
+            {
                 return Err(format!("removed slot {i}: stale mirror"));
             }
         }
         for (i, o) in self.objs.iter() {
-            let range = self.ranges[i as usize];
+            let range = self.range_of(i);
             if self.gens[i as usize] != self.objs.items[i as usize].generation {
                 return Err(format!("object {i}: stale generation mirror"));
-            }
-            if range != self.range(&self.boxes[i as usize]) {
-                return Err(format!("object {i}: stale cell range"));
             }
             if !self.fits_cells(&range) {
                 if o.oversize == NONE || self.oversize.get(o.oversize as usize) != Some(&i) {
@@ -1404,7 +1406,7 @@ impl Broadphase for SpatialHash {
                         .items
                         .get(id as usize)
                         .is_some_and(|s| s.value.is_some());
-                    if !live || !self.ranges[id as usize].contains(key.0, key.1) {
+                    if !live || !self.range_of(id).contains(key.0, key.1) {
                         return Err(format!("cell {key:?}: stale entry {id}"));
                     }
                     if e != self.tag(key, id) {
