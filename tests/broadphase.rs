@@ -223,6 +223,17 @@ fn hash_matches_brute_force() {
     exercise(hash(0.3), 3, 150, 40.0, true, 0.3);
     exercise(hash(50.0), 4, 200, 100.0, true, 50.0);
     exercise(hash(4.0), 10, 2500, 150.0, false, 4.0);
+    // The default cell and a larger one at the benchmark's density: cells of one to
+    // four blocks (the fixed-array path) and longer chains.
+    exercise(
+        SpatialHash::new(HashParams::default()).unwrap(),
+        11,
+        2500,
+        150.0,
+        false,
+        10.0,
+    );
+    exercise(hash(16.0), 12, 2500, 150.0, false, 16.0);
 }
 
 #[test]

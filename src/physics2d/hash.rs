@@ -44,8 +44,9 @@ const COORD_LIMIT: f32 = (1u32 << 30) as f32;
 /// Spatial hash knobs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HashParams {
-    /// Cell side, world units (default 6: about 1.5× the size of a common object;
-    /// measured best for boxes 1–4 units wide, see the README).
+    /// Cell side, world units (default 10: about 4× the width of a common object;
+    /// measured best for boxes 1–4 units wide, see the README). Larger cells mean
+    /// fewer cell changes per move and more pair tests per cell.
     pub cell_size: f32,
     /// Objects spanning more cells than this go to the oversize list (default 64).
     pub max_cells_per_object: u32,
@@ -460,6 +461,9 @@ fn small_cell_pairs(
 #[repr(C, align(16))]
 #[derive(Clone, Copy, Debug)]
 struct SBox([f32; 4]);
+
+// `SBox::new` loads an `Aabb2` as four packed `f32`s.
+const _: () = assert!(std::mem::size_of::<Aabb2>() == 16);
 
 impl SBox {
     /// Padding after a cell's boxes: overlaps nothing (`min = +∞`).
