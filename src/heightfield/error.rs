@@ -59,4 +59,16 @@ pub enum HeightfieldError {
     /// A parameter (spacing, scale, ...) is out of range.
     #[error("invalid parameter: {0}")]
     InvalidParameter(String),
+    /// There is nothing to build heights from: every raster sample is NoData, or fewer
+    /// than three distinct usable points, or all points on one line.
+    #[error("no usable data: {0}")]
+    NoValidData(String),
+    /// A line of a text point file could not be read.
+    #[error("line {line}: {message}")]
+    Parse {
+        /// 1-based line number.
+        line: u64,
+        /// What is wrong with it.
+        message: String,
+    },
 }

@@ -1,4 +1,5 @@
-//! Heightfields: storage, sampling, import/export and procedural generation.
+//! Heightfields: storage, sampling, import/export (PNG, RAW, GeoTIFF, scattered
+//! points) and procedural generation.
 //!
 //! A [`Heightfield`] of `width × depth` samples spans X (columns) and Z (rows). Row 0 is
 //! at the smallest Z, column 0 at the smallest X. Sample `(x, z)` sits at terrain-local
@@ -7,12 +8,16 @@
 
 mod error;
 mod field;
+mod fill;
 mod generate;
+mod geotiff;
 mod io;
 mod noise;
 
 pub use error::HeightfieldError;
 pub use field::{Heightfield, SampleRect};
+pub use fill::Fill;
 pub use generate::GenerateParams;
+pub use geotiff::{GeoCrs, GeoTiffOptions, GeoTiffReport};
 pub use io::{ImportOptions, ImportReport, PngExport, DEFAULT_MAX_SAMPLES};
 pub use noise::Noise2;

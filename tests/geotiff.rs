@@ -1,0 +1,486 @@
+//! GeoTIFF import on files the tests write themselves: strips through the `tiff`
+//! encoder (every compression it writes), tiles through a small hand-written TIFF
+//! writer (which also makes the broken files).
+
+use std::io::Cursor;
+use terrane::heightfield::{Fill, GeoTiffOptions, Heightfield, HeightfieldError};
+use tiff::encoder::{colortype, Compression, DeflateLevel, TiffEncoder};
+use tiff::tags::Tag;
+
+/// GeoKey directory: projected (1024 = 1), PixelIsArea (1025 = 1), EPSG 32633, metres.
+const PROJECTED_KEYS: [u16; 20] = [
+    1, 1, 0, 4, 1024, 0, 1, 1, 1025, 0, 1, 1, 3072, 0, 1, 32633, 3076, 0, 1, 9001,
+];
+
+struct Geo<'a> {
+    scale: Option<[f64; 3]>,
+    tie: Option<[f64; 6]>,
+    keys: Option<&'a [u16]>,
+    nodata: Option<&'a str>,
+}
+
+const NO_GEO: Geo<'static> = Geo {
+    scale: None,
+    tie: None,
+    keys: None,
+    nodata: None,
+};
+
+fn utm<'a>(nodata: Option<&'a str>) -> Geo<'a> {
+    Geo {
+        scale: Some([30.0, 30.0, 0.0]),
+        tie: Some([0.0, 0.0, 0.0, 500_000.0, 4_600_000.0, 0.0]),
+        keys: Some(&PROJECTED_KEYS),
+        nodata,
+    }
+}
+
+/// A striped GeoTIFF from the `tiff` encoder.
+fn encode<C: colortype::ColorType>(
+    w: u32,
+    h: u32,
+    data: &[C::Inner],
+    compression: Compression,
+    geo: &Geo,
+) -> Vec<u8>
+where
+    [C::Inner]: tiff::encoder::TiffValue,
+{
+    let mut buf = Cursor::new(Vec::new());
+    {
+        let mut enc = TiffEncoder::new(&mut buf)
+            .unwrap()
+            .with_compression(compression);
+        let mut img = enc.new_image::<C>(w, h).unwrap();
+        img.rows_per_strip(3).unwrap();
+        let e = img.encoder();
+        if let Some(s) = geo.scale {
+            e.write_tag(Tag::ModelPixelScaleTag, &s[..]).unwrap();
+        }
+        if let Some(t) = geo.tie {
+            e.write_tag(Tag::ModelTiepointTag, &t[..]).unwrap();
+        }
+        if let Some(k) = geo.keys {
+            e.write_tag(Tag::GeoKeyDirectoryTag, k).unwrap();
+        }
+        if let Some(n) = geo.nodata {
+            e.write_tag(Tag::GdalNodata, n).unwrap();
+        }
+        img.write_data(data).unwrap();
+    }
+    buf.into_inner()
+}
+
+/// A minimal little-endian TIFF writer: entries are (tag, type, count, payload bytes);
+/// `blobs` are written first and their offsets passed to `entries`.
+fn handmade(blobs: &[Vec<u8>], entries: impl FnOnce(&[u32]) -> Vec<(u16, u16, u32, Vec<u8>)>) -> Vec<u8> {
+    let mut out = b"II*\0\0\0\0\0".to_vec();
+    let mut offsets = Vec::new();
+    for b in blobs {
+        offsets.push(out.len() as u32);
+        out.extend_from_slice(b);
+        if out.len() % 2 == 1 {
+            out.push(0);
+        }
+    }
+    let mut es = entries(&offsets);
+    es.sort_by_key(|e| e.0);
+    let ifd = out.len() as u32;
+    out[4..8].copy_from_slice(&ifd.to_le_bytes());
+    let mut extra_at = ifd + 2 + 12 * es.len() as u32 + 4;
+    let mut extra = Vec::new();
+    out.extend_from_slice(&(es.len() as u16).to_le_bytes());
+    for (tag, ty, count, payload) in &es {
+        out.extend_from_slice(&tag.to_le_bytes());
+        out.extend_from_slice(&ty.to_le_bytes());
+        out.extend_from_slice(&count.to_le_bytes());
+        if payload.len() <= 4 {
+            let mut v = payload.clone();
+            v.resize(4, 0);
+            out.extend_from_slice(&v);
+        } else {
+            out.extend_from_slice(&extra_at.to_le_bytes());
+            extra.extend_from_slice(payload);
+            if payload.len() % 2 == 1 {
+                extra.push(0);
+            }
+            extra_at = ifd + 2 + 12 * es.len() as u32 + 4 + extra.len() as u32;
+        }
+    }
+    out.extend_from_slice(&0u32.to_le_bytes());
+    out.extend_from_slice(&extra);
+    out
+}
+
+const SHORT: u16 = 3;
+const LONG: u16 = 4;
+
+fn short(tag: u16, v: u16) -> (u16, u16, u32, Vec<u8>) {
+    (tag, SHORT, 1, v.to_le_bytes().to_vec())
+}
+fn long(tag: u16, v: u32) -> (u16, u16, u32, Vec<u8>) {
+    (tag, LONG, 1, v.to_le_bytes().to_vec())
+}
+fn longs(tag: u16, v: &[u32]) -> (u16, u16, u32, Vec<u8>) {
+    (
+        tag,
+        LONG,
+        v.len() as u32,
+        v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+    )
+}
+
+/// A tiled single-band f32 TIFF (uncompressed), tiles of `t × t` (partial tiles at the
+/// right and bottom edges padded, as the format requires).
+fn tiled_f32(w: u32, h: u32, t: u32, data: &[f32]) -> Vec<u8> {
+    let (tx, ty) = (w.div_ceil(t), h.div_ceil(t));
+    let mut blobs = Vec::new();
+    for j in 0..ty {
+        for i in 0..tx {
+            let mut tile = Vec::new();
+            for y in 0..t {
+                for x in 0..t {
+                    let (gx, gy) = (i * t + x, j * t + y);
+                    let v = if gx < w && gy < h {
+                        data[(gy * w + gx) as usize]
+                    } else {
+                        0.0
+                    };
+                    tile.extend_from_slice(&v.to_le_bytes());
+                }
+            }
+            blobs.push(tile);
+        }
+    }
+    let counts = vec![t * t * 4; blobs.len()];
+    handmade(&blobs, |offs| {
+        vec![
+            long(256, w),
+            long(257, h),
+            short(258, 32),
+            short(259, 1),
+            short(262, 1),
+            short(277, 1),
+            long(322, t),
+            long(323, t),
+            longs(324, offs),
+            longs(325, &counts),
+            short(339, 3),
+        ]
+    })
+}
+
+fn terrain(w: u32, h: u32) -> Vec<f32> {
+    (0..w * h)
+        .map(|i| {
+            let (x, z) = ((i % w) as f32, (i / w) as f32);
+            100.0 + 20.0 * (x * 0.37).sin() + 7.0 * (z * 0.21).cos() + 0.5 * x - 0.25 * z
+        })
+        .collect()
+}
+
+#[test]
+fn int16_dem_with_georeferencing_and_nodata() {
+    let (w, h) = (37, 29);
+    let mut src: Vec<i16> = terrain(w, h).iter().map(|v| v.round() as i16).collect();
+    let holes = [5usize, 6, 7, 40, 41, 200, 1000, (w * h - 1) as usize];
+    for &i in &holes {
+        src[i] = -32768;
+    }
+    let bytes = encode::<colortype::GrayI16>(w, h, &src, Compression::Uncompressed, &utm(Some("-32768")));
+    let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default()).unwrap();
+    assert_eq!((hf.width(), hf.depth()), (w, h));
+    assert_eq!(rep.format, "geotiff-i16");
+    assert_eq!(rep.layout, "strips");
+    assert_eq!(rep.compression, "none");
+    assert_eq!(hf.spacing(), 30.0);
+    assert_eq!(rep.pixel_size, Some([30.0, 30.0]));
+    // PixelIsArea: sample (0, 0)'s centre is half a pixel in from the tiepoint corner.
+    assert_eq!(rep.geo_origin, Some([500_015.0, 4_599_985.0]));
+    let crs = rep.crs.unwrap();
+    assert_eq!((crs.model_type, crs.epsg, crs.pixel_is_point), (Some(1), Some(32633), false));
+    assert_eq!(rep.nodata_value, Some(-32768.0));
+    assert_eq!(rep.nodata_filled, holes.len() as u64);
+    for (i, &v) in src.iter().enumerate() {
+        let got = hf.heights()[i];
+        if v != -32768 {
+            assert_eq!(got, v as f32, "sample {i}");
+            continue;
+        }
+        // A filled sample has the value of one of its nearest valid samples.
+        let (x, z) = ((i as u32 % w) as i64, (i as u32 / w) as i64);
+        let d2 = |j: usize| {
+            let (a, b) = ((j as u32 % w) as i64, (j as u32 / w) as i64);
+            (a - x).pow(2) + (b - z).pow(2)
+        };
+        let best = (0..src.len()).filter(|&j| src[j] != -32768).map(d2).min().unwrap();
+        assert!(
+            (0..src.len()).any(|j| src[j] != -32768 && d2(j) == best && src[j] as f32 == got),
+            "sample {i}: filled with {got}, not a nearest valid value"
+        );
+    }
+    // A constant fill, and the geographic origin used as the world origin.
+    let opts = GeoTiffOptions {
+        fill: Fill::Value(-1.0),
+        use_geo_origin: true,
+        ..GeoTiffOptions::default()
+    };
+    let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &opts).unwrap();
+    assert!(rep.warnings.is_empty(), "{:?}", rep.warnings);
+    assert_eq!(hf.origin().x, 500_015.0);
+    assert_eq!(hf.origin().z, -4_599_985.0);
+    for &i in &holes {
+        assert_eq!(hf.heights()[i], -1.0);
+    }
+}
+
+#[test]
+fn every_sample_type_and_compression_reads_back() {
+    let (w, h) = (23, 17);
+    let t = terrain(w, h);
+    let u16s: Vec<u16> = t.iter().map(|v| (v * 100.0) as u16).collect();
+    let i32s: Vec<i32> = t.iter().map(|v| (v * -1000.0) as i32).collect();
+    let u8s: Vec<u8> = t.iter().map(|v| *v as u8).collect();
+    let f64s: Vec<f64> = t.iter().map(|v| *v as f64 * 1.5).collect();
+    let comps = || {
+        [
+            Compression::Uncompressed,
+            Compression::Lzw,
+            Compression::Deflate(DeflateLevel::Balanced),
+            Compression::Packbits,
+        ]
+    };
+    let names = ["none", "lzw", "deflate", "packbits"];
+    let opts = GeoTiffOptions::default();
+    for (c, name) in comps().into_iter().zip(names) {
+        let read = |bytes: Vec<u8>| Heightfield::from_geotiff_bytes(&bytes, &opts).unwrap();
+        let (hf, rep) = read(encode::<colortype::Gray32Float>(w, h, &t, c, &NO_GEO));
+        assert_eq!((rep.format.as_str(), rep.compression.as_str()), ("geotiff-f32", name));
+        assert_eq!(hf.heights(), &t[..]);
+        // No georeferencing: spacing 1, no origin.
+        assert_eq!((hf.spacing(), rep.geo_origin, rep.crs), (1.0, None, None));
+        let (hf, _) = read(encode::<colortype::Gray16>(w, h, &u16s, c, &NO_GEO));
+        assert!(hf.heights().iter().zip(&u16s).all(|(a, b)| *a == *b as f32));
+        let (hf, rep) = read(encode::<colortype::GrayI32>(w, h, &i32s, c, &NO_GEO));
+        assert_eq!(rep.format, "geotiff-i32");
+        assert!(hf.heights().iter().zip(&i32s).all(|(a, b)| *a == *b as f32));
+        let (hf, _) = read(encode::<colortype::Gray8>(w, h, &u8s, c, &NO_GEO));
+        assert!(hf.heights().iter().zip(&u8s).all(|(a, b)| *a == *b as f32));
+        let (hf, _) = read(encode::<colortype::Gray64Float>(w, h, &f64s, c, &NO_GEO));
+        assert!(hf.heights().iter().zip(&f64s).all(|(a, b)| *a == *b as f32));
+    }
+}
+
+#[test]
+fn tiles_read_like_strips() {
+    for (w, h, t) in [(40, 33, 16), (16, 16, 16), (5, 70, 16), (100, 3, 32)] {
+        let src = terrain(w, h);
+        let (hf, rep) =
+            Heightfield::from_geotiff_bytes(&tiled_f32(w, h, t, &src), &GeoTiffOptions::default())
+                .unwrap();
+        assert_eq!(rep.layout, "tiles");
+        assert_eq!((hf.width(), hf.depth()), (w, h));
+        assert_eq!(hf.heights(), &src[..], "{w}x{h} tiles {t}");
+    }
+}
+
+#[test]
+fn float_nan_is_nodata_and_units_convert() {
+    let (w, h) = (12, 10);
+    let mut src = terrain(w, h);
+    src[13] = f32::NAN;
+    src[14] = -9999.0;
+    // Vertical units in feet (VerticalUnitsGeoKey 4099 = 9002).
+    let keys = [1u16, 1, 0, 2, 1024, 0, 1, 1, 4099, 0, 1, 9002];
+    let geo = Geo {
+        scale: Some([10.0, 10.0, 0.0]),
+        tie: None,
+        keys: Some(&keys),
+        nodata: Some("-9999"),
+    };
+    let bytes = encode::<colortype::Gray32Float>(w, h, &src, Compression::Lzw, &geo);
+    let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default()).unwrap();
+    assert_eq!(rep.nodata_filled, 2);
+    assert_eq!(rep.height_scale, 0.3048);
+    assert_eq!(rep.geo_origin, None, "pixel size but no tiepoint: no origin");
+    assert_eq!(hf.spacing(), 10.0);
+    assert_eq!(hf.heights()[0], src[0] * 0.3048);
+    // Both holes are next to sample 12 or 15; each takes a nearest neighbour's value.
+    for i in [13, 14] {
+        assert!(hf.heights()[i].is_finite());
+    }
+    // An explicit scale and NoData override the file.
+    let opts = GeoTiffOptions {
+        height_scale: Some(2.0),
+        nodata: Some(src[0] as f64),
+        ..GeoTiffOptions::default()
+    };
+    let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &opts).unwrap();
+    assert_eq!(rep.nodata_filled, 2, "NaN and the overriding value; -9999 is now data");
+    assert_eq!(hf.heights()[14], -9999.0 * 2.0);
+}
+
+#[test]
+fn geographic_pixels_become_metres_with_square_spacing() {
+    let (w, h) = (30, 20);
+    let src = terrain(w, h);
+    // 1 arc-second pixels at 60° N: about 15.5 m east-west, 30.7 m north-south.
+    let keys = [1u16, 1, 0, 2, 1024, 0, 1, 2, 2048, 0, 1, 4326];
+    let arcsec = 1.0 / 3600.0;
+    let geo = Geo {
+        scale: Some([arcsec, arcsec, 0.0]),
+        tie: Some([0.0, 0.0, 0.0, 10.0, 60.0 + 10.0 * arcsec, 0.0]),
+        keys: Some(&keys),
+        nodata: None,
+    };
+    let bytes = encode::<colortype::Gray32Float>(w, h, &src, Compression::Deflate(DeflateLevel::Fast), &geo);
+    let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default()).unwrap();
+    assert_eq!(rep.crs.unwrap().epsg, Some(4326));
+    let ew = arcsec * 111_320.0 * 60f64.to_radians().cos();
+    assert!((hf.spacing() as f64 - ew).abs() < 0.01 * ew, "{}", hf.spacing());
+    // Rows resampled to the same spacing: the north-south extent is kept.
+    let ns = arcsec * 110_574.0 * (h - 1) as f64;
+    let got = hf.spacing() as f64 * (hf.depth() - 1) as f64;
+    assert!((got - ns).abs() <= hf.spacing() as f64, "{got} vs {ns}");
+    assert!(rep.warnings.iter().any(|w| w.contains("geographic")));
+    assert!(rep.warnings.iter().any(|w| w.contains("resampled")));
+    // The first and last rows are kept exactly.
+    assert_eq!(hf.row(0), &src[..w as usize]);
+    // A given spacing is used as is (no resampling).
+    let opts = GeoTiffOptions {
+        spacing: Some(5.0),
+        ..GeoTiffOptions::default()
+    };
+    let (hf, _) = Heightfield::from_geotiff_bytes(&bytes, &opts).unwrap();
+    assert_eq!((hf.spacing(), hf.depth()), (5.0, h));
+}
+
+#[test]
+fn bad_files_are_clear_errors() {
+    let (w, h) = (9, 7);
+    let src = terrain(w, h);
+    let unsupported = |r: Result<_, HeightfieldError>, what: &str| match r {
+        Err(HeightfieldError::UnsupportedFormat(m)) => assert!(m.contains(what), "{m}"),
+        Err(e) => panic!("expected unsupported {what}, got {e}"),
+        Ok(_) => panic!("expected unsupported {what}"),
+    };
+    let opts = GeoTiffOptions::default();
+    // Several bands.
+    let rgb: Vec<u8> = (0..w * h * 3).map(|i| i as u8).collect();
+    let bytes = encode::<colortype::RGB8>(w, h, &rgb, Compression::Uncompressed, &NO_GEO);
+    unsupported(Heightfield::from_geotiff_bytes(&bytes, &opts), "single-band");
+    // JPEG compression (code 7) and 1-bit samples, from the hand writer.
+    let base = |bits: u16, comp: u16| {
+        handmade(&[vec![0u8; 64]], |o| {
+            vec![
+                long(256, 4),
+                long(257, 4),
+                short(258, bits),
+                short(259, comp),
+                short(262, 1),
+                short(277, 1),
+                long(273, o[0]),
+                long(278, 4),
+                long(279, 64),
+            ]
+        })
+    };
+    assert!(Heightfield::from_geotiff_bytes(&base(32, 1), &opts).is_ok());
+    unsupported(Heightfield::from_geotiff_bytes(&base(32, 7), &opts), "compression");
+    unsupported(Heightfield::from_geotiff_bytes(&base(1, 1), &opts), "1-bit");
+    // A huge size in the header is refused before anything is allocated.
+    let huge = handmade(&[vec![0u8; 4]], |o| {
+        vec![
+            long(256, 1 << 20),
+            long(257, 1 << 20),
+            short(258, 32),
+            short(259, 1),
+            short(262, 1),
+            short(277, 1),
+            long(273, o[0]),
+            long(278, 1 << 20),
+            long(279, 4),
+            short(339, 3),
+        ]
+    });
+    let r = Heightfield::from_geotiff_bytes(&huge, &opts);
+    assert!(matches!(r, Err(HeightfieldError::TooLarge { .. })), "{r:?}");
+    // Under the limit but larger than the file could hold uncompressed: refused too.
+    let lying = handmade(&[vec![0u8; 4]], |o| {
+        vec![
+            long(256, 1 << 14),
+            long(257, 1 << 14),
+            short(258, 32),
+            short(259, 1),
+            short(262, 1),
+            short(277, 1),
+            long(273, o[0]),
+            long(278, 1 << 14),
+            long(279, 4),
+            short(339, 3),
+        ]
+    });
+    let r = Heightfield::from_geotiff_bytes(&lying, &opts);
+    assert!(matches!(&r, Err(HeightfieldError::Decode(m)) if m.contains("needs")), "{r:?}");
+    // A strip pointing past the end of the file.
+    let short_strip = handmade(&[vec![0u8; 10]], |_| {
+        vec![
+            long(256, 4),
+            long(257, 4),
+            short(258, 32),
+            short(259, 1),
+            short(262, 1),
+            short(277, 1),
+            long(273, 1 << 20),
+            long(278, 4),
+            long(279, 64),
+        ]
+    });
+    assert!(Heightfield::from_geotiff_bytes(&short_strip, &opts).is_err());
+    // Every sample NoData.
+    let bytes = encode::<colortype::Gray32Float>(w, h, &vec![f32::NAN; (w * h) as usize], Compression::Uncompressed, &NO_GEO);
+    assert!(matches!(
+        Heightfield::from_geotiff_bytes(&bytes, &opts),
+        Err(HeightfieldError::NoValidData(_))
+    ));
+    // Not a TIFF; empty; bad spacing; an unreadable NoData tag.
+    assert!(matches!(
+        Heightfield::from_geotiff_bytes(b"P5 not a tiff at all", &opts),
+        Err(HeightfieldError::Decode(_))
+    ));
+    assert!(Heightfield::from_geotiff_bytes(&[], &opts).is_err());
+    let good = encode::<colortype::Gray32Float>(w, h, &src, Compression::Lzw, &utm(None));
+    let bad_spacing = GeoTiffOptions {
+        spacing: Some(-1.0),
+        ..opts
+    };
+    assert!(matches!(
+        Heightfield::from_geotiff_bytes(&good, &bad_spacing),
+        Err(HeightfieldError::InvalidParameter(_))
+    ));
+    let bytes = encode::<colortype::Gray32Float>(w, h, &src, Compression::Uncompressed, &utm(Some("none")));
+    assert!(matches!(
+        Heightfield::from_geotiff_bytes(&bytes, &opts),
+        Err(HeightfieldError::Decode(m)) if m.contains("NoData")
+    ));
+    // Every truncation and many corruptions of good files: an error or a heightfield,
+    // never a panic or a hang.
+    let tiled = tiled_f32(20, 20, 16, &terrain(20, 20));
+    for file in [&good, &tiled] {
+        for len in 0..file.len() {
+            let _ = Heightfield::from_geotiff_bytes(&file[..len], &opts);
+        }
+        let mut rng = 0x9E37_79B9_7F4A_7C15u64;
+        for _ in 0..3000 {
+            let mut f = file.clone();
+            for _ in 0..3 {
+                rng ^= rng << 13;
+                rng ^= rng >> 7;
+                rng ^= rng << 17;
+                let at = (rng % f.len() as u64) as usize;
+                f[at] = (rng >> 32) as u8;
+            }
+            let _ = Heightfield::from_geotiff_bytes(&f, &opts);
+        }
+    }
+}
