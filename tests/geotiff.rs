@@ -73,7 +73,10 @@ where
 
 /// A minimal little-endian TIFF writer: entries are (tag, type, count, payload bytes);
 /// `blobs` are written first and their offsets passed to `entries`.
-fn handmade(blobs: &[Vec<u8>], entries: impl FnOnce(&[u32]) -> Vec<(u16, u16, u32, Vec<u8>)>) -> Vec<u8> {
+fn handmade(
+    blobs: &[Vec<u8>],
+    entries: impl FnOnce(&[u32]) -> Vec<(u16, u16, u32, Vec<u8>)>,
+) -> Vec<u8> {
     let mut out = b"II*\0\0\0\0\0".to_vec();
     let mut offsets = Vec::new();
     for b in blobs {
@@ -187,7 +190,8 @@ fn int16_dem_with_georeferencing_and_nodata() {
     for &i in &holes {
         src[i] = -32768;
     }
-    let bytes = encode::<colortype::GrayI16>(w, h, &src, Compression::Uncompressed, &utm(Some("-32768")));
+    let bytes =
+        encode::<colortype::GrayI16>(w, h, &src, Compression::Uncompressed, &utm(Some("-32768")));
     let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default()).unwrap();
     assert_eq!((hf.width(), hf.depth()), (w, h));
     assert_eq!(rep.format, "geotiff-i16");
@@ -198,7 +202,10 @@ fn int16_dem_with_georeferencing_and_nodata() {
     // PixelIsArea: sample (0, 0)'s centre is half a pixel in from the tiepoint corner.
     assert_eq!(rep.geo_origin, Some([500_015.0, 4_599_985.0]));
     let crs = rep.crs.unwrap();
-    assert_eq!((crs.model_type, crs.epsg, crs.pixel_is_point), (Some(1), Some(32633), false));
+    assert_eq!(
+        (crs.model_type, crs.epsg, crs.pixel_is_point),
+        (Some(1), Some(32633), false)
+    );
     assert_eq!(rep.nodata_value, Some(-32768.0));
     assert_eq!(rep.nodata_filled, holes.len() as u64);
     for (i, &v) in src.iter().enumerate() {
@@ -213,7 +220,11 @@ fn int16_dem_with_georeferencing_and_nodata() {
             let (a, b) = ((j as u32 % w) as i64, (j as u32 / w) as i64);
             (a - x).pow(2) + (b - z).pow(2)
         };
-        let best = (0..src.len()).filter(|&j| src[j] != -32768).map(d2).min().unwrap();
+        let best = (0..src.len())
+            .filter(|&j| src[j] != -32768)
+            .map(d2)
+            .min()
+            .unwrap();
         assert!(
             (0..src.len()).any(|j| src[j] != -32768 && d2(j) == best && src[j] as f32 == got),
             "sample {i}: filled with {got}, not a nearest valid value"
@@ -255,7 +266,10 @@ fn every_sample_type_and_compression_reads_back() {
     for (c, name) in comps().into_iter().zip(names) {
         let read = |bytes: Vec<u8>| Heightfield::from_geotiff_bytes(&bytes, &opts).unwrap();
         let (hf, rep) = read(encode::<colortype::Gray32Float>(w, h, &t, c, &NO_GEO));
-        assert_eq!((rep.format.as_str(), rep.compression.as_str()), ("geotiff-f32", name));
+        assert_eq!(
+            (rep.format.as_str(), rep.compression.as_str()),
+            ("geotiff-f32", name)
+        );
         assert_eq!(hf.heights(), &t[..]);
         // No georeferencing: spacing 1, no origin.
         assert_eq!((hf.spacing(), rep.geo_origin, rep.crs), (1.0, None, None));
@@ -302,7 +316,10 @@ fn float_nan_is_nodata_and_units_convert() {
     let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default()).unwrap();
     assert_eq!(rep.nodata_filled, 2);
     assert_eq!(rep.height_scale, 0.3048);
-    assert_eq!(rep.geo_origin, None, "pixel size but no tiepoint: no origin");
+    assert_eq!(
+        rep.geo_origin, None,
+        "pixel size but no tiepoint: no origin"
+    );
     assert_eq!(hf.spacing(), 10.0);
     assert_eq!(hf.heights()[0], src[0] * 0.3048);
     // Both holes are next to sample 12 or 15; each takes a nearest neighbour's value.
@@ -316,7 +333,10 @@ fn float_nan_is_nodata_and_units_convert() {
         ..GeoTiffOptions::default()
     };
     let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &opts).unwrap();
-    assert_eq!(rep.nodata_filled, 2, "NaN and the overriding value; -9999 is now data");
+    assert_eq!(
+        rep.nodata_filled, 2,
+        "NaN and the overriding value; -9999 is now data"
+    );
     assert_eq!(hf.heights()[14], -9999.0 * 2.0);
 }
 
@@ -333,11 +353,21 @@ fn geographic_pixels_become_metres_with_square_spacing() {
         keys: Some(&keys),
         nodata: None,
     };
-    let bytes = encode::<colortype::Gray32Float>(w, h, &src, Compression::Deflate(DeflateLevel::Fast), &geo);
+    let bytes = encode::<colortype::Gray32Float>(
+        w,
+        h,
+        &src,
+        Compression::Deflate(DeflateLevel::Fast),
+        &geo,
+    );
     let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default()).unwrap();
     assert_eq!(rep.crs.unwrap().epsg, Some(4326));
     let ew = arcsec * 111_320.0 * 60f64.to_radians().cos();
-    assert!((hf.spacing() as f64 - ew).abs() < 0.01 * ew, "{}", hf.spacing());
+    assert!(
+        (hf.spacing() as f64 - ew).abs() < 0.01 * ew,
+        "{}",
+        hf.spacing()
+    );
     // Rows resampled to the same spacing: the north-south extent is kept.
     let ns = arcsec * 110_574.0 * (h - 1) as f64;
     let got = hf.spacing() as f64 * (hf.depth() - 1) as f64;
@@ -368,7 +398,10 @@ fn bad_files_are_clear_errors() {
     // Several bands.
     let rgb: Vec<u8> = (0..w * h * 3).map(|i| i as u8).collect();
     let bytes = encode::<colortype::RGB8>(w, h, &rgb, Compression::Uncompressed, &NO_GEO);
-    unsupported(Heightfield::from_geotiff_bytes(&bytes, &opts), "single-band");
+    unsupported(
+        Heightfield::from_geotiff_bytes(&bytes, &opts),
+        "single-band",
+    );
     // JPEG compression (code 7) and 1-bit samples, from the hand writer.
     let base = |bits: u16, comp: u16| {
         handmade(&[vec![0u8; 64]], |o| {
@@ -386,7 +419,10 @@ fn bad_files_are_clear_errors() {
         })
     };
     assert!(Heightfield::from_geotiff_bytes(&base(32, 1), &opts).is_ok());
-    unsupported(Heightfield::from_geotiff_bytes(&base(32, 7), &opts), "compression");
+    unsupported(
+        Heightfield::from_geotiff_bytes(&base(32, 7), &opts),
+        "compression",
+    );
     unsupported(Heightfield::from_geotiff_bytes(&base(1, 1), &opts), "1-bit");
     // A huge size in the header is refused before anything is allocated.
     let huge = handmade(&[vec![0u8; 4]], |o| {
@@ -421,7 +457,10 @@ fn bad_files_are_clear_errors() {
         ]
     });
     let r = Heightfield::from_geotiff_bytes(&lying, &opts);
-    assert!(matches!(&r, Err(HeightfieldError::Decode(m)) if m.contains("needs")), "{r:?}");
+    assert!(
+        matches!(&r, Err(HeightfieldError::Decode(m)) if m.contains("needs")),
+        "{r:?}"
+    );
     // A strip pointing past the end of the file.
     let short_strip = handmade(&[vec![0u8; 10]], |_| {
         vec![
@@ -438,7 +477,13 @@ fn bad_files_are_clear_errors() {
     });
     assert!(Heightfield::from_geotiff_bytes(&short_strip, &opts).is_err());
     // Every sample NoData.
-    let bytes = encode::<colortype::Gray32Float>(w, h, &vec![f32::NAN; (w * h) as usize], Compression::Uncompressed, &NO_GEO);
+    let bytes = encode::<colortype::Gray32Float>(
+        w,
+        h,
+        &vec![f32::NAN; (w * h) as usize],
+        Compression::Uncompressed,
+        &NO_GEO,
+    );
     assert!(matches!(
         Heightfield::from_geotiff_bytes(&bytes, &opts),
         Err(HeightfieldError::NoValidData(_))
@@ -458,7 +503,8 @@ fn bad_files_are_clear_errors() {
         Heightfield::from_geotiff_bytes(&good, &bad_spacing),
         Err(HeightfieldError::InvalidParameter(_))
     ));
-    let bytes = encode::<colortype::Gray32Float>(w, h, &src, Compression::Uncompressed, &utm(Some("none")));
+    let bytes =
+        encode::<colortype::Gray32Float>(w, h, &src, Compression::Uncompressed, &utm(Some("none")));
     assert!(matches!(
         Heightfield::from_geotiff_bytes(&bytes, &opts),
         Err(HeightfieldError::Decode(m)) if m.contains("NoData")

@@ -194,10 +194,16 @@ mod tests {
     fn fills_and_counts() {
         let valid = [true, false, false, false, false, true];
         let mut v = [1.0, 0.0, 0.0, 0.0, 0.0, 6.0];
-        assert_eq!(fill_missing(&mut v, &valid, 3, 2, Fill::Nearest).unwrap(), 4);
+        assert_eq!(
+            fill_missing(&mut v, &valid, 3, 2, Fill::Nearest).unwrap(),
+            4
+        );
         assert_eq!(v, [1.0, 1.0, 6.0, 1.0, 6.0, 6.0]);
         let mut v = [1.0, 0.0, 0.0, 0.0, 0.0, 6.0];
-        assert_eq!(fill_missing(&mut v, &valid, 3, 2, Fill::Value(-5.0)).unwrap(), 4);
+        assert_eq!(
+            fill_missing(&mut v, &valid, 3, 2, Fill::Value(-5.0)).unwrap(),
+            4
+        );
         assert_eq!(v, [1.0, -5.0, -5.0, -5.0, -5.0, 6.0]);
         let mut v = [0.0; 4];
         assert!(matches!(

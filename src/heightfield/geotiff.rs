@@ -382,7 +382,9 @@ impl Heightfield {
                     match t.to_ascii_lowercase().as_str() {
                         "nan" | "-nan" => Some(f64::NAN),
                         low => Some(low.parse::<f64>().map_err(|_| {
-                            HeightfieldError::Decode(format!("GDAL NoData value {t:?} is not a number"))
+                            HeightfieldError::Decode(format!(
+                                "GDAL NoData value {t:?} is not a number"
+                            ))
                         })?),
                     }
                 }

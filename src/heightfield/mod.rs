@@ -13,6 +13,7 @@ mod generate;
 mod geotiff;
 mod io;
 mod noise;
+mod points;
 
 pub use error::HeightfieldError;
 pub use field::{Heightfield, SampleRect};
@@ -21,3 +22,4 @@ pub use generate::GenerateParams;
 pub use geotiff::{GeoCrs, GeoTiffOptions, GeoTiffReport};
 pub use io::{ImportOptions, ImportReport, PngExport, DEFAULT_MAX_SAMPLES};
 pub use noise::Noise2;
+pub use points::{read_points, Interpolation, PointsFormat, PointsOptions, PointsReport};
