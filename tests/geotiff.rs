@@ -530,3 +530,31 @@ fn bad_files_are_clear_errors() {
         }
     }
 }
+
+#[test]
+fn written_geotiffs_read_back_exactly() {
+    use glam::DVec3;
+    let (w, h) = (33, 21);
+    let hf = Heightfield::new(w, h, 2.5, DVec3::new(1000.5, 0.0, -2000.25), terrain(w, h)).unwrap();
+    let bytes = hf.to_geotiff_bytes().unwrap();
+    let opts = GeoTiffOptions {
+        use_geo_origin: true,
+        ..GeoTiffOptions::default()
+    };
+    let (back, rep) = Heightfield::from_geotiff_bytes(&bytes, &opts).unwrap();
+    assert_eq!(back, hf);
+    assert_eq!(rep.geo_origin, Some([1000.5, 2000.25]));
+    assert!(rep.crs.unwrap().pixel_is_point);
+    assert_eq!(rep.compression, "deflate");
+    let dir = std::env::temp_dir().join(format!("terrane-geotiff-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("t.tif");
+    hf.write_geotiff(&path).unwrap();
+    let (back, _) = Heightfield::from_geotiff_path(&path, &opts).unwrap();
+    assert_eq!(back, hf);
+    assert!(matches!(
+        Heightfield::from_geotiff_path(dir.join("missing.tif"), &opts),
+        Err(HeightfieldError::Io { .. })
+    ));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

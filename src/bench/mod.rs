@@ -1,9 +1,11 @@
 //! Workloads shared by `terrane bench` and the criterion benches: deterministic camera
 //! paths, the LOD benchmark with its brute-force baseline, the edit benchmark, the
-//! picking benchmark and the moving-sprites broadphase benchmark.
+//! picking benchmark, the moving-sprites broadphase benchmark and the point-cloud
+//! import benchmark.
 
 mod camera_path;
 mod edit;
+mod import;
 mod lod;
 mod pick;
 mod sprites;
@@ -11,6 +13,7 @@ mod stats;
 
 pub use camera_path::flyover_path;
 pub use edit::{run_edit_bench, EditBenchReport};
+pub use import::{run_import_bench, ImportBenchReport, ImportRun};
 pub use lod::{run_lod_bench, LodBenchConfig, LodBenchReport};
 pub use pick::{pick_rays, run_pick_bench, PickBenchReport};
 pub use sprites::{run_sprites_bench, BackendReport, SpriteScene, SpritesBenchReport};

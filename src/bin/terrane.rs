@@ -6,11 +6,14 @@ use glam::{DVec3, UVec2, Vec2};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use terrane::bench::{
-    flyover_path, run_edit_bench, run_lod_bench, run_pick_bench, run_sprites_bench, LodBenchConfig,
-    SpriteScene,
+    flyover_path, run_edit_bench, run_import_bench, run_lod_bench, run_pick_bench,
+    run_sprites_bench, LodBenchConfig, SpriteScene,
 };
 use terrane::debug::{draw_broadphase_map, draw_lod_map, MapOptions};
-use terrane::heightfield::{GenerateParams, Heightfield, ImportOptions};
+use terrane::heightfield::{
+    Fill, GenerateParams, GeoTiffOptions, Heightfield, ImportOptions, Interpolation, PointsFormat,
+    PointsOptions,
+};
 use terrane::physics2d::{
     Aabb2, Broadphase, HashParams, LooseQuadtree, QuadtreeParams, SpatialHash,
 };
@@ -36,8 +39,12 @@ enum Cmd {
     Bench(BenchCmd),
     /// Draw a top-down picture of one frame's LOD selection (PNG).
     Map(MapArgs),
-    /// Generate a procedural heightfield and save it as a 16-bit PNG.
+    /// Generate a procedural heightfield (or convert a heightmap) and save it as a 16-bit
+    /// PNG or a float GeoTIFF.
     Generate(GenerateArgs),
+    /// Import real terrain (a GeoTIFF DEM, or a text file of x, y, height points) and
+    /// save it as a 16-bit PNG.
+    Import(ImportArgs),
 }
 
 #[derive(Subcommand)]
@@ -50,6 +57,63 @@ enum BenchCmd {
     Pick(PickArgs),
     /// 2D broadphases on moving boxes: update and all-pairs time per frame.
     Sprites(SpritesArgs),
+    /// Scattered points to a grid: triangulation and interpolation time, and error.
+    Import(ImportBenchArgs),
+}
+
+#[derive(Args)]
+struct ImportBenchArgs {
+    /// Random points of the procedural surface.
+    #[arg(long, default_value_t = 1_000_000)]
+    points: usize,
+    /// Grid samples per side (1 m spacing).
+    #[arg(long, default_value_t = 2049)]
+    grid: u32,
+    /// Seed of the surface and the points.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Interpolation threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Interp {
+    Natural,
+    Barycentric,
+}
+
+#[derive(Args)]
+struct ImportArgs {
+    /// Input: .tif/.tiff (GeoTIFF) or .csv/.txt/.xyz (points: x, y, height per line).
+    input: PathBuf,
+    /// Output 16-bit PNG.
+    #[arg(long)]
+    out: PathBuf,
+    /// Sample spacing, metres (points: default 1; GeoTIFF: default from the file).
+    #[arg(long)]
+    spacing: Option<f32>,
+    /// Metres per stored unit (GeoTIFF; default from its vertical units, else 1).
+    #[arg(long)]
+    height_scale: Option<f32>,
+    /// GeoTIFF NoData value (default: GDAL's tag).
+    #[arg(long, allow_hyphen_values = true)]
+    nodata: Option<f64>,
+    /// Fill for NoData / outside the points' hull: `nearest` or a height.
+    #[arg(long, default_value = "nearest", allow_hyphen_values = true)]
+    fill: String,
+    /// Points: zero-based columns of x, y and height.
+    #[arg(long, default_value = "0,1,2")]
+    columns: String,
+    /// Points: interpolation.
+    #[arg(long, value_enum, default_value_t = Interp::Natural)]
+    interp: Interp,
+    /// Print the import report as JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -137,8 +201,8 @@ struct TerrainArgs {
     /// Seed of the procedural terrain and the camera path.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Load a heightmap: .png (8/16-bit), .r16/.raw (u16 LE) or .f32 (f32 LE); RAW needs
-    /// --raw-width and --raw-depth.
+    /// Load a heightmap: .png (8/16-bit), .tif/.tiff (GeoTIFF DEM), .r16/.raw (u16 LE)
+    /// or .f32 (f32 LE); RAW needs --raw-width and --raw-depth.
     #[arg(long)]
     heightmap: Option<PathBuf>,
     /// Samples per row of a RAW heightmap.
@@ -147,10 +211,10 @@ struct TerrainArgs {
     /// Rows of a RAW heightmap.
     #[arg(long)]
     raw_depth: Option<u32>,
-    /// Sample spacing, metres.
-    #[arg(long, default_value_t = 1.0)]
-    spacing: f32,
-    /// Metres per unit (integer formats: full scale; f32: multiplier).
+    /// Sample spacing, metres (default 1; a GeoTIFF's from its pixel size).
+    #[arg(long)]
+    spacing: Option<f32>,
+    /// Metres per unit (integer formats: full scale; f32 and GeoTIFF: multiplier).
     #[arg(long)]
     height_scale: Option<f32>,
     /// Procedural: wavelength of the coarsest noise octave, metres.
@@ -249,7 +313,7 @@ struct MapArgs {
 struct GenerateArgs {
     #[command(flatten)]
     terrain: TerrainArgs,
-    /// Output 16-bit PNG.
+    /// Output: a 16-bit PNG, or a 32-bit float GeoTIFF for .tif / .tiff.
     #[arg(long)]
     out: PathBuf,
 }
@@ -274,13 +338,13 @@ fn load(a: &TerrainArgs) -> Res<(Heightfield, String)> {
 fn load_sized(a: &TerrainArgs, default_size: u32) -> Res<(Heightfield, String)> {
     let size = a.size.unwrap_or(default_size);
     let opts = ImportOptions {
-        spacing: a.spacing,
+        spacing: a.spacing.unwrap_or(1.0),
         height_scale: a.height_scale,
         ..ImportOptions::default()
     };
     let Some(path) = &a.heightmap else {
         let p = GenerateParams {
-            spacing: a.spacing,
+            spacing: a.spacing.unwrap_or(1.0),
             amplitude: a.height_scale.unwrap_or(600.0),
             feature_size: a.feature_size,
             ..GenerateParams::new(size, size, a.seed)
@@ -309,6 +373,24 @@ fn load_sized(a: &TerrainArgs, default_size: u32) -> Res<(Heightfield, String)> 
             }
             hf
         }
+        "tif" | "tiff" => {
+            let opts = GeoTiffOptions {
+                spacing: a.spacing,
+                height_scale: a.height_scale,
+                ..GeoTiffOptions::default()
+            };
+            let (hf, rep) = Heightfield::from_geotiff_path(path, &opts)?;
+            for w in &rep.warnings {
+                eprintln!("terrane: warning: {w}");
+            }
+            if rep.nodata_filled > 0 {
+                eprintln!(
+                    "terrane: {} NoData samples filled from their nearest valid sample",
+                    rep.nodata_filled
+                );
+            }
+            hf
+        }
         "r16" | "raw" => {
             let (w, d) = raw_dims()?;
             Heightfield::from_raw_u16_path(path, w, d, &opts)?
@@ -319,7 +401,7 @@ fn load_sized(a: &TerrainArgs, default_size: u32) -> Res<(Heightfield, String)> 
         }
         _ => {
             return Err(format!(
-                "{}: unknown heightmap extension (png, r16, raw, f32, r32)",
+                "{}: unknown heightmap extension (png, tif, tiff, r16, raw, f32, r32)",
                 path.display()
             )
             .into())
@@ -553,8 +635,45 @@ fn run(cli: Cli) -> Res<()> {
             );
             Ok(())
         }
+        Cmd::Bench(BenchCmd::Import(a)) => {
+            let r = run_import_bench(a.points, a.grid, a.seed, a.threads)?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                println!(
+                    "{} points to {}² samples, {} threads",
+                    a.points, r.grid, r.threads
+                );
+                for (name, x) in [
+                    ("natural neighbour", &r.natural_neighbor),
+                    ("barycentric", &r.barycentric),
+                ] {
+                    println!(
+                        "{name}: triangulate {:.0} ms, interpolate {:.0} ms, total {:.0} ms, {} triangles, max error {:.3} m, rms {:.4} m",
+                        x.triangulate_ms, x.interpolate_ms, x.total_ms, x.triangles, x.max_error_m, x.rms_error_m
+                    );
+                }
+            }
+            Ok(())
+        }
+        Cmd::Import(a) => run_import(&a),
         Cmd::Generate(a) => {
             let (hf, _) = load(&a.terrain)?;
+            let tif =
+                a.out.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+                    e.eq_ignore_ascii_case("tif") || e.eq_ignore_ascii_case("tiff")
+                });
+            if tif {
+                hf.write_geotiff(&a.out)?;
+                println!(
+                    "{}: {}x{} samples at {} m, f32 GeoTIFF",
+                    a.out.display(),
+                    hf.width(),
+                    hf.depth(),
+                    hf.spacing()
+                );
+                return Ok(());
+            }
             let m = hf.write_png16(&a.out)?;
             println!(
                 "{}: {}x{} samples, 0 = {:.3} m, 65535 = {:.3} m",
@@ -567,4 +686,109 @@ fn run(cli: Cli) -> Res<()> {
             Ok(())
         }
     }
+}
+
+fn run_import(a: &ImportArgs) -> Res<()> {
+    let fill = match a.fill.as_str() {
+        "nearest" => Fill::Nearest,
+        v => Fill::Value(
+            v.parse::<f32>()
+                .map_err(|_| format!("--fill {v:?}: use `nearest` or a height"))?,
+        ),
+    };
+    let ext = a
+        .input
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let (hf, report) = match ext.as_str() {
+        "tif" | "tiff" => {
+            let opts = GeoTiffOptions {
+                spacing: a.spacing,
+                height_scale: a.height_scale,
+                nodata: a.nodata,
+                fill,
+                ..GeoTiffOptions::default()
+            };
+            let (hf, rep) = Heightfield::from_geotiff_path(&a.input, &opts)?;
+            for w in &rep.warnings {
+                eprintln!("terrane: warning: {w}");
+            }
+            let json = serde_json::to_value(&rep)?;
+            (hf, json)
+        }
+        "csv" | "txt" | "xyz" | "pts" => {
+            let cols: Vec<usize> = a
+                .columns
+                .split(',')
+                .map(|c| c.trim().parse::<usize>())
+                .collect::<Result<_, _>>()
+                .map_err(|_| {
+                    format!(
+                        "--columns {:?}: three zero-based indices, e.g. 0,1,2",
+                        a.columns
+                    )
+                })?;
+            let columns: [usize; 3] = cols.try_into().map_err(|_| {
+                format!(
+                    "--columns {:?}: exactly three indices (x, y, height)",
+                    a.columns
+                )
+            })?;
+            let format = PointsFormat {
+                columns,
+                ..PointsFormat::default()
+            };
+            let opts = PointsOptions {
+                spacing: a.spacing.unwrap_or(1.0),
+                interpolation: match a.interp {
+                    Interp::Natural => Interpolation::NaturalNeighbor,
+                    Interp::Barycentric => Interpolation::Barycentric,
+                },
+                outside: fill,
+                ..PointsOptions::default()
+            };
+            let (hf, rep) = Heightfield::from_points_path(&a.input, &format, &opts)?;
+            let json = serde_json::to_value(&rep)?;
+            (hf, json)
+        }
+        _ => {
+            return Err(format!(
+            "{}: unknown input extension (tif, tiff for GeoTIFF; csv, txt, xyz, pts for points)",
+            a.input.display()
+        )
+            .into())
+        }
+    };
+    let m = hf.write_png16(&a.out)?;
+    if a.json {
+        let out = serde_json::json!({
+            "input": a.input.display().to_string(),
+            "out": a.out.display().to_string(),
+            "width": hf.width(),
+            "depth": hf.depth(),
+            "spacing": hf.spacing(),
+            "png_min_m": m.min,
+            "png_max_m": m.max,
+            "report": report,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "{}: {}x{} samples at {} m, 0 = {:.3} m, 65535 = {:.3} m",
+            a.out.display(),
+            hf.width(),
+            hf.depth(),
+            hf.spacing(),
+            m.min,
+            m.max
+        );
+        if let serde_json::Value::Object(map) = &report {
+            for (k, v) in map {
+                println!("  {k}: {v}");
+            }
+        }
+    }
+    Ok(())
 }

@@ -108,8 +108,8 @@ pub(crate) fn nearest_valid(valid: &[bool], width: usize, depth: usize) -> Vec<u
         };
         sites.clear();
         starts.clear();
-        for x in 0..width {
-            if row[x] == NONE {
+        for (x, &nz) in row.iter().enumerate() {
+            if nz == NONE {
                 continue;
             }
             loop {

@@ -480,3 +480,51 @@ impl Heightfield {
         Ok((hf, rep))
     }
 }
+
+impl Heightfield {
+    /// Encode as a single-band 32-bit float GeoTIFF (Deflate, strips): elevations
+    /// `height + origin.y` (f32 metres; exact when `origin.y` is 0), ModelPixelScale =
+    /// spacing, and a ModelTiepoint
+    /// putting sample (0, 0) at easting `origin.x`, northing `−origin.z`, PixelIsPoint,
+    /// linear units metres (no CRS code: Terrane does not know one). Reading it back
+    /// with [`GeoTiffOptions::use_geo_origin`] restores the same heightfield.
+    pub fn to_geotiff_bytes(&self) -> Result<Vec<u8>, HeightfieldError> {
+        use tiff::encoder::{colortype::Gray32Float, Compression, DeflateLevel, TiffEncoder};
+        let enc_err = |e: tiff::TiffError| HeightfieldError::Decode(format!("TIFF encoder: {e}"));
+        let mut buf = Cursor::new(Vec::new());
+        {
+            let mut enc = TiffEncoder::new(&mut buf)
+                .map_err(enc_err)?
+                .with_compression(Compression::Deflate(DeflateLevel::Balanced));
+            let mut img = enc
+                .new_image::<Gray32Float>(self.width(), self.depth())
+                .map_err(enc_err)?;
+            let s = self.spacing() as f64;
+            let o = self.origin();
+            let e = img.encoder();
+            e.write_tag(Tag::ModelPixelScaleTag, &[s, s, 0.0][..])
+                .map_err(enc_err)?;
+            e.write_tag(Tag::ModelTiepointTag, &[0.0, 0.0, 0.0, o.x, -o.z, 0.0][..])
+                .map_err(enc_err)?;
+            // GeoKeys: projected model, PixelIsPoint, metres (horizontal and vertical).
+            let keys: [u16; 20] = [
+                1, 1, 0, 4, 1024, 0, 1, 1, 1025, 0, 1, 2, 3076, 0, 1, 9001, 4099, 0, 1, 9001,
+            ];
+            e.write_tag(Tag::GeoKeyDirectoryTag, &keys[..])
+                .map_err(enc_err)?;
+            let oy = o.y as f32;
+            let elev: Vec<f32> = self.heights().iter().map(|h| h + oy).collect();
+            img.write_data(&elev).map_err(enc_err)?;
+        }
+        Ok(buf.into_inner())
+    }
+
+    /// Write [`Heightfield::to_geotiff_bytes`] to a file.
+    pub fn write_geotiff(&self, path: impl AsRef<Path>) -> Result<(), HeightfieldError> {
+        let path = path.as_ref();
+        std::fs::write(path, self.to_geotiff_bytes()?).map_err(|source| HeightfieldError::Io {
+            path: PathBuf::from(path),
+            source,
+        })
+    }
+}

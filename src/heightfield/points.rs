@@ -12,7 +12,10 @@ use super::field::{check_size, check_spacing};
 use super::fill::{fill_missing, Fill};
 use super::{Heightfield, HeightfieldError, DEFAULT_MAX_SAMPLES};
 use glam::DVec3;
-use spade::{DelaunayTriangulation, FloatTriangulation, HasPosition, Point2, Triangulation};
+use spade::handles::FixedVertexHandle;
+use spade::{
+    DelaunayTriangulation, FloatTriangulation, HasPosition, HintGenerator, Point2, Triangulation,
+};
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -206,6 +209,48 @@ impl HasPosition for Pt {
     }
 }
 
+thread_local! {
+    /// The vertex the calling thread's last locate ended at.
+    static LAST_VERTEX: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// Locate hints per thread: each interpolation thread walks from where its own last
+/// query ended (its rows are contiguous), instead of from wherever another thread was,
+/// which spade's shared last-used hint would give (measured: two threads were slower
+/// than one with it). A stale index from another triangulation is allowed (spade
+/// checks hints).
+#[derive(Clone, Copy, Debug, Default)]
+struct ThreadHint;
+
+impl HintGenerator<f64> for ThreadHint {
+    fn get_hint(&self, _: Point2<f64>) -> FixedVertexHandle {
+        FixedVertexHandle::from_index(LAST_VERTEX.with(|c| c.get()))
+    }
+    fn notify_vertex_lookup(&self, vertex: FixedVertexHandle) {
+        LAST_VERTEX.with(|c| c.set(vertex.index()));
+    }
+    fn notify_vertex_inserted(&mut self, vertex: FixedVertexHandle, _: Point2<f64>) {
+        self.notify_vertex_lookup(vertex);
+    }
+    fn notify_vertex_removed(
+        &mut self,
+        _: Option<Point2<f64>>,
+        _: FixedVertexHandle,
+        _: Point2<f64>,
+    ) {
+        LAST_VERTEX.with(|c| c.set(0));
+    }
+    fn initialize_from_triangulation<TR, V>(_: &TR) -> Self
+    where
+        TR: Triangulation<Vertex = V>,
+        V: HasPosition<Scalar = f64>,
+    {
+        ThreadHint
+    }
+}
+
+type Tri = DelaunayTriangulation<Pt, (), (), (), ThreadHint>;
+
 /// Coordinates within this of the grid are triangulated (spade's exact predicates take
 /// magnitudes up to 2²⁰¹; this leaves room for their products).
 const FAR: f64 = 1e15;
@@ -345,7 +390,7 @@ impl Heightfield {
             )));
         }
         let t0 = Instant::now();
-        let tri: DelaunayTriangulation<Pt> = DelaunayTriangulation::bulk_load(merged)
+        let tri = Tri::bulk_load(merged)
             .map_err(|e| HeightfieldError::InvalidParameter(format!("triangulation: {e:?}")))?;
         rep.triangulate_ms = t0.elapsed().as_secs_f64() * 1e3;
         if tri.num_inner_faces() == 0 {
