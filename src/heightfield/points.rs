@@ -55,8 +55,8 @@ pub struct PointsOptions {
     pub use_geo_origin: bool,
     /// Largest accepted `width × depth` (default [`DEFAULT_MAX_SAMPLES`]).
     pub max_samples: u64,
-    /// Interpolation threads (0, the default: all available cores). The result does
-    /// not depend on it.
+    /// Interpolation threads (0, the default: all available cores; at most 256 and one
+    /// per row are used). The result does not depend on it.
     pub threads: usize,
 }
 
@@ -410,7 +410,7 @@ impl Heightfield {
             0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
             t => t,
         }
-        .clamp(1, d as usize);
+        .clamp(1, (d as usize).min(256));
         let rows_per = (d as usize).div_ceil(threads);
         let dir = if opts.north_up { -1.0 } else { 1.0 };
         let band = |z0: usize, hs: &mut [f32], ok: &mut [bool]| {
