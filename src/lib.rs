@@ -28,6 +28,8 @@ pub mod heightfield;
 pub mod math;
 pub mod physics2d;
 pub mod picking;
+#[cfg(feature = "gpu")]
+pub mod render;
 pub mod rng;
 pub mod spatial;
 pub mod terrain;

@@ -39,6 +39,9 @@ enum Cmd {
     Bench(BenchCmd),
     /// Draw a top-down picture of one frame's LOD selection (PNG).
     Map(MapArgs),
+    /// Render one frame offscreen on the GPU (any adapter, e.g. lavapipe) to a PNG.
+    #[cfg(feature = "gpu")]
+    Render(RenderArgs),
     /// Generate a procedural heightfield (or convert a heightmap) and save it as a 16-bit
     /// PNG or a float GeoTIFF.
     Generate(GenerateArgs),
@@ -289,10 +292,19 @@ struct MapArgs {
     terrain: TerrainArgs,
     #[command(flatten)]
     view: ViewArgs,
+    #[command(flatten)]
+    cam: CameraArgs,
     /// Output PNG.
     #[arg(long, default_value = "lod.png")]
     out: PathBuf,
-    /// Frame of the camera path to draw.
+    /// Longest image side, pixels.
+    #[arg(long, default_value_t = 1024)]
+    map_size: u32,
+}
+
+#[derive(Args, Clone)]
+struct CameraArgs {
+    /// Frame of the `bench lod` camera path to use.
     #[arg(long, default_value_t = 0)]
     frame: usize,
     /// Explicit camera position "x,y,z" (world metres) instead of the path.
@@ -304,9 +316,38 @@ struct MapArgs {
     /// With --camera: pitch in degrees (negative looks down).
     #[arg(long, default_value_t = -20.0)]
     pitch: f32,
-    /// Longest image side, pixels.
-    #[arg(long, default_value_t = 1024)]
-    map_size: u32,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Shade {
+    Shaded,
+    Lod,
+}
+
+#[cfg(feature = "gpu")]
+#[derive(Args)]
+struct RenderArgs {
+    #[command(flatten)]
+    terrain: TerrainArgs,
+    #[command(flatten)]
+    view: ViewArgs,
+    #[command(flatten)]
+    cam: CameraArgs,
+    /// Output PNG (the image is --width × --height).
+    #[arg(long, default_value = "shot.png")]
+    out: PathBuf,
+    /// Colouring: height/slope shading or LOD level colours.
+    #[arg(long, value_enum, default_value_t = Shade::Shaded)]
+    shade: Shade,
+    /// Draw triangle edges over the terrain.
+    #[arg(long)]
+    wireframe: bool,
+    /// Turn CDLOD morphing off.
+    #[arg(long)]
+    no_morph: bool,
+    /// Draw the selected nodes' boxes.
+    #[arg(long)]
+    boxes: bool,
 }
 
 #[derive(Args)]
@@ -580,39 +621,7 @@ fn run(cli: Cli) -> Res<()> {
             let (hf, _) = load(&a.terrain)?;
             let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
             let v = &a.view;
-            let cam = match &a.camera {
-                Some(s) => {
-                    let p: Vec<f64> = s
-                        .split(',')
-                        .map(|x| x.trim().parse::<f64>())
-                        .collect::<Result<_, _>>()?;
-                    if p.len() != 3 {
-                        return Err("--camera wants x,y,z".into());
-                    }
-                    let mut c = Camera::from_yaw_pitch(
-                        DVec3::new(p[0], p[1], p[2]),
-                        a.yaw.to_radians(),
-                        a.pitch.to_radians(),
-                    );
-                    c.viewport = UVec2::new(v.width, v.height);
-                    c.fov_y = v.fov.to_radians();
-                    c.far = v.far;
-                    c
-                }
-                None => {
-                    let path = flyover_path(
-                        terrain.heightfield(),
-                        v.frames.max(1),
-                        UVec2::new(v.width, v.height),
-                        v.fov.to_radians(),
-                        v.far,
-                        a.terrain.seed,
-                    );
-                    *path
-                        .get(a.frame)
-                        .ok_or("--frame is past the end of the path (see --frames)")?
-                }
-            };
+            let cam = pick_camera(&a.cam, v, &terrain, a.terrain.seed)?;
             let sel = terrain.select(&cam, &settings(v))?;
             let pm = draw_lod_map(
                 &terrain,
@@ -635,6 +644,8 @@ fn run(cli: Cli) -> Res<()> {
             );
             Ok(())
         }
+        #[cfg(feature = "gpu")]
+        Cmd::Render(a) => run_render(&a),
         Cmd::Bench(BenchCmd::Import(a)) => {
             let r = run_import_bench(a.points, a.grid, a.seed, a.threads)?;
             if a.json {
@@ -789,6 +800,91 @@ fn run_import(a: &ImportArgs) -> Res<()> {
                 println!("  {k}: {v}");
             }
         }
+    }
+    Ok(())
+}
+
+/// The camera of `--camera x,y,z --yaw --pitch`, or frame `--frame` of the `bench lod` path.
+fn pick_camera(c: &CameraArgs, v: &ViewArgs, terrain: &Terrain, seed: u64) -> Res<Camera> {
+    let a = c;
+    Ok(match &a.camera {
+        Some(s) => {
+            let p: Vec<f64> = s
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()?;
+            if p.len() != 3 {
+                return Err("--camera wants x,y,z".into());
+            }
+            let mut c = Camera::from_yaw_pitch(
+                DVec3::new(p[0], p[1], p[2]),
+                a.yaw.to_radians(),
+                a.pitch.to_radians(),
+            );
+            c.viewport = UVec2::new(v.width, v.height);
+            c.fov_y = v.fov.to_radians();
+            c.far = v.far;
+            c
+        }
+        None => {
+            let path = flyover_path(
+                terrain.heightfield(),
+                v.frames.max(1),
+                UVec2::new(v.width, v.height),
+                v.fov.to_radians(),
+                v.far,
+                seed,
+            );
+            *path
+                .get(a.frame)
+                .ok_or("--frame is past the end of the path (see --frames)")?
+        }
+    })
+}
+
+#[cfg(feature = "gpu")]
+fn run_render(a: &RenderArgs) -> Res<()> {
+    use terrane::debug::node_box_lines;
+    use terrane::render::{write_png, GpuContext, HeadlessRenderer, RenderSettings, ShadeMode};
+    let (hf, name) = load(&a.terrain)?;
+    let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
+    let v = &a.view;
+    let cam = pick_camera(&a.cam, v, &terrain, a.terrain.seed)?;
+    let sel = terrain.select(&cam, &settings(v))?;
+    let ctx = GpuContext::headless(false)?;
+    let adapter = ctx.adapter_name();
+    let mut r = HeadlessRenderer::new(ctx, &terrain, v.width, v.height)?;
+    let rs = RenderSettings {
+        mode: match a.shade {
+            Shade::Shaded => ShadeMode::Shaded,
+            Shade::Lod => ShadeMode::LodColors,
+        },
+        wireframe: a.wireframe,
+        morph: !a.no_morph,
+        ..RenderSettings::default()
+    };
+    let mut lines = Vec::new();
+    if a.boxes {
+        node_box_lines(&sel, terrain.heightfield().extent(), &mut lines);
+    }
+    let (rgba, fs) = r.render(&cam, &sel, &rs, &lines)?;
+    write_png(&a.out, &rgba, v.width, v.height)?;
+    let cover = terrane::render::coverage(&rgba);
+    println!(
+        "{}: {}x{} on {adapter}, terrain {name}: {} nodes, {} instances, {} draw calls, {} triangles, {:.1}% of pixels drawn",
+        a.out.display(),
+        v.width,
+        v.height,
+        sel.stats.selected,
+        fs.instances,
+        fs.draw_calls,
+        fs.triangles,
+        cover * 100.0
+    );
+    if cover == 0.0 {
+        return Err(
+            "the frame is only sky: the camera sees no terrain (see --camera / --frame)".into(),
+        );
     }
     Ok(())
 }

@@ -1,8 +1,10 @@
-//! Renderer-agnostic debug output drawn with tiny-skia (no GPU): top-down pictures of a
-//! LOD selection and of a 2D broadphase.
+//! Renderer-agnostic debug output: top-down pictures of a LOD selection and of a 2D
+//! broadphase drawn with tiny-skia (no GPU), and debug lines as plain data.
 
+mod lines;
 mod map;
 mod sprites_map;
 
+pub use lines::{frustum_lines, node_box_lines, DebugLine};
 pub use map::{draw_lod_map, level_color, MapError, MapOptions};
 pub use sprites_map::draw_broadphase_map;

@@ -1,0 +1,130 @@
+//! One-call offscreen rendering: a context, a target and a terrain renderer together,
+//! for `terrane render`, the golden-image tests and `bench render`.
+
+use super::{
+    FrameStats, GpuContext, OffscreenTarget, RenderError, RenderSettings, TerrainRenderer,
+    DEPTH_FORMAT, OFFSCREEN_FORMAT,
+};
+use crate::camera::Camera;
+use crate::debug::DebugLine;
+use crate::terrain::{LodSelection, Terrain};
+use std::path::Path;
+
+/// The sky colour frames are cleared to (linear RGB; sRGB `(149, 188, 229)` in the PNG).
+pub const CLEAR_COLOR: wgpu::Color = wgpu::Color {
+    r: 0.30,
+    g: 0.50,
+    b: 0.78,
+    a: 1.0,
+};
+
+/// [`CLEAR_COLOR`] as the RGBA8 sRGB pixel a readback shows.
+pub fn clear_rgba8() -> [u8; 4] {
+    let enc = |c: f64| {
+        let s = if c <= 0.003_130_8 {
+            12.92 * c
+        } else {
+            1.055 * c.powf(1.0 / 2.4) - 0.055
+        };
+        (s * 255.0).round().clamp(0.0, 255.0) as u8
+    };
+    [
+        enc(CLEAR_COLOR.r),
+        enc(CLEAR_COLOR.g),
+        enc(CLEAR_COLOR.b),
+        255,
+    ]
+}
+
+/// Fraction of RGBA8 pixels that are not the clear colour (within 1 per channel).
+pub fn coverage(rgba: &[u8]) -> f64 {
+    let c = clear_rgba8();
+    let px = rgba.len() / 4;
+    let covered = rgba
+        .chunks_exact(4)
+        .filter(|p| (0..3).any(|i| p[i].abs_diff(c[i]) > 1))
+        .count();
+    if px == 0 {
+        0.0
+    } else {
+        covered as f64 / px as f64
+    }
+}
+
+/// A GPU context, an offscreen target and a renderer for one terrain.
+pub struct HeadlessRenderer {
+    /// The GPU context.
+    pub ctx: GpuContext,
+    /// The target frames are drawn into.
+    pub target: OffscreenTarget,
+    /// The terrain renderer.
+    pub renderer: TerrainRenderer,
+}
+
+impl HeadlessRenderer {
+    /// Set up for `terrain` at `width × height` pixels.
+    pub fn new(
+        ctx: GpuContext,
+        terrain: &Terrain,
+        width: u32,
+        height: u32,
+    ) -> Result<Self, RenderError> {
+        let target = OffscreenTarget::new(&ctx.device, width, height)?;
+        let renderer = TerrainRenderer::new(
+            &ctx.device,
+            &ctx.queue,
+            OFFSCREEN_FORMAT,
+            DEPTH_FORMAT,
+            terrain.heightfield(),
+            terrain.tree().leaf_size(),
+        )?;
+        Ok(Self {
+            ctx,
+            target,
+            renderer,
+        })
+    }
+
+    /// Draw `selection` seen from `camera` and read the frame back: RGBA8 (sRGB) rows,
+    /// top to bottom.
+    pub fn render(
+        &mut self,
+        camera: &Camera,
+        selection: &LodSelection,
+        settings: &RenderSettings,
+        lines: &[DebugLine],
+    ) -> Result<(Vec<u8>, FrameStats), RenderError> {
+        let stats = self.renderer.prepare(
+            &self.ctx.device,
+            &self.ctx.queue,
+            camera,
+            selection,
+            settings,
+            lines,
+        );
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        self.target
+            .render_pass(&mut enc, CLEAR_COLOR, |pass| self.renderer.render(pass));
+        self.ctx.queue.submit([enc.finish()]);
+        let rgba = self.target.read_rgba(&self.ctx.device, &self.ctx.queue)?;
+        Ok((rgba, stats))
+    }
+}
+
+/// Write RGBA8 rows (top to bottom) as a PNG.
+pub fn write_png(
+    path: impl AsRef<Path>,
+    rgba: &[u8],
+    width: u32,
+    height: u32,
+) -> Result<(), RenderError> {
+    let path = path.as_ref();
+    let err = |message: String| RenderError::Write {
+        path: path.display().to_string(),
+        message,
+    };
+    let img = image::RgbaImage::from_raw(width, height, rgba.to_vec())
+        .ok_or_else(|| err(format!("{} bytes is not {width}x{height} RGBA", rgba.len())))?;
+    img.save_with_format(path, image::ImageFormat::Png)
+        .map_err(|e| err(e.to_string()))
+}

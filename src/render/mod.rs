@@ -1,0 +1,58 @@
+//! GPU rendering (feature `gpu`, wgpu 30): the terrain renderer and a headless context
+//! that renders offscreen and reads the image back (for `terrane render`, golden-image
+//! tests and `bench render`).
+//!
+//! The renderer borrows a `Device` and `Queue` and records into a render pass it is
+//! given: see [`TerrainRenderer`]. WGSL sources live in `shaders/`.
+
+mod headless;
+mod offscreen;
+mod terrain;
+
+pub use headless::{clear_rgba8, coverage, write_png, HeadlessRenderer, CLEAR_COLOR};
+pub use offscreen::{GpuContext, OffscreenTarget, DEPTH_FORMAT, OFFSCREEN_FORMAT};
+pub use terrain::{
+    FrameStats, RenderSettings, ShadeMode, TerrainRenderer, LINES_WGSL, TERRAIN_WGSL,
+};
+
+/// What can go wrong setting up or using the GPU.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// No GPU adapter (not even a software one).
+    #[error(
+        "no GPU adapter found ({0}). Install a Vulkan driver; for software rendering on \
+         Debian/Ubuntu: `apt-get install mesa-vulkan-drivers`. The headless tools \
+         (`terrane bench`, `terrane map`) need no GPU."
+    )]
+    NoAdapter(String),
+    /// The adapter refused to create a device.
+    #[error("cannot create a GPU device: {0}")]
+    Device(String),
+    /// The heightfield does not fit one height texture on this device.
+    #[error(
+        "heightfield {width}x{depth} exceeds this device's {max}-texel texture limit; \
+         use a smaller terrain"
+    )]
+    TooLarge {
+        /// Samples along X.
+        width: u32,
+        /// Samples along Z.
+        depth: u32,
+        /// Largest 2D texture side.
+        max: u32,
+    },
+    /// A bad parameter.
+    #[error("renderer setup: {0}")]
+    Setup(String),
+    /// Reading the rendered image back failed.
+    #[error("readback failed: {0}")]
+    Readback(String),
+    /// Writing a PNG failed.
+    #[error("cannot write {path}: {message}")]
+    Write {
+        /// Target file.
+        path: String,
+        /// Why.
+        message: String,
+    },
+}

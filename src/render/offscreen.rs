@@ -1,0 +1,242 @@
+//! A headless GPU context and an offscreen colour + depth target with readback.
+
+use super::RenderError;
+
+/// Colour format of [`OffscreenTarget`] (what PNGs are read back from).
+pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+/// Depth format the renderer's pipelines expect in this crate's targets.
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// An adapter, device and queue without a window.
+pub struct GpuContext {
+    /// The adapter in use.
+    pub adapter: wgpu::Adapter,
+    /// The device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+}
+
+impl GpuContext {
+    /// A device on the first adapter that works headless; `prefer_software` asks for a
+    /// CPU adapter (lavapipe) first, so tests pick the same one everywhere.
+    ///
+    /// Errors: no adapter at all (the message says what to install), or no device.
+    pub fn headless(prefer_software: bool) -> Result<Self, RenderError> {
+        // Vulkan / Metal / DX12 first; GL only when none of those has an adapter (its EGL
+        // probing is noisy on machines without a display).
+        let mut adapters = Vec::new();
+        for backends in [wgpu::Backends::PRIMARY, wgpu::Backends::GL] {
+            let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+            desc.backends = backends;
+            let instance = wgpu::Instance::new(desc);
+            adapters = pollster::block_on(instance.enumerate_adapters(backends));
+            if !adapters.is_empty() {
+                break;
+            }
+        }
+        let pick = adapters
+            .iter()
+            .position(|a| prefer_software && a.get_info().device_type == wgpu::DeviceType::Cpu)
+            .or_else(|| {
+                adapters
+                    .iter()
+                    .position(|a| a.get_info().device_type != wgpu::DeviceType::Cpu)
+            })
+            .or(if adapters.is_empty() { None } else { Some(0) });
+        let adapter = match pick {
+            Some(i) => adapters.into_iter().nth(i).expect("index from position"),
+            None => {
+                return Err(RenderError::NoAdapter(
+                    "wgpu found no Vulkan, GL, Metal or DX12 adapter".into(),
+                ))
+            }
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("terrane"),
+            required_features: wgpu::Features::empty(),
+            required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::Device(e.to_string()))?;
+        Ok(Self {
+            adapter,
+            device,
+            queue,
+        })
+    }
+
+    /// "name (backend, device type)" of the adapter.
+    pub fn adapter_name(&self) -> String {
+        let i = self.adapter.get_info();
+        format!("{} ({:?}, {:?})", i.name, i.backend, i.device_type)
+    }
+}
+
+/// A colour ([`OFFSCREEN_FORMAT`]) and depth ([`DEPTH_FORMAT`]) target that can be
+/// read back to RGBA8 pixels.
+pub struct OffscreenTarget {
+    color: wgpu::Texture,
+    depth: wgpu::Texture,
+    width: u32,
+    height: u32,
+}
+
+impl OffscreenTarget {
+    /// A `width × height` target (each 1..=the device limit).
+    pub fn new(device: &wgpu::Device, width: u32, height: u32) -> Result<Self, RenderError> {
+        let max = device.limits().max_texture_dimension_2d;
+        if width == 0 || height == 0 || width > max || height > max {
+            return Err(RenderError::Setup(format!(
+                "image size {width}x{height} must be 1..={max} on each side"
+            )));
+        }
+        let tex = |format, usage, label| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        Ok(Self {
+            color: tex(
+                OFFSCREEN_FORMAT,
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                "terrane offscreen colour",
+            ),
+            depth: tex(
+                DEPTH_FORMAT,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+                "terrane offscreen depth",
+            ),
+            width,
+            height,
+        })
+    }
+
+    /// Size in pixels.
+    pub fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+
+    /// Recreate the textures at a new size.
+    pub fn resize(
+        &mut self,
+        device: &wgpu::Device,
+        width: u32,
+        height: u32,
+    ) -> Result<(), RenderError> {
+        *self = Self::new(device, width, height)?;
+        Ok(())
+    }
+
+    /// Encode a pass that clears to `clear` (linear RGB) and lets `draw` record into it.
+    pub fn render_pass(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        clear: wgpu::Color,
+        draw: impl FnOnce(&mut wgpu::RenderPass<'_>),
+    ) {
+        let cv = self.color.create_view(&Default::default());
+        let dv = self.depth.create_view(&Default::default());
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("terrane offscreen"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &cv,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(clear),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &dv,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        draw(&mut pass);
+    }
+
+    /// Copy the colour texture out: RGBA8 (sRGB), rows top to bottom, `width × 4`
+    /// bytes each. The copy pads rows to wgpu's 256-byte alignment; the padding is
+    /// removed here.
+    pub fn read_rgba(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+    ) -> Result<Vec<u8>, RenderError> {
+        let row = self.width * 4;
+        let padded =
+            row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("terrane readback"),
+            size: padded as u64 * self.height as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        let mut enc = device.create_command_encoder(&Default::default());
+        enc.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.color,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buffer,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(padded),
+                    rows_per_image: Some(self.height),
+                },
+            },
+            wgpu::Extent3d {
+                width: self.width,
+                height: self.height,
+                depth_or_array_layers: 1,
+            },
+        );
+        queue.submit([enc.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        buffer.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| RenderError::Readback(e.to_string()))?
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let data = buffer
+            .slice(..)
+            .get_mapped_range()
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let mut out = Vec::with_capacity((row * self.height) as usize);
+        for y in 0..self.height as usize {
+            out.extend_from_slice(&data[y * padded as usize..][..row as usize]);
+        }
+        drop(data);
+        buffer.unmap();
+        Ok(out)
+    }
+}

@@ -1,0 +1,29 @@
+//! Every WGSL shader in `shaders/` parses and validates with naga, in a plain
+//! `cargo test` (no GPU): a shader typo fails here, not on a user's machine.
+
+#[test]
+fn every_shader_parses_and_validates() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/shaders")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("wgsl") {
+            continue;
+        }
+        let src = std::fs::read_to_string(&path).unwrap();
+        let module = naga::front::wgsl::parse_str(&src)
+            .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
+        assert!(
+            !module.entry_points.is_empty(),
+            "{}: no entry point",
+            path.display()
+        );
+        n += 1;
+    }
+    assert!(n >= 2, "found only {n} shaders");
+}
