@@ -33,5 +33,9 @@ pub mod render;
 pub mod rng;
 pub mod spatial;
 pub mod terrain;
+#[cfg(feature = "ui")]
+pub mod ui;
+#[cfg(feature = "viewer")]
+pub mod viewer;
 
 pub use camera::{Camera, CameraError};

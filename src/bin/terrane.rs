@@ -42,6 +42,9 @@ enum Cmd {
     /// Render one frame offscreen on the GPU (any adapter, e.g. lavapipe) to a PNG.
     #[cfg(feature = "gpu")]
     Render(RenderArgs),
+    /// The interactive viewer (the default without a subcommand).
+    #[cfg(feature = "viewer")]
+    View(ViewerArgs),
     /// Generate a procedural heightfield (or convert a heightmap) and save it as a 16-bit
     /// PNG or a float GeoTIFF.
     Generate(GenerateArgs),
@@ -318,6 +321,33 @@ struct CameraArgs {
     pitch: f32,
 }
 
+/// Default viewer arguments (parsed from nothing) for the no-subcommand case.
+#[cfg(feature = "viewer")]
+#[derive(Parser)]
+struct ViewerCli {
+    #[command(flatten)]
+    args: ViewerArgs,
+}
+
+#[cfg(feature = "viewer")]
+#[derive(Args)]
+struct ViewerArgs {
+    #[command(flatten)]
+    terrain: TerrainArgs,
+    /// Draw this many frames, write --screenshot and exit (for automation).
+    #[arg(long)]
+    frames: Option<u32>,
+    /// Where the last frame (or F12) is written.
+    #[arg(long)]
+    screenshot: Option<PathBuf>,
+    /// Window width, pixels.
+    #[arg(long, default_value_t = 1280)]
+    width: u32,
+    /// Window height, pixels.
+    #[arg(long, default_value_t = 720)]
+    height: u32,
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum Shade {
     Shaded,
@@ -467,10 +497,20 @@ fn settings(v: &ViewArgs) -> LodSettings {
 
 fn run(cli: Cli) -> Res<()> {
     let Some(cmd) = cli.cmd else {
-        use clap::CommandFactory;
-        Cli::command().print_help()?;
-        println!("\nThe interactive viewer is not built yet (it arrives with the renderer); try `terrane bench lod`.");
-        return Ok(());
+        #[cfg(feature = "viewer")]
+        {
+            // No subcommand: the viewer on the built-in terrain.
+            use clap::Parser;
+            let v = ViewerCli::parse_from(["terrane"]);
+            return run_viewer(&v.args);
+        }
+        #[cfg(not(feature = "viewer"))]
+        {
+            use clap::CommandFactory;
+            Cli::command().print_help()?;
+            println!("\nBuilt without the `viewer` feature: try `terrane bench lod`.");
+            return Ok(());
+        }
     };
     match cmd {
         Cmd::Bench(BenchCmd::Lod(a)) => {
@@ -646,6 +686,8 @@ fn run(cli: Cli) -> Res<()> {
         }
         #[cfg(feature = "gpu")]
         Cmd::Render(a) => run_render(&a),
+        #[cfg(feature = "viewer")]
+        Cmd::View(a) => run_viewer(&a),
         Cmd::Bench(BenchCmd::Import(a)) => {
             let r = run_import_bench(a.points, a.grid, a.seed, a.threads)?;
             if a.json {
@@ -886,5 +928,38 @@ fn run_render(a: &RenderArgs) -> Res<()> {
             "the frame is only sky: the camera sees no terrain (see --camera / --frame)".into(),
         );
     }
+    Ok(())
+}
+
+#[cfg(feature = "viewer")]
+fn run_viewer(a: &ViewerArgs) -> Res<()> {
+    let t0 = std::time::Instant::now();
+    // The built-in terrain: 2049² procedural samples at 2 m (a 4 km square).
+    let hf = if a.terrain.heightmap.is_none() && a.terrain.size.is_none() {
+        Heightfield::generate(&GenerateParams {
+            spacing: a.terrain.spacing.unwrap_or(2.0),
+            amplitude: a.terrain.height_scale.unwrap_or(500.0),
+            feature_size: 3000.0,
+            ..GenerateParams::new(2049, 2049, a.terrain.seed)
+        })?
+    } else {
+        load(&a.terrain)?.0
+    };
+    let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
+    eprintln!(
+        "terrane: {}x{} terrain ready in {:.2} s",
+        terrain.heightfield().width(),
+        terrain.heightfield().depth(),
+        t0.elapsed().as_secs_f64()
+    );
+    terrane::viewer::run(
+        terrain,
+        terrane::viewer::ViewerOptions {
+            frames: a.frames,
+            screenshot: a.screenshot.clone(),
+            size: Some((a.width, a.height)),
+            leaf_size: None,
+        },
+    )?;
     Ok(())
 }
