@@ -65,6 +65,22 @@ enum BenchCmd {
     Sprites(SpritesArgs),
     /// Scattered points to a grid: triangulation and interpolation time, and error.
     Import(ImportBenchArgs),
+    /// Headless rendering along the `bench lod` path: CPU time per frame (selection,
+    /// instance upload, encoding), draw calls, instances, triangles, GPU time.
+    #[cfg(feature = "gpu")]
+    Render(RenderBenchArgs),
+}
+
+#[cfg(feature = "gpu")]
+#[derive(Args)]
+struct RenderBenchArgs {
+    #[command(flatten)]
+    terrain: TerrainArgs,
+    #[command(flatten)]
+    view: ViewArgs,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -688,6 +704,54 @@ fn run(cli: Cli) -> Res<()> {
         Cmd::Render(a) => run_render(&a),
         #[cfg(feature = "viewer")]
         Cmd::View(a) => run_viewer(&a),
+        #[cfg(feature = "gpu")]
+        Cmd::Bench(BenchCmd::Render(a)) => {
+            let (hf, _) = load(&a.terrain)?;
+            let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
+            let v = &a.view;
+            if v.frames == 0 {
+                return Err("--frames must be at least 1".into());
+            }
+            let path = flyover_path(
+                terrain.heightfield(),
+                v.frames,
+                UVec2::new(v.width, v.height),
+                v.fov.to_radians(),
+                v.far,
+                a.terrain.seed,
+            );
+            let r = terrane::bench::run_render_bench(
+                &terrain,
+                &path,
+                &settings(v),
+                &terrane::render::RenderSettings::default(),
+                v.width,
+                v.height,
+            )?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                println!(
+                    "{} frames at {}x{} on {}",
+                    r.frames, r.width, r.height, r.adapter
+                );
+                println!(
+                    "cpu per frame: median {:.0} us (select {:.0}, prepare {:.0}, encode {:.0}); gpu {}",
+                    r.cpu_frame_us.median,
+                    r.select_us.median,
+                    r.prepare_us.median,
+                    r.encode_us.median,
+                    r.gpu_us
+                        .map(|g| format!("median {:.0} us", g.median))
+                        .unwrap_or_else(|| "no timestamps".into())
+                );
+                println!(
+                    "draw calls {:.0}, instances {:.0}, triangles {:.0} (medians); {}",
+                    r.draw_calls_median, r.instances_median, r.triangles_median, r.note
+                );
+            }
+            Ok(())
+        }
         Cmd::Bench(BenchCmd::Import(a)) => {
             let r = run_import_bench(a.points, a.grid, a.seed, a.threads)?;
             if a.json {

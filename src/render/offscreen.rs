@@ -23,6 +23,15 @@ impl GpuContext {
     ///
     /// Errors: no adapter at all (the message says what to install), or no device.
     pub fn headless(prefer_software: bool) -> Result<Self, RenderError> {
+        Self::headless_with(prefer_software, wgpu::Features::empty())
+    }
+
+    /// As [`GpuContext::headless`], also enabling those of `optional` the adapter has
+    /// (e.g. `TIMESTAMP_QUERY` for GPU timings).
+    pub fn headless_with(
+        prefer_software: bool,
+        optional: wgpu::Features,
+    ) -> Result<Self, RenderError> {
         // Vulkan / Metal / DX12 first; GL only when none of those has an adapter (its EGL
         // probing is noisy on machines without a display).
         let mut adapters = Vec::new();
@@ -54,7 +63,7 @@ impl GpuContext {
         };
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("terrane"),
-            required_features: wgpu::Features::empty(),
+            required_features: optional & adapter.features(),
             required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
             ..Default::default()
         }))
@@ -146,6 +155,18 @@ impl OffscreenTarget {
         clear: wgpu::Color,
         draw: impl FnOnce(&mut wgpu::RenderPass<'_>),
     ) {
+        self.render_pass_timed(encoder, clear, None, draw)
+    }
+
+    /// [`OffscreenTarget::render_pass`] writing GPU timestamps at the pass's start and
+    /// end when `timestamps` is given (needs `Features::TIMESTAMP_QUERY`).
+    pub fn render_pass_timed(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        clear: wgpu::Color,
+        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+        draw: impl FnOnce(&mut wgpu::RenderPass<'_>),
+    ) {
         let cv = self.color.create_view(&Default::default());
         let dv = self.depth.create_view(&Default::default());
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -167,7 +188,7 @@ impl OffscreenTarget {
                 }),
                 stencil_ops: None,
             }),
-            timestamp_writes: None,
+            timestamp_writes: timestamps,
             occlusion_query_set: None,
             multiview_mask: None,
         });
