@@ -114,6 +114,17 @@ impl Camera {
         self.projection() * self.view(origin)
     }
 
+    /// Unit world direction of the ray through pixel `(px, py)` (pixels from the
+    /// viewport's top-left corner; pixel centres at +0.5). The ray starts at `position`.
+    pub fn pixel_ray(&self, px: f32, py: f32) -> Vec3 {
+        let v = self.viewport.max(glam::UVec2::ONE).as_vec2();
+        let ndc_x = 2.0 * px / v.x - 1.0;
+        let ndc_y = 1.0 - 2.0 * py / v.y;
+        let t = (self.fov_y * 0.5).tan();
+        let local = Vec3::new(ndc_x * t * self.aspect(), ndc_y * t, -1.0);
+        (self.orientation * local).normalize()
+    }
+
     /// Pixels per metre of error at 1 m distance: `H / (2 tan(fov/2))`. A geometric error
     /// ε at distance d projects to `ε · pixel_scale() / d` pixels.
     pub fn pixel_scale(&self) -> f32 {
@@ -160,4 +171,28 @@ pub enum CameraError {
     /// Near/far planes not `0 < near < far < inf`.
     #[error("near {0} / far {1} must satisfy 0 < near < far < inf")]
     DepthRange(f32, f32),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pixel_rays_match_the_projection() {
+        let mut c = Camera::from_yaw_pitch(DVec3::new(10.0, 20.0, 30.0), 0.7, -0.4);
+        c.viewport = glam::UVec2::new(640, 360);
+        let centre = c.pixel_ray(320.0, 180.0);
+        assert!((centre - c.forward()).length() < 1e-6);
+        // A point along any pixel's ray projects back onto that pixel.
+        let vp = c.view_projection(DVec3::ZERO);
+        for (px, py) in [(0.0, 0.0), (639.0, 10.0), (100.5, 359.0), (320.0, 90.0)] {
+            let p = c.position.as_vec3() + c.pixel_ray(px, py) * 50.0;
+            let ndc = vp.project_point3(p);
+            let back = ((ndc.x + 1.0) * 0.5 * 640.0, (1.0 - ndc.y) * 0.5 * 360.0);
+            assert!(
+                (back.0 - px).abs() < 1e-2 && (back.1 - py).abs() < 1e-2,
+                "{back:?} vs {px},{py}"
+            );
+        }
+    }
 }

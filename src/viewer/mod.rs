@@ -206,21 +206,9 @@ impl App {
     fn cursor_ray(&self) -> Option<WorldRay> {
         let (x, y) = self.cursor?;
         let cam = self.camera();
-        let o = self.terrain.heightfield().origin();
-        let inv = cam.view_projection(o).inverse();
-        let ndc = glam::Vec2::new(
-            (2.0 * x as f32 / cam.viewport.x as f32) - 1.0,
-            1.0 - 2.0 * y as f32 / cam.viewport.y as f32,
-        );
-        let near = inv.project_point3(ndc.extend(0.0));
-        let far = inv.project_point3(ndc.extend(1.0));
-        let dir = (far - near).normalize_or_zero();
-        if dir == Vec3::ZERO {
-            return None;
-        }
         Some(WorldRay {
-            origin: o + near.as_dvec3(),
-            dir,
+            origin: cam.position,
+            dir: cam.pixel_ray(x as f32, y as f32),
             t_max: cam.far * 2.0,
         })
     }
