@@ -373,7 +373,7 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
             );
         });
     ui.label(format!(
-        "camera {:.0}, {:.0}, {:.0} · WASD/QE fly, right-drag look, wheel speed, O orbit, F12 screenshot",
+        "camera {:.0}, {:.0}, {:.0} · WASD/QE fly, right-drag look, wheel speed, O orbit, B brush, F freeze, F12 screenshot",
         d.camera.x, d.camera.y, d.camera.z
     ));
 }

@@ -637,6 +637,12 @@ impl ApplicationHandler for App {
                     if down && code == KeyCode::KeyO && !consumed {
                         self.panel.orbit = !self.panel.orbit;
                     }
+                    if down && code == KeyCode::KeyB && !consumed {
+                        self.panel.brush_on = !self.panel.brush_on;
+                    }
+                    if down && code == KeyCode::KeyF && !consumed {
+                        self.panel.freeze = !self.panel.freeze;
+                    }
                     if !consumed || !down {
                         self.keys.set(code, down);
                     }
