@@ -7,10 +7,12 @@
 
 mod headless;
 mod offscreen;
+mod readback;
 mod terrain;
 
 pub use headless::{clear_rgba8, coverage, write_png, HeadlessRenderer, CLEAR_COLOR};
 pub use offscreen::{GpuContext, OffscreenTarget, DEPTH_FORMAT, OFFSCREEN_FORMAT};
+pub use readback::Readback;
 pub use terrain::{
     FrameStats, RenderSettings, ShadeMode, TerrainRenderer, LINES_WGSL, TERRAIN_WGSL,
 };

@@ -8,7 +8,8 @@ use crate::camera::Camera;
 use crate::debug::{frustum_lines, node_box_lines, DebugLine};
 use crate::picking::{PickerParams, TerrainPicker, WorldRay};
 use crate::render::{
-    write_png, FrameStats, RenderError, RenderSettings, ShadeMode, TerrainRenderer, DEPTH_FORMAT,
+    write_png, FrameStats, Readback, RenderError, RenderSettings, ShadeMode, TerrainRenderer,
+    DEPTH_FORMAT,
 };
 use crate::terrain::{Brush, LodSelection, Terrain};
 use crate::ui::{budgets_window, FrameTimes, PanelData, PanelState};
@@ -437,26 +438,39 @@ impl App {
         let want_shot = self.screenshot_requested || (last && self.opts.screenshot.is_some());
         let shot = if want_shot {
             self.screenshot_requested = false;
-            Some(copy_out(
-                &g.device,
-                &mut enc,
-                &surface_tex.texture,
-                &g.config,
-            ))
+            // Screenshots copy the surface texture, which needs COPY_SRC on the surface.
+            let (w, h) = (g.config.width, g.config.height);
+            Some(
+                g.config
+                    .usage
+                    .contains(wgpu::TextureUsages::COPY_SRC)
+                    .then(|| Readback::encode(&g.device, &mut enc, &surface_tex.texture, w, h)),
+            )
         } else {
             None
         };
         g.queue.submit(extra.into_iter().chain([enc.finish()]));
-        if let Some((buffer, padded)) = shot {
+        if let Some(rb) = shot {
             let path = self
                 .opts
                 .screenshot
                 .clone()
                 .unwrap_or_else(|| PathBuf::from(format!("terrane-{}.png", self.frames_drawn)));
-            let res = read_out(&g.device, &buffer, padded, &g.config).and_then(|rgba| {
-                write_png(&path, &rgba, g.config.width, g.config.height)?;
-                Ok(crate::render::coverage(&rgba))
-            });
+            let bgra = matches!(
+                g.config.format,
+                wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+            );
+            let res = rb
+                .ok_or_else(|| {
+                    RenderError::Readback(
+                        "this window surface cannot be copied from; use `terrane render`".into(),
+                    )
+                })
+                .and_then(|rb| rb.read(&g.device, bgra))
+                .and_then(|rgba| {
+                    write_png(&path, &rgba, g.config.width, g.config.height)?;
+                    Ok(crate::render::coverage(&rgba))
+                });
             match res {
                 Ok(c) if c > 0.0 => println!(
                     "screenshot: {} ({:.1}% of pixels not sky)",
@@ -477,97 +491,6 @@ impl App {
             el.exit();
         }
     }
-}
-
-/// Encode a copy of the surface texture into a mappable buffer (rows padded to 256
-/// bytes); `None`-like failure shows up when reading.
-fn copy_out(
-    device: &wgpu::Device,
-    enc: &mut wgpu::CommandEncoder,
-    tex: &wgpu::Texture,
-    config: &wgpu::SurfaceConfiguration,
-) -> (wgpu::Buffer, u32) {
-    let row = config.width * 4;
-    let padded =
-        row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("screenshot"),
-        size: padded as u64 * config.height as u64,
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
-    });
-    if config.usage.contains(wgpu::TextureUsages::COPY_SRC) {
-        enc.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture: tex,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &buffer,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(padded),
-                    rows_per_image: Some(config.height),
-                },
-            },
-            wgpu::Extent3d {
-                width: config.width,
-                height: config.height,
-                depth_or_array_layers: 1,
-            },
-        );
-    }
-    (buffer, padded)
-}
-
-/// Map the screenshot buffer and return RGBA8 rows (BGRA surfaces swizzled).
-fn read_out(
-    device: &wgpu::Device,
-    buffer: &wgpu::Buffer,
-    padded: u32,
-    config: &wgpu::SurfaceConfiguration,
-) -> Result<Vec<u8>, RenderError> {
-    if !config.usage.contains(wgpu::TextureUsages::COPY_SRC) {
-        return Err(RenderError::Readback(
-            "this window surface cannot be copied from; use `terrane render` for images".into(),
-        ));
-    }
-    let bgra = matches!(
-        config.format,
-        wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
-    );
-    let (tx, rx) = std::sync::mpsc::channel();
-    buffer.map_async(wgpu::MapMode::Read, .., move |r| {
-        let _ = tx.send(r);
-    });
-    device
-        .poll(wgpu::PollType::Wait {
-            submission_index: None,
-            timeout: None,
-        })
-        .map_err(|e| RenderError::Readback(e.to_string()))?;
-    rx.recv()
-        .map_err(|e| RenderError::Readback(e.to_string()))?
-        .map_err(|e| RenderError::Readback(e.to_string()))?;
-    let data = buffer
-        .slice(..)
-        .get_mapped_range()
-        .map_err(|e| RenderError::Readback(e.to_string()))?;
-    let row = (config.width * 4) as usize;
-    let mut out = Vec::with_capacity(row * config.height as usize);
-    for y in 0..config.height as usize {
-        let r = &data[y * padded as usize..][..row];
-        for p in r.chunks_exact(4) {
-            if bgra {
-                out.extend_from_slice(&[p[2], p[1], p[0], 255]);
-            } else {
-                out.extend_from_slice(&[p[0], p[1], p[2], 255]);
-            }
-        }
-    }
-    Ok(out)
 }
 
 impl ApplicationHandler for App {
