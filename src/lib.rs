@@ -33,6 +33,7 @@ pub mod render;
 pub mod rng;
 pub mod spatial;
 pub mod terrain;
+pub mod tiles;
 #[cfg(feature = "ui")]
 pub mod ui;
 #[cfg(feature = "viewer")]

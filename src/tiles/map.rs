@@ -1,0 +1,398 @@
+//! Layered, chunked tile maps: tile layers stored in fixed-size square chunks (only
+//! chunks holding a tile exist, so huge or sparse maps cost what they hold) and object
+//! layers of sprites, points and rectangles.
+
+use std::collections::BTreeMap;
+
+/// A tile position, in tiles: x right, **y down** (screen convention), tile (0, 0) at
+/// the map's top-left. Any i32 works (maps grow in every direction).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct TilePos {
+    /// Column.
+    pub x: i32,
+    /// Row (down).
+    pub y: i32,
+}
+
+/// A chunk position, in chunks (`TilePos / chunk_size`, rounded down).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct ChunkPos {
+    /// Chunk column.
+    pub x: i32,
+    /// Chunk row (down).
+    pub y: i32,
+}
+
+/// One tile: a global tile id (0 = empty, as in Tiled) and flip flags.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct Tile {
+    /// Global tile id: tileset `first_gid + local id`; 0 is no tile.
+    pub gid: u32,
+    /// Mirrored left–right.
+    pub flip_h: bool,
+    /// Mirrored top–bottom.
+    pub flip_v: bool,
+    /// Mirrored along the top-left–bottom-right diagonal (with the other two: rotations).
+    pub flip_d: bool,
+}
+
+impl Tile {
+    /// A tile of `gid` without flips.
+    pub fn new(gid: u32) -> Self {
+        Self {
+            gid,
+            ..Self::default()
+        }
+    }
+
+    /// Whether this is no tile.
+    pub fn is_empty(&self) -> bool {
+        self.gid == 0
+    }
+}
+
+/// A square block of `size × size` tiles, row-major (y down).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Chunk {
+    tiles: Vec<Tile>,
+    filled: u32,
+}
+
+impl Chunk {
+    /// The tile at `(x, y)` within the chunk.
+    pub fn get(&self, size: u32, x: u32, y: u32) -> Tile {
+        self.tiles[(y * size + x) as usize]
+    }
+    /// Non-empty tiles in the chunk.
+    pub fn filled(&self) -> u32 {
+        self.filled
+    }
+    /// All tiles, row-major.
+    pub fn tiles(&self) -> &[Tile] {
+        &self.tiles
+    }
+}
+
+/// A layer of tiles in chunks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TileLayer {
+    /// Name (from the editor).
+    pub name: String,
+    /// Drawn at all.
+    pub visible: bool,
+    /// Opacity 0..1.
+    pub opacity: f32,
+    chunk_size: u32,
+    chunks: BTreeMap<ChunkPos, Chunk>,
+}
+
+/// Something placed on an object layer, in map pixels (y down).
+#[derive(Clone, Debug, PartialEq)]
+pub enum MapObject {
+    /// A tile drawn as a sprite with its top-left at `(x, y)`.
+    Sprite {
+        /// Name.
+        name: String,
+        /// Top-left x, pixels.
+        x: f32,
+        /// Top-left y, pixels.
+        y: f32,
+        /// The tile drawn.
+        tile: Tile,
+    },
+    /// A point.
+    Point {
+        /// Name.
+        name: String,
+        /// x, pixels.
+        x: f32,
+        /// y, pixels.
+        y: f32,
+    },
+    /// An axis-aligned rectangle.
+    Rect {
+        /// Name.
+        name: String,
+        /// Left, pixels.
+        x: f32,
+        /// Top, pixels.
+        y: f32,
+        /// Width, pixels.
+        w: f32,
+        /// Height, pixels.
+        h: f32,
+    },
+}
+
+/// A map layer.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Layer {
+    /// Tiles.
+    Tiles(TileLayer),
+    /// Objects.
+    Objects {
+        /// Name.
+        name: String,
+        /// The objects, in file order.
+        objects: Vec<MapObject>,
+    },
+}
+
+/// Why a map operation was refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TileMapError {
+    /// Chunk size 0 or above 1024, or a zero tile size.
+    #[error("invalid map geometry: {0}")]
+    Geometry(String),
+    /// No such layer, or not a tile layer.
+    #[error("layer {0} is not a tile layer of this map")]
+    NoTileLayer(usize),
+}
+
+/// Floor division and remainder for chunk addressing.
+fn split(v: i32, size: u32) -> (i32, u32) {
+    let s = size as i64;
+    let c = (v as i64).div_euclid(s);
+    (c as i32, (v as i64 - c * s) as u32)
+}
+
+impl TileLayer {
+    /// An empty layer with chunks of `chunk_size²` tiles.
+    pub fn new(name: impl Into<String>, chunk_size: u32) -> Self {
+        Self {
+            name: name.into(),
+            visible: true,
+            opacity: 1.0,
+            chunk_size,
+            chunks: BTreeMap::new(),
+        }
+    }
+
+    /// Chunk side, tiles.
+    pub fn chunk_size(&self) -> u32 {
+        self.chunk_size
+    }
+
+    /// The chunk holding `p`, and `p`'s position in it.
+    pub fn chunk_of(&self, p: TilePos) -> (ChunkPos, u32, u32) {
+        let (cx, lx) = split(p.x, self.chunk_size);
+        let (cy, ly) = split(p.y, self.chunk_size);
+        (ChunkPos { x: cx, y: cy }, lx, ly)
+    }
+
+    /// The tile at `p` (empty where nothing was set).
+    pub fn get(&self, p: TilePos) -> Tile {
+        let (c, x, y) = self.chunk_of(p);
+        self.chunks
+            .get(&c)
+            .map_or(Tile::default(), |ch| ch.get(self.chunk_size, x, y))
+    }
+
+    /// Set the tile at `p`; setting an empty tile frees a chunk that becomes empty.
+    pub fn set(&mut self, p: TilePos, t: Tile) {
+        let (c, x, y) = self.chunk_of(p);
+        let n = self.chunk_size;
+        if t.is_empty() && !self.chunks.contains_key(&c) {
+            return;
+        }
+        let ch = self.chunks.entry(c).or_insert_with(|| Chunk {
+            tiles: vec![Tile::default(); (n * n) as usize],
+            filled: 0,
+        });
+        let slot = &mut ch.tiles[(y * n + x) as usize];
+        ch.filled = ch.filled + (!t.is_empty()) as u32 - (!slot.is_empty()) as u32;
+        *slot = t;
+        if ch.filled == 0 {
+            self.chunks.remove(&c);
+        }
+    }
+
+    /// The chunks that hold tiles, in (y, x)… order of `ChunkPos` (deterministic).
+    pub fn chunks(&self) -> impl Iterator<Item = (ChunkPos, &Chunk)> {
+        self.chunks.iter().map(|(p, c)| (*p, c))
+    }
+
+    /// Chunk at `c`, if it holds tiles.
+    pub fn chunk(&self, c: ChunkPos) -> Option<&Chunk> {
+        self.chunks.get(&c)
+    }
+
+    /// Every non-empty tile with its position, chunk by chunk.
+    pub fn tiles(&self) -> impl Iterator<Item = (TilePos, Tile)> + '_ {
+        let n = self.chunk_size as i32;
+        self.chunks.iter().flat_map(move |(c, ch)| {
+            ch.tiles
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| !t.is_empty())
+                .map(move |(i, t)| {
+                    let (x, y) = (i as i32 % n, i as i32 / n);
+                    (
+                        TilePos {
+                            x: c.x * n + x,
+                            y: c.y * n + y,
+                        },
+                        *t,
+                    )
+                })
+        })
+    }
+
+    /// Bytes held by chunks (4 bytes of id + flags per tile slot, plus the map).
+    pub fn memory_bytes(&self) -> usize {
+        self.chunks.len()
+            * (self.chunk_size * self.chunk_size) as usize
+            * std::mem::size_of::<Tile>()
+            + self.chunks.len() * 48
+    }
+}
+
+/// A map: tile size in pixels, layers bottom to top.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TileMap {
+    /// Tile width, pixels (world units).
+    pub tile_width: u32,
+    /// Tile height, pixels.
+    pub tile_height: u32,
+    /// Chunk side for new tile layers, tiles (default 32).
+    pub chunk_size: u32,
+    /// Layers, bottom to top.
+    pub layers: Vec<Layer>,
+}
+
+impl TileMap {
+    /// An empty map of `tile_width × tile_height` pixel tiles with `chunk_size²` chunks.
+    pub fn new(tile_width: u32, tile_height: u32, chunk_size: u32) -> Result<Self, TileMapError> {
+        if tile_width == 0 || tile_height == 0 {
+            return Err(TileMapError::Geometry(
+                "tile size must be at least 1×1 pixels".into(),
+            ));
+        }
+        if !(1..=1024).contains(&chunk_size) {
+            return Err(TileMapError::Geometry(format!(
+                "chunk size {chunk_size} must be 1..=1024"
+            )));
+        }
+        Ok(Self {
+            tile_width,
+            tile_height,
+            chunk_size,
+            layers: Vec::new(),
+        })
+    }
+
+    /// Add an empty tile layer; returns its index.
+    pub fn add_tile_layer(&mut self, name: impl Into<String>) -> usize {
+        self.layers
+            .push(Layer::Tiles(TileLayer::new(name, self.chunk_size)));
+        self.layers.len() - 1
+    }
+
+    /// Tile layer `i`.
+    pub fn tile_layer(&self, i: usize) -> Result<&TileLayer, TileMapError> {
+        match self.layers.get(i) {
+            Some(Layer::Tiles(l)) => Ok(l),
+            _ => Err(TileMapError::NoTileLayer(i)),
+        }
+    }
+
+    /// Tile layer `i`, mutably.
+    pub fn tile_layer_mut(&mut self, i: usize) -> Result<&mut TileLayer, TileMapError> {
+        match self.layers.get_mut(i) {
+            Some(Layer::Tiles(l)) => Ok(l),
+            _ => Err(TileMapError::NoTileLayer(i)),
+        }
+    }
+
+    /// The tile containing world point `(x, y)` (pixels, y down).
+    pub fn world_to_tile(&self, x: f32, y: f32) -> TilePos {
+        let f = |v: f32, s: u32| {
+            (v / s as f32)
+                .floor()
+                .clamp(i32::MIN as f32, i32::MAX as f32) as i32
+        };
+        TilePos {
+            x: f(x, self.tile_width),
+            y: f(y, self.tile_height),
+        }
+    }
+
+    /// World position (pixels, y down) of tile `p`'s top-left corner.
+    pub fn tile_to_world(&self, p: TilePos) -> (f32, f32) {
+        (
+            p.x as f32 * self.tile_width as f32,
+            p.y as f32 * self.tile_height as f32,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+    use std::collections::HashMap;
+
+    #[test]
+    fn chunked_layers_match_a_plain_map() {
+        let mut rng = SplitMix64::new(5);
+        let mut layer = TileLayer::new("ground", 8);
+        let mut plain: HashMap<TilePos, Tile> = HashMap::new();
+        for step in 0..5000 {
+            let p = TilePos {
+                x: rng.range_u32(0, 80) as i32 - 40,
+                y: rng.range_u32(0, 80) as i32 - 40,
+            };
+            let t = if step % 3 == 0 {
+                Tile::default()
+            } else {
+                Tile::new(rng.range_u32(1, 9))
+            };
+            layer.set(p, t);
+            if t.is_empty() {
+                plain.remove(&p);
+            } else {
+                plain.insert(p, t);
+            }
+        }
+        for (p, t) in &plain {
+            assert_eq!(layer.get(*p), *t);
+        }
+        let listed: HashMap<TilePos, Tile> = layer.tiles().collect();
+        assert_eq!(listed, plain);
+        // No chunk is kept empty, and each chunk's count is right.
+        for (c, ch) in layer.chunks() {
+            assert!(ch.filled() > 0, "{c:?} kept empty");
+            assert_eq!(
+                ch.filled() as usize,
+                ch.tiles().iter().filter(|t| !t.is_empty()).count()
+            );
+        }
+        // Clearing everything frees every chunk.
+        for p in plain.keys() {
+            layer.set(*p, Tile::default());
+        }
+        assert_eq!(layer.chunks().count(), 0);
+        assert_eq!(layer.memory_bytes(), 0);
+    }
+
+    #[test]
+    fn world_and_tile_conversions() {
+        let m = TileMap::new(16, 8, 32).unwrap();
+        assert_eq!(m.world_to_tile(0.0, 0.0), TilePos { x: 0, y: 0 });
+        assert_eq!(m.world_to_tile(-0.5, 7.99), TilePos { x: -1, y: 0 });
+        assert_eq!(m.world_to_tile(33.0, -8.0), TilePos { x: 2, y: -1 });
+        assert_eq!(m.tile_to_world(TilePos { x: -2, y: 3 }), (-32.0, 24.0));
+        assert!(TileMap::new(0, 8, 32).is_err());
+        assert!(TileMap::new(8, 8, 0).is_err());
+        let mut m = m;
+        let i = m.add_tile_layer("a");
+        m.layers.push(Layer::Objects {
+            name: "o".into(),
+            objects: vec![],
+        });
+        assert!(m.tile_layer(i).is_ok());
+        assert_eq!(m.tile_layer(1), Err(TileMapError::NoTileLayer(1)));
+        assert_eq!(split(-1, 32), (-1, 31));
+        assert_eq!(split(i32::MIN, 32), (i32::MIN / 32, 0));
+    }
+}

@@ -1,0 +1,274 @@
+//! Tilesets: a grid of tiles in an atlas image (tile size, margin, spacing), UVs with a
+//! half-texel inset against bleeding, per-tile properties and animations.
+
+use std::collections::BTreeMap;
+
+/// A property value from the editor.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Property {
+    /// Boolean.
+    Bool(bool),
+    /// Integer.
+    Int(i64),
+    /// Float.
+    Float(f64),
+    /// String.
+    Str(String),
+}
+
+/// One animation frame: a local tile id shown for `duration_ms`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Frame {
+    /// Local tile id (any tile of the set, not necessarily adjacent).
+    pub tile: u32,
+    /// Milliseconds (≥ 1).
+    pub duration_ms: u32,
+}
+
+/// Why a tileset was refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TilesetError {
+    /// Sizes that leave no whole tile, or zero.
+    #[error("tileset geometry: {0}")]
+    Geometry(String),
+    /// An animation refers to a tile outside the set or has a zero duration.
+    #[error("animation of tile {tile}: {message}")]
+    Animation {
+        /// Animated tile.
+        tile: u32,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// A tileset over an atlas image of `image_width × image_height` pixels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tileset {
+    /// Name.
+    pub name: String,
+    /// Global id of local tile 0 in maps that use this set.
+    pub first_gid: u32,
+    /// Tile width, pixels.
+    pub tile_width: u32,
+    /// Tile height, pixels.
+    pub tile_height: u32,
+    /// Pixels around the whole grid.
+    pub margin: u32,
+    /// Pixels between tiles.
+    pub spacing: u32,
+    /// Atlas width, pixels.
+    pub image_width: u32,
+    /// Atlas height, pixels.
+    pub image_height: u32,
+    columns: u32,
+    rows: u32,
+    /// Properties by local tile id.
+    pub properties: BTreeMap<u32, BTreeMap<String, Property>>,
+    animations: BTreeMap<u32, Vec<Frame>>,
+}
+
+impl Tileset {
+    /// A tileset cut from an atlas; errors when not even one tile fits.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        name: impl Into<String>,
+        first_gid: u32,
+        (tile_width, tile_height): (u32, u32),
+        margin: u32,
+        spacing: u32,
+        (image_width, image_height): (u32, u32),
+    ) -> Result<Self, TilesetError> {
+        if tile_width == 0 || tile_height == 0 || first_gid == 0 {
+            return Err(TilesetError::Geometry(
+                "tile size must be non-zero and first_gid at least 1".into(),
+            ));
+        }
+        let fit = |img: u32, tile: u32| -> u32 {
+            let inner = img.saturating_sub(2 * margin);
+            if inner < tile {
+                0
+            } else {
+                (inner - tile) / (tile + spacing) + 1
+            }
+        };
+        let (columns, rows) = (fit(image_width, tile_width), fit(image_height, tile_height));
+        if columns == 0 || rows == 0 {
+            return Err(TilesetError::Geometry(format!(
+                "a {image_width}×{image_height} image with margin {margin} holds no {tile_width}×{tile_height} tile"
+            )));
+        }
+        Ok(Self {
+            name: name.into(),
+            first_gid,
+            tile_width,
+            tile_height,
+            margin,
+            spacing,
+            image_width,
+            image_height,
+            columns,
+            rows,
+            properties: BTreeMap::new(),
+            animations: BTreeMap::new(),
+        })
+    }
+
+    /// Tiles per atlas row.
+    pub fn columns(&self) -> u32 {
+        self.columns
+    }
+
+    /// Tiles in the set.
+    pub fn tile_count(&self) -> u32 {
+        self.columns * self.rows
+    }
+
+    /// Whether global id `gid` belongs to this set; its local id if so.
+    pub fn local(&self, gid: u32) -> Option<u32> {
+        let l = gid.checked_sub(self.first_gid)?;
+        (l < self.tile_count()).then_some(l)
+    }
+
+    /// Pixel rectangle `(x, y, w, h)` of local tile `id` in the atlas.
+    pub fn pixel_rect(&self, id: u32) -> Option<(u32, u32, u32, u32)> {
+        if id >= self.tile_count() {
+            return None;
+        }
+        let (c, r) = (id % self.columns, id / self.columns);
+        Some((
+            self.margin + c * (self.tile_width + self.spacing),
+            self.margin + r * (self.tile_height + self.spacing),
+            self.tile_width,
+            self.tile_height,
+        ))
+    }
+
+    /// UVs `[u0, v0, u1, v1]` of local tile `id`, inset by half a texel on every side
+    /// so sampling at any zoom never reads a neighbour's texels.
+    pub fn uv(&self, id: u32) -> Option<[f32; 4]> {
+        let (x, y, w, h) = self.pixel_rect(id)?;
+        let (iw, ih) = (self.image_width as f32, self.image_height as f32);
+        Some([
+            (x as f32 + 0.5) / iw,
+            (y as f32 + 0.5) / ih,
+            ((x + w) as f32 - 0.5) / iw,
+            ((y + h) as f32 - 0.5) / ih,
+        ])
+    }
+
+    /// Animate local tile `id` with `frames` (durations ≥ 1 ms, tiles in the set).
+    pub fn set_animation(&mut self, id: u32, frames: Vec<Frame>) -> Result<(), TilesetError> {
+        let err = |message: String| TilesetError::Animation { tile: id, message };
+        if id >= self.tile_count() {
+            return Err(err("not a tile of this set".into()));
+        }
+        if frames.is_empty() {
+            return Err(err("no frames".into()));
+        }
+        for f in &frames {
+            if f.tile >= self.tile_count() {
+                return Err(err(format!("frame tile {} is outside the set", f.tile)));
+            }
+            if f.duration_ms == 0 {
+                return Err(err("a frame lasts 0 ms".into()));
+            }
+        }
+        self.animations.insert(id, frames);
+        Ok(())
+    }
+
+    /// The local tile shown for `id` at `time_ms` (its animation looped; itself when
+    /// not animated).
+    pub fn frame_at(&self, id: u32, time_ms: u64) -> u32 {
+        let Some(frames) = self.animations.get(&id) else {
+            return id;
+        };
+        let total: u64 = frames.iter().map(|f| f.duration_ms as u64).sum();
+        let mut t = time_ms % total;
+        for f in frames {
+            if t < f.duration_ms as u64 {
+                return f.tile;
+            }
+            t -= f.duration_ms as u64;
+        }
+        frames[frames.len() - 1].tile
+    }
+
+    /// A boolean property of local tile `id` (`false` when absent or not a bool).
+    pub fn flag(&self, id: u32, name: &str) -> bool {
+        matches!(
+            self.properties.get(&id).and_then(|p| p.get(name)),
+            Some(Property::Bool(true))
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atlas_geometry_uvs_and_animation() {
+        // 4 columns × 2 rows of 16×16 with margin 1 and spacing 2: 1 + 4·16 + 3·2 + 1 = 72.
+        let mut t = Tileset::new("t", 1, (16, 16), 1, 2, (72, 38)).unwrap();
+        assert_eq!((t.columns(), t.tile_count()), (4, 8));
+        assert_eq!(t.pixel_rect(5), Some((19, 19, 16, 16)));
+        assert_eq!(t.pixel_rect(8), None);
+        let [u0, v0, u1, v1] = t.uv(5).unwrap();
+        assert_eq!(
+            (u0 * 72.0, v0 * 38.0, u1 * 72.0, v1 * 38.0),
+            (19.5, 19.5, 34.5, 34.5)
+        );
+        assert_eq!(
+            (t.local(1), t.local(8), t.local(9), t.local(0)),
+            (Some(0), Some(7), None, None)
+        );
+        // Non-adjacent frames with their own durations, looped.
+        t.set_animation(
+            2,
+            vec![
+                Frame {
+                    tile: 6,
+                    duration_ms: 100,
+                },
+                Frame {
+                    tile: 0,
+                    duration_ms: 50,
+                },
+            ],
+        )
+        .unwrap();
+        assert_eq!(t.frame_at(2, 0), 6);
+        assert_eq!(t.frame_at(2, 99), 6);
+        assert_eq!(t.frame_at(2, 100), 0);
+        assert_eq!(t.frame_at(2, 149), 0);
+        assert_eq!(t.frame_at(2, 150), 6);
+        assert_eq!(t.frame_at(3, 1234), 3);
+        assert!(t
+            .set_animation(
+                2,
+                vec![Frame {
+                    tile: 9,
+                    duration_ms: 1
+                }]
+            )
+            .is_err());
+        assert!(t
+            .set_animation(
+                2,
+                vec![Frame {
+                    tile: 1,
+                    duration_ms: 0
+                }]
+            )
+            .is_err());
+        assert!(t.set_animation(2, vec![]).is_err());
+        assert!(Tileset::new("t", 1, (16, 16), 0, 0, (15, 16)).is_err());
+        assert!(Tileset::new("t", 0, (16, 16), 0, 0, (16, 16)).is_err());
+        t.properties
+            .entry(4)
+            .or_default()
+            .insert("solid".into(), Property::Bool(true));
+        assert!(t.flag(4, "solid") && !t.flag(3, "solid"));
+    }
+}
