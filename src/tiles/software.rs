@@ -1,0 +1,278 @@
+//! The CPU tile renderer: a view of a map drawn into a tiny-skia pixmap, nearest
+//! texels, pixel-exact at integer zooms (the golden reference for the GPU path).
+
+use super::map::{Layer, Tile, TileMap, TilePos};
+use super::tileset::Tileset;
+
+/// A 2D view: the world point (map pixels) at the image's top-left, and an integer
+/// zoom (screen pixels per map pixel, ≥ 1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct View2 {
+    /// World x at the left edge, map pixels.
+    pub x: f32,
+    /// World y at the top edge, map pixels (y down).
+    pub y: f32,
+    /// Screen pixels per map pixel.
+    pub zoom: u32,
+}
+
+/// Why a view could not be drawn.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TileRenderError {
+    /// Zero or oversized image, or zoom 0.
+    #[error("bad view: {0}")]
+    View(String),
+    /// An atlas image's size differs from its tileset's.
+    #[error("tileset {0}: atlas image size does not match the tileset")]
+    Atlas(String),
+}
+
+/// A tileset and its atlas pixels (RGBA8, straight alpha, row-major).
+pub struct Atlas<'a> {
+    /// The tileset.
+    pub set: &'a Tileset,
+    /// `set.image_width × set.image_height` RGBA8 pixels.
+    pub rgba: &'a [u8],
+}
+
+/// The source texel of tile pixel `(u, v)` after the tile's flips (Tiled's order:
+/// diagonal first, then horizontal and vertical).
+fn flipped(t: Tile, u: u32, v: u32, w: u32, h: u32) -> (u32, u32) {
+    let (mut u, mut v) = (u, v);
+    if t.flip_d {
+        std::mem::swap(&mut u, &mut v);
+    }
+    if t.flip_h {
+        u = w - 1 - u;
+    }
+    if t.flip_v {
+        v = h - 1 - v;
+    }
+    (u.min(w - 1), v.min(h - 1))
+}
+
+/// Source-over blend of straight-alpha `src` (times `opacity`) onto premultiplied `dst`.
+fn blend(dst: &mut [u8], src: &[u8], opacity: f32) {
+    let a = src[3] as f32 / 255.0 * opacity;
+    if a <= 0.0 {
+        return;
+    }
+    for c in 0..3 {
+        let s = src[c] as f32 * a;
+        dst[c] = (s + dst[c] as f32 * (1.0 - a)).round().min(255.0) as u8;
+    }
+    dst[3] = (a * 255.0 + dst[3] as f32 * (1.0 - a)).round().min(255.0) as u8;
+}
+
+/// Draw the visible tile layers of `map` (bottom to top, with their opacity) as seen by
+/// `view` into a `width × height` pixmap; animated tiles show their frame at `time_ms`.
+/// Tiles whose gid is in no tileset are skipped.
+pub fn render_view(
+    map: &TileMap,
+    atlases: &[Atlas],
+    width: u32,
+    height: u32,
+    view: View2,
+    time_ms: u64,
+) -> Result<tiny_skia::Pixmap, TileRenderError> {
+    if view.zoom == 0 || !view.x.is_finite() || !view.y.is_finite() {
+        return Err(TileRenderError::View(
+            "zoom must be ≥ 1 and the origin finite".into(),
+        ));
+    }
+    if width == 0 || height == 0 || width as u64 * height as u64 > 1 << 28 {
+        return Err(TileRenderError::View(format!(
+            "image size {width}×{height}"
+        )));
+    }
+    for a in atlases {
+        if a.rgba.len() as u64 != a.set.image_width as u64 * a.set.image_height as u64 * 4 {
+            return Err(TileRenderError::Atlas(a.set.name.clone()));
+        }
+    }
+    let mut pm = tiny_skia::Pixmap::new(width, height).expect("size checked");
+    let (tw, th) = (map.tile_width, map.tile_height);
+    let z = view.zoom as f32;
+    // World rectangle the image covers, and the tiles under it.
+    let (wx1, wy1) = (view.x + width as f32 / z, view.y + height as f32 / z);
+    let t0 = map.world_to_tile(view.x, view.y);
+    let t1 = map.world_to_tile(wx1, wy1);
+    let data = pm.data_mut();
+    for layer in &map.layers {
+        let Layer::Tiles(l) = layer else { continue };
+        if !l.visible || l.opacity <= 0.0 {
+            continue;
+        }
+        for ty in t0.y..=t1.y {
+            for tx in t0.x..=t1.x {
+                let t = l.get(TilePos { x: tx, y: ty });
+                if t.is_empty() {
+                    continue;
+                }
+                let Some((a, local)) = atlases
+                    .iter()
+                    .find_map(|a| a.set.local(t.gid).map(|id| (a, id)))
+                else {
+                    continue;
+                };
+                let shown = a.set.frame_at(local, time_ms);
+                let Some((sx, sy, sw, sh)) = a.set.pixel_rect(shown) else {
+                    continue;
+                };
+                // Screen pixels of this tile (integer zoom: whole pixels).
+                let (wx, wy) = map.tile_to_world(TilePos { x: tx, y: ty });
+                let px0 = ((wx - view.x) * z).round() as i64;
+                let py0 = ((wy - view.y) * z).round() as i64;
+                for dy in 0..(th * view.zoom) as i64 {
+                    let py = py0 + dy;
+                    if py < 0 || py >= height as i64 {
+                        continue;
+                    }
+                    for dx in 0..(tw * view.zoom) as i64 {
+                        let px = px0 + dx;
+                        if px < 0 || px >= width as i64 {
+                            continue;
+                        }
+                        let (u, v) = (
+                            (dx / view.zoom as i64) as u32,
+                            (dy / view.zoom as i64) as u32,
+                        );
+                        let (u, v) = flipped(t, u, v, sw.min(tw), sh.min(th));
+                        let si = (((sy + v) * a.set.image_width + sx + u) * 4) as usize;
+                        let di = ((py as u32 * width + px as u32) * 4) as usize;
+                        blend(&mut data[di..di + 4], &a.rgba[si..si + 4], l.opacity);
+                    }
+                }
+            }
+        }
+    }
+    Ok(pm)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    /// A 4×2 atlas of 8×8 tiles, each texel a distinct colour (alpha varies).
+    fn atlas() -> (Tileset, Vec<u8>) {
+        let set = Tileset::new("t", 1, (8, 8), 0, 0, (32, 16)).unwrap();
+        let mut px = Vec::new();
+        for y in 0..16u32 {
+            for x in 0..32u32 {
+                px.extend_from_slice(&[
+                    (x * 7) as u8,
+                    (y * 13) as u8,
+                    (x * y) as u8,
+                    if (x + y) % 5 == 0 { 0 } else { 255 },
+                ]);
+            }
+        }
+        (set, px)
+    }
+
+    #[test]
+    fn integer_zoom_is_pixel_exact_against_a_per_pixel_reference() {
+        let (set, px) = atlas();
+        let mut map = TileMap::new(8, 8, 4).unwrap();
+        let a = map.add_tile_layer("a");
+        let b = map.add_tile_layer("b");
+        let mut rng = SplitMix64::new(9);
+        for _ in 0..300 {
+            let p = TilePos {
+                x: rng.range_u32(0, 20) as i32 - 5,
+                y: rng.range_u32(0, 14) as i32 - 3,
+            };
+            let t = Tile {
+                gid: rng.range_u32(1, 8),
+                flip_h: rng.next_f64() < 0.3,
+                flip_v: rng.next_f64() < 0.3,
+                flip_d: rng.next_f64() < 0.3,
+            };
+            let layer = if rng.next_f64() < 0.5 { a } else { b };
+            map.tile_layer_mut(layer).unwrap().set(p, t);
+        }
+        let atlases = [Atlas {
+            set: &set,
+            rgba: &px,
+        }];
+        for (vx, vy, zoom) in [(0.0, 0.0, 1u32), (-13.0, -7.0, 2), (5.0, 3.0, 3)] {
+            let view = View2 { x: vx, y: vy, zoom };
+            let (w, h) = (70u32, 45u32);
+            let got = render_view(&map, &atlases, w, h, view, 0).unwrap();
+            // Reference: per output pixel, find the map pixel, then each layer's texel.
+            for py in 0..h {
+                for qx in 0..w {
+                    let mut want = [0u8; 4];
+                    let wx = vx as i64 + (qx / zoom) as i64;
+                    let wy = vy as i64 + (py / zoom) as i64;
+                    for li in [a, b] {
+                        let l = map.tile_layer(li).unwrap();
+                        let tp = TilePos {
+                            x: wx.div_euclid(8) as i32,
+                            y: wy.div_euclid(8) as i32,
+                        };
+                        let t = l.get(tp);
+                        if t.is_empty() {
+                            continue;
+                        }
+                        let (u, v) =
+                            flipped(t, wx.rem_euclid(8) as u32, wy.rem_euclid(8) as u32, 8, 8);
+                        let (sx, sy, _, _) = set.pixel_rect(t.gid - 1).unwrap();
+                        let si = (((sy + v) * 32 + sx + u) * 4) as usize;
+                        blend(&mut want, &px[si..si + 4], 1.0);
+                    }
+                    let i = ((py * w + qx) * 4) as usize;
+                    assert_eq!(
+                        &got.data()[i..i + 4],
+                        &want,
+                        "view {view:?} pixel ({qx}, {py})"
+                    );
+                }
+            }
+        }
+        assert!(render_view(
+            &map,
+            &atlases,
+            0,
+            10,
+            View2 {
+                x: 0.0,
+                y: 0.0,
+                zoom: 1
+            },
+            0
+        )
+        .is_err());
+        assert!(render_view(
+            &map,
+            &atlases,
+            10,
+            10,
+            View2 {
+                x: 0.0,
+                y: 0.0,
+                zoom: 0
+            },
+            0
+        )
+        .is_err());
+        let short = [Atlas {
+            set: &set,
+            rgba: &px[..10],
+        }];
+        assert!(render_view(
+            &map,
+            &short,
+            10,
+            10,
+            View2 {
+                x: 0.0,
+                y: 0.0,
+                zoom: 1
+            },
+            0
+        )
+        .is_err());
+    }
+}
