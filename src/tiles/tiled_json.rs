@@ -1,0 +1,586 @@
+//! Tiled JSON (`.tmj`) import with serde: orthogonal maps, finite or infinite (chunked)
+//! tile layers with CSV-style data, object layers (tile objects as sprites, points,
+//! rectangles), embedded tilesets with tile properties and animations. What is not
+//! supported is an error naming it: external tilesets, base64 or compressed layer
+//! data, image layers, non-orthogonal orientations.
+
+use super::map::{Layer, MapObject, Tile, TileLayer, TileMap, TilePos};
+use super::tileset::{Frame, Property, Tileset};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Why a Tiled map could not be imported.
+#[derive(Debug, thiserror::Error)]
+pub enum TiledError {
+    /// Reading a file failed (a missing tileset image names the file).
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Not valid Tiled JSON.
+    #[error("not a Tiled JSON map: {0}")]
+    Json(String),
+    /// A Tiled feature this importer does not support.
+    #[error("unsupported Tiled feature: {0}")]
+    Unsupported(String),
+    /// Inconsistent sizes or ids in the file.
+    #[error("invalid map: {0}")]
+    Invalid(String),
+    /// A tileset image could not be decoded.
+    #[error("tileset image {path}: {message}")]
+    Image {
+        /// The image file.
+        path: PathBuf,
+        /// Why.
+        message: String,
+    },
+}
+
+#[derive(Deserialize)]
+struct JMap {
+    #[serde(default = "orthogonal")]
+    orientation: String,
+    tilewidth: u32,
+    tileheight: u32,
+    #[serde(default)]
+    infinite: bool,
+    #[serde(default)]
+    layers: Vec<JLayer>,
+    #[serde(default)]
+    tilesets: Vec<JTileset>,
+}
+
+fn orthogonal() -> String {
+    "orthogonal".into()
+}
+
+#[derive(Deserialize)]
+struct JLayer {
+    #[serde(rename = "type")]
+    kind: String,
+    #[serde(default)]
+    name: String,
+    #[serde(default = "yes")]
+    visible: bool,
+    #[serde(default = "one")]
+    opacity: f32,
+    #[serde(default)]
+    width: u32,
+    #[serde(default)]
+    height: u32,
+    #[serde(default)]
+    x: i32,
+    #[serde(default)]
+    y: i32,
+    data: Option<serde_json::Value>,
+    encoding: Option<String>,
+    compression: Option<String>,
+    chunks: Option<Vec<JChunk>>,
+    #[serde(default)]
+    objects: Vec<JObject>,
+    #[serde(default)]
+    layers: Vec<JLayer>,
+}
+
+fn yes() -> bool {
+    true
+}
+fn one() -> f32 {
+    1.0
+}
+
+#[derive(Deserialize)]
+struct JChunk {
+    x: i32,
+    y: i32,
+    width: u32,
+    height: u32,
+    data: serde_json::Value,
+}
+
+#[derive(Deserialize)]
+struct JObject {
+    #[serde(default)]
+    name: String,
+    #[serde(default)]
+    x: f32,
+    #[serde(default)]
+    y: f32,
+    #[serde(default)]
+    width: f32,
+    #[serde(default)]
+    height: f32,
+    gid: Option<u32>,
+    #[serde(default)]
+    point: bool,
+    #[serde(default)]
+    ellipse: bool,
+    polygon: Option<serde_json::Value>,
+    polyline: Option<serde_json::Value>,
+}
+
+#[derive(Deserialize)]
+struct JTileset {
+    firstgid: u32,
+    source: Option<String>,
+    #[serde(default)]
+    name: String,
+    image: Option<String>,
+    #[serde(default)]
+    imagewidth: u32,
+    #[serde(default)]
+    imageheight: u32,
+    #[serde(default)]
+    tilewidth: u32,
+    #[serde(default)]
+    tileheight: u32,
+    #[serde(default)]
+    margin: u32,
+    #[serde(default)]
+    spacing: u32,
+    #[serde(default)]
+    tiles: Vec<JTile>,
+}
+
+#[derive(Deserialize)]
+struct JTile {
+    id: u32,
+    #[serde(default)]
+    properties: Vec<JProperty>,
+    #[serde(default)]
+    animation: Vec<JFrame>,
+}
+
+#[derive(Deserialize)]
+struct JProperty {
+    name: String,
+    value: serde_json::Value,
+}
+
+#[derive(Deserialize)]
+struct JFrame {
+    tileid: u32,
+    duration: u32,
+}
+
+/// A Tiled map: the map and its tilesets with their image paths (relative to the map).
+pub struct TiledMap {
+    /// The map.
+    pub map: TileMap,
+    /// Tilesets in file order.
+    pub tilesets: Vec<Tileset>,
+    /// Each tileset's image file, resolved against the map's directory.
+    pub images: Vec<PathBuf>,
+}
+
+const FLIP_H: u32 = 0x8000_0000;
+const FLIP_V: u32 = 0x4000_0000;
+const FLIP_D: u32 = 0x2000_0000;
+const ROTATED_HEX: u32 = 0x1000_0000;
+
+fn tile_of(raw: u32) -> Tile {
+    Tile {
+        gid: raw & !(FLIP_H | FLIP_V | FLIP_D | ROTATED_HEX),
+        flip_h: raw & FLIP_H != 0,
+        flip_v: raw & FLIP_V != 0,
+        flip_d: raw & FLIP_D != 0,
+    }
+}
+
+fn gids(v: &serde_json::Value, what: &str) -> Result<Vec<u32>, TiledError> {
+    match v {
+        serde_json::Value::Array(a) => a
+            .iter()
+            .map(|x| {
+                x.as_u64()
+                    .and_then(|n| u32::try_from(n).ok())
+                    .ok_or_else(|| TiledError::Invalid(format!("{what}: {x} is not a tile id")))
+            })
+            .collect(),
+        serde_json::Value::String(_) => Err(TiledError::Unsupported(format!(
+            "{what}: base64-encoded layer data (save the map with CSV layer format)"
+        ))),
+        _ => Err(TiledError::Invalid(format!(
+            "{what}: layer data is not an array"
+        ))),
+    }
+}
+
+fn fill(
+    layer: &mut TileLayer,
+    data: &[u32],
+    (x0, y0): (i32, i32),
+    w: u32,
+    h: u32,
+    what: &str,
+) -> Result<(), TiledError> {
+    if data.len() as u64 != w as u64 * h as u64 {
+        return Err(TiledError::Invalid(format!(
+            "{what}: {} tiles of data for {w}×{h}",
+            data.len()
+        )));
+    }
+    for (i, &raw) in data.iter().enumerate() {
+        let t = tile_of(raw);
+        if !t.is_empty() {
+            let p = TilePos {
+                x: x0 + (i as u32 % w.max(1)) as i32,
+                y: y0 + (i as u32 / w.max(1)) as i32,
+            };
+            layer.set(p, t);
+        }
+    }
+    Ok(())
+}
+
+fn layers(map: &mut TileMap, ls: &[JLayer], infinite: bool) -> Result<(), TiledError> {
+    for l in ls {
+        let what = format!("layer {:?}", l.name);
+        match l.kind.as_str() {
+            "tilelayer" => {
+                if l.encoding.as_deref().is_some_and(|e| e != "csv")
+                    || l.compression.as_deref().is_some_and(|c| !c.is_empty())
+                {
+                    return Err(TiledError::Unsupported(format!(
+                        "{what}: {} layer data (save the map with CSV layer format)",
+                        l.compression
+                            .clone()
+                            .filter(|c| !c.is_empty())
+                            .map(|c| format!("{c}-compressed"))
+                            .unwrap_or_else(|| "base64-encoded".into())
+                    )));
+                }
+                let mut layer = TileLayer::new(l.name.clone(), map.chunk_size);
+                layer.visible = l.visible;
+                layer.opacity = l.opacity.clamp(0.0, 1.0);
+                if infinite {
+                    for c in l.chunks.iter().flatten() {
+                        fill(
+                            &mut layer,
+                            &gids(&c.data, &what)?,
+                            (c.x, c.y),
+                            c.width,
+                            c.height,
+                            &what,
+                        )?;
+                    }
+                } else {
+                    let data = l
+                        .data
+                        .as_ref()
+                        .ok_or_else(|| TiledError::Invalid(format!("{what}: no data")))?;
+                    fill(
+                        &mut layer,
+                        &gids(data, &what)?,
+                        (l.x, l.y),
+                        l.width,
+                        l.height,
+                        &what,
+                    )?;
+                }
+                map.layers.push(Layer::Tiles(layer));
+            }
+            "objectgroup" => {
+                let mut objects = Vec::new();
+                for o in &l.objects {
+                    if o.ellipse || o.polygon.is_some() || o.polyline.is_some() {
+                        return Err(TiledError::Unsupported(format!(
+                            "{what}: object {:?} is an ellipse, polygon or polyline (rectangles, points and tile objects are supported)",
+                            o.name
+                        )));
+                    }
+                    objects.push(match (o.gid, o.point) {
+                        // Tiled places tile objects by their bottom-left corner.
+                        (Some(g), _) => MapObject::Sprite {
+                            name: o.name.clone(),
+                            x: o.x,
+                            y: o.y - o.height,
+                            tile: tile_of(g),
+                        },
+                        (None, true) => MapObject::Point {
+                            name: o.name.clone(),
+                            x: o.x,
+                            y: o.y,
+                        },
+                        (None, false) => MapObject::Rect {
+                            name: o.name.clone(),
+                            x: o.x,
+                            y: o.y,
+                            w: o.width,
+                            h: o.height,
+                        },
+                    });
+                }
+                map.layers.push(Layer::Objects {
+                    name: l.name.clone(),
+                    objects,
+                });
+            }
+            "group" => layers(map, &l.layers, infinite)?,
+            "imagelayer" => {
+                return Err(TiledError::Unsupported(format!("{what}: image layers")));
+            }
+            other => {
+                return Err(TiledError::Unsupported(format!(
+                    "{what}: layer type {other:?}"
+                )))
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Parse a Tiled JSON map held in memory; tileset image paths are resolved against
+/// `dir` (not read).
+pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> {
+    let j: JMap = serde_json::from_str(text).map_err(|e| TiledError::Json(e.to_string()))?;
+    if j.orientation != "orthogonal" {
+        return Err(TiledError::Unsupported(format!(
+            "{} orientation (orthogonal maps only)",
+            j.orientation
+        )));
+    }
+    let mut map = TileMap::new(j.tilewidth, j.tileheight, 32)
+        .map_err(|e| TiledError::Invalid(e.to_string()))?;
+    layers(&mut map, &j.layers, j.infinite)?;
+    let mut tilesets = Vec::new();
+    let mut images = Vec::new();
+    for t in &j.tilesets {
+        if let Some(src) = &t.source {
+            return Err(TiledError::Unsupported(format!(
+                "external tileset {src:?} (embed the tileset in the map)"
+            )));
+        }
+        let image = t.image.as_ref().ok_or_else(|| {
+            TiledError::Unsupported(format!(
+                "tileset {:?} without a single atlas image (image collections)",
+                t.name
+            ))
+        })?;
+        let mut set = Tileset::new(
+            t.name.clone(),
+            t.firstgid,
+            (t.tilewidth, t.tileheight),
+            t.margin,
+            t.spacing,
+            (t.imagewidth, t.imageheight),
+        )
+        .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", t.name)))?;
+        for tile in &t.tiles {
+            for p in &tile.properties {
+                let v = match &p.value {
+                    serde_json::Value::Bool(b) => Property::Bool(*b),
+                    serde_json::Value::Number(n) if n.is_i64() => {
+                        Property::Int(n.as_i64().unwrap_or(0))
+                    }
+                    serde_json::Value::Number(n) => Property::Float(n.as_f64().unwrap_or(0.0)),
+                    other => Property::Str(
+                        other
+                            .as_str()
+                            .map_or_else(|| other.to_string(), str::to_string),
+                    ),
+                };
+                set.properties
+                    .entry(tile.id)
+                    .or_default()
+                    .insert(p.name.clone(), v);
+            }
+            if !tile.animation.is_empty() {
+                let frames = tile
+                    .animation
+                    .iter()
+                    .map(|f| Frame {
+                        tile: f.tileid,
+                        duration_ms: f.duration,
+                    })
+                    .collect();
+                set.set_animation(tile.id, frames)
+                    .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", t.name)))?;
+            }
+        }
+        images.push(dir.join(image));
+        tilesets.push(set);
+    }
+    Ok(TiledMap {
+        map,
+        tilesets,
+        images,
+    })
+}
+
+/// Read a `.tmj` file (see [`parse_tiled_json`]).
+pub fn load_tiled_json(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|source| TiledError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_tiled_json(&text, path.parent().unwrap_or(Path::new(".")))
+}
+
+/// Load each tileset's atlas as RGBA8, checking its size against the tileset; a missing
+/// file is an error naming it.
+pub fn load_atlases(m: &TiledMap) -> Result<Vec<Vec<u8>>, TiledError> {
+    m.tilesets
+        .iter()
+        .zip(&m.images)
+        .map(|(set, path)| {
+            let bytes = std::fs::read(path).map_err(|source| TiledError::Io {
+                path: path.clone(),
+                source,
+            })?;
+            let img = image::load_from_memory(&bytes)
+                .map_err(|e| TiledError::Image {
+                    path: path.clone(),
+                    message: e.to_string(),
+                })?
+                .to_rgba8();
+            if img.dimensions() != (set.image_width, set.image_height) {
+                return Err(TiledError::Image {
+                    path: path.clone(),
+                    message: format!(
+                        "image is {}×{}, the tileset says {}×{}",
+                        img.width(),
+                        img.height(),
+                        set.image_width,
+                        set.image_height
+                    ),
+                });
+            }
+            Ok(img.into_raw())
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MAP: &str = r#"{
+      "orientation": "orthogonal", "tilewidth": 8, "tileheight": 8, "infinite": false,
+      "width": 3, "height": 2,
+      "layers": [
+        {"type": "tilelayer", "name": "ground", "width": 3, "height": 2, "x": 0, "y": 0,
+         "data": [1, 2, 0, 2147483651, 0, 4]},
+        {"type": "group", "name": "g", "layers": [
+          {"type": "tilelayer", "name": "top", "width": 3, "height": 2, "opacity": 0.5, "visible": false,
+           "data": [0, 0, 0, 0, 1073741826, 0]}]},
+        {"type": "objectgroup", "name": "things", "objects": [
+          {"name": "hero", "gid": 3, "x": 10, "y": 20, "width": 8, "height": 8},
+          {"name": "spawn", "point": true, "x": 4, "y": 5},
+          {"name": "zone", "x": 1, "y": 2, "width": 30, "height": 40}]}
+      ],
+      "tilesets": [{"firstgid": 1, "name": "t", "image": "atlas.png", "imagewidth": 32, "imageheight": 16,
+        "tilewidth": 8, "tileheight": 8, "margin": 0, "spacing": 0,
+        "tiles": [{"id": 1, "properties": [{"name": "solid", "type": "bool", "value": true}]},
+                  {"id": 2, "animation": [{"tileid": 5, "duration": 100}, {"tileid": 0, "duration": 200}]}]}]
+    }"#;
+
+    #[test]
+    fn reads_layers_objects_flips_and_tilesets() {
+        let m = parse_tiled_json(MAP, Path::new("maps")).unwrap();
+        let g = m.map.tile_layer(0).unwrap();
+        assert_eq!(g.get(TilePos { x: 0, y: 0 }), Tile::new(1));
+        let t = g.get(TilePos { x: 0, y: 1 });
+        assert_eq!(
+            (t.gid, t.flip_h, t.flip_v, t.flip_d),
+            (3, true, false, false)
+        );
+        let top = m.map.tile_layer(1).unwrap();
+        assert_eq!((top.visible, top.opacity), (false, 0.5));
+        assert!(top.get(TilePos { x: 1, y: 1 }).flip_v);
+        let Layer::Objects { objects, .. } = &m.map.layers[2] else {
+            panic!()
+        };
+        assert_eq!(objects.len(), 3);
+        assert!(matches!(&objects[0], MapObject::Sprite { y, .. } if *y == 12.0));
+        assert_eq!(m.images, vec![PathBuf::from("maps/atlas.png")]);
+        let set = &m.tilesets[0];
+        assert!(set.flag(1, "solid"));
+        assert_eq!((set.frame_at(2, 50), set.frame_at(2, 150)), (5, 0));
+    }
+
+    #[test]
+    fn unsupported_features_are_named() {
+        let named = |text: String, what: &str| match parse_tiled_json(&text, Path::new(".")) {
+            Err(TiledError::Unsupported(m)) => assert!(m.contains(what), "{m}"),
+            Err(e) => panic!("{what}: got {e}"),
+            Ok(_) => panic!("{what}: accepted"),
+        };
+        named(MAP.replace("\"orthogonal\"", "\"isometric\""), "isometric");
+        named(
+            MAP.replace(
+                "\"name\": \"t\", \"image\": \"atlas.png\"",
+                "\"source\": \"t.tsj\", \"name\": \"t\"",
+            ),
+            "external tileset",
+        );
+        named(
+            MAP.replace(
+                "\"data\": [1, 2, 0, 2147483651, 0, 4]",
+                "\"encoding\": \"base64\", \"compression\": \"zlib\", \"data\": \"eJw=\"",
+            ),
+            "zlib-compressed",
+        );
+        named(
+            MAP.replace(
+                "\"data\": [1, 2, 0, 2147483651, 0, 4]",
+                "\"encoding\": \"base64\", \"data\": \"AQAAAA==\"",
+            ),
+            "base64",
+        );
+        named(
+            MAP.replace("\"type\": \"objectgroup\"", "\"type\": \"imagelayer\""),
+            "image layers",
+        );
+        named(
+            MAP.replace("\"point\": true, ", "\"ellipse\": true, "),
+            "ellipse",
+        );
+        // Invalid ones.
+        assert!(matches!(
+            parse_tiled_json("{", Path::new(".")),
+            Err(TiledError::Json(_))
+        ));
+        assert!(matches!(
+            parse_tiled_json(
+                &MAP.replace("[1, 2, 0, 2147483651, 0, 4]", "[1, 2]"),
+                Path::new(".")
+            ),
+            Err(TiledError::Invalid(_))
+        ));
+        assert!(matches!(
+            parse_tiled_json(
+                &MAP.replace("\"tileid\": 5", "\"tileid\": 99"),
+                Path::new(".")
+            ),
+            Err(TiledError::Invalid(_))
+        ));
+        // A missing tileset image names the file.
+        let m = parse_tiled_json(MAP, Path::new("/nonexistent-dir")).unwrap();
+        match load_atlases(&m) {
+            Err(e @ TiledError::Io { .. }) => {
+                assert!(e.to_string().contains("/nonexistent-dir/atlas.png"), "{e}")
+            }
+            other => panic!("{:?}", other.map(|_| ())),
+        }
+    }
+
+    #[test]
+    fn infinite_maps_read_their_chunks() {
+        let text = r#"{"orientation": "orthogonal", "tilewidth": 4, "tileheight": 4, "infinite": true,
+          "layers": [{"type": "tilelayer", "name": "a", "chunks": [
+            {"x": -16, "y": 0, "width": 2, "height": 1, "data": [7, 0]},
+            {"x": 16, "y": -16, "width": 1, "height": 2, "data": [0, 9]}]}],
+          "tilesets": []}"#;
+        let m = parse_tiled_json(text, Path::new(".")).unwrap();
+        let l = m.map.tile_layer(0).unwrap();
+        assert_eq!(l.get(TilePos { x: -16, y: 0 }).gid, 7);
+        assert_eq!(l.get(TilePos { x: 16, y: -15 }).gid, 9);
+        assert_eq!(l.tiles().count(), 2);
+    }
+}
