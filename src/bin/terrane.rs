@@ -51,6 +51,9 @@ enum Cmd {
     /// Import real terrain (a GeoTIFF DEM, or a text file of x, y, height points) and
     /// save it as a 16-bit PNG.
     Import(ImportArgs),
+    /// 2D tile maps: render a view on the CPU, or write the demo content.
+    #[command(subcommand)]
+    Tiles(TilesCmd),
 }
 
 #[derive(Subcommand)]
@@ -100,6 +103,40 @@ struct ImportBenchArgs {
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Subcommand)]
+enum TilesCmd {
+    /// Draw a view of a Tiled JSON map with the CPU renderer (pixel-exact at integer zoom).
+    Render(TilesRenderArgs),
+    /// Write the generated demo tileset (demo_tiles.png) and map (demo.tmj) to a folder.
+    Demo {
+        /// Output folder.
+        #[arg(long, default_value = "assets")]
+        out: PathBuf,
+    },
+}
+
+#[derive(Args)]
+struct TilesRenderArgs {
+    /// A Tiled JSON map (.tmj / .json) with embedded tilesets.
+    #[arg(long, default_value = "assets/demo.tmj")]
+    map: PathBuf,
+    /// Output PNG.
+    #[arg(long, default_value = "view.png")]
+    out: PathBuf,
+    /// "x,y,zoom": world pixel at the top-left and an integer zoom.
+    #[arg(long, default_value = "0,0,2")]
+    camera: String,
+    /// Image width, pixels.
+    #[arg(long, default_value_t = 1280)]
+    width: u32,
+    /// Image height, pixels.
+    #[arg(long, default_value_t = 768)]
+    height: u32,
+    /// Animation time, milliseconds.
+    #[arg(long, default_value_t = 0)]
+    time_ms: u64,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -774,6 +811,54 @@ fn run(cli: Cli) -> Res<()> {
             Ok(())
         }
         Cmd::Import(a) => run_import(&a),
+        Cmd::Tiles(TilesCmd::Demo { out }) => {
+            use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json};
+            std::fs::create_dir_all(&out)?;
+            let png = out.join("demo_tiles.png");
+            image::RgbaImage::from_raw(64, 32, demo_atlas_rgba())
+                .ok_or("demo atlas size")?
+                .save(&png)?;
+            let map = out.join("demo.tmj");
+            std::fs::write(&map, demo_map_json("demo_tiles.png"))?;
+            println!("{} and {}", png.display(), map.display());
+            Ok(())
+        }
+        Cmd::Tiles(TilesCmd::Render(a)) => {
+            use terrane::tiles::{load_atlases, load_tiled_json, render_view, Atlas, View2};
+            let c: Vec<&str> = a.camera.split(',').map(str::trim).collect();
+            let (x, y, zoom) = match c.as_slice() {
+                [x, y, z] => (x.parse::<f32>()?, y.parse::<f32>()?, z.parse::<u32>()?),
+                _ => return Err("--camera wants x,y,zoom".into()),
+            };
+            let m = load_tiled_json(&a.map)?;
+            let pixels = load_atlases(&m)?;
+            let atlases: Vec<Atlas> = m
+                .tilesets
+                .iter()
+                .zip(&pixels)
+                .map(|(set, rgba)| Atlas { set, rgba })
+                .collect();
+            let t0 = std::time::Instant::now();
+            let pm = render_view(
+                &m.map,
+                &atlases,
+                a.width,
+                a.height,
+                View2 { x, y, zoom },
+                a.time_ms,
+            )?;
+            let ms = t0.elapsed().as_secs_f64() * 1e3;
+            pm.save_png(&a.out)?;
+            println!(
+                "{}: {}x{} at zoom {zoom} from {} ({} layers), drawn in {ms:.1} ms",
+                a.out.display(),
+                a.width,
+                a.height,
+                a.map.display(),
+                m.map.layers.len()
+            );
+            Ok(())
+        }
         Cmd::Generate(a) => {
             let (hf, _) = load(&a.terrain)?;
             let tif =

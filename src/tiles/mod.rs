@@ -4,10 +4,10 @@
 //! tile (0, 0) at the top-left; world units are pixels.
 //!
 //! In progress (issue 7): the CPU renderer and Tiled JSON import are here; TMX import,
-//! the GPU tile pass, the 2D viewer mode, demo assets and `terrane bench tiles` are not
-//! built yet.
+//! the GPU tile pass, the 2D viewer mode and `terrane bench tiles` are not built yet.
 
 mod collision;
+pub mod demo;
 mod map;
 mod software;
 mod tiled_json;

@@ -1,0 +1,97 @@
+//! The CPU tile renderer on the demo map, compared exactly with goldens, and the demo
+//! assets kept equal to what the generator writes.
+
+use std::path::PathBuf;
+use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json};
+use terrane::tiles::{load_atlases, load_tiled_json, render_view, Atlas, View2};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn demo_assets_match_the_generator() {
+    let map = std::fs::read_to_string(root().join("assets/demo.tmj")).unwrap();
+    assert_eq!(
+        map,
+        demo_map_json("demo_tiles.png"),
+        "regenerate with `terrane tiles demo --out assets`"
+    );
+    let img = image::open(root().join("assets/demo_tiles.png"))
+        .unwrap()
+        .to_rgba8();
+    assert_eq!(img.into_raw(), demo_atlas_rgba());
+}
+
+#[test]
+fn cpu_views_match_goldens_exactly() {
+    let m = load_tiled_json(root().join("assets/demo.tmj")).unwrap();
+    let pixels = load_atlases(&m).unwrap();
+    let atlases: Vec<Atlas> = m
+        .tilesets
+        .iter()
+        .zip(&pixels)
+        .map(|(set, rgba)| Atlas { set, rgba })
+        .collect();
+    for (name, view, t) in [
+        (
+            "tiles_zoom1",
+            View2 {
+                x: 0.0,
+                y: 0.0,
+                zoom: 1,
+            },
+            0,
+        ),
+        (
+            "tiles_zoom3_water",
+            View2 {
+                x: 180.0,
+                y: 120.0,
+                zoom: 3,
+            },
+            500,
+        ),
+    ] {
+        let pm = render_view(&m.map, &atlases, 320, 200, view, t).unwrap();
+        let path = root().join(format!("tests/golden/{name}.png"));
+        if std::env::var("UPDATE_SNAPSHOTS").as_deref() == Ok("1") || !path.exists() {
+            pm.save_png(&path).unwrap();
+            continue;
+        }
+        let golden = tiny_skia::Pixmap::load_png(&path).unwrap();
+        if golden.data() != pm.data() {
+            pm.save_png(root().join(format!("tests/golden/{name}-actual.png")))
+                .unwrap();
+            panic!("{name}: differs from its golden; wrote -actual.png");
+        }
+    }
+    // Animation shows: the water frame differs over time.
+    let a = render_view(
+        &m.map,
+        &atlases,
+        64,
+        64,
+        View2 {
+            x: 240.0,
+            y: 160.0,
+            zoom: 1,
+        },
+        0,
+    )
+    .unwrap();
+    let b = render_view(
+        &m.map,
+        &atlases,
+        64,
+        64,
+        View2 {
+            x: 240.0,
+            y: 160.0,
+            zoom: 1,
+        },
+        500,
+    )
+    .unwrap();
+    assert_ne!(a.data(), b.data());
+}
