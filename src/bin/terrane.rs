@@ -1107,7 +1107,6 @@ fn run_viewer(a: &ViewerArgs) -> Res<()> {
             frames: a.frames,
             screenshot: a.screenshot.clone(),
             size: Some((a.width, a.height)),
-            leaf_size: None,
         },
     )?;
     Ok(())

@@ -34,8 +34,6 @@ pub struct ViewerOptions {
     pub screenshot: Option<PathBuf>,
     /// Window size in pixels (default 1280×720).
     pub size: Option<(u32, u32)>,
-    /// Quadtree leaf size (default 32).
-    pub leaf_size: Option<u32>,
 }
 
 /// Why the viewer could not run.
