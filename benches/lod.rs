@@ -97,7 +97,7 @@ fn edits(c: &mut Criterion) {
                 i += 1;
                 let a = i as f64 * 0.01;
                 let brush = Brush {
-                    kind: if i % 2 == 0 {
+                    kind: if i.is_multiple_of(2) {
                         BrushKind::Raise
                     } else {
                         BrushKind::Lower

@@ -37,7 +37,7 @@ pub fn flyover_path(
             let half = 0.45 * ex.min(ez);
             let mut pos = centre + dir * (-half + 2.0 * half * t);
             pos.y = hf.height_at_world(pos.x, pos.z) + altitudes[pass / 2];
-            let pitch: f32 = if pass % 2 == 0 {
+            let pitch: f32 = if pass.is_multiple_of(2) {
                 (-6f32).to_radians()
             } else {
                 (-89f32).to_radians()
