@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json};
-use terrane::tiles::{load_atlases, load_tiled_json, render_view, Atlas, View2};
+use terrane::tiles::{load_atlases, load_tiled_json, render_view, View2};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -27,12 +27,7 @@ fn demo_assets_match_the_generator() {
 fn cpu_views_match_goldens_exactly() {
     let m = load_tiled_json(root().join("assets/demo.tmj")).unwrap();
     let pixels = load_atlases(&m).unwrap();
-    let atlases: Vec<Atlas> = m
-        .tilesets
-        .iter()
-        .zip(&pixels)
-        .map(|(set, rgba)| Atlas { set, rgba })
-        .collect();
+    let atlases = m.atlases(&pixels);
     for (name, view, t) in [
         (
             "tiles_zoom1",
@@ -67,31 +62,14 @@ fn cpu_views_match_goldens_exactly() {
         }
     }
     // Animation shows: the water frame differs over time.
-    let a = render_view(
-        &m.map,
-        &atlases,
-        64,
-        64,
-        View2 {
+    let at = |t| {
+        let v = View2 {
             x: 240.0,
             y: 160.0,
             zoom: 1,
-        },
-        0,
-    )
-    .unwrap();
-    let b = render_view(
-        &m.map,
-        &atlases,
-        64,
-        64,
-        View2 {
-            x: 240.0,
-            y: 160.0,
-            zoom: 1,
-        },
-        500,
-    )
-    .unwrap();
+        };
+        render_view(&m.map, &atlases, 64, 64, v, t).unwrap()
+    };
+    let (a, b) = (at(0), at(500));
     assert_ne!(a.data(), b.data());
 }

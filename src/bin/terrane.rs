@@ -824,7 +824,7 @@ fn run(cli: Cli) -> Res<()> {
             Ok(())
         }
         Cmd::Tiles(TilesCmd::Render(a)) => {
-            use terrane::tiles::{load_atlases, load_tiled_json, render_view, Atlas, View2};
+            use terrane::tiles::{load_atlases, load_tiled_json, render_view, View2};
             let c: Vec<&str> = a.camera.split(',').map(str::trim).collect();
             let (x, y, zoom) = match c.as_slice() {
                 [x, y, z] => (x.parse::<f32>()?, y.parse::<f32>()?, z.parse::<u32>()?),
@@ -832,12 +832,7 @@ fn run(cli: Cli) -> Res<()> {
             };
             let m = load_tiled_json(&a.map)?;
             let pixels = load_atlases(&m)?;
-            let atlases: Vec<Atlas> = m
-                .tilesets
-                .iter()
-                .zip(&pixels)
-                .map(|(set, rgba)| Atlas { set, rgba })
-                .collect();
+            let atlases = m.atlases(&pixels);
             let t0 = std::time::Instant::now();
             let pm = render_view(
                 &m.map,

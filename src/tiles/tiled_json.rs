@@ -5,6 +5,7 @@
 //! data, image layers, non-orthogonal orientations.
 
 use super::map::{Layer, MapObject, Tile, TileLayer, TileMap, TilePos};
+use super::software::Atlas;
 use super::tileset::{Frame, Property, Tileset};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -410,6 +411,18 @@ pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> 
         tilesets,
         images,
     })
+}
+
+impl TiledMap {
+    /// The tilesets paired with their atlas pixels (from [`load_atlases`]), as the CPU
+    /// renderer takes them.
+    pub fn atlases<'a>(&'a self, pixels: &'a [Vec<u8>]) -> Vec<Atlas<'a>> {
+        self.tilesets
+            .iter()
+            .zip(pixels)
+            .map(|(set, rgba)| Atlas { set, rgba })
+            .collect()
+    }
 }
 
 /// Read a `.tmj` file (see [`parse_tiled_json`]).
