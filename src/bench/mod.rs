@@ -1,7 +1,7 @@
 //! Workloads shared by `terrane bench` and the criterion benches: deterministic camera
 //! paths, the LOD benchmark with its brute-force baseline, the edit benchmark, the
-//! picking benchmark, the moving-sprites broadphase benchmark and the point-cloud
-//! import benchmark.
+//! picking benchmark, the moving-sprites broadphase benchmark, the point-cloud
+//! import benchmark and the tile-map benchmark.
 
 mod camera_path;
 mod edit;
@@ -12,6 +12,7 @@ mod pick;
 mod render;
 mod sprites;
 mod stats;
+mod tiles;
 
 pub use camera_path::flyover_path;
 pub use edit::{run_edit_bench, EditBenchReport};
@@ -22,3 +23,6 @@ pub use pick::{pick_rays, run_pick_bench, PickBenchReport};
 pub use render::{run_render_bench, RenderBenchReport};
 pub use sprites::{run_sprites_bench, BackendReport, SpriteScene, SpritesBenchReport};
 pub use stats::Summary;
+pub use tiles::{
+    run_tiles_bench, tiles_bench_map, TilesBenchConfig, TilesBenchReport, TilesZoomRun,
+};

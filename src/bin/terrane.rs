@@ -51,9 +51,9 @@ enum Cmd {
     /// Import real terrain (a GeoTIFF DEM, or a text file of x, y, height points) and
     /// save it as a 16-bit PNG.
     Import(ImportArgs),
-    /// 2D tile maps: render a view on the CPU, or write the demo content.
-    #[command(subcommand)]
-    Tiles(TilesCmd),
+    /// 2D tile maps: the 2D viewer (no subcommand), a CPU render of a view, or the demo
+    /// content.
+    Tiles(TilesArgs),
 }
 
 #[derive(Subcommand)]
@@ -68,6 +68,9 @@ enum BenchCmd {
     Sprites(SpritesArgs),
     /// Scattered points to a grid: triangulation and interpolation time, and error.
     Import(ImportBenchArgs),
+    /// Tile maps: per-frame visible-chunk selection and draw-list (instance) preparation
+    /// on a 4096² map with 3 layers, vs building the list without the index.
+    Tiles(TilesBenchArgs),
     /// Headless rendering along the `bench lod` path: CPU time per frame (selection,
     /// instance upload, encoding), draw calls, instances, triangles, GPU time.
     #[cfg(feature = "gpu")]
@@ -105,11 +108,73 @@ struct ImportBenchArgs {
     json: bool,
 }
 
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+struct TilesArgs {
+    #[command(subcommand)]
+    cmd: Option<TilesCmd>,
+    #[command(flatten)]
+    view: TilesViewArgs,
+}
+
+/// `terrane tiles [--map PATH]`: the 2D viewer.
+#[derive(Args)]
+struct TilesViewArgs {
+    /// A Tiled map (.tmx, .tmj, .json); default: the built-in demo map.
+    #[arg(long)]
+    map: Option<PathBuf>,
+    /// Draw this many frames, write --screenshot and exit (for automation).
+    #[arg(long)]
+    frames: Option<u32>,
+    /// Where the last frame (or F12) is written.
+    #[arg(long)]
+    screenshot: Option<PathBuf>,
+    /// Window width, pixels.
+    #[arg(long, default_value_t = 1280)]
+    width: u32,
+    /// Window height, pixels.
+    #[arg(long, default_value_t = 720)]
+    height: u32,
+    /// Physics sprites at the start.
+    #[arg(long, default_value_t = 300)]
+    sprites: u32,
+    /// Tile (global id) the sprites show; default the map's first tile object.
+    #[arg(long)]
+    sprite_gid: Option<u32>,
+}
+
+#[derive(Args)]
+struct TilesBenchArgs {
+    /// Map side, tiles.
+    #[arg(long, default_value_t = 4096)]
+    size: u32,
+    /// Frames per zoom.
+    #[arg(long, default_value_t = 240)]
+    frames: u32,
+    /// Screen width, pixels.
+    #[arg(long, default_value_t = 1920)]
+    width: u32,
+    /// Screen height, pixels.
+    #[arg(long, default_value_t = 1080)]
+    height: u32,
+    /// Skip the no-index baseline.
+    #[arg(long)]
+    no_baseline: bool,
+    /// Seed of the map.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    json: bool,
+}
+
 #[derive(Subcommand)]
 enum TilesCmd {
-    /// Draw a view of a Tiled JSON map with the CPU renderer (pixel-exact at integer zoom).
+    /// Draw a view of a Tiled map (.tmx, .tmj) with the CPU renderer (pixel-exact at
+    /// integer zoom).
     Render(TilesRenderArgs),
-    /// Write the generated demo tileset (demo_tiles.png) and map (demo.tmj) to a folder.
+    /// Write the generated demo tileset (demo_tiles.png) and map (demo.tmj, demo.tmx) to a
+    /// folder.
     Demo {
         /// Output folder.
         #[arg(long, default_value = "assets")]
@@ -119,7 +184,7 @@ enum TilesCmd {
 
 #[derive(Args)]
 struct TilesRenderArgs {
-    /// A Tiled JSON map (.tmj / .json) with embedded tilesets.
+    /// A Tiled map: .tmx (feature `tiled`), .tmj or .json.
     #[arg(long, default_value = "assets/demo.tmj")]
     map: PathBuf,
     /// Output PNG.
@@ -811,8 +876,38 @@ fn run(cli: Cli) -> Res<()> {
             Ok(())
         }
         Cmd::Import(a) => run_import(&a),
-        Cmd::Tiles(TilesCmd::Demo { out }) => {
-            use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json};
+        Cmd::Bench(BenchCmd::Tiles(a)) => {
+            let cfg = terrane::bench::TilesBenchConfig {
+                size: a.size,
+                frames: a.frames,
+                screen: (a.width.max(1), a.height.max(1)),
+                seed: a.seed,
+                baseline: !a.no_baseline,
+                ..Default::default()
+            };
+            let r = terrane::bench::run_tiles_bench(&cfg)?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                println!(
+                    "{}x{} tiles, {} layers, {} tiles in {} chunks ({:.0} MiB); generated in {:.0} ms, indexed in {:.1} ms",
+                    r.size, r.size, r.layers, r.tiles, r.chunks, r.map_mib, r.generate_ms, r.index_ms
+                );
+                for z in &r.runs {
+                    println!(
+                        "zoom {}: {:.0}x{:.0} px view, {:.0} chunks, {:.0} tiles/frame; select {:.1} µs, prepare {:.0} µs (p99 {:.0}), no-index baseline {:.0} µs (medians of {} frames)",
+                        z.zoom, z.view_px.0, z.view_px.1, z.chunks_drawn, z.tiles_drawn, z.select_us.median, z.prepare_us.median, z.prepare_us.p99, z.brute_us.median, r.frames
+                    );
+                }
+            }
+            Ok(())
+        }
+        Cmd::Tiles(TilesArgs { cmd: None, view }) => run_tiles_viewer(&view),
+        Cmd::Tiles(TilesArgs {
+            cmd: Some(TilesCmd::Demo { out }),
+            ..
+        }) => {
+            use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json, demo_map_tmx};
             std::fs::create_dir_all(&out)?;
             let png = out.join("demo_tiles.png");
             image::RgbaImage::from_raw(64, 32, demo_atlas_rgba())
@@ -820,17 +915,22 @@ fn run(cli: Cli) -> Res<()> {
                 .save(&png)?;
             let map = out.join("demo.tmj");
             std::fs::write(&map, demo_map_json("demo_tiles.png"))?;
-            println!("{} and {}", png.display(), map.display());
+            let tmx = out.join("demo.tmx");
+            std::fs::write(&tmx, demo_map_tmx("demo_tiles.png"))?;
+            println!("{}, {} and {}", png.display(), map.display(), tmx.display());
             Ok(())
         }
-        Cmd::Tiles(TilesCmd::Render(a)) => {
-            use terrane::tiles::{load_atlases, load_tiled_json, render_view, View2};
+        Cmd::Tiles(TilesArgs {
+            cmd: Some(TilesCmd::Render(a)),
+            ..
+        }) => {
+            use terrane::tiles::{load_atlases, load_map, render_view, View2};
             let c: Vec<&str> = a.camera.split(',').map(str::trim).collect();
             let (x, y, zoom) = match c.as_slice() {
                 [x, y, z] => (x.parse::<f32>()?, y.parse::<f32>()?, z.parse::<u32>()?),
                 _ => return Err("--camera wants x,y,zoom".into()),
             };
-            let m = load_tiled_json(&a.map)?;
+            let m = load_map(&a.map)?;
             let pixels = load_atlases(&m)?;
             let atlases = m.atlases(&pixels);
             let t0 = std::time::Instant::now();
@@ -1073,6 +1173,41 @@ fn run_render(a: &RenderArgs) -> Res<()> {
         );
     }
     Ok(())
+}
+
+#[cfg(feature = "viewer")]
+fn run_tiles_viewer(a: &TilesViewArgs) -> Res<()> {
+    use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json};
+    use terrane::tiles::{load_atlases, load_map, parse_tiled_json};
+    let (m, pixels) = match &a.map {
+        Some(p) => {
+            let m = load_map(p)?;
+            let px = load_atlases(&m)?;
+            (m, px)
+        }
+        None => (
+            parse_tiled_json(&demo_map_json("demo_tiles.png"), std::path::Path::new("."))?,
+            vec![demo_atlas_rgba()],
+        ),
+    };
+    terrane::viewer::run_tiles(
+        m,
+        pixels,
+        terrane::viewer::TilesViewerOptions {
+            frames: a.frames,
+            screenshot: a.screenshot.clone(),
+            size: Some((a.width, a.height)),
+            sprites: a.sprites,
+            sprite_gid: a.sprite_gid,
+            ..Default::default()
+        },
+    )?;
+    Ok(())
+}
+
+#[cfg(not(feature = "viewer"))]
+fn run_tiles_viewer(_a: &TilesViewArgs) -> Res<()> {
+    Err("this terrane was built without the `viewer` feature; `terrane tiles render` draws a view on the CPU".into())
 }
 
 #[cfg(feature = "viewer")]

@@ -312,6 +312,13 @@ impl<B: Broadphase> World<B> {
             .collect()
     }
 
+    /// Change gravity (world units per second²; ignored unless finite).
+    pub fn set_gravity(&mut self, g: Vec2) {
+        if g.is_finite() {
+            self.params.gravity = g;
+        }
+    }
+
     /// Replace the solid tiles (merged into rectangles, see [`TileGrid::merged`]).
     pub fn set_tiles(&mut self, grid: TileGrid) -> Result<(), WorldError> {
         grid.check()?;

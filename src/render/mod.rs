@@ -1,4 +1,5 @@
-//! GPU rendering (feature `gpu`, wgpu 30): the terrain renderer and a headless context
+//! GPU rendering (feature `gpu`, wgpu 30): the terrain renderer, the 2D tile/sprite
+//! renderer, and a headless context
 //! that renders offscreen and reads the image back (for `terrane render`, golden-image
 //! tests and `bench render`).
 //!
@@ -9,6 +10,7 @@ mod headless;
 mod offscreen;
 mod readback;
 mod terrain;
+mod tiles;
 
 pub use headless::{clear_rgba8, coverage, write_png, HeadlessRenderer, CLEAR_COLOR};
 pub use offscreen::{GpuContext, OffscreenTarget, DEPTH_FORMAT, OFFSCREEN_FORMAT};
@@ -16,6 +18,7 @@ pub use readback::Readback;
 pub use terrain::{
     FrameStats, RenderSettings, ShadeMode, TerrainRenderer, LINES_WGSL, TERRAIN_WGSL,
 };
+pub use tiles::{Camera2, TileFrameStats, TileRenderer, TILES_WGSL};
 
 /// What can go wrong setting up or using the GPU.
 #[derive(Debug, thiserror::Error)]

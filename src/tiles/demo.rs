@@ -101,8 +101,8 @@ pub fn demo_atlas_rgba() -> Vec<u8> {
     px
 }
 
-/// The demo map as Tiled JSON, its tileset image named `image` (relative to the map).
-pub fn demo_map_json(image: &str) -> String {
+/// The demo map's two tile layers (ground, top) as raw Tiled gids, row-major 40×24.
+fn demo_layers() -> (i32, i32, Vec<u32>, Vec<u32>) {
     let (w, h) = (40i32, 24i32);
     let g = |id: u32| id + 1;
     let mut ground = Vec::new();
@@ -135,6 +135,13 @@ pub fn demo_map_json(image: &str) -> String {
             top.push(t);
         }
     }
+    (w, h, ground, top)
+}
+
+/// The demo map as Tiled JSON, its tileset image named `image` (relative to the map).
+pub fn demo_map_json(image: &str) -> String {
+    let (w, h, ground, top) = demo_layers();
+    let g = |id: u32| id + 1;
     let list = |v: &[u32]| {
         v.iter()
             .map(|x| x.to_string())
@@ -167,6 +174,68 @@ pub fn demo_map_json(image: &str) -> String {
         stone = ids::STONE,
         brick = ids::BRICK,
         crate_id = ids::CRATE,
+        wa = ids::WATER_A,
+        wb = ids::WATER_B,
+    )
+}
+
+/// The same demo map as Tiled TMX (XML, CSV layer data), for the `tiled` importer.
+pub fn demo_map_tmx(image: &str) -> String {
+    let (w, h, ground, top) = demo_layers();
+    let g = |id: u32| id + 1;
+    let list = |v: &[u32]| {
+        v.chunks(w as usize)
+            .map(|row| {
+                row.iter()
+                    .map(|x| x.to_string())
+                    .collect::<Vec<_>>()
+                    .join(",")
+            })
+            .collect::<Vec<_>>()
+            .join(",\n")
+    };
+    let solid = |id: u32| {
+        format!(
+            "  <tile id=\"{id}\">\n   <properties>\n    <property name=\"solid\" type=\"bool\" value=\"true\"/>\n   </properties>\n  </tile>\n"
+        )
+    };
+    format!(
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<map version="1.10" tiledversion="1.10.2" orientation="orthogonal" renderorder="right-down" width="{w}" height="{h}" tilewidth="16" tileheight="16" infinite="0" nextlayerid="4" nextobjectid="4">
+ <tileset firstgid="1" name="terrane-demo" tilewidth="16" tileheight="16" tilecount="8" columns="4">
+  <image source="{image}" width="64" height="32"/>
+{s1}{s2}{s3}  <tile id="{wa}">
+   <animation>
+    <frame tileid="{wa}" duration="400"/>
+    <frame tileid="{wb}" duration="250"/>
+   </animation>
+  </tile>
+ </tileset>
+ <layer id="1" name="ground" width="{w}" height="{h}">
+  <data encoding="csv">
+{ground}
+</data>
+ </layer>
+ <layer id="2" name="top" width="{w}" height="{h}">
+  <data encoding="csv">
+{top}
+</data>
+ </layer>
+ <objectgroup id="3" name="objects">
+  <object id="1" name="spawn" x="64" y="64">
+   <point/>
+  </object>
+  <object id="2" name="bounce-zone" x="48" y="48" width="400" height="200"/>
+  <object id="3" name="crate" gid="{crate}" x="160" y="336" width="16" height="16"/>
+ </objectgroup>
+</map>
+"#,
+        ground = list(&ground),
+        top = list(&top),
+        crate = g(ids::CRATE),
+        s1 = solid(ids::STONE),
+        s2 = solid(ids::BRICK),
+        s3 = solid(ids::CRATE),
         wa = ids::WATER_A,
         wb = ids::WATER_B,
     )

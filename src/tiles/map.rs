@@ -247,9 +247,24 @@ impl TileLayer {
     }
 }
 
+/// How tile coordinates project to world pixels.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Orientation {
+    /// Tile `(x, y)` covers world `[x·w, (x+1)·w) × [y·h, (y+1)·h)`.
+    #[default]
+    Orthogonal,
+    /// Diamond tiles: the tile x axis runs right-down, the tile y axis left-down. Tile
+    /// `(x, y)`'s footprint is the diamond inscribed in the `w × h` box whose top-left is
+    /// world `((x − y)·w/2, (x + y)·h/2)`, so tile (0, 0)'s top vertex is at `(w/2, 0)`.
+    /// (Tiled shifts its maps right by `map_height·w/2`; the importers remove that shift.)
+    Isometric,
+}
+
 /// A map: tile size in pixels, layers bottom to top.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TileMap {
+    /// Projection of tile coordinates to world pixels.
+    pub orientation: Orientation,
     /// Tile width, pixels (world units).
     pub tile_width: u32,
     /// Tile height, pixels.
@@ -274,6 +289,7 @@ impl TileMap {
             )));
         }
         Ok(Self {
+            orientation: Orientation::Orthogonal,
             tile_width,
             tile_height,
             chunk_size,
@@ -304,25 +320,93 @@ impl TileMap {
         }
     }
 
-    /// The tile containing world point `(x, y)` (pixels, y down).
+    /// The tile whose footprint contains world point `(x, y)` (pixels, y down); for
+    /// isometric maps, the diamond containing it.
     pub fn world_to_tile(&self, x: f32, y: f32) -> TilePos {
-        let f = |v: f32, s: u32| {
-            (v / s as f32)
-                .floor()
-                .clamp(i32::MIN as f32, i32::MAX as f32) as i32
-        };
-        TilePos {
-            x: f(x, self.tile_width),
-            y: f(y, self.tile_height),
+        let f = |v: f32| v.floor().clamp(i32::MIN as f32, i32::MAX as f32) as i32;
+        let (tw, th) = (self.tile_width as f32, self.tile_height as f32);
+        match self.orientation {
+            Orientation::Orthogonal => TilePos {
+                x: f(x / tw),
+                y: f(y / th),
+            },
+            Orientation::Isometric => {
+                let a = (x - tw * 0.5) / tw;
+                let b = y / th;
+                TilePos {
+                    x: f(b + a),
+                    y: f(b - a),
+                }
+            }
         }
     }
 
-    /// World position (pixels, y down) of tile `p`'s top-left corner.
+    /// World position (pixels, y down) of the top-left corner of tile `p`'s `w × h`
+    /// footprint box (see [`Orientation`]).
     pub fn tile_to_world(&self, p: TilePos) -> (f32, f32) {
-        (
-            p.x as f32 * self.tile_width as f32,
-            p.y as f32 * self.tile_height as f32,
-        )
+        let (tw, th) = (self.tile_width as f32, self.tile_height as f32);
+        match self.orientation {
+            Orientation::Orthogonal => (p.x as f32 * tw, p.y as f32 * th),
+            Orientation::Isometric => {
+                let (x, y) = (p.x as f64, p.y as f64);
+                (
+                    ((x - y) * tw as f64 * 0.5) as f32,
+                    ((x + y) * th as f64 * 0.5) as f32,
+                )
+            }
+        }
+    }
+
+    /// The inclusive tile range whose footprints can touch the world rectangle
+    /// `[x0, x1] × [y0, y1]`, widened by `extra_rows` tile rows below (for tile images
+    /// taller than the grid, which are drawn bottom-aligned and reach up). For isometric
+    /// maps this is the tile-space bounding box of the rectangle's corners.
+    pub fn tile_range(
+        &self,
+        x0: f32,
+        y0: f32,
+        x1: f32,
+        y1: f32,
+        extra_rows: i32,
+    ) -> (TilePos, TilePos) {
+        match self.orientation {
+            Orientation::Orthogonal => {
+                let a = self.world_to_tile(x0, y0);
+                let b = self.world_to_tile(x1, y1);
+                (
+                    a,
+                    TilePos {
+                        x: b.x,
+                        y: b.y.saturating_add(extra_rows),
+                    },
+                )
+            }
+            Orientation::Isometric => {
+                let c = [
+                    self.world_to_tile(x0, y0),
+                    self.world_to_tile(x1, y0),
+                    self.world_to_tile(x0, y1),
+                    self.world_to_tile(x1, y1),
+                ];
+                let lo = TilePos {
+                    x: c.iter().map(|p| p.x).min().unwrap_or(0),
+                    y: c.iter().map(|p| p.y).min().unwrap_or(0),
+                };
+                let hi = TilePos {
+                    x: c.iter()
+                        .map(|p| p.x)
+                        .max()
+                        .unwrap_or(0)
+                        .saturating_add(extra_rows),
+                    y: c.iter()
+                        .map(|p| p.y)
+                        .max()
+                        .unwrap_or(0)
+                        .saturating_add(extra_rows),
+                };
+                (lo, hi)
+            }
+        }
     }
 }
 
@@ -382,6 +466,21 @@ mod tests {
         assert_eq!(m.world_to_tile(-0.5, 7.99), TilePos { x: -1, y: 0 });
         assert_eq!(m.world_to_tile(33.0, -8.0), TilePos { x: 2, y: -1 });
         assert_eq!(m.tile_to_world(TilePos { x: -2, y: 3 }), (-32.0, 24.0));
+        // Isometric: every tile's diamond centre maps back to the tile, and points just
+        // inside each vertex too.
+        let mut iso = TileMap::new(32, 16, 32).unwrap();
+        iso.orientation = Orientation::Isometric;
+        for ty in -5..5 {
+            for tx in -5..5 {
+                let p = TilePos { x: tx, y: ty };
+                let (x, y) = iso.tile_to_world(p);
+                assert_eq!(iso.world_to_tile(x + 16.0, y + 8.0), p);
+                for (dx, dy) in [(16.0, 0.5), (16.0, 15.5), (1.0, 8.0), (31.0, 8.0)] {
+                    assert_eq!(iso.world_to_tile(x + dx, y + dy), p, "{p:?} {dx},{dy}");
+                }
+            }
+        }
+        assert_eq!(iso.world_to_tile(1.0, 1.0), TilePos { x: -1, y: 0 });
         assert!(TileMap::new(0, 8, 32).is_err());
         assert!(TileMap::new(8, 8, 0).is_err());
         let mut m = m;

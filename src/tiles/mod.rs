@@ -1,22 +1,38 @@
-//! 2D tile maps (core, no GPU): layered maps stored in chunks, tilesets with
-//! half-texel-inset UVs and animations, solid tiles merged for the 2D world, and
-//! visible-chunk selection through the 2D quadtree. Tile coordinates: x right, y down,
-//! tile (0, 0) at the top-left; world units are pixels.
+//! 2D tile maps (core, no GPU): layered maps stored in chunks, orthogonal or isometric;
+//! tilesets with half-texel-inset UVs, properties and animations; solid tiles merged
+//! for the 2D world; visible-chunk selection through the 2D quadtree; draw lists
+//! ([`TileScene::prepare`] → [`TileQuad`]s) that the GPU pass (`render::TileRenderer`)
+//! uploads and the CPU renderer ([`rasterize`], [`render_view`]) draws pixel-exact;
+//! Tiled import from JSON (`.tmj`, serde) and TMX (`.tmx`, the `tiled` crate, feature
+//! `tiled`).
 //!
-//! In progress (issue 7): the CPU renderer and Tiled JSON import are here; TMX import,
-//! the GPU tile pass, the 2D viewer mode and `terrane bench tiles` are not built yet.
+//! Conventions: tile coordinates x right, y down, tile (0, 0) at the top-left; world
+//! units are map pixels, y down. Isometric projection: see [`Orientation`].
 
 mod collision;
 pub mod demo;
+mod draw;
 mod map;
 mod software;
 mod tiled_json;
 mod tileset;
+#[cfg(feature = "tiled")]
+mod tmx;
 mod visible;
 
 pub use collision::solid_rects;
-pub use map::{Chunk, ChunkPos, Layer, MapObject, Tile, TileLayer, TileMap, TileMapError, TilePos};
-pub use software::{render_view, Atlas, TileRenderError, View2};
-pub use tiled_json::{load_atlases, load_tiled_json, parse_tiled_json, TiledError, TiledMap};
+pub use draw::{
+    quads_in_range, sort_by_bottom, DrawStats, SceneError, TileQuad, TileScene, FLIP_D, FLIP_H,
+    FLIP_V,
+};
+pub use map::{
+    Chunk, ChunkPos, Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TileMapError, TilePos,
+};
+pub use software::{rasterize, render_view, Atlas, TileRenderError, View2};
+pub use tiled_json::{
+    load_atlases, load_map, load_tiled_json, parse_tiled_json, TiledError, TiledMap,
+};
 pub use tileset::{Frame, Property, Tileset, TilesetError};
+#[cfg(feature = "tiled")]
+pub use tmx::{load_tmx, parse_tmx};
 pub use visible::{ChunkIndex, ChunkStats};

@@ -1,8 +1,11 @@
 //! The CPU tile renderer: a view of a map drawn into a tiny-skia pixmap, nearest
 //! texels, pixel-exact at integer zooms (the golden reference for the GPU path).
 
-use super::map::{Layer, Tile, TileMap, TilePos};
+use super::draw::{quads_in_range, TileQuad, FLIP_D, FLIP_H, FLIP_V};
+use super::map::{Tile, TileMap};
 use super::tileset::Tileset;
+use crate::physics2d::Aabb2;
+use glam::Vec2;
 
 /// A 2D view: the world point (map pixels) at the image's top-left, and an integer
 /// zoom (screen pixels per map pixel, ≥ 1).
@@ -42,6 +45,8 @@ fn flipped(t: Tile, u: u32, v: u32, w: u32, h: u32) -> (u32, u32) {
     if t.flip_d {
         std::mem::swap(&mut u, &mut v);
     }
+    // (Non-square images swapped diagonally: clamp into the image, as the shader does.)
+    let (mut u, mut v) = (u.min(w - 1), v.min(h - 1));
     if t.flip_h {
         u = w - 1 - u;
     }
@@ -64,9 +69,10 @@ fn blend(dst: &mut [u8], src: &[u8], opacity: f32) {
     dst[3] = (a * 255.0 + dst[3] as f32 * (1.0 - a)).round().min(255.0) as u8;
 }
 
-/// Draw the visible tile layers of `map` (bottom to top, with their opacity) as seen by
-/// `view` into a `width × height` pixmap; animated tiles show their frame at `time_ms`.
-/// Tiles whose gid is in no tileset are skipped.
+/// Draw the visible layers of `map` (tile layers bottom to top with their opacity,
+/// object-layer sprites) as seen by `view` into a `width × height` pixmap; animated
+/// tiles show their frame at `time_ms`. Tiles whose gid is in no tileset are skipped.
+/// This is [`quads_in_range`] followed by [`rasterize`].
 pub fn render_view(
     map: &TileMap,
     atlases: &[Atlas],
@@ -75,6 +81,20 @@ pub fn render_view(
     view: View2,
     time_ms: u64,
 ) -> Result<tiny_skia::Pixmap, TileRenderError> {
+    check_view(width, height, view)?;
+    let sets: Vec<Tileset> = atlases.iter().map(|a| a.set.clone()).collect();
+    let mut quads = Vec::new();
+    quads_in_range(
+        map,
+        &sets,
+        view.world_rect(width, height),
+        time_ms,
+        &mut quads,
+    );
+    rasterize(&quads, atlases, width, height, view)
+}
+
+fn check_view(width: u32, height: u32, view: View2) -> Result<(), TileRenderError> {
     if view.zoom == 0 || !view.x.is_finite() || !view.y.is_finite() {
         return Err(TileRenderError::View(
             "zoom must be ≥ 1 and the origin finite".into(),
@@ -85,64 +105,75 @@ pub fn render_view(
             "image size {width}×{height}"
         )));
     }
+    Ok(())
+}
+
+impl View2 {
+    /// The world rectangle (map pixels) a `width × height` image of this view shows.
+    pub fn world_rect(&self, width: u32, height: u32) -> Aabb2 {
+        let z = self.zoom.max(1) as f32;
+        let lo = Vec2::new(self.x, self.y);
+        Aabb2::new(lo, lo + Vec2::new(width as f32, height as f32) / z)
+    }
+}
+
+/// Rasterise a draw list (painter's order) with nearest texels: a screen pixel is
+/// covered by a quad when its centre lies in the quad's screen rectangle (half-open,
+/// the GPU's rule), and shows the texel under that centre after the quad's flips
+/// (Tiled's order: diagonal first, then horizontal and vertical). Source-over
+/// blending with the quad's opacity; transparent background.
+pub fn rasterize(
+    quads: &[TileQuad],
+    atlases: &[Atlas],
+    width: u32,
+    height: u32,
+    view: View2,
+) -> Result<tiny_skia::Pixmap, TileRenderError> {
+    check_view(width, height, view)?;
     for a in atlases {
         if a.rgba.len() as u64 != a.set.image_width as u64 * a.set.image_height as u64 * 4 {
             return Err(TileRenderError::Atlas(a.set.name.clone()));
         }
     }
     let mut pm = tiny_skia::Pixmap::new(width, height).expect("size checked");
-    let (tw, th) = (map.tile_width, map.tile_height);
-    let z = view.zoom as f32;
-    // World rectangle the image covers, and the tiles under it.
-    let (wx1, wy1) = (view.x + width as f32 / z, view.y + height as f32 / z);
-    let t0 = map.world_to_tile(view.x, view.y);
-    let t1 = map.world_to_tile(wx1, wy1);
+    let z = view.zoom as f64;
     let data = pm.data_mut();
-    for layer in &map.layers {
-        let Layer::Tiles(l) = layer else { continue };
-        if !l.visible || l.opacity <= 0.0 {
+    for q in quads {
+        let Some(a) = atlases.get(q.atlas as usize) else {
+            continue;
+        };
+        let (sw, sh) = (q.size[0] as u32, q.size[1] as u32);
+        if sw == 0 || sh == 0 {
             continue;
         }
-        for ty in t0.y..=t1.y {
-            for tx in t0.x..=t1.x {
-                let t = l.get(TilePos { x: tx, y: ty });
-                if t.is_empty() {
+        // Screen rectangle; pixels whose centres fall in [x0, x1) × [y0, y1).
+        let x0 = (q.pos[0] as f64 - view.x as f64) * z;
+        let y0 = (q.pos[1] as f64 - view.y as f64) * z;
+        let first = |v0: f64| (v0 - 0.5).ceil().max(0.0);
+        let (px0, py0) = (first(x0), first(y0));
+        let px1 = ((x0 + sw as f64 * z - 0.5).ceil()).min(width as f64);
+        let py1 = ((y0 + sh as f64 * z - 0.5).ceil()).min(height as f64);
+        if px0 >= px1 || py0 >= py1 {
+            continue;
+        }
+        let t = Tile {
+            gid: 1,
+            flip_h: q.flags & FLIP_H != 0,
+            flip_v: q.flags & FLIP_V != 0,
+            flip_d: q.flags & FLIP_D != 0,
+        };
+        for py in py0 as u32..py1 as u32 {
+            let v = (((py as f64 + 0.5 - y0) / z) as u32).min(sh - 1);
+            for px in px0 as u32..px1 as u32 {
+                let u = (((px as f64 + 0.5 - x0) / z) as u32).min(sw - 1);
+                let (u, v) = flipped(t, u, v, sw, sh);
+                let (tx, ty) = (q.src[0] as u32 + u, q.src[1] as u32 + v);
+                if tx >= a.set.image_width || ty >= a.set.image_height {
                     continue;
                 }
-                let Some((a, local)) = atlases
-                    .iter()
-                    .find_map(|a| a.set.local(t.gid).map(|id| (a, id)))
-                else {
-                    continue;
-                };
-                let shown = a.set.frame_at(local, time_ms);
-                let Some((sx, sy, sw, sh)) = a.set.pixel_rect(shown) else {
-                    continue;
-                };
-                // Screen pixels of this tile (integer zoom: whole pixels).
-                let (wx, wy) = map.tile_to_world(TilePos { x: tx, y: ty });
-                let px0 = ((wx - view.x) * z).round() as i64;
-                let py0 = ((wy - view.y) * z).round() as i64;
-                for dy in 0..(th * view.zoom) as i64 {
-                    let py = py0 + dy;
-                    if py < 0 || py >= height as i64 {
-                        continue;
-                    }
-                    for dx in 0..(tw * view.zoom) as i64 {
-                        let px = px0 + dx;
-                        if px < 0 || px >= width as i64 {
-                            continue;
-                        }
-                        let (u, v) = (
-                            (dx / view.zoom as i64) as u32,
-                            (dy / view.zoom as i64) as u32,
-                        );
-                        let (u, v) = flipped(t, u, v, sw.min(tw), sh.min(th));
-                        let si = (((sy + v) * a.set.image_width + sx + u) * 4) as usize;
-                        let di = ((py as u32 * width + px as u32) * 4) as usize;
-                        blend(&mut data[di..di + 4], &a.rgba[si..si + 4], l.opacity);
-                    }
-                }
+                let si = ((ty * a.set.image_width + tx) * 4) as usize;
+                let di = ((py * width + px) * 4) as usize;
+                blend(&mut data[di..di + 4], &a.rgba[si..si + 4], q.opacity);
             }
         }
     }
@@ -153,6 +184,7 @@ pub fn render_view(
 mod tests {
     use super::*;
     use crate::rng::SplitMix64;
+    use crate::tiles::TilePos;
 
     /// A 4×2 atlas of 8×8 tiles, each texel a distinct colour (alpha varies).
     fn atlas() -> (Tileset, Vec<u8>) {

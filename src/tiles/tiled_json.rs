@@ -1,10 +1,10 @@
-//! Tiled JSON (`.tmj`) import with serde: orthogonal maps, finite or infinite (chunked)
+//! Tiled JSON (`.tmj`) import with serde: orthogonal and isometric maps, finite or infinite (chunked)
 //! tile layers with CSV-style data, object layers (tile objects as sprites, points,
 //! rectangles), embedded tilesets with tile properties and animations. What is not
 //! supported is an error naming it: external tilesets, base64 or compressed layer
-//! data, image layers, non-orthogonal orientations.
+//! data, image layers, staggered/hexagonal orientations.
 
-use super::map::{Layer, MapObject, Tile, TileLayer, TileMap, TilePos};
+use super::map::{Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TilePos};
 use super::software::Atlas;
 use super::tileset::{Frame, Property, Tileset};
 use serde::Deserialize;
@@ -238,6 +238,20 @@ fn fill(
     Ok(())
 }
 
+/// World position (see [`Orientation`]) of a Tiled object coordinate. Orthogonal maps
+/// use pixels as they are; isometric maps measure both object axes along the tile
+/// axes in units of the tile height.
+pub(super) fn tiled_object_to_world(map: &TileMap, ox: f32, oy: f32) -> (f32, f32) {
+    match map.orientation {
+        Orientation::Orthogonal => (ox, oy),
+        Orientation::Isometric => {
+            let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
+            let (fx, fy) = (ox / th, oy / th);
+            ((fx - fy) * tw * 0.5 + tw * 0.5, (fx + fy) * th * 0.5)
+        }
+    }
+}
+
 fn layers(map: &mut TileMap, ls: &[JLayer], infinite: bool) -> Result<(), TiledError> {
     for l in ls {
         let what = format!("layer {:?}", l.name);
@@ -294,23 +308,28 @@ fn layers(map: &mut TileMap, ls: &[JLayer], infinite: bool) -> Result<(), TiledE
                             o.name
                         )));
                     }
+                    let (x, y) = tiled_object_to_world(map, o.x, o.y);
                     objects.push(match (o.gid, o.point) {
-                        // Tiled places tile objects by their bottom-left corner.
+                        // Tiled places tile objects by their bottom-left corner
+                        // (bottom-centre on isometric maps).
                         (Some(g), _) => MapObject::Sprite {
                             name: o.name.clone(),
-                            x: o.x,
-                            y: o.y - o.height,
+                            x: x - match map.orientation {
+                                Orientation::Orthogonal => 0.0,
+                                Orientation::Isometric => o.width * 0.5,
+                            },
+                            y: y - o.height,
                             tile: tile_of(g),
                         },
                         (None, true) => MapObject::Point {
                             name: o.name.clone(),
-                            x: o.x,
-                            y: o.y,
+                            x,
+                            y,
                         },
                         (None, false) => MapObject::Rect {
                             name: o.name.clone(),
-                            x: o.x,
-                            y: o.y,
+                            x,
+                            y,
                             w: o.width,
                             h: o.height,
                         },
@@ -339,14 +358,18 @@ fn layers(map: &mut TileMap, ls: &[JLayer], infinite: bool) -> Result<(), TiledE
 /// `dir` (not read).
 pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> {
     let j: JMap = serde_json::from_str(text).map_err(|e| TiledError::Json(e.to_string()))?;
-    if j.orientation != "orthogonal" {
-        return Err(TiledError::Unsupported(format!(
-            "{} orientation (orthogonal maps only)",
-            j.orientation
-        )));
-    }
+    let orientation = match j.orientation.as_str() {
+        "orthogonal" => Orientation::Orthogonal,
+        "isometric" => Orientation::Isometric,
+        other => {
+            return Err(TiledError::Unsupported(format!(
+                "{other} orientation (orthogonal and isometric maps only)"
+            )))
+        }
+    };
     let mut map = TileMap::new(j.tilewidth, j.tileheight, 32)
         .map_err(|e| TiledError::Invalid(e.to_string()))?;
+    map.orientation = orientation;
     layers(&mut map, &j.layers, j.infinite)?;
     let mut tilesets = Vec::new();
     let mut images = Vec::new();
@@ -433,6 +456,32 @@ pub fn load_tiled_json(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
         source,
     })?;
     parse_tiled_json(&text, path.parent().unwrap_or(Path::new(".")))
+}
+
+/// Read a Tiled map by its extension: `.tmx` (needs feature `tiled`), `.tmj` or
+/// `.json`.
+pub fn load_map(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
+    let path = path.as_ref();
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
+        Some("tmx") => {
+            #[cfg(feature = "tiled")]
+            return super::tmx::load_tmx(path);
+            #[cfg(not(feature = "tiled"))]
+            return Err(TiledError::Unsupported(
+                "TMX maps need terrane's `tiled` feature (or save the map as .tmj)".into(),
+            ));
+        }
+        Some("tmj") | Some("json") => load_tiled_json(path),
+        _ => Err(TiledError::Unsupported(format!(
+            "{}: not a .tmx, .tmj or .json map",
+            path.display()
+        ))),
+    }
 }
 
 /// Load each tileset's atlas as RGBA8, checking its size against the tileset; a missing
@@ -524,7 +573,8 @@ mod tests {
             Err(e) => panic!("{what}: got {e}"),
             Ok(_) => panic!("{what}: accepted"),
         };
-        named(MAP.replace("\"orthogonal\"", "\"isometric\""), "isometric");
+        named(MAP.replace("\"orthogonal\"", "\"staggered\""), "staggered");
+        named(MAP.replace("\"orthogonal\"", "\"hexagonal\""), "hexagonal");
         named(
             MAP.replace(
                 "\"name\": \"t\", \"image\": \"atlas.png\"",

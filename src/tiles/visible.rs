@@ -25,20 +25,35 @@ pub struct ChunkIndex {
     chunk_of: HashMap<Handle, ChunkPos>,
     chunk_px: Vec2,
     stats: ChunkStats,
+    hits: Vec<Handle>,
 }
 
 impl ChunkIndex {
-    /// Index `layer`'s chunks (tiles of `tile_w × tile_h` pixels).
+    /// Index `layer`'s chunks of an orthogonal map (tiles of `tile_w × tile_h` pixels).
     pub fn new(layer: &TileLayer, tile_w: u32, tile_h: u32) -> Result<Self, BroadphaseError> {
         let n = layer.chunk_size() as f32;
         let chunk_px = Vec2::new(n * tile_w as f32, n * tile_h as f32);
+        let boxes: Vec<(ChunkPos, Aabb2)> = layer
+            .chunks()
+            .map(|(c, _)| {
+                let lo = Vec2::new(c.x as f32, c.y as f32) * chunk_px;
+                (c, Aabb2::new(lo, lo + chunk_px))
+            })
+            .collect();
+        let mut s = Self::from_boxes(&boxes)?;
+        s.chunk_px = chunk_px;
+        Ok(s)
+    }
+
+    /// Index chunks by the world boxes their tiles can cover (any projection).
+    pub fn from_boxes(boxes: &[(ChunkPos, Aabb2)]) -> Result<Self, BroadphaseError> {
         let mut tree = LooseQuadtree::new(QuadtreeParams::default())?;
         let mut chunk_of = HashMap::new();
-        for (c, _) in layer.chunks() {
-            let lo = Vec2::new(c.x as f32, c.y as f32) * chunk_px;
-            let h = tree.insert(Aabb2::new(lo, lo + chunk_px))?;
+        for &(c, b) in boxes {
+            let h = tree.insert(b)?;
             chunk_of.insert(h, c);
         }
+        let chunk_px = boxes.first().map_or(Vec2::ZERO, |(_, b)| b.max - b.min);
         let stats = ChunkStats {
             chunks: chunk_of.len() as u32,
             nodes: tree.stats().cells,
@@ -49,6 +64,7 @@ impl ChunkIndex {
             chunk_of,
             chunk_px,
             stats,
+            hits: Vec::new(),
         })
     }
 
@@ -59,20 +75,33 @@ impl ChunkIndex {
         view: Aabb2,
         layer: &TileLayer,
     ) -> Result<Vec<ChunkPos>, BroadphaseError> {
-        let mut hs = Vec::new();
-        self.tree.query(view, &mut hs)?;
-        let mut out: Vec<ChunkPos> = hs.iter().map(|h| self.chunk_of[h]).collect();
+        let mut out = Vec::new();
+        self.visible_into(view, layer, &mut out)?;
         out.sort_unstable();
+        Ok(out)
+    }
+
+    /// [`ChunkIndex::visible`] into a reused vector, in no particular order.
+    pub fn visible_into(
+        &mut self,
+        view: Aabb2,
+        layer: &TileLayer,
+        out: &mut Vec<ChunkPos>,
+    ) -> Result<(), BroadphaseError> {
+        self.hits.clear();
+        self.tree.query(view, &mut self.hits)?;
+        out.clear();
+        out.extend(self.hits.iter().map(|h| self.chunk_of[h]));
         self.stats.visible = out.len() as u32;
         self.stats.tiles = out
             .iter()
             .filter_map(|c| layer.chunk(*c))
             .map(|ch| ch.filled() as u64)
             .sum();
-        Ok(out)
+        Ok(())
     }
 
-    /// Chunk size in pixels.
+    /// Chunk size in pixels (of the first chunk's box for [`ChunkIndex::from_boxes`]).
     pub fn chunk_pixels(&self) -> Vec2 {
         self.chunk_px
     }

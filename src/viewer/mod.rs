@@ -3,26 +3,28 @@
 //! freezing the selection, F12 screenshots, and a fixed-frame mode for automation.
 
 mod camera_control;
+mod tiles2d;
+mod window;
 
 use crate::camera::Camera;
 use crate::debug::{frustum_lines, node_box_lines, DebugLine};
 use crate::picking::{PickerParams, TerrainPicker, WorldRay};
 use crate::render::{
-    write_png, FrameStats, Readback, RenderError, RenderSettings, ShadeMode, TerrainRenderer,
-    DEPTH_FORMAT,
+    FrameStats, RenderError, RenderSettings, ShadeMode, TerrainRenderer, DEPTH_FORMAT,
 };
 use crate::terrain::{Brush, LodSelection, Terrain};
 use crate::ui::{budgets_window, FrameTimes, PanelData, PanelState};
 use camera_control::{CameraControl, Keys};
 use glam::{DVec2, DVec3, UVec2, Vec3};
-use std::path::PathBuf;
-use std::sync::Arc;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
+pub use tiles2d::{run_tiles, TilesViewerOptions};
+use window::WindowGpu;
 use winit::application::ApplicationHandler;
 use winit::event::{DeviceEvent, ElementState, MouseButton, MouseScrollDelta, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::keyboard::{KeyCode, PhysicalKey};
-use winit::window::{Window, WindowId};
+use winit::window::WindowId;
 
 /// How the viewer starts.
 #[derive(Clone, Debug, Default)]
@@ -54,16 +56,8 @@ pub enum ViewerError {
 }
 
 struct Gpu {
-    window: Arc<Window>,
-    surface: wgpu::Surface<'static>,
-    config: wgpu::SurfaceConfiguration,
-    device: wgpu::Device,
-    queue: wgpu::Queue,
-    adapter_name: String,
-    depth: wgpu::TextureView,
+    win: WindowGpu,
     renderer: TerrainRenderer,
-    egui_state: egui_winit::State,
-    egui_renderer: egui_wgpu::Renderer,
 }
 
 struct App {
@@ -88,112 +82,25 @@ struct App {
     frame_stats: FrameStats,
 }
 
-fn depth_view(device: &wgpu::Device, w: u32, h: u32) -> wgpu::TextureView {
-    device
-        .create_texture(&wgpu::TextureDescriptor {
-            label: Some("viewer depth"),
-            size: wgpu::Extent3d {
-                width: w.max(1),
-                height: h.max(1),
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: DEPTH_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-            view_formats: &[],
-        })
-        .create_view(&Default::default())
-}
-
 impl App {
     fn init_gpu(&mut self, el: &ActiveEventLoop) -> Result<Gpu, ViewerError> {
-        let (w, h) = self.opts.size.unwrap_or((1280, 720));
-        let attrs = Window::default_attributes()
-            .with_title("Terrane")
-            .with_inner_size(winit::dpi::PhysicalSize::new(w, h));
-        let window = Arc::new(
-            el.create_window(attrs)
-                .map_err(|e| ViewerError::Display(e.to_string()))?,
-        );
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
-        let surface = instance
-            .create_surface(window.clone())
-            .map_err(|e| RenderError::Device(format!("cannot create a window surface: {e}")))?;
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            force_fallback_adapter: false,
-            compatible_surface: Some(&surface),
-            apply_limit_buckets: false,
-        }))
-        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
-        let info = adapter.get_info();
-        let adapter_name = format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type);
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("terrane viewer"),
-            required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
-            ..Default::default()
-        }))
-        .map_err(|e| RenderError::Device(e.to_string()))?;
-        let size = window.inner_size();
-        let mut config = surface
-            .get_default_config(&adapter, size.width.max(1), size.height.max(1))
-            .ok_or_else(|| {
-                RenderError::Device("the window surface is not supported by the adapter".into())
-            })?;
-        let caps = surface.get_capabilities(&adapter);
-        if let Some(f) = caps.formats.iter().find(|f| f.is_srgb()) {
-            config.format = *f;
-        }
-        // Screenshots copy the frame out of the surface texture when the surface allows.
-        if caps.usages.contains(wgpu::TextureUsages::COPY_SRC) {
-            config.usage |= wgpu::TextureUsages::COPY_SRC;
-        }
-        config.present_mode = wgpu::PresentMode::AutoVsync;
-        surface.configure(&device, &config);
+        let win = WindowGpu::new(el, "Terrane", self.opts.size.unwrap_or((1280, 720)))?;
         let renderer = TerrainRenderer::new(
-            &device,
-            &queue,
-            config.format,
+            &win.device,
+            &win.queue,
+            win.config.format,
             DEPTH_FORMAT,
             self.terrain.heightfield(),
             self.terrain.tree().leaf_size(),
         )?;
-        let egui_ctx = egui::Context::default();
-        crate::ui::install_fonts(&egui_ctx);
-        let egui_state = egui_winit::State::new(
-            egui_ctx,
-            egui::ViewportId::ROOT,
-            &window,
-            Some(window.scale_factor() as f32),
-            None,
-            Some(device.limits().max_texture_dimension_2d as usize),
-        );
-        let egui_renderer = egui_wgpu::Renderer::new(
-            &device,
-            config.format,
-            egui_wgpu::RendererOptions::default(),
-        );
-        Ok(Gpu {
-            depth: depth_view(&device, config.width, config.height),
-            window,
-            surface,
-            config,
-            device,
-            queue,
-            adapter_name,
-            renderer,
-            egui_state,
-            egui_renderer,
-        })
+        Ok(Gpu { win, renderer })
     }
 
     fn camera(&self) -> Camera {
         let (w, h) = self
             .gpu
             .as_ref()
-            .map(|g| (g.config.width, g.config.height))
+            .map(|g| (g.win.config.width, g.win.config.height))
             .unwrap_or((1280, 720));
         let mut c = self.control.camera();
         c.viewport = UVec2::new(w.max(1), h.max(1));
@@ -232,7 +139,7 @@ impl App {
             if let Some(g) = &mut self.gpu {
                 let _ = g
                     .renderer
-                    .update_heights(&g.queue, self.terrain.heightfield(), rect);
+                    .update_heights(&g.win.queue, self.terrain.heightfield(), rect);
             }
             let _ = self.picker.update(self.terrain.heightfield(), rect);
         }
@@ -248,9 +155,9 @@ impl App {
             self.terrain = t;
             if let Some(g) = &mut self.gpu {
                 match TerrainRenderer::new(
-                    &g.device,
-                    &g.queue,
-                    g.config.format,
+                    &g.win.device,
+                    &g.win.queue,
+                    g.win.config.format,
                     DEPTH_FORMAT,
                     self.terrain.heightfield(),
                     leaf,
@@ -336,48 +243,22 @@ impl App {
         };
         let stats = self.picker.stats();
         let Some(g) = self.gpu.as_mut() else { return };
-        self.frame_stats = g
-            .renderer
-            .prepare(&g.device, &g.queue, &cam, sel, &settings, &lines);
-        let surface_tex = match g.surface.get_current_texture() {
-            wgpu::CurrentSurfaceTexture::Success(t)
-            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
-            _ => {
-                g.surface.configure(&g.device, &g.config);
-                return;
-            }
+        self.frame_stats =
+            g.renderer
+                .prepare(&g.win.device, &g.win.queue, &cam, sel, &settings, &lines);
+        let Some(surface_tex) = g.win.acquire() else {
+            return;
         };
         let view = surface_tex.texture.create_view(&Default::default());
-        let mut enc = g.device.create_command_encoder(&Default::default());
+        let mut enc = g.win.device.create_command_encoder(&Default::default());
         {
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("terrain"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(crate::render::CLEAR_COLOR),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &g.depth,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Store,
-                    }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let mut pass = g
+                .win
+                .scene_pass(&mut enc, &view, crate::render::CLEAR_COLOR);
             g.renderer.render(&mut pass);
         }
         // egui on top, in a pass that keeps the terrain.
-        let raw = g.egui_state.take_egui_input(&g.window);
-        let ctx = g.egui_state.egui_ctx().clone();
+        let adapter = g.win.adapter_name.clone();
         let data = PanelData {
             lod: &sel.stats,
             frame: &self.frame_stats,
@@ -385,106 +266,40 @@ impl App {
             times: &self.times,
             pick: self.pick,
             camera: cam.position,
-            adapter: &g.adapter_name,
+            adapter: &adapter,
         };
         let panel = &mut self.panel;
-        let mut out = ctx.run_pass(raw, |ctx| budgets_window(ctx, panel, &data));
-        g.egui_state
-            .handle_platform_output(&g.window, out.platform_output);
-        let jobs = ctx.tessellate(out.shapes, out.pixels_per_point);
-        for (id, deltas) in &out.textures_delta.set {
-            for delta in deltas {
-                g.egui_renderer
-                    .update_texture(&g.device, &g.queue, *id, delta);
-            }
-        }
-        let sd = egui_wgpu::ScreenDescriptor {
-            size_in_pixels: [g.config.width, g.config.height],
-            pixels_per_point: out.pixels_per_point,
-        };
         let extra = g
-            .egui_renderer
-            .update_buffers(&g.device, &g.queue, &mut enc, &jobs, &sd);
-        {
-            let mut pass = enc
-                .begin_render_pass(&wgpu::RenderPassDescriptor {
-                    label: Some("egui"),
-                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                        view: &view,
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Load,
-                            store: wgpu::StoreOp::Store,
-                        },
-                    })],
-                    depth_stencil_attachment: None,
-                    timestamp_writes: None,
-                    occlusion_query_set: None,
-                    multiview_mask: None,
-                })
-                .forget_lifetime();
-            g.egui_renderer.render(&mut pass, &jobs, &sd);
-        }
-        for id in &out.textures_delta.free {
-            g.egui_renderer.free_texture(id);
-        }
-        // Applied above; egui checks (in debug builds) that deltas are not dropped.
-        out.textures_delta.clear();
+            .win
+            .egui_pass(&mut enc, &view, |ctx| budgets_window(ctx, panel, &data));
         self.frames_drawn += 1;
         let last = self.opts.frames.is_some_and(|n| self.frames_drawn >= n);
         let want_shot = self.screenshot_requested || (last && self.opts.screenshot.is_some());
-        let shot = if want_shot {
-            self.screenshot_requested = false;
-            // Screenshots copy the surface texture, which needs COPY_SRC on the surface.
-            let (w, h) = (g.config.width, g.config.height);
-            Some(
-                g.config
-                    .usage
-                    .contains(wgpu::TextureUsages::COPY_SRC)
-                    .then(|| Readback::encode(&g.device, &mut enc, &surface_tex.texture, w, h)),
-            )
-        } else {
-            None
-        };
-        g.queue.submit(extra.into_iter().chain([enc.finish()]));
-        if let Some(rb) = shot {
-            let path = self
-                .opts
+        self.screenshot_requested = false;
+        let path = want_shot.then(|| {
+            self.opts
                 .screenshot
                 .clone()
-                .unwrap_or_else(|| PathBuf::from(format!("terrane-{}.png", self.frames_drawn)));
-            let bgra = matches!(
-                g.config.format,
-                wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
-            );
-            let res = rb
-                .ok_or_else(|| {
-                    RenderError::Readback(
-                        "this window surface cannot be copied from; use `terrane render`".into(),
-                    )
-                })
-                .and_then(|rb| rb.read(&g.device, bgra))
-                .and_then(|rgba| {
-                    write_png(&path, &rgba, g.config.width, g.config.height)?;
-                    Ok(crate::render::coverage(&rgba))
-                });
-            match res {
-                Ok(c) if c > 0.0 => println!(
-                    "screenshot: {} ({:.1}% of pixels not sky)",
-                    path.display(),
-                    c * 100.0
-                ),
-                Ok(_) => {
-                    self.error = Some(ViewerError::Terrain(format!(
-                        "{}: the frame is only the clear colour",
-                        path.display()
-                    )))
-                }
-                Err(e) => self.error = Some(e.into()),
+                .unwrap_or_else(|| PathBuf::from(format!("terrane-{}.png", self.frames_drawn)))
+        });
+        match g
+            .win
+            .submit_and_present(enc, extra, surface_tex, path.as_deref())
+        {
+            Ok(Some(c)) if c > 0.0 => println!(
+                "screenshot: {} ({:.1}% of pixels not sky)",
+                path.as_deref().unwrap_or(Path::new("")).display(),
+                c * 100.0
+            ),
+            Ok(Some(_)) => {
+                self.error = Some(ViewerError::Terrain(format!(
+                    "{}: the frame is only the clear colour",
+                    path.as_deref().unwrap_or(Path::new("")).display()
+                )))
             }
+            Ok(None) => {}
+            Err(e) => self.error = Some(e.into()),
         }
-        g.queue.present(surface_tex);
         if last {
             el.exit();
         }
@@ -498,7 +313,7 @@ impl ApplicationHandler for App {
         }
         match self.init_gpu(el) {
             Ok(g) => {
-                g.window.request_redraw();
+                g.win.window.request_redraw();
                 self.gpu = Some(g);
             }
             Err(e) => {
@@ -510,19 +325,19 @@ impl ApplicationHandler for App {
 
     fn window_event(&mut self, el: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
         let consumed = match &mut self.gpu {
-            Some(g) => g.egui_state.on_window_event(&g.window, &event).consumed,
+            Some(g) => {
+                g.win
+                    .egui_state
+                    .on_window_event(&g.win.window, &event)
+                    .consumed
+            }
             None => false,
         };
         match event {
             WindowEvent::CloseRequested => el.exit(),
             WindowEvent::Resized(size) => {
                 if let Some(g) = &mut self.gpu {
-                    if size.width > 0 && size.height > 0 {
-                        g.config.width = size.width;
-                        g.config.height = size.height;
-                        g.surface.configure(&g.device, &g.config);
-                        g.depth = depth_view(&g.device, size.width, size.height);
-                    }
+                    g.win.resize(size.width, size.height);
                 }
             }
             WindowEvent::RedrawRequested => {
@@ -588,7 +403,7 @@ impl ApplicationHandler for App {
 
     fn about_to_wait(&mut self, _el: &ActiveEventLoop) {
         if let Some(g) = &self.gpu {
-            g.window.request_redraw();
+            g.win.window.request_redraw();
         }
     }
 }

@@ -1,0 +1,255 @@
+//! The tile-map workload shared by `terrane bench tiles` and `benches/tiles.rs`: a
+//! generated map (default 4096×4096 tiles of 16 px, three layers), a camera panning
+//! across it, and per frame the visible-chunk selection, the full draw-list
+//! preparation (selection + instance building) and, as a baseline, the same list built
+//! without the index.
+
+use super::stats::Summary;
+use crate::physics2d::Aabb2;
+use crate::rng::SplitMix64;
+use crate::tiles::{
+    quads_in_range, ChunkIndex, ChunkPos, Layer, SceneError, Tile, TileMap, TilePos, TileQuad,
+    TileScene, Tileset,
+};
+use glam::Vec2;
+use serde::Serialize;
+use std::time::Instant;
+
+/// What to run.
+#[derive(Clone, Copy, Debug)]
+pub struct TilesBenchConfig {
+    /// Map side, tiles (default 4096).
+    pub size: u32,
+    /// Frames per zoom (default 240).
+    pub frames: u32,
+    /// Screen size, pixels (default 1920×1080).
+    pub screen: (u32, u32),
+    /// Zooms measured (screen pixels per map pixel).
+    pub zooms: [f32; 2],
+    /// Seed of the map.
+    pub seed: u64,
+    /// Also time the no-index baseline (default on).
+    pub baseline: bool,
+}
+
+impl Default for TilesBenchConfig {
+    fn default() -> Self {
+        Self {
+            size: 4096,
+            frames: 240,
+            screen: (1920, 1080),
+            zooms: [1.0, 0.25],
+            seed: 1,
+            baseline: true,
+        }
+    }
+}
+
+/// One zoom's per-frame figures (medians and tails over the frames).
+#[derive(Clone, Debug, Serialize)]
+pub struct TilesZoomRun {
+    /// Screen pixels per map pixel.
+    pub zoom: f32,
+    /// Map pixels the view covers.
+    pub view_px: (f32, f32),
+    /// Visible-chunk selection (quadtree query over all three layers), microseconds.
+    pub select_us: Summary,
+    /// The whole draw list: selection plus instance building, microseconds.
+    pub prepare_us: Summary,
+    /// The same list built by scanning the view's tile range with no index (the
+    /// brute-force reference), microseconds; zeros when not run.
+    pub brute_us: Summary,
+    /// Chunks drawn per frame (median).
+    pub chunks_drawn: f64,
+    /// Tile quads per frame (median).
+    pub tiles_drawn: f64,
+    /// Bytes of instances per frame (median), 24 per quad.
+    pub instance_bytes: f64,
+}
+
+/// The report `terrane bench tiles --json` prints.
+#[derive(Clone, Debug, Serialize)]
+pub struct TilesBenchReport {
+    /// Map side, tiles.
+    pub size: u32,
+    /// Tile layers.
+    pub layers: u32,
+    /// Non-empty tiles over all layers.
+    pub tiles: u64,
+    /// Non-empty chunks over all layers.
+    pub chunks: u32,
+    /// Chunk side, tiles.
+    pub chunk_size: u32,
+    /// Memory of the tile layers, MiB.
+    pub map_mib: f64,
+    /// Generating the map, milliseconds.
+    pub generate_ms: f64,
+    /// Building the scene (chunk indices), milliseconds.
+    pub index_ms: f64,
+    /// Frames per zoom.
+    pub frames: u32,
+    /// Screen size, pixels.
+    pub screen: (u32, u32),
+    /// Per zoom.
+    pub runs: Vec<TilesZoomRun>,
+}
+
+/// The benchmark map: `size²` tiles of 16×16 px in three layers: ground everywhere,
+/// decoration in blobs over about a quarter of the map, and sparse top tiles (about
+/// 2%); gids 1..=64 of one 8×8 tileset. Seeded.
+pub fn tiles_bench_map(size: u32, seed: u64) -> (TileMap, Vec<Tileset>) {
+    let set = Tileset::new("bench", 1, (16, 16), 0, 0, (128, 128)).expect("valid tileset");
+    let mut map = TileMap::new(16, 16, 32).expect("valid map");
+    let mut rng = SplitMix64::new(seed);
+    let n = size as i32;
+    let g = map.add_tile_layer("ground");
+    let d = map.add_tile_layer("decor");
+    let t = map.add_tile_layer("top");
+    {
+        let l = map.tile_layer_mut(g).expect("tile layer");
+        for y in 0..n {
+            for x in 0..n {
+                l.set(TilePos { x, y }, Tile::new(1 + ((x ^ y) & 7) as u32));
+            }
+        }
+    }
+    {
+        let l = map.tile_layer_mut(d).expect("tile layer");
+        // Blobs: random discs until about a quarter of the area is covered.
+        let mut covered = 0u64;
+        let target = size as u64 * size as u64 / 4;
+        while covered < target {
+            let cx = rng.range_u32(0, size) as i32;
+            let cy = rng.range_u32(0, size) as i32;
+            let r = rng.range_u32(4, 40) as i32;
+            for y in (cy - r).max(0)..(cy + r).min(n) {
+                for x in (cx - r).max(0)..(cx + r).min(n) {
+                    if (x - cx) * (x - cx) + (y - cy) * (y - cy) <= r * r {
+                        l.set(TilePos { x, y }, Tile::new(9 + rng.range_u32(0, 16)));
+                        covered += 1;
+                    }
+                }
+            }
+        }
+    }
+    {
+        let l = map.tile_layer_mut(t).expect("tile layer");
+        let count = size as u64 * size as u64 / 50;
+        for _ in 0..count {
+            let p = TilePos {
+                x: rng.range_u32(0, size) as i32,
+                y: rng.range_u32(0, size) as i32,
+            };
+            l.set(
+                p,
+                Tile {
+                    gid: 33 + rng.range_u32(0, 32),
+                    flip_h: rng.next_f64() < 0.5,
+                    ..Tile::default()
+                },
+            );
+        }
+    }
+    (map, vec![set])
+}
+
+/// The camera's top-left at frame `i` of `frames`: a diagonal pan across the map with a
+/// sideways wave, staying inside it.
+fn camera_at(i: u32, frames: u32, world: f32, view: Vec2) -> Vec2 {
+    let s = i as f32 / frames.max(1) as f32;
+    let room = (Vec2::splat(world) - view).max(Vec2::ZERO);
+    Vec2::new(
+        room.x * (0.5 + 0.45 * (s * std::f32::consts::TAU).sin()),
+        room.y * s,
+    )
+}
+
+/// Run the benchmark.
+pub fn run_tiles_bench(cfg: &TilesBenchConfig) -> Result<TilesBenchReport, SceneError> {
+    if cfg.size == 0 || cfg.size > 1 << 15 || cfg.frames == 0 {
+        return Err(SceneError::Params(
+            "map size must be 1..=32768 tiles and frames ≥ 1".into(),
+        ));
+    }
+    let t0 = Instant::now();
+    let (map, sets) = tiles_bench_map(cfg.size, cfg.seed);
+    let generate_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let mut tiles = 0u64;
+    let mut map_bytes = 0usize;
+    for l in &map.layers {
+        if let Layer::Tiles(l) = l {
+            tiles += l.chunks().map(|(_, c)| c.filled() as u64).sum::<u64>();
+            map_bytes += l.memory_bytes();
+        }
+    }
+    let t1 = Instant::now();
+    let mut scene = TileScene::new(map.clone(), &sets)?;
+    let index_ms = t1.elapsed().as_secs_f64() * 1e3;
+    // Stand-alone indices for timing the selection alone.
+    let mut indices: Vec<(usize, ChunkIndex)> = Vec::new();
+    for (i, l) in map.layers.iter().enumerate() {
+        if let Layer::Tiles(l) = l {
+            indices.push((i, ChunkIndex::new(l, 16, 16)?));
+        }
+    }
+    let chunks = indices.iter().map(|(_, x)| x.stats().chunks).sum();
+    let world = cfg.size as f32 * 16.0;
+    let mut runs = Vec::new();
+    let (mut quads, mut brute) = (Vec::<TileQuad>::new(), Vec::<TileQuad>::new());
+    let mut vis: Vec<ChunkPos> = Vec::new();
+    for &zoom in &cfg.zooms {
+        let view_px = Vec2::new(cfg.screen.0 as f32, cfg.screen.1 as f32) / zoom;
+        let (mut sel, mut prep, mut bru) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut cd, mut td) = (Vec::new(), Vec::new());
+        for i in 0..cfg.frames {
+            let lo = camera_at(i, cfg.frames, world, view_px);
+            let view = Aabb2::new(lo, lo + view_px);
+            let s0 = Instant::now();
+            let mut n = 0usize;
+            for (li, idx) in &mut indices {
+                let Layer::Tiles(l) = &map.layers[*li] else {
+                    continue;
+                };
+                idx.visible_into(view, l, &mut vis)?;
+                n += vis.len();
+            }
+            sel.push(s0.elapsed().as_secs_f64() * 1e6);
+            std::hint::black_box(n);
+            let p0 = Instant::now();
+            let stats = scene.prepare(view, i as u64 * 16, &mut quads)?;
+            prep.push(p0.elapsed().as_secs_f64() * 1e6);
+            cd.push(stats.visible_chunks as f64);
+            td.push(stats.tiles as f64);
+            if cfg.baseline {
+                let b0 = Instant::now();
+                quads_in_range(&map, &sets, view, i as u64 * 16, &mut brute);
+                bru.push(b0.elapsed().as_secs_f64() * 1e6);
+                std::hint::black_box(brute.len());
+            }
+        }
+        let tiles_drawn = Summary::of(&td).median;
+        runs.push(TilesZoomRun {
+            zoom,
+            view_px: (view_px.x, view_px.y),
+            select_us: Summary::of(&sel),
+            prepare_us: Summary::of(&prep),
+            brute_us: Summary::of(&bru),
+            chunks_drawn: Summary::of(&cd).median,
+            tiles_drawn,
+            instance_bytes: tiles_drawn * std::mem::size_of::<TileQuad>() as f64,
+        });
+    }
+    Ok(TilesBenchReport {
+        size: cfg.size,
+        layers: 3,
+        tiles,
+        chunks,
+        chunk_size: map.chunk_size,
+        map_mib: map_bytes as f64 / (1024.0 * 1024.0),
+        generate_ms,
+        index_ms,
+        frames: cfg.frames,
+        screen: cfg.screen,
+        runs,
+    })
+}

@@ -1,0 +1,304 @@
+//! Tiled TMX import through the `tiled` crate (feature `tiled`): orthogonal and
+//! isometric maps, finite or infinite, every layer data encoding the crate reads (CSV,
+//! base64, zlib, gzip), external `.tsx` tilesets, groups, rectangle/point/tile
+//! objects, tile properties and animations. The result is the same [`TiledMap`] the
+//! JSON importer makes. Not supported, and reported by name: staggered, hexagonal and
+//! oblique maps, image layers, image-collection tilesets, ellipse/polygon/polyline/
+//! capsule/text objects, zstd-compressed data (the crate's zstd feature needs a C
+//! build and is off).
+
+use super::map::{Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TilePos};
+use super::tiled_json::{tiled_object_to_world, TiledError, TiledMap};
+use super::tileset::{Frame, Property, Tileset};
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+
+/// Largest finite layer read, in tiles (2²⁸; a 16 384² map).
+const MAX_LAYER_TILES: u64 = 1 << 28;
+
+fn tiled_err(e: tiled::Error) -> TiledError {
+    match e {
+        tiled::Error::ResourceLoadingError { path, err } => TiledError::Io {
+            path,
+            source: std::io::Error::other(err.to_string()),
+        },
+        tiled::Error::InvalidEncodingFormat {
+            encoding,
+            compression,
+        } => TiledError::Unsupported(format!(
+            "layer data encoding {:?} with compression {:?} (use CSV, base64, zlib or gzip)",
+            encoding.unwrap_or_default(),
+            compression.unwrap_or_default()
+        )),
+        other => TiledError::Json(format!("TMX: {other}")),
+    }
+}
+
+/// Read a `.tmx` file and the `.tsx` tilesets it refers to (tileset image paths are
+/// resolved, not read: see [`super::load_atlases`]).
+pub fn load_tmx(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
+    let path = path.as_ref();
+    if !path.is_file() {
+        return Err(TiledError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
+        });
+    }
+    let mut loader = tiled::Loader::new();
+    let m = loader.load_tmx_map(path).map_err(tiled_err)?;
+    convert(&m)
+}
+
+/// Parse a TMX map held in memory as if it were the file `path` (external tilesets
+/// are read from disk relative to it).
+pub fn parse_tmx(text: &[u8], path: &Path) -> Result<TiledMap, TiledError> {
+    let own = path.to_path_buf();
+    let bytes = text.to_vec();
+    let reader = move |p: &Path| -> Result<Cursor<Vec<u8>>, std::io::Error> {
+        if p == own {
+            Ok(Cursor::new(bytes.clone()))
+        } else {
+            std::fs::read(p).map(Cursor::new)
+        }
+    };
+    let mut loader = tiled::Loader::with_reader(reader);
+    let m = loader.load_tmx_map(path).map_err(tiled_err)?;
+    convert(&m)
+}
+
+fn tile_of(d: &tiled::LayerTileData, first: &[u32]) -> Tile {
+    Tile {
+        gid: first[d.tileset_index()] + d.id(),
+        flip_h: d.flip_h,
+        flip_v: d.flip_v,
+        flip_d: d.flip_d,
+    }
+}
+
+fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
+    let orientation = match m.orientation {
+        tiled::Orientation::Orthogonal => Orientation::Orthogonal,
+        tiled::Orientation::Isometric => Orientation::Isometric,
+        other => {
+            return Err(TiledError::Unsupported(format!(
+                "{other:?} orientation (orthogonal and isometric maps only)"
+            )))
+        }
+    };
+    let mut map = TileMap::new(m.tile_width, m.tile_height, 32)
+        .map_err(|e| TiledError::Invalid(e.to_string()))?;
+    map.orientation = orientation;
+    // Our gids: tilesets numbered in file order, each after the previous one's tiles.
+    let mut first = Vec::new();
+    let mut tilesets = Vec::new();
+    let mut images = Vec::new();
+    let mut next = 1u32;
+    for ts in m.tilesets() {
+        let img = ts.image.as_ref().ok_or_else(|| {
+            TiledError::Unsupported(format!(
+                "tileset {:?} without a single atlas image (image collections)",
+                ts.name
+            ))
+        })?;
+        let dims = (
+            u32::try_from(img.width).unwrap_or(0),
+            u32::try_from(img.height).unwrap_or(0),
+        );
+        let mut set = Tileset::new(
+            ts.name.clone(),
+            next,
+            (ts.tile_width, ts.tile_height),
+            ts.margin,
+            ts.spacing,
+            dims,
+        )
+        .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", ts.name)))?;
+        for (id, tile) in ts.tiles() {
+            for (name, v) in &tile.properties {
+                let p = match v {
+                    tiled::PropertyValue::BoolValue(b) => Property::Bool(*b),
+                    tiled::PropertyValue::IntValue(i) => Property::Int(*i as i64),
+                    tiled::PropertyValue::FloatValue(f) => Property::Float(*f as f64),
+                    tiled::PropertyValue::StringValue(s) | tiled::PropertyValue::FileValue(s) => {
+                        Property::Str(s.clone())
+                    }
+                    other => Property::Str(format!("{other:?}")),
+                };
+                set.properties
+                    .entry(id)
+                    .or_default()
+                    .insert(name.clone(), p);
+            }
+            if let Some(anim) = &tile.animation {
+                let frames = anim
+                    .iter()
+                    .map(|f| Frame {
+                        tile: f.tile_id,
+                        duration_ms: f.duration,
+                    })
+                    .collect();
+                set.set_animation(id, frames)
+                    .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", ts.name)))?;
+            }
+        }
+        first.push(next);
+        next = next
+            .checked_add(set.tile_count().max(ts.tilecount))
+            .ok_or_else(|| TiledError::Invalid("more than 2³² tiles in the tilesets".into()))?;
+        images.push(img.source.clone());
+        tilesets.push(set);
+    }
+    let ctx = Ctx { first: &first };
+    for l in m.layers() {
+        ctx.layer(&mut map, l)?;
+    }
+    Ok(TiledMap {
+        map,
+        tilesets,
+        images: images.into_iter().map(PathBuf::from).collect(),
+    })
+}
+
+struct Ctx<'a> {
+    first: &'a [u32],
+}
+
+impl Ctx<'_> {
+    fn layer(&self, map: &mut TileMap, l: tiled::Layer) -> Result<(), TiledError> {
+        let what = format!("layer {:?}", l.name);
+        match l.layer_type() {
+            tiled::LayerType::Tiles(t) => {
+                let mut layer = TileLayer::new(l.name.clone(), map.chunk_size);
+                layer.visible = l.visible;
+                layer.opacity = if l.opacity.is_finite() {
+                    l.opacity.clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                match t {
+                    tiled::TileLayer::Finite(f) => {
+                        let (w, h) = (f.width(), f.height());
+                        if w as u64 * h as u64 > MAX_LAYER_TILES {
+                            return Err(TiledError::Invalid(format!(
+                                "{what}: {w}×{h} tiles is over the {MAX_LAYER_TILES}-tile limit"
+                            )));
+                        }
+                        // The crate indexes its tile vector without checking that the
+                        // file held width × height entries; a short layer panics inside
+                        // it. Catch that and report the file as invalid.
+                        let read = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                            let mut tiles = Vec::new();
+                            for y in 0..h as i32 {
+                                for x in 0..w as i32 {
+                                    if let Some(d) = f.get_tile_data(x, y) {
+                                        tiles.push((TilePos { x, y }, tile_of(d, self.first)));
+                                    }
+                                }
+                            }
+                            tiles
+                        }))
+                        .map_err(|_| {
+                            TiledError::Invalid(format!(
+                                "{what}: fewer tiles of data than its {w}×{h} size"
+                            ))
+                        })?;
+                        for (p, t) in read {
+                            layer.set(p, t);
+                        }
+                    }
+                    tiled::TileLayer::Infinite(inf) => {
+                        let (cw, ch) = (
+                            tiled::ChunkData::WIDTH as i32,
+                            tiled::ChunkData::HEIGHT as i32,
+                        );
+                        for ((cx, cy), c) in inf.chunks() {
+                            for y in 0..ch {
+                                for x in 0..cw {
+                                    if let Some(d) = c.get_tile_data(x, y) {
+                                        let p = TilePos {
+                                            x: cx.saturating_mul(cw).saturating_add(x),
+                                            y: cy.saturating_mul(ch).saturating_add(y),
+                                        };
+                                        layer.set(p, tile_of(d, self.first));
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                map.layers.push(Layer::Tiles(layer));
+            }
+            tiled::LayerType::Objects(o) => {
+                let mut objects = Vec::new();
+                for obj in o.objects() {
+                    let (x, y) = tiled_object_to_world(map, obj.x, obj.y);
+                    let name = obj.name.clone();
+                    objects.push(match (&obj.shape, obj.tile_data()) {
+                        (tiled::ObjectShape::Rect { width, height }, Some(td)) => {
+                            let tiled::TilesetLocation::Map(i) = td.tileset_location() else {
+                                return Err(TiledError::Unsupported(format!(
+                                    "{what}: object {name:?} uses a template tileset"
+                                )));
+                            };
+                            let first = self.first.get(*i).copied().ok_or_else(|| {
+                                TiledError::Invalid(format!("{what}: object {name:?} tileset {i}"))
+                            })?;
+                            let tile = Tile {
+                                gid: first + td.id(),
+                                flip_h: td.flip_h,
+                                flip_v: td.flip_v,
+                                flip_d: td.flip_d,
+                            };
+                            // Tile objects are anchored bottom-left (orthogonal) or
+                            // bottom-centre (isometric).
+                            let dx = match map.orientation {
+                                Orientation::Orthogonal => 0.0,
+                                Orientation::Isometric => width * 0.5,
+                            };
+                            MapObject::Sprite {
+                                name,
+                                x: x - dx,
+                                y: y - height,
+                                tile,
+                            }
+                        }
+                        (tiled::ObjectShape::Rect { width, height }, None) => MapObject::Rect {
+                            name,
+                            x,
+                            y,
+                            w: *width,
+                            h: *height,
+                        },
+                        (tiled::ObjectShape::Point(..), _) => MapObject::Point { name, x, y },
+                        (other, _) => {
+                            let kind = match other {
+                                tiled::ObjectShape::Ellipse { .. } => "an ellipse",
+                                tiled::ObjectShape::Capsule { .. } => "a capsule",
+                                tiled::ObjectShape::Polyline { .. } => "a polyline",
+                                tiled::ObjectShape::Polygon { .. } => "a polygon",
+                                tiled::ObjectShape::Text { .. } => "a text object",
+                                _ => "an unknown shape",
+                            };
+                            return Err(TiledError::Unsupported(format!(
+                                "{what}: object {name:?} is {kind} (rectangles, points and tile objects are supported)"
+                            )));
+                        }
+                    });
+                }
+                map.layers.push(Layer::Objects {
+                    name: l.name.clone(),
+                    objects,
+                });
+            }
+            tiled::LayerType::Group(g) => {
+                for sub in g.layers() {
+                    self.layer(map, sub)?;
+                }
+            }
+            tiled::LayerType::Image(_) => {
+                return Err(TiledError::Unsupported(format!("{what}: image layers")));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,608 @@
+//! The 2D mode (`terrane tiles`): a Tiled map drawn by the GPU tile pass, hundreds of
+//! physics sprites bouncing off its solid tiles, pan and zoom (whole steps for pixel
+//! art), click to spawn, and the 2D budget panel.
+
+use super::window::WindowGpu;
+use super::ViewerError;
+use crate::physics2d::{
+    Aabb2, BodyDesc, BodyHandle, BodyKind, Broadphase, BroadphaseStats, HashParams, Shape,
+    SpatialHash, World, WorldParams,
+};
+use crate::render::{Camera2, TileFrameStats, TileRenderer, DEPTH_FORMAT};
+use crate::rng::SplitMix64;
+use crate::tiles::{
+    solid_rects, sort_by_bottom, DrawStats, Layer, MapObject, Tile, TileQuad, TileScene, TiledMap,
+};
+use crate::ui::{tiles_window, FrameTimes, TilesPanelData, TilesPanelState};
+use glam::Vec2;
+use std::collections::HashSet;
+use std::path::PathBuf;
+use std::time::Instant;
+use winit::application::ApplicationHandler;
+use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::keyboard::{KeyCode, PhysicalKey};
+use winit::window::WindowId;
+
+/// How the 2D viewer starts.
+#[derive(Clone, Debug)]
+pub struct TilesViewerOptions {
+    /// Render this many frames, write `screenshot` (if set) and exit.
+    pub frames: Option<u32>,
+    /// Where `frames` mode (and F12 without a path) writes the last frame.
+    pub screenshot: Option<PathBuf>,
+    /// Window size in pixels (default 1280×720).
+    pub size: Option<(u32, u32)>,
+    /// Sprites at the start (default 300).
+    pub sprites: u32,
+    /// The tile the sprites show (default: the map's first tile object, else the first
+    /// tile of the first tileset).
+    pub sprite_gid: Option<u32>,
+    /// Seed of the sprites' start positions and velocities.
+    pub seed: u64,
+}
+
+impl Default for TilesViewerOptions {
+    fn default() -> Self {
+        Self {
+            frames: None,
+            screenshot: None,
+            size: None,
+            sprites: 300,
+            sprite_gid: None,
+            seed: 1,
+        }
+    }
+}
+
+/// Fixed physics step, seconds.
+const DT: f32 = 1.0 / 120.0;
+
+struct Gpu {
+    win: WindowGpu,
+    renderer: TileRenderer,
+}
+
+struct App {
+    opts: TilesViewerOptions,
+    scene: TileScene,
+    atlas_pixels: Vec<Vec<u8>>,
+    tiled: TiledMap,
+    world: World<SpatialHash>,
+    bodies: Vec<BodyHandle>,
+    solids: u32,
+    sprite: Tile,
+    sprite_size: Vec2,
+    bounds: Aabb2,
+    rng: SplitMix64,
+    gpu: Option<Gpu>,
+    error: Option<ViewerError>,
+    panel: TilesPanelState,
+    cam: Camera2,
+    keys: HashSet<KeyCode>,
+    cursor: Option<(f64, f64)>,
+    dragging: bool,
+    quads: Vec<TileQuad>,
+    sprite_quads: Vec<TileQuad>,
+    draw: DrawStats,
+    gpu_stats: TileFrameStats,
+    broadphase: BroadphaseStats,
+    physics_ms: f32,
+    prepare_us: f32,
+    accumulator: f32,
+    times: FrameTimes,
+    start: Instant,
+    last: Instant,
+    frames_drawn: u32,
+    screenshot_requested: bool,
+}
+
+/// Next zoom in whole steps: …, 1/3, 1/2, 1, 2, 3, … (pixel-exact at every step ≥ 1).
+fn step_zoom(z: f32, up: bool) -> f32 {
+    let z = if z >= 1.0 {
+        let n = z.round();
+        if up {
+            n + 1.0
+        } else if n > 1.0 {
+            n - 1.0
+        } else {
+            0.5
+        }
+    } else {
+        let d = (1.0 / z).round();
+        if up {
+            if d <= 2.0 {
+                1.0
+            } else {
+                1.0 / (d - 1.0)
+            }
+        } else {
+            1.0 / (d + 1.0)
+        }
+    };
+    z.clamp(1.0 / 16.0, 32.0)
+}
+
+impl App {
+    fn spawn(&mut self, at: Vec2, n: u32, spread: Vec2) {
+        let half = self.sprite_size * 0.5 - Vec2::splat(1.0);
+        for _ in 0..n {
+            let p = at
+                + Vec2::new(
+                    self.rng.range_f32(-spread.x, spread.x),
+                    self.rng.range_f32(-spread.y, spread.y),
+                );
+            let b = Aabb2::new(p - half, p + half);
+            if self.solid_hit(&b) {
+                continue;
+            }
+            let v = Vec2::new(
+                self.rng.range_f32(-200.0, 200.0),
+                self.rng.range_f32(-250.0, 50.0),
+            );
+            let desc = BodyDesc {
+                velocity: v,
+                restitution: self.panel.restitution,
+                friction: 0.1,
+                ..BodyDesc::dynamic(
+                    Shape::Aabb {
+                        half: half.max(Vec2::splat(0.5)),
+                    },
+                    p,
+                )
+            };
+            if let Ok(h) = self.world.add_body(desc) {
+                self.bodies.push(h);
+            }
+        }
+    }
+
+    /// Whether `b` overlaps a static body (a solid rectangle).
+    fn solid_hit(&self, b: &Aabb2) -> bool {
+        self.world.body_handles().iter().any(|h| {
+            self.world
+                .body(*h)
+                .is_some_and(|x| x.desc.kind == BodyKind::Static && x.aabb().overlaps(b))
+        })
+    }
+
+    fn size(&self) -> (u32, u32) {
+        self.gpu
+            .as_ref()
+            .map(|g| (g.win.config.width, g.win.config.height))
+            .unwrap_or(self.opts.size.unwrap_or((1280, 720)))
+    }
+
+    fn fit_camera(&mut self) {
+        let (w, h) = self.size();
+        let ext = (self.bounds.max - self.bounds.min).max(Vec2::ONE);
+        let fit = (w as f32 / ext.x).min(h as f32 / ext.y);
+        let zoom = if fit >= 1.0 {
+            fit.floor()
+        } else {
+            1.0 / (1.0 / fit).ceil()
+        };
+        let c = (self.bounds.min + self.bounds.max) * 0.5;
+        self.cam = Camera2 {
+            x: c.x - w as f32 / zoom * 0.5,
+            y: c.y - h as f32 / zoom * 0.5,
+            zoom,
+        };
+    }
+
+    fn screen_to_world(&self, x: f64, y: f64) -> Vec2 {
+        Vec2::new(
+            self.cam.x + x as f32 / self.cam.zoom,
+            self.cam.y + y as f32 / self.cam.zoom,
+        )
+    }
+
+    fn zoom_at(&mut self, d: f32) {
+        let (w, h) = self.size();
+        let (sx, sy) = self.cursor.unwrap_or((w as f64 * 0.5, h as f64 * 0.5));
+        let anchor = self.screen_to_world(sx, sy);
+        let z = if self.panel.integer_zoom {
+            step_zoom(self.cam.zoom, d > 0.0)
+        } else {
+            (self.cam.zoom * 1.1f32.powf(d)).clamp(1.0 / 16.0, 32.0)
+        };
+        self.cam.zoom = z;
+        self.cam.x = anchor.x - sx as f32 / z;
+        self.cam.y = anchor.y - sy as f32 / z;
+    }
+
+    fn frame(&mut self, el: &ActiveEventLoop) {
+        let now = Instant::now();
+        let dt = (now - self.last).as_secs_f32().min(0.25);
+        self.last = now;
+        self.times.push(dt * 1000.0);
+        // Pan with the keys.
+        let speed = 600.0 / self.cam.zoom * dt;
+        let k = |c: &[KeyCode]| c.iter().any(|c| self.keys.contains(c)) as i32 as f32;
+        self.cam.x += speed
+            * (k(&[KeyCode::KeyD, KeyCode::ArrowRight]) - k(&[KeyCode::KeyA, KeyCode::ArrowLeft]));
+        self.cam.y += speed
+            * (k(&[KeyCode::KeyS, KeyCode::ArrowDown]) - k(&[KeyCode::KeyW, KeyCode::ArrowUp]));
+        if self.panel.integer_zoom && self.cam.zoom >= 1.0 {
+            // Whole screen pixels per map pixel and a camera on whole screen pixels:
+            // every texel is drawn as the same square.
+            self.cam.zoom = self.cam.zoom.round();
+            self.cam.x = (self.cam.x * self.cam.zoom).round() / self.cam.zoom;
+            self.cam.y = (self.cam.y * self.cam.zoom).round() / self.cam.zoom;
+        }
+        // Physics at a fixed step.
+        let t0 = Instant::now();
+        if self.panel.simulate {
+            self.world.set_gravity(Vec2::new(0.0, self.panel.gravity));
+            self.accumulator = (self.accumulator + dt).min(4.0 * DT);
+            while self.accumulator >= DT {
+                if let Err(e) = self.world.step(DT) {
+                    self.error = Some(ViewerError::Terrain(format!("physics: {e}")));
+                    return;
+                }
+                self.accumulator -= DT;
+            }
+            // Sprites that left the map far behind are removed.
+            let far = Aabb2::new(
+                self.bounds.min - Vec2::splat(4000.0),
+                self.bounds.max + Vec2::splat(4000.0),
+            );
+            let world = &mut self.world;
+            self.bodies.retain(|h| {
+                let keep = world
+                    .body(*h)
+                    .is_some_and(|b| far.distance(b.position()) == 0.0);
+                if !keep {
+                    let _ = world.remove_body(*h);
+                }
+                keep
+            });
+        }
+        self.physics_ms = t0.elapsed().as_secs_f32() * 1000.0;
+        self.broadphase = self.world.broadphase().stats();
+        // The frame's draw list: the map, then the game's sprites.
+        let (w, h) = self.size();
+        let t1 = Instant::now();
+        let lo = Vec2::new(self.cam.x, self.cam.y);
+        let view = Aabb2::new(lo, lo + Vec2::new(w as f32, h as f32) / self.cam.zoom);
+        let time_ms = self.start.elapsed().as_millis() as u64;
+        self.scene.sort_sprites_by_y = self.panel.sort_sprites;
+        match self.scene.prepare(view, time_ms, &mut self.quads) {
+            Ok(s) => self.draw = s,
+            Err(e) => {
+                self.error = Some(ViewerError::Terrain(format!("tiles: {e}")));
+                return;
+            }
+        }
+        self.sprite_quads.clear();
+        let half = self.sprite_size * 0.5;
+        for b in &self.bodies {
+            if let Some(body) = self.world.body(*b) {
+                let p = body.position() - half;
+                if let Some(q) = self.scene.sprite_quad(self.sprite, p.x, p.y, time_ms) {
+                    self.sprite_quads.push(q);
+                }
+            }
+        }
+        if self.panel.sort_sprites {
+            sort_by_bottom(&mut self.sprite_quads);
+        }
+        self.prepare_us = t1.elapsed().as_secs_f32() * 1e6;
+        let Some(g) = self.gpu.as_mut() else { return };
+        match g.renderer.prepare(
+            &g.win.device,
+            &g.win.queue,
+            self.cam,
+            (w, h),
+            &[&self.quads, &self.sprite_quads],
+        ) {
+            Ok(s) => self.gpu_stats = s,
+            Err(e) => {
+                self.error = Some(e.into());
+                return;
+            }
+        }
+        let Some(surface_tex) = g.win.acquire() else {
+            return;
+        };
+        let tview = surface_tex.texture.create_view(&Default::default());
+        let mut enc = g.win.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = g
+                .win
+                .scene_pass(&mut enc, &tview, crate::render::CLEAR_COLOR);
+            g.renderer.render(&mut pass);
+        }
+        let adapter = g.win.adapter_name.clone();
+        let data = TilesPanelData {
+            draw: &self.draw,
+            gpu: &self.gpu_stats,
+            broadphase: &self.broadphase,
+            sprites: self.bodies.len() as u32,
+            solids: self.solids,
+            physics_ms: self.physics_ms,
+            prepare_us: self.prepare_us,
+            times: &self.times,
+            camera: (self.cam.x, self.cam.y, self.cam.zoom),
+            adapter: &adapter,
+        };
+        let panel = &mut self.panel;
+        let extra = g
+            .win
+            .egui_pass(&mut enc, &tview, |ctx| tiles_window(ctx, panel, &data));
+        self.frames_drawn += 1;
+        let last = self.opts.frames.is_some_and(|n| self.frames_drawn >= n);
+        let want_shot = self.screenshot_requested || (last && self.opts.screenshot.is_some());
+        self.screenshot_requested = false;
+        let path = want_shot.then(|| {
+            self.opts.screenshot.clone().unwrap_or_else(|| {
+                PathBuf::from(format!("terrane-tiles-{}.png", self.frames_drawn))
+            })
+        });
+        match g
+            .win
+            .submit_and_present(enc, extra, surface_tex, path.as_deref())
+        {
+            Ok(Some(c)) if c > 0.0 => {
+                println!(
+                "screenshot: {} ({:.1}% of pixels drawn; {} sprites, {} tiles, {} visible chunks)",
+                path.as_deref().map(|p| p.display().to_string()).unwrap_or_default(),
+                c * 100.0,
+                self.bodies.len(),
+                self.draw.tiles,
+                self.draw.visible_chunks
+            )
+            }
+            Ok(Some(_)) => {
+                self.error = Some(ViewerError::Terrain(
+                    "the 2D frame is only the clear colour".into(),
+                ))
+            }
+            Ok(None) => {}
+            Err(e) => self.error = Some(e.into()),
+        }
+        if last {
+            el.exit();
+        }
+    }
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, el: &ActiveEventLoop) {
+        if self.gpu.is_some() {
+            return;
+        }
+        let size = self.opts.size.unwrap_or((1280, 720));
+        let res = WindowGpu::new(el, "Terrane 2D", size).and_then(|win| {
+            let atlases = self.tiled.atlases(&self.atlas_pixels);
+            let renderer = TileRenderer::new(
+                &win.device,
+                &win.queue,
+                &atlases,
+                win.config.format,
+                Some(DEPTH_FORMAT),
+            )?;
+            Ok(Gpu { win, renderer })
+        });
+        match res {
+            Ok(g) => {
+                g.win.window.request_redraw();
+                self.gpu = Some(g);
+                self.fit_camera();
+            }
+            Err(e) => {
+                self.error = Some(e);
+                el.exit();
+            }
+        }
+    }
+
+    fn window_event(&mut self, el: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let consumed = match &mut self.gpu {
+            Some(g) => {
+                g.win
+                    .egui_state
+                    .on_window_event(&g.win.window, &event)
+                    .consumed
+            }
+            None => false,
+        };
+        match event {
+            WindowEvent::CloseRequested => el.exit(),
+            WindowEvent::Resized(size) => {
+                if let Some(g) = &mut self.gpu {
+                    g.win.resize(size.width, size.height);
+                }
+            }
+            WindowEvent::RedrawRequested => {
+                self.frame(el);
+                if self.error.is_some() {
+                    el.exit();
+                }
+            }
+            WindowEvent::CursorMoved { position, .. } => {
+                if let (true, Some((x, y))) = (self.dragging, self.cursor) {
+                    self.cam.x -= (position.x - x) as f32 / self.cam.zoom;
+                    self.cam.y -= (position.y - y) as f32 / self.cam.zoom;
+                }
+                self.cursor = Some((position.x, position.y));
+            }
+            WindowEvent::MouseInput { state, button, .. } => {
+                let down = state == ElementState::Pressed;
+                match button {
+                    MouseButton::Left if down && !consumed => {
+                        if let Some((x, y)) = self.cursor {
+                            let p = self.screen_to_world(x, y);
+                            let n = self.panel.spawn_per_click;
+                            self.spawn(p, n, self.sprite_size * 2.0);
+                        }
+                    }
+                    MouseButton::Right | MouseButton::Middle => {
+                        self.dragging = down && !consumed;
+                    }
+                    _ => {}
+                }
+            }
+            WindowEvent::MouseWheel { delta, .. } if !consumed => {
+                let d = match delta {
+                    MouseScrollDelta::LineDelta(_, y) => y,
+                    MouseScrollDelta::PixelDelta(p) => p.y as f32 / 40.0,
+                };
+                if d != 0.0 {
+                    self.zoom_at(d);
+                }
+            }
+            WindowEvent::KeyboardInput { event, .. } => {
+                if let PhysicalKey::Code(code) = event.physical_key {
+                    let down = event.state == ElementState::Pressed;
+                    if down && code == KeyCode::F12 {
+                        self.screenshot_requested = true;
+                    }
+                    if down && !consumed {
+                        self.keys.insert(code);
+                    } else if !down {
+                        self.keys.remove(&code);
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn about_to_wait(&mut self, _el: &ActiveEventLoop) {
+        if let Some(g) = &self.gpu {
+            g.win.window.request_redraw();
+        }
+    }
+}
+
+/// Open the 2D viewer on a Tiled map and its atlases (RGBA8, from
+/// [`crate::tiles::load_atlases`]); run until the window closes or `frames` are drawn.
+/// Tiles whose tileset marks them `solid` become static boxes for the sprites.
+pub fn run_tiles(
+    tiled: TiledMap,
+    atlas_pixels: Vec<Vec<u8>>,
+    opts: TilesViewerOptions,
+) -> Result<(), ViewerError> {
+    let bad = |e: String| ViewerError::Terrain(e);
+    let scene =
+        TileScene::new(tiled.map.clone(), &tiled.tilesets).map_err(|e| bad(e.to_string()))?;
+    let map = &tiled.map;
+    let (tw, th) = (map.tile_width, map.tile_height);
+    // Map bounds (world pixels) and its solids.
+    let mut bounds: Option<Aabb2> = None;
+    let mut rects = Vec::new();
+    for l in &map.layers {
+        if let Layer::Tiles(l) = l {
+            for (p, _) in l.tiles() {
+                let (x, y) = map.tile_to_world(p);
+                let b = Aabb2::new(Vec2::new(x, y), Vec2::new(x + tw as f32, y + th as f32));
+                bounds = Some(bounds.map_or(b, |a| a.union(&b)));
+            }
+            if map.orientation == crate::tiles::Orientation::Orthogonal {
+                rects.extend(solid_rects(l, tw, th, |t| {
+                    scene
+                        .tilesets()
+                        .iter()
+                        .find_map(|s| s.local(t.gid).map(|id| s.flag(id, "solid")))
+                        .unwrap_or(false)
+                }));
+            }
+        }
+    }
+    let bounds = bounds.unwrap_or(Aabb2::new(Vec2::ZERO, Vec2::new(640.0, 480.0)));
+    let sprite = opts
+        .sprite_gid
+        .map(Tile::new)
+        .or_else(|| {
+            map.layers.iter().find_map(|l| match l {
+                Layer::Objects { objects, .. } => objects.iter().find_map(|o| match o {
+                    MapObject::Sprite { tile, .. } => Some(*tile),
+                    _ => None,
+                }),
+                _ => None,
+            })
+        })
+        .or_else(|| scene.tilesets().first().map(|s| Tile::new(s.first_gid)))
+        .ok_or_else(|| bad("the map has no tileset to draw sprites with".into()))?;
+    let q = scene
+        .sprite_quad(sprite, 0.0, 0.0, 0)
+        .ok_or_else(|| bad(format!("sprite gid {} is in no tileset", sprite.gid)))?;
+    let sprite_size = Vec2::new(q.size[0] as f32, q.size[1] as f32);
+    let cell = (sprite_size.max_element() * 2.0).max(8.0);
+    let hash = SpatialHash::new(HashParams {
+        cell_size: cell,
+        max_cells_per_object: 256,
+    })
+    .map_err(|e| bad(e.to_string()))?;
+    let mut world = World::new(
+        WorldParams {
+            gravity: Vec2::new(0.0, 300.0),
+            max_substeps: 8,
+        },
+        hash,
+    )
+    .map_err(|e| bad(e.to_string()))?;
+    for r in &rects {
+        let c = (r.min + r.max) * 0.5;
+        let desc = BodyDesc {
+            kind: BodyKind::Static,
+            ..BodyDesc::dynamic(
+                Shape::Aabb {
+                    half: (r.max - r.min) * 0.5,
+                },
+                c,
+            )
+        };
+        world.add_body(desc).map_err(|e| bad(e.to_string()))?;
+    }
+    let event_loop = EventLoop::new().map_err(|e| ViewerError::Display(e.to_string()))?;
+    event_loop.set_control_flow(ControlFlow::Poll);
+    let mut app = App {
+        rng: SplitMix64::new(opts.seed),
+        opts,
+        scene,
+        atlas_pixels,
+        tiled,
+        world,
+        bodies: Vec::new(),
+        solids: rects.len() as u32,
+        sprite,
+        sprite_size,
+        bounds,
+        gpu: None,
+        error: None,
+        panel: TilesPanelState::default(),
+        cam: Camera2 {
+            x: 0.0,
+            y: 0.0,
+            zoom: 1.0,
+        },
+        keys: HashSet::new(),
+        cursor: None,
+        dragging: false,
+        quads: Vec::new(),
+        sprite_quads: Vec::new(),
+        draw: DrawStats::default(),
+        gpu_stats: TileFrameStats::default(),
+        broadphase: BroadphaseStats::default(),
+        physics_ms: 0.0,
+        prepare_us: 0.0,
+        accumulator: 0.0,
+        times: FrameTimes::new(300),
+        start: Instant::now(),
+        last: Instant::now(),
+        frames_drawn: 0,
+        screenshot_requested: false,
+    };
+    let n = app.opts.sprites;
+    let c = (bounds.min + bounds.max) * 0.5;
+    app.spawn(c, n, (bounds.max - bounds.min) * 0.5);
+    event_loop
+        .run_app(&mut app)
+        .map_err(|e| ViewerError::Display(e.to_string()))?;
+    match app.error {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}

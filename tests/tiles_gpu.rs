@@ -1,0 +1,221 @@
+//! The GPU tile pass on whatever adapter exists (lavapipe in CI): the same draw list
+//! as the CPU renderer gives the same pixels, and no zoom (integer or not) shows seams
+//! between tiles or texels bleeding in from neighbouring atlas tiles. Without an
+//! adapter the tests print why and pass, unless `TERRANE_REQUIRE_GPU=1`.
+#![cfg(feature = "gpu")]
+
+use glam::Vec2;
+use std::path::PathBuf;
+use terrane::physics2d::Aabb2;
+use terrane::render::{Camera2, GpuContext, OffscreenTarget, TileRenderer};
+use terrane::tiles::{
+    load_atlases, load_tiled_json, rasterize, sort_by_bottom, Atlas, Tile, TileMap, TilePos,
+    TileQuad, TileScene, Tileset, View2,
+};
+
+fn gpu() -> Option<GpuContext> {
+    match GpuContext::headless(true) {
+        Ok(ctx) => {
+            eprintln!("adapter: {}", ctx.adapter_name());
+            Some(ctx)
+        }
+        Err(e) => {
+            if std::env::var("TERRANE_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("TERRANE_REQUIRE_GPU=1 but: {e}");
+            }
+            eprintln!("skipping: {e}");
+            None
+        }
+    }
+}
+
+fn draw(
+    ctx: &GpuContext,
+    r: &mut TileRenderer,
+    target: &OffscreenTarget,
+    cam: Camera2,
+    batches: &[&[TileQuad]],
+) -> Vec<u8> {
+    r.prepare(&ctx.device, &ctx.queue, cam, target.size(), batches)
+        .unwrap();
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    target.render_pass(&mut enc, wgpu::Color::TRANSPARENT, |pass| r.render(pass));
+    ctx.queue.submit([enc.finish()]);
+    target.read_rgba(&ctx.device, &ctx.queue).unwrap()
+}
+
+#[test]
+fn gpu_draws_the_cpu_pixels_of_the_demo_map() {
+    let Some(ctx) = gpu() else { return };
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let m = load_tiled_json(root.join("assets/demo.tmj")).unwrap();
+    let pixels = load_atlases(&m).unwrap();
+    let atlases = m.atlases(&pixels);
+    let mut scene = TileScene::new(m.map.clone(), &m.tilesets).unwrap();
+    scene.sort_sprites_by_y = true;
+    let (w, h) = (320u32, 200u32);
+    let target = OffscreenTarget::new(&ctx.device, w, h).unwrap();
+    let mut r = TileRenderer::new(
+        &ctx.device,
+        &ctx.queue,
+        &atlases,
+        terrane::render::OFFSCREEN_FORMAT,
+        Some(terrane::render::DEPTH_FORMAT),
+    )
+    .unwrap();
+    // Game sprites over the map, sorted by their bottom edge.
+    let mut sprites: Vec<TileQuad> = (0..12)
+        .filter_map(|i| {
+            scene.sprite_quad(
+                Tile::new(7 + i % 2),
+                20.0 + i as f32 * 23.0,
+                30.0 + (i * 37 % 90) as f32,
+                0,
+            )
+        })
+        .collect();
+    sort_by_bottom(&mut sprites);
+    let mut quads = Vec::new();
+    for (x, y, zoom, t) in [
+        (0.0, 0.0, 1u32, 0u64),
+        (100.0, 60.0, 2, 500),
+        (-7.0, 13.0, 3, 900),
+    ] {
+        let view = View2 { x, y, zoom };
+        scene.prepare(view.world_rect(w, h), t, &mut quads).unwrap();
+        let gpu_px = draw(
+            &ctx,
+            &mut r,
+            &target,
+            Camera2 {
+                x,
+                y,
+                zoom: zoom as f32,
+            },
+            &[&quads, &sprites],
+        );
+        let mut all = quads.clone();
+        all.extend_from_slice(&sprites);
+        let cpu = rasterize(&all, &atlases, w, h, view).unwrap();
+        let mut worst = 0u8;
+        let mut differing = 0usize;
+        for (a, b) in gpu_px.chunks(4).zip(cpu.data().chunks(4)) {
+            let d = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
+            worst = worst.max(d);
+            differing += (d > 0) as usize;
+        }
+        eprintln!("zoom {zoom}: {differing} pixels differ, worst by {worst}");
+        if worst > 2 || differing > (w * h / 1000) as usize {
+            let out = root.join(format!("tests/golden/tiles_gpu_zoom{zoom}-actual.png"));
+            image::RgbaImage::from_raw(w, h, gpu_px)
+                .unwrap()
+                .save(&out)
+                .unwrap();
+            cpu.save_png(root.join(format!("tests/golden/tiles_gpu_zoom{zoom}-cpu.png")))
+                .unwrap();
+            panic!("zoom {zoom}: {differing} pixels differ from the CPU renderer, worst by {worst}; wrote {}", out.display());
+        }
+    }
+}
+
+/// A 4×4 set of 8×8 tiles with a 1-pixel margin and 2-pixel spacing painted magenta:
+/// any magenta pixel on screen is a texel read from outside a tile. Each tile is one
+/// solid colour with a distinct top-left texel (so flips are visible).
+fn fence_atlas() -> (Tileset, Vec<u8>) {
+    let (iw, ih) = (1 + 4 * 8 + 3 * 2 + 1, 1 + 4 * 8 + 3 * 2 + 1);
+    let set = Tileset::new("fence", 1, (8, 8), 1, 2, (iw, ih)).unwrap();
+    let mut px = vec![0u8; (iw * ih * 4) as usize];
+    for p in px.chunks_mut(4) {
+        p.copy_from_slice(&[255, 0, 255, 255]);
+    }
+    for id in 0..16u32 {
+        let (sx, sy, _, _) = set.pixel_rect(id).unwrap();
+        for v in 0..8 {
+            for u in 0..8 {
+                let i = (((sy + v) * iw + sx + u) * 4) as usize;
+                let c = if (u, v) == (0, 0) {
+                    [0, 0, 0, 255]
+                } else {
+                    [
+                        20 + id as u8 * 13,
+                        200 - id as u8 * 9,
+                        60 + id as u8 * 5,
+                        255,
+                    ]
+                };
+                px[i..i + 4].copy_from_slice(&c);
+            }
+        }
+    }
+    (set, px)
+}
+
+#[test]
+fn no_seams_or_bleeding_at_any_zoom() {
+    let Some(ctx) = gpu() else { return };
+    let (set, px) = fence_atlas();
+    let mut map = TileMap::new(8, 8, 16).unwrap();
+    let l = map.add_tile_layer("full");
+    let mut s = 1u64;
+    // 300×300 tiles: world −1200..1200 px, more than any view below.
+    for y in -150..150 {
+        for x in -150..150 {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let r = (s >> 33) as u32;
+            map.tile_layer_mut(l).unwrap().set(
+                TilePos { x, y },
+                Tile {
+                    gid: 1 + r % 16,
+                    flip_h: r & 0x100 != 0,
+                    flip_v: r & 0x200 != 0,
+                    flip_d: r & 0x400 != 0,
+                },
+            );
+        }
+    }
+    let atlases = [Atlas {
+        set: &set,
+        rgba: &px,
+    }];
+    let mut scene = TileScene::new(map, std::slice::from_ref(&set)).unwrap();
+    let (w, h) = (256u32, 160u32);
+    let target = OffscreenTarget::new(&ctx.device, w, h).unwrap();
+    let mut r = TileRenderer::new(
+        &ctx.device,
+        &ctx.queue,
+        &atlases,
+        terrane::render::OFFSCREEN_FORMAT,
+        Some(terrane::render::DEPTH_FORMAT),
+    )
+    .unwrap();
+    let mut quads = Vec::new();
+    for (i, zoom) in [
+        0.25f32, 0.37, 0.5, 0.999, 1.0, 1.001, 1.333, 2.0, 2.71, 3.0, 4.5, 7.9,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        // Fractional camera origins too.
+        let cam = Camera2 {
+            x: -300.0 + i as f32 * 17.31,
+            y: -200.0 + i as f32 * 9.77,
+            zoom,
+        };
+        let lo = Vec2::new(cam.x, cam.y);
+        let view = Aabb2::new(lo, lo + Vec2::new(w as f32, h as f32) / zoom);
+        scene.prepare(view, 0, &mut quads).unwrap();
+        let img = draw(&ctx, &mut r, &target, cam, &[&quads]);
+        let (mut holes, mut magenta) = (0, 0);
+        for p in img.chunks(4) {
+            holes += (p[3] != 255) as usize;
+            magenta += (p == [255, 0, 255, 255]) as usize;
+        }
+        assert_eq!(
+            (holes, magenta),
+            (0, 0),
+            "zoom {zoom}: {holes} seam pixels, {magenta} bled pixels"
+        );
+    }
+}

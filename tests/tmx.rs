@@ -1,0 +1,271 @@
+//! TMX import (feature `tiled`) on maps the tests write: the demo map equals its JSON
+//! twin, every layer encoding, external tilesets, isometric maps, and errors (named
+//! features, missing files, truncated and corrupted files never panic).
+#![cfg(feature = "tiled")]
+
+use base64::Engine;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use terrane::tiles::demo::{demo_map_json, demo_map_tmx};
+use terrane::tiles::{
+    load_atlases, load_map, parse_tiled_json, parse_tmx, Layer, MapObject, Orientation, TilePos,
+    TiledError,
+};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("terrane-tmx-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn demo_tmx_equals_the_json_map() {
+    let dir = root().join("assets");
+    let j = parse_tiled_json(&demo_map_json("demo_tiles.png"), &dir).unwrap();
+    let t = parse_tmx(
+        demo_map_tmx("demo_tiles.png").as_bytes(),
+        &dir.join("demo.tmx"),
+    )
+    .unwrap();
+    assert_eq!(t.map, j.map);
+    assert_eq!(t.tilesets, j.tilesets);
+    assert_eq!(t.images, j.images);
+    // The committed file is the generator's, and loads by extension with its atlas.
+    let file = std::fs::read_to_string(dir.join("demo.tmx")).unwrap();
+    assert_eq!(
+        file,
+        demo_map_tmx("demo_tiles.png"),
+        "regenerate with `terrane tiles demo`"
+    );
+    let m = load_map(dir.join("demo.tmx")).unwrap();
+    assert_eq!(m.map, j.map);
+    assert_eq!(load_atlases(&m).unwrap().len(), 1);
+}
+
+/// A 3×2 map whose single layer is written with `data` (the `<data>` element).
+fn small_map(extra_tileset: &str, data: &str) -> String {
+    format!(
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<map version="1.10" orientation="orthogonal" renderorder="right-down" width="3" height="2" tilewidth="8" tileheight="8" infinite="0">
+ <tileset firstgid="1" name="a" tilewidth="8" tileheight="8" tilecount="8" columns="4">
+  <image source="a.png" width="32" height="16"/>
+ </tileset>
+ {extra_tileset}
+ <layer id="1" name="l" width="3" height="2">
+  {data}
+ </layer>
+</map>"#
+    )
+}
+
+const GIDS: [u32; 6] = [1, 0, 3 | 0x8000_0000, 0, 8 | 0x4000_0000, 2];
+
+fn check_small(m: &terrane::tiles::TiledMap) {
+    let l = m.map.tile_layer(0).unwrap();
+    let got: Vec<(i32, i32, u32, bool, bool)> = l
+        .tiles()
+        .map(|(p, t)| (p.x, p.y, t.gid, t.flip_h, t.flip_v))
+        .collect();
+    let mut want = vec![
+        (0, 0, 1, false, false),
+        (2, 0, 3, true, false),
+        (1, 1, 8, false, true),
+        (2, 1, 2, false, false),
+    ];
+    want.sort_by_key(|w| (w.0, w.1));
+    let mut got = got;
+    got.sort_by_key(|w| (w.0, w.1));
+    assert_eq!(got, want);
+}
+
+fn le_bytes() -> Vec<u8> {
+    GIDS.iter().flat_map(|g| g.to_le_bytes()).collect()
+}
+
+#[test]
+fn every_layer_encoding_reads_the_same_tiles() {
+    let b64 = |b: &[u8]| base64::engine::general_purpose::STANDARD.encode(b);
+    let csv = GIDS
+        .iter()
+        .map(|g| g.to_string())
+        .collect::<Vec<_>>()
+        .join(",");
+    let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+    z.write_all(&le_bytes()).unwrap();
+    let zlib = z.finish().unwrap();
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    gz.write_all(&le_bytes()).unwrap();
+    let gzip = gz.finish().unwrap();
+    for data in [
+        format!(r#"<data encoding="csv">{csv}</data>"#),
+        format!(r#"<data encoding="base64">{}</data>"#, b64(&le_bytes())),
+        format!(
+            r#"<data encoding="base64" compression="zlib">{}</data>"#,
+            b64(&zlib)
+        ),
+        format!(
+            r#"<data encoding="base64" compression="gzip">{}</data>"#,
+            b64(&gzip)
+        ),
+    ] {
+        let m = parse_tmx(small_map("", &data).as_bytes(), Path::new("x/m.tmx")).unwrap();
+        check_small(&m);
+        assert_eq!(m.images, vec![PathBuf::from("x/a.png")]);
+    }
+    // zstd is reported by name.
+    let zstd = format!(
+        r#"<data encoding="base64" compression="zstd">{}</data>"#,
+        b64(&zlib)
+    );
+    match parse_tmx(small_map("", &zstd).as_bytes(), Path::new("m.tmx")) {
+        Err(TiledError::Unsupported(m)) => assert!(m.contains("zstd"), "{m}"),
+        other => panic!("{:?}", other.err()),
+    }
+}
+
+#[test]
+fn external_tilesets_are_read_and_missing_files_are_named() {
+    let dir = tmpdir("ext");
+    std::fs::write(
+        dir.join("b.tsx"),
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<tileset version="1.10" name="b" tilewidth="8" tileheight="8" tilecount="4" columns="2">
+ <image source="b.png" width="16" height="16"/>
+ <tile id="1"><properties><property name="solid" type="bool" value="true"/></properties></tile>
+</tileset>"#,
+    )
+    .unwrap();
+    let csv = "1,0,9,0,10,2";
+    let text = small_map(
+        r#"<tileset firstgid="9" source="b.tsx"/>"#,
+        &format!(r#"<data encoding="csv">{csv}</data>"#),
+    );
+    std::fs::write(dir.join("m.tmx"), &text).unwrap();
+    let m = load_map(dir.join("m.tmx")).unwrap();
+    assert_eq!(m.tilesets.len(), 2);
+    assert_eq!(m.images[1], dir.join("b.png"));
+    // Our gids number the second set right after the first's 8 tiles.
+    let l = m.map.tile_layer(0).unwrap();
+    let t = l.get(TilePos { x: 1, y: 1 });
+    assert_eq!(t.gid, 9 + 1);
+    assert!(m.tilesets[1].flag(t.gid - m.tilesets[1].first_gid, "solid"));
+    // The missing atlas image names the file.
+    match load_atlases(&m) {
+        Err(e @ TiledError::Io { .. }) => assert!(e.to_string().contains("a.png"), "{e}"),
+        other => panic!("{:?}", other.err()),
+    }
+    // A missing .tsx names it.
+    std::fs::remove_file(dir.join("b.tsx")).unwrap();
+    match load_map(dir.join("m.tmx")) {
+        Err(e @ TiledError::Io { .. }) => assert!(e.to_string().contains("b.tsx"), "{e}"),
+        other => panic!("{:?}", other.err()),
+    }
+    match load_map(dir.join("nope.tmx")) {
+        Err(e @ TiledError::Io { .. }) => assert!(e.to_string().contains("nope.tmx"), "{e}"),
+        other => panic!("{:?}", other.err()),
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn isometric_and_infinite_maps() {
+    let mut cells = vec!["0"; 256];
+    cells[0] = "2";
+    cells[1] = "1";
+    let chunk = cells.join(",");
+    let text = format!(
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<map version="1.10" orientation="isometric" renderorder="right-down" width="4" height="4" tilewidth="32" tileheight="16" infinite="1">
+ <tileset firstgid="1" name="a" tilewidth="32" tileheight="32" tilecount="2" columns="2">
+  <image source="a.png" width="64" height="32"/>
+ </tileset>
+ <layer id="1" name="l" width="4" height="4">
+  <data encoding="csv">
+   <chunk x="-16" y="0" width="16" height="16">{chunk}</chunk>
+  </data>
+ </layer>
+ <objectgroup id="2" name="o">
+  <object id="1" name="p" x="16" y="16"><point/></object>
+  <object id="2" name="s" gid="1" x="32" y="0" width="32" height="32"/>
+ </objectgroup>
+</map>"#
+    );
+    let m = parse_tmx(text.as_bytes(), Path::new("iso.tmx")).unwrap();
+    assert_eq!(m.map.orientation, Orientation::Isometric);
+    let l = m.map.tile_layer(0).unwrap();
+    assert_eq!(l.get(TilePos { x: -16, y: 0 }).gid, 2);
+    assert_eq!(l.get(TilePos { x: -15, y: 0 }).gid, 1);
+    assert_eq!(l.tiles().count(), 2);
+    let Layer::Objects { objects, .. } = &m.map.layers[1] else {
+        panic!()
+    };
+    // Object (16, 16) is tile-space (1, 1), the bottom vertex of tile (0, 0): world
+    // (16, 16).
+    assert_eq!(
+        objects[0],
+        MapObject::Point {
+            name: "p".into(),
+            x: 16.0,
+            y: 16.0
+        }
+    );
+    // A tile object at tile-space (2, 0) = world (48, 16), anchored bottom-centre.
+    assert!(
+        matches!(&objects[1], MapObject::Sprite { x, y, .. } if *x == 48.0 - 16.0 && *y == 16.0 - 32.0),
+        "{:?}",
+        objects[1]
+    );
+}
+
+#[test]
+fn unsupported_features_are_named_and_bad_files_never_panic() {
+    let base = demo_map_tmx("demo_tiles.png");
+    let named = |text: String, what: &str| match parse_tmx(text.as_bytes(), Path::new("m.tmx")) {
+        Err(TiledError::Unsupported(m)) => assert!(m.contains(what), "{what}: {m}"),
+        Err(e) => panic!("{what}: got {e}"),
+        Ok(_) => panic!("{what}: accepted"),
+    };
+    named(
+        base.replace("orientation=\"orthogonal\"", "orientation=\"staggered\""),
+        "Staggered",
+    );
+    named(
+        base.replace("orientation=\"orthogonal\"", "orientation=\"hexagonal\""),
+        "Hexagonal",
+    );
+    named(base.replace("<point/>", "<ellipse/>"), "an ellipse");
+    named(
+        base.replace(
+            "<objectgroup id=\"3\" name=\"objects\">",
+            "<imagelayer id=\"9\" name=\"sky\"><image source=\"sky.png\" width=\"4\" height=\"4\"/></imagelayer>\n <objectgroup id=\"3\" name=\"objects\">",
+        ),
+        "image layers",
+    );
+    // A layer with fewer tiles than its size is invalid, not a panic inside the crate.
+    let short = small_map("", r#"<data encoding="csv">1,2</data>"#);
+    assert!(matches!(
+        parse_tmx(short.as_bytes(), Path::new("m.tmx")),
+        Err(TiledError::Invalid(_))
+    ));
+    // Every truncation, and seeded byte corruptions: an error or a map, never a panic.
+    let bytes = base.as_bytes();
+    for n in (0..bytes.len()).step_by(7) {
+        let _ = parse_tmx(&bytes[..n], Path::new("m.tmx"));
+    }
+    let mut s = 0x9e37_79b9_7f4a_7c15u64;
+    for _ in 0..1500 {
+        let mut b = bytes.to_vec();
+        for _ in 0..3 {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let i = (s % b.len() as u64) as usize;
+            b[i] = (s >> 32) as u8;
+        }
+        let _ = parse_tmx(&b, Path::new("m.tmx"));
+    }
+}
