@@ -87,6 +87,7 @@ pub enum SceneError {
 
 /// Whether quad `q` covers part of `view` with positive area (a quad that only
 /// touches the view's edge draws no pixel of it).
+#[inline]
 fn touches(q: &TileQuad, view: &Aabb2) -> bool {
     let r = q.world_rect();
     r.min.x < view.max.x && view.min.x < r.max.x && r.min.y < view.max.y && view.min.y < r.max.y
@@ -100,8 +101,23 @@ fn lookup(sets: &[Tileset], gid: u32) -> Option<(usize, u32)> {
     sets[i].local(gid).map(|l| (i, l))
 }
 
+#[inline]
 fn flags_of(t: Tile) -> u16 {
     (t.flip_h as u16 * FLIP_H) | (t.flip_v as u16 * FLIP_V) | (t.flip_d as u16 * FLIP_D)
+}
+
+/// The prototype of local tile `local` of `set` (shown at `time_ms`).
+fn proto(set: &Tileset, atlas: u16, local: u32, map_th: u32, time_ms: u64) -> Proto {
+    match set.pixel_rect(set.frame_at(local, time_ms)) {
+        Some((sx, sy, sw, sh)) => Proto {
+            src: [sx as u16, sy as u16],
+            size: [sw as u16, sh as u16],
+            atlas,
+            dy: map_th as f32 - sh as f32,
+            valid: true,
+        },
+        None => Proto::default(),
+    }
 }
 
 /// The quad of `tile` drawn with its image's top-left at world `(x, y)`, or `None` when
@@ -128,46 +144,100 @@ fn quad_at(
     })
 }
 
-/// Quads of the tiles of `chunk` (row by row) of a layer in `map`.
+/// What a tile of one gid draws, looked up once per gid (animated gids are refreshed
+/// each frame): the atlas rectangle, atlas index and the vertical offset of its image.
+#[derive(Clone, Copy, Debug, Default)]
+struct Proto {
+    src: [u16; 2],
+    size: [u16; 2],
+    atlas: u16,
+    /// `map.tile_height − image height`: images are bottom-aligned to the footprint.
+    dy: f32,
+    valid: bool,
+}
+
+/// Largest gid table kept (entries of 20 bytes); maps with larger gids use the sorted
+/// tileset search per tile.
+const MAX_GID_TABLE: u32 = 1 << 20;
+
+/// Quads of the tiles of chunk `c` of `layer` that touch `view`, row by row. For
+/// orthogonal maps only the chunk's rows and columns that can reach the view are
+/// visited.
 #[allow(clippy::too_many_arguments)]
 fn chunk_quads(
     map: &TileMap,
     layer: &TileLayer,
     c: ChunkPos,
-    sets: &[Tileset],
-    order: &[u16],
+    protos: &[Proto],
+    fallback: &dyn Fn(Tile) -> Option<Proto>,
+    reach: Vec2,
     view: &Aabb2,
-    time_ms: u64,
     out: &mut Vec<TileQuad>,
     stats: &mut DrawStats,
 ) {
     let Some(ch) = layer.chunk(c) else { return };
     let n = layer.chunk_size();
-    let th = map.tile_height as f32;
-    for (i, t) in ch.tiles().iter().enumerate() {
-        if t.is_empty() {
-            continue;
+    let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
+    let (bx, by) = (c.x as i64 * n as i64, c.y as i64 * n as i64);
+    // Rows and columns of this chunk that can touch the view (orthogonal maps).
+    let (c0, c1, r0, r1) = match map.orientation {
+        Orientation::Orthogonal => {
+            // Columns x with x·tw < max.x and x·tw + w > min.x; rows likewise (images
+            // reach `reach` further right and up). Rounding can only widen the range by
+            // one; the border rows and columns are tested exactly below.
+            let col = |x: f32| (x / tw).floor() as i64 - bx;
+            let row = |y: f32| (y / th).floor() as i64 - by;
+            (
+                col(view.min.x - reach.x).clamp(0, n as i64),
+                (col(view.max.x) + 1).clamp(0, n as i64),
+                row(view.min.y).clamp(0, n as i64),
+                (row(view.max.y + reach.y) + 1).clamp(0, n as i64),
+            )
         }
-        let p = TilePos {
-            x: c.x
-                .wrapping_mul(n as i32)
-                .wrapping_add((i as u32 % n) as i32),
-            y: c.y
-                .wrapping_mul(n as i32)
-                .wrapping_add((i as u32 / n) as i32),
-        };
-        let (wx, wy) = map.tile_to_world(p);
-        let Some((si, _)) = lookup(sets, t.gid) else {
-            stats.unknown_gids += 1;
-            continue;
-        };
-        // Images are bottom-left aligned to the tile's footprint box.
-        let sh = sets[si].tile_height as f32;
-        if let Some(q) = quad_at(sets, order, *t, wx, wy + th - sh, time_ms, layer.opacity) {
-            if touches(&q, view) {
-                out.push(q);
-                stats.tiles += 1;
+        Orientation::Isometric => (0, n as i64, 0, n as i64),
+    };
+    let tiles = ch.tiles();
+    // Tiles strictly inside the visited rows and columns always touch the view when
+    // images match the grid (no reach); only the border rows and columns are tested.
+    let test_all = reach != Vec2::ZERO || map.orientation != Orientation::Orthogonal;
+    for r in r0..r1 {
+        let row = &tiles[(r as usize * n as usize)..((r as usize + 1) * n as usize)];
+        let edge_row = test_all || r == r0 || r == r1 - 1;
+        for col in c0..c1 {
+            let t = row[col as usize];
+            if t.gid == 0 {
+                continue;
             }
+            let pr = match protos.get(t.gid as usize) {
+                Some(p) if p.valid => *p,
+                _ => match (protos.is_empty(), fallback(t)) {
+                    (true, Some(p)) => p,
+                    _ => {
+                        stats.unknown_gids += 1;
+                        continue;
+                    }
+                },
+            };
+            let (wx, wy) = match map.orientation {
+                Orientation::Orthogonal => ((bx + col) as f32 * tw, (by + r) as f32 * th),
+                Orientation::Isometric => map.tile_to_world(TilePos {
+                    x: (bx + col) as i32,
+                    y: (by + r) as i32,
+                }),
+            };
+            let q = TileQuad {
+                pos: [wx, wy + pr.dy],
+                src: pr.src,
+                size: pr.size,
+                atlas: pr.atlas,
+                flags: flags_of(t),
+                opacity: layer.opacity,
+            };
+            if (edge_row || col == c0 || col == c1 - 1) && !touches(&q, view) {
+                continue;
+            }
+            out.push(q);
+            stats.tiles += 1;
         }
     }
 }
@@ -206,6 +276,10 @@ pub struct TileScene {
     order: Vec<u16>,
     indices: Vec<Option<ChunkIndex>>,
     reach: Vec2,
+    /// By gid (empty when the gids are too large for a table).
+    protos: Vec<Proto>,
+    /// Animated gids: `(gid, set index, local id)`.
+    animated: Vec<(u32, usize, u32)>,
     /// Sort object-layer sprites by their bottom edge (y) instead of file order.
     pub sort_sprites_by_y: bool,
 }
@@ -248,12 +322,35 @@ impl TileScene {
                 s.tile_height.saturating_sub(map.tile_height) as f32,
             ))
         });
+        let order: Vec<u16> = idx.iter().map(|&i| i as u16).collect();
+        let th = map.tile_height;
+        let max_gid = sets
+            .iter()
+            .map(|s| s.first_gid as u64 + s.tile_count() as u64)
+            .max()
+            .unwrap_or(0);
+        let mut protos = Vec::new();
+        let mut animated = Vec::new();
+        if max_gid <= MAX_GID_TABLE as u64 {
+            protos = vec![Proto::default(); max_gid as usize + 1];
+            for (si, set) in sets.iter().enumerate() {
+                for local in 0..set.tile_count() {
+                    let gid = set.first_gid + local;
+                    protos[gid as usize] = proto(set, order[si], local, th, 0);
+                    if set.is_animated(local) {
+                        animated.push((gid, si, local));
+                    }
+                }
+            }
+        }
         let mut scene = Self {
             map,
-            order: idx.iter().map(|&i| i as u16).collect(),
+            order,
             sets,
             indices: Vec::new(),
             reach,
+            protos,
+            animated,
             sort_sprites_by_y: false,
         };
         scene.reindex()?;
@@ -300,6 +397,15 @@ impl TileScene {
         out: &mut Vec<TileQuad>,
     ) -> Result<DrawStats, SceneError> {
         out.clear();
+        let th = self.map.tile_height;
+        for &(gid, si, local) in &self.animated {
+            self.protos[gid as usize] = proto(&self.sets[si], self.order[si], local, th, time_ms);
+        }
+        let (sets, order) = (&self.sets, &self.order);
+        let fallback = |t: Tile| {
+            let (si, local) = lookup(sets, t.gid)?;
+            Some(proto(&sets[si], order[si], local, th, time_ms))
+        };
         let mut stats = DrawStats::default();
         let mut vis = Vec::new();
         for (li, layer) in self.map.layers.iter().enumerate() {
@@ -321,10 +427,10 @@ impl TileScene {
                             &self.map,
                             l,
                             c,
-                            &self.sets,
-                            &self.order,
+                            &self.protos,
+                            &fallback,
+                            self.reach,
                             &view,
-                            time_ms,
                             out,
                             &mut stats,
                         );

@@ -343,6 +343,7 @@ impl TileMap {
 
     /// World position (pixels, y down) of the top-left corner of tile `p`'s `w × h`
     /// footprint box (see [`Orientation`]).
+    #[inline]
     pub fn tile_to_world(&self, p: TilePos) -> (f32, f32) {
         let (tw, th) = (self.tile_width as f32, self.tile_height as f32);
         match self.orientation {

@@ -177,6 +177,11 @@ impl Tileset {
         Ok(())
     }
 
+    /// Whether local tile `id` has an animation.
+    pub fn is_animated(&self, id: u32) -> bool {
+        self.animations.contains_key(&id)
+    }
+
     /// The local tile shown for `id` at `time_ms` (its animation looped; itself when
     /// not animated).
     pub fn frame_at(&self, id: u32, time_ms: u64) -> u32 {

@@ -11,7 +11,7 @@ use super::map::{Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TilePo
 use super::tiled_json::{tiled_object_to_world, TiledError, TiledMap};
 use super::tileset::{Frame, Property, Tileset};
 use std::io::Cursor;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Largest finite layer read, in tiles (2²⁸; a 16 384² map).
 const MAX_LAYER_TILES: u64 = 1 << 28;
@@ -155,7 +155,7 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
     Ok(TiledMap {
         map,
         tilesets,
-        images: images.into_iter().map(PathBuf::from).collect(),
+        images,
     })
 }
 

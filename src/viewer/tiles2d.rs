@@ -70,7 +70,8 @@ struct App {
     tiled: TiledMap,
     world: World<SpatialHash>,
     bodies: Vec<BodyHandle>,
-    solids: u32,
+    /// The static solid boxes (merged solid tiles), world pixels.
+    solids: Vec<Aabb2>,
     sprite: Tile,
     sprite_size: Vec2,
     bounds: Aabb2,
@@ -124,9 +125,13 @@ fn step_zoom(z: f32, up: bool) -> f32 {
 }
 
 impl App {
+    /// Add up to `n` sprites around `at` (uniform in ±`spread`), skipping places inside
+    /// solid tiles (up to 4n tries).
     fn spawn(&mut self, at: Vec2, n: u32, spread: Vec2) {
         let half = self.sprite_size * 0.5 - Vec2::splat(1.0);
-        for _ in 0..n {
+        let (mut made, mut tries) = (0u32, 0u32);
+        while made < n && tries < n.saturating_mul(4) {
+            tries += 1;
             let p = at
                 + Vec2::new(
                     self.rng.range_f32(-spread.x, spread.x),
@@ -153,17 +158,14 @@ impl App {
             };
             if let Ok(h) = self.world.add_body(desc) {
                 self.bodies.push(h);
+                made += 1;
             }
         }
     }
 
     /// Whether `b` overlaps a static body (a solid rectangle).
     fn solid_hit(&self, b: &Aabb2) -> bool {
-        self.world.body_handles().iter().any(|h| {
-            self.world
-                .body(*h)
-                .is_some_and(|x| x.desc.kind == BodyKind::Static && x.aabb().overlaps(b))
-        })
+        self.solids.iter().any(|r| r.overlaps(b))
     }
 
     fn size(&self) -> (u32, u32) {
@@ -319,7 +321,7 @@ impl App {
             gpu: &self.gpu_stats,
             broadphase: &self.broadphase,
             sprites: self.bodies.len() as u32,
-            solids: self.solids,
+            solids: self.solids.len() as u32,
             physics_ms: self.physics_ms,
             prepare_us: self.prepare_us,
             times: &self.times,
@@ -566,7 +568,7 @@ pub fn run_tiles(
         tiled,
         world,
         bodies: Vec::new(),
-        solids: rects.len() as u32,
+        solids: rects,
         sprite,
         sprite_size,
         bounds,
