@@ -56,8 +56,8 @@ pub struct DrawStats {
     pub visible_chunks: u32,
     /// Tile quads emitted.
     pub tiles: u32,
-    /// Sprite quads emitted (object layers and [`TileScene::sprite_quad`] callers count
-    /// their own).
+    /// Object-layer sprite quads emitted (game sprites made with
+    /// [`TileScene::sprite_quad`] are the caller's to count).
     pub sprites: u32,
     /// Quadtree nodes of the chunk indices.
     pub nodes: u32,
@@ -470,6 +470,18 @@ pub fn sort_by_bottom(quads: &mut [TileQuad]) {
     quads.sort_by(|a, b| (a.pos[1] + a.size[1] as f32).total_cmp(&(b.pos[1] + b.size[1] as f32)));
 }
 
+/// Sort game sprites by layer, then by bottom edge within a layer (stable: equal keys
+/// keep their order), and return the quads in that order in `out` (cleared first):
+/// the sprite pass's "sorted by layer then y".
+pub fn sort_sprites(sprites: &mut [(i32, TileQuad)], out: &mut Vec<TileQuad>) {
+    sprites.sort_by(|(la, a), (lb, b)| {
+        la.cmp(lb)
+            .then((a.pos[1] + a.size[1] as f32).total_cmp(&(b.pos[1] + b.size[1] as f32)))
+    });
+    out.clear();
+    out.extend(sprites.iter().map(|(_, q)| *q));
+}
+
 /// The brute-force draw list of `map`'s tile layers for `view`: every tile in the
 /// view's tile range, no index. The reference [`TileScene::prepare`] is tested against,
 /// and what the CPU renderer draws. Object-layer sprites are included in file order.
@@ -690,6 +702,16 @@ mod tests {
         sort_by_bottom(&mut qs);
         let order: Vec<f32> = qs.iter().map(|q| q.opacity).collect();
         assert_eq!(order, vec![1.0, 3.0, 2.0, 0.0]);
+        // By layer first, then bottom edge, stable.
+        let mut layered: Vec<(i32, TileQuad)> = qs
+            .iter()
+            .enumerate()
+            .map(|(i, q)| (if i % 2 == 0 { 1 } else { -1 }, *q))
+            .collect();
+        let mut out = Vec::new();
+        sort_sprites(&mut layered, &mut out);
+        let order: Vec<f32> = out.iter().map(|q| q.opacity).collect();
+        assert_eq!(order, vec![3.0, 0.0, 1.0, 2.0]);
         assert!(s.sprite_quad(Tile::new(17), 0.0, 0.0, 0).is_none());
     }
 }

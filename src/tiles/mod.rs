@@ -22,8 +22,8 @@ mod visible;
 
 pub use collision::solid_rects;
 pub use draw::{
-    quads_in_range, sort_by_bottom, DrawStats, SceneError, TileQuad, TileScene, FLIP_D, FLIP_H,
-    FLIP_V,
+    quads_in_range, sort_by_bottom, sort_sprites, DrawStats, SceneError, TileQuad, TileScene,
+    FLIP_D, FLIP_H, FLIP_V,
 };
 pub use map::{
     Chunk, ChunkPos, Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TileMapError, TilePos,
