@@ -179,3 +179,22 @@ pub fn brute_error(t: &Terrain, id: terrane::terrain::NodeId) -> f64 {
 pub fn local_cam(t: &Terrain, c: &Camera) -> Vec3 {
     c.local_position(t.heightfield().origin())
 }
+
+/// A headless GPU context (lavapipe preferred), or `None` with the reason printed;
+/// panics instead when `TERRANE_REQUIRE_GPU=1` (CI), so GPU tests cannot skip there.
+#[cfg(feature = "gpu")]
+pub fn gpu() -> Option<terrane::render::GpuContext> {
+    match terrane::render::GpuContext::headless(true) {
+        Ok(ctx) => {
+            eprintln!("adapter: {}", ctx.adapter_name());
+            Some(ctx)
+        }
+        Err(e) => {
+            if std::env::var("TERRANE_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("TERRANE_REQUIRE_GPU=1 but: {e}");
+            }
+            eprintln!("skipping: {e}");
+            None
+        }
+    }
+}

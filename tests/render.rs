@@ -3,6 +3,9 @@
 //! adapter the tests print why and pass, unless `TERRANE_REQUIRE_GPU=1`, where they fail.
 #![cfg(feature = "gpu")]
 
+mod common;
+use common::gpu;
+
 use glam::{DVec3, UVec2};
 use std::path::PathBuf;
 use terrane::debug::node_box_lines;
@@ -13,22 +16,6 @@ use terrane::Camera;
 
 const W: u32 = 320;
 const H: u32 = 180;
-
-fn gpu() -> Option<GpuContext> {
-    match GpuContext::headless(true) {
-        Ok(ctx) => {
-            eprintln!("adapter: {}", ctx.adapter_name());
-            Some(ctx)
-        }
-        Err(e) => {
-            if std::env::var("TERRANE_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("TERRANE_REQUIRE_GPU=1 but: {e}");
-            }
-            eprintln!("skipping: {e}");
-            None
-        }
-    }
-}
 
 fn terrain() -> Terrain {
     let p = GenerateParams {

@@ -4,6 +4,9 @@
 //! adapter the tests print why and pass, unless `TERRANE_REQUIRE_GPU=1`.
 #![cfg(feature = "gpu")]
 
+mod common;
+use common::gpu;
+
 use glam::Vec2;
 use std::path::PathBuf;
 use terrane::physics2d::Aabb2;
@@ -13,20 +16,16 @@ use terrane::tiles::{
     TileQuad, TileScene, Tileset, View2,
 };
 
-fn gpu() -> Option<GpuContext> {
-    match GpuContext::headless(true) {
-        Ok(ctx) => {
-            eprintln!("adapter: {}", ctx.adapter_name());
-            Some(ctx)
-        }
-        Err(e) => {
-            if std::env::var("TERRANE_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("TERRANE_REQUIRE_GPU=1 but: {e}");
-            }
-            eprintln!("skipping: {e}");
-            None
-        }
-    }
+/// A tile renderer for the offscreen target's formats.
+fn renderer(ctx: &GpuContext, atlases: &[Atlas]) -> TileRenderer {
+    TileRenderer::new(
+        &ctx.device,
+        &ctx.queue,
+        atlases,
+        terrane::render::OFFSCREEN_FORMAT,
+        Some(terrane::render::DEPTH_FORMAT),
+    )
+    .unwrap()
 }
 
 fn draw(
@@ -55,14 +54,7 @@ fn gpu_draws_the_cpu_pixels_of_the_demo_map() {
     scene.sort_sprites_by_y = true;
     let (w, h) = (320u32, 200u32);
     let target = OffscreenTarget::new(&ctx.device, w, h).unwrap();
-    let mut r = TileRenderer::new(
-        &ctx.device,
-        &ctx.queue,
-        &atlases,
-        terrane::render::OFFSCREEN_FORMAT,
-        Some(terrane::render::DEPTH_FORMAT),
-    )
-    .unwrap();
+    let mut r = renderer(&ctx, &atlases);
     // Game sprites over the map, sorted by their bottom edge.
     let mut sprites: Vec<TileQuad> = (0..12)
         .filter_map(|i| {
@@ -182,14 +174,7 @@ fn no_seams_or_bleeding_at_any_zoom() {
     let mut scene = TileScene::new(map, std::slice::from_ref(&set)).unwrap();
     let (w, h) = (256u32, 160u32);
     let target = OffscreenTarget::new(&ctx.device, w, h).unwrap();
-    let mut r = TileRenderer::new(
-        &ctx.device,
-        &ctx.queue,
-        &atlases,
-        terrane::render::OFFSCREEN_FORMAT,
-        Some(terrane::render::DEPTH_FORMAT),
-    )
-    .unwrap();
+    let mut r = renderer(&ctx, &atlases);
     let mut quads = Vec::new();
     for (i, zoom) in [
         0.25f32, 0.37, 0.5, 0.999, 1.0, 1.001, 1.333, 2.0, 2.71, 3.0, 4.5, 7.9,

@@ -123,18 +123,8 @@ struct TilesViewArgs {
     /// A Tiled map (.tmx, .tmj, .json); default: the built-in demo map.
     #[arg(long)]
     map: Option<PathBuf>,
-    /// Draw this many frames, write --screenshot and exit (for automation).
-    #[arg(long)]
-    frames: Option<u32>,
-    /// Where the last frame (or F12) is written.
-    #[arg(long)]
-    screenshot: Option<PathBuf>,
-    /// Window width, pixels.
-    #[arg(long, default_value_t = 1280)]
-    width: u32,
-    /// Window height, pixels.
-    #[arg(long, default_value_t = 720)]
-    height: u32,
+    #[command(flatten)]
+    window: WindowArgs,
     /// Physics sprites at the start.
     #[arg(long, default_value_t = 300)]
     sprites: u32,
@@ -452,6 +442,13 @@ struct ViewerCli {
 struct ViewerArgs {
     #[command(flatten)]
     terrain: TerrainArgs,
+    #[command(flatten)]
+    window: WindowArgs,
+}
+
+/// What both viewers take about their window.
+#[derive(Args)]
+struct WindowArgs {
     /// Draw this many frames, write --screenshot and exit (for automation).
     #[arg(long)]
     frames: Option<u32>,
@@ -1194,9 +1191,9 @@ fn run_tiles_viewer(a: &TilesViewArgs) -> Res<()> {
         m,
         pixels,
         terrane::viewer::TilesViewerOptions {
-            frames: a.frames,
-            screenshot: a.screenshot.clone(),
-            size: Some((a.width, a.height)),
+            frames: a.window.frames,
+            screenshot: a.window.screenshot.clone(),
+            size: Some((a.window.width, a.window.height)),
             sprites: a.sprites,
             sprite_gid: a.sprite_gid,
             ..Default::default()
@@ -1234,9 +1231,9 @@ fn run_viewer(a: &ViewerArgs) -> Res<()> {
     terrane::viewer::run(
         terrain,
         terrane::viewer::ViewerOptions {
-            frames: a.frames,
-            screenshot: a.screenshot.clone(),
-            size: Some((a.width, a.height)),
+            frames: a.window.frames,
+            screenshot: a.window.screenshot.clone(),
+            size: Some((a.window.width, a.window.height)),
         },
     )?;
     Ok(())
