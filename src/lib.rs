@@ -25,6 +25,7 @@ pub mod bench;
 pub mod camera;
 pub mod debug;
 pub mod heightfield;
+pub(crate) mod hint;
 pub mod math;
 pub mod physics2d;
 pub mod picking;

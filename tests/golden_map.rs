@@ -1,62 +1,24 @@
 //! Golden-image tests for the tiny-skia top-down map: exact comparison with the PNGs in
-//! tests/golden/. On a mismatch the test writes `<name>-actual.png` and `<name>-diff.png`
-//! next to the golden file. Regenerate with `UPDATE_SNAPSHOTS=1 cargo test --test golden_map`.
+//! tests/golden/ (through `common::check_golden`: a mismatch writes `<name>-actual.png`
+//! and `<name>-diff.png`, a missing golden fails). Regenerate with
+//! `UPDATE_SNAPSHOTS=1 cargo test --test golden_map`.
+
+mod common;
 
 use glam::{DVec3, Vec3};
-use std::path::PathBuf;
 use terrane::debug::{draw_lod_map, MapOptions};
 use terrane::heightfield::{GenerateParams, Heightfield};
 use terrane::terrain::{LodSettings, Terrain};
 use terrane::Camera;
 
 fn check(name: &str, pm: &tiny_skia::Pixmap) {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
-    let golden = dir.join(format!("{name}.png"));
-    let update = std::env::var_os("UPDATE_SNAPSHOTS").is_some_and(|v| v == "1");
-    if update || !golden.exists() {
-        pm.save_png(&golden).unwrap();
-        if !update {
-            panic!(
-                "{} did not exist and was written; check it in",
-                golden.display()
-            );
-        }
-        return;
-    }
-    let want = tiny_skia::Pixmap::load_png(&golden).unwrap();
-    let same =
-        want.width() == pm.width() && want.height() == pm.height() && want.data() == pm.data();
-    if !same {
-        pm.save_png(dir.join(format!("{name}-actual.png"))).unwrap();
-        if want.width() == pm.width() && want.height() == pm.height() {
-            let mut diff = pm.clone();
-            let mut differing = 0;
-            for (d, (a, b)) in diff
-                .pixels_mut()
-                .iter_mut()
-                .zip(want.pixels().iter().zip(pm.pixels()))
-            {
-                let hit = a != b;
-                differing += hit as usize;
-                *d = if hit {
-                    tiny_skia::ColorU8::from_rgba(255, 0, 255, 255).premultiply()
-                } else {
-                    tiny_skia::ColorU8::from_rgba(0, 0, 0, 255).premultiply()
-                };
-            }
-            diff.save_png(dir.join(format!("{name}-diff.png"))).unwrap();
-            panic!(
-                "{name}: {differing} pixels differ from {}",
-                golden.display()
-            );
-        }
-        panic!(
-            "{name}: size {}x{} differs from {}",
-            pm.width(),
-            pm.height(),
-            golden.display()
-        );
-    }
+    common::check_golden(
+        name,
+        pm.width(),
+        pm.height(),
+        &common::pixmap_rgba(pm),
+        common::Tolerance::Exact,
+    );
 }
 
 fn scene() -> (Terrain, Camera) {

@@ -428,3 +428,74 @@ fn random_corruption_never_panics() {
         let _ = Heightfield::from_raw_u16_bytes(&raw, w, d, &opts);
     }
 }
+
+/// `Heightfield::load` / `save` pick the format by extension and round-trip each one;
+/// a failed save leaves the old file byte-identical and no temporary file behind.
+#[test]
+fn load_and_save_by_extension() {
+    use terrane::heightfield::{HeightFormat, LoadOptions};
+    let dir = std::env::temp_dir().join(format!("terrane-load-save-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let hf = Heightfield::generate(&GenerateParams::new(33, 17, 3)).unwrap();
+    let (lo, hi) = hf.height_range();
+    let step = (hi - lo) / 65535.0;
+    for (name, format, tol, raw) in [
+        ("a.png", HeightFormat::Png, step, false),
+        ("a.tif", HeightFormat::GeoTiff, 0.0, false),
+        ("a.r16", HeightFormat::RawU16, step, true),
+        ("a.f32", HeightFormat::RawF32, 0.0, true),
+    ] {
+        let path = dir.join(name);
+        let rep = hf.save(&path).unwrap();
+        assert_eq!(rep.format, format);
+        assert_eq!(rep.bytes, std::fs::metadata(&path).unwrap().len());
+        let mut opts = LoadOptions::default();
+        if raw {
+            opts.raw_size = Some((33, 17));
+        }
+        if let Some([a, b]) = rep.mapping {
+            // Integer formats store 0..=65535 over [a, b]: scale back to metres.
+            opts.height_scale = Some(b - a);
+        }
+        let (back, lrep) = Heightfield::load(&path, &opts).unwrap();
+        assert_eq!(lrep.format, format);
+        assert_eq!((back.width(), back.depth()), (33, 17));
+        let offset = rep.mapping.map_or(0.0, |[a, _]| a);
+        for (x, y) in hf.heights().iter().zip(back.heights()) {
+            assert!(
+                (x - (y + offset)).abs() <= tol * 0.51 + 1e-4,
+                "{name}: {x} vs {y}"
+            );
+        }
+    }
+    // RAW without its size: an error naming the file and the flags.
+    let e = Heightfield::load(dir.join("a.r16"), &LoadOptions::default()).unwrap_err();
+    assert!(
+        e.to_string().contains("a.r16") && e.to_string().contains("--raw-width"),
+        "{e}"
+    );
+    // Unknown extension: names the file.
+    let e = Heightfield::load(dir.join("a.bmp"), &LoadOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("a.bmp"), "{e}");
+    // A save that fails (the target is a non-empty folder, so the final rename fails)
+    // leaves the folder's file untouched and no temporary file.
+    let target = dir.join("busy.png");
+    std::fs::create_dir_all(&target).unwrap();
+    std::fs::write(target.join("keep"), b"old").unwrap();
+    assert!(hf.save(&target).is_err());
+    assert_eq!(std::fs::read(target.join("keep")).unwrap(), b"old");
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+    // A save refused before writing (points are import-only) leaves the old file.
+    let old = std::fs::read(dir.join("a.png")).unwrap();
+    let pts = dir.join("a.png.csv");
+    std::fs::write(&pts, b"keep me").unwrap();
+    assert!(hf.save(&pts).is_err());
+    assert_eq!(std::fs::read(&pts).unwrap(), b"keep me");
+    assert_eq!(std::fs::read(dir.join("a.png")).unwrap(), old);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

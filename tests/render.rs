@@ -7,7 +7,6 @@ mod common;
 use common::gpu;
 
 use glam::{DVec3, UVec2};
-use std::path::PathBuf;
 use terrane::debug::node_box_lines;
 use terrane::heightfield::{GenerateParams, Heightfield};
 use terrane::render::{GpuContext, HeadlessRenderer, RenderSettings, ShadeMode};
@@ -39,43 +38,16 @@ fn golden_camera() -> Camera {
     camera(DVec3::new(1024.0, 700.0, 2300.0), 0.0, -22.0)
 }
 
-fn golden_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
-}
-
-/// Compare with `tests/golden/{name}.png` by mean and 99th-percentile per-channel
-/// difference (rasterisers differ in the last bit of coverage and rounding); on a
-/// mismatch write `-actual.png` and `-diff.png` beside it. `UPDATE_SNAPSHOTS=1` rewrites.
+/// Compare with `tests/golden/{name}.png` by mean and 99th-percentile difference
+/// (rasterisers differ in the last bit of coverage and rounding).
 fn check_golden(name: &str, rgba: &[u8]) {
-    let path = golden_dir().join(format!("{name}.png"));
-    let actual = image::RgbaImage::from_raw(W, H, rgba.to_vec()).unwrap();
-    if std::env::var("UPDATE_SNAPSHOTS").as_deref() == Ok("1") || !path.exists() {
-        actual.save(&path).unwrap();
-        eprintln!("wrote {}", path.display());
-        return;
-    }
-    let golden = image::open(&path).unwrap().to_rgba8();
-    assert_eq!(golden.dimensions(), (W, H), "{name}: golden size");
-    let mut diffs: Vec<u8> = Vec::with_capacity(rgba.len());
-    let mut diff_img = image::RgbaImage::new(W, H);
-    for (i, (a, g)) in actual.pixels().zip(golden.pixels()).enumerate() {
-        let d = (0..3).map(|c| a.0[c].abs_diff(g.0[c])).max().unwrap();
-        diffs.push(d);
-        let v = d.saturating_mul(4);
-        diff_img.put_pixel(i as u32 % W, i as u32 / W, image::Rgba([v, v, v, 255]));
-    }
-    let mean = diffs.iter().map(|&d| d as f64).sum::<f64>() / diffs.len() as f64;
-    diffs.sort_unstable();
-    let p99 = diffs[diffs.len() * 99 / 100];
-    if mean > 1.5 || p99 > 40 {
-        actual
-            .save(golden_dir().join(format!("{name}-actual.png")))
-            .unwrap();
-        diff_img
-            .save(golden_dir().join(format!("{name}-diff.png")))
-            .unwrap();
-        panic!("{name}: mean difference {mean:.3}, p99 {p99} (limits 1.5, 40); wrote -actual and -diff");
-    }
+    common::check_golden(
+        name,
+        W,
+        H,
+        rgba,
+        common::Tolerance::MeanP99 { mean: 1.5, p99: 40 },
+    );
 }
 
 #[test]

@@ -1,5 +1,8 @@
 //! The CPU tile renderer on the demo map, compared exactly with goldens, and the demo
 //! assets kept equal to what the generator writes.
+#![cfg(feature = "tiled")]
+
+mod common;
 
 use std::path::PathBuf;
 use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json};
@@ -49,17 +52,13 @@ fn cpu_views_match_goldens_exactly() {
         ),
     ] {
         let pm = render_view(&m.map, &atlases, 320, 200, view, t).unwrap();
-        let path = root().join(format!("tests/golden/{name}.png"));
-        if std::env::var("UPDATE_SNAPSHOTS").as_deref() == Ok("1") || !path.exists() {
-            pm.save_png(&path).unwrap();
-            continue;
-        }
-        let golden = tiny_skia::Pixmap::load_png(&path).unwrap();
-        if golden.data() != pm.data() {
-            pm.save_png(root().join(format!("tests/golden/{name}-actual.png")))
-                .unwrap();
-            panic!("{name}: differs from its golden; wrote -actual.png");
-        }
+        common::check_golden(
+            name,
+            pm.width(),
+            pm.height(),
+            &common::pixmap_rgba(&pm),
+            common::Tolerance::Exact,
+        );
     }
     // Animation shows: the water frame differs over time.
     let at = |t| {

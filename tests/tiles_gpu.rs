@@ -2,7 +2,7 @@
 //! as the CPU renderer gives the same pixels, and no zoom (integer or not) shows seams
 //! between tiles or texels bleeding in from neighbouring atlas tiles. Without an
 //! adapter the tests print why and pass, unless `TERRANE_REQUIRE_GPU=1`.
-#![cfg(feature = "gpu")]
+#![cfg(all(feature = "gpu", feature = "tiled"))]
 
 mod common;
 use common::gpu;
@@ -89,24 +89,18 @@ fn gpu_draws_the_cpu_pixels_of_the_demo_map() {
         let mut all = quads.clone();
         all.extend_from_slice(&sprites);
         let cpu = rasterize(&all, &atlases, w, h, view).unwrap();
-        let mut worst = 0u8;
-        let mut differing = 0usize;
-        for (a, b) in gpu_px.chunks(4).zip(cpu.data().chunks(4)) {
-            let d = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
-            worst = worst.max(d);
-            differing += (d > 0) as usize;
-        }
-        eprintln!("zoom {zoom}: {differing} pixels differ, worst by {worst}");
-        if worst > 2 || differing > (w * h / 1000) as usize {
-            let out = root.join(format!("tests/golden/tiles_gpu_zoom{zoom}-actual.png"));
-            image::RgbaImage::from_raw(w, h, gpu_px)
-                .unwrap()
-                .save(&out)
-                .unwrap();
-            cpu.save_png(root.join(format!("tests/golden/tiles_gpu_zoom{zoom}-cpu.png")))
-                .unwrap();
-            panic!("zoom {zoom}: {differing} pixels differ from the CPU renderer, worst by {worst}; wrote {}", out.display());
-        }
+        common::compare_images(
+            &format!("tiles_gpu_zoom{zoom}"),
+            w,
+            h,
+            &gpu_px,
+            (w, h, &common::pixmap_rgba(&cpu)),
+            common::Tolerance::Worst {
+                max: 2,
+                fraction: 0.001,
+            },
+            true,
+        );
     }
 }
 

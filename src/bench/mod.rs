@@ -8,8 +8,6 @@ mod edit;
 mod import;
 mod lod;
 mod pick;
-#[cfg(feature = "gpu")]
-mod render;
 mod sprites;
 mod stats;
 mod tiles;
@@ -19,10 +17,8 @@ pub use edit::{run_edit_bench, EditBenchReport};
 pub use import::{run_import_bench, ImportBenchReport, ImportRun};
 pub use lod::{run_lod_bench, LodBenchConfig, LodBenchReport};
 pub use pick::{pick_rays, run_pick_bench, PickBenchReport};
-#[cfg(feature = "gpu")]
-pub use render::{run_render_bench, RenderBenchReport};
 pub use sprites::{run_sprites_bench, BackendReport, SpriteScene, SpritesBenchReport};
-pub use stats::Summary;
+pub use stats::{median, percentile, percentile_sorted, Summary};
 pub use tiles::{
     run_tiles_bench, tiles_bench_map, TilesBenchConfig, TilesBenchReport, TilesZoomRun,
 };

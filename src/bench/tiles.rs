@@ -5,7 +5,7 @@
 //! without the index.
 
 use super::stats::Summary;
-use crate::physics2d::Aabb2;
+use crate::math::Aabb2;
 use crate::rng::SplitMix64;
 use crate::tiles::{
     quads_in_range, ChunkIndex, ChunkPos, Layer, SceneError, Tile, TileMap, TilePos, TileQuad,

@@ -819,7 +819,7 @@ fn run(cli: Cli) -> Res<()> {
                 v.far,
                 a.terrain.seed,
             );
-            let r = terrane::bench::run_render_bench(
+            let r = terrane::render::run_render_bench(
                 &terrain,
                 &path,
                 &settings(v),

@@ -3,7 +3,8 @@
 //! and y up.
 
 use super::map::MapError;
-use crate::physics2d::{Aabb2, Broadphase};
+use crate::math::Aabb2;
+use crate::spatial::Broadphase;
 use tiny_skia::{Color, Paint, PathBuilder, Pixmap, Rect, Stroke, Transform};
 
 /// Draw `bp`'s regions and the boxes in `boxes` onto a `size`-pixel-wide square image

@@ -1,4 +1,7 @@
 use super::HeightfieldError;
+
+/// Default limit on samples a loader accepts: 1 Gi (2³⁰) samples, 4 GiB of f32.
+pub const DEFAULT_MAX_SAMPLES: u64 = 1 << 30;
 use glam::{DVec3, Vec3};
 
 /// An inclusive rectangle of sample indices: columns `x0..=x1`, rows `z0..=z1`.

@@ -522,9 +522,6 @@ impl Heightfield {
     /// Write [`Heightfield::to_geotiff_bytes`] to a file.
     pub fn write_geotiff(&self, path: impl AsRef<Path>) -> Result<(), HeightfieldError> {
         let path = path.as_ref();
-        std::fs::write(path, self.to_geotiff_bytes()?).map_err(|source| HeightfieldError::Io {
-            path: PathBuf::from(path),
-            source,
-        })
+        super::atomic::write_atomic(path, &self.to_geotiff_bytes()?)
     }
 }

@@ -1,14 +1,11 @@
 //! Import from PNG (8/16-bit gray, RGB/RGBA by luminance) and RAW (u16 LE, f32 LE);
 //! export to 16-bit PNG.
 
-use super::field::{check_size, check_spacing};
+use super::field::{check_size, check_spacing, DEFAULT_MAX_SAMPLES};
 use super::{Heightfield, HeightfieldError};
 use glam::DVec3;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
-
-/// Default limit on samples a loader accepts: 1 Gi (2³⁰) samples, 4 GiB of f32.
-pub const DEFAULT_MAX_SAMPLES: u64 = 1 << 30;
 
 /// How to turn stored values into a [`Heightfield`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -250,7 +247,7 @@ impl Heightfield {
     pub fn write_png16(&self, path: impl AsRef<Path>) -> Result<PngExport, HeightfieldError> {
         let path = path.as_ref();
         let (bytes, map) = self.to_png16_bytes()?;
-        std::fs::write(path, bytes).map_err(io_err(path))?;
+        super::atomic::write_atomic(path, &bytes)?;
         Ok(map)
     }
 }

@@ -6,20 +6,24 @@
 //! position `(x · spacing, height, z · spacing)`; the world position adds `origin` (f64).
 //! Heights are stored as f32 metres relative to `origin.y`.
 
+mod atomic;
 mod error;
 mod field;
 mod fill;
 mod generate;
 mod geotiff;
 mod io;
+mod load;
 mod noise;
 mod points;
 
+pub use atomic::write_atomic;
 pub use error::HeightfieldError;
-pub use field::{Heightfield, SampleRect};
+pub use field::{Heightfield, SampleRect, DEFAULT_MAX_SAMPLES};
 pub use fill::Fill;
 pub use generate::GenerateParams;
 pub use geotiff::{GeoCrs, GeoTiffOptions, GeoTiffReport};
-pub use io::{ImportOptions, ImportReport, PngExport, DEFAULT_MAX_SAMPLES};
+pub use io::{ImportOptions, ImportReport, PngExport};
+pub use load::{HeightFormat, LoadOptions, LoadReport, SaveReport};
 pub use noise::Noise2;
 pub use points::{read_points, Interpolation, PointsFormat, PointsOptions, PointsReport};

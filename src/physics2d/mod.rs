@@ -1,26 +1,28 @@
-//! Sprite physics in 2D: broadphases behind one interface.
+//! The deterministic 2D world: bodies (boxes, circles; dynamic, kinematic, static),
+//! contacts with begin/end events, collision layers, solid tiles merged into
+//! rectangles ([`TileGrid`]), stepped deterministically ([`World::step`]); and the glue
+//! from a tile map's solid tiles to static bodies ([`add_map_solids`]).
 //!
-//! * [`Broadphase`]: insert / update / remove by [`Handle`], all overlapping pairs,
-//!   region queries, ray casts and k-nearest queries, [`BroadphaseStats`], `validate`.
-//! * [`SpatialHash`]: uniform cells in a hash map, for objects of similar size.
-//! * [`LooseQuadtree`]: a loose quadtree, for mixed sizes.
-//! * [`World`]: bodies (boxes, circles; dynamic, kinematic, static), solid tiles merged
-//!   into rectangles ([`TileGrid`]), contacts with begin/end events, layers; stepped
-//!   deterministically.
+//! The world is generic over its broadphase: any [`Broadphase`] of [`crate::spatial`]
+//! ([`SpatialHash`], [`LooseQuadtree`]) or a game's own. Those structures and the 2D
+//! primitives ([`Aabb2`], [`Ray2`]) live in `spatial` and `math`; they are re-exported
+//! here so that a game using the world needs one import.
 //!
-//! Conventions: x right, y up, world units (metres by convention). Boxes are closed:
-//! touching boxes overlap.
+//! Conventions: x right, y up, world units (metres by convention); a tile map's world
+//! is y down, so give the world +y gravity there. Boxes are closed: touching boxes
+//! overlap.
 
-mod hash;
-mod quadtree;
+mod map_solids;
 mod tiles;
-mod types;
 mod world;
 
-pub use hash::{HashParams, SpatialHash, BLOCK};
-pub use quadtree::{LooseQuadtree, QuadtreeParams};
-pub use tiles::{TileError, TileGrid, TileRect};
-pub use types::{Aabb2, Broadphase, BroadphaseError, BroadphaseStats, Handle, Ray2, RayHit2};
+pub use crate::math::{Aabb2, Aabb2Error, Ray2};
+pub use crate::spatial::{
+    Broadphase, BroadphaseError, BroadphaseStats, Handle, HashParams, LooseQuadtree,
+    QuadtreeParams, RayHit2, SpatialHash, TileRect, BLOCK,
+};
+pub use map_solids::{add_map_solids, map_solid_rects};
+pub use tiles::{TileError, TileGrid};
 pub use world::{
     Body, BodyDesc, BodyHandle, BodyKind, Collider, ContactEvent, Shape, World, WorldError,
     WorldParams,

@@ -2,7 +2,8 @@
 //! along one box (no snagging on the seams between tiles) and the broadphase holds a
 //! few rectangles instead of every tile.
 
-use super::types::Aabb2;
+use crate::math::Aabb2;
+use crate::spatial::{merge_rects, TileRect};
 use glam::Vec2;
 
 /// A grid of solid and empty tiles: `width × height` tiles of `tile_size` world units,
@@ -19,19 +20,6 @@ pub struct TileGrid {
     pub origin: Vec2,
     /// Row by row from the bottom: `solid[y · width + x]`.
     pub solid: Vec<bool>,
-}
-
-/// A rectangle of solid tiles `[x0, x1) × [y0, y1)` (tile coordinates).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub struct TileRect {
-    /// First column.
-    pub x0: u32,
-    /// First row.
-    pub y0: u32,
-    /// Column after the last.
-    pub x1: u32,
-    /// Row after the last.
-    pub y1: u32,
 }
 
 /// Why a tile grid was refused.
@@ -91,44 +79,9 @@ impl TileGrid {
         }
     }
 
-    /// The solid tiles as disjoint rectangles: each row's runs of solid tiles, merged
-    /// upwards with identical runs of the rows above (greedy); in a deterministic order
-    /// (by first row, then column).
+    /// The solid tiles as disjoint rectangles (see [`merge_rects`]).
     pub fn merged(&self) -> Vec<TileRect> {
-        let mut done: Vec<TileRect> = Vec::new();
-        // Open rectangles: runs of the previous row, (x0, x1) → first row.
-        let mut open: Vec<(u32, u32, u32)> = Vec::new();
-        for y in 0..=self.height {
-            let mut runs = Vec::new();
-            if y < self.height {
-                let mut x = 0;
-                while x < self.width {
-                    if self.is_solid(x, y) {
-                        let x0 = x;
-                        while x < self.width && self.is_solid(x, y) {
-                            x += 1;
-                        }
-                        runs.push((x0, x));
-                    } else {
-                        x += 1;
-                    }
-                }
-            }
-            let mut next = Vec::with_capacity(runs.len());
-            for &(x0, x1) in &runs {
-                // Continue the open rectangle with the same span, or start one.
-                match open.iter().position(|&(a, b, _)| a == x0 && b == x1) {
-                    Some(k) => next.push(open.swap_remove(k)),
-                    None => next.push((x0, x1, y)),
-                }
-            }
-            for (x0, x1, y0) in open.drain(..) {
-                done.push(TileRect { x0, y0, x1, y1: y });
-            }
-            open = next;
-        }
-        done.sort_unstable_by_key(|r| (r.y0, r.x0));
-        done
+        merge_rects(self.width, self.height, |x, y| self.is_solid(x, y))
     }
 
     /// World box of a tile rectangle.

@@ -12,7 +12,8 @@
 //! bit for bit.
 
 use super::tiles::{TileError, TileGrid};
-use super::types::{Aabb2, Broadphase, BroadphaseError, Handle, Slots};
+use crate::math::Aabb2;
+use crate::spatial::{Broadphase, BroadphaseError, Handle, Slots};
 use glam::Vec2;
 
 /// A body's collision shape, centred on its position.
@@ -267,11 +268,14 @@ impl<B: Broadphase> World<B> {
         }
         let aabb = Aabb2::from_center(desc.position, h);
         let proxy = self.broadphase.insert(aabb)?;
-        let bh = self.bodies.insert(Body {
-            desc,
-            inv_mass,
-            proxy,
-        })?;
+        let bh = self
+            .bodies
+            .insert(Body {
+                desc,
+                inv_mass,
+                proxy,
+            })
+            .ok_or(BroadphaseError::Full)?;
         self.set_owner(proxy, Some(Collider::Body(bh)));
         Ok(bh)
     }

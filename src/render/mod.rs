@@ -6,12 +6,14 @@
 //! The renderer borrows a `Device` and `Queue` and records into a render pass it is
 //! given: see [`TerrainRenderer`]. WGSL sources live in `shaders/`.
 
+mod bench;
 mod headless;
 mod offscreen;
 mod readback;
 mod terrain;
 mod tiles;
 
+pub use bench::{run_render_bench, RenderBenchReport};
 pub use headless::{clear_rgba8, coverage, write_png, HeadlessRenderer, CLEAR_COLOR};
 pub use offscreen::{GpuContext, OffscreenTarget, DEPTH_FORMAT, OFFSCREEN_FORMAT};
 pub use readback::Readback;

@@ -12,6 +12,7 @@ mod quadtree;
 mod select_ranges;
 mod select_sse;
 mod selection;
+mod sse_scratch;
 #[allow(clippy::module_inception)]
 mod terrain;
 

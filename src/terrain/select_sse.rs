@@ -19,79 +19,11 @@
 //! are deterministic functions of the inputs (no state carries over between frames).
 
 use super::context::SelectCtx;
-use super::quadtree::{NodeId, QuadTree};
+use super::quadtree::NodeId;
 use super::selection::{LodSelection, LodSettings, LodStats};
+use super::sse_scratch::{NodeState, SseScratch, IN_CUT, SPLIT};
 use crate::math::{frustum::ALL_PLANES, Aabb3, Containment, PlaneMask};
 use glam::Vec3;
-use std::collections::BinaryHeap;
-
-const IN_CUT: u8 = 1;
-const SPLIT: u8 = 2;
-
-/// 8 bytes per node, so a lookup touches one cache line.
-#[derive(Clone, Copy, Debug, Default)]
-struct NodeState {
-    rho: f32,
-    /// Selection pass that wrote this entry; other values mean "untouched".
-    stamp: u16,
-    /// `IN_CUT` or `SPLIT`, and for split nodes the visible children in bits 4..8.
-    state: u8,
-    /// Planes the node still crosses (its children must test them).
-    mask: PlaneMask,
-}
-
-/// Reusable allocations for SSE selection.
-#[derive(Clone, Debug, Default)]
-pub(crate) struct SseScratch {
-    nodes: Vec<NodeState>,
-    generation: u16,
-    /// Heap pass: (ρ bits, !key). ρ ≥ 0 so its bits order like the value; ties pop the
-    /// smaller key.
-    heap: BinaryHeap<(u32, u64)>,
-    /// Stack pass: node keys.
-    stack: Vec<u64>,
-    use_heap: bool,
-    count: usize,
-}
-
-impl SseScratch {
-    fn begin(&mut self, tree: &QuadTree, use_heap: bool) {
-        let n = tree.node_count();
-        if self.nodes.len() != n {
-            self.nodes = vec![NodeState::default(); n];
-            self.generation = 0;
-        }
-        self.generation = self.generation.wrapping_add(1);
-        if self.generation == 0 {
-            self.nodes.fill(NodeState::default());
-            self.generation = 1;
-        }
-        self.heap.clear();
-        self.stack.clear();
-        self.use_heap = use_heap;
-        self.count = 0;
-    }
-
-    #[inline]
-    fn get(&self, idx: usize) -> Option<&NodeState> {
-        let n = &self.nodes[idx];
-        (n.stamp == self.generation).then_some(n)
-    }
-
-    #[inline]
-    fn pop(&mut self) -> Option<u64> {
-        if self.use_heap {
-            self.heap.pop().map(|(_, nk)| !nk)
-        } else {
-            self.stack.pop()
-        }
-    }
-
-    #[inline]
-    fn in_cut(&self, idx: usize) -> bool {
-        self.get(idx).is_some_and(|s| s.state & 3 == IN_CUT)
-    }
-}
 
 struct Sse<'a, 'b> {
     ctx: &'a SelectCtx<'b>,

@@ -167,7 +167,7 @@ pub struct LodSelection {
     pub nodes: Vec<SelectedNode>,
     /// Statistics.
     pub stats: LodStats,
-    pub(crate) scratch: super::select_sse::SseScratch,
+    pub(crate) scratch: super::sse_scratch::SseScratch,
 }
 
 impl PartialEq for LodSelection {

@@ -1,8 +1,10 @@
-//! Solid tiles merged into rectangles for the 2D world (`physics2d::TileGrid::merged`),
-//! in map pixels (y down, like the map; give the world +y gravity).
+//! Solid tiles merged into rectangles for a physics world (`spatial::merge_rects`), in
+//! map pixels (y down, like the map; give the world +y gravity).
 
-use super::map::{Tile, TileLayer, TilePos};
-use crate::physics2d::{Aabb2, TileGrid};
+use super::map::{Layer, Orientation, Tile, TileLayer, TileMap, TilePos};
+use super::tileset::Tileset;
+use crate::math::Aabb2;
+use crate::spatial::merge_rects;
 use glam::Vec2;
 
 /// Most tiles a merge grid may span; a sparser layer is merged chunk by chunk.
@@ -48,11 +50,11 @@ pub fn solid_rects(
     for g in groups {
         let (x0, y0, x1, y1) = bbox(&g);
         let (w, h) = ((x1 - x0 + 1) as u32, (y1 - y0 + 1) as u32);
-        let mut grid = TileGrid::new(w, h, 1.0, Vec2::ZERO);
+        let mut grid = vec![false; w as usize * h as usize];
         for p in &g {
-            grid.set((p.x - x0) as u32, (p.y - y0) as u32, true);
+            grid[(p.y - y0) as usize * w as usize + (p.x - x0) as usize] = true;
         }
-        for r in grid.merged() {
+        for r in merge_rects(w, h, |x, y| grid[y as usize * w as usize + x as usize]) {
             let (ax, ay) = (
                 (x0 as i64 + r.x0 as i64) as f32,
                 (y0 as i64 + r.y0 as i64) as f32,
@@ -65,6 +67,29 @@ pub fn solid_rects(
                 Vec2::new(ax * tw, ay * th),
                 Vec2::new(bx * tw, by * th),
             ));
+        }
+    }
+    out
+}
+
+/// Rectangles (map pixels) covering every tile of every tile layer of an orthogonal
+/// `map` whose tileset gives it the boolean property `property` (Tiled's usual
+/// `solid`), merged per layer with [`solid_rects`]. Isometric maps have no axis-aligned
+/// tile boxes and give none. Deterministic (layers in file order).
+pub fn map_solid_rects(map: &TileMap, tilesets: &[Tileset], property: &str) -> Vec<Aabb2> {
+    if map.orientation != Orientation::Orthogonal {
+        return Vec::new();
+    }
+    let solid = |t: Tile| {
+        tilesets
+            .iter()
+            .find_map(|s| s.local(t.gid).map(|id| s.flag(id, property)))
+            .unwrap_or(false)
+    };
+    let mut out = Vec::new();
+    for l in &map.layers {
+        if let Layer::Tiles(l) = l {
+            out.extend(solid_rects(l, map.tile_width, map.tile_height, solid));
         }
     }
     out

@@ -241,7 +241,7 @@ pub fn demo_map_tmx(image: &str) -> String {
     )
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "tiled"))]
 mod tests {
     use super::*;
     use crate::tiles::{parse_tiled_json, solid_rects, TilePos};

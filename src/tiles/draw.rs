@@ -10,7 +10,8 @@
 use super::map::{ChunkPos, Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TilePos};
 use super::tileset::Tileset;
 use super::visible::{ChunkIndex, ChunkStats};
-use crate::physics2d::{Aabb2, BroadphaseError};
+use crate::math::Aabb2;
+use crate::spatial::BroadphaseError;
 use glam::Vec2;
 
 /// One textured quad: a tile image placed in the world. 24 bytes, `repr(C)`, uploaded

@@ -3,8 +3,8 @@
 //! for the 2D world; visible-chunk selection through the 2D quadtree; draw lists
 //! ([`TileScene::prepare`] → [`TileQuad`]s) that the GPU pass (`render::TileRenderer`)
 //! uploads and the CPU renderer ([`rasterize`], [`render_view`]) draws pixel-exact;
-//! Tiled import from JSON (`.tmj`, serde) and TMX (`.tmx`, the `tiled` crate, feature
-//! `tiled`).
+//! Tiled import from JSON (`.tmj`, serde_json) and TMX (`.tmx`, the `tiled` crate), both
+//! behind feature `tiled`.
 //!
 //! Conventions: tile coordinates x right, y down, tile (0, 0) at the top-left; world
 //! units are map pixels, y down. Isometric projection: see [`Orientation`].
@@ -12,26 +12,30 @@
 mod collision;
 pub mod demo;
 mod draw;
+mod load;
 mod map;
 mod software;
+#[cfg(feature = "tiled")]
 mod tiled_json;
+mod tiled_map;
 mod tileset;
 #[cfg(feature = "tiled")]
 mod tmx;
 mod visible;
 
-pub use collision::solid_rects;
+pub use collision::{map_solid_rects, solid_rects};
 pub use draw::{
     quads_in_range, sort_by_bottom, sort_sprites, DrawStats, SceneError, TileQuad, TileScene,
     FLIP_D, FLIP_H, FLIP_V,
 };
+pub use load::load_map;
 pub use map::{
     Chunk, ChunkPos, Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TileMapError, TilePos,
 };
 pub use software::{rasterize, render_view, Atlas, TileRenderError, View2};
-pub use tiled_json::{
-    load_atlases, load_map, load_tiled_json, parse_tiled_json, TiledError, TiledMap,
-};
+#[cfg(feature = "tiled")]
+pub use tiled_json::{load_tiled_json, parse_tiled_json};
+pub use tiled_map::{load_atlases, TiledError, TiledMap};
 pub use tileset::{Frame, Property, Tileset, TilesetError};
 #[cfg(feature = "tiled")]
 pub use tmx::{load_tmx, parse_tmx};

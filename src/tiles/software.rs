@@ -4,7 +4,7 @@
 use super::draw::{quads_in_range, TileQuad, FLIP_D, FLIP_H, FLIP_V};
 use super::map::{Tile, TileMap};
 use super::tileset::Tileset;
-use crate::physics2d::Aabb2;
+use crate::math::Aabb2;
 use glam::Vec2;
 
 /// A 2D view: the world point (map pixels) at the image's top-left, and an integer

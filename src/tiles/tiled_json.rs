@@ -5,41 +5,10 @@
 //! data, image layers, staggered/hexagonal orientations.
 
 use super::map::{Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TilePos};
-use super::software::Atlas;
+use super::tiled_map::{tiled_object_to_world, TiledError, TiledMap};
 use super::tileset::{Frame, Property, Tileset};
 use serde::Deserialize;
-use std::path::{Path, PathBuf};
-
-/// Why a Tiled map could not be imported.
-#[derive(Debug, thiserror::Error)]
-pub enum TiledError {
-    /// Reading a file failed (a missing tileset image names the file).
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: std::io::Error,
-    },
-    /// Not valid Tiled JSON.
-    #[error("not a Tiled JSON map: {0}")]
-    Json(String),
-    /// A Tiled feature this importer does not support.
-    #[error("unsupported Tiled feature: {0}")]
-    Unsupported(String),
-    /// Inconsistent sizes or ids in the file.
-    #[error("invalid map: {0}")]
-    Invalid(String),
-    /// A tileset image could not be decoded.
-    #[error("tileset image {path}: {message}")]
-    Image {
-        /// The image file.
-        path: PathBuf,
-        /// Why.
-        message: String,
-    },
-}
+use std::path::Path;
 
 #[derive(Deserialize)]
 struct JMap {
@@ -168,16 +137,6 @@ struct JFrame {
     duration: u32,
 }
 
-/// A Tiled map: the map and its tilesets with their image paths (relative to the map).
-pub struct TiledMap {
-    /// The map.
-    pub map: TileMap,
-    /// Tilesets in file order.
-    pub tilesets: Vec<Tileset>,
-    /// Each tileset's image file, resolved against the map's directory.
-    pub images: Vec<PathBuf>,
-}
-
 const FLIP_H: u32 = 0x8000_0000;
 const FLIP_V: u32 = 0x4000_0000;
 const FLIP_D: u32 = 0x2000_0000;
@@ -236,20 +195,6 @@ fn fill(
         }
     }
     Ok(())
-}
-
-/// World position (see [`Orientation`]) of a Tiled object coordinate. Orthogonal maps
-/// use pixels as they are; isometric maps measure both object axes along the tile
-/// axes in units of the tile height.
-pub(super) fn tiled_object_to_world(map: &TileMap, ox: f32, oy: f32) -> (f32, f32) {
-    match map.orientation {
-        Orientation::Orthogonal => (ox, oy),
-        Orientation::Isometric => {
-            let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
-            let (fx, fy) = (ox / th, oy / th);
-            ((fx - fy) * tw * 0.5 + tw * 0.5, (fx + fy) * th * 0.5)
-        }
-    }
 }
 
 fn layers(map: &mut TileMap, ls: &[JLayer], infinite: bool) -> Result<(), TiledError> {
@@ -436,18 +381,6 @@ pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> 
     })
 }
 
-impl TiledMap {
-    /// The tilesets paired with their atlas pixels (from [`load_atlases`]), as the CPU
-    /// renderer takes them.
-    pub fn atlases<'a>(&'a self, pixels: &'a [Vec<u8>]) -> Vec<Atlas<'a>> {
-        self.tilesets
-            .iter()
-            .zip(pixels)
-            .map(|(set, rgba)| Atlas { set, rgba })
-            .collect()
-    }
-}
-
 /// Read a `.tmj` file (see [`parse_tiled_json`]).
 pub fn load_tiled_json(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
     let path = path.as_ref();
@@ -458,69 +391,11 @@ pub fn load_tiled_json(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
     parse_tiled_json(&text, path.parent().unwrap_or(Path::new(".")))
 }
 
-/// Read a Tiled map by its extension: `.tmx` (needs feature `tiled`), `.tmj` or
-/// `.json`.
-pub fn load_map(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
-    let path = path.as_ref();
-    match path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase)
-        .as_deref()
-    {
-        Some("tmx") => {
-            #[cfg(feature = "tiled")]
-            return super::tmx::load_tmx(path);
-            #[cfg(not(feature = "tiled"))]
-            return Err(TiledError::Unsupported(
-                "TMX maps need terrane's `tiled` feature (or save the map as .tmj)".into(),
-            ));
-        }
-        Some("tmj") | Some("json") => load_tiled_json(path),
-        _ => Err(TiledError::Unsupported(format!(
-            "{}: not a .tmx, .tmj or .json map",
-            path.display()
-        ))),
-    }
-}
-
-/// Load each tileset's atlas as RGBA8, checking its size against the tileset; a missing
-/// file is an error naming it.
-pub fn load_atlases(m: &TiledMap) -> Result<Vec<Vec<u8>>, TiledError> {
-    m.tilesets
-        .iter()
-        .zip(&m.images)
-        .map(|(set, path)| {
-            let bytes = std::fs::read(path).map_err(|source| TiledError::Io {
-                path: path.clone(),
-                source,
-            })?;
-            let img = image::load_from_memory(&bytes)
-                .map_err(|e| TiledError::Image {
-                    path: path.clone(),
-                    message: e.to_string(),
-                })?
-                .to_rgba8();
-            if img.dimensions() != (set.image_width, set.image_height) {
-                return Err(TiledError::Image {
-                    path: path.clone(),
-                    message: format!(
-                        "image is {}×{}, the tileset says {}×{}",
-                        img.width(),
-                        img.height(),
-                        set.image_width,
-                        set.image_height
-                    ),
-                });
-            }
-            Ok(img.into_raw())
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::tiles::load_atlases;
+    use std::path::PathBuf;
 
     const MAP: &str = r#"{
       "orientation": "orthogonal", "tilewidth": 8, "tileheight": 8, "infinite": false,

@@ -8,7 +8,7 @@
 //! build and is off).
 
 use super::map::{Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TilePos};
-use super::tiled_json::{tiled_object_to_world, TiledError, TiledMap};
+use super::tiled_map::{tiled_object_to_world, TiledError, TiledMap};
 use super::tileset::{Frame, Property, Tileset};
 use std::io::Cursor;
 use std::path::Path;

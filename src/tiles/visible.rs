@@ -2,7 +2,8 @@
 //! non-empty chunks of a layer, with stats for the budget panel.
 
 use super::map::{ChunkPos, TileLayer};
-use crate::physics2d::{Aabb2, Broadphase, BroadphaseError, Handle, LooseQuadtree, QuadtreeParams};
+use crate::math::Aabb2;
+use crate::spatial::{Broadphase, BroadphaseError, Handle, LooseQuadtree, QuadtreeParams};
 use glam::Vec2;
 use std::collections::HashMap;
 

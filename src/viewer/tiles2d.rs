@@ -4,14 +4,13 @@
 
 use super::window::WindowGpu;
 use super::ViewerError;
-use crate::physics2d::{
-    Aabb2, BodyDesc, BodyHandle, BodyKind, Broadphase, BroadphaseStats, HashParams, Shape,
-    SpatialHash, World, WorldParams,
-};
+use crate::math::Aabb2;
+use crate::physics2d::{add_map_solids, BodyDesc, BodyHandle, Shape, World, WorldParams};
 use crate::render::{Camera2, TileFrameStats, TileRenderer, DEPTH_FORMAT};
 use crate::rng::SplitMix64;
+use crate::spatial::{Broadphase, BroadphaseStats, HashParams, SpatialHash};
 use crate::tiles::{
-    solid_rects, sort_by_bottom, DrawStats, Layer, MapObject, Tile, TileQuad, TileScene, TiledMap,
+    sort_by_bottom, DrawStats, Layer, MapObject, Tile, TileQuad, TileScene, TiledMap,
 };
 use crate::ui::{tiles_window, FrameTimes, TilesPanelData, TilesPanelState};
 use glam::Vec2;
@@ -491,24 +490,14 @@ pub fn run_tiles(
         TileScene::new(tiled.map.clone(), &tiled.tilesets).map_err(|e| bad(e.to_string()))?;
     let map = &tiled.map;
     let (tw, th) = (map.tile_width, map.tile_height);
-    // Map bounds (world pixels) and its solids.
+    // Map bounds (world pixels).
     let mut bounds: Option<Aabb2> = None;
-    let mut rects = Vec::new();
     for l in &map.layers {
         if let Layer::Tiles(l) = l {
             for (p, _) in l.tiles() {
                 let (x, y) = map.tile_to_world(p);
                 let b = Aabb2::new(Vec2::new(x, y), Vec2::new(x + tw as f32, y + th as f32));
                 bounds = Some(bounds.map_or(b, |a| a.union(&b)));
-            }
-            if map.orientation == crate::tiles::Orientation::Orthogonal {
-                rects.extend(solid_rects(l, tw, th, |t| {
-                    scene
-                        .tilesets()
-                        .iter()
-                        .find_map(|s| s.local(t.gid).map(|id| s.flag(id, "solid")))
-                        .unwrap_or(false)
-                }));
             }
         }
     }
@@ -545,19 +534,12 @@ pub fn run_tiles(
         hash,
     )
     .map_err(|e| bad(e.to_string()))?;
-    for r in &rects {
-        let c = (r.min + r.max) * 0.5;
-        let desc = BodyDesc {
-            kind: BodyKind::Static,
-            ..BodyDesc::dynamic(
-                Shape::Aabb {
-                    half: (r.max - r.min) * 0.5,
-                },
-                c,
-            )
-        };
-        world.add_body(desc).map_err(|e| bad(e.to_string()))?;
-    }
+    // Tiles whose tileset marks them `solid` become static boxes.
+    let rects: Vec<Aabb2> = add_map_solids(&mut world, map, scene.tilesets(), "solid")
+        .map_err(|e| bad(e.to_string()))?
+        .into_iter()
+        .map(|(_, r)| r)
+        .collect();
     let event_loop = EventLoop::new().map_err(|e| ViewerError::Display(e.to_string()))?;
     event_loop.set_control_flow(ControlFlow::Poll);
     let mut app = App {

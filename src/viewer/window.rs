@@ -86,7 +86,6 @@ impl WindowGpu {
         config.present_mode = wgpu::PresentMode::AutoVsync;
         surface.configure(&device, &config);
         let egui_ctx = egui::Context::default();
-        crate::ui::install_fonts(&egui_ctx);
         let egui_state = egui_winit::State::new(
             egui_ctx,
             egui::ViewportId::ROOT,

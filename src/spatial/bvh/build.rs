@@ -1,65 +1,10 @@
 //! Binned SAH builder (Wald 2007), iterative, emitting nodes in depth-first order.
 
-use super::node::{Blas, BvhNode};
+use super::blas::Blas;
+use super::node::BvhNode;
+use super::params::{BuildParams, BvhError};
+use super::wide::Wide;
 use glam::{Vec3, Vec3A};
-
-/// Builder knobs.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct BuildParams {
-    /// SAH bins per axis (2..=64, default 16).
-    pub bins: u32,
-    /// Largest number of triangles in a leaf (1..=255, default 4).
-    pub max_leaf: u32,
-    /// Cost of visiting an inner node relative to one triangle test (default 1).
-    pub traversal_cost: f32,
-    /// Cost of one triangle test (default 1).
-    pub intersect_cost: f32,
-}
-
-impl Default for BuildParams {
-    fn default() -> Self {
-        Self {
-            bins: 16,
-            max_leaf: 4,
-            traversal_cost: 1.0,
-            intersect_cost: 1.0,
-        }
-    }
-}
-
-impl BuildParams {
-    /// Check every knob's range.
-    pub(crate) fn check(&self) -> Result<(), BvhError> {
-        if !(2..=64).contains(&self.bins) {
-            return Err(BvhError::Params("bins must be in 2..=64"));
-        }
-        if !(1..=255).contains(&self.max_leaf) {
-            return Err(BvhError::Params("max_leaf must be in 1..=255"));
-        }
-        if !(self.traversal_cost.is_finite()
-            && self.intersect_cost.is_finite()
-            && self.traversal_cost >= 0.0
-            && self.intersect_cost > 0.0)
-        {
-            return Err(BvhError::Params("costs must be finite, intersect_cost > 0"));
-        }
-        Ok(())
-    }
-}
-
-/// Why a BVH could not be built.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum BvhError {
-    /// More triangles than the node encoding holds (2²⁴).
-    #[error("{0} triangles is more than the 16 777 215 a BVH holds")]
-    TooManyTriangles(usize),
-    /// A vertex is NaN or infinite.
-    #[error("triangle {0} has a non-finite vertex")]
-    NonFinite(usize),
-    /// A parameter is out of range.
-    #[error("invalid BVH parameter: {0}")]
-    Params(&'static str),
-}
 
 /// SIMD-width bounds (glam's `Vec3A` is a 16-byte SSE register on x86-64).
 #[derive(Clone, Copy)]
@@ -120,7 +65,7 @@ impl Blas {
             blas.slots[id as usize] = slot as u32;
         }
         blas.tri_ids = order;
-        blas.wide = super::wide::Wide::from_binary(&nodes);
+        blas.wide = Wide::from_binary(&nodes);
         blas.nodes = nodes;
         blas.built_cost = blas.sah_cost();
         Ok(blas)
@@ -221,7 +166,7 @@ fn split_range(
     refs: &mut [PrimRef],
     cb: &Bounds,
     bins: usize,
-    p: &super::BuildParams,
+    p: &BuildParams,
     axes: [bool; 3],
 ) -> Option<usize> {
     let extent = cb.max - cb.min;

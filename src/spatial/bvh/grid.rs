@@ -10,13 +10,16 @@
 //! That is about 25 bytes per cell instead of about 110 for a stored triangle soup, so
 //! the whole 1025² terrain's trees fit in a few megabytes of cache.
 
+use super::blas::BlasHit;
 use super::build::build_tree_on;
 use super::grid_wide::{CellDir, CellRay, CellRect, GridWide};
-use super::node::{sah_cost, tree_depth, BlasHit, BvhNode};
-use super::traverse::{walk, walk_binary, walk_boxes, BoxRay};
+use super::node::{sah_cost, tree_depth, BvhNode};
+use super::params::{BuildParams, BvhError};
+use super::query::outward_f32;
+use super::ray::BoxRay;
+use super::traverse::{walk, walk_binary, walk_boxes};
 use super::validate::{refit_nodes, validate_nodes};
 use super::wide::walk_lanes;
-use super::{BuildParams, BvhError};
 use crate::math::Ray;
 use crate::spatial::triangle::WatertightRay;
 use crate::spatial::triangle_box::triangle_overlaps_box;
@@ -482,7 +485,7 @@ impl GridBlas {
         max: DVec3,
         mut f: impl FnMut(u32, &[Vec3; 3]),
     ) {
-        let (cmin, cmax) = super::outward_f32(min, max);
+        let (cmin, cmax) = outward_f32(min, max);
         if !(cmin.cmple(cmax).all()) {
             return;
         }

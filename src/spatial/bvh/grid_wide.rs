@@ -9,7 +9,7 @@
 //! binary tree; heights are copied from the binary nodes on every refit.
 
 use super::node::BvhNode;
-use super::traverse::FAR_SCALE;
+use super::ray::FAR_SCALE;
 use super::wide::{validate_collapse, Lanes, Wide, EMPTY_SLOT, INNER_SLOT, LEAF_SLOT};
 use glam::{BVec4A, Vec4};
 

@@ -16,21 +16,27 @@
 //!   cells as primitives, x/z-only splits so leaves are cell rectangles, triangles read
 //!   from the heights, and a 64-byte 4-wide form.
 
+mod blas;
 mod build;
 mod grid;
 mod grid_wide;
-pub(crate) use grid::{GridBlas, GridDir};
 mod node;
+mod params;
 mod query;
-pub(crate) use query::outward_f32;
+mod ray;
 mod traverse;
 mod validate;
 mod wide;
-pub(crate) use wide::{prefetch, Wide};
+
+pub use blas::{Blas, BlasHit};
+pub use node::BvhNode;
+pub use params::{BuildParams, BvhError};
 
 pub(crate) use build::build_tree;
-pub use build::{BuildParams, BvhError};
+pub(crate) use grid::{GridBlas, GridDir};
 pub(crate) use node::tree_depth;
-pub use node::{Blas, BlasHit, BvhNode};
-pub(crate) use traverse::{walk, walk_boxes, walk_near_first, BoxRay};
+pub(crate) use query::outward_f32;
+pub(crate) use ray::BoxRay;
+pub(crate) use traverse::{walk, walk_boxes, walk_near_first};
 pub(crate) use validate::{refit_nodes, validate_nodes, EMPTY};
+pub(crate) use wide::Wide;

@@ -1,6 +1,6 @@
 //! Box queries: the triangles that overlap an axis-aligned box.
 
-use super::node::Blas;
+use super::blas::Blas;
 use super::traverse::walk_boxes;
 use crate::spatial::triangle_box::triangle_overlaps_box;
 use glam::{DVec3, Vec3};

@@ -1,6 +1,8 @@
 //! Structural checks and bottom-up refit.
 
-use super::node::{Blas, BvhNode};
+use super::blas::Blas;
+use super::node::BvhNode;
+use super::params::BvhError;
 use glam::Vec3;
 
 impl Blas {
@@ -40,17 +42,15 @@ impl Blas {
     /// Replace the triangles (same count and order as given to [`Blas::build`]) and
     /// refit every box bottom-up; the tree topology is kept. Errors when the count
     /// differs or a vertex is not finite.
-    pub fn refit(&mut self, triangles: &[[Vec3; 3]]) -> Result<(), super::BvhError> {
+    pub fn refit(&mut self, triangles: &[[Vec3; 3]]) -> Result<(), BvhError> {
         if triangles.len() != self.tris.len() {
-            return Err(super::BvhError::Params(
-                "refit needs the same triangle count",
-            ));
+            return Err(BvhError::Params("refit needs the same triangle count"));
         }
         if let Some(i) = triangles
             .iter()
             .position(|t| !t.iter().all(|v| v.is_finite()))
         {
-            return Err(super::BvhError::NonFinite(i));
+            return Err(BvhError::NonFinite(i));
         }
         for (slot, &id) in self.tri_ids.iter().enumerate() {
             self.tris[slot] = triangles[id as usize];
@@ -63,15 +63,13 @@ impl Blas {
     /// bottom-up (the topology is kept). Cheaper than [`Blas::refit`] when few
     /// triangles moved. Errors for an index out of range or a non-finite vertex (then
     /// nothing is changed).
-    pub fn refit_some(&mut self, changed: &[(u32, [Vec3; 3])]) -> Result<(), super::BvhError> {
+    pub fn refit_some(&mut self, changed: &[(u32, [Vec3; 3])]) -> Result<(), BvhError> {
         for (k, (id, t)) in changed.iter().enumerate() {
             if *id as usize >= self.tris.len() {
-                return Err(super::BvhError::Params(
-                    "refit_some: triangle index out of range",
-                ));
+                return Err(BvhError::Params("refit_some: triangle index out of range"));
             }
             if !t.iter().all(|v| v.is_finite()) {
-                return Err(super::BvhError::NonFinite(k));
+                return Err(BvhError::NonFinite(k));
             }
         }
         for (id, t) in changed {

@@ -8,7 +8,8 @@
 //! copies the boxes again from the binary nodes each slot came from.
 
 use super::node::BvhNode;
-use super::traverse::{BoxRay, FAR_SCALE};
+use super::ray::{BoxRay, FAR_SCALE};
+use crate::hint::prefetch;
 use glam::{BVec4A, Vec4};
 
 /// What a slot of a [`WideNode`] holds.
@@ -442,17 +443,4 @@ impl WideRay {
         let valid = n.lo[0].cmple(n.hi[0]);
         (near.cmple(far * FAR_SCALE) & inside & valid, near)
     }
-}
-
-/// Hint the CPU to start loading the cache line at `p` (never faults).
-#[inline(always)]
-pub(crate) fn prefetch(p: *const u8) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: prefetch is a hint; it does not dereference `p` and cannot fault, and SSE
-    // is part of the x86-64 baseline.
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p as *const i8)
-    };
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = p;
 }

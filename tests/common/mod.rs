@@ -198,3 +198,7 @@ pub fn gpu() -> Option<terrane::render::GpuContext> {
         }
     }
 }
+
+mod golden;
+#[allow(unused_imports)]
+pub use golden::{check_golden, compare_images, pixmap_rgba, Tolerance};

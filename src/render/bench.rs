@@ -1,6 +1,8 @@
-use super::stats::{median, Summary};
+//! `terrane bench render`: GPU frame costs of the terrain renderer on the flyover path.
+
+use super::{GpuContext, HeadlessRenderer, RenderError, RenderSettings, CLEAR_COLOR};
+use crate::bench::{median, Summary};
 use crate::camera::Camera;
-use crate::render::{GpuContext, HeadlessRenderer, RenderError, RenderSettings, CLEAR_COLOR};
 use crate::terrain::{LodSettings, Terrain};
 use serde::Serialize;
 use std::time::Instant;

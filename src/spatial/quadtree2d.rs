@@ -9,10 +9,12 @@
 //! its objects against each child subtree, and sibling subtrees against each other,
 //! pruned wherever loose bounds do not meet), so each pair is found exactly once.
 
-use super::types::{
-    nearest_start, set_nearest, sort_hits, Aabb2, Broadphase, BroadphaseError, BroadphaseStats,
-    Handle, Ray2, RayHit2, Slots,
+use super::broadphase::{
+    nearest_start, set_nearest, sort_hits, Broadphase, BroadphaseError, BroadphaseStats, Handle,
+    RayHit2,
 };
+use super::slots::Slots;
+use crate::math::{Aabb2, Ray2};
 use glam::Vec2;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -448,11 +450,14 @@ impl LooseQuadtree {
 impl Broadphase for LooseQuadtree {
     fn insert(&mut self, aabb: Aabb2) -> Result<Handle, BroadphaseError> {
         aabb.check()?;
-        let h = self.objs.insert(QObj {
-            aabb,
-            node: NONE,
-            pos: 0,
-        })?;
+        let h = self
+            .objs
+            .insert(QObj {
+                aabb,
+                node: NONE,
+                pos: 0,
+            })
+            .ok_or(BroadphaseError::Full)?;
         let n = self.target(&aabb);
         self.link(h.index, n);
         Ok(h)

@@ -1,0 +1,29 @@
+//! Reading a Tiled map by its file extension.
+
+use super::tiled_map::{TiledError, TiledMap};
+use std::path::Path;
+
+/// Read a Tiled map by its extension: `.tmx`, `.tmj` or `.json` (both need feature
+/// `tiled`, on by default).
+pub fn load_map(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
+    let path = path.as_ref();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        #[cfg(feature = "tiled")]
+        Some("tmx") => super::tmx::load_tmx(path),
+        #[cfg(feature = "tiled")]
+        Some("tmj") | Some("json") => super::tiled_json::load_tiled_json(path),
+        #[cfg(not(feature = "tiled"))]
+        Some("tmx") | Some("tmj") | Some("json") => Err(TiledError::Unsupported(format!(
+            "{}: Tiled maps need terrane's `tiled` feature",
+            path.display()
+        ))),
+        _ => Err(TiledError::Unsupported(format!(
+            "{}: not a .tmx, .tmj or .json map",
+            path.display()
+        ))),
+    }
+}

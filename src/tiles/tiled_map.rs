@@ -1,0 +1,110 @@
+//! What both Tiled importers return: the map with its tilesets and their images, the
+//! error they share, and Tiled's object coordinates.
+
+use super::map::TileMap;
+use super::software::Atlas;
+use super::tileset::Tileset;
+use std::path::PathBuf;
+
+/// Why a Tiled map could not be imported.
+#[derive(Debug, thiserror::Error)]
+pub enum TiledError {
+    /// Reading a file failed (a missing tileset image names the file).
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Not valid Tiled JSON.
+    #[error("not a Tiled JSON map: {0}")]
+    Json(String),
+    /// A Tiled feature this importer does not support.
+    #[error("unsupported Tiled feature: {0}")]
+    Unsupported(String),
+    /// Inconsistent sizes or ids in the file.
+    #[error("invalid map: {0}")]
+    Invalid(String),
+    /// A tileset image could not be decoded.
+    #[error("tileset image {path}: {message}")]
+    Image {
+        /// The image file.
+        path: PathBuf,
+        /// Why.
+        message: String,
+    },
+}
+
+/// A Tiled map: the map and its tilesets with their image paths (relative to the map).
+pub struct TiledMap {
+    /// The map.
+    pub map: TileMap,
+    /// Tilesets in file order.
+    pub tilesets: Vec<Tileset>,
+    /// Each tileset's image file, resolved against the map's directory.
+    pub images: Vec<PathBuf>,
+}
+
+impl TiledMap {
+    /// The tilesets paired with their atlas pixels (from [`load_atlases`]), as the CPU
+    /// renderer takes them.
+    pub fn atlases<'a>(&'a self, pixels: &'a [Vec<u8>]) -> Vec<Atlas<'a>> {
+        self.tilesets
+            .iter()
+            .zip(pixels)
+            .map(|(set, rgba)| Atlas { set, rgba })
+            .collect()
+    }
+}
+
+/// World position (see [`Orientation`]) of a Tiled object coordinate. Orthogonal maps
+/// use pixels as they are; isometric maps measure both object axes along the tile
+/// axes in units of the tile height.
+#[cfg(feature = "tiled")]
+pub(crate) fn tiled_object_to_world(map: &TileMap, ox: f32, oy: f32) -> (f32, f32) {
+    use super::map::Orientation;
+    match map.orientation {
+        Orientation::Orthogonal => (ox, oy),
+        Orientation::Isometric => {
+            let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
+            let (fx, fy) = (ox / th, oy / th);
+            ((fx - fy) * tw * 0.5 + tw * 0.5, (fx + fy) * th * 0.5)
+        }
+    }
+}
+
+/// Load each tileset's atlas as RGBA8, checking its size against the tileset; a missing
+/// file is an error naming it.
+pub fn load_atlases(m: &TiledMap) -> Result<Vec<Vec<u8>>, TiledError> {
+    m.tilesets
+        .iter()
+        .zip(&m.images)
+        .map(|(set, path)| {
+            let bytes = std::fs::read(path).map_err(|source| TiledError::Io {
+                path: path.clone(),
+                source,
+            })?;
+            let img = image::load_from_memory(&bytes)
+                .map_err(|e| TiledError::Image {
+                    path: path.clone(),
+                    message: e.to_string(),
+                })?
+                .to_rgba8();
+            if img.dimensions() != (set.image_width, set.image_height) {
+                return Err(TiledError::Image {
+                    path: path.clone(),
+                    message: format!(
+                        "image is {}×{}, the tileset says {}×{}",
+                        img.width(),
+                        img.height(),
+                        set.image_width,
+                        set.image_height
+                    ),
+                });
+            }
+            Ok(img.into_raw())
+        })
+        .collect()
+}

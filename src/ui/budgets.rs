@@ -1,0 +1,339 @@
+//! The terrain viewer's "Budgets" panel.
+
+use super::frame_times::{frame_plot, FrameTimes};
+use super::row;
+use crate::picking::PickerStats;
+use crate::render::FrameStats;
+use crate::terrain::{BrushKind, LodMode, LodSettings, LodStats};
+use glam::DVec3;
+
+/// What the panel edits.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PanelState {
+    /// LOD policy and its parameters.
+    pub lod: LodSettings,
+    /// Cells per quadtree leaf (the patch resolution); changing it rebuilds the tree.
+    pub leaf_size: u32,
+    /// Colour nodes by LOD level.
+    pub lod_colors: bool,
+    /// Triangle edges over the terrain.
+    pub wireframe: bool,
+    /// CDLOD morphing.
+    pub morph: bool,
+    /// Draw the selected nodes' boxes.
+    pub boxes: bool,
+    /// Freeze the selection and culling (the frozen frustum is drawn).
+    pub freeze: bool,
+    /// Left mouse paints with the brush (otherwise it picks).
+    pub brush_on: bool,
+    /// Brush operation.
+    pub brush: BrushKind,
+    /// Brush radius, metres.
+    pub brush_radius: f32,
+    /// Brush strength (metres for raise/lower, fraction for flatten/smooth).
+    pub brush_strength: f32,
+    /// Orbit camera instead of the fly camera.
+    pub orbit: bool,
+    /// Let the camera go under the terrain.
+    pub underground: bool,
+}
+
+impl Default for PanelState {
+    fn default() -> Self {
+        Self {
+            lod: LodSettings::default(),
+            leaf_size: 32,
+            lod_colors: false,
+            wireframe: false,
+            morph: true,
+            boxes: false,
+            freeze: false,
+            brush_on: false,
+            brush: BrushKind::Raise,
+            brush_radius: 30.0,
+            brush_strength: 2.0,
+            orbit: false,
+            underground: false,
+        }
+    }
+}
+
+/// What the panel shows this frame.
+#[derive(Clone, Copy, Debug)]
+pub struct PanelData<'a> {
+    /// The selection's stats.
+    pub lod: &'a LodStats,
+    /// The renderer's stats.
+    pub frame: &'a FrameStats,
+    /// The picker's stats.
+    pub picker: &'a PickerStats,
+    /// Frame times.
+    pub times: &'a FrameTimes,
+    /// The last pick (world position), if any.
+    pub pick: Option<DVec3>,
+    /// Camera world position.
+    pub camera: DVec3,
+    /// Adapter description.
+    pub adapter: &'a str,
+}
+
+/// Draw the "Budgets" window.
+pub fn budgets_window(ctx: &egui::Context, st: &mut PanelState, d: &PanelData) {
+    egui::Window::new("Budgets")
+        .default_pos([10.0, 10.0])
+        .default_width(320.0)
+        .vscroll(true)
+        .show(ctx, |ui| budgets_ui(ui, st, d));
+}
+
+/// The panel's contents (for hosts that place it themselves).
+pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
+    let l = d.lod;
+    egui::CollapsingHeader::new("Terrain LOD")
+        .default_open(true)
+        .show(ui, |ui| {
+            egui::Grid::new("lod").striped(true).show(ui, |ui| {
+                let budget = if l.node_budget == u32::MAX {
+                    "none (ranges)".to_string()
+                } else {
+                    l.node_budget.to_string()
+                };
+                row(ui, "selected / budget", format!("{} / {budget}", l.selected), "Nodes drawn this frame, against the node budget (SSE mode only).");
+                row(ui, "visited", l.visited.to_string(), "Nodes whose bounding box the traversal examined.");
+                row(ui, "culled", l.culled.to_string(), "Nodes rejected by the view frustum.");
+                row(ui, "triangles", l.triangles.to_string(), "Triangles of the drawn patches (drawn quadrants, clipped at the edges).");
+                row(ui, "max pixel error", format!("{:.2} px", l.max_pixel_error), "Largest projected geometric error of a drawn node.");
+                row(ui, "budget was the limit", (if l.budget_hit { "yes" } else { "no" }).into(), "SSE: refinement stopped at the node budget before every node met the pixel error.");
+                row(ui, "view distance too small", (if l.view_distance_too_small { "yes" } else { "no" }).into(), "Ranges: a level's range is closer to the next than a node diagonal; morphs can be cut short.");
+            });
+            ui.label("per level: selected / visited / culled")
+                .on_hover_text("Level 0 is the finest (leaves).");
+            egui::Grid::new("levels").striped(true).show(ui, |ui| {
+                for k in 0..l.levels as usize {
+                    ui.label(format!("L{k}"));
+                    ui.label(format!(
+                        "{} / {} / {}",
+                        l.selected_per_level[k], l.visited_per_level[k], l.culled_per_level[k]
+                    ));
+                    ui.end_row();
+                }
+            });
+        });
+    egui::CollapsingHeader::new("Renderer")
+        .default_open(true)
+        .show(ui, |ui| {
+            egui::Grid::new("gpu").striped(true).show(ui, |ui| {
+                let f = d.frame;
+                row(
+                    ui,
+                    "adapter",
+                    d.adapter.to_string(),
+                    "The GPU (or software rasteriser) in use.",
+                );
+                row(
+                    ui,
+                    "instances",
+                    f.instances.to_string(),
+                    "Patch instances: one per drawn quadrant of a selected node.",
+                );
+                row(
+                    ui,
+                    "draw calls",
+                    f.draw_calls.to_string(),
+                    "Terrain (1, or 2 with the wireframe) plus debug lines.",
+                );
+                row(
+                    ui,
+                    "upload",
+                    format!("{} B", f.upload_bytes),
+                    "Bytes written to GPU buffers this frame.",
+                );
+                row(
+                    ui,
+                    "prepare",
+                    format!("{:.0} µs", f.prepare_us),
+                    "CPU time building and uploading this frame's instances.",
+                );
+            });
+        });
+    egui::CollapsingHeader::new("Picking BVH")
+        .default_open(false)
+        .show(ui, |ui| {
+            let p = d.picker;
+            egui::Grid::new("bvh").striped(true).show(ui, |ui| {
+                row(ui, "chunks", p.chunks.to_string(), "Terrain chunks, one bottom-level BVH each.");
+                row(ui, "BLAS nodes", p.blas_nodes.to_string(), "Nodes of all chunk BVHs.");
+                row(ui, "BLAS depth", p.blas_depth.to_string(), "Deepest chunk BVH.");
+                row(ui, "TLAS nodes / depth", format!("{} / {}", p.tlas_nodes, p.tlas_depth), "The top-level BVH over chunks.");
+                row(ui, "worst SAH ratio", format!("{:.3}", p.worst_sah_ratio), "Largest SAH cost of a refitted chunk relative to its last build (rebuilt past 1.3).");
+                row(ui, "refits / rebuilds", format!("{} / {}", p.refits, p.rebuilds), "Chunk refits and rebuilds after edits since start.");
+                row(ui, "memory", format!("{:.1} MiB", p.memory_bytes as f64 / (1 << 20) as f64), "Picker memory.");
+            });
+            match d.pick {
+                Some(p) => ui.label(format!("pick: {:.2}, {:.2}, {:.2}", p.x, p.y, p.z)),
+                None => ui.label("pick: (click the ground)"),
+            }
+            .on_hover_text("World position of the last pick (metres).");
+        });
+    egui::CollapsingHeader::new("Frame time")
+        .default_open(true)
+        .show(ui, |ui| {
+            ui.label(format!(
+                "mean {:.2} ms, p99 {:.2} ms",
+                d.times.mean(),
+                d.times.p99()
+            ))
+            .on_hover_text("Wall time per frame over the last frames.");
+            frame_plot(ui, d.times);
+        });
+    egui::CollapsingHeader::new("Debug")
+        .default_open(true)
+        .show(ui, |ui| {
+            ui.checkbox(&mut st.lod_colors, "LOD colours")
+                .on_hover_text("Colour each node by its level.");
+            ui.checkbox(&mut st.wireframe, "wireframe")
+                .on_hover_text("Triangle edges over the terrain.");
+            ui.checkbox(&mut st.morph, "morph")
+                .on_hover_text("CDLOD vertex morphing (off shows level seams).");
+            ui.checkbox(&mut st.boxes, "node boxes")
+                .on_hover_text("Bounding boxes of the drawn nodes.");
+            ui.checkbox(&mut st.freeze, "freeze selection")
+                .on_hover_text("Keep the selection and draw its frustum; fly out to look at it.");
+            ui.checkbox(&mut st.orbit, "orbit camera")
+                .on_hover_text("Orbit the view centre instead of flying (O).");
+            ui.checkbox(&mut st.underground, "allow underground")
+                .on_hover_text("Let the camera pass below the terrain.");
+        });
+    egui::CollapsingHeader::new("LOD settings")
+        .default_open(true)
+        .show(ui, |ui| {
+            ui.horizontal(|ui| {
+                ui.radio_value(&mut st.lod.mode, LodMode::Ranges, "ranges")
+                    .on_hover_text("CDLOD distance ranges with morphing.");
+                ui.radio_value(
+                    &mut st.lod.mode,
+                    LodMode::ScreenSpaceError,
+                    "screen-space error",
+                )
+                .on_hover_text("Refine the worst node first until the pixel error or the budget.");
+            });
+            ui.add(
+                egui::Slider::new(&mut st.lod.max_pixel_error, 0.25..=16.0)
+                    .logarithmic(true)
+                    .text("pixel error"),
+            )
+            .on_hover_text("SSE: largest projected error allowed, pixels.");
+            ui.add(
+                egui::Slider::new(&mut st.lod.node_budget, 16..=16384)
+                    .logarithmic(true)
+                    .text("node budget"),
+            )
+            .on_hover_text("SSE: most nodes a selection may hold.");
+            ui.add(egui::Slider::new(&mut st.lod.lod_ratio, 1.25..=4.0).text("LOD ratio"))
+                .on_hover_text("Ranges: each level's range over the next finer one.");
+            let mut vd = st.lod.view_distance.unwrap_or(20_000.0);
+            if ui
+                .add(
+                    egui::Slider::new(&mut vd, 500.0..=200_000.0)
+                        .logarithmic(true)
+                        .text("view distance"),
+                )
+                .on_hover_text("Ranges: distance of the coarsest level's range, metres.")
+                .changed()
+            {
+                st.lod.view_distance = Some(vd);
+            }
+            let mut exp = st.leaf_size.trailing_zeros();
+            if ui
+                .add(egui::Slider::new(&mut exp, 3..=7).text("patch (2^n cells)"))
+                .on_hover_text("Cells per leaf node (patch resolution); rebuilds the quadtree.")
+                .changed()
+            {
+                st.leaf_size = 1 << exp;
+            }
+        });
+    egui::CollapsingHeader::new("Brush")
+        .default_open(false)
+        .show(ui, |ui| {
+            ui.checkbox(&mut st.brush_on, "paint with the left mouse button")
+                .on_hover_text(
+                    "Off: a click picks. On: dragging applies the brush at the picked point.",
+                );
+            ui.horizontal(|ui| {
+                for (k, name) in [
+                    (BrushKind::Raise, "raise"),
+                    (BrushKind::Lower, "lower"),
+                    (BrushKind::Flatten { target: None }, "flatten"),
+                    (BrushKind::Smooth, "smooth"),
+                ] {
+                    ui.radio_value(&mut st.brush, k, name);
+                }
+            });
+            ui.add(
+                egui::Slider::new(&mut st.brush_radius, 2.0..=500.0)
+                    .logarithmic(true)
+                    .text("radius (m)"),
+            );
+            ui.add(
+                egui::Slider::new(&mut st.brush_strength, 0.05..=20.0)
+                    .logarithmic(true)
+                    .text("strength"),
+            )
+            .on_hover_text(
+                "Metres per application (raise/lower) or a fraction (flatten/smooth, capped at 1).",
+            );
+        });
+    ui.label(format!(
+        "camera {:.0}, {:.0}, {:.0} · WASD/QE fly, right-drag look, wheel speed, O orbit, B brush, F freeze, F12 screenshot",
+        d.camera.x, d.camera.y, d.camera.z
+    ));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_panel_runs_headless() {
+        // egui needs no window: one pass over the panel with default data.
+        let ctx = egui::Context::default();
+        let mut st = PanelState::default();
+        let lod = LodStats {
+            mode: LodMode::Ranges,
+            levels: 3,
+            visited: 10,
+            culled: 2,
+            selected: 5,
+            visited_per_level: [0; crate::terrain::MAX_LEVELS],
+            culled_per_level: [0; crate::terrain::MAX_LEVELS],
+            selected_per_level: [0; crate::terrain::MAX_LEVELS],
+            triangles: 100,
+            max_pixel_error: 0.5,
+            node_budget: u32::MAX,
+            budget_hit: false,
+            view_distance_too_small: false,
+        };
+        let frame = FrameStats::default();
+        let picker = PickerStats::default();
+        let times = FrameTimes::new(10);
+        let d = PanelData {
+            lod: &lod,
+            frame: &frame,
+            picker: &picker,
+            times: &times,
+            pick: None,
+            camera: DVec3::ZERO,
+            adapter: "test",
+        };
+        let mut out = ctx.run_pass(egui::RawInput::default(), |ctx| {
+            budgets_window(ctx, &mut st, &d)
+        });
+        assert!(!out.shapes.is_empty());
+        assert!(
+            !out.textures_delta.set.is_empty(),
+            "the font atlas is uploaded"
+        );
+        out.textures_delta.clear();
+        assert_eq!(st, PanelState::default(), "nothing edited without input");
+    }
+}

@@ -1,0 +1,156 @@
+//! The 2D viewer's "Budgets" panel.
+
+use super::frame_times::{frame_plot, FrameTimes};
+use super::row;
+
+/// What the 2D panel edits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TilesPanelState {
+    /// Zoom in whole steps (pixel-exact pixel art).
+    pub integer_zoom: bool,
+    /// Physics running.
+    pub simulate: bool,
+    /// Gravity, map pixels per second² (y down).
+    pub gravity: f32,
+    /// Bounciness of new sprites, 0..1.
+    pub restitution: f32,
+    /// Sprites added per click.
+    pub spawn_per_click: u32,
+    /// Draw game sprites sorted by their bottom edge.
+    pub sort_sprites: bool,
+}
+
+impl Default for TilesPanelState {
+    fn default() -> Self {
+        Self {
+            integer_zoom: true,
+            simulate: true,
+            gravity: 300.0,
+            restitution: 0.8,
+            spawn_per_click: 20,
+            sort_sprites: true,
+        }
+    }
+}
+
+/// What the 2D panel shows (all `Copy` stats from the core and the renderer).
+pub struct TilesPanelData<'a> {
+    /// The last frame's draw list.
+    pub draw: &'a crate::tiles::DrawStats,
+    /// The renderer's last upload.
+    pub gpu: &'a crate::render::TileFrameStats,
+    /// The physics broadphase.
+    pub broadphase: &'a crate::spatial::BroadphaseStats,
+    /// Live sprites (dynamic bodies).
+    pub sprites: u32,
+    /// Static solid rectangles from the map.
+    pub solids: u32,
+    /// CPU time of the last physics step, milliseconds.
+    pub physics_ms: f32,
+    /// CPU time of the last draw-list preparation, microseconds.
+    pub prepare_us: f32,
+    /// Frame times.
+    pub times: &'a FrameTimes,
+    /// Camera: world x, y at the top-left, zoom.
+    pub camera: (f32, f32, f32),
+    /// Adapter name.
+    pub adapter: &'a str,
+}
+
+/// Draw the 2D mode's "Budgets" window.
+pub fn tiles_window(ctx: &egui::Context, st: &mut TilesPanelState, d: &TilesPanelData) {
+    egui::Window::new("Budgets")
+        .default_pos([10.0, 10.0])
+        .default_width(300.0)
+        .vscroll(true)
+        .show(ctx, |ui| tiles_ui(ui, st, d));
+}
+
+/// The 2D panel's contents.
+pub fn tiles_ui(ui: &mut egui::Ui, st: &mut TilesPanelState, d: &TilesPanelData) {
+    egui::CollapsingHeader::new("Tile map")
+        .default_open(true)
+        .show(ui, |ui| {
+            egui::Grid::new("tiles").striped(true).show(ui, |ui| {
+                row(ui, "visible / chunks", format!("{} / {}", d.draw.visible_chunks, d.draw.chunks), "Chunks (all tile layers) the quadtree query returned for the view, of all non-empty chunks.");
+                row(ui, "tiles drawn", d.draw.tiles.to_string(), "Tile quads in this frame's draw list (after culling each tile to the view).");
+                row(ui, "map sprites", d.draw.sprites.to_string(), "Tile objects of the map's object layers in view.");
+                row(ui, "chunk index nodes", d.draw.nodes.to_string(), "Loose-quadtree nodes over the chunks, all layers.");
+                row(ui, "draw list prep", format!("{:.0} µs", d.prepare_us), "CPU time to select chunks and build the frame's quads.");
+            });
+        });
+    egui::CollapsingHeader::new("Renderer")
+        .default_open(true)
+        .show(ui, |ui| {
+            egui::Grid::new("tgpu").striped(true).show(ui, |ui| {
+                row(ui, "instances / capacity", format!("{} / {}", d.gpu.instances, d.gpu.capacity), "Quads uploaded this frame, and what the instance buffer holds before it grows.");
+                row(ui, "draw calls", d.gpu.draw_calls.to_string(), "One for the map, one for the game sprites.");
+                row(ui, "upload", format!("{:.1} KiB", d.gpu.upload_bytes as f64 / 1024.0), "Bytes written to GPU buffers this frame.");
+            });
+        });
+    egui::CollapsingHeader::new("Physics")
+        .default_open(true)
+        .show(ui, |ui| {
+            let b = d.broadphase;
+            egui::Grid::new("tphys").striped(true).show(ui, |ui| {
+                row(ui, "sprites", d.sprites.to_string(), "Dynamic bodies.");
+                row(
+                    ui,
+                    "solid rectangles",
+                    d.solids.to_string(),
+                    "Solid tiles merged into static boxes.",
+                );
+                row(
+                    ui,
+                    "broadphase cells",
+                    b.cells.to_string(),
+                    "Spatial-hash cells in use.",
+                );
+                row(
+                    ui,
+                    "max per cell",
+                    b.max_per_cell.to_string(),
+                    "Most objects in one cell.",
+                );
+                row(
+                    ui,
+                    "pairs",
+                    b.pairs.to_string(),
+                    "Candidate pairs of the last step.",
+                );
+                row(
+                    ui,
+                    "memory",
+                    format!("{:.1} KiB", b.memory_bytes as f64 / 1024.0),
+                    "The hash's own arrays.",
+                );
+                row(
+                    ui,
+                    "step",
+                    format!("{:.2} ms", d.physics_ms),
+                    "CPU time of the last physics step.",
+                );
+            });
+            ui.checkbox(&mut st.simulate, "simulate");
+            ui.add(egui::Slider::new(&mut st.gravity, -1000.0..=1000.0).text("gravity px/s²"));
+            ui.add(egui::Slider::new(&mut st.restitution, 0.0..=1.0).text("bounce (new sprites)"));
+            ui.add(egui::Slider::new(&mut st.spawn_per_click, 1..=200).text("per click"));
+        });
+    egui::CollapsingHeader::new("Frame")
+        .default_open(true)
+        .show(ui, |ui| {
+            ui.label(format!(
+                "{:.2} ms mean, {:.2} ms p99 ({})",
+                d.times.mean(),
+                d.times.p99(),
+                d.adapter
+            ));
+            frame_plot(ui, d.times);
+        });
+    ui.checkbox(&mut st.integer_zoom, "integer zoom (pixel art)");
+    ui.checkbox(&mut st.sort_sprites, "sort sprites by y");
+    ui.label(format!(
+        "camera {:.0}, {:.0} ×{:.2} · WASD/arrows or right-drag pan, wheel zoom, click spawns, F12 screenshot",
+        d.camera.0, d.camera.1, d.camera.2
+    ));
+}
