@@ -499,3 +499,31 @@ fn load_and_save_by_extension() {
     assert_eq!(std::fs::read(dir.join("a.png")).unwrap(), old);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The data-parallel builds (generation, the quadtree's error scan, the picker's chunk
+/// BLASes) give bit-identical results on one thread and on all of them.
+#[test]
+fn parallel_builds_match_one_thread() {
+    use terrane::picking::{PickerParams, TerrainPicker};
+    use terrane::terrain::Terrain;
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let many = rayon::ThreadPoolBuilder::new()
+        .num_threads(4)
+        .build()
+        .unwrap();
+    let build = |pool: &rayon::ThreadPool| {
+        pool.install(|| {
+            let hf = Heightfield::generate(&GenerateParams::new(193, 129, 9)).unwrap();
+            let t = Terrain::new(hf.clone(), 8).unwrap();
+            let p = TerrainPicker::new(&hf, PickerParams::default()).unwrap();
+            (hf, t.tree().clone(), format!("{:?}", p.chunk_stats()))
+        })
+    };
+    let (a, b) = (build(&one), build(&many));
+    assert_eq!(a.0.heights(), b.0.heights());
+    assert_eq!(a.1, b.1, "quadtree min/max/error");
+    assert_eq!(a.2, b.2, "picker chunks");
+}

@@ -57,3 +57,15 @@ pub fn run_edit_bench(
         edit_us: Summary::of(&t),
     })
 }
+
+impl std::fmt::Display for EditBenchReport {
+    /// The report as `terrane bench` prints it without `--json`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{}x{}: {} brushes of {} m with quadtree update: median {:.1} us, p99 {:.1} us, max {:.1} us",
+            self.heightfield[0], self.heightfield[1], self.edits, self.radius, self.edit_us.median, self.edit_us.p99, self.edit_us.max
+        )?;
+        Ok(())
+    }
+}

@@ -124,3 +124,25 @@ pub fn run_import_bench(
         barycentric,
     })
 }
+
+impl std::fmt::Display for ImportBenchReport {
+    /// The report as `terrane bench` prints it without `--json`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{} points to {}² samples, {} threads",
+            self.points, self.grid, self.threads
+        )?;
+        for (name, x) in [
+            ("natural neighbour", &self.natural_neighbor),
+            ("barycentric", &self.barycentric),
+        ] {
+            writeln!(
+            f,
+            "{name}: triangulate {:.0} ms, interpolate {:.0} ms, total {:.0} ms, {} triangles, max error {:.3} m, rms {:.4} m",
+                x.triangulate_ms, x.interpolate_ms, x.total_ms, x.triangles, x.max_error_m, x.rms_error_m
+            )?;
+        }
+        Ok(())
+    }
+}

@@ -257,3 +257,41 @@ fn compare(
         pixel_error_median: median(&pe),
     })
 }
+
+impl std::fmt::Display for LodBenchReport {
+    /// The report as `terrane bench` prints it without `--json`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "heightfield {}x{} ({}), load/generate {:.2} s, quadtree build {:.2} s, {} levels, {:.2} MiB",
+            self.heightfield.width,
+            self.heightfield.depth,
+            self.heightfield.source,
+            self.heightfield.load_s,
+            self.heightfield.quadtree_build_s,
+            self.quadtree_levels,
+            self.quadtree_bytes as f64 / (1 << 20) as f64
+        )?;
+        writeln!(
+            f,
+            "mode {}, {} frames at {}x{}: select median {:.1} us (p99 {:.1}, max {:.1}); brute force {:.1} us; speedup {:.1}x",
+            self.mode, self.frames, self.viewport[0], self.viewport[1], self.select_us.median, self.select_us.p99,
+            self.select_us.max, self.brute_us.median, self.speedup_vs_brute
+        )?;
+        writeln!(
+            f,
+            "nodes visited {} selected {} culled {} (medians); triangles {}; max pixel error median {:.2} px; budget hit {} frames; view distance too small {} frames",
+            self.nodes.visited_median, self.nodes.selected_median, self.nodes.culled_median, self.triangles_median,
+            self.max_pixel_error, self.budget_hit_frames, self.view_distance_too_small_frames
+        )?;
+        if let Some(c) = &self.sse_vs_ranges {
+            writeln!(
+            f,
+            "sse/ranges triangles at the same max pixel error: median ratio {:.3} over {} frames ({} vs {} triangles, {:.2} px)",
+                c.triangle_ratio_median, c.frames_compared, c.sse_triangles_median, c.ranges_triangles_median,
+                c.pixel_error_median
+            )?;
+        }
+        Ok(())
+    }
+}

@@ -164,3 +164,17 @@ pub fn run_pick_bench(
         wide_rays_per_s: wide,
     })
 }
+
+impl std::fmt::Display for PickBenchReport {
+    /// The report as `terrane bench` prints it without `--json`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{}x{}: {} triangles in {} chunks, build {:.0} ms; {:.3} M rays/s stackless, {:.3} M rays/s stack, {:.3} M rays/s wide; {} of {} hit; {} misses and {} t mismatches vs the f64 reference over {} rays; update after a 20 m brush {:.3} ms median, {:.3} ms max over {} frames",
+            self.heightfield[0], self.heightfield[1], self.triangles, self.chunks, self.build_ms,
+            self.stackless_rays_per_s / 1e6, self.stack_rays_per_s / 1e6, self.wide_rays_per_s / 1e6, self.hits, self.rays,
+            self.misses_vs_reference, self.t_mismatches, self.checked, self.refit_ms, self.refit_ms_max, self.edit_frames
+        )?;
+        Ok(())
+    }
+}

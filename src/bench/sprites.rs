@@ -248,3 +248,22 @@ fn run_world(count: usize, frames: usize, seed: u64) -> Result<(f64, u32, usize)
         world.contacts().len(),
     ))
 }
+
+impl std::fmt::Display for SpritesBenchReport {
+    /// The report as `terrane bench` prints it without `--json`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (name, b) in [("hash", &self.hash), ("quadtree", &self.quadtree)] {
+            writeln!(
+            f,
+            "{name}: {} boxes, {:.0} pairs/frame: update {:.3} ms + pairs {:.3} ms = frame {:.3} ms (median of {} frames), {} bytes",
+                self.count, self.pairs_per_frame, b.update_ms_median, b.pairs_ms_median, b.frame_ms_median, self.frames, b.memory_bytes
+            )?;
+        }
+        writeln!(
+            f,
+            "world: step {:.3} ms (median), {} substeps, {} contacts",
+            self.world_step_ms_median, self.world_substeps, self.world_contacts
+        )?;
+        Ok(())
+    }
+}

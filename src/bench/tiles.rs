@@ -253,3 +253,22 @@ pub fn run_tiles_bench(cfg: &TilesBenchConfig) -> Result<TilesBenchReport, Scene
         runs,
     })
 }
+
+impl std::fmt::Display for TilesBenchReport {
+    /// The report as `terrane bench` prints it without `--json`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{}x{} tiles, {} layers, {} tiles in {} chunks ({:.0} MiB); generated in {:.0} ms, indexed in {:.1} ms",
+            self.size, self.size, self.layers, self.tiles, self.chunks, self.map_mib, self.generate_ms, self.index_ms
+        )?;
+        for z in &self.runs {
+            writeln!(
+            f,
+            "zoom {}: {:.0}x{:.0} px view, {:.0} chunks, {:.0} tiles/frame; select {:.1} µs, prepare {:.0} µs (p99 {:.0}), no-index baseline {:.0} µs (medians of {} frames)",
+                z.zoom, z.view_px.0, z.view_px.1, z.chunks_drawn, z.tiles_drawn, z.select_us.median, z.prepare_us.median, z.prepare_us.p99, z.brute_us.median, self.frames
+            )?;
+        }
+        Ok(())
+    }
+}

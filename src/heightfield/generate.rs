@@ -4,6 +4,7 @@ use super::field::{check_size, check_spacing};
 use super::{Heightfield, HeightfieldError, Noise2, DEFAULT_MAX_SAMPLES};
 use crate::rng::SplitMix64;
 use glam::DVec3;
+use rayon::prelude::*;
 
 /// Parameters of [`Heightfield::generate`]. The same parameters give the same heights,
 /// bit for bit, on every run and thread count.
@@ -105,22 +106,11 @@ impl Heightfield {
 
         let (w, d) = (p.width as usize, p.depth as usize);
         let mut heights = vec![0f32; w * d];
-        let threads = std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-            .min(d);
-        let rows_per = d.div_ceil(threads);
-        std::thread::scope(|s| {
-            for (band, chunk) in heights.chunks_mut(rows_per * w).enumerate() {
-                let oct = &oct;
-                s.spawn(move || {
-                    for (r, row) in chunk.chunks_mut(w).enumerate() {
-                        let z = (band * rows_per + r) as f64;
-                        fill_row(row, z, oct, amp_sum, ridged, p.amplitude);
-                    }
-                });
-            }
-        });
+        // Rows in parallel (each row depends only on its z).
+        heights
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(z, row)| fill_row(row, z as f64, &oct, amp_sum, ridged, p.amplitude));
         Self::new(p.width, p.depth, p.spacing, p.origin, heights)
     }
 }

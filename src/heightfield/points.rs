@@ -12,6 +12,7 @@ use super::field::{check_size, check_spacing};
 use super::fill::{fill_missing, Fill};
 use super::{Heightfield, HeightfieldError, DEFAULT_MAX_SAMPLES};
 use glam::DVec3;
+use rayon::prelude::*;
 use spade::handles::FixedVertexHandle;
 use spade::{
     DelaunayTriangulation, FloatTriangulation, HasPosition, HintGenerator, Point2, Triangulation,
@@ -407,7 +408,7 @@ impl Heightfield {
         let mut heights = vec![0f32; n];
         let mut valid = vec![false; n];
         let threads = match opts.threads {
-            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            0 => rayon::current_num_threads(),
             t => t,
         }
         .clamp(1, (d as usize).min(256));
@@ -435,17 +436,25 @@ impl Heightfield {
                 }
             }
         };
-        std::thread::scope(|sc| {
+        // One band of rows per thread, each with its own interpolator buffers (the
+        // triangulation is shared read-only); `opts.threads` sets the pool's size.
+        let mut run = || {
             let chunk = rows_per * w as usize;
-            for (i, (hs, ok)) in heights
-                .chunks_mut(chunk)
-                .zip(valid.chunks_mut(chunk))
+            heights
+                .par_chunks_mut(chunk)
+                .zip(valid.par_chunks_mut(chunk))
                 .enumerate()
-            {
-                let band = &band;
-                sc.spawn(move || band(i * rows_per, hs, ok));
-            }
-        });
+                .for_each(|(i, (hs, ok))| band(i * rows_per, hs, ok));
+        };
+        if opts.threads == 0 || opts.threads == rayon::current_num_threads() {
+            run();
+        } else {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| HeightfieldError::InvalidParameter(format!("thread pool: {e}")))?
+                .install(run);
+        }
         rep.outside_hull =
             fill_missing(&mut heights, &valid, w as usize, d as usize, opts.outside)?;
         rep.interpolate_ms = t1.elapsed().as_secs_f64() * 1e3;

@@ -4,6 +4,7 @@ use crate::spatial::bvh::{
     BvhNode, GridBlas, Wide, EMPTY,
 };
 use glam::{DAffine3, DVec3, Vec3};
+use rayon::prelude::*;
 use std::sync::Arc;
 
 /// A ray in world space: f64 origin, f32 direction (need not be unit length; `t` is in
@@ -313,42 +314,23 @@ impl TerrainPicker {
                 (cells, origin)
             })
             .collect();
-        // Chunks are independent: build them on all cores (same result on any count).
-        let threads = std::thread::available_parallelism()
-            .map_or(1, |n| n.get())
-            .min(specs.len().max(1));
-        let per = specs.len().div_ceil(threads).max(1);
-        let built: Vec<Result<Vec<Chunk>, BvhError>> = std::thread::scope(|s| {
-            let handles: Vec<_> = specs
-                .chunks(per)
-                .map(|part| {
-                    s.spawn(move || {
-                        part.iter()
-                            .map(|&(cells, origin)| {
-                                let blas = chunk_blas(hf, cells, origin, params.bvh)?;
-                                Ok(Chunk {
-                                    depth: blas.depth(),
-                                    blas,
-                                    origin,
-                                    cells,
-                                    sah_ratio: 1.0,
-                                    refits: 0,
-                                    rebuilds: 0,
-                                })
-                            })
-                            .collect()
-                    })
+        // Chunks are independent: build them on all cores (rayon keeps the order, so
+        // the result is the same on any thread count).
+        let chunks: Vec<Chunk> = specs
+            .par_iter()
+            .map(|&(cells, origin)| {
+                let blas = chunk_blas(hf, cells, origin, params.bvh)?;
+                Ok(Chunk {
+                    depth: blas.depth(),
+                    blas,
+                    origin,
+                    cells,
+                    sah_ratio: 1.0,
+                    refits: 0,
+                    rebuilds: 0,
                 })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().expect("chunk build thread"))
-                .collect()
-        });
-        let mut chunks = Vec::with_capacity(specs.len());
-        for part in built {
-            chunks.extend(part?);
-        }
+            })
+            .collect::<Result<_, BvhError>>()?;
         let mut p = Self {
             params,
             chunks_x,

@@ -174,3 +174,31 @@ pub fn run_render_bench(
         triangles_median: median(&tris),
     })
 }
+
+impl std::fmt::Display for RenderBenchReport {
+    /// The report as `terrane bench` prints it without `--json`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{} frames at {}x{} on {}",
+            self.frames, self.width, self.height, self.adapter
+        )?;
+        writeln!(
+            f,
+            "cpu per frame: median {:.0} us (select {:.0}, prepare {:.0}, encode {:.0}); gpu {}",
+            self.cpu_frame_us.median,
+            self.select_us.median,
+            self.prepare_us.median,
+            self.encode_us.median,
+            self.gpu_us
+                .map(|g| format!("median {:.0} us", g.median))
+                .unwrap_or_else(|| "no timestamps".into())
+        )?;
+        writeln!(
+            f,
+            "draw calls {:.0}, instances {:.0}, triangles {:.0} (medians); {}",
+            self.draw_calls_median, self.instances_median, self.triangles_median, self.note
+        )?;
+        Ok(())
+    }
+}

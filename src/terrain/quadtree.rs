@@ -19,6 +19,7 @@ use super::error_metric::{cell_error, cell_error_in, for_each_coarse_cell};
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::math::Aabb3;
 use glam::Vec3;
+use rayon::prelude::*;
 
 /// Most levels a tree may have.
 pub const MAX_LEVELS: usize = 24;
@@ -386,25 +387,19 @@ impl QuadTree {
             None => {
                 let nodes = d.0 as usize * d.1 as usize;
                 let mut err = vec![(0f32, 0u16); nodes];
-                let threads = std::thread::available_parallelism()
-                    .map(|n| n.get())
-                    .unwrap_or(1);
-                let rows_per = (d.1 as usize).div_ceil(threads).max(1);
-                std::thread::scope(|s| {
-                    for (band, chunk) in err.chunks_mut(rows_per * d.0 as usize).enumerate() {
-                        s.spawn(move || {
-                            for (idx, out) in chunk.iter_mut().enumerate() {
-                                let g = band * rows_per * d.0 as usize + idx;
-                                let n = NodeId {
-                                    level: k as u8,
-                                    x: (g % d.0 as usize) as u32,
-                                    z: (g / d.0 as usize) as u32,
-                                };
-                                *out = this.scan_node(hf, n, None);
-                            }
-                        });
-                    }
-                });
+                // Rows in parallel; each node's error depends only on the heights.
+                err.par_chunks_mut(d.0 as usize)
+                    .enumerate()
+                    .for_each(|(z, row)| {
+                        for (x, out) in row.iter_mut().enumerate() {
+                            let n = NodeId {
+                                level: k as u8,
+                                x: x as u32,
+                                z: z as u32,
+                            };
+                            *out = this.scan_node(hf, n, None);
+                        }
+                    });
                 for (g, (e, c)) in err.into_iter().enumerate() {
                     self.error[off + g] = e;
                     self.error_cell[off + g] = c;

@@ -1,0 +1,488 @@
+//! The command line: every subcommand's arguments (clap derive).
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use terrane::picking::PickerParams;
+
+#[derive(Parser)]
+#[command(
+    name = "terrane",
+    version,
+    about = "Terrane terrain engine: headless tools"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub cmd: Option<Cmd>,
+}
+
+#[derive(Subcommand)]
+pub enum Cmd {
+    /// Benchmarks (headless, no GPU).
+    #[command(subcommand)]
+    Bench(BenchCmd),
+    /// Draw a top-down picture of one frame's LOD selection (PNG).
+    Map(MapArgs),
+    /// Render one frame offscreen on the GPU (any adapter, e.g. lavapipe) to a PNG.
+    #[cfg(feature = "gpu")]
+    Render(RenderArgs),
+    /// The interactive viewer (the default without a subcommand).
+    #[cfg(feature = "viewer")]
+    View(ViewerArgs),
+    /// Generate a procedural heightfield (or convert a heightmap) and save it as a 16-bit
+    /// PNG or a float GeoTIFF.
+    Generate(GenerateArgs),
+    /// Import real terrain (a GeoTIFF DEM, or a text file of x, y, height points) and
+    /// save it as a 16-bit PNG.
+    Import(ImportArgs),
+    /// 2D tile maps: the 2D viewer (no subcommand), a CPU render of a view, or the demo
+    /// content.
+    Tiles(TilesArgs),
+}
+
+#[derive(Subcommand)]
+pub enum BenchCmd {
+    /// LOD selection and culling along a deterministic flyover, vs a brute-force baseline.
+    Lod(LodArgs),
+    /// Brush edits with their quadtree update, at seeded random positions.
+    Edit(EditArgs),
+    /// Terrain picking: closest-hit throughput, f64 reference check, refit after a brush.
+    Pick(PickArgs),
+    /// 2D broadphases on moving boxes: update and all-pairs time per frame.
+    Sprites(SpritesArgs),
+    /// Scattered points to a grid: triangulation and interpolation time, and error.
+    Import(ImportBenchArgs),
+    /// Tile maps: per-frame visible-chunk selection and draw-list (instance) preparation
+    /// on a 4096² map with 3 layers, vs building the list without the index.
+    Tiles(TilesBenchArgs),
+    /// Headless rendering along the `bench lod` path: CPU time per frame (selection,
+    /// instance upload, encoding), draw calls, instances, triangles, GPU time.
+    #[cfg(feature = "gpu")]
+    Render(RenderBenchArgs),
+}
+
+#[cfg(feature = "gpu")]
+#[derive(Args)]
+pub struct RenderBenchArgs {
+    #[command(flatten)]
+    pub terrain: TerrainArgs,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct ImportBenchArgs {
+    /// Random points of the procedural surface.
+    #[arg(long, default_value_t = 1_000_000)]
+    pub points: usize,
+    /// Grid samples per side (1 m spacing).
+    #[arg(long, default_value_t = 2049)]
+    pub grid: u32,
+    /// Seed of the surface and the points.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Interpolation threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct TilesArgs {
+    #[command(subcommand)]
+    pub cmd: Option<TilesCmd>,
+    #[command(flatten)]
+    pub view: TilesViewArgs,
+}
+
+/// `terrane tiles [--map PATH]`: the 2D viewer.
+#[derive(Args)]
+pub struct TilesViewArgs {
+    /// A Tiled map (.tmx, .tmj, .json); default: the built-in demo map.
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    #[command(flatten)]
+    pub window: WindowArgs,
+    /// Physics sprites at the start.
+    #[arg(long, default_value_t = 300)]
+    pub sprites: u32,
+    /// Tile (global id) the sprites show; default the map's first tile object.
+    #[arg(long)]
+    pub sprite_gid: Option<u32>,
+}
+
+#[derive(Args)]
+pub struct TilesBenchArgs {
+    /// Map side, tiles.
+    #[arg(long, default_value_t = 4096)]
+    pub size: u32,
+    /// Frames per zoom.
+    #[arg(long, default_value_t = 240)]
+    pub frames: u32,
+    /// Screen width, pixels.
+    #[arg(long, default_value_t = 1920)]
+    pub width: u32,
+    /// Screen height, pixels.
+    #[arg(long, default_value_t = 1080)]
+    pub height: u32,
+    /// Skip the no-index baseline.
+    #[arg(long)]
+    pub no_baseline: bool,
+    /// Seed of the map.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Subcommand)]
+pub enum TilesCmd {
+    /// Draw a view of a Tiled map (.tmx, .tmj) with the CPU renderer (pixel-exact at
+    /// integer zoom).
+    Render(TilesRenderArgs),
+    /// Write the generated demo tileset (demo_tiles.png) and map (demo.tmj, demo.tmx) to a
+    /// folder.
+    Demo {
+        /// Output folder.
+        #[arg(long, default_value = "assets")]
+        out: PathBuf,
+    },
+}
+
+#[derive(Args)]
+pub struct TilesRenderArgs {
+    /// A Tiled map: .tmx (feature `tiled`), .tmj or .json.
+    #[arg(long, default_value = "assets/demo.tmj")]
+    pub map: PathBuf,
+    /// Output PNG.
+    #[arg(long, default_value = "view.png")]
+    pub out: PathBuf,
+    /// "x,y,zoom": world pixel at the top-left and an integer zoom.
+    #[arg(long, default_value = "0,0,2")]
+    pub camera: String,
+    /// Image width, pixels.
+    #[arg(long, default_value_t = 1280)]
+    pub width: u32,
+    /// Image height, pixels.
+    #[arg(long, default_value_t = 768)]
+    pub height: u32,
+    /// Animation time, milliseconds.
+    #[arg(long, default_value_t = 0)]
+    pub time_ms: u64,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Interp {
+    Natural,
+    Barycentric,
+}
+
+#[derive(Args)]
+pub struct ImportArgs {
+    /// Input: .tif/.tiff (GeoTIFF) or .csv/.txt/.xyz (points: x, y, height per line).
+    pub input: PathBuf,
+    /// Output 16-bit PNG.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Sample spacing, metres (points: default 1; GeoTIFF: default from the file).
+    #[arg(long)]
+    pub spacing: Option<f32>,
+    /// Metres per stored unit (GeoTIFF; default from its vertical units, else 1).
+    #[arg(long)]
+    pub height_scale: Option<f32>,
+    /// GeoTIFF NoData value (default: GDAL's tag).
+    #[arg(long, allow_hyphen_values = true)]
+    pub nodata: Option<f64>,
+    /// Fill for NoData / outside the points' hull: `nearest` or a height.
+    #[arg(long, default_value = "nearest", allow_hyphen_values = true)]
+    pub fill: String,
+    /// Points: zero-based columns of x, y and height.
+    #[arg(long, default_value = "0,1,2")]
+    pub columns: String,
+    /// Points: interpolation.
+    #[arg(long, value_enum, default_value_t = Interp::Natural)]
+    pub interp: Interp,
+    /// Print the import report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct SpritesArgs {
+    /// Boxes (half-sizes 0.5..2 in a world of side 3·√count).
+    #[arg(long, default_value_t = 100_000)]
+    pub count: usize,
+    /// Frames timed.
+    #[arg(long, default_value_t = 100)]
+    pub frames: usize,
+    /// Seed of the scene.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Keep every frame's pairs and check both backends found the same sets.
+    #[arg(long)]
+    pub check: bool,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct PickArgs {
+    #[command(flatten)]
+    pub terrain: TerrainArgs,
+    /// Rays to cast.
+    #[arg(long, default_value_t = 1_000_000)]
+    pub rays: usize,
+    /// Rays compared with the f64 DDA reference.
+    #[arg(long, default_value_t = 10_000)]
+    pub check: usize,
+    /// Cells per chunk side (one BLAS per chunk).
+    #[arg(long, default_value_t = PickerParams::default().chunk_cells)]
+    pub chunk_cells: u32,
+    /// Largest BLAS leaf: cells for terrain chunks (1..=64), triangles for meshes.
+    #[arg(long, default_value_t = PickerParams::default().bvh.max_leaf)]
+    pub bvh_leaf: u32,
+    /// SAH bins per axis (2..=64).
+    #[arg(long, default_value_t = PickerParams::default().bvh.bins)]
+    pub bvh_bins: u32,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct EditArgs {
+    #[command(flatten)]
+    pub terrain: TerrainArgs,
+    /// Brush radius, metres.
+    #[arg(long, default_value_t = 20.0)]
+    pub radius: f32,
+    /// Number of brushes.
+    #[arg(long, default_value_t = 500)]
+    pub count: usize,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum MapWhat {
+    Lod,
+    Sprites,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Backend {
+    Hash,
+    Quadtree,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Mode {
+    Ranges,
+    Sse,
+}
+
+#[derive(Args, Clone)]
+pub struct TerrainArgs {
+    /// Procedural N×N heightfield (ignored with --heightmap); default 4097, 1025 for
+    /// `bench pick`.
+    #[arg(long)]
+    pub size: Option<u32>,
+    /// Seed of the procedural terrain and the camera path.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Load a heightmap: .png (8/16-bit), .tif/.tiff (GeoTIFF DEM), .r16/.raw (u16 LE)
+    /// or .f32 (f32 LE); RAW needs --raw-width and --raw-depth.
+    #[arg(long)]
+    pub heightmap: Option<PathBuf>,
+    /// Samples per row of a RAW heightmap.
+    #[arg(long)]
+    pub raw_width: Option<u32>,
+    /// Rows of a RAW heightmap.
+    #[arg(long)]
+    pub raw_depth: Option<u32>,
+    /// Sample spacing, metres (default 1; a GeoTIFF's from its pixel size).
+    #[arg(long)]
+    pub spacing: Option<f32>,
+    /// Metres per unit (integer formats: full scale; f32 and GeoTIFF: multiplier).
+    #[arg(long)]
+    pub height_scale: Option<f32>,
+    /// Procedural: wavelength of the coarsest noise octave, metres.
+    #[arg(long, default_value_t = 2048.0)]
+    pub feature_size: f32,
+    /// Cells per quadtree leaf (power of two, 2..=256).
+    #[arg(long, default_value_t = 32)]
+    pub leaf_size: u32,
+}
+
+#[derive(Args, Clone)]
+pub struct ViewArgs {
+    /// LOD policy.
+    #[arg(long, value_enum, default_value_t = Mode::Ranges)]
+    pub mode: Mode,
+    /// SSE: max projected error, pixels.
+    #[arg(long, default_value_t = 1.0)]
+    pub pixel_error: f32,
+    /// SSE: node budget.
+    #[arg(long, default_value_t = 4096)]
+    pub budget: u32,
+    /// Ranges: view distance in metres (default: the far plane).
+    #[arg(long)]
+    pub view_distance: Option<f32>,
+    /// Ranges: LOD distance ratio.
+    #[arg(long, default_value_t = 2.0)]
+    pub lod_ratio: f32,
+    /// Viewport width, pixels.
+    #[arg(long, default_value_t = 1920)]
+    pub width: u32,
+    /// Viewport height, pixels.
+    #[arg(long, default_value_t = 1080)]
+    pub height: u32,
+    /// Vertical field of view, degrees.
+    #[arg(long, default_value_t = 60.0)]
+    pub fov: f32,
+    /// Far plane, metres.
+    #[arg(long, default_value_t = 40000.0)]
+    pub far: f32,
+    /// Frames on the camera path.
+    #[arg(long, default_value_t = 600)]
+    pub frames: usize,
+}
+
+#[derive(Args)]
+pub struct LodArgs {
+    #[command(flatten)]
+    pub terrain: TerrainArgs,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    /// Also compare SSE and ranges triangle counts at the same max pixel error.
+    #[arg(long)]
+    pub compare: bool,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct MapArgs {
+    /// What to draw: the terrain LOD selection, or a 2D broadphase on the sprites
+    /// benchmark's boxes.
+    #[arg(value_enum, default_value_t = MapWhat::Lod)]
+    pub what: MapWhat,
+    /// Sprites: boxes to draw.
+    #[arg(long, default_value_t = 2000)]
+    pub count: usize,
+    /// Sprites: which broadphase.
+    #[arg(long, value_enum, default_value_t = Backend::Hash)]
+    pub backend: Backend,
+    #[command(flatten)]
+    pub terrain: TerrainArgs,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    #[command(flatten)]
+    pub cam: CameraArgs,
+    /// Output PNG.
+    #[arg(long, default_value = "lod.png")]
+    pub out: PathBuf,
+    /// Longest image side, pixels.
+    #[arg(long, default_value_t = 1024)]
+    pub map_size: u32,
+}
+
+#[derive(Args, Clone)]
+pub struct CameraArgs {
+    /// Frame of the `bench lod` camera path to use.
+    #[arg(long, default_value_t = 0)]
+    pub frame: usize,
+    /// Explicit camera position "x,y,z" (world metres) instead of the path.
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// With --camera: yaw in degrees (0 looks along -Z).
+    #[arg(long, default_value_t = 0.0)]
+    pub yaw: f32,
+    /// With --camera: pitch in degrees (negative looks down).
+    #[arg(long, default_value_t = -20.0)]
+    pub pitch: f32,
+}
+
+/// Default viewer arguments (parsed from nothing) for the no-subcommand case.
+#[cfg(feature = "viewer")]
+#[derive(Parser)]
+pub struct ViewerCli {
+    #[command(flatten)]
+    pub args: ViewerArgs,
+}
+
+#[cfg(feature = "viewer")]
+#[derive(Args)]
+pub struct ViewerArgs {
+    #[command(flatten)]
+    pub terrain: TerrainArgs,
+    #[command(flatten)]
+    pub window: WindowArgs,
+}
+
+/// What both viewers take about their window.
+#[derive(Args)]
+pub struct WindowArgs {
+    /// Draw this many frames, write --screenshot and exit (for automation).
+    #[arg(long)]
+    pub frames: Option<u32>,
+    /// Where the last frame (or F12) is written.
+    #[arg(long)]
+    pub screenshot: Option<PathBuf>,
+    /// Window width, pixels.
+    #[arg(long, default_value_t = 1280)]
+    pub width: u32,
+    /// Window height, pixels.
+    #[arg(long, default_value_t = 720)]
+    pub height: u32,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Shade {
+    Shaded,
+    Lod,
+}
+
+#[cfg(feature = "gpu")]
+#[derive(Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub terrain: TerrainArgs,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    #[command(flatten)]
+    pub cam: CameraArgs,
+    /// Output PNG (the image is --width × --height).
+    #[arg(long, default_value = "shot.png")]
+    pub out: PathBuf,
+    /// Colouring: height/slope shading or LOD level colours.
+    #[arg(long, value_enum, default_value_t = Shade::Shaded)]
+    pub shade: Shade,
+    /// Draw triangle edges over the terrain.
+    #[arg(long)]
+    pub wireframe: bool,
+    /// Turn CDLOD morphing off.
+    #[arg(long)]
+    pub no_morph: bool,
+    /// Draw the selected nodes' boxes.
+    #[arg(long)]
+    pub boxes: bool,
+}
+
+#[derive(Args)]
+pub struct GenerateArgs {
+    #[command(flatten)]
+    pub terrain: TerrainArgs,
+    /// Output: a 16-bit PNG, or a 32-bit float GeoTIFF for .tif / .tiff.
+    #[arg(long)]
+    pub out: PathBuf,
+}

@@ -1,0 +1,153 @@
+//! `terrane bench …`: each benchmark's setup; the reports print themselves.
+
+use crate::args::*;
+use crate::terrain::{load, load_sized, settings};
+use crate::Res;
+use glam::UVec2;
+#[cfg(feature = "gpu")]
+use terrane::bench::flyover_path;
+use terrane::bench::{
+    run_edit_bench, run_import_bench, run_lod_bench, run_pick_bench, run_sprites_bench,
+    LodBenchConfig,
+};
+use terrane::picking::PickerParams;
+use terrane::terrain::Terrain;
+
+pub fn bench_lod(a: &LodArgs) -> Res<()> {
+    if a.view.frames == 0 {
+        return Err("--frames must be at least 1".into());
+    }
+    let t0 = std::time::Instant::now();
+    let (hf, source) = load(&a.terrain)?;
+    let t_load = t0.elapsed();
+    let t0 = std::time::Instant::now();
+    let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
+    let t_build = t0.elapsed();
+    let cfg = LodBenchConfig {
+        settings: settings(&a.view),
+        frames: a.view.frames,
+        viewport: UVec2::new(a.view.width, a.view.height),
+        fov_y: a.view.fov.to_radians(),
+        far: a.view.far,
+        seed: a.terrain.seed,
+        compare: a.compare,
+        source,
+        load_s: t_load.as_secs_f64(),
+        build_s: t_build.as_secs_f64(),
+    };
+    let r = run_lod_bench(&terrain, &cfg)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{r}");
+    }
+    Ok(())
+}
+
+pub fn bench_edit(a: &EditArgs) -> Res<()> {
+    if a.count == 0 {
+        return Err("--count must be at least 1".into());
+    }
+    let (hf, _) = load(&a.terrain)?;
+    let mut terrain = Terrain::new(hf, a.terrain.leaf_size)?;
+    let r = run_edit_bench(&mut terrain, a.radius, a.count, a.terrain.seed)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{r}");
+    }
+    Ok(())
+}
+
+pub fn bench_sprites(a: &SpritesArgs) -> Res<()> {
+    if a.frames == 0 {
+        return Err("--frames must be at least 1".into());
+    }
+    let r = run_sprites_bench(a.count, a.frames, a.seed, a.check)?;
+    if a.check && !r.backends_agree {
+        return Err("the backends found different pair sets".into());
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{r}");
+    }
+    Ok(())
+}
+
+pub fn bench_pick(a: &PickArgs) -> Res<()> {
+    let (hf, _) = load_sized(&a.terrain, 1025)?;
+    let mut params = PickerParams {
+        chunk_cells: a.chunk_cells,
+        ..PickerParams::default()
+    };
+    params.bvh.max_leaf = a.bvh_leaf;
+    params.bvh.bins = a.bvh_bins;
+    let r = run_pick_bench(&hf, params, a.rays, a.check, a.terrain.seed)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{r}");
+    }
+    Ok(())
+}
+
+#[cfg(feature = "gpu")]
+pub fn bench_render(a: &RenderBenchArgs) -> Res<()> {
+    let (hf, _) = load(&a.terrain)?;
+    let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
+    let v = &a.view;
+    if v.frames == 0 {
+        return Err("--frames must be at least 1".into());
+    }
+    let path = flyover_path(
+        terrain.heightfield(),
+        v.frames,
+        UVec2::new(v.width, v.height),
+        v.fov.to_radians(),
+        v.far,
+        a.terrain.seed,
+    );
+    let r = terrane::render::run_render_bench(
+        &terrain,
+        &path,
+        &settings(v),
+        &terrane::render::RenderSettings::default(),
+        v.width,
+        v.height,
+    )?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{r}");
+    }
+    Ok(())
+}
+
+pub fn bench_import(a: &ImportBenchArgs) -> Res<()> {
+    let r = run_import_bench(a.points, a.grid, a.seed, a.threads)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{r}");
+    }
+    Ok(())
+}
+
+pub fn bench_tiles(a: &TilesBenchArgs) -> Res<()> {
+    let cfg = terrane::bench::TilesBenchConfig {
+        size: a.size,
+        frames: a.frames,
+        screen: (a.width.max(1), a.height.max(1)),
+        seed: a.seed,
+        baseline: !a.no_baseline,
+        ..Default::default()
+    };
+    let r = terrane::bench::run_tiles_bench(&cfg)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{r}");
+    }
+    Ok(())
+}

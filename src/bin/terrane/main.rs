@@ -1,0 +1,73 @@
+//! `terrane`: the command-line tool over the Terrane library: the viewers (the default
+//! with no subcommand), benchmarks, pictures, terrain generation and import, tile maps.
+//! It only parses arguments and calls the library; each command lives in its module.
+
+mod args;
+mod bench;
+mod pictures;
+mod terrain;
+mod tiles;
+
+use args::*;
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("terrane: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// What every command returns; the error is printed as `terrane: error: …`.
+pub type Res<T> = Result<T, Box<dyn std::error::Error>>;
+
+fn run(cli: Cli) -> Res<()> {
+    let Some(cmd) = cli.cmd else {
+        #[cfg(feature = "viewer")]
+        {
+            // No subcommand: the viewer on the built-in terrain.
+            use clap::Parser;
+            let v = ViewerCli::parse_from(["terrane"]);
+            return terrain::run_viewer(&v.args);
+        }
+        #[cfg(not(feature = "viewer"))]
+        {
+            use clap::CommandFactory;
+            Cli::command().print_help()?;
+            println!("\nBuilt without the `viewer` feature: try `terrane bench lod`.");
+            return Ok(());
+        }
+    };
+    match cmd {
+        Cmd::Bench(BenchCmd::Lod(a)) => bench::bench_lod(&a),
+        Cmd::Bench(BenchCmd::Edit(a)) => bench::bench_edit(&a),
+        Cmd::Bench(BenchCmd::Sprites(a)) => bench::bench_sprites(&a),
+        Cmd::Bench(BenchCmd::Pick(a)) => bench::bench_pick(&a),
+        Cmd::Map(a) if matches!(a.what, MapWhat::Sprites) => pictures::map_sprites(&a),
+        Cmd::Map(a) => pictures::map_lod(&a),
+        #[cfg(feature = "gpu")]
+        Cmd::Render(a) => terrain::run_render(&a),
+        #[cfg(feature = "viewer")]
+        Cmd::View(a) => terrain::run_viewer(&a),
+        #[cfg(feature = "gpu")]
+        Cmd::Bench(BenchCmd::Render(a)) => bench::bench_render(&a),
+        Cmd::Bench(BenchCmd::Import(a)) => bench::bench_import(&a),
+        Cmd::Import(a) => terrain::run_import(&a),
+        Cmd::Bench(BenchCmd::Tiles(a)) => bench::bench_tiles(&a),
+        Cmd::Tiles(TilesArgs { cmd: None, view }) => tiles::run_tiles_viewer(&view),
+        Cmd::Tiles(TilesArgs {
+            cmd: Some(TilesCmd::Demo { out }),
+            ..
+        }) => tiles::demo(&out),
+        Cmd::Tiles(TilesArgs {
+            cmd: Some(TilesCmd::Render(a)),
+            ..
+        }) => tiles::render(&a),
+        Cmd::Generate(a) => terrain::generate(&a),
+    }
+}

@@ -1,0 +1,308 @@
+//! Terrain commands: loading (`--heightmap` or procedural), `generate`, `import`,
+//! `render` and `view`.
+
+use crate::args::*;
+use crate::Res;
+use glam::{DVec3, UVec2};
+use terrane::bench::flyover_path;
+use terrane::heightfield::{
+    Fill, GenerateParams, HeightFormat, Heightfield, Interpolation, LoadOptions, LoadReport,
+    PointsFormat,
+};
+use terrane::terrain::{LodMode, LodSettings, Terrain};
+use terrane::Camera;
+
+pub fn load(a: &TerrainArgs) -> Res<(Heightfield, String)> {
+    load_sized(a, 4097)
+}
+
+pub fn load_sized(a: &TerrainArgs, default_size: u32) -> Res<(Heightfield, String)> {
+    let Some(path) = &a.heightmap else {
+        let size = a.size.unwrap_or(default_size);
+        let p = GenerateParams {
+            spacing: a.spacing.unwrap_or(1.0),
+            amplitude: a.height_scale.unwrap_or(600.0),
+            feature_size: a.feature_size,
+            ..GenerateParams::new(size, size, a.seed)
+        };
+        return Ok((
+            Heightfield::generate(&p)?,
+            format!("procedural seed={}", a.seed),
+        ));
+    };
+    let raw_size = match (a.raw_width, a.raw_depth) {
+        (Some(w), Some(d)) => Some((w, d)),
+        (None, None) => None,
+        _ => return Err("--raw-width and --raw-depth go together".into()),
+    };
+    let opts = LoadOptions {
+        spacing: a.spacing,
+        height_scale: a.height_scale,
+        raw_size,
+        ..LoadOptions::default()
+    };
+    let (hf, rep) = Heightfield::load(path, &opts)?;
+    report_load(&rep);
+    Ok((hf, path.display().to_string()))
+}
+
+/// Print a load's warnings and fills to stderr.
+fn report_load(rep: &LoadReport) {
+    for w in &rep.warnings {
+        eprintln!("terrane: warning: {w}");
+    }
+    if rep.filled > 0 {
+        let what = if rep.points.is_some() {
+            "grid samples outside the points' hull"
+        } else {
+            "NoData samples"
+        };
+        eprintln!(
+            "terrane: {} {what} filled from their nearest valid sample",
+            rep.filled
+        );
+    }
+}
+
+pub fn settings(v: &ViewArgs) -> LodSettings {
+    LodSettings {
+        mode: match v.mode {
+            Mode::Ranges => LodMode::Ranges,
+            Mode::Sse => LodMode::ScreenSpaceError,
+        },
+        view_distance: v.view_distance,
+        lod_ratio: v.lod_ratio,
+        max_pixel_error: v.pixel_error,
+        node_budget: v.budget,
+        ..LodSettings::default()
+    }
+}
+
+pub fn generate(a: &GenerateArgs) -> Res<()> {
+    let (hf, _) = load(&a.terrain)?;
+    let rep = hf.save(&a.out)?;
+    match (rep.format, rep.mapping) {
+        (HeightFormat::GeoTiff, _) => println!(
+            "{}: {}x{} samples at {} m, f32 GeoTIFF",
+            a.out.display(),
+            hf.width(),
+            hf.depth(),
+            hf.spacing()
+        ),
+        (_, Some([min, max])) => println!(
+            "{}: {}x{} samples, 0 = {:.3} m, 65535 = {:.3} m",
+            a.out.display(),
+            hf.width(),
+            hf.depth(),
+            min,
+            max
+        ),
+        (_, None) => println!(
+            "{}: {}x{} samples, f32 metres",
+            a.out.display(),
+            hf.width(),
+            hf.depth()
+        ),
+    }
+    Ok(())
+}
+
+pub fn run_import(a: &ImportArgs) -> Res<()> {
+    let fill = match a.fill.as_str() {
+        "nearest" => Fill::Nearest,
+        v => Fill::Value(
+            v.parse::<f32>()
+                .map_err(|_| format!("--fill {v:?}: use `nearest` or a height"))?,
+        ),
+    };
+    let mut points_format = PointsFormat::default();
+    if matches!(HeightFormat::of_path(&a.input)?, HeightFormat::Points) {
+        let cols: Vec<usize> = a
+            .columns
+            .split(',')
+            .map(|c| c.trim().parse::<usize>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| {
+                format!(
+                    "--columns {:?}: three zero-based indices, e.g. 0,1,2",
+                    a.columns
+                )
+            })?;
+        points_format.columns = cols.try_into().map_err(|_| {
+            format!(
+                "--columns {:?}: exactly three indices (x, y, height)",
+                a.columns
+            )
+        })?;
+    }
+    let opts = LoadOptions {
+        spacing: a.spacing,
+        height_scale: a.height_scale,
+        nodata: a.nodata,
+        fill,
+        points_format,
+        interpolation: match a.interp {
+            Interp::Natural => Interpolation::NaturalNeighbor,
+            Interp::Barycentric => Interpolation::Barycentric,
+        },
+        ..LoadOptions::default()
+    };
+    let (hf, rep) = Heightfield::load(&a.input, &opts)?;
+    for w in &rep.warnings {
+        eprintln!("terrane: warning: {w}");
+    }
+    // The reader's own report: the GeoTIFF's or the point gridder's (as before), else
+    // the common one.
+    let report = match (&rep.geotiff, &rep.points) {
+        (Some(g), _) => serde_json::to_value(g)?,
+        (_, Some(p)) => serde_json::to_value(p)?,
+        _ => serde_json::to_value(&rep)?,
+    };
+    let m = hf.write_png16(&a.out)?;
+    if a.json {
+        let out = serde_json::json!({
+            "input": a.input.display().to_string(),
+            "out": a.out.display().to_string(),
+            "width": hf.width(),
+            "depth": hf.depth(),
+            "spacing": hf.spacing(),
+            "png_min_m": m.min,
+            "png_max_m": m.max,
+            "report": report,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "{}: {}x{} samples at {} m, 0 = {:.3} m, 65535 = {:.3} m",
+            a.out.display(),
+            hf.width(),
+            hf.depth(),
+            hf.spacing(),
+            m.min,
+            m.max
+        );
+        if let serde_json::Value::Object(map) = &report {
+            for (k, v) in map {
+                println!("  {k}: {v}");
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The camera of `--camera x,y,z --yaw --pitch`, or frame `--frame` of the `bench lod` path.
+pub fn pick_camera(c: &CameraArgs, v: &ViewArgs, terrain: &Terrain, seed: u64) -> Res<Camera> {
+    let a = c;
+    Ok(match &a.camera {
+        Some(s) => {
+            let p: Vec<f64> = s
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()?;
+            if p.len() != 3 {
+                return Err("--camera wants x,y,z".into());
+            }
+            let mut c = Camera::from_yaw_pitch(
+                DVec3::new(p[0], p[1], p[2]),
+                a.yaw.to_radians(),
+                a.pitch.to_radians(),
+            );
+            c.viewport = UVec2::new(v.width, v.height);
+            c.fov_y = v.fov.to_radians();
+            c.far = v.far;
+            c
+        }
+        None => {
+            let path = flyover_path(
+                terrain.heightfield(),
+                v.frames.max(1),
+                UVec2::new(v.width, v.height),
+                v.fov.to_radians(),
+                v.far,
+                seed,
+            );
+            *path
+                .get(a.frame)
+                .ok_or("--frame is past the end of the path (see --frames)")?
+        }
+    })
+}
+
+#[cfg(feature = "gpu")]
+pub fn run_render(a: &RenderArgs) -> Res<()> {
+    use terrane::debug::node_box_lines;
+    use terrane::render::{write_png, GpuContext, HeadlessRenderer, RenderSettings, ShadeMode};
+    let (hf, name) = load(&a.terrain)?;
+    let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
+    let v = &a.view;
+    let cam = pick_camera(&a.cam, v, &terrain, a.terrain.seed)?;
+    let sel = terrain.select(&cam, &settings(v))?;
+    let ctx = GpuContext::headless(false)?;
+    let adapter = ctx.adapter_name();
+    let mut r = HeadlessRenderer::new(ctx, &terrain, v.width, v.height)?;
+    let rs = RenderSettings {
+        mode: match a.shade {
+            Shade::Shaded => ShadeMode::Shaded,
+            Shade::Lod => ShadeMode::LodColors,
+        },
+        wireframe: a.wireframe,
+        morph: !a.no_morph,
+        ..RenderSettings::default()
+    };
+    let mut lines = Vec::new();
+    if a.boxes {
+        node_box_lines(&sel, terrain.heightfield().extent(), &mut lines);
+    }
+    let (rgba, fs) = r.render(&cam, &sel, &rs, &lines)?;
+    write_png(&a.out, &rgba, v.width, v.height)?;
+    let cover = terrane::render::coverage(&rgba);
+    println!(
+        "{}: {}x{} on {adapter}, terrain {name}: {} nodes, {} instances, {} draw calls, {} triangles, {:.1}% of pixels drawn",
+        a.out.display(),
+        v.width,
+        v.height,
+        sel.stats.selected,
+        fs.instances,
+        fs.draw_calls,
+        fs.triangles,
+        cover * 100.0
+    );
+    if cover == 0.0 {
+        return Err(
+            "the frame is only sky: the camera sees no terrain (see --camera / --frame)".into(),
+        );
+    }
+    Ok(())
+}
+
+#[cfg(feature = "viewer")]
+pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
+    let t0 = std::time::Instant::now();
+    // The built-in terrain: 2049² procedural samples at 2 m (a 4 km square).
+    let hf = if a.terrain.heightmap.is_none() && a.terrain.size.is_none() {
+        Heightfield::generate(&GenerateParams {
+            spacing: a.terrain.spacing.unwrap_or(2.0),
+            amplitude: a.terrain.height_scale.unwrap_or(500.0),
+            feature_size: 3000.0,
+            ..GenerateParams::new(2049, 2049, a.terrain.seed)
+        })?
+    } else {
+        load(&a.terrain)?.0
+    };
+    let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
+    eprintln!(
+        "terrane: {}x{} terrain ready in {:.2} s",
+        terrain.heightfield().width(),
+        terrain.heightfield().depth(),
+        t0.elapsed().as_secs_f64()
+    );
+    terrane::viewer::run(
+        terrain,
+        terrane::viewer::ViewerOptions {
+            frames: a.window.frames,
+            screenshot: a.window.screenshot.clone(),
+            size: Some((a.window.width, a.window.height)),
+        },
+    )?;
+    Ok(())
+}

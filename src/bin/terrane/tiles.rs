@@ -1,0 +1,89 @@
+//! `terrane tiles`: the 2D viewer, a CPU render of a view, the demo content.
+
+use crate::args::{TilesRenderArgs, TilesViewArgs};
+use crate::Res;
+use std::path::Path;
+
+/// `terrane tiles demo --out DIR`: the demo tileset and map (JSON and TMX).
+pub fn demo(out: &Path) -> Res<()> {
+    use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json, demo_map_tmx};
+    std::fs::create_dir_all(out)?;
+    let png = out.join("demo_tiles.png");
+    image::RgbaImage::from_raw(64, 32, demo_atlas_rgba())
+        .ok_or("demo atlas size")?
+        .save(&png)?;
+    let map = out.join("demo.tmj");
+    std::fs::write(&map, demo_map_json("demo_tiles.png"))?;
+    let tmx = out.join("demo.tmx");
+    std::fs::write(&tmx, demo_map_tmx("demo_tiles.png"))?;
+    println!("{}, {} and {}", png.display(), map.display(), tmx.display());
+    Ok(())
+}
+
+/// `terrane tiles render`: one view of a map through the CPU renderer.
+pub fn render(a: &TilesRenderArgs) -> Res<()> {
+    use terrane::tiles::{load_atlases, load_map, render_view, View2};
+    let c: Vec<&str> = a.camera.split(',').map(str::trim).collect();
+    let (x, y, zoom) = match c.as_slice() {
+        [x, y, z] => (x.parse::<f32>()?, y.parse::<f32>()?, z.parse::<u32>()?),
+        _ => return Err("--camera wants x,y,zoom".into()),
+    };
+    let m = load_map(&a.map)?;
+    let pixels = load_atlases(&m)?;
+    let atlases = m.atlases(&pixels);
+    let t0 = std::time::Instant::now();
+    let pm = render_view(
+        &m.map,
+        &atlases,
+        a.width,
+        a.height,
+        View2 { x, y, zoom },
+        a.time_ms,
+    )?;
+    let ms = t0.elapsed().as_secs_f64() * 1e3;
+    pm.save_png(&a.out)?;
+    println!(
+        "{}: {}x{} at zoom {zoom} from {} ({} layers), drawn in {ms:.1} ms",
+        a.out.display(),
+        a.width,
+        a.height,
+        a.map.display(),
+        m.map.layers.len()
+    );
+    Ok(())
+}
+
+#[cfg(feature = "viewer")]
+pub fn run_tiles_viewer(a: &TilesViewArgs) -> Res<()> {
+    use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json};
+    use terrane::tiles::{load_atlases, load_map, parse_tiled_json};
+    let (m, pixels) = match &a.map {
+        Some(p) => {
+            let m = load_map(p)?;
+            let px = load_atlases(&m)?;
+            (m, px)
+        }
+        None => (
+            parse_tiled_json(&demo_map_json("demo_tiles.png"), std::path::Path::new("."))?,
+            vec![demo_atlas_rgba()],
+        ),
+    };
+    terrane::viewer::run_tiles(
+        m,
+        pixels,
+        terrane::viewer::TilesViewerOptions {
+            frames: a.window.frames,
+            screenshot: a.window.screenshot.clone(),
+            size: Some((a.window.width, a.window.height)),
+            sprites: a.sprites,
+            sprite_gid: a.sprite_gid,
+            ..Default::default()
+        },
+    )?;
+    Ok(())
+}
+
+#[cfg(not(feature = "viewer"))]
+pub fn run_tiles_viewer(_a: &TilesViewArgs) -> Res<()> {
+    Err("this terrane was built without the `viewer` feature; `terrane tiles render` draws a view on the CPU".into())
+}
