@@ -44,7 +44,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if !covered {
             return Err(format!("frame {frame}: no node under the point looked at").into());
         }
-        triangles += s.triangles as u64;
+        triangles += s.triangles;
         frames += 1;
     }
     println!(

@@ -37,7 +37,7 @@ fn cpu_views_match_goldens_exactly() {
             View2 {
                 x: 0.0,
                 y: 0.0,
-                zoom: 1,
+                zoom: 1.0,
             },
             0,
         ),
@@ -46,7 +46,7 @@ fn cpu_views_match_goldens_exactly() {
             View2 {
                 x: 180.0,
                 y: 120.0,
-                zoom: 3,
+                zoom: 3.0,
             },
             500,
         ),
@@ -65,7 +65,7 @@ fn cpu_views_match_goldens_exactly() {
         let v = View2 {
             x: 240.0,
             y: 160.0,
-            zoom: 1,
+            zoom: 1.0,
         };
         render_view(&m.map, &atlases, 64, 64, v, t).unwrap()
     };

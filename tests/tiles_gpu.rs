@@ -73,7 +73,11 @@ fn gpu_draws_the_cpu_pixels_of_the_demo_map() {
         (100.0, 60.0, 2, 500),
         (-7.0, 13.0, 3, 900),
     ] {
-        let view = View2 { x, y, zoom };
+        let view = View2 {
+            x,
+            y,
+            zoom: zoom as f32,
+        };
         scene.prepare(view.world_rect(w, h), t, &mut quads).unwrap();
         let gpu_px = draw(
             &ctx,

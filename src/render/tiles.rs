@@ -27,17 +27,9 @@ unsafe impl Zeroable for TileQuad {}
 unsafe impl Pod for TileQuad {}
 const _: () = assert!(std::mem::size_of::<TileQuad>() == 24);
 
-/// A 2D camera for the GPU pass: the world point (map pixels) at the target's top-left
-/// and any zoom > 0 (screen pixels per map pixel).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Camera2 {
-    /// World x at the left edge, map pixels.
-    pub x: f32,
-    /// World y at the top edge, map pixels (y down).
-    pub y: f32,
-    /// Screen pixels per map pixel.
-    pub zoom: f32,
-}
+/// The GPU pass's 2D camera: the tile engine's one view type, [`View2`] (any zoom
+/// > 0 here).
+pub type Camera2 = crate::tiles::View2;
 
 /// What the last [`TileRenderer::prepare`] did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]

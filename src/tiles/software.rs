@@ -7,16 +7,18 @@ use super::tileset::Tileset;
 use crate::math::Aabb2;
 use glam::Vec2;
 
-/// A 2D view: the world point (map pixels) at the image's top-left, and an integer
-/// zoom (screen pixels per map pixel, ≥ 1).
+/// The one 2D camera of the tile engine (CPU renderer, GPU pass, viewer): the world
+/// point (map pixels, y down) at the image's top-left and the zoom (screen pixels per
+/// map pixel). The GPU pass takes any zoom > 0; the CPU renderer is pixel-exact and
+/// takes whole zooms ≥ 1.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct View2 {
     /// World x at the left edge, map pixels.
     pub x: f32,
     /// World y at the top edge, map pixels (y down).
     pub y: f32,
-    /// Screen pixels per map pixel.
-    pub zoom: u32,
+    /// Screen pixels per map pixel (> 0; whole and ≥ 1 for the CPU renderer).
+    pub zoom: f32,
 }
 
 /// Why a view could not be drawn.
@@ -95,10 +97,13 @@ pub fn render_view(
 }
 
 fn check_view(width: u32, height: u32, view: View2) -> Result<(), TileRenderError> {
-    if view.zoom == 0 || !view.x.is_finite() || !view.y.is_finite() {
-        return Err(TileRenderError::View(
-            "zoom must be ≥ 1 and the origin finite".into(),
-        ));
+    let whole_zoom = (1.0..=4096.0).contains(&view.zoom) && view.zoom.fract() == 0.0;
+    if !(whole_zoom && view.x.is_finite() && view.y.is_finite()) {
+        return Err(TileRenderError::View(format!(
+            "zoom {} must be a whole number in 1..=4096 (the CPU renderer is pixel-exact) \
+             and the origin finite",
+            view.zoom
+        )));
     }
     if width == 0 || height == 0 || width as u64 * height as u64 > 1 << 28 {
         return Err(TileRenderError::View(format!(
@@ -111,7 +116,7 @@ fn check_view(width: u32, height: u32, view: View2) -> Result<(), TileRenderErro
 impl View2 {
     /// The world rectangle (map pixels) a `width × height` image of this view shows.
     pub fn world_rect(&self, width: u32, height: u32) -> Aabb2 {
-        let z = self.zoom.max(1) as f32;
+        let z = if self.zoom > 0.0 { self.zoom } else { 1.0 };
         let lo = Vec2::new(self.x, self.y);
         Aabb2::new(lo, lo + Vec2::new(width as f32, height as f32) / z)
     }
@@ -229,7 +234,11 @@ mod tests {
             rgba: &px,
         }];
         for (vx, vy, zoom) in [(0.0, 0.0, 1u32), (-13.0, -7.0, 2), (5.0, 3.0, 3)] {
-            let view = View2 { x: vx, y: vy, zoom };
+            let view = View2 {
+                x: vx,
+                y: vy,
+                zoom: zoom as f32,
+            };
             let (w, h) = (70u32, 45u32);
             let got = render_view(&map, &atlases, w, h, view, 0).unwrap();
             // Reference: per output pixel, find the map pixel, then each layer's texel.
@@ -271,7 +280,7 @@ mod tests {
             View2 {
                 x: 0.0,
                 y: 0.0,
-                zoom: 1
+                zoom: 1.0
             },
             0
         )
@@ -284,7 +293,7 @@ mod tests {
             View2 {
                 x: 0.0,
                 y: 0.0,
-                zoom: 0
+                zoom: 0.0
             },
             0
         )
@@ -301,7 +310,7 @@ mod tests {
             View2 {
                 x: 0.0,
                 y: 0.0,
-                zoom: 1
+                zoom: 1.0
             },
             0
         )

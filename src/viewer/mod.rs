@@ -3,6 +3,7 @@
 //! freezing the selection, F12 screenshots, and a fixed-frame mode for automation.
 
 mod camera_control;
+mod shell;
 mod tiles2d;
 mod window;
 
@@ -16,15 +17,14 @@ use crate::terrain::{Brush, LodSelection, Terrain};
 use crate::ui::{budgets_window, FrameTimes, PanelData, PanelState};
 use camera_control::{CameraControl, Keys};
 use glam::{DVec2, DVec3, UVec2, Vec3};
+use shell::{run_mode, Mode};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 pub use tiles2d::{run_tiles, TilesViewerOptions};
 use window::WindowGpu;
-use winit::application::ApplicationHandler;
-use winit::event::{DeviceEvent, ElementState, MouseButton, MouseScrollDelta, WindowEvent};
-use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
+use winit::event_loop::ActiveEventLoop;
 use winit::keyboard::{KeyCode, PhysicalKey};
-use winit::window::WindowId;
 
 /// How the viewer starts.
 #[derive(Clone, Debug, Default)]
@@ -170,7 +170,8 @@ impl App {
         }
     }
 
-    fn frame(&mut self, el: &ActiveEventLoop) {
+    /// Draw one frame; true when the last of `--frames` was drawn.
+    fn draw_frame(&mut self) -> bool {
         let now = Instant::now();
         let dt = (now - self.last).as_secs_f32().min(0.25);
         self.last = now;
@@ -204,12 +205,12 @@ impl App {
                 }),
             };
             if r.is_err() {
-                return;
+                return false;
             }
             self.selection = sel;
         }
         let Some(sel) = self.selection.as_ref() else {
-            return;
+            return false;
         };
         let mut lines: Vec<DebugLine> = Vec::new();
         if self.panel.boxes {
@@ -242,12 +243,14 @@ impl App {
             ..RenderSettings::default()
         };
         let stats = self.picker.stats();
-        let Some(g) = self.gpu.as_mut() else { return };
+        let Some(g) = self.gpu.as_mut() else {
+            return false;
+        };
         self.frame_stats =
             g.renderer
                 .prepare(&g.win.device, &g.win.queue, &cam, sel, &settings, &lines);
         let Some(surface_tex) = g.win.acquire() else {
-            return;
+            return false;
         };
         let view = surface_tex.texture.create_view(&Default::default());
         let mut enc = g.win.device.create_command_encoder(&Default::default());
@@ -300,52 +303,31 @@ impl App {
             Ok(None) => {}
             Err(e) => self.error = Some(e.into()),
         }
-        if last {
-            el.exit();
-        }
+        last
     }
 }
 
-impl ApplicationHandler for App {
-    fn resumed(&mut self, el: &ActiveEventLoop) {
-        if self.gpu.is_some() {
-            return;
-        }
-        match self.init_gpu(el) {
-            Ok(g) => {
-                g.win.window.request_redraw();
-                self.gpu = Some(g);
-            }
-            Err(e) => {
-                self.error = Some(e);
-                el.exit();
-            }
-        }
+impl Mode for App {
+    fn open(&mut self, el: &ActiveEventLoop) -> Result<(), ViewerError> {
+        let g = self.init_gpu(el)?;
+        self.gpu = Some(g);
+        Ok(())
     }
 
-    fn window_event(&mut self, el: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
-        let consumed = match &mut self.gpu {
-            Some(g) => {
-                g.win
-                    .egui_state
-                    .on_window_event(&g.win.window, &event)
-                    .consumed
-            }
-            None => false,
-        };
+    fn window(&mut self) -> Option<&mut WindowGpu> {
+        self.gpu.as_mut().map(|g| &mut g.win)
+    }
+
+    fn frame(&mut self) -> bool {
+        self.draw_frame()
+    }
+
+    fn take_error(&mut self) -> Option<ViewerError> {
+        self.error.take()
+    }
+
+    fn event(&mut self, event: WindowEvent, consumed: bool) {
         match event {
-            WindowEvent::CloseRequested => el.exit(),
-            WindowEvent::Resized(size) => {
-                if let Some(g) = &mut self.gpu {
-                    g.win.resize(size.width, size.height);
-                }
-            }
-            WindowEvent::RedrawRequested => {
-                self.frame(el);
-                if self.error.is_some() {
-                    el.exit();
-                }
-            }
             WindowEvent::CursorMoved { position, .. } => {
                 self.cursor = Some((position.x, position.y));
             }
@@ -388,22 +370,9 @@ impl ApplicationHandler for App {
         }
     }
 
-    fn device_event(
-        &mut self,
-        _el: &ActiveEventLoop,
-        _id: winit::event::DeviceId,
-        event: DeviceEvent,
-    ) {
-        if let DeviceEvent::MouseMotion { delta } = event {
-            if self.right_down {
-                self.control.look(delta.0 as f32, delta.1 as f32);
-            }
-        }
-    }
-
-    fn about_to_wait(&mut self, _el: &ActiveEventLoop) {
-        if let Some(g) = &self.gpu {
-            g.win.window.request_redraw();
+    fn mouse_motion(&mut self, dx: f64, dy: f64) {
+        if self.right_down {
+            self.control.look(dx as f32, dy as f32);
         }
     }
 }
@@ -414,14 +383,12 @@ impl ApplicationHandler for App {
 pub fn run(terrain: Terrain, opts: ViewerOptions) -> Result<(), ViewerError> {
     let picker = TerrainPicker::new(terrain.heightfield(), PickerParams::default())
         .map_err(|e| ViewerError::Terrain(e.to_string()))?;
-    let event_loop = EventLoop::new().map_err(|e| ViewerError::Display(e.to_string()))?;
-    event_loop.set_control_flow(ControlFlow::Poll);
     let control = CameraControl::looking_over(terrain.heightfield());
     let panel = PanelState {
         leaf_size: terrain.tree().leaf_size(),
         ..PanelState::default()
     };
-    let mut app = App {
+    let app = App {
         opts,
         terrain,
         picker,
@@ -442,11 +409,5 @@ pub fn run(terrain: Terrain, opts: ViewerOptions) -> Result<(), ViewerError> {
         screenshot_requested: false,
         frame_stats: FrameStats::default(),
     };
-    event_loop
-        .run_app(&mut app)
-        .map_err(|e| ViewerError::Display(e.to_string()))?;
-    match app.error {
-        Some(e) => Err(e),
-        None => Ok(()),
-    }
+    run_mode(app).map(|_| ())
 }

@@ -2,6 +2,7 @@
 //! physics sprites bouncing off its solid tiles, pan and zoom (whole steps for pixel
 //! art), click to spawn, and the 2D budget panel.
 
+use super::shell::{run_mode, Mode};
 use super::window::WindowGpu;
 use super::ViewerError;
 use crate::math::Aabb2;
@@ -17,11 +18,9 @@ use glam::Vec2;
 use std::collections::HashSet;
 use std::path::PathBuf;
 use std::time::Instant;
-use winit::application::ApplicationHandler;
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
-use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::event_loop::ActiveEventLoop;
 use winit::keyboard::{KeyCode, PhysicalKey};
-use winit::window::WindowId;
 
 /// How the 2D viewer starts.
 #[derive(Clone, Debug)]
@@ -212,7 +211,8 @@ impl App {
         self.cam.y = anchor.y - sy as f32 / z;
     }
 
-    fn frame(&mut self, el: &ActiveEventLoop) {
+    /// Draw one frame; true when the last of `--frames` was drawn.
+    fn draw_frame(&mut self) -> bool {
         let now = Instant::now();
         let dt = (now - self.last).as_secs_f32().min(0.25);
         self.last = now;
@@ -239,7 +239,7 @@ impl App {
             while self.accumulator >= DT {
                 if let Err(e) = self.world.step(DT) {
                     self.error = Some(ViewerError::Terrain(format!("physics: {e}")));
-                    return;
+                    return false;
                 }
                 self.accumulator -= DT;
             }
@@ -272,7 +272,7 @@ impl App {
             Ok(s) => self.draw = s,
             Err(e) => {
                 self.error = Some(ViewerError::Terrain(format!("tiles: {e}")));
-                return;
+                return false;
             }
         }
         self.sprite_quads.clear();
@@ -289,7 +289,9 @@ impl App {
             sort_by_bottom(&mut self.sprite_quads);
         }
         self.prepare_us = t1.elapsed().as_secs_f32() * 1e6;
-        let Some(g) = self.gpu.as_mut() else { return };
+        let Some(g) = self.gpu.as_mut() else {
+            return false;
+        };
         match g.renderer.prepare(
             &g.win.device,
             &g.win.queue,
@@ -300,11 +302,11 @@ impl App {
             Ok(s) => self.gpu_stats = s,
             Err(e) => {
                 self.error = Some(e.into());
-                return;
+                return false;
             }
         }
         let Some(surface_tex) = g.win.acquire() else {
-            return;
+            return false;
         };
         let tview = surface_tex.texture.create_view(&Default::default());
         let mut enc = g.win.device.create_command_encoder(&Default::default());
@@ -362,65 +364,41 @@ impl App {
             Ok(None) => {}
             Err(e) => self.error = Some(e.into()),
         }
-        if last {
-            el.exit();
-        }
+        last
     }
 }
 
-impl ApplicationHandler for App {
-    fn resumed(&mut self, el: &ActiveEventLoop) {
-        if self.gpu.is_some() {
-            return;
-        }
+impl Mode for App {
+    fn open(&mut self, el: &ActiveEventLoop) -> Result<(), ViewerError> {
         let size = self.opts.size.unwrap_or((1280, 720));
-        let res = WindowGpu::new(el, "Terrane 2D", size).and_then(|win| {
-            let atlases = self.tiled.atlases(&self.atlas_pixels);
-            let renderer = TileRenderer::new(
-                &win.device,
-                &win.queue,
-                &atlases,
-                win.config.format,
-                Some(DEPTH_FORMAT),
-            )?;
-            Ok(Gpu { win, renderer })
-        });
-        match res {
-            Ok(g) => {
-                g.win.window.request_redraw();
-                self.gpu = Some(g);
-                self.fit_camera();
-            }
-            Err(e) => {
-                self.error = Some(e);
-                el.exit();
-            }
-        }
+        let win = WindowGpu::new(el, "Terrane 2D", size)?;
+        let atlases = self.tiled.atlases(&self.atlas_pixels);
+        let renderer = TileRenderer::new(
+            &win.device,
+            &win.queue,
+            &atlases,
+            win.config.format,
+            Some(DEPTH_FORMAT),
+        )?;
+        self.gpu = Some(Gpu { win, renderer });
+        self.fit_camera();
+        Ok(())
     }
 
-    fn window_event(&mut self, el: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
-        let consumed = match &mut self.gpu {
-            Some(g) => {
-                g.win
-                    .egui_state
-                    .on_window_event(&g.win.window, &event)
-                    .consumed
-            }
-            None => false,
-        };
+    fn window(&mut self) -> Option<&mut WindowGpu> {
+        self.gpu.as_mut().map(|g| &mut g.win)
+    }
+
+    fn frame(&mut self) -> bool {
+        self.draw_frame()
+    }
+
+    fn take_error(&mut self) -> Option<ViewerError> {
+        self.error.take()
+    }
+
+    fn event(&mut self, event: WindowEvent, consumed: bool) {
         match event {
-            WindowEvent::CloseRequested => el.exit(),
-            WindowEvent::Resized(size) => {
-                if let Some(g) = &mut self.gpu {
-                    g.win.resize(size.width, size.height);
-                }
-            }
-            WindowEvent::RedrawRequested => {
-                self.frame(el);
-                if self.error.is_some() {
-                    el.exit();
-                }
-            }
             WindowEvent::CursorMoved { position, .. } => {
                 if let (true, Some((x, y))) = (self.dragging, self.cursor) {
                     self.cam.x -= (position.x - x) as f32 / self.cam.zoom;
@@ -467,12 +445,6 @@ impl ApplicationHandler for App {
                 }
             }
             _ => {}
-        }
-    }
-
-    fn about_to_wait(&mut self, _el: &ActiveEventLoop) {
-        if let Some(g) = &self.gpu {
-            g.win.window.request_redraw();
         }
     }
 }
@@ -540,8 +512,6 @@ pub fn run_tiles(
         .into_iter()
         .map(|(_, r)| r)
         .collect();
-    let event_loop = EventLoop::new().map_err(|e| ViewerError::Display(e.to_string()))?;
-    event_loop.set_control_flow(ControlFlow::Poll);
     let mut app = App {
         rng: SplitMix64::new(opts.seed),
         opts,
@@ -582,11 +552,5 @@ pub fn run_tiles(
     let n = app.opts.sprites;
     let c = (bounds.min + bounds.max) * 0.5;
     app.spawn(c, n, (bounds.max - bounds.min) * 0.5);
-    event_loop
-        .run_app(&mut app)
-        .map_err(|e| ViewerError::Display(e.to_string()))?;
-    match app.error {
-        Some(e) => Err(e),
-        None => Ok(()),
-    }
+    run_mode(app).map(|_| ())
 }

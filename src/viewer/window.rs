@@ -2,7 +2,7 @@
 //! drawn over the frame, screenshots copied from the surface, and presenting.
 
 use super::ViewerError;
-use crate::render::{write_png, Readback, RenderError, DEPTH_FORMAT};
+use crate::render::{color_depth_pass, write_png, Readback, RenderError, DEPTH_FORMAT};
 use std::path::Path;
 use std::sync::Arc;
 use winit::event_loop::ActiveEventLoop;
@@ -141,29 +141,7 @@ impl WindowGpu {
         view: &wgpu::TextureView,
         clear: wgpu::Color,
     ) -> wgpu::RenderPass<'e> {
-        enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("scene"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(clear),
-                    store: wgpu::StoreOp::Store,
-                },
-            })],
-            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &self.depth,
-                depth_ops: Some(wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(1.0),
-                    store: wgpu::StoreOp::Store,
-                }),
-                stencil_ops: None,
-            }),
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        })
+        color_depth_pass(enc, "scene", view, Some(&self.depth), Some(clear), None)
     }
 
     /// Run `ui` and draw egui over `view` (keeping what is there). Returns the command
@@ -194,24 +172,7 @@ impl WindowGpu {
             .egui_renderer
             .update_buffers(&self.device, &self.queue, enc, &jobs, &sd);
         {
-            let mut pass = enc
-                .begin_render_pass(&wgpu::RenderPassDescriptor {
-                    label: Some("egui"),
-                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                        view,
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Load,
-                            store: wgpu::StoreOp::Store,
-                        },
-                    })],
-                    depth_stencil_attachment: None,
-                    timestamp_writes: None,
-                    occlusion_query_set: None,
-                    multiview_mask: None,
-                })
-                .forget_lifetime();
+            let mut pass = color_depth_pass(enc, "egui", view, None, None, None).forget_lifetime();
             self.egui_renderer.render(&mut pass, &jobs, &sd);
         }
         for id in &out.textures_delta.free {

@@ -37,7 +37,11 @@ pub fn render(a: &TilesRenderArgs) -> Res<()> {
         &atlases,
         a.width,
         a.height,
-        View2 { x, y, zoom },
+        View2 {
+            x,
+            y,
+            zoom: zoom as f32,
+        },
         a.time_ms,
     )?;
     let ms = t0.elapsed().as_secs_f64() * 1e3;
