@@ -6,7 +6,7 @@ mod common;
 
 use std::path::PathBuf;
 use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json};
-use terrane::tiles::{load_atlases, load_tiled_json, render_view, View2};
+use terrane::tiles::{load_atlases, load_tiled_json, open_map, render_view, View2};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -28,9 +28,8 @@ fn demo_assets_match_the_generator() {
 
 #[test]
 fn cpu_views_match_goldens_exactly() {
-    let m = load_tiled_json(root().join("assets/demo.tmj")).unwrap();
-    let pixels = load_atlases(&m).unwrap();
-    let atlases = m.atlases(&pixels);
+    let m = open_map(root().join("assets/demo.tmj")).unwrap();
+    let atlases = m.loaded_atlases().unwrap();
     for (name, view, t) in [
         (
             "tiles_zoom1",
@@ -71,4 +70,21 @@ fn cpu_views_match_goldens_exactly() {
     };
     let (a, b) = (at(0), at(500));
     assert_ne!(a.data(), b.data());
+}
+
+/// A loaded map's tilesets carry their pixels; a map parsed without its images says
+/// which image is missing instead of drawing nothing.
+#[test]
+fn opened_tilesets_carry_their_pixels() {
+    let m = open_map(root().join("assets/demo.tmj")).unwrap();
+    assert_eq!(m.tilesets[0].pixels(), Some(&demo_atlas_rgba()[..]));
+    assert_eq!(m.loaded_atlases().unwrap().len(), 1);
+    // The separate path still agrees.
+    let bare = load_tiled_json(root().join("assets/demo.tmj")).unwrap();
+    assert_eq!(load_atlases(&bare).unwrap()[0], demo_atlas_rgba());
+    let e = bare.loaded_atlases().err().expect("no pixels loaded");
+    assert!(e.to_string().contains("demo_tiles.png"), "{e}");
+    // Wrong-sized pixels are refused.
+    let mut set = bare.tilesets[0].clone();
+    assert!(set.set_pixels(vec![0; 12]).is_err());
 }

@@ -4,7 +4,7 @@ use super::tiled_map::{TiledError, TiledMap};
 use std::path::Path;
 
 /// Read a Tiled map by its extension: `.tmx`, `.tmj` or `.json` (both need feature
-/// `tiled`, on by default).
+/// `tiled`, on by default). Tileset images are resolved, not read: see [`open_map`].
 pub fn load_map(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
     let path = path.as_ref();
     let ext = path
@@ -26,4 +26,12 @@ pub fn load_map(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
             path.display()
         ))),
     }
+}
+
+/// Read a Tiled map by its extension (see [`load_map`]) and every tileset's image into
+/// its tileset ([`TiledMap::load_images`]): the map ready to draw.
+pub fn open_map(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
+    let mut m = load_map(path)?;
+    m.load_images()?;
+    Ok(m)
 }

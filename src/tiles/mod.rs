@@ -28,7 +28,7 @@ pub use draw::{
     quads_in_range, sort_by_bottom, sort_sprites, DrawStats, SceneError, TileQuad, TileScene,
     FLIP_D, FLIP_H, FLIP_V,
 };
-pub use load::load_map;
+pub use load::{load_map, open_map};
 pub use map::{
     Chunk, ChunkPos, Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TileMapError, TilePos,
 };

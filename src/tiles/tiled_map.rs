@@ -48,8 +48,40 @@ pub struct TiledMap {
 }
 
 impl TiledMap {
-    /// The tilesets paired with their atlas pixels (from [`load_atlases`]), as the CPU
-    /// renderer takes them.
+    /// Read every tileset's image into it ([`Tileset::pixels`]); a missing or
+    /// mismatched image is an error naming the file.
+    pub fn load_images(&mut self) -> Result<(), TiledError> {
+        let pixels = load_atlases(self)?;
+        for ((set, px), path) in self.tilesets.iter_mut().zip(pixels).zip(&self.images) {
+            set.set_pixels(px).map_err(|e| TiledError::Image {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+        }
+        Ok(())
+    }
+
+    /// The tilesets with their own pixels, as the renderers take them; errors naming
+    /// the first tileset whose image was not loaded.
+    pub fn loaded_atlases(&self) -> Result<Vec<Atlas<'_>>, TiledError> {
+        self.tilesets
+            .iter()
+            .zip(&self.images)
+            .map(|(set, path)| {
+                let rgba = set.pixels().ok_or_else(|| TiledError::Image {
+                    path: path.clone(),
+                    message: format!(
+                        "tileset {:?}: image not loaded (use open_map or load_images)",
+                        set.name
+                    ),
+                })?;
+                Ok(Atlas { set, rgba })
+            })
+            .collect()
+    }
+
+    /// The tilesets paired with separately loaded pixels (from [`load_atlases`]), as
+    /// the CPU renderer takes them.
     pub fn atlases<'a>(&'a self, pixels: &'a [Vec<u8>]) -> Vec<Atlas<'a>> {
         self.tilesets
             .iter()

@@ -2,6 +2,7 @@
 //! half-texel inset against bleeding, per-tile properties and animations.
 
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// A property value from the editor.
 #[derive(Clone, Debug, PartialEq)]
@@ -65,6 +66,8 @@ pub struct Tileset {
     /// Properties by local tile id.
     pub properties: BTreeMap<u32, BTreeMap<String, Property>>,
     animations: BTreeMap<u32, Vec<Frame>>,
+    /// The atlas image, RGBA8, once loaded (shared between clones).
+    pixels: Option<Arc<[u8]>>,
 }
 
 impl Tileset {
@@ -110,7 +113,32 @@ impl Tileset {
             rows,
             properties: BTreeMap::new(),
             animations: BTreeMap::new(),
+            pixels: None,
         })
+    }
+
+    /// The atlas image as RGBA8 (`image_width × image_height × 4` bytes, rows top to
+    /// bottom), when it has been loaded ([`crate::tiles::open_map`],
+    /// [`crate::tiles::TiledMap::load_images`] or [`Tileset::set_pixels`]).
+    pub fn pixels(&self) -> Option<&[u8]> {
+        self.pixels.as_deref()
+    }
+
+    /// Give the tileset its atlas pixels (RGBA8, rows top to bottom); errors when the
+    /// length is not `image_width × image_height × 4`.
+    pub fn set_pixels(&mut self, rgba: Vec<u8>) -> Result<(), TilesetError> {
+        let want = self.image_width as u64 * self.image_height as u64 * 4;
+        if rgba.len() as u64 != want {
+            return Err(TilesetError::Geometry(format!(
+                "{}: {} bytes of pixels for a {}×{} atlas (want {want})",
+                self.name,
+                rgba.len(),
+                self.image_width,
+                self.image_height
+            )));
+        }
+        self.pixels = Some(rgba.into());
+        Ok(())
     }
 
     /// Tiles per atlas row.

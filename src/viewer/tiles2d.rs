@@ -64,7 +64,6 @@ struct Gpu {
 struct App {
     opts: TilesViewerOptions,
     scene: TileScene,
-    atlas_pixels: Vec<Vec<u8>>,
     tiled: TiledMap,
     world: World<SpatialHash>,
     bodies: Vec<BodyHandle>,
@@ -372,7 +371,10 @@ impl Mode for App {
     fn open(&mut self, el: &ActiveEventLoop) -> Result<(), ViewerError> {
         let size = self.opts.size.unwrap_or((1280, 720));
         let win = WindowGpu::new(el, "Terrane 2D", size)?;
-        let atlases = self.tiled.atlases(&self.atlas_pixels);
+        let atlases = self
+            .tiled
+            .loaded_atlases()
+            .map_err(|e| ViewerError::Terrain(e.to_string()))?;
         let renderer = TileRenderer::new(
             &win.device,
             &win.queue,
@@ -449,15 +451,12 @@ impl Mode for App {
     }
 }
 
-/// Open the 2D viewer on a Tiled map and its atlases (RGBA8, from
-/// [`crate::tiles::load_atlases`]); run until the window closes or `frames` are drawn.
+/// Open the 2D viewer on a Tiled map whose tilesets carry their pixels (from
+/// [`crate::tiles::open_map`]); run until the window closes or `frames` are drawn.
 /// Tiles whose tileset marks them `solid` become static boxes for the sprites.
-pub fn run_tiles(
-    tiled: TiledMap,
-    atlas_pixels: Vec<Vec<u8>>,
-    opts: TilesViewerOptions,
-) -> Result<(), ViewerError> {
+pub fn run_tiles(tiled: TiledMap, opts: TilesViewerOptions) -> Result<(), ViewerError> {
     let bad = |e: String| ViewerError::Terrain(e);
+    tiled.loaded_atlases().map_err(|e| bad(e.to_string()))?;
     let scene =
         TileScene::new(tiled.map.clone(), &tiled.tilesets).map_err(|e| bad(e.to_string()))?;
     let map = &tiled.map;
@@ -516,7 +515,6 @@ pub fn run_tiles(
         rng: SplitMix64::new(opts.seed),
         opts,
         scene,
-        atlas_pixels,
         tiled,
         world,
         bodies: Vec::new(),

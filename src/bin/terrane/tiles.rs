@@ -22,15 +22,14 @@ pub fn demo(out: &Path) -> Res<()> {
 
 /// `terrane tiles render`: one view of a map through the CPU renderer.
 pub fn render(a: &TilesRenderArgs) -> Res<()> {
-    use terrane::tiles::{load_atlases, load_map, render_view, View2};
+    use terrane::tiles::{open_map, render_view, View2};
     let c: Vec<&str> = a.camera.split(',').map(str::trim).collect();
     let (x, y, zoom) = match c.as_slice() {
         [x, y, z] => (x.parse::<f32>()?, y.parse::<f32>()?, z.parse::<u32>()?),
         _ => return Err("--camera wants x,y,zoom".into()),
     };
-    let m = load_map(&a.map)?;
-    let pixels = load_atlases(&m)?;
-    let atlases = m.atlases(&pixels);
+    let m = open_map(&a.map)?;
+    let atlases = m.loaded_atlases()?;
     let t0 = std::time::Instant::now();
     let pm = render_view(
         &m.map,
@@ -60,21 +59,18 @@ pub fn render(a: &TilesRenderArgs) -> Res<()> {
 #[cfg(feature = "viewer")]
 pub fn run_tiles_viewer(a: &TilesViewArgs) -> Res<()> {
     use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json};
-    use terrane::tiles::{load_atlases, load_map, parse_tiled_json};
-    let (m, pixels) = match &a.map {
-        Some(p) => {
-            let m = load_map(p)?;
-            let px = load_atlases(&m)?;
-            (m, px)
+    use terrane::tiles::{open_map, parse_tiled_json};
+    let m = match &a.map {
+        Some(p) => open_map(p)?,
+        None => {
+            let mut m =
+                parse_tiled_json(&demo_map_json("demo_tiles.png"), std::path::Path::new("."))?;
+            m.tilesets[0].set_pixels(demo_atlas_rgba())?;
+            m
         }
-        None => (
-            parse_tiled_json(&demo_map_json("demo_tiles.png"), std::path::Path::new("."))?,
-            vec![demo_atlas_rgba()],
-        ),
     };
     terrane::viewer::run_tiles(
         m,
-        pixels,
         terrane::viewer::TilesViewerOptions {
             frames: a.window.frames,
             screenshot: a.window.screenshot.clone(),
