@@ -9,6 +9,10 @@
 //! widened by a bound on the f32 rounding, so no cell the exact ray crosses is skipped).
 //! That is about 25 bytes per cell instead of about 110 for a stored triangle soup, so
 //! the whole 1025² terrain's trees fit in a few megabytes of cache.
+//!
+//! This file is over 800 lines on purpose: the build, the three traversals and the
+//! refit share the leaf encoding and the rounding bounds that make the cell walk exact,
+//! and keeping them side by side is what keeps them in step.
 
 use super::blas::BlasHit;
 use super::build::build_tree_on;
