@@ -8,7 +8,7 @@ use terrane::picking::PickerParams;
 #[command(
     name = "terrane",
     version,
-    about = "Terrane terrain engine: headless tools"
+    about = "Terrane: the terrain and tile viewers (the default), benchmarks, pictures, terrain generation and import"
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -28,11 +28,11 @@ pub enum Cmd {
     /// The interactive viewer (the default without a subcommand).
     #[cfg(feature = "viewer")]
     View(ViewerArgs),
-    /// Generate a procedural heightfield (or convert a heightmap) and save it as a 16-bit
-    /// PNG or a float GeoTIFF.
+    /// Generate a procedural heightfield (or convert a heightmap) and save it (PNG,
+    /// GeoTIFF or RAW, by the output's extension).
     Generate(GenerateArgs),
-    /// Import real terrain (a GeoTIFF DEM, or a text file of x, y, height points) and
-    /// save it as a 16-bit PNG.
+    /// Import real terrain (a GeoTIFF DEM, a text file of x, y, height points, or any
+    /// heightmap) and save it as a 16-bit PNG, with the import report.
     Import(ImportArgs),
     /// 2D tile maps: the 2D viewer (no subcommand), a CPU render of a view, or the demo
     /// content.
@@ -292,14 +292,16 @@ pub enum Mode {
 #[derive(Args, Clone)]
 pub struct TerrainArgs {
     /// Procedural N×N heightfield (ignored with --heightmap); default 4097, 1025 for
-    /// `bench pick`.
+    /// `bench pick`; the viewer without --size or --heightmap opens a built-in 2049² at
+    /// 2 m spacing and 500 m height.
     #[arg(long)]
     pub size: Option<u32>,
     /// Seed of the procedural terrain and the camera path.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Load a heightmap: .png (8/16-bit), .tif/.tiff (GeoTIFF DEM), .r16/.raw (u16 LE)
-    /// or .f32 (f32 LE); RAW needs --raw-width and --raw-depth.
+    /// Load a heightmap: .png (8/16-bit), .tif/.tiff (GeoTIFF DEM), .r16/.raw (u16 LE),
+    /// .f32/.r32 (f32 LE) or a point file (.csv/.txt/.xyz/.pts); RAW needs --raw-width
+    /// and --raw-depth.
     #[arg(long)]
     pub heightmap: Option<PathBuf>,
     /// Samples per row of a RAW heightmap.
@@ -482,7 +484,8 @@ pub struct RenderArgs {
 pub struct GenerateArgs {
     #[command(flatten)]
     pub terrain: TerrainArgs,
-    /// Output: a 16-bit PNG, or a 32-bit float GeoTIFF for .tif / .tiff.
+    /// Output, format by extension: a 16-bit PNG, a 32-bit float GeoTIFF (.tif, .tiff),
+    /// u16 RAW (.r16, .raw) or f32 RAW (.f32, .r32).
     #[arg(long)]
     pub out: PathBuf,
 }
