@@ -2,6 +2,7 @@
 //! every selected node, heights read from a texture, CDLOD morphing in the shader; a
 //! wireframe overlay from a line index buffer; debug lines.
 
+use super::pass::{globals_bind_group, texture_entry, uniform_entry};
 use super::RenderError;
 use crate::camera::Camera;
 use crate::debug::DebugLine;
@@ -198,67 +199,31 @@ impl TerrainRenderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        let vf = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
         let terrain_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("terrane terrain"),
             entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::VERTEX,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
+                uniform_entry(0, vf),
+                texture_entry(
+                    1,
+                    wgpu::ShaderStages::VERTEX,
+                    wgpu::TextureViewDimension::D2,
+                ),
             ],
         });
         let lines_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("terrane lines"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
+            entries: &[uniform_entry(0, wgpu::ShaderStages::VERTEX)],
         });
         let view = heights.create_view(&wgpu::TextureViewDescriptor::default());
-        let terrain_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("terrane terrain"),
-            layout: &terrain_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: globals.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&view),
-                },
-            ],
-        });
-        let lines_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("terrane lines"),
-            layout: &lines_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: globals.as_entire_binding(),
-            }],
-        });
+        let terrain_bind = globals_bind_group(
+            device,
+            "terrane terrain",
+            &terrain_layout,
+            &globals,
+            Some(&view),
+        );
+        let lines_bind = globals_bind_group(device, "terrane lines", &lines_layout, &globals, None);
         let terrain_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("terrain.wgsl"),
             source: wgpu::ShaderSource::Wgsl(TERRAIN_WGSL.into()),
