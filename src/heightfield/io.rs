@@ -221,9 +221,23 @@ impl Heightfield {
     /// Encode as a 16-bit grayscale PNG, mapping the height range linearly to 0..=65535
     /// (a flat field writes all zeros). Returns the bytes and the mapping.
     pub fn to_png16_bytes(&self) -> Result<(Vec<u8>, PngExport), HeightfieldError> {
+        let (px, mapping) = self.to_u16_samples();
+        let img =
+            image::ImageBuffer::<image::Luma<u16>, _>::from_raw(self.width(), self.depth(), px)
+                .ok_or_else(|| HeightfieldError::InvalidParameter("image buffer size".into()))?;
+        let mut out = Vec::new();
+        img.write_to(&mut Cursor::new(&mut out), image::ImageFormat::Png)
+            .map_err(|e| HeightfieldError::Decode(e.to_string()))?;
+        Ok((out, mapping))
+    }
+
+    /// The heights as u16 samples, the height range mapped linearly to 0..=65535 (a
+    /// flat field gives all zeros), and that mapping: what 16-bit PNG and u16 RAW
+    /// exports store.
+    pub(crate) fn to_u16_samples(&self) -> (Vec<u16>, PngExport) {
         let (min, max) = self.height_range();
         let range = max - min;
-        let px: Vec<u16> = self
+        let px = self
             .heights()
             .iter()
             .map(|&h| {
@@ -234,13 +248,7 @@ impl Heightfield {
                 }
             })
             .collect();
-        let img =
-            image::ImageBuffer::<image::Luma<u16>, _>::from_raw(self.width(), self.depth(), px)
-                .ok_or_else(|| HeightfieldError::InvalidParameter("image buffer size".into()))?;
-        let mut out = Vec::new();
-        img.write_to(&mut Cursor::new(&mut out), image::ImageFormat::Png)
-            .map_err(|e| HeightfieldError::Decode(e.to_string()))?;
-        Ok((out, PngExport { min, max }))
+        (px, PngExport { min, max })
     }
 
     /// Write a 16-bit grayscale PNG (see [`Heightfield::to_png16_bytes`]).

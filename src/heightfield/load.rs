@@ -225,21 +225,11 @@ impl Heightfield {
             }
             HeightFormat::GeoTiff => (self.to_geotiff_bytes()?, None),
             HeightFormat::RawU16 => {
-                let (min, max) = self.height_range();
-                let range = max - min;
-                let b = self
-                    .heights()
-                    .iter()
-                    .flat_map(|&h| {
-                        let v = if range > 0.0 {
-                            (((h - min) / range) * 65535.0).round().clamp(0.0, 65535.0) as u16
-                        } else {
-                            0
-                        };
-                        v.to_le_bytes()
-                    })
-                    .collect();
-                (b, Some([min, max]))
+                let (px, PngExport { min, max }) = self.to_u16_samples();
+                (
+                    px.iter().flat_map(|v| v.to_le_bytes()).collect(),
+                    Some([min, max]),
+                )
             }
             HeightFormat::RawF32 => (
                 self.heights()
