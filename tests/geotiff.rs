@@ -558,3 +558,493 @@ fn written_geotiffs_read_back_exactly() {
     ));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Strips of `rows` rows, or square tiles of `t` pixels.
+#[derive(Clone, Copy)]
+enum Blocks {
+    Strips(u32),
+    Tiles(u32),
+}
+
+/// A chunked single-band TIFF from the hand writer: samples of `bits` bits and
+/// SampleFormat `format` (1 unsigned, 2 signed, 3 float), compression `comp` (1 none,
+/// 8 deflate, 50000 ZSTD) after predictor `predictor` (1, 2 or 3), with the chunks in
+/// `sparse` left out (offset and byte count 0) and `extra` tags.
+#[allow(clippy::too_many_arguments)]
+fn chunked(
+    (w, h): (u32, u32),
+    data: &[f64],
+    (bits, format): (u16, u16),
+    blocks: Blocks,
+    comp: u16,
+    predictor: u16,
+    sparse: &[usize],
+    extra: Vec<(u16, u16, u32, Vec<u8>)>,
+) -> Vec<u8> {
+    let bps = bits as usize / 8;
+    let to_bytes = |v: f64| -> Vec<u8> {
+        match (bits, format) {
+            (32, 3) => (v as f32).to_le_bytes().to_vec(),
+            (64, 3) => v.to_le_bytes().to_vec(),
+            (16, 2) => (v as i16).to_le_bytes().to_vec(),
+            (16, 1) => (v as u16).to_le_bytes().to_vec(),
+            (32, 2) => (v as i32).to_le_bytes().to_vec(),
+            _ => panic!("test writer: {bits} bits format {format}"),
+        }
+    };
+    let (bw, bh) = match blocks {
+        Blocks::Strips(r) => (w, r),
+        Blocks::Tiles(t) => (t, t),
+    };
+    let (across, down) = (w.div_ceil(bw), h.div_ceil(bh));
+    let mut blobs = Vec::new();
+    for j in 0..down {
+        for i in 0..across {
+            // Tiles are padded to the full block; the last strip holds only its rows.
+            let rows = match blocks {
+                Blocks::Strips(_) => bh.min(h - j * bh),
+                Blocks::Tiles(_) => bh,
+            };
+            let mut raw = Vec::new();
+            for y in 0..rows {
+                let mut row = Vec::new();
+                for x in 0..bw {
+                    let (gx, gy) = (i * bw + x, j * bh + y);
+                    let v = if gx < w && gy < h {
+                        data[(gy * w + gx) as usize]
+                    } else {
+                        0.0
+                    };
+                    row.extend(to_bytes(v));
+                }
+                match predictor {
+                    1 => {}
+                    2 => {
+                        // Horizontal differencing of the little-endian integers.
+                        let n = row.len() / bps;
+                        let get = |r: &[u8], k: usize| {
+                            let mut b = [0u8; 8];
+                            b[..bps].copy_from_slice(&r[k * bps..][..bps]);
+                            u64::from_le_bytes(b)
+                        };
+                        let vals: Vec<u64> = (0..n).map(|k| get(&row, k)).collect();
+                        for k in (1..n).rev() {
+                            let d = vals[k].wrapping_sub(vals[k - 1]);
+                            row[k * bps..][..bps].copy_from_slice(&d.to_le_bytes()[..bps]);
+                        }
+                    }
+                    3 => {
+                        // Byte planes (most significant first), then byte differencing.
+                        let n = row.len() / bps;
+                        let mut planes = vec![0u8; row.len()];
+                        for s in 0..n {
+                            for b in 0..bps {
+                                planes[b * n + s] = row[s * bps + (bps - 1 - b)];
+                            }
+                        }
+                        for k in (1..planes.len()).rev() {
+                            planes[k] = planes[k].wrapping_sub(planes[k - 1]);
+                        }
+                        row = planes;
+                    }
+                    p => panic!("predictor {p}"),
+                }
+                raw.extend(row);
+            }
+            let stored = match comp {
+                1 => raw,
+                8 => {
+                    use std::io::Write;
+                    let mut e = flate2::write::ZlibEncoder::new(Vec::new(), Default::default());
+                    e.write_all(&raw).unwrap();
+                    e.finish().unwrap()
+                }
+                50000 => ruzstd::encoding::compress_to_vec(
+                    &raw[..],
+                    ruzstd::encoding::CompressionLevel::Fastest,
+                ),
+                c => panic!("compression {c}"),
+            };
+            blobs.push(stored);
+        }
+    }
+    let mut counts: Vec<u32> = blobs.iter().map(|b| b.len() as u32).collect();
+    for &s in sparse {
+        counts[s] = 0;
+    }
+    handmade(&blobs, |offs| {
+        let mut offs = offs.to_vec();
+        for &s in sparse {
+            offs[s] = 0;
+        }
+        let mut e = vec![
+            long(256, w),
+            long(257, h),
+            short(258, bits),
+            short(259, comp),
+            short(262, 1),
+            short(277, 1),
+            short(317, predictor),
+            short(339, format),
+        ];
+        match blocks {
+            Blocks::Strips(r) => {
+                e.push(long(278, r));
+                e.push(longs(273, &offs));
+                e.push(longs(279, &counts));
+            }
+            Blocks::Tiles(t) => {
+                e.push(long(322, t));
+                e.push(long(323, t));
+                e.push(longs(324, &offs));
+                e.push(longs(325, &counts));
+            }
+        }
+        e.extend(extra);
+        e
+    })
+}
+
+const DOUBLE: u16 = 12;
+const ASCII: u16 = 2;
+
+fn doubles(tag: u16, v: &[f64]) -> (u16, u16, u32, Vec<u8>) {
+    (
+        tag,
+        DOUBLE,
+        v.len() as u32,
+        v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+    )
+}
+
+fn ascii(tag: u16, s: &str) -> (u16, u16, u32, Vec<u8>) {
+    let mut b = s.as_bytes().to_vec();
+    b.push(0);
+    (tag, ASCII, b.len() as u32, b)
+}
+
+#[test]
+fn zstd_chunks_with_every_predictor_read_like_uncompressed() {
+    let (w, h) = (40, 33);
+    let src: Vec<f64> = terrain(w, h).iter().map(|&v| v as f64).collect();
+    let opts = GeoTiffOptions::default();
+    for blocks in [Blocks::Strips(5), Blocks::Tiles(16)] {
+        for (ty, predictor) in [
+            ((32, 3), 1),
+            ((32, 3), 3),
+            ((64, 3), 3),
+            ((16, 2), 1),
+            ((16, 2), 2),
+            ((16, 1), 2),
+            ((32, 2), 2),
+        ] {
+            let bytes = chunked((w, h), &src, ty, blocks, 50000, predictor, &[], vec![]);
+            let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &opts)
+                .unwrap_or_else(|e| panic!("{ty:?} predictor {predictor}: {e}"));
+            assert_eq!(rep.compression, "zstd");
+            let want: Vec<f32> = src
+                .iter()
+                .map(|&v| match ty {
+                    (32, 3) => v as f32,
+                    (64, 3) => v as f32,
+                    (16, 2) => v as i16 as f32,
+                    (16, 1) => v as u16 as f32,
+                    _ => v as i32 as f32,
+                })
+                .collect();
+            assert_eq!(hf.heights(), &want[..], "{ty:?} predictor {predictor}");
+            // The same raster through the tiff crate's own decoder (Deflate).
+            if predictor != 3 || ty == (32, 3) {
+                let deflated = chunked((w, h), &src, ty, blocks, 8, predictor, &[], vec![]);
+                let (d, _) = Heightfield::from_geotiff_bytes(&deflated, &opts).unwrap();
+                assert_eq!(d.heights(), hf.heights(), "{ty:?} predictor {predictor}");
+            }
+        }
+    }
+}
+
+#[test]
+fn sparse_chunks_are_nodata() {
+    let (w, h) = (40, 33);
+    let src: Vec<f64> = terrain(w, h).iter().map(|&v| v as f64).collect();
+    let opts = GeoTiffOptions {
+        fill: Fill::Value(-5.0),
+        ..GeoTiffOptions::default()
+    };
+    for comp in [1, 8, 50000] {
+        // Tile 1 covers x 16..32, y 0..16; strip 2 covers rows 10..15.
+        for (blocks, sparse, missing) in [
+            (Blocks::Tiles(16), 1usize, (16..32, 0..16)),
+            (Blocks::Strips(5), 2usize, (0..40, 10..15)),
+        ] {
+            let bytes = chunked((w, h), &src, (32, 3), blocks, comp, 1, &[sparse], vec![]);
+            let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &opts)
+                .unwrap_or_else(|e| panic!("compression {comp}: {e}"));
+            assert_eq!(rep.sparse_chunks, 1);
+            let n = missing.0.len() * missing.1.len();
+            assert_eq!(rep.nodata_filled, n as u64);
+            assert!(rep.warnings.iter().any(|m| m.contains("sparse")));
+            for z in 0..h as usize {
+                for x in 0..w as usize {
+                    let got = hf.heights()[z * w as usize + x];
+                    if missing.0.contains(&x) && missing.1.contains(&z) {
+                        assert_eq!(got, -5.0);
+                    } else {
+                        assert_eq!(got, src[z * w as usize + x] as f32);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn nodata_is_compared_in_the_band_type() {
+    let (w, h) = (24, 20);
+    let holes = [0usize, 13, 14, 200, 479];
+    for (stored, text) in [
+        (-3.4e38f32, "-3.4e+38"),
+        (f32::MIN, "-3.4028234663852886e+38"),
+        (-9999.0, "-9999"),
+    ] {
+        let mut src: Vec<f64> = terrain(w, h).iter().map(|&v| v as f64).collect();
+        for &i in &holes {
+            src[i] = stored as f64;
+        }
+        let bytes = chunked(
+            (w, h),
+            &src,
+            (32, 3),
+            Blocks::Strips(4),
+            1,
+            1,
+            &[],
+            vec![ascii(42113, text)],
+        );
+        let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default())
+            .unwrap_or_else(|e| panic!("{text}: {e}"));
+        assert_eq!(rep.nodata_filled, holes.len() as u64, "{text}");
+        let lo = hf.heights().iter().cloned().fold(f32::INFINITY, f32::min);
+        assert!(lo > 0.0, "{text}: a NoData cliff to {lo}");
+        assert!(
+            !rep.warnings.iter().any(|m| m.contains("plausible")),
+            "{text}"
+        );
+    }
+    // Without a NoData tag the same holes are heights, and the report warns.
+    let mut src: Vec<f64> = terrain(w, h).iter().map(|&v| v as f64).collect();
+    src[7] = -3.4e38;
+    let bytes = chunked((w, h), &src, (32, 3), Blocks::Strips(4), 1, 1, &[], vec![]);
+    let (_, rep) = Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default()).unwrap();
+    assert!(
+        rep.warnings
+            .iter()
+            .any(|m| m.contains("not plausible") && m.contains("1 samples")),
+        "{:?}",
+        rep.warnings
+    );
+    // An integer band: NoData cast to the type; one it cannot hold matches nothing.
+    let mut src: Vec<f64> = terrain(w, h).iter().map(|&v| v.round() as f64).collect();
+    src[3] = -9999.0;
+    for (text, filled) in [("-9999.0", 1), ("-9999.5", 0), ("-3.4e38", 0)] {
+        let bytes = chunked(
+            (w, h),
+            &src,
+            (16, 2),
+            Blocks::Strips(4),
+            1,
+            1,
+            &[],
+            vec![ascii(42113, text)],
+        );
+        let (_, rep) = Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default())
+            .unwrap_or_else(|e| panic!("{text}: {e}"));
+        assert_eq!(rep.nodata_filled, filled, "i16 band, NoData {text}");
+    }
+}
+
+#[test]
+fn south_up_and_mirrored_rasters_are_read_north_up() {
+    let (w, h) = (12, 9);
+    let src: Vec<f64> = terrain(w, h).iter().map(|&v| v as f64).collect();
+    let at = |x: u32, z: u32| src[(z * w + x) as usize] as f32;
+    let keys: Vec<u8> = PROJECTED_KEYS
+        .iter()
+        .flat_map(|k| k.to_le_bytes())
+        .collect();
+    let geokeys = (34735, SHORT, PROJECTED_KEYS.len() as u32, keys);
+    let read = |extra: Vec<(u16, u16, u32, Vec<u8>)>| {
+        let mut e = extra;
+        e.push(geokeys.clone());
+        let bytes = chunked((w, h), &src, (32, 3), Blocks::Strips(4), 1, 1, &[], e);
+        Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default()).unwrap()
+    };
+    // A ModelTransformation whose y term is positive: row 0 is the southern edge.
+    let mut m = [0.0f64; 16];
+    (m[0], m[3], m[5], m[7], m[15]) = (30.0, 500_000.0, 30.0, 4_600_000.0, 1.0);
+    let (hf, rep) = read(vec![doubles(34264, &m)]);
+    assert!(rep.rows_flipped && !rep.columns_flipped);
+    assert!(rep.warnings.iter().any(|m| m.contains("south-up")));
+    assert_eq!(rep.pixel_size, Some([30.0, 30.0]));
+    // The new first row is the stored last one; its centre is the northernmost.
+    assert_eq!(
+        rep.geo_origin,
+        Some([500_015.0, 4_600_000.0 + (h as f64 - 0.5) * 30.0])
+    );
+    for z in 0..h {
+        for x in 0..w {
+            assert_eq!(hf.heights()[(z * w + x) as usize], at(x, h - 1 - z));
+        }
+    }
+    // The same with a negative y pixel scale and a tiepoint; and x mirrored.
+    let tie = doubles(33922, &[0.0, 0.0, 0.0, 500_000.0, 4_600_000.0, 0.0]);
+    let (hf2, rep2) = read(vec![doubles(33550, &[30.0, -30.0, 0.0]), tie.clone()]);
+    assert_eq!(
+        (hf2.heights(), rep2.geo_origin),
+        (hf.heights(), rep.geo_origin)
+    );
+    let (hf, rep) = read(vec![doubles(33550, &[-30.0, 30.0, 0.0]), tie]);
+    assert!(rep.columns_flipped && !rep.rows_flipped);
+    assert_eq!(
+        rep.geo_origin,
+        Some([500_000.0 - (w as f64 - 0.5) * 30.0, 4_599_985.0])
+    );
+    for z in 0..h {
+        for x in 0..w {
+            assert_eq!(hf.heights()[(z * w + x) as usize], at(w - 1 - x, z));
+        }
+    }
+}
+
+#[test]
+fn rasters_without_real_georeferencing_are_read_on_a_metre_grid_with_a_warning() {
+    let (w, h) = (12, 9);
+    let src: Vec<f64> = terrain(w, h).iter().map(|&v| v as f64).collect();
+    let read = |extra| {
+        let bytes = chunked((w, h), &src, (32, 3), Blocks::Strips(4), 1, 1, &[], extra);
+        let (hf, rep) =
+            Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default()).unwrap();
+        assert_eq!(hf.spacing(), 1.0);
+        assert!(!rep.rows_flipped && !rep.columns_flipped);
+        assert_eq!(hf.heights()[0], src[0] as f32);
+        rep.warnings
+    };
+    let warns = read(vec![]);
+    assert!(
+        warns.iter().any(|m| m.contains("no georeferencing")),
+        "{warns:?}"
+    );
+    let mut identity = [0.0f64; 16];
+    (identity[0], identity[5], identity[10], identity[15]) = (1.0, 1.0, 1.0, 1.0);
+    let warns = read(vec![doubles(34264, &identity)]);
+    assert!(warns.iter().any(|m| m.contains("identity")), "{warns:?}");
+    let gcps: Vec<f64> = (0..3)
+        .flat_map(|i| {
+            [
+                i as f64 * 5.0,
+                2.0,
+                0.0,
+                1000.0 + i as f64 * 150.0,
+                5000.0,
+                0.0,
+            ]
+        })
+        .collect();
+    let warns = read(vec![doubles(33922, &gcps)]);
+    assert!(
+        warns.iter().any(|m| m.contains("3 ground control points")),
+        "{warns:?}"
+    );
+}
+
+#[test]
+fn decode_errors_name_the_chunk_and_the_file() {
+    let (w, h) = (40, 33);
+    let src: Vec<f64> = terrain(w, h).iter().map(|&v| v as f64).collect();
+    let opts = GeoTiffOptions::default();
+    for comp in [8, 50000] {
+        let mut bytes = chunked(
+            (w, h),
+            &src,
+            (32, 3),
+            Blocks::Tiles(16),
+            comp,
+            1,
+            &[],
+            vec![],
+        );
+        // The third tile's data begins after two compressed tiles (plus padding) and the
+        // 8-byte header: find it from the offsets tag instead of guessing.
+        let good = Heightfield::from_geotiff_bytes(&bytes, &opts);
+        assert!(good.is_ok());
+        let mut dec = tiff::decoder::Decoder::new(Cursor::new(&bytes)).unwrap();
+        let offs = dec.get_tag_u64_vec(Tag::TileOffsets).unwrap();
+        let at = offs[2] as usize;
+        for b in &mut bytes[at..at + 12] {
+            *b = 0xA5;
+        }
+        let e = Heightfield::from_geotiff_bytes(&bytes, &opts).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("tile 2 of 9"), "compression {comp}: {msg}");
+        assert!(msg.contains("x 32..40, y 0..16"), "{msg}");
+        // Through a path, the error names the file.
+        let dir = std::env::temp_dir().join(format!("terrane-gt-err-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("broken-dem.tif");
+        std::fs::write(&path, &bytes).unwrap();
+        let msg = Heightfield::from_geotiff_path(&path, &opts)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("broken-dem.tif") && msg.contains("tile 2"),
+            "{msg}"
+        );
+        let msg = Heightfield::load(&path, &Default::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("broken-dem.tif") && msg.contains("tile 2"),
+            "{msg}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+    // Truncations and seeded corruption of ZSTD and sparse files: an error or a
+    // heightfield, never a panic.
+    let zstd = chunked(
+        (20, 20),
+        &src[..400],
+        (32, 3),
+        Blocks::Tiles(16),
+        50000,
+        3,
+        &[],
+        vec![],
+    );
+    let sparse = chunked(
+        (20, 20),
+        &src[..400],
+        (16, 2),
+        Blocks::Strips(3),
+        50000,
+        2,
+        &[1, 4],
+        vec![],
+    );
+    for file in [&zstd, &sparse] {
+        for len in 0..file.len() {
+            let _ = Heightfield::from_geotiff_bytes(&file[..len], &opts);
+        }
+        let mut rng = 0x2545_F491_4F6C_DD1Du64;
+        for _ in 0..3000 {
+            let mut f = file.clone();
+            for _ in 0..3 {
+                rng ^= rng << 13;
+                rng ^= rng >> 7;
+                rng ^= rng << 17;
+                let at = (rng % f.len() as u64) as usize;
+                f[at] = (rng >> 32) as u8;
+            }
+            let _ = Heightfield::from_geotiff_bytes(&f, &opts);
+        }
+    }
+}

@@ -209,6 +209,21 @@ fn bad_point_sets_are_clear_errors() {
     ));
     let diag: Vec<[f64; 3]> = (0..100).map(|i| [i as f64, 2.0 * i as f64, 0.0]).collect();
     no_data(Heightfield::from_points(&diag, &opts));
+    // Nearly collinear: a diagonal with millimetre jitter has triangles but no area
+    // worth a grid cell; the error says so (it used to say "every sample is NoData").
+    let jitter: Vec<[f64; 3]> = (0..200)
+        .map(|i| {
+            let t = i as f64;
+            let j = if i % 2 == 0 { 1e-3 } else { -1e-3 };
+            [t * 3.0 + j, t * 2.0 - j, t]
+        })
+        .collect();
+    match Heightfield::from_points(&jitter, &opts) {
+        Err(HeightfieldError::NoValidData(m)) => {
+            assert!(m.contains("nearly collinear"), "{m}")
+        }
+        r => panic!("expected an error, got {:?}", r.map(|_| ())),
+    }
     let tri = [[0.0, 0.0, 1.0], [10.0, 0.0, 1.0], [0.0, 10.0, 1.0]];
     for spacing in [0.0, -1.0, f32::NAN, f32::INFINITY] {
         let o = PointsOptions { spacing, ..opts };

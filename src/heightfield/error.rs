@@ -63,6 +63,16 @@ pub enum HeightfieldError {
     /// than three distinct usable points, or all points on one line.
     #[error("no usable data: {0}")]
     NoValidData(String),
+    /// An error while reading or writing the named file (the other variants, with the
+    /// file they came from; [`HeightfieldError::root`] gives the inner one).
+    #[error("{path}: {source}")]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong in it.
+        #[source]
+        source: Box<HeightfieldError>,
+    },
     /// A line of a text point file could not be read.
     #[error("line {line}: {message}")]
     Parse {
@@ -71,4 +81,25 @@ pub enum HeightfieldError {
         /// What is wrong with it.
         message: String,
     },
+}
+
+impl HeightfieldError {
+    /// This error with the file it came from, unless it names a file already.
+    pub fn in_file(self, path: &std::path::Path) -> Self {
+        match self {
+            e @ (HeightfieldError::Io { .. } | HeightfieldError::File { .. }) => e,
+            e => HeightfieldError::File {
+                path: path.to_path_buf(),
+                source: Box::new(e),
+            },
+        }
+    }
+
+    /// The error inside any [`HeightfieldError::File`] wrapping.
+    pub fn root(&self) -> &HeightfieldError {
+        match self {
+            HeightfieldError::File { source, .. } => source.root(),
+            e => e,
+        }
+    }
 }

@@ -1,11 +1,19 @@
 //! GeoTIFF elevation import through the `tiff` crate: single-band rasters of 8/16/32/64
-//! bit signed or unsigned integers or 32/64-bit floats, in strips or tiles, uncompressed
-//! or LZW / Deflate / PackBits compressed.
+//! bit signed or unsigned integers or 16/32/64-bit floats, in strips or tiles (sparse
+//! ones too), uncompressed or LZW / Deflate / PackBits / ZSTD compressed (chunks are
+//! read by [`super::tiff_chunks`]).
 //!
 //! Georeferencing read: ModelPixelScale + ModelTiepoint (or an axis-aligned
 //! ModelTransformation) for the pixel size and origin, and from the GeoKey directory the
 //! model type (projected / geographic), raster type (pixel is area / point), EPSG code,
-//! linear units and vertical units. GDAL's NoData tag marks missing samples.
+//! linear units and vertical units. GDAL's NoData tag marks missing samples, compared in
+//! the band's sample type as GDAL does.
+//!
+//! Orientation, as GDAL reads it: a raster whose rows run south (a negative y pixel
+//! scale, or a ModelTransformation with a positive y term) is flipped so that row 0 is
+//! the northern edge, and one whose columns run west is mirrored; the report says so.
+//! A raster with no georeferencing, an identity transformation, or only ground control
+//! points is read on a grid of 1 m (or the given spacing) with a warning.
 //!
 //! Conventions: raster row 0 (TIFF's first row, the northern edge of a north-up DEM) is
 //! heightfield row 0 (z = 0), column 0 is x = 0; so +X is east and +Z is south, and Y
@@ -13,11 +21,12 @@
 
 use super::field::{check_size, check_spacing};
 use super::fill::{fill_missing, Fill};
+use super::tiff_chunks::{read_raster, SampleType, COMPRESSION_ZSTD};
 use super::{Heightfield, HeightfieldError, DEFAULT_MAX_SAMPLES};
 use glam::DVec3;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
-use tiff::decoder::{Decoder, DecodingResult, Limits};
+use tiff::decoder::{Decoder, Limits};
 use tiff::tags::Tag;
 use tiff::ColorType;
 
@@ -102,9 +111,19 @@ pub struct GeoTiffReport {
     pub nodata_value: Option<f64>,
     /// Samples that were NoData (or NaN) and got filled.
     pub nodata_filled: u64,
+    /// Rows were flipped: the file stores the southern edge first.
+    pub rows_flipped: bool,
+    /// Columns were mirrored: the file stores the eastern edge first.
+    pub columns_flipped: bool,
+    /// Strips or tiles absent from the file (sparse), read as NoData.
+    pub sparse_chunks: u64,
     /// Non-fatal remarks.
     pub warnings: Vec<String>,
 }
+
+/// Heights beyond this magnitude (metres) are not plausible for a DEM (Everest is 8.8
+/// km, the Mariana trench 11 km deep); the import warns about them.
+pub const PLAUSIBLE_HEIGHT_M: f32 = 1e5;
 
 fn tiff_err(e: tiff::TiffError) -> HeightfieldError {
     use tiff::TiffError as T;
@@ -142,40 +161,6 @@ fn geokeys(dir: &[u64]) -> Vec<(u16, u16)> {
         .collect()
 }
 
-/// Samples as f32 plus a validity mask (NoData or NaN → invalid).
-fn to_heights(img: DecodingResult, nodata: Option<f64>) -> (Vec<f32>, Vec<bool>, &'static str) {
-    fn conv<T: Copy>(
-        v: Vec<T>,
-        f: impl Fn(T) -> f64,
-        nodata: Option<f64>,
-    ) -> (Vec<f32>, Vec<bool>) {
-        let mut hs = Vec::with_capacity(v.len());
-        let mut ok = Vec::with_capacity(v.len());
-        for x in v {
-            let d = f(x);
-            let bad = d.is_nan() || nodata.is_some_and(|n| d == n || (n.is_nan() && d.is_nan()));
-            hs.push(if bad { 0.0 } else { d as f32 });
-            ok.push(!bad);
-        }
-        (hs, ok)
-    }
-    use DecodingResult as D;
-    let ((h, ok), name) = match img {
-        D::U8(v) => (conv(v, |x| x as f64, nodata), "geotiff-u8"),
-        D::U16(v) => (conv(v, |x| x as f64, nodata), "geotiff-u16"),
-        D::U32(v) => (conv(v, |x| x as f64, nodata), "geotiff-u32"),
-        D::U64(v) => (conv(v, |x| x as f64, nodata), "geotiff-u64"),
-        D::I8(v) => (conv(v, |x| x as f64, nodata), "geotiff-i8"),
-        D::I16(v) => (conv(v, |x| x as f64, nodata), "geotiff-i16"),
-        D::I32(v) => (conv(v, |x| x as f64, nodata), "geotiff-i32"),
-        D::I64(v) => (conv(v, |x| x as f64, nodata), "geotiff-i64"),
-        D::F16(v) => (conv(v, |x| x.to_f64(), nodata), "geotiff-f16"),
-        D::F32(v) => (conv(v, |x| x as f64, nodata), "geotiff-f32"),
-        D::F64(v) => (conv(v, |x| x, nodata), "geotiff-f64"),
-    };
-    (h, ok, name)
-}
-
 impl Heightfield {
     /// Load a GeoTIFF file. See [`Heightfield::from_geotiff_bytes`].
     pub fn from_geotiff_path(
@@ -187,7 +172,7 @@ impl Heightfield {
             path: PathBuf::from(path),
             source,
         })?;
-        Self::from_geotiff_bytes(&bytes, opts)
+        Self::from_geotiff_bytes(&bytes, opts).map_err(|e| e.in_file(path))
     }
 
     /// Decode a single-band GeoTIFF elevation raster held in memory (first image of
@@ -200,9 +185,12 @@ impl Heightfield {
     ///   conversion) is resampled along z (bilinear) to square spacing, with a warning.
     /// * The header's size is checked against `max_samples` before decoding.
     ///
-    /// Errors: corrupt or truncated data, more than one band, palette or bit-packed
-    /// samples, unsupported compression, a rotated or sheared transformation, every
-    /// sample NoData, a non-finite height after scaling.
+    /// * Rows that run south are flipped (columns that run west mirrored), see the
+    ///   module docs; sparse strips or tiles are NoData.
+    ///
+    /// Errors: corrupt or truncated data (naming the strip or tile), more than one
+    /// band, palette or bit-packed samples, unsupported compression, a rotated or
+    /// sheared transformation, every sample NoData, a non-finite height after scaling.
     pub fn from_geotiff_bytes(
         bytes: &[u8],
         opts: &GeoTiffOptions,
@@ -236,18 +224,35 @@ impl Heightfield {
                 )))
             }
         };
-        let compression = dec
-            .find_tag_unsigned::<u16>(Tag::Compression)
-            .map_err(tiff_err)?
-            .unwrap_or(1);
+        let first_u16 = |dec: &mut Decoder<Cursor<&[u8]>>, tag, default| -> Result<u16, _> {
+            Ok(match dec.find_tag(tag).map_err(tiff_err)? {
+                Some(v) => v
+                    .into_u16_vec()
+                    .map_err(tiff_err)?
+                    .first()
+                    .copied()
+                    .unwrap_or(default),
+                None => default,
+            })
+        };
+        let compression = first_u16(&mut dec, Tag::Compression, 1)?;
+        let predictor = first_u16(&mut dec, Tag::Predictor, 1)?;
+        let sample_format = first_u16(&mut dec, Tag::SampleFormat, 1)?;
+        let ty = SampleType::new(sample_format, bits).ok_or_else(|| {
+            HeightfieldError::UnsupportedFormat(format!(
+                "TIFF sample format {sample_format} with {bits}-bit samples (supported: \
+                 unsigned and signed integers, IEEE floats)"
+            ))
+        })?;
         rep.compression = match compression {
             1 => "none",
             5 => "lzw",
             8 | 32946 => "deflate",
             32773 => "packbits",
+            COMPRESSION_ZSTD => "zstd",
             c => {
                 return Err(HeightfieldError::UnsupportedFormat(format!(
-                    "TIFF compression code {c} (supported: none, LZW, Deflate, PackBits)"
+                    "TIFF compression code {c} (supported: none, LZW, Deflate, PackBits, ZSTD)"
                 )))
             }
         }
@@ -290,7 +295,8 @@ impl Heightfield {
             });
         }
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-        // (pixel size x, pixel size y, model x, model y of raster (0, 0)).
+        // (x per column, northing decrease per row, model x, model y of raster (0, 0)'s
+        // corner): a north-up raster has both sizes positive.
         let mut geo: Option<(f64, f64, f64, f64)> = None;
         if let Some(s) = scale.as_deref().filter(|s| s.len() >= 2 && finite(s)) {
             let (ox, oy) = match tie.as_deref().filter(|t| t.len() >= 6 && finite(t)) {
@@ -304,24 +310,69 @@ impl Heightfield {
                     "a rotated or sheared ModelTransformation".into(),
                 ));
             }
-            geo = Some((m[0], -m[5], m[3], m[7]));
+            let identity = m[0] == 1.0 && m[5] == 1.0 && m[3] == 0.0 && m[7] == 0.0;
+            if identity {
+                rep.warnings.push(
+                    "identity ModelTransformation (no real georeferencing): read on a 1 m grid \
+                     unless a spacing is given"
+                        .into(),
+                );
+            } else {
+                geo = Some((m[0], -m[5], m[3], m[7]));
+            }
+        } else if tie.as_deref().is_some_and(|t| t.len() >= 6) {
+            rep.warnings.push(format!(
+                "georeferenced by {} ground control points only: spacing assumed ({} m), \
+                 no origin",
+                tie.as_deref().map_or(0, |t| t.len() / 6),
+                opts.spacing.unwrap_or(1.0)
+            ));
+        } else {
+            rep.warnings.push(
+                "no georeferencing (ModelPixelScale, ModelTiepoint or ModelTransformation): \
+                 read on a 1 m grid unless a spacing is given"
+                    .into(),
+            );
         }
         let geographic = rep.crs.is_some_and(|c| c.model_type == Some(2));
         if let Some((sx, sy, ox, oy)) = geo {
-            if !(sx > 0.0 && sy > 0.0) {
+            if sx == 0.0 || sy == 0.0 {
                 return Err(HeightfieldError::UnsupportedFormat(format!(
-                    "pixel size {sx} × {sy}: only north-up rasters with positive pixel sizes are supported"
+                    "pixel size {sx} × {sy}: a zero pixel size cannot be a grid"
                 )));
             }
-            rep.pixel_size = Some([sx, sy]);
             // Sample centres of PixelIsArea rasters sit half a pixel in from the corner.
             let half = if rep.crs.is_some_and(|c| c.pixel_is_point) {
                 0.0
             } else {
                 0.5
             };
+            // Rows running south or columns running west are read flipped; the report
+            // describes the raster as it will be (north-up, origin at the new first
+            // sample): the centre of the stored raster's last row (column).
+            rep.rows_flipped = sy < 0.0;
+            rep.columns_flipped = sx < 0.0;
+            let col0 = if rep.columns_flipped {
+                w as f64 - 1.0 + half
+            } else {
+                half
+            };
+            let row0 = if rep.rows_flipped {
+                h as f64 - 1.0 + half
+            } else {
+                half
+            };
+            if rep.rows_flipped {
+                rep.warnings
+                    .push("south-up raster (rows run south): rows flipped to north-up".into());
+            }
+            if rep.columns_flipped {
+                rep.warnings
+                    .push("columns run west: mirrored so that column 0 is the western edge".into());
+            }
+            rep.pixel_size = Some([sx.abs(), sy.abs()]);
             if tie.is_some() || transform.is_some() {
-                rep.geo_origin = Some([ox + half * sx, oy - half * sy]);
+                rep.geo_origin = Some([ox + col0 * sx, oy - row0 * sy]);
             }
         }
 
@@ -393,22 +444,63 @@ impl Heightfield {
         };
         rep.nodata_value = nodata;
 
-        // Decode, with the buffer limit set from the (checked) size.
+        // Decode chunk by chunk, with the buffer limit set from the (checked) size.
         let samples = w as u64 * h as u64;
         let mut limits = Limits::default();
         limits.decoding_buffer_size = usize::try_from(samples.saturating_mul(8))
             .unwrap_or(usize::MAX)
             .saturating_add(1 << 20);
         let mut dec = dec.with_limits(limits);
-        let img = dec.read_image().map_err(tiff_err)?;
-        let (mut heights, valid, format) = to_heights(img, nodata);
-        if heights.len() as u64 != samples {
-            return Err(HeightfieldError::Decode(format!(
-                "TIFF: decoded {} samples for a {w}×{h} raster",
-                heights.len()
-            )));
+        let raster = read_raster(&mut dec, bytes, (w, h), ty, compression, predictor, nodata)?;
+        let (mut heights, mut valid) = (raster.heights, raster.valid);
+        rep.sparse_chunks = raster.sparse_chunks;
+        if raster.sparse_chunks > 0 {
+            rep.warnings.push(format!(
+                "{} {} absent from the file (sparse): read as NoData",
+                raster.sparse_chunks,
+                if rep.layout == "tiles" {
+                    "tiles"
+                } else {
+                    "strips"
+                }
+            ));
         }
-        rep.format = format.into();
+        rep.format = ty.name().into();
+        let (wu, hu) = (w as usize, h as usize);
+        if rep.rows_flipped {
+            for z in 0..hu / 2 {
+                let (a, b) = (z * wu, (hu - 1 - z) * wu);
+                for x in 0..wu {
+                    heights.swap(a + x, b + x);
+                    valid.swap(a + x, b + x);
+                }
+            }
+        }
+        if rep.columns_flipped {
+            for row in 0..hu {
+                heights[row * wu..][..wu].reverse();
+                valid[row * wu..][..wu].reverse();
+            }
+        }
+        let implausible = heights
+            .iter()
+            .zip(&valid)
+            .filter(|(v, ok)| **ok && (**v * height_scale).abs() > PLAUSIBLE_HEIGHT_M)
+            .count();
+        if implausible > 0 {
+            let (lo, hi) = heights
+                .iter()
+                .zip(&valid)
+                .filter(|(_, ok)| **ok)
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), (v, _)| {
+                    (lo.min(*v * height_scale), hi.max(*v * height_scale))
+                });
+            rep.warnings.push(format!(
+                "{implausible} samples are beyond ±{PLAUSIBLE_HEIGHT_M} m (heights {lo:e} .. {hi:e} m): \
+                 not plausible for a DEM; is the NoData value right (--nodata) or the height \
+                 scale (--height-scale)?"
+            ));
+        }
         rep.nodata_filled = fill_missing(
             &mut heights,
             &valid,

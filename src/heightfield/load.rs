@@ -136,7 +136,8 @@ pub struct SaveReport {
 
 impl Heightfield {
     /// Load a heightfield from `path`, the format chosen by its extension (see the
-    /// module docs). Errors name the file.
+    /// module docs). Errors name the file ([`HeightfieldError::File`] wraps those that
+    /// do not already).
     pub fn load(
         path: impl AsRef<Path>,
         opts: &LoadOptions,
@@ -167,7 +168,7 @@ impl Heightfield {
         };
         let hf = match format {
             HeightFormat::Png => {
-                let (hf, rep) = Self::from_png_path(path, &import)?;
+                let (hf, rep) = Self::from_png_path(path, &import).map_err(|e| e.in_file(path))?;
                 report.warnings = rep.warnings;
                 hf
             }
@@ -189,11 +190,11 @@ impl Heightfield {
             }
             HeightFormat::RawU16 => {
                 let (w, d) = raw_size()?;
-                Self::from_raw_u16_path(path, w, d, &import)?
+                Self::from_raw_u16_path(path, w, d, &import).map_err(|e| e.in_file(path))?
             }
             HeightFormat::RawF32 => {
                 let (w, d) = raw_size()?;
-                Self::from_raw_f32_path(path, w, d, &import)?
+                Self::from_raw_f32_path(path, w, d, &import).map_err(|e| e.in_file(path))?
             }
             HeightFormat::Points => {
                 let p = PointsOptions {
@@ -204,7 +205,8 @@ impl Heightfield {
                     max_samples: opts.max_samples,
                     ..PointsOptions::default()
                 };
-                let (hf, rep) = Self::from_points_path(path, &opts.points_format, &p)?;
+                let (hf, rep) = Self::from_points_path(path, &opts.points_format, &p)
+                    .map_err(|e| e.in_file(path))?;
                 report.filled = rep.outside_hull;
                 report.points = Some(rep);
                 hf

@@ -16,6 +16,7 @@ mod io;
 mod load;
 mod noise;
 mod points;
+mod tiff_chunks;
 
 pub use atomic::write_atomic;
 pub use error::HeightfieldError;

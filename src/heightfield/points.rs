@@ -400,6 +400,29 @@ impl Heightfield {
             ));
         }
         rep.triangles = tri.num_inner_faces() as u64;
+        // Nearly collinear points have triangles but almost no area: say so instead of
+        // leaving every grid sample outside the hull.
+        let hull: Vec<Point2<f64>> = tri.convex_hull().map(|e| e.from().position()).collect();
+        let hull_area = 0.5
+            * hull
+                .iter()
+                .zip(hull.iter().cycle().skip(1))
+                .map(|(a, b)| a.x * b.y - b.x * a.y)
+                .sum::<f64>()
+                .abs();
+        // Less than one grid cell, or under 0.01 % of the grid's area (a long survey
+        // corridor 1 % as wide as long still passes).
+        let box_area = (x1 - x0) * (y1 - y0);
+        if hull_area < s * s || hull_area < 1e-4 * box_area {
+            return Err(HeightfieldError::NoValidData(format!(
+                "the {} points are nearly collinear: their convex hull covers {hull_area:.3e} m², \
+                 {:.2e} of the {box_area:.3e} m² grid and {:.2e} grid cells of {s} m; \
+                 nothing between them can be interpolated",
+                rep.points_used,
+                hull_area / box_area,
+                hull_area / (s * s)
+            )));
+        }
 
         // Interpolate, rows split into bands across threads (each with its own
         // interpolator buffers; the triangulation is shared read-only).
@@ -454,6 +477,13 @@ impl Heightfield {
                 .build()
                 .map_err(|e| HeightfieldError::InvalidParameter(format!("thread pool: {e}")))?
                 .install(run);
+        }
+        if !valid.iter().any(|&v| v) {
+            return Err(HeightfieldError::NoValidData(format!(
+                "no grid sample at spacing {s} m lies inside the points' convex hull \
+                 ({hull_area:.3e} m²: the points are nearly collinear or cover almost no area); \
+                 use a finer spacing"
+            )));
         }
         rep.outside_hull =
             fill_missing(&mut heights, &valid, w as usize, d as usize, opts.outside)?;

@@ -112,6 +112,8 @@ struct JTileset {
     margin: u32,
     #[serde(default)]
     spacing: u32,
+    columns: Option<u32>,
+    tilecount: Option<u32>,
     #[serde(default)]
     tiles: Vec<JTile>,
 }
@@ -338,7 +340,9 @@ pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> 
             t.spacing,
             (t.imagewidth, t.imageheight),
         )
-        .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", t.name)))?;
+        .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", t.name)))?
+        .with_grid(t.columns, t.tilecount)
+        .0;
         for tile in &t.tiles {
             for p in &tile.properties {
                 let v = match &p.value {

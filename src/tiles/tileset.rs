@@ -62,7 +62,7 @@ pub struct Tileset {
     /// Atlas height, pixels.
     pub image_height: u32,
     columns: u32,
-    rows: u32,
+    count: u32,
     /// Properties by local tile id.
     pub properties: BTreeMap<u32, BTreeMap<String, Property>>,
     animations: BTreeMap<u32, Vec<Frame>>,
@@ -72,6 +72,11 @@ pub struct Tileset {
 
 impl Tileset {
     /// A tileset cut from an atlas; errors when not even one tile fits.
+    ///
+    /// Columns and rows follow Tiled: `(image − margin + spacing) / (tile + spacing)`
+    /// (the margin counts once, so an atlas with a margin on the left and top only is
+    /// cut as Tiled cuts it). A file's own `columns` and `tilecount` override this
+    /// through [`Tileset::with_grid`].
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         name: impl Into<String>,
@@ -87,12 +92,10 @@ impl Tileset {
             ));
         }
         let fit = |img: u32, tile: u32| -> u32 {
-            let inner = img.saturating_sub(2 * margin);
-            if inner < tile {
-                0
-            } else {
-                (inner - tile) / (tile + spacing) + 1
-            }
+            (img.saturating_sub(margin) as u64 + spacing as u64)
+                .checked_div(tile as u64 + spacing as u64)
+                .unwrap_or(0)
+                .min(u32::MAX as u64) as u32
         };
         let (columns, rows) = (fit(image_width, tile_width), fit(image_height, tile_height));
         if columns == 0 || rows == 0 {
@@ -110,7 +113,7 @@ impl Tileset {
             image_width,
             image_height,
             columns,
-            rows,
+            count: columns.saturating_mul(rows),
             properties: BTreeMap::new(),
             animations: BTreeMap::new(),
             pixels: None,
@@ -141,6 +144,35 @@ impl Tileset {
         Ok(())
     }
 
+    /// Use the tileset file's own `columns` and `tilecount` (Tiled writes both) where
+    /// they describe tiles inside the image; a value that does not fit is ignored and
+    /// the computed one kept, as Tiled does when it loads the image. Returns the set and
+    /// whether both given values were used.
+    pub fn with_grid(mut self, columns: Option<u32>, tile_count: Option<u32>) -> (Self, bool) {
+        let mut used = true;
+        let fits = |n: u32, tile: u32, img: u32| {
+            n >= 1
+                && self.margin as u64
+                    + (n as u64 - 1) * (tile as u64 + self.spacing as u64)
+                    + tile as u64
+                    <= img as u64
+        };
+        match columns {
+            Some(c) if fits(c, self.tile_width, self.image_width) => self.columns = c,
+            Some(_) => used = false,
+            None => {}
+        }
+        let rows_fit = (self.image_height.saturating_sub(self.margin) as u64 + self.spacing as u64)
+            / (self.tile_height as u64 + self.spacing as u64);
+        let most = (self.columns as u64 * rows_fit).min(u32::MAX as u64) as u32;
+        match tile_count {
+            Some(n) if n >= 1 && n <= most => self.count = n,
+            Some(_) => used = false,
+            None => self.count = most,
+        }
+        (self, used)
+    }
+
     /// Tiles per atlas row.
     pub fn columns(&self) -> u32 {
         self.columns
@@ -148,7 +180,7 @@ impl Tileset {
 
     /// Tiles in the set.
     pub fn tile_count(&self) -> u32 {
-        self.columns * self.rows
+        self.count
     }
 
     /// Whether global id `gid` belongs to this set; its local id if so.
@@ -245,6 +277,20 @@ mod tests {
         // 4 columns × 2 rows of 16×16 with margin 1 and spacing 2: 1 + 4·16 + 3·2 + 1 = 72.
         let mut t = Tileset::new("t", 1, (16, 16), 1, 2, (72, 38)).unwrap();
         assert_eq!((t.columns(), t.tile_count()), (4, 8));
+        // Tiled's formula counts the margin once: the same grid with no right or
+        // bottom margin still has 4 × 2 tiles (the old rule found 3 × 1).
+        let u = Tileset::new("u", 1, (16, 16), 1, 2, (71, 37)).unwrap();
+        assert_eq!((u.columns(), u.tile_count()), (4, 8));
+        // The file's columns and tile count win where they fit the image.
+        let (g, used) = u.clone().with_grid(Some(3), Some(5));
+        assert!(used);
+        assert_eq!(
+            (g.columns(), g.tile_count(), g.pixel_rect(4)),
+            (3, 5, Some((19, 19, 16, 16)))
+        );
+        let (g, used) = u.with_grid(Some(9), Some(99));
+        assert!(!used);
+        assert_eq!((g.columns(), g.tile_count()), (4, 8));
         assert_eq!(t.pixel_rect(5), Some((19, 19, 16, 16)));
         assert_eq!(t.pixel_rect(8), None);
         let [u0, v0, u1, v1] = t.uv(5).unwrap();

@@ -112,7 +112,9 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
             ts.spacing,
             dims,
         )
-        .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", ts.name)))?;
+        .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", ts.name)))?
+        .with_grid(Some(ts.columns), Some(ts.tilecount))
+        .0;
         for (id, tile) in ts.tiles() {
             for (name, v) in &tile.properties {
                 let p = match v {

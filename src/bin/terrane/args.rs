@@ -157,14 +157,14 @@ pub enum TilesCmd {
 
 #[derive(Args)]
 pub struct TilesRenderArgs {
-    /// A Tiled map: .tmx (feature `tiled`), .tmj or .json.
-    #[arg(long, default_value = "assets/demo.tmj")]
-    pub map: PathBuf,
+    /// A Tiled map: .tmx, .tmj or .json; default: the built-in demo map.
+    #[arg(long)]
+    pub map: Option<PathBuf>,
     /// Output PNG.
-    #[arg(long, default_value = "view.png")]
+    #[arg(long, default_value = "view.png", value_parser = png_path)]
     pub out: PathBuf,
     /// "x,y,zoom": world pixel at the top-left and an integer zoom.
-    #[arg(long, default_value = "0,0,2")]
+    #[arg(long, default_value = "0,0,2", allow_hyphen_values = true)]
     pub camera: String,
     /// Image width, pixels.
     #[arg(long, default_value_t = 1280)]
@@ -187,8 +187,9 @@ pub enum Interp {
 pub struct ImportArgs {
     /// Input: .tif/.tiff (GeoTIFF) or .csv/.txt/.xyz (points: x, y, height per line).
     pub input: PathBuf,
-    /// Output 16-bit PNG.
-    #[arg(long)]
+    /// Output heightmap, format by extension: a 16-bit PNG, a 32-bit float GeoTIFF
+    /// (.tif, .tiff), u16 RAW (.r16, .raw) or f32 RAW (.f32, .r32).
+    #[arg(long, value_parser = heightmap_out)]
     pub out: PathBuf,
     /// Sample spacing, metres (points: default 1; GeoTIFF: default from the file).
     #[arg(long)]
@@ -391,7 +392,7 @@ pub struct MapArgs {
     #[command(flatten)]
     pub cam: CameraArgs,
     /// Output PNG.
-    #[arg(long, default_value = "lod.png")]
+    #[arg(long, default_value = "lod.png", value_parser = png_path)]
     pub out: PathBuf,
     /// Longest image side, pixels.
     #[arg(long, default_value_t = 1024)]
@@ -404,13 +405,13 @@ pub struct CameraArgs {
     #[arg(long, default_value_t = 0)]
     pub frame: usize,
     /// Explicit camera position "x,y,z" (world metres) instead of the path.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub camera: Option<String>,
     /// With --camera: yaw in degrees (0 looks along -Z).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub yaw: f32,
     /// With --camera: pitch in degrees (negative looks down).
-    #[arg(long, default_value_t = -20.0)]
+    #[arg(long, default_value_t = -20.0, allow_negative_numbers = true)]
     pub pitch: f32,
 }
 
@@ -438,7 +439,7 @@ pub struct WindowArgs {
     #[arg(long)]
     pub frames: Option<u32>,
     /// Where the last frame (or F12) is written.
-    #[arg(long)]
+    #[arg(long, value_parser = png_path)]
     pub screenshot: Option<PathBuf>,
     /// Window width, pixels.
     #[arg(long, default_value_t = 1280)]
@@ -464,7 +465,7 @@ pub struct RenderArgs {
     #[command(flatten)]
     pub cam: CameraArgs,
     /// Output PNG (the image is --width × --height).
-    #[arg(long, default_value = "shot.png")]
+    #[arg(long, default_value = "shot.png", value_parser = png_path)]
     pub out: PathBuf,
     /// Colouring: height/slope shading or LOD level colours.
     #[arg(long, value_enum, default_value_t = Shade::Shaded)]
@@ -486,6 +487,33 @@ pub struct GenerateArgs {
     pub terrain: TerrainArgs,
     /// Output, format by extension: a 16-bit PNG, a 32-bit float GeoTIFF (.tif, .tiff),
     /// u16 RAW (.r16, .raw) or f32 RAW (.f32, .r32).
-    #[arg(long)]
+    #[arg(long, value_parser = heightmap_out)]
     pub out: PathBuf,
+}
+
+/// An output path for a command that writes PNG: refused unless it ends in `.png`.
+pub fn png_path(s: &str) -> Result<PathBuf, String> {
+    let p = PathBuf::from(s);
+    match p.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("png") => Ok(p),
+        _ => Err("this command writes a PNG image: give a path ending in .png".into()),
+    }
+}
+
+/// An output heightmap path: its extension picks the format (png, tif/tiff, r16/raw,
+/// f32/r32).
+pub fn heightmap_out(s: &str) -> Result<PathBuf, String> {
+    use terrane::heightfield::HeightFormat;
+    let p = PathBuf::from(s);
+    match HeightFormat::of_path(&p) {
+        Ok(HeightFormat::Points) => {
+            Err("point files are an import format; save as .png, .tif, .r16 or .f32".into())
+        }
+        Ok(_) => Ok(p),
+        Err(_) => Err(
+            "unknown heightmap extension: give .png (16-bit), .tif/.tiff (f32 GeoTIFF), \
+             .r16/.raw (u16 RAW) or .f32/.r32 (f32 RAW)"
+                .into(),
+        ),
+    }
 }

@@ -158,28 +158,33 @@ pub fn run_import(a: &ImportArgs) -> Res<()> {
         (_, Some(p)) => serde_json::to_value(p)?,
         _ => serde_json::to_value(&rep)?,
     };
-    let m = hf.write_png16(&a.out)?;
+    // The output's format follows its extension (checked when parsing --out).
+    let saved = hf.save(&a.out)?;
+    let mapping = saved.mapping.map(|[lo, hi]| (lo, hi));
     if a.json {
         let out = serde_json::json!({
             "input": a.input.display().to_string(),
             "out": a.out.display().to_string(),
+            "out_format": saved.format,
             "width": hf.width(),
             "depth": hf.depth(),
             "spacing": hf.spacing(),
-            "png_min_m": m.min,
-            "png_max_m": m.max,
+            "png_min_m": mapping.map(|m| m.0),
+            "png_max_m": mapping.map(|m| m.1),
             "report": report,
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
+        let range = match mapping {
+            Some((lo, hi)) => format!(", 0 = {lo:.3} m, 65535 = {hi:.3} m"),
+            None => " (f32 metres)".into(),
+        };
         println!(
-            "{}: {}x{} samples at {} m, 0 = {:.3} m, 65535 = {:.3} m",
+            "{}: {}x{} samples at {} m{range}",
             a.out.display(),
             hf.width(),
             hf.depth(),
             hf.spacing(),
-            m.min,
-            m.max
         );
         if let serde_json::Value::Object(map) = &report {
             for (k, v) in map {
@@ -197,11 +202,12 @@ pub fn pick_camera(c: &CameraArgs, v: &ViewArgs, terrain: &Terrain, seed: u64) -
         Some(s) => {
             let p: Vec<f64> = s
                 .split(',')
-                .map(|x| x.trim().parse::<f64>())
-                .collect::<Result<_, _>>()?;
-            if p.len() != 3 {
-                return Err("--camera wants x,y,z".into());
-            }
+                .map(|x| x.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
+                .collect::<Option<Vec<f64>>>()
+                .filter(|p| p.len() == 3)
+                .ok_or_else(|| {
+                    format!("--camera {s:?}: three finite numbers x,y,z (metres), e.g. -800,400,1")
+                })?;
             let mut c = Camera::from_yaw_pitch(
                 DVec3::new(p[0], p[1], p[2]),
                 a.yaw.to_radians(),

@@ -24,11 +24,24 @@ pub fn demo(out: &Path) -> Res<()> {
 pub fn render(a: &TilesRenderArgs) -> Res<()> {
     use terrane::tiles::{open_map, render_view, View2};
     let c: Vec<&str> = a.camera.split(',').map(str::trim).collect();
-    let (x, y, zoom) = match c.as_slice() {
-        [x, y, z] => (x.parse::<f32>()?, y.parse::<f32>()?, z.parse::<u32>()?),
-        _ => return Err("--camera wants x,y,zoom".into()),
+    let parsed = match c.as_slice() {
+        [x, y, z] => match (x.parse::<f32>(), y.parse::<f32>(), z.parse::<u32>()) {
+            (Ok(x), Ok(y), Ok(z)) if x.is_finite() && y.is_finite() && z > 0 => Some((x, y, z)),
+            _ => None,
+        },
+        _ => None,
     };
-    let m = open_map(&a.map)?;
+    let (x, y, zoom) = parsed.ok_or_else(|| {
+        format!(
+            "--camera {:?}: x,y,zoom (world pixels of the top-left corner and a whole zoom \
+             of at least 1), e.g. -64,0,2",
+            a.camera
+        )
+    })?;
+    let m = match &a.map {
+        Some(p) => open_map(p)?,
+        None => demo_map()?,
+    };
     let atlases = m.loaded_atlases()?;
     let t0 = std::time::Instant::now();
     let pm = render_view(
@@ -50,7 +63,9 @@ pub fn render(a: &TilesRenderArgs) -> Res<()> {
         a.out.display(),
         a.width,
         a.height,
-        a.map.display(),
+        a.map
+            .as_deref()
+            .map_or("the built-in demo map".into(), |p| p.display().to_string()),
         m.map.layers.len()
     );
     Ok(())
@@ -58,16 +73,10 @@ pub fn render(a: &TilesRenderArgs) -> Res<()> {
 
 #[cfg(feature = "viewer")]
 pub fn run_tiles_viewer(a: &TilesViewArgs) -> Res<()> {
-    use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json};
-    use terrane::tiles::{open_map, parse_tiled_json};
+    use terrane::tiles::open_map;
     let m = match &a.map {
         Some(p) => open_map(p)?,
-        None => {
-            let mut m =
-                parse_tiled_json(&demo_map_json("demo_tiles.png"), std::path::Path::new("."))?;
-            m.tilesets[0].set_pixels(demo_atlas_rgba())?;
-            m
-        }
+        None => demo_map()?,
     };
     terrane::viewer::run_tiles(
         m,
@@ -86,4 +95,15 @@ pub fn run_tiles_viewer(a: &TilesViewArgs) -> Res<()> {
 #[cfg(not(feature = "viewer"))]
 pub fn run_tiles_viewer(_a: &TilesViewArgs) -> Res<()> {
     Err("this terrane was built without the `viewer` feature; `terrane tiles render` draws a view on the CPU".into())
+}
+
+/// The built-in demo map with its atlas (what `terrane tiles demo` writes).
+fn demo_map() -> Res<terrane::tiles::TiledMap> {
+    use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json};
+    let mut m = terrane::tiles::parse_tiled_json(
+        &demo_map_json("demo_tiles.png"),
+        std::path::Path::new("."),
+    )?;
+    m.tilesets[0].set_pixels(demo_atlas_rgba())?;
+    Ok(m)
 }

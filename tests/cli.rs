@@ -1,0 +1,104 @@
+//! The `terrane` command line as a user types it: negative numbers as separate
+//! arguments, errors that name the flag, output paths whose extension decides (or is
+//! refused), the built-in demo map without `--map`.
+#![cfg(feature = "cli")]
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn terrane(dir: &PathBuf, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_terrane"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run terrane")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("terrane-cli-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn negative_numbers_are_values_and_bad_values_name_their_flag() {
+    let dir = scratch("neg");
+    let o = terrane(
+        &dir,
+        &[
+            "map",
+            "--size",
+            "129",
+            "--camera",
+            "-40,300,-20",
+            "--yaw",
+            "-45",
+            "--pitch",
+            "-30",
+            "--out",
+            "m.png",
+            "--map-size",
+            "64",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(dir.join("m.png").exists());
+    let o = terrane(&dir, &["map", "--size", "129", "--pitch", "steep"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--pitch"), "{}", stderr(&o));
+    let o = terrane(&dir, &["map", "--size", "129", "--camera", "1,2"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--camera"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn output_extensions_decide_or_are_refused() {
+    let dir = scratch("out");
+    // A PNG-only command refuses another extension, naming the flag.
+    let o = terrane(&dir, &["map", "--size", "129", "--out", "m.jpg"]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("--out") && e.contains(".png"), "{e}");
+    assert!(!dir.join("m.jpg").exists());
+    // Heightmap outputs: the extension picks the format; an unknown one is refused.
+    let o = terrane(&dir, &["generate", "--size", "65", "--out", "g.tif"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = terrane(&dir, &["generate", "--size", "65", "--out", "g.bmp"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--out"), "{}", stderr(&o));
+    // `import` writes what its --out names: a GeoTIFF stays a GeoTIFF.
+    let o = terrane(&dir, &["import", "g.tif", "--out", "back.tif", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json = String::from_utf8_lossy(&o.stdout);
+    assert!(json.contains("\"out_format\": \"geo-tiff\""), "{json}");
+    let bytes = std::fs::read(dir.join("back.tif")).unwrap();
+    assert!(bytes.starts_with(b"II*\0") || bytes.starts_with(b"MM\0*"));
+    let o = terrane(&dir, &["import", "g.tif", "--out", "back.png"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read(dir.join("back.png"))
+        .unwrap()
+        .starts_with(b"\x89PNG"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn tiles_render_without_a_map_draws_the_built_in_demo() {
+    // From a folder with no assets/: the demo comes from the binary.
+    let dir = scratch("tiles");
+    let o = terrane(
+        &dir,
+        &[
+            "tiles", "render", "--out", "t.png", "--width", "64", "--height", "48", "--camera",
+            "-8,-8,1",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("built-in demo"));
+    assert!(dir.join("t.png").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
