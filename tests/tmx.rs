@@ -8,7 +8,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use terrane::tiles::demo::{demo_map_json, demo_map_tmx};
 use terrane::tiles::{
-    load_atlases, load_map, parse_tiled_json, parse_tmx, Layer, MapObject, Orientation, TilePos,
+    load_atlases, load_map, parse_tiled_json, parse_tmx, Layer, ObjectShape, Orientation, TilePos,
     TiledError,
 };
 
@@ -206,18 +206,19 @@ fn isometric_and_infinite_maps() {
     // Object (16, 16) is tile-space (1, 1), the bottom vertex of tile (0, 0): world
     // (16, 16).
     assert_eq!(
-        objects[0],
-        MapObject::Point {
-            name: "p".into(),
-            x: 16.0,
-            y: 16.0
-        }
+        (
+            objects[0].name.as_str(),
+            objects[0].x,
+            objects[0].y,
+            &objects[0].shape
+        ),
+        ("p", 16.0, 16.0, &ObjectShape::Point)
     );
     // A tile object at tile-space (2, 0) = world (48, 16), anchored bottom-centre.
+    let o = &objects[1];
     assert!(
-        matches!(&objects[1], MapObject::Sprite { x, y, .. } if *x == 48.0 - 16.0 && *y == 16.0 - 32.0),
-        "{:?}",
-        objects[1]
+        o.tile().is_some() && o.x == 48.0 - 16.0 && o.y == 16.0 - 32.0,
+        "{o:?}"
     );
 }
 
@@ -236,14 +237,6 @@ fn unsupported_features_are_named_and_bad_files_never_panic() {
     named(
         base.replace("orientation=\"orthogonal\"", "orientation=\"hexagonal\""),
         "Hexagonal",
-    );
-    named(base.replace("<point/>", "<ellipse/>"), "an ellipse");
-    named(
-        base.replace(
-            "<objectgroup id=\"3\" name=\"objects\">",
-            "<imagelayer id=\"9\" name=\"sky\"><image source=\"sky.png\" width=\"4\" height=\"4\"/></imagelayer>\n <objectgroup id=\"3\" name=\"objects\">",
-        ),
-        "image layers",
     );
     // A layer with fewer tiles than its size is invalid, not a panic inside the crate.
     let short = small_map("", r#"<data encoding="csv">1,2</data>"#);
@@ -267,5 +260,94 @@ fn unsupported_features_are_named_and_bad_files_never_panic() {
             b[i] = (s >> 32) as u8;
         }
         let _ = parse_tmx(&b, Path::new("m.tmx"));
+    }
+}
+
+/// Every object shape Tiled writes is read as data, in TMX and in JSON alike, and a
+/// layer that cannot be drawn yet is skipped with a warning instead of refusing the map.
+#[test]
+fn every_object_shape_is_data_and_one_unsupported_layer_never_rejects_the_map() {
+    let shapes_tmx = r#"<objectgroup id="3" name="objects">
+  <object id="1" name="spawn" type="spawn" x="64" y="64"><point/></object>
+  <object id="2" name="zone" x="48" y="48" width="400" height="200" rotation="30"/>
+  <object id="4" name="pond" x="10" y="20" width="30" height="12"><ellipse/></object>
+  <object id="5" name="pill" x="1" y="2" width="40" height="10"><capsule/></object>
+  <object id="6" name="rock" x="100" y="100"><polygon points="0,0 16,0 8,-12"/></object>
+  <object id="7" name="path" x="5" y="6" visible="0"><polyline points="0,0 10,5 20,0"/></object>
+  <object id="8" name="sign" x="7" y="8" width="50" height="20"><text wrap="1">Hello</text></object>
+ </objectgroup>
+ <imagelayer id="9" name="sky"><image source="sky.png" width="4" height="4"/></imagelayer>"#;
+    let base = demo_map_tmx("demo_tiles.png");
+    let start = base.find("<objectgroup").unwrap();
+    let end = base.find("</objectgroup>").unwrap() + "</objectgroup>".len();
+    let tmx = format!("{}{}{}", &base[..start], shapes_tmx, &base[end..]);
+    let m = parse_tmx(tmx.as_bytes(), Path::new("m.tmx")).unwrap();
+
+    let json = demo_map_json("demo_tiles.png");
+    let start = json.find(r#"{"type":"objectgroup""#).unwrap();
+    let end = json[start..].find("]}").unwrap() + start + 2;
+    let shapes_json = r#"{"type":"objectgroup","name":"objects","objects":[
+   {"id":1,"name":"spawn","type":"spawn","point":true,"x":64,"y":64},
+   {"id":2,"name":"zone","x":48,"y":48,"width":400,"height":200,"rotation":30},
+   {"id":4,"name":"pond","ellipse":true,"x":10,"y":20,"width":30,"height":12},
+   {"id":5,"name":"pill","capsule":true,"x":1,"y":2,"width":40,"height":10},
+   {"id":6,"name":"rock","x":100,"y":100,"polygon":[{"x":0,"y":0},{"x":16,"y":0},{"x":8,"y":-12}]},
+   {"id":7,"name":"path","x":5,"y":6,"visible":false,"polyline":[{"x":0,"y":0},{"x":10,"y":5},{"x":20,"y":0}]},
+   {"id":8,"name":"sign","x":7,"y":8,"width":50,"height":20,"text":{"text":"Hello","wrap":true}}]},
+  {"type":"imagelayer","name":"sky","image":"sky.png"}"#;
+    let json = format!("{}{}{}", &json[..start], shapes_json, &json[end..]);
+    let j = parse_tiled_json(&json, Path::new(".")).unwrap();
+
+    for (what, m) in [("tmx", &m), ("json", &j)] {
+        assert!(
+            m.warnings
+                .iter()
+                .any(|w| w.contains("\"sky\"") && w.contains("image layers")),
+            "{what}: {:?}",
+            m.warnings
+        );
+        let objects = m
+            .map
+            .layers
+            .iter()
+            .find_map(|l| match l {
+                Layer::Objects { objects, .. } => Some(objects),
+                _ => None,
+            })
+            .unwrap();
+        let got: Vec<(&str, &str, f32, f32, f32, f32)> = objects
+            .iter()
+            .map(|o| (o.name.as_str(), o.shape.kind(), o.x, o.y, o.width, o.height))
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                ("spawn", "point", 64.0, 64.0, 0.0, 0.0),
+                ("zone", "rectangle", 48.0, 48.0, 400.0, 200.0),
+                ("pond", "ellipse", 10.0, 20.0, 30.0, 12.0),
+                ("pill", "capsule", 1.0, 2.0, 40.0, 10.0),
+                ("rock", "polygon", 100.0, 100.0, 0.0, 0.0),
+                ("path", "polyline", 5.0, 6.0, 0.0, 0.0),
+                ("sign", "text", 7.0, 8.0, 50.0, 20.0),
+            ],
+            "{what}"
+        );
+        assert_eq!(
+            (objects[0].class.as_str(), objects[0].id),
+            ("spawn", 1),
+            "{what}"
+        );
+        assert_eq!(objects[1].rotation, 30.0, "{what}");
+        assert_eq!(
+            objects[4].shape,
+            ObjectShape::Polygon(vec![[0.0, 0.0], [16.0, 0.0], [8.0, -12.0]]),
+            "{what}"
+        );
+        assert!(!objects[5].visible && objects[4].visible, "{what}");
+        assert_eq!(
+            objects[6].shape,
+            ObjectShape::Text("Hello".into()),
+            "{what}"
+        );
     }
 }

@@ -7,7 +7,7 @@
 //! isometric maps and for tile images taller than the grid); in an object layer, file
 //! order or, when asked, by the sprite's bottom edge.
 
-use super::map::{ChunkPos, Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TilePos};
+use super::map::{ChunkPos, Layer, ObjectShape, Orientation, Tile, TileLayer, TileMap, TilePos};
 use super::tileset::Tileset;
 use super::visible::{ChunkIndex, ChunkStats};
 use crate::math::Aabb2;
@@ -440,8 +440,8 @@ impl TileScene {
                 Layer::Objects { objects, .. } => {
                     let start = out.len();
                     for o in objects {
-                        if let MapObject::Sprite { x, y, tile, .. } = o {
-                            match quad_at(&self.sets, &self.order, *tile, *x, *y, time_ms, 1.0) {
+                        if let (ObjectShape::Tile(tile), true) = (&o.shape, o.visible) {
+                            match quad_at(&self.sets, &self.order, *tile, o.x, o.y, time_ms, 1.0) {
                                 Some(q) if touches(&q, &view) => out.push(q),
                                 Some(_) => {}
                                 None => stats.unknown_gids += 1,
@@ -545,8 +545,8 @@ pub fn quads_in_range(
             }
             Layer::Objects { objects, .. } => {
                 for o in objects {
-                    if let MapObject::Sprite { x, y, tile, .. } = o {
-                        if let Some(q) = quad_at(&sets, &order, *tile, *x, *y, time_ms, 1.0) {
+                    if let (ObjectShape::Tile(tile), true) = (&o.shape, o.visible) {
+                        if let Some(q) = quad_at(&sets, &order, *tile, o.x, o.y, time_ms, 1.0) {
                             if touches(&q, &view) {
                                 out.push(q);
                                 stats.sprites += 1;
@@ -614,11 +614,10 @@ mod tests {
         map.layers.push(Layer::Objects {
             name: "o".into(),
             objects: (0..40)
-                .map(|k| MapObject::Sprite {
-                    name: format!("s{k}"),
-                    x: rng.range_f32(-500.0, 500.0),
-                    y: rng.range_f32(-500.0, 500.0),
-                    tile: Tile::new(rng.range_u32(1, 17)),
+                .map(|k| {
+                    let (x, y) = (rng.range_f32(-500.0, 500.0), rng.range_f32(-500.0, 500.0));
+                    let tile = Tile::new(rng.range_u32(1, 17));
+                    crate::tiles::MapObject::sprite(format!("s{k}"), tile, (x, y), (16.0, 16.0))
                 })
                 .collect(),
         });

@@ -1,6 +1,7 @@
 //! Layered, chunked tile maps: tile layers stored in fixed-size square chunks (only
 //! chunks holding a tile exist, so huge or sparse maps cost what they hold) and object
-//! layers of sprites, points and rectangles.
+//! layers of Tiled's objects (tiles, rectangles, ellipses, capsules, points, polygons,
+//! polylines, text).
 
 use std::collections::BTreeMap;
 
@@ -86,42 +87,107 @@ pub struct TileLayer {
     chunks: BTreeMap<ChunkPos, Chunk>,
 }
 
+/// What an object on an object layer is: Tiled's shapes, kept as data so that a game
+/// can turn them into colliders, triggers or spawn points.
+///
+/// Sizes and vertices are in map pixels, relative to the object's position
+/// ([`MapObject::x`], [`MapObject::y`]), before its rotation. On isometric maps they are
+/// in Tiled's object space (not projected); only the position is converted.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ObjectShape {
+    /// A tile drawn as a sprite; the object's position is the image's top-left and its
+    /// size the size it is drawn at.
+    Tile(Tile),
+    /// A rectangle, `width × height` from the position (its top-left).
+    Rect,
+    /// An ellipse inscribed in the `width × height` box.
+    Ellipse,
+    /// A capsule (a stadium: a rectangle with round ends along its longer side)
+    /// inscribed in the `width × height` box.
+    Capsule,
+    /// A point (size 0).
+    Point,
+    /// A closed polygon; vertices relative to the position.
+    Polygon(Vec<[f32; 2]>),
+    /// An open polyline; vertices relative to the position.
+    Polyline(Vec<[f32; 2]>),
+    /// Text laid out in the `width × height` box.
+    Text(String),
+}
+
+impl ObjectShape {
+    /// Tiled's name of the shape (`"tile"`, `"rectangle"`, `"ellipse"`, `"capsule"`,
+    /// `"point"`, `"polygon"`, `"polyline"`, `"text"`).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            ObjectShape::Tile(_) => "tile",
+            ObjectShape::Rect => "rectangle",
+            ObjectShape::Ellipse => "ellipse",
+            ObjectShape::Capsule => "capsule",
+            ObjectShape::Point => "point",
+            ObjectShape::Polygon(_) => "polygon",
+            ObjectShape::Polyline(_) => "polyline",
+            ObjectShape::Text(_) => "text",
+        }
+    }
+}
+
 /// Something placed on an object layer, in map pixels (y down).
 #[derive(Clone, Debug, PartialEq)]
-pub enum MapObject {
-    /// A tile drawn as a sprite with its top-left at `(x, y)`.
-    Sprite {
-        /// Name.
-        name: String,
-        /// Top-left x, pixels.
-        x: f32,
-        /// Top-left y, pixels.
-        y: f32,
-        /// The tile drawn.
+pub struct MapObject {
+    /// Tiled's object id (0 when the file has none).
+    pub id: u32,
+    /// Name.
+    pub name: String,
+    /// Tiled's class (`type` in older files), empty when unset.
+    pub class: String,
+    /// Left of the object's box (the image's left for a tile object), world pixels.
+    pub x: f32,
+    /// Top of the object's box (the image's top for a tile object), world pixels.
+    pub y: f32,
+    /// Width, pixels (0 for points, polygons and polylines).
+    pub width: f32,
+    /// Height, pixels.
+    pub height: f32,
+    /// Rotation, degrees clockwise, about Tiled's anchor: the top-left for shapes, the
+    /// bottom-left of a tile object (bottom-centre on isometric maps).
+    pub rotation: f32,
+    /// Shown in Tiled.
+    pub visible: bool,
+    /// What the object is.
+    pub shape: ObjectShape,
+}
+
+impl MapObject {
+    /// A tile object (a sprite) whose image's top-left is at `(x, y)`, drawn at
+    /// `width × height`.
+    pub fn sprite(
+        name: impl Into<String>,
         tile: Tile,
-    },
-    /// A point.
-    Point {
-        /// Name.
-        name: String,
-        /// x, pixels.
-        x: f32,
-        /// y, pixels.
-        y: f32,
-    },
-    /// An axis-aligned rectangle.
-    Rect {
-        /// Name.
-        name: String,
-        /// Left, pixels.
-        x: f32,
-        /// Top, pixels.
-        y: f32,
-        /// Width, pixels.
-        w: f32,
-        /// Height, pixels.
-        h: f32,
-    },
+        (x, y): (f32, f32),
+        (width, height): (f32, f32),
+    ) -> Self {
+        Self {
+            id: 0,
+            name: name.into(),
+            class: String::new(),
+            x,
+            y,
+            width,
+            height,
+            rotation: 0.0,
+            visible: true,
+            shape: ObjectShape::Tile(tile),
+        }
+    }
+
+    /// The tile, for a tile object.
+    pub fn tile(&self) -> Option<Tile> {
+        match self.shape {
+            ObjectShape::Tile(t) => Some(t),
+            _ => None,
+        }
+    }
 }
 
 /// A map layer.

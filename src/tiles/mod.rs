@@ -12,8 +12,11 @@
 mod collision;
 pub mod demo;
 mod draw;
+#[cfg(feature = "tiled")]
+mod layer_data;
 mod load;
 mod map;
+mod object_outline;
 mod software;
 #[cfg(feature = "tiled")]
 mod tiled_json;
@@ -30,7 +33,8 @@ pub use draw::{
 };
 pub use load::{load_map, open_map};
 pub use map::{
-    Chunk, ChunkPos, Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TileMapError, TilePos,
+    Chunk, ChunkPos, Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap,
+    TileMapError, TilePos,
 };
 pub use software::{rasterize, render_view, Atlas, TileRenderError, View2};
 #[cfg(feature = "tiled")]

@@ -1,11 +1,14 @@
 //! Tiled JSON (`.tmj`) import with serde: orthogonal and isometric maps, finite or infinite (chunked)
 //! tile layers with CSV-style data, object layers (tile objects as sprites, points,
-//! rectangles), embedded tilesets with tile properties and animations. What is not
-//! supported is an error naming it: external tilesets, base64 or compressed layer
-//! data, image layers, staggered/hexagonal orientations.
+//! rectangles, ellipses, capsules, polygons, polylines, text), embedded tilesets with
+//! tile properties and animations. Layers it cannot draw (image layers, unknown types)
+//! and template objects are skipped with a warning in [`TiledMap::warnings`]; what
+//! cannot be read at all is an error naming it: external tilesets, base64 or compressed
+//! layer data, staggered/hexagonal orientations.
 
-use super::map::{Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TilePos};
-use super::tiled_map::{tiled_object_to_world, TiledError, TiledMap};
+use super::layer_data::decode_gids;
+use super::map::{Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap, TilePos};
+use super::tiled_map::{tiled_object_to_world, TiledError, TiledMap, MAX_LAYER_TILES};
 use super::tileset::{Frame, Property, Tileset};
 use serde::Deserialize;
 use std::path::Path;
@@ -75,7 +78,11 @@ struct JChunk {
 #[derive(Deserialize)]
 struct JObject {
     #[serde(default)]
+    id: u32,
+    #[serde(default)]
     name: String,
+    #[serde(default, alias = "type")]
+    class: String,
     #[serde(default)]
     x: f32,
     #[serde(default)]
@@ -84,13 +91,33 @@ struct JObject {
     width: f32,
     #[serde(default)]
     height: f32,
+    #[serde(default)]
+    rotation: f32,
+    #[serde(default = "yes")]
+    visible: bool,
     gid: Option<u32>,
     #[serde(default)]
     point: bool,
     #[serde(default)]
     ellipse: bool,
-    polygon: Option<serde_json::Value>,
-    polyline: Option<serde_json::Value>,
+    #[serde(default)]
+    capsule: bool,
+    polygon: Option<Vec<JPoint>>,
+    polyline: Option<Vec<JPoint>>,
+    text: Option<JText>,
+    template: Option<String>,
+}
+
+#[derive(Deserialize)]
+struct JPoint {
+    x: f32,
+    y: f32,
+}
+
+#[derive(Deserialize)]
+struct JText {
+    #[serde(default)]
+    text: String,
 }
 
 #[derive(Deserialize)]
@@ -153,7 +180,32 @@ fn tile_of(raw: u32) -> Tile {
     }
 }
 
-fn gids(v: &serde_json::Value, what: &str) -> Result<Vec<u32>, TiledError> {
+/// A layer's or chunk's gids: a JSON array (CSV format), or base64 text, optionally
+/// compressed, holding `count` ids.
+fn gids(
+    v: &serde_json::Value,
+    encoding: Option<&str>,
+    compression: Option<&str>,
+    count: u64,
+    what: &str,
+) -> Result<Vec<u32>, TiledError> {
+    if encoding == Some("base64") {
+        let text = v.as_str().ok_or_else(|| {
+            TiledError::Invalid(format!("{what}: base64 layer data is not a string"))
+        })?;
+        if count > MAX_LAYER_TILES {
+            return Err(TiledError::Invalid(format!(
+                "{what}: {count} tiles is over the {MAX_LAYER_TILES}-tile limit"
+            )));
+        }
+        return decode_gids(text, compression.unwrap_or(""), count as usize)
+            .map_err(|m| TiledError::Invalid(format!("{what}: {m}")));
+    }
+    if let Some(e) = encoding.filter(|e| *e != "csv") {
+        return Err(TiledError::Unsupported(format!(
+            "{what}: layer encoding {e:?} (csv or base64)"
+        )));
+    }
     match v {
         serde_json::Value::Array(a) => a
             .iter()
@@ -163,8 +215,8 @@ fn gids(v: &serde_json::Value, what: &str) -> Result<Vec<u32>, TiledError> {
                     .ok_or_else(|| TiledError::Invalid(format!("{what}: {x} is not a tile id")))
             })
             .collect(),
-        serde_json::Value::String(_) => Err(TiledError::Unsupported(format!(
-            "{what}: base64-encoded layer data (save the map with CSV layer format)"
+        serde_json::Value::String(_) => Err(TiledError::Invalid(format!(
+            "{what}: layer data is a string but the layer has no base64 encoding"
         ))),
         _ => Err(TiledError::Invalid(format!(
             "{what}: layer data is not an array"
@@ -199,23 +251,65 @@ fn fill(
     Ok(())
 }
 
-fn layers(map: &mut TileMap, ls: &[JLayer], infinite: bool) -> Result<(), TiledError> {
+/// One Tiled object as a [`MapObject`] (position converted to world pixels; a tile
+/// object's position moved from Tiled's anchor to the image's top-left).
+fn object(map: &TileMap, o: &JObject) -> MapObject {
+    let (x, y) = tiled_object_to_world(map, o.x, o.y);
+    let pts = |v: &[JPoint]| v.iter().map(|p| [p.x, p.y]).collect();
+    let shape = if let Some(g) = o.gid {
+        ObjectShape::Tile(tile_of(g))
+    } else if o.point {
+        ObjectShape::Point
+    } else if o.ellipse {
+        ObjectShape::Ellipse
+    } else if o.capsule {
+        ObjectShape::Capsule
+    } else if let Some(p) = &o.polygon {
+        ObjectShape::Polygon(pts(p))
+    } else if let Some(p) = &o.polyline {
+        ObjectShape::Polyline(pts(p))
+    } else if let Some(t) = &o.text {
+        ObjectShape::Text(t.text.clone())
+    } else {
+        ObjectShape::Rect
+    };
+    let (x, y) = match shape {
+        // Tiled places tile objects by their bottom-left corner (bottom-centre on
+        // isometric maps).
+        ObjectShape::Tile(_) => (
+            x - match map.orientation {
+                Orientation::Orthogonal => 0.0,
+                Orientation::Isometric => o.width * 0.5,
+            },
+            y - o.height,
+        ),
+        _ => (x, y),
+    };
+    MapObject {
+        id: o.id,
+        name: o.name.clone(),
+        class: o.class.clone(),
+        x,
+        y,
+        width: o.width,
+        height: o.height,
+        rotation: o.rotation,
+        visible: o.visible,
+        shape,
+    }
+}
+
+fn layers(
+    map: &mut TileMap,
+    ls: &[JLayer],
+    infinite: bool,
+    warnings: &mut Vec<String>,
+) -> Result<(), TiledError> {
     for l in ls {
         let what = format!("layer {:?}", l.name);
         match l.kind.as_str() {
             "tilelayer" => {
-                if l.encoding.as_deref().is_some_and(|e| e != "csv")
-                    || l.compression.as_deref().is_some_and(|c| !c.is_empty())
-                {
-                    return Err(TiledError::Unsupported(format!(
-                        "{what}: {} layer data (save the map with CSV layer format)",
-                        l.compression
-                            .clone()
-                            .filter(|c| !c.is_empty())
-                            .map(|c| format!("{c}-compressed"))
-                            .unwrap_or_else(|| "base64-encoded".into())
-                    )));
-                }
+                let (enc, comp) = (l.encoding.as_deref(), l.compression.as_deref());
                 let mut layer = TileLayer::new(l.name.clone(), map.chunk_size);
                 layer.visible = l.visible;
                 layer.opacity = l.opacity.clamp(0.0, 1.0);
@@ -223,7 +317,7 @@ fn layers(map: &mut TileMap, ls: &[JLayer], infinite: bool) -> Result<(), TiledE
                     for c in l.chunks.iter().flatten() {
                         fill(
                             &mut layer,
-                            &gids(&c.data, &what)?,
+                            &gids(&c.data, enc, comp, c.width as u64 * c.height as u64, &what)?,
                             (c.x, c.y),
                             c.width,
                             c.height,
@@ -237,7 +331,7 @@ fn layers(map: &mut TileMap, ls: &[JLayer], infinite: bool) -> Result<(), TiledE
                         .ok_or_else(|| TiledError::Invalid(format!("{what}: no data")))?;
                     fill(
                         &mut layer,
-                        &gids(data, &what)?,
+                        &gids(data, enc, comp, l.width as u64 * l.height as u64, &what)?,
                         (l.x, l.y),
                         l.width,
                         l.height,
@@ -249,53 +343,25 @@ fn layers(map: &mut TileMap, ls: &[JLayer], infinite: bool) -> Result<(), TiledE
             "objectgroup" => {
                 let mut objects = Vec::new();
                 for o in &l.objects {
-                    if o.ellipse || o.polygon.is_some() || o.polyline.is_some() {
-                        return Err(TiledError::Unsupported(format!(
-                            "{what}: object {:?} is an ellipse, polygon or polyline (rectangles, points and tile objects are supported)",
-                            o.name
-                        )));
+                    if let Some(t) = &o.template {
+                        warnings.push(format!(
+                            "{what}: object {:?} (id {}) uses template {t:?}, which is not read yet; skipped",
+                            o.name, o.id
+                        ));
+                        continue;
                     }
-                    let (x, y) = tiled_object_to_world(map, o.x, o.y);
-                    objects.push(match (o.gid, o.point) {
-                        // Tiled places tile objects by their bottom-left corner
-                        // (bottom-centre on isometric maps).
-                        (Some(g), _) => MapObject::Sprite {
-                            name: o.name.clone(),
-                            x: x - match map.orientation {
-                                Orientation::Orthogonal => 0.0,
-                                Orientation::Isometric => o.width * 0.5,
-                            },
-                            y: y - o.height,
-                            tile: tile_of(g),
-                        },
-                        (None, true) => MapObject::Point {
-                            name: o.name.clone(),
-                            x,
-                            y,
-                        },
-                        (None, false) => MapObject::Rect {
-                            name: o.name.clone(),
-                            x,
-                            y,
-                            w: o.width,
-                            h: o.height,
-                        },
-                    });
+                    objects.push(object(map, o));
                 }
                 map.layers.push(Layer::Objects {
                     name: l.name.clone(),
                     objects,
                 });
             }
-            "group" => layers(map, &l.layers, infinite)?,
+            "group" => layers(map, &l.layers, infinite, warnings)?,
             "imagelayer" => {
-                return Err(TiledError::Unsupported(format!("{what}: image layers")));
+                warnings.push(format!("{what}: image layers are not drawn yet; skipped"))
             }
-            other => {
-                return Err(TiledError::Unsupported(format!(
-                    "{what}: layer type {other:?}"
-                )))
-            }
+            other => warnings.push(format!("{what}: unknown layer type {other:?}; skipped")),
         }
     }
     Ok(())
@@ -317,7 +383,8 @@ pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> 
     let mut map = TileMap::new(j.tilewidth, j.tileheight, 32)
         .map_err(|e| TiledError::Invalid(e.to_string()))?;
     map.orientation = orientation;
-    layers(&mut map, &j.layers, j.infinite)?;
+    let mut warnings = Vec::new();
+    layers(&mut map, &j.layers, j.infinite, &mut warnings)?;
     let mut tilesets = Vec::new();
     let mut images = Vec::new();
     for t in &j.tilesets {
@@ -382,6 +449,7 @@ pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> 
         map,
         tilesets,
         images,
+        warnings,
     })
 }
 
@@ -438,7 +506,15 @@ mod tests {
             panic!()
         };
         assert_eq!(objects.len(), 3);
-        assert!(matches!(&objects[0], MapObject::Sprite { y, .. } if *y == 12.0));
+        assert_eq!(
+            (objects[0].tile().map(|t| t.gid), objects[0].y),
+            (Some(3), 12.0)
+        );
+        assert_eq!(objects[1].shape, ObjectShape::Point);
+        assert_eq!(
+            (objects[2].shape.kind(), objects[2].width),
+            ("rectangle", 30.0)
+        );
         assert_eq!(m.images, vec![PathBuf::from("maps/atlas.png")]);
         let set = &m.tilesets[0];
         assert!(set.flag(1, "solid"));
@@ -461,28 +537,37 @@ mod tests {
             ),
             "external tileset",
         );
-        named(
-            MAP.replace(
+        // Base64 data, plain and compressed, reads like the CSV array; bad data is an
+        // error naming the layer.
+        use base64::Engine;
+        use std::io::Write;
+        let raw: Vec<u8> = [1u32, 2, 0, 2147483651, 0, 4]
+            .iter()
+            .flat_map(|g| g.to_le_bytes())
+            .collect();
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Default::default());
+        z.write_all(&raw).unwrap();
+        let b64 = |b: &[u8]| base64::engine::general_purpose::STANDARD.encode(b);
+        let csv = parse_tiled_json(MAP, Path::new(".")).unwrap();
+        for (enc, data) in [("", b64(&raw)), ("zlib", b64(&z.finish().unwrap()))] {
+            let text = MAP.replace(
                 "\"data\": [1, 2, 0, 2147483651, 0, 4]",
-                "\"encoding\": \"base64\", \"compression\": \"zlib\", \"data\": \"eJw=\"",
-            ),
-            "zlib-compressed",
+                &format!(
+                    "\"encoding\": \"base64\", \"compression\": \"{enc}\", \"data\": \"{data}\""
+                ),
+            );
+            let m = parse_tiled_json(&text, Path::new(".")).unwrap();
+            let tiles = |m: &TiledMap| m.map.tile_layer(0).unwrap().tiles().collect::<Vec<_>>();
+            assert_eq!(tiles(&m), tiles(&csv), "{enc}");
+        }
+        let bad = MAP.replace(
+            "\"data\": [1, 2, 0, 2147483651, 0, 4]",
+            "\"encoding\": \"base64\", \"compression\": \"zlib\", \"data\": \"eJw=\"",
         );
-        named(
-            MAP.replace(
-                "\"data\": [1, 2, 0, 2147483651, 0, 4]",
-                "\"encoding\": \"base64\", \"data\": \"AQAAAA==\"",
-            ),
-            "base64",
-        );
-        named(
-            MAP.replace("\"type\": \"objectgroup\"", "\"type\": \"imagelayer\""),
-            "image layers",
-        );
-        named(
-            MAP.replace("\"point\": true, ", "\"ellipse\": true, "),
-            "ellipse",
-        );
+        assert!(matches!(
+            parse_tiled_json(&bad, Path::new(".")),
+            Err(TiledError::Invalid(m)) if m.contains("ground")
+        ));
         // Invalid ones.
         assert!(matches!(
             parse_tiled_json("{", Path::new(".")),

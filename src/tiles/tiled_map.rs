@@ -6,6 +6,10 @@ use super::software::Atlas;
 use super::tileset::Tileset;
 use std::path::PathBuf;
 
+/// Largest layer (or chunk) read, in tiles (2²⁸; a 16 384² map), checked before its
+/// data is allocated.
+pub(crate) const MAX_LAYER_TILES: u64 = 1 << 28;
+
 /// Why a Tiled map could not be imported.
 #[derive(Debug, thiserror::Error)]
 pub enum TiledError {
@@ -45,6 +49,10 @@ pub struct TiledMap {
     pub tilesets: Vec<Tileset>,
     /// Each tileset's image file, resolved against the map's directory.
     pub images: Vec<PathBuf>,
+    /// What the import skipped or read approximately (an unsupported layer type, a
+    /// feature drawn differently from Tiled), one line each; the rest of the map is
+    /// read.
+    pub warnings: Vec<String>,
 }
 
 impl TiledMap {

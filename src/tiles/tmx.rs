@@ -1,20 +1,18 @@
 //! Tiled TMX import through the `tiled` crate (feature `tiled`): orthogonal and
 //! isometric maps, finite or infinite, every layer data encoding the crate reads (CSV,
-//! base64, zlib, gzip), external `.tsx` tilesets, groups, rectangle/point/tile
-//! objects, tile properties and animations. The result is the same [`TiledMap`] the
-//! JSON importer makes. Not supported, and reported by name: staggered, hexagonal and
-//! oblique maps, image layers, image-collection tilesets, ellipse/polygon/polyline/
-//! capsule/text objects, zstd-compressed data (the crate's zstd feature needs a C
-//! build and is off).
+//! base64, zlib, gzip), external `.tsx` tilesets, groups, every object shape (tile,
+//! rectangle, ellipse, capsule, point, polygon, polyline, text), tile properties and
+//! animations. The result is the same [`TiledMap`] the JSON importer makes. Image
+//! layers and tile objects from a template's tileset are skipped with a warning
+//! ([`TiledMap::warnings`]). Not supported, and reported by name: staggered, hexagonal
+//! and oblique maps, image-collection tilesets, zstd-compressed data (the crate's zstd
+//! feature needs a C build and is off).
 
-use super::map::{Layer, MapObject, Orientation, Tile, TileLayer, TileMap, TilePos};
-use super::tiled_map::{tiled_object_to_world, TiledError, TiledMap};
+use super::map::{Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap, TilePos};
+use super::tiled_map::{tiled_object_to_world, TiledError, TiledMap, MAX_LAYER_TILES};
 use super::tileset::{Frame, Property, Tileset};
 use std::io::Cursor;
 use std::path::Path;
-
-/// Largest finite layer read, in tiles (2²⁸; a 16 384² map).
-const MAX_LAYER_TILES: u64 = 1 << 28;
 
 fn tiled_err(e: tiled::Error) -> TiledError {
     match e {
@@ -150,7 +148,10 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
         images.push(img.source.clone());
         tilesets.push(set);
     }
-    let ctx = Ctx { first: &first };
+    let mut ctx = Ctx {
+        first: &first,
+        warnings: Vec::new(),
+    };
     for l in m.layers() {
         ctx.layer(&mut map, l)?;
     }
@@ -158,15 +159,17 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
         map,
         tilesets,
         images,
+        warnings: ctx.warnings,
     })
 }
 
 struct Ctx<'a> {
     first: &'a [u32],
+    warnings: Vec<String>,
 }
 
 impl Ctx<'_> {
-    fn layer(&self, map: &mut TileMap, l: tiled::Layer) -> Result<(), TiledError> {
+    fn layer(&mut self, map: &mut TileMap, l: tiled::Layer) -> Result<(), TiledError> {
         let what = format!("layer {:?}", l.name);
         match l.layer_type() {
             tiled::LayerType::Tiles(t) => {
@@ -235,12 +238,16 @@ impl Ctx<'_> {
                 for obj in o.objects() {
                     let (x, y) = tiled_object_to_world(map, obj.x, obj.y);
                     let name = obj.name.clone();
-                    objects.push(match (&obj.shape, obj.tile_data()) {
+                    let pts = |p: &[(f32, f32)]| p.iter().map(|&(a, b)| [a, b]).collect();
+                    let ((width, height), shape) = match (&obj.shape, obj.tile_data()) {
                         (tiled::ObjectShape::Rect { width, height }, Some(td)) => {
                             let tiled::TilesetLocation::Map(i) = td.tileset_location() else {
-                                return Err(TiledError::Unsupported(format!(
-                                    "{what}: object {name:?} uses a template tileset"
-                                )));
+                                self.warnings.push(format!(
+                                    "{what}: object {name:?} (id {}) shows a tile from a \
+                                     template's tileset, which is not read yet; skipped",
+                                    obj.id()
+                                ));
+                                continue;
                             };
                             let first = self.first.get(*i).copied().ok_or_else(|| {
                                 TiledError::Invalid(format!("{what}: object {name:?} tileset {i}"))
@@ -251,40 +258,57 @@ impl Ctx<'_> {
                                 flip_v: td.flip_v,
                                 flip_d: td.flip_d,
                             };
-                            // Tile objects are anchored bottom-left (orthogonal) or
-                            // bottom-centre (isometric).
-                            let dx = match map.orientation {
+                            ((*width, *height), ObjectShape::Tile(tile))
+                        }
+                        (tiled::ObjectShape::Rect { width, height }, None) => {
+                            ((*width, *height), ObjectShape::Rect)
+                        }
+                        (tiled::ObjectShape::Ellipse { width, height }, _) => {
+                            ((*width, *height), ObjectShape::Ellipse)
+                        }
+                        (tiled::ObjectShape::Capsule { width, height }, _) => {
+                            ((*width, *height), ObjectShape::Capsule)
+                        }
+                        (tiled::ObjectShape::Polygon { points }, _) => {
+                            ((0.0, 0.0), ObjectShape::Polygon(pts(points)))
+                        }
+                        (tiled::ObjectShape::Polyline { points }, _) => {
+                            ((0.0, 0.0), ObjectShape::Polyline(pts(points)))
+                        }
+                        (tiled::ObjectShape::Point(..), _) => ((0.0, 0.0), ObjectShape::Point),
+                        (
+                            tiled::ObjectShape::Text {
+                                text,
+                                width,
+                                height,
+                                ..
+                            },
+                            _,
+                        ) => ((*width, *height), ObjectShape::Text(text.clone())),
+                    };
+                    // Tile objects are anchored bottom-left (orthogonal) or
+                    // bottom-centre (isometric); the model keeps the image's top-left.
+                    let (x, y) = match shape {
+                        ObjectShape::Tile(_) => (
+                            x - match map.orientation {
                                 Orientation::Orthogonal => 0.0,
                                 Orientation::Isometric => width * 0.5,
-                            };
-                            MapObject::Sprite {
-                                name,
-                                x: x - dx,
-                                y: y - height,
-                                tile,
-                            }
-                        }
-                        (tiled::ObjectShape::Rect { width, height }, None) => MapObject::Rect {
-                            name,
-                            x,
-                            y,
-                            w: *width,
-                            h: *height,
-                        },
-                        (tiled::ObjectShape::Point(..), _) => MapObject::Point { name, x, y },
-                        (other, _) => {
-                            let kind = match other {
-                                tiled::ObjectShape::Ellipse { .. } => "an ellipse",
-                                tiled::ObjectShape::Capsule { .. } => "a capsule",
-                                tiled::ObjectShape::Polyline { .. } => "a polyline",
-                                tiled::ObjectShape::Polygon { .. } => "a polygon",
-                                tiled::ObjectShape::Text { .. } => "a text object",
-                                _ => "an unknown shape",
-                            };
-                            return Err(TiledError::Unsupported(format!(
-                                "{what}: object {name:?} is {kind} (rectangles, points and tile objects are supported)"
-                            )));
-                        }
+                            },
+                            y - height,
+                        ),
+                        _ => (x, y),
+                    };
+                    objects.push(MapObject {
+                        id: obj.id(),
+                        name,
+                        class: obj.user_type.clone(),
+                        x,
+                        y,
+                        width,
+                        height,
+                        rotation: obj.rotation,
+                        visible: obj.visible,
+                        shape,
                     });
                 }
                 map.layers.push(Layer::Objects {
@@ -297,9 +321,9 @@ impl Ctx<'_> {
                     self.layer(map, sub)?;
                 }
             }
-            tiled::LayerType::Image(_) => {
-                return Err(TiledError::Unsupported(format!("{what}: image layers")));
-            }
+            tiled::LayerType::Image(_) => self
+                .warnings
+                .push(format!("{what}: image layers are not drawn yet; skipped")),
         }
         Ok(())
     }

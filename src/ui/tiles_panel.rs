@@ -18,6 +18,8 @@ pub struct TilesPanelState {
     pub spawn_per_click: u32,
     /// Draw game sprites sorted by their bottom edge.
     pub sort_sprites: bool,
+    /// Outline the map's objects (every shape, rotated) over the map.
+    pub show_objects: bool,
 }
 
 impl Default for TilesPanelState {
@@ -29,6 +31,7 @@ impl Default for TilesPanelState {
             restitution: 0.8,
             spawn_per_click: 20,
             sort_sprites: true,
+            show_objects: true,
         }
     }
 }
@@ -149,6 +152,8 @@ pub fn tiles_ui(ui: &mut egui::Ui, st: &mut TilesPanelState, d: &TilesPanelData)
         });
     ui.checkbox(&mut st.integer_zoom, "integer zoom (pixel art)");
     ui.checkbox(&mut st.sort_sprites, "sort sprites by y");
+    ui.checkbox(&mut st.show_objects, "outline map objects")
+        .on_hover_text("Every object of the map's object layers (rectangles, ellipses, capsules, polygons, polylines, points, text boxes, tile objects), as data a game can turn into colliders or triggers.");
     ui.label(format!(
         "camera {:.0}, {:.0} ×{:.2} · WASD/arrows or right-drag pan, wheel zoom, click spawns, F12 screenshot",
         d.camera.0, d.camera.1, d.camera.2

@@ -69,6 +69,8 @@ struct App {
     bodies: Vec<BodyHandle>,
     /// The static solid boxes (merged solid tiles), world pixels.
     solids: Vec<Aabb2>,
+    /// The map objects' outlines (world pixels) and whether each is closed.
+    outlines: Vec<(Vec<[f32; 2]>, bool)>,
     sprite: Tile,
     sprite_size: Vec2,
     bounds: Aabb2,
@@ -93,6 +95,35 @@ struct App {
     last: Instant,
     frames_drawn: u32,
     screenshot_requested: bool,
+}
+
+/// Outline the map's objects over the map (egui's background layer, under the panel).
+fn paint_outlines(ctx: &egui::Context, outlines: &[(Vec<[f32; 2]>, bool)], cam: Camera2) {
+    let ppp = ctx.pixels_per_point();
+    let to_screen = |p: &[f32; 2]| {
+        egui::pos2(
+            (p[0] - cam.x) * cam.zoom / ppp,
+            (p[1] - cam.y) * cam.zoom / ppp,
+        )
+    };
+    let painter = ctx.layer_painter(egui::LayerId::background());
+    let stroke = egui::Stroke::new(1.5, egui::Color32::from_rgb(255, 210, 60));
+    for (pts, closed) in outlines {
+        let screen: Vec<egui::Pos2> = pts.iter().map(to_screen).collect();
+        match (screen.len(), closed) {
+            (0, _) => {}
+            (1, _) => {
+                let c = screen[0];
+                painter.circle_stroke(c, 4.0, stroke);
+            }
+            (_, true) => {
+                painter.add(egui::Shape::closed_line(screen, stroke));
+            }
+            (_, false) => {
+                painter.add(egui::Shape::line(screen, stroke));
+            }
+        }
+    }
 }
 
 /// Next zoom in whole steps: …, 1/3, 1/2, 1, 2, 3, … (pixel-exact at every step ≥ 1).
@@ -329,9 +360,13 @@ impl App {
             adapter: &adapter,
         };
         let panel = &mut self.panel;
-        let extra = g
-            .win
-            .egui_pass(&mut enc, &tview, |ctx| tiles_window(ctx, panel, &data));
+        let (outlines, cam) = (&self.outlines, self.cam);
+        let extra = g.win.egui_pass(&mut enc, &tview, |ctx| {
+            if panel.show_objects {
+                paint_outlines(ctx, outlines, cam);
+            }
+            tiles_window(ctx, panel, &data)
+        });
         self.frames_drawn += 1;
         let last = self.opts.frames.is_some_and(|n| self.frames_drawn >= n);
         let want_shot = self.screenshot_requested || (last && self.opts.screenshot.is_some());
@@ -478,10 +513,7 @@ pub fn run_tiles(tiled: TiledMap, opts: TilesViewerOptions) -> Result<(), Viewer
         .map(Tile::new)
         .or_else(|| {
             map.layers.iter().find_map(|l| match l {
-                Layer::Objects { objects, .. } => objects.iter().find_map(|o| match o {
-                    MapObject::Sprite { tile, .. } => Some(*tile),
-                    _ => None,
-                }),
+                Layer::Objects { objects, .. } => objects.iter().find_map(MapObject::tile),
                 _ => None,
             })
         })
@@ -511,6 +543,17 @@ pub fn run_tiles(tiled: TiledMap, opts: TilesViewerOptions) -> Result<(), Viewer
         .into_iter()
         .map(|(_, r)| r)
         .collect();
+    let outlines = map
+        .layers
+        .iter()
+        .filter_map(|l| match l {
+            Layer::Objects { objects, .. } => Some(objects),
+            _ => None,
+        })
+        .flatten()
+        .filter(|o| o.visible)
+        .map(|o| (o.outline(32), o.outline_closed()))
+        .collect();
     let mut app = App {
         rng: SplitMix64::new(opts.seed),
         opts,
@@ -519,6 +562,7 @@ pub fn run_tiles(tiled: TiledMap, opts: TilesViewerOptions) -> Result<(), Viewer
         world,
         bodies: Vec::new(),
         solids: rects,
+        outlines,
         sprite,
         sprite_size,
         bounds,

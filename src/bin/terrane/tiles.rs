@@ -42,6 +42,9 @@ pub fn render(a: &TilesRenderArgs) -> Res<()> {
         Some(p) => open_map(p)?,
         None => demo_map()?,
     };
+    for w in &m.warnings {
+        eprintln!("terrane: warning: {w}");
+    }
     let atlases = m.loaded_atlases()?;
     let t0 = std::time::Instant::now();
     let pm = render_view(
@@ -78,6 +81,9 @@ pub fn run_tiles_viewer(a: &TilesViewArgs) -> Res<()> {
         Some(p) => open_map(p)?,
         None => demo_map()?,
     };
+    for w in &m.warnings {
+        eprintln!("terrane: warning: {w}");
+    }
     terrane::viewer::run_tiles(
         m,
         terrane::viewer::TilesViewerOptions {
