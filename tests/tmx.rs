@@ -351,3 +351,76 @@ fn every_object_shape_is_data_and_one_unsupported_layer_never_rejects_the_map() 
         );
     }
 }
+
+/// External tilesets: a JSON map with a `.tsj` or a `.tsx` tileset, and a TMX map with a
+/// `.tsj` one, read exactly like the embedded tileset (paths relative to the tileset).
+#[test]
+fn external_json_and_tsx_tilesets_read_like_embedded_ones() {
+    let dir = std::env::temp_dir().join(format!("terrane-ext-ts-{}", std::process::id()));
+    let sets = dir.join("sets");
+    std::fs::create_dir_all(&sets).unwrap();
+    let json = demo_map_json("../demo_tiles.png");
+    let embedded = parse_tiled_json(&json, &sets).unwrap();
+
+    // The embedded JSON tileset, without its firstgid, as sets/demo.tsj.
+    let start = json.find(r#""tilesets":["#).unwrap() + r#""tilesets":["#.len();
+    let end = json.rfind(']').unwrap();
+    let tsj = json[start..end].replace(r#""firstgid":1,"#, "");
+    std::fs::write(sets.join("demo.tsj"), &tsj).unwrap();
+    // The TMX map's tileset element as sets/demo.tsx.
+    let tmx = demo_map_tmx("../demo_tiles.png");
+    let t0 = tmx.find("<tileset").unwrap();
+    let t1 = tmx.find("</tileset>").unwrap() + "</tileset>".len();
+    let tsx = format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n{}\n",
+        tmx[t0..t1].replace(" firstgid=\"1\"", "")
+    );
+    std::fs::write(sets.join("demo.tsx"), tsx).unwrap();
+
+    let check = |m: &terrane::tiles::TiledMap, what: &str| {
+        assert_eq!(m.tilesets, embedded.tilesets, "{what}");
+        assert_eq!(
+            m.images[0].canonicalize().ok(),
+            dir.join("demo_tiles.png").canonicalize().ok(),
+            "{what}: {:?}",
+            m.images
+        );
+        assert_eq!(m.images[0].file_name().unwrap(), "demo_tiles.png", "{what}");
+        assert_eq!(m.map.layers.len(), embedded.map.layers.len(), "{what}");
+    };
+    // `canonicalize` needs the file: write the atlas beside the map.
+    std::fs::write(dir.join("demo_tiles.png"), b"not read here").unwrap();
+    let entry = |src: &str| format!(r#""tilesets":[{{"firstgid":1,"source":"{src}"}}]"#);
+    let json_with = |src: &str| {
+        format!(
+            "{}{}{}",
+            &json[..start - r#""tilesets":["#.len()],
+            entry(src),
+            &json[end + 1..]
+        )
+    };
+    for src in ["sets/demo.tsj", "sets/demo.tsx"] {
+        let m = parse_tiled_json(&json_with(src), &dir).unwrap_or_else(|e| panic!("{src}: {e}"));
+        check(&m, src);
+    }
+    // A TMX map that refers to the JSON tileset.
+    let tmx_with = format!(
+        "{}<tileset firstgid=\"1\" source=\"sets/demo.tsj\"/>{}",
+        &tmx[..t0],
+        &tmx[t1..]
+    );
+    std::fs::write(dir.join("m.tmx"), &tmx_with).unwrap();
+    let m = load_map(dir.join("m.tmx")).unwrap();
+    check(&m, "tmx + tsj");
+    let from_tmx = parse_tmx(tmx.as_bytes(), &dir.join("embedded.tmx")).unwrap();
+    assert_eq!(m.tilesets, from_tmx.tilesets);
+    // A broken tileset file is an error naming it.
+    std::fs::write(sets.join("demo.tsj"), "{ not json").unwrap();
+    let e = parse_tiled_json(&json_with("sets/demo.tsj"), &dir)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("demo.tsj"), "{e}");
+    let e = load_map(dir.join("m.tmx")).unwrap_err().to_string();
+    assert!(e.contains("demo.tsj"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

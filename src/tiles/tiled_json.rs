@@ -3,8 +3,9 @@
 //! rectangles, ellipses, capsules, polygons, polylines, text), embedded tilesets with
 //! tile properties and animations. Layers it cannot draw (image layers, unknown types)
 //! and template objects are skipped with a warning in [`TiledMap::warnings`]; what
-//! cannot be read at all is an error naming it: external tilesets, base64 or compressed
-//! layer data, staggered/hexagonal orientations.
+//! cannot be read at all is an error naming it (staggered/hexagonal orientations,
+//! image-collection tilesets). Layer data: CSV arrays or base64 (none, zlib, gzip,
+//! zstd). External tilesets: `.tsj`/`.json` and `.tsx`, paths relative to the map.
 
 use super::layer_data::decode_gids;
 use super::map::{Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap, TilePos};
@@ -122,6 +123,8 @@ struct JText {
 
 #[derive(Deserialize)]
 struct JTileset {
+    /// Absent in a tileset file (`.tsj`); the map's entry gives it.
+    #[serde(default)]
     firstgid: u32,
     source: Option<String>,
     #[serde(default)]
@@ -157,6 +160,8 @@ struct JTile {
 #[derive(Deserialize)]
 struct JProperty {
     name: String,
+    #[serde(rename = "type", default)]
+    kind: String,
     value: serde_json::Value,
 }
 
@@ -388,61 +393,11 @@ pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> 
     let mut tilesets = Vec::new();
     let mut images = Vec::new();
     for t in &j.tilesets {
-        if let Some(src) = &t.source {
-            return Err(TiledError::Unsupported(format!(
-                "external tileset {src:?} (embed the tileset in the map)"
-            )));
-        }
-        let image = t.image.as_ref().ok_or_else(|| {
-            TiledError::Unsupported(format!(
-                "tileset {:?} without a single atlas image (image collections)",
-                t.name
-            ))
-        })?;
-        let mut set = Tileset::new(
-            t.name.clone(),
-            t.firstgid,
-            (t.tilewidth, t.tileheight),
-            t.margin,
-            t.spacing,
-            (t.imagewidth, t.imageheight),
-        )
-        .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", t.name)))?
-        .with_grid(t.columns, t.tilecount)
-        .0;
-        for tile in &t.tiles {
-            for p in &tile.properties {
-                let v = match &p.value {
-                    serde_json::Value::Bool(b) => Property::Bool(*b),
-                    serde_json::Value::Number(n) if n.is_i64() => {
-                        Property::Int(n.as_i64().unwrap_or(0))
-                    }
-                    serde_json::Value::Number(n) => Property::Float(n.as_f64().unwrap_or(0.0)),
-                    other => Property::Str(
-                        other
-                            .as_str()
-                            .map_or_else(|| other.to_string(), str::to_string),
-                    ),
-                };
-                set.properties
-                    .entry(tile.id)
-                    .or_default()
-                    .insert(p.name.clone(), v);
-            }
-            if !tile.animation.is_empty() {
-                let frames = tile
-                    .animation
-                    .iter()
-                    .map(|f| Frame {
-                        tile: f.tileid,
-                        duration_ms: f.duration,
-                    })
-                    .collect();
-                set.set_animation(tile.id, frames)
-                    .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", t.name)))?;
-            }
-        }
-        images.push(dir.join(image));
+        let (set, image) = match &t.source {
+            None => json_tileset(t, t.firstgid, dir)?,
+            Some(src) => external_tileset(&dir.join(src), t.firstgid)?,
+        };
+        images.push(image);
         tilesets.push(set);
     }
     Ok(TiledMap {
@@ -451,6 +406,188 @@ pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> 
         images,
         warnings,
     })
+}
+
+/// A JSON tileset (embedded in a map, or a `.tsj` file's) whose local tile 0 has global
+/// id `first_gid`, with its image path resolved against `dir`.
+fn json_tileset(
+    t: &JTileset,
+    first_gid: u32,
+    dir: &Path,
+) -> Result<(Tileset, std::path::PathBuf), TiledError> {
+    let image = t.image.as_ref().ok_or_else(|| {
+        TiledError::Unsupported(format!(
+            "tileset {:?} without a single atlas image (image collections)",
+            t.name
+        ))
+    })?;
+    let mut set = Tileset::new(
+        t.name.clone(),
+        first_gid,
+        (t.tilewidth, t.tileheight),
+        t.margin,
+        t.spacing,
+        (t.imagewidth, t.imageheight),
+    )
+    .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", t.name)))?
+    .with_grid(t.columns, t.tilecount)
+    .0;
+    for tile in &t.tiles {
+        for p in &tile.properties {
+            let v = match &p.value {
+                serde_json::Value::Bool(b) => Property::Bool(*b),
+                serde_json::Value::Number(n) if n.is_i64() => {
+                    Property::Int(n.as_i64().unwrap_or(0))
+                }
+                serde_json::Value::Number(n) => Property::Float(n.as_f64().unwrap_or(0.0)),
+                other => Property::Str(
+                    other
+                        .as_str()
+                        .map_or_else(|| other.to_string(), str::to_string),
+                ),
+            };
+            set.properties
+                .entry(tile.id)
+                .or_default()
+                .insert(p.name.clone(), v);
+        }
+        if !tile.animation.is_empty() {
+            let frames = tile
+                .animation
+                .iter()
+                .map(|f| Frame {
+                    tile: f.tileid,
+                    duration_ms: f.duration,
+                })
+                .collect();
+            set.set_animation(tile.id, frames)
+                .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", t.name)))?;
+        }
+    }
+    Ok((set, dir.join(image)))
+}
+
+/// An external tileset of a JSON map: `.tsj`/`.json` (JSON) or `.tsx` (XML, through the
+/// `tiled` crate). Errors name the file.
+fn external_tileset(
+    path: &Path,
+    first_gid: u32,
+) -> Result<(Tileset, std::path::PathBuf), TiledError> {
+    let named = |e: TiledError| match e {
+        e @ TiledError::Io { .. } => e,
+        e => TiledError::Invalid(format!("tileset {}: {e}", path.display())),
+    };
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if ext == "tsx" {
+        let ts = tiled::Loader::new()
+            .load_tsx_tileset(path)
+            .map_err(|e| named(TiledError::Json(format!("TSX: {e}"))))?;
+        return super::tmx::tileset_from_tiled(&ts, first_gid).map_err(named);
+    }
+    let text = std::fs::read_to_string(path).map_err(|source| TiledError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let t: JTileset =
+        serde_json::from_str(&text).map_err(|e| named(TiledError::Json(e.to_string())))?;
+    if t.source.is_some() {
+        return Err(named(TiledError::Invalid(
+            "a tileset file refers to another tileset".into(),
+        )));
+    }
+    json_tileset(&t, first_gid, path.parent().unwrap_or(Path::new("."))).map_err(named)
+}
+
+/// A JSON tileset file (`.tsj`) as TSX XML, for TMX maps that refer to one (the `tiled`
+/// crate reads only TSX): name, tile size, margin, spacing, tile count, columns, the
+/// image, tile properties and animations.
+pub(super) fn tsj_to_tsx(text: &str) -> Result<String, TiledError> {
+    let t: JTileset = serde_json::from_str(text).map_err(|e| TiledError::Json(e.to_string()))?;
+    let esc = |s: &str| {
+        s.replace('&', "&amp;")
+            .replace('<', "&lt;")
+            .replace('>', "&gt;")
+            .replace('"', "&quot;")
+    };
+    let image = t.image.as_deref().ok_or_else(|| {
+        TiledError::Unsupported(format!(
+            "tileset {:?} without a single atlas image (image collections)",
+            t.name
+        ))
+    })?;
+    // The crate requires a tile count; Tiled's own rule gives it when the file has none.
+    let count = match t.tilecount {
+        Some(c) => c,
+        None => Tileset::new(
+            t.name.clone(),
+            1,
+            (t.tilewidth, t.tileheight),
+            t.margin,
+            t.spacing,
+            (t.imagewidth, t.imageheight),
+        )
+        .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", t.name)))?
+        .with_grid(t.columns, None)
+        .0
+        .tile_count(),
+    };
+    let mut x = format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<tileset version=\"1.10\" name=\"{}\" tilewidth=\"{}\" tileheight=\"{}\" spacing=\"{}\" margin=\"{}\" tilecount=\"{count}\"{}>\n <image source=\"{}\" width=\"{}\" height=\"{}\"/>\n",
+        esc(&t.name),
+        t.tilewidth,
+        t.tileheight,
+        t.spacing,
+        t.margin,
+        t.columns.map(|c| format!(" columns=\"{c}\"")).unwrap_or_default(),
+        esc(image),
+        t.imagewidth,
+        t.imageheight
+    );
+    for tile in &t.tiles {
+        x += &format!(" <tile id=\"{}\">\n", tile.id);
+        if !tile.properties.is_empty() {
+            x += "  <properties>\n";
+            for p in &tile.properties {
+                let value = match &p.value {
+                    serde_json::Value::String(v) => v.clone(),
+                    serde_json::Value::Bool(_) | serde_json::Value::Number(_) => {
+                        p.value.to_string()
+                    }
+                    // Class-typed values are not carried over.
+                    _ => continue,
+                };
+                let kind = if p.kind.is_empty() {
+                    "string"
+                } else {
+                    p.kind.as_str()
+                };
+                x += &format!(
+                    "   <property name=\"{}\" type=\"{}\" value=\"{}\"/>\n",
+                    esc(&p.name),
+                    esc(kind),
+                    esc(&value)
+                );
+            }
+            x += "  </properties>\n";
+        }
+        if !tile.animation.is_empty() {
+            x += "  <animation>\n";
+            for f in &tile.animation {
+                x += &format!(
+                    "   <frame tileid=\"{}\" duration=\"{}\"/>\n",
+                    f.tileid, f.duration
+                );
+            }
+            x += "  </animation>\n";
+        }
+        x += " </tile>\n";
+    }
+    x += "</tileset>\n";
+    Ok(x)
 }
 
 /// Read a `.tmj` file (see [`parse_tiled_json`]).
@@ -530,13 +667,15 @@ mod tests {
         };
         named(MAP.replace("\"orthogonal\"", "\"staggered\""), "staggered");
         named(MAP.replace("\"orthogonal\"", "\"hexagonal\""), "hexagonal");
-        named(
-            MAP.replace(
-                "\"name\": \"t\", \"image\": \"atlas.png\"",
-                "\"source\": \"t.tsj\", \"name\": \"t\"",
-            ),
-            "external tileset",
+        // A missing external tileset is an error naming the file.
+        let missing = MAP.replace(
+            "\"name\": \"t\", \"image\": \"atlas.png\"",
+            "\"source\": \"no-such.tsj\", \"name\": \"t\"",
         );
+        assert!(matches!(
+            parse_tiled_json(&missing, Path::new("maps")),
+            Err(TiledError::Io { path, .. }) if path.ends_with("maps/no-such.tsj")
+        ));
         // Base64 data, plain and compressed, reads like the CSV array; bad data is an
         // error naming the layer.
         use base64::Engine;

@@ -42,6 +42,7 @@ pub enum TiledError {
 }
 
 /// A Tiled map: the map and its tilesets with their image paths (relative to the map).
+#[derive(Clone, Debug)]
 pub struct TiledMap {
     /// The map.
     pub map: TileMap,

@@ -1,6 +1,6 @@
 //! Tiled TMX import through the `tiled` crate (feature `tiled`): orthogonal and
 //! isometric maps, finite or infinite, every layer data encoding the crate reads (CSV,
-//! base64, zlib, gzip), external `.tsx` tilesets, groups, every object shape (tile,
+//! base64, zlib, gzip), external `.tsx` and `.tsj` tilesets, groups, every object shape (tile,
 //! rectangle, ellipse, capsule, point, polygon, polyline, text), tile properties and
 //! animations. The result is the same [`TiledMap`] the JSON importer makes. Image
 //! layers and tile objects from a template's tileset are skipped with a warning
@@ -42,9 +42,28 @@ pub fn load_tmx(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
             source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
         });
     }
-    let mut loader = tiled::Loader::new();
+    let mut loader = tiled::Loader::with_reader(read_resource);
     let m = loader.load_tmx_map(path).map_err(tiled_err)?;
     convert(&m)
+}
+
+/// How the `tiled` crate reads a map's files: as they are, except JSON tilesets
+/// (`.tsj`, `.json`), which are handed to it as the equivalent TSX.
+fn read_resource(p: &Path) -> Result<Cursor<Vec<u8>>, std::io::Error> {
+    let bytes = std::fs::read(p)?;
+    let ext = p
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if ext == "tsj" || ext == "json" {
+        let text = String::from_utf8(bytes)
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))?;
+        let tsx = super::tiled_json::tsj_to_tsx(&text)
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()))?;
+        return Ok(Cursor::new(tsx.into_bytes()));
+    }
+    Ok(Cursor::new(bytes))
 }
 
 /// Parse a TMX map held in memory as if it were the file `path` (external tilesets
@@ -56,7 +75,7 @@ pub fn parse_tmx(text: &[u8], path: &Path) -> Result<TiledMap, TiledError> {
         if p == own {
             Ok(Cursor::new(bytes.clone()))
         } else {
-            std::fs::read(p).map(Cursor::new)
+            read_resource(p)
         }
     };
     let mut loader = tiled::Loader::with_reader(reader);
@@ -92,60 +111,12 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
     let mut images = Vec::new();
     let mut next = 1u32;
     for ts in m.tilesets() {
-        let img = ts.image.as_ref().ok_or_else(|| {
-            TiledError::Unsupported(format!(
-                "tileset {:?} without a single atlas image (image collections)",
-                ts.name
-            ))
-        })?;
-        let dims = (
-            u32::try_from(img.width).unwrap_or(0),
-            u32::try_from(img.height).unwrap_or(0),
-        );
-        let mut set = Tileset::new(
-            ts.name.clone(),
-            next,
-            (ts.tile_width, ts.tile_height),
-            ts.margin,
-            ts.spacing,
-            dims,
-        )
-        .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", ts.name)))?
-        .with_grid(Some(ts.columns), Some(ts.tilecount))
-        .0;
-        for (id, tile) in ts.tiles() {
-            for (name, v) in &tile.properties {
-                let p = match v {
-                    tiled::PropertyValue::BoolValue(b) => Property::Bool(*b),
-                    tiled::PropertyValue::IntValue(i) => Property::Int(*i as i64),
-                    tiled::PropertyValue::FloatValue(f) => Property::Float(*f as f64),
-                    tiled::PropertyValue::StringValue(s) | tiled::PropertyValue::FileValue(s) => {
-                        Property::Str(s.clone())
-                    }
-                    other => Property::Str(format!("{other:?}")),
-                };
-                set.properties
-                    .entry(id)
-                    .or_default()
-                    .insert(name.clone(), p);
-            }
-            if let Some(anim) = &tile.animation {
-                let frames = anim
-                    .iter()
-                    .map(|f| Frame {
-                        tile: f.tile_id,
-                        duration_ms: f.duration,
-                    })
-                    .collect();
-                set.set_animation(id, frames)
-                    .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", ts.name)))?;
-            }
-        }
+        let (set, image) = tileset_from_tiled(ts, next)?;
         first.push(next);
         next = next
             .checked_add(set.tile_count().max(ts.tilecount))
             .ok_or_else(|| TiledError::Invalid("more than 2³² tiles in the tilesets".into()))?;
-        images.push(img.source.clone());
+        images.push(image);
         tilesets.push(set);
     }
     let mut ctx = Ctx {
@@ -327,4 +298,62 @@ impl Ctx<'_> {
         }
         Ok(())
     }
+}
+
+/// A tileset the `tiled` crate read (from a TMX map or a `.tsx` file) as a [`Tileset`]
+/// whose local tile 0 has global id `first_gid`, with its image path.
+pub(super) fn tileset_from_tiled(
+    ts: &tiled::Tileset,
+    first_gid: u32,
+) -> Result<(Tileset, std::path::PathBuf), TiledError> {
+    let img = ts.image.as_ref().ok_or_else(|| {
+        TiledError::Unsupported(format!(
+            "tileset {:?} without a single atlas image (image collections)",
+            ts.name
+        ))
+    })?;
+    let dims = (
+        u32::try_from(img.width).unwrap_or(0),
+        u32::try_from(img.height).unwrap_or(0),
+    );
+    let mut set = Tileset::new(
+        ts.name.clone(),
+        first_gid,
+        (ts.tile_width, ts.tile_height),
+        ts.margin,
+        ts.spacing,
+        dims,
+    )
+    .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", ts.name)))?
+    .with_grid(Some(ts.columns), Some(ts.tilecount))
+    .0;
+    for (id, tile) in ts.tiles() {
+        for (name, v) in &tile.properties {
+            let p = match v {
+                tiled::PropertyValue::BoolValue(b) => Property::Bool(*b),
+                tiled::PropertyValue::IntValue(i) => Property::Int(*i as i64),
+                tiled::PropertyValue::FloatValue(f) => Property::Float(*f as f64),
+                tiled::PropertyValue::StringValue(s) | tiled::PropertyValue::FileValue(s) => {
+                    Property::Str(s.clone())
+                }
+                other => Property::Str(format!("{other:?}")),
+            };
+            set.properties
+                .entry(id)
+                .or_default()
+                .insert(name.clone(), p);
+        }
+        if let Some(anim) = &tile.animation {
+            let frames = anim
+                .iter()
+                .map(|f| Frame {
+                    tile: f.tile_id,
+                    duration_ms: f.duration,
+                })
+                .collect();
+            set.set_animation(id, frames)
+                .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", ts.name)))?;
+        }
+    }
+    Ok((set, img.source.clone()))
 }
