@@ -424,3 +424,34 @@ fn external_json_and_tsx_tilesets_read_like_embedded_ones() {
     assert!(e.contains("demo.tsj"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Older maps Tiled still opens: tilesets without `tilecount` (inline and in a `.tsx`)
+/// read as Tiled infers them, the same as the complete file.
+#[test]
+fn tilesets_without_a_tile_count_read_as_tiled_infers_them() {
+    let dir = tmpdir("old");
+    let tmx = demo_map_tmx("demo_tiles.png");
+    let full = parse_tmx(tmx.as_bytes(), &dir.join("full.tmx")).unwrap();
+    let old = tmx.replace(" tilecount=\"8\" columns=\"4\"", "");
+    assert_ne!(old, tmx);
+    let m = parse_tmx(old.as_bytes(), &dir.join("old.tmx")).unwrap();
+    assert_eq!(m.tilesets, full.tilesets);
+    // The same tileset as an old external .tsx.
+    let t0 = old.find("<tileset").unwrap();
+    let t1 = old.find("</tileset>").unwrap() + "</tileset>".len();
+    let tsx = old[t0..t1].replace(" firstgid=\"1\"", "");
+    std::fs::write(
+        dir.join("old.tsx"),
+        format!("<?xml version=\"1.0\"?>\n{tsx}\n"),
+    )
+    .unwrap();
+    let ext = format!(
+        "{}<tileset firstgid=\"1\" source=\"old.tsx\"/>{}",
+        &old[..t0],
+        &old[t1..]
+    );
+    std::fs::write(dir.join("ext.tmx"), ext).unwrap();
+    let m = load_map(dir.join("ext.tmx")).unwrap();
+    assert_eq!(m.tilesets, full.tilesets);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -24,6 +24,8 @@ mod tiled_map;
 mod tileset;
 #[cfg(feature = "tiled")]
 mod tmx;
+#[cfg(feature = "tiled")]
+mod tmx_fixup;
 mod visible;
 
 pub use collision::{map_solid_rects, solid_rects};

@@ -11,6 +11,7 @@
 use super::map::{Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap, TilePos};
 use super::tiled_map::{tiled_object_to_world, TiledError, TiledMap, MAX_LAYER_TILES};
 use super::tileset::{Frame, Property, Tileset};
+use super::tmx_fixup::fill_tilecounts;
 use std::io::Cursor;
 use std::path::Path;
 
@@ -63,14 +64,14 @@ fn read_resource(p: &Path) -> Result<Cursor<Vec<u8>>, std::io::Error> {
             .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()))?;
         return Ok(Cursor::new(tsx.into_bytes()));
     }
-    Ok(Cursor::new(bytes))
+    Ok(Cursor::new(fill_tilecounts(&bytes).unwrap_or(bytes)))
 }
 
 /// Parse a TMX map held in memory as if it were the file `path` (external tilesets
 /// are read from disk relative to it).
 pub fn parse_tmx(text: &[u8], path: &Path) -> Result<TiledMap, TiledError> {
     let own = path.to_path_buf();
-    let bytes = text.to_vec();
+    let bytes = fill_tilecounts(text).unwrap_or_else(|| text.to_vec());
     let reader = move |p: &Path| -> Result<Cursor<Vec<u8>>, std::io::Error> {
         if p == own {
             Ok(Cursor::new(bytes.clone()))
