@@ -455,3 +455,113 @@ fn tilesets_without_a_tile_count_read_as_tiled_infers_them() {
     assert_eq!(m.tilesets, full.tilesets);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Image-collection tilesets (one image per tile, ids with gaps, images of several
+/// sizes), in JSON and TMX: packed into one atlas at load and drawn pixel for pixel like
+/// the source images, bottom-aligned to their cells; the scene's draw list equals the
+/// brute-force one.
+#[test]
+fn image_collection_tilesets_are_packed_and_drawn() {
+    use terrane::tiles::{open_map, render_view, TileScene, View2};
+    let dir = tmpdir("coll");
+    // (id, width, height): ids 1, 3 and 4 are absent.
+    let imgs = [(0u32, 16u32, 16u32), (2, 32, 48), (5, 8, 8)];
+    let pixel = |id: u32, x: u32, y: u32| {
+        image::Rgba([
+            (id * 70 + x * 5) as u8,
+            (y * 5) as u8,
+            200 - id as u8 * 30,
+            255,
+        ])
+    };
+    for &(id, w, h) in &imgs {
+        let img = image::RgbaImage::from_fn(w, h, |x, y| pixel(id, x, y));
+        img.save(dir.join(format!("t{id}.png"))).unwrap();
+    }
+    // Tiles: gid 1 (id 0) at (0, 0), gid 3 (id 2) at (1, 2), gid 6 (id 5) at (3, 1).
+    let data = [1u32, 0, 0, 0, 0, 0, 0, 6, 0, 3, 0, 0];
+    let csv = data.map(|g| g.to_string()).join(",");
+    let tiles_json: Vec<String> = imgs
+        .iter()
+        .map(|(id, w, h)| {
+            format!(r#"{{"id":{id},"image":"t{id}.png","imagewidth":{w},"imageheight":{h}}}"#)
+        })
+        .collect();
+    let json = format!(
+        r#"{{"orientation":"orthogonal","tilewidth":16,"tileheight":16,"width":4,"height":3,
+  "layers":[{{"type":"tilelayer","name":"l","width":4,"height":3,"data":[{csv}]}}],
+  "tilesets":[{{"firstgid":1,"name":"things","tilewidth":32,"tileheight":48,"tilecount":6,"columns":0,
+    "tiles":[{}]}}]}}"#,
+        tiles_json.join(",")
+    );
+    let tiles_tmx: String = imgs
+        .iter()
+        .map(|(id, w, h)| {
+            format!(
+                r#"<tile id="{id}"><image source="t{id}.png" width="{w}" height="{h}"/></tile>"#
+            )
+        })
+        .collect();
+    let tmx = format!(
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<map version="1.10" orientation="orthogonal" renderorder="right-down" width="4" height="3" tilewidth="16" tileheight="16" infinite="0">
+ <tileset firstgid="1" name="things" tilewidth="32" tileheight="48" tilecount="6" columns="0">{tiles_tmx}</tileset>
+ <layer id="1" name="l" width="4" height="3"><data encoding="csv">{csv}</data></layer>
+</map>"#
+    );
+    std::fs::write(dir.join("c.tmj"), json).unwrap();
+    std::fs::write(dir.join("c.tmx"), tmx).unwrap();
+    let mut shots = Vec::new();
+    for name in ["c.tmj", "c.tmx"] {
+        let m = open_map(dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let set = &m.tilesets[0];
+        assert!(set.is_collection(), "{name}");
+        assert_eq!(set.tile_count(), 6);
+        assert_eq!(set.pixel_rect(1), None);
+        let atlases = m.loaded_atlases().unwrap();
+        let view = View2 {
+            x: 0.0,
+            y: -48.0,
+            zoom: 1.0,
+        };
+        let pm = render_view(&m.map, &atlases, 64, 96, view, 0).unwrap();
+        let at = |x: u32, y: u32| {
+            let p = pm.pixel(x, y).unwrap();
+            [p.red(), p.green(), p.blue(), p.alpha()]
+        };
+        // Each image's top-left in the picture: cell (cx, cy), bottom-aligned.
+        for &(id, (cx, cy)) in &[(0u32, (0u32, 0u32)), (2, (1, 2)), (5, (3, 1))] {
+            let (_, w, h) = imgs.iter().copied().find(|t| t.0 == id).unwrap();
+            let (x0, y0) = (cx * 16, (cy * 16 + 16 + 48) - h);
+            for y in 0..h {
+                for x in 0..w {
+                    assert_eq!(
+                        at(x0 + x, y0 + y),
+                        pixel(id, x, y).0,
+                        "{name}: tile {id} at {x},{y}"
+                    );
+                }
+            }
+        }
+        // The scene (GPU and viewer path) draws the same quads as the brute force.
+        let sets: Vec<_> = m.tilesets.clone();
+        let mut scene = TileScene::new(m.map.clone(), &sets).unwrap();
+        let vb =
+            terrane::math::Aabb2::new(glam::Vec2::new(-40.0, -60.0), glam::Vec2::new(90.0, 70.0));
+        let mut a = Vec::new();
+        scene.prepare(vb, 0, &mut a).unwrap();
+        let mut b = Vec::new();
+        terrane::tiles::quads_in_range(&m.map, &sets, vb, 0, &mut b);
+        assert_eq!(a, b, "{name}");
+        assert_eq!(a.len(), 3);
+        shots.push(pm.data().to_vec());
+    }
+    assert_eq!(shots[0], shots[1], "JSON and TMX draw the same");
+    // A tile image that is not the size the tileset says is an error naming it.
+    image::RgbaImage::new(5, 5)
+        .save(dir.join("t5.png"))
+        .unwrap();
+    let e = open_map(dir.join("c.tmj")).unwrap_err().to_string();
+    assert!(e.contains("t5.png"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -526,12 +526,15 @@ pub fn quads_in_range(
                         if t.is_empty() {
                             continue;
                         }
-                        let Some((si, _)) = lookup(&sets, t.gid) else {
+                        let Some((si, local)) = lookup(&sets, t.gid) else {
                             stats.unknown_gids += 1;
                             continue;
                         };
                         let (wx, wy) = map.tile_to_world(TilePos { x: tx, y: ty });
-                        let sh = sets[si].tile_height as f32;
+                        // Images are bottom-aligned to the footprint (each its own
+                        // height in an image collection).
+                        let frame = sets[si].frame_at(local, time_ms);
+                        let sh = sets[si].pixel_rect(frame).map_or(0, |r| r.3) as f32;
                         if let Some(q) =
                             quad_at(&sets, &order, t, wx, wy + th - sh, time_ms, l.opacity)
                         {

@@ -9,6 +9,7 @@
 //! Conventions: tile coordinates x right, y down, tile (0, 0) at the top-left; world
 //! units are map pixels, y down. Isometric projection: see [`Orientation`].
 
+mod atlas_pack;
 mod collision;
 pub mod demo;
 mod draw;
@@ -26,6 +27,8 @@ mod tileset;
 mod tmx;
 #[cfg(feature = "tiled")]
 mod tmx_fixup;
+#[cfg(feature = "tiled")]
+mod tsx;
 mod visible;
 
 pub use collision::{map_solid_rects, solid_rects};

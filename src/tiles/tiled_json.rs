@@ -11,6 +11,7 @@ use super::layer_data::decode_gids;
 use super::map::{Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap, TilePos};
 use super::tiled_map::{tiled_object_to_world, TiledError, TiledMap, MAX_LAYER_TILES};
 use super::tileset::{Frame, Property, Tileset};
+use super::tsx::LoadedSet;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -151,6 +152,12 @@ struct JTileset {
 #[derive(Deserialize)]
 struct JTile {
     id: u32,
+    /// An image-collection tile's own image.
+    image: Option<String>,
+    #[serde(default)]
+    imagewidth: u32,
+    #[serde(default)]
+    imageheight: u32,
     #[serde(default)]
     properties: Vec<JProperty>,
     #[serde(default)]
@@ -392,46 +399,68 @@ pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> 
     layers(&mut map, &j.layers, j.infinite, &mut warnings)?;
     let mut tilesets = Vec::new();
     let mut images = Vec::new();
+    let mut tile_images = Vec::new();
     for t in &j.tilesets {
-        let (set, image) = match &t.source {
+        let (set, image, tiles) = match &t.source {
             None => json_tileset(t, t.firstgid, dir)?,
             Some(src) => external_tileset(&dir.join(src), t.firstgid)?,
         };
         images.push(image);
+        tile_images.push(tiles);
         tilesets.push(set);
     }
     Ok(TiledMap {
         map,
         tilesets,
         images,
+        tile_images,
         warnings,
     })
 }
 
 /// A JSON tileset (embedded in a map, or a `.tsj` file's) whose local tile 0 has global
-/// id `first_gid`, with its image path resolved against `dir`.
-fn json_tileset(
-    t: &JTileset,
-    first_gid: u32,
-    dir: &Path,
-) -> Result<(Tileset, std::path::PathBuf), TiledError> {
-    let image = t.image.as_ref().ok_or_else(|| {
-        TiledError::Unsupported(format!(
-            "tileset {:?} without a single atlas image (image collections)",
-            t.name
-        ))
-    })?;
-    let mut set = Tileset::new(
-        t.name.clone(),
-        first_gid,
-        (t.tilewidth, t.tileheight),
-        t.margin,
-        t.spacing,
-        (t.imagewidth, t.imageheight),
-    )
-    .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", t.name)))?
-    .with_grid(t.columns, t.tilecount)
-    .0;
+/// id `first_gid`, with its image paths resolved against `dir`.
+fn json_tileset(t: &JTileset, first_gid: u32, dir: &Path) -> Result<LoadedSet, TiledError> {
+    let invalid =
+        |e: super::tileset::TilesetError| TiledError::Invalid(format!("tileset {:?}: {e}", t.name));
+    let (mut set, image, tile_images) = match &t.image {
+        Some(image) => (
+            Tileset::new(
+                t.name.clone(),
+                first_gid,
+                (t.tilewidth, t.tileheight),
+                t.margin,
+                t.spacing,
+                (t.imagewidth, t.imageheight),
+            )
+            .map_err(invalid)?
+            .with_grid(t.columns, t.tilecount)
+            .0,
+            dir.join(image),
+            Vec::new(),
+        ),
+        None => {
+            // An image collection: one image per tile, packed into one atlas.
+            let tiles: Vec<(u32, std::path::PathBuf, u32, u32)> = t
+                .tiles
+                .iter()
+                .filter_map(|tile| {
+                    let img = tile.image.as_ref()?;
+                    Some((tile.id, dir.join(img), tile.imagewidth, tile.imageheight))
+                })
+                .collect();
+            if tiles.is_empty() {
+                return Err(TiledError::Invalid(format!(
+                    "tileset {:?} has neither an image nor tile images",
+                    t.name
+                )));
+            }
+            let sizes: Vec<(u32, u32, u32)> = tiles.iter().map(|t| (t.0, t.2, t.3)).collect();
+            let set = Tileset::from_images(t.name.clone(), first_gid, &sizes).map_err(invalid)?;
+            let first = tiles[0].1.clone();
+            (set, first, tiles.into_iter().map(|t| (t.0, t.1)).collect())
+        }
+    };
     for tile in &t.tiles {
         for p in &tile.properties {
             let v = match &p.value {
@@ -464,15 +493,12 @@ fn json_tileset(
                 .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", t.name)))?;
         }
     }
-    Ok((set, dir.join(image)))
+    Ok((set, image, tile_images))
 }
 
 /// An external tileset of a JSON map: `.tsj`/`.json` (JSON) or `.tsx` (XML, through the
 /// `tiled` crate). Errors name the file.
-fn external_tileset(
-    path: &Path,
-    first_gid: u32,
-) -> Result<(Tileset, std::path::PathBuf), TiledError> {
+fn external_tileset(path: &Path, first_gid: u32) -> Result<LoadedSet, TiledError> {
     let named = |e: TiledError| match e {
         e @ TiledError::Io { .. } => e,
         e => TiledError::Invalid(format!("tileset {}: {e}", path.display())),
@@ -486,7 +512,7 @@ fn external_tileset(
         let ts = tiled::Loader::new()
             .load_tsx_tileset(path)
             .map_err(|e| named(TiledError::Json(format!("TSX: {e}"))))?;
-        return super::tmx::tileset_from_tiled(&ts, first_gid).map_err(named);
+        return super::tsx::tileset_from_tiled(&ts, first_gid).map_err(named);
     }
     let text = std::fs::read_to_string(path).map_err(|source| TiledError::Io {
         path: path.to_path_buf(),
@@ -513,16 +539,12 @@ pub(super) fn tsj_to_tsx(text: &str) -> Result<String, TiledError> {
             .replace('>', "&gt;")
             .replace('"', "&quot;")
     };
-    let image = t.image.as_deref().ok_or_else(|| {
-        TiledError::Unsupported(format!(
-            "tileset {:?} without a single atlas image (image collections)",
-            t.name
-        ))
-    })?;
-    // The crate requires a tile count; Tiled's own rule gives it when the file has none.
-    let count = match t.tilecount {
-        Some(c) => c,
-        None => Tileset::new(
+    // The crate requires a tile count; Tiled's own rule gives it when the file has none
+    // (for an image collection: one past the largest tile id).
+    let count = match (t.tilecount, &t.image) {
+        (Some(c), _) => c,
+        (None, None) => t.tiles.iter().map(|tile| tile.id + 1).max().unwrap_or(0),
+        (None, Some(_)) => Tileset::new(
             t.name.clone(),
             1,
             (t.tilewidth, t.tileheight),
@@ -536,19 +558,32 @@ pub(super) fn tsj_to_tsx(text: &str) -> Result<String, TiledError> {
         .tile_count(),
     };
     let mut x = format!(
-        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<tileset version=\"1.10\" name=\"{}\" tilewidth=\"{}\" tileheight=\"{}\" spacing=\"{}\" margin=\"{}\" tilecount=\"{count}\"{}>\n <image source=\"{}\" width=\"{}\" height=\"{}\"/>\n",
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<tileset version=\"1.10\" name=\"{}\" tilewidth=\"{}\" tileheight=\"{}\" spacing=\"{}\" margin=\"{}\" tilecount=\"{count}\"{}>\n",
         esc(&t.name),
         t.tilewidth,
         t.tileheight,
         t.spacing,
         t.margin,
         t.columns.map(|c| format!(" columns=\"{c}\"")).unwrap_or_default(),
-        esc(image),
-        t.imagewidth,
-        t.imageheight
     );
+    if let Some(image) = &t.image {
+        x += &format!(
+            " <image source=\"{}\" width=\"{}\" height=\"{}\"/>\n",
+            esc(image),
+            t.imagewidth,
+            t.imageheight
+        );
+    }
     for tile in &t.tiles {
         x += &format!(" <tile id=\"{}\">\n", tile.id);
+        if let Some(img) = &tile.image {
+            x += &format!(
+                "  <image source=\"{}\" width=\"{}\" height=\"{}\"/>\n",
+                esc(img),
+                tile.imagewidth,
+                tile.imageheight
+            );
+        }
         if !tile.properties.is_empty() {
             x += "  <properties>\n";
             for p in &tile.properties {

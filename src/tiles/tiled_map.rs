@@ -48,8 +48,12 @@ pub struct TiledMap {
     pub map: TileMap,
     /// Tilesets in file order.
     pub tilesets: Vec<Tileset>,
-    /// Each tileset's image file, resolved against the map's directory.
+    /// Each tileset's image file, resolved against the map's directory (for an image
+    /// collection, its first tile's image).
     pub images: Vec<PathBuf>,
+    /// For each tileset that is an image collection, its tiles' image files as
+    /// `(local id, path)`; empty for grid atlases.
+    pub tile_images: Vec<Vec<(u32, PathBuf)>>,
     /// What the import skipped or read approximately (an unsupported layer type, a
     /// feature drawn differently from Tiled), one line each; the rest of the map is
     /// read.
@@ -116,23 +120,56 @@ pub(crate) fn tiled_object_to_world(map: &TileMap, ox: f32, oy: f32) -> (f32, f3
     }
 }
 
-/// Load each tileset's atlas as RGBA8, checking its size against the tileset; a missing
-/// file is an error naming it.
+/// Read and decode one image file as RGBA8.
+fn read_rgba(path: &std::path::Path) -> Result<image::RgbaImage, TiledError> {
+    let bytes = std::fs::read(path).map_err(|source| TiledError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(image::load_from_memory(&bytes)
+        .map_err(|e| TiledError::Image {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?
+        .to_rgba8())
+}
+
+/// Load each tileset's atlas as RGBA8, checking its size against the tileset; an image
+/// collection's tile images are packed into its atlas (transparent between them). A
+/// missing file is an error naming it.
 pub fn load_atlases(m: &TiledMap) -> Result<Vec<Vec<u8>>, TiledError> {
     m.tilesets
         .iter()
         .zip(&m.images)
-        .map(|(set, path)| {
-            let bytes = std::fs::read(path).map_err(|source| TiledError::Io {
-                path: path.clone(),
-                source,
-            })?;
-            let img = image::load_from_memory(&bytes)
-                .map_err(|e| TiledError::Image {
-                    path: path.clone(),
-                    message: e.to_string(),
-                })?
-                .to_rgba8();
+        .enumerate()
+        .map(|(i, (set, path))| {
+            if let Some(tiles) = m.tile_images.get(i).filter(|t| !t.is_empty()) {
+                let (aw, ah) = (set.image_width as usize, set.image_height as usize);
+                let mut atlas = vec![0u8; aw * ah * 4];
+                for (id, p) in tiles {
+                    let img = read_rgba(p)?;
+                    let Some((x, y, w, h)) = set.pixel_rect(*id) else {
+                        continue;
+                    };
+                    if img.dimensions() != (w, h) {
+                        return Err(TiledError::Image {
+                            path: p.clone(),
+                            message: format!(
+                                "image is {}×{}, the tileset says {w}×{h}",
+                                img.width(),
+                                img.height()
+                            ),
+                        });
+                    }
+                    for row in 0..h as usize {
+                        let src = &img.as_raw()[row * w as usize * 4..][..w as usize * 4];
+                        let at = ((y as usize + row) * aw + x as usize) * 4;
+                        atlas[at..at + w as usize * 4].copy_from_slice(src);
+                    }
+                }
+                return Ok(atlas);
+            }
+            let img = read_rgba(path)?;
             if img.dimensions() != (set.image_width, set.image_height) {
                 return Err(TiledError::Image {
                     path: path.clone(),

@@ -63,6 +63,9 @@ pub struct Tileset {
     pub image_height: u32,
     columns: u32,
     count: u32,
+    /// An image collection's packed rectangles `[x, y, w, h]` by local id (`None`: no
+    /// tile with that id); `None` for a grid atlas.
+    rects: Option<Arc<[Option<[u32; 4]>]>>,
     /// Properties by local tile id.
     pub properties: BTreeMap<u32, BTreeMap<String, Property>>,
     animations: BTreeMap<u32, Vec<Frame>>,
@@ -114,6 +117,7 @@ impl Tileset {
             image_height,
             columns,
             count: columns.saturating_mul(rows),
+            rects: None,
             properties: BTreeMap::new(),
             animations: BTreeMap::new(),
             pixels: None,
@@ -144,11 +148,76 @@ impl Tileset {
         Ok(())
     }
 
+    /// An image-collection tileset (one image per tile, as Tiled's "collection of
+    /// images"): `tiles` are `(local id, width, height)`; the images are packed into one
+    /// atlas (shelf packing, 1 px apart, at most 8192 wide) whose pixels
+    /// [`Tileset::set_pixels`] takes, blitted at [`Tileset::pixel_rect`]. Ids may have
+    /// gaps; `tile_width`/`tile_height` are the largest image's.
+    pub fn from_images(
+        name: impl Into<String>,
+        first_gid: u32,
+        tiles: &[(u32, u32, u32)],
+    ) -> Result<Self, TilesetError> {
+        let name = name.into();
+        let bad = |m: String| TilesetError::Geometry(format!("{name}: {m}"));
+        if first_gid == 0 {
+            return Err(bad("first_gid must be at least 1".into()));
+        }
+        if tiles.is_empty() {
+            return Err(bad("an image collection with no images".into()));
+        }
+        if let Some(t) = tiles.iter().find(|t| t.1 == 0 || t.2 == 0) {
+            return Err(bad(format!("tile {} has an empty image", t.0)));
+        }
+        let count = tiles.iter().map(|t| t.0 as u64 + 1).max().unwrap_or(0);
+        if count > 1 << 20 {
+            return Err(bad(format!(
+                "tile id {} is too large for a collection",
+                count - 1
+            )));
+        }
+        let sizes: Vec<(u32, u32)> = tiles.iter().map(|t| (t.1, t.2)).collect();
+        let ((aw, ah), pos) =
+            super::atlas_pack::pack_shelves(&sizes, super::atlas_pack::MAX_ATLAS_SIDE, 1)
+                .map_err(bad)?;
+        let mut rects = vec![None; count as usize];
+        for (t, p) in tiles.iter().zip(pos) {
+            if rects[t.0 as usize].is_some() {
+                return Err(bad(format!("tile {} appears twice", t.0)));
+            }
+            rects[t.0 as usize] = Some([p.0, p.1, t.1, t.2]);
+        }
+        Ok(Self {
+            name,
+            first_gid,
+            tile_width: sizes.iter().map(|s| s.0).max().unwrap_or(1),
+            tile_height: sizes.iter().map(|s| s.1).max().unwrap_or(1),
+            margin: 0,
+            spacing: 0,
+            image_width: aw,
+            image_height: ah,
+            columns: 1,
+            count: count as u32,
+            rects: Some(rects.into()),
+            properties: BTreeMap::new(),
+            animations: BTreeMap::new(),
+            pixels: None,
+        })
+    }
+
+    /// Whether this is an image collection ([`Tileset::from_images`]).
+    pub fn is_collection(&self) -> bool {
+        self.rects.is_some()
+    }
+
     /// Use the tileset file's own `columns` and `tilecount` (Tiled writes both) where
     /// they describe tiles inside the image; a value that does not fit is ignored and
     /// the computed one kept, as Tiled does when it loads the image. Returns the set and
     /// whether both given values were used.
     pub fn with_grid(mut self, columns: Option<u32>, tile_count: Option<u32>) -> (Self, bool) {
+        if self.rects.is_some() {
+            return (self, false);
+        }
         let mut used = true;
         let fits = |n: u32, tile: u32, img: u32| {
             n >= 1
@@ -189,10 +258,14 @@ impl Tileset {
         (l < self.tile_count()).then_some(l)
     }
 
-    /// Pixel rectangle `(x, y, w, h)` of local tile `id` in the atlas.
+    /// Pixel rectangle `(x, y, w, h)` of local tile `id` in the atlas (`None` past the
+    /// set, or for an id an image collection does not have).
     pub fn pixel_rect(&self, id: u32) -> Option<(u32, u32, u32, u32)> {
         if id >= self.tile_count() {
             return None;
+        }
+        if let Some(rects) = &self.rects {
+            return rects[id as usize].map(|[x, y, w, h]| (x, y, w, h));
         }
         let (c, r) = (id % self.columns, id / self.columns);
         Some((

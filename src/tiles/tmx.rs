@@ -10,8 +10,8 @@
 
 use super::map::{Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap, TilePos};
 use super::tiled_map::{tiled_object_to_world, TiledError, TiledMap, MAX_LAYER_TILES};
-use super::tileset::{Frame, Property, Tileset};
 use super::tmx_fixup::fill_tilecounts;
+use super::tsx::tileset_from_tiled;
 use std::io::Cursor;
 use std::path::Path;
 
@@ -111,8 +111,10 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
     let mut tilesets = Vec::new();
     let mut images = Vec::new();
     let mut next = 1u32;
+    let mut tile_images = Vec::new();
     for ts in m.tilesets() {
-        let (set, image) = tileset_from_tiled(ts, next)?;
+        let (set, image, tiles) = tileset_from_tiled(ts, next)?;
+        tile_images.push(tiles);
         first.push(next);
         next = next
             .checked_add(set.tile_count().max(ts.tilecount))
@@ -131,6 +133,7 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
         map,
         tilesets,
         images,
+        tile_images,
         warnings: ctx.warnings,
     })
 }
@@ -299,62 +302,4 @@ impl Ctx<'_> {
         }
         Ok(())
     }
-}
-
-/// A tileset the `tiled` crate read (from a TMX map or a `.tsx` file) as a [`Tileset`]
-/// whose local tile 0 has global id `first_gid`, with its image path.
-pub(super) fn tileset_from_tiled(
-    ts: &tiled::Tileset,
-    first_gid: u32,
-) -> Result<(Tileset, std::path::PathBuf), TiledError> {
-    let img = ts.image.as_ref().ok_or_else(|| {
-        TiledError::Unsupported(format!(
-            "tileset {:?} without a single atlas image (image collections)",
-            ts.name
-        ))
-    })?;
-    let dims = (
-        u32::try_from(img.width).unwrap_or(0),
-        u32::try_from(img.height).unwrap_or(0),
-    );
-    let mut set = Tileset::new(
-        ts.name.clone(),
-        first_gid,
-        (ts.tile_width, ts.tile_height),
-        ts.margin,
-        ts.spacing,
-        dims,
-    )
-    .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", ts.name)))?
-    .with_grid(Some(ts.columns), Some(ts.tilecount))
-    .0;
-    for (id, tile) in ts.tiles() {
-        for (name, v) in &tile.properties {
-            let p = match v {
-                tiled::PropertyValue::BoolValue(b) => Property::Bool(*b),
-                tiled::PropertyValue::IntValue(i) => Property::Int(*i as i64),
-                tiled::PropertyValue::FloatValue(f) => Property::Float(*f as f64),
-                tiled::PropertyValue::StringValue(s) | tiled::PropertyValue::FileValue(s) => {
-                    Property::Str(s.clone())
-                }
-                other => Property::Str(format!("{other:?}")),
-            };
-            set.properties
-                .entry(id)
-                .or_default()
-                .insert(name.clone(), p);
-        }
-        if let Some(anim) = &tile.animation {
-            let frames = anim
-                .iter()
-                .map(|f| Frame {
-                    tile: f.tile_id,
-                    duration_ms: f.duration,
-                })
-                .collect();
-            set.set_animation(id, frames)
-                .map_err(|e| TiledError::Invalid(format!("tileset {:?}: {e}", ts.name)))?;
-        }
-    }
-    Ok((set, img.source.clone()))
 }
