@@ -4,6 +4,9 @@
 /// Atlases are at most this wide (every GPU's texture limit is at least 8192).
 pub(crate) const MAX_ATLAS_SIDE: u32 = 8192;
 
+/// A packed atlas: its size, and each image's top-left in input order.
+pub(crate) type Packing = ((u32, u32), Vec<(u32, u32)>);
+
 /// Places `sizes` (width, height) on shelves, tallest first, `pad` pixels apart (and
 /// from the atlas's edges), in rows at most `max_width` wide. Returns the atlas size and
 /// each image's top-left, in input order. Deterministic; errors when an image is wider
@@ -12,7 +15,7 @@ pub(crate) fn pack_shelves(
     sizes: &[(u32, u32)],
     max_width: u32,
     pad: u32,
-) -> Result<((u32, u32), Vec<(u32, u32)>), String> {
+) -> Result<Packing, String> {
     let mut order: Vec<usize> = (0..sizes.len()).collect();
     order.sort_by_key(|&i| {
         (

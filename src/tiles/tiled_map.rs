@@ -8,6 +8,7 @@ use std::path::PathBuf;
 
 /// Largest layer (or chunk) read, in tiles (2²⁸; a 16 384² map), checked before its
 /// data is allocated.
+#[cfg(feature = "tiled")]
 pub(crate) const MAX_LAYER_TILES: u64 = 1 << 28;
 
 /// Why a Tiled map could not be imported.

@@ -104,6 +104,13 @@ pub fn run_tiles_viewer(_a: &TilesViewArgs) -> Res<()> {
 }
 
 /// The built-in demo map with its atlas (what `terrane tiles demo` writes).
+#[cfg(not(feature = "tiled"))]
+fn demo_map() -> Res<terrane::tiles::TiledMap> {
+    Err("the built-in demo map needs terrane's `tiled` feature".into())
+}
+
+/// The built-in demo map with its atlas (what `terrane tiles demo` writes).
+#[cfg(feature = "tiled")]
 fn demo_map() -> Res<terrane::tiles::TiledMap> {
     use terrane::tiles::demo::{demo_atlas_rgba, demo_map_json};
     let mut m = terrane::tiles::parse_tiled_json(
