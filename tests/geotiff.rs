@@ -512,13 +512,20 @@ fn bad_files_are_clear_errors() {
     // Every truncation and many corruptions of good files: an error or a heightfield,
     // never a panic or a hang.
     let tiled = tiled_f32(20, 20, 16, &terrain(20, 20));
-    for file in [&good, &tiled] {
+    never_panics(&[&good, &tiled], 0x9E37_79B9_7F4A_7C15);
+}
+
+/// Every truncation of each file, and 3000 copies with three seeded random bytes each:
+/// read as an error or a heightfield, never a panic or a hang.
+fn never_panics(files: &[&Vec<u8>], seed: u64) {
+    let opts = GeoTiffOptions::default();
+    for file in files {
         for len in 0..file.len() {
             let _ = Heightfield::from_geotiff_bytes(&file[..len], &opts);
         }
-        let mut rng = 0x9E37_79B9_7F4A_7C15u64;
+        let mut rng = seed;
         for _ in 0..3000 {
-            let mut f = file.clone();
+            let mut f = file.to_vec();
             for _ in 0..3 {
                 rng ^= rng << 13;
                 rng ^= rng >> 7;
@@ -665,7 +672,12 @@ fn chunked(
                 ),
                 c => panic!("compression {c}"),
             };
-            blobs.push(stored);
+            // A sparse chunk takes no room in the file.
+            blobs.push(if sparse.contains(&blobs.len()) {
+                Vec::new()
+            } else {
+                stored
+            });
         }
     }
     let mut counts: Vec<u32> = blobs.iter().map(|b| b.len() as u32).collect();
@@ -796,6 +808,35 @@ fn sparse_chunks_are_nodata() {
             }
         }
     }
+}
+
+#[test]
+fn a_mostly_sparse_uncompressed_file_is_smaller_than_its_raster_and_reads() {
+    let (w, h) = (40, 33);
+    let src: Vec<f64> = terrain(w, h).iter().map(|&v| v as f64).collect();
+    let sparse: Vec<usize> = (0..8).collect();
+    let bytes = chunked(
+        (w, h),
+        &src,
+        (32, 3),
+        Blocks::Tiles(16),
+        1,
+        1,
+        &sparse,
+        vec![],
+    );
+    assert!(
+        (bytes.len() as u32) < w * h * 4,
+        "the test needs a file smaller than its raster"
+    );
+    let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default()).unwrap();
+    assert_eq!(rep.sparse_chunks, 8);
+    // Only tile 8 (x 32..40, y 32..33) holds data; everything else is filled from it.
+    assert_eq!(
+        hf.heights()[(32 * w + 35) as usize],
+        src[(32 * w + 35) as usize] as f32
+    );
+    assert_eq!(rep.nodata_filled, (w * h - 8) as u64);
 }
 
 #[test]
@@ -1030,21 +1071,5 @@ fn decode_errors_name_the_chunk_and_the_file() {
         &[1, 4],
         vec![],
     );
-    for file in [&zstd, &sparse] {
-        for len in 0..file.len() {
-            let _ = Heightfield::from_geotiff_bytes(&file[..len], &opts);
-        }
-        let mut rng = 0x2545_F491_4F6C_DD1Du64;
-        for _ in 0..3000 {
-            let mut f = file.clone();
-            for _ in 0..3 {
-                rng ^= rng << 13;
-                rng ^= rng >> 7;
-                rng ^= rng << 17;
-                let at = (rng % f.len() as u64) as usize;
-                f[at] = (rng >> 32) as u8;
-            }
-            let _ = Heightfield::from_geotiff_bytes(&f, &opts);
-        }
-    }
+    never_panics(&[&zstd, &sparse], 0x2545_F491_4F6C_DD1D);
 }

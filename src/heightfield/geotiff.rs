@@ -257,15 +257,8 @@ impl Heightfield {
             }
         }
         .into();
-        // An uncompressed raster cannot be larger than the file: refuse a corrupt size
-        // before the decoder allocates for it.
-        let need = w as u64 * h as u64 * (bits as u64 / 8);
-        if compression == 1 && need > bytes.len() as u64 {
-            return Err(HeightfieldError::Decode(format!(
-                "TIFF: a {w}×{h} raster of {bits}-bit samples needs {need} bytes; the file has {}",
-                bytes.len()
-            )));
-        }
+        // (An uncompressed raster larger than the file is refused in `read_raster`, before
+        // anything is allocated for it, counting only the chunks the file holds.)
         rep.layout = match dec.get_chunk_type() {
             tiff::decoder::ChunkType::Strip => "strips",
             tiff::decoder::ChunkType::Tile => "tiles",

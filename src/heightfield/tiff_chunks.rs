@@ -287,6 +287,24 @@ pub(super) fn read_raster(
             counts.len()
         )));
     }
+    // An uncompressed raster cannot be larger than the file: refuse a corrupt size
+    // before allocating for it (sparse chunks take no room, so only present ones count).
+    if compression == 1 {
+        let need: u64 = (0..count)
+            .filter(|&i| offsets[i as usize] != 0 && counts[i as usize] != 0)
+            .map(|i| {
+                let r = layout.rect(i);
+                r.stride as u64 * r.rows as u64 * ty.bytes() as u64
+            })
+            .sum();
+        if need > bytes.len() as u64 {
+            return Err(err(format!(
+                "a {w}×{h} raster of {}-byte samples needs {need} bytes in its {kind}s; the file has {}",
+                ty.bytes(),
+                bytes.len()
+            )));
+        }
+    }
 
     let n = w as usize * h as usize;
     let mut heights = vec![0.0f32; n];

@@ -9,9 +9,10 @@
 
 use super::layer_data::decode_gids;
 use super::map::{Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap, TilePos};
-use super::tiled_map::{tiled_object_to_world, TiledError, TiledMap, MAX_LAYER_TILES};
+use super::tiled_map::{
+    collection_set, tiled_object_to_world, LoadedSet, TiledError, TiledMap, MAX_LAYER_TILES,
+};
 use super::tileset::{Frame, Property, Tileset};
-use super::tsx::LoadedSet;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -441,7 +442,7 @@ fn json_tileset(t: &JTileset, first_gid: u32, dir: &Path) -> Result<LoadedSet, T
         ),
         None => {
             // An image collection: one image per tile, packed into one atlas.
-            let tiles: Vec<(u32, std::path::PathBuf, u32, u32)> = t
+            let tiles = t
                 .tiles
                 .iter()
                 .filter_map(|tile| {
@@ -449,16 +450,7 @@ fn json_tileset(t: &JTileset, first_gid: u32, dir: &Path) -> Result<LoadedSet, T
                     Some((tile.id, dir.join(img), tile.imagewidth, tile.imageheight))
                 })
                 .collect();
-            if tiles.is_empty() {
-                return Err(TiledError::Invalid(format!(
-                    "tileset {:?} has neither an image nor tile images",
-                    t.name
-                )));
-            }
-            let sizes: Vec<(u32, u32, u32)> = tiles.iter().map(|t| (t.0, t.2, t.3)).collect();
-            let set = Tileset::from_images(t.name.clone(), first_gid, &sizes).map_err(invalid)?;
-            let first = tiles[0].1.clone();
-            (set, first, tiles.into_iter().map(|t| (t.0, t.1)).collect())
+            collection_set(&t.name, first_gid, tiles)?
         }
     };
     for tile in &t.tiles {

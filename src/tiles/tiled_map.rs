@@ -105,6 +105,31 @@ impl TiledMap {
     }
 }
 
+/// A tileset and where its pixels come from: the atlas image, and for an image
+/// collection each tile's image.
+#[cfg(feature = "tiled")]
+pub(crate) type LoadedSet = (Tileset, PathBuf, Vec<(u32, PathBuf)>);
+
+/// An image-collection tileset from its tiles' `(local id, image path, width, height)`
+/// (any order), packed by [`Tileset::from_images`].
+#[cfg(feature = "tiled")]
+pub(crate) fn collection_set(
+    name: &str,
+    first_gid: u32,
+    mut tiles: Vec<(u32, PathBuf, u32, u32)>,
+) -> Result<LoadedSet, TiledError> {
+    tiles.sort_by_key(|t| t.0);
+    let Some(first) = tiles.first().map(|t| t.1.clone()) else {
+        return Err(TiledError::Invalid(format!(
+            "tileset {name:?} has neither an image nor tile images"
+        )));
+    };
+    let sizes: Vec<(u32, u32, u32)> = tiles.iter().map(|t| (t.0, t.2, t.3)).collect();
+    let set = Tileset::from_images(name, first_gid, &sizes)
+        .map_err(|e| TiledError::Invalid(format!("tileset {name:?}: {e}")))?;
+    Ok((set, first, tiles.into_iter().map(|t| (t.0, t.1)).collect()))
+}
+
 /// World position (see [`Orientation`]) of a Tiled object coordinate. Orthogonal maps
 /// use pixels as they are; isometric maps measure both object axes along the tile
 /// axes in units of the tile height.

@@ -2,7 +2,7 @@
 //! TMX or a JSON map refers to) as [`Tileset`]s: grid atlases and image collections,
 //! with tile properties and animations.
 
-use super::tiled_map::TiledError;
+use super::tiled_map::{collection_set, LoadedSet, TiledError};
 use super::tileset::{Frame, Property, Tileset};
 
 /// A tileset the `tiled` crate read (from a TMX map or a `.tsx` file) as a [`Tileset`]
@@ -33,24 +33,14 @@ pub(super) fn tileset_from_tiled(
         ),
         None => {
             // An image collection: one image per tile, packed into one atlas.
-            let mut tiles: Vec<(u32, std::path::PathBuf, u32, u32)> = ts
+            let tiles = ts
                 .tiles()
                 .filter_map(|(id, t)| {
                     let img = t.image.as_ref()?;
                     Some((id, img.source.clone(), dim(img.width), dim(img.height)))
                 })
                 .collect();
-            tiles.sort_by_key(|t| t.0);
-            if tiles.is_empty() {
-                return Err(TiledError::Invalid(format!(
-                    "tileset {:?} has neither an image nor tile images",
-                    ts.name
-                )));
-            }
-            let sizes: Vec<(u32, u32, u32)> = tiles.iter().map(|t| (t.0, t.2, t.3)).collect();
-            let set = Tileset::from_images(ts.name.clone(), first_gid, &sizes).map_err(invalid)?;
-            let first = tiles[0].1.clone();
-            (set, first, tiles.into_iter().map(|t| (t.0, t.1)).collect())
+            collection_set(&ts.name, first_gid, tiles)?
         }
     };
     for (id, tile) in ts.tiles() {
@@ -83,7 +73,3 @@ pub(super) fn tileset_from_tiled(
     }
     Ok((set, image, tile_images))
 }
-
-/// A tileset and where its pixels come from: the atlas image, and for an image
-/// collection each tile's image.
-pub(super) type LoadedSet = (Tileset, std::path::PathBuf, Vec<(u32, std::path::PathBuf)>);
