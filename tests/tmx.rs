@@ -116,15 +116,52 @@ fn every_layer_encoding_reads_the_same_tiles() {
         check_small(&m);
         assert_eq!(m.images, vec![PathBuf::from("x/a.png")]);
     }
-    // zstd is reported by name.
-    let zstd = format!(
+    // zstd (the crate cannot: its zstd is a C build) reads the same tiles too; data
+    // that is not zstd is an error naming the layer.
+    let zstd = ruzstd::encoding::compress_to_vec(
+        &le_bytes()[..],
+        ruzstd::encoding::CompressionLevel::Fastest,
+    );
+    let data = format!(
+        "<data encoding=\"base64\" compression=\"zstd\">\n   {}\n  </data>",
+        b64(&zstd)
+    );
+    let m = parse_tmx(small_map("", &data).as_bytes(), Path::new("x/m.tmx")).unwrap();
+    check_small(&m);
+    let bad = format!(
         r#"<data encoding="base64" compression="zstd">{}</data>"#,
         b64(&zlib)
     );
-    match parse_tmx(small_map("", &zstd).as_bytes(), Path::new("m.tmx")) {
-        Err(TiledError::Unsupported(m)) => assert!(m.contains("zstd"), "{m}"),
-        other => panic!("{:?}", other.err()),
+    match parse_tmx(small_map("", &bad).as_bytes(), Path::new("m.tmx")) {
+        Err(e) => assert!(e.to_string().contains("\"l\""), "{e}"),
+        Ok(_) => panic!("zlib bytes read as zstd"),
     }
+    // An infinite map's zstd chunks.
+    let chunk = |x: i32, gids: &[u32]| {
+        let raw: Vec<u8> = gids.iter().flat_map(|g| g.to_le_bytes()).collect();
+        let z = ruzstd::encoding::compress_to_vec(
+            &raw[..],
+            ruzstd::encoding::CompressionLevel::Fastest,
+        );
+        format!(
+            r#"<chunk x="{x}" y="0" width="2" height="1">{}</chunk>"#,
+            b64(&z)
+        )
+    };
+    let inf = format!(
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<map version="1.10" orientation="orthogonal" renderorder="right-down" width="3" height="2" tilewidth="8" tileheight="8" infinite="1">
+ <tileset firstgid="1" name="a" tilewidth="8" tileheight="8" tilecount="8" columns="4"><image source="a.png" width="32" height="16"/></tileset>
+ <layer id="1" name="l" width="3" height="2"><data encoding="base64" compression="zstd">{}{}</data></layer>
+</map>"#,
+        chunk(0, &[1, 2]),
+        chunk(-2, &[0, 5])
+    );
+    let m = parse_tmx(inf.as_bytes(), Path::new("i.tmx")).unwrap();
+    let l = m.map.tile_layer(0).unwrap();
+    let mut got: Vec<(i32, i32, u32)> = l.tiles().map(|(p, t)| (p.x, p.y, t.gid)).collect();
+    got.sort();
+    assert_eq!(got, vec![(-1, 0, 5), (0, 0, 1), (1, 0, 2)]);
 }
 
 #[test]

@@ -257,7 +257,9 @@ pub(super) fn read_raster(
     }
     let across = w.div_ceil(bw);
     let down = h.div_ceil(bh);
-    let count = across * down;
+    let count = across
+        .checked_mul(down)
+        .ok_or_else(|| err(format!("{across}×{down} {kind}s is too many")))?;
     let layout = Layout {
         kind,
         bw,

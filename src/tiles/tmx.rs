@@ -1,16 +1,17 @@
 //! Tiled TMX import through the `tiled` crate (feature `tiled`): orthogonal and
-//! isometric maps, finite or infinite, every layer data encoding the crate reads (CSV,
-//! base64, zlib, gzip), external `.tsx` and `.tsj` tilesets, groups, every object shape (tile,
-//! rectangle, ellipse, capsule, point, polygon, polyline, text), tile properties and
-//! animations. The result is the same [`TiledMap`] the JSON importer makes. Image
-//! layers and tile objects from a template's tileset are skipped with a warning
-//! ([`TiledMap::warnings`]). Not supported, and reported by name: staggered, hexagonal
-//! and oblique maps, image-collection tilesets, zstd-compressed data (the crate's zstd
-//! feature needs a C build and is off).
+//! isometric maps, finite or infinite, every layer data encoding (CSV, base64, zlib,
+//! gzip, and zstd through [`super::tmx_fixup`]), external `.tsx` and `.tsj` tilesets,
+//! groups, every object shape (tile, rectangle, ellipse, capsule, point, polygon,
+//! polyline, text), image collections, tile properties and animations. The result is
+//! the same [`TiledMap`] the JSON importer makes. The crate reads files through our
+//! reader, which fixes up what it refuses but Tiled opens (older tilesets without
+//! `tilecount`, zstd data, JSON tilesets). Image layers and tile objects from a
+//! template's tileset are skipped with a warning ([`TiledMap::warnings`]). Not
+//! supported, and reported by name: staggered, hexagonal and oblique maps.
 
 use super::map::{Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap, TilePos};
 use super::tiled_map::{tiled_object_to_world, TiledError, TiledMap, MAX_LAYER_TILES};
-use super::tmx_fixup::fill_tilecounts;
+use super::tmx_fixup::{fill_tilecounts, zstd_layers_to_csv};
 use super::tsx::tileset_from_tiled;
 use std::io::Cursor;
 use std::path::Path;
@@ -64,14 +65,25 @@ fn read_resource(p: &Path) -> Result<Cursor<Vec<u8>>, std::io::Error> {
             .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()))?;
         return Ok(Cursor::new(tsx.into_bytes()));
     }
-    Ok(Cursor::new(fill_tilecounts(&bytes).unwrap_or(bytes)))
+    Ok(Cursor::new(fix_up(&bytes)?.unwrap_or(bytes)))
+}
+
+/// The fix-ups of [`super::tmx_fixup`], in turn; `None` when the file needs none.
+fn fix_up(bytes: &[u8]) -> Result<Option<Vec<u8>>, std::io::Error> {
+    let counted = fill_tilecounts(bytes);
+    let text = counted.as_deref().unwrap_or(bytes);
+    let csv = zstd_layers_to_csv(text)
+        .map_err(|m| std::io::Error::new(std::io::ErrorKind::InvalidData, m))?;
+    Ok(csv.or(counted))
 }
 
 /// Parse a TMX map held in memory as if it were the file `path` (external tilesets
 /// are read from disk relative to it).
 pub fn parse_tmx(text: &[u8], path: &Path) -> Result<TiledMap, TiledError> {
     let own = path.to_path_buf();
-    let bytes = fill_tilecounts(text).unwrap_or_else(|| text.to_vec());
+    let bytes = fix_up(text)
+        .map_err(|e| TiledError::Invalid(e.to_string()))?
+        .unwrap_or_else(|| text.to_vec());
     let reader = move |p: &Path| -> Result<Cursor<Vec<u8>>, std::io::Error> {
         if p == own {
             Ok(Cursor::new(bytes.clone()))

@@ -1,9 +1,12 @@
-//! Older TMX and TSX files that Tiled still opens but the `tiled` crate refuses: a
-//! `<tileset>` without `tilecount` (Tiled before 0.13 did not write it, as in Tiled's own
-//! `sewers.tmx` and `perspective_walls.tmx` examples). Tiled infers the count from the
-//! tileset's image; this fills in the same number before the crate parses the file.
-//! Only start tags of `<tileset>` elements with an `<image>` child are touched; anything
-//! the scan does not understand is left as it is (the crate then reports it).
+//! TMX and TSX files that Tiled opens but the `tiled` crate refuses, fixed up before the
+//! crate parses them; anything the scans do not understand is left as it is (the crate
+//! then reports it).
+//!
+//! * A `<tileset>` without `tilecount` (Tiled before 0.13 did not write it, as in Tiled's
+//!   own `sewers.tmx` and `perspective_walls.tmx` examples): Tiled infers the count from
+//!   the tileset's image; [`fill_tilecounts`] fills in the same number.
+//! * zstd-compressed layer data (the crate's zstd support is a C build, off here):
+//!   [`zstd_layers_to_csv`] decodes it with `ruzstd` and writes the same gids as CSV.
 
 /// `text` with `tilecount="N"` added to every `<tileset …>` start tag that lacks one,
 /// N being what Tiled computes from the `<image>`'s size, the tile size, the margin and
@@ -66,6 +69,99 @@ pub(crate) fn fill_tilecounts(text: &[u8]) -> Option<Vec<u8>> {
     Some(out.into_bytes())
 }
 
+/// `text` with every `<data encoding="base64" compression="zstd">` (finite layers, and
+/// the `<chunk>`s of infinite ones) rewritten as CSV data of the same gids. `None` when
+/// there is none; an error (naming the layer) when one does not decode.
+pub(crate) fn zstd_layers_to_csv(text: &[u8]) -> Result<Option<Vec<u8>>, String> {
+    let Ok(s) = std::str::from_utf8(text) else {
+        return Ok(None);
+    };
+    if !s.contains("zstd") {
+        return Ok(None);
+    }
+    let mut out = String::with_capacity(s.len());
+    let mut at = 0;
+    let mut changed = false;
+    while let Some(rel) = s[at..].find("<data") {
+        let start = at + rel;
+        let Some(end) = s[start..].find('>').map(|e| start + e) else {
+            break;
+        };
+        let tag = &s[start..end];
+        if attr(tag, "compression") != Some("zstd") || tag.ends_with('/') {
+            out.push_str(&s[at..=end]);
+            at = end + 1;
+            continue;
+        }
+        let Some(close) = s[end..].find("</data>").map(|c| end + c) else {
+            break;
+        };
+        // The layer's size, from the nearest `<layer …>` before the data.
+        let layer_tag = s[..start]
+            .rfind("<layer")
+            .and_then(|l| s[l..start].find('>').map(|e| &s[l..l + e]))
+            .unwrap_or("");
+        let name = attr(layer_tag, "name").unwrap_or("?");
+        let num = |t: &str, k: &str| attr(t, k).and_then(|v| v.trim().parse::<u64>().ok());
+        let csv = |b64: &str, w: Option<u64>, h: Option<u64>| -> Result<String, String> {
+            let (Some(w), Some(h)) = (w, h) else {
+                return Err(format!(
+                    "layer {name:?}: zstd data without a width and height"
+                ));
+            };
+            let count = w
+                .checked_mul(h)
+                .filter(|&c| c <= super::tiled_map::MAX_LAYER_TILES);
+            let count =
+                count.ok_or_else(|| format!("layer {name:?}: {w}×{h} tiles is too many"))?;
+            let gids = super::layer_data::decode_gids(b64, "zstd", count as usize)
+                .map_err(|m| format!("layer {name:?}: {m}"))?;
+            Ok(gids
+                .iter()
+                .map(u32::to_string)
+                .collect::<Vec<_>>()
+                .join(","))
+        };
+        let body = &s[end + 1..close];
+        let new_body = if body.contains("<chunk") {
+            // Infinite map: each chunk carries its own size and base64 text.
+            let mut b = String::new();
+            let mut k = 0;
+            while let Some(cr) = body[k..].find("<chunk") {
+                let c0 = k + cr;
+                let Some(c1) = body[c0..].find('>').map(|e| c0 + e) else {
+                    break;
+                };
+                let Some(c2) = body[c1..].find("</chunk>").map(|e| c1 + e) else {
+                    break;
+                };
+                let ctag = &body[c0..c1];
+                b.push_str(&body[k..=c1]);
+                b.push_str(&csv(
+                    &body[c1 + 1..c2],
+                    num(ctag, "width"),
+                    num(ctag, "height"),
+                )?);
+                k = c2;
+            }
+            b.push_str(&body[k..]);
+            b
+        } else {
+            csv(body, num(layer_tag, "width"), num(layer_tag, "height"))?
+        };
+        out.push_str(&s[at..start]);
+        out.push_str("<data encoding=\"csv\">");
+        out.push_str(&new_body);
+        at = close;
+        changed = true;
+    }
+    if !changed {
+        return Ok(None);
+    }
+    out.push_str(&s[at..]);
+    Ok(Some(out.into_bytes()))
+}
+
 /// The value of attribute `name` in a start tag (double or single quotes).
 fn attr<'a>(tag: &'a str, name: &str) -> Option<&'a str> {
     let mut rest = tag;
@@ -110,5 +206,38 @@ mod tests {
         for n in 0..old.len() {
             let _ = fill_tilecounts(&old.as_bytes()[..n]);
         }
+    }
+
+    #[test]
+    fn zstd_layers_become_csv_and_bad_ones_never_panic() {
+        use base64::Engine;
+        let raw: Vec<u8> = [3u32, 0, 7, 1]
+            .iter()
+            .flat_map(|g| g.to_le_bytes())
+            .collect();
+        let z = ruzstd::encoding::compress_to_vec(
+            &raw[..],
+            ruzstd::encoding::CompressionLevel::Fastest,
+        );
+        let b64 = base64::engine::general_purpose::STANDARD.encode(z);
+        let text = format!(
+            r#"<map><layer id="1" name="g" width="2" height="2"><data encoding="base64" compression="zstd">
+   {b64}
+  </data></layer><layer name="c"><data encoding="csv">1,2</data></layer></map>"#
+        );
+        let fixed =
+            String::from_utf8(zstd_layers_to_csv(text.as_bytes()).unwrap().unwrap()).unwrap();
+        assert!(
+            fixed.contains(r#"<data encoding="csv">3,0,7,1</data>"#),
+            "{fixed}"
+        );
+        assert!(fixed.contains(r#"<data encoding="csv">1,2</data>"#));
+        assert!(zstd_layers_to_csv(fixed.as_bytes()).unwrap().is_none());
+        for n in 0..text.len() {
+            let _ = zstd_layers_to_csv(&text.as_bytes()[..n]);
+        }
+        let wrong = text.replace(r#"width="2""#, r#"width="3""#);
+        let e = zstd_layers_to_csv(wrong.as_bytes()).unwrap_err();
+        assert!(e.contains("\"g\""), "{e}");
     }
 }
