@@ -96,7 +96,8 @@ pub struct TileLayer {
 #[derive(Clone, Debug, PartialEq)]
 pub enum ObjectShape {
     /// A tile drawn as a sprite; the object's position is the image's top-left and its
-    /// size the size it is drawn at.
+    /// size the object's size in Tiled (the renderers draw the tile at its image's size
+    /// for now, not stretched to it).
     Tile(Tile),
     /// A rectangle, `width × height` from the position (its top-left).
     Rect,
@@ -159,8 +160,8 @@ pub struct MapObject {
 }
 
 impl MapObject {
-    /// A tile object (a sprite) whose image's top-left is at `(x, y)`, drawn at
-    /// `width × height`.
+    /// A tile object (a sprite) whose image's top-left is at `(x, y)`, of size
+    /// `width × height` (see [`ObjectShape::Tile`]).
     pub fn sprite(
         name: impl Into<String>,
         tile: Tile,
