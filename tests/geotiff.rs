@@ -839,6 +839,12 @@ fn a_mostly_sparse_uncompressed_file_is_smaller_than_its_raster_and_reads() {
     assert_eq!(rep.nodata_filled, (w * h - 8) as u64);
 }
 
+/// An uncompressed striped raster whose GDAL NoData tag is `text`.
+fn with_nodata(size: (u32, u32), src: &[f64], ty: (u16, u16), text: &str) -> Vec<u8> {
+    let tag = vec![ascii(42113, text)];
+    chunked(size, src, ty, Blocks::Strips(4), 1, 1, &[], tag)
+}
+
 #[test]
 fn nodata_is_compared_in_the_band_type() {
     let (w, h) = (24, 20);
@@ -852,16 +858,7 @@ fn nodata_is_compared_in_the_band_type() {
         for &i in &holes {
             src[i] = stored as f64;
         }
-        let bytes = chunked(
-            (w, h),
-            &src,
-            (32, 3),
-            Blocks::Strips(4),
-            1,
-            1,
-            &[],
-            vec![ascii(42113, text)],
-        );
+        let bytes = with_nodata((w, h), &src, (32, 3), text);
         let (hf, rep) = Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default())
             .unwrap_or_else(|e| panic!("{text}: {e}"));
         assert_eq!(rep.nodata_filled, holes.len() as u64, "{text}");
@@ -888,16 +885,7 @@ fn nodata_is_compared_in_the_band_type() {
     let mut src: Vec<f64> = terrain(w, h).iter().map(|&v| v.round() as f64).collect();
     src[3] = -9999.0;
     for (text, filled) in [("-9999.0", 1), ("-9999.5", 0), ("-3.4e38", 0)] {
-        let bytes = chunked(
-            (w, h),
-            &src,
-            (16, 2),
-            Blocks::Strips(4),
-            1,
-            1,
-            &[],
-            vec![ascii(42113, text)],
-        );
+        let bytes = with_nodata((w, h), &src, (16, 2), text);
         let (_, rep) = Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default())
             .unwrap_or_else(|e| panic!("{text}: {e}"));
         assert_eq!(rep.nodata_filled, filled, "i16 band, NoData {text}");

@@ -459,35 +459,31 @@ impl Heightfield {
             ));
         }
         rep.format = ty.name().into();
-        let (wu, hu) = (w as usize, h as usize);
-        if rep.rows_flipped {
-            for z in 0..hu / 2 {
-                let (a, b) = (z * wu, (hu - 1 - z) * wu);
-                for x in 0..wu {
-                    heights.swap(a + x, b + x);
-                    valid.swap(a + x, b + x);
-                }
+        // Reversing everything flips both axes; reversing each row then undoes the
+        // column flip where only the rows were to be flipped (and vice versa).
+        fn orient<T>(v: &mut [T], w: usize, rows: bool, columns: bool) {
+            if rows {
+                v.reverse();
+            }
+            if rows != columns {
+                v.chunks_exact_mut(w).for_each(<[T]>::reverse);
             }
         }
-        if rep.columns_flipped {
-            for row in 0..hu {
-                heights[row * wu..][..wu].reverse();
-                valid[row * wu..][..wu].reverse();
-            }
-        }
-        let implausible = heights
-            .iter()
-            .zip(&valid)
-            .filter(|(v, ok)| **ok && (**v * height_scale).abs() > PLAUSIBLE_HEIGHT_M)
-            .count();
+        let (rf, cf) = (rep.rows_flipped, rep.columns_flipped);
+        orient(&mut heights, w as usize, rf, cf);
+        orient(&mut valid, w as usize, rf, cf);
+        let (implausible, lo, hi) = heights.iter().zip(&valid).filter(|(_, ok)| **ok).fold(
+            (0usize, f32::INFINITY, f32::NEG_INFINITY),
+            |(n, lo, hi), (v, _)| {
+                let m = *v * height_scale;
+                (
+                    n + (m.abs() > PLAUSIBLE_HEIGHT_M) as usize,
+                    lo.min(m),
+                    hi.max(m),
+                )
+            },
+        );
         if implausible > 0 {
-            let (lo, hi) = heights
-                .iter()
-                .zip(&valid)
-                .filter(|(_, ok)| **ok)
-                .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), (v, _)| {
-                    (lo.min(*v * height_scale), hi.max(*v * height_scale))
-                });
             rep.warnings.push(format!(
                 "{implausible} samples are beyond ±{PLAUSIBLE_HEIGHT_M} m (heights {lo:e} .. {hi:e} m): \
                  not plausible for a DEM; is the NoData value right (--nodata) or the height \

@@ -526,18 +526,15 @@ pub fn quads_in_range(
                         if t.is_empty() {
                             continue;
                         }
-                        let Some((si, local)) = lookup(&sets, t.gid) else {
+                        if lookup(&sets, t.gid).is_none() {
                             stats.unknown_gids += 1;
                             continue;
-                        };
+                        }
                         let (wx, wy) = map.tile_to_world(TilePos { x: tx, y: ty });
-                        // Images are bottom-aligned to the footprint (each its own
-                        // height in an image collection).
-                        let frame = sets[si].frame_at(local, time_ms);
-                        let sh = sets[si].pixel_rect(frame).map_or(0, |r| r.3) as f32;
-                        if let Some(q) =
-                            quad_at(&sets, &order, t, wx, wy + th - sh, time_ms, l.opacity)
-                        {
+                        if let Some(mut q) = quad_at(&sets, &order, t, wx, wy, time_ms, l.opacity) {
+                            // Images are bottom-aligned to the footprint (each by its own
+                            // height in an image collection).
+                            q.pos[1] += th - q.size[1] as f32;
                             if touches(&q, &view) {
                                 out.push(q);
                                 stats.tiles += 1;

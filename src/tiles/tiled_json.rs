@@ -558,23 +558,19 @@ pub(super) fn tsj_to_tsx(text: &str) -> Result<String, TiledError> {
         t.margin,
         t.columns.map(|c| format!(" columns=\"{c}\"")).unwrap_or_default(),
     );
-    if let Some(image) = &t.image {
-        x += &format!(
-            " <image source=\"{}\" width=\"{}\" height=\"{}\"/>\n",
-            esc(image),
-            t.imagewidth,
-            t.imageheight
-        );
+    let image = |indent: &str, src: &str, w: u32, h: u32| {
+        format!(
+            "{indent}<image source=\"{}\" width=\"{w}\" height=\"{h}\"/>\n",
+            esc(src)
+        )
+    };
+    if let Some(src) = &t.image {
+        x += &image(" ", src, t.imagewidth, t.imageheight);
     }
     for tile in &t.tiles {
         x += &format!(" <tile id=\"{}\">\n", tile.id);
-        if let Some(img) = &tile.image {
-            x += &format!(
-                "  <image source=\"{}\" width=\"{}\" height=\"{}\"/>\n",
-                esc(img),
-                tile.imagewidth,
-                tile.imageheight
-            );
+        if let Some(src) = &tile.image {
+            x += &image("  ", src, tile.imagewidth, tile.imageheight);
         }
         if !tile.properties.is_empty() {
             x += "  <properties>\n";
