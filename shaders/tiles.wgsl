@@ -24,6 +24,11 @@ struct VsIn {
     // x: atlas layer, y: flip bits (1 = horizontal, 2 = vertical, 4 = diagonal).
     @location(3) atlas_flags: vec2<u32>,
     @location(4) opacity: f32,
+    // World size drawn, map pixels.
+    @location(5) dst: vec2<f32>,
+    // Radians clockwise about pos.
+    @location(6) rotation: f32,
+    @location(7) tint: vec4<f32>,
 };
 
 struct VsOut {
@@ -34,6 +39,7 @@ struct VsOut {
     @location(2) @interpolate(flat) size: vec2<u32>,
     @location(3) @interpolate(flat) atlas_flags: vec2<u32>,
     @location(4) @interpolate(flat) opacity: f32,
+    @location(5) @interpolate(flat) tint: vec4<f32>,
 };
 
 @vertex
@@ -41,8 +47,14 @@ fn vs_main(@builtin(vertex_index) vi: u32, inst: VsIn) -> VsOut {
     let corner = vec2<f32>(f32(vi & 1u), f32((vi >> 1u) & 1u));
     let size = vec2<f32>(inst.size);
     // Shared edges of neighbouring tiles are the same f32 values, so the quads meet
-    // exactly (no seams) at any zoom.
-    let screen = (inst.pos + corner * size - g.origin) * g.zoom;
+    // exactly (no seams) at any zoom (unrotated quads skip the rotation entirely).
+    var d = corner * inst.dst;
+    if inst.rotation != 0.0 {
+        let c = cos(inst.rotation);
+        let s = sin(inst.rotation);
+        d = vec2<f32>(d.x * c - d.y * s, d.x * s + d.y * c);
+    }
+    let screen = (inst.pos + d - g.origin) * g.zoom;
     var out: VsOut;
     out.clip = vec4<f32>(
         screen.x / g.target_size.x * 2.0 - 1.0,
@@ -55,6 +67,7 @@ fn vs_main(@builtin(vertex_index) vi: u32, inst: VsIn) -> VsOut {
     out.size = inst.size;
     out.atlas_flags = inst.atlas_flags;
     out.opacity = inst.opacity;
+    out.tint = inst.tint;
     return out;
 }
 
@@ -75,5 +88,5 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     }
     t = min(t, in.size - vec2<u32>(1u));
     let c = textureLoad(atlases, vec2<i32>(in.src + t), i32(in.atlas_flags.x), 0);
-    return vec4<f32>(c.rgb, c.a * in.opacity);
+    return vec4<f32>(c.rgb * in.tint.rgb, c.a * in.opacity * in.tint.a);
 }

@@ -237,9 +237,10 @@ fn isometric_and_infinite_maps() {
     assert_eq!(l.get(TilePos { x: -16, y: 0 }).gid, 2);
     assert_eq!(l.get(TilePos { x: -15, y: 0 }).gid, 1);
     assert_eq!(l.tiles().count(), 2);
-    let Layer::Objects { objects, .. } = &m.map.layers[1] else {
+    let Layer::Objects(ol) = &m.map.layers[1] else {
         panic!()
     };
+    let objects = &ol.objects;
     // Object (16, 16) is tile-space (1, 1), the bottom vertex of tile (0, 0): world
     // (16, 16).
     assert_eq!(
@@ -348,7 +349,7 @@ fn every_object_shape_is_data_and_one_unsupported_layer_never_rejects_the_map() 
             .layers
             .iter()
             .find_map(|l| match l {
-                Layer::Objects { objects, .. } => Some(objects),
+                Layer::Objects(l) => Some(&l.objects),
                 _ => None,
             })
             .unwrap();

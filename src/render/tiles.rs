@@ -22,11 +22,12 @@ struct Globals {
     _pad2: [f32; 2],
 }
 
-// SAFETY: TileQuad is repr(C), 24 bytes of f32/u16 fields with no padding
-// (8 + 4 + 4 + 2 + 2 + 4, checked below), and every bit pattern is a valid value.
+// SAFETY: TileQuad is repr(C), 40 bytes of f32/u16/u8 fields with no padding
+// (8 + 4 + 4 + 2 + 2 + 4 + 8 + 4 + 4, checked below), and every bit pattern is a valid
+// value.
 unsafe impl Zeroable for TileQuad {}
 unsafe impl Pod for TileQuad {}
-const _: () = assert!(std::mem::size_of::<TileQuad>() == 24);
+const _: () = assert!(std::mem::size_of::<TileQuad>() == 40);
 
 /// The GPU pass's 2D camera: the tile engine's one view type, [`View2`] (any zoom
 /// > 0 here).
@@ -191,7 +192,8 @@ impl TileRenderer {
                     array_stride: std::mem::size_of::<TileQuad>() as u64,
                     step_mode: wgpu::VertexStepMode::Instance,
                     attributes: &wgpu::vertex_attr_array![
-                        0 => Float32x2, 1 => Uint16x2, 2 => Uint16x2, 3 => Uint16x2, 4 => Float32
+                        0 => Float32x2, 1 => Uint16x2, 2 => Uint16x2, 3 => Uint16x2, 4 => Float32,
+                        5 => Float32x2, 6 => Float32, 7 => Unorm8x4
                     ],
                 })],
             },
@@ -301,7 +303,11 @@ impl TileRenderer {
                 continue;
             }
             let data: &[u8] = bytemuck::cast_slice(b);
-            queue.write_buffer(&self.instances, offset as u64 * 24, data);
+            queue.write_buffer(
+                &self.instances,
+                offset as u64 * std::mem::size_of::<TileQuad>() as u64,
+                data,
+            );
             bytes += data.len() as u64;
             self.batches.push(offset..offset + b.len() as u32);
             offset += b.len() as u32;

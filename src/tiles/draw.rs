@@ -4,26 +4,36 @@
 //!
 //! Order: layers bottom to top; in a tile layer, chunks by row then column and tiles
 //! row by row (Tiled's right-down order, which is also the correct painter's order for
-//! isometric maps and for tile images taller than the grid); in an object layer, file
-//! order or, when asked, by the sprite's bottom edge.
+//! isometric maps and for tile images taller than the grid; on maps staggered along x,
+//! each row's upper half-row first, as Tiled draws them); in an object layer, file
+//! order or, when asked, by the sprite's bottom edge; an image layer's copies row by
+//! row.
+//!
+//! Each layer is drawn shifted by [`TileMap::layer_shift`] (its offset and parallax)
+//! with its opacity and tint; tiles are drawn at their tileset's `tile_offset`.
 
-use super::map::{ChunkPos, Layer, ObjectShape, Orientation, Tile, TileLayer, TileMap, TilePos};
+use super::map::{
+    ChunkPos, ImageLayer, Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap,
+    TilePos, NO_TINT,
+};
+use super::stagger::StaggerAxis;
 use super::tileset::Tileset;
 use super::visible::{ChunkIndex, ChunkStats};
 use crate::math::Aabb2;
 use crate::spatial::BroadphaseError;
 use glam::Vec2;
 
-/// One textured quad: a tile image placed in the world. 24 bytes, `repr(C)`, uploaded
-/// as is by the GPU pass.
+/// One textured quad: a tile image placed in the world, possibly stretched and
+/// rotated. 40 bytes, `repr(C)`, uploaded as is by the GPU pass.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TileQuad {
-    /// World position of the image's top-left corner, map pixels (y down).
+    /// World position of the quad's top-left corner, map pixels (y down); the quad is
+    /// rotated about this corner.
     pub pos: [f32; 2],
     /// Texel of the image's top-left corner in its atlas.
     pub src: [u16; 2],
-    /// Image size, texels (= map pixels: tiles are drawn one texel per map pixel).
+    /// Image size, texels.
     pub size: [u16; 2],
     /// Index of the atlas (tileset) in the list the scene was built with.
     pub atlas: u16,
@@ -31,6 +41,29 @@ pub struct TileQuad {
     pub flags: u16,
     /// Opacity 0..1 (the layer's).
     pub opacity: f32,
+    /// Size drawn, map pixels (the image's size for tiles: one texel per map pixel; a
+    /// tile object's size for tile objects).
+    pub dst: [f32; 2],
+    /// Rotation about [`TileQuad::pos`], radians, clockwise on screen (y down).
+    pub rotation: f32,
+    /// Colour multiplied into each texel, RGBA8 ([`NO_TINT`]: none).
+    pub tint: [u8; 4],
+}
+
+impl Default for TileQuad {
+    fn default() -> Self {
+        Self {
+            pos: [0.0; 2],
+            src: [0; 2],
+            size: [0; 2],
+            atlas: 0,
+            flags: 0,
+            opacity: 1.0,
+            dst: [0.0; 2],
+            rotation: 0.0,
+            tint: NO_TINT,
+        }
+    }
 }
 
 /// [`TileQuad::flags`]: mirror left-right.
@@ -41,10 +74,35 @@ pub const FLIP_V: u16 = 2;
 pub const FLIP_D: u16 = 4;
 
 impl TileQuad {
-    /// The world rectangle the quad covers.
+    /// The world rectangle the quad covers (its rotated corners' bounding box).
     pub fn world_rect(&self) -> Aabb2 {
         let lo = Vec2::from(self.pos);
-        Aabb2::new(lo, lo + Vec2::new(self.size[0] as f32, self.size[1] as f32))
+        let d = Vec2::from(self.dst);
+        if self.rotation == 0.0 {
+            return Aabb2::new(lo, lo + d);
+        }
+        let corners = self.corners();
+        let (mut a, mut b) = (corners[0], corners[0]);
+        for c in &corners[1..] {
+            a = a.min(*c);
+            b = b.max(*c);
+        }
+        Aabb2::new(a, b)
+    }
+
+    /// The four corners in world pixels: top-left, top-right, bottom-left,
+    /// bottom-right of the image (before flips).
+    pub fn corners(&self) -> [Vec2; 4] {
+        let lo = Vec2::from(self.pos);
+        let (s, c) = self.rotation.sin_cos();
+        let r = |x: f32, y: f32| lo + Vec2::new(x * c - y * s, x * s + y * c);
+        let (w, h) = (self.dst[0], self.dst[1]);
+        [r(0.0, 0.0), r(w, 0.0), r(0.0, h), r(w, h)]
+    }
+
+    fn translate(&mut self, by: [f32; 2]) {
+        self.pos[0] += by[0];
+        self.pos[1] += by[1];
     }
 }
 
@@ -60,6 +118,8 @@ pub struct DrawStats {
     /// Object-layer sprite quads emitted (game sprites made with
     /// [`TileScene::sprite_quad`] are the caller's to count).
     pub sprites: u32,
+    /// Image-layer quads emitted (one per visible copy of a repeated image).
+    pub images: u32,
     /// Quadtree nodes of the chunk indices.
     pub nodes: u32,
     /// Visible tiles skipped because their gid is in no tileset.
@@ -94,6 +154,12 @@ fn touches(q: &TileQuad, view: &Aabb2) -> bool {
     r.min.x < view.max.x && view.min.x < r.max.x && r.min.y < view.max.y && view.min.y < r.max.y
 }
 
+/// `view` moved by `-by` (a layer's view in its own, unshifted, coordinates).
+fn unshift(view: &Aabb2, by: [f32; 2]) -> Aabb2 {
+    let d = Vec2::from(by);
+    Aabb2::new(view.min - d, view.max - d)
+}
+
 /// Find the tileset of `gid` (sets sorted by `first_gid`).
 fn lookup(sets: &[Tileset], gid: u32) -> Option<(usize, u32)> {
     let i = sets
@@ -114,15 +180,17 @@ fn proto(set: &Tileset, atlas: u16, local: u32, map_th: u32, time_ms: u64) -> Pr
             src: [sx as u16, sy as u16],
             size: [sw as u16, sh as u16],
             atlas,
-            dy: map_th as f32 - sh as f32,
+            dx: set.tile_offset[0] as f32,
+            dy: map_th as f32 - sh as f32 + set.tile_offset[1] as f32,
             valid: true,
         },
         None => Proto::default(),
     }
 }
 
-/// The quad of `tile` drawn with its image's top-left at world `(x, y)`, or `None` when
-/// the gid is in no tileset. `order` maps an atlas index in `sets` back to the caller's.
+/// The quad of `tile` drawn unstretched with its image's top-left at world `(x, y)`,
+/// or `None` when the gid is in no tileset. `order` maps an atlas index in `sets` back
+/// to the caller's.
 fn quad_at(
     sets: &[Tileset],
     order: &[u16],
@@ -142,36 +210,179 @@ fn quad_at(
         atlas: order[i],
         flags: flags_of(t),
         opacity,
+        dst: [sw as f32, sh as f32],
+        rotation: 0.0,
+        tint: NO_TINT,
     })
 }
 
+/// The quad of tile object `o` showing `tile`, as Tiled draws it: the image stretched
+/// to the object's size (its own size where the object's is 0), the tileset's
+/// `tile_offset` applied in the object's frame, rotated about the object's anchor
+/// (bottom-left; bottom-centre on isometric maps). In the layer's own coordinates.
+fn object_quad(
+    map: &TileMap,
+    sets: &[Tileset],
+    order: &[u16],
+    o: &MapObject,
+    tile: Tile,
+    time_ms: u64,
+) -> Option<TileQuad> {
+    let (i, local) = lookup(sets, tile.gid)?;
+    let set = &sets[i];
+    let (sx, sy, sw, sh) = set.pixel_rect(set.frame_at(local, time_ms))?;
+    let size = |v: f32, own: u32| {
+        if v > 0.0 && v.is_finite() {
+            v
+        } else {
+            own as f32
+        }
+    };
+    let (w, h) = (size(o.width, sw), size(o.height, sh));
+    let iso = map.orientation == Orientation::Isometric;
+    let fin = |v: f32| if v.is_finite() { v } else { 0.0 };
+    let anchor = Vec2::new(
+        o.x + if iso { fin(o.width) * 0.5 } else { 0.0 },
+        o.y + fin(o.height),
+    );
+    let local_tl = Vec2::new(
+        if iso { -w * 0.5 } else { 0.0 } + set.tile_offset[0] as f32 * w / sw as f32,
+        -h + set.tile_offset[1] as f32 * h / sh as f32,
+    );
+    let rot = if o.rotation.is_finite() {
+        o.rotation.to_radians()
+    } else {
+        0.0
+    };
+    let (s, c) = rot.sin_cos();
+    let tl = anchor
+        + Vec2::new(
+            local_tl.x * c - local_tl.y * s,
+            local_tl.x * s + local_tl.y * c,
+        );
+    if !(tl.is_finite() && w.is_finite() && h.is_finite()) {
+        return None;
+    }
+    Some(TileQuad {
+        pos: tl.to_array(),
+        src: [sx as u16, sy as u16],
+        size: [sw as u16, sh as u16],
+        atlas: order[i],
+        flags: flags_of(tile),
+        opacity: 1.0,
+        dst: [w, h],
+        rotation: rot,
+        tint: NO_TINT,
+    })
+}
+
+/// Most quads one image layer emits per frame (a tiny image repeated over a large
+/// view draws only this many copies).
+pub const MAX_IMAGE_COPIES: u64 = 1 << 16;
+
+/// The quads of image layer `l` that touch `view` (the layer's own coordinates: the
+/// image's top-left at the origin), row by row; `None` when its gid is in no tileset.
+fn image_quads(
+    sets: &[Tileset],
+    order: &[u16],
+    l: &ImageLayer,
+    view: &Aabb2,
+    time_ms: u64,
+    out: &mut Vec<TileQuad>,
+) -> Option<()> {
+    let mut q = quad_at(sets, order, l.tile, 0.0, 0.0, time_ms, l.opacity)?;
+    q.tint = l.tint;
+    let (w, h) = (q.dst[0] as f64, q.dst[1] as f64);
+    let range = |rep: bool, lo: f32, hi: f32, step: f64| -> (i64, i64) {
+        if !rep {
+            return (0, 0);
+        }
+        let a = (lo as f64 / step).floor().max(-1e9) as i64;
+        let b = (hi as f64 / step).ceil().min(1e9) as i64;
+        (a, b.max(a))
+    };
+    let (x0, x1) = range(l.repeat_x, view.min.x, view.max.x, w);
+    let (y0, y1) = range(l.repeat_y, view.min.y, view.max.y, h);
+    let mut budget = MAX_IMAGE_COPIES;
+    for ky in y0..=y1 {
+        for kx in x0..=x1 {
+            let c = TileQuad {
+                pos: [(kx as f64 * w) as f32, (ky as f64 * h) as f32],
+                ..q
+            };
+            if touches(&c, view) {
+                if budget == 0 {
+                    return Some(());
+                }
+                budget -= 1;
+                out.push(c);
+            }
+        }
+    }
+    Some(())
+}
+
 /// What a tile of one gid draws, looked up once per gid (animated gids are refreshed
-/// each frame): the atlas rectangle, atlas index and the vertical offset of its image.
+/// each frame): the atlas rectangle, atlas index and the offset of its image from the
+/// cell's top-left.
 #[derive(Clone, Copy, Debug, Default)]
 struct Proto {
     src: [u16; 2],
     size: [u16; 2],
     atlas: u16,
-    /// `map.tile_height − image height`: images are bottom-aligned to the footprint.
+    /// The tileset's x offset.
+    dx: f32,
+    /// `map.tile_height − image height` plus the tileset's y offset: images are
+    /// bottom-aligned to the cell.
     dy: f32,
     valid: bool,
 }
 
-/// Largest gid table kept (entries of 20 bytes); maps with larger gids use the sorted
+/// Largest gid table kept (entries of 24 bytes); maps with larger gids use the sorted
 /// tileset search per tile.
 const MAX_GID_TABLE: u32 = 1 << 20;
 
-/// Quads of the tiles of chunk `c` of `layer` that touch `view`, row by row. For
-/// orthogonal maps only the chunk's rows and columns that can reach the view are
-/// visited.
+/// How far tile images reach beyond their cell's box, pixels, on each side.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Reach {
+    /// Left (x) and up (y).
+    lo: Vec2,
+    /// Right (x) and down (y).
+    hi: Vec2,
+}
+
+impl Reach {
+    fn of(sets: &[Tileset], map: &TileMap) -> Self {
+        let (mw, mh) = (map.tile_width as f32, map.tile_height as f32);
+        sets.iter().fold(Reach::default(), |r, s| {
+            let (ox, oy) = (s.tile_offset[0] as f32, s.tile_offset[1] as f32);
+            let (w, h) = (s.tile_width as f32, s.tile_height as f32);
+            // The image spans x in [ox, ox + w], y in [mh − h + oy, mh + oy].
+            Reach {
+                lo: r.lo.max(Vec2::new((-ox).max(0.0), (h - mh - oy).max(0.0))),
+                hi: r.hi.max(Vec2::new((ox + w - mw).max(0.0), oy.max(0.0))),
+            }
+        })
+    }
+
+    fn is_zero(&self) -> bool {
+        self.lo == Vec2::ZERO && self.hi == Vec2::ZERO
+    }
+}
+
+/// Quads of row `r` of chunk `c` of `layer` (on maps staggered along x: of its
+/// unshifted columns in pass 0, its shifted ones in pass 1) that touch `view` (the
+/// layer's own coordinates). For orthogonal maps only the chunk's rows and columns that
+/// can reach the view are visited.
 #[allow(clippy::too_many_arguments)]
-fn chunk_quads(
+fn chunk_row_quads(
     map: &TileMap,
     layer: &TileLayer,
     c: ChunkPos,
+    (r, pass): (i64, u32),
     protos: &[Proto],
     fallback: &dyn Fn(Tile) -> Option<Proto>,
-    reach: Vec2,
+    reach: Reach,
     view: &Aabb2,
     out: &mut Vec<TileQuad>,
     stats: &mut DrawStats,
@@ -183,88 +394,112 @@ fn chunk_quads(
     // Rows and columns of this chunk that can touch the view (orthogonal maps).
     let (c0, c1, r0, r1) = match map.orientation {
         Orientation::Orthogonal => {
-            // Columns x with x·tw < max.x and x·tw + w > min.x; rows likewise (images
-            // reach `reach` further right and up). Rounding can only widen the range by
-            // one; the border rows and columns are tested exactly below.
+            // Columns x with x·tw − lo.x < max.x and (x + 1)·tw + hi.x > min.x; rows
+            // likewise. Rounding can only widen the range by one; the border rows and
+            // columns are tested exactly below.
             let col = |x: f32| (x / tw).floor() as i64 - bx;
             let row = |y: f32| (y / th).floor() as i64 - by;
             (
-                col(view.min.x - reach.x).clamp(0, n as i64),
-                (col(view.max.x) + 1).clamp(0, n as i64),
-                row(view.min.y).clamp(0, n as i64),
-                (row(view.max.y + reach.y) + 1).clamp(0, n as i64),
+                col(view.min.x - reach.hi.x).clamp(0, n as i64),
+                (col(view.max.x + reach.lo.x) + 1).clamp(0, n as i64),
+                row(view.min.y - reach.hi.y).clamp(0, n as i64),
+                (row(view.max.y + reach.lo.y) + 1).clamp(0, n as i64),
             )
         }
-        Orientation::Isometric => (0, n as i64, 0, n as i64),
+        _ => (0, n as i64, 0, n as i64),
     };
+    let grid = map.stagger_grid();
+    let stagger_x = grid.filter(|g| g.stagger.axis == StaggerAxis::X);
     let tiles = ch.tiles();
     // Tiles strictly inside the visited rows and columns always touch the view when
     // images match the grid (no reach); only the border rows and columns are tested.
-    let test_all = reach != Vec2::ZERO || map.orientation != Orientation::Orthogonal;
-    for r in r0..r1 {
+    let test_all = !reach.is_zero() || map.orientation != Orientation::Orthogonal;
+    if !(r0..r1).contains(&r) {
+        return;
+    }
+    {
         let row = &tiles[(r as usize * n as usize)..((r as usize + 1) * n as usize)];
         let edge_row = test_all || r == r0 || r == r1 - 1;
-        for col in c0..c1 {
-            let t = row[col as usize];
-            if t.gid == 0 {
-                continue;
-            }
-            let pr = match protos.get(t.gid as usize) {
-                Some(p) if p.valid => *p,
-                _ => match (protos.is_empty(), fallback(t)) {
-                    (true, Some(p)) => p,
-                    _ => {
-                        stats.unknown_gids += 1;
+        {
+            for col in c0..c1 {
+                if let Some(g) = stagger_x {
+                    if g.shifted(bx + col) != (pass == 1) {
                         continue;
                     }
-                },
-            };
-            let (wx, wy) = match map.orientation {
-                Orientation::Orthogonal => ((bx + col) as f32 * tw, (by + r) as f32 * th),
-                Orientation::Isometric => map.tile_to_world(TilePos {
-                    x: (bx + col) as i32,
-                    y: (by + r) as i32,
-                }),
-            };
-            let q = TileQuad {
-                pos: [wx, wy + pr.dy],
-                src: pr.src,
-                size: pr.size,
-                atlas: pr.atlas,
-                flags: flags_of(t),
-                opacity: layer.opacity,
-            };
-            if (edge_row || col == c0 || col == c1 - 1) && !touches(&q, view) {
-                continue;
+                }
+                let t = row[col as usize];
+                if t.gid == 0 {
+                    continue;
+                }
+                let pr = match protos.get(t.gid as usize) {
+                    Some(p) if p.valid => *p,
+                    _ => match (protos.is_empty(), fallback(t)) {
+                        (true, Some(p)) => p,
+                        _ => {
+                            stats.unknown_gids += 1;
+                            continue;
+                        }
+                    },
+                };
+                let (wx, wy) = match map.orientation {
+                    Orientation::Orthogonal => ((bx + col) as f32 * tw, (by + r) as f32 * th),
+                    _ => map.tile_to_world(TilePos {
+                        x: (bx + col) as i32,
+                        y: (by + r) as i32,
+                    }),
+                };
+                let q = TileQuad {
+                    pos: [wx + pr.dx, wy + pr.dy],
+                    src: pr.src,
+                    size: pr.size,
+                    atlas: pr.atlas,
+                    flags: flags_of(t),
+                    opacity: layer.opacity,
+                    dst: [pr.size[0] as f32, pr.size[1] as f32],
+                    rotation: 0.0,
+                    tint: layer.tint,
+                };
+                if (edge_row || col == c0 || col == c1 - 1) && !touches(&q, view) {
+                    continue;
+                }
+                out.push(q);
+                stats.tiles += 1;
             }
-            out.push(q);
-            stats.tiles += 1;
         }
     }
 }
 
-/// World box a chunk's tile images can cover: its footprint, widened by `reach`
-/// (how far images taller or wider than the grid extend up and right), in pixels.
-fn chunk_box(map: &TileMap, n: u32, c: ChunkPos, reach: Vec2) -> Aabb2 {
+/// World box a chunk's tile images can cover: its cells' boxes, widened by `reach`,
+/// in pixels.
+fn chunk_box(map: &TileMap, n: u32, c: ChunkPos, reach: Reach) -> Aabb2 {
     let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
     let (x0, y0) = (c.x as i64 * n as i64, c.y as i64 * n as i64);
     let (x1, y1) = (x0 + n as i64 - 1, y0 + n as i64 - 1);
-    let (lo, hi) = match map.orientation {
-        Orientation::Orthogonal => (
-            Vec2::new(x0 as f32 * tw, y0 as f32 * th),
-            Vec2::new((x1 + 1) as f32 * tw, (y1 + 1) as f32 * th),
-        ),
-        Orientation::Isometric => {
+    let (lo, hi) = match (map.orientation, map.stagger_grid()) {
+        (_, Some(g)) => {
+            let p = |x: i64, y: i64| TilePos {
+                x: x as i32,
+                y: y as i32,
+            };
+            let (a, b) = g.range_box(p(x0, y0), p(x1, y1));
+            (
+                Vec2::new(a.0 as f32, a.1 as f32),
+                // (The map's own tile size may be one pixel over the grid's even one.)
+                Vec2::new(b.0 as f32 + 1.0, b.1 as f32 + 1.0),
+            )
+        }
+        (Orientation::Isometric, None) => {
             let half = Vec2::new(tw * 0.5, th * 0.5);
             let f = |x: i64, y: i64| Vec2::new((x - y) as f32, (x + y) as f32) * half;
             let (l, r, t, b) = (f(x0, y1), f(x1, y0), f(x0, y0), f(x1, y1));
             (Vec2::new(l.x, t.y), Vec2::new(r.x + tw, b.y + th))
         }
+        _ => (
+            Vec2::new(x0 as f32 * tw, y0 as f32 * th),
+            Vec2::new((x1 + 1) as f32 * tw, (y1 + 1) as f32 * th),
+        ),
     };
-    Aabb2::new(
-        Vec2::new(lo.x, lo.y - reach.y),
-        Vec2::new(hi.x + reach.x, hi.y),
-    )
+    Aabb2::new(lo - reach.lo, hi + reach.hi)
 }
 
 /// A map ready to draw: its tilesets (sorted by gid) and one chunk index per tile
@@ -276,7 +511,7 @@ pub struct TileScene {
     /// `order[i]`: the caller's atlas index of `sets[i]`.
     order: Vec<u16>,
     indices: Vec<Option<ChunkIndex>>,
-    reach: Vec2,
+    reach: Reach,
     /// By gid (empty when the gids are too large for a table).
     protos: Vec<Proto>,
     /// Animated gids: `(gid, set index, local id)`.
@@ -317,12 +552,7 @@ impl TileScene {
                 }
             }
         }
-        let reach = sets.iter().fold(Vec2::ZERO, |r, s| {
-            r.max(Vec2::new(
-                s.tile_width.saturating_sub(map.tile_width) as f32,
-                s.tile_height.saturating_sub(map.tile_height) as f32,
-            ))
-        });
+        let reach = Reach::of(&sets, &map);
         let order: Vec<u16> = idx.iter().map(|&i| i as u16).collect();
         let th = map.tile_height;
         let max_gid = sets
@@ -373,7 +603,7 @@ impl TileScene {
                         .collect();
                     ChunkIndex::from_boxes(&boxes).map(Some)
                 }
-                Layer::Objects { .. } => Ok(None),
+                Layer::Objects(_) | Layer::Image(_) => Ok(None),
             })
             .collect::<Result<_, _>>()?;
         Ok(())
@@ -384,13 +614,14 @@ impl TileScene {
         &self.sets
     }
 
-    /// Chunk index stats of tile layer `i` (None for object layers).
+    /// Chunk index stats of tile layer `i` (None for other layers).
     pub fn layer_stats(&self, i: usize) -> Option<ChunkStats> {
         self.indices.get(i)?.as_ref().map(|x| x.stats())
     }
 
     /// Replace `out` with the quads a view of world rectangle `view` (map pixels)
-    /// draws at `time_ms` (animations), in painter's order.
+    /// draws at `time_ms` (animations), in painter's order. Parallax layers are placed
+    /// for a camera centred on `view`.
     pub fn prepare(
         &mut self,
         view: Aabb2,
@@ -409,7 +640,12 @@ impl TileScene {
         };
         let mut stats = DrawStats::default();
         let mut vis = Vec::new();
+        let centre = view.center().to_array();
         for (li, layer) in self.map.layers.iter().enumerate() {
+            let (offset, parallax) = layer.placement();
+            let shift = self.map.layer_shift(offset, parallax, centre);
+            let lview = unshift(&view, shift);
+            let start = out.len();
             match layer {
                 Layer::Tiles(l) => {
                     let Some(Some(index)) = self.indices.get_mut(li) else {
@@ -420,29 +656,50 @@ impl TileScene {
                     if !l.visible || l.opacity <= 0.0 {
                         continue;
                     }
-                    index.visible_into(view, l, &mut vis)?;
+                    index.visible_into(lview, l, &mut vis)?;
                     vis.sort_unstable_by_key(|c| (c.y, c.x));
                     stats.visible_chunks += vis.len() as u32;
-                    for &c in &vis {
-                        chunk_quads(
-                            &self.map,
-                            l,
-                            c,
-                            &self.protos,
-                            &fallback,
-                            self.reach,
-                            &view,
-                            out,
-                            &mut stats,
-                        );
+                    // Chunk rows top to bottom; in each, tile rows across all its
+                    // visible chunks (so the list is in the map's global row order:
+                    // images that reach into a neighbouring chunk overlap correctly).
+                    let n = l.chunk_size() as i64;
+                    let passes = 1 + matches!(
+                        self.map.stagger_grid(),
+                        Some(g) if g.stagger.axis == StaggerAxis::X
+                    ) as u32;
+                    for group in vis.chunk_by(|a, b| a.y == b.y) {
+                        for r in 0..n {
+                            for pass in 0..passes {
+                                for &c in group {
+                                    chunk_row_quads(
+                                        &self.map,
+                                        l,
+                                        c,
+                                        (r, pass),
+                                        &self.protos,
+                                        &fallback,
+                                        self.reach,
+                                        &lview,
+                                        out,
+                                        &mut stats,
+                                    );
+                                }
+                            }
+                        }
                     }
                 }
-                Layer::Objects { objects, .. } => {
-                    let start = out.len();
-                    for o in objects {
+                Layer::Objects(l) => {
+                    if !l.visible || l.opacity <= 0.0 {
+                        continue;
+                    }
+                    for o in &l.objects {
                         if let (ObjectShape::Tile(tile), true) = (&o.shape, o.visible) {
-                            match quad_at(&self.sets, &self.order, *tile, o.x, o.y, time_ms, 1.0) {
-                                Some(q) if touches(&q, &view) => out.push(q),
+                            match object_quad(&self.map, sets, order, o, *tile, time_ms) {
+                                Some(q) if touches(&q, &lview) => out.push(TileQuad {
+                                    opacity: l.opacity,
+                                    tint: l.tint,
+                                    ..q
+                                }),
                                 Some(_) => {}
                                 None => stats.unknown_gids += 1,
                             }
@@ -453,6 +710,18 @@ impl TileScene {
                     }
                     stats.sprites += (out.len() - start) as u32;
                 }
+                Layer::Image(l) => {
+                    if !l.visible || l.opacity <= 0.0 {
+                        continue;
+                    }
+                    if image_quads(sets, order, l, &lview, time_ms, out).is_none() {
+                        stats.unknown_gids += 1;
+                    }
+                    stats.images += (out.len() - start) as u32;
+                }
+            }
+            for q in &mut out[start..] {
+                q.translate(shift);
             }
         }
         Ok(stats)
@@ -468,7 +737,7 @@ impl TileScene {
 /// Sort quads by their bottom edge, stable (equal bottoms keep their order): the
 /// usual "sort by y" for top-down sprites.
 pub fn sort_by_bottom(quads: &mut [TileQuad]) {
-    quads.sort_by(|a, b| (a.pos[1] + a.size[1] as f32).total_cmp(&(b.pos[1] + b.size[1] as f32)));
+    quads.sort_by(|a, b| a.world_rect().max.y.total_cmp(&b.world_rect().max.y));
 }
 
 /// Sort game sprites by layer, then by bottom edge within a layer (stable: equal keys
@@ -477,15 +746,16 @@ pub fn sort_by_bottom(quads: &mut [TileQuad]) {
 pub fn sort_sprites(sprites: &mut [(i32, TileQuad)], out: &mut Vec<TileQuad>) {
     sprites.sort_by(|(la, a), (lb, b)| {
         la.cmp(lb)
-            .then((a.pos[1] + a.size[1] as f32).total_cmp(&(b.pos[1] + b.size[1] as f32)))
+            .then(a.world_rect().max.y.total_cmp(&b.world_rect().max.y))
     });
     out.clear();
     out.extend(sprites.iter().map(|(_, q)| *q));
 }
 
-/// The brute-force draw list of `map`'s tile layers for `view`: every tile in the
-/// view's tile range, no index. The reference [`TileScene::prepare`] is tested against,
-/// and what the CPU renderer draws. Object-layer sprites are included in file order.
+/// The brute-force draw list of `map` for `view`: every tile in the view's tile range
+/// of each tile layer, no index, then object sprites in file order and image layers.
+/// The reference [`TileScene::prepare`] is tested against, and what the CPU renderer
+/// draws.
 pub fn quads_in_range(
     map: &TileMap,
     tilesets: &[Tileset],
@@ -498,63 +768,140 @@ pub fn quads_in_range(
     idx.sort_by_key(|&i| tilesets[i].first_gid);
     let sets: Vec<Tileset> = idx.iter().map(|&i| tilesets[i].clone()).collect();
     let order: Vec<u16> = idx.iter().map(|&i| i as u16).collect();
+    // Rows are as little as half a tile apart (staggered maps).
+    let step = (map.tile_height.min(map.tile_width) / 2).max(1);
     let extra = sets
         .iter()
         .map(|s| {
-            s.tile_height
-                .max(s.tile_width)
-                .div_ceil(map.tile_height.min(map.tile_width))
+            let off = s.tile_offset[0].unsigned_abs() + s.tile_offset[1].unsigned_abs();
+            (s.tile_height.max(s.tile_width).saturating_add(off)).div_ceil(step)
         })
         .max()
-        .unwrap_or(1) as i32
+        .unwrap_or(1)
+        .min(1 << 16) as i32
         * 2
         + 1;
-    let (lo, hi) = map.tile_range(view.min.x, view.min.y, view.max.x, view.max.y, extra);
     let mut stats = DrawStats::default();
     let th = map.tile_height as f32;
+    let grid = map.stagger_grid();
+    let stagger_x = grid.filter(|g| g.stagger.axis == StaggerAxis::X);
+    let centre = view.center().to_array();
     for layer in &map.layers {
+        let (offset, parallax) = layer.placement();
+        let shift = map.layer_shift(offset, parallax, centre);
+        let lview = unshift(&view, shift);
+        let start = out.len();
         match layer {
             Layer::Tiles(l) => {
                 if !l.visible || l.opacity <= 0.0 {
                     continue;
                 }
+                let (lo, hi) =
+                    map.tile_range(lview.min.x, lview.min.y, lview.max.x, lview.max.y, extra);
                 // (Both low ends widened too: an isometric tile's quad reaches past its
                 // diamond, so a quad can touch the view when the diamond does not.)
                 for ty in lo.y.saturating_sub(extra)..=hi.y {
-                    for tx in lo.x.saturating_sub(extra)..=hi.x {
-                        let t = l.get(TilePos { x: tx, y: ty });
-                        if t.is_empty() {
-                            continue;
-                        }
-                        if lookup(&sets, t.gid).is_none() {
-                            stats.unknown_gids += 1;
-                            continue;
-                        }
-                        let (wx, wy) = map.tile_to_world(TilePos { x: tx, y: ty });
-                        if let Some(mut q) = quad_at(&sets, &order, t, wx, wy, time_ms, l.opacity) {
-                            // Images are bottom-aligned to the footprint (each by its own
-                            // height in an image collection).
-                            q.pos[1] += th - q.size[1] as f32;
-                            if touches(&q, &view) {
-                                out.push(q);
-                                stats.tiles += 1;
+                    for pass in 0..1 + stagger_x.is_some() as u32 {
+                        for tx in lo.x.saturating_sub(extra)..=hi.x {
+                            if let Some(g) = stagger_x {
+                                if g.shifted(tx as i64) != (pass == 1) {
+                                    continue;
+                                }
+                            }
+                            let t = l.get(TilePos { x: tx, y: ty });
+                            if t.is_empty() {
+                                continue;
+                            }
+                            let Some((si, _)) = lookup(&sets, t.gid) else {
+                                stats.unknown_gids += 1;
+                                continue;
+                            };
+                            let (wx, wy) = map.tile_to_world(TilePos { x: tx, y: ty });
+                            if let Some(mut q) =
+                                quad_at(&sets, &order, t, wx, wy, time_ms, l.opacity)
+                            {
+                                // Images are bottom-aligned to the cell (each by its own
+                                // height in an image collection), then offset.
+                                let off = sets[si].tile_offset;
+                                q.pos[0] += off[0] as f32;
+                                q.pos[1] += th - q.size[1] as f32 + off[1] as f32;
+                                q.tint = l.tint;
+                                if touches(&q, &lview) {
+                                    out.push(q);
+                                    stats.tiles += 1;
+                                }
                             }
                         }
                     }
                 }
             }
-            Layer::Objects { objects, .. } => {
-                for o in objects {
+            Layer::Objects(l) => {
+                if !l.visible || l.opacity <= 0.0 {
+                    continue;
+                }
+                for o in &l.objects {
                     if let (ObjectShape::Tile(tile), true) = (&o.shape, o.visible) {
-                        if let Some(q) = quad_at(&sets, &order, *tile, o.x, o.y, time_ms, 1.0) {
-                            if touches(&q, &view) {
-                                out.push(q);
+                        if let Some(q) = object_quad(map, &sets, &order, o, *tile, time_ms) {
+                            if touches(&q, &lview) {
+                                out.push(TileQuad {
+                                    opacity: l.opacity,
+                                    tint: l.tint,
+                                    ..q
+                                });
                                 stats.sprites += 1;
                             }
                         }
                     }
                 }
             }
+            Layer::Image(l) => {
+                if !l.visible || l.opacity <= 0.0 {
+                    continue;
+                }
+                // Every copy whose box touches the view, found by scanning outward
+                // from the image (not by the scene's range arithmetic).
+                let Some(q) = quad_at(&sets, &order, l.tile, 0.0, 0.0, time_ms, l.opacity) else {
+                    stats.unknown_gids += 1;
+                    continue;
+                };
+                let (w, h) = (q.dst[0], q.dst[1]);
+                let span = |rep: bool, lo: f32, hi: f32, step: f32| -> Vec<i64> {
+                    if !rep {
+                        return vec![0];
+                    }
+                    let mut k = ((lo / step).floor() as f64).clamp(-1e9, 1e9) as i64 - 2;
+                    while ((k + 1) as f32) * step <= lo {
+                        k += 1;
+                    }
+                    let mut v = Vec::new();
+                    while (k as f32) * step < hi && v.len() < 1 << 16 {
+                        v.push(k);
+                        k += 1;
+                    }
+                    v
+                };
+                let mut n = 0u64;
+                'rows: for ky in span(l.repeat_y, lview.min.y, lview.max.y, h) {
+                    for kx in span(l.repeat_x, lview.min.x, lview.max.x, w) {
+                        let c = TileQuad {
+                            pos: [(kx as f64 * w as f64) as f32, (ky as f64 * h as f64) as f32],
+                            tint: l.tint,
+                            ..q
+                        };
+                        if touches(&c, &lview) {
+                            if n == MAX_IMAGE_COPIES {
+                                break 'rows;
+                            }
+                            n += 1;
+                            out.push(c);
+                            stats.images += 1;
+                        }
+                    }
+                }
+            }
+        }
+        for q in &mut out[start..] {
+            q.translate(shift);
         }
     }
     stats
@@ -565,7 +912,19 @@ mod tests {
     use super::*;
     use crate::rng::SplitMix64;
 
-    fn key(q: &TileQuad) -> (u32, u32, [u16; 2], [u16; 2], u16, u16, u32) {
+    type Key = (
+        u32,
+        u32,
+        [u16; 2],
+        [u16; 2],
+        u16,
+        u16,
+        u32,
+        [u32; 3],
+        [u8; 4],
+    );
+
+    fn key(q: &TileQuad) -> Key {
         (
             q.pos[0].to_bits(),
             q.pos[1].to_bits(),
@@ -574,7 +933,25 @@ mod tests {
             q.atlas,
             q.flags,
             q.opacity.to_bits(),
+            [q.dst[0].to_bits(), q.dst[1].to_bits(), q.rotation.to_bits()],
+            q.tint,
         )
+    }
+
+    fn orientations() -> Vec<Orientation> {
+        use crate::tiles::{Stagger, StaggerAxis};
+        let mut v = vec![Orientation::Orthogonal, Orientation::Isometric];
+        for axis in [StaggerAxis::X, StaggerAxis::Y] {
+            for even in [false, true] {
+                let stagger = Stagger { axis, even };
+                v.push(Orientation::Staggered(stagger));
+                v.push(Orientation::Hexagonal {
+                    stagger,
+                    side_length: 4,
+                });
+            }
+        }
+        v
     }
 
     /// A random map over two tilesets (one with tall and wide images), some tiles
@@ -582,14 +959,29 @@ mod tests {
     fn random_map(rng: &mut SplitMix64, orientation: Orientation) -> (TileMap, Vec<Tileset>) {
         let mut map = TileMap::new(16, 8, 8).unwrap();
         map.orientation = orientation;
-        let sets = vec![
-            Tileset::new("tall", 20, (24, 20), 1, 2, (100, 90)).unwrap(),
-            Tileset::new("base", 1, (16, 8), 0, 0, (64, 32)).unwrap(),
+        let mut tall = Tileset::new("tall", 20, (24, 20), 1, 2, (100, 90)).unwrap();
+        // Offsets in every direction across the random maps.
+        tall.tile_offset = [
+            rng.range_u32(0, 9) as i32 - 4,
+            rng.range_u32(0, 9) as i32 - 4,
         ];
+        let sets = vec![
+            tall,
+            Tileset::new("base", 1, (16, 8), 0, 0, (64, 32)).unwrap(),
+            Tileset::new("sky", 40, (48, 24), 0, 0, (48, 24)).unwrap(),
+        ];
+        map.parallax_origin = [rng.range_f32(-50.0, 50.0), rng.range_f32(-50.0, 50.0)];
         for li in 0..3 {
             let i = map.add_tile_layer(format!("l{li}"));
             let l = map.tile_layer_mut(i).unwrap();
             l.opacity = [1.0, 0.5, 0.25][li];
+            if li == 1 {
+                l.offset = [rng.range_f32(-40.0, 40.0), rng.range_f32(-40.0, 40.0)];
+                l.tint = [200, 100, 50, 255];
+            }
+            if li == 2 {
+                l.parallax = [0.5, 1.5];
+            }
             for _ in 0..800 {
                 let p = TilePos {
                     x: rng.range_u32(0, 120) as i32 - 60,
@@ -611,23 +1003,47 @@ mod tests {
                 );
             }
         }
-        map.layers.push(Layer::Objects {
-            name: "o".into(),
-            objects: (0..40)
+        let mut objects = crate::tiles::ObjectLayer::new(
+            "o",
+            (0..40)
                 .map(|k| {
                     let (x, y) = (rng.range_f32(-500.0, 500.0), rng.range_f32(-500.0, 500.0));
-                    let tile = Tile::new(rng.range_u32(1, 17));
-                    crate::tiles::MapObject::sprite(format!("s{k}"), tile, (x, y), (16.0, 16.0))
+                    let tile = Tile::new(rng.range_u32(1, 32));
+                    let size = match k % 3 {
+                        0 => (16.0, 16.0),
+                        1 => (rng.range_f32(1.0, 90.0), rng.range_f32(1.0, 90.0)),
+                        _ => (0.0, 0.0),
+                    };
+                    let mut o = MapObject::sprite(format!("s{k}"), tile, (x, y), size);
+                    if k % 4 == 1 {
+                        o.rotation = rng.range_f32(-360.0, 360.0);
+                    }
+                    o.visible = k % 9 != 0;
+                    o
                 })
                 .collect(),
-        });
+        );
+        objects.offset = [7.0, -3.0];
+        objects.opacity = 0.75;
+        map.layers.push(Layer::Objects(objects));
+        map.layers.push(Layer::Image(crate::tiles::ImageLayer {
+            name: "sky".into(),
+            visible: true,
+            opacity: 0.6,
+            offset: [rng.range_f32(-100.0, 100.0), rng.range_f32(-100.0, 100.0)],
+            parallax: [0.25, 0.0],
+            tint: [255, 255, 128, 200],
+            tile: Tile::new(40),
+            repeat_x: rng.next_f64() < 0.7,
+            repeat_y: rng.next_f64() < 0.5,
+        }));
         (map, sets)
     }
 
     #[test]
     fn scene_draws_exactly_the_brute_force_quads() {
         let mut rng = SplitMix64::new(77);
-        for orientation in [Orientation::Orthogonal, Orientation::Isometric] {
+        for orientation in orientations() {
             let (map, sets) = random_map(&mut rng, orientation);
             let mut scene = TileScene::new(map.clone(), &sets).unwrap();
             let (mut got, mut want) = (Vec::new(), Vec::new());
@@ -638,18 +1054,23 @@ mod tests {
                 let t = rng.range_u32(0, 5000) as u64;
                 let s = scene.prepare(view, t, &mut got).unwrap();
                 let r = quads_in_range(&map, &sets, view, t, &mut want);
-                let mut a: Vec<_> = got.iter().map(key).collect();
-                let mut b: Vec<_> = want.iter().map(key).collect();
-                a.sort_unstable();
-                b.sort_unstable();
+                // The same quads in the same order (painter's order included).
+                let a: Vec<_> = got.iter().map(key).collect();
+                let b: Vec<_> = want.iter().map(key).collect();
                 if a != b {
                     let only_a: Vec<_> = a.iter().filter(|x| !b.contains(x)).collect();
                     let only_b: Vec<_> = b.iter().filter(|x| !a.contains(x)).collect();
+                    let at = a.iter().zip(&b).position(|(x, y)| x != y);
                     panic!(
-                        "{orientation:?} view {view:?}: only in the scene {only_a:?}, only in the brute force {only_b:?}"
+                        "{orientation:?} view {view:?}: only in the scene {only_a:?}, only in the brute force {only_b:?}; first difference at {at:?} of {}/{}",
+                        a.len(),
+                        b.len()
                     );
                 }
-                assert_eq!((s.tiles, s.sprites), (r.tiles, r.sprites));
+                assert_eq!(
+                    (s.tiles, s.sprites, s.images),
+                    (r.tiles, r.sprites, r.images)
+                );
             }
         }
     }
@@ -657,22 +1078,29 @@ mod tests {
     #[test]
     fn painter_order_by_rows_within_each_layer() {
         let mut rng = SplitMix64::new(3);
-        let (map, sets) = random_map(&mut rng, Orientation::Isometric);
-        let mut scene = TileScene::new(map.clone(), &sets).unwrap();
-        let mut got = Vec::new();
-        let view = Aabb2::new(Vec2::splat(-2000.0), Vec2::splat(2000.0));
-        scene.prepare(view, 0, &mut got).unwrap();
-        // Every pair of overlapping quads of one layer is drawn in Tiled's order: the
-        // one further down (larger x + y, the bottom of its footprint) later.
-        // (Layer 0 shares opacity 1 with the object sprites; the other two are checked.)
-        for layer_opacity in [0.5f32, 0.25] {
-            let qs: Vec<&TileQuad> = got.iter().filter(|q| q.opacity == layer_opacity).collect();
-            for (i, a) in qs.iter().enumerate() {
-                for b in &qs[i + 1..] {
-                    let bottom = |q: &TileQuad| q.pos[1] + q.size[1] as f32;
-                    if a.world_rect().overlaps(&b.world_rect()) && (a.pos[0] - b.pos[0]).abs() < 8.0
-                    {
-                        assert!(bottom(a) <= bottom(b), "{a:?} drawn before {b:?}");
+        for orientation in orientations().into_iter().skip(1) {
+            let (map, sets) = random_map(&mut rng, orientation);
+            let mut scene = TileScene::new(map.clone(), &sets).unwrap();
+            let mut got = Vec::new();
+            let view = Aabb2::new(Vec2::splat(-2000.0), Vec2::splat(2000.0));
+            scene.prepare(view, 0, &mut got).unwrap();
+            // Every pair of overlapping quads of one layer is drawn in Tiled's order: the
+            // one further down (larger x + y, the bottom of its footprint) later.
+            // (Layer 0 shares opacity 1 with other layers; the other two are checked.)
+            for layer_opacity in [0.5f32, 0.25] {
+                let qs: Vec<&TileQuad> =
+                    got.iter().filter(|q| q.opacity == layer_opacity).collect();
+                for (i, a) in qs.iter().enumerate() {
+                    for b in &qs[i + 1..] {
+                        let bottom = |q: &TileQuad| q.pos[1] + q.dst[1];
+                        if a.world_rect().overlaps(&b.world_rect())
+                            && (a.pos[0] - b.pos[0]).abs() < 8.0
+                        {
+                            assert!(
+                                bottom(a) <= bottom(b),
+                                "{orientation:?}: {a:?} drawn before {b:?}"
+                            );
+                        }
                     }
                 }
             }

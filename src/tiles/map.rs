@@ -3,7 +3,11 @@
 //! layers of Tiled's objects (tiles, rectangles, ellipses, capsules, points, polygons,
 //! polylines, text).
 
+use super::stagger::{Grid, Stagger};
 use std::collections::BTreeMap;
+
+/// Opaque white: the tint that changes nothing.
+pub const NO_TINT: [u8; 4] = [255; 4];
 
 /// A tile position, in tiles: x right, **y down** (screen convention), tile (0, 0) at
 /// the map's top-left. Any i32 works (maps grow in every direction).
@@ -83,6 +87,14 @@ pub struct TileLayer {
     pub visible: bool,
     /// Opacity 0..1.
     pub opacity: f32,
+    /// Drawing offset, map pixels (Tiled's `offsetx`/`offsety`, summed over groups).
+    pub offset: [f32; 2],
+    /// Parallax factor per axis (1: moves with the map; 0: fixed to the camera); see
+    /// [`TileMap::layer_shift`].
+    pub parallax: [f32; 2],
+    /// Colour multiplied into every texel, RGBA8 (Tiled's `tintcolor`); [`NO_TINT`]
+    /// when unset.
+    pub tint: [u8; 4],
     chunk_size: u32,
     chunks: BTreeMap<ChunkPos, Chunk>,
 }
@@ -95,9 +107,9 @@ pub struct TileLayer {
 /// in Tiled's object space (not projected); only the position is converted.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ObjectShape {
-    /// A tile drawn as a sprite; the object's position is the image's top-left and its
-    /// size the object's size in Tiled (the renderers draw the tile at its image's size
-    /// for now, not stretched to it).
+    /// A tile drawn as a sprite, stretched to the object's `width × height` (the image's
+    /// own size where those are 0) and rotated about Tiled's anchor (see
+    /// [`MapObject::rotation`]); the object's position is the unrotated image's top-left.
     Tile(Tile),
     /// A rectangle, `width × height` from the position (its top-left).
     Rect,
@@ -160,8 +172,8 @@ pub struct MapObject {
 }
 
 impl MapObject {
-    /// A tile object (a sprite) whose image's top-left is at `(x, y)`, of size
-    /// `width × height` (see [`ObjectShape::Tile`]).
+    /// A tile object (a sprite) whose image's top-left is at `(x, y)`, drawn
+    /// `width × height` pixels (see [`ObjectShape::Tile`]).
     pub fn sprite(
         name: impl Into<String>,
         tile: Tile,
@@ -191,18 +203,92 @@ impl MapObject {
     }
 }
 
+/// A layer of objects (Tiled's object group).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectLayer {
+    /// Name.
+    pub name: String,
+    /// Drawn at all (hidden layers' objects are still data for the game).
+    pub visible: bool,
+    /// Opacity 0..1 of its tile objects.
+    pub opacity: f32,
+    /// Drawing offset, map pixels.
+    pub offset: [f32; 2],
+    /// Parallax factor per axis (see [`TileMap::layer_shift`]).
+    pub parallax: [f32; 2],
+    /// Tint of its tile objects, RGBA8.
+    pub tint: [u8; 4],
+    /// The objects, in file order.
+    pub objects: Vec<MapObject>,
+}
+
+impl ObjectLayer {
+    /// A visible, untinted layer of `objects`.
+    pub fn new(name: impl Into<String>, objects: Vec<MapObject>) -> Self {
+        Self {
+            name: name.into(),
+            visible: true,
+            opacity: 1.0,
+            offset: [0.0; 2],
+            parallax: [1.0; 2],
+            tint: NO_TINT,
+            objects,
+        }
+    }
+}
+
+/// A layer showing one image (Tiled's image layer), optionally repeated.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImageLayer {
+    /// Name.
+    pub name: String,
+    /// Drawn at all.
+    pub visible: bool,
+    /// Opacity 0..1.
+    pub opacity: f32,
+    /// The image's top-left, map pixels (Tiled's layer offset).
+    pub offset: [f32; 2],
+    /// Parallax factor per axis (see [`TileMap::layer_shift`]).
+    pub parallax: [f32; 2],
+    /// Tint, RGBA8.
+    pub tint: [u8; 4],
+    /// The image, as a tile: the importers give each image layer a one-tile tileset.
+    pub tile: Tile,
+    /// Repeated along x to fill the view (Tiled's `repeatx`).
+    pub repeat_x: bool,
+    /// Repeated along y (Tiled's `repeaty`).
+    pub repeat_y: bool,
+}
+
 /// A map layer.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Layer {
     /// Tiles.
     Tiles(TileLayer),
     /// Objects.
-    Objects {
-        /// Name.
-        name: String,
-        /// The objects, in file order.
-        objects: Vec<MapObject>,
-    },
+    Objects(ObjectLayer),
+    /// One image.
+    Image(ImageLayer),
+}
+
+impl Layer {
+    /// The layer's name.
+    pub fn name(&self) -> &str {
+        match self {
+            Layer::Tiles(l) => &l.name,
+            Layer::Objects(l) => &l.name,
+            Layer::Image(l) => &l.name,
+        }
+    }
+
+    /// `(offset, parallax)` of the layer.
+    pub fn placement(&self) -> ([f32; 2], [f32; 2]) {
+        match self {
+            Layer::Tiles(l) => (l.offset, l.parallax),
+            Layer::Objects(l) => (l.offset, l.parallax),
+            Layer::Image(l) => (l.offset, l.parallax),
+        }
+    }
 }
 
 /// Why a map operation was refused.
@@ -230,6 +316,9 @@ impl TileLayer {
             name: name.into(),
             visible: true,
             opacity: 1.0,
+            offset: [0.0; 2],
+            parallax: [1.0; 2],
+            tint: NO_TINT,
             chunk_size,
             chunks: BTreeMap::new(),
         }
@@ -325,6 +414,19 @@ pub enum Orientation {
     /// world `((x − y)·w/2, (x + y)·h/2)`, so tile (0, 0)'s top vertex is at `(w/2, 0)`.
     /// (Tiled shifts its maps right by `map_height·w/2`; the importers remove that shift.)
     Isometric,
+    /// Tiled's staggered isometric: diamond tiles in rows (or columns) where every
+    /// other one is shifted by half a tile; tile `(x, y)`'s box is placed as Tiled
+    /// places it (see `tiles/stagger.rs`). Tile sizes are rounded down to even pixels,
+    /// as Tiled does.
+    Staggered(Stagger),
+    /// Tiled's hexagonal maps: like [`Orientation::Staggered`] with hexagons whose
+    /// sides along the staggered axis are `side_length` pixels long.
+    Hexagonal {
+        /// The stagger.
+        stagger: Stagger,
+        /// Tiled's `hexsidelength`, pixels.
+        side_length: u32,
+    },
 }
 
 /// A map: tile size in pixels, layers bottom to top.
@@ -338,6 +440,9 @@ pub struct TileMap {
     pub tile_height: u32,
     /// Chunk side for new tile layers, tiles (default 32).
     pub chunk_size: u32,
+    /// The world point (map pixels) where parallax layers sit where the file puts them
+    /// (Tiled's `parallaxoriginx/y`); see [`TileMap::layer_shift`].
+    pub parallax_origin: [f32; 2],
     /// Layers, bottom to top.
     pub layers: Vec<Layer>,
 }
@@ -360,8 +465,47 @@ impl TileMap {
             tile_width,
             tile_height,
             chunk_size,
+            parallax_origin: [0.0; 2],
             layers: Vec::new(),
         })
+    }
+
+    /// The grid of a staggered or hexagonal map.
+    pub(crate) fn stagger_grid(&self) -> Option<Grid> {
+        match self.orientation {
+            Orientation::Staggered(s) => Some(Grid::new(s, self.tile_width, self.tile_height, 0)),
+            Orientation::Hexagonal {
+                stagger,
+                side_length,
+            } => Some(Grid::new(
+                stagger,
+                self.tile_width,
+                self.tile_height,
+                side_length,
+            )),
+            _ => None,
+        }
+    }
+
+    /// How far a layer with `offset` and `parallax` is drawn from where its tiles are,
+    /// when the view's centre is at `view_centre` (map pixels): Tiled's
+    /// `offset + (1 − parallax)·(view_centre − parallax_origin)`, so a layer with
+    /// parallax 0.5 moves half as fast as the map and one with parallax 0 stays put.
+    pub fn layer_shift(
+        &self,
+        offset: [f32; 2],
+        parallax: [f32; 2],
+        view_centre: [f32; 2],
+    ) -> [f32; 2] {
+        let f = |i: usize| {
+            let s = offset[i] + (1.0 - parallax[i]) * (view_centre[i] - self.parallax_origin[i]);
+            if s.is_finite() {
+                s
+            } else {
+                0.0
+            }
+        };
+        [f(0), f(1)]
     }
 
     /// Add an empty tile layer; returns its index.
@@ -405,6 +549,13 @@ impl TileMap {
                     y: f(b - a),
                 }
             }
+            Orientation::Staggered(_) | Orientation::Hexagonal { .. } => {
+                let g = self.stagger_grid().expect("staggered");
+                if !(x.is_finite() && y.is_finite()) {
+                    return TilePos::default();
+                }
+                g.world_to_tile(x as f64, y as f64)
+            }
         }
     }
 
@@ -421,6 +572,10 @@ impl TileMap {
                     ((x - y) * tw as f64 * 0.5) as f32,
                     ((x + y) * th as f64 * 0.5) as f32,
                 )
+            }
+            Orientation::Staggered(_) | Orientation::Hexagonal { .. } => {
+                let (x, y) = self.stagger_grid().expect("staggered").tile_to_world(p);
+                (x as f32, y as f32)
             }
         }
     }
@@ -473,6 +628,18 @@ impl TileMap {
                         .saturating_add(extra_rows),
                 };
                 (lo, hi)
+            }
+            Orientation::Staggered(_) | Orientation::Hexagonal { .. } => {
+                let g = self.stagger_grid().expect("staggered");
+                let ok = |v: f32| if v.is_finite() { v as f64 } else { 0.0 };
+                let (lo, hi) = g.tile_range(ok(x0), ok(y0), ok(x1), ok(y1));
+                (
+                    lo,
+                    TilePos {
+                        x: hi.x,
+                        y: hi.y.saturating_add(extra_rows),
+                    },
+                )
             }
         }
     }
@@ -553,10 +720,7 @@ mod tests {
         assert!(TileMap::new(8, 8, 0).is_err());
         let mut m = m;
         let i = m.add_tile_layer("a");
-        m.layers.push(Layer::Objects {
-            name: "o".into(),
-            objects: vec![],
-        });
+        m.layers.push(Layer::Objects(ObjectLayer::new("o", vec![])));
         assert!(m.tile_layer(i).is_ok());
         assert_eq!(m.tile_layer(1), Err(TileMapError::NoTileLayer(1)));
         assert_eq!(split(-1, 32), (-1, 31));

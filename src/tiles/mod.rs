@@ -7,7 +7,8 @@
 //! behind feature `tiled`.
 //!
 //! Conventions: tile coordinates x right, y down, tile (0, 0) at the top-left; world
-//! units are map pixels, y down. Isometric projection: see [`Orientation`].
+//! units are map pixels, y down. Isometric, staggered and hexagonal projections: see
+//! [`Orientation`].
 
 mod atlas_pack;
 mod collision;
@@ -19,6 +20,9 @@ mod load;
 mod map;
 mod object_outline;
 mod software;
+mod stagger;
+#[cfg(feature = "tiled")]
+mod template;
 #[cfg(feature = "tiled")]
 mod tiled_json;
 mod tiled_map;
@@ -34,14 +38,15 @@ mod visible;
 pub use collision::{map_solid_rects, solid_rects};
 pub use draw::{
     quads_in_range, sort_by_bottom, sort_sprites, DrawStats, SceneError, TileQuad, TileScene,
-    FLIP_D, FLIP_H, FLIP_V,
+    FLIP_D, FLIP_H, FLIP_V, MAX_IMAGE_COPIES,
 };
 pub use load::{load_map, open_map};
 pub use map::{
-    Chunk, ChunkPos, Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap,
-    TileMapError, TilePos,
+    Chunk, ChunkPos, ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, Tile,
+    TileLayer, TileMap, TileMapError, TilePos, NO_TINT,
 };
 pub use software::{rasterize, render_view, Atlas, TileRenderError, View2};
+pub use stagger::{Stagger, StaggerAxis};
 #[cfg(feature = "tiled")]
 pub use tiled_json::{load_tiled_json, parse_tiled_json};
 pub use tiled_map::{load_atlases, TiledError, TiledMap};

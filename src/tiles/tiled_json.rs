@@ -8,9 +8,14 @@
 //! zstd). External tilesets: `.tsj`/`.json` and `.tsx`, paths relative to the map.
 
 use super::layer_data::decode_gids;
-use super::map::{Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap, TilePos};
+use super::map::{
+    ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, Tile, TileLayer, TileMap,
+    TilePos,
+};
+use super::stagger::{Stagger, StaggerAxis};
 use super::tiled_map::{
-    collection_set, tiled_object_to_world, LoadedSet, TiledError, TiledMap, MAX_LAYER_TILES,
+    collection_set, image_layer_set, parse_color, tiled_object_to_world, Inherit, LoadedSet,
+    TiledError, TiledMap, MAX_LAYER_TILES,
 };
 use super::tileset::{Frame, Property, Tileset};
 use serde::Deserialize;
@@ -28,6 +33,14 @@ struct JMap {
     layers: Vec<JLayer>,
     #[serde(default)]
     tilesets: Vec<JTileset>,
+    staggeraxis: Option<String>,
+    staggerindex: Option<String>,
+    #[serde(default)]
+    hexsidelength: i64,
+    #[serde(default)]
+    parallaxoriginx: f32,
+    #[serde(default)]
+    parallaxoriginy: f32,
 }
 
 fn orthogonal() -> String {
@@ -57,9 +70,28 @@ struct JLayer {
     compression: Option<String>,
     chunks: Option<Vec<JChunk>>,
     #[serde(default)]
-    objects: Vec<JObject>,
+    objects: Vec<serde_json::Value>,
     #[serde(default)]
     layers: Vec<JLayer>,
+    #[serde(default)]
+    offsetx: f32,
+    #[serde(default)]
+    offsety: f32,
+    #[serde(default = "one")]
+    parallaxx: f32,
+    #[serde(default = "one")]
+    parallaxy: f32,
+    tintcolor: Option<String>,
+    /// An image layer's image.
+    image: Option<String>,
+    #[serde(default)]
+    imagewidth: u32,
+    #[serde(default)]
+    imageheight: u32,
+    #[serde(default)]
+    repeatx: bool,
+    #[serde(default)]
+    repeaty: bool,
 }
 
 fn yes() -> bool {
@@ -108,7 +140,6 @@ struct JObject {
     polygon: Option<Vec<JPoint>>,
     polyline: Option<Vec<JPoint>>,
     text: Option<JText>,
-    template: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -148,6 +179,7 @@ struct JTileset {
     tilecount: Option<u32>,
     #[serde(default)]
     tiles: Vec<JTile>,
+    tileoffset: Option<JPoint>,
 }
 
 #[derive(Deserialize)]
@@ -291,8 +323,8 @@ fn object(map: &TileMap, o: &JObject) -> MapObject {
         // isometric maps).
         ObjectShape::Tile(_) => (
             x - match map.orientation {
-                Orientation::Orthogonal => 0.0,
                 Orientation::Isometric => o.width * 0.5,
+                _ => 0.0,
             },
             y - o.height,
         ),
@@ -312,21 +344,45 @@ fn object(map: &TileMap, o: &JObject) -> MapObject {
     }
 }
 
-fn layers(
-    map: &mut TileMap,
-    ls: &[JLayer],
+/// What [`layers`] reads into besides the map: warnings, and the one-tile tilesets of
+/// image layers (given gids from `next_gid` on).
+struct Ctx<'a> {
+    dir: &'a Path,
     infinite: bool,
-    warnings: &mut Vec<String>,
-) -> Result<(), TiledError> {
+    warnings: Vec<String>,
+    next_gid: u32,
+    extra: Vec<LoadedSet>,
+    templates: super::template::Templates,
+}
+
+fn layers(map: &mut TileMap, ls: &[JLayer], up: &Inherit, cx: &mut Ctx) -> Result<(), TiledError> {
     for l in ls {
         let what = format!("layer {:?}", l.name);
+        let tint = match &l.tintcolor {
+            Some(t) => Some(parse_color(t).ok_or_else(|| {
+                TiledError::Invalid(format!(
+                    "{what}: tint colour {t:?} is not #RRGGBB or #AARRGGBB"
+                ))
+            })?),
+            None => None,
+        };
+        let me = up.with(
+            l.visible,
+            l.opacity,
+            [l.offsetx, l.offsety],
+            [l.parallaxx, l.parallaxy],
+            tint,
+        );
         match l.kind.as_str() {
             "tilelayer" => {
                 let (enc, comp) = (l.encoding.as_deref(), l.compression.as_deref());
                 let mut layer = TileLayer::new(l.name.clone(), map.chunk_size);
-                layer.visible = l.visible;
-                layer.opacity = l.opacity.clamp(0.0, 1.0);
-                if infinite {
+                layer.visible = me.visible;
+                layer.opacity = me.opacity;
+                layer.offset = me.offset;
+                layer.parallax = me.parallax;
+                layer.tint = me.tint;
+                if cx.infinite {
                     for c in l.chunks.iter().flatten() {
                         fill(
                             &mut layer,
@@ -355,57 +411,161 @@ fn layers(
             }
             "objectgroup" => {
                 let mut objects = Vec::new();
-                for o in &l.objects {
-                    if let Some(t) = &o.template {
-                        warnings.push(format!(
-                            "{what}: object {:?} (id {}) uses template {t:?}, which is not read yet; skipped",
-                            o.name, o.id
-                        ));
-                        continue;
-                    }
-                    objects.push(object(map, o));
+                for v in &l.objects {
+                    let v = match v.get("template").and_then(|t| t.as_str()) {
+                        Some(t) => {
+                            let path = cx.dir.join(t);
+                            match cx.templates.resolve_json(&path, v, &mut cx.next_gid) {
+                                Ok(v) => v,
+                                Err(e) => {
+                                    cx.warnings.push(format!(
+                                        "{what}: object {} uses template {}: {e}; skipped",
+                                        v.get("id").map_or("?".into(), |i| i.to_string()),
+                                        path.display()
+                                    ));
+                                    continue;
+                                }
+                            }
+                        }
+                        None => v.clone(),
+                    };
+                    let o: JObject = serde_json::from_value(v)
+                        .map_err(|e| TiledError::Json(format!("{what}: object: {e}")))?;
+                    objects.push(object(map, &o));
                 }
-                map.layers.push(Layer::Objects {
-                    name: l.name.clone(),
-                    objects,
-                });
+                let mut ol = ObjectLayer::new(l.name.clone(), objects);
+                ol.visible = me.visible;
+                ol.opacity = me.opacity;
+                ol.offset = me.offset;
+                ol.parallax = me.parallax;
+                ol.tint = me.tint;
+                map.layers.push(Layer::Objects(ol));
             }
-            "group" => layers(map, &l.layers, infinite, warnings)?,
+            "group" => layers(map, &l.layers, &me, cx)?,
             "imagelayer" => {
-                warnings.push(format!("{what}: image layers are not drawn yet; skipped"))
+                let Some(image) = l.image.as_deref().filter(|i| !i.is_empty()) else {
+                    continue;
+                };
+                let gid = cx.next_gid;
+                let set = image_layer_set(
+                    &l.name,
+                    gid,
+                    cx.dir.join(image),
+                    (l.imagewidth, l.imageheight),
+                )?;
+                cx.next_gid = gid
+                    .checked_add(1)
+                    .ok_or_else(|| TiledError::Invalid("more than 2³² tile ids".into()))?;
+                cx.extra.push(set);
+                map.layers.push(Layer::Image(ImageLayer {
+                    name: l.name.clone(),
+                    visible: me.visible,
+                    opacity: me.opacity,
+                    offset: me.offset,
+                    parallax: me.parallax,
+                    tint: me.tint,
+                    tile: Tile::new(gid),
+                    repeat_x: l.repeatx,
+                    repeat_y: l.repeaty,
+                }));
             }
-            other => warnings.push(format!("{what}: unknown layer type {other:?}; skipped")),
+            other => cx
+                .warnings
+                .push(format!("{what}: unknown layer type {other:?}; skipped")),
         }
     }
     Ok(())
+}
+
+/// A map's orientation from Tiled's names.
+pub(super) fn orientation_of(
+    orientation: &str,
+    axis: Option<&str>,
+    index: Option<&str>,
+    side: i64,
+) -> Result<Orientation, TiledError> {
+    let stagger = || -> Result<Stagger, TiledError> {
+        let axis = match axis.unwrap_or("y") {
+            "x" => StaggerAxis::X,
+            "y" => StaggerAxis::Y,
+            other => {
+                return Err(TiledError::Invalid(format!(
+                    "stagger axis {other:?} (x or y)"
+                )))
+            }
+        };
+        let even = match index.unwrap_or("odd") {
+            "odd" => false,
+            "even" => true,
+            other => {
+                return Err(TiledError::Invalid(format!(
+                    "stagger index {other:?} (odd or even)"
+                )))
+            }
+        };
+        Ok(Stagger { axis, even })
+    };
+    Ok(match orientation {
+        "orthogonal" => Orientation::Orthogonal,
+        "isometric" => Orientation::Isometric,
+        "staggered" => Orientation::Staggered(stagger()?),
+        "hexagonal" => Orientation::Hexagonal {
+            stagger: stagger()?,
+            side_length: u32::try_from(side)
+                .ok()
+                .filter(|s| *s < 1 << 16)
+                .ok_or_else(|| TiledError::Invalid(format!("hex side length {side}")))?,
+        },
+        other => {
+            return Err(TiledError::Unsupported(format!(
+                "{other} orientation (orthogonal, isometric, staggered and hexagonal maps)"
+            )))
+        }
+    })
 }
 
 /// Parse a Tiled JSON map held in memory; tileset image paths are resolved against
 /// `dir` (not read).
 pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> {
     let j: JMap = serde_json::from_str(text).map_err(|e| TiledError::Json(e.to_string()))?;
-    let orientation = match j.orientation.as_str() {
-        "orthogonal" => Orientation::Orthogonal,
-        "isometric" => Orientation::Isometric,
-        other => {
-            return Err(TiledError::Unsupported(format!(
-                "{other} orientation (orthogonal and isometric maps only)"
-            )))
-        }
-    };
+    let orientation = orientation_of(
+        &j.orientation,
+        j.staggeraxis.as_deref(),
+        j.staggerindex.as_deref(),
+        j.hexsidelength,
+    )?;
     let mut map = TileMap::new(j.tilewidth, j.tileheight, 32)
         .map_err(|e| TiledError::Invalid(e.to_string()))?;
     map.orientation = orientation;
-    let mut warnings = Vec::new();
-    layers(&mut map, &j.layers, j.infinite, &mut warnings)?;
+    let fin = |v: f32| if v.is_finite() { v } else { 0.0 };
+    map.parallax_origin = [fin(j.parallaxoriginx), fin(j.parallaxoriginy)];
     let mut tilesets = Vec::new();
     let mut images = Vec::new();
     let mut tile_images = Vec::new();
+    let mut next_gid = 1u32;
     for t in &j.tilesets {
         let (set, image, tiles) = match &t.source {
             None => json_tileset(t, t.firstgid, dir)?,
             Some(src) => external_tileset(&dir.join(src), t.firstgid)?,
         };
+        next_gid = next_gid.max(
+            u32::try_from(set.first_gid as u64 + set.tile_count() as u64)
+                .map_err(|_| TiledError::Invalid("more than 2³² tile ids".into()))?,
+        );
+        images.push(image);
+        tile_images.push(tiles);
+        tilesets.push(set);
+    }
+    let mut cx = Ctx {
+        dir,
+        infinite: j.infinite,
+        warnings: Vec::new(),
+        next_gid,
+        extra: Vec::new(),
+        templates: super::template::Templates::new(),
+    };
+    layers(&mut map, &j.layers, &Inherit::default(), &mut cx)?;
+    for (set, image, tiles) in cx.extra.into_iter().chain(cx.templates.into_sets()) {
         images.push(image);
         tile_images.push(tiles);
         tilesets.push(set);
@@ -415,7 +575,7 @@ pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> 
         tilesets,
         images,
         tile_images,
-        warnings,
+        warnings: cx.warnings,
     })
 }
 
@@ -453,6 +613,16 @@ fn json_tileset(t: &JTileset, first_gid: u32, dir: &Path) -> Result<LoadedSet, T
             collection_set(&t.name, first_gid, tiles)?
         }
     };
+    if let Some(o) = &t.tileoffset {
+        let c = |v: f32| {
+            if v.is_finite() {
+                v.clamp(-1e6, 1e6) as i32
+            } else {
+                0
+            }
+        };
+        set.tile_offset = [c(o.x), c(o.y)];
+    }
     for tile in &t.tiles {
         for p in &tile.properties {
             let v = match &p.value {
@@ -490,7 +660,7 @@ fn json_tileset(t: &JTileset, first_gid: u32, dir: &Path) -> Result<LoadedSet, T
 
 /// An external tileset of a JSON map: `.tsj`/`.json` (JSON) or `.tsx` (XML, through the
 /// `tiled` crate). Errors name the file.
-fn external_tileset(path: &Path, first_gid: u32) -> Result<LoadedSet, TiledError> {
+pub(super) fn external_tileset(path: &Path, first_gid: u32) -> Result<LoadedSet, TiledError> {
     let named = |e: TiledError| match e {
         e @ TiledError::Io { .. } => e,
         e => TiledError::Invalid(format!("tileset {}: {e}", path.display())),
@@ -662,9 +832,10 @@ mod tests {
         let top = m.map.tile_layer(1).unwrap();
         assert_eq!((top.visible, top.opacity), (false, 0.5));
         assert!(top.get(TilePos { x: 1, y: 1 }).flip_v);
-        let Layer::Objects { objects, .. } = &m.map.layers[2] else {
+        let Layer::Objects(ol) = &m.map.layers[2] else {
             panic!()
         };
+        let objects = &ol.objects;
         assert_eq!(objects.len(), 3);
         assert_eq!(
             (objects[0].tile().map(|t| t.gid), objects[0].y),
@@ -688,8 +859,7 @@ mod tests {
             Err(e) => panic!("{what}: got {e}"),
             Ok(_) => panic!("{what}: accepted"),
         };
-        named(MAP.replace("\"orthogonal\"", "\"staggered\""), "staggered");
-        named(MAP.replace("\"orthogonal\"", "\"hexagonal\""), "hexagonal");
+        named(MAP.replace("\"orthogonal\"", "\"oblique\""), "oblique");
         // A missing external tileset is an error naming the file.
         let missing = MAP.replace(
             "\"name\": \"t\", \"image\": \"atlas.png\"",

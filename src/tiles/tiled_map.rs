@@ -137,13 +137,124 @@ pub(crate) fn collection_set(
 pub(crate) fn tiled_object_to_world(map: &TileMap, ox: f32, oy: f32) -> (f32, f32) {
     use super::map::Orientation;
     match map.orientation {
-        Orientation::Orthogonal => (ox, oy),
+        // Staggered and hexagonal maps place objects in pixels, as orthogonal ones.
+        Orientation::Orthogonal | Orientation::Staggered(_) | Orientation::Hexagonal { .. } => {
+            (ox, oy)
+        }
         Orientation::Isometric => {
             let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
             let (fx, fy) = (ox / th, oy / th);
             ((fx - fy) * tw * 0.5 + tw * 0.5, (fx + fy) * th * 0.5)
         }
     }
+}
+
+/// What a layer inherits from the groups it is in: Tiled multiplies opacity, tint and
+/// parallax and adds offsets down the group tree.
+#[cfg(feature = "tiled")]
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Inherit {
+    pub visible: bool,
+    pub opacity: f32,
+    pub offset: [f32; 2],
+    pub parallax: [f32; 2],
+    pub tint: [u8; 4],
+}
+
+#[cfg(feature = "tiled")]
+impl Default for Inherit {
+    fn default() -> Self {
+        Self {
+            visible: true,
+            opacity: 1.0,
+            offset: [0.0; 2],
+            parallax: [1.0; 2],
+            tint: super::map::NO_TINT,
+        }
+    }
+}
+
+#[cfg(feature = "tiled")]
+impl Inherit {
+    /// A layer's own values combined with its groups' (`self`). Non-finite values are
+    /// replaced by the defaults.
+    pub fn with(
+        &self,
+        visible: bool,
+        opacity: f32,
+        offset: [f32; 2],
+        parallax: [f32; 2],
+        tint: Option<[u8; 4]>,
+    ) -> Self {
+        let fin = |v: f32, d: f32| if v.is_finite() { v } else { d };
+        let t = tint.unwrap_or(super::map::NO_TINT);
+        let mul = |a: u8, b: u8| ((a as u32 * b as u32 + 127) / 255) as u8;
+        Self {
+            visible: self.visible && visible,
+            opacity: self.opacity * fin(opacity, 1.0).clamp(0.0, 1.0),
+            offset: [
+                self.offset[0] + fin(offset[0], 0.0),
+                self.offset[1] + fin(offset[1], 0.0),
+            ],
+            parallax: [
+                self.parallax[0] * fin(parallax[0], 1.0),
+                self.parallax[1] * fin(parallax[1], 1.0),
+            ],
+            tint: [
+                mul(self.tint[0], t[0]),
+                mul(self.tint[1], t[1]),
+                mul(self.tint[2], t[2]),
+                mul(self.tint[3], t[3]),
+            ],
+        }
+    }
+}
+
+/// Tiled's colour text, `#RRGGBB` or `#AARRGGBB` (the `#` optional), as RGBA8.
+#[cfg(feature = "tiled")]
+pub(crate) fn parse_color(s: &str) -> Option<[u8; 4]> {
+    let h = s.trim().trim_start_matches('#');
+    let b = |i: usize| u8::from_str_radix(h.get(i..i + 2)?, 16).ok();
+    match h.len() {
+        6 => Some([b(0)?, b(2)?, b(4)?, 255]),
+        8 => Some([b(2)?, b(4)?, b(6)?, b(0)?]),
+        _ => None,
+    }
+}
+
+/// The one-tile tileset that holds an image layer's image (`width × height`, read
+/// from the file's header when the map does not say).
+#[cfg(feature = "tiled")]
+pub(crate) fn image_layer_set(
+    layer: &str,
+    first_gid: u32,
+    path: PathBuf,
+    (width, height): (u32, u32),
+) -> Result<LoadedSet, TiledError> {
+    let (w, h) = if width > 0 && height > 0 {
+        (width, height)
+    } else {
+        image::image_dimensions(&path).map_err(|e| match e {
+            image::ImageError::IoError(source) => TiledError::Io {
+                path: path.clone(),
+                source,
+            },
+            e => TiledError::Image {
+                path: path.clone(),
+                message: e.to_string(),
+            },
+        })?
+    };
+    let set = Tileset::new(
+        format!("image layer {layer}"),
+        first_gid,
+        (w, h),
+        0,
+        0,
+        (w, h),
+    )
+    .map_err(|e| TiledError::Invalid(format!("image layer {layer:?}: {e}")))?;
+    Ok((set, path, Vec::new()))
 }
 
 /// Read and decode one image file as RGBA8.

@@ -61,6 +61,9 @@ pub struct Tileset {
     pub image_width: u32,
     /// Atlas height, pixels.
     pub image_height: u32,
+    /// Where its tiles are drawn relative to their cell, pixels, x right and y down
+    /// (Tiled's `<tileoffset>`); applies to tile objects too.
+    pub tile_offset: [i32; 2],
     columns: u32,
     count: u32,
     /// An image collection's packed rectangles `[x, y, w, h]` by local id (`None`: no
@@ -115,6 +118,7 @@ impl Tileset {
             spacing,
             image_width,
             image_height,
+            tile_offset: [0; 2],
             columns,
             count: columns.saturating_mul(rows),
             rects: None,
@@ -196,6 +200,7 @@ impl Tileset {
             spacing: 0,
             image_width: aw,
             image_height: ah,
+            tile_offset: [0; 2],
             columns: 1,
             count: count as u32,
             rects: Some(rects.into()),

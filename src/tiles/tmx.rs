@@ -9,12 +9,21 @@
 //! template's tileset are skipped with a warning ([`TiledMap::warnings`]). Not
 //! supported, and reported by name: staggered, hexagonal and oblique maps.
 
-use super::map::{Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap, TilePos};
-use super::tiled_map::{tiled_object_to_world, TiledError, TiledMap, MAX_LAYER_TILES};
+use super::map::{
+    ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, Tile, TileLayer, TileMap,
+    TilePos,
+};
+use super::stagger::{Stagger, StaggerAxis};
+use super::tiled_map::{
+    image_layer_set, tiled_object_to_world, Inherit, LoadedSet, TiledError, TiledMap,
+    MAX_LAYER_TILES,
+};
 use super::tmx_fixup::{fill_tilecounts, zstd_layers_to_csv};
 use super::tsx::tileset_from_tiled;
+use std::collections::HashMap;
 use std::io::Cursor;
 use std::path::Path;
+use std::sync::Arc;
 
 fn tiled_err(e: tiled::Error) -> TiledError {
     match e {
@@ -51,7 +60,7 @@ pub fn load_tmx(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
 
 /// How the `tiled` crate reads a map's files: as they are, except JSON tilesets
 /// (`.tsj`, `.json`), which are handed to it as the equivalent TSX.
-fn read_resource(p: &Path) -> Result<Cursor<Vec<u8>>, std::io::Error> {
+pub(super) fn read_resource(p: &Path) -> Result<Cursor<Vec<u8>>, std::io::Error> {
     let bytes = std::fs::read(p)?;
     let ext = p
         .extension()
@@ -106,18 +115,38 @@ fn tile_of(d: &tiled::LayerTileData, first: &[u32]) -> Tile {
 }
 
 fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
+    let stagger = Stagger {
+        axis: match m.stagger_axis {
+            tiled::StaggerAxis::X => StaggerAxis::X,
+            tiled::StaggerAxis::Y => StaggerAxis::Y,
+        },
+        even: m.stagger_index == tiled::StaggerIndex::Even,
+    };
     let orientation = match m.orientation {
         tiled::Orientation::Orthogonal => Orientation::Orthogonal,
         tiled::Orientation::Isometric => Orientation::Isometric,
+        tiled::Orientation::Staggered => Orientation::Staggered(stagger),
+        tiled::Orientation::Hexagonal => Orientation::Hexagonal {
+            stagger,
+            side_length: m
+                .hex_side_length
+                .and_then(|s| u32::try_from(s).ok())
+                .filter(|s| *s < 1 << 16)
+                .ok_or_else(|| {
+                    TiledError::Invalid(format!("hex side length {:?}", m.hex_side_length))
+                })?,
+        },
         other => {
             return Err(TiledError::Unsupported(format!(
-                "{other:?} orientation (orthogonal and isometric maps only)"
+                "{other:?} orientation (orthogonal, isometric, staggered and hexagonal maps)"
             )))
         }
     };
     let mut map = TileMap::new(m.tile_width, m.tile_height, 32)
         .map_err(|e| TiledError::Invalid(e.to_string()))?;
     map.orientation = orientation;
+    let fin = |v: f32| if v.is_finite() { v } else { 0.0 };
+    map.parallax_origin = [fin(m.parallax_origin_x), fin(m.parallax_origin_y)];
     // Our gids: tilesets numbered in file order, each after the previous one's tiles.
     let mut first = Vec::new();
     let mut tilesets = Vec::new();
@@ -137,9 +166,17 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
     let mut ctx = Ctx {
         first: &first,
         warnings: Vec::new(),
+        next_gid: next,
+        extra: Vec::new(),
+        template_sets: HashMap::new(),
     };
     for l in m.layers() {
-        ctx.layer(&mut map, l)?;
+        ctx.layer(&mut map, l, &Inherit::default())?;
+    }
+    for (set, image, tiles) in ctx.extra {
+        images.push(image);
+        tile_images.push(tiles);
+        tilesets.push(set);
     }
     Ok(TiledMap {
         map,
@@ -153,20 +190,59 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
 struct Ctx<'a> {
     first: &'a [u32],
     warnings: Vec<String>,
+    /// The next free gid, for the tilesets of image layers and templates.
+    next_gid: u32,
+    /// Tilesets beyond the map's own (image layers', templates'), in gid order.
+    extra: Vec<LoadedSet>,
+    /// A template's tileset (by its address in the crate's cache) → our first gid.
+    template_sets: HashMap<*const tiled::Tileset, u32>,
 }
 
 impl Ctx<'_> {
-    fn layer(&mut self, map: &mut TileMap, l: tiled::Layer) -> Result<(), TiledError> {
+    fn add_set(&mut self, set: LoadedSet) -> Result<u32, TiledError> {
+        let first = self.next_gid;
+        self.next_gid = first
+            .checked_add(set.0.tile_count().max(1))
+            .ok_or_else(|| TiledError::Invalid("more than 2³² tiles in the tilesets".into()))?;
+        self.extra.push(set);
+        Ok(first)
+    }
+
+    /// Our first gid of a template's tileset, reading it on first use.
+    fn template_set(&mut self, ts: &Arc<tiled::Tileset>) -> Result<u32, TiledError> {
+        if let Some(g) = self.template_sets.get(&Arc::as_ptr(ts)) {
+            return Ok(*g);
+        }
+        let set = tileset_from_tiled(ts, self.next_gid)?;
+        let g = self.add_set(set)?;
+        self.template_sets.insert(Arc::as_ptr(ts), g);
+        Ok(g)
+    }
+}
+
+impl Ctx<'_> {
+    fn layer(
+        &mut self,
+        map: &mut TileMap,
+        l: tiled::Layer,
+        up: &Inherit,
+    ) -> Result<(), TiledError> {
         let what = format!("layer {:?}", l.name);
+        let me = up.with(
+            l.visible,
+            l.opacity,
+            [l.offset_x, l.offset_y],
+            [l.parallax_x, l.parallax_y],
+            l.tint_color.map(|c| [c.red, c.green, c.blue, c.alpha]),
+        );
         match l.layer_type() {
             tiled::LayerType::Tiles(t) => {
                 let mut layer = TileLayer::new(l.name.clone(), map.chunk_size);
-                layer.visible = l.visible;
-                layer.opacity = if l.opacity.is_finite() {
-                    l.opacity.clamp(0.0, 1.0)
-                } else {
-                    1.0
-                };
+                layer.visible = me.visible;
+                layer.opacity = me.opacity;
+                layer.offset = me.offset;
+                layer.parallax = me.parallax;
+                layer.tint = me.tint;
                 match t {
                     tiled::TileLayer::Finite(f) => {
                         let (w, h) = (f.width(), f.height());
@@ -228,17 +304,16 @@ impl Ctx<'_> {
                     let pts = |p: &[(f32, f32)]| p.iter().map(|&(a, b)| [a, b]).collect();
                     let ((width, height), shape) = match (&obj.shape, obj.tile_data()) {
                         (tiled::ObjectShape::Rect { width, height }, Some(td)) => {
-                            let tiled::TilesetLocation::Map(i) = td.tileset_location() else {
-                                self.warnings.push(format!(
-                                    "{what}: object {name:?} (id {}) shows a tile from a \
-                                     template's tileset, which is not read yet; skipped",
-                                    obj.id()
-                                ));
-                                continue;
+                            let first = match td.tileset_location() {
+                                tiled::TilesetLocation::Map(i) => {
+                                    self.first.get(*i).copied().ok_or_else(|| {
+                                        TiledError::Invalid(format!(
+                                            "{what}: object {name:?} tileset {i}"
+                                        ))
+                                    })?
+                                }
+                                tiled::TilesetLocation::Template(ts) => self.template_set(ts)?,
                             };
-                            let first = self.first.get(*i).copied().ok_or_else(|| {
-                                TiledError::Invalid(format!("{what}: object {name:?} tileset {i}"))
-                            })?;
                             let tile = Tile {
                                 gid: first + td.id(),
                                 flip_h: td.flip_h,
@@ -278,8 +353,8 @@ impl Ctx<'_> {
                     let (x, y) = match shape {
                         ObjectShape::Tile(_) => (
                             x - match map.orientation {
-                                Orientation::Orthogonal => 0.0,
                                 Orientation::Isometric => width * 0.5,
+                                _ => 0.0,
                             },
                             y - height,
                         ),
@@ -298,19 +373,45 @@ impl Ctx<'_> {
                         shape,
                     });
                 }
-                map.layers.push(Layer::Objects {
-                    name: l.name.clone(),
-                    objects,
-                });
+                let mut ol = ObjectLayer::new(l.name.clone(), objects);
+                ol.visible = me.visible;
+                ol.opacity = me.opacity;
+                ol.offset = me.offset;
+                ol.parallax = me.parallax;
+                ol.tint = me.tint;
+                map.layers.push(Layer::Objects(ol));
             }
             tiled::LayerType::Group(g) => {
                 for sub in g.layers() {
-                    self.layer(map, sub)?;
+                    self.layer(map, sub, &me)?;
                 }
             }
-            tiled::LayerType::Image(_) => self
-                .warnings
-                .push(format!("{what}: image layers are not drawn yet; skipped")),
+            tiled::LayerType::Image(img) => {
+                let Some(image) = &img.image else {
+                    return Ok(());
+                };
+                let dim = |v: i32| u32::try_from(v).unwrap_or(0);
+                // (The crate resolves the path against the map's directory.)
+                let path = image.source.clone();
+                let set = image_layer_set(
+                    &l.name,
+                    self.next_gid,
+                    path,
+                    (dim(image.width), dim(image.height)),
+                )?;
+                let gid = self.add_set(set)?;
+                map.layers.push(Layer::Image(ImageLayer {
+                    name: l.name.clone(),
+                    visible: me.visible,
+                    opacity: me.opacity,
+                    offset: me.offset,
+                    parallax: me.parallax,
+                    tint: me.tint,
+                    tile: Tile::new(gid),
+                    repeat_x: img.repeat_x,
+                    repeat_y: img.repeat_y,
+                }));
+            }
         }
         Ok(())
     }

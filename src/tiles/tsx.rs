@@ -43,6 +43,7 @@ pub(super) fn tileset_from_tiled(
             collection_set(&ts.name, first_gid, tiles)?
         }
     };
+    set.tile_offset = [ts.offset_x, ts.offset_y];
     for (id, tile) in ts.tiles() {
         for (name, v) in &tile.properties {
             let p = match v {

@@ -69,8 +69,9 @@ struct App {
     bodies: Vec<BodyHandle>,
     /// The static solid boxes (merged solid tiles), world pixels.
     solids: Vec<Aabb2>,
-    /// The map objects' outlines (world pixels) and whether each is closed.
-    outlines: Vec<(Vec<[f32; 2]>, bool)>,
+    /// The map objects' outlines (world pixels, before their layer's shift), whether
+    /// each is closed, and the index of its layer.
+    outlines: Vec<(Vec<[f32; 2]>, bool, usize)>,
     sprite: Tile,
     sprite_size: Vec2,
     bounds: Aabb2,
@@ -98,17 +99,29 @@ struct App {
 }
 
 /// Outline the map's objects over the map (egui's background layer, under the panel).
-fn paint_outlines(ctx: &egui::Context, outlines: &[(Vec<[f32; 2]>, bool)], cam: Camera2) {
+/// Each outline moves with its layer's offset and parallax, as the layer's sprites do.
+fn paint_outlines(
+    ctx: &egui::Context,
+    outlines: &[(Vec<[f32; 2]>, bool, usize)],
+    map: &crate::tiles::TileMap,
+    cam: Camera2,
+    view_centre: [f32; 2],
+) {
     let ppp = ctx.pixels_per_point();
-    let to_screen = |p: &[f32; 2]| {
-        egui::pos2(
-            (p[0] - cam.x) * cam.zoom / ppp,
-            (p[1] - cam.y) * cam.zoom / ppp,
-        )
-    };
     let painter = ctx.layer_painter(egui::LayerId::background());
     let stroke = egui::Stroke::new(1.5, egui::Color32::from_rgb(255, 210, 60));
-    for (pts, closed) in outlines {
+    for (pts, closed, layer) in outlines {
+        let (offset, parallax) = map
+            .layers
+            .get(*layer)
+            .map_or(([0.0; 2], [1.0; 2]), |l| l.placement());
+        let shift = map.layer_shift(offset, parallax, view_centre);
+        let to_screen = |p: &[f32; 2]| {
+            egui::pos2(
+                (p[0] + shift[0] - cam.x) * cam.zoom / ppp,
+                (p[1] + shift[1] - cam.y) * cam.zoom / ppp,
+            )
+        };
         let screen: Vec<egui::Pos2> = pts.iter().map(to_screen).collect();
         match (screen.len(), closed) {
             (0, _) => {}
@@ -360,10 +373,15 @@ impl App {
             adapter: &adapter,
         };
         let panel = &mut self.panel;
-        let (outlines, cam) = (&self.outlines, self.cam);
+        let (outlines, cam, map) = (&self.outlines, self.cam, &self.scene.map);
+        let (w, h) = (g.win.config.width, g.win.config.height);
+        let centre = [
+            cam.x + w as f32 / cam.zoom * 0.5,
+            cam.y + h as f32 / cam.zoom * 0.5,
+        ];
         let extra = g.win.egui_pass(&mut enc, &tview, |ctx| {
             if panel.show_objects {
-                paint_outlines(ctx, outlines, cam);
+                paint_outlines(ctx, outlines, map, cam, centre);
             }
             tiles_window(ctx, panel, &data)
         });
@@ -513,7 +531,7 @@ pub fn run_tiles(tiled: TiledMap, opts: TilesViewerOptions) -> Result<(), Viewer
         .map(Tile::new)
         .or_else(|| {
             map.layers.iter().find_map(|l| match l {
-                Layer::Objects { objects, .. } => objects.iter().find_map(MapObject::tile),
+                Layer::Objects(l) => l.objects.iter().find_map(MapObject::tile),
                 _ => None,
             })
         })
@@ -546,13 +564,14 @@ pub fn run_tiles(tiled: TiledMap, opts: TilesViewerOptions) -> Result<(), Viewer
     let outlines = map
         .layers
         .iter()
-        .filter_map(|l| match l {
-            Layer::Objects { objects, .. } => Some(objects),
+        .enumerate()
+        .filter_map(|(i, l)| match l {
+            Layer::Objects(l) if l.visible => Some(l.objects.iter().map(move |o| (i, o))),
             _ => None,
         })
         .flatten()
-        .filter(|o| o.visible)
-        .map(|o| (o.outline(32), o.outline_closed()))
+        .filter(|(_, o)| o.visible)
+        .map(|(i, o)| (o.outline(32), o.outline_closed(), i))
         .collect();
     let mut app = App {
         rng: SplitMix64::new(opts.seed),
