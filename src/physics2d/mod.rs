@@ -21,7 +21,7 @@ pub use crate::spatial::{
     Broadphase, BroadphaseError, BroadphaseStats, Handle, HashParams, LooseQuadtree,
     QuadtreeParams, RayHit2, SpatialHash, TileRect, BLOCK,
 };
-pub use map_solids::{add_map_solids, map_solid_rects};
+pub use map_solids::{add_map_solids, map_colliders, map_solid_rects};
 pub use tiles::{TileError, TileGrid};
 pub use world::{
     Body, BodyDesc, BodyHandle, BodyKind, Collider, ContactEvent, Shape, World, WorldError,

@@ -35,7 +35,7 @@ mod tmx_fixup;
 mod tsx;
 mod visible;
 
-pub use collision::{map_solid_rects, solid_rects};
+pub use collision::{map_colliders, map_solid_rects, solid_rects, MapColliders};
 pub use draw::{
     quads_in_range, sort_by_bottom, sort_sprites, DrawStats, SceneError, TileQuad, TileScene,
     FLIP_D, FLIP_H, FLIP_V, MAX_IMAGE_COPIES,

@@ -195,6 +195,14 @@ struct JTile {
     properties: Vec<JProperty>,
     #[serde(default)]
     animation: Vec<JFrame>,
+    /// Collision shapes.
+    objectgroup: Option<JObjectGroup>,
+}
+
+#[derive(Deserialize)]
+struct JObjectGroup {
+    #[serde(default)]
+    objects: Vec<JObject>,
 }
 
 #[derive(Deserialize)]
@@ -300,8 +308,46 @@ fn fill(
 /// object's position moved from Tiled's anchor to the image's top-left).
 fn object(map: &TileMap, o: &JObject) -> MapObject {
     let (x, y) = tiled_object_to_world(map, o.x, o.y);
+    let shape = shape_of(o);
+    let (x, y) = match shape {
+        // Tiled places tile objects by their bottom-left corner (bottom-centre on
+        // isometric maps).
+        ObjectShape::Tile(_) => (
+            x - match map.orientation {
+                Orientation::Isometric => o.width * 0.5,
+                _ => 0.0,
+            },
+            y - o.height,
+        ),
+        _ => (x, y),
+    };
+    MapObject {
+        x,
+        y,
+        ..local_object(o, shape)
+    }
+}
+
+/// An object as it is in the file (a tile's collision shape: pixels from the tile
+/// image's top-left).
+fn local_object(o: &JObject, shape: ObjectShape) -> MapObject {
+    MapObject {
+        id: o.id,
+        name: o.name.clone(),
+        class: o.class.clone(),
+        x: o.x,
+        y: o.y,
+        width: o.width,
+        height: o.height,
+        rotation: o.rotation,
+        visible: o.visible,
+        shape,
+    }
+}
+
+fn shape_of(o: &JObject) -> ObjectShape {
     let pts = |v: &[JPoint]| v.iter().map(|p| [p.x, p.y]).collect();
-    let shape = if let Some(g) = o.gid {
+    if let Some(g) = o.gid {
         ObjectShape::Tile(tile_of(g))
     } else if o.point {
         ObjectShape::Point
@@ -317,30 +363,6 @@ fn object(map: &TileMap, o: &JObject) -> MapObject {
         ObjectShape::Text(t.text.clone())
     } else {
         ObjectShape::Rect
-    };
-    let (x, y) = match shape {
-        // Tiled places tile objects by their bottom-left corner (bottom-centre on
-        // isometric maps).
-        ObjectShape::Tile(_) => (
-            x - match map.orientation {
-                Orientation::Isometric => o.width * 0.5,
-                _ => 0.0,
-            },
-            y - o.height,
-        ),
-        _ => (x, y),
-    };
-    MapObject {
-        id: o.id,
-        name: o.name.clone(),
-        class: o.class.clone(),
-        x,
-        y,
-        width: o.width,
-        height: o.height,
-        rotation: o.rotation,
-        visible: o.visible,
-        shape,
     }
 }
 
@@ -624,6 +646,14 @@ fn json_tileset(t: &JTileset, first_gid: u32, dir: &Path) -> Result<LoadedSet, T
         set.tile_offset = [c(o.x), c(o.y)];
     }
     for tile in &t.tiles {
+        if let Some(g) = tile.objectgroup.as_ref().filter(|g| !g.objects.is_empty()) {
+            let shapes = g
+                .objects
+                .iter()
+                .map(|o| local_object(o, shape_of(o)))
+                .collect();
+            set.collision.insert(tile.id, shapes);
+        }
         for p in &tile.properties {
             let v = match &p.value {
                 serde_json::Value::Bool(b) => Property::Bool(*b),
@@ -734,6 +764,9 @@ pub(super) fn tsj_to_tsx(text: &str) -> Result<String, TiledError> {
             esc(src)
         )
     };
+    if let Some(o) = &t.tileoffset {
+        x += &format!(" <tileoffset x=\"{}\" y=\"{}\"/>\n", o.x as i32, o.y as i32);
+    }
     if let Some(src) = &t.image {
         x += &image(" ", src, t.imagewidth, t.imageheight);
     }

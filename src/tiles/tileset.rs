@@ -1,6 +1,7 @@
 //! Tilesets: a grid of tiles in an atlas image (tile size, margin, spacing), UVs with a
 //! half-texel inset against bleeding, per-tile properties and animations.
 
+use super::map::MapObject;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -71,6 +72,10 @@ pub struct Tileset {
     rects: Option<Arc<[Option<[u32; 4]>]>>,
     /// Properties by local tile id.
     pub properties: BTreeMap<u32, BTreeMap<String, Property>>,
+    /// Collision shapes by local tile id (Tiled's per-tile `<objectgroup>`), positions
+    /// in pixels from the tile image's top-left; [`crate::tiles::map_colliders`] turns
+    /// them into physics colliders.
+    pub collision: BTreeMap<u32, Vec<MapObject>>,
     animations: BTreeMap<u32, Vec<Frame>>,
     /// The atlas image, RGBA8, once loaded (shared between clones).
     pixels: Option<Arc<[u8]>>,
@@ -123,6 +128,7 @@ impl Tileset {
             count: columns.saturating_mul(rows),
             rects: None,
             properties: BTreeMap::new(),
+            collision: BTreeMap::new(),
             animations: BTreeMap::new(),
             pixels: None,
         })
@@ -205,6 +211,7 @@ impl Tileset {
             count: count as u32,
             rects: Some(rects.into()),
             properties: BTreeMap::new(),
+            collision: BTreeMap::new(),
             animations: BTreeMap::new(),
             pixels: None,
         })

@@ -2,8 +2,29 @@
 //! TMX or a JSON map refers to) as [`Tileset`]s: grid atlases and image collections,
 //! with tile properties and animations.
 
+use super::map::{MapObject, ObjectShape};
 use super::tiled_map::{collection_set, LoadedSet, TiledError};
 use super::tileset::{Frame, Property, Tileset};
+
+/// An object's size and shape as the model keeps it (tile objects as rectangles: a
+/// collision shape never shows a tile).
+pub(super) fn shape_of(s: &tiled::ObjectShape) -> ((f32, f32), ObjectShape) {
+    let pts = |p: &[(f32, f32)]| p.iter().map(|&(a, b)| [a, b]).collect();
+    match s {
+        tiled::ObjectShape::Rect { width, height } => ((*width, *height), ObjectShape::Rect),
+        tiled::ObjectShape::Ellipse { width, height } => ((*width, *height), ObjectShape::Ellipse),
+        tiled::ObjectShape::Capsule { width, height } => ((*width, *height), ObjectShape::Capsule),
+        tiled::ObjectShape::Polygon { points } => ((0.0, 0.0), ObjectShape::Polygon(pts(points))),
+        tiled::ObjectShape::Polyline { points } => ((0.0, 0.0), ObjectShape::Polyline(pts(points))),
+        tiled::ObjectShape::Point(..) => ((0.0, 0.0), ObjectShape::Point),
+        tiled::ObjectShape::Text {
+            text,
+            width,
+            height,
+            ..
+        } => ((*width, *height), ObjectShape::Text(text.clone())),
+    }
+}
 
 /// A tileset the `tiled` crate read (from a TMX map or a `.tsx` file) as a [`Tileset`]
 /// whose local tile 0 has global id `first_gid`, with its image path.
@@ -59,6 +80,30 @@ pub(super) fn tileset_from_tiled(
                 .entry(id)
                 .or_default()
                 .insert(name.clone(), p);
+        }
+        if let Some(group) = &tile.collision {
+            let shapes: Vec<MapObject> = group
+                .object_data()
+                .iter()
+                .map(|o| {
+                    let ((width, height), shape) = shape_of(&o.shape);
+                    MapObject {
+                        id: o.id(),
+                        name: o.name.clone(),
+                        class: o.user_type.clone(),
+                        x: o.x,
+                        y: o.y,
+                        width,
+                        height,
+                        rotation: o.rotation,
+                        visible: o.visible,
+                        shape,
+                    }
+                })
+                .collect();
+            if !shapes.is_empty() {
+                set.collision.insert(id, shapes);
+            }
         }
         if let Some(anim) = &tile.animation {
             let frames = anim
