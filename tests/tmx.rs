@@ -269,12 +269,8 @@ fn unsupported_features_are_named_and_bad_files_never_panic() {
         Ok(_) => panic!("{what}: accepted"),
     };
     named(
-        base.replace("orientation=\"orthogonal\"", "orientation=\"staggered\""),
-        "Staggered",
-    );
-    named(
-        base.replace("orientation=\"orthogonal\"", "orientation=\"hexagonal\""),
-        "Hexagonal",
+        base.replace("orientation=\"orthogonal\"", "orientation=\"oblique\""),
+        "Oblique",
     );
     // A layer with fewer tiles than its size is invalid, not a panic inside the crate.
     let short = small_map("", r#"<data encoding="csv">1,2</data>"#);
@@ -301,10 +297,10 @@ fn unsupported_features_are_named_and_bad_files_never_panic() {
     }
 }
 
-/// Every object shape Tiled writes is read as data, in TMX and in JSON alike, and a
-/// layer that cannot be drawn yet is skipped with a warning instead of refusing the map.
+/// Every object shape Tiled writes is read as data, in TMX and in JSON alike, and the
+/// image layer beside them is read too.
 #[test]
-fn every_object_shape_is_data_and_one_unsupported_layer_never_rejects_the_map() {
+fn every_object_shape_is_data_and_image_layers_are_read() {
     let shapes_tmx = r#"<objectgroup id="3" name="objects">
   <object id="1" name="spawn" type="spawn" x="64" y="64"><point/></object>
   <object id="2" name="zone" x="48" y="48" width="400" height="200" rotation="30"/>
@@ -314,7 +310,7 @@ fn every_object_shape_is_data_and_one_unsupported_layer_never_rejects_the_map() 
   <object id="7" name="path" x="5" y="6" visible="0"><polyline points="0,0 10,5 20,0"/></object>
   <object id="8" name="sign" x="7" y="8" width="50" height="20"><text wrap="1">Hello</text></object>
  </objectgroup>
- <imagelayer id="9" name="sky"><image source="sky.png" width="4" height="4"/></imagelayer>"#;
+ <imagelayer id="9" name="sky" repeatx="1"><image source="sky.png" width="4" height="4"/></imagelayer>"#;
     let base = demo_map_tmx("demo_tiles.png");
     let start = base.find("<objectgroup").unwrap();
     let end = base.find("</objectgroup>").unwrap() + "</objectgroup>".len();
@@ -332,18 +328,33 @@ fn every_object_shape_is_data_and_one_unsupported_layer_never_rejects_the_map() 
    {"id":6,"name":"rock","x":100,"y":100,"polygon":[{"x":0,"y":0},{"x":16,"y":0},{"x":8,"y":-12}]},
    {"id":7,"name":"path","x":5,"y":6,"visible":false,"polyline":[{"x":0,"y":0},{"x":10,"y":5},{"x":20,"y":0}]},
    {"id":8,"name":"sign","x":7,"y":8,"width":50,"height":20,"text":{"text":"Hello","wrap":true}}]},
-  {"type":"imagelayer","name":"sky","image":"sky.png"}"#;
+  {"type":"imagelayer","name":"sky","image":"sky.png","imagewidth":4,"imageheight":4,"repeatx":true}"#;
     let json = format!("{}{}{}", &json[..start], shapes_json, &json[end..]);
     let j = parse_tiled_json(&json, Path::new(".")).unwrap();
 
     for (what, m) in [("tmx", &m), ("json", &j)] {
-        assert!(
-            m.warnings
-                .iter()
-                .any(|w| w.contains("\"sky\"") && w.contains("image layers")),
-            "{what}: {:?}",
-            m.warnings
+        // The image layer is read, with a one-tile tileset of its own after the map's.
+        assert!(m.warnings.is_empty(), "{what}: {:?}", m.warnings);
+        let sky = m
+            .map
+            .layers
+            .iter()
+            .find_map(|l| match l {
+                Layer::Image(l) => Some(l),
+                _ => None,
+            })
+            .unwrap();
+        assert_eq!(
+            (sky.name.as_str(), sky.repeat_x, sky.repeat_y),
+            ("sky", true, false)
         );
+        let set = m.tilesets.last().unwrap();
+        assert_eq!(
+            (set.first_gid, set.tile_count(), set.image_width),
+            (sky.tile.gid, 1, 4),
+            "{what}"
+        );
+        assert!(m.images.last().unwrap().ends_with("sky.png"), "{what}");
         let objects = m
             .map
             .layers

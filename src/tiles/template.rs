@@ -69,6 +69,11 @@ impl Templates {
             out.insert("gid".into(), Value::from(gid | (g & FLAGS)));
         }
         if let Value::Object(fields) = inst {
+            // `class` (Tiled 1.9+) and `type` (older) name the same field.
+            if fields.contains_key("class") || fields.contains_key("type") {
+                out.remove("class");
+                out.remove("type");
+            }
             for (k, v) in fields {
                 if k != "template" {
                     out.insert(k.clone(), v.clone());

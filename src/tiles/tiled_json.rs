@@ -1,11 +1,13 @@
-//! Tiled JSON (`.tmj`) import with serde: orthogonal and isometric maps, finite or infinite (chunked)
-//! tile layers with CSV-style data, object layers (tile objects as sprites, points,
-//! rectangles, ellipses, capsules, polygons, polylines, text), embedded tilesets with
-//! tile properties and animations. Layers it cannot draw (image layers, unknown types)
-//! and template objects are skipped with a warning in [`TiledMap::warnings`]; what
-//! cannot be read at all is an error naming it (staggered/hexagonal orientations,
-//! image-collection tilesets). Layer data: CSV arrays or base64 (none, zlib, gzip,
-//! zstd). External tilesets: `.tsj`/`.json` and `.tsx`, paths relative to the map.
+//! Tiled JSON (`.tmj`) import with serde: orthogonal, isometric, staggered and
+//! hexagonal maps, finite or infinite (chunked) tile layers with CSV-style data, object
+//! layers (tile objects as sprites, points, rectangles, ellipses, capsules, polygons,
+//! polylines, text), image layers, groups (offsets, opacity, tint and parallax
+//! combined down the tree), object templates (`.tj` and `.tx`), embedded tilesets with
+//! tile offsets, properties, animations and collision shapes. Unknown layer types and
+//! templates that cannot be read are skipped with a warning in [`TiledMap::warnings`];
+//! what cannot be read at all is an error naming it (oblique maps). Layer data: CSV
+//! arrays or base64 (none, zlib, gzip, zstd). External tilesets: `.tsj`/`.json` and
+//! `.tsx`, paths relative to the map.
 
 use super::layer_data::decode_gids;
 use super::map::{

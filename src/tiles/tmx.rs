@@ -1,13 +1,14 @@
-//! Tiled TMX import through the `tiled` crate (feature `tiled`): orthogonal and
-//! isometric maps, finite or infinite, every layer data encoding (CSV, base64, zlib,
-//! gzip, and zstd through [`super::tmx_fixup`]), external `.tsx` and `.tsj` tilesets,
-//! groups, every object shape (tile, rectangle, ellipse, capsule, point, polygon,
-//! polyline, text), image collections, tile properties and animations. The result is
-//! the same [`TiledMap`] the JSON importer makes. The crate reads files through our
-//! reader, which fixes up what it refuses but Tiled opens (older tilesets without
-//! `tilecount`, zstd data, JSON tilesets). Image layers and tile objects from a
-//! template's tileset are skipped with a warning ([`TiledMap::warnings`]). Not
-//! supported, and reported by name: staggered, hexagonal and oblique maps.
+//! Tiled TMX import through the `tiled` crate (feature `tiled`): orthogonal,
+//! isometric, staggered and hexagonal maps, finite or infinite, every layer data
+//! encoding (CSV, base64, zlib, gzip, and zstd through [`super::tmx_fixup`]), external
+//! `.tsx` and `.tsj` tilesets, groups (offsets, opacity, tint and parallax combined),
+//! image layers, templates (the crate resolves them; tile objects from a template's
+//! own tileset bring that tileset), every object shape (tile, rectangle, ellipse,
+//! capsule, point, polygon, polyline, text), image collections, tile offsets,
+//! properties, animations and collision shapes. The result is the same [`TiledMap`]
+//! the JSON importer makes. The crate reads files through our reader, which fixes up
+//! what it refuses but Tiled opens (older tilesets without `tilecount`, zstd data, JSON
+//! tilesets). Not supported, and reported by name: oblique maps.
 
 use super::map::{
     ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, Tile, TileLayer, TileMap,
