@@ -71,6 +71,18 @@ fn vs_main(@builtin(vertex_index) vi: u32, inst: VsIn) -> VsOut {
     return out;
 }
 
+fn linear_to_srgb(l: vec3<f32>) -> vec3<f32> {
+    let lo = l * 12.92;
+    let hi = 1.055 * pow(max(l, vec3<f32>(0.0)), vec3<f32>(1.0 / 2.4)) - 0.055;
+    return select(hi, lo, l <= vec3<f32>(0.0031308));
+}
+
+fn srgb_to_linear(s: vec3<f32>) -> vec3<f32> {
+    let lo = s / 12.92;
+    let hi = pow((max(s, vec3<f32>(0.0)) + 0.055) / 1.055, vec3<f32>(2.4));
+    return select(hi, lo, s <= vec3<f32>(0.04045));
+}
+
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     let last = vec2<f32>(in.size) - vec2<f32>(1.0);
@@ -88,5 +100,12 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     }
     t = min(t, in.size - vec2<u32>(1u));
     let c = textureLoad(atlases, vec2<i32>(in.src + t), i32(in.atlas_flags.x), 0);
-    return vec4<f32>(c.rgb * in.tint.rgb, c.a * in.opacity * in.tint.a);
+    var rgb = c.rgb;
+    // Tiled multiplies the tint into the stored (sRGB-encoded) colour; the atlas and
+    // the target are sRGB textures, so the texel arrives linear: encode, multiply,
+    // decode (exactly the CPU renderer's product for opaque texels).
+    if any(in.tint.rgb != vec3<f32>(1.0)) {
+        rgb = srgb_to_linear(linear_to_srgb(rgb) * in.tint.rgb);
+    }
+    return vec4<f32>(rgb, c.a * in.opacity * in.tint.a);
 }

@@ -67,6 +67,20 @@ fn gpu_draws_the_cpu_pixels_of_the_demo_map() {
         })
         .collect();
     sort_by_bottom(&mut sprites);
+    // Stretched (twice: texel edges never fall on pixel centres) and rotated (by right
+    // angles, for the same reason) sprites, as tile objects draw them; a tinted copy of
+    // each is drawn on its own below.
+    let mut tinted = Vec::new();
+    for (k, turns) in [0.0f32, 1.0, 2.0, 3.0].into_iter().enumerate() {
+        let mut q = scene
+            .sprite_quad(Tile::new(5), 60.0 + k as f32 * 45.0, 130.0, 0)
+            .unwrap();
+        q.dst = [q.size[0] as f32 * 2.0, q.size[1] as f32 * 2.0];
+        q.rotation = turns * std::f32::consts::FRAC_PI_2;
+        sprites.push(q);
+        q.tint = [255, 160, 64, 255];
+        tinted.push(q);
+    }
     let mut quads = Vec::new();
     for (x, y, zoom, t) in [
         (0.0, 0.0, 1u32, 0u64),
@@ -102,6 +116,29 @@ fn gpu_draws_the_cpu_pixels_of_the_demo_map() {
             common::Tolerance::Worst {
                 max: 2,
                 fraction: 0.001,
+            },
+            true,
+        );
+        // Tinted: the GPU encodes, multiplies and decodes through sRGB, so a channel
+        // may round one step away from the CPU's product, never more. (The tint is
+        // opaque: partial alpha blends in linear light on the GPU's sRGB target and in
+        // sRGB values on the CPU; see ARCHITECTURE.md.)
+        let cam = Camera2 {
+            x,
+            y,
+            zoom: zoom as f32,
+        };
+        let gpu_px = draw(&ctx, &mut r, &target, cam, &[&tinted]);
+        let cpu = rasterize(&tinted, &atlases, w, h, view).unwrap();
+        common::compare_images(
+            &format!("tiles_gpu_tint_zoom{zoom}"),
+            w,
+            h,
+            &gpu_px,
+            (w, h, &common::pixmap_rgba(&cpu)),
+            common::Tolerance::Worst {
+                max: 1,
+                fraction: 1.0,
             },
             true,
         );
