@@ -610,3 +610,52 @@ fn corrupted_feature_maps_never_panic() {
     let _ = load_map(dir.join("s.tmj")).unwrap();
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Image-collection tiles that show a sub-rectangle of their image (Tiled 1.9's tile
+/// `x`/`y`/`width`/`height`) draw that part only, in TMX and JSON; a rectangle outside
+/// the image is an error naming the file.
+#[test]
+fn collection_tiles_draw_their_sub_rectangle() {
+    let dir = tmpdir("subrect");
+    write_atlas(&dir);
+    let tmx = |w2: u32| {
+        format!(
+            r#"<?xml version="1.0" encoding="UTF-8"?>
+<map version="1.10" orientation="orthogonal" renderorder="right-down" width="2" height="1" tilewidth="16" tileheight="16" infinite="0">
+ <tileset firstgid="1" name="parts" tilewidth="16" tileheight="16" tilecount="2" columns="0">
+  <tile id="0" x="16" y="0" width="16" height="16"><image source="atlas.png" width="64" height="16"/></tile>
+  <tile id="1" x="40" y="4" width="{w2}" height="8"><image source="atlas.png" width="64" height="16"/></tile>
+ </tileset>
+ <layer id="1" name="l" width="2" height="1"><data encoding="csv">1,2</data></layer>
+</map>"#
+        )
+    };
+    let json = r#"{"orientation":"orthogonal","tilewidth":16,"tileheight":16,"width":2,"height":1,
+  "layers":[{"type":"tilelayer","name":"l","width":2,"height":1,"data":[1,2]}],
+  "tilesets":[{"firstgid":1,"name":"parts","tilewidth":16,"tileheight":16,"tilecount":2,"columns":0,"tiles":[
+    {"id":0,"image":"atlas.png","imagewidth":64,"imageheight":16,"x":16,"y":0,"width":16,"height":16},
+    {"id":1,"image":"atlas.png","imagewidth":64,"imageheight":16,"x":40,"y":4,"width":8,"height":8}]}]}"#;
+    let m = open_both(&dir, "p", &tmx(8), json);
+    let view = View2 {
+        x: 0.0,
+        y: 0.0,
+        zoom: 1.0,
+    };
+    let got = render_view(&m.map, &m.loaded_atlases().unwrap(), 32, 16, view, 0).unwrap();
+    for y in 0..16u32 {
+        for x in 0..32u32 {
+            let mut want = [0u8; 4];
+            if x < 16 {
+                over(&mut want, texel(16 + x, y));
+            } else if y >= 8 && x < 24 {
+                over(&mut want, texel(40 + x - 16, 4 + y - 8));
+            }
+            let i = ((y * 32 + x) * 4) as usize;
+            assert_eq!(&got.data()[i..i + 4], &want, "pixel ({x}, {y})");
+        }
+    }
+    std::fs::write(dir.join("bad.tmx"), tmx(30)).unwrap();
+    let e = open_map(dir.join("bad.tmx")).unwrap_err().to_string();
+    assert!(e.contains("atlas.png") && e.contains("outside"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

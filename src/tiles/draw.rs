@@ -13,10 +13,9 @@
 //! with its opacity and tint; tiles are drawn at their tileset's `tile_offset`.
 
 use super::map::{
-    ChunkPos, ImageLayer, Layer, MapObject, ObjectShape, Orientation, Tile, TileLayer, TileMap,
-    TilePos, NO_TINT,
+    ChunkPos, ImageLayer, Layer, MapObject, ObjectShape, Orientation, StaggerAxis, Tile, TileLayer,
+    TileMap, TilePos, NO_TINT,
 };
-use super::stagger::StaggerAxis;
 use super::tileset::Tileset;
 use super::visible::{ChunkIndex, ChunkStats};
 use crate::math::Aabb2;

@@ -3,7 +3,6 @@
 //! layers of Tiled's objects (tiles, rectangles, ellipses, capsules, points, polygons,
 //! polylines, text).
 
-use super::stagger::{Grid, Stagger};
 use std::collections::BTreeMap;
 
 /// Opaque white: the tint that changes nothing.
@@ -403,6 +402,26 @@ impl TileLayer {
     }
 }
 
+/// Which axis is staggered.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum StaggerAxis {
+    /// Every other column is shifted down by half a row (Tiled `staggeraxis="x"`).
+    X,
+    /// Every other row is shifted right by half a column (Tiled `staggeraxis="y"`).
+    #[default]
+    Y,
+}
+
+/// The stagger of a staggered or hexagonal map.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct Stagger {
+    /// The staggered axis.
+    pub axis: StaggerAxis,
+    /// The shifted rows or columns are the even ones (Tiled `staggerindex="even"`);
+    /// `false`: the odd ones (`"odd"`, Tiled's default).
+    pub even: bool,
+}
+
 /// How tile coordinates project to world pixels.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum Orientation {
@@ -468,23 +487,6 @@ impl TileMap {
             parallax_origin: [0.0; 2],
             layers: Vec::new(),
         })
-    }
-
-    /// The grid of a staggered or hexagonal map.
-    pub(crate) fn stagger_grid(&self) -> Option<Grid> {
-        match self.orientation {
-            Orientation::Staggered(s) => Some(Grid::new(s, self.tile_width, self.tile_height, 0)),
-            Orientation::Hexagonal {
-                stagger,
-                side_length,
-            } => Some(Grid::new(
-                stagger,
-                self.tile_width,
-                self.tile_height,
-                side_length,
-            )),
-            _ => None,
-        }
     }
 
     /// How far a layer with `offset` and `parallax` is drawn from where its tiles are,

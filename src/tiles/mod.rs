@@ -42,14 +42,13 @@ pub use draw::{
 };
 pub use load::{load_map, open_map};
 pub use map::{
-    Chunk, ChunkPos, ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, Tile,
-    TileLayer, TileMap, TileMapError, TilePos, NO_TINT,
+    Chunk, ChunkPos, ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, Stagger,
+    StaggerAxis, Tile, TileLayer, TileMap, TileMapError, TilePos, NO_TINT,
 };
 pub use software::{rasterize, render_view, Atlas, TileRenderError, View2};
-pub use stagger::{Stagger, StaggerAxis};
 #[cfg(feature = "tiled")]
 pub use tiled_json::{load_tiled_json, parse_tiled_json};
-pub use tiled_map::{load_atlases, TiledError, TiledMap};
+pub use tiled_map::{load_atlases, TileImage, TiledError, TiledMap};
 pub use tileset::{Frame, Property, Tileset, TilesetError};
 #[cfg(feature = "tiled")]
 pub use tmx::{load_tmx, parse_tmx};

@@ -4,27 +4,7 @@
 //! is `tile_width × tile_height` pixels; its footprint is the hexagon (or, with side
 //! length 0, the diamond) inscribed in that box, and the footprints tile the plane.
 
-use super::map::TilePos;
-
-/// Which axis is staggered.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum StaggerAxis {
-    /// Every other column is shifted down by half a row (Tiled `staggeraxis="x"`).
-    X,
-    /// Every other row is shifted right by half a column (Tiled `staggeraxis="y"`).
-    #[default]
-    Y,
-}
-
-/// The stagger of a staggered or hexagonal map.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub struct Stagger {
-    /// The staggered axis.
-    pub axis: StaggerAxis,
-    /// The shifted rows or columns are the even ones (Tiled `staggerindex="even"`);
-    /// `false`: the odd ones (`"odd"`, Tiled's default).
-    pub even: bool,
-}
+use super::map::{Orientation, Stagger, StaggerAxis, TileMap, TilePos};
 
 /// Tiled's render parameters of a staggered (`side = 0`) or hexagonal grid, in pixels.
 /// Tiled rounds the tile size down to even numbers for these grids; so does this.
@@ -37,6 +17,25 @@ pub(crate) struct Grid {
     pub side_y: i64,
     pub col_w: i64,
     pub row_h: i64,
+}
+
+impl TileMap {
+    /// The grid of a staggered or hexagonal map.
+    pub(crate) fn stagger_grid(&self) -> Option<Grid> {
+        match self.orientation {
+            Orientation::Staggered(s) => Some(Grid::new(s, self.tile_width, self.tile_height, 0)),
+            Orientation::Hexagonal {
+                stagger,
+                side_length,
+            } => Some(Grid::new(
+                stagger,
+                self.tile_width,
+                self.tile_height,
+                side_length,
+            )),
+            _ => None,
+        }
+    }
 }
 
 impl Grid {

@@ -4,7 +4,7 @@
 //! it, as Tiled does. A template's tileset joins the map's tilesets with gids after
 //! theirs. (TMX maps: the `tiled` crate resolves templates itself; see `tmx.rs`.)
 
-use super::tiled_map::LoadedSet;
+use super::tiled_map::{LoadedSet, TiledError};
 use serde_json::{Map, Value};
 use std::collections::HashMap;
 use std::io::Cursor;
@@ -18,6 +18,15 @@ const FLAGS: u32 = 0xF000_0000;
 struct Loaded {
     object: Map<String, Value>,
     tileset: Option<(u32, u32)>,
+}
+
+/// How templates read what they refer to, given by the JSON importer (so this module
+/// does not depend on it): an external tileset file as a tileset with a first gid, and
+/// a JSON tileset's text as the equivalent TSX (for `.tx` templates read by the
+/// `tiled` crate).
+pub(crate) struct Loaders<'a> {
+    pub tileset: &'a dyn Fn(&Path, u32) -> Result<LoadedSet, TiledError>,
+    pub tsj_to_tsx: &'a dyn Fn(&str) -> Result<String, TiledError>,
 }
 
 /// The templates a map uses (each read once), and the tilesets they brought.
@@ -50,9 +59,10 @@ impl Templates {
         path: &Path,
         inst: &Value,
         next_gid: &mut u32,
+        loaders: &Loaders,
     ) -> Result<Value, String> {
         if !self.cache.contains_key(path) {
-            let loaded = self.load(path, next_gid);
+            let loaded = self.load(path, next_gid, loaders);
             self.cache.insert(path.to_path_buf(), loaded);
         }
         let t = self.cache[path].clone()?;
@@ -83,14 +93,19 @@ impl Templates {
         Ok(Value::Object(out))
     }
 
-    fn load(&mut self, path: &Path, next_gid: &mut u32) -> Result<Loaded, String> {
+    fn load(
+        &mut self,
+        path: &Path,
+        next_gid: &mut u32,
+        loaders: &Loaders,
+    ) -> Result<Loaded, String> {
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
             .unwrap_or("")
             .to_ascii_lowercase();
         if ext == "tx" {
-            return self.load_tx(path, next_gid);
+            return self.load_tx(path, next_gid, loaders);
         }
         let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
         let v: Value = serde_json::from_str(&text).map_err(|e| format!("not a template: {e}"))?;
@@ -111,8 +126,7 @@ impl Templates {
                 let ours = match self.by_source.get(&src) {
                     Some(g) => *g,
                     None => {
-                        let set = super::tiled_json::external_tileset(&src, *next_gid)
-                            .map_err(|e| e.to_string())?;
+                        let set = (loaders.tileset)(&src, *next_gid).map_err(|e| e.to_string())?;
                         self.add(src, set, next_gid)?
                     }
                 };
@@ -135,7 +149,12 @@ impl Templates {
 
     /// A `.tx` template, read by the `tiled` crate through a one-object map that uses
     /// it.
-    fn load_tx(&mut self, path: &Path, next_gid: &mut u32) -> Result<Loaded, String> {
+    fn load_tx(
+        &mut self,
+        path: &Path,
+        next_gid: &mut u32,
+        loaders: &Loaders,
+    ) -> Result<Loaded, String> {
         let dir = path.parent().unwrap_or(Path::new("."));
         let name = path
             .file_name()
@@ -150,12 +169,27 @@ impl Templates {
             "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<map version=\"1.10\" orientation=\"orthogonal\" renderorder=\"right-down\" width=\"1\" height=\"1\" tilewidth=\"1\" tileheight=\"1\" infinite=\"0\" nextlayerid=\"2\" nextobjectid=\"2\"><objectgroup id=\"1\" name=\"t\"><object id=\"1\" template=\"{esc}\"/></objectgroup></map>"
         );
         let own = probe.clone();
+        let tsj_to_tsx = loaders.tsj_to_tsx;
         let reader = move |p: &Path| -> Result<Cursor<Vec<u8>>, std::io::Error> {
             if p == own {
-                Ok(Cursor::new(tmx.clone().into_bytes()))
-            } else {
-                super::tmx::read_resource(p)
+                return Ok(Cursor::new(tmx.clone().into_bytes()));
             }
+            let bytes = std::fs::read(p)?;
+            let ext = p
+                .extension()
+                .and_then(|e| e.to_str())
+                .unwrap_or("")
+                .to_ascii_lowercase();
+            if ext == "tsj" || ext == "json" {
+                let bad = |e: String| std::io::Error::new(std::io::ErrorKind::InvalidData, e);
+                let text = String::from_utf8(bytes).map_err(|e| bad(e.to_string()))?;
+                let tsx = tsj_to_tsx(&text).map_err(|e| bad(e.to_string()))?;
+                return Ok(Cursor::new(tsx.into_bytes()));
+            }
+            // Tilesets without a tile count, as the TMX reader fixes them.
+            Ok(Cursor::new(
+                super::tmx_fixup::fill_tilecounts(&bytes).unwrap_or(bytes),
+            ))
         };
         let m = tiled::Loader::with_reader(reader)
             .load_tmx_map(&probe)

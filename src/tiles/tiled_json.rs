@@ -11,13 +11,12 @@
 
 use super::layer_data::decode_gids;
 use super::map::{
-    ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, Tile, TileLayer, TileMap,
-    TilePos,
+    ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, Stagger, StaggerAxis,
+    Tile, TileLayer, TileMap, TilePos,
 };
-use super::stagger::{Stagger, StaggerAxis};
 use super::tiled_map::{
-    collection_set, image_layer_set, parse_color, tiled_object_to_world, Inherit, LoadedSet,
-    TiledError, TiledMap, MAX_LAYER_TILES,
+    collection_set, image_layer_set, parse_color, sub_rect, tiled_object_to_world, Inherit,
+    LoadedSet, TileImage, TiledError, TiledMap, MAX_LAYER_TILES,
 };
 use super::tileset::{Frame, Property, Tileset};
 use serde::Deserialize;
@@ -193,6 +192,15 @@ struct JTile {
     imagewidth: u32,
     #[serde(default)]
     imageheight: u32,
+    /// A collection tile's sub-rectangle of its image (Tiled 1.9).
+    #[serde(default)]
+    x: i64,
+    #[serde(default)]
+    y: i64,
+    #[serde(default)]
+    width: i64,
+    #[serde(default)]
+    height: i64,
     #[serde(default)]
     properties: Vec<JProperty>,
     #[serde(default)]
@@ -439,7 +447,14 @@ fn layers(map: &mut TileMap, ls: &[JLayer], up: &Inherit, cx: &mut Ctx) -> Resul
                     let v = match v.get("template").and_then(|t| t.as_str()) {
                         Some(t) => {
                             let path = cx.dir.join(t);
-                            match cx.templates.resolve_json(&path, v, &mut cx.next_gid) {
+                            let loaders = super::template::Loaders {
+                                tileset: &external_tileset,
+                                tsj_to_tsx: &tsj_to_tsx,
+                            };
+                            match cx
+                                .templates
+                                .resolve_json(&path, v, &mut cx.next_gid, &loaders)
+                            {
                                 Ok(v) => v,
                                 Err(e) => {
                                     cx.warnings.push(format!(
@@ -631,7 +646,19 @@ fn json_tileset(t: &JTileset, first_gid: u32, dir: &Path) -> Result<LoadedSet, T
                 .iter()
                 .filter_map(|tile| {
                     let img = tile.image.as_ref()?;
-                    Some((tile.id, dir.join(img), tile.imagewidth, tile.imageheight))
+                    let size = (tile.imagewidth, tile.imageheight);
+                    let rect = sub_rect(tile.x, tile.y, tile.width, tile.height, size);
+                    let (w, h) = rect.map_or(size, |r| (r[2], r[3]));
+                    let path = dir.join(img);
+                    Some((
+                        TileImage {
+                            id: tile.id,
+                            path,
+                            rect,
+                        },
+                        w,
+                        h,
+                    ))
                 })
                 .collect();
             collection_set(&t.name, first_gid, tiles)?
@@ -692,7 +719,7 @@ fn json_tileset(t: &JTileset, first_gid: u32, dir: &Path) -> Result<LoadedSet, T
 
 /// An external tileset of a JSON map: `.tsj`/`.json` (JSON) or `.tsx` (XML, through the
 /// `tiled` crate). Errors name the file.
-pub(super) fn external_tileset(path: &Path, first_gid: u32) -> Result<LoadedSet, TiledError> {
+fn external_tileset(path: &Path, first_gid: u32) -> Result<LoadedSet, TiledError> {
     let named = |e: TiledError| match e {
         e @ TiledError::Io { .. } => e,
         e => TiledError::Invalid(format!("tileset {}: {e}", path.display())),

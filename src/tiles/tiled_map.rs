@@ -52,9 +52,9 @@ pub struct TiledMap {
     /// Each tileset's image file, resolved against the map's directory (for an image
     /// collection, its first tile's image).
     pub images: Vec<PathBuf>,
-    /// For each tileset that is an image collection, its tiles' image files as
-    /// `(local id, path)`; empty for grid atlases.
-    pub tile_images: Vec<Vec<(u32, PathBuf)>>,
+    /// For each tileset that is an image collection, its tiles' images; empty for grid
+    /// atlases.
+    pub tile_images: Vec<Vec<TileImage>>,
     /// What the import skipped or read approximately (an unsupported layer type, a
     /// feature drawn differently from Tiled), one line each; the rest of the map is
     /// read.
@@ -105,29 +105,65 @@ impl TiledMap {
     }
 }
 
+/// One tile's image in an image-collection tileset.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TileImage {
+    /// Local tile id.
+    pub id: u32,
+    /// The image file, resolved against the tileset's directory.
+    pub path: PathBuf,
+    /// The part of the image the tile shows, `[x, y, width, height]` pixels (Tiled 1.9's
+    /// tile `x`/`y`/`width`/`height`); `None`: the whole image.
+    pub rect: Option<[u32; 4]>,
+}
+
 /// A tileset and where its pixels come from: the atlas image, and for an image
 /// collection each tile's image.
 #[cfg(feature = "tiled")]
-pub(crate) type LoadedSet = (Tileset, PathBuf, Vec<(u32, PathBuf)>);
+pub(crate) type LoadedSet = (Tileset, PathBuf, Vec<TileImage>);
 
-/// An image-collection tileset from its tiles' `(local id, image path, width, height)`
-/// (any order), packed by [`Tileset::from_images`].
+/// An image-collection tileset from its tiles' images with the `(width, height)` each
+/// shows (its sub-rectangle's, else the image's), any order, packed by
+/// [`Tileset::from_images`].
 #[cfg(feature = "tiled")]
 pub(crate) fn collection_set(
     name: &str,
     first_gid: u32,
-    mut tiles: Vec<(u32, PathBuf, u32, u32)>,
+    mut tiles: Vec<(TileImage, u32, u32)>,
 ) -> Result<LoadedSet, TiledError> {
-    tiles.sort_by_key(|t| t.0);
-    let Some(first) = tiles.first().map(|t| t.1.clone()) else {
+    tiles.sort_by_key(|t| t.0.id);
+    let Some(first) = tiles.first().map(|t| t.0.path.clone()) else {
         return Err(TiledError::Invalid(format!(
             "tileset {name:?} has neither an image nor tile images"
         )));
     };
-    let sizes: Vec<(u32, u32, u32)> = tiles.iter().map(|t| (t.0, t.2, t.3)).collect();
+    let sizes: Vec<(u32, u32, u32)> = tiles.iter().map(|t| (t.0.id, t.1, t.2)).collect();
     let set = Tileset::from_images(name, first_gid, &sizes)
         .map_err(|e| TiledError::Invalid(format!("tileset {name:?}: {e}")))?;
-    Ok((set, first, tiles.into_iter().map(|t| (t.0, t.1)).collect()))
+    Ok((set, first, tiles.into_iter().map(|t| t.0).collect()))
+}
+
+/// A collection tile's sub-rectangle from Tiled's `x`, `y`, `width`, `height` (`width`
+/// or `height` 0: to the image's edge, as Tiled defaults them), or `None` for the
+/// whole image.
+#[cfg(feature = "tiled")]
+pub(crate) fn sub_rect(x: i64, y: i64, w: i64, h: i64, image: (u32, u32)) -> Option<[u32; 4]> {
+    if x == 0 && y == 0 && (w == 0 || w == image.0 as i64) && (h == 0 || h == image.1 as i64) {
+        return None;
+    }
+    let c = |v: i64| v.clamp(0, u32::MAX as i64) as u32;
+    let (x, y) = (c(x), c(y));
+    let w = if w > 0 {
+        c(w)
+    } else {
+        image.0.saturating_sub(x)
+    };
+    let h = if h > 0 {
+        c(h)
+    } else {
+        image.1.saturating_sub(y)
+    };
+    Some([x, y, w, h])
 }
 
 /// World position (see [`Orientation`]) of a Tiled object coordinate. Orthogonal maps
@@ -283,11 +319,27 @@ pub fn load_atlases(m: &TiledMap) -> Result<Vec<Vec<u8>>, TiledError> {
             if let Some(tiles) = m.tile_images.get(i).filter(|t| !t.is_empty()) {
                 let (aw, ah) = (set.image_width as usize, set.image_height as usize);
                 let mut atlas = vec![0u8; aw * ah * 4];
-                for (id, p) in tiles {
-                    let img = read_rgba(p)?;
+                for t in tiles {
+                    let (id, p) = (&t.id, &t.path);
+                    let mut img = read_rgba(p)?;
                     let Some((x, y, w, h)) = set.pixel_rect(*id) else {
                         continue;
                     };
+                    if let Some([rx, ry, rw, rh]) = t.rect {
+                        let fits = rx as u64 + rw as u64 <= img.width() as u64
+                            && ry as u64 + rh as u64 <= img.height() as u64;
+                        if !fits {
+                            return Err(TiledError::Image {
+                                path: p.clone(),
+                                message: format!(
+                                    "tile {id}'s rectangle {rw}×{rh} at ({rx}, {ry}) is outside the {}×{} image",
+                                    img.width(),
+                                    img.height()
+                                ),
+                            });
+                        }
+                        img = image::imageops::crop_imm(&img, rx, ry, rw, rh).to_image();
+                    }
                     if img.dimensions() != (w, h) {
                         return Err(TiledError::Image {
                             path: p.clone(),

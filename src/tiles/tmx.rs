@@ -11,10 +11,9 @@
 //! tilesets). Not supported, and reported by name: oblique maps.
 
 use super::map::{
-    ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, Tile, TileLayer, TileMap,
-    TilePos,
+    ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, Stagger, StaggerAxis,
+    Tile, TileLayer, TileMap, TilePos,
 };
-use super::stagger::{Stagger, StaggerAxis};
 use super::tiled_map::{
     image_layer_set, tiled_object_to_world, Inherit, LoadedSet, TiledError, TiledMap,
     MAX_LAYER_TILES,
@@ -61,7 +60,7 @@ pub fn load_tmx(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
 
 /// How the `tiled` crate reads a map's files: as they are, except JSON tilesets
 /// (`.tsj`, `.json`), which are handed to it as the equivalent TSX.
-pub(super) fn read_resource(p: &Path) -> Result<Cursor<Vec<u8>>, std::io::Error> {
+fn read_resource(p: &Path) -> Result<Cursor<Vec<u8>>, std::io::Error> {
     let bytes = std::fs::read(p)?;
     let ext = p
         .extension()

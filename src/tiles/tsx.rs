@@ -3,7 +3,7 @@
 //! with tile properties and animations.
 
 use super::map::{MapObject, ObjectShape};
-use super::tiled_map::{collection_set, LoadedSet, TiledError};
+use super::tiled_map::{collection_set, sub_rect, LoadedSet, TileImage, TiledError};
 use super::tileset::{Frame, Property, Tileset};
 
 /// An object's size and shape as the model keeps it (tile objects as rectangles: a
@@ -58,7 +58,19 @@ pub(super) fn tileset_from_tiled(
                 .tiles()
                 .filter_map(|(id, t)| {
                     let img = t.image.as_ref()?;
-                    Some((id, img.source.clone(), dim(img.width), dim(img.height)))
+                    let size = (dim(img.width), dim(img.height));
+                    let rect = t.image_rect.and_then(|r| {
+                        sub_rect(
+                            r.x as i64,
+                            r.y as i64,
+                            r.width as i64,
+                            r.height as i64,
+                            size,
+                        )
+                    });
+                    let (w, h) = rect.map_or(size, |r| (r[2], r[3]));
+                    let path = img.source.clone();
+                    Some((TileImage { id, path, rect }, w, h))
                 })
                 .collect();
             collection_set(&ts.name, first_gid, tiles)?
