@@ -394,8 +394,8 @@ fn image_layers_are_drawn_and_repeated() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Templates: a `.tx` template showing a tile of its own tileset, used by a TMX and a
-/// JSON map, and a `.tj` shape template; instances override fields; a missing template
+/// Templates: a `.tx` template showing a tile of its own tileset and a `.tj` shape
+/// template, used by a TMX and a JSON map; instances override fields; a missing template
 /// skips its object with a warning naming the file. The tile object is drawn
 /// stretched to the template's size.
 #[test]
@@ -428,6 +428,7 @@ fn templates_resolve_with_their_tilesets() {
 <map version="1.10" orientation="orthogonal" renderorder="right-down" width="4" height="4" tilewidth="16" tileheight="16" infinite="0">
  <objectgroup id="1" name="things">
   <object id="1" template="tree.tx" x="10" y="50"/>
+  <object id="2" template="zone.tj" x="5" y="6" name="renamed"/>
  </objectgroup>
 </map>"#;
     let json = r#"{"orientation":"orthogonal","tilewidth":16,"tileheight":16,"width":4,"height":4,
@@ -479,20 +480,25 @@ fn templates_resolve_with_their_tilesets() {
         let i = ((50 * 64 + 20) * 4) as usize;
         assert_eq!(&got.data()[i..i + 4], &[0u8; 4], "{what}: below the tree");
     }
-    let Layer::Objects(l) = &j.map.layers[0] else {
-        panic!()
-    };
-    assert_eq!(l.objects.len(), 2);
-    let zone = &l.objects[1];
-    assert_eq!(
-        (
-            zone.name.as_str(),
-            zone.class.as_str(),
-            zone.shape.clone(),
-            zone.width
-        ),
-        ("renamed", "trigger", ObjectShape::Ellipse, 40.0)
-    );
+    // The `.tj` shape template, in the JSON map and (as TX) in the TMX map.
+    for (what, m) in [("tmx", &t), ("json", &j)] {
+        let Layer::Objects(l) = &m.map.layers[0] else {
+            panic!()
+        };
+        assert_eq!(l.objects.len(), 2, "{what}");
+        let zone = &l.objects[1];
+        assert_eq!(
+            (
+                zone.name.as_str(),
+                zone.class.as_str(),
+                zone.shape.clone(),
+                zone.x,
+                zone.width
+            ),
+            ("renamed", "trigger", ObjectShape::Ellipse, 5.0, 40.0),
+            "{what}"
+        );
+    }
     assert!(
         j.warnings.iter().any(|w| w.contains("missing.tj")),
         "{:?}",
@@ -608,6 +614,18 @@ fn corrupted_feature_maps_never_panic() {
     }
     // A map whose template is missing still loads (the object is skipped).
     let _ = load_map(dir.join("s.tmj")).unwrap();
+    // Errors from reading a map file name it; `root` gives the cause.
+    let oblique = tmx.replace("orientation=\"hexagonal\"", "orientation=\"oblique\"");
+    std::fs::write(dir.join("oblique.tmx"), oblique).unwrap();
+    let e = load_map(dir.join("oblique.tmx")).unwrap_err();
+    assert!(e.to_string().contains("oblique.tmx"), "{e}");
+    assert!(
+        matches!(e.root(), terrane::tiles::TiledError::Unsupported(m) if m.contains("Oblique")),
+        "{e}"
+    );
+    std::fs::write(dir.join("broken.tmj"), "{\"orientation\": 3").unwrap();
+    let e = load_map(dir.join("broken.tmj")).unwrap_err().to_string();
+    assert!(e.contains("broken.tmj"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -5,8 +5,14 @@ use std::path::Path;
 
 /// Read a Tiled map by its extension: `.tmx`, `.tmj` or `.json` (both need feature
 /// `tiled`, on by default). Tileset images are resolved, not read: see [`open_map`].
+/// Errors name the map file ([`TiledError::File`]; [`TiledError::root`] gives the
+/// cause) or the file they concern.
 pub fn load_map(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
     let path = path.as_ref();
+    by_extension(path).map_err(|e| e.in_file(path))
+}
+
+fn by_extension(path: &Path) -> Result<TiledMap, TiledError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -17,14 +23,12 @@ pub fn load_map(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
         #[cfg(feature = "tiled")]
         Some("tmj") | Some("json") => super::tiled_json::load_tiled_json(path),
         #[cfg(not(feature = "tiled"))]
-        Some("tmx") | Some("tmj") | Some("json") => Err(TiledError::Unsupported(format!(
-            "{}: Tiled maps need terrane's `tiled` feature",
-            path.display()
-        ))),
-        _ => Err(TiledError::Unsupported(format!(
-            "{}: not a .tmx, .tmj or .json map",
-            path.display()
-        ))),
+        Some("tmx") | Some("tmj") | Some("json") => Err(TiledError::Unsupported(
+            "Tiled maps need terrane's `tiled` feature".into(),
+        )),
+        _ => Err(TiledError::Unsupported(
+            "not a .tmx, .tmj or .json map".into(),
+        )),
     }
 }
 

@@ -273,3 +273,77 @@ impl Templates {
         Ok(Loaded { object: o, tileset })
     }
 }
+
+/// A JSON template (`.tj`) as the equivalent `.tx` XML, for TMX maps that use one (the
+/// `tiled` crate reads only XML): the tileset reference and the object's name, class,
+/// gid, size, rotation, visibility and shape (object properties are not carried over).
+pub(crate) fn tj_to_tx(text: &str) -> Result<String, String> {
+    let v: Value = serde_json::from_str(text).map_err(|e| format!("not a template: {e}"))?;
+    let o = v
+        .get("object")
+        .and_then(Value::as_object)
+        .ok_or("the template has no object")?;
+    let esc = |s: &str| {
+        s.replace('&', "&amp;")
+            .replace('<', "&lt;")
+            .replace('>', "&gt;")
+            .replace('"', "&quot;")
+    };
+    let mut x = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<template>\n");
+    if let Some(ts) = v.get("tileset") {
+        let src = ts
+            .get("source")
+            .and_then(Value::as_str)
+            .ok_or("the template's tileset has no source")?;
+        let first = ts.get("firstgid").and_then(Value::as_u64).unwrap_or(1);
+        x += &format!(" <tileset firstgid=\"{first}\" source=\"{}\"/>\n", esc(src));
+    }
+    x += " <object";
+    for (key, attr) in [("name", "name"), ("type", "type"), ("class", "type")] {
+        if let Some(s) = o.get(key).and_then(Value::as_str) {
+            x += &format!(" {attr}=\"{}\"", esc(s));
+        }
+    }
+    for key in ["gid", "width", "height", "rotation"] {
+        if let Some(n) = o.get(key).and_then(Value::as_f64).filter(|n| n.is_finite()) {
+            if key == "gid" {
+                x += &format!(" gid=\"{}\"", n as u64);
+            } else {
+                x += &format!(" {key}=\"{n}\"");
+            }
+        }
+    }
+    if let Some(false) = o.get("visible").and_then(Value::as_bool) {
+        x += " visible=\"0\"";
+    }
+    x += ">";
+    let pts = |k: &str| -> Option<String> {
+        let a = o.get(k)?.as_array()?;
+        Some(
+            a.iter()
+                .map(|p| {
+                    let c = |n: &str| p.get(n).and_then(Value::as_f64).unwrap_or(0.0);
+                    format!("{},{}", c("x"), c("y"))
+                })
+                .collect::<Vec<_>>()
+                .join(" "),
+        )
+    };
+    let flag = |k: &str| o.get(k).and_then(Value::as_bool) == Some(true);
+    if flag("ellipse") {
+        x += "<ellipse/>";
+    } else if flag("point") {
+        x += "<point/>";
+    } else if flag("capsule") {
+        x += "<capsule/>";
+    } else if let Some(p) = pts("polygon") {
+        x += &format!("<polygon points=\"{p}\"/>");
+    } else if let Some(p) = pts("polyline") {
+        x += &format!("<polyline points=\"{p}\"/>");
+    } else if let Some(t) = o.get("text") {
+        let s = t.get("text").and_then(Value::as_str).unwrap_or("");
+        x += &format!("<text>{}</text>", esc(s));
+    }
+    x += "</object>\n</template>\n";
+    Ok(x)
+}

@@ -32,6 +32,16 @@ pub enum TiledError {
     /// Inconsistent sizes or ids in the file.
     #[error("invalid map: {0}")]
     Invalid(String),
+    /// Something in the map file `path` (or a file it refers to, which the message
+    /// names) could not be read; from [`crate::tiles::load_map`].
+    #[error("{path}: {source}")]
+    File {
+        /// The map file.
+        path: PathBuf,
+        /// What went wrong.
+        #[source]
+        source: Box<TiledError>,
+    },
     /// A tileset image could not be decoded.
     #[error("tileset image {path}: {message}")]
     Image {
@@ -59,6 +69,28 @@ pub struct TiledMap {
     /// feature drawn differently from Tiled), one line each; the rest of the map is
     /// read.
     pub warnings: Vec<String>,
+}
+
+impl TiledError {
+    /// The error without the file it came from ([`TiledError::File`] unwrapped).
+    pub fn root(&self) -> &TiledError {
+        match self {
+            TiledError::File { source, .. } => source.root(),
+            e => e,
+        }
+    }
+
+    /// `self`, named as coming from map file `path` (errors that already name their
+    /// file, a missing or undecodable file, are left as they are).
+    pub fn in_file(self, path: &std::path::Path) -> TiledError {
+        match self {
+            e @ (TiledError::Io { .. } | TiledError::Image { .. } | TiledError::File { .. }) => e,
+            e => TiledError::File {
+                path: path.to_path_buf(),
+                source: Box::new(e),
+            },
+        }
+    }
 }
 
 impl TiledMap {

@@ -59,7 +59,8 @@ pub fn load_tmx(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
 }
 
 /// How the `tiled` crate reads a map's files: as they are, except JSON tilesets
-/// (`.tsj`, `.json`), which are handed to it as the equivalent TSX.
+/// (`.tsj`, `.json`) and JSON templates (`.tj`), which are handed to it as the
+/// equivalent TSX and TX.
 fn read_resource(p: &Path) -> Result<Cursor<Vec<u8>>, std::io::Error> {
     let bytes = std::fs::read(p)?;
     let ext = p
@@ -67,6 +68,13 @@ fn read_resource(p: &Path) -> Result<Cursor<Vec<u8>>, std::io::Error> {
         .and_then(|e| e.to_str())
         .unwrap_or("")
         .to_ascii_lowercase();
+    if ext == "tj" {
+        let text = String::from_utf8(bytes)
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))?;
+        let tx = super::template::tj_to_tx(&text)
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))?;
+        return Ok(Cursor::new(tx.into_bytes()));
+    }
     if ext == "tsj" || ext == "json" {
         let text = String::from_utf8(bytes)
             .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))?;
