@@ -25,7 +25,11 @@ fn texel(x: u32, y: u32) -> [u8; 4] {
         (x * 4) as u8,
         (y * 9) as u8,
         ((x / 16) * 60 + 20) as u8,
-        if (x + 2 * y) % 7 == 0 { 0 } else { 255 },
+        if (x + 2 * y).is_multiple_of(7) {
+            0
+        } else {
+            255
+        },
     ]
 }
 

@@ -78,6 +78,7 @@ pub fn tiles_ui(ui: &mut egui::Ui, st: &mut TilesPanelState, d: &TilesPanelData)
                 row(ui, "visible / chunks", format!("{} / {}", d.draw.visible_chunks, d.draw.chunks), "Chunks (all tile layers) the quadtree query returned for the view, of all non-empty chunks.");
                 row(ui, "tiles drawn", d.draw.tiles.to_string(), "Tile quads in this frame's draw list (after culling each tile to the view).");
                 row(ui, "map sprites", d.draw.sprites.to_string(), "Tile objects of the map's object layers in view.");
+                row(ui, "image-layer quads", d.draw.images.to_string(), "Copies of image layers in view (repeated images draw one quad per copy).");
                 row(ui, "chunk index nodes", d.draw.nodes.to_string(), "Loose-quadtree nodes over the chunks, all layers.");
                 row(ui, "draw list prep", format!("{:.0} µs", d.prepare_us), "CPU time to select chunks and build the frame's quads.");
             });
