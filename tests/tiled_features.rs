@@ -681,3 +681,48 @@ fn collection_tiles_draw_their_sub_rectangle() {
     assert!(e.contains("atlas.png") && e.contains("outside"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A tileset's `objectalignment` moves its tile objects' anchor, the point they are
+/// placed by and rotate about, in TMX and JSON: a centre-aligned object rotated 90°
+/// stays centred on its position.
+#[test]
+fn object_alignment_sets_the_anchor() {
+    let dir = tmpdir("align");
+    write_atlas(&dir);
+    let tmx = r#"<?xml version="1.0" encoding="UTF-8"?>
+<map version="1.10" orientation="orthogonal" renderorder="right-down" width="4" height="4" tilewidth="16" tileheight="16" infinite="0">
+ <tileset firstgid="1" name="a" tilewidth="16" tileheight="16" tilecount="4" columns="4" objectalignment="center">
+  <image source="atlas.png" width="64" height="16"/>
+ </tileset>
+ <objectgroup id="1" name="o"><object id="1" gid="2" x="40" y="40" width="16" height="16" rotation="90"/></objectgroup>
+</map>"#;
+    let json = r#"{"orientation":"orthogonal","tilewidth":16,"tileheight":16,"width":4,"height":4,
+  "layers":[{"type":"objectgroup","name":"o","objects":[{"id":1,"gid":2,"x":40,"y":40,"width":16,"height":16,"rotation":90}]}],
+  "tilesets":[{"firstgid":1,"name":"a","tilewidth":16,"tileheight":16,"tilecount":4,"columns":4,
+    "image":"atlas.png","imagewidth":64,"imageheight":16,"objectalignment":"center"}]}"#;
+    let m = open_both(&dir, "a", tmx, json);
+    let Layer::Objects(l) = &m.map.layers[0] else {
+        panic!()
+    };
+    assert_eq!((l.objects[0].x, l.objects[0].y), (32.0, 32.0));
+    let view = View2 {
+        x: 0.0,
+        y: 0.0,
+        zoom: 1.0,
+    };
+    let got = render_view(&m.map, &m.loaded_atlases().unwrap(), 64, 64, view, 0).unwrap();
+    for wy in 0..64u32 {
+        for wx in 0..64u32 {
+            // Rotated 90° clockwise about (40, 40): the image's x runs down from y = 32,
+            // its y runs left from x = 48.
+            let (lx, ly) = (wy as f32 + 0.5 - 32.0, 47.5 - wx as f32);
+            let mut want = [0u8; 4];
+            if (0.0..16.0).contains(&lx) && (0.0..16.0).contains(&ly) {
+                over(&mut want, texel(16 + lx as u32, ly as u32));
+            }
+            let i = ((wy * 64 + wx) * 4) as usize;
+            assert_eq!(&got.data()[i..i + 4], &want, "pixel ({wx}, {wy})");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

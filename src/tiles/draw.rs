@@ -217,8 +217,9 @@ fn quad_at(
 
 /// The quad of tile object `o` showing `tile`, as Tiled draws it: the image stretched
 /// to the object's size (its own size where the object's is 0), the tileset's
-/// `tile_offset` applied in the object's frame, rotated about the object's anchor
-/// (bottom-left; bottom-centre on isometric maps). In the layer's own coordinates.
+/// `tile_offset` applied in the object's frame, rotated about the object's anchor (the
+/// tileset's `object_alignment`: by default bottom-left, bottom-centre on isometric
+/// maps). In the layer's own coordinates.
 fn object_quad(
     map: &TileMap,
     sets: &[Tileset],
@@ -238,15 +239,15 @@ fn object_quad(
         }
     };
     let (w, h) = (size(o.width, sw), size(o.height, sh));
-    let iso = map.orientation == Orientation::Isometric;
+    let (ax, ay) = set
+        .object_alignment
+        .fraction(map.orientation == Orientation::Isometric);
     let fin = |v: f32| if v.is_finite() { v } else { 0.0 };
-    let anchor = Vec2::new(
-        o.x + if iso { fin(o.width) * 0.5 } else { 0.0 },
-        o.y + fin(o.height),
-    );
+    // The object's position is its anchor; the model keeps the box's top-left.
+    let anchor = Vec2::new(o.x + ax * fin(o.width), o.y + ay * fin(o.height));
     let local_tl = Vec2::new(
-        if iso { -w * 0.5 } else { 0.0 } + set.tile_offset[0] as f32 * w / sw as f32,
-        -h + set.tile_offset[1] as f32 * h / sh as f32,
+        -ax * w + set.tile_offset[0] as f32 * w / sw as f32,
+        -ay * h + set.tile_offset[1] as f32 * h / sh as f32,
     );
     let rot = if o.rotation.is_finite() {
         o.rotation.to_radians()

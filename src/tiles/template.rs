@@ -44,6 +44,14 @@ impl Templates {
         Self::default()
     }
 
+    /// The object alignment of the template tileset holding `gid`, if one does.
+    pub fn alignment(&self, gid: u32) -> Option<super::tileset::ObjectAlignment> {
+        self.sets
+            .iter()
+            .find(|s| s.0.local(gid).is_some())
+            .map(|s| s.0.object_alignment)
+    }
+
     /// The tilesets the templates brought, to append to the map's (gids were given
     /// from the caller's `next_gid` on).
     pub fn into_sets(self) -> Vec<LoadedSet> {

@@ -18,7 +18,7 @@ use super::tiled_map::{
     collection_set, image_layer_set, parse_color, sub_rect, tiled_object_to_world, Inherit,
     LoadedSet, TileImage, TiledError, TiledMap, MAX_LAYER_TILES,
 };
-use super::tileset::{Frame, Property, Tileset};
+use super::tileset::{Frame, ObjectAlignment, Property, Tileset};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -181,6 +181,7 @@ struct JTileset {
     #[serde(default)]
     tiles: Vec<JTile>,
     tileoffset: Option<JPoint>,
+    objectalignment: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -316,19 +317,16 @@ fn fill(
 
 /// One Tiled object as a [`MapObject`] (position converted to world pixels; a tile
 /// object's position moved from Tiled's anchor to the image's top-left).
-fn object(map: &TileMap, o: &JObject) -> MapObject {
+fn object(map: &TileMap, o: &JObject, align: &dyn Fn(u32) -> ObjectAlignment) -> MapObject {
     let (x, y) = tiled_object_to_world(map, o.x, o.y);
     let shape = shape_of(o);
     let (x, y) = match shape {
-        // Tiled places tile objects by their bottom-left corner (bottom-centre on
-        // isometric maps).
-        ObjectShape::Tile(_) => (
-            x - match map.orientation {
-                Orientation::Isometric => o.width * 0.5,
-                _ => 0.0,
-            },
-            y - o.height,
-        ),
+        // Tiled places tile objects by their anchor: the tileset's alignment, by
+        // default bottom-left (bottom-centre on isometric maps).
+        ObjectShape::Tile(t) => {
+            let (ax, ay) = align(t.gid).fraction(map.orientation == Orientation::Isometric);
+            (x - ax * o.width, y - ay * o.height)
+        }
         _ => (x, y),
     };
     MapObject {
@@ -380,6 +378,8 @@ fn shape_of(o: &JObject) -> ObjectShape {
 /// image layers (given gids from `next_gid` on).
 struct Ctx<'a> {
     dir: &'a Path,
+    /// `(first gid, end gid, alignment)` of the map's tilesets.
+    aligns: Vec<(u32, u32, ObjectAlignment)>,
     infinite: bool,
     warnings: Vec<String>,
     next_gid: u32,
@@ -470,7 +470,15 @@ fn layers(map: &mut TileMap, ls: &[JLayer], up: &Inherit, cx: &mut Ctx) -> Resul
                     };
                     let o: JObject = serde_json::from_value(v)
                         .map_err(|e| TiledError::Json(format!("{what}: object: {e}")))?;
-                    objects.push(object(map, &o));
+                    let align = |gid: u32| {
+                        cx.aligns
+                            .iter()
+                            .find(|a| a.0 <= gid && gid < a.1)
+                            .map(|a| a.2)
+                            .or_else(|| cx.templates.alignment(gid))
+                            .unwrap_or_default()
+                    };
+                    objects.push(object(map, &o, &align));
                 }
                 let mut ol = ObjectLayer::new(l.name.clone(), objects);
                 ol.visible = me.visible;
@@ -597,6 +605,16 @@ pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> 
     }
     let mut cx = Ctx {
         dir,
+        aligns: tilesets
+            .iter()
+            .map(|s: &Tileset| {
+                (
+                    s.first_gid,
+                    s.first_gid.saturating_add(s.tile_count()),
+                    s.object_alignment,
+                )
+            })
+            .collect(),
         infinite: j.infinite,
         warnings: Vec::new(),
         next_gid,
@@ -674,6 +692,11 @@ fn json_tileset(t: &JTileset, first_gid: u32, dir: &Path) -> Result<LoadedSet, T
         };
         set.tile_offset = [c(o.x), c(o.y)];
     }
+    set.object_alignment = t
+        .objectalignment
+        .as_deref()
+        .and_then(ObjectAlignment::from_tiled)
+        .unwrap_or_default();
     for tile in &t.tiles {
         if let Some(g) = tile.objectgroup.as_ref().filter(|g| !g.objects.is_empty()) {
             let shapes = g
@@ -785,7 +808,12 @@ pub(super) fn tsj_to_tsx(text: &str) -> Result<String, TiledError> {
         t.tileheight,
         t.spacing,
         t.margin,
-        t.columns.map(|c| format!(" columns=\"{c}\"")).unwrap_or_default(),
+        t.columns.map(|c| format!(" columns=\"{c}\"")).unwrap_or_default()
+            + &t.objectalignment
+                .as_deref()
+                .filter(|a| ObjectAlignment::from_tiled(a).is_some())
+                .map(|a| format!(" objectalignment=\"{a}\""))
+                .unwrap_or_default(),
     );
     let image = |indent: &str, src: &str, w: u32, h: u32| {
         format!(

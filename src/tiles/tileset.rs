@@ -43,6 +43,72 @@ pub enum TilesetError {
     },
 }
 
+/// Which point of a tile object's box is its position and its rotation's pivot
+/// (Tiled's tileset `objectalignment`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum ObjectAlignment {
+    /// Tiled's default: bottom-left on orthogonal (and staggered, hexagonal) maps,
+    /// bottom-centre on isometric ones.
+    #[default]
+    Unspecified,
+    /// Top-left corner.
+    TopLeft,
+    /// Middle of the top edge.
+    Top,
+    /// Top-right corner.
+    TopRight,
+    /// Middle of the left edge.
+    Left,
+    /// Centre.
+    Center,
+    /// Middle of the right edge.
+    Right,
+    /// Bottom-left corner.
+    BottomLeft,
+    /// Middle of the bottom edge.
+    Bottom,
+    /// Bottom-right corner.
+    BottomRight,
+}
+
+impl ObjectAlignment {
+    /// The anchor as fractions of the box's width and height from its top-left, on an
+    /// isometric map or not.
+    pub fn fraction(self, isometric: bool) -> (f32, f32) {
+        use ObjectAlignment::*;
+        match self {
+            Unspecified if isometric => (0.5, 1.0),
+            Unspecified | BottomLeft => (0.0, 1.0),
+            TopLeft => (0.0, 0.0),
+            Top => (0.5, 0.0),
+            TopRight => (1.0, 0.0),
+            Left => (0.0, 0.5),
+            Center => (0.5, 0.5),
+            Right => (1.0, 0.5),
+            Bottom => (0.5, 1.0),
+            BottomRight => (1.0, 1.0),
+        }
+    }
+
+    /// From Tiled's name (`"topleft"`, …, `"unspecified"`); `None` for anything else.
+    pub fn from_tiled(name: &str) -> Option<Self> {
+        use ObjectAlignment::*;
+        Some(match name {
+            "unspecified" | "" => Unspecified,
+            "topleft" => TopLeft,
+            "top" => Top,
+            "topright" => TopRight,
+            "left" => Left,
+            "center" => Center,
+            "right" => Right,
+            "bottomleft" => BottomLeft,
+            "bottom" => Bottom,
+            "bottomright" => BottomRight,
+            _ => return None,
+        })
+    }
+}
+
 /// A tileset over an atlas image of `image_width × image_height` pixels.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Tileset {
@@ -65,6 +131,8 @@ pub struct Tileset {
     /// Where its tiles are drawn relative to their cell, pixels, x right and y down
     /// (Tiled's `<tileoffset>`); applies to tile objects too.
     pub tile_offset: [i32; 2],
+    /// The anchor of tile objects showing its tiles.
+    pub object_alignment: ObjectAlignment,
     columns: u32,
     count: u32,
     /// An image collection's packed rectangles `[x, y, w, h]` by local id (`None`: no
@@ -124,6 +192,7 @@ impl Tileset {
             image_width,
             image_height,
             tile_offset: [0; 2],
+            object_alignment: ObjectAlignment::Unspecified,
             columns,
             count: columns.saturating_mul(rows),
             rects: None,
@@ -207,6 +276,7 @@ impl Tileset {
             image_width: aw,
             image_height: ah,
             tile_offset: [0; 2],
+            object_alignment: ObjectAlignment::Unspecified,
             columns: 1,
             count: count as u32,
             rects: Some(rects.into()),

@@ -171,8 +171,14 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
         images.push(image);
         tilesets.push(set);
     }
+    let aligns: Vec<_> = m
+        .tilesets()
+        .iter()
+        .map(|t| super::tsx::alignment(t.object_alignment))
+        .collect();
     let mut ctx = Ctx {
         first: &first,
+        aligns: &aligns,
         warnings: Vec::new(),
         next_gid: next,
         extra: Vec::new(),
@@ -197,6 +203,8 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
 
 struct Ctx<'a> {
     first: &'a [u32],
+    /// Each map tileset's object alignment.
+    aligns: &'a [super::tileset::ObjectAlignment],
     warnings: Vec<String>,
     /// The next free gid, for the tilesets of image layers and templates.
     next_gid: u32,
@@ -310,18 +318,26 @@ impl Ctx<'_> {
                     let (x, y) = tiled_object_to_world(map, obj.x, obj.y);
                     let name = obj.name.clone();
                     let pts = |p: &[(f32, f32)]| p.iter().map(|&(a, b)| [a, b]).collect();
+                    // Where the object's position is on its box (tile objects: the
+                    // tileset's alignment).
+                    let mut anchor = (0.0, 0.0);
                     let ((width, height), shape) = match (&obj.shape, obj.tile_data()) {
                         (tiled::ObjectShape::Rect { width, height }, Some(td)) => {
-                            let first = match td.tileset_location() {
-                                tiled::TilesetLocation::Map(i) => {
+                            let (first, align) = match td.tileset_location() {
+                                tiled::TilesetLocation::Map(i) => (
                                     self.first.get(*i).copied().ok_or_else(|| {
                                         TiledError::Invalid(format!(
                                             "{what}: object {name:?} tileset {i}"
                                         ))
-                                    })?
-                                }
-                                tiled::TilesetLocation::Template(ts) => self.template_set(ts)?,
+                                    })?,
+                                    self.aligns.get(*i).copied().unwrap_or_default(),
+                                ),
+                                tiled::TilesetLocation::Template(ts) => (
+                                    self.template_set(ts)?,
+                                    super::tsx::alignment(ts.object_alignment),
+                                ),
                             };
+                            anchor = align.fraction(map.orientation == Orientation::Isometric);
                             let tile = Tile {
                                 gid: first + td.id(),
                                 flip_h: td.flip_h,
@@ -356,18 +372,10 @@ impl Ctx<'_> {
                             _,
                         ) => ((*width, *height), ObjectShape::Text(text.clone())),
                     };
-                    // Tile objects are anchored bottom-left (orthogonal) or
-                    // bottom-centre (isometric); the model keeps the image's top-left.
-                    let (x, y) = match shape {
-                        ObjectShape::Tile(_) => (
-                            x - match map.orientation {
-                                Orientation::Isometric => width * 0.5,
-                                _ => 0.0,
-                            },
-                            y - height,
-                        ),
-                        _ => (x, y),
-                    };
+                    // Tile objects are placed by their anchor (by default bottom-left,
+                    // bottom-centre on isometric maps); the model keeps the box's
+                    // top-left.
+                    let (x, y) = (x - anchor.0 * width, y - anchor.1 * height);
                     objects.push(MapObject {
                         id: obj.id(),
                         name,

@@ -4,7 +4,24 @@
 
 use super::map::{MapObject, ObjectShape};
 use super::tiled_map::{collection_set, sub_rect, LoadedSet, TileImage, TiledError};
-use super::tileset::{Frame, Property, Tileset};
+use super::tileset::{Frame, ObjectAlignment, Property, Tileset};
+
+/// The `tiled` crate's object alignment as ours.
+pub(super) fn alignment(a: tiled::ObjectAlignment) -> ObjectAlignment {
+    use tiled::ObjectAlignment as T;
+    match a {
+        T::Unspecified => ObjectAlignment::Unspecified,
+        T::TopLeft => ObjectAlignment::TopLeft,
+        T::Top => ObjectAlignment::Top,
+        T::TopRight => ObjectAlignment::TopRight,
+        T::Left => ObjectAlignment::Left,
+        T::Center => ObjectAlignment::Center,
+        T::Right => ObjectAlignment::Right,
+        T::BottomLeft => ObjectAlignment::BottomLeft,
+        T::Bottom => ObjectAlignment::Bottom,
+        T::BottomRight => ObjectAlignment::BottomRight,
+    }
+}
 
 /// An object's size and shape as the model keeps it (tile objects as rectangles: a
 /// collision shape never shows a tile).
@@ -77,6 +94,7 @@ pub(super) fn tileset_from_tiled(
         }
     };
     set.tile_offset = [ts.offset_x, ts.offset_y];
+    set.object_alignment = alignment(ts.object_alignment);
     for (id, tile) in ts.tiles() {
         for (name, v) in &tile.properties {
             let p = match v {
