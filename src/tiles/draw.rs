@@ -178,6 +178,7 @@ fn proto(set: &Tileset, atlas: u16, local: u32, map_th: u32, time_ms: u64) -> Pr
         Some((sx, sy, sw, sh)) => Proto {
             src: [sx as u16, sy as u16],
             size: [sw as u16, sh as u16],
+            dst: [sw as u16 as f32, sh as u16 as f32],
             atlas,
             dx: set.tile_offset[0] as f32,
             dy: map_th as f32 - sh as f32 + set.tile_offset[1] as f32,
@@ -329,6 +330,8 @@ fn image_quads(
 struct Proto {
     src: [u16; 2],
     size: [u16; 2],
+    /// `size` as map pixels.
+    dst: [f32; 2],
     atlas: u16,
     /// The tileset's x offset.
     dx: f32,
@@ -370,102 +373,135 @@ impl Reach {
     }
 }
 
-/// Quads of row `r` of chunk `c` of `layer` (on maps staggered along x: of its
-/// unshifted columns in pass 0, its shifted ones in pass 1) that touch `view` (the
-/// layer's own coordinates). For orthogonal maps only the chunk's rows and columns that
-/// can reach the view are visited.
-#[allow(clippy::too_many_arguments)]
-fn chunk_row_quads(
-    map: &TileMap,
-    layer: &TileLayer,
-    c: ChunkPos,
+/// One visible chunk of a tile layer, ready to emit row by row: its tiles, its first
+/// tile's position, and the rows and columns that can touch the view.
+struct ChunkRun<'a> {
+    tiles: &'a [Tile],
+    base: (i64, i64),
+    cols: (i64, i64),
+    rows: (i64, i64),
+}
+
+impl<'a> ChunkRun<'a> {
+    /// The run of chunk `c` of `layer` for `view` (the layer's own coordinates); for
+    /// orthogonal maps only the rows and columns that can reach the view.
+    fn new(
+        map: &TileMap,
+        layer: &'a TileLayer,
+        c: ChunkPos,
+        reach: Reach,
+        view: &Aabb2,
+    ) -> Option<Self> {
+        let ch = layer.chunk(c)?;
+        let n = layer.chunk_size() as i64;
+        let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
+        let (bx, by) = (c.x as i64 * n, c.y as i64 * n);
+        let (cols, rows) = match map.orientation {
+            Orientation::Orthogonal => {
+                // Columns x with x·tw − lo.x < max.x and (x + 1)·tw + hi.x > min.x; rows
+                // likewise. Rounding can only widen the range by one; the border rows
+                // and columns are tested exactly when emitted.
+                let col = |x: f32| (x / tw).floor() as i64 - bx;
+                let row = |y: f32| (y / th).floor() as i64 - by;
+                (
+                    (
+                        col(view.min.x - reach.hi.x).clamp(0, n),
+                        (col(view.max.x + reach.lo.x) + 1).clamp(0, n),
+                    ),
+                    (
+                        row(view.min.y - reach.hi.y).clamp(0, n),
+                        (row(view.max.y + reach.lo.y) + 1).clamp(0, n),
+                    ),
+                )
+            }
+            _ => ((0, n), (0, n)),
+        };
+        (cols.0 < cols.1 && rows.0 < rows.1).then_some(Self {
+            tiles: ch.tiles(),
+            base: (bx, by),
+            cols,
+            rows,
+        })
+    }
+}
+
+/// What every row of a layer's runs shares.
+struct RowCtx<'a> {
+    map: &'a TileMap,
+    layer: &'a TileLayer,
+    protos: &'a [Proto],
+    fallback: &'a dyn Fn(Tile) -> Option<Proto>,
+    view: &'a Aabb2,
+    /// Whether every tile is tested against the view (images reach past their cells,
+    /// or the map is not orthogonal); else only the border rows and columns.
+    test_all: bool,
+    /// The grid of a map staggered along x (rows are emitted in two passes).
+    stagger_x: Option<super::stagger::Grid>,
+}
+
+/// Quads of row `r` of `run` (on maps staggered along x: of its unshifted columns in
+/// pass 0, its shifted ones in pass 1) that touch the view.
+fn run_row_quads(
+    cx: &RowCtx,
+    run: &ChunkRun,
     (r, pass): (i64, u32),
-    protos: &[Proto],
-    fallback: &dyn Fn(Tile) -> Option<Proto>,
-    reach: Reach,
-    view: &Aabb2,
     out: &mut Vec<TileQuad>,
     stats: &mut DrawStats,
 ) {
-    let Some(ch) = layer.chunk(c) else { return };
-    let n = layer.chunk_size();
-    let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
-    let (bx, by) = (c.x as i64 * n as i64, c.y as i64 * n as i64);
-    // Rows and columns of this chunk that can touch the view (orthogonal maps).
-    let (c0, c1, r0, r1) = match map.orientation {
-        Orientation::Orthogonal => {
-            // Columns x with x·tw − lo.x < max.x and (x + 1)·tw + hi.x > min.x; rows
-            // likewise. Rounding can only widen the range by one; the border rows and
-            // columns are tested exactly below.
-            let col = |x: f32| (x / tw).floor() as i64 - bx;
-            let row = |y: f32| (y / th).floor() as i64 - by;
-            (
-                col(view.min.x - reach.hi.x).clamp(0, n as i64),
-                (col(view.max.x + reach.lo.x) + 1).clamp(0, n as i64),
-                row(view.min.y - reach.hi.y).clamp(0, n as i64),
-                (row(view.max.y + reach.lo.y) + 1).clamp(0, n as i64),
-            )
-        }
-        _ => (0, n as i64, 0, n as i64),
-    };
-    let grid = map.stagger_grid();
-    let stagger_x = grid.filter(|g| g.stagger.axis == StaggerAxis::X);
-    let tiles = ch.tiles();
-    // Tiles strictly inside the visited rows and columns always touch the view when
-    // images match the grid (no reach); only the border rows and columns are tested.
-    let test_all = !reach.is_zero() || map.orientation != Orientation::Orthogonal;
+    let (r0, r1) = run.rows;
     if !(r0..r1).contains(&r) {
         return;
     }
-    {
-        let row = &tiles[(r as usize * n as usize)..((r as usize + 1) * n as usize)];
-        let edge_row = test_all || r == r0 || r == r1 - 1;
-        {
-            for col in c0..c1 {
-                if let Some(g) = stagger_x {
-                    if g.shifted(bx + col) != (pass == 1) {
-                        continue;
-                    }
-                }
-                let t = row[col as usize];
-                if t.gid == 0 {
-                    continue;
-                }
-                let pr = match protos.get(t.gid as usize) {
-                    Some(p) if p.valid => *p,
-                    _ => match (protos.is_empty(), fallback(t)) {
-                        (true, Some(p)) => p,
-                        _ => {
-                            stats.unknown_gids += 1;
-                            continue;
-                        }
-                    },
-                };
-                let (wx, wy) = match map.orientation {
-                    Orientation::Orthogonal => ((bx + col) as f32 * tw, (by + r) as f32 * th),
-                    _ => map.tile_to_world(TilePos {
-                        x: (bx + col) as i32,
-                        y: (by + r) as i32,
-                    }),
-                };
-                let q = TileQuad {
-                    pos: [wx + pr.dx, wy + pr.dy],
-                    src: pr.src,
-                    size: pr.size,
-                    atlas: pr.atlas,
-                    flags: flags_of(t),
-                    opacity: layer.opacity,
-                    dst: [pr.size[0] as f32, pr.size[1] as f32],
-                    rotation: 0.0,
-                    tint: layer.tint,
-                };
-                if (edge_row || col == c0 || col == c1 - 1) && !touches(&q, view) {
-                    continue;
-                }
-                out.push(q);
-                stats.tiles += 1;
+    let map = cx.map;
+    let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
+    let n = cx.layer.chunk_size() as usize;
+    let (bx, by) = run.base;
+    let (c0, c1) = run.cols;
+    let row = &run.tiles[(r as usize * n)..((r as usize + 1) * n)];
+    let edge_row = cx.test_all || r == r0 || r == r1 - 1;
+    for col in c0..c1 {
+        if let Some(g) = cx.stagger_x {
+            if g.shifted(bx + col) != (pass == 1) {
+                continue;
             }
         }
+        let t = row[col as usize];
+        if t.gid == 0 {
+            continue;
+        }
+        let pr = match cx.protos.get(t.gid as usize) {
+            Some(p) if p.valid => *p,
+            _ => match (cx.protos.is_empty(), (cx.fallback)(t)) {
+                (true, Some(p)) => p,
+                _ => {
+                    stats.unknown_gids += 1;
+                    continue;
+                }
+            },
+        };
+        let (wx, wy) = match map.orientation {
+            Orientation::Orthogonal => ((bx + col) as f32 * tw, (by + r) as f32 * th),
+            _ => map.tile_to_world(TilePos {
+                x: (bx + col) as i32,
+                y: (by + r) as i32,
+            }),
+        };
+        let q = TileQuad {
+            pos: [wx + pr.dx, wy + pr.dy],
+            src: pr.src,
+            size: pr.size,
+            atlas: pr.atlas,
+            flags: flags_of(t),
+            opacity: cx.layer.opacity,
+            dst: pr.dst,
+            rotation: 0.0,
+            tint: cx.layer.tint,
+        };
+        if (edge_row || col == c0 || col == c1 - 1) && !touches(&q, cx.view) {
+            continue;
+        }
+        out.push(q);
+        stats.tiles += 1;
     }
 }
 
@@ -663,26 +699,34 @@ impl TileScene {
                     // visible chunks (so the list is in the map's global row order:
                     // images that reach into a neighbouring chunk overlap correctly).
                     let n = l.chunk_size() as i64;
-                    let passes = 1 + matches!(
-                        self.map.stagger_grid(),
-                        Some(g) if g.stagger.axis == StaggerAxis::X
-                    ) as u32;
+                    let cx = RowCtx {
+                        map: &self.map,
+                        layer: l,
+                        protos: &self.protos,
+                        fallback: &fallback,
+                        view: &lview,
+                        test_all: !self.reach.is_zero()
+                            || self.map.orientation != Orientation::Orthogonal,
+                        stagger_x: self
+                            .map
+                            .stagger_grid()
+                            .filter(|g| g.stagger.axis == StaggerAxis::X),
+                    };
+                    let passes = 1 + cx.stagger_x.is_some() as u32;
+                    let mut runs = Vec::new();
                     for group in vis.chunk_by(|a, b| a.y == b.y) {
-                        for r in 0..n {
+                        runs.clear();
+                        runs.extend(
+                            group.iter().filter_map(|&c| {
+                                ChunkRun::new(&self.map, l, c, self.reach, &lview)
+                            }),
+                        );
+                        let first = runs.iter().map(|r| r.rows.0).min().unwrap_or(0);
+                        let last = runs.iter().map(|r| r.rows.1).max().unwrap_or(0);
+                        for r in first.max(0)..last.min(n) {
                             for pass in 0..passes {
-                                for &c in group {
-                                    chunk_row_quads(
-                                        &self.map,
-                                        l,
-                                        c,
-                                        (r, pass),
-                                        &self.protos,
-                                        &fallback,
-                                        self.reach,
-                                        &lview,
-                                        out,
-                                        &mut stats,
-                                    );
+                                for run in &runs {
+                                    run_row_quads(&cx, run, (r, pass), out, &mut stats);
                                 }
                             }
                         }
