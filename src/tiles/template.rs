@@ -178,26 +178,16 @@ impl Templates {
         );
         let own = probe.clone();
         let tsj_to_tsx = loaders.tsj_to_tsx;
+        let tileset = move |t: &str| tsj_to_tsx(t).map_err(|e| e.to_string());
         let reader = move |p: &Path| -> Result<Cursor<Vec<u8>>, std::io::Error> {
             if p == own {
                 return Ok(Cursor::new(tmx.clone().into_bytes()));
             }
-            let bytes = std::fs::read(p)?;
-            let ext = p
-                .extension()
-                .and_then(|e| e.to_str())
-                .unwrap_or("")
-                .to_ascii_lowercase();
-            if ext == "tsj" || ext == "json" {
-                let bad = |e: String| std::io::Error::new(std::io::ErrorKind::InvalidData, e);
-                let text = String::from_utf8(bytes).map_err(|e| bad(e.to_string()))?;
-                let tsx = tsj_to_tsx(&text).map_err(|e| bad(e.to_string()))?;
-                return Ok(Cursor::new(tsx.into_bytes()));
-            }
-            // Tilesets without a tile count, as the TMX reader fixes them.
-            Ok(Cursor::new(
-                super::tmx_fixup::fill_tilecounts(&bytes).unwrap_or(bytes),
-            ))
+            let conv = super::tmx_fixup::JsonToXml {
+                tileset: &tileset,
+                template: &tj_to_tx,
+            };
+            super::tmx_fixup::read_resource(p, &conv)
         };
         let m = tiled::Loader::with_reader(reader)
             .load_tmx_map(&probe)

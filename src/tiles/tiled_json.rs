@@ -11,8 +11,8 @@
 
 use super::layer_data::decode_gids;
 use super::map::{
-    ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, Stagger, StaggerAxis,
-    Tile, TileLayer, TileMap, TilePos,
+    Layer, MapObject, ObjectShape, Orientation, Stagger, StaggerAxis, Tile, TileLayer, TileMap,
+    TilePos,
 };
 use super::tiled_map::{
     collection_set, image_layer_set, parse_color, sub_rect, tiled_object_to_world, Inherit,
@@ -408,12 +408,7 @@ fn layers(map: &mut TileMap, ls: &[JLayer], up: &Inherit, cx: &mut Ctx) -> Resul
         match l.kind.as_str() {
             "tilelayer" => {
                 let (enc, comp) = (l.encoding.as_deref(), l.compression.as_deref());
-                let mut layer = TileLayer::new(l.name.clone(), map.chunk_size);
-                layer.visible = me.visible;
-                layer.opacity = me.opacity;
-                layer.offset = me.offset;
-                layer.parallax = me.parallax;
-                layer.tint = me.tint;
+                let mut layer = me.tile_layer(&l.name, map.chunk_size);
                 if cx.infinite {
                     for c in l.chunks.iter().flatten() {
                         fill(
@@ -480,13 +475,7 @@ fn layers(map: &mut TileMap, ls: &[JLayer], up: &Inherit, cx: &mut Ctx) -> Resul
                     };
                     objects.push(object(map, &o, &align));
                 }
-                let mut ol = ObjectLayer::new(l.name.clone(), objects);
-                ol.visible = me.visible;
-                ol.opacity = me.opacity;
-                ol.offset = me.offset;
-                ol.parallax = me.parallax;
-                ol.tint = me.tint;
-                map.layers.push(Layer::Objects(ol));
+                map.layers.push(me.object_layer(&l.name, objects));
             }
             "group" => layers(map, &l.layers, &me, cx)?,
             "imagelayer" => {
@@ -504,17 +493,8 @@ fn layers(map: &mut TileMap, ls: &[JLayer], up: &Inherit, cx: &mut Ctx) -> Resul
                     .checked_add(1)
                     .ok_or_else(|| TiledError::Invalid("more than 2³² tile ids".into()))?;
                 cx.extra.push(set);
-                map.layers.push(Layer::Image(ImageLayer {
-                    name: l.name.clone(),
-                    visible: me.visible,
-                    opacity: me.opacity,
-                    offset: me.offset,
-                    parallax: me.parallax,
-                    tint: me.tint,
-                    tile: Tile::new(gid),
-                    repeat_x: l.repeatx,
-                    repeat_y: l.repeaty,
-                }));
+                map.layers
+                    .push(me.image_layer(&l.name, gid, (l.repeatx, l.repeaty)));
             }
             other => cx
                 .warnings

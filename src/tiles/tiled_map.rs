@@ -278,6 +278,52 @@ impl Inherit {
     }
 }
 
+#[cfg(feature = "tiled")]
+impl Inherit {
+    /// A tile layer named `name` with these values.
+    pub fn tile_layer(&self, name: &str, chunk_size: u32) -> super::map::TileLayer {
+        let mut l = super::map::TileLayer::new(name, chunk_size);
+        l.visible = self.visible;
+        l.opacity = self.opacity;
+        l.offset = self.offset;
+        l.parallax = self.parallax;
+        l.tint = self.tint;
+        l
+    }
+
+    /// An object layer named `name` of `objects` with these values.
+    pub fn object_layer(
+        &self,
+        name: &str,
+        objects: Vec<super::map::MapObject>,
+    ) -> super::map::Layer {
+        super::map::Layer::Objects(super::map::ObjectLayer {
+            name: name.into(),
+            visible: self.visible,
+            opacity: self.opacity,
+            offset: self.offset,
+            parallax: self.parallax,
+            tint: self.tint,
+            objects,
+        })
+    }
+
+    /// An image layer named `name` showing gid `gid` with these values.
+    pub fn image_layer(&self, name: &str, gid: u32, repeat: (bool, bool)) -> super::map::Layer {
+        super::map::Layer::Image(super::map::ImageLayer {
+            name: name.into(),
+            visible: self.visible,
+            opacity: self.opacity,
+            offset: self.offset,
+            parallax: self.parallax,
+            tint: self.tint,
+            tile: super::map::Tile::new(gid),
+            repeat_x: repeat.0,
+            repeat_y: repeat.1,
+        })
+    }
+}
+
 /// Tiled's colour text, `#RRGGBB` or `#AARRGGBB` (the `#` optional), as RGBA8.
 #[cfg(feature = "tiled")]
 pub(crate) fn parse_color(s: &str) -> Option<[u8; 4]> {

@@ -11,14 +11,13 @@
 //! tilesets). Not supported, and reported by name: oblique maps.
 
 use super::map::{
-    ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, Stagger, StaggerAxis,
-    Tile, TileLayer, TileMap, TilePos,
+    Layer, MapObject, ObjectShape, Orientation, Stagger, StaggerAxis, Tile, TileMap, TilePos,
 };
 use super::tiled_map::{
     image_layer_set, tiled_object_to_world, Inherit, LoadedSet, TiledError, TiledMap,
     MAX_LAYER_TILES,
 };
-use super::tmx_fixup::{fill_tilecounts, zstd_layers_to_csv};
+use super::tmx_fixup::{fix_up, read_resource, JsonToXml};
 use super::tsx::tileset_from_tiled;
 use std::collections::HashMap;
 use std::io::Cursor;
@@ -53,45 +52,24 @@ pub fn load_tmx(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
             source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
         });
     }
-    let mut loader = tiled::Loader::with_reader(read_resource);
+    let mut loader = tiled::Loader::with_reader(read);
     let m = loader.load_tmx_map(path).map_err(tiled_err)?;
     convert(&m)
 }
 
-/// How the `tiled` crate reads a map's files: as they are, except JSON tilesets
-/// (`.tsj`, `.json`) and JSON templates (`.tj`), which are handed to it as the
-/// equivalent TSX and TX.
-fn read_resource(p: &Path) -> Result<Cursor<Vec<u8>>, std::io::Error> {
-    let bytes = std::fs::read(p)?;
-    let ext = p
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    if ext == "tj" {
-        let text = String::from_utf8(bytes)
-            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))?;
-        let tx = super::template::tj_to_tx(&text)
-            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))?;
-        return Ok(Cursor::new(tx.into_bytes()));
-    }
-    if ext == "tsj" || ext == "json" {
-        let text = String::from_utf8(bytes)
-            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))?;
-        let tsx = super::tiled_json::tsj_to_tsx(&text)
-            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()))?;
-        return Ok(Cursor::new(tsx.into_bytes()));
-    }
-    Ok(Cursor::new(fix_up(&bytes)?.unwrap_or(bytes)))
+/// JSON tilesets and templates as the crate's XML.
+const JSON_TO_XML: JsonToXml<'static> = JsonToXml {
+    tileset: &tsj,
+    template: &super::template::tj_to_tx,
+};
+
+fn tsj(text: &str) -> Result<String, String> {
+    super::tiled_json::tsj_to_tsx(text).map_err(|e| e.to_string())
 }
 
-/// The fix-ups of [`super::tmx_fixup`], in turn; `None` when the file needs none.
-fn fix_up(bytes: &[u8]) -> Result<Option<Vec<u8>>, std::io::Error> {
-    let counted = fill_tilecounts(bytes);
-    let text = counted.as_deref().unwrap_or(bytes);
-    let csv = zstd_layers_to_csv(text)
-        .map_err(|m| std::io::Error::new(std::io::ErrorKind::InvalidData, m))?;
-    Ok(csv.or(counted))
+/// How the `tiled` crate reads a map's files (see [`read_resource`]).
+fn read(p: &Path) -> Result<Cursor<Vec<u8>>, std::io::Error> {
+    read_resource(p, &JSON_TO_XML)
 }
 
 /// Parse a TMX map held in memory as if it were the file `path` (external tilesets
@@ -105,7 +83,7 @@ pub fn parse_tmx(text: &[u8], path: &Path) -> Result<TiledMap, TiledError> {
         if p == own {
             Ok(Cursor::new(bytes.clone()))
         } else {
-            read_resource(p)
+            read(p)
         }
     };
     let mut loader = tiled::Loader::with_reader(reader);
@@ -253,12 +231,7 @@ impl Ctx<'_> {
         );
         match l.layer_type() {
             tiled::LayerType::Tiles(t) => {
-                let mut layer = TileLayer::new(l.name.clone(), map.chunk_size);
-                layer.visible = me.visible;
-                layer.opacity = me.opacity;
-                layer.offset = me.offset;
-                layer.parallax = me.parallax;
-                layer.tint = me.tint;
+                let mut layer = me.tile_layer(&l.name, map.chunk_size);
                 match t {
                     tiled::TileLayer::Finite(f) => {
                         let (w, h) = (f.width(), f.height());
@@ -389,13 +362,7 @@ impl Ctx<'_> {
                         shape,
                     });
                 }
-                let mut ol = ObjectLayer::new(l.name.clone(), objects);
-                ol.visible = me.visible;
-                ol.opacity = me.opacity;
-                ol.offset = me.offset;
-                ol.parallax = me.parallax;
-                ol.tint = me.tint;
-                map.layers.push(Layer::Objects(ol));
+                map.layers.push(me.object_layer(&l.name, objects));
             }
             tiled::LayerType::Group(g) => {
                 for sub in g.layers() {
@@ -416,17 +383,8 @@ impl Ctx<'_> {
                     (dim(image.width), dim(image.height)),
                 )?;
                 let gid = self.add_set(set)?;
-                map.layers.push(Layer::Image(ImageLayer {
-                    name: l.name.clone(),
-                    visible: me.visible,
-                    opacity: me.opacity,
-                    offset: me.offset,
-                    parallax: me.parallax,
-                    tint: me.tint,
-                    tile: Tile::new(gid),
-                    repeat_x: img.repeat_x,
-                    repeat_y: img.repeat_y,
-                }));
+                map.layers
+                    .push(me.image_layer(&l.name, gid, (img.repeat_x, img.repeat_y)));
             }
         }
         Ok(())

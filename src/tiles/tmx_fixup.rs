@@ -8,6 +8,51 @@
 //! * zstd-compressed layer data (the crate's zstd support is a C build, off here):
 //!   [`zstd_layers_to_csv`] decodes it with `ruzstd` and writes the same gids as CSV.
 
+/// How JSON files a TMX map refers to become the XML the `tiled` crate reads: a JSON
+/// tileset (`.tsj`, `.json`) as TSX, a JSON template (`.tj`) as TX. Given by the
+/// importers, so this module depends on neither.
+pub(crate) struct JsonToXml<'a> {
+    pub tileset: Convert<'a>,
+    pub template: Convert<'a>,
+}
+
+/// A JSON file's text to XML text (or why not).
+pub(crate) type Convert<'a> = &'a dyn Fn(&str) -> Result<String, String>;
+
+/// How the `tiled` crate reads a map's files: JSON tilesets and templates converted
+/// by `conv`, everything else with the fix-ups of this module ([`fix_up`]).
+pub(crate) fn read_resource(
+    p: &std::path::Path,
+    conv: &JsonToXml,
+) -> Result<std::io::Cursor<Vec<u8>>, std::io::Error> {
+    let bytes = std::fs::read(p)?;
+    let ext = p
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let bad = |e: String| std::io::Error::new(std::io::ErrorKind::InvalidData, e);
+    let convert: Option<Convert> = match ext.as_str() {
+        "tj" => Some(conv.template),
+        "tsj" | "json" => Some(conv.tileset),
+        _ => None,
+    };
+    if let Some(f) = convert {
+        let text = String::from_utf8(bytes).map_err(|e| bad(e.to_string()))?;
+        return Ok(std::io::Cursor::new(f(&text).map_err(bad)?.into_bytes()));
+    }
+    Ok(std::io::Cursor::new(fix_up(&bytes)?.unwrap_or(bytes)))
+}
+
+/// The fix-ups, in turn; `None` when the file needs none.
+pub(crate) fn fix_up(bytes: &[u8]) -> Result<Option<Vec<u8>>, std::io::Error> {
+    let counted = fill_tilecounts(bytes);
+    let text = counted.as_deref().unwrap_or(bytes);
+    let csv = zstd_layers_to_csv(text)
+        .map_err(|m| std::io::Error::new(std::io::ErrorKind::InvalidData, m))?;
+    Ok(csv.or(counted))
+}
+
 /// `text` with `tilecount="N"` added to every `<tileset …>` start tag that lacks one,
 /// N being what Tiled computes from the `<image>`'s size, the tile size, the margin and
 /// the spacing. Unchanged when nothing is missing (no copy is made then).
