@@ -355,9 +355,9 @@ struct Reach {
 }
 
 impl Reach {
-    fn of(sets: &[Tileset], map: &TileMap) -> Self {
+    fn of<'a>(sets: impl Iterator<Item = &'a Tileset>, map: &TileMap) -> Self {
         let (mw, mh) = (map.tile_width as f32, map.tile_height as f32);
-        sets.iter().fold(Reach::default(), |r, s| {
+        sets.fold(Reach::default(), |r, s| {
             let (ox, oy) = (s.tile_offset[0] as f32, s.tile_offset[1] as f32);
             let (w, h) = (s.tile_width as f32, s.tile_height as f32);
             // The image spans x in [ox, ox + w], y in [mh − h + oy, mh + oy].
@@ -588,7 +588,21 @@ impl TileScene {
                 }
             }
         }
-        let reach = Reach::of(&sets, &map);
+        // An image layer's own tileset (one large tile) is not drawn in tile layers:
+        // it must not widen every chunk's box.
+        let images: Vec<u32> = map
+            .layers
+            .iter()
+            .filter_map(|l| match l {
+                Layer::Image(l) => Some(l.tile.gid),
+                _ => None,
+            })
+            .collect();
+        let reach = Reach::of(
+            sets.iter()
+                .filter(|s| s.tile_count() > 1 || !images.iter().any(|&g| s.local(g).is_some())),
+            &map,
+        );
         let order: Vec<u16> = idx.iter().map(|&i| i as u16).collect();
         let th = map.tile_height;
         let max_gid = sets
