@@ -150,7 +150,8 @@ pub fn map_colliders(map: &TileMap, tilesets: &[Tileset], property: &str) -> Map
                         && o.y + oy + (mh - h) == 0.0
                         && o.width == mw
                         && o.height == mh
-                        && w >= mw
+                        // (A flip moves the box unless the image is the cell.)
+                        && ((w == mw && h == mh) || !(t.flip_h || t.flip_v || t.flip_d))
                 }
             }
         }
