@@ -8,7 +8,17 @@ impl MapObject {
     /// rectangles, tiles and text give their 4 corners, ellipses and capsules
     /// `segments` points (at least 8), polygons and polylines their vertices, a point
     /// its position. Whether the outline is closed: [`MapObject::outline_closed`].
+    /// Tile objects rotate about their bottom-left corner (Tiled's default alignment on
+    /// orthogonal maps); see [`MapObject::outline_about`] for others.
     pub fn outline(&self, segments: usize) -> Vec<[f32; 2]> {
+        self.outline_about(segments, (0.0, 1.0))
+    }
+
+    /// [`MapObject::outline`] with a tile object rotated about the point `anchor` of its
+    /// box, as fractions of its width and height from the top-left (its tileset's
+    /// [`crate::tiles::ObjectAlignment::fraction`]); other shapes rotate about their
+    /// position as always.
+    pub fn outline_about(&self, segments: usize, anchor: (f32, f32)) -> Vec<[f32; 2]> {
         let (w, h) = (self.width, self.height);
         let n = segments.max(8);
         let local: Vec<[f32; 2]> = match &self.shape {
@@ -48,9 +58,9 @@ impl MapObject {
                 }
             }
         };
-        // Tile objects rotate about their bottom-left (the image's top-left is stored).
+        // Tile objects rotate about their anchor (the box's top-left is stored).
         let pivot = match self.shape {
-            ObjectShape::Tile(_) => [0.0, h],
+            ObjectShape::Tile(_) => [anchor.0 * w, anchor.1 * h],
             _ => [0.0, 0.0],
         };
         let (s, c) = self.rotation.to_radians().sin_cos();
@@ -107,6 +117,13 @@ mod tests {
         // A tile object turns about its bottom-left, which stays put.
         let t = obj(ObjectShape::Tile(Tile::new(1)), 4.0, 2.0, 90.0).outline(8);
         assert!(close(t[3], [10.0, 22.0]), "{t:?}");
+        // Centre-aligned (box at (10, 20), 4 × 2): turned 180° about (12, 21), its
+        // corners swap places.
+        let c = obj(ObjectShape::Tile(Tile::new(1)), 4.0, 2.0, 180.0).outline_about(8, (0.5, 0.5));
+        assert!(
+            close(c[0], [14.0, 22.0]) && close(c[2], [10.0, 20.0]),
+            "{c:?}"
+        );
         // Every ellipse point satisfies the ellipse equation.
         for p in obj(ObjectShape::Ellipse, 30.0, 12.0, 0.0).outline(64) {
             let (u, v) = ((p[0] - 25.0) / 15.0, (p[1] - 26.0) / 6.0);

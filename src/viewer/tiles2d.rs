@@ -571,7 +571,18 @@ pub fn run_tiles(tiled: TiledMap, opts: TilesViewerOptions) -> Result<(), Viewer
         })
         .flatten()
         .filter(|(_, o)| o.visible)
-        .map(|(i, o)| (o.outline(32), o.outline_closed(), i))
+        .map(|(i, o)| {
+            // A tile object turns about its tileset's anchor.
+            let iso = map.orientation == crate::tiles::Orientation::Isometric;
+            let anchor = o
+                .tile()
+                .and_then(|t| scene.tilesets().iter().find(|s| s.local(t.gid).is_some()))
+                .map_or(crate::tiles::ObjectAlignment::Unspecified, |s| {
+                    s.object_alignment
+                })
+                .fraction(iso);
+            (o.outline_about(32, anchor), o.outline_closed(), i)
+        })
         .collect();
     let mut app = App {
         rng: SplitMix64::new(opts.seed),
