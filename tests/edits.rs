@@ -136,3 +136,136 @@ fn brush_outside_or_invalid() {
     assert!(t.heightfield().heights().iter().all(|h| h.is_finite()));
     t.tree().validate(t.heightfield()).unwrap();
 }
+
+/// A random brush over (and a little beyond) the terrain.
+fn random_brush(rng: &mut SplitMix64, ex: f32, ez: f32, i: u32) -> Brush {
+    let kind = match i % 4 {
+        0 => BrushKind::Raise,
+        1 => BrushKind::Lower,
+        2 => BrushKind::Flatten { target: None },
+        _ => BrushKind::Smooth,
+    };
+    Brush {
+        kind,
+        center: DVec2::new(
+            rng.range_f64(-10.0, ex as f64 + 10.0),
+            rng.range_f64(-10.0, ez as f64 + 10.0),
+        ),
+        radius: rng.range_f32(0.5, 25.0),
+        strength: rng.range_f32(0.0, 20.0),
+    }
+}
+
+/// Strokes of overlapping brushes, undone one by one, give back each earlier terrain
+/// bit for bit (heights and quadtree); redone, the edited ones; a new edit clears the
+/// redo stack; the picker follows undo exactly.
+#[test]
+fn undo_and_redo_restore_every_stroke_exactly() {
+    use terrane::picking::{PickerParams, TerrainPicker};
+    use terrane::terrain::EditHistory;
+    let mut rng = SplitMix64::new(41);
+    let mut t = terrain(97, 81, 7, 8);
+    let (ex, ez) = t.heightfield().extent();
+    let mut picker = TerrainPicker::new(t.heightfield(), PickerParams::default()).unwrap();
+    let mut h = EditHistory::default();
+    let mut states = vec![t.heightfield().heights().to_vec()];
+    for s in 0..12u32 {
+        h.begin_stroke();
+        for i in 0..(1 + s % 7) {
+            if let Some(r) = t
+                .apply_brush_recorded(&random_brush(&mut rng, ex, ez, i + s), &mut h)
+                .unwrap()
+            {
+                picker.update(t.heightfield(), r).unwrap();
+            }
+        }
+        h.end_stroke();
+        states.push(t.heightfield().heights().to_vec());
+    }
+    let recorded = h.stats().undo_depth as usize;
+    assert!(recorded >= 10, "{:?}", h.stats());
+    for k in (states.len() - recorded..states.len()).rev() {
+        assert_eq!(t.heightfield().heights(), &states[k][..]);
+        for r in t.undo(&mut h) {
+            picker.update(t.heightfield(), r).unwrap();
+        }
+        assert_eq!(
+            t.heightfield().heights(),
+            &states[k - 1][..],
+            "undo to state {}",
+            k - 1
+        );
+        t.tree().validate(t.heightfield()).unwrap();
+        assert_same_as_rebuild(&t);
+    }
+    // The picker, updated by the undone rectangles, equals one built afresh.
+    let fresh = TerrainPicker::new(t.heightfield(), PickerParams::default()).unwrap();
+    for _ in 0..300 {
+        let ray = terrane::picking::WorldRay {
+            origin: glam::DVec3::new(
+                rng.range_f64(0.0, ex as f64),
+                400.0,
+                rng.range_f64(0.0, ez as f64),
+            ),
+            dir: glam::Vec3::new(rng.range_f32(-0.3, 0.3), -1.0, rng.range_f32(-0.3, 0.3)),
+            t_max: 1e4,
+        };
+        assert_eq!(
+            picker.closest_hit(&ray).unwrap(),
+            fresh.closest_hit(&ray).unwrap()
+        );
+    }
+    assert!(t.undo(&mut h).is_empty(), "everything was undone");
+    // Redo walks forward again.
+    let base = states.len() - recorded - 1;
+    for k in base + 1..=base + 3 {
+        t.redo(&mut h);
+        assert_eq!(
+            t.heightfield().heights(),
+            &states[k][..],
+            "redo to state {k}"
+        );
+        assert_same_as_rebuild(&t);
+    }
+    // A new edit drops what could still be redone.
+    let b = Brush {
+        kind: BrushKind::Raise,
+        center: DVec2::new(ex as f64 * 0.5, ez as f64 * 0.5),
+        radius: 10.0,
+        strength: 3.0,
+    };
+    t.apply_brush_recorded(&b, &mut h).unwrap();
+    assert_eq!(h.stats().redo_depth, 0);
+    assert!(t.redo(&mut h).is_empty());
+    t.undo(&mut h);
+    assert_eq!(t.heightfield().heights(), &states[base + 3][..]);
+}
+
+/// A small budget keeps only the newest strokes; what is kept still undoes exactly.
+#[test]
+fn history_budget_drops_the_oldest_strokes() {
+    use terrane::terrain::EditHistory;
+    let mut rng = SplitMix64::new(3);
+    let mut t = terrain(65, 65, 1, 8);
+    let (ex, ez) = t.heightfield().extent();
+    let mut h = EditHistory::new(64 << 10);
+    let mut states = vec![t.heightfield().heights().to_vec()];
+    for s in 0..40u32 {
+        h.begin_stroke();
+        for i in 0..3 {
+            t.apply_brush_recorded(&random_brush(&mut rng, ex, ez, i + s), &mut h)
+                .unwrap();
+        }
+        h.end_stroke();
+        states.push(t.heightfield().heights().to_vec());
+        let st = h.stats();
+        assert!(st.used_bytes <= st.budget_bytes, "{st:?}");
+    }
+    let st = h.stats();
+    assert!(st.dropped > 0 && st.undo_depth > 0, "{st:?}");
+    for k in (states.len() - st.undo_depth as usize..states.len()).rev() {
+        t.undo(&mut h);
+        assert_eq!(t.heightfield().heights(), &states[k - 1][..]);
+    }
+    assert!(t.undo(&mut h).is_empty());
+}

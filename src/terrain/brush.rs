@@ -47,9 +47,12 @@ pub enum BrushError {
 /// Heights are kept within ±this many metres so that repeated edits stay finite.
 const HEIGHT_LIMIT: f32 = 1.0e9;
 
-/// Apply `b` to `hf`; returns the rectangle of samples that may have changed, or `None`
-/// when the brush does not touch the grid.
-pub(crate) fn apply(hf: &mut Heightfield, b: &Brush) -> Result<Option<SampleRect>, BrushError> {
+/// Where brush `b` lands on `hf`: the rectangle of samples it may change (`None`: it
+/// misses the grid), and its centre and radius in sample units. Validates the brush.
+pub(crate) fn footprint(
+    hf: &Heightfield,
+    b: &Brush,
+) -> Result<Option<(SampleRect, f64, f64, f64)>, BrushError> {
     if !b.center.is_finite() {
         return Err(BrushError::Invalid("centre is not finite"));
     }
@@ -84,6 +87,16 @@ pub(crate) fn apply(hf: &mut Heightfield, b: &Brush) -> Result<Option<SampleRect
         x1: x1 as u32,
         z1: z1 as u32,
     };
+    Ok(Some((rect, cx, cz, rs)))
+}
+
+/// Apply `b` to `hf`; returns the rectangle of samples that may have changed, or `None`
+/// when the brush does not touch the grid.
+pub(crate) fn apply(hf: &mut Heightfield, b: &Brush) -> Result<Option<SampleRect>, BrushError> {
+    let Some((rect, cx, cz, rs)) = footprint(hf, b)? else {
+        return Ok(None);
+    };
+    let sp = hf.spacing() as f64;
     let target = match b.kind {
         BrushKind::Flatten { target } => {
             target.unwrap_or_else(|| hf.height_bilinear((cx * sp) as f32, (cz * sp) as f32))

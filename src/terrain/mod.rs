@@ -1,5 +1,5 @@
 //! Terrain LOD: the min/max/error quadtree, CDLOD distance-range and screen-space-error
-//! selection with frustum culling, and brush edits.
+//! selection with frustum culling, and brush edits with undo and redo.
 //!
 //! Typical use: build a [`Terrain`] once, then each frame call
 //! [`Terrain::select_into`] with the camera and draw the returned nodes.
@@ -8,6 +8,7 @@ mod brush;
 mod brute;
 mod context;
 mod error_metric;
+mod history;
 mod quadtree;
 mod select_ranges;
 mod select_sse;
@@ -18,6 +19,7 @@ mod terrain;
 
 pub use brush::{Brush, BrushError, BrushKind};
 pub use brute::brute_force_leaf_lod;
+pub use history::{EditHistory, HistoryStats, DEFAULT_HISTORY_BUDGET};
 pub use quadtree::{NodeId, QuadTree, QuadTreeError, MAX_LEVELS};
 pub use select_ranges::LodRanges;
 pub use selection::{LodError, LodMode, LodSelection, LodSettings, LodStats, SelectedNode};

@@ -1,5 +1,6 @@
 use super::brush::{self, Brush, BrushError};
 use super::context::SelectCtx;
+use super::history::EditHistory;
 use super::quadtree::{QuadTree, QuadTreeError};
 use super::select_ranges::select_ranges;
 use super::select_sse::select_sse;
@@ -76,6 +77,40 @@ impl Terrain {
             self.tree.update_region(&self.hf, r);
         }
         Ok(r)
+    }
+
+    /// [`Terrain::apply_brush`], keeping the changed samples' previous values in
+    /// `history` (in its open stroke, or as a stroke of its own) so that
+    /// [`Terrain::undo`] can restore them.
+    pub fn apply_brush_recorded(
+        &mut self,
+        b: &Brush,
+        history: &mut EditHistory,
+    ) -> Result<Option<SampleRect>, BrushError> {
+        let Some((rect, ..)) = brush::footprint(&self.hf, b)? else {
+            return Ok(None);
+        };
+        history.record(&self.hf, rect);
+        self.apply_brush(b)
+    }
+
+    /// Undo the last stroke of `history`, exactly; the quadtree follows. Returns the
+    /// rectangles that changed (empty: nothing to undo), for the picker and renderer.
+    pub fn undo(&mut self, history: &mut EditHistory) -> Vec<SampleRect> {
+        let rects = history.undo(&mut self.hf);
+        for r in &rects {
+            self.tree.update_region(&self.hf, *r);
+        }
+        rects
+    }
+
+    /// Redo the last undone stroke of `history`; see [`Terrain::undo`].
+    pub fn redo(&mut self, history: &mut EditHistory) -> Vec<SampleRect> {
+        let rects = history.redo(&mut self.hf);
+        for r in &rects {
+            self.tree.update_region(&self.hf, *r);
+        }
+        rects
     }
 
     /// Take the heightfield back.
