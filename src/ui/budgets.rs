@@ -4,7 +4,7 @@ use super::frame_times::{frame_plot, FrameTimes};
 use super::row;
 use crate::picking::PickerStats;
 use crate::render::FrameStats;
-use crate::terrain::{BrushKind, LodMode, LodSettings, LodStats};
+use crate::terrain::{BrushKind, HistoryStats, LodMode, LodSettings, LodStats};
 use glam::DVec3;
 
 /// What the panel edits.
@@ -30,12 +30,28 @@ pub struct PanelState {
     pub brush: BrushKind,
     /// Brush radius, metres.
     pub brush_radius: f32,
-    /// Brush strength (metres for raise/lower, fraction for flatten/smooth).
+    /// Brush strength per second of painting (metres for raise/lower, a fraction for
+    /// flatten/smooth): frame-rate independent.
     pub brush_strength: f32,
     /// Orbit camera instead of the fly camera.
     pub orbit: bool,
     /// Let the camera go under the terrain.
     pub underground: bool,
+    /// Set by the panel's buttons; the viewer acts on them and clears them.
+    pub requests: PanelRequests,
+}
+
+/// Actions asked for by the panel's buttons this frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PanelRequests {
+    /// Save the terrain (as Ctrl+S).
+    pub save: bool,
+    /// Undo the last stroke (as Ctrl+Z).
+    pub undo: bool,
+    /// Redo (as Ctrl+Shift+Z).
+    pub redo: bool,
+    /// Frame the whole terrain (as Home).
+    pub home: bool,
 }
 
 impl Default for PanelState {
@@ -54,6 +70,7 @@ impl Default for PanelState {
             brush_strength: 2.0,
             orbit: false,
             underground: false,
+            requests: PanelRequests::default(),
         }
     }
 }
@@ -75,6 +92,10 @@ pub struct PanelData<'a> {
     pub camera: DVec3,
     /// Adapter description.
     pub adapter: &'a str,
+    /// The undo/redo stacks.
+    pub history: HistoryStats,
+    /// Where Ctrl+S writes (`None`: nowhere; the viewer says how to choose).
+    pub save_path: Option<&'a std::path::Path>,
 }
 
 /// Draw the "Budgets" window.
@@ -275,13 +296,54 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
                     .text("radius (m)"),
             );
             ui.add(
-                egui::Slider::new(&mut st.brush_strength, 0.05..=20.0)
+                egui::Slider::new(&mut st.brush_strength, 0.05..=200.0)
                     .logarithmic(true)
-                    .text("strength"),
+                    .text("strength (/s)"),
             )
             .on_hover_text(
-                "Metres per application (raise/lower) or a fraction (flatten/smooth, capped at 1).",
+                "Per second of painting, whatever the frame rate: metres (raise/lower) or a \
+                 fraction of the way (flatten/smooth).",
             );
+        });
+    egui::CollapsingHeader::new("Edits")
+        .default_open(true)
+        .show(ui, |ui| {
+            let h = d.history;
+            ui.horizontal(|ui| {
+                st.requests.undo |= ui
+                    .add_enabled(h.undo_depth > 0, egui::Button::new("undo"))
+                    .on_hover_text("Ctrl+Z: undo the last stroke")
+                    .clicked();
+                st.requests.redo |= ui
+                    .add_enabled(h.redo_depth > 0, egui::Button::new("redo"))
+                    .on_hover_text("Ctrl+Shift+Z or Ctrl+Y")
+                    .clicked();
+                st.requests.save |= ui
+                    .add_enabled(d.save_path.is_some(), egui::Button::new("save"))
+                    .on_hover_text(d.save_path.map_or_else(
+                        || "No file: start with --heightmap FILE or --save-to FILE".to_string(),
+                        |p| format!("Ctrl+S: write {}", p.display()),
+                    ))
+                    .clicked();
+                st.requests.home |= ui
+                    .button("home")
+                    .on_hover_text("Home: frame the whole terrain")
+                    .clicked();
+            });
+            egui::Grid::new("edits").show(ui, |ui| {
+                row(
+                    ui,
+                    "undo / redo",
+                    format!(
+                        "{} / {} strokes, {:.1} of {:.0} MiB",
+                        h.undo_depth,
+                        h.redo_depth,
+                        h.used_bytes as f64 / (1 << 20) as f64,
+                        h.budget_bytes as f64 / (1 << 20) as f64
+                    ),
+                    "Strokes that can be undone and redone, and the memory they hold (oldest dropped beyond the budget).",
+                );
+            });
         });
     ui.label(format!(
         "camera {:.0}, {:.0}, {:.0} · WASD/QE fly, right-drag look, wheel speed, O orbit, B brush, F freeze, F12 screenshot",
@@ -324,6 +386,8 @@ mod tests {
             pick: None,
             camera: DVec3::ZERO,
             adapter: "test",
+            history: HistoryStats::default(),
+            save_path: None,
         };
         let mut out = ctx.run_pass(egui::RawInput::default(), |ctx| {
             budgets_window(ctx, &mut st, &d)

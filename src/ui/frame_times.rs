@@ -27,6 +27,11 @@ impl FrameTimes {
         self.times.push_back(ms);
     }
 
+    /// The newest frame time, ms (0 when empty).
+    pub fn last_ms(&self) -> f32 {
+        self.times.back().copied().unwrap_or(0.0)
+    }
+
     /// Mean of the kept frames, ms (0 when empty).
     pub fn mean(&self) -> f32 {
         if self.times.is_empty() {

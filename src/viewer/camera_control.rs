@@ -96,6 +96,7 @@ impl CameraBounds {
     }
 
     /// Whether `p` is inside (boundary included).
+    #[cfg(test)]
     pub fn contains(&self, p: DVec3) -> bool {
         p.cmpge(self.min).all() && p.cmple(self.max).all()
     }

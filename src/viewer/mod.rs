@@ -1,22 +1,28 @@
 //! The interactive viewer (feature `viewer`): a winit window with the terrain renderer
-//! and the egui "Budgets" panel; fly and orbit cameras, mouse picking, brush editing,
-//! freezing the selection, F12 screenshots, and a fixed-frame mode for automation.
+//! and the egui "Budgets" panel; fly and orbit cameras that cannot get lost (Home
+//! frames the terrain), picking on press, brush strokes in metres per second with a
+//! ring on the ground, undo/redo per stroke, save (Ctrl+S, atomic), opening a dropped
+//! heightmap, an always-visible HUD line, F1 help, F12 screenshots, and scripted,
+//! deterministic runs with a JSON report ([`script`]).
 
 mod camera_control;
+pub mod script;
 mod shell;
 mod tiles2d;
 mod window;
 
 use crate::camera::Camera;
 use crate::debug::{frustum_lines, node_box_lines, DebugLine};
+use crate::heightfield::{Heightfield, SampleRect};
 use crate::picking::{PickerParams, TerrainPicker, WorldRay};
 use crate::render::{
     FrameStats, RenderError, RenderSettings, ShadeMode, TerrainRenderer, DEPTH_FORMAT,
 };
-use crate::terrain::{Brush, LodSelection, Terrain};
+use crate::terrain::{Brush, EditHistory, LodSelection, Terrain, DEFAULT_HISTORY_BUDGET};
 use crate::ui::{budgets_window, FrameTimes, PanelData, PanelState};
 use camera_control::{CameraControl, Keys};
 use glam::{DVec2, DVec3, UVec2, Vec3};
+use script::{Script, ScriptAction, ScriptButton};
 use shell::{run_mode, Mode};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -30,12 +36,96 @@ use winit::keyboard::{KeyCode, PhysicalKey};
 #[derive(Clone, Debug, Default)]
 pub struct ViewerOptions {
     /// Render this many frames, write `screenshot` (if set) and exit; `None`: run until
-    /// the window closes.
+    /// the window closes (or, with a script, one frame past its last action).
     pub frames: Option<u32>,
     /// Where `frames` mode (and F12 without a path) writes the last frame.
     pub screenshot: Option<PathBuf>,
     /// Window size in pixels (default 1280×720).
     pub size: Option<(u32, u32)>,
+    /// The file the terrain came from: Ctrl+S writes it back in its format.
+    pub source: Option<PathBuf>,
+    /// Where Ctrl+S writes instead (its extension picks the format).
+    pub save_to: Option<PathBuf>,
+    /// Inputs to replay, frame by frame ([`script`]).
+    pub script: Option<Script>,
+    /// Simulate every frame as this many seconds (deterministic runs); `None`: the
+    /// measured frame time.
+    pub fixed_dt: Option<f32>,
+    /// Write a JSON report of the run here at the end.
+    pub report: Option<PathBuf>,
+    /// Undo memory budget, bytes (0: [`DEFAULT_HISTORY_BUDGET`]).
+    pub history_budget: usize,
+    /// How a dropped heightmap is read (spacing, height scale, …).
+    pub load: crate::heightfield::LoadOptions,
+}
+
+/// What a run did, written as JSON by `--report` (for tests and bug reports).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct ViewerReport {
+    /// Frames drawn.
+    pub frames: u32,
+    /// The camera at the end.
+    pub camera: ReportCamera,
+    /// The terrain at the end.
+    pub heightfield: ReportHeightfield,
+    /// Brush strokes that changed the terrain.
+    pub edits: u32,
+    /// Brush applications (one per painted frame).
+    pub dabs: u32,
+    /// Strokes that can be undone at the end.
+    pub undo_depth: u32,
+    /// Strokes that can be redone at the end.
+    pub redo_depth: u32,
+    /// Every pick, world metres, in order.
+    pub picks: Vec<[f64; 3]>,
+    /// Files saved, in order.
+    pub saved: Vec<PathBuf>,
+    /// Frame times as measured (not the fixed step), milliseconds.
+    pub frame_ms: ReportTimes,
+    /// Messages the run showed (saves, loads, errors), in order.
+    pub messages: Vec<String>,
+}
+
+/// The camera in a [`ViewerReport`].
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct ReportCamera {
+    /// World position, metres.
+    pub position: [f64; 3],
+    /// Height above the ground under it, metres.
+    pub height_above_ground: f64,
+}
+
+/// The terrain in a [`ViewerReport`].
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct ReportHeightfield {
+    /// Samples per row.
+    pub width: u32,
+    /// Rows.
+    pub depth: u32,
+    /// FNV-1a (64-bit) of the heights' bits, row-major, as 16 hex digits.
+    pub hash: String,
+}
+
+/// Frame-time summary in a [`ViewerReport`].
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct ReportTimes {
+    /// Median, ms.
+    pub median: f64,
+    /// 99th percentile (nearest rank), ms.
+    pub p99: f64,
+}
+
+/// FNV-1a of a heightfield's heights (their bit patterns), as 16 hex digits: equal
+/// hashes mean equal terrains, for scripted-run checks.
+pub fn heights_hash(hf: &Heightfield) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for v in hf.heights() {
+        for b in v.to_bits().to_le_bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
 }
 
 /// Why the viewer could not run.
@@ -60,6 +150,14 @@ struct Gpu {
     renderer: TerrainRenderer,
 }
 
+/// One input, from the window or a script: both go through [`App::input`].
+enum Input {
+    Key(KeyCode, bool),
+    Move(f64, f64),
+    Button(ScriptButton, bool),
+    Wheel(f32),
+}
+
 struct App {
     opts: ViewerOptions,
     terrain: Terrain,
@@ -69,17 +167,30 @@ struct App {
     panel: PanelState,
     control: CameraControl,
     keys: Keys,
+    ctrl: bool,
+    shift: bool,
     selection: Option<LodSelection>,
     frozen: Option<Camera>,
     pick: Option<DVec3>,
+    /// The terrain point under the cursor (the brush ring's centre).
+    hover: Option<DVec3>,
     cursor: Option<(f64, f64)>,
-    left_down: bool,
+    /// A stroke is in progress: the left button went down on the terrain.
+    stroke: bool,
+    /// Brush applications before the open stroke.
+    stroke_dabs: u32,
     right_down: bool,
+    history: EditHistory,
+    show_help: bool,
+    /// The last message (save, load, error), shown in the HUD.
+    status: String,
     times: FrameTimes,
     last: Instant,
     frames_drawn: u32,
-    screenshot_requested: bool,
+    screenshot_requested: Option<Option<PathBuf>>,
     frame_stats: FrameStats,
+    report: ViewerReport,
+    measured_ms: Vec<f64>,
 }
 
 impl App {
@@ -104,44 +215,291 @@ impl App {
             .unwrap_or((1280, 720));
         let mut c = self.control.camera();
         c.viewport = UVec2::new(w.max(1), h.max(1));
-        c.far = 60_000.0;
+        c.far = 60_000.0f64.max(self.control.bounds.max_distance() * 2.0) as f32;
         c
     }
 
-    /// The ray under the cursor, world space.
-    fn cursor_ray(&self) -> Option<WorldRay> {
+    /// The terrain point under the cursor.
+    fn cursor_hit(&self) -> Option<DVec3> {
         let (x, y) = self.cursor?;
         let cam = self.camera();
-        Some(WorldRay {
+        let ray = WorldRay {
             origin: cam.position,
             dir: cam.pixel_ray(x as f32, y as f32),
             t_max: cam.far * 2.0,
-        })
+        };
+        self.picker
+            .closest_hit(&ray)
+            .ok()
+            .flatten()
+            .map(|h| h.position)
     }
 
-    fn pick_or_paint(&mut self) {
-        let Some(ray) = self.cursor_ray() else { return };
-        let Ok(Some(hit)) = self.picker.closest_hit(&ray) else {
-            return;
-        };
-        self.pick = Some(hit.position);
-        if !self.panel.brush_on {
-            return;
-        }
-        let b = Brush {
-            kind: self.panel.brush,
-            center: DVec2::new(hit.position.x, hit.position.z),
-            radius: self.panel.brush_radius,
-            strength: self.panel.brush_strength,
-        };
-        if let Ok(Some(rect)) = self.terrain.apply_brush(&b) {
-            // Renderer and picker follow every edit (only the changed rectangle).
+    /// Whether window pixel `(x, y)` is over an egui window (decided with the pointer
+    /// where it is now, against the panel's last layout).
+    fn over_ui(&mut self, (x, y): (f64, f64)) -> bool {
+        let Some(g) = &mut self.gpu else { return false };
+        let ctx = g.win.egui_state.egui_ctx().clone();
+        let ppp = ctx.pixels_per_point();
+        let pos = egui::pos2(x as f32 / ppp, y as f32 / ppp);
+        ctx.layer_id_at(pos)
+            .is_some_and(|l| l.order != egui::Order::Background)
+    }
+
+    /// The renderer and the picker follow changed rectangles of the heights.
+    fn follow_edits(&mut self, rects: &[SampleRect]) {
+        for r in rects {
             if let Some(g) = &mut self.gpu {
                 let _ = g
                     .renderer
-                    .update_heights(&g.win.queue, self.terrain.heightfield(), rect);
+                    .update_heights(&g.win.queue, self.terrain.heightfield(), *r);
             }
-            let _ = self.picker.update(self.terrain.heightfield(), rect);
+            let _ = self.picker.update(self.terrain.heightfield(), *r);
+        }
+    }
+
+    /// One brush application at the cursor, `dt` seconds' worth.
+    fn paint(&mut self, dt: f32) {
+        let Some(hit) = self.cursor_hit() else { return };
+        let b = Brush {
+            kind: self.panel.brush,
+            center: DVec2::new(hit.x, hit.z),
+            radius: self.panel.brush_radius,
+            strength: (self.panel.brush_strength * dt).clamp(0.0, 1.0e6),
+        };
+        match self.terrain.apply_brush_recorded(&b, &mut self.history) {
+            Ok(Some(rect)) => {
+                self.follow_edits(&[rect]);
+                self.report.dabs += 1;
+                // The marker sits on the edited ground.
+                let y = self.terrain.heightfield().height_at_world(hit.x, hit.z);
+                self.pick = Some(DVec3::new(hit.x, y, hit.z));
+            }
+            Ok(None) => {}
+            Err(e) => self.status = format!("brush: {e}"),
+        }
+    }
+
+    fn end_stroke(&mut self) {
+        if self.stroke {
+            self.history.end_stroke();
+            if self.report.dabs > self.stroke_dabs {
+                self.report.edits += 1;
+            }
+            self.stroke = false;
+            self.control.set_bounds(self.terrain.heightfield());
+        }
+    }
+
+    fn undo(&mut self, redo: bool) {
+        self.end_stroke();
+        let rects = if redo {
+            self.terrain.redo(&mut self.history)
+        } else {
+            self.terrain.undo(&mut self.history)
+        };
+        self.status = match (rects.is_empty(), redo) {
+            (true, false) => "nothing to undo".into(),
+            (true, true) => "nothing to redo".into(),
+            (false, false) => "undone".into(),
+            (false, true) => "redone".into(),
+        };
+        self.follow_edits(&rects);
+        self.control.set_bounds(self.terrain.heightfield());
+    }
+
+    /// Save to `path`, or to `--save-to` / the source file.
+    fn save(&mut self, path: Option<PathBuf>) {
+        self.end_stroke();
+        let Some(path) = path.or_else(|| self.save_path().map(Path::to_path_buf)) else {
+            self.status =
+                "nothing to save to: start with --heightmap FILE or --save-to FILE".into();
+            self.report.messages.push(self.status.clone());
+            return;
+        };
+        self.status = match self.terrain.heightfield().save(&path) {
+            Ok(r) => {
+                self.report.saved.push(path.clone());
+                format!(
+                    "saved {} ({} bytes, {:?})",
+                    path.display(),
+                    r.bytes,
+                    r.format
+                )
+            }
+            // The old file is untouched: the save is atomic.
+            Err(e) => format!("not saved: {e}"),
+        };
+        self.report.messages.push(self.status.clone());
+    }
+
+    fn save_path(&self) -> Option<&Path> {
+        self.opts.save_to.as_deref().or(self.opts.source.as_deref())
+    }
+
+    /// Open `path` as the new terrain (a dropped file): the camera frames it, the undo
+    /// history starts over, Ctrl+S writes back to it.
+    fn open(&mut self, path: &Path) {
+        self.end_stroke();
+        let loaded = Heightfield::load(path, &self.opts.load)
+            .map_err(|e| e.to_string())
+            .and_then(|(hf, _)| {
+                Terrain::new(hf, self.terrain.tree().leaf_size()).map_err(|e| e.to_string())
+            })
+            .and_then(|t| {
+                let p = TerrainPicker::new(t.heightfield(), PickerParams::default())
+                    .map_err(|e| e.to_string())?;
+                Ok((t, p))
+            });
+        let (terrain, picker) = match loaded {
+            Ok(x) => x,
+            Err(e) => {
+                self.status = format!("not opened: {e}");
+                self.report.messages.push(self.status.clone());
+                return;
+            }
+        };
+        if let Some(g) = &mut self.gpu {
+            match TerrainRenderer::new(
+                &g.win.device,
+                &g.win.queue,
+                g.win.config.format,
+                DEPTH_FORMAT,
+                terrain.heightfield(),
+                terrain.tree().leaf_size(),
+            ) {
+                Ok(r) => g.renderer = r,
+                Err(e) => {
+                    self.status = format!("not opened: {e}");
+                    self.report.messages.push(self.status.clone());
+                    return;
+                }
+            }
+        }
+        self.terrain = terrain;
+        self.picker = picker;
+        self.history.clear();
+        self.selection = None;
+        self.pick = None;
+        self.control.set_bounds(self.terrain.heightfield());
+        self.control.home(self.terrain.heightfield());
+        self.opts.source = Some(path.to_path_buf());
+        let hf = self.terrain.heightfield();
+        self.status = format!("opened {} ({}×{})", path.display(), hf.width(), hf.depth());
+        self.report.messages.push(self.status.clone());
+    }
+
+    /// One input, from the window (`ui`: egui took it) or a script.
+    fn input(&mut self, ev: Input, ui: bool) {
+        match ev {
+            Input::Move(x, y) => self.cursor = Some((x, y)),
+            Input::Button(ScriptButton::Left, true) => {
+                let over = ui || self.cursor.is_some_and(|c| self.over_ui(c));
+                if over {
+                    return;
+                }
+                // A pick happens on the press itself, even if the button is released
+                // before the next frame.
+                if let Some(p) = self.cursor_hit() {
+                    self.pick = Some(p);
+                    self.report.picks.push(p.to_array());
+                }
+                if self.panel.brush_on {
+                    self.history.begin_stroke();
+                    self.stroke = true;
+                    self.stroke_dabs = self.report.dabs;
+                }
+            }
+            Input::Button(ScriptButton::Left, false) => self.end_stroke(),
+            Input::Button(ScriptButton::Right, down) => {
+                self.right_down = down && !ui && !self.cursor.is_some_and(|c| self.over_ui(c));
+            }
+            Input::Button(ScriptButton::Middle, _) => {}
+            Input::Wheel(d) => {
+                if !ui && !self.cursor.is_some_and(|c| self.over_ui(c)) {
+                    self.control.scroll(d);
+                }
+            }
+            Input::Key(code, down) => {
+                match code {
+                    KeyCode::ControlLeft | KeyCode::ControlRight => self.ctrl = down,
+                    KeyCode::ShiftLeft | KeyCode::ShiftRight => self.shift = down,
+                    _ => {}
+                }
+                if down && !ui {
+                    match (code, self.ctrl) {
+                        (KeyCode::F12, _) => self.screenshot_requested = Some(None),
+                        (KeyCode::F1, _) => self.show_help = !self.show_help,
+                        (KeyCode::Home, _) => self.control.home(self.terrain.heightfield()),
+                        (KeyCode::KeyS, true) => self.save(None),
+                        (KeyCode::KeyZ, true) => self.undo(self.shift),
+                        (KeyCode::KeyY, true) => self.undo(true),
+                        (KeyCode::KeyO, false) => self.panel.orbit = !self.panel.orbit,
+                        (KeyCode::KeyB, false) => self.panel.brush_on = !self.panel.brush_on,
+                        (KeyCode::KeyF, false) => self.panel.freeze = !self.panel.freeze,
+                        _ => {}
+                    }
+                }
+                // Movement: not while Ctrl is held (Ctrl+S must not fly backwards); a
+                // release always arrives.
+                if !down || (!ui && !self.ctrl) {
+                    self.keys.set(code, down);
+                }
+            }
+        }
+    }
+
+    /// A scripted action, through the same input path as the window's.
+    fn scripted(&mut self, a: ScriptAction) {
+        // Pointer events reach egui too, so a scripted click on the panel uses it.
+        let push = |app: &mut App, e: egui::Event| {
+            if let Some(g) = &mut app.gpu {
+                g.win.egui_state.egui_input_mut().events.push(e);
+            }
+        };
+        let ppp = self
+            .gpu
+            .as_ref()
+            .map_or(1.0, |g| g.win.egui_state.egui_ctx().pixels_per_point());
+        match a {
+            ScriptAction::Key { code, down } => self.input(Input::Key(code, down), false),
+            ScriptAction::Move(x, y) => {
+                if self.right_down {
+                    if let Some((px, py)) = self.cursor {
+                        self.control.look((x - px) as f32, (y - py) as f32);
+                    }
+                }
+                push(
+                    self,
+                    egui::Event::PointerMoved(egui::pos2(x as f32 / ppp, y as f32 / ppp)),
+                );
+                self.input(Input::Move(x, y), false);
+            }
+            ScriptAction::Button(b, down) => {
+                if let Some((x, y)) = self.cursor {
+                    let button = match b {
+                        ScriptButton::Left => egui::PointerButton::Primary,
+                        ScriptButton::Right => egui::PointerButton::Secondary,
+                        ScriptButton::Middle => egui::PointerButton::Middle,
+                    };
+                    push(
+                        self,
+                        egui::Event::PointerButton {
+                            pos: egui::pos2(x as f32 / ppp, y as f32 / ppp),
+                            button,
+                            pressed: down,
+                            modifiers: egui::Modifiers::default(),
+                        },
+                    );
+                }
+                self.input(Input::Button(b, down), false);
+            }
+            ScriptAction::Wheel(d) => self.input(Input::Wheel(d), false),
+            ScriptAction::Drop(p) => self.open(&p),
+            ScriptAction::Save(p) => self.save(Some(p)),
+            ScriptAction::Undo => self.undo(false),
+            ScriptAction::Redo => self.undo(true),
+            ScriptAction::Screenshot(p) => self.screenshot_requested = Some(Some(p)),
         }
     }
 
@@ -170,12 +528,102 @@ impl App {
         }
     }
 
-    /// Draw one frame; true when the last of `--frames` was drawn.
+    /// The brush ring: a circle of the brush radius on the ground around `c`.
+    fn ring_lines(&self, c: DVec3, lines: &mut Vec<DebugLine>) {
+        let hf = self.terrain.heightfield();
+        let o = hf.origin();
+        let r = self.panel.brush_radius as f64;
+        let n = 64;
+        let at = |i: u32| {
+            let a = i as f64 / n as f64 * std::f64::consts::TAU;
+            let (x, z) = (c.x + r * a.cos(), c.z + r * a.sin());
+            let y = hf.height_at_world(x, z) + 0.5;
+            (DVec3::new(x, y, z) - o).as_vec3()
+        };
+        for i in 0..n {
+            lines.push(DebugLine {
+                a: at(i),
+                b: at(i + 1),
+                color: [1.0, 0.85, 0.2, 1.0],
+            });
+        }
+    }
+
+    /// Whether the run is over after `drawn` frames (`--frames`, or one frame past
+    /// the script's end).
+    fn finished_after(&self, drawn: u32) -> bool {
+        match (self.opts.frames, &self.opts.script) {
+            (Some(n), _) => drawn >= n,
+            (None, Some(s)) => drawn > s.last_frame().unwrap_or(0),
+            (None, None) => false,
+        }
+    }
+
+    fn write_report(&mut self) {
+        let Some(path) = self.opts.report.clone() else {
+            return;
+        };
+        let hf = self.terrain.heightfield();
+        let h = self.history.stats();
+        let mut ms = self.measured_ms.clone();
+        ms.sort_by(|a, b| a.total_cmp(b));
+        let pct = |q: f64| {
+            ms.get(((ms.len() as f64 * q).ceil() as usize).saturating_sub(1))
+                .copied()
+                .unwrap_or(0.0)
+        };
+        self.report.frames = self.frames_drawn;
+        self.report.camera = ReportCamera {
+            position: self.control.position.to_array(),
+            height_above_ground: self.control.height_above_ground(hf),
+        };
+        self.report.heightfield = ReportHeightfield {
+            width: hf.width(),
+            depth: hf.depth(),
+            hash: heights_hash(hf),
+        };
+        self.report.undo_depth = h.undo_depth;
+        self.report.redo_depth = h.redo_depth;
+        self.report.frame_ms = ReportTimes {
+            median: pct(0.5),
+            p99: pct(0.99),
+        };
+        let text = serde_json::to_string_pretty(&self.report).unwrap_or_default();
+        if let Err(e) = crate::heightfield::write_atomic(&path, text.as_bytes()) {
+            self.error = Some(ViewerError::Terrain(format!("report: {e}")));
+        }
+    }
+
+    /// Draw one frame; true when the last frame was drawn.
     fn draw_frame(&mut self) -> bool {
         let now = Instant::now();
-        let dt = (now - self.last).as_secs_f32().min(0.25);
+        let measured = (now - self.last).as_secs_f32();
         self.last = now;
-        self.times.push(dt * 1000.0);
+        // The readout shows the real frame time; the simulation takes at most 0.25 s
+        // per frame (or the fixed step).
+        self.times.push(measured * 1000.0);
+        if self.frames_drawn > 0 {
+            self.measured_ms.push(measured as f64 * 1000.0);
+        }
+        let dt = self.opts.fixed_dt.unwrap_or(measured.min(0.25));
+        if let Some(script) = self.opts.script.clone() {
+            for a in script.at(self.frames_drawn) {
+                self.scripted(a.clone());
+            }
+        }
+        let req = std::mem::take(&mut self.panel.requests);
+        if req.save {
+            self.save(None);
+        }
+        if req.undo {
+            self.undo(false);
+        }
+        if req.redo {
+            self.undo(true);
+        }
+        if req.home {
+            self.control.home(self.terrain.heightfield());
+        }
         self.control.orbit = self.panel.orbit;
         self.control.update(
             dt,
@@ -183,9 +631,14 @@ impl App {
             self.terrain.heightfield(),
             self.panel.underground,
         );
-        if self.left_down {
-            self.pick_or_paint();
+        if self.stroke && self.panel.brush_on {
+            self.paint(dt);
         }
+        self.hover = if self.panel.brush_on {
+            self.cursor_hit()
+        } else {
+            None
+        };
         self.rebuild_leaf_size();
         let cam = self.camera();
         if self.panel.freeze {
@@ -220,6 +673,9 @@ impl App {
         if let Some(f) = &self.frozen {
             frustum_lines(f.view_projection(o), [1.0, 1.0, 1.0, 1.0], &mut lines);
         }
+        if let Some(h) = self.hover {
+            self.ring_lines(h, &mut lines);
+        }
         if let Some(p) = self.pick {
             let c = (p - o).as_vec3();
             let s = 4.0f32.max((cam.position - p).length() as f32 * 0.01);
@@ -243,6 +699,10 @@ impl App {
             ..RenderSettings::default()
         };
         let stats = self.picker.stats();
+        let history = self.history.stats();
+        let above = self.control.height_above_ground(self.terrain.heightfield());
+        let save_path = self.save_path().map(Path::to_path_buf);
+        let last = self.finished_after(self.frames_drawn + 1);
         let Some(g) = self.gpu.as_mut() else {
             return false;
         };
@@ -270,21 +730,28 @@ impl App {
             pick: self.pick,
             camera: cam.position,
             adapter: &adapter,
+            history,
+            save_path: save_path.as_deref(),
         };
+        let hud = hud_line(&self.times, &sel.stats, above, self.pick, &self.status);
         let panel = &mut self.panel;
-        let extra = g
-            .win
-            .egui_pass(&mut enc, &view, |ctx| budgets_window(ctx, panel, &data));
-        self.frames_drawn += 1;
-        let last = self.opts.frames.is_some_and(|n| self.frames_drawn >= n);
-        let want_shot = self.screenshot_requested || (last && self.opts.screenshot.is_some());
-        self.screenshot_requested = false;
-        let path = want_shot.then(|| {
-            self.opts
-                .screenshot
-                .clone()
-                .unwrap_or_else(|| PathBuf::from(format!("terrane-{}.png", self.frames_drawn)))
+        let help = &mut self.show_help;
+        let extra = g.win.egui_pass(&mut enc, &view, |ctx| {
+            budgets_window(ctx, panel, &data);
+            hud_and_help(ctx, &hud, help);
         });
+        self.frames_drawn += 1;
+        let shot = self.screenshot_requested.take();
+        let path = match (shot, last && self.opts.screenshot.is_some()) {
+            (Some(Some(p)), _) => Some(p),
+            (Some(None), _) | (None, true) => Some(
+                self.opts
+                    .screenshot
+                    .clone()
+                    .unwrap_or_else(|| PathBuf::from(format!("terrane-{}.png", self.frames_drawn))),
+            ),
+            (None, false) => None,
+        };
         match g
             .win
             .submit_and_present(enc, extra, surface_tex, path.as_deref())
@@ -303,9 +770,89 @@ impl App {
             Ok(None) => {}
             Err(e) => self.error = Some(e.into()),
         }
+        if last {
+            self.end_stroke();
+            self.write_report();
+        }
         last
     }
 }
+
+/// The HUD's one line: FPS, frame time (as measured), triangles, nodes, height above
+/// the ground, the last pick and the last message.
+fn hud_line(
+    times: &FrameTimes,
+    lod: &crate::terrain::LodStats,
+    above: f64,
+    pick: Option<DVec3>,
+    status: &str,
+) -> String {
+    let ms = times.last_ms();
+    let fps = if ms > 0.0 { 1000.0 / ms } else { 0.0 };
+    let pick = pick.map_or_else(
+        || "no pick".to_string(),
+        |p| format!("pick {:.1}, {:.1}, {:.1}", p.x, p.y, p.z),
+    );
+    format!(
+        "{fps:.1} fps · {ms:.1} ms · {} triangles · {} nodes · {above:.0} m above ground · {pick}{}{status} · F1 help",
+        lod.triangles,
+        lod.selected,
+        if status.is_empty() { "" } else { " · " }
+    )
+}
+
+/// The always-visible HUD line (top right, click-through) and the F1 help window.
+fn hud_and_help(ctx: &egui::Context, hud: &str, help: &mut bool) {
+    egui::Area::new(egui::Id::unique("terrane hud"))
+        .anchor(egui::Align2::RIGHT_TOP, [-8.0, 8.0])
+        .interactable(false)
+        .show(ctx, |ui| {
+            egui::Frame::popup(ui.style()).show(ui, |ui| {
+                ui.label(egui::RichText::new(hud).monospace());
+            });
+        });
+    if *help {
+        egui::Window::new("Keys and mouse (F1)")
+            .open(help)
+            .default_pos([400.0, 80.0])
+            .show(ctx, |ui| {
+                egui::Grid::new("help").striped(true).show(ui, |ui| {
+                    for (k, what) in HELP {
+                        ui.label(*k);
+                        ui.label(*what);
+                        ui.end_row();
+                    }
+                });
+            });
+    }
+}
+
+/// Every binding, as F1 shows it.
+const HELP: &[(&str, &str)] = &[
+    (
+        "W A S D / arrows",
+        "fly forward, left, back, right (orbit: move the target)",
+    ),
+    ("E / Space, Q", "up, down (orbit: closer, farther)"),
+    ("Shift", "four times faster"),
+    ("right-drag", "look around"),
+    ("wheel", "fly speed (orbit: distance)"),
+    ("left click", "pick the ground point (shown in the HUD)"),
+    (
+        "left drag (B on)",
+        "paint with the brush; one stroke per press",
+    ),
+    ("B", "brush on/off"),
+    ("Ctrl+Z", "undo the last stroke"),
+    ("Ctrl+Shift+Z, Ctrl+Y", "redo"),
+    ("Ctrl+S", "save (the source file or --save-to)"),
+    ("drop a file", "open a heightmap"),
+    ("Home", "frame the whole terrain"),
+    ("O", "orbit / fly camera"),
+    ("F", "freeze the selection (the frustum is drawn)"),
+    ("F12", "screenshot"),
+    ("F1", "this help"),
+];
 
 impl Mode for App {
     fn open(&mut self, el: &ActiveEventLoop) -> Result<(), ViewerError> {
@@ -329,43 +876,35 @@ impl Mode for App {
     fn event(&mut self, event: WindowEvent, consumed: bool) {
         match event {
             WindowEvent::CursorMoved { position, .. } => {
-                self.cursor = Some((position.x, position.y));
+                self.input(Input::Move(position.x, position.y), consumed)
             }
             WindowEvent::MouseInput { state, button, .. } => {
                 let down = state == ElementState::Pressed;
-                match button {
-                    MouseButton::Left => self.left_down = down && !consumed,
-                    MouseButton::Right => self.right_down = down && !consumed,
-                    _ => {}
-                }
+                let b = match button {
+                    MouseButton::Left => ScriptButton::Left,
+                    MouseButton::Right => ScriptButton::Right,
+                    MouseButton::Middle => ScriptButton::Middle,
+                    _ => return,
+                };
+                // A release always reaches the scene (it ends a stroke or a look).
+                self.input(Input::Button(b, down), consumed && down);
             }
-            WindowEvent::MouseWheel { delta, .. } if !consumed => {
+            WindowEvent::MouseWheel { delta, .. } => {
                 let d = match delta {
                     MouseScrollDelta::LineDelta(_, y) => y,
                     MouseScrollDelta::PixelDelta(p) => p.y as f32 / 40.0,
                 };
-                self.control.scroll(d);
+                self.input(Input::Wheel(d), consumed);
             }
             WindowEvent::KeyboardInput { event, .. } => {
                 if let PhysicalKey::Code(code) = event.physical_key {
                     let down = event.state == ElementState::Pressed;
-                    if down && code == KeyCode::F12 {
-                        self.screenshot_requested = true;
-                    }
-                    if down && code == KeyCode::KeyO && !consumed {
-                        self.panel.orbit = !self.panel.orbit;
-                    }
-                    if down && code == KeyCode::KeyB && !consumed {
-                        self.panel.brush_on = !self.panel.brush_on;
-                    }
-                    if down && code == KeyCode::KeyF && !consumed {
-                        self.panel.freeze = !self.panel.freeze;
-                    }
-                    if !consumed || !down {
-                        self.keys.set(code, down);
+                    if !event.repeat || !down {
+                        self.input(Input::Key(code, down), consumed && down);
                     }
                 }
             }
+            WindowEvent::DroppedFile(path) => self.open(&path),
             _ => {}
         }
     }
@@ -378,8 +917,8 @@ impl Mode for App {
 }
 
 /// Open the viewer on `terrain` and run until the window closes (or `frames` are
-/// drawn). Errors, never panics, for no display, no adapter or a terrain too large for
-/// the GPU.
+/// drawn, or the script is over). Errors, never panics, for no display, no adapter or
+/// a terrain too large for the GPU.
 pub fn run(terrain: Terrain, opts: ViewerOptions) -> Result<(), ViewerError> {
     let picker = TerrainPicker::new(terrain.heightfield(), PickerParams::default())
         .map_err(|e| ViewerError::Terrain(e.to_string()))?;
@@ -387,6 +926,11 @@ pub fn run(terrain: Terrain, opts: ViewerOptions) -> Result<(), ViewerError> {
     let panel = PanelState {
         leaf_size: terrain.tree().leaf_size(),
         ..PanelState::default()
+    };
+    let budget = if opts.history_budget == 0 {
+        DEFAULT_HISTORY_BUDGET
+    } else {
+        opts.history_budget
     };
     let app = App {
         opts,
@@ -397,17 +941,26 @@ pub fn run(terrain: Terrain, opts: ViewerOptions) -> Result<(), ViewerError> {
         panel,
         control,
         keys: Keys::default(),
+        ctrl: false,
+        shift: false,
         selection: None,
         frozen: None,
         pick: None,
+        hover: None,
         cursor: None,
-        left_down: false,
+        stroke: false,
+        stroke_dabs: 0,
         right_down: false,
+        history: EditHistory::new(budget),
+        show_help: false,
+        status: String::new(),
         times: FrameTimes::new(300),
         last: Instant::now(),
         frames_drawn: 0,
-        screenshot_requested: false,
+        screenshot_requested: None,
         frame_stats: FrameStats::default(),
+        report: ViewerReport::default(),
+        measured_ms: Vec::new(),
     };
     run_mode(app).map(|_| ())
 }

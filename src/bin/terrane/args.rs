@@ -430,6 +430,25 @@ pub struct ViewerArgs {
     pub terrain: TerrainArgs,
     #[command(flatten)]
     pub window: WindowArgs,
+    /// Where Ctrl+S writes (default: back to --heightmap, in its format); the
+    /// extension picks the format (.png, .tif, .r16, .f32).
+    #[arg(long, value_parser = heightmap_out)]
+    pub save_to: Option<PathBuf>,
+    /// Replay this input script (one `FRAME ACTION ARGS` per line: key, move, button,
+    /// wheel, drop, save, undo, redo, screenshot); the run ends a frame after its last
+    /// action unless --frames says otherwise.
+    #[arg(long)]
+    pub script: Option<PathBuf>,
+    /// Simulate every frame as this many seconds (deterministic runs).
+    #[arg(long)]
+    pub fixed_dt: Option<f32>,
+    /// Write a JSON report of the run here (camera, terrain hash, edits, picks, saves,
+    /// frame times).
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Undo memory budget, MiB.
+    #[arg(long, default_value_t = 256.0)]
+    pub undo_budget_mib: f64,
 }
 
 /// What both viewers take about their window.

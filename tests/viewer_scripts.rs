@@ -1,0 +1,180 @@
+//! Scripted viewer sessions (`terrane view --script … --fixed-dt … --report …`) in a
+//! real window: a stroke then undo gives back the original terrain; a stroke then save
+//! then reload gives the edited one; 600 frames of held keys keep the camera in its
+//! box; a click picks a point on the ground. They need a display and an adapter: under
+//! `xvfb-run` with lavapipe in CI; elsewhere they run when `DISPLAY` is set or
+//! `xvfb-run` exists, and skip with a printed reason otherwise (they fail instead when
+//! `TERRANE_REQUIRE_GPU=1`).
+#![cfg(all(feature = "viewer", feature = "cli"))]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use terrane::heightfield::{Heightfield, LoadOptions};
+use terrane::viewer::heights_hash;
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("terrane-vs-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// `terrane view ARGS` in a window: directly when a display is set, else under
+/// `xvfb-run`; `None` (skip) when neither can run.
+fn view(args: &[&str]) -> Option<serde_json::Value> {
+    let exe = env!("CARGO_BIN_EXE_terrane");
+    let has_display =
+        std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
+    let xvfb = Command::new("xvfb-run").arg("--help").output().is_ok();
+    let mut cmd = if has_display {
+        Command::new(exe)
+    } else if xvfb {
+        let mut c = Command::new("xvfb-run");
+        c.args(["-a", "-s", "-screen 0 1024x768x24", exe]);
+        c
+    } else {
+        let why = "no display and no xvfb-run";
+        assert!(
+            std::env::var("TERRANE_REQUIRE_GPU").as_deref() != Ok("1"),
+            "TERRANE_REQUIRE_GPU=1 but {why}"
+        );
+        println!("skipped: {why}");
+        return None;
+    };
+    let report = args
+        .windows(2)
+        .find(|w| w[0] == "--report")
+        .map(|w| PathBuf::from(w[1]))
+        .expect("a report path");
+    let out = cmd.arg("view").args(args).output().unwrap();
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let no_gpu = err.contains("adapter") || err.contains("cannot open a window");
+        if no_gpu && std::env::var("TERRANE_REQUIRE_GPU").as_deref() != Ok("1") {
+            println!("skipped: {err}");
+            return None;
+        }
+        panic!("terrane view {args:?} failed:\n{err}");
+    }
+    let text = std::fs::read_to_string(&report).unwrap();
+    Some(serde_json::from_str(&text).unwrap())
+}
+
+/// A 129² test terrain saved as an f32 GeoTIFF (exact round trip).
+fn terrain_file(dir: &Path) -> (PathBuf, String) {
+    let hf = Heightfield::generate(&terrane::heightfield::GenerateParams {
+        spacing: 2.0,
+        amplitude: 60.0,
+        feature_size: 200.0,
+        ..terrane::heightfield::GenerateParams::new(129, 129, 7)
+    })
+    .unwrap();
+    let path = dir.join("start.tif");
+    hf.save(&path).unwrap();
+    let (back, _) = Heightfield::load(&path, &LoadOptions::default()).unwrap();
+    (path, heights_hash(&back))
+}
+
+const COMMON: &[&str] = &["--width", "640", "--height", "480", "--fixed-dt", "0.05"];
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+/// A stroke in the middle of the view (B turns the brush on; the panel covers the
+/// window's left half, so the stroke is on the right).
+const STROKE: &str =
+    "1 key KeyB down\n1 key KeyB up\n2 move 500 330\n3 button left down\n20 button left up\n";
+
+#[test]
+fn a_stroke_then_undo_gives_back_the_terrain() {
+    let dir = tmpdir("undo");
+    let (start, original) = terrain_file(&dir);
+    let script = write(&dir, "s.txt", &format!("{STROKE}22 key ControlLeft down\n22 key KeyZ down\n23 key KeyZ up\n23 key ControlLeft up\n"));
+    let report = dir.join("r.json");
+    let mut args = vec!["--heightmap", start.to_str().unwrap(), "--script", &script];
+    args.extend_from_slice(COMMON);
+    args.extend_from_slice(&["--report", report.to_str().unwrap()]);
+    let Some(r) = view(&args) else { return };
+    assert!(r["dabs"].as_u64().unwrap() > 5, "{r}");
+    assert_eq!(r["edits"], 1, "{r}");
+    assert_eq!(r["undo_depth"], 0, "{r}");
+    assert_eq!(r["redo_depth"], 1, "{r}");
+    assert_eq!(r["heightfield"]["hash"], original.as_str(), "{r}");
+    // The click picked a point on the ground.
+    let p = &r["picks"][0];
+    let (x, y, z) = (
+        p[0].as_f64().unwrap(),
+        p[1].as_f64().unwrap(),
+        p[2].as_f64().unwrap(),
+    );
+    let (hf, _) = Heightfield::load(&start, &LoadOptions::default()).unwrap();
+    assert!(
+        (y - hf.height_at_world(x, z)).abs() < 0.05,
+        "pick {x}, {y}, {z} is not on the ground ({})",
+        hf.height_at_world(x, z)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_stroke_then_save_then_reload_gives_the_edited_terrain() {
+    let dir = tmpdir("save");
+    let (start, original) = terrain_file(&dir);
+    let edited = dir.join("edited.tif");
+    let script = write(
+        &dir,
+        "s.txt",
+        &format!("{STROKE}22 save {}\n", edited.display()),
+    );
+    let report = dir.join("r.json");
+    let mut args = vec!["--heightmap", start.to_str().unwrap(), "--script", &script];
+    args.extend_from_slice(COMMON);
+    args.extend_from_slice(&["--report", report.to_str().unwrap()]);
+    let Some(r) = view(&args) else { return };
+    let hash = r["heightfield"]["hash"].as_str().unwrap().to_string();
+    assert_ne!(hash, original, "the stroke changed nothing: {r}");
+    let (back, _) = Heightfield::load(&edited, &LoadOptions::default()).unwrap();
+    assert_eq!(heights_hash(&back), hash, "{r}");
+    assert_eq!(r["saved"][0], edited.to_str().unwrap());
+    // Reopened in the viewer (a dropped file): the same terrain.
+    let report2 = dir.join("r2.json");
+    let script2 = write(&dir, "s2.txt", &format!("1 drop {}\n", edited.display()));
+    let mut args = vec!["--heightmap", start.to_str().unwrap(), "--script", &script2];
+    args.extend_from_slice(COMMON);
+    args.extend_from_slice(&["--report", report2.to_str().unwrap()]);
+    let r2 = view(&args).unwrap();
+    assert_eq!(r2["heightfield"]["hash"], hash.as_str(), "{r2}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn six_hundred_frames_of_held_keys_keep_the_camera_in_its_box() {
+    let dir = tmpdir("keys");
+    let script = write(
+        &dir,
+        "s.txt",
+        "0 key KeyS down\n0 key KeyE down\n0 key ShiftLeft down\n0 wheel 30\n300 key KeyS up\n300 key KeyD down\n599 key KeyD up\n",
+    );
+    let report = dir.join("r.json");
+    let mut args = vec!["--size", "129", "--script", &script, "--frames", "600"];
+    args.extend_from_slice(&["--width", "320", "--height", "240", "--fixed-dt", "0.5"]);
+    args.extend_from_slice(&["--report", report.to_str().unwrap()]);
+    let Some(r) = view(&args) else { return };
+    assert_eq!(r["frames"], 600);
+    // The built 129² terrain at 1 m: a 128 m extent; the box is 2 extents around it
+    // and 3 above its top.
+    let p = &r["camera"]["position"];
+    let (x, y, z) = (
+        p[0].as_f64().unwrap(),
+        p[1].as_f64().unwrap(),
+        p[2].as_f64().unwrap(),
+    );
+    assert!(
+        (-256.0..=384.0).contains(&x) && (-256.0..=384.0).contains(&z),
+        "{r}"
+    );
+    assert!(y.is_finite() && y <= 2000.0, "{r}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
