@@ -178,3 +178,25 @@ fn six_hundred_frames_of_held_keys_keep_the_camera_in_its_box() {
     assert!(y.is_finite() && y <= 2000.0, "{r}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A drag that starts on the panel never paints, even when it ends over the terrain;
+/// a click pressed and released within one frame still picks.
+#[test]
+fn a_drag_from_the_panel_never_paints_and_quick_clicks_pick() {
+    let dir = tmpdir("panel");
+    let (start, original) = terrain_file(&dir);
+    let script = write(
+        &dir,
+        "s.txt",
+        "1 key KeyB down\n1 key KeyB up\n2 move 60 100\n3 button left down\n4 move 300 300\n5 move 500 330\n15 button left up\n16 key KeyB down\n16 key KeyB up\n17 move 520 340\n18 button left down\n18 button left up\n",
+    );
+    let report = dir.join("r.json");
+    let mut args = vec!["--heightmap", start.to_str().unwrap(), "--script", &script];
+    args.extend_from_slice(COMMON);
+    args.extend_from_slice(&["--report", report.to_str().unwrap()]);
+    let Some(r) = view(&args) else { return };
+    assert_eq!(r["dabs"], 0, "{r}");
+    assert_eq!(r["heightfield"]["hash"], original.as_str(), "{r}");
+    assert_eq!(r["picks"].as_array().unwrap().len(), 1, "{r}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -39,7 +39,25 @@ pub enum HeightFormat {
     Points,
 }
 
+/// The full-scale height an interactive tool picks for an integer heightmap whose
+/// file does not say (PNG, u16 RAW), from the terrain's larger horizontal extent in
+/// metres: a quarter of it, within 10..=4000 m, so a 257-sample map at 1 m becomes 64 m
+/// hills rather than 1000 m needles. (The library's own default stays 1000 m.)
+pub fn auto_height_scale(extent_m: f32) -> f32 {
+    if extent_m.is_finite() {
+        (extent_m * 0.25).clamp(10.0, 4000.0)
+    } else {
+        1000.0
+    }
+}
+
 impl HeightFormat {
+    /// Whether the format stores integer heights without a unit (PNG, u16 RAW): their
+    /// metres come from a height scale.
+    pub fn needs_height_scale(self) -> bool {
+        matches!(self, HeightFormat::Png | HeightFormat::RawU16)
+    }
+
     /// The format of `path` by its extension (case-insensitive), or an error naming
     /// the file and the extensions known.
     pub fn of_path(path: &Path) -> Result<Self, HeightfieldError> {

@@ -25,6 +25,6 @@ pub use fill::Fill;
 pub use generate::GenerateParams;
 pub use geotiff::{GeoCrs, GeoTiffOptions, GeoTiffReport};
 pub use io::{ImportOptions, ImportReport, PngExport};
-pub use load::{HeightFormat, LoadOptions, LoadReport, SaveReport};
+pub use load::{auto_height_scale, HeightFormat, LoadOptions, LoadReport, SaveReport};
 pub use noise::Noise2;
 pub use points::{read_points, Interpolation, PointsFormat, PointsOptions, PointsReport};

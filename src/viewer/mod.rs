@@ -239,11 +239,7 @@ impl App {
     /// where it is now, against the panel's last layout).
     fn over_ui(&mut self, (x, y): (f64, f64)) -> bool {
         let Some(g) = &mut self.gpu else { return false };
-        let ctx = g.win.egui_state.egui_ctx().clone();
-        let ppp = ctx.pixels_per_point();
-        let pos = egui::pos2(x as f32 / ppp, y as f32 / ppp);
-        ctx.layer_id_at(pos)
-            .is_some_and(|l| l.order != egui::Order::Background)
+        pointer_over_ui(g.win.egui_state.egui_ctx(), x, y)
     }
 
     /// The renderer and the picker follow changed rectangles of the heights.
@@ -261,12 +257,7 @@ impl App {
     /// One brush application at the cursor, `dt` seconds' worth.
     fn paint(&mut self, dt: f32) {
         let Some(hit) = self.cursor_hit() else { return };
-        let b = Brush {
-            kind: self.panel.brush,
-            center: DVec2::new(hit.x, hit.z),
-            radius: self.panel.brush_radius,
-            strength: (self.panel.brush_strength * dt).clamp(0.0, 1.0e6),
-        };
+        let b = dab(&self.panel, hit, dt);
         match self.terrain.apply_brush_recorded(&b, &mut self.history) {
             Ok(Some(rect)) => {
                 self.follow_edits(&[rect]);
@@ -341,9 +332,14 @@ impl App {
     /// history starts over, Ctrl+S writes back to it.
     fn open(&mut self, path: &Path) {
         self.end_stroke();
-        let loaded = Heightfield::load(path, &self.opts.load)
-            .map_err(|e| e.to_string())
-            .and_then(|(hf, _)| {
+        let loaded = load_for_viewing(path, &self.opts.load)
+            .map(|(hf, note)| {
+                if let Some(n) = note {
+                    self.report.messages.push(n);
+                }
+                hf
+            })
+            .and_then(|hf| {
                 Terrain::new(hf, self.terrain.tree().leaf_size()).map_err(|e| e.to_string())
             })
             .and_then(|t| {
@@ -778,6 +774,59 @@ impl App {
     }
 }
 
+/// Whether window pixel `(x, y)` is over one of `ctx`'s windows or areas that take
+/// input: the pointer where it is now, against the panel's last layout (egui's own
+/// "wants the pointer" is last frame's, and misses a press that arrives with the
+/// pointer's first move onto the panel).
+fn pointer_over_ui(ctx: &egui::Context, x: f64, y: f64) -> bool {
+    let ppp = ctx.pixels_per_point();
+    let pos = egui::pos2(x as f32 / ppp, y as f32 / ppp);
+    ctx.layer_id_at(pos)
+        .is_some_and(|l| l.order != egui::Order::Background)
+}
+
+/// One frame's brush application at `at`: the panel's strength is per second, so a
+/// frame applies `strength · dt` (frame-rate independent).
+fn dab(panel: &PanelState, at: DVec3, dt: f32) -> Brush {
+    let dt = if dt.is_finite() { dt.max(0.0) } else { 0.0 };
+    Brush {
+        kind: panel.brush,
+        center: DVec2::new(at.x, at.z),
+        radius: panel.brush_radius,
+        strength: (panel.brush_strength * dt).clamp(0.0, 1.0e6),
+    }
+}
+
+/// Read a heightmap for the viewer: as [`Heightfield::load`], except that an integer
+/// heightmap (PNG, u16 RAW) without a chosen height scale gets
+/// [`crate::heightfield::auto_height_scale`] of its extent; the note says which.
+pub fn load_for_viewing(
+    path: &Path,
+    opts: &crate::heightfield::LoadOptions,
+) -> Result<(Heightfield, Option<String>), String> {
+    let (hf, _) = Heightfield::load(path, opts).map_err(|e| e.to_string())?;
+    let integer =
+        crate::heightfield::HeightFormat::of_path(path).is_ok_and(|f| f.needs_height_scale());
+    if !integer || opts.height_scale.is_some() {
+        return Ok((hf, None));
+    }
+    let (ex, ez) = hf.extent();
+    let scale = crate::heightfield::auto_height_scale(ex.max(ez));
+    let again = crate::heightfield::LoadOptions {
+        height_scale: Some(scale),
+        ..*opts
+    };
+    let (hf, _) = Heightfield::load(path, &again).map_err(|e| e.to_string())?;
+    Ok((
+        hf,
+        Some(format!(
+            "{}: height scale {scale:.0} m for full white (chosen from the {:.0} m extent; --height-scale to set it)",
+            path.display(),
+            ex.max(ez)
+        )),
+    ))
+}
+
 /// The HUD's one line: FPS, frame time (as measured), triangles, nodes, height above
 /// the ground, the last pick and the last message.
 fn hud_line(
@@ -963,4 +1012,68 @@ pub fn run(terrain: Terrain, opts: ViewerOptions) -> Result<(), ViewerError> {
         measured_ms: Vec::new(),
     };
     run_mode(app).map(|_| ())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A second of painting raises the centre by the strength, whatever the frame rate.
+    #[test]
+    fn brush_rate_is_per_second() {
+        let panel = PanelState {
+            brush_strength: 2.0,
+            brush_radius: 10.0,
+            ..PanelState::default()
+        };
+        for fps in [4u32, 10, 60, 240] {
+            let mut t = Terrain::new(Heightfield::flat(65, 65, 0.0).unwrap(), 8).unwrap();
+            let c = DVec3::new(32.0, 0.0, 32.0);
+            for _ in 0..fps {
+                t.apply_brush(&dab(&panel, c, 1.0 / fps as f32)).unwrap();
+            }
+            let h = t.heightfield().get(32, 32);
+            assert!((h - 2.0).abs() < 1e-3, "{fps} fps: {h}");
+        }
+        assert_eq!(dab(&panel, DVec3::ZERO, f32::NAN).strength, 0.0);
+    }
+
+    /// A press over the panel belongs to the panel, decided with the pointer's
+    /// position now; elsewhere it reaches the terrain.
+    #[test]
+    fn pointer_over_the_panel_is_the_panels() {
+        let ctx = egui::Context::default();
+        let mut st = PanelState::default();
+        let (lod, frame, picker) = Default::default();
+        let times = FrameTimes::new(4);
+        let d = PanelData {
+            lod: &lod,
+            frame: &frame,
+            picker: &picker,
+            times: &times,
+            pick: None,
+            camera: DVec3::ZERO,
+            adapter: "test",
+            history: Default::default(),
+            save_path: None,
+        };
+        let input = || egui::RawInput {
+            screen_rect: Some(egui::Rect::from_min_size(
+                egui::Pos2::ZERO,
+                egui::vec2(1280.0, 720.0),
+            )),
+            ..Default::default()
+        };
+        for _ in 0..2 {
+            let mut out = ctx.run_pass(input(), |ctx| {
+                budgets_window(ctx, &mut st, &d);
+                hud_and_help(ctx, "hud", &mut false);
+            });
+            out.textures_delta.clear();
+        }
+        assert!(pointer_over_ui(&ctx, 60.0, 60.0), "inside the panel");
+        assert!(!pointer_over_ui(&ctx, 900.0, 500.0), "over the terrain");
+        // The HUD line is click-through.
+        assert!(!pointer_over_ui(&ctx, 1270.0, 12.0), "on the HUD");
+    }
 }

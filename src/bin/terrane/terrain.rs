@@ -315,6 +315,18 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
             feature_size: 3000.0,
             ..GenerateParams::new(2049, 2049, a.terrain.seed)
         })?
+    } else if let (Some(path), None) = (&a.terrain.heightmap, a.terrain.height_scale) {
+        // An integer heightmap without a height scale: one chosen from its extent.
+        let opts = LoadOptions {
+            spacing: a.terrain.spacing,
+            raw_size: a.terrain.raw_width.zip(a.terrain.raw_depth),
+            ..LoadOptions::default()
+        };
+        let (hf, note) = terrane::viewer::load_for_viewing(path, &opts)?;
+        if let Some(n) = note {
+            eprintln!("terrane: {n}");
+        }
+        hf
     } else {
         load(&a.terrain)?.0
     };
