@@ -45,7 +45,12 @@ fn view(args: &[&str]) -> Option<serde_json::Value> {
         .find(|w| w[0] == "--report")
         .map(|w| PathBuf::from(w[1]))
         .expect("a report path");
-    let out = cmd.arg("view").args(args).output().unwrap();
+    // `--tiles-mode` (first): the 2D viewer instead of the terrain viewer.
+    let (sub, args) = match args.first() {
+        Some(&"--tiles-mode") => ("tiles", &args[1..]),
+        _ => ("view", args),
+    };
+    let out = cmd.arg(sub).args(args).output().unwrap();
     if !out.status.success() {
         let err = String::from_utf8_lossy(&out.stderr);
         let no_gpu = err.contains("adapter") || err.contains("cannot open a window");
@@ -198,5 +203,53 @@ fn a_drag_from_the_panel_never_paints_and_quick_clicks_pick() {
     assert_eq!(r["dabs"], 0, "{r}");
     assert_eq!(r["heightfield"]["hash"], original.as_str(), "{r}");
     assert_eq!(r["picks"].as_array().unwrap().len(), 1, "{r}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `terrane tiles ARGS` like [`view`].
+fn tiles(args: &[&str]) -> Option<serde_json::Value> {
+    let mut all = vec!["--tiles-mode"];
+    all.extend_from_slice(args);
+    view(&all)
+}
+
+/// The 2D viewer's scripted run: clicks spawn sprites, the wheel zooms, keys pan; with
+/// a fixed step two runs end in the same simulation state.
+#[test]
+fn tiles_scripts_spawn_pan_zoom_and_repeat_exactly() {
+    let dir = tmpdir("tiles");
+    let script = write(
+        &dir,
+        "s.txt",
+        "1 move 900 300\n2 button left down\n2 button left up\n5 wheel 1\n6 key KeyD down\n20 key KeyD up\n30 button left down\n31 button left up\n",
+    );
+    let mut reports = Vec::new();
+    for k in 0..2 {
+        let report = dir.join(format!("r{k}.json"));
+        let args = [
+            "--sprites",
+            "20",
+            "--script",
+            &script,
+            "--fixed-dt",
+            "0.02",
+            "--width",
+            "1024",
+            "--height",
+            "600",
+            "--report",
+            report.to_str().unwrap(),
+        ];
+        let Some(r) = tiles(&args) else { return };
+        reports.push(r);
+    }
+    let (a, b) = (&reports[0], &reports[1]);
+    assert_eq!(a["frames"], 32, "{a}");
+    // Two clicks of 20 sprites each (the panel's default; fewer where tiles are solid,
+    // and sprites that fall far off the map are removed).
+    let n = a["sprites"].as_u64().unwrap();
+    assert!(n > 20 + 20, "{a}");
+    assert_eq!(a["state_hash"], b["state_hash"], "{a}\n{b}");
+    assert_eq!(a["camera"], b["camera"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }

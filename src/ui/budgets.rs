@@ -141,7 +141,7 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
             });
         });
     egui::CollapsingHeader::new("Renderer")
-        .default_open(true)
+        .default_open(false)
         .show(ui, |ui| {
             egui::Grid::new("gpu").striped(true).show(ui, |ui| {
                 let f = d.frame;
@@ -208,7 +208,7 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
             frame_plot(ui, d.times);
         });
     egui::CollapsingHeader::new("Debug")
-        .default_open(true)
+        .default_open(false)
         .show(ui, |ui| {
             ui.checkbox(&mut st.lod_colors, "LOD colours")
                 .on_hover_text("Colour each node by its level.");
@@ -238,23 +238,31 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
                 )
                 .on_hover_text("Refine the worst node first until the pixel error or the budget.");
             });
-            ui.add(
+            // Sliders that do nothing in the current mode are disabled.
+            let sse = st.lod.mode == LodMode::ScreenSpaceError;
+            ui.add_enabled(
+                sse,
                 egui::Slider::new(&mut st.lod.max_pixel_error, 0.25..=16.0)
                     .logarithmic(true)
                     .text("pixel error"),
             )
             .on_hover_text("SSE: largest projected error allowed, pixels.");
-            ui.add(
+            ui.add_enabled(
+                sse,
                 egui::Slider::new(&mut st.lod.node_budget, 16..=16384)
                     .logarithmic(true)
                     .text("node budget"),
             )
             .on_hover_text("SSE: most nodes a selection may hold.");
-            ui.add(egui::Slider::new(&mut st.lod.lod_ratio, 1.25..=4.0).text("LOD ratio"))
-                .on_hover_text("Ranges: each level's range over the next finer one.");
+            ui.add_enabled(
+                !sse,
+                egui::Slider::new(&mut st.lod.lod_ratio, 1.25..=4.0).text("LOD ratio"),
+            )
+            .on_hover_text("Ranges: each level's range over the next finer one.");
             let mut vd = st.lod.view_distance.unwrap_or(20_000.0);
             if ui
-                .add(
+                .add_enabled(
+                    !sse,
                     egui::Slider::new(&mut vd, 500.0..=200_000.0)
                         .logarithmic(true)
                         .text("view distance"),

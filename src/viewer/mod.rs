@@ -26,7 +26,7 @@ use script::{Script, ScriptAction, ScriptButton};
 use shell::{run_mode, Mode};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-pub use tiles2d::{run_tiles, TilesViewerOptions};
+pub use tiles2d::{run_tiles, TilesReport, TilesViewerOptions};
 use window::WindowGpu;
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
 use winit::event_loop::ActiveEventLoop;

@@ -38,6 +38,31 @@ pub struct TilesViewerOptions {
     pub sprite_gid: Option<u32>,
     /// Seed of the sprites' start positions and velocities.
     pub seed: u64,
+    /// Inputs to replay frame by frame (`key`, `move`, `button`, `wheel`,
+    /// `screenshot`; see [`super::script`]).
+    pub script: Option<super::script::Script>,
+    /// Simulate every frame as this many seconds (deterministic runs).
+    pub fixed_dt: Option<f32>,
+    /// Write a JSON report ([`TilesReport`]) here at the end.
+    pub report: Option<PathBuf>,
+}
+
+/// What a 2D run did, written as JSON by `--report`.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct TilesReport {
+    /// Frames drawn.
+    pub frames: u32,
+    /// Sprites (physics bodies) at the end.
+    pub sprites: u32,
+    /// The camera at the end: world x, y of the top-left, zoom.
+    pub camera: [f32; 3],
+    /// FNV-1a of every sprite's position and velocity bits, in body order: equal
+    /// hashes mean equal simulations.
+    pub state_hash: String,
+    /// Frame times as measured, milliseconds.
+    pub frame_ms: super::ReportTimes,
+    /// Messages (scripted actions the 2D viewer has no use for), in order.
+    pub messages: Vec<String>,
 }
 
 impl Default for TilesViewerOptions {
@@ -49,6 +74,9 @@ impl Default for TilesViewerOptions {
             sprites: 300,
             sprite_gid: None,
             seed: 1,
+            script: None,
+            fixed_dt: None,
+            report: None,
         }
     }
 }
@@ -96,6 +124,8 @@ struct App {
     last: Instant,
     frames_drawn: u32,
     screenshot_requested: bool,
+    report: TilesReport,
+    measured_ms: Vec<f64>,
 }
 
 /// Outline the map's objects over the map (egui's background layer, under the panel).
@@ -254,12 +284,139 @@ impl App {
         self.cam.y = anchor.y - sy as f32 / z;
     }
 
-    /// Draw one frame; true when the last of `--frames` was drawn.
+    /// One input, from the window (`ui`: egui took it) or a script.
+    fn input(&mut self, ev: super::Input, ui: bool) {
+        use super::script::ScriptButton;
+        use super::Input;
+        let over = |app: &mut App| {
+            ui || match (&app.gpu, app.cursor) {
+                (Some(g), Some((x, y))) => {
+                    super::pointer_over_ui(g.win.egui_state.egui_ctx(), x, y)
+                }
+                _ => false,
+            }
+        };
+        match ev {
+            Input::Move(x, y) => {
+                if let (true, Some((px, py))) = (self.dragging, self.cursor) {
+                    self.cam.x -= (x - px) as f32 / self.cam.zoom;
+                    self.cam.y -= (y - py) as f32 / self.cam.zoom;
+                }
+                self.cursor = Some((x, y));
+            }
+            Input::Button(ScriptButton::Left, true) => {
+                if !over(self) {
+                    if let Some((x, y)) = self.cursor {
+                        let p = self.screen_to_world(x, y);
+                        let n = self.panel.spawn_per_click;
+                        self.spawn(p, n, self.sprite_size * 2.0);
+                    }
+                }
+            }
+            Input::Button(ScriptButton::Left, false) => {}
+            Input::Button(_, down) => self.dragging = down && !over(self),
+            Input::Wheel(d) => {
+                if d != 0.0 && !over(self) {
+                    self.zoom_at(d);
+                }
+            }
+            Input::Key(code, down) => {
+                if down && code == KeyCode::F12 {
+                    self.screenshot_requested = true;
+                }
+                if down && !ui {
+                    self.keys.insert(code);
+                } else if !down {
+                    self.keys.remove(&code);
+                }
+            }
+        }
+    }
+
+    /// A scripted action, through the same input path as the window's.
+    fn scripted(&mut self, a: super::script::ScriptAction) {
+        use super::script::ScriptAction as A;
+        use super::Input;
+        match a {
+            A::Key { code, down } => self.input(Input::Key(code, down), false),
+            A::Move(x, y) => self.input(Input::Move(x, y), false),
+            A::Button(b, down) => self.input(Input::Button(b, down), false),
+            A::Wheel(d) => self.input(Input::Wheel(d), false),
+            A::Screenshot(p) => {
+                self.opts.screenshot = Some(p);
+                self.screenshot_requested = true;
+            }
+            other => self.report.messages.push(format!(
+                "{other:?}: not an action of the 2D viewer; ignored"
+            )),
+        }
+    }
+
+    fn finished_after(&self, drawn: u32) -> bool {
+        match (self.opts.frames, &self.opts.script) {
+            (Some(n), _) => drawn >= n,
+            (None, Some(s)) => drawn > s.last_frame().unwrap_or(0),
+            (None, None) => false,
+        }
+    }
+
+    fn write_report(&mut self) {
+        let Some(path) = self.opts.report.clone() else {
+            return;
+        };
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |v: f32| {
+            for b in v.to_bits().to_le_bytes() {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x0100_0000_01b3);
+            }
+        };
+        for b in &self.bodies {
+            if let Some(body) = self.world.body(*b) {
+                let (p, v) = (body.position(), body.velocity());
+                eat(p.x);
+                eat(p.y);
+                eat(v.x);
+                eat(v.y);
+            }
+        }
+        let mut ms = self.measured_ms.clone();
+        ms.sort_by(|a, b| a.total_cmp(b));
+        let pct = |q: f64| {
+            ms.get(((ms.len() as f64 * q).ceil() as usize).saturating_sub(1))
+                .copied()
+                .unwrap_or(0.0)
+        };
+        self.report.frames = self.frames_drawn;
+        self.report.sprites = self.bodies.len() as u32;
+        self.report.camera = [self.cam.x, self.cam.y, self.cam.zoom];
+        self.report.state_hash = format!("{h:016x}");
+        self.report.frame_ms = super::ReportTimes {
+            median: pct(0.5),
+            p99: pct(0.99),
+        };
+        let text = serde_json::to_string_pretty(&self.report).unwrap_or_default();
+        if let Err(e) = crate::heightfield::write_atomic(&path, text.as_bytes()) {
+            self.error = Some(ViewerError::Terrain(format!("report: {e}")));
+        }
+    }
+
+    /// Draw one frame; true when the last of `--frames` was drawn (or the script is
+    /// over).
     fn draw_frame(&mut self) -> bool {
         let now = Instant::now();
-        let dt = (now - self.last).as_secs_f32().min(0.25);
+        let measured = (now - self.last).as_secs_f32();
         self.last = now;
-        self.times.push(dt * 1000.0);
+        self.times.push(measured * 1000.0);
+        if self.frames_drawn > 0 {
+            self.measured_ms.push(measured as f64 * 1000.0);
+        }
+        let dt = self.opts.fixed_dt.unwrap_or(measured.min(0.25));
+        if let Some(script) = self.opts.script.clone() {
+            for a in script.at(self.frames_drawn) {
+                self.scripted(a.clone());
+            }
+        }
         // Pan with the keys.
         let speed = 600.0 / self.cam.zoom * dt;
         let k = |c: &[KeyCode]| c.iter().any(|c| self.keys.contains(c)) as i32 as f32;
@@ -332,6 +489,7 @@ impl App {
             sort_by_bottom(&mut self.sprite_quads);
         }
         self.prepare_us = t1.elapsed().as_secs_f32() * 1e6;
+        let last = self.finished_after(self.frames_drawn + 1);
         let Some(g) = self.gpu.as_mut() else {
             return false;
         };
@@ -386,7 +544,6 @@ impl App {
             tiles_window(ctx, panel, &data)
         });
         self.frames_drawn += 1;
-        let last = self.opts.frames.is_some_and(|n| self.frames_drawn >= n);
         let want_shot = self.screenshot_requested || (last && self.opts.screenshot.is_some());
         self.screenshot_requested = false;
         let path = want_shot.then(|| {
@@ -415,6 +572,9 @@ impl App {
             }
             Ok(None) => {}
             Err(e) => self.error = Some(e.into()),
+        }
+        if last {
+            self.write_report();
         }
         last
     }
@@ -453,50 +613,33 @@ impl Mode for App {
     }
 
     fn event(&mut self, event: WindowEvent, consumed: bool) {
+        use super::script::ScriptButton;
+        use super::Input;
         match event {
             WindowEvent::CursorMoved { position, .. } => {
-                if let (true, Some((x, y))) = (self.dragging, self.cursor) {
-                    self.cam.x -= (position.x - x) as f32 / self.cam.zoom;
-                    self.cam.y -= (position.y - y) as f32 / self.cam.zoom;
-                }
-                self.cursor = Some((position.x, position.y));
+                self.input(Input::Move(position.x, position.y), consumed)
             }
             WindowEvent::MouseInput { state, button, .. } => {
                 let down = state == ElementState::Pressed;
-                match button {
-                    MouseButton::Left if down && !consumed => {
-                        if let Some((x, y)) = self.cursor {
-                            let p = self.screen_to_world(x, y);
-                            let n = self.panel.spawn_per_click;
-                            self.spawn(p, n, self.sprite_size * 2.0);
-                        }
-                    }
-                    MouseButton::Right | MouseButton::Middle => {
-                        self.dragging = down && !consumed;
-                    }
-                    _ => {}
-                }
+                let b = match button {
+                    MouseButton::Left => ScriptButton::Left,
+                    MouseButton::Right => ScriptButton::Right,
+                    MouseButton::Middle => ScriptButton::Middle,
+                    _ => return,
+                };
+                self.input(Input::Button(b, down), consumed && down);
             }
-            WindowEvent::MouseWheel { delta, .. } if !consumed => {
+            WindowEvent::MouseWheel { delta, .. } => {
                 let d = match delta {
                     MouseScrollDelta::LineDelta(_, y) => y,
                     MouseScrollDelta::PixelDelta(p) => p.y as f32 / 40.0,
                 };
-                if d != 0.0 {
-                    self.zoom_at(d);
-                }
+                self.input(Input::Wheel(d), consumed);
             }
             WindowEvent::KeyboardInput { event, .. } => {
                 if let PhysicalKey::Code(code) = event.physical_key {
                     let down = event.state == ElementState::Pressed;
-                    if down && code == KeyCode::F12 {
-                        self.screenshot_requested = true;
-                    }
-                    if down && !consumed {
-                        self.keys.insert(code);
-                    } else if !down {
-                        self.keys.remove(&code);
-                    }
+                    self.input(Input::Key(code, down), consumed && down);
                 }
             }
             _ => {}
@@ -620,6 +763,8 @@ pub fn run_tiles(tiled: TiledMap, opts: TilesViewerOptions) -> Result<(), Viewer
         last: Instant::now(),
         frames_drawn: 0,
         screenshot_requested: false,
+        report: TilesReport::default(),
+        measured_ms: Vec::new(),
     };
     let n = app.opts.sprites;
     let c = (bounds.min + bounds.max) * 0.5;

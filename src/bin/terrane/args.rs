@@ -114,6 +114,16 @@ pub struct TilesViewArgs {
     /// Tile (global id) the sprites show; default the map's first tile object.
     #[arg(long)]
     pub sprite_gid: Option<u32>,
+    /// Replay this input script (`FRAME key|move|button|wheel|screenshot ARGS` per
+    /// line: spawn with left clicks, pan with keys or right-drag, zoom with the wheel).
+    #[arg(long)]
+    pub script: Option<PathBuf>,
+    /// Simulate every frame as this many seconds (deterministic runs).
+    #[arg(long)]
+    pub fixed_dt: Option<f32>,
+    /// Write a JSON report (frames, sprites, camera, state_hash, frame times) here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
 }
 
 #[derive(Args)]
