@@ -218,13 +218,9 @@ fn undo_and_redo_restore_every_stroke_exactly() {
     assert!(t.undo(&mut h).is_empty(), "everything was undone");
     // Redo walks forward again.
     let base = states.len() - recorded - 1;
-    for k in base + 1..=base + 3 {
+    for (k, state) in states.iter().enumerate().skip(base + 1).take(3) {
         t.redo(&mut h);
-        assert_eq!(
-            t.heightfield().heights(),
-            &states[k][..],
-            "redo to state {k}"
-        );
+        assert_eq!(t.heightfield().heights(), &state[..], "redo to state {k}");
         assert_same_as_rebuild(&t);
     }
     // A new edit drops what could still be redone.
