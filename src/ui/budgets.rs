@@ -39,6 +39,10 @@ pub struct PanelState {
     pub underground: bool,
     /// Set by the panel's buttons; the viewer acts on them and clears them.
     pub requests: PanelRequests,
+    /// Heights × this (1: as loaded); the viewer rescales the terrain when it changes.
+    pub height_factor: f32,
+    /// The slider's value while it is dragged (applied on release).
+    pub height_factor_edit: f32,
 }
 
 /// Actions asked for by the panel's buttons this frame.
@@ -71,6 +75,8 @@ impl Default for PanelState {
             orbit: false,
             underground: false,
             requests: PanelRequests::default(),
+            height_factor: 1.0,
+            height_factor_edit: 1.0,
         }
     }
 }
@@ -338,6 +344,18 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
                     .on_hover_text("Home: frame the whole terrain")
                     .clicked();
             });
+            let r = ui
+                .add(
+                    egui::Slider::new(&mut st.height_factor_edit, 0.05..=20.0)
+                        .logarithmic(true)
+                        .text("height ×"),
+                )
+                .on_hover_text(
+                    "Scale every height (applied when the slider is released; clears the undo history).",
+                );
+            if r.drag_stopped() || (r.changed() && !r.dragged()) {
+                st.height_factor = st.height_factor_edit;
+            }
             egui::Grid::new("edits").show(ui, |ui| {
                 row(
                     ui,

@@ -179,6 +179,8 @@ struct App {
     stroke: bool,
     /// Brush applications before the open stroke.
     stroke_dabs: u32,
+    /// The height factor the terrain is at (the panel's "height ×").
+    applied_factor: f32,
     right_down: bool,
     history: EditHistory,
     show_help: bool,
@@ -375,6 +377,9 @@ impl App {
         self.terrain = terrain;
         self.picker = picker;
         self.history.clear();
+        self.applied_factor = 1.0;
+        self.panel.height_factor = 1.0;
+        self.panel.height_factor_edit = 1.0;
         self.selection = None;
         self.pick = None;
         self.control.set_bounds(self.terrain.heightfield());
@@ -499,6 +504,55 @@ impl App {
         }
     }
 
+    /// Scale every height so the terrain is `factor` × as loaded (the panel's
+    /// "height ×"); the quadtree, picker and renderer are rebuilt and the undo history
+    /// starts over (its samples are of the old scale).
+    fn rescale(&mut self, factor: f32) {
+        self.end_stroke();
+        let ok = factor.is_finite() && factor > 0.0;
+        let k = factor / self.applied_factor;
+        if !ok || !k.is_finite() {
+            self.panel.height_factor = self.applied_factor;
+            return;
+        }
+        let mut hf = self.terrain.heightfield().clone();
+        for h in hf.heights_mut() {
+            *h *= k;
+        }
+        let leaf = self.terrain.tree().leaf_size();
+        let (Ok(t), Ok(p)) = (
+            Terrain::new(hf.clone(), leaf),
+            TerrainPicker::new(&hf, PickerParams::default()),
+        ) else {
+            self.panel.height_factor = self.applied_factor;
+            return;
+        };
+        if let Some(g) = &mut self.gpu {
+            match TerrainRenderer::new(
+                &g.win.device,
+                &g.win.queue,
+                g.win.config.format,
+                DEPTH_FORMAT,
+                t.heightfield(),
+                leaf,
+            ) {
+                Ok(r) => g.renderer = r,
+                Err(e) => {
+                    self.status = format!("not rescaled: {e}");
+                    self.panel.height_factor = self.applied_factor;
+                    return;
+                }
+            }
+        }
+        self.terrain = t;
+        self.picker = p;
+        self.history.clear();
+        self.selection = None;
+        self.applied_factor = factor;
+        self.control.set_bounds(self.terrain.heightfield());
+        self.status = format!("heights × {factor:.2} (undo history cleared)");
+    }
+
     fn rebuild_leaf_size(&mut self) {
         let leaf = self.panel.leaf_size;
         if leaf == self.terrain.tree().leaf_size() {
@@ -619,6 +673,9 @@ impl App {
         }
         if req.home {
             self.control.home(self.terrain.heightfield());
+        }
+        if self.panel.height_factor != self.applied_factor {
+            self.rescale(self.panel.height_factor);
         }
         self.control.orbit = self.panel.orbit;
         self.control.update(
@@ -999,6 +1056,7 @@ pub fn run(terrain: Terrain, opts: ViewerOptions) -> Result<(), ViewerError> {
         cursor: None,
         stroke: false,
         stroke_dabs: 0,
+        applied_factor: 1.0,
         right_down: false,
         history: EditHistory::new(budget),
         show_help: false,
