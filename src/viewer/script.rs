@@ -233,7 +233,7 @@ mod tests {
         assert_eq!(s.at(10).count(), 2);
         assert_eq!(s.last_frame(), Some(60));
         assert_eq!(
-            s.events[8].1,
+            s.events[9].1,
             ScriptAction::Drop(PathBuf::from("maps/a b.tif"))
         );
         for (text, line) in [
