@@ -120,6 +120,34 @@ fn a_stroke_then_undo_gives_back_the_terrain() {
         "pick {x}, {y}, {z} is not on the ground ({})",
         hf.height_at_world(x, z)
     );
+    // And it is the point under pixel (500, 330) of the starting camera (the viewer's
+    // documented start: over the south edge, 12% of the extent above the highest
+    // point, looking north 0.35 rad down), cast here with a fresh picker.
+    let (ex, ez) = hf.extent();
+    let (_, hi) = hf.height_range();
+    let o = hf.origin();
+    let pos = o + glam::DVec3::new(
+        ex as f64 * 0.5,
+        hi as f64 + ex.max(ez) as f64 * 0.12,
+        ez as f64 * 0.95,
+    );
+    let mut cam = terrane::Camera::from_yaw_pitch(pos, 0.0, -0.35);
+    cam.viewport = glam::UVec2::new(640, 480);
+    let picker = terrane::picking::TerrainPicker::new(&hf, Default::default()).unwrap();
+    let ray = terrane::picking::WorldRay {
+        origin: pos,
+        dir: cam.pixel_ray(500.0, 330.0),
+        t_max: 1e6,
+    };
+    let want = picker
+        .closest_hit(&ray)
+        .unwrap()
+        .expect("the ray hits")
+        .position;
+    assert!(
+        (want - glam::DVec3::new(x, y, z)).length() < 1e-3,
+        "pick {x}, {y}, {z}, expected {want}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
