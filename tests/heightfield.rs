@@ -191,12 +191,30 @@ fn png_export_roundtrip() {
     for (a, b) in hf.heights().iter().zip(back.heights()) {
         assert!((a - (b + map.min)).abs() <= step, "{a} vs {}", b + map.min);
     }
-    // A flat field exports zeros and reimports flat.
+    // Without a height scale, the file's own mapping (its text chunk) gives the heights
+    // back within one step.
+    let (back, rep) = Heightfield::from_png_path(&path, &ImportOptions::default()).unwrap();
+    assert_eq!(rep.mapping, Some([map.min, map.max]));
+    for (a, b) in hf.heights().iter().zip(back.heights()) {
+        assert!((a - b).abs() <= step, "{a} vs {b}");
+    }
+    // A flat field exports zeros and reimports at its height.
     let flat = Heightfield::flat(4, 4, 7.0).unwrap();
     let (bytes, m) = flat.to_png16_bytes().unwrap();
     assert_eq!((m.min, m.max), (7.0, 7.0));
     let (back, _) = Heightfield::from_png_bytes(&bytes, &ImportOptions::default()).unwrap();
-    assert!(back.heights().iter().all(|&h| h == 0.0));
+    assert!(back.heights().iter().all(|&h| h == 7.0));
+    // A PNG without the chunk still reads with the scale (1000 m full white).
+    let img =
+        image::ImageBuffer::<image::Luma<u16>, _>::from_raw(2, 2, vec![0u16, 65535, 0, 0]).unwrap();
+    let mut plain = Vec::new();
+    img.write_to(
+        &mut std::io::Cursor::new(&mut plain),
+        image::ImageFormat::Png,
+    )
+    .unwrap();
+    let (back, rep) = Heightfield::from_png_bytes(&plain, &ImportOptions::default()).unwrap();
+    assert_eq!((rep.mapping, back.get(1, 0)), (None, 1000.0));
 }
 
 #[test]

@@ -156,10 +156,15 @@ fn a_stroke_then_save_then_reload_gives_the_edited_terrain() {
     let dir = tmpdir("save");
     let (start, original) = terrain_file(&dir);
     let edited = dir.join("edited.tif");
+    let edited_png = dir.join("edited.png");
     let script = write(
         &dir,
         "s.txt",
-        &format!("{STROKE}22 save {}\n", edited.display()),
+        &format!(
+            "{STROKE}22 save {}\n22 save {}\n",
+            edited.display(),
+            edited_png.display()
+        ),
     );
     let report = dir.join("r.json");
     let mut args = vec!["--heightmap", start.to_str().unwrap(), "--script", &script];
@@ -171,6 +176,13 @@ fn a_stroke_then_save_then_reload_gives_the_edited_terrain() {
     let (back, _) = Heightfield::load(&edited, &LoadOptions::default()).unwrap();
     assert_eq!(heights_hash(&back), hash, "{r}");
     assert_eq!(r["saved"][0], edited.to_str().unwrap());
+    // The 16-bit PNG carries its height range: it reads back within its quantisation.
+    let (png, rep) = Heightfield::load(&edited_png, &LoadOptions::default()).unwrap();
+    let [lo, hi] = rep.png_mapping.expect("a Terrane PNG");
+    let step = (hi - lo) / 65535.0;
+    for (a, b) in back.heights().iter().zip(png.heights()) {
+        assert!((a - b).abs() <= step * 0.5 + 1e-4, "{a} vs {b}");
+    }
     // Reopened in the viewer (a dropped file): the same terrain.
     let report2 = dir.join("r2.json");
     let script2 = write(&dir, "s2.txt", &format!("1 drop {}\n", edited.display()));

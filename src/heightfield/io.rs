@@ -41,6 +41,27 @@ pub struct ImportReport {
     pub format: String,
     /// Non-fatal remarks (for example: a colour PNG converted by luminance).
     pub warnings: Vec<String>,
+    /// The height range a Terrane 16-bit PNG carries (its [`PNG_MAPPING_KEY`] text
+    /// chunk), used instead of a height scale when none was given.
+    pub mapping: Option<[f32; 2]>,
+}
+
+/// The PNG `tEXt` keyword under which [`Heightfield::to_png16_bytes`] stores its height
+/// mapping, `"MIN MAX"` in metres: a Terrane PNG reads back to the heights it was
+/// written from (within 1/65535 of the range).
+pub const PNG_MAPPING_KEY: &str = "terrane:height_range";
+
+/// The mapping a PNG's text chunk holds, if it is a Terrane PNG.
+fn png_mapping(bytes: &[u8]) -> Option<[f32; 2]> {
+    let r = png::Decoder::new(Cursor::new(bytes)).read_info().ok()?;
+    let t = r
+        .info()
+        .uncompressed_latin1_text
+        .iter()
+        .find(|t| t.keyword == PNG_MAPPING_KEY)?;
+    let mut it = t.text.split_whitespace().map(|v| v.parse::<f32>());
+    let (min, max) = (it.next()?.ok()?, it.next()?.ok()?);
+    (min.is_finite() && max.is_finite() && max >= min && (max - min) < 1e9).then_some([min, max])
 }
 
 /// How a 16-bit PNG export mapped heights to pixel values:
@@ -106,6 +127,12 @@ impl Heightfield {
         reader.limits(limits);
         let img = reader.decode().map_err(decode)?;
         let mut report = ImportReport::default();
+        // A Terrane PNG's own mapping, unless a scale was asked for.
+        let mapping = match opts.height_scale {
+            None if matches!(img, image::DynamicImage::ImageLuma16(_)) => png_mapping(bytes),
+            _ => None,
+        };
+        report.mapping = mapping;
         use image::DynamicImage as D;
         let heights: Vec<f32> = match img {
             D::ImageLuma8(b) => {
@@ -130,10 +157,18 @@ impl Heightfield {
                         .push("alpha channel ignored; heights come from the gray channel".into());
                 }
                 let b = img.into_luma16();
-                b.into_raw()
-                    .into_iter()
-                    .map(|v| v as f32 / 65535.0 * scale)
-                    .collect()
+                match mapping {
+                    Some([min, max]) => b
+                        .into_raw()
+                        .into_iter()
+                        .map(|v| min + v as f32 / 65535.0 * (max - min))
+                        .collect(),
+                    None => b
+                        .into_raw()
+                        .into_iter()
+                        .map(|v| v as f32 / 65535.0 * scale)
+                        .collect(),
+                }
             }
             D::ImageRgb8(_) | D::ImageRgba8(_) | D::ImageRgb16(_) | D::ImageRgba16(_) => {
                 report.format = "png-color".into();
@@ -222,12 +257,23 @@ impl Heightfield {
     /// (a flat field writes all zeros). Returns the bytes and the mapping.
     pub fn to_png16_bytes(&self) -> Result<(Vec<u8>, PngExport), HeightfieldError> {
         let (px, mapping) = self.to_u16_samples();
-        let img =
-            image::ImageBuffer::<image::Luma<u16>, _>::from_raw(self.width(), self.depth(), px)
-                .ok_or_else(|| HeightfieldError::InvalidParameter("image buffer size".into()))?;
+        let err = |e: png::EncodingError| HeightfieldError::Decode(format!("PNG encoding: {e}"));
         let mut out = Vec::new();
-        img.write_to(&mut Cursor::new(&mut out), image::ImageFormat::Png)
-            .map_err(|e| HeightfieldError::Decode(e.to_string()))?;
+        {
+            let mut enc = png::Encoder::new(&mut out, self.width(), self.depth());
+            enc.set_color(png::ColorType::Grayscale);
+            enc.set_depth(png::BitDepth::Sixteen);
+            // The mapping travels with the file, so it reads back to these heights.
+            enc.add_text_chunk(
+                PNG_MAPPING_KEY.into(),
+                format!("{:?} {:?}", mapping.min, mapping.max),
+            )
+            .map_err(err)?;
+            let mut w = enc.write_header().map_err(err)?;
+            let data: Vec<u8> = px.iter().flat_map(|v| v.to_be_bytes()).collect();
+            w.write_image_data(&data).map_err(err)?;
+            w.finish().map_err(err)?;
+        }
         Ok((out, mapping))
     }
 

@@ -138,6 +138,9 @@ pub struct LoadReport {
     pub geotiff: Option<GeoTiffReport>,
     /// The point gridder's full report.
     pub points: Option<PointsReport>,
+    /// A Terrane 16-bit PNG's own height range (`[min, max]` metres), which it was
+    /// read with instead of a height scale.
+    pub png_mapping: Option<[f32; 2]>,
 }
 
 /// What [`Heightfield::save`] wrote.
@@ -174,6 +177,7 @@ impl Heightfield {
             filled: 0,
             geotiff: None,
             points: None,
+            png_mapping: None,
         };
         let raw_size = || {
             opts.raw_size.ok_or_else(|| {
@@ -188,6 +192,7 @@ impl Heightfield {
             HeightFormat::Png => {
                 let (hf, rep) = Self::from_png_path(path, &import).map_err(|e| e.in_file(path))?;
                 report.warnings = rep.warnings;
+                report.png_mapping = rep.mapping;
                 hf
             }
             HeightFormat::GeoTiff => {

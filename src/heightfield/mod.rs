@@ -24,7 +24,7 @@ pub use field::{Heightfield, SampleRect, DEFAULT_MAX_SAMPLES};
 pub use fill::Fill;
 pub use generate::GenerateParams;
 pub use geotiff::{GeoCrs, GeoTiffOptions, GeoTiffReport};
-pub use io::{ImportOptions, ImportReport, PngExport};
+pub use io::{ImportOptions, ImportReport, PngExport, PNG_MAPPING_KEY};
 pub use load::{auto_height_scale, HeightFormat, LoadOptions, LoadReport, SaveReport};
 pub use noise::Noise2;
 pub use points::{read_points, Interpolation, PointsFormat, PointsOptions, PointsReport};

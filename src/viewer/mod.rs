@@ -861,10 +861,11 @@ pub fn load_for_viewing(
     path: &Path,
     opts: &crate::heightfield::LoadOptions,
 ) -> Result<(Heightfield, Option<String>), String> {
-    let (hf, _) = Heightfield::load(path, opts).map_err(|e| e.to_string())?;
+    let (hf, rep) = Heightfield::load(path, opts).map_err(|e| e.to_string())?;
     let integer =
         crate::heightfield::HeightFormat::of_path(path).is_ok_and(|f| f.needs_height_scale());
-    if !integer || opts.height_scale.is_some() {
+    // (A Terrane PNG carries its own height range.)
+    if !integer || opts.height_scale.is_some() || rep.png_mapping.is_some() {
         return Ok((hf, None));
     }
     let (ex, ez) = hf.extent();
