@@ -118,14 +118,46 @@ pub struct ReportTimes {
 /// FNV-1a of a heightfield's heights (their bit patterns), as 16 hex digits: equal
 /// hashes mean equal terrains, for scripted-run checks.
 pub fn heights_hash(hf: &Heightfield) -> String {
+    bits_hash(hf.heights().iter().copied())
+}
+
+/// FNV-1a (64-bit) of `values`' bit patterns, little-endian, as 16 hex digits.
+fn bits_hash(values: impl Iterator<Item = f32>) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for v in hf.heights() {
+    for v in values {
         for b in v.to_bits().to_le_bytes() {
             h ^= b as u64;
             h = h.wrapping_mul(0x0100_0000_01b3);
         }
     }
     format!("{h:016x}")
+}
+
+impl ReportTimes {
+    /// Median and 99th percentile (nearest rank) of `ms`.
+    fn of(ms: &[f64]) -> Self {
+        let mut v = ms.to_vec();
+        v.sort_by(|a, b| a.total_cmp(b));
+        let pct = |q: f64| {
+            v.get(((v.len() as f64 * q).ceil() as usize).saturating_sub(1))
+                .copied()
+                .unwrap_or(0.0)
+        };
+        Self {
+            median: pct(0.5),
+            p99: pct(0.99),
+        }
+    }
+}
+
+/// Whether a run is over after `drawn` frames: at `frames`, or one frame past the
+/// script's last action.
+fn run_over(frames: Option<u32>, script: Option<&Script>, drawn: u32) -> bool {
+    match (frames, script) {
+        (Some(n), _) => drawn >= n,
+        (None, Some(s)) => drawn > s.last_frame().unwrap_or(0),
+        (None, None) => false,
+    }
 }
 
 /// Why the viewer could not run.
@@ -602,11 +634,7 @@ impl App {
     /// Whether the run is over after `drawn` frames (`--frames`, or one frame past
     /// the script's end).
     fn finished_after(&self, drawn: u32) -> bool {
-        match (self.opts.frames, &self.opts.script) {
-            (Some(n), _) => drawn >= n,
-            (None, Some(s)) => drawn > s.last_frame().unwrap_or(0),
-            (None, None) => false,
-        }
+        run_over(self.opts.frames, self.opts.script.as_ref(), drawn)
     }
 
     fn write_report(&mut self) {
@@ -615,13 +643,6 @@ impl App {
         };
         let hf = self.terrain.heightfield();
         let h = self.history.stats();
-        let mut ms = self.measured_ms.clone();
-        ms.sort_by(|a, b| a.total_cmp(b));
-        let pct = |q: f64| {
-            ms.get(((ms.len() as f64 * q).ceil() as usize).saturating_sub(1))
-                .copied()
-                .unwrap_or(0.0)
-        };
         self.report.frames = self.frames_drawn;
         self.report.camera = ReportCamera {
             position: self.control.position.to_array(),
@@ -634,10 +655,7 @@ impl App {
         };
         self.report.undo_depth = h.undo_depth;
         self.report.redo_depth = h.redo_depth;
-        self.report.frame_ms = ReportTimes {
-            median: pct(0.5),
-            p99: pct(0.99),
-        };
+        self.report.frame_ms = ReportTimes::of(&self.measured_ms);
         let text = serde_json::to_string_pretty(&self.report).unwrap_or_default();
         if let Err(e) = crate::heightfield::write_atomic(&path, text.as_bytes()) {
             self.error = Some(ViewerError::Terrain(format!("report: {e}")));

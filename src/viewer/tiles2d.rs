@@ -353,48 +353,28 @@ impl App {
     }
 
     fn finished_after(&self, drawn: u32) -> bool {
-        match (self.opts.frames, &self.opts.script) {
-            (Some(n), _) => drawn >= n,
-            (None, Some(s)) => drawn > s.last_frame().unwrap_or(0),
-            (None, None) => false,
-        }
+        super::run_over(self.opts.frames, self.opts.script.as_ref(), drawn)
     }
 
     fn write_report(&mut self) {
         let Some(path) = self.opts.report.clone() else {
             return;
         };
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        let mut eat = |v: f32| {
-            for b in v.to_bits().to_le_bytes() {
-                h ^= b as u64;
-                h = h.wrapping_mul(0x0100_0000_01b3);
-            }
-        };
-        for b in &self.bodies {
-            if let Some(body) = self.world.body(*b) {
+        let world = &self.world;
+        let state = self
+            .bodies
+            .iter()
+            .filter_map(|b| world.body(*b))
+            .flat_map(|body| {
                 let (p, v) = (body.position(), body.velocity());
-                eat(p.x);
-                eat(p.y);
-                eat(v.x);
-                eat(v.y);
-            }
-        }
-        let mut ms = self.measured_ms.clone();
-        ms.sort_by(|a, b| a.total_cmp(b));
-        let pct = |q: f64| {
-            ms.get(((ms.len() as f64 * q).ceil() as usize).saturating_sub(1))
-                .copied()
-                .unwrap_or(0.0)
-        };
+                [p.x, p.y, v.x, v.y]
+            });
+        let hash = super::bits_hash(state);
         self.report.frames = self.frames_drawn;
         self.report.sprites = self.bodies.len() as u32;
         self.report.camera = [self.cam.x, self.cam.y, self.cam.zoom];
-        self.report.state_hash = format!("{h:016x}");
-        self.report.frame_ms = super::ReportTimes {
-            median: pct(0.5),
-            p99: pct(0.99),
-        };
+        self.report.state_hash = hash;
+        self.report.frame_ms = super::ReportTimes::of(&self.measured_ms);
         let text = serde_json::to_string_pretty(&self.report).unwrap_or_default();
         if let Err(e) = crate::heightfield::write_atomic(&path, text.as_bytes()) {
             self.error = Some(ViewerError::Terrain(format!("report: {e}")));
