@@ -1,7 +1,7 @@
 use super::stats::Summary;
 use crate::heightfield::Heightfield;
 use crate::picking::{
-    reference_hit, PickerError, PickerParams, TerrainPicker, Traversal, WorldRay,
+    reference_hit_triangle, PickerError, PickerParams, TerrainPicker, Traversal, WorldRay,
 };
 use crate::rng::SplitMix64;
 use crate::terrain::{Brush, BrushKind, Terrain};
@@ -30,6 +30,11 @@ pub struct PickBenchReport {
     pub checked: usize,
     /// Checked rays the reference hits and the picker misses.
     pub misses_vs_reference: usize,
+    /// Checked rays the picker hits and the reference misses.
+    pub extra_hits_vs_reference: usize,
+    /// Checked rays where both hit at the same `t` but the picker's triangle does not
+    /// contain the reference's hit point (a different triangle, not a shared-edge tie).
+    pub triangle_mismatches: usize,
     /// Checked rays where both hit but `t` differs by more than a relative 1e-5.
     pub t_mismatches: usize,
     /// Picker update after a 20 m brush (refit of the touched chunks + TLAS), ms: the
@@ -109,14 +114,37 @@ pub fn run_pick_bench(
     let (_, stack) = time(&picker);
     picker.set_traversal(Traversal::Wide);
     let (hits, wide) = time(&picker);
-    let (mut misses, mut mismatches) = (0, 0);
+    let (mut misses, mut extra, mut mismatches, mut tri_mismatches) = (0, 0, 0, 0);
     let checked = check.min(rays_v.len());
+    let (sp, o) = (hf.spacing() as f64, hf.origin());
     for r in &rays_v[..checked] {
-        let want = reference_hit(hf, r.origin, r.dir.as_dvec3(), r.t_max as f64);
+        let want = reference_hit_triangle(hf, r.origin, r.dir.as_dvec3(), r.t_max as f64);
         let got = picker.closest_hit(r).ok().flatten();
         match (want, got) {
             (Some(_), None) => misses += 1,
-            (Some(t), Some(h)) if (h.t as f64 - t).abs() > 1e-5 * t.max(1.0) => mismatches += 1,
+            (None, Some(_)) => extra += 1,
+            (Some((t, _)), Some(h)) if (h.t as f64 - t).abs() > 1e-5 * t.max(1.0) => {
+                mismatches += 1
+            }
+            (Some((t, tri)), Some(h)) => {
+                let got_tri = picker.triangle_cell(h.target, h.triangle);
+                if got_tri != Some(tri) {
+                    // A different id is a tie when the picker's triangle also holds
+                    // the reference's hit point (on the edge two triangles share).
+                    let p = r.origin + r.dir.as_dvec3() * t;
+                    let (gx, gz) = ((p.x - o.x) / sp, (p.z - o.z) / sp);
+                    let holds = got_tri.is_some_and(|(x, z, k)| {
+                        let (u, v) = (gx - x as f64, gz - z as f64);
+                        let e = 1e-4;
+                        (-e..=1.0 + e).contains(&u)
+                            && (-e..=1.0 + e).contains(&v)
+                            && if k == 0 { u >= v - e } else { v >= u - e }
+                    });
+                    if !holds {
+                        tri_mismatches += 1;
+                    }
+                }
+            }
             _ => {}
         }
     }
@@ -154,6 +182,8 @@ pub fn run_pick_bench(
         hits,
         checked,
         misses_vs_reference: misses,
+        extra_hits_vs_reference: extra,
+        triangle_mismatches: tri_mismatches,
         t_mismatches: mismatches,
         refit_ms: refit.median,
         refit_ms_max: refit.max,
@@ -170,10 +200,10 @@ impl std::fmt::Display for PickBenchReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "{}x{}: {} triangles in {} chunks, build {:.0} ms; {:.3} M rays/s stackless, {:.3} M rays/s stack, {:.3} M rays/s wide; {} of {} hit; {} misses and {} t mismatches vs the f64 reference over {} rays; update after a 20 m brush {:.3} ms median, {:.3} ms max over {} frames",
+            "{}x{}: {} triangles in {} chunks, build {:.0} ms; {:.3} M rays/s stackless, {:.3} M rays/s stack, {:.3} M rays/s wide; {} of {} hit; {} misses, {} extra hits, {} t mismatches and {} triangle mismatches vs the f64 reference over {} rays; update after a 20 m brush {:.3} ms median, {:.3} ms max over {} frames",
             self.heightfield[0], self.heightfield[1], self.triangles, self.chunks, self.build_ms,
             self.stackless_rays_per_s / 1e6, self.stack_rays_per_s / 1e6, self.wide_rays_per_s / 1e6, self.hits, self.rays,
-            self.misses_vs_reference, self.t_mismatches, self.checked, self.refit_ms, self.refit_ms_max, self.edit_frames
+            self.misses_vs_reference, self.extra_hits_vs_reference, self.t_mismatches, self.triangle_mismatches, self.checked, self.refit_ms, self.refit_ms_max, self.edit_frames
         )?;
         Ok(())
     }

@@ -103,8 +103,11 @@ pub struct SpritesBenchReport {
     pub world_side: f32,
     /// Overlapping pairs per frame (mean over the frames; both backends agree).
     pub pairs_per_frame: f64,
-    /// Whether both backends returned the same pair set every frame.
-    pub backends_agree: bool,
+    /// With `--check` only (absent otherwise): whether both backends returned the
+    /// brute-force pair set (every box against every other) on the first and the last
+    /// frame, and the same set as each other on every frame.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub backends_agree: Option<bool>,
     /// Spatial hash (cell size 4).
     pub hash: BackendReport,
     /// Loose quadtree (loose factor 2).
@@ -150,7 +153,10 @@ fn run_backend<B: Broadphase>(
         tot.push(u + p);
         pair_sum += out.len();
         if keep_pairs {
-            let mut v: Vec<(u32, u32)> = out.iter().map(|(a, b)| (a.index, b.index)).collect();
+            let mut v: Vec<(u32, u32)> = out
+                .iter()
+                .map(|(a, b)| (a.index.min(b.index), a.index.max(b.index)))
+                .collect();
             v.sort_unstable();
             all.push(v);
         }
@@ -187,13 +193,34 @@ pub fn run_sprites_bench(
     })?;
     let (h, hp, per_frame) = run_backend(hash, count, frames, seed, check);
     let (q, qp, _) = run_backend(quad, count, frames, seed, check);
+    let agree = check.then(|| {
+        // The O(n²) pair set on the first and last frame (the same scene replayed).
+        let mut scene = SpriteScene::new(count, seed);
+        let mut ok = hp == qp;
+        for f in 0..frames {
+            scene.step();
+            if f == 0 || f + 1 == frames {
+                let boxes: Vec<Aabb2> = (0..count).map(|i| scene.aabb(i)).collect();
+                let mut brute = Vec::new();
+                for i in 0..count {
+                    for j in i + 1..count {
+                        if boxes[i].overlaps(&boxes[j]) {
+                            brute.push((i as u32, j as u32));
+                        }
+                    }
+                }
+                ok &= hp.get(f) == Some(&brute) && qp.get(f) == Some(&brute);
+            }
+        }
+        ok
+    });
     let (world_ms, substeps, contacts) = run_world(count, frames, seed)?;
     Ok(SpritesBenchReport {
         count,
         frames,
         world_side: side,
         pairs_per_frame: per_frame,
-        backends_agree: !check || hp == qp,
+        backends_agree: agree,
         hash: h,
         quadtree: q,
         world_step_ms_median: world_ms,

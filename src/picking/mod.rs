@@ -32,4 +32,4 @@ pub use picker::{
     BoxHit, ChunkStats, InstanceId, PickHit, PickTarget, PickerError, PickerParams, PickerStats,
     TerrainPicker, Traversal, WorldRay,
 };
-pub use reference::reference_hit;
+pub use reference::{reference_hit, reference_hit_triangle};

@@ -9,6 +9,19 @@ use glam::DVec3;
 /// Closest `t` of the ray `origin + t·dir`, `t ∈ [0, t_max]`, on the triangulated
 /// heightfield, or `None`. `dir` must be non-zero and finite.
 pub fn reference_hit(hf: &Heightfield, origin: DVec3, dir: DVec3, t_max: f64) -> Option<f64> {
+    reference_hit_triangle(hf, origin, dir, t_max).map(|h| h.0)
+}
+
+/// [`reference_hit`] with the triangle hit: `(t, (cell x, cell z, k))`, `k = 0` for the
+/// `(x,z),(x+1,z),(x+1,z+1)` half of the cell and 1 for the other (the picker's
+/// [`crate::picking::TerrainPicker::triangle_cell`] convention). On a shared edge, the
+/// first triangle found at the smallest `t`.
+pub fn reference_hit_triangle(
+    hf: &Heightfield,
+    origin: DVec3,
+    dir: DVec3,
+    t_max: f64,
+) -> Option<(f64, (u32, u32, u32))> {
     let sp = hf.spacing() as f64;
     let o = hf.origin();
     let (w, d) = (hf.width() as i64, hf.depth() as i64);
@@ -59,14 +72,14 @@ pub fn reference_hit(hf: &Heightfield, origin: DVec3, dir: DVec3, t_max: f64) ->
             f64::INFINITY
         }
     };
-    let mut best: Option<f64> = None;
+    let mut best: Option<(f64, (u32, u32, u32))> = None;
     let steps = (w + d + 4) as usize;
     for _ in 0..steps {
         for z in (cz - 1).max(0)..=(cz + 1).min(d - 2) {
             for x in (cx - 1).max(0)..=(cx + 1).min(w - 2) {
-                for t in cell_hits(hf, x as u32, z as u32, origin, dir, t_max) {
-                    if best.is_none_or(|b| t < b) {
-                        best = Some(t);
+                for (t, k) in cell_hits(hf, x as u32, z as u32, origin, dir, t_max) {
+                    if best.is_none_or(|b| t < b.0) {
+                        best = Some((t, (x as u32, z as u32, k)));
                     }
                 }
             }
@@ -74,7 +87,7 @@ pub fn reference_hit(hf: &Heightfield, origin: DVec3, dir: DVec3, t_max: f64) ->
         let tx = next(cx, g.x, gd.x);
         let tz = next(cz, g.z, gd.z);
         let t_exit = tx.min(tz);
-        if best.is_some_and(|b| b <= t_exit) || t_exit > t1 + slack {
+        if best.is_some_and(|b| b.0 <= t_exit) || t_exit > t1 + slack {
             break;
         }
         if tx <= tz {
@@ -90,7 +103,8 @@ pub fn reference_hit(hf: &Heightfield, origin: DVec3, dir: DVec3, t_max: f64) ->
     best
 }
 
-/// The two triangles of cell `(x, z)` (split along `(x,z)`–`(x+1,z+1)`), f64 hits.
+/// The two triangles of cell `(x, z)` (split along `(x,z)`–`(x+1,z+1)`), f64 hits with
+/// the triangle's `k`.
 fn cell_hits(
     hf: &Heightfield,
     x: u32,
@@ -98,7 +112,7 @@ fn cell_hits(
     o: DVec3,
     d: DVec3,
     t_max: f64,
-) -> impl Iterator<Item = f64> {
+) -> impl Iterator<Item = (f64, u32)> {
     let sp = hf.spacing() as f64;
     let org = hf.origin();
     let p = |x: u32, z: u32| {
@@ -111,7 +125,8 @@ fn cell_hits(
     let (a, b, c, e) = (p(x, z), p(x + 1, z), p(x + 1, z + 1), p(x, z + 1));
     [[a, b, c], [a, c, e]]
         .into_iter()
-        .filter_map(move |[v0, v1, v2]| {
+        .zip(0u32..)
+        .filter_map(move |([v0, v1, v2], k)| {
             let e1 = v1 - v0;
             let e2 = v2 - v0;
             let pv = d.cross(e2);
@@ -124,6 +139,6 @@ fn cell_hits(
             let qv = tv.cross(e1);
             let v = d.dot(qv) / det;
             let t = e2.dot(qv) / det;
-            (u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t >= 0.0 && t <= t_max).then_some(t)
+            (u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t >= 0.0 && t <= t_max).then_some((t, k))
         })
 }

@@ -64,7 +64,7 @@ pub fn bench_sprites(a: &SpritesArgs) -> Res<()> {
         return Err("--frames must be at least 1".into());
     }
     let r = run_sprites_bench(a.count, a.frames, a.seed, a.check)?;
-    if a.check && !r.backends_agree {
+    if r.backends_agree == Some(false) {
         return Err("the backends found different pair sets".into());
     }
     if a.json {
