@@ -1,0 +1,38 @@
+//! The benchmarks' own correctness checks on small instances, in `cargo test`: `bench
+//! pick`'s comparison with the f64 reference (both directions, `t` and triangles) and
+//! `bench sprites`' comparison of both broadphases with the brute-force pair set.
+
+use terrane::bench::{run_pick_bench, run_sprites_bench};
+use terrane::heightfield::{GenerateParams, Heightfield};
+use terrane::picking::PickerParams;
+
+#[test]
+fn pick_bench_agrees_with_the_reference_both_ways() {
+    let hf = Heightfield::generate(&GenerateParams {
+        amplitude: 80.0,
+        feature_size: 90.0,
+        ..GenerateParams::new(129, 129, 4)
+    })
+    .unwrap();
+    let r = run_pick_bench(&hf, PickerParams::default(), 3000, 3000, 9).unwrap();
+    assert_eq!(r.checked, 3000);
+    assert_eq!(
+        (
+            r.misses_vs_reference,
+            r.extra_hits_vs_reference,
+            r.t_mismatches,
+            r.triangle_mismatches
+        ),
+        (0, 0, 0, 0),
+        "{r:?}"
+    );
+}
+
+#[test]
+fn sprites_bench_backends_equal_brute_force() {
+    let r = run_sprites_bench(1500, 4, 3, true).unwrap();
+    assert_eq!(r.backends_agree, Some(true));
+    assert!(r.pairs_per_frame > 0.0);
+    let r = run_sprites_bench(300, 2, 3, false).unwrap();
+    assert_eq!(r.backends_agree, None, "no check, no claim");
+}
