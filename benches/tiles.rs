@@ -9,7 +9,7 @@ use glam::Vec2;
 use std::hint::black_box;
 use terrane::bench::tiles_bench_map;
 use terrane::physics2d::Aabb2;
-use terrane::tiles::{quads_in_range, ChunkIndex, Layer, TileScene};
+use terrane::tiles::{ChunkIndex, Layer, TileScene};
 
 fn frames(c: &mut Criterion) {
     let (map, sets) = tiles_bench_map(4096, 1);
@@ -60,7 +60,7 @@ fn frames(c: &mut Criterion) {
         g.bench_function(BenchmarkId::new("no_index_baseline", zoom), |b| {
             b.iter(|| {
                 k = (k + 1) % views.len();
-                black_box(quads_in_range(&map, &sets, views[k], 0, &mut quads));
+                black_box(scene.prepare_unindexed(views[k], 0, &mut quads).unwrap());
             })
         });
     }

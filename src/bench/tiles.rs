@@ -8,8 +8,7 @@ use super::stats::Summary;
 use crate::math::Aabb2;
 use crate::rng::SplitMix64;
 use crate::tiles::{
-    quads_in_range, ChunkIndex, ChunkPos, Layer, SceneError, Tile, TileMap, TilePos, TileQuad,
-    TileScene, Tileset,
+    ChunkIndex, ChunkPos, Layer, SceneError, Tile, TileMap, TilePos, TileQuad, TileScene, Tileset,
 };
 use glam::Vec2;
 use serde::Serialize;
@@ -56,14 +55,15 @@ pub struct TilesZoomRun {
     pub select_us: Summary,
     /// The whole draw list: selection plus instance building, microseconds.
     pub prepare_us: Summary,
-    /// The same list built by scanning the view's tile range with no index (the
-    /// brute-force reference), microseconds; zeros when not run.
+    /// The same list built without the chunk index (the view's chunk range walked with
+    /// one lookup per chunk position, then the same per-chunk code:
+    /// [`crate::tiles::TileScene::prepare_unindexed`]), microseconds; zeros when not run.
     pub brute_us: Summary,
     /// Chunks drawn per frame (median).
     pub chunks_drawn: f64,
     /// Tile quads per frame (median).
     pub tiles_drawn: f64,
-    /// Bytes of instances per frame (median), 24 per quad.
+    /// Bytes of instances per frame (median), 40 per quad.
     pub instance_bytes: f64,
 }
 
@@ -222,7 +222,7 @@ pub fn run_tiles_bench(cfg: &TilesBenchConfig) -> Result<TilesBenchReport, Scene
             td.push(stats.tiles as f64);
             if cfg.baseline {
                 let b0 = Instant::now();
-                quads_in_range(&map, &sets, view, i as u64 * 16, &mut brute);
+                scene.prepare_unindexed(view, i as u64 * 16, &mut brute)?;
                 bru.push(b0.elapsed().as_secs_f64() * 1e6);
                 std::hint::black_box(brute.len());
             }

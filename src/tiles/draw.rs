@@ -538,6 +538,50 @@ fn chunk_box(map: &TileMap, n: u32, c: ChunkPos, reach: Reach) -> Aabb2 {
     Aabb2::new(lo - reach.lo, hi + reach.hi)
 }
 
+/// The chunks of `layer` whose box (see [`chunk_box`]) overlaps `view`, found without
+/// an index: on orthogonal maps by walking the chunk range the view can reach (one
+/// lookup per chunk position), else by testing every chunk.
+fn chunks_in_view(
+    map: &TileMap,
+    layer: &TileLayer,
+    reach: Reach,
+    view: &Aabb2,
+    out: &mut Vec<ChunkPos>,
+) {
+    out.clear();
+    let n = layer.chunk_size();
+    let hit = |c: ChunkPos| chunk_box(map, n, c, reach).overlaps(view);
+    if map.orientation == Orientation::Orthogonal {
+        let (cw, ch) = ((n * map.tile_width) as f32, (n * map.tile_height) as f32);
+        let f = |v: f32, s: f32| ((v / s).floor() as i64).clamp(i32::MIN as i64, i32::MAX as i64);
+        let (x0, x1) = (
+            f(view.min.x - reach.hi.x, cw) - 1,
+            f(view.max.x + reach.lo.x, cw) + 1,
+        );
+        let (y0, y1) = (
+            f(view.min.y - reach.hi.y, ch) - 1,
+            f(view.max.y + reach.lo.y, ch) + 1,
+        );
+        // A view wider than the layer: walking its chunks is the cheaper scan.
+        let positions = (x1 - x0 + 1) as u64 * (y1 - y0 + 1) as u64;
+        if positions <= layer.chunk_count() as u64 * 4 {
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    let c = ChunkPos {
+                        x: x as i32,
+                        y: y as i32,
+                    };
+                    if layer.chunk(c).is_some() && hit(c) {
+                        out.push(c);
+                    }
+                }
+            }
+            return;
+        }
+    }
+    out.extend(layer.chunks().map(|(c, _)| c).filter(|&c| hit(c)));
+}
+
 /// A map ready to draw: its tilesets (sorted by gid) and one chunk index per tile
 /// layer. [`TileScene::prepare`] fills a frame's draw list.
 pub struct TileScene {
@@ -678,6 +722,30 @@ impl TileScene {
         time_ms: u64,
         out: &mut Vec<TileQuad>,
     ) -> Result<DrawStats, SceneError> {
+        self.prepare_with(view, time_ms, out, true)
+    }
+
+    /// [`TileScene::prepare`] without the chunk index: each layer's chunks are found
+    /// by walking the chunk range the view can reach (orthogonal maps) or by testing
+    /// every chunk's box (other projections), then drawn by the same per-chunk code.
+    /// The same list as `prepare`; the baseline `terrane bench tiles` times it against,
+    /// so the ratio is the index's and nothing else's.
+    pub fn prepare_unindexed(
+        &mut self,
+        view: Aabb2,
+        time_ms: u64,
+        out: &mut Vec<TileQuad>,
+    ) -> Result<DrawStats, SceneError> {
+        self.prepare_with(view, time_ms, out, false)
+    }
+
+    fn prepare_with(
+        &mut self,
+        view: Aabb2,
+        time_ms: u64,
+        out: &mut Vec<TileQuad>,
+        indexed: bool,
+    ) -> Result<DrawStats, SceneError> {
         out.clear();
         let th = self.map.tile_height;
         for &(gid, si, local) in &self.animated {
@@ -706,7 +774,11 @@ impl TileScene {
                     if !l.visible || l.opacity <= 0.0 {
                         continue;
                     }
-                    index.visible_into(lview, l, &mut vis)?;
+                    if indexed {
+                        index.visible_into(lview, l, &mut vis)?;
+                    } else {
+                        chunks_in_view(&self.map, l, self.reach, &lview, &mut vis);
+                    }
                     vis.sort_unstable_by_key(|c| (c.y, c.x));
                     stats.visible_chunks += vis.len() as u32;
                     // Chunk rows top to bottom; in each, tile rows across all its
@@ -1111,6 +1183,10 @@ mod tests {
                 let view = Aabb2::new(c - half, c + half);
                 let t = rng.range_u32(0, 5000) as u64;
                 let s = scene.prepare(view, t, &mut got).unwrap();
+                let mut plain = Vec::new();
+                let su = scene.prepare_unindexed(view, t, &mut plain).unwrap();
+                assert_eq!(plain, got, "{orientation:?}: the unindexed list differs");
+                assert_eq!((su.tiles, su.visible_chunks), (s.tiles, s.visible_chunks));
                 let r = quads_in_range(&map, &sets, view, t, &mut want);
                 // The same quads in the same order (painter's order included).
                 let a: Vec<_> = got.iter().map(key).collect();

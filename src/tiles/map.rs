@@ -367,6 +367,11 @@ impl TileLayer {
         self.chunks.iter().map(|(p, c)| (*p, c))
     }
 
+    /// How many chunks hold tiles.
+    pub fn chunk_count(&self) -> usize {
+        self.chunks.len()
+    }
+
     /// Chunk at `c`, if it holds tiles.
     pub fn chunk(&self, c: ChunkPos) -> Option<&Chunk> {
         self.chunks.get(&c)
