@@ -182,12 +182,52 @@ struct Gpu {
     renderer: TerrainRenderer,
 }
 
-/// One input, from the window or a script: both go through [`App::input`].
+/// One input, from the window or a script: both go through each viewer's `input`.
 enum Input {
     Key(KeyCode, bool),
     Move(f64, f64),
     Button(ScriptButton, bool),
     Wheel(f32),
+}
+
+impl Input {
+    /// The input a window event is, and whether egui may take it: presses only (a
+    /// release always reaches the scene, ending a stroke, a look or a drag).
+    fn of(event: &WindowEvent) -> Option<(Input, bool)> {
+        Some(match event {
+            WindowEvent::CursorMoved { position, .. } => {
+                (Input::Move(position.x, position.y), true)
+            }
+            WindowEvent::MouseInput { state, button, .. } => {
+                let down = *state == ElementState::Pressed;
+                let b = match button {
+                    MouseButton::Left => ScriptButton::Left,
+                    MouseButton::Right => ScriptButton::Right,
+                    MouseButton::Middle => ScriptButton::Middle,
+                    _ => return None,
+                };
+                (Input::Button(b, down), down)
+            }
+            WindowEvent::MouseWheel { delta, .. } => {
+                let d = match delta {
+                    MouseScrollDelta::LineDelta(_, y) => *y,
+                    MouseScrollDelta::PixelDelta(p) => p.y as f32 / 40.0,
+                };
+                (Input::Wheel(d), true)
+            }
+            WindowEvent::KeyboardInput { event, .. } => {
+                let PhysicalKey::Code(code) = event.physical_key else {
+                    return None;
+                };
+                let down = event.state == ElementState::Pressed;
+                if event.repeat && down {
+                    return None;
+                }
+                (Input::Key(code, down), down)
+            }
+            _ => return None,
+        })
+    }
 }
 
 struct App {
@@ -362,59 +402,61 @@ impl App {
         self.opts.save_to.as_deref().or(self.opts.source.as_deref())
     }
 
-    /// Open `path` as the new terrain (a dropped file): the camera frames it, the undo
-    /// history starts over, Ctrl+S writes back to it.
-    fn open(&mut self, path: &Path) {
-        self.end_stroke();
-        let loaded = load_for_viewing(path, &self.opts.load)
-            .map(|(hf, note)| {
-                if let Some(n) = note {
-                    self.report.messages.push(n);
-                }
-                hf
-            })
-            .and_then(|hf| {
-                Terrain::new(hf, self.terrain.tree().leaf_size()).map_err(|e| e.to_string())
-            })
-            .and_then(|t| {
-                let p = TerrainPicker::new(t.heightfield(), PickerParams::default())
-                    .map_err(|e| e.to_string())?;
-                Ok((t, p))
-            });
-        let (terrain, picker) = match loaded {
-            Ok(x) => x,
-            Err(e) => {
-                self.status = format!("not opened: {e}");
-                self.report.messages.push(self.status.clone());
-                return;
-            }
+    /// Make `terrain` the viewer's: a renderer for it, and, when its heights differ
+    /// from the current ones, a picker and a fresh undo history (same heights: a new
+    /// leaf size keeps both). The selection starts over. Errors leave the old terrain in
+    /// place.
+    fn replace_terrain(&mut self, terrain: Terrain, heights_changed: bool) -> Result<(), String> {
+        let picker = if heights_changed {
+            Some(
+                TerrainPicker::new(terrain.heightfield(), PickerParams::default())
+                    .map_err(|e| e.to_string())?,
+            )
+        } else {
+            None
         };
         if let Some(g) = &mut self.gpu {
-            match TerrainRenderer::new(
+            g.renderer = TerrainRenderer::new(
                 &g.win.device,
                 &g.win.queue,
                 g.win.config.format,
                 DEPTH_FORMAT,
                 terrain.heightfield(),
                 terrain.tree().leaf_size(),
-            ) {
-                Ok(r) => g.renderer = r,
-                Err(e) => {
-                    self.status = format!("not opened: {e}");
-                    self.report.messages.push(self.status.clone());
-                    return;
-                }
-            }
+            )
+            .map_err(|e| e.to_string())?;
         }
         self.terrain = terrain;
-        self.picker = picker;
-        self.history.clear();
+        if let Some(p) = picker {
+            self.picker = p;
+            self.history.clear();
+        }
+        self.selection = None;
+        self.control.set_bounds(self.terrain.heightfield());
+        Ok(())
+    }
+
+    /// Open `path` as the new terrain (a dropped file): the camera frames it, the undo
+    /// history starts over, Ctrl+S writes back to it.
+    fn open(&mut self, path: &Path) {
+        self.end_stroke();
+        let leaf = self.terrain.tree().leaf_size();
+        let result = load_for_viewing(path, &self.opts.load).and_then(|(hf, note)| {
+            if let Some(n) = note {
+                self.report.messages.push(n);
+            }
+            let t = Terrain::new(hf, leaf).map_err(|e| e.to_string())?;
+            self.replace_terrain(t, true)
+        });
+        if let Err(e) = result {
+            self.status = format!("not opened: {e}");
+            self.report.messages.push(self.status.clone());
+            return;
+        }
         self.applied_factor = 1.0;
         self.panel.height_factor = 1.0;
         self.panel.height_factor_edit = 1.0;
-        self.selection = None;
         self.pick = None;
-        self.control.set_bounds(self.terrain.heightfield());
         self.control.home(self.terrain.heightfield());
         self.opts.source = Some(path.to_path_buf());
         let hf = self.terrain.heightfield();
@@ -541,72 +583,45 @@ impl App {
     /// starts over (its samples are of the old scale).
     fn rescale(&mut self, factor: f32) {
         self.end_stroke();
-        let ok = factor.is_finite() && factor > 0.0;
         let k = factor / self.applied_factor;
-        if !ok || !k.is_finite() {
-            self.panel.height_factor = self.applied_factor;
-            return;
-        }
         let mut hf = self.terrain.heightfield().clone();
         for h in hf.heights_mut() {
             *h *= k;
         }
         let leaf = self.terrain.tree().leaf_size();
-        let (Ok(t), Ok(p)) = (
-            Terrain::new(hf.clone(), leaf),
-            TerrainPicker::new(&hf, PickerParams::default()),
-        ) else {
-            self.panel.height_factor = self.applied_factor;
-            return;
+        let result = if factor.is_finite() && factor > 0.0 && k.is_finite() {
+            Terrain::new(hf, leaf)
+                .map_err(|e| e.to_string())
+                .and_then(|t| self.replace_terrain(t, true))
+        } else {
+            Err(format!("height factor {factor}"))
         };
-        if let Some(g) = &mut self.gpu {
-            match TerrainRenderer::new(
-                &g.win.device,
-                &g.win.queue,
-                g.win.config.format,
-                DEPTH_FORMAT,
-                t.heightfield(),
-                leaf,
-            ) {
-                Ok(r) => g.renderer = r,
-                Err(e) => {
-                    self.status = format!("not rescaled: {e}");
-                    self.panel.height_factor = self.applied_factor;
-                    return;
-                }
+        match result {
+            Ok(()) => {
+                self.applied_factor = factor;
+                self.status = format!("heights × {factor:.2} (undo history cleared)");
+            }
+            Err(e) => {
+                self.panel.height_factor = self.applied_factor;
+                self.panel.height_factor_edit = self.applied_factor;
+                self.status = format!("not rescaled: {e}");
             }
         }
-        self.terrain = t;
-        self.picker = p;
-        self.history.clear();
-        self.selection = None;
-        self.applied_factor = factor;
-        self.control.set_bounds(self.terrain.heightfield());
-        self.status = format!("heights × {factor:.2} (undo history cleared)");
     }
 
+    /// The panel's leaf size changed: rebuild the quadtree and the renderer (the
+    /// heights, and so the picker, are unchanged).
     fn rebuild_leaf_size(&mut self) {
         let leaf = self.panel.leaf_size;
         if leaf == self.terrain.tree().leaf_size() {
             return;
         }
-        let hf = self.terrain.heightfield().clone();
-        if let Ok(t) = Terrain::new(hf, leaf) {
-            self.terrain = t;
-            if let Some(g) = &mut self.gpu {
-                match TerrainRenderer::new(
-                    &g.win.device,
-                    &g.win.queue,
-                    g.win.config.format,
-                    DEPTH_FORMAT,
-                    self.terrain.heightfield(),
-                    leaf,
-                ) {
-                    Ok(r) => g.renderer = r,
-                    Err(e) => self.error = Some(e.into()),
-                }
-            }
-            self.selection = None;
+        let result = Terrain::new(self.terrain.heightfield().clone(), leaf)
+            .map_err(|e| e.to_string())
+            .and_then(|t| self.replace_terrain(t, false));
+        if let Err(e) = result {
+            self.status = format!("leaf size {leaf}: {e}");
+            self.panel.leaf_size = self.terrain.tree().leaf_size();
         }
     }
 
@@ -999,38 +1014,11 @@ impl Mode for App {
     }
 
     fn event(&mut self, event: WindowEvent, consumed: bool) {
-        match event {
-            WindowEvent::CursorMoved { position, .. } => {
-                self.input(Input::Move(position.x, position.y), consumed)
-            }
-            WindowEvent::MouseInput { state, button, .. } => {
-                let down = state == ElementState::Pressed;
-                let b = match button {
-                    MouseButton::Left => ScriptButton::Left,
-                    MouseButton::Right => ScriptButton::Right,
-                    MouseButton::Middle => ScriptButton::Middle,
-                    _ => return,
-                };
-                // A release always reaches the scene (it ends a stroke or a look).
-                self.input(Input::Button(b, down), consumed && down);
-            }
-            WindowEvent::MouseWheel { delta, .. } => {
-                let d = match delta {
-                    MouseScrollDelta::LineDelta(_, y) => y,
-                    MouseScrollDelta::PixelDelta(p) => p.y as f32 / 40.0,
-                };
-                self.input(Input::Wheel(d), consumed);
-            }
-            WindowEvent::KeyboardInput { event, .. } => {
-                if let PhysicalKey::Code(code) = event.physical_key {
-                    let down = event.state == ElementState::Pressed;
-                    if !event.repeat || !down {
-                        self.input(Input::Key(code, down), consumed && down);
-                    }
-                }
-            }
-            WindowEvent::DroppedFile(path) => self.open(&path),
-            _ => {}
+        if let WindowEvent::DroppedFile(path) = &event {
+            return self.open(path);
+        }
+        if let Some((input, egui_may_take)) = Input::of(&event) {
+            self.input(input, consumed && egui_may_take);
         }
     }
 

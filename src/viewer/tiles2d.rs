@@ -18,9 +18,9 @@ use glam::Vec2;
 use std::collections::HashSet;
 use std::path::PathBuf;
 use std::time::Instant;
-use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
+use winit::event::WindowEvent;
 use winit::event_loop::ActiveEventLoop;
-use winit::keyboard::{KeyCode, PhysicalKey};
+use winit::keyboard::KeyCode;
 
 /// How the 2D viewer starts.
 #[derive(Clone, Debug)]
@@ -593,36 +593,8 @@ impl Mode for App {
     }
 
     fn event(&mut self, event: WindowEvent, consumed: bool) {
-        use super::script::ScriptButton;
-        use super::Input;
-        match event {
-            WindowEvent::CursorMoved { position, .. } => {
-                self.input(Input::Move(position.x, position.y), consumed)
-            }
-            WindowEvent::MouseInput { state, button, .. } => {
-                let down = state == ElementState::Pressed;
-                let b = match button {
-                    MouseButton::Left => ScriptButton::Left,
-                    MouseButton::Right => ScriptButton::Right,
-                    MouseButton::Middle => ScriptButton::Middle,
-                    _ => return,
-                };
-                self.input(Input::Button(b, down), consumed && down);
-            }
-            WindowEvent::MouseWheel { delta, .. } => {
-                let d = match delta {
-                    MouseScrollDelta::LineDelta(_, y) => y,
-                    MouseScrollDelta::PixelDelta(p) => p.y as f32 / 40.0,
-                };
-                self.input(Input::Wheel(d), consumed);
-            }
-            WindowEvent::KeyboardInput { event, .. } => {
-                if let PhysicalKey::Code(code) = event.physical_key {
-                    let down = event.state == ElementState::Pressed;
-                    self.input(Input::Key(code, down), consumed && down);
-                }
-            }
-            _ => {}
+        if let Some((input, egui_may_take)) = super::Input::of(&event) {
+            self.input(input, consumed && egui_may_take);
         }
     }
 }

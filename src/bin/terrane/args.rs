@@ -114,16 +114,49 @@ pub struct TilesViewArgs {
     /// Tile (global id) the sprites show; default the map's first tile object.
     #[arg(long)]
     pub sprite_gid: Option<u32>,
-    /// Replay this input script (`FRAME key|move|button|wheel|screenshot ARGS` per
-    /// line: spawn with left clicks, pan with keys or right-drag, zoom with the wheel).
+    #[command(flatten)]
+    pub scripted: ScriptArgs,
+}
+
+/// Scripted, deterministic runs of both viewers.
+#[derive(Args)]
+pub struct ScriptArgs {
+    /// Replay this input script (one `FRAME ACTION ARGS` per line: key, move, button,
+    /// wheel, screenshot; the terrain viewer also drop, save, undo, redo); the run ends
+    /// a frame after its last action unless --frames says otherwise.
     #[arg(long)]
     pub script: Option<PathBuf>,
     /// Simulate every frame as this many seconds (deterministic runs).
     #[arg(long)]
     pub fixed_dt: Option<f32>,
-    /// Write a JSON report (frames, sprites, camera, state_hash, frame times) here.
+    /// Write a JSON report of the run here (terrain viewer: camera, terrain hash,
+    /// edits, picks, saves; 2D viewer: sprites, camera, state hash; both: frame times).
     #[arg(long)]
     pub report: Option<PathBuf>,
+}
+
+#[cfg(feature = "viewer")]
+impl ScriptArgs {
+    /// The parsed script and the checked fixed step; errors name the flag.
+    pub fn load(&self) -> Result<(Option<terrane::viewer::script::Script>, Option<f32>), String> {
+        if let Some(dt) = self.fixed_dt {
+            if !(dt.is_finite() && dt > 0.0 && dt <= 1.0) {
+                return Err(format!("--fixed-dt {dt}: expected seconds in (0, 1]"));
+            }
+        }
+        let script = match &self.script {
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .map_err(|e| format!("--script {}: {e}", p.display()))?;
+                Some(
+                    terrane::viewer::script::Script::parse(&text)
+                        .map_err(|e| format!("--script {}: {e}", p.display()))?,
+                )
+            }
+            None => None,
+        };
+        Ok((script, self.fixed_dt))
+    }
 }
 
 #[derive(Args)]
@@ -444,18 +477,8 @@ pub struct ViewerArgs {
     /// extension picks the format (.png, .tif, .r16, .f32).
     #[arg(long, value_parser = heightmap_out)]
     pub save_to: Option<PathBuf>,
-    /// Replay this input script (one `FRAME ACTION ARGS` per line: key, move, button,
-    /// wheel, drop, save, undo, redo, screenshot); the run ends a frame after its last
-    /// action unless --frames says otherwise.
-    #[arg(long)]
-    pub script: Option<PathBuf>,
-    /// Simulate every frame as this many seconds (deterministic runs).
-    #[arg(long)]
-    pub fixed_dt: Option<f32>,
-    /// Write a JSON report of the run here (camera, terrain hash, edits, picks, saves,
-    /// frame times).
-    #[arg(long)]
-    pub report: Option<PathBuf>,
+    #[command(flatten)]
+    pub scripted: ScriptArgs,
     /// Undo memory budget, MiB.
     #[arg(long, default_value_t = 256.0)]
     pub undo_budget_mib: f64,

@@ -284,22 +284,7 @@ pub fn run_render(a: &RenderArgs) -> Res<()> {
 #[cfg(feature = "viewer")]
 pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
     let t0 = std::time::Instant::now();
-    let script = match &a.script {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).map_err(|e| format!("--script {}: {e}", p.display()))?;
-            Some(
-                terrane::viewer::script::Script::parse(&text)
-                    .map_err(|e| format!("--script {}: {e}", p.display()))?,
-            )
-        }
-        None => None,
-    };
-    if let Some(dt) = a.fixed_dt {
-        if !(dt.is_finite() && dt > 0.0 && dt <= 1.0) {
-            return Err(format!("--fixed-dt {dt}: expected seconds in (0, 1]").into());
-        }
-    }
+    let (script, fixed_dt) = a.scripted.load()?;
     if !(a.undo_budget_mib.is_finite() && a.undo_budget_mib >= 1.0) {
         return Err(format!(
             "--undo-budget-mib {}: expected at least 1",
@@ -346,8 +331,8 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
             source: a.terrain.heightmap.clone(),
             save_to: a.save_to.clone(),
             script,
-            fixed_dt: a.fixed_dt,
-            report: a.report.clone(),
+            fixed_dt,
+            report: a.scripted.report.clone(),
             history_budget: (a.undo_budget_mib * (1 << 20) as f64) as usize,
             load: LoadOptions {
                 spacing: a.terrain.spacing,

@@ -84,6 +84,7 @@ pub fn run_tiles_viewer(a: &TilesViewArgs) -> Res<()> {
     for w in &m.warnings {
         eprintln!("terrane: warning: {w}");
     }
+    let (script, fixed_dt) = a.scripted.load()?;
     terrane::viewer::run_tiles(
         m,
         terrane::viewer::TilesViewerOptions {
@@ -92,24 +93,9 @@ pub fn run_tiles_viewer(a: &TilesViewArgs) -> Res<()> {
             size: Some((a.window.width, a.window.height)),
             sprites: a.sprites,
             sprite_gid: a.sprite_gid,
-            script: match &a.script {
-                Some(p) => {
-                    let text = std::fs::read_to_string(p)
-                        .map_err(|e| format!("--script {}: {e}", p.display()))?;
-                    Some(
-                        terrane::viewer::script::Script::parse(&text)
-                            .map_err(|e| format!("--script {}: {e}", p.display()))?,
-                    )
-                }
-                None => None,
-            },
-            fixed_dt: match a.fixed_dt {
-                Some(dt) if !(dt.is_finite() && dt > 0.0 && dt <= 1.0) => {
-                    return Err(format!("--fixed-dt {dt}: expected seconds in (0, 1]").into())
-                }
-                dt => dt,
-            },
-            report: a.report.clone(),
+            script,
+            fixed_dt,
+            report: a.scripted.report.clone(),
             ..Default::default()
         },
     )?;
