@@ -341,7 +341,7 @@ struct Proto {
     valid: bool,
 }
 
-/// Largest gid table kept (entries of 32 bytes); maps with larger gids use the sorted
+/// Largest gid table kept (entries under 32 bytes); maps with larger gids use the sorted
 /// tileset search per tile.
 const MAX_GID_TABLE: u32 = 1 << 20;
 
