@@ -11,6 +11,11 @@
 //!
 //! Each layer is drawn shifted by [`TileMap::layer_shift`] (its offset and parallax)
 //! with its opacity and tint; tiles are drawn at their tileset's `tile_offset`.
+//!
+//! One file on purpose: the scene ([`TileScene::prepare`]), its unindexed twin and the
+//! brute-force reference ([`quads_in_range`]) build quads with the same few helpers
+//! (placement, object and image quads, culling) and are tested against each other
+//! quad for quad; splitting them would export those helpers only to keep them apart.
 
 use super::map::{
     ChunkPos, ImageLayer, Layer, MapObject, ObjectShape, Orientation, StaggerAxis, Tile, TileLayer,

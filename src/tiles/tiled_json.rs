@@ -8,6 +8,11 @@
 //! what cannot be read at all is an error naming it (oblique maps). Layer data: CSV
 //! arrays or base64 (none, zlib, gzip, zstd). External tilesets: `.tsj`/`.json` and
 //! `.tsx`, paths relative to the map.
+//!
+//! One file for one format: the map, its layers and objects, embedded and `.tsj`
+//! tilesets and the `.tsj` → TSX conversion for TMX maps all read the same serde
+//! model of Tiled JSON (`JMap`, `JLayer`, `JTileset`, …); templates live in
+//! `template.rs`, layer data decoding in `layer_data.rs`.
 
 use super::layer_data::decode_gids;
 use super::map::{

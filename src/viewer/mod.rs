@@ -6,6 +6,8 @@
 //! deterministic runs with a JSON report ([`script`]).
 
 mod camera_control;
+mod hud;
+mod run;
 pub mod script;
 mod shell;
 mod tiles2d;
@@ -22,15 +24,17 @@ use crate::terrain::{Brush, EditHistory, LodSelection, Terrain, DEFAULT_HISTORY_
 use crate::ui::{budgets_window, FrameTimes, PanelData, PanelState};
 use camera_control::{CameraControl, Keys};
 use glam::{DVec2, DVec3, UVec2, Vec3};
+use hud::{hud_and_help, hud_line};
+use run::{actions_at, pointer_over_ui, run_over, FrameClock, Input};
+pub use run::{heights_hash, ReportCamera, ReportHeightfield, ReportTimes, ViewerReport};
 use script::{Script, ScriptAction, ScriptButton};
 use shell::{run_mode, Mode};
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 pub use tiles2d::{run_tiles, TilesReport, TilesViewerOptions};
 use window::WindowGpu;
-use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
+use winit::event::WindowEvent;
 use winit::event_loop::ActiveEventLoop;
-use winit::keyboard::{KeyCode, PhysicalKey};
+use winit::keyboard::KeyCode;
 
 /// How the viewer starts.
 #[derive(Clone, Debug, Default)]
@@ -59,107 +63,6 @@ pub struct ViewerOptions {
     pub load: crate::heightfield::LoadOptions,
 }
 
-/// What a run did, written as JSON by `--report` (for tests and bug reports).
-#[derive(Clone, Debug, Default, serde::Serialize)]
-pub struct ViewerReport {
-    /// Frames drawn.
-    pub frames: u32,
-    /// The camera at the end.
-    pub camera: ReportCamera,
-    /// The terrain at the end.
-    pub heightfield: ReportHeightfield,
-    /// Brush strokes that changed the terrain.
-    pub edits: u32,
-    /// Brush applications (one per painted frame).
-    pub dabs: u32,
-    /// Strokes that can be undone at the end.
-    pub undo_depth: u32,
-    /// Strokes that can be redone at the end.
-    pub redo_depth: u32,
-    /// Every pick, world metres, in order.
-    pub picks: Vec<[f64; 3]>,
-    /// Files saved, in order.
-    pub saved: Vec<PathBuf>,
-    /// Frame times as measured (not the fixed step), milliseconds.
-    pub frame_ms: ReportTimes,
-    /// Messages the run showed (saves, loads, errors), in order.
-    pub messages: Vec<String>,
-}
-
-/// The camera in a [`ViewerReport`].
-#[derive(Clone, Debug, Default, serde::Serialize)]
-pub struct ReportCamera {
-    /// World position, metres.
-    pub position: [f64; 3],
-    /// Height above the ground under it, metres.
-    pub height_above_ground: f64,
-}
-
-/// The terrain in a [`ViewerReport`].
-#[derive(Clone, Debug, Default, serde::Serialize)]
-pub struct ReportHeightfield {
-    /// Samples per row.
-    pub width: u32,
-    /// Rows.
-    pub depth: u32,
-    /// FNV-1a (64-bit) of the heights' bits, row-major, as 16 hex digits.
-    pub hash: String,
-}
-
-/// Frame-time summary in a [`ViewerReport`].
-#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
-pub struct ReportTimes {
-    /// Median, ms.
-    pub median: f64,
-    /// 99th percentile (nearest rank), ms.
-    pub p99: f64,
-}
-
-/// FNV-1a of a heightfield's heights (their bit patterns), as 16 hex digits: equal
-/// hashes mean equal terrains, for scripted-run checks.
-pub fn heights_hash(hf: &Heightfield) -> String {
-    bits_hash(hf.heights().iter().copied())
-}
-
-/// FNV-1a (64-bit) of `values`' bit patterns, little-endian, as 16 hex digits.
-fn bits_hash(values: impl Iterator<Item = f32>) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for v in values {
-        for b in v.to_bits().to_le_bytes() {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-    format!("{h:016x}")
-}
-
-impl ReportTimes {
-    /// Median and 99th percentile (nearest rank) of `ms`.
-    fn of(ms: &[f64]) -> Self {
-        let mut v = ms.to_vec();
-        v.sort_by(|a, b| a.total_cmp(b));
-        let pct = |q: f64| {
-            v.get(((v.len() as f64 * q).ceil() as usize).saturating_sub(1))
-                .copied()
-                .unwrap_or(0.0)
-        };
-        Self {
-            median: pct(0.5),
-            p99: pct(0.99),
-        }
-    }
-}
-
-/// Whether a run is over after `drawn` frames: at `frames`, or one frame past the
-/// script's last action.
-fn run_over(frames: Option<u32>, script: Option<&Script>, drawn: u32) -> bool {
-    match (frames, script) {
-        (Some(n), _) => drawn >= n,
-        (None, Some(s)) => drawn > s.last_frame().unwrap_or(0),
-        (None, None) => false,
-    }
-}
-
 /// Why the viewer could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum ViewerError {
@@ -180,54 +83,6 @@ pub enum ViewerError {
 struct Gpu {
     win: WindowGpu,
     renderer: TerrainRenderer,
-}
-
-/// One input, from the window or a script: both go through each viewer's `input`.
-enum Input {
-    Key(KeyCode, bool),
-    Move(f64, f64),
-    Button(ScriptButton, bool),
-    Wheel(f32),
-}
-
-impl Input {
-    /// The input a window event is, and whether egui may take it: presses only (a
-    /// release always reaches the scene, ending a stroke, a look or a drag).
-    fn of(event: &WindowEvent) -> Option<(Input, bool)> {
-        Some(match event {
-            WindowEvent::CursorMoved { position, .. } => {
-                (Input::Move(position.x, position.y), true)
-            }
-            WindowEvent::MouseInput { state, button, .. } => {
-                let down = *state == ElementState::Pressed;
-                let b = match button {
-                    MouseButton::Left => ScriptButton::Left,
-                    MouseButton::Right => ScriptButton::Right,
-                    MouseButton::Middle => ScriptButton::Middle,
-                    _ => return None,
-                };
-                (Input::Button(b, down), down)
-            }
-            WindowEvent::MouseWheel { delta, .. } => {
-                let d = match delta {
-                    MouseScrollDelta::LineDelta(_, y) => *y,
-                    MouseScrollDelta::PixelDelta(p) => p.y as f32 / 40.0,
-                };
-                (Input::Wheel(d), true)
-            }
-            WindowEvent::KeyboardInput { event, .. } => {
-                let PhysicalKey::Code(code) = event.physical_key else {
-                    return None;
-                };
-                let down = event.state == ElementState::Pressed;
-                if event.repeat && down {
-                    return None;
-                }
-                (Input::Key(code, down), down)
-            }
-            _ => return None,
-        })
-    }
 }
 
 struct App {
@@ -259,12 +114,11 @@ struct App {
     /// The last message (save, load, error), shown in the HUD.
     status: String,
     times: FrameTimes,
-    last: Instant,
+    clock: FrameClock,
     frames_drawn: u32,
     screenshot_requested: Option<Option<PathBuf>>,
     frame_stats: FrameStats,
     report: ViewerReport,
-    measured_ms: Vec<f64>,
 }
 
 impl App {
@@ -670,29 +524,21 @@ impl App {
         };
         self.report.undo_depth = h.undo_depth;
         self.report.redo_depth = h.redo_depth;
-        self.report.frame_ms = ReportTimes::of(&self.measured_ms);
-        let text = serde_json::to_string_pretty(&self.report).unwrap_or_default();
-        if let Err(e) = crate::heightfield::write_atomic(&path, text.as_bytes()) {
-            self.error = Some(ViewerError::Terrain(format!("report: {e}")));
+        self.report.frame_ms = ReportTimes::of(&self.clock.measured_ms);
+        if let Err(e) = run::write_report(&path, &self.report) {
+            self.error = Some(ViewerError::Terrain(e));
         }
     }
 
     /// Draw one frame; true when the last frame was drawn.
     fn draw_frame(&mut self) -> bool {
-        let now = Instant::now();
-        let measured = (now - self.last).as_secs_f32();
-        self.last = now;
         // The readout shows the real frame time; the simulation takes at most 0.25 s
         // per frame (or the fixed step).
-        self.times.push(measured * 1000.0);
-        if self.frames_drawn > 0 {
-            self.measured_ms.push(measured as f64 * 1000.0);
-        }
-        let dt = self.opts.fixed_dt.unwrap_or(measured.min(0.25));
-        if let Some(script) = self.opts.script.clone() {
-            for a in script.at(self.frames_drawn) {
-                self.scripted(a.clone());
-            }
+        let dt = self
+            .clock
+            .tick(self.frames_drawn, &mut self.times, self.opts.fixed_dt);
+        for a in actions_at(self.opts.script.as_ref(), self.frames_drawn) {
+            self.scripted(a);
         }
         let req = std::mem::take(&mut self.panel.requests);
         if req.save {
@@ -864,17 +710,6 @@ impl App {
     }
 }
 
-/// Whether window pixel `(x, y)` is over one of `ctx`'s windows or areas that take
-/// input: the pointer where it is now, against the panel's last layout (egui's own
-/// "wants the pointer" is last frame's, and misses a press that arrives with the
-/// pointer's first move onto the panel).
-fn pointer_over_ui(ctx: &egui::Context, x: f64, y: f64) -> bool {
-    let ppp = ctx.pixels_per_point();
-    let pos = egui::pos2(x as f32 / ppp, y as f32 / ppp);
-    ctx.layer_id_at(pos)
-        .is_some_and(|l| l.order != egui::Order::Background)
-}
-
 /// One frame's brush application at `at`: the panel's strength is per second, so a
 /// frame applies `strength · dt` (frame-rate independent).
 fn dab(panel: &PanelState, at: DVec3, dt: f32) -> Brush {
@@ -917,82 +752,6 @@ pub fn load_for_viewing(
         )),
     ))
 }
-
-/// The HUD's one line: FPS, frame time (as measured), triangles, nodes, height above
-/// the ground, the last pick and the last message.
-fn hud_line(
-    times: &FrameTimes,
-    lod: &crate::terrain::LodStats,
-    above: f64,
-    pick: Option<DVec3>,
-    status: &str,
-) -> String {
-    let ms = times.last_ms();
-    let fps = if ms > 0.0 { 1000.0 / ms } else { 0.0 };
-    let pick = pick.map_or_else(
-        || "no pick".to_string(),
-        |p| format!("pick {:.1}, {:.1}, {:.1}", p.x, p.y, p.z),
-    );
-    format!(
-        "{fps:.1} fps · {ms:.1} ms · {} triangles · {} nodes · {above:.0} m above ground · {pick}{}{status} · F1 help",
-        lod.triangles,
-        lod.selected,
-        if status.is_empty() { "" } else { " · " }
-    )
-}
-
-/// The always-visible HUD line (top right, click-through) and the F1 help window.
-fn hud_and_help(ctx: &egui::Context, hud: &str, help: &mut bool) {
-    egui::Area::new(egui::Id::unique("terrane hud"))
-        .anchor(egui::Align2::RIGHT_TOP, [-8.0, 8.0])
-        .interactable(false)
-        .show(ctx, |ui| {
-            egui::Frame::popup(ui.style()).show(ui, |ui| {
-                ui.label(egui::RichText::new(hud).monospace());
-            });
-        });
-    if *help {
-        egui::Window::new("Keys and mouse (F1)")
-            .open(help)
-            .default_pos([400.0, 80.0])
-            .show(ctx, |ui| {
-                egui::Grid::new("help").striped(true).show(ui, |ui| {
-                    for (k, what) in HELP {
-                        ui.label(*k);
-                        ui.label(*what);
-                        ui.end_row();
-                    }
-                });
-            });
-    }
-}
-
-/// Every binding, as F1 shows it.
-const HELP: &[(&str, &str)] = &[
-    (
-        "W A S D / arrows",
-        "fly forward, left, back, right (orbit: move the target)",
-    ),
-    ("E / Space, Q", "up, down (orbit: closer, farther)"),
-    ("Shift", "four times faster"),
-    ("right-drag", "look around"),
-    ("wheel", "fly speed (orbit: distance)"),
-    ("left click", "pick the ground point (shown in the HUD)"),
-    (
-        "left drag (B on)",
-        "paint with the brush; one stroke per press",
-    ),
-    ("B", "brush on/off"),
-    ("Ctrl+Z", "undo the last stroke"),
-    ("Ctrl+Shift+Z, Ctrl+Y", "redo"),
-    ("Ctrl+S", "save (the source file or --save-to)"),
-    ("drop a file", "open a heightmap"),
-    ("Home", "frame the whole terrain"),
-    ("O", "orbit / fly camera"),
-    ("F", "freeze the selection (the frustum is drawn)"),
-    ("F12", "screenshot"),
-    ("F1", "this help"),
-];
 
 impl Mode for App {
     fn open(&mut self, el: &ActiveEventLoop) -> Result<(), ViewerError> {
@@ -1069,12 +828,11 @@ pub fn run(terrain: Terrain, opts: ViewerOptions) -> Result<(), ViewerError> {
         show_help: false,
         status: String::new(),
         times: FrameTimes::new(300),
-        last: Instant::now(),
+        clock: FrameClock::new(),
         frames_drawn: 0,
         screenshot_requested: None,
         frame_stats: FrameStats::default(),
         report: ViewerReport::default(),
-        measured_ms: Vec::new(),
     };
     run_mode(app).map(|_| ())
 }

@@ -121,11 +121,10 @@ struct App {
     accumulator: f32,
     times: FrameTimes,
     start: Instant,
-    last: Instant,
     frames_drawn: u32,
     screenshot_requested: bool,
     report: TilesReport,
-    measured_ms: Vec<f64>,
+    clock: super::run::FrameClock,
 }
 
 /// Outline the map's objects over the map (egui's background layer, under the panel).
@@ -369,33 +368,25 @@ impl App {
                 let (p, v) = (body.position(), body.velocity());
                 [p.x, p.y, v.x, v.y]
             });
-        let hash = super::bits_hash(state);
+        let hash = super::run::bits_hash(state);
         self.report.frames = self.frames_drawn;
         self.report.sprites = self.bodies.len() as u32;
         self.report.camera = [self.cam.x, self.cam.y, self.cam.zoom];
         self.report.state_hash = hash;
-        self.report.frame_ms = super::ReportTimes::of(&self.measured_ms);
-        let text = serde_json::to_string_pretty(&self.report).unwrap_or_default();
-        if let Err(e) = crate::heightfield::write_atomic(&path, text.as_bytes()) {
-            self.error = Some(ViewerError::Terrain(format!("report: {e}")));
+        self.report.frame_ms = super::ReportTimes::of(&self.clock.measured_ms);
+        if let Err(e) = super::run::write_report(&path, &self.report) {
+            self.error = Some(ViewerError::Terrain(e));
         }
     }
 
     /// Draw one frame; true when the last of `--frames` was drawn (or the script is
     /// over).
     fn draw_frame(&mut self) -> bool {
-        let now = Instant::now();
-        let measured = (now - self.last).as_secs_f32();
-        self.last = now;
-        self.times.push(measured * 1000.0);
-        if self.frames_drawn > 0 {
-            self.measured_ms.push(measured as f64 * 1000.0);
-        }
-        let dt = self.opts.fixed_dt.unwrap_or(measured.min(0.25));
-        if let Some(script) = self.opts.script.clone() {
-            for a in script.at(self.frames_drawn) {
-                self.scripted(a.clone());
-            }
+        let dt = self
+            .clock
+            .tick(self.frames_drawn, &mut self.times, self.opts.fixed_dt);
+        for a in super::run::actions_at(self.opts.script.as_ref(), self.frames_drawn) {
+            self.scripted(a);
         }
         // Pan with the keys.
         let speed = 600.0 / self.cam.zoom * dt;
@@ -712,11 +703,10 @@ pub fn run_tiles(tiled: TiledMap, opts: TilesViewerOptions) -> Result<(), Viewer
         accumulator: 0.0,
         times: FrameTimes::new(300),
         start: Instant::now(),
-        last: Instant::now(),
         frames_drawn: 0,
         screenshot_requested: false,
         report: TilesReport::default(),
-        measured_ms: Vec::new(),
+        clock: super::run::FrameClock::new(),
     };
     let n = app.opts.sprites;
     let c = (bounds.min + bounds.max) * 0.5;
