@@ -3,172 +3,69 @@
 //! 6.3, rstar 0.14 and parry2d 0.31's BVH, on the `terrane bench sprites` workload, in
 //! the same run. Groups `moving_10k` and `moving_100k`; functions `terrane_hash`,
 //! `terrane_quadtree`, `broccoli`, `rstar`, `parry2d`. Read the ratios from criterion's
-//! `estimates.json` files. Each structure keeps its own state across iterations, as a
-//! game would: the incremental ones are updated, broccoli and rstar are rebuilt each
-//! frame (their fastest way to follow moving boxes), parry2d's BVH is updated and refit
-//! as rapier does.
+//! `estimates.json` files; `terrane bench sprites --peers` gives them from interleaved
+//! rounds. The adapters are `terrane::bench::peers` (each one's doc says how its crate
+//! follows moving boxes: the incremental ones are updated, broccoli and rstar rebuilt
+//! each frame, parry2d's BVH updated and refit as rapier does). All run on one thread.
+//!
+//! Before timing, every structure's pair count is asserted equal to the spatial hash's
+//! on each of the first 10 frames.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use glam::Vec2;
 use std::hint::black_box;
+use terrane::bench::peers::{Broccoli, Parry2d, Rstar, TerraneBroadphase};
 use terrane::bench::SpriteScene;
-use terrane::physics2d::{
-    Broadphase, Handle, HashParams, LooseQuadtree, QuadtreeParams, SpatialHash,
-};
 
-fn terrane_frame<B: Broadphase>(
-    bp: &mut B,
-    hs: &[Handle],
-    s: &mut SpriteScene,
-    out: &mut Vec<(Handle, Handle)>,
-) -> usize {
-    s.step();
-    for (i, &h) in hs.iter().enumerate() {
-        bp.update(h, s.aabb(i)).unwrap();
-    }
-    bp.pairs(out);
-    out.len()
+/// A contender that keeps its own state and its own copy of the scene.
+type Frame = Box<dyn FnMut() -> u64>;
+
+fn contenders(count: usize) -> Vec<(&'static str, Frame)> {
+    let scene = SpriteScene::new(count, 1);
+    let with = |mut f: Box<dyn FnMut(&SpriteScene) -> u64>| -> Frame {
+        let mut s = scene.clone();
+        Box::new(move || {
+            s.step();
+            f(&s)
+        })
+    };
+    let mut hash = TerraneBroadphase::hash(&scene);
+    let mut quad = TerraneBroadphase::quadtree(&scene);
+    let mut broccoli = Broccoli::new(count);
+    let mut rstar = Rstar;
+    let mut parry = Parry2d::new(&scene);
+    vec![
+        ("terrane_hash", with(Box::new(move |s| hash.frame(s)))),
+        ("terrane_quadtree", with(Box::new(move |s| quad.frame(s)))),
+        ("broccoli", with(Box::new(move |s| broccoli.frame(s)))),
+        ("rstar", with(Box::new(move |s| rstar.frame(s)))),
+        ("parry2d", with(Box::new(move |s| parry.frame(s)))),
+    ]
 }
 
-/// broccoli's input: each box as a rect with a mutable reference to its id.
-fn broccoli_items<'a>(
-    s: &SpriteScene,
-    ids: &'a mut [u32],
-) -> Vec<(broccoli::axgeom::Rect<f32>, &'a mut u32)> {
-    ids.iter_mut()
-        .enumerate()
-        .map(|(i, id)| {
-            let a = s.aabb(i);
-            (
-                broccoli::axgeom::rect(a.min.x, a.max.x, a.min.y, a.max.y),
-                id,
-            )
-        })
-        .collect()
+/// Every structure finds the spatial hash's pair count on each of the first 10 frames.
+fn same_work(count: usize) {
+    let mut cs = contenders(count);
+    for frame in 1..=10 {
+        let want = (cs[0].1)();
+        for (name, f) in &mut cs[1..] {
+            let got = f();
+            assert_eq!(got, want, "{name}: pairs on frame {frame} of {count} boxes");
+        }
+    }
 }
 
 fn group(c: &mut Criterion, name: &str, count: usize) {
     let mut g = c.benchmark_group(name);
     g.sample_size(20);
-
-    {
-        let mut s = SpriteScene::new(count, 1);
-        let mut bp = SpatialHash::new(HashParams::default()).unwrap();
-        let hs: Vec<Handle> = (0..count).map(|i| bp.insert(s.aabb(i)).unwrap()).collect();
-        let mut out = Vec::new();
-        g.bench_function("terrane_hash", |b| {
-            b.iter(|| black_box(terrane_frame(&mut bp, &hs, &mut s, &mut out)))
-        });
-    }
-    {
-        let mut s = SpriteScene::new(count, 1);
-        let half = (s.side * 0.5).max(1.0).log2().ceil().exp2();
-        let mut bp = LooseQuadtree::new(QuadtreeParams {
-            root_center: Vec2::splat(s.side * 0.5),
-            root_half: half,
-            ..QuadtreeParams::default()
-        })
-        .unwrap();
-        let hs: Vec<Handle> = (0..count).map(|i| bp.insert(s.aabb(i)).unwrap()).collect();
-        let mut out = Vec::new();
-        g.bench_function("terrane_quadtree", |b| {
-            b.iter(|| black_box(terrane_frame(&mut bp, &hs, &mut s, &mut out)))
-        });
-    }
-    {
-        let mut s = SpriteScene::new(count, 1);
-        let mut ids: Vec<u32> = (0..count as u32).collect();
-        g.bench_function("broccoli", |b| {
-            b.iter(|| {
-                s.step();
-                let mut items = broccoli_items(&s, &mut ids);
-                let mut tree = broccoli::Tree::new(&mut items);
-                let mut n = 0usize;
-                tree.find_colliding_pairs(|_, _| n += 1);
-                black_box(n)
-            })
-        });
-    }
-    {
-        use rstar::primitives::{GeomWithData, Rectangle};
-        let mut s = SpriteScene::new(count, 1);
-        g.bench_function("rstar", |b| {
-            b.iter(|| {
-                s.step();
-                let items: Vec<GeomWithData<Rectangle<[f32; 2]>, u32>> = (0..count)
-                    .map(|i| {
-                        let a = s.aabb(i);
-                        GeomWithData::new(
-                            Rectangle::from_corners([a.min.x, a.min.y], [a.max.x, a.max.y]),
-                            i as u32,
-                        )
-                    })
-                    .collect();
-                let tree = rstar::RTree::bulk_load(items);
-                let n = tree
-                    .intersection_candidates_with_other_tree(&tree)
-                    .filter(|(a, b)| a.data < b.data)
-                    .count();
-                black_box(n)
-            })
-        });
-    }
-    {
-        use parry2d::bounding_volume::Aabb;
-        use parry2d::math::Vector;
-        use parry2d::partitioning::{Bvh, BvhWorkspace};
-        let mut s = SpriteScene::new(count, 1);
-        let boxes = |s: &SpriteScene| -> Vec<Aabb> {
-            (0..count)
-                .map(|i| {
-                    let a = s.aabb(i);
-                    Aabb::new(Vector::new(a.min.x, a.min.y), Vector::new(a.max.x, a.max.y))
-                })
-                .collect()
-        };
-        let mut bvh = Bvh::from_leaves(Default::default(), &boxes(&s));
-        let mut ws = BvhWorkspace::default();
-        g.bench_function("parry2d", |b| {
-            b.iter(|| {
-                s.step();
-                for i in 0..count {
-                    let a = s.aabb(i);
-                    let bb =
-                        Aabb::new(Vector::new(a.min.x, a.min.y), Vector::new(a.max.x, a.max.y));
-                    bvh.insert_or_update_partially(bb, i as u32, 0.0);
-                }
-                // As rapier's broad phase does: refit, then incremental re-optimisation.
-                bvh.refit(&mut ws);
-                bvh.optimize_incremental(&mut ws);
-                let mut n = 0usize;
-                bvh.traverse_bvtt_single_tree::<false>(&mut ws, &mut |_, _| n += 1);
-                black_box(n)
-            })
-        });
+    for (f_name, mut f) in contenders(count) {
+        g.bench_function(f_name, |b| b.iter(|| black_box(f())));
     }
     g.finish();
 }
 
-/// Every implementation finds the same number of pairs on the first frame (boxes that
-/// merely touch are measure-zero in this random scene).
-fn same_work(count: usize) {
-    let s = SpriteScene::new(count, 1);
-    let mut bp = SpatialHash::new(HashParams::default()).unwrap();
-    for i in 0..count {
-        bp.insert(s.aabb(i)).unwrap();
-    }
-    let mut out = Vec::new();
-    bp.pairs(&mut out);
-    let mut ids: Vec<u32> = (0..count as u32).collect();
-    let mut items = broccoli_items(&s, &mut ids);
-    let mut tree = broccoli::Tree::new(&mut items);
-    let mut n = 0usize;
-    tree.find_colliding_pairs(|_, _| n += 1);
-    eprintln!("{count} boxes: terrane {} pairs, broccoli {n}", out.len());
-}
-
 fn benches(c: &mut Criterion) {
     same_work(10_000);
+    same_work(100_000);
     group(c, "moving_10k", 10_000);
     group(c, "moving_100k", 100_000);
 }

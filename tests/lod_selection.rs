@@ -229,6 +229,77 @@ fn sse_unlimited_budget_meets_error_bound_by_brute_force() {
     }
 }
 
+/// The SSE benchmark's brute-force baseline (every leaf alone, the coarsest level over
+/// it within the error bound) bounds the selection from the coarse side: with no
+/// budget, every leaf it finds visible is drawn, at its level or finer (finer only
+/// where a neighbour forced a split).
+#[test]
+fn sse_brute_force_baseline_bounds_the_selection() {
+    use terrane::math::Frustum;
+    use terrane::terrain::brute_force_leaf_sse;
+    let mut rng = SplitMix64::new(21);
+    let (mut same, mut finer) = (0usize, 0usize);
+    for t in terrains() {
+        let tree = t.tree();
+        let (nx, nz) = tree.level_dims(0);
+        for _ in 0..12 {
+            let cam = random_camera(&t, &mut rng);
+            let max_err = rng.range_f32(0.5, 4.0);
+            let sel = t
+                .select(&cam, &LodSettings::sse(max_err, u32::MAX))
+                .unwrap();
+            let mut drawn = vec![u8::MAX; (nx * nz) as usize];
+            for n in &sel.nodes {
+                let l = n.id.level as u32;
+                for z in (n.id.z << l)..((n.id.z + 1) << l).min(nz) {
+                    for x in (n.id.x << l)..((n.id.x + 1) << l).min(nx) {
+                        let q = if l == 0 {
+                            n.quadrants
+                        } else {
+                            1 << (((x >> (l - 1)) & 1) | (((z >> (l - 1)) & 1) << 1))
+                        };
+                        if n.quadrants & q != 0 {
+                            assert_eq!(drawn[(z * nx + x) as usize], u8::MAX, "overlap");
+                            drawn[(z * nx + x) as usize] = l as u8;
+                        }
+                    }
+                }
+            }
+            let origin = t.heightfield().origin();
+            let frustum = Frustum::from_view_projection(cam.view_projection(origin));
+            let mut brute = Vec::new();
+            let vis = brute_force_leaf_sse(
+                tree,
+                &frustum,
+                cam.local_position(origin),
+                cam.pixel_scale(),
+                max_err,
+                &mut brute,
+            );
+            assert_eq!(vis, brute.iter().filter(|&&l| l != u8::MAX).count());
+            for (i, (&b, &d)) in brute.iter().zip(&drawn).enumerate() {
+                if b != u8::MAX {
+                    assert!(
+                        d <= b,
+                        "leaf ({}, {}): brute level {b}, drawn at {d} (MAX: not drawn)",
+                        i as u32 % nx,
+                        i as u32 / nx
+                    );
+                    if d == b {
+                        same += 1;
+                    } else {
+                        finer += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        same > 10 * finer,
+        "{same} leaves at the brute level, {finer} finer"
+    );
+}
+
 #[test]
 fn geometric_error_matches_brute_force() {
     for t in terrains() {

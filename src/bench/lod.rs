@@ -2,7 +2,8 @@ use super::camera_path::flyover_path;
 use super::stats::{median, Summary};
 use crate::math::Frustum;
 use crate::terrain::{
-    brute_force_leaf_lod, LodMode, LodRanges, LodSelection, LodSettings, Terrain,
+    brute_force_leaf_lod, brute_force_leaf_sse, LodMode, LodRanges, LodSelection, LodSettings,
+    Terrain,
 };
 use crate::Camera;
 use glam::UVec2;
@@ -96,7 +97,10 @@ pub struct LodBenchReport {
     pub viewport: [u32; 2],
     /// Wall time of one selection per frame, microseconds.
     pub select_us: Summary,
-    /// Wall time of the brute-force baseline per frame, microseconds.
+    /// Wall time of the brute-force baseline of the same mode per frame, microseconds:
+    /// every leaf tested alone against the frustum and given its level by distance
+    /// ([`brute_force_leaf_lod`], ranges) or by the projected error of the nodes over it
+    /// ([`brute_force_leaf_sse`], SSE).
     pub brute_us: Median,
     /// `brute_us.median / select_us.median`.
     pub speedup_vs_brute: f64,
@@ -160,23 +164,36 @@ pub fn run_lod_bench(
         budget_hit += s.budget_hit as usize;
         too_small += s.view_distance_too_small as usize;
 
-        // Brute force: every leaf on its own, same frustum and ranges.
+        // Brute force of the same mode: every leaf on its own, same frustum and ranges
+        // (ranges) or the same pixel-error bound (SSE).
         let t0 = Instant::now();
         let frustum = Frustum::from_view_projection(c.view_projection(hf.origin()));
-        let view = cfg.settings.view_distance.unwrap_or(c.far);
-        let ranges = LodRanges::new(
-            tree.levels(),
-            view,
-            cfg.settings.lod_ratio,
-            cfg.settings.morph_fraction,
-        );
-        let vis = brute_force_leaf_lod(
-            tree,
-            &frustum,
-            c.local_position(hf.origin()),
-            &ranges,
-            &mut brute_out,
-        );
+        let vis = match cfg.settings.mode {
+            LodMode::Ranges => {
+                let view = cfg.settings.view_distance.unwrap_or(c.far);
+                let ranges = LodRanges::new(
+                    tree.levels(),
+                    view,
+                    cfg.settings.lod_ratio,
+                    cfg.settings.morph_fraction,
+                );
+                brute_force_leaf_lod(
+                    tree,
+                    &frustum,
+                    c.local_position(hf.origin()),
+                    &ranges,
+                    &mut brute_out,
+                )
+            }
+            LodMode::ScreenSpaceError => brute_force_leaf_sse(
+                tree,
+                &frustum,
+                c.local_position(hf.origin()),
+                c.pixel_scale(),
+                cfg.settings.max_pixel_error,
+                &mut brute_out,
+            ),
+        };
         t_brute.push(t0.elapsed().as_secs_f64() * 1e6);
         brute_vis.push(vis as f64);
     }

@@ -7,6 +7,8 @@ mod camera_path;
 mod edit;
 mod import;
 mod lod;
+#[cfg(feature = "peers")]
+pub mod peers;
 mod pick;
 mod sprites;
 mod stats;

@@ -18,7 +18,7 @@ mod sse_scratch;
 mod terrain;
 
 pub use brush::{Brush, BrushError, BrushKind};
-pub use brute::brute_force_leaf_lod;
+pub use brute::{brute_force_leaf_lod, brute_force_leaf_sse};
 pub use history::{EditHistory, HistoryStats, DEFAULT_HISTORY_BUDGET};
 pub use quadtree::{NodeId, QuadTree, QuadTreeError, MAX_LEVELS};
 pub use select_ranges::LodRanges;

@@ -271,6 +271,14 @@ pub struct SpritesArgs {
     /// Keep every frame's pairs and check both backends found the same sets.
     #[arg(long)]
     pub check: bool,
+    /// Instead: time Terrane's broadphases against broccoli, rstar and parry2d in
+    /// interleaved rounds of `--frames` frames, every frame's pair counts checked equal
+    /// (needs a build with `--features peers`).
+    #[arg(long)]
+    pub peers: bool,
+    /// Interleaved rounds with `--peers`.
+    #[arg(long, default_value_t = 15)]
+    pub rounds: usize,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,
@@ -295,6 +303,18 @@ pub struct PickArgs {
     /// SAH bins per axis (2..=64).
     #[arg(long, default_value_t = PickerParams::default().bvh.bins)]
     pub bvh_bins: u32,
+    /// Instead: time the picker against obvhs, bvh and parry3d (and Terrane's mesh BLAS
+    /// against the soup BVHs) on the same triangles and `--rays` rays in interleaved
+    /// rounds, hit counts checked (needs a build with `--features peers`).
+    #[arg(long)]
+    pub peers: bool,
+    /// Interleaved rounds with `--peers`.
+    #[arg(long, default_value_t = 15)]
+    pub rounds: usize,
+    /// obvhs build preset with `--peers`: fastest, very-fast, fast, medium, slow or
+    /// very-slow (default: slow, the best-traversing one measured on this workload).
+    #[arg(long, default_value = "slow")]
+    pub obvhs_preset: String,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,

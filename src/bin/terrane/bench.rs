@@ -63,6 +63,9 @@ pub fn bench_sprites(a: &SpritesArgs) -> Res<()> {
     if a.frames == 0 {
         return Err("--frames must be at least 1".into());
     }
+    if a.peers {
+        return sprite_peers(a);
+    }
     let r = run_sprites_bench(a.count, a.frames, a.seed, a.check)?;
     if r.backends_agree == Some(false) {
         return Err("the backends found different pair sets".into());
@@ -77,6 +80,9 @@ pub fn bench_sprites(a: &SpritesArgs) -> Res<()> {
 
 pub fn bench_pick(a: &PickArgs) -> Res<()> {
     let (hf, _) = load_sized(&a.terrain, 1025)?;
+    if a.peers {
+        return pick_peers(a, &hf);
+    }
     let mut params = PickerParams {
         chunk_cells: a.chunk_cells,
         ..PickerParams::default()
@@ -90,6 +96,49 @@ pub fn bench_pick(a: &PickArgs) -> Res<()> {
         print!("{r}");
     }
     Ok(())
+}
+
+#[cfg(feature = "peers")]
+fn sprite_peers(a: &SpritesArgs) -> Res<()> {
+    let r = terrane::bench::peers::run_sprite_peers(a.count, a.frames, a.rounds, a.seed)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{r}");
+    }
+    Ok(())
+}
+
+#[cfg(feature = "peers")]
+fn pick_peers(a: &PickArgs, hf: &terrane::heightfield::Heightfield) -> Res<()> {
+    use terrane::bench::peers::{run_pick_peers, ObvhsPreset};
+    let preset = ObvhsPreset::parse(&a.obvhs_preset).ok_or_else(|| {
+        format!(
+            "--obvhs-preset {:?}: expected fastest, very-fast, fast, medium, slow or very-slow",
+            a.obvhs_preset
+        )
+    })?;
+    let r = run_pick_peers(hf, a.rays, a.rounds, preset, a.terrain.seed)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{r}");
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "peers"))]
+const NO_PEERS: &str =
+    "--peers needs the peer crates: build with `cargo run --release --features peers -- bench ...`";
+
+#[cfg(not(feature = "peers"))]
+fn sprite_peers(_: &SpritesArgs) -> Res<()> {
+    Err(NO_PEERS.into())
+}
+
+#[cfg(not(feature = "peers"))]
+fn pick_peers(_: &PickArgs, _: &terrane::heightfield::Heightfield) -> Res<()> {
+    Err(NO_PEERS.into())
 }
 
 #[cfg(feature = "gpu")]
