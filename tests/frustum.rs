@@ -116,3 +116,70 @@ fn corners_lie_on_their_planes() {
         Containment::Outside
     );
 }
+
+/// The four-box SIMD test gives, lane by lane, exactly the scalar test's result: the
+/// same boxes outside and the same crossing masks, for every plane mask.
+#[test]
+fn four_box_classification_equals_the_scalar_test() {
+    use glam::Vec4;
+    let mut rng = SplitMix64::new(8);
+    let mut seen = [0usize; 3];
+    for _ in 0..200 {
+        let pos = DVec3::new(
+            rng.range_f64(-500.0, 500.0),
+            rng.range_f64(-50.0, 300.0),
+            rng.range_f64(-500.0, 500.0),
+        );
+        let mut cam =
+            Camera::from_yaw_pitch(pos, rng.range_f32(0.0, 6.3), rng.range_f32(-1.5, 1.5));
+        cam.far = rng.range_f32(10.0, 5000.0);
+        let f = Frustum::from_view_projection(cam.view_projection(DVec3::ZERO));
+        for _ in 0..100 {
+            let boxes: Vec<Aabb3> = (0..4)
+                .map(|_| {
+                    let c = Vec3::new(
+                        rng.range_f32(-800.0, 800.0),
+                        rng.range_f32(-100.0, 400.0),
+                        rng.range_f32(-800.0, 800.0),
+                    );
+                    // Some flat boxes (a terrain node with one height) and some large.
+                    let h = Vec3::new(
+                        rng.range_f32(0.0, 300.0),
+                        if rng.range_f32(0.0, 1.0) < 0.2 {
+                            0.0
+                        } else {
+                            rng.range_f32(0.0, 60.0)
+                        },
+                        rng.range_f32(0.0, 300.0),
+                    );
+                    Aabb3::new(c - h, c + h)
+                })
+                .collect();
+            let lane = |a: usize, hi: bool| {
+                Vec4::from_array([0, 1, 2, 3].map(|k| {
+                    if hi {
+                        boxes[k].max[a]
+                    } else {
+                        boxes[k].min[a]
+                    }
+                }))
+            };
+            let lo = [lane(0, false), lane(1, false), lane(2, false)];
+            let hi = [lane(0, true), lane(1, true), lane(2, true)];
+            let mask = (rng.next_u64() % 64) as u8;
+            let (outside, masks) = f.classify4_masked(lo, hi, mask);
+            for (k, b) in boxes.iter().enumerate() {
+                let (c, m) = f.classify_masked(b, mask);
+                assert_eq!(outside & (1 << k) != 0, c == Containment::Outside, "{b:?}");
+                if c != Containment::Outside {
+                    assert_eq!(masks[k], m, "{b:?} mask {mask:#b}");
+                }
+                seen[c as usize] += 1;
+            }
+        }
+    }
+    assert!(
+        seen.iter().all(|&n| n > 1000),
+        "every outcome exercised: {seen:?}"
+    );
+}

@@ -113,6 +113,55 @@ impl Frustum {
         }
     }
 
+    /// [`Frustum::classify_masked`] for four boxes at once, in SIMD lanes: box `k` is
+    /// `lo[axis][k]..hi[axis][k]`. Returns the bitmask of the boxes outside (bit `k`) and,
+    /// for each box not outside, the mask of planes it still crosses (0 when inside).
+    /// Lane by lane the same arithmetic in the same order as the scalar test, so the
+    /// results are identical to calling it on each box.
+    #[inline(always)]
+    pub fn classify4_masked(
+        &self,
+        lo: [Vec4; 3],
+        hi: [Vec4; 3],
+        mask: PlaneMask,
+    ) -> (u32, [PlaneMask; 4]) {
+        let half = Vec4::splat(0.5);
+        let c = [0, 1, 2].map(|a| (lo[a] + hi[a]) * half);
+        let e = [0, 1, 2].map(|a| (hi[a] - lo[a]) * half);
+        let m = [0, 1, 2].map(|a| lo[a].abs().max(hi[a].abs()));
+        // glam's `max_element` is `max(x, max(y, z))`; `max` is exact, so lanes agree.
+        let scale = m[0].max(m[1].max(m[2]));
+        let mut outside = 0u32;
+        let mut crossing = [0u32; 4];
+        for (i, plane) in self.planes.iter().enumerate() {
+            let bit = 1u8 << i;
+            if mask & bit == 0 {
+                continue;
+            }
+            let n = plane.normal;
+            let an = n.abs();
+            let dist = Vec4::splat(n.x) * c[0]
+                + Vec4::splat(n.y) * c[1]
+                + Vec4::splat(n.z) * c[2]
+                + Vec4::splat(plane.d);
+            let r = Vec4::splat(an.x) * e[0] + Vec4::splat(an.y) * e[1] + Vec4::splat(an.z) * e[2];
+            let tol = (Vec4::splat(plane.d.abs()) + scale) * Vec4::splat(1e-5) + Vec4::splat(1e-6);
+            outside |= (dist + r).cmplt(-tol).bitmask();
+            let part = (dist - r).cmplt(Vec4::ZERO).bitmask();
+            for (k, cr) in crossing.iter_mut().enumerate() {
+                *cr |= ((part >> k) & 1) << i;
+            }
+        }
+        let masks = [0, 1, 2, 3].map(|k| {
+            if outside & (1 << k) != 0 {
+                0
+            } else {
+                crossing[k] as PlaneMask
+            }
+        });
+        (outside, masks)
+    }
+
     /// Classify `aabb` against all six planes.
     #[inline(always)]
     pub fn classify(&self, aabb: &Aabb3) -> Containment {

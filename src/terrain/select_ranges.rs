@@ -10,7 +10,8 @@
 use super::context::SelectCtx;
 use super::quadtree::{NodeId, MAX_LEVELS};
 use super::selection::{LodSelection, LodSettings};
-use crate::math::{frustum::ALL_PLANES, Containment, PlaneMask};
+use crate::math::{frustum::ALL_PLANES, Aabb3, Containment, PlaneMask};
+use glam::{Vec3, Vec4};
 
 /// Per-level ranges and morph start/end distances (metres).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -85,6 +86,7 @@ pub(crate) fn select_ranges(
 }
 
 impl Ranges<'_, '_> {
+    /// The root (and any node reached alone): one box, the scalar tests.
     fn visit(&mut self, n: NodeId, mask: PlaneMask) -> Outcome {
         let ctx = self.ctx;
         let level = n.level as usize;
@@ -107,24 +109,94 @@ impl Ranges<'_, '_> {
         if dist_sq > self.range_sq[level] {
             return Outcome::OutOfRange;
         }
+        self.in_range(n, rect, &aabb, child_mask, dist_sq);
+        Outcome::Handled
+    }
+
+    /// A node that is visible and within its level's range: subdivide it where it
+    /// reaches into the next finer range, and draw the quadrants its children leave.
+    fn in_range(
+        &mut self,
+        n: NodeId,
+        rect: (u32, u32, u32, u32),
+        aabb: &Aabb3,
+        child_mask: PlaneMask,
+        dist_sq: f32,
+    ) {
+        let ctx = self.ctx;
+        let level = n.level as usize;
         let existing = ctx.existing_quadrants(n, rect);
         let draw = if level == 0 || dist_sq > self.range_sq[level - 1] {
             existing
         } else {
-            let mut draw = 0u8;
-            for q in 0..4u8 {
-                if existing & (1 << q) != 0
-                    && self.visit(n.child(q), child_mask) == Outcome::OutOfRange
-                {
-                    draw |= 1 << q;
-                }
-            }
-            draw
+            self.children(n, existing, child_mask)
         };
         if draw != 0 {
             let rho = ctx.pixel_error_at(n, dist_sq);
-            ctx.push_node(n, rect, &aabb, draw, self.r.morph[level], rho, self.out);
+            ctx.push_node(n, rect, aabb, draw, self.r.morph[level], rho, self.out);
         }
-        Outcome::Handled
+    }
+
+    /// Visit the existing children of `n` (quadrant bits `existing`): their four boxes
+    /// are culled and measured against the camera in one SIMD pass
+    /// ([`crate::math::Frustum::classify4_masked`], the same arithmetic as the scalar
+    /// test), then each visible child within range is handled in quadrant order. Returns
+    /// the quadrants `n` must draw itself (children out of the finer range).
+    fn children(&mut self, n: NodeId, existing: u8, mask: PlaneMask) -> u8 {
+        let ctx = self.ctx;
+        let tree = ctx.tree;
+        let level = n.level as usize - 1;
+        let mut kids = [n; 4];
+        let mut rects = [(0u32, 0u32, 0u32, 0u32); 4];
+        let (mut lo, mut hi) = ([[0f32; 4]; 3], [[0f32; 4]; 3]);
+        for q in 0..4 {
+            if existing & (1 << q) == 0 {
+                continue;
+            }
+            let c = n.child(q as u8);
+            let r = tree.cell_rect(c);
+            let b = tree.aabb_of(c, r);
+            kids[q] = c;
+            rects[q] = r;
+            for a in 0..3 {
+                lo[a][q] = b.min[a];
+                hi[a][q] = b.max[a];
+            }
+        }
+        let lo = lo.map(Vec4::from_array);
+        let hi = hi.map(Vec4::from_array);
+        let count = existing.count_ones();
+        let stats = &mut self.out.stats;
+        stats.visited += count;
+        stats.visited_per_level[level] += count;
+        let (outside, masks) = if mask != 0 {
+            ctx.frustum.classify4_masked(lo, hi, mask)
+        } else {
+            (0, [0; 4])
+        };
+        let culled = outside & existing as u32;
+        stats.culled += culled.count_ones();
+        stats.culled_per_level[level] += culled.count_ones();
+        // Squared distance from the camera to each box, as `Aabb3::distance_squared_to_point`
+        // computes it (x² + y² + z², left to right).
+        let cam = [ctx.cam.x, ctx.cam.y, ctx.cam.z].map(Vec4::splat);
+        let d = [0, 1, 2].map(|a| (lo[a] - cam[a]).max(cam[a] - hi[a]).max(Vec4::ZERO));
+        let dist_sq = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).to_array();
+        let mut draw = 0u8;
+        for q in 0..4 {
+            if existing & (1 << q) == 0 || culled & (1 << q) != 0 {
+                continue;
+            }
+            if dist_sq[q] > self.range_sq[level] {
+                draw |= 1 << q;
+                continue;
+            }
+            let b = Aabb3 {
+                min: Vec3::new(lo[0][q], lo[1][q], lo[2][q]),
+                max: Vec3::new(hi[0][q], hi[1][q], hi[2][q]),
+            };
+            self.in_range(kids[q], rects[q], &b, masks[q], dist_sq[q]);
+        }
+        draw
     }
 }

@@ -23,7 +23,11 @@ use super::quadtree::NodeId;
 use super::selection::{LodSelection, LodSettings, LodStats};
 use super::sse_scratch::{NodeState, SseScratch, IN_CUT, SPLIT};
 use crate::math::{frustum::ALL_PLANES, Aabb3, Containment, PlaneMask};
-use glam::Vec3;
+use glam::Vec4;
+
+/// A visible child found by `Sse::classify_children`: (node, planes it still crosses,
+/// dense index, pixel error).
+type VisibleChild = (NodeId, PlaneMask, usize, f32);
 
 struct Sse<'a, 'b> {
     ctx: &'a SelectCtx<'b>,
@@ -132,6 +136,12 @@ impl Sse<'_, '_> {
     #[inline]
     fn insert(&mut self, n: NodeId, idx: usize, mask: PlaneMask, aabb: &Aabb3) {
         let rho = self.ctx.pixel_error(n, aabb);
+        self.insert_with(n, idx, mask, rho);
+    }
+
+    /// [`Sse::insert`] with the node's pixel error already computed.
+    #[inline]
+    fn insert_with(&mut self, n: NodeId, idx: usize, mask: PlaneMask, rho: f32) {
         self.sc.nodes[idx] = NodeState {
             rho,
             stamp: self.sc.generation,
@@ -187,32 +197,76 @@ impl Sse<'_, '_> {
         let idx = tree.node_index(n);
         let mask = self.sc.nodes[idx].mask;
         let existing = self.ctx.existing_quadrants(n, tree.cell_rect(n));
-        let mut visible = [(
-            NodeId::from_key(0),
-            0u8,
-            Aabb3::new(Vec3::ZERO, Vec3::ZERO),
-            0usize,
-        ); 4];
-        let mut count = 0usize;
-        let mut vis = 0u8;
-        for q in 0..4u8 {
-            if existing & (1 << q) != 0 {
-                let c = n.child(q);
-                if let Some((m, aabb, ci)) = self.classify(c, mask) {
-                    visible[count] = (c, m, aabb, ci);
-                    count += 1;
-                    vis |= 1 << q;
-                }
-            }
-        }
+        let (visible, count, vis) = self.classify_children(n, existing, mask);
         if self.sc.count - 1 + count > self.budget as usize {
             return false;
         }
         self.sc.count -= 1;
         self.sc.nodes[idx].state = SPLIT | vis << 4;
-        for (c, m, aabb, ci) in &visible[..count] {
-            self.insert(*c, *ci, *m, aabb);
+        for &(c, m, ci, rho) in &visible[..count] {
+            self.insert_with(c, ci, m, rho);
         }
         true
+    }
+
+    /// Frustum-test the existing children of `n` (quadrant bits `existing`) in one SIMD
+    /// pass ([`crate::math::Frustum::classify4_masked`], lane by lane the scalar test)
+    /// and measure their projected errors. Returns the visible ones in quadrant order as
+    /// (node, planes still crossed, dense index, pixel error), their count and their
+    /// quadrant bits.
+    #[inline]
+    fn classify_children(
+        &mut self,
+        n: NodeId,
+        existing: u8,
+        mask: PlaneMask,
+    ) -> ([VisibleChild; 4], usize, u8) {
+        let tree = self.ctx.tree;
+        let level = n.level as usize - 1;
+        let mut kids = [(n, 0usize); 4];
+        let (mut lo, mut hi) = ([[0f32; 4]; 3], [[0f32; 4]; 3]);
+        for q in 0..4 {
+            if existing & (1 << q) == 0 {
+                continue;
+            }
+            let c = n.child(q as u8);
+            let ci = tree.node_index(c);
+            let b = tree.aabb_at(ci, tree.cell_rect(c));
+            kids[q] = (c, ci);
+            for a in 0..3 {
+                lo[a][q] = b.min[a];
+                hi[a][q] = b.max[a];
+            }
+        }
+        let lo = lo.map(Vec4::from_array);
+        let hi = hi.map(Vec4::from_array);
+        let n_existing = existing.count_ones();
+        self.stats.visited += n_existing;
+        self.stats.visited_per_level[level] += n_existing;
+        let (outside, masks) = if mask != 0 {
+            self.ctx.frustum.classify4_masked(lo, hi, mask)
+        } else {
+            (0, [0; 4])
+        };
+        let culled = outside & existing as u32;
+        self.stats.culled += culled.count_ones();
+        self.stats.culled_per_level[level] += culled.count_ones();
+        // Squared camera–box distances as `Aabb3::distance_squared_to_point` computes them.
+        let cam = self.ctx.cam;
+        let cam = [cam.x, cam.y, cam.z].map(Vec4::splat);
+        let d = [0, 1, 2].map(|a| (lo[a] - cam[a]).max(cam[a] - hi[a]).max(Vec4::ZERO));
+        let dist_sq = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).to_array();
+        let mut visible: [VisibleChild; 4] = [(n, 0, 0, 0.0); 4];
+        let (mut count, mut vis) = (0usize, 0u8);
+        for q in 0..4 {
+            if existing & (1 << q) != 0 && culled & (1 << q) == 0 {
+                let (c, ci) = kids[q];
+                let rho = self.ctx.pixel_error_at(c, dist_sq[q]);
+                visible[count] = (c, masks[q], ci, rho);
+                count += 1;
+                vis |= 1 << q;
+            }
+        }
+        (visible, count, vis)
     }
 }
