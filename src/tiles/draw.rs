@@ -104,7 +104,7 @@ impl TileQuad {
         [r(0.0, 0.0), r(w, 0.0), r(0.0, h), r(w, h)]
     }
 
-    fn translate(&mut self, by: [f32; 2]) {
+    pub(super) fn translate(&mut self, by: [f32; 2]) {
         self.pos[0] += by[0];
         self.pos[1] += by[1];
     }
@@ -153,13 +153,13 @@ pub enum SceneError {
 /// Whether quad `q` covers part of `view` with positive area (a quad that only
 /// touches the view's edge draws no pixel of it).
 #[inline]
-fn touches(q: &TileQuad, view: &Aabb2) -> bool {
+pub(super) fn touches(q: &TileQuad, view: &Aabb2) -> bool {
     let r = q.world_rect();
     r.min.x < view.max.x && view.min.x < r.max.x && r.min.y < view.max.y && view.min.y < r.max.y
 }
 
 /// `view` moved by `-by` (a layer's view in its own, unshifted, coordinates).
-fn unshift(view: &Aabb2, by: [f32; 2]) -> Aabb2 {
+pub(super) fn unshift(view: &Aabb2, by: [f32; 2]) -> Aabb2 {
     let d = Vec2::from(by);
     Aabb2::new(view.min - d, view.max - d)
 }
@@ -188,6 +188,7 @@ fn proto(set: &Tileset, atlas: u16, local: u32, map_th: u32, time_ms: u64) -> Pr
             dx: set.tile_offset[0] as f32,
             dy: map_th as f32 - sh as f32 + set.tile_offset[1] as f32,
             valid: true,
+            animated: set.is_animated(local),
         },
         None => Proto::default(),
     }
@@ -332,7 +333,7 @@ fn image_quads(
 /// each frame): the atlas rectangle, atlas index and the offset of its image from the
 /// cell's top-left.
 #[derive(Clone, Copy, Debug, Default)]
-struct Proto {
+pub(super) struct Proto {
     src: [u16; 2],
     size: [u16; 2],
     /// `size` as map pixels.
@@ -343,7 +344,9 @@ struct Proto {
     /// `map.tile_height − image height` plus the tileset's y offset: images are
     /// bottom-aligned to the cell.
     dy: f32,
-    valid: bool,
+    pub(super) valid: bool,
+    /// The tile has animation frames (its picture changes with time).
+    pub(super) animated: bool,
 }
 
 /// Largest gid table kept (entries under 32 bytes); maps with larger gids use the sorted
@@ -352,7 +355,7 @@ const MAX_GID_TABLE: u32 = 1 << 20;
 
 /// How far tile images reach beyond their cell's box, pixels, on each side.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-struct Reach {
+pub(super) struct Reach {
     /// Left (x) and up (y).
     lo: Vec2,
     /// Right (x) and down (y).
@@ -373,7 +376,7 @@ impl Reach {
         })
     }
 
-    fn is_zero(&self) -> bool {
+    pub(super) fn is_zero(&self) -> bool {
         self.lo == Vec2::ZERO && self.hi == Vec2::ZERO
     }
 }
@@ -458,7 +461,6 @@ fn run_row_quads(
         return;
     }
     let map = cx.map;
-    let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
     let n = cx.layer.chunk_size() as usize;
     let (bx, by) = run.base;
     let (c0, c1) = run.cols;
@@ -484,24 +486,7 @@ fn run_row_quads(
                 }
             },
         };
-        let (wx, wy) = match map.orientation {
-            Orientation::Orthogonal => ((bx + col) as f32 * tw, (by + r) as f32 * th),
-            _ => map.tile_to_world(TilePos {
-                x: (bx + col) as i32,
-                y: (by + r) as i32,
-            }),
-        };
-        let q = TileQuad {
-            pos: [wx + pr.dx, wy + pr.dy],
-            src: pr.src,
-            size: pr.size,
-            atlas: pr.atlas,
-            flags: flags_of(t),
-            opacity: cx.layer.opacity,
-            dst: pr.dst,
-            rotation: 0.0,
-            tint: cx.layer.tint,
-        };
+        let q = tile_quad(map, cx.layer, &pr, t, bx + col, by + r);
         if (edge_row || col == c0 || col == c1 - 1) && !touches(&q, cx.view) {
             continue;
         }
@@ -510,9 +495,43 @@ fn run_row_quads(
     }
 }
 
+/// The quad of tile `t` (drawn as `pr`) at tile column `x`, row `y` of `layer`, in
+/// the layer's own (unshifted) coordinates.
+#[inline]
+pub(super) fn tile_quad(
+    map: &TileMap,
+    layer: &TileLayer,
+    pr: &Proto,
+    t: Tile,
+    x: i64,
+    y: i64,
+) -> TileQuad {
+    let (wx, wy) = match map.orientation {
+        Orientation::Orthogonal => (
+            x as f32 * map.tile_width as f32,
+            y as f32 * map.tile_height as f32,
+        ),
+        _ => map.tile_to_world(TilePos {
+            x: x as i32,
+            y: y as i32,
+        }),
+    };
+    TileQuad {
+        pos: [wx + pr.dx, wy + pr.dy],
+        src: pr.src,
+        size: pr.size,
+        atlas: pr.atlas,
+        flags: flags_of(t),
+        opacity: layer.opacity,
+        dst: pr.dst,
+        rotation: 0.0,
+        tint: layer.tint,
+    }
+}
+
 /// World box a chunk's tile images can cover: its cells' boxes, widened by `reach`,
 /// in pixels.
-fn chunk_box(map: &TileMap, n: u32, c: ChunkPos, reach: Reach) -> Aabb2 {
+pub(super) fn chunk_box(map: &TileMap, n: u32, c: ChunkPos, reach: Reach) -> Aabb2 {
     let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
     let (x0, y0) = (c.x as i64 * n as i64, c.y as i64 * n as i64);
     let (x1, y1) = (x0 + n as i64 - 1, y0 + n as i64 - 1);
@@ -595,10 +614,12 @@ pub struct TileScene {
     sets: Vec<Tileset>,
     /// `order[i]`: the caller's atlas index of `sets[i]`.
     order: Vec<u16>,
-    indices: Vec<Option<ChunkIndex>>,
-    reach: Reach,
+    pub(super) indices: Vec<Option<ChunkIndex>>,
+    pub(super) reach: Reach,
     /// By gid (empty when the gids are too large for a table).
-    protos: Vec<Proto>,
+    pub(super) protos: Vec<Proto>,
+    /// Unique over the process (a [`super::ChunkCache`] tells scenes apart by it).
+    pub(super) id: u64,
     /// Animated gids: `(gid, set index, local id)`.
     animated: Vec<(u32, usize, u32)>,
     /// Sort object-layer sprites by their bottom edge (y) instead of file order.
@@ -682,6 +703,7 @@ impl TileScene {
             protos,
             animated,
             sort_sprites_by_y: false,
+            id: super::map::next_stamp(),
         };
         scene.reindex()?;
         Ok(scene)
@@ -752,37 +774,63 @@ impl TileScene {
         indexed: bool,
     ) -> Result<DrawStats, SceneError> {
         out.clear();
+        self.refresh_animations(time_ms);
+        let mut stats = DrawStats::default();
+        let mut vis = Vec::new();
+        for li in 0..self.map.layers.len() {
+            self.layer_into(li, &view, time_ms, indexed, out, &mut stats, &mut vis)?;
+        }
+        Ok(stats)
+    }
+
+    /// Point the animated gids' prototypes at their frame at `time_ms`.
+    pub(super) fn refresh_animations(&mut self, time_ms: u64) {
         let th = self.map.tile_height;
         for &(gid, si, local) in &self.animated {
             self.protos[gid as usize] = proto(&self.sets[si], self.order[si], local, th, time_ms);
         }
+    }
+
+    /// Append layer `li`'s quads for `view` at `time_ms` to `out` (placed: the layer's
+    /// offset and parallax applied), painter's order. `vis` is scratch.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn layer_into(
+        &mut self,
+        li: usize,
+        view: &Aabb2,
+        time_ms: u64,
+        indexed: bool,
+        out: &mut Vec<TileQuad>,
+        stats: &mut DrawStats,
+        vis: &mut Vec<ChunkPos>,
+    ) -> Result<(), SceneError> {
+        let th = self.map.tile_height;
         let (sets, order) = (&self.sets, &self.order);
         let fallback = |t: Tile| {
             let (si, local) = lookup(sets, t.gid)?;
             Some(proto(&sets[si], order[si], local, th, time_ms))
         };
-        let mut stats = DrawStats::default();
-        let mut vis = Vec::new();
         let centre = view.center().to_array();
-        for (li, layer) in self.map.layers.iter().enumerate() {
+        let layer = &self.map.layers[li];
+        {
             let (offset, parallax) = layer.placement();
             let shift = self.map.layer_shift(offset, parallax, centre);
-            let lview = unshift(&view, shift);
+            let lview = unshift(view, shift);
             let start = out.len();
             match layer {
                 Layer::Tiles(l) => {
                     let Some(Some(index)) = self.indices.get_mut(li) else {
-                        continue;
+                        return Ok(());
                     };
                     stats.chunks += index.stats().chunks;
                     stats.nodes += index.stats().nodes;
                     if !l.visible || l.opacity <= 0.0 {
-                        continue;
+                        return Ok(());
                     }
                     if indexed {
-                        index.visible_into(lview, l, &mut vis)?;
+                        index.visible_into(lview, l, vis)?;
                     } else {
-                        chunks_in_view(&self.map, l, self.reach, &lview, &mut vis);
+                        chunks_in_view(&self.map, l, self.reach, &lview, vis);
                     }
                     vis.sort_unstable_by_key(|c| (c.y, c.x));
                     stats.visible_chunks += vis.len() as u32;
@@ -817,7 +865,7 @@ impl TileScene {
                         for r in first.max(0)..last.min(n) {
                             for pass in 0..passes {
                                 for run in &runs {
-                                    run_row_quads(&cx, run, (r, pass), out, &mut stats);
+                                    run_row_quads(&cx, run, (r, pass), out, stats);
                                 }
                             }
                         }
@@ -825,7 +873,7 @@ impl TileScene {
                 }
                 Layer::Objects(l) => {
                     if !l.visible || l.opacity <= 0.0 {
-                        continue;
+                        return Ok(());
                     }
                     for o in &l.objects {
                         if let (ObjectShape::Tile(tile), true) = (&o.shape, o.visible) {
@@ -847,7 +895,7 @@ impl TileScene {
                 }
                 Layer::Image(l) => {
                     if !l.visible || l.opacity <= 0.0 {
-                        continue;
+                        return Ok(());
                     }
                     if image_quads(sets, order, l, &lview, time_ms, out).is_none() {
                         stats.unknown_gids += 1;
@@ -859,7 +907,7 @@ impl TileScene {
                 q.translate(shift);
             }
         }
-        Ok(stats)
+        Ok(())
     }
 
     /// The quad of a sprite showing `tile` with its image's top-left at world `(x, y)`

@@ -56,13 +56,36 @@ impl Tile {
 }
 
 /// A square block of `size × size` tiles, row-major (y down).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct Chunk {
     tiles: Vec<Tile>,
     filled: u32,
+    /// Changes whenever a tile of this chunk is set (see [`Chunk::stamp`]).
+    stamp: u64,
+}
+
+/// Chunks compare by their tiles (the stamp says when, not what).
+impl PartialEq for Chunk {
+    fn eq(&self, other: &Self) -> bool {
+        self.tiles == other.tiles
+    }
+}
+
+/// The source of chunk stamps: one counter for the process, so no two chunk states
+/// (in any layer or map) share a stamp.
+pub(crate) fn next_stamp() -> u64 {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static NEXT: AtomicU64 = AtomicU64::new(1);
+    NEXT.fetch_add(1, Ordering::Relaxed)
 }
 
 impl Chunk {
+    /// A value that changes every time a tile of the chunk is set, unique over the
+    /// process: caches of a chunk's quads (e.g. [`crate::tiles::ChunkCache`]) compare it
+    /// to know when to rebuild. A clone keeps its stamp (same tiles).
+    pub fn stamp(&self) -> u64 {
+        self.stamp
+    }
     /// The tile at `(x, y)` within the chunk.
     pub fn get(&self, size: u32, x: u32, y: u32) -> Tile {
         self.tiles[(y * size + x) as usize]
@@ -353,7 +376,9 @@ impl TileLayer {
         let ch = self.chunks.entry(c).or_insert_with(|| Chunk {
             tiles: vec![Tile::default(); (n * n) as usize],
             filled: 0,
+            stamp: 0,
         });
+        ch.stamp = next_stamp();
         let slot = &mut ch.tiles[(y * n + x) as usize];
         ch.filled = ch.filled + (!t.is_empty()) as u32 - (!slot.is_empty()) as u32;
         *slot = t;

@@ -11,6 +11,7 @@
 //! [`Orientation`].
 
 mod atlas_pack;
+mod chunk_cache;
 mod collision;
 pub mod demo;
 mod draw;
@@ -35,6 +36,9 @@ mod tmx_fixup;
 mod tsx;
 mod visible;
 
+pub use chunk_cache::{
+    CachePlan, CacheStats, ChunkCache, PlanDraw, SlotUpload, DEFAULT_POOL_BYTES, MAX_SLOT_QUADS,
+};
 pub use collision::{map_colliders, map_solid_rects, solid_rects, MapColliders};
 pub use draw::{
     quads_in_range, sort_by_bottom, sort_sprites, DrawStats, SceneError, TileQuad, TileScene,
