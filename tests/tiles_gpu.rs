@@ -12,8 +12,8 @@ use std::path::PathBuf;
 use terrane::physics2d::Aabb2;
 use terrane::render::{Camera2, GpuContext, OffscreenTarget, TileRenderer};
 use terrane::tiles::{
-    load_atlases, load_tiled_json, rasterize, sort_by_bottom, Atlas, Tile, TileMap, TilePos,
-    TileQuad, TileScene, Tileset, View2,
+    load_atlases, load_tiled_json, rasterize, sort_by_bottom, Atlas, CachePlan, ChunkCache, Tile,
+    TileMap, TilePos, TileQuad, TileScene, Tileset, View2,
 };
 
 /// A tile renderer for the offscreen target's formats.
@@ -36,6 +36,23 @@ fn draw(
     batches: &[&[TileQuad]],
 ) -> Vec<u8> {
     r.prepare(&ctx.device, &ctx.queue, cam, target.size(), batches)
+        .unwrap();
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    target.render_pass(&mut enc, wgpu::Color::TRANSPARENT, |pass| r.render(pass));
+    ctx.queue.submit([enc.finish()]);
+    target.read_rgba(&ctx.device, &ctx.queue).unwrap()
+}
+
+/// Draw a cached plan (chunks from the renderer's pool) with `extra` batches over it.
+fn draw_plan(
+    ctx: &GpuContext,
+    r: &mut TileRenderer,
+    target: &OffscreenTarget,
+    cam: Camera2,
+    plan: &CachePlan,
+    extra: &[&[TileQuad]],
+) -> Vec<u8> {
+    r.prepare_plan(&ctx.device, &ctx.queue, cam, target.size(), plan, extra)
         .unwrap();
     let mut enc = ctx.device.create_command_encoder(&Default::default());
     target.render_pass(&mut enc, wgpu::Color::TRANSPARENT, |pass| r.render(pass));
@@ -82,6 +99,9 @@ fn gpu_draws_the_cpu_pixels_of_the_demo_map() {
         tinted.push(q);
     }
     let mut quads = Vec::new();
+    // The pool's renderer and its cache go together, kept across frames.
+    let mut plan_r = renderer(&ctx, &atlases);
+    let (mut cache, mut plan) = (ChunkCache::default(), CachePlan::default());
     for (x, y, zoom, t) in [
         (0.0, 0.0, 1u32, 0u64),
         (100.0, 60.0, 2, 500),
@@ -104,6 +124,17 @@ fn gpu_draws_the_cpu_pixels_of_the_demo_map() {
             },
             &[&quads, &sprites],
         );
+        // The same frame from the chunk pool: the same pixels, exactly.
+        scene
+            .prepare_cached(&mut cache, view.world_rect(w, h), t, &mut plan)
+            .unwrap();
+        let cam = Camera2 {
+            x,
+            y,
+            zoom: zoom as f32,
+        };
+        let plan_px = draw_plan(&ctx, &mut plan_r, &target, cam, &plan, &[&sprites]);
+        assert!(plan_px == gpu_px, "pool pixels differ at zoom {zoom}");
         let mut all = quads.clone();
         all.extend_from_slice(&sprites);
         let cpu = rasterize(&all, &atlases, w, h, view).unwrap();
@@ -210,6 +241,14 @@ fn no_seams_or_bleeding_at_any_zoom() {
     let (w, h) = (256u32, 160u32);
     let target = OffscreenTarget::new(&ctx.device, w, h).unwrap();
     let mut r = renderer(&ctx, &atlases);
+    let mut pool_r = renderer(&ctx, &atlases);
+    let mut reused = 0;
+    eprintln!(
+        "INDIRECT_FIRST_INSTANCE: {}",
+        ctx.device
+            .features()
+            .contains(wgpu::Features::INDIRECT_FIRST_INSTANCE)
+    );
     let mut quads = Vec::new();
     for (i, zoom) in [
         0.25f32, 0.37, 0.5, 0.999, 1.0, 1.001, 1.333, 2.0, 2.71, 3.0, 4.5, 7.9,
@@ -227,6 +266,57 @@ fn no_seams_or_bleeding_at_any_zoom() {
         let view = Aabb2::new(lo, lo + Vec2::new(w as f32, h as f32) / zoom);
         scene.prepare(view, 0, &mut quads).unwrap();
         let img = draw(&ctx, &mut r, &target, cam, &[&quads]);
+        // From the chunk pool (kept across zooms, so later frames reuse chunks): the
+        // same pixels, exactly, in a few draws.
+        let f = pool_r
+            .prepare_scene(
+                &ctx.device,
+                &ctx.queue,
+                cam,
+                target.size(),
+                &mut scene,
+                0,
+                &[],
+            )
+            .unwrap();
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        target.render_pass(&mut enc, wgpu::Color::TRANSPARENT, |pass| {
+            pool_r.render(pass)
+        });
+        ctx.queue.submit([enc.finish()]);
+        let pooled = target.read_rgba(&ctx.device, &ctx.queue).unwrap();
+        assert!(pooled == img, "zoom {zoom}: pool pixels differ");
+        assert_eq!(f.draw.tiles, f.gpu.pool_instances);
+        if ctx
+            .device
+            .features()
+            .contains(wgpu::Features::INDIRECT_FIRST_INSTANCE)
+        {
+            assert_eq!(f.gpu.draw_calls, 1, "one multi-draw for the layer: {f:?}");
+        }
+        reused += f.cache.cached_chunks - f.cache.uploaded_chunks;
+        // One draw per chunk instead: the same pixels.
+        pool_r.set_multi_draw(false);
+        pool_r
+            .prepare_scene(
+                &ctx.device,
+                &ctx.queue,
+                cam,
+                target.size(),
+                &mut scene,
+                0,
+                &[],
+            )
+            .unwrap();
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        target.render_pass(&mut enc, wgpu::Color::TRANSPARENT, |pass| {
+            pool_r.render(pass)
+        });
+        ctx.queue.submit([enc.finish()]);
+        let per_chunk = target.read_rgba(&ctx.device, &ctx.queue).unwrap();
+        assert!(per_chunk == img, "zoom {zoom}: per-chunk draws differ");
+        assert_eq!(pool_r.stats().draw_calls, f.cache.cached_chunks);
+        pool_r.set_multi_draw(true);
         let (mut holes, mut magenta) = (0, 0);
         for p in img.chunks(4) {
             holes += (p[3] != 255) as usize;
@@ -238,4 +328,5 @@ fn no_seams_or_bleeding_at_any_zoom() {
             "zoom {zoom}: {holes} seam pixels, {magenta} bled pixels"
         );
     }
+    assert!(reused > 0, "later frames drew chunks already in the pool");
 }

@@ -16,13 +16,15 @@ mod tiles;
 
 pub use bench::{run_render_bench, RenderBenchReport};
 pub use headless::{clear_rgba8, coverage, write_png, HeadlessRenderer, CLEAR_COLOR};
-pub use offscreen::{GpuContext, OffscreenTarget, DEPTH_FORMAT, OFFSCREEN_FORMAT};
+pub use offscreen::{
+    GpuContext, OffscreenTarget, DEPTH_FORMAT, OFFSCREEN_FORMAT, OPTIONAL_FEATURES,
+};
 pub use pass::{color_depth_pass, globals_bind_group, texture_entry, uniform_entry};
 pub use readback::Readback;
 pub use terrain::{
     FrameStats, RenderSettings, ShadeMode, TerrainRenderer, LINES_WGSL, TERRAIN_WGSL,
 };
-pub use tiles::{Camera2, TileFrameStats, TileRenderer, TILES_WGSL};
+pub use tiles::{Camera2, SceneFrame, TileFrameStats, TileRenderer, TILES_WGSL};
 
 /// What can go wrong setting up or using the GPU.
 #[derive(Debug, thiserror::Error)]

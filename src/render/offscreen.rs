@@ -18,9 +18,17 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
 }
 
+/// Features Terrane's passes use when the device has them, requested by
+/// [`GpuContext::headless`] and the viewer: `INDIRECT_FIRST_INSTANCE` lets the tile
+/// pass draw a layer's cached chunks with one `multi_draw_indirect` (one draw per
+/// chunk without it).
+pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::INDIRECT_FIRST_INSTANCE;
+
 impl GpuContext {
     /// A device on the first adapter that works headless; `prefer_software` asks for a
-    /// CPU adapter (lavapipe) first, so tests pick the same one everywhere.
+    /// CPU adapter (lavapipe) first, so tests pick the same one everywhere. Features the
+    /// passes use when present ([`OPTIONAL_FEATURES`]) are enabled where the adapter has
+    /// them.
     ///
     /// Errors: no adapter at all (the message says what to install), or no device.
     pub fn headless(prefer_software: bool) -> Result<Self, RenderError> {
@@ -64,7 +72,7 @@ impl GpuContext {
         };
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("terrane"),
-            required_features: optional & adapter.features(),
+            required_features: (optional | OPTIONAL_FEATURES) & adapter.features(),
             required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
             ..Default::default()
         }))

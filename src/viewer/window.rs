@@ -65,6 +65,7 @@ impl WindowGpu {
         let adapter_name = format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("terrane viewer"),
+            required_features: crate::render::OPTIONAL_FEATURES & adapter.features(),
             required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
             ..Default::default()
         }))
