@@ -1,14 +1,15 @@
 //! The tile-map workload shared by `terrane bench tiles` and `benches/tiles.rs`: a
 //! generated map (default 4096×4096 tiles of 16 px, three layers), a camera panning
 //! across it, and per frame the visible-chunk selection, the full draw-list
-//! preparation (selection + instance building) and, as a baseline, the same list built
-//! without the index.
+//! preparation (selection + instance building), as a baseline the same list built
+//! without the index, and the GPU-resident path's plan (chunks kept between frames).
 
 use super::stats::Summary;
 use crate::math::Aabb2;
 use crate::rng::SplitMix64;
 use crate::tiles::{
-    ChunkIndex, ChunkPos, Layer, SceneError, Tile, TileMap, TilePos, TileQuad, TileScene, Tileset,
+    CachePlan, ChunkCache, ChunkIndex, ChunkPos, Layer, SceneError, Tile, TileMap, TilePos,
+    TileQuad, TileScene, Tileset,
 };
 use glam::Vec2;
 use serde::Serialize;
@@ -29,6 +30,9 @@ pub struct TilesBenchConfig {
     pub seed: u64,
     /// Also time the no-index baseline (default on).
     pub baseline: bool,
+    /// Scrolling speed of the GPU-resident path's second run, screen pixels per frame
+    /// (default 8: 480 px/s at 60 Hz).
+    pub scroll_px: f32,
 }
 
 impl Default for TilesBenchConfig {
@@ -40,6 +44,7 @@ impl Default for TilesBenchConfig {
             zooms: [1.0, 0.25],
             seed: 1,
             baseline: true,
+            scroll_px: 8.0,
         }
     }
 }
@@ -65,6 +70,28 @@ pub struct TilesZoomRun {
     pub tiles_drawn: f64,
     /// Bytes of instances per frame (median), 40 per quad.
     pub instance_bytes: f64,
+    /// The GPU-resident path ([`TileScene::prepare_cached`], as
+    /// `render::TileRenderer::prepare_scene` runs it): CPU time per frame of the frame's
+    /// plan (chunk selection, building the chunks that became visible, the per-frame
+    /// list), microseconds. A fresh pool per zoom: the first frame builds every visible
+    /// chunk (it is in `max`); the median is the panning camera's steady state. The
+    /// renderer's own writes of the plan are not in it (`upload_bytes` says their size).
+    pub frame_cpu_us: Summary,
+    /// Chunks built and uploaded per frame, median (the pan brings new ones in).
+    pub uploaded_chunks: f64,
+    /// Bytes the cached path writes to the GPU per frame, median (new chunks and the
+    /// per-frame list, 40 per quad).
+    pub upload_bytes: f64,
+    /// Draws of the cached plan per frame, median (one slot range per tile layer here).
+    pub cached_draws: f64,
+    /// The GPU-resident path at a game's scrolling speed: the camera moving
+    /// [`TilesBenchConfig::scroll_px`] screen pixels per frame (diagonally, from the
+    /// map's centre) instead of the pan above (which crosses the whole map in `frames`
+    /// frames); CPU time per frame of the plan, microseconds (a fresh pool: the first
+    /// frame, in `max`, builds every visible chunk).
+    pub scroll_frame_cpu_us: Summary,
+    /// Chunks uploaded per frame while scrolling, mean.
+    pub scroll_uploaded_chunks: f64,
 }
 
 /// The report `terrane bench tiles --json` prints.
@@ -90,6 +117,8 @@ pub struct TilesBenchReport {
     pub frames: u32,
     /// Screen size, pixels.
     pub screen: (u32, u32),
+    /// Scrolling speed of the `scroll_*` figures, screen pixels per frame.
+    pub scroll_px: f32,
     /// Per zoom.
     pub runs: Vec<TilesZoomRun>,
 }
@@ -171,6 +200,11 @@ pub fn run_tiles_bench(cfg: &TilesBenchConfig) -> Result<TilesBenchReport, Scene
             "map size must be 1..=32768 tiles and frames ≥ 1".into(),
         ));
     }
+    if !(cfg.scroll_px.is_finite() && cfg.scroll_px >= 0.0) {
+        return Err(SceneError::Params(
+            "--scroll-px must be a finite number of pixels ≥ 0".into(),
+        ));
+    }
     let t0 = Instant::now();
     let (map, sets) = tiles_bench_map(cfg.size, cfg.seed);
     let generate_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -201,6 +235,10 @@ pub fn run_tiles_bench(cfg: &TilesBenchConfig) -> Result<TilesBenchReport, Scene
         let view_px = Vec2::new(cfg.screen.0 as f32, cfg.screen.1 as f32) / zoom;
         let (mut sel, mut prep, mut bru) = (Vec::new(), Vec::new(), Vec::new());
         let (mut cd, mut td) = (Vec::new(), Vec::new());
+        let (mut cached, mut up, mut upb, mut draws) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut cache = ChunkCache::default();
+        let mut plan = CachePlan::default();
         for i in 0..cfg.frames {
             let lo = camera_at(i, cfg.frames, world, view_px);
             let view = Aabb2::new(lo, lo + view_px);
@@ -220,12 +258,33 @@ pub fn run_tiles_bench(cfg: &TilesBenchConfig) -> Result<TilesBenchReport, Scene
             prep.push(p0.elapsed().as_secs_f64() * 1e6);
             cd.push(stats.visible_chunks as f64);
             td.push(stats.tiles as f64);
+            let c0 = Instant::now();
+            scene.prepare_cached(&mut cache, view, i as u64 * 16, &mut plan)?;
+            cached.push(c0.elapsed().as_secs_f64() * 1e6);
+            up.push(plan.cache.uploaded_chunks as f64);
+            upb.push(
+                (plan.upload_quads.len() + plan.dynamic.len()) as f64
+                    * std::mem::size_of::<TileQuad>() as f64,
+            );
+            draws.push(plan.draws.len() as f64);
             if cfg.baseline {
                 let b0 = Instant::now();
                 scene.prepare_unindexed(view, i as u64 * 16, &mut brute)?;
                 bru.push(b0.elapsed().as_secs_f64() * 1e6);
                 std::hint::black_box(brute.len());
             }
+        }
+        // Scrolling at a game's speed: the pool keeps most chunks between frames.
+        let (mut scroll, mut scroll_up) = (Vec::new(), 0u64);
+        let mut cache = ChunkCache::default();
+        let start = (Vec2::splat(world) - view_px) * 0.5;
+        for i in 0..cfg.frames {
+            let lo = start + Vec2::splat(i as f32 * cfg.scroll_px / zoom);
+            let view = Aabb2::new(lo, lo + view_px);
+            let c0 = Instant::now();
+            scene.prepare_cached(&mut cache, view, i as u64 * 16, &mut plan)?;
+            scroll.push(c0.elapsed().as_secs_f64() * 1e6);
+            scroll_up += plan.cache.uploaded_chunks as u64;
         }
         let tiles_drawn = Summary::of(&td).median;
         runs.push(TilesZoomRun {
@@ -237,6 +296,12 @@ pub fn run_tiles_bench(cfg: &TilesBenchConfig) -> Result<TilesBenchReport, Scene
             chunks_drawn: Summary::of(&cd).median,
             tiles_drawn,
             instance_bytes: tiles_drawn * std::mem::size_of::<TileQuad>() as f64,
+            frame_cpu_us: Summary::of(&cached),
+            uploaded_chunks: Summary::of(&up).median,
+            upload_bytes: Summary::of(&upb).median,
+            cached_draws: Summary::of(&draws).median,
+            scroll_frame_cpu_us: Summary::of(&scroll),
+            scroll_uploaded_chunks: scroll_up as f64 / cfg.frames as f64,
         });
     }
     Ok(TilesBenchReport {
@@ -250,6 +315,7 @@ pub fn run_tiles_bench(cfg: &TilesBenchConfig) -> Result<TilesBenchReport, Scene
         index_ms,
         frames: cfg.frames,
         screen: cfg.screen,
+        scroll_px: cfg.scroll_px,
         runs,
     })
 }
@@ -265,8 +331,10 @@ impl std::fmt::Display for TilesBenchReport {
         for z in &self.runs {
             writeln!(
             f,
-            "zoom {}: {:.0}x{:.0} px view, {:.0} chunks, {:.0} tiles/frame; select {:.1} µs, prepare {:.0} µs (p99 {:.0}), no-index baseline {:.0} µs (medians of {} frames)",
-                z.zoom, z.view_px.0, z.view_px.1, z.chunks_drawn, z.tiles_drawn, z.select_us.median, z.prepare_us.median, z.prepare_us.p99, z.brute_us.median, self.frames
+            "zoom {}: {:.0}x{:.0} px view, {:.0} chunks, {:.0} tiles/frame; select {:.1} µs, prepare {:.0} µs (p99 {:.0}), no-index baseline {:.0} µs; GPU-resident chunks: frame CPU {:.0} µs (p99 {:.0}, max {:.0}), {:.0} chunks and {:.0} KiB uploaded, {:.0} draws; scrolling at {} px/frame: frame CPU {:.0} µs (p99 {:.0}), {:.2} chunks uploaded per frame (medians of {} frames)",
+                z.zoom, z.view_px.0, z.view_px.1, z.chunks_drawn, z.tiles_drawn, z.select_us.median, z.prepare_us.median, z.prepare_us.p99, z.brute_us.median,
+                z.frame_cpu_us.median, z.frame_cpu_us.p99, z.frame_cpu_us.max, z.uploaded_chunks, z.upload_bytes / 1024.0, z.cached_draws,
+                self.scroll_px, z.scroll_frame_cpu_us.median, z.scroll_frame_cpu_us.p99, z.scroll_uploaded_chunks, self.frames
             )?;
         }
         Ok(())

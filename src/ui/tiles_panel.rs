@@ -76,19 +76,20 @@ pub fn tiles_ui(ui: &mut egui::Ui, st: &mut TilesPanelState, d: &TilesPanelData)
         .show(ui, |ui| {
             egui::Grid::new("tiles").striped(true).show(ui, |ui| {
                 row(ui, "visible / chunks", format!("{} / {}", d.draw.visible_chunks, d.draw.chunks), "Chunks (all tile layers) the quadtree query returned for the view, of all non-empty chunks.");
-                row(ui, "tiles drawn", d.draw.tiles.to_string(), "Tile quads in this frame's draw list (after culling each tile to the view).");
+                row(ui, "tiles drawn", d.draw.tiles.to_string(), "Tile quads drawn this frame: every tile of the visible chunks kept in the GPU pool, plus the per-frame ones culled tile by tile.");
                 row(ui, "map sprites", d.draw.sprites.to_string(), "Tile objects of the map's object layers in view.");
                 row(ui, "image-layer quads", d.draw.images.to_string(), "Copies of image layers in view (repeated images draw one quad per copy).");
                 row(ui, "chunk index nodes", d.draw.nodes.to_string(), "Loose-quadtree nodes over the chunks, all layers.");
-                row(ui, "draw list prep", format!("{:.0} µs", d.prepare_us), "CPU time to select chunks and build the frame's quads.");
+                row(ui, "frame prep (CPU)", format!("{:.0} µs", d.prepare_us), "CPU time of the frame's map and sprites: select chunks, build the quads of chunks new to the GPU pool and of the per-frame list, upload them.");
             });
         });
     egui::CollapsingHeader::new("Renderer")
         .default_open(true)
         .show(ui, |ui| {
             egui::Grid::new("tgpu").striped(true).show(ui, |ui| {
-                row(ui, "instances / capacity", format!("{} / {}", d.gpu.instances, d.gpu.capacity), "Quads uploaded this frame, and what the instance buffer holds before it grows.");
-                row(ui, "draw calls", d.gpu.draw_calls.to_string(), "One for the map, one for the game sprites.");
+                row(ui, "instances / capacity", format!("{} / {}", d.gpu.instances, d.gpu.capacity), "Quads drawn this frame (from the pool and the per-frame buffer), and what the per-frame buffer holds before it grows.");
+                row(ui, "from the pool", format!("{} ({:.1} MiB pool)", d.gpu.pool_instances, d.gpu.pool_bytes as f64 / 1048576.0), "Quads drawn from tile-layer chunks kept on the GPU between frames, and the pool's size.");
+                row(ui, "draw calls", d.gpu.draw_calls.to_string(), "One multi-draw per cached tile layer (one per chunk where the device lacks INDIRECT_FIRST_INSTANCE), one per per-frame range, one for the game sprites.");
                 row(ui, "upload", format!("{:.1} KiB", d.gpu.upload_bytes as f64 / 1024.0), "Bytes written to GPU buffers this frame.");
             });
         });

@@ -111,7 +111,6 @@ struct App {
     keys: HashSet<KeyCode>,
     cursor: Option<(f64, f64)>,
     dragging: bool,
-    quads: Vec<TileQuad>,
     sprite_quads: Vec<TileQuad>,
     draw: DrawStats,
     gpu_stats: TileFrameStats,
@@ -432,20 +431,12 @@ impl App {
         }
         self.physics_ms = t0.elapsed().as_secs_f32() * 1000.0;
         self.broadphase = self.world.broadphase().stats();
-        // The frame's draw list: the map, then the game's sprites.
+        // The frame: the map (tile-layer chunks from the renderer's GPU pool, the rest
+        // rebuilt per frame), then the game's sprites.
         let (w, h) = self.size();
         let t1 = Instant::now();
-        let lo = Vec2::new(self.cam.x, self.cam.y);
-        let view = Aabb2::new(lo, lo + Vec2::new(w as f32, h as f32) / self.cam.zoom);
         let time_ms = self.start.elapsed().as_millis() as u64;
         self.scene.sort_sprites_by_y = self.panel.sort_sprites;
-        match self.scene.prepare(view, time_ms, &mut self.quads) {
-            Ok(s) => self.draw = s,
-            Err(e) => {
-                self.error = Some(ViewerError::Terrain(format!("tiles: {e}")));
-                return false;
-            }
-        }
         self.sprite_quads.clear();
         let half = self.sprite_size * 0.5;
         for b in &self.bodies {
@@ -459,24 +450,29 @@ impl App {
         if self.panel.sort_sprites {
             sort_by_bottom(&mut self.sprite_quads);
         }
-        self.prepare_us = t1.elapsed().as_secs_f32() * 1e6;
         let last = self.finished_after(self.frames_drawn + 1);
         let Some(g) = self.gpu.as_mut() else {
             return false;
         };
-        match g.renderer.prepare(
+        match g.renderer.prepare_scene(
             &g.win.device,
             &g.win.queue,
             self.cam,
             (w, h),
-            &[&self.quads, &self.sprite_quads],
+            &mut self.scene,
+            time_ms,
+            &[&self.sprite_quads],
         ) {
-            Ok(s) => self.gpu_stats = s,
+            Ok(f) => {
+                self.draw = f.draw;
+                self.gpu_stats = f.gpu;
+            }
             Err(e) => {
                 self.error = Some(e.into());
                 return false;
             }
         }
+        self.prepare_us = t1.elapsed().as_secs_f32() * 1e6;
         let Some(surface_tex) = g.win.acquire() else {
             return false;
         };
@@ -693,7 +689,6 @@ pub fn run_tiles(tiled: TiledMap, opts: TilesViewerOptions) -> Result<(), Viewer
         keys: HashSet::new(),
         cursor: None,
         dragging: false,
-        quads: Vec::new(),
         sprite_quads: Vec::new(),
         draw: DrawStats::default(),
         gpu_stats: TileFrameStats::default(),

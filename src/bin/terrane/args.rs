@@ -176,6 +176,9 @@ pub struct TilesBenchArgs {
     /// Skip the no-index baseline.
     #[arg(long)]
     pub no_baseline: bool,
+    /// Scrolling speed of the GPU-resident path's second run, screen pixels per frame.
+    #[arg(long, default_value_t = 8.0)]
+    pub scroll_px: f32,
     /// Seed of the map.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

@@ -190,6 +190,7 @@ pub fn bench_tiles(a: &TilesBenchArgs) -> Res<()> {
         screen: (a.width.max(1), a.height.max(1)),
         seed: a.seed,
         baseline: !a.no_baseline,
+        scroll_px: a.scroll_px,
         ..Default::default()
     };
     let r = terrane::bench::run_tiles_bench(&cfg)?;
