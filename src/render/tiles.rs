@@ -13,7 +13,7 @@
 
 use super::pass::{globals_bind_group, texture_entry, uniform_entry};
 use super::RenderError;
-use crate::physics2d::Aabb2;
+use crate::math::Aabb2;
 use crate::tiles::{Atlas, CachePlan, ChunkCache, PlanDraw, SceneError, TileQuad, TileScene};
 use bytemuck::{Pod, Zeroable};
 use std::time::Instant;

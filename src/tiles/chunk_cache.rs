@@ -21,7 +21,7 @@
 
 use super::draw::{tile_quad, unshift, DrawStats, SceneError, TileQuad, TileScene};
 use super::map::{ChunkPos, Layer, Orientation, TileLayer};
-use crate::physics2d::Aabb2;
+use crate::math::Aabb2;
 use std::collections::HashMap;
 
 /// Largest chunk a slot holds, tiles (a 256² chunk); layers with larger chunks are
