@@ -78,15 +78,20 @@ fn bench_atlas(set: &Tileset) -> Vec<u8> {
         .collect()
 }
 
+/// The benchmark map (512² tiles, seed `seed`), its tileset and atlas pixels.
+fn bench_scene(seed: u64) -> (TileScene, Tileset, Vec<u8>) {
+    let (map, sets) = tiles_bench_map(512, seed);
+    let rgba = bench_atlas(&sets[0]);
+    (TileScene::new(map, &sets).unwrap(), sets[0].clone(), rgba)
+}
+
 #[test]
 fn cached_plans_draw_the_pixels_of_the_frame_list() {
-    let (map, sets) = tiles_bench_map(512, 3);
-    let rgba = bench_atlas(&sets[0]);
+    let (mut scene, set, rgba) = bench_scene(3);
     let atlases = [Atlas {
-        set: &sets[0],
+        set: &set,
         rgba: &rgba,
     }];
-    let mut scene = TileScene::new(map, &sets).unwrap();
     let mut cache = ChunkCache::default();
     let (mut plan, mut pool) = (CachePlan::default(), Vec::new());
     let size = (240, 160);
@@ -151,13 +156,11 @@ fn cached_plans_draw_the_pixels_of_the_frame_list() {
 
 #[test]
 fn a_pool_smaller_than_the_view_evicts_and_overflows_correctly() {
-    let (map, sets) = tiles_bench_map(512, 4);
-    let rgba = bench_atlas(&sets[0]);
+    let (mut scene, set, rgba) = bench_scene(4);
     let atlases = [Atlas {
-        set: &sets[0],
+        set: &set,
         rgba: &rgba,
     }];
-    let mut scene = TileScene::new(map, &sets).unwrap();
     // Room for 5 chunks of 32² tiles.
     let mut cache = ChunkCache::new(5 * 1024 * 40);
     let (mut plan, mut pool) = (CachePlan::default(), Vec::new());

@@ -60,6 +60,23 @@ fn draw_plan(
     target.read_rgba(&ctx.device, &ctx.queue).unwrap()
 }
 
+/// Draw `scene` through the renderer's own chunk pool (`prepare_scene`).
+fn draw_scene(
+    ctx: &GpuContext,
+    r: &mut TileRenderer,
+    target: &OffscreenTarget,
+    cam: Camera2,
+    scene: &mut TileScene,
+) -> (Vec<u8>, terrane::render::SceneFrame) {
+    let f = r
+        .prepare_scene(&ctx.device, &ctx.queue, cam, target.size(), scene, 0, &[])
+        .unwrap();
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    target.render_pass(&mut enc, wgpu::Color::TRANSPARENT, |pass| r.render(pass));
+    ctx.queue.submit([enc.finish()]);
+    (target.read_rgba(&ctx.device, &ctx.queue).unwrap(), f)
+}
+
 #[test]
 fn gpu_draws_the_cpu_pixels_of_the_demo_map() {
     let Some(ctx) = gpu() else { return };
@@ -268,23 +285,7 @@ fn no_seams_or_bleeding_at_any_zoom() {
         let img = draw(&ctx, &mut r, &target, cam, &[&quads]);
         // From the chunk pool (kept across zooms, so later frames reuse chunks): the
         // same pixels, exactly, in a few draws.
-        let f = pool_r
-            .prepare_scene(
-                &ctx.device,
-                &ctx.queue,
-                cam,
-                target.size(),
-                &mut scene,
-                0,
-                &[],
-            )
-            .unwrap();
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        target.render_pass(&mut enc, wgpu::Color::TRANSPARENT, |pass| {
-            pool_r.render(pass)
-        });
-        ctx.queue.submit([enc.finish()]);
-        let pooled = target.read_rgba(&ctx.device, &ctx.queue).unwrap();
+        let (pooled, f) = draw_scene(&ctx, &mut pool_r, &target, cam, &mut scene);
         assert!(pooled == img, "zoom {zoom}: pool pixels differ");
         assert_eq!(f.draw.tiles, f.gpu.pool_instances);
         if ctx
@@ -297,23 +298,7 @@ fn no_seams_or_bleeding_at_any_zoom() {
         reused += f.cache.cached_chunks - f.cache.uploaded_chunks;
         // One draw per chunk instead: the same pixels.
         pool_r.set_multi_draw(false);
-        pool_r
-            .prepare_scene(
-                &ctx.device,
-                &ctx.queue,
-                cam,
-                target.size(),
-                &mut scene,
-                0,
-                &[],
-            )
-            .unwrap();
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        target.render_pass(&mut enc, wgpu::Color::TRANSPARENT, |pass| {
-            pool_r.render(pass)
-        });
-        ctx.queue.submit([enc.finish()]);
-        let per_chunk = target.read_rgba(&ctx.device, &ctx.queue).unwrap();
+        let (per_chunk, _) = draw_scene(&ctx, &mut pool_r, &target, cam, &mut scene);
         assert!(per_chunk == img, "zoom {zoom}: per-chunk draws differ");
         assert_eq!(pool_r.stats().draw_calls, f.cache.cached_chunks);
         pool_r.set_multi_draw(true);

@@ -46,7 +46,8 @@ pub type Camera2 = crate::tiles::View2;
 /// What the last [`TileRenderer::prepare`] did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct TileFrameStats {
-    /// Quads (instances) uploaded.
+    /// Quads (instances) drawn: with `prepare`, all uploaded this frame; with
+    /// `prepare_plan`, `pool_instances` of them come from the chunk pool.
     pub instances: u32,
     /// Draw calls (one per non-empty batch).
     pub draw_calls: u32,
@@ -321,6 +322,14 @@ impl TileRenderer {
     /// (`false`; also what a device without the feature gets). Same pixels either way.
     pub fn set_multi_draw(&mut self, on: bool) {
         self.multi_draw = on && self.multi_draw_supported;
+    }
+
+    /// The GPU memory [`TileRenderer::prepare_scene`]'s chunk pool may use, bytes
+    /// (default [`crate::tiles::DEFAULT_POOL_BYTES`], 64 MiB); chunks beyond it are drawn
+    /// from the per-frame list. Starts the pool's bookkeeping over (the next frame
+    /// uploads what it draws).
+    pub fn set_pool_budget(&mut self, bytes: u64) {
+        self.cache = ChunkCache::new(bytes);
     }
 
     /// Atlas layers in the texture array.

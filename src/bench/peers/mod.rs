@@ -12,8 +12,8 @@ mod rounds;
 mod sprites;
 
 pub use pick::{
-    bvh_shapes, obvhs_rays, terrain_soup, BvhCrate, BvhTri, ObvhsBvh2, ObvhsCwBvh, ObvhsPreset,
-    ParryHeightField, TerraneSoup,
+    bvh_shapes, obvhs_rays, terrain_soup, BvhCrate, BvhTri, Obvhs, ObvhsBvh2, ObvhsCwBvh,
+    ObvhsPreset, ObvhsTree, ParryHeightField, TerraneSoup,
 };
 pub use rounds::{interleave, Contender, PeerRatio, Timings};
 pub use sprites::{Broccoli, Parry2d, Rstar, TerraneBroadphase};

@@ -116,74 +116,91 @@ fn obvhs_ray(r: &WorldRay) -> obvhs::ray::Ray {
     )
 }
 
-/// obvhs's CwBvh (8-wide compressed nodes), built with `build_cwbvh_from_tris` and the
-/// given preset, its triangles reordered to the BVH's primitive order (as obvhs's
-/// `cornell_box_cwbvh` example does) so each test reads `tris[id]` with no indirection.
-pub struct ObvhsCwBvh {
-    bvh: obvhs::cwbvh::CwBvh,
+/// An obvhs BVH ([`obvhs::cwbvh::CwBvh`] or [`obvhs::bvh2::Bvh2`]) with its triangles
+/// reordered to the BVH's primitive order (as obvhs's `cornell_box_cwbvh` example does),
+/// so each test reads `tris[id]` with no indirection.
+pub struct Obvhs<B> {
+    bvh: B,
     tris: Vec<obvhs::triangle::Triangle>,
 }
 
-impl ObvhsCwBvh {
-    /// Build over `soup` with `preset`.
-    pub fn build(soup: &[[Vec3; 3]], preset: ObvhsPreset) -> Self {
-        let tris: Vec<_> = soup.iter().map(obvhs_tri).collect();
-        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
-            &tris,
+/// obvhs's CwBvh (8-wide compressed nodes), built with `build_cwbvh_from_tris`.
+pub type ObvhsCwBvh = Obvhs<obvhs::cwbvh::CwBvh>;
+/// obvhs's Bvh2 (binary), built with `build_bvh2_from_tris`.
+pub type ObvhsBvh2 = Obvhs<obvhs::bvh2::Bvh2>;
+
+/// What both obvhs BVHs offer: their builder from triangles, the primitive order, and
+/// closest-hit traversal (`ray_traverse`).
+pub trait ObvhsTree: Sized {
+    /// `build_*_from_tris` with `preset`.
+    fn build(tris: &[obvhs::triangle::Triangle], preset: ObvhsPreset) -> Self;
+    /// The BVH's primitive order (`primitive_indices`).
+    fn order(&self) -> &[u32];
+    /// `ray_traverse` with a closure intersecting primitive `id`.
+    fn traverse(
+        &self,
+        ray: obvhs::ray::Ray,
+        hit: &mut obvhs::ray::RayHit,
+        f: impl FnMut(&obvhs::ray::Ray, usize) -> f32,
+    ) -> bool;
+}
+
+impl ObvhsTree for obvhs::cwbvh::CwBvh {
+    fn build(tris: &[obvhs::triangle::Triangle], preset: ObvhsPreset) -> Self {
+        obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            tris,
             preset.params(),
             &mut Duration::default(),
-        );
-        let tris = bvh
-            .primitive_indices
-            .iter()
-            .map(|&i| tris[i as usize])
-            .collect();
+        )
+    }
+    fn order(&self) -> &[u32] {
+        &self.primitive_indices
+    }
+    #[inline(always)]
+    fn traverse(
+        &self,
+        ray: obvhs::ray::Ray,
+        hit: &mut obvhs::ray::RayHit,
+        f: impl FnMut(&obvhs::ray::Ray, usize) -> f32,
+    ) -> bool {
+        self.ray_traverse(ray, hit, f)
+    }
+}
+
+impl ObvhsTree for obvhs::bvh2::Bvh2 {
+    fn build(tris: &[obvhs::triangle::Triangle], preset: ObvhsPreset) -> Self {
+        obvhs::bvh2::builder::build_bvh2_from_tris(tris, preset.params(), &mut Duration::default())
+    }
+    fn order(&self) -> &[u32] {
+        &self.primitive_indices
+    }
+    #[inline(always)]
+    fn traverse(
+        &self,
+        ray: obvhs::ray::Ray,
+        hit: &mut obvhs::ray::RayHit,
+        f: impl FnMut(&obvhs::ray::Ray, usize) -> f32,
+    ) -> bool {
+        self.ray_traverse(ray, hit, f)
+    }
+}
+
+impl<B: ObvhsTree> Obvhs<B> {
+    /// Build over `soup` with `preset`, then reorder the triangles.
+    pub fn build(soup: &[[Vec3; 3]], preset: ObvhsPreset) -> Self {
+        let tris: Vec<_> = soup.iter().map(obvhs_tri).collect();
+        let bvh = B::build(&tris, preset);
+        let tris = bvh.order().iter().map(|&i| tris[i as usize]).collect();
         Self { bvh, tris }
     }
 
-    /// Rays that hit, closest-hit traversal (`CwBvh::ray_traverse`).
+    /// Rays that hit, closest-hit traversal.
     pub fn hits(&self, rays: &[obvhs::ray::Ray]) -> u64 {
         rays.iter()
             .filter(|r| {
                 let mut hit = obvhs::ray::RayHit::none();
                 self.bvh
-                    .ray_traverse(**r, &mut hit, |ray, id| self.tris[id].intersect(ray))
-            })
-            .count() as u64
-    }
-}
-
-/// obvhs's Bvh2 (binary), built with `build_bvh2_from_tris`, triangles reordered as for
-/// [`ObvhsCwBvh`].
-pub struct ObvhsBvh2 {
-    bvh: obvhs::bvh2::Bvh2,
-    tris: Vec<obvhs::triangle::Triangle>,
-}
-
-impl ObvhsBvh2 {
-    /// Build over `soup` with `preset`.
-    pub fn build(soup: &[[Vec3; 3]], preset: ObvhsPreset) -> Self {
-        let tris: Vec<_> = soup.iter().map(obvhs_tri).collect();
-        let bvh = obvhs::bvh2::builder::build_bvh2_from_tris(
-            &tris,
-            preset.params(),
-            &mut Duration::default(),
-        );
-        let tris = bvh
-            .primitive_indices
-            .iter()
-            .map(|&i| tris[i as usize])
-            .collect();
-        Self { bvh, tris }
-    }
-
-    /// Rays that hit, closest-hit traversal (`Bvh2::ray_traverse`).
-    pub fn hits(&self, rays: &[obvhs::ray::Ray]) -> u64 {
-        rays.iter()
-            .filter(|r| {
-                let mut hit = obvhs::ray::RayHit::none();
-                self.bvh
-                    .ray_traverse(**r, &mut hit, |ray, id| self.tris[id].intersect(ray))
+                    .traverse(**r, &mut hit, |ray, id| self.tris[id].intersect(ray))
             })
             .count() as u64
     }
