@@ -33,6 +33,7 @@ pub mod picking;
 pub mod render;
 pub mod rng;
 pub mod spatial;
+pub mod stream;
 pub mod terrain;
 pub mod tiles;
 #[cfg(feature = "ui")]

@@ -69,11 +69,19 @@ struct Octave {
     offset: (f64, f64),
 }
 
-impl Heightfield {
-    /// Generate seeded fBm/ridged terrain. Uses all available cores (row bands); the
-    /// result does not depend on the thread count.
-    pub fn generate(p: &GenerateParams) -> Result<Self, HeightfieldError> {
-        check_size(p.width as u64, p.depth as u64, p.max_samples)?;
+/// The noise of a [`GenerateParams`], evaluated at any sample position: what
+/// [`Heightfield::generate`] stores, and what the streaming writer samples tile by tile
+/// (a level-`k` overview sample `(i, j)` is the generator at `(i·2ᵏ, j·2ᵏ)`).
+pub(crate) struct Generator {
+    oct: Vec<Octave>,
+    amp_sum: f32,
+    ridged: f32,
+    amplitude: f32,
+}
+
+impl Generator {
+    /// Validate the noise parameters (not the size) and build the octaves.
+    pub(crate) fn new(p: &GenerateParams) -> Result<Self, HeightfieldError> {
         check_spacing(p.spacing)?;
         let finite_pos = |v: f32| v.is_finite() && v > 0.0;
         if !p.amplitude.is_finite() || !finite_pos(p.feature_size) || !p.ridged.is_finite() {
@@ -103,27 +111,31 @@ impl Heightfield {
             freq *= 2.0;
         }
         let amp_sum: f32 = oct.iter().map(|o| o.amp).sum();
-
-        let (w, d) = (p.width as usize, p.depth as usize);
-        let mut heights = vec![0f32; w * d];
-        // Rows in parallel (each row depends only on its z).
-        heights
-            .par_chunks_mut(w)
-            .enumerate()
-            .for_each(|(z, row)| fill_row(row, z as f64, &oct, amp_sum, ridged, p.amplitude));
-        Self::new(p.width, p.depth, p.spacing, p.origin, heights)
+        Ok(Self {
+            oct,
+            amp_sum,
+            ridged,
+            amplitude: p.amplitude,
+        })
     }
-}
 
-fn fill_row(row: &mut [f32], z: f64, oct: &[Octave], amp_sum: f32, ridged: f32, amplitude: f32) {
-    for (x, out) in row.iter_mut().enumerate() {
+    /// `out[i]` = the height of sample `(x0 + i·step, z)`, metres.
+    pub(crate) fn fill(&self, out: &mut [f32], x0: u64, z: u64, step: u64) {
+        let z = z as f64;
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.sample((x0 + i as u64 * step) as f64, z);
+        }
+    }
+
+    #[inline]
+    fn sample(&self, x: f64, z: f64) -> f32 {
         let mut fbm = 0.0f32;
         let mut ridge = 0.0f32;
         let mut weight = 1.0f32;
-        for o in oct {
+        for o in &self.oct {
             let n = o
                 .noise
-                .sample(x as f64 * o.freq + o.offset.0, z * o.freq + o.offset.1);
+                .sample(x * o.freq + o.offset.0, z * o.freq + o.offset.1);
             fbm += n * o.amp;
             // Ridged multifractal: sharp crests where the noise crosses zero; finer
             // octaves are weighted by the coarser ridge so valleys stay smoother.
@@ -132,8 +144,25 @@ fn fill_row(row: &mut [f32], z: f64, oct: &[Octave], amp_sum: f32, ridged: f32, 
             weight = (r * 2.0).clamp(0.0, 1.0);
             ridge += r * o.amp;
         }
-        let fbm01 = 0.5 + 0.5 * fbm / amp_sum;
-        let ridge01 = ridge / amp_sum;
-        *out = amplitude * (fbm01 * (1.0 - ridged) + ridge01 * ridged);
+        let fbm01 = 0.5 + 0.5 * fbm / self.amp_sum;
+        let ridge01 = ridge / self.amp_sum;
+        self.amplitude * (fbm01 * (1.0 - self.ridged) + ridge01 * self.ridged)
+    }
+}
+
+impl Heightfield {
+    /// Generate seeded fBm/ridged terrain. Uses all available cores (row bands); the
+    /// result does not depend on the thread count.
+    pub fn generate(p: &GenerateParams) -> Result<Self, HeightfieldError> {
+        check_size(p.width as u64, p.depth as u64, p.max_samples)?;
+        let gen = Generator::new(p)?;
+        let (w, d) = (p.width as usize, p.depth as usize);
+        let mut heights = vec![0f32; w * d];
+        // Rows in parallel (each row depends only on its z).
+        heights
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(z, row)| gen.fill(row, 0, z as u64, 1));
+        Self::new(p.width, p.depth, p.spacing, p.origin, heights)
     }
 }

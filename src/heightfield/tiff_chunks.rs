@@ -18,11 +18,11 @@ use tiff::decoder::{ChunkType, Decoder, DecodingResult};
 use tiff::tags::Tag;
 
 /// TIFF compression code of Zstandard (GDAL, libtiff).
-pub(super) const COMPRESSION_ZSTD: u16 = 50000;
+pub(crate) const COMPRESSION_ZSTD: u16 = 50000;
 
 /// Band sample type (TIFF SampleFormat × BitsPerSample).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(super) enum SampleType {
+pub(crate) enum SampleType {
     U8,
     U16,
     U32,
@@ -38,7 +38,7 @@ pub(super) enum SampleType {
 
 impl SampleType {
     /// From SampleFormat (1 unsigned, 2 signed, 3 float) and bits per sample.
-    pub(super) fn new(format: u16, bits: u8) -> Option<Self> {
+    pub(crate) fn new(format: u16, bits: u8) -> Option<Self> {
         use SampleType as S;
         Some(match (format, bits) {
             (1, 8) => S::U8,
@@ -57,7 +57,7 @@ impl SampleType {
     }
 
     /// Bytes per sample.
-    fn bytes(self) -> usize {
+    pub(crate) fn bytes(self) -> usize {
         use SampleType as S;
         match self {
             S::U8 | S::I8 => 1,
@@ -104,7 +104,7 @@ impl SampleType {
 
 /// A NoData value cast to the band's sample type, the way GDAL compares it.
 #[derive(Clone, Copy, Debug)]
-enum NoData {
+pub(crate) enum NoData {
     /// No NoData value (NaN samples of float bands are still missing).
     Unset,
     /// The value cannot be represented in the band type: no sample matches.
@@ -118,7 +118,18 @@ enum NoData {
 }
 
 impl NoData {
-    fn new(value: Option<f64>, ty: SampleType) -> Self {
+    /// Whether a decoded sample is missing (NaN, or equal to the NoData value).
+    pub(crate) fn is_missing(self, v: f64) -> bool {
+        v.is_nan()
+            || match self {
+                NoData::Int(n) => v == n as f64,
+                NoData::Float(f) => v == f,
+                NoData::Unset | NoData::Never | NoData::NaN => false,
+            }
+    }
+
+    /// `value` cast to `ty` as GDAL does.
+    pub(crate) fn new(value: Option<f64>, ty: SampleType) -> Self {
         let Some(v) = value else {
             return NoData::Unset;
         };
@@ -368,13 +379,7 @@ pub(super) fn read_raster(
             let src = &values[row * stride..][..rect.w as usize];
             let dst = (rect.y as usize + row) * w as usize + rect.x as usize;
             for (k, &v) in src.iter().enumerate() {
-                let bad = v.is_nan()
-                    || match nd {
-                        NoData::Int(n) => v == n as f64,
-                        NoData::Float(f) => v == f,
-                        NoData::Unset | NoData::Never | NoData::NaN => false,
-                    };
-                if !bad {
+                if !nd.is_missing(v) {
                     heights[dst + k] = v as f32;
                     valid[dst + k] = true;
                 }
@@ -409,7 +414,7 @@ fn decoded_values(img: DecodingResult) -> Vec<f64> {
 
 /// Decompress one Zstandard chunk, reading at most `need` bytes of output (a chunk
 /// never holds more than its block; more is ignored, not allocated).
-fn zstd_block(raw: &[u8], need: usize) -> Result<Vec<u8>, String> {
+pub(crate) fn zstd_block(raw: &[u8], need: usize) -> Result<Vec<u8>, String> {
     let mut src = raw;
     let dec =
         ruzstd::decoding::StreamingDecoder::new(&mut src).map_err(|e| format!("ZSTD: {e}"))?;
@@ -423,7 +428,7 @@ fn zstd_block(raw: &[u8], need: usize) -> Result<Vec<u8>, String> {
 /// Undo TIFF predictor 2 (horizontal differencing of samples) or 3 (floating point:
 /// byte planes, most significant first, then byte differencing) on rows of `stride`
 /// samples. Predictor 3 leaves each sample's bytes big-endian.
-fn undo_predictor(
+pub(crate) fn undo_predictor(
     data: &mut [u8],
     predictor: u16,
     stride: usize,
@@ -502,7 +507,12 @@ fn hdiff<const N: usize>(row: &mut [u8], little: bool) {
 }
 
 /// Samples from raw bytes: the file's byte order, or big-endian after predictor 3.
-fn samples_from_bytes(data: &[u8], ty: SampleType, little: bool, fp_predicted: bool) -> Vec<f64> {
+pub(crate) fn samples_from_bytes(
+    data: &[u8],
+    ty: SampleType,
+    little: bool,
+    fp_predicted: bool,
+) -> Vec<f64> {
     let le = little && !fp_predicted;
     macro_rules! conv {
         ($t:ty, $n:expr, $to:expr) => {

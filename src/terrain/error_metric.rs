@@ -66,18 +66,33 @@ pub(crate) fn cell_error(hf: &Heightfield, xa: u32, za: u32, xb: u32, zb: u32) -
 pub(crate) fn cell_error_in(
     hf: &Heightfield,
     (xa, za, xb, zb): (u32, u32, u32, u32),
-    (sx0, sz0, sx1, sz1): (u32, u32, u32, u32),
+    sub: (u32, u32, u32, u32),
 ) -> f32 {
-    let h00 = hf.get(xa, za);
-    let h10 = hf.get(xb, za);
-    let h01 = hf.get(xa, zb);
-    let h11 = hf.get(xb, zb);
+    let corners = [
+        hf.get(xa, za),
+        hf.get(xb, za),
+        hf.get(xa, zb),
+        hf.get(xb, zb),
+    ];
+    cell_error_rows(corners, (xa, za, xb, zb), sub, |z| hf.row(z))
+}
+
+/// As [`cell_error_in`], with the cell's corner heights `[h(xa, za), h(xb, za),
+/// h(xa, zb), h(xb, zb)]` given and the samples of row `z` from `row(z)` (indexed by
+/// x): the streamed quadtree build scans a cell's rows band by band with this, and gets
+/// the same values bit for bit.
+pub(crate) fn cell_error_rows<'a>(
+    [h00, h10, h01, h11]: [f32; 4],
+    (xa, za, xb, zb): (u32, u32, u32, u32),
+    (sx0, sz0, sx1, sz1): (u32, u32, u32, u32),
+    row: impl Fn(u32) -> &'a [f32],
+) -> f32 {
     let inv_w = 1.0 / (xb - xa) as f32;
     let inv_d = 1.0 / (zb - za) as f32;
     let mut err = 0f32;
     for z in sz0..=sz1 {
         let v = (z - za) as f32 * inv_d;
-        let row = &hf.row(z)[sx0 as usize..=sx1 as usize];
+        let row = &row(z)[sx0 as usize..=sx1 as usize];
         for (i, &h) in row.iter().enumerate() {
             let u = (sx0 - xa + i as u32) as f32 * inv_w;
             let p = if u >= v {

@@ -102,26 +102,36 @@ pub struct QuadTree {
     cells: (u32, u32),
     spacing: f32,
     /// Nodes along X / Z per level.
-    dims: [(u32, u32); LEVEL_SLOTS],
+    pub(super) dims: [(u32, u32); LEVEL_SLOTS],
     /// Start of each level in `minmax`.
-    mm_offset: [usize; LEVEL_SLOTS],
+    pub(super) mm_offset: [usize; LEVEL_SLOTS],
     /// Start of each level (≥ 1) in `error`; index 0 unused.
-    err_offset: [usize; LEVEL_SLOTS],
-    minmax: Vec<[f32; 2]>,
-    error: Vec<f32>,
-    error_cell: Vec<u16>,
+    pub(super) err_offset: [usize; LEVEL_SLOTS],
+    pub(super) minmax: Vec<[f32; 2]>,
+    pub(super) error: Vec<f32>,
+    pub(super) error_cell: Vec<u16>,
     /// Per level, the largest node box height seen (an upper bound after edits).
-    level_max_extent: Vec<f32>,
+    pub(super) level_max_extent: Vec<f32>,
 }
 
 impl QuadTree {
     /// Build the tree over `hf` with leaves of `leaf_size` cells (a power of two, 2..=256;
     /// 32 is a good default). Uses all cores for the error pass.
     pub fn build(hf: &Heightfield, leaf_size: u32) -> Result<Self, QuadTreeError> {
+        let mut t = Self::layout((hf.width() - 1, hf.depth() - 1), hf.spacing(), leaf_size)?;
+        t.update_region(hf, hf.full_rect());
+        Ok(t)
+    }
+
+    /// The tree's shape for `cells` (along X, Z) with every array zeroed.
+    pub(super) fn layout(
+        cells: (u32, u32),
+        spacing: f32,
+        leaf_size: u32,
+    ) -> Result<Self, QuadTreeError> {
         if !(2..=256).contains(&leaf_size) || !leaf_size.is_power_of_two() {
             return Err(QuadTreeError::LeafSize(leaf_size));
         }
-        let cells = (hf.width() - 1, hf.depth() - 1);
         let span = cells.0.max(cells.1) as u64;
         let mut levels = 1u32;
         while (leaf_size as u64) << (levels - 1) < span {
@@ -152,11 +162,11 @@ impl QuadTree {
                 err_total += d.0 as usize * d.1 as usize;
             }
         }
-        let mut t = Self {
+        Ok(Self {
             leaf_size,
             levels,
             cells,
-            spacing: hf.spacing(),
+            spacing,
             dims,
             mm_offset,
             err_offset,
@@ -164,9 +174,7 @@ impl QuadTree {
             error: vec![0.0; err_total],
             error_cell: vec![0; err_total],
             level_max_extent: vec![0.0; levels as usize],
-        };
-        t.update_region(hf, hf.full_rect());
-        Ok(t)
+        })
     }
 
     /// Cells on a side of a leaf.

@@ -233,8 +233,9 @@ pub enum Interp {
 pub struct ImportArgs {
     /// Input: .tif/.tiff (GeoTIFF) or .csv/.txt/.xyz (points: x, y, height per line).
     pub input: PathBuf,
-    /// Output heightmap, format by extension: a 16-bit PNG, a 32-bit float GeoTIFF
-    /// (.tif, .tiff), u16 RAW (.r16, .raw) or f32 RAW (.f32, .r32).
+    /// Output heightmap, format by extension: a 16-bit PNG, a tiled 32-bit float
+    /// GeoTIFF with overviews (.tif, .tiff), u16 RAW (.r16, .raw) or f32 RAW (.f32,
+    /// .r32).
     #[arg(long, value_parser = heightmap_out)]
     pub out: PathBuf,
     /// Sample spacing, metres (points: default 1; GeoTIFF: default from the file).
@@ -258,6 +259,8 @@ pub struct ImportArgs {
     /// Print the import report as JSON.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub tiff: TiffOutArgs,
 }
 
 #[derive(Args)]
@@ -560,10 +563,33 @@ pub struct RenderArgs {
 pub struct GenerateArgs {
     #[command(flatten)]
     pub terrain: TerrainArgs,
-    /// Output, format by extension: a 16-bit PNG, a 32-bit float GeoTIFF (.tif, .tiff),
-    /// u16 RAW (.r16, .raw) or f32 RAW (.f32, .r32).
+    /// Output, format by extension: a 16-bit PNG, a tiled 32-bit float GeoTIFF with
+    /// overviews (.tif, .tiff; procedural terrain is written tile by tile, never whole
+    /// in memory), u16 RAW (.r16, .raw) or f32 RAW (.f32, .r32).
     #[arg(long, value_parser = heightmap_out)]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub tiff: TiffOutArgs,
+}
+
+/// How a .tif output is tiled and compressed.
+#[derive(Args, Clone, Copy)]
+pub struct TiffOutArgs {
+    /// GeoTIFF output: samples per tile side (a multiple of 16, 16 to 4096).
+    #[arg(long, default_value_t = 256)]
+    pub tile_size: u32,
+    /// GeoTIFF output: tile compression.
+    #[arg(long, value_enum, default_value_t = Compress::Deflate)]
+    pub compress: Compress,
+}
+
+/// GeoTIFF tile compression.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum Compress {
+    /// Uncompressed tiles: fastest to write and read.
+    None,
+    /// Deflate with the floating-point predictor (GDAL's PREDICTOR=3).
+    Deflate,
 }
 
 /// An output path for a command that writes PNG: refused unless it ends in `.png`.

@@ -4,11 +4,14 @@
 use crate::args::*;
 use crate::Res;
 use glam::{DVec3, UVec2};
+use std::path::Path;
+use std::sync::Arc;
 use terrane::bench::flyover_path;
 use terrane::heightfield::{
     Fill, GenerateParams, HeightFormat, Heightfield, Interpolation, LoadOptions, LoadReport,
-    PointsFormat,
+    PointsFormat, SaveReport,
 };
+use terrane::stream::{write_cog, CogCompression, CogOptions, GeneratedSource, MemorySource};
 use terrane::terrain::{LodMode, LodSettings, Terrain};
 use terrane::Camera;
 
@@ -78,31 +81,76 @@ pub fn settings(v: &ViewArgs) -> LodSettings {
     }
 }
 
+/// The writer options of `--tile-size` / `--compress`.
+fn cog_options(t: &TiffOutArgs) -> CogOptions {
+    CogOptions {
+        compression: match t.compress {
+            Compress::None => CogCompression::None,
+            Compress::Deflate => CogCompression::Deflate,
+        },
+        ..CogOptions::default()
+    }
+}
+
+/// Save by the extension of `out`: `.tif`/`.tiff` as a tiled GeoTIFF with overviews
+/// (`stream::write_cog`), the others through `Heightfield::save`.
+pub fn save_heightmap(hf: Heightfield, out: &Path, t: &TiffOutArgs) -> Res<SaveReport> {
+    if HeightFormat::of_path(out)? == HeightFormat::GeoTiff {
+        let src = MemorySource::new(Arc::new(hf), t.tile_size)?;
+        let rep = write_cog(&src, out, &cog_options(t))?;
+        return Ok(SaveReport {
+            format: HeightFormat::GeoTiff,
+            bytes: rep.file_bytes,
+            mapping: None,
+        });
+    }
+    Ok(hf.save(out)?)
+}
+
 pub fn generate(a: &GenerateArgs) -> Res<()> {
-    let (hf, _) = load(&a.terrain)?;
-    let rep = hf.save(&a.out)?;
+    let t = &a.terrain;
+    if t.heightmap.is_none() && HeightFormat::of_path(&a.out)? == HeightFormat::GeoTiff {
+        // Procedural terrain to a GeoTIFF: tile by tile, never whole in memory.
+        let size = t.size.unwrap_or(4097);
+        let p = GenerateParams {
+            spacing: t.spacing.unwrap_or(1.0),
+            amplitude: t.height_scale.unwrap_or(600.0),
+            feature_size: t.feature_size,
+            ..GenerateParams::new(size, size, t.seed)
+        };
+        let src = GeneratedSource::new(&p, a.tiff.tile_size)?;
+        let start = std::time::Instant::now();
+        let rep = write_cog(&src, &a.out, &cog_options(&a.tiff))?;
+        println!(
+            "{}: {}x{} samples at {} m, f32 GeoTIFF in {}² tiles with {} overviews, {} bytes{} ({:.1} s)",
+            a.out.display(),
+            rep.width,
+            rep.depth,
+            p.spacing,
+            a.tiff.tile_size,
+            rep.levels - 1,
+            rep.file_bytes,
+            if rep.bigtiff { ", BigTIFF" } else { "" },
+            start.elapsed().as_secs_f64()
+        );
+        return Ok(());
+    }
+    let (hf, _) = load(t)?;
+    let (w, d, s) = (hf.width(), hf.depth(), hf.spacing());
+    let rep = save_heightmap(hf, &a.out, &a.tiff)?;
     match (rep.format, rep.mapping) {
         (HeightFormat::GeoTiff, _) => println!(
-            "{}: {}x{} samples at {} m, f32 GeoTIFF",
+            "{}: {w}x{d} samples at {s} m, f32 GeoTIFF in {}² tiles with overviews",
             a.out.display(),
-            hf.width(),
-            hf.depth(),
-            hf.spacing()
+            a.tiff.tile_size
         ),
         (_, Some([min, max])) => println!(
-            "{}: {}x{} samples, 0 = {:.3} m, 65535 = {:.3} m",
+            "{}: {w}x{d} samples, 0 = {:.3} m, 65535 = {:.3} m",
             a.out.display(),
-            hf.width(),
-            hf.depth(),
             min,
             max
         ),
-        (_, None) => println!(
-            "{}: {}x{} samples, f32 metres",
-            a.out.display(),
-            hf.width(),
-            hf.depth()
-        ),
+        (_, None) => println!("{}: {w}x{d} samples, f32 metres", a.out.display()),
     }
     Ok(())
 }
@@ -159,16 +207,17 @@ pub fn run_import(a: &ImportArgs) -> Res<()> {
         _ => serde_json::to_value(&rep)?,
     };
     // The output's format follows its extension (checked when parsing --out).
-    let saved = hf.save(&a.out)?;
+    let (w, d, spacing) = (hf.width(), hf.depth(), hf.spacing());
+    let saved = save_heightmap(hf, &a.out, &a.tiff)?;
     let mapping = saved.mapping.map(|[lo, hi]| (lo, hi));
     if a.json {
         let out = serde_json::json!({
             "input": a.input.display().to_string(),
             "out": a.out.display().to_string(),
             "out_format": saved.format,
-            "width": hf.width(),
-            "depth": hf.depth(),
-            "spacing": hf.spacing(),
+            "width": w,
+            "depth": d,
+            "spacing": spacing,
             "png_min_m": mapping.map(|m| m.0),
             "png_max_m": mapping.map(|m| m.1),
             "report": report,
@@ -182,9 +231,9 @@ pub fn run_import(a: &ImportArgs) -> Res<()> {
         println!(
             "{}: {}x{} samples at {} m{range}",
             a.out.display(),
-            hf.width(),
-            hf.depth(),
-            hf.spacing(),
+            w,
+            d,
+            spacing,
         );
         if let serde_json::Value::Object(map) = &report {
             for (k, v) in map {

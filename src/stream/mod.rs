@@ -1,0 +1,22 @@
+//! Terrain streamed from disk: the [`HeightSource`] trait (one tile of one level at a
+//! time), its implementations (a tiled GeoTIFF file, a heightfield in memory, the
+//! procedural generator) and a writer of tiled GeoTIFFs with overviews in the layout of
+//! GDAL's COG driver, which never holds more than a row of tiles.
+//!
+//! Levels: level 0 is full resolution; level `k` has `⌈n / 2ᵏ⌉` samples per axis and
+//! spacing `spacing · 2ᵏ`. Terrane's own levels are decimated (level `k` sample `i` is
+//! level-0 sample `i·2ᵏ`, the vertex lattice of the quadtree's coarser levels); a
+//! GDAL-written file's overviews are whatever its resampling made them.
+
+mod cog_write;
+mod error;
+mod source;
+mod tiff_ifd;
+mod tiff_source;
+
+pub use cog_write::{write_cog, CogCompression, CogOptions, CogReport};
+pub use error::StreamError;
+pub use source::{
+    GeneratedSource, HeightSource, LevelInfo, MemorySource, SourceInfo, TileKey, TileRead,
+};
+pub use tiff_source::{TiffSource, TiffSourceOptions};

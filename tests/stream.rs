@@ -1,0 +1,547 @@
+//! The streaming layer's sources and its tiled-GeoTIFF writer: every tile of every
+//! level read back equals its source; the file has the structure GDAL's COG driver
+//! writes (checked tag by tag, and read back by the independent `tiff` crate); files
+//! GDAL wrote (tests/data) read as GDAL reads them; broken files and failed writes are
+//! errors that name the file and the tile, never a panic or a half-written file.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use terrane::heightfield::{GenerateParams, Heightfield};
+use terrane::rng::SplitMix64;
+use terrane::stream::{
+    write_cog, CogCompression, CogOptions, GeneratedSource, HeightSource, MemorySource, SourceInfo,
+    StreamError, TiffSource, TiffSourceOptions, TileKey, TileRead,
+};
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("terrane-stream-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// Every level of `src` reassembled into full rasters (row-major, level by level).
+fn levels(src: &dyn HeightSource) -> Vec<Vec<f32>> {
+    let info = src.info().clone();
+    let (tw, th) = (info.tile_width as usize, info.tile_height as usize);
+    let mut out = Vec::new();
+    let mut buf = vec![0f32; tw * th];
+    for (k, l) in info.levels.iter().enumerate() {
+        let (w, d) = (l.width as usize, l.depth as usize);
+        let mut r = vec![f32::NAN; w * d];
+        for tz in 0..l.tiles_z {
+            for tx in 0..l.tiles_x {
+                let key = TileKey {
+                    level: k as u32,
+                    tx,
+                    tz,
+                };
+                src.read_tile(key, &mut buf).unwrap();
+                for row in 0..th {
+                    let z = tz as usize * th + row;
+                    for col in 0..tw {
+                        let x = tx as usize * tw + col;
+                        if x < w && z < d {
+                            r[z * w + x] = buf[row * tw + col];
+                        } else {
+                            // Padding repeats the last column / row.
+                            let (cx, cz) = (x.min(w - 1), z.min(d - 1));
+                            let edge = cz - tz as usize * th;
+                            let edge = buf[edge.min(th - 1) * tw + (cx - tx as usize * tw)];
+                            assert_eq!(buf[row * tw + col], edge, "padding of {key:?}");
+                        }
+                    }
+                }
+            }
+        }
+        out.push(r);
+    }
+    out
+}
+
+fn decimate(hf: &Heightfield, k: u32) -> Vec<f32> {
+    let s = 1usize << k;
+    let (w, d) = (hf.width() as usize, hf.depth() as usize);
+    let (lw, ld) = (w.div_ceil(s), d.div_ceil(s));
+    let mut v = Vec::with_capacity(lw * ld);
+    for z in 0..ld {
+        for x in 0..lw {
+            v.push(hf.heights()[z * s * w + x * s]);
+        }
+    }
+    v
+}
+
+#[test]
+fn source_info_halves_down_to_one_tile() {
+    let i = SourceInfo::new(32769, 32769, 256, 1.0, glam::DVec3::ZERO).unwrap();
+    let widths: Vec<u32> = i.levels.iter().map(|l| l.width).collect();
+    assert_eq!(
+        widths,
+        [32769, 16385, 8193, 4097, 2049, 1025, 513, 257, 129]
+    );
+    assert_eq!(i.levels[0].tiles_x, 129);
+    assert_eq!(i.levels[8].tiles_x, 1);
+    let i = SourceInfo::new(300, 20, 16, 2.0, glam::DVec3::ZERO).unwrap();
+    assert_eq!(
+        i.levels
+            .iter()
+            .map(|l| (l.width, l.depth))
+            .collect::<Vec<_>>(),
+        [(300, 20), (150, 10), (75, 5), (38, 3), (19, 2), (10, 1)]
+    );
+    for bad in [0, 8, 17, 8192] {
+        assert!(SourceInfo::new(100, 100, bad, 1.0, glam::DVec3::ZERO).is_err());
+    }
+    assert!(SourceInfo::new(1, 100, 16, 1.0, glam::DVec3::ZERO).is_err());
+    assert!(SourceInfo::new(100, 100, 16, f32::NAN, glam::DVec3::ZERO).is_err());
+}
+
+#[test]
+fn generated_source_is_generate_tile_by_tile() {
+    for (w, d, tile) in [(333, 200, 64), (129, 129, 16), (2, 50, 16)] {
+        let p = GenerateParams::new(w, d, 42);
+        let hf = Heightfield::generate(&p).unwrap();
+        let gen = levels(&GeneratedSource::new(&p, tile).unwrap());
+        let mem = levels(&MemorySource::new(Arc::new(hf.clone()), tile).unwrap());
+        assert_eq!(gen[0], hf.heights(), "{w}x{d}: level 0 bit for bit");
+        for (k, (g, m)) in gen.iter().zip(&mem).enumerate() {
+            assert_eq!(g, m, "{w}x{d} level {k}");
+            assert_eq!(
+                *m,
+                decimate(&hf, k as u32),
+                "{w}x{d} level {k} is decimation"
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_requests_are_errors() {
+    let hf = Arc::new(Heightfield::flat(100, 60, 3.0).unwrap());
+    let src = MemorySource::new(hf, 32).unwrap();
+    let mut buf = vec![0f32; 32 * 32];
+    for key in [
+        TileKey {
+            level: 0,
+            tx: 4,
+            tz: 0,
+        },
+        TileKey {
+            level: 0,
+            tx: 0,
+            tz: 2,
+        },
+        TileKey {
+            level: 9,
+            tx: 0,
+            tz: 0,
+        },
+    ] {
+        assert!(matches!(
+            src.read_tile(key, &mut buf),
+            Err(StreamError::InvalidRequest(_))
+        ));
+    }
+    let mut short = vec![0f32; 10];
+    assert!(src
+        .read_tile(
+            TileKey {
+                level: 0,
+                tx: 0,
+                tz: 0
+            },
+            &mut short
+        )
+        .is_err());
+}
+
+/// Random heights (so compression has real work and no two samples match by luck).
+fn random_field(w: u32, d: u32, seed: u64) -> Heightfield {
+    let mut rng = SplitMix64::new(seed);
+    let h: Vec<f32> = (0..w * d)
+        .map(|_| rng.range_f64(-500.0, 3000.0) as f32)
+        .collect();
+    Heightfield::new(w, d, 2.5, glam::DVec3::new(1000.0, 0.0, -2000.0), h).unwrap()
+}
+
+#[test]
+fn cog_round_trips_every_tile_of_every_level() {
+    let mut rng = SplitMix64::new(5);
+    for case in 0..6 {
+        let w = rng.range_u32(2, 402);
+        let d = rng.range_u32(2, 302);
+        let tile = [16, 32, 64][case % 3];
+        let hf = Arc::new(random_field(w, d, case as u64));
+        let src = MemorySource::new(hf.clone(), tile).unwrap();
+        for compression in [CogCompression::None, CogCompression::Deflate] {
+            for bigtiff in [false, true] {
+                let path = tmp(&format!("rt-{case}-{compression:?}-{bigtiff}.tif"));
+                let opts = CogOptions {
+                    compression,
+                    bigtiff,
+                };
+                let rep = write_cog(&src, &path, &opts).unwrap();
+                assert_eq!(rep.bigtiff, bigtiff);
+                assert_eq!(rep.levels as usize, src.info().levels.len());
+                assert_eq!(rep.file_bytes, std::fs::metadata(&path).unwrap().len());
+                let back = TiffSource::open(&path, &TiffSourceOptions::default()).unwrap();
+                assert!(back.warnings().is_empty(), "{:?}", back.warnings());
+                assert_eq!(back.info().levels, src.info().levels);
+                assert_eq!(back.info().spacing, 2.5);
+                assert_eq!(back.is_bigtiff(), bigtiff);
+                assert_eq!(
+                    levels(&back),
+                    levels(&src),
+                    "{w}x{d} tile {tile} {compression:?} bigtiff {bigtiff}"
+                );
+                // The in-memory GeoTIFF reader (the `tiff` crate underneath) reads the
+                // same full-resolution raster.
+                let (hf2, _) = Heightfield::from_geotiff_path(&path, &Default::default()).unwrap();
+                assert_eq!(hf2.heights(), hf.heights());
+                std::fs::remove_file(&path).unwrap();
+            }
+        }
+    }
+}
+
+/// Little-endian integers of a TIFF written by `write_cog`.
+fn le16(b: &[u8], at: usize) -> u16 {
+    u16::from_le_bytes([b[at], b[at + 1]])
+}
+fn le32(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes(b[at..at + 4].try_into().unwrap())
+}
+
+/// (tag → (type, count, value field)) of the classic-TIFF IFD at `at`, and the next.
+fn ifd(b: &[u8], at: usize) -> (std::collections::BTreeMap<u16, (u16, u32, u32)>, u32) {
+    let n = le16(b, at) as usize;
+    let mut m = std::collections::BTreeMap::new();
+    let mut prev = 0;
+    for i in 0..n {
+        let e = at + 2 + i * 12;
+        let tag = le16(b, e);
+        assert!(tag > prev, "entries sorted by tag");
+        prev = tag;
+        m.insert(tag, (le16(b, e + 2), le32(b, e + 4), le32(b, e + 8)));
+    }
+    (m, le32(b, at + 2 + n * 12))
+}
+
+fn longs(b: &[u8], e: (u16, u32, u32)) -> Vec<u32> {
+    assert_eq!(e.0, 4, "LONG");
+    if e.1 == 1 {
+        return vec![e.2];
+    }
+    (0..e.1 as usize)
+        .map(|i| le32(b, e.2 as usize + 4 * i))
+        .collect()
+}
+
+#[test]
+fn cog_layout_is_the_one_gdal_writes() {
+    let hf = Arc::new(random_field(1000, 700, 9));
+    let src = MemorySource::new(hf.clone(), 256).unwrap();
+    let path = tmp("layout.tif");
+    write_cog(&src, &path, &CogOptions::default()).unwrap();
+    let b = std::fs::read(&path).unwrap();
+    assert_eq!(&b[..4], b"II*\0");
+    // GDAL's structural metadata right after the header.
+    let ghost = std::str::from_utf8(&b[8..8 + 43]).unwrap();
+    assert!(
+        ghost.starts_with("GDAL_STRUCTURAL_METADATA_SIZE="),
+        "{ghost}"
+    );
+    let text = String::from_utf8_lossy(&b[8..200]);
+    assert!(text.contains("LAYOUT=IFDS_BEFORE_DATA"));
+    assert!(text.contains("BLOCK_ORDER=ROW_MAJOR"));
+    assert!(text.contains("BLOCK_LEADER=SIZE_AS_UINT4"));
+    assert!(text.contains("BLOCK_TRAILER=LAST_4_BYTES_REPEATED"));
+
+    let mut at = le32(&b, 4) as usize;
+    let mut images = Vec::new();
+    while at != 0 {
+        let (m, next) = ifd(&b, at);
+        images.push((at, m));
+        at = next as usize;
+    }
+    // Full resolution, then overviews halving down to one tile: 1000 → 500 → 250.
+    let sizes: Vec<(u32, u32)> = images.iter().map(|(_, m)| (m[&256].2, m[&257].2)).collect();
+    assert_eq!(sizes, [(1000, 700), (500, 350), (250, 175)]);
+    let mut first_data = Vec::new();
+    for (k, (ifd_at, m)) in images.iter().enumerate() {
+        assert_eq!(m[&254].2, u32::from(k > 0), "NewSubfileType");
+        assert_eq!((m[&322].2, m[&323].2), (256, 256), "tile size");
+        assert_eq!(m[&258].2 & 0xffff, 32, "BitsPerSample");
+        assert_eq!(m[&339].2 & 0xffff, 3, "SampleFormat float");
+        assert_eq!(m[&277].2 & 0xffff, 1, "one band");
+        assert_eq!(m[&259].2 & 0xffff, 1, "uncompressed");
+        assert!(!m.contains_key(&273), "no strips");
+        // Geokeys on the full-resolution image only, as GDAL writes them.
+        assert_eq!(m.contains_key(&34735), k == 0);
+        assert_eq!(m.contains_key(&33550), k == 0);
+        let offs = longs(&b, m[&324]);
+        let counts = longs(&b, m[&325]);
+        let (w, h) = sizes[k];
+        assert_eq!(offs.len() as u32, w.div_ceil(256) * h.div_ceil(256));
+        assert!(counts.iter().all(|&c| c == 256 * 256 * 4));
+        // Row-major tiles, contiguous, each with GDAL's 4-byte leader (its size) and
+        // trailer (its last 4 bytes again); every IFD before every tile.
+        assert!(offs.windows(2).all(|p| p[1] == p[0] + 256 * 256 * 4 + 8));
+        for (&o, &c) in offs.iter().zip(&counts) {
+            let (o, c) = (o as usize, c as usize);
+            assert_eq!(le32(&b, o - 4) as usize, c, "leader");
+            assert_eq!(b[o + c - 4..o + c], b[o + c..o + c + 4], "trailer");
+        }
+        assert!((*ifd_at as u32) < offs[0]);
+        first_data.push(offs[0]);
+    }
+    // The smallest overview's data first, the full resolution last.
+    assert!(first_data.windows(2).all(|p| p[0] > p[1]), "{first_data:?}");
+    // IFDs in ascending order right after the header.
+    assert!(images.windows(2).all(|p| p[0].0 < p[1].0));
+
+    // The `tiff` crate, an independent reader, reads every level.
+    let mut dec = tiff::decoder::Decoder::new(std::io::Cursor::new(&b[..])).unwrap();
+    let mut k = 0;
+    loop {
+        let (w, h) = dec.dimensions().unwrap();
+        assert_eq!((w, h), sizes[k]);
+        let tiff::decoder::DecodingResult::F32(v) = dec.read_image().unwrap() else {
+            panic!("f32 image")
+        };
+        assert_eq!(v, decimate(&hf, k as u32), "level {k}");
+        if !dec.more_images() {
+            break;
+        }
+        dec.next_image().unwrap();
+        k += 1;
+    }
+    assert_eq!(k, 2);
+    std::fs::remove_file(&path).unwrap();
+}
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+}
+
+/// tests/data/gdal_cog_*.tif were written by GDAL 3.6.2 (`gdal_translate -of COG`,
+/// BLOCKSIZE=128, RESAMPLING=NEAREST, UTM 33N, 2 m pixels): 300×200, f32 heights
+/// `((7x + 13z) mod 1000) / 4` with a -9999 NoData box at rows 50..70, columns
+/// 100..140 (Deflate, predictor 3), and i16 `(3x + 5z) mod 3000 − 500` with rows 0..16
+/// NoData (-32768; LZW, predictor 2).
+#[test]
+fn gdal_cogs_read_as_gdal_reads_them() {
+    let opts = TiffSourceOptions {
+        fill: -1.0,
+        ..Default::default()
+    };
+    let f = TiffSource::open(data("gdal_cog_f32_deflate.tif"), &opts).unwrap();
+    assert_eq!(f.compression(), "deflate");
+    assert_eq!(f.nodata_value(), Some(-9999.0));
+    let i = f.info();
+    assert_eq!(
+        (i.width, i.depth, i.tile_width, i.tile_height),
+        (300, 200, 128, 128)
+    );
+    assert_eq!(i.spacing, 2.0);
+    assert_eq!(
+        i.levels
+            .iter()
+            .map(|l| (l.width, l.depth))
+            .collect::<Vec<_>>(),
+        [(300, 200), (150, 100), (75, 50)]
+    );
+    let lv = levels(&f);
+    let expect_f = |x: usize, z: usize| {
+        if (50..70).contains(&z) && (100..140).contains(&x) {
+            -1.0
+        } else {
+            ((x * 7 + z * 13) % 1000) as f32 * 0.25
+        }
+    };
+    for (k, l) in lv.iter().enumerate() {
+        let s = 1 << k;
+        let w = i.levels[k].width as usize;
+        for (n, &v) in l.iter().enumerate() {
+            let (x, z) = ((n % w) * s, (n / w) * s);
+            assert_eq!(v, expect_f(x, z), "level {k} sample ({x}, {z})");
+        }
+    }
+    // NoData is counted per tile: the box lies in tile (0, 0) and (1, 0) of level 0.
+    let mut buf = vec![0f32; 128 * 128];
+    let r0 = f
+        .read_tile(
+            TileKey {
+                level: 0,
+                tx: 0,
+                tz: 0,
+            },
+            &mut buf,
+        )
+        .unwrap();
+    let r1 = f
+        .read_tile(
+            TileKey {
+                level: 0,
+                tx: 1,
+                tz: 0,
+            },
+            &mut buf,
+        )
+        .unwrap();
+    assert_eq!(r0.nodata + r1.nodata, 20 * 40);
+
+    let g = TiffSource::open(data("gdal_cog_i16_lzw.tif"), &opts).unwrap();
+    assert_eq!(g.compression(), "lzw");
+    let lv = levels(&g);
+    let w = g.info().width as usize;
+    for (n, &v) in lv[0].iter().enumerate() {
+        let (x, z) = (n % w, n / w);
+        let e = if z < 16 {
+            -1.0
+        } else {
+            ((x * 3 + z * 5) % 3000) as f32 - 500.0
+        };
+        assert_eq!(v, e, "i16 sample ({x}, {z})");
+    }
+}
+
+#[test]
+fn broken_files_are_errors_naming_file_and_tile() {
+    let hf = Arc::new(random_field(300, 300, 3));
+    let src = MemorySource::new(hf, 64).unwrap();
+    let path = tmp("whole.tif");
+    write_cog(&src, &path, &CogOptions::default()).unwrap();
+    let b = std::fs::read(&path).unwrap();
+
+    // Truncated in the full-resolution data (the last part of the file): the file
+    // opens (its IFDs come first), the lost tiles are errors, the others read.
+    let cut = tmp("cut.tif");
+    std::fs::write(&cut, &b[..b.len() - 64 * 64 * 4 * 3]).unwrap();
+    let t = TiffSource::open(&cut, &TiffSourceOptions::default()).unwrap();
+    let mut buf = vec![0f32; 64 * 64];
+    let last = TileKey {
+        level: 0,
+        tx: 4,
+        tz: 4,
+    };
+    match t.read_tile(last, &mut buf) {
+        Err(e @ StreamError::Tile { .. }) => {
+            let m = e.to_string();
+            assert!(
+                m.contains("cut.tif") && m.contains("level 0 tile (4, 4)"),
+                "{m}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(t
+        .read_tile(
+            TileKey {
+                level: 0,
+                tx: 0,
+                tz: 0
+            },
+            &mut buf
+        )
+        .is_ok());
+    assert!(t
+        .read_tile(
+            TileKey {
+                level: 2,
+                tx: 0,
+                tz: 0
+            },
+            &mut buf
+        )
+        .is_ok());
+
+    // Truncated in the header, garbage, empty, a strip GeoTIFF: format errors.
+    for (name, bytes) in [
+        ("head.tif", b[..100].to_vec()),
+        ("garbage.tif", vec![0x5a; 5000]),
+        ("empty.tif", vec![]),
+    ] {
+        let p = tmp(name);
+        std::fs::write(&p, bytes).unwrap();
+        let e = TiffSource::open(&p, &TiffSourceOptions::default())
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains(name), "{e}");
+    }
+    let strips = tmp("strips.tif");
+    Heightfield::flat(40, 40, 1.0)
+        .unwrap()
+        .write_geotiff(&strips)
+        .unwrap();
+    let e = TiffSource::open(&strips, &TiffSourceOptions::default())
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("not tiled"), "{e}");
+
+    // Every single-byte corruption of the header and IFDs is an error or reads: never
+    // a panic, never a huge allocation.
+    let ifd_end = le32(&b, 4) as usize + 2000;
+    let mut rng = SplitMix64::new(11);
+    let p = tmp("flip.tif");
+    for _ in 0..300 {
+        let mut c = b[..].to_vec();
+        let at = rng.range_u32(0, ifd_end as u32) as usize;
+        c[at] = rng.next_u64() as u8;
+        std::fs::write(&p, &c).unwrap();
+        if let Ok(s) = TiffSource::open(&p, &TiffSourceOptions::default()) {
+            let info = s.info().clone();
+            let mut buf = vec![0f32; info.tile_samples()];
+            for (k, l) in info.levels.iter().enumerate() {
+                let _ = s.read_tile(
+                    TileKey {
+                        level: k as u32,
+                        tx: l.tiles_x - 1,
+                        tz: 0,
+                    },
+                    &mut buf,
+                );
+            }
+        }
+    }
+}
+
+/// A source whose tile (1, 1) of level 0 cannot be read.
+struct Failing(MemorySource);
+
+impl HeightSource for Failing {
+    fn info(&self) -> &SourceInfo {
+        self.0.info()
+    }
+    fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {
+        if key
+            == (TileKey {
+                level: 0,
+                tx: 1,
+                tz: 1,
+            })
+        {
+            return Err(StreamError::InvalidRequest("disk on fire".into()));
+        }
+        self.0.read_tile(key, out)
+    }
+}
+
+#[test]
+fn a_failed_write_leaves_the_old_file() {
+    let path = tmp("keep.tif");
+    std::fs::write(&path, b"old contents").unwrap();
+    let src = Failing(MemorySource::new(Arc::new(random_field(100, 100, 1)), 32).unwrap());
+    let e = write_cog(&src, &path, &CogOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("disk on fire"));
+    assert_eq!(std::fs::read(&path).unwrap(), b"old contents");
+    let dir = path.parent().unwrap();
+    let leftovers: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains("keep.tif."))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary file left behind");
+}
