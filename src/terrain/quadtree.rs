@@ -334,15 +334,7 @@ impl QuadTree {
                     x: i,
                     z: j,
                 };
-                let (x0, z0, x1, z1) = self.cell_rect(n);
-                let mut lo = f32::INFINITY;
-                let mut hi = f32::NEG_INFINITY;
-                for z in z0..=z1 {
-                    for &h in &hf.row(z)[x0 as usize..=x1 as usize] {
-                        lo = lo.min(h);
-                        hi = hi.max(h);
-                    }
-                }
+                let [lo, hi] = self.leaf_min_max(n, |z| hf.row(z));
                 let idx = self.node_index(n);
                 self.minmax[idx] = [lo, hi];
                 ext = ext.max(hi - lo);
@@ -351,32 +343,52 @@ impl QuadTree {
         self.level_max_extent[0] = ext;
         for k in 1..self.levels {
             let (i0, j0, i1, j1) = self.touched(k, r);
-            let mut ext = self.level_max_extent[k as usize];
-            for j in j0..=j1 {
-                for i in i0..=i1 {
-                    let n = NodeId {
-                        level: k as u8,
-                        x: i,
-                        z: j,
-                    };
-                    let mut lo = f32::INFINITY;
-                    let mut hi = f32::NEG_INFINITY;
-                    for q in 0..4 {
-                        let c = n.child(q);
-                        if self.exists(c) {
-                            let [a, b] = self.min_max(c);
-                            lo = lo.min(a);
-                            hi = hi.max(b);
-                        }
-                    }
-                    let idx = self.node_index(n);
-                    self.minmax[idx] = [lo, hi];
-                    ext = ext.max(hi - lo);
-                }
-            }
-            self.level_max_extent[k as usize] = ext;
+            self.min_max_from_children(k, (i0, j0, i1, j1));
             self.update_errors(hf, k, (i0, j0, i1, j1), if full { None } else { Some(r) });
         }
+    }
+
+    /// `[min, max]` of a leaf's samples (closed range), rows from `row(z)`.
+    pub(super) fn leaf_min_max<'a>(&self, n: NodeId, row: impl Fn(u32) -> &'a [f32]) -> [f32; 2] {
+        let (x0, z0, x1, z1) = self.cell_rect(n);
+        let mut lo = f32::INFINITY;
+        let mut hi = f32::NEG_INFINITY;
+        for z in z0..=z1 {
+            for &h in &row(z)[x0 as usize..=x1 as usize] {
+                lo = lo.min(h);
+                hi = hi.max(h);
+            }
+        }
+        [lo, hi]
+    }
+
+    /// Min/max of level `k`'s nodes in the index range from their children, and the
+    /// level's largest extent.
+    pub(super) fn min_max_from_children(&mut self, k: u32, (i0, j0, i1, j1): (u32, u32, u32, u32)) {
+        let mut ext = self.level_max_extent[k as usize];
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                let n = NodeId {
+                    level: k as u8,
+                    x: i,
+                    z: j,
+                };
+                let mut lo = f32::INFINITY;
+                let mut hi = f32::NEG_INFINITY;
+                for q in 0..4 {
+                    let c = n.child(q);
+                    if self.exists(c) {
+                        let [a, b] = self.min_max(c);
+                        lo = lo.min(a);
+                        hi = hi.max(b);
+                    }
+                }
+                let idx = self.node_index(n);
+                self.minmax[idx] = [lo, hi];
+                ext = ext.max(hi - lo);
+            }
+        }
+        self.level_max_extent[k as usize] = ext;
     }
 
     /// Error pass for level `k` over the node index range; `changed == None` rescans

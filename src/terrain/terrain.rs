@@ -54,18 +54,8 @@ impl Terrain {
         settings: &LodSettings,
         out: &mut LodSelection,
     ) -> Result<(), LodError> {
-        out.nodes.clear();
-        out.stats = LodStats {
-            mode: settings.mode,
-            levels: self.tree.levels(),
-            ..LodStats::default()
-        };
-        let ctx = SelectCtx::new(&self.tree, self.hf.origin(), camera, settings)?;
-        match settings.mode {
-            LodMode::Ranges => select_ranges(&ctx, camera.far, settings, out),
-            LodMode::ScreenSpaceError => select_sse(&ctx, settings, out),
-        }
-        Ok(())
+        self.tree
+            .select_into(self.hf.origin(), camera, settings, out)
     }
 
     /// Apply a brush and update the quadtree along the touched nodes only. Returns the
@@ -116,5 +106,31 @@ impl Terrain {
     /// Take the heightfield back.
     pub fn into_heightfield(self) -> Heightfield {
         self.hf
+    }
+}
+
+impl QuadTree {
+    /// Select the nodes to draw for `camera` from the tree alone (no heights needed):
+    /// what [`Terrain::select_into`] does, for a terrain whose heights are streamed.
+    /// `origin` is the world position of sample (0, 0). On error `out` is left empty.
+    pub fn select_into(
+        &self,
+        origin: glam::DVec3,
+        camera: &Camera,
+        settings: &LodSettings,
+        out: &mut LodSelection,
+    ) -> Result<(), LodError> {
+        out.nodes.clear();
+        out.stats = LodStats {
+            mode: settings.mode,
+            levels: self.levels(),
+            ..LodStats::default()
+        };
+        let ctx = SelectCtx::new(self, origin, camera, settings)?;
+        match settings.mode {
+            LodMode::Ranges => select_ranges(&ctx, camera.far, settings, out),
+            LodMode::ScreenSpaceError => select_sse(&ctx, settings, out),
+        }
+        Ok(())
     }
 }
