@@ -10,12 +10,14 @@
 
 mod cog_write;
 mod error;
+mod page_cache;
 mod source;
 mod tiff_ifd;
 mod tiff_source;
 
 pub use cog_write::{write_cog, CogCompression, CogOptions, CogReport};
 pub use error::StreamError;
+pub use page_cache::{PageCache, PageCacheOptions, PageStats};
 pub use source::{
     GeneratedSource, HeightSource, LevelInfo, MemorySource, SourceInfo, TileKey, TileRead,
 };

@@ -82,7 +82,7 @@ impl<'a> SelectCtx<'a> {
 
     /// Triangles of the drawn quadrants of `n`.
     #[inline]
-    fn triangles(&self, n: NodeId, (x0, z0, x1, z1): Rect, quadrants: u8) -> u64 {
+    pub(crate) fn triangles(&self, n: NodeId, (x0, z0, x1, z1): Rect, quadrants: u8) -> u64 {
         let t = self.tree;
         let full = t.node_cells(n.level as u32);
         if x1 - x0 == full && z1 - z0 == full {

@@ -16,6 +16,7 @@ mod select_sse;
 mod selection;
 mod sidecar;
 mod sse_scratch;
+mod streamed;
 #[allow(clippy::module_inception)]
 mod terrain;
 
@@ -27,4 +28,7 @@ pub use quadtree_source::{SourceBuildOptions, SourceBuildStats, SourceTreeError}
 pub use select_ranges::LodRanges;
 pub use selection::{LodError, LodMode, LodSelection, LodSettings, LodStats, SelectedNode};
 pub use sidecar::{open_tree, sidecar_path, SidecarKey, TreeOpenReport};
+pub use streamed::{
+    StreamFrameStats, StreamOpenReport, StreamOptions, StreamedError, StreamedTerrain,
+};
 pub use terrain::Terrain;

@@ -1,0 +1,386 @@
+//! Residency of a [`HeightSource`]'s tiles ("pages") under a byte budget: loads on
+//! background threads, least-recently-used eviction that never drops a page used in the
+//! current frame, the coarsest levels pinned, and a per-frame limit on how many loaded
+//! pages are taken in (the GPU upload budget).
+//!
+//! Per frame: [`PageCache::begin_frame`] (drops requests no loader has started, so the
+//! new frame's wants come first), [`PageCache::poll`] (take in finished loads),
+//! [`PageCache::touch`] / [`PageCache::get`] for the pages the frame uses, then
+//! [`PageCache::request`] for the missing ones in priority order. Nothing here blocks
+//! on I/O except [`PageCache::new`] (the pinned levels) and [`PageCache::wait_idle`].
+
+use super::{HeightSource, StreamError, TileKey};
+use std::collections::{HashMap, HashSet, VecDeque};
+use std::sync::{mpsc, Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
+
+/// Options of a [`PageCache`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PageCacheOptions {
+    /// Most bytes of resident pages (default 512 MiB). The pinned levels count too.
+    pub budget_bytes: u64,
+    /// Levels with at most this many tiles are loaded when the cache opens and never
+    /// evicted (default 64: for a 32769² source in 256² tiles, levels 5 to 8, 85 tiles,
+    /// 21 MiB).
+    pub pinned_tiles_per_level: u32,
+    /// Background loader threads (default 2).
+    pub loader_threads: usize,
+    /// Most requests queued or being read at once (default 64); later wants wait for the
+    /// next frame, when they may no longer be wanted.
+    pub max_in_flight: usize,
+}
+
+impl Default for PageCacheOptions {
+    fn default() -> Self {
+        Self {
+            budget_bytes: 512 << 20,
+            pinned_tiles_per_level: 64,
+            loader_threads: 2,
+            max_in_flight: 64,
+        }
+    }
+}
+
+/// Counters of a [`PageCache`]. `Copy`, for per-frame histories.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct PageStats {
+    /// Pages resident now.
+    pub resident: u64,
+    /// Bytes of resident pages.
+    pub resident_bytes: u64,
+    /// Pinned pages (part of `resident`).
+    pub pinned: u64,
+    /// Requests queued or being read now.
+    pub in_flight: u64,
+    /// Pages loaded since the cache opened (pinned ones included).
+    pub loaded: u64,
+    /// Bytes read into pages since the cache opened (decoded samples).
+    pub loaded_bytes: u64,
+    /// Pages evicted since the cache opened.
+    pub evicted: u64,
+    /// Loaded pages dropped because every resident page was in use this frame or
+    /// pinned (the budget is smaller than one frame's working set).
+    pub rejected: u64,
+    /// Tiles that failed to load (each logged once; never retried).
+    pub failed: u64,
+}
+
+struct Page {
+    data: Arc<[f32]>,
+    last_used: u64,
+    pinned: bool,
+}
+
+/// Work shared with the loader threads.
+struct Queue {
+    keys: VecDeque<TileKey>,
+    shutdown: bool,
+}
+
+type Loaded = (TileKey, Result<Vec<f32>, StreamError>);
+
+/// Resident tiles of a source. See the module docs.
+pub struct PageCache {
+    src: Arc<dyn HeightSource>,
+    opts: PageCacheOptions,
+    page_bytes: u64,
+    pages: HashMap<TileKey, Page>,
+    in_flight: HashSet<TileKey>,
+    failed: HashMap<TileKey, String>,
+    frame: u64,
+    queue: Arc<(Mutex<Queue>, Condvar)>,
+    done: mpsc::Receiver<Loaded>,
+    threads: Vec<JoinHandle<()>>,
+    stats: PageStats,
+    errors: Vec<String>,
+}
+
+impl PageCache {
+    /// Open a cache over `src`: start the loaders and load the pinned levels (the only
+    /// blocking reads). A pinned tile that fails to load is an error: there would be
+    /// nothing to fall back to.
+    pub fn new(src: Arc<dyn HeightSource>, opts: PageCacheOptions) -> Result<Self, StreamError> {
+        if opts.loader_threads == 0 || opts.max_in_flight == 0 {
+            return Err(StreamError::InvalidParameter(
+                "a page cache needs at least one loader thread and one request in flight".into(),
+            ));
+        }
+        let info = src.info().clone();
+        let page_bytes = info.tile_samples() as u64 * 4;
+        let queue = Arc::new((
+            Mutex::new(Queue {
+                keys: VecDeque::new(),
+                shutdown: false,
+            }),
+            Condvar::new(),
+        ));
+        let (tx, done) = mpsc::channel::<Loaded>();
+        let mut threads = Vec::new();
+        for i in 0..opts.loader_threads {
+            let (q, s, tx) = (queue.clone(), src.clone(), tx.clone());
+            let n = info.tile_samples();
+            let h = std::thread::Builder::new()
+                .name(format!("terrane-pages-{i}"))
+                .spawn(move || loop {
+                    let key = {
+                        let (m, cv) = &*q;
+                        let mut g = m.lock().unwrap();
+                        loop {
+                            if g.shutdown {
+                                return;
+                            }
+                            if let Some(k) = g.keys.pop_front() {
+                                break k;
+                            }
+                            g = cv.wait(g).unwrap();
+                        }
+                    };
+                    let mut buf = vec![0f32; n];
+                    let r = s.read_tile(key, &mut buf).map(|_| buf);
+                    if tx.send((key, r)).is_err() {
+                        return;
+                    }
+                })
+                .map_err(|e| StreamError::InvalidParameter(format!("loader thread: {e}")))?;
+            threads.push(h);
+        }
+        let mut c = Self {
+            src,
+            opts,
+            page_bytes,
+            pages: HashMap::new(),
+            in_flight: HashSet::new(),
+            failed: HashMap::new(),
+            frame: 0,
+            queue,
+            done,
+            threads,
+            stats: PageStats::default(),
+            errors: Vec::new(),
+        };
+        let mut buf = vec![0f32; info.tile_samples()];
+        for (k, l) in info.levels.iter().enumerate() {
+            if l.tiles_x as u64 * l.tiles_z as u64 > opts.pinned_tiles_per_level as u64 {
+                continue;
+            }
+            for tz in 0..l.tiles_z {
+                for tx in 0..l.tiles_x {
+                    let key = TileKey {
+                        level: k as u32,
+                        tx,
+                        tz,
+                    };
+                    c.src.read_tile(key, &mut buf)?;
+                    c.pages.insert(
+                        key,
+                        Page {
+                            data: buf.clone().into(),
+                            last_used: 0,
+                            pinned: true,
+                        },
+                    );
+                    c.stats.loaded += 1;
+                    c.stats.loaded_bytes += page_bytes;
+                    c.stats.pinned += 1;
+                }
+            }
+        }
+        Ok(c)
+    }
+
+    /// The source.
+    pub fn source(&self) -> &Arc<dyn HeightSource> {
+        &self.src
+    }
+
+    /// The options.
+    pub fn options(&self) -> &PageCacheOptions {
+        &self.opts
+    }
+
+    /// Bytes of one page.
+    pub fn page_bytes(&self) -> u64 {
+        self.page_bytes
+    }
+
+    /// The current frame number (starts at 0, +1 per [`PageCache::begin_frame`]).
+    pub fn frame(&self) -> u64 {
+        self.frame
+    }
+
+    /// Start a frame: requests that no loader has started are withdrawn (the frame
+    /// re-requests what it still wants, in its own order).
+    pub fn begin_frame(&mut self) {
+        self.frame += 1;
+        let (m, _) = &*self.queue;
+        let mut g = m.lock().unwrap();
+        for k in g.keys.drain(..) {
+            self.in_flight.remove(&k);
+        }
+    }
+
+    /// Take in at most `max` finished loads; returns how many became resident.
+    pub fn poll(&mut self, max: usize) -> usize {
+        let mut n = 0;
+        while n < max {
+            let Ok((key, r)) = self.done.try_recv() else {
+                break;
+            };
+            self.in_flight.remove(&key);
+            match r {
+                Ok(data) => {
+                    if self.insert(key, data) {
+                        n += 1;
+                    }
+                }
+                Err(e) => {
+                    self.stats.failed += 1;
+                    self.errors.push(e.to_string());
+                    self.failed.insert(key, e.to_string());
+                }
+            }
+        }
+        n
+    }
+
+    /// Insert a loaded page, evicting least-recently-used pages not used this frame.
+    fn insert(&mut self, key: TileKey, data: Vec<f32>) -> bool {
+        if self.pages.contains_key(&key) {
+            return false;
+        }
+        while self.resident_bytes() + self.page_bytes > self.opts.budget_bytes {
+            let victim = self
+                .pages
+                .iter()
+                .filter(|(_, p)| !p.pinned && p.last_used < self.frame)
+                .min_by_key(|(k, p)| (p.last_used, **k))
+                .map(|(k, _)| *k);
+            match victim {
+                Some(v) => {
+                    self.pages.remove(&v);
+                    self.stats.evicted += 1;
+                }
+                None => {
+                    self.stats.rejected += 1;
+                    return false;
+                }
+            }
+        }
+        self.stats.loaded += 1;
+        self.stats.loaded_bytes += self.page_bytes;
+        self.pages.insert(
+            key,
+            Page {
+                data: data.into(),
+                last_used: self.frame,
+                pinned: false,
+            },
+        );
+        true
+    }
+
+    fn resident_bytes(&self) -> u64 {
+        self.pages.len() as u64 * self.page_bytes
+    }
+
+    /// Whether `key` is resident; marks it used this frame (so it is not evicted).
+    pub fn touch(&mut self, key: TileKey) -> bool {
+        match self.pages.get_mut(&key) {
+            Some(p) => {
+                p.last_used = self.frame;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Whether `key` is resident, without marking it used.
+    pub fn is_resident(&self, key: TileKey) -> bool {
+        self.pages.contains_key(&key)
+    }
+
+    /// The samples of a resident page (marks it used this frame).
+    pub fn get(&mut self, key: TileKey) -> Option<Arc<[f32]>> {
+        let f = self.frame;
+        self.pages.get_mut(&key).map(|p| {
+            p.last_used = f;
+            p.data.clone()
+        })
+    }
+
+    /// Whether `key` failed to load (it is never retried; draw it from a coarser level).
+    pub fn has_failed(&self, key: TileKey) -> bool {
+        self.failed.contains_key(&key)
+    }
+
+    /// Ask for `key` to be loaded (nothing if resident, in flight, failed, or the
+    /// in-flight limit is reached). Returns whether a request was queued.
+    pub fn request(&mut self, key: TileKey) -> bool {
+        if self.pages.contains_key(&key)
+            || self.in_flight.contains(&key)
+            || self.failed.contains_key(&key)
+            || self.in_flight.len() >= self.opts.max_in_flight
+            || self.src.info().check(key).is_err()
+        {
+            return false;
+        }
+        self.in_flight.insert(key);
+        let (m, cv) = &*self.queue;
+        m.lock().unwrap().keys.push_back(key);
+        cv.notify_one();
+        true
+    }
+
+    /// Block until every queued request has been read and taken in (tests, benchmarks'
+    /// warm-up). Not for a frame loop.
+    pub fn wait_idle(&mut self) {
+        while !self.in_flight.is_empty() {
+            match self.done.recv() {
+                Ok((key, r)) => {
+                    self.in_flight.remove(&key);
+                    match r {
+                        Ok(d) => {
+                            self.insert(key, d);
+                        }
+                        Err(e) => {
+                            self.stats.failed += 1;
+                            self.errors.push(e.to_string());
+                            self.failed.insert(key, e.to_string());
+                        }
+                    }
+                }
+                Err(_) => break,
+            }
+        }
+    }
+
+    /// Counters now.
+    pub fn stats(&self) -> PageStats {
+        PageStats {
+            resident: self.pages.len() as u64,
+            resident_bytes: self.resident_bytes(),
+            in_flight: self.in_flight.len() as u64,
+            ..self.stats
+        }
+    }
+
+    /// Load errors not yet taken (each tile's error once), oldest first.
+    pub fn take_errors(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.errors)
+    }
+}
+
+impl Drop for PageCache {
+    fn drop(&mut self) {
+        {
+            let (m, cv) = &*self.queue;
+            let mut g = m.lock().unwrap();
+            g.shutdown = true;
+            g.keys.clear();
+            cv.notify_all();
+        }
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}

@@ -1,0 +1,392 @@
+//! A terrain whose heights are streamed: the quadtree (always resident, from the
+//! source's sidecar), a [`PageCache`] of the source's tiles, and the per-frame step that
+//! selects, asks for the missing pages and draws every node whose pages are not
+//! resident from its nearest resident ancestor, so a frame never waits for I/O and
+//! never has a hole.
+//!
+//! Which pages a node needs: a node of tree level `k` is a grid of every `2ᵏ`-th
+//! sample, i.e. source level `s = min(k, coarsest)`; it needs the level-`s` tiles under
+//! its samples plus a one-sample border (normals, morphing).
+//!
+//! Fallback: a non-resident node is replaced by the quadrant of its nearest resident
+//! ancestor that contains it; every other selected region inside that quadrant is
+//! dropped (the ancestor draws it), so the drawn regions still tile the selected area
+//! without overlaps. `max_fallback_levels` is how many levels coarser than selected the
+//! worst replacement is.
+
+use super::context::SelectCtx;
+use super::quadtree::{NodeId, QuadTree};
+use super::quadtree_source::{SourceBuildOptions, SourceTreeError};
+use super::select_ranges::LodRanges;
+use super::selection::{LodError, LodMode, LodSelection, LodSettings, LodStats};
+use super::sidecar::{open_tree, TreeOpenReport};
+use crate::stream::{
+    HeightSource, PageCache, PageCacheOptions, PageStats, StreamError, TiffSource,
+    TiffSourceOptions, TileKey,
+};
+use crate::Camera;
+use glam::DVec3;
+use std::collections::{BTreeMap, HashSet};
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Options of a [`StreamedTerrain`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StreamOptions {
+    /// Cells per quadtree leaf (power of two, 2..=256; default 32).
+    pub leaf_size: u32,
+    /// The page cache (budget, pinned levels, loaders).
+    pub cache: PageCacheOptions,
+    /// Most loaded pages taken in per frame (the upload budget; default 16).
+    pub loads_per_frame: usize,
+    /// The quadtree build when the sidecar is missing or stale.
+    pub build: SourceBuildOptions,
+}
+
+impl Default for StreamOptions {
+    fn default() -> Self {
+        Self {
+            leaf_size: 32,
+            cache: PageCacheOptions::default(),
+            loads_per_frame: 16,
+            build: SourceBuildOptions::default(),
+        }
+    }
+}
+
+/// What one [`StreamedTerrain::frame`] did. `Copy`, for histories.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct StreamFrameStats {
+    /// Nodes the LOD selection chose.
+    pub selected: u32,
+    /// Nodes drawn after fallback.
+    pub drawn: u32,
+    /// Selected nodes whose pages were not resident (drawn from an ancestor).
+    pub fallback_nodes: u32,
+    /// Largest number of levels between a selected node and the ancestor drawn for it.
+    pub max_fallback_levels: u32,
+    /// Selected nodes with no resident ancestor at all (a hole; 0 while the coarsest
+    /// level is pinned).
+    pub holes: u32,
+    /// Pages taken in this frame.
+    pub loads: u32,
+    /// Page requests queued this frame.
+    pub requested: u32,
+    /// LOD selection time, microseconds.
+    pub select_us: f64,
+    /// Whole step (selection, residency, fallback), microseconds.
+    pub frame_us: f64,
+    /// The cache's counters after the frame.
+    pub pages: PageStats,
+}
+
+/// Why a streamed terrain could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum StreamedError {
+    /// Reading the source.
+    #[error(transparent)]
+    Source(#[from] StreamError),
+    /// Building or loading its quadtree.
+    #[error(transparent)]
+    Tree(#[from] SourceTreeError),
+}
+
+/// What [`StreamedTerrain::open`] did.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct StreamOpenReport {
+    /// How the quadtree was obtained.
+    pub tree: TreeOpenReport,
+    /// Remarks from opening the source.
+    pub warnings: Vec<String>,
+    /// Time to open (source, tree, pinned pages), milliseconds.
+    pub ms: f64,
+}
+
+/// A streamed terrain. See the module docs.
+pub struct StreamedTerrain {
+    tree: QuadTree,
+    cache: PageCache,
+    opts: StreamOptions,
+    origin: DVec3,
+    coarsest: u32,
+    selected: LodSelection,
+    tiles: Vec<TileKey>,
+}
+
+impl StreamedTerrain {
+    /// Open a tiled GeoTIFF: its quadtree from the sidecar (built and saved when
+    /// missing or stale), and its pinned levels.
+    pub fn open(
+        path: impl AsRef<Path>,
+        tiff: &TiffSourceOptions,
+        opts: &StreamOptions,
+    ) -> Result<(Self, StreamOpenReport), StreamedError> {
+        let start = Instant::now();
+        let path = path.as_ref();
+        let src = TiffSource::open(path, tiff)?;
+        let warnings = src.warnings().to_vec();
+        let (tree, tree_rep) = open_tree(path, &src, opts.leaf_size, &opts.build)?;
+        let t = Self::new(Arc::new(src), tree, opts)?;
+        Ok((
+            t,
+            StreamOpenReport {
+                tree: tree_rep,
+                warnings,
+                ms: start.elapsed().as_secs_f64() * 1e3,
+            },
+        ))
+    }
+
+    /// A streamed terrain over any source with its quadtree (built by
+    /// [`QuadTree::build_from_source`] or loaded from a sidecar).
+    pub fn new(
+        src: Arc<dyn HeightSource>,
+        tree: QuadTree,
+        opts: &StreamOptions,
+    ) -> Result<Self, StreamError> {
+        let info = src.info().clone();
+        if tree.cells() != (info.width - 1, info.depth - 1) || tree.spacing() != info.spacing {
+            return Err(StreamError::InvalidParameter(format!(
+                "a quadtree of {:?} cells at {} m for a {}×{} source at {} m",
+                tree.cells(),
+                tree.spacing(),
+                info.width,
+                info.depth,
+                info.spacing
+            )));
+        }
+        let cache = PageCache::new(src, opts.cache)?;
+        Ok(Self {
+            tree,
+            cache,
+            opts: *opts,
+            origin: info.origin,
+            coarsest: info.levels.len() as u32 - 1,
+            selected: LodSelection::default(),
+            tiles: Vec::new(),
+        })
+    }
+
+    /// The quadtree.
+    pub fn tree(&self) -> &QuadTree {
+        &self.tree
+    }
+
+    /// The page cache.
+    pub fn cache(&self) -> &PageCache {
+        &self.cache
+    }
+
+    /// The page cache, mutable (e.g. [`PageCache::wait_idle`]).
+    pub fn cache_mut(&mut self) -> &mut PageCache {
+        &mut self.cache
+    }
+
+    /// World position of sample (0, 0).
+    pub fn origin(&self) -> DVec3 {
+        self.origin
+    }
+
+    /// The selection of the last frame before fallback.
+    pub fn last_selection(&self) -> &LodSelection {
+        &self.selected
+    }
+
+    /// The source level that holds the samples of tree level `k`.
+    pub fn source_level(&self, k: u32) -> u32 {
+        k.min(self.coarsest)
+    }
+
+    /// The tiles node `n` needs (its samples at [`StreamedTerrain::source_level`] plus
+    /// a one-sample border), appended to `out`.
+    pub fn node_tiles(&self, n: NodeId, out: &mut Vec<TileKey>) {
+        let info = self.cache.source().info();
+        let s = self.source_level(n.level as u32);
+        let l = info.levels[s as usize];
+        let (x0, z0, x1, z1) = self.tree.cell_rect(n);
+        let lo = |v: u32| (v >> s).saturating_sub(1);
+        let hi = |v: u32, n: u32| ((v.div_ceil(1 << s)) + 1).min(n - 1);
+        let (ax, bx) = (lo(x0), hi(x1, l.width));
+        let (az, bz) = (lo(z0), hi(z1, l.depth));
+        for tz in az / info.tile_height..=bz / info.tile_height {
+            for tx in ax / info.tile_width..=bx / info.tile_width {
+                out.push(TileKey { level: s, tx, tz });
+            }
+        }
+    }
+
+    /// Whether every tile of `n` is resident; marks them used this frame.
+    fn resident(&mut self, n: NodeId) -> bool {
+        let mut tiles = std::mem::take(&mut self.tiles);
+        tiles.clear();
+        self.node_tiles(n, &mut tiles);
+        let mut all = true;
+        for &t in &tiles {
+            all &= self.cache.touch(t);
+        }
+        self.tiles = tiles;
+        all
+    }
+
+    /// Queue the missing tiles of `n`; returns how many requests were queued.
+    fn request(&mut self, n: NodeId) -> u32 {
+        let mut tiles = std::mem::take(&mut self.tiles);
+        tiles.clear();
+        self.node_tiles(n, &mut tiles);
+        let mut q = 0;
+        for &t in &tiles {
+            q += self.cache.request(t) as u32;
+        }
+        self.tiles = tiles;
+        q
+    }
+
+    /// One frame: select for `camera`, take in finished loads (at most
+    /// `loads_per_frame`), request what is missing (coarser levels first) and write the
+    /// nodes to draw to `out`: the selection with every non-resident node replaced by
+    /// its nearest resident ancestor. `out.stats` counts the drawn nodes (selected,
+    /// per level, triangles). Never blocks on I/O.
+    pub fn frame(
+        &mut self,
+        camera: &Camera,
+        settings: &LodSettings,
+        out: &mut LodSelection,
+    ) -> Result<StreamFrameStats, LodError> {
+        let start = Instant::now();
+        self.cache.begin_frame();
+        let mut sel = std::mem::take(&mut self.selected);
+        let r = self
+            .tree
+            .select_into(self.origin, camera, settings, &mut sel);
+        let select_us = start.elapsed().as_secs_f64() * 1e6;
+        if let Err(e) = r {
+            self.selected = sel;
+            out.nodes.clear();
+            return Err(e);
+        }
+        let loads = self.cache.poll(self.opts.loads_per_frame) as u32;
+        let mut st = StreamFrameStats {
+            selected: sel.nodes.len() as u32,
+            select_us,
+            loads,
+            ..Default::default()
+        };
+        // Residency per selected node; fallback targets (ancestor, quadrant).
+        let mut keep = Vec::with_capacity(sel.nodes.len());
+        let mut targets: Vec<(NodeId, u8)> = Vec::new();
+        let mut wants: Vec<NodeId> = Vec::new();
+        let top = self.tree.levels() - 1;
+        for (i, sn) in sel.nodes.iter().enumerate() {
+            let n = sn.id;
+            if self.resident(n) {
+                keep.push(i);
+                continue;
+            }
+            st.fallback_nodes += 1;
+            wants.push(n);
+            let mut a = n;
+            let mut found = None;
+            while (a.level as u32) < top {
+                let child = a;
+                a = a.parent();
+                if self.resident(a) {
+                    found = Some((a, ((child.x & 1) | ((child.z & 1) << 1)) as u8));
+                    break;
+                }
+                wants.push(a);
+            }
+            match found {
+                Some((a, q)) => {
+                    st.max_fallback_levels = st.max_fallback_levels.max((a.level - n.level) as u32);
+                    targets.push((a, q));
+                }
+                None => st.holes += 1,
+            }
+        }
+        // Requests: coarser levels first (they shrink the fallback soonest).
+        wants.sort_by(|a, b| b.level.cmp(&a.level).then(a.cmp(b)));
+        wants.dedup();
+        for n in wants {
+            st.requested += self.request(n);
+        }
+
+        // Accept fallback regions coarsest first; a region inside an accepted one is
+        // already drawn.
+        targets.sort_by(|a, b| b.0.level.cmp(&a.0.level).then(a.cmp(b)));
+        let mut regions: HashSet<NodeId> = HashSet::new();
+        let covered = |regions: &HashSet<NodeId>, mut r: NodeId| loop {
+            if regions.contains(&r) {
+                return true;
+            }
+            if r.level as u32 >= top {
+                return false;
+            }
+            r = r.parent();
+        };
+        let mut extra: BTreeMap<NodeId, u8> = BTreeMap::new();
+        for &(a, q) in &targets {
+            let region = a.child(q);
+            if covered(&regions, region) {
+                continue;
+            }
+            regions.insert(region);
+            *extra.entry(a).or_default() |= 1 << q;
+        }
+
+        out.nodes.clear();
+        out.stats = LodStats {
+            selected: 0,
+            selected_per_level: Default::default(),
+            triangles: 0,
+            max_pixel_error: 0.0,
+            ..sel.stats
+        };
+        let ctx = SelectCtx::new(&self.tree, self.origin, camera, settings)?;
+        for &i in &keep {
+            let sn = sel.nodes[i];
+            let n = sn.id;
+            let mut mask = 0u8;
+            for q in 0..4u8 {
+                if sn.quadrants & (1 << q) == 0 {
+                    continue;
+                }
+                // A leaf's quarters are inside a region exactly when the leaf is.
+                let r = if n.level == 0 { n } else { n.child(q) };
+                if !covered(&regions, r) {
+                    mask |= 1 << q;
+                }
+            }
+            mask |= extra.remove(&n).unwrap_or(0);
+            if mask != 0 {
+                let rect = self.tree.cell_rect(n);
+                let aabb = self.tree.aabb_of(n, rect);
+                ctx.push_node(n, rect, &aabb, mask, sn.morph, sn.pixel_error, out);
+            }
+        }
+        let morph = |k: u32| match settings.mode {
+            LodMode::ScreenSpaceError => [f32::INFINITY; 2],
+            LodMode::Ranges => {
+                let view = settings.view_distance.unwrap_or(camera.far);
+                LodRanges::new(
+                    self.tree.levels(),
+                    view,
+                    settings.lod_ratio,
+                    settings.morph_fraction,
+                )
+                .morph[k as usize]
+            }
+        };
+        for (a, mask) in extra {
+            let rect = self.tree.cell_rect(a);
+            let aabb = self.tree.aabb_of(a, rect);
+            let pe = ctx.pixel_error(a, &aabb);
+            ctx.push_node(a, rect, &aabb, mask, morph(a.level as u32), pe, out);
+        }
+        self.selected = sel;
+        st.drawn = out.nodes.len() as u32;
+        st.pages = self.cache.stats();
+        st.frame_us = start.elapsed().as_secs_f64() * 1e6;
+        Ok(st)
+    }
+}
