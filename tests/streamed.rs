@@ -232,3 +232,41 @@ fn an_unreadable_tile_is_drawn_from_a_coarser_level() {
         }));
     }
 }
+
+#[test]
+fn bench_stream_flies_a_small_file() {
+    use terrane::bench::{run_stream_bench, StreamBenchConfig};
+    use terrane::stream::{write_cog, CogOptions, GeneratedSource};
+    let dir = std::env::temp_dir().join(format!("terrane-streamed-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("fly.tif");
+    let p = GenerateParams::new(2049, 2049, 4);
+    write_cog(
+        &GeneratedSource::new(&p, 128).unwrap(),
+        &path,
+        &CogOptions::default(),
+    )
+    .unwrap();
+    let opts = StreamOptions {
+        cache: PageCacheOptions {
+            budget_bytes: 8 << 20,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let cfg = StreamBenchConfig {
+        frames: 60,
+        fps: 600.0,
+        speed_m_s: 3000.0,
+        ..Default::default()
+    };
+    let r = run_stream_bench(&path, &Default::default(), &opts, &cfg).unwrap();
+    assert!(!r.tree_from_sidecar);
+    assert_eq!((r.size, r.depth, r.frames), (2049, 2049, 60));
+    assert_eq!(r.holes, 0);
+    assert!(r.open_frames >= 1 && r.pages.loaded > 0);
+    assert!(r.select_us.median > 0.0 && r.frame_us.median >= r.select_us.median);
+    assert!((r.distance_m - 300.0).abs() < 1e-9);
+    let again = run_stream_bench(&path, &Default::default(), &opts, &cfg).unwrap();
+    assert!(again.tree_from_sidecar, "{:?}", again.warnings);
+}

@@ -1,7 +1,7 @@
 //! Workloads shared by `terrane bench` and the criterion benches: deterministic camera
 //! paths, the LOD benchmark with its brute-force baseline, the edit benchmark, the
 //! picking benchmark, the moving-sprites broadphase benchmark, the point-cloud
-//! import benchmark and the tile-map benchmark.
+//! import benchmark, the tile-map benchmark and the streamed-terrain flight.
 
 mod camera_path;
 mod edit;
@@ -12,6 +12,7 @@ pub mod peers;
 mod pick;
 mod sprites;
 mod stats;
+mod stream;
 mod tiles;
 
 pub use camera_path::flyover_path;
@@ -21,6 +22,10 @@ pub use lod::{run_lod_bench, LodBenchConfig, LodBenchReport};
 pub use pick::{pick_rays, run_pick_bench, PickBenchReport};
 pub use sprites::{run_sprites_bench, BackendReport, SpriteScene, SpritesBenchReport};
 pub use stats::{median, percentile, percentile_sorted, Summary};
+pub use stream::{
+    rss_peak_bytes, run_stream_bench, CountSummary, PageTraffic, StreamBenchConfig,
+    StreamBenchReport,
+};
 pub use tiles::{
     run_tiles_bench, tiles_bench_map, TilesBenchConfig, TilesBenchReport, TilesZoomRun,
 };

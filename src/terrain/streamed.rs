@@ -81,7 +81,7 @@ pub struct StreamFrameStats {
     pub pages: PageStats,
 }
 
-/// Why a streamed terrain could not be opened.
+/// Why a streamed terrain could not be opened or flown.
 #[derive(Debug, thiserror::Error)]
 pub enum StreamedError {
     /// Reading the source.
@@ -90,6 +90,9 @@ pub enum StreamedError {
     /// Building or loading its quadtree.
     #[error(transparent)]
     Tree(#[from] SourceTreeError),
+    /// The camera or LOD settings of a frame.
+    #[error(transparent)]
+    Lod(#[from] LodError),
 }
 
 /// What [`StreamedTerrain::open`] did.

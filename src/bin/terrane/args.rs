@@ -51,6 +51,10 @@ pub enum BenchCmd {
     Sprites(SpritesArgs),
     /// Scattered points to a grid: triangulation and interpolation time, and error.
     Import(ImportBenchArgs),
+    /// A streamed terrain (a tiled GeoTIFF): a real-time low, fast flight measuring
+    /// time to the first complete frame, per-frame cost, page traffic, fallback and peak
+    /// memory.
+    Stream(StreamBenchArgs),
     /// Tile maps: per-frame visible-chunk selection and draw-list (instance) preparation
     /// on a 4096² map with 3 layers, vs building the list without the index.
     Tiles(TilesBenchArgs),
@@ -437,6 +441,43 @@ pub struct LodArgs {
     /// Also compare SSE and ranges triangle counts at the same max pixel error.
     #[arg(long)]
     pub compare: bool,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct StreamBenchArgs {
+    /// The terrain: a tiled GeoTIFF (`terrane generate --size N --out big.tif` writes
+    /// one); its quadtree is cached beside it as `<file>.terrane-tree`.
+    #[arg(long)]
+    pub heightmap: PathBuf,
+    /// Page cache budget, MiB.
+    #[arg(long, default_value_t = 512)]
+    pub budget_mib: u64,
+    /// Flight speed, metres per second.
+    #[arg(long, default_value_t = 300.0)]
+    pub speed: f64,
+    /// Flight height above the highest ground under the camera, metres.
+    #[arg(long, default_value_t = 100.0)]
+    pub altitude: f64,
+    /// Frame rate the flight is paced at.
+    #[arg(long, default_value_t = 60.0)]
+    pub fps: f64,
+    /// Loaded pages taken in per frame (the upload budget).
+    #[arg(long, default_value_t = 16)]
+    pub loads_per_frame: usize,
+    /// Background loader threads.
+    #[arg(long, default_value_t = 2)]
+    pub loaders: usize,
+    /// Cells per quadtree leaf (power of two, 2..=256).
+    #[arg(long, default_value_t = 32)]
+    pub leaf_size: u32,
+    /// Seed of the flight's start and heading.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub view: ViewArgs,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,

@@ -201,3 +201,86 @@ pub fn bench_tiles(a: &TilesBenchArgs) -> Res<()> {
     }
     Ok(())
 }
+
+pub fn bench_stream(a: &StreamBenchArgs) -> Res<()> {
+    if a.view.frames == 0 {
+        return Err("--frames must be at least 1".into());
+    }
+    if !(a.fps.is_finite() && a.fps > 0.0) || !(a.speed.is_finite() && a.speed >= 0.0) {
+        return Err("--fps must be > 0 and --speed >= 0 (finite)".into());
+    }
+    if !a.altitude.is_finite() {
+        return Err("--altitude must be finite".into());
+    }
+    let opts = terrane::terrain::StreamOptions {
+        leaf_size: a.leaf_size,
+        loads_per_frame: a.loads_per_frame.max(1),
+        cache: terrane::stream::PageCacheOptions {
+            budget_bytes: a.budget_mib.saturating_mul(1 << 20),
+            loader_threads: a.loaders.max(1),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let cfg = terrane::bench::StreamBenchConfig {
+        frames: a.view.frames as u32,
+        fps: a.fps,
+        speed_m_s: a.speed,
+        altitude_m: a.altitude,
+        seed: a.seed,
+        settings: settings(&a.view),
+        viewport: UVec2::new(a.view.width, a.view.height),
+        fov_y: a.view.fov.to_radians(),
+        far: a.view.far,
+        ..Default::default()
+    };
+    let r = terrane::bench::run_stream_bench(&a.heightmap, &Default::default(), &opts, &cfg)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+        return Ok(());
+    }
+    let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
+    println!(
+        "{}: {}x{} samples, {:.0} MiB on disk, budget {} MiB",
+        a.heightmap.display(),
+        r.size,
+        r.depth,
+        mib(r.file_bytes),
+        a.budget_mib
+    );
+    println!(
+        "  open: tree {:.0} ms ({}), first complete frame {:.0} ms after {} frames",
+        r.open_tree_ms,
+        if r.tree_from_sidecar {
+            "sidecar"
+        } else {
+            "built"
+        },
+        r.open_ms,
+        r.open_frames
+    );
+    println!(
+        "  flight: {} frames at {} fps, {:.0} m at {} m/s, {} m above ground",
+        r.frames, a.fps, r.distance_m, a.speed, a.altitude
+    );
+    println!(
+        "  select {:.1} µs median ({:.1} p99); streaming step {:.1} µs median ({:.1} p99); in-memory select {:.1} µs",
+        r.select_us.median, r.select_us.p99, r.frame_us.median, r.frame_us.p99, r.in_memory_select_us.median
+    );
+    println!(
+        "  pages: {} loaded, {} evicted, {} resident, {} rejected, {} failed; loads/frame {} median, {} max; {:.1} MiB/s",
+        r.pages.loaded, r.pages.evicted, r.pages.resident, r.pages.rejected, r.pages.failed,
+        r.loads_per_frame.median, r.loads_per_frame.max, r.io_mib_per_s
+    );
+    println!(
+        "  fallback: {} of {} frames, at most {} levels; holes {}",
+        r.frames_with_fallback, r.frames, r.max_fallback_levels, r.holes
+    );
+    if let Some(b) = r.rss_peak_bytes {
+        println!("  peak RSS {:.0} MiB", mib(b));
+    }
+    for w in &r.warnings {
+        println!("  warning: {w}");
+    }
+    Ok(())
+}

@@ -59,6 +59,7 @@ fn run(cli: Cli) -> Res<()> {
         Cmd::Bench(BenchCmd::Import(a)) => bench::bench_import(&a),
         Cmd::Import(a) => terrain::run_import(&a),
         Cmd::Bench(BenchCmd::Tiles(a)) => bench::bench_tiles(&a),
+        Cmd::Bench(BenchCmd::Stream(a)) => bench::bench_stream(&a),
         Cmd::Tiles(TilesArgs { cmd: None, view }) => tiles::run_tiles_viewer(&view),
         Cmd::Tiles(TilesArgs {
             cmd: Some(TilesCmd::Demo { out }),
