@@ -105,8 +105,9 @@ pub struct StreamBenchReport {
     /// The whole streaming step per frame (selection, residency, requests, fallback),
     /// microseconds.
     pub frame_us: Summary,
-    /// The same selections on the same tree without streaming (what the in-memory
-    /// terrain pays for this flight), microseconds.
+    /// The same selection on the same tree without streaming (what the in-memory
+    /// terrain pays for this flight), measured in the same frames (alternately before
+    /// and after the streaming step), microseconds.
     pub in_memory_select_us: Summary,
     /// Page traffic.
     pub pages: PageTraffic,
@@ -239,13 +240,30 @@ pub fn run_stream_bench(
     let mut frame = Vec::new();
     let mut loads = Vec::new();
     let mut drawn = Vec::new();
-    let mut cams = Vec::new();
     let bytes0 = t.cache().stats().loaded_bytes;
     let flight = Instant::now();
     let mut next = Instant::now();
+    let mut mem = Vec::with_capacity(cfg.frames as usize);
+    let mut sel = LodSelection::default();
     for f in 0..cfg.frames {
         let cam = flight_camera(&t, cfg, f as f64 / cfg.fps);
+        // The in-memory path (the same selection on the same tree, without streaming)
+        // in the same frame, before the streaming step on even frames and after it on
+        // odd ones, so neither gets the other's warm caches every time.
+        let mut in_memory = |t: &StreamedTerrain| -> Result<(), StreamedError> {
+            let s = Instant::now();
+            t.tree()
+                .select_into(t.origin(), &cam, &cfg.settings, &mut sel)?;
+            mem.push(s.elapsed().as_secs_f64() * 1e6);
+            Ok(())
+        };
+        if f % 2 == 0 {
+            in_memory(&t)?;
+        }
         let st = t.frame(&cam, &cfg.settings, &mut out)?;
+        if f % 2 == 1 {
+            in_memory(&t)?;
+        }
         select.push(st.select_us);
         frame.push(st.frame_us);
         loads.push(st.loads as f64);
@@ -253,7 +271,6 @@ pub fn run_stream_bench(
         rep.frames_with_fallback += (st.fallback_nodes > 0) as u32;
         rep.max_fallback_levels = rep.max_fallback_levels.max(st.max_fallback_levels);
         rep.holes += st.holes as u64;
-        cams.push(cam);
         next += frame_time;
         if let Some(w) = next.checked_duration_since(Instant::now()) {
             std::thread::sleep(w);
@@ -281,15 +298,6 @@ pub fn run_stream_bench(
     rep.loads_per_frame = cs(&loads);
     rep.drawn = cs(&drawn);
     rep.distance_m = cfg.speed_m_s * cfg.frames as f64 / cfg.fps;
-    // The in-memory path on the same tree and cameras.
-    let mut mem = Vec::with_capacity(cams.len());
-    let mut sel = LodSelection::default();
-    for cam in &cams {
-        let s = Instant::now();
-        t.tree()
-            .select_into(t.origin(), cam, &cfg.settings, &mut sel)?;
-        mem.push(s.elapsed().as_secs_f64() * 1e6);
-    }
     rep.in_memory_select_us = Summary::of(&mem);
     rep.warnings.extend(t.cache_mut().take_errors());
     rep.rss_peak_bytes = rss_peak_bytes();

@@ -17,6 +17,7 @@ mod tiff_source;
 
 pub use cog_write::{write_cog, CogCompression, CogOptions, CogReport};
 pub use error::StreamError;
+pub(crate) use page_cache::{FastMap, FastSet};
 pub use page_cache::{PageCache, PageCacheOptions, PageStats};
 pub use source::{
     GeneratedSource, HeightSource, LevelInfo, MemorySource, SourceInfo, TileKey, TileRead,

@@ -11,8 +11,40 @@
 
 use super::{HeightSource, StreamError, TileKey};
 use std::collections::{HashMap, HashSet, VecDeque};
+use std::hash::{BuildHasherDefault, Hasher};
 use std::sync::{mpsc, Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
+
+/// FxHash-style hasher for small integer keys (tile and node ids): the per-frame
+/// residency checks make a few lookups per selected node, where SipHash cost showed.
+/// Deterministic (no random seed).
+#[derive(Default, Clone, Copy)]
+pub(crate) struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+    fn write_u8(&mut self, v: u8) {
+        self.write_u64(v as u64);
+    }
+    fn write_u32(&mut self, v: u32) {
+        self.write_u64(v as u64);
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
+
+/// A map or set keyed by small integer ids, with [`KeyHasher`].
+pub(crate) type FastMap<K, V> = HashMap<K, V, BuildHasherDefault<KeyHasher>>;
+/// See [`FastMap`].
+pub(crate) type FastSet<K> = HashSet<K, BuildHasherDefault<KeyHasher>>;
 
 /// Options of a [`PageCache`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -84,9 +116,9 @@ pub struct PageCache {
     src: Arc<dyn HeightSource>,
     opts: PageCacheOptions,
     page_bytes: u64,
-    pages: HashMap<TileKey, Page>,
-    in_flight: HashSet<TileKey>,
-    failed: HashMap<TileKey, String>,
+    pages: FastMap<TileKey, Page>,
+    in_flight: FastSet<TileKey>,
+    failed: FastMap<TileKey, String>,
     frame: u64,
     queue: Arc<(Mutex<Queue>, Condvar)>,
     done: mpsc::Receiver<Loaded>,
@@ -148,9 +180,9 @@ impl PageCache {
             src,
             opts,
             page_bytes,
-            pages: HashMap::new(),
-            in_flight: HashSet::new(),
-            failed: HashMap::new(),
+            pages: FastMap::default(),
+            in_flight: FastSet::default(),
+            failed: FastMap::default(),
             frame: 0,
             queue,
             done,

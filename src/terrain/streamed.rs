@@ -21,12 +21,12 @@ use super::select_ranges::LodRanges;
 use super::selection::{LodError, LodMode, LodSelection, LodSettings, LodStats};
 use super::sidecar::{open_tree, TreeOpenReport};
 use crate::stream::{
-    HeightSource, PageCache, PageCacheOptions, PageStats, StreamError, TiffSource,
-    TiffSourceOptions, TileKey,
+    FastMap, FastSet, HeightSource, PageCache, PageCacheOptions, PageStats, StreamError,
+    TiffSource, TiffSourceOptions, TileKey,
 };
 use crate::Camera;
 use glam::DVec3;
-use std::collections::{BTreeMap, HashSet};
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -115,6 +115,13 @@ pub struct StreamedTerrain {
     coarsest: u32,
     selected: LodSelection,
     tiles: Vec<TileKey>,
+    /// Per-frame residency of nodes already checked.
+    memo: FastMap<NodeId, bool>,
+    /// The last tile found resident this frame.
+    last_resident: Option<TileKey>,
+    /// Samples per source level (width, depth), and tile size.
+    level_dims: Vec<(u32, u32)>,
+    tile_dims: (u32, u32),
 }
 
 impl StreamedTerrain {
@@ -168,6 +175,10 @@ impl StreamedTerrain {
             coarsest: info.levels.len() as u32 - 1,
             selected: LodSelection::default(),
             tiles: Vec::new(),
+            memo: FastMap::default(),
+            last_resident: None,
+            level_dims: info.levels.iter().map(|l| (l.width, l.depth)).collect(),
+            tile_dims: (info.tile_width, info.tile_height),
         })
     }
 
@@ -204,29 +215,48 @@ impl StreamedTerrain {
     /// The tiles node `n` needs (its samples at [`StreamedTerrain::source_level`] plus
     /// a one-sample border), appended to `out`.
     pub fn node_tiles(&self, n: NodeId, out: &mut Vec<TileKey>) {
-        let info = self.cache.source().info();
         let s = self.source_level(n.level as u32);
-        let l = info.levels[s as usize];
+        let (lw, ld) = self.level_dims[s as usize];
+        let (tw, th) = self.tile_dims;
         let (x0, z0, x1, z1) = self.tree.cell_rect(n);
         let lo = |v: u32| (v >> s).saturating_sub(1);
         let hi = |v: u32, n: u32| ((v.div_ceil(1 << s)) + 1).min(n - 1);
-        let (ax, bx) = (lo(x0), hi(x1, l.width));
-        let (az, bz) = (lo(z0), hi(z1, l.depth));
-        for tz in az / info.tile_height..=bz / info.tile_height {
-            for tx in ax / info.tile_width..=bx / info.tile_width {
+        let (ax, bx) = (lo(x0), hi(x1, lw));
+        let (az, bz) = (lo(z0), hi(z1, ld));
+        for tz in az / th..=bz / th {
+            for tx in ax / tw..=bx / tw {
                 out.push(TileKey { level: s, tx, tz });
             }
         }
     }
 
-    /// Whether every tile of `n` is resident; marks them used this frame.
+    /// Whether every tile of `n` is resident; marks them used this frame. Memoized per
+    /// frame (ancestors are asked for by many nodes).
     fn resident(&mut self, n: NodeId) -> bool {
+        if let Some(&r) = self.memo.get(&n) {
+            return r;
+        }
+        let r = self.resident_uncached(n);
+        self.memo.insert(n, r);
+        r
+    }
+
+    fn resident_uncached(&mut self, n: NodeId) -> bool {
         let mut tiles = std::mem::take(&mut self.tiles);
         tiles.clear();
         self.node_tiles(n, &mut tiles);
         let mut all = true;
         for &t in &tiles {
-            all &= self.cache.touch(t);
+            // Neighbouring nodes (the selection's order is depth-first) mostly share
+            // tiles: a tile found resident this frame is not looked up again.
+            if self.last_resident == Some(t) {
+                continue;
+            }
+            let r = self.cache.touch(t);
+            if r {
+                self.last_resident = Some(t);
+            }
+            all &= r;
         }
         self.tiles = tiles;
         all
@@ -245,90 +275,33 @@ impl StreamedTerrain {
         q
     }
 
-    /// One frame: select for `camera`, take in finished loads (at most
-    /// `loads_per_frame`), request what is missing (coarser levels first) and write the
-    /// nodes to draw to `out`: the selection with every non-resident node replaced by
-    /// its nearest resident ancestor. `out.stats` counts the drawn nodes (selected,
-    /// per level, triangles). Never blocks on I/O.
-    pub fn frame(
-        &mut self,
+    /// Replace the non-resident nodes of `sel` by the quadrants of their resident
+    /// ancestors in `targets` (see the module docs); writes `out` and its stats.
+    fn apply_fallback(
+        &self,
+        sel: &LodSelection,
+        keep: &[usize],
+        targets: &mut [(NodeId, u8)],
         camera: &Camera,
         settings: &LodSettings,
         out: &mut LodSelection,
-    ) -> Result<StreamFrameStats, LodError> {
-        let start = Instant::now();
-        self.cache.begin_frame();
-        let mut sel = std::mem::take(&mut self.selected);
-        let r = self
-            .tree
-            .select_into(self.origin, camera, settings, &mut sel);
-        let select_us = start.elapsed().as_secs_f64() * 1e6;
-        if let Err(e) = r {
-            self.selected = sel;
-            out.nodes.clear();
-            return Err(e);
-        }
-        let loads = self.cache.poll(self.opts.loads_per_frame) as u32;
-        let mut st = StreamFrameStats {
-            selected: sel.nodes.len() as u32,
-            select_us,
-            loads,
-            ..Default::default()
-        };
-        // Residency per selected node; fallback targets (ancestor, quadrant).
-        let mut keep = Vec::with_capacity(sel.nodes.len());
-        let mut targets: Vec<(NodeId, u8)> = Vec::new();
-        let mut wants: Vec<NodeId> = Vec::new();
-        let top = self.tree.levels() - 1;
-        for (i, sn) in sel.nodes.iter().enumerate() {
-            let n = sn.id;
-            if self.resident(n) {
-                keep.push(i);
-                continue;
-            }
-            st.fallback_nodes += 1;
-            wants.push(n);
-            let mut a = n;
-            let mut found = None;
-            while (a.level as u32) < top {
-                let child = a;
-                a = a.parent();
-                if self.resident(a) {
-                    found = Some((a, ((child.x & 1) | ((child.z & 1) << 1)) as u8));
-                    break;
-                }
-                wants.push(a);
-            }
-            match found {
-                Some((a, q)) => {
-                    st.max_fallback_levels = st.max_fallback_levels.max((a.level - n.level) as u32);
-                    targets.push((a, q));
-                }
-                None => st.holes += 1,
-            }
-        }
-        // Requests: coarser levels first (they shrink the fallback soonest).
-        wants.sort_by(|a, b| b.level.cmp(&a.level).then(a.cmp(b)));
-        wants.dedup();
-        for n in wants {
-            st.requested += self.request(n);
-        }
-
+    ) -> Result<(), LodError> {
         // Accept fallback regions coarsest first; a region inside an accepted one is
-        // already drawn.
+        // already drawn. Regions are at most `coarsest` levels up.
         targets.sort_by(|a, b| b.0.level.cmp(&a.0.level).then(a.cmp(b)));
-        let mut regions: HashSet<NodeId> = HashSet::new();
-        let covered = |regions: &HashSet<NodeId>, mut r: NodeId| loop {
+        let coarsest = targets[0].0.level - 1;
+        let mut regions: FastSet<NodeId> = FastSet::default();
+        let covered = |regions: &FastSet<NodeId>, mut r: NodeId| loop {
             if regions.contains(&r) {
                 return true;
             }
-            if r.level as u32 >= top {
+            if r.level >= coarsest {
                 return false;
             }
             r = r.parent();
         };
         let mut extra: BTreeMap<NodeId, u8> = BTreeMap::new();
-        for &(a, q) in &targets {
+        for &(a, q) in targets.iter() {
             let region = a.child(q);
             if covered(&regions, region) {
                 continue;
@@ -346,7 +319,7 @@ impl StreamedTerrain {
             ..sel.stats
         };
         let ctx = SelectCtx::new(&self.tree, self.origin, camera, settings)?;
-        for &i in &keep {
+        for &i in keep {
             let sn = sel.nodes[i];
             let n = sn.id;
             let mut mask = 0u8;
@@ -385,6 +358,88 @@ impl StreamedTerrain {
             let aabb = self.tree.aabb_of(a, rect);
             let pe = ctx.pixel_error(a, &aabb);
             ctx.push_node(a, rect, &aabb, mask, morph(a.level as u32), pe, out);
+        }
+        Ok(())
+    }
+
+    /// One frame: select for `camera`, take in finished loads (at most
+    /// `loads_per_frame`), request what is missing (coarser levels first) and write the
+    /// nodes to draw to `out`: the selection with every non-resident node replaced by
+    /// its nearest resident ancestor. `out.stats` counts the drawn nodes (selected,
+    /// per level, triangles). Never blocks on I/O.
+    pub fn frame(
+        &mut self,
+        camera: &Camera,
+        settings: &LodSettings,
+        out: &mut LodSelection,
+    ) -> Result<StreamFrameStats, LodError> {
+        let start = Instant::now();
+        self.cache.begin_frame();
+        self.memo.clear();
+        self.last_resident = None;
+        let mut sel = std::mem::take(&mut self.selected);
+        let r = self
+            .tree
+            .select_into(self.origin, camera, settings, &mut sel);
+        let select_us = start.elapsed().as_secs_f64() * 1e6;
+        if let Err(e) = r {
+            self.selected = sel;
+            out.nodes.clear();
+            return Err(e);
+        }
+        let loads = self.cache.poll(self.opts.loads_per_frame) as u32;
+        let mut st = StreamFrameStats {
+            selected: sel.nodes.len() as u32,
+            select_us,
+            loads,
+            ..Default::default()
+        };
+        // Residency per selected node; fallback targets (ancestor, quadrant).
+        let mut keep = Vec::with_capacity(sel.nodes.len());
+        let mut targets: Vec<(NodeId, u8)> = Vec::new();
+        let mut wants: Vec<NodeId> = Vec::new();
+        let top = self.tree.levels() - 1;
+        for (i, sn) in sel.nodes.iter().enumerate() {
+            let n = sn.id;
+            // Selected nodes are distinct: no memo for them, only for ancestors.
+            if self.resident_uncached(n) {
+                keep.push(i);
+                continue;
+            }
+            st.fallback_nodes += 1;
+            wants.push(n);
+            let mut a = n;
+            let mut found = None;
+            while (a.level as u32) < top {
+                let child = a;
+                a = a.parent();
+                if self.resident(a) {
+                    found = Some((a, ((child.x & 1) | ((child.z & 1) << 1)) as u8));
+                    break;
+                }
+                wants.push(a);
+            }
+            match found {
+                Some((a, q)) => {
+                    st.max_fallback_levels = st.max_fallback_levels.max((a.level - n.level) as u32);
+                    targets.push((a, q));
+                }
+                None => st.holes += 1,
+            }
+        }
+        // Requests: coarser levels first (they shrink the fallback soonest).
+        wants.sort_by(|a, b| b.level.cmp(&a.level).then(a.cmp(b)));
+        wants.dedup();
+        for n in wants {
+            st.requested += self.request(n);
+        }
+
+        if targets.is_empty() {
+            // Everything resident: the selection as it is.
+            out.nodes.clone_from(&sel.nodes);
+            out.stats = sel.stats;
+        } else {
+            self.apply_fallback(&sel, &keep, &mut targets, camera, settings, out)?;
         }
         self.selected = sel;
         st.drawn = out.nodes.len() as u32;
