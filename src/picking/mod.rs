@@ -19,6 +19,8 @@
 //! * [`TerrainPicker::update`] after a brush: refit the touched chunks (rebuild on SAH
 //!   growth) and the TLAS; [`TerrainPicker::stats`] and
 //!   [`chunk_stats`](TerrainPicker::chunk_stats) for the debug UI.
+//! * [`StreamPicker`]: the same picks on a streamed terrain, chunks built on demand
+//!   from the source's tiles into a bounded cache.
 //! * [`reference_hit`]: an f64 DDA over the heightfield's cells that shares no code with
 //!   the BVH, for tests and `terrane bench pick`.
 
@@ -27,9 +29,11 @@ mod instances;
 mod picker;
 mod query;
 mod reference;
+mod streamed;
 
 pub use picker::{
     BoxHit, ChunkStats, InstanceId, PickHit, PickTarget, PickerError, PickerParams, PickerStats,
     TerrainPicker, Traversal, WorldRay,
 };
 pub use reference::{reference_hit, reference_hit_triangle};
+pub use streamed::{StreamPickError, StreamPickStats, StreamPicker, StreamPickerOptions};

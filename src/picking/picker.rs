@@ -290,7 +290,7 @@ pub(crate) fn transformed_box(
 /// Pad a terrain-local f32 box by a relative 1e-6 of its distance from the frame
 /// origin (plus 1 mm), so the f32 rounding of a ray origin there cannot make the TLAS
 /// skip a primitive that the exact ray reaches.
-fn pad(lo: Vec3, hi: Vec3) -> (Vec3, Vec3) {
+pub(crate) fn pad(lo: Vec3, hi: Vec3) -> (Vec3, Vec3) {
     let p = Vec3::splat(1e-3) + lo.abs().max(hi.abs()) * 1e-6;
     (lo - p, hi + p)
 }

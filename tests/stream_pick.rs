@@ -1,0 +1,158 @@
+//! Picking on a streamed terrain equals the in-memory picker hit for hit (chunk,
+//! triangle, t, position), with a chunk cache large or small enough to evict; bad rays
+//! and unreadable tiles are errors.
+
+use std::sync::Arc;
+use terrane::heightfield::{GenerateParams, Heightfield};
+use terrane::picking::{
+    PickerParams, StreamPickError, StreamPicker, StreamPickerOptions, TerrainPicker, WorldRay,
+};
+use terrane::rng::SplitMix64;
+use terrane::stream::{HeightSource, MemorySource, SourceInfo, StreamError, TileKey, TileRead};
+use terrane::terrain::QuadTree;
+
+fn rays(rng: &mut SplitMix64, n: usize, size: f64, top: f64, origin: glam::DVec3) -> Vec<WorldRay> {
+    (0..n)
+        .map(|i| {
+            let o = glam::DVec3::new(
+                rng.range_f64(-0.2 * size, 1.2 * size),
+                rng.range_f64(top * 0.5, top + 300.0),
+                rng.range_f64(-0.2 * size, 1.2 * size),
+            );
+            // Aimed at a point of the terrain's footprint near or below its surface;
+            // every third ray grazes (a far target, a nearly horizontal direction).
+            let target = glam::DVec3::new(
+                rng.range_f64(0.0, size),
+                rng.range_f64(-100.0, top * 0.6),
+                rng.range_f64(0.0, size),
+            );
+            let mut dir = (target - o).as_vec3();
+            if i % 3 == 0 {
+                dir.y *= 0.05;
+            }
+            WorldRay {
+                origin: origin + o,
+                dir,
+                t_max: if i % 4 == 0 { 300.0 } else { f32::INFINITY },
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn streamed_picks_equal_in_memory_picks() {
+    for (case, (w, d, origin, chunk, budget)) in [
+        (700, 500, glam::DVec3::ZERO, 64, 256 << 20),
+        (513, 513, glam::DVec3::ZERO, 32, 200_000),
+        (
+            600,
+            450,
+            glam::DVec3::new(1.0e6, 250.0, -3.0e5),
+            64,
+            1 << 20,
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let hf = Heightfield::generate(&GenerateParams {
+            origin,
+            ..GenerateParams::new(w, d, case as u64)
+        })
+        .unwrap();
+        let params = PickerParams {
+            chunk_cells: chunk,
+            ..Default::default()
+        };
+        let mem = TerrainPicker::new(&hf, params).unwrap();
+        let src = Arc::new(MemorySource::new(Arc::new(hf.clone()), 128).unwrap());
+        let tree = QuadTree::build(&hf, 32).unwrap();
+        let mut sp = StreamPicker::new(
+            src,
+            &tree,
+            StreamPickerOptions {
+                params,
+                budget_bytes: budget,
+            },
+        )
+        .unwrap();
+        let mut rng = SplitMix64::new(case as u64 + 10);
+        let top = hf.height_range().1 as f64;
+        let mut hits = 0;
+        for (k, r) in rays(&mut rng, 1500, w as f64, top, origin)
+            .iter()
+            .enumerate()
+        {
+            let a = mem.closest_hit(r).unwrap();
+            let b = sp.closest_hit(r).unwrap();
+            hits += a.is_some() as u32;
+            assert_eq!(a, b, "case {case} ray {k}: {r:?}");
+        }
+        assert!(hits > 500, "case {case}: {hits} hits");
+        let st = sp.stats();
+        assert!(st.chunk_loads > 0);
+        assert!(st.resident_bytes <= budget, "{st:?}");
+        if budget < (1 << 21) {
+            assert!(st.evicted > 0, "case {case}: the budget was meant to evict");
+        }
+    }
+}
+
+#[test]
+fn bad_rays_are_errors() {
+    let hf = Heightfield::generate(&GenerateParams::new(129, 129, 1)).unwrap();
+    let tree = QuadTree::build(&hf, 16).unwrap();
+    let src = Arc::new(MemorySource::new(Arc::new(hf), 64).unwrap());
+    let mut sp = StreamPicker::new(src, &tree, Default::default()).unwrap();
+    for r in [
+        WorldRay {
+            origin: glam::DVec3::new(f64::NAN, 0.0, 0.0),
+            dir: glam::Vec3::NEG_Y,
+            t_max: 10.0,
+        },
+        WorldRay {
+            origin: glam::DVec3::ZERO,
+            dir: glam::Vec3::ZERO,
+            t_max: 10.0,
+        },
+        WorldRay {
+            origin: glam::DVec3::ZERO,
+            dir: glam::Vec3::NEG_Y,
+            t_max: f32::NAN,
+        },
+    ] {
+        assert!(
+            matches!(sp.closest_hit(&r), Err(StreamPickError::Ray(_))),
+            "{r:?}"
+        );
+    }
+}
+
+struct Broken(MemorySource);
+
+impl HeightSource for Broken {
+    fn info(&self) -> &SourceInfo {
+        self.0.info()
+    }
+    fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {
+        if key.level == 0 && key.tx == 0 && key.tz == 0 {
+            return Err(StreamError::InvalidRequest("unreadable".into()));
+        }
+        self.0.read_tile(key, out)
+    }
+}
+
+#[test]
+fn an_unreadable_tile_is_an_error_for_rays_that_reach_it() {
+    let hf = Heightfield::generate(&GenerateParams::new(257, 257, 2)).unwrap();
+    let tree = QuadTree::build(&hf, 16).unwrap();
+    let src = Arc::new(Broken(MemorySource::new(Arc::new(hf), 64).unwrap()));
+    let mut sp = StreamPicker::new(src, &tree, Default::default()).unwrap();
+    let down = |x: f64, z: f64| WorldRay {
+        origin: glam::DVec3::new(x, 2000.0, z),
+        dir: glam::Vec3::NEG_Y,
+        t_max: f32::INFINITY,
+    };
+    assert!(sp.closest_hit(&down(10.0, 10.0)).is_err());
+    assert!(sp.closest_hit(&down(200.0, 200.0)).unwrap().is_some());
+}
