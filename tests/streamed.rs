@@ -267,6 +267,10 @@ fn bench_stream_flies_a_small_file() {
     assert!(r.open_frames >= 1 && r.pages.loaded > 0);
     assert!(r.select_us.median > 0.0 && r.frame_us.median >= r.select_us.median);
     assert!((r.distance_m - 300.0).abs() < 1e-9);
+    assert_eq!(r.pick_rays, 100);
+    assert!(r.pick_hits > 50, "{}", r.pick_hits);
+    assert_eq!(r.misses_vs_reference, 0);
+    assert!(r.pick_ms_non_resident.median > 0.0);
     let again = run_stream_bench(&path, &Default::default(), &opts, &cfg).unwrap();
     assert!(again.tree_from_sidecar, "{:?}", again.warnings);
 }

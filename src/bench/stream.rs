@@ -4,7 +4,9 @@
 //! coarser than selected because their pages had not arrived) and peak memory.
 
 use super::stats::Summary;
-use crate::stream::TiffSourceOptions;
+use crate::heightfield::Heightfield;
+use crate::picking::{reference_hit, StreamPicker, StreamPickerOptions, WorldRay};
+use crate::stream::{StreamError, TiffSourceOptions, TileKey};
 use crate::terrain::{
     LodSelection, LodSettings, NodeId, StreamOptions, StreamedError, StreamedTerrain,
 };
@@ -30,6 +32,8 @@ pub struct StreamBenchConfig {
     pub settings: LodSettings,
     /// Most frames spent waiting at the start for the first complete frame.
     pub max_open_frames: u32,
+    /// Rays of the pick batch, cast from cameras along the flight (default 100).
+    pub pick_rays: u32,
     /// Viewport, pixels (default 1920×1080).
     pub viewport: glam::UVec2,
     /// Vertical field of view, radians (default 60°).
@@ -48,6 +52,7 @@ impl Default for StreamBenchConfig {
             seed: 1,
             settings: LodSettings::default(),
             max_open_frames: 600,
+            pick_rays: 100,
             viewport: glam::UVec2::new(1920, 1080),
             fov_y: 60f32.to_radians(),
             far: 20_000.0,
@@ -127,6 +132,19 @@ pub struct StreamBenchReport {
     pub drawn: CountSummary,
     /// Flight distance, metres.
     pub distance_m: f64,
+    /// Picks on chunks not yet built (each loads its chunk from the source),
+    /// milliseconds per pick.
+    pub pick_ms_non_resident: Summary,
+    /// The same picks again, their chunks resident, milliseconds per pick.
+    pub pick_ms_resident: Summary,
+    /// Rays in the pick batch.
+    pub pick_rays: u32,
+    /// Of those, rays that hit.
+    pub pick_hits: u32,
+    /// Rays whose pick disagrees with the f64 reference (a DDA over the full-resolution
+    /// samples under the ray, read from the source): hit vs miss either way, or `t`
+    /// off by more than 10⁻⁴ relative.
+    pub misses_vs_reference: u32,
     /// Remarks (source warnings, sidecar rebuilds).
     pub warnings: Vec<String>,
 }
@@ -299,7 +317,127 @@ pub fn run_stream_bench(
     rep.drawn = cs(&drawn);
     rep.distance_m = cfg.speed_m_s * cfg.frames as f64 / cfg.fps;
     rep.in_memory_select_us = Summary::of(&mem);
+    picks(&t, cfg, &mut rep)?;
     rep.warnings.extend(t.cache_mut().take_errors());
     rep.rss_peak_bytes = rss_peak_bytes();
     Ok(rep)
+}
+
+/// Level-0 samples `[x0, x1] × [z0, z1]` of the terrain's source as a heightfield.
+fn window(
+    t: &StreamedTerrain,
+    (x0, z0, x1, z1): (u32, u32, u32, u32),
+) -> Result<Heightfield, StreamedError> {
+    let src = t.cache().source();
+    let info = src.info();
+    let (tw, th) = (info.tile_width, info.tile_height);
+    let (w, d) = (x1 - x0 + 1, z1 - z0 + 1);
+    let mut h = vec![0f32; w as usize * d as usize];
+    let mut buf = vec![0f32; info.tile_samples()];
+    for tz in z0 / th..=z1 / th {
+        for tx in x0 / tw..=x1 / tw {
+            src.read_tile(TileKey { level: 0, tx, tz }, &mut buf)?;
+            let (ax, bx) = (x0.max(tx * tw), x1.min(tx * tw + tw - 1));
+            let (az, bz) = (z0.max(tz * th), z1.min(tz * th + th - 1));
+            for z in az..=bz {
+                let row =
+                    &buf[((z - tz * th) * tw + ax - tx * tw) as usize..][..(bx - ax + 1) as usize];
+                let at = ((z - z0) * w + ax - x0) as usize;
+                h[at..at + row.len()].copy_from_slice(row);
+            }
+        }
+    }
+    let s = info.spacing as f64;
+    let origin = t.origin() + DVec3::new(x0 as f64 * s, 0.0, z0 as f64 * s);
+    Ok(Heightfield::new(w, d, info.spacing, origin, h).map_err(StreamError::from)?)
+}
+
+/// The pick batch: rays from cameras along the flight, 25° to 70° down, within 30° of
+/// the heading, 1 km long; timed on cold chunks, then warm, then checked against the
+/// f64 reference.
+fn picks(
+    t: &StreamedTerrain,
+    cfg: &StreamBenchConfig,
+    rep: &mut StreamBenchReport,
+) -> Result<(), StreamedError> {
+    if cfg.pick_rays == 0 {
+        return Ok(());
+    }
+    let mut picker = StreamPicker::new(
+        t.cache().source().clone(),
+        t.tree(),
+        StreamPickerOptions::default(),
+    )
+    .map_err(|e| StreamError::InvalidParameter(e.to_string()))?;
+    let mut rng = crate::rng::SplitMix64::new(cfg.seed ^ 0x5eed);
+    let len = 1000.0f32;
+    let rays: Vec<WorldRay> = (0..cfg.pick_rays)
+        .map(|i| {
+            let time = (i as f64 / cfg.pick_rays as f64) * cfg.frames as f64 / cfg.fps;
+            let cam = flight_camera(t, cfg, time);
+            let f = cam.forward();
+            let yaw = f.z.atan2(f.x) + rng.range_f32(-0.5, 0.5);
+            let pitch = rng.range_f32(25f32.to_radians(), 70f32.to_radians());
+            let dir = Vec3::new(
+                yaw.cos() * pitch.cos(),
+                -pitch.sin(),
+                yaw.sin() * pitch.cos(),
+            );
+            WorldRay {
+                origin: cam.position,
+                dir,
+                t_max: len,
+            }
+        })
+        .collect();
+    let pick_err =
+        |e: crate::picking::StreamPickError| StreamError::InvalidParameter(e.to_string());
+    let mut cold = Vec::new();
+    let mut hits = Vec::new();
+    for r in &rays {
+        let before = picker.stats().chunk_loads;
+        let s = Instant::now();
+        let h = picker.closest_hit(r).map_err(pick_err)?;
+        let ms = s.elapsed().as_secs_f64() * 1e3;
+        if picker.stats().chunk_loads > before {
+            cold.push(ms);
+        }
+        hits.push(h);
+    }
+    let mut warm = Vec::new();
+    for (r, h) in rays.iter().zip(&hits) {
+        let s = Instant::now();
+        let again = picker.closest_hit(r).map_err(pick_err)?;
+        warm.push(s.elapsed().as_secs_f64() * 1e3);
+        debug_assert_eq!(&again, h);
+    }
+    rep.pick_ms_non_resident = Summary::of(&cold);
+    rep.pick_ms_resident = Summary::of(&warm);
+    rep.pick_rays = rays.len() as u32;
+    rep.pick_hits = hits.iter().filter(|h| h.is_some()).count() as u32;
+    // The f64 reference over the samples under each ray's whole path.
+    let tree = t.tree();
+    let s = tree.spacing() as f64;
+    let (cx, cz) = tree.cells();
+    for (r, h) in rays.iter().zip(&hits) {
+        let o = r.origin - t.origin();
+        let e = o + r.dir.as_dvec3() * len as f64;
+        let cell = |v: f64, n: u32| ((v / s).floor().max(0.0) as u32).min(n);
+        let (x0, x1) = (cell(o.x.min(e.x) - s, cx), cell(o.x.max(e.x) + 2.0 * s, cx));
+        let (z0, z1) = (cell(o.z.min(e.z) - s, cz), cell(o.z.max(e.z) + 2.0 * s, cz));
+        if x0 >= x1 || z0 >= z1 {
+            // The ray stays outside the terrain: both must miss.
+            rep.misses_vs_reference += h.is_some() as u32;
+            continue;
+        }
+        let hf = window(t, (x0, z0, x1, z1))?;
+        let refh = reference_hit(&hf, r.origin, r.dir.as_dvec3(), len as f64);
+        let ok = match (h, refh) {
+            (None, None) => true,
+            (Some(a), Some(b)) => ((a.t as f64) - b).abs() <= 1e-4 * b.max(1.0),
+            _ => false,
+        };
+        rep.misses_vs_reference += (!ok) as u32;
+    }
+    Ok(())
 }

@@ -276,6 +276,16 @@ pub fn bench_stream(a: &StreamBenchArgs) -> Res<()> {
         "  fallback: {} of {} frames, at most {} levels; holes {}",
         r.frames_with_fallback, r.frames, r.max_fallback_levels, r.holes
     );
+    println!(
+        "  picks: {} rays, {} hits, {} disagree with the f64 reference; {:.2} ms median ({:.2} max) loading their chunk, {:.3} ms median ({:.3} max) resident",
+        r.pick_rays,
+        r.pick_hits,
+        r.misses_vs_reference,
+        r.pick_ms_non_resident.median,
+        r.pick_ms_non_resident.max,
+        r.pick_ms_resident.median,
+        r.pick_ms_resident.max
+    );
     if let Some(b) = r.rss_peak_bytes {
         println!("  peak RSS {:.0} MiB", mib(b));
     }
