@@ -545,3 +545,54 @@ fn a_failed_write_leaves_the_old_file() {
         .collect();
     assert!(leftovers.is_empty(), "temporary file left behind");
 }
+
+/// More GDAL 3.6.2 files of the same f32 raster (no NoData): a ZSTD + predictor 3 COG
+/// written as BigTIFF, and a plain tiled GTiff (64² Deflate tiles) whose internal
+/// overviews `gdaladdo -r average 2 4` added.
+#[test]
+fn gdal_bigtiff_zstd_and_averaged_overviews() {
+    let f = |x: usize, z: usize| ((x * 7 + z * 13) % 1000) as f32 * 0.25;
+    let z = TiffSource::open(data("gdal_cog_f32_zstd_bigtiff.tif"), &Default::default()).unwrap();
+    assert!(z.is_bigtiff());
+    assert_eq!(z.compression(), "zstd");
+    let lv = levels(&z);
+    for (n, &v) in lv[0].iter().enumerate() {
+        assert_eq!(v, f(n % 300, n / 300));
+    }
+    for (k, l) in lv.iter().enumerate().skip(1) {
+        let (s, w) = (1 << k, z.info().levels[k].width as usize);
+        for (n, &v) in l.iter().enumerate() {
+            assert_eq!(v, f((n % w) * s, (n / w) * s), "level {k}");
+        }
+    }
+
+    let a = TiffSource::open(
+        data("gdal_tiled_f32_average_overviews.tif"),
+        &Default::default(),
+    )
+    .unwrap();
+    assert!(a.warnings().is_empty(), "{:?}", a.warnings());
+    assert_eq!((a.info().tile_width, a.info().levels.len()), (64, 3));
+    let lv = levels(&a);
+    for (n, &v) in lv[0].iter().enumerate() {
+        assert_eq!(v, f(n % 300, n / 300));
+    }
+    // Overview samples are the means of their 2ᵏ × 2ᵏ blocks.
+    for (k, l) in lv.iter().enumerate().skip(1) {
+        let (s, w) = (1usize << k, a.info().levels[k].width as usize);
+        for (n, &v) in l.iter().enumerate() {
+            let (i, j) = (n % w, n / w);
+            let mut sum = 0f64;
+            for dz in 0..s {
+                for dx in 0..s {
+                    sum += f(i * s + dx, j * s + dz) as f64;
+                }
+            }
+            let mean = sum / (s * s) as f64;
+            assert!(
+                (v as f64 - mean).abs() < 1e-3,
+                "level {k} ({i}, {j}): {v} vs {mean}"
+            );
+        }
+    }
+}

@@ -29,7 +29,7 @@ fn camera(rng: &mut SplitMix64, size: f64) -> Camera {
 
 fn settings(i: usize) -> LodSettings {
     LodSettings {
-        mode: if i % 2 == 0 {
+        mode: if i.is_multiple_of(2) {
             LodMode::Ranges
         } else {
             LodMode::ScreenSpaceError

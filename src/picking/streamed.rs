@@ -89,8 +89,11 @@ pub struct StreamPicker {
     clock: u64,
     stats: StreamPickStats,
     /// Recently read level-0 tiles (neighbouring chunks share them).
-    tiles: BTreeMap<(u32, u32), (u64, Arc<[f32]>)>,
+    tiles: BTreeMap<(u32, u32), MemoTile>,
 }
+
+/// A memoised level-0 tile: when it was last used, and its samples.
+type MemoTile = (u64, Arc<[f32]>);
 
 /// Level-0 tiles kept for chunk builds.
 const TILE_MEMO: usize = 16;

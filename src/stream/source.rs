@@ -65,12 +65,12 @@ impl SourceInfo {
                 "a {width}×{depth} source: both sizes must be at least 2"
             )));
         }
-        if !(16..=4096).contains(&tile) || tile % 16 != 0 {
+        if !(16..=4096).contains(&tile) || !tile.is_multiple_of(16) {
             return Err(StreamError::InvalidParameter(format!(
                 "tile size {tile}: use a multiple of 16 from 16 to 4096 (TIFF tiles)"
             )));
         }
-        if !(spacing.is_finite() && spacing > 0.0) || !origin.is_finite() {
+        if !(spacing.is_finite() && spacing > 0.0 && origin.is_finite()) {
             return Err(StreamError::InvalidParameter(format!(
                 "spacing {spacing} m and origin {origin}: spacing must be finite and > 0, origin finite"
             )));

@@ -139,7 +139,7 @@ impl TiffFile {
         if len < 8 {
             return Err(t.fmt(format!("{len} bytes: too short for a TIFF header")));
         }
-        let head = t.bytes_at(0, 8.min(len).max(8))?;
+        let head = t.bytes_at(0, 8)?;
         t.little = match &head[..2] {
             b"II" => true,
             b"MM" => false,

@@ -206,7 +206,7 @@ pub fn bench_stream(a: &StreamBenchArgs) -> Res<()> {
     if a.view.frames == 0 {
         return Err("--frames must be at least 1".into());
     }
-    if !(a.fps.is_finite() && a.fps > 0.0) || !(a.speed.is_finite() && a.speed >= 0.0) {
+    if !(a.fps.is_finite() && a.fps > 0.0 && a.speed.is_finite() && a.speed >= 0.0) {
         return Err("--fps must be > 0 and --speed >= 0 (finite)".into());
     }
     if !a.altitude.is_finite() {
