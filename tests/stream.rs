@@ -596,3 +596,50 @@ fn gdal_bigtiff_zstd_and_averaged_overviews() {
         }
     }
 }
+
+/// The one-pass converter writes, from any source's full resolution, the file
+/// `write_cog` writes from the same heights in memory (uncompressed), byte for byte.
+#[test]
+fn streaming_conversion_equals_the_in_memory_write() {
+    use terrane::stream::convert_cog;
+    for (name, tile) in [
+        ("gdal_tiled_f32_average_overviews.tif", 64),
+        ("gdal_cog_f32_zstd_bigtiff.tif", 16),
+        ("gdal_cog_i16_lzw.tif", 256),
+    ] {
+        let src = TiffSource::open(data(name), &Default::default()).unwrap();
+        let a = tmp(&format!("conv-{tile}.tif"));
+        let rep = convert_cog(&src, &a, tile, false).unwrap();
+        let (hf, _) = Heightfield::from_geotiff_path(data(name), &Default::default()).unwrap();
+        let mem = MemorySource::new(Arc::new(hf), tile).unwrap();
+        let b = tmp(&format!("mem-{tile}.tif"));
+        write_cog(&mem, &b, &CogOptions::default()).unwrap();
+        let (ba, bb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+        if name.contains("i16") {
+            // NoData rows: the in-memory reader fills them from their nearest valid
+            // sample, the streaming source with its fill value; compare elsewhere.
+            let back = TiffSource::open(&a, &Default::default()).unwrap();
+            let lv = levels(&back);
+            let want = levels(&mem);
+            let w = back.info().width as usize;
+            for (n, (x, y)) in lv[0].iter().zip(&want[0]).enumerate() {
+                if n / w >= 16 {
+                    assert_eq!(x, y, "sample {n}");
+                }
+            }
+        } else {
+            assert_eq!(ba.len(), bb.len(), "{name}");
+            assert!(ba == bb, "{name}: the files differ");
+        }
+        assert_eq!(rep.file_bytes, ba.len() as u64);
+        // A BigTIFF conversion reads back the same.
+        let c = tmp(&format!("conv-big-{tile}.tif"));
+        convert_cog(&src, &c, tile, true).unwrap();
+        let back = TiffSource::open(&c, &Default::default()).unwrap();
+        assert!(back.is_bigtiff());
+        assert_eq!(
+            levels(&back),
+            levels(&TiffSource::open(&a, &Default::default()).unwrap())
+        );
+    }
+}

@@ -16,8 +16,9 @@
 //! size; the file is written to a temporary name and renamed when complete, so a
 //! failed or interrupted write never leaves a half-written file under `path`.
 
+use super::source::pad_edges;
 use super::tiff_ifd::{encode_ifd, Value};
-use super::{HeightSource, StreamError, TileKey};
+use super::{HeightSource, RowReader, SourceInfo, StreamError, TileKey};
 use crate::heightfield::write_atomic_with;
 use rayon::prelude::*;
 use std::io::{Seek, SeekFrom, Write};
@@ -96,14 +97,13 @@ fn ghost_block() -> Vec<u8> {
 
 /// The IFD entries of level `level` with its tile offsets and byte counts.
 fn entries(
-    src: &dyn HeightSource,
+    info: &SourceInfo,
     level: usize,
     offsets: &[u64],
     counts: &[u64],
     big: bool,
     compression: CogCompression,
 ) -> Vec<(u16, Value)> {
-    let info = src.info();
     let l = info.levels[level];
     let arr = |v: &[u64]| {
         if big {
@@ -174,6 +174,105 @@ fn encode_tile(samples: &[f32], tw: usize, compression: CogCompression) -> Vec<u
     }
 }
 
+/// Where the header, the IFDs and the data go.
+struct Layout {
+    big: bool,
+    first_ifd: u64,
+    ifd_at: Vec<u64>,
+    data_start: u64,
+    ntiles: Vec<u64>,
+}
+
+impl Layout {
+    fn new(info: &SourceInfo, compression: CogCompression, bigtiff: bool) -> Self {
+        let tile_bytes = info.tile_samples() as u64 * 4;
+        let ntiles: Vec<u64> = info
+            .levels
+            .iter()
+            .map(|l| l.tiles_x as u64 * l.tiles_z as u64)
+            .collect();
+        let total: u64 = ntiles.iter().sum();
+        // Deflate can grow incompressible data by a few bytes per 16 KiB block.
+        let data_bound = total * (tile_bytes + tile_bytes / 64 + 64 + 8);
+        let big = bigtiff || data_bound + (64 << 20) > u32::MAX as u64;
+        let header_len: u64 = if big { 16 } else { 8 };
+        // The first IFD right after the ghost block (GDAL's validator checks the
+        // offset); every IFD at an even offset, as TIFF requires.
+        let first_ifd = (header_len + ghost_block().len() as u64).next_multiple_of(2);
+        // IFD sizes depend only on their entries' counts, not the offsets' values.
+        let mut ifd_at = Vec::with_capacity(info.levels.len());
+        let mut at = first_ifd;
+        for (level, &n) in ntiles.iter().enumerate() {
+            ifd_at.push(at);
+            let zeros = vec![0u64; n as usize];
+            let len = encode_ifd(
+                &entries(info, level, &zeros, &zeros, big, compression),
+                at,
+                0,
+                big,
+            )
+            .len() as u64;
+            at = (at + len).next_multiple_of(2);
+        }
+        Self {
+            big,
+            first_ifd,
+            ifd_at,
+            data_start: at,
+            ntiles,
+        }
+    }
+
+    /// Write the header, the ghost block and every IFD.
+    fn write_head(
+        &self,
+        out: &mut (impl Write + Seek),
+        info: &SourceInfo,
+        offsets: &[Vec<u64>],
+        counts: &[Vec<u64>],
+        compression: CogCompression,
+    ) -> std::io::Result<()> {
+        out.seek(SeekFrom::Start(0))?;
+        out.write_all(b"II")?;
+        if self.big {
+            out.write_all(&43u16.to_le_bytes())?;
+            out.write_all(&8u16.to_le_bytes())?;
+            out.write_all(&0u16.to_le_bytes())?;
+            out.write_all(&self.first_ifd.to_le_bytes())?;
+        } else {
+            out.write_all(&42u16.to_le_bytes())?;
+            out.write_all(&(self.first_ifd as u32).to_le_bytes())?;
+        }
+        out.write_all(&ghost_block())?;
+        for level in 0..info.levels.len() {
+            let next = self.ifd_at.get(level + 1).copied().unwrap_or(0);
+            let bytes = encode_ifd(
+                &entries(
+                    info,
+                    level,
+                    &offsets[level],
+                    &counts[level],
+                    self.big,
+                    compression,
+                ),
+                self.ifd_at[level],
+                next,
+                self.big,
+            );
+            out.seek(SeekFrom::Start(self.ifd_at[level]))?;
+            out.write_all(&bytes)?;
+        }
+        Ok(())
+    }
+}
+
+/// One tile with GDAL's leader (its byte count) and trailer (its last 4 bytes).
+fn write_block(out: &mut impl Write, bytes: &[u8]) -> std::io::Result<()> {
+    out.write_all(&(bytes.len() as u32).to_le_bytes())?;
+    out.write_all(bytes)?;
+    out.write_all(&bytes[bytes.len().saturating_sub(4)..])
+}
+
 /// Write every level of `src` to `path` as a tiled GeoTIFF with overviews (see the
 /// module docs for the layout). Tiles of one row are read and encoded in parallel;
 /// the first tile that fails to read aborts the write and leaves `path` untouched.
@@ -184,39 +283,8 @@ pub fn write_cog(
 ) -> Result<CogReport, StreamError> {
     let info = src.info().clone();
     let (tw, th) = (info.tile_width as usize, info.tile_height as usize);
-    let tile_bytes = (tw * th * 4) as u64;
-    let ntiles: Vec<u64> = info
-        .levels
-        .iter()
-        .map(|l| l.tiles_x as u64 * l.tiles_z as u64)
-        .collect();
-    let total_tiles: u64 = ntiles.iter().sum();
-    // Deflate can grow incompressible data by a few bytes per 16 KiB block.
-    let data_bound = total_tiles * (tile_bytes + tile_bytes / 64 + 64 + 8);
-    let big = opts.bigtiff || data_bound + (64 << 20) > u32::MAX as u64;
-    let header_len: u64 = if big { 16 } else { 8 };
-    let ghost = ghost_block();
-    // The first IFD right after the ghost block (GDAL's validator checks the offset);
-    // every IFD at an even offset, as TIFF requires.
-    let first_ifd = (header_len + ghost.len() as u64).next_multiple_of(2);
-    // IFD sizes depend only on their entries' counts, not the offsets' values.
-    let mut ifd_at = Vec::with_capacity(info.levels.len());
-    let mut at = first_ifd;
-    for (level, &n) in ntiles.iter().enumerate() {
-        ifd_at.push(at);
-        let zeros = vec![0u64; n as usize];
-        let len = encode_ifd(
-            &entries(src, level, &zeros, &zeros, big, opts.compression),
-            at,
-            0,
-            big,
-        )
-        .len() as u64;
-        at = (at + len).next_multiple_of(2);
-    }
-    let data_start = at;
-
-    let mut offsets: Vec<Vec<u64>> = ntiles.iter().map(|&n| vec![0; n as usize]).collect();
+    let lay = Layout::new(&info, opts.compression, opts.bigtiff);
+    let mut offsets: Vec<Vec<u64>> = lay.ntiles.iter().map(|&n| vec![0; n as usize]).collect();
     let mut counts = offsets.clone();
     let mut file_bytes = 0;
     let io = |source| StreamError::Io {
@@ -225,8 +293,8 @@ pub fn write_cog(
     };
     write_atomic_with(path, |file| -> Result<(), StreamError> {
         let mut out = std::io::BufWriter::with_capacity(1 << 20, file);
-        out.seek(SeekFrom::Start(data_start)).map_err(io)?;
-        let mut pos = data_start;
+        out.seek(SeekFrom::Start(lay.data_start)).map_err(io)?;
+        let mut pos = lay.data_start;
         for level in (0..info.levels.len()).rev() {
             let l = info.levels[level];
             for tz in 0..l.tiles_z {
@@ -249,55 +317,21 @@ pub fn write_cog(
                     .collect::<Result<_, StreamError>>()?;
                 for (tx, bytes) in row.iter().enumerate() {
                     let i = tz as usize * l.tiles_x as usize + tx;
-                    let n = bytes.len();
-                    out.write_all(&(n as u32).to_le_bytes()).map_err(io)?;
                     offsets[level][i] = pos + 4;
-                    counts[level][i] = n as u64;
-                    out.write_all(bytes).map_err(io)?;
-                    out.write_all(&bytes[n.saturating_sub(4)..]).map_err(io)?;
-                    pos += n as u64 + 8;
+                    counts[level][i] = bytes.len() as u64;
+                    write_block(&mut out, bytes).map_err(io)?;
+                    pos += bytes.len() as u64 + 8;
                 }
             }
         }
-        if !big && pos > u32::MAX as u64 {
+        if !lay.big && pos > u32::MAX as u64 {
             return Err(StreamError::InvalidParameter(format!(
                 "{pos} bytes do not fit a classic TIFF (internal size bound was wrong)"
             )));
         }
         file_bytes = pos;
-        // Header, ghost block, IFDs.
-        out.seek(SeekFrom::Start(0)).map_err(io)?;
-        if big {
-            out.write_all(b"II").map_err(io)?;
-            out.write_all(&43u16.to_le_bytes()).map_err(io)?;
-            out.write_all(&8u16.to_le_bytes()).map_err(io)?;
-            out.write_all(&0u16.to_le_bytes()).map_err(io)?;
-            out.write_all(&first_ifd.to_le_bytes()).map_err(io)?;
-        } else {
-            out.write_all(b"II").map_err(io)?;
-            out.write_all(&42u16.to_le_bytes()).map_err(io)?;
-            out.write_all(&(first_ifd as u32).to_le_bytes())
-                .map_err(io)?;
-        }
-        out.write_all(&ghost).map_err(io)?;
-        for level in 0..info.levels.len() {
-            let next = ifd_at.get(level + 1).copied().unwrap_or(0);
-            let bytes = encode_ifd(
-                &entries(
-                    src,
-                    level,
-                    &offsets[level],
-                    &counts[level],
-                    big,
-                    opts.compression,
-                ),
-                ifd_at[level],
-                next,
-                big,
-            );
-            out.seek(SeekFrom::Start(ifd_at[level])).map_err(io)?;
-            out.write_all(&bytes).map_err(io)?;
-        }
+        lay.write_head(&mut out, &info, &offsets, &counts, opts.compression)
+            .map_err(io)?;
         out.flush().map_err(io)?;
         Ok(())
     })?;
@@ -305,8 +339,117 @@ pub fn write_cog(
         width: info.width,
         depth: info.depth,
         levels: info.levels.len() as u32,
-        tiles: total_tiles,
+        tiles: lay.ntiles.iter().sum(),
         file_bytes,
-        bigtiff: big,
+        bigtiff: lay.big,
+    })
+}
+
+/// Convert the full-resolution level of `src` (any tile size, its own overviews
+/// ignored) to an uncompressed tiled GeoTIFF with decimated overviews in square tiles
+/// of `tile` samples, in one pass over its rows: each level's tiles are written as soon
+/// as their rows are complete, at offsets fixed in advance (uncompressed tiles all have
+/// the same size), so the file has the same layout as [`write_cog`]'s, byte for byte.
+/// Memory: a row of the source's tiles plus one row of tiles per output level (for a
+/// 32769-wide raster in 256² tiles, about 100 MiB). `bigtiff` as [`CogOptions::bigtiff`].
+pub fn convert_cog(
+    src: &dyn HeightSource,
+    path: &Path,
+    tile: u32,
+    bigtiff: bool,
+) -> Result<CogReport, StreamError> {
+    let si = src.info();
+    let info = SourceInfo::new(si.width, si.depth, tile, si.spacing, si.origin)?;
+    let (tw, th) = (tile as usize, tile as usize);
+    let block = (tw * th * 4) as u64 + 8;
+    let lay = Layout::new(&info, CogCompression::None, bigtiff);
+    // Data order as write_cog's: coarsest level first, tiles row-major.
+    let mut offsets: Vec<Vec<u64>> = lay.ntiles.iter().map(|&n| vec![0; n as usize]).collect();
+    let mut pos = lay.data_start;
+    for level in (0..info.levels.len()).rev() {
+        for o in offsets[level].iter_mut() {
+            *o = pos + 4;
+            pos += block;
+        }
+    }
+    let file_bytes = pos;
+    let counts: Vec<Vec<u64>> = lay
+        .ntiles
+        .iter()
+        .map(|&n| vec![block - 8; n as usize])
+        .collect();
+    let io = |source| StreamError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let oy = info.origin.y as f32;
+    write_atomic_with(path, |file| -> Result<(), StreamError> {
+        let mut out = std::io::BufWriter::with_capacity(1 << 20, file);
+        // Per level: the row of tiles being filled (`th` rows of the level's width).
+        let mut rows: Vec<Vec<f32>> = info
+            .levels
+            .iter()
+            .map(|l| vec![0f32; th * l.width as usize])
+            .collect();
+        let mut rd = RowReader::new(src);
+        let mut band = Vec::new();
+        let w0 = info.width as usize;
+        let mut z = 0u32;
+        while z < info.depth {
+            let z1 = (z + th as u32 - 1).min(info.depth - 1);
+            rd.rows(z, z1, &mut band)?;
+            for r in z..=z1 {
+                let row0 = &band[(r - z) as usize * w0..][..w0];
+                for (k, l) in info.levels.iter().enumerate() {
+                    let step = 1u32 << k;
+                    if r % step != 0 {
+                        continue;
+                    }
+                    let j = r / step;
+                    let lw = l.width as usize;
+                    let dst = &mut rows[k][(j as usize % th) * lw..][..lw];
+                    for (i, d) in dst.iter_mut().enumerate() {
+                        *d = row0[i << k] + oy;
+                    }
+                    // The level's row of tiles is complete: write it.
+                    if (j as usize % th) == th - 1 || j == l.depth - 1 {
+                        let tz = j / th as u32;
+                        let valid_rows = (j as usize % th) + 1;
+                        let tiles: Vec<Vec<u8>> = (0..l.tiles_x)
+                            .into_par_iter()
+                            .map(|tx| {
+                                let mut t = vec![0f32; tw * th];
+                                let x0 = tx as usize * tw;
+                                let n = tw.min(lw - x0);
+                                for rr in 0..valid_rows {
+                                    t[rr * tw..][..n]
+                                        .copy_from_slice(&rows[k][rr * lw + x0..][..n]);
+                                }
+                                pad_edges(&mut t, tw, th, n, valid_rows);
+                                encode_tile(&t, tw, CogCompression::None)
+                            })
+                            .collect();
+                        for (tx, bytes) in tiles.iter().enumerate() {
+                            let i = tz as usize * l.tiles_x as usize + tx;
+                            out.seek(SeekFrom::Start(offsets[k][i] - 4)).map_err(io)?;
+                            write_block(&mut out, bytes).map_err(io)?;
+                        }
+                    }
+                }
+            }
+            z = z1 + 1;
+        }
+        lay.write_head(&mut out, &info, &offsets, &counts, CogCompression::None)
+            .map_err(io)?;
+        out.flush().map_err(io)?;
+        Ok(())
+    })?;
+    Ok(CogReport {
+        width: info.width,
+        depth: info.depth,
+        levels: info.levels.len() as u32,
+        tiles: lay.ntiles.iter().sum(),
+        file_bytes,
+        bigtiff: lay.big,
     })
 }

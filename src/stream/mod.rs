@@ -11,14 +11,16 @@
 mod cog_write;
 mod error;
 mod page_cache;
+mod rows;
 mod source;
 mod tiff_ifd;
 mod tiff_source;
 
-pub use cog_write::{write_cog, CogCompression, CogOptions, CogReport};
+pub use cog_write::{convert_cog, write_cog, CogCompression, CogOptions, CogReport};
 pub use error::StreamError;
 pub(crate) use page_cache::{FastMap, FastSet};
 pub use page_cache::{PageCache, PageCacheOptions, PageStats};
+pub(crate) use rows::RowReader;
 pub use source::{
     GeneratedSource, HeightSource, LevelInfo, MemorySource, SourceInfo, TileKey, TileRead,
 };

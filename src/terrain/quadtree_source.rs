@@ -17,7 +17,7 @@
 
 use super::error_metric::cell_error_rows;
 use super::quadtree::{NodeId, QuadTree, QuadTreeError};
-use crate::stream::{HeightSource, StreamError, TileKey};
+use crate::stream::{HeightSource, RowReader, StreamError};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 
@@ -64,77 +64,6 @@ pub enum SourceTreeError {
     Source(#[from] StreamError),
 }
 
-/// Rows of a source's level 0, read a row of tiles at a time; the last row of tiles is
-/// kept, since consecutive bands share it.
-struct RowReader<'a> {
-    src: &'a dyn HeightSource,
-    width: usize,
-    /// (tile row, its samples `tile_height × width`).
-    cached: Option<(u32, Vec<f32>)>,
-    tiles_read: u64,
-    nodata: u64,
-}
-
-impl<'a> RowReader<'a> {
-    fn tile_row(&mut self, tr: u32) -> Result<&[f32], StreamError> {
-        if self.cached.as_ref().is_none_or(|c| c.0 != tr) {
-            let info = self.src.info();
-            let (tw, th) = (info.tile_width as usize, info.tile_height as usize);
-            let tiles_x = info.levels[0].tiles_x;
-            let w = self.width;
-            let src = self.src;
-            let tiles: Vec<(Vec<f32>, u32)> = (0..tiles_x)
-                .into_par_iter()
-                .map(|tx| {
-                    let mut t = vec![0f32; tw * th];
-                    let r = src.read_tile(
-                        TileKey {
-                            level: 0,
-                            tx,
-                            tz: tr,
-                        },
-                        &mut t,
-                    )?;
-                    Ok((t, r.nodata))
-                })
-                .collect::<Result<_, StreamError>>()?;
-            let mut rows = match self.cached.take() {
-                Some((_, v)) if v.len() == th * w => v,
-                _ => vec![0f32; th * w],
-            };
-            for (tx, (t, nodata)) in tiles.iter().enumerate() {
-                let x0 = tx * tw;
-                let n = tw.min(w - x0);
-                for r in 0..th {
-                    rows[r * w + x0..][..n].copy_from_slice(&t[r * tw..][..n]);
-                }
-                self.nodata += *nodata as u64;
-            }
-            self.tiles_read += tiles_x as u64;
-            self.cached = Some((tr, rows));
-        }
-        Ok(&self.cached.as_ref().unwrap().1)
-    }
-
-    /// Sample rows `z0..=z1` into `out` (`width` samples per row).
-    fn rows(&mut self, z0: u32, z1: u32, out: &mut Vec<f32>) -> Result<(), StreamError> {
-        let th = self.src.info().tile_height;
-        let w = self.width;
-        out.clear();
-        let mut z = z0;
-        while z <= z1 {
-            let tr = z / th;
-            let end = ((tr + 1) * th - 1).min(z1);
-            let rows = self.tile_row(tr)?;
-            let a = (z - tr * th) as usize * w;
-            let b = (end - tr * th + 1) as usize * w;
-            out.extend_from_slice(&rows[a..b]);
-            z = end + 1;
-        }
-        Ok(())
-    }
-}
-
 /// A node's running error: the largest cell error and the first cell (row-major) that
 /// attains it.
 #[derive(Clone, Copy, Default)]
@@ -165,13 +94,7 @@ impl QuadTree {
         let split = (1..t.levels())
             .find(|&k| (1u32 << k) > band)
             .unwrap_or(t.levels());
-        let mut rd = RowReader {
-            src,
-            width: w as usize,
-            cached: None,
-            tiles_read: 0,
-            nodata: 0,
-        };
+        let mut rd = RowReader::new(src);
         let mut worst: Vec<Vec<Worst>> = (0..t.levels())
             .map(|k| {
                 let (nx, nz) = t.level_dims(k);

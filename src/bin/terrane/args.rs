@@ -263,6 +263,11 @@ pub struct ImportArgs {
     /// Print the import report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Convert a tiled GeoTIFF to a .tif tile by tile, never holding the raster
+    /// (uncompressed output, decimated overviews; NoData becomes `--fill H`). Automatic
+    /// for tiled rasters past the in-memory limit (2³⁰ samples).
+    #[arg(long)]
+    pub stream: bool,
     #[command(flatten)]
     pub tiff: TiffOutArgs,
 }

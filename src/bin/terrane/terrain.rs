@@ -11,7 +11,10 @@ use terrane::heightfield::{
     Fill, GenerateParams, HeightFormat, Heightfield, Interpolation, LoadOptions, LoadReport,
     PointsFormat, SaveReport,
 };
-use terrane::stream::{write_cog, CogCompression, CogOptions, GeneratedSource, MemorySource};
+use terrane::stream::{
+    convert_cog, write_cog, CogCompression, CogOptions, GeneratedSource, HeightSource,
+    MemorySource, TiffSource, TiffSourceOptions,
+};
 use terrane::terrain::{LodMode, LodSettings, Terrain};
 use terrane::Camera;
 
@@ -155,7 +158,92 @@ pub fn generate(a: &GenerateArgs) -> Res<()> {
     Ok(())
 }
 
+/// `import` of a tiled GeoTIFF to a `.tif`, tile by tile (`--stream`, or a raster past
+/// the in-memory limit): never holds the raster. Returns false when it does not apply.
+fn import_streamed(a: &ImportArgs) -> Res<bool> {
+    let tif = |p: &std::path::Path| HeightFormat::of_path(p).ok() == Some(HeightFormat::GeoTiff);
+    if !tif(&a.input) || !tif(&a.out) {
+        if a.stream {
+            return Err("--stream converts a tiled GeoTIFF to a .tif output".into());
+        }
+        return Ok(false);
+    }
+    let fill = match a.fill.as_str() {
+        "nearest" if a.stream => {
+            return Err(
+                "--stream fills NoData with a height (--fill H), not from the nearest sample"
+                    .into(),
+            )
+        }
+        "nearest" => 0.0,
+        v => v
+            .parse::<f32>()
+            .map_err(|_| format!("--fill {v:?}: use `nearest` or a height"))?,
+    };
+    let opts = TiffSourceOptions {
+        spacing: a.spacing,
+        height_scale: a.height_scale,
+        nodata: a.nodata,
+        fill,
+        ..Default::default()
+    };
+    let src = match TiffSource::open(&a.input, &opts) {
+        Ok(s) => s,
+        // Strips or another layout: the in-memory path reads it (and says what is wrong).
+        Err(_) if !a.stream => return Ok(false),
+        Err(e) => return Err(e.into()),
+    };
+    let info = src.info();
+    let samples = info.width as u64 * info.depth as u64;
+    if !a.stream && samples <= terrane::heightfield::DEFAULT_MAX_SAMPLES {
+        return Ok(false);
+    }
+    if !a.stream {
+        eprintln!(
+            "terrane: {}x{} samples is past the in-memory limit: converting tile by tile, uncompressed, NoData as {fill} m",
+            info.width, info.depth
+        );
+    }
+    for w in src.warnings() {
+        eprintln!("terrane: warning: {w}");
+    }
+    let start = std::time::Instant::now();
+    let rep = convert_cog(&src, &a.out, a.tiff.tile_size, false)?;
+    let out = serde_json::json!({
+        "input": a.input.display().to_string(),
+        "out": a.out.display().to_string(),
+        "streamed": true,
+        "width": rep.width,
+        "depth": rep.depth,
+        "spacing": info.spacing,
+        "levels": rep.levels,
+        "file_bytes": rep.file_bytes,
+        "bigtiff": rep.bigtiff,
+        "seconds": start.elapsed().as_secs_f64(),
+        "warnings": src.warnings(),
+    });
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "{}: {}x{} samples at {} m, uncompressed f32 GeoTIFF in {}² tiles with {} overviews, {} bytes (streamed, {:.1} s)",
+            a.out.display(),
+            rep.width,
+            rep.depth,
+            info.spacing,
+            a.tiff.tile_size,
+            rep.levels - 1,
+            rep.file_bytes,
+            start.elapsed().as_secs_f64()
+        );
+    }
+    Ok(true)
+}
+
 pub fn run_import(a: &ImportArgs) -> Res<()> {
+    if import_streamed(a)? {
+        return Ok(());
+    }
     let fill = match a.fill.as_str() {
         "nearest" => Fill::Nearest,
         v => Fill::Value(
