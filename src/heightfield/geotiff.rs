@@ -137,7 +137,7 @@ fn tiff_err(e: tiff::TiffError) -> HeightfieldError {
 }
 
 /// Metres per unit for an EPSG unit-of-measure code (linear units).
-fn unit_metres(code: u16) -> Option<f64> {
+pub(crate) fn unit_metres(code: u16) -> Option<f64> {
     match code {
         9001 => Some(1.0),
         9002 => Some(0.3048),

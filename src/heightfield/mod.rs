@@ -24,6 +24,7 @@ pub use field::{Heightfield, SampleRect, DEFAULT_MAX_SAMPLES};
 pub use fill::Fill;
 pub use generate::GenerateParams;
 pub(crate) use generate::Generator;
+pub(crate) use geotiff::unit_metres;
 pub use geotiff::{GeoCrs, GeoTiffOptions, GeoTiffReport};
 pub use io::{ImportOptions, ImportReport, PngExport, PNG_MAPPING_KEY};
 pub use load::{auto_height_scale, HeightFormat, LoadOptions, LoadReport, SaveReport};

@@ -223,6 +223,18 @@ impl Layout {
         }
     }
 
+    /// What was written.
+    fn report(&self, info: &SourceInfo, file_bytes: u64) -> CogReport {
+        CogReport {
+            width: info.width,
+            depth: info.depth,
+            levels: info.levels.len() as u32,
+            tiles: self.ntiles.iter().sum(),
+            file_bytes,
+            bigtiff: self.big,
+        }
+    }
+
     /// Write the header, the ghost block and every IFD.
     fn write_head(
         &self,
@@ -335,14 +347,7 @@ pub fn write_cog(
         out.flush().map_err(io)?;
         Ok(())
     })?;
-    Ok(CogReport {
-        width: info.width,
-        depth: info.depth,
-        levels: info.levels.len() as u32,
-        tiles: lay.ntiles.iter().sum(),
-        file_bytes,
-        bigtiff: lay.big,
-    })
+    Ok(lay.report(&info, file_bytes))
 }
 
 /// Convert the full-resolution level of `src` (any tile size, its own overviews
@@ -444,12 +449,5 @@ pub fn convert_cog(
         out.flush().map_err(io)?;
         Ok(())
     })?;
-    Ok(CogReport {
-        width: info.width,
-        depth: info.depth,
-        levels: info.levels.len() as u32,
-        tiles: lay.ntiles.iter().sum(),
-        file_bytes,
-        bigtiff: lay.big,
-    })
+    Ok(lay.report(&info, file_bytes))
 }

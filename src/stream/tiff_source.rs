@@ -13,7 +13,8 @@ use super::source::{check_buffer, level_info, pad_edges};
 use super::tiff_ifd::TiffFile;
 use super::{HeightSource, LevelInfo, SourceInfo, StreamError, TileKey, TileRead};
 use crate::heightfield::{
-    samples_from_bytes, undo_predictor, zstd_block, NoData, SampleType, COMPRESSION_ZSTD,
+    samples_from_bytes, undo_predictor, unit_metres, zstd_block, NoData, SampleType,
+    COMPRESSION_ZSTD,
 };
 use glam::DVec3;
 use std::io::Read;
@@ -82,17 +83,6 @@ fn compression_name(c: u16) -> Option<&'static str> {
         COMPRESSION_ZSTD => "zstd",
         _ => return None,
     })
-}
-
-/// Metres per unit for an EPSG unit-of-measure code (linear units).
-fn unit_metres(code: u64) -> Option<f64> {
-    match code {
-        9001 => Some(1.0),
-        9002 => Some(0.3048),
-        9003 => Some(1200.0 / 3937.0),
-        9036 => Some(1000.0),
-        _ => None,
-    }
 }
 
 impl TiffSource {
@@ -259,7 +249,7 @@ impl TiffSource {
                     ));
                     (sx * 111_319.49 * lat.cos(), sy * 110_574.0)
                 } else {
-                    let u = key(3076).and_then(unit_metres).unwrap_or(1.0);
+                    let u = key(3076).and_then(|c| unit_metres(c as u16)).unwrap_or(1.0);
                     (sx * u, sy * u)
                 };
                 if (mx - my).abs() > 1e-3 * mx {
@@ -286,7 +276,7 @@ impl TiffSource {
                     "height scale {s} (must be finite and non-zero)"
                 )))
             }
-            None => key(4099).and_then(unit_metres).unwrap_or(1.0),
+            None => key(4099).and_then(|c| unit_metres(c as u16)).unwrap_or(1.0),
         };
         let nodata_value = match opts.nodata {
             Some(v) => Some(v),
