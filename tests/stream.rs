@@ -643,3 +643,90 @@ fn streaming_conversion_equals_the_in_memory_write() {
         );
     }
 }
+
+/// The page atlas against a model of its policy: a free slot first, else the least
+/// recently used slot not used this frame (lowest slot on a tie); never a slot the
+/// frame uses; the indirection table always says where every page is.
+#[test]
+fn page_atlas_follows_its_policy() {
+    use std::collections::BTreeMap;
+    use terrane::stream::{PageAtlas, Placed};
+    let info = SourceInfo::new(2049, 1500, 128, 1.0, glam::DVec3::ZERO).unwrap();
+    let slots = 24;
+    let mut atlas = PageAtlas::new(&info, slots);
+    // Model: key → (slot, last frame used).
+    let mut model: BTreeMap<TileKey, (u32, u64)> = BTreeMap::new();
+    let mut rng = SplitMix64::new(21);
+    let keys: Vec<TileKey> = info
+        .levels
+        .iter()
+        .enumerate()
+        .flat_map(|(k, l)| {
+            (0..l.tiles_z).flat_map(move |tz| {
+                (0..l.tiles_x).map(move |tx| TileKey {
+                    level: k as u32,
+                    tx,
+                    tz,
+                })
+            })
+        })
+        .collect();
+    for frame in 1..=300u64 {
+        atlas.begin_frame();
+        let n = rng.range_u32(0, 30) as usize;
+        let mut used = std::collections::BTreeSet::new();
+        for _ in 0..n {
+            let key = keys[rng.range_u32(0, keys.len() as u32 - 1) as usize];
+            let got = atlas.place(key);
+            let want = if let Some(e) = model.get_mut(&key) {
+                e.1 = frame;
+                Placed::Resident(e.0)
+            } else if (model.len() as u32) < slots {
+                let taken: Vec<u32> = model.values().map(|e| e.0).collect();
+                let s = (0..slots).find(|s| !taken.contains(s)).unwrap();
+                model.insert(key, (s, frame));
+                Placed::Upload(s)
+            } else {
+                let victim = model
+                    .iter()
+                    .filter(|(_, e)| e.1 < frame)
+                    .min_by_key(|(_, e)| (e.1, e.0))
+                    .map(|(k, e)| (*k, e.0));
+                match victim {
+                    Some((vk, s)) => {
+                        model.remove(&vk);
+                        model.insert(key, (s, frame));
+                        Placed::Upload(s)
+                    }
+                    None => Placed::Full,
+                }
+            };
+            assert_eq!(got, want, "frame {frame}, {key:?}");
+            if got != Placed::Full {
+                used.insert(key);
+            }
+            atlas.validate().unwrap();
+        }
+        // Every page this frame placed still has its slot, and the table says so.
+        for k in &used {
+            let s = atlas.slot(*k).expect("a page in use was evicted");
+            assert_eq!(atlas.table()[atlas.table_index(*k).unwrap()], s);
+        }
+        if frame % 50 == 0 {
+            if let Some((&k, _)) = model.iter().next() {
+                atlas.remove(k);
+                model.remove(&k);
+                assert_eq!(atlas.slot(k), None);
+                atlas.validate().unwrap();
+            }
+        }
+    }
+    assert_eq!(
+        atlas.table_index(TileKey {
+            level: 99,
+            tx: 0,
+            tz: 0
+        }),
+        None
+    );
+}

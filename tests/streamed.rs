@@ -149,6 +149,10 @@ fn a_small_budget_never_leaves_holes_or_overlaps() {
                     assert!(t.cache().is_resident(*k), "{k:?} of {:?}", sn.id);
                 }
             }
+            let mut pages = Vec::new();
+            t.frame_pages(&out, &mut pages);
+            assert!(pages.windows(2).all(|p| p[0] < p[1]));
+            assert!(pages.iter().all(|k| t.cache().is_resident(*k)));
             assert!(st.pages.resident_bytes <= opts.cache.budget_bytes);
             if f % 5 == 0 {
                 std::thread::sleep(std::time::Duration::from_millis(2));

@@ -10,6 +10,7 @@
 
 mod cog_write;
 mod error;
+mod page_atlas;
 mod page_cache;
 mod rows;
 mod source;
@@ -18,6 +19,7 @@ mod tiff_source;
 
 pub use cog_write::{convert_cog, write_cog, CogCompression, CogOptions, CogReport};
 pub use error::StreamError;
+pub use page_atlas::{PageAtlas, Placed};
 pub(crate) use page_cache::{FastMap, FastSet};
 pub use page_cache::{PageCache, PageCacheOptions, PageStats};
 pub(crate) use rows::RowReader;

@@ -230,6 +230,17 @@ impl StreamedTerrain {
         }
     }
 
+    /// Every page the nodes of `sel` (a frame's output) read, sorted, each once: what a
+    /// renderer places in its [`crate::stream::PageAtlas`] for the frame.
+    pub fn frame_pages(&self, sel: &LodSelection, out: &mut Vec<TileKey>) {
+        out.clear();
+        for sn in &sel.nodes {
+            self.node_tiles(sn.id, out);
+        }
+        out.sort_unstable();
+        out.dedup();
+    }
+
     /// Whether every tile of `n` is resident; marks them used this frame. Memoized per
     /// frame (ancestors are asked for by many nodes).
     fn resident(&mut self, n: NodeId) -> bool {
