@@ -31,6 +31,9 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
+/// Slots of the per-frame table of tiles already found resident.
+const SEEN_SLOTS: usize = 256;
+
 /// Options of a [`StreamedTerrain`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StreamOptions {
@@ -117,8 +120,8 @@ pub struct StreamedTerrain {
     tiles: Vec<TileKey>,
     /// Per-frame residency of nodes already checked.
     memo: FastMap<NodeId, bool>,
-    /// The last tile found resident this frame.
-    last_resident: Option<TileKey>,
+    /// Tiles found resident this frame: `(frame, tile)` by a hash of the tile.
+    seen: Vec<(u64, TileKey)>,
     /// Samples per source level (width, depth), and tile size.
     level_dims: Vec<(u32, u32)>,
     tile_dims: (u32, u32),
@@ -176,7 +179,17 @@ impl StreamedTerrain {
             selected: LodSelection::default(),
             tiles: Vec::new(),
             memo: FastMap::default(),
-            last_resident: None,
+            seen: vec![
+                (
+                    u64::MAX,
+                    TileKey {
+                        level: 0,
+                        tx: 0,
+                        tz: 0
+                    }
+                );
+                SEEN_SLOTS
+            ],
             level_dims: info.levels.iter().map(|l| (l.width, l.depth)).collect(),
             tile_dims: (info.tile_width, info.tile_height),
         })
@@ -256,16 +269,21 @@ impl StreamedTerrain {
         let mut tiles = std::mem::take(&mut self.tiles);
         tiles.clear();
         self.node_tiles(n, &mut tiles);
+        let frame = self.cache.frame();
         let mut all = true;
         for &t in &tiles {
             // Neighbouring nodes (the selection's order is depth-first) mostly share
-            // tiles: a tile found resident this frame is not looked up again.
-            if self.last_resident == Some(t) {
+            // tiles: a tile found resident this frame is remembered in a small
+            // direct-mapped table and not looked up again.
+            let h = (t.tx.wrapping_mul(0x9e37_79b9) ^ t.tz.wrapping_mul(0x85eb_ca6b) ^ t.level)
+                as usize
+                % SEEN_SLOTS;
+            if self.seen[h] == (frame, t) {
                 continue;
             }
             let r = self.cache.touch(t);
             if r {
-                self.last_resident = Some(t);
+                self.seen[h] = (frame, t);
             }
             all &= r;
         }
@@ -387,7 +405,6 @@ impl StreamedTerrain {
         let start = Instant::now();
         self.cache.begin_frame();
         self.memo.clear();
-        self.last_resident = None;
         let mut sel = std::mem::take(&mut self.selected);
         let r = self
             .tree
