@@ -102,3 +102,22 @@ fn tiles_render_without_a_map_draws_the_built_in_demo() {
     assert!(dir.join("t.png").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Output into a pipe that is already closed (`terrane … | head -1` after `head` has
+/// gone) ends the process quietly, as other tools do, instead of a panic.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_terrane"))
+        .args(["bench", "lod", "--size", "65", "--frames", "3", "--json"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_ne!(out.status.code(), Some(101), "{err}");
+}
