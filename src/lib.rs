@@ -24,6 +24,7 @@
 pub mod bench;
 pub mod camera;
 pub mod debug;
+pub(crate) mod fast_hash;
 pub mod heightfield;
 pub(crate) mod hint;
 pub mod math;

@@ -6,7 +6,7 @@
 use super::stats::Summary;
 use crate::heightfield::Heightfield;
 use crate::picking::{reference_hit, StreamPicker, StreamPickerOptions, WorldRay};
-use crate::stream::{StreamError, TiffSourceOptions, TileKey};
+use crate::stream::{gather_rect, StreamError, TiffSourceOptions, TileKey};
 use crate::terrain::{
     LodSelection, LodSettings, NodeId, StreamOptions, StreamedError, StreamedTerrain,
 };
@@ -330,23 +330,12 @@ fn window(
 ) -> Result<Heightfield, StreamedError> {
     let src = t.cache().source();
     let info = src.info();
-    let (tw, th) = (info.tile_width, info.tile_height);
+    let h = gather_rect(info, (x0, z0, x1, z1), |tx, tz| {
+        let mut buf = vec![0f32; info.tile_samples()];
+        src.read_tile(TileKey { level: 0, tx, tz }, &mut buf)?;
+        Ok(buf)
+    })?;
     let (w, d) = (x1 - x0 + 1, z1 - z0 + 1);
-    let mut h = vec![0f32; w as usize * d as usize];
-    let mut buf = vec![0f32; info.tile_samples()];
-    for tz in z0 / th..=z1 / th {
-        for tx in x0 / tw..=x1 / tw {
-            src.read_tile(TileKey { level: 0, tx, tz }, &mut buf)?;
-            let (ax, bx) = (x0.max(tx * tw), x1.min(tx * tw + tw - 1));
-            let (az, bz) = (z0.max(tz * th), z1.min(tz * th + th - 1));
-            for z in az..=bz {
-                let row =
-                    &buf[((z - tz * th) * tw + ax - tx * tw) as usize..][..(bx - ax + 1) as usize];
-                let at = ((z - z0) * w + ax - x0) as usize;
-                h[at..at + row.len()].copy_from_slice(row);
-            }
-        }
-    }
     let s = info.spacing as f64;
     let origin = t.origin() + DVec3::new(x0 as f64 * s, 0.0, z0 as f64 * s);
     Ok(Heightfield::new(w, d, info.spacing, origin, h).map_err(StreamError::from)?)

@@ -12,7 +12,7 @@ use super::picker::{pad, PickHit, PickTarget, PickerError, PickerParams, Terrain
 use crate::heightfield::{Heightfield, HeightfieldError};
 use crate::math::{Ray, RayError};
 use crate::spatial::bvh::{build_tree, walk_near_first, BoxRay, BuildParams, BvhNode};
-use crate::stream::{HeightSource, StreamError, TileKey};
+use crate::stream::{gather_rect, HeightSource, StreamError, TileKey};
 use crate::terrain::{NodeId, QuadTree};
 use glam::{DVec3, Vec3};
 use std::collections::{BTreeMap, HashMap};
@@ -213,22 +213,8 @@ impl StreamPicker {
             ((j + 1) * c).min(self.cells.1),
         );
         let info = self.src.info().clone();
-        let (tw, th) = (info.tile_width, info.tile_height);
+        let h = gather_rect(&info, (x0, z0, x1, z1), |tx, tz| self.tile(tx, tz))?;
         let (w, d) = (x1 - x0 + 1, z1 - z0 + 1);
-        let mut h = vec![0f32; (w * d) as usize];
-        for tz in z0 / th..=z1 / th {
-            for tx in x0 / tw..=x1 / tw {
-                let t = self.tile(tx, tz)?;
-                let (ax, bx) = (x0.max(tx * tw), x1.min(tx * tw + tw - 1));
-                let (az, bz) = (z0.max(tz * th), z1.min(tz * th + th - 1));
-                for z in az..=bz {
-                    let src = &t[((z - tz * th) * tw + (ax - tx * tw)) as usize..]
-                        [..(bx - ax + 1) as usize];
-                    let at = ((z - z0) * w + (ax - x0)) as usize;
-                    h[at..at + src.len()].copy_from_slice(src);
-                }
-            }
-        }
         let s = self.spacing as f64;
         let origin = self.origin + DVec3::new(x0 as f64 * s, 0.0, z0 as f64 * s);
         let hf = Heightfield::new(w, d, self.spacing, origin, h)?;

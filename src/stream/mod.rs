@@ -20,9 +20,8 @@ mod tiff_source;
 pub use cog_write::{convert_cog, write_cog, CogCompression, CogOptions, CogReport};
 pub use error::StreamError;
 pub use page_atlas::{PageAtlas, Placed};
-pub(crate) use page_cache::{FastMap, FastSet};
 pub use page_cache::{PageCache, PageCacheOptions, PageStats};
-pub(crate) use rows::RowReader;
+pub(crate) use rows::{gather_rect, RowReader};
 pub use source::{
     GeneratedSource, HeightSource, LevelInfo, MemorySource, SourceInfo, TileKey, TileRead,
 };

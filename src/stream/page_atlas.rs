@@ -9,7 +9,8 @@
 //! per tile of every level, laid out level by level, row-major: the slot, or
 //! [`PageAtlas::ABSENT`].
 
-use super::{FastMap, SourceInfo, TileKey};
+use super::{SourceInfo, TileKey};
+use crate::fast_hash::FastMap;
 
 /// Where pages live in the atlas. See the module docs.
 #[derive(Clone, Debug)]

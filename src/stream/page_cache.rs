@@ -10,41 +10,10 @@
 //! on I/O except [`PageCache::new`] (the pinned levels) and [`PageCache::wait_idle`].
 
 use super::{HeightSource, StreamError, TileKey};
-use std::collections::{HashMap, HashSet, VecDeque};
-use std::hash::{BuildHasherDefault, Hasher};
+use crate::fast_hash::{FastMap, FastSet};
+use std::collections::VecDeque;
 use std::sync::{mpsc, Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
-
-/// FxHash-style hasher for small integer keys (tile and node ids): the per-frame
-/// residency checks make a few lookups per selected node, where SipHash cost showed.
-/// Deterministic (no random seed).
-#[derive(Default, Clone, Copy)]
-pub(crate) struct KeyHasher(u64);
-
-impl Hasher for KeyHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.write_u64(b as u64);
-        }
-    }
-    fn write_u8(&mut self, v: u8) {
-        self.write_u64(v as u64);
-    }
-    fn write_u32(&mut self, v: u32) {
-        self.write_u64(v as u64);
-    }
-    fn write_u64(&mut self, v: u64) {
-        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
-}
-
-/// A map or set keyed by small integer ids, with [`KeyHasher`].
-pub(crate) type FastMap<K, V> = HashMap<K, V, BuildHasherDefault<KeyHasher>>;
-/// See [`FastMap`].
-pub(crate) type FastSet<K> = HashSet<K, BuildHasherDefault<KeyHasher>>;
 
 /// Options of a [`PageCache`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -258,21 +227,23 @@ impl PageCache {
             let Ok((key, r)) = self.done.try_recv() else {
                 break;
             };
-            self.in_flight.remove(&key);
-            match r {
-                Ok(data) => {
-                    if self.insert(key, data) {
-                        n += 1;
-                    }
-                }
-                Err(e) => {
-                    self.stats.failed += 1;
-                    self.errors.push(e.to_string());
-                    self.failed.insert(key, e.to_string());
-                }
-            }
+            n += self.take_in(key, r) as usize;
         }
         n
+    }
+
+    /// A finished load: resident (true) or dropped, or a failure logged once.
+    fn take_in(&mut self, key: TileKey, r: Result<Vec<f32>, StreamError>) -> bool {
+        self.in_flight.remove(&key);
+        match r {
+            Ok(data) => self.insert(key, data),
+            Err(e) => {
+                self.stats.failed += 1;
+                self.errors.push(e.to_string());
+                self.failed.insert(key, e.to_string());
+                false
+            }
+        }
     }
 
     /// Insert a loaded page, evicting least-recently-used pages not used this frame.
@@ -369,17 +340,7 @@ impl PageCache {
         while !self.in_flight.is_empty() {
             match self.done.recv() {
                 Ok((key, r)) => {
-                    self.in_flight.remove(&key);
-                    match r {
-                        Ok(d) => {
-                            self.insert(key, d);
-                        }
-                        Err(e) => {
-                            self.stats.failed += 1;
-                            self.errors.push(e.to_string());
-                            self.failed.insert(key, e.to_string());
-                        }
-                    }
+                    self.take_in(key, r);
                 }
                 Err(_) => break,
             }

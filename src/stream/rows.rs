@@ -1,7 +1,7 @@
 //! Reading a source's full-resolution rows in bands, a row of tiles at a time (the
 //! streamed quadtree build and the streaming converter).
 
-use super::{HeightSource, StreamError, TileKey};
+use super::{HeightSource, SourceInfo, StreamError, TileKey};
 use rayon::prelude::*;
 
 /// Rows of a source's level 0, read a row of tiles at a time; the last row of tiles is
@@ -86,4 +86,31 @@ impl<'a> RowReader<'a> {
         }
         Ok(())
     }
+}
+
+/// Level-0 samples `[x0, x1] × [z0, z1]` (closed ranges), row-major, copied out of the
+/// tiles that `tile(tx, tz)` returns (from the source, or a caller's memo of tiles).
+pub(crate) fn gather_rect<T: AsRef<[f32]>>(
+    info: &SourceInfo,
+    (x0, z0, x1, z1): (u32, u32, u32, u32),
+    mut tile: impl FnMut(u32, u32) -> Result<T, StreamError>,
+) -> Result<Vec<f32>, StreamError> {
+    let (tw, th) = (info.tile_width, info.tile_height);
+    let w = x1 - x0 + 1;
+    let mut h = vec![0f32; w as usize * (z1 - z0 + 1) as usize];
+    for tz in z0 / th..=z1 / th {
+        for tx in x0 / tw..=x1 / tw {
+            let t = tile(tx, tz)?;
+            let t = t.as_ref();
+            let (ax, bx) = (x0.max(tx * tw), x1.min(tx * tw + tw - 1));
+            let (az, bz) = (z0.max(tz * th), z1.min(tz * th + th - 1));
+            for z in az..=bz {
+                let row =
+                    &t[((z - tz * th) * tw + ax - tx * tw) as usize..][..(bx - ax + 1) as usize];
+                let at = ((z - z0) * w + ax - x0) as usize;
+                h[at..at + row.len()].copy_from_slice(row);
+            }
+        }
+    }
+    Ok(h)
 }

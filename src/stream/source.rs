@@ -117,6 +117,37 @@ impl SourceInfo {
     }
 }
 
+/// Where a tile lies in its level: its first sample, how much of it holds data (less
+/// than the tile at the right and bottom edges) and the tile's size, samples.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct TileRect {
+    pub x0: usize,
+    pub z0: usize,
+    pub w: usize,
+    pub h: usize,
+    pub tw: usize,
+    pub th: usize,
+}
+
+impl SourceInfo {
+    /// Check `key` and the length of `out` (as every [`HeightSource::read_tile`] must),
+    /// and place the tile.
+    pub(crate) fn tile_rect(&self, key: TileKey, out: &[f32]) -> Result<TileRect, StreamError> {
+        let l = self.check(key)?;
+        check_buffer(self, out)?;
+        let (tw, th) = (self.tile_width as usize, self.tile_height as usize);
+        let (x0, z0) = (key.tx as usize * tw, key.tz as usize * th);
+        Ok(TileRect {
+            x0,
+            z0,
+            w: tw.min(l.width as usize - x0),
+            h: th.min(l.depth as usize - z0),
+            tw,
+            th,
+        })
+    }
+}
+
 /// A level's tile counts for its size.
 pub(crate) fn level_info(width: u32, depth: u32, tw: u32, th: u32) -> LevelInfo {
     LevelInfo {
@@ -208,16 +239,14 @@ impl HeightSource for MemorySource {
     }
 
     fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {
-        let l = self.info.check(key)?;
-        check_buffer(&self.info, out)?;
-        let (tw, th) = (
-            self.info.tile_width as usize,
-            self.info.tile_height as usize,
-        );
-        let x0 = key.tx as usize * tw;
-        let z0 = key.tz as usize * th;
-        let w = tw.min(l.width as usize - x0);
-        let h = th.min(l.depth as usize - z0);
+        let TileRect {
+            x0,
+            z0,
+            w,
+            h,
+            tw,
+            th,
+        } = self.info.tile_rect(key, out)?;
         let step = 1usize << key.level;
         let fw = self.hf.width() as usize;
         let heights = self.hf.heights();
@@ -259,16 +288,15 @@ impl HeightSource for GeneratedSource {
     }
 
     fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {
-        let l = self.info.check(key)?;
-        check_buffer(&self.info, out)?;
-        let (tw, th) = (
-            self.info.tile_width as usize,
-            self.info.tile_height as usize,
-        );
-        let x0 = key.tx as u64 * tw as u64;
-        let z0 = key.tz as u64 * th as u64;
-        let w = tw.min((l.width as u64 - x0) as usize);
-        let h = th.min((l.depth as u64 - z0) as usize);
+        let TileRect {
+            x0,
+            z0,
+            w,
+            h,
+            tw,
+            th,
+        } = self.info.tile_rect(key, out)?;
+        let (x0, z0) = (x0 as u64, z0 as u64);
         let step = 1u64 << key.level;
         // Level k has ⌈n / 2ᵏ⌉ samples, so its last one, (⌈n / 2ᵏ⌉ − 1)·2ᵏ, is at
         // most n − 1: no clamping.

@@ -9,7 +9,7 @@
 //! NoData. NoData (GDAL's tag, cast to the band type) and NaN samples read as
 //! [`TiffSourceOptions::fill`] and are counted.
 
-use super::source::{check_buffer, level_info, pad_edges};
+use super::source::{level_info, pad_edges};
 use super::tiff_ifd::TiffFile;
 use super::{HeightSource, LevelInfo, SourceInfo, StreamError, TileKey, TileRead};
 use crate::heightfield::{
@@ -428,8 +428,7 @@ impl HeightSource for TiffSource {
     }
 
     fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {
-        let l = self.info.check(key)?;
-        check_buffer(&self.info, out)?;
+        let r = self.info.tile_rect(key, out)?;
         let tile_err = |message: String| StreamError::Tile {
             path: self.tiff.path.clone(),
             level: key.level,
@@ -457,13 +456,7 @@ impl HeightSource for TiffSource {
             .bytes_at(off, len)
             .map_err(|e| tile_err(e.to_string()))?;
         let nodata = self.decode(key, &raw, out).map_err(tile_err)?;
-        let (tw, th) = (
-            self.info.tile_width as usize,
-            self.info.tile_height as usize,
-        );
-        let w = tw.min((l.width - key.tx * self.info.tile_width) as usize);
-        let h = th.min((l.depth - key.tz * self.info.tile_height) as usize);
-        pad_edges(out, tw, th, w, h);
+        pad_edges(out, r.tw, r.th, r.w, r.h);
         Ok(TileRead {
             nodata,
             sparse: false,

@@ -20,9 +20,10 @@ use super::quadtree_source::{SourceBuildOptions, SourceTreeError};
 use super::select_ranges::LodRanges;
 use super::selection::{LodError, LodMode, LodSelection, LodSettings, LodStats};
 use super::sidecar::{open_tree, TreeOpenReport};
+use crate::fast_hash::{FastMap, FastSet};
 use crate::stream::{
-    FastMap, FastSet, HeightSource, PageCache, PageCacheOptions, PageStats, StreamError,
-    TiffSource, TiffSourceOptions, TileKey,
+    HeightSource, PageCache, PageCacheOptions, PageStats, StreamError, TiffSource,
+    TiffSourceOptions, TileKey,
 };
 use crate::Camera;
 use glam::DVec3;

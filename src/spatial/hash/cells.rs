@@ -2,8 +2,7 @@
 //! 4×4-cell chunks to their cells' head blocks (one cache line per chunk).
 
 use super::{BLOCK, NONE};
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
+use crate::fast_hash::FastMap;
 
 /// Integer cell rectangle, inclusive.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -39,29 +38,7 @@ pub(super) struct Block {
     pub(super) tail: u32,
 }
 
-/// FxHash-style hasher: fast, and deterministic (no random seed), so results never
-/// depend on the process.
-#[derive(Default, Clone, Copy)]
-pub(super) struct CellHasher(u64);
-
-impl Hasher for CellHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.write_u64(b as u64);
-        }
-    }
-    fn write_i32(&mut self, v: i32) {
-        self.write_u64(v as u32 as u64);
-    }
-    fn write_u64(&mut self, v: u64) {
-        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
-}
-
-type ChunkMap = HashMap<(i32, i32), u32, BuildHasherDefault<CellHasher>>;
+type ChunkMap = FastMap<(i32, i32), u32>;
 
 /// Cells per chunk side in [`CellIndex`].
 pub(super) const CHUNK: i32 = 4;
