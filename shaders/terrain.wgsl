@@ -1,6 +1,7 @@
 // Terrain pass: one quarter-patch grid mesh, instanced once per drawn quadrant of every
-// selected node. Heights come from an R32Float texture (textureLoad at sample
-// coordinates, no filtering needed); CDLOD morphing moves odd grid vertices onto their
+// selected node. Heights come from height pages in an R32Float texture array found
+// through a page table (textureLoad at sample coordinates, no filtering needed); a
+// node of level k reads source level min(k, coarsest); CDLOD morphing moves odd grid vertices onto their
 // even neighbours as the camera distance crosses the node's morph range, so a node at
 // the end of its range matches the next coarser level exactly (no cracks, no popping).
 
@@ -12,15 +13,32 @@ struct Globals {
     light: vec4<f32>,
     // x: sample spacing (m), y: lowest height, z: highest height, w: morph on (1) / off (0).
     params: vec4<f32>,
-    // x, y: heightfield samples along X and Z; z: debug mode (0 shaded, 1 LOD colours).
+    // x, y: level-0 samples along X and Z; z: debug mode (0 shaded, 1 LOD colours);
+    // w: the coarsest source level.
     dims: vec4<u32>,
+    // x, y: samples per page along X and Z; z: page cells per atlas row; w: page
+    // cells per atlas layer.
+    pages: vec4<u32>,
+    // x: how far skirt vertices hang below their edge vertex, metres.
+    skirt: vec4<f32>,
+};
+
+// One source level: x: its first entry in `table`, y: tiles along X, z, w: samples
+// along X and Z.
+struct Levels {
+    l: array<vec4<u32>, 32>,
 };
 
 @group(0) @binding(0) var<uniform> g: Globals;
-@group(0) @binding(1) var heights: texture_2d<f32>;
+// Height pages: slot s is layer s / pages.w, page cell s % pages.w.
+@group(0) @binding(1) var atlas: texture_2d_array<f32>;
+// Per tile of every level (level by level, row-major): its slot.
+@group(0) @binding(2) var<storage, read> table: array<u32>;
+@group(0) @binding(3) var<uniform> levels: Levels;
 
 struct VsIn {
-    // Grid vertex of the quarter patch, 0..=leaf/2 on each axis.
+    // Grid vertex of the quarter patch, 0..=leaf/2 on each axis; bit 16 of x marks a
+    // skirt vertex (hanging `skirt.x` below the edge vertex at the same grid position).
     @location(0) grid: vec2<u32>,
     // Sample coordinates of the node's min corner.
     @location(1) node_sample: vec2<u32>,
@@ -40,26 +58,40 @@ struct VsOut {
     @location(3) morph_k: f32,
 };
 
-fn height_at(s: vec2<i32>) -> f32 {
-    let hi = vec2<i32>(g.dims.xy) - vec2<i32>(1, 1);
-    return textureLoad(heights, clamp(s, vec2<i32>(0, 0), hi), 0).r;
+// Height of sample `p` of source level `l` (clamped to the level), through the page
+// table: pages carry no border, each fetch finds its own page.
+fn height_at(l: u32, p: vec2<i32>) -> f32 {
+    let li = levels.l[l];
+    let q = vec2<u32>(clamp(p, vec2<i32>(0, 0), vec2<i32>(li.zw) - vec2<i32>(1, 1)));
+    let t = q / g.pages.xy;
+    let slot = table[li.x + t.y * li.y + t.x];
+    let cell = slot % g.pages.w;
+    let origin = vec2<u32>(cell % g.pages.z, cell / g.pages.z) * g.pages.xy;
+    return textureLoad(atlas, origin + q % g.pages.xy, i32(slot / g.pages.w), 0).r;
 }
 
-fn normal_at(s: vec2<i32>) -> vec3<f32> {
-    let sp = g.params.x;
-    let dx = height_at(s + vec2<i32>(1, 0)) - height_at(s - vec2<i32>(1, 0));
-    let dz = height_at(s + vec2<i32>(0, 1)) - height_at(s - vec2<i32>(0, 1));
-    return normalize(vec3<f32>(-dx, 2.0 * sp, -dz));
+// Normal at sample `p` of level `l` from its neighbours `c` samples away (spacing
+// `sp` between samples of that level).
+fn normal_at(l: u32, p: vec2<i32>, c: i32, sp: f32) -> vec3<f32> {
+    let dx = height_at(l, p + vec2<i32>(c, 0)) - height_at(l, p - vec2<i32>(c, 0));
+    let dz = height_at(l, p + vec2<i32>(0, c)) - height_at(l, p - vec2<i32>(0, c));
+    return normalize(vec3<f32>(-dx, 2.0 * f32(c) * sp, -dz));
 }
 
 fn terrain_vertex(v: VsIn) -> VsOut {
+    // A node of tree level k is a grid of every 2^k-th sample: source level
+    // l = min(k, coarsest) holds them (l < k only past the coarsest overview).
+    let l = min(v.level, g.dims.w);
     let step = f32(1u << v.level);
-    let gi = vec2<f32>(v.grid + v.quadrant);
+    let is_skirt = (v.grid.x & 0x10000u) != 0u;
+    let gi = vec2<f32>(vec2<u32>(v.grid.x & 0xffffu, v.grid.y) + v.quadrant);
     let hi = vec2<f32>(g.dims.xy) - vec2<f32>(1.0, 1.0);
     // Unmorphed sample position (clamped: nodes crossing the far edge are clipped).
     let s = min(vec2<f32>(v.node_sample) + gi * step, hi);
-    let h0 = height_at(vec2<i32>(s));
+    let ps = vec2<i32>(vec2<u32>(s) >> vec2<u32>(l, l));
+    let h0 = height_at(l, ps);
     let sp = g.params.x;
+    let spl = sp * f32(1u << l);
     let d = distance(vec3<f32>(s.x * sp, h0, s.y * sp), g.camera.xyz);
     var k = 0.0;
     if (g.params.w > 0.5 && v.morph.x < 1e30) {
@@ -68,12 +100,22 @@ fn terrain_vertex(v: VsIn) -> VsOut {
     // Odd patch coordinates (in the node's grid) move towards the even neighbour below.
     let odd = fract(gi * 0.5) * 2.0;
     let dst = min(vec2<f32>(v.node_sample) + (gi - odd) * step, hi);
-    let h1 = height_at(vec2<i32>(dst));
+    let pd = vec2<i32>(vec2<u32>(dst) >> vec2<u32>(l, l));
+    let h1 = height_at(l, pd);
     let sm = mix(s, dst, k);
     let h = mix(h0, h1, k);
+    // The normal of this level, morphed into the next coarser level's (its samples
+    // are every other one of this level's while l < coarsest) so shading is
+    // continuous where a node meets its coarser neighbour.
+    var n = normal_at(l, ps, 1, spl);
+    if (k > 0.0) {
+        let c = select(1, 2, v.level < g.dims.w);
+        n = normalize(mix(n, normal_at(l, pd, c, spl), k));
+    }
     var out: VsOut;
-    out.clip = g.view_proj * vec4<f32>(sm.x * sp, h, sm.y * sp, 1.0);
-    out.normal = normal_at(vec2<i32>(s));
+    let y = select(h, h - g.skirt.x, is_skirt);
+    out.clip = g.view_proj * vec4<f32>(sm.x * sp, y, sm.y * sp, 1.0);
+    out.normal = n;
     out.height = h;
     out.level = v.level;
     out.morph_k = k;

@@ -193,7 +193,25 @@ fn edits_upload_only_the_changed_rectangle() {
         .renderer
         .update_heights(&r.ctx.queue, t.heightfield(), rect)
         .unwrap();
-    let expected = rect.sample_count() * 4;
+    // Every level holds the rectangle's samples at multiples of 2^level.
+    let hf = t.heightfield();
+    let (x1, z1) = (rect.x1.min(hf.width() - 1), rect.z1.min(hf.depth() - 1));
+    let expected: u64 = (0..terrane::stream::SourceInfo::new(
+        hf.width(),
+        hf.depth(),
+        terrane::render::IN_MEMORY_PAGE,
+        1.0,
+        glam::DVec3::ZERO,
+    )
+    .unwrap()
+    .levels
+    .len() as u32)
+        .map(|l| {
+            let n = |a: u32, b: u32| ((b >> l) + 1).saturating_sub(a.div_ceil(1 << l)) as u64;
+            n(rect.x0, x1) * n(rect.z0, z1) * 4
+        })
+        .sum();
+    assert!(expected > rect.sample_count() * 4);
     assert_eq!(bytes, expected);
     assert!(bytes < (t.heightfield().width() * t.heightfield().depth() * 4) as u64 / 10);
     let sel = t.select(&cam, &LodSettings::default()).unwrap();

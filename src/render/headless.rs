@@ -7,7 +7,7 @@ use super::{
 };
 use crate::camera::Camera;
 use crate::debug::DebugLine;
-use crate::terrain::{LodSelection, Terrain};
+use crate::terrain::{LodSelection, StreamedTerrain, Terrain};
 use std::path::Path;
 
 /// The sky colour frames are cleared to (linear RGB; sRGB `(149, 188, 229)` in the PNG).
@@ -85,6 +85,52 @@ impl HeadlessRenderer {
         })
     }
 
+    /// Set up for the streamed terrain `t` at `width × height` pixels with a page
+    /// atlas of at most `atlas_bytes` (see [`TerrainRenderer::new_streamed`]).
+    pub fn new_streamed(
+        ctx: GpuContext,
+        t: &StreamedTerrain,
+        width: u32,
+        height: u32,
+        atlas_bytes: u64,
+    ) -> Result<Self, RenderError> {
+        let target = OffscreenTarget::new(&ctx.device, width, height)?;
+        let renderer = TerrainRenderer::new_streamed(
+            &ctx.device,
+            OFFSCREEN_FORMAT,
+            DEPTH_FORMAT,
+            t,
+            atlas_bytes,
+        )?;
+        Ok(Self {
+            ctx,
+            target,
+            renderer,
+        })
+    }
+
+    /// [`HeadlessRenderer::render`] for a streamed terrain: `drawn` is what
+    /// [`StreamedTerrain::frame`] wrote for `camera`.
+    pub fn render_streamed(
+        &mut self,
+        camera: &Camera,
+        t: &mut StreamedTerrain,
+        drawn: &LodSelection,
+        settings: &RenderSettings,
+        lines: &[DebugLine],
+    ) -> Result<(Vec<u8>, FrameStats), RenderError> {
+        let stats = self.renderer.prepare_streamed(
+            &self.ctx.device,
+            &self.ctx.queue,
+            camera,
+            t,
+            drawn,
+            settings,
+            lines,
+        );
+        self.draw(stats)
+    }
+
     /// Draw `selection` seen from `camera` and read the frame back: RGBA8 (sRGB) rows,
     /// top to bottom.
     pub fn render(
@@ -102,6 +148,11 @@ impl HeadlessRenderer {
             settings,
             lines,
         );
+        self.draw(stats)
+    }
+
+    /// Record the prepared frame, submit it and read it back.
+    fn draw(&mut self, stats: FrameStats) -> Result<(Vec<u8>, FrameStats), RenderError> {
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         self.target
             .render_pass(&mut enc, CLEAR_COLOR, |pass| self.renderer.render(pass));

@@ -9,6 +9,7 @@
 mod bench;
 mod headless;
 mod offscreen;
+mod pages;
 mod pass;
 mod readback;
 mod terrain;
@@ -22,7 +23,8 @@ pub use offscreen::{
 pub use pass::{color_depth_pass, globals_bind_group, texture_entry, uniform_entry};
 pub use readback::Readback;
 pub use terrain::{
-    FrameStats, RenderSettings, ShadeMode, TerrainRenderer, LINES_WGSL, TERRAIN_WGSL,
+    FrameStats, RenderSettings, ShadeMode, TerrainRenderer, DEFAULT_ATLAS_BYTES, IN_MEMORY_PAGE,
+    LINES_WGSL, TERRAIN_WGSL,
 };
 pub use tiles::{Camera2, SceneFrame, TileFrameStats, TileRenderer, TILES_WGSL};
 
@@ -39,18 +41,18 @@ pub enum RenderError {
     /// The adapter refused to create a device.
     #[error("cannot create a GPU device: {0}")]
     Device(String),
-    /// The heightfield does not fit one height texture on this device.
+    /// The height pages do not fit this device's page atlas (its texture side and
+    /// array layers).
     #[error(
-        "heightfield {width}x{depth} exceeds this device's {max}-texel texture limit; \
-         use a smaller terrain"
+        "the terrain needs {pages} height pages, more than this device's page atlas \
+         holds ({max}); stream it (`--heightmap FILE.tif`, a tiled GeoTIFF) or use a \
+         smaller terrain"
     )]
     TooLarge {
-        /// Samples along X.
-        width: u32,
-        /// Samples along Z.
-        depth: u32,
-        /// Largest 2D texture side.
-        max: u32,
+        /// Pages asked for.
+        pages: u64,
+        /// Most pages the device holds.
+        max: u64,
     },
     /// A bad parameter.
     #[error("renderer setup: {0}")]

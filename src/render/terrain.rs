@@ -2,12 +2,14 @@
 //! every selected node, heights read from a texture, CDLOD morphing in the shader; a
 //! wireframe overlay from a line index buffer; debug lines.
 
-use super::pass::{globals_bind_group, texture_entry, uniform_entry};
+use super::pages::GpuPages;
+use super::pass::{texture_entry, uniform_entry};
 use super::RenderError;
 use crate::camera::Camera;
 use crate::debug::DebugLine;
 use crate::heightfield::{Heightfield, SampleRect};
-use crate::terrain::LodSelection;
+use crate::stream::{Placed, SourceInfo, TileKey};
+use crate::terrain::{LodSelection, SelectedNode, StreamedTerrain};
 use bytemuck::{Pod, Zeroable};
 use glam::{DVec3, Vec3};
 use std::time::Instant;
@@ -66,6 +68,16 @@ pub struct FrameStats {
     pub upload_bytes: u64,
     /// CPU time of `prepare` (instance building and uploads), microseconds.
     pub prepare_us: f64,
+    /// Height pages the drawn nodes read this frame (streamed terrain; 0 in memory).
+    pub pages: u32,
+    /// Pages written to the GPU atlas this frame (streamed terrain).
+    pub page_uploads: u32,
+    /// Pages a drawn node needed that had no atlas slot or no data (a streamed
+    /// terrain whose frame needs more pages than the atlas has slots); their nodes are
+    /// not drawn. 0 when the atlas is large enough.
+    pub pages_missing: u32,
+    /// Nodes not drawn because of `pages_missing`.
+    pub nodes_skipped: u32,
 }
 
 #[repr(C)]
@@ -76,6 +88,8 @@ struct Globals {
     light: [f32; 4],
     params: [f32; 4],
     dims: [u32; 4],
+    pages: [u32; 4],
+    skirt: [f32; 4],
 }
 
 /// One drawn node quadrant (32 bytes, matching `VsIn` in terrain.wgsl).
@@ -96,11 +110,18 @@ struct LineVertex {
     color: [f32; 4],
 }
 
+/// Flag on a grid vertex's X: a skirt vertex, hanging below the edge vertex at the
+/// grid position in the low 16 bits.
+const SKIRT_FLAG: u32 = 1 << 16;
+
 /// The quarter-patch mesh: `(n+1)²` grid vertices, triangles split along the
-/// `(x, z)–(x+1, z+1)` diagonal like the heightfield, and the triangle edges as lines.
-fn quarter_patch(n: u32) -> (Vec<[u32; 2]>, Vec<u32>, Vec<u32>) {
+/// `(x, z)–(x+1, z+1)` diagonal like the heightfield, the triangle edges as lines, and
+/// the skirt: a copy of each edge vertex (flagged [`SKIRT_FLAG`]) and two triangles per
+/// edge segment hanging from it, drawn only when a frame has coarser fallback nodes.
+/// Returns (vertices, triangles, lines, skirt triangles).
+fn quarter_patch(n: u32) -> (Vec<[u32; 2]>, Vec<u32>, Vec<u32>, Vec<u32>) {
     let v = |x: u32, z: u32| z * (n + 1) + x;
-    let verts = (0..=n).flat_map(|z| (0..=n).map(move |x| [x, z])).collect();
+    let mut verts: Vec<[u32; 2]> = (0..=n).flat_map(|z| (0..=n).map(move |x| [x, z])).collect();
     let mut tris = Vec::with_capacity(6 * (n * n) as usize);
     let mut lines = Vec::new();
     for z in 0..n {
@@ -113,16 +134,49 @@ fn quarter_patch(n: u32) -> (Vec<[u32; 2]>, Vec<u32>, Vec<u32>) {
     for i in 0..n {
         lines.extend_from_slice(&[v(n, i), v(n, i + 1), v(i, n), v(i + 1, n)]);
     }
-    (verts, tris, lines)
+    let mut skirt = Vec::with_capacity(4 * 6 * n as usize);
+    let edges: [&dyn Fn(u32) -> (u32, u32); 4] =
+        [&|i| (i, 0), &|i| (i, n), &|i| (0, i), &|i| (n, i)];
+    for e in edges {
+        let first = verts.len() as u32;
+        for i in 0..=n {
+            let (x, z) = e(i);
+            verts.push([x | SKIRT_FLAG, z]);
+        }
+        for i in 0..n {
+            let (a, b) = (e(i), e(i + 1));
+            let (a, b) = (v(a.0, a.1), v(b.0, b.1));
+            let (sa, sb) = (first + i, first + i + 1);
+            skirt.extend_from_slice(&[a, b, sb, a, sb, sa]);
+        }
+    }
+    (verts, tris, lines, skirt)
 }
 
+/// Tile side of the height pages of an in-memory terrain, samples.
+pub const IN_MEMORY_PAGE: u32 = 256;
+
+/// GPU memory for the page atlas of a streamed terrain by default, bytes (256 MiB:
+/// 1024 pages of 256² f32).
+pub const DEFAULT_ATLAS_BYTES: u64 = 256 << 20;
+
 /// The terrain renderer. It borrows a `Device` and `Queue` and draws into a render pass
-/// it is given (colour + depth of the formats passed to [`TerrainRenderer::new`]), so a
-/// window, an offscreen target, the tests and an embedding game share one code path.
+/// it is given (colour + depth of the formats passed to the constructor), so a window,
+/// an offscreen target, the tests and an embedding game share one code path.
 ///
-/// Lifecycle: [`new`](Self::new) once; [`update_heights`](Self::update_heights) after an
-/// edit (uploads only the changed rectangle); each frame [`prepare`](Self::prepare) with
-/// the camera and the selection, then [`render`](Self::render) into a pass.
+/// Heights live in pages: an atlas of fixed-size slots (an `R32Float` texture array)
+/// and a table `(level, tile) → slot` the vertex shader reads per fetch. A node of tree
+/// level `k` reads source level `min(k, coarsest)`; its normals come from that level
+/// and morph into the next coarser level's with the geometry. An in-memory terrain
+/// ([`TerrainRenderer::new`]) is the fully resident case: every page of its decimated
+/// levels in a slot for good. A streamed terrain
+/// ([`TerrainRenderer::new_streamed`]) places each frame's pages in an LRU atlas and
+/// uploads those not yet there from its page cache.
+///
+/// Lifecycle: a constructor once; [`update_heights`](Self::update_heights) after an
+/// edit of an in-memory terrain (uploads only the changed rectangle of every level);
+/// each frame [`prepare`](Self::prepare) (or [`prepare_streamed`](Self::prepare_streamed))
+/// with the camera and the selection, then [`render`](Self::render) into a pass.
 pub struct TerrainRenderer {
     terrain_fill: wgpu::RenderPipeline,
     terrain_wire: wgpu::RenderPipeline,
@@ -130,11 +184,15 @@ pub struct TerrainRenderer {
     globals: wgpu::Buffer,
     terrain_bind: wgpu::BindGroup,
     lines_bind: wgpu::BindGroup,
-    heights: wgpu::Texture,
+    pages: GpuPages,
+    streamed: bool,
+    page_list: Vec<TileKey>,
     grid_vertices: wgpu::Buffer,
     tri_indices: wgpu::Buffer,
     line_indices: wgpu::Buffer,
     tri_count: u32,
+    skirt_count: u32,
+    skirt_depth: f32,
     line_index_count: u32,
     instances: wgpu::Buffer,
     instance_capacity: usize,
@@ -151,13 +209,24 @@ pub struct TerrainRenderer {
     frame: FrameStats,
 }
 
+/// Page-related counts of a frame, for [`FrameStats`].
+#[derive(Clone, Copy, Default)]
+struct PageFrame {
+    pages: u32,
+    uploads: u32,
+    missing: u32,
+    skipped: u32,
+    bytes: u64,
+    skirt_depth: f32,
+}
+
 impl TerrainRenderer {
-    /// Set up pipelines, the patch mesh and the height texture for `hf` drawn with
-    /// `leaf_size`-cell nodes (the terrain's quadtree leaf size), into targets of
-    /// `color_format` and `depth_format`.
+    /// Set up for the in-memory heightfield `hf` drawn with `leaf_size`-cell nodes
+    /// (the terrain's quadtree leaf size), into targets of `color_format` and
+    /// `depth_format`: every page of `hf`'s decimated levels is uploaded once.
     ///
-    /// Errors: a heightfield larger than the device's 2D texture limit, a leaf size
-    /// that is not a power of two ≥ 2.
+    /// Errors: pages that do not fit the device's texture array, a leaf size that is
+    /// not a power of two ≥ 2.
     pub fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
@@ -166,33 +235,101 @@ impl TerrainRenderer {
         hf: &Heightfield,
         leaf_size: u32,
     ) -> Result<Self, RenderError> {
+        let info = SourceInfo::new(
+            hf.width(),
+            hf.depth(),
+            IN_MEMORY_PAGE,
+            hf.spacing(),
+            hf.origin(),
+        )
+        .map_err(|e| RenderError::Setup(e.to_string()))?;
+        let slots: u32 = info.levels.iter().map(|l| l.tiles_x * l.tiles_z).sum();
+        let mut r = Self::with_pages(
+            device,
+            color_format,
+            depth_format,
+            &info,
+            leaf_size,
+            slots,
+            hf.height_range(),
+        )?;
+        r.pages.atlas.begin_frame();
+        for (level, l) in info.levels.iter().enumerate() {
+            for tz in 0..l.tiles_z {
+                for tx in 0..l.tiles_x {
+                    let key = TileKey {
+                        level: level as u32,
+                        tx,
+                        tz,
+                    };
+                    let placed = r.pages.atlas.place(key);
+                    debug_assert!(matches!(placed, Placed::Upload(_)), "{placed:?}");
+                }
+            }
+        }
+        r.pages.flush_table(queue);
+        r.update_heights(queue, hf, hf.full_rect())?;
+        Ok(r)
+    }
+
+    /// Set up for the streamed terrain `t` with a page atlas of at most `atlas_bytes`
+    /// of GPU memory (e.g. [`DEFAULT_ATLAS_BYTES`]; no more slots than the source has
+    /// pages). Each frame's pages must fit the atlas, or the nodes that read the pages
+    /// left out are not drawn ([`FrameStats::pages_missing`]).
+    ///
+    /// Errors: an atlas of under 16 pages (or fewer than the source has), one that
+    /// does not fit the device's texture array, a source with more than 32 levels.
+    pub fn new_streamed(
+        device: &wgpu::Device,
+        color_format: wgpu::TextureFormat,
+        depth_format: wgpu::TextureFormat,
+        t: &StreamedTerrain,
+        atlas_bytes: u64,
+    ) -> Result<Self, RenderError> {
+        let info = t.cache().source().info().clone();
+        let total: u64 = info
+            .levels
+            .iter()
+            .map(|l| l.tiles_x as u64 * l.tiles_z as u64)
+            .sum();
+        let page_bytes = info.tile_samples() as u64 * 4;
+        let slots = (atlas_bytes / page_bytes).min(total);
+        if slots < 16.min(total) {
+            return Err(RenderError::Setup(format!(
+                "a page atlas of {atlas_bytes} bytes holds {slots} pages of {page_bytes} bytes: \
+                 give it at least 16"
+            )));
+        }
+        let [lo, hi] = t.tree().min_max(t.tree().root());
+        let mut r = Self::with_pages(
+            device,
+            color_format,
+            depth_format,
+            &info,
+            t.tree().leaf_size(),
+            slots.min(u32::MAX as u64) as u32,
+            (lo, hi),
+        )?;
+        r.streamed = true;
+        Ok(r)
+    }
+
+    /// Pipelines, mesh and an empty page atlas of `slots` pages for `info`.
+    fn with_pages(
+        device: &wgpu::Device,
+        color_format: wgpu::TextureFormat,
+        depth_format: wgpu::TextureFormat,
+        info: &SourceInfo,
+        leaf_size: u32,
+        slots: u32,
+        height_range: (f32, f32),
+    ) -> Result<Self, RenderError> {
         if !(leaf_size >= 2 && leaf_size.is_power_of_two()) {
             return Err(RenderError::Setup(format!(
                 "leaf size {leaf_size} must be a power of two >= 2"
             )));
         }
-        let max = device.limits().max_texture_dimension_2d;
-        if hf.width() > max || hf.depth() > max {
-            return Err(RenderError::TooLarge {
-                width: hf.width(),
-                depth: hf.depth(),
-                max,
-            });
-        }
-        let heights = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("terrane heights"),
-            size: wgpu::Extent3d {
-                width: hf.width(),
-                height: hf.depth(),
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::R32Float,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
+        let pages = GpuPages::new(device, info, slots)?;
         let globals = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("terrane globals"),
             size: std::mem::size_of::<Globals>() as u64,
@@ -207,23 +344,49 @@ impl TerrainRenderer {
                 texture_entry(
                     1,
                     wgpu::ShaderStages::VERTEX,
-                    wgpu::TextureViewDimension::D2,
+                    wgpu::TextureViewDimension::D2Array,
                 ),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::VERTEX,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                uniform_entry(3, wgpu::ShaderStages::VERTEX),
             ],
         });
         let lines_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("terrane lines"),
             entries: &[uniform_entry(0, wgpu::ShaderStages::VERTEX)],
         });
-        let view = heights.create_view(&wgpu::TextureViewDescriptor::default());
-        let terrain_bind = globals_bind_group(
-            device,
-            "terrane terrain",
-            &terrain_layout,
-            &globals,
-            Some(&view),
-        );
-        let lines_bind = globals_bind_group(device, "terrane lines", &lines_layout, &globals, None);
+        let terrain_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("terrane terrain"),
+            layout: &terrain_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: globals.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&pages.view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: pages.table.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: pages.levels.as_entire_binding(),
+                },
+            ],
+        });
+        let lines_bind =
+            super::pass::globals_bind_group(device, "terrane lines", &lines_layout, &globals, None);
         let terrain_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("terrain.wgsl"),
             source: wgpu::ShaderSource::Wgsl(TERRAIN_WGSL.into()),
@@ -327,7 +490,10 @@ impl TerrainRenderer {
             multiview_mask: None,
             cache: None,
         });
-        let (verts, tris, lines) = quarter_patch(leaf_size / 2);
+        let (verts, mut tris, lines, skirt) = quarter_patch(leaf_size / 2);
+        let tri_count = tris.len() as u32;
+        let skirt_count = skirt.len() as u32;
+        tris.extend_from_slice(&skirt);
         let grid_vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("terrane patch vertices"),
             contents: bytemuck::cast_slice(&verts),
@@ -357,18 +523,22 @@ impl TerrainRenderer {
             usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let mut r = Self {
+        Ok(Self {
             terrain_fill,
             terrain_wire,
             lines_pipeline,
             globals,
             terrain_bind,
             lines_bind,
-            heights,
+            pages,
+            streamed: false,
+            page_list: Vec::new(),
             grid_vertices,
             tri_indices,
             line_indices,
-            tri_count: tris.len() as u32,
+            tri_count,
+            skirt_count,
+            skirt_depth: 0.0,
             line_index_count: lines.len() as u32,
             instances: make_instances(1024),
             instance_capacity: 1024,
@@ -376,26 +546,33 @@ impl TerrainRenderer {
             line_buffer,
             line_capacity: 64,
             line_data: Vec::new(),
-            dims: [hf.width(), hf.depth()],
-            spacing: hf.spacing(),
-            origin: hf.origin(),
+            dims: [info.width, info.depth],
+            spacing: info.spacing,
+            origin: info.origin,
             leaf_size,
-            height_range: hf.height_range(),
+            height_range,
             settings: RenderSettings::default(),
             frame: FrameStats::default(),
-        };
-        r.update_heights(queue, hf, hf.full_rect())?;
-        Ok(r)
+        })
     }
 
     /// Upload the samples of `rect` (e.g. what a brush changed) from `hf`, which must
-    /// have the size the renderer was made for. Only that rectangle is written.
+    /// have the size the renderer was made for (an in-memory terrain's renderer). Only
+    /// that rectangle is written, on every level (level `k` holds the samples at
+    /// multiples of `2ᵏ`). Returns the bytes written.
     pub fn update_heights(
         &mut self,
         queue: &wgpu::Queue,
         hf: &Heightfield,
         rect: SampleRect,
     ) -> Result<u64, RenderError> {
+        if self.streamed {
+            return Err(RenderError::Setup(
+                "update_heights is for an in-memory terrain's renderer; a streamed \
+                 terrain's pages come from its page cache"
+                    .into(),
+            ));
+        }
         if [hf.width(), hf.depth()] != self.dims {
             return Err(RenderError::Setup(format!(
                 "heightfield is {}x{}, the renderer was made for {}x{}",
@@ -410,43 +587,50 @@ impl TerrainRenderer {
         if rect.x0 > x1 || rect.z0 > z1 {
             return Ok(0);
         }
-        let w = x1 - rect.x0 + 1;
-        let mut data = Vec::with_capacity(w as usize * (z1 - rect.z0 + 1) as usize * 4);
-        for z in rect.z0..=z1 {
-            let row = &hf.row(z)[rect.x0 as usize..=x1 as usize];
-            data.extend_from_slice(bytemuck::cast_slice(row));
+        let (tw, th) = self.pages.tile;
+        let mut bytes = 0;
+        let mut rows = Vec::new();
+        for level in 0..self.pages.level_dims.len() as u32 {
+            // This level's samples whose level-0 position lies in the rectangle.
+            let step = 1u32 << level;
+            let (lx0, lz0) = (rect.x0.div_ceil(step), rect.z0.div_ceil(step));
+            let (lx1, lz1) = (x1 / step, z1 / step);
+            if lx0 > lx1 || lz0 > lz1 {
+                continue;
+            }
+            for tz in lz0 / th..=lz1 / th {
+                for tx in lx0 / tw..=lx1 / tw {
+                    let key = TileKey { level, tx, tz };
+                    let Some(slot) = self.pages.atlas.slot(key) else {
+                        return Err(RenderError::Setup(format!("page {key:?} has no slot")));
+                    };
+                    let (ax, bx) = (lx0.max(tx * tw), lx1.min(tx * tw + tw - 1));
+                    let (az, bz) = (lz0.max(tz * th), lz1.min(tz * th + th - 1));
+                    rows.clear();
+                    for z in az..=bz {
+                        let row = hf.row(z * step);
+                        rows.extend((ax..=bx).map(|x| row[(x * step) as usize]));
+                    }
+                    bytes += self.pages.write(
+                        queue,
+                        slot,
+                        (ax - tx * tw, az - tz * th),
+                        (bx - ax + 1, bz - az + 1),
+                        &rows,
+                    );
+                }
+            }
         }
-        queue.write_texture(
-            wgpu::TexelCopyTextureInfo {
-                texture: &self.heights,
-                mip_level: 0,
-                origin: wgpu::Origin3d {
-                    x: rect.x0,
-                    y: rect.z0,
-                    z: 0,
-                },
-                aspect: wgpu::TextureAspect::All,
-            },
-            &data,
-            wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(w * 4),
-                rows_per_image: None,
-            },
-            wgpu::Extent3d {
-                width: w,
-                height: z1 - rect.z0 + 1,
-                depth_or_array_layers: 1,
-            },
-        );
-        let (lo, hi) = hf.height_range();
-        self.height_range = (lo, hi);
-        Ok(data.len() as u64)
+        self.height_range = hf.height_range();
+        Ok(bytes)
     }
 
     /// Build this frame's instances (one per drawn quadrant of every selected node),
     /// upload them, the globals and `lines`, and return the frame's stats. `camera` is
     /// the one the selection was made for (or any other, e.g. a detached debug camera).
+    /// For an in-memory terrain's renderer; a streamed one uses
+    /// [`prepare_streamed`](Self::prepare_streamed) (here it would draw with whatever
+    /// pages its atlas holds).
     pub fn prepare(
         &mut self,
         device: &wgpu::Device,
@@ -457,14 +641,97 @@ impl TerrainRenderer {
         lines: &[DebugLine],
     ) -> FrameStats {
         let t0 = Instant::now();
-        self.settings = *settings;
+        self.build_instances(selection.nodes.iter());
+        self.finish(
+            device,
+            queue,
+            camera,
+            settings,
+            lines,
+            PageFrame::default(),
+            t0,
+        )
+    }
+
+    /// [`prepare`](Self::prepare) for a streamed terrain: `drawn` is what
+    /// [`StreamedTerrain::frame`] wrote (every node's pages resident in `t`'s cache).
+    /// Places the pages the nodes read in the atlas (the least recently used slots not
+    /// used this frame give way), uploads those not yet there from `t`'s cache and the
+    /// changed part of the page table, then builds and uploads the instances.
+    #[allow(clippy::too_many_arguments)]
+    pub fn prepare_streamed(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        camera: &Camera,
+        t: &mut StreamedTerrain,
+        drawn: &LodSelection,
+        settings: &RenderSettings,
+        lines: &[DebugLine],
+    ) -> FrameStats {
+        let t0 = Instant::now();
+        let mut pf = PageFrame::default();
+        let mut list = std::mem::take(&mut self.page_list);
+        t.frame_pages(drawn, &mut list);
+        pf.pages = list.len() as u32;
+        // Fallback nodes meet finer neighbours with T-junctions; skirts as deep as the
+        // two meshes can part (twice the coarsest fallback node's geometric error)
+        // close the cracks.
+        pf.skirt_depth = 2.0 * t.fallback_error();
+        self.pages.atlas.begin_frame();
+        // Coarsest first: if the atlas is too small, the fine pages are the ones left out.
+        for &key in list.iter().rev() {
+            match self.pages.atlas.place(key) {
+                Placed::Resident(_) => {}
+                Placed::Upload(slot) => match t.cache_mut().get(key) {
+                    Some(data) => {
+                        let (tw, th) = self.pages.tile;
+                        pf.bytes += self.pages.write(queue, slot, (0, 0), (tw, th), &data);
+                        pf.uploads += 1;
+                    }
+                    None => {
+                        self.pages.atlas.remove(key);
+                        pf.missing += 1;
+                    }
+                },
+                Placed::Full => pf.missing += 1,
+            }
+        }
+        pf.bytes += self.pages.flush_table(queue);
+        if pf.missing == 0 {
+            self.build_instances(drawn.nodes.iter());
+        } else {
+            let atlas = &self.pages.atlas;
+            let mut tiles = Vec::new();
+            let ok: Vec<bool> = drawn
+                .nodes
+                .iter()
+                .map(|n| {
+                    tiles.clear();
+                    t.node_tiles(n.id, &mut tiles);
+                    tiles.iter().all(|&k| atlas.slot(k).is_some())
+                })
+                .collect();
+            pf.skipped = ok.iter().filter(|&&o| !o).count() as u32;
+            let nodes = drawn
+                .nodes
+                .iter()
+                .zip(&ok)
+                .filter(|(_, &o)| o)
+                .map(|(n, _)| n);
+            self.build_instances(nodes);
+        }
+        self.page_list = list;
+        self.finish(device, queue, camera, settings, lines, pf, t0)
+    }
+
+    /// This frame's instances from the drawn nodes.
+    fn build_instances<'a>(&mut self, nodes: impl Iterator<Item = &'a SelectedNode>) {
         let half = self.leaf_size / 2;
         self.instance_data.clear();
-        for n in &selection.nodes {
-            let node_sample = [
-                (n.min_xz[0] / self.spacing).round() as u32,
-                (n.min_xz[1] / self.spacing).round() as u32,
-            ];
+        for n in nodes {
+            let cells = self.leaf_size << n.id.level;
+            let node_sample = [n.id.x * cells, n.id.z * cells];
             for q in 0..4u32 {
                 if n.quadrants & (1 << q) == 0 {
                     continue;
@@ -482,7 +749,23 @@ impl TerrainRenderer {
                 });
             }
         }
-        let mut upload = 0u64;
+    }
+
+    /// Upload the instances, lines and globals; the frame's stats.
+    #[allow(clippy::too_many_arguments)]
+    fn finish(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        camera: &Camera,
+        settings: &RenderSettings,
+        lines: &[DebugLine],
+        pf: PageFrame,
+        t0: Instant,
+    ) -> FrameStats {
+        self.settings = *settings;
+        self.skirt_depth = pf.skirt_depth;
+        let mut upload = pf.bytes;
         if self.instance_data.len() > self.instance_capacity {
             self.instance_capacity = self.instance_data.len().next_power_of_two();
             self.instances = device.create_buffer(&wgpu::BufferDescriptor {
@@ -544,19 +827,31 @@ impl TerrainRenderer {
                     ShadeMode::Shaded => 0,
                     ShadeMode::LodColors => 1,
                 },
-                0,
+                self.pages.coarsest,
             ],
+            pages: [
+                self.pages.tile.0,
+                self.pages.tile.1,
+                self.pages.cols,
+                self.pages.per_layer,
+            ],
+            skirt: [self.skirt_depth, 0.0, 0.0, 0.0],
         };
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
         upload += std::mem::size_of::<Globals>() as u64;
         let instances = self.instance_data.len() as u32;
         self.frame = FrameStats {
             instances,
-            draw_calls: (instances > 0) as u32 * (1 + settings.wireframe as u32)
+            draw_calls: (instances > 0) as u32
+                * (1 + settings.wireframe as u32 + (self.skirt_depth > 0.0) as u32)
                 + (!self.line_data.is_empty()) as u32,
             triangles: instances as u64 * (self.tri_count / 3) as u64,
             upload_bytes: upload,
             prepare_us: t0.elapsed().as_secs_f64() * 1e6,
+            pages: pf.pages,
+            page_uploads: pf.uploads,
+            pages_missing: pf.missing,
+            nodes_skipped: pf.skipped,
         };
         self.frame
     }
@@ -572,6 +867,10 @@ impl TerrainRenderer {
             pass.set_pipeline(&self.terrain_fill);
             pass.set_index_buffer(self.tri_indices.slice(..), wgpu::IndexFormat::Uint32);
             pass.draw_indexed(0..self.tri_count, 0, 0..n);
+            if self.skirt_depth > 0.0 {
+                let skirt = self.tri_count..self.tri_count + self.skirt_count;
+                pass.draw_indexed(skirt, 0, 0..n);
+            }
             if self.settings.wireframe {
                 pass.set_pipeline(&self.terrain_wire);
                 pass.set_index_buffer(self.line_indices.slice(..), wgpu::IndexFormat::Uint32);
@@ -599,8 +898,23 @@ mod tests {
     #[test]
     fn quarter_patch_mesh() {
         for n in [1u32, 2, 8, 16] {
-            let (v, t, l) = quarter_patch(n);
-            assert_eq!(v.len() as u32, (n + 1) * (n + 1));
+            let (v, t, l, sk) = quarter_patch(n);
+            let grid = ((n + 1) * (n + 1)) as usize;
+            assert_eq!(v.len(), grid + 4 * (n + 1) as usize);
+            assert!(v[..grid].iter().all(|g| g[0] & SKIRT_FLAG == 0));
+            assert!(v[grid..].iter().all(|g| g[0] & SKIRT_FLAG != 0));
+            // Every skirt triangle joins one edge segment to its copy below.
+            assert_eq!(sk.len() as u32, 4 * 6 * n);
+            for tri in sk.chunks(3) {
+                let below = tri.iter().filter(|&&i| i as usize >= grid).count();
+                assert!(below == 1 || below == 2, "{tri:?}");
+                for &i in tri {
+                    let [x, z] = v[i as usize];
+                    let x = x & !SKIRT_FLAG;
+                    assert!(x == 0 || x == n || z == 0 || z == n, "{tri:?}");
+                }
+            }
+            assert!(sk.iter().all(|&i| (i as usize) < v.len()));
             assert_eq!(t.len() as u32, 6 * n * n);
             // Edges: 3 per quad plus the far borders; each drawn once.
             assert_eq!(l.len() as u32, 2 * (3 * n * n + 2 * n));
@@ -612,7 +926,7 @@ mod tests {
             let before = edges.len();
             edges.dedup();
             assert_eq!(edges.len(), before, "n = {n}: an edge twice");
-            assert!(t.iter().chain(&l).all(|&i| (i as usize) < v.len()));
+            assert!(t.iter().chain(&l).all(|&i| (i as usize) < grid));
         }
     }
 }

@@ -22,7 +22,8 @@ pub struct PageAtlas {
     level_offset: Vec<u32>,
     level_tiles: Vec<(u32, u32)>,
     table: Vec<u32>,
-    table_changed: bool,
+    /// Table entries changed since the last [`PageAtlas::take_changed`]: `lo..hi`.
+    changed: Option<(usize, usize)>,
 }
 
 /// What [`PageAtlas::place`] did.
@@ -59,7 +60,7 @@ impl PageAtlas {
             level_offset,
             level_tiles,
             table: vec![Self::ABSENT; n as usize],
-            table_changed: true,
+            changed: (n > 0).then_some((0, n as usize)),
         }
     }
 
@@ -93,9 +94,18 @@ impl PageAtlas {
         &self.table
     }
 
-    /// Whether the table changed since the last [`PageAtlas::take_table_changed`].
-    pub fn take_table_changed(&mut self) -> bool {
-        std::mem::take(&mut self.table_changed)
+    /// The range of table entries that changed since the last call (all of them
+    /// after [`PageAtlas::new`]), or `None`: what to upload.
+    pub fn take_changed(&mut self) -> Option<std::ops::Range<usize>> {
+        self.changed.take().map(|(lo, hi)| lo..hi)
+    }
+
+    fn set_entry(&mut self, i: usize, v: u32) {
+        self.table[i] = v;
+        self.changed = Some(match self.changed {
+            Some((lo, hi)) => (lo.min(i), hi.max(i + 1)),
+            None => (i, i + 1),
+        });
     }
 
     /// The slot of `key`, if it has one.
@@ -127,15 +137,14 @@ impl PageAtlas {
                     .expect("a full atlas has no empty slot");
                 self.slot_of.remove(&old);
                 let oi = self.table_index(old).expect("placed keys are tiles");
-                self.table[oi] = Self::ABSENT;
+                self.set_entry(oi, Self::ABSENT);
                 v
             }
         };
         self.key_of[slot] = Some(key);
         self.slot_of.insert(key, slot as u32);
         self.last_used[slot] = self.frame;
-        self.table[ti] = slot as u32;
-        self.table_changed = true;
+        self.set_entry(ti, slot as u32);
         Placed::Upload(slot as u32)
     }
 
@@ -144,9 +153,8 @@ impl PageAtlas {
         if let Some(s) = self.slot_of.remove(&key) {
             self.key_of[s as usize] = None;
             if let Some(i) = self.table_index(key) {
-                self.table[i] = Self::ABSENT;
+                self.set_entry(i, Self::ABSENT);
             }
-            self.table_changed = true;
         }
     }
 

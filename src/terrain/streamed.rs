@@ -6,7 +6,8 @@
 //!
 //! Which pages a node needs: a node of tree level `k` is a grid of every `2ᵏ`-th
 //! sample, i.e. source level `s = min(k, coarsest)`; it needs the level-`s` tiles under
-//! its samples plus a one-sample border (normals, morphing).
+//! its samples plus a two-sample border (normals, and the coarser level's normals it
+//! morphs into, whose neighbours are two samples away).
 //!
 //! Fallback: a non-resident node is replaced by the quadrant of its nearest resident
 //! ancestor that contains it; every other selected region inside that quadrant is
@@ -126,6 +127,8 @@ pub struct StreamedTerrain {
     /// Samples per source level (width, depth), and tile size.
     level_dims: Vec<(u32, u32)>,
     tile_dims: (u32, u32),
+    /// Largest geometric error of a node drawn in fallback last frame, metres.
+    fallback_error: f32,
 }
 
 impl StreamedTerrain {
@@ -193,6 +196,7 @@ impl StreamedTerrain {
             ],
             level_dims: info.levels.iter().map(|l| (l.width, l.depth)).collect(),
             tile_dims: (info.tile_width, info.tile_height),
+            fallback_error: 0.0,
         })
     }
 
@@ -221,20 +225,27 @@ impl StreamedTerrain {
         &self.selected
     }
 
+    /// The largest geometric error (metres) of a node the last frame drew in place of
+    /// finer ones (0 when nothing fell back): how far its mesh and its finer
+    /// neighbours' can part, half the skirt a renderer hangs to close the cracks.
+    pub fn fallback_error(&self) -> f32 {
+        self.fallback_error
+    }
+
     /// The source level that holds the samples of tree level `k`.
     pub fn source_level(&self, k: u32) -> u32 {
         k.min(self.coarsest)
     }
 
     /// The tiles node `n` needs (its samples at [`StreamedTerrain::source_level`] plus
-    /// a one-sample border), appended to `out`.
+    /// a two-sample border), appended to `out`.
     pub fn node_tiles(&self, n: NodeId, out: &mut Vec<TileKey>) {
         let s = self.source_level(n.level as u32);
         let (lw, ld) = self.level_dims[s as usize];
         let (tw, th) = self.tile_dims;
         let (x0, z0, x1, z1) = self.tree.cell_rect(n);
-        let lo = |v: u32| (v >> s).saturating_sub(1);
-        let hi = |v: u32, n: u32| ((v.div_ceil(1 << s)) + 1).min(n - 1);
+        let lo = |v: u32| (v >> s).saturating_sub(2);
+        let hi = |v: u32, n: u32| ((v.div_ceil(1 << s)) + 2).min(n - 1);
         let (ax, bx) = (lo(x0), hi(x1, lw));
         let (az, bz) = (lo(z0), hi(z1, ld));
         for tz in az / th..=bz / th {
@@ -308,7 +319,7 @@ impl StreamedTerrain {
     /// Replace the non-resident nodes of `sel` by the quadrants of their resident
     /// ancestors in `targets` (see the module docs); writes `out` and its stats.
     fn apply_fallback(
-        &self,
+        &mut self,
         sel: &LodSelection,
         keep: &[usize],
         targets: &mut [(NodeId, u8)],
@@ -384,6 +395,7 @@ impl StreamedTerrain {
             }
         };
         for (a, mask) in extra {
+            self.fallback_error = self.fallback_error.max(self.tree.error(a));
             let rect = self.tree.cell_rect(a);
             let aabb = self.tree.aabb_of(a, rect);
             let pe = ctx.pixel_error(a, &aabb);
@@ -406,6 +418,7 @@ impl StreamedTerrain {
         let start = Instant::now();
         self.cache.begin_frame();
         self.memo.clear();
+        self.fallback_error = 0.0;
         let mut sel = std::mem::take(&mut self.selected);
         let r = self
             .tree

@@ -1,0 +1,197 @@
+//! The GPU half of drawing terrain from height pages: an `R32Float` 2D-array texture of
+//! page slots (the atlas), the indirection table `(level, tile) → slot` as a storage
+//! buffer, and the levels' sizes as a uniform; [`PageAtlas`] decides which page lives
+//! in which slot.
+//!
+//! Slot `s` lives in layer `s / per_layer`, at page cell `c = s % per_layer`, i.e.
+//! texels `[(c % cols)·tile_width, …)` × `[(c / cols)·tile_height, …)`. Pages carry no
+//! border: every fetch finds its own page through the table, so normals and morph
+//! targets read across page borders directly (see ARCHITECTURE.md, "Drawing pages").
+
+use super::RenderError;
+use crate::stream::{PageAtlas, SourceInfo};
+use bytemuck::{Pod, Zeroable};
+
+/// Most levels a paged source may have (the shader's uniform array).
+pub(crate) const MAX_LEVELS: usize = 32;
+
+/// One level as the shader reads it (16 bytes): table offset, tiles along X, samples
+/// along X and Z.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct LevelGpu {
+    table_offset: u32,
+    tiles_x: u32,
+    width: u32,
+    depth: u32,
+}
+
+/// Atlas texture, table and level uniforms for one source layout.
+pub(crate) struct GpuPages {
+    pub(crate) atlas: PageAtlas,
+    texture: wgpu::Texture,
+    pub(crate) view: wgpu::TextureView,
+    pub(crate) table: wgpu::Buffer,
+    pub(crate) levels: wgpu::Buffer,
+    pub(crate) tile: (u32, u32),
+    /// Page cells per atlas row.
+    pub(crate) cols: u32,
+    /// Page cells per layer.
+    pub(crate) per_layer: u32,
+    /// Index of the coarsest level.
+    pub(crate) coarsest: u32,
+    /// Samples per level.
+    pub(crate) level_dims: Vec<(u32, u32)>,
+}
+
+impl GpuPages {
+    /// An atlas of `slots` pages for `info`'s layout on `device`.
+    ///
+    /// Errors: more levels than [`MAX_LEVELS`], a tile larger than the device's
+    /// texture side, or more slots than the device's array layers hold.
+    pub(crate) fn new(
+        device: &wgpu::Device,
+        info: &SourceInfo,
+        slots: u32,
+    ) -> Result<Self, RenderError> {
+        if info.levels.len() > MAX_LEVELS {
+            return Err(RenderError::Setup(format!(
+                "a source with {} levels: at most {MAX_LEVELS}",
+                info.levels.len()
+            )));
+        }
+        let lim = device.limits();
+        let (tw, th) = (info.tile_width, info.tile_height);
+        let side = lim.max_texture_dimension_2d;
+        if tw > side || th > side {
+            return Err(RenderError::Setup(format!(
+                "{tw}×{th} tiles exceed this device's {side}-texel texture side"
+            )));
+        }
+        let slots = slots.max(1);
+        let (max_cols, max_rows) = (side / tw, side / th);
+        let cols = max_cols.min(slots);
+        let rows = max_rows.min(slots.div_ceil(cols));
+        let per_layer = cols * rows;
+        let layers = slots.div_ceil(per_layer);
+        if layers > lim.max_texture_array_layers {
+            return Err(RenderError::TooLarge {
+                pages: slots as u64,
+                max: per_layer as u64 * lim.max_texture_array_layers as u64,
+            });
+        }
+        let texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("terrane height pages"),
+            size: wgpu::Extent3d {
+                width: cols * tw,
+                height: rows * th,
+                depth_or_array_layers: layers,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::R32Float,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        let view = texture.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(wgpu::TextureViewDimension::D2Array),
+            ..Default::default()
+        });
+        let atlas = PageAtlas::new(info, slots);
+        let table = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("terrane page table"),
+            size: (atlas.table().len().max(1) * 4) as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut lv = [LevelGpu::zeroed(); MAX_LEVELS];
+        for ((g, l), &off) in lv.iter_mut().zip(&info.levels).zip(atlas.level_offsets()) {
+            *g = LevelGpu {
+                table_offset: off,
+                tiles_x: l.tiles_x,
+                width: l.width,
+                depth: l.depth,
+            };
+        }
+        let levels = wgpu::util::DeviceExt::create_buffer_init(
+            device,
+            &wgpu::util::BufferInitDescriptor {
+                label: Some("terrane page levels"),
+                contents: bytemuck::cast_slice(&lv),
+                usage: wgpu::BufferUsages::UNIFORM,
+            },
+        );
+        Ok(Self {
+            atlas,
+            texture,
+            view,
+            table,
+            levels,
+            tile: (tw, th),
+            cols,
+            per_layer,
+            coarsest: info.levels.len() as u32 - 1,
+            level_dims: info.levels.iter().map(|l| (l.width, l.depth)).collect(),
+        })
+    }
+
+    /// Texel origin and layer of `slot`.
+    fn slot_origin(&self, slot: u32) -> wgpu::Origin3d {
+        let c = slot % self.per_layer;
+        wgpu::Origin3d {
+            x: (c % self.cols) * self.tile.0,
+            y: (c / self.cols) * self.tile.1,
+            z: slot / self.per_layer,
+        }
+    }
+
+    /// Write `w × h` samples (`rows`, row-major) at `(x, z)` inside the page in `slot`.
+    /// Returns the bytes written.
+    pub(crate) fn write(
+        &self,
+        queue: &wgpu::Queue,
+        slot: u32,
+        (x, z): (u32, u32),
+        (w, h): (u32, u32),
+        rows: &[f32],
+    ) -> u64 {
+        debug_assert!(x + w <= self.tile.0 && z + h <= self.tile.1);
+        debug_assert_eq!(rows.len(), (w * h) as usize);
+        let o = self.slot_origin(slot);
+        queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.texture,
+                mip_level: 0,
+                origin: wgpu::Origin3d {
+                    x: o.x + x,
+                    y: o.y + z,
+                    z: o.z,
+                },
+                aspect: wgpu::TextureAspect::All,
+            },
+            bytemuck::cast_slice(rows),
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(w * 4),
+                rows_per_image: None,
+            },
+            wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+        );
+        rows.len() as u64 * 4
+    }
+
+    /// Upload the part of the table that changed; returns the bytes written.
+    pub(crate) fn flush_table(&mut self, queue: &wgpu::Queue) -> u64 {
+        let Some(r) = self.atlas.take_changed() else {
+            return 0;
+        };
+        let t = &self.atlas.table()[r.clone()];
+        queue.write_buffer(&self.table, r.start as u64 * 4, bytemuck::cast_slice(t));
+        t.len() as u64 * 4
+    }
+}
