@@ -121,3 +121,63 @@ fn a_closed_stdout_is_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
     assert_ne!(out.status.code(), Some(101), "{err}");
 }
+
+/// `render --stream` draws a tiled GeoTIFF from disk, and the same frame as loading
+/// it; `--stream` on a file that cannot stream is an error naming the flag.
+#[cfg(feature = "gpu")]
+#[test]
+fn render_streams_a_tiled_geotiff_like_the_loaded_one() {
+    let dir = scratch("stream-render");
+    let o = terrane(&dir, &["generate", "--size", "1025", "--out", "g.tif"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let shot = |out: &str, stream: bool| {
+        let mut args = vec![
+            "render",
+            "--heightmap",
+            "g.tif",
+            "--width",
+            "160",
+            "--height",
+            "90",
+            "--camera",
+            "500,500,1100",
+            "--pitch",
+            "-25",
+            "--out",
+            out,
+        ];
+        if stream {
+            args.push("--stream");
+        }
+        terrane(&dir, &args)
+    };
+    let o = shot("mem.png", false);
+    if !o.status.success() && stderr(&o).contains("no GPU adapter") {
+        assert_ne!(
+            std::env::var("TERRANE_REQUIRE_GPU").as_deref(),
+            Ok("1"),
+            "{}",
+            stderr(&o)
+        );
+        eprintln!("skipping: {}", stderr(&o));
+        return;
+    }
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = shot("st.png", true);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("streamed g.tif") && out.contains("0 missing"),
+        "{out}"
+    );
+    assert_eq!(
+        std::fs::read(dir.join("mem.png")).unwrap(),
+        std::fs::read(dir.join("st.png")).unwrap()
+    );
+    let o = terrane(&dir, &["generate", "--size", "65", "--out", "g.png"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = terrane(&dir, &["render", "--heightmap", "g.png", "--stream"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--stream"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -23,7 +23,7 @@ pub use pick::{pick_rays, run_pick_bench, PickBenchReport};
 pub use sprites::{run_sprites_bench, BackendReport, SpriteScene, SpritesBenchReport};
 pub use stats::{median, percentile, percentile_sorted, Summary};
 pub use stream::{
-    rss_peak_bytes, run_stream_bench, CountSummary, PageTraffic, StreamBenchConfig,
+    flight_camera, rss_peak_bytes, run_stream_bench, CountSummary, PageTraffic, StreamBenchConfig,
     StreamBenchReport,
 };
 pub use tiles::{

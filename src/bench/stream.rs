@@ -130,6 +130,9 @@ pub struct StreamBenchReport {
     pub holes: u64,
     /// Nodes drawn per frame.
     pub drawn: CountSummary,
+    /// Pages the drawn nodes read per frame: the GPU page atlas a renderer needs
+    /// (`TerrainRenderer::new_streamed`'s slots).
+    pub frame_pages: CountSummary,
     /// Flight distance, metres.
     pub distance_m: f64,
     /// Picks on chunks not yet built (each loads its chunk from the source),
@@ -159,8 +162,9 @@ pub fn rss_peak_bytes() -> Option<u64> {
 
 /// The flight's camera at time `t` seconds: a straight line from a seeded start along a
 /// seeded heading, reflected at the terrain's edges, `altitude_m` above the highest
-/// ground of the leaf under it, looking ahead and 12° down.
-fn flight_camera(t: &StreamedTerrain, cfg: &StreamBenchConfig, time: f64) -> Camera {
+/// ground of the leaf under it, looking ahead and 12° down. Also the default camera of
+/// `terrane render` and `terrane view` on a streamed file.
+pub fn flight_camera(t: &StreamedTerrain, cfg: &StreamBenchConfig, time: f64) -> Camera {
     let tree = t.tree();
     let s = tree.spacing() as f64;
     let (cx, cz) = tree.cells();
@@ -258,6 +262,8 @@ pub fn run_stream_bench(
     let mut frame = Vec::new();
     let mut loads = Vec::new();
     let mut drawn = Vec::new();
+    let mut pages = Vec::new();
+    let mut page_list = Vec::new();
     let bytes0 = t.cache().stats().loaded_bytes;
     let flight = Instant::now();
     let mut next = Instant::now();
@@ -286,6 +292,8 @@ pub fn run_stream_bench(
         frame.push(st.frame_us);
         loads.push(st.loads as f64);
         drawn.push(st.drawn as f64);
+        t.frame_pages(&out, &mut page_list);
+        pages.push(page_list.len() as f64);
         rep.frames_with_fallback += (st.fallback_nodes > 0) as u32;
         rep.max_fallback_levels = rep.max_fallback_levels.max(st.max_fallback_levels);
         rep.holes += st.holes as u64;
@@ -315,6 +323,7 @@ pub fn run_stream_bench(
     };
     rep.loads_per_frame = cs(&loads);
     rep.drawn = cs(&drawn);
+    rep.frame_pages = cs(&pages);
     rep.distance_m = cfg.speed_m_s * cfg.frames as f64 / cfg.fps;
     rep.in_memory_select_us = Summary::of(&mem);
     picks(&t, cfg, &mut rep)?;

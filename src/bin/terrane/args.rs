@@ -603,6 +603,25 @@ pub struct RenderArgs {
     /// Draw the selected nodes' boxes.
     #[arg(long)]
     pub boxes: bool,
+    #[command(flatten)]
+    pub stream: StreamArgs,
+}
+
+/// How a tiled GeoTIFF is streamed (`render`, `view`).
+#[cfg(feature = "gpu")]
+#[derive(Args, Clone)]
+pub struct StreamArgs {
+    /// Stream the --heightmap (a tiled GeoTIFF, e.g. from `terrane generate --out
+    /// x.tif` or GDAL's COG driver) from disk instead of loading it; automatic past the
+    /// in-memory limit (2^30 samples).
+    #[arg(long)]
+    pub stream: bool,
+    /// Streaming: CPU page cache budget, MiB.
+    #[arg(long, default_value_t = 512)]
+    pub budget_mib: u64,
+    /// Streaming: GPU page atlas, MiB (256² f32 pages are 256 KiB).
+    #[arg(long, default_value_t = 256)]
+    pub atlas_mib: u64,
 }
 
 #[derive(Args)]

@@ -273,6 +273,10 @@ pub fn bench_stream(a: &StreamBenchArgs) -> Res<()> {
         r.loads_per_frame.median, r.loads_per_frame.max, r.io_mib_per_s
     );
     println!(
+        "  drawn: {} nodes median ({} max), reading {} pages median ({} max: the GPU atlas needs as many slots)",
+        r.drawn.median, r.drawn.max, r.frame_pages.median, r.frame_pages.max
+    );
+    println!(
         "  fallback: {} of {} frames, at most {} levels; holes {}",
         r.frames_with_fallback, r.frames, r.max_fallback_levels, r.holes
     );

@@ -332,57 +332,212 @@ pub fn run_import(a: &ImportArgs) -> Res<()> {
     Ok(())
 }
 
+/// The camera of `--camera x,y,z --yaw --pitch`, if given.
+fn explicit_camera(a: &CameraArgs, v: &ViewArgs) -> Res<Option<Camera>> {
+    let Some(s) = &a.camera else {
+        return Ok(None);
+    };
+    let p: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
+        .collect::<Option<Vec<f64>>>()
+        .filter(|p| p.len() == 3)
+        .ok_or_else(|| {
+            format!("--camera {s:?}: three finite numbers x,y,z (metres), e.g. -800,400,1")
+        })?;
+    let mut c = Camera::from_yaw_pitch(
+        DVec3::new(p[0], p[1], p[2]),
+        a.yaw.to_radians(),
+        a.pitch.to_radians(),
+    );
+    c.viewport = UVec2::new(v.width, v.height);
+    c.fov_y = v.fov.to_radians();
+    c.far = v.far;
+    Ok(Some(c))
+}
+
 /// The camera of `--camera x,y,z --yaw --pitch`, or frame `--frame` of the `bench lod` path.
 pub fn pick_camera(c: &CameraArgs, v: &ViewArgs, terrain: &Terrain, seed: u64) -> Res<Camera> {
-    let a = c;
-    Ok(match &a.camera {
-        Some(s) => {
-            let p: Vec<f64> = s
-                .split(',')
-                .map(|x| x.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
-                .collect::<Option<Vec<f64>>>()
-                .filter(|p| p.len() == 3)
-                .ok_or_else(|| {
-                    format!("--camera {s:?}: three finite numbers x,y,z (metres), e.g. -800,400,1")
-                })?;
-            let mut c = Camera::from_yaw_pitch(
-                DVec3::new(p[0], p[1], p[2]),
-                a.yaw.to_radians(),
-                a.pitch.to_radians(),
-            );
-            c.viewport = UVec2::new(v.width, v.height);
-            c.fov_y = v.fov.to_radians();
-            c.far = v.far;
-            c
+    if let Some(cam) = explicit_camera(c, v)? {
+        return Ok(cam);
+    }
+    let path = flyover_path(
+        terrain.heightfield(),
+        v.frames.max(1),
+        UVec2::new(v.width, v.height),
+        v.fov.to_radians(),
+        v.far,
+        seed,
+    );
+    Ok(*path
+        .get(c.frame)
+        .ok_or("--frame is past the end of the path (see --frames)")?)
+}
+
+/// The tiled GeoTIFF to stream and how to read it, when streaming applies: with
+/// `--stream`, or for a tiled GeoTIFF past the in-memory limit. `None`: load it.
+#[cfg(feature = "gpu")]
+pub fn stream_source(
+    t: &TerrainArgs,
+    s: &StreamArgs,
+) -> Res<Option<(std::path::PathBuf, TiffSourceOptions)>> {
+    let tif = t
+        .heightmap
+        .as_ref()
+        .filter(|p| HeightFormat::of_path(p).ok() == Some(HeightFormat::GeoTiff));
+    let Some(path) = tif else {
+        if s.stream {
+            return Err("--stream needs --heightmap FILE.tif (a tiled GeoTIFF)".into());
         }
-        None => {
-            let path = flyover_path(
-                terrain.heightfield(),
-                v.frames.max(1),
-                UVec2::new(v.width, v.height),
-                v.fov.to_radians(),
-                v.far,
-                seed,
-            );
-            *path
-                .get(a.frame)
-                .ok_or("--frame is past the end of the path (see --frames)")?
+        return Ok(None);
+    };
+    let opts = TiffSourceOptions {
+        spacing: t.spacing,
+        height_scale: t.height_scale,
+        ..Default::default()
+    };
+    if s.stream {
+        return Ok(Some((path.clone(), opts)));
+    }
+    // Strips or another layout: the in-memory path reads it (and says what is wrong).
+    let Ok(src) = TiffSource::open(path, &opts) else {
+        return Ok(None);
+    };
+    let info = src.info();
+    if info.width as u64 * info.depth as u64 <= terrane::heightfield::DEFAULT_MAX_SAMPLES {
+        return Ok(None);
+    }
+    eprintln!(
+        "terrane: {}x{} samples is past the in-memory limit: streaming {} from disk",
+        info.width,
+        info.depth,
+        path.display()
+    );
+    Ok(Some((path.clone(), opts)))
+}
+
+/// Open a streamed terrain for drawing with `s`'s budgets.
+#[cfg(feature = "gpu")]
+pub fn open_streamed(
+    path: &std::path::Path,
+    tiff: &TiffSourceOptions,
+    leaf_size: u32,
+    s: &StreamArgs,
+    loads_per_frame: usize,
+) -> Res<terrane::terrain::StreamedTerrain> {
+    let opts = terrane::terrain::StreamOptions {
+        leaf_size,
+        cache: terrane::stream::PageCacheOptions {
+            budget_bytes: s.budget_mib.max(1) << 20,
+            ..Default::default()
+        },
+        loads_per_frame,
+        ..Default::default()
+    };
+    let (t, rep) = terrane::terrain::StreamedTerrain::open(path, tiff, &opts)?;
+    for w in rep.warnings.iter().chain(&rep.tree.warnings) {
+        eprintln!("terrane: warning: {w}");
+    }
+    eprintln!(
+        "terrane: opened {} in {:.0} ms (quadtree {})",
+        path.display(),
+        rep.ms,
+        if rep.tree.from_sidecar {
+            "from its sidecar"
+        } else {
+            "built and saved beside it"
         }
-    })
+    );
+    Ok(t)
+}
+
+/// `render` of a streamed file: the first complete frame (every selected node's pages
+/// loaded) for `--camera`, or frame `--frame` of the `bench stream` flight.
+#[cfg(feature = "gpu")]
+fn render_streamed(
+    a: &RenderArgs,
+    path: &std::path::Path,
+    tiff: &TiffSourceOptions,
+    rs: &terrane::render::RenderSettings,
+) -> Res<()> {
+    use terrane::debug::node_box_lines;
+    use terrane::render::{write_png, GpuContext, HeadlessRenderer};
+    let mut t = open_streamed(path, tiff, a.terrain.leaf_size, &a.stream, usize::MAX)?;
+    let v = &a.view;
+    let cfg = terrane::bench::StreamBenchConfig {
+        viewport: UVec2::new(v.width, v.height),
+        fov_y: v.fov.to_radians(),
+        far: v.far,
+        seed: a.terrain.seed,
+        ..Default::default()
+    };
+    let cam = match explicit_camera(&a.cam, v)? {
+        Some(c) => c,
+        None => terrane::bench::flight_camera(&t, &cfg, a.cam.frame as f64 / cfg.fps),
+    };
+    let ls = settings(v);
+    let mut drawn = terrane::terrain::LodSelection::default();
+    let mut settled = false;
+    for _ in 0..1000 {
+        if t.frame(&cam, &ls, &mut drawn)?.fallback_nodes == 0 {
+            settled = true;
+            break;
+        }
+        t.cache_mut().wait_idle();
+    }
+    for e in t.cache_mut().take_errors() {
+        eprintln!("terrane: warning: {e}");
+    }
+    if !settled {
+        eprintln!("terrane: warning: some pages never loaded; drawn from coarser levels");
+    }
+    let ctx = GpuContext::headless(false)?;
+    let adapter = ctx.adapter_name();
+    let mut r =
+        HeadlessRenderer::new_streamed(ctx, &t, v.width, v.height, a.stream.atlas_mib << 20)?;
+    let mut lines = Vec::new();
+    if a.boxes {
+        let (cx, cz) = t.tree().cells();
+        let sp = t.tree().spacing();
+        node_box_lines(&drawn, (cx as f32 * sp, cz as f32 * sp), &mut lines);
+    }
+    let (rgba, fs) = r.render_streamed(&cam, &mut t, &drawn, rs, &lines)?;
+    write_png(&a.out, &rgba, v.width, v.height)?;
+    let cover = terrane::render::coverage(&rgba);
+    println!(
+        "{}: {}x{} on {adapter}, streamed {}: {} nodes, {} instances, {} draw calls, {} triangles, {} pages ({} uploaded, {} missing), {:.1}% of pixels drawn",
+        a.out.display(),
+        v.width,
+        v.height,
+        path.display(),
+        drawn.nodes.len(),
+        fs.instances,
+        fs.draw_calls,
+        fs.triangles,
+        fs.pages,
+        fs.page_uploads,
+        fs.pages_missing,
+        cover * 100.0
+    );
+    if fs.pages_missing > 0 {
+        return Err(format!(
+            "{} pages did not fit the {} MiB GPU page atlas: raise --atlas-mib",
+            fs.pages_missing, a.stream.atlas_mib
+        )
+        .into());
+    }
+    if cover == 0.0 {
+        return Err(
+            "the frame is only sky: the camera sees no terrain (see --camera / --frame)".into(),
+        );
+    }
+    Ok(())
 }
 
 #[cfg(feature = "gpu")]
 pub fn run_render(a: &RenderArgs) -> Res<()> {
     use terrane::debug::node_box_lines;
     use terrane::render::{write_png, GpuContext, HeadlessRenderer, RenderSettings, ShadeMode};
-    let (hf, name) = load(&a.terrain)?;
-    let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
-    let v = &a.view;
-    let cam = pick_camera(&a.cam, v, &terrain, a.terrain.seed)?;
-    let sel = terrain.select(&cam, &settings(v))?;
-    let ctx = GpuContext::headless(false)?;
-    let adapter = ctx.adapter_name();
-    let mut r = HeadlessRenderer::new(ctx, &terrain, v.width, v.height)?;
     let rs = RenderSettings {
         mode: match a.shade {
             Shade::Shaded => ShadeMode::Shaded,
@@ -392,6 +547,17 @@ pub fn run_render(a: &RenderArgs) -> Res<()> {
         morph: !a.no_morph,
         ..RenderSettings::default()
     };
+    if let Some((path, tiff)) = stream_source(&a.terrain, &a.stream)? {
+        return render_streamed(a, &path, &tiff, &rs);
+    }
+    let (hf, name) = load(&a.terrain)?;
+    let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
+    let v = &a.view;
+    let cam = pick_camera(&a.cam, v, &terrain, a.terrain.seed)?;
+    let sel = terrain.select(&cam, &settings(v))?;
+    let ctx = GpuContext::headless(false)?;
+    let adapter = ctx.adapter_name();
+    let mut r = HeadlessRenderer::new(ctx, &terrain, v.width, v.height)?;
     let mut lines = Vec::new();
     if a.boxes {
         node_box_lines(&sel, terrain.heightfield().extent(), &mut lines);
