@@ -885,6 +885,11 @@ impl TerrainRenderer {
         }
     }
 
+    /// Page slots in the GPU atlas.
+    pub fn atlas_slots(&self) -> u32 {
+        self.pages.atlas.slots()
+    }
+
     /// The last frame's stats.
     pub fn frame_stats(&self) -> FrameStats {
         self.frame

@@ -7,8 +7,67 @@
 
 use crate::camera::Camera;
 use crate::heightfield::Heightfield;
+use crate::terrain::{NodeId, StreamedTerrain};
 use glam::{DVec3, Vec3};
 use winit::keyboard::KeyCode;
+
+/// What the camera control needs of a terrain: its extent, where it is, its height
+/// range and the ground under a point.
+pub(crate) trait Ground {
+    /// Extent along X and Z from sample (0, 0), metres.
+    fn extent(&self) -> (f32, f32);
+    /// World position of sample (0, 0).
+    fn origin(&self) -> DVec3;
+    /// Lowest and highest height, metres (terrain-local).
+    fn height_range(&self) -> (f32, f32);
+    /// World height of the ground under world `(x, z)` (the nearest edge outside).
+    fn height_at_world(&self, x: f64, z: f64) -> f64;
+}
+
+impl Ground for Heightfield {
+    fn extent(&self) -> (f32, f32) {
+        Heightfield::extent(self)
+    }
+    fn origin(&self) -> DVec3 {
+        Heightfield::origin(self)
+    }
+    fn height_range(&self) -> (f32, f32) {
+        Heightfield::height_range(self)
+    }
+    fn height_at_world(&self, x: f64, z: f64) -> f64 {
+        Heightfield::height_at_world(self, x, z)
+    }
+}
+
+/// A streamed terrain's ground is its quadtree's: the highest sample of the leaf
+/// under the point (always resident, never waits for a page).
+impl Ground for StreamedTerrain {
+    fn extent(&self) -> (f32, f32) {
+        let (cx, cz) = self.tree().cells();
+        let s = self.tree().spacing();
+        (cx as f32 * s, cz as f32 * s)
+    }
+    fn origin(&self) -> DVec3 {
+        StreamedTerrain::origin(self)
+    }
+    fn height_range(&self) -> (f32, f32) {
+        let [lo, hi] = self.tree().min_max(self.tree().root());
+        (lo, hi)
+    }
+    fn height_at_world(&self, x: f64, z: f64) -> f64 {
+        let t = self.tree();
+        let leaf = t.node_cells(0) as f64 * t.spacing() as f64;
+        let o = StreamedTerrain::origin(self);
+        let (lx, lz) = t.level_dims(0);
+        let at = |v: f64, n: u32| ((v / leaf).max(0.0) as u32).min(n - 1);
+        let n = NodeId {
+            level: 0,
+            x: at(x - o.x, lx),
+            z: at(z - o.z, lz),
+        };
+        o.y + t.min_max(n)[1] as f64
+    }
+}
 
 /// Held movement keys.
 #[derive(Clone, Copy, Debug, Default)]
@@ -62,7 +121,7 @@ impl CameraBounds {
     pub const MAX_SPEED_EXTENTS: f64 = 0.5;
 
     /// The bounds of `hf`.
-    pub fn of(hf: &Heightfield) -> Self {
+    pub fn of(hf: &dyn Ground) -> Self {
         let (ex, ez) = hf.extent();
         let extent = (ex.max(ez) as f64).max(1.0);
         let (lo, hi) = hf.height_range();
@@ -132,7 +191,7 @@ pub struct CameraControl {
 
 impl CameraControl {
     /// Frame the whole terrain (Home), keeping the mode and the wheel's speed.
-    pub fn home(&mut self, hf: &Heightfield) {
+    pub fn home(&mut self, hf: &dyn Ground) {
         let h = Self::looking_over(hf);
         *self = Self {
             orbit: self.orbit,
@@ -143,7 +202,7 @@ impl CameraControl {
     }
 
     /// Above the terrain's south edge, looking north over it.
-    pub fn looking_over(hf: &Heightfield) -> Self {
+    pub fn looking_over(hf: &dyn Ground) -> Self {
         let (ex, ez) = hf.extent();
         let o = hf.origin();
         let (lo, hi) = hf.height_range();
@@ -191,14 +250,14 @@ impl CameraControl {
     }
 
     /// The box to stay in, for `hf` (after edits or a new terrain).
-    pub fn set_bounds(&mut self, hf: &Heightfield) {
+    pub fn set_bounds(&mut self, hf: &dyn Ground) {
         self.bounds = CameraBounds::of(hf);
     }
 
     /// Advance by `dt` seconds with the held keys. Speeds are capped and the result is
     /// kept inside [`CameraControl::bounds`], whatever `dt` is (at most 1 s is
     /// simulated per call).
-    pub fn update(&mut self, dt: f32, keys: &Keys, hf: &Heightfield, underground: bool) {
+    pub fn update(&mut self, dt: f32, keys: &Keys, hf: &dyn Ground, underground: bool) {
         let bounds = self.bounds;
         let dt = if dt.is_finite() {
             dt.clamp(0.0, 1.0)
@@ -258,7 +317,7 @@ impl CameraControl {
     }
 
     /// Height of the camera above the ground under it, metres (negative below it).
-    pub fn height_above_ground(&self, hf: &Heightfield) -> f64 {
+    pub fn height_above_ground(&self, hf: &dyn Ground) -> f64 {
         self.position.y - hf.height_at_world(self.position.x, self.position.z)
     }
 

@@ -10,6 +10,7 @@ mod hud;
 mod run;
 pub mod script;
 mod shell;
+mod streamed;
 mod tiles2d;
 mod window;
 
@@ -30,6 +31,7 @@ pub use run::{heights_hash, ReportCamera, ReportHeightfield, ReportTimes, Viewer
 use script::{Script, ScriptAction, ScriptButton};
 use shell::{run_mode, Mode};
 use std::path::{Path, PathBuf};
+pub use streamed::{run_streamed, StreamViewOptions, StreamViewReport};
 pub use tiles2d::{run_tiles, TilesReport, TilesViewerOptions};
 use window::WindowGpu;
 use winit::event::WindowEvent;

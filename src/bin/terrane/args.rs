@@ -554,6 +554,8 @@ pub struct ViewerArgs {
     /// Undo memory budget, MiB.
     #[arg(long, default_value_t = 256.0)]
     pub undo_budget_mib: f64,
+    #[command(flatten)]
+    pub stream: StreamArgs,
 }
 
 /// What both viewers take about their window.

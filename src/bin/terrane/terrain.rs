@@ -595,6 +595,35 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
         )
         .into());
     }
+    if let Some((path, tiff)) = stream_source(&a.terrain, &a.stream)? {
+        let t = open_streamed(&path, &tiff, a.terrain.leaf_size, &a.stream, 16)?;
+        if a.save_to.is_some() {
+            return Err("--save-to: a streamed terrain is viewed, not edited".into());
+        }
+        let rep = terrane::viewer::run_streamed(
+            t,
+            terrane::viewer::ViewerOptions {
+                frames: a.window.frames,
+                screenshot: a.window.screenshot.clone(),
+                size: Some((a.window.width, a.window.height)),
+                source: Some(path),
+                script,
+                fixed_dt,
+                report: a.scripted.report.clone(),
+                ..Default::default()
+            },
+            terrane::viewer::StreamViewOptions {
+                atlas_bytes: a.stream.atlas_mib.max(1) << 20,
+            },
+        )?;
+        if rep.pages_missing > 0 {
+            eprintln!(
+                "terrane: warning: {} pages did not fit the {} MiB GPU page atlas (raise --atlas-mib)",
+                rep.pages_missing, a.stream.atlas_mib
+            );
+        }
+        return Ok(());
+    }
     // The built-in terrain: 2049² procedural samples at 2 m (a 4 km square).
     let hf = if a.terrain.heightmap.is_none() && a.terrain.size.is_none() {
         Heightfield::generate(&GenerateParams {

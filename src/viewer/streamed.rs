@@ -1,0 +1,566 @@
+//! The viewer on a streamed terrain (`terrane view --heightmap big.tif`): the fly and
+//! orbit cameras over a [`StreamedTerrain`], drawn through the paged renderer from a
+//! page cache that never makes a frame wait for the disk; exact picks through a
+//! [`StreamPicker`]; a "Streaming" panel with the residency figures and the LOD and
+//! drawing toggles; the HUD line, F1 help, F12 screenshots and scripted runs (keys,
+//! pointer, wheel and screenshots; edits, saves and opening files need an in-memory
+//! terrain and are refused with a message).
+
+use super::camera_control::{CameraControl, Ground, Keys};
+use super::run::{actions_at, pointer_over_ui, run_over, write_report, FrameClock, Input};
+use super::script::{ScriptAction, ScriptButton};
+use super::shell::{run_mode, Mode};
+use super::window::WindowGpu;
+use super::{ReportCamera, ReportTimes, ViewerError, ViewerOptions};
+use crate::camera::Camera;
+use crate::debug::{node_box_lines, DebugLine};
+use crate::picking::{StreamPicker, StreamPickerOptions, WorldRay};
+use crate::render::{
+    FrameStats, RenderSettings, ShadeMode, TerrainRenderer, DEFAULT_ATLAS_BYTES, DEPTH_FORMAT,
+};
+use crate::terrain::{LodMode, LodSelection, LodSettings, StreamFrameStats, StreamedTerrain};
+use crate::ui::FrameTimes;
+use glam::{DVec3, UVec2, Vec3};
+use std::path::{Path, PathBuf};
+use winit::event::WindowEvent;
+use winit::event_loop::ActiveEventLoop;
+use winit::keyboard::KeyCode;
+
+/// How the streamed viewer starts, beyond [`ViewerOptions`].
+#[derive(Clone, Copy, Debug)]
+pub struct StreamViewOptions {
+    /// GPU page atlas, bytes (default [`DEFAULT_ATLAS_BYTES`]).
+    pub atlas_bytes: u64,
+}
+
+impl Default for StreamViewOptions {
+    fn default() -> Self {
+        Self {
+            atlas_bytes: DEFAULT_ATLAS_BYTES,
+        }
+    }
+}
+
+/// What a streamed viewer run did (written with `--report`).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct StreamViewReport {
+    /// Frames drawn.
+    pub frames: u32,
+    /// The camera at the end.
+    pub camera: ReportCamera,
+    /// Frames with nodes drawn coarser than selected because pages were missing.
+    pub frames_with_fallback: u32,
+    /// Most levels a node was drawn coarser than selected.
+    pub max_fallback_levels: u32,
+    /// Selected nodes with no resident ancestor, over the run (0 while the coarsest
+    /// levels are pinned).
+    pub holes: u64,
+    /// Pages a drawn node needed that the GPU atlas could not hold, over the run.
+    pub pages_missing: u64,
+    /// Pages written to the GPU atlas, over the run.
+    pub page_uploads: u64,
+    /// Most pages one frame read.
+    pub max_frame_pages: u32,
+    /// Pages read from the source into the CPU cache, over the run.
+    pub pages_loaded: u64,
+    /// Picks: the ground points hit, world metres.
+    pub picks: Vec<[f64; 3]>,
+    /// Messages shown (refused actions, errors), in order.
+    pub messages: Vec<String>,
+    /// Frame times after the first frame.
+    pub frame_ms: ReportTimes,
+}
+
+struct Gpu {
+    win: WindowGpu,
+    renderer: TerrainRenderer,
+}
+
+struct StreamApp {
+    opts: ViewerOptions,
+    sopts: StreamViewOptions,
+    terrain: StreamedTerrain,
+    picker: StreamPicker,
+    gpu: Option<Gpu>,
+    error: Option<ViewerError>,
+    control: CameraControl,
+    keys: Keys,
+    right_down: bool,
+    cursor: Option<(f64, f64)>,
+    lod: LodSettings,
+    render: RenderSettings,
+    boxes: bool,
+    drawn: LodSelection,
+    stream: StreamFrameStats,
+    frame_stats: FrameStats,
+    pick: Option<DVec3>,
+    show_help: bool,
+    status: String,
+    times: FrameTimes,
+    clock: FrameClock,
+    frames_drawn: u32,
+    screenshot_requested: Option<Option<PathBuf>>,
+    report: StreamViewReport,
+}
+
+impl StreamApp {
+    fn camera(&self) -> Camera {
+        let (w, h) = self
+            .gpu
+            .as_ref()
+            .map(|g| (g.win.config.width, g.win.config.height))
+            .unwrap_or((1280, 720));
+        let mut c = self.control.camera();
+        c.viewport = UVec2::new(w.max(1), h.max(1));
+        c.far = 60_000.0f64.max(self.control.bounds.max_distance() * 2.0) as f32;
+        c
+    }
+
+    fn say(&mut self, msg: String) {
+        self.report.messages.push(msg.clone());
+        self.status = msg;
+    }
+
+    fn over_ui(&mut self, (x, y): (f64, f64)) -> bool {
+        self.gpu
+            .as_ref()
+            .is_some_and(|g| pointer_over_ui(g.win.egui_state.egui_ctx(), x, y))
+    }
+
+    /// The exact ground point under the cursor (loads its chunk if needed).
+    fn cursor_hit(&mut self) -> Option<DVec3> {
+        let (x, y) = self.cursor?;
+        let cam = self.camera();
+        let ray = WorldRay {
+            origin: cam.position,
+            dir: cam.pixel_ray(x as f32, y as f32),
+            t_max: cam.far * 2.0,
+        };
+        match self.picker.closest_hit(&ray) {
+            Ok(h) => h.map(|h| h.position),
+            Err(e) => {
+                self.say(format!("pick: {e}"));
+                None
+            }
+        }
+    }
+
+    fn input(&mut self, ev: Input, ui: bool) {
+        match ev {
+            Input::Move(x, y) => self.cursor = Some((x, y)),
+            Input::Button(ScriptButton::Left, true) => {
+                if ui || self.cursor.is_some_and(|c| self.over_ui(c)) {
+                    return;
+                }
+                if let Some(p) = self.cursor_hit() {
+                    self.pick = Some(p);
+                    self.report.picks.push(p.to_array());
+                }
+            }
+            Input::Button(ScriptButton::Right, down) => {
+                self.right_down = down && !ui && !self.cursor.is_some_and(|c| self.over_ui(c));
+            }
+            Input::Button(..) => {}
+            Input::Wheel(d) => {
+                if !ui && !self.cursor.is_some_and(|c| self.over_ui(c)) {
+                    self.control.scroll(d);
+                }
+            }
+            Input::Key(code, down) => {
+                if down && !ui {
+                    match code {
+                        KeyCode::F12 => self.screenshot_requested = Some(None),
+                        KeyCode::F1 => self.show_help = !self.show_help,
+                        KeyCode::Home => self.control.home(&self.terrain),
+                        KeyCode::KeyO => self.control.orbit = !self.control.orbit,
+                        KeyCode::KeyL => {
+                            self.render.mode = match self.render.mode {
+                                ShadeMode::Shaded => ShadeMode::LodColors,
+                                ShadeMode::LodColors => ShadeMode::Shaded,
+                            }
+                        }
+                        _ => {}
+                    }
+                }
+                if !down || !ui {
+                    self.keys.set(code, down);
+                }
+            }
+        }
+    }
+
+    fn scripted(&mut self, a: ScriptAction) {
+        match a {
+            ScriptAction::Key { code, down } => self.input(Input::Key(code, down), false),
+            ScriptAction::Move(x, y) => {
+                if self.right_down {
+                    if let Some((px, py)) = self.cursor {
+                        self.control.look((x - px) as f32, (y - py) as f32);
+                    }
+                }
+                self.input(Input::Move(x, y), false);
+            }
+            ScriptAction::Button(b, down) => self.input(Input::Button(b, down), false),
+            ScriptAction::Wheel(d) => self.input(Input::Wheel(d), false),
+            ScriptAction::Screenshot(p) => self.screenshot_requested = Some(Some(p)),
+            ScriptAction::Drop(_) | ScriptAction::Save(_) => self.say(
+                "a streamed terrain is viewed, not edited: open or save needs an in-memory terrain"
+                    .into(),
+            ),
+            ScriptAction::Undo | ScriptAction::Redo => {
+                self.say("a streamed terrain has no edits to undo".into())
+            }
+        }
+    }
+
+    fn draw_frame(&mut self) -> bool {
+        let dt = self
+            .clock
+            .tick(self.frames_drawn, &mut self.times, self.opts.fixed_dt);
+        for a in actions_at(self.opts.script.as_ref(), self.frames_drawn) {
+            self.scripted(a);
+        }
+        self.control.update(dt, &self.keys, &self.terrain, false);
+        let cam = self.camera();
+        match self.terrain.frame(&cam, &self.lod, &mut self.drawn) {
+            Ok(st) => self.stream = st,
+            Err(e) => {
+                self.error = Some(ViewerError::Terrain(e.to_string()));
+                return true;
+            }
+        }
+        for e in self.terrain.cache_mut().take_errors() {
+            self.say(e);
+        }
+        let st = self.stream;
+        self.report.frames_with_fallback += (st.fallback_nodes > 0) as u32;
+        self.report.max_fallback_levels = self.report.max_fallback_levels.max(st.max_fallback_levels);
+        self.report.holes += st.holes as u64;
+        self.report.pages_loaded = st.pages.loaded;
+        let mut lines: Vec<DebugLine> = Vec::new();
+        if self.boxes {
+            node_box_lines(&self.drawn, self.terrain.extent(), &mut lines);
+        }
+        if let Some(p) = self.pick {
+            let c = (p - self.terrain.origin()).as_vec3();
+            let s = 4.0f32.max((cam.position - p).length() as f32 * 0.01);
+            for d in [Vec3::X, Vec3::Y, Vec3::Z] {
+                lines.push(DebugLine {
+                    a: c - d * s,
+                    b: c + d * s,
+                    color: [1.0, 0.1, 0.1, 1.0],
+                });
+            }
+        }
+        let last = run_over(
+            self.opts.frames,
+            self.opts.script.as_ref(),
+            self.frames_drawn + 1,
+        );
+        let above = self.control.position.y
+            - self
+                .terrain
+                .height_at_world(self.control.position.x, self.control.position.z);
+        let Some(g) = self.gpu.as_mut() else {
+            return false;
+        };
+        self.frame_stats = g.renderer.prepare_streamed(
+            &g.win.device,
+            &g.win.queue,
+            &cam,
+            &mut self.terrain,
+            &self.drawn,
+            &self.render,
+            &lines,
+        );
+        let fs = self.frame_stats;
+        self.report.pages_missing += fs.pages_missing as u64;
+        self.report.page_uploads += fs.page_uploads as u64;
+        self.report.max_frame_pages = self.report.max_frame_pages.max(fs.pages);
+        let Some(surface_tex) = g.win.acquire() else {
+            return false;
+        };
+        let view = surface_tex.texture.create_view(&Default::default());
+        let mut enc = g.win.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = g
+                .win
+                .scene_pass(&mut enc, &view, crate::render::CLEAR_COLOR);
+            g.renderer.render(&mut pass);
+        }
+        let ms = self.times.last_ms();
+        let pick = self.pick.map_or_else(
+            || "no pick".to_string(),
+            |p| format!("pick {:.1}, {:.1}, {:.1}", p.x, p.y, p.z),
+        );
+        let hud = format!(
+            "{:.1} fps · {ms:.1} ms · {} nodes ({} fell back) · {} pages · {above:.0} m above ground · {pick}{}{} · F1 help",
+            if ms > 0.0 { 1000.0 / ms } else { 0.0 },
+            st.drawn,
+            st.fallback_nodes,
+            st.pages.resident,
+            if self.status.is_empty() { "" } else { " · " },
+            self.status
+        );
+        let cache_budget = self.terrain.cache().options().budget_bytes;
+        let atlas_slots = g.renderer.atlas_slots() as u64;
+        let adapter = g.win.adapter_name.clone();
+        let (lod, render, boxes, help) = (
+            &mut self.lod,
+            &mut self.render,
+            &mut self.boxes,
+            &mut self.show_help,
+        );
+        let extra = g.win.egui_pass(&mut enc, &view, |ctx| {
+            stream_panel(
+                ctx,
+                &PanelFigures {
+                    st: &st,
+                    fs: &fs,
+                    cache_budget,
+                    atlas_slots,
+                    adapter: &adapter,
+                },
+                lod,
+                render,
+                boxes,
+            );
+            super::hud::hud_and_help(ctx, &hud, help);
+        });
+        self.frames_drawn += 1;
+        let shot = self.screenshot_requested.take();
+        let path = match (shot, last && self.opts.screenshot.is_some()) {
+            (Some(Some(p)), _) => Some(p),
+            (Some(None), _) | (None, true) => Some(
+                self.opts
+                    .screenshot
+                    .clone()
+                    .unwrap_or_else(|| PathBuf::from(format!("terrane-{}.png", self.frames_drawn))),
+            ),
+            (None, false) => None,
+        };
+        match g
+            .win
+            .submit_and_present(enc, extra, surface_tex, path.as_deref())
+        {
+            Ok(Some(c)) if c > 0.0 => println!(
+                "screenshot: {} ({:.1}% of pixels not sky)",
+                path.as_deref().unwrap_or(Path::new("")).display(),
+                c * 100.0
+            ),
+            Ok(Some(_)) => {
+                self.error = Some(ViewerError::Terrain(format!(
+                    "{}: the frame is only the clear colour",
+                    path.as_deref().unwrap_or(Path::new("")).display()
+                )))
+            }
+            Ok(None) => {}
+            Err(e) => self.error = Some(e.into()),
+        }
+        if last {
+            self.write_report();
+        }
+        last
+    }
+
+    fn write_report(&mut self) {
+        let Some(path) = self.opts.report.clone() else {
+            return;
+        };
+        let p = self.control.position;
+        self.report.frames = self.frames_drawn;
+        self.report.camera = ReportCamera {
+            position: p.to_array(),
+            height_above_ground: p.y - self.terrain.height_at_world(p.x, p.z),
+        };
+        self.report.frame_ms = ReportTimes::of(&self.clock.measured_ms);
+        if let Err(e) = write_report(&path, &self.report) {
+            self.error = Some(ViewerError::Terrain(e));
+        }
+    }
+}
+
+/// What the panel shows.
+struct PanelFigures<'a> {
+    st: &'a StreamFrameStats,
+    fs: &'a FrameStats,
+    cache_budget: u64,
+    atlas_slots: u64,
+    adapter: &'a str,
+}
+
+/// The "Streaming" panel: residency figures and the LOD and drawing toggles.
+fn stream_panel(
+    ctx: &egui::Context,
+    f: &PanelFigures,
+    lod: &mut LodSettings,
+    render: &mut RenderSettings,
+    boxes: &mut bool,
+) {
+    let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
+    egui::Window::new("Streaming")
+        .default_pos([8.0, 8.0])
+        .show(ctx, |ui| {
+            let (st, fs) = (f.st, f.fs);
+            egui::Grid::new("stream figures").striped(true).show(ui, |ui| {
+                let mut row = |k: &str, v: String| {
+                    ui.label(k);
+                    ui.label(v);
+                    ui.end_row();
+                };
+                row("adapter", f.adapter.to_string());
+                row("nodes", format!("{} selected, {} drawn", st.selected, st.drawn));
+                row(
+                    "fallback",
+                    format!(
+                        "{} nodes, at most {} levels coarser; {} holes",
+                        st.fallback_nodes, st.max_fallback_levels, st.holes
+                    ),
+                );
+                row(
+                    "CPU pages",
+                    format!(
+                        "{} resident ({:.0} of {:.0} MiB), {} pinned, {} in flight",
+                        st.pages.resident,
+                        mib(st.pages.resident_bytes),
+                        mib(f.cache_budget),
+                        st.pages.pinned,
+                        st.pages.in_flight
+                    ),
+                );
+                row(
+                    "page traffic",
+                    format!(
+                        "{} loaded, {} evicted, {} failed; {} this frame",
+                        st.pages.loaded, st.pages.evicted, st.pages.failed, st.loads
+                    ),
+                );
+                row(
+                    "GPU atlas",
+                    format!(
+                        "{} pages this frame of {} slots, {} uploaded, {} missing",
+                        fs.pages, f.atlas_slots, fs.page_uploads, fs.pages_missing
+                    ),
+                );
+                row(
+                    "CPU time",
+                    format!(
+                        "select {:.0} µs, streaming step {:.0} µs, prepare {:.0} µs",
+                        st.select_us, st.frame_us, fs.prepare_us
+                    ),
+                );
+                row(
+                    "triangles",
+                    format!("{} in {} draw calls", fs.triangles, fs.draw_calls),
+                );
+            });
+            ui.separator();
+            ui.horizontal(|ui| {
+                ui.radio_value(&mut lod.mode, LodMode::Ranges, "distance ranges");
+                ui.radio_value(&mut lod.mode, LodMode::ScreenSpaceError, "screen-space error");
+            });
+            if lod.mode == LodMode::ScreenSpaceError {
+                ui.add(egui::Slider::new(&mut lod.max_pixel_error, 0.5..=16.0).text("max error, px"));
+            } else {
+                ui.add(egui::Slider::new(&mut lod.lod_ratio, 1.5..=4.0).text("LOD ratio"));
+            }
+            let mut lod_colors = render.mode == ShadeMode::LodColors;
+            ui.checkbox(&mut lod_colors, "LOD colours (L)");
+            render.mode = if lod_colors {
+                ShadeMode::LodColors
+            } else {
+                ShadeMode::Shaded
+            };
+            ui.checkbox(&mut render.wireframe, "wireframe");
+            ui.checkbox(&mut render.morph, "morph");
+            ui.checkbox(boxes, "node boxes");
+        });
+}
+
+impl Mode for StreamApp {
+    fn open(&mut self, el: &ActiveEventLoop) -> Result<(), ViewerError> {
+        let win = WindowGpu::new(el, "Terrane", self.opts.size.unwrap_or((1280, 720)))?;
+        let renderer = TerrainRenderer::new_streamed(
+            &win.device,
+            win.config.format,
+            DEPTH_FORMAT,
+            &self.terrain,
+            self.sopts.atlas_bytes,
+        )?;
+        self.gpu = Some(Gpu { win, renderer });
+        Ok(())
+    }
+
+    fn window(&mut self) -> Option<&mut WindowGpu> {
+        self.gpu.as_mut().map(|g| &mut g.win)
+    }
+
+    fn frame(&mut self) -> bool {
+        self.draw_frame()
+    }
+
+    fn take_error(&mut self) -> Option<ViewerError> {
+        self.error.take()
+    }
+
+    fn event(&mut self, event: WindowEvent, consumed: bool) {
+        if let WindowEvent::DroppedFile(_) = &event {
+            self.say("a streamed terrain is viewed, not replaced: restart with the file".into());
+            return;
+        }
+        if let Some((input, egui_may_take)) = Input::of(&event) {
+            self.input(input, consumed && egui_may_take);
+        }
+    }
+
+    fn mouse_motion(&mut self, dx: f64, dy: f64) {
+        if self.right_down {
+            self.control.look(dx as f32, dy as f32);
+        }
+    }
+}
+
+/// Open the viewer on the streamed terrain `terrain` and run until the window closes
+/// (or `frames` are drawn, or the script is over). Uses `opts`' window, frames,
+/// screenshot, script, fixed step and report; the editing options do not apply.
+pub fn run_streamed(
+    terrain: StreamedTerrain,
+    opts: ViewerOptions,
+    sopts: StreamViewOptions,
+) -> Result<StreamViewReport, ViewerError> {
+    let tree = terrain.tree();
+    let picker = StreamPicker::new(
+        terrain.cache().source().clone(),
+        tree,
+        StreamPickerOptions::default(),
+    )
+    .map_err(|e| ViewerError::Terrain(e.to_string()))?;
+    let control = CameraControl::looking_over(&terrain);
+    let app = StreamApp {
+        opts,
+        sopts,
+        terrain,
+        picker,
+        gpu: None,
+        error: None,
+        control,
+        keys: Keys::default(),
+        right_down: false,
+        cursor: None,
+        lod: LodSettings::default(),
+        render: RenderSettings::default(),
+        boxes: false,
+        drawn: LodSelection::default(),
+        stream: StreamFrameStats::default(),
+        frame_stats: FrameStats::default(),
+        pick: None,
+        show_help: false,
+        status: String::new(),
+        times: FrameTimes::new(300),
+        clock: FrameClock::new(),
+        frames_drawn: 0,
+        screenshot_requested: None,
+        report: StreamViewReport::default(),
+    };
+    run_mode(app).map(|a| a.report)
+}
