@@ -16,8 +16,8 @@ struct Globals {
     // x, y: level-0 samples along X and Z; z: debug mode (0 shaded, 1 LOD colours);
     // w: the coarsest source level.
     dims: vec4<u32>,
-    // x, y: samples per page along X and Z; z: page cells per atlas row; w: page
-    // cells per atlas layer.
+    // x, y: samples per page along X and Z; z, w: their log2 when both are powers of
+    // two (0: not).
     pages: vec4<u32>,
     // x: how far skirt vertices hang below their edge vertex, metres.
     skirt: vec4<f32>,
@@ -30,9 +30,10 @@ struct Levels {
 };
 
 @group(0) @binding(0) var<uniform> g: Globals;
-// Height pages: slot s is layer s / pages.w, page cell s % pages.w.
+// Height pages, in page cells of pages.xy texels.
 @group(0) @binding(1) var atlas: texture_2d_array<f32>;
-// Per tile of every level (level by level, row-major): its slot.
+// Per tile of every level (level by level, row-major): where its page is, packed: page
+// cell column in bits 0-9, row in bits 10-19, layer in bits 20-31.
 @group(0) @binding(2) var<storage, read> table: array<u32>;
 @group(0) @binding(3) var<uniform> levels: Levels;
 
@@ -63,11 +64,18 @@ struct VsOut {
 fn height_at(l: u32, p: vec2<i32>) -> f32 {
     let li = levels.l[l];
     let q = vec2<u32>(clamp(p, vec2<i32>(0, 0), vec2<i32>(li.zw) - vec2<i32>(1, 1)));
-    let t = q / g.pages.xy;
-    let slot = table[li.x + t.y * li.y + t.x];
-    let cell = slot % g.pages.w;
-    let origin = vec2<u32>(cell % g.pages.z, cell / g.pages.z) * g.pages.xy;
-    return textureLoad(atlas, origin + q % g.pages.xy, i32(slot / g.pages.w), 0).r;
+    var t: vec2<u32>;
+    var local: vec2<u32>;
+    if (g.pages.z != 0u) {
+        t = q >> g.pages.zw;
+        local = q & (g.pages.xy - vec2<u32>(1u, 1u));
+    } else {
+        t = q / g.pages.xy;
+        local = q % g.pages.xy;
+    }
+    let e = table[li.x + t.y * li.y + t.x];
+    let origin = vec2<u32>(e & 1023u, (e >> 10u) & 1023u) * g.pages.xy;
+    return textureLoad(atlas, origin + local, i32(e >> 20u), 0).r;
 }
 
 // Normal at sample `p` of level `l` from its neighbours `c` samples away (spacing

@@ -293,3 +293,55 @@ fn tiles_scripts_spawn_pan_zoom_and_repeat_exactly() {
     assert_eq!(a["camera"], b["camera"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A session on a streamed tiled GeoTIFF (`--stream`, a 1 MiB page cache): flying
+/// never shows a hole or leaves a drawn node without its pages, a click picks a point
+/// on the ground exactly, and a save is refused with a message (the file is never
+/// written).
+#[test]
+fn a_streamed_session_flies_picks_and_refuses_to_save() {
+    let dir = tmpdir("streamed");
+    let hf = Heightfield::generate(&terrane::heightfield::GenerateParams {
+        spacing: 2.0,
+        amplitude: 120.0,
+        feature_size: 400.0,
+        ..terrane::heightfield::GenerateParams::new(513, 513, 9)
+    })
+    .unwrap();
+    let path = dir.join("big.tif");
+    let src = terrane::stream::MemorySource::new(std::sync::Arc::new(hf.clone()), 64).unwrap();
+    terrane::stream::write_cog(&src, &path, &Default::default()).unwrap();
+    let before = std::fs::read(&path).unwrap();
+    let script = write(
+        &dir,
+        "s.txt",
+        "0 key KeyW down\n0 key ShiftLeft down\n60 key ShiftLeft up\n90 key KeyW up\n100 move 500 330\n101 button left down\n101 button left up\n110 save out.tif\n",
+    );
+    let report = dir.join("r.json");
+    let mut args = vec!["--heightmap", path.to_str().unwrap(), "--stream"];
+    args.extend_from_slice(&["--budget-mib", "1", "--script", &script]);
+    args.extend_from_slice(COMMON);
+    args.extend_from_slice(&["--report", report.to_str().unwrap()]);
+    let Some(r) = view(&args) else { return };
+    assert_eq!(r["frames"], 111, "{r}");
+    assert_eq!(r["holes"], 0, "{r}");
+    assert_eq!(r["pages_missing"], 0, "{r}");
+    assert!(r["pages_loaded"].as_u64().unwrap() > 0, "{r}");
+    // The pick is a point of the surface: its height is the terrain's there.
+    let picks = r["picks"].as_array().unwrap();
+    assert_eq!(picks.len(), 1, "{r}");
+    let p: Vec<f64> = picks[0]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let ground = hf.height_at_world(p[0], p[2]);
+    assert!((p[1] - ground).abs() < 0.05, "pick {p:?}, ground {ground}");
+    let msgs = r["messages"].to_string();
+    assert!(msgs.contains("not edited"), "{r}");
+    assert!(!dir.join("out.tif").exists());
+    assert_eq!(std::fs::read(&path).unwrap(), before);
+    assert!(terrane::terrain::sidecar_path(&path).exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

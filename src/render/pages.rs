@@ -4,7 +4,10 @@
 //! in which slot.
 //!
 //! Slot `s` lives in layer `s / per_layer`, at page cell `c = s % per_layer`, i.e.
-//! texels `[(c % cols)·tile_width, …)` × `[(c / cols)·tile_height, …)`. Pages carry no
+//! texels `[(c % cols)·tile_width, …)` × `[(c / cols)·tile_height, …)`. The GPU table
+//! holds that placement packed (cell column in bits 0–9, cell row in bits 10–19,
+//! layer in bits 20–31; `u32::MAX` for no slot), so a fetch does no division for it.
+//! Pages carry no
 //! border: every fetch finds its own page through the table, so normals and morph
 //! targets read across page borders directly (see ARCHITECTURE.md, "Drawing pages").
 
@@ -69,15 +72,16 @@ impl GpuPages {
             )));
         }
         let slots = slots.max(1);
-        let (max_cols, max_rows) = (side / tw, side / th);
+        // At most 1024 page cells per side and 4095 layers (the packed table entry).
+        let (max_cols, max_rows) = ((side / tw).min(1024), (side / th).min(1024));
         let cols = max_cols.min(slots);
         let rows = max_rows.min(slots.div_ceil(cols));
         let per_layer = cols * rows;
         let layers = slots.div_ceil(per_layer);
-        if layers > lim.max_texture_array_layers {
+        if layers > lim.max_texture_array_layers.min(4095) {
             return Err(RenderError::TooLarge {
                 pages: slots as u64,
-                max: per_layer as u64 * lim.max_texture_array_layers as u64,
+                max: per_layer as u64 * lim.max_texture_array_layers.min(4095) as u64,
             });
         }
         let texture = device.create_texture(&wgpu::TextureDescriptor {
@@ -185,13 +189,25 @@ impl GpuPages {
         rows.len() as u64 * 4
     }
 
+    /// The GPU table entry of `slot` (see the module docs).
+    fn packed(&self, slot: u32) -> u32 {
+        if slot == PageAtlas::ABSENT {
+            return u32::MAX;
+        }
+        let c = slot % self.per_layer;
+        (c % self.cols) | ((c / self.cols) << 10) | ((slot / self.per_layer) << 20)
+    }
+
     /// Upload the part of the table that changed; returns the bytes written.
     pub(crate) fn flush_table(&mut self, queue: &wgpu::Queue) -> u64 {
         let Some(r) = self.atlas.take_changed() else {
             return 0;
         };
-        let t = &self.atlas.table()[r.clone()];
-        queue.write_buffer(&self.table, r.start as u64 * 4, bytemuck::cast_slice(t));
+        let t: Vec<u32> = self.atlas.table()[r.clone()]
+            .iter()
+            .map(|&s| self.packed(s))
+            .collect();
+        queue.write_buffer(&self.table, r.start as u64 * 4, bytemuck::cast_slice(&t));
         t.len() as u64 * 4
     }
 }

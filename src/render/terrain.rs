@@ -829,12 +829,18 @@ impl TerrainRenderer {
                 },
                 self.pages.coarsest,
             ],
-            pages: [
-                self.pages.tile.0,
-                self.pages.tile.1,
-                self.pages.cols,
-                self.pages.per_layer,
-            ],
+            pages: {
+                // log2 of a power-of-two tile side (0: divide instead).
+                let log2 = |v: u32| {
+                    if v.is_power_of_two() {
+                        v.trailing_zeros()
+                    } else {
+                        0
+                    }
+                };
+                let (tw, th) = self.pages.tile;
+                [tw, th, log2(tw), log2(th)]
+            },
             skirt: [self.skirt_depth, 0.0, 0.0, 0.0],
         };
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));

@@ -234,7 +234,8 @@ impl StreamApp {
         }
         let st = self.stream;
         self.report.frames_with_fallback += (st.fallback_nodes > 0) as u32;
-        self.report.max_fallback_levels = self.report.max_fallback_levels.max(st.max_fallback_levels);
+        self.report.max_fallback_levels =
+            self.report.max_fallback_levels.max(st.max_fallback_levels);
         self.report.holes += st.holes as u64;
         self.report.pages_loaded = st.pages.loaded;
         let mut lines: Vec<DebugLine> = Vec::new();
@@ -402,65 +403,76 @@ fn stream_panel(
         .default_pos([8.0, 8.0])
         .show(ctx, |ui| {
             let (st, fs) = (f.st, f.fs);
-            egui::Grid::new("stream figures").striped(true).show(ui, |ui| {
-                let mut row = |k: &str, v: String| {
-                    ui.label(k);
-                    ui.label(v);
-                    ui.end_row();
-                };
-                row("adapter", f.adapter.to_string());
-                row("nodes", format!("{} selected, {} drawn", st.selected, st.drawn));
-                row(
-                    "fallback",
-                    format!(
-                        "{} nodes, at most {} levels coarser; {} holes",
-                        st.fallback_nodes, st.max_fallback_levels, st.holes
-                    ),
-                );
-                row(
-                    "CPU pages",
-                    format!(
-                        "{} resident ({:.0} of {:.0} MiB), {} pinned, {} in flight",
-                        st.pages.resident,
-                        mib(st.pages.resident_bytes),
-                        mib(f.cache_budget),
-                        st.pages.pinned,
-                        st.pages.in_flight
-                    ),
-                );
-                row(
-                    "page traffic",
-                    format!(
-                        "{} loaded, {} evicted, {} failed; {} this frame",
-                        st.pages.loaded, st.pages.evicted, st.pages.failed, st.loads
-                    ),
-                );
-                row(
-                    "GPU atlas",
-                    format!(
-                        "{} pages this frame of {} slots, {} uploaded, {} missing",
-                        fs.pages, f.atlas_slots, fs.page_uploads, fs.pages_missing
-                    ),
-                );
-                row(
-                    "CPU time",
-                    format!(
-                        "select {:.0} µs, streaming step {:.0} µs, prepare {:.0} µs",
-                        st.select_us, st.frame_us, fs.prepare_us
-                    ),
-                );
-                row(
-                    "triangles",
-                    format!("{} in {} draw calls", fs.triangles, fs.draw_calls),
-                );
-            });
+            egui::Grid::new("stream figures")
+                .striped(true)
+                .show(ui, |ui| {
+                    let mut row = |k: &str, v: String| {
+                        ui.label(k);
+                        ui.label(v);
+                        ui.end_row();
+                    };
+                    row("adapter", f.adapter.to_string());
+                    row(
+                        "nodes",
+                        format!("{} selected, {} drawn", st.selected, st.drawn),
+                    );
+                    row(
+                        "fallback",
+                        format!(
+                            "{} nodes, at most {} levels coarser; {} holes",
+                            st.fallback_nodes, st.max_fallback_levels, st.holes
+                        ),
+                    );
+                    row(
+                        "CPU pages",
+                        format!(
+                            "{} resident ({:.0} of {:.0} MiB), {} pinned, {} in flight",
+                            st.pages.resident,
+                            mib(st.pages.resident_bytes),
+                            mib(f.cache_budget),
+                            st.pages.pinned,
+                            st.pages.in_flight
+                        ),
+                    );
+                    row(
+                        "page traffic",
+                        format!(
+                            "{} loaded, {} evicted, {} failed; {} this frame",
+                            st.pages.loaded, st.pages.evicted, st.pages.failed, st.loads
+                        ),
+                    );
+                    row(
+                        "GPU atlas",
+                        format!(
+                            "{} pages this frame of {} slots, {} uploaded, {} missing",
+                            fs.pages, f.atlas_slots, fs.page_uploads, fs.pages_missing
+                        ),
+                    );
+                    row(
+                        "CPU time",
+                        format!(
+                            "select {:.0} µs, streaming step {:.0} µs, prepare {:.0} µs",
+                            st.select_us, st.frame_us, fs.prepare_us
+                        ),
+                    );
+                    row(
+                        "triangles",
+                        format!("{} in {} draw calls", fs.triangles, fs.draw_calls),
+                    );
+                });
             ui.separator();
             ui.horizontal(|ui| {
                 ui.radio_value(&mut lod.mode, LodMode::Ranges, "distance ranges");
-                ui.radio_value(&mut lod.mode, LodMode::ScreenSpaceError, "screen-space error");
+                ui.radio_value(
+                    &mut lod.mode,
+                    LodMode::ScreenSpaceError,
+                    "screen-space error",
+                );
             });
             if lod.mode == LodMode::ScreenSpaceError {
-                ui.add(egui::Slider::new(&mut lod.max_pixel_error, 0.5..=16.0).text("max error, px"));
+                ui.add(
+                    egui::Slider::new(&mut lod.max_pixel_error, 0.5..=16.0).text("max error, px"),
+                );
             } else {
                 ui.add(egui::Slider::new(&mut lod.lod_ratio, 1.5..=4.0).text("LOD ratio"));
             }
