@@ -48,7 +48,9 @@ pub(crate) struct GpuPages {
 }
 
 impl GpuPages {
-    /// An atlas of `slots` pages for `info`'s layout on `device`.
+    /// An atlas of `slots` pages for `info`'s layout on `device`, in layers of at most
+    /// `side_cap` texels a side (`None`: the device's limit; tests use a small cap to
+    /// spread few pages over rows and layers).
     ///
     /// Errors: more levels than [`MAX_LEVELS`], a tile larger than the device's
     /// texture side, or more slots than the device's array layers hold.
@@ -56,6 +58,7 @@ impl GpuPages {
         device: &wgpu::Device,
         info: &SourceInfo,
         slots: u32,
+        side_cap: Option<u32>,
     ) -> Result<Self, RenderError> {
         if info.levels.len() > MAX_LEVELS {
             return Err(RenderError::Setup(format!(
@@ -65,7 +68,9 @@ impl GpuPages {
         }
         let lim = device.limits();
         let (tw, th) = (info.tile_width, info.tile_height);
-        let side = lim.max_texture_dimension_2d;
+        let side = lim
+            .max_texture_dimension_2d
+            .min(side_cap.unwrap_or(u32::MAX));
         if tw > side || th > side {
             return Err(RenderError::Setup(format!(
                 "{tw}×{th} tiles exceed this device's {side}-texel texture side"

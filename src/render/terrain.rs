@@ -235,6 +235,25 @@ impl TerrainRenderer {
         hf: &Heightfield,
         leaf_size: u32,
     ) -> Result<Self, RenderError> {
+        Self::in_memory(
+            device,
+            queue,
+            (color_format, depth_format),
+            hf,
+            leaf_size,
+            None,
+        )
+    }
+
+    /// [`TerrainRenderer::new`] with atlas layers of at most `side_cap` texels a side.
+    fn in_memory(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        (color_format, depth_format): (wgpu::TextureFormat, wgpu::TextureFormat),
+        hf: &Heightfield,
+        leaf_size: u32,
+        side_cap: Option<u32>,
+    ) -> Result<Self, RenderError> {
         let info = SourceInfo::new(
             hf.width(),
             hf.depth(),
@@ -252,6 +271,7 @@ impl TerrainRenderer {
             leaf_size,
             slots,
             hf.height_range(),
+            side_cap,
         )?;
         r.pages.atlas.begin_frame();
         for (level, l) in info.levels.iter().enumerate() {
@@ -309,12 +329,14 @@ impl TerrainRenderer {
             t.tree().leaf_size(),
             slots.min(u32::MAX as u64) as u32,
             (lo, hi),
+            None,
         )?;
         r.streamed = true;
         Ok(r)
     }
 
     /// Pipelines, mesh and an empty page atlas of `slots` pages for `info`.
+    #[allow(clippy::too_many_arguments)]
     fn with_pages(
         device: &wgpu::Device,
         color_format: wgpu::TextureFormat,
@@ -323,13 +345,14 @@ impl TerrainRenderer {
         leaf_size: u32,
         slots: u32,
         height_range: (f32, f32),
+        side_cap: Option<u32>,
     ) -> Result<Self, RenderError> {
         if !(leaf_size >= 2 && leaf_size.is_power_of_two()) {
             return Err(RenderError::Setup(format!(
                 "leaf size {leaf_size} must be a power of two >= 2"
             )));
         }
-        let pages = GpuPages::new(device, info, slots)?;
+        let pages = GpuPages::new(device, info, slots, side_cap)?;
         let globals = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("terrane globals"),
             size: std::mem::size_of::<Globals>() as u64,
@@ -905,6 +928,71 @@ impl TerrainRenderer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Pages spread over many rows and layers (a 512-texel layer holds 2×2 pages)
+    /// draw the same image as one layer: the packed table entries and the slot
+    /// placement agree.
+    #[test]
+    fn pages_over_rows_and_layers_draw_the_same_image() {
+        match super::super::GpuContext::headless(true) {
+            Ok(_) => {}
+            Err(e) => {
+                assert_ne!(
+                    std::env::var("TERRANE_REQUIRE_GPU").as_deref(),
+                    Ok("1"),
+                    "{e}"
+                );
+                eprintln!("skipping: {e}");
+                return;
+            }
+        }
+        let hf = Heightfield::generate(&crate::heightfield::GenerateParams {
+            spacing: 4.0,
+            amplitude: 300.0,
+            ..crate::heightfield::GenerateParams::new(1025, 1025, 2)
+        })
+        .unwrap();
+        let terrain = crate::terrain::Terrain::new(hf, 16).unwrap();
+        let mut cam = Camera::look_at(
+            DVec3::new(200.0, 900.0, 4300.0),
+            DVec3::new(2200.0, 0.0, 1500.0),
+            Vec3::Y,
+        );
+        cam.viewport = glam::UVec2::new(256, 144);
+        cam.far = 9000.0;
+        let sel = terrain.select(&cam, &Default::default()).unwrap();
+        let formats = (super::super::OFFSCREEN_FORMAT, super::super::DEPTH_FORMAT);
+        let mut shots = Vec::new();
+        for cap in [None, Some(512)] {
+            let ctx = super::super::GpuContext::headless(true).unwrap();
+            let renderer = TerrainRenderer::in_memory(
+                &ctx.device,
+                &ctx.queue,
+                formats,
+                terrain.heightfield(),
+                16,
+                cap,
+            )
+            .unwrap();
+            if cap.is_some() {
+                // 39 pages, 4 a layer.
+                assert_eq!(renderer.pages.per_layer, 4);
+                assert_eq!(renderer.atlas_slots(), 39);
+            }
+            let target = super::super::OffscreenTarget::new(&ctx.device, 256, 144).unwrap();
+            let mut h = super::super::HeadlessRenderer {
+                ctx,
+                target,
+                renderer,
+            };
+            let (rgba, _) = h
+                .render(&cam, &sel, &RenderSettings::default(), &[])
+                .unwrap();
+            assert!(super::super::coverage(&rgba) > 0.3);
+            shots.push(rgba);
+        }
+        assert!(shots[0] == shots[1], "the images differ");
+    }
 
     #[test]
     fn quarter_patch_mesh() {
