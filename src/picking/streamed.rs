@@ -9,9 +9,11 @@
 //! equals the in-memory picker's (chunk, triangle, `t`).
 
 use super::picker::{pad, PickHit, PickTarget, PickerError, PickerParams, TerrainPicker, WorldRay};
-use crate::heightfield::{Heightfield, HeightfieldError};
+use crate::heightfield::{Heightfield, HeightfieldError, SampleRect};
 use crate::math::{Ray, RayError};
-use crate::spatial::bvh::{build_tree, walk_near_first, BoxRay, BuildParams, BvhNode};
+use crate::spatial::bvh::{
+    build_tree, refit_nodes, walk_near_first, BoxRay, BuildParams, BvhNode, EMPTY,
+};
 use crate::stream::{gather_rect, HeightSource, StreamError, TileKey};
 use crate::terrain::{NodeId, QuadTree};
 use glam::{DVec3, Vec3};
@@ -85,6 +87,8 @@ pub struct StreamPicker {
     origin: DVec3,
     tlas: Vec<BvhNode>,
     tlas_order: Vec<u32>,
+    /// Chunk boxes (terrain-local, padded), by chunk index.
+    boxes: Vec<(Vec3, Vec3)>,
     cache: HashMap<u32, Cached>,
     clock: u64,
     stats: StreamPickStats,
@@ -113,37 +117,18 @@ impl StreamPicker {
         let info = src.info().clone();
         let cells = tree.cells();
         let (chunks_x, chunks_z) = (cells.0.div_ceil(c), cells.1.div_ceil(c));
-        let leaf = tree.leaf_size();
         let s = info.spacing;
         let mut boxes = Vec::with_capacity((chunks_x * chunks_z) as usize);
         for j in 0..chunks_z {
             for i in 0..chunks_x {
-                let (x0, z0) = (i * c, j * c);
-                let (x1, z1) = (((i + 1) * c).min(cells.0), ((j + 1) * c).min(cells.1));
-                // Leaves whose closed sample ranges cover [x0, x1] × [z0, z1].
-                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-                for lz in z0 / leaf..=(z1 - 1) / leaf {
-                    for lx in x0 / leaf..=(x1 - 1) / leaf {
-                        let [a, b] = tree.min_max(NodeId {
-                            level: 0,
-                            x: lx,
-                            z: lz,
-                        });
-                        lo = lo.min(a);
-                        hi = hi.max(b);
-                    }
-                }
-                boxes.push(pad(
-                    Vec3::new(x0 as f32 * s, lo, z0 as f32 * s),
-                    Vec3::new(x1 as f32 * s, hi, z1 as f32 * s),
-                ));
+                boxes.push(chunk_box(tree, c, s, (i, j)));
             }
         }
         let tlas_params = BuildParams {
             max_leaf: 1,
             ..opts.params.bvh
         };
-        let (tlas, tlas_order) = build_tree(boxes.into_iter(), &tlas_params);
+        let (tlas, tlas_order) = build_tree(boxes.iter().map(|&(a, b)| (a, b)), &tlas_params);
         Ok(Self {
             src,
             opts,
@@ -153,11 +138,47 @@ impl StreamPicker {
             origin: info.origin,
             tlas,
             tlas_order,
+            boxes,
             cache: HashMap::new(),
             clock: 0,
             stats: StreamPickStats::default(),
             tiles: BTreeMap::new(),
         })
+    }
+
+    /// The samples in `r` changed (an edit of the source it reads, e.g.
+    /// `StreamedTerrain::apply_brush`) and `tree` follows them: the chunks over `r` are
+    /// dropped (rebuilt from the source when next reached), their boxes recomputed from
+    /// `tree` and the TLAS refitted.
+    pub fn update_region(&mut self, tree: &QuadTree, r: SampleRect) {
+        let c = self.opts.params.chunk_cells;
+        let (cx, cz) = self.chunk_grid();
+        // Chunks whose closed sample ranges meet `r` (a chunk's last column is the
+        // next one's first).
+        let lo = |v: u32| v.saturating_sub(1) / c;
+        let (i0, j0) = (lo(r.x0), lo(r.z0));
+        let (i1, j1) = ((r.x1 / c).min(cx - 1), (r.z1 / c).min(cz - 1));
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                let p = j * self.chunks_x + i;
+                self.cache.remove(&p);
+                self.boxes[p as usize] = chunk_box(tree, c, self.spacing, (i, j));
+            }
+        }
+        let (tw, th) = (self.src.info().tile_width, self.src.info().tile_height);
+        self.tiles.retain(|&(tx, tz), _| {
+            let (x0, z0) = (tx * tw, tz * th);
+            x0 + tw <= r.x0 || x0 > r.x1 || z0 + th <= r.z0 || z0 > r.z1
+        });
+        let boxes = &self.boxes;
+        let order = &self.tlas_order;
+        refit_nodes(&mut self.tlas, |first, count| {
+            order[first..first + count]
+                .iter()
+                .fold(EMPTY, |(a, b), &p| {
+                    (a.min(boxes[p as usize].0), b.max(boxes[p as usize].1))
+                })
+        });
     }
 
     /// Counters now.
@@ -318,4 +339,29 @@ impl StreamPicker {
             None => Ok(best.map(|b| b.0)),
         }
     }
+}
+
+/// The padded box of chunk `(i, j)` (`c` cells a side, spacing `s`) from the quadtree's
+/// leaves whose closed sample ranges cover the chunk's.
+fn chunk_box(tree: &QuadTree, c: u32, s: f32, (i, j): (u32, u32)) -> (Vec3, Vec3) {
+    let cells = tree.cells();
+    let leaf = tree.leaf_size();
+    let (x0, z0) = (i * c, j * c);
+    let (x1, z1) = (((i + 1) * c).min(cells.0), ((j + 1) * c).min(cells.1));
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for lz in z0 / leaf..=(z1 - 1) / leaf {
+        for lx in x0 / leaf..=(x1 - 1) / leaf {
+            let [a, b] = tree.min_max(NodeId {
+                level: 0,
+                x: lx,
+                z: lz,
+            });
+            lo = lo.min(a);
+            hi = hi.max(b);
+        }
+    }
+    pad(
+        Vec3::new(x0 as f32 * s, lo, z0 as f32 * s),
+        Vec3::new(x1 as f32 * s, hi, z1 as f32 * s),
+    )
 }

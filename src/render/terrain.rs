@@ -679,8 +679,9 @@ impl TerrainRenderer {
     /// [`prepare`](Self::prepare) for a streamed terrain: `drawn` is what
     /// [`StreamedTerrain::frame`] wrote (every node's pages resident in `t`'s cache).
     /// Places the pages the nodes read in the atlas (the least recently used slots not
-    /// used this frame give way), uploads those not yet there from `t`'s cache and the
-    /// changed part of the page table, then builds and uploads the instances.
+    /// used this frame give way), uploads those not yet there (or edited since, see
+    /// [`StreamedTerrain::take_changed_pages`]) from `t`'s cache and the changed part
+    /// of the page table, then builds and uploads the instances.
     #[allow(clippy::too_many_arguments)]
     pub fn prepare_streamed(
         &mut self,
@@ -694,6 +695,10 @@ impl TerrainRenderer {
     ) -> FrameStats {
         let t0 = Instant::now();
         let mut pf = PageFrame::default();
+        // Edited pages: uploaded again when next drawn.
+        for k in t.take_changed_pages() {
+            self.pages.atlas.remove(k);
+        }
         let mut list = std::mem::take(&mut self.page_list);
         t.frame_pages(drawn, &mut list);
         pf.pages = list.len() as u32;

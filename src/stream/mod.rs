@@ -9,6 +9,7 @@
 //! GDAL-written file's overviews are whatever its resampling made them.
 
 mod cog_write;
+mod edits;
 mod error;
 mod page_atlas;
 mod page_cache;
@@ -18,6 +19,7 @@ mod tiff_ifd;
 mod tiff_source;
 
 pub use cog_write::{convert_cog, write_cog, CogCompression, CogOptions, CogReport};
+pub use edits::{EditSnapshot, EditedSource};
 pub use error::StreamError;
 pub use page_atlas::{PageAtlas, Placed};
 pub use page_cache::{PageCache, PageCacheOptions, PageStats};

@@ -87,6 +87,8 @@ pub struct PageCache {
     page_bytes: u64,
     pages: FastMap<TileKey, Page>,
     in_flight: FastSet<TileKey>,
+    /// In-flight loads that may hold samples from before an edit: dropped on arrival.
+    stale: FastSet<TileKey>,
     failed: FastMap<TileKey, String>,
     frame: u64,
     queue: Arc<(Mutex<Queue>, Condvar)>,
@@ -151,6 +153,7 @@ impl PageCache {
             page_bytes,
             pages: FastMap::default(),
             in_flight: FastSet::default(),
+            stale: FastSet::default(),
             failed: FastMap::default(),
             frame: 0,
             queue,
@@ -216,7 +219,9 @@ impl PageCache {
         let (m, _) = &*self.queue;
         let mut g = m.lock().unwrap();
         for k in g.keys.drain(..) {
+            // Never read: neither in flight nor stale any more.
             self.in_flight.remove(&k);
+            self.stale.remove(&k);
         }
     }
 
@@ -235,6 +240,9 @@ impl PageCache {
     /// A finished load: resident (true) or dropped, or a failure logged once.
     fn take_in(&mut self, key: TileKey, r: Result<Vec<f32>, StreamError>) -> bool {
         self.in_flight.remove(&key);
+        if self.stale.remove(&key) {
+            return false;
+        }
         match r {
             Ok(data) => self.insert(key, data),
             Err(e) => {
@@ -294,6 +302,32 @@ impl PageCache {
                 true
             }
             None => false,
+        }
+    }
+
+    /// The source's samples of `key` changed (an edit): a resident page is read again
+    /// from the source now (an edit layer in memory: no disk), a load in flight is
+    /// dropped when it arrives (it may have read the old samples; the next frame asks
+    /// again).
+    pub fn refresh(&mut self, key: TileKey) {
+        if self.in_flight.contains(&key) {
+            self.stale.insert(key);
+        }
+        if self.pages.contains_key(&key) {
+            let mut buf = vec![0f32; self.src.info().tile_samples()];
+            match self.src.read_tile(key, &mut buf) {
+                Ok(_) => {
+                    if let Some(p) = self.pages.get_mut(&key) {
+                        p.data = buf.into();
+                    }
+                }
+                Err(e) => {
+                    if !self.pages.get(&key).is_some_and(|p| p.pinned) {
+                        self.pages.remove(&key);
+                    }
+                    self.errors.push(e.to_string());
+                }
+            }
         }
     }
 

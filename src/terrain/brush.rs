@@ -53,6 +53,16 @@ pub(crate) fn footprint(
     hf: &Heightfield,
     b: &Brush,
 ) -> Result<Option<(SampleRect, f64, f64, f64)>, BrushError> {
+    footprint_on(hf.origin(), hf.spacing(), (hf.width(), hf.depth()), b)
+}
+
+/// [`footprint`] on a grid of `w × d` samples `sp` metres apart from `origin`.
+pub(crate) fn footprint_on(
+    origin: glam::DVec3,
+    sp: f32,
+    (w, d): (u32, u32),
+    b: &Brush,
+) -> Result<Option<(SampleRect, f64, f64, f64)>, BrushError> {
     if !b.center.is_finite() {
         return Err(BrushError::Invalid("centre is not finite"));
     }
@@ -67,13 +77,12 @@ pub(crate) fn footprint(
             return Err(BrushError::Invalid("flatten target is not finite"));
         }
     }
-    let origin = hf.origin();
-    let sp = hf.spacing() as f64;
+    let sp = sp as f64;
     // Centre in sample units (f64: exact far from the world origin).
     let cx = (b.center.x - origin.x) / sp;
     let cz = (b.center.y - origin.z) / sp;
     let rs = b.radius as f64 / sp;
-    let (w, d) = (hf.width() as f64, hf.depth() as f64);
+    let (w, d) = (w as f64, d as f64);
     let x0 = (cx - rs).ceil().max(0.0);
     let z0 = (cz - rs).ceil().max(0.0);
     let x1 = (cx + rs).floor().min(w - 1.0);
@@ -103,22 +112,72 @@ pub(crate) fn apply(hf: &mut Heightfield, b: &Brush) -> Result<Option<SampleRect
         }
         _ => 0.0,
     };
+    let dims = (hf.width(), hf.depth());
+    let width = hf.width() as usize;
+    apply_window(
+        hf.heights_mut(),
+        width,
+        (0, 0),
+        dims,
+        &Footprint {
+            rect,
+            cx,
+            cz,
+            rs,
+            target,
+        },
+        b,
+    );
+    Ok(Some(rect))
+}
+
+/// Where a brush lands and what it flattens to, in sample units of the whole grid.
+pub(crate) struct Footprint {
+    /// Samples it may change.
+    pub rect: SampleRect,
+    /// Centre, samples.
+    pub cx: f64,
+    /// Centre, samples.
+    pub cz: f64,
+    /// Radius, samples.
+    pub rs: f64,
+    /// Flatten target, metres (unused by the other kinds).
+    pub target: f32,
+}
+
+/// The rectangle [`apply_window`] reads for `f` on a `dims` grid: the footprint grown
+/// by one sample (smooth reads the neighbours), clamped.
+pub(crate) fn read_rect(f: &Footprint, (w, d): (u32, u32)) -> SampleRect {
+    SampleRect {
+        x0: f.rect.x0.saturating_sub(1),
+        z0: f.rect.z0.saturating_sub(1),
+        x1: (f.rect.x1 + 1).min(w - 1),
+        z1: (f.rect.z1 + 1).min(d - 1),
+    }
+}
+
+/// Apply `b` landing at `f` to a window of a `dims` grid: `heights` holds rows of
+/// `stride` samples, its sample 0 being grid sample `(ox, oz)`, and covers at least
+/// [`read_rect`]. The same arithmetic as on the whole grid, so the result is equal.
+pub(crate) fn apply_window(
+    heights: &mut [f32],
+    stride: usize,
+    (ox, oz): (u32, u32),
+    dims: (u32, u32),
+    f: &Footprint,
+    b: &Brush,
+) {
+    let (rect, cx, cz, rs, target) = (f.rect, f.cx, f.cz, f.rs, f.target);
+    let at = |x: u32, z: u32| (z - oz) as usize * stride + (x - ox) as usize;
     // Smooth reads the pre-edit heights of the rectangle grown by one sample.
     let before: Option<(SampleRect, Vec<f32>)> = matches!(b.kind, BrushKind::Smooth).then(|| {
-        let g = SampleRect {
-            x0: rect.x0.saturating_sub(1),
-            z0: rect.z0.saturating_sub(1),
-            x1: (rect.x1 + 1).min(hf.width() - 1),
-            z1: (rect.z1 + 1).min(hf.depth() - 1),
-        };
+        let g = read_rect(f, dims);
         let mut v = Vec::with_capacity(g.sample_count() as usize);
         for z in g.z0..=g.z1 {
-            v.extend_from_slice(&hf.row(z)[g.x0 as usize..=g.x1 as usize]);
+            v.extend_from_slice(&heights[at(g.x0, z)..=at(g.x1, z)]);
         }
         (g, v)
     });
-    let width = hf.width() as usize;
-    let heights = hf.heights_mut();
     for z in rect.z0..=rect.z1 {
         for x in rect.x0..=rect.x1 {
             let dx = x as f64 - cx;
@@ -128,7 +187,7 @@ pub(crate) fn apply(hf: &mut Heightfield, b: &Brush) -> Result<Option<SampleRect
                 continue;
             }
             let fall = ((1.0 - t) * (1.0 - t)) as f32;
-            let idx = z as usize * width + x as usize;
+            let idx = at(x, z);
             let h = heights[idx];
             let nh = match b.kind {
                 BrushKind::Raise => h + b.strength * fall,
@@ -150,5 +209,4 @@ pub(crate) fn apply(hf: &mut Heightfield, b: &Brush) -> Result<Option<SampleRect
             heights[idx] = nh.clamp(-HEIGHT_LIMIT, HEIGHT_LIMIT);
         }
     }
-    Ok(Some(rect))
 }

@@ -29,6 +29,7 @@ pub use select_ranges::LodRanges;
 pub use selection::{LodError, LodMode, LodSelection, LodSettings, LodStats, SelectedNode};
 pub use sidecar::{open_tree, sidecar_path, SidecarKey, TreeOpenReport};
 pub use streamed::{
-    StreamFrameStats, StreamOpenReport, StreamOptions, StreamedError, StreamedTerrain,
+    StreamFrameStats, StreamOpenReport, StreamOptions, StreamSaveReport, StreamedError,
+    StreamedTerrain,
 };
 pub use terrain::Terrain;

@@ -348,6 +348,53 @@ impl QuadTree {
         }
     }
 
+    /// After the samples in `r` changed by at most `delta` metres each, without the
+    /// whole heightfield at hand (a streamed terrain): leaves' min/max exactly from
+    /// `leaf(n)`, min/max up from the children, and every touched node's error raised
+    /// by `2·delta` (the node's mesh vertices and the samples under it each moved by at
+    /// most `delta`), an upper bound: selection stays conservative (it may refine a
+    /// little more than an exact rescan would), never coarser than the data allow.
+    pub(crate) fn update_region_bounded(
+        &mut self,
+        r: SampleRect,
+        delta: f32,
+        mut leaf: impl FnMut(NodeId) -> [f32; 2],
+    ) {
+        let (i0, j0, i1, j1) = self.touched(0, r);
+        let mut ext = self.level_max_extent[0];
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                let n = NodeId {
+                    level: 0,
+                    x: i,
+                    z: j,
+                };
+                let [lo, hi] = leaf(n);
+                let idx = self.node_index(n);
+                self.minmax[idx] = [lo, hi];
+                ext = ext.max(hi - lo);
+            }
+        }
+        self.level_max_extent[0] = ext;
+        let grow = if delta.is_finite() {
+            2.0 * delta.max(0.0)
+        } else {
+            f32::MAX
+        };
+        for k in 1..self.levels {
+            let (i0, j0, i1, j1) = self.touched(k, r);
+            self.min_max_from_children(k, (i0, j0, i1, j1));
+            let d = self.dims[slot(k)];
+            let off = self.err_offset[slot(k)];
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    let e = &mut self.error[off + (j * d.0 + i) as usize];
+                    *e = (*e + grow).min(f32::MAX);
+                }
+            }
+        }
+    }
+
     /// `[min, max]` of a leaf's samples (closed range), rows from `row(z)`.
     pub(super) fn leaf_min_max<'a>(&self, n: NodeId, row: impl Fn(u32) -> &'a [f32]) -> [f32; 2] {
         let (x0, z0, x1, z1) = self.cell_rect(n);

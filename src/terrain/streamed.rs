@@ -15,16 +15,20 @@
 //! without overlaps. `max_fallback_levels` is how many levels coarser than selected the
 //! worst replacement is.
 
+use super::brush::{
+    apply_window, footprint_on, read_rect, Brush, BrushError, BrushKind, Footprint,
+};
 use super::context::SelectCtx;
 use super::quadtree::{NodeId, QuadTree};
 use super::quadtree_source::{SourceBuildOptions, SourceTreeError};
 use super::select_ranges::LodRanges;
 use super::selection::{LodError, LodMode, LodSelection, LodSettings, LodStats};
-use super::sidecar::{open_tree, TreeOpenReport};
+use super::sidecar::{open_tree, sidecar_path, SidecarKey, TreeOpenReport};
 use crate::fast_hash::{FastMap, FastSet};
+use crate::heightfield::{Heightfield, SampleRect};
 use crate::stream::{
-    HeightSource, PageCache, PageCacheOptions, PageStats, StreamError, TiffSource,
-    TiffSourceOptions, TileKey,
+    write_cog, CogOptions, CogReport, EditSnapshot, EditedSource, HeightSource, PageCache,
+    PageCacheOptions, PageStats, StreamError, TiffSource, TiffSourceOptions, TileKey,
 };
 use crate::Camera;
 use glam::DVec3;
@@ -35,6 +39,11 @@ use std::time::Instant;
 
 /// Slots of the per-frame table of tiles already found resident.
 const SEEN_SLOTS: usize = 256;
+
+/// Level-0 samples of a source.
+fn dims0(s: &EditedSource) -> (u32, u32) {
+    (s.info().width, s.info().depth)
+}
 
 /// Options of a [`StreamedTerrain`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -98,6 +107,9 @@ pub enum StreamedError {
     /// The camera or LOD settings of a frame.
     #[error(transparent)]
     Lod(#[from] LodError),
+    /// A brush that is not valid.
+    #[error(transparent)]
+    Brush(#[from] BrushError),
 }
 
 /// What [`StreamedTerrain::open`] did.
@@ -111,10 +123,29 @@ pub struct StreamOpenReport {
     pub ms: f64,
 }
 
+/// What [`StreamedTerrain::save`] wrote.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct StreamSaveReport {
+    /// The file.
+    pub cog: CogReport,
+    /// Time taken, milliseconds.
+    pub ms: f64,
+    /// The sidecar could not be written (the file was).
+    pub warning: Option<String>,
+}
+
 /// A streamed terrain. See the module docs.
 pub struct StreamedTerrain {
     tree: QuadTree,
     cache: PageCache,
+    /// The source with the edits over it (what the cache reads).
+    edits: Arc<EditedSource>,
+    /// Pages whose samples changed since the last [`StreamedTerrain::take_changed_pages`].
+    changed_pages: Vec<TileKey>,
+    /// Level-0 rectangles edited since the last [`StreamedTerrain::take_changed_rects`].
+    changed_rects: Vec<SampleRect>,
+    /// Edits since opening or the last save.
+    unsaved: bool,
     opts: StreamOptions,
     origin: DVec3,
     coarsest: u32,
@@ -173,10 +204,15 @@ impl StreamedTerrain {
                 info.spacing
             )));
         }
-        let cache = PageCache::new(src, opts.cache)?;
+        let edits = Arc::new(EditedSource::new(src));
+        let cache = PageCache::new(edits.clone(), opts.cache)?;
         Ok(Self {
             tree,
             cache,
+            edits,
+            changed_pages: Vec::new(),
+            changed_rects: Vec::new(),
+            unsaved: false,
             opts: *opts,
             origin: info.origin,
             coarsest: info.levels.len() as u32 - 1,
@@ -203,6 +239,210 @@ impl StreamedTerrain {
     /// The quadtree.
     pub fn tree(&self) -> &QuadTree {
         &self.tree
+    }
+
+    /// The source with this terrain's edits over it (what the cache, a picker and a
+    /// save read).
+    pub fn edits(&self) -> &Arc<EditedSource> {
+        &self.edits
+    }
+
+    /// Whether anything was edited (since opening or [`StreamedTerrain::restore`] to
+    /// an empty snapshot).
+    pub fn is_edited(&self) -> bool {
+        self.edits.edited_tiles() > 0
+    }
+
+    /// Apply `b` to the terrain: the samples under it change in the edit layer (the
+    /// file is not written), every level's tiles over them follow (decimated), resident
+    /// pages are refreshed, the quadtree's min/max follow exactly and its errors
+    /// conservatively ([`QuadTree::update_region_bounded`]). Returns the level-0
+    /// rectangle that may have changed (`None`: the brush misses the terrain). The
+    /// arithmetic is the in-memory brush's, so the heights equal
+    /// `Terrain::apply_brush`'s (a flatten to the height under the centre may differ
+    /// in the last bit of its target).
+    pub fn apply_brush(&mut self, b: &Brush) -> Result<Option<SampleRect>, StreamedError> {
+        let info = self.edits.info().clone();
+        let dims = (info.width, info.depth);
+        let Some((rect, cx, cz, rs)) = footprint_on(self.origin, info.spacing, dims, b)? else {
+            return Ok(None);
+        };
+        let mut f = Footprint {
+            rect,
+            cx,
+            cz,
+            rs,
+            target: 0.0,
+        };
+        let mut rr = read_rect(&f, dims);
+        if let BrushKind::Flatten { target } = b.kind {
+            // The height under the centre, from the cell around it.
+            let cell = |c: f64, n: u32| (c.floor().max(0.0) as u32).min(n - 2);
+            let (ix, iz) = (cell(cx, dims.0), cell(cz, dims.1));
+            rr = SampleRect {
+                x0: rr.x0.min(ix),
+                z0: rr.z0.min(iz),
+                x1: rr.x1.max(ix + 1),
+                z1: rr.z1.max(iz + 1),
+            };
+            f.target = match target {
+                Some(t) => t,
+                None => {
+                    let win = self.edits.read_rect(rr)?;
+                    let sp = info.spacing as f64;
+                    let o =
+                        self.origin + glam::DVec3::new(rr.x0 as f64 * sp, 0.0, rr.z0 as f64 * sp);
+                    let hf = Heightfield::new(
+                        rr.x1 - rr.x0 + 1,
+                        rr.z1 - rr.z0 + 1,
+                        info.spacing,
+                        o,
+                        win,
+                    )
+                    .map_err(|e| StreamError::InvalidParameter(e.to_string()))?;
+                    hf.height_bilinear(
+                        ((cx - rr.x0 as f64) * sp) as f32,
+                        ((cz - rr.z0 as f64) * sp) as f32,
+                    )
+                }
+            };
+        }
+        let stride = (rr.x1 - rr.x0 + 1) as usize;
+        let mut win = self.edits.read_rect(rr)?;
+        let at = |x: u32, z: u32| (z - rr.z0) as usize * stride + (x - rr.x0) as usize;
+        let before: Vec<f32> = (rect.z0..=rect.z1)
+            .flat_map(|z| win[at(rect.x0, z)..=at(rect.x1, z)].to_vec())
+            .collect();
+        apply_window(&mut win, stride, (rr.x0, rr.z0), dims, &f, b);
+        let after: Vec<f32> = (rect.z0..=rect.z1)
+            .flat_map(|z| win[at(rect.x0, z)..=at(rect.x1, z)].to_vec())
+            .collect();
+        let delta = before
+            .iter()
+            .zip(&after)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        let keys = self.edits.write_rect(rect, &after)?;
+        self.after_edit(rect, delta, keys)?;
+        Ok(Some(rect))
+    }
+
+    /// Whether there are edits the file does not have (since opening or the last
+    /// [`StreamedTerrain::save`]).
+    pub fn has_unsaved_edits(&self) -> bool {
+        self.unsaved
+    }
+
+    /// Write the edited terrain to `path` (which may be the file it was opened from) as
+    /// a tiled GeoTIFF with overviews in the source's tile layout, every level read
+    /// through the edits, so unedited tiles keep their samples (a GDAL file's averaged
+    /// overviews included). Atomic: the file is written beside `path` and renamed over
+    /// it, so a failed save leaves the old file whole and the edits still here. The
+    /// quadtree is saved as `path`'s sidecar (its errors conservative where edited).
+    /// Writes every tile, not only the edited ones: a 32769² file takes as long as
+    /// `terrane import --stream` (about 35 s here). The georeferencing written is
+    /// Terrane's (pixel size, origin), not the source's CRS keys.
+    pub fn save(
+        &mut self,
+        path: &Path,
+        opts: &CogOptions,
+    ) -> Result<StreamSaveReport, StreamedError> {
+        let start = Instant::now();
+        let cog = write_cog(&*self.edits, path, opts)?;
+        let info = self.edits.info();
+        let key = SidecarKey::of_file(path, info.width, info.depth)?;
+        let sidecar = sidecar_path(path);
+        let warning = crate::heightfield::write_atomic(&sidecar, &self.tree.to_sidecar(&key))
+            .err()
+            .map(|e| {
+                format!(
+                    "{}: the quadtree could not be saved: {e}",
+                    sidecar.display()
+                )
+            });
+        self.unsaved = false;
+        Ok(StreamSaveReport {
+            cog,
+            ms: start.elapsed().as_secs_f64() * 1e3,
+            warning,
+        })
+    }
+
+    /// The edits now (shared tiles: cheap), for [`StreamedTerrain::restore`] (undo).
+    pub fn snapshot(&self) -> EditSnapshot {
+        self.edits.snapshot()
+    }
+
+    /// Put back the edits of `snap` (undo and redo of whole strokes); `rect` covers
+    /// every sample that differs between now and `snap` (the strokes' rectangles).
+    pub fn restore(&mut self, snap: EditSnapshot, rect: SampleRect) -> Result<(), StreamedError> {
+        let before = self.edits.read_rect(rect)?;
+        let keys = self.edits.restore(snap);
+        let after = self.edits.read_rect(rect)?;
+        let delta = before
+            .iter()
+            .zip(&after)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        self.after_edit(rect, delta, keys)
+    }
+
+    /// Follow an edit of `rect` (samples moved by at most `delta`) that changed
+    /// `keys`: resident pages, the quadtree, the change lists.
+    fn after_edit(
+        &mut self,
+        rect: SampleRect,
+        delta: f32,
+        keys: Vec<TileKey>,
+    ) -> Result<(), StreamedError> {
+        for &k in &keys {
+            self.cache.refresh(k);
+        }
+        let edits = self.edits.clone();
+        let mut err = None;
+        let tree = &mut self.tree;
+        let cells = tree.node_cells(0);
+        tree.update_region_bounded(rect, delta, |n| {
+            let (x0, z0) = (n.x * cells, n.z * cells);
+            let (x1, z1) = (
+                (x0 + cells).min(dims0(&edits).0 - 1),
+                (z0 + cells).min(dims0(&edits).1 - 1),
+            );
+            match edits.read_rect(SampleRect { x0, z0, x1, z1 }) {
+                Ok(v) => v
+                    .iter()
+                    .fold([f32::INFINITY, f32::NEG_INFINITY], |[lo, hi], &h| {
+                        [lo.min(h), hi.max(h)]
+                    }),
+                Err(e) => {
+                    err = Some(e);
+                    [f32::NEG_INFINITY, f32::INFINITY]
+                }
+            }
+        });
+        self.changed_pages.extend(keys);
+        if self.changed_pages.len() > 1 << 14 {
+            self.changed_pages.sort_unstable();
+            self.changed_pages.dedup();
+        }
+        self.changed_rects.push(rect);
+        self.unsaved = true;
+        match err {
+            Some(e) => Err(e.into()),
+            None => Ok(()),
+        }
+    }
+
+    /// Pages whose samples changed since the last call (for a renderer's atlas; the
+    /// streamed renderer takes them itself).
+    pub fn take_changed_pages(&mut self) -> Vec<TileKey> {
+        std::mem::take(&mut self.changed_pages)
+    }
+
+    /// Level-0 rectangles edited since the last call (for a picker:
+    /// `StreamPicker::update_region`).
+    pub fn take_changed_rects(&mut self) -> Vec<SampleRect> {
+        std::mem::take(&mut self.changed_rects)
     }
 
     /// The page cache.

@@ -1,0 +1,206 @@
+//! Edits over a source: [`EditedSource`] keeps every tile an edit touched (on every
+//! level) in memory over the unchanged source, and reads through it, so the page
+//! cache, the picker and a save all see the edited terrain; the source itself is never
+//! written.
+//!
+//! Overviews stay the decimated lattice: an edit of level-0 samples `R` sets level-`k`
+//! sample `(i, j)` to the new level-0 sample `(i·2ᵏ, j·2ᵏ)` for every such sample in
+//! `R`, patching the level-`k` tiles over `R` (one or a few per level). A GDAL file
+//! whose overviews were averaged gets decimated samples where it was edited.
+//!
+//! Tiles are shared (`Arc`) and replaced, never written in place, so
+//! [`EditedSource::snapshot`] is a cheap copy of the map (undo).
+
+use super::source::pad_edges;
+use super::{HeightSource, SourceInfo, StreamError, TileKey, TileRead};
+use crate::fast_hash::FastMap;
+use crate::heightfield::SampleRect;
+use std::sync::{Arc, RwLock};
+
+type EditedTiles = FastMap<TileKey, Arc<[f32]>>;
+
+/// The edits of an [`EditedSource`] at one moment ([`EditedSource::snapshot`]): shared
+/// tiles, cheap to keep.
+#[derive(Clone, Default)]
+pub struct EditSnapshot(EditedTiles);
+
+impl EditSnapshot {
+    /// Tiles held edited.
+    pub fn tiles(&self) -> usize {
+        self.0.len()
+    }
+}
+
+/// A source with edits on top. See the module docs.
+pub struct EditedSource {
+    base: Arc<dyn HeightSource>,
+    info: SourceInfo,
+    tiles: RwLock<EditedTiles>,
+}
+
+impl EditedSource {
+    /// `base` with no edits.
+    pub fn new(base: Arc<dyn HeightSource>) -> Self {
+        let info = base.info().clone();
+        Self {
+            base,
+            info,
+            tiles: RwLock::new(FastMap::default()),
+        }
+    }
+
+    /// The unedited source.
+    pub fn base(&self) -> &Arc<dyn HeightSource> {
+        &self.base
+    }
+
+    /// Tiles held edited (all levels).
+    pub fn edited_tiles(&self) -> usize {
+        self.read().len()
+    }
+
+    /// Bytes of the edited tiles.
+    pub fn edited_bytes(&self) -> u64 {
+        self.edited_tiles() as u64 * self.info.tile_samples() as u64 * 4
+    }
+
+    /// A copy of the edited tiles (shared samples: cheap), for [`EditedSource::restore`].
+    pub fn snapshot(&self) -> EditSnapshot {
+        EditSnapshot(self.read().clone())
+    }
+
+    /// Put back the edits of a [`EditedSource::snapshot`]; returns the tiles whose
+    /// samples differ from before (those either map holds differently).
+    pub fn restore(&self, snap: EditSnapshot) -> Vec<TileKey> {
+        let snap = snap.0;
+        let mut t = self.tiles.write().unwrap_or_else(|e| e.into_inner());
+        let mut changed: Vec<TileKey> = t
+            .iter()
+            .filter(|(k, v)| snap.get(k).is_none_or(|s| !Arc::ptr_eq(s, v)))
+            .map(|(k, _)| *k)
+            .chain(snap.keys().filter(|k| !t.contains_key(k)).copied())
+            .collect();
+        changed.sort_unstable();
+        *t = snap;
+        changed
+    }
+
+    fn read(&self) -> std::sync::RwLockReadGuard<'_, EditedTiles> {
+        self.tiles.read().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The samples of tile `key` as edited.
+    fn tile(&self, key: TileKey) -> Result<Arc<[f32]>, StreamError> {
+        if let Some(t) = self.read().get(&key) {
+            return Ok(t.clone());
+        }
+        let mut buf = vec![0f32; self.info.tile_samples()];
+        self.base.read_tile(key, &mut buf)?;
+        Ok(buf.into())
+    }
+
+    /// Level-0 samples `rect` (inclusive), row-major.
+    pub fn read_rect(&self, rect: SampleRect) -> Result<Vec<f32>, StreamError> {
+        self.check(rect)?;
+        super::gather_rect(
+            &self.info,
+            (rect.x0, rect.z0, rect.x1, rect.z1),
+            |tx, tz| self.tile(TileKey { level: 0, tx, tz }),
+        )
+    }
+
+    fn check(&self, r: SampleRect) -> Result<(), StreamError> {
+        if r.x0 > r.x1 || r.z0 > r.z1 || r.x1 >= self.info.width || r.z1 >= self.info.depth {
+            return Err(StreamError::InvalidRequest(format!(
+                "samples {}..={} × {}..={} of a {}×{} source",
+                r.x0, r.x1, r.z0, r.z1, self.info.width, self.info.depth
+            )));
+        }
+        Ok(())
+    }
+
+    /// Set level-0 samples `rect` (inclusive) to `values` (row-major) and the
+    /// overview samples on their lattice; returns every tile that changed, sorted.
+    /// Errors: a rectangle outside the source, a wrong number of values, non-finite
+    /// values, or a tile of the source that cannot be read (nothing is changed then).
+    pub fn write_rect(
+        &self,
+        rect: SampleRect,
+        values: &[f32],
+    ) -> Result<Vec<TileKey>, StreamError> {
+        self.check(rect)?;
+        if values.len() as u64 != rect.sample_count() {
+            return Err(StreamError::InvalidParameter(format!(
+                "{} values for {} samples",
+                values.len(),
+                rect.sample_count()
+            )));
+        }
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(StreamError::InvalidParameter(
+                "edited heights must be finite".into(),
+            ));
+        }
+        let (tw, th) = (self.info.tile_width, self.info.tile_height);
+        let w = rect.x1 - rect.x0 + 1;
+        let mut new_tiles: Vec<(TileKey, Arc<[f32]>)> = Vec::new();
+        for (level, l) in self.info.levels.iter().enumerate() {
+            let step = 1u32 << level;
+            // This level's samples whose level-0 position is in the rectangle.
+            let (lx0, lz0) = (rect.x0.div_ceil(step), rect.z0.div_ceil(step));
+            let (lx1, lz1) = (
+                (rect.x1 / step).min(l.width - 1),
+                (rect.z1 / step).min(l.depth - 1),
+            );
+            if lx0 > lx1 || lz0 > lz1 {
+                continue;
+            }
+            for tz in lz0 / th..=lz1 / th {
+                for tx in lx0 / tw..=lx1 / tw {
+                    let key = TileKey {
+                        level: level as u32,
+                        tx,
+                        tz,
+                    };
+                    let mut t = self.tile(key)?.to_vec();
+                    let (ax, bx) = (lx0.max(tx * tw), lx1.min(tx * tw + tw - 1));
+                    let (az, bz) = (lz0.max(tz * th), lz1.min(tz * th + th - 1));
+                    for z in az..=bz {
+                        let src = (z * step - rect.z0) * w;
+                        let dst = (z - tz * th) * tw;
+                        for x in ax..=bx {
+                            t[(dst + x - tx * tw) as usize] =
+                                values[(src + x * step - rect.x0) as usize];
+                        }
+                    }
+                    let (vw, vh) = (
+                        (l.width - tx * tw).min(tw) as usize,
+                        (l.depth - tz * th).min(th) as usize,
+                    );
+                    pad_edges(&mut t, tw as usize, th as usize, vw, vh);
+                    new_tiles.push((key, t.into()));
+                }
+            }
+        }
+        let mut map = self.tiles.write().unwrap_or_else(|e| e.into_inner());
+        let mut keys: Vec<TileKey> = new_tiles.iter().map(|t| t.0).collect();
+        map.extend(new_tiles);
+        keys.sort_unstable();
+        Ok(keys)
+    }
+}
+
+impl HeightSource for EditedSource {
+    fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+
+    fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {
+        if let Some(t) = self.read().get(&key) {
+            super::source::check_buffer(&self.info, out)?;
+            out.copy_from_slice(t);
+            return Ok(TileRead::default());
+        }
+        self.base.read_tile(key, out)
+    }
+}

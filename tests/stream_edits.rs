@@ -1,0 +1,281 @@
+//! Edits on a streamed terrain: random brushes give the heights the in-memory terrain's
+//! brushes give, on every level (overviews decimated); the quadtree's min/max follow
+//! exactly and its errors never fall below an exact rebuild's; picks after an edit
+//! equal the in-memory picker's on the edited heights; undo through snapshots gives
+//! back the terrain; a save writes a file that reads back edited and keeps the old file
+//! whole when it fails.
+
+use glam::{DVec2, DVec3};
+use std::sync::Arc;
+use terrane::heightfield::{GenerateParams, Heightfield, SampleRect};
+use terrane::picking::{PickerParams, StreamPicker, StreamPickerOptions, TerrainPicker, WorldRay};
+use terrane::rng::SplitMix64;
+use terrane::stream::{
+    write_cog, CogOptions, HeightSource, MemorySource, TiffSourceOptions, TileKey,
+};
+use terrane::terrain::{Brush, BrushKind, QuadTree, StreamOptions, StreamedTerrain, Terrain};
+
+const TILE: u32 = 64;
+
+fn heightfield() -> Heightfield {
+    Heightfield::generate(&GenerateParams {
+        spacing: 2.0,
+        amplitude: 150.0,
+        feature_size: 400.0,
+        ..GenerateParams::new(513, 449, 4)
+    })
+    .unwrap()
+}
+
+fn streamed(hf: &Heightfield) -> StreamedTerrain {
+    let src = Arc::new(MemorySource::new(Arc::new(hf.clone()), TILE).unwrap());
+    let tree = QuadTree::build(hf, 16).unwrap();
+    let opts = StreamOptions {
+        leaf_size: 16,
+        ..Default::default()
+    };
+    StreamedTerrain::new(src, tree, &opts).unwrap()
+}
+
+fn brush(rng: &mut SplitMix64, hf: &Heightfield, i: usize) -> Brush {
+    let (ex, ez) = hf.extent();
+    Brush {
+        kind: match i % 4 {
+            0 => BrushKind::Raise,
+            1 => BrushKind::Lower,
+            2 => BrushKind::Smooth,
+            _ => BrushKind::Flatten {
+                target: Some(rng.range_f64(0.0, 150.0) as f32),
+            },
+        },
+        // Some brushes overhang the edges.
+        center: DVec2::new(
+            rng.range_f64(-0.1, 1.1) * ex as f64,
+            rng.range_f64(-0.1, 1.1) * ez as f64,
+        ),
+        radius: rng.range_f64(3.0, 90.0) as f32,
+        strength: rng.range_f64(0.1, 40.0) as f32,
+    }
+}
+
+/// Every tile of every level of `t`'s edited source equals `hf`'s (decimated).
+fn same_tiles(t: &StreamedTerrain, hf: &Heightfield, what: &str) {
+    let want = MemorySource::new(Arc::new(hf.clone()), TILE).unwrap();
+    let info = want.info().clone();
+    let mut a = vec![0f32; info.tile_samples()];
+    let mut b = a.clone();
+    for (level, l) in info.levels.iter().enumerate() {
+        for tz in 0..l.tiles_z {
+            for tx in 0..l.tiles_x {
+                let key = TileKey {
+                    level: level as u32,
+                    tx,
+                    tz,
+                };
+                t.edits().read_tile(key, &mut a).unwrap();
+                want.read_tile(key, &mut b).unwrap();
+                assert!(a == b, "{what}: tile {key:?} differs");
+            }
+        }
+    }
+}
+
+/// Min/max equal the exact tree's; errors are at least the exact ones.
+fn tree_bounds(t: &StreamedTerrain, exact: &QuadTree, what: &str) {
+    for n in exact.nodes() {
+        assert_eq!(t.tree().min_max(n), exact.min_max(n), "{what}: {n:?}");
+        assert!(
+            t.tree().error(n) >= exact.error(n),
+            "{what}: {n:?} error {} below the exact {}",
+            t.tree().error(n),
+            exact.error(n)
+        );
+    }
+}
+
+#[test]
+fn random_brushes_equal_the_in_memory_brushes_on_every_level() {
+    let hf = heightfield();
+    let mut t = streamed(&hf);
+    let mut mem = Terrain::new(hf, 16).unwrap();
+    let mut rng = SplitMix64::new(3);
+    let mut changed = 0;
+    for i in 0..40 {
+        let b = brush(&mut rng, mem.heightfield(), i);
+        let r = t.apply_brush(&b).unwrap();
+        assert_eq!(r, mem.apply_brush(&b).unwrap(), "brush {i}");
+        changed += r.is_some() as u32;
+        if i % 8 == 7 {
+            same_tiles(&t, mem.heightfield(), &format!("after brush {i}"));
+            tree_bounds(&t, mem.tree(), &format!("after brush {i}"));
+        }
+    }
+    assert!(changed > 20);
+    assert!(t.has_unsaved_edits());
+    // The pages a renderer must upload again, and the rectangles a picker follows.
+    assert!(!t.take_changed_pages().is_empty());
+    assert_eq!(t.take_changed_rects().len(), changed as usize);
+    // A flatten to the height under the centre: the same up to its target's last bit.
+    let b = Brush {
+        kind: BrushKind::Flatten { target: None },
+        center: DVec2::new(300.0, 400.0),
+        radius: 40.0,
+        strength: 0.7,
+    };
+    let r = t.apply_brush(&b).unwrap().unwrap();
+    mem.apply_brush(&b).unwrap();
+    let got = t.edits().read_rect(r).unwrap();
+    for z in r.z0..=r.z1 {
+        for x in r.x0..=r.x1 {
+            let g = got[((z - r.z0) * (r.x1 - r.x0 + 1) + x - r.x0) as usize];
+            assert!((g - mem.heightfield().get(x, z)).abs() < 1e-3);
+        }
+    }
+    // Bad brushes are errors, never edits.
+    for bad in [f32::NAN, -1.0, 0.0] {
+        let b = Brush { radius: bad, ..b };
+        assert!(t.apply_brush(&b).is_err());
+    }
+}
+
+#[test]
+fn picks_after_edits_equal_the_in_memory_picker() {
+    let hf = heightfield();
+    let mut t = streamed(&hf);
+    let mut mem = Terrain::new(hf, 16).unwrap();
+    let params = PickerParams::default();
+    let mut picker = StreamPicker::new(
+        t.cache().source().clone(),
+        t.tree(),
+        StreamPickerOptions {
+            params,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut rng = SplitMix64::new(9);
+    // Warm the chunk cache first, so stale chunks would show.
+    let (ex, ez) = mem.heightfield().extent();
+    let ray = |rng: &mut SplitMix64| {
+        let o = DVec3::new(
+            rng.range_f64(0.0, ex as f64),
+            600.0,
+            rng.range_f64(0.0, ez as f64),
+        );
+        let target = DVec3::new(
+            rng.range_f64(0.0, ex as f64),
+            0.0,
+            rng.range_f64(0.0, ez as f64),
+        );
+        WorldRay {
+            origin: o,
+            dir: (target - o).as_vec3(),
+            t_max: f32::INFINITY,
+        }
+    };
+    for _ in 0..200 {
+        picker.closest_hit(&ray(&mut rng)).unwrap();
+    }
+    for i in 0..12 {
+        let b = Brush {
+            kind: BrushKind::Raise,
+            strength: 60.0,
+            ..brush(&mut rng, mem.heightfield(), i)
+        };
+        t.apply_brush(&b).unwrap();
+        mem.apply_brush(&b).unwrap();
+    }
+    for r in t.take_changed_rects() {
+        picker.update_region(t.tree(), r);
+    }
+    let reference = TerrainPicker::new(mem.heightfield(), params).unwrap();
+    let mut hits = 0;
+    for i in 0..400 {
+        let r = ray(&mut rng);
+        let a = picker.closest_hit(&r).unwrap();
+        let b = reference.closest_hit(&r).unwrap();
+        assert_eq!(
+            a.map(|h| (h.t, h.position)),
+            b.map(|h| (h.t, h.position)),
+            "ray {i}"
+        );
+        hits += a.is_some() as u32;
+    }
+    assert!(hits > 300);
+}
+
+#[test]
+fn snapshots_undo_and_redo_strokes() {
+    let hf = heightfield();
+    let original = Terrain::new(hf.clone(), 16).unwrap();
+    let mut t = streamed(&hf);
+    let mut mem = Terrain::new(hf.clone(), 16).unwrap();
+    let before = t.snapshot();
+    let mut rng = SplitMix64::new(5);
+    let mut all: Option<SampleRect> = None;
+    for i in 0..10 {
+        let b = brush(&mut rng, &hf, i);
+        if let Some(r) = t.apply_brush(&b).unwrap() {
+            mem.apply_brush(&b).unwrap();
+            all = Some(match all {
+                None => r,
+                Some(a) => SampleRect {
+                    x0: a.x0.min(r.x0),
+                    z0: a.z0.min(r.z0),
+                    x1: a.x1.max(r.x1),
+                    z1: a.z1.max(r.z1),
+                },
+            });
+        }
+    }
+    let all = all.expect("some brush landed");
+    let after = t.snapshot();
+    assert!(after.tiles() > 0);
+    t.restore(before, all).unwrap();
+    same_tiles(&t, original.heightfield(), "undone");
+    tree_bounds(&t, original.tree(), "undone");
+    assert!(!t.is_edited());
+    t.restore(after, all).unwrap();
+    same_tiles(&t, mem.heightfield(), "redone");
+    tree_bounds(&t, mem.tree(), "redone");
+}
+
+#[test]
+fn a_save_writes_the_edits_and_a_failed_one_keeps_the_old_file() {
+    let dir = std::env::temp_dir().join(format!("terrane-stream-edits-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("t.tif");
+    let hf = heightfield();
+    let src = MemorySource::new(Arc::new(hf.clone()), TILE).unwrap();
+    write_cog(&src, &path, &CogOptions::default()).unwrap();
+    let opts = StreamOptions {
+        leaf_size: 16,
+        ..Default::default()
+    };
+    let (mut t, rep) = StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    assert!(!rep.tree.from_sidecar);
+    let mut mem = Terrain::new(hf, 16).unwrap();
+    let mut rng = SplitMix64::new(8);
+    for i in 0..12 {
+        let b = brush(&mut rng, mem.heightfield(), i);
+        t.apply_brush(&b).unwrap();
+        mem.apply_brush(&b).unwrap();
+    }
+    // A save that cannot be written: an error, the file and the edits untouched.
+    let old = std::fs::read(&path).unwrap();
+    let bad = dir.join("missing-folder").join("t.tif");
+    assert!(t.save(&bad, &CogOptions::default()).is_err());
+    assert_eq!(std::fs::read(&path).unwrap(), old);
+    assert!(t.has_unsaved_edits());
+    // Save over the file it was opened from.
+    let saved = t.save(&path, &CogOptions::default()).unwrap();
+    assert!(saved.warning.is_none(), "{saved:?}");
+    assert!(!t.has_unsaved_edits());
+    same_tiles(&t, mem.heightfield(), "after the save");
+    drop(t);
+    let (back, rep) = StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    assert!(rep.tree.from_sidecar, "the saved quadtree is used: {rep:?}");
+    same_tiles(&back, mem.heightfield(), "reopened");
+    tree_bounds(&back, mem.tree(), "reopened");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
