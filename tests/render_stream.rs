@@ -223,3 +223,70 @@ fn a_small_budget_never_shows_a_hole() {
     assert!(max_pages as u64 <= slots);
     let _ = std::fs::remove_file(&path);
 }
+
+/// An edit of a streamed terrain is drawn: its pages are uploaded again, and the frame
+/// equals the in-memory terrain's after the same brush (ranges mode: the selection
+/// depends on the exact min/max, not on the conservative errors).
+#[test]
+fn an_edit_is_drawn_as_in_memory() {
+    let Some(ctx) = gpu() else { return };
+    let hf = heightfield(1025, 4);
+    let mut terrain = Terrain::new(hf.clone(), 16).unwrap();
+    let mut mem = HeadlessRenderer::new(ctx, &terrain, W, H).unwrap();
+    let path = write_file(&hf, IN_MEMORY_PAGE, "edit.tif");
+    let opts = StreamOptions {
+        leaf_size: 16,
+        loads_per_frame: usize::MAX,
+        ..Default::default()
+    };
+    let (mut t, _) = StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    let mut streamed =
+        HeadlessRenderer::new_streamed(GpuContext::headless(true).unwrap(), &t, W, H, 64 << 20)
+            .unwrap();
+    let cam = camera(
+        DVec3::new(1500.0, 700.0, 3600.0),
+        DVec3::new(2000.0, 0.0, 2000.0),
+    );
+    let s = LodSettings::default();
+    let rs = RenderSettings::default();
+    let mut out = LodSelection::default();
+    let mut draw = |t: &mut StreamedTerrain, terrain: &Terrain, mem: &mut HeadlessRenderer| {
+        for _ in 0..30 {
+            if t.frame(&cam, &s, &mut out).unwrap().fallback_nodes == 0 {
+                break;
+            }
+            t.cache_mut().wait_idle();
+        }
+        let want = terrain.select(&cam, &s).unwrap();
+        // The same nodes (a node's reported pixel error follows the errors, which an
+        // edit of a streamed terrain may leave conservative).
+        let key = |n: &terrane::terrain::SelectedNode| (n.id, n.quadrants, n.morph);
+        assert!(out.nodes.iter().map(key).eq(want.nodes.iter().map(key)));
+        let (a, _) = mem.render(&cam, &want, &rs, &[]).unwrap();
+        let (b, fs) = streamed.render_streamed(&cam, t, &out, &rs, &[]).unwrap();
+        assert_eq!(a.len(), b.len());
+        let differ = a.chunks(4).zip(b.chunks(4)).filter(|(p, q)| p != q).count();
+        if differ > 0 && std::env::var("TERRANE_DUMP").is_ok() {
+            terrane::render::write_png("/tmp/edit_mem.png", &a, W, H).unwrap();
+            terrane::render::write_png("/tmp/edit_st.png", &b, W, H).unwrap();
+        }
+        assert_eq!(differ, 0, "{differ} pixels differ ({fs:?})");
+        (b, fs)
+    };
+    let (before, _) = draw(&mut t, &terrain, &mut mem);
+    let b = terrane::terrain::Brush {
+        kind: terrane::terrain::BrushKind::Raise,
+        center: glam::DVec2::new(2000.0, 2000.0),
+        radius: 300.0,
+        strength: 120.0,
+    };
+    let rect = terrain.apply_brush(&b).unwrap().unwrap();
+    mem.renderer
+        .update_heights(&mem.ctx.queue, terrain.heightfield(), rect)
+        .unwrap();
+    assert_eq!(t.apply_brush(&b).unwrap(), Some(rect));
+    let (after, fs) = draw(&mut t, &terrain, &mut mem);
+    assert!(fs.page_uploads > 0, "{fs:?}");
+    assert_ne!(before, after, "the raised hill shows");
+    let _ = std::fs::remove_file(&path);
+}

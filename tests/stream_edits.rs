@@ -80,9 +80,13 @@ fn same_tiles(t: &StreamedTerrain, hf: &Heightfield, what: &str) {
     }
 }
 
-/// Min/max equal the exact tree's; errors are at least the exact ones.
+/// Min/max equal the exact tree's; errors are at least the exact ones, and almost all
+/// equal them.
 fn tree_bounds(t: &StreamedTerrain, exact: &QuadTree, what: &str) {
+    let (mut equal, mut all) = (0, 0);
     for n in exact.nodes() {
+        all += 1;
+        equal += (t.tree().error(n) == exact.error(n)) as u32;
         assert_eq!(t.tree().min_max(n), exact.min_max(n), "{what}: {n:?}");
         assert!(
             t.tree().error(n) >= exact.error(n),
@@ -91,6 +95,10 @@ fn tree_bounds(t: &StreamedTerrain, exact: &QuadTree, what: &str) {
             exact.error(n)
         );
     }
+    assert!(
+        equal * 100 >= all * 95,
+        "{what}: {equal} of {all} errors exact"
+    );
 }
 
 #[test]

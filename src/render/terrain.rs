@@ -695,10 +695,13 @@ impl TerrainRenderer {
     ) -> FrameStats {
         let t0 = Instant::now();
         let mut pf = PageFrame::default();
-        // Edited pages: uploaded again when next drawn.
+        // Edited pages: uploaded again when next drawn; the colours follow the height
+        // range.
         for k in t.take_changed_pages() {
             self.pages.atlas.remove(k);
         }
+        let [lo, hi] = t.tree().min_max(t.tree().root());
+        self.height_range = (lo, hi);
         let mut list = std::mem::take(&mut self.page_list);
         t.frame_pages(drawn, &mut list);
         pf.pages = list.len() as u32;

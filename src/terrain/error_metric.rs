@@ -54,9 +54,51 @@ pub(crate) fn for_each_coarse_cell(
     }
 }
 
+/// Samples by grid position: a whole heightfield, or a window of one.
+pub(crate) trait Samples {
+    /// Sample `(x, z)` (grid coordinates).
+    fn at(&self, x: u32, z: u32) -> f32;
+    /// Row `z` from sample [`Samples::x_offset`] on.
+    fn row_from(&self, z: u32) -> &[f32];
+    /// Grid column of `row_from(z)[0]`.
+    fn x_offset(&self) -> u32;
+}
+
+impl Samples for Heightfield {
+    fn at(&self, x: u32, z: u32) -> f32 {
+        self.get(x, z)
+    }
+    fn row_from(&self, z: u32) -> &[f32] {
+        self.row(z)
+    }
+    fn x_offset(&self) -> u32 {
+        0
+    }
+}
+
+/// Samples `[x0, x0 + w) × [z0, …)` of a grid, row-major.
+pub(crate) struct Window<'a> {
+    pub x0: u32,
+    pub z0: u32,
+    pub w: u32,
+    pub data: &'a [f32],
+}
+
+impl Samples for Window<'_> {
+    fn at(&self, x: u32, z: u32) -> f32 {
+        self.data[((z - self.z0) * self.w + x - self.x0) as usize]
+    }
+    fn row_from(&self, z: u32) -> &[f32] {
+        &self.data[((z - self.z0) * self.w) as usize..][..self.w as usize]
+    }
+    fn x_offset(&self) -> u32 {
+        self.x0
+    }
+}
+
 /// Largest vertical distance (metres) between the samples of the closed cell
 /// `[xa, xb] × [za, zb]` and the two triangles through its corners.
-pub(crate) fn cell_error(hf: &Heightfield, xa: u32, za: u32, xb: u32, zb: u32) -> f32 {
+pub(crate) fn cell_error(hf: &impl Samples, xa: u32, za: u32, xb: u32, zb: u32) -> f32 {
     cell_error_in(hf, (xa, za, xb, zb), (xa, za, xb, zb))
 }
 
@@ -64,27 +106,24 @@ pub(crate) fn cell_error(hf: &Heightfield, xa: u32, za: u32, xb: u32, zb: u32) -
 /// The per-sample arithmetic is the same as for the whole cell, so the values agree
 /// bit for bit with a full scan.
 pub(crate) fn cell_error_in(
-    hf: &Heightfield,
+    hf: &impl Samples,
     (xa, za, xb, zb): (u32, u32, u32, u32),
     sub: (u32, u32, u32, u32),
 ) -> f32 {
-    let corners = [
-        hf.get(xa, za),
-        hf.get(xb, za),
-        hf.get(xa, zb),
-        hf.get(xb, zb),
-    ];
-    cell_error_rows(corners, (xa, za, xb, zb), sub, |z| hf.row(z))
+    let corners = [hf.at(xa, za), hf.at(xb, za), hf.at(xa, zb), hf.at(xb, zb)];
+    let off = hf.x_offset();
+    cell_error_rows(corners, (xa, za, xb, zb), sub, off, |z| hf.row_from(z))
 }
 
 /// As [`cell_error_in`], with the cell's corner heights `[h(xa, za), h(xb, za),
-/// h(xa, zb), h(xb, zb)]` given and the samples of row `z` from `row(z)` (indexed by
-/// x): the streamed quadtree build scans a cell's rows band by band with this, and gets
-/// the same values bit for bit.
+/// h(xa, zb), h(xb, zb)]` given and the samples of row `z` from `row(z)` (index `i` is
+/// sample `x_off + i`): the streamed quadtree build scans a cell's rows band by band
+/// with this, and gets the same values bit for bit.
 pub(crate) fn cell_error_rows<'a>(
     [h00, h10, h01, h11]: [f32; 4],
     (xa, za, xb, zb): (u32, u32, u32, u32),
     (sx0, sz0, sx1, sz1): (u32, u32, u32, u32),
+    x_off: u32,
     row: impl Fn(u32) -> &'a [f32],
 ) -> f32 {
     let inv_w = 1.0 / (xb - xa) as f32;
@@ -92,7 +131,7 @@ pub(crate) fn cell_error_rows<'a>(
     let mut err = 0f32;
     for z in sz0..=sz1 {
         let v = (z - za) as f32 * inv_d;
-        let row = &row(z)[sx0 as usize..=sx1 as usize];
+        let row = &row(z)[(sx0 - x_off) as usize..=(sx1 - x_off) as usize];
         for (i, &h) in row.iter().enumerate() {
             let u = (sx0 - xa + i as u32) as f32 * inv_w;
             let p = if u >= v {

@@ -15,7 +15,7 @@
 //!
 //! For 16385² samples and 32-cell leaves that is 349 525 nodes and 3.2 MiB.
 
-use super::error_metric::{cell_error, cell_error_in, for_each_coarse_cell};
+use super::error_metric::{cell_error, cell_error_in, for_each_coarse_cell, Samples, Window};
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::math::Aabb3;
 use glam::Vec3;
@@ -350,16 +350,21 @@ impl QuadTree {
 
     /// After the samples in `r` changed by at most `delta` metres each, without the
     /// whole heightfield at hand (a streamed terrain): leaves' min/max exactly from
-    /// `leaf(n)`, min/max up from the children, and every touched node's error raised
-    /// by `2·delta` (the node's mesh vertices and the samples under it each moved by at
-    /// most `delta`), an upper bound: selection stays conservative (it may refine a
-    /// little more than an exact rescan would), never coarser than the data allow.
-    pub(crate) fn update_region_bounded(
+    /// `leaf(n)`, min/max up from the children, and errors from the coarse cells that
+    /// touch `r`, read with `read(rect)` (level-0 samples, row-major) while that window
+    /// holds at most `max_window` samples. A node whose maximum cell was touched and
+    /// went down keeps its old error, and levels whose window is larger get their
+    /// errors raised by `2·delta` (the mesh's vertices and the samples under it each
+    /// moved by at most `delta`): upper bounds, so selection stays conservative (it may
+    /// refine a little more than an exact rescan), never coarser than the data allow.
+    pub(crate) fn update_region_bounded<E>(
         &mut self,
         r: SampleRect,
         delta: f32,
-        mut leaf: impl FnMut(NodeId) -> [f32; 2],
-    ) {
+        max_window: u64,
+        mut leaf: impl FnMut(NodeId) -> Result<[f32; 2], E>,
+        mut read: impl FnMut(SampleRect) -> Result<Vec<f32>, E>,
+    ) -> Result<(), E> {
         let (i0, j0, i1, j1) = self.touched(0, r);
         let mut ext = self.level_max_extent[0];
         for j in j0..=j1 {
@@ -369,7 +374,7 @@ impl QuadTree {
                     x: i,
                     z: j,
                 };
-                let [lo, hi] = leaf(n);
+                let [lo, hi] = leaf(n)?;
                 let idx = self.node_index(n);
                 self.minmax[idx] = [lo, hi];
                 ext = ext.max(hi - lo);
@@ -381,18 +386,53 @@ impl QuadTree {
         } else {
             f32::MAX
         };
+        let (cw, cd) = self.cells;
         for k in 1..self.levels {
             let (i0, j0, i1, j1) = self.touched(k, r);
             self.min_max_from_children(k, (i0, j0, i1, j1));
             let d = self.dims[slot(k)];
             let off = self.err_offset[slot(k)];
+            // The closed sample ranges of the level's coarse cells that touch `r`
+            // (cells lie on the 2^k lattice).
+            let s = 1u32 << k;
+            let win = SampleRect {
+                x0: (r.x0.div_ceil(s).saturating_sub(1) * s).min(cw),
+                z0: (r.z0.div_ceil(s).saturating_sub(1) * s).min(cd),
+                x1: ((r.x1 / s + 1) * s).min(cw),
+                z1: ((r.z1 / s + 1) * s).min(cd),
+            };
+            let exact = win.sample_count() <= max_window;
+            let data = if exact { read(win)? } else { Vec::new() };
+            let w = Window {
+                x0: win.x0,
+                z0: win.z0,
+                w: win.x1 - win.x0 + 1,
+                data: &data,
+            };
             for j in j0..=j1 {
                 for i in i0..=i1 {
-                    let e = &mut self.error[off + (j * d.0 + i) as usize];
-                    *e = (*e + grow).min(f32::MAX);
+                    let idx = off + (j * d.0 + i) as usize;
+                    if !exact {
+                        self.error[idx] = (self.error[idx] + grow).min(f32::MAX);
+                        continue;
+                    }
+                    let n = NodeId {
+                        level: k as u8,
+                        x: i,
+                        z: j,
+                    };
+                    let (old, old_cell) = (self.error[idx], self.error_cell[idx]);
+                    let (e, c) = self.scan_node(&w, n, Some(r));
+                    // As `update_errors`, except where the maximum cell was touched and
+                    // went down: the old maximum stands instead of a whole-node rescan
+                    // (an upper bound: every other cell's error is at most it).
+                    let (e, c) = if e >= old { (e, c) } else { (old, old_cell) };
+                    self.error[idx] = e;
+                    self.error_cell[idx] = c;
                 }
             }
         }
+        Ok(())
     }
 
     /// `[min, max]` of a leaf's samples (closed range), rows from `row(z)`.
@@ -523,7 +563,7 @@ impl QuadTree {
     /// samples inside `r` are rescanned. The result is then the maximum over the changed
     /// samples' deviations in such cells and over all samples of the other touched cells;
     /// [`QuadTree::update_errors`] combines it with the node's old error.
-    fn scan_node(&self, hf: &Heightfield, n: NodeId, only: Option<SampleRect>) -> (f32, u16) {
+    fn scan_node(&self, hf: &impl Samples, n: NodeId, only: Option<SampleRect>) -> (f32, u16) {
         let rect = self.cell_rect(n);
         let mut best = (0f32, 0u16);
         for_each_coarse_cell(rect, n.level as u32, only, |ci, cj, xa, za, xb, zb| {

@@ -203,8 +203,13 @@ impl QuadTree {
                             let xa = gi * step;
                             let xb = (xa + step).min(cells.0);
                             let corners = [lat(xa, za), lat(xb, za), lat(xa, zb), lat(xb, zb)];
-                            let e =
-                                cell_error_rows(corners, (xa, za, xb, zb), (xa, s0, xb, s1), row);
+                            let e = cell_error_rows(
+                                corners,
+                                (xa, za, xb, zb),
+                                (xa, s0, xb, s1),
+                                0,
+                                row,
+                            );
                             let m = &mut acc[(gj * gx + gi) as usize];
                             *m = m.max(e);
                         }
@@ -312,7 +317,8 @@ fn band_errors<'a>(
                             rb[xa as usize],
                             rb[xb as usize],
                         ];
-                        let e = cell_error_rows(corners, (xa, za, xb, zb), (xa, za, xb, zb), row);
+                        let e =
+                            cell_error_rows(corners, (xa, za, xb, zb), (xa, za, xb, zb), 0, row);
                         if e > best.e {
                             *best = Worst {
                                 e,

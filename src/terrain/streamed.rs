@@ -40,6 +40,11 @@ use std::time::Instant;
 /// Slots of the per-frame table of tiles already found resident.
 const SEEN_SLOTS: usize = 256;
 
+/// Largest window of samples (16 MiB of f32) an edit reads to update a quadtree
+/// level's errors exactly; coarser levels get a bound (see
+/// `QuadTree::update_region_bounded`).
+const EXACT_ERROR_WINDOW: u64 = 1 << 22;
+
 /// Level-0 samples of a source.
 fn dims0(s: &EditedSource) -> (u32, u32) {
     (s.info().width, s.info().depth)
@@ -399,27 +404,31 @@ impl StreamedTerrain {
             self.cache.refresh(k);
         }
         let edits = self.edits.clone();
-        let mut err = None;
         let tree = &mut self.tree;
         let cells = tree.node_cells(0);
-        tree.update_region_bounded(rect, delta, |n| {
-            let (x0, z0) = (n.x * cells, n.z * cells);
-            let (x1, z1) = (
-                (x0 + cells).min(dims0(&edits).0 - 1),
-                (z0 + cells).min(dims0(&edits).1 - 1),
-            );
-            match edits.read_rect(SampleRect { x0, z0, x1, z1 }) {
-                Ok(v) => v
-                    .iter()
-                    .fold([f32::INFINITY, f32::NEG_INFINITY], |[lo, hi], &h| {
-                        [lo.min(h), hi.max(h)]
-                    }),
-                Err(e) => {
-                    err = Some(e);
-                    [f32::NEG_INFINITY, f32::INFINITY]
-                }
-            }
-        });
+        let (w, d) = dims0(&edits);
+        tree.update_region_bounded(
+            rect,
+            delta,
+            EXACT_ERROR_WINDOW,
+            |n| {
+                let (x0, z0) = (n.x * cells, n.z * cells);
+                let r = SampleRect {
+                    x0,
+                    z0,
+                    x1: (x0 + cells).min(w - 1),
+                    z1: (z0 + cells).min(d - 1),
+                };
+                let v = edits.read_rect(r)?;
+                Ok::<_, StreamError>(
+                    v.iter()
+                        .fold([f32::INFINITY, f32::NEG_INFINITY], |[lo, hi], &h| {
+                            [lo.min(h), hi.max(h)]
+                        }),
+                )
+            },
+            |r| edits.read_rect(r),
+        )?;
         self.changed_pages.extend(keys);
         if self.changed_pages.len() > 1 << 14 {
             self.changed_pages.sort_unstable();
@@ -427,10 +436,7 @@ impl StreamedTerrain {
         }
         self.changed_rects.push(rect);
         self.unsaved = true;
-        match err {
-            Some(e) => Err(e.into()),
-            None => Ok(()),
-        }
+        Ok(())
     }
 
     /// Pages whose samples changed since the last call (for a renderer's atlas; the
