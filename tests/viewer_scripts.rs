@@ -296,10 +296,11 @@ fn tiles_scripts_spawn_pan_zoom_and_repeat_exactly() {
 
 /// A session on a streamed tiled GeoTIFF (`--stream`, a 1 MiB page cache): flying
 /// never shows a hole or leaves a drawn node without its pages, a click picks a point
-/// on the ground exactly, and a save is refused with a message (the file is never
-/// written).
+/// on the ground exactly; a stroke then undo leaves nothing edited, a second stroke
+/// then save writes a file that differs from the source only under the stroke, and
+/// the source file is never written.
 #[test]
-fn a_streamed_session_flies_picks_and_refuses_to_save() {
+fn a_streamed_session_flies_picks_paints_undoes_and_saves() {
     let dir = tmpdir("streamed");
     let hf = Heightfield::generate(&terrane::heightfield::GenerateParams {
         spacing: 2.0,
@@ -312,10 +313,19 @@ fn a_streamed_session_flies_picks_and_refuses_to_save() {
     let src = terrane::stream::MemorySource::new(std::sync::Arc::new(hf.clone()), 64).unwrap();
     terrane::stream::write_cog(&src, &path, &Default::default()).unwrap();
     let before = std::fs::read(&path).unwrap();
+    let out = dir.join("out.tif");
     let script = write(
         &dir,
         "s.txt",
-        "0 key KeyW down\n0 key ShiftLeft down\n60 key ShiftLeft up\n90 key KeyW up\n100 move 500 330\n101 button left down\n101 button left up\n110 save out.tif\n",
+        &format!(
+            "0 key KeyW down\n0 key ShiftLeft down\n60 key ShiftLeft up\n90 key KeyW up\n\
+             100 move 500 330\n101 button left down\n101 button left up\n\
+             102 key KeyB down\n102 key KeyB up\n103 button left down\n120 button left up\n\
+             121 undo\n122 button left down\n140 button left up\n141 save {}\n\
+             142 drop {}\n",
+            out.display(),
+            path.display()
+        ),
     );
     let report = dir.join("r.json");
     let mut args = vec!["--heightmap", path.to_str().unwrap(), "--stream"];
@@ -323,13 +333,13 @@ fn a_streamed_session_flies_picks_and_refuses_to_save() {
     args.extend_from_slice(COMMON);
     args.extend_from_slice(&["--report", report.to_str().unwrap()]);
     let Some(r) = view(&args) else { return };
-    assert_eq!(r["frames"], 111, "{r}");
+    assert_eq!(r["frames"], 143, "{r}");
     assert_eq!(r["holes"], 0, "{r}");
     assert_eq!(r["pages_missing"], 0, "{r}");
     assert!(r["pages_loaded"].as_u64().unwrap() > 0, "{r}");
-    // The pick is a point of the surface: its height is the terrain's there.
+    // The first pick (brush off) is a point of the surface: the terrain's height there.
     let picks = r["picks"].as_array().unwrap();
-    assert_eq!(picks.len(), 1, "{r}");
+    assert_eq!(picks.len(), 3, "{r}");
     let p: Vec<f64> = picks[0]
         .as_array()
         .unwrap()
@@ -338,10 +348,26 @@ fn a_streamed_session_flies_picks_and_refuses_to_save() {
         .collect();
     let ground = hf.height_at_world(p[0], p[2]);
     assert!((p[1] - ground).abs() < 0.05, "pick {p:?}, ground {ground}");
-    let msgs = r["messages"].to_string();
-    assert!(msgs.contains("not edited"), "{r}");
-    assert!(!dir.join("out.tif").exists());
+    assert_eq!(r["strokes"], 2, "{r}");
+    assert!(r["dabs"].as_u64().unwrap() >= 30, "{r}");
+    assert_eq!(r["saved"][0], out.to_str().unwrap(), "{r}");
+    assert_eq!(r["unsaved"], false, "{r}");
+    assert!(r["messages"].to_string().contains("not replaced"), "{r}");
+    // The source is untouched; the saved file is the source plus one stroke (the
+    // undone one is not in it: a raise of at most 2 m/s · 18 frames · 0.05 s).
     assert_eq!(std::fs::read(&path).unwrap(), before);
-    assert!(terrane::terrain::sidecar_path(&path).exists());
+    let (saved, _) = Heightfield::load(&out, &LoadOptions::default()).unwrap();
+    let (mut changed, mut max_rise) = (0, 0f32);
+    for z in 0..hf.depth() {
+        for x in 0..hf.width() {
+            let d = saved.get(x, z) - hf.get(x, z);
+            assert!(d >= 0.0, "({x}, {z}) went down by {d}");
+            changed += (d > 0.0) as u32;
+            max_rise = max_rise.max(d);
+        }
+    }
+    assert!(changed > 100, "{changed} samples changed");
+    assert!(max_rise <= 2.0 * 18.0 * 0.05 + 1e-3, "rise {max_rise}");
+    assert!(terrane::terrain::sidecar_path(&out).exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }

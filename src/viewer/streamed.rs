@@ -2,9 +2,10 @@
 //! orbit cameras over a [`StreamedTerrain`], drawn through the paged renderer from a
 //! page cache that never makes a frame wait for the disk; exact picks through a
 //! [`StreamPicker`]; a "Streaming" panel with the residency figures and the LOD and
-//! drawing toggles; the HUD line, F1 help, F12 screenshots and scripted runs (keys,
-//! pointer, wheel and screenshots; edits, saves and opening files need an in-memory
-//! terrain and are refused with a message).
+//! drawing toggles and the brush; the HUD line, F1 help, F12 screenshots and scripted
+//! runs. Brush strokes edit the terrain in memory (the file is untouched until Ctrl+S,
+//! which writes it atomically); Ctrl+Z / Ctrl+Shift+Z undo and redo whole strokes
+//! (the last [`UNDO_STROKES`]); opening another file needs a restart.
 
 use super::camera_control::{CameraControl, Ground, Keys};
 use super::run::{actions_at, pointer_over_ui, run_over, write_report, FrameClock, Input};
@@ -14,17 +15,44 @@ use super::window::WindowGpu;
 use super::{ReportCamera, ReportTimes, ViewerError, ViewerOptions};
 use crate::camera::Camera;
 use crate::debug::{node_box_lines, DebugLine};
+use crate::heightfield::SampleRect;
 use crate::picking::{StreamPicker, StreamPickerOptions, WorldRay};
 use crate::render::{
     FrameStats, RenderSettings, ShadeMode, TerrainRenderer, DEFAULT_ATLAS_BYTES, DEPTH_FORMAT,
 };
-use crate::terrain::{LodMode, LodSelection, LodSettings, StreamFrameStats, StreamedTerrain};
+use crate::stream::{CogOptions, EditSnapshot};
+use crate::terrain::{
+    Brush, BrushKind, LodMode, LodSelection, LodSettings, StreamFrameStats, StreamedTerrain,
+};
 use crate::ui::FrameTimes;
 use glam::{DVec3, UVec2, Vec3};
 use std::path::{Path, PathBuf};
 use winit::event::WindowEvent;
 use winit::event_loop::ActiveEventLoop;
 use winit::keyboard::KeyCode;
+
+/// Strokes the streamed viewer can undo.
+pub const UNDO_STROKES: usize = 64;
+
+/// One stroke: the edits before and after it, and the samples it may have changed.
+struct Stroke {
+    before: EditSnapshot,
+    after: EditSnapshot,
+    rect: SampleRect,
+}
+
+/// The union of two sample rectangles.
+fn union(a: Option<SampleRect>, b: SampleRect) -> SampleRect {
+    match a {
+        None => b,
+        Some(a) => SampleRect {
+            x0: a.x0.min(b.x0),
+            z0: a.z0.min(b.z0),
+            x1: a.x1.max(b.x1),
+            z1: a.z1.max(b.z1),
+        },
+    }
+}
 
 /// How the streamed viewer starts, beyond [`ViewerOptions`].
 #[derive(Clone, Copy, Debug)]
@@ -65,6 +93,16 @@ pub struct StreamViewReport {
     pub pages_loaded: u64,
     /// Picks: the ground points hit, world metres.
     pub picks: Vec<[f64; 3]>,
+    /// Brush applications (one per frame of a stroke on the terrain).
+    pub dabs: u32,
+    /// Strokes that changed the terrain.
+    pub strokes: u32,
+    /// Files written by saves, in order.
+    pub saved: Vec<String>,
+    /// Tiles (all levels) held edited at the end.
+    pub edited_tiles: usize,
+    /// Whether edits were left unsaved at the end.
+    pub unsaved: bool,
     /// Messages shown (refused actions, errors), in order.
     pub messages: Vec<String>,
     /// Frame times after the first frame.
@@ -96,6 +134,17 @@ struct StreamApp {
     pick: Option<DVec3>,
     show_help: bool,
     status: String,
+    brush_on: bool,
+    brush: BrushKind,
+    brush_radius: f32,
+    brush_strength: f32,
+    ctrl: bool,
+    shift: bool,
+    /// The open stroke: the edits before it and what it changed so far.
+    stroke: Option<(EditSnapshot, Option<SampleRect>)>,
+    undo: Vec<Stroke>,
+    redo: Vec<Stroke>,
+    hover: Option<DVec3>,
     times: FrameTimes,
     clock: FrameClock,
     frames_drawn: u32,
@@ -156,7 +205,12 @@ impl StreamApp {
                     self.pick = Some(p);
                     self.report.picks.push(p.to_array());
                 }
+                if self.brush_on {
+                    self.end_stroke();
+                    self.stroke = Some((self.terrain.snapshot(), None));
+                }
             }
+            Input::Button(ScriptButton::Left, false) => self.end_stroke(),
             Input::Button(ScriptButton::Right, down) => {
                 self.right_down = down && !ui && !self.cursor.is_some_and(|c| self.over_ui(c));
             }
@@ -167,8 +221,21 @@ impl StreamApp {
                 }
             }
             Input::Key(code, down) => {
-                if down && !ui {
+                match code {
+                    KeyCode::ControlLeft | KeyCode::ControlRight => self.ctrl = down,
+                    KeyCode::ShiftLeft | KeyCode::ShiftRight => self.shift = down,
+                    _ => {}
+                }
+                if down && !ui && self.ctrl {
                     match code {
+                        KeyCode::KeyS => self.save(None),
+                        KeyCode::KeyZ => self.undo(self.shift),
+                        KeyCode::KeyY => self.undo(true),
+                        _ => {}
+                    }
+                } else if down && !ui {
+                    match code {
+                        KeyCode::KeyB => self.brush_on = !self.brush_on,
                         KeyCode::F12 => self.screenshot_requested = Some(None),
                         KeyCode::F1 => self.show_help = !self.show_help,
                         KeyCode::Home => self.control.home(&self.terrain),
@@ -182,10 +249,145 @@ impl StreamApp {
                         _ => {}
                     }
                 }
-                if !down || !ui {
+                // Movement: not while Ctrl is held (Ctrl+S must not fly backwards).
+                if !down || (!ui && !self.ctrl) {
                     self.keys.set(code, down);
                 }
             }
+        }
+    }
+
+    /// One brush application at the cursor, `dt` seconds' worth (strength is per
+    /// second, as in the in-memory viewer).
+    fn paint(&mut self, dt: f32) {
+        let Some(hit) = self.cursor_hit() else { return };
+        let dt = if dt.is_finite() { dt.max(0.0) } else { 0.0 };
+        let b = Brush {
+            kind: self.brush,
+            center: glam::DVec2::new(hit.x, hit.z),
+            radius: self.brush_radius,
+            strength: (self.brush_strength * dt).clamp(0.0, 1.0e6),
+        };
+        match self.terrain.apply_brush(&b) {
+            Ok(Some(rect)) => {
+                if let Some((_, r)) = &mut self.stroke {
+                    *r = Some(union(*r, rect));
+                }
+                self.report.dabs += 1;
+                self.follow_edits();
+            }
+            Ok(None) => {}
+            Err(e) => self.say(format!("brush: {e}")),
+        }
+    }
+
+    /// The picker follows the edits.
+    fn follow_edits(&mut self) {
+        for r in self.terrain.take_changed_rects() {
+            self.picker.update_region(self.terrain.tree(), r);
+        }
+    }
+
+    fn end_stroke(&mut self) {
+        if let Some((before, Some(rect))) = self.stroke.take() {
+            self.undo.push(Stroke {
+                before,
+                after: self.terrain.snapshot(),
+                rect,
+            });
+            if self.undo.len() > UNDO_STROKES {
+                self.undo.remove(0);
+            }
+            self.redo.clear();
+            self.report.strokes += 1;
+        }
+    }
+
+    fn undo(&mut self, redo: bool) {
+        self.end_stroke();
+        let (from, to) = if redo {
+            (&mut self.redo, &mut self.undo)
+        } else {
+            (&mut self.undo, &mut self.redo)
+        };
+        let Some(s) = from.pop() else {
+            let m = if redo {
+                "nothing to redo"
+            } else {
+                "nothing to undo"
+            };
+            self.say(m.into());
+            return;
+        };
+        let snap = if redo {
+            s.after.clone()
+        } else {
+            s.before.clone()
+        };
+        let rect = s.rect;
+        to.push(s);
+        match self.terrain.restore(snap, rect) {
+            Ok(()) => self.say(if redo { "redone" } else { "undone" }.into()),
+            Err(e) => self.say(format!("undo: {e}")),
+        }
+        self.follow_edits();
+    }
+
+    /// Save to `path`, or to `--save-to` / the file the terrain came from (atomic:
+    /// a failed save leaves the file as it was and the edits here).
+    fn save(&mut self, path: Option<PathBuf>) {
+        self.end_stroke();
+        let Some(path) = path
+            .or_else(|| self.opts.save_to.clone())
+            .or_else(|| self.opts.source.clone())
+        else {
+            self.say("nowhere to save: give --save-to".into());
+            return;
+        };
+        let is_tif = crate::heightfield::HeightFormat::of_path(&path).ok()
+            == Some(crate::heightfield::HeightFormat::GeoTiff);
+        if !is_tif {
+            self.say(format!(
+                "{}: a streamed terrain saves as a tiled GeoTIFF (.tif)",
+                path.display()
+            ));
+            return;
+        }
+        match self.terrain.save(&path, &CogOptions::default()) {
+            Ok(rep) => {
+                let mut m = format!(
+                    "saved {} ({:.0} MiB, {:.1} s)",
+                    path.display(),
+                    rep.cog.file_bytes as f64 / (1u64 << 20) as f64,
+                    rep.ms / 1e3
+                );
+                if let Some(w) = rep.warning {
+                    m = format!("{m}; {w}");
+                }
+                self.report.saved.push(path.display().to_string());
+                self.say(m);
+            }
+            Err(e) => self.say(format!("save failed, {} unchanged: {e}", path.display())),
+        }
+    }
+
+    /// The brush ring on the ground around `c` (heights from the quadtree leaves: the
+    /// ground as resident data allows).
+    fn ring_lines(&self, c: DVec3, lines: &mut Vec<DebugLine>) {
+        let o = self.terrain.origin();
+        let r = self.brush_radius as f64;
+        let n = 64;
+        let at = |i: u32| {
+            let a = i as f64 / n as f64 * std::f64::consts::TAU;
+            let (x, z) = (c.x + r * a.cos(), c.z + r * a.sin());
+            (DVec3::new(x, c.y + 0.5, z) - o).as_vec3()
+        };
+        for i in 0..n {
+            lines.push(DebugLine {
+                a: at(i),
+                b: at(i + 1),
+                color: [1.0, 0.85, 0.2, 1.0],
+            });
         }
     }
 
@@ -203,13 +405,13 @@ impl StreamApp {
             ScriptAction::Button(b, down) => self.input(Input::Button(b, down), false),
             ScriptAction::Wheel(d) => self.input(Input::Wheel(d), false),
             ScriptAction::Screenshot(p) => self.screenshot_requested = Some(Some(p)),
-            ScriptAction::Drop(_) | ScriptAction::Save(_) => self.say(
-                "a streamed terrain is viewed, not edited: open or save needs an in-memory terrain"
-                    .into(),
-            ),
-            ScriptAction::Undo | ScriptAction::Redo => {
-                self.say("a streamed terrain has no edits to undo".into())
-            }
+            ScriptAction::Save(p) => self.save(Some(p)),
+            ScriptAction::Undo => self.undo(false),
+            ScriptAction::Redo => self.undo(true),
+            ScriptAction::Drop(p) => self.say(format!(
+                "{}: a streamed terrain is not replaced while open; restart with the file",
+                p.display()
+            )),
         }
     }
 
@@ -221,6 +423,14 @@ impl StreamApp {
             self.scripted(a);
         }
         self.control.update(dt, &self.keys, &self.terrain, false);
+        if self.stroke.is_some() && self.brush_on {
+            self.paint(dt);
+        }
+        self.hover = if self.brush_on {
+            self.cursor_hit()
+        } else {
+            None
+        };
         let cam = self.camera();
         match self.terrain.frame(&cam, &self.lod, &mut self.drawn) {
             Ok(st) => self.stream = st,
@@ -241,6 +451,9 @@ impl StreamApp {
         let mut lines: Vec<DebugLine> = Vec::new();
         if self.boxes {
             node_box_lines(&self.drawn, self.terrain.extent(), &mut lines);
+        }
+        if let Some(h) = self.hover {
+            self.ring_lines(h, &mut lines);
         }
         if let Some(p) = self.pick {
             let c = (p - self.terrain.origin()).as_vec3();
@@ -295,23 +508,37 @@ impl StreamApp {
             |p| format!("pick {:.1}, {:.1}, {:.1}", p.x, p.y, p.z),
         );
         let hud = format!(
-            "{:.1} fps · {ms:.1} ms · {} nodes ({} fell back) · {} pages · {above:.0} m above ground · {pick}{}{} · F1 help",
+            "{:.1} fps · {ms:.1} ms · {} nodes ({} fell back) · {} pages · {above:.0} m above ground · {pick}{}{}{} · F1 help",
             if ms > 0.0 { 1000.0 / ms } else { 0.0 },
             st.drawn,
             st.fallback_nodes,
             st.pages.resident,
+            if self.terrain.has_unsaved_edits() {
+                " · unsaved edits"
+            } else {
+                ""
+            },
             if self.status.is_empty() { "" } else { " · " },
             self.status
         );
         let cache_budget = self.terrain.cache().options().budget_bytes;
         let atlas_slots = g.renderer.atlas_slots() as u64;
         let adapter = g.win.adapter_name.clone();
+        let edited = self.terrain.edits().edited_tiles();
         let (lod, render, boxes, help) = (
             &mut self.lod,
             &mut self.render,
             &mut self.boxes,
             &mut self.show_help,
         );
+        let mut brush = BrushUi {
+            on: &mut self.brush_on,
+            kind: &mut self.brush,
+            radius: &mut self.brush_radius,
+            strength: &mut self.brush_strength,
+            edited_tiles: edited,
+            strokes: self.undo.len(),
+        };
         let extra = g.win.egui_pass(&mut enc, &view, |ctx| {
             stream_panel(
                 ctx,
@@ -325,6 +552,7 @@ impl StreamApp {
                 lod,
                 render,
                 boxes,
+                &mut brush,
             );
             super::hud::hud_and_help(ctx, &hud, help);
         });
@@ -359,6 +587,7 @@ impl StreamApp {
             Err(e) => self.error = Some(e.into()),
         }
         if last {
+            self.end_stroke();
             self.write_report();
         }
         last
@@ -375,6 +604,8 @@ impl StreamApp {
             height_above_ground: p.y - self.terrain.height_at_world(p.x, p.z),
         };
         self.report.frame_ms = ReportTimes::of(&self.clock.measured_ms);
+        self.report.edited_tiles = self.terrain.edits().edited_tiles();
+        self.report.unsaved = self.terrain.has_unsaved_edits();
         if let Err(e) = write_report(&path, &self.report) {
             self.error = Some(ViewerError::Terrain(e));
         }
@@ -390,13 +621,24 @@ struct PanelFigures<'a> {
     adapter: &'a str,
 }
 
-/// The "Streaming" panel: residency figures and the LOD and drawing toggles.
+/// The brush controls the panel edits.
+struct BrushUi<'a> {
+    on: &'a mut bool,
+    kind: &'a mut BrushKind,
+    radius: &'a mut f32,
+    strength: &'a mut f32,
+    edited_tiles: usize,
+    strokes: usize,
+}
+
+/// The "Streaming" panel: residency figures, the LOD and drawing toggles, the brush.
 fn stream_panel(
     ctx: &egui::Context,
     f: &PanelFigures,
     lod: &mut LodSettings,
     render: &mut RenderSettings,
     boxes: &mut bool,
+    brush: &mut BrushUi,
 ) {
     let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
     egui::Window::new("Streaming")
@@ -486,6 +728,20 @@ fn stream_panel(
             ui.checkbox(&mut render.wireframe, "wireframe");
             ui.checkbox(&mut render.morph, "morph");
             ui.checkbox(boxes, "node boxes");
+            ui.separator();
+            ui.checkbox(brush.on, "brush (B): left-drag paints");
+            ui.horizontal(|ui| {
+                ui.radio_value(brush.kind, BrushKind::Raise, "raise");
+                ui.radio_value(brush.kind, BrushKind::Lower, "lower");
+                ui.radio_value(brush.kind, BrushKind::Smooth, "smooth");
+                ui.radio_value(brush.kind, BrushKind::Flatten { target: None }, "flatten");
+            });
+            ui.add(egui::Slider::new(brush.radius, 2.0..=500.0).text("radius, m"));
+            ui.add(egui::Slider::new(brush.strength, 0.05..=200.0).text("strength per second"));
+            ui.label(format!(
+                "{} tiles edited in memory; {} strokes to undo; Ctrl+S saves",
+                brush.edited_tiles, brush.strokes
+            ));
         });
 }
 
@@ -516,8 +772,11 @@ impl Mode for StreamApp {
     }
 
     fn event(&mut self, event: WindowEvent, consumed: bool) {
-        if let WindowEvent::DroppedFile(_) = &event {
-            self.say("a streamed terrain is viewed, not replaced: restart with the file".into());
+        if let WindowEvent::DroppedFile(p) = &event {
+            self.say(format!(
+                "{}: a streamed terrain is not replaced while open; restart with the file",
+                p.display()
+            ));
             return;
         }
         if let Some((input, egui_may_take)) = Input::of(&event) {
@@ -534,7 +793,8 @@ impl Mode for StreamApp {
 
 /// Open the viewer on the streamed terrain `terrain` and run until the window closes
 /// (or `frames` are drawn, or the script is over). Uses `opts`' window, frames,
-/// screenshot, script, fixed step and report; the editing options do not apply.
+/// screenshot, script, fixed step, report, `source` and `save_to` (where Ctrl+S
+/// writes); undo keeps the last [`UNDO_STROKES`] strokes.
 pub fn run_streamed(
     terrain: StreamedTerrain,
     opts: ViewerOptions,
@@ -568,6 +828,16 @@ pub fn run_streamed(
         pick: None,
         show_help: false,
         status: String::new(),
+        brush_on: false,
+        brush: BrushKind::Raise,
+        brush_radius: 30.0,
+        brush_strength: 2.0,
+        ctrl: false,
+        shift: false,
+        stroke: None,
+        undo: Vec::new(),
+        redo: Vec::new(),
+        hover: None,
         times: FrameTimes::new(300),
         clock: FrameClock::new(),
         frames_drawn: 0,

@@ -596,10 +596,16 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
         .into());
     }
     if let Some((path, tiff)) = stream_source(&a.terrain, &a.stream)? {
-        let t = open_streamed(&path, &tiff, a.terrain.leaf_size, &a.stream, 16)?;
-        if a.save_to.is_some() {
-            return Err("--save-to: a streamed terrain is viewed, not edited".into());
+        if let Some(p) = &a.save_to {
+            if HeightFormat::of_path(p).ok() != Some(HeightFormat::GeoTiff) {
+                return Err(format!(
+                    "--save-to {}: a streamed terrain saves as a tiled GeoTIFF (.tif)",
+                    p.display()
+                )
+                .into());
+            }
         }
+        let t = open_streamed(&path, &tiff, a.terrain.leaf_size, &a.stream, 16)?;
         let rep = terrane::viewer::run_streamed(
             t,
             terrane::viewer::ViewerOptions {
@@ -607,6 +613,7 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
                 screenshot: a.window.screenshot.clone(),
                 size: Some((a.window.width, a.window.height)),
                 source: Some(path),
+                save_to: a.save_to.clone(),
                 script,
                 fixed_dt,
                 report: a.scripted.report.clone(),
@@ -616,6 +623,9 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
                 atlas_bytes: a.stream.atlas_mib.max(1) << 20,
             },
         )?;
+        if rep.unsaved {
+            eprintln!("terrane: warning: the window closed with unsaved edits");
+        }
         if rep.pages_missing > 0 {
             eprintln!(
                 "terrane: warning: {} pages did not fit the {} MiB GPU page atlas (raise --atlas-mib)",
