@@ -89,8 +89,8 @@ impl EditedSource {
         self.tiles.read().unwrap_or_else(|e| e.into_inner())
     }
 
-    /// The samples of tile `key` as edited.
-    fn tile(&self, key: TileKey) -> Result<Arc<[f32]>, StreamError> {
+    /// The samples of tile `key` as edited (the edit layer's tile, or the source's).
+    pub fn tile(&self, key: TileKey) -> Result<Arc<[f32]>, StreamError> {
         if let Some(t) = self.read().get(&key) {
             return Ok(t.clone());
         }

@@ -40,10 +40,34 @@ use std::time::Instant;
 /// Slots of the per-frame table of tiles already found resident.
 const SEEN_SLOTS: usize = 256;
 
-/// Largest window of samples (16 MiB of f32) an edit reads to update a quadtree
+/// Largest window of samples (4 MiB of f32) an edit reads to update a quadtree
 /// level's errors exactly; coarser levels get a bound (see
 /// `QuadTree::update_region_bounded`).
-const EXACT_ERROR_WINDOW: u64 = 1 << 22;
+const EXACT_ERROR_WINDOW: u64 = 1 << 20;
+
+/// Level-0 samples `r` of the edited source, from resident pages where there are
+/// (they follow every edit: `PageCache::refresh`), else from the edit layer or the
+/// source.
+fn read_cached(
+    cache: &mut PageCache,
+    edits: &EditedSource,
+    r: SampleRect,
+) -> Result<Vec<f32>, StreamError> {
+    let info = edits.info();
+    if r.x0 > r.x1 || r.z0 > r.z1 || r.x1 >= info.width || r.z1 >= info.depth {
+        return Err(StreamError::InvalidRequest(format!(
+            "samples {}..={} × {}..={} of a {}×{} source",
+            r.x0, r.x1, r.z0, r.z1, info.width, info.depth
+        )));
+    }
+    crate::stream::gather_rect(info, (r.x0, r.z0, r.x1, r.z1), |tx, tz| {
+        let key = TileKey { level: 0, tx, tz };
+        match cache.get(key) {
+            Some(d) => Ok(d),
+            None => edits.tile(key),
+        }
+    })
+}
 
 /// Level-0 samples of a source.
 fn dims0(s: &EditedSource) -> (u32, u32) {
@@ -293,7 +317,7 @@ impl StreamedTerrain {
             f.target = match target {
                 Some(t) => t,
                 None => {
-                    let win = self.edits.read_rect(rr)?;
+                    let win = read_cached(&mut self.cache, &self.edits, rr)?;
                     let sp = info.spacing as f64;
                     let o =
                         self.origin + glam::DVec3::new(rr.x0 as f64 * sp, 0.0, rr.z0 as f64 * sp);
@@ -313,7 +337,7 @@ impl StreamedTerrain {
             };
         }
         let stride = (rr.x1 - rr.x0 + 1) as usize;
-        let mut win = self.edits.read_rect(rr)?;
+        let mut win = read_cached(&mut self.cache, &self.edits, rr)?;
         let at = |x: u32, z: u32| (z - rr.z0) as usize * stride + (x - rr.x0) as usize;
         let before: Vec<f32> = (rect.z0..=rect.z1)
             .flat_map(|z| win[at(rect.x0, z)..=at(rect.x1, z)].to_vec())
@@ -404,6 +428,7 @@ impl StreamedTerrain {
             self.cache.refresh(k);
         }
         let edits = self.edits.clone();
+        let cache = &mut self.cache;
         let tree = &mut self.tree;
         let cells = tree.node_cells(0);
         let (w, d) = dims0(&edits);
@@ -427,7 +452,7 @@ impl StreamedTerrain {
                         }),
                 )
             },
-            |r| edits.read_rect(r),
+            |r| read_cached(cache, &edits, r),
         )?;
         self.changed_pages.extend(keys);
         if self.changed_pages.len() > 1 << 14 {

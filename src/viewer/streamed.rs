@@ -95,6 +95,8 @@ pub struct StreamViewReport {
     pub picks: Vec<[f64; 3]>,
     /// Brush applications (one per frame of a stroke on the terrain).
     pub dabs: u32,
+    /// Time of one brush application (edit layer, pages, quadtree, picker), ms.
+    pub dab_ms: ReportTimes,
     /// Strokes that changed the terrain.
     pub strokes: u32,
     /// Files written by saves, in order.
@@ -145,6 +147,7 @@ struct StreamApp {
     undo: Vec<Stroke>,
     redo: Vec<Stroke>,
     hover: Option<DVec3>,
+    dab_ms: Vec<f64>,
     times: FrameTimes,
     clock: FrameClock,
     frames_drawn: u32,
@@ -268,6 +271,7 @@ impl StreamApp {
             radius: self.brush_radius,
             strength: (self.brush_strength * dt).clamp(0.0, 1.0e6),
         };
+        let t0 = std::time::Instant::now();
         match self.terrain.apply_brush(&b) {
             Ok(Some(rect)) => {
                 if let Some((_, r)) = &mut self.stroke {
@@ -275,6 +279,7 @@ impl StreamApp {
                 }
                 self.report.dabs += 1;
                 self.follow_edits();
+                self.dab_ms.push(t0.elapsed().as_secs_f64() * 1e3);
             }
             Ok(None) => {}
             Err(e) => self.say(format!("brush: {e}")),
@@ -604,6 +609,7 @@ impl StreamApp {
             height_above_ground: p.y - self.terrain.height_at_world(p.x, p.z),
         };
         self.report.frame_ms = ReportTimes::of(&self.clock.measured_ms);
+        self.report.dab_ms = ReportTimes::of(&self.dab_ms);
         self.report.edited_tiles = self.terrain.edits().edited_tiles();
         self.report.unsaved = self.terrain.has_unsaved_edits();
         if let Err(e) = write_report(&path, &self.report) {
@@ -838,6 +844,7 @@ pub fn run_streamed(
         undo: Vec::new(),
         redo: Vec::new(),
         hover: None,
+        dab_ms: Vec::new(),
         times: FrameTimes::new(300),
         clock: FrameClock::new(),
         frames_drawn: 0,
