@@ -1,7 +1,7 @@
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::spatial::bvh::{
-    build_tree, outward_f32, refit_nodes, tree_depth, validate_nodes, Blas, BuildParams, BvhError,
-    BvhNode, GridBlas, Wide, EMPTY,
+    build_tree, outward_f32, refit_over, tree_depth, validate_nodes, Blas, BuildParams, BvhError,
+    BvhNode, GridBlas, Wide,
 };
 use glam::{DAffine3, DVec3, Vec3};
 use rayon::prelude::*;
@@ -525,14 +525,7 @@ impl TerrainPicker {
     /// Refit the TLAS bottom-up from the primitive boxes (topology kept).
     pub(crate) fn refit_tlas(&mut self) {
         let boxes = self.prim_boxes();
-        let order = &self.tlas_order;
-        refit_nodes(&mut self.tlas, |first, count| {
-            order[first..first + count]
-                .iter()
-                .fold(EMPTY, |(a, b), &p| {
-                    (a.min(boxes[p as usize].0), b.max(boxes[p as usize].1))
-                })
-        });
+        refit_over(&mut self.tlas, &self.tlas_order, &boxes);
         self.tlas_wide.refit(&self.tlas);
         self.refresh_stats();
     }

@@ -11,9 +11,7 @@
 use super::picker::{pad, PickHit, PickTarget, PickerError, PickerParams, TerrainPicker, WorldRay};
 use crate::heightfield::{Heightfield, HeightfieldError, SampleRect};
 use crate::math::{Ray, RayError};
-use crate::spatial::bvh::{
-    build_tree, refit_nodes, walk_near_first, BoxRay, BuildParams, BvhNode, EMPTY,
-};
+use crate::spatial::bvh::{build_tree, refit_over, walk_near_first, BoxRay, BuildParams, BvhNode};
 use crate::stream::{gather_rect, HeightSource, StreamError, TileKey};
 use crate::terrain::{NodeId, QuadTree};
 use glam::{DVec3, Vec3};
@@ -170,15 +168,7 @@ impl StreamPicker {
             let (x0, z0) = (tx * tw, tz * th);
             x0 + tw <= r.x0 || x0 > r.x1 || z0 + th <= r.z0 || z0 > r.z1
         });
-        let boxes = &self.boxes;
-        let order = &self.tlas_order;
-        refit_nodes(&mut self.tlas, |first, count| {
-            order[first..first + count]
-                .iter()
-                .fold(EMPTY, |(a, b), &p| {
-                    (a.min(boxes[p as usize].0), b.max(boxes[p as usize].1))
-                })
-        });
+        refit_over(&mut self.tlas, &self.tlas_order, &self.boxes);
     }
 
     /// Counters now.

@@ -325,22 +325,8 @@ impl QuadTree {
     pub fn update_region(&mut self, hf: &Heightfield, r: SampleRect) {
         let full = r == hf.full_rect();
         // Leaves: min/max from samples.
-        let (i0, j0, i1, j1) = self.touched(0, r);
-        let mut ext = self.level_max_extent[0];
-        for j in j0..=j1 {
-            for i in i0..=i1 {
-                let n = NodeId {
-                    level: 0,
-                    x: i,
-                    z: j,
-                };
-                let [lo, hi] = self.leaf_min_max(n, |z| hf.row(z));
-                let idx = self.node_index(n);
-                self.minmax[idx] = [lo, hi];
-                ext = ext.max(hi - lo);
-            }
-        }
-        self.level_max_extent[0] = ext;
+        let rows = |z: u32| hf.row(z);
+        let _: Result<(), ()> = self.set_leaves(r, |t, n| Ok(t.leaf_min_max(n, rows)));
         for k in 1..self.levels {
             let (i0, j0, i1, j1) = self.touched(k, r);
             self.min_max_from_children(k, (i0, j0, i1, j1));
@@ -365,22 +351,7 @@ impl QuadTree {
         mut leaf: impl FnMut(NodeId) -> Result<[f32; 2], E>,
         mut read: impl FnMut(SampleRect) -> Result<Vec<f32>, E>,
     ) -> Result<(), E> {
-        let (i0, j0, i1, j1) = self.touched(0, r);
-        let mut ext = self.level_max_extent[0];
-        for j in j0..=j1 {
-            for i in i0..=i1 {
-                let n = NodeId {
-                    level: 0,
-                    x: i,
-                    z: j,
-                };
-                let [lo, hi] = leaf(n)?;
-                let idx = self.node_index(n);
-                self.minmax[idx] = [lo, hi];
-                ext = ext.max(hi - lo);
-            }
-        }
-        self.level_max_extent[0] = ext;
+        self.set_leaves(r, |_, n| leaf(n))?;
         let grow = if delta.is_finite() {
             2.0 * delta.max(0.0)
         } else {
@@ -432,6 +403,32 @@ impl QuadTree {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// Min/max of the leaves touching `r` from `leaf(tree, n)`, and level 0's largest
+    /// extent.
+    fn set_leaves<E>(
+        &mut self,
+        r: SampleRect,
+        mut leaf: impl FnMut(&Self, NodeId) -> Result<[f32; 2], E>,
+    ) -> Result<(), E> {
+        let (i0, j0, i1, j1) = self.touched(0, r);
+        let mut ext = self.level_max_extent[0];
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                let n = NodeId {
+                    level: 0,
+                    x: i,
+                    z: j,
+                };
+                let [lo, hi] = leaf(self, n)?;
+                let idx = self.node_index(n);
+                self.minmax[idx] = [lo, hi];
+                ext = ext.max(hi - lo);
+            }
+        }
+        self.level_max_extent[0] = ext;
         Ok(())
     }
 

@@ -26,7 +26,7 @@ use crate::ui::{budgets_window, FrameTimes, PanelData, PanelState};
 use camera_control::{CameraControl, Keys};
 use glam::{DVec2, DVec3, UVec2, Vec3};
 use hud::{hud_and_help, hud_line};
-use run::{actions_at, pointer_over_ui, run_over, FrameClock, Input};
+use run::{actions_at, pointer_over_ui, present, run_over, screenshot_path, FrameClock, Input};
 pub use run::{heights_hash, ReportCamera, ReportHeightfield, ReportTimes, ViewerReport};
 use script::{Script, ScriptAction, ScriptButton};
 use shell::{run_mode, Mode};
@@ -675,34 +675,14 @@ impl App {
             hud_and_help(ctx, &hud, help);
         });
         self.frames_drawn += 1;
-        let shot = self.screenshot_requested.take();
-        let path = match (shot, last && self.opts.screenshot.is_some()) {
-            (Some(Some(p)), _) => Some(p),
-            (Some(None), _) | (None, true) => Some(
-                self.opts
-                    .screenshot
-                    .clone()
-                    .unwrap_or_else(|| PathBuf::from(format!("terrane-{}.png", self.frames_drawn))),
-            ),
-            (None, false) => None,
-        };
-        match g
-            .win
-            .submit_and_present(enc, extra, surface_tex, path.as_deref())
-        {
-            Ok(Some(c)) if c > 0.0 => println!(
-                "screenshot: {} ({:.1}% of pixels not sky)",
-                path.as_deref().unwrap_or(Path::new("")).display(),
-                c * 100.0
-            ),
-            Ok(Some(_)) => {
-                self.error = Some(ViewerError::Terrain(format!(
-                    "{}: the frame is only the clear colour",
-                    path.as_deref().unwrap_or(Path::new("")).display()
-                )))
-            }
-            Ok(None) => {}
-            Err(e) => self.error = Some(e.into()),
+        let path = screenshot_path(
+            self.screenshot_requested.take(),
+            last,
+            self.opts.screenshot.as_ref(),
+            self.frames_drawn,
+        );
+        if let Some(e) = present(&mut g.win, enc, extra, surface_tex, path.as_deref()) {
+            self.error = Some(e);
         }
         if last {
             self.end_stroke();

@@ -211,3 +211,51 @@ pub(super) fn write_report(path: &Path, report: &impl serde::Serialize) -> Resul
     let text = serde_json::to_string_pretty(report).map_err(|e| e.to_string())?;
     crate::heightfield::write_atomic(path, text.as_bytes()).map_err(|e| format!("report: {e}"))
 }
+
+/// Where this frame's screenshot goes: the path F12 or a script asked for, F12's
+/// default name (`--screenshot` or `terrane-N.png`), or `--screenshot` on the last
+/// frame of a run.
+pub(super) fn screenshot_path(
+    requested: Option<Option<PathBuf>>,
+    last: bool,
+    screenshot: Option<&PathBuf>,
+    frames_drawn: u32,
+) -> Option<PathBuf> {
+    match (requested, last && screenshot.is_some()) {
+        (Some(Some(p)), _) => Some(p),
+        (Some(None), _) | (None, true) => Some(
+            screenshot
+                .cloned()
+                .unwrap_or_else(|| PathBuf::from(format!("terrane-{frames_drawn}.png"))),
+        ),
+        (None, false) => None,
+    }
+}
+
+/// Submit and present the frame, writing the screenshot at `path` if given; a
+/// screenshot that is only the clear colour is an error, as is a failed one.
+pub(super) fn present(
+    win: &mut super::window::WindowGpu,
+    enc: wgpu::CommandEncoder,
+    extra: Vec<wgpu::CommandBuffer>,
+    surface_tex: wgpu::SurfaceTexture,
+    path: Option<&Path>,
+) -> Option<super::ViewerError> {
+    let shown = || path.unwrap_or(Path::new("")).display();
+    match win.submit_and_present(enc, extra, surface_tex, path) {
+        Ok(Some(c)) if c > 0.0 => {
+            println!(
+                "screenshot: {} ({:.1}% of pixels not sky)",
+                shown(),
+                c * 100.0
+            );
+            None
+        }
+        Ok(Some(_)) => Some(super::ViewerError::Terrain(format!(
+            "{}: the frame is only the clear colour",
+            shown()
+        ))),
+        Ok(None) => None,
+        Err(e) => Some(e.into()),
+    }
+}

@@ -8,7 +8,10 @@
 //! (the last [`UNDO_STROKES`]); opening another file needs a restart.
 
 use super::camera_control::{CameraControl, Ground, Keys};
-use super::run::{actions_at, pointer_over_ui, run_over, write_report, FrameClock, Input};
+use super::run::{
+    actions_at, pointer_over_ui, present, run_over, screenshot_path, write_report, FrameClock,
+    Input,
+};
 use super::script::{ScriptAction, ScriptButton};
 use super::shell::{run_mode, Mode};
 use super::window::WindowGpu;
@@ -26,7 +29,7 @@ use crate::terrain::{
 };
 use crate::ui::FrameTimes;
 use glam::{DVec3, UVec2, Vec3};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use winit::event::WindowEvent;
 use winit::event_loop::ActiveEventLoop;
 use winit::keyboard::KeyCode;
@@ -562,34 +565,14 @@ impl StreamApp {
             super::hud::hud_and_help(ctx, &hud, help);
         });
         self.frames_drawn += 1;
-        let shot = self.screenshot_requested.take();
-        let path = match (shot, last && self.opts.screenshot.is_some()) {
-            (Some(Some(p)), _) => Some(p),
-            (Some(None), _) | (None, true) => Some(
-                self.opts
-                    .screenshot
-                    .clone()
-                    .unwrap_or_else(|| PathBuf::from(format!("terrane-{}.png", self.frames_drawn))),
-            ),
-            (None, false) => None,
-        };
-        match g
-            .win
-            .submit_and_present(enc, extra, surface_tex, path.as_deref())
-        {
-            Ok(Some(c)) if c > 0.0 => println!(
-                "screenshot: {} ({:.1}% of pixels not sky)",
-                path.as_deref().unwrap_or(Path::new("")).display(),
-                c * 100.0
-            ),
-            Ok(Some(_)) => {
-                self.error = Some(ViewerError::Terrain(format!(
-                    "{}: the frame is only the clear colour",
-                    path.as_deref().unwrap_or(Path::new("")).display()
-                )))
-            }
-            Ok(None) => {}
-            Err(e) => self.error = Some(e.into()),
+        let path = screenshot_path(
+            self.screenshot_requested.take(),
+            last,
+            self.opts.screenshot.as_ref(),
+            self.frames_drawn,
+        );
+        if let Some(e) = present(&mut g.win, enc, extra, surface_tex, path.as_deref()) {
+            self.error = Some(e);
         }
         if last {
             self.end_stroke();

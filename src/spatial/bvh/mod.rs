@@ -38,5 +38,5 @@ pub(crate) use node::tree_depth;
 pub(crate) use query::outward_f32;
 pub(crate) use ray::BoxRay;
 pub(crate) use traverse::{walk, walk_boxes, walk_near_first};
-pub(crate) use validate::{refit_nodes, validate_nodes, EMPTY};
+pub(crate) use validate::{refit_over, validate_nodes};
 pub(crate) use wide::Wide;

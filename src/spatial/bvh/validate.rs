@@ -115,6 +115,18 @@ pub(crate) fn refit_nodes(
     }
 }
 
+/// [`refit_nodes`] over primitives with boxes `boxes`, leaves listing primitive
+/// indices in `order` (a TLAS over chunk boxes).
+pub(crate) fn refit_over(nodes: &mut [BvhNode], order: &[u32], boxes: &[(Vec3, Vec3)]) {
+    refit_nodes(nodes, |first, count| {
+        order[first..first + count]
+            .iter()
+            .fold(EMPTY, |(a, b), &p| {
+                (a.min(boxes[p as usize].0), b.max(boxes[p as usize].1))
+            })
+    });
+}
+
 /// Structural check of a depth-first node array over `prims` primitive slots: skip
 /// indices equal `i + subtree size`, inner nodes have two children (`i + 1` and
 /// `nodes[i + 1].skip`), every box contains its children and the boxes of its leaf
