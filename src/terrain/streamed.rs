@@ -368,8 +368,8 @@ impl StreamedTerrain {
     /// overviews included). Atomic: the file is written beside `path` and renamed over
     /// it, so a failed save leaves the old file whole and the edits still here. The
     /// quadtree is saved as `path`'s sidecar (its errors conservative where edited).
-    /// Writes every tile, not only the edited ones: a 32769² file takes as long as
-    /// `terrane import --stream` (about 35 s here). The georeferencing written is
+    /// Writes every tile, not only the edited ones: a 32769² file (5.6 GiB) takes
+    /// about 28 s here. The georeferencing written is
     /// Terrane's (pixel size, origin), not the source's CRS keys.
     pub fn save(
         &mut self,
@@ -428,7 +428,8 @@ impl StreamedTerrain {
             self.cache.refresh(k);
         }
         let edits = self.edits.clone();
-        let cache = &mut self.cache;
+        // Both closures read through the cache, one after the other.
+        let cache = std::cell::RefCell::new(&mut self.cache);
         let tree = &mut self.tree;
         let cells = tree.node_cells(0);
         let (w, d) = dims0(&edits);
@@ -444,7 +445,7 @@ impl StreamedTerrain {
                     x1: (x0 + cells).min(w - 1),
                     z1: (z0 + cells).min(d - 1),
                 };
-                let v = edits.read_rect(r)?;
+                let v = read_cached(&mut cache.borrow_mut(), &edits, r)?;
                 Ok::<_, StreamError>(
                     v.iter()
                         .fold([f32::INFINITY, f32::NEG_INFINITY], |[lo, hi], &h| {
@@ -452,7 +453,7 @@ impl StreamedTerrain {
                         }),
                 )
             },
-            |r| read_cached(cache, &edits, r),
+            |r| read_cached(&mut cache.borrow_mut(), &edits, r),
         )?;
         self.changed_pages.extend(keys);
         if self.changed_pages.len() > 1 << 14 {
