@@ -19,8 +19,6 @@ struct Globals {
     // x, y: samples per page along X and Z; z, w: their log2 when both are powers of
     // two (0: not).
     pages: vec4<u32>,
-    // x: how far skirt vertices hang below their edge vertex, metres.
-    skirt: vec4<f32>,
 };
 
 // One source level: x: its first entry in `table`, y: tiles along X, z, w: samples
@@ -39,7 +37,8 @@ struct Levels {
 
 struct VsIn {
     // Grid vertex of the quarter patch, 0..=leaf/2 on each axis; bit 16 of x marks a
-    // skirt vertex (hanging `skirt.x` below the edge vertex at the same grid position).
+    // skirt vertex (hanging below the edge vertex at the same grid position down to
+    // `skirt_floor`).
     @location(0) grid: vec2<u32>,
     // Sample coordinates of the node's min corner.
     @location(1) node_sample: vec2<u32>,
@@ -49,6 +48,8 @@ struct VsIn {
     @location(3) morph: vec2<f32>,
     // LOD level (a patch quad spans 2^level samples).
     @location(4) level: u32,
+    // Height the node's skirt hangs down to (metres; huge: no skirt).
+    @location(5) skirt_floor: f32,
 };
 
 struct VsOut {
@@ -121,7 +122,7 @@ fn terrain_vertex(v: VsIn) -> VsOut {
         n = normalize(mix(n, normal_at(l, pd, c, spl), k));
     }
     var out: VsOut;
-    let y = select(h, h - g.skirt.x, is_skirt);
+    let y = select(h, min(h, v.skirt_floor), is_skirt);
     out.clip = g.view_proj * vec4<f32>(sm.x * sp, y, sm.y * sp, 1.0);
     out.normal = n;
     out.height = h;

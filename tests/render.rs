@@ -170,6 +170,47 @@ fn lod_transitions_leave_no_cracks() {
     );
 }
 
+/// SSE mode does not morph: its level changes are T-junctions, closed by the skirts
+/// every non-morphing node hangs down to its lowest sample. Same views as the ranges
+/// crack test; no pixel may be the clear colour.
+#[test]
+fn sse_level_changes_leave_no_cracks() {
+    let Some(ctx) = gpu() else { return };
+    let t = terrain();
+    let mut r = HeadlessRenderer::new(ctx, &t, W, H).unwrap();
+    let sky = {
+        let cam = camera(DVec3::new(1024.0, 500.0, 1200.0), 0.0, -70.0);
+        sky(&mut r, &t, &cam)
+    };
+    let settings = LodSettings {
+        mode: terrane::terrain::LodMode::ScreenSpaceError,
+        max_pixel_error: 2.0,
+        ..LodSettings::default()
+    };
+    for (i, (pos, yaw, pitch)) in [
+        (DVec3::new(1024.0, 500.0, 1200.0), 0.0, -70.0),
+        (DVec3::new(900.0, 550.0, 900.0), 40.0, -72.0),
+        (DVec3::new(1200.0, 520.0, 1100.0), -70.0, -75.0),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let cam = camera(pos, yaw, pitch);
+        let sel = t.select(&cam, &settings).unwrap();
+        let mut levels: Vec<u8> = sel.nodes.iter().map(|n| n.id.level).collect();
+        levels.sort_unstable();
+        levels.dedup();
+        assert!(levels.len() >= 2, "view {i}: levels {levels:?}");
+        let (rgba, stats) = r
+            .render(&cam, &sel, &RenderSettings::default(), &[])
+            .unwrap();
+        // The surface and its skirts.
+        assert_eq!(stats.draw_calls, 2, "view {i}");
+        let holes = rgba.chunks(4).filter(|p| *p == sky).count();
+        assert_eq!(holes, 0, "view {i}: {holes} sky pixels through the terrain");
+    }
+}
+
 #[test]
 fn edits_upload_only_the_changed_rectangle() {
     let Some(ctx) = gpu() else { return };

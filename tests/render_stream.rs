@@ -1,7 +1,8 @@
 //! Drawing a streamed terrain on whatever adapter exists (lavapipe in CI): with a page
 //! budget that holds everything, a tiled GeoTIFF renders exactly the image of the same
-//! heightfield in memory; with small CPU and GPU budgets, a fast low flight never shows
-//! the sky through the terrain and never leaves a drawn node without its pages. Without
+//! heightfield in memory; with small CPU and GPU budgets, fast low flights (ranges and
+//! SSE) never show the sky through the terrain and never leave a drawn node without
+//! its pages; an edit is drawn as in memory. Without
 //! an adapter the tests print why and pass, unless `TERRANE_REQUIRE_GPU=1`.
 #![cfg(feature = "gpu")]
 
@@ -200,16 +201,14 @@ fn a_small_budget_never_shows_a_hole() {
             );
             uploads += fs.page_uploads as u64;
             max_pages = max_pages.max(fs.pages);
-            // SSE mode does not morph, so its level changes have T-junction cracks with
-            // or without streaming: the sky test is for the morphing ranges mode.
-            if s.mode == LodMode::Ranges {
-                let px = rgba.len() / 4;
-                let sky = px - (coverage(&rgba) * px as f64).round() as usize;
-                if sky > 0 && std::env::var("TERRANE_DUMP").is_ok() {
-                    terrane::render::write_png("/tmp/sky.png", &rgba, W, H).unwrap();
-                }
-                assert_eq!(sky, 0, "leg {leg} frame {f}: {sky} sky pixels ({st:?})");
+            // Both modes: ranges morphs, SSE nodes (and every node of a frame with
+            // fallback) hang skirts.
+            let px = rgba.len() / 4;
+            let sky = px - (coverage(&rgba) * px as f64).round() as usize;
+            if sky > 0 && std::env::var("TERRANE_DUMP").is_ok() {
+                terrane::render::write_png("/tmp/sky.png", &rgba, W, H).unwrap();
             }
+            assert_eq!(sky, 0, "leg {leg} frame {f}: {sky} sky pixels ({st:?})");
         }
     }
     // The budgets were small enough to matter: frames fell back to coarser pages and

@@ -89,7 +89,6 @@ struct Globals {
     params: [f32; 4],
     dims: [u32; 4],
     pages: [u32; 4],
-    skirt: [f32; 4],
 }
 
 /// One drawn node quadrant (32 bytes, matching `VsIn` in terrain.wgsl).
@@ -100,7 +99,8 @@ struct Instance {
     quadrant: [u32; 2],
     morph: [f32; 2],
     level: u32,
-    _pad: u32,
+    /// Height (terrain-local m) the node's skirt hangs down to; `f32::MAX`: none.
+    skirt_floor: f32,
 }
 
 #[repr(C)]
@@ -117,7 +117,8 @@ const SKIRT_FLAG: u32 = 1 << 16;
 /// The quarter-patch mesh: `(n+1)²` grid vertices, triangles split along the
 /// `(x, z)–(x+1, z+1)` diagonal like the heightfield, the triangle edges as lines, and
 /// the skirt: a copy of each edge vertex (flagged [`SKIRT_FLAG`]) and two triangles per
-/// edge segment hanging from it, drawn only when a frame has coarser fallback nodes.
+/// edge segment hanging from it, drawn for nodes that can meet T-junctions (see
+/// `TerrainRenderer::build_instances`).
 /// Returns (vertices, triangles, lines, skirt triangles).
 fn quarter_patch(n: u32) -> (Vec<[u32; 2]>, Vec<u32>, Vec<u32>, Vec<u32>) {
     let v = |x: u32, z: u32| z * (n + 1) + x;
@@ -192,7 +193,8 @@ pub struct TerrainRenderer {
     line_indices: wgpu::Buffer,
     tri_count: u32,
     skirt_count: u32,
-    skirt_depth: f32,
+    /// Whether some instance of this frame has a skirt.
+    skirts: bool,
     line_index_count: u32,
     instances: wgpu::Buffer,
     instance_capacity: usize,
@@ -217,7 +219,6 @@ struct PageFrame {
     missing: u32,
     skipped: u32,
     bytes: u64,
-    skirt_depth: f32,
 }
 
 impl TerrainRenderer {
@@ -436,7 +437,7 @@ impl TerrainRenderer {
         let instance_layout = wgpu::VertexBufferLayout {
             array_stride: std::mem::size_of::<Instance>() as u64,
             step_mode: wgpu::VertexStepMode::Instance,
-            attributes: &wgpu::vertex_attr_array![1 => Uint32x2, 2 => Uint32x2, 3 => Float32x2, 4 => Uint32],
+            attributes: &wgpu::vertex_attr_array![1 => Uint32x2, 2 => Uint32x2, 3 => Float32x2, 4 => Uint32, 5 => Float32],
         };
         let depth = |write: bool, bias: wgpu::DepthBiasState| wgpu::DepthStencilState {
             format: depth_format,
@@ -561,7 +562,7 @@ impl TerrainRenderer {
             line_indices,
             tri_count,
             skirt_count,
-            skirt_depth: 0.0,
+            skirts: false,
             line_index_count: lines.len() as u32,
             instances: make_instances(1024),
             instance_capacity: 1024,
@@ -664,7 +665,7 @@ impl TerrainRenderer {
         lines: &[DebugLine],
     ) -> FrameStats {
         let t0 = Instant::now();
-        self.build_instances(selection.nodes.iter());
+        self.build_instances(selection.nodes.iter(), false);
         self.finish(
             device,
             queue,
@@ -705,10 +706,9 @@ impl TerrainRenderer {
         let mut list = std::mem::take(&mut self.page_list);
         t.frame_pages(drawn, &mut list);
         pf.pages = list.len() as u32;
-        // Fallback nodes meet finer neighbours with T-junctions; skirts as deep as the
-        // two meshes can part (twice the coarsest fallback node's geometric error)
-        // close the cracks.
-        pf.skirt_depth = 2.0 * t.fallback_error();
+        // Fallback nodes meet finer neighbours with T-junctions: every node of such a
+        // frame hangs a skirt.
+        let fallback = t.fallback_error() > 0.0;
         self.pages.atlas.begin_frame();
         // Coarsest first: if the atlas is too small, the fine pages are the ones left out.
         for &key in list.iter().rev() {
@@ -730,7 +730,7 @@ impl TerrainRenderer {
         }
         pf.bytes += self.pages.flush_table(queue);
         if pf.missing == 0 {
-            self.build_instances(drawn.nodes.iter());
+            self.build_instances(drawn.nodes.iter(), fallback);
         } else {
             let atlas = &self.pages.atlas;
             let mut tiles = Vec::new();
@@ -750,17 +750,30 @@ impl TerrainRenderer {
                 .zip(&ok)
                 .filter(|(_, &o)| o)
                 .map(|(n, _)| n);
-            self.build_instances(nodes);
+            self.build_instances(nodes, fallback);
         }
         self.page_list = list;
         self.finish(device, queue, camera, settings, lines, pf, t0)
     }
 
-    /// This frame's instances from the drawn nodes.
-    fn build_instances<'a>(&mut self, nodes: impl Iterator<Item = &'a SelectedNode>) {
+    /// This frame's instances from the drawn nodes. Skirts: on every node when
+    /// `skirt_all` (a frame with fallback nodes), else on the nodes that do not morph
+    /// (SSE mode), whose level changes leave T-junctions. A skirt hangs each edge
+    /// vertex down to the node's lowest sample, which closes every crack: where two
+    /// nodes share an edge, each one's edge heights are samples of that edge or
+    /// interpolations of them, so they lie within the other node's height range.
+    fn build_instances<'a>(
+        &mut self,
+        nodes: impl Iterator<Item = &'a SelectedNode>,
+        skirt_all: bool,
+    ) {
         let half = self.leaf_size / 2;
         self.instance_data.clear();
+        self.skirts = false;
         for n in nodes {
+            let skirt = skirt_all || !n.morph[0].is_finite();
+            self.skirts |= skirt;
+            let skirt_floor = if skirt { n.min_height } else { f32::MAX };
             let cells = self.leaf_size << n.id.level;
             let node_sample = [n.id.x * cells, n.id.z * cells];
             for q in 0..4u32 {
@@ -776,7 +789,7 @@ impl TerrainRenderer {
                         [f32::MAX, f32::MAX]
                     },
                     level: n.id.level as u32,
-                    _pad: 0,
+                    skirt_floor,
                 });
             }
         }
@@ -795,7 +808,6 @@ impl TerrainRenderer {
         t0: Instant,
     ) -> FrameStats {
         self.settings = *settings;
-        self.skirt_depth = pf.skirt_depth;
         let mut upload = pf.bytes;
         if self.instance_data.len() > self.instance_capacity {
             self.instance_capacity = self.instance_data.len().next_power_of_two();
@@ -872,7 +884,6 @@ impl TerrainRenderer {
                 let (tw, th) = self.pages.tile;
                 [tw, th, log2(tw), log2(th)]
             },
-            skirt: [self.skirt_depth, 0.0, 0.0, 0.0],
         };
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
         upload += std::mem::size_of::<Globals>() as u64;
@@ -880,7 +891,7 @@ impl TerrainRenderer {
         self.frame = FrameStats {
             instances,
             draw_calls: (instances > 0) as u32
-                * (1 + settings.wireframe as u32 + (self.skirt_depth > 0.0) as u32)
+                * (1 + settings.wireframe as u32 + self.skirts as u32)
                 + (!self.line_data.is_empty()) as u32,
             triangles: instances as u64 * (self.tri_count / 3) as u64,
             upload_bytes: upload,
@@ -904,7 +915,7 @@ impl TerrainRenderer {
             pass.set_pipeline(&self.terrain_fill);
             pass.set_index_buffer(self.tri_indices.slice(..), wgpu::IndexFormat::Uint32);
             pass.draw_indexed(0..self.tri_count, 0, 0..n);
-            if self.skirt_depth > 0.0 {
+            if self.skirts {
                 let skirt = self.tri_count..self.tri_count + self.skirt_count;
                 pass.draw_indexed(skirt, 0, 0..n);
             }
