@@ -499,7 +499,8 @@ impl StreamedTerrain {
 
     /// The largest geometric error (metres) of a node the last frame drew in place of
     /// finer ones (0 when nothing fell back): how far its mesh and its finer
-    /// neighbours' can part, half the skirt a renderer hangs to close the cracks.
+    /// neighbours' can part. The renderer hangs skirts on every node of a frame where
+    /// it is above 0.
     pub fn fallback_error(&self) -> f32 {
         self.fallback_error
     }
