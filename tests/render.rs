@@ -108,6 +108,16 @@ fn sky(r: &mut HeadlessRenderer, t: &Terrain, cam: &Camera) -> [u8; 4] {
     [rgba[0], rgba[1], rgba[2], rgba[3]]
 }
 
+/// Views that see only terrain: low over the middle, looking down steeply enough that
+/// every pixel's ray meets it (heights reach ~300 m: cameras 200+ m above the highest
+/// ground, the top row of pixels 40° or more below the horizon, the footprint inside
+/// the 2048 m terrain). Position, yaw and pitch (degrees).
+const CRACK_VIEWS: [(DVec3, f32, f32); 3] = [
+    (DVec3::new(1024.0, 500.0, 1200.0), 0.0, -70.0),
+    (DVec3::new(900.0, 550.0, 900.0), 40.0, -72.0),
+    (DVec3::new(1200.0, 520.0, 1100.0), -70.0, -75.0),
+];
+
 #[test]
 fn lod_transitions_leave_no_cracks() {
     let Some(ctx) = gpu() else { return };
@@ -126,17 +136,8 @@ fn lod_transitions_leave_no_cracks() {
         let cam = camera(DVec3::new(1024.0, 500.0, 1200.0), 0.0, -70.0);
         sky(&mut r, &t, &cam)
     };
-    // Heights here reach ~300 m: cameras 200+ m above the highest ground, the top row of
-    // pixels 40° or more below the horizon, the footprint inside the 2048 m terrain.
     let mut cracks_without_morph = 0;
-    for (i, (pos, yaw, pitch)) in [
-        (DVec3::new(1024.0, 500.0, 1200.0), 0.0, -70.0),
-        (DVec3::new(900.0, 550.0, 900.0), 40.0, -72.0),
-        (DVec3::new(1200.0, 520.0, 1100.0), -70.0, -75.0),
-    ]
-    .into_iter()
-    .enumerate()
-    {
+    for (i, &(pos, yaw, pitch)) in CRACK_VIEWS.iter().enumerate() {
         let cam = camera(pos, yaw, pitch);
         let sel = t.select(&cam, &settings).unwrap();
         let mut levels: Vec<u8> = sel.nodes.iter().map(|n| n.id.level).collect();
@@ -187,14 +188,7 @@ fn sse_level_changes_leave_no_cracks() {
         max_pixel_error: 2.0,
         ..LodSettings::default()
     };
-    for (i, (pos, yaw, pitch)) in [
-        (DVec3::new(1024.0, 500.0, 1200.0), 0.0, -70.0),
-        (DVec3::new(900.0, 550.0, 900.0), 40.0, -72.0),
-        (DVec3::new(1200.0, 520.0, 1100.0), -70.0, -75.0),
-    ]
-    .into_iter()
-    .enumerate()
-    {
+    for (i, &(pos, yaw, pitch)) in CRACK_VIEWS.iter().enumerate() {
         let cam = camera(pos, yaw, pitch);
         let sel = t.select(&cam, &settings).unwrap();
         let mut levels: Vec<u8> = sel.nodes.iter().map(|n| n.id.level).collect();

@@ -10,9 +10,7 @@ use std::sync::Arc;
 use terrane::heightfield::{GenerateParams, Heightfield, SampleRect};
 use terrane::picking::{PickerParams, StreamPicker, StreamPickerOptions, TerrainPicker, WorldRay};
 use terrane::rng::SplitMix64;
-use terrane::stream::{
-    write_cog, CogOptions, HeightSource, MemorySource, TiffSourceOptions, TileKey,
-};
+use terrane::stream::{write_cog, CogOptions, HeightSource, MemorySource, TiffSourceOptions};
 use terrane::terrain::{Brush, BrushKind, QuadTree, StreamOptions, StreamedTerrain, Terrain};
 
 const TILE: u32 = 64;
@@ -64,19 +62,10 @@ fn same_tiles(t: &StreamedTerrain, hf: &Heightfield, what: &str) {
     let info = want.info().clone();
     let mut a = vec![0f32; info.tile_samples()];
     let mut b = a.clone();
-    for (level, l) in info.levels.iter().enumerate() {
-        for tz in 0..l.tiles_z {
-            for tx in 0..l.tiles_x {
-                let key = TileKey {
-                    level: level as u32,
-                    tx,
-                    tz,
-                };
-                t.edits().read_tile(key, &mut a).unwrap();
-                want.read_tile(key, &mut b).unwrap();
-                assert!(a == b, "{what}: tile {key:?} differs");
-            }
-        }
+    for key in info.all_keys() {
+        t.edits().read_tile(key, &mut a).unwrap();
+        want.read_tile(key, &mut b).unwrap();
+        assert!(a == b, "{what}: tile {key:?} differs");
     }
 }
 

@@ -65,6 +65,49 @@ pub fn frustum_lines(view_proj: Mat4, color: [f32; 4], out: &mut Vec<DebugLine>)
     }
 }
 
+/// A marker at world point `at` seen from `eye` (terrain origin `origin`): three red
+/// axis lines, at least 4 m long and 1% of the distance (so it shows far away).
+pub fn marker_lines(
+    at: glam::DVec3,
+    eye: glam::DVec3,
+    origin: glam::DVec3,
+    out: &mut Vec<DebugLine>,
+) {
+    let c = (at - origin).as_vec3();
+    let s = 4.0f32.max((eye - at).length() as f32 * 0.01);
+    for d in [Vec3::X, Vec3::Y, Vec3::Z] {
+        out.push(DebugLine {
+            a: c - d * s,
+            b: c + d * s,
+            color: [1.0, 0.1, 0.1, 1.0],
+        });
+    }
+}
+
+/// A brush ring: a circle of `radius` m around world `(x, z)` of `center`, each point
+/// at `height(x, z)` (world metres), terrain origin `origin`; 64 segments, yellow.
+pub fn ring_lines(
+    center: glam::DVec3,
+    radius: f64,
+    origin: glam::DVec3,
+    height: impl Fn(f64, f64) -> f64,
+    out: &mut Vec<DebugLine>,
+) {
+    let n = 64;
+    let at = |i: u32| {
+        let a = i as f64 / n as f64 * std::f64::consts::TAU;
+        let (x, z) = (center.x + radius * a.cos(), center.z + radius * a.sin());
+        (glam::DVec3::new(x, height(x, z), z) - origin).as_vec3()
+    };
+    for i in 0..n {
+        out.push(DebugLine {
+            a: at(i),
+            b: at(i + 1),
+            color: [1.0, 0.85, 0.2, 1.0],
+        });
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

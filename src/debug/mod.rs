@@ -5,6 +5,6 @@ mod lines;
 mod map;
 mod sprites_map;
 
-pub use lines::{frustum_lines, node_box_lines, DebugLine};
+pub use lines::{frustum_lines, marker_lines, node_box_lines, ring_lines, DebugLine};
 pub use map::{draw_lod_map, level_color, MapError, MapOptions};
 pub use sprites_map::draw_broadphase_map;

@@ -11,6 +11,7 @@ mod headless;
 mod offscreen;
 mod pages;
 mod pass;
+mod patch;
 mod readback;
 mod terrain;
 mod tiles;

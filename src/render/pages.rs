@@ -12,7 +12,8 @@
 //! targets read across page borders directly (see ARCHITECTURE.md, "Drawing pages").
 
 use super::RenderError;
-use crate::stream::{PageAtlas, SourceInfo};
+use crate::heightfield::Heightfield;
+use crate::stream::{PageAtlas, SourceInfo, TileKey};
 use bytemuck::{Pod, Zeroable};
 
 /// Most levels a paged source may have (the shader's uniform array).
@@ -192,6 +193,52 @@ impl GpuPages {
             },
         );
         rows.len() as u64 * 4
+    }
+
+    /// Upload level-0 samples `[x0, x1] × [z0, z1]` of `hf` on every level (level `k`
+    /// holds the samples at multiples of `2ᵏ`) into the pages that hold them; returns
+    /// the bytes written. Every page must have a slot (an in-memory terrain's atlas).
+    pub(crate) fn write_decimated(
+        &self,
+        queue: &wgpu::Queue,
+        hf: &Heightfield,
+        (x0, z0, x1, z1): (u32, u32, u32, u32),
+    ) -> Result<u64, RenderError> {
+        let (tw, th) = self.tile;
+        let mut bytes = 0;
+        let mut rows = Vec::new();
+        for level in 0..self.level_dims.len() as u32 {
+            // This level's samples whose level-0 position lies in the rectangle.
+            let step = 1u32 << level;
+            let (lx0, lz0) = (x0.div_ceil(step), z0.div_ceil(step));
+            let (lx1, lz1) = (x1 / step, z1 / step);
+            if lx0 > lx1 || lz0 > lz1 {
+                continue;
+            }
+            for tz in lz0 / th..=lz1 / th {
+                for tx in lx0 / tw..=lx1 / tw {
+                    let key = TileKey { level, tx, tz };
+                    let Some(slot) = self.atlas.slot(key) else {
+                        return Err(RenderError::Setup(format!("page {key:?} has no slot")));
+                    };
+                    let (ax, bx) = (lx0.max(tx * tw), lx1.min(tx * tw + tw - 1));
+                    let (az, bz) = (lz0.max(tz * th), lz1.min(tz * th + th - 1));
+                    rows.clear();
+                    for z in az..=bz {
+                        let row = hf.row(z * step);
+                        rows.extend((ax..=bx).map(|x| row[(x * step) as usize]));
+                    }
+                    bytes += self.write(
+                        queue,
+                        slot,
+                        (ax - tx * tw, az - tz * th),
+                        (bx - ax + 1, bz - az + 1),
+                        &rows,
+                    );
+                }
+            }
+        }
+        Ok(bytes)
     }
 
     /// The GPU table entry of `slot` (see the module docs).

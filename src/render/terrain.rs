@@ -1,9 +1,14 @@
 //! The terrain pass: a quarter-patch grid mesh instanced once per drawn quadrant of
-//! every selected node, heights read from a texture, CDLOD morphing in the shader; a
-//! wireframe overlay from a line index buffer; debug lines.
+//! every selected node, heights read from height pages, CDLOD morphing in the shader; a
+//! wireframe overlay from a line index buffer; skirts; debug lines.
+//!
+//! One concern, one struct: the pipelines, the constructors (in-memory and streamed)
+//! and the per-frame `prepare`/`render` share `TerrainRenderer`'s state. The mesh is in
+//! `patch.rs` and the page atlas (texture, table, uploads) in `pages.rs`.
 
 use super::pages::GpuPages;
 use super::pass::{texture_entry, uniform_entry};
+use super::patch::quarter_patch;
 use super::RenderError;
 use crate::camera::Camera;
 use crate::debug::DebugLine;
@@ -108,50 +113,6 @@ struct Instance {
 struct LineVertex {
     pos: [f32; 3],
     color: [f32; 4],
-}
-
-/// Flag on a grid vertex's X: a skirt vertex, hanging below the edge vertex at the
-/// grid position in the low 16 bits.
-const SKIRT_FLAG: u32 = 1 << 16;
-
-/// The quarter-patch mesh: `(n+1)²` grid vertices, triangles split along the
-/// `(x, z)–(x+1, z+1)` diagonal like the heightfield, the triangle edges as lines, and
-/// the skirt: a copy of each edge vertex (flagged [`SKIRT_FLAG`]) and two triangles per
-/// edge segment hanging from it, drawn for nodes that can meet T-junctions (see
-/// `TerrainRenderer::build_instances`).
-/// Returns (vertices, triangles, lines, skirt triangles).
-fn quarter_patch(n: u32) -> (Vec<[u32; 2]>, Vec<u32>, Vec<u32>, Vec<u32>) {
-    let v = |x: u32, z: u32| z * (n + 1) + x;
-    let mut verts: Vec<[u32; 2]> = (0..=n).flat_map(|z| (0..=n).map(move |x| [x, z])).collect();
-    let mut tris = Vec::with_capacity(6 * (n * n) as usize);
-    let mut lines = Vec::new();
-    for z in 0..n {
-        for x in 0..n {
-            let (a, b, c, d) = (v(x, z), v(x + 1, z), v(x, z + 1), v(x + 1, z + 1));
-            tris.extend_from_slice(&[a, d, b, a, c, d]);
-            lines.extend_from_slice(&[a, b, a, c, a, d]);
-        }
-    }
-    for i in 0..n {
-        lines.extend_from_slice(&[v(n, i), v(n, i + 1), v(i, n), v(i + 1, n)]);
-    }
-    let mut skirt = Vec::with_capacity(4 * 6 * n as usize);
-    let edges: [&dyn Fn(u32) -> (u32, u32); 4] =
-        [&|i| (i, 0), &|i| (i, n), &|i| (0, i), &|i| (n, i)];
-    for e in edges {
-        let first = verts.len() as u32;
-        for i in 0..=n {
-            let (x, z) = e(i);
-            verts.push([x | SKIRT_FLAG, z]);
-        }
-        for i in 0..n {
-            let (a, b) = (e(i), e(i + 1));
-            let (a, b) = (v(a.0, a.1), v(b.0, b.1));
-            let (sa, sb) = (first + i, first + i + 1);
-            skirt.extend_from_slice(&[a, b, sb, a, sb, sa]);
-        }
-    }
-    (verts, tris, lines, skirt)
 }
 
 /// Tile side of the height pages of an in-memory terrain, samples.
@@ -275,18 +236,9 @@ impl TerrainRenderer {
             side_cap,
         )?;
         r.pages.atlas.begin_frame();
-        for (level, l) in info.levels.iter().enumerate() {
-            for tz in 0..l.tiles_z {
-                for tx in 0..l.tiles_x {
-                    let key = TileKey {
-                        level: level as u32,
-                        tx,
-                        tz,
-                    };
-                    let placed = r.pages.atlas.place(key);
-                    debug_assert!(matches!(placed, Placed::Upload(_)), "{placed:?}");
-                }
-            }
+        for key in info.all_keys() {
+            let placed = r.pages.atlas.place(key);
+            debug_assert!(matches!(placed, Placed::Upload(_)), "{placed:?}");
         }
         r.pages.flush_table(queue);
         r.update_heights(queue, hf, hf.full_rect())?;
@@ -611,40 +563,9 @@ impl TerrainRenderer {
         if rect.x0 > x1 || rect.z0 > z1 {
             return Ok(0);
         }
-        let (tw, th) = self.pages.tile;
-        let mut bytes = 0;
-        let mut rows = Vec::new();
-        for level in 0..self.pages.level_dims.len() as u32 {
-            // This level's samples whose level-0 position lies in the rectangle.
-            let step = 1u32 << level;
-            let (lx0, lz0) = (rect.x0.div_ceil(step), rect.z0.div_ceil(step));
-            let (lx1, lz1) = (x1 / step, z1 / step);
-            if lx0 > lx1 || lz0 > lz1 {
-                continue;
-            }
-            for tz in lz0 / th..=lz1 / th {
-                for tx in lx0 / tw..=lx1 / tw {
-                    let key = TileKey { level, tx, tz };
-                    let Some(slot) = self.pages.atlas.slot(key) else {
-                        return Err(RenderError::Setup(format!("page {key:?} has no slot")));
-                    };
-                    let (ax, bx) = (lx0.max(tx * tw), lx1.min(tx * tw + tw - 1));
-                    let (az, bz) = (lz0.max(tz * th), lz1.min(tz * th + th - 1));
-                    rows.clear();
-                    for z in az..=bz {
-                        let row = hf.row(z * step);
-                        rows.extend((ax..=bx).map(|x| row[(x * step) as usize]));
-                    }
-                    bytes += self.pages.write(
-                        queue,
-                        slot,
-                        (ax - tx * tw, az - tz * th),
-                        (bx - ax + 1, bz - az + 1),
-                        &rows,
-                    );
-                }
-            }
-        }
+        let bytes = self
+            .pages
+            .write_decimated(queue, hf, (rect.x0, rect.z0, x1, z1))?;
         self.height_range = hf.height_range();
         Ok(bytes)
     }
@@ -1011,40 +932,5 @@ mod tests {
             shots.push(rgba);
         }
         assert!(shots[0] == shots[1], "the images differ");
-    }
-
-    #[test]
-    fn quarter_patch_mesh() {
-        for n in [1u32, 2, 8, 16] {
-            let (v, t, l, sk) = quarter_patch(n);
-            let grid = ((n + 1) * (n + 1)) as usize;
-            assert_eq!(v.len(), grid + 4 * (n + 1) as usize);
-            assert!(v[..grid].iter().all(|g| g[0] & SKIRT_FLAG == 0));
-            assert!(v[grid..].iter().all(|g| g[0] & SKIRT_FLAG != 0));
-            // Every skirt triangle joins one edge segment to its copy below.
-            assert_eq!(sk.len() as u32, 4 * 6 * n);
-            for tri in sk.chunks(3) {
-                let below = tri.iter().filter(|&&i| i as usize >= grid).count();
-                assert!(below == 1 || below == 2, "{tri:?}");
-                for &i in tri {
-                    let [x, z] = v[i as usize];
-                    let x = x & !SKIRT_FLAG;
-                    assert!(x == 0 || x == n || z == 0 || z == n, "{tri:?}");
-                }
-            }
-            assert!(sk.iter().all(|&i| (i as usize) < v.len()));
-            assert_eq!(t.len() as u32, 6 * n * n);
-            // Edges: 3 per quad plus the far borders; each drawn once.
-            assert_eq!(l.len() as u32, 2 * (3 * n * n + 2 * n));
-            let mut edges: Vec<(u32, u32)> = l
-                .chunks(2)
-                .map(|e| (e[0].min(e[1]), e[0].max(e[1])))
-                .collect();
-            edges.sort_unstable();
-            let before = edges.len();
-            edges.dedup();
-            assert_eq!(edges.len(), before, "n = {n}: an edge twice");
-            assert!(t.iter().chain(&l).all(|&i| (i as usize) < grid));
-        }
     }
 }

@@ -101,11 +101,27 @@ impl EditedSource {
 
     /// Level-0 samples `rect` (inclusive), row-major.
     pub fn read_rect(&self, rect: SampleRect) -> Result<Vec<f32>, StreamError> {
+        self.read_rect_via(rect, |_| None)
+    }
+
+    /// [`EditedSource::read_rect`], taking a tile from `first` where it has it (e.g.
+    /// resident pages, which follow every edit).
+    pub fn read_rect_via(
+        &self,
+        rect: SampleRect,
+        mut first: impl FnMut(TileKey) -> Option<Arc<[f32]>>,
+    ) -> Result<Vec<f32>, StreamError> {
         self.check(rect)?;
         super::gather_rect(
             &self.info,
             (rect.x0, rect.z0, rect.x1, rect.z1),
-            |tx, tz| self.tile(TileKey { level: 0, tx, tz }),
+            |tx, tz| {
+                let key = TileKey { level: 0, tx, tz };
+                match first(key) {
+                    Some(t) => Ok(t),
+                    None => self.tile(key),
+                }
+            },
         )
     }
 

@@ -167,26 +167,19 @@ impl PageCache {
             if l.tiles_x as u64 * l.tiles_z as u64 > opts.pinned_tiles_per_level as u64 {
                 continue;
             }
-            for tz in 0..l.tiles_z {
-                for tx in 0..l.tiles_x {
-                    let key = TileKey {
-                        level: k as u32,
-                        tx,
-                        tz,
-                    };
-                    c.src.read_tile(key, &mut buf)?;
-                    c.pages.insert(
-                        key,
-                        Page {
-                            data: buf.clone().into(),
-                            last_used: 0,
-                            pinned: true,
-                        },
-                    );
-                    c.stats.loaded += 1;
-                    c.stats.loaded_bytes += page_bytes;
-                    c.stats.pinned += 1;
-                }
+            for key in info.level_keys(k as u32) {
+                c.src.read_tile(key, &mut buf)?;
+                c.pages.insert(
+                    key,
+                    Page {
+                        data: buf.clone().into(),
+                        last_used: 0,
+                        pinned: true,
+                    },
+                );
+                c.stats.loaded += 1;
+                c.stats.loaded_bytes += page_bytes;
+                c.stats.pinned += 1;
             }
         }
         Ok(c)

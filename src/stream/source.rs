@@ -93,6 +93,20 @@ impl SourceInfo {
         })
     }
 
+    /// The tiles of `level`, row by row (none for a level the source does not have).
+    pub fn level_keys(&self, level: u32) -> impl Iterator<Item = TileKey> {
+        let (nx, nz) = self
+            .levels
+            .get(level as usize)
+            .map_or((0, 0), |l| (l.tiles_x, l.tiles_z));
+        (0..nz).flat_map(move |tz| (0..nx).map(move |tx| TileKey { level, tx, tz }))
+    }
+
+    /// Every tile of every level, finest level first, each row by row.
+    pub fn all_keys(&self) -> impl Iterator<Item = TileKey> + '_ {
+        (0..self.levels.len() as u32).flat_map(|l| self.level_keys(l))
+    }
+
     /// Samples in one tile buffer (`tile_width × tile_height`).
     pub fn tile_samples(&self) -> usize {
         self.tile_width as usize * self.tile_height as usize

@@ -53,20 +53,15 @@ fn read_cached(
     edits: &EditedSource,
     r: SampleRect,
 ) -> Result<Vec<f32>, StreamError> {
-    let info = edits.info();
-    if r.x0 > r.x1 || r.z0 > r.z1 || r.x1 >= info.width || r.z1 >= info.depth {
-        return Err(StreamError::InvalidRequest(format!(
-            "samples {}..={} × {}..={} of a {}×{} source",
-            r.x0, r.x1, r.z0, r.z1, info.width, info.depth
-        )));
-    }
-    crate::stream::gather_rect(info, (r.x0, r.z0, r.x1, r.z1), |tx, tz| {
-        let key = TileKey { level: 0, tx, tz };
-        match cache.get(key) {
-            Some(d) => Ok(d),
-            None => edits.tile(key),
-        }
-    })
+    edits.read_rect_via(r, |key| cache.get(key))
+}
+
+/// The largest `|a − b|` over two sample lists (how far an edit moved any sample).
+fn max_change(a: &[f32], b: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0f32, f32::max)
 }
 
 /// Level-0 samples of a source.
@@ -346,11 +341,7 @@ impl StreamedTerrain {
         let after: Vec<f32> = (rect.z0..=rect.z1)
             .flat_map(|z| win[at(rect.x0, z)..=at(rect.x1, z)].to_vec())
             .collect();
-        let delta = before
-            .iter()
-            .zip(&after)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0f32, f32::max);
+        let delta = max_change(&before, &after);
         let keys = self.edits.write_rect(rect, &after)?;
         self.after_edit(rect, delta, keys)?;
         Ok(Some(rect))
@@ -408,11 +399,7 @@ impl StreamedTerrain {
         let before = self.edits.read_rect(rect)?;
         let keys = self.edits.restore(snap);
         let after = self.edits.read_rect(rect)?;
-        let delta = before
-            .iter()
-            .zip(&after)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0f32, f32::max);
+        let delta = max_change(&before, &after);
         self.after_edit(rect, delta, keys)
     }
 

@@ -321,6 +321,15 @@ impl CameraControl {
         self.position.y - hf.height_at_world(self.position.x, self.position.z)
     }
 
+    /// [`CameraControl::camera`] for a `width × height` viewport, its far plane past
+    /// the whole bounds box (at least 60 km).
+    pub fn camera_for(&self, (w, h): (u32, u32)) -> Camera {
+        let mut c = self.camera();
+        c.viewport = glam::UVec2::new(w.max(1), h.max(1));
+        c.far = 60_000.0f64.max(self.bounds.max_distance() * 2.0) as f32;
+        c
+    }
+
     /// The camera for this pose (viewport and planes set by the caller).
     pub fn camera(&self) -> Camera {
         Camera::from_yaw_pitch(self.position, self.yaw, self.pitch)

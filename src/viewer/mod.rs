@@ -4,18 +4,24 @@
 //! ring on the ground, undo/redo per stroke, save (Ctrl+S, atomic), opening a dropped
 //! heightmap, an always-visible HUD line, F1 help, F12 screenshots, and scripted,
 //! deterministic runs with a JSON report ([`script`]).
+//!
+//! This file is the in-memory terrain tool's mode (`App`): input, edits, undo, saves
+//! and the frame all act on one `App`, so they stay together. The camera control,
+//! the HUD, the frame-loop helpers, scripts, the window, the streamed-terrain mode and
+//! the 2D viewer live in their own files.
 
 mod camera_control;
 mod hud;
 mod run;
 pub mod script;
 mod shell;
+mod stream_panel;
 mod streamed;
 mod tiles2d;
 mod window;
 
 use crate::camera::Camera;
-use crate::debug::{frustum_lines, node_box_lines, DebugLine};
+use crate::debug::{frustum_lines, marker_lines, node_box_lines, ring_lines, DebugLine};
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::picking::{PickerParams, TerrainPicker, WorldRay};
 use crate::render::{
@@ -24,7 +30,7 @@ use crate::render::{
 use crate::terrain::{Brush, EditHistory, LodSelection, Terrain, DEFAULT_HISTORY_BUDGET};
 use crate::ui::{budgets_window, FrameTimes, PanelData, PanelState};
 use camera_control::{CameraControl, Keys};
-use glam::{DVec2, DVec3, UVec2, Vec3};
+use glam::{DVec2, DVec3};
 use hud::{hud_and_help, hud_line};
 use run::{actions_at, pointer_over_ui, present, run_over, screenshot_path, FrameClock, Input};
 pub use run::{heights_hash, ReportCamera, ReportHeightfield, ReportTimes, ViewerReport};
@@ -138,15 +144,12 @@ impl App {
     }
 
     fn camera(&self) -> Camera {
-        let (w, h) = self
+        let size = self
             .gpu
             .as_ref()
             .map(|g| (g.win.config.width, g.win.config.height))
             .unwrap_or((1280, 720));
-        let mut c = self.control.camera();
-        c.viewport = UVec2::new(w.max(1), h.max(1));
-        c.far = 60_000.0f64.max(self.control.bounds.max_distance() * 2.0) as f32;
-        c
+        self.control.camera_for(size)
     }
 
     /// The terrain point under the cursor.
@@ -484,22 +487,14 @@ impl App {
     /// The brush ring: a circle of the brush radius on the ground around `c`.
     fn ring_lines(&self, c: DVec3, lines: &mut Vec<DebugLine>) {
         let hf = self.terrain.heightfield();
-        let o = hf.origin();
         let r = self.panel.brush_radius as f64;
-        let n = 64;
-        let at = |i: u32| {
-            let a = i as f64 / n as f64 * std::f64::consts::TAU;
-            let (x, z) = (c.x + r * a.cos(), c.z + r * a.sin());
-            let y = hf.height_at_world(x, z) + 0.5;
-            (DVec3::new(x, y, z) - o).as_vec3()
-        };
-        for i in 0..n {
-            lines.push(DebugLine {
-                a: at(i),
-                b: at(i + 1),
-                color: [1.0, 0.85, 0.2, 1.0],
-            });
-        }
+        ring_lines(
+            c,
+            r,
+            hf.origin(),
+            |x, z| hf.height_at_world(x, z) + 0.5,
+            lines,
+        );
     }
 
     /// Whether the run is over after `drawn` frames (`--frames`, or one frame past
@@ -611,16 +606,7 @@ impl App {
             self.ring_lines(h, &mut lines);
         }
         if let Some(p) = self.pick {
-            let c = (p - o).as_vec3();
-            let s = 4.0f32.max((cam.position - p).length() as f32 * 0.01);
-            let m = [1.0, 0.1, 0.1, 1.0];
-            for d in [Vec3::X, Vec3::Y, Vec3::Z] {
-                lines.push(DebugLine {
-                    a: c - d * s,
-                    b: c + d * s,
-                    color: m,
-                });
-            }
+            marker_lines(p, cam.position, o, &mut lines);
         }
         let settings = RenderSettings {
             mode: if self.panel.lod_colors {

@@ -14,10 +14,11 @@ use super::run::{
 };
 use super::script::{ScriptAction, ScriptButton};
 use super::shell::{run_mode, Mode};
+use super::stream_panel::{stream_panel, BrushUi, PanelFigures};
 use super::window::WindowGpu;
 use super::{ReportCamera, ReportTimes, ViewerError, ViewerOptions};
 use crate::camera::Camera;
-use crate::debug::{node_box_lines, DebugLine};
+use crate::debug::{marker_lines, node_box_lines, ring_lines, DebugLine};
 use crate::heightfield::SampleRect;
 use crate::picking::{StreamPicker, StreamPickerOptions, WorldRay};
 use crate::render::{
@@ -25,10 +26,10 @@ use crate::render::{
 };
 use crate::stream::{CogOptions, EditSnapshot};
 use crate::terrain::{
-    Brush, BrushKind, LodMode, LodSelection, LodSettings, StreamFrameStats, StreamedTerrain,
+    Brush, BrushKind, LodSelection, LodSettings, StreamFrameStats, StreamedTerrain,
 };
 use crate::ui::FrameTimes;
-use glam::{DVec3, UVec2, Vec3};
+use glam::DVec3;
 use std::path::PathBuf;
 use winit::event::WindowEvent;
 use winit::event_loop::ActiveEventLoop;
@@ -160,15 +161,12 @@ struct StreamApp {
 
 impl StreamApp {
     fn camera(&self) -> Camera {
-        let (w, h) = self
+        let size = self
             .gpu
             .as_ref()
             .map(|g| (g.win.config.width, g.win.config.height))
             .unwrap_or((1280, 720));
-        let mut c = self.control.camera();
-        c.viewport = UVec2::new(w.max(1), h.max(1));
-        c.far = 60_000.0f64.max(self.control.bounds.max_distance() * 2.0) as f32;
-        c
+        self.control.camera_for(size)
     }
 
     fn say(&mut self, msg: String) {
@@ -379,24 +377,11 @@ impl StreamApp {
         }
     }
 
-    /// The brush ring on the ground around `c` (heights from the quadtree leaves: the
-    /// ground as resident data allows).
+    /// The brush ring around `c`, at the height of the hit (the ground under the rest
+    /// of the ring is not read: its pages may not be resident).
     fn ring_lines(&self, c: DVec3, lines: &mut Vec<DebugLine>) {
-        let o = self.terrain.origin();
         let r = self.brush_radius as f64;
-        let n = 64;
-        let at = |i: u32| {
-            let a = i as f64 / n as f64 * std::f64::consts::TAU;
-            let (x, z) = (c.x + r * a.cos(), c.z + r * a.sin());
-            (DVec3::new(x, c.y + 0.5, z) - o).as_vec3()
-        };
-        for i in 0..n {
-            lines.push(DebugLine {
-                a: at(i),
-                b: at(i + 1),
-                color: [1.0, 0.85, 0.2, 1.0],
-            });
-        }
+        ring_lines(c, r, self.terrain.origin(), |_, _| c.y + 0.5, lines);
     }
 
     fn scripted(&mut self, a: ScriptAction) {
@@ -464,15 +449,7 @@ impl StreamApp {
             self.ring_lines(h, &mut lines);
         }
         if let Some(p) = self.pick {
-            let c = (p - self.terrain.origin()).as_vec3();
-            let s = 4.0f32.max((cam.position - p).length() as f32 * 0.01);
-            for d in [Vec3::X, Vec3::Y, Vec3::Z] {
-                lines.push(DebugLine {
-                    a: c - d * s,
-                    b: c + d * s,
-                    color: [1.0, 0.1, 0.1, 1.0],
-                });
-            }
+            marker_lines(p, cam.position, self.terrain.origin(), &mut lines);
         }
         let last = run_over(
             self.opts.frames,
@@ -599,139 +576,6 @@ impl StreamApp {
             self.error = Some(ViewerError::Terrain(e));
         }
     }
-}
-
-/// What the panel shows.
-struct PanelFigures<'a> {
-    st: &'a StreamFrameStats,
-    fs: &'a FrameStats,
-    cache_budget: u64,
-    atlas_slots: u64,
-    adapter: &'a str,
-}
-
-/// The brush controls the panel edits.
-struct BrushUi<'a> {
-    on: &'a mut bool,
-    kind: &'a mut BrushKind,
-    radius: &'a mut f32,
-    strength: &'a mut f32,
-    edited_tiles: usize,
-    strokes: usize,
-}
-
-/// The "Streaming" panel: residency figures, the LOD and drawing toggles, the brush.
-fn stream_panel(
-    ctx: &egui::Context,
-    f: &PanelFigures,
-    lod: &mut LodSettings,
-    render: &mut RenderSettings,
-    boxes: &mut bool,
-    brush: &mut BrushUi,
-) {
-    let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
-    egui::Window::new("Streaming")
-        .default_pos([8.0, 8.0])
-        .show(ctx, |ui| {
-            let (st, fs) = (f.st, f.fs);
-            egui::Grid::new("stream figures")
-                .striped(true)
-                .show(ui, |ui| {
-                    let mut row = |k: &str, v: String| {
-                        ui.label(k);
-                        ui.label(v);
-                        ui.end_row();
-                    };
-                    row("adapter", f.adapter.to_string());
-                    row(
-                        "nodes",
-                        format!("{} selected, {} drawn", st.selected, st.drawn),
-                    );
-                    row(
-                        "fallback",
-                        format!(
-                            "{} nodes, at most {} levels coarser; {} holes",
-                            st.fallback_nodes, st.max_fallback_levels, st.holes
-                        ),
-                    );
-                    row(
-                        "CPU pages",
-                        format!(
-                            "{} resident ({:.0} of {:.0} MiB), {} pinned, {} in flight",
-                            st.pages.resident,
-                            mib(st.pages.resident_bytes),
-                            mib(f.cache_budget),
-                            st.pages.pinned,
-                            st.pages.in_flight
-                        ),
-                    );
-                    row(
-                        "page traffic",
-                        format!(
-                            "{} loaded, {} evicted, {} failed; {} this frame",
-                            st.pages.loaded, st.pages.evicted, st.pages.failed, st.loads
-                        ),
-                    );
-                    row(
-                        "GPU atlas",
-                        format!(
-                            "{} pages this frame of {} slots, {} uploaded, {} missing",
-                            fs.pages, f.atlas_slots, fs.page_uploads, fs.pages_missing
-                        ),
-                    );
-                    row(
-                        "CPU time",
-                        format!(
-                            "select {:.0} µs, streaming step {:.0} µs, prepare {:.0} µs",
-                            st.select_us, st.frame_us, fs.prepare_us
-                        ),
-                    );
-                    row(
-                        "triangles",
-                        format!("{} in {} draw calls", fs.triangles, fs.draw_calls),
-                    );
-                });
-            ui.separator();
-            ui.horizontal(|ui| {
-                ui.radio_value(&mut lod.mode, LodMode::Ranges, "distance ranges");
-                ui.radio_value(
-                    &mut lod.mode,
-                    LodMode::ScreenSpaceError,
-                    "screen-space error",
-                );
-            });
-            if lod.mode == LodMode::ScreenSpaceError {
-                ui.add(
-                    egui::Slider::new(&mut lod.max_pixel_error, 0.5..=16.0).text("max error, px"),
-                );
-            } else {
-                ui.add(egui::Slider::new(&mut lod.lod_ratio, 1.5..=4.0).text("LOD ratio"));
-            }
-            let mut lod_colors = render.mode == ShadeMode::LodColors;
-            ui.checkbox(&mut lod_colors, "LOD colours (L)");
-            render.mode = if lod_colors {
-                ShadeMode::LodColors
-            } else {
-                ShadeMode::Shaded
-            };
-            ui.checkbox(&mut render.wireframe, "wireframe");
-            ui.checkbox(&mut render.morph, "morph");
-            ui.checkbox(boxes, "node boxes");
-            ui.separator();
-            ui.checkbox(brush.on, "brush (B): left-drag paints");
-            ui.horizontal(|ui| {
-                ui.radio_value(brush.kind, BrushKind::Raise, "raise");
-                ui.radio_value(brush.kind, BrushKind::Lower, "lower");
-                ui.radio_value(brush.kind, BrushKind::Smooth, "smooth");
-                ui.radio_value(brush.kind, BrushKind::Flatten { target: None }, "flatten");
-            });
-            ui.add(egui::Slider::new(brush.radius, 2.0..=500.0).text("radius, m"));
-            ui.add(egui::Slider::new(brush.strength, 0.05..=200.0).text("strength per second"));
-            ui.label(format!(
-                "{} tiles edited in memory; {} strokes to undo; Ctrl+S saves",
-                brush.edited_tiles, brush.strokes
-            ));
-        });
 }
 
 impl Mode for StreamApp {
