@@ -3,7 +3,8 @@
 //! writer (which also makes the broken files).
 
 use std::io::Cursor;
-use terrane::heightfield::{Fill, GeoTiffOptions, Heightfield, HeightfieldError};
+use terrane::heightfield::{Fill, GeoRef, GeoTiffOptions, Heightfield, HeightfieldError};
+use terrane::stream::{HeightSource, MemorySource, TiffSource, TiffSourceOptions};
 use tiff::encoder::{colortype, Compression, DeflateLevel, TiffEncoder};
 use tiff::tags::Tag;
 
@@ -548,7 +549,14 @@ fn written_geotiffs_read_back_exactly() {
         use_geo_origin: true,
         ..GeoTiffOptions::default()
     };
-    let (back, rep) = Heightfield::from_geotiff_bytes(&bytes, &opts).unwrap();
+    let (mut back, rep) = Heightfield::from_geotiff_bytes(&bytes, &opts).unwrap();
+    // A heightfield without georeferencing is written on a local metre grid, which it
+    // reads back with.
+    assert_eq!(
+        back.geo().map(|g| (**g).clone()),
+        Some(GeoRef::local(hf.spacing(), hf.origin()))
+    );
+    back.set_geo(None);
     assert_eq!(back, hf);
     assert_eq!(rep.geo_origin, Some([1000.5, 2000.25]));
     assert!(rep.crs.unwrap().pixel_is_point);
@@ -557,7 +565,8 @@ fn written_geotiffs_read_back_exactly() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("t.tif");
     hf.write_geotiff(&path).unwrap();
-    let (back, _) = Heightfield::from_geotiff_path(&path, &opts).unwrap();
+    let (mut back, _) = Heightfield::from_geotiff_path(&path, &opts).unwrap();
+    back.set_geo(None);
     assert_eq!(back, hf);
     assert!(matches!(
         Heightfield::from_geotiff_path(dir.join("missing.tif"), &opts),
@@ -1060,4 +1069,363 @@ fn decode_errors_name_the_chunk_and_the_file() {
         vec![],
     );
     never_panics(&[&zstd, &sparse], 0x2545_F491_4F6C_DD1D);
+}
+
+/// The cases the one reader must read the same way whole and streamed: strips and
+/// tiles, f32 and int16 NoData, south-up by scale and by transformation, west-running,
+/// an axis-aligned north-up transformation, non-square pixels (projected and
+/// geographic), a sparse tile; each as (name, file bytes).
+fn reader_cases() -> Vec<(&'static str, Vec<u8>)> {
+    let (w, h) = (70, 45);
+    let mut f: Vec<f64> = terrain(w, h).iter().map(|&v| v as f64).collect();
+    let mut i: Vec<f64> = f.iter().map(|v| v.round()).collect();
+    for z in 10..16 {
+        for x in 20..31 {
+            f[(z * w + x) as usize] = -9999.0;
+            i[(z * w + x) as usize] = -32768.0;
+        }
+    }
+    let keys = |k: &[u16]| {
+        (
+            34735,
+            SHORT,
+            k.len() as u32,
+            k.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>(),
+        )
+    };
+    let utm = || keys(&PROJECTED_KEYS);
+    let tie = || doubles(33922, &[0.0, 0.0, 0.0, 500_000.0, 4_100_000.0, 0.0]);
+    let scale = |sx: f64, sy: f64| doubles(33550, &[sx, sy, 0.0]);
+    let transform = |sx: f64, sy: f64| {
+        let mut m = [0.0f64; 16];
+        (m[0], m[3], m[5], m[7], m[10], m[15]) = (sx, 500_000.0, sy, 4_100_000.0, 1.0, 1.0);
+        doubles(34264, &m)
+    };
+    let f32_nd = || ascii(42113, "-9999");
+    let f32s =
+        |blocks, comp, pred, extra| chunked((w, h), &f, (32, 3), blocks, comp, pred, &[], extra);
+    vec![
+        (
+            "strips-f32-deflate-nodata",
+            f32s(
+                Blocks::Strips(4),
+                8,
+                3,
+                vec![utm(), scale(30.0, 30.0), tie(), f32_nd()],
+            ),
+        ),
+        (
+            "tiles-i16-zstd-nodata",
+            chunked(
+                (w, h),
+                &i,
+                (16, 2),
+                Blocks::Tiles(16),
+                50000,
+                2,
+                &[],
+                vec![utm(), scale(30.0, 30.0), tie(), ascii(42113, "-32768")],
+            ),
+        ),
+        (
+            "south-up-scale",
+            f32s(
+                Blocks::Tiles(32),
+                1,
+                1,
+                vec![utm(), scale(30.0, -30.0), tie(), f32_nd()],
+            ),
+        ),
+        (
+            "south-up-transformation",
+            f32s(
+                Blocks::Strips(7),
+                1,
+                1,
+                vec![utm(), transform(30.0, 30.0), f32_nd()],
+            ),
+        ),
+        (
+            "north-up-transformation",
+            f32s(
+                Blocks::Tiles(16),
+                1,
+                1,
+                vec![utm(), transform(30.0, -30.0), f32_nd()],
+            ),
+        ),
+        (
+            "west-running",
+            f32s(
+                Blocks::Tiles(16),
+                1,
+                1,
+                vec![utm(), scale(-30.0, 30.0), tie(), f32_nd()],
+            ),
+        ),
+        (
+            "non-square-south-up",
+            f32s(
+                Blocks::Strips(5),
+                8,
+                3,
+                vec![utm(), scale(30.0, -47.0), tie(), f32_nd()],
+            ),
+        ),
+        (
+            "geographic",
+            f32s(
+                Blocks::Tiles(16),
+                1,
+                1,
+                vec![
+                    keys(&[1, 1, 0, 3, 1024, 0, 1, 2, 1025, 0, 1, 1, 2048, 0, 1, 4326]),
+                    scale(0.0004, 0.0003),
+                    doubles(33922, &[0.0, 0.0, 0.0, 15.0, 45.0, 0.0]),
+                    f32_nd(),
+                ],
+            ),
+        ),
+        (
+            "sparse-tile",
+            chunked(
+                (w, h),
+                &f,
+                (32, 3),
+                Blocks::Tiles(16),
+                1,
+                1,
+                &[3],
+                vec![utm(), scale(30.0, 30.0), tie(), f32_nd()],
+            ),
+        ),
+    ]
+}
+
+/// Every tile of every level of `a` equals `b`'s (the same layout), sample for sample.
+fn same_tiles(a: &dyn HeightSource, b: &dyn HeightSource, what: &str) {
+    assert_eq!(a.info().levels, b.info().levels, "{what}");
+    let n = a.info().tile_samples();
+    let (mut ta, mut tb) = (vec![0f32; n], vec![0f32; n]);
+    for key in a.info().all_keys() {
+        a.read_tile(key, &mut ta).unwrap();
+        b.read_tile(key, &mut tb).unwrap();
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert!(bits(&ta) == bits(&tb), "{what}: tile {key:?} differs");
+    }
+}
+
+/// One reader: a file loaded whole and streamed tile by tile (from disk) is the same
+/// terrain (size, spacing, origin, georeferencing, remarks, every sample); and what the
+/// one writer saves from the whole load streams back equal to it on every level.
+#[test]
+fn one_reader_loaded_whole_equals_streamed() {
+    let dir = std::env::temp_dir().join(format!("terrane-one-reader-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut cases = reader_cases();
+    for name in [
+        "gdal_cog_f32_deflate.tif",
+        "gdal_cog_f32_zstd_bigtiff.tif",
+        "gdal_cog_i16_lzw.tif",
+        "gdal_tiled_f32_average_overviews.tif",
+    ] {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data")
+            .join(name);
+        cases.push((name, std::fs::read(p).unwrap()));
+    }
+    for (name, bytes) in &cases {
+        let path = dir.join(format!("{name}.tif"));
+        std::fs::write(&path, bytes).unwrap();
+        let whole_opts = GeoTiffOptions {
+            fill: Fill::Value(-1.0),
+            ..GeoTiffOptions::default()
+        };
+        let (hf, rep) = Heightfield::from_geotiff_path(&path, &whole_opts).unwrap();
+        let src = TiffSource::open(
+            &path,
+            &TiffSourceOptions {
+                fill: -1.0,
+                ..TiffSourceOptions::default()
+            },
+        )
+        .unwrap();
+        let info = src.info();
+        assert_eq!(
+            (info.width, info.depth, info.spacing, info.origin),
+            (hf.width(), hf.depth(), hf.spacing(), hf.origin()),
+            "{name}"
+        );
+        assert_eq!(info.geo.as_deref(), hf.geo().map(|g| &**g), "{name}");
+        assert_eq!(src.report().warnings, rep.warnings, "{name}");
+        assert_eq!(src.report().geo_origin, rep.geo_origin, "{name}");
+        let mut buf = vec![0f32; info.tile_samples()];
+        for key in info.level_keys(0) {
+            src.read_tile(key, &mut buf).unwrap();
+            let (x0, z0) = (key.tx * info.tile_width, key.tz * info.tile_height);
+            for z in z0..(z0 + info.tile_height).min(hf.depth()) {
+                for x in x0..(x0 + info.tile_width).min(hf.width()) {
+                    let s = buf[((z - z0) * info.tile_width + x - x0) as usize];
+                    assert_eq!(s.to_bits(), hf.get(x, z).to_bits(), "{name}: ({x}, {z})");
+                }
+            }
+        }
+        // Saved by the one writer: tiled with overviews, and every level streams back
+        // as the in-memory terrain's levels (decimation of the same samples).
+        let saved = dir.join(format!("{name}-saved.tif"));
+        hf.save(&saved).unwrap();
+        let back = TiffSource::open(&saved, &TiffSourceOptions::default()).unwrap();
+        assert_eq!(back.report().layout, "tiles", "{name}");
+        // Read back north-up and square: nothing flipped or resampled again (a
+        // geographic file still says how its degrees became metres).
+        let (r, f) = (back.report(), &back.report().warnings);
+        assert!(
+            !r.rows_flipped && !r.columns_flipped && r.resampled_depth.is_none(),
+            "{name}"
+        );
+        assert!(
+            f.iter().all(|m| m.starts_with("geographic CRS")),
+            "{name}: {f:?}"
+        );
+        let mem = MemorySource::new(&hf, back.info().tile_width).unwrap();
+        same_tiles(&back, &mem, name);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `[tiepoint, pixel scale]` of a GeoTIFF as the `tiff` crate (an independent reader)
+/// decodes them, and its GeoKey directory.
+fn raw_georef(bytes: &[u8]) -> (Vec<f64>, Vec<f64>, Vec<u16>) {
+    let mut d = tiff::decoder::Decoder::new(Cursor::new(bytes)).unwrap();
+    let tie = d.get_tag_f64_vec(Tag::ModelTiepointTag).unwrap();
+    let scale = d.get_tag_f64_vec(Tag::ModelPixelScaleTag).unwrap();
+    let keys = d.get_tag_u16_vec(Tag::GeoKeyDirectoryTag).unwrap();
+    (tie, scale, keys)
+}
+
+/// One writer keeps the source's georeferencing: the CRS keys with their ASCII and
+/// double parameters, the raster type, the NoData tag, and the map position of every
+/// sample (after a flip and a resampling too), through `Heightfield::save`, a streamed
+/// conversion, and a second round trip.
+#[test]
+fn saved_geotiffs_keep_the_source_georeferencing() {
+    let (w, h) = (40, 30);
+    let data: Vec<f64> = terrain(w, h).iter().map(|&v| v as f64).collect();
+    // EPSG:32633 with a citation (ASCII) and a false easting (double) key; PixelIsArea.
+    let dir_keys: [u16; 28] = [
+        1, 1, 0, 6, 1024, 0, 1, 1, 1025, 0, 1, 1, 1026, 34737, 22, 0, 3072, 0, 1, 32633, 3076, 0,
+        1, 9001, 3082, 34736, 1, 0,
+    ];
+    let citation = "WGS 84 / UTM zone 33N|";
+    let key_entry = (
+        34735,
+        SHORT,
+        dir_keys.len() as u32,
+        dir_keys
+            .iter()
+            .flat_map(|k| k.to_le_bytes())
+            .collect::<Vec<u8>>(),
+    );
+    let tmp = std::env::temp_dir().join(format!("terrane-georef-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    for (name, sy, expect_tie_y, expect_py) in [
+        // North-up: the tiepoint stays where it was.
+        ("north-up", 30.0, 4_100_000.0, 30.0),
+        // South-up (rows run north from the tiepoint): written north-up, its
+        // north-west corner h rows above the source's south-west tiepoint.
+        ("south-up", -30.0, 4_100_000.0 + h as f64 * 30.0, 30.0),
+        // Non-square pixels: rows resampled to 30 m; sample (0, 0) stays at the first
+        // row's centre (22.5 m below the tiepoint), so the new pixel's corner is 15 m
+        // above it.
+        ("non-square", 45.0, 4_100_000.0 - 22.5 + 15.0, 30.0),
+    ] {
+        let bytes = chunked(
+            (w, h),
+            &data,
+            (32, 3),
+            Blocks::Tiles(16),
+            8,
+            3,
+            &[],
+            vec![
+                key_entry.clone(),
+                ascii(34737, citation),
+                doubles(34736, &[500_000.0]),
+                doubles(33550, &[30.0, sy, 0.0]),
+                doubles(33922, &[0.0, 0.0, 0.0, 500_000.0, 4_100_000.0, 0.0]),
+                ascii(42113, "-9999"),
+            ],
+        );
+        let (hf, rep) =
+            Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default()).unwrap();
+        let geo = hf.geo().expect("georeferenced").clone();
+        assert_eq!(geo.crs().epsg, Some(32633), "{name}");
+        let out = hf.to_geotiff_bytes().unwrap();
+        let (tie, scale, keys) = raw_georef(&out);
+        assert_eq!(&tie[3..5], &[500_000.0, expect_tie_y], "{name}");
+        assert_eq!(scale[0], 30.0, "{name}");
+        if name == "non-square" {
+            // 30 rows of 45 m become round(29 · 1.5) + 1 = 45 rows of 30 m.
+            assert_eq!(hf.depth(), 45);
+        }
+        assert_eq!(scale[1], expect_py, "{name}");
+        // The keys: the source's, with vertical units (4099) in metres added.
+        let mut expect: Vec<u16> = vec![1, 1, 0, 7];
+        let mut entries: Vec<[u16; 4]> = dir_keys[4..]
+            .chunks(4)
+            .map(|c| c.try_into().unwrap())
+            .collect();
+        entries.push([4099, 0, 1, 9001]);
+        entries.sort();
+        expect.extend(entries.iter().flatten());
+        assert_eq!(keys, expect, "{name}");
+        let (back, rep2) =
+            Heightfield::from_geotiff_bytes(&out, &GeoTiffOptions::default()).unwrap();
+        assert_eq!(back.heights(), hf.heights(), "{name}");
+        assert_eq!(rep2.geo_origin, rep.geo_origin, "{name}");
+        let g2 = back.geo().unwrap();
+        assert_eq!(
+            (g2.ascii.as_str(), &g2.doubles[..]),
+            (citation, &[500_000.0][..]),
+            "{name}"
+        );
+        assert_eq!(g2.nodata.as_deref(), Some("-9999"), "{name}");
+        assert!(
+            (g2.pixel[1] - geo.pixel[1]).abs() < 1e-9 && g2.origin == geo.origin,
+            "{name}"
+        );
+        // A second round trip writes the same file, byte for byte.
+        assert_eq!(back.to_geotiff_bytes().unwrap(), out, "{name}");
+        // The streamed conversion writes the same georeferencing.
+        let src_path = tmp.join(format!("{name}.tif"));
+        std::fs::write(&src_path, &bytes).unwrap();
+        let src = TiffSource::open(&src_path, &TiffSourceOptions::default()).unwrap();
+        let conv = tmp.join(format!("{name}-conv.tif"));
+        terrane::stream::convert_cog(&src, &conv, 16, false).unwrap();
+        let (tie_c, scale_c, keys_c) = raw_georef(&std::fs::read(&conv).unwrap());
+        assert_eq!((tie_c, scale_c, keys_c), (tie, scale, keys), "{name}");
+    }
+    std::fs::remove_dir_all(&tmp).unwrap();
+}
+
+/// A 4-band RGBA raster is refused by the one reader, loaded whole or streamed.
+#[test]
+fn colour_rasters_are_refused_both_ways() {
+    let px: Vec<u8> = (0..16 * 8 * 4).map(|i| i as u8).collect();
+    let bytes = encode::<colortype::RGBA8>(16, 8, &px, Compression::Uncompressed, &NO_GEO);
+    let e = Heightfield::from_geotiff_bytes(&bytes, &GeoTiffOptions::default()).unwrap_err();
+    assert!(
+        matches!(&e, HeightfieldError::UnsupportedFormat(m) if m.contains("4 bands")),
+        "{e}"
+    );
+    let p = std::env::temp_dir().join(format!("terrane-rgba-{}.tif", std::process::id()));
+    std::fs::write(&p, &bytes).unwrap();
+    let e = TiffSource::open(&p, &TiffSourceOptions::default())
+        .err()
+        .unwrap();
+    assert!(
+        e.to_string().contains("4 bands") && e.to_string().contains("rgba"),
+        "{e}"
+    );
+    std::fs::remove_file(&p).unwrap();
 }

@@ -471,15 +471,15 @@ fn broken_files_are_errors_naming_file_and_tile() {
             .unwrap();
         assert!(e.to_string().contains(name), "{e}");
     }
-    let strips = tmp("strips.tif");
-    Heightfield::flat(40, 40, 1.0)
+    // What `Heightfield::write_geotiff` writes is tiled with overviews: it streams.
+    let saved = tmp("saved.tif");
+    Heightfield::flat(600, 300, 1.0)
         .unwrap()
-        .write_geotiff(&strips)
+        .write_geotiff(&saved)
         .unwrap();
-    let e = TiffSource::open(&strips, &TiffSourceOptions::default())
-        .err()
-        .unwrap();
-    assert!(e.to_string().contains("not tiled"), "{e}");
+    let s = TiffSource::open(&saved, &TiffSourceOptions::default()).unwrap();
+    assert_eq!(s.report().layout, "tiles");
+    assert_eq!(s.info().levels.len(), 3, "{:?}", s.info().levels);
 
     // Every single-byte corruption of the header and IFDs is an error or reads: never
     // a panic, never a huge allocation.

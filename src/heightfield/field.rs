@@ -2,7 +2,9 @@ use super::HeightfieldError;
 
 /// Default limit on samples a loader accepts: 1 Gi (2³⁰) samples, 4 GiB of f32.
 pub const DEFAULT_MAX_SAMPLES: u64 = 1 << 30;
+use crate::stream::GeoRef;
 use glam::{DVec3, Vec3};
+use std::sync::Arc;
 
 /// An inclusive rectangle of sample indices: columns `x0..=x1`, rows `z0..=z1`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -54,6 +56,8 @@ pub struct Heightfield {
     spacing: f32,
     origin: DVec3,
     heights: Vec<f32>,
+    /// Where the samples sit in a map, when they came from (or go to) a GeoTIFF.
+    geo: Option<Arc<GeoRef>>,
 }
 
 impl Heightfield {
@@ -95,6 +99,7 @@ impl Heightfield {
             spacing,
             origin,
             heights,
+            geo: None,
         })
     }
 
@@ -127,7 +132,20 @@ impl Heightfield {
     pub fn origin(&self) -> DVec3 {
         self.origin
     }
-    /// Move the heightfield in the world.
+    /// Where the samples sit in a map (CRS, map origin, pixel size), if known: a
+    /// GeoTIFF's georeferencing, which [`Heightfield::save`] to `.tif` writes back.
+    pub fn geo(&self) -> Option<&Arc<GeoRef>> {
+        self.geo.as_ref()
+    }
+
+    /// Set (or clear) the georeferencing. Its pixel size should be this grid's: a
+    /// resampled or cropped heightfield needs a georeferencing of its own.
+    pub fn set_geo(&mut self, geo: Option<Arc<GeoRef>>) {
+        self.geo = geo;
+    }
+
+    /// Move the heightfield in the world: the world position of sample (0, 0) at
+    /// height 0.
     pub fn set_origin(&mut self, origin: DVec3) -> Result<(), HeightfieldError> {
         if !origin.is_finite() {
             return Err(HeightfieldError::InvalidParameter(

@@ -16,9 +16,10 @@
 use super::atomic::write_atomic;
 use super::field::DEFAULT_MAX_SAMPLES;
 use super::fill::Fill;
-use super::geotiff::{GeoTiffOptions, GeoTiffReport};
+use super::geotiff::GeoTiffOptions;
 use super::io::{ImportOptions, PngExport};
 use super::points::{Interpolation, PointsFormat, PointsOptions, PointsReport};
+use super::GeoTiffReport;
 use super::{Heightfield, HeightfieldError};
 use glam::DVec3;
 use std::path::Path;
@@ -248,7 +249,15 @@ impl Heightfield {
                 let (b, PngExport { min, max }) = self.to_png16_bytes()?;
                 (b, Some([min, max]))
             }
-            HeightFormat::GeoTiff => (self.to_geotiff_bytes()?, None),
+            HeightFormat::GeoTiff => {
+                // The one GeoTIFF writer writes (atomically) straight to the file.
+                let bytes = self.write_geotiff(path)?;
+                return Ok(SaveReport {
+                    format,
+                    bytes,
+                    mapping: None,
+                });
+            }
             HeightFormat::RawU16 => {
                 let (px, PngExport { min, max }) = self.to_u16_samples();
                 (

@@ -16,20 +16,17 @@ mod io;
 mod load;
 mod noise;
 mod points;
-mod tiff_chunks;
 
+pub use crate::stream::{GeoCrs, GeoRef, GeoTiffReport, PLAUSIBLE_HEIGHT_M};
 pub use atomic::{write_atomic, write_atomic_with};
 pub use error::HeightfieldError;
+pub(crate) use field::check_size;
 pub use field::{Heightfield, SampleRect, DEFAULT_MAX_SAMPLES};
 pub use fill::Fill;
 pub use generate::GenerateParams;
 pub(crate) use generate::Generator;
-pub(crate) use geotiff::unit_metres;
-pub use geotiff::{GeoCrs, GeoTiffOptions, GeoTiffReport};
+pub use geotiff::GeoTiffOptions;
 pub use io::{ImportOptions, ImportReport, PngExport, PNG_MAPPING_KEY};
 pub use load::{auto_height_scale, HeightFormat, LoadOptions, LoadReport, SaveReport};
 pub use noise::Noise2;
 pub use points::{read_points, Interpolation, PointsFormat, PointsOptions, PointsReport};
-pub(crate) use tiff_chunks::{
-    samples_from_bytes, undo_predictor, zstd_block, NoData, SampleType, COMPRESSION_ZSTD,
-};

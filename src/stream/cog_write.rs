@@ -7,10 +7,16 @@
 //! 1), then the tile data from the smallest overview up to full resolution, each level
 //! row-major, each tile with GDAL's leader (its byte count) and trailer (its last 4
 //! bytes repeated). Samples are f32 metres (`height + origin.y`), little-endian; BigTIFF when
-//! the file could pass 4 GiB. The full-resolution IFD carries the same georeferencing
-//! as [`Heightfield::to_geotiff_bytes`](crate::heightfield::Heightfield::to_geotiff_bytes)
-//! (pixel size = spacing, sample (0, 0) at easting `origin.x`, northing `−origin.z`,
-//! PixelIsPoint, metres).
+//! the file could pass 4 GiB. This is the one GeoTIFF writer: `Heightfield::save` to
+//! `.tif`, the viewer's saves, `import` and `generate` all write through it, so every
+//! `.tif` Terrane writes streams back.
+//!
+//! Georeferencing: the full-resolution IFD carries the source's [`GeoRef`]
+//! ([`SourceInfo::geo`]): its GeoKey directory with the double and ASCII parameters
+//! (the CRS, verbatim; vertical units set to metres, which is what is written), its
+//! raster type, the grid's origin and pixel size in map units, and the NoData tag. A
+//! source without one is written on a local metre grid ([`GeoRef::local`]: sample (0, 0)
+//! at easting `origin.x`, northing `−origin.z`, PixelIsPoint).
 //!
 //! Memory: one row of tiles (plus their encoded bytes) at a time, whatever the raster's
 //! size; the file is written to a temporary name and renamed when complete, so a
@@ -18,7 +24,7 @@
 
 use super::source::pad_edges;
 use super::tiff_ifd::{encode_ifd, Value};
-use super::{HeightSource, RowReader, SourceInfo, StreamError, TileKey};
+use super::{GeoRef, HeightSource, RowReader, SourceInfo, StreamError, TileKey};
 use crate::heightfield::write_atomic_with;
 use rayon::prelude::*;
 use std::io::{Seek, SeekFrom, Write};
@@ -131,17 +137,10 @@ fn entries(
         e.push((317, Value::Short(vec![3])));
     }
     if level == 0 {
-        let s = info.spacing as f64;
-        let o = info.origin;
-        e.push((33550, Value::Double(vec![s, s, 0.0])));
-        e.push((33922, Value::Double(vec![0.0, 0.0, 0.0, o.x, -o.z, 0.0])));
-        // GeoKeys: projected model, PixelIsPoint, metres (horizontal and vertical).
-        e.push((
-            34735,
-            Value::Short(vec![
-                1, 1, 0, 4, 1024, 0, 1, 1, 1025, 0, 1, 2, 3076, 0, 1, 9001, 4099, 0, 1, 9001,
-            ]),
-        ));
+        match &info.geo {
+            Some(g) => e.extend(g.tiff_entries()),
+            None => e.extend(GeoRef::local(info.spacing, info.origin).tiff_entries()),
+        }
     }
     e
 }
@@ -293,61 +292,74 @@ pub fn write_cog(
     path: &Path,
     opts: &CogOptions,
 ) -> Result<CogReport, StreamError> {
+    let mut report = None;
+    write_atomic_with(path, |file| -> Result<(), StreamError> {
+        let mut out = std::io::BufWriter::with_capacity(1 << 20, file);
+        report = Some(write_cog_to(src, &mut out, path, opts)?);
+        out.flush().map_err(|source| StreamError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    })?;
+    Ok(report.expect("a successful write has a report"))
+}
+
+/// [`write_cog`] into any seekable output (a file, a `Cursor<Vec<u8>>`); `path` names
+/// it in errors. Not atomic by itself.
+pub fn write_cog_to(
+    src: &dyn HeightSource,
+    out: &mut (impl Write + Seek),
+    path: &Path,
+    opts: &CogOptions,
+) -> Result<CogReport, StreamError> {
     let info = src.info().clone();
     let (tw, th) = (info.tile_width as usize, info.tile_height as usize);
     let lay = Layout::new(&info, opts.compression, opts.bigtiff);
     let mut offsets: Vec<Vec<u64>> = lay.ntiles.iter().map(|&n| vec![0; n as usize]).collect();
     let mut counts = offsets.clone();
-    let mut file_bytes = 0;
     let io = |source| StreamError::Io {
         path: path.to_path_buf(),
         source,
     };
-    write_atomic_with(path, |file| -> Result<(), StreamError> {
-        let mut out = std::io::BufWriter::with_capacity(1 << 20, file);
-        out.seek(SeekFrom::Start(lay.data_start)).map_err(io)?;
-        let mut pos = lay.data_start;
-        for level in (0..info.levels.len()).rev() {
-            let l = info.levels[level];
-            for tz in 0..l.tiles_z {
-                let row: Vec<Vec<u8>> = (0..l.tiles_x)
-                    .into_par_iter()
-                    .map(|tx| {
-                        let mut buf = vec![0f32; tw * th];
-                        let key = TileKey {
-                            level: level as u32,
-                            tx,
-                            tz,
-                        };
-                        src.read_tile(key, &mut buf)?;
-                        let oy = info.origin.y as f32;
-                        if oy != 0.0 {
-                            buf.iter_mut().for_each(|h| *h += oy);
-                        }
-                        Ok(encode_tile(&buf, tw, opts.compression))
-                    })
-                    .collect::<Result<_, StreamError>>()?;
-                for (tx, bytes) in row.iter().enumerate() {
-                    let i = tz as usize * l.tiles_x as usize + tx;
-                    offsets[level][i] = pos + 4;
-                    counts[level][i] = bytes.len() as u64;
-                    write_block(&mut out, bytes).map_err(io)?;
-                    pos += bytes.len() as u64 + 8;
-                }
+    out.seek(SeekFrom::Start(lay.data_start)).map_err(io)?;
+    let mut pos = lay.data_start;
+    for level in (0..info.levels.len()).rev() {
+        let l = info.levels[level];
+        for tz in 0..l.tiles_z {
+            let row: Vec<Vec<u8>> = (0..l.tiles_x)
+                .into_par_iter()
+                .map(|tx| {
+                    let mut buf = vec![0f32; tw * th];
+                    let key = TileKey {
+                        level: level as u32,
+                        tx,
+                        tz,
+                    };
+                    src.read_tile(key, &mut buf)?;
+                    let oy = info.origin.y as f32;
+                    if oy != 0.0 {
+                        buf.iter_mut().for_each(|h| *h += oy);
+                    }
+                    Ok(encode_tile(&buf, tw, opts.compression))
+                })
+                .collect::<Result<_, StreamError>>()?;
+            for (tx, bytes) in row.iter().enumerate() {
+                let i = tz as usize * l.tiles_x as usize + tx;
+                offsets[level][i] = pos + 4;
+                counts[level][i] = bytes.len() as u64;
+                write_block(out, bytes).map_err(io)?;
+                pos += bytes.len() as u64 + 8;
             }
         }
-        if !lay.big && pos > u32::MAX as u64 {
-            return Err(StreamError::InvalidParameter(format!(
-                "{pos} bytes do not fit a classic TIFF (internal size bound was wrong)"
-            )));
-        }
-        file_bytes = pos;
-        lay.write_head(&mut out, &info, &offsets, &counts, opts.compression)
-            .map_err(io)?;
-        out.flush().map_err(io)?;
-        Ok(())
-    })?;
-    Ok(lay.report(&info, file_bytes))
+    }
+    if !lay.big && pos > u32::MAX as u64 {
+        return Err(StreamError::InvalidParameter(format!(
+            "{pos} bytes do not fit a classic TIFF (internal size bound was wrong)"
+        )));
+    }
+    lay.write_head(out, &info, &offsets, &counts, opts.compression)
+        .map_err(io)?;
+    Ok(lay.report(&info, pos))
 }
 
 /// Convert the full-resolution level of `src` (any tile size, its own overviews
@@ -364,7 +376,8 @@ pub fn convert_cog(
     bigtiff: bool,
 ) -> Result<CogReport, StreamError> {
     let si = src.info();
-    let info = SourceInfo::new(si.width, si.depth, tile, si.spacing, si.origin)?;
+    let mut info = SourceInfo::new(si.width, si.depth, tile, si.spacing, si.origin)?;
+    info.geo = si.geo.clone();
     let (tw, th) = (tile as usize, tile as usize);
     let block = (tw * th * 4) as u64 + 8;
     let lay = Layout::new(&info, CogCompression::None, bigtiff);

@@ -24,6 +24,15 @@ pub enum StreamError {
         /// What is wrong with it.
         message: String,
     },
+    /// The file is a TIFF of a kind no terrain is read from (several bands, colour,
+    /// 1-bit samples, an unsupported compression, a rotated grid).
+    #[error("{path}: {message}")]
+    Unsupported {
+        /// The file.
+        path: PathBuf,
+        /// What it is and what is supported.
+        message: String,
+    },
     /// One tile could not be read or decoded; the rest of the file may still be fine.
     #[error("{path}: level {level} tile ({tx}, {tz}): {message}")]
     Tile {
@@ -47,4 +56,23 @@ pub enum StreamError {
     /// From the heightfield layer (generation parameters, atomic writes).
     #[error(transparent)]
     Heightfield(#[from] HeightfieldError),
+}
+
+impl StreamError {
+    /// As a [`HeightfieldError`] of the same kind, the way a whole-file load reports it
+    /// (the file's path is left to [`HeightfieldError::in_file`]).
+    pub fn into_heightfield_error(self) -> HeightfieldError {
+        match self {
+            StreamError::Io { path, source } => HeightfieldError::Io { path, source },
+            StreamError::Format { message, .. } => HeightfieldError::Decode(message),
+            StreamError::Unsupported { message, .. } => {
+                HeightfieldError::UnsupportedFormat(message)
+            }
+            e @ StreamError::Tile { .. } => HeightfieldError::Decode(e.to_string()),
+            StreamError::InvalidRequest(m) | StreamError::InvalidParameter(m) => {
+                HeightfieldError::InvalidParameter(m)
+            }
+            StreamError::Heightfield(e) => e,
+        }
+    }
 }

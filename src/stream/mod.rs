@@ -11,20 +11,23 @@
 mod cog_write;
 mod edits;
 mod error;
+mod georef;
 mod page_atlas;
 mod page_cache;
 mod rows;
 mod source;
+mod tiff_decode;
 mod tiff_ifd;
 mod tiff_source;
 
-pub use cog_write::{convert_cog, write_cog, CogCompression, CogOptions, CogReport};
+pub use cog_write::{convert_cog, write_cog, write_cog_to, CogCompression, CogOptions, CogReport};
 pub use edits::{EditSnapshot, EditedSource};
 pub use error::StreamError;
+pub use georef::{GeoCrs, GeoRef};
 pub use page_atlas::{PageAtlas, Placed};
 pub use page_cache::{PageCache, PageCacheOptions, PageStats};
 pub(crate) use rows::{gather_rect, RowReader};
 pub use source::{
     GeneratedSource, HeightSource, LevelInfo, MemorySource, SourceInfo, TileKey, TileRead,
 };
-pub use tiff_source::{TiffSource, TiffSourceOptions};
+pub use tiff_source::{GeoTiffReport, TiffSource, TiffSourceOptions, PLAUSIBLE_HEIGHT_M};

@@ -1,7 +1,7 @@
 //! The [`HeightSource`] trait (read one tile of one level) and its in-memory and
 //! procedural implementations.
 
-use super::StreamError;
+use super::{GeoRef, StreamError};
 use crate::heightfield::{GenerateParams, Generator, Heightfield};
 use glam::DVec3;
 use std::sync::Arc;
@@ -48,6 +48,9 @@ pub struct SourceInfo {
     pub origin: DVec3,
     /// Levels, finest (0) first; each halves the previous one (rounding up).
     pub levels: Vec<LevelInfo>,
+    /// Where the samples sit in a map (CRS, origin, pixel size), if the source says;
+    /// every GeoTIFF written from this source carries it.
+    pub geo: Option<Arc<GeoRef>>,
 }
 
 impl SourceInfo {
@@ -90,6 +93,7 @@ impl SourceInfo {
             spacing,
             origin,
             levels,
+            geo: None,
         })
     }
 
@@ -228,26 +232,30 @@ pub(crate) fn pad_edges(out: &mut [f32], tw: usize, th: usize, w: usize, h: usiz
 /// A heightfield in memory seen as tiles; level `k` sample `(i, j)` is level-0 sample
 /// `(i·2ᵏ, j·2ᵏ)` (decimation: the vertex lattice of a coarser quadtree level; level
 /// `k` has `⌈n / 2ᵏ⌉` samples, so its last one is at most `n − 1`).
+///
+/// `H` is how the heightfield is held: shared (`Arc<Heightfield>`, the default) or
+/// borrowed (`&Heightfield`, e.g. to save one without copying it).
 #[derive(Clone, Debug)]
-pub struct MemorySource {
-    hf: Arc<Heightfield>,
+pub struct MemorySource<H = Arc<Heightfield>> {
+    hf: H,
     info: SourceInfo,
 }
 
-impl MemorySource {
+impl<H: std::ops::Deref<Target = Heightfield> + Send + Sync> MemorySource<H> {
     /// `hf` in square tiles of `tile` samples (a multiple of 16, e.g. 256).
-    pub fn new(hf: Arc<Heightfield>, tile: u32) -> Result<Self, StreamError> {
-        let info = SourceInfo::new(hf.width(), hf.depth(), tile, hf.spacing(), hf.origin())?;
+    pub fn new(hf: H, tile: u32) -> Result<Self, StreamError> {
+        let mut info = SourceInfo::new(hf.width(), hf.depth(), tile, hf.spacing(), hf.origin())?;
+        info.geo = hf.geo().cloned();
         Ok(Self { hf, info })
     }
 
     /// The heightfield.
-    pub fn heightfield(&self) -> &Arc<Heightfield> {
+    pub fn heightfield(&self) -> &H {
         &self.hf
     }
 }
 
-impl HeightSource for MemorySource {
+impl<H: std::ops::Deref<Target = Heightfield> + Send + Sync> HeightSource for MemorySource<H> {
     fn info(&self) -> &SourceInfo {
         &self.info
     }

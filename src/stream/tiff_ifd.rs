@@ -54,9 +54,15 @@ pub(crate) struct Entry {
     field: [u8; 8],
 }
 
+/// Where a TIFF's bytes are: a file read with positioned reads, or bytes in memory.
+pub(crate) enum Backing {
+    File(File),
+    Bytes(std::sync::Arc<[u8]>),
+}
+
 /// An open TIFF: the file, its byte order and flavour, and its IFDs in chain order.
 pub(crate) struct TiffFile {
-    pub file: File,
+    pub file: Backing,
     pub path: PathBuf,
     pub len: u64,
     pub little: bool,
@@ -112,12 +118,17 @@ impl TiffFile {
                 self.len
             )));
         }
-        let mut buf = vec![0u8; n as usize];
-        read_exact_at(&self.file, &mut buf, off).map_err(|source| StreamError::Io {
-            path: self.path.clone(),
-            source,
-        })?;
-        Ok(buf)
+        match &self.file {
+            Backing::File(f) => {
+                let mut buf = vec![0u8; n as usize];
+                read_exact_at(f, &mut buf, off).map_err(|source| StreamError::Io {
+                    path: self.path.clone(),
+                    source,
+                })?;
+                Ok(buf)
+            }
+            Backing::Bytes(b) => Ok(b[off as usize..(off + n) as usize].to_vec()),
+        }
     }
 
     /// Open `path` and read its header and IFD chain.
@@ -128,6 +139,17 @@ impl TiffFile {
         };
         let file = File::open(path).map_err(io)?;
         let len = file.metadata().map_err(io)?.len();
+        Self::parse(Backing::File(file), len, path)
+    }
+
+    /// Read the header and IFD chain of a TIFF held in memory; `name` names it in
+    /// errors.
+    pub fn from_bytes(bytes: &[u8], name: &Path) -> Result<Self, StreamError> {
+        let len = bytes.len() as u64;
+        Self::parse(Backing::Bytes(bytes.into()), len, name)
+    }
+
+    fn parse(file: Backing, len: u64, path: &Path) -> Result<Self, StreamError> {
         let mut t = TiffFile {
             file,
             path: path.to_path_buf(),
@@ -304,6 +326,8 @@ pub(crate) enum Value {
     Long(Vec<u32>),
     Long8(Vec<u64>),
     Double(Vec<f64>),
+    /// ASCII text, stored with its terminating NUL.
+    Ascii(String),
 }
 
 impl Value {
@@ -313,6 +337,7 @@ impl Value {
             Value::Long(_) => 4,
             Value::Long8(_) => 16,
             Value::Double(_) => 12,
+            Value::Ascii(_) => 2,
         }
     }
 
@@ -322,6 +347,7 @@ impl Value {
             Value::Long(v) => v.len() as u64,
             Value::Long8(v) => v.len() as u64,
             Value::Double(v) => v.len() as u64,
+            Value::Ascii(t) => t.len() as u64 + 1,
         }
     }
 
@@ -331,6 +357,7 @@ impl Value {
             Value::Long(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
             Value::Long8(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
             Value::Double(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Value::Ascii(t) => t.bytes().chain([0]).collect(),
         }
     }
 }

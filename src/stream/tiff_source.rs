@@ -1,41 +1,75 @@
-//! [`TiffSource`]: a tiled GeoTIFF on disk (the ones [`super::write_cog`] writes and
-//! the ones GDAL writes: COGs, or tiled GTiffs with internal overviews) read one tile
-//! at a time with positioned reads, so any number of threads can read at once.
+//! [`TiffSource`]: the one GeoTIFF reader. It serves a whole-file load
+//! ([`Heightfield::from_geotiff_path`](crate::heightfield::Heightfield::from_geotiff_path)
+//! reads level 0 through [`TiffSource::read_region`]) and streaming (one tile of one
+//! level at a time, [`HeightSource::read_tile`]) with the same rules, so a file is the
+//! same terrain either way. Reads are positioned (no shared cursor), so any number of
+//! threads can read at once.
 //!
-//! GDAL's semantics: the first full-resolution IFD is level 0; reduced-resolution IFDs
-//! (`NewSubfileType` bit 0) are overviews, sorted from largest to smallest and kept
-//! while each halves the previous level (`⌈n / 2⌉`, as GDAL's overview factors 2, 4, 8
-//! make them); masks (bit 2) are skipped. Sparse tiles (offset or byte count 0) are
-//! NoData. NoData (GDAL's tag, cast to the band type) and NaN samples read as
-//! [`TiffSourceOptions::fill`] and are counted.
+//! What it reads, as GDAL does:
+//! * **Layout**: tiles or strips (a terrain tile is read through the chunks that cover
+//!   it), classic TIFF or BigTIFF, either byte order; single-band rasters of 8/16/32/64
+//!   bit integers or 16/32/64-bit floats; uncompressed, LZW, Deflate, PackBits or ZSTD
+//!   with the horizontal (2) or floating-point (3) predictor.
+//! * **Levels**: the first full-resolution IFD is level 0; reduced-resolution IFDs
+//!   (`NewSubfileType` bit 0) are overviews, sorted from largest to smallest and kept
+//!   while each halves the previous level (`⌈n / 2⌉`, as GDAL's overview factors 2, 4, 8
+//!   make them); masks (bit 2) are skipped.
+//! * **NoData**: GDAL's tag (or the option) cast to the band type before comparing; NaN
+//!   and infinite samples are NoData too; sparse chunks (offset or byte count 0) are
+//!   NoData. [`TiffSource::read_region`] returns them as NaN, [`HeightSource::read_tile`]
+//!   as [`TiffSourceOptions::fill`].
+//! * **Georeferencing**: ModelPixelScale + ModelTiepoint, or an axis-aligned
+//!   ModelTransformation (rotated or sheared ones are refused); the GeoKeys' model type,
+//!   raster type (PixelIsArea / PixelIsPoint), EPSG code, linear and vertical units.
+//!   Everything is kept in a [`GeoRef`] that every writer carries on.
+//! * **Orientation**: a raster whose rows run south (a negative y pixel scale, or a
+//!   transformation with a positive y term) is flipped so that row 0 is the northern
+//!   edge, and one whose columns run west is mirrored.
+//! * **Non-square pixels** (after unit conversion; degrees of a geographic CRS become
+//!   metres at the raster's centre latitude) are resampled along z (bilinear between
+//!   the two nearest rows) to square spacing, on every level alike.
+//!
+//! Conventions: terrain row 0 is the raster's northern edge (z = 0), column 0 its
+//! western edge (x = 0), so +X is east and +Z is south; heights are the file's
+//! elevations × the height scale, minus `origin.y` (metres relative to the origin).
 
+use super::georef::{key, tag, unit_metres, GeoCrs, GeoRef};
 use super::source::{level_info, pad_edges};
+use super::tiff_decode::{
+    compression_name, decompress, samples_from_bytes, undo_predictor, NoData, SampleType,
+};
 use super::tiff_ifd::TiffFile;
 use super::{HeightSource, LevelInfo, SourceInfo, StreamError, TileKey, TileRead};
-use crate::heightfield::{
-    samples_from_bytes, undo_predictor, unit_metres, zstd_block, NoData, SampleType,
-    COMPRESSION_ZSTD,
-};
+use crate::heightfield::check_size;
 use glam::DVec3;
-use std::io::Read;
+use rayon::prelude::*;
 use std::path::Path;
 
-/// How to read a tiled GeoTIFF.
+/// How to read a GeoTIFF.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TiffSourceOptions {
     /// Sample spacing, metres. `None` (default): the file's pixel size (feet converted;
     /// degrees converted at the raster's centre latitude, with a warning); 1 m when it
-    /// has none.
+    /// has none. A given spacing also turns off the resampling of non-square pixels.
     pub spacing: Option<f32>,
     /// Metres per stored unit. `None` (default): from the vertical-units GeoKey, else 1.
     pub height_scale: Option<f32>,
     /// NoData value. `None` (default): GDAL's NoData tag, if any.
     pub nodata: Option<f64>,
-    /// Height written for NoData samples and sparse tiles, metres (default 0).
+    /// Height given to NoData samples and sparse chunks by [`HeightSource::read_tile`],
+    /// metres relative to `origin.y` (default 0).
     pub fill: f32,
     /// World position of sample (0, 0) at height 0 (default zero); heights are the
     /// file's elevations minus `origin.y`.
     pub origin: DVec3,
+    /// Put sample (0, 0) at its map coordinates instead of `origin.x`/`origin.z`:
+    /// x = easting, z = −northing, in metres (projected CRSs only; ignored with a
+    /// warning otherwise). Default false.
+    pub use_geo_origin: bool,
+    /// Largest accepted terrain `width × depth` (after resampling), checked against the
+    /// header before anything is allocated (default `u64::MAX`: streaming holds no
+    /// raster; a whole-file load passes its own limit).
+    pub max_samples: u64,
 }
 
 impl Default for TiffSourceOptions {
@@ -46,13 +80,64 @@ impl Default for TiffSourceOptions {
             nodata: None,
             fill: 0.0,
             origin: DVec3::ZERO,
+            use_geo_origin: false,
+            max_samples: u64::MAX,
         }
     }
 }
 
-/// One level's IFD: where its tiles are and how they are coded.
-#[derive(Clone, Debug)]
+/// What reading a GeoTIFF found (the same for a whole-file load and for streaming).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct GeoTiffReport {
+    /// Sample type read, e.g. `"geotiff-i16"`, `"geotiff-f32"`.
+    pub format: String,
+    /// `"strips"` or `"tiles"`.
+    pub layout: String,
+    /// Compression, e.g. `"none"`, `"lzw"`, `"deflate"`, `"packbits"`, `"zstd"`.
+    pub compression: String,
+    /// Raster size in the file, samples.
+    pub width: u32,
+    /// Raster rows in the file (before any resampling).
+    pub depth: u32,
+    /// Pixel size in map units (x, y) from the tags, if present.
+    pub pixel_size: Option<[f64; 2]>,
+    /// Spacing used, metres.
+    pub spacing: f32,
+    /// Metres per stored unit used.
+    pub height_scale: f32,
+    /// Map coordinates (easting, northing or longitude, latitude) of the centre of
+    /// terrain sample (0, 0), if the file is georeferenced.
+    pub geo_origin: Option<[f64; 2]>,
+    /// CRS keys, if the file has a GeoKey directory.
+    pub crs: Option<GeoCrs>,
+    /// The NoData value used, if any.
+    pub nodata_value: Option<f64>,
+    /// Samples that were NoData (or NaN) and got filled (whole-file loads).
+    pub nodata_filled: u64,
+    /// Rows were flipped: the file stores the southern edge first.
+    pub rows_flipped: bool,
+    /// Columns were mirrored: the file stores the eastern edge first.
+    pub columns_flipped: bool,
+    /// Terrain rows after resampling non-square pixels (`None`: not resampled).
+    pub resampled_depth: Option<u32>,
+    /// Strips or tiles of level 0 absent from the file (sparse), read as NoData.
+    pub sparse_chunks: u64,
+    /// Non-fatal remarks.
+    pub warnings: Vec<String>,
+}
+
+/// One level's IFD: where its chunks are and how they are coded.
 struct Image {
+    /// Raster size in the file.
+    width: u32,
+    height: u32,
+    /// Whether chunks are tiles (else strips).
+    tiled: bool,
+    /// Chunk size: tile width × height, or raster width × rows per strip.
+    bw: u32,
+    bh: u32,
+    /// Chunks per chunk row.
+    across: u32,
     offsets: Vec<u64>,
     counts: Vec<u64>,
     compression: u16,
@@ -60,41 +145,100 @@ struct Image {
     sample: SampleType,
 }
 
-/// A tiled GeoTIFF read tile by tile. See the module docs.
+impl Image {
+    /// Chunk `i`'s first pixel and data extent (cropped to the raster).
+    fn rect(&self, i: u32) -> (u32, u32, u32, u32) {
+        let (x, y) = ((i % self.across) * self.bw, (i / self.across) * self.bh);
+        (
+            x,
+            y,
+            self.bw.min(self.width - x),
+            self.bh.min(self.height - y),
+        )
+    }
+
+    fn describe(&self, i: u32) -> String {
+        let (x, y, w, h) = self.rect(i);
+        format!(
+            "{} {i} of {} (pixels x {}..{}, y {}..{})",
+            if self.tiled { "tile" } else { "strip" },
+            self.offsets.len(),
+            x,
+            x + w,
+            y,
+            y + h
+        )
+    }
+
+    fn is_sparse(&self, i: u32) -> bool {
+        self.offsets[i as usize] == 0 || self.counts[i as usize] == 0
+    }
+}
+
+/// How terrain samples map to the file's stored ones.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Orient {
+    flip_rows: bool,
+    flip_cols: bool,
+    /// Terrain rows per file row (1: not resampled).
+    ratio: f64,
+}
+
+/// What a [`TiffSource::read_region`] found.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(crate) struct RegionRead {
+    /// Samples of the region that are NoData (NaN in the output).
+    pub missing: u64,
+    /// Whether every chunk the region reads is sparse.
+    pub all_sparse: bool,
+}
+
+/// A GeoTIFF read tile by tile or whole. See the module docs.
 pub struct TiffSource {
     tiff: TiffFile,
     info: SourceInfo,
     images: Vec<Image>,
+    orient: Orient,
     nodata: NoData,
-    nodata_value: Option<f64>,
     height_scale: f64,
     fill: f32,
     origin_y: f64,
-    warnings: Vec<String>,
+    geo: Option<GeoRef>,
+    report: GeoTiffReport,
 }
 
-/// Supported compressions by TIFF code, with their names.
-fn compression_name(c: u16) -> Option<&'static str> {
-    Some(match c {
-        1 => "none",
-        5 => "lzw",
-        8 | 32946 => "deflate",
-        32773 => "packbits",
-        COMPRESSION_ZSTD => "zstd",
-        _ => return None,
-    })
-}
+/// Heights beyond this magnitude (metres) are not plausible for a DEM (Everest is 8.8
+/// km, the Mariana trench 11 km deep); a whole-file load warns about them.
+pub const PLAUSIBLE_HEIGHT_M: f32 = 1e5;
 
 impl TiffSource {
-    /// Open `path` and read its structure (IFDs, tile tables); no tile is read yet.
+    /// Open `path` and read its structure (IFDs, chunk tables, georeferencing); no
+    /// sample is read yet.
     pub fn open(path: impl AsRef<Path>, opts: &TiffSourceOptions) -> Result<Self, StreamError> {
         let path = path.as_ref();
-        let tiff = TiffFile::open(path)?;
+        Self::from_tiff(TiffFile::open(path)?, opts)
+    }
+
+    /// [`TiffSource::open`] on a file held in memory (`name` names it in errors).
+    pub fn from_bytes(
+        bytes: &[u8],
+        name: &Path,
+        opts: &TiffSourceOptions,
+    ) -> Result<Self, StreamError> {
+        Self::from_tiff(TiffFile::from_bytes(bytes, name)?, opts)
+    }
+
+    fn from_tiff(tiff: TiffFile, opts: &TiffSourceOptions) -> Result<Self, StreamError> {
+        let path = tiff.path.clone();
         let fmt = |m: String| StreamError::Format {
-            path: path.to_path_buf(),
+            path: path.clone(),
             message: m,
         };
-        let mut warnings = Vec::new();
+        let unsupported = |m: String| StreamError::Unsupported {
+            path: path.clone(),
+            message: m,
+        };
+        let mut rep = GeoTiffReport::default();
         // (ifd index, width, height) of every image that is not a mask.
         let mut full = None;
         let mut overviews = Vec::new();
@@ -119,202 +263,461 @@ impl TiffSource {
                 "a {w}×{h} raster: both sizes must be 2 to 2³²−1"
             )));
         }
-        if !tiff.has(main, 322) || !tiff.has(main, 323) {
-            return Err(fmt(
-                "not tiled (strips): streaming reads tiled GeoTIFFs; convert it with \
-                 `terrane generate --heightmap IN --out OUT.tif` or `gdal_translate -of COG`"
-                    .into(),
-            ));
-        }
-        let tw = tiff.int(main, 322)?.unwrap_or(0);
-        let th = tiff.int(main, 323)?.unwrap_or(0);
-        if !(1..=8192).contains(&tw) || !(1..=8192).contains(&th) {
-            return Err(fmt(format!(
-                "tiles of {tw}×{th} samples (expected 1 to 8192 per side)"
-            )));
-        }
-        if tiff.has(main, 34264) {
-            return Err(fmt(
-                "a ModelTransformation (rotated or sheared raster) is not streamed; \
-                 warp it north-up first (gdalwarp)"
-                    .into(),
-            ));
-        }
-        let image = |i: usize, iw: u64, ih: u64| -> Result<Image, StreamError> {
+        check_size(w, h, opts.max_samples)?;
+        let (w, h) = (w as u32, h as u32);
+        rep.width = w;
+        rep.depth = h;
+        let file_len = tiff.len;
+        let image = |i: usize, iw: u32, ih: u32| -> Result<Image, StreamError> {
             let spp = tiff.int(i, 277)?.unwrap_or(1);
-            let planar = tiff.int(i, 284)?.unwrap_or(1);
-            if spp != 1 && planar != 2 {
-                return Err(fmt(format!(
-                    "{spp} bands interleaved in one tile: extract the elevation band first \
-                     (gdal_translate -b 1)"
+            if spp != 1 {
+                return Err(unsupported(format!(
+                    "{spp} bands; only single-band elevation rasters are supported (extract \
+                     the elevation band first: gdal_translate -b 1)"
                 )));
+            }
+            match tiff.int(i, 262)? {
+                Some(2) => return Err(unsupported("an RGB image, not an elevation raster".into())),
+                Some(3) => {
+                    return Err(unsupported(
+                        "a palette (colour-mapped) image, not an elevation raster".into(),
+                    ))
+                }
+                Some(6) => {
+                    return Err(unsupported("a YCbCr image, not an elevation raster".into()))
+                }
+                _ => {}
             }
             let bits = tiff.ints(i, 258)?.unwrap_or_else(|| vec![1]);
             let format = tiff.ints(i, 339)?.unwrap_or_else(|| vec![1]);
-            let (b0, f0) = (bits[0], format[0]);
+            let (b0, f0) = (bits.first().copied().unwrap_or(1), format[0]);
             let sample = u8::try_from(b0)
                 .ok()
                 .and_then(|b| SampleType::new(f0 as u16, b))
                 .ok_or_else(|| {
-                    fmt(format!(
-                        "samples of {b0} bits in format {f0} (1 unsigned, 2 signed, 3 float)"
+                    unsupported(format!(
+                        "{b0}-bit samples in sample format {f0}; elevation rasters need 8, 16, \
+                         32 or 64-bit integers (formats 1, 2) or 16, 32, 64-bit floats (3)"
                     ))
                 })?;
             let compression = tiff.int(i, 259)?.unwrap_or(1) as u16;
             if compression_name(compression).is_none() {
-                return Err(fmt(format!(
-                    "compression {compression} is not supported for streaming (none, LZW, \
-                     Deflate, PackBits, ZSTD are); rewrite it with gdal_translate -co COMPRESS=DEFLATE"
+                return Err(unsupported(format!(
+                    "TIFF compression code {compression} (supported: none, LZW, Deflate, \
+                     PackBits, ZSTD); rewrite it with gdal_translate -co COMPRESS=DEFLATE"
                 )));
             }
             let predictor = tiff.int(i, 317)?.unwrap_or(1) as u16;
             if !(1..=3).contains(&predictor) {
-                return Err(fmt(format!("predictor {predictor} (supported: 1, 2, 3)")));
-            }
-            if tiff.int(i, 322)? != Some(tw) || tiff.int(i, 323)? != Some(th) {
-                return Err(fmt(format!(
-                    "an overview with tiles other than the full resolution's {tw}×{th}"
+                return Err(unsupported(format!(
+                    "predictor {predictor} (supported: 1, 2, 3)"
                 )));
             }
-            let n = iw.div_ceil(tw) * ih.div_ceil(th);
-            let offsets = tiff.ints(i, 324)?.unwrap_or_default();
-            let counts = tiff.ints(i, 325)?.unwrap_or_default();
-            // Planar-separate bands: band 1's tiles come first.
+            let tiled = tiff.has(i, 322) || tiff.has(i, 324);
+            let (bw, bh) = if tiled {
+                let tw = tiff.int(i, 322)?.unwrap_or(0);
+                let th = tiff.int(i, 323)?.unwrap_or(0);
+                if !(1..=65536).contains(&tw) || !(1..=65536).contains(&th) {
+                    return Err(fmt(format!(
+                        "tiles of {tw}×{th} samples (expected 1 to 65536 per side)"
+                    )));
+                }
+                (tw as u32, th as u32)
+            } else {
+                let rps = tiff.int(i, 278)?.unwrap_or(u32::MAX as u64);
+                if rps == 0 {
+                    return Err(fmt("0 rows per strip".into()));
+                }
+                (iw, rps.min(ih as u64) as u32)
+            };
+            // A chunk far larger than the raster is a corrupt header, not a reason to
+            // allocate.
+            let block = bw as u64 * bh as u64 * sample.bytes() as u64;
+            let limit =
+                (iw as u64 * ih as u64 * sample.bytes() as u64).saturating_mul(4) + (64 << 20);
+            if block > limit {
+                return Err(fmt(format!(
+                    "chunks of {bw}×{bh} samples for a {iw}×{ih} raster"
+                )));
+            }
+            let across = iw.div_ceil(bw);
+            let n = across as u64 * ih.div_ceil(bh) as u64;
+            let (off_tag, count_tag) = if tiled { (324, 325) } else { (273, 279) };
+            let kind = if tiled { "tile" } else { "strip" };
+            let offsets = tiff.ints(i, off_tag)?.unwrap_or_default();
+            let counts = tiff.ints(i, count_tag)?.unwrap_or_default();
+            // Planar-separate bands would have band 1's chunks first; there is one band.
             if (offsets.len() as u64) < n || (counts.len() as u64) < n {
                 return Err(fmt(format!(
-                    "a {iw}×{ih} image in {tw}×{th} tiles needs {n} tile offsets and byte counts; the file has {} and {}",
+                    "a {iw}×{ih} raster in {kind}s of {bw}×{bh} needs {n} {kind} offsets and byte counts; the file has {} and {}",
                     offsets.len(),
                     counts.len()
                 )));
             }
-            Ok(Image {
+            let img = Image {
+                width: iw,
+                height: ih,
+                tiled,
+                bw,
+                bh,
+                across,
                 offsets: offsets[..n as usize].to_vec(),
                 counts: counts[..n as usize].to_vec(),
                 compression,
                 predictor,
                 sample,
-            })
+            };
+            // An uncompressed raster cannot be larger than the file: refuse a corrupt
+            // size before anything is allocated for it (sparse chunks take no room).
+            if compression == 1 {
+                let need: u64 = (0..n as u32)
+                    .filter(|&c| !img.is_sparse(c))
+                    .map(|c| {
+                        let (_, _, _, rh) = img.rect(c);
+                        let rows = if tiled { bh } else { rh };
+                        let stride = if tiled { bw } else { iw };
+                        stride as u64 * rows as u64 * sample.bytes() as u64
+                    })
+                    .sum();
+                if need > file_len {
+                    return Err(fmt(format!(
+                        "a {iw}×{ih} raster of {}-byte samples needs {need} bytes in its {kind}s; the file has {file_len}",
+                        sample.bytes()
+                    )));
+                }
+            }
+            Ok(img)
         };
         let mut images = vec![image(main, w, h)?];
-        let mut levels = vec![level_info(w as u32, h as u32, tw as u32, th as u32)];
+        rep.format = images[0].sample.name().into();
+        rep.layout = if images[0].tiled { "tiles" } else { "strips" }.into();
+        rep.compression = compression_name(images[0].compression)
+            .unwrap_or("unknown")
+            .into();
+        rep.sparse_chunks = (0..images[0].offsets.len() as u32)
+            .filter(|&c| images[0].is_sparse(c))
+            .count() as u64;
+        if rep.sparse_chunks > 0 {
+            rep.warnings.push(format!(
+                "{} {} absent from the file (sparse): read as NoData",
+                rep.sparse_chunks,
+                if images[0].tiled { "tiles" } else { "strips" }
+            ));
+        }
         overviews.sort_by(|a, b| b.1.cmp(&a.1).then(b.2.cmp(&a.2)));
         for &(i, ow, oh) in &overviews {
-            let prev: LevelInfo = *levels.last().unwrap();
-            if prev.width == 1 && prev.depth == 1 {
+            let prev = images.last().unwrap();
+            let (pw, ph) = (prev.width, prev.height);
+            if pw == 1 && ph == 1 {
                 break;
             }
-            if ow != prev.width.div_ceil(2) as u64 || oh != prev.depth.div_ceil(2) as u64 {
-                warnings.push(format!(
-                    "overview {ow}×{oh} does not halve {}×{}: it and the smaller ones are not used",
-                    prev.width, prev.depth
+            if ow != pw.div_ceil(2) as u64 || oh != ph.div_ceil(2) as u64 {
+                rep.warnings.push(format!(
+                    "overview {ow}×{oh} does not halve {pw}×{ph}: it and the smaller ones are not used"
                 ));
                 break;
             }
-            match image(i, ow, oh) {
-                Ok(img) => {
-                    images.push(img);
-                    levels.push(level_info(ow as u32, oh as u32, tw as u32, th as u32));
-                }
+            match image(i, ow as u32, oh as u32) {
+                Ok(img) => images.push(img),
                 Err(e) => {
-                    warnings.push(format!("overview {ow}×{oh} not used: {e}"));
+                    rep.warnings
+                        .push(format!("overview {ow}×{oh} not used: {e}"));
                     break;
                 }
             }
         }
 
-        // Georeferencing: pixel size and units.
-        let keys: Vec<(u64, u64)> = match tiff.ints(main, 34735)? {
-            Some(d) if d.len() >= 4 => d[4..]
-                .chunks_exact(4)
-                .take(d[3] as usize)
-                .filter(|e| e[1] == 0 && e[2] == 1)
-                .map(|e| (e[0], e[3]))
-                .collect(),
-            _ => Vec::new(),
+        // Georeferencing.
+        let keys = match tiff.ints(main, tag::GEO_KEY_DIRECTORY)? {
+            Some(d) => Some(GeoRef::parse_keys(&d)),
+            None => None,
         };
-        let key = |k: u64| keys.iter().find(|e| e.0 == k).map(|e| e.1);
-        let scale = tiff.doubles(main, 33550)?;
-        let tie = tiff.doubles(main, 33922)?;
-        let spacing = match (opts.spacing, &scale) {
-            (Some(s), _) => s,
-            (None, Some(sc)) if sc.len() >= 2 && sc[0] > 0.0 && sc[0].is_finite() => {
-                let (sx, sy) = (sc[0], sc[1]);
-                let (mx, my) = if key(1024) == Some(2) {
-                    // Geographic: degrees to metres at the centre latitude.
-                    let lat0 = tie.as_ref().filter(|t| t.len() >= 6).map_or(0.0, |t| t[4]);
-                    let lat = (lat0 - sy * h as f64 / 2.0).clamp(-89.0, 89.0).to_radians();
-                    warnings.push(format!(
-                        "geographic CRS: pixels of {sx}° × {sy}° taken as metres at latitude {:.3}°",
-                        lat.to_degrees()
-                    ));
-                    (sx * 111_319.49 * lat.cos(), sy * 110_574.0)
-                } else {
-                    let u = key(3076).and_then(|c| unit_metres(c as u16)).unwrap_or(1.0);
-                    (sx * u, sy * u)
-                };
-                if (mx - my).abs() > 1e-3 * mx {
-                    warnings.push(format!(
-                        "pixels are {mx:.4} × {my:.4} m: streamed with square {mx:.4} m spacing (rows not resampled)"
-                    ));
+        let mut geo = GeoRef {
+            keys: keys.clone().unwrap_or_default(),
+            doubles: tiff
+                .doubles(main, tag::GEO_DOUBLE_PARAMS)
+                .ok()
+                .flatten()
+                .unwrap_or_default(),
+            ascii: tiff
+                .ascii(main, tag::GEO_ASCII_PARAMS)
+                .ok()
+                .flatten()
+                .unwrap_or_default(),
+            origin: [0.0; 2],
+            pixel: [1.0; 2],
+            nodata: None,
+        };
+        if keys.is_some() {
+            rep.crs = Some(geo.crs());
+        }
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        let scale = tiff.doubles(main, tag::MODEL_PIXEL_SCALE)?;
+        let tie = tiff.doubles(main, tag::MODEL_TIEPOINT)?;
+        let transform = tiff.doubles(main, tag::MODEL_TRANSFORMATION)?;
+        // (x per column, northing decrease per row, map x, map y of raster (0, 0)'s
+        // corner): a north-up raster has both sizes positive.
+        let mut grid: Option<(f64, f64, f64, f64)> = None;
+        let mut located = false;
+        if let Some(s) = scale.as_deref().filter(|s| s.len() >= 2 && finite(s)) {
+            let (ox, oy) = match tie.as_deref().filter(|t| t.len() >= 6 && finite(t)) {
+                Some(t) => {
+                    located = true;
+                    (t[3] - t[0] * s[0], t[4] + t[1] * s[1])
                 }
-                mx as f32
+                None => (0.0, 0.0),
+            };
+            grid = Some((s[0], s[1], ox, oy));
+        } else if let Some(m) = transform.as_deref().filter(|m| m.len() >= 16 && finite(m)) {
+            if m[1] != 0.0 || m[4] != 0.0 {
+                return Err(unsupported(
+                    "a rotated or sheared ModelTransformation; warp it north-up first (gdalwarp)"
+                        .into(),
+                ));
             }
-            _ => {
-                warnings.push("no pixel size in the file: spacing 1 m".into());
-                1.0
+            let identity = m[0] == 1.0 && m[5] == 1.0 && m[3] == 0.0 && m[7] == 0.0;
+            if identity {
+                rep.warnings.push(
+                    "identity ModelTransformation (no real georeferencing): read on a 1 m grid \
+                     unless a spacing is given"
+                        .into(),
+                );
+            } else {
+                located = true;
+                grid = Some((m[0], -m[5], m[3], m[7]));
             }
+        } else if tie.as_deref().is_some_and(|t| t.len() >= 6) {
+            rep.warnings.push(format!(
+                "georeferenced by {} ground control points only: spacing assumed ({} m), \
+                 no origin",
+                tie.as_deref().map_or(0, |t| t.len() / 6),
+                opts.spacing.unwrap_or(1.0)
+            ));
+        } else {
+            rep.warnings.push(
+                "no georeferencing (ModelPixelScale, ModelTiepoint or ModelTransformation): \
+                 read on a 1 m grid unless a spacing is given"
+                    .into(),
+            );
+        }
+        let geographic = geo.is_geographic();
+        let mut orient = Orient {
+            flip_rows: false,
+            flip_cols: false,
+            ratio: 1.0,
         };
-        if !(spacing.is_finite() && spacing > 0.0) {
-            return Err(StreamError::InvalidParameter(format!(
-                "spacing {spacing} m (must be finite and > 0)"
-            )));
+        if let Some((sx, sy, ox, oy)) = grid {
+            if sx == 0.0 || sy == 0.0 {
+                return Err(fmt(format!(
+                    "pixel size {sx} × {sy}: a zero pixel size cannot be a grid"
+                )));
+            }
+            // Sample centres of PixelIsArea rasters sit half a pixel in from the corner.
+            let half = if geo.crs().pixel_is_point { 0.0 } else { 0.5 };
+            // Rows running south or columns running west are read flipped; the
+            // georeferencing describes the raster as it will be (north-up, origin at
+            // the new first sample: the centre of the stored raster's last row or
+            // column).
+            orient.flip_rows = sy < 0.0;
+            orient.flip_cols = sx < 0.0;
+            let col0 = if orient.flip_cols {
+                w as f64 - 1.0 + half
+            } else {
+                half
+            };
+            let row0 = if orient.flip_rows {
+                h as f64 - 1.0 + half
+            } else {
+                half
+            };
+            if orient.flip_rows {
+                rep.warnings
+                    .push("south-up raster (rows run south): rows flipped to north-up".into());
+            }
+            if orient.flip_cols {
+                rep.warnings
+                    .push("columns run west: mirrored so that column 0 is the western edge".into());
+            }
+            rep.rows_flipped = orient.flip_rows;
+            rep.columns_flipped = orient.flip_cols;
+            rep.pixel_size = Some([sx.abs(), sy.abs()]);
+            geo.origin = [ox + col0 * sx, oy - row0 * sy];
+            geo.pixel = [sx.abs(), sy.abs()];
+            if located {
+                rep.geo_origin = Some(geo.origin);
+            }
+        }
+
+        // Spacing in metres along x and z.
+        let (mut sx_m, mut sz_m) = (1.0f64, 1.0f64);
+        if let Some([sx, sy]) = rep.pixel_size {
+            if geographic {
+                let lat = rep
+                    .geo_origin
+                    .map(|o| (o[1] - sy * (h as f64 - 1.0) / 2.0).clamp(-89.9, 89.9))
+                    .unwrap_or(0.0);
+                // Equirectangular approximation on the WGS84 ellipsoid's mean radii.
+                sx_m = sx * 111_320.0 * lat.to_radians().cos();
+                sz_m = sy * 110_574.0;
+                rep.warnings.push(format!(
+                    "geographic CRS: pixel size {sx}° × {sy}° taken as {sx_m:.3} × {sz_m:.3} m at latitude {lat:.3}° (equirectangular approximation)"
+                ));
+            } else {
+                let unit = match geo.key(key::PROJ_LINEAR_UNITS) {
+                    Some(u) => unit_metres(u).unwrap_or_else(|| {
+                        rep.warnings.push(format!(
+                            "unknown linear unit code {u}; pixel size taken as metres"
+                        ));
+                        1.0
+                    }),
+                    None => 1.0,
+                };
+                sx_m = sx * unit;
+                sz_m = sy * unit;
+            }
         }
         let height_scale = match opts.height_scale {
-            Some(s) if s.is_finite() && s != 0.0 => s as f64,
+            Some(s) if s.is_finite() && s != 0.0 => s,
             Some(s) => {
                 return Err(StreamError::InvalidParameter(format!(
                     "height scale {s} (must be finite and non-zero)"
                 )))
             }
-            None => key(4099).and_then(|c| unit_metres(c as u16)).unwrap_or(1.0),
+            None => match geo.key(key::VERTICAL_UNITS) {
+                Some(u) => unit_metres(u).unwrap_or_else(|| {
+                    rep.warnings.push(format!(
+                        "unknown vertical unit code {u}; heights taken as metres"
+                    ));
+                    1.0
+                }) as f32,
+                None => 1.0,
+            },
         };
+        rep.height_scale = height_scale;
+
+        // NoData: GDAL writes it as text.
+        let nodata_text = tiff.ascii(main, tag::GDAL_NODATA)?;
         let nodata_value = match opts.nodata {
             Some(v) => Some(v),
-            None => match tiff.ascii(main, 42113)? {
-                Some(s) => s.trim().parse::<f64>().ok(),
+            None => match &nodata_text {
+                Some(s) => {
+                    let t = s.trim_matches(|c: char| c == '\0' || c.is_whitespace());
+                    match t.to_ascii_lowercase().as_str() {
+                        "nan" | "-nan" => Some(f64::NAN),
+                        low => Some(low.parse::<f64>().map_err(|_| {
+                            fmt(format!("GDAL NoData value {t:?} is not a number"))
+                        })?),
+                    }
+                }
                 None => None,
             },
         };
+        rep.nodata_value = nodata_value;
+        geo.nodata = match opts.nodata {
+            Some(v) => Some(v.to_string()),
+            None => nodata_text,
+        };
+
+        // Square spacing: resample along z when the pixels are not square.
+        let spacing = opts.spacing.unwrap_or(sx_m as f32);
+        if !(spacing.is_finite() && spacing > 0.0) {
+            return Err(StreamError::InvalidParameter(format!(
+                "pixel size {sx_m} m from the file is not usable as a spacing; pass one"
+            )));
+        }
+        rep.spacing = spacing;
+        let mut depth = h;
+        if opts.spacing.is_none() && ((sz_m / sx_m) - 1.0).abs() > 1e-3 {
+            let ratio = sz_m / sx_m;
+            let nd = (((h as f64 - 1.0) * ratio).round() + 1.0).max(2.0);
+            if nd > u32::MAX as f64 {
+                return Err(fmt(format!(
+                    "pixels of {sx_m} × {sz_m} m would resample {h} rows to {nd}"
+                )));
+            }
+            check_size(w as u64, nd as u64, opts.max_samples)?;
+            depth = nd as u32;
+            orient.ratio = ratio;
+            geo.pixel[1] /= ratio;
+            rep.resampled_depth = Some(depth);
+            rep.warnings.push(format!(
+                "pixels are {sx_m:.4} × {sz_m:.4} m: resampled {h} rows to {depth} (bilinear along z) for square {spacing} m spacing"
+            ));
+        }
+
+        let mut origin = opts.origin;
+        if opts.use_geo_origin {
+            match (rep.geo_origin, geo.linear_unit_metres()) {
+                (Some([x, y]), Some(unit)) => {
+                    origin = DVec3::new(x * unit, opts.origin.y, -y * unit);
+                }
+                _ => rep.warnings.push(
+                    "use_geo_origin needs a projected, georeferenced raster; origin left as given"
+                        .into(),
+                ),
+            }
+        }
+        if !origin.is_finite() {
+            return Err(StreamError::InvalidParameter(format!(
+                "origin {origin} is not finite"
+            )));
+        }
+
+        // Terrain levels: columns as in the file, rows resampled; each level halves the
+        // previous one, as the file's overviews do.
+        let (tw, th) = if images[0].tiled {
+            (images[0].bw, images[0].bh)
+        } else {
+            (256, 256)
+        };
+        let mut levels: Vec<LevelInfo> = Vec::with_capacity(images.len());
+        let mut d = depth;
+        for img in &images {
+            levels.push(level_info(img.width, d, tw, th));
+            d = d.div_ceil(2);
+        }
         let info = SourceInfo {
-            width: w as u32,
-            depth: h as u32,
-            tile_width: tw as u32,
-            tile_height: th as u32,
+            width: w,
+            depth,
+            tile_width: tw,
+            tile_height: th,
             spacing,
-            origin: opts.origin,
+            origin,
             levels,
+            geo: (located || keys.is_some()).then(|| std::sync::Arc::new(geo.clone())),
         };
         Ok(Self {
             nodata: NoData::new(nodata_value, images[0].sample),
-            nodata_value,
             tiff,
             info,
             images,
-            height_scale,
+            orient,
+            height_scale: height_scale as f64,
             fill: opts.fill,
             origin_y: opts.origin.y,
-            warnings,
+            geo: (located || keys.is_some()).then_some(geo),
+            report: rep,
         })
     }
 
-    /// Remarks from opening the file (unit conversions, overviews not used).
+    /// What opening the file found (the georeferencing, orientation and remarks).
+    pub fn report(&self) -> &GeoTiffReport {
+        &self.report
+    }
+
+    /// Remarks from opening the file (unit conversions, flips, overviews not used).
     pub fn warnings(&self) -> &[String] {
-        &self.warnings
+        &self.report.warnings
+    }
+
+    /// The file's georeferencing, in terrain orientation (see [`GeoRef`]).
+    pub fn geo(&self) -> Option<&GeoRef> {
+        self.geo.as_ref()
     }
 
     /// The NoData value in use, if any.
     pub fn nodata_value(&self) -> Option<f64> {
-        self.nodata_value
+        self.report.nodata_value
     }
 
     /// Whether the file is a BigTIFF.
@@ -332,94 +735,238 @@ impl TiffSource {
         compression_name(self.images[0].compression).unwrap_or("unknown")
     }
 
-    /// Stored byte range `(offset, length)` of a tile (`None`: sparse).
-    pub fn tile_range(&self, key: TileKey) -> Result<Option<(u64, u64)>, StreamError> {
-        let l = self.info.check(key)?;
-        let img = &self.images[key.level as usize];
-        let i = key.tz as usize * l.tiles_x as usize + key.tx as usize;
-        let (off, len) = (img.offsets[i], img.counts[i]);
-        Ok((off != 0 && len != 0).then_some((off, len)))
-    }
-
-    fn decode(&self, key: TileKey, raw: &[u8], out: &mut [f32]) -> Result<u32, String> {
-        let img = &self.images[key.level as usize];
-        let (tw, th) = (
-            self.info.tile_width as usize,
-            self.info.tile_height as usize,
-        );
+    /// Decode chunk `i` of `level` as heights (NaN where NoData); `None`: sparse.
+    fn decode_chunk(&self, level: usize, i: u32) -> Result<Option<Vec<f32>>, String> {
+        let img = &self.images[level];
+        if img.is_sparse(i) {
+            return Ok(None);
+        }
+        let at = |m: String| format!("{}: {m}", img.describe(i));
+        let (off, len) = (img.offsets[i as usize], img.counts[i as usize]);
+        let (_, _, _, rows) = img.rect(i);
+        let stride = img.bw as usize;
         let bps = img.sample.bytes();
-        let need = tw * th * bps;
-        let mut data = match img.compression {
-            1 => raw.to_vec(),
-            8 | 32946 => {
-                let mut v = Vec::with_capacity(need);
-                flate2::read::ZlibDecoder::new(raw)
-                    .take(need as u64)
-                    .read_to_end(&mut v)
-                    .map_err(|e| format!("Deflate: {e}"))?;
-                v
-            }
-            5 => {
-                let mut d = weezl::decode::Decoder::with_tiff_size_switch(weezl::BitOrder::Msb, 8);
-                let mut v = Vec::with_capacity(need);
-                let r = d.into_vec(&mut v).decode(raw);
-                // LZW streams may end without an end code; what decoded is kept.
-                if let Err(e) = r.status {
-                    if v.len() < need {
-                        return Err(format!("LZW: {e}"));
-                    }
-                }
-                v.truncate(need);
-                v
-            }
-            32773 => packbits(raw, need)?,
-            COMPRESSION_ZSTD => zstd_block(raw, need)?,
-            c => return Err(format!("compression {c}")),
-        };
+        let block_rows = if img.tiled { img.bh } else { rows } as usize;
+        let max = stride * block_rows * bps;
+        // A stored chunk far larger than its samples could ever need is corrupt.
+        if len > (max as u64).saturating_mul(2) + (1 << 20) {
+            return Err(at(format!(
+                "{len} stored bytes for a chunk of at most {max}"
+            )));
+        }
+        let raw = self.tiff.bytes_at(off, len).map_err(|e| match e {
+            StreamError::Format { message, .. } => at(message),
+            e => at(e.to_string()),
+        })?;
+        let mut data = decompress(&raw, img.compression, max).map_err(&at)?;
+        // The last strip may hold fewer rows than rows-per-strip; a tile holds at least
+        // the rows that lie inside the raster.
+        let need = stride * rows as usize * bps;
         if data.len() < need {
-            return Err(format!(
-                "decoded to {} bytes; a {tw}×{th} tile of {bps}-byte samples needs {need}",
-                data.len()
-            ));
+            return Err(at(format!(
+                "decoded to {} bytes; its {}×{} samples need {need}",
+                data.len(),
+                stride,
+                rows
+            )));
         }
-        data.truncate(need);
-        undo_predictor(&mut data, img.predictor, tw, img.sample, self.tiff.little)?;
+        let got_rows = (data.len() / (stride * bps)).min(block_rows);
+        data.truncate(got_rows * stride * bps);
+        undo_predictor(
+            &mut data,
+            img.predictor,
+            stride,
+            img.sample,
+            self.tiff.little,
+        )
+        .map_err(&at)?;
         let values = samples_from_bytes(&data, img.sample, self.tiff.little, img.predictor == 3);
-        let mut nodata = 0;
-        for (o, v) in out.iter_mut().zip(values) {
-            if self.nodata.is_missing(v) || !v.is_finite() {
-                *o = self.fill;
-                nodata += 1;
-            } else {
-                *o = (v * self.height_scale - self.origin_y) as f32;
-            }
-        }
-        Ok(nodata)
+        let (scale, oy) = (self.height_scale, self.origin_y);
+        Ok(Some(
+            values
+                .into_iter()
+                .map(|v| {
+                    if self.nodata.is_missing(v) {
+                        return f32::NAN;
+                    }
+                    let m = (v * scale - oy) as f32;
+                    if m.is_finite() {
+                        m
+                    } else {
+                        f32::NAN
+                    }
+                })
+                .collect(),
+        ))
     }
-}
 
-/// Decode PackBits (TIFF compression 32773), at most `need` bytes.
-fn packbits(raw: &[u8], need: usize) -> Result<Vec<u8>, String> {
-    let mut out = Vec::with_capacity(need);
-    let mut i = 0;
-    while i < raw.len() && out.len() < need {
-        let n = raw[i] as i8;
-        i += 1;
-        if n >= 0 {
-            let k = n as usize + 1;
-            let lit = raw
-                .get(i..i + k)
-                .ok_or("PackBits: a literal run past the end")?;
-            out.extend_from_slice(lit);
-            i += k;
-        } else if n != -128 {
-            let b = *raw.get(i).ok_or("PackBits: a repeat past the end")?;
-            out.extend(std::iter::repeat_n(b, 1 + (-(n as i32)) as usize));
-            i += 1;
+    /// Read the stored samples of `level` in columns `c0..c1`, rows `r0..r1` (file
+    /// order), handing each run of one row to `put(row, first column, heights)`.
+    /// Chunks are decoded in parallel, a band of them at a time. Returns whether every
+    /// chunk was sparse.
+    fn read_stored(
+        &self,
+        level: usize,
+        (c0, c1): (u32, u32),
+        (r0, r1): (u32, u32),
+        mut put: impl FnMut(u32, u32, &[f32]),
+    ) -> Result<bool, String> {
+        let img = &self.images[level];
+        let (cx0, cx1) = (c0 / img.bw, (c1 - 1) / img.bw);
+        let (cy0, cy1) = (r0 / img.bh, (r1 - 1) / img.bh);
+        let per_row = (cx1 - cx0 + 1) as usize;
+        let band = (16 / per_row).max(1) as u32;
+        let nan = vec![f32::NAN; img.bw as usize];
+        let mut all_sparse = true;
+        let mut cy = cy0;
+        while cy <= cy1 {
+            let cy_end = (cy + band - 1).min(cy1);
+            let idx: Vec<u32> = (cy..=cy_end)
+                .flat_map(|y| (cx0..=cx1).map(move |x| y * img.across + x))
+                .collect();
+            let decoded: Vec<Result<Option<Vec<f32>>, String>> = if idx.len() > 2 {
+                idx.par_iter()
+                    .map(|&i| self.decode_chunk(level, i))
+                    .collect()
+            } else {
+                idx.iter().map(|&i| self.decode_chunk(level, i)).collect()
+            };
+            for (&i, d) in idx.iter().zip(decoded) {
+                let d = d?;
+                all_sparse &= d.is_none();
+                let (x, y, w, h) = img.rect(i);
+                let (a, b) = (x.max(c0), (x + w).min(c1));
+                for row in y.max(r0)..(y + h).min(r1) {
+                    let run = match &d {
+                        Some(v) => {
+                            &v[(row - y) as usize * img.bw as usize + (a - x) as usize..]
+                                [..(b - a) as usize]
+                        }
+                        None => &nan[..(b - a) as usize],
+                    };
+                    put(row, a, run);
+                }
+            }
+            cy = cy_end + 1;
         }
+        Ok(all_sparse)
     }
-    out.truncate(need);
-    Ok(out)
+
+    /// Read the `w × h` samples of terrain level `level` from `(x0, z0)` into `out`
+    /// (rows of `stride` samples), in terrain orientation (flipped and resampled as the
+    /// module docs say), NoData as NaN. Errors name the file, the level and the chunk.
+    pub(crate) fn read_region(
+        &self,
+        level: u32,
+        (x0, z0): (u32, u32),
+        (w, h): (u32, u32),
+        out: &mut [f32],
+        stride: usize,
+    ) -> Result<RegionRead, StreamError> {
+        let err = |message: String| StreamError::Format {
+            path: self.tiff.path.clone(),
+            message: format!("level {level}: {message}"),
+        };
+        let l = *self
+            .info
+            .levels
+            .get(level as usize)
+            .ok_or_else(|| err(format!("no such level ({})", self.info.levels.len())))?;
+        if w == 0
+            || h == 0
+            || x0 + w > l.width
+            || z0 + h > l.depth
+            || out.len() < (h as usize - 1) * stride + w as usize
+        {
+            return Err(StreamError::InvalidRequest(format!(
+                "a {w}×{h} region at ({x0}, {z0}) of a {}×{} level into {} samples of stride {stride}",
+                l.width,
+                l.depth,
+                out.len()
+            )));
+        }
+        let img = &self.images[level as usize];
+        let (iw, ih) = (img.width, img.height);
+        let o = self.orient;
+        let cols = if o.flip_cols {
+            (iw - x0 - w, iw - x0)
+        } else {
+            (x0, x0 + w)
+        };
+        // Terrain column of stored column `c`, relative to x0.
+        let col = |c: u32| (if o.flip_cols { iw - 1 - c } else { c } - x0) as usize;
+        let all_sparse = if o.ratio == 1.0 {
+            let rows = if o.flip_rows {
+                (ih - z0 - h, ih - z0)
+            } else {
+                (z0, z0 + h)
+            };
+            self.read_stored(level as usize, cols, rows, |r, c, v| {
+                let z = if o.flip_rows { ih - 1 - r } else { r } - z0;
+                let base = z as usize * stride;
+                if o.flip_cols {
+                    for (k, &s) in v.iter().enumerate() {
+                        out[base + col(c + k as u32)] = s;
+                    }
+                } else {
+                    out[base + col(c)..][..v.len()].copy_from_slice(v);
+                }
+            })
+            .map_err(err)?
+        } else {
+            // Terrain row z lies at north-up file row z / ratio, between rows r0(z) and
+            // r0(z) + 1.
+            let at = |z: u32| -> (u32, f32) {
+                let fz = (z as f64 / o.ratio).min(ih as f64 - 1.0);
+                let r = (fz.floor() as u32).min(ih.saturating_sub(2));
+                (r, (fz - r as f64) as f32)
+            };
+            let n_lo = at(z0).0;
+            let n_hi = (at(z0 + h - 1).0 + 1).min(ih - 1);
+            let n_rows = (n_hi - n_lo + 1) as usize;
+            let mut tmp = vec![f32::NAN; n_rows * w as usize];
+            let rows = if o.flip_rows {
+                (ih - 1 - n_hi, ih - n_lo)
+            } else {
+                (n_lo, n_hi + 1)
+            };
+            let sparse = self
+                .read_stored(level as usize, cols, rows, |r, c, v| {
+                    let n = if o.flip_rows { ih - 1 - r } else { r } - n_lo;
+                    let base = n as usize * w as usize;
+                    for (k, &s) in v.iter().enumerate() {
+                        tmp[base + col(c + k as u32)] = s;
+                    }
+                })
+                .map_err(err)?;
+            for z in 0..h {
+                let (r, t) = at(z0 + z);
+                let a = &tmp[(r - n_lo) as usize * w as usize..][..w as usize];
+                let b = if r < n_hi {
+                    &tmp[(r + 1 - n_lo) as usize * w as usize..][..w as usize]
+                } else {
+                    a
+                };
+                let dst = &mut out[z as usize * stride..][..w as usize];
+                for ((d, &a), &b) in dst.iter_mut().zip(a).zip(b) {
+                    *d = if t == 0.0 { a } else { a + (b - a) * t };
+                }
+            }
+            sparse
+        };
+        let missing = (0..h as usize)
+            .map(|z| {
+                out[z * stride..][..w as usize]
+                    .iter()
+                    .filter(|v| v.is_nan())
+                    .count() as u64
+            })
+            .sum();
+        Ok(RegionRead {
+            missing,
+            all_sparse,
+        })
+    }
 }
 
 impl HeightSource for TiffSource {
@@ -429,37 +976,37 @@ impl HeightSource for TiffSource {
 
     fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {
         let r = self.info.tile_rect(key, out)?;
-        let tile_err = |message: String| StreamError::Tile {
-            path: self.tiff.path.clone(),
-            level: key.level,
-            tx: key.tx,
-            tz: key.tz,
-            message,
-        };
-        let Some((off, len)) = self.tile_range(key)? else {
-            out.fill(self.fill);
-            return Ok(TileRead {
-                nodata: out.len() as u32,
-                sparse: true,
-            });
-        };
-        let img = &self.images[key.level as usize];
-        let raw_max = out.len() as u64 * img.sample.bytes() as u64;
-        // A stored tile far larger than its samples could ever need is corrupt.
-        if len > raw_max.saturating_mul(2) + (1 << 20) {
-            return Err(tile_err(format!(
-                "{len} stored bytes for a tile of at most {raw_max}"
-            )));
+        let read = self
+            .read_region(
+                key.level,
+                (r.x0 as u32, r.z0 as u32),
+                (r.w as u32, r.h as u32),
+                out,
+                r.tw,
+            )
+            .map_err(|e| StreamError::Tile {
+                path: self.tiff.path.clone(),
+                level: key.level,
+                tx: key.tx,
+                tz: key.tz,
+                message: match e {
+                    StreamError::Format { message, .. } => message,
+                    e => e.to_string(),
+                },
+            })?;
+        if read.missing > 0 {
+            for row in out.chunks_exact_mut(r.tw).take(r.h) {
+                for v in &mut row[..r.w] {
+                    if v.is_nan() {
+                        *v = self.fill;
+                    }
+                }
+            }
         }
-        let raw = self
-            .tiff
-            .bytes_at(off, len)
-            .map_err(|e| tile_err(e.to_string()))?;
-        let nodata = self.decode(key, &raw, out).map_err(tile_err)?;
         pad_edges(out, r.tw, r.th, r.w, r.h);
         Ok(TileRead {
-            nodata,
-            sparse: false,
+            nodata: read.missing as u32,
+            sparse: read.all_sparse,
         })
     }
 }

@@ -1,21 +1,16 @@
-//! Reading a single-band TIFF raster chunk by chunk (strips or tiles), as GDAL does:
+//! Decoding TIFF chunks (strips or tiles) as GDAL does, for the one GeoTIFF reader
+//! ([`super::TiffSource`]):
 //!
-//! * **Sparse chunks** (offset or byte count 0, which GDAL writes with `SPARSE_OK`) are
-//!   NoData, not a decode error.
-//! * **ZSTD** chunks (compression 50000, common in GDAL's COGs) are decoded here with
-//!   the pure-Rust `ruzstd`, including the horizontal (2) and floating-point (3)
-//!   predictors; every other compression goes through the `tiff` crate's chunk reader.
+//! * Compressions: none, LZW (weezl), Deflate (flate2), PackBits and ZSTD (ruzstd,
+//!   common in GDAL's COGs), each read only up to the chunk's block size (a corrupt
+//!   stream never makes a larger buffer); the horizontal (2) and floating-point (3)
+//!   predictors.
 //! * **NoData is compared in the band's sample type**: GDAL casts its NoData value to
 //!   the band type before comparing, so a float32 band whose NoData is written as
 //!   `-3.4e+38` matches the samples stored as `-3.4e38f32`. A value that the type cannot
 //!   hold (a fraction or an out-of-range number for an integer band) matches nothing.
-//! * A chunk that fails to decode is named in the error (strip or tile index and its
-//!   pixel rectangle).
 
-use super::HeightfieldError;
-use std::io::{Cursor, Read};
-use tiff::decoder::{ChunkType, Decoder, DecodingResult};
-use tiff::tags::Tag;
+use std::io::Read;
 
 /// TIFF compression code of Zstandard (GDAL, libtiff).
 pub(crate) const COMPRESSION_ZSTD: u16 = 50000;
@@ -68,7 +63,7 @@ impl SampleType {
     }
 
     /// The report's format name, e.g. `"geotiff-f32"`.
-    pub(super) fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         use SampleType as S;
         match self {
             S::U8 => "geotiff-u8",
@@ -153,263 +148,74 @@ impl NoData {
     }
 }
 
-/// The raster read: heights in stored units (0 where missing) and a validity mask.
-pub(super) struct Raster {
-    pub heights: Vec<f32>,
-    pub valid: Vec<bool>,
-    /// Chunks absent from the file (sparse), read as NoData.
-    pub sparse_chunks: u64,
-}
-
-/// Where chunk `i` lies in the raster and how large its stored block is.
-#[derive(Clone, Copy, Debug)]
-struct ChunkRect {
-    x: u32,
-    y: u32,
-    /// Pixels of data (the block cropped to the raster).
-    w: u32,
-    h: u32,
-    /// Samples per stored row (a tile's full width; the raster's width for strips).
-    stride: u32,
-    /// Rows stored (a tile's full height; the strip's rows).
-    rows: u32,
-}
-
-struct Layout {
-    kind: &'static str,
-    /// Block size: tile width × height, or raster width × rows per strip.
-    bw: u32,
-    bh: u32,
-    across: u32,
-    count: u32,
-    w: u32,
-    h: u32,
-}
-
-impl Layout {
-    fn rect(&self, i: u32) -> ChunkRect {
-        let (cx, cy) = (i % self.across, i / self.across);
-        let (x, y) = (cx * self.bw, cy * self.bh);
-        let w = self.bw.min(self.w - x);
-        let h = self.bh.min(self.h - y);
-        if self.kind == "strip" {
-            ChunkRect {
-                x,
-                y,
-                w,
-                h,
-                stride: self.w,
-                rows: h,
-            }
-        } else {
-            ChunkRect {
-                x,
-                y,
-                w,
-                h,
-                stride: self.bw,
-                rows: self.bh,
-            }
-        }
-    }
-
-    fn describe(&self, i: u32) -> String {
-        let r = self.rect(i);
-        format!(
-            "{} {i} of {} (pixels x {}..{}, y {}..{})",
-            self.kind,
-            self.count,
-            r.x,
-            r.x + r.w,
-            r.y,
-            r.y + r.h
-        )
-    }
-}
-
-fn tiff_msg(e: tiff::TiffError) -> String {
-    e.to_string()
-}
-
-/// Read every chunk of the current image into a raster of `w × h` samples.
-///
-/// `bytes` is the whole file (for the chunks this module decodes itself);
-/// `compression` and `predictor` are the image's tags.
-pub(super) fn read_raster(
-    dec: &mut Decoder<Cursor<&[u8]>>,
-    bytes: &[u8],
-    (w, h): (u32, u32),
-    ty: SampleType,
-    compression: u16,
-    predictor: u16,
-    nodata: Option<f64>,
-) -> Result<Raster, HeightfieldError> {
-    let err = |m: String| HeightfieldError::Decode(format!("TIFF: {m}"));
-    let (bw, bh) = dec.chunk_dimensions();
-    let kind = match dec.get_chunk_type() {
-        ChunkType::Strip => "strip",
-        ChunkType::Tile => "tile",
-    };
-    if bw == 0 || bh == 0 {
-        return Err(err(format!("{kind} size {bw}×{bh}")));
-    }
-    let (bw, bh) = if kind == "strip" {
-        (w, bh.min(h))
-    } else {
-        (bw, bh)
-    };
-    // A tile far larger than the raster is a corrupt header, not a reason to allocate.
-    let block = bw as u64 * bh as u64 * ty.bytes() as u64;
-    let limit = (w as u64 * h as u64 * ty.bytes() as u64).saturating_mul(4) + (64 << 20);
-    if block > limit {
-        return Err(err(format!(
-            "{kind}s of {bw}×{bh} samples for a {w}×{h} raster"
-        )));
-    }
-    let across = w.div_ceil(bw);
-    let down = h.div_ceil(bh);
-    let count = across
-        .checked_mul(down)
-        .ok_or_else(|| err(format!("{across}×{down} {kind}s is too many")))?;
-    let layout = Layout {
-        kind,
-        bw,
-        bh,
-        across,
-        count,
-        w,
-        h,
-    };
-    let (off_tag, count_tag) = if kind == "strip" {
-        (Tag::StripOffsets, Tag::StripByteCounts)
-    } else {
-        (Tag::TileOffsets, Tag::TileByteCounts)
-    };
-    let tag_vec = |dec: &mut Decoder<Cursor<&[u8]>>, tag: Tag| -> Result<Vec<u64>, _> {
-        match dec.find_tag(tag).map_err(tiff_msg).map_err(err)? {
-            Some(v) => v.into_u64_vec().map_err(tiff_msg).map_err(err),
-            None => Ok(Vec::new()),
-        }
-    };
-    let offsets = tag_vec(dec, off_tag)?;
-    let counts = tag_vec(dec, count_tag)?;
-    if offsets.len() < count as usize || counts.len() < count as usize {
-        return Err(err(format!(
-            "a {w}×{h} raster in {kind}s of {bw}×{bh} needs {count} {kind} offsets and byte counts; the file has {} and {}",
-            offsets.len(),
-            counts.len()
-        )));
-    }
-    // An uncompressed raster cannot be larger than the file: refuse a corrupt size
-    // before allocating for it (sparse chunks take no room, so only present ones count).
-    if compression == 1 {
-        let need: u64 = (0..count)
-            .filter(|&i| offsets[i as usize] != 0 && counts[i as usize] != 0)
-            .map(|i| {
-                let r = layout.rect(i);
-                r.stride as u64 * r.rows as u64 * ty.bytes() as u64
-            })
-            .sum();
-        if need > bytes.len() as u64 {
-            return Err(err(format!(
-                "a {w}×{h} raster of {}-byte samples needs {need} bytes in its {kind}s; the file has {}",
-                ty.bytes(),
-                bytes.len()
-            )));
-        }
-    }
-
-    let n = w as usize * h as usize;
-    let mut heights = vec![0.0f32; n];
-    let mut valid = vec![false; n];
-    let nd = NoData::new(nodata, ty);
-    let little = bytes.starts_with(b"II");
-    let mut sparse = 0u64;
-    for i in 0..count {
-        let rect = layout.rect(i);
-        if offsets[i as usize] == 0 || counts[i as usize] == 0 {
-            sparse += 1;
-            continue;
-        }
-        let at = |m: String| err(format!("{}: {m}", layout.describe(i)));
-        let values: Vec<f64> = if compression == COMPRESSION_ZSTD {
-            let (off, len) = (offsets[i as usize], counts[i as usize]);
-            let end = off.checked_add(len).filter(|&e| e <= bytes.len() as u64);
-            let Some(end) = end else {
-                return Err(at(format!(
-                    "{len} bytes at offset {off} run past the end of the file ({} bytes)",
-                    bytes.len()
-                )));
-            };
-            let raw = &bytes[off as usize..end as usize];
-            let need = rect.stride as usize * rect.rows as usize * ty.bytes();
-            let mut data = zstd_block(raw, need).map_err(&at)?;
-            // The last strip may hold fewer rows than rows-per-strip; a tile is whole.
-            let got_rows = data.len() / (rect.stride as usize * ty.bytes());
-            if got_rows < rect.h as usize {
-                return Err(at(format!(
-                    "decompressed to {} bytes; its {}×{} samples need {}",
-                    data.len(),
-                    rect.stride,
-                    rect.h,
-                    rect.stride as usize * rect.h as usize * ty.bytes()
-                )));
-            }
-            data.truncate(got_rows * rect.stride as usize * ty.bytes());
-            undo_predictor(&mut data, predictor, rect.stride as usize, ty, little).map_err(&at)?;
-            samples_from_bytes(&data, ty, little, predictor == 3)
-        } else {
-            let img = dec.read_chunk(i).map_err(|e| at(tiff_msg(e)))?;
-            decoded_values(img)
-        };
-        // `tiff` returns a chunk cropped to the raster; ours keep the stored stride.
-        let stride = if values.len() >= rect.stride as usize * rect.h as usize {
-            rect.stride as usize
-        } else if values.len() >= rect.w as usize * rect.h as usize {
-            rect.w as usize
-        } else {
-            return Err(at(format!(
-                "decoded {} samples for {}×{}",
-                values.len(),
-                rect.w,
-                rect.h
-            )));
-        };
-        for row in 0..rect.h as usize {
-            let src = &values[row * stride..][..rect.w as usize];
-            let dst = (rect.y as usize + row) * w as usize + rect.x as usize;
-            for (k, &v) in src.iter().enumerate() {
-                if !nd.is_missing(v) {
-                    heights[dst + k] = v as f32;
-                    valid[dst + k] = true;
-                }
-            }
-        }
-    }
-    Ok(Raster {
-        heights,
-        valid,
-        sparse_chunks: sparse,
+/// Supported compressions by TIFF code, with their names.
+pub(crate) fn compression_name(c: u16) -> Option<&'static str> {
+    Some(match c {
+        1 => "none",
+        5 => "lzw",
+        8 | 32946 => "deflate",
+        32773 => "packbits",
+        COMPRESSION_ZSTD => "zstd",
+        _ => return None,
     })
 }
 
-/// A chunk the `tiff` crate decoded, as f64 values (exact for every type but 64-bit
-/// integers beyond 2⁵³, which no DEM holds).
-fn decoded_values(img: DecodingResult) -> Vec<f64> {
-    use DecodingResult as D;
-    match img {
-        D::U8(v) => v.into_iter().map(f64::from).collect(),
-        D::U16(v) => v.into_iter().map(f64::from).collect(),
-        D::U32(v) => v.into_iter().map(f64::from).collect(),
-        D::U64(v) => v.into_iter().map(|x| x as f64).collect(),
-        D::I8(v) => v.into_iter().map(f64::from).collect(),
-        D::I16(v) => v.into_iter().map(f64::from).collect(),
-        D::I32(v) => v.into_iter().map(f64::from).collect(),
-        D::I64(v) => v.into_iter().map(|x| x as f64).collect(),
-        D::F16(v) => v.into_iter().map(|x| x.to_f64()).collect(),
-        D::F32(v) => v.into_iter().map(f64::from).collect(),
-        D::F64(v) => v,
+/// Decompress one stored chunk, producing at most `max` bytes (a chunk never holds
+/// more than its block; more is ignored, not allocated). Fewer bytes than the block are
+/// returned as decoded: the caller checks them against what it needs.
+pub(crate) fn decompress(raw: &[u8], compression: u16, max: usize) -> Result<Vec<u8>, String> {
+    Ok(match compression {
+        1 => raw[..raw.len().min(max)].to_vec(),
+        8 | 32946 => {
+            let mut v = Vec::with_capacity(max);
+            flate2::read::ZlibDecoder::new(raw)
+                .take(max as u64)
+                .read_to_end(&mut v)
+                .map_err(|e| format!("Deflate: {e}"))?;
+            v
+        }
+        5 => {
+            let mut d = weezl::decode::Decoder::with_tiff_size_switch(weezl::BitOrder::Msb, 8);
+            let mut v = Vec::with_capacity(max);
+            let r = d.into_vec(&mut v).decode(raw);
+            // LZW streams may end without an end code; what decoded is kept (and checked
+            // against the block's size by the caller).
+            if let Err(e) = r.status {
+                if v.is_empty() {
+                    return Err(format!("LZW: {e}"));
+                }
+            }
+            v.truncate(max);
+            v
+        }
+        32773 => packbits(raw, max)?,
+        COMPRESSION_ZSTD => zstd_block(raw, max)?,
+        c => return Err(format!("compression {c}")),
+    })
+}
+
+/// Decode PackBits (TIFF compression 32773), at most `need` bytes.
+fn packbits(raw: &[u8], need: usize) -> Result<Vec<u8>, String> {
+    let mut out = Vec::with_capacity(need);
+    let mut i = 0;
+    while i < raw.len() && out.len() < need {
+        let n = raw[i] as i8;
+        i += 1;
+        if n >= 0 {
+            let k = n as usize + 1;
+            let lit = raw
+                .get(i..i + k)
+                .ok_or("PackBits: a literal run past the end")?;
+            out.extend_from_slice(lit);
+            i += k;
+        } else if n != -128 {
+            let b = *raw.get(i).ok_or("PackBits: a repeat past the end")?;
+            out.extend(std::iter::repeat_n(b, 1 + (-(n as i32)) as usize));
+            i += 1;
+        }
     }
+    out.truncate(need);
+    Ok(out)
 }
 
 /// Decompress one Zstandard chunk, reading at most `need` bytes of output (a chunk
