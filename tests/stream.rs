@@ -9,8 +9,8 @@ use std::sync::Arc;
 use terrane::heightfield::{GenerateParams, Heightfield};
 use terrane::rng::SplitMix64;
 use terrane::stream::{
-    write_cog, CogCompression, CogOptions, GeneratedSource, HeightSource, MemorySource, SourceInfo,
-    StreamError, TiffSource, TiffSourceOptions, TileKey, TileRead,
+    write_cog, CogCompression, CogOptions, GeneratedSource, HeightSource, MemorySource, PageCache,
+    PageCacheOptions, SourceInfo, StreamError, TiffSource, TiffSourceOptions, TileKey, TileRead,
 };
 
 fn tmp(name: &str) -> PathBuf {
@@ -729,4 +729,160 @@ fn page_atlas_follows_its_policy() {
         }),
         None
     );
+}
+
+/// A source that panics reading tile (2, 0) of level 0, and counts nothing else.
+struct Panicking(MemorySource);
+
+impl HeightSource for Panicking {
+    fn info(&self) -> &SourceInfo {
+        self.0.info()
+    }
+    fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {
+        if (key.level, key.tx, key.tz) == (0, 2, 0) {
+            panic!("bad sector");
+        }
+        self.0.read_tile(key, out)
+    }
+}
+
+/// A loader that panics fails its tile (logged once, never retried); the loaders and
+/// the cache go on serving every other tile.
+#[test]
+fn a_panicking_source_fails_one_tile_not_the_cache() {
+    let src = Arc::new(Panicking(
+        MemorySource::new(Arc::new(random_field(160, 96, 3)), 32).unwrap(),
+    ));
+    // Pinned levels are read when the cache opens: a panic there is an error, not a
+    // crash.
+    let pinned = PageCache::new(src.clone(), PageCacheOptions::default());
+    let e = pinned
+        .err()
+        .expect("the pinned level 0 holds the panicking tile");
+    assert!(e.to_string().contains("bad sector"), "{e}");
+    let opts = PageCacheOptions {
+        loader_threads: 1,
+        pinned_tiles_per_level: 0,
+        ..PageCacheOptions::default()
+    };
+    let mut c = PageCache::new(src, opts).unwrap();
+    c.begin_frame();
+    let key = |tx| TileKey {
+        level: 0,
+        tx,
+        tz: 0,
+    };
+    for tx in 0..5 {
+        assert!(c.request(key(tx)));
+    }
+    c.wait_idle();
+    assert!(c.has_failed(key(2)));
+    let errors = c.take_errors();
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(errors[0].contains("bad sector"), "{errors:?}");
+    for tx in [0, 1, 3, 4] {
+        assert!(c.is_resident(key(tx)), "tile {tx}");
+    }
+    // The same (only) loader thread still reads.
+    c.begin_frame();
+    assert!(c.request(TileKey {
+        level: 0,
+        tx: 0,
+        tz: 1
+    }));
+    c.wait_idle();
+    assert!(c.is_resident(TileKey {
+        level: 0,
+        tx: 0,
+        tz: 1
+    }));
+    assert!(!c.request(key(2)), "a failed tile is not retried");
+}
+
+/// A constant source of many small tiles (16² samples).
+struct Flat(SourceInfo);
+
+impl HeightSource for Flat {
+    fn info(&self) -> &SourceInfo {
+        &self.0
+    }
+    fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {
+        out.fill(key.tx as f32);
+        Ok(TileRead::default())
+    }
+}
+
+/// With 10⁵ resident pages, each of another 10⁵ loads evicts the least recently used
+/// page in O(log n) (a scan per eviction would be 10¹⁰ steps here), in exactly the
+/// order of a brute-force scan: oldest frame first, then the smallest key.
+#[test]
+fn the_page_cache_evicts_in_lru_order_with_1e5_resident_pages() {
+    let info = SourceInfo::new(16 * 640, 16 * 320, 16, 1.0, glam::DVec3::ZERO).unwrap();
+    let page = 16 * 16 * 4;
+    let n = 100_000u64;
+    let opts = PageCacheOptions {
+        budget_bytes: n * page,
+        pinned_tiles_per_level: 0,
+        loader_threads: 2,
+        max_in_flight: 4096,
+    };
+    let mut c = PageCache::new(Arc::new(Flat(info.clone())), opts).unwrap();
+    let keys: Vec<TileKey> = info.level_keys(0).collect();
+    assert!(keys.len() as u64 >= 2 * n);
+    // Fill the budget over 25 frames, 4000 pages a frame.
+    for chunk in keys[..n as usize].chunks(4000) {
+        c.begin_frame();
+        for &k in chunk {
+            assert!(c.request(k));
+        }
+        c.wait_idle();
+    }
+    assert_eq!(c.stats().resident, n);
+    // Use a few old pages again: they move to the back of the order.
+    c.begin_frame();
+    let reused: Vec<TileKey> = keys[..n as usize].iter().step_by(997).copied().collect();
+    for &k in &reused {
+        assert!(c.touch(k));
+    }
+    // The next frame's loads evict the oldest frames' pages first, smallest key first.
+    c.begin_frame();
+    for &k in &keys[n as usize..n as usize + 4000] {
+        assert!(c.request(k));
+    }
+    c.wait_idle();
+    let evicted: Vec<TileKey> = keys[..n as usize]
+        .iter()
+        .copied()
+        .filter(|k| !c.is_resident(*k))
+        .collect();
+    // The model: every page's (last frame used, key), oldest first.
+    let mut model: Vec<(u64, TileKey)> = keys[..n as usize]
+        .iter()
+        .enumerate()
+        .map(|(i, &k)| {
+            let frame = if reused.contains(&k) {
+                26
+            } else {
+                i as u64 / 4000 + 1
+            };
+            (frame, k)
+        })
+        .collect();
+    model.sort();
+    let mut expect: Vec<TileKey> = model[..4000].iter().map(|e| e.1).collect();
+    expect.sort();
+    let mut got = evicted.clone();
+    got.sort();
+    assert_eq!(got, expect);
+    assert_eq!(c.stats().resident, n);
+    // Another 10⁵ loads over 25 frames: never over budget, every new page resident.
+    for chunk in keys[n as usize + 4000..(2 * n) as usize].chunks(4000) {
+        c.begin_frame();
+        for &k in chunk {
+            assert!(c.request(k));
+        }
+        c.wait_idle();
+        assert!(chunk.iter().all(|k| c.is_resident(*k)));
+        assert!(c.stats().resident <= n);
+    }
 }

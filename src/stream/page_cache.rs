@@ -11,8 +11,9 @@
 
 use super::{HeightSource, StreamError, TileKey};
 use crate::fast_hash::{FastMap, FastSet};
-use std::collections::VecDeque;
-use std::sync::{mpsc, Arc, Condvar, Mutex};
+use std::collections::{BTreeSet, VecDeque};
+use std::panic::AssertUnwindSafe;
+use std::sync::{mpsc, Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
 
 /// Options of a [`PageCache`].
@@ -93,6 +94,9 @@ pub struct PageCache {
     frame: u64,
     queue: Arc<(Mutex<Queue>, Condvar)>,
     done: mpsc::Receiver<Loaded>,
+    /// The unpinned resident pages by (last used frame, key): the eviction order, kept
+    /// in step with `pages`, so an eviction is O(log n) rather than a scan.
+    lru: BTreeSet<(u64, TileKey)>,
     threads: Vec<JoinHandle<()>>,
     stats: PageStats,
     errors: Vec<String>,
@@ -127,7 +131,7 @@ impl PageCache {
                 .spawn(move || loop {
                     let key = {
                         let (m, cv) = &*q;
-                        let mut g = m.lock().unwrap();
+                        let mut g = lock(m);
                         loop {
                             if g.shutdown {
                                 return;
@@ -135,11 +139,12 @@ impl PageCache {
                             if let Some(k) = g.keys.pop_front() {
                                 break k;
                             }
-                            g = cv.wait(g).unwrap();
+                            g = cv.wait(g).unwrap_or_else(PoisonError::into_inner);
                         }
                     };
-                    let mut buf = vec![0f32; n];
-                    let r = s.read_tile(key, &mut buf).map(|_| buf);
+                    // A source that panics on one tile fails that tile, not the loader
+                    // (nor the cache): it is logged and drawn from its ancestor.
+                    let r = read_caught(&*s, key, n);
                     if tx.send((key, r)).is_err() {
                         return;
                     }
@@ -158,21 +163,21 @@ impl PageCache {
             frame: 0,
             queue,
             done,
+            lru: BTreeSet::new(),
             threads,
             stats: PageStats::default(),
             errors: Vec::new(),
         };
-        let mut buf = vec![0f32; info.tile_samples()];
         for (k, l) in info.levels.iter().enumerate() {
             if l.tiles_x as u64 * l.tiles_z as u64 > opts.pinned_tiles_per_level as u64 {
                 continue;
             }
             for key in info.level_keys(k as u32) {
-                c.src.read_tile(key, &mut buf)?;
+                let buf = read_caught(&*c.src, key, info.tile_samples())?;
                 c.pages.insert(
                     key,
                     Page {
-                        data: buf.clone().into(),
+                        data: buf.into(),
                         last_used: 0,
                         pinned: true,
                     },
@@ -210,7 +215,7 @@ impl PageCache {
     pub fn begin_frame(&mut self) {
         self.frame += 1;
         let (m, _) = &*self.queue;
-        let mut g = m.lock().unwrap();
+        let mut g = lock(m);
         for k in g.keys.drain(..) {
             // Never read: neither in flight nor stale any more.
             self.in_flight.remove(&k);
@@ -253,15 +258,15 @@ impl PageCache {
             return false;
         }
         while self.resident_bytes() + self.page_bytes > self.opts.budget_bytes {
+            // The least recently used unpinned page, if it was not used this frame.
             let victim = self
-                .pages
-                .iter()
-                .filter(|(_, p)| !p.pinned && p.last_used < self.frame)
-                .min_by_key(|(k, p)| (p.last_used, **k))
-                .map(|(k, _)| *k);
+                .lru
+                .first()
+                .filter(|(used, _)| *used < self.frame)
+                .map(|&(_, k)| k);
             match victim {
                 Some(v) => {
-                    self.pages.remove(&v);
+                    self.remove_page(v);
                     self.stats.evicted += 1;
                 }
                 None => {
@@ -280,7 +285,33 @@ impl PageCache {
                 pinned: false,
             },
         );
+        self.lru.insert((self.frame, key));
         true
+    }
+
+    /// Drop a resident page (and its place in the eviction order).
+    fn remove_page(&mut self, key: TileKey) {
+        if let Some(p) = self.pages.remove(&key) {
+            if !p.pinned {
+                self.lru.remove(&(p.last_used, key));
+            }
+        }
+    }
+
+    /// Mark a resident page used this frame; false when it is not resident.
+    fn mark_used(&mut self, key: TileKey) -> bool {
+        let f = self.frame;
+        match self.pages.get_mut(&key) {
+            Some(p) => {
+                if !p.pinned && p.last_used != f {
+                    self.lru.remove(&(p.last_used, key));
+                    self.lru.insert((f, key));
+                }
+                p.last_used = f;
+                true
+            }
+            None => false,
+        }
     }
 
     fn resident_bytes(&self) -> u64 {
@@ -289,13 +320,7 @@ impl PageCache {
 
     /// Whether `key` is resident; marks it used this frame (so it is not evicted).
     pub fn touch(&mut self, key: TileKey) -> bool {
-        match self.pages.get_mut(&key) {
-            Some(p) => {
-                p.last_used = self.frame;
-                true
-            }
-            None => false,
-        }
+        self.mark_used(key)
     }
 
     /// The source's samples of `key` changed (an edit): a resident page is read again
@@ -316,7 +341,7 @@ impl PageCache {
                 }
                 Err(e) => {
                     if !self.pages.get(&key).is_some_and(|p| p.pinned) {
-                        self.pages.remove(&key);
+                        self.remove_page(key);
                     }
                     self.errors.push(e.to_string());
                 }
@@ -331,11 +356,10 @@ impl PageCache {
 
     /// The samples of a resident page (marks it used this frame).
     pub fn get(&mut self, key: TileKey) -> Option<Arc<[f32]>> {
-        let f = self.frame;
-        self.pages.get_mut(&key).map(|p| {
-            p.last_used = f;
-            p.data.clone()
-        })
+        if !self.mark_used(key) {
+            return None;
+        }
+        self.pages.get(&key).map(|p| p.data.clone())
     }
 
     /// Whether `key` failed to load (it is never retried; draw it from a coarser level).
@@ -356,7 +380,7 @@ impl PageCache {
         }
         self.in_flight.insert(key);
         let (m, cv) = &*self.queue;
-        m.lock().unwrap().keys.push_back(key);
+        lock(m).keys.push_back(key);
         cv.notify_one();
         true
     }
@@ -390,11 +414,40 @@ impl PageCache {
     }
 }
 
+/// Read one tile into a new buffer of `n` samples; a panic in the source becomes an
+/// error for that tile.
+fn read_caught(src: &dyn HeightSource, key: TileKey, n: usize) -> Result<Vec<f32>, StreamError> {
+    let read = std::panic::catch_unwind(AssertUnwindSafe(|| {
+        let mut buf = vec![0f32; n];
+        src.read_tile(key, &mut buf).map(|_| buf)
+    }));
+    read.unwrap_or_else(|p| {
+        let what = p
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into());
+        Err(StreamError::Tile {
+            path: "<source>".into(),
+            level: key.level,
+            tx: key.tx,
+            tz: key.tz,
+            message: format!("the source panicked reading it: {what}"),
+        })
+    })
+}
+
+/// The loaders' queue, even after a thread panicked holding it (the queue is a list
+/// of keys and a flag: never left half-changed).
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
 impl Drop for PageCache {
     fn drop(&mut self) {
         {
             let (m, cv) = &*self.queue;
-            let mut g = m.lock().unwrap();
+            let mut g = lock(m);
             g.shutdown = true;
             g.keys.clear();
             cv.notify_all();
