@@ -886,3 +886,60 @@ fn the_page_cache_evicts_in_lru_order_with_1e5_resident_pages() {
         assert!(c.stats().resident <= n);
     }
 }
+
+/// Tile payloads corrupted (byte flips inside compressed tiles, truncations), for
+/// Deflate and uncompressed files: every tile of every level reads or fails with an
+/// error naming the file and the tile; never a panic.
+#[test]
+fn corrupt_tile_payloads_are_errors_naming_file_and_tile() {
+    let hf = Arc::new(random_field(150, 110, 9));
+    let mut rng = SplitMix64::new(77);
+    for compression in [CogCompression::Deflate, CogCompression::None] {
+        let clean = tmp(&format!("payload-{compression:?}.tif"));
+        let src = MemorySource::new(hf.clone(), 32).unwrap();
+        write_cog(
+            &src,
+            &clean,
+            &CogOptions {
+                compression,
+                bigtiff: false,
+            },
+        )
+        .unwrap();
+        let good = std::fs::read(&clean).unwrap();
+        // The tile data follows the header and the IFDs (under 2 KiB here): corrupt
+        // only the data.
+        let data_start = 2048;
+        assert!(good.len() > 4 * data_start);
+        let path = tmp(&format!("payload-{compression:?}-bad.tif"));
+        let mut errors = 0;
+        for round in 0..120 {
+            let mut bad = good.clone();
+            if round % 10 == 9 {
+                bad.truncate(rng.range_u32(data_start as u32, good.len() as u32) as usize);
+            } else {
+                for _ in 0..3 {
+                    // (range_u32 includes its upper bound.)
+                    let at = rng.range_u32(data_start as u32, good.len() as u32 - 1) as usize;
+                    bad[at] ^= 1u8 << rng.range_u32(0, 7);
+                }
+            }
+            std::fs::write(&path, &bad).unwrap();
+            let Ok(s) = TiffSource::open(&path, &TiffSourceOptions::default()) else {
+                continue;
+            };
+            let info = s.info().clone();
+            let mut buf = vec![0f32; info.tile_samples()];
+            for key in info.all_keys() {
+                if let Err(e) = s.read_tile(key, &mut buf) {
+                    errors += 1;
+                    let m = e.to_string();
+                    assert!(m.contains("payload-") && m.contains("tile"), "{m}");
+                }
+            }
+        }
+        if compression == CogCompression::Deflate {
+            assert!(errors > 0, "no corruption was detected at all");
+        }
+    }
+}

@@ -11,7 +11,9 @@ use terrane::heightfield::{GenerateParams, Heightfield, SampleRect};
 use terrane::picking::{PickerParams, StreamPicker, StreamPickerOptions, TerrainPicker, WorldRay};
 use terrane::rng::SplitMix64;
 use terrane::stream::{write_cog, CogOptions, HeightSource, MemorySource, TiffSourceOptions};
-use terrane::terrain::{Brush, BrushKind, QuadTree, StreamOptions, StreamedTerrain, Terrain};
+use terrane::terrain::{
+    sidecar_path, Brush, BrushKind, QuadTree, StreamOptions, StreamedTerrain, Terrain,
+};
 
 const TILE: u32 = 64;
 
@@ -274,5 +276,157 @@ fn a_save_writes_the_edits_and_a_failed_one_keeps_the_old_file() {
     assert!(rep.tree.from_sidecar, "the saved quadtree is used: {rep:?}");
     same_tiles(&back, mem.heightfield(), "reopened");
     tree_bounds(&back, mem.tree(), "reopened");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Whether every tile of every level of the file at `path` equals `hf`'s.
+fn file_holds(path: &std::path::Path, hf: &Heightfield) -> bool {
+    let f = terrane::stream::TiffSource::open(path, &TiffSourceOptions::default()).unwrap();
+    let want = MemorySource::new(hf, TILE).unwrap();
+    let info = want.info().clone();
+    assert_eq!(f.info().levels, info.levels);
+    let (mut a, mut b) = (
+        vec![0f32; info.tile_samples()],
+        vec![0f32; info.tile_samples()],
+    );
+    let same = info.all_keys().all(|key| {
+        f.read_tile(key, &mut a).unwrap();
+        want.read_tile(key, &mut b).unwrap();
+        a == b
+    });
+    same
+}
+
+/// A file and its sidecar, written once: the terrain before any edit.
+fn pristine(dir: &std::path::Path, hf: &Heightfield) -> std::path::PathBuf {
+    let path = dir.join("pristine.tif");
+    let src = MemorySource::new(hf, TILE).unwrap();
+    write_cog(&src, &path, &CogOptions::default()).unwrap();
+    let opts = StreamOptions {
+        leaf_size: 16,
+        ..Default::default()
+    };
+    StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    path
+}
+
+fn copy_with_sidecar(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::copy(from, to).unwrap();
+    std::fs::copy(sidecar_path(from), sidecar_path(to)).unwrap();
+    let _ = std::fs::remove_file(terrane::stream::journal_path(to));
+}
+
+/// Saving over the opened file writes only the changed tiles, in place; a save after
+/// an undo past the last save writes the source's samples back.
+#[test]
+fn saves_over_the_opened_file_write_only_the_changed_tiles() {
+    let dir = std::env::temp_dir().join(format!("terrane-in-place-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let hf = heightfield();
+    let path = dir.join("t.tif");
+    copy_with_sidecar(&pristine(&dir, &hf), &path);
+    let opts = StreamOptions {
+        leaf_size: 16,
+        ..Default::default()
+    };
+    let (mut t, _) = StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    let before = t.snapshot();
+    let mut mem = Terrain::new(hf.clone(), 16).unwrap();
+    let b = Brush {
+        kind: BrushKind::Raise,
+        center: DVec2::new(300.0, 200.0),
+        radius: 30.0,
+        strength: 5.0,
+    };
+    let rect = t.apply_brush(&b).unwrap().unwrap();
+    mem.apply_brush(&b).unwrap();
+    let rep = t.save(&path, &CogOptions::default()).unwrap();
+    assert!(rep.in_place, "{rep:?}");
+    let total: u64 = t.edits().info().all_keys().count() as u64;
+    assert!(
+        rep.cog.tiles >= 1 && rep.cog.tiles < total / 4,
+        "{} of {total}",
+        rep.cog.tiles
+    );
+    assert!(file_holds(&path, mem.heightfield()));
+    // Nothing changed since: nothing written.
+    assert_eq!(t.save(&path, &CogOptions::default()).unwrap().cog.tiles, 0);
+    // Undo past the save, save again: the file is the source again.
+    t.restore(before, rect).unwrap();
+    same_tiles(&t, &hf, "undone");
+    let rep = t.save(&path, &CogOptions::default()).unwrap();
+    assert!(rep.in_place && rep.cog.tiles >= 1);
+    assert!(file_holds(&path, &hf));
+    drop(t);
+    let (back, rep) = StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    assert!(rep.tree.from_sidecar, "{rep:?}");
+    tree_bounds(&back, &QuadTree::build(&hf, 16).unwrap(), "reopened");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// An in-place save killed at every step (the journal torn, each tile write torn,
+/// after the file is synced, after the sidecar is written) and the file reopened each
+/// time: the old terrain when the journal was not whole, else the new one, on every
+/// tile of every level; and the quadtree opened with it is that terrain's.
+#[test]
+fn an_in_place_save_killed_at_any_step_leaves_the_old_or_the_new_terrain() {
+    let dir = std::env::temp_dir().join(format!("terrane-kill-save-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let hf = heightfield();
+    let clean = pristine(&dir, &hf);
+    let opts = StreamOptions {
+        leaf_size: 16,
+        ..Default::default()
+    };
+    let mut rng = SplitMix64::new(31);
+    let brushes: Vec<Brush> = (0..3).map(|i| brush(&mut rng, &hf, i)).collect();
+    let mut mem = Terrain::new(hf.clone(), 16).unwrap();
+    for b in &brushes {
+        mem.apply_brush(b).unwrap();
+    }
+    let edited = mem.heightfield().clone();
+    let path = dir.join("t.tif");
+    let edit = |path: &std::path::Path| {
+        let (mut t, _) = StreamedTerrain::open(path, &TiffSourceOptions::default(), &opts).unwrap();
+        for b in &brushes {
+            t.apply_brush(b).unwrap();
+        }
+        t
+    };
+    // How many tile writes the save makes.
+    copy_with_sidecar(&clean, &path);
+    let writes = edit(&path)
+        .save(&path, &CogOptions::default())
+        .unwrap()
+        .cog
+        .tiles as usize;
+    assert!(writes >= 3, "{writes}");
+    for step in 0..=writes + 2 {
+        copy_with_sidecar(&clean, &path);
+        let mut t = edit(&path);
+        assert!(t
+            .save_crashing(&path, terrane::stream::CrashAt(step))
+            .is_err());
+        drop(t);
+        let want = if step == 0 { &hf } else { &edited };
+        let (back, rep) =
+            StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+        assert!(file_holds(&path, want), "step {step}");
+        assert!(
+            !terrane::stream::journal_path(&path).exists(),
+            "step {step}"
+        );
+        if step > 0 {
+            assert!(
+                !rep.tree.from_sidecar,
+                "step {step}: the sidecar may be either's"
+            );
+        }
+        tree_bounds(
+            &back,
+            &QuadTree::build(want, 16).unwrap(),
+            &format!("step {step}"),
+        );
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -36,6 +36,10 @@ pub struct EditedSource {
     base: Arc<dyn HeightSource>,
     info: SourceInfo,
     tiles: RwLock<EditedTiles>,
+    /// The source's own samples of tiles that a save wrote over in place (read instead
+    /// of the source, so the edit layer still means "the source as opened + edits" and
+    /// undo past a save goes back to what was there).
+    originals: RwLock<EditedTiles>,
 }
 
 impl EditedSource {
@@ -46,6 +50,7 @@ impl EditedSource {
             base,
             info,
             tiles: RwLock::new(FastMap::default()),
+            originals: RwLock::new(FastMap::default()),
         }
     }
 
@@ -94,9 +99,69 @@ impl EditedSource {
         if let Some(t) = self.read().get(&key) {
             return Ok(t.clone());
         }
+        self.base_tile(key)
+    }
+
+    /// The source's samples of `key` as opened (before any in-place save).
+    fn base_tile(&self, key: TileKey) -> Result<Arc<[f32]>, StreamError> {
+        if let Some(t) = self
+            .originals
+            .read()
+            .unwrap_or_else(|e| e.into_inner())
+            .get(&key)
+        {
+            return Ok(t.clone());
+        }
         let mut buf = vec![0f32; self.info.tile_samples()];
         self.base.read_tile(key, &mut buf)?;
         Ok(buf.into())
+    }
+
+    /// The tiles whose samples now differ from `on_disk` (what the last in-place saves
+    /// wrote, by tile; tiles not in it hold the source's samples), with their samples
+    /// now: what an in-place save must write, sorted by key.
+    pub(crate) fn dirty_against(
+        &self,
+        on_disk: &FastMap<TileKey, Arc<[f32]>>,
+    ) -> Result<Vec<(TileKey, Arc<[f32]>)>, StreamError> {
+        let tiles = self.read();
+        let mut out: Vec<(TileKey, Arc<[f32]>)> = tiles
+            .iter()
+            .filter(|(k, t)| on_disk.get(k).is_none_or(|d| !Arc::ptr_eq(d, t)))
+            .map(|(k, t)| (*k, t.clone()))
+            .collect();
+        // Saved tiles that an undo took back to the source's samples.
+        for (k, d) in on_disk {
+            if !tiles.contains_key(k) {
+                let t = self.base_tile(*k)?;
+                if !Arc::ptr_eq(d, &t) {
+                    out.push((*k, t));
+                }
+            }
+        }
+        out.sort_unstable_by_key(|e| e.0);
+        Ok(out)
+    }
+
+    /// Before `keys` are written over in the source's file: keep their source samples
+    /// (read now, from the file as it still is).
+    pub(crate) fn keep_originals(&self, keys: &[TileKey]) -> Result<(), StreamError> {
+        let mut fresh = Vec::new();
+        {
+            let o = self.originals.read().unwrap_or_else(|e| e.into_inner());
+            for &k in keys {
+                if !o.contains_key(&k) {
+                    let mut buf = vec![0f32; self.info.tile_samples()];
+                    self.base.read_tile(k, &mut buf)?;
+                    fresh.push((k, Arc::<[f32]>::from(buf)));
+                }
+            }
+        }
+        self.originals
+            .write()
+            .unwrap_or_else(|e| e.into_inner())
+            .extend(fresh);
+        Ok(())
     }
 
     /// Level-0 samples `rect` (inclusive), row-major.
@@ -213,6 +278,16 @@ impl HeightSource for EditedSource {
 
     fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {
         if let Some(t) = self.read().get(&key) {
+            super::source::check_buffer(&self.info, out)?;
+            out.copy_from_slice(t);
+            return Ok(TileRead::default());
+        }
+        if let Some(t) = self
+            .originals
+            .read()
+            .unwrap_or_else(|e| e.into_inner())
+            .get(&key)
+        {
             super::source::check_buffer(&self.info, out)?;
             out.copy_from_slice(t);
             return Ok(TileRead::default());

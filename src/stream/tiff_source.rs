@@ -216,7 +216,48 @@ impl TiffSource {
     /// sample is read yet.
     pub fn open(path: impl AsRef<Path>, opts: &TiffSourceOptions) -> Result<Self, StreamError> {
         let path = path.as_ref();
-        Self::from_tiff(TiffFile::open(path)?, opts)
+        // An interrupted in-place save is finished (or discarded) first.
+        let replayed = super::journal::recover(path)?;
+        let mut s = Self::from_tiff(TiffFile::open(path)?, opts)?;
+        if let Some(n) = replayed {
+            s.report.warnings.push(format!(
+                "an interrupted save was finished from its journal ({n} tiles written); the quadtree is rebuilt"
+            ));
+        }
+        Ok(s)
+    }
+
+    /// Where each terrain tile's samples lie in the file, per level (`[level][tz ·
+    /// tiles_x + tx]`, byte offsets), when the file can take edits in place: every level
+    /// tiled in the terrain's tile size, uncompressed little-endian f32, no tile sparse,
+    /// nothing flipped or resampled, heights stored in metres (`None` otherwise: such a
+    /// file is rewritten whole).
+    pub fn in_place_offsets(&self) -> Option<Vec<Vec<u64>>> {
+        let o = self.orient;
+        if !self.tiff.little || o.flip_rows || o.flip_cols || o.ratio != 1.0 {
+            return None;
+        }
+        if self.height_scale != 1.0 || !matches!(self.tiff.file, super::tiff_ifd::Backing::File(_))
+        {
+            return None;
+        }
+        let bytes = self.info.tile_samples() as u64 * 4;
+        let mut out = Vec::with_capacity(self.images.len());
+        for img in &self.images {
+            let ok = img.tiled
+                && img.bw == self.info.tile_width
+                && img.bh == self.info.tile_height
+                && img.compression == 1
+                && img.predictor == 1
+                && img.sample == SampleType::F32
+                && img.counts.iter().all(|&c| c == bytes)
+                && img.offsets.iter().all(|&o| o != 0);
+            if !ok {
+                return None;
+            }
+            out.push(img.offsets.clone());
+        }
+        Some(out)
     }
 
     /// [`TiffSource::open`] on a file held in memory (`name` names it in errors).
@@ -665,8 +706,11 @@ impl TiffSource {
 
         // Terrain levels: columns as in the file, rows resampled; each level halves the
         // previous one, as the file's overviews do.
+        // Terrain tiles (the pages of streaming) are the file's tiles, at most 1024² (a
+        // page is a buffer of its own; larger file tiles are read through, as strips
+        // are); strip files get 256² tiles.
         let (tw, th) = if images[0].tiled {
-            (images[0].bw, images[0].bh)
+            (images[0].bw.min(1024), images[0].bh.min(1024))
         } else {
             (256, 256)
         };

@@ -12,7 +12,7 @@
 use super::quadtree::QuadTree;
 use super::quadtree_source::{SourceBuildOptions, SourceBuildStats, SourceTreeError};
 use crate::heightfield::write_atomic;
-use crate::stream::{HeightSource, StreamError};
+use crate::stream::{HeightSource, StreamError, SIDECAR_SUFFIX};
 use std::path::{Path, PathBuf};
 use std::time::UNIX_EPOCH;
 
@@ -57,7 +57,7 @@ impl SidecarKey {
 /// The sidecar path of a source file: `<file name>.terrane-tree` beside it.
 pub fn sidecar_path(source: &Path) -> PathBuf {
     let mut name = source.file_name().unwrap_or_default().to_os_string();
-    name.push(".terrane-tree");
+    name.push(SIDECAR_SUFFIX);
     source.with_file_name(name)
 }
 

@@ -27,13 +27,14 @@ use super::sidecar::{open_tree, sidecar_path, SidecarKey, TreeOpenReport};
 use crate::fast_hash::{FastMap, FastSet};
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::stream::{
-    write_cog, CogOptions, CogReport, EditSnapshot, EditedSource, HeightSource, PageCache,
-    PageCacheOptions, PageStats, StreamError, TiffSource, TiffSourceOptions, TileKey,
+    write_cog, write_in_place, CogCompression, CogOptions, CogReport, CrashAt, EditSnapshot,
+    EditedSource, HeightSource, PageCache, PageCacheOptions, PageStats, StreamError, TiffSource,
+    TiffSourceOptions, TileKey, TileWrite,
 };
 use crate::Camera;
 use glam::DVec3;
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -150,8 +151,10 @@ pub struct StreamOpenReport {
 /// What [`StreamedTerrain::save`] wrote.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct StreamSaveReport {
-    /// The file.
+    /// The file (for an in-place save: its size, and `tiles` = the tiles written).
     pub cog: CogReport,
+    /// Whether only the changed tiles were written, in place, through a journal.
+    pub in_place: bool,
     /// Time taken, milliseconds.
     pub ms: f64,
     /// The sidecar could not be written (the file was).
@@ -184,6 +187,11 @@ pub struct StreamedTerrain {
     tile_dims: (u32, u32),
     /// Largest geometric error of a node drawn in fallback last frame, metres.
     fallback_error: f32,
+    /// The file opened (canonical path) and each level's tile offsets in it, when it
+    /// takes saves in place ([`TiffSource::in_place_offsets`]).
+    file: Option<(PathBuf, Vec<Vec<u64>>)>,
+    /// What in-place saves last wrote, by tile (other tiles hold the source's samples).
+    on_disk: FastMap<TileKey, Arc<[f32]>>,
 }
 
 impl StreamedTerrain {
@@ -199,7 +207,11 @@ impl StreamedTerrain {
         let src = TiffSource::open(path, tiff)?;
         let warnings = src.warnings().to_vec();
         let (tree, tree_rep) = open_tree(path, &src, opts.leaf_size, &opts.build)?;
-        let t = Self::new(Arc::new(src), tree, opts)?;
+        let in_place = src
+            .in_place_offsets()
+            .and_then(|o| Some((path.canonicalize().ok()?, o)));
+        let mut t = Self::new(Arc::new(src), tree, opts)?;
+        t.file = in_place;
         Ok((
             t,
             StreamOpenReport {
@@ -257,6 +269,8 @@ impl StreamedTerrain {
             level_dims: info.levels.iter().map(|l| (l.width, l.depth)).collect(),
             tile_dims: (info.tile_width, info.tile_height),
             fallback_error: 0.0,
+            file: None,
+            on_disk: FastMap::default(),
         })
     }
 
@@ -353,36 +367,127 @@ impl StreamedTerrain {
         self.unsaved
     }
 
-    /// Write the edited terrain to `path` (which may be the file it was opened from) as
-    /// a tiled GeoTIFF with overviews in the source's tile layout, every level read
-    /// through the edits, so unedited tiles keep their samples (a GDAL file's averaged
-    /// overviews included). Atomic: the file is written beside `path` and renamed over
-    /// it, so a failed save leaves the old file whole and the edits still here. The
-    /// quadtree is saved as `path`'s sidecar (its errors conservative where edited).
-    /// Writes every tile, not only the edited ones: a 32769² file (5.6 GiB) takes
-    /// about 28 s here. The georeferencing written is
-    /// Terrane's (pixel size, origin), not the source's CRS keys.
+    /// Write the edited terrain to `path`.
+    ///
+    /// * **In place** when `path` is the file the terrain was opened from, that file
+    ///   takes it ([`TiffSource::in_place_offsets`]: uncompressed f32 tiles, as Terrane
+    ///   writes them) and `opts` asks for no compression: only the tiles that changed
+    ///   since it was opened or last saved are written, on every level, through a
+    ///   journal ([`crate::stream::write_in_place`]), so a crash at any moment leaves the
+    ///   old terrain or the new one. One brush dab writes a few tiles per level.
+    /// * Otherwise the whole terrain is written as a tiled GeoTIFF with overviews
+    ///   ([`write_cog`], every level read through the edits, so unedited tiles keep
+    ///   their samples), beside `path` and renamed over it. A 32769² file (5.6 GiB)
+    ///   takes about 28 s here.
+    ///
+    /// Either way a failed save leaves the old file whole and the edits here, the
+    /// source's georeferencing is kept, and the quadtree is saved as `path`'s sidecar
+    /// (its errors conservative where edited).
     pub fn save(
         &mut self,
         path: &Path,
         opts: &CogOptions,
     ) -> Result<StreamSaveReport, StreamedError> {
+        self.save_with(path, opts, None)
+    }
+
+    /// [`StreamedTerrain::save`] with a simulated crash of an in-place save (tests of
+    /// the journal): it stops at `crash` as a killed process would.
+    #[doc(hidden)]
+    pub fn save_crashing(
+        &mut self,
+        path: &Path,
+        crash: CrashAt,
+    ) -> Result<StreamSaveReport, StreamedError> {
+        self.save_with(path, &CogOptions::default(), Some(crash))
+    }
+
+    fn save_with(
+        &mut self,
+        path: &Path,
+        opts: &CogOptions,
+        crash: Option<CrashAt>,
+    ) -> Result<StreamSaveReport, StreamedError> {
         let start = Instant::now();
-        let cog = write_cog(&*self.edits, path, opts)?;
-        let info = self.edits.info();
-        let key = SidecarKey::of_file(path, info.width, info.depth)?;
+        let info = self.edits.info().clone();
         let sidecar = sidecar_path(path);
-        let warning = crate::heightfield::write_atomic(&sidecar, &self.tree.to_sidecar(&key))
-            .err()
-            .map(|e| {
-                format!(
-                    "{}: the quadtree could not be saved: {e}",
-                    sidecar.display()
-                )
-            });
+        let mut warning = None;
+        let same = path.canonicalize().ok();
+        let in_place = self
+            .file
+            .as_ref()
+            .filter(|(p, _)| Some(p) == same.as_ref())
+            .filter(|_| opts.compression == CogCompression::None)
+            .map(|(_, o)| o.clone());
+        let tree = &self.tree;
+        let write_sidecar = |warning: &mut Option<String>| -> Result<(), StreamError> {
+            let key = SidecarKey::of_file(path, info.width, info.depth)?;
+            *warning = crate::heightfield::write_atomic(&sidecar, &tree.to_sidecar(&key))
+                .err()
+                .map(|e| {
+                    format!(
+                        "{}: the quadtree could not be saved: {e}",
+                        sidecar.display()
+                    )
+                });
+            Ok(())
+        };
+        let (cog, in_place) = match in_place {
+            Some(offsets) => {
+                let dirty = self.edits.dirty_against(&self.on_disk)?;
+                let keys: Vec<TileKey> = dirty.iter().map(|d| d.0).collect();
+                // Keep the source's samples of those tiles before they are written over
+                // (undo past this save goes back to them).
+                self.edits.keep_originals(&keys)?;
+                let oy = self.origin.y as f32;
+                let writes: Vec<TileWrite> = dirty
+                    .iter()
+                    .map(|(k, t)| {
+                        let l = info.levels[k.level as usize];
+                        TileWrite {
+                            offset: offsets[k.level as usize][(k.tz * l.tiles_x + k.tx) as usize],
+                            bytes: t.iter().flat_map(|h| (h + oy).to_le_bytes()).collect(),
+                        }
+                    })
+                    .collect();
+                write_in_place(path, &writes, || write_sidecar(&mut warning), crash)?;
+                self.on_disk.extend(dirty);
+                let file_bytes = std::fs::metadata(path)
+                    .map_err(|source| StreamError::Io {
+                        path: path.to_path_buf(),
+                        source,
+                    })?
+                    .len();
+                let cog = CogReport {
+                    width: info.width,
+                    depth: info.depth,
+                    levels: info.levels.len() as u32,
+                    tiles: writes.len() as u64,
+                    file_bytes,
+                    bigtiff: file_bytes > u32::MAX as u64,
+                };
+                (cog, true)
+            }
+            None => {
+                let cog = write_cog(&*self.edits, path, opts)?;
+                write_sidecar(&mut warning)?;
+                if self
+                    .file
+                    .as_ref()
+                    .is_some_and(|(p, _)| Some(p) == same.as_ref())
+                {
+                    // The opened file was replaced by another layout: its offsets are
+                    // gone (the source still reads the old file's samples, which the
+                    // edits are over).
+                    self.file = None;
+                }
+                (cog, false)
+            }
+        };
         self.unsaved = false;
         Ok(StreamSaveReport {
             cog,
+            in_place,
             ms: start.elapsed().as_secs_f64() * 1e3,
             warning,
         })
