@@ -15,7 +15,7 @@ use crate::spatial::bvh::{build_tree, refit_over, walk_near_first, BoxRay, Build
 use crate::stream::{gather_rect, HeightSource, StreamError, TileKey};
 use crate::terrain::{NodeId, QuadTree};
 use glam::{DVec3, Vec3};
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -88,6 +88,10 @@ pub struct StreamPicker {
     /// Chunk boxes (terrain-local, padded), by chunk index.
     boxes: Vec<(Vec3, Vec3)>,
     cache: HashMap<u32, Cached>,
+    /// The cached chunks by (last use, chunk): the eviction order, O(log n) per
+    /// eviction rather than a scan; and their bytes in all.
+    lru: BTreeSet<(u64, u32)>,
+    cache_bytes: u64,
     clock: u64,
     stats: StreamPickStats,
     /// Recently read level-0 tiles (neighbouring chunks share them).
@@ -138,6 +142,8 @@ impl StreamPicker {
             tlas_order,
             boxes,
             cache: HashMap::new(),
+            lru: BTreeSet::new(),
+            cache_bytes: 0,
             clock: 0,
             stats: StreamPickStats::default(),
             tiles: BTreeMap::new(),
@@ -159,7 +165,7 @@ impl StreamPicker {
         for j in j0..=j1 {
             for i in i0..=i1 {
                 let p = j * self.chunks_x + i;
-                self.cache.remove(&p);
+                self.drop_chunk(p);
                 self.boxes[p as usize] = chunk_box(tree, c, self.spacing, (i, j));
             }
         }
@@ -175,7 +181,7 @@ impl StreamPicker {
     pub fn stats(&self) -> StreamPickStats {
         StreamPickStats {
             resident_chunks: self.cache.len() as u64,
-            resident_bytes: self.cache.values().map(|c| c.bytes).sum(),
+            resident_bytes: self.cache_bytes,
             ..self.stats
         }
     }
@@ -190,6 +196,14 @@ impl StreamPicker {
     pub fn chunk_grid(&self) -> (u32, u32) {
         let c = self.opts.params.chunk_cells;
         (self.cells.0.div_ceil(c), self.cells.1.div_ceil(c))
+    }
+
+    /// Forget cached chunk `p` (if cached).
+    fn drop_chunk(&mut self, p: u32) {
+        if let Some(c) = self.cache.remove(&p) {
+            self.lru.remove(&(c.last_used, p));
+            self.cache_bytes -= c.bytes;
+        }
     }
 
     /// Level-0 tile `(tx, tz)`, from the memo or the source.
@@ -239,18 +253,15 @@ impl StreamPicker {
         let bytes = picker.stats().memory_bytes + (w * d) as u64 * 4;
         let picker = Arc::new(picker);
         // Evict least recently used chunks to make room.
-        while !self.cache.is_empty()
-            && self.cache.values().map(|c| c.bytes).sum::<u64>() + bytes > self.opts.budget_bytes
-        {
-            let victim = self
-                .cache
-                .iter()
-                .min_by_key(|(k, c)| (c.last_used, **k))
-                .map(|(k, _)| *k)
-                .unwrap();
-            self.cache.remove(&victim);
+        while !self.cache.is_empty() && self.cache_bytes + bytes > self.opts.budget_bytes {
+            let (_, victim) = *self
+                .lru
+                .first()
+                .expect("the order holds every cached chunk");
+            self.drop_chunk(victim);
             self.stats.evicted += 1;
         }
+        self.drop_chunk(p);
         self.cache.insert(
             p,
             Cached {
@@ -259,6 +270,8 @@ impl StreamPicker {
                 last_used: self.clock,
             },
         );
+        self.lru.insert((self.clock, p));
+        self.cache_bytes += bytes;
         self.stats.chunk_loads += 1;
         self.stats.load_ms += start.elapsed().as_secs_f64() * 1e3;
         Ok(picker)
@@ -267,6 +280,8 @@ impl StreamPicker {
     fn chunk(&mut self, p: u32) -> Result<Arc<TerrainPicker>, StreamPickError> {
         self.clock += 1;
         if let Some(c) = self.cache.get_mut(&p) {
+            self.lru.remove(&(c.last_used, p));
+            self.lru.insert((self.clock, p));
             c.last_used = self.clock;
             return Ok(c.picker.clone());
         }

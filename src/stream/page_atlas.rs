@@ -11,6 +11,7 @@
 
 use super::{SourceInfo, TileKey};
 use crate::fast_hash::FastMap;
+use std::collections::BTreeSet;
 
 /// Where pages live in the atlas. See the module docs.
 #[derive(Clone, Debug)]
@@ -18,6 +19,11 @@ pub struct PageAtlas {
     slot_of: FastMap<TileKey, u32>,
     key_of: Vec<Option<TileKey>>,
     last_used: Vec<u64>,
+    /// Empty slots, smallest first.
+    free: BTreeSet<u32>,
+    /// Occupied slots by (last frame used, slot): the eviction order, so a placement
+    /// is O(log n) rather than a scan of the slots.
+    lru: BTreeSet<(u64, u32)>,
     frame: u64,
     level_offset: Vec<u32>,
     level_tiles: Vec<(u32, u32)>,
@@ -56,6 +62,8 @@ impl PageAtlas {
             slot_of: FastMap::default(),
             key_of: vec![None; slots as usize],
             last_used: vec![0; slots as usize],
+            free: (0..slots).collect(),
+            lru: BTreeSet::new(),
             frame: 0,
             level_offset,
             level_tiles,
@@ -119,19 +127,21 @@ impl PageAtlas {
             return Placed::Full;
         };
         if let Some(&s) = self.slot_of.get(&key) {
-            self.last_used[s as usize] = self.frame;
+            self.mark_used(s);
             return Placed::Resident(s);
         }
         // A free slot, else the least recently used one not used this frame.
-        let slot = match self.key_of.iter().position(|k| k.is_none()) {
-            Some(s) => s,
+        let slot = match self.free.pop_first() {
+            Some(s) => s as usize,
             None => {
-                let victim = (0..self.key_of.len())
-                    .filter(|&s| self.last_used[s] < self.frame)
-                    .min_by_key(|&s| (self.last_used[s], s));
-                let Some(v) = victim else {
+                let Some(&(used, v)) = self.lru.first() else {
                     return Placed::Full;
                 };
+                if used >= self.frame {
+                    return Placed::Full;
+                }
+                self.lru.remove(&(used, v));
+                let v = v as usize;
                 let old = self.key_of[v]
                     .take()
                     .expect("a full atlas has no empty slot");
@@ -144,14 +154,27 @@ impl PageAtlas {
         self.key_of[slot] = Some(key);
         self.slot_of.insert(key, slot as u32);
         self.last_used[slot] = self.frame;
+        self.lru.insert((self.frame, slot as u32));
         self.set_entry(ti, slot as u32);
         Placed::Upload(slot as u32)
+    }
+
+    /// Mark occupied slot `s` used this frame.
+    fn mark_used(&mut self, s: u32) {
+        let used = &mut self.last_used[s as usize];
+        if *used != self.frame {
+            self.lru.remove(&(*used, s));
+            self.lru.insert((self.frame, s));
+            *used = self.frame;
+        }
     }
 
     /// Drop `key`'s slot (its page was evicted on the CPU side or failed).
     pub fn remove(&mut self, key: TileKey) {
         if let Some(s) = self.slot_of.remove(&key) {
             self.key_of[s as usize] = None;
+            self.lru.remove(&(self.last_used[s as usize], s));
+            self.free.insert(s);
             if let Some(i) = self.table_index(key) {
                 self.set_entry(i, Self::ABSENT);
             }
@@ -161,6 +184,29 @@ impl PageAtlas {
     /// Check every invariant: slots and keys are a bijection, the table says exactly
     /// that, no slot is used twice. For tests.
     pub fn validate(&self) -> Result<(), String> {
+        let occupied = self.key_of.iter().filter(|k| k.is_some()).count();
+        if self.lru.len() != occupied || self.free.len() + occupied != self.key_of.len() {
+            return Err(format!(
+                "{} slots in the eviction order and {} free for {occupied} occupied of {}",
+                self.lru.len(),
+                self.free.len(),
+                self.key_of.len()
+            ));
+        }
+        for &(used, s) in &self.lru {
+            if self.key_of[s as usize].is_none() || self.last_used[s as usize] != used {
+                return Err(format!(
+                    "slot {s} is in the eviction order as used at {used}"
+                ));
+            }
+        }
+        if let Some(s) = self
+            .free
+            .iter()
+            .find(|&&s| self.key_of[s as usize].is_some())
+        {
+            return Err(format!("slot {s} is free and occupied"));
+        }
         let mut seen = 0;
         for (s, k) in self.key_of.iter().enumerate() {
             if let Some(k) = k {

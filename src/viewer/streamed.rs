@@ -361,12 +361,21 @@ impl StreamApp {
         }
         match self.terrain.save(&path, &CogOptions::default()) {
             Ok(rep) => {
-                let mut m = format!(
-                    "saved {} ({:.0} MiB, {:.1} s)",
-                    path.display(),
-                    rep.cog.file_bytes as f64 / (1u64 << 20) as f64,
-                    rep.ms / 1e3
-                );
+                let mut m = if rep.in_place {
+                    format!(
+                        "saved {} in place: {} changed tiles ({:.0} ms)",
+                        path.display(),
+                        rep.cog.tiles,
+                        rep.ms
+                    )
+                } else {
+                    format!(
+                        "saved {} ({:.0} MiB, {:.1} s)",
+                        path.display(),
+                        rep.cog.file_bytes as f64 / (1u64 << 20) as f64,
+                        rep.ms / 1e3
+                    )
+                };
                 if let Some(w) = rep.warning {
                     m = format!("{m}; {w}");
                 }
