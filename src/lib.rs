@@ -30,6 +30,7 @@ pub(crate) mod hint;
 pub mod math;
 pub mod physics2d;
 pub mod picking;
+pub mod progress;
 #[cfg(feature = "gpu")]
 pub mod render;
 pub mod rng;

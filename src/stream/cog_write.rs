@@ -323,9 +323,14 @@ pub fn write_cog_to(
     };
     out.seek(SeekFrom::Start(lay.data_start)).map_err(io)?;
     let mut pos = lay.data_start;
+    let task = crate::progress::Task::new(
+        format!("writing {} (tiles)", path.display()),
+        lay.ntiles.iter().sum(),
+    );
     for level in (0..info.levels.len()).rev() {
         let l = info.levels[level];
         for tz in 0..l.tiles_z {
+            task.add(l.tiles_x as u64);
             let row: Vec<Vec<u8>> = (0..l.tiles_x)
                 .into_par_iter()
                 .map(|tx| {
@@ -413,9 +418,14 @@ pub fn convert_cog(
         let mut band = Vec::new();
         let w0 = info.width as usize;
         let mut z = 0u32;
+        let task = crate::progress::Task::new(
+            format!("converting to {} (rows)", path.display()),
+            info.depth as u64,
+        );
         while z < info.depth {
             let z1 = (z + th as u32 - 1).min(info.depth - 1);
             rd.rows(z, z1, &mut band)?;
+            task.add((z1 - z + 1) as u64);
             for r in z..=z1 {
                 let row0 = &band[(r - z) as usize * w0..][..w0];
                 for (k, l) in info.levels.iter().enumerate() {

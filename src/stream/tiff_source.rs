@@ -863,6 +863,14 @@ impl TiffSource {
         let nan = vec![f32::NAN; img.bw as usize];
         let mut all_sparse = true;
         let mut cy = cy0;
+        // Reading much of a large file (a whole-file load) is long work.
+        let samples = (c1 - c0) as u64 * (r1 - r0) as u64;
+        let task = (samples >= 1 << 24).then(|| {
+            crate::progress::Task::new(
+                format!("reading {} (rows)", self.tiff.path.display()),
+                (r1 - r0) as u64,
+            )
+        });
         while cy <= cy1 {
             let cy_end = (cy + band - 1).min(cy1);
             let idx: Vec<u32> = (cy..=cy_end)
@@ -890,6 +898,10 @@ impl TiffSource {
                     };
                     put(row, a, run);
                 }
+            }
+            if let Some(t) = &task {
+                let rows = ((cy_end + 1) * img.bh).min(r1) - (cy * img.bh).max(r0);
+                t.add(rows as u64);
             }
             cy = cy_end + 1;
         }

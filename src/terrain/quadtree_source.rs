@@ -108,10 +108,12 @@ impl QuadTree {
         let bands = cells.1.div_ceil(band);
         let mut ext0 = 0f32;
 
+        let task = crate::progress::Task::new("building the quadtree (rows read)", cells.1 as u64);
         for b in 0..bands {
             let z_lo = b * band;
             let z_hi = (z_lo + band).min(cells.1);
             rd.rows(z_lo, z_hi, &mut buf)?;
+            task.add((z_hi - z_lo) as u64);
             let wu = w as usize;
             let row = |z: u32| &buf[(z - z_lo) as usize * wu..][..wu];
             if split < t.levels() {

@@ -22,6 +22,7 @@ fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
+    progress_bars();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -29,6 +30,35 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// On a terminal, the library's progress reports (writing, converting and reading
+/// large GeoTIFFs, quadtree builds) as progress bars on stderr; nothing otherwise.
+fn progress_bars() {
+    use indicatif::{ProgressBar, ProgressStyle};
+    use std::collections::HashMap;
+    use std::io::IsTerminal;
+    use std::sync::{Arc, Mutex};
+    if !std::io::stderr().is_terminal() {
+        return;
+    }
+    let bars: Mutex<HashMap<String, ProgressBar>> = Mutex::new(HashMap::new());
+    let style = ProgressStyle::with_template("{msg} [{bar:40}] {percent}% ({elapsed}, {eta} left)")
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> ");
+    terrane::progress::set_sink(Some(Arc::new(move |r: &terrane::progress::Report| {
+        let mut bars = bars.lock().unwrap_or_else(|e| e.into_inner());
+        let bar = bars.entry(r.task.to_string()).or_insert_with(|| {
+            let b = ProgressBar::new(r.total).with_style(style.clone());
+            b.set_message(r.task.to_string());
+            b
+        });
+        bar.set_position(r.done);
+        if r.done >= r.total {
+            bar.finish_and_clear();
+            bars.remove(r.task);
+        }
+    })));
 }
 
 /// What every command returns; the error is printed as `terrane: error: …`.
