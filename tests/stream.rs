@@ -194,7 +194,7 @@ fn cog_round_trips_every_tile_of_every_level() {
                     levels(&src),
                     "{w}x{d} tile {tile} {compression:?} bigtiff {bigtiff}"
                 );
-                // The in-memory GeoTIFF reader (the `tiff` crate underneath) reads the
+                // A whole-file load (the same reader, all of level 0 at once) reads the
                 // same full-resolution raster.
                 let (hf2, _) = Heightfield::from_geotiff_path(&path, &Default::default()).unwrap();
                 assert_eq!(hf2.heights(), hf.heights());

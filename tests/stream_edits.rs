@@ -297,6 +297,19 @@ fn file_holds(path: &std::path::Path, hf: &Heightfield) -> bool {
     same
 }
 
+/// Every tile of the file is followed by GDAL's trailer (its last 4 bytes again).
+fn trailers_hold(path: &std::path::Path) -> bool {
+    let f = terrane::stream::TiffSource::open(path, &TiffSourceOptions::default()).unwrap();
+    let layout = f.in_place_layout().expect("Terrane's uncompressed layout");
+    assert!(layout.trailer);
+    let len = f.info().tile_samples() * 4;
+    let bytes = std::fs::read(path).unwrap();
+    layout.offsets.iter().flatten().all(|&o| {
+        let end = o as usize + len;
+        bytes[end - 4..end] == bytes[end..end + 4]
+    })
+}
+
 /// A file and its sidecar, written once: the terrain before any edit.
 fn pristine(dir: &std::path::Path, hf: &Heightfield) -> std::path::PathBuf {
     let path = dir.join("pristine.tif");
@@ -349,6 +362,7 @@ fn saves_over_the_opened_file_write_only_the_changed_tiles() {
         rep.cog.tiles
     );
     assert!(file_holds(&path, mem.heightfield()));
+    assert!(trailers_hold(&path));
     // Nothing changed since: nothing written.
     assert_eq!(t.save(&path, &CogOptions::default()).unwrap().cog.tiles, 0);
     // Undo past the save, save again: the file is the source again.

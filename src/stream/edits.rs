@@ -19,6 +19,9 @@ use std::sync::{Arc, RwLock};
 
 type EditedTiles = FastMap<TileKey, Arc<[f32]>>;
 
+/// Tiles with their samples, sorted by key.
+pub(crate) type TileList = Vec<(TileKey, Arc<[f32]>)>;
+
 /// The edits of an [`EditedSource`] at one moment ([`EditedSource::snapshot`]): shared
 /// tiles, cheap to keep.
 #[derive(Clone, Default)]
@@ -120,12 +123,9 @@ impl EditedSource {
     /// The tiles whose samples now differ from `on_disk` (what the last in-place saves
     /// wrote, by tile; tiles not in it hold the source's samples), with their samples
     /// now: what an in-place save must write, sorted by key.
-    pub(crate) fn dirty_against(
-        &self,
-        on_disk: &FastMap<TileKey, Arc<[f32]>>,
-    ) -> Result<Vec<(TileKey, Arc<[f32]>)>, StreamError> {
+    pub(crate) fn dirty_against(&self, on_disk: &EditedTiles) -> Result<TileList, StreamError> {
         let tiles = self.read();
-        let mut out: Vec<(TileKey, Arc<[f32]>)> = tiles
+        let mut out: TileList = tiles
             .iter()
             .filter(|(k, t)| on_disk.get(k).is_none_or(|d| !Arc::ptr_eq(d, t)))
             .map(|(k, t)| (*k, t.clone()))

@@ -32,4 +32,6 @@ pub(crate) use rows::{gather_rect, RowReader};
 pub use source::{
     GeneratedSource, HeightSource, LevelInfo, MemorySource, SourceInfo, TileKey, TileRead,
 };
-pub use tiff_source::{GeoTiffReport, TiffSource, TiffSourceOptions, PLAUSIBLE_HEIGHT_M};
+pub use tiff_source::{
+    GeoTiffReport, InPlaceLayout, TiffSource, TiffSourceOptions, PLAUSIBLE_HEIGHT_M,
+};

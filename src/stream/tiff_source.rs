@@ -184,6 +184,19 @@ struct Orient {
     ratio: f64,
 }
 
+/// How a file takes in-place writes ([`TiffSource::in_place_layout`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct InPlaceLayout {
+    /// Byte offset of each tile's samples, per level: `[level][tz · tiles_x + tx]`.
+    pub offsets: Vec<Vec<u64>>,
+    /// Whether each tile is followed by a copy of its last 4 bytes (GDAL's COG block
+    /// trailer), which a write must keep.
+    pub trailer: bool,
+}
+
+/// GDAL's structural metadata line for tile trailers.
+const GHOST_TRAILER: &[u8] = b"BLOCK_TRAILER=LAST_4_BYTES_REPEATED";
+
 /// What a [`TiffSource::read_region`] found.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub(crate) struct RegionRead {
@@ -227,12 +240,11 @@ impl TiffSource {
         Ok(s)
     }
 
-    /// Where each terrain tile's samples lie in the file, per level (`[level][tz ·
-    /// tiles_x + tx]`, byte offsets), when the file can take edits in place: every level
-    /// tiled in the terrain's tile size, uncompressed little-endian f32, no tile sparse,
-    /// nothing flipped or resampled, heights stored in metres (`None` otherwise: such a
-    /// file is rewritten whole).
-    pub fn in_place_offsets(&self) -> Option<Vec<Vec<u64>>> {
+    /// Where each terrain tile's samples lie in the file, when the file can take edits
+    /// in place: every level tiled in the terrain's tile size, uncompressed
+    /// little-endian f32, no tile sparse, nothing flipped or resampled, heights stored
+    /// in metres (`None` otherwise: such a file is rewritten whole).
+    pub fn in_place_layout(&self) -> Option<InPlaceLayout> {
         let o = self.orient;
         if !self.tiff.little || o.flip_rows || o.flip_cols || o.ratio != 1.0 {
             return None;
@@ -257,7 +269,16 @@ impl TiffSource {
             }
             out.push(img.offsets.clone());
         }
-        Some(out)
+        // GDAL's COG layout (Terrane's own files) repeats each tile's last 4 bytes
+        // after it; GDAL checks them, so an in-place write rewrites them too.
+        let head = self.tiff.bytes_at(0, self.tiff.len.min(4096)).ok()?;
+        let trailer = head
+            .windows(GHOST_TRAILER.len())
+            .any(|w| w == GHOST_TRAILER);
+        Some(InPlaceLayout {
+            offsets: out,
+            trailer,
+        })
     }
 
     /// [`TiffSource::open`] on a file held in memory (`name` names it in errors).
@@ -469,10 +490,9 @@ impl TiffSource {
         }
 
         // Georeferencing.
-        let keys = match tiff.ints(main, tag::GEO_KEY_DIRECTORY)? {
-            Some(d) => Some(GeoRef::parse_keys(&d)),
-            None => None,
-        };
+        let keys = tiff
+            .ints(main, tag::GEO_KEY_DIRECTORY)?
+            .map(|d| GeoRef::parse_keys(&d));
         let mut geo = GeoRef {
             keys: keys.clone().unwrap_or_default(),
             doubles: tiff

@@ -28,8 +28,8 @@ use crate::fast_hash::{FastMap, FastSet};
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::stream::{
     write_cog, write_in_place, CogCompression, CogOptions, CogReport, CrashAt, EditSnapshot,
-    EditedSource, HeightSource, PageCache, PageCacheOptions, PageStats, StreamError, TiffSource,
-    TiffSourceOptions, TileKey, TileWrite,
+    EditedSource, HeightSource, InPlaceLayout, PageCache, PageCacheOptions, PageStats, StreamError,
+    TiffSource, TiffSourceOptions, TileKey, TileWrite,
 };
 use crate::Camera;
 use glam::DVec3;
@@ -187,9 +187,9 @@ pub struct StreamedTerrain {
     tile_dims: (u32, u32),
     /// Largest geometric error of a node drawn in fallback last frame, metres.
     fallback_error: f32,
-    /// The file opened (canonical path) and each level's tile offsets in it, when it
-    /// takes saves in place ([`TiffSource::in_place_offsets`]).
-    file: Option<(PathBuf, Vec<Vec<u64>>)>,
+    /// The file opened (canonical path) and where its tiles are, when it takes saves
+    /// in place ([`TiffSource::in_place_layout`]).
+    file: Option<(PathBuf, InPlaceLayout)>,
     /// What in-place saves last wrote, by tile (other tiles hold the source's samples).
     on_disk: FastMap<TileKey, Arc<[f32]>>,
 }
@@ -208,7 +208,7 @@ impl StreamedTerrain {
         let warnings = src.warnings().to_vec();
         let (tree, tree_rep) = open_tree(path, &src, opts.leaf_size, &opts.build)?;
         let in_place = src
-            .in_place_offsets()
+            .in_place_layout()
             .and_then(|o| Some((path.canonicalize().ok()?, o)));
         let mut t = Self::new(Arc::new(src), tree, opts)?;
         t.file = in_place;
@@ -370,7 +370,7 @@ impl StreamedTerrain {
     /// Write the edited terrain to `path`.
     ///
     /// * **In place** when `path` is the file the terrain was opened from, that file
-    ///   takes it ([`TiffSource::in_place_offsets`]: uncompressed f32 tiles, as Terrane
+    ///   takes it ([`TiffSource::in_place_layout`]: uncompressed f32 tiles, as Terrane
     ///   writes them) and `opts` asks for no compression: only the tiles that changed
     ///   since it was opened or last saved are written, on every level, through a
     ///   journal ([`crate::stream::write_in_place`]), so a crash at any moment leaves the
@@ -433,7 +433,7 @@ impl StreamedTerrain {
             Ok(())
         };
         let (cog, in_place) = match in_place {
-            Some(offsets) => {
+            Some(layout) => {
                 let dirty = self.edits.dirty_against(&self.on_disk)?;
                 let keys: Vec<TileKey> = dirty.iter().map(|d| d.0).collect();
                 // Keep the source's samples of those tiles before they are written over
@@ -444,9 +444,16 @@ impl StreamedTerrain {
                     .iter()
                     .map(|(k, t)| {
                         let l = info.levels[k.level as usize];
+                        let mut bytes: Vec<u8> =
+                            t.iter().flat_map(|h| (h + oy).to_le_bytes()).collect();
+                        if layout.trailer {
+                            let last: [u8; 4] = bytes[bytes.len() - 4..].try_into().unwrap();
+                            bytes.extend(last);
+                        }
                         TileWrite {
-                            offset: offsets[k.level as usize][(k.tz * l.tiles_x + k.tx) as usize],
-                            bytes: t.iter().flat_map(|h| (h + oy).to_le_bytes()).collect(),
+                            offset: layout.offsets[k.level as usize]
+                                [(k.tz * l.tiles_x + k.tx) as usize],
+                            bytes,
                         }
                     })
                     .collect();

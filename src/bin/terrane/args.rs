@@ -51,7 +51,7 @@ pub enum BenchCmd {
     Sprites(SpritesArgs),
     /// Scattered points to a grid: triangulation and interpolation time, and error.
     Import(ImportBenchArgs),
-    /// A streamed terrain (a tiled GeoTIFF): a real-time low, fast flight measuring
+    /// A streamed terrain (a GeoTIFF, tiled or striped): a real-time low, fast flight measuring
     /// time to the first complete frame, per-frame cost, page traffic, fallback and peak
     /// memory.
     Stream(StreamBenchArgs),
@@ -263,7 +263,7 @@ pub struct ImportArgs {
     /// Print the import report as JSON.
     #[arg(long)]
     pub json: bool,
-    /// Convert a tiled GeoTIFF to a .tif tile by tile, never holding the raster
+    /// Convert a GeoTIFF to a .tif tile by tile, never holding the raster
     /// (uncompressed output, decimated overviews; NoData becomes `--fill H`). Automatic
     /// for tiled rasters past the in-memory limit (2³⁰ samples).
     #[arg(long)]
@@ -453,7 +453,7 @@ pub struct LodArgs {
 
 #[derive(Args)]
 pub struct StreamBenchArgs {
-    /// The terrain: a tiled GeoTIFF (`terrane generate --size N --out big.tif` writes
+    /// The terrain: a GeoTIFF, tiled or striped (`terrane generate --size N --out big.tif` writes
     /// one); its quadtree is cached beside it as `<file>.terrane-tree`.
     #[arg(long)]
     pub heightmap: PathBuf,
@@ -609,11 +609,11 @@ pub struct RenderArgs {
     pub stream: StreamArgs,
 }
 
-/// How a tiled GeoTIFF is streamed (`render`, `view`).
+/// How a GeoTIFF is streamed (`render`, `view`).
 #[cfg(feature = "gpu")]
 #[derive(Args, Clone)]
 pub struct StreamArgs {
-    /// Stream the --heightmap (a tiled GeoTIFF, e.g. from `terrane generate --out
+    /// Stream the --heightmap (a GeoTIFF, e.g. from `terrane generate --out
     /// x.tif` or GDAL's COG driver) from disk instead of loading it; automatic past the
     /// in-memory limit (2^30 samples).
     #[arg(long)]

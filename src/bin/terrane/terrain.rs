@@ -158,13 +158,13 @@ pub fn generate(a: &GenerateArgs) -> Res<()> {
     Ok(())
 }
 
-/// `import` of a tiled GeoTIFF to a `.tif`, tile by tile (`--stream`, or a raster past
+/// `import` of a GeoTIFF to a `.tif`, tile by tile (`--stream`, or a raster past
 /// the in-memory limit): never holds the raster. Returns false when it does not apply.
 fn import_streamed(a: &ImportArgs) -> Res<bool> {
     let tif = |p: &std::path::Path| HeightFormat::of_path(p).ok() == Some(HeightFormat::GeoTiff);
     if !tif(&a.input) || !tif(&a.out) {
         if a.stream {
-            return Err("--stream converts a tiled GeoTIFF to a .tif output".into());
+            return Err("--stream converts a GeoTIFF to a .tif output".into());
         }
         return Ok(false);
     }
@@ -189,7 +189,7 @@ fn import_streamed(a: &ImportArgs) -> Res<bool> {
     };
     let src = match TiffSource::open(&a.input, &opts) {
         Ok(s) => s,
-        // Strips or another layout: the in-memory path reads it (and says what is wrong).
+        // Not a GeoTIFF the reader opens: the in-memory path says what is wrong.
         Err(_) if !a.stream => return Ok(false),
         Err(e) => return Err(e.into()),
     };
@@ -374,8 +374,8 @@ pub fn pick_camera(c: &CameraArgs, v: &ViewArgs, terrain: &Terrain, seed: u64) -
         .ok_or("--frame is past the end of the path (see --frames)")?)
 }
 
-/// The tiled GeoTIFF to stream and how to read it, when streaming applies: with
-/// `--stream`, or for a tiled GeoTIFF past the in-memory limit. `None`: load it.
+/// The GeoTIFF to stream and how to read it, when streaming applies: with
+/// `--stream`, or for a GeoTIFF past the in-memory limit. `None`: load it.
 #[cfg(feature = "gpu")]
 pub fn stream_source(
     t: &TerrainArgs,
@@ -387,7 +387,7 @@ pub fn stream_source(
         .filter(|p| HeightFormat::of_path(p).ok() == Some(HeightFormat::GeoTiff));
     let Some(path) = tif else {
         if s.stream {
-            return Err("--stream needs --heightmap FILE.tif (a tiled GeoTIFF)".into());
+            return Err("--stream needs --heightmap FILE.tif (a GeoTIFF)".into());
         }
         return Ok(None);
     };
@@ -399,7 +399,7 @@ pub fn stream_source(
     if s.stream {
         return Ok(Some((path.clone(), opts)));
     }
-    // Strips or another layout: the in-memory path reads it (and says what is wrong).
+    // Not a GeoTIFF the reader opens: the in-memory path says what is wrong.
     let Ok(src) = TiffSource::open(path, &opts) else {
         return Ok(None);
     };
