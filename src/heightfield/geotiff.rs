@@ -63,8 +63,8 @@ impl Default for GeoTiffOptions {
 }
 
 impl GeoTiffOptions {
-    /// The reader's options for these (a constant fill is the reader's own; a nearest
-    /// fill is done on the whole raster afterwards).
+    /// The reader's options for these. The reader's own fill is unused: a whole load
+    /// reads NoData as NaN and fills the whole raster as `fill` says.
     fn source_options(&self) -> TiffSourceOptions {
         TiffSourceOptions {
             spacing: self.spacing,

@@ -51,7 +51,8 @@ pub struct TileWrite {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct CrashAt(pub usize);
 
-fn fnv1a(bytes: &[u8]) -> u64 {
+/// FNV-1a 64 of `bytes`: the checksum of journals and quadtree sidecars.
+pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
     let mut h = 0xcbf2_9ce4_8422_2325u64;
     for &b in bytes {
         h ^= b as u64;

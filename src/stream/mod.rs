@@ -25,6 +25,7 @@ pub use cog_write::{convert_cog, write_cog, write_cog_to, CogCompression, CogOpt
 pub use edits::{EditSnapshot, EditedSource};
 pub use error::StreamError;
 pub use georef::{GeoCrs, GeoRef};
+pub(crate) use journal::{fnv1a, with_suffix};
 pub use journal::{journal_path, recover, write_in_place, CrashAt, TileWrite, SIDECAR_SUFFIX};
 pub use page_atlas::{PageAtlas, Placed};
 pub use page_cache::{PageCache, PageCacheOptions, PageStats};

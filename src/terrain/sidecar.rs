@@ -12,7 +12,7 @@
 use super::quadtree::QuadTree;
 use super::quadtree_source::{SourceBuildOptions, SourceBuildStats, SourceTreeError};
 use crate::heightfield::write_atomic;
-use crate::stream::{HeightSource, StreamError, SIDECAR_SUFFIX};
+use crate::stream::{fnv1a, with_suffix, HeightSource, StreamError, SIDECAR_SUFFIX};
 use std::path::{Path, PathBuf};
 use std::time::UNIX_EPOCH;
 
@@ -56,18 +56,7 @@ impl SidecarKey {
 
 /// The sidecar path of a source file: `<file name>.terrane-tree` beside it.
 pub fn sidecar_path(source: &Path) -> PathBuf {
-    let mut name = source.file_name().unwrap_or_default().to_os_string();
-    name.push(SIDECAR_SUFFIX);
-    source.with_file_name(name)
-}
-
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h = 0xcbf2_9ce4_8422_2325u64;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
+    with_suffix(source, SIDECAR_SUFFIX)
 }
 
 impl QuadTree {
