@@ -107,17 +107,18 @@ impl EditedSource {
 
     /// The source's samples of `key` as opened (before any in-place save).
     fn base_tile(&self, key: TileKey) -> Result<Arc<[f32]>, StreamError> {
-        if let Some(t) = self
-            .originals
-            .read()
-            .unwrap_or_else(|e| e.into_inner())
-            .get(&key)
-        {
-            return Ok(t.clone());
+        if let Some(t) = self.original(key) {
+            return Ok(t);
         }
         let mut buf = vec![0f32; self.info.tile_samples()];
         self.base.read_tile(key, &mut buf)?;
         Ok(buf.into())
+    }
+
+    /// The source's samples of `key` from before a save wrote over them, if it did.
+    fn original(&self, key: TileKey) -> Option<Arc<[f32]>> {
+        let o = self.originals.read().unwrap_or_else(|e| e.into_inner());
+        o.get(&key).cloned()
     }
 
     /// The tiles whose samples now differ from `on_disk` (what the last in-place saves
@@ -277,19 +278,16 @@ impl HeightSource for EditedSource {
     }
 
     fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {
-        if let Some(t) = self.read().get(&key) {
-            super::source::check_buffer(&self.info, out)?;
-            out.copy_from_slice(t);
-            return Ok(TileRead::default());
-        }
-        if let Some(t) = self
-            .originals
+        // The edit layer's tile, else the source's as opened (kept when a save wrote
+        // over it), else the source.
+        let held = self
             .read()
-            .unwrap_or_else(|e| e.into_inner())
             .get(&key)
-        {
+            .cloned()
+            .or_else(|| self.original(key));
+        if let Some(t) = held {
             super::source::check_buffer(&self.info, out)?;
-            out.copy_from_slice(t);
+            out.copy_from_slice(&t);
             return Ok(TileRead::default());
         }
         self.base.read_tile(key, out)

@@ -19,6 +19,7 @@ mod rows;
 mod source;
 mod tiff_decode;
 mod tiff_ifd;
+mod tiff_region;
 mod tiff_source;
 
 pub use cog_write::{convert_cog, write_cog, write_cog_to, CogCompression, CogOptions, CogReport};
@@ -33,6 +34,5 @@ pub(crate) use rows::{gather_rect, RowReader};
 pub use source::{
     GeneratedSource, HeightSource, LevelInfo, MemorySource, SourceInfo, TileKey, TileRead,
 };
-pub use tiff_source::{
-    GeoTiffReport, InPlaceLayout, TiffSource, TiffSourceOptions, PLAUSIBLE_HEIGHT_M,
-};
+pub use tiff_region::{GeoTiffReport, TiffSource};
+pub use tiff_source::{InPlaceLayout, TiffSourceOptions, PLAUSIBLE_HEIGHT_M};

@@ -17,6 +17,7 @@ mod selection;
 mod sidecar;
 mod sse_scratch;
 mod streamed;
+mod streamed_save;
 #[allow(clippy::module_inception)]
 mod terrain;
 
@@ -29,7 +30,7 @@ pub use select_ranges::LodRanges;
 pub use selection::{LodError, LodMode, LodSelection, LodSettings, LodStats, SelectedNode};
 pub use sidecar::{open_tree, sidecar_path, SidecarKey, TreeOpenReport};
 pub use streamed::{
-    StreamFrameStats, StreamOpenReport, StreamOptions, StreamSaveReport, StreamedError,
-    StreamedTerrain,
+    StreamFrameStats, StreamOpenReport, StreamOptions, StreamedError, StreamedTerrain,
 };
+pub use streamed_save::StreamSaveReport;
 pub use terrain::Terrain;
