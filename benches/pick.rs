@@ -13,6 +13,9 @@
 //!   all cores (`*_mt`: Terrane's and obvhs's rayon builds, bvh's `build_par`); obvhs
 //!   with its fastest preset (`fastest_build`).
 //!
+//! `TERRANE_BENCH_SIZE` and `TERRANE_BENCH_RAYS` shrink the workload (CI's one pass in
+//! test mode: the checks run, nothing is timed).
+//!
 //! Before timing, every contender's hit count is asserted within
 //! `peers::hit_tolerance` of the terrain picker's. Read the ratios from criterion's
 //! `estimates.json`; `terrane bench pick --peers` gives them from interleaved rounds.
@@ -41,8 +44,17 @@ fn ray_count() -> usize {
         .unwrap_or(1_000_000)
 }
 
+/// Samples a side: 1025 unless `TERRANE_BENCH_SIZE` says otherwise (CI runs the
+/// benches once in test mode on a small terrain: the work checks, not the timings).
+fn size() -> u32 {
+    std::env::var("TERRANE_BENCH_SIZE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1025)
+}
+
 fn terrain() -> Heightfield {
-    Heightfield::generate(&GenerateParams::new(1025, 1025, 1)).unwrap()
+    Heightfield::generate(&GenerateParams::new(size(), size(), 1)).unwrap()
 }
 
 fn pick(c: &mut Criterion) {
@@ -83,7 +95,7 @@ fn pick(c: &mut Criterion) {
         );
     }
 
-    let mut g = c.benchmark_group("pick_1025");
+    let mut g = c.benchmark_group(format!("pick_{}", size()));
     g.sample_size(10);
     g.throughput(Throughput::Elements(n_rays as u64));
     g.bench_function("terrane", |b| b.iter(terrane));
@@ -110,7 +122,7 @@ fn build(c: &mut Criterion) {
         .build()
         .unwrap();
     let fastest = ObvhsPreset::Fastest;
-    let mut g = c.benchmark_group("build_1025");
+    let mut g = c.benchmark_group(format!("build_{}", size()));
     g.sample_size(10);
     g.bench_function("terrane_1t", |b| {
         b.iter(|| one.install(|| black_box(TerrainPicker::new(&hf, PickerParams::default()))))

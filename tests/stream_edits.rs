@@ -7,12 +7,12 @@
 
 use glam::{DVec2, DVec3};
 use std::sync::Arc;
-use terrane::heightfield::{GenerateParams, Heightfield, SampleRect};
+use terrane::heightfield::{GenerateParams, Heightfield};
 use terrane::picking::{PickerParams, StreamPicker, StreamPickerOptions, TerrainPicker, WorldRay};
 use terrane::rng::SplitMix64;
 use terrane::stream::{write_cog, CogOptions, HeightSource, MemorySource, TiffSourceOptions};
 use terrane::terrain::{
-    sidecar_path, Brush, BrushKind, QuadTree, StreamOptions, StreamedTerrain, Terrain,
+    sidecar_path, Brush, BrushKind, EditHistory, QuadTree, StreamOptions, StreamedTerrain, Terrain,
 };
 
 const TILE: u32 = 64;
@@ -203,40 +203,84 @@ fn picks_after_edits_equal_the_in_memory_picker() {
     assert!(hits > 300);
 }
 
+/// One undo history for both terrains: random overlapping strokes on a streamed and
+/// an in-memory terrain, each recorded in its own `EditHistory`; after every undo and
+/// redo the streamed tiles (all levels) equal the in-memory heights.
 #[test]
-fn snapshots_undo_and_redo_strokes() {
+fn one_history_undoes_and_redoes_strokes_on_both_terrains() {
     let hf = heightfield();
     let original = Terrain::new(hf.clone(), 16).unwrap();
     let mut t = streamed(&hf);
     let mut mem = Terrain::new(hf.clone(), 16).unwrap();
-    let before = t.snapshot();
+    let (mut hs, mut hm) = (EditHistory::default(), EditHistory::default());
     let mut rng = SplitMix64::new(5);
-    let mut all: Option<SampleRect> = None;
-    for i in 0..10 {
-        let b = brush(&mut rng, &hf, i);
-        if let Some(r) = t.apply_brush(&b).unwrap() {
-            mem.apply_brush(&b).unwrap();
-            all = Some(match all {
-                None => r,
-                Some(a) => SampleRect {
-                    x0: a.x0.min(r.x0),
-                    z0: a.z0.min(r.z0),
-                    x1: a.x1.max(r.x1),
-                    z1: a.z1.max(r.z1),
-                },
-            });
+    let mut strokes = 0;
+    for s in 0..4 {
+        hs.begin_stroke();
+        hm.begin_stroke();
+        for i in 0..3 {
+            let b = brush(&mut rng, &hf, s * 3 + i);
+            let r = t.apply_brush_recorded(&b, &mut hs).unwrap();
+            assert_eq!(r, mem.apply_brush_recorded(&b, &mut hm).unwrap());
         }
+        let (a, b) = (hs.end_stroke(), hm.end_stroke());
+        assert_eq!(a, b);
+        strokes += a as u32;
     }
-    let all = all.expect("some brush landed");
-    let after = t.snapshot();
-    assert!(after.tiles() > 0);
-    t.restore(before, all).unwrap();
-    same_tiles(&t, original.heightfield(), "undone");
-    tree_bounds(&t, original.tree(), "undone");
-    assert!(!t.is_edited());
-    t.restore(after, all).unwrap();
-    same_tiles(&t, mem.heightfield(), "redone");
-    tree_bounds(&t, mem.tree(), "redone");
+    assert!(strokes >= 2, "{strokes} strokes landed");
+    assert_eq!(hs.stats().undo_depth, strokes);
+    assert!(hs.stats().used_bytes > 0);
+    same_tiles(&t, mem.heightfield(), "painted");
+    for k in 0..strokes {
+        assert!(t.undo(&mut hs).unwrap().is_some());
+        mem.undo(&mut hm);
+        same_tiles(&t, mem.heightfield(), &format!("undo {k}"));
+        tree_bounds(&t, mem.tree(), &format!("undo {k}"));
+    }
+    assert_eq!(t.undo(&mut hs).unwrap(), None, "nothing left to undo");
+    same_tiles(&t, original.heightfield(), "all undone");
+    assert!(!t.is_edited(), "every tile back to the source's");
+    for k in 0..strokes {
+        assert!(t.redo(&mut hs).unwrap().is_some());
+        mem.redo(&mut hm);
+        same_tiles(&t, mem.heightfield(), &format!("redo {k}"));
+        tree_bounds(&t, mem.tree(), &format!("redo {k}"));
+    }
+    assert_eq!(hs.stats().redo_depth, 0);
+    // A new edit after an undo clears the redo stack.
+    t.undo(&mut hs).unwrap();
+    let b = brush(&mut rng, &hf, 99);
+    t.apply_brush_recorded(&b, &mut hs).unwrap();
+    assert_eq!(hs.stats().redo_depth, 0);
+}
+
+/// The byte budget holds for a streamed terrain: the oldest strokes go, the newest
+/// still undo exactly.
+#[test]
+fn a_small_history_budget_keeps_the_newest_streamed_strokes() {
+    let hf = heightfield();
+    let mut t = streamed(&hf);
+    let mut mem = Terrain::new(hf.clone(), 16).unwrap();
+    // About two strokes' worth of 64² tiles (a few per level each).
+    let tile = t.edits().info().tile_samples() * 4;
+    let mut hs = EditHistory::new(tile * 12);
+    let mut states = Vec::new();
+    let mut rng = SplitMix64::new(11);
+    for i in 0..8 {
+        let b = brush(&mut rng, &hf, i);
+        states.push(mem.heightfield().clone());
+        t.apply_brush_recorded(&b, &mut hs).unwrap();
+        mem.apply_brush(&b).unwrap();
+        let st = hs.stats();
+        assert!(st.used_bytes <= st.budget_bytes, "{st:?}");
+    }
+    let st = hs.stats();
+    assert!(st.dropped > 0 && st.undo_depth >= 1, "{st:?}");
+    for k in 0..st.undo_depth as usize {
+        t.undo(&mut hs).unwrap().unwrap();
+        same_tiles(&t, &states[states.len() - 1 - k], &format!("undo {k}"));
+    }
+    assert_eq!(t.undo(&mut hs).unwrap(), None);
 }
 
 #[test]
@@ -343,7 +387,7 @@ fn saves_over_the_opened_file_write_only_the_changed_tiles() {
         ..Default::default()
     };
     let (mut t, _) = StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
-    let before = t.snapshot();
+    let mut history = EditHistory::default();
     let mut mem = Terrain::new(hf.clone(), 16).unwrap();
     let b = Brush {
         kind: BrushKind::Raise,
@@ -351,7 +395,7 @@ fn saves_over_the_opened_file_write_only_the_changed_tiles() {
         radius: 30.0,
         strength: 5.0,
     };
-    let rect = t.apply_brush(&b).unwrap().unwrap();
+    t.apply_brush_recorded(&b, &mut history).unwrap().unwrap();
     mem.apply_brush(&b).unwrap();
     let rep = t.save(&path, &CogOptions::default()).unwrap();
     assert!(rep.in_place, "{rep:?}");
@@ -366,7 +410,7 @@ fn saves_over_the_opened_file_write_only_the_changed_tiles() {
     // Nothing changed since: nothing written.
     assert_eq!(t.save(&path, &CogOptions::default()).unwrap().cog.tiles, 0);
     // Undo past the save, save again: the file is the source again.
-    t.restore(before, rect).unwrap();
+    t.undo(&mut history).unwrap().unwrap();
     same_tiles(&t, &hf, "undone");
     let rep = t.save(&path, &CogOptions::default()).unwrap();
     assert!(rep.in_place && rep.cog.tiles >= 1);

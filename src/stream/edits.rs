@@ -8,8 +8,10 @@
 //! `R`, patching the level-`k` tiles over `R` (one or a few per level). A GDAL file
 //! whose overviews were averaged gets decimated samples where it was edited.
 //!
-//! Tiles are shared (`Arc`) and replaced, never written in place, so
-//! [`EditedSource::snapshot`] is a cheap copy of the map (undo).
+//! Tiles are shared (`Arc`) and replaced, never written in place: a write returns the
+//! tile states it replaced ([`TileState`]) and [`EditedSource::swap_tiles`] puts them
+//! back, which is how the one undo history ([`crate::terrain::EditHistory`]) undoes
+//! a streamed terrain's strokes exactly, on every level.
 
 use super::source::pad_edges;
 use super::{HeightSource, SourceInfo, StreamError, TileKey, TileRead};
@@ -22,17 +24,10 @@ type EditedTiles = FastMap<TileKey, Arc<[f32]>>;
 /// Tiles with their samples, sorted by key.
 pub(crate) type TileList = Vec<(TileKey, Arc<[f32]>)>;
 
-/// The edits of an [`EditedSource`] at one moment ([`EditedSource::snapshot`]): shared
-/// tiles, cheap to keep.
-#[derive(Clone, Default)]
-pub struct EditSnapshot(EditedTiles);
-
-impl EditSnapshot {
-    /// Tiles held edited.
-    pub fn tiles(&self) -> usize {
-        self.0.len()
-    }
-}
+/// One tile of the edit layer: its key and its samples there (`None`: not edited, the
+/// source's samples show). What [`EditedSource::write_rect`] replaced, and what
+/// [`EditedSource::swap_tiles`] exchanges.
+pub type TileState = (TileKey, Option<Arc<[f32]>>);
 
 /// A source with edits on top. See the module docs.
 pub struct EditedSource {
@@ -72,24 +67,28 @@ impl EditedSource {
         self.edited_tiles() as u64 * self.info.tile_samples() as u64 * 4
     }
 
-    /// A copy of the edited tiles (shared samples: cheap), for [`EditedSource::restore`].
-    pub fn snapshot(&self) -> EditSnapshot {
-        EditSnapshot(self.read().clone())
-    }
-
-    /// Put back the edits of a [`EditedSource::snapshot`]; returns the tiles whose
-    /// samples differ from before (those either map holds differently).
-    pub fn restore(&self, snap: EditSnapshot) -> Vec<TileKey> {
-        let snap = snap.0;
+    /// Exchange each state of `states` with the edit layer's state of its tile (the
+    /// stored samples go in, the layer's come out: calling it twice is a no-op).
+    /// Returns the keys whose samples changed, sorted.
+    pub fn swap_tiles(&self, states: &mut [TileState]) -> Vec<TileKey> {
         let mut t = self.tiles.write().unwrap_or_else(|e| e.into_inner());
-        let mut changed: Vec<TileKey> = t
-            .iter()
-            .filter(|(k, v)| snap.get(k).is_none_or(|s| !Arc::ptr_eq(s, v)))
-            .map(|(k, _)| *k)
-            .chain(snap.keys().filter(|k| !t.contains_key(k)).copied())
-            .collect();
+        let mut changed = Vec::with_capacity(states.len());
+        for (k, s) in states.iter_mut() {
+            let now = match s.take() {
+                Some(v) => t.insert(*k, v),
+                None => t.remove(k),
+            };
+            let same = match (&now, t.get(k)) {
+                (Some(a), Some(b)) => Arc::ptr_eq(a, b),
+                (None, None) => true,
+                _ => false,
+            };
+            if !same {
+                changed.push(*k);
+            }
+            *s = now;
+        }
         changed.sort_unstable();
-        *t = snap;
         changed
     }
 
@@ -202,14 +201,15 @@ impl EditedSource {
     }
 
     /// Set level-0 samples `rect` (inclusive) to `values` (row-major) and the
-    /// overview samples on their lattice; returns every tile that changed, sorted.
+    /// overview samples on their lattice; returns every tile written, sorted by key,
+    /// each with the state it replaced (for undo: [`EditedSource::swap_tiles`]).
     /// Errors: a rectangle outside the source, a wrong number of values, non-finite
     /// values, or a tile of the source that cannot be read (nothing is changed then).
     pub fn write_rect(
         &self,
         rect: SampleRect,
         values: &[f32],
-    ) -> Result<Vec<TileKey>, StreamError> {
+    ) -> Result<Vec<TileState>, StreamError> {
         self.check(rect)?;
         if values.len() as u64 != rect.sample_count() {
             return Err(StreamError::InvalidParameter(format!(
@@ -265,10 +265,12 @@ impl EditedSource {
             }
         }
         let mut map = self.tiles.write().unwrap_or_else(|e| e.into_inner());
-        let mut keys: Vec<TileKey> = new_tiles.iter().map(|t| t.0).collect();
-        map.extend(new_tiles);
-        keys.sort_unstable();
-        Ok(keys)
+        let mut replaced: Vec<TileState> = new_tiles
+            .into_iter()
+            .map(|(k, t)| (k, map.insert(k, t)))
+            .collect();
+        replaced.sort_unstable_by_key(|e| e.0);
+        Ok(replaced)
     }
 }
 

@@ -23,7 +23,7 @@ mod tiff_region;
 mod tiff_source;
 
 pub use cog_write::{convert_cog, write_cog, write_cog_to, CogCompression, CogOptions, CogReport};
-pub use edits::{EditSnapshot, EditedSource};
+pub use edits::{EditedSource, TileState};
 pub use error::StreamError;
 pub use georef::{GeoCrs, GeoRef};
 pub(crate) use journal::{fnv1a, with_suffix};

@@ -1,38 +1,86 @@
-//! Undo and redo of terrain edits, per stroke, within a memory budget.
+//! Undo and redo of terrain edits, per stroke, within a memory budget: one history
+//! for every terrain, resident or streamed.
 //!
-//! A stroke (press to release in the viewer) is a list of patches, one per brush
-//! application: the rectangle it may have changed and that rectangle's samples before
-//! it. Undo swaps each patch's samples with the terrain's, last patch first; the patch
-//! then holds the samples after the edit, so redo is the same swap, first patch first.
-//! Both are exact (bit for bit), whatever the patches' overlaps.
+//! A stroke (press to release in the viewer) is a list of patches:
+//! - on an in-memory [`crate::terrain::Terrain`], one per brush application: the
+//!   rectangle it may have changed and that rectangle's samples before it;
+//! - on a [`crate::terrain::StreamedTerrain`], one per stroke: every edit-layer tile
+//!   (all levels) the stroke wrote, as it was before the stroke's first write to it
+//!   ([`crate::stream::TileState`]: shared samples, or "not edited").
+//!
+//! Undo swaps each patch's contents with the terrain's, last patch first; the patch
+//! then holds what the edit wrote, so redo is the same swap, first patch first. Both
+//! are exact (bit for bit, on every level of a streamed terrain), whatever the
+//! patches' overlaps. The budget counts the samples the patches hold (a streamed
+//! patch's tiles at their full size); the oldest strokes are dropped first.
 
+use crate::fast_hash::FastMap;
 use crate::heightfield::{Heightfield, SampleRect};
+use crate::stream::{TileKey, TileState};
 use std::collections::VecDeque;
 
 /// Default memory budget of an [`EditHistory`]: 256 MiB.
 pub const DEFAULT_HISTORY_BUDGET: usize = 256 << 20;
 
-/// One brush application's rectangle and the samples it held.
+/// What one patch holds.
 #[derive(Clone, Debug)]
-struct Patch {
-    rect: SampleRect,
-    samples: Vec<f32>,
+pub(crate) enum Patch {
+    /// A heightfield rectangle's samples (row-major).
+    Samples { rect: SampleRect, samples: Vec<f32> },
+    /// Edit-layer tiles, at most one state per key, and the level-0 rectangle their
+    /// writes covered.
+    Tiles {
+        rect: SampleRect,
+        tiles: Vec<TileState>,
+        /// Index in `tiles` by key (while the stroke is open).
+        index: FastMap<TileKey, usize>,
+    },
 }
 
 impl Patch {
     fn bytes(&self) -> usize {
-        self.samples.len() * 4 + std::mem::size_of::<Self>()
+        let held = match self {
+            Patch::Samples { samples, .. } => samples.len() * 4,
+            Patch::Tiles { tiles, .. } => tiles
+                .iter()
+                .map(|(_, t)| t.as_ref().map_or(0, |t| t.len() * 4) + 32)
+                .sum(),
+        };
+        held + std::mem::size_of::<Self>()
     }
 
-    /// Exchange the patch's samples with `hf`'s in its rectangle.
-    fn swap(&mut self, hf: &mut Heightfield) {
+    /// The level-0 samples the patch covers.
+    pub(crate) fn rect(&self) -> SampleRect {
+        match self {
+            Patch::Samples { rect, .. } | Patch::Tiles { rect, .. } => *rect,
+        }
+    }
+
+    /// Exchange a samples patch with `hf`'s samples in its rectangle; `false` (and
+    /// nothing changed) for a tiles patch or a rectangle outside `hf`.
+    pub(crate) fn swap_samples(&mut self, hf: &mut Heightfield) -> bool {
+        let Patch::Samples { rect: r, samples } = self else {
+            return false;
+        };
+        if r.x1 >= hf.width() || r.z1 >= hf.depth() {
+            return false;
+        }
         let w = hf.width() as usize;
-        let r = self.rect;
         let rw = (r.x1 - r.x0 + 1) as usize;
         let heights = hf.heights_mut();
         for (i, z) in (r.z0..=r.z1).enumerate() {
             let at = z as usize * w + r.x0 as usize;
-            heights[at..at + rw].swap_with_slice(&mut self.samples[i * rw..(i + 1) * rw]);
+            heights[at..at + rw].swap_with_slice(&mut samples[i * rw..(i + 1) * rw]);
+        }
+        true
+    }
+
+    /// The states of a tiles patch (to swap with the edit layer's), `None` for a
+    /// samples patch.
+    pub(crate) fn tiles_mut(&mut self) -> Option<&mut [TileState]> {
+        match self {
+            Patch::Tiles { tiles, .. } => Some(tiles),
+            Patch::Samples { .. } => None,
         }
     }
 }
@@ -99,14 +147,23 @@ impl EditHistory {
     }
 
     /// Finish the open stroke (nothing when none is open or it recorded nothing).
-    pub fn end_stroke(&mut self) {
-        if let Some(s) = self.open.take() {
-            if !s.patches.is_empty() {
-                self.used += s.bytes;
-                self.undo.push_back(s);
-                self.trim();
+    /// Returns whether a stroke was added to the undo stack.
+    pub fn end_stroke(&mut self) -> bool {
+        let Some(mut s) = self.open.take() else {
+            return false;
+        };
+        if s.patches.is_empty() {
+            return false;
+        }
+        for p in &mut s.patches {
+            if let Patch::Tiles { index, .. } = p {
+                *index = FastMap::default();
             }
         }
+        self.used += s.bytes;
+        self.undo.push_back(s);
+        self.trim();
+        true
     }
 
     /// Whether a stroke is open.
@@ -128,17 +185,22 @@ impl EditHistory {
         }
     }
 
-    /// Keep `rect`'s samples of `hf` before an edit changes them (a new edit also
-    /// clears the redo stack).
-    pub(crate) fn record(&mut self, hf: &Heightfield, rect: SampleRect) {
+    /// A new edit: the redo stack goes.
+    fn clear_redo(&mut self) {
         for s in self.redo.drain(..) {
             self.used -= s.bytes;
         }
+    }
+
+    /// Keep `rect`'s samples of `hf` before an edit changes them (a new edit also
+    /// clears the redo stack).
+    pub(crate) fn record(&mut self, hf: &Heightfield, rect: SampleRect) {
+        self.clear_redo();
         let mut samples = Vec::with_capacity(rect.sample_count() as usize);
         for z in rect.z0..=rect.z1 {
             samples.extend_from_slice(&hf.row(z)[rect.x0 as usize..=rect.x1 as usize]);
         }
-        let p = Patch { rect, samples };
+        let p = Patch::Samples { rect, samples };
         let standalone = self.open.is_none();
         let s = self.open.get_or_insert_with(Stroke::default);
         s.bytes += p.bytes();
@@ -148,33 +210,86 @@ impl EditHistory {
         }
     }
 
-    /// Undo the last stroke on `hf` (an open stroke is finished first); returns the
-    /// rectangles that changed, empty when there is nothing to undo.
-    pub(crate) fn undo(&mut self, hf: &mut Heightfield) -> Vec<SampleRect> {
+    /// Keep the edit-layer states that a write over `rect` replaced (what
+    /// [`crate::stream::EditedSource::write_rect`] returned): a tile's first state in
+    /// the open stroke is kept, later ones are the stroke's own writes.
+    pub(crate) fn record_tiles(&mut self, rect: SampleRect, replaced: Vec<TileState>) {
+        self.clear_redo();
+        let standalone = self.open.is_none();
+        let s = self.open.get_or_insert_with(Stroke::default);
+        if !matches!(s.patches.last(), Some(Patch::Tiles { .. })) {
+            s.patches.push(Patch::Tiles {
+                rect,
+                tiles: Vec::new(),
+                index: FastMap::default(),
+            });
+            s.bytes += std::mem::size_of::<Patch>();
+        }
+        let Some(Patch::Tiles {
+            rect: pr,
+            tiles,
+            index,
+        }) = s.patches.last_mut()
+        else {
+            unreachable!("a tiles patch was just pushed")
+        };
+        *pr = union(*pr, rect);
+        for (k, t) in replaced {
+            if index.contains_key(&k) {
+                continue;
+            }
+            s.bytes += t.as_ref().map_or(0, |t| t.len() * 4) + 32;
+            index.insert(k, tiles.len());
+            tiles.push((k, t));
+        }
+        if standalone {
+            self.end_stroke();
+        }
+    }
+
+    /// Undo the last stroke (an open stroke is finished first): `swap` exchanges each
+    /// patch with the terrain, last patch first. Returns the stroke's patches' rectangles
+    /// (empty: nothing to undo).
+    pub(crate) fn undo_with(&mut self, mut swap: impl FnMut(&mut Patch)) -> Vec<SampleRect> {
         self.end_stroke();
         let Some(mut s) = self.undo.pop_back() else {
             return Vec::new();
         };
         for p in s.patches.iter_mut().rev() {
-            p.swap(hf);
+            swap(p);
         }
-        let rects = s.patches.iter().map(|p| p.rect).collect();
+        let rects = s.patches.iter().map(Patch::rect).collect();
         self.redo.push(s);
         rects
     }
 
-    /// Redo the last undone stroke on `hf`; returns the rectangles that changed.
-    pub(crate) fn redo(&mut self, hf: &mut Heightfield) -> Vec<SampleRect> {
+    /// Redo the last undone stroke; see [`EditHistory::undo_with`] (first patch first).
+    pub(crate) fn redo_with(&mut self, mut swap: impl FnMut(&mut Patch)) -> Vec<SampleRect> {
         self.end_stroke();
         let Some(mut s) = self.redo.pop() else {
             return Vec::new();
         };
         for p in s.patches.iter_mut() {
-            p.swap(hf);
+            swap(p);
         }
-        let rects = s.patches.iter().map(|p| p.rect).collect();
+        let rects = s.patches.iter().map(Patch::rect).collect();
         self.undo.push_back(s);
         rects
+    }
+
+    /// Undo the last stroke on `hf`; returns the rectangles that changed, empty when
+    /// there is nothing to undo.
+    pub(crate) fn undo(&mut self, hf: &mut Heightfield) -> Vec<SampleRect> {
+        self.undo_with(|p| {
+            p.swap_samples(hf);
+        })
+    }
+
+    /// Redo the last undone stroke on `hf`; returns the rectangles that changed.
+    pub(crate) fn redo(&mut self, hf: &mut Heightfield) -> Vec<SampleRect> {
+        self.redo_with(|p| {
+            p.swap_samples(hf);
+        })
     }
 
     /// Forget everything (a new terrain).
@@ -195,5 +310,15 @@ impl EditHistory {
             budget_bytes: self.budget as u64,
             dropped: self.dropped,
         }
+    }
+}
+
+/// The union of two sample rectangles.
+pub(crate) fn union(a: SampleRect, b: SampleRect) -> SampleRect {
+    SampleRect {
+        x0: a.x0.min(b.x0),
+        z0: a.z0.min(b.z0),
+        x1: a.x1.max(b.x1),
+        z1: a.z1.max(b.z1),
     }
 }

@@ -19,6 +19,7 @@ use super::brush::{
     apply_window, footprint_on, read_rect, Brush, BrushError, BrushKind, Footprint,
 };
 use super::context::SelectCtx;
+use super::history::{union, EditHistory, Patch};
 use super::quadtree::{NodeId, QuadTree};
 use super::quadtree_source::{SourceBuildOptions, SourceTreeError};
 use super::select_ranges::LodRanges;
@@ -27,8 +28,8 @@ use super::sidecar::{open_tree, TreeOpenReport};
 use crate::fast_hash::{FastMap, FastSet};
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::stream::{
-    EditSnapshot, EditedSource, HeightSource, InPlaceLayout, PageCache, PageCacheOptions,
-    PageStats, StreamError, TiffSource, TiffSourceOptions, TileKey,
+    EditedSource, HeightSource, InPlaceLayout, PageCache, PageCacheOptions, PageStats, StreamError,
+    TiffSource, TiffSourceOptions, TileKey, TileState,
 };
 use crate::Camera;
 use glam::DVec3;
@@ -286,6 +287,26 @@ impl StreamedTerrain {
     /// `Terrain::apply_brush`'s (a flatten to the height under the centre may differ
     /// in the last bit of its target).
     pub fn apply_brush(&mut self, b: &Brush) -> Result<Option<SampleRect>, StreamedError> {
+        Ok(self.brush(b)?.map(|(r, _)| r))
+    }
+
+    /// [`StreamedTerrain::apply_brush`], keeping the edit-layer tiles it replaced in
+    /// `history` (in its open stroke, or as a stroke of its own), so that
+    /// [`StreamedTerrain::undo`] restores them exactly on every level. The same
+    /// history, with the same byte budget, as an in-memory terrain's.
+    pub fn apply_brush_recorded(
+        &mut self,
+        b: &Brush,
+        history: &mut EditHistory,
+    ) -> Result<Option<SampleRect>, StreamedError> {
+        Ok(self.brush(b)?.map(|(r, replaced)| {
+            history.record_tiles(r, replaced);
+            r
+        }))
+    }
+
+    /// Apply `b`; the rectangle and the tile states the write replaced.
+    fn brush(&mut self, b: &Brush) -> Result<Option<(SampleRect, Vec<TileState>)>, StreamedError> {
         let info = self.edits.info().clone();
         let dims = (info.width, info.depth);
         let Some((rect, cx, cz, rs)) = footprint_on(self.origin, info.spacing, dims, b)? else {
@@ -342,9 +363,9 @@ impl StreamedTerrain {
             .flat_map(|z| win[at(rect.x0, z)..=at(rect.x1, z)].to_vec())
             .collect();
         let delta = max_change(&before, &after);
-        let keys = self.edits.write_rect(rect, &after)?;
-        self.after_edit(rect, delta, keys)?;
-        Ok(Some(rect))
+        let replaced = self.edits.write_rect(rect, &after)?;
+        self.after_edit(rect, delta, replaced.iter().map(|t| t.0).collect())?;
+        Ok(Some((rect, replaced)))
     }
 
     /// Whether there are edits the file does not have (since opening or the last
@@ -353,19 +374,54 @@ impl StreamedTerrain {
         self.unsaved
     }
 
-    /// The edits now (shared tiles: cheap), for [`StreamedTerrain::restore`] (undo).
-    pub fn snapshot(&self) -> EditSnapshot {
-        self.edits.snapshot()
+    /// Undo the last stroke of `history` (recorded by
+    /// [`StreamedTerrain::apply_brush_recorded`]), exactly: every level's tiles go back
+    /// to what they were, pages, the quadtree and the change lists follow. Returns the
+    /// level-0 rectangle that changed (`None`: nothing to undo).
+    pub fn undo(&mut self, history: &mut EditHistory) -> Result<Option<SampleRect>, StreamedError> {
+        self.swap_stroke(history, false)
     }
 
-    /// Put back the edits of `snap` (undo and redo of whole strokes); `rect` covers
-    /// every sample that differs between now and `snap` (the strokes' rectangles).
-    pub fn restore(&mut self, snap: EditSnapshot, rect: SampleRect) -> Result<(), StreamedError> {
-        let before = self.edits.read_rect(rect)?;
-        let keys = self.edits.restore(snap);
-        let after = self.edits.read_rect(rect)?;
-        let delta = max_change(&before, &after);
-        self.after_edit(rect, delta, keys)
+    /// Redo the last undone stroke of `history`; see [`StreamedTerrain::undo`].
+    pub fn redo(&mut self, history: &mut EditHistory) -> Result<Option<SampleRect>, StreamedError> {
+        self.swap_stroke(history, true)
+    }
+
+    fn swap_stroke(
+        &mut self,
+        history: &mut EditHistory,
+        redo: bool,
+    ) -> Result<Option<SampleRect>, StreamedError> {
+        let edits = self.edits.clone();
+        let mut keys = Vec::new();
+        // How far any sample moved bounds the quadtree's error update: each patch's
+        // rectangle read before and after its swap (unbounded if a read fails: the
+        // errors are then raised to the maximum, still conservative).
+        let mut delta = 0f32;
+        let swap = |p: &mut Patch| {
+            let Some(_) = p.tiles_mut() else { return };
+            let r = p.rect();
+            let before = edits.read_rect(r);
+            if let Some(t) = p.tiles_mut() {
+                keys.extend(edits.swap_tiles(t));
+            }
+            delta = match (before, edits.read_rect(r)) {
+                (Ok(b), Ok(a)) => delta.max(max_change(&b, &a)),
+                _ => f32::INFINITY,
+            };
+        };
+        let rects = if redo {
+            history.redo_with(swap)
+        } else {
+            history.undo_with(swap)
+        };
+        let Some(rect) = rects.into_iter().reduce(union) else {
+            return Ok(None);
+        };
+        keys.sort_unstable();
+        keys.dedup();
+        self.after_edit(rect, delta, keys)?;
+        Ok(Some(rect))
     }
 
     /// Follow an edit of `rect` (samples moved by at most `delta`) that changed

@@ -5,7 +5,8 @@
 //! drawing toggles and the brush; the HUD line, F1 help, F12 screenshots and scripted
 //! runs. Brush strokes edit the terrain in memory (the file is untouched until Ctrl+S,
 //! which writes it atomically); Ctrl+Z / Ctrl+Shift+Z undo and redo whole strokes
-//! (the last [`UNDO_STROKES`]); opening another file needs a restart.
+//! through the one [`EditHistory`] (the in-memory viewer's, with its byte budget,
+//! `--undo-budget-mib`); opening another file needs a restart.
 
 use super::camera_control::{CameraControl, Ground, Keys};
 use super::run::{
@@ -19,14 +20,14 @@ use super::window::WindowGpu;
 use super::{ReportCamera, ReportTimes, ViewerError, ViewerOptions};
 use crate::camera::Camera;
 use crate::debug::{marker_lines, node_box_lines, ring_lines, DebugLine};
-use crate::heightfield::SampleRect;
 use crate::picking::{StreamPicker, StreamPickerOptions, WorldRay};
 use crate::render::{
     FrameStats, RenderSettings, ShadeMode, TerrainRenderer, DEFAULT_ATLAS_BYTES, DEPTH_FORMAT,
 };
-use crate::stream::{CogOptions, EditSnapshot};
+use crate::stream::CogOptions;
 use crate::terrain::{
-    Brush, BrushKind, LodSelection, LodSettings, StreamFrameStats, StreamedTerrain,
+    Brush, BrushKind, EditHistory, LodSelection, LodSettings, StreamFrameStats, StreamedTerrain,
+    DEFAULT_HISTORY_BUDGET,
 };
 use crate::ui::FrameTimes;
 use glam::DVec3;
@@ -34,29 +35,6 @@ use std::path::PathBuf;
 use winit::event::WindowEvent;
 use winit::event_loop::ActiveEventLoop;
 use winit::keyboard::KeyCode;
-
-/// Strokes the streamed viewer can undo.
-pub const UNDO_STROKES: usize = 64;
-
-/// One stroke: the edits before and after it, and the samples it may have changed.
-struct Stroke {
-    before: EditSnapshot,
-    after: EditSnapshot,
-    rect: SampleRect,
-}
-
-/// The union of two sample rectangles.
-fn union(a: Option<SampleRect>, b: SampleRect) -> SampleRect {
-    match a {
-        None => b,
-        Some(a) => SampleRect {
-            x0: a.x0.min(b.x0),
-            z0: a.z0.min(b.z0),
-            x1: a.x1.max(b.x1),
-            z1: a.z1.max(b.z1),
-        },
-    }
-}
 
 /// How the streamed viewer starts, beyond [`ViewerOptions`].
 #[derive(Clone, Copy, Debug)]
@@ -146,10 +124,8 @@ struct StreamApp {
     brush_strength: f32,
     ctrl: bool,
     shift: bool,
-    /// The open stroke: the edits before it and what it changed so far.
-    stroke: Option<(EditSnapshot, Option<SampleRect>)>,
-    undo: Vec<Stroke>,
-    redo: Vec<Stroke>,
+    /// Undo and redo, by stroke, within the byte budget.
+    history: EditHistory,
     hover: Option<DVec3>,
     dab_ms: Vec<f64>,
     times: FrameTimes,
@@ -211,7 +187,7 @@ impl StreamApp {
                 }
                 if self.brush_on {
                     self.end_stroke();
-                    self.stroke = Some((self.terrain.snapshot(), None));
+                    self.history.begin_stroke();
                 }
             }
             Input::Button(ScriptButton::Left, false) => self.end_stroke(),
@@ -273,11 +249,8 @@ impl StreamApp {
             strength: (self.brush_strength * dt).clamp(0.0, 1.0e6),
         };
         let t0 = std::time::Instant::now();
-        match self.terrain.apply_brush(&b) {
-            Ok(Some(rect)) => {
-                if let Some((_, r)) = &mut self.stroke {
-                    *r = Some(union(*r, rect));
-                }
+        match self.terrain.apply_brush_recorded(&b, &mut self.history) {
+            Ok(Some(_)) => {
                 self.report.dabs += 1;
                 self.follow_edits();
                 self.dab_ms.push(t0.elapsed().as_secs_f64() * 1e3);
@@ -295,45 +268,28 @@ impl StreamApp {
     }
 
     fn end_stroke(&mut self) {
-        if let Some((before, Some(rect))) = self.stroke.take() {
-            self.undo.push(Stroke {
-                before,
-                after: self.terrain.snapshot(),
-                rect,
-            });
-            if self.undo.len() > UNDO_STROKES {
-                self.undo.remove(0);
-            }
-            self.redo.clear();
+        if self.history.end_stroke() {
             self.report.strokes += 1;
         }
     }
 
     fn undo(&mut self, redo: bool) {
         self.end_stroke();
-        let (from, to) = if redo {
-            (&mut self.redo, &mut self.undo)
+        let r = if redo {
+            self.terrain.redo(&mut self.history)
         } else {
-            (&mut self.undo, &mut self.redo)
+            self.terrain.undo(&mut self.history)
         };
-        let Some(s) = from.pop() else {
-            let m = if redo {
-                "nothing to redo"
-            } else {
-                "nothing to undo"
-            };
-            self.say(m.into());
-            return;
-        };
-        let snap = if redo {
-            s.after.clone()
-        } else {
-            s.before.clone()
-        };
-        let rect = s.rect;
-        to.push(s);
-        match self.terrain.restore(snap, rect) {
-            Ok(()) => self.say(if redo { "redone" } else { "undone" }.into()),
+        match r {
+            Ok(Some(_)) => self.say(if redo { "redone" } else { "undone" }.into()),
+            Ok(None) => self.say(
+                if redo {
+                    "nothing to redo"
+                } else {
+                    "nothing to undo"
+                }
+                .into(),
+            ),
             Err(e) => self.say(format!("undo: {e}")),
         }
         self.follow_edits();
@@ -425,7 +381,7 @@ impl StreamApp {
             self.scripted(a);
         }
         self.control.update(dt, &self.keys, &self.terrain, false);
-        if self.stroke.is_some() && self.brush_on {
+        if self.history.in_stroke() && self.brush_on {
             self.paint(dt);
         }
         self.hover = if self.brush_on {
@@ -531,7 +487,7 @@ impl StreamApp {
             radius: &mut self.brush_radius,
             strength: &mut self.brush_strength,
             edited_tiles: edited,
-            strokes: self.undo.len(),
+            strokes: self.history.stats().undo_depth as usize,
         };
         let extra = g.win.egui_pass(&mut enc, &view, |ctx| {
             stream_panel(
@@ -636,7 +592,7 @@ impl Mode for StreamApp {
 /// Open the viewer on the streamed terrain `terrain` and run until the window closes
 /// (or `frames` are drawn, or the script is over). Uses `opts`' window, frames,
 /// screenshot, script, fixed step, report, `source` and `save_to` (where Ctrl+S
-/// writes); undo keeps the last [`UNDO_STROKES`] strokes.
+/// writes) and `history_budget` (undo; 0: [`DEFAULT_HISTORY_BUDGET`]).
 pub fn run_streamed(
     terrain: StreamedTerrain,
     opts: ViewerOptions,
@@ -650,6 +606,11 @@ pub fn run_streamed(
     )
     .map_err(|e| ViewerError::Terrain(e.to_string()))?;
     let control = CameraControl::looking_over(&terrain);
+    let history = EditHistory::new(if opts.history_budget == 0 {
+        DEFAULT_HISTORY_BUDGET
+    } else {
+        opts.history_budget
+    });
     let app = StreamApp {
         opts,
         sopts,
@@ -676,9 +637,7 @@ pub fn run_streamed(
         brush_strength: 2.0,
         ctrl: false,
         shift: false,
-        stroke: None,
-        undo: Vec::new(),
-        redo: Vec::new(),
+        history,
         hover: None,
         dab_ms: Vec::new(),
         times: FrameTimes::new(300),
