@@ -181,3 +181,49 @@ fn render_streams_a_tiled_geotiff_like_the_loaded_one() {
     assert!(stderr(&o).contains("--stream"), "{}", stderr(&o));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The CLI never changes what it computes by path: a GDAL COG with a NoData box,
+/// imported whole and with `--stream` (both with the default `--fill nearest`, the
+/// push–pull fill), gives the same heights, spacing and origin, and both outputs keep
+/// the source's georeferencing.
+#[test]
+fn import_whole_and_streamed_give_the_same_terrain() {
+    use terrane::heightfield::{GeoTiffOptions, Heightfield};
+    let dir = scratch("import-stream");
+    let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/gdal_cog_f32_deflate.tif");
+    let s = src.to_str().unwrap();
+    let o = terrane(&dir, &["import", s, "--out", "whole.tif"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = terrane(&dir, &["import", s, "--stream", "--out", "streamed.tif"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let load =
+        |p: &str| Heightfield::from_geotiff_path(dir.join(p), &GeoTiffOptions::default()).unwrap();
+    let (a, ra) = load("whole.tif");
+    let (b, rb) = load("streamed.tif");
+    let (orig, _) = Heightfield::from_geotiff_path(&src, &GeoTiffOptions::default()).unwrap();
+    assert_eq!((a.width(), a.depth(), a.spacing()), (300, 200, 2.0));
+    assert_eq!(
+        (a.width(), a.depth(), a.spacing(), a.origin()),
+        (b.width(), b.depth(), b.spacing(), b.origin())
+    );
+    let bits = |h: &Heightfield| h.heights().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    assert!(bits(&a) == bits(&b), "the streamed import's heights differ");
+    assert!(
+        bits(&a) == bits(&orig),
+        "the import is not the source's whole load"
+    );
+    assert_eq!(ra.geo_origin, rb.geo_origin);
+    assert_eq!(ra.crs, rb.crs);
+    assert!(
+        ra.crs.as_ref().is_some_and(|c| c.epsg == Some(32633)),
+        "{:?}",
+        ra.crs
+    );
+    // The filled box is a blend of its borders, not a constant.
+    let boxed: Vec<f32> = (55..65)
+        .flat_map(|z| (110..130).map(move |x| (x, z)))
+        .map(|(x, z)| a.get(x, z))
+        .collect();
+    assert!(boxed.iter().any(|&v| v != boxed[0]), "{boxed:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

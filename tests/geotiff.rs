@@ -215,20 +215,22 @@ fn int16_dem_with_georeferencing_and_nodata() {
             assert_eq!(got, v as f32, "sample {i}");
             continue;
         }
-        // A filled sample has the value of one of its nearest valid samples.
+        // A filled sample (push–pull) is a blend of the valid samples around it: within
+        // the range of the valid samples within 8 of it.
         let (x, z) = ((i as u32 % w) as i64, (i as u32 / w) as i64);
-        let d2 = |j: usize| {
-            let (a, b) = ((j as u32 % w) as i64, (j as u32 / w) as i64);
-            (a - x).pow(2) + (b - z).pow(2)
-        };
-        let best = (0..src.len())
+        let near: Vec<f32> = (0..src.len())
             .filter(|&j| src[j] != -32768)
-            .map(d2)
-            .min()
-            .unwrap();
+            .filter(|&j| {
+                let (a, b) = ((j as u32 % w) as i64, (j as u32 / w) as i64);
+                (a - x).abs() <= 8 && (b - z).abs() <= 8
+            })
+            .map(|j| src[j] as f32)
+            .collect();
+        let lo = near.iter().copied().fold(f32::INFINITY, f32::min);
+        let hi = near.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         assert!(
-            (0..src.len()).any(|j| src[j] != -32768 && d2(j) == best && src[j] as f32 == got),
-            "sample {i}: filled with {got}, not a nearest valid value"
+            got >= lo && got <= hi,
+            "sample {i}: filled with {got}, outside its valid neighbours' {lo}..{hi}"
         );
     }
     // A constant fill, and the geographic origin used as the world origin.
@@ -323,9 +325,21 @@ fn float_nan_is_nodata_and_units_convert() {
     );
     assert_eq!(hf.spacing(), 10.0);
     assert_eq!(hf.heights()[0], src[0] * 0.3048);
-    // Both holes are next to sample 12 or 15; each takes a nearest neighbour's value.
+    // Both holes (row 1, columns 1 and 2) are filled within the heights of the valid
+    // samples around them (rows 0..4, columns 0..6: what the fill's blocks reach).
+    let around: Vec<f32> = (0..4)
+        .flat_map(|z| (0..6).map(move |x| z * w as usize + x))
+        .filter(|j| ![13, 14].contains(j))
+        .map(|j| hf.heights()[j])
+        .collect();
+    let lo = around.iter().copied().fold(f32::INFINITY, f32::min);
+    let hi = around.iter().copied().fold(f32::NEG_INFINITY, f32::max);
     for i in [13, 14] {
-        assert!(hf.heights()[i].is_finite());
+        let v = hf.heights()[i];
+        assert!(
+            v.is_finite() && v >= lo - 1e-3 && v <= hi + 1e-3,
+            "{v} vs {lo}..{hi}"
+        );
     }
     // An explicit scale and NoData override the file.
     let opts = GeoTiffOptions {
@@ -1216,7 +1230,8 @@ fn same_tiles(a: &dyn HeightSource, b: &dyn HeightSource, what: &str) {
 }
 
 /// One reader: a file loaded whole and streamed tile by tile (from disk) is the same
-/// terrain (size, spacing, origin, georeferencing, remarks, every sample); and what the
+/// terrain (size, spacing, origin, georeferencing, remarks, every sample, NoData filled
+/// with a constant or by the push–pull fill); and what the
 /// one writer saves from the whole load streams back equal to it on every level.
 #[test]
 fn one_reader_loaded_whole_equals_streamed() {
@@ -1234,18 +1249,23 @@ fn one_reader_loaded_whole_equals_streamed() {
             .join(name);
         cases.push((name, std::fs::read(p).unwrap()));
     }
-    for (name, bytes) in &cases {
-        let path = dir.join(format!("{name}.tif"));
+    // Both fills: a constant, and the push–pull fill (computed per tile when streamed).
+    for (name, bytes, fill) in cases
+        .iter()
+        .flat_map(|(n, b)| [Fill::Value(-1.0), Fill::Nearest].map(|f| (n, b, f)))
+    {
+        let name = &format!("{name} {fill:?}");
+        let path = dir.join(format!("{}.tif", name.replace(' ', "_")));
         std::fs::write(&path, bytes).unwrap();
         let whole_opts = GeoTiffOptions {
-            fill: Fill::Value(-1.0),
+            fill,
             ..GeoTiffOptions::default()
         };
         let (hf, rep) = Heightfield::from_geotiff_path(&path, &whole_opts).unwrap();
         let src = TiffSource::open(
             &path,
             &TiffSourceOptions {
-                fill: -1.0,
+                fill,
                 ..TiffSourceOptions::default()
             },
         )
@@ -1260,7 +1280,18 @@ fn one_reader_loaded_whole_equals_streamed() {
         assert_eq!(src.report().warnings, rep.warnings, "{name}");
         assert_eq!(src.report().geo_origin, rep.geo_origin, "{name}");
         let mut buf = vec![0f32; info.tile_samples()];
-        for key in info.level_keys(0) {
+        // The push–pull fill computed per tile below a small kept level (windows of
+        // several levels per tile) gives the same samples.
+        let small = TiffSource::open(
+            &path,
+            &TiffSourceOptions {
+                fill,
+                fill_kept_samples: 16,
+                ..TiffSourceOptions::default()
+            },
+        )
+        .unwrap();
+        for (key, src) in info.level_keys(0).flat_map(|k| [(k, &src), (k, &small)]) {
             src.read_tile(key, &mut buf).unwrap();
             let (x0, z0) = (key.tx * info.tile_width, key.tz * info.tile_height);
             for z in z0..(z0 + info.tile_height).min(hf.depth()) {
@@ -1272,7 +1303,7 @@ fn one_reader_loaded_whole_equals_streamed() {
         }
         // Saved by the one writer: tiled with overviews, and every level streams back
         // as the in-memory terrain's levels (decimation of the same samples).
-        let saved = dir.join(format!("{name}-saved.tif"));
+        let saved = dir.join(format!("{}-saved.tif", name.replace(' ', "_")));
         hf.save(&saved).unwrap();
         let back = TiffSource::open(&saved, &TiffSourceOptions::default()).unwrap();
         assert_eq!(back.report().layout, "tiles", "{name}");

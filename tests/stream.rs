@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use terrane::heightfield::{GenerateParams, Heightfield};
+use terrane::heightfield::{Fill, GenerateParams, Heightfield};
 use terrane::rng::SplitMix64;
 use terrane::stream::{
     write_cog, CogCompression, CogOptions, GeneratedSource, HeightSource, MemorySource, PageCache,
@@ -334,7 +334,7 @@ fn data(name: &str) -> PathBuf {
 #[test]
 fn gdal_cogs_read_as_gdal_reads_them() {
     let opts = TiffSourceOptions {
-        fill: -1.0,
+        fill: Fill::Value(-1.0),
         ..Default::default()
     };
     let f = TiffSource::open(data("gdal_cog_f32_deflate.tif"), &opts).unwrap();

@@ -63,14 +63,15 @@ impl Default for GeoTiffOptions {
 }
 
 impl GeoTiffOptions {
-    /// The reader's options for these. The reader's own fill is unused: a whole load
-    /// reads NoData as NaN and fills the whole raster as `fill` says.
+    /// The reader's options for these. A whole load reads NoData as NaN and fills the
+    /// whole raster as `fill` says (the push–pull fill that the reader's tiles get).
     fn source_options(&self) -> TiffSourceOptions {
         TiffSourceOptions {
             spacing: self.spacing,
             height_scale: self.height_scale,
             nodata: self.nodata,
-            fill: 0.0,
+            fill: self.fill,
+            fill_kept_samples: TiffSourceOptions::default().fill_kept_samples,
             origin: self.origin,
             use_geo_origin: self.use_geo_origin,
             max_samples: self.max_samples,

@@ -16,6 +16,7 @@ mod io;
 mod load;
 mod noise;
 mod points;
+pub(crate) mod push_pull;
 
 pub use crate::stream::{GeoCrs, GeoRef, GeoTiffReport, PLAUSIBLE_HEIGHT_M};
 pub use atomic::{write_atomic, write_atomic_with};

@@ -11,7 +11,10 @@ use super::tiff_decode::NoData;
 use super::tiff_decode::{decompress, samples_from_bytes, undo_predictor, SampleType};
 use super::tiff_ifd::TiffFile;
 use super::{HeightSource, SourceInfo, StreamError, TileKey, TileRead};
+use crate::heightfield::push_pull::TopPyramid;
+use crate::heightfield::Fill;
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// What reading a GeoTIFF found (the same for a whole-file load and for streaming).
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
@@ -61,7 +64,11 @@ pub struct TiffSource {
     pub(super) orient: Orient,
     pub(super) nodata: NoData,
     pub(super) height_scale: f64,
-    pub(super) fill: f32,
+    pub(super) fill: Fill,
+    /// The push–pull fill's kept levels, built on the first tile with missing samples
+    /// when `fill` is [`Fill::Nearest`] (`Err`: the message of why it could not be).
+    pub(super) fill_kept_samples: u64,
+    pub(super) pyramid: std::sync::OnceLock<Result<Arc<TopPyramid>, String>>,
     pub(super) origin_y: f64,
     pub(super) geo: Option<GeoRef>,
     pub(super) report: GeoTiffReport,
@@ -381,6 +388,87 @@ impl TiffSource {
     }
 }
 
+impl TiffSource {
+    /// Fill the NaNs of `out`'s `w × h` samples of `key`'s level at `(x0, z0)` as the
+    /// options say: a constant, or the push–pull fill (exact on level 0, the same
+    /// heights as a whole load's; an estimate from the kept levels on overviews).
+    fn fill_tile(
+        &self,
+        key: TileKey,
+        (x0, z0): (u32, u32),
+        (w, h): (usize, usize),
+        out: &mut [f32],
+        stride: usize,
+    ) -> Result<(), StreamError> {
+        let tile_err = |message: String| StreamError::Tile {
+            path: self.tiff.path.clone(),
+            level: key.level,
+            tx: key.tx,
+            tz: key.tz,
+            message,
+        };
+        let v = match self.fill {
+            Fill::Value(v) => v,
+            Fill::Nearest => {
+                let top = self.pyramid().map_err(tile_err)?;
+                if key.level == 0 {
+                    let rect = [x0, z0, x0 + w as u32 - 1, z0 + h as u32 - 1];
+                    return top
+                        .fill_rect(rect, out, stride, |a, c, ww, dd| {
+                            let mut buf = vec![0f32; ww as usize * dd as usize];
+                            self.read_region(0, (a, c), (ww, dd), &mut buf, ww as usize)?;
+                            Ok(buf)
+                        })
+                        .map_err(|e: StreamError| tile_err(format!("filling NoData: {e}")));
+                }
+                let s = 1u32 << key.level;
+                for (j, row) in out.chunks_exact_mut(stride).take(h).enumerate() {
+                    for (i, o) in row[..w].iter_mut().enumerate() {
+                        if o.is_nan() {
+                            *o = top.estimate(key.level, (x0 + i as u32) * s, (z0 + j as u32) * s);
+                        }
+                    }
+                }
+                return Ok(());
+            }
+        };
+        for row in out.chunks_exact_mut(stride).take(h) {
+            for o in &mut row[..w] {
+                if o.is_nan() {
+                    *o = v;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The push–pull fill's kept levels: built once, in one pass over level 0.
+    fn pyramid(&self) -> Result<Arc<TopPyramid>, String> {
+        self.pyramid
+            .get_or_init(|| {
+                let (w, d) = (self.info.width, self.info.depth);
+                let k = TopPyramid::level_for(w, d, self.fill_kept_samples);
+                let task = crate::progress::Task::new(
+                    format!("filling NoData of {} (rows)", self.tiff.path.display()),
+                    d as u64,
+                );
+                let built = TopPyramid::build(w, d, k, |z0, z1, buf| {
+                    buf.resize(w as usize * (z1 - z0) as usize, 0.0);
+                    self.read_region(0, (0, z0), (w, z1 - z0), buf, w as usize)?;
+                    task.add((z1 - z0) as u64);
+                    Ok::<_, StreamError>(())
+                });
+                drop(task);
+                match built {
+                    Ok(Some(t)) => Ok(Arc::new(t)),
+                    Ok(None) => Err("every sample is NoData: nothing to fill from".into()),
+                    Err(e) => Err(format!("filling NoData: {e}")),
+                }
+            })
+            .clone()
+    }
+}
+
 impl HeightSource for TiffSource {
     fn info(&self) -> &SourceInfo {
         &self.info
@@ -407,13 +495,7 @@ impl HeightSource for TiffSource {
                 },
             })?;
         if read.missing > 0 {
-            for row in out.chunks_exact_mut(r.tw).take(r.h) {
-                for v in &mut row[..r.w] {
-                    if v.is_nan() {
-                        *v = self.fill;
-                    }
-                }
-            }
+            self.fill_tile(key, (r.x0 as u32, r.z0 as u32), (r.w, r.h), out, r.tw)?;
         }
         pad_edges(out, r.tw, r.th, r.w, r.h);
         Ok(TileRead {

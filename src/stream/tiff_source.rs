@@ -18,7 +18,8 @@
 //! * **NoData**: GDAL's tag (or the option) cast to the band type before comparing; NaN
 //!   and infinite samples are NoData too; sparse chunks (offset or byte count 0) are
 //!   NoData. [`TiffSource::read_region`] returns them as NaN, [`HeightSource::read_tile`](super::HeightSource::read_tile)
-//!   as [`TiffSourceOptions::fill`].
+//!   filled as [`TiffSourceOptions::fill`] says (by default the push–pull fill, the
+//!   same heights as a whole load's).
 //! * **Georeferencing**: ModelPixelScale + ModelTiepoint, or an axis-aligned
 //!   ModelTransformation (rotated or sheared ones are refused); the GeoKeys' model type,
 //!   raster type (PixelIsArea / PixelIsPoint), EPSG code, linear and vertical units.
@@ -41,7 +42,7 @@ use super::tiff_ifd::TiffFile;
 use super::tiff_region::{GeoTiffReport, TiffSource};
 use super::tiff_region::{Image, Orient};
 use super::{LevelInfo, SourceInfo, StreamError};
-use crate::heightfield::check_size;
+use crate::heightfield::{check_size, Fill};
 use glam::DVec3;
 use std::path::Path;
 
@@ -56,9 +57,17 @@ pub struct TiffSourceOptions {
     pub height_scale: Option<f32>,
     /// NoData value. `None` (default): GDAL's NoData tag, if any.
     pub nodata: Option<f64>,
-    /// Height given to NoData samples and sparse chunks by [`HeightSource::read_tile`](super::HeightSource::read_tile),
-    /// metres relative to `origin.y` (default 0).
-    pub fill: f32,
+    /// How [`HeightSource::read_tile`](super::HeightSource::read_tile) fills NoData
+    /// samples and sparse chunks (default [`Fill::Nearest`], the push–pull fill: level-0
+    /// tiles get the heights a whole load gets, sample for sample; the first tile with
+    /// NoData makes one pass over level 0 to build the fill's coarse levels. A
+    /// `Fill::Value` is a height in metres relative to `origin.y`).
+    pub fill: Fill,
+    /// Most samples of the push–pull fill's coarse level that is kept whole in memory
+    /// (default 2²² = 16 MiB of f32): the finest level that fits is kept, the finer
+    /// ones are computed per tile from a window around it. Memory and time change with
+    /// it, the heights never do.
+    pub fill_kept_samples: u64,
     /// World position of sample (0, 0) at height 0 (default zero); heights are the
     /// file's elevations minus `origin.y`.
     pub origin: DVec3,
@@ -78,7 +87,8 @@ impl Default for TiffSourceOptions {
             spacing: None,
             height_scale: None,
             nodata: None,
-            fill: 0.0,
+            fill: Fill::Nearest,
+            fill_kept_samples: 1 << 22,
             origin: DVec3::ZERO,
             use_geo_origin: false,
             max_samples: u64::MAX,
@@ -637,6 +647,8 @@ impl TiffSource {
             orient,
             height_scale: height_scale as f64,
             fill: opts.fill,
+            fill_kept_samples: opts.fill_kept_samples,
+            pyramid: std::sync::OnceLock::new(),
             origin_y: opts.origin.y,
             geo: (located || keys.is_some()).then_some(geo),
             report: rep,

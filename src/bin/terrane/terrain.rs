@@ -158,6 +158,17 @@ pub fn generate(a: &GenerateArgs) -> Res<()> {
     Ok(())
 }
 
+/// `--fill`: `nearest` (the push–pull fill, the same whole or tile by tile) or a height.
+fn parse_fill(v: &str) -> Res<Fill> {
+    match v {
+        "nearest" => Ok(Fill::Nearest),
+        v => match v.parse::<f32>() {
+            Ok(h) if h.is_finite() => Ok(Fill::Value(h)),
+            _ => Err(format!("--fill {v:?}: use `nearest` or a finite height in metres").into()),
+        },
+    }
+}
+
 /// `import` of a GeoTIFF to a `.tif`, tile by tile (`--stream`, or a raster past
 /// the in-memory limit): never holds the raster. Returns false when it does not apply.
 fn import_streamed(a: &ImportArgs) -> Res<bool> {
@@ -168,18 +179,7 @@ fn import_streamed(a: &ImportArgs) -> Res<bool> {
         }
         return Ok(false);
     }
-    let fill = match a.fill.as_str() {
-        "nearest" if a.stream => {
-            return Err(
-                "--stream fills NoData with a height (--fill H), not from the nearest sample"
-                    .into(),
-            )
-        }
-        "nearest" => 0.0,
-        v => v
-            .parse::<f32>()
-            .map_err(|_| format!("--fill {v:?}: use `nearest` or a height"))?,
-    };
+    let fill = parse_fill(&a.fill)?;
     let opts = TiffSourceOptions {
         spacing: a.spacing,
         height_scale: a.height_scale,
@@ -200,7 +200,7 @@ fn import_streamed(a: &ImportArgs) -> Res<bool> {
     }
     if !a.stream {
         eprintln!(
-            "terrane: {}x{} samples is past the in-memory limit: converting tile by tile, uncompressed, NoData as {fill} m",
+            "terrane: {}x{} samples is past the in-memory limit: converting tile by tile, uncompressed (the same heights)",
             info.width, info.depth
         );
     }
@@ -244,13 +244,7 @@ pub fn run_import(a: &ImportArgs) -> Res<()> {
     if import_streamed(a)? {
         return Ok(());
     }
-    let fill = match a.fill.as_str() {
-        "nearest" => Fill::Nearest,
-        v => Fill::Value(
-            v.parse::<f32>()
-                .map_err(|_| format!("--fill {v:?}: use `nearest` or a height"))?,
-        ),
-    };
+    let fill = parse_fill(&a.fill)?;
     let mut points_format = PointsFormat::default();
     if matches!(HeightFormat::of_path(&a.input)?, HeightFormat::Points) {
         let cols: Vec<usize> = a
