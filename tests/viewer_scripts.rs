@@ -298,7 +298,7 @@ fn tiles_scripts_spawn_pan_zoom_and_repeat_exactly() {
 /// never shows a hole or leaves a drawn node without its pages, a click picks a point
 /// on the ground exactly; a stroke then undo leaves nothing edited, a second stroke
 /// then save writes a file that differs from the source only under the stroke, and
-/// the source file is never written.
+/// the source file is never written; files dropped on the window replace the terrain.
 #[test]
 fn a_streamed_session_flies_picks_paints_undoes_and_saves() {
     let dir = tmpdir("streamed");
@@ -314,6 +314,7 @@ fn a_streamed_session_flies_picks_paints_undoes_and_saves() {
     terrane::stream::write_cog(&src, &path, &Default::default()).unwrap();
     let before = std::fs::read(&path).unwrap();
     let out = dir.join("out.tif");
+    let hills = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hills_257.png");
     let script = write(
         &dir,
         "s.txt",
@@ -322,9 +323,10 @@ fn a_streamed_session_flies_picks_paints_undoes_and_saves() {
              100 move 500 330\n101 button left down\n101 button left up\n\
              102 key KeyB down\n102 key KeyB up\n103 button left down\n120 button left up\n\
              121 undo\n122 button left down\n140 button left up\n141 save {}\n\
-             142 drop {}\n",
+             142 drop {}\n143 key KeyF down\n143 key KeyF up\n144 drop {}\n",
             out.display(),
-            path.display()
+            out.display(),
+            hills.display()
         ),
     );
     let report = dir.join("r.json");
@@ -333,7 +335,7 @@ fn a_streamed_session_flies_picks_paints_undoes_and_saves() {
     args.extend_from_slice(COMMON);
     args.extend_from_slice(&["--report", report.to_str().unwrap()]);
     let Some(r) = view(&args) else { return };
-    assert_eq!(r["frames"], 143, "{r}");
+    assert_eq!(r["frames"], 145, "{r}");
     assert_eq!(r["holes"], 0, "{r}");
     assert_eq!(r["pages_missing"], 0, "{r}");
     assert!(r["pages_loaded"].as_u64().unwrap() > 0, "{r}");
@@ -352,7 +354,15 @@ fn a_streamed_session_flies_picks_paints_undoes_and_saves() {
     assert!(r["dabs"].as_u64().unwrap() >= 30, "{r}");
     assert_eq!(r["saved"][0], out.to_str().unwrap(), "{r}");
     assert_eq!(r["unsaved"], false, "{r}");
-    assert!(r["messages"].to_string().contains("not replaced"), "{r}");
+    // Dropped files replace the terrain: the saved GeoTIFF (streamed), then a PNG
+    // (loaded, drawn through the same pages), with a frozen selection in between.
+    let msgs = r["messages"].to_string();
+    assert!(
+        msgs.contains("opened") && msgs.contains("out.tif (513×513)"),
+        "{r}"
+    );
+    assert!(msgs.contains("hills_257.png (257×257)"), "{r}");
+    assert_eq!(r["edited_tiles"], 0, "{r}");
     // The source is untouched; the saved file is the source plus one stroke (the
     // undone one is not in it: a raise of at most 2 m/s · 18 frames · 0.05 s).
     assert_eq!(std::fs::read(&path).unwrap(), before);

@@ -10,72 +10,25 @@
 //! rasters are flipped to that orientation by the reader.
 
 use super::field::check_spacing;
-use super::fill::{fill_missing, Fill};
+use super::fill::fill_missing;
 use super::{Heightfield, HeightfieldError, DEFAULT_MAX_SAMPLES};
 use crate::stream::{
     write_cog_to, CogCompression, CogOptions, GeoTiffReport, HeightSource, MemorySource,
     TiffSource, TiffSourceOptions, PLAUSIBLE_HEIGHT_M,
 };
-use glam::DVec3;
 use std::io::Cursor;
 use std::path::Path;
 
-/// How to read a GeoTIFF elevation raster whole.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct GeoTiffOptions {
-    /// Sample spacing, metres. `None` (default): from the file's pixel size (converted
-    /// from feet, or from degrees at the raster's centre latitude for a geographic CRS,
-    /// with a warning); 1 m when the file has none.
-    pub spacing: Option<f32>,
-    /// Metres per stored unit. `None` (default): from the vertical-units GeoKey (feet
-    /// and US survey feet are converted), else 1 (DEM values are metres).
-    pub height_scale: Option<f32>,
-    /// The NoData value. `None` (default): GDAL's NoData tag, if any. NaN samples in a
-    /// float raster are always NoData.
-    pub nodata: Option<f64>,
-    /// How NoData samples are filled (default: nearest valid sample; a constant is a
-    /// height in metres relative to `origin.y`).
-    pub fill: Fill,
-    /// World position of sample (0, 0) at height 0 (default zero); heights are the
-    /// file's elevations minus `origin.y`. See [`GeoTiffOptions::use_geo_origin`].
-    pub origin: DVec3,
-    /// Put sample (0, 0) at its model coordinates instead of `origin`: x = easting,
-    /// z = −northing (projected CRSs in metres or feet only; ignored with a warning
-    /// otherwise). Default false.
-    pub use_geo_origin: bool,
-    /// Largest accepted `width × depth`, checked against the header before decoding
-    /// (default [`DEFAULT_MAX_SAMPLES`]).
-    pub max_samples: u64,
-}
+/// How to read a GeoTIFF elevation raster, whole or streamed: the one reader's
+/// options ([`TiffSourceOptions`]; its `max_samples` of `None` is
+/// [`DEFAULT_MAX_SAMPLES`] for a whole load).
+pub type GeoTiffOptions = TiffSourceOptions;
 
-impl Default for GeoTiffOptions {
-    fn default() -> Self {
-        Self {
-            spacing: None,
-            height_scale: None,
-            nodata: None,
-            fill: Fill::Nearest,
-            origin: DVec3::ZERO,
-            use_geo_origin: false,
-            max_samples: DEFAULT_MAX_SAMPLES,
-        }
-    }
-}
-
-impl GeoTiffOptions {
-    /// The reader's options for these. A whole load reads NoData as NaN and fills the
-    /// whole raster as `fill` says (the push–pull fill that the reader's tiles get).
-    fn source_options(&self) -> TiffSourceOptions {
-        TiffSourceOptions {
-            spacing: self.spacing,
-            height_scale: self.height_scale,
-            nodata: self.nodata,
-            fill: self.fill,
-            fill_kept_samples: TiffSourceOptions::default().fill_kept_samples,
-            origin: self.origin,
-            use_geo_origin: self.use_geo_origin,
-            max_samples: self.max_samples,
-        }
+/// `opts` with a whole load's sample limit.
+fn whole_load(opts: &GeoTiffOptions) -> TiffSourceOptions {
+    TiffSourceOptions {
+        max_samples: Some(opts.max_samples.unwrap_or(DEFAULT_MAX_SAMPLES)),
+        ..*opts
     }
 }
 
@@ -89,7 +42,7 @@ impl Heightfield {
         if let Some(s) = opts.spacing {
             check_spacing(s)?;
         }
-        let src = TiffSource::open(path, &opts.source_options())
+        let src = TiffSource::open(path, &whole_load(opts))
             .map_err(|e| e.into_heightfield_error().in_file(path))?;
         Self::from_tiff_source(&src, opts).map_err(|e| e.in_file(path))
     }
@@ -104,7 +57,8 @@ impl Heightfield {
     ///   the report.
     /// * Spacing from the pixel size; a raster with non-square pixels (after unit
     ///   conversion) is resampled along z (bilinear) to square spacing, with a warning.
-    /// * The header's size is checked against `max_samples` before decoding.
+    /// * The header's size is checked against `max_samples` (default
+    ///   [`DEFAULT_MAX_SAMPLES`]) before decoding.
     /// * Rows that run south are flipped (columns that run west mirrored).
     /// * The georeferencing is kept ([`Heightfield::geo`]), in the heightfield's
     ///   orientation and sample positions, for saving back.
@@ -119,7 +73,7 @@ impl Heightfield {
         if let Some(s) = opts.spacing {
             check_spacing(s)?;
         }
-        let src = TiffSource::from_bytes(bytes, Path::new("<memory>"), &opts.source_options())
+        let src = TiffSource::from_bytes(bytes, Path::new("<memory>"), &whole_load(opts))
             .map_err(|e| e.into_heightfield_error())?;
         Self::from_tiff_source(&src, opts)
     }

@@ -203,7 +203,7 @@ impl Heightfield {
                     nodata: opts.nodata,
                     fill: opts.fill,
                     origin: opts.origin,
-                    max_samples: opts.max_samples,
+                    max_samples: Some(opts.max_samples),
                     ..GeoTiffOptions::default()
                 };
                 let (hf, rep) = Self::from_geotiff_path(path, &g)?;

@@ -46,7 +46,8 @@ use crate::heightfield::{check_size, Fill};
 use glam::DVec3;
 use std::path::Path;
 
-/// How to read a GeoTIFF.
+/// How to read a GeoTIFF, whole ([`Heightfield::from_geotiff_path`](crate::heightfield::Heightfield::from_geotiff_path),
+/// which calls these `GeoTiffOptions`) or streamed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TiffSourceOptions {
     /// Sample spacing, metres. `None` (default): the file's pixel size (feet converted;
@@ -57,11 +58,12 @@ pub struct TiffSourceOptions {
     pub height_scale: Option<f32>,
     /// NoData value. `None` (default): GDAL's NoData tag, if any.
     pub nodata: Option<f64>,
-    /// How [`HeightSource::read_tile`](super::HeightSource::read_tile) fills NoData
-    /// samples and sparse chunks (default [`Fill::Nearest`], the push–pull fill: level-0
-    /// tiles get the heights a whole load gets, sample for sample; the first tile with
-    /// NoData makes one pass over level 0 to build the fill's coarse levels. A
-    /// `Fill::Value` is a height in metres relative to `origin.y`).
+    /// How NoData samples and sparse chunks are filled, by a whole load and by
+    /// [`HeightSource::read_tile`](super::HeightSource::read_tile) alike (default
+    /// [`Fill::Nearest`], the push–pull fill: level-0 tiles get the heights a whole load
+    /// gets, sample for sample; a streamed file's first tile with NoData makes one pass
+    /// over level 0 to build the fill's coarse levels. A `Fill::Value` is a height in
+    /// metres relative to `origin.y`).
     pub fill: Fill,
     /// Most samples of the push–pull fill's coarse level that is kept whole in memory
     /// (default 2²² = 16 MiB of f32): the finest level that fits is kept, the finer
@@ -76,9 +78,10 @@ pub struct TiffSourceOptions {
     /// warning otherwise). Default false.
     pub use_geo_origin: bool,
     /// Largest accepted terrain `width × depth` (after resampling), checked against the
-    /// header before anything is allocated (default `u64::MAX`: streaming holds no
-    /// raster; a whole-file load passes its own limit).
-    pub max_samples: u64,
+    /// header before anything is allocated. `None` (default): no limit when streaming
+    /// (it holds no raster), [`DEFAULT_MAX_SAMPLES`](crate::heightfield::DEFAULT_MAX_SAMPLES)
+    /// for a whole load ([`Heightfield::from_geotiff_path`](crate::heightfield::Heightfield::from_geotiff_path)).
+    pub max_samples: Option<u64>,
 }
 
 impl Default for TiffSourceOptions {
@@ -91,7 +94,7 @@ impl Default for TiffSourceOptions {
             fill_kept_samples: 1 << 22,
             origin: DVec3::ZERO,
             use_geo_origin: false,
-            max_samples: u64::MAX,
+            max_samples: None,
         }
     }
 }
@@ -214,7 +217,7 @@ impl TiffSource {
                 "a {w}×{h} raster: both sizes must be 2 to 2³²−1"
             )));
         }
-        check_size(w, h, opts.max_samples)?;
+        check_size(w, h, opts.max_samples.unwrap_or(u64::MAX))?;
         let (w, h) = (w as u32, h as u32);
         rep.width = w;
         rep.depth = h;
@@ -585,7 +588,7 @@ impl TiffSource {
                     "pixels of {sx_m} × {sz_m} m would resample {h} rows to {nd}"
                 )));
             }
-            check_size(w as u64, nd as u64, opts.max_samples)?;
+            check_size(w as u64, nd as u64, opts.max_samples.unwrap_or(u64::MAX))?;
             depth = nd as u32;
             orient.ratio = ratio;
             geo.pixel[1] /= ratio;

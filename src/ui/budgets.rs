@@ -216,7 +216,7 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
     egui::CollapsingHeader::new("Debug")
         .default_open(false)
         .show(ui, |ui| {
-            ui.checkbox(&mut st.lod_colors, "LOD colours")
+            ui.checkbox(&mut st.lod_colors, "LOD colours (L)")
                 .on_hover_text("Colour each node by its level.");
             ui.checkbox(&mut st.wireframe, "wireframe")
                 .on_hover_text("Triangle edges over the terrain.");
@@ -224,7 +224,7 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
                 .on_hover_text("CDLOD vertex morphing (off shows level seams).");
             ui.checkbox(&mut st.boxes, "node boxes")
                 .on_hover_text("Bounding boxes of the drawn nodes.");
-            ui.checkbox(&mut st.freeze, "freeze selection")
+            ui.checkbox(&mut st.freeze, "freeze selection (F)")
                 .on_hover_text("Keep the selection and draw its frustum; fly out to look at it.");
             ui.checkbox(&mut st.orbit, "orbit camera")
                 .on_hover_text("Orbit the view centre instead of flying (O).");

@@ -75,6 +75,7 @@ const HELP: &[(&str, &str)] = &[
     ("Home", "frame the whole terrain"),
     ("O", "orbit / fly camera"),
     ("F", "freeze the selection (the frustum is drawn)"),
+    ("L", "LOD colours on/off"),
     ("F12", "screenshot"),
     ("F1", "this help"),
 ];

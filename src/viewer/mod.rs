@@ -371,6 +371,7 @@ impl App {
                         (KeyCode::KeyO, false) => self.panel.orbit = !self.panel.orbit,
                         (KeyCode::KeyB, false) => self.panel.brush_on = !self.panel.brush_on,
                         (KeyCode::KeyF, false) => self.panel.freeze = !self.panel.freeze,
+                        (KeyCode::KeyL, false) => self.panel.lod_colors = !self.panel.lod_colors,
                         _ => {}
                     }
                 }

@@ -3,7 +3,7 @@
 //! settings, as `ui::budgets_window` does for the in-memory viewer).
 
 use crate::render::{FrameStats, RenderSettings, ShadeMode};
-use crate::terrain::{BrushKind, LodMode, LodSettings, StreamFrameStats};
+use crate::terrain::{BrushKind, HistoryStats, LodMode, LodSettings, StreamFrameStats};
 
 /// What the panel shows.
 pub(super) struct PanelFigures<'a> {
@@ -21,7 +21,7 @@ pub(super) struct BrushUi<'a> {
     pub radius: &'a mut f32,
     pub strength: &'a mut f32,
     pub edited_tiles: usize,
-    pub strokes: usize,
+    pub history: HistoryStats,
 }
 
 /// The "Streaming" panel: residency figures, the LOD and drawing toggles, the brush.
@@ -30,7 +30,7 @@ pub(super) fn stream_panel(
     f: &PanelFigures,
     lod: &mut LodSettings,
     render: &mut RenderSettings,
-    boxes: &mut bool,
+    (boxes, freeze): (&mut bool, &mut bool),
     brush: &mut BrushUi,
 ) {
     let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
@@ -121,6 +121,7 @@ pub(super) fn stream_panel(
             ui.checkbox(&mut render.wireframe, "wireframe");
             ui.checkbox(&mut render.morph, "morph");
             ui.checkbox(boxes, "node boxes");
+            ui.checkbox(freeze, "freeze selection (F)");
             ui.separator();
             ui.checkbox(brush.on, "brush (B): left-drag paints");
             ui.horizontal(|ui| {
@@ -131,9 +132,14 @@ pub(super) fn stream_panel(
             });
             ui.add(egui::Slider::new(brush.radius, 2.0..=500.0).text("radius, m"));
             ui.add(egui::Slider::new(brush.strength, 0.05..=200.0).text("strength per second"));
+            let h = brush.history;
             ui.label(format!(
-                "{} tiles edited in memory; {} strokes to undo; Ctrl+S saves",
-                brush.edited_tiles, brush.strokes
+                "{} tiles edited in memory; {} strokes to undo, {} to redo ({:.1} of {:.0} MiB); Ctrl+S saves",
+                brush.edited_tiles,
+                h.undo_depth,
+                h.redo_depth,
+                mib(h.used_bytes),
+                mib(h.budget_bytes)
             ));
         });
 }

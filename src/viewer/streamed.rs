@@ -6,7 +6,9 @@
 //! runs. Brush strokes edit the terrain in memory (the file is untouched until Ctrl+S,
 //! which writes it atomically); Ctrl+Z / Ctrl+Shift+Z undo and redo whole strokes
 //! through the one [`EditHistory`] (the in-memory viewer's, with its byte budget,
-//! `--undo-budget-mib`); opening another file needs a restart.
+//! `--undo-budget-mib`). F freezes the selection and L toggles LOD colours, as in the
+//! in-memory viewer; a file dropped on the window (or a script's `drop`) replaces the
+//! terrain: a GeoTIFF streamed, another heightmap loaded and drawn through the pages.
 
 use super::camera_control::{CameraControl, Ground, Keys};
 use super::run::{
@@ -19,15 +21,15 @@ use super::stream_panel::{stream_panel, BrushUi, PanelFigures};
 use super::window::WindowGpu;
 use super::{ReportCamera, ReportTimes, ViewerError, ViewerOptions};
 use crate::camera::Camera;
-use crate::debug::{marker_lines, node_box_lines, ring_lines, DebugLine};
+use crate::debug::{frustum_lines, marker_lines, node_box_lines, ring_lines, DebugLine};
 use crate::picking::{StreamPicker, StreamPickerOptions, WorldRay};
 use crate::render::{
     FrameStats, RenderSettings, ShadeMode, TerrainRenderer, DEFAULT_ATLAS_BYTES, DEPTH_FORMAT,
 };
-use crate::stream::CogOptions;
+use crate::stream::{CogOptions, HeightSource, MemorySource, TiffSourceOptions};
 use crate::terrain::{
-    Brush, BrushKind, EditHistory, LodSelection, LodSettings, StreamFrameStats, StreamedTerrain,
-    DEFAULT_HISTORY_BUDGET,
+    Brush, BrushKind, EditHistory, LodSelection, LodSettings, QuadTree, StreamFrameStats,
+    StreamOptions, StreamedTerrain, DEFAULT_HISTORY_BUDGET,
 };
 use crate::ui::FrameTimes;
 use glam::DVec3;
@@ -41,12 +43,19 @@ use winit::keyboard::KeyCode;
 pub struct StreamViewOptions {
     /// GPU page atlas, bytes (default [`DEFAULT_ATLAS_BYTES`]).
     pub atlas_bytes: u64,
+    /// How a GeoTIFF dropped on the window is read (default: the reader's defaults).
+    pub tiff: TiffSourceOptions,
+    /// How a dropped file is streamed (page cache, leaf size; default
+    /// [`StreamOptions::default`]).
+    pub stream: StreamOptions,
 }
 
 impl Default for StreamViewOptions {
     fn default() -> Self {
         Self {
             atlas_bytes: DEFAULT_ATLAS_BYTES,
+            tiff: TiffSourceOptions::default(),
+            stream: StreamOptions::default(),
         }
     }
 }
@@ -126,6 +135,9 @@ struct StreamApp {
     shift: bool,
     /// Undo and redo, by stroke, within the byte budget.
     history: EditHistory,
+    /// F: the selection is made for the camera of the moment F was pressed.
+    freeze: bool,
+    frozen: Option<Camera>,
     hover: Option<DVec3>,
     dab_ms: Vec<f64>,
     times: FrameTimes,
@@ -220,6 +232,7 @@ impl StreamApp {
                         KeyCode::F1 => self.show_help = !self.show_help,
                         KeyCode::Home => self.control.home(&self.terrain),
                         KeyCode::KeyO => self.control.orbit = !self.control.orbit,
+                        KeyCode::KeyF => self.freeze = !self.freeze,
                         KeyCode::KeyL => {
                             self.render.mode = match self.render.mode {
                                 ShadeMode::Shaded => ShadeMode::LodColors,
@@ -342,6 +355,74 @@ impl StreamApp {
         }
     }
 
+    /// Open another file in place of this terrain (drop or a script's `drop`): a
+    /// GeoTIFF is streamed with the options the viewer started with, any other
+    /// heightmap is loaded (as the in-memory viewer loads it) and drawn through the same
+    /// pages. The picker, renderer and undo history start over; on an error the
+    /// terrain stays as it was.
+    fn open_file(&mut self, path: &std::path::Path) {
+        self.end_stroke();
+        match self.load_terrain(path) {
+            Ok((t, warnings)) => {
+                for w in warnings {
+                    self.say(w);
+                }
+                self.history.clear();
+                self.pick = None;
+                self.hover = None;
+                self.frozen = None;
+                self.control.home(&t);
+                let (w, d) = (t.edits().info().width, t.edits().info().depth);
+                self.terrain = t;
+                self.opts.source = Some(path.to_path_buf());
+                self.say(format!("opened {} ({w}×{d})", path.display()));
+            }
+            Err(e) => self.say(format!("not opened: {e}")),
+        }
+    }
+
+    /// The terrain, picker and renderer for `path` (installed here), and the remarks.
+    fn load_terrain(
+        &mut self,
+        path: &std::path::Path,
+    ) -> Result<(StreamedTerrain, Vec<String>), String> {
+        let tif = crate::heightfield::HeightFormat::of_path(path).ok()
+            == Some(crate::heightfield::HeightFormat::GeoTiff);
+        let mut warnings = Vec::new();
+        let t = if tif {
+            let (t, rep) = StreamedTerrain::open(path, &self.sopts.tiff, &self.sopts.stream)
+                .map_err(|e| e.to_string())?;
+            warnings.extend(rep.warnings);
+            t
+        } else {
+            let (hf, note) = super::load_for_viewing(path, &self.opts.load)?;
+            warnings.extend(note);
+            let tree =
+                QuadTree::build(&hf, self.sopts.stream.leaf_size).map_err(|e| e.to_string())?;
+            let src = MemorySource::new(std::sync::Arc::new(hf), 256).map_err(|e| e.to_string())?;
+            StreamedTerrain::new(std::sync::Arc::new(src), tree, &self.sopts.stream)
+                .map_err(|e| e.to_string())?
+        };
+        let picker = StreamPicker::new(
+            t.cache().source().clone(),
+            t.tree(),
+            StreamPickerOptions::default(),
+        )
+        .map_err(|e| e.to_string())?;
+        if let Some(g) = self.gpu.as_mut() {
+            g.renderer = TerrainRenderer::new_streamed(
+                &g.win.device,
+                g.win.config.format,
+                DEPTH_FORMAT,
+                &t,
+                self.sopts.atlas_bytes,
+            )
+            .map_err(|e| e.to_string())?;
+        }
+        self.picker = picker;
+        Ok((t, warnings))
+    }
+
     /// The brush ring around `c`, at the height of the hit (the ground under the rest
     /// of the ring is not read: its pages may not be resident).
     fn ring_lines(&self, c: DVec3, lines: &mut Vec<DebugLine>) {
@@ -366,10 +447,7 @@ impl StreamApp {
             ScriptAction::Save(p) => self.save(Some(p)),
             ScriptAction::Undo => self.undo(false),
             ScriptAction::Redo => self.undo(true),
-            ScriptAction::Drop(p) => self.say(format!(
-                "{}: a streamed terrain is not replaced while open; restart with the file",
-                p.display()
-            )),
+            ScriptAction::Drop(p) => self.open_file(&p),
         }
     }
 
@@ -390,7 +468,13 @@ impl StreamApp {
             None
         };
         let cam = self.camera();
-        match self.terrain.frame(&cam, &self.lod, &mut self.drawn) {
+        if !self.freeze {
+            self.frozen = None;
+        } else if self.frozen.is_none() {
+            self.frozen = Some(cam);
+        }
+        let select_cam = self.frozen.unwrap_or(cam);
+        match self.terrain.frame(&select_cam, &self.lod, &mut self.drawn) {
             Ok(st) => self.stream = st,
             Err(e) => {
                 self.error = Some(ViewerError::Terrain(e.to_string()));
@@ -409,6 +493,13 @@ impl StreamApp {
         let mut lines: Vec<DebugLine> = Vec::new();
         if self.boxes {
             node_box_lines(&self.drawn, self.terrain.extent(), &mut lines);
+        }
+        if let Some(f) = &self.frozen {
+            frustum_lines(
+                f.view_projection(self.terrain.origin()),
+                [1.0; 4],
+                &mut lines,
+            );
         }
         if let Some(h) = self.hover {
             self.ring_lines(h, &mut lines);
@@ -475,19 +566,15 @@ impl StreamApp {
         let atlas_slots = g.renderer.atlas_slots() as u64;
         let adapter = g.win.adapter_name.clone();
         let edited = self.terrain.edits().edited_tiles();
-        let (lod, render, boxes, help) = (
-            &mut self.lod,
-            &mut self.render,
-            &mut self.boxes,
-            &mut self.show_help,
-        );
+        let (lod, render, help) = (&mut self.lod, &mut self.render, &mut self.show_help);
+        let toggles = (&mut self.boxes, &mut self.freeze);
         let mut brush = BrushUi {
             on: &mut self.brush_on,
             kind: &mut self.brush,
             radius: &mut self.brush_radius,
             strength: &mut self.brush_strength,
             edited_tiles: edited,
-            strokes: self.history.stats().undo_depth as usize,
+            history: self.history.stats(),
         };
         let extra = g.win.egui_pass(&mut enc, &view, |ctx| {
             stream_panel(
@@ -501,7 +588,7 @@ impl StreamApp {
                 },
                 lod,
                 render,
-                boxes,
+                (toggles.0, toggles.1),
                 &mut brush,
             );
             super::hud::hud_and_help(ctx, &hud, help);
@@ -571,10 +658,8 @@ impl Mode for StreamApp {
 
     fn event(&mut self, event: WindowEvent, consumed: bool) {
         if let WindowEvent::DroppedFile(p) = &event {
-            self.say(format!(
-                "{}: a streamed terrain is not replaced while open; restart with the file",
-                p.display()
-            ));
+            let p = p.clone();
+            self.open_file(&p);
             return;
         }
         if let Some((input, egui_may_take)) = Input::of(&event) {
@@ -638,6 +723,8 @@ pub fn run_streamed(
         ctrl: false,
         shift: false,
         history,
+        freeze: false,
+        frozen: None,
         hover: None,
         dab_ms: Vec::new(),
         times: FrameTimes::new(300),

@@ -410,6 +410,24 @@ pub fn stream_source(
     Ok(Some((path.clone(), opts)))
 }
 
+/// A streamed terrain's options from `s`'s budgets.
+#[cfg(feature = "gpu")]
+fn stream_options(
+    leaf_size: u32,
+    s: &StreamArgs,
+    loads_per_frame: usize,
+) -> terrane::terrain::StreamOptions {
+    terrane::terrain::StreamOptions {
+        leaf_size,
+        cache: terrane::stream::PageCacheOptions {
+            budget_bytes: s.budget_mib.max(1) << 20,
+            ..Default::default()
+        },
+        loads_per_frame,
+        ..Default::default()
+    }
+}
+
 /// Open a streamed terrain for drawing with `s`'s budgets.
 #[cfg(feature = "gpu")]
 pub fn open_streamed(
@@ -419,15 +437,7 @@ pub fn open_streamed(
     s: &StreamArgs,
     loads_per_frame: usize,
 ) -> Res<terrane::terrain::StreamedTerrain> {
-    let opts = terrane::terrain::StreamOptions {
-        leaf_size,
-        cache: terrane::stream::PageCacheOptions {
-            budget_bytes: s.budget_mib.max(1) << 20,
-            ..Default::default()
-        },
-        loads_per_frame,
-        ..Default::default()
-    };
+    let opts = stream_options(leaf_size, s, loads_per_frame);
     let (t, rep) = terrane::terrain::StreamedTerrain::open(path, tiff, &opts)?;
     for w in rep.warnings.iter().chain(&rep.tree.warnings) {
         eprintln!("terrane: warning: {w}");
@@ -611,10 +621,13 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
                 script,
                 fixed_dt,
                 report: a.scripted.report.clone(),
+                history_budget: (a.undo_budget_mib * (1 << 20) as f64) as usize,
                 ..Default::default()
             },
             terrane::viewer::StreamViewOptions {
                 atlas_bytes: a.stream.atlas_mib.max(1) << 20,
+                tiff,
+                stream: stream_options(a.terrain.leaf_size, &a.stream, 16),
             },
         )?;
         if rep.unsaved {
