@@ -103,7 +103,7 @@ fn a_stroke_then_undo_gives_back_the_terrain() {
     args.extend_from_slice(&["--report", report.to_str().unwrap()]);
     let Some(r) = view(&args) else { return };
     assert!(r["dabs"].as_u64().unwrap() > 5, "{r}");
-    assert_eq!(r["edits"], 1, "{r}");
+    assert_eq!(r["strokes"], 1, "{r}");
     assert_eq!(r["undo_depth"], 0, "{r}");
     assert_eq!(r["redo_depth"], 1, "{r}");
     assert_eq!(r["heightfield"]["hash"], original.as_str(), "{r}");

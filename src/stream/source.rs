@@ -199,6 +199,12 @@ pub trait HeightSource: Send + Sync {
     /// smallest Z) with the heights of tile `key`, metres relative to `origin.y`.
     /// Samples past the level's right or bottom edge repeat the last column or row.
     fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError>;
+
+    /// Whether every sample is held in memory (a read never waits on a disk): a viewer
+    /// or renderer may then keep all its pages resident. Default false.
+    fn is_resident(&self) -> bool {
+        false
+    }
 }
 
 /// Check a tile buffer's length.
@@ -258,6 +264,10 @@ impl<H: std::ops::Deref<Target = Heightfield> + Send + Sync> MemorySource<H> {
 impl<H: std::ops::Deref<Target = Heightfield> + Send + Sync> HeightSource for MemorySource<H> {
     fn info(&self) -> &SourceInfo {
         &self.info
+    }
+
+    fn is_resident(&self) -> bool {
+        true
     }
 
     fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {

@@ -368,6 +368,32 @@ impl StreamedTerrain {
         Ok(Some((rect, replaced)))
     }
 
+    /// Level 0 with the edits as one heightfield (the source's georeferencing kept),
+    /// for a terrain of at most `max_samples` samples (e.g.
+    /// [`crate::heightfield::DEFAULT_MAX_SAMPLES`]): saving in another format,
+    /// rescaling, rebuilding the quadtree. Errors: a larger terrain (before anything
+    /// is allocated), a tile that cannot be read.
+    pub fn to_heightfield(&self, max_samples: u64) -> Result<Heightfield, StreamedError> {
+        let info = self.edits.info();
+        let (w, d) = (info.width, info.depth);
+        if w as u64 * d as u64 > max_samples {
+            return Err(StreamError::InvalidParameter(format!(
+                "{w}×{d} samples is more than the {max_samples} a whole heightfield may hold here"
+            ))
+            .into());
+        }
+        let v = self.edits.read_rect(SampleRect {
+            x0: 0,
+            z0: 0,
+            x1: w - 1,
+            z1: d - 1,
+        })?;
+        let mut hf = Heightfield::new(w, d, info.spacing, info.origin, v)
+            .map_err(|e| StreamError::InvalidParameter(e.to_string()))?;
+        hf.set_geo(info.geo.clone());
+        Ok(hf)
+    }
+
     /// Whether there are edits the file does not have (since opening or the last
     /// [`StreamedTerrain::save`]).
     pub fn has_unsaved_edits(&self) -> bool {

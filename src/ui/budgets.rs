@@ -2,9 +2,9 @@
 
 use super::frame_times::{frame_plot, FrameTimes};
 use super::row;
-use crate::picking::PickerStats;
+use crate::picking::StreamPickStats;
 use crate::render::FrameStats;
-use crate::terrain::{BrushKind, HistoryStats, LodMode, LodSettings, LodStats};
+use crate::terrain::{BrushKind, HistoryStats, LodMode, LodSettings, LodStats, StreamFrameStats};
 use glam::DVec3;
 
 /// What the panel edits.
@@ -81,6 +81,22 @@ impl Default for PanelState {
     }
 }
 
+/// The streaming figures of a frame (any terrain: one held in memory shows every page
+/// resident and no fallback).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StreamFigures {
+    /// The streamed terrain's frame step.
+    pub frame: StreamFrameStats,
+    /// The CPU page cache's budget, bytes.
+    pub cache_budget: u64,
+    /// Pages the GPU atlas holds.
+    pub atlas_slots: u64,
+    /// Tiles (all levels) held edited in memory.
+    pub edited_tiles: usize,
+    /// Edits not yet saved.
+    pub unsaved: bool,
+}
+
 /// What the panel shows this frame.
 #[derive(Clone, Copy, Debug)]
 pub struct PanelData<'a> {
@@ -89,7 +105,9 @@ pub struct PanelData<'a> {
     /// The renderer's stats.
     pub frame: &'a FrameStats,
     /// The picker's stats.
-    pub picker: &'a PickerStats,
+    pub picker: &'a StreamPickStats,
+    /// Residency, page traffic and fallback.
+    pub stream: StreamFigures,
     /// Frame times.
     pub times: &'a FrameTimes,
     /// The last pick (world position), if any.
@@ -183,18 +201,51 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
                 );
             });
         });
-    egui::CollapsingHeader::new("Picking BVH")
+    egui::CollapsingHeader::new("Streaming")
+        .default_open(false)
+        .show(ui, |ui| {
+            let f = &d.stream;
+            let (st, fs) = (&f.frame, d.frame);
+            let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
+            egui::Grid::new("stream").striped(true).show(ui, |ui| {
+                row(ui, "nodes", format!("{} selected, {} drawn", st.selected, st.drawn), "Nodes the selection chose, and drawn after fallback.");
+                row(ui, "fallback", format!("{} nodes, at most {} levels coarser; {} holes", st.fallback_nodes, st.max_fallback_levels, st.holes), "Selected nodes whose pages were not resident, drawn from their nearest resident ancestor.");
+                row(ui, "CPU pages", format!("{} resident ({:.0} of {:.0} MiB), {} pinned, {} in flight", st.pages.resident, mib(st.pages.resident_bytes), mib(f.cache_budget), st.pages.pinned, st.pages.in_flight), "The page cache: tiles of every level read from the source.");
+                row(ui, "page traffic", format!("{} loaded, {} evicted, {} failed; {} this frame", st.pages.loaded, st.pages.evicted, st.pages.failed, st.loads), "Pages read, dropped and failed since the start.");
+                row(ui, "GPU atlas", format!("{} pages this frame of {} slots, {} uploaded, {} missing", fs.pages, f.atlas_slots, fs.page_uploads, fs.pages_missing), "Height pages in the GPU texture array.");
+                row(ui, "CPU time", format!("select {:.0} µs, streaming step {:.0} µs", st.select_us, st.frame_us), "LOD selection, and the whole step with residency and fallback.");
+                row(ui, "edits", format!("{} tiles in memory{}", f.edited_tiles, if f.unsaved { ", unsaved" } else { "" }), "Tiles the brush changed (every level), held over the source until saved.");
+            });
+        });
+    egui::CollapsingHeader::new("Picking")
         .default_open(false)
         .show(ui, |ui| {
             let p = d.picker;
             egui::Grid::new("bvh").striped(true).show(ui, |ui| {
-                row(ui, "chunks", p.chunks.to_string(), "Terrain chunks, one bottom-level BVH each.");
-                row(ui, "BLAS nodes", p.blas_nodes.to_string(), "Nodes of all chunk BVHs.");
-                row(ui, "BLAS depth", p.blas_depth.to_string(), "Deepest chunk BVH.");
-                row(ui, "TLAS nodes / depth", format!("{} / {}", p.tlas_nodes, p.tlas_depth), "The top-level BVH over chunks.");
-                row(ui, "worst SAH ratio", format!("{:.3}", p.worst_sah_ratio), "Largest SAH cost of a refitted chunk relative to its last build (rebuilt past 1.3).");
-                row(ui, "refits / rebuilds", format!("{} / {}", p.refits, p.rebuilds), "Chunk refits and rebuilds after edits since start.");
-                row(ui, "memory", format!("{:.1} MiB", p.memory_bytes as f64 / (1 << 20) as f64), "Picker memory.");
+                row(
+                    ui,
+                    "chunks resident",
+                    p.resident_chunks.to_string(),
+                    "Chunk BVHs built from the source and cached.",
+                );
+                row(
+                    ui,
+                    "chunk loads",
+                    format!("{} in {:.0} ms", p.chunk_loads, p.load_ms),
+                    "Chunks read and built since the start, and the time it took.",
+                );
+                row(
+                    ui,
+                    "evicted",
+                    p.evicted.to_string(),
+                    "Chunks dropped from the cache (its byte budget).",
+                );
+                row(
+                    ui,
+                    "memory",
+                    format!("{:.1} MiB", p.resident_bytes as f64 / (1 << 20) as f64),
+                    "Bytes of the cached chunk BVHs.",
+                );
             });
             match d.pick {
                 Some(p) => ui.label(format!("pick: {:.2}, {:.2}, {:.2}", p.x, p.y, p.z)),
@@ -372,7 +423,7 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
             });
         });
     ui.label(format!(
-        "camera {:.0}, {:.0}, {:.0} · WASD/QE fly, right-drag look, wheel speed, O orbit, B brush, F freeze, F12 screenshot",
+        "camera {:.0}, {:.0}, {:.0} · WASD/QE fly, right-drag look, wheel speed, O orbit, B brush, F freeze, L LOD colours, F12 screenshot",
         d.camera.x, d.camera.y, d.camera.z
     ));
 }
@@ -402,12 +453,13 @@ mod tests {
             view_distance_too_small: false,
         };
         let frame = FrameStats::default();
-        let picker = PickerStats::default();
+        let picker = StreamPickStats::default();
         let times = FrameTimes::new(10);
         let d = PanelData {
             lod: &lod,
             frame: &frame,
             picker: &picker,
+            stream: StreamFigures::default(),
             times: &times,
             pick: None,
             camera: DVec3::ZERO,

@@ -6,7 +6,9 @@ mod budgets;
 mod frame_times;
 mod tiles_panel;
 
-pub use budgets::{budgets_ui, budgets_window, PanelData, PanelRequests, PanelState};
+pub use budgets::{
+    budgets_ui, budgets_window, PanelData, PanelRequests, PanelState, StreamFigures,
+};
 pub use frame_times::FrameTimes;
 pub use tiles_panel::{tiles_ui, tiles_window, TilesPanelData, TilesPanelState};
 

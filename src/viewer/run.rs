@@ -11,19 +11,22 @@ use std::time::Instant;
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
 use winit::keyboard::{KeyCode, PhysicalKey};
 
-/// What a run did, written as JSON by `--report` (for tests and bug reports).
+/// What a run did, written as JSON by `--report` (for tests and bug reports): the
+/// same fields for every terrain.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct ViewerReport {
     /// Frames drawn.
     pub frames: u32,
     /// The camera at the end.
     pub camera: ReportCamera,
-    /// The terrain at the end.
+    /// The terrain at the end (hashed when it fits in memory).
     pub heightfield: ReportHeightfield,
     /// Brush strokes that changed the terrain.
-    pub edits: u32,
+    pub strokes: u32,
     /// Brush applications (one per painted frame).
     pub dabs: u32,
+    /// Time of one brush application (edit layer, pages, quadtree, picker), ms.
+    pub dab_ms: ReportTimes,
     /// Strokes that can be undone at the end.
     pub undo_depth: u32,
     /// Strokes that can be redone at the end.
@@ -31,10 +34,30 @@ pub struct ViewerReport {
     /// Every pick, world metres, in order.
     pub picks: Vec<[f64; 3]>,
     /// Files saved, in order.
-    pub saved: Vec<PathBuf>,
+    pub saved: Vec<String>,
+    /// Tiles (all levels) held edited at the end.
+    pub edited_tiles: usize,
+    /// Whether edits were left unsaved at the end.
+    pub unsaved: bool,
+    /// Frames with nodes drawn coarser than selected because pages were missing (0
+    /// for a terrain held in memory: every page is resident).
+    pub frames_with_fallback: u32,
+    /// Most levels a node was drawn coarser than selected.
+    pub max_fallback_levels: u32,
+    /// Selected nodes with no resident ancestor, over the run (0 while the coarsest
+    /// levels are pinned).
+    pub holes: u64,
+    /// Pages a drawn node needed that the GPU atlas could not hold, over the run.
+    pub pages_missing: u64,
+    /// Pages written to the GPU atlas, over the run.
+    pub page_uploads: u64,
+    /// Most pages one frame read.
+    pub max_frame_pages: u32,
+    /// Pages read from the source into the CPU cache, over the run.
+    pub pages_loaded: u64,
     /// Frame times as measured (not the fixed step), milliseconds.
     pub frame_ms: ReportTimes,
-    /// Messages the run showed (saves, loads, errors), in order.
+    /// Messages the run showed (saves, loads, refused actions, errors), in order.
     pub messages: Vec<String>,
 }
 

@@ -1,0 +1,904 @@
+//! The one terrain viewer (`terrane view`), for every terrain: a heightfield in memory
+//! is the fully resident case of a streamed one (a [`MemorySource`] whose pages are all
+//! loaded when it opens), so the same [`StreamedTerrain`], [`StreamPicker`], paged
+//! renderer, [`EditHistory`], keys, panel, saves and report serve a generated terrain,
+//! a PNG and a 32769² GeoTIFF alike.
+//!
+//! What it does: fly and orbit cameras that cannot get lost (Home frames the terrain);
+//! exact picks on press; brush strokes in metres per second with a ring on the ground;
+//! undo/redo per stroke within a byte budget; Ctrl+S (a `.tif` opened from disk is
+//! saved in place, only the changed tiles; any other path is written whole, atomically,
+//! in the format its extension names); a dropped file replaces the terrain; the
+//! "Budgets" panel with the LOD, renderer, streaming and picking figures for any
+//! terrain, the height× slider and the patch size (for terrains that fit in memory);
+//! the HUD line, F1 help, F12 screenshots and scripted runs with a JSON report.
+//! Input, edits, undo, saves and the frame all act on one `App`, so they stay together.
+
+use super::camera_control::{CameraControl, Ground, Keys};
+use super::hud::{hud_and_help, hud_line};
+use super::run::{
+    actions_at, pointer_over_ui, present, run_over, screenshot_path, write_report, FrameClock,
+    Input,
+};
+use super::script::{ScriptAction, ScriptButton};
+use super::shell::{run_mode, Mode};
+use super::window::WindowGpu;
+use super::{
+    heights_hash, load_for_viewing, ReportCamera, ReportHeightfield, ReportTimes, ViewerError,
+    ViewerOptions, ViewerReport,
+};
+use crate::camera::Camera;
+use crate::debug::{frustum_lines, marker_lines, node_box_lines, ring_lines, DebugLine};
+use crate::heightfield::{HeightFormat, Heightfield, DEFAULT_MAX_SAMPLES};
+use crate::picking::{StreamPicker, StreamPickerOptions, WorldRay};
+use crate::render::{
+    FrameStats, RenderSettings, ShadeMode, TerrainRenderer, DEFAULT_ATLAS_BYTES, DEPTH_FORMAT,
+};
+use crate::stream::{CogOptions, HeightSource, MemorySource, TiffSourceOptions};
+use crate::terrain::{
+    Brush, EditHistory, LodSelection, QuadTree, StreamFrameStats, StreamOptions, StreamedTerrain,
+    Terrain, DEFAULT_HISTORY_BUDGET,
+};
+use crate::ui::{budgets_window, FrameTimes, PanelData, PanelState, StreamFigures};
+use glam::{DVec2, DVec3};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use winit::event::WindowEvent;
+use winit::event_loop::ActiveEventLoop;
+use winit::keyboard::KeyCode;
+
+/// Samples per side of the pages of a terrain held in memory.
+const RESIDENT_PAGE: u32 = 256;
+
+/// How the viewer streams, beyond [`ViewerOptions`].
+#[derive(Clone, Copy, Debug)]
+pub struct StreamViewOptions {
+    /// GPU page atlas, bytes (default [`DEFAULT_ATLAS_BYTES`]; a terrain in memory gets
+    /// at least all its pages).
+    pub atlas_bytes: u64,
+    /// How a GeoTIFF dropped on the window is read (default: the reader's defaults).
+    pub tiff: TiffSourceOptions,
+    /// How a file is streamed (page cache, leaf size; default
+    /// [`StreamOptions::default`]).
+    pub stream: StreamOptions,
+}
+
+impl Default for StreamViewOptions {
+    fn default() -> Self {
+        Self {
+            atlas_bytes: DEFAULT_ATLAS_BYTES,
+            tiff: TiffSourceOptions::default(),
+            stream: StreamOptions::default(),
+        }
+    }
+}
+
+struct Gpu {
+    win: WindowGpu,
+    renderer: TerrainRenderer,
+}
+
+struct App {
+    opts: ViewerOptions,
+    sopts: StreamViewOptions,
+    terrain: StreamedTerrain,
+    picker: StreamPicker,
+    gpu: Option<Gpu>,
+    error: Option<ViewerError>,
+    panel: PanelState,
+    control: CameraControl,
+    keys: Keys,
+    right_down: bool,
+    cursor: Option<(f64, f64)>,
+    ctrl: bool,
+    shift: bool,
+    drawn: LodSelection,
+    stream: StreamFrameStats,
+    frame_stats: FrameStats,
+    frozen: Option<Camera>,
+    pick: Option<DVec3>,
+    /// The terrain point under the cursor (the brush ring's centre).
+    hover: Option<DVec3>,
+    history: EditHistory,
+    /// Edits since the terrain was opened or last saved.
+    unsaved: bool,
+    /// The height factor the terrain is at (the panel's "height ×").
+    applied_factor: f32,
+    show_help: bool,
+    /// The last message (save, load, error), shown in the HUD.
+    status: String,
+    dab_ms: Vec<f64>,
+    times: FrameTimes,
+    clock: FrameClock,
+    frames_drawn: u32,
+    screenshot_requested: Option<Option<PathBuf>>,
+    report: ViewerReport,
+}
+
+/// One frame's brush application at `at`: the panel's strength is per second, so a
+/// frame applies `strength · dt` (frame-rate independent).
+pub(super) fn dab(panel: &PanelState, at: DVec3, dt: f32) -> Brush {
+    let dt = if dt.is_finite() { dt.max(0.0) } else { 0.0 };
+    Brush {
+        kind: panel.brush,
+        center: DVec2::new(at.x, at.z),
+        radius: panel.brush_radius,
+        strength: (panel.brush_strength * dt).clamp(0.0, 1.0e6),
+    }
+}
+
+/// `hf` as a fully resident streamed terrain with `tree` (every page loaded when it
+/// opens, none ever evicted, so no frame falls back).
+fn resident(
+    hf: Heightfield,
+    tree: QuadTree,
+    opts: &StreamOptions,
+) -> Result<StreamedTerrain, String> {
+    let src = MemorySource::new(Arc::new(hf), RESIDENT_PAGE).map_err(|e| e.to_string())?;
+    let info = src.info();
+    let pages: u64 = info.all_keys().count() as u64;
+    let mut opts = *opts;
+    opts.leaf_size = tree.leaf_size();
+    opts.cache.budget_bytes = opts
+        .cache
+        .budget_bytes
+        .max(pages * info.tile_samples() as u64 * 4);
+    opts.cache.pinned_tiles_per_level = u32::MAX;
+    StreamedTerrain::new(Arc::new(src), tree, &opts).map_err(|e| e.to_string())
+}
+
+impl App {
+    fn camera(&self) -> Camera {
+        let size = self
+            .gpu
+            .as_ref()
+            .map(|g| (g.win.config.width, g.win.config.height))
+            .unwrap_or((1280, 720));
+        self.control.camera_for(size)
+    }
+
+    fn say(&mut self, msg: String) {
+        self.report.messages.push(msg.clone());
+        self.status = msg;
+    }
+
+    /// Whether window pixel `(x, y)` is over an egui window (decided with the pointer
+    /// where it is now, against the panel's last layout).
+    fn over_ui(&mut self, (x, y): (f64, f64)) -> bool {
+        self.gpu
+            .as_ref()
+            .is_some_and(|g| pointer_over_ui(g.win.egui_state.egui_ctx(), x, y))
+    }
+
+    /// The exact ground point under the cursor (builds its chunk if needed).
+    fn cursor_hit(&mut self) -> Option<DVec3> {
+        let (x, y) = self.cursor?;
+        let cam = self.camera();
+        let ray = WorldRay {
+            origin: cam.position,
+            dir: cam.pixel_ray(x as f32, y as f32),
+            t_max: cam.far * 2.0,
+        };
+        match self.picker.closest_hit(&ray) {
+            Ok(h) => h.map(|h| h.position),
+            Err(e) => {
+                self.say(format!("pick: {e}"));
+                None
+            }
+        }
+    }
+
+    /// One input, from the window (`ui`: egui took it) or a script.
+    fn input(&mut self, ev: Input, ui: bool) {
+        match ev {
+            Input::Move(x, y) => self.cursor = Some((x, y)),
+            Input::Button(ScriptButton::Left, true) => {
+                if ui || self.cursor.is_some_and(|c| self.over_ui(c)) {
+                    return;
+                }
+                // A pick happens on the press itself, even if the button is released
+                // before the next frame.
+                if let Some(p) = self.cursor_hit() {
+                    self.pick = Some(p);
+                    self.report.picks.push(p.to_array());
+                }
+                if self.panel.brush_on {
+                    self.end_stroke();
+                    self.history.begin_stroke();
+                }
+            }
+            Input::Button(ScriptButton::Left, false) => self.end_stroke(),
+            Input::Button(ScriptButton::Right, down) => {
+                self.right_down = down && !ui && !self.cursor.is_some_and(|c| self.over_ui(c));
+            }
+            Input::Button(ScriptButton::Middle, _) => {}
+            Input::Wheel(d) => {
+                if !ui && !self.cursor.is_some_and(|c| self.over_ui(c)) {
+                    self.control.scroll(d);
+                }
+            }
+            Input::Key(code, down) => {
+                match code {
+                    KeyCode::ControlLeft | KeyCode::ControlRight => self.ctrl = down,
+                    KeyCode::ShiftLeft | KeyCode::ShiftRight => self.shift = down,
+                    _ => {}
+                }
+                if down && !ui {
+                    let p = &mut self.panel;
+                    match (code, self.ctrl) {
+                        (KeyCode::F12, _) => self.screenshot_requested = Some(None),
+                        (KeyCode::F1, _) => self.show_help = !self.show_help,
+                        (KeyCode::Home, _) => self.control.home(&self.terrain),
+                        (KeyCode::KeyS, true) => self.save(None),
+                        (KeyCode::KeyZ, true) => self.undo(self.shift),
+                        (KeyCode::KeyY, true) => self.undo(true),
+                        (KeyCode::KeyO, false) => p.orbit = !p.orbit,
+                        (KeyCode::KeyB, false) => p.brush_on = !p.brush_on,
+                        (KeyCode::KeyF, false) => p.freeze = !p.freeze,
+                        (KeyCode::KeyL, false) => p.lod_colors = !p.lod_colors,
+                        _ => {}
+                    }
+                }
+                // Movement: not while Ctrl is held (Ctrl+S must not fly backwards); a
+                // release always arrives.
+                if !down || (!ui && !self.ctrl) {
+                    self.keys.set(code, down);
+                }
+            }
+        }
+    }
+
+    /// One brush application at the cursor, `dt` seconds' worth.
+    fn paint(&mut self, dt: f32) {
+        let Some(hit) = self.cursor_hit() else { return };
+        let b = dab(&self.panel, hit, dt);
+        let t0 = std::time::Instant::now();
+        match self.terrain.apply_brush_recorded(&b, &mut self.history) {
+            Ok(Some(_)) => {
+                self.report.dabs += 1;
+                self.unsaved = true;
+                self.follow_edits();
+                self.dab_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+            }
+            Ok(None) => {}
+            Err(e) => self.say(format!("brush: {e}")),
+        }
+    }
+
+    /// The picker follows the edits (the renderer takes the changed pages itself).
+    fn follow_edits(&mut self) {
+        for r in self.terrain.take_changed_rects() {
+            self.picker.update_region(self.terrain.tree(), r);
+        }
+    }
+
+    fn end_stroke(&mut self) {
+        if self.history.end_stroke() {
+            self.report.strokes += 1;
+            self.control.set_bounds(&self.terrain);
+        }
+    }
+
+    fn undo(&mut self, redo: bool) {
+        self.end_stroke();
+        let r = if redo {
+            self.terrain.redo(&mut self.history)
+        } else {
+            self.terrain.undo(&mut self.history)
+        };
+        let m = match r {
+            Ok(Some(_)) => {
+                self.unsaved = true;
+                if redo { "redone" } else { "undone" }.to_string()
+            }
+            Ok(None) => if redo {
+                "nothing to redo"
+            } else {
+                "nothing to undo"
+            }
+            .to_string(),
+            Err(e) => format!("undo: {e}"),
+        };
+        self.say(m);
+        self.follow_edits();
+        self.control.set_bounds(&self.terrain);
+    }
+
+    fn save_path(&self) -> Option<&Path> {
+        self.opts.save_to.as_deref().or(self.opts.source.as_deref())
+    }
+
+    /// Save to `path`, or to `--save-to` / the file the terrain came from. A `.tif`
+    /// goes through the streamed terrain's save (in place over the file it was opened
+    /// from: only the changed tiles, journaled; else the whole file, atomically);
+    /// another format is written whole from the heights (terrains that fit in memory).
+    /// A failed save leaves the file as it was and the edits here.
+    fn save(&mut self, path: Option<PathBuf>) {
+        self.end_stroke();
+        let Some(path) = path.or_else(|| self.save_path().map(Path::to_path_buf)) else {
+            self.say("nothing to save to: start with --heightmap FILE or --save-to FILE".into());
+            return;
+        };
+        let tif = HeightFormat::of_path(&path).ok() == Some(HeightFormat::GeoTiff);
+        let msg = if tif {
+            self.terrain
+                .save(&path, &CogOptions::default())
+                .map(|rep| {
+                    let m = if rep.in_place {
+                        format!(
+                            "saved {} in place: {} changed tiles ({:.0} ms)",
+                            path.display(),
+                            rep.cog.tiles,
+                            rep.ms
+                        )
+                    } else {
+                        format!(
+                            "saved {} ({} bytes, {:.1} s)",
+                            path.display(),
+                            rep.cog.file_bytes,
+                            rep.ms / 1e3
+                        )
+                    };
+                    match rep.warning {
+                        Some(w) => format!("{m}; {w}"),
+                        None => m,
+                    }
+                })
+                .map_err(|e| e.to_string())
+        } else {
+            self.terrain
+                .to_heightfield(DEFAULT_MAX_SAMPLES)
+                .map_err(|e| e.to_string())
+                .and_then(|hf| hf.save(&path).map_err(|e| e.to_string()))
+                .map(|r| {
+                    format!(
+                        "saved {} ({} bytes, {:?})",
+                        path.display(),
+                        r.bytes,
+                        r.format
+                    )
+                })
+        };
+        match msg {
+            Ok(m) => {
+                self.unsaved = false;
+                self.report.saved.push(path.display().to_string());
+                self.say(m);
+            }
+            Err(e) => self.say(format!("not saved, {} unchanged: {e}", path.display())),
+        }
+    }
+
+    /// Make `t` the viewer's terrain: a picker and a renderer for it, a fresh undo
+    /// history, the camera's bounds. Errors leave the old terrain in place.
+    fn replace_terrain(&mut self, t: StreamedTerrain) -> Result<(), String> {
+        let picker = StreamPicker::new(
+            t.cache().source().clone(),
+            t.tree(),
+            StreamPickerOptions::default(),
+        )
+        .map_err(|e| e.to_string())?;
+        if let Some(g) = self.gpu.as_mut() {
+            g.renderer = new_renderer(&g.win, &t, self.sopts.atlas_bytes)?;
+        }
+        self.picker = picker;
+        self.terrain = t;
+        self.history.clear();
+        self.frozen = None;
+        self.hover = None;
+        self.panel.leaf_size = self.terrain.tree().leaf_size();
+        self.control.set_bounds(&self.terrain);
+        Ok(())
+    }
+
+    /// Open another file in place of this terrain (drop or a script's `drop`): a
+    /// GeoTIFF is streamed with the options the viewer started with, any other
+    /// heightmap is loaded (with the viewer's load options) and held resident. The
+    /// camera frames it; Ctrl+S writes back to it.
+    fn open_file(&mut self, path: &Path) {
+        self.end_stroke();
+        let tif = HeightFormat::of_path(path).ok() == Some(HeightFormat::GeoTiff);
+        let mut notes = Vec::new();
+        let opened = if tif {
+            StreamedTerrain::open(path, &self.sopts.tiff, &self.sopts.stream)
+                .map(|(t, rep)| {
+                    notes.extend(rep.warnings);
+                    t
+                })
+                .map_err(|e| e.to_string())
+        } else {
+            load_for_viewing(path, &self.opts.load).and_then(|(hf, note)| {
+                notes.extend(note);
+                let tree =
+                    QuadTree::build(&hf, self.sopts.stream.leaf_size).map_err(|e| e.to_string())?;
+                resident(hf, tree, &self.sopts.stream)
+            })
+        };
+        match opened.and_then(|t| self.replace_terrain(t)) {
+            Ok(()) => {
+                for n in notes {
+                    self.say(n);
+                }
+                self.applied_factor = 1.0;
+                self.panel.height_factor = 1.0;
+                self.panel.height_factor_edit = 1.0;
+                self.pick = None;
+                self.unsaved = false;
+                self.control.home(&self.terrain);
+                self.opts.source = Some(path.to_path_buf());
+                let i = self.terrain.edits().info();
+                let (w, d) = (i.width, i.depth);
+                self.say(format!("opened {} ({w}×{d})", path.display()));
+            }
+            Err(e) => self.say(format!("not opened: {e}")),
+        }
+    }
+
+    /// The terrain's heights rebuilt in memory by `f` (the heights and the quadtree
+    /// leaf size to use): the height× slider and the patch size. Terrains past
+    /// [`DEFAULT_MAX_SAMPLES`] say so and stay.
+    fn rebuild(
+        &mut self,
+        leaf: u32,
+        f: impl FnOnce(&mut Heightfield) -> Result<(), String>,
+    ) -> Result<(), String> {
+        self.end_stroke();
+        let mut hf = self
+            .terrain
+            .to_heightfield(DEFAULT_MAX_SAMPLES)
+            .map_err(|e| format!("{e} (height × and the patch size need the terrain in memory)"))?;
+        f(&mut hf)?;
+        let tree = QuadTree::build(&hf, leaf).map_err(|e| e.to_string())?;
+        let t = resident(hf, tree, &self.sopts.stream)?;
+        self.replace_terrain(t)
+    }
+
+    /// Scale every height so the terrain is `factor` × as loaded (the panel's
+    /// "height ×"); the quadtree, picker and renderer are rebuilt and the undo history
+    /// starts over (its samples are of the old scale).
+    fn rescale(&mut self, factor: f32) {
+        let k = factor / self.applied_factor;
+        let leaf = self.terrain.tree().leaf_size();
+        let r = if factor.is_finite() && factor > 0.0 && k.is_finite() {
+            self.rebuild(leaf, |hf| {
+                for h in hf.heights_mut() {
+                    *h *= k;
+                }
+                Ok(())
+            })
+        } else {
+            Err(format!("height factor {factor}"))
+        };
+        match r {
+            Ok(()) => {
+                self.applied_factor = factor;
+                self.unsaved = true;
+                self.say(format!("heights × {factor:.2} (undo history cleared)"));
+            }
+            Err(e) => {
+                self.panel.height_factor = self.applied_factor;
+                self.panel.height_factor_edit = self.applied_factor;
+                self.say(format!("not rescaled: {e}"));
+            }
+        }
+    }
+
+    /// The panel's leaf size changed: rebuild the quadtree over the same heights.
+    fn rebuild_leaf_size(&mut self) {
+        let leaf = self.panel.leaf_size;
+        if leaf == self.terrain.tree().leaf_size() {
+            return;
+        }
+        if let Err(e) = self.rebuild(leaf, |_| Ok(())) {
+            self.panel.leaf_size = self.terrain.tree().leaf_size();
+            self.say(format!("leaf size {leaf}: {e}"));
+        }
+    }
+
+    /// The brush ring around `c`, at the height of the hit (the ground under the rest
+    /// of the ring may not be resident).
+    fn ring_lines(&self, c: DVec3, lines: &mut Vec<DebugLine>) {
+        let r = self.panel.brush_radius as f64;
+        ring_lines(c, r, self.terrain.origin(), |_, _| c.y + 0.5, lines);
+    }
+
+    /// A scripted action, through the same input path as the window's.
+    fn scripted(&mut self, a: ScriptAction) {
+        // Pointer events reach egui too, so a scripted click on the panel uses it.
+        let push = |app: &mut App, e: egui::Event| {
+            if let Some(g) = &mut app.gpu {
+                g.win.egui_state.egui_input_mut().events.push(e);
+            }
+        };
+        let ppp = self
+            .gpu
+            .as_ref()
+            .map_or(1.0, |g| g.win.egui_state.egui_ctx().pixels_per_point());
+        match a {
+            ScriptAction::Key { code, down } => self.input(Input::Key(code, down), false),
+            ScriptAction::Move(x, y) => {
+                if self.right_down {
+                    if let Some((px, py)) = self.cursor {
+                        self.control.look((x - px) as f32, (y - py) as f32);
+                    }
+                }
+                push(
+                    self,
+                    egui::Event::PointerMoved(egui::pos2(x as f32 / ppp, y as f32 / ppp)),
+                );
+                self.input(Input::Move(x, y), false);
+            }
+            ScriptAction::Button(b, down) => {
+                if let Some((x, y)) = self.cursor {
+                    let button = match b {
+                        ScriptButton::Left => egui::PointerButton::Primary,
+                        ScriptButton::Right => egui::PointerButton::Secondary,
+                        ScriptButton::Middle => egui::PointerButton::Middle,
+                    };
+                    push(
+                        self,
+                        egui::Event::PointerButton {
+                            pos: egui::pos2(x as f32 / ppp, y as f32 / ppp),
+                            button,
+                            pressed: down,
+                            modifiers: egui::Modifiers::default(),
+                        },
+                    );
+                }
+                self.input(Input::Button(b, down), false);
+            }
+            ScriptAction::Wheel(d) => self.input(Input::Wheel(d), false),
+            ScriptAction::Drop(p) => self.open_file(&p),
+            ScriptAction::Save(p) => self.save(Some(p)),
+            ScriptAction::Undo => self.undo(false),
+            ScriptAction::Redo => self.undo(true),
+            ScriptAction::Screenshot(p) => self.screenshot_requested = Some(Some(p)),
+        }
+    }
+
+    fn write_report(&mut self) {
+        let Some(path) = self.opts.report.clone() else {
+            return;
+        };
+        let p = self.control.position;
+        let h = self.history.stats();
+        let r = &mut self.report;
+        r.frames = self.frames_drawn;
+        r.camera = ReportCamera {
+            position: p.to_array(),
+            height_above_ground: self.control.height_above_ground(&self.terrain),
+        };
+        let i = self.terrain.edits().info();
+        r.heightfield = ReportHeightfield {
+            width: i.width,
+            depth: i.depth,
+            // Hashed when the terrain fits in memory.
+            hash: self
+                .terrain
+                .to_heightfield(DEFAULT_MAX_SAMPLES)
+                .map(|hf| heights_hash(&hf))
+                .unwrap_or_default(),
+        };
+        r.undo_depth = h.undo_depth;
+        r.redo_depth = h.redo_depth;
+        r.frame_ms = ReportTimes::of(&self.clock.measured_ms);
+        r.dab_ms = ReportTimes::of(&self.dab_ms);
+        r.edited_tiles = self.terrain.edits().edited_tiles();
+        r.unsaved = self.unsaved;
+        if let Err(e) = write_report(&path, &self.report) {
+            self.error = Some(ViewerError::Terrain(e));
+        }
+    }
+
+    /// Draw one frame; true when the last frame was drawn.
+    fn draw_frame(&mut self) -> bool {
+        // The readout shows the real frame time; the simulation takes at most 0.25 s
+        // per frame (or the fixed step).
+        let dt = self
+            .clock
+            .tick(self.frames_drawn, &mut self.times, self.opts.fixed_dt);
+        for a in actions_at(self.opts.script.as_ref(), self.frames_drawn) {
+            self.scripted(a);
+        }
+        let req = std::mem::take(&mut self.panel.requests);
+        if req.save {
+            self.save(None);
+        }
+        if req.undo {
+            self.undo(false);
+        }
+        if req.redo {
+            self.undo(true);
+        }
+        if req.home {
+            self.control.home(&self.terrain);
+        }
+        if self.panel.height_factor != self.applied_factor {
+            self.rescale(self.panel.height_factor);
+        }
+        self.control.orbit = self.panel.orbit;
+        self.control
+            .update(dt, &self.keys, &self.terrain, self.panel.underground);
+        if self.history.in_stroke() && self.panel.brush_on {
+            self.paint(dt);
+        }
+        self.hover = if self.panel.brush_on {
+            self.cursor_hit()
+        } else {
+            None
+        };
+        self.rebuild_leaf_size();
+        let cam = self.camera();
+        if !self.panel.freeze {
+            self.frozen = None;
+        } else if self.frozen.is_none() {
+            self.frozen = Some(cam);
+        }
+        let select_cam = self.frozen.unwrap_or(cam);
+        match self
+            .terrain
+            .frame(&select_cam, &self.panel.lod, &mut self.drawn)
+        {
+            Ok(st) => self.stream = st,
+            Err(e) => {
+                self.error = Some(ViewerError::Terrain(e.to_string()));
+                return true;
+            }
+        }
+        for e in self.terrain.cache_mut().take_errors() {
+            self.say(e);
+        }
+        let st = self.stream;
+        self.report.frames_with_fallback += (st.fallback_nodes > 0) as u32;
+        self.report.max_fallback_levels =
+            self.report.max_fallback_levels.max(st.max_fallback_levels);
+        self.report.holes += st.holes as u64;
+        self.report.pages_loaded = st.pages.loaded;
+        let o = self.terrain.origin();
+        let mut lines: Vec<DebugLine> = Vec::new();
+        if self.panel.boxes {
+            node_box_lines(&self.drawn, self.terrain.extent(), &mut lines);
+        }
+        if let Some(f) = &self.frozen {
+            frustum_lines(f.view_projection(o), [1.0; 4], &mut lines);
+        }
+        if let Some(h) = self.hover {
+            self.ring_lines(h, &mut lines);
+        }
+        if let Some(p) = self.pick {
+            marker_lines(p, cam.position, o, &mut lines);
+        }
+        let settings = RenderSettings {
+            mode: if self.panel.lod_colors {
+                ShadeMode::LodColors
+            } else {
+                ShadeMode::Shaded
+            },
+            wireframe: self.panel.wireframe,
+            morph: self.panel.morph,
+            ..RenderSettings::default()
+        };
+        let last = run_over(
+            self.opts.frames,
+            self.opts.script.as_ref(),
+            self.frames_drawn + 1,
+        );
+        let above = self.control.height_above_ground(&self.terrain);
+        let picker = self.picker.stats();
+        let history = self.history.stats();
+        let save_path = self.save_path().map(Path::to_path_buf);
+        let cache_budget = self.terrain.cache().options().budget_bytes;
+        let edited_tiles = self.terrain.edits().edited_tiles();
+        let unsaved = self.unsaved;
+        let Some(g) = self.gpu.as_mut() else {
+            return false;
+        };
+        self.frame_stats = g.renderer.prepare_streamed(
+            &g.win.device,
+            &g.win.queue,
+            &cam,
+            &mut self.terrain,
+            &self.drawn,
+            &settings,
+            &lines,
+        );
+        let fs = self.frame_stats;
+        self.report.pages_missing += fs.pages_missing as u64;
+        self.report.page_uploads += fs.page_uploads as u64;
+        self.report.max_frame_pages = self.report.max_frame_pages.max(fs.pages);
+        let Some(surface_tex) = g.win.acquire() else {
+            return false;
+        };
+        let view = surface_tex.texture.create_view(&Default::default());
+        let mut enc = g.win.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = g
+                .win
+                .scene_pass(&mut enc, &view, crate::render::CLEAR_COLOR);
+            g.renderer.render(&mut pass);
+        }
+        // egui on top, in a pass that keeps the terrain.
+        let adapter = g.win.adapter_name.clone();
+        let data = PanelData {
+            lod: &self.drawn.stats,
+            frame: &fs,
+            picker: &picker,
+            stream: StreamFigures {
+                frame: st,
+                cache_budget,
+                atlas_slots: g.renderer.atlas_slots() as u64,
+                edited_tiles,
+                unsaved,
+            },
+            times: &self.times,
+            pick: self.pick,
+            camera: cam.position,
+            adapter: &adapter,
+            history,
+            save_path: save_path.as_deref(),
+        };
+        let hud = hud_line(
+            &self.times,
+            &self.drawn.stats,
+            above,
+            self.pick,
+            &self.status,
+        );
+        let panel = &mut self.panel;
+        let help = &mut self.show_help;
+        let extra = g.win.egui_pass(&mut enc, &view, |ctx| {
+            budgets_window(ctx, panel, &data);
+            hud_and_help(ctx, &hud, help);
+        });
+        self.frames_drawn += 1;
+        let path = screenshot_path(
+            self.screenshot_requested.take(),
+            last,
+            self.opts.screenshot.as_ref(),
+            self.frames_drawn,
+        );
+        if let Some(e) = present(&mut g.win, enc, extra, surface_tex, path.as_deref()) {
+            self.error = Some(e);
+        }
+        if last {
+            self.end_stroke();
+            self.write_report();
+        }
+        last
+    }
+}
+
+/// The paged renderer for `t`: a terrain in memory gets an atlas that holds all its
+/// pages, a streamed one `atlas_bytes`.
+fn new_renderer(
+    win: &WindowGpu,
+    t: &StreamedTerrain,
+    atlas_bytes: u64,
+) -> Result<TerrainRenderer, String> {
+    let info = t.edits().info();
+    let all = info.all_keys().count() as u64 * info.tile_samples() as u64 * 4;
+    let bytes = if t.edits().base().is_resident() {
+        atlas_bytes.max(all)
+    } else {
+        atlas_bytes
+    };
+    TerrainRenderer::new_streamed(&win.device, win.config.format, DEPTH_FORMAT, t, bytes)
+        .map_err(|e| e.to_string())
+}
+
+impl Mode for App {
+    fn open(&mut self, el: &ActiveEventLoop) -> Result<(), ViewerError> {
+        let win = WindowGpu::new(el, "Terrane", self.opts.size.unwrap_or((1280, 720)))?;
+        let renderer = new_renderer(&win, &self.terrain, self.sopts.atlas_bytes)
+            .map_err(ViewerError::Terrain)?;
+        self.gpu = Some(Gpu { win, renderer });
+        Ok(())
+    }
+
+    fn window(&mut self) -> Option<&mut WindowGpu> {
+        self.gpu.as_mut().map(|g| &mut g.win)
+    }
+
+    fn frame(&mut self) -> bool {
+        self.draw_frame()
+    }
+
+    fn take_error(&mut self) -> Option<ViewerError> {
+        self.error.take()
+    }
+
+    fn event(&mut self, event: WindowEvent, consumed: bool) {
+        if let WindowEvent::DroppedFile(p) = &event {
+            let p = p.clone();
+            self.open_file(&p);
+            return;
+        }
+        if let Some((input, egui_may_take)) = Input::of(&event) {
+            self.input(input, consumed && egui_may_take);
+        }
+    }
+
+    fn mouse_motion(&mut self, dx: f64, dy: f64) {
+        if self.right_down {
+            self.control.look(dx as f32, dy as f32);
+        }
+    }
+}
+
+/// Run the viewer on `terrain` until the window closes (or `frames` are drawn, or the
+/// script is over). Uses every field of `opts`: the window, frames, screenshot,
+/// script, fixed step, report, `source` and `save_to` (where Ctrl+S writes),
+/// `history_budget` (undo; 0: [`DEFAULT_HISTORY_BUDGET`]) and `load` (dropped files).
+/// Errors, never panics, for no display, no adapter or a terrain too large for the
+/// GPU.
+pub fn run_streamed(
+    terrain: StreamedTerrain,
+    opts: ViewerOptions,
+    sopts: StreamViewOptions,
+) -> Result<ViewerReport, ViewerError> {
+    let picker = StreamPicker::new(
+        terrain.cache().source().clone(),
+        terrain.tree(),
+        StreamPickerOptions::default(),
+    )
+    .map_err(|e| ViewerError::Terrain(e.to_string()))?;
+    let control = CameraControl::looking_over(&terrain);
+    let history = EditHistory::new(if opts.history_budget == 0 {
+        DEFAULT_HISTORY_BUDGET
+    } else {
+        opts.history_budget
+    });
+    let panel = PanelState {
+        leaf_size: terrain.tree().leaf_size(),
+        ..PanelState::default()
+    };
+    let app = App {
+        opts,
+        sopts,
+        terrain,
+        picker,
+        gpu: None,
+        error: None,
+        panel,
+        control,
+        keys: Keys::default(),
+        right_down: false,
+        cursor: None,
+        ctrl: false,
+        shift: false,
+        drawn: LodSelection::default(),
+        stream: StreamFrameStats::default(),
+        frame_stats: FrameStats::default(),
+        frozen: None,
+        pick: None,
+        hover: None,
+        history,
+        unsaved: false,
+        applied_factor: 1.0,
+        show_help: false,
+        status: String::new(),
+        dab_ms: Vec::new(),
+        times: FrameTimes::new(300),
+        clock: FrameClock::new(),
+        frames_drawn: 0,
+        screenshot_requested: None,
+        report: ViewerReport::default(),
+    };
+    run_mode(app).map(|a| a.report)
+}
+
+/// [`run_streamed`] on a terrain held in memory: its heights become a fully resident
+/// source (every page loaded up front) under its own quadtree.
+pub fn run(terrain: Terrain, opts: ViewerOptions) -> Result<ViewerReport, ViewerError> {
+    let tree = terrain.tree().clone();
+    let sopts = StreamViewOptions {
+        stream: StreamOptions {
+            leaf_size: tree.leaf_size(),
+            ..StreamOptions::default()
+        },
+        ..StreamViewOptions::default()
+    };
+    let t =
+        resident(terrain.into_heightfield(), tree, &sopts.stream).map_err(ViewerError::Terrain)?;
+    run_streamed(t, opts, sopts)
+}
