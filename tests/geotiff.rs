@@ -904,6 +904,23 @@ fn nodata_is_compared_in_the_band_type() {
         "{:?}",
         rep.warnings
     );
+    // Streamed, the same file warns too (from its quadtree's height range).
+    let dir = std::env::temp_dir().join(format!("terrane-implausible-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("cliff.tif");
+    std::fs::write(&path, &bytes).unwrap();
+    let (_, orep) = terrane::terrain::StreamedTerrain::open(
+        &path,
+        &TiffSourceOptions::default(),
+        &terrane::terrain::StreamOptions::default(),
+    )
+    .unwrap();
+    assert!(
+        orep.warnings.iter().any(|m| m.contains("not plausible")),
+        "{:?}",
+        orep.warnings
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
     // An integer band: NoData cast to the type; one it cannot hold matches nothing.
     let mut src: Vec<f64> = terrain(w, h).iter().map(|&v| v.round() as f64).collect();
     src[3] = -9999.0;

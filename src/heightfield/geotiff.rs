@@ -102,12 +102,10 @@ impl Heightfield {
                 )
             },
         );
-        if implausible > 0 {
-            rep.warnings.push(format!(
-                "{implausible} samples are beyond ±{PLAUSIBLE_HEIGHT_M} m (heights {lo:e} .. {hi:e} m): \
-                 not plausible for a DEM; is the NoData value right (--nodata) or the height \
-                 scale (--height-scale)?"
-            ));
+        if let Some(w) =
+            crate::stream::implausible_heights(Some(implausible as u64), Some((lo, hi)))
+        {
+            rep.warnings.push(w);
         }
         if read.missing > 0 {
             rep.nodata_filled =

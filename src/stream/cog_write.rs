@@ -87,6 +87,9 @@ pub struct CogReport {
     pub file_bytes: u64,
     /// Whether the file is a BigTIFF (64-bit offsets).
     pub bigtiff: bool,
+    /// Level-0 elevations beyond ±[`PLAUSIBLE_HEIGHT_M`](super::PLAUSIBLE_HEIGHT_M)
+    /// ([`convert_cog`] counts them, as a whole load does; 0 from the other writers).
+    pub implausible_samples: u64,
 }
 
 /// GDAL's structural metadata: the COG layout this writer follows.
@@ -231,6 +234,7 @@ impl Layout {
             tiles: self.ntiles.iter().sum(),
             file_bytes,
             bigtiff: self.big,
+            implausible_samples: 0,
         }
     }
 
@@ -406,6 +410,7 @@ pub fn convert_cog(
         source,
     };
     let oy = info.origin.y as f32;
+    let mut implausible = 0u64;
     write_atomic_with(path, |file| -> Result<(), StreamError> {
         let mut out = std::io::BufWriter::with_capacity(1 << 20, file);
         // Per level: the row of tiles being filled (`th` rows of the level's width).
@@ -428,6 +433,10 @@ pub fn convert_cog(
             task.add((z1 - z + 1) as u64);
             for r in z..=z1 {
                 let row0 = &band[(r - z) as usize * w0..][..w0];
+                implausible += row0
+                    .iter()
+                    .filter(|&&v| (v + oy).abs() > super::PLAUSIBLE_HEIGHT_M)
+                    .count() as u64;
                 for (k, l) in info.levels.iter().enumerate() {
                     let step = 1u32 << k;
                     if r % step != 0 {
@@ -472,5 +481,8 @@ pub fn convert_cog(
         out.flush().map_err(io)?;
         Ok(())
     })?;
-    Ok(lay.report(&info, file_bytes))
+    Ok(CogReport {
+        implausible_samples: implausible,
+        ..lay.report(&info, file_bytes)
+    })
 }

@@ -35,4 +35,4 @@ pub use source::{
     GeneratedSource, HeightSource, LevelInfo, MemorySource, SourceInfo, TileKey, TileRead,
 };
 pub use tiff_region::{GeoTiffReport, TiffSource};
-pub use tiff_source::{InPlaceLayout, TiffSourceOptions, PLAUSIBLE_HEIGHT_M};
+pub use tiff_source::{implausible_heights, InPlaceLayout, TiffSourceOptions, PLAUSIBLE_HEIGHT_M};

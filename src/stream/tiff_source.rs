@@ -116,6 +116,30 @@ const GHOST_TRAILER: &[u8] = b"BLOCK_TRAILER=LAST_4_BYTES_REPEATED";
 /// km, the Mariana trench 11 km deep); a whole-file load warns about them.
 pub const PLAUSIBLE_HEIGHT_M: f32 = 1e5;
 
+/// The warning for `count` samples beyond ±[`PLAUSIBLE_HEIGHT_M`] (elevations `lo ..
+/// hi` m when known), as every path that reads a whole raster gives it: the whole load,
+/// a streamed conversion and a streamed open (from the quadtree's range). `None` when
+/// there are none.
+pub fn implausible_heights(count: Option<u64>, range: Option<(f32, f32)>) -> Option<String> {
+    if count == Some(0) {
+        return None;
+    }
+    if count.is_none()
+        && range
+            .is_none_or(|(lo, hi)| lo.abs() <= PLAUSIBLE_HEIGHT_M && hi.abs() <= PLAUSIBLE_HEIGHT_M)
+    {
+        return None;
+    }
+    let n = count.map_or_else(|| "some".to_string(), |c| c.to_string());
+    let r = range.map_or_else(String::new, |(lo, hi)| {
+        format!(" (heights {lo:e} .. {hi:e} m)")
+    });
+    Some(format!(
+        "{n} samples are beyond ±{PLAUSIBLE_HEIGHT_M} m{r}: not plausible for a DEM; is the \
+         NoData value right (--nodata) or the height scale (--height-scale)?"
+    ))
+}
+
 impl TiffSource {
     /// Open `path` and read its structure (IFDs, chunk tables, georeferencing); no
     /// sample is read yet.

@@ -192,8 +192,15 @@ impl StreamedTerrain {
         let start = Instant::now();
         let path = path.as_ref();
         let src = TiffSource::open(path, tiff)?;
-        let warnings = src.warnings().to_vec();
+        let mut warnings = src.warnings().to_vec();
         let (tree, tree_rep) = open_tree(path, &src, opts.leaf_size, &opts.build)?;
+        // The whole load's warning for implausible heights, from the tree's range.
+        let [lo, hi] = tree.min_max(tree.root());
+        let oy = src.info().origin.y as f32;
+        warnings.extend(crate::stream::implausible_heights(
+            None,
+            Some((lo + oy, hi + oy)),
+        ));
         let in_place = src
             .in_place_layout()
             .and_then(|o| Some((path.canonicalize().ok()?, o)));

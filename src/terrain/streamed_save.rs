@@ -130,6 +130,7 @@ impl StreamedTerrain {
                     tiles: writes.len() as u64,
                     file_bytes,
                     bigtiff: file_bytes > u32::MAX as u64,
+                    implausible_samples: 0,
                 };
                 (cog, true)
             }

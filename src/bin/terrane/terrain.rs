@@ -209,6 +209,9 @@ fn import_streamed(a: &ImportArgs) -> Res<bool> {
     }
     let start = std::time::Instant::now();
     let rep = convert_cog(&src, &a.out, a.tiff.tile_size, false)?;
+    if let Some(w) = terrane::stream::implausible_heights(Some(rep.implausible_samples), None) {
+        eprintln!("terrane: warning: {w}");
+    }
     let out = serde_json::json!({
         "input": a.input.display().to_string(),
         "out": a.out.display().to_string(),
