@@ -381,3 +381,43 @@ fn a_streamed_session_flies_picks_paints_undoes_and_saves() {
     assert!(terrane::terrain::sidecar_path(&out).exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Any GeoTIFF `terrane view` opens (here a small one, without `--stream`) is the one
+/// streamed terrain held resident: no frame falls back, and Ctrl+S over it saves in
+/// place, writing only the changed tiles.
+#[test]
+fn a_small_geotiff_is_resident_and_saves_in_place() {
+    let dir = tmpdir("in-place");
+    let hf =
+        Heightfield::generate(&terrane::heightfield::GenerateParams::new(513, 513, 3)).unwrap();
+    let path = dir.join("a.tif");
+    let src = terrane::stream::MemorySource::new(std::sync::Arc::new(hf.clone()), 256).unwrap();
+    terrane::stream::write_cog(&src, &path, &Default::default()).unwrap();
+    let script = write(
+        &dir,
+        "s.txt",
+        &format!("{STROKE}22 save {}\n", path.display()),
+    );
+    let report = dir.join("r.json");
+    let mut args = vec!["--heightmap", path.to_str().unwrap(), "--script", &script];
+    args.extend_from_slice(COMMON);
+    args.extend_from_slice(&["--report", report.to_str().unwrap()]);
+    let Some(r) = view(&args) else { return };
+    assert_eq!(r["frames_with_fallback"], 0, "{r}");
+    assert_eq!(r["pages_missing"], 0, "{r}");
+    assert_eq!(r["strokes"], 1, "{r}");
+    let m = r["messages"].to_string();
+    assert!(m.contains("in place"), "{r}");
+    let (back, _) = Heightfield::load(&path, &LoadOptions::default()).unwrap();
+    assert_eq!(
+        heights_hash(&back),
+        r["heightfield"]["hash"].as_str().unwrap(),
+        "{r}"
+    );
+    assert_ne!(
+        heights_hash(&back),
+        heights_hash(&hf),
+        "the stroke changed nothing"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

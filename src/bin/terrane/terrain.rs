@@ -602,17 +602,57 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
         )
         .into());
     }
-    if let Some((path, tiff)) = stream_source(&a.terrain, &a.stream)? {
-        if let Some(p) = &a.save_to {
-            if HeightFormat::of_path(p).ok() != Some(HeightFormat::GeoTiff) {
-                return Err(format!(
-                    "--save-to {}: a streamed terrain saves as a tiled GeoTIFF (.tif)",
-                    p.display()
-                )
-                .into());
-            }
+    // Every GeoTIFF is opened as a streamed terrain (one path whatever its size; Ctrl+S
+    // saves it in place); one whose pages all fit the page cache is held resident
+    // (every page loaded when it opens, so no frame falls back).
+    let geotiff = a
+        .terrain
+        .heightmap
+        .as_ref()
+        .filter(|p| HeightFormat::of_path(p).ok() == Some(HeightFormat::GeoTiff))
+        .map(|p| {
+            (
+                p.clone(),
+                TiffSourceOptions {
+                    spacing: a.terrain.spacing,
+                    height_scale: a.terrain.height_scale,
+                    ..Default::default()
+                },
+            )
+        });
+    let load_opts = LoadOptions {
+        spacing: a.terrain.spacing,
+        height_scale: a.terrain.height_scale,
+        ..LoadOptions::default()
+    };
+    if let Some((path, tiff)) = stream_source(&a.terrain, &a.stream)?.or(geotiff) {
+        let mut sopts = stream_options(a.terrain.leaf_size, &a.stream, 16);
+        let info = TiffSource::open(&path, &tiff)?.info().clone();
+        let pages = info.all_keys().count() as u64 * info.tile_samples() as u64 * 4;
+        if pages <= sopts.cache.budget_bytes {
+            sopts.cache.pinned_tiles_per_level = u32::MAX;
         }
-        let t = open_streamed(&path, &tiff, a.terrain.leaf_size, &a.stream, 16)?;
+        let (t, rep) = terrane::terrain::StreamedTerrain::open(&path, &tiff, &sopts)?;
+        for w in rep.warnings.iter().chain(&rep.tree.warnings) {
+            eprintln!("terrane: warning: {w}");
+        }
+        eprintln!(
+            "terrane: opened {} ({}x{}) in {:.0} ms (quadtree {}{})",
+            path.display(),
+            info.width,
+            info.depth,
+            rep.ms,
+            if rep.tree.from_sidecar {
+                "from its sidecar"
+            } else {
+                "built and saved beside it"
+            },
+            if pages <= sopts.cache.budget_bytes {
+                "; every page resident"
+            } else {
+                ""
+            }
+        );
         let rep = terrane::viewer::run_streamed(
             t,
             terrane::viewer::ViewerOptions {
@@ -625,7 +665,7 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
                 fixed_dt,
                 report: a.scripted.report.clone(),
                 history_budget: (a.undo_budget_mib * (1 << 20) as f64) as usize,
-                ..Default::default()
+                load: load_opts,
             },
             terrane::viewer::StreamViewOptions {
                 atlas_bytes: a.stream.atlas_mib.max(1) << 20,
@@ -686,11 +726,7 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
             fixed_dt,
             report: a.scripted.report.clone(),
             history_budget: (a.undo_budget_mib * (1 << 20) as f64) as usize,
-            load: LoadOptions {
-                spacing: a.terrain.spacing,
-                height_scale: a.terrain.height_scale,
-                ..LoadOptions::default()
-            },
+            load: load_opts,
         },
     )?;
     Ok(())
