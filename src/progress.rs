@@ -32,6 +32,11 @@ pub fn set_sink(sink: Option<Sink>) {
     *SINK.write().unwrap_or_else(|e| e.into_inner()) = sink;
 }
 
+/// The installed sink, if any (to chain a new one in front of it).
+pub fn current_sink() -> Option<Sink> {
+    sink()
+}
+
 fn sink() -> Option<Sink> {
     SINK.read().unwrap_or_else(|e| e.into_inner()).clone()
 }

@@ -335,7 +335,9 @@ fn a_streamed_session_flies_picks_paints_undoes_and_saves() {
     args.extend_from_slice(COMMON);
     args.extend_from_slice(&["--report", report.to_str().unwrap()]);
     let Some(r) = view(&args) else { return };
-    assert_eq!(r["frames"], 145, "{r}");
+    // The last drop is installed on the frame after it (opens run on a worker; the
+    // script's clock waits for them).
+    assert_eq!(r["frames"], 146, "{r}");
     assert_eq!(r["holes"], 0, "{r}");
     assert_eq!(r["pages_missing"], 0, "{r}");
     assert!(r["pages_loaded"].as_u64().unwrap() > 0, "{r}");

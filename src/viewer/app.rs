@@ -42,7 +42,7 @@ use crate::terrain::{
 use crate::ui::{budgets_window, FrameTimes, PanelData, PanelState, StreamFigures};
 use glam::{DVec2, DVec3};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use winit::event::WindowEvent;
 use winit::event_loop::ActiveEventLoop;
 use winit::keyboard::KeyCode;
@@ -113,6 +113,40 @@ struct App {
     frames_drawn: u32,
     screenshot_requested: Option<Option<PathBuf>>,
     report: ViewerReport,
+    /// A file being opened on a worker thread (a first open builds the quadtree, a
+    /// minute on a 32769² file): the terrain on screen stays until it is ready.
+    opening: Option<Opening>,
+    /// The latest progress report of the library's long work, for the overlay.
+    progress: Arc<Mutex<Option<(String, u64, u64)>>>,
+    /// Frames drawn while an open was running (scripts do not advance during them).
+    waiting_frames: u32,
+}
+
+/// A file being opened.
+struct Opening {
+    path: PathBuf,
+    job: std::thread::JoinHandle<Result<(StreamedTerrain, Vec<String>), String>>,
+}
+
+/// Read `path` as a terrain (the worker's side of [`App::open_file`]): a GeoTIFF
+/// streamed, another heightmap loaded and held resident.
+fn open_terrain(
+    path: &Path,
+    sopts: &StreamViewOptions,
+    load: &crate::heightfield::LoadOptions,
+) -> Result<(StreamedTerrain, Vec<String>), String> {
+    let mut notes = Vec::new();
+    if HeightFormat::of_path(path).ok() == Some(HeightFormat::GeoTiff) {
+        let (t, rep) =
+            StreamedTerrain::open(path, &sopts.tiff, &sopts.stream).map_err(|e| e.to_string())?;
+        notes.extend(rep.warnings);
+        notes.extend(rep.tree.warnings);
+        return Ok((t, notes));
+    }
+    let (hf, note) = load_for_viewing(path, load)?;
+    notes.extend(note);
+    let tree = QuadTree::build(&hf, sopts.stream.leaf_size).map_err(|e| e.to_string())?;
+    Ok((resident(hf, tree, &sopts.stream)?, notes))
 }
 
 /// One frame's brush application at `at`: the panel's strength is per second, so a
@@ -391,31 +425,41 @@ impl App {
         Ok(())
     }
 
-    /// Open another file in place of this terrain (drop or a script's `drop`): a
-    /// GeoTIFF is streamed with the options the viewer started with, any other
-    /// heightmap is loaded (with the viewer's load options) and held resident. The
-    /// camera frames it; Ctrl+S writes back to it.
+    /// Open another file in place of this terrain (drop or a script's `drop`), on a
+    /// worker thread: a GeoTIFF is streamed with the options the viewer started with,
+    /// any other heightmap is loaded (with the viewer's load options) and held
+    /// resident. Frames go on meanwhile, with an overlay of the progress; when it is
+    /// ready the camera frames it and Ctrl+S writes back to it. An open asked for while
+    /// one runs waits for it first.
     fn open_file(&mut self, path: &Path) {
         self.end_stroke();
-        let tif = HeightFormat::of_path(path).ok() == Some(HeightFormat::GeoTiff);
-        let mut notes = Vec::new();
-        let opened = if tif {
-            StreamedTerrain::open(path, &self.sopts.tiff, &self.sopts.stream)
-                .map(|(t, rep)| {
-                    notes.extend(rep.warnings);
-                    t
-                })
-                .map_err(|e| e.to_string())
-        } else {
-            load_for_viewing(path, &self.opts.load).and_then(|(hf, note)| {
-                notes.extend(note);
-                let tree =
-                    QuadTree::build(&hf, self.sopts.stream.leaf_size).map_err(|e| e.to_string())?;
-                resident(hf, tree, &self.sopts.stream)
-            })
+        self.finish_open(true);
+        *self.progress.lock().unwrap_or_else(|e| e.into_inner()) = None;
+        let (p, sopts, load) = (path.to_path_buf(), self.sopts, self.opts.load);
+        let job = std::thread::spawn(move || open_terrain(&p, &sopts, &load));
+        self.opening = Some(Opening {
+            path: path.to_path_buf(),
+            job,
+        });
+    }
+
+    /// Install the file being opened once its worker is done (`wait`: wait for it).
+    fn finish_open(&mut self, wait: bool) {
+        if !self
+            .opening
+            .as_ref()
+            .is_some_and(|o| wait || o.job.is_finished())
+        {
+            return;
+        }
+        let Some(Opening { path, job }) = self.opening.take() else {
+            return;
         };
-        match opened.and_then(|t| self.replace_terrain(t)) {
-            Ok(()) => {
+        let opened = job
+            .join()
+            .unwrap_or_else(|_| Err("the open panicked".into()));
+        match opened.and_then(|(t, notes)| self.replace_terrain(t).map(|()| notes)) {
+            Ok(notes) => {
                 for n in notes {
                     self.say(n);
                 }
@@ -425,7 +469,7 @@ impl App {
                 self.pick = None;
                 self.unsaved = false;
                 self.control.home(&self.terrain);
-                self.opts.source = Some(path.to_path_buf());
+                self.opts.source = Some(path.clone());
                 let i = self.terrain.edits().info();
                 let (w, d) = (i.width, i.depth);
                 self.say(format!("opened {} ({w}×{d})", path.display()));
@@ -563,7 +607,8 @@ impl App {
         let p = self.control.position;
         let h = self.history.stats();
         let r = &mut self.report;
-        r.frames = self.frames_drawn;
+        // Frames by the script's clock (not those drawn while a file was opening).
+        r.frames = self.frames_drawn - self.waiting_frames;
         r.camera = ReportCamera {
             position: p.to_array(),
             height_above_ground: self.control.height_above_ground(&self.terrain),
@@ -597,8 +642,16 @@ impl App {
         let dt = self
             .clock
             .tick(self.frames_drawn, &mut self.times, self.opts.fixed_dt);
-        for a in actions_at(self.opts.script.as_ref(), self.frames_drawn) {
-            self.scripted(a);
+        self.finish_open(false);
+        // The script's clock: frames drawn while an open ran do not count, so a script
+        // sees the opened terrain on the frame after its `drop`, however long it took.
+        let script_frame = self.frames_drawn - self.waiting_frames;
+        if self.opening.is_some() {
+            self.waiting_frames += 1;
+        } else {
+            for a in actions_at(self.opts.script.as_ref(), script_frame) {
+                self.scripted(a);
+            }
         }
         let req = std::mem::take(&mut self.panel.requests);
         if req.save {
@@ -678,11 +731,12 @@ impl App {
             morph: self.panel.morph,
             ..RenderSettings::default()
         };
-        let last = run_over(
-            self.opts.frames,
-            self.opts.script.as_ref(),
-            self.frames_drawn + 1,
-        );
+        let last = self.opening.is_none()
+            && run_over(
+                self.opts.frames,
+                self.opts.script.as_ref(),
+                self.frames_drawn - self.waiting_frames + 1,
+            );
         let above = self.control.height_above_ground(&self.terrain);
         let picker = self.picker.stats();
         let history = self.history.stats();
@@ -746,9 +800,20 @@ impl App {
         );
         let panel = &mut self.panel;
         let help = &mut self.show_help;
+        let busy = self.opening.as_ref().map(|o| {
+            let p = self
+                .progress
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .clone();
+            (o.path.display().to_string(), p)
+        });
         let extra = g.win.egui_pass(&mut enc, &view, |ctx| {
             budgets_window(ctx, panel, &data);
             hud_and_help(ctx, &hud, help);
+            if let Some((path, p)) = &busy {
+                progress_overlay(ctx, path, p.as_ref());
+            }
         });
         self.frames_drawn += 1;
         let path = screenshot_path(
@@ -766,6 +831,29 @@ impl App {
         }
         last
     }
+}
+
+/// The centred overlay while a file opens: its name and the library's latest report.
+fn progress_overlay(ctx: &egui::Context, path: &str, p: Option<&(String, u64, u64)>) {
+    egui::Window::new("Opening")
+        .anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0])
+        .collapsible(false)
+        .resizable(false)
+        .show(ctx, |ui| {
+            ui.label(format!("opening {path}"));
+            match p {
+                Some((task, done, total)) => {
+                    ui.label(task.as_str());
+                    ui.add(
+                        egui::ProgressBar::new(*done as f32 / (*total).max(1) as f32)
+                            .show_percentage(),
+                    );
+                }
+                None => {
+                    ui.spinner();
+                }
+            }
+        });
 }
 
 /// The paged renderer for `t`: a terrain in memory gets an atlas that holds all its
@@ -883,8 +971,23 @@ pub fn run_streamed(
         frames_drawn: 0,
         screenshot_requested: None,
         report: ViewerReport::default(),
+        opening: None,
+        progress: Arc::new(Mutex::new(None)),
+        waiting_frames: 0,
     };
-    run_mode(app).map(|a| a.report)
+    // The library's progress reports feed the overlay (and whatever sink was there).
+    let before = crate::progress::current_sink();
+    let (latest, chained) = (app.progress.clone(), before.clone());
+    crate::progress::set_sink(Some(Arc::new(move |r: &crate::progress::Report| {
+        *latest.lock().unwrap_or_else(|e| e.into_inner()) =
+            Some((r.task.to_string(), r.done, r.total));
+        if let Some(b) = &chained {
+            b(r);
+        }
+    })));
+    let r = run_mode(app).map(|a| a.report);
+    crate::progress::set_sink(before);
+    r
 }
 
 /// [`run_streamed`] on a terrain held in memory: its heights become a fully resident

@@ -15,7 +15,8 @@ use winit::keyboard::{KeyCode, PhysicalKey};
 /// same fields for every terrain.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct ViewerReport {
-    /// Frames drawn.
+    /// Frames drawn, by the script's clock (frames drawn while a dropped file was
+    /// opening on a worker are not counted, so a scripted run's count is exact).
     pub frames: u32,
     /// The camera at the end.
     pub camera: ReportCamera,
