@@ -488,3 +488,49 @@ fn an_in_place_save_killed_at_any_step_leaves_the_old_or_the_new_terrain() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A whole-file save prepared with `whole_save` writes the terrain as it was then, on
+/// another thread, while the terrain goes on being edited: the file holds the first
+/// stroke only, its sidecar matches it, and the terrain stays unsaved.
+#[test]
+fn a_whole_save_on_a_worker_writes_the_terrain_as_it_was() {
+    let dir = std::env::temp_dir().join(format!("terrane-whole-save-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let hf = heightfield();
+    let mut t = streamed(&hf);
+    let mut mem = Terrain::new(hf.clone(), 16).unwrap();
+    let b = |x: f64, z: f64| Brush {
+        kind: BrushKind::Raise,
+        center: DVec2::new(x, z),
+        radius: 30.0,
+        strength: 5.0,
+    };
+    t.apply_brush(&b(300.0, 200.0)).unwrap();
+    mem.apply_brush(&b(300.0, 200.0)).unwrap();
+    let out = dir.join("out.tif");
+    let job = t.whole_save(&out, &CogOptions::default());
+    assert_eq!(job.path(), out.as_path());
+    let worker = std::thread::spawn(move || job.run());
+    // Edited while the worker writes: not in the file.
+    t.apply_brush(&b(600.0, 500.0)).unwrap();
+    let rep = worker.join().unwrap().unwrap();
+    assert!(!rep.in_place && rep.cog.tiles > 0, "{rep:?}");
+    t.saved_whole(&out, true);
+    assert!(t.has_unsaved_edits());
+    assert!(
+        file_holds(&out, mem.heightfield()),
+        "the file is the first stroke"
+    );
+    let (back, orep) = StreamedTerrain::open(
+        &out,
+        &TiffSourceOptions::default(),
+        &StreamOptions {
+            leaf_size: 16,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(orep.tree.from_sidecar, "{orep:?}");
+    tree_bounds(&back, mem.tree(), "the saved sidecar");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

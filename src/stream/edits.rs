@@ -52,6 +52,23 @@ impl EditedSource {
         }
     }
 
+    /// A copy of this source as it is now (the same base, the edited tiles shared):
+    /// later edits of either do not show in the other. What a save on another thread
+    /// writes while the terrain goes on being edited.
+    pub fn frozen(&self) -> Self {
+        Self {
+            base: self.base.clone(),
+            info: self.info.clone(),
+            tiles: RwLock::new(self.read().clone()),
+            originals: RwLock::new(
+                self.originals
+                    .read()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .clone(),
+            ),
+        }
+    }
+
     /// The unedited source.
     pub fn base(&self) -> &Arc<dyn HeightSource> {
         &self.base

@@ -32,5 +32,5 @@ pub use sidecar::{open_tree, sidecar_path, SidecarKey, TreeOpenReport};
 pub use streamed::{
     StreamFrameStats, StreamOpenReport, StreamOptions, StreamedError, StreamedTerrain,
 };
-pub use streamed_save::StreamSaveReport;
+pub use streamed_save::{StreamSaveReport, WholeSave};
 pub use terrain::Terrain;

@@ -25,6 +25,47 @@ pub struct StreamSaveReport {
 }
 
 impl StreamedTerrain {
+    /// Whether [`StreamedTerrain::save`] to `path` with `opts` writes only the
+    /// changed tiles in place (the file it was opened from, uncompressed, laid out as
+    /// Terrane writes it) rather than the whole file.
+    pub fn saves_in_place(&self, path: &Path, opts: &CogOptions) -> bool {
+        let same = path.canonicalize().ok();
+        opts.compression == CogCompression::None
+            && self
+                .file
+                .as_ref()
+                .is_some_and(|(p, _)| Some(p) == same.as_ref())
+    }
+
+    /// A whole-file save of the terrain as it is now, to run on any thread
+    /// ([`WholeSave::run`]) while the terrain goes on being drawn and edited (it writes a
+    /// frozen copy of the edits: [`crate::stream::EditedSource::frozen`]). After it
+    /// succeeds, call [`StreamedTerrain::saved_whole`]. [`StreamedTerrain::save`] of a
+    /// file that is not saved in place is this, run at once.
+    pub fn whole_save(&self, path: &Path, opts: &CogOptions) -> WholeSave {
+        WholeSave {
+            src: self.edits.frozen(),
+            tree: self.tree.clone(),
+            path: path.to_path_buf(),
+            opts: *opts,
+        }
+    }
+
+    /// A [`WholeSave`] to `path` succeeded: the terrain no longer takes in-place saves
+    /// over a file it rewrote, and it has unsaved edits only if some were made since the
+    /// save began (`edited_since`).
+    pub fn saved_whole(&mut self, path: &Path, edited_since: bool) {
+        let same = path.canonicalize().ok();
+        if self
+            .file
+            .as_ref()
+            .is_some_and(|(p, _)| Some(p) == same.as_ref())
+        {
+            self.file = None;
+        }
+        self.unsaved = edited_since;
+    }
+
     /// Write the edited terrain to `path`.
     ///
     /// * **In place** when `path` is the file the terrain was opened from, that file
@@ -135,25 +176,59 @@ impl StreamedTerrain {
                 (cog, true)
             }
             None => {
-                let cog = write_cog(&*self.edits, path, opts)?;
-                write_sidecar(&mut warning)?;
-                if self
-                    .file
-                    .as_ref()
-                    .is_some_and(|(p, _)| Some(p) == same.as_ref())
-                {
-                    // The opened file was replaced by another layout: its offsets are
-                    // gone (the source still reads the old file's samples, which the
-                    // edits are over).
-                    self.file = None;
-                }
-                (cog, false)
+                let rep = self.whole_save(path, opts).run()?;
+                self.saved_whole(path, false);
+                return Ok(StreamSaveReport {
+                    ms: start.elapsed().as_secs_f64() * 1e3,
+                    ..rep
+                });
             }
         };
         self.unsaved = false;
         Ok(StreamSaveReport {
             cog,
             in_place,
+            ms: start.elapsed().as_secs_f64() * 1e3,
+            warning,
+        })
+    }
+}
+
+/// A whole-file save prepared by [`StreamedTerrain::whole_save`]: the edits as they were,
+/// the quadtree, the path. `Send`: run it on a worker.
+pub struct WholeSave {
+    src: crate::stream::EditedSource,
+    tree: super::quadtree::QuadTree,
+    path: std::path::PathBuf,
+    opts: CogOptions,
+}
+
+impl WholeSave {
+    /// The file it writes.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Write the file (atomically: a failure leaves the old one) and its quadtree
+    /// sidecar (a sidecar that cannot be written is a warning: the next open rebuilds
+    /// it).
+    pub fn run(self) -> Result<StreamSaveReport, StreamedError> {
+        let start = Instant::now();
+        let info = self.src.info().clone();
+        let cog = write_cog(&self.src, &self.path, &self.opts)?;
+        let sidecar = sidecar_path(&self.path);
+        let key = SidecarKey::of_file(&self.path, info.width, info.depth)?;
+        let warning = crate::heightfield::write_atomic(&sidecar, &self.tree.to_sidecar(&key))
+            .err()
+            .map(|e| {
+                format!(
+                    "{}: the quadtree could not be saved: {e}",
+                    sidecar.display()
+                )
+            });
+        Ok(StreamSaveReport {
+            cog,
+            in_place: false,
             ms: start.elapsed().as_secs_f64() * 1e3,
             warning,
         })

@@ -113,6 +113,11 @@ struct App {
     frames_drawn: u32,
     screenshot_requested: Option<Option<PathBuf>>,
     report: ViewerReport,
+    /// Edits so far (dabs, undos, redos, rescales): a save that began at another count
+    /// leaves the terrain unsaved.
+    edits: u64,
+    /// A save running on a worker thread.
+    saving: Option<Saving>,
     /// A file being opened on a worker thread (a first open builds the quadtree, a
     /// minute on a 32769² file): the terrain on screen stays until it is ready.
     opening: Option<Opening>,
@@ -120,6 +125,15 @@ struct App {
     progress: Arc<Mutex<Option<(String, u64, u64)>>>,
     /// Frames drawn while an open was running (scripts do not advance during them).
     waiting_frames: u32,
+}
+
+/// A save on a worker: the file, whether it is a GeoTIFF of the terrain, the edit count
+/// when it began, the worker (its message).
+struct Saving {
+    path: PathBuf,
+    tif: bool,
+    edits_at_start: u64,
+    job: std::thread::JoinHandle<Result<String, String>>,
 }
 
 /// A file being opened.
@@ -291,6 +305,7 @@ impl App {
             Ok(Some(_)) => {
                 self.report.dabs += 1;
                 self.unsaved = true;
+                self.edits += 1;
                 self.follow_edits();
                 self.dab_ms.push(t0.elapsed().as_secs_f64() * 1e3);
             }
@@ -323,6 +338,7 @@ impl App {
         let m = match r {
             Ok(Some(_)) => {
                 self.unsaved = true;
+                self.edits += 1;
                 if redo { "redone" } else { "undone" }.to_string()
             }
             Ok(None) => if redo {
@@ -343,64 +359,120 @@ impl App {
     }
 
     /// Save to `path`, or to `--save-to` / the file the terrain came from. A `.tif`
-    /// goes through the streamed terrain's save (in place over the file it was opened
-    /// from: only the changed tiles, journaled; else the whole file, atomically);
-    /// another format is written whole from the heights (terrains that fit in memory).
-    /// A failed save leaves the file as it was and the edits here.
+    /// over the file the terrain was opened from is saved in place (only the changed
+    /// tiles, journaled; fast, at once); any other save writes the whole file on a worker
+    /// thread (a `.tif` from a frozen copy of the edits, another format from the heights
+    /// of a terrain that fits in memory), atomically, with a progress overlay, while the
+    /// terrain can still be flown and edited. A failed save leaves the file as it was and
+    /// the edits here.
     fn save(&mut self, path: Option<PathBuf>) {
         self.end_stroke();
+        self.finish_save(true);
         let Some(path) = path.or_else(|| self.save_path().map(Path::to_path_buf)) else {
             self.say("nothing to save to: start with --heightmap FILE or --save-to FILE".into());
             return;
         };
+        let opts = CogOptions::default();
         let tif = HeightFormat::of_path(&path).ok() == Some(HeightFormat::GeoTiff);
-        let msg = if tif {
-            self.terrain
-                .save(&path, &CogOptions::default())
-                .map(|rep| {
-                    let m = if rep.in_place {
-                        format!(
-                            "saved {} in place: {} changed tiles ({:.0} ms)",
-                            path.display(),
-                            rep.cog.tiles,
-                            rep.ms
-                        )
-                    } else {
-                        format!(
-                            "saved {} ({} bytes, {:.1} s)",
-                            path.display(),
-                            rep.cog.file_bytes,
-                            rep.ms / 1e3
-                        )
-                    };
-                    match rep.warning {
-                        Some(w) => format!("{m}; {w}"),
-                        None => m,
-                    }
+        if tif && self.terrain.saves_in_place(&path, &opts) {
+            let r = self.terrain.save(&path, &opts).map(|rep| {
+                let m = format!(
+                    "saved {} in place: {} changed tiles ({:.0} ms)",
+                    path.display(),
+                    rep.cog.tiles,
+                    rep.ms
+                );
+                match rep.warning {
+                    Some(w) => format!("{m}; {w}"),
+                    None => m,
+                }
+            });
+            self.saved(&path, r.map_err(|e| e.to_string()), 0);
+            return;
+        }
+        let shown = path.display().to_string();
+        let job: Box<dyn FnOnce() -> Result<String, String> + Send> = if tif {
+            let w = self.terrain.whole_save(&path, &opts);
+            Box::new(move || {
+                let rep = w.run().map_err(|e| e.to_string())?;
+                let m = format!(
+                    "saved {shown} ({} bytes, {:.1} s)",
+                    rep.cog.file_bytes,
+                    rep.ms / 1e3
+                );
+                Ok(match rep.warning {
+                    Some(w) => format!("{m}; {w}"),
+                    None => m,
                 })
-                .map_err(|e| e.to_string())
+            })
         } else {
-            self.terrain
-                .to_heightfield(DEFAULT_MAX_SAMPLES)
-                .map_err(|e| e.to_string())
-                .and_then(|hf| hf.save(&path).map_err(|e| e.to_string()))
-                .map(|r| {
-                    format!(
-                        "saved {} ({} bytes, {:?})",
-                        path.display(),
-                        r.bytes,
-                        r.format
-                    )
-                })
+            match self.terrain.to_heightfield(DEFAULT_MAX_SAMPLES) {
+                Ok(hf) => {
+                    let p = path.clone();
+                    Box::new(move || {
+                        let r = hf.save(&p).map_err(|e| e.to_string())?;
+                        Ok(format!("saved {shown} ({} bytes, {:?})", r.bytes, r.format))
+                    })
+                }
+                Err(e) => {
+                    self.saved(&path, Err(e.to_string()), 0);
+                    return;
+                }
+            }
         };
-        match msg {
+        *self.progress.lock().unwrap_or_else(|e| e.into_inner()) = None;
+        self.saving = Some(Saving {
+            path,
+            tif,
+            edits_at_start: self.edits,
+            job: std::thread::spawn(job),
+        });
+    }
+
+    /// A save finished: the message, the report, the unsaved flag (still set when the
+    /// terrain was edited while a worker wrote it).
+    fn saved(&mut self, path: &Path, r: Result<String, String>, edits_at_start: u64) {
+        match r {
             Ok(m) => {
-                self.unsaved = false;
+                self.unsaved = self.edits != edits_at_start;
                 self.report.saved.push(path.display().to_string());
                 self.say(m);
             }
             Err(e) => self.say(format!("not saved, {} unchanged: {e}", path.display())),
         }
+    }
+
+    /// Take in a finished save (`wait`: wait for it).
+    fn finish_save(&mut self, wait: bool) {
+        if !self
+            .saving
+            .as_ref()
+            .is_some_and(|s| wait || s.job.is_finished())
+        {
+            return;
+        }
+        let Some(Saving {
+            path,
+            tif,
+            edits_at_start,
+            job,
+        }) = self.saving.take()
+        else {
+            return;
+        };
+        let r = job
+            .join()
+            .unwrap_or_else(|_| Err("the save panicked".into()));
+        if tif && r.is_ok() {
+            self.terrain
+                .saved_whole(&path, self.edits != edits_at_start);
+        }
+        self.saved(&path, r, edits_at_start);
+    }
+
+    /// Whether a file is being opened or saved on a worker.
+    fn busy(&self) -> bool {
+        self.opening.is_some() || self.saving.is_some()
     }
 
     /// Make `t` the viewer's terrain: a picker and a renderer for it, a fresh undo
@@ -434,6 +506,7 @@ impl App {
     fn open_file(&mut self, path: &Path) {
         self.end_stroke();
         self.finish_open(true);
+        self.finish_save(true);
         *self.progress.lock().unwrap_or_else(|e| e.into_inner()) = None;
         let (p, sopts, load) = (path.to_path_buf(), self.sopts, self.opts.load);
         let job = std::thread::spawn(move || open_terrain(&p, &sopts, &load));
@@ -517,6 +590,7 @@ impl App {
             Ok(()) => {
                 self.applied_factor = factor;
                 self.unsaved = true;
+                self.edits += 1;
                 self.say(format!("heights × {factor:.2} (undo history cleared)"));
             }
             Err(e) => {
@@ -643,10 +717,11 @@ impl App {
             .clock
             .tick(self.frames_drawn, &mut self.times, self.opts.fixed_dt);
         self.finish_open(false);
-        // The script's clock: frames drawn while an open ran do not count, so a script
-        // sees the opened terrain on the frame after its `drop`, however long it took.
+        self.finish_save(false);
+        // The script's clock: frames drawn while an open or a save ran on a worker do
+        // not count, so a script sees its result on the next frame, however long it took.
         let script_frame = self.frames_drawn - self.waiting_frames;
-        if self.opening.is_some() {
+        if self.busy() {
             self.waiting_frames += 1;
         } else {
             for a in actions_at(self.opts.script.as_ref(), script_frame) {
@@ -731,7 +806,7 @@ impl App {
             morph: self.panel.morph,
             ..RenderSettings::default()
         };
-        let last = self.opening.is_none()
+        let last = !self.busy()
             && run_over(
                 self.opts.frames,
                 self.opts.script.as_ref(),
@@ -800,19 +875,28 @@ impl App {
         );
         let panel = &mut self.panel;
         let help = &mut self.show_help;
-        let busy = self.opening.as_ref().map(|o| {
-            let p = self
-                .progress
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .clone();
-            (o.path.display().to_string(), p)
-        });
+        let busy = self
+            .opening
+            .as_ref()
+            .map(|o| format!("opening {}", o.path.display()))
+            .or_else(|| {
+                self.saving
+                    .as_ref()
+                    .map(|s| format!("saving {}", s.path.display()))
+            })
+            .map(|what| {
+                let p = self
+                    .progress
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .clone();
+                (what, p)
+            });
         let extra = g.win.egui_pass(&mut enc, &view, |ctx| {
             budgets_window(ctx, panel, &data);
             hud_and_help(ctx, &hud, help);
-            if let Some((path, p)) = &busy {
-                progress_overlay(ctx, path, p.as_ref());
+            if let Some((what, p)) = &busy {
+                progress_overlay(ctx, what, p.as_ref());
             }
         });
         self.frames_drawn += 1;
@@ -833,14 +917,15 @@ impl App {
     }
 }
 
-/// The centred overlay while a file opens: its name and the library's latest report.
-fn progress_overlay(ctx: &egui::Context, path: &str, p: Option<&(String, u64, u64)>) {
-    egui::Window::new("Opening")
+/// The centred overlay while a file opens or saves: what, and the library's latest
+/// report.
+fn progress_overlay(ctx: &egui::Context, what: &str, p: Option<&(String, u64, u64)>) {
+    egui::Window::new("Working")
         .anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0])
         .collapsible(false)
         .resizable(false)
         .show(ctx, |ui| {
-            ui.label(format!("opening {path}"));
+            ui.label(what);
             match p {
                 Some((task, done, total)) => {
                     ui.label(task.as_str());
@@ -971,6 +1056,8 @@ pub fn run_streamed(
         frames_drawn: 0,
         screenshot_requested: None,
         report: ViewerReport::default(),
+        edits: 0,
+        saving: None,
         opening: None,
         progress: Arc::new(Mutex::new(None)),
         waiting_frames: 0,
