@@ -276,11 +276,20 @@ fn a_small_history_budget_keeps_the_newest_streamed_strokes() {
     }
     let st = hs.stats();
     assert!(st.dropped > 0 && st.undo_depth >= 1, "{st:?}");
-    for k in 0..st.undo_depth as usize {
-        t.undo(&mut hs).unwrap().unwrap();
+    // Undo until nothing is left: each undo gives the terrain before its stroke. An
+    // undone stroke holds what it wrote (tiles where it held "not edited"), counted
+    // again, so the budget may drop older strokes on the way; it always holds.
+    let mut k = 0;
+    while t.undo(&mut hs).unwrap().is_some() {
         same_tiles(&t, &states[states.len() - 1 - k], &format!("undo {k}"));
+        let s = hs.stats();
+        assert!(s.used_bytes <= s.budget_bytes, "{s:?}");
+        k += 1;
     }
-    assert_eq!(t.undo(&mut hs).unwrap(), None);
+    assert!(
+        (1..=st.undo_depth as usize).contains(&k),
+        "{k} undos of {st:?}"
+    );
 }
 
 #[test]

@@ -185,6 +185,14 @@ impl EditHistory {
         }
     }
 
+    /// A swapped stroke's bytes again (a streamed stroke's tiles may now hold samples
+    /// where they held "not edited", or the reverse).
+    fn recount(&mut self, s: &mut Stroke) {
+        let bytes: usize = s.patches.iter().map(Patch::bytes).sum();
+        self.used = self.used - s.bytes + bytes;
+        s.bytes = bytes;
+    }
+
     /// A new edit: the redo stack goes.
     fn clear_redo(&mut self) {
         for s in self.redo.drain(..) {
@@ -258,8 +266,10 @@ impl EditHistory {
         for p in s.patches.iter_mut().rev() {
             swap(p);
         }
+        self.recount(&mut s);
         let rects = s.patches.iter().map(Patch::rect).collect();
         self.redo.push(s);
+        self.trim();
         rects
     }
 
@@ -272,8 +282,10 @@ impl EditHistory {
         for p in s.patches.iter_mut() {
             swap(p);
         }
+        self.recount(&mut s);
         let rects = s.patches.iter().map(Patch::rect).collect();
         self.undo.push_back(s);
+        self.trim();
         rects
     }
 
