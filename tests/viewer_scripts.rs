@@ -410,6 +410,7 @@ fn a_small_geotiff_is_resident_and_saves_in_place() {
     assert_eq!(r["strokes"], 1, "{r}");
     let m = r["messages"].to_string();
     assert!(m.contains("in place"), "{r}");
+    assert_eq!(r["unsaved"], false, "{r}");
     let (back, _) = Heightfield::load(&path, &LoadOptions::default()).unwrap();
     assert_eq!(
         heights_hash(&back),

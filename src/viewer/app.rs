@@ -387,7 +387,8 @@ impl App {
                     None => m,
                 }
             });
-            self.saved(&path, r.map_err(|e| e.to_string()), 0);
+            let now = self.edits;
+            self.saved(&path, r.map_err(|e| e.to_string()), now);
             return;
         }
         let shown = path.display().to_string();
@@ -415,7 +416,8 @@ impl App {
                     })
                 }
                 Err(e) => {
-                    self.saved(&path, Err(e.to_string()), 0);
+                    let now = self.edits;
+                    self.saved(&path, Err(e.to_string()), now);
                     return;
                 }
             }
@@ -560,6 +562,7 @@ impl App {
         f: impl FnOnce(&mut Heightfield) -> Result<(), String>,
     ) -> Result<(), String> {
         self.end_stroke();
+        self.finish_save(true);
         let mut hf = self
             .terrain
             .to_heightfield(DEFAULT_MAX_SAMPLES)
