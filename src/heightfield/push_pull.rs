@@ -32,7 +32,7 @@ pub(crate) struct Win {
 impl Win {
     fn at(&self, x: u32, z: u32) -> f32 {
         debug_assert!(x >= self.x0 && x < self.x0 + self.w && z >= self.z0 && z < self.z0 + self.d);
-        self.v[((z - self.z0) * self.w + (x - self.x0)) as usize]
+        self.v[(z - self.z0) as usize * self.w as usize + (x - self.x0) as usize]
     }
 }
 
@@ -61,7 +61,7 @@ pub(crate) fn pull(fine: &Win, fine_dims: (u32, u32)) -> Win {
         (fine.z0 + fine.d).div_ceil(2),
     );
     let (w, d) = (x1 - x0, z1 - z0);
-    let mut v = Vec::with_capacity((w * d) as usize);
+    let mut v = Vec::with_capacity(w as usize * d as usize);
     let (fx1, fz1) = (fine.x0 + fine.w, fine.z0 + fine.d);
     for j in z0..z1 {
         for i in x0..x1 {
@@ -108,7 +108,7 @@ pub(crate) fn push(coarse: &Win, cdims: (u32, u32), fine: &mut Win, only: [u32; 
     for z in z0..=z1 {
         let (za, zb, fz) = tap(z, cdims.1);
         for x in x0..=x1 {
-            let at = ((z - fine.z0) * fine.w + (x - fine.x0)) as usize;
+            let at = (z - fine.z0) as usize * fine.w as usize + (x - fine.x0) as usize;
             if !fine.v[at].is_nan() {
                 continue;
             }
@@ -178,7 +178,7 @@ impl TopPyramid {
         let dims = level_dims(w, d);
         let k = k.min(dims.len() as u32 - 1);
         let (kw, kd) = dims[k as usize];
-        let mut top = Vec::with_capacity((kw * kd) as usize);
+        let mut top = Vec::with_capacity(kw as usize * kd as usize);
         let mut buf = Vec::new();
         let strip = 1u32 << k;
         for j in 0..kd {
