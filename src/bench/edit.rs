@@ -1,6 +1,7 @@
 use super::stats::Summary;
 use crate::rng::SplitMix64;
-use crate::terrain::{Brush, BrushError, BrushKind, Terrain};
+use crate::stream::{HeightSource, StreamError};
+use crate::terrain::{Brush, BrushKind, StreamOptions, StreamedError, StreamedTerrain, Terrain};
 use glam::DVec2;
 use serde::Serialize;
 use std::time::Instant;
@@ -16,6 +17,13 @@ pub struct EditBenchReport {
     pub edits: usize,
     /// Wall time of one brush application including the quadtree update, microseconds.
     pub edit_us: Summary,
+    /// The same brushes on the same heights held as a fully resident streamed terrain
+    /// (`StreamedTerrain::resident`: the edit layer, every level's pages and the
+    /// quadtree's bounded update), microseconds: the cost the in-memory terrain would
+    /// pay as the resident case of the streamed one.
+    pub resident_paged_us: Summary,
+    /// `resident_paged_us.median / edit_us.median`.
+    pub paged_over_in_memory: f64,
 }
 
 /// Apply `count` brushes of `radius` metres at seeded random positions (alternating
@@ -25,13 +33,18 @@ pub fn run_edit_bench(
     radius: f32,
     count: usize,
     seed: u64,
-) -> Result<EditBenchReport, BrushError> {
+) -> Result<EditBenchReport, StreamedError> {
     let mut rng = SplitMix64::new(seed);
     let hf = terrain.heightfield();
     let (ex, ez) = hf.extent();
     let o = hf.origin();
     let dims = [hf.width(), hf.depth()];
-    let mut t = Vec::with_capacity(count);
+    let mut paged = StreamedTerrain::resident(
+        hf.clone(),
+        terrain.tree().clone(),
+        &StreamOptions::default(),
+    )?;
+    let (mut t, mut tp) = (Vec::with_capacity(count), Vec::with_capacity(count));
     for i in 0..count {
         let b = Brush {
             kind: if i % 2 == 0 {
@@ -49,12 +62,27 @@ pub fn run_edit_bench(
         let t0 = Instant::now();
         terrain.apply_brush(&b)?;
         t.push(t0.elapsed().as_secs_f64() * 1e6);
+        let t0 = Instant::now();
+        paged.apply_brush(&b)?;
+        tp.push(t0.elapsed().as_secs_f64() * 1e6);
     }
+    // The same work: both terrains hold the same heights at the end.
+    let want = terrain.heightfield();
+    let got = paged.to_heightfield(u64::MAX)?;
+    if got.heights() != want.heights() || paged.edits().info().width != want.width() {
+        return Err(StreamError::InvalidParameter(
+            "the resident streamed terrain's heights differ from the in-memory terrain's".into(),
+        )
+        .into());
+    }
+    let (edit_us, resident_paged_us) = (Summary::of(&t), Summary::of(&tp));
     Ok(EditBenchReport {
         heightfield: dims,
         radius,
         edits: count,
-        edit_us: Summary::of(&t),
+        paged_over_in_memory: resident_paged_us.median / edit_us.median,
+        edit_us,
+        resident_paged_us,
     })
 }
 
@@ -63,8 +91,9 @@ impl std::fmt::Display for EditBenchReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "{}x{}: {} brushes of {} m with quadtree update: median {:.1} us, p99 {:.1} us, max {:.1} us",
-            self.heightfield[0], self.heightfield[1], self.edits, self.radius, self.edit_us.median, self.edit_us.p99, self.edit_us.max
+            "{}x{}: {} brushes of {} m with quadtree update: median {:.1} us, p99 {:.1} us, max {:.1} us; as a resident streamed terrain: median {:.1} us, p99 {:.1} us ({:.2}x)",
+            self.heightfield[0], self.heightfield[1], self.edits, self.radius, self.edit_us.median, self.edit_us.p99, self.edit_us.max,
+            self.resident_paged_us.median, self.resident_paged_us.p99, self.paged_over_in_memory
         )?;
         Ok(())
     }

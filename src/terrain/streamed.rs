@@ -216,6 +216,26 @@ impl StreamedTerrain {
         ))
     }
 
+    /// The in-memory terrain as the fully resident case of the streamed one: `hf` as a
+    /// [`crate::stream::MemorySource`] of 256² pages under `tree` (its own quadtree),
+    /// with a page cache that loads every page when it opens and never evicts one (its
+    /// budget raised to hold them all), so no frame falls back. What the viewer opens
+    /// for a heightfield; the edits, undo, saves and picks are the streamed terrain's.
+    pub fn resident(
+        hf: Heightfield,
+        tree: QuadTree,
+        opts: &StreamOptions,
+    ) -> Result<Self, StreamError> {
+        let src = crate::stream::MemorySource::new(Arc::new(hf), 256)?;
+        let info = src.info();
+        let bytes = info.all_keys().count() as u64 * info.tile_samples() as u64 * 4;
+        let mut opts = *opts;
+        opts.leaf_size = tree.leaf_size();
+        opts.cache.budget_bytes = opts.cache.budget_bytes.max(bytes);
+        opts.cache.pinned_tiles_per_level = u32::MAX;
+        Self::new(Arc::new(src), tree, &opts)
+    }
+
     /// A streamed terrain over any source with its quadtree (built by
     /// [`QuadTree::build_from_source`] or loaded from a sidecar).
     pub fn new(
@@ -582,7 +602,7 @@ impl StreamedTerrain {
 
     /// Whether every tile of `n` is resident; marks them used this frame. Memoized per
     /// frame (ancestors are asked for by many nodes).
-    fn resident(&mut self, n: NodeId) -> bool {
+    fn node_resident(&mut self, n: NodeId) -> bool {
         if let Some(&r) = self.memo.get(&n) {
             return r;
         }
@@ -769,7 +789,7 @@ impl StreamedTerrain {
             while (a.level as u32) < top {
                 let child = a;
                 a = a.parent();
-                if self.resident(a) {
+                if self.node_resident(a) {
                     found = Some((a, ((child.x & 1) | ((child.z & 1) << 1)) as u8));
                     break;
                 }

@@ -34,7 +34,7 @@ use crate::picking::{StreamPicker, StreamPickerOptions, WorldRay};
 use crate::render::{
     FrameStats, RenderSettings, ShadeMode, TerrainRenderer, DEFAULT_ATLAS_BYTES, DEPTH_FORMAT,
 };
-use crate::stream::{CogOptions, HeightSource, MemorySource, TiffSourceOptions};
+use crate::stream::{CogOptions, HeightSource, TiffSourceOptions};
 use crate::terrain::{
     Brush, EditHistory, LodSelection, QuadTree, StreamFrameStats, StreamOptions, StreamedTerrain,
     Terrain, DEFAULT_HISTORY_BUDGET,
@@ -46,9 +46,6 @@ use std::sync::{Arc, Mutex};
 use winit::event::WindowEvent;
 use winit::event_loop::ActiveEventLoop;
 use winit::keyboard::KeyCode;
-
-/// Samples per side of the pages of a terrain held in memory.
-const RESIDENT_PAGE: u32 = 256;
 
 /// How the viewer streams, beyond [`ViewerOptions`].
 #[derive(Clone, Copy, Debug)]
@@ -175,24 +172,13 @@ pub(super) fn dab(panel: &PanelState, at: DVec3, dt: f32) -> Brush {
     }
 }
 
-/// `hf` as a fully resident streamed terrain with `tree` (every page loaded when it
-/// opens, none ever evicted, so no frame falls back).
+/// `hf` as a fully resident streamed terrain with `tree` ([`StreamedTerrain::resident`]).
 fn resident(
     hf: Heightfield,
     tree: QuadTree,
     opts: &StreamOptions,
 ) -> Result<StreamedTerrain, String> {
-    let src = MemorySource::new(Arc::new(hf), RESIDENT_PAGE).map_err(|e| e.to_string())?;
-    let info = src.info();
-    let pages: u64 = info.all_keys().count() as u64;
-    let mut opts = *opts;
-    opts.leaf_size = tree.leaf_size();
-    opts.cache.budget_bytes = opts
-        .cache
-        .budget_bytes
-        .max(pages * info.tile_samples() as u64 * 4);
-    opts.cache.pinned_tiles_per_level = u32::MAX;
-    StreamedTerrain::new(Arc::new(src), tree, &opts).map_err(|e| e.to_string())
+    StreamedTerrain::resident(hf, tree, opts).map_err(|e| e.to_string())
 }
 
 impl App {
