@@ -519,8 +519,12 @@ impl App {
         let opened = job
             .join()
             .unwrap_or_else(|_| Err("the open panicked".into()));
+        let discarded = self.unsaved;
         match opened.and_then(|(t, notes)| self.replace_terrain(t).map(|()| notes)) {
             Ok(notes) => {
+                if discarded {
+                    self.say("the previous terrain's edits were not saved".into());
+                }
                 for n in notes {
                     self.say(n);
                 }
