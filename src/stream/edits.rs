@@ -261,7 +261,25 @@ impl EditedSource {
                         tx,
                         tz,
                     };
-                    let mut t = self.tile(key)?.to_vec();
+                    // One copy of the tile, written in place (tiles are shared, never
+                    // changed once published): of the edited or kept tile, else read
+                    // from the source straight into the new tile.
+                    let held = self
+                        .read()
+                        .get(&key)
+                        .cloned()
+                        .or_else(|| self.original(key));
+                    let mut arc: Arc<[f32]> = match held {
+                        Some(t) => Arc::from(&t[..]),
+                        None => {
+                            let mut a: Arc<[f32]> =
+                                std::iter::repeat_n(0f32, self.info.tile_samples()).collect();
+                            let buf = Arc::get_mut(&mut a).expect("a fresh tile is unique");
+                            self.base.read_tile(key, buf)?;
+                            a
+                        }
+                    };
+                    let t = Arc::get_mut(&mut arc).expect("a fresh copy is unique");
                     let (ax, bx) = (lx0.max(tx * tw), lx1.min(tx * tw + tw - 1));
                     let (az, bz) = (lz0.max(tz * th), lz1.min(tz * th + th - 1));
                     for z in az..=bz {
@@ -276,8 +294,8 @@ impl EditedSource {
                         (l.width - tx * tw).min(tw) as usize,
                         (l.depth - tz * th).min(th) as usize,
                     );
-                    pad_edges(&mut t, tw as usize, th as usize, vw, vh);
-                    new_tiles.push((key, t.into()));
+                    pad_edges(t, tw as usize, th as usize, vw, vh);
+                    new_tiles.push((key, arc));
                 }
             }
         }
@@ -294,6 +312,13 @@ impl EditedSource {
 impl HeightSource for EditedSource {
     fn info(&self) -> &SourceInfo {
         &self.info
+    }
+
+    fn shared_tile(&self, key: TileKey) -> Option<Arc<[f32]>> {
+        self.read()
+            .get(&key)
+            .cloned()
+            .or_else(|| self.original(key))
     }
 
     fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {

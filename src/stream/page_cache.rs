@@ -332,11 +332,19 @@ impl PageCache {
             self.stale.insert(key);
         }
         if self.pages.contains_key(&key) {
-            let mut buf = vec![0f32; self.src.info().tile_samples()];
-            match self.src.read_tile(key, &mut buf) {
-                Ok(_) => {
+            // The source's shared samples when it has them (an edit layer's tile: no
+            // copy), else a read.
+            let fresh = match self.src.shared_tile(key) {
+                Some(t) => Ok(t),
+                None => {
+                    let mut buf = vec![0f32; self.src.info().tile_samples()];
+                    self.src.read_tile(key, &mut buf).map(|_| buf.into())
+                }
+            };
+            match fresh {
+                Ok(data) => {
                     if let Some(p) = self.pages.get_mut(&key) {
-                        p.data = buf.into();
+                        p.data = data;
                     }
                 }
                 Err(e) => {

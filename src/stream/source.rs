@@ -205,6 +205,14 @@ pub trait HeightSource: Send + Sync {
     fn is_resident(&self) -> bool {
         false
     }
+
+    /// Tile `key` as shared samples, when the source holds it so (padded as
+    /// [`HeightSource::read_tile`] pads it): a cache can keep them without a copy.
+    /// Default `None` (read it with `read_tile`).
+    fn shared_tile(&self, key: TileKey) -> Option<std::sync::Arc<[f32]>> {
+        let _ = key;
+        None
+    }
 }
 
 /// Check a tile buffer's length.
