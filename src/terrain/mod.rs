@@ -17,6 +17,7 @@ mod selection;
 mod sidecar;
 mod sse_scratch;
 mod streamed;
+mod streamed_edit;
 mod streamed_save;
 #[allow(clippy::module_inception)]
 mod terrain;

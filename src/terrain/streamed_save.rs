@@ -1,6 +1,6 @@
 //! Saving a [`StreamedTerrain`]: in place through the journal when the opened file
 //! takes it, else a whole rewrite (see [`StreamedTerrain::save`]). The rest of the
-//! streamed terrain (selection, residency, fallback, edits) is `streamed.rs`.
+//! streamed terrain (selection, residency, fallback) is `streamed.rs`, its edits `streamed_edit.rs`.
 
 use super::sidecar::{sidecar_path, SidecarKey};
 use super::streamed::{StreamedError, StreamedTerrain};
