@@ -50,7 +50,7 @@ fn culling(c: &mut Criterion) {
     let (t, cams) = setup();
     let tree = t.tree();
     let boxes: Vec<_> = tree.level_nodes(0).map(|n| tree.node_aabb(n)).collect();
-    let origin = t.heightfield().origin();
+    let origin = t.heightfield().unwrap().origin();
     let frusta: Vec<Frustum> = cams
         .iter()
         .map(|c| Frustum::from_view_projection(c.view_projection(origin)))

@@ -64,11 +64,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &queue,
         color_format,
         depth_format,
-        terrain.heightfield(),
+        &terrain.heightfield().unwrap(),
         16,
     )?;
     // From above the south edge, looking north over the terrain.
-    let (lo, hi) = terrain.heightfield().height_range();
+    let (lo, hi) = terrain.heightfield().unwrap().height_range();
     let mut cam = Camera::look_at(
         DVec3::new(128.0, hi as f64 + 150.0, -150.0),
         DVec3::new(128.0, lo as f64, 160.0),

@@ -22,7 +22,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // A camera circling the map at 300 m above the ground, looking at its centre.
         let a = frame as f64 / 240.0 * std::f64::consts::TAU;
         let c = DVec3::new(512.0 + 400.0 * a.cos(), 0.0, 512.0 + 400.0 * a.sin());
-        let ground = terrain.heightfield().height_at_world(c.x, c.z);
+        let ground = terrain.heightfield().unwrap().height_at_world(c.x, c.z);
         let mut cam = Camera::look_at(
             DVec3::new(c.x, ground + 300.0, c.z),
             DVec3::new(512.0, 0.0, 512.0),

@@ -50,9 +50,6 @@ fn bench_edit_runs_both_terrains_to_the_same_heights() {
     let mut t = terrane::terrain::Terrain::new(hf, 16).unwrap();
     let r = terrane::bench::run_edit_bench(&mut t, 12.0, 40, 7).unwrap();
     assert_eq!(r.edits, 40);
-    assert!(
-        r.edit_us.median > 0.0 && r.resident_paged_us.median > 0.0,
-        "{r:?}"
-    );
-    assert!(r.paged_over_in_memory.is_finite() && r.paged_over_in_memory > 0.0);
+    assert!(r.edit_us.median > 0.0 && r.paged_us.median > 0.0, "{r:?}");
+    assert!(r.paged_over_resident.is_finite() && r.paged_over_resident > 0.0);
 }

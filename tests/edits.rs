@@ -7,7 +7,7 @@ use terrane::rng::SplitMix64;
 use terrane::terrain::{Brush, BrushKind, QuadTree, Terrain};
 
 fn assert_same_as_rebuild(t: &Terrain) {
-    let fresh = QuadTree::build(t.heightfield(), t.tree().leaf_size()).unwrap();
+    let fresh = QuadTree::build(&t.heightfield().unwrap(), t.tree().leaf_size()).unwrap();
     let tree = t.tree();
     for id in tree.nodes() {
         assert_eq!(tree.min_max(id), fresh.min_max(id), "{id:?} min/max");
@@ -22,7 +22,7 @@ fn brushes_update_like_a_rebuild() {
     // lowering brushes on the maximum the whole-node rescan.
     for (w, d, leaf) in [(97, 61, 8), (130, 129, 16), (33, 200, 4), (150, 90, 2)] {
         let mut t = terrain(w, d, rng.next_u64(), leaf);
-        let (ex, ez) = t.heightfield().extent();
+        let (ex, ez) = t.heightfield().unwrap().extent();
         for i in 0..150 {
             let kind = match i % 5 {
                 0 => BrushKind::Raise,
@@ -46,10 +46,10 @@ fn brushes_update_like_a_rebuild() {
                 },
                 strength: rng.range_f32(0.0, 30.0),
             };
-            let before = t.heightfield().clone();
+            let before = t.heightfield().unwrap().clone();
             let r = t.apply_brush(&b).unwrap();
             // Samples outside the returned rectangle are untouched.
-            let hf = t.heightfield();
+            let hf = t.heightfield().unwrap();
             for z in 0..hf.depth() {
                 for x in 0..hf.width() {
                     let inside =
@@ -59,7 +59,7 @@ fn brushes_update_like_a_rebuild() {
                     }
                 }
             }
-            t.tree().validate(t.heightfield()).unwrap();
+            t.tree().validate(&t.heightfield().unwrap()).unwrap();
             assert_same_as_rebuild(&t);
         }
     }
@@ -69,7 +69,7 @@ fn brushes_update_like_a_rebuild() {
 fn raise_changes_heights_and_bounds() {
     let mut t = terrain(65, 65, 1, 8);
     let c = DVec2::new(48.0, 48.0);
-    let h0 = t.heightfield().height_at_world(c.x, c.y);
+    let h0 = t.heightfield().unwrap().height_at_world(c.x, c.y);
     let r = t
         .apply_brush(&Brush {
             kind: BrushKind::Raise,
@@ -80,10 +80,10 @@ fn raise_changes_heights_and_bounds() {
         .unwrap()
         .expect("brush inside the terrain");
     assert!(r.x0 <= 32 && r.x1 >= 32);
-    let h1 = t.heightfield().height_at_world(c.x, c.y);
+    let h1 = t.heightfield().unwrap().height_at_world(c.x, c.y);
     assert!((h1 - h0 - 5.0).abs() < 0.5, "{h0} -> {h1}");
     let root = t.tree().root();
-    assert!(t.tree().min_max(root)[1] >= t.heightfield().height_range().1);
+    assert!(t.tree().min_max(root)[1] >= t.heightfield().unwrap().height_range().1);
 }
 
 #[test]
@@ -133,8 +133,13 @@ fn brush_outside_or_invalid() {
     for _ in 0..3 {
         t.apply_brush(&big).unwrap();
     }
-    assert!(t.heightfield().heights().iter().all(|h| h.is_finite()));
-    t.tree().validate(t.heightfield()).unwrap();
+    assert!(t
+        .heightfield()
+        .unwrap()
+        .heights()
+        .iter()
+        .all(|h| h.is_finite()));
+    t.tree().validate(&t.heightfield().unwrap()).unwrap();
 }
 
 /// A random brush over (and a little beyond) the terrain.
@@ -165,10 +170,11 @@ fn undo_and_redo_restore_every_stroke_exactly() {
     use terrane::terrain::EditHistory;
     let mut rng = SplitMix64::new(41);
     let mut t = terrain(97, 81, 7, 8);
-    let (ex, ez) = t.heightfield().extent();
-    let mut picker = TerrainPicker::new(t.heightfield(), PickerParams::default()).unwrap();
+    let (ex, ez) = t.heightfield().unwrap().extent();
+    let mut picker =
+        TerrainPicker::new(&t.heightfield().unwrap(), PickerParams::default()).unwrap();
     let mut h = EditHistory::default();
-    let mut states = vec![t.heightfield().heights().to_vec()];
+    let mut states = vec![t.heightfield().unwrap().heights().to_vec()];
     for s in 0..12u32 {
         h.begin_stroke();
         for i in 0..(1 + s % 7) {
@@ -176,30 +182,30 @@ fn undo_and_redo_restore_every_stroke_exactly() {
                 .apply_brush_recorded(&random_brush(&mut rng, ex, ez, i + s), &mut h)
                 .unwrap()
             {
-                picker.update(t.heightfield(), r).unwrap();
+                picker.update(&t.heightfield().unwrap(), r).unwrap();
             }
         }
         h.end_stroke();
-        states.push(t.heightfield().heights().to_vec());
+        states.push(t.heightfield().unwrap().heights().to_vec());
     }
     let recorded = h.stats().undo_depth as usize;
     assert!(recorded >= 10, "{:?}", h.stats());
     for k in (states.len() - recorded..states.len()).rev() {
-        assert_eq!(t.heightfield().heights(), &states[k][..]);
-        for r in t.undo(&mut h) {
-            picker.update(t.heightfield(), r).unwrap();
+        assert_eq!(t.heightfield().unwrap().heights(), &states[k][..]);
+        if let Some(r) = t.undo(&mut h).unwrap() {
+            picker.update(&t.heightfield().unwrap(), r).unwrap();
         }
         assert_eq!(
-            t.heightfield().heights(),
+            t.heightfield().unwrap().heights(),
             &states[k - 1][..],
             "undo to state {}",
             k - 1
         );
-        t.tree().validate(t.heightfield()).unwrap();
+        t.tree().validate(&t.heightfield().unwrap()).unwrap();
         assert_same_as_rebuild(&t);
     }
     // The picker, updated by the undone rectangles, equals one built afresh.
-    let fresh = TerrainPicker::new(t.heightfield(), PickerParams::default()).unwrap();
+    let fresh = TerrainPicker::new(&t.heightfield().unwrap(), PickerParams::default()).unwrap();
     for _ in 0..300 {
         let ray = terrane::picking::WorldRay {
             origin: glam::DVec3::new(
@@ -215,12 +221,16 @@ fn undo_and_redo_restore_every_stroke_exactly() {
             fresh.closest_hit(&ray).unwrap()
         );
     }
-    assert!(t.undo(&mut h).is_empty(), "everything was undone");
+    assert!(t.undo(&mut h).unwrap().is_none(), "everything was undone");
     // Redo walks forward again.
     let base = states.len() - recorded - 1;
     for (k, state) in states.iter().enumerate().skip(base + 1).take(3) {
-        t.redo(&mut h);
-        assert_eq!(t.heightfield().heights(), &state[..], "redo to state {k}");
+        t.redo(&mut h).unwrap();
+        assert_eq!(
+            t.heightfield().unwrap().heights(),
+            &state[..],
+            "redo to state {k}"
+        );
         assert_same_as_rebuild(&t);
     }
     // A new edit drops what could still be redone.
@@ -232,9 +242,9 @@ fn undo_and_redo_restore_every_stroke_exactly() {
     };
     t.apply_brush_recorded(&b, &mut h).unwrap();
     assert_eq!(h.stats().redo_depth, 0);
-    assert!(t.redo(&mut h).is_empty());
-    t.undo(&mut h);
-    assert_eq!(t.heightfield().heights(), &states[base + 3][..]);
+    assert!(t.redo(&mut h).unwrap().is_none());
+    t.undo(&mut h).unwrap();
+    assert_eq!(t.heightfield().unwrap().heights(), &states[base + 3][..]);
 }
 
 /// A small budget keeps only the newest strokes; what is kept still undoes exactly.
@@ -243,9 +253,9 @@ fn history_budget_drops_the_oldest_strokes() {
     use terrane::terrain::EditHistory;
     let mut rng = SplitMix64::new(3);
     let mut t = terrain(65, 65, 1, 8);
-    let (ex, ez) = t.heightfield().extent();
+    let (ex, ez) = t.heightfield().unwrap().extent();
     let mut h = EditHistory::new(64 << 10);
-    let mut states = vec![t.heightfield().heights().to_vec()];
+    let mut states = vec![t.heightfield().unwrap().heights().to_vec()];
     for s in 0..40u32 {
         h.begin_stroke();
         for i in 0..3 {
@@ -253,15 +263,15 @@ fn history_budget_drops_the_oldest_strokes() {
                 .unwrap();
         }
         h.end_stroke();
-        states.push(t.heightfield().heights().to_vec());
+        states.push(t.heightfield().unwrap().heights().to_vec());
         let st = h.stats();
         assert!(st.used_bytes <= st.budget_bytes, "{st:?}");
     }
     let st = h.stats();
     assert!(st.dropped > 0 && st.undo_depth > 0, "{st:?}");
     for k in (states.len() - st.undo_depth as usize..states.len()).rev() {
-        t.undo(&mut h);
-        assert_eq!(t.heightfield().heights(), &states[k - 1][..]);
+        t.undo(&mut h).unwrap();
+        assert_eq!(t.heightfield().unwrap().heights(), &states[k - 1][..]);
     }
-    assert!(t.undo(&mut h).is_empty());
+    assert!(t.undo(&mut h).unwrap().is_none());
 }

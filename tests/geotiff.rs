@@ -909,7 +909,7 @@ fn nodata_is_compared_in_the_band_type() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("cliff.tif");
     std::fs::write(&path, &bytes).unwrap();
-    let (_, orep) = terrane::terrain::StreamedTerrain::open(
+    let (_, orep) = terrane::terrain::Terrain::open(
         &path,
         &TiffSourceOptions::default(),
         &terrane::terrain::StreamOptions::default(),

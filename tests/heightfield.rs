@@ -413,7 +413,7 @@ fn bundled_asset_loads_and_builds() {
     let (lo, hi) = hf.height_range();
     assert!(lo == 0.0 && (hi - 300.0).abs() < 1e-3, "{lo}..{hi}");
     let t = terrane::terrain::Terrain::new(hf, 16).unwrap();
-    t.tree().validate(t.heightfield()).unwrap();
+    t.tree().validate(&t.heightfield().unwrap()).unwrap();
 }
 
 #[test]

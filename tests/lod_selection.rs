@@ -13,7 +13,7 @@ use terrane::Camera;
 fn required(t: &Terrain, cam: &Camera, view_distance: Option<f64>) -> Vec<bool> {
     let planes = planes_f64(t, cam);
     let (cx, cz) = t.tree().cells();
-    let eye = cam.position - t.heightfield().origin();
+    let eye = cam.position - t.heightfield().unwrap().origin();
     let mut req = vec![false; (cx * cz) as usize];
     for z in 0..cz {
         for x in 0..cx {
@@ -61,8 +61,8 @@ fn check_coverage(
         .sum();
     assert_eq!(area, count.iter().filter(|&&c| c == 1).count() as u64);
     // Random points: exactly one drawn quadrant contains each required point.
-    let s = t.heightfield().spacing() as f64;
-    let (ex, ez) = t.heightfield().extent();
+    let s = t.heightfield().unwrap().spacing() as f64;
+    let (ex, ez) = t.heightfield().unwrap().extent();
     for _ in 0..500 {
         let px = rng.range_f64(0.0, ex as f64);
         let pz = rng.range_f64(0.0, ez as f64);
@@ -212,7 +212,7 @@ fn sse_unlimited_budget_meets_error_bound_by_brute_force() {
             let eye = local_cam(&t, &cam).as_dvec3();
             for n in &sel.nodes {
                 let (x0, z0, x1, z1) = t.tree().cell_rect(n.id);
-                let s = t.heightfield().spacing() as f64;
+                let s = t.heightfield().unwrap().spacing() as f64;
                 let lo = DVec3::new(x0 as f64 * s, n.min_height as f64, z0 as f64 * s);
                 let hi = DVec3::new(x1 as f64 * s, n.max_height as f64, z1 as f64 * s);
                 let d = dist_to_box(eye, lo, hi);
@@ -265,7 +265,7 @@ fn sse_brute_force_baseline_bounds_the_selection() {
                     }
                 }
             }
-            let origin = t.heightfield().origin();
+            let origin = t.heightfield().unwrap().origin();
             let frustum = Frustum::from_view_projection(cam.view_projection(origin));
             let mut brute = Vec::new();
             let vis = brute_force_leaf_sse(
@@ -312,7 +312,7 @@ fn geometric_error_matches_brute_force() {
                 "{id:?}: {e} vs brute {b}"
             );
         }
-        tree.validate(t.heightfield()).unwrap();
+        tree.validate(&t.heightfield().unwrap()).unwrap();
     }
 }
 
@@ -321,7 +321,7 @@ fn selection_is_deterministic() {
     let mut rng = SplitMix64::new(15);
     let a = terrain(200, 150, 21, 16);
     let b = terrain(200, 150, 21, 16);
-    assert_eq!(a.heightfield(), b.heightfield());
+    assert_eq!(*a.heightfield().unwrap(), *b.heightfield().unwrap());
     for _ in 0..20 {
         let cam = random_camera(&a, &mut rng);
         // Budgets that bind and that do not, interleaved through one reused output.
@@ -360,7 +360,7 @@ fn far_origin_selects_like_origin() {
     // Terrain and camera shifted by 10^6 m select the same nodes.
     let mut rng = SplitMix64::new(16);
     let t0 = terrain(129, 129, 31, 8);
-    let mut hf = t0.heightfield().clone();
+    let mut hf = t0.heightfield().unwrap().clone();
     let shift = DVec3::new(1.0e6, 0.0, -1.0e6);
     hf.set_origin(shift).unwrap();
     let t1 = Terrain::new(hf, 8).unwrap();
@@ -433,7 +433,7 @@ fn leaf_sizes_are_checked() {
     for (ok, levels) in [(2, 4), (4, 3), (256, 1)] {
         let t = Terrain::new(hf.clone(), ok).unwrap();
         assert_eq!(t.tree().levels(), levels);
-        t.tree().validate(t.heightfield()).unwrap();
+        t.tree().validate(&t.heightfield().unwrap()).unwrap();
     }
 }
 
@@ -442,7 +442,7 @@ fn camera_inside_node_forces_refinement() {
     // A camera in the middle of the terrain, just above the ground: SSE must refine the
     // nodes around it to leaves (their error is infinite in pixels).
     let t = terrain(257, 257, 3, 8);
-    let hf = t.heightfield();
+    let hf = t.heightfield().unwrap();
     let (ex, ez) = hf.extent();
     let h = hf.height_bilinear(ex / 2.0, ez / 2.0);
     let cam = Camera::from_yaw_pitch(

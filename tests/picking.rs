@@ -345,11 +345,11 @@ fn edits_refit_and_stay_exact() {
             strength: rng.range_f32(1.0, 15.0),
         };
         if let Some(r) = t.apply_brush(&b).unwrap() {
-            assert!(picker.update(t.heightfield(), r).unwrap() >= 1);
+            assert!(picker.update(&t.heightfield().unwrap(), r).unwrap() >= 1);
         }
         picker.validate().unwrap();
-        for ray in ray_cases(t.heightfield(), &mut rng, 40) {
-            check(t.heightfield(), &picker, ray);
+        for ray in ray_cases(&t.heightfield().unwrap(), &mut rng, 40) {
+            check(&t.heightfield().unwrap(), &picker, ray);
             // The binary walks see the same refitted trees.
             let wide = picker.closest_hit(&ray).unwrap();
             for how in [Traversal::Stackless, Traversal::NearFirst, Traversal::Wide] {
@@ -773,8 +773,8 @@ fn box_queries_match_brute_force() {
         strength: 30.0,
     };
     let r = t.apply_brush(&brush).unwrap().unwrap();
-    picker.update(t.heightfield(), r).unwrap();
-    let h = t.heightfield().height_at_world(20.0, 20.0);
+    picker.update(&t.heightfield().unwrap(), r).unwrap();
+    let h = t.heightfield().unwrap().height_at_world(20.0, 20.0);
     assert!(
         h > hi as f64,
         "the brush raised the peak above the old maximum"
@@ -813,7 +813,7 @@ fn chunk_stats_follow_edits() {
         };
         if let Some(r) = t.apply_brush(&b).unwrap() {
             let before: Vec<u32> = picker.chunk_stats().iter().map(|s| s.refits).collect();
-            picker.update(t.heightfield(), r).unwrap();
+            picker.update(&t.heightfield().unwrap(), r).unwrap();
             for (k, s) in picker.chunk_stats().iter().enumerate() {
                 expected[k] += s.refits - before[k];
                 assert!(s.refits - before[k] <= 1);

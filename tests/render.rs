@@ -86,7 +86,7 @@ fn golden_images_per_debug_mode() {
     }
     // Node boxes as debug lines: one more draw call, and the image changes.
     let mut lines = Vec::new();
-    node_box_lines(&sel, t.heightfield().extent(), &mut lines);
+    node_box_lines(&sel, t.heightfield().unwrap().extent(), &mut lines);
     let (plain, _) = r.render(&cam, &sel, &shaded, &[]).unwrap();
     let (boxed, stats) = r.render(&cam, &sel, &shaded, &lines).unwrap();
     assert_eq!(stats.draw_calls, 2);
@@ -226,10 +226,10 @@ fn edits_upload_only_the_changed_rectangle() {
         .expect("the brush touches the terrain");
     let bytes = r
         .renderer
-        .update_heights(&r.ctx.queue, t.heightfield(), rect)
+        .update_heights(&r.ctx.queue, &t.heightfield().unwrap(), rect)
         .unwrap();
     // Every level holds the rectangle's samples at multiples of 2^level.
-    let hf = t.heightfield();
+    let hf = t.heightfield().unwrap();
     let (x1, z1) = (rect.x1.min(hf.width() - 1), rect.z1.min(hf.depth() - 1));
     let expected: u64 = (0..terrane::stream::SourceInfo::new(
         hf.width(),
@@ -248,7 +248,10 @@ fn edits_upload_only_the_changed_rectangle() {
         .sum();
     assert!(expected > rect.sample_count() * 4);
     assert_eq!(bytes, expected);
-    assert!(bytes < (t.heightfield().width() * t.heightfield().depth() * 4) as u64 / 10);
+    assert!(
+        bytes
+            < (t.heightfield().unwrap().width() * t.heightfield().unwrap().depth() * 4) as u64 / 10
+    );
     let sel = t.select(&cam, &LodSettings::default()).unwrap();
     let (after, _) = r
         .render(&cam, &sel, &RenderSettings::default(), &[])

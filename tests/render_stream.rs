@@ -17,9 +17,7 @@ use terrane::render::{
 };
 use terrane::rng::SplitMix64;
 use terrane::stream::{write_cog, CogOptions, MemorySource, PageCacheOptions, TiffSourceOptions};
-use terrane::terrain::{
-    LodMode, LodSelection, LodSettings, StreamOptions, StreamedTerrain, Terrain,
-};
+use terrane::terrain::{LodMode, LodSelection, LodSettings, StreamOptions, Terrain};
 use terrane::Camera;
 
 const W: u32 = 320;
@@ -65,7 +63,7 @@ fn a_budget_that_holds_everything_renders_the_in_memory_image() {
         loads_per_frame: usize::MAX,
         ..Default::default()
     };
-    let (mut t, _) = StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    let (mut t, _) = Terrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
     let ctx = GpuContext::headless(true).unwrap();
     let mut streamed = HeadlessRenderer::new_streamed(ctx, &t, W, H, 64 << 20).unwrap();
     let mut rng = SplitMix64::new(11);
@@ -140,7 +138,7 @@ fn a_small_budget_never_shows_a_hole() {
         loads_per_frame: 3,
         ..Default::default()
     };
-    let (mut t, _) = StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    let (mut t, _) = Terrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
     // A GPU atlas of 24 pages: the frames need at most a dozen, so slots are reused.
     let slots = 24;
     let mut r =
@@ -238,7 +236,7 @@ fn an_edit_is_drawn_as_in_memory() {
         loads_per_frame: usize::MAX,
         ..Default::default()
     };
-    let (mut t, _) = StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    let (mut t, _) = Terrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
     let mut streamed =
         HeadlessRenderer::new_streamed(GpuContext::headless(true).unwrap(), &t, W, H, 64 << 20)
             .unwrap();
@@ -249,7 +247,7 @@ fn an_edit_is_drawn_as_in_memory() {
     let s = LodSettings::default();
     let rs = RenderSettings::default();
     let mut out = LodSelection::default();
-    let mut draw = |t: &mut StreamedTerrain, terrain: &Terrain, mem: &mut HeadlessRenderer| {
+    let mut draw = |t: &mut Terrain, terrain: &Terrain, mem: &mut HeadlessRenderer| {
         for _ in 0..30 {
             if t.frame(&cam, &s, &mut out).unwrap().fallback_nodes == 0 {
                 break;
@@ -281,7 +279,7 @@ fn an_edit_is_drawn_as_in_memory() {
     };
     let rect = terrain.apply_brush(&b).unwrap().unwrap();
     mem.renderer
-        .update_heights(&mem.ctx.queue, terrain.heightfield(), rect)
+        .update_heights(&mem.ctx.queue, &terrain.heightfield().unwrap(), rect)
         .unwrap();
     assert_eq!(t.apply_brush(&b).unwrap(), Some(rect));
     let (after, fs) = draw(&mut t, &terrain, &mut mem);

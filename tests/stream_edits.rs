@@ -12,7 +12,7 @@ use terrane::picking::{PickerParams, StreamPicker, StreamPickerOptions, TerrainP
 use terrane::rng::SplitMix64;
 use terrane::stream::{write_cog, CogOptions, HeightSource, MemorySource, TiffSourceOptions};
 use terrane::terrain::{
-    sidecar_path, Brush, BrushKind, EditHistory, QuadTree, StreamOptions, StreamedTerrain, Terrain,
+    sidecar_path, Brush, BrushKind, EditHistory, QuadTree, StreamOptions, Terrain,
 };
 
 const TILE: u32 = 64;
@@ -27,14 +27,14 @@ fn heightfield() -> Heightfield {
     .unwrap()
 }
 
-fn streamed(hf: &Heightfield) -> StreamedTerrain {
+fn streamed(hf: &Heightfield) -> Terrain {
     let src = Arc::new(MemorySource::new(Arc::new(hf.clone()), TILE).unwrap());
     let tree = QuadTree::build(hf, 16).unwrap();
     let opts = StreamOptions {
         leaf_size: 16,
         ..Default::default()
     };
-    StreamedTerrain::new(src, tree, &opts).unwrap()
+    Terrain::from_source(src, tree, &opts).unwrap()
 }
 
 fn brush(rng: &mut SplitMix64, hf: &Heightfield, i: usize) -> Brush {
@@ -59,7 +59,7 @@ fn brush(rng: &mut SplitMix64, hf: &Heightfield, i: usize) -> Brush {
 }
 
 /// Every tile of every level of `t`'s edited source equals `hf`'s (decimated).
-fn same_tiles(t: &StreamedTerrain, hf: &Heightfield, what: &str) {
+fn same_tiles(t: &Terrain, hf: &Heightfield, what: &str) {
     let want = MemorySource::new(Arc::new(hf.clone()), TILE).unwrap();
     let info = want.info().clone();
     let mut a = vec![0f32; info.tile_samples()];
@@ -73,7 +73,7 @@ fn same_tiles(t: &StreamedTerrain, hf: &Heightfield, what: &str) {
 
 /// Min/max equal the exact tree's; errors are at least the exact ones, and almost all
 /// equal them.
-fn tree_bounds(t: &StreamedTerrain, exact: &QuadTree, what: &str) {
+fn tree_bounds(t: &Terrain, exact: &QuadTree, what: &str) {
     let (mut equal, mut all) = (0, 0);
     for n in exact.nodes() {
         all += 1;
@@ -100,12 +100,12 @@ fn random_brushes_equal_the_in_memory_brushes_on_every_level() {
     let mut rng = SplitMix64::new(3);
     let mut changed = 0;
     for i in 0..40 {
-        let b = brush(&mut rng, mem.heightfield(), i);
+        let b = brush(&mut rng, &mem.heightfield().unwrap(), i);
         let r = t.apply_brush(&b).unwrap();
         assert_eq!(r, mem.apply_brush(&b).unwrap(), "brush {i}");
         changed += r.is_some() as u32;
         if i % 8 == 7 {
-            same_tiles(&t, mem.heightfield(), &format!("after brush {i}"));
+            same_tiles(&t, &mem.heightfield().unwrap(), &format!("after brush {i}"));
             tree_bounds(&t, mem.tree(), &format!("after brush {i}"));
         }
     }
@@ -127,7 +127,7 @@ fn random_brushes_equal_the_in_memory_brushes_on_every_level() {
     for z in r.z0..=r.z1 {
         for x in r.x0..=r.x1 {
             let g = got[((z - r.z0) * (r.x1 - r.x0 + 1) + x - r.x0) as usize];
-            assert!((g - mem.heightfield().get(x, z)).abs() < 1e-3);
+            assert!((g - mem.heightfield().unwrap().get(x, z)).abs() < 1e-3);
         }
     }
     // Bad brushes are errors, never edits.
@@ -154,7 +154,7 @@ fn picks_after_edits_equal_the_in_memory_picker() {
     .unwrap();
     let mut rng = SplitMix64::new(9);
     // Warm the chunk cache first, so stale chunks would show.
-    let (ex, ez) = mem.heightfield().extent();
+    let (ex, ez) = mem.heightfield().unwrap().extent();
     let ray = |rng: &mut SplitMix64| {
         let o = DVec3::new(
             rng.range_f64(0.0, ex as f64),
@@ -179,7 +179,7 @@ fn picks_after_edits_equal_the_in_memory_picker() {
         let b = Brush {
             kind: BrushKind::Raise,
             strength: 60.0,
-            ..brush(&mut rng, mem.heightfield(), i)
+            ..brush(&mut rng, &mem.heightfield().unwrap(), i)
         };
         t.apply_brush(&b).unwrap();
         mem.apply_brush(&b).unwrap();
@@ -187,7 +187,7 @@ fn picks_after_edits_equal_the_in_memory_picker() {
     for r in t.take_changed_rects() {
         picker.update_region(t.tree(), r);
     }
-    let reference = TerrainPicker::new(mem.heightfield(), params).unwrap();
+    let reference = TerrainPicker::new(&mem.heightfield().unwrap(), params).unwrap();
     let mut hits = 0;
     for i in 0..400 {
         let r = ray(&mut rng);
@@ -230,20 +230,20 @@ fn one_history_undoes_and_redoes_strokes_on_both_terrains() {
     assert!(strokes >= 2, "{strokes} strokes landed");
     assert_eq!(hs.stats().undo_depth, strokes);
     assert!(hs.stats().used_bytes > 0);
-    same_tiles(&t, mem.heightfield(), "painted");
+    same_tiles(&t, &mem.heightfield().unwrap(), "painted");
     for k in 0..strokes {
         assert!(t.undo(&mut hs).unwrap().is_some());
-        mem.undo(&mut hm);
-        same_tiles(&t, mem.heightfield(), &format!("undo {k}"));
+        assert!(mem.undo(&mut hm).unwrap().is_some());
+        same_tiles(&t, &mem.heightfield().unwrap(), &format!("undo {k}"));
         tree_bounds(&t, mem.tree(), &format!("undo {k}"));
     }
     assert_eq!(t.undo(&mut hs).unwrap(), None, "nothing left to undo");
-    same_tiles(&t, original.heightfield(), "all undone");
+    same_tiles(&t, &original.heightfield().unwrap(), "all undone");
     assert!(!t.is_edited(), "every tile back to the source's");
     for k in 0..strokes {
         assert!(t.redo(&mut hs).unwrap().is_some());
-        mem.redo(&mut hm);
-        same_tiles(&t, mem.heightfield(), &format!("redo {k}"));
+        assert!(mem.redo(&mut hm).unwrap().is_some());
+        same_tiles(&t, &mem.heightfield().unwrap(), &format!("redo {k}"));
         tree_bounds(&t, mem.tree(), &format!("redo {k}"));
     }
     assert_eq!(hs.stats().redo_depth, 0);
@@ -268,7 +268,7 @@ fn a_small_history_budget_keeps_the_newest_streamed_strokes() {
     let mut rng = SplitMix64::new(11);
     for i in 0..8 {
         let b = brush(&mut rng, &hf, i);
-        states.push(mem.heightfield().clone());
+        states.push(mem.heightfield().unwrap().clone());
         t.apply_brush_recorded(&b, &mut hs).unwrap();
         mem.apply_brush(&b).unwrap();
         let st = hs.stats();
@@ -304,12 +304,12 @@ fn a_save_writes_the_edits_and_a_failed_one_keeps_the_old_file() {
         leaf_size: 16,
         ..Default::default()
     };
-    let (mut t, rep) = StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    let (mut t, rep) = Terrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
     assert!(!rep.tree.from_sidecar);
     let mut mem = Terrain::new(hf, 16).unwrap();
     let mut rng = SplitMix64::new(8);
     for i in 0..12 {
-        let b = brush(&mut rng, mem.heightfield(), i);
+        let b = brush(&mut rng, &mem.heightfield().unwrap(), i);
         t.apply_brush(&b).unwrap();
         mem.apply_brush(&b).unwrap();
     }
@@ -323,11 +323,11 @@ fn a_save_writes_the_edits_and_a_failed_one_keeps_the_old_file() {
     let saved = t.save(&path, &CogOptions::default()).unwrap();
     assert!(saved.warning.is_none(), "{saved:?}");
     assert!(!t.has_unsaved_edits());
-    same_tiles(&t, mem.heightfield(), "after the save");
+    same_tiles(&t, &mem.heightfield().unwrap(), "after the save");
     drop(t);
-    let (back, rep) = StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    let (back, rep) = Terrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
     assert!(rep.tree.from_sidecar, "the saved quadtree is used: {rep:?}");
-    same_tiles(&back, mem.heightfield(), "reopened");
+    same_tiles(&back, &mem.heightfield().unwrap(), "reopened");
     tree_bounds(&back, mem.tree(), "reopened");
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -372,7 +372,7 @@ fn pristine(dir: &std::path::Path, hf: &Heightfield) -> std::path::PathBuf {
         leaf_size: 16,
         ..Default::default()
     };
-    StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    Terrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
     path
 }
 
@@ -395,7 +395,7 @@ fn saves_over_the_opened_file_write_only_the_changed_tiles() {
         leaf_size: 16,
         ..Default::default()
     };
-    let (mut t, _) = StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    let (mut t, _) = Terrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
     let mut history = EditHistory::default();
     let mut mem = Terrain::new(hf.clone(), 16).unwrap();
     let b = Brush {
@@ -414,7 +414,7 @@ fn saves_over_the_opened_file_write_only_the_changed_tiles() {
         "{} of {total}",
         rep.cog.tiles
     );
-    assert!(file_holds(&path, mem.heightfield()));
+    assert!(file_holds(&path, &mem.heightfield().unwrap()));
     assert!(trailers_hold(&path));
     // Nothing changed since: nothing written.
     assert_eq!(t.save(&path, &CogOptions::default()).unwrap().cog.tiles, 0);
@@ -425,7 +425,7 @@ fn saves_over_the_opened_file_write_only_the_changed_tiles() {
     assert!(rep.in_place && rep.cog.tiles >= 1);
     assert!(file_holds(&path, &hf));
     drop(t);
-    let (back, rep) = StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+    let (back, rep) = Terrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
     assert!(rep.tree.from_sidecar, "{rep:?}");
     tree_bounds(&back, &QuadTree::build(&hf, 16).unwrap(), "reopened");
     std::fs::remove_dir_all(&dir).unwrap();
@@ -451,10 +451,10 @@ fn an_in_place_save_killed_at_any_step_leaves_the_old_or_the_new_terrain() {
     for b in &brushes {
         mem.apply_brush(b).unwrap();
     }
-    let edited = mem.heightfield().clone();
+    let edited = mem.heightfield().unwrap().clone();
     let path = dir.join("t.tif");
     let edit = |path: &std::path::Path| {
-        let (mut t, _) = StreamedTerrain::open(path, &TiffSourceOptions::default(), &opts).unwrap();
+        let (mut t, _) = Terrain::open(path, &TiffSourceOptions::default(), &opts).unwrap();
         for b in &brushes {
             t.apply_brush(b).unwrap();
         }
@@ -476,8 +476,7 @@ fn an_in_place_save_killed_at_any_step_leaves_the_old_or_the_new_terrain() {
             .is_err());
         drop(t);
         let want = if step == 0 { &hf } else { &edited };
-        let (back, rep) =
-            StreamedTerrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
+        let (back, rep) = Terrain::open(&path, &TiffSourceOptions::default(), &opts).unwrap();
         assert!(file_holds(&path, want), "step {step}");
         assert!(
             !terrane::stream::journal_path(&path).exists(),
@@ -527,10 +526,10 @@ fn a_whole_save_on_a_worker_writes_the_terrain_as_it_was() {
     t.saved_whole(&out, true);
     assert!(t.has_unsaved_edits());
     assert!(
-        file_holds(&out, mem.heightfield()),
+        file_holds(&out, &mem.heightfield().unwrap()),
         "the file is the first stroke"
     );
-    let (back, orep) = StreamedTerrain::open(
+    let (back, orep) = Terrain::open(
         &out,
         &TiffSourceOptions::default(),
         &StreamOptions {

@@ -10,9 +10,7 @@ use terrane::rng::SplitMix64;
 use terrane::stream::{
     HeightSource, MemorySource, PageCacheOptions, SourceInfo, StreamError, TileKey, TileRead,
 };
-use terrane::terrain::{
-    LodMode, LodSelection, LodSettings, QuadTree, StreamOptions, StreamedTerrain, Terrain,
-};
+use terrane::terrain::{LodMode, LodSelection, LodSettings, QuadTree, StreamOptions, Terrain};
 use terrane::Camera;
 
 fn camera(rng: &mut SplitMix64, size: f64) -> Camera {
@@ -39,7 +37,7 @@ fn settings(i: usize) -> LodSettings {
 }
 
 /// Frames until nothing is missing (each frame's requests read before the next).
-fn settle(t: &mut StreamedTerrain, cam: &Camera, s: &LodSettings, out: &mut LodSelection) {
+fn settle(t: &mut Terrain, cam: &Camera, s: &LodSettings, out: &mut LodSelection) {
     for _ in 0..30 {
         let st = t.frame(cam, s, out).unwrap();
         if st.fallback_nodes == 0 {
@@ -62,7 +60,7 @@ fn a_budget_that_holds_everything_draws_the_in_memory_selection() {
     let tree = QuadTree::build_from_source(&*src, 32, &opts.build)
         .unwrap()
         .0;
-    let mut t = StreamedTerrain::new(src, tree, &opts).unwrap();
+    let mut t = Terrain::from_source(src, tree, &opts).unwrap();
     let mut rng = SplitMix64::new(1);
     let mut out = LodSelection::default();
     for i in 0..16 {
@@ -115,7 +113,7 @@ fn a_small_budget_never_leaves_holes_or_overlaps() {
         ..Default::default()
     };
     let tree = QuadTree::build(&hf, 32).unwrap();
-    let mut t = StreamedTerrain::new(src, tree, &opts).unwrap();
+    let mut t = Terrain::from_source(src, tree, &opts).unwrap();
     let mut rng = SplitMix64::new(2);
     let mut out = LodSelection::default();
     let mut fallbacks = 0;
@@ -199,7 +197,7 @@ fn an_unreadable_tile_is_drawn_from_a_coarser_level() {
         loads_per_frame: usize::MAX,
         ..Default::default()
     };
-    let mut t = StreamedTerrain::new(src, tree, &opts).unwrap();
+    let mut t = Terrain::from_source(src, tree, &opts).unwrap();
     // Just above the broken tile (samples 64..128), looking down at it.
     let top = hf.height_range().1 as f64;
     let cam = Camera::look_at(

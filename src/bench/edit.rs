@@ -1,9 +1,10 @@
 use super::stats::Summary;
 use crate::rng::SplitMix64;
-use crate::stream::{HeightSource, StreamError};
-use crate::terrain::{Brush, BrushKind, StreamOptions, StreamedError, StreamedTerrain, Terrain};
+use crate::stream::{HeightSource, MemorySource, StreamError};
+use crate::terrain::{Brush, BrushKind, StreamOptions, Terrain, TerrainError};
 use glam::DVec2;
 use serde::Serialize;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// The JSON `terrane bench edit --json` prints.
@@ -15,15 +16,16 @@ pub struct EditBenchReport {
     pub radius: f32,
     /// Brushes applied.
     pub edits: usize,
-    /// Wall time of one brush application including the quadtree update, microseconds.
+    /// Wall time of one brush application on the resident terrain (`Terrain::new`:
+    /// heights written in place) including the quadtree update, microseconds.
     pub edit_us: Summary,
-    /// The same brushes on the same heights held as a fully resident streamed terrain
-    /// (`StreamedTerrain::resident`: the edit layer, every level's pages and the
-    /// quadtree's bounded update), microseconds: the cost the in-memory terrain would
-    /// pay as the resident case of the streamed one.
-    pub resident_paged_us: Summary,
-    /// `resident_paged_us.median / edit_us.median`.
-    pub paged_over_in_memory: f64,
+    /// The same brushes on the same heights paged from a source (a
+    /// `MemorySource`, read like a file: the edit layer's tiles on every level, the
+    /// page cache's refresh and the quadtree's bounded update), microseconds: what
+    /// a dab costs a streamed terrain, without the disk.
+    pub paged_us: Summary,
+    /// `paged_us.median / edit_us.median`.
+    pub paged_over_resident: f64,
 }
 
 /// Apply `count` brushes of `radius` metres at seeded random positions (alternating
@@ -33,17 +35,21 @@ pub fn run_edit_bench(
     radius: f32,
     count: usize,
     seed: u64,
-) -> Result<EditBenchReport, StreamedError> {
+) -> Result<EditBenchReport, TerrainError> {
     let mut rng = SplitMix64::new(seed);
-    let hf = terrain.heightfield();
+    let hf = terrain.heightfield().ok_or_else(|| {
+        StreamError::InvalidParameter("the edit benchmark needs a resident terrain".into())
+    })?;
     let (ex, ez) = hf.extent();
     let o = hf.origin();
     let dims = [hf.width(), hf.depth()];
-    let mut paged = StreamedTerrain::resident(
-        hf.clone(),
-        terrain.tree().clone(),
-        &StreamOptions::default(),
-    )?;
+    let src = MemorySource::new(Arc::new(hf.clone()), 256)?;
+    drop(hf);
+    let opts = StreamOptions {
+        leaf_size: terrain.tree().leaf_size(),
+        ..StreamOptions::default()
+    };
+    let mut paged = Terrain::from_source(Arc::new(src), terrain.tree().clone(), &opts)?;
     let (mut t, mut tp) = (Vec::with_capacity(count), Vec::with_capacity(count));
     for i in 0..count {
         let b = Brush {
@@ -67,22 +73,22 @@ pub fn run_edit_bench(
         tp.push(t0.elapsed().as_secs_f64() * 1e6);
     }
     // The same work: both terrains hold the same heights at the end.
-    let want = terrain.heightfield();
+    let want = terrain.to_heightfield(u64::MAX)?;
     let got = paged.to_heightfield(u64::MAX)?;
     if got.heights() != want.heights() || paged.edits().info().width != want.width() {
         return Err(StreamError::InvalidParameter(
-            "the resident streamed terrain's heights differ from the in-memory terrain's".into(),
+            "the paged terrain's heights differ from the resident terrain's".into(),
         )
         .into());
     }
-    let (edit_us, resident_paged_us) = (Summary::of(&t), Summary::of(&tp));
+    let (edit_us, paged_us) = (Summary::of(&t), Summary::of(&tp));
     Ok(EditBenchReport {
         heightfield: dims,
         radius,
         edits: count,
-        paged_over_in_memory: resident_paged_us.median / edit_us.median,
+        paged_over_resident: paged_us.median / edit_us.median,
         edit_us,
-        resident_paged_us,
+        paged_us,
     })
 }
 
@@ -91,9 +97,9 @@ impl std::fmt::Display for EditBenchReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "{}x{}: {} brushes of {} m with quadtree update: median {:.1} us, p99 {:.1} us, max {:.1} us; as a resident streamed terrain: median {:.1} us, p99 {:.1} us ({:.2}x)",
+            "{}x{}: {} brushes of {} m with quadtree update: median {:.1} us, p99 {:.1} us, max {:.1} us; paged from a source: median {:.1} us, p99 {:.1} us ({:.2}x)",
             self.heightfield[0], self.heightfield[1], self.edits, self.radius, self.edit_us.median, self.edit_us.p99, self.edit_us.max,
-            self.resident_paged_us.median, self.resident_paged_us.p99, self.paged_over_in_memory
+            self.paged_us.median, self.paged_us.p99, self.paged_over_resident
         )?;
         Ok(())
     }

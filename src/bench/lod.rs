@@ -136,7 +136,12 @@ pub fn run_lod_bench(
     terrain: &Terrain,
     cfg: &LodBenchConfig,
 ) -> Result<LodBenchReport, crate::terrain::LodError> {
-    let hf = terrain.heightfield();
+    let hf = terrain.heightfield().ok_or_else(|| {
+        crate::terrain::LodError::Setting(
+            "the LOD benchmark compares against the heights: give it a resident terrain".into(),
+        )
+    })?;
+    let hf = &*hf;
     let tree = terrain.tree();
     let cams: Vec<Camera> =
         flyover_path(hf, cfg.frames, cfg.viewport, cfg.fov_y, cfg.far, cfg.seed);

@@ -166,7 +166,8 @@ pub fn run_pick_bench(
         };
         if let Ok(Some(r)) = terrain.apply_brush(&brush) {
             let t0 = Instant::now();
-            picker.update(terrain.heightfield(), r)?;
+            let hf = terrain.heightfield().ok_or(PickerError::ChunkSize)?;
+            picker.update(&hf, r)?;
             times.push(t0.elapsed().as_secs_f64() * 1e3);
         }
     }

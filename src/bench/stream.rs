@@ -7,9 +7,7 @@ use super::stats::Summary;
 use crate::heightfield::Heightfield;
 use crate::picking::{reference_hit, StreamPicker, StreamPickerOptions, WorldRay};
 use crate::stream::{gather_rect, StreamError, TiffSourceOptions, TileKey};
-use crate::terrain::{
-    LodSelection, LodSettings, NodeId, StreamOptions, StreamedError, StreamedTerrain,
-};
+use crate::terrain::{LodSelection, LodSettings, NodeId, StreamOptions, Terrain, TerrainError};
 use crate::Camera;
 use glam::{DVec3, Vec3};
 use std::path::Path;
@@ -164,7 +162,7 @@ pub fn rss_peak_bytes() -> Option<u64> {
 /// seeded heading, reflected at the terrain's edges, `altitude_m` above the highest
 /// ground of the leaf under it, looking ahead and 12° down. Also the default camera of
 /// `terrane render` and `terrane view` on a streamed file.
-pub fn flight_camera(t: &StreamedTerrain, cfg: &StreamBenchConfig, time: f64) -> Camera {
+pub fn flight_camera(t: &Terrain, cfg: &StreamBenchConfig, time: f64) -> Camera {
     let tree = t.tree();
     let s = tree.spacing() as f64;
     let (cx, cz) = tree.cells();
@@ -223,9 +221,9 @@ pub fn run_stream_bench(
     tiff: &TiffSourceOptions,
     opts: &StreamOptions,
     cfg: &StreamBenchConfig,
-) -> Result<StreamBenchReport, StreamedError> {
+) -> Result<StreamBenchReport, TerrainError> {
     let start = Instant::now();
-    let (mut t, open) = StreamedTerrain::open(path, tiff, opts)?;
+    let (mut t, open) = Terrain::open(path, tiff, opts)?;
     let info = t.cache().source().info().clone();
     let mut rep = StreamBenchReport {
         size: info.width,
@@ -274,7 +272,7 @@ pub fn run_stream_bench(
         // The in-memory path (the same selection on the same tree, without streaming)
         // in the same frame, before the streaming step on even frames and after it on
         // odd ones, so neither gets the other's warm caches every time.
-        let mut in_memory = |t: &StreamedTerrain| -> Result<(), StreamedError> {
+        let mut in_memory = |t: &Terrain| -> Result<(), TerrainError> {
             let s = Instant::now();
             t.tree()
                 .select_into(t.origin(), &cam, &cfg.settings, &mut sel)?;
@@ -334,9 +332,9 @@ pub fn run_stream_bench(
 
 /// Level-0 samples `[x0, x1] × [z0, z1]` of the terrain's source as a heightfield.
 fn window(
-    t: &StreamedTerrain,
+    t: &Terrain,
     (x0, z0, x1, z1): (u32, u32, u32, u32),
-) -> Result<Heightfield, StreamedError> {
+) -> Result<Heightfield, TerrainError> {
     let src = t.cache().source();
     let info = src.info();
     let h = gather_rect(info, (x0, z0, x1, z1), |tx, tz| {
@@ -354,10 +352,10 @@ fn window(
 /// the heading, 1 km long; timed on cold chunks, then warm, then checked against the
 /// f64 reference.
 fn picks(
-    t: &StreamedTerrain,
+    t: &Terrain,
     cfg: &StreamBenchConfig,
     rep: &mut StreamBenchReport,
-) -> Result<(), StreamedError> {
+) -> Result<(), TerrainError> {
     if cfg.pick_rays == 0 {
         return Ok(());
     }

@@ -34,6 +34,9 @@ pub enum MapError {
     /// Writing the PNG failed.
     #[error("cannot write PNG: {0}")]
     Png(String),
+    /// The terrain's heights are paged from a source, not resident.
+    #[error("a map draws a resident terrain's heights; this terrain is paged from a source")]
+    NotResident,
 }
 
 /// Colour of a level (cycles after 8 levels).
@@ -61,7 +64,7 @@ pub fn draw_lod_map(
     if !(16..=8192).contains(&opts.max_size) {
         return Err(MapError::Size);
     }
-    let hf = terrain.heightfield();
+    let hf = terrain.heightfield().ok_or(MapError::NotResident)?;
     let tree = terrain.tree();
     let (cx, cz) = tree.cells();
     // Pixels per cell.

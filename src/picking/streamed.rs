@@ -151,7 +151,7 @@ impl StreamPicker {
     }
 
     /// The samples in `r` changed (an edit of the source it reads, e.g.
-    /// `StreamedTerrain::apply_brush`) and `tree` follows them: the chunks over `r` are
+    /// `Terrain::apply_brush`) and `tree` follows them: the chunks over `r` are
     /// dropped (rebuilt from the source when next reached), their boxes recomputed from
     /// `tree` and the TLAS refitted.
     pub fn update_region(&mut self, tree: &QuadTree, r: SampleRect) {

@@ -7,7 +7,7 @@ use super::{
 };
 use crate::camera::Camera;
 use crate::debug::DebugLine;
-use crate::terrain::{LodSelection, StreamedTerrain, Terrain};
+use crate::terrain::{LodSelection, Terrain};
 use std::path::Path;
 
 /// The sky colour frames are cleared to (linear RGB; sRGB `(149, 188, 229)` in the PNG).
@@ -62,20 +62,26 @@ pub struct HeadlessRenderer {
 }
 
 impl HeadlessRenderer {
-    /// Set up for `terrain` at `width × height` pixels.
+    /// Set up for the resident `terrain` ([`Terrain::new`]) at `width × height`
+    /// pixels (a terrain paged from a source: [`HeadlessRenderer::new_streamed`]).
     pub fn new(
         ctx: GpuContext,
         terrain: &Terrain,
         width: u32,
         height: u32,
     ) -> Result<Self, RenderError> {
+        let hf = terrain.heightfield().ok_or_else(|| {
+            RenderError::Setup(
+                "this terrain is paged from a source: use HeadlessRenderer::new_streamed".into(),
+            )
+        })?;
         let target = OffscreenTarget::new(&ctx.device, width, height)?;
         let renderer = TerrainRenderer::new(
             &ctx.device,
             &ctx.queue,
             OFFSCREEN_FORMAT,
             DEPTH_FORMAT,
-            terrain.heightfield(),
+            &hf,
             terrain.tree().leaf_size(),
         )?;
         Ok(Self {
@@ -89,7 +95,7 @@ impl HeadlessRenderer {
     /// atlas of at most `atlas_bytes` (see [`TerrainRenderer::new_streamed`]).
     pub fn new_streamed(
         ctx: GpuContext,
-        t: &StreamedTerrain,
+        t: &Terrain,
         width: u32,
         height: u32,
         atlas_bytes: u64,
@@ -110,11 +116,11 @@ impl HeadlessRenderer {
     }
 
     /// [`HeadlessRenderer::render`] for a streamed terrain: `drawn` is what
-    /// [`StreamedTerrain::frame`] wrote for `camera`.
+    /// [`Terrain::frame`] wrote for `camera`.
     pub fn render_streamed(
         &mut self,
         camera: &Camera,
-        t: &mut StreamedTerrain,
+        t: &mut Terrain,
         drawn: &LodSelection,
         settings: &RenderSettings,
         lines: &[DebugLine],

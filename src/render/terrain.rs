@@ -14,7 +14,7 @@ use crate::camera::Camera;
 use crate::debug::DebugLine;
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::stream::{Placed, SourceInfo, TileKey};
-use crate::terrain::{LodSelection, SelectedNode, StreamedTerrain};
+use crate::terrain::{LodSelection, SelectedNode, Terrain};
 use bytemuck::{Pod, Zeroable};
 use glam::{DVec3, Vec3};
 use std::time::Instant;
@@ -256,7 +256,7 @@ impl TerrainRenderer {
         device: &wgpu::Device,
         color_format: wgpu::TextureFormat,
         depth_format: wgpu::TextureFormat,
-        t: &StreamedTerrain,
+        t: &Terrain,
         atlas_bytes: u64,
     ) -> Result<Self, RenderError> {
         let info = t.cache().source().info().clone();
@@ -599,10 +599,10 @@ impl TerrainRenderer {
     }
 
     /// [`prepare`](Self::prepare) for a streamed terrain: `drawn` is what
-    /// [`StreamedTerrain::frame`] wrote (every node's pages resident in `t`'s cache).
+    /// [`Terrain::frame`] wrote (every node's pages resident in `t`'s cache).
     /// Places the pages the nodes read in the atlas (the least recently used slots not
     /// used this frame give way), uploads those not yet there (or edited since, see
-    /// [`StreamedTerrain::take_changed_pages`]) from `t`'s cache and the changed part
+    /// [`Terrain::take_changed_pages`]) from `t`'s cache and the changed part
     /// of the page table, then builds and uploads the instances.
     #[allow(clippy::too_many_arguments)]
     pub fn prepare_streamed(
@@ -610,7 +610,7 @@ impl TerrainRenderer {
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         camera: &Camera,
-        t: &mut StreamedTerrain,
+        t: &mut Terrain,
         drawn: &LodSelection,
         settings: &RenderSettings,
         lines: &[DebugLine],
@@ -909,7 +909,7 @@ mod tests {
                 &ctx.device,
                 &ctx.queue,
                 formats,
-                terrain.heightfield(),
+                &terrain.heightfield().unwrap(),
                 16,
                 cap,
             )

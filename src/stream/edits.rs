@@ -12,9 +12,13 @@
 //! tile states it replaced ([`TileState`]) and [`EditedSource::swap_tiles`] puts them
 //! back, which is how the one undo history ([`crate::terrain::EditHistory`]) undoes
 //! a streamed terrain's strokes exactly, on every level.
+//!
+//! Over a [`ResidentSource`] (the terrain's own heights in memory) there is no tile
+//! layer: a write goes into the heightfield in place and returns the samples it
+//! replaced ([`Replaced::Samples`]); the overviews, read from level 0, follow.
 
 use super::source::pad_edges;
-use super::{HeightSource, SourceInfo, StreamError, TileKey, TileRead};
+use super::{HeightSource, ResidentSource, SourceInfo, StreamError, TileKey, TileRead};
 use crate::fast_hash::FastMap;
 use crate::heightfield::SampleRect;
 use std::sync::{Arc, RwLock};
@@ -29,9 +33,31 @@ pub(crate) type TileList = Vec<(TileKey, Arc<[f32]>)>;
 /// [`EditedSource::swap_tiles`] exchanges.
 pub type TileState = (TileKey, Option<Arc<[f32]>>);
 
+/// What an [`EditedSource::write_rect`] replaced, for undo.
+#[derive(Clone, Debug)]
+pub enum Replaced {
+    /// The edit-layer tiles it replaced (all levels), each with its state before
+    /// ([`EditedSource::swap_tiles`] puts them back).
+    Tiles(Vec<TileState>),
+    /// The rectangle's level-0 samples before the write, row-major: the source is
+    /// resident and was written in place.
+    Samples(Vec<f32>),
+}
+
+/// What an [`EditedSource::write_rect`] did.
+#[derive(Clone, Debug)]
+pub struct Written {
+    /// Every tile whose samples the write may have changed (all levels), sorted.
+    pub keys: Vec<TileKey>,
+    /// What it replaced.
+    pub replaced: Replaced,
+}
+
 /// A source with edits on top. See the module docs.
 pub struct EditedSource {
     base: Arc<dyn HeightSource>,
+    /// The base, when it is resident: written in place, no tile layer.
+    resident: Option<Arc<ResidentSource>>,
     info: SourceInfo,
     tiles: RwLock<EditedTiles>,
     /// The source's own samples of tiles that a save wrote over in place (read instead
@@ -46,18 +72,40 @@ impl EditedSource {
         let info = base.info().clone();
         Self {
             base,
+            resident: None,
             info,
             tiles: RwLock::new(FastMap::default()),
             originals: RwLock::new(FastMap::default()),
         }
     }
 
+    /// Edits of a resident source, written into it in place.
+    pub fn over_resident(src: Arc<ResidentSource>) -> Self {
+        Self {
+            resident: Some(src.clone()),
+            ..Self::new(src)
+        }
+    }
+
+    /// The resident source this layer writes in place, if it is over one.
+    pub fn resident(&self) -> Option<&Arc<ResidentSource>> {
+        self.resident.as_ref()
+    }
+
     /// A copy of this source as it is now (the same base, the edited tiles shared):
     /// later edits of either do not show in the other. What a save on another thread
     /// writes while the terrain goes on being edited.
     pub fn frozen(&self) -> Self {
+        if let Some(r) = &self.resident {
+            // Written in place: the copy is a copy of the heights.
+            let hf = r.heightfield().clone();
+            if let Ok(copy) = ResidentSource::new(hf, self.info.tile_width) {
+                return Self::over_resident(Arc::new(copy));
+            }
+        }
         Self {
             base: self.base.clone(),
+            resident: None,
             info: self.info.clone(),
             tiles: RwLock::new(self.read().clone()),
             originals: RwLock::new(
@@ -194,6 +242,14 @@ impl EditedSource {
         mut first: impl FnMut(TileKey) -> Option<Arc<[f32]>>,
     ) -> Result<Vec<f32>, StreamError> {
         self.check(rect)?;
+        if let Some(r) = &self.resident {
+            let hf = r.heightfield();
+            let mut out = Vec::with_capacity(rect.sample_count() as usize);
+            for z in rect.z0..=rect.z1 {
+                out.extend_from_slice(&hf.row(z)[rect.x0 as usize..=rect.x1 as usize]);
+            }
+            return Ok(out);
+        }
         super::gather_rect(
             &self.info,
             (rect.x0, rect.z0, rect.x1, rect.z1),
@@ -218,15 +274,12 @@ impl EditedSource {
     }
 
     /// Set level-0 samples `rect` (inclusive) to `values` (row-major) and the
-    /// overview samples on their lattice; returns every tile written, sorted by key,
-    /// each with the state it replaced (for undo: [`EditedSource::swap_tiles`]).
+    /// overview samples on their lattice; returns every tile written and what the
+    /// write replaced (for undo: the tiles' states, [`EditedSource::swap_tiles`], or
+    /// over a resident source the rectangle's samples).
     /// Errors: a rectangle outside the source, a wrong number of values, non-finite
     /// values, or a tile of the source that cannot be read (nothing is changed then).
-    pub fn write_rect(
-        &self,
-        rect: SampleRect,
-        values: &[f32],
-    ) -> Result<Vec<TileState>, StreamError> {
+    pub fn write_rect(&self, rect: SampleRect, values: &[f32]) -> Result<Written, StreamError> {
         self.check(rect)?;
         if values.len() as u64 != rect.sample_count() {
             return Err(StreamError::InvalidParameter(format!(
@@ -240,20 +293,26 @@ impl EditedSource {
                 "edited heights must be finite".into(),
             ));
         }
+        if let Some(r) = &self.resident {
+            let mut old = values.to_vec();
+            let mut hf = r.heightfield_mut();
+            let (w, rw) = (hf.width() as usize, (rect.x1 - rect.x0 + 1) as usize);
+            let heights = hf.heights_mut();
+            for (i, z) in (rect.z0..=rect.z1).enumerate() {
+                let at = z as usize * w + rect.x0 as usize;
+                heights[at..at + rw].swap_with_slice(&mut old[i * rw..(i + 1) * rw]);
+            }
+            return Ok(Written {
+                keys: self.tiles_over(rect),
+                replaced: Replaced::Samples(old),
+            });
+        }
         let (tw, th) = (self.info.tile_width, self.info.tile_height);
         let w = rect.x1 - rect.x0 + 1;
         let mut new_tiles: Vec<(TileKey, Arc<[f32]>)> = Vec::new();
-        for (level, l) in self.info.levels.iter().enumerate() {
+        for (level, (lx0, lz0, lx1, lz1)) in self.lattice(rect) {
+            let l = self.info.levels[level];
             let step = 1u32 << level;
-            // This level's samples whose level-0 position is in the rectangle.
-            let (lx0, lz0) = (rect.x0.div_ceil(step), rect.z0.div_ceil(step));
-            let (lx1, lz1) = (
-                (rect.x1 / step).min(l.width - 1),
-                (rect.z1 / step).min(l.depth - 1),
-            );
-            if lx0 > lx1 || lz0 > lz1 {
-                continue;
-            }
             for tz in lz0 / th..=lz1 / th {
                 for tx in lx0 / tw..=lx1 / tw {
                     let key = TileKey {
@@ -305,13 +364,58 @@ impl EditedSource {
             .map(|(k, t)| (k, map.insert(k, t)))
             .collect();
         replaced.sort_unstable_by_key(|e| e.0);
-        Ok(replaced)
+        Ok(Written {
+            keys: replaced.iter().map(|t| t.0).collect(),
+            replaced: Replaced::Tiles(replaced),
+        })
+    }
+
+    /// Per level, the samples `(x0, z0, x1, z1)` (inclusive) of that level whose
+    /// level-0 positions lie in `rect` (levels with none are left out).
+    fn lattice(&self, rect: SampleRect) -> Vec<(usize, (u32, u32, u32, u32))> {
+        let mut out = Vec::with_capacity(self.info.levels.len());
+        for (level, l) in self.info.levels.iter().enumerate() {
+            let step = 1u32 << level;
+            let (lx0, lz0) = (rect.x0.div_ceil(step), rect.z0.div_ceil(step));
+            let (lx1, lz1) = (
+                (rect.x1 / step).min(l.width - 1),
+                (rect.z1 / step).min(l.depth - 1),
+            );
+            if lx0 <= lx1 && lz0 <= lz1 {
+                out.push((level, (lx0, lz0, lx1, lz1)));
+            }
+        }
+        out
+    }
+
+    /// Every tile (all levels) holding a sample whose level-0 position lies in
+    /// `rect`, sorted: what an edit of `rect` changes.
+    pub fn tiles_over(&self, rect: SampleRect) -> Vec<TileKey> {
+        let (tw, th) = (self.info.tile_width, self.info.tile_height);
+        let mut keys = Vec::new();
+        for (level, (lx0, lz0, lx1, lz1)) in self.lattice(rect) {
+            for tz in lz0 / th..=lz1 / th {
+                for tx in lx0 / tw..=lx1 / tw {
+                    keys.push(TileKey {
+                        level: level as u32,
+                        tx,
+                        tz,
+                    });
+                }
+            }
+        }
+        keys.sort_unstable();
+        keys
     }
 }
 
 impl HeightSource for EditedSource {
     fn info(&self) -> &SourceInfo {
         &self.info
+    }
+
+    fn is_resident(&self) -> bool {
+        self.resident.is_some()
     }
 
     fn shared_tile(&self, key: TileKey) -> Option<Arc<[f32]>> {

@@ -15,6 +15,7 @@ mod georef;
 mod journal;
 mod page_atlas;
 mod page_cache;
+mod resident;
 mod rows;
 mod source;
 mod tiff_decode;
@@ -23,13 +24,14 @@ mod tiff_region;
 mod tiff_source;
 
 pub use cog_write::{convert_cog, write_cog, write_cog_to, CogCompression, CogOptions, CogReport};
-pub use edits::{EditedSource, TileState};
+pub use edits::{EditedSource, Replaced, TileState, Written};
 pub use error::StreamError;
 pub use georef::{GeoCrs, GeoRef};
 pub(crate) use journal::{fnv1a, with_suffix};
 pub use journal::{journal_path, recover, write_in_place, CrashAt, TileWrite, SIDECAR_SUFFIX};
 pub use page_atlas::{PageAtlas, Placed};
 pub use page_cache::{PageCache, PageCacheOptions, PageStats};
+pub use resident::{HeightsRef, ResidentSource};
 pub(crate) use rows::{gather_rect, RowReader};
 pub use source::{
     GeneratedSource, HeightSource, LevelInfo, MemorySource, SourceInfo, TileKey, TileRead,

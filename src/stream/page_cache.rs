@@ -8,6 +8,10 @@
 //! [`PageCache::touch`] / [`PageCache::get`] for the pages the frame uses, then
 //! [`PageCache::request`] for the missing ones in priority order. Nothing here blocks
 //! on I/O except [`PageCache::new`] (the pinned levels) and [`PageCache::wait_idle`].
+//!
+//! Over a resident source ([`HeightSource::is_resident`]: the terrain's own heights in
+//! memory) the cache holds nothing and starts no loader: every page is resident, and
+//! [`PageCache::get`] reads the source's tile when asked (a renderer's upload).
 
 use super::{HeightSource, StreamError, TileKey};
 use crate::fast_hash::{FastMap, FastSet};
@@ -46,9 +50,10 @@ impl Default for PageCacheOptions {
 /// Counters of a [`PageCache`]. `Copy`, for per-frame histories.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct PageStats {
-    /// Pages resident now.
+    /// Pages resident now (over a resident source: every page).
     pub resident: u64,
-    /// Bytes of resident pages.
+    /// Bytes of resident pages held by the cache (over a resident source 0: the
+    /// source holds the samples).
     pub resident_bytes: u64,
     /// Pinned pages (part of `resident`).
     pub pinned: u64,
@@ -100,6 +105,8 @@ pub struct PageCache {
     threads: Vec<JoinHandle<()>>,
     stats: PageStats,
     errors: Vec<String>,
+    /// The source is resident: nothing held, every page resident.
+    through: bool,
 }
 
 impl PageCache {
@@ -123,7 +130,8 @@ impl PageCache {
         ));
         let (tx, done) = mpsc::channel::<Loaded>();
         let mut threads = Vec::new();
-        for i in 0..opts.loader_threads {
+        let through = src.is_resident();
+        for i in 0..if through { 0 } else { opts.loader_threads } {
             let (q, s, tx) = (queue.clone(), src.clone(), tx.clone());
             let n = info.tile_samples();
             let h = std::thread::Builder::new()
@@ -167,8 +175,12 @@ impl PageCache {
             threads,
             stats: PageStats::default(),
             errors: Vec::new(),
+            through,
         };
         for (k, l) in info.levels.iter().enumerate() {
+            if through {
+                break;
+            }
             if l.tiles_x as u64 * l.tiles_z as u64 > opts.pinned_tiles_per_level as u64 {
                 continue;
             }
@@ -298,8 +310,16 @@ impl PageCache {
         }
     }
 
+    /// Whether the source is resident (nothing held; every page resident).
+    pub fn passes_through(&self) -> bool {
+        self.through
+    }
+
     /// Mark a resident page used this frame; false when it is not resident.
     fn mark_used(&mut self, key: TileKey) -> bool {
+        if self.through {
+            return self.src.info().check(key).is_ok();
+        }
         let f = self.frame;
         match self.pages.get_mut(&key) {
             Some(p) => {
@@ -328,6 +348,9 @@ impl PageCache {
     /// dropped when it arrives (it may have read the old samples; the next frame asks
     /// again).
     pub fn refresh(&mut self, key: TileKey) {
+        if self.through {
+            return;
+        }
         if self.in_flight.contains(&key) {
             self.stale.insert(key);
         }
@@ -359,11 +382,23 @@ impl PageCache {
 
     /// Whether `key` is resident, without marking it used.
     pub fn is_resident(&self, key: TileKey) -> bool {
+        if self.through {
+            return self.src.info().check(key).is_ok();
+        }
         self.pages.contains_key(&key)
     }
 
     /// The samples of a resident page (marks it used this frame).
     pub fn get(&mut self, key: TileKey) -> Option<Arc<[f32]>> {
+        if self.through {
+            return match read_caught(&*self.src, key, self.src.info().tile_samples()) {
+                Ok(v) => Some(v.into()),
+                Err(e) => {
+                    self.errors.push(e.to_string());
+                    None
+                }
+            };
+        }
         if !self.mark_used(key) {
             return None;
         }
@@ -378,7 +413,8 @@ impl PageCache {
     /// Ask for `key` to be loaded (nothing if resident, in flight, failed, or the
     /// in-flight limit is reached). Returns whether a request was queued.
     pub fn request(&mut self, key: TileKey) -> bool {
-        if self.pages.contains_key(&key)
+        if self.through
+            || self.pages.contains_key(&key)
             || self.in_flight.contains(&key)
             || self.failed.contains_key(&key)
             || self.in_flight.len() >= self.opts.max_in_flight
@@ -408,6 +444,12 @@ impl PageCache {
 
     /// Counters now.
     pub fn stats(&self) -> PageStats {
+        if self.through {
+            return PageStats {
+                resident: self.src.info().all_keys().count() as u64,
+                ..self.stats
+            };
+        }
         PageStats {
             resident: self.pages.len() as u64,
             resident_bytes: self.resident_bytes(),

@@ -200,8 +200,11 @@ pub trait HeightSource: Send + Sync {
     /// Samples past the level's right or bottom edge repeat the last column or row.
     fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError>;
 
-    /// Whether every sample is held in memory (a read never waits on a disk): a viewer
-    /// or renderer may then keep all its pages resident. Default false.
+    /// Whether the source is the terrain's own memory, which edits write in place (a
+    /// [`super::ResidentSource`], or an edit layer over one): a page cache over it
+    /// holds no copies and loads nothing (every page is resident), and a renderer
+    /// keeps all its pages in its atlas. Default false (a file, a generator, or a
+    /// [`MemorySource`], which is read like a file).
     fn is_resident(&self) -> bool {
         false
     }
@@ -243,7 +246,8 @@ pub(crate) fn pad_edges(out: &mut [f32], tw: usize, th: usize, w: usize, h: usiz
     }
 }
 
-/// A heightfield in memory seen as tiles; level `k` sample `(i, j)` is level-0 sample
+/// A heightfield in memory seen as tiles, read like a file (a page cache copies its
+/// pages; edits go to an edit layer over it); level `k` sample `(i, j)` is level-0 sample
 /// `(i·2ᵏ, j·2ᵏ)` (decimation: the vertex lattice of a coarser quadtree level; level
 /// `k` has `⌈n / 2ᵏ⌉` samples, so its last one is at most `n − 1`).
 ///
@@ -274,32 +278,39 @@ impl<H: std::ops::Deref<Target = Heightfield> + Send + Sync> HeightSource for Me
         &self.info
     }
 
-    fn is_resident(&self) -> bool {
-        true
-    }
-
     fn read_tile(&self, key: TileKey, out: &mut [f32]) -> Result<TileRead, StreamError> {
-        let TileRect {
-            x0,
-            z0,
-            w,
-            h,
-            tw,
-            th,
-        } = self.info.tile_rect(key, out)?;
-        let step = 1usize << key.level;
-        let fw = self.hf.width() as usize;
-        let heights = self.hf.heights();
-        for r in 0..h {
-            let src = &heights[(z0 + r) * step * fw..][..fw];
-            let dst = &mut out[r * tw..][..w];
-            for (c, d) in dst.iter_mut().enumerate() {
-                *d = src[(x0 + c) * step];
-            }
-        }
-        pad_edges(out, tw, th, w, h);
-        Ok(TileRead::default())
+        read_decimated(&self.hf, &self.info, key, out)
     }
+}
+
+/// Tile `key` of `hf` seen as `info`'s levels (level `k` sample `(i, j)` is level-0
+/// sample `(i·2ᵏ, j·2ᵏ)`), padded past the edges: the read of every in-memory source.
+pub(crate) fn read_decimated(
+    hf: &Heightfield,
+    info: &SourceInfo,
+    key: TileKey,
+    out: &mut [f32],
+) -> Result<TileRead, StreamError> {
+    let TileRect {
+        x0,
+        z0,
+        w,
+        h,
+        tw,
+        th,
+    } = info.tile_rect(key, out)?;
+    let step = 1usize << key.level;
+    let fw = hf.width() as usize;
+    let heights = hf.heights();
+    for r in 0..h {
+        let src = &heights[(z0 + r) * step * fw..][..fw];
+        let dst = &mut out[r * tw..][..w];
+        for (c, d) in dst.iter_mut().enumerate() {
+            *d = src[(x0 + c) * step];
+        }
+    }
+    pad_edges(out, tw, th, w, h);
+    Ok(TileRead::default())
 }
 
 /// The procedural terrain of [`Heightfield::generate`], computed tile by tile (never

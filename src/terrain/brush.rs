@@ -1,6 +1,6 @@
 //! Terrain brushes: raise, lower, flatten and smooth, with a smooth radial falloff.
 
-use crate::heightfield::{Heightfield, SampleRect};
+use crate::heightfield::SampleRect;
 use glam::DVec2;
 
 /// What a brush does to the heights under it.
@@ -47,16 +47,7 @@ pub enum BrushError {
 /// Heights are kept within ±this many metres so that repeated edits stay finite.
 const HEIGHT_LIMIT: f32 = 1.0e9;
 
-/// Where brush `b` lands on `hf`: the rectangle of samples it may change (`None`: it
-/// misses the grid), and its centre and radius in sample units. Validates the brush.
-pub(crate) fn footprint(
-    hf: &Heightfield,
-    b: &Brush,
-) -> Result<Option<(SampleRect, f64, f64, f64)>, BrushError> {
-    footprint_on(hf.origin(), hf.spacing(), (hf.width(), hf.depth()), b)
-}
-
-/// [`footprint`] on a grid of `w × d` samples `sp` metres apart from `origin`.
+/// Where brush `b` lands on a grid of `w × d` samples `sp` metres apart from `origin`.
 pub(crate) fn footprint_on(
     origin: glam::DVec3,
     sp: f32,
@@ -97,38 +88,6 @@ pub(crate) fn footprint_on(
         z1: z1 as u32,
     };
     Ok(Some((rect, cx, cz, rs)))
-}
-
-/// Apply `b` to `hf`; returns the rectangle of samples that may have changed, or `None`
-/// when the brush does not touch the grid.
-pub(crate) fn apply(hf: &mut Heightfield, b: &Brush) -> Result<Option<SampleRect>, BrushError> {
-    let Some((rect, cx, cz, rs)) = footprint(hf, b)? else {
-        return Ok(None);
-    };
-    let sp = hf.spacing() as f64;
-    let target = match b.kind {
-        BrushKind::Flatten { target } => {
-            target.unwrap_or_else(|| hf.height_bilinear((cx * sp) as f32, (cz * sp) as f32))
-        }
-        _ => 0.0,
-    };
-    let dims = (hf.width(), hf.depth());
-    let width = hf.width() as usize;
-    apply_window(
-        hf.heights_mut(),
-        width,
-        (0, 0),
-        dims,
-        &Footprint {
-            rect,
-            cx,
-            cz,
-            rs,
-            target,
-        },
-        b,
-    );
-    Ok(Some(rect))
 }
 
 /// Where a brush lands and what it flattens to, in sample units of the whole grid.

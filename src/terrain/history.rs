@@ -2,11 +2,13 @@
 //! for every terrain, resident or streamed.
 //!
 //! A stroke (press to release in the viewer) is a list of patches:
-//! - on an in-memory [`crate::terrain::Terrain`], one per brush application: the
-//!   rectangle it may have changed and that rectangle's samples before it;
-//! - on a [`crate::terrain::StreamedTerrain`], one per stroke: every edit-layer tile
-//!   (all levels) the stroke wrote, as it was before the stroke's first write to it
-//!   ([`crate::stream::TileState`]: shared samples, or "not edited").
+//! - on a resident [`crate::terrain::Terrain`] (heights written in place), one per
+//!   brush application: the rectangle it may have changed and that rectangle's
+//!   samples before it;
+//! - on a terrain paged from a source (edits in an edit layer), one per stroke: every
+//!   edit-layer tile (all levels) the stroke wrote, as it was before the stroke's
+//!   first write to it ([`crate::stream::TileState`]: shared samples, or "not
+//!   edited").
 //!
 //! Undo swaps each patch's contents with the terrain's, last patch first; the patch
 //! then holds what the edit wrote, so redo is the same swap, first patch first. Both
@@ -200,14 +202,10 @@ impl EditHistory {
         }
     }
 
-    /// Keep `rect`'s samples of `hf` before an edit changes them (a new edit also
-    /// clears the redo stack).
-    pub(crate) fn record(&mut self, hf: &Heightfield, rect: SampleRect) {
+    /// Keep `samples`, `rect`'s samples (row-major) before an edit of a resident
+    /// terrain changed them (a new edit also clears the redo stack).
+    pub(crate) fn record_samples(&mut self, rect: SampleRect, samples: Vec<f32>) {
         self.clear_redo();
-        let mut samples = Vec::with_capacity(rect.sample_count() as usize);
-        for z in rect.z0..=rect.z1 {
-            samples.extend_from_slice(&hf.row(z)[rect.x0 as usize..=rect.x1 as usize]);
-        }
         let p = Patch::Samples { rect, samples };
         let standalone = self.open.is_none();
         let s = self.open.get_or_insert_with(Stroke::default);
@@ -287,21 +285,6 @@ impl EditHistory {
         self.undo.push_back(s);
         self.trim();
         rects
-    }
-
-    /// Undo the last stroke on `hf`; returns the rectangles that changed, empty when
-    /// there is nothing to undo.
-    pub(crate) fn undo(&mut self, hf: &mut Heightfield) -> Vec<SampleRect> {
-        self.undo_with(|p| {
-            p.swap_samples(hf);
-        })
-    }
-
-    /// Redo the last undone stroke on `hf`; returns the rectangles that changed.
-    pub(crate) fn redo(&mut self, hf: &mut Heightfield) -> Vec<SampleRect> {
-        self.redo_with(|p| {
-            p.swap_samples(hf);
-        })
     }
 
     /// Forget everything (a new terrain).

@@ -7,18 +7,18 @@
 mod brush;
 mod brute;
 mod context;
+mod edit;
 mod error_metric;
 mod history;
 mod quadtree;
 mod quadtree_source;
+mod save;
+mod select;
 mod select_ranges;
 mod select_sse;
 mod selection;
 mod sidecar;
 mod sse_scratch;
-mod streamed;
-mod streamed_edit;
-mod streamed_save;
 #[allow(clippy::module_inception)]
 mod terrain;
 
@@ -27,11 +27,8 @@ pub use brute::{brute_force_leaf_lod, brute_force_leaf_sse};
 pub use history::{EditHistory, HistoryStats, DEFAULT_HISTORY_BUDGET};
 pub use quadtree::{NodeId, QuadTree, QuadTreeError, MAX_LEVELS};
 pub use quadtree_source::{SourceBuildOptions, SourceBuildStats, SourceTreeError};
+pub use save::{StreamSaveReport, WholeSave};
 pub use select_ranges::LodRanges;
 pub use selection::{LodError, LodMode, LodSelection, LodSettings, LodStats, SelectedNode};
 pub use sidecar::{open_tree, sidecar_path, SidecarKey, TreeOpenReport};
-pub use streamed::{
-    StreamFrameStats, StreamOpenReport, StreamOptions, StreamedError, StreamedTerrain,
-};
-pub use streamed_save::{StreamSaveReport, WholeSave};
-pub use terrain::Terrain;
+pub use terrain::{StreamFrameStats, StreamOpenReport, StreamOptions, Terrain, TerrainError};

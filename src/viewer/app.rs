@@ -1,6 +1,6 @@
 //! The one terrain viewer (`terrane view`), for every terrain: a heightfield in memory
 //! is the fully resident case of a streamed one (a [`MemorySource`] whose pages are all
-//! loaded when it opens), so the same [`StreamedTerrain`], [`StreamPicker`], paged
+//! loaded when it opens), so the same [`Terrain`], [`StreamPicker`], paged
 //! renderer, [`EditHistory`], keys, panel, saves and report serve a generated terrain,
 //! a PNG and a 32769² GeoTIFF alike.
 //!
@@ -36,8 +36,8 @@ use crate::render::{
 };
 use crate::stream::{CogOptions, HeightSource, TiffSourceOptions};
 use crate::terrain::{
-    Brush, EditHistory, LodSelection, QuadTree, StreamFrameStats, StreamOptions, StreamedTerrain,
-    Terrain, DEFAULT_HISTORY_BUDGET,
+    Brush, EditHistory, LodSelection, QuadTree, StreamFrameStats, StreamOptions, Terrain,
+    DEFAULT_HISTORY_BUDGET,
 };
 use crate::ui::{budgets_window, FrameTimes, PanelData, PanelState, StreamFigures};
 use glam::{DVec2, DVec3};
@@ -78,7 +78,7 @@ struct Gpu {
 struct App {
     opts: ViewerOptions,
     sopts: StreamViewOptions,
-    terrain: StreamedTerrain,
+    terrain: Terrain,
     picker: StreamPicker,
     gpu: Option<Gpu>,
     error: Option<ViewerError>,
@@ -136,7 +136,7 @@ struct Saving {
 /// A file being opened.
 struct Opening {
     path: PathBuf,
-    job: std::thread::JoinHandle<Result<(StreamedTerrain, Vec<String>), String>>,
+    job: std::thread::JoinHandle<Result<(Terrain, Vec<String>), String>>,
 }
 
 /// Read `path` as a terrain (the worker's side of [`App::open_file`]): a GeoTIFF
@@ -145,11 +145,11 @@ fn open_terrain(
     path: &Path,
     sopts: &StreamViewOptions,
     load: &crate::heightfield::LoadOptions,
-) -> Result<(StreamedTerrain, Vec<String>), String> {
+) -> Result<(Terrain, Vec<String>), String> {
     let mut notes = Vec::new();
     if HeightFormat::of_path(path).ok() == Some(HeightFormat::GeoTiff) {
         let (t, rep) =
-            StreamedTerrain::open(path, &sopts.tiff, &sopts.stream).map_err(|e| e.to_string())?;
+            Terrain::open(path, &sopts.tiff, &sopts.stream).map_err(|e| e.to_string())?;
         notes.extend(rep.warnings);
         notes.extend(rep.tree.warnings);
         return Ok((t, notes));
@@ -172,13 +172,9 @@ pub(super) fn dab(panel: &PanelState, at: DVec3, dt: f32) -> Brush {
     }
 }
 
-/// `hf` as a fully resident streamed terrain with `tree` ([`StreamedTerrain::resident`]).
-fn resident(
-    hf: Heightfield,
-    tree: QuadTree,
-    opts: &StreamOptions,
-) -> Result<StreamedTerrain, String> {
-    StreamedTerrain::resident(hf, tree, opts).map_err(|e| e.to_string())
+/// `hf` as a fully resident terrain with `tree` ([`Terrain::resident`]).
+fn resident(hf: Heightfield, tree: QuadTree, opts: &StreamOptions) -> Result<Terrain, String> {
+    Terrain::resident(hf, tree, opts).map_err(|e| e.to_string())
 }
 
 impl App {
@@ -465,7 +461,7 @@ impl App {
 
     /// Make `t` the viewer's terrain: a picker and a renderer for it, a fresh undo
     /// history, the camera's bounds. Errors leave the old terrain in place.
-    fn replace_terrain(&mut self, t: StreamedTerrain) -> Result<(), String> {
+    fn replace_terrain(&mut self, t: Terrain) -> Result<(), String> {
         let picker = StreamPicker::new(
             t.cache().source().clone(),
             t.tree(),
@@ -936,11 +932,7 @@ fn progress_overlay(ctx: &egui::Context, what: &str, p: Option<&(String, u64, u6
 
 /// The paged renderer for `t`: a terrain in memory gets an atlas that holds all its
 /// pages, a streamed one `atlas_bytes`.
-fn new_renderer(
-    win: &WindowGpu,
-    t: &StreamedTerrain,
-    atlas_bytes: u64,
-) -> Result<TerrainRenderer, String> {
+fn new_renderer(win: &WindowGpu, t: &Terrain, atlas_bytes: u64) -> Result<TerrainRenderer, String> {
     let info = t.edits().info();
     let all = info.all_keys().count() as u64 * info.tile_samples() as u64 * 4;
     let bytes = if t.edits().base().is_resident() {
@@ -997,8 +989,8 @@ impl Mode for App {
 /// `history_budget` (undo; 0: [`DEFAULT_HISTORY_BUDGET`]) and `load` (dropped files).
 /// Errors, never panics, for no display, no adapter or a terrain too large for the
 /// GPU.
-pub fn run_streamed(
-    terrain: StreamedTerrain,
+pub fn run_with(
+    terrain: Terrain,
     opts: ViewerOptions,
     sopts: StreamViewOptions,
 ) -> Result<ViewerReport, ViewerError> {
@@ -1070,18 +1062,15 @@ pub fn run_streamed(
     r
 }
 
-/// [`run_streamed`] on a terrain held in memory: its heights become a fully resident
-/// source (every page loaded up front) under its own quadtree.
+/// [`run_with`] with the default view options (the terrain's leaf size): the viewer
+/// for a terrain of any source, e.g. [`Terrain::new`] over a heightfield.
 pub fn run(terrain: Terrain, opts: ViewerOptions) -> Result<ViewerReport, ViewerError> {
-    let tree = terrain.tree().clone();
     let sopts = StreamViewOptions {
         stream: StreamOptions {
-            leaf_size: tree.leaf_size(),
+            leaf_size: terrain.tree().leaf_size(),
             ..StreamOptions::default()
         },
         ..StreamViewOptions::default()
     };
-    let t =
-        resident(terrain.into_heightfield(), tree, &sopts.stream).map_err(ViewerError::Terrain)?;
-    run_streamed(t, opts, sopts)
+    run_with(terrain, opts, sopts)
 }

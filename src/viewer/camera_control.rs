@@ -7,7 +7,7 @@
 
 use crate::camera::Camera;
 use crate::heightfield::Heightfield;
-use crate::terrain::{NodeId, StreamedTerrain};
+use crate::terrain::{NodeId, Terrain};
 use glam::{DVec3, Vec3};
 use winit::keyboard::KeyCode;
 
@@ -41,14 +41,14 @@ impl Ground for Heightfield {
 
 /// A streamed terrain's ground is its quadtree's: the highest sample of the leaf
 /// under the point (always resident, never waits for a page).
-impl Ground for StreamedTerrain {
+impl Ground for Terrain {
     fn extent(&self) -> (f32, f32) {
         let (cx, cz) = self.tree().cells();
         let s = self.tree().spacing();
         (cx as f32 * s, cz as f32 * s)
     }
     fn origin(&self) -> DVec3 {
-        StreamedTerrain::origin(self)
+        Terrain::origin(self)
     }
     fn height_range(&self) -> (f32, f32) {
         let [lo, hi] = self.tree().min_max(self.tree().root());
@@ -57,7 +57,7 @@ impl Ground for StreamedTerrain {
     fn height_at_world(&self, x: f64, z: f64) -> f64 {
         let t = self.tree();
         let leaf = t.node_cells(0) as f64 * t.spacing() as f64;
-        let o = StreamedTerrain::origin(self);
+        let o = Terrain::origin(self);
         let (lx, lz) = t.level_dims(0);
         let at = |v: f64, n: u32| ((v / leaf).max(0.0) as u32).min(n - 1);
         let n = NodeId {

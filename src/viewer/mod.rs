@@ -1,6 +1,5 @@
 //! The interactive viewer (feature `viewer`): one terrain viewer for every terrain
-//! ([`run`] on a heightfield in memory, [`run_streamed`] on a streamed file; see
-//! `app.rs`) and the 2D tile viewer ([`run_tiles`]). The camera control, the HUD, the
+//! ([`run`], or [`run_with`] and its view options; see `app.rs`) and the 2D tile viewer ([`run_tiles`]). The camera control, the HUD, the
 //! frame-loop helpers, scripts ([`script`]), the window and the 2D viewer live in their
 //! own files.
 
@@ -14,7 +13,7 @@ mod tiles2d;
 mod window;
 
 use crate::heightfield::Heightfield;
-pub use app::{run, run_streamed, StreamViewOptions};
+pub use app::{run, run_with, StreamViewOptions};
 pub use run::{heights_hash, ReportCamera, ReportHeightfield, ReportTimes, ViewerReport};
 use run::{pointer_over_ui, run_over, Input};
 use script::Script;
@@ -123,7 +122,7 @@ mod tests {
             for _ in 0..fps {
                 t.apply_brush(&dab(&panel, c, 1.0 / fps as f32)).unwrap();
             }
-            let h = t.heightfield().get(32, 32);
+            let h = t.heightfield().unwrap().get(32, 32);
             assert!((h - 2.0).abs() < 1e-3, "{fps} fps: {h}");
         }
         assert_eq!(dab(&panel, DVec3::ZERO, f32::NAN).strength, 0.0);

@@ -20,7 +20,7 @@ pub fn terrain(width: u32, depth: u32, seed: u64, leaf: u32) -> Terrain {
 
 /// A random camera over/around the terrain, looking somewhere random.
 pub fn random_camera(t: &Terrain, rng: &mut SplitMix64) -> Camera {
-    let hf = t.heightfield();
+    let hf = t.heightfield().unwrap();
     let (ex, ez) = hf.extent();
     let pos = DVec3::new(
         rng.range_f64(-0.3 * ex as f64, 1.3 * ex as f64),
@@ -39,7 +39,7 @@ pub fn random_camera(t: &Terrain, rng: &mut SplitMix64) -> Camera {
 
 /// f64 frustum planes (unnormalised) of the camera relative to the terrain origin.
 pub fn planes_f64(t: &Terrain, c: &Camera) -> [DVec4; 6] {
-    let origin = t.heightfield().origin();
+    let origin = t.heightfield().unwrap().origin();
     let eye = c.position - origin;
     let f = c.forward().as_dvec3();
     let u = c.up().as_dvec3();
@@ -70,7 +70,7 @@ pub fn box_outside(planes: &[DVec4; 6], min: DVec3, max: DVec3) -> bool {
 
 /// Box of cell (x, z): its XZ square and the min/max of its four corner samples.
 pub fn cell_box(t: &Terrain, x: u32, z: u32) -> (DVec3, DVec3) {
-    let hf = t.heightfield();
+    let hf = t.heightfield().unwrap();
     let s = hf.spacing() as f64;
     let hs = [
         hf.get(x, z),
@@ -138,7 +138,7 @@ pub fn quadrant_rects(
 /// Brute-force geometric error of a node: sample every heightfield point in the node
 /// and compare with the node mesh evaluated independently (barycentric in f64).
 pub fn brute_error(t: &Terrain, id: terrane::terrain::NodeId) -> f64 {
-    let hf = t.heightfield();
+    let hf = t.heightfield().unwrap();
     let tree = t.tree();
     let (x0, z0, x1, z1) = tree.cell_rect(id);
     let step = 1u32 << id.level;
@@ -177,7 +177,7 @@ pub fn brute_error(t: &Terrain, id: terrane::terrain::NodeId) -> f64 {
 }
 
 pub fn local_cam(t: &Terrain, c: &Camera) -> Vec3 {
-    c.local_position(t.heightfield().origin())
+    c.local_position(t.heightfield().unwrap().origin())
 }
 
 /// A headless GPU context (lavapipe preferred), or `None` with the reason printed;

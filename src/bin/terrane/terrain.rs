@@ -353,13 +353,20 @@ fn explicit_camera(a: &CameraArgs, v: &ViewArgs) -> Res<Option<Camera>> {
     Ok(Some(c))
 }
 
+/// The heights of a resident terrain (every terrain the CLI builds from a loaded
+/// heightfield is).
+pub fn hf_of(t: &Terrain) -> Res<terrane::stream::HeightsRef<'_>> {
+    t.heightfield()
+        .ok_or_else(|| "this command needs the terrain's heights in memory".into())
+}
+
 /// The camera of `--camera x,y,z --yaw --pitch`, or frame `--frame` of the `bench lod` path.
 pub fn pick_camera(c: &CameraArgs, v: &ViewArgs, terrain: &Terrain, seed: u64) -> Res<Camera> {
     if let Some(cam) = explicit_camera(c, v)? {
         return Ok(cam);
     }
     let path = flyover_path(
-        terrain.heightfield(),
+        &*hf_of(terrain)?,
         v.frames.max(1),
         UVec2::new(v.width, v.height),
         v.fov.to_radians(),
@@ -439,9 +446,9 @@ pub fn open_streamed(
     leaf_size: u32,
     s: &StreamArgs,
     loads_per_frame: usize,
-) -> Res<terrane::terrain::StreamedTerrain> {
+) -> Res<terrane::terrain::Terrain> {
     let opts = stream_options(leaf_size, s, loads_per_frame);
-    let (t, rep) = terrane::terrain::StreamedTerrain::open(path, tiff, &opts)?;
+    let (t, rep) = terrane::terrain::Terrain::open(path, tiff, &opts)?;
     for w in rep.warnings.iter().chain(&rep.tree.warnings) {
         eprintln!("terrane: warning: {w}");
     }
@@ -567,7 +574,7 @@ pub fn run_render(a: &RenderArgs) -> Res<()> {
     let mut r = HeadlessRenderer::new(ctx, &terrain, v.width, v.height)?;
     let mut lines = Vec::new();
     if a.boxes {
-        node_box_lines(&sel, terrain.heightfield().extent(), &mut lines);
+        node_box_lines(&sel, hf_of(&terrain)?.extent(), &mut lines);
     }
     let (rgba, fs) = r.render(&cam, &sel, &rs, &lines)?;
     write_png(&a.out, &rgba, v.width, v.height)?;
@@ -632,7 +639,7 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
         if pages <= sopts.cache.budget_bytes {
             sopts.cache.pinned_tiles_per_level = u32::MAX;
         }
-        let (t, rep) = terrane::terrain::StreamedTerrain::open(&path, &tiff, &sopts)?;
+        let (t, rep) = terrane::terrain::Terrain::open(&path, &tiff, &sopts)?;
         for w in rep.warnings.iter().chain(&rep.tree.warnings) {
             eprintln!("terrane: warning: {w}");
         }
@@ -653,7 +660,7 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
                 ""
             }
         );
-        let rep = terrane::viewer::run_streamed(
+        let rep = terrane::viewer::run_with(
             t,
             terrane::viewer::ViewerOptions {
                 frames: a.window.frames,
@@ -710,8 +717,8 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
     let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
     eprintln!(
         "terrane: {}x{} terrain ready in {:.2} s",
-        terrain.heightfield().width(),
-        terrain.heightfield().depth(),
+        terrain.tree().cells().0 + 1,
+        terrain.tree().cells().1 + 1,
         t0.elapsed().as_secs_f64()
     );
     terrane::viewer::run(

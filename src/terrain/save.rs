@@ -1,9 +1,9 @@
-//! Saving a [`StreamedTerrain`]: in place through the journal when the opened file
-//! takes it, else a whole rewrite (see [`StreamedTerrain::save`]). The rest of the
+//! Saving a [`Terrain`]: in place through the journal when the opened file
+//! takes it, else a whole rewrite (see [`Terrain::save`]). The rest of the
 //! streamed terrain (selection, residency, fallback) is `streamed.rs`, its edits `streamed_edit.rs`.
 
 use super::sidecar::{sidecar_path, SidecarKey};
-use super::streamed::{StreamedError, StreamedTerrain};
+use super::terrain::{Terrain, TerrainError};
 use crate::stream::{
     write_cog, write_in_place, CogCompression, CogOptions, CogReport, CrashAt, HeightSource,
     StreamError, TileKey, TileWrite,
@@ -11,7 +11,7 @@ use crate::stream::{
 use std::path::Path;
 use std::time::Instant;
 
-/// What [`StreamedTerrain::save`] wrote.
+/// What [`Terrain::save`] wrote.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct StreamSaveReport {
     /// The file (for an in-place save: its size, and `tiles` = the tiles written).
@@ -24,8 +24,8 @@ pub struct StreamSaveReport {
     pub warning: Option<String>,
 }
 
-impl StreamedTerrain {
-    /// Whether [`StreamedTerrain::save`] to `path` with `opts` writes only the
+impl Terrain {
+    /// Whether [`Terrain::save`] to `path` with `opts` writes only the
     /// changed tiles in place (the file it was opened from, uncompressed, laid out as
     /// Terrane writes it) rather than the whole file.
     pub fn saves_in_place(&self, path: &Path, opts: &CogOptions) -> bool {
@@ -40,7 +40,7 @@ impl StreamedTerrain {
     /// A whole-file save of the terrain as it is now, to run on any thread
     /// ([`WholeSave::run`]) while the terrain goes on being drawn and edited (it writes a
     /// frozen copy of the edits: [`crate::stream::EditedSource::frozen`]). After it
-    /// succeeds, call [`StreamedTerrain::saved_whole`]. [`StreamedTerrain::save`] of a
+    /// succeeds, call [`Terrain::saved_whole`]. [`Terrain::save`] of a
     /// file that is not saved in place is this, run at once.
     pub fn whole_save(&self, path: &Path, opts: &CogOptions) -> WholeSave {
         WholeSave {
@@ -86,18 +86,18 @@ impl StreamedTerrain {
         &mut self,
         path: &Path,
         opts: &CogOptions,
-    ) -> Result<StreamSaveReport, StreamedError> {
+    ) -> Result<StreamSaveReport, TerrainError> {
         self.save_with(path, opts, None)
     }
 
-    /// [`StreamedTerrain::save`] with a simulated crash of an in-place save (tests of
+    /// [`Terrain::save`] with a simulated crash of an in-place save (tests of
     /// the journal): it stops at `crash` as a killed process would.
     #[doc(hidden)]
     pub fn save_crashing(
         &mut self,
         path: &Path,
         crash: CrashAt,
-    ) -> Result<StreamSaveReport, StreamedError> {
+    ) -> Result<StreamSaveReport, TerrainError> {
         self.save_with(path, &CogOptions::default(), Some(crash))
     }
 
@@ -106,7 +106,7 @@ impl StreamedTerrain {
         path: &Path,
         opts: &CogOptions,
         crash: Option<CrashAt>,
-    ) -> Result<StreamSaveReport, StreamedError> {
+    ) -> Result<StreamSaveReport, TerrainError> {
         let start = Instant::now();
         let info = self.edits.info().clone();
         let sidecar = sidecar_path(path);
@@ -194,7 +194,7 @@ impl StreamedTerrain {
     }
 }
 
-/// A whole-file save prepared by [`StreamedTerrain::whole_save`]: the edits as they were,
+/// A whole-file save prepared by [`Terrain::whole_save`]: the edits as they were,
 /// the quadtree, the path. `Send`: run it on a worker.
 pub struct WholeSave {
     src: crate::stream::EditedSource,
@@ -212,7 +212,7 @@ impl WholeSave {
     /// Write the file (atomically: a failure leaves the old one) and its quadtree
     /// sidecar (a sidecar that cannot be written is a warning: the next open rebuilds
     /// it).
-    pub fn run(self) -> Result<StreamSaveReport, StreamedError> {
+    pub fn run(self) -> Result<StreamSaveReport, TerrainError> {
         let start = Instant::now();
         let info = self.src.info().clone();
         let cog = write_cog(&self.src, &self.path, &self.opts)?;

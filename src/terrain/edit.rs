@@ -1,13 +1,14 @@
-//! Edits of a [`StreamedTerrain`]: brushes into the edit layer (every level's tiles and
-//! the quadtree follow), undo and redo through the one [`EditHistory`], what changed
-//! since the renderer and the picker last asked, and the heights as one heightfield.
-//! Opening and the per-frame step are `streamed.rs`; saves are `streamed_save.rs`.
+//! Edits of a [`Terrain`]: brushes into the edit layer (every level's tiles and
+//! the quadtree follow; a resident terrain's heights are written in place), undo and
+//! redo through the one [`EditHistory`], what changed since the renderer and the
+//! picker last asked, and the heights as one heightfield. Opening and the per-frame
+//! step are `terrain.rs`; saves are `save.rs`.
 
 use super::brush::{apply_window, footprint_on, read_rect, Brush, BrushKind, Footprint};
 use super::history::{union, EditHistory, Patch};
-use super::streamed::{StreamedError, StreamedTerrain};
+use super::terrain::{Terrain, TerrainError};
 use crate::heightfield::{Heightfield, SampleRect};
-use crate::stream::{EditedSource, HeightSource, PageCache, StreamError, TileKey, TileState};
+use crate::stream::{EditedSource, HeightSource, PageCache, Replaced, StreamError, TileKey};
 
 /// Largest window of samples (4 MiB of f32) an edit reads to update a quadtree
 /// level's errors exactly; coarser levels get a bound (see
@@ -38,36 +39,40 @@ fn dims0(s: &EditedSource) -> (u32, u32) {
     (s.info().width, s.info().depth)
 }
 
-impl StreamedTerrain {
-    /// Apply `b` to the terrain: the samples under it change in the edit layer (the
-    /// file is not written), every level's tiles over them follow (decimated), resident
-    /// pages are refreshed, the quadtree's min/max follow exactly and its errors
-    /// conservatively ([`QuadTree::update_region_bounded`]). Returns the level-0
-    /// rectangle that may have changed (`None`: the brush misses the terrain). The
-    /// arithmetic is the in-memory brush's, so the heights equal
-    /// `Terrain::apply_brush`'s (a flatten to the height under the centre may differ
-    /// in the last bit of its target).
-    pub fn apply_brush(&mut self, b: &Brush) -> Result<Option<SampleRect>, StreamedError> {
+impl Terrain {
+    /// Apply `b` to the terrain: the samples under it change (in place in a resident
+    /// terrain's heights; in the edit layer over any other source, whose file is not
+    /// written), every level's tiles over them follow (decimated), resident pages are
+    /// refreshed, and the quadtree follows: exactly when the terrain is resident,
+    /// else min/max exactly and errors conservatively
+    /// ([`crate::terrain::QuadTree::update_region_bounded`]). Returns the level-0
+    /// rectangle that may have changed (`None`: the brush misses the terrain); the
+    /// picker and a renderer refresh from [`Terrain::take_changed_rects`] and
+    /// [`Terrain::take_changed_pages`]. The heights are the same over every source.
+    pub fn apply_brush(&mut self, b: &Brush) -> Result<Option<SampleRect>, TerrainError> {
         Ok(self.brush(b)?.map(|(r, _)| r))
     }
 
-    /// [`StreamedTerrain::apply_brush`], keeping the edit-layer tiles it replaced in
-    /// `history` (in its open stroke, or as a stroke of its own), so that
-    /// [`StreamedTerrain::undo`] restores them exactly on every level. The same
-    /// history, with the same byte budget, as an in-memory terrain's.
+    /// [`Terrain::apply_brush`], keeping what it replaced in `history` (in its open
+    /// stroke, or as a stroke of its own): a resident terrain's samples under the
+    /// brush, or the edit-layer tiles, so that [`Terrain::undo`] restores them
+    /// exactly on every level.
     pub fn apply_brush_recorded(
         &mut self,
         b: &Brush,
         history: &mut EditHistory,
-    ) -> Result<Option<SampleRect>, StreamedError> {
+    ) -> Result<Option<SampleRect>, TerrainError> {
         Ok(self.brush(b)?.map(|(r, replaced)| {
-            history.record_tiles(r, replaced);
+            match replaced {
+                Replaced::Tiles(t) => history.record_tiles(r, t),
+                Replaced::Samples(s) => history.record_samples(r, s),
+            }
             r
         }))
     }
 
-    /// Apply `b`; the rectangle and the tile states the write replaced.
-    fn brush(&mut self, b: &Brush) -> Result<Option<(SampleRect, Vec<TileState>)>, StreamedError> {
+    /// Apply `b`; the rectangle and what the write replaced.
+    fn brush(&mut self, b: &Brush) -> Result<Option<(SampleRect, Replaced)>, TerrainError> {
         let info = self.edits.info().clone();
         let dims = (info.width, info.depth);
         let Some((rect, cx, cz, rs)) = footprint_on(self.origin, info.spacing, dims, b)? else {
@@ -124,9 +129,9 @@ impl StreamedTerrain {
             .flat_map(|z| win[at(rect.x0, z)..=at(rect.x1, z)].to_vec())
             .collect();
         let delta = max_change(&before, &after);
-        let replaced = self.edits.write_rect(rect, &after)?;
-        self.after_edit(rect, delta, replaced.iter().map(|t| t.0).collect())?;
-        Ok(Some((rect, replaced)))
+        let written = self.edits.write_rect(rect, &after)?;
+        self.after_edit(rect, delta, written.keys)?;
+        Ok(Some((rect, written.replaced)))
     }
 
     /// Level 0 with the edits as one heightfield (the source's georeferencing kept),
@@ -134,7 +139,7 @@ impl StreamedTerrain {
     /// [`crate::heightfield::DEFAULT_MAX_SAMPLES`]): saving in another format,
     /// rescaling, rebuilding the quadtree. Errors: a larger terrain (before anything
     /// is allocated), a tile that cannot be read.
-    pub fn to_heightfield(&self, max_samples: u64) -> Result<Heightfield, StreamedError> {
+    pub fn to_heightfield(&self, max_samples: u64) -> Result<Heightfield, TerrainError> {
         let info = self.edits.info();
         let (w, d) = (info.width, info.depth);
         if w as u64 * d as u64 > max_samples {
@@ -156,21 +161,21 @@ impl StreamedTerrain {
     }
 
     /// Whether there are edits the file does not have (since opening or the last
-    /// [`StreamedTerrain::save`]).
+    /// [`Terrain::save`]).
     pub fn has_unsaved_edits(&self) -> bool {
         self.unsaved
     }
 
     /// Undo the last stroke of `history` (recorded by
-    /// [`StreamedTerrain::apply_brush_recorded`]), exactly: every level's tiles go back
+    /// [`Terrain::apply_brush_recorded`]), exactly: every level's tiles go back
     /// to what they were, pages, the quadtree and the change lists follow. Returns the
     /// level-0 rectangle that changed (`None`: nothing to undo).
-    pub fn undo(&mut self, history: &mut EditHistory) -> Result<Option<SampleRect>, StreamedError> {
+    pub fn undo(&mut self, history: &mut EditHistory) -> Result<Option<SampleRect>, TerrainError> {
         self.swap_stroke(history, false)
     }
 
-    /// Redo the last undone stroke of `history`; see [`StreamedTerrain::undo`].
-    pub fn redo(&mut self, history: &mut EditHistory) -> Result<Option<SampleRect>, StreamedError> {
+    /// Redo the last undone stroke of `history`; see [`Terrain::undo`].
+    pub fn redo(&mut self, history: &mut EditHistory) -> Result<Option<SampleRect>, TerrainError> {
         self.swap_stroke(history, true)
     }
 
@@ -178,7 +183,7 @@ impl StreamedTerrain {
         &mut self,
         history: &mut EditHistory,
         redo: bool,
-    ) -> Result<Option<SampleRect>, StreamedError> {
+    ) -> Result<Option<SampleRect>, TerrainError> {
         let edits = self.edits.clone();
         let mut keys = Vec::new();
         // How far any sample moved bounds the quadtree's error update: each patch's
@@ -187,6 +192,13 @@ impl StreamedTerrain {
         let mut delta = 0f32;
         let swap = |p: &mut Patch| {
             let r = p.rect();
+            if let Some(res) = edits.resident() {
+                // In place; the quadtree's update is exact, no bound needed.
+                if p.swap_samples(&mut res.heightfield_mut()) {
+                    keys.extend(edits.tiles_over(r));
+                }
+                return;
+            }
             let Some(t) = p.tiles_mut() else { return };
             let before = edits.read_rect(r);
             keys.extend(edits.swap_tiles(t));
@@ -216,11 +228,17 @@ impl StreamedTerrain {
         rect: SampleRect,
         delta: f32,
         keys: Vec<TileKey>,
-    ) -> Result<(), StreamedError> {
+    ) -> Result<(), TerrainError> {
         for &k in &keys {
             self.cache.refresh(k);
         }
         let edits = self.edits.clone();
+        if let Some(res) = edits.resident() {
+            self.tree.update_region(&res.heightfield(), rect);
+            self.changed_pages.extend(keys);
+            self.note_change(rect);
+            return Ok(());
+        }
         // Both closures read through the cache, one after the other.
         let cache = std::cell::RefCell::new(&mut self.cache);
         let tree = &mut self.tree;
@@ -249,13 +267,18 @@ impl StreamedTerrain {
             |r| read_cached(&mut cache.borrow_mut(), &edits, r),
         )?;
         self.changed_pages.extend(keys);
+        self.note_change(rect);
+        Ok(())
+    }
+
+    /// The change lists after an edit of `rect` (pages already appended).
+    fn note_change(&mut self, rect: SampleRect) {
         if self.changed_pages.len() > 1 << 14 {
             self.changed_pages.sort_unstable();
             self.changed_pages.dedup();
         }
         self.changed_rects.push(rect);
         self.unsaved = true;
-        Ok(())
     }
 
     /// Pages whose samples changed since the last call (for a renderer's atlas; the
