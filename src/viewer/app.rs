@@ -110,6 +110,8 @@ struct App {
     frames_drawn: u32,
     screenshot_requested: Option<Option<PathBuf>>,
     report: ViewerReport,
+    /// Pages loaded by the terrains this one replaced (the report counts the run).
+    loaded_before: u64,
     /// Edits so far (dabs, undos, redos, rescales): a save that began at another count
     /// leaves the terrain unsaved.
     edits: u64,
@@ -472,6 +474,7 @@ impl App {
             g.renderer = new_renderer(&g.win, &t, self.sopts.atlas_bytes)?;
         }
         self.picker = picker;
+        self.loaded_before += self.terrain.cache().stats().loaded;
         self.terrain = t;
         self.history.clear();
         self.frozen = None;
@@ -770,7 +773,7 @@ impl App {
         self.report.max_fallback_levels =
             self.report.max_fallback_levels.max(st.max_fallback_levels);
         self.report.holes += st.holes as u64;
-        self.report.pages_loaded = st.pages.loaded;
+        self.report.pages_loaded = self.loaded_before + st.pages.loaded;
         let o = self.terrain.origin();
         let mut lines: Vec<DebugLine> = Vec::new();
         if self.panel.boxes {
@@ -1041,6 +1044,7 @@ pub fn run_with(
         frames_drawn: 0,
         screenshot_requested: None,
         report: ViewerReport::default(),
+        loaded_before: 0,
         edits: 0,
         saving: None,
         opening: None,
