@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Interleaved A/B rounds of two release binaries (/work/ab/terrane-base, /work/ab/terrane-head;
-# here base = 867d13d, before issue 25), one at a time; JSON per run in /work/ab/out.
+# base = the commit before the change measured, head = the change), one at a time; JSON per
+# run in /work/ab/out.
 set -euo pipefail
 cd /work/ab/out
 R=${ROUNDS:-5}

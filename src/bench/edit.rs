@@ -29,7 +29,8 @@ pub struct EditBenchReport {
 }
 
 /// Apply `count` brushes of `radius` metres at seeded random positions (alternating
-/// raise and lower by 5 m) and time each one with its quadtree update.
+/// raise and lower by 5 m) and time each one with its quadtree update: on `terrain`
+/// (resident) and then on the same heights paged from a source.
 pub fn run_edit_bench(
     terrain: &mut Terrain,
     radius: f32,
@@ -50,9 +51,8 @@ pub fn run_edit_bench(
         ..StreamOptions::default()
     };
     let mut paged = Terrain::from_source(Arc::new(src), terrain.tree().clone(), &opts)?;
-    let (mut t, mut tp) = (Vec::with_capacity(count), Vec::with_capacity(count));
-    for i in 0..count {
-        let b = Brush {
+    let brushes: Vec<Brush> = (0..count)
+        .map(|i| Brush {
             kind: if i % 2 == 0 {
                 BrushKind::Raise
             } else {
@@ -64,14 +64,21 @@ pub fn run_edit_bench(
             ),
             radius,
             strength: 5.0,
-        };
-        let t0 = Instant::now();
-        terrain.apply_brush(&b)?;
-        t.push(t0.elapsed().as_secs_f64() * 1e6);
-        let t0 = Instant::now();
-        paged.apply_brush(&b)?;
-        tp.push(t0.elapsed().as_secs_f64() * 1e6);
-    }
+        })
+        .collect();
+    // One terrain after the other (not alternating brush by brush, where each would
+    // run in the caches the other one left).
+    let time = |t: &mut Terrain| -> Result<Vec<f64>, TerrainError> {
+        let mut us = Vec::with_capacity(count);
+        for b in &brushes {
+            let t0 = Instant::now();
+            t.apply_brush(b)?;
+            us.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+        Ok(us)
+    };
+    let t = time(terrain)?;
+    let tp = time(&mut paged)?;
     // The same work: both terrains hold the same heights at the end.
     let want = terrain.to_heightfield(u64::MAX)?;
     let got = paged.to_heightfield(u64::MAX)?;

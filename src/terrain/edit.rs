@@ -50,7 +50,7 @@ impl Terrain {
     /// picker and a renderer refresh from [`Terrain::take_changed_rects`] and
     /// [`Terrain::take_changed_pages`]. The heights are the same over every source.
     pub fn apply_brush(&mut self, b: &Brush) -> Result<Option<SampleRect>, TerrainError> {
-        Ok(self.brush(b)?.map(|(r, _)| r))
+        Ok(self.brush(b, false)?.map(|(r, _)| r))
     }
 
     /// [`Terrain::apply_brush`], keeping what it replaced in `history` (in its open
@@ -62,7 +62,7 @@ impl Terrain {
         b: &Brush,
         history: &mut EditHistory,
     ) -> Result<Option<SampleRect>, TerrainError> {
-        Ok(self.brush(b)?.map(|(r, replaced)| {
+        Ok(self.brush(b, true)?.map(|(r, replaced)| {
             match replaced {
                 Replaced::Tiles(t) => history.record_tiles(r, t),
                 Replaced::Samples(s) => history.record_samples(r, s),
@@ -71,11 +71,16 @@ impl Terrain {
         }))
     }
 
-    /// Apply `b`; the rectangle and what the write replaced.
-    fn brush(&mut self, b: &Brush) -> Result<Option<(SampleRect, Replaced)>, TerrainError> {
-        let info = self.edits.info().clone();
-        let dims = (info.width, info.depth);
-        let Some((rect, cx, cz, rs)) = footprint_on(self.origin, info.spacing, dims, b)? else {
+    /// Apply `b`; the rectangle and what the write replaced (for a resident terrain,
+    /// the samples under it when `keep`, else nothing).
+    fn brush(
+        &mut self,
+        b: &Brush,
+        keep: bool,
+    ) -> Result<Option<(SampleRect, Replaced)>, TerrainError> {
+        let info = self.edits.info();
+        let (dims, spacing) = ((info.width, info.depth), info.spacing);
+        let Some((rect, cx, cz, rs)) = footprint_on(self.origin, spacing, dims, b)? else {
             return Ok(None);
         };
         let mut f = Footprint {
@@ -100,23 +105,38 @@ impl Terrain {
                 Some(t) => t,
                 None => {
                     let win = read_cached(&mut self.cache, &self.edits, rr)?;
-                    let sp = info.spacing as f64;
+                    let sp = spacing as f64;
                     let o =
                         self.origin + glam::DVec3::new(rr.x0 as f64 * sp, 0.0, rr.z0 as f64 * sp);
-                    let hf = Heightfield::new(
-                        rr.x1 - rr.x0 + 1,
-                        rr.z1 - rr.z0 + 1,
-                        info.spacing,
-                        o,
-                        win,
-                    )
-                    .map_err(|e| StreamError::InvalidParameter(e.to_string()))?;
+                    let hf =
+                        Heightfield::new(rr.x1 - rr.x0 + 1, rr.z1 - rr.z0 + 1, spacing, o, win)
+                            .map_err(|e| StreamError::InvalidParameter(e.to_string()))?;
                     hf.height_bilinear(
                         ((cx - rr.x0 as f64) * sp) as f32,
                         ((cz - rr.z0 as f64) * sp) as f32,
                     )
                 }
             };
+        }
+        if let Some(res) = self.edits.resident().cloned() {
+            // In place, as a plain heightfield is edited: the same arithmetic on the
+            // whole grid gives the same samples as on a window of it.
+            let old = {
+                let mut hf = res.heightfield_mut();
+                let w = hf.width() as usize;
+                let mut old = Vec::new();
+                if keep {
+                    old.reserve(rect.sample_count() as usize);
+                    for z in rect.z0..=rect.z1 {
+                        old.extend_from_slice(&hf.row(z)[rect.x0 as usize..=rect.x1 as usize]);
+                    }
+                }
+                apply_window(hf.heights_mut(), w, (0, 0), dims, &f, b);
+                old
+            };
+            let keys = self.edits.tiles_over(rect);
+            self.after_edit(rect, 0.0, keys)?;
+            return Ok(Some((rect, Replaced::Samples(old))));
         }
         let stride = (rr.x1 - rr.x0 + 1) as usize;
         let mut win = read_cached(&mut self.cache, &self.edits, rr)?;
