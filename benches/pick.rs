@@ -63,8 +63,8 @@ fn pick(c: &mut Criterion) {
     let n_rays = ray_count();
     let rays = pick_rays(&hf, n_rays, 1);
 
-    let picker = TerrainPicker::new(&hf, PickerParams::default()).unwrap();
-    let terrane = || {
+    let mut picker = TerrainPicker::new(&hf, PickerParams::default()).unwrap();
+    let mut terrane = || {
         rays.iter()
             .filter(|r| matches!(picker.closest_hit(r), Ok(Some(_))))
             .count() as u64
@@ -98,7 +98,7 @@ fn pick(c: &mut Criterion) {
     let mut g = c.benchmark_group(format!("pick_{}", size()));
     g.sample_size(10);
     g.throughput(Throughput::Elements(n_rays as u64));
-    g.bench_function("terrane", |b| b.iter(terrane));
+    g.bench_function("terrane", |b| b.iter(&mut terrane));
     g.bench_function("obvhs_cwbvh", |b| b.iter(|| cw.hits(&orays)));
     g.bench_function("obvhs_bvh2", |b| b.iter(|| b2.hits(&orays)));
     g.bench_function("bvh", |b| b.iter(|| bv.hits(&brays)));

@@ -205,7 +205,7 @@ fn undo_and_redo_restore_every_stroke_exactly() {
         assert_same_as_rebuild(&t);
     }
     // The picker, updated by the undone rectangles, equals one built afresh.
-    let fresh = TerrainPicker::new(&t.heightfield().unwrap(), PickerParams::default()).unwrap();
+    let mut fresh = TerrainPicker::new(&t.heightfield().unwrap(), PickerParams::default()).unwrap();
     for _ in 0..300 {
         let ray = terrane::picking::WorldRay {
             origin: glam::DVec3::new(

@@ -44,7 +44,7 @@ fn every_picking_peer_hits_what_the_picker_hits() {
             r.dir.x = r.dir.x.abs() + 1.0;
         }
     }
-    let picker = TerrainPicker::new(&hf, PickerParams::default()).unwrap();
+    let mut picker = TerrainPicker::new(&hf, PickerParams::default()).unwrap();
     let mut n_hit = 0u64;
     // The count peers are held to is the picker's, and the picker agrees with the f64
     // reference ray by ray.
@@ -104,7 +104,7 @@ fn every_picking_peer_hits_what_the_picker_hits() {
 fn bvh_crate_early_exit_returns_the_closest_hit() {
     let hf = terrain();
     let rays = pick_rays(&hf, 2000, 8);
-    let picker = TerrainPicker::new(&hf, PickerParams::default()).unwrap();
+    let mut picker = TerrainPicker::new(&hf, PickerParams::default()).unwrap();
     let bv = BvhCrate::build(&terrain_soup(&hf), false);
     let mut compared = 0;
     for (wr, br) in rays.iter().zip(BvhCrate::rays(&rays)) {

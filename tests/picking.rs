@@ -5,7 +5,8 @@ use glam::{DAffine3, DMat3, DQuat, DVec2, DVec3, Vec3};
 use std::sync::Arc;
 use terrane::heightfield::{GenerateParams, Heightfield};
 use terrane::picking::{
-    BoxHit, InstanceId, PickTarget, PickerError, PickerParams, TerrainPicker, Traversal, WorldRay,
+    BoxHit, InstanceId, PickError, PickTarget, PickerError, PickerParams, TerrainPicker, Traversal,
+    WorldRay,
 };
 use terrane::rng::SplitMix64;
 use terrane::spatial::bvh::{Blas, BuildParams};
@@ -41,7 +42,7 @@ fn reference(hf: &Heightfield, o: DVec3, d: DVec3, t_max: f64, eps: f64) -> Opti
     best
 }
 
-fn check(hf: &Heightfield, picker: &TerrainPicker, ray: WorldRay) -> bool {
+fn check(hf: &Heightfield, picker: &mut TerrainPicker, ray: WorldRay) -> bool {
     let d = ray.dir.as_dvec3();
     let t_max = ray.t_max as f64;
     let got = picker.closest_hit(&ray).unwrap();
@@ -221,7 +222,7 @@ fn picks_match_f64_reference() {
     let mut hits = 0;
     for (w, d, chunk) in [(97, 61, 16), (65, 65, 64), (40, 130, 7), (2, 2, 64)] {
         let hf = terrain(w, d, rng.next_u64(), DVec3::ZERO);
-        let picker = TerrainPicker::new(
+        let mut picker = TerrainPicker::new(
             &hf,
             PickerParams {
                 chunk_cells: chunk,
@@ -233,7 +234,7 @@ fn picks_match_f64_reference() {
         let rays = ray_cases(&hf, &mut rng, 700);
         let batch = picker.closest_hits(&rays);
         for (ray, b) in rays.iter().zip(batch) {
-            let hit = check(&hf, &picker, *ray);
+            let hit = check(&hf, &mut picker, *ray);
             hits += hit as usize;
             assert_eq!(b.unwrap(), picker.closest_hit(ray).unwrap());
             assert_eq!(
@@ -270,7 +271,7 @@ fn traversals_chunks_and_leaves_agree() {
         params.bvh.bins = bins;
         let mut picker = TerrainPicker::new(&hf, params).unwrap();
         picker.validate().unwrap();
-        let hits = |p: &TerrainPicker| -> Vec<_> {
+        let hits = |p: &mut TerrainPicker| -> Vec<_> {
             rays.iter()
                 .map(|r| {
                     p.closest_hit(r)
@@ -279,14 +280,14 @@ fn traversals_chunks_and_leaves_agree() {
                 })
                 .collect()
         };
-        let wide = hits(&picker);
+        let wide = hits(&mut picker);
         for how in [Traversal::NearFirst, Traversal::Stackless] {
             picker.set_traversal(how);
-            assert_eq!(hits(&picker), wide, "chunk {chunk} leaf {leaf} {how:?}");
+            assert_eq!(hits(&mut picker), wide, "chunk {chunk} leaf {leaf} {how:?}");
         }
         picker.set_traversal(Traversal::Wide);
         for r in &rays {
-            check(&hf, &picker, *r);
+            check(&hf, &mut picker, *r);
         }
         let ts: Vec<Option<f32>> = wide.iter().map(|h| h.map(|h| h.0)).collect();
         match &first {
@@ -317,12 +318,12 @@ fn far_from_origin_is_as_precise() {
     let mut rng = SplitMix64::new(10);
     let far = DVec3::new(1.0e6, 250.0, -1.0e6);
     let hf = terrain(81, 81, 3, far);
-    let picker = picker_for(&hf, 32);
+    let mut picker = picker_for(&hf, 32);
     let mut hits = 0;
     for ray in ray_cases(&hf, &mut rng, 500) {
         let mut ray = ray;
         ray.origin.y += far.y;
-        hits += check(&hf, &picker, ray) as usize;
+        hits += check(&hf, &mut picker, ray) as usize;
     }
     assert!(hits > 150, "{hits}");
 }
@@ -349,7 +350,7 @@ fn edits_refit_and_stay_exact() {
         }
         picker.validate().unwrap();
         for ray in ray_cases(&t.heightfield().unwrap(), &mut rng, 40) {
-            check(&t.heightfield().unwrap(), &picker, ray);
+            check(&t.heightfield().unwrap(), &mut picker, ray);
             // The binary walks see the same refitted trees.
             let wide = picker.closest_hit(&ray).unwrap();
             for how in [Traversal::Stackless, Traversal::NearFirst, Traversal::Wide] {
@@ -365,7 +366,7 @@ fn edits_refit_and_stay_exact() {
 #[test]
 fn bad_rays_are_errors() {
     let hf = terrain(17, 17, 1, DVec3::ZERO);
-    let picker = TerrainPicker::new(&hf, PickerParams::default()).unwrap();
+    let mut picker = TerrainPicker::new(&hf, PickerParams::default()).unwrap();
     for (o, d, t) in [
         (DVec3::ZERO, Vec3::ZERO, f32::INFINITY),
         (DVec3::new(f64::NAN, 0.0, 0.0), Vec3::Y, f32::INFINITY),
@@ -761,8 +762,14 @@ fn box_queries_match_brute_force() {
         (DVec3::splat(f64::NAN), DVec3::ONE),
         (DVec3::ZERO, DVec3::splat(f64::INFINITY)),
     ] {
-        assert_eq!(picker.triangles_in_box(a, b), Err(PickerError::InvalidBox));
-        assert_eq!(picker.chunks_in_box(a, b), Err(PickerError::InvalidBox));
+        assert!(matches!(
+            picker.triangles_in_box(a, b),
+            Err(PickError::Picker(PickerError::InvalidBox))
+        ));
+        assert!(matches!(
+            picker.chunks_in_box(a, b),
+            Err(PickError::Picker(PickerError::InvalidBox))
+        ));
     }
     // Box queries follow edits.
     let mut t = Terrain::new(hf, 8).unwrap();

@@ -8,7 +8,7 @@
 use glam::{DVec2, DVec3};
 use std::sync::Arc;
 use terrane::heightfield::{GenerateParams, Heightfield};
-use terrane::picking::{PickerParams, StreamPicker, StreamPickerOptions, TerrainPicker, WorldRay};
+use terrane::picking::{PickerParams, TerrainPicker, WorldRay, DEFAULT_CHUNK_BUDGET};
 use terrane::rng::SplitMix64;
 use terrane::stream::{write_cog, CogOptions, HeightSource, MemorySource, TiffSourceOptions};
 use terrane::terrain::{
@@ -143,13 +143,11 @@ fn picks_after_edits_equal_the_in_memory_picker() {
     let mut t = streamed(&hf);
     let mut mem = Terrain::new(hf, 16).unwrap();
     let params = PickerParams::default();
-    let mut picker = StreamPicker::new(
+    let mut picker = TerrainPicker::paged(
         t.cache().source().clone(),
         t.tree(),
-        StreamPickerOptions {
-            params,
-            ..Default::default()
-        },
+        params,
+        DEFAULT_CHUNK_BUDGET,
     )
     .unwrap();
     let mut rng = SplitMix64::new(9);
@@ -185,9 +183,9 @@ fn picks_after_edits_equal_the_in_memory_picker() {
         mem.apply_brush(&b).unwrap();
     }
     for r in t.take_changed_rects() {
-        picker.update_region(t.tree(), r);
+        picker.update_from(&t, r).unwrap();
     }
-    let reference = TerrainPicker::new(&mem.heightfield().unwrap(), params).unwrap();
+    let mut reference = TerrainPicker::new(&mem.heightfield().unwrap(), params).unwrap();
     let mut hits = 0;
     for i in 0..400 {
         let r = ray(&mut rng);

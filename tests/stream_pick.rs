@@ -4,9 +4,7 @@
 
 use std::sync::Arc;
 use terrane::heightfield::{GenerateParams, Heightfield};
-use terrane::picking::{
-    PickerParams, StreamPickError, StreamPicker, StreamPickerOptions, TerrainPicker, WorldRay,
-};
+use terrane::picking::{PickError, PickerParams, TerrainPicker, WorldRay, DEFAULT_CHUNK_BUDGET};
 use terrane::rng::SplitMix64;
 use terrane::stream::{HeightSource, MemorySource, SourceInfo, StreamError, TileKey, TileRead};
 use terrane::terrain::QuadTree;
@@ -64,18 +62,10 @@ fn streamed_picks_equal_in_memory_picks() {
             chunk_cells: chunk,
             ..Default::default()
         };
-        let mem = TerrainPicker::new(&hf, params).unwrap();
+        let mut mem = TerrainPicker::new(&hf, params).unwrap();
         let src = Arc::new(MemorySource::new(Arc::new(hf.clone()), 128).unwrap());
         let tree = QuadTree::build(&hf, 32).unwrap();
-        let mut sp = StreamPicker::new(
-            src,
-            &tree,
-            StreamPickerOptions {
-                params,
-                budget_bytes: budget,
-            },
-        )
-        .unwrap();
+        let mut sp = TerrainPicker::paged(src, &tree, params, budget).unwrap();
         let mut rng = SplitMix64::new(case as u64 + 10);
         let top = hf.height_range().1 as f64;
         let mut hits = 0;
@@ -89,7 +79,7 @@ fn streamed_picks_equal_in_memory_picks() {
             assert_eq!(a, b, "case {case} ray {k}: {r:?}");
         }
         assert!(hits > 500, "case {case}: {hits} hits");
-        let st = sp.stats();
+        let st = sp.cache_stats();
         assert!(st.chunk_loads > 0);
         assert!(st.resident_bytes <= budget, "{st:?}");
         if budget < (1 << 21) {
@@ -103,7 +93,8 @@ fn bad_rays_are_errors() {
     let hf = Heightfield::generate(&GenerateParams::new(129, 129, 1)).unwrap();
     let tree = QuadTree::build(&hf, 16).unwrap();
     let src = Arc::new(MemorySource::new(Arc::new(hf), 64).unwrap());
-    let mut sp = StreamPicker::new(src, &tree, Default::default()).unwrap();
+    let mut sp =
+        TerrainPicker::paged(src, &tree, PickerParams::default(), DEFAULT_CHUNK_BUDGET).unwrap();
     for r in [
         WorldRay {
             origin: glam::DVec3::new(f64::NAN, 0.0, 0.0),
@@ -122,7 +113,7 @@ fn bad_rays_are_errors() {
         },
     ] {
         assert!(
-            matches!(sp.closest_hit(&r), Err(StreamPickError::Ray(_))),
+            matches!(sp.closest_hit(&r), Err(PickError::Ray(_))),
             "{r:?}"
         );
     }
@@ -147,7 +138,8 @@ fn an_unreadable_tile_is_an_error_for_rays_that_reach_it() {
     let hf = Heightfield::generate(&GenerateParams::new(257, 257, 2)).unwrap();
     let tree = QuadTree::build(&hf, 16).unwrap();
     let src = Arc::new(Broken(MemorySource::new(Arc::new(hf), 64).unwrap()));
-    let mut sp = StreamPicker::new(src, &tree, Default::default()).unwrap();
+    let mut sp =
+        TerrainPicker::paged(src, &tree, PickerParams::default(), DEFAULT_CHUNK_BUDGET).unwrap();
     let down = |x: f64, z: f64| WorldRay {
         origin: glam::DVec3::new(x, 2000.0, z),
         dir: glam::Vec3::NEG_Y,
@@ -155,4 +147,77 @@ fn an_unreadable_tile_is_an_error_for_rays_that_reach_it() {
     };
     assert!(sp.closest_hit(&down(10.0, 10.0)).is_err());
     assert!(sp.closest_hit(&down(200.0, 200.0)).unwrap().is_some());
+}
+
+/// One picker for a terrain: built up front (`for_terrain` with room) and paged over
+/// the same resident terrain (`for_terrain` with a 1-byte budget, so every query
+/// evicts all but its own chunks) give the same closest hits, occlusion answers and
+/// box queries, and both follow the same brushes.
+#[test]
+fn a_terrain_picker_is_the_same_built_up_front_or_paged() {
+    use terrane::terrain::{Brush, BrushKind, Terrain};
+    let hf = Heightfield::generate(&GenerateParams::new(300, 260, 4)).unwrap();
+    let top = hf.height_range().1 as f64;
+    let mut t = Terrain::new(hf, 16).unwrap();
+    let params = PickerParams {
+        chunk_cells: 32,
+        ..Default::default()
+    };
+    let mut full = TerrainPicker::for_terrain(&t, params, DEFAULT_CHUNK_BUDGET).unwrap();
+    let mut paged = TerrainPicker::for_terrain(&t, params, 1).unwrap();
+    assert!(!full.is_paged() && paged.is_paged());
+    let mut rng = SplitMix64::new(77);
+    for round in 0..2 {
+        for (k, r) in rays(&mut rng, 600, 300.0, top, glam::DVec3::ZERO)
+            .iter()
+            .enumerate()
+        {
+            assert_eq!(
+                full.closest_hit(r).unwrap(),
+                paged.closest_hit(r).unwrap(),
+                "round {round} ray {k}"
+            );
+            assert_eq!(full.any_hit(r).unwrap(), paged.any_hit(r).unwrap());
+        }
+        for _ in 0..20 {
+            let c = glam::DVec3::new(
+                rng.range_f64(0.0, 300.0),
+                rng.range_f64(0.0, top),
+                rng.range_f64(0.0, 260.0),
+            );
+            let e = glam::DVec3::new(rng.range_f64(1.0, 40.0), 30.0, rng.range_f64(1.0, 40.0));
+            let (a, b) = (c - e, c + e);
+            assert_eq!(
+                full.triangles_in_box(a, b).unwrap(),
+                paged.triangles_in_box(a, b).unwrap()
+            );
+            assert_eq!(
+                full.chunks_in_box(a, b).unwrap(),
+                paged.chunks_in_box(a, b).unwrap()
+            );
+        }
+        // Brushes, then both follow the terrain.
+        for i in 0..6 {
+            let b = Brush {
+                kind: if i % 2 == 0 {
+                    BrushKind::Raise
+                } else {
+                    BrushKind::Lower
+                },
+                center: glam::DVec2::new(rng.range_f64(0.0, 300.0), rng.range_f64(0.0, 260.0)),
+                radius: 20.0,
+                strength: 30.0,
+            };
+            t.apply_brush(&b).unwrap();
+        }
+        for r in t.take_changed_rects() {
+            full.update_from(&t, r).unwrap();
+            paged.update_from(&t, r).unwrap();
+        }
+        full.validate().unwrap();
+        paged.validate().unwrap();
+    }
+    let st = paged.cache_stats();
+    assert!(st.evicted > 0 && st.chunk_loads > st.evicted, "{st:?}");
+    assert_eq!(full.cache_stats().chunk_loads, 0);
 }

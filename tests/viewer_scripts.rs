@@ -133,7 +133,7 @@ fn a_stroke_then_undo_gives_back_the_terrain() {
     );
     let mut cam = terrane::Camera::from_yaw_pitch(pos, 0.0, -0.35);
     cam.viewport = glam::UVec2::new(640, 480);
-    let picker = terrane::picking::TerrainPicker::new(&hf, Default::default()).unwrap();
+    let mut picker = terrane::picking::TerrainPicker::new(&hf, Default::default()).unwrap();
     let ray = terrane::picking::WorldRay {
         origin: pos,
         dir: cam.pixel_ray(500.0, 330.0),

@@ -97,7 +97,7 @@ pub fn run_pick_bench(
     let mut picker = TerrainPicker::new(hf, params)?;
     let build_ms = t0.elapsed().as_secs_f64() * 1e3;
     let rays_v = pick_rays(hf, rays, seed);
-    let time = |picker: &TerrainPicker| {
+    let time = |picker: &mut TerrainPicker| {
         let t0 = Instant::now();
         let hits = rays_v
             .iter()
@@ -109,11 +109,11 @@ pub fn run_pick_bench(
         )
     };
     picker.set_traversal(Traversal::Stackless);
-    let (_, stackless) = time(&picker);
+    let (_, stackless) = time(&mut picker);
     picker.set_traversal(Traversal::NearFirst);
-    let (_, stack) = time(&picker);
+    let (_, stack) = time(&mut picker);
     picker.set_traversal(Traversal::Wide);
-    let (hits, wide) = time(&picker);
+    let (hits, wide) = time(&mut picker);
     let (mut misses, mut extra, mut mismatches, mut tri_mismatches) = (0, 0, 0, 0);
     let checked = check.min(rays_v.len());
     let (sp, o) = (hf.spacing() as f64, hf.origin());

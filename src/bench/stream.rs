@@ -5,7 +5,7 @@
 
 use super::stats::Summary;
 use crate::heightfield::Heightfield;
-use crate::picking::{reference_hit, StreamPicker, StreamPickerOptions, WorldRay};
+use crate::picking::{reference_hit, PickerParams, TerrainPicker, WorldRay, DEFAULT_CHUNK_BUDGET};
 use crate::stream::{gather_rect, StreamError, TiffSourceOptions, TileKey};
 use crate::terrain::{LodSelection, LodSettings, NodeId, StreamOptions, Terrain, TerrainError};
 use crate::Camera;
@@ -359,10 +359,11 @@ fn picks(
     if cfg.pick_rays == 0 {
         return Ok(());
     }
-    let mut picker = StreamPicker::new(
+    let mut picker = TerrainPicker::paged(
         t.cache().source().clone(),
         t.tree(),
-        StreamPickerOptions::default(),
+        PickerParams::default(),
+        DEFAULT_CHUNK_BUDGET,
     )
     .map_err(|e| StreamError::InvalidParameter(e.to_string()))?;
     let mut rng = crate::rng::SplitMix64::new(cfg.seed ^ 0x5eed);
@@ -386,16 +387,15 @@ fn picks(
             }
         })
         .collect();
-    let pick_err =
-        |e: crate::picking::StreamPickError| StreamError::InvalidParameter(e.to_string());
+    let pick_err = |e: crate::picking::PickError| StreamError::InvalidParameter(e.to_string());
     let mut cold = Vec::new();
     let mut hits = Vec::new();
     for r in &rays {
-        let before = picker.stats().chunk_loads;
+        let before = picker.cache_stats().chunk_loads;
         let s = Instant::now();
         let h = picker.closest_hit(r).map_err(pick_err)?;
         let ms = s.elapsed().as_secs_f64() * 1e3;
-        if picker.stats().chunk_loads > before {
+        if picker.cache_stats().chunk_loads > before {
             cold.push(ms);
         }
         hits.push(h);

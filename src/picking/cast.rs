@@ -1,5 +1,6 @@
 //! Ray casts through the TLAS into chunk and instance BLASes.
 
+use super::paged::PickError;
 use super::picker::{PickHit, PickTarget, TerrainPicker, Traversal, WorldRay};
 use crate::math::{Ray, RayError};
 use crate::spatial::bvh::{walk, walk_near_first, Blas, BlasHit, BoxRay, GridBlas, GridDir};
@@ -9,7 +10,13 @@ use crate::spatial::bvh::{walk, walk_near_first, Blas, BlasHit, BoxRay, GridBlas
 enum Tree<'a> {
     Chunk(&'a GridBlas),
     Mesh(&'a Blas),
+    /// A chunk of a paged picker that is not built: the cast stops and asks for it.
+    Missing,
 }
+
+/// Chunks a paged picker's cast may evict while it loads: at most this many are kept
+/// from eviction for one query (beyond, the budget is exceeded for that query).
+const MAX_PINNED: usize = 4096;
 use glam::Vec3;
 
 impl TerrainPicker {
@@ -26,7 +33,10 @@ impl TerrainPicker {
     /// transform maps the ray out of f32 range: it cannot hit then).
     #[inline]
     fn prim_ray(&self, p: u32, ray: &WorldRay, tray: &Ray, t_max: f32) -> Option<(Tree<'_>, Ray)> {
-        if let Some(c) = self.chunks.get(p as usize) {
+        if (p as usize) < self.chunks.len() {
+            let Some(c) = &self.chunks[p as usize] else {
+                return Some((Tree::Missing, *tray));
+            };
             let origin = (ray.origin - c.origin).as_vec3();
             return Some((
                 Tree::Chunk(&c.blas),
@@ -91,17 +101,59 @@ impl TerrainPicker {
     }
 
     /// Closest hit of `ray` on the terrain surface or an instance, or `None`. Errors for
-    /// a non-finite origin, a zero/non-finite direction or a NaN/negative `t_max`. At
-    /// equal `t` (a ray through a shared edge or vertex) exactly one triangle is
-    /// reported: the chunk or instance added first, then the lowest triangle index.
-    pub fn closest_hit(&self, ray: &WorldRay) -> Result<Option<PickHit>, RayError> {
+    /// a non-finite origin, a zero/non-finite direction or a NaN/negative `t_max`, and
+    /// (a paged picker) a tile under a reached chunk that cannot be read. At equal `t` (a
+    /// ray through a shared edge or vertex) exactly one triangle is reported: the chunk
+    /// or instance added first, then the lowest triangle index. A paged picker builds
+    /// the chunks the ray reaches that are not built (nearest first, until the hit).
+    pub fn closest_hit(&mut self, ray: &WorldRay) -> Result<Option<PickHit>, PickError> {
         let tray = self.local_ray(ray)?;
+        self.with_chunks_loaded(|p, seen| p.cast_closest(ray, &tray, seen))
+    }
+
+    /// Run `cast` (which returns the first chunk it reached unbuilt, or its answer)
+    /// until it needs no chunk: each missing chunk is built, without evicting those
+    /// this query already used.
+    fn with_chunks_loaded<T>(
+        &mut self,
+        mut cast: impl FnMut(&Self, &mut Vec<u32>) -> Result<T, u32>,
+    ) -> Result<T, PickError> {
+        let mut seen = Vec::new();
+        loop {
+            match cast(self, &mut seen) {
+                Ok(v) => {
+                    self.touch(&seen);
+                    return Ok(v);
+                }
+                Err(p) => {
+                    seen.truncate(MAX_PINNED);
+                    self.load_chunk(p, &seen)?;
+                    seen.push(p);
+                }
+            }
+        }
+    }
+
+    /// The closest hit over built chunks, or the first chunk reached that is not
+    /// built. A paged picker appends the chunks it visits to `seen`.
+    fn cast_closest(
+        &self,
+        ray: &WorldRay,
+        tray: &Ray,
+        seen: &mut Vec<u32>,
+    ) -> Result<Option<PickHit>, u32> {
         let mut best: Option<(BlasHit, u32)> = None;
+        let mut missing = None;
+        let track = self.paged.is_some();
         let traversal = self.params.traversal;
         // Chunk frames differ by translation only: direction constants are shared.
-        let gdir = GridDir::new(&tray, self.spacing);
-        self.walk_prims(ray, &tray, traversal, |p, tree, r, t_max| {
+        let gdir = GridDir::new(tray, self.spacing);
+        self.walk_prims(ray, tray, traversal, |p, tree, r, t_max| {
             let hit = match (tree, traversal) {
+                (Tree::Missing, _) => {
+                    missing = Some(p);
+                    return true;
+                }
                 (Tree::Chunk(g), Traversal::Stackless) => g.closest_binary(r, &gdir, false),
                 (Tree::Chunk(g), Traversal::NearFirst) => g.closest_binary(r, &gdir, true),
                 (Tree::Chunk(g), Traversal::Wide) => g.closest_wide(r, &gdir),
@@ -109,6 +161,9 @@ impl TerrainPicker {
                 (Tree::Mesh(b), Traversal::NearFirst) => b.closest_stack(r),
                 (Tree::Mesh(b), Traversal::Wide) => b.closest_wide(r),
             };
+            if track {
+                seen.push(p);
+            }
             if let Some(h) = hit {
                 if best.is_none_or(|(b, bp)| h.t < b.t || (h.t == b.t && p < bp)) {
                     *t_max = h.t;
@@ -117,33 +172,53 @@ impl TerrainPicker {
             }
             false
         });
+        if let Some(p) = missing {
+            return Err(p);
+        }
         Ok(best.map(|(h, p)| self.make_hit(ray, h, p)))
     }
 
     /// [`TerrainPicker::closest_hit`] for each ray, in order.
-    pub fn closest_hits(&self, rays: &[WorldRay]) -> Vec<Result<Option<PickHit>, RayError>> {
+    pub fn closest_hits(&mut self, rays: &[WorldRay]) -> Vec<Result<Option<PickHit>, PickError>> {
         rays.iter().map(|r| self.closest_hit(r)).collect()
     }
 
     /// Whether the ray hits the terrain or an instance anywhere in `[0, t_max]`
-    /// (occlusion; stops at the first hit found).
-    pub fn any_hit(&self, ray: &WorldRay) -> Result<bool, RayError> {
+    /// (occlusion; stops at the first hit found). Errors as
+    /// [`TerrainPicker::closest_hit`].
+    pub fn any_hit(&mut self, ray: &WorldRay) -> Result<bool, PickError> {
         let tray = self.local_ray(ray)?;
+        self.with_chunks_loaded(|p, seen| p.cast_any(ray, &tray, seen))
+    }
+
+    fn cast_any(&self, ray: &WorldRay, tray: &Ray, seen: &mut Vec<u32>) -> Result<bool, u32> {
         let mut found = false;
-        let gdir = GridDir::new(&tray, self.spacing);
-        self.walk_prims(ray, &tray, Traversal::Stackless, |_, tree, r, _| {
+        let mut missing = None;
+        let track = self.paged.is_some();
+        let gdir = GridDir::new(tray, self.spacing);
+        self.walk_prims(ray, tray, Traversal::Stackless, |p, tree, r, _| {
             found = match tree {
+                Tree::Missing => {
+                    missing = Some(p);
+                    return true;
+                }
                 Tree::Chunk(g) => g.any(r, &gdir),
                 Tree::Mesh(b) => b.any(r),
             };
+            if track {
+                seen.push(p);
+            }
             found
         });
-        Ok(found)
+        match missing {
+            Some(p) => Err(p),
+            None => Ok(found),
+        }
     }
 
     fn make_hit(&self, ray: &WorldRay, h: BlasHit, p: u32) -> PickHit {
         let w = 1.0 - h.u - h.v;
-        if let Some(c) = self.chunks.get(p as usize) {
+        if let Some(Some(c)) = self.chunks.get(p as usize) {
             let tri = c.blas.triangle(h.triangle);
             let mut normal = (tri[1] - tri[0])
                 .cross(tri[2] - tri[0])

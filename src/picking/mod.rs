@@ -19,21 +19,25 @@
 //! * [`TerrainPicker::update`] after a brush: refit the touched chunks (rebuild on SAH
 //!   growth) and the TLAS; [`TerrainPicker::stats`] and
 //!   [`chunk_stats`](TerrainPicker::chunk_stats) for the debug UI.
-//! * [`StreamPicker`]: the same picks on a streamed terrain, chunks built on demand
-//!   from the source's tiles into a bounded cache.
+//! * One picker for every terrain: built up front from a heightfield
+//!   ([`TerrainPicker::new`]), or paged over any source ([`TerrainPicker::paged`]:
+//!   chunks built on demand from the source's tiles into a cache with a byte budget,
+//!   the TLAS over chunk boxes from the quadtree); [`TerrainPicker::for_terrain`]
+//!   chooses, and [`TerrainPicker::update_from`] follows the terrain's edits. Hits are
+//!   the same either way.
 //! * [`reference_hit`]: an f64 DDA over the heightfield's cells that shares no code with
 //!   the BVH, for tests and `terrane bench pick`.
 
 mod cast;
 mod instances;
+mod paged;
 mod picker;
 mod query;
 mod reference;
-mod streamed;
 
+pub use paged::{ChunkCacheStats, PickError, DEFAULT_CHUNK_BUDGET};
 pub use picker::{
     BoxHit, ChunkStats, InstanceId, PickHit, PickTarget, PickerError, PickerParams, PickerStats,
     TerrainPicker, Traversal, WorldRay,
 };
 pub use reference::{reference_hit, reference_hit_triangle};
-pub use streamed::{StreamPickError, StreamPickStats, StreamPicker, StreamPickerOptions};

@@ -182,6 +182,21 @@ pub(crate) struct Chunk {
     depth: u32,
 }
 
+impl Chunk {
+    /// A chunk just built.
+    pub(crate) fn new(blas: GridBlas, origin: DVec3, cells: (u32, u32, u32, u32)) -> Self {
+        Self {
+            depth: blas.depth(),
+            blas,
+            origin,
+            cells,
+            sah_ratio: 1.0,
+            refits: 0,
+            rebuilds: 0,
+        }
+    }
+}
+
 /// A mesh placed in the picker's scene.
 #[derive(Clone, Debug)]
 pub(crate) struct Instance {
@@ -191,14 +206,22 @@ pub(crate) struct Instance {
     pub(crate) local_from_world: DAffine3,
 }
 
-/// Closest-hit ray casts and box queries against a heightfield's triangulated surface
-/// and any mesh instances placed next to it, through one two-level BVH.
-#[derive(Clone, Debug)]
+/// Closest-hit ray casts and box queries against a terrain's triangulated surface and
+/// any mesh instances placed next to it, through one two-level BVH. The one picker of
+/// every terrain: built up front from a heightfield ([`TerrainPicker::new`]), or paged
+/// over any source with chunks built on demand ([`TerrainPicker::paged`]);
+/// [`TerrainPicker::for_terrain`] chooses.
+#[derive(Debug)]
 pub struct TerrainPicker {
     pub(crate) params: PickerParams,
     pub(crate) chunks_x: u32,
-    chunks_z: u32,
-    pub(crate) chunks: Vec<Chunk>,
+    pub(crate) chunks_z: u32,
+    /// Terrain cells (columns, rows).
+    pub(crate) cells: (u32, u32),
+    /// By chunk index (row-major); `None`: not built (a paged picker).
+    pub(crate) chunks: Vec<Option<Chunk>>,
+    /// Chunk residency of a paged picker (`None`: every chunk built up front).
+    pub(crate) paged: Option<Box<super::paged::Paged>>,
     pub(crate) instances: Vec<Instance>,
     next_instance: u32,
     /// TLAS over primitives `0..chunks.len()` (chunks) then the instances in order.
@@ -240,33 +263,61 @@ pub enum PickerError {
     InvalidBox,
 }
 
-/// Vertex `(x, z)` of `hf` in the frame at `origin` (f32 after an f64 subtraction).
+/// Vertex `(x, z)` of a grid with sample (0, 0) at `o`, `sp` metres apart, height `h`,
+/// in the frame at `origin` (f32 after an f64 subtraction). Every picker computes its
+/// vertices here, so a chunk built from a heightfield and one built from a source's
+/// tiles are the same to the bit.
 #[inline]
-fn vertex(hf: &Heightfield, x: u32, z: u32, origin: DVec3) -> Vec3 {
-    let sp = hf.spacing() as f64;
-    let o = hf.origin();
-    (DVec3::new(
-        o.x + x as f64 * sp,
-        o.y + hf.get(x, z) as f64,
-        o.z + z as f64 * sp,
-    ) - origin)
-        .as_vec3()
+fn vertex_at(o: DVec3, sp: f32, x: u32, z: u32, h: f32, origin: DVec3) -> Vec3 {
+    let sp = sp as f64;
+    (DVec3::new(o.x + x as f64 * sp, o.y + h as f64, o.z + z as f64 * sp) - origin).as_vec3()
 }
 
-/// The BLAS of the chunk with cells `[x0, x1) × [z0, z1)`, vertices in the frame at
-/// `origin`.
-fn chunk_blas(
-    hf: &Heightfield,
+/// Vertex `(x, z)` of `hf` in the frame at `origin`.
+#[inline]
+fn vertex(hf: &Heightfield, x: u32, z: u32, origin: DVec3) -> Vec3 {
+    vertex_at(hf.origin(), hf.spacing(), x, z, hf.get(x, z), origin)
+}
+
+/// The BLAS of the chunk with cells `[x0, x1) × [z0, z1)` of a grid with sample (0, 0)
+/// at `o`, `sp` metres apart, heights `h(x, z)` (grid coordinates), vertices in the
+/// frame at `origin`.
+pub(crate) fn chunk_blas_with(
+    h: impl Fn(u32, u32) -> f32,
+    o: DVec3,
+    sp: f32,
     (x0, z0, x1, z1): (u32, u32, u32, u32),
     origin: DVec3,
     params: BuildParams,
 ) -> Result<GridBlas, BvhError> {
-    let xs = (x0..=x1).map(|x| vertex(hf, x, z0, origin).x).collect();
-    let zs = (z0..=z1).map(|z| vertex(hf, x0, z, origin).z).collect();
-    let ys = (z0..=z1)
-        .flat_map(|z| (x0..=x1).map(move |x| vertex(hf, x, z, origin).y))
+    let xs = (x0..=x1)
+        .map(|x| vertex_at(o, sp, x, z0, 0.0, origin).x)
         .collect();
-    GridBlas::build(xs, zs, ys, hf.spacing(), params)
+    let zs = (z0..=z1)
+        .map(|z| vertex_at(o, sp, x0, z, 0.0, origin).z)
+        .collect();
+    let ys = (z0..=z1)
+        .flat_map(|z| (x0..=x1).map(move |x| (z, x)))
+        .map(|(z, x)| vertex_at(o, sp, x, z, h(x, z), origin).y)
+        .collect();
+    GridBlas::build(xs, zs, ys, sp, params)
+}
+
+/// [`chunk_blas_with`] over `hf`.
+pub(crate) fn chunk_blas(
+    hf: &Heightfield,
+    cells: (u32, u32, u32, u32),
+    origin: DVec3,
+    params: BuildParams,
+) -> Result<GridBlas, BvhError> {
+    chunk_blas_with(
+        |x, z| hf.get(x, z),
+        hf.origin(),
+        hf.spacing(),
+        cells,
+        origin,
+        params,
+    )
 }
 
 /// The box around the eight corners of `[min, max]` mapped by `xf`, minus `shift`.
@@ -316,37 +367,68 @@ impl TerrainPicker {
             .collect();
         // Chunks are independent: build them on all cores (rayon keeps the order, so
         // the result is the same on any thread count).
-        let chunks: Vec<Chunk> = specs
+        let chunks: Vec<Option<Chunk>> = specs
             .par_iter()
             .map(|&(cells, origin)| {
                 let blas = chunk_blas(hf, cells, origin, params.bvh)?;
-                Ok(Chunk {
-                    depth: blas.depth(),
-                    blas,
-                    origin,
-                    cells,
-                    sah_ratio: 1.0,
-                    refits: 0,
-                    rebuilds: 0,
-                })
+                Ok(Some(Chunk::new(blas, origin, cells)))
             })
             .collect::<Result<_, BvhError>>()?;
+        Ok(Self::with_chunks(
+            params,
+            (chunks_x, chunks_z),
+            (cx, cz),
+            chunks,
+            hf.spacing(),
+            hf.origin(),
+            None,
+        ))
+    }
+
+    /// A picker over `chunks` (by index, row-major) and its TLAS.
+    pub(crate) fn with_chunks(
+        params: PickerParams,
+        (chunks_x, chunks_z): (u32, u32),
+        cells: (u32, u32),
+        chunks: Vec<Option<Chunk>>,
+        spacing: f32,
+        terrain_origin: DVec3,
+        paged: Option<Box<super::paged::Paged>>,
+    ) -> Self {
         let mut p = Self {
             params,
             chunks_x,
             chunks_z,
+            cells,
             chunks,
+            paged,
             instances: Vec::new(),
             next_instance: 0,
             tlas: Vec::new(),
             tlas_order: Vec::new(),
             tlas_wide: Wide::default(),
-            spacing: hf.spacing(),
-            terrain_origin: hf.origin(),
+            spacing,
+            terrain_origin,
             stats: PickerStats::default(),
         };
         p.rebuild_tlas();
-        Ok(p)
+        p
+    }
+
+    /// Cells `[x0, x1) × [z0, z1)` of chunk `p` and the world origin of its frame.
+    pub(crate) fn chunk_frame(&self, p: u32) -> ((u32, u32, u32, u32), DVec3) {
+        let c = self.params.chunk_cells;
+        let (i, j) = self.chunk_coords(p);
+        let cells = (
+            i * c,
+            j * c,
+            ((i + 1) * c).min(self.cells.0),
+            ((j + 1) * c).min(self.cells.1),
+        );
+        let sp = self.spacing as f64;
+        let origin =
+            self.terrain_origin + DVec3::new(cells.0 as f64 * sp, 0.0, cells.1 as f64 * sp);
+        (cells, origin)
     }
 
     /// Switch the BLAS traversal (see [`PickerParams::traversal`]).
@@ -354,16 +436,17 @@ impl TerrainPicker {
         self.params.traversal = t;
     }
 
-    /// Counters.
+    /// Counters (of the built chunks, for a paged picker).
     pub fn stats(&self) -> PickerStats {
         self.stats
     }
 
-    /// Per-chunk BLAS figures, row by row.
+    /// Per-chunk BLAS figures of the built chunks, row by row.
     pub fn chunk_stats(&self) -> Vec<ChunkStats> {
         self.chunks
             .iter()
             .enumerate()
+            .filter_map(|(i, c)| Some((i, c.as_ref()?)))
             .map(|(i, c)| ChunkStats {
                 chunk: self.chunk_coords(i as u32),
                 triangles: c.blas.triangle_count() as u32,
@@ -391,7 +474,7 @@ impl TerrainPicker {
         if i >= self.chunks_x || j >= self.chunks_z {
             return None;
         }
-        let (x0, z0, x1, z1) = self.chunks[(j * self.chunks_x + i) as usize].cells;
+        let ((x0, z0, x1, z1), _) = self.chunk_frame(j * self.chunks_x + i);
         let w = x1 - x0;
         let cell = triangle / 2;
         (cell < w * (z1 - z0)).then(|| (x0 + cell % w, z0 + cell / w, triangle % 2))
@@ -410,7 +493,13 @@ impl TerrainPicker {
 
     /// TLAS box of primitive `p` (chunk or instance) in terrain-local f32, padded.
     fn prim_box(&self, p: usize) -> (Vec3, Vec3) {
-        if let Some(c) = self.chunks.get(p) {
+        if p < self.chunks.len() {
+            if let Some(paged) = &self.paged {
+                return paged.boxes[p];
+            }
+            let c = self.chunks[p]
+                .as_ref()
+                .expect("a resident picker's chunks are built");
             let (lo, hi) = c.blas.bounds().expect("chunks have triangles");
             let off = (c.origin - self.terrain_origin).as_vec3();
             pad(lo + off, hi + off)
@@ -451,35 +540,25 @@ impl TerrainPicker {
         let s = &mut self.stats;
         s.chunks = self.chunks.len() as u32;
         s.instances = self.instances.len() as u32;
-        s.triangles = self
-            .chunks
-            .iter()
-            .map(|c| c.blas.triangle_count() as u64)
-            .sum();
-        s.worst_sah_ratio = self.chunks.iter().map(|c| c.sah_ratio).fold(0.0, f32::max);
+        let built = || self.chunks.iter().flatten();
+        s.triangles = built().map(|c| c.blas.triangle_count() as u64).sum();
+        s.worst_sah_ratio = built().map(|c| c.sah_ratio).fold(0.0, f32::max);
         s.tlas_nodes = self.tlas.len() as u32;
         s.tlas_depth = tree_depth(&self.tlas);
-        s.blas_nodes = self
-            .chunks
-            .iter()
-            .map(|c| c.blas.nodes().len() as u64)
-            .sum();
-        s.blas_depth = self.chunks.iter().map(|c| c.depth).max().unwrap_or(0);
-        s.memory_bytes = self
-            .chunks
-            .iter()
-            .map(|c| c.blas.memory_bytes() as u64)
-            .sum::<u64>()
+        s.blas_nodes = built().map(|c| c.blas.nodes().len() as u64).sum();
+        s.blas_depth = built().map(|c| c.depth).max().unwrap_or(0);
+        s.memory_bytes = built().map(|c| c.blas.memory_bytes() as u64).sum::<u64>()
             + self.tlas.len() as u64 * 32
             + self.tlas_wide.memory_bytes() as u64
             + self.tlas_order.len() as u64 * 4;
     }
 
     /// Bring the picker up to date after the heights in `rect` changed (the rectangle a
-    /// brush returns): refit the BLAS of every chunk that uses those samples (rebuilding
-    /// it when its SAH cost grew past `rebuild_ratio` × its built cost), then refit the
-    /// TLAS. Returns the number of chunks touched. `hf` must be the heightfield the
-    /// picker was built from (same size), edited.
+    /// brush returns): refit the BLAS of every built chunk that uses those samples
+    /// (rebuilding it when its SAH cost grew past `rebuild_ratio` × its built cost), then
+    /// refit the TLAS. Returns the number of chunks touched. `hf` must be the heightfield
+    /// the picker was built from (same size), edited. A paged picker follows its
+    /// terrain with [`TerrainPicker::update_from`].
     pub fn update(&mut self, hf: &Heightfield, rect: SampleRect) -> Result<usize, PickerError> {
         let c = self.params.chunk_cells;
         // Chunk i uses samples [i·c, (i+1)·c].
@@ -492,7 +571,9 @@ impl TerrainPicker {
         let mut touched = 0;
         for j in j0..=j1 {
             for i in i0..=i1 {
-                let ch = &mut self.chunks[(j * self.chunks_x + i) as usize];
+                let Some(ch) = &mut self.chunks[(j * self.chunks_x + i) as usize] else {
+                    continue;
+                };
                 // Cells that use a changed sample: x in [x0 - 1, x1], within the chunk.
                 let (cx0, cz0, cx1, cz1) = ch.cells;
                 let (ax0, ax1) = (rect.x0.saturating_sub(1).max(cx0), (rect.x1 + 1).min(cx1));
@@ -534,6 +615,7 @@ impl TerrainPicker {
     /// contains its primitive's box and every primitive is in exactly one leaf.
     pub fn validate(&self) -> Result<(), String> {
         for (i, c) in self.chunks.iter().enumerate() {
+            let Some(c) = c else { continue };
             c.blas.validate().map_err(|e| format!("chunk {i}: {e}"))?;
         }
         for inst in &self.instances {

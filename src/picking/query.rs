@@ -1,5 +1,6 @@
 //! Box queries: the chunks and triangles that overlap an axis-aligned world box.
 
+use super::paged::PickError;
 use super::picker::{transformed_box, BoxHit, PickTarget, PickerError, TerrainPicker};
 use crate::spatial::bvh::{outward_f32, walk_boxes};
 use crate::spatial::triangle_box::triangle_overlaps_box;
@@ -25,16 +26,30 @@ impl TerrainPicker {
         out
     }
 
+    /// TLAS primitives in the world box with every chunk among them built (a paged
+    /// picker builds the missing ones, none evicting another of the query's).
+    fn prims_in_box_loaded(&mut self, min: DVec3, max: DVec3) -> Result<Vec<u32>, PickError> {
+        let prims = self.prims_in_box(min, max);
+        for &p in &prims {
+            if (p as usize) < self.chunks.len() && self.chunks[p as usize].is_none() {
+                self.load_chunk(p, &prims)?;
+            }
+        }
+        self.touch(&prims);
+        Ok(prims)
+    }
+
     /// Every triangle (terrain or instance, as the ray casts see them) that overlaps the
     /// closed world box `[min, max]` (metres), by an exact f64 triangle–box test; in
     /// [`BoxHit`]'s order (terrain chunks by column then row, then instances in the
     /// order added; then triangle index).
-    /// Errors for a non-finite box or `min > max`.
-    pub fn triangles_in_box(&self, min: DVec3, max: DVec3) -> Result<Vec<BoxHit>, PickerError> {
+    /// Errors for a non-finite box or `min > max`, and (a paged picker, which builds
+    /// the chunks in the box) a tile that cannot be read.
+    pub fn triangles_in_box(&mut self, min: DVec3, max: DVec3) -> Result<Vec<BoxHit>, PickError> {
         Self::check_box(min, max)?;
         let mut out = Vec::new();
-        for p in self.prims_in_box(min, max) {
-            if let Some(c) = self.chunks.get(p as usize) {
+        for p in self.prims_in_box_loaded(min, max)? {
+            if let Some(Some(c)) = self.chunks.get(p as usize) {
                 let target = PickTarget::Terrain {
                     chunk: self.chunk_coords(p),
                 };
@@ -62,16 +77,18 @@ impl TerrainPicker {
     }
 
     /// Terrain chunks (column, row) whose triangles' bounds overlap the world box, row
-    /// by row. Errors for a non-finite box or `min > max`.
-    pub fn chunks_in_box(&self, min: DVec3, max: DVec3) -> Result<Vec<(u32, u32)>, PickerError> {
+    /// by row. Errors as [`TerrainPicker::triangles_in_box`].
+    pub fn chunks_in_box(&mut self, min: DVec3, max: DVec3) -> Result<Vec<(u32, u32)>, PickError> {
         Self::check_box(min, max)?;
         Ok(self
-            .prims_in_box(min, max)
+            .prims_in_box_loaded(min, max)?
             .into_iter()
             .filter(|&p| (p as usize) < self.chunks.len())
             .filter(|&p| {
                 // The TLAS boxes are padded; answer with the chunk's exact bounds.
-                let c = &self.chunks[p as usize];
+                let Some(c) = &self.chunks[p as usize] else {
+                    return false;
+                };
                 let (lo, hi) = c.blas.bounds().expect("chunks have triangles");
                 let (lo, hi) = (c.origin + lo.as_dvec3(), c.origin + hi.as_dvec3());
                 lo.cmple(max).all() && hi.cmpge(min).all()

@@ -308,7 +308,7 @@ impl Terrain {
     }
 
     /// Level-0 rectangles edited since the last call (for a picker:
-    /// `StreamPicker::update_region`).
+    /// `TerrainPicker::update_from`).
     pub fn take_changed_rects(&mut self) -> Vec<SampleRect> {
         std::mem::take(&mut self.changed_rects)
     }

@@ -2,7 +2,7 @@
 
 use super::frame_times::{frame_plot, FrameTimes};
 use super::row;
-use crate::picking::StreamPickStats;
+use crate::picking::ChunkCacheStats;
 use crate::render::FrameStats;
 use crate::terrain::{BrushKind, HistoryStats, LodMode, LodSettings, LodStats, StreamFrameStats};
 use glam::DVec3;
@@ -105,7 +105,7 @@ pub struct PanelData<'a> {
     /// The renderer's stats.
     pub frame: &'a FrameStats,
     /// The picker's stats.
-    pub picker: &'a StreamPickStats,
+    pub picker: &'a ChunkCacheStats,
     /// Residency, page traffic and fallback.
     pub stream: StreamFigures,
     /// Frame times.
@@ -453,7 +453,7 @@ mod tests {
             view_distance_too_small: false,
         };
         let frame = FrameStats::default();
-        let picker = StreamPickStats::default();
+        let picker = ChunkCacheStats::default();
         let times = FrameTimes::new(10);
         let d = PanelData {
             lod: &lod,

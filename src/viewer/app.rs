@@ -1,6 +1,6 @@
 //! The one terrain viewer (`terrane view`), for every terrain: a heightfield in memory
 //! is the fully resident case of a streamed one (a [`MemorySource`] whose pages are all
-//! loaded when it opens), so the same [`Terrain`], [`StreamPicker`], paged
+//! loaded when it opens), so the same [`Terrain`], [`TerrainPicker`], paged
 //! renderer, [`EditHistory`], keys, panel, saves and report serve a generated terrain,
 //! a PNG and a 32769² GeoTIFF alike.
 //!
@@ -30,7 +30,7 @@ use super::{
 use crate::camera::Camera;
 use crate::debug::{frustum_lines, marker_lines, node_box_lines, ring_lines, DebugLine};
 use crate::heightfield::{HeightFormat, Heightfield, DEFAULT_MAX_SAMPLES};
-use crate::picking::{StreamPicker, StreamPickerOptions, WorldRay};
+use crate::picking::{PickerParams, TerrainPicker, WorldRay, DEFAULT_CHUNK_BUDGET};
 use crate::render::{
     FrameStats, RenderSettings, ShadeMode, TerrainRenderer, DEFAULT_ATLAS_BYTES, DEPTH_FORMAT,
 };
@@ -79,7 +79,7 @@ struct App {
     opts: ViewerOptions,
     sopts: StreamViewOptions,
     terrain: Terrain,
-    picker: StreamPicker,
+    picker: TerrainPicker,
     gpu: Option<Gpu>,
     error: Option<ViewerError>,
     panel: PanelState,
@@ -301,7 +301,9 @@ impl App {
     /// The picker follows the edits (the renderer takes the changed pages itself).
     fn follow_edits(&mut self) {
         for r in self.terrain.take_changed_rects() {
-            self.picker.update_region(self.terrain.tree(), r);
+            if let Err(e) = self.picker.update_from(&self.terrain, r) {
+                self.say(format!("pick: {e}"));
+            }
         }
     }
 
@@ -464,12 +466,7 @@ impl App {
     /// Make `t` the viewer's terrain: a picker and a renderer for it, a fresh undo
     /// history, the camera's bounds. Errors leave the old terrain in place.
     fn replace_terrain(&mut self, t: Terrain) -> Result<(), String> {
-        let picker = StreamPicker::new(
-            t.cache().source().clone(),
-            t.tree(),
-            StreamPickerOptions::default(),
-        )
-        .map_err(|e| e.to_string())?;
+        let picker = new_picker(&t).map_err(|e| e.to_string())?;
         if let Some(g) = self.gpu.as_mut() {
             g.renderer = new_renderer(&g.win, &t, self.sopts.atlas_bytes)?;
         }
@@ -805,7 +802,7 @@ impl App {
                 self.frames_drawn - self.waiting_frames + 1,
             );
         let above = self.control.height_above_ground(&self.terrain);
-        let picker = self.picker.stats();
+        let picker = self.picker.cache_stats();
         let history = self.history.stats();
         let save_path = self.save_path().map(Path::to_path_buf);
         let cache_budget = self.terrain.cache().options().budget_bytes;
@@ -997,12 +994,7 @@ pub fn run_with(
     opts: ViewerOptions,
     sopts: StreamViewOptions,
 ) -> Result<ViewerReport, ViewerError> {
-    let picker = StreamPicker::new(
-        terrain.cache().source().clone(),
-        terrain.tree(),
-        StreamPickerOptions::default(),
-    )
-    .map_err(|e| ViewerError::Terrain(e.to_string()))?;
+    let picker = new_picker(&terrain).map_err(|e| ViewerError::Terrain(e.to_string()))?;
     let control = CameraControl::looking_over(&terrain);
     let history = EditHistory::new(if opts.history_budget == 0 {
         DEFAULT_HISTORY_BUDGET
@@ -1077,4 +1069,16 @@ pub fn run(terrain: Terrain, opts: ViewerOptions) -> Result<ViewerReport, Viewer
         ..StreamViewOptions::default()
     };
     run_with(terrain, opts, sopts)
+}
+
+/// The viewer's picker of `t`: paged for every terrain (chunks built when the cursor
+/// first reaches them), so opening a file never waits on a whole build; its hits are
+/// those of a picker built up front.
+fn new_picker(t: &Terrain) -> Result<TerrainPicker, crate::picking::PickerError> {
+    TerrainPicker::paged(
+        t.edits().clone(),
+        t.tree(),
+        PickerParams::default(),
+        DEFAULT_CHUNK_BUDGET,
+    )
 }

@@ -99,7 +99,7 @@ pub fn run_pick_peers(
     }
     let world_rays = pick_rays(hf, rays, seed);
     let soup = terrain_soup(hf);
-    let picker = TerrainPicker::new(hf, PickerParams::default())?;
+    let mut picker = TerrainPicker::new(hf, PickerParams::default())?;
     let blas = TerraneSoup::build(&soup);
     let blas_rays = TerraneSoup::rays(&world_rays);
     let cw = ObvhsCwBvh::build(&soup, preset);
