@@ -167,16 +167,73 @@ fn a_terrain_picker_is_the_same_built_up_front_or_paged() {
     let mut paged = TerrainPicker::for_terrain(&t, params, 1).unwrap();
     assert!(!full.is_paged() && paged.is_paged());
     let mut rng = SplitMix64::new(77);
+    // A few mesh instances (boxes of two triangles a face) in both.
+    let (lo, hi) = (0.0f32, top as f32);
+    for _ in 0..5 {
+        let h = glam::Vec3::new(
+            rng.range_f32(2.0, 12.0),
+            rng.range_f32(2.0, 12.0),
+            rng.range_f32(2.0, 12.0),
+        );
+        let c = |x: f32, y: f32, z: f32| glam::Vec3::new(x * h.x, y * h.y, z * h.z);
+        let mut tris = Vec::new();
+        for (a, b, cc, d) in [
+            (
+                c(-1., -1., -1.),
+                c(1., -1., -1.),
+                c(1., 1., -1.),
+                c(-1., 1., -1.),
+            ),
+            (
+                c(-1., -1., 1.),
+                c(1., -1., 1.),
+                c(1., 1., 1.),
+                c(-1., 1., 1.),
+            ),
+            (
+                c(-1., -1., -1.),
+                c(-1., 1., -1.),
+                c(-1., 1., 1.),
+                c(-1., -1., 1.),
+            ),
+            (
+                c(1., -1., -1.),
+                c(1., 1., -1.),
+                c(1., 1., 1.),
+                c(1., -1., 1.),
+            ),
+            (
+                c(-1., 1., -1.),
+                c(1., 1., -1.),
+                c(1., 1., 1.),
+                c(-1., 1., 1.),
+            ),
+        ] {
+            tris.push([a, b, cc]);
+            tris.push([a, cc, d]);
+        }
+        let mesh = Arc::new(terrane::spatial::bvh::Blas::build(&tris, Default::default()).unwrap());
+        let at = glam::DVec3::new(
+            rng.range_f64(10.0, 290.0),
+            rng.range_f64(lo as f64, hi as f64),
+            rng.range_f64(10.0, 250.0),
+        );
+        let xf = glam::DAffine3::from_translation(at);
+        let a = full.add_instance(mesh.clone(), xf).unwrap();
+        let b = paged.add_instance(mesh, xf).unwrap();
+        assert_eq!(a, b);
+    }
+    let mut on_instances = 0;
     for round in 0..2 {
         for (k, r) in rays(&mut rng, 600, 300.0, top, glam::DVec3::ZERO)
             .iter()
             .enumerate()
         {
-            assert_eq!(
-                full.closest_hit(r).unwrap(),
-                paged.closest_hit(r).unwrap(),
-                "round {round} ray {k}"
-            );
+            let h = full.closest_hit(r).unwrap();
+            assert_eq!(h, paged.closest_hit(r).unwrap(), "round {round} ray {k}");
+            on_instances += h
+                .is_some_and(|h| matches!(h.target, terrane::picking::PickTarget::Instance(_)))
+                as u32;
             assert_eq!(full.any_hit(r).unwrap(), paged.any_hit(r).unwrap());
         }
         for _ in 0..20 {
@@ -217,6 +274,7 @@ fn a_terrain_picker_is_the_same_built_up_front_or_paged() {
         full.validate().unwrap();
         paged.validate().unwrap();
     }
+    assert!(on_instances > 0, "no ray reached an instance");
     let st = paged.cache_stats();
     assert!(st.evicted > 0 && st.chunk_loads > st.evicted, "{st:?}");
     assert_eq!(full.cache_stats().chunk_loads, 0);

@@ -8,7 +8,7 @@ metrics = [
   ("edit", "brush edit 4097² r=20 m, median µs", lambda j: j["edit_us"]["median"], "lower"),
   ("render", "render CPU frame 1025² 640×360, median µs", lambda j: j["cpu_frame_us"]["median"], "lower"),
 ]
-d = "/work/ab/out"
+d = sys.argv[1] if len(sys.argv) > 1 else "/work/ab/out"
 for key, name, f, better in metrics:
     rounds = sorted({int(p.split("-")[-1].split(".")[0]) for p in glob.glob(f"{d}/{key}-base-*.json")})
     b, h, ratio = [], [], []
@@ -19,4 +19,6 @@ for key, name, f, better in metrics:
             continue
         b.append(vb); h.append(vh); ratio.append(vh / vb)
     if not b: continue
-    print(f"| {name} | {st.median(b):.4g} ({min(b):.4g}–{max(b):.4g}) | {st.median(h):.4g} ({min(h):.4g}–{max(h):.4g}) | {st.median(ratio):.3f} ({min(ratio):.3f}–{max(ratio):.3f}) | {len(b)} |")
+    # Best of the rounds (least disturbed by the host: the fastest run of each binary).
+    best = (max(h) / max(b)) if better == "higher" else (min(h) / min(b))
+    print(f"| {name} | {st.median(b):.4g} ({min(b):.4g}–{max(b):.4g}) | {st.median(h):.4g} ({min(h):.4g}–{max(h):.4g}) | {st.median(ratio):.3f} ({min(ratio):.3f}–{max(ratio):.3f}) | {best:.3f} | {len(b)} |")

@@ -108,6 +108,11 @@ impl TerrainPicker {
     /// the chunks the ray reaches that are not built (nearest first, until the hit).
     pub fn closest_hit(&mut self, ray: &WorldRay) -> Result<Option<PickHit>, PickError> {
         let tray = self.local_ray(ray)?;
+        if self.paged.is_none() {
+            // Every chunk is built: one cast.
+            let hit = self.cast_closest(ray, &tray, &mut Vec::new());
+            return Ok(hit.expect("a picker built up front has every chunk"));
+        }
         self.with_chunks_loaded(|p, seen| p.cast_closest(ray, &tray, seen))
     }
 
@@ -188,6 +193,10 @@ impl TerrainPicker {
     /// [`TerrainPicker::closest_hit`].
     pub fn any_hit(&mut self, ray: &WorldRay) -> Result<bool, PickError> {
         let tray = self.local_ray(ray)?;
+        if self.paged.is_none() {
+            let hit = self.cast_any(ray, &tray, &mut Vec::new());
+            return Ok(hit.expect("a picker built up front has every chunk"));
+        }
         self.with_chunks_loaded(|p, seen| p.cast_any(ray, &tray, seen))
     }
 

@@ -29,13 +29,15 @@
 //!   the BVH, for tests and `terrane bench pick`.
 
 mod cast;
+mod chunk_cache;
 mod instances;
 mod paged;
 mod picker;
 mod query;
 mod reference;
 
-pub use paged::{ChunkCacheStats, PickError, DEFAULT_CHUNK_BUDGET};
+pub use chunk_cache::ChunkCacheStats;
+pub use paged::{PickError, DEFAULT_CHUNK_BUDGET};
 pub use picker::{
     BoxHit, ChunkStats, InstanceId, PickHit, PickTarget, PickerError, PickerParams, PickerStats,
     TerrainPicker, Traversal, WorldRay,

@@ -7,10 +7,11 @@
 //! when the whole heightfield is in memory, so a paged picker's hits equal a resident
 //! one's exactly (chunk, triangle, `t`).
 
+use super::chunk_cache::{ChunkCache, ChunkCacheStats};
 use super::picker::{chunk_blas_with, pad, Chunk, PickerError, PickerParams, TerrainPicker};
 use crate::heightfield::{HeightfieldError, SampleRect};
 use crate::math::RayError;
-use crate::stream::{gather_rect, HeightSource, StreamError, TileKey};
+use crate::stream::{gather_rect, HeightSource, StreamError};
 use crate::terrain::{NodeId, QuadTree, Terrain};
 use glam::Vec3;
 use std::collections::{BTreeMap, BTreeSet};
@@ -19,22 +20,6 @@ use std::time::Instant;
 
 /// Default byte budget of a paged picker's chunk BLASes (128 MiB).
 pub const DEFAULT_CHUNK_BUDGET: u64 = 128 << 20;
-
-/// Counters of a picker's chunk residency. A picker built up front has every chunk
-/// resident and loads none.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
-pub struct ChunkCacheStats {
-    /// Chunks built from the source since the picker was made.
-    pub chunk_loads: u64,
-    /// Time spent reading and building them, milliseconds.
-    pub load_ms: f64,
-    /// Chunks built now.
-    pub resident_chunks: u64,
-    /// Bytes of the built chunks.
-    pub resident_bytes: u64,
-    /// Chunks evicted.
-    pub evicted: u64,
-}
 
 /// Why a pick or a query failed.
 #[derive(Debug, thiserror::Error)]
@@ -51,38 +36,6 @@ pub enum PickError {
     /// The chunk's samples.
     #[error(transparent)]
     Heightfield(#[from] HeightfieldError),
-}
-
-/// A memoised level-0 tile: when it was last used, and its samples.
-type MemoTile = (u64, Arc<[f32]>);
-
-/// Level-0 tiles kept for chunk builds (neighbouring chunks share them).
-const TILE_MEMO: usize = 16;
-
-/// The paged part of a [`TerrainPicker`]. See the module docs.
-pub(crate) struct Paged {
-    src: Arc<dyn HeightSource>,
-    budget_bytes: u64,
-    /// TLAS boxes of the chunks (terrain-local, padded), from the quadtree.
-    pub(crate) boxes: Vec<(Vec3, Vec3)>,
-    /// Per chunk: last use and bytes (while built).
-    last_used: Vec<u64>,
-    bytes: Vec<u64>,
-    /// The built chunks by (last use, chunk): the eviction order, O(log n).
-    lru: BTreeSet<(u64, u32)>,
-    cache_bytes: u64,
-    clock: u64,
-    stats: ChunkCacheStats,
-    tiles: BTreeMap<(u32, u32), MemoTile>,
-}
-
-impl std::fmt::Debug for Paged {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Paged")
-            .field("budget_bytes", &self.budget_bytes)
-            .field("stats", &self.stats)
-            .finish_non_exhaustive()
-    }
 }
 
 /// The padded box of chunk `(i, j)` (`c` cells a side, spacing `s`) from the quadtree's
@@ -169,7 +122,7 @@ impl TerrainPicker {
             }
         }
         let n = boxes.len();
-        let paged = Paged {
+        let paged = ChunkCache {
             src,
             budget_bytes,
             boxes,
@@ -278,13 +231,14 @@ impl TerrainPicker {
         }
     }
 
-    /// Mark chunks `ps` used now (a paged picker's eviction order).
+    /// Mark the built chunks among TLAS primitives `ps` used now (a paged picker's
+    /// eviction order; instances are skipped).
     pub(crate) fn touch(&mut self, ps: &[u32]) {
         let Some(paged) = self.paged.as_mut() else {
             return;
         };
         for &p in ps {
-            if self.chunks[p as usize].is_some() {
+            if let Some(Some(_)) = self.chunks.get(p as usize) {
                 paged.clock += 1;
                 let last = &mut paged.last_used[p as usize];
                 paged.lru.remove(&(*last, p));
@@ -341,27 +295,5 @@ impl TerrainPicker {
         let paged = self.paged.as_mut().expect("paged");
         paged.stats.load_ms += start.elapsed().as_secs_f64() * 1e3;
         Ok(())
-    }
-}
-
-impl Paged {
-    /// Level-0 tile `(tx, tz)`, from the memo or the source.
-    fn tile(&mut self, tx: u32, tz: u32) -> Result<Arc<[f32]>, StreamError> {
-        self.clock += 1;
-        if let Some(e) = self.tiles.get_mut(&(tx, tz)) {
-            e.0 = self.clock;
-            return Ok(e.1.clone());
-        }
-        let mut buf = vec![0f32; self.src.info().tile_samples()];
-        self.src.read_tile(TileKey { level: 0, tx, tz }, &mut buf)?;
-        let data: Arc<[f32]> = buf.into();
-        if self.tiles.len() >= TILE_MEMO {
-            let oldest = self.tiles.iter().min_by_key(|e| e.1 .0).map(|e| *e.0);
-            if let Some(k) = oldest {
-                self.tiles.remove(&k);
-            }
-        }
-        self.tiles.insert((tx, tz), (self.clock, data.clone()));
-        Ok(data)
     }
 }

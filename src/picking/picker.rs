@@ -221,7 +221,7 @@ pub struct TerrainPicker {
     /// By chunk index (row-major); `None`: not built (a paged picker).
     pub(crate) chunks: Vec<Option<Chunk>>,
     /// Chunk residency of a paged picker (`None`: every chunk built up front).
-    pub(crate) paged: Option<Box<super::paged::Paged>>,
+    pub(crate) paged: Option<Box<super::chunk_cache::ChunkCache>>,
     pub(crate) instances: Vec<Instance>,
     next_instance: u32,
     /// TLAS over primitives `0..chunks.len()` (chunks) then the instances in order.
@@ -393,7 +393,7 @@ impl TerrainPicker {
         chunks: Vec<Option<Chunk>>,
         spacing: f32,
         terrain_origin: DVec3,
-        paged: Option<Box<super::paged::Paged>>,
+        paged: Option<Box<super::chunk_cache::ChunkCache>>,
     ) -> Self {
         let mut p = Self {
             params,
