@@ -1,6 +1,8 @@
 //! Terrain picking against an f64 reference that shares no code with the BVH: every
 //! cell's two triangles tested in f64 (Möller–Trumbore), closest t.
 
+mod common;
+
 use glam::{DAffine3, DMat3, DQuat, DVec2, DVec3, Vec3};
 use std::sync::Arc;
 use terrane::heightfield::{GenerateParams, Heightfield};
@@ -418,47 +420,7 @@ fn tri_t(o: DVec3, d: DVec3, [a, b, c]: [DVec3; 3], t_max: f64, eps: f64) -> Opt
 /// A closed box mesh (12 triangles) of half-size `h` around the local origin, plus a
 /// random soup inside it.
 fn mesh(rng: &mut SplitMix64, h: Vec3) -> Vec<[Vec3; 3]> {
-    let c = |sx: f32, sy: f32, sz: f32| Vec3::new(sx * h.x, sy * h.y, sz * h.z);
-    let q = |a: Vec3, b: Vec3, cc: Vec3, d: Vec3| [[a, b, cc], [a, cc, d]];
-    let mut t: Vec<[Vec3; 3]> = [
-        q(
-            c(-1., -1., -1.),
-            c(1., -1., -1.),
-            c(1., 1., -1.),
-            c(-1., 1., -1.),
-        ),
-        q(
-            c(-1., -1., 1.),
-            c(1., -1., 1.),
-            c(1., 1., 1.),
-            c(-1., 1., 1.),
-        ),
-        q(
-            c(-1., -1., -1.),
-            c(-1., 1., -1.),
-            c(-1., 1., 1.),
-            c(-1., -1., 1.),
-        ),
-        q(
-            c(1., -1., -1.),
-            c(1., 1., -1.),
-            c(1., 1., 1.),
-            c(1., -1., 1.),
-        ),
-        q(
-            c(-1., -1., -1.),
-            c(1., -1., -1.),
-            c(1., -1., 1.),
-            c(-1., -1., 1.),
-        ),
-        q(
-            c(-1., 1., -1.),
-            c(1., 1., -1.),
-            c(1., 1., 1.),
-            c(-1., 1., 1.),
-        ),
-    ]
-    .concat();
+    let mut t = common::box_mesh(h);
     for _ in 0..20 {
         let p = Vec3::new(
             rng.range_f32(-0.8, 0.8) * h.x,

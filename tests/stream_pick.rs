@@ -2,6 +2,8 @@
 //! triangle, t, position), with a chunk cache large or small enough to evict; bad rays
 //! and unreadable tiles are errors.
 
+mod common;
+
 use std::sync::Arc;
 use terrane::heightfield::{GenerateParams, Heightfield};
 use terrane::picking::{PickError, PickerParams, TerrainPicker, WorldRay, DEFAULT_CHUNK_BUDGET};
@@ -175,43 +177,7 @@ fn a_terrain_picker_is_the_same_built_up_front_or_paged() {
             rng.range_f32(2.0, 12.0),
             rng.range_f32(2.0, 12.0),
         );
-        let c = |x: f32, y: f32, z: f32| glam::Vec3::new(x * h.x, y * h.y, z * h.z);
-        let mut tris = Vec::new();
-        for (a, b, cc, d) in [
-            (
-                c(-1., -1., -1.),
-                c(1., -1., -1.),
-                c(1., 1., -1.),
-                c(-1., 1., -1.),
-            ),
-            (
-                c(-1., -1., 1.),
-                c(1., -1., 1.),
-                c(1., 1., 1.),
-                c(-1., 1., 1.),
-            ),
-            (
-                c(-1., -1., -1.),
-                c(-1., 1., -1.),
-                c(-1., 1., 1.),
-                c(-1., -1., 1.),
-            ),
-            (
-                c(1., -1., -1.),
-                c(1., 1., -1.),
-                c(1., 1., 1.),
-                c(1., -1., 1.),
-            ),
-            (
-                c(-1., 1., -1.),
-                c(1., 1., -1.),
-                c(1., 1., 1.),
-                c(-1., 1., 1.),
-            ),
-        ] {
-            tris.push([a, b, cc]);
-            tris.push([a, cc, d]);
-        }
+        let tris = common::box_mesh(h);
         let mesh = Arc::new(terrane::spatial::bvh::Blas::build(&tris, Default::default()).unwrap());
         let at = glam::DVec3::new(
             rng.range_f64(10.0, 290.0),

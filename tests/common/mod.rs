@@ -202,3 +202,48 @@ pub fn gpu() -> Option<terrane::render::GpuContext> {
 mod golden;
 #[allow(unused_imports)]
 pub use golden::{check_golden, compare_images, pixmap_rgba, Tolerance};
+
+/// A closed box mesh (12 triangles, two a face) of half-size `h` around the origin.
+pub fn box_mesh(h: Vec3) -> Vec<[Vec3; 3]> {
+    let c = |sx: f32, sy: f32, sz: f32| Vec3::new(sx * h.x, sy * h.y, sz * h.z);
+    let q = |a: Vec3, b: Vec3, cc: Vec3, d: Vec3| [[a, b, cc], [a, cc, d]];
+    [
+        q(
+            c(-1., -1., -1.),
+            c(1., -1., -1.),
+            c(1., 1., -1.),
+            c(-1., 1., -1.),
+        ),
+        q(
+            c(-1., -1., 1.),
+            c(1., -1., 1.),
+            c(1., 1., 1.),
+            c(-1., 1., 1.),
+        ),
+        q(
+            c(-1., -1., -1.),
+            c(-1., 1., -1.),
+            c(-1., 1., 1.),
+            c(-1., -1., 1.),
+        ),
+        q(
+            c(1., -1., -1.),
+            c(1., 1., -1.),
+            c(1., 1., 1.),
+            c(1., -1., 1.),
+        ),
+        q(
+            c(-1., -1., -1.),
+            c(1., -1., -1.),
+            c(1., -1., 1.),
+            c(-1., -1., 1.),
+        ),
+        q(
+            c(-1., 1., -1.),
+            c(1., 1., -1.),
+            c(1., 1., 1.),
+            c(-1., 1., 1.),
+        ),
+    ]
+    .concat()
+}
