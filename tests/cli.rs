@@ -184,8 +184,8 @@ fn render_streams_a_tiled_geotiff_like_the_loaded_one() {
 
 /// The CLI never changes what it computes by path: a GDAL COG with a NoData box,
 /// imported whole and with `--stream` (both with the default `--fill nearest`, the
-/// push–pull fill), gives the same heights, spacing and origin, and both outputs keep
-/// the source's georeferencing.
+/// push–pull fill), gives the same heights, spacing and origin, both outputs keep the
+/// source's georeferencing, and they are the same file.
 #[test]
 fn import_whole_and_streamed_give_the_same_terrain() {
     use terrane::heightfield::{GeoTiffOptions, Heightfield};
@@ -213,6 +213,17 @@ fn import_whole_and_streamed_give_the_same_terrain() {
         "the import is not the source's whole load"
     );
     assert_eq!(ra.geo_origin, rb.geo_origin);
+    // The same file, byte for byte (Deflate both ways by default).
+    let (fa, fb) = (
+        std::fs::read(dir.join("whole.tif")).unwrap(),
+        std::fs::read(dir.join("streamed.tif")).unwrap(),
+    );
+    assert!(
+        fa == fb,
+        "whole {} bytes, streamed {} bytes",
+        fa.len(),
+        fb.len()
+    );
     assert_eq!(ra.crs, rb.crs);
     assert!(
         ra.crs.as_ref().is_some_and(|c| c.epsg == Some(32633)),

@@ -1449,7 +1449,7 @@ fn saved_geotiffs_keep_the_source_georeferencing() {
         std::fs::write(&src_path, &bytes).unwrap();
         let src = TiffSource::open(&src_path, &TiffSourceOptions::default()).unwrap();
         let conv = tmp.join(format!("{name}-conv.tif"));
-        terrane::stream::convert_cog(&src, &conv, 16, false).unwrap();
+        terrane::stream::convert_cog(&src, &conv, 16, &Default::default()).unwrap();
         let (tie_c, scale_c, keys_c) = raw_georef(&std::fs::read(&conv).unwrap());
         assert_eq!((tie_c, scale_c, keys_c), (tie, scale, keys), "{name}");
     }

@@ -609,7 +609,7 @@ fn streaming_conversion_equals_the_in_memory_write() {
     ] {
         let src = TiffSource::open(data(name), &Default::default()).unwrap();
         let a = tmp(&format!("conv-{tile}.tif"));
-        let rep = convert_cog(&src, &a, tile, false).unwrap();
+        let rep = convert_cog(&src, &a, tile, &CogOptions::default()).unwrap();
         let (hf, _) = Heightfield::from_geotiff_path(data(name), &Default::default()).unwrap();
         let mem = MemorySource::new(Arc::new(hf), tile).unwrap();
         let b = tmp(&format!("mem-{tile}.tif"));
@@ -632,9 +632,44 @@ fn streaming_conversion_equals_the_in_memory_write() {
             assert!(ba == bb, "{name}: the files differ");
         }
         assert_eq!(rep.file_bytes, ba.len() as u64);
+        // Compressed through the spool: again the in-memory write's file, and no spool
+        // left beside it.
+        let deflate = CogOptions {
+            compression: terrane::stream::CogCompression::Deflate,
+            ..Default::default()
+        };
+        let ad = tmp(&format!("conv-deflate-{tile}.tif"));
+        let rep = convert_cog(&src, &ad, tile, &deflate).unwrap();
+        let bd = tmp(&format!("mem-deflate-{tile}.tif"));
+        write_cog(&mem, &bd, &deflate).unwrap();
+        let (ba, bb) = (std::fs::read(&ad).unwrap(), std::fs::read(&bd).unwrap());
+        assert_eq!(rep.file_bytes, ba.len() as u64);
+        if !name.contains("i16") {
+            assert!(ba == bb, "{name}: the Deflate files differ");
+        }
+        assert_eq!(
+            levels(&TiffSource::open(&ad, &Default::default()).unwrap()),
+            levels(&TiffSource::open(&a, &Default::default()).unwrap()),
+            "{name}: Deflate and uncompressed conversions hold different samples"
+        );
+        let spool = ad.parent().unwrap().join(format!(
+            ".{}.{}.spool",
+            ad.file_name().unwrap().to_string_lossy(),
+            std::process::id()
+        ));
+        assert!(!spool.exists(), "{} was left", spool.display());
         // A BigTIFF conversion reads back the same.
         let c = tmp(&format!("conv-big-{tile}.tif"));
-        convert_cog(&src, &c, tile, true).unwrap();
+        convert_cog(
+            &src,
+            &c,
+            tile,
+            &CogOptions {
+                bigtiff: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let back = TiffSource::open(&c, &Default::default()).unwrap();
         assert!(back.is_bigtiff());
         assert_eq!(

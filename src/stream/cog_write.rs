@@ -372,39 +372,44 @@ pub fn write_cog_to(
 }
 
 /// Convert the full-resolution level of `src` (any tile size, its own overviews
-/// ignored) to an uncompressed tiled GeoTIFF with decimated overviews in square tiles
-/// of `tile` samples, in one pass over its rows: each level's tiles are written as soon
-/// as their rows are complete, at offsets fixed in advance (uncompressed tiles all have
-/// the same size), so the file has the same layout as [`write_cog`]'s, byte for byte.
-/// Memory: a row of the source's tiles plus one row of tiles per output level (for a
-/// 32769-wide raster in 256² tiles, about 100 MiB). `bigtiff` as [`CogOptions::bigtiff`].
+/// ignored) to a tiled GeoTIFF with decimated overviews in square tiles of `tile`
+/// samples, compressed as `opts` says, in one pass over its rows: the file
+/// [`write_cog`] writes from the same heights in memory, byte for byte, without ever
+/// holding the raster. Uncompressed tiles all have the same size, so each level's tiles
+/// are written at offsets fixed in advance as soon as their rows are complete;
+/// compressed tiles are spooled to a temporary file beside `path` in that order (removed
+/// afterwards, error or not) and then laid out in [`write_cog`]'s order, so the spool
+/// briefly needs as much disk as the output. Memory: a row of the source's tiles plus one
+/// row of tiles per output level (for a 32769-wide raster in 256² tiles, about 100 MiB).
 pub fn convert_cog(
     src: &dyn HeightSource,
     path: &Path,
     tile: u32,
-    bigtiff: bool,
+    opts: &CogOptions,
 ) -> Result<CogReport, StreamError> {
     let si = src.info();
     let mut info = SourceInfo::new(si.width, si.depth, tile, si.spacing, si.origin)?;
     info.geo = si.geo.clone();
     let (tw, th) = (tile as usize, tile as usize);
+    let compression = opts.compression;
+    let fixed = compression == CogCompression::None;
     let block = (tw * th * 4) as u64 + 8;
-    let lay = Layout::new(&info, CogCompression::None, bigtiff);
-    // Data order as write_cog's: coarsest level first, tiles row-major.
+    let lay = Layout::new(&info, compression, opts.bigtiff);
+    // Data order as write_cog's: coarsest level first, tiles row-major. Uncompressed,
+    // every offset is known now; compressed, once the spool holds every tile.
     let mut offsets: Vec<Vec<u64>> = lay.ntiles.iter().map(|&n| vec![0; n as usize]).collect();
+    let mut counts = offsets.clone();
     let mut pos = lay.data_start;
-    for level in (0..info.levels.len()).rev() {
-        for o in offsets[level].iter_mut() {
-            *o = pos + 4;
-            pos += block;
+    if fixed {
+        for level in (0..info.levels.len()).rev() {
+            for (o, c) in offsets[level].iter_mut().zip(counts[level].iter_mut()) {
+                *o = pos + 4;
+                *c = block - 8;
+                pos += block;
+            }
         }
     }
-    let file_bytes = pos;
-    let counts: Vec<Vec<u64>> = lay
-        .ntiles
-        .iter()
-        .map(|&n| vec![block - 8; n as usize])
-        .collect();
+    let mut file_bytes = pos;
     let io = |source| StreamError::Io {
         path: path.to_path_buf(),
         source,
@@ -413,6 +418,13 @@ pub fn convert_cog(
     let mut implausible = 0u64;
     write_atomic_with(path, |file| -> Result<(), StreamError> {
         let mut out = std::io::BufWriter::with_capacity(1 << 20, file);
+        // Compressed tiles, in the order they complete: (spool offset, bytes) by level.
+        let mut spool = if fixed { None } else { Some(Spool::new(path)?) };
+        let mut spans: Vec<Vec<(u64, u64)>> = lay
+            .ntiles
+            .iter()
+            .map(|&n| vec![(0, 0); n as usize])
+            .collect();
         // Per level: the row of tiles being filled (`th` rows of the level's width).
         let mut rows: Vec<Vec<f32>> = info
             .levels
@@ -463,20 +475,44 @@ pub fn convert_cog(
                                         .copy_from_slice(&rows[k][rr * lw + x0..][..n]);
                                 }
                                 pad_edges(&mut t, tw, th, n, valid_rows);
-                                encode_tile(&t, tw, CogCompression::None)
+                                encode_tile(&t, tw, compression)
                             })
                             .collect();
                         for (tx, bytes) in tiles.iter().enumerate() {
                             let i = tz as usize * l.tiles_x as usize + tx;
-                            out.seek(SeekFrom::Start(offsets[k][i] - 4)).map_err(io)?;
-                            write_block(&mut out, bytes).map_err(io)?;
+                            match spool.as_mut() {
+                                Some(sp) => spans[k][i] = sp.push(bytes)?,
+                                None => {
+                                    out.seek(SeekFrom::Start(offsets[k][i] - 4)).map_err(io)?;
+                                    write_block(&mut out, bytes).map_err(io)?;
+                                }
+                            }
                         }
                     }
                 }
             }
             z = z1 + 1;
         }
-        lay.write_head(&mut out, &info, &offsets, &counts, CogCompression::None)
+        if let Some(mut sp) = spool {
+            out.seek(SeekFrom::Start(pos)).map_err(io)?;
+            let mut buf = Vec::new();
+            for level in (0..info.levels.len()).rev() {
+                for (i, &(at, len)) in spans[level].iter().enumerate() {
+                    sp.read(at, len, &mut buf)?;
+                    offsets[level][i] = pos + 4;
+                    counts[level][i] = len;
+                    write_block(&mut out, &buf).map_err(io)?;
+                    pos += len + 8;
+                }
+            }
+            if !lay.big && pos > u32::MAX as u64 {
+                return Err(StreamError::InvalidParameter(format!(
+                    "{pos} bytes do not fit a classic TIFF (internal size bound was wrong)"
+                )));
+            }
+            file_bytes = pos;
+        }
+        lay.write_head(&mut out, &info, &offsets, &counts, compression)
             .map_err(io)?;
         out.flush().map_err(io)?;
         Ok(())
@@ -485,4 +521,74 @@ pub fn convert_cog(
         implausible_samples: implausible,
         ..lay.report(&info, file_bytes)
     })
+}
+
+/// Compressed tiles of [`convert_cog`] on their way to the output: a temporary file
+/// beside it, removed when dropped.
+struct Spool {
+    path: std::path::PathBuf,
+    file: std::fs::File,
+    len: u64,
+}
+
+impl Spool {
+    fn new(out: &Path) -> Result<Self, StreamError> {
+        let dir = match out.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => std::path::PathBuf::from("."),
+        };
+        let name = out.file_name().map(|n| n.to_string_lossy().into_owned());
+        let path = dir.join(format!(
+            ".{}.{}.spool",
+            name.unwrap_or_default(),
+            std::process::id()
+        ));
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&path)
+            .map_err(|source| StreamError::Io {
+                path: path.clone(),
+                source,
+            })?;
+        Ok(Self { path, file, len: 0 })
+    }
+
+    fn io(&self) -> impl Fn(std::io::Error) -> StreamError + '_ {
+        |source| StreamError::Io {
+            path: self.path.clone(),
+            source,
+        }
+    }
+
+    /// Append `bytes`; where they went (offset, length).
+    fn push(&mut self, bytes: &[u8]) -> Result<(u64, u64), StreamError> {
+        let at = self.len;
+        let r = self
+            .file
+            .seek(SeekFrom::Start(at))
+            .and_then(|_| self.file.write_all(bytes));
+        r.map_err(self.io())?;
+        self.len += bytes.len() as u64;
+        Ok((at, bytes.len() as u64))
+    }
+
+    /// The `len` bytes at `at` into `buf`.
+    fn read(&mut self, at: u64, len: u64, buf: &mut Vec<u8>) -> Result<(), StreamError> {
+        use std::io::Read;
+        buf.resize(len as usize, 0);
+        let r = self
+            .file
+            .seek(SeekFrom::Start(at))
+            .and_then(|_| self.file.read_exact(buf));
+        r.map_err(self.io())
+    }
+}
+
+impl Drop for Spool {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
 }

@@ -263,9 +263,10 @@ pub struct ImportArgs {
     /// Print the import report as JSON.
     #[arg(long)]
     pub json: bool,
-    /// Convert a GeoTIFF to a .tif tile by tile, never holding the raster
-    /// (uncompressed output, decimated overviews; NoData becomes `--fill H`). Automatic
-    /// for tiled rasters past the in-memory limit (2³⁰ samples).
+    /// Convert a GeoTIFF to a .tif tile by tile, never holding the raster: the same
+    /// file as without (`--compress` and `--tile-size` alike; `--compress none` for a
+    /// file to edit, which saves in place). Automatic past the in-memory limit (2³⁰
+    /// samples).
     #[arg(long)]
     pub stream: bool,
     #[command(flatten)]

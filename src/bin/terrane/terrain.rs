@@ -200,7 +200,7 @@ fn import_streamed(a: &ImportArgs) -> Res<bool> {
     }
     if !a.stream {
         eprintln!(
-            "terrane: {}x{} samples is past the in-memory limit: converting tile by tile, uncompressed (the same heights)",
+            "terrane: {}x{} samples is past the in-memory limit: converting tile by tile (the same file)",
             info.width, info.depth
         );
     }
@@ -208,7 +208,7 @@ fn import_streamed(a: &ImportArgs) -> Res<bool> {
         eprintln!("terrane: warning: {w}");
     }
     let start = std::time::Instant::now();
-    let rep = convert_cog(&src, &a.out, a.tiff.tile_size, false)?;
+    let rep = convert_cog(&src, &a.out, a.tiff.tile_size, &cog_options(&a.tiff))?;
     if let Some(w) = terrane::stream::implausible_heights(Some(rep.implausible_samples), None) {
         eprintln!("terrane: warning: {w}");
     }
@@ -229,11 +229,15 @@ fn import_streamed(a: &ImportArgs) -> Res<bool> {
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
         println!(
-            "{}: {}x{} samples at {} m, uncompressed f32 GeoTIFF in {}² tiles with {} overviews, {} bytes (streamed, {:.1} s)",
+            "{}: {}x{} samples at {} m, {} f32 GeoTIFF in {}² tiles with {} overviews, {} bytes (streamed, {:.1} s)",
             a.out.display(),
             rep.width,
             rep.depth,
             info.spacing,
+            match a.tiff.compress {
+                Compress::None => "uncompressed",
+                Compress::Deflate => "Deflate",
+            },
             a.tiff.tile_size,
             rep.levels - 1,
             rep.file_bytes,
