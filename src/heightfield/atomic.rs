@@ -16,6 +16,23 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), HeightfieldError> {
     })
 }
 
+/// `.<name>.<pid>.<ext>` beside `path` (in `.` for a bare name): where a write keeps
+/// its temporary files. Errors for a path with no file name.
+pub(crate) fn hidden_sibling(path: &Path, ext: &str) -> Result<PathBuf, HeightfieldError> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path.file_name().ok_or_else(|| {
+        HeightfieldError::InvalidParameter(format!("{}: not a file name", path.display()))
+    })?;
+    Ok(dir.join(format!(
+        ".{}.{}.{ext}",
+        name.to_string_lossy(),
+        std::process::id()
+    )))
+}
+
 /// [`write_atomic`] for a writer that streams: `write` fills the temporary file (any
 /// seeks allowed), which is then synced and renamed over `path`; on any error the
 /// temporary file is removed and `path` keeps its old contents.
@@ -27,18 +44,7 @@ pub fn write_atomic_with<E: From<HeightfieldError>>(
         let p = p.to_path_buf();
         move |source| HeightfieldError::Io { path: p, source }
     };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path.file_name().ok_or_else(|| {
-        HeightfieldError::InvalidParameter(format!("{}: not a file name", path.display()))
-    })?;
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+    let tmp = hidden_sibling(path, "tmp")?;
     let result: Result<(), E> = (|| {
         let mut f = std::fs::File::create(&tmp).map_err(err(&tmp))?;
         write(&mut f)?;

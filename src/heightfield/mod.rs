@@ -19,6 +19,7 @@ mod points;
 pub(crate) mod push_pull;
 
 pub use crate::stream::{GeoCrs, GeoRef, GeoTiffReport, PLAUSIBLE_HEIGHT_M};
+pub(crate) use atomic::hidden_sibling;
 pub use atomic::{write_atomic, write_atomic_with};
 pub use error::HeightfieldError;
 pub(crate) use field::check_size;

@@ -190,12 +190,7 @@ impl TerrainPicker {
             return Ok(self.update(&hf, rect)?);
         }
         let c = self.params.chunk_cells;
-        let (cx, cz) = self.chunk_grid();
-        // Chunks whose closed sample ranges meet `rect` (a chunk's last column is the
-        // next one's first).
-        let lo = |v: u32| v.saturating_sub(1) / c;
-        let (i0, j0) = (lo(rect.x0), lo(rect.z0));
-        let (i1, j1) = ((rect.x1 / c).min(cx - 1), (rect.z1 / c).min(cz - 1));
+        let (i0, j0, i1, j1) = self.chunks_over(rect);
         let tree = terrain.tree();
         let s = self.spacing;
         let mut touched = 0;

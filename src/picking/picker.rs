@@ -415,6 +415,19 @@ impl TerrainPicker {
         p
     }
 
+    /// The chunks (columns `i0..=i1`, rows `j0..=j1`) that use a sample of `rect`: chunk
+    /// `i` uses samples `[i·c, (i+1)·c]`, so a chunk's last column is the next one's first.
+    pub(crate) fn chunks_over(&self, rect: SampleRect) -> (u32, u32, u32, u32) {
+        let c = self.params.chunk_cells;
+        let lo = |v: u32| v.saturating_sub(1) / c;
+        (
+            lo(rect.x0),
+            lo(rect.z0),
+            (rect.x1 / c).min(self.chunks_x - 1),
+            (rect.z1 / c).min(self.chunks_z - 1),
+        )
+    }
+
     /// Cells `[x0, x1) × [z0, z1)` of chunk `p` and the world origin of its frame.
     pub(crate) fn chunk_frame(&self, p: u32) -> ((u32, u32, u32, u32), DVec3) {
         let c = self.params.chunk_cells;
@@ -560,14 +573,7 @@ impl TerrainPicker {
     /// the picker was built from (same size), edited. A paged picker follows its
     /// terrain with [`TerrainPicker::update_from`].
     pub fn update(&mut self, hf: &Heightfield, rect: SampleRect) -> Result<usize, PickerError> {
-        let c = self.params.chunk_cells;
-        // Chunk i uses samples [i·c, (i+1)·c].
-        let lo = |v: u32| if v == 0 { 0 } else { (v - 1) / c };
-        let (i0, j0) = (lo(rect.x0), lo(rect.z0));
-        let (i1, j1) = (
-            (rect.x1 / c).min(self.chunks_x - 1),
-            (rect.z1 / c).min(self.chunks_z - 1),
-        );
+        let (i0, j0, i1, j1) = self.chunks_over(rect);
         let mut touched = 0;
         for j in j0..=j1 {
             for i in i0..=i1 {

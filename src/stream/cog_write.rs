@@ -533,16 +533,7 @@ struct Spool {
 
 impl Spool {
     fn new(out: &Path) -> Result<Self, StreamError> {
-        let dir = match out.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => std::path::PathBuf::from("."),
-        };
-        let name = out.file_name().map(|n| n.to_string_lossy().into_owned());
-        let path = dir.join(format!(
-            ".{}.{}.spool",
-            name.unwrap_or_default(),
-            std::process::id()
-        ));
+        let path = crate::heightfield::hidden_sibling(out, "spool")?;
         let file = std::fs::OpenOptions::new()
             .read(true)
             .write(true)

@@ -1,6 +1,6 @@
 //! The one terrain viewer (`terrane view`), for every terrain: a heightfield in memory
-//! is the fully resident case of a streamed one (a [`MemorySource`] whose pages are all
-//! loaded when it opens), so the same [`Terrain`], [`TerrainPicker`], paged
+//! is the fully resident case of the one [`Terrain`] (its heights in a
+//! `stream::ResidentSource`, every page resident), so the same [`TerrainPicker`], paged
 //! renderer, [`EditHistory`], keys, panel, saves and report serve a generated terrain,
 //! a PNG and a 32769² GeoTIFF alike.
 //!
