@@ -676,9 +676,30 @@ fn collection_tiles_draw_their_sub_rectangle() {
             assert_eq!(&got.data()[i..i + 4], &want, "pixel ({x}, {y})");
         }
     }
+    // A rectangle reaching out of the image keeps its size, transparent outside the
+    // image (as Qt's copy, which Tiled uses), with a warning.
     std::fs::write(dir.join("bad.tmx"), tmx(30)).unwrap();
-    let e = open_map(dir.join("bad.tmx")).unwrap_err().to_string();
-    assert!(e.contains("atlas.png") && e.contains("outside"), "{e}");
+    let m = open_map(dir.join("bad.tmx")).unwrap();
+    assert!(
+        m.warnings
+            .iter()
+            .any(|w| w.contains("atlas.png") && w.contains("30×8")),
+        "{:?}",
+        m.warnings
+    );
+    assert_eq!(
+        m.tilesets[0].pixel_rect(1).map(|r| (r.2, r.3)),
+        Some((30, 8))
+    );
+    let got = render_view(&m.map, &m.loaded_atlases().unwrap(), 48, 16, view, 0).unwrap();
+    let at = |x: u32, y: u32| {
+        let i = ((y * 48 + x) * 4) as usize;
+        got.data()[i..i + 4].to_vec()
+    };
+    let mut want = [0u8; 4];
+    over(&mut want, texel(40 + 3, 4 + 2));
+    assert_eq!(at(16 + 3, 8 + 2), want);
+    assert_eq!(at(16 + 27, 8 + 2), [0; 4], "outside the image");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -80,8 +80,8 @@ fn opened_tilesets_carry_their_pixels() {
     assert_eq!(m.tilesets[0].pixels(), Some(&demo_atlas_rgba()[..]));
     assert_eq!(m.loaded_atlases().unwrap().len(), 1);
     // The separate path still agrees.
-    let bare = load_tiled_json(root().join("assets/demo.tmj")).unwrap();
-    assert_eq!(load_atlases(&bare).unwrap()[0], demo_atlas_rgba());
+    let mut bare = load_tiled_json(root().join("assets/demo.tmj")).unwrap();
+    assert_eq!(load_atlases(&mut bare).unwrap()[0], demo_atlas_rgba());
     let e = bare.loaded_atlases().err().expect("no pixels loaded");
     assert!(e.to_string().contains("demo_tiles.png"), "{e}");
     // Wrong-sized pixels are refused.

@@ -194,8 +194,8 @@ fn a_pool_smaller_than_the_view_evicts_and_overflows_correctly() {
 #[test]
 fn the_demo_map_with_animation_objects_and_images_matches() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let m = load_tiled_json(root.join("assets/demo.tmj")).unwrap();
-    let pixels = load_atlases(&m).unwrap();
+    let mut m = load_tiled_json(root.join("assets/demo.tmj")).unwrap();
+    let pixels = load_atlases(&mut m).unwrap();
     let atlases = m.atlases(&pixels);
     let mut scene = TileScene::new(m.map.clone(), &m.tilesets).unwrap();
     scene.sort_sprites_by_y = true;

@@ -81,8 +81,8 @@ fn draw_scene(
 fn gpu_draws_the_cpu_pixels_of_the_demo_map() {
     let Some(ctx) = gpu() else { return };
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let m = load_tiled_json(root.join("assets/demo.tmj")).unwrap();
-    let pixels = load_atlases(&m).unwrap();
+    let mut m = load_tiled_json(root.join("assets/demo.tmj")).unwrap();
+    let pixels = load_atlases(&mut m).unwrap();
     let atlases = m.atlases(&pixels);
     let mut scene = TileScene::new(m.map.clone(), &m.tilesets).unwrap();
     scene.sort_sprites_by_y = true;

@@ -41,9 +41,9 @@ fn demo_tmx_equals_the_json_map() {
         demo_map_tmx("demo_tiles.png"),
         "regenerate with `terrane tiles demo`"
     );
-    let m = load_map(dir.join("demo.tmx")).unwrap();
+    let mut m = load_map(dir.join("demo.tmx")).unwrap();
     assert_eq!(m.map, j.map);
-    assert_eq!(load_atlases(&m).unwrap().len(), 1);
+    assert_eq!(load_atlases(&mut m).unwrap().len(), 1);
 }
 
 /// A 3×2 map whose single layer is written with `data` (the `<data>` element).
@@ -182,7 +182,7 @@ fn external_tilesets_are_read_and_missing_files_are_named() {
         &format!(r#"<data encoding="csv">{csv}</data>"#),
     );
     std::fs::write(dir.join("m.tmx"), &text).unwrap();
-    let m = load_map(dir.join("m.tmx")).unwrap();
+    let mut m = load_map(dir.join("m.tmx")).unwrap();
     assert_eq!(m.tilesets.len(), 2);
     assert_eq!(m.images[1], dir.join("b.png"));
     // Our gids number the second set right after the first's 8 tiles.
@@ -190,11 +190,19 @@ fn external_tilesets_are_read_and_missing_files_are_named() {
     let t = l.get(TilePos { x: 1, y: 1 });
     assert_eq!(t.gid, 9 + 1);
     assert!(m.tilesets[1].flag(t.gid - m.tilesets[1].first_gid, "solid"));
-    // The missing atlas image names the file.
-    match load_atlases(&m) {
-        Err(e @ TiledError::Io { .. }) => assert!(e.to_string().contains("a.png"), "{e}"),
-        other => panic!("{:?}", other.err()),
+    // The missing atlas images are warnings naming each file and its tileset (Tiled
+    // opens the map); their tiles are checkers.
+    let px = load_atlases(&mut m).unwrap();
+    for (file, set) in [("a.png", "\"a\""), ("b.png", "\"b\"")] {
+        assert!(
+            m.warnings
+                .iter()
+                .any(|w| w.contains(file) && w.contains(set) && w.contains("checker")),
+            "{file}: {:?}",
+            m.warnings
+        );
     }
+    assert_eq!(px[1][..4], terrane::tiles::MISSING_COLORS[0]);
     // A missing .tsx names it.
     std::fs::remove_file(dir.join("b.tsx")).unwrap();
     match load_map(dir.join("m.tmx")) {
@@ -606,11 +614,31 @@ fn image_collection_tilesets_are_packed_and_drawn() {
         shots.push(pm.data().to_vec());
     }
     assert_eq!(shots[0], shots[1], "JSON and TMX draw the same");
-    // A tile image that is not the size the tileset says is an error naming it.
-    image::RgbaImage::new(5, 5)
+    // A tile image that is not the size the tileset says is drawn at its real size
+    // (the collection repacked), with a warning naming it, as Tiled does.
+    image::RgbaImage::from_pixel(5, 7, image::Rgba([9, 8, 7, 255]))
         .save(dir.join("t5.png"))
         .unwrap();
-    let e = open_map(dir.join("c.tmj")).unwrap_err().to_string();
-    assert!(e.contains("t5.png"), "{e}");
+    for name in ["c.tmj", "c.tmx"] {
+        let m = open_map(dir.join(name)).unwrap();
+        assert!(
+            m.warnings
+                .iter()
+                .any(|w| w.contains("t5.png") && w.contains("5×7") && w.contains("8×8")),
+            "{name}: {:?}",
+            m.warnings
+        );
+        let set = &m.tilesets[0];
+        let (x, y, w, h) = set.pixel_rect(5).unwrap();
+        assert_eq!((w, h), (5, 7), "{name}");
+        let px = set.pixels().unwrap();
+        let at = ((y * set.image_width + x) * 4) as usize;
+        assert_eq!(px[at..at + 4], [9, 8, 7, 255], "{name}");
+        // The other tiles keep their images.
+        let (x, y, w, h) = set.pixel_rect(2).unwrap();
+        assert_eq!((w, h), (32, 48));
+        let at = (((y + 1) * set.image_width + x + 1) * 4) as usize;
+        assert_eq!(px[at..at + 4], pixel(2, 1, 1).0, "{name}");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -52,7 +52,7 @@ pub use map::{
 pub use software::{rasterize, render_view, Atlas, TileRenderError, View2};
 #[cfg(feature = "tiled")]
 pub use tiled_json::{load_tiled_json, parse_tiled_json};
-pub use tiled_map::{load_atlases, TileImage, TiledError, TiledMap};
+pub use tiled_map::{load_atlases, TileImage, TiledError, TiledMap, MISSING_COLORS};
 pub use tileset::{Frame, ObjectAlignment, Property, Tileset, TilesetError};
 #[cfg(feature = "tiled")]
 pub use tmx::{load_tmx, parse_tmx};

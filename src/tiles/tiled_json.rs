@@ -20,8 +20,8 @@ use super::map::{
     TilePos,
 };
 use super::tiled_map::{
-    collection_set, image_layer_set, parse_color, sub_rect, tiled_object_to_world, Inherit,
-    LoadedSet, TileImage, TiledError, TiledMap, MAX_LAYER_TILES,
+    atlas_size, collection_set, image_layer_set, parse_color, sub_rect, tiled_object_to_world,
+    Inherit, LoadedSet, TileImage, TiledError, TiledMap, MAX_LAYER_TILES,
 };
 use super::tileset::{Frame, ObjectAlignment, Property, Tileset};
 use serde::Deserialize;
@@ -607,15 +607,20 @@ pub fn parse_tiled_json(text: &str, dir: &Path) -> Result<TiledMap, TiledError> 
         templates: super::template::Templates::new(),
     };
     layers(&mut map, &j.layers, &Inherit::default(), &mut cx)?;
+    // Image layers' sets, then templates'.
+    let mut whole_images = vec![false; tilesets.len()];
+    whole_images.resize(tilesets.len() + cx.extra.len(), true);
     for (set, image, tiles) in cx.extra.into_iter().chain(cx.templates.into_sets()) {
         images.push(image);
         tile_images.push(tiles);
         tilesets.push(set);
     }
+    whole_images.resize(tilesets.len(), false);
     Ok(TiledMap {
         map,
         tilesets,
         images,
+        whole_images,
         tile_images,
         warnings: cx.warnings,
     })
@@ -627,21 +632,23 @@ fn json_tileset(t: &JTileset, first_gid: u32, dir: &Path) -> Result<LoadedSet, T
     let invalid =
         |e: super::tileset::TilesetError| TiledError::Invalid(format!("tileset {:?}: {e}", t.name));
     let (mut set, image, tile_images) = match &t.image {
-        Some(image) => (
-            Tileset::new(
-                t.name.clone(),
-                first_gid,
-                (t.tilewidth, t.tileheight),
+        Some(image) => {
+            let path = dir.join(image);
+            let tile = (t.tilewidth, t.tileheight);
+            let size = atlas_size(
+                &path,
+                (t.imagewidth, t.imageheight),
+                tile,
                 t.margin,
                 t.spacing,
-                (t.imagewidth, t.imageheight),
-            )
-            .map_err(invalid)?
-            .with_grid(t.columns, t.tilecount)
-            .0,
-            dir.join(image),
-            Vec::new(),
-        ),
+                (t.columns, t.tilecount),
+            );
+            let set = Tileset::new(t.name.clone(), first_gid, tile, t.margin, t.spacing, size)
+                .map_err(invalid)?
+                .with_grid(t.columns, t.tilecount)
+                .0;
+            (set, path, Vec::new())
+        }
         None => {
             // An image collection: one image per tile, packed into one atlas.
             let tiles = t
@@ -649,10 +656,17 @@ fn json_tileset(t: &JTileset, first_gid: u32, dir: &Path) -> Result<LoadedSet, T
                 .iter()
                 .filter_map(|tile| {
                     let img = tile.image.as_ref()?;
-                    let size = (tile.imagewidth, tile.imageheight);
+                    let path = dir.join(img);
+                    let size = atlas_size(
+                        &path,
+                        (tile.imagewidth, tile.imageheight),
+                        (t.tilewidth.max(1), t.tileheight.max(1)),
+                        0,
+                        0,
+                        (None, None),
+                    );
                     let rect = sub_rect(tile.x, tile.y, tile.width, tile.height, size);
                     let (w, h) = rect.map_or(size, |r| (r[2], r[3]));
-                    let path = dir.join(img);
                     Some((
                         TileImage {
                             id: tile.id,
@@ -738,7 +752,15 @@ fn external_tileset(path: &Path, first_gid: u32) -> Result<LoadedSet, TiledError
         .unwrap_or("")
         .to_ascii_lowercase();
     if ext == "tsx" {
-        let ts = tiled::Loader::new()
+        // Read as a TMX map's tilesets are, with the same fix-ups (old files without
+        // counts or image sizes).
+        let tileset = |t: &str| tsj_to_tsx(t).map_err(|e| e.to_string());
+        let conv = super::tmx_fixup::JsonToXml {
+            tileset: &tileset,
+            template: &super::template::tj_to_tx,
+        };
+        let reader = |p: &Path| super::tmx_fixup::read_resource(p, &conv);
+        let ts = tiled::Loader::with_reader(reader)
             .load_tsx_tileset(path)
             .map_err(|e| named(TiledError::Json(format!("TSX: {e}"))))?;
         return super::tsx::tileset_from_tiled(&ts, first_gid).map_err(named);
@@ -994,14 +1016,18 @@ mod tests {
             ),
             Err(TiledError::Invalid(_))
         ));
-        // A missing tileset image names the file.
-        let m = parse_tiled_json(MAP, Path::new("/nonexistent-dir")).unwrap();
-        match load_atlases(&m) {
-            Err(e @ TiledError::Io { .. }) => {
-                assert!(e.to_string().contains("/nonexistent-dir/atlas.png"), "{e}")
-            }
-            other => panic!("{:?}", other.map(|_| ())),
-        }
+        // A missing tileset image is a warning naming the file and the tileset; its
+        // tiles are a checker.
+        let mut m = parse_tiled_json(MAP, Path::new("/nonexistent-dir")).unwrap();
+        let px = load_atlases(&mut m).unwrap();
+        assert!(
+            m.warnings
+                .iter()
+                .any(|w| w.contains("/nonexistent-dir/atlas.png") && w.contains("tileset \"t\"")),
+            "{:?}",
+            m.warnings
+        );
+        assert_eq!(px[0][..4], crate::tiles::MISSING_COLORS[0]);
     }
 
     #[test]

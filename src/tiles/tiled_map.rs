@@ -65,6 +65,9 @@ pub struct TiledMap {
     /// For each tileset that is an image collection, its tiles' images; empty for grid
     /// atlases.
     pub tile_images: Vec<Vec<TileImage>>,
+    /// For each tileset, whether it is the one-tile set holding an image layer's image
+    /// (its tile is the whole image, whatever its size).
+    pub whole_images: Vec<bool>,
     /// What the import skipped or read approximately (an unsupported layer type, a
     /// feature drawn differently from Tiled), one line each; the rest of the map is
     /// read.
@@ -94,8 +97,9 @@ impl TiledError {
 }
 
 impl TiledMap {
-    /// Read every tileset's image into it ([`Tileset::pixels`]); a missing or
-    /// mismatched image is an error naming the file.
+    /// Read every tileset's image into it ([`Tileset::pixels`]), as [`load_atlases`]
+    /// does: an image of another size than declared is drawn at its real size, a
+    /// missing one as a checker, each with a warning in [`TiledMap::warnings`].
     pub fn load_images(&mut self) -> Result<(), TiledError> {
         let pixels = load_atlases(self)?;
         for ((set, px), path) in self.tilesets.iter_mut().zip(pixels).zip(&self.images) {
@@ -336,8 +340,72 @@ pub(crate) fn parse_color(s: &str) -> Option<[u8; 4]> {
     }
 }
 
-/// The one-tile tileset that holds an image layer's image (`width × height`, read
-/// from the file's header when the map does not say).
+/// The atlas size a grid of `columns` (1 when absent or 0) by `count / columns` rows
+/// of `tile` pixels with `margin` and `spacing` needs: the size of a tileset whose
+/// file gives no image size and whose image cannot be read.
+#[cfg(feature = "tiled")]
+pub(crate) fn grid_extent(
+    tile: (u32, u32),
+    margin: u32,
+    spacing: u32,
+    columns: Option<u32>,
+    count: Option<u32>,
+) -> (u32, u32) {
+    let cols = columns.filter(|&c| c > 0).unwrap_or(1) as u64;
+    let rows = count.map_or(1, |n| (n as u64).div_ceil(cols).max(1));
+    let side = |n: u64, t: u32| {
+        (2 * margin as u64 + n * (t as u64 + spacing as u64)).clamp(1, 1 << 16) as u32
+    };
+    (side(cols, tile.0), side(rows, tile.1))
+}
+
+/// How many tiles grid tileset `set` has cut from its image's real size (read from
+/// the header at `path`); 0 for a collection or an image that cannot be read. What the
+/// TMX importer, which numbers gids itself, reserves for a tileset whose image has
+/// more tiles than its file says.
+#[cfg(feature = "tiled")]
+pub(crate) fn real_tile_count(set: &Tileset, path: &std::path::Path) -> u32 {
+    if set.is_collection() {
+        return 0;
+    }
+    image::image_dimensions(path)
+        .ok()
+        .and_then(|size| {
+            Tileset::new(
+                "",
+                1,
+                (set.tile_width, set.tile_height),
+                set.margin,
+                set.spacing,
+                size,
+            )
+            .ok()
+        })
+        .map_or(0, |t| t.tile_count())
+}
+
+/// The size of the atlas at `path` when the file gives none (`declared` has a 0): its
+/// header's, or when it cannot be read, [`grid_extent`]'s.
+#[cfg(feature = "tiled")]
+pub(crate) fn atlas_size(
+    path: &std::path::Path,
+    declared: (u32, u32),
+    tile: (u32, u32),
+    margin: u32,
+    spacing: u32,
+    grid: (Option<u32>, Option<u32>),
+) -> (u32, u32) {
+    if declared.0 > 0 && declared.1 > 0 {
+        return declared;
+    }
+    image::image_dimensions(path)
+        .unwrap_or_else(|_| grid_extent(tile, margin, spacing, grid.0, grid.1))
+}
+
+/// The one-tile tileset that holds an image layer's image: its size is the image
+/// file's (read from its header; Tiled draws the image as it is), else what the map
+/// says, else 1 × 1 (a missing image is warned about when the images are loaded, and
+/// drawn as a checker).
 #[cfg(feature = "tiled")]
 pub(crate) fn image_layer_set(
     layer: &str,
@@ -345,19 +413,10 @@ pub(crate) fn image_layer_set(
     path: PathBuf,
     (width, height): (u32, u32),
 ) -> Result<LoadedSet, TiledError> {
-    let (w, h) = if width > 0 && height > 0 {
-        (width, height)
-    } else {
-        image::image_dimensions(&path).map_err(|e| match e {
-            image::ImageError::IoError(source) => TiledError::Io {
-                path: path.clone(),
-                source,
-            },
-            e => TiledError::Image {
-                path: path.clone(),
-                message: e.to_string(),
-            },
-        })?
+    let (w, h) = match image::image_dimensions(&path) {
+        Ok(size) => size,
+        Err(_) if width > 0 && height > 0 => (width, height),
+        Err(_) => (1, 1),
     };
     let set = Tileset::new(
         format!("image layer {layer}"),
@@ -385,71 +444,241 @@ fn read_rgba(path: &std::path::Path) -> Result<image::RgbaImage, TiledError> {
         .to_rgba8())
 }
 
-/// Load each tileset's atlas as RGBA8, checking its size against the tileset; an image
-/// collection's tile images are packed into its atlas (transparent between them). A
-/// missing file is an error naming it.
-pub fn load_atlases(m: &TiledMap) -> Result<Vec<Vec<u8>>, TiledError> {
-    m.tilesets
-        .iter()
-        .zip(&m.images)
-        .enumerate()
-        .map(|(i, (set, path))| {
-            if let Some(tiles) = m.tile_images.get(i).filter(|t| !t.is_empty()) {
-                let (aw, ah) = (set.image_width as usize, set.image_height as usize);
-                let mut atlas = vec![0u8; aw * ah * 4];
-                for t in tiles {
-                    let (id, p) = (&t.id, &t.path);
-                    let mut img = read_rgba(p)?;
-                    let Some((x, y, w, h)) = set.pixel_rect(*id) else {
-                        continue;
-                    };
-                    if let Some([rx, ry, rw, rh]) = t.rect {
-                        let fits = rx as u64 + rw as u64 <= img.width() as u64
-                            && ry as u64 + rh as u64 <= img.height() as u64;
-                        if !fits {
-                            return Err(TiledError::Image {
-                                path: p.clone(),
-                                message: format!(
-                                    "tile {id}'s rectangle {rw}×{rh} at ({rx}, {ry}) is outside the {}×{} image",
-                                    img.width(),
-                                    img.height()
-                                ),
-                            });
-                        }
-                        img = image::imageops::crop_imm(&img, rx, ry, rw, rh).to_image();
-                    }
-                    if img.dimensions() != (w, h) {
-                        return Err(TiledError::Image {
-                            path: p.clone(),
-                            message: format!(
-                                "image is {}×{}, the tileset says {w}×{h}",
-                                img.width(),
-                                img.height()
-                            ),
-                        });
-                    }
-                    for row in 0..h as usize {
-                        let src = &img.as_raw()[row * w as usize * 4..][..w as usize * 4];
-                        let at = ((y as usize + row) * aw + x as usize) * 4;
-                        atlas[at..at + w as usize * 4].copy_from_slice(src);
-                    }
+/// The colours of the placeholder drawn where a tileset's image is missing: magenta
+/// and black, the usual "missing texture" checker.
+pub const MISSING_COLORS: [[u8; 4]; 2] = [[255, 0, 255, 255], [0, 0, 0, 255]];
+
+/// Fill rectangle `(x, y, w, h)` of an RGBA8 image `aw` wide with a 2 × 2 checker
+/// (magenta top-left).
+fn checker(atlas: &mut [u8], aw: usize, (x, y, w, h): (u32, u32, u32, u32)) {
+    let (hw, hh) = (w.div_ceil(2).max(1), h.div_ceil(2).max(1));
+    for row in 0..h {
+        for col in 0..w {
+            let c = MISSING_COLORS[((col / hw + row / hh) % 2) as usize];
+            let at = ((y + row) as usize * aw + (x + col) as usize) * 4;
+            if let Some(px) = atlas.get_mut(at..at + 4) {
+                px.copy_from_slice(&c);
+            }
+        }
+    }
+}
+
+/// The placeholder atlas of `set`: every tile a magenta-and-black checker.
+pub(crate) fn placeholder_atlas(set: &Tileset) -> Vec<u8> {
+    let (aw, ah) = (set.image_width as usize, set.image_height as usize);
+    let mut atlas = vec![0u8; aw * ah * 4];
+    for id in 0..set.tile_count() {
+        if let Some(r) = set.pixel_rect(id) {
+            checker(&mut atlas, aw, r);
+        }
+    }
+    atlas
+}
+
+/// What a missing or undecodable image becomes: a warning naming the file and what
+/// wanted it (Tiled opens such maps and draws the rest); other errors stay errors.
+fn missing(e: TiledError, who: &str, warnings: &mut Vec<String>) -> Result<(), TiledError> {
+    match e {
+        TiledError::Io { .. } | TiledError::Image { .. } => {
+            warnings.push(format!(
+                "{who}: {e}; its tiles are drawn as a magenta-and-black checker"
+            ));
+            Ok(())
+        }
+        e => Err(e),
+    }
+}
+
+/// Load each tileset's atlas as RGBA8; an image collection's tile images are packed
+/// into its atlas (transparent between them). As Tiled does:
+///
+/// * an image whose size differs from what the file declared is used at its real size
+///   (the tileset's grid, or the collection's packing, is recomputed, its tile count
+///   capped at the gids before the next tileset) with a warning in
+///   [`TiledMap::warnings`];
+/// * an image that is missing or cannot be decoded gives a warning naming the file and
+///   the tileset (or image layer) that wanted it, and its tiles are drawn as a
+///   magenta-and-black checker ([`MISSING_COLORS`]); the rest of the map is drawn.
+///
+/// The tilesets of `m` are updated to the sizes drawn.
+pub fn load_atlases(m: &mut TiledMap) -> Result<Vec<Vec<u8>>, TiledError> {
+    let mut out = Vec::with_capacity(m.tilesets.len());
+    // The gids each set may use: up to the next set's first gid.
+    let mut firsts: Vec<u32> = m.tilesets.iter().map(|s| s.first_gid).collect();
+    firsts.sort_unstable();
+    for i in 0..m.tilesets.len() {
+        let first = m.tilesets[i].first_gid;
+        let room = firsts
+            .iter()
+            .find(|&&f| f > first)
+            .map_or(u32::MAX - first, |&f| f - first);
+        let tiles = m.tile_images.get(i).cloned().unwrap_or_default();
+        let whole = m.whole_images.get(i).copied().unwrap_or(false);
+        let path = m.images[i].clone();
+        let who = if whole {
+            m.tilesets[i].name.clone()
+        } else {
+            format!("tileset {:?}", m.tilesets[i].name)
+        };
+        let px = if tiles.is_empty() {
+            grid_atlas(
+                &mut m.tilesets[i],
+                &path,
+                &who,
+                whole,
+                room,
+                &mut m.warnings,
+            )?
+        } else {
+            collection_atlas(&mut m.tilesets[i], &tiles, &who, &mut m.warnings)?
+        };
+        out.push(px);
+    }
+    Ok(out)
+}
+
+/// A grid atlas (or an image layer's image when `whole`) from `path`, `set` regridded
+/// to the image's real size.
+fn grid_atlas(
+    set: &mut Tileset,
+    path: &std::path::Path,
+    who: &str,
+    whole: bool,
+    room: u32,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<u8>, TiledError> {
+    let img = match read_rgba(path) {
+        Ok(img) => img,
+        Err(e) => {
+            missing(e, who, warnings)?;
+            return Ok(placeholder_atlas(set));
+        }
+    };
+    let (w, h) = img.dimensions();
+    if (w, h) != (set.image_width, set.image_height) {
+        let tile = if whole {
+            (w, h)
+        } else {
+            (set.tile_width, set.tile_height)
+        };
+        let (margin, spacing) = (set.margin, set.spacing);
+        let regrid = Tileset::new(
+            set.name.clone(),
+            set.first_gid,
+            tile,
+            margin,
+            spacing,
+            (w, h),
+        )
+        .map_err(|e| TiledError::Image {
+            path: path.to_path_buf(),
+            message: format!("{who}: {e}"),
+        })?;
+        let most = regrid.tile_count().min(room);
+        let regrid = regrid.with_grid(None, Some(most)).0;
+        warnings.push(format!(
+            "{who}: image {} is {w}×{h}, the file says {}×{}; drawn at the image's size as \
+             Tiled does ({} tiles, {} columns)",
+            path.display(),
+            set.image_width,
+            set.image_height,
+            regrid.tile_count(),
+            regrid.columns()
+        ));
+        *set = set.regridded(regrid);
+    }
+    Ok(img.into_raw())
+}
+
+/// An image collection's atlas: each tile's image (its sub-rectangle, clamped to the
+/// image) packed; the packing is redone when an image's real size is not the declared
+/// one; a missing image's tile is a checker.
+fn collection_atlas(
+    set: &mut Tileset,
+    tiles: &[TileImage],
+    who: &str,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<u8>, TiledError> {
+    let mut imgs = Vec::with_capacity(tiles.len());
+    let mut repack = false;
+    for t in tiles {
+        let declared = set.pixel_rect(t.id).map(|r| (r.2, r.3));
+        let img = match read_rgba(&t.path) {
+            Ok(img) => img,
+            Err(e) => {
+                missing(e, &format!("{who}, tile {}", t.id), warnings)?;
+                imgs.push(None);
+                continue;
+            }
+        };
+        let img = match t.rect {
+            Some([rx, ry, rw, rh]) => {
+                // As Qt's image copy, which Tiled uses: what lies outside the image is
+                // transparent, the rectangle keeps its size.
+                let (iw, ih) = img.dimensions();
+                let (x, y) = (rx.min(iw), ry.min(ih));
+                let (cw, ch) = (rw.min(iw - x), rh.min(ih - y));
+                if (cw, ch) != (rw, rh) {
+                    warnings.push(format!(
+                        "{who}, tile {}: its rectangle {rw}×{rh} at ({rx}, {ry}) reaches out \
+                         of the {iw}×{ih} image {}; transparent outside it, as in Tiled",
+                        t.id,
+                        t.path.display()
+                    ));
                 }
-                return Ok(atlas);
+                let mut part = image::RgbaImage::new(rw, rh);
+                let inside = image::imageops::crop_imm(&img, x, y, cw, ch).to_image();
+                image::imageops::replace(&mut part, &inside, 0, 0);
+                part
             }
-            let img = read_rgba(path)?;
-            if img.dimensions() != (set.image_width, set.image_height) {
-                return Err(TiledError::Image {
-                    path: path.clone(),
-                    message: format!(
-                        "image is {}×{}, the tileset says {}×{}",
-                        img.width(),
-                        img.height(),
-                        set.image_width,
-                        set.image_height
-                    ),
-                });
-            }
-            Ok(img.into_raw())
-        })
-        .collect()
+            None => img,
+        };
+        if declared != Some(img.dimensions()) {
+            let (dw, dh) = declared.unwrap_or((0, 0));
+            warnings.push(format!(
+                "{who}, tile {}: image {} is {}×{}, the file says {dw}×{dh}; drawn at the \
+                 image's size as Tiled does",
+                t.id,
+                t.path.display(),
+                img.width(),
+                img.height()
+            ));
+            repack = true;
+        }
+        imgs.push(Some(img));
+    }
+    if repack {
+        let sizes: Vec<(u32, u32, u32)> = tiles
+            .iter()
+            .zip(&imgs)
+            .filter_map(|(t, img)| {
+                let (w, h) = match img {
+                    Some(i) => i.dimensions(),
+                    None => set.pixel_rect(t.id).map(|r| (r.2, r.3))?,
+                };
+                Some((t.id, w, h))
+            })
+            .collect();
+        let packed = Tileset::from_images(set.name.clone(), set.first_gid, &sizes)
+            .map_err(|e| TiledError::Invalid(format!("{who}: {e}")))?;
+        *set = set.regridded(packed);
+    }
+    let aw = set.image_width as usize;
+    let mut atlas = vec![0u8; aw * set.image_height as usize * 4];
+    for (t, img) in tiles.iter().zip(&imgs) {
+        let Some((x, y, w, h)) = set.pixel_rect(t.id) else {
+            continue;
+        };
+        let Some(img) = img else {
+            checker(&mut atlas, aw, (x, y, w, h));
+            continue;
+        };
+        for row in 0..h.min(img.height()) as usize {
+            let n = w.min(img.width()) as usize * 4;
+            let src = &img.as_raw()[row * img.width() as usize * 4..][..n];
+            let at = ((y as usize + row) * aw + x as usize) * 4;
+            atlas[at..at + n].copy_from_slice(src);
+        }
+    }
+    Ok(atlas)
 }

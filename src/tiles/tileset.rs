@@ -287,6 +287,32 @@ impl Tileset {
         })
     }
 
+    /// This tileset cut as `layout` is (its tile size, margin, spacing, atlas size,
+    /// grid or packing), keeping its own name, first gid, offsets, properties,
+    /// collision shapes and the animations whose frames are still in the set: what a
+    /// tileset becomes when its image turns out to be another size than its file said.
+    /// The pixels are dropped (they were of the old size).
+    pub fn regridded(&self, layout: Tileset) -> Tileset {
+        let count = layout.count;
+        let animations = self
+            .animations
+            .iter()
+            .filter(|(id, f)| **id < count && f.iter().all(|f| f.tile < count))
+            .map(|(id, f)| (*id, f.clone()))
+            .collect();
+        Tileset {
+            name: self.name.clone(),
+            first_gid: self.first_gid,
+            tile_offset: self.tile_offset,
+            object_alignment: self.object_alignment,
+            properties: self.properties.clone(),
+            collision: self.collision.clone(),
+            animations,
+            pixels: None,
+            ..layout
+        }
+    }
+
     /// Whether this is an image collection ([`Tileset::from_images`]).
     pub fn is_collection(&self) -> bool {
         self.rects.is_some()

@@ -14,8 +14,8 @@ use super::map::{
     Layer, MapObject, ObjectShape, Orientation, Stagger, StaggerAxis, Tile, TileMap, TilePos,
 };
 use super::tiled_map::{
-    image_layer_set, tiled_object_to_world, Inherit, LoadedSet, TiledError, TiledMap,
-    MAX_LAYER_TILES,
+    image_layer_set, real_tile_count, tiled_object_to_world, Inherit, LoadedSet, TiledError,
+    TiledMap, MAX_LAYER_TILES,
 };
 use super::tmx_fixup::{fix_up, read_resource, JsonToXml};
 use super::tsx::tileset_from_tiled;
@@ -76,7 +76,7 @@ fn read(p: &Path) -> Result<Cursor<Vec<u8>>, std::io::Error> {
 /// are read from disk relative to it).
 pub fn parse_tmx(text: &[u8], path: &Path) -> Result<TiledMap, TiledError> {
     let own = path.to_path_buf();
-    let bytes = fix_up(text)
+    let bytes = fix_up(text, path.parent().unwrap_or(Path::new(".")))
         .map_err(|e| TiledError::Invalid(e.to_string()))?
         .unwrap_or_else(|| text.to_vec());
     let reader = move |p: &Path| -> Result<Cursor<Vec<u8>>, std::io::Error> {
@@ -143,8 +143,13 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
         let (set, image, tiles) = tileset_from_tiled(ts, next)?;
         tile_images.push(tiles);
         first.push(next);
+        // Room for the tiles of the image's real size too (drawn as Tiled does).
+        let room = set
+            .tile_count()
+            .max(ts.tilecount)
+            .max(real_tile_count(&set, &image));
         next = next
-            .checked_add(set.tile_count().max(ts.tilecount))
+            .checked_add(room)
             .ok_or_else(|| TiledError::Invalid("more than 2³² tiles in the tilesets".into()))?;
         images.push(image);
         tilesets.push(set);
@@ -160,11 +165,14 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
         warnings: Vec::new(),
         next_gid: next,
         extra: Vec::new(),
+        whole: Vec::new(),
         template_sets: HashMap::new(),
     };
     for l in m.layers() {
         ctx.layer(&mut map, l, &Inherit::default())?;
     }
+    let mut whole_images = vec![false; tilesets.len()];
+    whole_images.extend(&ctx.whole);
     for (set, image, tiles) in ctx.extra {
         images.push(image);
         tile_images.push(tiles);
@@ -175,6 +183,7 @@ fn convert(m: &tiled::Map) -> Result<TiledMap, TiledError> {
         tilesets,
         images,
         tile_images,
+        whole_images,
         warnings: ctx.warnings,
     })
 }
@@ -188,17 +197,20 @@ struct Ctx<'a> {
     next_gid: u32,
     /// Tilesets beyond the map's own (image layers', templates'), in gid order.
     extra: Vec<LoadedSet>,
+    /// For each of `extra`, whether it holds an image layer's image.
+    whole: Vec<bool>,
     /// A template's tileset (by its address in the crate's cache) → our first gid.
     template_sets: HashMap<*const tiled::Tileset, u32>,
 }
 
 impl Ctx<'_> {
-    fn add_set(&mut self, set: LoadedSet) -> Result<u32, TiledError> {
+    fn add_set(&mut self, set: LoadedSet, whole: bool) -> Result<u32, TiledError> {
         let first = self.next_gid;
         self.next_gid = first
             .checked_add(set.0.tile_count().max(1))
             .ok_or_else(|| TiledError::Invalid("more than 2³² tiles in the tilesets".into()))?;
         self.extra.push(set);
+        self.whole.push(whole);
         Ok(first)
     }
 
@@ -208,7 +220,7 @@ impl Ctx<'_> {
             return Ok(*g);
         }
         let set = tileset_from_tiled(ts, self.next_gid)?;
-        let g = self.add_set(set)?;
+        let g = self.add_set(set, false)?;
         self.template_sets.insert(Arc::as_ptr(ts), g);
         Ok(g)
     }
@@ -382,7 +394,7 @@ impl Ctx<'_> {
                     path,
                     (dim(image.width), dim(image.height)),
                 )?;
-                let gid = self.add_set(set)?;
+                let gid = self.add_set(set, true)?;
                 map.layers
                     .push(me.image_layer(&l.name, gid, (img.repeat_x, img.repeat_y)));
             }

@@ -5,6 +5,10 @@
 //! * A `<tileset>` without `tilecount` (Tiled before 0.13 did not write it, as in Tiled's
 //!   own `sewers.tmx` and `perspective_walls.tmx` examples): Tiled infers the count from
 //!   the tileset's image; [`fill_tilecounts`] fills in the same number.
+//! * An `<image>` without `width` and `height` (old Tiled wrote neither, nor a
+//!   `tilecount` or `columns`, in external `.tsx` files): the crate requires both;
+//!   [`fill_image_sizes`] reads them from the image file's header, as Tiled takes the
+//!   image's real size.
 //! * zstd-compressed layer data (the crate's zstd support is a C build, off here):
 //!   [`zstd_layers_to_csv`] decodes it with `ruzstd` and writes the same gids as CSV.
 
@@ -41,16 +45,106 @@ pub(crate) fn read_resource(
         let text = String::from_utf8(bytes).map_err(|e| bad(e.to_string()))?;
         return Ok(std::io::Cursor::new(f(&text).map_err(bad)?.into_bytes()));
     }
-    Ok(std::io::Cursor::new(fix_up(&bytes)?.unwrap_or(bytes)))
+    let dir = p.parent().unwrap_or(std::path::Path::new("."));
+    Ok(std::io::Cursor::new(fix_up(&bytes, dir)?.unwrap_or(bytes)))
 }
 
-/// The fix-ups, in turn; `None` when the file needs none.
-pub(crate) fn fix_up(bytes: &[u8]) -> Result<Option<Vec<u8>>, std::io::Error> {
-    let counted = fill_tilecounts(bytes);
+/// The fix-ups, in turn, for a file in directory `dir` (image paths are relative to
+/// it); `None` when the file needs none.
+pub(crate) fn fix_up(
+    bytes: &[u8],
+    dir: &std::path::Path,
+) -> Result<Option<Vec<u8>>, std::io::Error> {
+    let sized = fill_image_sizes(bytes, dir);
+    let text = sized.as_deref().unwrap_or(bytes);
+    let counted = fill_tilecounts(text).or(sized);
     let text = counted.as_deref().unwrap_or(bytes);
     let csv = zstd_layers_to_csv(text)
         .map_err(|m| std::io::Error::new(std::io::ErrorKind::InvalidData, m))?;
     Ok(csv.or(counted))
+}
+
+/// `text` with `width` and `height` added to every `<image …>` tag that lacks one,
+/// read from the image file's header (its `source` resolved against `dir`; for an
+/// image that cannot be read, the size of its tileset's grid). Unchanged when nothing
+/// is missing.
+pub(crate) fn fill_image_sizes(text: &[u8], dir: &std::path::Path) -> Option<Vec<u8>> {
+    let s = std::str::from_utf8(text).ok()?;
+    let mut out = String::new();
+    let mut at = 0;
+    let mut changed = false;
+    while let Some(rel) = s[at..].find("<image") {
+        let start = at + rel;
+        let after = start + "<image".len();
+        // `<imagelayer` is another tag.
+        if !s[after..].starts_with(|c: char| c.is_whitespace() || c == '>' || c == '/') {
+            out.push_str(&s[at..after]);
+            at = after;
+            continue;
+        }
+        let Some(end) = s[start..].find('>').map(|e| start + e) else {
+            break;
+        };
+        let tag = &s[start..end];
+        let body_end = if tag.ends_with('/') { end - 1 } else { end };
+        out.push_str(&s[at..body_end]);
+        at = body_end;
+        if attr(tag, "width").is_some() && attr(tag, "height").is_some() {
+            continue;
+        }
+        let Some(src) = attr(tag, "source") else {
+            continue;
+        };
+        let path = dir.join(unescape(src));
+        let (w, h) = match image::image_dimensions(&path) {
+            Ok(size) => size,
+            // Missing: the grid the enclosing tileset's `columns` and `tilecount` give
+            // (one tile without them); the image's absence is warned about when the
+            // images are loaded, and its tiles drawn as a checker.
+            Err(_) => s[..start]
+                .rfind("<tileset")
+                .and_then(|t| s[t..start].find('>').map(|e| &s[t..t + e]))
+                .map_or((1, 1), grid_size),
+        };
+        if attr(tag, "width").is_none() {
+            out.push_str(&format!(" width=\"{w}\""));
+        }
+        if attr(tag, "height").is_none() {
+            out.push_str(&format!(" height=\"{h}\""));
+        }
+        changed = true;
+    }
+    if !changed {
+        return None;
+    }
+    out.push_str(&s[at..]);
+    Some(out.into_bytes())
+}
+
+/// The atlas size a `<tileset …>` start tag's grid needs: `columns` (1 when absent) by
+/// `tilecount / columns` rows of `tilewidth × tileheight` tiles with its margin and
+/// spacing.
+fn grid_size(tag: &str) -> (u32, u32) {
+    let num = |k: &str| attr(tag, k).and_then(|v| v.trim().parse::<u32>().ok());
+    super::tiled_map::grid_extent(
+        (
+            num("tilewidth").unwrap_or(1),
+            num("tileheight").unwrap_or(1),
+        ),
+        num("margin").unwrap_or(0),
+        num("spacing").unwrap_or(0),
+        num("columns"),
+        num("tilecount"),
+    )
+}
+
+/// XML's five predefined entities decoded (enough for a file name).
+fn unescape(v: &str) -> String {
+    v.replace("&lt;", "<")
+        .replace("&gt;", ">")
+        .replace("&quot;", "\"")
+        .replace("&apos;", "'")
+        .replace("&amp;", "&")
 }
 
 /// `text` with `tilecount="N"` added to every `<tileset …>` start tag that lacks one,
@@ -251,6 +345,37 @@ mod tests {
         for n in 0..old.len() {
             let _ = fill_tilecounts(&old.as_bytes()[..n]);
         }
+    }
+
+    #[test]
+    fn missing_image_sizes_come_from_the_file_or_the_grid() {
+        let dir = std::env::temp_dir().join(format!("terrane-fixup-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        image::RgbaImage::new(48, 32)
+            .save(dir.join("a b.png"))
+            .unwrap();
+        let old = r#"<tileset name="o" tilewidth="16" tileheight="16"><image source="a b.png"/></tileset>
+<imagelayer name="i"><image source='a b.png' width="9"></image></imagelayer>
+<tileset name="g" tilewidth="8" tileheight="4" columns="3" tilecount="7"><image source="gone.png"/></tileset>"#;
+        let fixed = String::from_utf8(fill_image_sizes(old.as_bytes(), &dir).unwrap()).unwrap();
+        assert!(
+            fixed.contains(r#"<image source="a b.png" width="48" height="32"/>"#),
+            "{fixed}"
+        );
+        assert!(fixed.contains(r#"width="9" height="32">"#), "{fixed}");
+        // Missing: the grid's size, 3 columns by 3 rows.
+        assert!(
+            fixed.contains(r#"<image source="gone.png" width="24" height="12"/>"#),
+            "{fixed}"
+        );
+        assert!(fill_image_sizes(fixed.as_bytes(), &dir).is_none());
+        let with_counts =
+            String::from_utf8(fix_up(old.as_bytes(), &dir).unwrap().unwrap()).unwrap();
+        assert!(with_counts.contains(r#"tilecount="6""#), "{with_counts}");
+        for n in 0..old.len() {
+            let _ = fix_up(&old.as_bytes()[..n], &dir);
+        }
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
