@@ -219,3 +219,410 @@ fn missing_images_are_warned_about_and_drawn_as_a_checker() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Pixel `(x, y)` of a premultiplied RGBA8 image `w` wide.
+fn at(data: &[u8], w: u32, x: u32, y: u32) -> [u8; 4] {
+    let i = ((y * w + x) * 4) as usize;
+    [data[i], data[i + 1], data[i + 2], data[i + 3]]
+}
+
+/// A 64 × 48 map with one object layer of `objects` (TMX and JSON text of each) in
+/// colour `#ff3080c0`, written and opened both ways.
+fn object_maps(dir: &Path, name: &str, objects: &[(&str, &str)]) -> Vec<(String, TiledMap)> {
+    let tmx = format!(
+        r##"<?xml version="1.0" encoding="UTF-8"?>
+<map version="1.10" orientation="orthogonal" renderorder="right-down" width="8" height="6" tilewidth="16" tileheight="16" infinite="0">
+ <objectgroup id="1" name="things" color="#ff3080c0">
+{}
+ </objectgroup>
+</map>"##,
+        objects.iter().map(|o| o.0).collect::<Vec<_>>().join("\n")
+    );
+    let json = format!(
+        r##"{{"orientation":"orthogonal","tilewidth":16,"tileheight":16,"width":8,"height":6,
+  "layers":[{{"type":"objectgroup","name":"things","color":"#ff3080c0","objects":[{}]}}], "tilesets":[]}}"##,
+        objects.iter().map(|o| o.1).collect::<Vec<_>>().join(",")
+    );
+    open_pair(dir, name, &(tmx, json))
+}
+
+#[test]
+fn shapes_and_points_are_drawn_in_the_layer_colour() {
+    let dir = tmpdir("shapes");
+    let objects = [
+        (
+            r#"<object id="1" name="zone" x="8" y="8" width="40" height="20"/>"#,
+            r#"{"id":1,"name":"zone","x":8,"y":8,"width":40,"height":20}"#,
+        ),
+        (
+            r#"<object id="2" name="pond" x="100" y="10" width="20" height="30"><ellipse/></object>"#,
+            r#"{"id":2,"name":"pond","x":100,"y":10,"width":20,"height":30,"ellipse":true}"#,
+        ),
+        (
+            r#"<object id="3" name="rock" x="20" y="60"><polygon points="0,0 30,0 15,20"/></object>"#,
+            r#"{"id":3,"name":"rock","x":20,"y":60,"polygon":[{"x":0,"y":0},{"x":30,"y":0},{"x":15,"y":20}]}"#,
+        ),
+        (
+            r#"<object id="4" name="path" x="70" y="60"><polyline points="0,0 40,0"/></object>"#,
+            r#"{"id":4,"name":"path","x":70,"y":60,"polyline":[{"x":0,"y":0},{"x":40,"y":0}]}"#,
+        ),
+        (
+            r#"<object id="5" name="spawn" x="100" y="80"><point/></object>"#,
+            r#"{"id":5,"name":"spawn","x":100,"y":80,"point":true}"#,
+        ),
+        (
+            r#"<object id="6" name="hidden" x="60" y="8" width="10" height="10" visible="0"/>"#,
+            r#"{"id":6,"name":"hidden","x":60,"y":8,"width":10,"height":10,"visible":false}"#,
+        ),
+    ];
+    let mut shots = Vec::new();
+    for (name, m) in object_maps(&dir, "s", &objects) {
+        let atlases = m.loaded_atlases().unwrap();
+        let pm = render_view(
+            &m.map,
+            &atlases,
+            128,
+            96,
+            View2 {
+                x: 0.0,
+                y: 0.0,
+                zoom: 1.0,
+            },
+            0,
+        )
+        .unwrap();
+        let px = |x, y| at(pm.data(), 128, x, y);
+        // Inside a closed shape: the layer colour at alpha 50 (premultiplied).
+        let fill = [
+            (0x30 * 50 + 127) / 255,
+            (0x80 * 50 + 127) / 255,
+            (0xc0 * 50 + 127) / 255,
+            50,
+        ];
+        for (x, y) in [(28, 18), (110, 25), (35, 65)] {
+            let p = px(x, y);
+            for c in 0..4 {
+                assert!(
+                    p[c].abs_diff(fill[c] as u8) <= 1,
+                    "{name}: fill at ({x}, {y}): {p:?}"
+                );
+            }
+        }
+        // On an outline: the colour, opaque.
+        for (x, y) in [(8, 18), (28, 8), (90, 60), (110, 10)] {
+            assert_eq!(
+                px(x, y),
+                [0x30, 0x80, 0xc0, 255],
+                "{name}: outline at ({x}, {y})"
+            );
+        }
+        // The shadow: black, half a line width down-right of the bottom edge.
+        assert_eq!(px(28, 29), [0, 0, 0, 255], "{name}");
+        // A polyline is not filled; a point is a pin over its position.
+        assert_eq!(px(90, 64)[3], 0, "{name}");
+        assert!(px(100, 70)[3] > 0 && px(100, 90)[3] == 0, "{name}");
+        // Hidden objects are not drawn; nor is anything outside the shapes.
+        assert_eq!(px(65, 13), [0; 4], "{name}");
+        assert_eq!(px(4, 90), [0; 4], "{name}");
+        shots.push(pm.data().to_vec());
+    }
+    assert_eq!(shots[0], shots[1], "TMX and JSON draw the same");
+    // Turned off, only tile objects are drawn.
+    let (_, mut m) = object_maps(&dir, "s", &objects).remove(0);
+    m.draw_objects(None);
+    assert!(m.tilesets.is_empty());
+    let pm = render_view(
+        &m.map,
+        &m.loaded_atlases().unwrap(),
+        128,
+        96,
+        View2 {
+            x: 0.0,
+            y: 0.0,
+            zoom: 1.0,
+        },
+        0,
+    )
+    .unwrap();
+    assert!(pm.data().iter().all(|&b| b == 0));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The coverage of `lines` (text, pen x, baseline y in world pixels) at `px` pixels per
+/// em in DejaVu Sans `face`, rasterised through `ab_glyph` directly: each glyph drawn
+/// source-over at its position, kerned. A `w × h` grid from the world origin.
+fn reference(face: &[u8], px: f32, lines: &[(&str, f32, f32)], w: u32, h: u32) -> Vec<f32> {
+    use ab_glyph::{Font, FontRef, ScaleFont};
+    let font = FontRef::try_from_slice(face).unwrap();
+    let scale = ab_glyph::PxScale::from(px * font.height_unscaled() / font.units_per_em().unwrap());
+    let sf = font.as_scaled(scale);
+    let mut cov = vec![0f32; (w * h) as usize];
+    for &(text, x0, baseline) in lines {
+        let mut x = x0;
+        let mut prev = None;
+        for c in text.chars() {
+            let id = font.glyph_id(c);
+            if let Some(p) = prev {
+                x += sf.kern(p, id);
+            }
+            let g = id.with_scale_and_position(scale, ab_glyph::point(x, baseline));
+            if let Some(o) = font.outline_glyph(g) {
+                let b = o.px_bounds();
+                o.draw(|gx, gy, v| {
+                    let (gx, gy) = (b.min.x as i32 + gx as i32, b.min.y as i32 + gy as i32);
+                    if gx >= 0 && gy >= 0 && (gx as u32) < w && (gy as u32) < h {
+                        let d = &mut cov[(gy as u32 * w + gx as u32) as usize];
+                        let v = v.clamp(0.0, 1.0);
+                        *d = *d + v - *d * v;
+                    }
+                });
+            }
+            x += sf.h_advance(id);
+            prev = Some(id);
+        }
+    }
+    cov
+}
+
+/// Pen advance of `text` (kerned) and the font's ascent, descent and line spacing.
+fn measure(face: &[u8], px: f32, text: &str) -> (f32, [f32; 3]) {
+    use ab_glyph::{Font, FontRef, ScaleFont};
+    let font = FontRef::try_from_slice(face).unwrap();
+    let scale = ab_glyph::PxScale::from(px * font.height_unscaled() / font.units_per_em().unwrap());
+    let sf = font.as_scaled(scale);
+    let mut x = 0.0;
+    let mut prev = None;
+    for c in text.chars() {
+        let id = font.glyph_id(c);
+        if let Some(p) = prev {
+            x += sf.kern(p, id);
+        }
+        x += sf.h_advance(id);
+        prev = Some(id);
+    }
+    (
+        x,
+        [
+            sf.ascent(),
+            sf.descent(),
+            sf.ascent() - sf.descent() + sf.line_gap(),
+        ],
+    )
+}
+
+#[test]
+fn text_objects_match_the_font_rasterised_directly() {
+    let dir = tmpdir("text");
+    let (w, h) = (128u32, 96u32);
+    // The box: 112 × 64 at (8, 16); the colour #c0ff4010 (alpha c0).
+    let (bx, by, bw, bh) = (8.0f32, 16.0f32, 112.0f32, 64.0f32);
+    let color = [0xff, 0x40, 0x10, 0xc0];
+    let cases: Vec<(&str, &str, bool, bool, f32, &str)> = vec![
+        // (halign, valign, wrap, bold, size, text)
+        ("left", "top", false, false, 16.0, "Tiled AVA"),
+        ("center", "center", false, false, 13.0, "Wave To"),
+        ("right", "bottom", false, true, 18.0, "Bold yay"),
+        ("left", "top", true, false, 16.0, "Hello wide world"),
+        ("right", "center", true, true, 15.0, "Hello wide world"),
+    ];
+    for (k, &(ha, va, wrap, bold, size, text)) in cases.iter().enumerate() {
+        let face = if bold {
+            dejavu::sans::bold()
+        } else {
+            dejavu::sans::regular()
+        };
+        // The lines the reference expects: wrapped cases break after "wide".
+        let words: Vec<&str> = if wrap {
+            vec!["Hello wide", "world"]
+        } else {
+            vec![text]
+        };
+        let box_w = if wrap {
+            measure(face, size, "Hello wide").0 + 3.0
+        } else {
+            bw
+        };
+        let (_, [ascent, _, spacing]) = measure(face, size, "x");
+        let block = words.len() as f32 * spacing;
+        let top = match va {
+            "top" => by,
+            "center" => by + (bh - block) / 2.0,
+            _ => by + bh - block,
+        };
+        let lines: Vec<(&str, f32, f32)> = words
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let lw = measure(face, size, t).0;
+                let x = match ha {
+                    "left" => bx,
+                    "center" => bx + (box_w - lw) / 2.0,
+                    _ => bx + box_w - lw,
+                };
+                (*t, x, top + ascent + i as f32 * spacing)
+            })
+            .collect();
+        let want = reference(face, size, &lines, w, h);
+        let attrs = format!(
+            r##"fontfamily="sans-serif" pixelsize="{size}" wrap="{}" color="#c0ff4010" bold="{}" halign="{ha}" valign="{va}""##,
+            wrap as u8, bold as u8
+        );
+        let objects = [(
+            format!(
+                r#"<object id="1" name="t" x="{bx}" y="{by}" width="{box_w}" height="{bh}"><text {attrs}>{text}</text></object>"#
+            ),
+            format!(
+                r##"{{"id":1,"name":"t","x":{bx},"y":{by},"width":{box_w},"height":{bh},"text":{{"text":"{text}","fontfamily":"sans-serif","pixelsize":{size},"wrap":{wrap},"color":"#c0ff4010","bold":{bold},"halign":"{ha}","valign":"{va}"}}}}"##
+            ),
+        )];
+        let objects: Vec<(&str, &str)> = objects
+            .iter()
+            .map(|(a, b)| (a.as_str(), b.as_str()))
+            .collect();
+        for (name, m) in object_maps(&dir, &format!("t{k}"), &objects) {
+            assert!(m.warnings.is_empty(), "{name}: {:?}", m.warnings);
+            let atlases = m.loaded_atlases().unwrap();
+            let pm = render_view(
+                &m.map,
+                &atlases,
+                w,
+                h,
+                View2 {
+                    x: 0.0,
+                    y: 0.0,
+                    zoom: 1.0,
+                },
+                0,
+            )
+            .unwrap();
+            let mut inked = 0;
+            for y in 0..h {
+                for x in 0..w {
+                    let c = want[(y * w + x) as usize];
+                    let a = c * color[3] as f32 / 255.0;
+                    let expect = [
+                        color[0] as f32 * a,
+                        color[1] as f32 * a,
+                        color[2] as f32 * a,
+                        255.0 * a,
+                    ];
+                    let got = at(pm.data(), w, x, y);
+                    for ch in 0..4 {
+                        assert!(
+                            (got[ch] as f32 - expect[ch]).abs() <= 2.0,
+                            "{name} case {k} ({ha}, {va}, wrap {wrap}): pixel ({x}, {y}) channel {ch}: {got:?}, want {expect:?}"
+                        );
+                    }
+                    inked += (c > 0.5) as u32;
+                }
+            }
+            assert!(
+                inked > 30,
+                "{name} case {k}: the text draws ({inked} pixels)"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn text_styles_fallback_fonts_and_isometric_shapes() {
+    use terrane::tiles::{layout_text, text_coverage, ObjectShape, TextObject};
+    let dir = tmpdir("styles");
+    let objects = [
+        (
+            r#"<object id="1" x="4" y="4" width="120" height="24"><text fontfamily="Comic Sans MS" underline="1" strikeout="1" italic="1">Styled</text></object>"#,
+            r#"{"id":1,"x":4,"y":4,"width":120,"height":24,"text":{"text":"Styled","fontfamily":"Comic Sans MS","underline":true,"strikeout":true,"italic":true}}"#,
+        ),
+        (
+            r#"<object id="2" x="4" y="40" width="40" height="50"><text wrap="1" halign="justify">a b c Supercalifragilistic</text></object>"#,
+            r#"{"id":2,"x":4,"y":40,"width":40,"height":50,"text":{"text":"a b c Supercalifragilistic","wrap":true,"halign":"justify"}}"#,
+        ),
+    ];
+    for (name, m) in object_maps(&dir, "s", &objects) {
+        // The family falls back to the embedded one, with a warning naming it.
+        assert!(
+            m.warnings
+                .iter()
+                .any(|w| w.contains("Comic Sans MS") && w.contains("DejaVu Sans")),
+            "{name}: {:?}",
+            m.warnings
+        );
+        let terrane::tiles::Layer::Objects(l) = &m.map.layers[0] else {
+            panic!()
+        };
+        let ObjectShape::Text(t) = &l.objects[0].shape else {
+            panic!()
+        };
+        assert!(t.underline && t.strikeout && t.italic && !t.bold, "{name}");
+        // Underline and strike-out are full-width bars of the line.
+        let lay = layout_text(t, 120.0, 24.0);
+        let ([x0, y0], w, _, cov) = text_coverage(t, &lay);
+        let bars = terrane::tiles::text_decorations(t, &lay);
+        assert_eq!(bars.len(), 2, "{name}");
+        for b in &bars {
+            let y = (b[1].round() as i32 - y0) as u32;
+            let (a, z) = (
+                (b[0].round() as i32 - x0) as u32,
+                (b[2].round() as i32 - x0) as u32,
+            );
+            assert!(
+                (a..z).all(|x| cov[(y * w + x) as usize] == 1.0),
+                "{name}: {b:?}"
+            );
+        }
+        // Italic is another face than regular.
+        let upright = TextObject {
+            italic: false,
+            ..t.clone()
+        };
+        assert_ne!(
+            text_coverage(&upright, &layout_text(&upright, 120.0, 24.0)).3,
+            cov,
+            "{name}"
+        );
+        // Wrapping: words first, the long word broken anywhere; justified lines span the
+        // box (all but a paragraph's last).
+        let ObjectShape::Text(t2) = &l.objects[1].shape else {
+            panic!()
+        };
+        let lay = layout_text(t2, 40.0, 50.0);
+        assert!(lay.lines.len() >= 3, "{name}: {}", lay.lines.len());
+        for line in &lay.lines {
+            assert!(
+                line.x[1] <= 40.0 + 1e-3,
+                "{name}: a line overhangs: {:?}",
+                line.x
+            );
+        }
+        let first = &lay.lines[0];
+        assert!(
+            (first.x[1] - 40.0).abs() < 0.5 || first.glyphs.len() == 1,
+            "{name}: {:?}",
+            first.x
+        );
+    }
+    // An isometric map's rectangle is a diamond on screen.
+    let tmx = r#"<?xml version="1.0" encoding="UTF-8"?>
+<map version="1.10" orientation="isometric" renderorder="right-down" width="4" height="4" tilewidth="32" tileheight="16" infinite="0">
+ <objectgroup id="1" name="o"><object id="1" x="0" y="0" width="32" height="32"/></objectgroup>
+</map>"#;
+    std::fs::write(dir.join("iso.tmx"), tmx).unwrap();
+    let m = open_map(dir.join("iso.tmx")).unwrap();
+    let view = View2 {
+        x: -32.0,
+        y: 0.0,
+        zoom: 1.0,
+    };
+    let pm = render_view(&m.map, &m.loaded_atlases().unwrap(), 128, 64, view, 0).unwrap();
+    // Object (0, 0) is world (16, 0), the top corner of tile (0, 0); the 2 × 2-tile
+    // rectangle is a diamond with corners (16, 0), (48, 16), (16, 32), (-16, 16).
+    assert!(at(pm.data(), 128, 32 + 16, 16)[3] > 0, "inside the diamond");
+    assert_eq!(at(pm.data(), 128, 32 + 47, 16)[3], 255, "its right corner");
+    assert_eq!(
+        at(pm.data(), 128, 32 - 12, 2)[3],
+        0,
+        "outside the diamond, inside its box"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

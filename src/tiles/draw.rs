@@ -18,8 +18,8 @@
 //! quad for quad; splitting them would export those helpers only to keep them apart.
 
 use super::map::{
-    ChunkPos, ImageLayer, Layer, MapObject, ObjectShape, Orientation, StaggerAxis, Tile, TileLayer,
-    TileMap, TilePos, NO_TINT,
+    ChunkPos, ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, StaggerAxis,
+    Tile, TileLayer, TileMap, TilePos, NO_TINT,
 };
 use super::tileset::Tileset;
 use super::visible::{ChunkIndex, ChunkStats};
@@ -281,6 +281,53 @@ fn object_quad(
         rotation: rot,
         tint: NO_TINT,
     })
+}
+
+/// The quads of object layer `l` that touch `view` (the layer's own coordinates), in
+/// file order: each visible tile object's sprite (the layer's opacity and tint) and
+/// the baked images of its other objects ([`ObjectLayer::art`], the layer's opacity;
+/// Tiled tints images, not shapes). Returns how many tile objects' gids are in no
+/// tileset.
+fn object_layer_quads(
+    map: &TileMap,
+    sets: &[Tileset],
+    order: &[u16],
+    l: &ObjectLayer,
+    view: &Aabb2,
+    time_ms: u64,
+    out: &mut Vec<TileQuad>,
+) -> u32 {
+    let mut unknown = 0;
+    let mut art = l.art.iter().peekable();
+    for (i, o) in l.objects.iter().enumerate() {
+        while let Some(a) = art.next_if(|a| a.object as usize <= i) {
+            let Some(q) = quad_at(sets, order, Tile::new(a.gid), 0.0, 0.0, time_ms, l.opacity)
+            else {
+                continue;
+            };
+            let q = TileQuad {
+                pos: a.pos,
+                dst: a.dst,
+                rotation: a.rotation,
+                ..q
+            };
+            if touches(&q, view) {
+                out.push(q);
+            }
+        }
+        if let (ObjectShape::Tile(tile), true) = (&o.shape, o.visible) {
+            match object_quad(map, sets, order, o, *tile, time_ms) {
+                Some(q) if touches(&q, view) => out.push(TileQuad {
+                    opacity: l.opacity,
+                    tint: l.tint,
+                    ..q
+                }),
+                Some(_) => {}
+                None => unknown += 1,
+            }
+        }
+    }
+    unknown
 }
 
 /// Most quads one image layer emits per frame (a tiny image repeated over a large
@@ -658,8 +705,8 @@ impl TileScene {
                 }
             }
         }
-        // An image layer's own tileset (one large tile) is not drawn in tile layers:
-        // it must not widen every chunk's box.
+        // An image layer's own tileset (one large tile) and the baked object images
+        // are not drawn in tile layers: they must not widen every chunk's box.
         let images: Vec<u32> = map
             .layers
             .iter()
@@ -670,6 +717,7 @@ impl TileScene {
             .collect();
         let reach = Reach::of(
             sets.iter()
+                .filter(|s| s.name != super::object_art::OBJECT_ART_TILESET)
                 .filter(|s| s.tile_count() > 1 || !images.iter().any(|&g| s.local(g).is_some())),
             &map,
         );
@@ -875,19 +923,8 @@ impl TileScene {
                     if !l.visible || l.opacity <= 0.0 {
                         return Ok(());
                     }
-                    for o in &l.objects {
-                        if let (ObjectShape::Tile(tile), true) = (&o.shape, o.visible) {
-                            match object_quad(&self.map, sets, order, o, *tile, time_ms) {
-                                Some(q) if touches(&q, &lview) => out.push(TileQuad {
-                                    opacity: l.opacity,
-                                    tint: l.tint,
-                                    ..q
-                                }),
-                                Some(_) => {}
-                                None => stats.unknown_gids += 1,
-                            }
-                        }
-                    }
+                    stats.unknown_gids +=
+                        object_layer_quads(&self.map, sets, order, l, &lview, time_ms, out);
                     if self.sort_sprites_by_y {
                         sort_by_bottom(&mut out[start..]);
                     }
@@ -1022,20 +1059,10 @@ pub fn quads_in_range(
                 if !l.visible || l.opacity <= 0.0 {
                     continue;
                 }
-                for o in &l.objects {
-                    if let (ObjectShape::Tile(tile), true) = (&o.shape, o.visible) {
-                        if let Some(q) = object_quad(map, &sets, &order, o, *tile, time_ms) {
-                            if touches(&q, &lview) {
-                                out.push(TileQuad {
-                                    opacity: l.opacity,
-                                    tint: l.tint,
-                                    ..q
-                                });
-                                stats.sprites += 1;
-                            }
-                        }
-                    }
-                }
+                let start = out.len();
+                stats.unknown_gids +=
+                    object_layer_quads(map, &sets, &order, l, &lview, time_ms, out);
+                stats.sprites += (out.len() - start) as u32;
             }
             Layer::Image(l) => {
                 if !l.visible || l.opacity <= 0.0 {

@@ -32,10 +32,13 @@ fn by_extension(path: &Path) -> Result<TiledMap, TiledError> {
     }
 }
 
-/// Read a Tiled map by its extension (see [`load_map`]) and every tileset's image into
-/// its tileset ([`TiledMap::load_images`]): the map ready to draw.
+/// Read a Tiled map by its extension (see [`load_map`]), every tileset's image into
+/// its tileset ([`TiledMap::load_images`]), and its shape, point and text objects baked
+/// to be drawn as Tiled draws them ([`TiledMap::draw_objects`]; `draw_objects(None)`
+/// turns that off): the map ready to draw.
 pub fn open_map(path: impl AsRef<Path>) -> Result<TiledMap, TiledError> {
     let mut m = load_map(path)?;
     m.load_images()?;
+    m.draw_objects(Some(&super::object_art::ObjectStyle::default()));
     Ok(m)
 }

@@ -146,8 +146,86 @@ pub enum ObjectShape {
     Polygon(Vec<[f32; 2]>),
     /// An open polyline; vertices relative to the position.
     Polyline(Vec<[f32; 2]>),
-    /// Text laid out in the `width × height` box.
-    Text(String),
+    /// Text laid out in the `width × height` box, with its style.
+    Text(TextObject),
+}
+
+/// Horizontal alignment of a text object's lines in its box (Tiled's `halign`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TextAlign {
+    /// Lines start at the box's left edge (Tiled's default).
+    #[default]
+    Left,
+    /// Lines are centred.
+    Center,
+    /// Lines end at the box's right edge.
+    Right,
+    /// Wrapped lines fill the box's width (the extra space shared between words);
+    /// a paragraph's last line is left-aligned.
+    Justify,
+}
+
+/// Vertical alignment of a text object's lines in its box (Tiled's `valign`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TextVAlign {
+    /// From the box's top (Tiled's default).
+    #[default]
+    Top,
+    /// Centred.
+    Center,
+    /// Ending at the box's bottom.
+    Bottom,
+}
+
+/// A text object's text and style (Tiled's `<text>` element; the defaults are Tiled's).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TextObject {
+    /// The text; `\n` starts a new line.
+    pub text: String,
+    /// Font family as Tiled names it (`"sans-serif"` by default). Terrane draws with
+    /// its embedded DejaVu Sans; another family falls back to it with a warning.
+    pub font_family: String,
+    /// Font size: the em, in map pixels (Tiled's `pixelsize`, 16 by default).
+    pub pixel_size: f32,
+    /// Break lines at word boundaries (anywhere inside a word too long for the box) to
+    /// fit the box's width.
+    pub wrap: bool,
+    /// Colour, RGBA8 (black by default).
+    pub color: [u8; 4],
+    /// Bold face.
+    pub bold: bool,
+    /// Italic (oblique) face.
+    pub italic: bool,
+    /// A line under each line of text.
+    pub underline: bool,
+    /// A line through each line of text.
+    pub strikeout: bool,
+    /// Apply the font's kerning (on by default).
+    pub kerning: bool,
+    /// Horizontal alignment.
+    pub halign: TextAlign,
+    /// Vertical alignment.
+    pub valign: TextVAlign,
+}
+
+impl TextObject {
+    /// `text` in Tiled's default style.
+    pub fn new(text: impl Into<String>) -> Self {
+        Self {
+            text: text.into(),
+            font_family: "sans-serif".into(),
+            pixel_size: 16.0,
+            wrap: false,
+            color: [0, 0, 0, 255],
+            bold: false,
+            italic: false,
+            underline: false,
+            strikeout: false,
+            kerning: true,
+            halign: TextAlign::Left,
+            valign: TextVAlign::Top,
+        }
+    }
 }
 
 impl ObjectShape {
@@ -240,8 +318,35 @@ pub struct ObjectLayer {
     pub parallax: [f32; 2],
     /// Tint of its tile objects, RGBA8.
     pub tint: [u8; 4],
+    /// The colour its shapes are drawn in, RGBA8 (Tiled's layer `color`;
+    /// [`DEFAULT_OBJECT_COLOR`] when unset).
+    pub color: [u8; 4],
     /// The objects, in file order.
     pub objects: Vec<MapObject>,
+    /// How its shape, point and text objects are drawn: quads showing images baked by
+    /// [`crate::tiles::bake_objects`], by object index; empty until then (only tile
+    /// objects are drawn). Derived data: rebake after changing the objects.
+    pub art: Vec<ArtQuad>,
+}
+
+/// Tiled's colour for objects on a layer that names none (`Qt::gray`, `#a0a0a4`).
+pub const DEFAULT_OBJECT_COLOR: [u8; 4] = [160, 160, 164, 255];
+
+/// One quad of a non-tile object's baked image (see [`ObjectLayer::art`]), in the
+/// layer's own coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArtQuad {
+    /// Index of the object in [`ObjectLayer::objects`] (quads are sorted by it, so
+    /// they are drawn in file order among the tile objects).
+    pub object: u32,
+    /// Global id of the baked image (a tile of the object-art tileset).
+    pub gid: u32,
+    /// World position of the image's top-left, map pixels; the quad rotates about it.
+    pub pos: [f32; 2],
+    /// Size drawn, map pixels.
+    pub dst: [f32; 2],
+    /// Rotation about `pos`, radians, clockwise on screen.
+    pub rotation: f32,
 }
 
 impl ObjectLayer {
@@ -254,7 +359,9 @@ impl ObjectLayer {
             offset: [0.0; 2],
             parallax: [1.0; 2],
             tint: NO_TINT,
+            color: DEFAULT_OBJECT_COLOR,
             objects,
+            art: Vec::new(),
         }
     }
 }

@@ -19,11 +19,13 @@ mod draw;
 mod layer_data;
 mod load;
 mod map;
+mod object_art;
 mod object_outline;
 mod software;
 mod stagger;
 #[cfg(feature = "tiled")]
 mod template;
+mod text;
 #[cfg(feature = "tiled")]
 mod tiled_json;
 mod tiled_map;
@@ -46,10 +48,16 @@ pub use draw::{
 };
 pub use load::{load_map, open_map};
 pub use map::{
-    Chunk, ChunkPos, ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, Stagger,
-    StaggerAxis, Tile, TileLayer, TileMap, TileMapError, TilePos, NO_TINT,
+    ArtQuad, Chunk, ChunkPos, ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation,
+    Stagger, StaggerAxis, TextAlign, TextObject, TextVAlign, Tile, TileLayer, TileMap,
+    TileMapError, TilePos, DEFAULT_OBJECT_COLOR, NO_TINT,
 };
+pub use object_art::{bake_objects, BakedObjects, ObjectStyle, OBJECT_ART_TILESET};
 pub use software::{rasterize, render_view, Atlas, TileRenderError, View2};
+pub use text::{
+    em_scale, is_embedded_family, layout_text, text_coverage, text_decorations, text_face,
+    TextLayout, TextLine, EMBEDDED_FONT_FAMILY,
+};
 #[cfg(feature = "tiled")]
 pub use tiled_json::{load_tiled_json, parse_tiled_json};
 pub use tiled_map::{load_atlases, TileImage, TiledError, TiledMap, MISSING_COLORS};

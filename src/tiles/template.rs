@@ -232,14 +232,31 @@ impl Templates {
             tiled::ObjectShape::Point(..) => {
                 o.insert("point".into(), Value::from(true));
             }
-            tiled::ObjectShape::Text {
-                text,
-                width,
-                height,
-                ..
-            } => {
+            t @ tiled::ObjectShape::Text { width, height, .. } => {
                 size(*width, *height, &mut o);
-                o.insert("text".into(), serde_json::json!({ "text": text }));
+                let t = super::tsx::text_object(t);
+                let [r, g, b, a] = t.color;
+                let align = |h: super::map::TextAlign| match h {
+                    super::map::TextAlign::Left => "left",
+                    super::map::TextAlign::Center => "center",
+                    super::map::TextAlign::Right => "right",
+                    super::map::TextAlign::Justify => "justify",
+                };
+                let valign = match t.valign {
+                    super::map::TextVAlign::Top => "top",
+                    super::map::TextVAlign::Center => "center",
+                    super::map::TextVAlign::Bottom => "bottom",
+                };
+                o.insert(
+                    "text".into(),
+                    serde_json::json!({
+                        "text": t.text, "fontfamily": t.font_family, "pixelsize": t.pixel_size,
+                        "wrap": t.wrap, "color": format!("#{a:02x}{r:02x}{g:02x}{b:02x}"),
+                        "bold": t.bold, "italic": t.italic, "underline": t.underline,
+                        "strikeout": t.strikeout, "kerning": t.kerning,
+                        "halign": align(t.halign), "valign": valign,
+                    }),
+                );
             }
         }
         let mut tileset = None;

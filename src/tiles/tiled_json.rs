@@ -16,8 +16,8 @@
 
 use super::layer_data::decode_gids;
 use super::map::{
-    Layer, MapObject, ObjectShape, Orientation, Stagger, StaggerAxis, Tile, TileLayer, TileMap,
-    TilePos,
+    Layer, MapObject, ObjectShape, Orientation, Stagger, StaggerAxis, TextAlign, TextObject,
+    TextVAlign, Tile, TileLayer, TileMap, TilePos,
 };
 use super::tiled_map::{
     atlas_size, collection_set, image_layer_set, parse_color, sub_rect, tiled_object_to_world,
@@ -88,6 +88,8 @@ struct JLayer {
     #[serde(default = "one")]
     parallaxy: f32,
     tintcolor: Option<String>,
+    /// An object layer's colour.
+    color: Option<String>,
     /// An image layer's image.
     image: Option<String>,
     #[serde(default)]
@@ -158,6 +160,72 @@ struct JPoint {
 struct JText {
     #[serde(default)]
     text: String,
+    #[serde(default = "sans")]
+    fontfamily: String,
+    #[serde(default = "sixteen")]
+    pixelsize: f32,
+    #[serde(default)]
+    wrap: bool,
+    color: Option<String>,
+    #[serde(default)]
+    bold: bool,
+    #[serde(default)]
+    italic: bool,
+    #[serde(default)]
+    underline: bool,
+    #[serde(default)]
+    strikeout: bool,
+    #[serde(default = "yes")]
+    kerning: bool,
+    #[serde(default)]
+    halign: String,
+    #[serde(default)]
+    valign: String,
+}
+
+fn sans() -> String {
+    "sans-serif".into()
+}
+fn sixteen() -> f32 {
+    16.0
+}
+
+impl JText {
+    /// As the model keeps it (unknown alignments and colours: Tiled's defaults).
+    fn to_object(&self) -> TextObject {
+        let d = TextObject::new(self.text.clone());
+        TextObject {
+            font_family: self.fontfamily.clone(),
+            pixel_size: if self.pixelsize.is_finite() && self.pixelsize > 0.0 {
+                self.pixelsize
+            } else {
+                d.pixel_size
+            },
+            wrap: self.wrap,
+            color: self
+                .color
+                .as_deref()
+                .and_then(parse_color)
+                .unwrap_or(d.color),
+            bold: self.bold,
+            italic: self.italic,
+            underline: self.underline,
+            strikeout: self.strikeout,
+            kerning: self.kerning,
+            halign: match self.halign.as_str() {
+                "center" => TextAlign::Center,
+                "right" => TextAlign::Right,
+                "justify" => TextAlign::Justify,
+                _ => TextAlign::Left,
+            },
+            valign: match self.valign.as_str() {
+                "center" => TextVAlign::Center,
+                "bottom" => TextVAlign::Bottom,
+                _ => TextVAlign::Top,
+            },
+            ..d
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -373,7 +441,7 @@ fn shape_of(o: &JObject) -> ObjectShape {
     } else if let Some(p) = &o.polyline {
         ObjectShape::Polyline(pts(p))
     } else if let Some(t) = &o.text {
-        ObjectShape::Text(t.text.clone())
+        ObjectShape::Text(t.to_object())
     } else {
         ObjectShape::Rect
     }
@@ -480,7 +548,8 @@ fn layers(map: &mut TileMap, ls: &[JLayer], up: &Inherit, cx: &mut Ctx) -> Resul
                     };
                     objects.push(object(map, &o, &align));
                 }
-                map.layers.push(me.object_layer(&l.name, objects));
+                let color = l.color.as_deref().and_then(parse_color);
+                map.layers.push(me.object_layer(&l.name, color, objects));
             }
             "group" => layers(map, &l.layers, &me, cx)?,
             "imagelayer" => {

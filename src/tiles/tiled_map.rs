@@ -111,6 +111,51 @@ impl TiledMap {
         Ok(())
     }
 
+    /// Draw its shape, point and text objects as Tiled does (`Some(style)`), or only
+    /// its tile objects (`None`): bakes them ([`crate::tiles::bake_objects`]) into one
+    /// extra tileset ([`crate::tiles::OBJECT_ART_TILESET`], last in
+    /// [`TiledMap::tilesets`], its image path empty) replacing any earlier one, and
+    /// adds what was not drawn to [`TiledMap::warnings`]. [`crate::tiles::open_map`]
+    /// calls it with the default style; call it again after changing objects.
+    pub fn draw_objects(&mut self, style: Option<&super::object_art::ObjectStyle>) {
+        use super::object_art::OBJECT_ART_TILESET;
+        if let Some(i) = self
+            .tilesets
+            .iter()
+            .position(|t| t.name == OBJECT_ART_TILESET && t.pixels().is_some())
+        {
+            self.tilesets.remove(i);
+            self.images.remove(i);
+            self.tile_images.remove(i);
+            if i < self.whole_images.len() {
+                self.whole_images.remove(i);
+            }
+        }
+        let Some(style) = style else {
+            for l in &mut self.map.layers {
+                if let super::map::Layer::Objects(l) = l {
+                    l.art.clear();
+                }
+            }
+            return;
+        };
+        let first = self
+            .tilesets
+            .iter()
+            .map(|t| t.first_gid as u64 + t.tile_count() as u64)
+            .max()
+            .unwrap_or(1)
+            .clamp(1, u32::MAX as u64) as u32;
+        let baked = super::object_art::bake_objects(&mut self.map, first, style);
+        self.warnings.extend(baked.warnings);
+        if let Some(set) = baked.tileset {
+            self.tilesets.push(set);
+            self.images.push(PathBuf::new());
+            self.tile_images.push(Vec::new());
+            self.whole_images.resize(self.tilesets.len(), false);
+        }
+    }
+
     /// The tilesets with their own pixels, as the renderers take them; errors naming
     /// the first tileset whose image was not loaded.
     pub fn loaded_atlases(&self) -> Result<Vec<Atlas<'_>>, TiledError> {
@@ -295,10 +340,12 @@ impl Inherit {
         l
     }
 
-    /// An object layer named `name` of `objects` with these values.
+    /// An object layer named `name` of `objects` drawn in `color` (Tiled's default when
+    /// `None`) with these values.
     pub fn object_layer(
         &self,
         name: &str,
+        color: Option<[u8; 4]>,
         objects: Vec<super::map::MapObject>,
     ) -> super::map::Layer {
         super::map::Layer::Objects(super::map::ObjectLayer {
@@ -308,7 +355,9 @@ impl Inherit {
             offset: self.offset,
             parallax: self.parallax,
             tint: self.tint,
+            color: color.unwrap_or(super::map::DEFAULT_OBJECT_COLOR),
             objects,
+            art: Vec::new(),
         })
     }
 
@@ -512,6 +561,11 @@ pub fn load_atlases(m: &mut TiledMap) -> Result<Vec<Vec<u8>>, TiledError> {
             .iter()
             .find(|&&f| f > first)
             .map_or(u32::MAX - first, |&f| f - first);
+        // A tileset with no image file (baked object images) keeps its own pixels.
+        if let (true, Some(px)) = (m.images[i].as_os_str().is_empty(), m.tilesets[i].pixels()) {
+            out.push(px.to_vec());
+            continue;
+        }
         let tiles = m.tile_images.get(i).cloned().unwrap_or_default();
         let whole = m.whole_images.get(i).copied().unwrap_or(false);
         let path = m.images[i].clone();

@@ -347,15 +347,10 @@ impl Ctx<'_> {
                             ((0.0, 0.0), ObjectShape::Polyline(pts(points)))
                         }
                         (tiled::ObjectShape::Point(..), _) => ((0.0, 0.0), ObjectShape::Point),
-                        (
-                            tiled::ObjectShape::Text {
-                                text,
-                                width,
-                                height,
-                                ..
-                            },
-                            _,
-                        ) => ((*width, *height), ObjectShape::Text(text.clone())),
+                        (t @ tiled::ObjectShape::Text { width, height, .. }, _) => (
+                            (*width, *height),
+                            ObjectShape::Text(super::tsx::text_object(t)),
+                        ),
                     };
                     // Tile objects are placed by their anchor (by default bottom-left,
                     // bottom-centre on isometric maps); the model keeps the box's
@@ -374,7 +369,8 @@ impl Ctx<'_> {
                         shape,
                     });
                 }
-                map.layers.push(me.object_layer(&l.name, objects));
+                let color = o.colour.map(|c| [c.red, c.green, c.blue, c.alpha]);
+                map.layers.push(me.object_layer(&l.name, color, objects));
             }
             tiled::LayerType::Group(g) => {
                 for sub in g.layers() {

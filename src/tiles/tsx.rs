@@ -2,7 +2,7 @@
 //! TMX or a JSON map refers to) as [`Tileset`]s: grid atlases and image collections,
 //! with tile properties and animations.
 
-use super::map::{MapObject, ObjectShape};
+use super::map::{MapObject, ObjectShape, TextAlign, TextObject, TextVAlign};
 use super::tiled_map::{collection_set, sub_rect, LoadedSet, TileImage, TiledError};
 use super::tileset::{Frame, ObjectAlignment, Property, Tileset};
 
@@ -34,12 +34,54 @@ pub(super) fn shape_of(s: &tiled::ObjectShape) -> ((f32, f32), ObjectShape) {
         tiled::ObjectShape::Polygon { points } => ((0.0, 0.0), ObjectShape::Polygon(pts(points))),
         tiled::ObjectShape::Polyline { points } => ((0.0, 0.0), ObjectShape::Polyline(pts(points))),
         tiled::ObjectShape::Point(..) => ((0.0, 0.0), ObjectShape::Point),
-        tiled::ObjectShape::Text {
-            text,
-            width,
-            height,
-            ..
-        } => ((*width, *height), ObjectShape::Text(text.clone())),
+        t @ tiled::ObjectShape::Text { width, height, .. } => {
+            ((*width, *height), ObjectShape::Text(text_object(t)))
+        }
+    }
+}
+
+/// A text shape the `tiled` crate read as a [`TextObject`] (its style kept).
+pub(super) fn text_object(s: &tiled::ObjectShape) -> TextObject {
+    let tiled::ObjectShape::Text {
+        font_family,
+        pixel_size,
+        wrap,
+        color,
+        bold,
+        italic,
+        underline,
+        strikeout,
+        kerning,
+        halign,
+        valign,
+        text,
+        ..
+    } = s
+    else {
+        return TextObject::new("");
+    };
+    TextObject {
+        text: text.clone(),
+        font_family: font_family.clone(),
+        pixel_size: *pixel_size as f32,
+        wrap: *wrap,
+        color: [color.red, color.green, color.blue, color.alpha],
+        bold: *bold,
+        italic: *italic,
+        underline: *underline,
+        strikeout: *strikeout,
+        kerning: *kerning,
+        halign: match halign {
+            tiled::HorizontalAlignment::Left => TextAlign::Left,
+            tiled::HorizontalAlignment::Center => TextAlign::Center,
+            tiled::HorizontalAlignment::Right => TextAlign::Right,
+            tiled::HorizontalAlignment::Justify => TextAlign::Justify,
+        },
+        valign: match valign {
+            tiled::VerticalAlignment::Top => TextVAlign::Top,
+            tiled::VerticalAlignment::Center => TextVAlign::Center,
+            tiled::VerticalAlignment::Bottom => TextVAlign::Bottom,
+        },
     }
 }
 

@@ -118,6 +118,10 @@ pub struct TilesViewArgs {
     /// Tile (global id) the sprites show; default the map's first tile object.
     #[arg(long)]
     pub sprite_gid: Option<u32>,
+    /// Draw shape, point and text objects as Tiled does (on/off; tile objects are
+    /// always drawn).
+    #[arg(long, default_value = "on", value_name = "on|off", value_parser = clap::builder::BoolishValueParser::new())]
+    pub objects: bool,
     #[command(flatten)]
     pub scripted: ScriptArgs,
 }
@@ -225,6 +229,10 @@ pub struct TilesRenderArgs {
     /// Animation time, milliseconds.
     #[arg(long, default_value_t = 0)]
     pub time_ms: u64,
+    /// Draw shape, point and text objects as Tiled does (on/off; tile objects are
+    /// always drawn).
+    #[arg(long, default_value = "on", value_name = "on|off", value_parser = clap::builder::BoolishValueParser::new())]
+    pub objects: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]

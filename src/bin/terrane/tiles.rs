@@ -22,7 +22,7 @@ pub fn demo(out: &Path) -> Res<()> {
 
 /// `terrane tiles render`: one view of a map through the CPU renderer.
 pub fn render(a: &TilesRenderArgs) -> Res<()> {
-    use terrane::tiles::{open_map, render_view, View2};
+    use terrane::tiles::{render_view, View2};
     let c: Vec<&str> = a.camera.split(',').map(str::trim).collect();
     let parsed = match c.as_slice() {
         [x, y, z] => match (x.parse::<f32>(), y.parse::<f32>(), z.parse::<u32>()) {
@@ -38,13 +38,7 @@ pub fn render(a: &TilesRenderArgs) -> Res<()> {
             a.camera
         )
     })?;
-    let m = match &a.map {
-        Some(p) => open_map(p)?,
-        None => demo_map()?,
-    };
-    for w in &m.warnings {
-        eprintln!("terrane: warning: {w}");
-    }
+    let m = opened(a.map.as_deref(), a.objects)?;
     let atlases = m.loaded_atlases()?;
     let t0 = std::time::Instant::now();
     let pm = render_view(
@@ -76,14 +70,7 @@ pub fn render(a: &TilesRenderArgs) -> Res<()> {
 
 #[cfg(feature = "viewer")]
 pub fn run_tiles_viewer(a: &TilesViewArgs) -> Res<()> {
-    use terrane::tiles::open_map;
-    let m = match &a.map {
-        Some(p) => open_map(p)?,
-        None => demo_map()?,
-    };
-    for w in &m.warnings {
-        eprintln!("terrane: warning: {w}");
-    }
+    let m = opened(a.map.as_deref(), a.objects)?;
     let (script, fixed_dt) = a.scripted.load()?;
     terrane::viewer::run_tiles(
         m,
@@ -105,6 +92,28 @@ pub fn run_tiles_viewer(a: &TilesViewArgs) -> Res<()> {
 #[cfg(not(feature = "viewer"))]
 pub fn run_tiles_viewer(_a: &TilesViewArgs) -> Res<()> {
     Err("this terrane was built without the `viewer` feature; `terrane tiles render` draws a view on the CPU".into())
+}
+
+/// The map at `path` (the built-in demo map when `None`) ready to draw, its shape,
+/// point and text objects drawn when `objects`; its warnings printed.
+fn opened(path: Option<&Path>, objects: bool) -> Res<terrane::tiles::TiledMap> {
+    let style = terrane::tiles::ObjectStyle::default();
+    let mut m = match path {
+        // (open_map draws them.)
+        Some(p) => terrane::tiles::open_map(p)?,
+        None => {
+            let mut m = demo_map()?;
+            m.draw_objects(Some(&style));
+            m
+        }
+    };
+    if !objects {
+        m.draw_objects(None);
+    }
+    for w in &m.warnings {
+        eprintln!("terrane: warning: {w}");
+    }
+    Ok(m)
 }
 
 /// The built-in demo map with its atlas (what `terrane tiles demo` writes).

@@ -1,0 +1,406 @@
+//! Shape, point and text objects drawn as Tiled draws them, baked once into images of
+//! one extra tileset ([`OBJECT_ART_TILESET`]) so that both renderers draw them as the
+//! quads they draw everything else with ([`crate::tiles::ArtQuad`], in each layer's
+//! [`crate::tiles::ObjectLayer::art`]).
+//!
+//! The look is Tiled's: shapes in the layer's colour, outlined (with a black shadow
+//! half a line width down and right) and filled at alpha 50; polylines outlined only;
+//! points (and zero-sized rectangles and ellipses) as Tiled's pin marker; text in its
+//! own colour and style ([`super::text`]). Shapes are baked as they are on screen (an
+//! isometric map's shapes projected, rotation applied); text is baked upright and its
+//! quad rotated. Images are at one texel per map pixel, so a zoom-1 view is pixel-exact,
+//! except that an image larger than [`ObjectStyle::max_image_side`] is baked smaller
+//! and stretched. Outlines are [`ObjectStyle::line_width`] map pixels wide (Tiled draws
+//! them a fixed number of screen pixels wide at any zoom).
+
+use super::map::{ArtQuad, Layer, MapObject, ObjectShape, Orientation, TileMap};
+use super::text::{is_embedded_family, layout_text, text_coverage, EMBEDDED_FONT_FAMILY};
+use super::tileset::Tileset;
+
+/// The name of the tileset that holds baked object images.
+pub const OBJECT_ART_TILESET: &str = "terrane: object art";
+
+/// How shape and point objects are drawn (Tiled's look by default).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ObjectStyle {
+    /// Outline width, map pixels (Tiled's default object line width: 2).
+    pub line_width: f32,
+    /// Alpha of the fill of closed shapes and markers, 0–255 (Tiled's: 50).
+    pub fill_alpha: u8,
+    /// Draw Tiled's black shadow under outlines.
+    pub shadow: bool,
+    /// Radius of a point's pin marker, map pixels (the pin is three radii tall).
+    pub marker_radius: f32,
+    /// Longest side of one baked image, texels; a larger object is baked at a lower
+    /// resolution and stretched.
+    pub max_image_side: u32,
+}
+
+impl Default for ObjectStyle {
+    fn default() -> Self {
+        Self {
+            line_width: 2.0,
+            fill_alpha: 50,
+            shadow: true,
+            marker_radius: 5.0,
+            max_image_side: 2048,
+        }
+    }
+}
+
+/// What [`bake_objects`] made.
+#[derive(Clone, Debug, Default)]
+pub struct BakedObjects {
+    /// The tileset of the baked images, pixels loaded ([`OBJECT_ART_TILESET`]); `None`
+    /// when no object needed one.
+    pub tileset: Option<Tileset>,
+    /// Objects baked.
+    pub objects: u32,
+    /// Texels of all baked images.
+    pub texels: u64,
+    /// What was drawn differently from Tiled or skipped, one line each.
+    pub warnings: Vec<String>,
+}
+
+/// At most this many texels are baked for one map (256 MiB of RGBA8); past it, every
+/// image is baked at a lower resolution.
+const MAX_TEXELS: u64 = 1 << 26;
+
+/// One image to bake: where it goes and its straight-alpha RGBA8 texels.
+struct Image {
+    layer: usize,
+    object: u32,
+    w: u32,
+    h: u32,
+    rgba: Vec<u8>,
+    pos: [f32; 2],
+    dst: [f32; 2],
+    rotation: f32,
+}
+
+/// Bake every visible shape, point and text object of `map`'s object layers into one
+/// tileset whose tiles start at gid `first_gid`, and set each object layer's
+/// [`crate::tiles::ObjectLayer::art`] to the quads that show them (replacing what was
+/// there). Invisible objects are not baked (hidden layers are: a game may show them).
+/// Never fails: what cannot be drawn is a warning.
+pub fn bake_objects(map: &mut TileMap, first_gid: u32, style: &ObjectStyle) -> BakedObjects {
+    let mut out = BakedObjects::default();
+    let mut images = Vec::new();
+    let iso = map.orientation == Orientation::Isometric;
+    let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
+    for (li, layer) in map.layers.iter_mut().enumerate() {
+        let Layer::Objects(l) = layer else {
+            continue;
+        };
+        l.art.clear();
+        for (oi, o) in l.objects.iter().enumerate() {
+            if !o.visible || matches!(o.shape, ObjectShape::Tile(_)) {
+                continue;
+            }
+            let who = || {
+                format!(
+                    "object layer {:?}, {} object {} {:?}",
+                    l.name,
+                    o.shape.kind(),
+                    o.id,
+                    o.name
+                )
+            };
+            let img = match &o.shape {
+                ObjectShape::Text(t) => {
+                    if !is_embedded_family(&t.font_family) {
+                        out.warnings.push(format!(
+                            "{}: font family {:?} is not embedded; drawn in {EMBEDDED_FONT_FAMILY}",
+                            who(),
+                            t.font_family
+                        ));
+                    }
+                    text_image(o, t, style)
+                }
+                _ => shape_image(o, l.color, style, iso.then_some((tw, th))),
+            };
+            match img {
+                Some(mut img) => {
+                    img.layer = li;
+                    img.object = oi as u32;
+                    images.push(img);
+                }
+                None if matches!(&o.shape, ObjectShape::Text(t) if t.text.trim().is_empty()) => {}
+                None => out
+                    .warnings
+                    .push(format!("{}: nothing to draw (not finite or empty)", who())),
+            }
+        }
+    }
+    if images.is_empty() {
+        return out;
+    }
+    if images.len() > 1 << 20 {
+        out.warnings.push(format!(
+            "{} objects to draw; only the first 2²⁰ are",
+            images.len()
+        ));
+        images.truncate(1 << 20);
+    }
+    // Bound the texels: past the budget, bake everything smaller (stretched back).
+    let texels: u64 = images.iter().map(|i| i.w as u64 * i.h as u64).sum();
+    if texels > MAX_TEXELS {
+        let f = (MAX_TEXELS as f64 / texels as f64).sqrt() as f32;
+        out.warnings.push(format!(
+            "the objects' images need {texels} texels; baked at {:.0} % resolution",
+            f * 100.0
+        ));
+        for img in &mut images {
+            shrink(img, f);
+        }
+    }
+    let sizes: Vec<(u32, u32, u32)> = images
+        .iter()
+        .enumerate()
+        .map(|(i, img)| (i as u32, img.w, img.h))
+        .collect();
+    let mut set = match Tileset::from_images(OBJECT_ART_TILESET, first_gid.max(1), &sizes) {
+        Ok(s) => s,
+        Err(e) => {
+            out.warnings.push(format!(
+                "the objects' images do not fit one atlas ({e}); not drawn"
+            ));
+            return out;
+        }
+    };
+    let (aw, ah) = (set.image_width as usize, set.image_height as usize);
+    let mut atlas = vec![0u8; aw * ah * 4];
+    for (i, img) in images.iter().enumerate() {
+        let Some((x, y, w, _)) = set.pixel_rect(i as u32) else {
+            continue;
+        };
+        for (row, src) in img.rgba.chunks_exact(w as usize * 4).enumerate() {
+            let at = ((y as usize + row) * aw + x as usize) * 4;
+            atlas[at..at + src.len()].copy_from_slice(src);
+        }
+        out.texels += img.w as u64 * img.h as u64;
+    }
+    if let Err(e) = set.set_pixels(atlas) {
+        out.warnings.push(format!("object images: {e}; not drawn"));
+        return out;
+    }
+    for (i, img) in images.iter().enumerate() {
+        if let Some(Layer::Objects(l)) = map.layers.get_mut(img.layer) {
+            l.art.push(ArtQuad {
+                object: img.object,
+                gid: set.first_gid + i as u32,
+                pos: img.pos,
+                dst: img.dst,
+                rotation: img.rotation,
+            });
+        }
+    }
+    out.objects = images.len() as u32;
+    out.tileset = Some(set);
+    out
+}
+
+/// `img` resampled (nearest) to `f` of its resolution, at least 1 × 1.
+fn shrink(img: &mut Image, f: f32) {
+    let (w, h) = (
+        ((img.w as f32 * f) as u32).max(1),
+        ((img.h as f32 * f) as u32).max(1),
+    );
+    let mut rgba = vec![0u8; w as usize * h as usize * 4];
+    for y in 0..h {
+        for x in 0..w {
+            let (sx, sy) = (x * img.w / w, y * img.h / h);
+            let s = ((sy * img.w + sx) * 4) as usize;
+            let d = ((y * w + x) * 4) as usize;
+            rgba[d..d + 4].copy_from_slice(&img.rgba[s..s + 4]);
+        }
+    }
+    (img.w, img.h, img.rgba) = (w, h, rgba);
+}
+
+/// A text object's image: upright, its quad rotated about the object's position.
+fn text_image(o: &MapObject, t: &super::map::TextObject, style: &ObjectStyle) -> Option<Image> {
+    let layout = layout_text(t, o.width, o.height);
+    let ([x0, y0], w, h, cov) = text_coverage(t, &layout);
+    if w == 0 || h == 0 || !(o.x.is_finite() && o.y.is_finite()) {
+        return None;
+    }
+    let [r, g, b, a] = t.color;
+    let mut rgba = Vec::with_capacity(cov.len() * 4);
+    for c in cov {
+        rgba.extend_from_slice(&[r, g, b, (c * a as f32).round() as u8]);
+    }
+    let rot = if o.rotation.is_finite() {
+        o.rotation.to_radians()
+    } else {
+        0.0
+    };
+    let (s, c) = rot.sin_cos();
+    let (dx, dy) = (x0 as f32, y0 as f32);
+    let mut img = Image {
+        layer: 0,
+        object: 0,
+        w,
+        h,
+        rgba,
+        pos: [o.x + dx * c - dy * s, o.y + dx * s + dy * c],
+        dst: [w as f32, h as f32],
+        rotation: rot,
+    };
+    let side = w.max(h);
+    if side > style.max_image_side {
+        shrink(&mut img, style.max_image_side as f32 / side as f32);
+    }
+    Some(img)
+}
+
+/// Tiled's pin marker for a point: a circle of radius `r` whose centre is two radii
+/// above the tip, joined to the tip by its tangents; the outline, tip at the origin.
+fn pin(r: f32) -> Vec<[f32; 2]> {
+    // The tangents from the tip touch the circle 60° either side of straight down.
+    let n = 24;
+    let mut p: Vec<[f32; 2]> = (0..=n)
+        .map(|i| {
+            let a = (30.0 - 240.0 * i as f32 / n as f32).to_radians();
+            [r * a.cos(), -2.0 * r + r * a.sin()]
+        })
+        .collect();
+    p.push([0.0, 0.0]);
+    p
+}
+
+/// A shape object's image as it is on screen: its outline (rotated, and projected on
+/// an isometric map with tiles `iso`), filled unless a polyline.
+fn shape_image(
+    o: &MapObject,
+    color: [u8; 4],
+    style: &ObjectStyle,
+    iso: Option<(f32, f32)>,
+) -> Option<Image> {
+    if !(o.x.is_finite() && o.y.is_finite()) {
+        return None;
+    }
+    let upright = MapObject {
+        rotation: 0.0,
+        x: 0.0,
+        y: 0.0,
+        ..o.clone()
+    };
+    let empty_box = !(o.width > 0.0 && o.height > 0.0);
+    let marker = match &o.shape {
+        ObjectShape::Point => true,
+        ObjectShape::Rect | ObjectShape::Ellipse | ObjectShape::Capsule => empty_box,
+        ObjectShape::Polygon(p) | ObjectShape::Polyline(p) => p.len() < 2,
+        _ => false,
+    };
+    let (points, closed) = if marker {
+        (pin(style.marker_radius), true)
+    } else {
+        (upright.outline(48), upright.outline_closed())
+    };
+    let rot = if o.rotation.is_finite() {
+        o.rotation.to_radians()
+    } else {
+        0.0
+    };
+    let (s, c) = rot.sin_cos();
+    // Object space → screen: projected on isometric maps (markers are not), rotated.
+    let screen = |[x, y]: [f32; 2]| -> [f32; 2] {
+        let (x, y) = match iso {
+            Some((tw, th)) if !marker => ((x - y) * tw / (2.0 * th), (x + y) * 0.5),
+            _ => (x, y),
+        };
+        [o.x + x * c - y * s, o.y + x * s + y * c]
+    };
+    let pts: Vec<[f32; 2]> = points.into_iter().map(screen).collect();
+    if pts.iter().any(|p| !(p[0].is_finite() && p[1].is_finite())) {
+        return None;
+    }
+    let lw = if style.line_width.is_finite() {
+        style.line_width.clamp(0.0, 64.0)
+    } else {
+        2.0
+    };
+    let pad = lw + 2.0;
+    let (mut lo, mut hi) = ([f32::MAX; 2], [f32::MIN; 2]);
+    for p in &pts {
+        lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+        hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+    }
+    let lo = [(lo[0] - pad).floor(), (lo[1] - pad).floor()];
+    let hi = [(hi[0] + pad).ceil(), (hi[1] + pad).ceil()];
+    let (ww, wh) = (hi[0] - lo[0], hi[1] - lo[1]);
+    if !(ww.is_finite() && wh.is_finite()) || ww > 1e7 || wh > 1e7 {
+        return None;
+    }
+    let side = ww.max(wh);
+    let k = (style.max_image_side.max(1) as f32 / side).min(1.0);
+    let (w, h) = (
+        ((ww * k).ceil() as u32).max(1),
+        ((wh * k).ceil() as u32).max(1),
+    );
+    let mut pm = tiny_skia::Pixmap::new(w, h)?;
+    let mut pb = tiny_skia::PathBuilder::new();
+    for (i, p) in pts.iter().enumerate() {
+        let (x, y) = ((p[0] - lo[0]) * k, (p[1] - lo[1]) * k);
+        if i == 0 {
+            pb.move_to(x, y);
+        } else {
+            pb.line_to(x, y);
+        }
+    }
+    if closed {
+        pb.close();
+    }
+    let path = pb.finish()?;
+    let paint = |rgba: [u8; 4]| {
+        let mut p = tiny_skia::Paint::default();
+        p.set_color_rgba8(rgba[0], rgba[1], rgba[2], rgba[3]);
+        p.anti_alias = true;
+        p
+    };
+    let id = tiny_skia::Transform::identity();
+    if closed {
+        let fill = paint([color[0], color[1], color[2], style.fill_alpha]);
+        pm.fill_path(&path, &fill, tiny_skia::FillRule::Winding, id, None);
+    }
+    if lw > 0.0 {
+        let stroke = tiny_skia::Stroke {
+            width: lw * k,
+            line_cap: tiny_skia::LineCap::Round,
+            line_join: tiny_skia::LineJoin::Round,
+            ..Default::default()
+        };
+        if style.shadow {
+            let d = lw * 0.5 * k;
+            let shadow = paint([0, 0, 0, color[3]]);
+            pm.stroke_path(
+                &path,
+                &shadow,
+                &stroke,
+                tiny_skia::Transform::from_translate(d, d),
+                None,
+            );
+        }
+        pm.stroke_path(&path, &paint(color), &stroke, id, None);
+    }
+    // Premultiplied (tiny-skia) to the straight alpha atlases hold.
+    let rgba = pm
+        .pixels()
+        .iter()
+        .flat_map(|p| {
+            let c = p.demultiply();
+            [c.red(), c.green(), c.blue(), c.alpha()]
+        })
+        .collect();
+    Some(Image {
+        layer: 0,
+        object: 0,
+        w,
+        h,
+        rgba,
+        pos: lo,
+        dst: [ww, wh],
+        rotation: 0.0,
+    })
+}
