@@ -443,8 +443,11 @@ fn templates_resolve_with_their_tilesets() {
   "tilesets":[]}"#;
     std::fs::write(dir.join("t.tmx"), tmx).unwrap();
     std::fs::write(dir.join("t.tmj"), json).unwrap();
-    let t = open_map(dir.join("t.tmx")).unwrap();
-    let j = open_map(dir.join("t.tmj")).unwrap();
+    let mut t = open_map(dir.join("t.tmx")).unwrap();
+    let mut j = open_map(dir.join("t.tmj")).unwrap();
+    // The tree alone is checked below (the zone's ellipse is drawn over it).
+    t.draw_objects(None);
+    j.draw_objects(None);
     for (what, m) in [("tmx", &t), ("json", &j)] {
         let Layer::Objects(l) = &m.map.layers[0] else {
             panic!("{what}")

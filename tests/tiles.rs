@@ -78,7 +78,9 @@ fn cpu_views_match_goldens_exactly() {
 fn opened_tilesets_carry_their_pixels() {
     let m = open_map(root().join("assets/demo.tmj")).unwrap();
     assert_eq!(m.tilesets[0].pixels(), Some(&demo_atlas_rgba()[..]));
-    assert_eq!(m.loaded_atlases().unwrap().len(), 1);
+    // Its tileset and the baked images of its point and rectangle objects.
+    assert_eq!(m.loaded_atlases().unwrap().len(), 2);
+    assert_eq!(m.tilesets[1].name, terrane::tiles::OBJECT_ART_TILESET);
     // The separate path still agrees.
     let mut bare = load_tiled_json(root().join("assets/demo.tmj")).unwrap();
     assert_eq!(load_atlases(&mut bare).unwrap()[0], demo_atlas_rgba());
