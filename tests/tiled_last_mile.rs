@@ -626,3 +626,87 @@ fn text_styles_fallback_fonts_and_isometric_shapes() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Truncated and corrupted maps on the new paths (image sizes, missing images, shape
+/// and text objects) give an error or a drawable map, never a panic.
+#[test]
+fn corrupted_object_and_image_maps_never_panic() {
+    let dir = tmpdir("corrupt");
+    write_atlas(&dir.join("a.png"), 48, 32);
+    std::fs::write(
+        dir.join("old.tsx"),
+        r#"<tileset name="old" tilewidth="16" tileheight="16"><image source="a.png"/></tileset>"#,
+    )
+    .unwrap();
+    let tmx = r##"<?xml version="1.0" encoding="UTF-8"?>
+<map version="1.10" orientation="orthogonal" renderorder="right-down" width="2" height="2" tilewidth="16" tileheight="16" infinite="0">
+ <tileset firstgid="1" name="a" tilewidth="16" tileheight="16" tilecount="2" columns="2"><image source="a.png" width="32" height="16"/></tileset>
+ <tileset firstgid="7" source="old.tsx"/>
+ <tileset firstgid="20" name="gone" tilewidth="16" tileheight="16" tilecount="1" columns="1"><image source="gone.png" width="16" height="16"/></tileset>
+ <layer id="1" name="l" width="2" height="2"><data encoding="csv">1,6,8,20</data></layer>
+ <objectgroup id="2" name="o" color="#ff00ff00">
+  <object id="1" x="2" y="3" width="20" height="10" rotation="30"><ellipse/></object>
+  <object id="2" x="5" y="5"><polygon points="0,0 10,0 5,8"/></object>
+  <object id="3" x="1" y="1" width="30" height="20"><text pixelsize="12" wrap="1" halign="justify" valign="bottom" color="#80ff0000" bold="1" italic="1" underline="1">Hi there friend</text></object>
+  <object id="4" x="9" y="9"><point/></object>
+ </objectgroup>
+</map>"##;
+    let json = r##"{"orientation":"orthogonal","tilewidth":16,"tileheight":16,"width":2,"height":2,
+  "layers":[{"type":"tilelayer","name":"l","width":2,"height":2,"data":[1,6,8,20]},
+   {"type":"objectgroup","name":"o","color":"#ff00ff00","objects":[
+    {"id":1,"x":2,"y":3,"width":20,"height":10,"rotation":30,"capsule":true},
+    {"id":2,"x":5,"y":5,"polyline":[{"x":0,"y":0},{"x":10,"y":0}]},
+    {"id":3,"x":1,"y":1,"width":30,"height":20,"text":{"text":"Hi there friend","pixelsize":12,"wrap":true,"halign":"center","color":"#80ff0000","strikeout":true}},
+    {"id":4,"x":9,"y":9,"point":true}]}],
+  "tilesets":[{"firstgid":1,"name":"a","tilewidth":16,"tileheight":16,"tilecount":2,"columns":2,"image":"a.png","imagewidth":32,"imageheight":16},
+   {"firstgid":7,"source":"old.tsx"},
+   {"firstgid":20,"name":"gone","tilewidth":16,"tileheight":16,"tilecount":1,"columns":1,"image":"gone.png","imagewidth":16,"imageheight":16}]}"##;
+    let view = View2 {
+        x: -8.0,
+        y: -8.0,
+        zoom: 1.0,
+    };
+    let mut s = 0x9e37_79b9_7f4a_7c15u64;
+    for (name, text) in [("c.tmx", tmx), ("c.tmj", json)] {
+        let path = dir.join(name);
+        let draw = |b: &[u8]| {
+            std::fs::write(&path, b).unwrap();
+            if let Ok(m) = open_map(&path) {
+                let atlases = m.loaded_atlases().unwrap();
+                let _ = render_view(&m.map, &atlases, 48, 40, view, 0);
+            }
+        };
+        // The intact map draws, with the expected warnings.
+        std::fs::write(&path, text).unwrap();
+        let m = open_map(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(
+            m.warnings.iter().any(|w| w.contains("gone.png")),
+            "{name}: {:?}",
+            m.warnings
+        );
+        assert!(
+            m.warnings
+                .iter()
+                .any(|w| w.contains("64") || w.contains("48×32")),
+            "{name}: {:?}",
+            m.warnings
+        );
+        render_view(&m.map, &m.loaded_atlases().unwrap(), 48, 40, view, 0).unwrap();
+        let bytes = text.as_bytes();
+        for n in (0..bytes.len()).step_by(7) {
+            draw(&bytes[..n]);
+        }
+        for _ in 0..400 {
+            let mut b = bytes.to_vec();
+            for _ in 0..3 {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                let i = (s % b.len() as u64) as usize;
+                b[i] = b"0123456789-.e\"<>/ #"[(s >> 40) as usize % 19];
+            }
+            draw(&b);
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -239,9 +239,13 @@ pub fn text_decorations(t: &TextObject, l: &TextLayout) -> Vec<[f32; 4]> {
     out
 }
 
+/// Most pixels one text object's coverage may have (2²⁴, a 4096² image).
+pub const MAX_TEXT_PIXELS: u64 = 1 << 24;
+
 /// Coverage of a laid-out text object, `[x0, y0]` (box coordinates, whole pixels) the
 /// top-left of a `w × h` grid: each glyph's coverage combined as source-over does,
-/// then the decorations filled.
+/// then the decorations filled. Empty (0 × 0) when nothing is drawn or the text would
+/// cover more than [`MAX_TEXT_PIXELS`].
 pub fn text_coverage(t: &TextObject, l: &TextLayout) -> ([i32; 2], u32, u32, Vec<f32>) {
     let font = text_face(t);
     let mut outlined = Vec::new();
@@ -269,7 +273,15 @@ pub fn text_coverage(t: &TextObject, l: &TextLayout) -> ([i32; 2], u32, u32, Vec
     if lo[0] >= hi[0] || lo[1] >= hi[1] {
         return ([0, 0], 0, 0, Vec::new());
     }
-    let (w, h) = ((hi[0] - lo[0]) as u32, (hi[1] - lo[1]) as u32);
+    let (w, h) = (
+        (hi[0] as i64 - lo[0] as i64) as u64,
+        (hi[1] as i64 - lo[1] as i64) as u64,
+    );
+    // Bounded before allocating: a text object of more than 2²⁴ pixels is not drawn.
+    if w * h > MAX_TEXT_PIXELS {
+        return ([0, 0], 0, 0, Vec::new());
+    }
+    let (w, h) = (w as u32, h as u32);
     let mut cov = vec![0f32; w as usize * h as usize];
     for o in &outlined {
         let b = o.px_bounds();
