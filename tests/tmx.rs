@@ -403,7 +403,10 @@ fn every_object_shape_is_data_and_image_layers_are_read() {
         assert!(!objects[5].visible && objects[4].visible, "{what}");
         assert_eq!(
             objects[6].shape,
-            ObjectShape::Text(terrane::tiles::TextObject::new("Hello")),
+            ObjectShape::Text(terrane::tiles::TextObject {
+                wrap: true,
+                ..terrane::tiles::TextObject::new("Hello")
+            }),
             "{what}"
         );
     }
