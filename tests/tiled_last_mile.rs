@@ -191,8 +191,29 @@ fn missing_images_are_warned_about_and_drawn_as_a_checker() {
         r#" <imagelayer id="2" name="backdrop" offsetx="0" offsety="16"><image source="sky.png" width="32" height="8"/></imagelayer>"#,
         r#"{"type":"imagelayer","name":"backdrop","image":"sky.png","imagewidth":32,"imageheight":8,"offsetx":0,"offsety":16}"#,
     );
-    let pair = map_pair(3, 1, &[a, b], &[2, 4, 0], image_layer);
+    // An image collection with one image there and one missing.
+    write_atlas(&dir.join("one.png"), 16, 16);
+    let c = (
+        r#" <tileset firstgid="7" name="pics" tilewidth="16" tileheight="16" tilecount="2" columns="0"><tile id="0"><image source="one.png" width="16" height="16"/></tile><tile id="1"><image source="two.png" width="16" height="16"/></tile></tileset>"#,
+        r#"{"firstgid":7,"name":"pics","tilewidth":16,"tileheight":16,"tilecount":2,"columns":0,"tiles":[{"id":0,"image":"one.png","imagewidth":16,"imageheight":16},{"id":1,"image":"two.png","imagewidth":16,"imageheight":16}]}"#,
+    );
+    let pair = map_pair(5, 1, &[a, b, c], &[2, 4, 0, 7, 8], image_layer);
     for (name, m) in open_pair(&dir, "m", &pair) {
+        let px = render(&m, 80, 16);
+        assert_eq!(
+            px(48 + 5, 6),
+            texel(5, 6),
+            "{name}: the collection's image that is there"
+        );
+        assert_eq!(px(64 + 2, 2), MISSING_COLORS[0], "{name}: its missing one");
+        assert_eq!(px(64 + 12, 2), MISSING_COLORS[1], "{name}");
+        assert!(
+            m.warnings
+                .iter()
+                .any(|w| w.contains("two.png") && w.contains("\"pics\", tile 1")),
+            "{name}: {:?}",
+            m.warnings
+        );
         for (file, who) in [("gone.png", "\"gone\""), ("sky.png", "backdrop")] {
             assert!(
                 m.warnings
@@ -202,7 +223,7 @@ fn missing_images_are_warned_about_and_drawn_as_a_checker() {
                 m.warnings
             );
         }
-        let px = render(&m, 48, 24);
+        let px = render(&m, 80, 24);
         // The tileset that is there draws as always.
         assert_eq!(px(5, 6), texel(16 + 5, 6), "{name}");
         // The missing one's tile is a 2 × 2 checker, magenta top-left.

@@ -315,3 +315,93 @@ fn no_seams_or_bleeding_at_any_zoom() {
     }
     assert!(reused > 0, "later frames drew chunks already in the pool");
 }
+
+/// Shape, point and text objects (baked into the object-art tileset) drawn by the GPU
+/// pass land where the CPU renderer puts them: at every pixel the art covers fully or
+/// not at all (anti-aliased edges blend in linear light on the GPU, in sRGB values on
+/// the CPU: see ARCHITECTURE.md), the two agree within one step of rounding.
+#[test]
+fn gpu_draws_the_object_art_where_the_cpu_does() {
+    let Some(ctx) = gpu() else { return };
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let mut m = load_tiled_json(root.join("assets/demo.tmj")).unwrap();
+    let terrane::tiles::Layer::Objects(l) = &mut m.map.layers[2] else {
+        panic!("the demo's object layer")
+    };
+    let mut text = terrane::tiles::TextObject::new("Terrane 2D");
+    text.pixel_size = 20.0;
+    text.bold = true;
+    text.color = [250, 240, 40, 255];
+    let mut sign =
+        terrane::tiles::MapObject::sprite("sign", Tile::new(1), (20.0, 100.0), (200.0, 30.0));
+    sign.shape = terrane::tiles::ObjectShape::Text(text);
+    sign.rotation = 90.0;
+    let mut flat = sign.clone();
+    flat.rotation = 0.0;
+    flat.x = 90.0;
+    l.objects.push(sign);
+    l.objects.push(flat);
+    // No fill: the outlines' and glyphs' cores are opaque, so most art pixels compare.
+    let style = terrane::tiles::ObjectStyle {
+        fill_alpha: 0,
+        ..Default::default()
+    };
+    m.draw_objects(Some(&style));
+    let pixels = load_atlases(&mut m).unwrap();
+    let atlases = m.atlases(&pixels);
+    let mut scene = TileScene::new(m.map.clone(), &m.tilesets).unwrap();
+    let (w, h) = (320u32, 200u32);
+    let target = OffscreenTarget::new(&ctx.device, w, h).unwrap();
+    let mut r = renderer(&ctx, &atlases);
+    let art = (m.tilesets.len() - 1) as u16;
+    let mut quads = Vec::new();
+    for (x, y, zoom) in [(0.0f32, 0.0f32, 1u32), (10.0, 40.0, 2)] {
+        let view = View2 {
+            x,
+            y,
+            zoom: zoom as f32,
+        };
+        scene.prepare(view.world_rect(w, h), 0, &mut quads).unwrap();
+        let cam = Camera2 {
+            x,
+            y,
+            zoom: zoom as f32,
+        };
+        let gpu_px = draw(&ctx, &mut r, &target, cam, &[&quads]);
+        let cpu = common::pixmap_rgba(&rasterize(&quads, &atlases, w, h, view).unwrap());
+        // Where the art alone is fully opaque or fully transparent.
+        let art_only: Vec<TileQuad> = quads.iter().copied().filter(|q| q.atlas == art).collect();
+        assert!(
+            art_only.len() >= 4,
+            "the art is drawn: {} quads",
+            art_only.len()
+        );
+        let alone = common::pixmap_rgba(&rasterize(&art_only, &atlases, w, h, view).unwrap());
+        let (mut compared, mut opaque_art) = (0, 0);
+        for i in 0..(w * h) as usize {
+            let a = alone[i * 4 + 3];
+            if a != 0 && a != 255 {
+                continue;
+            }
+            compared += 1;
+            opaque_art += (a == 255) as u32;
+            for c in 0..4 {
+                let (g, k) = (gpu_px[i * 4 + c], cpu[i * 4 + c]);
+                assert!(
+                    g.abs_diff(k) <= 2,
+                    "zoom {zoom}: pixel ({}, {}) channel {c}: GPU {g}, CPU {k}",
+                    i as u32 % w,
+                    i as u32 / w
+                );
+            }
+        }
+        assert!(
+            opaque_art > 300,
+            "zoom {zoom}: {opaque_art} opaque art pixels compared"
+        );
+        assert!(
+            compared as f64 > 0.9 * (w * h) as f64,
+            "zoom {zoom}: {compared} compared"
+        );
+    }
+}

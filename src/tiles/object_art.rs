@@ -385,14 +385,11 @@ fn shape_image(
         pm.stroke_path(&path, &paint(color), &stroke, id, None);
     }
     // Premultiplied (tiny-skia) to the straight alpha atlases hold.
-    let rgba = pm
-        .pixels()
-        .iter()
-        .flat_map(|p| {
-            let c = p.demultiply();
-            [c.red(), c.green(), c.blue(), c.alpha()]
-        })
-        .collect();
+    let mut rgba = Vec::with_capacity(pm.pixels().len() * 4);
+    for p in pm.pixels() {
+        let c = p.demultiply();
+        rgba.extend_from_slice(&[c.red(), c.green(), c.blue(), c.alpha()]);
+    }
     Some(Image {
         layer: 0,
         object: 0,
