@@ -100,6 +100,38 @@ fn tiles_render_without_a_map_draws_the_built_in_demo() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(String::from_utf8_lossy(&o.stdout).contains("built-in demo"));
     assert!(dir.join("t.png").exists());
+    // The demo's spawn point and bounce zone are drawn unless --objects off: the
+    // bounce zone's outline runs along x = 48 … 448 at y = 48 (screen (56, 56) here).
+    let view = [
+        "tiles", "render", "--width", "64", "--height", "64", "--camera", "-8,-8,1", "--out",
+    ];
+    let with = terrane(&dir, &[&view[..], &["on.png", "--objects", "on"]].concat());
+    let without = terrane(
+        &dir,
+        &[&view[..], &["off.png", "--objects", "off"]].concat(),
+    );
+    assert!(
+        with.status.success() && without.status.success(),
+        "{}",
+        stderr(&without)
+    );
+    let px = |f: &str| {
+        image::open(dir.join(f))
+            .unwrap()
+            .to_rgba8()
+            .get_pixel(60, 56)
+            .0
+    };
+    assert_ne!(px("on.png"), px("off.png"));
+    let bad = terrane(
+        &dir,
+        &[&view[..], &["x.png", "--objects", "maybe"]].concat(),
+    );
+    assert!(
+        !bad.status.success() && stderr(&bad).contains("--objects"),
+        "{}",
+        stderr(&bad)
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

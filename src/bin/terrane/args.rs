@@ -120,7 +120,8 @@ pub struct TilesViewArgs {
     pub sprite_gid: Option<u32>,
     /// Draw shape, point and text objects as Tiled does (on/off; tile objects are
     /// always drawn).
-    #[arg(long, default_value = "on", value_name = "on|off", value_parser = clap::builder::BoolishValueParser::new())]
+    #[arg(long, default_value = "on", value_name = "on|off", action = clap::ArgAction::Set,
+          value_parser = clap::builder::BoolishValueParser::new())]
     pub objects: bool,
     #[command(flatten)]
     pub scripted: ScriptArgs,
@@ -231,7 +232,8 @@ pub struct TilesRenderArgs {
     pub time_ms: u64,
     /// Draw shape, point and text objects as Tiled does (on/off; tile objects are
     /// always drawn).
-    #[arg(long, default_value = "on", value_name = "on|off", value_parser = clap::builder::BoolishValueParser::new())]
+    #[arg(long, default_value = "on", value_name = "on|off", action = clap::ArgAction::Set,
+          value_parser = clap::builder::BoolishValueParser::new())]
     pub objects: bool,
 }
 
