@@ -120,7 +120,7 @@ pub struct TilesViewArgs {
     pub sprite_gid: Option<u32>,
     /// Draw shape, point and text objects as Tiled does (on/off; tile objects are
     /// always drawn).
-    #[arg(long, default_value = "on", value_name = "on|off", action = clap::ArgAction::Set,
+    #[arg(long, default_value = "on", value_name = "on|off", action = clap::ArgAction::Set, hide_possible_values = true,
           value_parser = clap::builder::BoolishValueParser::new())]
     pub objects: bool,
     #[command(flatten)]
@@ -232,7 +232,7 @@ pub struct TilesRenderArgs {
     pub time_ms: u64,
     /// Draw shape, point and text objects as Tiled does (on/off; tile objects are
     /// always drawn).
-    #[arg(long, default_value = "on", value_name = "on|off", action = clap::ArgAction::Set,
+    #[arg(long, default_value = "on", value_name = "on|off", action = clap::ArgAction::Set, hide_possible_values = true,
           value_parser = clap::builder::BoolishValueParser::new())]
     pub objects: bool,
 }
