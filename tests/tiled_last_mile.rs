@@ -731,3 +731,82 @@ fn corrupted_object_and_image_maps_never_panic() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Many objects: their images go on as many pages (tilesets) of at most
+/// `ART_PAGE_SIDE`² as they need, gids consecutive, and an object draws the same
+/// pixels whether its image is on the first page or a later one; a large upright
+/// rectangle costs no more texels than a small one.
+#[test]
+fn object_images_page_and_draw_the_same_on_any_page() {
+    use terrane::tiles::{
+        bake_objects, Layer, MapObject, ObjectLayer, ObjectShape, ObjectStyle, TextObject, TileMap,
+        ART_PAGE_SIDE,
+    };
+    let label = |i: usize, x: f32, y: f32| {
+        let mut o = MapObject::sprite("t", terrane::tiles::Tile::new(1), (x, y), (160.0, 40.0));
+        o.shape = ObjectShape::Text(TextObject {
+            pixel_size: 18.0,
+            ..TextObject::new(format!("Label {i} ok"))
+        });
+        o
+    };
+    let mut many = TileMap::new(16, 16, 32).unwrap();
+    let objects: Vec<MapObject> = (0..4000).map(|i| label(i, 0.0, i as f32 * 50.0)).collect();
+    many.layers
+        .push(Layer::Objects(ObjectLayer::new("o", objects)));
+    let baked = bake_objects(&mut many, 1, &ObjectStyle::default());
+    assert!(baked.warnings.is_empty(), "{:?}", baked.warnings);
+    assert!(baked.tilesets.len() >= 2, "{} pages", baked.tilesets.len());
+    let mut next = 1;
+    for s in &baked.tilesets {
+        assert!(s.image_width <= ART_PAGE_SIDE && s.image_height <= ART_PAGE_SIDE);
+        assert_eq!(s.first_gid, next);
+        next += s.tile_count();
+    }
+    // The last label alone in a map, at the same place.
+    let last = 3999;
+    let mut one = TileMap::new(16, 16, 32).unwrap();
+    one.layers.push(Layer::Objects(ObjectLayer::new(
+        "o",
+        vec![label(last, 0.0, last as f32 * 50.0)],
+    )));
+    let alone = bake_objects(&mut one, 1, &ObjectStyle::default());
+    let view = View2 {
+        x: 0.0,
+        y: last as f32 * 50.0 - 8.0,
+        zoom: 1.0,
+    };
+    let draw = |map: &TileMap, sets: &[terrane::tiles::Tileset]| {
+        let atlases: Vec<terrane::tiles::Atlas> = sets
+            .iter()
+            .map(|s| terrane::tiles::Atlas {
+                set: s,
+                rgba: s.pixels().unwrap(),
+            })
+            .collect();
+        render_view(map, &atlases, 200, 60, view, 0)
+            .unwrap()
+            .data()
+            .to_vec()
+    };
+    let a = draw(&many, &baked.tilesets);
+    assert!(a.iter().any(|&b| b != 0), "the label is drawn");
+    assert_eq!(
+        a,
+        draw(&one, &alone.tilesets),
+        "the same pixels from a later page"
+    );
+    // A 20 000-pixel rectangle is four one-texel images, like a small one.
+    let mut zone = TileMap::new(16, 16, 32).unwrap();
+    let mut o = MapObject::sprite(
+        "z",
+        terrane::tiles::Tile::new(1),
+        (5.0, 5.0),
+        (20000.0, 9000.0),
+    );
+    o.shape = ObjectShape::Rect;
+    zone.layers
+        .push(Layer::Objects(ObjectLayer::new("o", vec![o])));
+    let z = bake_objects(&mut zone, 1, &ObjectStyle::default());
+    assert_eq!(z.texels, 3, "fill, shadow and outline colours");
+}

@@ -52,7 +52,7 @@ pub use map::{
     Stagger, StaggerAxis, TextAlign, TextObject, TextVAlign, Tile, TileLayer, TileMap,
     TileMapError, TilePos, DEFAULT_OBJECT_COLOR, NO_TINT,
 };
-pub use object_art::{bake_objects, BakedObjects, ObjectStyle, OBJECT_ART_TILESET};
+pub use object_art::{bake_objects, BakedObjects, ObjectStyle, ART_PAGE_SIDE, OBJECT_ART_TILESET};
 pub use software::{rasterize, render_view, Atlas, TileRenderError, View2};
 pub use text::{
     em_scale, is_embedded_family, layout_text, text_coverage, text_decorations, text_face,

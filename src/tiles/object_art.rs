@@ -13,6 +13,7 @@
 //! and stretched. Outlines are [`ObjectStyle::line_width`] map pixels wide (Tiled draws
 //! them a fixed number of screen pixels wide at any zoom).
 
+use super::atlas_pack::pack_pages;
 use super::map::{ArtQuad, Layer, MapObject, ObjectShape, Orientation, TileMap};
 use super::text::{is_embedded_family, layout_text, text_coverage, EMBEDDED_FONT_FAMILY};
 use super::tileset::Tileset;
@@ -51,9 +52,10 @@ impl Default for ObjectStyle {
 /// What [`bake_objects`] made.
 #[derive(Clone, Debug, Default)]
 pub struct BakedObjects {
-    /// The tileset of the baked images, pixels loaded ([`OBJECT_ART_TILESET`]); `None`
-    /// when no object needed one.
-    pub tileset: Option<Tileset>,
+    /// The tilesets of the baked images, pixels loaded, each at most
+    /// [`ART_PAGE_SIDE`] square, gids consecutive from the `first_gid` given (all named
+    /// [`OBJECT_ART_TILESET`]); empty when no object needed one.
+    pub tilesets: Vec<Tileset>,
     /// Objects baked.
     pub objects: u32,
     /// Texels of all baked images.
@@ -62,30 +64,88 @@ pub struct BakedObjects {
     pub warnings: Vec<String>,
 }
 
-/// At most this many texels are baked for one map (256 MiB of RGBA8); past it, every
-/// image is baked at a lower resolution.
+/// Side of one page (tileset) of baked images, texels: the GPU pass keeps all
+/// tilesets in one texture array padded to the largest, so the object images never
+/// make it larger than a common 2048² tileset would.
+pub const ART_PAGE_SIDE: u32 = 2048;
+
+/// At most this many texels are baked for one map (2²⁶: 256 MiB of RGBA8, 16 pages);
+/// past it, every image is baked at a lower resolution.
 const MAX_TEXELS: u64 = 1 << 26;
 
-/// One image to bake: where it goes and its straight-alpha RGBA8 texels.
+/// One image to bake: its straight-alpha RGBA8 texels.
 struct Image {
-    layer: usize,
-    object: u32,
     w: u32,
     h: u32,
     rgba: Vec<u8>,
+}
+
+/// One quad showing (stretching) an image: the object it draws and where.
+struct Piece {
+    layer: usize,
+    object: u32,
+    image: usize,
     pos: [f32; 2],
     dst: [f32; 2],
     rotation: f32,
 }
 
-/// Bake every visible shape, point and text object of `map`'s object layers into one
-/// tileset whose tiles start at gid `first_gid`, and set each object layer's
+/// The images and the quads that show them, with one-texel colour images shared.
+#[derive(Default)]
+struct Art {
+    images: Vec<Image>,
+    pieces: Vec<Piece>,
+    colours: std::collections::HashMap<[u8; 4], usize>,
+}
+
+impl Art {
+    /// The index of a one-texel image of colour `c` (stretched into bars and fills).
+    fn colour(&mut self, c: [u8; 4]) -> usize {
+        *self.colours.entry(c).or_insert_with(|| {
+            self.images.push(Image {
+                w: 1,
+                h: 1,
+                rgba: c.to_vec(),
+            });
+            self.images.len() - 1
+        })
+    }
+
+    /// Show image `image` stretched over the upright rectangle at `pos`, `dst` big.
+    fn bar(&mut self, image: usize, pos: [f32; 2], dst: [f32; 2]) {
+        self.pieces.push(Piece {
+            layer: 0,
+            object: 0,
+            image,
+            pos,
+            dst,
+            rotation: 0.0,
+        });
+    }
+
+    /// Show `img` at `pos` (its `dst` world size, rotated by `rotation`).
+    fn image(&mut self, img: Image, pos: [f32; 2], dst: [f32; 2], rotation: f32) {
+        self.images.push(img);
+        let image = self.images.len() - 1;
+        self.pieces.push(Piece {
+            layer: 0,
+            object: 0,
+            image,
+            pos,
+            dst,
+            rotation,
+        });
+    }
+}
+
+/// Bake every visible shape, point and text object of `map`'s object layers into
+/// tilesets whose tiles start at gid `first_gid`, and set each object layer's
 /// [`crate::tiles::ObjectLayer::art`] to the quads that show them (replacing what was
 /// there). Invisible objects are not baked (hidden layers are: a game may show them).
 /// Never fails: what cannot be drawn is a warning.
 pub fn bake_objects(map: &mut TileMap, first_gid: u32, style: &ObjectStyle) -> BakedObjects {
     let mut out = BakedObjects::default();
-    let mut images = Vec::new();
+    let mut art = Art::default();
     let iso = map.orientation == Orientation::Isometric;
     let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
     for (li, layer) in map.layers.iter_mut().enumerate() {
@@ -106,7 +166,8 @@ pub fn bake_objects(map: &mut TileMap, first_gid: u32, style: &ObjectStyle) -> B
                     o.name
                 )
             };
-            let img = match &o.shape {
+            let before = art.pieces.len();
+            let drawn = match &o.shape {
                 ObjectShape::Text(t) => {
                     if !is_embedded_family(&t.font_family) {
                         out.warnings.push(format!(
@@ -115,33 +176,29 @@ pub fn bake_objects(map: &mut TileMap, first_gid: u32, style: &ObjectStyle) -> B
                             t.font_family
                         ));
                     }
-                    text_image(o, t, style)
+                    text_art(o, t, style, &mut art) || t.text.trim().is_empty()
                 }
-                _ => shape_image(o, l.color, style, iso.then_some((tw, th))),
+                ObjectShape::Rect
+                    if !iso && o.rotation == 0.0 && o.width > 0.0 && o.height > 0.0 =>
+                {
+                    rect_art(o, l.color, style, &mut art)
+                }
+                _ => shape_art(o, l.color, style, iso.then_some((tw, th)), &mut art),
             };
-            match img {
-                Some(mut img) => {
-                    img.layer = li;
-                    img.object = oi as u32;
-                    images.push(img);
-                }
-                None if matches!(&o.shape, ObjectShape::Text(t) if t.text.trim().is_empty()) => {}
-                None => out
-                    .warnings
-                    .push(format!("{}: nothing to draw (not finite or empty)", who())),
+            if !drawn {
+                out.warnings
+                    .push(format!("{}: nothing to draw (not finite or empty)", who()));
             }
+            for p in &mut art.pieces[before..] {
+                (p.layer, p.object) = (li, oi as u32);
+            }
+            out.objects += (art.pieces.len() > before) as u32;
         }
     }
-    if images.is_empty() {
+    if art.pieces.is_empty() {
         return out;
     }
-    if images.len() > 1 << 20 {
-        out.warnings.push(format!(
-            "{} objects to draw; only the first 2²⁰ are",
-            images.len()
-        ));
-        images.truncate(1 << 20);
-    }
+    let mut images = art.images;
     // Bound the texels: past the budget, bake everything smaller (stretched back).
     let texels: u64 = images.iter().map(|i| i.w as u64 * i.h as u64).sum();
     if texels > MAX_TEXELS {
@@ -154,49 +211,75 @@ pub fn bake_objects(map: &mut TileMap, first_gid: u32, style: &ObjectStyle) -> B
             shrink(img, f);
         }
     }
-    let sizes: Vec<(u32, u32, u32)> = images
-        .iter()
-        .enumerate()
-        .map(|(i, img)| (i as u32, img.w, img.h))
-        .collect();
-    let mut set = match Tileset::from_images(OBJECT_ART_TILESET, first_gid.max(1), &sizes) {
-        Ok(s) => s,
+    let sizes: Vec<(u32, u32)> = images.iter().map(|i| (i.w, i.h)).collect();
+    let (pages, placed) = match pack_pages(&sizes, ART_PAGE_SIDE, 1) {
+        Ok(p) => p,
         Err(e) => {
-            out.warnings.push(format!(
-                "the objects' images do not fit one atlas ({e}); not drawn"
-            ));
+            out.warnings
+                .push(format!("the objects' images: {e}; not drawn"));
             return out;
         }
     };
-    let (aw, ah) = (set.image_width as usize, set.image_height as usize);
-    let mut atlas = vec![0u8; aw * ah * 4];
-    for (i, img) in images.iter().enumerate() {
-        let Some((x, y, w, _)) = set.pixel_rect(i as u32) else {
-            continue;
-        };
-        for (row, src) in img.rgba.chunks_exact(w as usize * 4).enumerate() {
-            let at = ((y as usize + row) * aw + x as usize) * 4;
-            atlas[at..at + src.len()].copy_from_slice(src);
+    // Each page's images by local id, in input order; gids consecutive over pages.
+    let mut local = vec![0u32; images.len()];
+    let mut tiles: Vec<Vec<(u32, [u32; 4])>> = vec![Vec::new(); pages.len()];
+    for (i, &(page, x, y)) in placed.iter().enumerate() {
+        let t = &mut tiles[page as usize];
+        local[i] = t.len() as u32;
+        t.push((local[i], [x, y, images[i].w, images[i].h]));
+    }
+    let mut firsts = Vec::with_capacity(pages.len());
+    let mut next = first_gid.max(1) as u64;
+    for (page, &(pw, ph)) in pages.iter().enumerate() {
+        if next + tiles[page].len() as u64 > u32::MAX as u64 {
+            out.warnings
+                .push("the objects' images need more gids than are left; not drawn".into());
+            return out;
         }
-        out.texels += img.w as u64 * img.h as u64;
+        let mut set = match Tileset::from_packed(
+            OBJECT_ART_TILESET.into(),
+            next as u32,
+            (pw, ph),
+            &tiles[page],
+        ) {
+            Ok(s) => s,
+            Err(e) => {
+                out.warnings.push(format!("object images: {e}; not drawn"));
+                return out;
+            }
+        };
+        let mut atlas = vec![0u8; pw as usize * ph as usize * 4];
+        for (i, img) in images
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| placed[*i].0 as usize == page)
+        {
+            let (_, x, y) = placed[i];
+            for (row, src) in img.rgba.chunks_exact(img.w as usize * 4).enumerate() {
+                let at = ((y as usize + row) * pw as usize + x as usize) * 4;
+                atlas[at..at + src.len()].copy_from_slice(src);
+            }
+            out.texels += img.w as u64 * img.h as u64;
+        }
+        if let Err(e) = set.set_pixels(atlas) {
+            out.warnings.push(format!("object images: {e}; not drawn"));
+            return out;
+        }
+        firsts.push(set.first_gid);
+        next += tiles[page].len() as u64;
+        out.tilesets.push(set);
     }
-    if let Err(e) = set.set_pixels(atlas) {
-        out.warnings.push(format!("object images: {e}; not drawn"));
-        return out;
-    }
-    for (i, img) in images.iter().enumerate() {
-        if let Some(Layer::Objects(l)) = map.layers.get_mut(img.layer) {
+    for p in &art.pieces {
+        if let Some(Layer::Objects(l)) = map.layers.get_mut(p.layer) {
             l.art.push(ArtQuad {
-                object: img.object,
-                gid: set.first_gid + i as u32,
-                pos: img.pos,
-                dst: img.dst,
-                rotation: img.rotation,
+                object: p.object,
+                gid: firsts[placed[p.image].0 as usize] + local[p.image],
+                pos: p.pos,
+                dst: p.dst,
+                rotation: p.rotation,
             });
         }
     }
-    out.objects = images.len() as u32;
-    out.tileset = Some(set);
     out
 }
 
@@ -206,6 +289,9 @@ fn shrink(img: &mut Image, f: f32) {
         ((img.w as f32 * f) as u32).max(1),
         ((img.h as f32 * f) as u32).max(1),
     );
+    if (w, h) == (img.w, img.h) {
+        return;
+    }
     let mut rgba = vec![0u8; w as usize * h as usize * 4];
     for y in 0..h {
         for x in 0..w {
@@ -218,12 +304,61 @@ fn shrink(img: &mut Image, f: f32) {
     (img.w, img.h, img.rgba) = (w, h, rgba);
 }
 
+/// The longest side of a baked image: what fits a page with its padding.
+fn max_side(style: &ObjectStyle) -> u32 {
+    style.max_image_side.clamp(1, ART_PAGE_SIDE - 2)
+}
+
+/// An upright rectangle as stretched one-texel quads (any size costs four texels): its
+/// fill, then the shadow and the outline as four bars each, Tiled's square-ended
+/// outline `line_width` wide centred on the edges.
+fn rect_art(o: &MapObject, color: [u8; 4], style: &ObjectStyle, art: &mut Art) -> bool {
+    let (x, y, w, h) = (o.x, o.y, o.width, o.height);
+    if ![x, y, w, h].iter().all(|v| v.is_finite()) {
+        return false;
+    }
+    let lw = line_width(style);
+    let half = lw * 0.5;
+    let bars = [
+        ([x - half, y - half], [w + lw, lw]),
+        ([x - half, y + h - half], [w + lw, lw]),
+        ([x - half, y - half], [lw, h + lw]),
+        ([x + w - half, y - half], [lw, h + lw]),
+    ];
+    if style.fill_alpha > 0 {
+        let fill = art.colour([color[0], color[1], color[2], style.fill_alpha]);
+        art.bar(fill, [x, y], [w, h]);
+    }
+    if lw > 0.0 {
+        if style.shadow {
+            let black = art.colour([0, 0, 0, color[3]]);
+            for (p, d) in bars {
+                art.bar(black, [p[0] + half, p[1] + half], d);
+            }
+        }
+        let c = art.colour(color);
+        for (p, d) in bars {
+            art.bar(c, p, d);
+        }
+    }
+    true
+}
+
+/// The outline width of `style`, map pixels (0 to 64).
+fn line_width(style: &ObjectStyle) -> f32 {
+    if style.line_width.is_finite() {
+        style.line_width.clamp(0.0, 64.0)
+    } else {
+        2.0
+    }
+}
+
 /// A text object's image: upright, its quad rotated about the object's position.
-fn text_image(o: &MapObject, t: &super::map::TextObject, style: &ObjectStyle) -> Option<Image> {
+fn text_art(o: &MapObject, t: &super::map::TextObject, style: &ObjectStyle, art: &mut Art) -> bool {
     let layout = layout_text(t, o.width, o.height);
     let ([x0, y0], w, h, cov) = text_coverage(t, &layout);
     if w == 0 || h == 0 || !(o.x.is_finite() && o.y.is_finite()) {
-        return None;
+        return false;
     }
     let [r, g, b, a] = t.color;
     let mut rgba = Vec::with_capacity(cov.len() * 4);
@@ -237,21 +372,14 @@ fn text_image(o: &MapObject, t: &super::map::TextObject, style: &ObjectStyle) ->
     };
     let (s, c) = rot.sin_cos();
     let (dx, dy) = (x0 as f32, y0 as f32);
-    let mut img = Image {
-        layer: 0,
-        object: 0,
-        w,
-        h,
-        rgba,
-        pos: [o.x + dx * c - dy * s, o.y + dx * s + dy * c],
-        dst: [w as f32, h as f32],
-        rotation: rot,
-    };
+    let mut img = Image { w, h, rgba };
     let side = w.max(h);
-    if side > style.max_image_side {
-        shrink(&mut img, style.max_image_side as f32 / side as f32);
+    if side > max_side(style) {
+        shrink(&mut img, max_side(style) as f32 / side as f32);
     }
-    Some(img)
+    let pos = [o.x + dx * c - dy * s, o.y + dx * s + dy * c];
+    art.image(img, pos, [w as f32, h as f32], rot);
+    true
 }
 
 /// Tiled's pin marker for a point: a circle of radius `r` whose centre is two radii
@@ -271,12 +399,29 @@ fn pin(r: f32) -> Vec<[f32; 2]> {
 
 /// A shape object's image as it is on screen: its outline (rotated, and projected on
 /// an isometric map with tiles `iso`), filled unless a polyline.
+fn shape_art(
+    o: &MapObject,
+    color: [u8; 4],
+    style: &ObjectStyle,
+    iso: Option<(f32, f32)>,
+    art: &mut Art,
+) -> bool {
+    match shape_image(o, color, style, iso) {
+        Some((img, pos, dst)) => {
+            art.image(img, pos, dst, 0.0);
+            true
+        }
+        None => false,
+    }
+}
+
+/// [`shape_art`]'s image, its world top-left and size.
 fn shape_image(
     o: &MapObject,
     color: [u8; 4],
     style: &ObjectStyle,
     iso: Option<(f32, f32)>,
-) -> Option<Image> {
+) -> Option<(Image, [f32; 2], [f32; 2])> {
     if !(o.x.is_finite() && o.y.is_finite()) {
         return None;
     }
@@ -316,11 +461,7 @@ fn shape_image(
     if pts.iter().any(|p| !(p[0].is_finite() && p[1].is_finite())) {
         return None;
     }
-    let lw = if style.line_width.is_finite() {
-        style.line_width.clamp(0.0, 64.0)
-    } else {
-        2.0
-    };
+    let lw = line_width(style);
     let pad = lw + 2.0;
     let (mut lo, mut hi) = ([f32::MAX; 2], [f32::MIN; 2]);
     for p in &pts {
@@ -334,7 +475,7 @@ fn shape_image(
         return None;
     }
     let side = ww.max(wh);
-    let k = (style.max_image_side.max(1) as f32 / side).min(1.0);
+    let k = (max_side(style) as f32 / side).min(1.0);
     let (w, h) = (
         ((ww * k).ceil() as u32).max(1),
         ((wh * k).ceil() as u32).max(1),
@@ -390,14 +531,5 @@ fn shape_image(
         let c = p.demultiply();
         rgba.extend_from_slice(&[c.red(), c.green(), c.blue(), c.alpha()]);
     }
-    Some(Image {
-        layer: 0,
-        object: 0,
-        w,
-        h,
-        rgba,
-        pos: lo,
-        dst: [ww, wh],
-        rotation: 0.0,
-    })
+    Some((Image { w, h, rgba }, lo, [ww, wh]))
 }

@@ -112,18 +112,16 @@ impl TiledMap {
     }
 
     /// Draw its shape, point and text objects as Tiled does (`Some(style)`), or only
-    /// its tile objects (`None`): bakes them ([`crate::tiles::bake_objects`]) into one
-    /// extra tileset ([`crate::tiles::OBJECT_ART_TILESET`], last in
-    /// [`TiledMap::tilesets`], its image path empty) replacing any earlier one, and
+    /// its tile objects (`None`): bakes them ([`crate::tiles::bake_objects`]) into
+    /// extra tilesets ([`crate::tiles::OBJECT_ART_TILESET`], last in
+    /// [`TiledMap::tilesets`], their image paths empty) replacing any earlier ones, and
     /// adds what was not drawn to [`TiledMap::warnings`]. [`crate::tiles::open_map`]
     /// calls it with the default style; call it again after changing objects.
     pub fn draw_objects(&mut self, style: Option<&super::object_art::ObjectStyle>) {
         use super::object_art::OBJECT_ART_TILESET;
-        if let Some(i) = self
-            .tilesets
-            .iter()
-            .position(|t| t.name == OBJECT_ART_TILESET && t.pixels().is_some())
-        {
+        while let Some(i) = (0..self.tilesets.len()).find(|&i| {
+            self.tilesets[i].name == OBJECT_ART_TILESET && self.images[i].as_os_str().is_empty()
+        }) {
             self.tilesets.remove(i);
             self.images.remove(i);
             self.tile_images.remove(i);
@@ -148,12 +146,12 @@ impl TiledMap {
             .clamp(1, u32::MAX as u64) as u32;
         let baked = super::object_art::bake_objects(&mut self.map, first, style);
         self.warnings.extend(baked.warnings);
-        if let Some(set) = baked.tileset {
+        for set in baked.tilesets {
             self.tilesets.push(set);
             self.images.push(PathBuf::new());
             self.tile_images.push(Vec::new());
-            self.whole_images.resize(self.tilesets.len(), false);
         }
+        self.whole_images.resize(self.tilesets.len(), false);
     }
 
     /// The tilesets with their own pixels, as the renderers take them; errors naming

@@ -248,6 +248,31 @@ impl Tileset {
         if let Some(t) = tiles.iter().find(|t| t.1 == 0 || t.2 == 0) {
             return Err(bad(format!("tile {} has an empty image", t.0)));
         }
+        let sizes: Vec<(u32, u32)> = tiles.iter().map(|t| (t.1, t.2)).collect();
+        let ((aw, ah), pos) =
+            super::atlas_pack::pack_shelves(&sizes, super::atlas_pack::MAX_ATLAS_SIDE, 1)
+                .map_err(bad)?;
+        let placed: Vec<(u32, [u32; 4])> = tiles
+            .iter()
+            .zip(pos)
+            .map(|(t, p)| (t.0, [p.0, p.1, t.1, t.2]))
+            .collect();
+        Self::from_packed(name, first_gid, (aw, ah), &placed)
+    }
+
+    /// An image collection whose images are already placed in a `width × height`
+    /// atlas: `tiles` are `(local id, [x, y, w, h])` (ids may have gaps; rectangles
+    /// inside the atlas). What [`Tileset::from_images`] builds after packing.
+    pub(crate) fn from_packed(
+        name: String,
+        first_gid: u32,
+        (aw, ah): (u32, u32),
+        tiles: &[(u32, [u32; 4])],
+    ) -> Result<Self, TilesetError> {
+        let bad = |m: String| TilesetError::Geometry(format!("{name}: {m}"));
+        if first_gid == 0 || tiles.is_empty() {
+            return Err(bad("an empty collection, or first_gid 0".into()));
+        }
         let count = tiles.iter().map(|t| t.0 as u64 + 1).max().unwrap_or(0);
         if count > 1 << 20 {
             return Err(bad(format!(
@@ -255,22 +280,21 @@ impl Tileset {
                 count - 1
             )));
         }
-        let sizes: Vec<(u32, u32)> = tiles.iter().map(|t| (t.1, t.2)).collect();
-        let ((aw, ah), pos) =
-            super::atlas_pack::pack_shelves(&sizes, super::atlas_pack::MAX_ATLAS_SIDE, 1)
-                .map_err(bad)?;
         let mut rects = vec![None; count as usize];
-        for (t, p) in tiles.iter().zip(pos) {
-            if rects[t.0 as usize].is_some() {
-                return Err(bad(format!("tile {} appears twice", t.0)));
+        for &(id, r) in tiles {
+            if r[0] as u64 + r[2] as u64 > aw as u64 || r[1] as u64 + r[3] as u64 > ah as u64 {
+                return Err(bad(format!("tile {id} lies outside the {aw}×{ah} atlas")));
             }
-            rects[t.0 as usize] = Some([p.0, p.1, t.1, t.2]);
+            if rects[id as usize].is_some() {
+                return Err(bad(format!("tile {id} appears twice")));
+            }
+            rects[id as usize] = Some(r);
         }
         Ok(Self {
             name,
             first_gid,
-            tile_width: sizes.iter().map(|s| s.0).max().unwrap_or(1),
-            tile_height: sizes.iter().map(|s| s.1).max().unwrap_or(1),
+            tile_width: tiles.iter().map(|t| t.1[2]).max().unwrap_or(1),
+            tile_height: tiles.iter().map(|t| t.1[3]).max().unwrap_or(1),
             margin: 0,
             spacing: 0,
             image_width: aw,
