@@ -810,3 +810,32 @@ fn object_images_page_and_draw_the_same_on_any_page() {
     let z = bake_objects(&mut zone, 1, &ObjectStyle::default());
     assert_eq!(z.texels, 3, "fill, shadow and outline colours");
 }
+
+/// A missing image's placeholder costs one tile's texels whatever size the file
+/// declares; past 2²⁰ tiles the set draws nothing, with a warning, never a huge
+/// allocation.
+#[test]
+fn placeholders_are_bounded_by_the_tile_not_the_declared_atlas() {
+    let dir = tmpdir("bounded");
+    let json = r#"{"orientation":"orthogonal","tilewidth":16,"tileheight":16,"width":2,"height":1,
+  "layers":[{"type":"tilelayer","name":"l","width":2,"height":1,"data":[60001, 3]}],
+  "tilesets":[
+   {"firstgid":1,"name":"big","tilewidth":16,"tileheight":16,"tilecount":62500,"columns":250,"image":"big.png","imagewidth":4000,"imageheight":4000},
+   {"firstgid":70000,"name":"huge","tilewidth":8,"tileheight":8,"image":"huge.png","imagewidth":60000,"imageheight":60000}]}"#;
+    std::fs::write(dir.join("b.tmj"), json).unwrap();
+    let m = open_map(dir.join("b.tmj")).unwrap();
+    let big = &m.tilesets[0];
+    assert_eq!(big.tile_count(), 62500);
+    assert_eq!(big.pixels().unwrap().len(), 16 * 16 * 4);
+    assert!(m.tilesets[1].pixels().unwrap().len() <= 4);
+    assert!(
+        m.warnings.iter().any(|w| w.contains("huge") && w.contains("not drawn")),
+        "{:?}",
+        m.warnings
+    );
+    let px = render(&m, 32, 16);
+    assert_eq!(px(2, 2), MISSING_COLORS[0]);
+    assert_eq!(px(12, 12), MISSING_COLORS[0]);
+    assert_eq!(px(12, 2), MISSING_COLORS[1]);
+    std::fs::remove_dir_all(&dir).ok();
+}

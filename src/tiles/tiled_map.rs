@@ -510,16 +510,40 @@ fn checker(atlas: &mut [u8], aw: usize, (x, y, w, h): (u32, u32, u32, u32)) {
     }
 }
 
-/// The placeholder atlas of `set`: every tile a magenta-and-black checker.
-pub(crate) fn placeholder_atlas(set: &Tileset) -> Vec<u8> {
-    let (aw, ah) = (set.image_width as usize, set.image_height as usize);
-    let mut atlas = vec![0u8; aw * ah * 4];
-    for id in 0..set.tile_count() {
-        if let Some(r) = set.pixel_rect(id) {
-            checker(&mut atlas, aw, r);
+/// Most texels of the one tile image a missing image's placeholder has (2²⁴: 64 MiB).
+const MAX_PLACEHOLDER_TEXELS: u64 = 1 << 24;
+
+/// `set` (whose image is missing) turned into its placeholder: every tile shows the
+/// same magenta-and-black checker of the tile's size, kept once (a collection whose ids
+/// all show one rectangle), so the memory does not grow with the declared atlas; its
+/// pixels. A set whose tiles are over [`MAX_PLACEHOLDER_TEXELS`] or that has more than
+/// 2²⁰ tiles draws nothing instead (a warning says so).
+fn placeholder(set: &mut Tileset, who: &str, warnings: &mut Vec<String>) -> Vec<u8> {
+    let (tw, th) = (set.tile_width.max(1), set.tile_height.max(1));
+    let ids: Vec<(u32, [u32; 4])> = (0..set.tile_count().min(1 << 20))
+        .map(|id| (id, [0, 0, tw, th]))
+        .collect();
+    let fits = tw as u64 * th as u64 <= MAX_PLACEHOLDER_TEXELS && set.tile_count() <= 1 << 20;
+    let layout = Tileset::from_packed(set.name.clone(), set.first_gid, (tw, th), &ids);
+    match layout {
+        Ok(layout) if fits => {
+            *set = set.regridded(layout);
+            let mut rgba = vec![0u8; tw as usize * th as usize * 4];
+            checker(&mut rgba, tw as usize, (0, 0, tw, th));
+            rgba
+        }
+        _ => {
+            warnings.push(format!(
+                "{who}: {} tiles of {tw}×{th} are too many or too large for a placeholder; \
+                 they are not drawn",
+                set.tile_count()
+            ));
+            if let Ok(one) = Tileset::new(set.name.clone(), set.first_gid, (1, 1), 0, 0, (1, 1)) {
+                *set = set.regridded(one.with_grid(None, Some(1)).0);
+            }
+            vec![0; 4]
         }
     }
-    atlas
 }
 
 /// What a missing or undecodable image becomes: a warning naming the file and what
@@ -603,7 +627,7 @@ fn grid_atlas(
         Ok(img) => img,
         Err(e) => {
             missing(e, who, warnings)?;
-            return Ok(placeholder_atlas(set));
+            return Ok(placeholder(set, who, warnings));
         }
     };
     let (w, h) = img.dimensions();
