@@ -829,7 +829,9 @@ fn placeholders_are_bounded_by_the_tile_not_the_declared_atlas() {
     assert_eq!(big.pixels().unwrap().len(), 16 * 16 * 4);
     assert!(m.tilesets[1].pixels().unwrap().len() <= 4);
     assert!(
-        m.warnings.iter().any(|w| w.contains("huge") && w.contains("not drawn")),
+        m.warnings
+            .iter()
+            .any(|w| w.contains("huge") && w.contains("not drawn")),
         "{:?}",
         m.warnings
     );

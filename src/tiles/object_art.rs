@@ -113,20 +113,17 @@ impl Art {
 
     /// Show image `image` stretched over the upright rectangle at `pos`, `dst` big.
     fn bar(&mut self, image: usize, pos: [f32; 2], dst: [f32; 2]) {
-        self.pieces.push(Piece {
-            layer: 0,
-            object: 0,
-            image,
-            pos,
-            dst,
-            rotation: 0.0,
-        });
+        self.show(image, pos, dst, 0.0);
     }
 
     /// Show `img` at `pos` (its `dst` world size, rotated by `rotation`).
     fn image(&mut self, img: Image, pos: [f32; 2], dst: [f32; 2], rotation: f32) {
         self.images.push(img);
-        let image = self.images.len() - 1;
+        self.show(self.images.len() - 1, pos, dst, rotation);
+    }
+
+    /// A quad of image `image` (its object filled in by the caller).
+    fn show(&mut self, image: usize, pos: [f32; 2], dst: [f32; 2], rotation: f32) {
         self.pieces.push(Piece {
             layer: 0,
             object: 0,
@@ -146,6 +143,7 @@ impl Art {
 pub fn bake_objects(map: &mut TileMap, first_gid: u32, style: &ObjectStyle) -> BakedObjects {
     let mut out = BakedObjects::default();
     let mut art = Art::default();
+    let mut families: std::collections::BTreeMap<String, (u32, String)> = Default::default();
     let iso = map.orientation == Orientation::Isometric;
     let (tw, th) = (map.tile_width as f32, map.tile_height as f32);
     for (li, layer) in map.layers.iter_mut().enumerate() {
@@ -170,11 +168,8 @@ pub fn bake_objects(map: &mut TileMap, first_gid: u32, style: &ObjectStyle) -> B
             let drawn = match &o.shape {
                 ObjectShape::Text(t) => {
                     if !is_embedded_family(&t.font_family) {
-                        out.warnings.push(format!(
-                            "{}: font family {:?} is not embedded; drawn in {EMBEDDED_FONT_FAMILY}",
-                            who(),
-                            t.font_family
-                        ));
+                        let f = families.entry(t.font_family.clone()).or_insert((0, who()));
+                        f.0 += 1;
                     }
                     text_art(o, t, style, &mut art) || t.text.trim().is_empty()
                 }
@@ -194,6 +189,13 @@ pub fn bake_objects(map: &mut TileMap, first_gid: u32, style: &ObjectStyle) -> B
             }
             out.objects += (art.pieces.len() > before) as u32;
         }
+    }
+    // One warning per font family, not per text object.
+    for (family, (n, first)) in families {
+        out.warnings.push(format!(
+            "font family {family:?} is not embedded; its {n} text object(s) (the first: \
+             {first}) are drawn in {EMBEDDED_FONT_FAMILY}"
+        ));
     }
     if art.pieces.is_empty() {
         return out;

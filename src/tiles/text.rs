@@ -146,61 +146,75 @@ pub fn layout_text(t: &TextObject, width: f32, height: f32) -> TextLayout {
             TextAlign::Right => width - natural,
         };
         let baseline = top + ascent + i as f32 * spacing;
-        let mut x = x0;
-        let mut prev: Option<GlyphId> = None;
+        let mut pen = Pen::new(font, scale, t.kerning, x0);
         let mut glyphs = Vec::with_capacity(chars.len());
         for &c in &chars[..trimmed] {
-            let id = font.glyph_id(c);
-            if let (Some(p), true) = (prev, t.kerning) {
-                x += sf.kern(p, id);
-            }
+            let (id, x) = pen.add(c);
             glyphs.push(id.with_scale_and_position(scale, ab_glyph::point(x, baseline)));
-            x += sf.h_advance(id);
             if c == ' ' {
-                x += extra;
+                pen.x += extra;
             }
-            prev = Some(id);
         }
         out.lines.push(TextLine {
             glyphs,
-            x: [x0, x],
+            x: [x0, pen.x],
             baseline,
         });
     }
     out
 }
 
+/// A pen moving along a line: glyph advances, kerned against the previous glyph when
+/// asked.
+struct Pen<'a> {
+    font: ab_glyph::PxScaleFont<&'a FontRef<'a>>,
+    kerning: bool,
+    prev: Option<GlyphId>,
+    /// Where the next glyph starts (before its kerning), pixels.
+    x: f32,
+}
+
+impl<'a> Pen<'a> {
+    fn new(font: &'a FontRef<'a>, scale: PxScale, kerning: bool, x: f32) -> Self {
+        Self {
+            font: font.as_scaled(scale),
+            kerning,
+            prev: None,
+            x,
+        }
+    }
+
+    /// Place `c`: its glyph and the pen position it is drawn at; the pen moves past it.
+    fn add(&mut self, c: char) -> (GlyphId, f32) {
+        let id = self.font.glyph_id(c);
+        if let (Some(p), true) = (self.prev, self.kerning) {
+            self.x += self.font.kern(p, id);
+        }
+        let at = self.x;
+        self.x += self.font.h_advance(id);
+        self.prev = Some(id);
+        (id, at)
+    }
+}
+
 /// Pen advance of `chars` on one line (kerned when asked).
 fn pen_width(font: &FontRef<'_>, scale: PxScale, kerning: bool, chars: &[char]) -> f32 {
-    let sf = font.as_scaled(scale);
-    let mut x = 0.0;
-    let mut prev: Option<GlyphId> = None;
+    let mut pen = Pen::new(font, scale, kerning, 0.0);
     for &c in chars {
-        let id = font.glyph_id(c);
-        if let (Some(p), true) = (prev, kerning) {
-            x += sf.kern(p, id);
-        }
-        x += sf.h_advance(id);
-        prev = Some(id);
+        pen.add(c);
     }
-    x
+    pen.x
 }
 
 /// How many of `chars` start the next wrapped line: up to the last space before the
 /// line would be wider than `width` (trailing spaces may overhang), or, when a single
 /// word is too wide, as many of its characters as fit (at least one).
 fn fit(font: &FontRef<'_>, scale: PxScale, kerning: bool, chars: &[char], width: f32) -> usize {
-    let sf = font.as_scaled(scale);
-    let mut x = 0.0;
-    let mut prev: Option<GlyphId> = None;
+    let mut pen = Pen::new(font, scale, kerning, 0.0);
     let mut last_break = None;
     for (i, &c) in chars.iter().enumerate() {
-        let id = font.glyph_id(c);
-        if let (Some(p), true) = (prev, kerning) {
-            x += sf.kern(p, id);
-        }
-        x += sf.h_advance(id);
-        prev = Some(id);
+        pen.add(c);
+        let x = pen.x;
         if c == ' ' {
             last_break = Some(i + 1);
             continue;
