@@ -841,3 +841,61 @@ fn placeholders_are_bounded_by_the_tile_not_the_declared_atlas() {
     assert_eq!(px(12, 2), MISSING_COLORS[1]);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Tiled's transparent colour (`trans`, `transparentcolor`) and a tileset's
+/// `tilerendersize="grid"` with both fill modes, in TMX and JSON (the JSON map's third
+/// tileset external, as `.tsj`, so the TSX conversion carries them too).
+#[test]
+fn transparent_colours_and_grid_render_sizes() {
+    let dir = tmpdir("trans");
+    let magenta = |x: u32, y: u32| x < 4 && y < 4;
+    image::RgbaImage::from_fn(32, 16, |x, y| {
+        image::Rgba(if magenta(x, y) {
+            [255, 0, 255, 255]
+        } else {
+            texel(x, y)
+        })
+    })
+    .save(dir.join("keyed.png"))
+    .unwrap();
+    write_atlas(&dir.join("big.png"), 64, 32);
+    write_atlas(&dir.join("wide.png"), 32, 16);
+    std::fs::write(
+        dir.join("wide.tsj"),
+        r#"{"name":"wide","tilewidth":32,"tileheight":16,"tilecount":1,"columns":1,"image":"wide.png","imagewidth":32,"imageheight":16,"tilerendersize":"grid","fillmode":"preserve-aspect-fit"}"#,
+    )
+    .unwrap();
+    let keyed = (
+        r#" <tileset firstgid="1" name="keyed" tilewidth="16" tileheight="16" tilecount="2" columns="2"><image source="keyed.png" trans="ff00ff" width="32" height="16"/></tileset>"#,
+        r##"{"firstgid":1,"name":"keyed","tilewidth":16,"tileheight":16,"tilecount":2,"columns":2,"image":"keyed.png","imagewidth":32,"imageheight":16,"transparentcolor":"#ff00ff"}"##,
+    );
+    let big = (
+        r#" <tileset firstgid="3" name="big" tilewidth="32" tileheight="32" tilecount="2" columns="2" tilerendersize="grid"><image source="big.png" width="64" height="32"/></tileset>"#,
+        r#"{"firstgid":3,"name":"big","tilewidth":32,"tileheight":32,"tilecount":2,"columns":2,"image":"big.png","imagewidth":64,"imageheight":32,"tilerendersize":"grid"}"#,
+    );
+    let wide = (
+        r#" <tileset firstgid="5" source="wide.tsj"/>"#,
+        r#"{"firstgid":5,"source":"wide.tsj"}"#,
+    );
+    let pair = map_pair(3, 1, &[keyed, big, wide], &[1, 4, 5], ("", ""));
+    for (name, m) in open_pair(&dir, "m", &pair) {
+        let px = render(&m, 48, 16);
+        // The keyed texels are transparent, the rest as they are.
+        assert_eq!(px(1, 1), [0; 4], "{name}");
+        assert_eq!(px(6, 6), texel(6, 6), "{name}");
+        // A 32 × 32 tile drawn over the 16 × 16 cell: every other texel (nearest, at
+        // the pixel centre).
+        for (x, y) in [(0, 0), (5, 9), (15, 15)] {
+            assert_eq!(
+                px(16 + x, y),
+                texel(32 + 2 * x + 1, 2 * y + 1),
+                "{name}: ({x}, {y})"
+            );
+        }
+        // A 32 × 16 tile fitted into the cell: 16 × 8, centred (rows 4..12).
+        assert_eq!(px(32 + 3, 2), [0; 4], "{name}: above the fitted tile");
+        assert_eq!(px(32 + 3, 14), [0; 4], "{name}: below it");
+        assert_eq!(px(32 + 3, 4 + 2), texel(2 * 3 + 1, 2 * 2 + 1), "{name}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

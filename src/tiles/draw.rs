@@ -21,7 +21,7 @@ use super::map::{
     ChunkPos, ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, StaggerAxis,
     Tile, TileLayer, TileMap, TilePos, NO_TINT,
 };
-use super::tileset::Tileset;
+use super::tileset::{FillMode, TileRenderSize, Tileset};
 use super::visible::{ChunkIndex, ChunkStats};
 use crate::math::Aabb2;
 use crate::spatial::BroadphaseError;
@@ -177,19 +177,43 @@ fn flags_of(t: Tile) -> u16 {
     (t.flip_h as u16 * FLIP_H) | (t.flip_v as u16 * FLIP_V) | (t.flip_d as u16 * FLIP_D)
 }
 
-/// The prototype of local tile `local` of `set` (shown at `time_ms`).
-fn proto(set: &Tileset, atlas: u16, local: u32, map_th: u32, time_ms: u64) -> Proto {
+/// Where a `sw × sh` tile image of `set` is drawn in a tile layer's cell of the map's
+/// `cell` size: its offset from the cell's top-left and the size drawn. At its own
+/// size, bottom-aligned; at the grid's size when the set's `render_size` is
+/// [`TileRenderSize::Grid`] (stretched, or fitted and centred); then `tile_offset`.
+fn cell_placement(set: &Tileset, (sw, sh): (u32, u32), cell: (u32, u32)) -> ([f32; 2], [f32; 2]) {
+    let (sw, sh) = (sw as u16 as f32, sh as u16 as f32);
+    let (cw, ch) = (cell.0 as f32, cell.1 as f32);
+    let (dx, dy, w, h) = match (set.render_size, set.fill_mode) {
+        (TileRenderSize::Tile, _) => (0.0, ch - sh, sw, sh),
+        (TileRenderSize::Grid, FillMode::Stretch) => (0.0, 0.0, cw, ch),
+        (TileRenderSize::Grid, FillMode::PreserveAspectFit) => {
+            let k = (cw / sw).min(ch / sh);
+            let (w, h) = (sw * k, sh * k);
+            ((cw - w) * 0.5, (ch - h) * 0.5, w, h)
+        }
+    };
+    let off = set.tile_offset;
+    ([dx + off[0] as f32, dy + off[1] as f32], [w, h])
+}
+
+/// The prototype of local tile `local` of `set` (shown at `time_ms`) in a map of
+/// `cell`-sized tiles.
+fn proto(set: &Tileset, atlas: u16, local: u32, cell: (u32, u32), time_ms: u64) -> Proto {
     match set.pixel_rect(set.frame_at(local, time_ms)) {
-        Some((sx, sy, sw, sh)) => Proto {
-            src: [sx as u16, sy as u16],
-            size: [sw as u16, sh as u16],
-            dst: [sw as u16 as f32, sh as u16 as f32],
-            atlas,
-            dx: set.tile_offset[0] as f32,
-            dy: map_th as f32 - sh as f32 + set.tile_offset[1] as f32,
-            valid: true,
-            animated: set.is_animated(local),
-        },
+        Some((sx, sy, sw, sh)) => {
+            let ([dx, dy], dst) = cell_placement(set, (sw, sh), cell);
+            Proto {
+                src: [sx as u16, sy as u16],
+                size: [sw as u16, sh as u16],
+                dst,
+                atlas,
+                dx,
+                dy,
+                valid: true,
+                animated: set.is_animated(local),
+            }
+        }
         None => Proto::default(),
     }
 }
@@ -722,7 +746,7 @@ impl TileScene {
             &map,
         );
         let order: Vec<u16> = idx.iter().map(|&i| i as u16).collect();
-        let th = map.tile_height;
+        let cell = (map.tile_width, map.tile_height);
         let max_gid = sets
             .iter()
             .map(|s| s.first_gid as u64 + s.tile_count() as u64)
@@ -735,7 +759,7 @@ impl TileScene {
             for (si, set) in sets.iter().enumerate() {
                 for local in 0..set.tile_count() {
                     let gid = set.first_gid + local;
-                    protos[gid as usize] = proto(set, order[si], local, th, 0);
+                    protos[gid as usize] = proto(set, order[si], local, cell, 0);
                     if set.is_animated(local) {
                         animated.push((gid, si, local));
                     }
@@ -833,9 +857,9 @@ impl TileScene {
 
     /// Point the animated gids' prototypes at their frame at `time_ms`.
     pub(super) fn refresh_animations(&mut self, time_ms: u64) {
-        let th = self.map.tile_height;
+        let cell = (self.map.tile_width, self.map.tile_height);
         for &(gid, si, local) in &self.animated {
-            self.protos[gid as usize] = proto(&self.sets[si], self.order[si], local, th, time_ms);
+            self.protos[gid as usize] = proto(&self.sets[si], self.order[si], local, cell, time_ms);
         }
     }
 
@@ -852,11 +876,11 @@ impl TileScene {
         stats: &mut DrawStats,
         vis: &mut Vec<ChunkPos>,
     ) -> Result<(), SceneError> {
-        let th = self.map.tile_height;
+        let cell = (self.map.tile_width, self.map.tile_height);
         let (sets, order) = (&self.sets, &self.order);
         let fallback = |t: Tile| {
             let (si, local) = lookup(sets, t.gid)?;
-            Some(proto(&sets[si], order[si], local, th, time_ms))
+            Some(proto(&sets[si], order[si], local, cell, time_ms))
         };
         let centre = view.center().to_array();
         let layer = &self.map.layers[li];
@@ -1002,7 +1026,7 @@ pub fn quads_in_range(
         * 2
         + 1;
     let mut stats = DrawStats::default();
-    let th = map.tile_height as f32;
+    let cell = (map.tile_width, map.tile_height);
     let grid = map.stagger_grid();
     let stagger_x = grid.filter(|g| g.stagger.axis == StaggerAxis::X);
     let centre = view.center().to_array();
@@ -1041,10 +1065,12 @@ pub fn quads_in_range(
                                 quad_at(&sets, &order, t, wx, wy, time_ms, l.opacity)
                             {
                                 // Images are bottom-aligned to the cell (each by its own
-                                // height in an image collection), then offset.
-                                let off = sets[si].tile_offset;
-                                q.pos[0] += off[0] as f32;
-                                q.pos[1] += th - q.size[1] as f32 + off[1] as f32;
+                                // height in an image collection), or drawn at the
+                                // grid's size, then offset.
+                                let size = (q.size[0] as u32, q.size[1] as u32);
+                                let (d, dst) = cell_placement(&sets[si], size, cell);
+                                q.pos = [q.pos[0] + d[0], q.pos[1] + d[1]];
+                                q.dst = dst;
                                 q.tint = l.tint;
                                 if touches(&q, &lview) {
                                     out.push(q);
@@ -1175,6 +1201,14 @@ mod tests {
             rng.range_u32(0, 9) as i32 - 4,
             rng.range_u32(0, 9) as i32 - 4,
         ];
+        // Drawn at the grid's size (stretched or fitted) in some maps.
+        let (render, fill) = match rng.range_u32(0, 3) {
+            0 => (TileRenderSize::Tile, FillMode::Stretch),
+            1 => (TileRenderSize::Grid, FillMode::Stretch),
+            _ => (TileRenderSize::Grid, FillMode::PreserveAspectFit),
+        };
+        tall.render_size = render;
+        tall.fill_mode = fill;
         let sets = vec![
             tall,
             Tileset::new("base", 1, (16, 8), 0, 0, (64, 32)).unwrap(),
@@ -1235,6 +1269,21 @@ mod tests {
         );
         objects.offset = [7.0, -3.0];
         objects.opacity = 0.75;
+        // Baked images of shapes, interleaved with the sprites by object index.
+        objects.art = (0..40)
+            .step_by(5)
+            .map(|k| crate::tiles::ArtQuad {
+                object: k,
+                gid: rng.range_u32(1, 17),
+                pos: [rng.range_f32(-500.0, 500.0), rng.range_f32(-500.0, 500.0)],
+                dst: [rng.range_f32(1.0, 200.0), rng.range_f32(1.0, 200.0)],
+                rotation: if k % 2 == 0 {
+                    0.0
+                } else {
+                    rng.range_f32(-3.0, 3.0)
+                },
+            })
+            .collect();
         map.layers.push(Layer::Objects(objects));
         map.layers.push(Layer::Image(crate::tiles::ImageLayer {
             name: "sky".into(),

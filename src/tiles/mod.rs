@@ -61,7 +61,9 @@ pub use text::{
 #[cfg(feature = "tiled")]
 pub use tiled_json::{load_tiled_json, parse_tiled_json};
 pub use tiled_map::{load_atlases, TileImage, TiledError, TiledMap, MISSING_COLORS};
-pub use tileset::{Frame, ObjectAlignment, Property, Tileset, TilesetError};
+pub use tileset::{
+    FillMode, Frame, ObjectAlignment, Property, TileRenderSize, Tileset, TilesetError,
+};
 #[cfg(feature = "tiled")]
 pub use tmx::{load_tmx, parse_tmx};
 pub use visible::{ChunkIndex, ChunkStats};

@@ -23,7 +23,7 @@ use super::tiled_map::{
     atlas_size, collection_set, image_layer_set, parse_color, sub_rect, tiled_object_to_world,
     Inherit, LoadedSet, TileImage, TiledError, TiledMap, MAX_LAYER_TILES,
 };
-use super::tileset::{Frame, ObjectAlignment, Property, Tileset};
+use super::tileset::{FillMode, Frame, ObjectAlignment, Property, TileRenderSize, Tileset};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -90,6 +90,8 @@ struct JLayer {
     tintcolor: Option<String>,
     /// An object layer's colour.
     color: Option<String>,
+    /// An image layer's transparent colour.
+    transparentcolor: Option<String>,
     /// An image layer's image.
     image: Option<String>,
     #[serde(default)]
@@ -255,6 +257,19 @@ struct JTileset {
     tiles: Vec<JTile>,
     tileoffset: Option<JPoint>,
     objectalignment: Option<String>,
+    /// `"tile"` (default) or `"grid"`.
+    tilerendersize: Option<String>,
+    /// `"stretch"` (default) or `"preserve-aspect-fit"`.
+    fillmode: Option<String>,
+    transparentcolor: Option<String>,
+}
+
+impl JTileset {
+    /// Its `transparentcolor` as RGB (ignored when not a colour).
+    fn transparent(&self) -> Option<[u8; 3]> {
+        let c = parse_color(self.transparentcolor.as_deref()?)?;
+        Some([c[0], c[1], c[2]])
+    }
 }
 
 #[derive(Deserialize)]
@@ -557,12 +572,17 @@ fn layers(map: &mut TileMap, ls: &[JLayer], up: &Inherit, cx: &mut Ctx) -> Resul
                     continue;
                 };
                 let gid = cx.next_gid;
-                let set = image_layer_set(
+                let mut set = image_layer_set(
                     &l.name,
                     gid,
                     cx.dir.join(image),
                     (l.imagewidth, l.imageheight),
                 )?;
+                set.0.transparent_color = l
+                    .transparentcolor
+                    .as_deref()
+                    .and_then(parse_color)
+                    .map(|c| [c[0], c[1], c[2]]);
                 cx.next_gid = gid
                     .checked_add(1)
                     .ok_or_else(|| TiledError::Invalid("more than 2³² tile ids".into()))?;
@@ -741,6 +761,7 @@ fn json_tileset(t: &JTileset, first_gid: u32, dir: &Path) -> Result<LoadedSet, T
                             id: tile.id,
                             path,
                             rect,
+                            transparent: t.transparent(),
                         },
                         w,
                         h,
@@ -765,6 +786,15 @@ fn json_tileset(t: &JTileset, first_gid: u32, dir: &Path) -> Result<LoadedSet, T
         .as_deref()
         .and_then(ObjectAlignment::from_tiled)
         .unwrap_or_default();
+    set.render_size = match t.tilerendersize.as_deref() {
+        Some("grid") => TileRenderSize::Grid,
+        _ => TileRenderSize::Tile,
+    };
+    set.fill_mode = match t.fillmode.as_deref() {
+        Some("preserve-aspect-fit") => FillMode::PreserveAspectFit,
+        _ => FillMode::Stretch,
+    };
+    set.transparent_color = t.transparent();
     for tile in &t.tiles {
         if let Some(g) = tile.objectgroup.as_ref().filter(|g| !g.objects.is_empty()) {
             let shapes = g
@@ -889,11 +919,25 @@ pub(super) fn tsj_to_tsx(text: &str) -> Result<String, TiledError> {
                 .as_deref()
                 .filter(|a| ObjectAlignment::from_tiled(a).is_some())
                 .map(|a| format!(" objectalignment=\"{a}\""))
+                .unwrap_or_default()
+            + &t.tilerendersize
+                .as_deref()
+                .filter(|a| matches!(*a, "tile" | "grid"))
+                .map(|a| format!(" tilerendersize=\"{a}\""))
+                .unwrap_or_default()
+            + &t.fillmode
+                .as_deref()
+                .filter(|a| matches!(*a, "stretch" | "preserve-aspect-fit"))
+                .map(|a| format!(" fillmode=\"{a}\""))
                 .unwrap_or_default(),
     );
+    let trans = t
+        .transparent()
+        .map(|[r, g, b]| format!(" trans=\"{r:02x}{g:02x}{b:02x}\""))
+        .unwrap_or_default();
     let image = |indent: &str, src: &str, w: u32, h: u32| {
         format!(
-            "{indent}<image source=\"{}\" width=\"{w}\" height=\"{h}\"/>\n",
+            "{indent}<image source=\"{}\"{trans} width=\"{w}\" height=\"{h}\"/>\n",
             esc(src)
         )
     };

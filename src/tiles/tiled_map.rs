@@ -194,6 +194,8 @@ pub struct TileImage {
     /// The part of the image the tile shows, `[x, y, width, height]` pixels (Tiled 1.9's
     /// tile `x`/`y`/`width`/`height`); `None`: the whole image.
     pub rect: Option<[u32; 4]>,
+    /// Texels of this exact colour are transparent (the image's `trans`).
+    pub transparent: Option<[u8; 3]>,
 }
 
 /// A tileset and where its pixels come from: the atlas image, and for an image
@@ -491,6 +493,19 @@ fn read_rgba(path: &std::path::Path) -> Result<image::RgbaImage, TiledError> {
         .to_rgba8())
 }
 
+/// `img` with the texels of colour `key` made transparent (Tiled's `trans`: an exact
+/// match of red, green and blue, as Qt's colour mask).
+fn keyed(mut img: image::RgbaImage, key: Option<[u8; 3]>) -> image::RgbaImage {
+    if let Some(k) = key {
+        for p in img.pixels_mut() {
+            if p.0[..3] == k {
+                p.0 = [0; 4];
+            }
+        }
+    }
+    img
+}
+
 /// The colours of the placeholder drawn where a tileset's image is missing: magenta
 /// and black, the usual "missing texture" checker.
 pub const MISSING_COLORS: [[u8; 4]; 2] = [[255, 0, 255, 255], [0, 0, 0, 255]];
@@ -624,7 +639,7 @@ fn grid_atlas(
     warnings: &mut Vec<String>,
 ) -> Result<Vec<u8>, TiledError> {
     let img = match read_rgba(path) {
-        Ok(img) => img,
+        Ok(img) => keyed(img, set.transparent_color),
         Err(e) => {
             missing(e, who, warnings)?;
             return Ok(placeholder(set, who, warnings));
@@ -680,7 +695,7 @@ fn collection_atlas(
     for t in tiles {
         let declared = set.pixel_rect(t.id).map(|r| (r.2, r.3));
         let img = match read_rgba(&t.path) {
-            Ok(img) => img,
+            Ok(img) => keyed(img, t.transparent.or(set.transparent_color)),
             Err(e) => {
                 missing(e, &format!("{who}, tile {}", t.id), warnings)?;
                 imgs.push(None);

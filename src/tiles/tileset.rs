@@ -109,6 +109,27 @@ impl ObjectAlignment {
     }
 }
 
+/// The size a tileset's tiles are drawn at in tile layers (Tiled's `tilerendersize`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TileRenderSize {
+    /// At the tile image's own size, its bottom-left on the cell's (Tiled's default).
+    #[default]
+    Tile,
+    /// At the map's grid cell size (as [`FillMode`] says).
+    Grid,
+}
+
+/// How a tile drawn at another size than its image fills the target (Tiled's
+/// `fillmode`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FillMode {
+    /// Stretched over the whole target (Tiled's default).
+    #[default]
+    Stretch,
+    /// Scaled by one factor to fit inside the target, centred in it.
+    PreserveAspectFit,
+}
+
 /// A tileset over an atlas image of `image_width × image_height` pixels.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Tileset {
@@ -133,6 +154,13 @@ pub struct Tileset {
     pub tile_offset: [i32; 2],
     /// The anchor of tile objects showing its tiles.
     pub object_alignment: ObjectAlignment,
+    /// The size its tiles are drawn at in tile layers (Tiled's `tilerendersize`).
+    pub render_size: TileRenderSize,
+    /// How a tile drawn at another size than its image fills it (Tiled's `fillmode`).
+    pub fill_mode: FillMode,
+    /// Texels of this exact colour are transparent (Tiled's image `trans`), applied
+    /// when the image is loaded.
+    pub transparent_color: Option<[u8; 3]>,
     columns: u32,
     count: u32,
     /// An image collection's packed rectangles `[x, y, w, h]` by local id (`None`: no
@@ -193,6 +221,9 @@ impl Tileset {
             image_height,
             tile_offset: [0; 2],
             object_alignment: ObjectAlignment::Unspecified,
+            render_size: TileRenderSize::Tile,
+            fill_mode: FillMode::Stretch,
+            transparent_color: None,
             columns,
             count: columns.saturating_mul(rows),
             rects: None,
@@ -301,6 +332,9 @@ impl Tileset {
             image_height: ah,
             tile_offset: [0; 2],
             object_alignment: ObjectAlignment::Unspecified,
+            render_size: TileRenderSize::Tile,
+            fill_mode: FillMode::Stretch,
+            transparent_color: None,
             columns: 1,
             count: count as u32,
             rects: Some(rects.into()),
@@ -329,6 +363,9 @@ impl Tileset {
             first_gid: self.first_gid,
             tile_offset: self.tile_offset,
             object_alignment: self.object_alignment,
+            render_size: self.render_size,
+            fill_mode: self.fill_mode,
+            transparent_color: self.transparent_color,
             properties: self.properties.clone(),
             collision: self.collision.clone(),
             animations,

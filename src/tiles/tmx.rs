@@ -384,12 +384,13 @@ impl Ctx<'_> {
                 let dim = |v: i32| u32::try_from(v).unwrap_or(0);
                 // (The crate resolves the path against the map's directory.)
                 let path = image.source.clone();
-                let set = image_layer_set(
+                let mut set = image_layer_set(
                     &l.name,
                     self.next_gid,
                     path,
                     (dim(image.width), dim(image.height)),
                 )?;
+                set.0.transparent_color = image.transparent_colour.map(super::tsx::rgb);
                 let gid = self.add_set(set, true)?;
                 map.layers
                     .push(me.image_layer(&l.name, gid, (img.repeat_x, img.repeat_y)));

@@ -4,7 +4,12 @@
 
 use super::map::{MapObject, ObjectShape, TextAlign, TextObject, TextVAlign};
 use super::tiled_map::{collection_set, sub_rect, LoadedSet, TileImage, TiledError};
-use super::tileset::{Frame, ObjectAlignment, Property, Tileset};
+use super::tileset::{FillMode, Frame, ObjectAlignment, Property, TileRenderSize, Tileset};
+
+/// A colour's red, green and blue.
+pub(super) fn rgb(c: tiled::Color) -> [u8; 3] {
+    [c.red, c.green, c.blue]
+}
 
 /// The `tiled` crate's object alignment as ours.
 pub(super) fn alignment(a: tiled::ObjectAlignment) -> ObjectAlignment {
@@ -129,7 +134,17 @@ pub(super) fn tileset_from_tiled(
                     });
                     let (w, h) = rect.map_or(size, |r| (r[2], r[3]));
                     let path = img.source.clone();
-                    Some((TileImage { id, path, rect }, w, h))
+                    let transparent = img.transparent_colour.map(rgb);
+                    Some((
+                        TileImage {
+                            id,
+                            path,
+                            rect,
+                            transparent,
+                        },
+                        w,
+                        h,
+                    ))
                 })
                 .collect();
             collection_set(&ts.name, first_gid, tiles)?
@@ -137,6 +152,19 @@ pub(super) fn tileset_from_tiled(
     };
     set.tile_offset = [ts.offset_x, ts.offset_y];
     set.object_alignment = alignment(ts.object_alignment);
+    set.render_size = match ts.tile_render_size {
+        tiled::TileRenderSize::Tile => TileRenderSize::Tile,
+        tiled::TileRenderSize::Grid => TileRenderSize::Grid,
+    };
+    set.fill_mode = match ts.fill_mode {
+        tiled::FillMode::Stretch => FillMode::Stretch,
+        tiled::FillMode::PreserveAspectFit => FillMode::PreserveAspectFit,
+    };
+    set.transparent_color = ts
+        .image
+        .as_ref()
+        .and_then(|i| i.transparent_colour)
+        .map(rgb);
     for (id, tile) in ts.tiles() {
         for (name, v) in &tile.properties {
             let p = match v {
