@@ -899,3 +899,44 @@ fn transparent_colours_and_grid_render_sizes() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// An object layer's `draworder`: by y (Tiled's default, `topdown`: a TMX file leaves
+/// it out) or in file order (`index`).
+#[test]
+fn object_layers_draw_top_down_unless_in_index_order() {
+    let dir = tmpdir("order");
+    write_atlas(&dir.join("a.png"), 32, 16);
+    // Object 1 (tile 2) ends lower than object 2 (tile 1), which overlaps it.
+    for (order, tmx_attr, json_attr) in [
+        ("topdown", "", r#","draworder":"topdown""#),
+        ("index", r#" draworder="index""#, r#","draworder":"index""#),
+    ] {
+        let tmx = format!(
+            r#"<?xml version="1.0" encoding="UTF-8"?>
+<map version="1.10" orientation="orthogonal" renderorder="right-down" width="4" height="4" tilewidth="16" tileheight="16" infinite="0">
+ <tileset firstgid="1" name="a" tilewidth="16" tileheight="16" tilecount="2" columns="2"><image source="a.png" width="32" height="16"/></tileset>
+ <objectgroup id="1" name="o"{tmx_attr}>
+  <object id="1" gid="2" x="0" y="30" width="16" height="16"/>
+  <object id="2" gid="1" x="4" y="20" width="16" height="16"/>
+ </objectgroup>
+</map>"#
+        );
+        let json = format!(
+            r#"{{"orientation":"orthogonal","tilewidth":16,"tileheight":16,"width":4,"height":4,
+  "layers":[{{"type":"objectgroup","name":"o"{json_attr},"objects":[
+    {{"id":1,"gid":2,"x":0,"y":30,"width":16,"height":16}},{{"id":2,"gid":1,"x":4,"y":20,"width":16,"height":16}}]}}],
+  "tilesets":[{{"firstgid":1,"name":"a","tilewidth":16,"tileheight":16,"tilecount":2,"columns":2,"image":"a.png","imagewidth":32,"imageheight":16}}]}}"#
+        );
+        for (name, m) in open_pair(&dir, order, &(tmx, json)) {
+            let px = render(&m, 32, 32);
+            // (10, 16) is in both: object 1's texel (26, 2), object 2's (6, 12).
+            let want = if order == "topdown" {
+                texel(16 + 10, 2)
+            } else {
+                texel(6, 12)
+            };
+            assert_eq!(px(10, 16), want, "{name}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -18,8 +18,8 @@
 //! quad for quad; splitting them would export those helpers only to keep them apart.
 
 use super::map::{
-    ChunkPos, ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation, StaggerAxis,
-    Tile, TileLayer, TileMap, TilePos, NO_TINT,
+    ChunkPos, DrawOrder, ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation,
+    StaggerAxis, Tile, TileLayer, TileMap, TilePos, NO_TINT,
 };
 use super::tileset::{FillMode, TileRenderSize, Tileset};
 use super::visible::{ChunkIndex, ChunkStats};
@@ -308,10 +308,10 @@ fn object_quad(
 }
 
 /// The quads of object layer `l` that touch `view` (the layer's own coordinates), in
-/// file order: each visible tile object's sprite (the layer's opacity and tint) and
-/// the baked images of its other objects ([`ObjectLayer::art`], the layer's opacity;
-/// Tiled tints images, not shapes). Returns how many tile objects' gids are in no
-/// tileset.
+/// its draw order (file order, or by Tiled's y: [`DrawOrder`]): each visible tile
+/// object's sprite (the layer's opacity and tint) and the baked images of its other
+/// objects ([`ObjectLayer::art`], the layer's opacity; Tiled tints images, not
+/// shapes). Returns how many tile objects' gids are in no tileset.
 fn object_layer_quads(
     map: &TileMap,
     sets: &[Tileset],
@@ -322,9 +322,11 @@ fn object_layer_quads(
     out: &mut Vec<TileQuad>,
 ) -> u32 {
     let mut unknown = 0;
-    let mut art = l.art.iter().peekable();
-    for (i, o) in l.objects.iter().enumerate() {
-        while let Some(a) = art.next_if(|a| a.object as usize <= i) {
+    let mut one = |i: usize, out: &mut Vec<TileQuad>| {
+        let o = &l.objects[i];
+        let lo = l.art.partition_point(|a| (a.object as usize) < i);
+        let hi = lo + l.art[lo..].partition_point(|a| a.object as usize == i);
+        for a in &l.art[lo..hi] {
             let Some(q) = quad_at(sets, order, Tile::new(a.gid), 0.0, 0.0, time_ms, l.opacity)
             else {
                 continue;
@@ -349,6 +351,25 @@ fn object_layer_quads(
                 Some(_) => {}
                 None => unknown += 1,
             }
+        }
+    };
+    match l.draw_order {
+        DrawOrder::Index => (0..l.objects.len()).for_each(|i| one(i, out)),
+        DrawOrder::TopDown => {
+            // Tiled's y: a tile object's anchor, a shape's position (stable: ties keep
+            // file order).
+            let iso = map.orientation == Orientation::Isometric;
+            let y = |o: &MapObject| match &o.shape {
+                ObjectShape::Tile(t) => {
+                    let ay = lookup(sets, t.gid)
+                        .map_or(1.0, |(si, _)| sets[si].object_alignment.fraction(iso).1);
+                    o.y + ay * if o.height.is_finite() { o.height } else { 0.0 }
+                }
+                _ => o.y,
+            };
+            let mut idx: Vec<usize> = (0..l.objects.len()).collect();
+            idx.sort_by(|&a, &b| y(&l.objects[a]).total_cmp(&y(&l.objects[b])));
+            idx.into_iter().for_each(|i| one(i, out));
         }
     }
     unknown
@@ -1269,6 +1290,9 @@ mod tests {
         );
         objects.offset = [7.0, -3.0];
         objects.opacity = 0.75;
+        if rng.next_f64() < 0.5 {
+            objects.draw_order = DrawOrder::TopDown;
+        }
         // Baked images of shapes, interleaved with the sprites by object index.
         objects.art = (0..40)
             .step_by(5)
@@ -1342,7 +1366,12 @@ mod tests {
     fn painter_order_by_rows_within_each_layer() {
         let mut rng = SplitMix64::new(3);
         for orientation in orientations().into_iter().skip(1) {
-            let (map, sets) = random_map(&mut rng, orientation);
+            let (map, mut sets) = random_map(&mut rng, orientation);
+            // Images at their own size, bottom-aligned (the check below finds a tile's
+            // column by its quad's left edge less the offset; fitted images move it).
+            for s in &mut sets {
+                s.render_size = TileRenderSize::Tile;
+            }
             let mut scene = TileScene::new(map.clone(), &sets).unwrap();
             let mut got = Vec::new();
             let view = Aabb2::new(Vec2::splat(-2000.0), Vec2::splat(2000.0));
@@ -1355,9 +1384,13 @@ mod tests {
                     got.iter().filter(|q| q.opacity == layer_opacity).collect();
                 for (i, a) in qs.iter().enumerate() {
                     for b in &qs[i + 1..] {
-                        let bottom = |q: &TileQuad| q.pos[1] + q.dst[1];
+                        // The cell's bottom and left edge: the quad's, less its set's
+                        // offset.
+                        let off = |q: &TileQuad| sets[q.atlas as usize].tile_offset;
+                        let bottom = |q: &TileQuad| q.pos[1] + q.dst[1] - off(q)[1] as f32;
+                        let cell_x = |q: &TileQuad| q.pos[0] - off(q)[0] as f32;
                         if a.world_rect().overlaps(&b.world_rect())
-                            && (a.pos[0] - b.pos[0]).abs() < 8.0
+                            && (cell_x(a) - cell_x(b)).abs() < 8.0
                         {
                             assert!(
                                 bottom(a) <= bottom(b),

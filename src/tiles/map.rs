@@ -323,10 +323,23 @@ pub struct ObjectLayer {
     pub color: [u8; 4],
     /// The objects, in file order.
     pub objects: Vec<MapObject>,
+    /// The order its objects are drawn in (Tiled's `draworder`).
+    pub draw_order: DrawOrder,
     /// How its shape, point and text objects are drawn: quads showing images baked by
     /// [`crate::tiles::bake_objects`], by object index; empty until then (only tile
     /// objects are drawn). Derived data: rebake after changing the objects.
     pub art: Vec<ArtQuad>,
+}
+
+/// The order an object layer's objects are drawn in (Tiled's `draworder`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum DrawOrder {
+    /// Sorted by their y, top first (Tiled's default, `topdown`): a shape's top, a tile
+    /// object's anchor (by default its bottom); equal ys keep file order.
+    #[default]
+    TopDown,
+    /// In file order (`index`), as arranged in the editor.
+    Index,
 }
 
 /// Tiled's colour for objects on a layer that names none (`Qt::gray`, `#a0a0a4`).
@@ -350,7 +363,7 @@ pub struct ArtQuad {
 }
 
 impl ObjectLayer {
-    /// A visible, untinted layer of `objects`.
+    /// A visible, untinted layer of `objects`, drawn in their order.
     pub fn new(name: impl Into<String>, objects: Vec<MapObject>) -> Self {
         Self {
             name: name.into(),
@@ -361,6 +374,7 @@ impl ObjectLayer {
             tint: NO_TINT,
             color: DEFAULT_OBJECT_COLOR,
             objects,
+            draw_order: DrawOrder::Index,
             art: Vec::new(),
         }
     }

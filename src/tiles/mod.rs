@@ -48,8 +48,8 @@ pub use draw::{
 };
 pub use load::{load_map, open_map};
 pub use map::{
-    ArtQuad, Chunk, ChunkPos, ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape, Orientation,
-    Stagger, StaggerAxis, TextAlign, TextObject, TextVAlign, Tile, TileLayer, TileMap,
+    ArtQuad, Chunk, ChunkPos, DrawOrder, ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape,
+    Orientation, Stagger, StaggerAxis, TextAlign, TextObject, TextVAlign, Tile, TileLayer, TileMap,
     TileMapError, TilePos, DEFAULT_OBJECT_COLOR, NO_TINT,
 };
 pub use object_art::{bake_objects, BakedObjects, ObjectStyle, ART_PAGE_SIDE, OBJECT_ART_TILESET};

@@ -16,8 +16,8 @@
 
 use super::layer_data::decode_gids;
 use super::map::{
-    Layer, MapObject, ObjectShape, Orientation, Stagger, StaggerAxis, TextAlign, TextObject,
-    TextVAlign, Tile, TileLayer, TileMap, TilePos,
+    DrawOrder, Layer, MapObject, ObjectShape, Orientation, Stagger, StaggerAxis, TextAlign,
+    TextObject, TextVAlign, Tile, TileLayer, TileMap, TilePos,
 };
 use super::tiled_map::{
     atlas_size, collection_set, image_layer_set, parse_color, sub_rect, tiled_object_to_world,
@@ -90,6 +90,8 @@ struct JLayer {
     tintcolor: Option<String>,
     /// An object layer's colour.
     color: Option<String>,
+    /// An object layer's `"topdown"` (default) or `"index"`.
+    draworder: Option<String>,
     /// An image layer's transparent colour.
     transparentcolor: Option<String>,
     /// An image layer's image.
@@ -564,7 +566,12 @@ fn layers(map: &mut TileMap, ls: &[JLayer], up: &Inherit, cx: &mut Ctx) -> Resul
                     objects.push(object(map, &o, &align));
                 }
                 let color = l.color.as_deref().and_then(parse_color);
-                map.layers.push(me.object_layer(&l.name, color, objects));
+                let order = match l.draworder.as_deref() {
+                    Some("index") => DrawOrder::Index,
+                    _ => DrawOrder::TopDown,
+                };
+                map.layers
+                    .push(me.object_layer(&l.name, color, order, objects));
             }
             "group" => layers(map, &l.layers, &me, cx)?,
             "imagelayer" => {

@@ -341,11 +341,12 @@ impl Inherit {
     }
 
     /// An object layer named `name` of `objects` drawn in `color` (Tiled's default when
-    /// `None`) with these values.
+    /// `None`) in `draw_order` with these values.
     pub fn object_layer(
         &self,
         name: &str,
         color: Option<[u8; 4]>,
+        draw_order: super::map::DrawOrder,
         objects: Vec<super::map::MapObject>,
     ) -> super::map::Layer {
         super::map::Layer::Objects(super::map::ObjectLayer {
@@ -357,6 +358,7 @@ impl Inherit {
             tint: self.tint,
             color: color.unwrap_or(super::map::DEFAULT_OBJECT_COLOR),
             objects,
+            draw_order,
             art: Vec::new(),
         })
     }

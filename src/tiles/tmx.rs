@@ -11,7 +11,8 @@
 //! tilesets). Not supported, and reported by name: oblique maps.
 
 use super::map::{
-    Layer, MapObject, ObjectShape, Orientation, Stagger, StaggerAxis, Tile, TileMap, TilePos,
+    DrawOrder, Layer, MapObject, ObjectShape, Orientation, Stagger, StaggerAxis, Tile, TileMap,
+    TilePos,
 };
 use super::tiled_map::{
     image_layer_set, real_tile_count, tiled_object_to_world, Inherit, LoadedSet, TiledError,
@@ -370,7 +371,12 @@ impl Ctx<'_> {
                     });
                 }
                 let color = o.colour.map(|c| [c.red, c.green, c.blue, c.alpha]);
-                map.layers.push(me.object_layer(&l.name, color, objects));
+                let order = match o.draw_order {
+                    tiled::DrawOrder::TopDown => DrawOrder::TopDown,
+                    tiled::DrawOrder::Index => DrawOrder::Index,
+                };
+                map.layers
+                    .push(me.object_layer(&l.name, color, order, objects));
             }
             tiled::LayerType::Group(g) => {
                 for sub in g.layers() {
