@@ -353,7 +353,12 @@ fn gpu_draws_the_object_art_where_the_cpu_does() {
     let (w, h) = (320u32, 200u32);
     let target = OffscreenTarget::new(&ctx.device, w, h).unwrap();
     let mut r = renderer(&ctx, &atlases);
-    let art = (m.tilesets.len() - 1) as u16;
+    // The art's pages come last.
+    let art = m
+        .tilesets
+        .iter()
+        .position(|t| t.name == terrane::tiles::OBJECT_ART_TILESET)
+        .unwrap() as u16;
     let mut quads = Vec::new();
     for (x, y, zoom) in [(0.0f32, 0.0f32, 1u32), (10.0, 40.0, 2)] {
         let view = View2 {
@@ -369,22 +374,26 @@ fn gpu_draws_the_object_art_where_the_cpu_does() {
         };
         let gpu_px = draw(&ctx, &mut r, &target, cam, &[&quads]);
         let cpu = common::pixmap_rgba(&rasterize(&quads, &atlases, w, h, view).unwrap());
-        // Where the art alone is fully opaque or fully transparent.
-        let art_only: Vec<TileQuad> = quads.iter().copied().filter(|q| q.atlas == art).collect();
+        // Where every art quad is fully opaque or fully transparent (a partly covered
+        // pixel blends differently, even over an opaque one).
+        let art_only: Vec<TileQuad> = quads.iter().copied().filter(|q| q.atlas >= art).collect();
         assert!(
             art_only.len() >= 4,
             "the art is drawn: {} quads",
             art_only.len()
         );
-        let alone = common::pixmap_rgba(&rasterize(&art_only, &atlases, w, h, view).unwrap());
+        let alone: Vec<Vec<u8>> = art_only
+            .iter()
+            .map(|q| common::pixmap_rgba(&rasterize(&[*q], &atlases, w, h, view).unwrap()))
+            .collect();
         let (mut compared, mut opaque_art) = (0, 0);
         for i in 0..(w * h) as usize {
-            let a = alone[i * 4 + 3];
-            if a != 0 && a != 255 {
+            let alphas = || alone.iter().map(|a| a[i * 4 + 3]);
+            if alphas().any(|a| a != 0 && a != 255) {
                 continue;
             }
             compared += 1;
-            opaque_art += (a == 255) as u32;
+            opaque_art += alphas().any(|a| a == 255) as u32;
             for c in 0..4 {
                 let (g, k) = (gpu_px[i * 4 + c], cpu[i * 4 + c]);
                 assert!(
