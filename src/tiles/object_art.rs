@@ -1,7 +1,9 @@
-//! Shape, point and text objects drawn as Tiled draws them, baked once into images of
-//! one extra tileset ([`OBJECT_ART_TILESET`]) so that both renderers draw them as the
-//! quads they draw everything else with ([`crate::tiles::ArtQuad`], in each layer's
-//! [`crate::tiles::ObjectLayer::art`]).
+//! Shape, point and text objects drawn as Tiled draws them, baked once into images on
+//! pages of extra tilesets ([`OBJECT_ART_TILESET`], at most [`ART_PAGE_SIDE`]² each) so
+//! that both renderers draw them as the quads they draw everything else with
+//! ([`crate::tiles::ArtQuad`], in each layer's [`crate::tiles::ObjectLayer::art`]).
+//! Upright rectangles are not images: one-texel colours stretched into a fill and
+//! eight bars (shadow, outline), so their size costs nothing.
 //!
 //! The look is Tiled's: shapes in the layer's colour, outlined (with a black shadow
 //! half a line width down and right) and filled at alpha 50; polylines outlined only;
