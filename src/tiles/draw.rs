@@ -367,8 +367,9 @@ fn object_layer_quads(
                 }
                 _ => o.y,
             };
+            let keys: Vec<f32> = l.objects.iter().map(y).collect();
             let mut idx: Vec<usize> = (0..l.objects.len()).collect();
-            idx.sort_by(|&a, &b| y(&l.objects[a]).total_cmp(&y(&l.objects[b])));
+            idx.sort_by(|&a, &b| keys[a].total_cmp(&keys[b]));
             idx.into_iter().for_each(|i| one(i, out));
         }
     }
