@@ -6,6 +6,8 @@
 //! per-tile collision shapes, and corrupted files that never panic.
 #![cfg(feature = "tiled")]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use terrane::tiles::{
     load_map, map_colliders, open_map, parse_tiled_json, parse_tmx, render_view, Layer,
@@ -608,14 +610,7 @@ fn corrupted_feature_maps_never_panic() {
             parse(&bytes[..n]);
         }
         for _ in 0..600 {
-            let mut b = bytes.to_vec();
-            for _ in 0..3 {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                let i = (s % b.len() as u64) as usize;
-                b[i] = b"0123456789-.e\"<>/ #"[(s >> 40) as usize % 19];
-            }
+            let b = common::mutate(bytes, &mut s, b"0123456789-.e\"<>/ #", 3);
             parse(&b);
         }
     }

@@ -5,6 +5,8 @@
 //! points and text) drawn as Tiled draws them.
 #![cfg(feature = "tiled")]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use terrane::tiles::{open_map, render_view, TiledMap, View2, MISSING_COLORS};
 
@@ -718,14 +720,7 @@ fn corrupted_object_and_image_maps_never_panic() {
             draw(&bytes[..n]);
         }
         for _ in 0..400 {
-            let mut b = bytes.to_vec();
-            for _ in 0..3 {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                let i = (s % b.len() as u64) as usize;
-                b[i] = b"0123456789-.e\"<>/ #"[(s >> 40) as usize % 19];
-            }
+            let b = common::mutate(bytes, &mut s, b"0123456789-.e\"<>/ #", 3);
             draw(&b);
         }
     }

@@ -247,3 +247,17 @@ pub fn box_mesh(h: Vec3) -> Vec<[Vec3; 3]> {
     ]
     .concat()
 }
+
+/// `bytes` with `n` bytes replaced, at xorshift-random places (state `s`), by bytes of
+/// `alphabet`: the corruption loops' mutation.
+pub fn mutate(bytes: &[u8], s: &mut u64, alphabet: &[u8], n: usize) -> Vec<u8> {
+    let mut b = bytes.to_vec();
+    for _ in 0..n {
+        *s ^= *s << 13;
+        *s ^= *s >> 7;
+        *s ^= *s << 17;
+        let i = (*s % b.len() as u64) as usize;
+        b[i] = alphabet[(*s >> 40) as usize % alphabet.len()];
+    }
+    b
+}
