@@ -9,6 +9,8 @@
 //!   [`BroadphaseStats`], `validate`. [`SpatialHash`] (uniform cells in a hash map, for
 //!   objects of similar size) and [`LooseQuadtree`] (for mixed sizes; the tile engine
 //!   selects visible chunks with it).
+//! * [`KdTree`]: a static, balanced k-d tree over 3D points (flat, leaf buckets) with
+//!   exact k-nearest, radius and box queries, for props (issue 27).
 //! * [`dda`]: the cells of a uniform grid that a 2D ray crosses.
 //! * The generational slot arena behind every [`Handle`] (crate-internal `Slots`).
 //! * [`rect_merge`]: set grid cells merged into disjoint rectangles (tile solids).
@@ -21,6 +23,7 @@ mod broadphase;
 pub mod bvh;
 pub mod dda;
 mod hash;
+mod kdtree;
 mod quadtree2d;
 pub mod rect_merge;
 mod slots;
@@ -29,6 +32,7 @@ pub mod triangle_box;
 
 pub use broadphase::{Broadphase, BroadphaseError, BroadphaseStats, RayHit2};
 pub use hash::{HashParams, SpatialHash, BLOCK};
+pub use kdtree::{KdError, KdParams, KdStats, KdTree, Neighbour};
 pub use quadtree2d::{LooseQuadtree, QuadtreeParams};
 pub use rect_merge::{merge_rects, TileRect};
 pub use slots::Handle;
