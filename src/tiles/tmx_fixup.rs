@@ -103,6 +103,8 @@ pub(crate) fn fill_image_sizes(text: &[u8], dir: &std::path::Path) -> Option<Vec
             // images are loaded, and its tiles drawn as a checker.
             Err(_) => s[..start]
                 .rfind("<tileset")
+                // Only the tileset the image is in (not one closed before it).
+                .filter(|&t| !s[t..start].contains("</tileset>"))
                 .and_then(|t| s[t..start].find('>').map(|e| &s[t..t + e]))
                 .map_or((1, 1), grid_size),
         };
@@ -369,6 +371,13 @@ mod tests {
             "{fixed}"
         );
         assert!(fill_image_sizes(fixed.as_bytes(), &dir).is_none());
+        // An image layer's missing image after a tileset is not given that tileset's grid.
+        let layer = r#"<tileset name="g" tilewidth="8" tileheight="4" columns="3" tilecount="7"><image source="a b.png"/></tileset><imagelayer name="i"><image source="gone.png"/></imagelayer>"#;
+        let fixed = String::from_utf8(fill_image_sizes(layer.as_bytes(), &dir).unwrap()).unwrap();
+        assert!(
+            fixed.contains(r#"<image source="gone.png" width="1" height="1"/>"#),
+            "{fixed}"
+        );
         let with_counts =
             String::from_utf8(fix_up(old.as_bytes(), &dir).unwrap().unwrap()).unwrap();
         assert!(with_counts.contains(r#"tilecount="6""#), "{with_counts}");
