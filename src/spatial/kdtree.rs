@@ -474,6 +474,21 @@ mod tests {
         all
     }
 
+    /// Every point within `r` of `q`, by `(distance², id)`.
+    fn brute_within(p: &[Vec3], q: Vec3, r: f32) -> Vec<Neighbour> {
+        brute_knn(p, q, p.len())
+            .into_iter()
+            .filter(|x| x.dist_sq <= r * r)
+            .collect()
+    }
+
+    /// The ids of the points in the closed box `[a, b]`, ascending.
+    fn brute_box(p: &[Vec3], a: Vec3, b: Vec3) -> Vec<u32> {
+        (0..p.len() as u32)
+            .filter(|&i| p[i as usize].cmpge(a).all() && p[i as usize].cmple(b).all())
+            .collect()
+    }
+
     #[test]
     fn queries_equal_brute_force_with_ties() {
         let mut rng = SplitMix64::new(17);
@@ -507,11 +522,7 @@ mod tests {
                     rng.range_f32(0.0, 20.0)
                 };
                 t.within(q, r, &mut out).unwrap();
-                let want: Vec<Neighbour> = brute_knn(&p, q, n)
-                    .into_iter()
-                    .filter(|x| x.dist_sq <= r * r)
-                    .collect();
-                assert_eq!(out, want, "case {case}: radius {r}");
+                assert_eq!(out, brute_within(&p, q, r), "case {case}: radius {r}");
                 let a = Vec3::new(rng.range_f32(-60.0, 60.0), -6.0, rng.range_f32(-60.0, 60.0));
                 let b = a + Vec3::new(rng.range_f32(0.0, 40.0), 12.0, rng.range_f32(0.0, 40.0));
                 // Corners on the lattice too (closed boxes).
@@ -521,13 +532,7 @@ mod tests {
                     (a, b)
                 };
                 t.in_box(a, b, &mut ids).unwrap();
-                let want: Vec<u32> = (0..n as u32)
-                    .filter(|&i| {
-                        let x = p[i as usize];
-                        x.cmpge(a).all() && x.cmple(b).all()
-                    })
-                    .collect();
-                assert_eq!(ids, want, "case {case}: box");
+                assert_eq!(ids, brute_box(&p, a, b), "case {case}: box");
             }
         }
     }
@@ -563,20 +568,11 @@ mod tests {
                 assert_eq!(out, brute_knn(&p, q, k), "case {case}");
                 let r = rng.range_u32(0, 3) as f32;
                 t.within(q, r, &mut out).unwrap();
-                let want: Vec<Neighbour> = brute_knn(&p, q, n)
-                    .into_iter()
-                    .filter(|x| x.dist_sq <= r * r)
-                    .collect();
-                assert_eq!(out, want, "case {case}: radius {r}");
+                assert_eq!(out, brute_within(&p, q, r), "case {case}: radius {r}");
                 let a = lattice(&mut rng);
                 let b = a + lattice(&mut rng) * 0.5;
                 t.in_box(a, b.round(), &mut ids).unwrap();
-                let want: Vec<u32> = (0..n as u32)
-                    .filter(|&i| {
-                        p[i as usize].cmpge(a).all() && p[i as usize].cmple(b.round()).all()
-                    })
-                    .collect();
-                assert_eq!(ids, want, "case {case}: box");
+                assert_eq!(ids, brute_box(&p, a, b.round()), "case {case}: box");
             }
         }
     }

@@ -119,8 +119,9 @@ pub struct DrawStats {
     pub visible_chunks: u32,
     /// Tile quads emitted.
     pub tiles: u32,
-    /// Object-layer sprite quads emitted (game sprites made with
-    /// [`TileScene::sprite_quad`] are the caller's to count).
+    /// Object-layer quads emitted: tile objects and the baked images of shape, point
+    /// and text objects (game sprites made with [`TileScene::sprite_quad`] are the
+    /// caller's to count).
     pub sprites: u32,
     /// Image-layer quads emitted (one per visible copy of a repeated image).
     pub images: u32,

@@ -21,11 +21,13 @@ mod load;
 mod map;
 mod object_art;
 mod object_outline;
+mod objects;
 mod software;
 mod stagger;
 #[cfg(feature = "tiled")]
 mod template;
 mod text;
+mod tile;
 #[cfg(feature = "tiled")]
 mod tiled_json;
 mod tiled_map;
@@ -48,16 +50,19 @@ pub use draw::{
 };
 pub use load::{load_map, open_map};
 pub use map::{
-    ArtQuad, Chunk, ChunkPos, DrawOrder, ImageLayer, Layer, MapObject, ObjectLayer, ObjectShape,
-    Orientation, Stagger, StaggerAxis, TextAlign, TextObject, TextVAlign, Tile, TileLayer, TileMap,
-    TileMapError, TilePos, DEFAULT_OBJECT_COLOR, NO_TINT,
+    Chunk, ImageLayer, Layer, Orientation, Stagger, StaggerAxis, TileLayer, TileMap, TileMapError,
 };
 pub use object_art::{bake_objects, BakedObjects, ObjectStyle, ART_PAGE_SIDE, OBJECT_ART_TILESET};
+pub use objects::{
+    ArtQuad, DrawOrder, MapObject, ObjectLayer, ObjectShape, TextAlign, TextObject, TextVAlign,
+    DEFAULT_OBJECT_COLOR,
+};
 pub use software::{rasterize, render_view, Atlas, TileRenderError, View2};
 pub use text::{
     em_scale, is_embedded_family, layout_text, text_coverage, text_decorations, text_face,
     TextLayout, TextLine, EMBEDDED_FONT_FAMILY,
 };
+pub use tile::{ChunkPos, Tile, TilePos, NO_TINT};
 #[cfg(feature = "tiled")]
 pub use tiled_json::{load_tiled_json, parse_tiled_json};
 pub use tiled_map::{load_atlases, TileImage, TiledError, TiledMap, MISSING_COLORS};

@@ -590,40 +590,40 @@ fn missing(e: TiledError, who: &str, warnings: &mut Vec<String>) -> Result<(), T
 ///
 /// The tilesets of `m` are updated to the sizes drawn.
 pub fn load_atlases(m: &mut TiledMap) -> Result<Vec<Vec<u8>>, TiledError> {
-    let mut out = Vec::with_capacity(m.tilesets.len());
+    let TiledMap {
+        tilesets,
+        images,
+        tile_images,
+        whole_images,
+        warnings,
+        ..
+    } = m;
+    let mut out = Vec::with_capacity(tilesets.len());
     // The gids each set may use: up to the next set's first gid.
-    let mut firsts: Vec<u32> = m.tilesets.iter().map(|s| s.first_gid).collect();
+    let mut firsts: Vec<u32> = tilesets.iter().map(|s| s.first_gid).collect();
     firsts.sort_unstable();
-    for i in 0..m.tilesets.len() {
-        let first = m.tilesets[i].first_gid;
+    for (i, (set, path)) in tilesets.iter_mut().zip(images.iter()).enumerate() {
+        // A tileset with no image file (baked object images) keeps its own pixels.
+        if let (true, Some(px)) = (path.as_os_str().is_empty(), set.pixels()) {
+            out.push(px.to_vec());
+            continue;
+        }
+        let first = set.first_gid;
         let room = firsts
             .iter()
             .find(|&&f| f > first)
             .map_or(u32::MAX - first, |&f| f - first);
-        // A tileset with no image file (baked object images) keeps its own pixels.
-        if let (true, Some(px)) = (m.images[i].as_os_str().is_empty(), m.tilesets[i].pixels()) {
-            out.push(px.to_vec());
-            continue;
-        }
-        let tiles = m.tile_images.get(i).cloned().unwrap_or_default();
-        let whole = m.whole_images.get(i).copied().unwrap_or(false);
-        let path = m.images[i].clone();
+        let tiles = tile_images.get(i).map_or(&[][..], Vec::as_slice);
+        let whole = whole_images.get(i).copied().unwrap_or(false);
         let who = if whole {
-            m.tilesets[i].name.clone()
+            set.name.clone()
         } else {
-            format!("tileset {:?}", m.tilesets[i].name)
+            format!("tileset {:?}", set.name)
         };
         let px = if tiles.is_empty() {
-            grid_atlas(
-                &mut m.tilesets[i],
-                &path,
-                &who,
-                whole,
-                room,
-                &mut m.warnings,
-            )?
+            grid_atlas(set, path, &who, whole, room, warnings)?
         } else {
-            collection_atlas(&mut m.tilesets[i], &tiles, &who, &mut m.warnings)?
+            collection_atlas(set, tiles, &who, warnings)?
         };
         out.push(px);
     }

@@ -73,18 +73,8 @@ pub(crate) fn fill_image_sizes(text: &[u8], dir: &std::path::Path) -> Option<Vec
     let mut out = String::new();
     let mut at = 0;
     let mut changed = false;
-    while let Some(rel) = s[at..].find("<image") {
-        let start = at + rel;
-        let after = start + "<image".len();
-        // `<imagelayer` is another tag.
-        if !s[after..].starts_with(|c: char| c.is_whitespace() || c == '>' || c == '/') {
-            out.push_str(&s[at..after]);
-            at = after;
-            continue;
-        }
-        let Some(end) = s[start..].find('>').map(|e| start + e) else {
-            break;
-        };
+    // (`<imagelayer` is another tag.)
+    while let Some((start, end)) = start_tag(s, at, "image") {
         let tag = &s[start..end];
         let body_end = if tag.ends_with('/') { end - 1 } else { end };
         out.push_str(&s[at..body_end]);
@@ -157,19 +147,7 @@ pub(crate) fn fill_tilecounts(text: &[u8]) -> Option<Vec<u8>> {
     let mut out = String::with_capacity(s.len() + 64);
     let mut at = 0;
     let mut changed = false;
-    while let Some(rel) = s[at..].find("<tileset") {
-        let start = at + rel;
-        let after = start + "<tileset".len();
-        // A longer tag name (`<tilesetx`) is not a tileset.
-        if !s[after..].starts_with(|c: char| c.is_whitespace() || c == '>' || c == '/') {
-            out.push_str(&s[at..after]);
-            at = after;
-            continue;
-        }
-        let Some(end_rel) = s[start..].find('>') else {
-            break;
-        };
-        let end = start + end_rel;
+    while let Some((start, end)) = start_tag(s, at, "tileset") {
         let tag = &s[start..end];
         out.push_str(&s[at..end]);
         at = end;
@@ -301,6 +279,24 @@ pub(crate) fn zstd_layers_to_csv(text: &[u8]) -> Result<Option<Vec<u8>>, String>
     }
     out.push_str(&s[at..]);
     Ok(Some(out.into_bytes()))
+}
+
+/// The next start tag `<name …>` at or after byte `from`: where its `<` and its `>`
+/// are. A longer name (`<tilesetx`, `<imagelayer`) is another tag; `None` when there is
+/// no such tag or it is not closed.
+fn start_tag(s: &str, from: usize, name: &str) -> Option<(usize, usize)> {
+    let mut at = from;
+    loop {
+        let start = at + s[at..].find('<')?;
+        let after = start + 1;
+        if s[after..].starts_with(name)
+            && s[after + name.len()..]
+                .starts_with(|c: char| c.is_whitespace() || c == '>' || c == '/')
+        {
+            return s[start..].find('>').map(|e| (start, start + e));
+        }
+        at = after;
+    }
 }
 
 /// The value of attribute `name` in a start tag (double or single quotes).
