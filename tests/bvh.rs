@@ -4,7 +4,7 @@
 use glam::{DVec3, Vec3};
 use terrane::math::Ray;
 use terrane::rng::SplitMix64;
-use terrane::spatial::bvh::{Blas, BuildParams, BvhError, BvhNode};
+use terrane::spatial::bvh::{Blas, BuildParams, Builder, BvhError, BvhNode};
 use terrane::spatial::triangle::WatertightRay;
 
 fn v3(rng: &mut SplitMix64, lo: f32, hi: f32) -> Vec3 {
@@ -108,6 +108,16 @@ fn random_soups_match_brute_force() {
             BuildParams {
                 bins: 64,
                 max_leaf: 255,
+                ..Default::default()
+            },
+            // The linear builder: same nodes, same traversals, same answers.
+            BuildParams {
+                builder: Builder::Lbvh,
+                ..Default::default()
+            },
+            BuildParams {
+                builder: Builder::Lbvh,
+                max_leaf: 1,
                 ..Default::default()
             },
         ] {
@@ -457,6 +467,15 @@ fn box_queries_match_brute_force() {
     assert!(agree > 2000, "{agree}");
     // The BVH query against testing every triangle.
     let tris = soup(&mut rng, 2000);
+    let lbvh = Blas::build(
+        &tris,
+        BuildParams {
+            builder: Builder::Lbvh,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    lbvh.validate().unwrap();
     let blas = Blas::build(&tris, BuildParams::default()).unwrap();
     let mut found = 0;
     for _ in 0..300 {
@@ -470,6 +489,7 @@ fn box_queries_match_brute_force() {
             })
             .collect();
         assert_eq!(blas.triangles_in_box(min, max), want);
+        assert_eq!(lbvh.triangles_in_box(min, max), want);
         found += want.len();
     }
     assert!(found > 300, "{found}");

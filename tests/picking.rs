@@ -11,7 +11,7 @@ use terrane::picking::{
     WorldRay,
 };
 use terrane::rng::SplitMix64;
-use terrane::spatial::bvh::{Blas, BuildParams};
+use terrane::spatial::bvh::{Blas, BuildParams, Builder};
 use terrane::spatial::triangle_box::triangle_overlaps_box;
 use terrane::terrain::{Brush, BrushKind, Terrain};
 
@@ -495,6 +495,16 @@ fn instances_pick_like_brute_force() {
     let mut rng = SplitMix64::new(21);
     let hf = terrain(65, 65, 7, DVec3::ZERO);
     let mut picker = picker_for(&hf, 16);
+    // The same scene under a TLAS rebuilt by the linear builder answers the same.
+    let mut linear = TerrainPicker::new(
+        &hf,
+        PickerParams {
+            chunk_cells: 16,
+            tlas_builder: Builder::Lbvh,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let (lo, hi) = hf.height_range();
     let mut scene = Vec::new();
     for k in 0..6 {
@@ -506,9 +516,11 @@ fn instances_pick_like_brute_force() {
             rng.range_f64(5.0, 75.0),
         );
         let xf = random_transform(&mut rng, at);
-        let id = picker.add_instance(blas, xf).unwrap();
+        let id = picker.add_instance(blas.clone(), xf).unwrap();
+        assert_eq!(linear.add_instance(blas, xf).unwrap(), id);
         scene.push((id, tris, xf));
         picker.validate().unwrap();
+        linear.validate().unwrap();
     }
     assert_eq!(picker.stats().instances, 6);
     let mut hits_on_instances = 0;
@@ -538,6 +550,8 @@ fn instances_pick_like_brute_force() {
             };
             let want = brute_scene(&hf, &scene, &ray);
             let got = picker.closest_hit(&ray).unwrap();
+            let by_linear = linear.closest_hit(&ray).unwrap();
+            assert_eq!(by_linear.map(|h| h.t), got.map(|h| h.t), "{ray:?}");
             match (want, got) {
                 (None, None) => {}
                 (Some((t, target)), Some(h)) => {
@@ -581,9 +595,12 @@ fn instances_pick_like_brute_force() {
             scene[k].2.translation + DVec3::new(4.0, 1.0, -3.0),
         );
         picker.set_instance_transform(scene[k].0, xf).unwrap();
+        linear.set_instance_transform(scene[k].0, xf).unwrap();
         scene[k].2 = xf;
         let gone = scene.remove((k + 1) % scene.len());
         picker.remove_instance(gone.0).unwrap();
+        linear.remove_instance(gone.0).unwrap();
+        linear.validate().unwrap();
         assert_eq!(
             picker.remove_instance(gone.0),
             Err(PickerError::UnknownInstance(gone.0))

@@ -1,7 +1,7 @@
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::spatial::bvh::{
-    build_tree, outward_f32, refit_over, tree_depth, validate_nodes, Blas, BuildParams, BvhError,
-    BvhNode, GridBlas, Wide,
+    build_nodes, outward_f32, refit_over, tree_depth, validate_nodes, Blas, BuildParams, Builder,
+    BvhError, BvhNode, GridBlas, Wide,
 };
 use glam::{DAffine3, DVec3, Vec3};
 use rayon::prelude::*;
@@ -89,6 +89,10 @@ pub struct PickerParams {
     /// How closest-hit queries walk the chunk BLASes (default [`Traversal::Wide`], the
     /// fastest here; `terrane bench pick` measures all three).
     pub traversal: Traversal,
+    /// How the top-level BVH over chunks and instances is built (default
+    /// [`Builder::BinnedSah`]); [`Builder::Lbvh`] rebuilds faster when many instances
+    /// move every frame.
+    pub tlas_builder: Builder,
 }
 
 /// BLAS traversal used by [`TerrainPicker::closest_hit`].
@@ -113,6 +117,7 @@ impl Default for PickerParams {
             },
             rebuild_ratio: 1.3,
             traversal: Traversal::default(),
+            tlas_builder: Builder::BinnedSah,
         }
     }
 }
@@ -540,9 +545,10 @@ impl TerrainPicker {
     pub(crate) fn rebuild_tlas(&mut self) {
         let tlas_params = BuildParams {
             max_leaf: 1,
+            builder: self.params.tlas_builder,
             ..self.params.bvh
         };
-        let (nodes, order) = build_tree(self.prim_boxes().into_iter(), &tlas_params);
+        let (nodes, order) = build_nodes(&self.prim_boxes(), &tlas_params);
         self.tlas_wide = Wide::from_binary(&nodes);
         self.tlas = nodes;
         self.tlas_order = order;

@@ -1,8 +1,10 @@
-//! Binned SAH builder (Wald 2007), iterative, emitting nodes in depth-first order.
+//! Binned SAH builder (Wald 2007), iterative, emitting nodes in depth-first order, and
+//! the dispatch between it and the linear builder (`lbvh`).
 
 use super::blas::Blas;
+use super::lbvh::{build_lbvh, LbvhScratch};
 use super::node::BvhNode;
-use super::params::{BuildParams, BvhError};
+use super::params::{BuildParams, Builder, BvhError};
 use super::wide::Wide;
 use glam::{Vec3, Vec3A};
 
@@ -53,12 +55,11 @@ impl Blas {
             params,
             ..Blas::default()
         };
-        let (nodes, order) = build_tree(
-            triangles
-                .iter()
-                .map(|t| (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2]))),
-            &params,
-        );
+        let bounds: Vec<(Vec3, Vec3)> = triangles
+            .iter()
+            .map(|t| (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])))
+            .collect();
+        let (nodes, order) = build_nodes(&bounds, &params);
         blas.tris = order.iter().map(|&i| triangles[i as usize]).collect();
         blas.slots = vec![0; order.len()];
         for (slot, &id) in order.iter().enumerate() {
@@ -72,8 +73,33 @@ impl Blas {
     }
 }
 
-/// Build the node array over primitives given by their boxes (finite, checked by the
-/// caller; fewer than 2²⁴). Returns the nodes and the primitive order of the leaves.
+/// Build the node array over primitive boxes (finite, checked by the caller; fewer than
+/// 2²⁴) with the builder `params` names. Returns the nodes and the primitive order of
+/// the leaves (slot → input index).
+pub(crate) fn build_nodes(
+    bounds: &[(Vec3, Vec3)],
+    params: &BuildParams,
+) -> (Vec<BvhNode>, Vec<u32>) {
+    match params.builder {
+        Builder::BinnedSah => build_tree(bounds.iter().copied(), params),
+        Builder::Lbvh => {
+            let (mut nodes, mut order) = (Vec::new(), Vec::new());
+            build_lbvh(
+                bounds.len(),
+                |i| bounds[i],
+                params.max_leaf,
+                &mut LbvhScratch::default(),
+                &mut nodes,
+                &mut order,
+            );
+            (nodes, order)
+        }
+    }
+}
+
+/// Build the node array over primitives given by their boxes with binned SAH (finite,
+/// checked by the caller; fewer than 2²⁴). Returns the nodes and the primitive order of
+/// the leaves.
 pub(crate) fn build_tree(
     prim_bounds: impl Iterator<Item = (Vec3, Vec3)>,
     params: &BuildParams,

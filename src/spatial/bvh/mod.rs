@@ -1,6 +1,7 @@
 //! A bounding volume hierarchy over a triangle soup (the bottom level of picking).
 //!
-//! * Built with binned SAH ([`BuildParams`]: bins, leaf size, cost constants).
+//! * Built with binned SAH ([`BuildParams`]: bins, leaf size, cost constants), or as a
+//!   linear BVH (Karras 2012, [`Builder::Lbvh`]) for sets rebuilt every frame.
 //! * Nodes are 32 bytes ([`BvhNode`]) in one flat array in depth-first order: the left
 //!   child of node `i` is `i + 1`, and every node stores its **skip** (escape) index,
 //!   the node after its subtree, so closest-hit traversal needs no stack
@@ -10,6 +11,8 @@
 //!   ([`Blas::closest_hit_wide`]).
 //! * [`Blas::refit`] updates boxes bottom-up after vertices move; [`Blas::sah_cost`]
 //!   measures tree quality so callers can rebuild when refits degrade it.
+//! * [`BoxBvh`]: the same nodes over boxes (props, moving instances), rebuilt in place
+//!   every frame without allocating; box and ray queries.
 //! * [`Blas::triangles_in_box`] finds the triangles overlapping a box (exact SAT test).
 //! * [`Blas::validate`] checks every invariant; tests call it after each build/refit.
 //! * The picker's terrain chunks use a height-grid variant (crate-internal `GridBlas`):
@@ -17,9 +20,11 @@
 //!   from the heights, and a 64-byte 4-wide form.
 
 mod blas;
+mod boxes;
 mod build;
 mod grid;
 mod grid_wide;
+mod lbvh;
 mod node;
 mod params;
 mod query;
@@ -29,10 +34,11 @@ mod validate;
 mod wide;
 
 pub use blas::{Blas, BlasHit};
+pub use boxes::{ray_box_entry, BoxBvh, BoxRayHit};
 pub use node::BvhNode;
-pub use params::{BuildParams, BvhError};
+pub use params::{BuildParams, Builder, BvhError};
 
-pub(crate) use build::build_tree;
+pub(crate) use build::{build_nodes, build_tree};
 pub(crate) use grid::{GridBlas, GridDir};
 pub(crate) use node::tree_depth;
 pub(crate) use query::outward_f32;

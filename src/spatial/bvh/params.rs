@@ -11,6 +11,23 @@ pub struct BuildParams {
     pub traversal_cost: f32,
     /// Cost of one triangle test (default 1).
     pub intersect_cost: f32,
+    /// Which builder makes the tree (default [`Builder::BinnedSah`]). The terrain
+    /// picker's height-grid chunks always use binned SAH (their leaves must be
+    /// rectangles of cells).
+    pub builder: Builder,
+}
+
+/// How a BVH's hierarchy is chosen. Both emit the same depth-first node array, so every
+/// traversal, refit and check is shared.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Builder {
+    /// Binned surface-area heuristic (Wald 2007; `bins` per axis): the better tree.
+    #[default]
+    BinnedSah,
+    /// Linear BVH (Karras 2012): Morton-code order, splits at the highest differing
+    /// bit. Several times faster to build, lower quality (`bins` and the costs unused);
+    /// for sets rebuilt every frame.
+    Lbvh,
 }
 
 impl Default for BuildParams {
@@ -20,6 +37,7 @@ impl Default for BuildParams {
             max_leaf: 4,
             traversal_cost: 1.0,
             intersect_cost: 1.0,
+            builder: Builder::BinnedSah,
         }
     }
 }
@@ -50,9 +68,15 @@ pub enum BvhError {
     /// More triangles than the node encoding holds (2²⁴).
     #[error("{0} triangles is more than the 16 777 215 a BVH holds")]
     TooManyTriangles(usize),
+    /// More primitives than the node encoding holds (2²⁴).
+    #[error("{0} primitives is more than the 16 777 215 a BVH holds")]
+    TooMany(usize),
     /// A vertex is NaN or infinite.
     #[error("triangle {0} has a non-finite vertex")]
     NonFinite(usize),
+    /// A box has a NaN or infinite corner, or `min > max`.
+    #[error("box {0} is not finite or has min > max")]
+    BadBox(usize),
     /// A parameter is out of range.
     #[error("invalid BVH parameter: {0}")]
     Params(&'static str),
