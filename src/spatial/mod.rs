@@ -11,6 +11,11 @@
 //!   selects visible chunks with it).
 //! * [`KdTree`]: a static, balanced k-d tree over 3D points (flat, leaf buckets) with
 //!   exact k-nearest, radius and box queries, for props (issue 27).
+//! * [`LooseOctree`]: a static loose octree over boxes (prop instances), flat and
+//!   depth-first, culling against a frustum with hierarchical accept and sorting into
+//!   distance LOD bands.
+//! * [`bvh::BoxBvh`]: a BVH over boxes, rebuilt every frame by the linear builder for
+//!   things that move.
 //! * [`dda`]: the cells of a uniform grid that a 2D ray crosses.
 //! * The generational slot arena behind every [`Handle`] (crate-internal `Slots`).
 //! * [`rect_merge`]: set grid cells merged into disjoint rectangles (tile solids).
@@ -24,6 +29,7 @@ pub mod bvh;
 pub mod dda;
 mod hash;
 mod kdtree;
+mod octree;
 mod quadtree2d;
 pub mod rect_merge;
 mod slots;
@@ -33,6 +39,10 @@ pub mod triangle_box;
 pub use broadphase::{Broadphase, BroadphaseError, BroadphaseStats, RayHit2};
 pub use hash::{HashParams, SpatialHash, BLOCK};
 pub use kdtree::{KdError, KdParams, KdStats, KdTree, Neighbour};
+pub use octree::{
+    cull_brute_force, lod_band, CullStats, LooseOctree, OctNode, OctreeError, OctreeParams,
+    OctreeStats,
+};
 pub use quadtree2d::{LooseQuadtree, QuadtreeParams};
 pub use rect_merge::{merge_rects, TileRect};
 pub use slots::Handle;
