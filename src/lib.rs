@@ -31,6 +31,7 @@ pub mod math;
 pub mod physics2d;
 pub mod picking;
 pub mod progress;
+pub mod props;
 #[cfg(feature = "gpu")]
 pub mod render;
 pub mod rng;

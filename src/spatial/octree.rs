@@ -204,6 +204,14 @@ impl LooseOctree {
     pub fn ids(&self) -> &[u32] {
         &self.ids
     }
+    /// The same tree with ids renumbered to the tree order (`ids()[s] == s`), for a
+    /// caller that has reordered its items by [`LooseOctree::ids`].
+    pub fn identity_order(mut self) -> Self {
+        for (s, id) in self.ids.iter_mut().enumerate() {
+            *id = s as u32;
+        }
+        self
+    }
     /// Number of items.
     pub fn len(&self) -> usize {
         self.ids.len()

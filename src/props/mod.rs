@@ -1,0 +1,28 @@
+//! Props on the terrain: trees, rocks and bushes placed by rules, stored per terrain
+//! chunk, culled by a loose octree per chunk and type.
+//!
+//! * [`PropParams`] / [`PropType`]: the seed and, per type, its mesh ([`PropShape`]),
+//!   density, spacing, height and slope ranges, scale range and LOD distances.
+//! * Placement (`scatter`): seeded Poisson-disc sets (dart throwing with priorities),
+//!   local, so a chunk depends only on the seed, the rules and its own ground; the same
+//!   for any thread count, any tiling and in memory or streamed.
+//! * [`PropField`]: the chunks of one [`Terrain`](crate::terrain::Terrain). A chunk is
+//!   a level-0 tile; it is generated when its pages are resident
+//!   ([`PropField::update`], within a radius of the eye, a budget of chunks per frame)
+//!   and dropped with them, so a terrain of any size carries props in bounded memory,
+//!   and nothing is stored. [`PropField::edited`] after a brush regenerates the chunks
+//!   under it, so the props there sit on the new ground.
+//! * [`PropField::cull`]: per chunk and type, the octree's frustum cull with
+//!   hierarchical accept and distance LOD; out come [`DrawInstance`] lists per
+//!   (type, LOD), ready to upload.
+//!
+//! Units: metres, degrees, instances per hectare; positions terrain-local (relative to
+//! the terrain origin) unless said.
+
+mod field;
+mod ground;
+mod scatter;
+mod types;
+
+pub use field::{DrawInstance, PropChunk, PropCullStats, PropDrawList, PropField, PropUpdateStats};
+pub use types::{PropError, PropInstance, PropParams, PropShape, PropType};

@@ -1,0 +1,358 @@
+//! Props: spacing honoured (all pairs), rules honoured, deterministic for any thread
+//! count, the same in memory and streamed (any tiling), props on the new ground after
+//! brushes, bounded chunks on a large streamed terrain, culling equal to brute force.
+
+use glam::{DVec2, DVec3, Vec3};
+use std::sync::Arc;
+use terrane::heightfield::{GenerateParams, Heightfield};
+use terrane::math::Frustum;
+use terrane::props::{PropField, PropParams, PropShape, PropType};
+use terrane::stream::{GeneratedSource, HeightSource, MemorySource, PageCacheOptions};
+use terrane::terrain::{Brush, BrushKind, QuadTree, StreamOptions, Terrain};
+use terrane::Camera;
+
+fn field(w: u32, d: u32, spacing: f32, seed: u64) -> Heightfield {
+    Heightfield::generate(&GenerateParams {
+        spacing,
+        amplitude: 60.0 * spacing,
+        feature_size: 120.0 * spacing,
+        ..GenerateParams::new(w, d, seed)
+    })
+    .unwrap()
+}
+
+fn one_type(density: f32, spacing: f32) -> PropType {
+    PropType {
+        name: "test".into(),
+        shape: PropShape::Bush,
+        density,
+        spacing,
+        height: [f32::NEG_INFINITY, f32::INFINITY],
+        slope: [0.0, 90.0],
+        scale: [0.5, 1.5],
+        lod: [20.0, 60.0, 200.0],
+    }
+}
+
+/// Instances sorted canonically (type, then yaw bits, which are unique draws).
+fn canonical(p: &PropField) -> Vec<(u16, Vec3, f32, f32)> {
+    let mut v = p.world_instances();
+    v.sort_by_key(|a| (a.0, a.2.to_bits()));
+    v
+}
+
+#[test]
+fn spacing_is_honoured_across_chunk_borders() {
+    // 2×2 chunks of 256 samples at 0.25 m: a 75 m square, a few thousand instances.
+    let hf = field(300, 300, 0.25, 3);
+    let mut t = Terrain::new(hf, 32).unwrap();
+    for (density, spacing) in [(2500.0, 1.0), (500.0, 2.2), (800.0, 0.0), (1500.0, 1.3)] {
+        let params = PropParams {
+            types: vec![
+                one_type(density, spacing),
+                one_type(density * 0.5, spacing * 1.5),
+            ],
+            ..Default::default()
+        };
+        let mut props = PropField::new(params, &t).unwrap();
+        let st = props.generate_all(&mut t).unwrap();
+        props.validate().unwrap();
+        assert_eq!(st.chunks, 4);
+        let all = props.world_instances();
+        for kind in 0..2u16 {
+            let pts: Vec<Vec3> = all.iter().filter(|p| p.0 == kind).map(|p| p.1).collect();
+            let r = props.params().types[kind as usize].spacing;
+            let mut closest = f32::INFINITY;
+            for a in 0..pts.len() {
+                for b in a + 1..pts.len() {
+                    let (dx, dz) = (pts[a].x - pts[b].x, pts[a].z - pts[b].z);
+                    closest = closest.min((dx * dx + dz * dz).sqrt());
+                }
+            }
+            // Within f32 rounding of the chunk-relative positions.
+            assert!(closest >= r - 1e-4, "type {kind}: {closest} < {r}");
+            // The density is near the target (75 m × 75 m = 0.5625 ha).
+            let want = props.params().types[kind as usize].density * 0.5625;
+            let n = pts.len() as f32;
+            assert!(
+                (n - want).abs() < 0.15 * want + 20.0,
+                "type {kind}: {n} vs {want}"
+            );
+        }
+    }
+}
+
+#[test]
+fn rules_are_honoured_and_props_stand_on_the_drawn_ground() {
+    let hf = field(513, 513, 1.0, 8);
+    let (lo, hi) = hf.height_range();
+    let mid = (lo + hi) * 0.5;
+    let mut flat = one_type(300.0, 2.0);
+    flat.slope = [0.0, 12.0];
+    flat.height = [mid, f32::INFINITY];
+    let mut steep = one_type(200.0, 2.0);
+    steep.slope = [25.0, 90.0];
+    steep.height = [f32::NEG_INFINITY, mid];
+    let params = PropParams {
+        types: vec![flat, steep],
+        seed: 11,
+        ..Default::default()
+    };
+    let mut t = Terrain::new(hf.clone(), 32).unwrap();
+    let mut props = PropField::new(params.clone(), &t).unwrap();
+    props.generate_all(&mut t).unwrap();
+    let all = props.world_instances();
+    let mut count = [0; 2];
+    for (kind, p, yaw, scale) in &all {
+        let ty = &params.types[*kind as usize];
+        count[*kind as usize] += 1;
+        let ground = hf.height_triangulated(p.x, p.z);
+        assert!((p.y - ground).abs() < 1e-3, "{p} vs ground {ground}");
+        let world = hf.origin().y as f32 + p.y;
+        assert!(world >= ty.height[0] - 1e-3 && world <= ty.height[1] + 1e-3);
+        let n = hf.normal_bilinear(p.x, p.z);
+        let slope = n.y.clamp(-1.0, 1.0).acos().to_degrees();
+        assert!(
+            slope >= ty.slope[0] - 0.05 && slope <= ty.slope[1] + 0.05,
+            "type {kind}: slope {slope} at {p}"
+        );
+        assert!(*scale >= ty.scale[0] && *scale <= ty.scale[1]);
+        assert!((0.0..std::f32::consts::TAU).contains(yaw));
+        let (ex, ez) = hf.extent();
+        assert!(p.x >= 0.0 && p.z >= 0.0 && p.x <= ex && p.z <= ez);
+    }
+    assert!(count[0] > 100 && count[1] > 100, "{count:?}");
+}
+
+#[test]
+fn the_same_for_any_thread_count_tiling_and_streamed() {
+    let hf = field(700, 600, 1.0, 5);
+    let params = PropParams {
+        seed: 99,
+        ..Default::default()
+    };
+    let in_memory = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let mut t = Terrain::new(hf.clone(), 32).unwrap();
+                let mut p = PropField::new(params.clone(), &t).unwrap();
+                p.generate_all(&mut t).unwrap();
+                p.validate().unwrap();
+                canonical(&p)
+            })
+    };
+    let one = in_memory(1);
+    assert!(one.len() > 2000, "{}", one.len());
+    assert_eq!(in_memory(3), one, "3 threads");
+    // Streamed through the page cache (pages loaded by workers), two tilings.
+    for tile in [256, 128] {
+        let src = Arc::new(MemorySource::new(Arc::new(hf.clone()), tile).unwrap());
+        let tree = QuadTree::build(&hf, 32).unwrap();
+        let mut t = Terrain::from_source(src, tree, &StreamOptions::default()).unwrap();
+        let mut p = PropField::new(
+            PropParams {
+                radius: Some(5000.0),
+                chunks_per_frame: 3,
+                ..params.clone()
+            },
+            &t,
+        )
+        .unwrap();
+        let eye = Vec3::new(350.0, 100.0, 300.0);
+        let mut frames = 0;
+        loop {
+            let st = p.update(&mut t, eye).unwrap();
+            if st.waiting == 0 && st.generated == 0 {
+                break;
+            }
+            t.cache_mut().wait_idle();
+            frames += 1;
+            assert!(frames < 200, "never finished");
+        }
+        p.validate().unwrap();
+        let got = canonical(&p);
+        assert_eq!(got.len(), one.len(), "tile {tile}");
+        for (a, b) in got.iter().zip(&one) {
+            assert_eq!((a.0, a.2, a.3), (b.0, b.2, b.3), "tile {tile}");
+            if tile == 256 {
+                assert_eq!(a.1, b.1, "tile {tile}: same chunks, same bits");
+            } else {
+                assert!((a.1 - b.1).abs().max_element() < 1e-3, "{} vs {}", a.1, b.1);
+            }
+        }
+    }
+}
+
+#[test]
+fn props_follow_the_ground_after_brushes() {
+    let hf = field(600, 520, 1.0, 2);
+    let params = PropParams::default();
+    let mut t = Terrain::new(hf, 32).unwrap();
+    let mut p = PropField::new(params.clone(), &t).unwrap();
+    p.generate_all(&mut t).unwrap();
+    let before = p.instance_count();
+    for (i, (x, z)) in [(250.0, 260.0), (257.0, 5.0), (590.0, 510.0)]
+        .into_iter()
+        .enumerate()
+    {
+        let b = Brush {
+            kind: if i % 2 == 0 {
+                BrushKind::Raise
+            } else {
+                BrushKind::Lower
+            },
+            center: DVec2::new(x, z),
+            radius: 40.0,
+            strength: 25.0,
+        };
+        let rect = t.apply_brush(&b).unwrap().unwrap();
+        p.edited(rect);
+        let st = p.update(&mut t, Vec3::new(300.0, 50.0, 260.0)).unwrap();
+        assert!(st.generated >= 1, "{st:?}");
+    }
+    p.validate().unwrap();
+    // Every prop stands on the edited ground...
+    let now = t.to_heightfield(u64::MAX).unwrap();
+    for (_, q, _, _) in p.world_instances() {
+        let g = now.height_triangulated(q.x, q.z);
+        assert!((q.y - g).abs() < 1e-3, "{q} vs {g}");
+    }
+    // ...and the set is what a fresh generation on the edited terrain gives.
+    let mut fresh_t = Terrain::new(now, 32).unwrap();
+    let mut fresh = PropField::new(params, &fresh_t).unwrap();
+    fresh.generate_all(&mut fresh_t).unwrap();
+    assert_eq!(canonical(&p), canonical(&fresh));
+    assert!(p.instance_count() > before / 2);
+}
+
+#[test]
+fn a_large_streamed_terrain_holds_bounded_chunks() {
+    // 4097² samples 4 m apart (16 km; 1 km chunks), generated on demand: only chunks
+    // near the eye are generated, and they are dropped as it moves on.
+    let gp = GenerateParams {
+        spacing: 4.0,
+        ..GenerateParams::new(4097, 4097, 7)
+    };
+    let src: Arc<dyn HeightSource> = Arc::new(GeneratedSource::new(&gp, 256).unwrap());
+    let opts = StreamOptions {
+        cache: PageCacheOptions {
+            budget_bytes: 32 << 20,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let tree = QuadTree::build_from_source(&*src, 64, &opts.build)
+        .unwrap()
+        .0;
+    let mut t = Terrain::from_source(src, tree, &opts).unwrap();
+    let radius = 1500.0;
+    let params = PropParams {
+        radius: Some(radius),
+        chunks_per_frame: 64,
+        ..Default::default()
+    };
+    let mut p = PropField::new(params, &t).unwrap();
+    let mut max_chunks = 0;
+    let mut seen = std::collections::BTreeSet::new();
+    for step in 0..5 {
+        let eye = Vec3::new(2000.0 + step as f32 * 3000.0, 300.0, 8000.0);
+        for _ in 0..6 {
+            p.update(&mut t, eye).unwrap();
+            t.cache_mut().wait_idle();
+        }
+        let st = p.update(&mut t, eye).unwrap();
+        assert_eq!(st.waiting, 0, "{st:?}");
+        max_chunks = max_chunks.max(st.chunks);
+        // Every held chunk is within 1.25 radii of the eye (x/z distance to its square).
+        for c in p.chunks() {
+            let lo = c.origin;
+            let hi = lo + Vec3::new(1024.0, 0.0, 1024.0);
+            let d = Vec3::new(
+                (lo.x - eye.x).max(eye.x - hi.x).max(0.0),
+                0.0,
+                (lo.z - eye.z).max(eye.z - hi.z).max(0.0),
+            );
+            assert!(d.length() <= radius * 1.25, "{:?} at {d}", (c.tx, c.tz));
+            seen.insert((c.tx, c.tz));
+        }
+        p.validate().unwrap();
+    }
+    // A 3 km disc over 1 km chunks (and the hysteresis ring): at most 5 × 5.
+    assert!(max_chunks <= 25, "{max_chunks}");
+    assert!(
+        seen.len() > max_chunks as usize,
+        "the chunks did not follow the eye"
+    );
+}
+
+#[test]
+fn culling_equals_the_brute_force_over_all_instances() {
+    let hf = field(1025, 1025, 1.0, 4);
+    let mut t = Terrain::new(hf.clone(), 32).unwrap();
+    let params = PropParams::default();
+    let mut p = PropField::new(params.clone(), &t).unwrap();
+    p.generate_all(&mut t).unwrap();
+    let all = p.world_instances();
+    let mut out = Default::default();
+    let mut checked = 0;
+    for (i, (pos, target)) in [
+        (
+            DVec3::new(100.0, 80.0, 100.0),
+            DVec3::new(600.0, 0.0, 700.0),
+        ),
+        (
+            DVec3::new(512.0, 400.0, 512.0),
+            DVec3::new(520.0, 0.0, 500.0),
+        ),
+        (
+            DVec3::new(900.0, 30.0, 50.0),
+            DVec3::new(100.0, 10.0, 900.0),
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let cam = Camera::look_at(pos, target, Vec3::Y);
+        let f = Frustum::from_view_projection(cam.view_projection(hf.origin()));
+        let eye = cam.local_position(hf.origin());
+        let st = p.cull(&f, eye, &mut out);
+        // Brute force: every instance's box against the planes, its band by distance.
+        let mut want: Vec<Vec<(u16, [u32; 3])>> = vec![Vec::new(); 3];
+        for (kind, q, _, scale) in &all {
+            let ty = &params.types[*kind as usize];
+            let b = ty.bounds(*q, *scale);
+            if f.classify(&b) == terrane::math::Containment::Outside {
+                continue;
+            }
+            let band =
+                terrane::spatial::lod_band((b.center() - eye).length_squared(), &ty.lod_bands_sq());
+            if band < 3 {
+                want[band].push((*kind, q.to_array().map(f32::to_bits)));
+            }
+        }
+        let mut total = 0;
+        for lod in 0..3 {
+            let mut got: Vec<(u16, [u32; 3])> = out
+                .lists
+                .iter()
+                .enumerate()
+                .flat_map(|(k, l)| {
+                    l[lod]
+                        .iter()
+                        .map(move |d| (k as u16, d.pos.map(f32::to_bits)))
+                })
+                .collect();
+            got.sort();
+            want[lod].sort();
+            assert_eq!(got.len(), want[lod].len(), "camera {i} LOD {lod}");
+            assert_eq!(got, want[lod], "camera {i} LOD {lod}");
+            total += got.len();
+        }
+        assert_eq!(st.drawn.iter().sum::<u64>() as usize, total);
+        checked += total;
+    }
+    assert!(checked > 1000, "{checked}");
+}
