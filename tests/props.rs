@@ -356,3 +356,101 @@ fn culling_equals_the_brute_force_over_all_instances() {
     }
     assert!(checked > 1000, "{checked}");
 }
+
+#[test]
+fn nearest_props_equal_a_sort() {
+    let hf = field(700, 600, 1.0, 12);
+    let mut t = Terrain::new(hf, 32).unwrap();
+    let mut p = PropField::new(PropParams::default(), &t).unwrap();
+    p.generate_all(&mut t).unwrap();
+    // Every instance with its chunk and index, for the brute force.
+    let mut all = Vec::new();
+    for c in p.chunks() {
+        for (i, q) in c.instances.iter().enumerate() {
+            all.push(((c.tx, c.tz), i as u32, c.origin + Vec3::from(q.pos)));
+        }
+    }
+    assert!(all.len() > 1000);
+    let mut rng = terrane::rng::SplitMix64::new(4);
+    let mut out = Vec::new();
+    for i in 0..60 {
+        let q = if i % 3 == 0 {
+            all[rng.range_u32(0, all.len() as u32 - 1) as usize].2 // on a prop: distance 0
+        } else {
+            Vec3::new(
+                rng.range_f32(-100.0, 800.0),
+                rng.range_f32(-50.0, 200.0),
+                rng.range_f32(-100.0, 700.0),
+            )
+        };
+        let k = [1, 5, 8, 40][i % 4];
+        p.nearest(q, k, &mut out);
+        let mut want: Vec<(f32, u32, u32, u32)> = all
+            .iter()
+            .map(|(c, idx, pos)| ((*pos - q).length_squared(), c.1, c.0, *idx))
+            .collect();
+        want.sort_by(|a, b| {
+            a.0.total_cmp(&b.0)
+                .then((a.1, a.2, a.3).cmp(&(b.1, b.2, b.3)))
+        });
+        want.truncate(k);
+        let got: Vec<(f32, u32, u32, u32)> = out
+            .iter()
+            .map(|h| (h.dist_sq, h.chunk.1, h.chunk.0, h.index))
+            .collect();
+        // Distances are computed by the tree and the sort alike (same f32 formula).
+        assert_eq!(got.len(), k);
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g.0 - w.0).abs() <= 1e-3 * w.0.max(1.0), "{g:?} vs {w:?}");
+        }
+        let gs: std::collections::BTreeSet<_> = got.iter().map(|g| (g.1, g.2, g.3)).collect();
+        let ws: std::collections::BTreeSet<_> = want.iter().map(|w| (w.1, w.2, w.3)).collect();
+        if gs != ws {
+            // Only a tie at the k-th distance may differ.
+            let kth = want[k - 1].0;
+            assert!(
+                got.iter().all(|g| g.0 <= kth * (1.0 + 1e-5) + 1e-6),
+                "{got:?} vs {want:?}"
+            );
+        }
+    }
+    p.nearest(Vec3::NAN, 3, &mut out);
+    assert!(out.is_empty());
+}
+
+#[test]
+fn a_herd_walks_on_the_ground_under_a_valid_bvh() {
+    use terrane::props::Herd;
+    let hf = field(257, 257, 2.0, 6);
+    let (ex, ez) = hf.extent();
+    let h = |x: f32, z: f32| hf.height_triangulated(x, z);
+    let mut herd = Herd::new(3000, glam::Vec2::new(ex, ez), 5, h).unwrap();
+    let start = herd.positions().to_vec();
+    for _ in 0..20 {
+        let st = herd.step(0.5, h).unwrap();
+        assert_eq!(st.count, 3000);
+        herd.bvh().validate().unwrap();
+        assert_eq!(herd.bvh().len(), 3000);
+    }
+    let mut moved = 0;
+    for (p, s) in herd.positions().iter().zip(&start) {
+        assert!(p.x >= 0.0 && p.x <= ex && p.z >= 0.0 && p.z <= ez);
+        assert!((p.y - hf.height_triangulated(p.x, p.z)).abs() < 1e-4);
+        moved += ((*p - *s).length() > 1.0) as usize;
+    }
+    assert!(moved > 2500, "{moved}");
+    // Box queries on the rebuilt tree equal testing every box.
+    let q = terrane::math::Aabb3::new(Vec3::new(100.0, -1e3, 100.0), Vec3::new(300.0, 1e3, 260.0));
+    let mut got = Vec::new();
+    herd.bvh().in_box(&q, &mut got);
+    let want: Vec<u32> = herd
+        .boxes()
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| b.min.cmple(q.max).all() && b.max.cmpge(q.min).all())
+        .map(|(i, _)| i as u32)
+        .collect();
+    assert_eq!(got, want);
+    assert!(Herd::new(3, glam::Vec2::new(f32::NAN, 1.0), 1, h).is_err());
+    assert!(herd.step(f32::NAN, h).is_err());
+}

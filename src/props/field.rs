@@ -6,7 +6,9 @@ use super::scatter::{scatter_type, ChunkFrame, ScatterScratch};
 use super::types::{PropError, PropInstance, PropParams};
 use crate::heightfield::SampleRect;
 use crate::math::{Aabb3, Frustum};
-use crate::spatial::{CullStats, LooseOctree, OctreeParams, OctreeStats};
+use crate::spatial::{
+    CullStats, KdParams, KdTree, LooseOctree, Neighbour, OctreeParams, OctreeStats,
+};
 use crate::stream::SourceInfo;
 use crate::terrain::Terrain;
 use glam::Vec3;
@@ -30,9 +32,22 @@ pub struct PropChunk {
     pub ranges: Vec<(u32, u32)>,
     /// For each type, the octree over its instances' boxes (terrain-local).
     octrees: Vec<LooseOctree>,
+    /// A k-d tree over every instance's position (terrain-local; ids index
+    /// `instances`).
+    kd: KdTree,
 }
 
 impl PropChunk {
+    /// Box of the instances' positions, `None` when empty.
+    fn kd_bounds(&self) -> Option<Aabb3> {
+        let mut it = self
+            .instances
+            .iter()
+            .map(|p| self.origin + Vec3::from(p.pos));
+        let first = it.next()?;
+        let (lo, hi) = it.fold((first, first), |(a, b), p| (a.min(p), b.max(p)));
+        Some(Aabb3 { min: lo, max: hi })
+    }
     /// The octree of type `kind`.
     pub fn octree(&self, kind: usize) -> &LooseOctree {
         &self.octrees[kind]
@@ -41,6 +56,7 @@ impl PropChunk {
     pub fn memory_bytes(&self) -> u64 {
         (self.instances.capacity() * std::mem::size_of::<PropInstance>()) as u64
             + self.octrees.iter().map(|o| o.stats().bytes).sum::<u64>()
+            + self.kd.stats().bytes
     }
 }
 
@@ -86,6 +102,21 @@ impl PropDrawList {
         }
         n
     }
+}
+
+/// One answer of [`PropField::nearest`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PropHit {
+    /// Chunk (tile column, row).
+    pub chunk: (u32, u32),
+    /// Index in the chunk's [`PropChunk::instances`].
+    pub index: u32,
+    /// The instance's type.
+    pub kind: u16,
+    /// Terrain-local position of its foot.
+    pub pos: Vec3,
+    /// Squared distance to the query, m².
+    pub dist_sq: f32,
 }
 
 /// What one [`PropField::update`] or [`PropField::generate_all`] did.
@@ -185,6 +216,51 @@ impl PropField {
                     .map(|p| (p.kind, c.origin + Vec3::from(p.pos), p.yaw, p.scale))
             })
             .collect()
+    }
+
+    /// The `k` instances held nearest to `q` (terrain-local), by `(distance², chunk,
+    /// index)`: each chunk's k-d tree, chunks visited nearest first and skipped once
+    /// farther than the k-th answer. Exact.
+    pub fn nearest(&self, q: Vec3, k: usize, out: &mut Vec<PropHit>) {
+        out.clear();
+        if k == 0 || !q.is_finite() {
+            return;
+        }
+        let mut order: Vec<(f32, &PropChunk)> = self
+            .chunks
+            .values()
+            .filter_map(|c| c.kd_bounds().map(|b| (b.distance_squared_to_point(q), c)))
+            .collect();
+        order.sort_by(|a, b| {
+            a.0.total_cmp(&b.0)
+                .then((a.1.tx, a.1.tz).cmp(&(b.1.tx, b.1.tz)))
+        });
+        let mut found: Vec<Neighbour> = Vec::new();
+        let key = |h: &PropHit| (h.dist_sq, h.chunk.1, h.chunk.0, h.index);
+        for (d, c) in order {
+            if out.len() == k && d > out[k - 1].dist_sq {
+                break;
+            }
+            if c.kd.nearest(q, k, &mut found).is_err() {
+                continue;
+            }
+            for n in &found {
+                let p = &c.instances[n.id as usize];
+                out.push(PropHit {
+                    chunk: (c.tx, c.tz),
+                    index: n.id,
+                    kind: p.kind,
+                    pos: c.origin + Vec3::from(p.pos),
+                    dist_sq: n.dist_sq,
+                });
+            }
+            out.sort_by(|a, b| {
+                let (ka, kb) = (key(a), key(b));
+                ka.0.total_cmp(&kb.0)
+                    .then((ka.1, ka.2, ka.3).cmp(&(kb.1, kb.2, kb.3)))
+            });
+            out.truncate(k);
+        }
     }
 
     /// Tile grid of level 0.
@@ -470,6 +546,12 @@ fn build_chunk(
         // The octree's ids are now the identity over the reordered instances.
         octrees.push(tree.identity_order());
     }
+    let points: Vec<Vec3> = instances
+        .iter()
+        .map(|p| origin + Vec3::from(p.pos))
+        .collect();
+    let kd = KdTree::build(&points, KdParams::default())
+        .map_err(|e| PropError::Params(e.to_string()))?;
     Ok(PropChunk {
         tx,
         tz,
@@ -477,5 +559,6 @@ fn build_chunk(
         instances,
         ranges,
         octrees,
+        kd,
     })
 }

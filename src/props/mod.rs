@@ -16,13 +16,23 @@
 //!   hierarchical accept and distance LOD; out come [`DrawInstance`] lists per
 //!   (type, LOD), ready to upload.
 //!
+//! * [`PropField::nearest`]: the props nearest a point (the cursor), exact, through a
+//!   k-d tree per chunk.
+//! * [`Herd`]: props that move (animals wandering on the ground), with a
+//!   [`BoxBvh`](crate::spatial::bvh::BoxBvh) over their boxes rebuilt every step by the
+//!   linear builder.
+//!
 //! Units: metres, degrees, instances per hectare; positions terrain-local (relative to
 //! the terrain origin) unless said.
 
 mod field;
 mod ground;
+mod herd;
 mod scatter;
 mod types;
 
-pub use field::{DrawInstance, PropChunk, PropCullStats, PropDrawList, PropField, PropUpdateStats};
+pub use field::{
+    DrawInstance, PropChunk, PropCullStats, PropDrawList, PropField, PropHit, PropUpdateStats,
+};
+pub use herd::{Herd, HerdStats};
 pub use types::{PropError, PropInstance, PropParams, PropShape, PropType};
