@@ -35,6 +35,8 @@ pub struct PropChunk {
     /// A k-d tree over every instance's position (terrain-local; ids index
     /// `instances`).
     kd: KdTree,
+    /// Time its octrees took to build, milliseconds.
+    octree_ms: f64,
 }
 
 impl PropChunk {
@@ -134,8 +136,12 @@ pub struct PropUpdateStats {
     pub chunks: u32,
     /// Instances held after the update.
     pub instances: u64,
-    /// Time generating (scatter and octrees), milliseconds.
+    /// Time generating (scatter, octrees and k-d trees, on all threads), wall
+    /// milliseconds.
     pub generate_ms: f64,
+    /// Of which building the octrees, milliseconds summed over chunks (CPU time on
+    /// whichever thread built each).
+    pub octree_ms: f64,
 }
 
 /// What one [`PropField::cull`] did.
@@ -410,6 +416,7 @@ impl PropField {
         for c in built {
             let c = c?;
             st.generated += 1;
+            st.octree_ms += c.octree_ms;
             self.chunks.insert((c.tx, c.tz), c);
         }
         st.generate_ms += start.elapsed().as_secs_f64() * 1e3;
@@ -452,6 +459,42 @@ impl PropField {
         st.drawn = out.per_lod();
         st.us = start.elapsed().as_secs_f64() * 1e6;
         st
+    }
+
+    /// The brute-force cull [`PropField::cull`] is measured and tested against: every
+    /// instance's box against all six planes, then its band; the same lists in the same
+    /// order.
+    pub fn cull_brute_force(&self, frustum: &Frustum, eye: Vec3, out: &mut PropDrawList) -> f64 {
+        let start = Instant::now();
+        let nt = self.params.types.len();
+        out.lists.resize_with(nt, Default::default);
+        out.lists.truncate(nt);
+        for l in out.lists.iter_mut().flatten() {
+            l.clear();
+        }
+        for c in self.chunks.values() {
+            for (kind, t) in self.params.types.iter().enumerate() {
+                let bands = t.lod_bands_sq();
+                let (a, b) = c.ranges[kind];
+                for p in &c.instances[a as usize..b as usize] {
+                    let pos = c.origin + Vec3::from(p.pos);
+                    let bx = t.bounds(pos, p.scale);
+                    if frustum.classify(&bx) == crate::math::Containment::Outside {
+                        continue;
+                    }
+                    let band =
+                        crate::spatial::lod_band((bx.center() - eye).length_squared(), &bands);
+                    if band < 3 {
+                        out.lists[kind][band].push(DrawInstance {
+                            pos: pos.to_array(),
+                            yaw: p.yaw,
+                            scale: p.scale,
+                        });
+                    }
+                }
+            }
+        }
+        start.elapsed().as_secs_f64() * 1e6
     }
 
     /// Check every chunk: ranges tile its instances by type, every octree validates
@@ -530,6 +573,7 @@ fn build_chunk(
     let mut octrees = Vec::with_capacity(params.types.len());
     let mut scratch = Vec::new();
     let mut boxes = Vec::new();
+    let mut octree_ms = 0.0;
     for (kind, t) in params.types.iter().enumerate() {
         scratch.clear();
         scatter_type(params.seed, kind as u16, t, &f, g, &mut sc, &mut scratch)?;
@@ -539,7 +583,9 @@ fn build_chunk(
                 .iter()
                 .map(|p| t.bounds(origin + Vec3::from(p.pos), p.scale)),
         );
+        let t0 = Instant::now();
         let tree = LooseOctree::build(&boxes, oct).map_err(|e| PropError::Params(e.to_string()))?;
+        octree_ms += t0.elapsed().as_secs_f64() * 1e3;
         let start = instances.len() as u32;
         instances.extend(tree.ids().iter().map(|&i| scratch[i as usize]));
         ranges.push((start, instances.len() as u32));
@@ -560,5 +606,6 @@ fn build_chunk(
         ranges,
         octrees,
         kd,
+        octree_ms,
     })
 }

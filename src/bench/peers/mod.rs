@@ -1,6 +1,7 @@
 //! Terrane against other crates on the same work (feature `peers`): the adapters the
 //! criterion benches use, and the interleaved-rounds comparisons behind
-//! `terrane bench pick --peers` and `terrane bench sprites --peers`.
+//! `terrane bench pick --peers`, `terrane bench props --peers` and
+//! `terrane bench sprites --peers`.
 //!
 //! Each comparison first checks the work: every picking peer's hit count must be within
 //! [`hit_tolerance`] of Terrane's watertight count, and every broadphase's pair count
@@ -8,6 +9,7 @@
 //! a printed number.
 
 mod pick;
+mod props;
 mod rounds;
 mod sprites;
 
@@ -15,6 +17,7 @@ pub use pick::{
     bvh_shapes, obvhs_rays, terrain_soup, BvhCrate, BvhTri, Obvhs, ObvhsBvh2, ObvhsCwBvh,
     ObvhsPreset, ObvhsTree, ParryHeightField, TerraneSoup,
 };
+pub use props::{obvhs_aabbs, run_props_peers, Kiddo, ObvhsBoxes, PropsPeersReport};
 pub use rounds::{interleave, Contender, PeerRatio, Timings};
 pub use sprites::{Broccoli, Parry2d, Rstar, TerraneBroadphase};
 
@@ -47,6 +50,9 @@ pub enum PeersError {
     /// The picker could not be built.
     #[error(transparent)]
     Picker(#[from] PickerError),
+    /// A contender could not be set up.
+    #[error("{0}")]
+    Setup(String),
 }
 
 /// The largest difference in hit count allowed between a peer and Terrane's watertight

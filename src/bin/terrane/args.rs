@@ -47,6 +47,9 @@ pub enum BenchCmd {
     Edit(EditArgs),
     /// Terrain picking: closest-hit throughput, f64 reference check, refit after a brush.
     Pick(PickArgs),
+    /// Props: scatter, octree culling along the `bench lod` flight vs brute force, k-d
+    /// tree k-nearest rate, the moving herd's LBVH rebuild vs binned SAH.
+    Props(PropsArgs),
     /// 2D broadphases on moving boxes: update and all-pairs time per frame.
     Sprites(SpritesArgs),
     /// Scattered points to a grid: triangulation and interpolation time, and error.
@@ -446,6 +449,37 @@ pub struct ViewArgs {
     /// Frames on the camera path.
     #[arg(long, default_value_t = 600)]
     pub frames: usize,
+}
+
+#[derive(Args)]
+pub struct PropsArgs {
+    #[command(flatten)]
+    pub terrain: TerrainArgs,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    /// Props to place (the default types' densities are scaled to reach about this).
+    #[arg(long, default_value_t = 1_000_000)]
+    pub count: usize,
+    /// Moving props (the herd) whose LBVH is rebuilt every frame.
+    #[arg(long, default_value_t = 100_000)]
+    pub moving: usize,
+    /// k-nearest queries timed for each k (1 and 8).
+    #[arg(long, default_value_t = 100_000)]
+    pub knn_queries: usize,
+    /// Of which compared with a sort of every prop.
+    #[arg(long, default_value_t = 100)]
+    pub knn_check: usize,
+    /// Instead: time the k-d tree against kiddo, the LBVH against binned SAH and obvhs,
+    /// and the octree cull against brute force, in interleaved rounds, answers checked
+    /// (needs a build with `--features peers`).
+    #[arg(long)]
+    pub peers: bool,
+    /// Interleaved rounds with `--peers`.
+    #[arg(long, default_value_t = 11)]
+    pub rounds: usize,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Args)]

@@ -7,8 +7,8 @@ use glam::UVec2;
 #[cfg(feature = "gpu")]
 use terrane::bench::flyover_path;
 use terrane::bench::{
-    run_edit_bench, run_import_bench, run_lod_bench, run_pick_bench, run_sprites_bench,
-    LodBenchConfig,
+    run_edit_bench, run_import_bench, run_lod_bench, run_pick_bench, run_props_bench,
+    run_sprites_bench, LodBenchConfig, PropsBenchConfig,
 };
 use terrane::picking::PickerParams;
 use terrane::terrain::Terrain;
@@ -76,6 +76,55 @@ pub fn bench_sprites(a: &SpritesArgs) -> Res<()> {
         print!("{r}");
     }
     Ok(())
+}
+
+pub fn bench_props(a: &PropsArgs) -> Res<()> {
+    let (hf, _) = load(&a.terrain)?;
+    let cfg = PropsBenchConfig {
+        count: a.count,
+        moving: a.moving,
+        frames: a.view.frames,
+        viewport: UVec2::new(a.view.width, a.view.height),
+        fov_y: a.view.fov.to_radians(),
+        far: a.view.far,
+        seed: a.terrain.seed,
+        knn_queries: a.knn_queries,
+        knn_check: a.knn_check,
+    };
+    if a.peers {
+        return props_peers(a, &hf, &cfg);
+    }
+    let r = run_props_bench(&hf, &cfg)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{r}");
+    }
+    Ok(())
+}
+
+#[cfg(feature = "peers")]
+fn props_peers(
+    a: &PropsArgs,
+    hf: &terrane::heightfield::Heightfield,
+    cfg: &PropsBenchConfig,
+) -> Res<()> {
+    let r = terrane::bench::peers::run_props_peers(hf, cfg, a.rounds)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{r}");
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "peers"))]
+fn props_peers(
+    _: &PropsArgs,
+    _: &terrane::heightfield::Heightfield,
+    _: &PropsBenchConfig,
+) -> Res<()> {
+    Err(NO_PEERS.into())
 }
 
 pub fn bench_pick(a: &PickArgs) -> Res<()> {

@@ -86,6 +86,7 @@ fn run(cli: Cli) -> Res<()> {
         Cmd::Bench(BenchCmd::Edit(a)) => bench::bench_edit(&a),
         Cmd::Bench(BenchCmd::Sprites(a)) => bench::bench_sprites(&a),
         Cmd::Bench(BenchCmd::Pick(a)) => bench::bench_pick(&a),
+        Cmd::Bench(BenchCmd::Props(a)) => bench::bench_props(&a),
         Cmd::Map(a) if matches!(a.what, MapWhat::Sprites) => pictures::map_sprites(&a),
         Cmd::Map(a) => pictures::map_lod(&a),
         #[cfg(feature = "gpu")]

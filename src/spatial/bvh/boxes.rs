@@ -6,7 +6,7 @@ use super::node::{sah_cost, tree_depth, BvhNode};
 use super::params::{BuildParams, Builder, BvhError};
 use super::ray::BoxRay;
 use super::traverse::{walk_boxes, walk_near_first};
-use super::validate::validate_nodes;
+use super::validate::{refit_nodes, validate_nodes, EMPTY};
 use crate::math::{Aabb3, Ray, RayError};
 
 /// A bounding volume hierarchy over boxes: the same 32-byte depth-first nodes as
@@ -67,22 +67,33 @@ impl BoxBvh {
         }
         let bound = |i: usize| (boxes[i].min, boxes[i].max);
         match self.params.builder {
-            Builder::Lbvh => build_lbvh(
-                boxes.len(),
-                bound,
-                self.params.max_leaf,
-                &mut self.scratch,
-                &mut self.nodes,
-                &mut self.ids,
-            ),
+            Builder::Lbvh => {
+                build_lbvh(
+                    boxes.len(),
+                    bound,
+                    self.params.max_leaf,
+                    &mut self.scratch,
+                    &mut self.nodes,
+                    &mut self.ids,
+                );
+                // Gather in leaf order once, then fit the boxes reading them in order.
+                self.boxes
+                    .extend(self.ids.iter().map(|&i| boxes[i as usize]));
+                let leaf = &self.boxes;
+                refit_nodes(&mut self.nodes, |first, count| {
+                    leaf[first..first + count]
+                        .iter()
+                        .fold(EMPTY, |(a, b), x| (a.min(x.min), b.max(x.max)))
+                });
+            }
             Builder::BinnedSah => {
                 let (nodes, ids) = super::build_tree((0..boxes.len()).map(bound), &self.params);
                 self.nodes = nodes;
                 self.ids = ids;
+                self.boxes
+                    .extend(self.ids.iter().map(|&i| boxes[i as usize]));
             }
         }
-        self.boxes
-            .extend(self.ids.iter().map(|&i| boxes[i as usize]));
         Ok(())
     }
 

@@ -92,6 +92,7 @@ pub(crate) fn build_nodes(
                 &mut nodes,
                 &mut order,
             );
+            super::validate::refit_over(&mut nodes, &order, bounds);
             (nodes, order)
         }
     }

@@ -19,13 +19,15 @@
 //!    prefix, and the nodes come out depth-first with skip indices. A range of at most
 //!    `max_leaf` primitives becomes one leaf (Karras' leaves hold one).
 //! 4. **Boxes.** Fitted bottom-up over the depth-first array (the refit every binary
-//!    BVH here shares).
+//!    BVH here shares), by the caller, from the primitives gathered in leaf order, so
+//!    the fit reads them sequentially.
 //!
 //! Cost: O(n) for codes, sort and boxes, O(n/max_leaf · log n) for the splits; one
 //! thread, deterministic. Quality is below binned SAH (the curve ignores box sizes):
 //! `terrane bench props` reports the SAH ratio.
 
 use super::node::BvhNode;
+#[cfg(doc)]
 use super::validate::refit_nodes;
 use glam::Vec3;
 
@@ -68,10 +70,13 @@ fn morton(p: Vec3, lo: Vec3, scale: Vec3) -> u32 {
     part1by2(q.x as u32) | (part1by2(q.y as u32) << 1) | (part1by2(q.z as u32) << 2)
 }
 
-/// Build a depth-first node array over primitive boxes (finite, fewer than 2²⁴: checked
-/// by the caller) with leaves of at most `max_leaf` (1..=255) primitives. Writes the
-/// nodes and the leaf order of the primitives (slot → input index) into `nodes` and
-/// `order`, reusing their allocations and `scratch`'s.
+/// Build the hierarchy of a depth-first node array over `n` primitives, `bound(i)`
+/// giving primitive `i`'s box (finite, fewer than 2²⁴: checked by the caller), with
+/// leaves of at most `max_leaf` (1..=255) primitives. Writes the nodes (boxes not yet
+/// fitted: the caller fits them, step 4, with [`refit_nodes`] over the primitives in
+/// leaf order, which it usually gathers anyway) and the leaf order of the primitives
+/// (slot → input index) into `nodes` and `order`, reusing their allocations and
+/// `scratch`'s.
 pub(crate) fn build_lbvh(
     n: usize,
     bound: impl Fn(usize) -> (Vec3, Vec3),
@@ -149,15 +154,6 @@ pub(crate) fn build_lbvh(
         nodes[i].skip = (i as u64 + size[i]) as u32;
     }
     scratch.tmp = size;
-    // 4. Boxes.
-    refit_nodes(nodes, |first, count| {
-        order[first..first + count]
-            .iter()
-            .fold(super::validate::EMPTY, |(a, b), &p| {
-                let (pa, pb) = bound(p as usize);
-                (a.min(pa), b.max(pb))
-            })
-    });
 }
 
 /// Sort `keys` (`code << 32 | index`, codes of 30 bits) by code, stably, with three
@@ -204,12 +200,12 @@ fn find_split(keys: &[u64], first: u32, last: u32) -> u32 {
     let common = (kf ^ keys[last as usize]).leading_zeros();
     let mut split = first;
     let mut step = last - first;
+    // Branch-free steps: which way a step goes is a coin flip for the predictor.
     loop {
         step = step.div_ceil(2);
-        let next = split + step;
-        if next < last && (kf ^ keys[next as usize]).leading_zeros() > common {
-            split = next;
-        }
+        let next = (split + step).min(last);
+        let take = (next < last) & ((kf ^ keys[next as usize]).leading_zeros() > common);
+        split += step * take as u32;
         if step <= 1 {
             return split;
         }
