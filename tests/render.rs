@@ -265,3 +265,53 @@ fn edits_upload_only_the_changed_rectangle() {
         .unwrap();
     assert_eq!(after, again);
 }
+
+/// Props on the terrain: the golden image, one draw call per non-empty (type, LOD)
+/// list, and the props change the picture only where they are.
+#[test]
+fn golden_props() {
+    use terrane::props::{PropDrawList, PropField, PropParams};
+    let Some(ctx) = gpu() else { return };
+    let mut t = terrain();
+    let hf = t.heightfield().unwrap().clone();
+    let (x, z) = (1024.0, 1500.0);
+    let ground = hf.height_at_world(x, z);
+    let cam = camera(DVec3::new(x, ground + 35.0, z), 0.3, -8.0);
+    let sel = t.select(&cam, &LodSettings::default()).unwrap();
+    let mut props = PropField::new(PropParams::default(), &t).unwrap();
+    props.generate_all(&mut t).unwrap();
+    let f = terrane::math::Frustum::from_view_projection(cam.view_projection(hf.origin()));
+    let mut lists = PropDrawList::default();
+    let st = props.cull(&f, cam.local_position(hf.origin()), &mut lists);
+    let per_lod = st.drawn;
+    assert!(
+        per_lod.iter().all(|&n| n > 0),
+        "every LOD drawn: {per_lod:?}"
+    );
+    let mut r = HeadlessRenderer::new(ctx, &t, W, H).unwrap();
+    let s = RenderSettings::default();
+    let (plain, _) = r.render(&cam, &sel, &s, &[]).unwrap();
+    r.enable_props(&props.params().types).unwrap();
+    let ps = r.prepare_props(&cam, hf.origin(), &s, &lists).unwrap();
+    let lists_drawn = lists
+        .lists
+        .iter()
+        .flatten()
+        .filter(|l| !l.is_empty())
+        .count() as u32;
+    assert_eq!(ps.draw_calls, lists_drawn);
+    assert!(ps.draw_calls <= 9);
+    assert_eq!(ps.instances.iter().sum::<u32>() as usize, lists.len());
+    let (with, _) = r.render(&cam, &sel, &s, &[]).unwrap();
+    let changed = plain
+        .chunks_exact(4)
+        .zip(with.chunks_exact(4))
+        .filter(|(a, b)| a != b)
+        .count();
+    let frac = changed as f64 / (W * H) as f64;
+    assert!(
+        frac > 0.02 && frac < 0.9,
+        "props changed {frac} of the picture"
+    );
+    check_golden("render_props", &with);
+}

@@ -16,6 +16,8 @@
 //!   hierarchical accept and distance LOD; out come [`DrawInstance`] lists per
 //!   (type, LOD), ready to upload.
 //!
+//! * [`prop_mesh`]: the procedural meshes (two levels of detail per shape, then a
+//!   billboard), for the renderer and for picking.
 //! * [`PropField::nearest`]: the props nearest a point (the cursor), exact, through a
 //!   k-d tree per chunk.
 //! * [`Herd`]: props that move (animals wandering on the ground), with a
@@ -28,6 +30,7 @@
 mod field;
 mod ground;
 mod herd;
+mod mesh;
 mod scatter;
 mod types;
 
@@ -35,4 +38,5 @@ pub use field::{
     DrawInstance, PropChunk, PropCullStats, PropDrawList, PropField, PropHit, PropUpdateStats,
 };
 pub use herd::{Herd, HerdStats};
+pub use mesh::{billboard_color, prop_mesh, PropMesh, MESH_LODS};
 pub use types::{PropError, PropInstance, PropParams, PropShape, PropType};

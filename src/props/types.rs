@@ -10,7 +10,7 @@ pub enum PropShape {
     Tree,
     /// A boulder: a squashed, jittered icosphere, 1.2 m radius, sunk 0.3 m.
     Rock,
-    /// A bush: a few blobs, 1.2 m tall, 1 m radius.
+    /// A bush: a few blobs, 1.3 m tall, 1 m radius.
     Bush,
 }
 
@@ -21,7 +21,7 @@ impl PropShape {
         match self {
             PropShape::Tree => (0.0, 8.0, 2.5),
             PropShape::Rock => (-0.3, 0.9, 1.2),
-            PropShape::Bush => (0.0, 1.2, 1.0),
+            PropShape::Bush => (-0.1, 1.3, 1.0),
         }
     }
 }

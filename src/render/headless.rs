@@ -2,11 +2,12 @@
 //! for `terrane render`, the golden-image tests and `bench render`.
 
 use super::{
-    FrameStats, GpuContext, OffscreenTarget, RenderError, RenderSettings, TerrainRenderer,
-    DEPTH_FORMAT, OFFSCREEN_FORMAT,
+    FrameStats, GpuContext, OffscreenTarget, PropFrameStats, PropRenderer, RenderError,
+    RenderSettings, TerrainRenderer, DEPTH_FORMAT, OFFSCREEN_FORMAT,
 };
 use crate::camera::Camera;
 use crate::debug::DebugLine;
+use crate::props::{PropDrawList, PropType};
 use crate::terrain::{LodSelection, Terrain};
 use std::path::Path;
 
@@ -59,6 +60,9 @@ pub struct HeadlessRenderer {
     pub target: OffscreenTarget,
     /// The terrain renderer.
     pub renderer: TerrainRenderer,
+    /// The props renderer, once [`HeadlessRenderer::enable_props`] made it; frames
+    /// draw the lists the last [`HeadlessRenderer::prepare_props`] uploaded.
+    pub props: Option<PropRenderer>,
 }
 
 impl HeadlessRenderer {
@@ -88,6 +92,7 @@ impl HeadlessRenderer {
             ctx,
             target,
             renderer,
+            props: None,
         })
     }
 
@@ -112,6 +117,7 @@ impl HeadlessRenderer {
             ctx,
             target,
             renderer,
+            props: None,
         })
     }
 
@@ -157,11 +163,49 @@ impl HeadlessRenderer {
         self.draw(stats)
     }
 
+    /// Draw props of `types` from now on (their meshes are made and uploaded here).
+    pub fn enable_props(&mut self, types: &[PropType]) -> Result<(), RenderError> {
+        self.props = Some(PropRenderer::new(
+            &self.ctx.device,
+            OFFSCREEN_FORMAT,
+            DEPTH_FORMAT,
+            types,
+        )?);
+        Ok(())
+    }
+
+    /// Upload the props the next frames draw: `lists` from
+    /// [`PropField::cull`](crate::props::PropField::cull) for `camera` (positions
+    /// relative to the terrain's `origin`). Nothing without
+    /// [`HeadlessRenderer::enable_props`].
+    pub fn prepare_props(
+        &mut self,
+        camera: &Camera,
+        origin: glam::DVec3,
+        settings: &RenderSettings,
+        lists: &PropDrawList,
+    ) -> Option<PropFrameStats> {
+        let p = self.props.as_mut()?;
+        Some(p.prepare(
+            &self.ctx.device,
+            &self.ctx.queue,
+            camera,
+            origin,
+            settings,
+            lists,
+        ))
+    }
+
     /// Record the prepared frame, submit it and read it back.
     fn draw(&mut self, stats: FrameStats) -> Result<(Vec<u8>, FrameStats), RenderError> {
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
-        self.target
-            .render_pass(&mut enc, CLEAR_COLOR, |pass| self.renderer.render(pass));
+        let props = self.props.as_ref();
+        self.target.render_pass(&mut enc, CLEAR_COLOR, |pass| {
+            self.renderer.render(pass);
+            if let Some(p) = props {
+                p.render(pass);
+            }
+        });
         self.ctx.queue.submit([enc.finish()]);
         let rgba = self.target.read_rgba(&self.ctx.device, &self.ctx.queue)?;
         Ok((rgba, stats))

@@ -1,5 +1,5 @@
-//! GPU rendering (feature `gpu`, wgpu 30): the terrain renderer, the 2D tile/sprite
-//! renderer, and a headless context
+//! GPU rendering (feature `gpu`, wgpu 30): the terrain renderer, the props renderer,
+//! the 2D tile/sprite renderer, and a headless context
 //! that renders offscreen and reads the image back (for `terrane render`, golden-image
 //! tests and `bench render`).
 //!
@@ -12,6 +12,7 @@ mod offscreen;
 mod pages;
 mod pass;
 mod patch;
+mod props;
 mod readback;
 mod terrain;
 mod tiles;
@@ -22,6 +23,7 @@ pub use offscreen::{
     GpuContext, OffscreenTarget, DEPTH_FORMAT, OFFSCREEN_FORMAT, OPTIONAL_FEATURES,
 };
 pub use pass::{color_depth_pass, globals_bind_group, texture_entry, uniform_entry};
+pub use props::{PropFrameStats, PropRenderer, PROPS_WGSL};
 pub use readback::Readback;
 pub use terrain::{
     FrameStats, RenderSettings, ShadeMode, TerrainRenderer, DEFAULT_ATLAS_BYTES, IN_MEMORY_PAGE,

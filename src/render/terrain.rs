@@ -924,6 +924,7 @@ mod tests {
                 ctx,
                 target,
                 renderer,
+                props: None,
             };
             let (rgba, _) = h
                 .render(&cam, &sel, &RenderSettings::default(), &[])

@@ -650,6 +650,11 @@ pub struct RenderArgs {
     /// Draw the selected nodes' boxes.
     #[arg(long)]
     pub boxes: bool,
+    /// Draw props (trees, rocks, bushes scattered by the default rules, seeded by
+    /// --seed) on the terrain (on/off).
+    #[arg(long, default_value = "off", value_name = "on|off", action = clap::ArgAction::Set, hide_possible_values = true,
+          value_parser = clap::builder::BoolishValueParser::new())]
+    pub props: bool,
     #[command(flatten)]
     pub stream: StreamArgs,
 }

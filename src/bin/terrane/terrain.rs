@@ -519,8 +519,14 @@ fn render_streamed(
         let sp = t.tree().spacing();
         node_box_lines(&drawn, (cx as f32 * sp, cz as f32 * sp), &mut lines);
     }
+    let props = if a.props {
+        Some(render_props(&mut r, &mut t, &cam, rs, a.terrain.seed)?)
+    } else {
+        None
+    };
     let (rgba, fs) = r.render_streamed(&cam, &mut t, &drawn, rs, &lines)?;
     write_png(&a.out, &rgba, v.width, v.height)?;
+    print_props(props);
     let cover = terrane::render::coverage(&rgba);
     println!(
         "{}: {}x{} on {adapter}, streamed {}: {} nodes, {} instances, {} draw calls, {} triangles, {} pages ({} uploaded, {} missing), {:.1}% of pixels drawn",
@@ -552,6 +558,59 @@ fn render_streamed(
     Ok(())
 }
 
+/// Scatter the default props around `cam` (every chunk within their radius, its pages
+/// loaded first), cull them for `cam` and upload them to `r`.
+#[cfg(feature = "gpu")]
+fn render_props(
+    r: &mut terrane::render::HeadlessRenderer,
+    t: &mut Terrain,
+    cam: &terrane::Camera,
+    rs: &terrane::render::RenderSettings,
+    seed: u64,
+) -> Res<(
+    terrane::render::PropFrameStats,
+    terrane::props::PropCullStats,
+)> {
+    use terrane::props::{PropDrawList, PropField, PropParams};
+    let params = PropParams {
+        seed,
+        chunks_per_frame: 64,
+        ..Default::default()
+    };
+    let mut field = PropField::new(params, t)?;
+    let eye = cam.local_position(t.origin());
+    for _ in 0..1000 {
+        let st = field.update(t, eye)?;
+        if st.waiting == 0 && st.generated == 0 {
+            break;
+        }
+        t.cache_mut().wait_idle();
+    }
+    let f = terrane::math::Frustum::from_view_projection(cam.view_projection(t.origin()));
+    let mut lists = PropDrawList::default();
+    let cull = field.cull(&f, eye, &mut lists);
+    r.enable_props(&field.params().types)?;
+    let st = r
+        .prepare_props(cam, t.origin(), rs, &lists)
+        .ok_or("the props renderer is not set up")?;
+    Ok((st, cull))
+}
+
+#[cfg(feature = "gpu")]
+fn print_props(
+    p: Option<(
+        terrane::render::PropFrameStats,
+        terrane::props::PropCullStats,
+    )>,
+) {
+    if let Some((st, cull)) = p {
+        println!(
+            "props: {} mesh, {} simplified, {} billboards in {} draw calls, {} triangles; culled in {:.0} µs",
+            st.instances[0], st.instances[1], st.instances[2], st.draw_calls, st.triangles, cull.us
+        );
+    }
+}
+
 #[cfg(feature = "gpu")]
 pub fn run_render(a: &RenderArgs) -> Res<()> {
     use terrane::debug::node_box_lines;
@@ -569,7 +628,7 @@ pub fn run_render(a: &RenderArgs) -> Res<()> {
         return render_streamed(a, &path, &tiff, &rs);
     }
     let (hf, name) = load(&a.terrain)?;
-    let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
+    let mut terrain = Terrain::new(hf, a.terrain.leaf_size)?;
     let v = &a.view;
     let cam = pick_camera(&a.cam, v, &terrain, a.terrain.seed)?;
     let sel = terrain.select(&cam, &settings(v))?;
@@ -580,8 +639,20 @@ pub fn run_render(a: &RenderArgs) -> Res<()> {
     if a.boxes {
         node_box_lines(&sel, hf_of(&terrain)?.extent(), &mut lines);
     }
+    let props = if a.props {
+        Some(render_props(
+            &mut r,
+            &mut terrain,
+            &cam,
+            &rs,
+            a.terrain.seed,
+        )?)
+    } else {
+        None
+    };
     let (rgba, fs) = r.render(&cam, &sel, &rs, &lines)?;
     write_png(&a.out, &rgba, v.width, v.height)?;
+    print_props(props);
     let cover = terrane::render::coverage(&rgba);
     println!(
         "{}: {}x{} on {adapter}, terrain {name}: {} nodes, {} instances, {} draw calls, {} triangles, {:.1}% of pixels drawn",
