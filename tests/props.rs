@@ -454,3 +454,145 @@ fn a_herd_walks_on_the_ground_under_a_valid_bvh() {
     assert!(Herd::new(3, glam::Vec2::new(f32::NAN, 1.0), 1, h).is_err());
     assert!(herd.step(f32::NAN, h).is_err());
 }
+
+#[test]
+fn a_click_returns_the_prop_or_the_terrain_in_front() {
+    use terrane::picking::{PickTarget, PickerParams, TerrainPicker, WorldRay};
+    use terrane::props::{prop_mesh, prop_transform, PropPicking};
+    use terrane::spatial::bvh::Builder;
+    let hf = field(257, 257, 2.0, 9);
+    let mut t = Terrain::new(hf.clone(), 32).unwrap();
+    let mut p = PropField::new(PropParams::default(), &t).unwrap();
+    p.generate_all(&mut t).unwrap();
+    let mut picker = TerrainPicker::new(
+        &hf,
+        PickerParams {
+            tlas_builder: Builder::Lbvh,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut pp = PropPicking::new(&p).unwrap();
+    let eye = Vec3::new(256.0, 100.0, 256.0);
+    let st = pp.sync(&p, &mut picker, eye, 1e6).unwrap();
+    assert_eq!(st.instances as u64, p.instance_count());
+    picker.validate().unwrap();
+    // Brute force: every prop's mesh triangles in world space, and the terrain's f64
+    // reference; the closest wins.
+    let origin = hf.origin();
+    let meshes: Vec<Vec<[Vec3; 3]>> = p
+        .params()
+        .types
+        .iter()
+        .map(|ty| prop_mesh(ty.shape, 0).triangles())
+        .collect();
+    let world: Vec<((u32, u32), u32, Vec<[DVec3; 3]>)> = p
+        .chunks()
+        .flat_map(|c| {
+            let meshes = &meshes;
+            c.instances.iter().enumerate().map(move |(i, q)| {
+                let xf = prop_transform(origin, c.origin + Vec3::from(q.pos), q.yaw, q.scale);
+                let tris = meshes[q.kind as usize]
+                    .iter()
+                    .map(|tr| tr.map(|v| xf.transform_point3(v.as_dvec3())))
+                    .collect();
+                ((c.tx, c.tz), i as u32, tris)
+            })
+        })
+        .collect();
+    let mut rng = terrane::rng::SplitMix64::new(17);
+    let (mut on_props, mut on_terrain) = (0, 0);
+    for _ in 0..300 {
+        let (_, _, tris) = &world[rng.range_u32(0, world.len() as u32 - 1) as usize];
+        let target = (tris[0][0] + tris[0][1] + tris[0][2]) / 3.0;
+        let from = target
+            + DVec3::new(
+                rng.range_f64(-30.0, 30.0),
+                rng.range_f64(5.0, 40.0),
+                rng.range_f64(-30.0, 30.0),
+            );
+        let dir = (target - from).normalize();
+        let ray = WorldRay {
+            origin: from,
+            dir: dir.as_vec3(),
+            t_max: f32::INFINITY,
+        };
+        let mut best: Option<(f64, Option<((u32, u32), u32)>)> =
+            terrane::picking::reference_hit(&hf, from, dir, f64::INFINITY).map(|t| (t, None));
+        // Every hit is nearer than the aimed-at triangle (≤ 60 m): props beyond 100 m of
+        // the ray's origin cannot be it (props are under 12 m across).
+        for (chunk, index, tris) in &world {
+            if (tris[0][0] - from).length() > 100.0 {
+                continue;
+            }
+            for tr in tris {
+                if let Some(t) = moller(from, dir, tr) {
+                    if best.is_none_or(|(b, _)| t < b) {
+                        best = Some((t, Some((*chunk, *index))));
+                    }
+                }
+            }
+        }
+        let got = picker.closest_hit(&ray).unwrap();
+        let (want_t, want_prop) = best.expect("aimed at a prop");
+        let h = got.expect("the picker misses what the brute force hits");
+        assert!(
+            (h.t as f64 - want_t).abs() < 1e-3 * want_t.max(1.0),
+            "t {} vs {want_t}",
+            h.t
+        );
+        let got_prop = pp.prop_of(h.target).map(|q| (q.chunk, q.index));
+        if got_prop != want_prop {
+            // Something else hit at the same t: a tie (a prop's foot on the ground, two
+            // props touching), never a different distance.
+            assert!(
+                (h.t as f64 - want_t).abs() < 1e-4 * want_t.max(1.0),
+                "{got_prop:?} vs {want_prop:?} at {} vs {want_t}",
+                h.t
+            );
+        }
+        assert_eq!(
+            got_prop.is_none(),
+            matches!(h.target, PickTarget::Terrain { .. })
+        );
+        if got_prop.is_some() {
+            on_props += 1;
+        } else {
+            on_terrain += 1;
+        }
+    }
+    assert!(
+        on_props > 150,
+        "{on_props} on props, {on_terrain} on terrain"
+    );
+    // Moving away: chunks out of the radius leave the picker.
+    let st = pp
+        .sync(&p, &mut picker, Vec3::new(-1e4, 0.0, -1e4), 100.0)
+        .unwrap();
+    assert_eq!(st.instances, 0);
+    assert!(st.removed_chunks > 0);
+    picker.validate().unwrap();
+}
+
+/// Möller–Trumbore in f64 (two-sided), for the brute force.
+fn moller(o: DVec3, d: DVec3, [a, b, c]: &[DVec3; 3]) -> Option<f64> {
+    let (e1, e2) = (*b - *a, *c - *a);
+    let p = d.cross(e2);
+    let det = e1.dot(p);
+    if det.abs() < 1e-14 {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let s = o - *a;
+    let u = s.dot(p) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let q = s.cross(e1);
+    let v = d.dot(q) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    let t = e2.dot(q) * inv;
+    (t > 0.0).then_some(t)
+}

@@ -46,6 +46,61 @@ impl TerrainPicker {
         Ok(id)
     }
 
+    /// [`TerrainPicker::add_instance`] for many meshes at once, with one TLAS rebuild
+    /// (build it with [`Builder::Lbvh`](crate::spatial::bvh::Builder::Lbvh) through
+    /// [`PickerParams::tlas_builder`](super::PickerParams::tlas_builder) when this runs
+    /// often). Checks every item first: on an error nothing is added. Ids ascend in
+    /// the items' order.
+    pub fn add_instances(
+        &mut self,
+        items: impl IntoIterator<Item = (Arc<Blas>, DAffine3)>,
+    ) -> Result<Vec<InstanceId>, PickerError> {
+        let mut staged = Vec::new();
+        for (mesh, world_from_local) in items {
+            if mesh.triangle_count() == 0 {
+                return Err(PickerError::EmptyMesh);
+            }
+            let local_from_world = checked_inverse(&world_from_local)?;
+            staged.push((mesh, world_from_local, local_from_world));
+        }
+        if self.next_instance as u64 + staged.len() as u64 > u32::MAX as u64 {
+            return Err(PickerError::TooManyInstances);
+        }
+        let mut ids = Vec::with_capacity(staged.len());
+        for (blas, world_from_local, local_from_world) in staged {
+            let id = InstanceId(self.take_instance_id()?);
+            self.instances.push(Instance {
+                id,
+                blas,
+                world_from_local,
+                local_from_world,
+            });
+            ids.push(id);
+        }
+        if !ids.is_empty() {
+            self.rebuild_tlas();
+        }
+        Ok(ids)
+    }
+
+    /// Remove many instances with one TLAS rebuild. Errors (removing nothing) when an
+    /// id is unknown.
+    pub fn remove_instances(&mut self, ids: &[InstanceId]) -> Result<(), PickerError> {
+        let mut gone: Vec<InstanceId> = ids.to_vec();
+        gone.sort_unstable();
+        gone.dedup();
+        for &id in &gone {
+            self.instance_index(id)?;
+        }
+        if gone.is_empty() {
+            return Ok(());
+        }
+        self.instances
+            .retain(|i| gone.binary_search(&i.id).is_err());
+        self.rebuild_tlas();
+        Ok(())
+    }
+
     /// Move an instance (rebuilds the TLAS). Errors for an unknown id or a bad
     /// transform.
     pub fn set_instance_transform(

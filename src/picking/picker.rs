@@ -228,7 +228,7 @@ pub struct TerrainPicker {
     /// Chunk residency of a paged picker (`None`: every chunk built up front).
     pub(crate) paged: Option<Box<super::chunk_cache::ChunkCache>>,
     pub(crate) instances: Vec<Instance>,
-    next_instance: u32,
+    pub(crate) next_instance: u32,
     /// TLAS over primitives `0..chunks.len()` (chunks) then the instances in order.
     pub(crate) tlas: Vec<BvhNode>,
     /// Primitive index for each TLAS leaf slot.

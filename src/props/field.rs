@@ -37,9 +37,26 @@ pub struct PropChunk {
     kd: KdTree,
     /// Time its octrees took to build, milliseconds.
     octree_ms: f64,
+    /// A number no other generation of any chunk of this field had (a regenerated
+    /// chunk gets a new one).
+    generation: u64,
+    /// The chunk's square in x/z (terrain-local metres): min and max corners.
+    square: (glam::Vec2, glam::Vec2),
 }
 
 impl PropChunk {
+    /// Its generation: changes whenever the chunk is generated again.
+    pub fn generation(&self) -> u64 {
+        self.generation
+    }
+    /// Distance in x/z from `p` (terrain-local) to the chunk's square, metres.
+    pub fn square_distance(&self, p: Vec3) -> f32 {
+        let q = glam::Vec2::new(p.x, p.z);
+        (self.square.0 - q)
+            .max(q - self.square.1)
+            .max(glam::Vec2::ZERO)
+            .length()
+    }
     /// Box of the instances' positions, `None` when empty.
     fn kd_bounds(&self) -> Option<Aabb3> {
         let mut it = self
@@ -163,6 +180,8 @@ pub struct PropField {
     chunks: BTreeMap<(u32, u32), PropChunk>,
     /// Chunks whose ground changed since they were generated.
     dirty: BTreeSet<(u32, u32)>,
+    /// Chunks generated so far (the next chunk's generation).
+    generations: u64,
 }
 
 impl PropField {
@@ -175,9 +194,14 @@ impl PropField {
             info: terrain.cache().source().info().clone(),
             chunks: BTreeMap::new(),
             dirty: BTreeSet::new(),
+            generations: 0,
         })
     }
 
+    /// World position of the terrain origin the positions are relative to.
+    pub fn terrain_origin(&self) -> glam::DVec3 {
+        self.info.origin
+    }
     /// The parameters.
     pub fn params(&self) -> &PropParams {
         &self.params
@@ -414,7 +438,9 @@ impl PropField {
             .map(|((tx, tz), g)| build_chunk(params, oct, info, origin_y, *tx, *tz, g))
             .collect();
         for c in built {
-            let c = c?;
+            let mut c = c?;
+            c.generation = self.generations;
+            self.generations += 1;
             st.generated += 1;
             st.octree_ms += c.octree_ms;
             self.chunks.insert((c.tx, c.tz), c);
@@ -607,5 +633,10 @@ fn build_chunk(
         octrees,
         kd,
         octree_ms,
+        generation: 0,
+        square: (
+            glam::Vec2::new(origin.x, origin.z),
+            glam::Vec2::new(i1 as f32 * info.spacing, j1 as f32 * info.spacing),
+        ),
     })
 }

@@ -18,6 +18,8 @@
 //!
 //! * [`prop_mesh`]: the procedural meshes (two levels of detail per shape, then a
 //!   billboard), for the renderer and for picking.
+//! * [`PropPicking`]: props in the terrain picker's TLAS (one BLAS per type, an
+//!   instance per prop near the eye), so a click returns terrain or prop.
 //! * [`PropField::nearest`]: the props nearest a point (the cursor), exact, through a
 //!   k-d tree per chunk.
 //! * [`Herd`]: props that move (animals wandering on the ground), with a
@@ -31,6 +33,7 @@ mod field;
 mod ground;
 mod herd;
 mod mesh;
+mod picking;
 mod scatter;
 mod types;
 
@@ -39,4 +42,5 @@ pub use field::{
 };
 pub use herd::{Herd, HerdStats};
 pub use mesh::{billboard_color, prop_mesh, PropMesh, MESH_LODS};
+pub use picking::{prop_transform, PickedProp, PropPickStats, PropPicking};
 pub use types::{PropError, PropInstance, PropParams, PropShape, PropType};
