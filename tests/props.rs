@@ -486,7 +486,7 @@ fn a_click_returns_the_prop_or_the_terrain_in_front() {
         .iter()
         .map(|ty| prop_mesh(ty.shape, 0).triangles())
         .collect();
-    let world: Vec<((u32, u32), u32, Vec<[DVec3; 3]>)> = p
+    let world: Vec<(PropKey, Vec<[DVec3; 3]>)> = p
         .chunks()
         .flat_map(|c| {
             let meshes = &meshes;
@@ -496,14 +496,14 @@ fn a_click_returns_the_prop_or_the_terrain_in_front() {
                     .iter()
                     .map(|tr| tr.map(|v| xf.transform_point3(v.as_dvec3())))
                     .collect();
-                ((c.tx, c.tz), i as u32, tris)
+                (((c.tx, c.tz), i as u32), tris)
             })
         })
         .collect();
     let mut rng = terrane::rng::SplitMix64::new(17);
     let (mut on_props, mut on_terrain) = (0, 0);
     for _ in 0..300 {
-        let (_, _, tris) = &world[rng.range_u32(0, world.len() as u32 - 1) as usize];
+        let (_, tris) = &world[rng.range_u32(0, world.len() as u32 - 1) as usize];
         let target = (tris[0][0] + tris[0][1] + tris[0][2]) / 3.0;
         let from = target
             + DVec3::new(
@@ -517,18 +517,18 @@ fn a_click_returns_the_prop_or_the_terrain_in_front() {
             dir: dir.as_vec3(),
             t_max: f32::INFINITY,
         };
-        let mut best: Option<(f64, Option<((u32, u32), u32)>)> =
+        let mut best: Option<(f64, Option<PropKey>)> =
             terrane::picking::reference_hit(&hf, from, dir, f64::INFINITY).map(|t| (t, None));
         // Every hit is nearer than the aimed-at triangle (≤ 60 m): props beyond 100 m of
         // the ray's origin cannot be it (props are under 12 m across).
-        for (chunk, index, tris) in &world {
+        for (key, tris) in &world {
             if (tris[0][0] - from).length() > 100.0 {
                 continue;
             }
             for tr in tris {
                 if let Some(t) = moller(from, dir, tr) {
                     if best.is_none_or(|(b, _)| t < b) {
-                        best = Some((t, Some((*chunk, *index))));
+                        best = Some((t, Some(*key)));
                     }
                 }
             }
@@ -573,6 +573,9 @@ fn a_click_returns_the_prop_or_the_terrain_in_front() {
     assert!(st.removed_chunks > 0);
     picker.validate().unwrap();
 }
+
+/// A prop by chunk and index.
+type PropKey = ((u32, u32), u32);
 
 /// Möller–Trumbore in f64 (two-sided), for the brute force.
 fn moller(o: DVec3, d: DVec3, [a, b, c]: &[DVec3; 3]) -> Option<f64> {
