@@ -122,6 +122,19 @@ fn rules_are_honoured_and_props_stand_on_the_drawn_ground() {
         assert!(p.x >= 0.0 && p.z >= 0.0 && p.x <= ex && p.z <= ez);
     }
     assert!(count[0] > 100 && count[1] > 100, "{count:?}");
+    // The held chunks' ground is the drawn surface (what the herd walks on).
+    let mut rng = terrane::rng::SplitMix64::new(2);
+    let (ex, ez) = hf.extent();
+    for _ in 0..2000 {
+        let (x, z) = (
+            rng.range_f32(0.0, ex * 0.999),
+            rng.range_f32(0.0, ez * 0.999),
+        );
+        let h = props.height_at(x, z).expect("every chunk is held");
+        assert!((h - hf.height_triangulated(x, z)).abs() < 1e-3, "{x} {z}");
+    }
+    assert_eq!(props.height_at(-1.0, 5.0), None);
+    assert_eq!(props.height_at(5.0, ez + 1.0), None);
 }
 
 #[test]
@@ -534,6 +547,21 @@ fn a_click_returns_the_prop_or_the_terrain_in_front() {
             }
         }
         let got = picker.closest_hit(&ray).unwrap();
+        // Through the props, the terrain alone: the f64 reference's hit.
+        let ground = picker.closest_terrain_hit(&ray).unwrap();
+        let want_ground = terrane::picking::reference_hit(&hf, from, dir, f64::INFINITY);
+        match (ground, want_ground) {
+            (Some(g), Some(w)) => {
+                assert!(matches!(g.target, PickTarget::Terrain { .. }));
+                assert!(
+                    (g.t as f64 - w).abs() < 1e-3 * w.max(1.0),
+                    "ground {} vs {w}",
+                    g.t
+                );
+            }
+            (None, None) => {}
+            (g, w) => panic!("terrain-only pick {g:?} vs reference {w:?}"),
+        }
         let (want_t, want_prop) = best.expect("aimed at a prop");
         let h = got.expect("the picker misses what the brute force hits");
         assert!(

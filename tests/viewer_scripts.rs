@@ -246,6 +246,50 @@ fn a_drag_from_the_panel_never_paints_and_quick_clicks_pick() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Props in the viewer: generated around the eye, culled, drawn in a few instanced
+/// draws, the herd's LBVH rebuilt every frame, the nearest props to the cursor found,
+/// the nearby props in the picker; `--props off` runs without them.
+#[test]
+fn a_session_with_props_draws_picks_and_moves_them() {
+    let dir = tmpdir("props");
+    let (start, _) = terrain_file(&dir);
+    let script = write(
+        &dir,
+        "s.txt",
+        "2 move 500 330
+6 button left down
+6 button left up
+",
+    );
+    let report = dir.join("r.json");
+    let mut args = vec!["--heightmap", start.to_str().unwrap(), "--script", &script];
+    args.extend_from_slice(COMMON);
+    args.extend_from_slice(&["--report", report.to_str().unwrap()]);
+    let Some(r) = view(&args) else { return };
+    let p = &r["props"];
+    assert!(p["instances"].as_u64().unwrap() > 100, "{p}");
+    assert!(p["chunks"].as_u64().unwrap() >= 1, "{p}");
+    let drawn: u64 = p["cull"]["drawn"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert!(drawn > 10, "{p}");
+    let calls = p["draw"]["draw_calls"].as_u64().unwrap();
+    assert!((1..=12).contains(&calls), "{p}");
+    assert_eq!(p["herd"]["count"], 20000, "{p}");
+    assert!(p["pick_instances"].as_u64().unwrap() > 0, "{p}");
+    assert_eq!(p["nearest"], 8, "{p}");
+    assert_eq!(r["picks"].as_array().unwrap().len(), 1, "{r}");
+    // Off: no props figures.
+    let mut off = args.clone();
+    off.extend_from_slice(&["--props", "off"]);
+    let Some(r) = view(&off) else { return };
+    assert!(r["props"].is_null(), "{r}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// `terrane tiles ARGS` like [`view`].
 fn tiles(args: &[&str]) -> Option<serde_json::Value> {
     let mut all = vec!["--tiles-mode"];

@@ -107,13 +107,27 @@ impl TerrainPicker {
     /// or instance added first, then the lowest triangle index. A paged picker builds
     /// the chunks the ray reaches that are not built (nearest first, until the hit).
     pub fn closest_hit(&mut self, ray: &WorldRay) -> Result<Option<PickHit>, PickError> {
+        self.closest_hit_of(ray, false)
+    }
+
+    /// [`TerrainPicker::closest_hit`] on the terrain alone, through any instances (a
+    /// brush paints the ground under a tree, not the tree).
+    pub fn closest_terrain_hit(&mut self, ray: &WorldRay) -> Result<Option<PickHit>, PickError> {
+        self.closest_hit_of(ray, true)
+    }
+
+    fn closest_hit_of(
+        &mut self,
+        ray: &WorldRay,
+        terrain_only: bool,
+    ) -> Result<Option<PickHit>, PickError> {
         let tray = self.local_ray(ray)?;
         if self.paged.is_none() {
             // Every chunk is built: one cast.
-            let hit = self.cast_closest(ray, &tray, &mut Vec::new());
+            let hit = self.cast_closest(ray, &tray, &mut Vec::new(), terrain_only);
             return Ok(hit.expect("a picker built up front has every chunk"));
         }
-        self.with_chunks_loaded(|p, seen| p.cast_closest(ray, &tray, seen))
+        self.with_chunks_loaded(|p, seen| p.cast_closest(ray, &tray, seen, terrain_only))
     }
 
     /// Run `cast` (which returns the first chunk it reached unbuilt, or its answer)
@@ -139,13 +153,15 @@ impl TerrainPicker {
         }
     }
 
-    /// The closest hit over built chunks, or the first chunk reached that is not
-    /// built. A paged picker appends the chunks it visits to `seen`.
+    /// The closest hit over built chunks (and instances unless `terrain_only`), or the
+    /// first chunk reached that is not built. A paged picker appends the chunks it
+    /// visits to `seen`.
     fn cast_closest(
         &self,
         ray: &WorldRay,
         tray: &Ray,
         seen: &mut Vec<u32>,
+        terrain_only: bool,
     ) -> Result<Option<PickHit>, u32> {
         let mut best: Option<(BlasHit, u32)> = None;
         let mut missing = None;
@@ -159,6 +175,7 @@ impl TerrainPicker {
                     missing = Some(p);
                     return true;
                 }
+                (Tree::Mesh(_), _) if terrain_only => return false,
                 (Tree::Chunk(g), Traversal::Stackless) => g.closest_binary(r, &gdir, false),
                 (Tree::Chunk(g), Traversal::NearFirst) => g.closest_binary(r, &gdir, true),
                 (Tree::Chunk(g), Traversal::Wide) => g.closest_wide(r, &gdir),

@@ -42,6 +42,8 @@ pub struct PropChunk {
     generation: u64,
     /// The chunk's square in x/z (terrain-local metres): min and max corners.
     square: (glam::Vec2, glam::Vec2),
+    /// The heights it was generated on (what things that move stand on).
+    ground: Ground,
 }
 
 impl PropChunk {
@@ -76,6 +78,7 @@ impl PropChunk {
         (self.instances.capacity() * std::mem::size_of::<PropInstance>()) as u64
             + self.octrees.iter().map(|o| o.stats().bytes).sum::<u64>()
             + self.kd.stats().bytes
+            + self.ground.memory_bytes()
     }
 }
 
@@ -293,6 +296,18 @@ impl PropField {
         }
     }
 
+    /// The height (terrain-local) of the drawn ground at `(x, z)` (terrain-local
+    /// metres), read from the held chunk there: the surface the props stand on, on a
+    /// terrain of any size. `None` where no chunk is held.
+    pub fn height_at(&self, x: f32, z: f32) -> Option<f32> {
+        let i = &self.info;
+        let (ci, cj, fx, fz) = super::ground::cell_of(x, z, i.spacing, i.width, i.depth)?;
+        let c = self.chunks.get(&(ci / i.tile_width, cj / i.tile_height))?;
+        c.ground
+            .has_cell(ci, cj)
+            .then(|| c.ground.height_slope(ci, cj, fx, fz, i.spacing).0)
+    }
+
     /// Tile grid of level 0.
     fn tiles(&self) -> (u32, u32) {
         (self.info.levels[0].tiles_x, self.info.levels[0].tiles_z)
@@ -434,8 +449,8 @@ impl PropField {
         let params = &self.params;
         let oct = self.octree;
         let built: Vec<Result<PropChunk, PropError>> = grounds
-            .par_iter()
-            .map(|((tx, tz), g)| build_chunk(params, oct, info, origin_y, *tx, *tz, g))
+            .into_par_iter()
+            .map(|((tx, tz), g)| build_chunk(params, oct, info, origin_y, tx, tz, g))
             .collect();
         for c in built {
             let mut c = c?;
@@ -576,7 +591,7 @@ fn build_chunk(
     origin_y: f64,
     tx: u32,
     tz: u32,
-    g: &Ground,
+    g: Ground,
 ) -> Result<PropChunk, PropError> {
     let (i0, i1) = chunk_span(tx, info.tile_width, info.width);
     let (j0, j1) = chunk_span(tz, info.tile_height, info.depth);
@@ -602,7 +617,7 @@ fn build_chunk(
     let mut octree_ms = 0.0;
     for (kind, t) in params.types.iter().enumerate() {
         scratch.clear();
-        scatter_type(params.seed, kind as u16, t, &f, g, &mut sc, &mut scratch)?;
+        scatter_type(params.seed, kind as u16, t, &f, &g, &mut sc, &mut scratch)?;
         boxes.clear();
         boxes.extend(
             scratch
@@ -638,5 +653,6 @@ fn build_chunk(
             glam::Vec2::new(origin.x, origin.z),
             glam::Vec2::new(i1 as f32 * info.spacing, j1 as f32 * info.spacing),
         ),
+        ground: g,
     })
 }

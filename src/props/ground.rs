@@ -11,6 +11,7 @@ use std::sync::Arc;
 
 /// The samples `i0..i0 + w`, `j0..j0 + d` of level 0 (metres relative to the terrain
 /// origin's height).
+#[derive(Clone, Debug)]
 pub(crate) struct Ground {
     i0: u32,
     j0: u32,
@@ -97,6 +98,16 @@ impl Ground {
             d,
             heights,
         })
+    }
+
+    /// Heap bytes.
+    pub(crate) fn memory_bytes(&self) -> u64 {
+        (self.heights.capacity() * 4) as u64
+    }
+
+    /// Whether cell `(i, j)` is one of this ground's.
+    pub(crate) fn has_cell(&self, i: u32, j: u32) -> bool {
+        i >= self.i0 && j >= self.j0 && i + 1 < self.i0 + self.w && j + 1 < self.j0 + self.d
     }
 
     #[inline]

@@ -24,7 +24,8 @@ pub struct HerdStats {
 
 /// Animals wandering over a terrain-local rectangle `[0, extent.x] × [0, extent.y]`:
 /// each walks at its own speed (0.5–2 m/s), turns a little at random each step, turns
-/// back at the edges, and stands on the ground the caller's `height_at(x, z)` gives.
+/// back at the edges, and stands on the ground the caller's `height_at(x, z)` gives
+/// (where it gives NaN, not known there, an animal keeps its height; 0 at the start).
 /// Deterministic for a seed and a sequence of `dt`.
 pub struct Herd {
     pos: Vec<Vec3>,
@@ -53,7 +54,8 @@ impl Herd {
         for _ in 0..count {
             let x = rng.range_f32(0.0, extent.x);
             let z = rng.range_f32(0.0, extent.y);
-            pos.push(Vec3::new(x, height_at(x, z), z));
+            let y = height_at(x, z);
+            pos.push(Vec3::new(x, if y.is_finite() { y } else { 0.0 }, z));
             let a = rng.range_f32(0.0, std::f32::consts::TAU);
             vel.push(Vec2::from_angle(a) * rng.range_f32(0.5, 2.0));
         }
@@ -96,7 +98,8 @@ impl Herd {
                 v.y = -v.y;
                 z = z.clamp(0.0, self.extent.y);
             }
-            *p = Vec3::new(x, height_at(x, z), z);
+            let y = height_at(x, z);
+            *p = Vec3::new(x, if y.is_finite() { y } else { p.y }, z);
         }
         let t0 = Instant::now();
         self.rebuild()?;
@@ -119,6 +122,12 @@ impl Herd {
     /// Positions of the animals' feet (terrain-local metres).
     pub fn positions(&self) -> &[Vec3] {
         &self.pos
+    }
+    /// The heading of animal `i` as a yaw about +Y (radians; the animal mesh faces +X),
+    /// as [`DrawInstance::yaw`](super::DrawInstance) takes it.
+    pub fn yaw(&self, i: usize) -> f32 {
+        let v = self.vel[i];
+        (-v.y).atan2(v.x).rem_euclid(std::f32::consts::TAU)
     }
     /// Their boxes (ids are indices here and in the BVH).
     pub fn boxes(&self) -> &[Aabb3] {

@@ -212,8 +212,71 @@ pub fn prop_mesh(shape: PropShape, lod: usize) -> PropMesh {
                 );
             }
         }
+        PropShape::Animal => {
+            let hide = Vec3::new(0.42, 0.30, 0.20);
+            let level = if full { 1 } else { 0 };
+            // Body, head (towards +X), and four legs as thin frustums.
+            m.blob(
+                Vec3::new(-0.05, 0.85, 0.0),
+                Vec3::new(0.42, 0.22, 0.2),
+                level,
+                0.0,
+                1,
+                hide,
+            );
+            m.blob(
+                Vec3::new(0.42, 1.1, 0.0),
+                Vec3::new(0.14, 0.12, 0.1),
+                level,
+                0.0,
+                2,
+                hide * 0.8,
+            );
+            if full {
+                for (x, z) in [(0.25, 0.12), (0.25, -0.12), (-0.3, 0.12), (-0.3, -0.12)] {
+                    let base = m.positions.len();
+                    m.cone((0.0, 0.7), (0.05, 0.04), 4, hide * 0.7, false);
+                    for p in &mut m.positions[base..] {
+                        p[0] += x;
+                        p[2] += z;
+                    }
+                }
+            }
+        }
     }
     m
+}
+
+/// The outline of `shape`'s billboard as triangles in its plane: `(across, up)`
+/// metres at scale 1 (across centred on the foot), inside [`PropShape::extent`].
+pub fn billboard_outline(shape: PropShape) -> Vec<[f32; 2]> {
+    let (lo, hi, r) = shape.extent();
+    match shape {
+        PropShape::Tree => {
+            let t = 0.25;
+            vec![
+                // The crown, then the trunk under it.
+                [-r, 1.6],
+                [r, 1.6],
+                [0.0, hi],
+                [-t, lo],
+                [t, lo],
+                [t, 1.6],
+                [-t, lo],
+                [t, 1.6],
+                [-t, 1.6],
+            ]
+        }
+        _ => {
+            // A squat octagon, fanned from its centre.
+            let (cy, ry) = ((lo + hi) * 0.5, (hi - lo) * 0.5);
+            let p = |k: u32| {
+                let a = k as f32 / 8.0 * std::f32::consts::TAU;
+                [a.cos() * r * 0.9, cy + a.sin() * ry]
+            };
+            (0..8).flat_map(|k| [[0.0, cy], p(k), p(k + 1)]).collect()
+        }
+    }
 }
 
 /// The flat colour of `shape`'s billboard (linear RGB), the mean of its mesh's.
@@ -230,7 +293,12 @@ mod tests {
 
     #[test]
     fn meshes_fit_their_extent_and_simplify() {
-        for shape in [PropShape::Tree, PropShape::Rock, PropShape::Bush] {
+        for shape in [
+            PropShape::Tree,
+            PropShape::Rock,
+            PropShape::Bush,
+            PropShape::Animal,
+        ] {
             let (lo, hi, r) = shape.extent();
             let full = prop_mesh(shape, 0);
             let simple = prop_mesh(shape, 1);

@@ -41,6 +41,6 @@ pub use field::{
     DrawInstance, PropChunk, PropCullStats, PropDrawList, PropField, PropHit, PropUpdateStats,
 };
 pub use herd::{Herd, HerdStats};
-pub use mesh::{billboard_color, prop_mesh, PropMesh, MESH_LODS};
+pub use mesh::{billboard_color, billboard_outline, prop_mesh, PropMesh, MESH_LODS};
 pub use picking::{prop_transform, PickedProp, PropPickStats, PropPicking};
 pub use types::{PropError, PropInstance, PropParams, PropShape, PropType};

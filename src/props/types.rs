@@ -12,6 +12,9 @@ pub enum PropShape {
     Rock,
     /// A bush: a few blobs, 1.3 m tall, 1 m radius.
     Bush,
+    /// A grazing animal (the [`Herd`](super::Herd)'s): body, head and legs, 1.4 m tall,
+    /// 0.6 m half length, facing +X.
+    Animal,
 }
 
 impl PropShape {
@@ -22,6 +25,7 @@ impl PropShape {
             PropShape::Tree => (0.0, 8.0, 2.5),
             PropShape::Rock => (-0.3, 0.9, 1.2),
             PropShape::Bush => (-0.1, 1.3, 1.0),
+            PropShape::Animal => (0.0, 1.4, 0.6),
         }
     }
 }

@@ -7,7 +7,9 @@
 use super::terrain::RenderSettings;
 use super::RenderError;
 use crate::camera::Camera;
-use crate::props::{billboard_color, prop_mesh, DrawInstance, PropDrawList, PropType};
+use crate::props::{
+    billboard_color, billboard_outline, prop_mesh, DrawInstance, PropDrawList, PropType,
+};
 use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
 use std::time::Instant;
@@ -172,12 +174,11 @@ impl PropRenderer {
                         .collect();
                     upload("terrane prop mesh", &v)
                 };
-                let (lo, hi, r) = t.shape.extent();
                 let color = billboard_color(t.shape);
-                let quad: Vec<Vertex> = [(-r, lo), (r, lo), (r, hi), (-r, lo), (r, hi), (-r, hi)]
+                let quad: Vec<Vertex> = billboard_outline(t.shape)
                     .iter()
-                    .map(|&(x, y)| Vertex {
-                        pos: [x * 0.8, y, 0.0],
+                    .map(|&[x, y]| Vertex {
+                        pos: [x, y, 0.0],
                         normal: [0.0, 0.0, 1.0],
                         color,
                     })

@@ -43,6 +43,17 @@ pub struct PanelState {
     pub height_factor: f32,
     /// The slider's value while it is dragged (applied on release).
     pub height_factor_edit: f32,
+    /// Draw and pick props.
+    pub props: bool,
+    /// Props' densities × this (1: the default rules); the viewer regenerates when it
+    /// changes.
+    pub props_density: f32,
+    /// The density slider's value while it is dragged (applied on release).
+    pub props_density_edit: f32,
+    /// The moving herd (its LBVH is rebuilt every frame).
+    pub herd: bool,
+    /// Highlight the props nearest the cursor (the k-d tree query).
+    pub nearest: bool,
 }
 
 /// Actions asked for by the panel's buttons this frame.
@@ -77,6 +88,11 @@ impl Default for PanelState {
             requests: PanelRequests::default(),
             height_factor: 1.0,
             height_factor_edit: 1.0,
+            props: true,
+            props_density: 1.0,
+            props_density_edit: 1.0,
+            herd: true,
+            nearest: true,
         }
     }
 }
@@ -120,6 +136,74 @@ pub struct PanelData<'a> {
     pub history: HistoryStats,
     /// Where Ctrl+S writes (`None`: nowhere; the viewer says how to choose).
     pub save_path: Option<&'a std::path::Path>,
+    /// The props layer's figures, when it runs.
+    pub props: Option<&'a PropFigures>,
+}
+
+/// The props layer's figures of a frame, for the panel (and the viewer's report).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct PropFigures {
+    /// Chunks held.
+    pub chunks: u32,
+    /// Instances held.
+    pub instances: u64,
+    /// Heap bytes of the chunks (instances, octrees, k-d trees).
+    pub bytes: u64,
+    /// This frame's update (chunks generated, dropped, waiting; generation time).
+    pub update: crate::props::PropUpdateStats,
+    /// This frame's cull (octree counters, instances per LOD, time).
+    pub cull: crate::props::PropCullStats,
+    /// This frame's props pass (draw calls, instances, triangles).
+    pub draw: crate::render::PropFrameStats,
+    /// The herd's step (LBVH rebuild time), when on.
+    pub herd: Option<crate::props::HerdStats>,
+    /// Animals drawn (found with a box query on the herd's LBVH, then culled).
+    pub herd_drawn: u32,
+    /// Props placed in the picker (chunks within the pick radius).
+    pub pick_instances: u32,
+    /// The nearest-props query (k-d trees) time, microseconds; props found.
+    pub nearest_us: f64,
+    /// See `nearest_us`.
+    pub nearest: usize,
+}
+
+/// The "Props" section: toggles, the density slider, and the layer's figures.
+fn props_ui(ui: &mut egui::Ui, st: &mut PanelState, f: Option<&PropFigures>) {
+    egui::CollapsingHeader::new("Props")
+        .default_open(false)
+        .show(ui, |ui| {
+            ui.checkbox(&mut st.props, "props")
+                .on_hover_text("Trees, rocks and bushes placed by rules, drawn and pickable.");
+            let r = ui
+                .add(egui::Slider::new(&mut st.props_density_edit, 0.1..=3.0).text("density ×"))
+                .on_hover_text("Every type's density × this (spacings ÷ its square root); regenerates on release.");
+            if r.drag_stopped() || (r.changed() && !r.dragged()) {
+                st.props_density = st.props_density_edit;
+            }
+            ui.checkbox(&mut st.herd, "moving herd")
+                .on_hover_text("Animals wandering on the ground; their BVH (LBVH) is rebuilt every frame.");
+            ui.checkbox(&mut st.nearest, "nearest to the cursor")
+                .on_hover_text("Mark the 8 props nearest the ground point under the cursor (k-d trees).");
+            let Some(f) = f else {
+                ui.label("(off)");
+                return;
+            };
+            let c = &f.cull;
+            egui::Grid::new("props").striped(true).show(ui, |ui| {
+                row(ui, "held", format!("{} instances in {} chunks, {:.1} MiB", f.instances, f.chunks, f.bytes as f64 / (1u64 << 20) as f64), "Props of the chunks whose pages are resident within the generation radius.");
+                row(ui, "generation", format!("{} chunks, {:.1} ms; {} waiting for pages", f.update.generated, f.update.generate_ms, f.update.waiting), "Chunks scattered this frame (budgeted), and those whose pages are not in yet.");
+                row(ui, "octree nodes", format!("{} visited, {} accepted, {} culled", c.octree.visited, c.octree.accepted, c.octree.culled), "Accepted: inside the frustum and one LOD band, taken whole. Culled: outside a plane or beyond the last band.");
+                row(ui, "instances", format!("{} mesh, {} simplified, {} billboards", c.drawn[0], c.drawn[1], c.drawn[2]), "Props drawn per level of detail.");
+                row(ui, "cull", format!("{:.0} µs, {} items tested", c.us, c.octree.items_tested), "Octree culling and the draw lists, CPU.");
+                row(ui, "draw", format!("{} calls, {} triangles", f.draw.draw_calls, f.draw.triangles), "One instanced draw per (type, LOD) list.");
+                match f.herd {
+                    Some(h) => row(ui, "herd LBVH", format!("{} animals, rebuilt in {:.2} ms; {} drawn", h.count, h.rebuild_ms, f.herd_drawn), "The moving set's BVH, built from scratch every frame."),
+                    None => row(ui, "herd", "off".into(), "The moving herd is off (or the terrain is streamed)."),
+                }
+                row(ui, "k-d query", format!("{} nearest in {:.1} µs", f.nearest, f.nearest_us), "The props nearest the cursor, through each chunk's k-d tree.");
+                row(ui, "picking", format!("{} props in the TLAS", f.pick_instances), "Props of the chunks near the eye, instanced in the picker.");
+            });
+        });
 }
 
 /// Draw the "Budgets" window.
@@ -253,6 +337,7 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
             }
             .on_hover_text("World position of the last pick (metres).");
         });
+    props_ui(ui, st, d.props);
     egui::CollapsingHeader::new("Frame time")
         .default_open(true)
         .show(ui, |ui| {
@@ -466,6 +551,7 @@ mod tests {
             adapter: "test",
             history: HistoryStats::default(),
             save_path: None,
+            props: None,
         };
         let mut out = ctx.run_pass(egui::RawInput::default(), |ctx| {
             budgets_window(ctx, &mut st, &d)

@@ -7,7 +7,7 @@ mod frame_times;
 mod tiles_panel;
 
 pub use budgets::{
-    budgets_ui, budgets_window, PanelData, PanelRequests, PanelState, StreamFigures,
+    budgets_ui, budgets_window, PanelData, PanelRequests, PanelState, PropFigures, StreamFigures,
 };
 pub use frame_times::FrameTimes;
 pub use tiles_panel::{tiles_ui, tiles_window, TilesPanelData, TilesPanelState};

@@ -16,6 +16,7 @@
 
 use super::camera_control::{CameraControl, Ground, Keys};
 use super::hud::{hud_and_help, hud_line};
+use super::props::ViewerProps;
 use super::run::{
     actions_at, pointer_over_ui, present, run_over, screenshot_path, write_report, FrameClock,
     Input,
@@ -32,7 +33,8 @@ use crate::debug::{frustum_lines, marker_lines, node_box_lines, ring_lines, Debu
 use crate::heightfield::{HeightFormat, Heightfield, DEFAULT_MAX_SAMPLES};
 use crate::picking::{PickerParams, TerrainPicker, WorldRay, DEFAULT_CHUNK_BUDGET};
 use crate::render::{
-    FrameStats, RenderSettings, ShadeMode, TerrainRenderer, DEFAULT_ATLAS_BYTES, DEPTH_FORMAT,
+    FrameStats, PropRenderer, RenderSettings, ShadeMode, TerrainRenderer, DEFAULT_ATLAS_BYTES,
+    DEPTH_FORMAT,
 };
 use crate::stream::{CogOptions, HeightSource, TiffSourceOptions};
 use crate::terrain::{
@@ -124,6 +126,10 @@ struct App {
     progress: Arc<Mutex<Option<(String, u64, u64)>>>,
     /// Frames drawn while an open was running (scripts do not advance during them).
     waiting_frames: u32,
+    /// The props layer while the panel has props on.
+    props: Option<ViewerProps>,
+    /// What the last cursor ray hit (terrain chunk or instance).
+    last_target: Option<crate::picking::PickTarget>,
 }
 
 /// A save on a worker: the file, whether it is a GeoTIFF of the terrain, the edit count
@@ -202,7 +208,8 @@ impl App {
             .is_some_and(|g| pointer_over_ui(g.win.egui_state.egui_ctx(), x, y))
     }
 
-    /// The exact ground point under the cursor (builds its chunk if needed).
+    /// The exact point under the cursor: the ground while the brush is on, whatever is in
+    /// front (terrain or prop) otherwise (builds its chunk if needed).
     fn cursor_hit(&mut self) -> Option<DVec3> {
         let (x, y) = self.cursor?;
         let cam = self.camera();
@@ -211,8 +218,17 @@ impl App {
             dir: cam.pixel_ray(x as f32, y as f32),
             t_max: cam.far * 2.0,
         };
-        match self.picker.closest_hit(&ray) {
-            Ok(h) => h.map(|h| h.position),
+        // The brush paints the ground under the props; a click picks what is in front.
+        let hit = if self.panel.brush_on {
+            self.picker.closest_terrain_hit(&ray)
+        } else {
+            self.picker.closest_hit(&ray)
+        };
+        match hit {
+            Ok(h) => {
+                self.last_target = h.map(|h| h.target);
+                h.map(|h| h.position)
+            }
             Err(e) => {
                 self.say(format!("pick: {e}"));
                 None
@@ -233,6 +249,14 @@ impl App {
                 if let Some(p) = self.cursor_hit() {
                     self.pick = Some(p);
                     self.report.picks.push(p.to_array());
+                    if let Some((q, name)) = self
+                        .props
+                        .as_ref()
+                        .and_then(|v| v.picked(self.last_target?))
+                    {
+                        let msg = format!("picked a {name} (chunk {:?}, #{})", q.chunk, q.index);
+                        self.say(msg);
+                    }
                 }
                 if self.panel.brush_on {
                     self.end_stroke();
@@ -303,6 +327,9 @@ impl App {
         for r in self.terrain.take_changed_rects() {
             if let Err(e) = self.picker.update_from(&self.terrain, r) {
                 self.say(format!("pick: {e}"));
+            }
+            if let Some(p) = self.props.as_mut() {
+                p.edited(r);
             }
         }
     }
@@ -473,6 +500,8 @@ impl App {
         self.picker = picker;
         self.loaded_before += self.terrain.cache().stats().loaded;
         self.terrain = t;
+        // The props follow the new ground (made again at the next frame).
+        self.props = None;
         self.history.clear();
         self.frozen = None;
         self.hover = None;
@@ -670,6 +699,7 @@ impl App {
         let p = self.control.position;
         let h = self.history.stats();
         let r = &mut self.report;
+        r.props = self.props.as_ref().map(|p| p.figures);
         // Frames by the script's clock (not those drawn while a file was opening).
         r.frames = self.frames_drawn - self.waiting_frames;
         r.camera = ReportCamera {
@@ -695,6 +725,47 @@ impl App {
         r.unsaved = self.unsaved;
         if let Err(e) = write_report(&path, &self.report) {
             self.error = Some(ViewerError::Terrain(e));
+        }
+    }
+
+    /// The props' frame: made, remade (density) or dropped as the panel says, then
+    /// stepped (chunks around the eye, picker, herd, cull, nearest to the cursor).
+    fn step_props(&mut self, cam: &Camera, dt: f32) {
+        let want = self.panel.props;
+        if let Some(p) = &mut self.props {
+            if !want || p.density != self.panel.props_density {
+                p.leave(&mut self.picker);
+                self.props = None;
+            }
+        }
+        if want && self.props.is_none() {
+            match ViewerProps::new(&self.terrain, self.panel.props_density) {
+                Ok(p) => self.props = Some(p),
+                Err(e) => {
+                    self.say(format!("props: {e}"));
+                    self.panel.props = false;
+                    return;
+                }
+            }
+        }
+        let cursor = if self.panel.nearest && self.props.is_some() {
+            self.cursor_hit()
+                .map(|p| (p - self.terrain.origin()).as_vec3())
+        } else {
+            None
+        };
+        let Some(p) = self.props.as_mut() else {
+            return;
+        };
+        if let Err(e) = p.step(
+            &mut self.terrain,
+            &mut self.picker,
+            cam,
+            cursor,
+            dt,
+            &self.panel,
+        ) {
+            self.say(format!("props: {e}"));
         }
     }
 
@@ -771,8 +842,12 @@ impl App {
             self.report.max_fallback_levels.max(st.max_fallback_levels);
         self.report.holes += st.holes as u64;
         self.report.pages_loaded = self.loaded_before + st.pages.loaded;
+        self.step_props(&cam, dt);
         let o = self.terrain.origin();
         let mut lines: Vec<DebugLine> = Vec::new();
+        if let Some(p) = &self.props {
+            p.lines(&mut lines);
+        }
         if self.panel.boxes {
             node_box_lines(&self.drawn, self.terrain.extent(), &mut lines);
         }
@@ -820,6 +895,30 @@ impl App {
             &settings,
             &lines,
         );
+        if let Some(p) = self.props.as_mut() {
+            if p.renderer.is_none() {
+                match PropRenderer::new(
+                    &g.win.device,
+                    g.win.config.format,
+                    DEPTH_FORMAT,
+                    &p.draw_types(),
+                ) {
+                    Ok(r) => p.renderer = Some(r),
+                    Err(e) => self.error = Some(ViewerError::Terrain(e.to_string())),
+                }
+            }
+            let origin = self.terrain.origin();
+            if let Some(r) = p.renderer.as_mut() {
+                p.figures.draw = r.prepare(
+                    &g.win.device,
+                    &g.win.queue,
+                    &cam,
+                    origin,
+                    &settings,
+                    &p.lists,
+                );
+            }
+        }
         let fs = self.frame_stats;
         self.report.pages_missing += fs.pages_missing as u64;
         self.report.page_uploads += fs.page_uploads as u64;
@@ -834,6 +933,9 @@ impl App {
                 .win
                 .scene_pass(&mut enc, &view, crate::render::CLEAR_COLOR);
             g.renderer.render(&mut pass);
+            if let Some(r) = self.props.as_ref().and_then(|p| p.renderer.as_ref()) {
+                r.render(&mut pass);
+            }
         }
         // egui on top, in a pass that keeps the terrain.
         let adapter = g.win.adapter_name.clone();
@@ -854,6 +956,7 @@ impl App {
             adapter: &adapter,
             history,
             save_path: save_path.as_deref(),
+            props: self.props.as_ref().map(|p| &p.figures),
         };
         let hud = hud_line(
             &self.times,
@@ -1003,6 +1106,7 @@ pub fn run_with(
     });
     let panel = PanelState {
         leaf_size: terrain.tree().leaf_size(),
+        props: !opts.no_props,
         ..PanelState::default()
     };
     let app = App {
@@ -1042,6 +1146,8 @@ pub fn run_with(
         opening: None,
         progress: Arc::new(Mutex::new(None)),
         waiting_frames: 0,
+        props: None,
+        last_target: None,
     };
     // The library's progress reports feed the overlay (and whatever sink was there).
     let before = crate::progress::current_sink();

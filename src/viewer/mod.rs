@@ -6,6 +6,7 @@
 mod app;
 mod camera_control;
 mod hud;
+mod props;
 mod run;
 pub mod script;
 mod shell;
@@ -45,6 +46,8 @@ pub struct ViewerOptions {
     pub history_budget: usize,
     /// How a dropped heightmap is read (spacing, height scale, …).
     pub load: crate::heightfield::LoadOptions,
+    /// Start without props (the panel turns them on); default false: props on.
+    pub no_props: bool,
 }
 
 /// Why the viewer could not run.
@@ -147,6 +150,7 @@ mod tests {
             adapter: "test",
             history: Default::default(),
             save_path: None,
+            props: None,
         };
         let input = || egui::RawInput {
             screen_rect: Some(egui::Rect::from_min_size(

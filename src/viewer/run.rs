@@ -60,6 +60,8 @@ pub struct ViewerReport {
     pub frame_ms: ReportTimes,
     /// Messages the run showed (saves, loads, refused actions, errors), in order.
     pub messages: Vec<String>,
+    /// The props layer's figures of the last frame (`None` with props off).
+    pub props: Option<crate::ui::PropFigures>,
 }
 
 /// The camera in a [`ViewerReport`].

@@ -590,6 +590,11 @@ pub struct ViewerArgs {
     pub terrain: TerrainArgs,
     #[command(flatten)]
     pub window: WindowArgs,
+    /// Props (trees, rocks, bushes and a moving herd) on the terrain (on/off; the
+    /// panel's Props section turns them on and off too).
+    #[arg(long, default_value = "on", value_name = "on|off", action = clap::ArgAction::Set, hide_possible_values = true,
+          value_parser = clap::builder::BoolishValueParser::new())]
+    pub props: bool,
     /// Where Ctrl+S writes (default: back to --heightmap, in its format); the
     /// extension picks the format (.png, .tif, .r16, .f32).
     #[arg(long, value_parser = heightmap_out)]

@@ -748,6 +748,7 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
                 report: a.scripted.report.clone(),
                 history_budget: (a.undo_budget_mib * (1 << 20) as f64) as usize,
                 load: load_opts,
+                no_props: !a.props,
             },
             terrane::viewer::StreamViewOptions {
                 atlas_bytes: a.stream.atlas_mib.max(1) << 20,
@@ -809,6 +810,7 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
             report: a.scripted.report.clone(),
             history_budget: (a.undo_budget_mib * (1 << 20) as f64) as usize,
             load: load_opts,
+            no_props: !a.props,
         },
     )?;
     Ok(())
