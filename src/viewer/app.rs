@@ -1184,7 +1184,12 @@ fn new_picker(t: &Terrain) -> Result<TerrainPicker, crate::picking::PickerError>
     TerrainPicker::paged(
         t.edits().clone(),
         t.tree(),
-        PickerParams::default(),
+        PickerParams {
+            // The props near the eye come and go chunk by chunk (thousands of
+            // instances): the linear builder rebuilds the TLAS about ten times faster.
+            tlas_builder: crate::spatial::bvh::Builder::Lbvh,
+            ..PickerParams::default()
+        },
         DEFAULT_CHUNK_BUDGET,
     )
 }
