@@ -18,9 +18,8 @@ use glam::{UVec2, Vec2, Vec3};
 use std::hint::black_box;
 use std::num::NonZero;
 use terrane::bench::peers::{obvhs_aabbs, Kiddo, ObvhsBoxes};
-use terrane::bench::{flyover_path, props_field};
+use terrane::bench::{flight_views, flyover_path, props_field};
 use terrane::heightfield::{GenerateParams, Heightfield};
-use terrane::math::Frustum;
 use terrane::props::{Herd, PropDrawList};
 use terrane::rng::SplitMix64;
 use terrane::spatial::bvh::{BoxBvh, BuildParams, Builder};
@@ -159,15 +158,7 @@ fn cull(c: &mut Criterion) {
         40_000.0,
         1,
     );
-    let views: Vec<(Frustum, Vec3)> = cams
-        .iter()
-        .map(|c| {
-            (
-                Frustum::from_view_projection(c.view_projection(hf.origin())),
-                c.local_position(hf.origin()),
-            )
-        })
-        .collect();
+    let views = flight_views(&hf, &cams);
     let (mut a, mut b) = (PropDrawList::default(), PropDrawList::default());
     for (f, eye) in &views {
         field.cull(f, *eye, &mut a);

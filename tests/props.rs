@@ -627,3 +627,20 @@ fn moller(o: DVec3, d: DVec3, [a, b, c]: &[DVec3; 3]) -> Option<f64> {
     let t = e2.dot(q) * inv;
     (t > 0.0).then_some(t)
 }
+
+#[test]
+fn scaled_rules_give_proportionally_more_props() {
+    let hf = field(513, 513, 1.0, 21);
+    let mut t = Terrain::new(hf, 32).unwrap();
+    let base = PropParams::default();
+    let count = |p: PropParams, t: &mut Terrain| {
+        let mut f = PropField::new(p, t).unwrap();
+        f.generate_all(t).unwrap().instances as f64
+    };
+    let one = count(base.clone(), &mut t);
+    let four = count(base.scaled(4.0), &mut t);
+    assert!(one > 1000.0, "{one}");
+    assert!((four / one - 4.0).abs() < 0.3, "{four} vs 4 × {one}");
+    // The cap follows: a spacing-limited type stays valid when scaled.
+    base.scaled(4.0).validate().unwrap();
+}

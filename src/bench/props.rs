@@ -158,25 +158,46 @@ pub fn props_field(
         ..Default::default()
     };
     // A first pass at a quarter of the default densities gives the terrain's yield.
-    let probe = scale(&base, 0.25);
+    let probe = base.scaled(0.25);
     let mut p = PropField::new(probe, terrain)?;
     let n0 = p.generate_all(terrain)?.instances.max(1) as f64;
-    let f = (count as f64 / (n0 * 4.0)).max(1e-6);
-    let mut p = PropField::new(scale(&base, f), terrain)?;
+    let f = (count as f64 / (n0 * 4.0)).max(1e-6) as f32;
+    let mut p = PropField::new(base.scaled(f), terrain)?;
     let t0 = Instant::now();
     let st = p.generate_all(terrain)?;
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     Ok((p, ms, st.octree_ms))
 }
 
-/// Densities × `f`, spacings ÷ √f (the fill fraction λπr² is unchanged).
-fn scale(p: &PropParams, f: f64) -> PropParams {
-    let mut p = p.clone();
-    for t in &mut p.types {
-        t.density = (t.density as f64 * f) as f32;
-        t.spacing = (t.spacing as f64 / f.sqrt()) as f32;
-    }
-    p
+/// Each camera's frustum (terrain-local) and eye.
+pub fn flight_views(hf: &Heightfield, cams: &[crate::Camera]) -> Vec<(Frustum, Vec3)> {
+    cams.iter()
+        .map(|c| {
+            (
+                Frustum::from_view_projection(c.view_projection(hf.origin())),
+                c.local_position(hf.origin()),
+            )
+        })
+        .collect()
+}
+
+/// `n` seeded rays from 50–300 m above the terrain's highest point down to random
+/// points at its lowest height, over its extent (terrain-local): the herd's rays.
+pub fn herd_rays(hf: &Heightfield, n: usize, seed: u64) -> Vec<Ray> {
+    let mut rng = SplitMix64::new(seed);
+    let (ex, ez) = hf.extent();
+    let (lo, hi) = hf.height_range();
+    (0..n)
+        .map(|_| {
+            let from = Vec3::new(
+                rng.range_f32(0.0, ex),
+                hi + rng.range_f32(50.0, 300.0),
+                rng.range_f32(0.0, ez),
+            );
+            let to = Vec3::new(rng.range_f32(0.0, ex), lo, rng.range_f32(0.0, ez));
+            Ray::new(from, to - from).expect("finite rays")
+        })
+        .collect()
 }
 
 /// Run the bench on `hf`.
@@ -200,9 +221,7 @@ pub fn run_props_bench(
     let (mut visited, mut accepted, mut culled) = (Vec::new(), Vec::new(), Vec::new());
     let mut drawn = [0f64; 3];
     let mut mismatches = 0;
-    for cam in &cams {
-        let f = Frustum::from_view_projection(cam.view_projection(hf.origin()));
-        let eye = cam.local_position(hf.origin());
+    for (f, eye) in flight_views(hf, &cams) {
         let st = field.cull(&f, eye, &mut fast);
         t_fast.push(st.us);
         t_brute.push(field.cull_brute_force(&f, eye, &mut brute));
@@ -334,20 +353,7 @@ fn run_herd(hf: &Heightfield, cfg: &PropsBenchConfig) -> Result<LbvhReport, Prop
         BoxBvh::build(herd.boxes(), params).map_err(|e| PropsBenchError::Params(e.to_string()))?;
     let binned_ms = t0.elapsed().as_secs_f64() * 1e3;
     let lbvh = herd.bvh();
-    // Rays from 50–300 m above the ground down to random ground points.
-    let mut rng = SplitMix64::new(cfg.seed ^ 0x7261);
-    let (lo, hi) = hf.height_range();
-    let rays: Vec<Ray> = (0..100_000)
-        .map(|_| {
-            let from = Vec3::new(
-                rng.range_f32(0.0, ex),
-                hi + rng.range_f32(50.0, 300.0),
-                rng.range_f32(0.0, ez),
-            );
-            let to = Vec3::new(rng.range_f32(0.0, ex), lo, rng.range_f32(0.0, ez));
-            Ray::new(from, to - from).expect("finite rays")
-        })
-        .collect();
+    let rays = herd_rays(hf, 100_000, cfg.seed ^ 0x7261);
     let trace = |b: &BoxBvh| {
         let t0 = Instant::now();
         let hits: Vec<Option<(u32, f32)>> = rays

@@ -198,6 +198,17 @@ impl PropParams {
         Ok(())
     }
 
+    /// The same rules with every density × `f` and every spacing ÷ √f: about `f` times
+    /// the props, with the same blue-noise fill (λπr² is unchanged).
+    pub fn scaled(&self, f: f32) -> PropParams {
+        let mut p = self.clone();
+        for t in &mut p.types {
+            t.density *= f;
+            t.spacing /= f.sqrt();
+        }
+        p
+    }
+
     /// The generation radius (metres).
     pub fn generation_radius(&self) -> f32 {
         self.radius

@@ -52,21 +52,12 @@ pub(super) struct ViewerProps {
     pub density: f32,
 }
 
-/// The default rules with densities × `f` and spacings ÷ √f.
-fn params(f: f32) -> PropParams {
-    let mut p = PropParams::default();
-    for t in &mut p.types {
-        t.density *= f;
-        t.spacing /= f.sqrt();
-    }
-    p
-}
-
 impl ViewerProps {
     /// Props for `t` at `density` × the default rules, and the herd (walking on the
     /// held chunks' ground, on any terrain).
     pub fn new(t: &Terrain, density: f32) -> Result<Self, String> {
-        let field = PropField::new(params(density), t).map_err(|e| e.to_string())?;
+        let field =
+            PropField::new(PropParams::default().scaled(density), t).map_err(|e| e.to_string())?;
         let picking = PropPicking::new(&field).map_err(|e| e.to_string())?;
         let (ex, ez) = t.extent();
         let herd = Some(

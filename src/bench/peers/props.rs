@@ -9,11 +9,10 @@
 use super::rounds::{interleave, Contender, PeerRatio};
 use super::{hit_tolerance, PeersError};
 use crate::bench::props_field;
-use crate::bench::{flyover_path, knn_queries, PropsBenchConfig};
+use crate::bench::{flight_views, flyover_path, herd_rays, knn_queries, PropsBenchConfig};
 use crate::heightfield::Heightfield;
-use crate::math::{Aabb3, Frustum, Ray};
+use crate::math::{Aabb3, Ray};
 use crate::props::{Herd, PropDrawList};
-use crate::rng::SplitMix64;
 use crate::spatial::bvh::{ray_box_entry, BoxBvh, BuildParams, Builder};
 use crate::spatial::{KdParams, KdTree, Neighbour};
 use crate::terrain::Terrain;
@@ -254,19 +253,7 @@ pub fn run_props_peers(
                 tolerance: 0,
             });
         }
-        let mut rng = SplitMix64::new(cfg.seed ^ 0x0b);
-        let (lo, hi) = hf.height_range();
-        let rays: Vec<Ray> = (0..2000)
-            .map(|_| {
-                let from = Vec3::new(
-                    rng.range_f32(0.0, ex),
-                    hi + rng.range_f32(50.0, 300.0),
-                    rng.range_f32(0.0, ez),
-                );
-                let to = Vec3::new(rng.range_f32(0.0, ex), lo, rng.range_f32(0.0, ez));
-                Ray::new(from, to - from).expect("finite")
-            })
-            .collect();
+        let rays = herd_rays(hf, 2000, cfg.seed ^ 0x0b);
         let mut differ = 0u64;
         for r in &rays {
             let a = lbvh.closest_box(r).ok().flatten().map(|h| h.t);
@@ -315,15 +302,7 @@ pub fn run_props_peers(
 
         // Culling along the flight.
         let cams = flyover_path(hf, cfg.frames, cfg.viewport, cfg.fov_y, cfg.far, cfg.seed);
-        let views: Vec<(Frustum, Vec3)> = cams
-            .iter()
-            .map(|c| {
-                (
-                    Frustum::from_view_projection(c.view_projection(hf.origin())),
-                    c.local_position(hf.origin()),
-                )
-            })
-            .collect();
+        let views = flight_views(hf, &cams);
         let (mut a, mut b) = (PropDrawList::default(), PropDrawList::default());
         for (i, (f, eye)) in views.iter().enumerate() {
             field.cull(f, *eye, &mut a);
