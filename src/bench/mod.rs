@@ -22,8 +22,8 @@ pub use import::{run_import_bench, ImportBenchReport, ImportRun};
 pub use lod::{run_lod_bench, LodBenchConfig, LodBenchReport};
 pub use pick::{pick_rays, run_pick_bench, PickBenchReport};
 pub use props::{
-    flight_views, herd_rays, knn_queries, props_field, run_props_bench, KdReport, LbvhReport,
-    OctreeReport, PropsBenchConfig, PropsBenchError, PropsBenchReport,
+    flight_views, herd_rays, knn_queries, props_field, run_props_bench, KdReport, KnnRates,
+    LbvhReport, OctreeReport, PropsBenchConfig, PropsBenchError, PropsBenchReport,
 };
 pub use sprites::{run_sprites_bench, BackendReport, SpriteScene, SpritesBenchReport};
 pub use stats::{median, percentile, percentile_sorted, Summary};

@@ -65,6 +65,15 @@ pub struct KdReport {
     pub bytes: u64,
 }
 
+/// k-nearest rates, queries per second.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct KnnRates {
+    /// k = 1.
+    pub k1: f64,
+    /// k = 8.
+    pub k8: f64,
+}
+
 /// The herd's BVH numbers.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct LbvhReport {
@@ -121,10 +130,8 @@ pub struct PropsBenchReport {
     pub nodes_culled: f64,
     /// The k-d tree over all instances.
     pub kdtree: KdReport,
-    /// k = 1 queries per second, one thread.
-    pub knn_per_s_k1: f64,
-    /// k = 8 queries per second, one thread.
-    pub knn_per_s_k8: f64,
+    /// k-nearest queries per second, one thread.
+    pub knn_per_s: KnnRates,
     /// Queries (k = 8) compared with a sort of every instance; all equal or the run fails.
     pub knn_checked: usize,
     /// The moving herd.
@@ -310,8 +317,7 @@ pub fn run_props_bench(
             build_ms: kd_ms,
             bytes: kd.stats().bytes,
         },
-        knn_per_s_k1: k1,
-        knn_per_s_k8: k8,
+        knn_per_s: KnnRates { k1, k8 },
         knn_checked: checked,
         lbvh,
     })
@@ -405,7 +411,7 @@ impl std::fmt::Display for PropsBenchReport {
             f,
             "k-d tree over {} points: built in {:.0} ms, {:.1} MB; {:.2} M k=1 and {:.2} M k=8 queries/s; {} queries equal to a sort",
             self.kdtree.points, self.kdtree.build_ms, self.kdtree.bytes as f64 / 1e6,
-            self.knn_per_s_k1 / 1e6, self.knn_per_s_k8 / 1e6, self.knn_checked
+            self.knn_per_s.k1 / 1e6, self.knn_per_s.k8 / 1e6, self.knn_checked
         )?;
         let l = &self.lbvh;
         writeln!(

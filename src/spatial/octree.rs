@@ -242,7 +242,10 @@ impl LooseOctree {
     /// Cull against `frustum` (conservative: see [`Frustum::classify_masked`]) and sort
     /// by distance from `eye` into LOD bands (`bands_sq`: squared band ends, ascending;
     /// see [`lod_band`]). Appends `base + slot` (slot = tree order) of every drawn item
-    /// to `out[band]` (`out` needs `bands_sq.len()` lists) and adds to `stats`.
+    /// to `out[band]` and adds to `stats`.
+    ///
+    /// # Panics
+    /// When `out` has fewer lists than `bands_sq` has bands (a caller's bug, not data).
     pub fn cull(
         &self,
         frustum: &Frustum,
