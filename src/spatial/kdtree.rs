@@ -27,13 +27,14 @@ pub enum KdError {
 /// Build parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct KdParams {
-    /// Most points in a leaf (≥ 1): nodes with more are split.
+    /// Most points in a leaf (≥ 1, default 32): nodes with more are split. Leaves are
+    /// scanned 32 at a time from coordinate arrays, so 16–32 are the fast sizes here.
     pub bucket: usize,
 }
 
 impl Default for KdParams {
     fn default() -> Self {
-        Self { bucket: 8 }
+        Self { bucket: 32 }
     }
 }
 
@@ -72,9 +73,10 @@ const LEAF: u8 = 3;
 /// A static, balanced k-d tree over 3D points.
 #[derive(Clone, Debug)]
 pub struct KdTree {
-    /// The points, reordered so each node covers a contiguous range.
-    points: Vec<Vec3>,
-    /// `ids[i]`: the original index of `points[i]`.
+    /// The points' coordinates (x, y, z arrays: the leaf scans vectorise), reordered
+    /// so each node covers a contiguous range.
+    xyz: [Vec<f32>; 3],
+    /// `ids[i]`: the original index of point `i`.
     ids: Vec<u32>,
     /// Split planes by heap index.
     splits: Vec<Split>,
@@ -98,9 +100,9 @@ impl KdTree {
         let mut ids: Vec<u32> = (0..points.len() as u32).collect();
         let mut splits = Vec::new();
         build_node(points, &mut ids, 0, params.bucket, &mut splits);
-        let points = ids.iter().map(|&i| points[i as usize]).collect();
+        let xyz = [0, 1, 2].map(|a| ids.iter().map(|&i| points[i as usize][a]).collect());
         Ok(Self {
-            points,
+            xyz,
             ids,
             splits,
             bucket: params.bucket,
@@ -109,27 +111,27 @@ impl KdTree {
 
     /// Points in the tree.
     pub fn len(&self) -> usize {
-        self.points.len()
+        self.xyz[0].len()
     }
 
     /// Whether the tree holds no point.
     pub fn is_empty(&self) -> bool {
-        self.points.is_empty()
+        self.xyz[0].is_empty()
     }
 
     /// Sizes and memory.
     pub fn stats(&self) -> KdStats {
         let mut depth = 0;
         let mut nodes = 0;
-        self.walk(0, 0, self.points.len(), 0, &mut |_, _, _, d| {
+        self.walk(0, 0, self.xyz[0].len(), 0, &mut |_, _, _, d| {
             nodes += 1;
             depth = depth.max(d);
         });
         KdStats {
-            points: self.points.len() as u32,
+            points: self.xyz[0].len() as u32,
             nodes,
             depth,
-            bytes: (self.points.capacity() * 12
+            bytes: (self.xyz[0].capacity() * 12
                 + self.ids.capacity() * 4
                 + self.splits.capacity() * std::mem::size_of::<Split>()) as u64,
         }
@@ -146,9 +148,11 @@ impl KdTree {
         if k == 0 || self.is_empty() {
             return Ok(());
         }
-        let mut best = Best::new(k.min(self.len()));
-        self.knn(0, 0, self.points.len(), q, &mut best);
-        out.extend(best.sorted());
+        let mut best = Best {
+            k: k.min(self.len()),
+            list: out,
+        };
+        self.knn(0, 0, self.xyz[0].len(), q, Vec3::ZERO, &mut best);
         Ok(())
     }
 
@@ -161,7 +165,7 @@ impl KdTree {
             return Err(KdError::NotFinite(format!("query {q}, radius {r}")));
         }
         let r2 = r * r;
-        self.radius(0, 0, self.points.len(), q, r2, out);
+        self.radius(0, 0, self.xyz[0].len(), q, r2, out);
         out.sort_by(|a, b| a.dist_sq.total_cmp(&b.dist_sq).then(a.id.cmp(&b.id)));
         Ok(())
     }
@@ -174,7 +178,7 @@ impl KdTree {
         if !min.is_finite() || !max.is_finite() {
             return Err(KdError::NotFinite(format!("box {min} – {max}")));
         }
-        self.boxed(0, 0, self.points.len(), min, max, out);
+        self.boxed(0, 0, self.xyz[0].len(), min, max, out);
         out.sort_unstable();
         Ok(())
     }
@@ -192,11 +196,11 @@ impl KdTree {
             }
             *s = true;
         }
-        if self.points.len() != self.ids.len() {
+        if self.xyz[0].len() != self.ids.len() {
             return Err("points and ids differ in length".into());
         }
         let mut err = None;
-        self.walk(0, 0, self.points.len(), 0, &mut |node, lo, hi, _| {
+        self.walk(0, 0, self.xyz[0].len(), 0, &mut |node, lo, hi, _| {
             let leaf = self.splits.get(node).is_none_or(|s| s.axis == LEAF);
             if leaf {
                 if hi - lo > self.bucket && err.is_none() {
@@ -207,8 +211,8 @@ impl KdTree {
             let s = self.splits[node];
             let mid = (lo + hi) / 2;
             let a = s.axis as usize;
-            let low_ok = self.points[lo..mid].iter().all(|p| p[a] <= s.at);
-            let high_ok = self.points[mid..hi].iter().all(|p| p[a] >= s.at);
+            let low_ok = self.xyz[a][lo..mid].iter().all(|&v| v <= s.at);
+            let high_ok = self.xyz[a][mid..hi].iter().all(|&v| v >= s.at);
             if !(low_ok && high_ok) && err.is_none() {
                 err = Some(format!(
                     "node {node}: points on the wrong side of its split"
@@ -239,33 +243,64 @@ impl KdTree {
         self.walk(2 * node + 2, mid, hi, depth + 1, f);
     }
 
+    #[inline]
+    fn point(&self, i: usize) -> Vec3 {
+        Vec3::new(self.xyz[0][i], self.xyz[1][i], self.xyz[2][i])
+    }
+
     fn is_leaf(&self, node: usize) -> bool {
         self.splits.get(node).is_none_or(|s| s.axis == LEAF)
     }
 
-    fn knn(&self, node: usize, lo: usize, hi: usize, q: Vec3, best: &mut Best) {
+    /// k-nearest below `node` (points `lo..hi`); `off` is the query's distance to the
+    /// node's cell along each axis (0 inside its slab), whose squared length bounds the
+    /// squared distance to every point of the cell from below (computed as
+    /// `distance_squared` computes it, so the bound holds in f32 too: Arya and Mount's
+    /// incremental distance).
+    fn knn(&self, node: usize, lo: usize, hi: usize, q: Vec3, off: Vec3, best: &mut Best<'_>) {
         if self.is_leaf(node) {
-            for i in lo..hi {
-                best.offer(Neighbour {
-                    id: self.ids[i],
-                    dist_sq: self.points[i].distance_squared(q),
-                });
+            // Distances of a block of points at once (the same arithmetic as
+            // `distance_squared`), then the few that can enter the list.
+            const BLOCK: usize = 32;
+            let mut d = [0f32; BLOCK];
+            for base in (lo..hi).step_by(BLOCK) {
+                let n = BLOCK.min(hi - base);
+                let (xs, ys, zs) = (
+                    &self.xyz[0][base..base + n],
+                    &self.xyz[1][base..base + n],
+                    &self.xyz[2][base..base + n],
+                );
+                for j in 0..n {
+                    let (dx, dy, dz) = (xs[j] - q.x, ys[j] - q.y, zs[j] - q.z);
+                    d[j] = dx * dx + dy * dy + dz * dz;
+                }
+                for (j, &dj) in d.iter().enumerate().take(n) {
+                    if best.full() && dj > best.worst() {
+                        continue;
+                    }
+                    best.offer(Neighbour {
+                        id: self.ids[base + j],
+                        dist_sq: dj,
+                    });
+                }
             }
             return;
         }
         let s = self.splits[node];
         let mid = (lo + hi) / 2;
-        let d = q[s.axis as usize] - s.at;
+        let a = s.axis as usize;
+        let d = q[a] - s.at;
         let (near, far) = if d <= 0.0 {
             ((2 * node + 1, lo, mid), (2 * node + 2, mid, hi))
         } else {
             ((2 * node + 2, mid, hi), (2 * node + 1, lo, mid))
         };
-        self.knn(near.0, near.1, near.2, q, best);
-        // A tie at the plane's distance can still win on its id: prune only when
-        // strictly farther.
-        if !best.full() || d * d <= best.worst() {
-            self.knn(far.0, far.1, far.2, q, best);
+        self.knn(near.0, near.1, near.2, q, off, best);
+        let mut far_off = off;
+        far_off[a] = d.abs();
+        // A tie at the bound can still win on its id: prune only when strictly farther.
+        if !best.full() || far_off.length_squared() <= best.worst() {
+            self.knn(far.0, far.1, far.2, q, far_off, best);
         }
     }
 
@@ -280,7 +315,7 @@ impl KdTree {
     ) {
         if self.is_leaf(node) {
             for i in lo..hi {
-                let d = self.points[i].distance_squared(q);
+                let d = self.point(i).distance_squared(q);
                 if d <= r2 {
                     out.push(Neighbour {
                         id: self.ids[i],
@@ -304,7 +339,7 @@ impl KdTree {
     fn boxed(&self, node: usize, lo: usize, hi: usize, min: Vec3, max: Vec3, out: &mut Vec<u32>) {
         if self.is_leaf(node) {
             for i in lo..hi {
-                let p = self.points[i];
+                let p = self.point(i);
                 if p.cmpge(min).all() && p.cmple(max).all() {
                     out.push(self.ids[i]);
                 }
@@ -374,61 +409,41 @@ fn build_node(
     build_node(points, r, 2 * node + 2, bucket, splits);
 }
 
-/// The k best neighbours so far: a max-heap on `(distance², id)`.
-struct Best {
+/// The k best neighbours so far, sorted by `(distance², id)` in the caller's list.
+struct Best<'a> {
     k: usize,
-    heap: std::collections::BinaryHeap<Key>,
+    list: &'a mut Vec<Neighbour>,
 }
 
-/// A neighbour ordered by `(distance², id)`.
-#[derive(Clone, Copy, PartialEq)]
-struct Key(Neighbour);
-
-impl Eq for Key {}
-
-impl PartialOrd for Key {
-    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(o))
-    }
-}
-
-impl Ord for Key {
-    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-        self.0
-            .dist_sq
-            .total_cmp(&o.0.dist_sq)
-            .then(self.0.id.cmp(&o.0.id))
-    }
-}
-
-impl Best {
-    fn new(k: usize) -> Self {
-        Self {
-            k,
-            heap: std::collections::BinaryHeap::with_capacity(k + 1),
-        }
-    }
-
+impl Best<'_> {
+    #[inline]
     fn full(&self) -> bool {
-        self.heap.len() >= self.k
+        self.list.len() >= self.k
     }
 
     /// The k-th best squared distance (only meaningful when full).
+    #[inline]
     fn worst(&self) -> f32 {
-        self.heap.peek().map_or(f32::INFINITY, |k| k.0.dist_sq)
+        self.list.last().map_or(f32::INFINITY, |n| n.dist_sq)
     }
 
+    #[inline]
     fn offer(&mut self, n: Neighbour) {
-        if !self.full() {
-            self.heap.push(Key(n));
-        } else if self.heap.peek().is_some_and(|w| Key(n) < *w) {
-            self.heap.pop();
-            self.heap.push(Key(n));
+        let before = |a: &Neighbour| (a.dist_sq, a.id) < (n.dist_sq, n.id);
+        if self.full() {
+            match self.list.last() {
+                Some(w) if !before(w) && (w.dist_sq, w.id) != (n.dist_sq, n.id) => {
+                    self.list.pop();
+                }
+                _ => return,
+            }
         }
-    }
-
-    fn sorted(self) -> impl Iterator<Item = Neighbour> {
-        self.heap.into_sorted_vec().into_iter().map(|k| k.0)
+        // Insertion from the back: k is small.
+        let mut i = self.list.len();
+        while i > 0 && !before(&self.list[i - 1]) {
+            i -= 1;
+        }
+        self.list.insert(i, n);
     }
 }
 
