@@ -35,6 +35,8 @@ pub struct PropChunk {
     /// A k-d tree over every instance's position (terrain-local; ids index
     /// `instances`).
     kd: KdTree,
+    /// The box of those positions (`None`: no instances).
+    kd_box: Option<Aabb3>,
     /// Time its octrees took to build, milliseconds.
     octree_ms: f64,
     /// A number no other generation of any chunk of this field had (a regenerated
@@ -59,14 +61,12 @@ impl PropChunk {
             .max(glam::Vec2::ZERO)
             .length()
     }
-    /// Box of the instances' positions, `None` when empty.
-    fn kd_bounds(&self) -> Option<Aabb3> {
-        let mut it = self
-            .instances
+    /// Box of the instances' positions (terrain-local), `None` when empty.
+    fn positions_box(points: &[Vec3]) -> Option<Aabb3> {
+        let (&first, rest) = points.split_first()?;
+        let (lo, hi) = rest
             .iter()
-            .map(|p| self.origin + Vec3::from(p.pos));
-        let first = it.next()?;
-        let (lo, hi) = it.fold((first, first), |(a, b), p| (a.min(p), b.max(p)));
+            .fold((first, first), |(a, b), p| (a.min(*p), b.max(*p)));
         Some(Aabb3 { min: lo, max: hi })
     }
     /// The octree of type `kind`.
@@ -262,7 +262,7 @@ impl PropField {
         let mut order: Vec<(f32, &PropChunk)> = self
             .chunks
             .values()
-            .filter_map(|c| c.kd_bounds().map(|b| (b.distance_squared_to_point(q), c)))
+            .filter_map(|c| c.kd_box.map(|b| (b.distance_squared_to_point(q), c)))
             .collect();
         order.sort_by(|a, b| {
             a.0.total_cmp(&b.0)
@@ -637,6 +637,7 @@ fn build_chunk(
         .iter()
         .map(|p| origin + Vec3::from(p.pos))
         .collect();
+    let kd_box = PropChunk::positions_box(&points);
     let kd = KdTree::build(&points, KdParams::default())
         .map_err(|e| PropError::Params(e.to_string()))?;
     Ok(PropChunk {
@@ -647,6 +648,7 @@ fn build_chunk(
         ranges,
         octrees,
         kd,
+        kd_box,
         octree_ms,
         generation: 0,
         square: (
