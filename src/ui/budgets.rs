@@ -198,7 +198,7 @@ fn props_ui(ui: &mut egui::Ui, st: &mut PanelState, f: Option<&PropFigures>) {
                 row(ui, "draw", format!("{} calls, {} triangles", f.draw.draw_calls, f.draw.triangles), "One instanced draw per (type, LOD) list.");
                 match f.herd {
                     Some(h) => row(ui, "herd LBVH", format!("{} animals, rebuilt in {:.2} ms; {} drawn", h.count, h.rebuild_ms, f.herd_drawn), "The moving set's BVH, built from scratch every frame."),
-                    None => row(ui, "herd", "off".into(), "The moving herd is off (or the terrain is streamed)."),
+                    None => row(ui, "herd", "off".into(), "The moving herd is off."),
                 }
                 row(ui, "k-d query", format!("{} nearest in {:.1} µs", f.nearest, f.nearest_us), "The props nearest the cursor, through each chunk's k-d tree.");
                 row(ui, "picking", format!("{} props in the TLAS", f.pick_instances), "Props of the chunks near the eye, instanced in the picker.");

@@ -42,7 +42,7 @@ fn animal_type() -> PropType {
 pub(super) struct ViewerProps {
     field: PropField,
     picking: PropPicking,
-    herd: Option<Herd>,
+    herd: Herd,
     /// This frame's draw lists (the field's types, then the herd).
     pub lists: PropDrawList,
     pub renderer: Option<PropRenderer>,
@@ -60,9 +60,8 @@ impl ViewerProps {
             PropField::new(PropParams::default().scaled(density), t).map_err(|e| e.to_string())?;
         let picking = PropPicking::new(&field).map_err(|e| e.to_string())?;
         let (ex, ez) = t.extent();
-        let herd = Some(
-            Herd::new(HERD, Vec2::new(ex, ez), 7, |_, _| f32::NAN).map_err(|e| e.to_string())?,
-        );
+        let herd =
+            Herd::new(HERD, Vec2::new(ex, ez), 7, |_, _| f32::NAN).map_err(|e| e.to_string())?;
         Ok(Self {
             field,
             picking,
@@ -114,7 +113,8 @@ impl ViewerProps {
         f.cull = self.field.cull(&frustum, eye, &mut self.lists);
         // The herd: moved, its LBVH rebuilt, the animals near the eye found through it.
         let mut herd_lists: [Vec<DrawInstance>; 3] = Default::default();
-        if let (true, Some(herd)) = (panel.herd, self.herd.as_mut()) {
+        if panel.herd {
+            let herd = &mut self.herd;
             let field = &self.field;
             let st = herd
                 .step(dt.min(0.25), |x, z| {
