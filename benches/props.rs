@@ -17,9 +17,10 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use glam::{UVec2, Vec2, Vec3};
 use std::hint::black_box;
 use std::num::NonZero;
-use terrane::bench::peers::{obvhs_aabbs, Kiddo, ObvhsBoxes};
+use terrane::bench::peers::{hit_tolerance, obvhs_aabbs, Kiddo, ObvhsBoxes};
 use terrane::bench::{flight_views, flyover_path, props_field};
 use terrane::heightfield::{GenerateParams, Heightfield};
+use terrane::math::Ray;
 use terrane::props::{Herd, PropDrawList};
 use terrane::rng::SplitMix64;
 use terrane::spatial::bvh::{BoxBvh, BuildParams, Builder};
@@ -120,10 +121,32 @@ fn lbvh(c: &mut Criterion) {
     lbvh.validate().unwrap();
     binned.validate().unwrap();
     let one = one_thread();
-    assert_eq!(
-        one.install(|| ObvhsBoxes::build_fastest(&aabbs))
-            .primitive_count(),
-        n
+    let ob = one.install(|| ObvhsBoxes::build_fastest(&aabbs));
+    assert_eq!(ob.primitive_count(), n);
+    // The same closest boxes from the three trees, on rays down onto the herd (obvhs's
+    // slab test may let a ray through a touching edge: `hit_tolerance`).
+    let mut rng = SplitMix64::new(4);
+    let rays = 2000;
+    let mut differ = 0;
+    for _ in 0..rays {
+        let from = Vec3::new(
+            rng.range_f32(0.0, 4096.0),
+            400.0,
+            rng.range_f32(0.0, 4096.0),
+        );
+        let to = Vec3::new(
+            rng.range_f32(0.0, 4096.0),
+            -60.0,
+            rng.range_f32(0.0, 4096.0),
+        );
+        let ray = Ray::new(from, to - from).unwrap();
+        let a = lbvh.closest_box(&ray).unwrap().map(|h| h.t);
+        assert_eq!(a, binned.closest_box(&ray).unwrap().map(|h| h.t), "{ray:?}");
+        differ += (a != ob.closest(&ray, &boxes)) as u64;
+    }
+    assert!(
+        differ <= hit_tolerance(rays),
+        "obvhs differs on {differ} of {rays} rays"
     );
     let mut g = c.benchmark_group("lbvh_1m");
     g.sample_size(10);

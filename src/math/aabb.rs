@@ -18,6 +18,13 @@ impl Aabb3 {
         }
     }
 
+    /// Whether both corners are finite and `min <= max` on every axis (what every
+    /// structure built over boxes requires).
+    #[inline]
+    pub fn is_valid(&self) -> bool {
+        self.min.is_finite() && self.max.is_finite() && self.min.cmple(self.max).all()
+    }
+
     /// Centre of the box.
     pub fn center(&self) -> Vec3 {
         (self.min + self.max) * 0.5

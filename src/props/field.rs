@@ -106,6 +106,15 @@ pub struct PropDrawList {
 }
 
 impl PropDrawList {
+    /// Empty lists for `types` types (capacities kept).
+    fn reset(&mut self, types: usize) {
+        self.lists.resize_with(types, Default::default);
+        self.lists.truncate(types);
+        for l in self.lists.iter_mut().flatten() {
+            l.clear();
+        }
+    }
+
     /// Instances in every list.
     pub fn len(&self) -> usize {
         self.lists.iter().flatten().map(Vec::len).sum()
@@ -469,12 +478,7 @@ impl PropField {
     /// and sort into each type's LOD bands by distance from `eye` (terrain-local).
     pub fn cull(&self, frustum: &Frustum, eye: Vec3, out: &mut PropDrawList) -> PropCullStats {
         let start = Instant::now();
-        let nt = self.params.types.len();
-        out.lists.resize_with(nt, Default::default);
-        out.lists.truncate(nt);
-        for l in out.lists.iter_mut().flatten() {
-            l.clear();
-        }
+        out.reset(self.params.types.len());
         let mut st = PropCullStats::default();
         for c in self.chunks.values() {
             for (kind, t) in self.params.types.iter().enumerate() {
@@ -507,12 +511,7 @@ impl PropField {
     /// order.
     pub fn cull_brute_force(&self, frustum: &Frustum, eye: Vec3, out: &mut PropDrawList) -> f64 {
         let start = Instant::now();
-        let nt = self.params.types.len();
-        out.lists.resize_with(nt, Default::default);
-        out.lists.truncate(nt);
-        for l in out.lists.iter_mut().flatten() {
-            l.clear();
-        }
+        out.reset(self.params.types.len());
         for c in self.chunks.values() {
             for (kind, t) in self.params.types.iter().enumerate() {
                 let bands = t.lod_bands_sq();

@@ -152,10 +152,7 @@ impl LooseOctree {
         if boxes.len() >= u32::MAX as usize {
             return Err(OctreeError::TooMany(boxes.len()));
         }
-        if let Some(i) = boxes
-            .iter()
-            .position(|b| !(b.min.is_finite() && b.max.is_finite() && b.min.cmple(b.max).all()))
-        {
+        if let Some(i) = boxes.iter().position(|b| !b.is_valid()) {
             return Err(OctreeError::BadBox(i));
         }
         let mut t = LooseOctree::default();

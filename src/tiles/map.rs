@@ -8,7 +8,6 @@ use std::collections::BTreeMap;
 // The cells and the objects have files of their own; the map's layers hold both.
 pub use super::objects::{
     ArtQuad, DrawOrder, MapObject, ObjectLayer, ObjectShape, TextAlign, TextObject, TextVAlign,
-    DEFAULT_OBJECT_COLOR,
 };
 pub use super::tile::{ChunkPos, Tile, TilePos, NO_TINT};
 

@@ -356,7 +356,7 @@ impl Inherit {
             offset: self.offset,
             parallax: self.parallax,
             tint: self.tint,
-            color: color.unwrap_or(super::map::DEFAULT_OBJECT_COLOR),
+            color: color.unwrap_or(super::objects::DEFAULT_OBJECT_COLOR),
             objects,
             draw_order,
             art: Vec::new(),

@@ -48,6 +48,8 @@ pub(super) struct ViewerProps {
     pub renderer: Option<PropRenderer>,
     pub figures: PropFigures,
     nearest: Vec<PropHit>,
+    /// The animals near the eye this frame (reused).
+    herd_ids: Vec<u32>,
     /// The density factor the field was made with.
     pub density: f32,
 }
@@ -70,6 +72,7 @@ impl ViewerProps {
             renderer: None,
             figures: PropFigures::default(),
             nearest: Vec::new(),
+            herd_ids: Vec::new(),
             density,
         })
     }
@@ -126,9 +129,8 @@ impl ViewerProps {
             let bands = a.lod_bands_sq();
             let r = a.lod[2];
             let around = Aabb3::new(eye - Vec3::splat(r), eye + Vec3::splat(r));
-            let mut ids = Vec::new();
-            herd.bvh().in_box(&around, &mut ids);
-            for id in ids {
+            herd.bvh().in_box(&around, &mut self.herd_ids);
+            for &id in &self.herd_ids {
                 let b = &herd.boxes()[id as usize];
                 if frustum.classify(b) == Containment::Outside {
                     continue;

@@ -1,7 +1,7 @@
 //! `terrane bench …`: each benchmark's setup; the reports print themselves.
 
 use crate::args::*;
-use crate::terrain::{hf_of, load, load_sized, settings};
+use crate::terrain::{load, load_sized, settings};
 use crate::Res;
 use glam::UVec2;
 #[cfg(feature = "gpu")]
@@ -199,7 +199,7 @@ pub fn bench_render(a: &RenderBenchArgs) -> Res<()> {
         return Err("--frames must be at least 1".into());
     }
     let path = flyover_path(
-        &*hf_of(&terrain)?,
+        &*crate::terrain::hf_of(&terrain)?,
         v.frames,
         UVec2::new(v.width, v.height),
         v.fov.to_radians(),

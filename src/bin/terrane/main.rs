@@ -5,6 +5,8 @@
 mod args;
 mod bench;
 mod pictures;
+#[cfg(feature = "gpu")]
+mod render;
 mod terrain;
 mod tiles;
 
@@ -90,7 +92,7 @@ fn run(cli: Cli) -> Res<()> {
         Cmd::Map(a) if matches!(a.what, MapWhat::Sprites) => pictures::map_sprites(&a),
         Cmd::Map(a) => pictures::map_lod(&a),
         #[cfg(feature = "gpu")]
-        Cmd::Render(a) => terrain::run_render(&a),
+        Cmd::Render(a) => render::run_render(&a),
         #[cfg(feature = "viewer")]
         Cmd::View(a) => terrain::run_viewer(&a),
         #[cfg(feature = "gpu")]

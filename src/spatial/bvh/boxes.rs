@@ -59,10 +59,7 @@ impl BoxBvh {
         if boxes.len() >= 1 << 24 {
             return Err(BvhError::TooMany(boxes.len()));
         }
-        if let Some(i) = boxes
-            .iter()
-            .position(|b| !(b.min.is_finite() && b.max.is_finite() && b.min.cmple(b.max).all()))
-        {
+        if let Some(i) = boxes.iter().position(|b| !b.is_valid()) {
             return Err(BvhError::BadBox(i));
         }
         let bound = |i: usize| (boxes[i].min, boxes[i].max);
