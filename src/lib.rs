@@ -27,6 +27,7 @@ pub mod debug;
 pub(crate) mod fast_hash;
 pub mod heightfield;
 pub(crate) mod hint;
+pub mod look;
 pub mod math;
 pub mod physics2d;
 pub mod picking;
