@@ -4,6 +4,14 @@
 // node of level k reads source level min(k, coarsest); CDLOD morphing moves odd grid vertices onto their
 // even neighbours as the camera distance crosses the node's morph range, so a node at
 // the end of its range matches the next coarser level exactly (no cracks, no popping).
+// Prepended: look.wgsl (sun, sky, fog, tone curve).
+//
+// The game look (fs_main): material layers blended by rules on height, slope and
+// curvature with height blending and noise-broken borders (or a user splat map),
+// triplanar on steep slopes, detail fading with distance; sun shadows and ambient
+// occlusion from light pages (computed from the heights, in the height pages' slots);
+// water as the view ray's path through the water column; fog. The debug look is the
+// plain height-and-slope colouring.
 
 struct Globals {
     view_proj: mat4x4<f32>,
@@ -19,6 +27,9 @@ struct Globals {
     // x, y: samples per page along X and Z; z, w: their log2 when both are powers of
     // two (0: not).
     pages: vec4<u32>,
+    // x: pixels per metre at 1 m (the projection's scale); y: quarter-patch side in
+    // grid quads; z, w: wireframe fade (1 on) and unused.
+    extra: vec4<f32>,
 };
 
 // One source level: x: its first entry in `table`, y: tiles along X, z, w: samples
@@ -34,6 +45,45 @@ struct Levels {
 // cell column in bits 0-9, row in bits 10-19, layer in bits 20-31.
 @group(0) @binding(2) var<storage, read> table: array<u32>;
 @group(0) @binding(3) var<uniform> levels: Levels;
+// Light pages, texel for texel with the height pages: r sun visibility, g ambient.
+@group(0) @binding(4) var light_atlas: texture_2d_array<f32>;
+@group(0) @binding(5) var<uniform> look: Look;
+
+// One material layer (see look::MaterialLayer).
+struct Layer {
+    // rgb: tint (linear); w: 1 / repeat size (1/m).
+    tint: vec4<f32>,
+    // x, y: height band (m); z: soft edge (m); w: 1 if measured from the water.
+    height: vec4<f32>,
+    // x, y: slope band (deg); z: soft edge (deg); w: weight.
+    slope: vec4<f32>,
+    // x, y: curvature band; z: soft edge; w: unused.
+    curv: vec4<f32>,
+    // rgb: mean albedo (linear), what the layer is from afar.
+    mean: vec4<f32>,
+};
+
+struct Materials {
+    layers: array<Layer, 8>,
+    // x: layers; y: height-blend depth; z: border noise (m); w: cos of the triplanar
+    // slope.
+    params: vec4<f32>,
+    // x: full detail up to (m); y: no detail beyond (m); z: splat layers (0: none);
+    // w: unused.
+    detail: vec4<f32>,
+    // xy: 1 / the terrain's extent (1/m) for splat coordinates.
+    extent: vec4<f32>,
+};
+
+@group(0) @binding(6) var<uniform> mats: Materials;
+// Per layer: rgb albedo (sRGB texture), a detail height.
+@group(0) @binding(7) var albedo_tex: texture_2d_array<f32>;
+// Per layer: rg tangent-space normal.
+@group(0) @binding(8) var normal_tex: texture_2d_array<f32>;
+@group(0) @binding(9) var repeat_sampler: sampler;
+// Splat maps: layer f holds the weights of material layers 4f..4f+3.
+@group(0) @binding(10) var splat_tex: texture_2d_array<f32>;
+@group(0) @binding(11) var clamp_sampler: sampler;
 
 struct VsIn {
     // Grid vertex of the quarter patch, 0..=leaf/2 on each axis; bit 16 of x marks a
@@ -58,11 +108,19 @@ struct VsOut {
     @location(1) height: f32,
     @location(2) @interpolate(flat) level: u32,
     @location(3) morph_k: f32,
+    // Terrain-local position (m).
+    @location(4) pos: vec3<f32>,
+    // x: sun visibility, y: ambient (light pages), z: curvature, w: 1 on a skirt's
+    // lower vertices.
+    @location(5) extra: vec4<f32>,
+    // 1 on the quarter patch's border vertices (the wireframe's patch edges).
+    @location(6) edge: f32,
 };
 
-// Height of sample `p` of source level `l` (clamped to the level), through the page
-// table: pages carry no border, each fetch finds its own page.
-fn height_at(l: u32, p: vec2<i32>) -> f32 {
+// Texel (xy) and layer (z) of sample `p` of source level `l` (clamped to the level),
+// through the page table: pages carry no border, each fetch finds its own page. The
+// light pages share the height pages' slots.
+fn page_texel(l: u32, p: vec2<i32>) -> vec3<u32> {
     let li = levels.l[l];
     let q = vec2<u32>(clamp(p, vec2<i32>(0, 0), vec2<i32>(li.zw) - vec2<i32>(1, 1)));
     var t: vec2<u32>;
@@ -76,15 +134,33 @@ fn height_at(l: u32, p: vec2<i32>) -> f32 {
     }
     let e = table[li.x + t.y * li.y + t.x];
     let origin = vec2<u32>(e & 1023u, (e >> 10u) & 1023u) * g.pages.xy;
-    return textureLoad(atlas, origin + local, i32(e >> 20u), 0).r;
+    return vec3<u32>(origin + local, e >> 20u);
 }
 
-// Normal at sample `p` of level `l` from its neighbours `c` samples away (spacing
-// `sp` between samples of that level).
-fn normal_at(l: u32, p: vec2<i32>, c: i32, sp: f32) -> vec3<f32> {
-    let dx = height_at(l, p + vec2<i32>(c, 0)) - height_at(l, p - vec2<i32>(c, 0));
-    let dz = height_at(l, p + vec2<i32>(0, c)) - height_at(l, p - vec2<i32>(0, c));
-    return normalize(vec3<f32>(-dx, 2.0 * f32(c) * sp, -dz));
+// Height of sample `p` of source level `l`.
+fn height_at(l: u32, p: vec2<i32>) -> f32 {
+    let c = page_texel(l, p);
+    return textureLoad(atlas, c.xy, i32(c.z), 0).r;
+}
+
+// Sun visibility and ambient of sample `p` of source level `l`.
+fn light_at(l: u32, p: vec2<i32>) -> vec2<f32> {
+    let c = page_texel(l, p);
+    return textureLoad(light_atlas, c.xy, i32(c.z), 0).rg;
+}
+
+// Normal (xyz) and curvature (w: how far the sample lies below the mean of its four
+// neighbours `c` samples away, per metre of their spacing) at sample `p` of level
+// `l`, its samples `sp` metres apart.
+fn shape_at(l: u32, p: vec2<i32>, c: i32, sp: f32) -> vec4<f32> {
+    let h = height_at(l, p);
+    let e = height_at(l, p + vec2<i32>(c, 0));
+    let w = height_at(l, p - vec2<i32>(c, 0));
+    let s = height_at(l, p + vec2<i32>(0, c));
+    let n = height_at(l, p - vec2<i32>(0, c));
+    let d = f32(c) * sp;
+    let normal = normalize(vec3<f32>(w - e, 2.0 * d, n - s));
+    return vec4<f32>(normal, ((e + w + s + n) * 0.25 - h) / d);
 }
 
 fn terrain_vertex(v: VsIn) -> VsOut {
@@ -116,18 +192,27 @@ fn terrain_vertex(v: VsIn) -> VsOut {
     // The normal of this level, morphed into the next coarser level's (its samples
     // are every other one of this level's while l < coarsest) so shading is
     // continuous where a node meets its coarser neighbour.
-    var n = normal_at(l, ps, 1, spl);
+    var sh = shape_at(l, ps, 1, spl);
+    var lit = light_at(l, ps);
     if (k > 0.0) {
         let c = select(1, 2, v.level < g.dims.w);
-        n = normalize(mix(n, normal_at(l, pd, c, spl), k));
+        let sd = shape_at(l, pd, c, spl);
+        sh = vec4<f32>(normalize(mix(sh.xyz, sd.xyz, k)), mix(sh.w, sd.w, k));
+        lit = mix(lit, light_at(l, pd), k);
     }
     var out: VsOut;
     let y = select(h, min(h, v.skirt_floor), is_skirt);
     out.clip = g.view_proj * vec4<f32>(sm.x * sp, y, sm.y * sp, 1.0);
-    out.normal = n;
+    out.normal = sh.xyz;
     out.height = h;
     out.level = v.level;
     out.morph_k = k;
+    out.pos = vec3<f32>(sm.x * sp, y, sm.y * sp);
+    out.extra = vec4<f32>(lit, sh.w, select(0.0, 1.0, is_skirt && v.skirt_floor < h));
+    let half = g.extra.y;
+    let gx = f32(v.grid.x & 0xffffu);
+    let gy = f32(v.grid.y);
+    out.edge = select(0.0, 1.0, gx == 0.0 || gy == 0.0 || gx == half || gy == half);
     return out;
 }
 
@@ -151,9 +236,8 @@ fn lod_colour(level: u32) -> vec3<f32> {
     return p[level % 8u];
 }
 
-@fragment
-fn fs_main(i: VsOut) -> @location(0) vec4<f32> {
-    let n = normalize(i.normal);
+// Today's plain shading (the debug look): height-and-slope colours, simple light.
+fn debug_shade(i: VsOut, n: vec3<f32>) -> vec3<f32> {
     let light = max(dot(n, g.light.xyz), 0.0) * 0.8 + 0.25;
     var base: vec3<f32>;
     if (g.dims.z == 1u) {
@@ -167,7 +251,236 @@ fn fs_main(i: VsOut) -> @location(0) vec4<f32> {
         base = mix(grass, rock, smoothstep(0.15, 0.45, slope));
         base = mix(base, vec3<f32>(0.93, 0.94, 0.96), smoothstep(0.75, 0.9, t) * (1.0 - smoothstep(0.3, 0.6, slope)));
     }
-    return vec4<f32>(base * light, 1.0);
+    return base * light;
+}
+
+// 1 inside [lo, hi], 0 beyond `soft` outside (look::band).
+fn band(v: f32, lo: f32, hi: f32, soft: f32) -> f32 {
+    let s = max(soft, 1e-6);
+    return smoothstep(lo - s, lo, v) * (1.0 - smoothstep(hi, hi + s, v));
+}
+
+// A sample of layer `li`'s texture `which` (0 albedo/height, 1 normal) at `uv` with
+// gradients `dx`, `dy`.
+fn layer_sample(which: u32, li: u32, uv: vec2<f32>, dx: vec2<f32>, dy: vec2<f32>) -> vec4<f32> {
+    if (which == 0u) {
+        return textureSampleGrad(albedo_tex, repeat_sampler, uv, i32(li), dx, dy);
+    }
+    return textureSampleGrad(normal_tex, repeat_sampler, uv, i32(li), dx, dy);
+}
+
+struct Surface {
+    albedo: vec3<f32>,
+    normal: vec3<f32>,
+};
+
+// The material layers at terrain-local `p` with geometric normal `n`.
+fn materials(p: vec3<f32>, n: vec3<f32>, curv: f32, dist: f32, dpx: vec3<f32>, dpy: vec3<f32>) -> Surface {
+    let count = u32(mats.params.x);
+    let slope = degrees(acos(clamp(n.y, -1.0, 1.0)));
+    // Border noise: two octaves of layer 0's detail height at large scales.
+    let nz = mats.params.z;
+    let a = textureSampleLevel(albedo_tex, repeat_sampler, p.xz / 97.0, 0, 3.0).a;
+    let b = textureSampleLevel(albedo_tex, repeat_sampler, p.xz / 23.0 + vec2<f32>(0.37, 0.71), 0, 3.0).a;
+    let noise = (a - 0.5) * 1.4 + (b - 0.5) * 0.6;
+    // Large-scale brightness variation, so no repeat of a texture shows.
+    let macro_ = 0.86 + 0.28 * textureSampleLevel(albedo_tex, repeat_sampler, p.xz / 331.0, 0, 4.0).a;
+    var w: array<f32, 8>;
+    var total = 0.0;
+    for (var li = 0u; li < count; li++) {
+        let L = mats.layers[li];
+        var h = p.y + noise * nz;
+        var on = 1.0;
+        if (L.height.w > 0.5) {
+            on = look.water.w;
+            h = h - look.water.x;
+        }
+        let wt = band(h, L.height.x, L.height.y, L.height.z)
+            * band(slope + noise * nz * 0.5, L.slope.x, L.slope.y, L.slope.z)
+            * band(curv, L.curv.x, L.curv.y, L.curv.z) * L.slope.w * on;
+        w[li] = wt;
+        total += wt;
+    }
+    if (total < 1e-4) {
+        w[0] = 1.0;
+    }
+    // A splat map replaces the rules where it has weight.
+    let splat_layers = u32(mats.detail.z);
+    if (splat_layers > 0u) {
+        let uv = p.xz * mats.extent.xy;
+        var sw: array<f32, 8>;
+        var ssum = 0.0;
+        for (var f = 0u; f < splat_layers / 4u; f++) {
+            let s4 = textureSampleLevel(splat_tex, clamp_sampler, uv, i32(f), 0.0);
+            for (var c = 0u; c < 4u; c++) {
+                sw[f * 4u + c] = s4[c];
+                ssum += s4[c];
+            }
+        }
+        if (ssum > 1e-3) {
+            var rsum = 0.0;
+            for (var li = 0u; li < count; li++) {
+                rsum += w[li];
+            }
+            let k = min(ssum, 1.0);
+            for (var li = 0u; li < count; li++) {
+                w[li] = mix(w[li] / max(rsum, 1e-6), sw[li] / ssum, k);
+            }
+        }
+    }
+    // Far away: the layers' mean colours by weight, no texture reads (no shimmer).
+    let fade = 1.0 - smoothstep(mats.detail.x, mats.detail.y, dist);
+    if (fade <= 0.0) {
+        var c = vec3<f32>(0.0);
+        var s = 0.0;
+        for (var li = 0u; li < count; li++) {
+            c += mats.layers[li].mean.rgb * mats.layers[li].tint.rgb * w[li];
+            s += w[li];
+        }
+        return Surface(c / max(s, 1e-6) * macro_, n);
+    }
+    // Projections: the top one, plus the two side ones on steep slopes.
+    let tri = n.y < mats.params.w;
+    var pw = vec3<f32>(0.0, 1.0, 0.0);
+    if (tri) {
+        let a = pow(abs(n), vec3<f32>(4.0));
+        pw = a / (a.x + a.y + a.z);
+    }
+    // Height blend: each layer's detail height raises its claim; layers more than the
+    // blend depth below the highest claim do not show.
+    var hts: array<f32, 8>;
+    var top = -1e9;
+    for (var li = 0u; li < count; li++) {
+        if (w[li] > 0.01) {
+            let sc = mats.layers[li].tint.w;
+            var hv = layer_sample(0u, li, p.xz * sc, dpx.xz * sc, dpy.xz * sc).a * pw.y;
+            if (tri) {
+                hv += layer_sample(0u, li, p.xy * sc, dpx.xy * sc, dpy.xy * sc).a * pw.z;
+                hv += layer_sample(0u, li, p.zy * sc, dpx.zy * sc, dpy.zy * sc).a * pw.x;
+            }
+            hts[li] = hv * fade + 0.5 * (1.0 - fade) + w[li];
+            top = max(top, hts[li]);
+        } else {
+            hts[li] = -1e9;
+        }
+    }
+    let depth = max(mats.params.y, 1e-3);
+    var albedo = vec3<f32>(0.0);
+    var dn = vec3<f32>(0.0);
+    var bsum = 0.0;
+    for (var li = 0u; li < count; li++) {
+        let b = max(hts[li] - (top - depth), 0.0);
+        if (b > 0.0) {
+            let L = mats.layers[li];
+            let sc = L.tint.w;
+            var a = layer_sample(0u, li, p.xz * sc, dpx.xz * sc, dpy.xz * sc).rgb * pw.y;
+            let ny = layer_sample(1u, li, p.xz * sc, dpx.xz * sc, dpy.xz * sc).xy * 2.0 - vec2<f32>(1.0);
+            var d = vec3<f32>(ny.x, 0.0, ny.y) * pw.y;
+            if (tri) {
+                a += layer_sample(0u, li, p.xy * sc, dpx.xy * sc, dpy.xy * sc).rgb * pw.z;
+                a += layer_sample(0u, li, p.zy * sc, dpx.zy * sc, dpy.zy * sc).rgb * pw.x;
+                let nz2 = layer_sample(1u, li, p.xy * sc, dpx.xy * sc, dpy.xy * sc).xy * 2.0 - vec2<f32>(1.0);
+                let nx2 = layer_sample(1u, li, p.zy * sc, dpx.zy * sc, dpy.zy * sc).xy * 2.0 - vec2<f32>(1.0);
+                d += vec3<f32>(nz2.x, nz2.y, 0.0) * pw.z + vec3<f32>(0.0, nx2.y, nx2.x) * pw.x;
+            }
+            a = mix(L.mean.rgb, a, fade) * L.tint.rgb;
+            albedo += a * b;
+            dn += d * b;
+            bsum += b;
+        }
+    }
+    albedo /= max(bsum, 1e-6) / macro_;
+    dn /= max(bsum, 1e-6);
+    return Surface(albedo, normalize(n + dn * fade * 1.5));
+}
+
+// Water between the camera and the terrain point `p` under the surface: the light
+// from the bed absorbed along the path through the water (red first), scattering
+// towards the deep colour, the sky reflected by Fresnel, the sun's glint and a foam
+// line at the shore. Returns the colour and, in w, the distance to the surface.
+fn water_shade(bed: vec3<f32>, p: vec3<f32>, cam: vec3<f32>, vis: f32) -> vec4<f32> {
+    let v = normalize(p - cam);
+    let level = look.water.x;
+    let t = (level - cam.y) / v.y;
+    let surf = cam + v * t;
+    let path = max(distance(p, surf), 0.0);
+    let depth = max(level - p.y, 0.0);
+    // Ripples: two drifting samples of the rock layer's normal map.
+    let time = look.camera.w;
+    // Mip by distance (one texel of the 9 m repeat about a pixel), so far ripples
+    // average out instead of sparkling.
+    let lod = clamp(log2(max(t, 1.0) * 256.0 / (9.0 * look.fog.w)), 0.0, 8.0);
+    let r1 = textureSampleLevel(normal_tex, repeat_sampler, surf.xz / 9.0 + vec2<f32>(time * 0.01, 0.0), 2, lod).xy * 2.0 - vec2<f32>(1.0);
+    let r2 = textureSampleLevel(normal_tex, repeat_sampler, surf.xz / 23.0 + vec2<f32>(0.0, time * 0.007), 2, max(lod - 1.3, 0.0)).xy * 2.0 - vec2<f32>(1.0);
+    let fadew = 1.0 - smoothstep(30.0, 900.0, t);
+    let rip = (r1 + r2 * 0.7) * look.water.z * 0.35 * fadew;
+    let nw = normalize(vec3<f32>(rip.x, 1.0, rip.y));
+    let clarity = max(look.water.y, 0.01);
+    let ext = exp(-path / clarity * vec3<f32>(1.0, 0.42, 0.26));
+    let deep = vec3<f32>(0.01, 0.045, 0.06) * (ambient(look, vec3<f32>(0.0, 1.0, 0.0)) + sun_colour(look) * 0.25 * vis);
+    var c = bed * ext + deep * (1.0 - ext);
+    let cosv = max(dot(-v, nw), 0.0);
+    let fres = 0.02 + 0.98 * pow(1.0 - cosv, 5.0);
+    let r = reflect(v, nw);
+    var refl = sky_colour(look, normalize(vec3<f32>(r.x, abs(r.y), r.z)));
+    refl += sun_colour(look) * pow(max(dot(r, look.sun.xyz), 0.0), 400.0) * 3.0 * vis;
+    c = mix(c, refl, fres);
+    // Foam where the water is only a few decimetres deep, broken by noise.
+    let fn_ = textureSampleLevel(albedo_tex, repeat_sampler, surf.xz / 3.0, 0, 0.0).a;
+    let foam = (1.0 - smoothstep(0.0, 0.35, depth)) * smoothstep(0.35, 0.6, fn_ + 0.25 * (1.0 - depth / 0.35));
+    c = mix(c, vec3<f32>(0.85, 0.88, 0.9) * (ambient(look, nw) + sun_colour(look) * 0.3 * vis), foam * 0.8);
+    return vec4<f32>(c, t);
+}
+
+@fragment
+fn fs_main(i: VsOut) -> @location(0) vec4<f32> {
+    let n = normalize(i.normal);
+    let dpx = dpdx(i.pos);
+    let dpy = dpdy(i.pos);
+    if (look.flags.x == 1u) {
+        return vec4<f32>(debug_shade(i, n), 1.0);
+    }
+    let cam = look.camera.xyz;
+    let dist = distance(i.pos, cam);
+    var surf = Surface(vec3<f32>(0.5), n);
+    if (g.dims.z == 1u) {
+        surf.albedo = lod_colour(i.level) * 0.6;
+    } else if (i.extra.w > 0.0) {
+        // The skirt: earth in bands.
+        let band_ = fract(i.pos.y / 7.0);
+        surf.albedo = mix(vec3<f32>(0.2, 0.15, 0.1), vec3<f32>(0.28, 0.21, 0.14), step(0.5, band_));
+        surf.normal = vec3<f32>(0.0, 1.0, 0.0);
+    } else if (look.flags.y == 1u) {
+        surf = materials(i.pos, n, i.extra.z, dist, dpx, dpy);
+    } else {
+        surf.albedo = vec3<f32>(0.32, 0.34, 0.22);
+    }
+    var vis = 1.0;
+    if (look.flags.z == 1u) {
+        vis = i.extra.x;
+    }
+    var ao = 1.0;
+    if (look.flags.w == 1u) {
+        ao = i.extra.y;
+    }
+    let sun = look.sun.xyz;
+    // The shadow also follows the normal (self-shadowing of the detail).
+    let ndl = max(dot(surf.normal, sun), 0.0) * smoothstep(-0.05, 0.05, dot(n, sun));
+    var c = surf.albedo * (sun_colour(look) * ndl * vis + ambient(look, surf.normal) * ao);
+    var fog_at = i.pos;
+    if (look.water.w > 0.5 && i.pos.y < look.water.x) {
+        if (cam.y > look.water.x) {
+            let ws = water_shade(c, i.pos, cam, vis);
+            c = ws.rgb;
+            fog_at = cam + normalize(i.pos - cam) * ws.w;
+        } else {
+            // Under water: the path from the eye.
+            let ext = exp(-dist / max(look.water.y, 0.01) * vec3<f32>(1.0, 0.42, 0.26));
+            c = c * ext + vec3<f32>(0.01, 0.05, 0.065) * (1.0 - ext);
+        }
+    }
+    c = apply_fog(look, c, cam, fog_at);
+    return vec4<f32>(tonemap(c), 1.0);
 }
 
 // Wireframe overlay: the same vertices as a line list, pulled slightly towards the
@@ -180,8 +493,22 @@ fn vs_wire(v: VsIn) -> VsOut {
     return out;
 }
 
-// Wireframe colour.
+// Wireframe colour: grid lines fade out where they are closer than a few pixels
+// apart on screen; the quarter patch's edges stay longer and darker.
 @fragment
 fn fs_wire(i: VsOut) -> @location(0) vec4<f32> {
-    return vec4<f32>(0.05, 0.05, 0.08, 1.0);
+    if (g.extra.z < 0.5) {
+        return vec4<f32>(0.05, 0.05, 0.08, 1.0);
+    }
+    let dist = max(distance(i.pos, g.camera.xyz), 1e-3);
+    let cell = g.params.x * f32(1u << i.level);
+    let px = cell * g.extra.x / dist;
+    let grid_a = smoothstep(2.0, 7.0, px) * 0.55;
+    let edge_px = px * g.extra.y;
+    let edge_a = smoothstep(3.0, 10.0, edge_px) * 0.9;
+    let a = select(grid_a, max(grid_a, edge_a), i.edge > 0.999);
+    if (a <= 0.001) {
+        discard;
+    }
+    return vec4<f32>(0.03, 0.03, 0.06, a);
 }

@@ -9,7 +9,16 @@ fn every_shader_parses_and_validates() {
         if path.extension().and_then(|e| e.to_str()) != Some("wgsl") {
             continue;
         }
-        let src = std::fs::read_to_string(&path).unwrap();
+        let own = std::fs::read_to_string(&path).unwrap();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        // look.wgsl is the shared module the 3D passes are prepended with (as the
+        // renderers build them); alone it has no entry point.
+        let shared = name == "look.wgsl";
+        let src = if !shared && own.contains("Look") {
+            format!("{}\n{own}", include_str!("../shaders/look.wgsl"))
+        } else {
+            own
+        };
         let module = naga::front::wgsl::parse_str(&src)
             .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
         naga::valid::Validator::new(
@@ -19,7 +28,7 @@ fn every_shader_parses_and_validates() {
         .validate(&module)
         .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
         assert!(
-            !module.entry_points.is_empty(),
+            shared || !module.entry_points.is_empty(),
             "{}: no entry point",
             path.display()
         );

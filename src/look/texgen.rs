@@ -20,7 +20,15 @@ pub struct LayerTexture {
 
 /// Hash of a lattice point (wrapped to `period`) and a seed, to 0..1.
 fn lattice(x: i64, y: i64, period: i64, seed: u64) -> f32 {
-    let (x, y) = (x.rem_euclid(period) as u64, y.rem_euclid(period) as u64);
+    lattice2(x, y, [period, period], seed)
+}
+
+/// [`lattice`] with a period per axis.
+fn lattice2(x: i64, y: i64, period: [i64; 2], seed: u64) -> f32 {
+    let (x, y) = (
+        x.rem_euclid(period[0]) as u64,
+        y.rem_euclid(period[1]) as u64,
+    );
     let mut h =
         seed ^ x.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ y.wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
     h ^= h >> 33;
@@ -33,15 +41,20 @@ fn lattice(x: i64, y: i64, period: i64, seed: u64) -> f32 {
 
 /// Tileable value noise at `(u, v)` in [0, 1)² with `period` cells per side, 0..1.
 fn value(u: f32, v: f32, period: i64, seed: u64) -> f32 {
-    let (x, y) = (u * period as f32, v * period as f32);
+    value2(u, v, [period, period], seed)
+}
+
+/// [`value`] with `period[0]` cells along u and `period[1]` along v (streaks).
+fn value2(u: f32, v: f32, period: [i64; 2], seed: u64) -> f32 {
+    let (x, y) = (u * period[0] as f32, v * period[1] as f32);
     let (xi, yi) = (x.floor() as i64, y.floor() as i64);
     let (fx, fy) = (x - xi as f32, y - yi as f32);
     let s = |t: f32| t * t * (3.0 - 2.0 * t);
     let (sx, sy) = (s(fx), s(fy));
-    let a = lattice(xi, yi, period, seed);
-    let b = lattice(xi + 1, yi, period, seed);
-    let c = lattice(xi, yi + 1, period, seed);
-    let d = lattice(xi + 1, yi + 1, period, seed);
+    let a = lattice2(xi, yi, period, seed);
+    let b = lattice2(xi + 1, yi, period, seed);
+    let c = lattice2(xi, yi + 1, period, seed);
+    let d = lattice2(xi + 1, yi + 1, period, seed);
     let ab = a + (b - a) * sx;
     let cd = c + (d - c) * sx;
     ab + (cd - ab) * sy
@@ -94,11 +107,23 @@ fn texel(pattern: Pattern, u: f32, v: f32, seed: u64) -> ([f32; 3], f32) {
     };
     match pattern {
         Pattern::Grass => {
-            let blades = fbm(u, v * 0.35 + u * 0.1, 32, 4, seed);
+            // Short streaks (more cells along u than v), clumps and patches.
+            let blades =
+                0.6 * value2(u, v, [96, 24], seed) + 0.4 * value2(u, v, [192, 48], seed ^ 7);
+            let clumps = fbm(u, v, 16, 3, seed ^ 2);
             let patches = fbm(u, v, 4, 3, seed ^ 1);
-            let c = mix([0.25, 0.38, 0.12], [0.42, 0.50, 0.20], patches);
-            let c = mix(c, [0.16, 0.27, 0.08], (blades - 0.45).max(0.0) * 1.6);
-            (c, blades * 0.7 + patches * 0.3)
+            let c = mix([0.30, 0.36, 0.17], [0.44, 0.45, 0.25], patches);
+            let c = mix(
+                c,
+                [0.20, 0.27, 0.11],
+                ((blades - 0.4) * 1.8).clamp(0.0, 1.0),
+            );
+            let c = mix(
+                c,
+                [0.38, 0.34, 0.22],
+                ((clumps - 0.62) * 3.0).clamp(0.0, 1.0),
+            );
+            (c, blades * 0.6 + clumps * 0.4)
         }
         Pattern::Dirt => {
             let n = fbm(u, v, 8, 5, seed);
@@ -111,7 +136,7 @@ fn texel(pattern: Pattern, u: f32, v: f32, seed: u64) -> ([f32; 3], f32) {
             let r = 1.0 - (fbm(u, v, 4, 6, seed) * 2.0 - 1.0).abs();
             let strata = ((v * 24.0 + fbm(u, v, 4, 3, seed ^ 3) * 6.0).sin() * 0.5 + 0.5) * 0.25;
             let n = (r * 0.75 + strata).clamp(0.0, 1.0);
-            (mix([0.30, 0.29, 0.28], [0.58, 0.55, 0.51], n), n)
+            (mix([0.24, 0.23, 0.22], [0.47, 0.45, 0.42], n), n)
         }
         Pattern::Snow => {
             let n = fbm(u, v, 4, 5, seed);

@@ -11,12 +11,15 @@ use crate::props::{PropDrawList, PropType};
 use crate::terrain::{LodSelection, Terrain};
 use std::path::Path;
 
-/// The sky colour frames are cleared to (linear RGB; sRGB `(149, 188, 229)` in the PNG).
+/// The sky colour frames are cleared to (linear RGB; sRGB `(149, 188, 229)` in the
+/// PNG), the debug look's flat sky. Alpha 0: whatever is not drawn over is sky (the
+/// game look's sky pass writes alpha 0 too), which is how
+/// [`HeadlessRenderer::last_coverage`] counts terrain pixels in either look.
 pub const CLEAR_COLOR: wgpu::Color = wgpu::Color {
     r: 0.30,
     g: 0.50,
     b: 0.78,
-    a: 1.0,
+    a: 0.0,
 };
 
 /// [`CLEAR_COLOR`] as the RGBA8 sRGB pixel a readback shows.
@@ -37,7 +40,9 @@ pub fn clear_rgba8() -> [u8; 4] {
     ]
 }
 
-/// Fraction of RGBA8 pixels that are not the clear colour (within 1 per channel).
+/// Fraction of RGBA8 pixels that are not the clear colour (within 1 per channel): the
+/// terrain's share of a frame drawn in the debug look (flat sky). For any look,
+/// [`HeadlessRenderer::last_coverage`].
 pub fn coverage(rgba: &[u8]) -> f64 {
     let c = clear_rgba8();
     let px = rgba.len() / 4;
@@ -63,6 +68,8 @@ pub struct HeadlessRenderer {
     /// The props renderer, once [`HeadlessRenderer::enable_props`] made it; frames
     /// draw the lists the last [`HeadlessRenderer::prepare_props`] uploaded.
     pub props: Option<PropRenderer>,
+    /// Fraction of the last frame's pixels the terrain or props cover (not sky).
+    pub(crate) coverage: f64,
 }
 
 impl HeadlessRenderer {
@@ -93,6 +100,7 @@ impl HeadlessRenderer {
             target,
             renderer,
             props: None,
+            coverage: 0.0,
         })
     }
 
@@ -108,6 +116,7 @@ impl HeadlessRenderer {
         let target = OffscreenTarget::new(&ctx.device, width, height)?;
         let renderer = TerrainRenderer::new_streamed(
             &ctx.device,
+            &ctx.queue,
             OFFSCREEN_FORMAT,
             DEPTH_FORMAT,
             t,
@@ -118,6 +127,7 @@ impl HeadlessRenderer {
             target,
             renderer,
             props: None,
+            coverage: 0.0,
         })
     }
 
@@ -207,8 +217,54 @@ impl HeadlessRenderer {
             }
         });
         self.ctx.queue.submit([enc.finish()]);
-        let rgba = self.target.read_rgba(&self.ctx.device, &self.ctx.queue)?;
+        let mut rgba = self.target.read_rgba(&self.ctx.device, &self.ctx.queue)?;
+        self.coverage = opaque(&mut rgba);
         Ok((rgba, stats))
+    }
+
+    /// Fraction of the last frame's pixels drawn over (terrain, skirts, props), in
+    /// either look: the sky writes alpha 0 and everything else 1 before the readback
+    /// makes the image opaque.
+    pub fn last_coverage(&self) -> f64 {
+        self.coverage
+    }
+
+    /// Light the terrain for `sun` (see [`TerrainRenderer::relight`]) with the
+    /// default shadow and occlusion parameters.
+    pub fn relight(&mut self, terrain: &Terrain, sun: crate::look::Sun) -> Result<(), RenderError> {
+        self.renderer.relight(
+            &self.ctx.queue,
+            terrain,
+            sun,
+            crate::look::LightParams::default(),
+        )
+    }
+
+    /// Draw with `materials` and the user's `splat` maps (see
+    /// [`TerrainRenderer::set_materials`]).
+    pub fn set_materials(
+        &mut self,
+        materials: &crate::look::Materials,
+        splat: Option<&crate::look::SplatMap>,
+    ) -> Result<(), RenderError> {
+        self.renderer
+            .set_materials(&self.ctx.device, &self.ctx.queue, materials, splat)
+    }
+}
+
+/// Count the pixels with alpha > 0 (drawn over the sky) and make every pixel opaque;
+/// returns their fraction.
+fn opaque(rgba: &mut [u8]) -> f64 {
+    let px = rgba.len() / 4;
+    let mut drawn = 0usize;
+    for p in rgba.chunks_exact_mut(4) {
+        drawn += (p[3] > 0) as usize;
+        p[3] = 255;
+    }
+    if px == 0 {
+        0.0
+    } else {
+        drawn as f64 / px as f64
     }
 }
 

@@ -8,6 +8,7 @@
 
 mod bench;
 mod headless;
+mod look;
 mod offscreen;
 mod pages;
 mod pass;
@@ -19,6 +20,7 @@ mod tiles;
 
 pub use bench::{run_render_bench, RenderBenchReport};
 pub use headless::{clear_rgba8, coverage, write_png, HeadlessRenderer, CLEAR_COLOR};
+pub use look::{with_look, LOOK_WGSL, SKY_WGSL};
 pub use offscreen::{
     GpuContext, OffscreenTarget, DEPTH_FORMAT, OFFSCREEN_FORMAT, OPTIONAL_FEATURES,
 };

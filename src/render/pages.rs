@@ -35,6 +35,10 @@ pub(crate) struct GpuPages {
     pub(crate) atlas: PageAtlas,
     texture: wgpu::Texture,
     pub(crate) view: wgpu::TextureView,
+    /// The light pages (sun visibility, ambient: `Rg8Unorm`), slot for slot with the
+    /// heights.
+    light: wgpu::Texture,
+    pub(crate) light_view: wgpu::TextureView,
     pub(crate) table: wgpu::Buffer,
     pub(crate) levels: wgpu::Buffer,
     pub(crate) tile: (u32, u32),
@@ -108,6 +112,20 @@ impl GpuPages {
             dimension: Some(wgpu::TextureViewDimension::D2Array),
             ..Default::default()
         });
+        let light = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("terrane light pages"),
+            size: texture.size(),
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rg8Unorm,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        let light_view = light.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(wgpu::TextureViewDimension::D2Array),
+            ..Default::default()
+        });
         let atlas = PageAtlas::new(info, slots);
         let table = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("terrane page table"),
@@ -136,6 +154,8 @@ impl GpuPages {
             atlas,
             texture,
             view,
+            light,
+            light_view,
             table,
             levels,
             tile: (tw, th),
@@ -193,6 +213,44 @@ impl GpuPages {
             },
         );
         rows.len() as u64 * 4
+    }
+
+    /// Write a whole page's light texels (`tile_width × tile_height`, row by row) into
+    /// `slot`. Returns the bytes written.
+    pub(crate) fn write_light(
+        &self,
+        queue: &wgpu::Queue,
+        slot: u32,
+        texels: &[crate::look::LightTexel],
+    ) -> u64 {
+        let (tw, th) = self.tile;
+        debug_assert_eq!(texels.len(), (tw * th) as usize);
+        queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.light,
+                mip_level: 0,
+                origin: self.slot_origin(slot),
+                aspect: wgpu::TextureAspect::All,
+            },
+            bytemuck::cast_slice(texels),
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(tw * 2),
+                rows_per_image: None,
+            },
+            wgpu::Extent3d {
+                width: tw,
+                height: th,
+                depth_or_array_layers: 1,
+            },
+        );
+        texels.len() as u64 * 2
+    }
+
+    /// GPU memory of the height and light atlases, bytes.
+    pub(crate) fn bytes(&self) -> u64 {
+        let s = self.texture.size();
+        s.width as u64 * s.height as u64 * s.depth_or_array_layers as u64 * (4 + 2)
     }
 
     /// Upload level-0 samples `[x0, x1] × [z0, z1]` of `hf` on every level (level `k`

@@ -6,6 +6,7 @@
 //! and the per-frame `prepare`/`render` share `TerrainRenderer`'s state. The mesh is in
 //! `patch.rs` and the page atlas (texture, table, uploads) in `pages.rs`.
 
+use super::look::{with_look, LookUniform, MaterialGpu, SkyPass};
 use super::pages::GpuPages;
 use super::pass::{texture_entry, uniform_entry};
 use super::patch::quarter_patch;
@@ -13,14 +14,17 @@ use super::RenderError;
 use crate::camera::Camera;
 use crate::debug::DebugLine;
 use crate::heightfield::{Heightfield, SampleRect};
-use crate::stream::{Placed, SourceInfo, TileKey};
+use crate::look::{LightParams, LightPlan, LightTexel, LookSettings, Materials, SplatMap};
+use crate::stream::{HeightSource, MemorySource, Placed, SourceInfo, TileKey};
 use crate::terrain::{LodSelection, SelectedNode, Terrain};
 use bytemuck::{Pod, Zeroable};
 use glam::{DVec3, Vec3};
+use std::sync::Arc;
 use std::time::Instant;
 use wgpu::util::DeviceExt;
 
-/// WGSL of the terrain pass (`shaders/terrain.wgsl`).
+/// WGSL of the terrain pass (`shaders/terrain.wgsl`; built after
+/// [`LOOK_WGSL`](super::LOOK_WGSL), see [`with_look`]).
 pub const TERRAIN_WGSL: &str = include_str!("../../shaders/terrain.wgsl");
 /// WGSL of the debug-line pass (`shaders/lines.wgsl`).
 pub const LINES_WGSL: &str = include_str!("../../shaders/lines.wgsl");
@@ -44,8 +48,13 @@ pub struct RenderSettings {
     pub wireframe: bool,
     /// CDLOD morphing on (default) or off (to see the level transitions).
     pub morph: bool,
-    /// Unit vector towards the sun, terrain-local (default from the upper south-west).
+    /// Unit vector towards the light of the debug look, terrain-local (default from
+    /// the upper south-west). The game look is lit by `look.sun`.
     pub light_dir: Vec3,
+    /// Materials, sky, fog, shadows, water, or the debug look (default: the game
+    /// look). The sun of the shadows is the one the renderer was lit for
+    /// ([`TerrainRenderer::relight`]; a streamed terrain relights itself).
+    pub look: LookSettings,
 }
 
 impl Default for RenderSettings {
@@ -55,6 +64,18 @@ impl Default for RenderSettings {
             wireframe: false,
             morph: true,
             light_dir: Vec3::new(-0.4, 0.8, 0.45).normalize(),
+            look: LookSettings::default(),
+        }
+    }
+}
+
+impl RenderSettings {
+    /// The debug look: today's plain height-and-slope shading on the flat sky colour
+    /// (no materials, fog, shadows or water); the rest as the default.
+    pub fn debug() -> Self {
+        Self {
+            look: LookSettings::debug(),
+            ..Self::default()
         }
     }
 }
@@ -83,6 +104,14 @@ pub struct FrameStats {
     pub pages_missing: u32,
     /// Nodes not drawn because of `pages_missing`.
     pub nodes_skipped: u32,
+    /// Light pages (sun shadows, ambient occlusion) computed this frame.
+    pub light_pages: u32,
+    /// CPU time computing them, microseconds (part of `prepare_us`).
+    pub light_us: f64,
+    /// Whether the frame's `look.sun` differs from the sun the light pages were
+    /// computed for (an in-memory terrain's renderer waits for
+    /// [`TerrainRenderer::relight`]; the frame is shaded with the lit sun).
+    pub sun_pending: bool,
 }
 
 #[repr(C)]
@@ -94,6 +123,7 @@ struct Globals {
     params: [f32; 4],
     dims: [u32; 4],
     pages: [u32; 4],
+    extra: [f32; 4],
 }
 
 /// One drawn node quadrant (32 bytes, matching `VsIn` in terrain.wgsl).
@@ -142,9 +172,18 @@ pub const DEFAULT_ATLAS_BYTES: u64 = 256 << 20;
 pub struct TerrainRenderer {
     terrain_fill: wgpu::RenderPipeline,
     terrain_wire: wgpu::RenderPipeline,
+    terrain_wire_fade: wgpu::RenderPipeline,
     lines_pipeline: wgpu::RenderPipeline,
     globals: wgpu::Buffer,
+    look_buffer: wgpu::Buffer,
+    terrain_layout: wgpu::BindGroupLayout,
     terrain_bind: wgpu::BindGroup,
+    materials: MaterialGpu,
+    sky: SkyPass,
+    light: LightPlan,
+    /// The lowest and highest height the light plan was made for.
+    light_relief: (f32, f32),
+    light_frame: (u32, f64),
     lines_bind: wgpu::BindGroup,
     pages: GpuPages,
     streamed: bool,
@@ -227,6 +266,7 @@ impl TerrainRenderer {
         let slots: u32 = info.levels.iter().map(|l| l.tiles_x * l.tiles_z).sum();
         let mut r = Self::with_pages(
             device,
+            queue,
             color_format,
             depth_format,
             &info,
@@ -241,7 +281,10 @@ impl TerrainRenderer {
             debug_assert!(matches!(placed, Placed::Upload(_)), "{placed:?}");
         }
         r.pages.flush_table(queue);
-        r.update_heights(queue, hf, hf.full_rect())?;
+        r.pages
+            .write_decimated(queue, hf, (0, 0, hf.width() - 1, hf.depth() - 1))?;
+        let keys: Vec<TileKey> = info.all_keys().collect();
+        r.light_in_memory(queue, hf, &keys)?;
         Ok(r)
     }
 
@@ -254,6 +297,7 @@ impl TerrainRenderer {
     /// does not fit the device's texture array, a source with more than 32 levels.
     pub fn new_streamed(
         device: &wgpu::Device,
+        queue: &wgpu::Queue,
         color_format: wgpu::TextureFormat,
         depth_format: wgpu::TextureFormat,
         t: &Terrain,
@@ -276,6 +320,7 @@ impl TerrainRenderer {
         let [lo, hi] = t.tree().min_max(t.tree().root());
         let mut r = Self::with_pages(
             device,
+            queue,
             color_format,
             depth_format,
             &info,
@@ -292,6 +337,7 @@ impl TerrainRenderer {
     #[allow(clippy::too_many_arguments)]
     fn with_pages(
         device: &wgpu::Device,
+        queue: &wgpu::Queue,
         color_format: wgpu::TextureFormat,
         depth_format: wgpu::TextureFormat,
         info: &SourceInfo,
@@ -313,6 +359,23 @@ impl TerrainRenderer {
             mapped_at_creation: false,
         });
         let vf = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
+        let fr = wgpu::ShaderStages::FRAGMENT;
+        let filterable = |binding: u32| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: fr,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                view_dimension: wgpu::TextureViewDimension::D2Array,
+                multisampled: false,
+            },
+            count: None,
+        };
+        let sampler = |binding: u32| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: fr,
+            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+            count: None,
+        };
         let terrain_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("terrane terrain"),
             entries: &[
@@ -333,39 +396,48 @@ impl TerrainRenderer {
                     count: None,
                 },
                 uniform_entry(3, wgpu::ShaderStages::VERTEX),
+                texture_entry(
+                    4,
+                    wgpu::ShaderStages::VERTEX,
+                    wgpu::TextureViewDimension::D2Array,
+                ),
+                uniform_entry(5, vf),
+                uniform_entry(6, fr),
+                filterable(7),
+                filterable(8),
+                sampler(9),
+                filterable(10),
+                sampler(11),
             ],
         });
         let lines_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("terrane lines"),
             entries: &[uniform_entry(0, wgpu::ShaderStages::VERTEX)],
         });
-        let terrain_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("terrane terrain"),
-            layout: &terrain_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: globals.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&pages.view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: pages.table.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: pages.levels.as_entire_binding(),
-                },
-            ],
+        let look_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("terrane look"),
+            size: std::mem::size_of::<LookUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
         });
+        let extent = [
+            (info.width.max(2) - 1) as f32 * info.spacing,
+            (info.depth.max(2) - 1) as f32 * info.spacing,
+        ];
+        let materials = MaterialGpu::new(device, queue, &Materials::default(), None, extent)?;
+        let terrain_bind = terrain_bind_group(
+            device,
+            &terrain_layout,
+            &globals,
+            &pages,
+            &look_buffer,
+            &materials,
+        );
         let lines_bind =
             super::pass::globals_bind_group(device, "terrane lines", &lines_layout, &globals, None);
         let terrain_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("terrain.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(TERRAIN_WGSL.into()),
+            source: wgpu::ShaderSource::Wgsl(with_look(TERRAIN_WGSL).into()),
         });
         let lines_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("lines.wgsl"),
@@ -398,7 +470,7 @@ impl TerrainRenderer {
             stencil: wgpu::StencilState::default(),
             bias,
         };
-        let terrain_pipeline = |topology, vs: &str, fs: &str, depth_state| {
+        let terrain_pipeline = |topology, vs: &str, fs: &str, depth_state, blend| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(fs),
                 layout: Some(&terrain_pl),
@@ -419,7 +491,11 @@ impl TerrainRenderer {
                     module: &terrain_shader,
                     entry_point: Some(fs),
                     compilation_options: Default::default(),
-                    targets: &[Some(color_format.into())],
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: color_format,
+                        blend,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
                 }),
                 multiview_mask: None,
                 cache: None,
@@ -430,6 +506,7 @@ impl TerrainRenderer {
             "vs_main",
             "fs_main",
             depth(true, wgpu::DepthBiasState::default()),
+            None,
         );
         // `vs_wire` pulls lines towards the camera a little so they win over the fill.
         let terrain_wire = terrain_pipeline(
@@ -437,6 +514,23 @@ impl TerrainRenderer {
             "vs_wire",
             "fs_wire",
             depth(false, wgpu::DepthBiasState::default()),
+            None,
+        );
+        // The game look's wireframe: faded lines blended over the terrain (the
+        // terrain's alpha of 1 stays 1).
+        let terrain_wire_fade = terrain_pipeline(
+            wgpu::PrimitiveTopology::LineList,
+            "vs_wire",
+            "fs_wire",
+            depth(false, wgpu::DepthBiasState::default()),
+            Some(wgpu::BlendState::ALPHA_BLENDING),
+        );
+        let sky = SkyPass::new(device, color_format, depth_format, &look_buffer);
+        let light = LightPlan::new(
+            info,
+            height_range,
+            LookSettings::default().sun,
+            LightParams::default(),
         );
         let lines_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("terrane lines"),
@@ -502,9 +596,17 @@ impl TerrainRenderer {
         Ok(Self {
             terrain_fill,
             terrain_wire,
+            terrain_wire_fade,
             lines_pipeline,
             globals,
+            look_buffer,
+            terrain_layout,
             terrain_bind,
+            materials,
+            sky,
+            light,
+            light_relief: height_range,
+            light_frame: (0, 0.0),
             lines_bind,
             pages,
             streamed: false,
@@ -567,7 +669,151 @@ impl TerrainRenderer {
             .pages
             .write_decimated(queue, hf, (rect.x0, rect.z0, x1, z1))?;
         self.height_range = hf.height_range();
+        // The light of every page that reads the changed samples (its own and those
+        // downwind of the sun within the shadow reach).
+        let keys = self.light.pages_reading(SampleRect {
+            x0: rect.x0,
+            z0: rect.z0,
+            x1,
+            z1,
+        });
+        self.light_in_memory(queue, hf, &keys)?;
         Ok(bytes)
+    }
+
+    /// Compute the light of `keys` from `hf` (in parallel) and upload it.
+    fn light_in_memory(
+        &mut self,
+        queue: &wgpu::Queue,
+        hf: &Heightfield,
+        keys: &[TileKey],
+    ) -> Result<(), RenderError> {
+        use rayon::prelude::*;
+        let t0 = Instant::now();
+        let src = MemorySource::new(hf, self.pages.tile.0)
+            .map_err(|e| RenderError::Setup(e.to_string()))?;
+        let n = src.info().tile_samples();
+        let plan = &self.light;
+        let lit: Vec<(TileKey, Vec<LightTexel>)> = keys
+            .par_iter()
+            .filter_map(|&k| {
+                let mut read = |k2: TileKey| {
+                    let mut v = vec![0.0f32; n];
+                    src.read_tile(k2, &mut v).ok()?;
+                    Some(Arc::<[f32]>::from(v))
+                };
+                let mut out = Vec::new();
+                plan.compute(k, &mut read, &mut out)?;
+                Some((k, out))
+            })
+            .collect();
+        for (k, out) in &lit {
+            if let Some(slot) = self.pages.atlas.slot(*k) {
+                self.pages.write_light(queue, slot, out);
+            }
+        }
+        self.light_frame.0 += lit.len() as u32;
+        self.light_frame.1 += t0.elapsed().as_secs_f64() * 1e6;
+        Ok(())
+    }
+
+    /// Compute the sun shadows and ambient occlusion again for `sun` and `params`
+    /// (after the sun moved, or the terrain's relief changed much): every page of an
+    /// in-memory terrain now; a streamed terrain's pages as they are next drawn
+    /// (`prepare_streamed` does this itself when `look.sun` changes).
+    pub fn relight(
+        &mut self,
+        queue: &wgpu::Queue,
+        terrain: &Terrain,
+        sun: crate::look::Sun,
+        params: LightParams,
+    ) -> Result<(), RenderError> {
+        let relief = match terrain.heightfield() {
+            Some(hf) => hf.height_range(),
+            None => {
+                let [lo, hi] = terrain.tree().min_max(terrain.tree().root());
+                (lo, hi)
+            }
+        };
+        let info = self.light_info();
+        self.light = LightPlan::new(&info, relief, sun, params);
+        self.light_relief = relief;
+        if self.streamed {
+            // Every page is lit again as it is next uploaded.
+            for k in info.all_keys() {
+                self.pages.atlas.remove(k);
+            }
+            return Ok(());
+        }
+        let hf = terrain.heightfield().ok_or_else(|| {
+            RenderError::Setup("relight: an in-memory renderer needs an in-memory terrain".into())
+        })?;
+        if [hf.width(), hf.depth()] != self.dims {
+            return Err(RenderError::Setup(format!(
+                "relight: the terrain is {}x{}, the renderer was made for {}x{}",
+                hf.width(),
+                hf.depth(),
+                self.dims[0],
+                self.dims[1]
+            )));
+        }
+        let keys: Vec<TileKey> = info.all_keys().collect();
+        self.light_in_memory(queue, &hf, &keys)
+    }
+
+    /// The page layout the light plan reads.
+    fn light_info(&self) -> SourceInfo {
+        let mut info = SourceInfo::new(
+            self.dims[0],
+            self.dims[1],
+            self.pages.tile.0,
+            self.spacing,
+            self.origin,
+        )
+        .expect("the renderer's own layout is valid");
+        info.tile_height = self.pages.tile.1;
+        info
+    }
+
+    /// The sun the light pages were computed for.
+    pub fn lit_sun(&self) -> crate::look::Sun {
+        self.light.sun()
+    }
+
+    /// Use `materials` (and the user's `splat` maps, if any) from the next frame on:
+    /// their textures are generated (or loaded) and uploaded here.
+    pub fn set_materials(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        materials: &Materials,
+        splat: Option<&SplatMap>,
+    ) -> Result<(), RenderError> {
+        let extent = [
+            (self.dims[0].max(2) - 1) as f32 * self.spacing,
+            (self.dims[1].max(2) - 1) as f32 * self.spacing,
+        ];
+        self.materials = MaterialGpu::new(device, queue, materials, splat, extent)?;
+        self.terrain_bind = terrain_bind_group(
+            device,
+            &self.terrain_layout,
+            &self.globals,
+            &self.pages,
+            &self.look_buffer,
+            &self.materials,
+        );
+        Ok(())
+    }
+
+    /// GPU memory of the textures, bytes: `(height and light pages, material layers
+    /// and splat maps)`.
+    pub fn texture_bytes(&self) -> (u64, u64) {
+        (self.pages.bytes(), self.materials.bytes)
+    }
+
+    /// Milliseconds the material textures took to make and upload.
+    pub fn materials_build_ms(&self) -> f64 {
+        self.materials.build_ms
     }
 
     /// Build this frame's instances (one per drawn quadrant of every selected node),
@@ -586,6 +832,8 @@ impl TerrainRenderer {
         lines: &[DebugLine],
     ) -> FrameStats {
         let t0 = Instant::now();
+        self.settings = *settings;
+        self.light_frame = (0, 0.0);
         self.build_instances(selection.nodes.iter(), false);
         self.finish(
             device,
@@ -616,14 +864,42 @@ impl TerrainRenderer {
         lines: &[DebugLine],
     ) -> FrameStats {
         let t0 = Instant::now();
+        self.settings = *settings;
+        self.light_frame = (0, 0.0);
         let mut pf = PageFrame::default();
         // Edited pages: uploaded again when next drawn; the colours follow the height
         // range.
-        for k in t.take_changed_pages() {
+        let changed = t.take_changed_pages();
+        for &k in &changed {
             self.pages.atlas.remove(k);
         }
         let [lo, hi] = t.tree().min_max(t.tree().root());
         self.height_range = (lo, hi);
+        // Edited pages relight the pages downwind of them too.
+        if !changed.is_empty() {
+            let (tw, th) = self.pages.tile;
+            for k in &changed {
+                let step = 1u32 << k.level;
+                let rect = SampleRect {
+                    x0: k.tx * tw * step,
+                    z0: k.tz * th * step,
+                    x1: ((k.tx + 1) * tw * step).min(self.dims[0]) - 1,
+                    z1: ((k.tz + 1) * th * step).min(self.dims[1]) - 1,
+                };
+                for r in self.light.pages_reading(rect) {
+                    self.pages.atlas.remove(r);
+                }
+            }
+        }
+        // A new sun lights every page again as it is uploaded.
+        if settings.look.sun != self.light.sun() {
+            let info = self.light_info();
+            self.light = LightPlan::new(&info, (lo, hi), settings.look.sun, self.light.params());
+            for k in info.all_keys() {
+                self.pages.atlas.remove(k);
+            }
+        }
+        let mut light: Vec<LightTexel> = Vec::new();
         let mut list = std::mem::take(&mut self.page_list);
         t.frame_pages(drawn, &mut list);
         pf.pages = list.len() as u32;
@@ -640,6 +916,21 @@ impl TerrainRenderer {
                         let (tw, th) = self.pages.tile;
                         pf.bytes += self.pages.write(queue, slot, (0, 0), (tw, th), &data);
                         pf.uploads += 1;
+                        // Its light, from the pages the cache holds around it.
+                        let tl = Instant::now();
+                        let cache = t.cache_mut();
+                        let mut read = |k: TileKey| {
+                            if k == key {
+                                Some(data.clone())
+                            } else {
+                                cache.get(k)
+                            }
+                        };
+                        if self.light.compute(key, &mut read, &mut light).is_some() {
+                            pf.bytes += self.pages.write_light(queue, slot, &light);
+                            self.light_frame.0 += 1;
+                        }
+                        self.light_frame.1 += tl.elapsed().as_secs_f64() * 1e6;
                     }
                     None => {
                         self.pages.atlas.remove(key);
@@ -691,12 +982,26 @@ impl TerrainRenderer {
         let half = self.leaf_size / 2;
         self.instance_data.clear();
         self.skirts = false;
+        // The apron under the terrain's outer border: down to below its lowest height,
+        // so the edge never shows sky beneath it (the game look only).
+        let apron = (!self.settings.look.debug).then(|| {
+            let (lo, hi) = self.height_range;
+            lo - ((hi - lo) * 0.08).max(self.spacing * 8.0)
+        });
         for n in nodes {
-            let skirt = skirt_all || !n.morph[0].is_finite();
-            self.skirts |= skirt;
-            let skirt_floor = if skirt { n.min_height } else { f32::MAX };
             let cells = self.leaf_size << n.id.level;
             let node_sample = [n.id.x * cells, n.id.z * cells];
+            let border = node_sample[0] == 0
+                || node_sample[1] == 0
+                || node_sample[0] + cells >= self.dims[0] - 1
+                || node_sample[1] + cells >= self.dims[1] - 1;
+            let skirt = skirt_all || !n.morph[0].is_finite() || (border && apron.is_some());
+            self.skirts |= skirt;
+            let skirt_floor = match (border, apron) {
+                (true, Some(a)) => a,
+                _ if skirt => n.min_height,
+                _ => f32::MAX,
+            };
             for q in 0..4u32 {
                 if n.quadrants & (1 << q) == 0 {
                     continue;
@@ -805,9 +1110,22 @@ impl TerrainRenderer {
                 let (tw, th) = self.pages.tile;
                 [tw, th, log2(tw), log2(th)]
             },
+            extra: [
+                camera.pixel_scale(),
+                (self.leaf_size / 2) as f32,
+                (!settings.look.debug) as u32 as f32,
+                0.0,
+            ],
         };
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
         upload += std::mem::size_of::<Globals>() as u64;
+        // The look, shaded with the sun the light pages were made for.
+        let mut look = settings.look;
+        let sun_pending = look.sun != self.light.sun();
+        look.sun = self.light.sun();
+        let lu = LookUniform::new(&look, camera, self.origin, self.height_range.0);
+        queue.write_buffer(&self.look_buffer, 0, bytemuck::bytes_of(&lu));
+        upload += std::mem::size_of::<LookUniform>() as u64;
         let instances = self.instance_data.len() as u32;
         self.frame = FrameStats {
             instances,
@@ -821,6 +1139,9 @@ impl TerrainRenderer {
             page_uploads: pf.uploads,
             pages_missing: pf.missing,
             nodes_skipped: pf.skipped,
+            light_pages: self.light_frame.0,
+            light_us: self.light_frame.1,
+            sun_pending,
         };
         self.frame
     }
@@ -828,6 +1149,10 @@ impl TerrainRenderer {
     /// Record the terrain (one instanced draw, plus one for the wireframe) and the
     /// debug lines into `pass`, as prepared by the last [`prepare`](Self::prepare).
     pub fn render(&self, pass: &mut wgpu::RenderPass<'_>) {
+        let look = &self.settings.look;
+        if look.sky && !look.debug {
+            self.sky.render(pass);
+        }
         let n = self.instance_data.len() as u32;
         if n > 0 {
             pass.set_bind_group(0, &self.terrain_bind, &[]);
@@ -841,7 +1166,11 @@ impl TerrainRenderer {
                 pass.draw_indexed(skirt, 0, 0..n);
             }
             if self.settings.wireframe {
-                pass.set_pipeline(&self.terrain_wire);
+                pass.set_pipeline(if look.debug {
+                    &self.terrain_wire
+                } else {
+                    &self.terrain_wire_fade
+                });
                 pass.set_index_buffer(self.line_indices.slice(..), wgpu::IndexFormat::Uint32);
                 pass.draw_indexed(0..self.line_index_count, 0, 0..n);
             }
@@ -863,6 +1192,45 @@ impl TerrainRenderer {
     pub fn frame_stats(&self) -> FrameStats {
         self.frame
     }
+}
+
+/// The terrain pass's bind group (see terrain.wgsl's bindings).
+fn terrain_bind_group(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    globals: &wgpu::Buffer,
+    pages: &GpuPages,
+    look: &wgpu::Buffer,
+    m: &MaterialGpu,
+) -> wgpu::BindGroup {
+    use wgpu::BindingResource as R;
+    let res = [
+        globals.as_entire_binding(),
+        R::TextureView(&pages.view),
+        pages.table.as_entire_binding(),
+        pages.levels.as_entire_binding(),
+        R::TextureView(&pages.light_view),
+        look.as_entire_binding(),
+        m.uniform.as_entire_binding(),
+        R::TextureView(&m.albedo),
+        R::TextureView(&m.normal),
+        R::Sampler(&m.repeat),
+        R::TextureView(&m.splat),
+        R::Sampler(&m.clamp),
+    ];
+    let entries: Vec<wgpu::BindGroupEntry> = res
+        .into_iter()
+        .enumerate()
+        .map(|(i, resource)| wgpu::BindGroupEntry {
+            binding: i as u32,
+            resource,
+        })
+        .collect();
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("terrane terrain"),
+        layout,
+        entries: &entries,
+    })
 }
 
 #[cfg(test)]
@@ -925,6 +1293,7 @@ mod tests {
                 target,
                 renderer,
                 props: None,
+                coverage: 0.0,
             };
             let (rgba, _) = h
                 .render(&cam, &sel, &RenderSettings::default(), &[])

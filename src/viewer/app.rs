@@ -1043,8 +1043,15 @@ fn new_renderer(win: &WindowGpu, t: &Terrain, atlas_bytes: u64) -> Result<Terrai
     } else {
         atlas_bytes
     };
-    TerrainRenderer::new_streamed(&win.device, win.config.format, DEPTH_FORMAT, t, bytes)
-        .map_err(|e| e.to_string())
+    TerrainRenderer::new_streamed(
+        &win.device,
+        &win.queue,
+        win.config.format,
+        DEPTH_FORMAT,
+        t,
+        bytes,
+    )
+    .map_err(|e| e.to_string())
 }
 
 impl Mode for App {

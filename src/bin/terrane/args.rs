@@ -601,6 +601,8 @@ pub struct ViewerArgs {
     pub save_to: Option<PathBuf>,
     #[command(flatten)]
     pub scripted: ScriptArgs,
+    #[command(flatten)]
+    pub look: LookArgs,
     /// Undo memory budget, MiB.
     #[arg(long, default_value_t = 256.0)]
     pub undo_budget_mib: f64,
@@ -661,7 +663,91 @@ pub struct RenderArgs {
           value_parser = clap::builder::BoolishValueParser::new())]
     pub props: bool,
     #[command(flatten)]
+    pub look: LookArgs,
+    #[command(flatten)]
     pub stream: StreamArgs,
+}
+
+/// How the terrain looks (`render`, `view`).
+#[cfg(feature = "gpu")]
+#[derive(Args, Clone)]
+pub struct LookArgs {
+    /// The look: `game` (materials, sky, fog, shadows, water) or `debug` (plain
+    /// height-and-slope shading on a flat sky, as before).
+    #[arg(long, value_enum, default_value_t = LookMode::Game)]
+    pub look: LookMode,
+    /// The sun: azimuth (degrees clockwise from north, −Z) and elevation (degrees
+    /// above the horizon), e.g. 225,35.
+    #[arg(long, value_name = "AZ,EL", default_value = "225,35", value_parser = sun_arg)]
+    pub sun: terrane::look::Sun,
+    /// A water plane at this height, metres (the heightfield's heights).
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    pub water_level: Option<f32>,
+    /// A splat map: an RGBA PNG whose channels weight material layers 0–3 (a second
+    /// --splat: layers 4–7), stretched over the terrain; it overrides the rules where
+    /// its weights are not zero.
+    #[arg(long, value_name = "PATH")]
+    pub splat: Vec<PathBuf>,
+    /// Fog with aerial perspective (on/off).
+    #[arg(long, default_value = "on", value_name = "on|off", action = clap::ArgAction::Set, hide_possible_values = true,
+          value_parser = clap::builder::BoolishValueParser::new())]
+    pub fog: bool,
+    /// Sun shadows and ambient occlusion (on/off).
+    #[arg(long, default_value = "on", value_name = "on|off", action = clap::ArgAction::Set, hide_possible_values = true,
+          value_parser = clap::builder::BoolishValueParser::new())]
+    pub shadows: bool,
+    /// Material layers (on/off; off: one plain colour, lit).
+    #[arg(long, default_value = "on", value_name = "on|off", action = clap::ArgAction::Set, hide_possible_values = true,
+          value_parser = clap::builder::BoolishValueParser::new())]
+    pub materials: bool,
+}
+
+#[cfg(feature = "gpu")]
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum LookMode {
+    Game,
+    Debug,
+}
+
+#[cfg(feature = "gpu")]
+fn sun_arg(s: &str) -> Result<terrane::look::Sun, String> {
+    terrane::look::Sun::parse(s).map_err(|e| e.to_string())
+}
+
+#[cfg(feature = "gpu")]
+impl LookArgs {
+    /// The look settings these flags ask for.
+    pub fn settings(&self) -> Result<terrane::look::LookSettings, String> {
+        use terrane::look::{LookSettings, Water};
+        let water = match self.water_level {
+            Some(m) => Some(Water::at(m).map_err(|e| format!("--water-level: {e}"))?),
+            None => None,
+        };
+        Ok(LookSettings {
+            debug: self.look == LookMode::Debug,
+            sun: self.sun,
+            materials: self.materials,
+            shadows: self.shadows,
+            ao: self.shadows,
+            fog: if self.fog {
+                Some(Default::default())
+            } else {
+                None
+            },
+            water,
+            ..LookSettings::default()
+        })
+    }
+
+    /// The splat maps, if any were given.
+    pub fn splat_map(&self) -> Result<Option<terrane::look::SplatMap>, String> {
+        if self.splat.is_empty() {
+            return Ok(None);
+        }
+        terrane::look::SplatMap::load(&self.splat)
+            .map(Some)
+            .map_err(|e| format!("--splat: {e}"))
+    }
 }
 
 /// How a GeoTIFF is streamed (`render`, `view`).

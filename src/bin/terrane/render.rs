@@ -53,6 +53,9 @@ fn render_streamed(
     let adapter = ctx.adapter_name();
     let mut r =
         HeadlessRenderer::new_streamed(ctx, &t, v.width, v.height, a.stream.atlas_mib << 20)?;
+    if let Some(splat) = a.look.splat_map()? {
+        r.set_materials(&Default::default(), Some(&splat))?;
+    }
     let mut lines = Vec::new();
     if a.boxes {
         let (cx, cz) = t.tree().cells();
@@ -67,7 +70,7 @@ fn render_streamed(
     let (rgba, fs) = r.render_streamed(&cam, &mut t, &drawn, rs, &lines)?;
     write_png(&a.out, &rgba, v.width, v.height)?;
     print_props(props);
-    let cover = terrane::render::coverage(&rgba);
+    let cover = r.last_coverage();
     println!(
         "{}: {}x{} on {adapter}, streamed {}: {} nodes, {} instances, {} draw calls, {} triangles, {} pages ({} uploaded, {} missing), {:.1}% of pixels drawn",
         a.out.display(),
@@ -159,6 +162,7 @@ pub fn run_render(a: &RenderArgs) -> Res<()> {
         },
         wireframe: a.wireframe,
         morph: !a.no_morph,
+        look: a.look.settings()?,
         ..RenderSettings::default()
     };
     if let Some((path, tiff)) = stream_source(&a.terrain, &a.stream)? {
@@ -172,6 +176,12 @@ pub fn run_render(a: &RenderArgs) -> Res<()> {
     let ctx = GpuContext::headless(false)?;
     let adapter = ctx.adapter_name();
     let mut r = HeadlessRenderer::new(ctx, &terrain, v.width, v.height)?;
+    if rs.look.sun != r.renderer.lit_sun() {
+        r.relight(&terrain, rs.look.sun)?;
+    }
+    if let Some(splat) = a.look.splat_map()? {
+        r.set_materials(&Default::default(), Some(&splat))?;
+    }
     let mut lines = Vec::new();
     if a.boxes {
         node_box_lines(&sel, hf_of(&terrain)?.extent(), &mut lines);
@@ -190,7 +200,7 @@ pub fn run_render(a: &RenderArgs) -> Res<()> {
     let (rgba, fs) = r.render(&cam, &sel, &rs, &lines)?;
     write_png(&a.out, &rgba, v.width, v.height)?;
     print_props(props);
-    let cover = terrane::render::coverage(&rgba);
+    let cover = r.last_coverage();
     println!(
         "{}: {}x{} on {adapter}, terrain {name}: {} nodes, {} instances, {} draw calls, {} triangles, {:.1}% of pixels drawn",
         a.out.display(),
