@@ -409,9 +409,10 @@ fn water_shade(bed: vec3<f32>, p: vec3<f32>, cam: vec3<f32>, vis: f32) -> vec4<f
     let time = look.camera.w;
     // Mip by distance (one texel of the 9 m repeat about a pixel), so far ripples
     // average out instead of sparkling.
+    let rl = i32(min(2u, u32(mats.params.x) - 1u));
     let lod = clamp(log2(max(t, 1.0) * 256.0 / (9.0 * look.fog.w)), 0.0, 8.0);
-    let r1 = textureSampleLevel(normal_tex, repeat_sampler, surf.xz / 9.0 + vec2<f32>(time * 0.01, 0.0), 2, lod).xy * 2.0 - vec2<f32>(1.0);
-    let r2 = textureSampleLevel(normal_tex, repeat_sampler, surf.xz / 23.0 + vec2<f32>(0.0, time * 0.007), 2, max(lod - 1.3, 0.0)).xy * 2.0 - vec2<f32>(1.0);
+    let r1 = textureSampleLevel(normal_tex, repeat_sampler, surf.xz / 9.0 + vec2<f32>(time * 0.01, 0.0), rl, lod).xy * 2.0 - vec2<f32>(1.0);
+    let r2 = textureSampleLevel(normal_tex, repeat_sampler, surf.xz / 23.0 + vec2<f32>(0.0, time * 0.007), rl, max(lod - 1.3, 0.0)).xy * 2.0 - vec2<f32>(1.0);
     let fadew = 1.0 - smoothstep(30.0, 900.0, t);
     let rip = (r1 + r2 * 0.7) * look.water.z * 0.35 * fadew;
     let nw = normalize(vec3<f32>(rip.x, 1.0, rip.y));
@@ -493,19 +494,20 @@ fn vs_wire(v: VsIn) -> VsOut {
     return out;
 }
 
-// Wireframe colour: grid lines fade out where they are closer than a few pixels
-// apart on screen; the quarter patch's edges stay longer and darker.
+// Wireframe colour: everything fades with distance, measured by how many pixels a
+// level-0 cell covers there (CDLOD keeps each node's projected size about constant,
+// so a fade by the node's own cells would never fade); grid lines go first, the
+// quarter patches' edges last.
 @fragment
 fn fs_wire(i: VsOut) -> @location(0) vec4<f32> {
     if (g.extra.z < 0.5) {
         return vec4<f32>(0.05, 0.05, 0.08, 1.0);
     }
     let dist = max(distance(i.pos, g.camera.xyz), 1e-3);
-    let cell = g.params.x * f32(1u << i.level);
-    let px = cell * g.extra.x / dist;
-    let grid_a = smoothstep(2.0, 7.0, px) * 0.55;
-    let edge_px = px * g.extra.y;
-    let edge_a = smoothstep(3.0, 10.0, edge_px) * 0.9;
+    let cell0 = g.params.x * g.extra.x / dist;
+    let px = cell0 * f32(1u << i.level);
+    let grid_a = smoothstep(2.0, 7.0, px) * smoothstep(0.25, 2.0, cell0) * 0.55;
+    let edge_a = smoothstep(0.05, 0.6, cell0) * 0.85;
     let a = select(grid_a, max(grid_a, edge_a), i.edge > 0.999);
     if (a <= 0.001) {
         discard;

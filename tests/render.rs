@@ -58,7 +58,8 @@ fn golden_images_per_debug_mode() {
     let sel = t.select(&cam, &LodSettings::default()).unwrap();
     assert!(sel.stats.selected > 10);
     let mut r = HeadlessRenderer::new(ctx, &t, W, H).unwrap();
-    let shaded = RenderSettings::default();
+    // The debug look: today's plain shading, unchanged by the game look.
+    let shaded = RenderSettings::debug();
     let modes = [
         ("render_shaded", shaded),
         (
@@ -99,9 +100,10 @@ fn sky(r: &mut HeadlessRenderer, t: &Terrain, cam: &Camera) -> [u8; 4] {
     let mut empty = t.select(cam, &LodSettings::default()).unwrap();
     empty.nodes.clear();
     let (rgba, _) = r
-        .render(cam, &empty, &RenderSettings::default(), &[])
+        .render(cam, &empty, &RenderSettings::debug(), &[])
         .unwrap();
     assert!(rgba.chunks(4).all(|p| p == &rgba[..4]));
+    assert_eq!(r.last_coverage(), 0.0);
     let clear = terrane::render::clear_rgba8();
     assert!(rgba[..4].iter().zip(clear).all(|(a, b)| a.abs_diff(b) <= 1));
     assert_eq!(terrane::render::coverage(&rgba), 0.0);
@@ -117,6 +119,11 @@ const CRACK_VIEWS: [(DVec3, f32, f32); 3] = [
     (DVec3::new(900.0, 550.0, 900.0), 40.0, -72.0),
     (DVec3::new(1200.0, 520.0, 1100.0), -70.0, -75.0),
 ];
+
+/// Pixels of the last frame no terrain covers (sky, in either look).
+fn holes(r: &HeadlessRenderer) -> usize {
+    ((1.0 - r.last_coverage()) * (W * H) as f64).round() as usize
+}
 
 #[test]
 fn lod_transitions_leave_no_cracks() {
@@ -146,24 +153,29 @@ fn lod_transitions_leave_no_cracks() {
         assert!(levels.len() >= 2, "view {i}: levels {levels:?}");
         // The selection's own precondition for crack-free morphing.
         assert!(!sel.stats.view_distance_too_small, "view {i}");
-        let (rgba, _) = r
-            .render(&cam, &sel, &RenderSettings::default(), &[])
-            .unwrap();
-        if std::env::var("TERRANE_DUMP").is_ok() {
-            let img = image::RgbaImage::from_raw(W, H, rgba.clone()).unwrap();
-            img.save(std::env::temp_dir().join(format!("crack{i}.png")))
-                .unwrap();
+        for rs in [RenderSettings::debug(), RenderSettings::default()] {
+            let (rgba, _) = r.render(&cam, &sel, &rs, &[]).unwrap();
+            if std::env::var("TERRANE_DUMP").is_ok() {
+                let img = image::RgbaImage::from_raw(W, H, rgba.clone()).unwrap();
+                img.save(std::env::temp_dir().join(format!("crack{i}.png")))
+                    .unwrap();
+            }
+            let n = holes(&r);
+            assert_eq!(n, 0, "view {i}: {n} sky pixels through the terrain");
+            if rs.look.debug {
+                // The sky colour and the alpha count agree.
+                assert_eq!(rgba.chunks(4).filter(|p| *p == sky).count(), 0);
+            }
+            // Control: without morphing, T-junctions between levels do open (so these
+            // views can see a crack when there is one).
+            let no_morph = RenderSettings { morph: false, ..rs };
+            let (rgba, _) = r.render(&cam, &sel, &no_morph, &[]).unwrap();
+            let h = holes(&r);
+            if rs.look.debug {
+                assert_eq!(rgba.chunks(4).filter(|p| *p == sky).count(), h);
+            }
+            cracks_without_morph += h;
         }
-        let holes = rgba.chunks(4).filter(|p| *p == sky).count();
-        assert_eq!(holes, 0, "view {i}: {holes} sky pixels through the terrain");
-        // Control: without morphing, T-junctions between levels do open (so these
-        // views can see a crack when there is one).
-        let no_morph = RenderSettings {
-            morph: false,
-            ..RenderSettings::default()
-        };
-        let (rgba, _) = r.render(&cam, &sel, &no_morph, &[]).unwrap();
-        cracks_without_morph += rgba.chunks(4).filter(|p| *p == sky).count();
     }
     assert!(
         cracks_without_morph > 0,
@@ -195,13 +207,16 @@ fn sse_level_changes_leave_no_cracks() {
         levels.sort_unstable();
         levels.dedup();
         assert!(levels.len() >= 2, "view {i}: levels {levels:?}");
-        let (rgba, stats) = r
-            .render(&cam, &sel, &RenderSettings::default(), &[])
-            .unwrap();
-        // The surface and its skirts.
-        assert_eq!(stats.draw_calls, 2, "view {i}");
-        let holes = rgba.chunks(4).filter(|p| *p == sky).count();
-        assert_eq!(holes, 0, "view {i}: {holes} sky pixels through the terrain");
+        for rs in [RenderSettings::debug(), RenderSettings::default()] {
+            let (rgba, stats) = r.render(&cam, &sel, &rs, &[]).unwrap();
+            // The surface and its skirts (and the game look's sky).
+            assert_eq!(stats.draw_calls, 2 + !rs.look.debug as u32, "view {i}");
+            let h = holes(&r);
+            assert_eq!(h, 0, "view {i}: {h} sky pixels through the terrain");
+            if rs.look.debug {
+                assert_eq!(rgba.chunks(4).filter(|p| *p == sky).count(), 0);
+            }
+        }
     }
 }
 
@@ -289,7 +304,7 @@ fn golden_props() {
         "every LOD drawn: {per_lod:?}"
     );
     let mut r = HeadlessRenderer::new(ctx, &t, W, H).unwrap();
-    let s = RenderSettings::default();
+    let s = RenderSettings::debug();
     let (plain, _) = r.render(&cam, &sel, &s, &[]).unwrap();
     r.enable_props(&props.params().types).unwrap();
     let ps = r.prepare_props(&cam, hf.origin(), &s, &lists).unwrap();
@@ -314,4 +329,164 @@ fn golden_props() {
         "props changed {frac} of the picture"
     );
     check_golden("render_props", &with);
+}
+
+/// The game look: materials, sky, fog, shadows, water and the faded wireframe, each a
+/// golden image, and each one's effect checked against the same frame without it.
+#[test]
+fn golden_images_of_the_game_look() {
+    use terrane::look::{Sun, Water};
+    let Some(ctx) = gpu() else { return };
+    let t = terrain();
+    let cam = golden_camera();
+    let sel = t.select(&cam, &LodSettings::default()).unwrap();
+    let mut r = HeadlessRenderer::new(ctx, &t, W, H).unwrap();
+    let game = RenderSettings::default();
+    let (rgba, stats) = r.render(&cam, &sel, &game, &[]).unwrap();
+    // Sky, surface, border aprons.
+    assert_eq!(stats.draw_calls, 3);
+    assert!(stats.light_pages == 0 && !stats.sun_pending, "{stats:?}");
+    let cover = r.last_coverage();
+    assert!(cover > 0.5, "{cover}");
+    check_golden("render_game", &rgba);
+    let mean_diff = |a: &[u8], b: &[u8], rows: std::ops::Range<u32>| {
+        let (mut s, mut n) = (0u64, 0u64);
+        for y in rows {
+            for x in 0..W {
+                let i = ((y * W + x) * 4) as usize;
+                s += (0..3)
+                    .map(|c| a[i + c].abs_diff(b[i + c]) as u64)
+                    .sum::<u64>();
+                n += 1;
+            }
+        }
+        s as f64 / n as f64
+    };
+    // Materials: the layers change the ground.
+    let plain = RenderSettings {
+        look: terrane::look::LookSettings {
+            materials: false,
+            ..game.look
+        },
+        ..game
+    };
+    let (no_mat, _) = r.render(&cam, &sel, &plain, &[]).unwrap();
+    assert!(mean_diff(&rgba, &no_mat, 0..H) > 5.0);
+    // Fog: far terrain (the upper rows of terrain) changes more than near terrain.
+    let no_fog = RenderSettings {
+        look: terrane::look::LookSettings {
+            fog: None,
+            ..game.look
+        },
+        ..game
+    };
+    // Low over the southern edge, looking along the ground: near at the bottom, the
+    // far side (2 km) at the horizon.
+    let hf = t.heightfield().unwrap().clone();
+    let ground = hf.height_at_world(1024.0, 1980.0);
+    let low_cam = camera(DVec3::new(1024.0, ground + 25.0, 1980.0), 0.0, -6.0);
+    let low_sel = t.select(&low_cam, &LodSettings::default()).unwrap();
+    let (fogged, _) = r.render(&low_cam, &low_sel, &game, &[]).unwrap();
+    let (clear, _) = r.render(&low_cam, &low_sel, &no_fog, &[]).unwrap();
+    let (far, near) = (
+        mean_diff(&fogged, &clear, H * 50 / 100..H * 56 / 100),
+        mean_diff(&fogged, &clear, H * 92 / 100..H),
+    );
+    assert!(far > near * 2.0 && far > 3.0, "fog far {far}, near {near}");
+    // Shadows: a low sun darkens the ground behind the hills; off, it does not.
+    let low = Sun::new(100.0, 6.0).unwrap();
+    r.relight(&t, low).unwrap();
+    let low_sun = RenderSettings {
+        look: terrane::look::LookSettings {
+            sun: low,
+            ..game.look
+        },
+        ..game
+    };
+    let (lit, stats) = r.render(&cam, &sel, &low_sun, &[]).unwrap();
+    assert!(!stats.sun_pending);
+    check_golden("render_game_low_sun", &lit);
+    let no_shadows = RenderSettings {
+        look: terrane::look::LookSettings {
+            shadows: false,
+            ..low_sun.look
+        },
+        ..low_sun
+    };
+    let (unshadowed, _) = r.render(&cam, &sel, &no_shadows, &[]).unwrap();
+    if std::env::var("TERRANE_DUMP").is_ok() {
+        terrane::render::write_png("/tmp/unshadowed.png", &unshadowed, W, H).unwrap();
+    }
+    let darker = lit
+        .chunks_exact(4)
+        .zip(unshadowed.chunks_exact(4))
+        .filter(|(a, b)| {
+            let sum = |p: &[u8]| p[..3].iter().map(|&v| v as u32).sum::<u32>();
+            (sum(a) as f64) < 0.85 * sum(b) as f64
+        })
+        .count() as f64
+        / (W * H) as f64;
+    assert!(darker > 0.02, "shadows darken {darker} of the picture");
+    r.relight(&t, game.look.sun).unwrap();
+    // Water: lakes in the valleys (the terrain spans about 0-300 m).
+    let [lo, hi] = t.tree().min_max(t.tree().root());
+    let wet = RenderSettings {
+        look: terrane::look::LookSettings {
+            water: Some(Water::at(lo + (hi - lo) * 0.45).unwrap()),
+            ..game.look
+        },
+        ..game
+    };
+    let (water, _) = r.render(&cam, &sel, &wet, &[]).unwrap();
+    assert_eq!(
+        r.last_coverage(),
+        cover,
+        "water lies on the terrain, not the sky"
+    );
+    let changed = rgba
+        .chunks_exact(4)
+        .zip(water.chunks_exact(4))
+        .filter(|(a, b)| a != b)
+        .count() as f64
+        / (W * H) as f64;
+    assert!(changed > 0.05 && changed < cover, "water changed {changed}");
+    check_golden("render_game_water", &water);
+    // The faded wireframe: it darkens the distance much less than the debug
+    // wireframe, which turns into a solid mass there.
+    let wire = RenderSettings {
+        wireframe: true,
+        ..game
+    };
+    let (w, _) = r.render(&cam, &sel, &wire, &[]).unwrap();
+    check_golden("render_game_wireframe", &w);
+    let far_band = H * 38 / 100..H * 50 / 100;
+    let far_w = mean_diff(&w, &rgba, far_band.clone());
+    assert!(far_w > 1.0, "the wireframe shows ({far_w})");
+    let dbg_wire = RenderSettings {
+        wireframe: true,
+        ..RenderSettings::debug()
+    };
+    let (dw, _) = r.render(&cam, &sel, &dbg_wire, &[]).unwrap();
+    let (dplain, _) = r.render(&cam, &sel, &RenderSettings::debug(), &[]).unwrap();
+    let far_d = mean_diff(&dw, &dplain, far_band);
+    assert!(far_w < 0.6 * far_d, "faded {far_w}, debug {far_d}");
+}
+
+/// From above and outside, the terrain's border hangs an apron down below its lowest
+/// height: no sky shows under the edge in the game look, where the debug look (no
+/// apron) shows it.
+#[test]
+fn the_border_never_shows_sky_beneath_it() {
+    let Some(ctx) = gpu() else { return };
+    let t = terrain();
+    let mut r = HeadlessRenderer::new(ctx, &t, W, H).unwrap();
+    // South of the terrain, above it, looking north and down at the southern edge.
+    let cam = camera(DVec3::new(1024.0, 900.0, 2700.0), 0.0, -35.0);
+    let sel = t.select(&cam, &LodSettings::default()).unwrap();
+    r.render(&cam, &sel, &RenderSettings::debug(), &[]).unwrap();
+    let open = r.last_coverage();
+    r.render(&cam, &sel, &RenderSettings::default(), &[])
+        .unwrap();
+    let apron = r.last_coverage();
+    assert!(apron > open + 0.01, "apron {apron}, open {open}");
 }

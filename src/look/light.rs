@@ -92,8 +92,14 @@ impl LightPlan {
             [0.0, 0.0]
         };
         let tan_el = sun.elevation_deg.max(0.5).to_radians().tan();
-        let span = (relief.1 - relief.0).max(0.0);
-        let span = if span.is_finite() { span } else { 0.0 };
+        // The relief rounded up to a power of two metres, so that edits rarely change
+        // the reach (and with it every page's light).
+        let span = (relief.1 - relief.0).max(1.0);
+        let span = if span.is_finite() {
+            span.log2().ceil().exp2()
+        } else {
+            1.0
+        };
         let reach_m = (span / tan_el)
             .min(params.max_reach_m.max(0.0))
             .min(MAX_MARGIN as f32 * info.spacing);
@@ -190,19 +196,21 @@ impl LightPlan {
     /// The light of page `key` into `out` (`tile_width × tile_height` texels, row by
     /// row; samples past the level's edge get the edge's light). `read` gives a
     /// page's samples when it has them (a page cache's resident pages; every page for
-    /// a terrain in memory). Returns `None` when `read` lacks `key` itself.
+    /// a terrain in memory). Returns `None` when `read` lacks `key` itself, else the
+    /// pages of the window `read` lacked (filled from coarser levels): empty when the
+    /// light is exact, otherwise compute it again once they are there.
     pub fn compute(
         &self,
         key: TileKey,
         read: &mut dyn FnMut(TileKey) -> Option<Arc<[f32]>>,
         out: &mut Vec<LightTexel>,
-    ) -> Option<()> {
+    ) -> Option<Vec<TileKey>> {
         let l = *self.info.levels.get(key.level as usize)?;
         let (tw, th) = (self.info.tile_width, self.info.tile_height);
         let own = read(key)?;
         let [wx0, wz0, wx1, wz1] = self.window(key);
         let (w, h) = ((wx1 - wx0) as usize, (wz1 - wz0) as usize);
-        let heights = self.gather(key, own, [wx0, wz0, wx1, wz1], read);
+        let (heights, missing) = self.gather(key, own, [wx0, wz0, wx1, wz1], read);
         let spacing = self.info.spacing * (1u32 << key.level) as f32;
         let vis = if self.params.shadows && self.margin(key.level) > 0 {
             Some(sweep(&heights, w, h, self.toward, self.tan_el, spacing))
@@ -226,7 +234,7 @@ impl LightPlan {
                 ];
             }
         }
-        Some(())
+        Some(missing)
     }
 
     /// Heights of the window `[x0, x1) × [z0, z1)` of `key`'s level: from the pages
@@ -238,11 +246,12 @@ impl LightPlan {
         own: Arc<[f32]>,
         [x0, z0, x1, z1]: [u32; 4],
         read: &mut dyn FnMut(TileKey) -> Option<Arc<[f32]>>,
-    ) -> Vec<f32> {
+    ) -> (Vec<f32>, Vec<TileKey>) {
         let (tw, th) = (self.info.tile_width, self.info.tile_height);
         let (w, h) = ((x1 - x0) as usize, (z1 - z0) as usize);
         let mut out = vec![0.0f32; w * h];
         let mut pages: HashMap<TileKey, Option<Arc<[f32]>>> = HashMap::new();
+        let mut missing = Vec::new();
         pages.insert(key, Some(own.clone()));
         let levels = self.info.levels.len() as u32;
         for tz in z0 / th..=(z1 - 1) / th {
@@ -253,6 +262,9 @@ impl LightPlan {
                     tz,
                 };
                 let page = pages.entry(k).or_insert_with(|| read(k)).clone();
+                if page.is_none() {
+                    missing.push(k);
+                }
                 let (ax, bx) = ((tx * tw).max(x0), ((tx + 1) * tw).min(x1));
                 let (az, bz) = ((tz * th).max(z0), ((tz + 1) * th).min(z1));
                 for z in az..bz {
@@ -288,7 +300,7 @@ impl LightPlan {
                 }
             }
         }
-        out
+        (out, missing)
     }
 }
 

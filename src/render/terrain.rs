@@ -108,6 +108,9 @@ pub struct FrameStats {
     pub light_pages: u32,
     /// CPU time computing them, microseconds (part of `prepare_us`).
     pub light_us: f64,
+    /// Pages lit with part of their window missing (a streamed terrain's neighbours
+    /// not yet loaded), waiting to be lit again exactly; they are asked for.
+    pub light_partial: u32,
     /// Whether the frame's `look.sun` differs from the sun the light pages were
     /// computed for (an in-memory terrain's renderer waits for
     /// [`TerrainRenderer::relight`]; the frame is shaded with the lit sun).
@@ -184,6 +187,9 @@ pub struct TerrainRenderer {
     /// The lowest and highest height the light plan was made for.
     light_relief: (f32, f32),
     light_frame: (u32, f64),
+    /// Pages whose light was computed with some window pages missing (filled from
+    /// coarser levels), with those pages: lit again once they are resident.
+    light_partial: std::collections::HashMap<TileKey, Vec<TileKey>>,
     lines_bind: wgpu::BindGroup,
     pages: GpuPages,
     streamed: bool,
@@ -607,6 +613,7 @@ impl TerrainRenderer {
             light,
             light_relief: height_range,
             light_frame: (0, 0.0),
+            light_partial: Default::default(),
             lines_bind,
             pages,
             streamed: false,
@@ -739,6 +746,7 @@ impl TerrainRenderer {
         self.light = LightPlan::new(&info, relief, sun, params);
         self.light_relief = relief;
         if self.streamed {
+            self.light_partial.clear();
             // Every page is lit again as it is next uploaded.
             for k in info.all_keys() {
                 self.pages.atlas.remove(k);
@@ -894,12 +902,14 @@ impl TerrainRenderer {
         // A new sun lights every page again as it is uploaded.
         if settings.look.sun != self.light.sun() {
             let info = self.light_info();
+            self.light_partial.clear();
             self.light = LightPlan::new(&info, (lo, hi), settings.look.sun, self.light.params());
             for k in info.all_keys() {
                 self.pages.atlas.remove(k);
             }
         }
         let mut light: Vec<LightTexel> = Vec::new();
+        self.relight_partial(queue, t, &mut light, &mut pf);
         let mut list = std::mem::take(&mut self.page_list);
         t.frame_pages(drawn, &mut list);
         pf.pages = list.len() as u32;
@@ -926,9 +936,17 @@ impl TerrainRenderer {
                                 cache.get(k)
                             }
                         };
-                        if self.light.compute(key, &mut read, &mut light).is_some() {
+                        if let Some(missing) = self.light.compute(key, &mut read, &mut light) {
                             pf.bytes += self.pages.write_light(queue, slot, &light);
                             self.light_frame.0 += 1;
+                            if missing.is_empty() {
+                                self.light_partial.remove(&key);
+                            } else {
+                                for &m in &missing {
+                                    cache.request(m);
+                                }
+                                self.light_partial.insert(key, missing);
+                            }
                         }
                         self.light_frame.1 += tl.elapsed().as_secs_f64() * 1e6;
                     }
@@ -966,6 +984,53 @@ impl TerrainRenderer {
         }
         self.page_list = list;
         self.finish(device, queue, camera, settings, lines, pf, t0)
+    }
+
+    /// Light again (up to 32 a frame) the pages lit with missing neighbours whose
+    /// neighbours have arrived; forget those that left the atlas.
+    fn relight_partial(
+        &mut self,
+        queue: &wgpu::Queue,
+        t: &mut Terrain,
+        light: &mut Vec<LightTexel>,
+        pf: &mut PageFrame,
+    ) {
+        if self.light_partial.is_empty() {
+            return;
+        }
+        let atlas = &self.pages.atlas;
+        self.light_partial.retain(|k, _| atlas.slot(*k).is_some());
+        let mut ready: Vec<TileKey> = self
+            .light_partial
+            .iter()
+            .filter(|(_, miss)| miss.iter().all(|&m| t.cache().is_resident(m)))
+            .map(|(&k, _)| k)
+            .collect();
+        ready.sort_unstable();
+        ready.truncate(32);
+        for key in ready {
+            let tl = Instant::now();
+            let Some(slot) = self.pages.atlas.slot(key) else {
+                continue;
+            };
+            let cache = t.cache_mut();
+            let mut read = |k: TileKey| cache.get(k);
+            match self.light.compute(key, &mut read, light) {
+                Some(missing) => {
+                    pf.bytes += self.pages.write_light(queue, slot, light);
+                    self.light_frame.0 += 1;
+                    if missing.is_empty() {
+                        self.light_partial.remove(&key);
+                    } else {
+                        self.light_partial.insert(key, missing);
+                    }
+                }
+                None => {
+                    self.light_partial.remove(&key);
+                }
+            }
+            self.light_frame.1 += tl.elapsed().as_secs_f64() * 1e6;
+        }
     }
 
     /// This frame's instances from the drawn nodes. Skirts: on every node when
@@ -1131,7 +1196,8 @@ impl TerrainRenderer {
             instances,
             draw_calls: (instances > 0) as u32
                 * (1 + settings.wireframe as u32 + self.skirts as u32)
-                + (!self.line_data.is_empty()) as u32,
+                + (!self.line_data.is_empty()) as u32
+                + (settings.look.sky && !settings.look.debug) as u32,
             triangles: instances as u64 * (self.tri_count / 3) as u64,
             upload_bytes: upload,
             prepare_us: t0.elapsed().as_secs_f64() * 1e6,
@@ -1141,6 +1207,7 @@ impl TerrainRenderer {
             nodes_skipped: pf.skipped,
             light_pages: self.light_frame.0,
             light_us: self.light_frame.1,
+            light_partial: self.light_partial.len() as u32,
             sun_pending,
         };
         self.frame

@@ -54,6 +54,13 @@ pub struct PanelState {
     pub herd: bool,
     /// Highlight the props nearest the cursor (the k-d tree query).
     pub nearest: bool,
+    /// The look (materials, sky, fog, shadows, water, or the debug look).
+    pub look: crate::look::LookSettings,
+    /// The sun sliders' values (azimuth, elevation in degrees); `look.sun` takes
+    /// them on release (the light pages are computed again).
+    pub sun_edit: [f32; 2],
+    /// The water slider's level (m), kept while the water is off.
+    pub water_level: f32,
 }
 
 /// Actions asked for by the panel's buttons this frame.
@@ -93,6 +100,12 @@ impl Default for PanelState {
             props_density_edit: 1.0,
             herd: true,
             nearest: true,
+            look: crate::look::LookSettings::default(),
+            sun_edit: {
+                let s = crate::look::Sun::default();
+                [s.azimuth_deg, s.elevation_deg]
+            },
+            water_level: 0.0,
         }
     }
 }
@@ -138,6 +151,11 @@ pub struct PanelData<'a> {
     pub save_path: Option<&'a std::path::Path>,
     /// The props layer's figures, when it runs.
     pub props: Option<&'a PropFigures>,
+    /// GPU texture memory, bytes: height and light pages, material layers and splat
+    /// maps.
+    pub texture_bytes: (u64, u64),
+    /// The terrain's lowest and highest height (m), for the water slider.
+    pub height_range: (f32, f32),
 }
 
 /// The props layer's figures of a frame, for the panel (and the viewer's report).
@@ -204,6 +222,94 @@ fn props_ui(ui: &mut egui::Ui, st: &mut PanelState, f: Option<&PropFigures>) {
                 row(ui, "picking", format!("{} props in the TLAS", f.pick_instances), "Props of the chunks near the eye, instanced in the picker.");
             });
         });
+}
+
+/// The "Look" section: the debug-look switch, materials, sky, fog, shadows, the sun,
+/// the water.
+fn look_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
+    egui::CollapsingHeader::new("Look")
+        .default_open(false)
+        .show(ui, |ui| {
+            let lk = &mut st.look;
+            ui.checkbox(&mut lk.debug, "debug look (G)")
+                .on_hover_text("Plain height-and-slope shading on a flat sky: the look before materials, fog, shadows and water.");
+            ui.add_enabled_ui(!lk.debug, |ui| {
+                ui.checkbox(&mut lk.materials, "materials")
+                    .on_hover_text("Grass, dirt, rock, snow and sand layers by height (m), slope and curvature, height-blended.");
+                ui.checkbox(&mut lk.sky, "sky").on_hover_text("Sky gradient and sun disc.");
+                let mut fog = lk.fog.is_some();
+                ui.checkbox(&mut fog, "fog").on_hover_text("Height fog with aerial perspective.");
+                match (fog, lk.fog) {
+                    (true, None) => lk.fog = Some(Default::default()),
+                    (false, Some(_)) => lk.fog = None,
+                    _ => {}
+                }
+                if let Some(f) = lk.fog.as_mut() {
+                    let mut per_km = f.density * 1000.0;
+                    if ui
+                        .add(egui::Slider::new(&mut per_km, 0.0..=2.0).text("fog /km"))
+                        .on_hover_text("Extinction per kilometre at the terrain's lowest height.")
+                        .changed()
+                    {
+                        f.density = per_km / 1000.0;
+                    }
+                    ui.add(egui::Slider::new(&mut f.falloff_m, 50.0..=5000.0).logarithmic(true).text("fog height m"))
+                        .on_hover_text("Height over which the fog thins by e.");
+                }
+                ui.checkbox(&mut lk.shadows, "sun shadows")
+                    .on_hover_text("From light pages swept from the heights (same reach on every level).");
+                ui.checkbox(&mut lk.ao, "ambient occlusion")
+                    .on_hover_text("Obscurance from the heights around each sample.");
+                let a = ui.add(egui::Slider::new(&mut st.sun_edit[0], 0.0..=360.0).text("sun azimuth °"))
+                    .on_hover_text("Clockwise from north (−Z); the shadows are computed again on release.");
+                let e = ui.add(egui::Slider::new(&mut st.sun_edit[1], 1.0..=90.0).text("sun elevation °"));
+                let done = |r: &egui::Response| r.drag_stopped() || (r.changed() && !r.dragged());
+                if done(&a) || done(&e) {
+                    if let Ok(s) = crate::look::Sun::new(st.sun_edit[0], st.sun_edit[1]) {
+                        lk.sun = s;
+                    }
+                }
+                let mut water = lk.water.is_some();
+                ui.checkbox(&mut water, "water").on_hover_text("A water plane at the level below.");
+                let (lo, hi) = d.height_range;
+                let wr = ui.add(egui::Slider::new(&mut st.water_level, lo.min(hi)..=hi.max(lo + 1.0)).text("water level m"));
+                if water {
+                    let mut w = lk.water.unwrap_or(crate::look::Water { level_m: st.water_level, clarity_m: 3.0, waves: 1.0 });
+                    w.level_m = st.water_level;
+                    if wr.changed() || lk.water.is_none() {
+                        lk.water = Some(w);
+                    }
+                    if let Some(w) = lk.water.as_mut() {
+                        ui.add(egui::Slider::new(&mut w.clarity_m, 0.2..=30.0).logarithmic(true).text("clarity m"));
+                        ui.add(egui::Slider::new(&mut w.waves, 0.0..=3.0).text("ripples"));
+                    }
+                } else {
+                    lk.water = None;
+                }
+            });
+            egui::Grid::new("look").striped(true).show(ui, |ui| {
+                let f = d.frame;
+                row(ui, "light pages", format!("{} this frame, {:.0} µs", f.light_pages, f.light_us), "Sun shadow and occlusion pages computed on the CPU (when pages arrive, after edits, after the sun moves).");
+                if f.sun_pending {
+                    row(ui, "sun", "relighting".into(), "The light pages are being computed for the new sun.");
+                }
+                row(ui, "textures", format!("{:.1} MiB pages, {:.1} MiB materials", d.texture_bytes.0 as f64 / 1048576.0, d.texture_bytes.1 as f64 / 1048576.0), "GPU memory: height + light page atlases; material layer arrays (all mips) and splat maps.");
+            });
+        });
+}
+
+/// The LOD colours' legend: a swatch per level.
+fn lod_legend(ui: &mut egui::Ui, levels: usize) {
+    ui.horizontal_wrapped(|ui| {
+        ui.label("levels:");
+        for k in 0..levels.max(1) {
+            let [r, g, b] = crate::debug::level_color(k as u8);
+            let (rect, _) = ui.allocate_exact_size(egui::vec2(14.0, 14.0), egui::Sense::hover());
+            ui.painter()
+                .rect_filled(rect, 2.0, egui::Color32::from_rgb(r, g, b));
+            ui.label(k.to_string());
+        }
+    });
 }
 
 /// Draw the "Budgets" window.
@@ -338,6 +444,7 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
             .on_hover_text("World position of the last pick (metres).");
         });
     props_ui(ui, st, d.props);
+    look_ui(ui, st, d);
     egui::CollapsingHeader::new("Frame time")
         .default_open(true)
         .show(ui, |ui| {
@@ -354,6 +461,15 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
         .show(ui, |ui| {
             ui.checkbox(&mut st.lod_colors, "LOD colours (L)")
                 .on_hover_text("Colour each node by its level.");
+            if st.lod_colors {
+                let levels = d
+                    .lod
+                    .visited_per_level
+                    .iter()
+                    .rposition(|&v| v > 0)
+                    .map_or(1, |i| i + 1);
+                lod_legend(ui, levels);
+            }
             ui.checkbox(&mut st.wireframe, "wireframe")
                 .on_hover_text("Triangle edges over the terrain.");
             ui.checkbox(&mut st.morph, "morph")
@@ -552,6 +668,8 @@ mod tests {
             history: HistoryStats::default(),
             save_path: None,
             props: None,
+            texture_bytes: (0, 0),
+            height_range: (0.0, 100.0),
         };
         let mut out = ctx.run_pass(egui::RawInput::default(), |ctx| {
             budgets_window(ctx, &mut st, &d)

@@ -292,6 +292,7 @@ impl App {
                         (KeyCode::KeyB, false) => p.brush_on = !p.brush_on,
                         (KeyCode::KeyF, false) => p.freeze = !p.freeze,
                         (KeyCode::KeyL, false) => p.lod_colors = !p.lod_colors,
+                        (KeyCode::KeyG, false) => p.look.debug = !p.look.debug,
                         _ => {}
                     }
                 }
@@ -868,7 +869,12 @@ impl App {
             },
             wireframe: self.panel.wireframe,
             morph: self.panel.morph,
+            look: self.panel.look,
             ..RenderSettings::default()
+        };
+        let height_range = {
+            let [lo, hi] = self.terrain.tree().min_max(self.terrain.tree().root());
+            (lo, hi)
         };
         let last = !self.busy()
             && run_over(
@@ -957,6 +963,8 @@ impl App {
             history,
             save_path: save_path.as_deref(),
             props: self.props.as_ref().map(|p| &p.figures),
+            texture_bytes: g.renderer.texture_bytes(),
+            height_range,
         };
         let hud = hud_line(
             &self.times,
@@ -1057,8 +1065,13 @@ fn new_renderer(win: &WindowGpu, t: &Terrain, atlas_bytes: u64) -> Result<Terrai
 impl Mode for App {
     fn open(&mut self, el: &ActiveEventLoop) -> Result<(), ViewerError> {
         let win = WindowGpu::new(el, "Terrane", self.opts.size.unwrap_or((1280, 720)))?;
-        let renderer = new_renderer(&win, &self.terrain, self.sopts.atlas_bytes)
+        let mut renderer = new_renderer(&win, &self.terrain, self.sopts.atlas_bytes)
             .map_err(ViewerError::Terrain)?;
+        if let Some(splat) = &self.opts.splat {
+            renderer
+                .set_materials(&win.device, &win.queue, &Default::default(), Some(splat))
+                .map_err(|e| ViewerError::Terrain(e.to_string()))?;
+        }
         self.gpu = Some(Gpu { win, renderer });
         Ok(())
     }
@@ -1114,6 +1127,16 @@ pub fn run_with(
     let panel = PanelState {
         leaf_size: terrain.tree().leaf_size(),
         props: !opts.no_props,
+        look: opts.look,
+        sun_edit: [opts.look.sun.azimuth_deg, opts.look.sun.elevation_deg],
+        water_level: opts.look.water.map_or_else(
+            || {
+                // Default slider position: a quarter of the way up the relief.
+                let [lo, hi] = terrain.tree().min_max(terrain.tree().root());
+                lo + (hi - lo) * 0.25
+            },
+            |w| w.level_m,
+        ),
         ..PanelState::default()
     };
     let app = App {

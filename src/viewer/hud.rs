@@ -76,6 +76,7 @@ const HELP: &[(&str, &str)] = &[
     ("O", "orbit / fly camera"),
     ("F", "freeze the selection (the frustum is drawn)"),
     ("L", "LOD colours on/off"),
+    ("G", "debug look on/off (plain shading, flat sky)"),
     ("F12", "screenshot"),
     ("F1", "this help"),
 ];

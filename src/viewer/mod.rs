@@ -48,6 +48,10 @@ pub struct ViewerOptions {
     pub load: crate::heightfield::LoadOptions,
     /// Start without props (the panel turns them on); default false: props on.
     pub no_props: bool,
+    /// The look the viewer starts with (the panel's Look section changes it).
+    pub look: crate::look::LookSettings,
+    /// The user's splat maps, if any (they override the material rules).
+    pub splat: Option<crate::look::SplatMap>,
 }
 
 /// Why the viewer could not run.
@@ -151,6 +155,8 @@ mod tests {
             history: Default::default(),
             save_path: None,
             props: None,
+            texture_bytes: (0, 0),
+            height_range: (0.0, 100.0),
         };
         let input = || egui::RawInput {
             screen_rect: Some(egui::Rect::from_min_size(

@@ -545,6 +545,8 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
                 history_budget: (a.undo_budget_mib * (1 << 20) as f64) as usize,
                 load: load_opts,
                 no_props: !a.props,
+                look: a.look.settings()?,
+                splat: a.look.splat_map()?,
             },
             terrane::viewer::StreamViewOptions {
                 atlas_bytes: a.stream.atlas_mib.max(1) << 20,
@@ -607,6 +609,8 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
             history_budget: (a.undo_budget_mib * (1 << 20) as f64) as usize,
             load: load_opts,
             no_props: !a.props,
+            look: a.look.settings()?,
+            splat: a.look.splat_map()?,
         },
     )?;
     Ok(())
