@@ -1,7 +1,9 @@
 // Props pass: one instanced draw per (prop type, level of detail). Meshes (full and
 // simplified) are in the instance's local frame (foot at the origin, +Y up) and are
 // turned by the instance's yaw, scaled and moved to its position; the third level is a
-// camera-facing billboard (turned about +Y towards the eye). Lit like the terrain.
+// camera-facing billboard (turned about +Y towards the eye). Lit like the terrain: the
+// debug look's simple light, or the game look's sun, sky light, fog and tone curve.
+// Prepended: look.wgsl.
 
 struct Globals {
     view_proj: mat4x4<f32>,
@@ -12,6 +14,7 @@ struct Globals {
 };
 
 @group(0) @binding(0) var<uniform> g: Globals;
+@group(0) @binding(1) var<uniform> look: Look;
 
 struct VsIn {
     @location(0) pos: vec3<f32>,
@@ -27,6 +30,8 @@ struct VsOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) normal: vec3<f32>,
     @location(1) color: vec3<f32>,
+    // Terrain-local position (m).
+    @location(2) pos: vec3<f32>,
 };
 
 fn turn(v: vec3<f32>, a: f32) -> vec3<f32> {
@@ -42,6 +47,7 @@ fn vs_mesh(v: VsIn) -> VsOut {
     out.clip = g.view_proj * vec4<f32>(world, 1.0);
     out.normal = turn(v.normal, v.yaw);
     out.color = v.color;
+    out.pos = world;
     return out;
 }
 
@@ -59,12 +65,24 @@ fn vs_billboard(v: VsIn) -> VsOut {
     // Lit as a rough upright surface facing the eye, tilted up.
     out.normal = normalize(d + vec3<f32>(0.0, 0.6, 0.0));
     out.color = v.color;
+    out.pos = world;
     return out;
 }
 
 @fragment
 fn fs_main(i: VsOut) -> @location(0) vec4<f32> {
     let n = normalize(i.normal);
-    let light = max(dot(n, g.light.xyz), 0.0) * 0.8 + 0.25;
-    return vec4<f32>(i.color * light, 1.0);
+    if (look.flags.x == 1u) {
+        let light = max(dot(n, g.light.xyz), 0.0) * 0.8 + 0.25;
+        return vec4<f32>(i.color * light, 1.0);
+    }
+    // Under the water plane (seen from above it) a prop is hidden: the terrain pass
+    // draws the water over the bed, and a flooded tree shows what stands above.
+    if (look.water.w > 0.5 && i.pos.y < look.water.x && look.camera.y > look.water.x) {
+        discard;
+    }
+    // The vertex colours are sRGB-ish albedos: to linear, lit, fogged, tone mapped.
+    let albedo = pow(i.color, vec3<f32>(2.2)) * 0.8;
+    let c = albedo * (sun_colour(look) * max(dot(n, look.sun.xyz), 0.0) + ambient(look, n));
+    return vec4<f32>(tonemap(apply_fog(look, c, look.camera.xyz, i.pos)), 1.0);
 }

@@ -12,9 +12,7 @@ use common::gpu;
 use glam::{DVec3, UVec2};
 use std::sync::Arc;
 use terrane::heightfield::{GenerateParams, Heightfield};
-use terrane::render::{
-    coverage, GpuContext, HeadlessRenderer, RenderSettings, ShadeMode, IN_MEMORY_PAGE,
-};
+use terrane::render::{GpuContext, HeadlessRenderer, RenderSettings, ShadeMode, IN_MEMORY_PAGE};
 use terrane::rng::SplitMix64;
 use terrane::stream::{write_cog, CogOptions, MemorySource, PageCacheOptions, TiffSourceOptions};
 use terrane::terrain::{LodMode, LodSelection, LodSettings, StreamOptions, Terrain};
@@ -111,7 +109,7 @@ fn a_budget_that_holds_everything_renders_the_in_memory_image() {
         assert_eq!(fa.instances, fb.instances, "camera {i}");
         assert_eq!((fb.pages_missing, fb.nodes_skipped), (0, 0), "camera {i}");
         assert!(fb.pages > 0);
-        assert!(coverage(&a) > 0.05, "camera {i} sees terrain");
+        assert!(mem.last_coverage() > 0.05, "camera {i} sees terrain");
         let differ = a.chunks(4).zip(b.chunks(4)).filter(|(p, q)| p != q).count();
         assert_eq!(differ, 0, "camera {i}: {differ} pixels differ");
     }
@@ -202,7 +200,7 @@ fn a_small_budget_never_shows_a_hole() {
             // Both modes: ranges morphs, SSE nodes (and every node of a frame with
             // fallback) hang skirts.
             let px = rgba.len() / 4;
-            let sky = px - (coverage(&rgba) * px as f64).round() as usize;
+            let sky = px - (r.last_coverage() * px as f64).round() as usize;
             if sky > 0 && std::env::var("TERRANE_DUMP").is_ok() {
                 terrane::render::write_png("/tmp/sky.png", &rgba, W, H).unwrap();
             }

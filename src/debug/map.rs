@@ -5,7 +5,9 @@
 //!   then orange, yellow, green, cyan, blue, violet, ...), node outlines in dark gray;
 //! * terrain that nothing covers (culled or beyond the view distance) is dark;
 //! * the frustum's edges are drawn in white, the camera as a white dot with a line
-//!   along its view direction.
+//!   along its view direction;
+//! * a legend (top right) names the levels drawn and their cell sizes; a scale bar
+//!   (bottom left) gives metres.
 
 use crate::math::Frustum;
 use crate::terrain::{LodSelection, Terrain};
@@ -202,6 +204,23 @@ pub fn draw_lod_map(
             None,
         );
     }
+    // Legend (the levels drawn, with their cell size) and scale bar.
+    let mut levels: Vec<u8> = sel.nodes.iter().map(|n| n.id.level).collect();
+    levels.sort_unstable();
+    levels.dedup();
+    let cell = |l: u8| {
+        let m = sp as f64 * (1u64 << l) as f64;
+        if m >= 1.0 {
+            format!("{} ({m:.0} m cells)", l)
+        } else {
+            format!("{} ({m:.2} m cells)", l)
+        }
+    };
+    let mut entries: Vec<([u8; 3], String)> =
+        levels.iter().map(|&l| (level_color(l), cell(l))).collect();
+    entries.push(([70, 70, 70], "not drawn".into()));
+    super::legend::draw_legend(&mut pm, "LOD level", &entries);
+    super::legend::draw_scale_bar(&mut pm, (sp / scale) as f64, "m");
     Ok(pm)
 }
 

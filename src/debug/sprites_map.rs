@@ -1,6 +1,6 @@
 //! A picture of a 2D broadphase: the regions it uses (spatial-hash cells or quadtree
 //! nodes, brighter the more objects they hold) and the objects' boxes, x to the right
-//! and y up.
+//! and y up, with a legend and a scale bar in world units.
 
 use super::map::MapError;
 use crate::math::Aabb2;
@@ -69,5 +69,15 @@ pub fn draw_broadphase_map(
             pix.fill_rect(r, &paint, Transform::identity(), None);
         }
     }
+    super::legend::draw_legend(
+        &mut pix,
+        "broadphase",
+        &[
+            ([30, 40, 60], "empty region".into()),
+            ([30, 160, 220], format!("region, {max_n} objects")),
+            ([250, 190, 60], format!("object ({})", boxes.len())),
+        ],
+    );
+    super::legend::draw_scale_bar(&mut pix, 1.0 / scale as f64, "units");
     Ok(pix)
 }

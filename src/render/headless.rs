@@ -175,12 +175,9 @@ impl HeadlessRenderer {
 
     /// Draw props of `types` from now on (their meshes are made and uploaded here).
     pub fn enable_props(&mut self, types: &[PropType]) -> Result<(), RenderError> {
-        self.props = Some(PropRenderer::new(
-            &self.ctx.device,
-            OFFSCREEN_FORMAT,
-            DEPTH_FORMAT,
-            types,
-        )?);
+        let mut p = PropRenderer::new(&self.ctx.device, OFFSCREEN_FORMAT, DEPTH_FORMAT, types)?;
+        p.set_fog_base(self.renderer.fog_base());
+        self.props = Some(p);
         Ok(())
     }
 

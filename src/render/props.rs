@@ -4,6 +4,7 @@
 //!
 //! [`PropField::cull`]: crate::props::PropField::cull
 
+use super::look::{with_look, LookUniform};
 use super::terrain::RenderSettings;
 use super::RenderError;
 use crate::camera::Camera;
@@ -62,6 +63,9 @@ pub struct PropRenderer {
     mesh_pipeline: wgpu::RenderPipeline,
     billboard_pipeline: wgpu::RenderPipeline,
     globals: wgpu::Buffer,
+    look: wgpu::Buffer,
+    /// The fog's base height (m): the terrain's lowest, as the terrain pass uses.
+    fog_base: f32,
     bind: wgpu::BindGroup,
     /// Per type, per LOD: the vertex buffer and its vertex count.
     meshes: Vec<[(wgpu::Buffer, u32); 3]>,
@@ -83,10 +87,16 @@ impl PropRenderer {
     ) -> Result<Self, RenderError> {
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("terrane props"),
-            entries: &[super::pass::uniform_entry(
-                0,
-                wgpu::ShaderStages::VERTEX_FRAGMENT,
-            )],
+            entries: &[
+                super::pass::uniform_entry(0, wgpu::ShaderStages::VERTEX_FRAGMENT),
+                super::pass::uniform_entry(1, wgpu::ShaderStages::FRAGMENT),
+            ],
+        });
+        let look = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("terrane props look"),
+            size: std::mem::size_of::<LookUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
         });
         let globals = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("terrane props globals"),
@@ -94,11 +104,23 @@ impl PropRenderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let bind =
-            super::pass::globals_bind_group(device, "terrane props", &layout, &globals, None);
+        let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("terrane props"),
+            layout: &layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: globals.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: look.as_entire_binding(),
+                },
+            ],
+        });
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("props.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(PROPS_WGSL.into()),
+            source: wgpu::ShaderSource::Wgsl(with_look(PROPS_WGSL).into()),
         });
         let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("terrane props"),
@@ -191,6 +213,8 @@ impl PropRenderer {
             mesh_pipeline,
             billboard_pipeline,
             globals,
+            look,
+            fog_base: 0.0,
             bind,
             meshes,
             instances: Self::instance_buffer(device, capacity),
@@ -259,6 +283,8 @@ impl PropRenderer {
                 .to_array(),
         };
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&g));
+        let lu = LookUniform::new(&settings.look, camera, origin, self.fog_base);
+        queue.write_buffer(&self.look, 0, bytemuck::bytes_of(&lu));
         st.draw_calls = self.draws.len() as u32;
         st.upload_bytes = (self.staging.len() * std::mem::size_of::<Inst>()
             + std::mem::size_of::<Globals>()) as u64;
@@ -284,6 +310,13 @@ impl PropRenderer {
             pass.set_vertex_buffer(0, buf.slice(..));
             pass.draw(0..*verts, first..first + count);
         }
+    }
+
+    /// The fog's base height, metres: give it the terrain pass's
+    /// ([`TerrainRenderer::fog_base`](super::TerrainRenderer::fog_base)) so props and
+    /// ground fade alike.
+    pub fn set_fog_base(&mut self, base_m: f32) {
+        self.fog_base = base_m;
     }
 
     /// The last frame's counts.

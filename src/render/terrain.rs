@@ -819,6 +819,12 @@ impl TerrainRenderer {
         (self.pages.bytes(), self.materials.bytes)
     }
 
+    /// The fog's base height (m): the terrain's lowest height (the props pass takes
+    /// it through [`PropRenderer::set_fog_base`](super::PropRenderer::set_fog_base)).
+    pub fn fog_base(&self) -> f32 {
+        self.height_range.0
+    }
+
     /// Milliseconds the material textures took to make and upload.
     pub fn materials_build_ms(&self) -> f64 {
         self.materials.build_ms

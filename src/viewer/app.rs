@@ -915,6 +915,7 @@ impl App {
             }
             let origin = self.terrain.origin();
             if let Some(r) = p.renderer.as_mut() {
+                r.set_fog_base(g.renderer.fog_base());
                 p.figures.draw = r.prepare(
                     &g.win.device,
                     &g.win.queue,
