@@ -1068,9 +1068,14 @@ impl Mode for App {
         let win = WindowGpu::new(el, "Terrane", self.opts.size.unwrap_or((1280, 720)))?;
         let mut renderer = new_renderer(&win, &self.terrain, self.sopts.atlas_bytes)
             .map_err(ViewerError::Terrain)?;
-        if let Some(splat) = &self.opts.splat {
+        if self.opts.splat.is_some() || self.opts.materials != Default::default() {
             renderer
-                .set_materials(&win.device, &win.queue, &Default::default(), Some(splat))
+                .set_materials(
+                    &win.device,
+                    &win.queue,
+                    &self.opts.materials,
+                    self.opts.splat.as_ref(),
+                )
                 .map_err(|e| ViewerError::Terrain(e.to_string()))?;
         }
         self.gpu = Some(Gpu { win, renderer });

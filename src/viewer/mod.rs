@@ -52,6 +52,8 @@ pub struct ViewerOptions {
     pub look: crate::look::LookSettings,
     /// The user's splat maps, if any (they override the material rules).
     pub splat: Option<crate::look::SplatMap>,
+    /// The material layers (default: [`Materials::default`](crate::look::Materials)).
+    pub materials: crate::look::Materials,
 }
 
 /// Why the viewer could not run.

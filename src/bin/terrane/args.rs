@@ -680,9 +680,14 @@ pub struct LookArgs {
     /// above the horizon), e.g. 225,35.
     #[arg(long, value_name = "AZ,EL", default_value = "225,35", value_parser = sun_arg)]
     pub sun: terrane::look::Sun,
-    /// A water plane at this height, metres (the heightfield's heights).
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
-    pub water_level: Option<f32>,
+    /// A water plane at this height, metres (the heightfield's heights), or `off`.
+    /// Default: lakes up to 55% of the relief on a procedural terrain, none on a file.
+    #[arg(long, value_name = "M|off", allow_negative_numbers = true, value_parser = water_arg)]
+    pub water_level: Option<WaterLevel>,
+    /// Replace a material layer's textures with PNGs: NAME=ALBEDO.png or
+    /// NAME=ALBEDO.png:HEIGHT.png (layers: grass, dirt, rock, snow, sand); repeatable.
+    #[arg(long, value_name = "NAME=PNG[:PNG]")]
+    pub layer_texture: Vec<String>,
     /// A splat map: an RGBA PNG whose channels weight material layers 0–3 (a second
     /// --splat: layers 4–7), stretched over the terrain; it overrides the rules where
     /// its weights are not zero.
@@ -709,6 +714,30 @@ pub enum LookMode {
     Debug,
 }
 
+/// `--water-level`: a height or off.
+#[cfg(feature = "gpu")]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum WaterLevel {
+    Off,
+    At(f32),
+}
+
+#[cfg(feature = "gpu")]
+fn water_arg(s: &str) -> Result<WaterLevel, String> {
+    if matches!(
+        s.trim().to_ascii_lowercase().as_str(),
+        "off" | "none" | "no"
+    ) {
+        return Ok(WaterLevel::Off);
+    }
+    s.trim()
+        .parse::<f32>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .map(WaterLevel::At)
+        .ok_or_else(|| format!("{s:?}: give a height in metres (e.g. 120) or off"))
+}
+
 #[cfg(feature = "gpu")]
 fn sun_arg(s: &str) -> Result<terrane::look::Sun, String> {
     terrane::look::Sun::parse(s).map_err(|e| e.to_string())
@@ -716,10 +745,19 @@ fn sun_arg(s: &str) -> Result<terrane::look::Sun, String> {
 
 #[cfg(feature = "gpu")]
 impl LookArgs {
-    /// The look settings these flags ask for.
-    pub fn settings(&self) -> Result<terrane::look::LookSettings, String> {
+    /// The look settings these flags ask for; `procedural` is the relief (lowest,
+    /// highest m) of a procedural terrain, which gets a lake by default.
+    pub fn settings(
+        &self,
+        procedural: Option<(f32, f32)>,
+    ) -> Result<terrane::look::LookSettings, String> {
         use terrane::look::{LookSettings, Water};
-        let water = match self.water_level {
+        let level = match (self.water_level, procedural) {
+            (Some(WaterLevel::At(m)), _) => Some(m),
+            (None, Some((lo, hi))) => Some(lo + (hi - lo) * 0.55),
+            _ => None,
+        };
+        let water = match level {
             Some(m) => Some(Water::at(m).map_err(|e| format!("--water-level: {e}"))?),
             None => None,
         };
@@ -737,6 +775,42 @@ impl LookArgs {
             water,
             ..LookSettings::default()
         })
+    }
+
+    /// The material layers: the defaults with the textures `--layer-texture` names.
+    pub fn materials(&self) -> Result<terrane::look::Materials, String> {
+        use terrane::look::{LayerSource, Materials};
+        let mut m = Materials::default();
+        for spec in &self.layer_texture {
+            let (name, files) = spec.split_once('=').ok_or_else(|| {
+                format!("--layer-texture {spec:?}: write NAME=ALBEDO.png[:HEIGHT.png]")
+            })?;
+            let (albedo, height) = match files.split_once(':') {
+                Some((a, h)) => (a, Some(PathBuf::from(h))),
+                None => (files, None),
+            };
+            let names: Vec<String> = m.layers.iter().map(|l| l.name.clone()).collect();
+            let l = m
+                .layers
+                .iter_mut()
+                .find(|l| l.name == name.trim())
+                .ok_or_else(|| {
+                    format!(
+                        "--layer-texture: no layer {name:?} (layers: {})",
+                        names.join(", ")
+                    )
+                })?;
+            l.source = LayerSource::Png {
+                albedo: PathBuf::from(albedo),
+                height,
+            };
+        }
+        Ok(m)
+    }
+
+    /// Whether the materials or splat maps differ from the defaults.
+    pub fn custom_materials(&self) -> bool {
+        !self.layer_texture.is_empty() || !self.splat.is_empty()
     }
 
     /// The splat maps, if any were given.

@@ -53,8 +53,8 @@ fn render_streamed(
     let adapter = ctx.adapter_name();
     let mut r =
         HeadlessRenderer::new_streamed(ctx, &t, v.width, v.height, a.stream.atlas_mib << 20)?;
-    if let Some(splat) = a.look.splat_map()? {
-        r.set_materials(&Default::default(), Some(&splat))?;
+    if a.look.custom_materials() {
+        r.set_materials(&a.look.materials()?, a.look.splat_map()?.as_ref())?;
     }
     let mut lines = Vec::new();
     if a.boxes {
@@ -69,6 +69,8 @@ fn render_streamed(
     };
     let (rgba, fs) = r.render_streamed(&cam, &mut t, &drawn, rs, &lines)?;
     write_png(&a.out, &rgba, v.width, v.height)?;
+    let [lo, hi] = t.tree().min_max(t.tree().root());
+    print_look(&rs.look, (lo, hi));
     print_props(props);
     let cover = r.last_coverage();
     println!(
@@ -138,6 +140,23 @@ fn render_props(
     Ok((st, cull))
 }
 
+/// The look line: which look, the sun, the water.
+fn print_look(l: &terrane::look::LookSettings, (lo, hi): (f32, f32)) {
+    if l.debug {
+        println!("look: debug (plain shading); heights {lo:.1}-{hi:.1} m");
+        return;
+    }
+    println!(
+        "look: game; heights {lo:.1}-{hi:.1} m; sun azimuth {:.0}°, elevation {:.0}°; {}; fog {}, shadows {}",
+        l.sun.azimuth_deg,
+        l.sun.elevation_deg,
+        l.water
+            .map_or("no water".to_string(), |w| format!("water at {:.1} m", w.level_m)),
+        if l.fog.is_some() { "on" } else { "off" },
+        if l.shadows { "on" } else { "off" },
+    );
+}
+
 fn print_props(
     p: Option<(
         terrane::render::PropFrameStats,
@@ -162,13 +181,21 @@ pub fn run_render(a: &RenderArgs) -> Res<()> {
         },
         wireframe: a.wireframe,
         morph: !a.no_morph,
-        look: a.look.settings()?,
         ..RenderSettings::default()
     };
     if let Some((path, tiff)) = stream_source(&a.terrain, &a.stream)? {
+        let rs = RenderSettings {
+            look: a.look.settings(None)?,
+            ..rs
+        };
         return render_streamed(a, &path, &tiff, &rs);
     }
     let (hf, name) = load(&a.terrain)?;
+    let procedural = a.terrain.heightmap.is_none().then(|| hf.height_range());
+    let rs = RenderSettings {
+        look: a.look.settings(procedural)?,
+        ..rs
+    };
     let mut terrain = Terrain::new(hf, a.terrain.leaf_size)?;
     let v = &a.view;
     let cam = pick_camera(&a.cam, v, &terrain, a.terrain.seed)?;
@@ -179,8 +206,8 @@ pub fn run_render(a: &RenderArgs) -> Res<()> {
     if rs.look.sun != r.renderer.lit_sun() {
         r.relight(&terrain, rs.look.sun)?;
     }
-    if let Some(splat) = a.look.splat_map()? {
-        r.set_materials(&Default::default(), Some(&splat))?;
+    if a.look.custom_materials() {
+        r.set_materials(&a.look.materials()?, a.look.splat_map()?.as_ref())?;
     }
     let mut lines = Vec::new();
     if a.boxes {
@@ -199,6 +226,7 @@ pub fn run_render(a: &RenderArgs) -> Res<()> {
     };
     let (rgba, fs) = r.render(&cam, &sel, &rs, &lines)?;
     write_png(&a.out, &rgba, v.width, v.height)?;
+    print_look(&rs.look, hf_of(&terrain)?.height_range());
     print_props(props);
     let cover = r.last_coverage();
     println!(

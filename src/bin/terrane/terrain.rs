@@ -545,8 +545,9 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
                 history_budget: (a.undo_budget_mib * (1 << 20) as f64) as usize,
                 load: load_opts,
                 no_props: !a.props,
-                look: a.look.settings()?,
+                look: a.look.settings(None)?,
                 splat: a.look.splat_map()?,
+                materials: a.look.materials()?,
             },
             terrane::viewer::StreamViewOptions {
                 atlas_bytes: a.stream.atlas_mib.max(1) << 20,
@@ -588,6 +589,7 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
     } else {
         load(&a.terrain)?.0
     };
+    let procedural = a.terrain.heightmap.is_none().then(|| hf.height_range());
     let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
     eprintln!(
         "terrane: {}x{} terrain ready in {:.2} s",
@@ -609,8 +611,9 @@ pub fn run_viewer(a: &ViewerArgs) -> Res<()> {
             history_budget: (a.undo_budget_mib * (1 << 20) as f64) as usize,
             load: load_opts,
             no_props: !a.props,
-            look: a.look.settings()?,
+            look: a.look.settings(procedural)?,
             splat: a.look.splat_map()?,
+            materials: a.look.materials()?,
         },
     )?;
     Ok(())
