@@ -270,3 +270,87 @@ fn import_whole_and_streamed_give_the_same_terrain() {
     assert!(boxed.iter().any(|&v| v != boxed[0]), "{boxed:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `render --help` lists the look's flags; bad look values name their flag (and the
+/// file); a splat map, a sun and a water level render, and `--look debug` draws a
+/// different picture.
+#[cfg(feature = "gpu")]
+#[test]
+fn render_takes_the_look_flags() {
+    let dir = scratch("look");
+    let o = terrane(&dir, &["render", "--help"]);
+    let help = String::from_utf8_lossy(&o.stdout).into_owned();
+    for flag in [
+        "--water-level",
+        "--sun",
+        "--splat",
+        "--look",
+        "--layer-texture",
+    ] {
+        assert!(help.contains(flag), "render --help lacks {flag}:\n{help}");
+    }
+    for (args, needle) in [
+        (vec!["--sun", "400"], "--sun"),
+        (vec!["--sun", "10,95"], "--sun"),
+        (vec!["--water-level", "deep"], "--water-level"),
+        (vec!["--splat", "missing.png"], "missing.png"),
+        (vec!["--layer-texture", "moss=a.png"], "moss"),
+    ] {
+        let mut a = vec!["render", "--size", "129", "--out", "x.png"];
+        a.extend(args);
+        let o = terrane(&dir, &a);
+        assert!(!o.status.success(), "{a:?}");
+        assert!(stderr(&o).contains(needle), "{a:?}: {}", stderr(&o));
+    }
+    // Layer 0 (grass) painted over the western half only.
+    let mut img = image::RgbaImage::new(8, 8);
+    for (x, _, p) in img.enumerate_pixels_mut() {
+        *p = image::Rgba(if x < 4 { [0, 0, 255, 0] } else { [0; 4] });
+    }
+    img.save(dir.join("splat.png")).unwrap();
+    let shot = |out: &str, extra: &[&str]| {
+        let mut a = vec![
+            "render", "--size", "257", "--width", "96", "--height", "64", "--out", out,
+        ];
+        a.extend_from_slice(extra);
+        terrane(&dir, &a)
+    };
+    let o = shot("game.png", &["--sun", "90,20", "--water-level", "off"]);
+    if !o.status.success() && stderr(&o).contains("no GPU adapter") {
+        assert_ne!(
+            std::env::var("TERRANE_REQUIRE_GPU").as_deref(),
+            Ok("1"),
+            "{}",
+            stderr(&o)
+        );
+        eprintln!("skipping: {}", stderr(&o));
+        return;
+    }
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("look: game") && out.contains("no water"),
+        "{out}"
+    );
+    let o = shot(
+        "splat.png",
+        &[
+            "--sun",
+            "90,20",
+            "--water-level",
+            "off",
+            "--splat",
+            "splat.png",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = shot("wet.png", &["--sun", "90,20", "--water-level", "200"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("water at 200.0 m"));
+    let o = shot("debug.png", &["--look", "debug"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |f: &str| std::fs::read(dir.join(f)).unwrap();
+    assert_ne!(read("game.png"), read("splat.png"));
+    assert_ne!(read("game.png"), read("debug.png"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

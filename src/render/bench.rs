@@ -28,9 +28,24 @@ pub struct RenderBenchReport {
     pub encode_us: Summary,
     /// Selection + prepare + encode: the CPU cost of a frame.
     pub cpu_frame_us: Summary,
-    /// GPU time of the terrain pass from timestamp queries; `None` where the adapter
-    /// has no timestamp support.
+    /// GPU time of the terrain pass (terrain, skirts, wireframe) from timestamp
+    /// queries; `None` where the adapter has no timestamp support.
     pub gpu_us: Option<Summary>,
+    /// GPU time of the sky pass (its own pass before the terrain's); `None` without
+    /// timestamps.
+    pub gpu_sky_us: Option<Summary>,
+    /// CPU time computing light pages per frame, microseconds (part of
+    /// `prepare_us`; 0 for a terrain in memory, lit once at setup).
+    pub light_us: Summary,
+    /// The look measured ("game" or "debug").
+    pub look: String,
+    /// Lighting every page again for the sun (what a sun move costs), milliseconds
+    /// (CPU, all threads).
+    pub relight_ms: f64,
+    /// Making and uploading the material layers' textures, milliseconds.
+    pub materials_ms: f64,
+    /// GPU memory of the textures, bytes: height and light pages, materials.
+    pub texture_bytes: (u64, u64),
     /// Draw calls per frame (median).
     pub draw_calls_median: f64,
     /// Instances per frame (median).
@@ -58,28 +73,32 @@ pub fn run_render_bench(
         .contains(wgpu::Features::TIMESTAMP_QUERY);
     let period = ctx.queue.get_timestamp_period() as f64;
     let mut r = HeadlessRenderer::new(ctx, terrain, width, height)?;
+    let t_relight = Instant::now();
+    r.relight(terrain, settings.look.sun)?;
+    let relight_ms = t_relight.elapsed().as_secs_f64() * 1e3;
     let dev = &r.ctx.device;
     let qs = timestamps.then(|| {
         dev.create_query_set(&wgpu::QuerySetDescriptor {
             label: Some("bench render"),
             ty: wgpu::QueryType::Timestamp,
-            count: 2,
+            count: 4,
         })
     });
     let resolve = dev.create_buffer(&wgpu::BufferDescriptor {
         label: Some("timestamps"),
-        size: 16,
+        size: 32,
         usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
         mapped_at_creation: false,
     });
     let readback = dev.create_buffer(&wgpu::BufferDescriptor {
         label: Some("timestamps readback"),
-        size: 16,
+        size: 32,
         usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
         mapped_at_creation: false,
     });
     let (mut sel_us, mut prep_us, mut enc_us, mut cpu_us, mut gpu) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut gpu_sky, mut light_us) = (Vec::new(), Vec::new());
     let (mut calls, mut inst, mut tris) = (Vec::new(), Vec::new(), Vec::new());
     let mut sel = None;
     for cam in cameras {
@@ -103,18 +122,25 @@ pub fn run_render_bench(
             .prepare(&r.ctx.device, &r.ctx.queue, cam, s, settings, &[]);
         let t2 = Instant::now();
         let mut enc = r.ctx.device.create_command_encoder(&Default::default());
-        let writes = qs.as_ref().map(|q| wgpu::RenderPassTimestampWrites {
-            query_set: q,
-            beginning_of_pass_write_index: Some(0),
-            end_of_pass_write_index: Some(1),
-        });
+        let writes = |i: u32| {
+            qs.as_ref().map(|q| wgpu::RenderPassTimestampWrites {
+                query_set: q,
+                beginning_of_pass_write_index: Some(i),
+                end_of_pass_write_index: Some(i + 1),
+            })
+        };
+        // Two passes, so each has its own time: the sky (clearing), then the terrain.
         r.target
-            .render_pass_timed(&mut enc, CLEAR_COLOR, writes, |pass| {
-                r.renderer.render(pass)
+            .render_pass_with(&mut enc, Some(CLEAR_COLOR), writes(2), |pass| {
+                r.renderer.render_sky(pass)
+            });
+        r.target
+            .render_pass_with(&mut enc, None, writes(0), |pass| {
+                r.renderer.render_terrain(pass)
             });
         if let Some(q) = &qs {
-            enc.resolve_query_set(q, 0..2, &resolve, 0);
-            enc.copy_buffer_to_buffer(&resolve, 0, &readback, 0, 16);
+            enc.resolve_query_set(q, 0..4, &resolve, 0);
+            enc.copy_buffer_to_buffer(&resolve, 0, &readback, 0, 32);
         }
         r.ctx.queue.submit([enc.finish()]);
         let t3 = Instant::now();
@@ -143,13 +169,15 @@ pub fn run_render_bench(
                     .slice(..)
                     .get_mapped_range()
                     .map_err(|e| RenderError::Readback(e.to_string()))?;
-                let t: [u64; 2] = bytemuck::pod_read_unaligned(&data[..16]);
+                let t: [u64; 4] = bytemuck::pod_read_unaligned(&data[..32]);
                 drop(data);
                 gpu.push(t[1].saturating_sub(t[0]) as f64 * period / 1000.0);
+                gpu_sky.push(t[3].saturating_sub(t[2]) as f64 * period / 1000.0);
             }
             readback.unmap();
         }
         calls.push(fs.draw_calls as f64);
+        light_us.push(fs.light_us);
         inst.push(fs.instances as f64);
         tris.push(fs.triangles as f64);
     }
@@ -169,6 +197,12 @@ pub fn run_render_bench(
         encode_us: Summary::of(&enc_us),
         cpu_frame_us: Summary::of(&cpu_us),
         gpu_us: (!gpu.is_empty()).then(|| Summary::of(&gpu)),
+        gpu_sky_us: (!gpu_sky.is_empty()).then(|| Summary::of(&gpu_sky)),
+        light_us: Summary::of(&light_us),
+        look: if settings.look.debug { "debug" } else { "game" }.into(),
+        relight_ms,
+        materials_ms: r.renderer.materials_build_ms(),
+        texture_bytes: r.renderer.texture_bytes(),
         draw_calls_median: median(&calls),
         instances_median: median(&inst),
         triangles_median: median(&tris),
@@ -185,19 +219,31 @@ impl std::fmt::Display for RenderBenchReport {
         )?;
         writeln!(
             f,
-            "cpu per frame: median {:.0} us (select {:.0}, prepare {:.0}, encode {:.0}); gpu {}",
+            "{} look; cpu per frame: median {:.0} us (select {:.0}, prepare {:.0} of which light pages {:.0}, encode {:.0}); gpu {}",
+            self.look,
             self.cpu_frame_us.median,
             self.select_us.median,
             self.prepare_us.median,
+            self.light_us.median,
             self.encode_us.median,
-            self.gpu_us
-                .map(|g| format!("median {:.0} us", g.median))
-                .unwrap_or_else(|| "no timestamps".into())
+            match (self.gpu_us, self.gpu_sky_us) {
+                (Some(g), Some(s)) =>
+                    format!("terrain pass median {:.0} us, sky pass {:.0} us", g.median, s.median),
+                _ => "no timestamps".into(),
+            }
         )?;
         writeln!(
             f,
             "draw calls {:.0}, instances {:.0}, triangles {:.0} (medians); {}",
             self.draw_calls_median, self.instances_median, self.triangles_median, self.note
+        )?;
+        writeln!(
+            f,
+            "setup: relighting every page {:.0} ms, material textures {:.0} ms; textures {:.1} MiB pages, {:.1} MiB materials",
+            self.relight_ms,
+            self.materials_ms,
+            self.texture_bytes.0 as f64 / 1048576.0,
+            self.texture_bytes.1 as f64 / 1048576.0
         )?;
         Ok(())
     }

@@ -251,7 +251,7 @@ impl HeadlessRenderer {
 
 /// Count the pixels with alpha > 0 (drawn over the sky) and make every pixel opaque;
 /// returns their fraction.
-fn opaque(rgba: &mut [u8]) -> f64 {
+pub(crate) fn opaque(rgba: &mut [u8]) -> f64 {
     let px = rgba.len() / 4;
     let mut drawn = 0usize;
     for p in rgba.chunks_exact_mut(4) {

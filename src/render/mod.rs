@@ -19,6 +19,7 @@ mod terrain;
 mod tiles;
 
 pub use bench::{run_render_bench, RenderBenchReport};
+pub(crate) use headless::opaque;
 pub use headless::{clear_rgba8, coverage, write_png, HeadlessRenderer, CLEAR_COLOR};
 pub use look::{with_look, LOOK_WGSL, SKY_WGSL};
 pub use offscreen::{

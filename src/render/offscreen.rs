@@ -176,6 +176,18 @@ impl OffscreenTarget {
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
         draw: impl FnOnce(&mut wgpu::RenderPass<'_>),
     ) {
+        self.render_pass_with(encoder, Some(clear), timestamps, draw)
+    }
+
+    /// [`OffscreenTarget::render_pass_timed`] that keeps the colour already there when
+    /// `clear` is `None` (a second pass over the first; depth is cleared either way).
+    pub fn render_pass_with(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        clear: Option<wgpu::Color>,
+        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+        draw: impl FnOnce(&mut wgpu::RenderPass<'_>),
+    ) {
         let cv = self.color.create_view(&Default::default());
         let dv = self.depth.create_view(&Default::default());
         let mut pass = super::pass::color_depth_pass(
@@ -183,7 +195,7 @@ impl OffscreenTarget {
             "terrane offscreen",
             &cv,
             Some(&dv),
-            Some(clear),
+            clear,
             timestamps,
         );
         draw(&mut pass);

@@ -1222,10 +1222,23 @@ impl TerrainRenderer {
     /// Record the terrain (one instanced draw, plus one for the wireframe) and the
     /// debug lines into `pass`, as prepared by the last [`prepare`](Self::prepare).
     pub fn render(&self, pass: &mut wgpu::RenderPass<'_>) {
+        self.render_sky(pass);
+        self.render_terrain(pass);
+    }
+
+    /// The sky alone (the game look's; nothing in the debug look): the first part of
+    /// [`render`](Self::render), for hosts that time or place passes themselves.
+    pub fn render_sky(&self, pass: &mut wgpu::RenderPass<'_>) {
         let look = &self.settings.look;
         if look.sky && !look.debug {
             self.sky.render(pass);
         }
+    }
+
+    /// The terrain, its wireframe and the debug lines: the rest of
+    /// [`render`](Self::render).
+    pub fn render_terrain(&self, pass: &mut wgpu::RenderPass<'_>) {
+        let look = &self.settings.look;
         let n = self.instance_data.len() as u32;
         if n > 0 {
             pass.set_bind_group(0, &self.terrain_bind, &[]);

@@ -389,6 +389,27 @@ pub fn budgets_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
                     format!("{:.0} µs", f.prepare_us),
                     "CPU time building and uploading this frame's instances.",
                 );
+                row(
+                    ui,
+                    "passes (CPU)",
+                    format!(
+                        "terrain {:.0} µs (light pages {:.0}), props {}",
+                        f.prepare_us,
+                        f.light_us,
+                        d.props
+                            .map_or("off".into(), |p| format!("{:.0} µs", p.draw.prepare_us + p.cull.us))
+                    ),
+                    "Per pass, the CPU time of this frame: the terrain's prepare (light pages computed for arriving pages included), the props' cull and upload. The sky costs no CPU. GPU times per pass: `terrane bench render` on hardware with timestamp queries.",
+                );
+                row(
+                    ui,
+                    "texture memory",
+                    format!(
+                        "{:.1} MiB",
+                        (d.texture_bytes.0 + d.texture_bytes.1) as f64 / 1048576.0
+                    ),
+                    "Height + light page atlases and the material layers' arrays.",
+                );
             });
         });
     egui::CollapsingHeader::new("Streaming")

@@ -185,8 +185,9 @@ impl WindowGpu {
     }
 
     /// Submit `extra` then `enc`; when `shot` is given, copy the frame to that PNG
-    /// first. Presents the frame. Returns the screenshot's share of pixels that are not
-    /// [`crate::render::CLEAR_COLOR`], when one was taken.
+    /// first. Presents the frame. Returns the screenshot's share of pixels drawn over
+    /// the sky (alpha above 0: the sky pass and [`crate::render::CLEAR_COLOR`] write 0),
+    /// when one was taken.
     pub fn submit_and_present(
         &mut self,
         mut enc: wgpu::CommandEncoder,
@@ -216,9 +217,12 @@ impl WindowGpu {
                     )
                 })
                 .and_then(|rb| rb.read(&self.device, bgra))
-                .and_then(|rgba| {
+                .and_then(|mut rgba| {
+                    // The sky (and the clear colour) have alpha 0: count what is drawn
+                    // over them, then write an opaque picture.
+                    let cover = crate::render::opaque(&mut rgba);
                     write_png(path, &rgba, w, h)?;
-                    Ok(Some(crate::render::coverage(&rgba)))
+                    Ok(Some(cover))
                 });
         }
         self.queue.present(surface_tex);

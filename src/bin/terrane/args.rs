@@ -74,6 +74,8 @@ pub struct RenderBenchArgs {
     pub terrain: TerrainArgs,
     #[command(flatten)]
     pub view: ViewArgs,
+    #[command(flatten)]
+    pub look: LookArgs,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,

@@ -193,6 +193,8 @@ fn pick_peers(_: &PickArgs, _: &terrane::heightfield::Heightfield) -> Res<()> {
 #[cfg(feature = "gpu")]
 pub fn bench_render(a: &RenderBenchArgs) -> Res<()> {
     let (hf, _) = load(&a.terrain)?;
+    let procedural = a.terrain.heightmap.is_none().then(|| hf.height_range());
+    let look = a.look.settings(procedural)?;
     let terrain = Terrain::new(hf, a.terrain.leaf_size)?;
     let v = &a.view;
     if v.frames == 0 {
@@ -210,7 +212,10 @@ pub fn bench_render(a: &RenderBenchArgs) -> Res<()> {
         &terrain,
         &path,
         &settings(v),
-        &terrane::render::RenderSettings::default(),
+        &terrane::render::RenderSettings {
+            look,
+            ..Default::default()
+        },
         v.width,
         v.height,
     )?;
