@@ -217,20 +217,44 @@ impl LightPlan {
         } else {
             None
         };
+        // Occlusion needs only the page and `r` samples around it, not the sun-ward
+        // window: its own sub-window `[ax0, ax1) × [az0, az1)`.
         let r = self.ao_radius(key.level);
-        let ao = (r > 0)
-            .then(|| occlusion(&heights, w, h, r as usize, spacing, self.params.ao_strength));
+        let (x0, z0) = (key.tx * tw, key.tz * th);
+        let (ax0, az0) = (x0.saturating_sub(r).max(wx0), z0.saturating_sub(r).max(wz0));
+        let (ax1, az1) = (
+            (x0 + tw + r).min(l.width).min(wx1),
+            (z0 + th + r).min(l.depth).min(wz1),
+        );
+        let aw = (ax1 - ax0) as usize;
+        let ao = (r > 0).then(|| {
+            let mut sub = Vec::with_capacity(aw * (az1 - az0) as usize);
+            for z in az0..az1 {
+                let row = (z - wz0) as usize * w;
+                sub.extend_from_slice(
+                    &heights[row + (ax0 - wx0) as usize..row + (ax1 - wx0) as usize],
+                );
+            }
+            occlusion(
+                &sub,
+                aw,
+                (az1 - az0) as usize,
+                r as usize,
+                spacing,
+                self.params.ao_strength,
+            )
+        });
         out.clear();
         out.resize((tw * th) as usize, [255, 255]);
-        let (x0, z0) = (key.tx * tw, key.tz * th);
         for j in 0..th {
             let z = (z0 + j).min(l.depth - 1);
             for i in 0..tw {
                 let x = (x0 + i).min(l.width - 1);
                 let wi = (z - wz0) as usize * w + (x - wx0) as usize;
+                let ai = (z - az0) as usize * aw + (x - ax0) as usize;
                 out[(j * tw + i) as usize] = [
                     vis.as_ref().map_or(255, |v| v[wi]),
-                    ao.as_ref().map_or(255, |a| a[wi]),
+                    ao.as_ref().map_or(255, |a| a[ai]),
                 ];
             }
         }
