@@ -448,9 +448,12 @@ fn fs_main(i: VsOut) -> @location(0) vec4<f32> {
         surf.albedo = lod_colour(i.level) * 0.6;
     } else if (i.extra.w > 0.0) {
         // The skirt: earth in bands.
-        let band_ = fract(i.pos.y / 7.0);
-        surf.albedo = mix(vec3<f32>(0.2, 0.15, 0.1), vec3<f32>(0.28, 0.21, 0.14), step(0.5, band_));
-        surf.normal = vec3<f32>(0.0, 1.0, 0.0);
+        // Soft strata 20 m apart (a sine, so distant bands blur instead of aliasing).
+        let band_ = 0.5 + 0.5 * sin(i.pos.y * 0.314);
+        surf.albedo = mix(vec3<f32>(0.13, 0.1, 0.07), vec3<f32>(0.2, 0.15, 0.1), band_);
+        // A vertical cut: its real normal faces outwards, which the skirt does not
+        // know; shaded as ground seen side-on (mostly sky light).
+        surf.normal = normalize(vec3<f32>(0.0, 1.0, 0.0) - look.sun.xyz * 0.5);
     } else if (look.flags.y == 1u) {
         surf = materials(i.pos, n, i.extra.z, dist, dpx, dpy);
     } else {
@@ -469,7 +472,15 @@ fn fs_main(i: VsOut) -> @location(0) vec4<f32> {
     let ndl = max(dot(surf.normal, sun), 0.0) * smoothstep(-0.05, 0.05, dot(n, sun));
     var c = surf.albedo * (sun_colour(look) * ndl * vis + ambient(look, surf.normal) * ao);
     var fog_at = i.pos;
-    if (look.water.w > 0.5 && i.pos.y < look.water.x) {
+    // Water lies over the terrain only: the view ray must cross its surface inside
+    // the terrain's extent (a ray through a border apron crossed it outside).
+    var wet = look.water.w > 0.5 && i.pos.y < look.water.x;
+    if (wet && cam.y > look.water.x) {
+        let v = normalize(i.pos - cam);
+        let uv = (cam.xz + v.xz * ((look.water.x - cam.y) / v.y)) * mats.extent.xy;
+        wet = all(uv >= vec2<f32>(0.0)) && all(uv <= vec2<f32>(1.0));
+    }
+    if (wet) {
         if (cam.y > look.water.x) {
             let ws = water_shade(c, i.pos, cam, vis);
             c = ws.rgb;

@@ -251,11 +251,12 @@ impl Materials {
                 )));
             }
         }
-        if !(self.detail_near_m >= 0.0 && self.detail_far_m > self.detail_near_m)
-            || !(0.0..=1.0).contains(&self.blend_depth)
-            || !self.border_noise.is_finite()
-            || !(0.0..=90.0).contains(&self.triplanar_deg)
-        {
+        let ok = self.detail_near_m >= 0.0
+            && self.detail_far_m > self.detail_near_m
+            && (0.0..=1.0).contains(&self.blend_depth)
+            && self.border_noise.is_finite()
+            && (0.0..=90.0).contains(&self.triplanar_deg);
+        if !ok {
             return Err(LookError::Invalid(format!(
                 "materials: detail {}–{} m (near < far), blend depth {} (0–1), border noise \
                  {}, triplanar above {}° (0–90)",

@@ -29,9 +29,8 @@ impl Sun {
     /// A sun at `azimuth_deg`, `elevation_deg` (see [`Sun`]). Errors: a non-finite
     /// value or an elevation outside 0–90.
     pub fn new(azimuth_deg: f32, elevation_deg: f32) -> Result<Self, LookError> {
-        if !(azimuth_deg.is_finite() && elevation_deg.is_finite())
-            || !(0.0..=90.0).contains(&elevation_deg)
-        {
+        let ok = azimuth_deg.is_finite() && (0.0..=90.0).contains(&elevation_deg);
+        if !ok {
             return Err(LookError::Invalid(format!(
                 "sun azimuth {azimuth_deg}°, elevation {elevation_deg}°: both finite, the \
                  elevation from 0 to 90"
