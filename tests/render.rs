@@ -395,7 +395,6 @@ fn golden_images_of_the_game_look() {
     assert!(far > near * 2.0 && far > 3.0, "fog far {far}, near {near}");
     // Shadows: a low sun darkens the ground behind the hills; off, it does not.
     let low = Sun::new(100.0, 6.0).unwrap();
-    r.relight(&t, low).unwrap();
     let low_sun = RenderSettings {
         look: terrane::look::LookSettings {
             sun: low,
@@ -403,6 +402,11 @@ fn golden_images_of_the_game_look() {
         },
         ..game
     };
+    // Before the relight the frame says the sun is pending (and is shaded with the
+    // lit one).
+    let (_, pending) = r.render(&cam, &sel, &low_sun, &[]).unwrap();
+    assert!(pending.sun_pending);
+    r.relight(&t, &low_sun.look).unwrap();
     let (lit, stats) = r.render(&cam, &sel, &low_sun, &[]).unwrap();
     assert!(!stats.sun_pending);
     check_golden("render_game_low_sun", &lit);
@@ -427,7 +431,7 @@ fn golden_images_of_the_game_look() {
         .count() as f64
         / (W * H) as f64;
     assert!(darker > 0.02, "shadows darken {darker} of the picture");
-    r.relight(&t, game.look.sun).unwrap();
+    r.relight(&t, &game.look).unwrap();
     // Water: lakes in the valleys (the terrain spans about 0-300 m).
     let [lo, hi] = t.tree().min_max(t.tree().root());
     let wet = RenderSettings {

@@ -100,6 +100,9 @@ pub struct LookSettings {
     pub shadows: bool,
     /// Ambient occlusion (default on).
     pub ao: bool,
+    /// How the light pages are computed (shadow reach, occlusion radius and
+    /// strength); a change relights every page, like a new sun.
+    pub light: LightParams,
     /// Sky gradient and sun disc (default on; off: the flat clear colour).
     pub sky: bool,
     /// Fog, if any (default on).
@@ -118,6 +121,7 @@ impl Default for LookSettings {
             materials: true,
             shadows: true,
             ao: true,
+            light: LightParams::default(),
             sky: true,
             fog: Some(Fog::default()),
             water: None,

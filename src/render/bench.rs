@@ -74,7 +74,7 @@ pub fn run_render_bench(
     let period = ctx.queue.get_timestamp_period() as f64;
     let mut r = HeadlessRenderer::new(ctx, terrain, width, height)?;
     let t_relight = Instant::now();
-    r.relight(terrain, settings.look.sun)?;
+    r.relight(terrain, &settings.look)?;
     let relight_ms = t_relight.elapsed().as_secs_f64() * 1e3;
     let dev = &r.ctx.device;
     let qs = timestamps.then(|| {

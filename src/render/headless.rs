@@ -226,15 +226,15 @@ impl HeadlessRenderer {
         self.coverage
     }
 
-    /// Light the terrain for `sun` (see [`TerrainRenderer::relight`]) with the
-    /// default shadow and occlusion parameters.
-    pub fn relight(&mut self, terrain: &Terrain, sun: crate::look::Sun) -> Result<(), RenderError> {
-        self.renderer.relight(
-            &self.ctx.queue,
-            terrain,
-            sun,
-            crate::look::LightParams::default(),
-        )
+    /// Light the terrain for `look`'s sun and light parameters (see
+    /// [`TerrainRenderer::relight`]).
+    pub fn relight(
+        &mut self,
+        terrain: &Terrain,
+        look: &crate::look::LookSettings,
+    ) -> Result<(), RenderError> {
+        self.renderer
+            .relight(&self.ctx.queue, terrain, look.sun, look.light)
     }
 
     /// Draw with `materials` and the user's `splat` maps (see

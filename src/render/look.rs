@@ -107,6 +107,54 @@ pub(crate) struct MaterialGpu {
     pub(crate) bytes: u64,
     /// Milliseconds the textures took to generate (or load) and upload.
     pub(crate) build_ms: f64,
+    /// What the textures were made from (layer sources, seed, size): rules may change
+    /// without them while this stays.
+    made_from: (Vec<crate::look::LayerSource>, u64, u32),
+    /// Each layer's mean albedo (linear).
+    means: Vec<[f32; 3]>,
+    /// Splat layers bound (0: none).
+    splat_layers: f32,
+    /// 1 / the terrain's extent (1/m).
+    inv_extent: [f32; 2],
+}
+
+/// The `Materials` uniform for `m`'s rules.
+fn rules_uniform(
+    m: &Materials,
+    means: &[[f32; 3]],
+    splat_layers: f32,
+    inv_extent: [f32; 2],
+) -> MaterialsGpu {
+    let mut u = MaterialsGpu::zeroed();
+    for (i, (l, mean)) in m.layers.iter().zip(means).enumerate() {
+        let r = &l.rule;
+        u.layers[i] = LayerGpu {
+            tint: [l.tint[0], l.tint[1], l.tint[2], 1.0 / l.scale_m],
+            height: [
+                finite(r.height_m[0]),
+                finite(r.height_m[1]),
+                r.height_soft_m,
+                r.above_water as u32 as f32,
+            ],
+            slope: [r.slope_deg[0], r.slope_deg[1], r.slope_soft_deg, r.weight],
+            curv: [
+                finite(r.curvature[0]),
+                finite(r.curvature[1]),
+                r.curvature_soft,
+                0.0,
+            ],
+            mean: [mean[0], mean[1], mean[2], 1.0],
+        };
+    }
+    u.params = [
+        m.layers.len() as f32,
+        m.blend_depth,
+        m.border_noise,
+        m.triplanar_deg.to_radians().cos(),
+    ];
+    u.detail = [m.detail_near_m, m.detail_far_m, splat_layers, 0.0];
+    u.extent = [inv_extent[0], inv_extent[1], 0.0, 0.0];
+    u
 }
 
 /// A clamp to the f32 range WGSL's uniforms can hold without infinities.
@@ -255,49 +303,15 @@ impl MaterialGpu {
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
-        let mut u = MaterialsGpu::zeroed();
-        for (i, (l, t)) in m.layers.iter().zip(&textures).enumerate() {
-            let r = &l.rule;
-            u.layers[i] = LayerGpu {
-                tint: [l.tint[0], l.tint[1], l.tint[2], 1.0 / l.scale_m],
-                height: [
-                    finite(r.height_m[0]),
-                    finite(r.height_m[1]),
-                    r.height_soft_m,
-                    r.above_water as u32 as f32,
-                ],
-                slope: [r.slope_deg[0], r.slope_deg[1], r.slope_soft_deg, r.weight],
-                curv: [
-                    finite(r.curvature[0]),
-                    finite(r.curvature[1]),
-                    r.curvature_soft,
-                    0.0,
-                ],
-                mean: [t.mean_linear[0], t.mean_linear[1], t.mean_linear[2], 1.0],
-            };
-        }
-        u.params = [
-            m.layers.len() as f32,
-            m.blend_depth,
-            m.border_noise,
-            m.triplanar_deg.to_radians().cos(),
-        ];
-        u.detail = [
-            m.detail_near_m,
-            m.detail_far_m,
-            splat.map_or(0, |s| s.layers().min(m.layers.len().div_ceil(4) * 4)) as f32,
-            0.0,
-        ];
-        u.extent = [
-            1.0 / extent_m[0].max(1e-3),
-            1.0 / extent_m[1].max(1e-3),
-            0.0,
-            0.0,
-        ];
+        let means: Vec<[f32; 3]> = textures.iter().map(|t| t.mean_linear).collect();
+        let splat_layers =
+            splat.map_or(0, |s| s.layers().min(m.layers.len().div_ceil(4) * 4)) as f32;
+        let inv_extent = [1.0 / extent_m[0].max(1e-3), 1.0 / extent_m[1].max(1e-3)];
+        let u = rules_uniform(m, &means, splat_layers, inv_extent);
         let uniform = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("terrane materials"),
             contents: bytemuck::bytes_of(&u),
-            usage: wgpu::BufferUsages::UNIFORM,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
         Ok(Self {
             uniform,
@@ -308,7 +322,37 @@ impl MaterialGpu {
             clamp,
             bytes,
             build_ms: t0.elapsed().as_secs_f64() * 1e3,
+            made_from: (
+                m.layers.iter().map(|l| l.source.clone()).collect(),
+                m.seed,
+                m.texture_size,
+            ),
+            means,
+            splat_layers,
+            inv_extent,
         })
+    }
+
+    /// Write `m`'s rules into the uniform, keeping the textures. Errors: `m`'s layers
+    /// differ in source, number, seed or texture size from what the textures were
+    /// made from, or its rules are invalid.
+    pub(crate) fn update_rules(
+        &mut self,
+        queue: &wgpu::Queue,
+        m: &Materials,
+    ) -> Result<(), RenderError> {
+        m.validate()
+            .map_err(|e| RenderError::Setup(e.to_string()))?;
+        let from: Vec<_> = m.layers.iter().map(|l| l.source.clone()).collect();
+        if (from, m.seed, m.texture_size) != self.made_from {
+            return Err(RenderError::Setup(
+                "set_rules: these layers' textures differ from the ones made (use set_materials)"
+                    .into(),
+            ));
+        }
+        let u = rules_uniform(m, &self.means, self.splat_layers, self.inv_extent);
+        queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&u));
+        Ok(())
     }
 }
 

@@ -58,7 +58,8 @@ impl Readback {
     }
 
     /// After the copy was submitted: wait for it and return RGBA8 rows, top to bottom
-    /// (`bgra`: the texture is BGRA, swizzled here; alpha forced opaque).
+    /// (`bgra`: the texture is BGRA, swizzled here; alpha kept as drawn: the sky's is
+    /// 0, see [`crate::render::HeadlessRenderer::last_coverage`]).
     pub fn read(self, device: &wgpu::Device, bgra: bool) -> Result<Vec<u8>, RenderError> {
         let err = |e: &dyn std::fmt::Display| RenderError::Readback(e.to_string());
         let (tx, rx) = std::sync::mpsc::channel();
@@ -83,7 +84,7 @@ impl Readback {
             let r = &data[y * self.padded as usize..][..row];
             if bgra {
                 for p in r.chunks_exact(4) {
-                    out.extend_from_slice(&[p[2], p[1], p[0], 255]);
+                    out.extend_from_slice(&[p[2], p[1], p[0], p[3]]);
                 }
             } else {
                 out.extend_from_slice(r);

@@ -111,8 +111,8 @@ pub struct FrameStats {
     /// Pages lit with part of their window missing (a streamed terrain's neighbours
     /// not yet loaded), waiting to be lit again exactly; they are asked for.
     pub light_partial: u32,
-    /// Whether the frame's `look.sun` differs from the sun the light pages were
-    /// computed for (an in-memory terrain's renderer waits for
+    /// Whether the frame's `look.sun` (or `look.light`) differs from what the light
+    /// pages were computed for (an in-memory terrain's renderer waits for
     /// [`TerrainRenderer::relight`]; the frame is shaded with the lit sun).
     pub sun_pending: bool,
 }
@@ -788,6 +788,23 @@ impl TerrainRenderer {
         self.light.sun()
     }
 
+    /// The parameters the light pages were computed with.
+    pub fn lit_params(&self) -> LightParams {
+        self.light.params()
+    }
+
+    /// Use `materials`' rules (bands, weights, blend depth, noise, detail distances,
+    /// triplanar slope) from the next frame on without making the textures again: its
+    /// layers must have the same sources, seed and texture size as the set the
+    /// textures were made from (else [`set_materials`](Self::set_materials)).
+    pub fn set_rules(
+        &mut self,
+        queue: &wgpu::Queue,
+        materials: &Materials,
+    ) -> Result<(), RenderError> {
+        self.materials.update_rules(queue, materials)
+    }
+
     /// Use `materials` (and the user's `splat` maps, if any) from the next frame on:
     /// their textures are generated (or loaded) and uploaded here.
     pub fn set_materials(
@@ -905,11 +922,11 @@ impl TerrainRenderer {
                 }
             }
         }
-        // A new sun lights every page again as it is uploaded.
-        if settings.look.sun != self.light.sun() {
+        // A new sun (or light parameters) lights every page again as it is uploaded.
+        if settings.look.sun != self.light.sun() || settings.look.light != self.light.params() {
             let info = self.light_info();
             self.light_partial.clear();
-            self.light = LightPlan::new(&info, (lo, hi), settings.look.sun, self.light.params());
+            self.light = LightPlan::new(&info, (lo, hi), settings.look.sun, settings.look.light);
             for k in info.all_keys() {
                 self.pages.atlas.remove(k);
             }
@@ -1192,7 +1209,7 @@ impl TerrainRenderer {
         upload += std::mem::size_of::<Globals>() as u64;
         // The look, shaded with the sun the light pages were made for.
         let mut look = settings.look;
-        let sun_pending = look.sun != self.light.sun();
+        let sun_pending = look.sun != self.light.sun() || look.light != self.light.params();
         look.sun = self.light.sun();
         let lu = LookUniform::new(&look, camera, self.origin, self.height_range.0);
         queue.write_buffer(&self.look_buffer, 0, bytemuck::bytes_of(&lu));

@@ -61,6 +61,11 @@ pub struct PanelState {
     pub sun_edit: [f32; 2],
     /// The water slider's level (m), kept while the water is off.
     pub water_level: f32,
+    /// The material layers' rules the panel edits (the viewer applies a change with
+    /// `TerrainRenderer::set_rules`; the textures stay).
+    pub materials: crate::look::Materials,
+    /// The light sliders' values; `look.light` takes them on release.
+    pub light_edit: crate::look::LightParams,
 }
 
 /// Actions asked for by the panel's buttons this frame.
@@ -106,6 +111,8 @@ impl Default for PanelState {
                 [s.azimuth_deg, s.elevation_deg]
             },
             water_level: 0.0,
+            materials: crate::look::Materials::default(),
+            light_edit: crate::look::LightParams::default(),
         }
     }
 }
@@ -260,6 +267,19 @@ fn look_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
                     .on_hover_text("From light pages swept from the heights (same reach on every level).");
                 ui.checkbox(&mut lk.ao, "ambient occlusion")
                     .on_hover_text("Obscurance from the heights around each sample.");
+                let le = &mut st.light_edit;
+                let r1 = ui.add(egui::Slider::new(&mut le.max_reach_m, 50.0..=8000.0).logarithmic(true).text("shadow reach m"))
+                    .on_hover_text("Longest shadow (also bounded by the relief over tan(elevation) and 512 level-0 samples); relights on release.");
+                let r2 = ui.add(egui::Slider::new(&mut le.ao_radius_m, 2.0..=200.0).logarithmic(true).text("AO radius m"));
+                let r3 = ui.add(egui::Slider::new(&mut le.ao_strength, 0.0..=4.0).text("AO strength"));
+                let released = |r: &egui::Response| r.drag_stopped() || (r.changed() && !r.dragged());
+                if released(&r1) || released(&r2) || released(&r3) {
+                    lk.light.max_reach_m = le.max_reach_m;
+                    lk.light.ao_radius_m = le.ao_radius_m;
+                    lk.light.ao_strength = le.ao_strength;
+                }
+                lk.light.shadows = true;
+                lk.light.ao = true;
                 let a = ui.add(egui::Slider::new(&mut st.sun_edit[0], 0.0..=360.0).text("sun azimuth °"))
                     .on_hover_text("Clockwise from north (−Z); the shadows are computed again on release.");
                 let e = ui.add(egui::Slider::new(&mut st.sun_edit[1], 1.0..=90.0).text("sun elevation °"));
@@ -287,6 +307,7 @@ fn look_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
                     lk.water = None;
                 }
             });
+            materials_ui(ui, &mut st.materials);
             egui::Grid::new("look").striped(true).show(ui, |ui| {
                 let f = d.frame;
                 row(ui, "light pages", format!("{} this frame, {:.0} µs", f.light_pages, f.light_us), "Sun shadow and occlusion pages computed on the CPU (when pages arrive, after edits, after the sun moves).");
@@ -295,6 +316,52 @@ fn look_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
                 }
                 row(ui, "textures", format!("{:.1} MiB pages, {:.1} MiB materials", d.texture_bytes.0 as f64 / 1048576.0, d.texture_bytes.1 as f64 / 1048576.0), "GPU memory: height + light page atlases; material layer arrays (all mips) and splat maps.");
             });
+        });
+}
+
+/// The material layers' rules: per layer its weight and its height and slope bands;
+/// the blend, noise, detail and triplanar settings.
+fn materials_ui(ui: &mut egui::Ui, m: &mut crate::look::Materials) {
+    egui::CollapsingHeader::new("Material layers")
+        .default_open(false)
+        .show(ui, |ui| {
+            ui.add(egui::Slider::new(&mut m.blend_depth, 0.01..=1.0).text("height blend depth"))
+                .on_hover_text("How far below the highest (weight + detail height) a layer still shows: small is sharp.");
+            ui.add(egui::Slider::new(&mut m.border_noise, 0.0..=60.0).text("border noise m"))
+                .on_hover_text("Metres of height (and half as many degrees of slope) by which noise moves the rules' borders.");
+            ui.add(egui::Slider::new(&mut m.triplanar_deg, 0.0..=90.0).text("triplanar above °"));
+            let far = m.detail_far_m;
+            ui.add(egui::Slider::new(&mut m.detail_near_m, 0.0..=far.max(1.0) - 1.0).text("detail full to m"));
+            let near = m.detail_near_m;
+            ui.add(egui::Slider::new(&mut m.detail_far_m, near + 1.0..=5000.0).logarithmic(true).text("detail gone at m"));
+            for l in m.layers.iter_mut() {
+                ui.separator();
+                ui.label(&l.name);
+                let r = &mut l.rule;
+                ui.add(egui::Slider::new(&mut r.weight, 0.0..=1.0).text("weight"));
+                ui.horizontal(|ui| {
+                    ui.label(if r.above_water { "height above water m" } else { "height m" });
+                    let (lo, hi) = (r.height_m[0], r.height_m[1]);
+                    let mut a = lo.max(-20000.0);
+                    let mut b = hi.min(20000.0);
+                    ui.add(egui::DragValue::new(&mut a).speed(5.0).range(-20000.0..=b));
+                    ui.add(egui::DragValue::new(&mut b).speed(5.0).range(a..=20000.0));
+                    // The open ends stay open unless moved.
+                    if a != lo.max(-20000.0) {
+                        r.height_m[0] = a;
+                    }
+                    if b != hi.min(20000.0) {
+                        r.height_m[1] = b;
+                    }
+                });
+                ui.horizontal(|ui| {
+                    ui.label("slope °");
+                    let hi = r.slope_deg[1];
+                    ui.add(egui::DragValue::new(&mut r.slope_deg[0]).speed(0.5).range(0.0..=hi));
+                    let lo = r.slope_deg[0];
+                    ui.add(egui::DragValue::new(&mut r.slope_deg[1]).speed(0.5).range(lo..=90.0));
+                });
+            }
         });
 }
 

@@ -130,6 +130,8 @@ struct App {
     props: Option<ViewerProps>,
     /// What the last cursor ray hit (terrain chunk or instance).
     last_target: Option<crate::picking::PickTarget>,
+    /// The material rules the renderer draws with (the panel's, once applied).
+    rules_applied: crate::look::Materials,
 }
 
 /// A save on a worker: the file, whether it is a GeoTIFF of the terrain, the edit count
@@ -892,6 +894,20 @@ impl App {
         let Some(g) = self.gpu.as_mut() else {
             return false;
         };
+        if self.panel.materials != self.rules_applied {
+            match g.renderer.set_rules(&g.win.queue, &self.panel.materials) {
+                Ok(()) => self.rules_applied = self.panel.materials.clone(),
+                Err(e) => {
+                    // Rules the panel cannot draw (e.g. a band made empty): back to the
+                    // last ones that worked.
+                    self.say(format!("materials: {e}"));
+                    self.panel.materials = self.rules_applied.clone();
+                }
+            }
+        }
+        let Some(g) = self.gpu.as_mut() else {
+            return false;
+        };
         self.frame_stats = g.renderer.prepare_streamed(
             &g.win.device,
             &g.win.queue,
@@ -1130,11 +1146,14 @@ pub fn run_with(
     } else {
         opts.history_budget
     });
+    let panel_rules = opts.materials.clone();
     let panel = PanelState {
         leaf_size: terrain.tree().leaf_size(),
         props: !opts.no_props,
         look: opts.look,
         sun_edit: [opts.look.sun.azimuth_deg, opts.look.sun.elevation_deg],
+        light_edit: opts.look.light,
+        materials: opts.materials.clone(),
         water_level: opts.look.water.map_or_else(
             || {
                 // Default slider position: a quarter of the way up the relief.
@@ -1184,6 +1203,7 @@ pub fn run_with(
         waiting_frames: 0,
         props: None,
         last_target: None,
+        rules_applied: panel_rules,
     };
     // The library's progress reports feed the overlay (and whatever sink was there).
     let before = crate::progress::current_sink();

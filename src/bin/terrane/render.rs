@@ -203,8 +203,8 @@ pub fn run_render(a: &RenderArgs) -> Res<()> {
     let ctx = GpuContext::headless(false)?;
     let adapter = ctx.adapter_name();
     let mut r = HeadlessRenderer::new(ctx, &terrain, v.width, v.height)?;
-    if rs.look.sun != r.renderer.lit_sun() {
-        r.relight(&terrain, rs.look.sun)?;
+    if rs.look.sun != r.renderer.lit_sun() || rs.look.light != r.renderer.lit_params() {
+        r.relight(&terrain, &rs.look)?;
     }
     if a.look.custom_materials() {
         r.set_materials(&a.look.materials()?, a.look.splat_map()?.as_ref())?;
