@@ -40,13 +40,18 @@ impl Pattern {
 pub enum LayerSource {
     /// Generated from the material set's seed.
     Procedural(Pattern),
-    /// The user's PNGs: an albedo (RGB; resized to the set's texture size) and an
-    /// optional height map (its red channel; without one the albedo's luminance).
+    /// The user's PNGs: an albedo (RGB; resized to the set's texture size), an
+    /// optional height map (its red channel; without one the albedo's luminance) and an
+    /// optional tangent-space normal map (R along +u, G along +v, i.e. image rows
+    /// down: DirectX-style; flip G of an OpenGL-style map; without one, normals come
+    /// from the height map).
     Png {
         /// Albedo PNG.
         albedo: PathBuf,
         /// Height PNG, if any.
         height: Option<PathBuf>,
+        /// Normal-map PNG, if any.
+        normal: Option<PathBuf>,
     },
 }
 

@@ -178,6 +178,7 @@ pub fn layer_texture(
         )));
     }
     let n = size as usize;
+    let mut given_normals: Option<Vec<[f32; 2]>> = None;
     let (albedo, height): (Vec<[f32; 3]>, Vec<f32>) = match source {
         LayerSource::Procedural(p) => {
             let mut a = Vec::with_capacity(n * n);
@@ -191,7 +192,19 @@ pub fn layer_texture(
             }
             (a, h)
         }
-        LayerSource::Png { albedo, height } => {
+        LayerSource::Png {
+            albedo,
+            height,
+            normal,
+        } => {
+            if let Some(p) = normal {
+                let nm = load_png(p, size)?;
+                given_normals = Some(
+                    nm.iter()
+                        .map(|t| [t[0] as f32 / 127.5 - 1.0, t[1] as f32 / 127.5 - 1.0])
+                        .collect(),
+                );
+            }
             let img = load_png(albedo, size)?;
             let hmap = match height {
                 Some(p) => Some(load_png(p, size)?),
@@ -224,15 +237,21 @@ pub fn layer_texture(
     let hat = |x: isize, y: isize| {
         height[(y.rem_euclid(n as isize) as usize) * n + x.rem_euclid(n as isize) as usize]
     };
-    let mut normal0 = Vec::with_capacity(n * n);
-    for y in 0..n as isize {
-        for x in 0..n as isize {
-            let dx = (hat(x + 1, y) - hat(x - 1, y)) * relief * 0.5;
-            let dy = (hat(x, y + 1) - hat(x, y - 1)) * relief * 0.5;
-            let l = (dx * dx + dy * dy + 1.0).sqrt();
-            normal0.push([-dx / l, -dy / l]);
+    let normal0 = match given_normals {
+        Some(g) => g,
+        None => {
+            let mut v = Vec::with_capacity(n * n);
+            for y in 0..n as isize {
+                for x in 0..n as isize {
+                    let dx = (hat(x + 1, y) - hat(x - 1, y)) * relief * 0.5;
+                    let dy = (hat(x, y + 1) - hat(x, y - 1)) * relief * 0.5;
+                    let l = (dx * dx + dy * dy + 1.0).sqrt();
+                    v.push([-dx / l, -dy / l]);
+                }
+            }
+            v
         }
-    }
+    };
     let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
     let mut albedo_mips = vec![albedo
         .iter()
@@ -379,12 +398,49 @@ mod tests {
         assert!(layer_texture(&LayerSource::Procedural(Pattern::Rock), 1, 100).is_err());
     }
 
+    /// A layer from PNGs: the albedo as given (resized), the height from its own PNG,
+    /// the normals from the normal map when there is one.
+    #[test]
+    fn png_layers_take_the_users_albedo_height_and_normals() {
+        let dir = std::env::temp_dir().join(format!("terrane-layer-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (a, h, nm) = (dir.join("a.png"), dir.join("h.png"), dir.join("n.png"));
+        image::RgbaImage::from_pixel(32, 32, image::Rgba([200, 100, 50, 255]))
+            .save(&a)
+            .unwrap();
+        image::RgbaImage::from_fn(32, 32, |x, _| image::Rgba([(x * 8) as u8, 0, 0, 255]))
+            .save(&h)
+            .unwrap();
+        image::RgbaImage::from_pixel(32, 32, image::Rgba([200, 60, 255, 255]))
+            .save(&nm)
+            .unwrap();
+        let src = |normal: Option<std::path::PathBuf>| LayerSource::Png {
+            albedo: a.clone(),
+            height: Some(h.clone()),
+            normal,
+        };
+        let t = layer_texture(&src(None), 1, 16).unwrap();
+        let px = t.albedo_height[0][5 * 16 + 3];
+        assert_eq!(&px[..3], &[200, 100, 50]);
+        // The height ramps along x, so the derived normals lean towards −x.
+        assert!(
+            t.normal[0][5 * 16 + 8][0] < 126,
+            "{:?}",
+            t.normal[0][5 * 16 + 8]
+        );
+        let t = layer_texture(&src(Some(nm.clone())), 1, 16).unwrap();
+        let n = t.normal[0][5 * 16 + 8];
+        assert!(n[0].abs_diff(200) <= 1 && n[1].abs_diff(60) <= 1, "{n:?}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
     #[test]
     fn a_missing_png_names_the_file() {
         let e = layer_texture(
             &LayerSource::Png {
                 albedo: "/nonexistent/rock.png".into(),
                 height: None,
+                normal: None,
             },
             1,
             64,

@@ -686,9 +686,11 @@ pub struct LookArgs {
     /// Default: lakes up to 55% of the relief on a procedural terrain, none on a file.
     #[arg(long, value_name = "M|off", allow_negative_numbers = true, value_parser = water_arg)]
     pub water_level: Option<WaterLevel>,
-    /// Replace a material layer's textures with PNGs: NAME=ALBEDO.png or
-    /// NAME=ALBEDO.png:HEIGHT.png (layers: grass, dirt, rock, snow, sand); repeatable.
-    #[arg(long, value_name = "NAME=PNG[:PNG]")]
+    /// Replace a material layer's textures with PNGs: NAME=ALBEDO.png, optionally
+    /// :HEIGHT.png and :NORMAL.png (DirectX-style; leave HEIGHT empty to give only a
+    /// normal map: NAME=A.png::N.png). Layers: grass, dirt, rock, snow, sand;
+    /// repeatable.
+    #[arg(long, value_name = "NAME=PNG[:PNG[:PNG]]")]
     pub layer_texture: Vec<String>,
     /// A splat map: an RGBA PNG whose channels weight material layers 0–3 (a second
     /// --splat: layers 4–7), stretched over the terrain; it overrides the rules where
@@ -785,12 +787,12 @@ impl LookArgs {
         let mut m = Materials::default();
         for spec in &self.layer_texture {
             let (name, files) = spec.split_once('=').ok_or_else(|| {
-                format!("--layer-texture {spec:?}: write NAME=ALBEDO.png[:HEIGHT.png]")
+                format!("--layer-texture {spec:?}: write NAME=ALBEDO.png[:HEIGHT.png[:NORMAL.png]]")
             })?;
-            let (albedo, height) = match files.split_once(':') {
-                Some((a, h)) => (a, Some(PathBuf::from(h))),
-                None => (files, None),
-            };
+            let mut parts = files.split(':');
+            let albedo = parts.next().unwrap_or_default();
+            let mut next = || parts.next().filter(|p| !p.is_empty()).map(PathBuf::from);
+            let (height, normal) = (next(), next());
             let names: Vec<String> = m.layers.iter().map(|l| l.name.clone()).collect();
             let l = m
                 .layers
@@ -805,6 +807,7 @@ impl LookArgs {
             l.source = LayerSource::Png {
                 albedo: PathBuf::from(albedo),
                 height,
+                normal,
             };
         }
         Ok(m)
