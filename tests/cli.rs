@@ -24,6 +24,23 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// Whether `o` failed for want of a GPU adapter (the test then skips, saying why;
+/// with `TERRANE_REQUIRE_GPU=1` that is a failure).
+#[cfg(feature = "gpu")]
+fn skipped_without_gpu(o: &Output) -> bool {
+    if o.status.success() || !stderr(o).contains("no GPU adapter") {
+        return false;
+    }
+    assert_ne!(
+        std::env::var("TERRANE_REQUIRE_GPU").as_deref(),
+        Ok("1"),
+        "{}",
+        stderr(o)
+    );
+    eprintln!("skipping: {}", stderr(o));
+    true
+}
+
 #[test]
 fn negative_numbers_are_values_and_bad_values_name_their_flag() {
     let dir = scratch("neg");
@@ -184,14 +201,7 @@ fn render_streams_a_tiled_geotiff_like_the_loaded_one() {
         terrane(&dir, &args)
     };
     let o = shot("mem.png", false);
-    if !o.status.success() && stderr(&o).contains("no GPU adapter") {
-        assert_ne!(
-            std::env::var("TERRANE_REQUIRE_GPU").as_deref(),
-            Ok("1"),
-            "{}",
-            stderr(&o)
-        );
-        eprintln!("skipping: {}", stderr(&o));
+    if skipped_without_gpu(&o) {
         return;
     }
     assert!(o.status.success(), "{}", stderr(&o));
@@ -316,14 +326,7 @@ fn render_takes_the_look_flags() {
         terrane(&dir, &a)
     };
     let o = shot("game.png", &["--sun", "90,20", "--water-level", "off"]);
-    if !o.status.success() && stderr(&o).contains("no GPU adapter") {
-        assert_ne!(
-            std::env::var("TERRANE_REQUIRE_GPU").as_deref(),
-            Ok("1"),
-            "{}",
-            stderr(&o)
-        );
-        eprintln!("skipping: {}", stderr(&o));
+    if skipped_without_gpu(&o) {
         return;
     }
     assert!(o.status.success(), "{}", stderr(&o));
