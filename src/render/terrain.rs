@@ -184,8 +184,6 @@ pub struct TerrainRenderer {
     materials: MaterialGpu,
     sky: SkyPass,
     light: LightPlan,
-    /// The lowest and highest height the light plan was made for.
-    light_relief: (f32, f32),
     light_frame: (u32, f64),
     /// Pages whose light was computed with some window pages missing (filled from
     /// coarser levels), with those pages: lit again once they are resident.
@@ -611,7 +609,6 @@ impl TerrainRenderer {
             materials,
             sky,
             light,
-            light_relief: height_range,
             light_frame: (0, 0.0),
             light_partial: Default::default(),
             lines_bind,
@@ -744,7 +741,6 @@ impl TerrainRenderer {
         };
         let info = self.light_info();
         self.light = LightPlan::new(&info, relief, sun, params);
-        self.light_relief = relief;
         if self.streamed {
             self.light_partial.clear();
             // Every page is lit again as it is next uploaded.
