@@ -113,7 +113,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             multiview_mask: None,
         });
         // ... the game's own draws would go here too ...
-        renderer.render(&mut pass);
+        // This game keeps its own sky (the clear colour), so it draws Terrane's terrain
+        // without Terrane's sky pass (`render` draws both: `render_sky`, then
+        // `render_terrain`).
+        renderer.render_terrain(&mut pass);
     }
     let rb = Readback::encode(&device, &mut enc, &color, W, H);
     queue.submit([enc.finish()]);
