@@ -143,17 +143,10 @@ fn height_at(l: u32, p: vec2<i32>) -> f32 {
     return textureLoad(atlas, c.xy, i32(c.z), 0).r;
 }
 
-// Sun visibility and ambient of sample `p` of source level `l`.
-fn light_at(l: u32, p: vec2<i32>) -> vec2<f32> {
-    let c = page_texel(l, p);
-    return textureLoad(light_atlas, c.xy, i32(c.z), 0).rg;
-}
-
 // Normal (xyz) and curvature (w: how far the sample lies below the mean of its four
 // neighbours `c` samples away, per metre of their spacing) at sample `p` of level
-// `l`, its samples `sp` metres apart.
-fn shape_at(l: u32, p: vec2<i32>, c: i32, sp: f32) -> vec4<f32> {
-    let h = height_at(l, p);
+// `l` (height `h`), its samples `sp` metres apart.
+fn shape_at(l: u32, p: vec2<i32>, h: f32, c: i32, sp: f32) -> vec4<f32> {
     let e = height_at(l, p + vec2<i32>(c, 0));
     let w = height_at(l, p - vec2<i32>(c, 0));
     let s = height_at(l, p + vec2<i32>(0, c));
@@ -174,7 +167,11 @@ fn terrain_vertex(v: VsIn) -> VsOut {
     // Unmorphed sample position (clamped: nodes crossing the far edge are clipped).
     let s = min(vec2<f32>(v.node_sample) + gi * step, hi);
     let ps = vec2<i32>(vec2<u32>(s) >> vec2<u32>(l, l));
-    let h0 = height_at(l, ps);
+    // One table lookup for the height and the light of a vertex; the light only when
+    // the game look shades with it.
+    let c0 = page_texel(l, ps);
+    let h0 = textureLoad(atlas, c0.xy, i32(c0.z), 0).r;
+    let want_light = look.flags.x == 0u && (look.flags.z == 1u || look.flags.w == 1u);
     let sp = g.params.x;
     let spl = sp * f32(1u << l);
     let d = distance(vec3<f32>(s.x * sp, h0, s.y * sp), g.camera.xyz);
@@ -186,19 +183,25 @@ fn terrain_vertex(v: VsIn) -> VsOut {
     let odd = fract(gi * 0.5) * 2.0;
     let dst = min(vec2<f32>(v.node_sample) + (gi - odd) * step, hi);
     let pd = vec2<i32>(vec2<u32>(dst) >> vec2<u32>(l, l));
-    let h1 = height_at(l, pd);
+    let c1 = page_texel(l, pd);
+    let h1 = textureLoad(atlas, c1.xy, i32(c1.z), 0).r;
     let sm = mix(s, dst, k);
     let h = mix(h0, h1, k);
     // The normal of this level, morphed into the next coarser level's (its samples
     // are every other one of this level's while l < coarsest) so shading is
     // continuous where a node meets its coarser neighbour.
-    var sh = shape_at(l, ps, 1, spl);
-    var lit = light_at(l, ps);
+    var sh = shape_at(l, ps, h0, 1, spl);
+    var lit = vec2<f32>(1.0, 1.0);
+    if (want_light) {
+        lit = textureLoad(light_atlas, c0.xy, i32(c0.z), 0).rg;
+    }
     if (k > 0.0) {
         let c = select(1, 2, v.level < g.dims.w);
-        let sd = shape_at(l, pd, c, spl);
+        let sd = shape_at(l, pd, h1, c, spl);
         sh = vec4<f32>(normalize(mix(sh.xyz, sd.xyz, k)), mix(sh.w, sd.w, k));
-        lit = mix(lit, light_at(l, pd), k);
+        if (want_light) {
+            lit = mix(lit, textureLoad(light_atlas, c1.xy, i32(c1.z), 0).rg, k);
+        }
     }
     var out: VsOut;
     let y = select(h, min(h, v.skirt_floor), is_skirt);

@@ -79,7 +79,19 @@ fn terrain_file(dir: &Path) -> (PathBuf, String) {
     (path, heights_hash(&back))
 }
 
-const COMMON: &[&str] = &["--width", "640", "--height", "480", "--fixed-dt", "0.05"];
+/// The sessions test input, edits, picks and saves, not the look: they draw the plain
+/// shading, which lavapipe runs several times faster than the game look (that one is
+/// tested in tests/render.rs and by CI's `view` smoke run).
+const COMMON: &[&str] = &[
+    "--width",
+    "640",
+    "--height",
+    "480",
+    "--fixed-dt",
+    "0.05",
+    "--look",
+    "debug",
+];
 
 fn write(dir: &Path, name: &str, text: &str) -> String {
     let p = dir.join(name);
@@ -205,6 +217,8 @@ fn six_hundred_frames_of_held_keys_keep_the_camera_in_its_box() {
     let report = dir.join("r.json");
     let mut args = vec!["--size", "129", "--script", &script, "--frames", "600"];
     args.extend_from_slice(&["--width", "320", "--height", "240", "--fixed-dt", "0.5"]);
+    // A test of the camera's bounds, not of the look (see COMMON).
+    args.extend_from_slice(&["--look", "debug"]);
     args.extend_from_slice(&["--report", report.to_str().unwrap()]);
     let Some(r) = view(&args) else { return };
     assert_eq!(r["frames"], 600);
