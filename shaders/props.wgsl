@@ -34,6 +34,13 @@ struct VsOut {
     @location(2) pos: vec3<f32>,
 };
 
+// A prop whose foot stands under the water (more than 0.3 m, seen from above it) is
+// not drawn: its vertices go outside the clip volume.
+fn drowned(at: vec3<f32>) -> bool {
+    return look.flags.x == 0u && look.water.w > 0.5 && at.y < look.water.x - 0.3
+        && look.camera.y > look.water.x;
+}
+
 fn turn(v: vec3<f32>, a: f32) -> vec3<f32> {
     let c = cos(a);
     let s = sin(a);
@@ -45,6 +52,9 @@ fn vs_mesh(v: VsIn) -> VsOut {
     var out: VsOut;
     let world = v.at + turn(v.pos, v.yaw) * v.scale;
     out.clip = g.view_proj * vec4<f32>(world, 1.0);
+    if (drowned(v.at)) {
+        out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
+    }
     out.normal = turn(v.normal, v.yaw);
     out.color = v.color;
     out.pos = world;
@@ -62,6 +72,9 @@ fn vs_billboard(v: VsIn) -> VsOut {
     let right = vec3<f32>(d.z, 0.0, -d.x);
     let world = v.at + (right * v.pos.x + vec3<f32>(0.0, v.pos.y, 0.0)) * v.scale;
     out.clip = g.view_proj * vec4<f32>(world, 1.0);
+    if (drowned(v.at)) {
+        out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
+    }
     // Lit as a rough upright surface facing the eye, tilted up.
     out.normal = normalize(d + vec3<f32>(0.0, 0.6, 0.0));
     out.color = v.color;
@@ -76,8 +89,8 @@ fn fs_main(i: VsOut) -> @location(0) vec4<f32> {
         let light = max(dot(n, g.light.xyz), 0.0) * 0.8 + 0.25;
         return vec4<f32>(i.color * light, 1.0);
     }
-    // Under the water plane (seen from above it) a prop is hidden: the terrain pass
-    // draws the water over the bed, and a flooded tree shows what stands above.
+    // What of a prop at the shore dips under the water plane (seen from above it) is
+    // hidden: the terrain pass draws the water over the bed.
     if (look.water.w > 0.5 && i.pos.y < look.water.x && look.camera.y > look.water.x) {
         discard;
     }

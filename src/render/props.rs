@@ -89,7 +89,7 @@ impl PropRenderer {
             label: Some("terrane props"),
             entries: &[
                 super::pass::uniform_entry(0, wgpu::ShaderStages::VERTEX_FRAGMENT),
-                super::pass::uniform_entry(1, wgpu::ShaderStages::FRAGMENT),
+                super::pass::uniform_entry(1, wgpu::ShaderStages::VERTEX_FRAGMENT),
             ],
         });
         let look = device.create_buffer(&wgpu::BufferDescriptor {
