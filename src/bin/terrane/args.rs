@@ -1,4 +1,7 @@
-//! The command line: every subcommand's arguments (clap derive).
+//! The command line: every subcommand's arguments (clap derive). One concern, kept in
+//! one file on purpose: it is only the argument structs, their value parsers and the
+//! small conversions to library settings, so a flag's name, help and default are
+//! found in one place (the commands themselves live in their own files).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
