@@ -12,13 +12,21 @@ fn every_shader_parses_and_validates() {
         let own = std::fs::read_to_string(&path).unwrap();
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         // look.wgsl is the shared module the 3D passes are prepended with (as the
-        // renderers build them); alone it has no entry point.
-        let shared = name == "look.wgsl";
-        let src = if !shared && own.contains("Look") {
+        // renderers build them), terrain_vertex.wgsl the vertex stage appended to
+        // terrain.wgsl (and to the Bevy plugin's shader); alone they have no entry
+        // point (and terrain_vertex.wgsl no bindings: it is checked with terrain.wgsl).
+        let shared = name == "look.wgsl" || name == "terrain_vertex.wgsl";
+        if name == "terrain_vertex.wgsl" {
+            continue;
+        }
+        let mut src = if !shared && own.contains("Look") {
             format!("{}\n{own}", include_str!("../shaders/look.wgsl"))
         } else {
             own
         };
+        if name == "terrain.wgsl" {
+            src = format!("{src}\n{}", terrane::terrain::draw::TERRAIN_VERTEX_WGSL);
+        }
         let module = naga::front::wgsl::parse_str(&src)
             .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
         naga::valid::Validator::new(

@@ -12,7 +12,6 @@ mod look;
 mod offscreen;
 mod pages;
 mod pass;
-mod patch;
 mod props;
 mod readback;
 mod terrain;

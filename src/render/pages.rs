@@ -3,32 +3,15 @@
 //! buffer, and the levels' sizes as a uniform; [`PageAtlas`] decides which page lives
 //! in which slot.
 //!
-//! Slot `s` lives in layer `s / per_layer`, at page cell `c = s % per_layer`, i.e.
-//! texels `[(c % cols)·tile_width, …)` × `[(c / cols)·tile_height, …)`. The GPU table
-//! holds that placement packed (cell column in bits 0–9, cell row in bits 10–19,
-//! layer in bits 20–31; `u32::MAX` for no slot), so a fetch does no division for it.
-//! Pages carry no
+//! Where a slot lives and its packed table entry: [`AtlasLayout`] (the core's, shared
+//! with the Bevy plugin). Pages carry no
 //! border: every fetch finds its own page through the table, so normals and morph
 //! targets read across page borders directly (see ARCHITECTURE.md, "Drawing pages").
 
 use super::RenderError;
 use crate::heightfield::Heightfield;
 use crate::stream::{PageAtlas, SourceInfo, TileKey};
-use bytemuck::{Pod, Zeroable};
-
-/// Most levels a paged source may have (the shader's uniform array).
-pub(crate) const MAX_LEVELS: usize = 32;
-
-/// One level as the shader reads it (16 bytes): table offset, tiles along X, samples
-/// along X and Z.
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct LevelGpu {
-    table_offset: u32,
-    tiles_x: u32,
-    width: u32,
-    depth: u32,
-}
+use crate::terrain::draw::{level_records, AtlasLayout, MAX_DRAW_LEVELS as MAX_LEVELS};
 
 /// Atlas texture, table and level uniforms for one source layout.
 pub(crate) struct GpuPages {
@@ -42,10 +25,8 @@ pub(crate) struct GpuPages {
     pub(crate) table: wgpu::Buffer,
     pub(crate) levels: wgpu::Buffer,
     pub(crate) tile: (u32, u32),
-    /// Page cells per atlas row.
-    pub(crate) cols: u32,
-    /// Page cells per layer.
-    pub(crate) per_layer: u32,
+    /// Where each slot lives.
+    pub(crate) layout: AtlasLayout,
     /// Index of the coarsest level.
     pub(crate) coarsest: u32,
     /// Samples per level.
@@ -82,23 +63,19 @@ impl GpuPages {
             )));
         }
         let slots = slots.max(1);
-        // At most 1024 page cells per side and 4095 layers (the packed table entry).
-        let (max_cols, max_rows) = ((side / tw).min(1024), (side / th).min(1024));
-        let cols = max_cols.min(slots);
-        let rows = max_rows.min(slots.div_ceil(cols));
-        let per_layer = cols * rows;
-        let layers = slots.div_ceil(per_layer);
-        if layers > lim.max_texture_array_layers.min(4095) {
-            return Err(RenderError::TooLarge {
+        let layout = AtlasLayout::new((tw, th), slots, side, lim.max_texture_array_layers)
+            .map_err(|_| RenderError::TooLarge {
                 pages: slots as u64,
-                max: per_layer as u64 * lim.max_texture_array_layers.min(4095) as u64,
-            });
-        }
+                max: (side / tw).min(1024) as u64
+                    * (side / th).min(1024) as u64
+                    * lim.max_texture_array_layers.min(4095) as u64,
+            })?;
+        let [width, height, layers] = layout.extent();
         let texture = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("terrane height pages"),
             size: wgpu::Extent3d {
-                width: cols * tw,
-                height: rows * th,
+                width,
+                height,
                 depth_or_array_layers: layers,
             },
             mip_level_count: 1,
@@ -133,15 +110,7 @@ impl GpuPages {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let mut lv = [LevelGpu::zeroed(); MAX_LEVELS];
-        for ((g, l), &off) in lv.iter_mut().zip(&info.levels).zip(atlas.level_offsets()) {
-            *g = LevelGpu {
-                table_offset: off,
-                tiles_x: l.tiles_x,
-                width: l.width,
-                depth: l.depth,
-            };
-        }
+        let lv = level_records(info, &atlas);
         let levels = wgpu::util::DeviceExt::create_buffer_init(
             device,
             &wgpu::util::BufferInitDescriptor {
@@ -159,8 +128,7 @@ impl GpuPages {
             table,
             levels,
             tile: (tw, th),
-            cols,
-            per_layer,
+            layout,
             coarsest: info.levels.len() as u32 - 1,
             level_dims: info.levels.iter().map(|l| (l.width, l.depth)).collect(),
         })
@@ -168,12 +136,8 @@ impl GpuPages {
 
     /// Texel origin and layer of `slot`.
     fn slot_origin(&self, slot: u32) -> wgpu::Origin3d {
-        let c = slot % self.per_layer;
-        wgpu::Origin3d {
-            x: (c % self.cols) * self.tile.0,
-            y: (c / self.cols) * self.tile.1,
-            z: slot / self.per_layer,
-        }
+        let [x, y, z] = self.layout.slot_origin(slot);
+        wgpu::Origin3d { x, y, z }
     }
 
     /// Write `w × h` samples (`rows`, row-major) at `(x, z)` inside the page in `slot`.
@@ -299,24 +263,12 @@ impl GpuPages {
         Ok(bytes)
     }
 
-    /// The GPU table entry of `slot` (see the module docs).
-    fn packed(&self, slot: u32) -> u32 {
-        if slot == PageAtlas::ABSENT {
-            return u32::MAX;
-        }
-        let c = slot % self.per_layer;
-        (c % self.cols) | ((c / self.cols) << 10) | ((slot / self.per_layer) << 20)
-    }
-
     /// Upload the part of the table that changed; returns the bytes written.
     pub(crate) fn flush_table(&mut self, queue: &wgpu::Queue) -> u64 {
         let Some(r) = self.atlas.take_changed() else {
             return 0;
         };
-        let t: Vec<u32> = self.atlas.table()[r.clone()]
-            .iter()
-            .map(|&s| self.packed(s))
-            .collect();
+        let t = self.layout.packed_table(&self.atlas, r.clone());
         queue.write_buffer(&self.table, r.start as u64 * 4, bytemuck::cast_slice(&t));
         t.len() as u64 * 4
     }

@@ -12,13 +12,16 @@ mod light;
 use super::look::{with_look, LookUniform, MaterialGpu, SkyPass};
 use super::pages::GpuPages;
 use super::pass::{texture_entry, uniform_entry};
-use super::patch::quarter_patch;
 use super::RenderError;
 use crate::camera::Camera;
 use crate::debug::DebugLine;
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::look::{LightParams, LightPlan, LightTexel, LookSettings, Materials, SplatMap};
 use crate::stream::{Placed, SourceInfo, TileKey};
+use crate::terrain::draw::{
+    drawable_nodes, patch_instances, place_pages, DrawGlobals as Globals,
+    PatchInstance as Instance, PatchMesh, PatchParams, TERRAIN_VERTEX_WGSL,
+};
 use crate::terrain::{LodSelection, SelectedNode, Terrain};
 use bytemuck::{Pod, Zeroable};
 use glam::{DVec3, Vec3};
@@ -117,30 +120,6 @@ pub struct FrameStats {
     /// pages were computed for (an in-memory terrain's renderer waits for
     /// [`TerrainRenderer::relight`]; the frame is shaded with the lit sun).
     pub sun_pending: bool,
-}
-
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct Globals {
-    view_proj: [[f32; 4]; 4],
-    camera: [f32; 4],
-    light: [f32; 4],
-    params: [f32; 4],
-    dims: [u32; 4],
-    pages: [u32; 4],
-    extra: [f32; 4],
-}
-
-/// One drawn node quadrant (32 bytes, matching `VsIn` in terrain.wgsl).
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable, Debug, PartialEq)]
-struct Instance {
-    node_sample: [u32; 2],
-    quadrant: [u32; 2],
-    morph: [f32; 2],
-    level: u32,
-    /// Height (terrain-local m) the node's skirt hangs down to; `f32::MAX`: none.
-    skirt_floor: f32,
 }
 
 #[repr(C)]
@@ -443,7 +422,9 @@ impl TerrainRenderer {
             super::pass::globals_bind_group(device, "terrane lines", &lines_layout, &globals, None);
         let terrain_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("terrain.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(with_look(TERRAIN_WGSL).into()),
+            source: wgpu::ShaderSource::Wgsl(
+                with_look(&format!("{TERRAIN_WGSL}\n{TERRAIN_VERTEX_WGSL}")).into(),
+            ),
         });
         let lines_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("lines.wgsl"),
@@ -566,7 +547,12 @@ impl TerrainRenderer {
             multiview_mask: None,
             cache: None,
         });
-        let (verts, mut tris, lines, skirt) = quarter_patch(leaf_size / 2);
+        let PatchMesh {
+            vertices: verts,
+            triangles: mut tris,
+            lines,
+            skirt,
+        } = PatchMesh::quarter(leaf_size / 2);
         let tri_count = tris.len() as u32;
         let skirt_count = skirt.len() as u32;
         tris.extend_from_slice(&skirt);
@@ -838,68 +824,52 @@ impl TerrainRenderer {
         let mut light: Vec<LightTexel> = Vec::new();
         self.relight_partial(queue, t, &mut light, &mut pf);
         let mut list = std::mem::take(&mut self.page_list);
-        t.frame_pages(drawn, &mut list);
-        pf.pages = list.len() as u32;
         // Fallback nodes meet finer neighbours with T-junctions: every node of such a
         // frame hangs a skirt.
         let fallback = t.fallback_error() > 0.0;
-        self.pages.atlas.begin_frame();
-        // Coarsest first: if the atlas is too small, the fine pages are the ones left out.
-        for &key in list.iter().rev() {
-            match self.pages.atlas.place(key) {
-                Placed::Resident(_) => {}
-                Placed::Upload(slot) => match t.cache_mut().get(key) {
-                    Some(data) => {
-                        let (tw, th) = self.pages.tile;
-                        pf.bytes += self.pages.write(queue, slot, (0, 0), (tw, th), &data);
-                        pf.uploads += 1;
-                        // Its light, from the pages the cache holds around it.
-                        let tl = Instant::now();
-                        let cache = t.cache_mut();
-                        let mut read = |k: TileKey| {
-                            if k == key {
-                                Some(data.clone())
-                            } else {
-                                cache.get(k)
-                            }
-                        };
-                        if let Some(missing) = self.light.compute(key, &mut read, &mut light) {
-                            pf.bytes += self.pages.write_light(queue, slot, &light);
-                            self.light_frame.0 += 1;
-                            if missing.is_empty() {
-                                self.light_partial.remove(&key);
-                            } else {
-                                for &m in &missing {
-                                    cache.request(m);
-                                }
-                                self.light_partial.insert(key, missing);
-                            }
-                        }
-                        self.light_frame.1 += tl.elapsed().as_secs_f64() * 1e6;
+        let mut uploads: Vec<(u32, TileKey, std::sync::Arc<[f32]>)> = Vec::new();
+        let placed = place_pages(
+            &mut self.pages.atlas,
+            t,
+            drawn,
+            &mut list,
+            |slot, key, data, _| uploads.push((slot, key, data.clone())),
+        );
+        let (tw, th) = self.pages.tile;
+        for (slot, key, data) in uploads {
+            pf.bytes += self.pages.write(queue, slot, (0, 0), (tw, th), &data);
+            // Its light, from the pages the cache holds around it.
+            let tl = Instant::now();
+            let cache = t.cache_mut();
+            let mut read = |k: TileKey| {
+                if k == key {
+                    Some(data.clone())
+                } else {
+                    cache.get(k)
+                }
+            };
+            if let Some(missing) = self.light.compute(key, &mut read, &mut light) {
+                pf.bytes += self.pages.write_light(queue, slot, &light);
+                self.light_frame.0 += 1;
+                if missing.is_empty() {
+                    self.light_partial.remove(&key);
+                } else {
+                    for &m in &missing {
+                        cache.request(m);
                     }
-                    None => {
-                        self.pages.atlas.remove(key);
-                        pf.missing += 1;
-                    }
-                },
-                Placed::Full => pf.missing += 1,
+                    self.light_partial.insert(key, missing);
+                }
             }
+            self.light_frame.1 += tl.elapsed().as_secs_f64() * 1e6;
         }
+        pf.pages = placed.pages;
+        pf.uploads = placed.uploads;
+        pf.missing = placed.missing;
         pf.bytes += self.pages.flush_table(queue);
         if pf.missing == 0 {
             self.build_instances(drawn.nodes.iter(), fallback);
         } else {
-            let atlas = &self.pages.atlas;
-            let mut tiles = Vec::new();
-            let ok: Vec<bool> = drawn
-                .nodes
-                .iter()
-                .map(|n| {
-                    tiles.clear();
-                    t.node_tiles(n.id, &mut tiles);
-                    tiles.iter().all(|&k| atlas.slot(k).is_some())
-                })
-                .collect();
+            let ok = drawable_nodes(t, &self.pages.atlas, &drawn.nodes);
             pf.skipped = ok.iter().filter(|&&o| !o).count() as u32;
             let nodes = drawn
                 .nodes
@@ -913,57 +883,21 @@ impl TerrainRenderer {
         self.finish(device, queue, camera, settings, lines, pf, t0)
     }
 
-    /// This frame's instances from the drawn nodes. Skirts: on every node when
-    /// `skirt_all` (a frame with fallback nodes), else on the nodes that do not morph
-    /// (SSE mode), whose level changes leave T-junctions. A skirt hangs each edge
-    /// vertex down to the node's lowest sample, which closes every crack: where two
-    /// nodes share an edge, each one's edge heights are samples of that edge or
-    /// interpolations of them, so they lie within the other node's height range.
+    /// This frame's instances from the drawn nodes ([`patch_instances`]; the apron
+    /// in the game look).
     fn build_instances<'a>(
         &mut self,
         nodes: impl Iterator<Item = &'a SelectedNode>,
         skirt_all: bool,
     ) {
-        let half = self.leaf_size / 2;
-        self.instance_data.clear();
-        self.skirts = false;
-        // The apron under the terrain's outer border: down to below its lowest height,
-        // so the edge never shows sky beneath it (the game look only).
-        let apron = (!self.settings.look.debug).then(|| {
-            let (lo, hi) = self.height_range;
-            lo - ((hi - lo) * 0.08).max(self.spacing * 8.0)
-        });
-        for n in nodes {
-            let cells = self.leaf_size << n.id.level;
-            let node_sample = [n.id.x * cells, n.id.z * cells];
-            let border = node_sample[0] == 0
-                || node_sample[1] == 0
-                || node_sample[0] + cells >= self.dims[0] - 1
-                || node_sample[1] + cells >= self.dims[1] - 1;
-            let skirt = skirt_all || !n.morph[0].is_finite() || (border && apron.is_some());
-            self.skirts |= skirt;
-            let skirt_floor = match (border, apron) {
-                (true, Some(a)) => a,
-                _ if skirt => n.min_height,
-                _ => f32::MAX,
-            };
-            for q in 0..4u32 {
-                if n.quadrants & (1 << q) == 0 {
-                    continue;
-                }
-                self.instance_data.push(Instance {
-                    node_sample,
-                    quadrant: [(q & 1) * half, (q >> 1) * half],
-                    morph: if n.morph[0].is_finite() {
-                        n.morph
-                    } else {
-                        [f32::MAX, f32::MAX]
-                    },
-                    level: n.id.level as u32,
-                    skirt_floor,
-                });
-            }
-        }
+        let p = PatchParams {
+            leaf_size: self.leaf_size,
+            dims: self.dims,
+            spacing: self.spacing,
+            height_range: self.height_range,
+            apron: !self.settings.look.debug,
+        };
+        self.skirts = patch_instances(nodes, &p, skirt_all, &mut self.instance_data);
     }
 
     /// Upload the instances, lines and globals; the frame's stats.
@@ -1043,18 +977,7 @@ impl TerrainRenderer {
                 },
                 self.pages.coarsest,
             ],
-            pages: {
-                // log2 of a power-of-two tile side (0: divide instead).
-                let log2 = |v: u32| {
-                    if v.is_power_of_two() {
-                        v.trailing_zeros()
-                    } else {
-                        0
-                    }
-                };
-                let (tw, th) = self.pages.tile;
-                [tw, th, log2(tw), log2(th)]
-            },
+            pages: Globals::page_dims(self.pages.tile),
             extra: [
                 camera.pixel_scale(),
                 (self.leaf_size / 2) as f32,
@@ -1244,7 +1167,7 @@ mod tests {
             .unwrap();
             if cap.is_some() {
                 // 39 pages, 4 a layer.
-                assert_eq!(renderer.pages.per_layer, 4);
+                assert_eq!(renderer.pages.layout.per_layer, 4);
                 assert_eq!(renderer.atlas_slots(), 39);
             }
             let target = super::super::OffscreenTarget::new(&ctx.device, 256, 144).unwrap();

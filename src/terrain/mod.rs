@@ -7,6 +7,7 @@
 mod brush;
 mod brute;
 mod context;
+pub mod draw;
 mod edit;
 mod error_metric;
 mod history;

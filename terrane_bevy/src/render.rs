@@ -1,0 +1,576 @@
+//! The render-world half: the terrain's page atlas, page table, level records,
+//! uniforms and instance buffer on the GPU, and one instanced draw (plus one for the
+//! skirts) per view in Bevy's 3D pass, through a pipeline specialised from Bevy's mesh
+//! pipeline (so the view, lights, shadows, fog and tone mapping bindings are Bevy's)
+//! with the terrain's own bind group at group 2.
+//!
+//! The terrain is queued in the `Transparent3d` phase, sorted before every
+//! transparent item (it is opaque and writes depth): Bevy's opaque meshes are drawn
+//! first, the terrain depth-tests against them, and transparent meshes blend over it.
+
+use crate::frame::TerrainDrawFrame;
+use bevy::core_pipeline::core_3d::{Transparent3d, TransparentSortingInfo3d};
+use bevy::ecs::query::QueryItem;
+use bevy::ecs::system::lifetimeless::{Read, SRes};
+use bevy::ecs::system::SystemParamItem;
+use bevy::mesh::{MeshVertexBufferLayoutRef, MeshVertexBufferLayouts, VertexBufferLayout};
+use bevy::pbr::{
+    MeshPipeline, MeshPipelineKey, MeshPipelineSystems, SetMeshViewBindGroup,
+    SetMeshViewBindingArrayBindGroup, ViewKeyCache,
+};
+use bevy::prelude::*;
+use bevy::render::extract_component::{ExtractComponent, ExtractComponentPlugin};
+use bevy::render::render_phase::{
+    AddRenderCommand, DrawFunctions, PhaseItem, PhaseItemExtraIndex, RenderCommand,
+    RenderCommandResult, SetItemPipeline, TrackedRenderPass, ViewSortedRenderPhases,
+};
+use bevy::render::render_resource::*;
+use bevy::render::renderer::{RenderDevice, RenderQueue};
+use bevy::render::sync_component::SyncComponent;
+use bevy::render::sync_world::MainEntity;
+use bevy::render::view::ExtractedView;
+use bevy::render::{Render, RenderApp, RenderStartup, RenderSystems};
+use bevy::shader::{Shader, ShaderDefVal};
+use bytemuck::{Pod, Zeroable};
+use terrane::terrain::draw::{DrawGlobals, PatchInstance, PatchMesh, TERRAIN_VERTEX_WGSL};
+
+/// The plugin's shader: its own entry points joined with Terrane's vertex stage.
+pub(crate) fn shader_source() -> String {
+    format!("{}\n{TERRAIN_VERTEX_WGSL}", include_str!("terrain.wgsl"))
+}
+
+#[derive(Resource, Clone)]
+struct TerrainShader(Handle<Shader>);
+
+pub(crate) struct TerrainRenderPlugin;
+
+impl SyncComponent for TerrainDrawFrame {
+    type Target = Self;
+}
+
+impl ExtractComponent for TerrainDrawFrame {
+    type QueryData = &'static TerrainDrawFrame;
+    type QueryFilter = ();
+    type Out = Self;
+
+    fn extract_component(item: QueryItem<'_, '_, Self::QueryData>) -> Option<Self> {
+        Some(item.clone())
+    }
+}
+
+impl Plugin for TerrainRenderPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_plugins(ExtractComponentPlugin::<TerrainDrawFrame>::default());
+        let handle = app
+            .world_mut()
+            .resource_mut::<Assets<Shader>>()
+            .add(Shader::from_wgsl(
+                shader_source(),
+                "terrane_bevy/terrain.wgsl",
+            ));
+        app.insert_resource(TerrainShader(handle.clone()));
+        let Some(render_app) = app.get_sub_app_mut(RenderApp) else {
+            return;
+        };
+        render_app
+            .insert_resource(TerrainShader(handle))
+            .add_render_command::<Transparent3d, DrawTerrain>()
+            .init_resource::<SpecializedMeshPipelines<TerrainPipeline>>()
+            .add_systems(RenderStartup, init_pipeline.after(MeshPipelineSystems))
+            .add_systems(
+                Render,
+                (
+                    prepare_terrain.in_set(RenderSystems::PrepareResources),
+                    queue_terrain.in_set(RenderSystems::QueueMeshes),
+                ),
+            );
+    }
+}
+
+/// The plugin's uniform (`BevyTerrain` in terrain.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct BevyTerrainUniform {
+    world_from_local: [[f32; 4]; 4],
+    shading: [f32; 4],
+}
+
+#[derive(Resource)]
+struct TerrainPipeline {
+    mesh_pipeline: MeshPipeline,
+    shader: Handle<Shader>,
+    layout: BindGroupLayoutDescriptor,
+    /// A position-only mesh layout, for Bevy's mesh pipeline to specialise from (its
+    /// vertex buffers are replaced by the terrain's).
+    mesh_layout: MeshVertexBufferLayoutRef,
+}
+
+fn init_pipeline(
+    mut commands: Commands,
+    mesh_pipeline: Res<MeshPipeline>,
+    shader: Res<TerrainShader>,
+    mut layouts: ResMut<MeshVertexBufferLayouts>,
+) {
+    let mut mesh = Mesh::new(
+        PrimitiveTopology::TriangleList,
+        bevy::asset::RenderAssetUsages::default(),
+    );
+    mesh.insert_attribute(Mesh::ATTRIBUTE_POSITION, vec![[0.0f32; 3]]);
+    let mesh_layout = mesh.get_mesh_vertex_buffer_layout(&mut layouts);
+    let vf = ShaderStages::VERTEX | ShaderStages::FRAGMENT;
+    let uniform = |binding, visibility| BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: BindingType::Buffer {
+            ty: BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    let pages = |binding| BindGroupLayoutEntry {
+        binding,
+        visibility: ShaderStages::VERTEX,
+        ty: BindingType::Texture {
+            sample_type: TextureSampleType::Float { filterable: false },
+            view_dimension: TextureViewDimension::D2Array,
+            multisampled: false,
+        },
+        count: None,
+    };
+    let layout = BindGroupLayoutDescriptor::new(
+        "terrane terrain",
+        &[
+            uniform(0, vf),
+            pages(1),
+            BindGroupLayoutEntry {
+                binding: 2,
+                visibility: ShaderStages::VERTEX,
+                ty: BindingType::Buffer {
+                    ty: BufferBindingType::Storage { read_only: true },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            },
+            uniform(3, ShaderStages::VERTEX),
+            pages(4),
+            uniform(5, vf),
+        ],
+    );
+    commands.insert_resource(TerrainPipeline {
+        mesh_pipeline: mesh_pipeline.clone(),
+        shader: shader.0.clone(),
+        layout,
+        mesh_layout,
+    });
+}
+
+impl SpecializedMeshPipeline for TerrainPipeline {
+    type Key = MeshPipelineKey;
+
+    fn specialize(
+        &self,
+        key: Self::Key,
+        layout: &MeshVertexBufferLayoutRef,
+    ) -> Result<RenderPipelineDescriptor, SpecializedMeshPipelineError> {
+        let mut d = self.mesh_pipeline.specialize(key, layout)?;
+        d.label = Some("terrane terrain".into());
+        // Bevy's material bindings (declared by pbr_functions' imports, unused here).
+        let defs = [ShaderDefVal::UInt("MATERIAL_BIND_GROUP".into(), 3)];
+        d.vertex.shader = self.shader.clone();
+        d.vertex.entry_point = Some("vertex".into());
+        d.vertex.shader_defs.extend(defs.iter().cloned());
+        d.vertex.buffers = vec![
+            VertexBufferLayout {
+                array_stride: 8,
+                step_mode: VertexStepMode::Vertex,
+                attributes: vec![VertexAttribute {
+                    format: VertexFormat::Uint32x2,
+                    offset: 0,
+                    shader_location: 0,
+                }],
+            },
+            VertexBufferLayout {
+                array_stride: std::mem::size_of::<PatchInstance>() as u64,
+                step_mode: VertexStepMode::Instance,
+                attributes: vec![
+                    VertexAttribute {
+                        format: VertexFormat::Uint32x2,
+                        offset: 0,
+                        shader_location: 1,
+                    },
+                    VertexAttribute {
+                        format: VertexFormat::Uint32x2,
+                        offset: 8,
+                        shader_location: 2,
+                    },
+                    VertexAttribute {
+                        format: VertexFormat::Float32x2,
+                        offset: 16,
+                        shader_location: 3,
+                    },
+                    VertexAttribute {
+                        format: VertexFormat::Uint32,
+                        offset: 24,
+                        shader_location: 4,
+                    },
+                    VertexAttribute {
+                        format: VertexFormat::Float32,
+                        offset: 28,
+                        shader_location: 5,
+                    },
+                ],
+            },
+        ];
+        let frag = d
+            .fragment
+            .as_mut()
+            .expect("the mesh pipeline has a fragment stage");
+        frag.shader = self.shader.clone();
+        frag.entry_point = Some("fragment".into());
+        frag.shader_defs.extend(defs.iter().cloned());
+        d.layout.truncate(2);
+        d.layout.push(self.layout.clone());
+        // Skirts hang both ways; the terrain is seen from above and below its edges.
+        d.primitive.cull_mode = None;
+        Ok(d)
+    }
+}
+
+/// The terrain's GPU resources (a component on its render entity).
+#[derive(Component)]
+pub(crate) struct TerrainGpu {
+    atlas: Texture,
+    globals: Buffer,
+    _levels: Buffer,
+    bevy: Buffer,
+    table: Buffer,
+    table_len: usize,
+    instances: Buffer,
+    instance_cap: usize,
+    grid: Buffer,
+    indices: Buffer,
+    tri_count: u32,
+    skirt_count: u32,
+    skirts: bool,
+    count: u32,
+    frame: u64,
+    layout_key: terrane::terrain::draw::AtlasLayout,
+    bind_group: BindGroup,
+    _light: Texture,
+}
+
+fn uniform_buffer(device: &RenderDevice, label: &str, bytes: &[u8]) -> Buffer {
+    device.create_buffer_with_data(&BufferInitDescriptor {
+        label: Some(label),
+        contents: bytes,
+        usage: BufferUsages::UNIFORM | BufferUsages::COPY_DST,
+    })
+}
+
+fn instance_buffer(device: &RenderDevice, cap: usize) -> Buffer {
+    device.create_buffer(&BufferDescriptor {
+        label: Some("terrane instances"),
+        size: (cap * std::mem::size_of::<PatchInstance>()) as u64,
+        usage: BufferUsages::VERTEX | BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn bind_group(
+    device: &RenderDevice,
+    cache: &PipelineCache,
+    pipeline: &TerrainPipeline,
+    atlas: &Texture,
+    light: &Texture,
+    globals: &Buffer,
+    table: &Buffer,
+    levels: &Buffer,
+    bevy: &Buffer,
+) -> BindGroup {
+    let array = TextureViewDescriptor {
+        dimension: Some(TextureViewDimension::D2Array),
+        ..default()
+    };
+    let atlas_view = atlas.create_view(&array);
+    let light_view = light.create_view(&array);
+    device.create_bind_group(
+        "terrane terrain",
+        &cache.get_bind_group_layout(&pipeline.layout),
+        &[
+            BindGroupEntry {
+                binding: 0,
+                resource: globals.as_entire_binding(),
+            },
+            BindGroupEntry {
+                binding: 1,
+                resource: BindingResource::TextureView(&atlas_view),
+            },
+            BindGroupEntry {
+                binding: 2,
+                resource: table.as_entire_binding(),
+            },
+            BindGroupEntry {
+                binding: 3,
+                resource: levels.as_entire_binding(),
+            },
+            BindGroupEntry {
+                binding: 4,
+                resource: BindingResource::TextureView(&light_view),
+            },
+            BindGroupEntry {
+                binding: 5,
+                resource: bevy.as_entire_binding(),
+            },
+        ],
+    )
+}
+
+/// Create the GPU resources of new terrains; apply each frame's page uploads, table,
+/// instances and uniforms.
+fn prepare_terrain(
+    mut commands: Commands,
+    device: Res<RenderDevice>,
+    queue: Res<RenderQueue>,
+    cache: Res<PipelineCache>,
+    pipeline: Option<Res<TerrainPipeline>>,
+    mut terrains: Query<(Entity, &TerrainDrawFrame, Option<&mut TerrainGpu>)>,
+) {
+    let Some(pipeline) = pipeline else {
+        return;
+    };
+    for (e, f, gpu) in &mut terrains {
+        let bevy_u = BevyTerrainUniform {
+            world_from_local: f.world_from_local.to_cols_array_2d(),
+            shading: [f.roughness, 0.3, 0.0, 0.0],
+        };
+        let mut fresh = None;
+        let gpu = match gpu {
+            Some(g) if g.layout_key == f.layout && g.table_len == f.table_len => g.into_inner(),
+            _ => {
+                let [w, h, layers] = f.layout.extent();
+                let atlas = device.create_texture(&TextureDescriptor {
+                    label: Some("terrane height pages"),
+                    size: Extent3d {
+                        width: w,
+                        height: h,
+                        depth_or_array_layers: layers,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: TextureDimension::D2,
+                    format: TextureFormat::R32Float,
+                    usage: TextureUsages::TEXTURE_BINDING | TextureUsages::COPY_DST,
+                    view_formats: &[],
+                });
+                let light = device.create_texture(&TextureDescriptor {
+                    label: Some("terrane light pages (unused)"),
+                    size: Extent3d {
+                        width: 1,
+                        height: 1,
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: TextureDimension::D2,
+                    format: TextureFormat::Rg8Unorm,
+                    usage: TextureUsages::TEXTURE_BINDING,
+                    view_formats: &[],
+                });
+                let globals =
+                    uniform_buffer(&device, "terrane globals", bytemuck::bytes_of(&f.globals));
+                let levels =
+                    uniform_buffer(&device, "terrane levels", bytemuck::cast_slice(&f.levels));
+                let bevy = uniform_buffer(&device, "terrane bevy", bytemuck::bytes_of(&bevy_u));
+                let table = device.create_buffer(&BufferDescriptor {
+                    label: Some("terrane page table"),
+                    size: (f.table_len.max(1) * 4) as u64,
+                    usage: BufferUsages::STORAGE | BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                let mesh = PatchMesh::quarter(f.leaf_size / 2);
+                let grid = device.create_buffer_with_data(&BufferInitDescriptor {
+                    label: Some("terrane patch vertices"),
+                    contents: bytemuck::cast_slice(&mesh.vertices),
+                    usage: BufferUsages::VERTEX,
+                });
+                let mut idx = mesh.triangles.clone();
+                idx.extend_from_slice(&mesh.skirt);
+                let indices = device.create_buffer_with_data(&BufferInitDescriptor {
+                    label: Some("terrane patch indices"),
+                    contents: bytemuck::cast_slice(&idx),
+                    usage: BufferUsages::INDEX,
+                });
+                let bind_group = bind_group(
+                    &device, &cache, &pipeline, &atlas, &light, &globals, &table, &levels, &bevy,
+                );
+                fresh.insert(TerrainGpu {
+                    atlas,
+                    globals,
+                    _levels: levels,
+                    bevy,
+                    table,
+                    table_len: f.table_len,
+                    instances: instance_buffer(&device, 1024),
+                    instance_cap: 1024,
+                    grid,
+                    indices,
+                    tri_count: mesh.triangles.len() as u32,
+                    skirt_count: mesh.skirt.len() as u32,
+                    skirts: false,
+                    count: 0,
+                    frame: 0,
+                    layout_key: f.layout,
+                    bind_group,
+                    _light: light,
+                })
+            }
+        };
+        if gpu.frame != f.frame {
+            gpu.frame = f.frame;
+            let (tw, th) = f.layout.tile;
+            for (slot, data) in f.uploads.iter() {
+                let [x, y, z] = f.layout.slot_origin(*slot);
+                queue.write_texture(
+                    TexelCopyTextureInfo {
+                        texture: &gpu.atlas,
+                        mip_level: 0,
+                        origin: Origin3d { x, y, z },
+                        aspect: TextureAspect::All,
+                    },
+                    bytemuck::cast_slice(data),
+                    TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(tw * 4),
+                        rows_per_image: None,
+                    },
+                    Extent3d {
+                        width: tw,
+                        height: th,
+                        depth_or_array_layers: 1,
+                    },
+                );
+            }
+            if let Some(t) = &f.table {
+                queue.write_buffer(&gpu.table, 0, bytemuck::cast_slice(t));
+            }
+            if f.instances.len() > gpu.instance_cap {
+                gpu.instance_cap = f.instances.len().next_power_of_two();
+                gpu.instances = instance_buffer(&device, gpu.instance_cap);
+            }
+            if !f.instances.is_empty() {
+                queue.write_buffer(&gpu.instances, 0, bytemuck::cast_slice(&f.instances));
+            }
+            queue.write_buffer(&gpu.globals, 0, bytemuck::bytes_of(&f.globals));
+            queue.write_buffer(&gpu.bevy, 0, bytemuck::bytes_of(&bevy_u));
+            gpu.count = f.instances.len() as u32;
+            gpu.skirts = f.skirts;
+        }
+        if let Some(g) = fresh {
+            commands.entity(e).insert(g);
+        }
+    }
+}
+
+/// Queue every terrain with instances in every 3D view's `Transparent3d` phase, drawn
+/// before everything else in it.
+#[allow(clippy::too_many_arguments)]
+fn queue_terrain(
+    draw_functions: Res<DrawFunctions<Transparent3d>>,
+    pipeline: Option<Res<TerrainPipeline>>,
+    mut pipelines: ResMut<SpecializedMeshPipelines<TerrainPipeline>>,
+    cache: Res<PipelineCache>,
+    terrains: Query<(Entity, &MainEntity, &TerrainGpu)>,
+    mut phases: ResMut<ViewSortedRenderPhases<Transparent3d>>,
+    views: Query<&ExtractedView>,
+    view_keys: Res<ViewKeyCache>,
+) {
+    let Some(pipeline) = pipeline else {
+        return;
+    };
+    let draw = draw_functions.read().id::<DrawTerrain>();
+    for view in &views {
+        let Some(phase) = phases.get_mut(&view.retained_view_entity) else {
+            continue;
+        };
+        let Some(&view_key) = view_keys.get(&view.retained_view_entity) else {
+            continue;
+        };
+        let key = view_key
+            | MeshPipelineKey::from_primitive_topology_and_strip_index(
+                PrimitiveTopology::TriangleList,
+                None,
+            );
+        for (e, main, gpu) in &terrains {
+            if gpu.count == 0 {
+                continue;
+            }
+            let id = match pipelines.specialize(&cache, &pipeline, key, &pipeline.mesh_layout) {
+                Ok(id) => id,
+                Err(err) => {
+                    error_once!("terrane terrain pipeline: {err}");
+                    continue;
+                }
+            };
+            phase.add_transient(Transparent3d {
+                sorting_info: TransparentSortingInfo3d::Sorted {
+                    mesh_center: Vec3::ZERO,
+                    depth_bias: f32::NEG_INFINITY,
+                },
+                distance: f32::NEG_INFINITY,
+                pipeline: id,
+                entity: (e, *main),
+                draw_function: draw,
+                batch_range: 0..1,
+                extra_index: PhaseItemExtraIndex::None,
+                indexed: true,
+            });
+        }
+    }
+}
+
+type DrawTerrain = (
+    SetItemPipeline,
+    SetMeshViewBindGroup<0>,
+    SetMeshViewBindingArrayBindGroup<1>,
+    DrawTerrainPatches,
+);
+
+/// Bind the terrain's group 2, its buffers, and draw the instances (and the skirts).
+struct DrawTerrainPatches;
+
+impl<P: PhaseItem> RenderCommand<P> for DrawTerrainPatches {
+    type Param = SRes<PipelineCache>;
+    type ViewQuery = ();
+    type ItemQuery = Read<TerrainGpu>;
+
+    fn render<'w>(
+        _item: &P,
+        _view: (),
+        gpu: Option<&'w TerrainGpu>,
+        _param: SystemParamItem<'w, '_, Self::Param>,
+        pass: &mut TrackedRenderPass<'w>,
+    ) -> RenderCommandResult {
+        let Some(gpu) = gpu else {
+            return RenderCommandResult::Skip;
+        };
+        pass.set_bind_group(2, &gpu.bind_group, &[]);
+        pass.set_vertex_buffer(0, gpu.grid.slice(..));
+        pass.set_vertex_buffer(1, gpu.instances.slice(..));
+        pass.set_index_buffer(gpu.indices.slice(..), IndexFormat::Uint32);
+        pass.draw_indexed(0..gpu.tri_count, 0, 0..gpu.count);
+        if gpu.skirts {
+            pass.draw_indexed(
+                gpu.tri_count..gpu.tri_count + gpu.skirt_count,
+                0,
+                0..gpu.count,
+            );
+        }
+        RenderCommandResult::Success
+    }
+}
+
+/// Size check of the shared uniform against what the render world uploads.
+const _: () = assert!(std::mem::size_of::<DrawGlobals>() == 160);
