@@ -106,8 +106,7 @@ fn setup(
             ..default()
         }),
         Exposure::SUNLIGHT,
-        Transform::from_xyz(-150.0, 420.0, -150.0)
-            .looking_at(Vec3::new(512.0, 80.0, 512.0), Vec3::Y),
+        Transform::from_xyz(120.0, 380.0, 160.0).looking_at(Vec3::new(600.0, 60.0, 640.0), Vec3::Y),
         DistanceFog {
             color: Color::srgb(0.62, 0.74, 0.88),
             directional_light_color: Color::srgba(1.0, 0.95, 0.85, 0.5),
@@ -121,7 +120,7 @@ fn setup(
     ));
     commands.spawn((
         DirectionalLight {
-            illuminance: light_consts::lux::AMBIENT_DAYLIGHT,
+            illuminance: light_consts::lux::RAW_SUNLIGHT,
             shadow_maps_enabled: true,
             ..default()
         },

@@ -6,8 +6,10 @@ use crate::convert::{quat_to_t, vec3_to_t};
 use crate::source::{TerrainCamera, TerrainSettings, TerrainState};
 use bevy::camera::Projection;
 use bevy::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
+use terrane::stream::PageAtlas;
 use terrane::terrain::draw::{
     drawable_nodes, level_records, patch_instances, place_pages, AtlasLayout, DrawGlobals,
     PatchInstance, PatchParams, MAX_DRAW_LEVELS,
@@ -43,6 +45,11 @@ pub struct TerrainFrameStats {
 pub(crate) struct TerrainDrawFrame {
     /// Counts frames, so the render world applies each frame's uploads once.
     pub frame: u64,
+    /// The frame whose GPU state this one's uploads complete (0: from an empty atlas).
+    /// A render world that did not apply exactly that frame sets `resync` instead.
+    pub base: u64,
+    /// Asks the main world to start from an empty atlas (see `TerrainCore::resync`).
+    pub resync: Arc<AtomicBool>,
     pub layout: AtlasLayout,
     pub levels: [[u32; 4]; MAX_DRAW_LEVELS],
     pub table_len: usize,
@@ -127,6 +134,12 @@ pub(crate) fn terrain_frames(
         let Some(tcam) = terrane_camera(cam, cam_gt, proj, gt, origin) else {
             continue;
         };
+        if core.resync.swap(false, Ordering::AcqRel) {
+            // The render world missed some uploads: everything goes up again.
+            core.atlas = PageAtlas::new(core.terrain.cache().source().info(), core.slots);
+            core.table_dirty = true;
+            core.sent = 0;
+        }
         let mut drawn = std::mem::take(&mut core.drawn);
         let st = match core.terrain.frame(&tcam, &settings.lod, &mut drawn) {
             Ok(s) => s,
@@ -154,7 +167,7 @@ pub(crate) fn terrain_frames(
         core.table_dirty = false;
         // Fallback nodes meet finer neighbours with T-junctions: skirts on all.
         let fallback = core.terrain.fallback_error() > 0.0;
-        let params = PatchParams::of(&core.terrain, true);
+        let params = PatchParams::of(&core.terrain, settings.apron);
         let skirts = if placed.missing == 0 {
             patch_instances(drawn.nodes.iter(), &params, fallback, &mut core.instances)
         } else {
@@ -202,6 +215,8 @@ pub(crate) fn terrain_frames(
         };
         let frame = TerrainDrawFrame {
             frame: *frame_no,
+            base: core.sent,
+            resync: core.resync.clone(),
             layout: core.layout,
             levels,
             table_len,
@@ -215,6 +230,7 @@ pub(crate) fn terrain_frames(
             roughness: settings.roughness,
         };
         core.drawn = drawn;
+        core.sent = *frame_no;
         drop(guard);
         let stats = TerrainFrameStats {
             frame_us: t0.elapsed().as_secs_f64() * 1e6,

@@ -32,6 +32,7 @@ use bevy::render::view::ExtractedView;
 use bevy::render::{Render, RenderApp, RenderStartup, RenderSystems};
 use bevy::shader::{Shader, ShaderDefVal};
 use bytemuck::{Pod, Zeroable};
+use std::sync::atomic::Ordering;
 use terrane::terrain::draw::{DrawGlobals, PatchInstance, PatchMesh, TERRAIN_VERTEX_WGSL};
 
 /// The plugin's shader: its own entry points joined with Terrane's vertex stage.
@@ -428,7 +429,14 @@ fn prepare_terrain(
                 })
             }
         };
-        if gpu.frame != f.frame {
+        if gpu.frame != f.frame && f.base != 0 && gpu.frame != f.base {
+            // This frame's uploads build on a frame this GPU copy never saw (a frame
+            // the render world skipped, or a new copy): draw nothing until the main
+            // world starts again from an empty atlas.
+            f.resync.store(true, Ordering::Release);
+            gpu.frame = u64::MAX;
+            gpu.count = 0;
+        } else if gpu.frame != f.frame {
             gpu.frame = f.frame;
             let (tw, th) = f.layout.tile;
             for (slot, data) in f.uploads.iter() {

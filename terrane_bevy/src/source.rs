@@ -3,6 +3,7 @@
 
 use bevy::prelude::*;
 use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex, MutexGuard};
 use terrane::heightfield::{GenerateParams, HeightFormat, Heightfield, LoadOptions};
 use terrane::picking::{PickerParams, TerrainPicker, DEFAULT_CHUNK_BUDGET};
@@ -63,6 +64,10 @@ pub struct TerrainSettings {
     pub history_bytes: usize,
     /// Surface roughness for Bevy's PBR (perceptual, 0..1).
     pub roughness: f32,
+    /// Hang a wall from the terrain's outer border down to each border node's lowest
+    /// height, so the terrain reads as a solid block from outside (Terrane's game look
+    /// does; default on).
+    pub apron: bool,
 }
 
 impl Default for TerrainSettings {
@@ -76,6 +81,7 @@ impl Default for TerrainSettings {
             picker_bytes: DEFAULT_CHUNK_BUDGET,
             history_bytes: terrane::terrain::DEFAULT_HISTORY_BUDGET,
             roughness: 0.92,
+            apron: true,
         }
     }
 }
@@ -117,6 +123,14 @@ pub struct TerrainCore {
     pub(crate) instances: Vec<PatchInstance>,
     /// Whether the GPU copy needs the whole table again.
     pub(crate) table_dirty: bool,
+    /// Atlas slots (the atlas starts empty again after a resync).
+    pub(crate) slots: u32,
+    /// The frame number last handed to the render world (0: none since the atlas was
+    /// last empty).
+    pub(crate) sent: u64,
+    /// Set by the render world when it missed a frame's uploads: the next frame starts
+    /// from an empty atlas and uploads every page it draws again.
+    pub(crate) resync: Arc<AtomicBool>,
 }
 
 impl TerrainState {
@@ -152,6 +166,9 @@ impl TerrainState {
                 list: Vec::new(),
                 instances: Vec::new(),
                 table_dirty: true,
+                slots,
+                sent: 0,
+                resync: Arc::default(),
             })),
             path: None,
             warnings: Vec::new(),
