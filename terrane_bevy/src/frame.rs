@@ -23,6 +23,9 @@ pub struct TerrainFrameStats {
     pub selected: u32,
     /// Nodes drawn (after streaming fallback, less those whose pages had no slot).
     pub drawn: u32,
+    /// Drawn nodes standing in, at a coarser level, for selected nodes whose pages
+    /// were not loaded yet (streaming).
+    pub fallback_nodes: u32,
     /// Instances (node quadrants) drawn.
     pub instances: u32,
     /// Pages the drawn nodes read.
@@ -205,6 +208,7 @@ pub(crate) fn terrain_frames(
         let stats = TerrainFrameStats {
             selected: st.selected,
             drawn: drawn.nodes.len() as u32,
+            fallback_nodes: st.fallback_nodes,
             instances: instances.len() as u32,
             pages: placed.pages,
             page_uploads: placed.uploads,

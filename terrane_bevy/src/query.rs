@@ -44,11 +44,8 @@ pub(crate) fn cast(
     let wr = WorldRay {
         origin: origin + vec3_to_t(o).as_dvec3(),
         dir: vec3_to_t(d / len),
-        t_max: if max.is_finite() {
-            max / len * len
-        } else {
-            f32::INFINITY
-        },
+        // No scale in the terrain's transform: local metres are world units.
+        t_max: max,
     };
     let hit = core.picker.closest_hit(&wr).ok()??;
     let local = vec3_from_t((hit.position - origin).as_vec3());

@@ -135,3 +135,220 @@ fn the_plugin_covers_the_pixels_terranes_renderer_covers() {
         assert!(j >= 0.99, "view {i}: IoU {j:.4} < 0.99");
     }
 }
+
+/// Depth: a Bevy mesh (an unlit red plane at the terrain's middle height) and the
+/// terrain hide each other where Terrane's depth says. The terrain is drawn at full
+/// resolution (SSE with a 0.01 px error), so its surface is the heightfield's
+/// triangles and the reference is exact: per pixel centre, the plane shows where the
+/// ray meets it before the core picker's terrain hit. The tolerance is the contour
+/// where the two surfaces cross: at most 0.1 % of the pixels
+/// may disagree.
+#[test]
+fn bevy_meshes_meet_the_terrain_where_terranes_depth_says() {
+    if !have_gpu() {
+        return;
+    }
+    let hf = heightfield();
+    let (lo, hi) = hf.height_range();
+    let level = 0.5 * (lo + hi);
+    let settings = TerrainSettings {
+        lod: terrane::terrain::LodSettings::sse(0.01, 1 << 20),
+        ..Default::default()
+    };
+    let t = Terrain::new(hf.clone(), settings.stream.leaf_size).unwrap();
+    let mut picker = terrane::picking::TerrainPicker::for_terrain(
+        &t,
+        terrane::picking::PickerParams::default(),
+        64 << 20,
+    )
+    .unwrap();
+    let views = [
+        (
+            Vec3::new(300.0, 700.0, 200.0),
+            Vec3::new(520.0, level, 560.0),
+        ),
+        (Vec3::new(900.0, 450.0, 950.0), Vec3::new(400.0, lo, 300.0)),
+    ];
+    for (i, (eye, at)) in views.into_iter().enumerate() {
+        let tr = Transform::from_translation(eye).looking_at(at, Vec3::Y);
+        let proj = PerspectiveProjection {
+            fov: 1.0,
+            near: 0.5,
+            far: 5000.0,
+            ..default()
+        };
+        let cam = terrane_camera(&tr, &proj);
+        let mut h = Harness::new(
+            TerrainSource::Heightfield(Arc::new(hf.clone())),
+            settings.clone(),
+            tr,
+            proj,
+            (W, H),
+        );
+        {
+            let w = h.app.world_mut();
+            let mesh = w
+                .resource_mut::<Assets<Mesh>>()
+                .add(Plane3d::default().mesh().size(4000.0, 4000.0));
+            let mat = w
+                .resource_mut::<Assets<StandardMaterial>>()
+                .add(StandardMaterial {
+                    base_color: Color::srgb(1.0, 0.0, 0.0),
+                    unlit: true,
+                    ..default()
+                });
+            w.spawn((
+                Mesh3d(mesh),
+                MeshMaterial3d(mat),
+                Transform::from_xyz(512.0, level, 512.0),
+            ));
+        }
+        h.frames(3);
+        let bevy = h.capture();
+        save(&format!("depth{i}-bevy.png"), &bevy, W, H);
+        let plane_bevy: Vec<bool> = bevy
+            .chunks_exact(4)
+            .map(|p| p[0] > 200 && p[1] < 40 && p[2] < 40)
+            .collect();
+        let mut plane_ref = Vec::with_capacity((W * H) as usize);
+        for py in 0..H {
+            for px in 0..W {
+                let d = cam.pixel_ray(px as f32 + 0.5, py as f32 + 0.5);
+                let o = cam.position;
+                let t_plane = (level as f64 - o.y) / d.y as f64;
+                let t_terrain = picker
+                    .closest_hit(&terrane::picking::WorldRay {
+                        origin: o,
+                        dir: d,
+                        t_max: f32::INFINITY,
+                    })
+                    .unwrap()
+                    .map_or(f64::INFINITY, |h| h.t as f64);
+                // The plane is 4 km square around (512, 512).
+                let at = o + d.as_dvec3() * t_plane;
+                let on_plane = (at.x - 512.0).abs() <= 2000.0 && (at.z - 512.0).abs() <= 2000.0;
+                plane_ref.push(t_plane > 0.0 && on_plane && t_plane < t_terrain);
+            }
+        }
+        let differ = plane_bevy
+            .iter()
+            .zip(&plane_ref)
+            .filter(|(a, b)| a != b)
+            .count();
+        let shown = plane_ref.iter().filter(|p| **p).count();
+        let frac = differ as f64 / plane_ref.len() as f64;
+        println!(
+            "depth view {i}: the plane shows on {shown} of {} pixels; Bevy and Terrane's depth disagree on {differ} ({:.2} %)",
+            plane_ref.len(),
+            frac * 100.0
+        );
+        assert!(
+            shown > 2000 && shown < plane_ref.len() - 2000,
+            "view {i}: both are in view"
+        );
+        assert!(frac <= 0.001, "view {i}: {differ} pixels disagree");
+    }
+}
+
+/// A tiled GeoTIFF streamed through small CPU and GPU budgets: a low flight never
+/// shows the sky through the terrain (coarser resident pages stand in for pages not
+/// loaded yet, with skirts), and the budgets were small enough to matter.
+#[test]
+fn a_streamed_file_shows_no_sky_through_the_terrain() {
+    if !have_gpu() {
+        return;
+    }
+    let hf = Heightfield::generate(&GenerateParams {
+        spacing: 4.0,
+        amplitude: 300.0,
+        feature_size: 1500.0,
+        ..GenerateParams::new(1025, 1025, 7)
+    })
+    .unwrap();
+    let dir = std::env::temp_dir().join(format!("terrane-bevy-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("stream.tif");
+    let src = terrane::stream::MemorySource::new(Arc::new(hf.clone()), 128).unwrap();
+    terrane::stream::write_cog(&src, &path, &terrane::stream::CogOptions::default()).unwrap();
+    let page = 128 * 128 * 4;
+    let settings = TerrainSettings {
+        stream: terrane::terrain::StreamOptions {
+            leaf_size: 16,
+            cache: terrane::stream::PageCacheOptions {
+                budget_bytes: 48 * page,
+                pinned_tiles_per_level: 16,
+                ..Default::default()
+            },
+            loads_per_frame: 2,
+            ..Default::default()
+        },
+        atlas_bytes: 24 * page,
+        lod: terrane::terrain::LodSettings {
+            view_distance: Some(40_000.0),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let proj = PerspectiveProjection {
+        fov: 1.0,
+        near: 0.5,
+        far: 8000.0,
+        ..default()
+    };
+    let pose = |f: u32| {
+        // 60 m per frame across the terrain, 120 m above the ground, looking ahead and
+        // down steeply enough that every pixel's ray meets the ground.
+        let x = 800.0 + 60.0 * f as f32;
+        let z = 900.0 + 40.0 * f as f32;
+        let ground = hf.height_triangulated(x, z);
+        let eye = Vec3::new(x, ground + 120.0, z);
+        let ahead = Vec3::new(60.0, 0.0, 40.0).normalize();
+        Transform::from_translation(eye).looking_at(eye + ahead * 40.0 - Vec3::Y * 100.0, Vec3::Y)
+    };
+    let mut h = Harness::new(TerrainSource::file(&path), settings, pose(0), proj, (W, H));
+    // Every frame's stats (captures run several frames).
+    #[derive(Resource, Default)]
+    struct Totals {
+        frames: u32,
+        fallback_frames: u32,
+        uploads: u64,
+        missing: u32,
+    }
+    h.app.init_resource::<Totals>().add_systems(
+        Last,
+        |s: Query<&terrane_bevy::TerrainFrameStats>, mut t: ResMut<Totals>| {
+            for s in &s {
+                t.frames += 1;
+                t.fallback_frames += (s.fallback_nodes > 0) as u32;
+                t.uploads += s.page_uploads as u64;
+                t.missing += s.pages_missing;
+            }
+        },
+    );
+    for f in 0..36 {
+        *h.app.world_mut().get_mut::<Transform>(h.camera).unwrap() = pose(f);
+        let px = h.capture();
+        let stats = *h
+            .app
+            .world()
+            .get::<terrane_bevy::TerrainFrameStats>(h.terrain)
+            .expect("the file opened and was drawn");
+        let sky = mask_not(&px, CLEAR, 2).iter().filter(|m| !**m).count();
+        if sky > 0 {
+            save("stream-sky.png", &px, W, H);
+        }
+        assert_eq!(sky, 0, "frame {f}: {sky} sky pixels ({stats:?})");
+    }
+    let t = h.app.world().resource::<Totals>();
+    println!(
+        "streamed: {} frames, fallback in {}, {} page uploads, {} pages without a slot",
+        t.frames, t.fallback_frames, t.uploads, t.missing
+    );
+    assert_eq!(t.missing, 0, "every drawn node's pages had a slot");
+    assert!(
+        t.fallback_frames > 0,
+        "the cache budget made frames fall back"
+    );
+    assert!(t.uploads > 24, "the atlas reused its slots");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -7,6 +7,7 @@ use bevy::app::PluginsState;
 use bevy::camera::{Projection, RenderTarget};
 use bevy::core_pipeline::tonemapping::Tonemapping;
 use bevy::log::LogPlugin;
+use bevy::picking::mesh_picking::MeshPickingPlugin;
 use bevy::prelude::*;
 use bevy::render::render_resource::{TextureFormat, TextureUsages};
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
@@ -57,15 +58,17 @@ impl Harness {
         let mut app = App::new();
         app.add_plugins(
             DefaultPlugins
+                // A primary window entity that never opens (no winit): Bevy's picking
+                // only maps pointers to cameras when one exists.
                 .set(WindowPlugin {
-                    primary_window: None,
+                    primary_window: Some(Window::default()),
                     exit_condition: ExitCondition::DontExit,
                     ..default()
                 })
                 .disable::<WinitPlugin>()
                 .disable::<LogPlugin>(),
         )
-        .add_plugins(TerranePlugin)
+        .add_plugins((TerranePlugin, MeshPickingPlugin))
         .insert_resource(ClearColor(Color::srgb_u8(CLEAR[0], CLEAR[1], CLEAR[2])));
         while app.plugins_state() == PluginsState::Adding {
             bevy::tasks::tick_global_task_pools_on_main_thread();
