@@ -14,28 +14,13 @@
 use super::pass::{globals_bind_group, texture_entry, uniform_entry};
 use super::RenderError;
 use crate::math::Aabb2;
-use crate::tiles::{Atlas, CachePlan, ChunkCache, PlanDraw, SceneError, TileQuad, TileScene};
-use bytemuck::{Pod, Zeroable};
+use crate::tiles::{
+    Atlas, CachePlan, ChunkCache, PlanDraw, SceneError, TileGlobals, TileQuad, TileScene,
+};
 use std::time::Instant;
 
-/// WGSL of the tile pass (`shaders/tiles.wgsl`).
-pub const TILES_WGSL: &str = include_str!("../../shaders/tiles.wgsl");
+pub use crate::tiles::TILES_WGSL;
 
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct Globals {
-    origin: [f32; 2],
-    zoom: f32,
-    _pad: f32,
-    target: [f32; 2],
-    _pad2: [f32; 2],
-}
-
-// SAFETY: TileQuad is repr(C), 40 bytes of f32/u16/u8 fields with no padding
-// (8 + 4 + 4 + 2 + 2 + 4 + 8 + 4 + 4, checked below), and every bit pattern is a valid
-// value.
-unsafe impl Zeroable for TileQuad {}
-unsafe impl Pod for TileQuad {}
 const _: () = assert!(std::mem::size_of::<TileQuad>() == 40);
 const QUAD_BYTES: u64 = std::mem::size_of::<TileQuad>() as u64;
 
@@ -202,7 +187,7 @@ impl TileRenderer {
         }
         let globals = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("terrane tile globals"),
-            size: std::mem::size_of::<Globals>() as u64,
+            size: std::mem::size_of::<TileGlobals>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -371,22 +356,9 @@ impl TileRenderer {
         camera: Camera2,
         target: (u32, u32),
     ) -> Result<u64, RenderError> {
-        if !(camera.zoom > 0.0
-            && camera.zoom.is_finite()
-            && camera.x.is_finite()
-            && camera.y.is_finite())
-        {
-            return Err(RenderError::Setup(format!("bad 2D camera {camera:?}")));
-        }
-        let g = Globals {
-            origin: [camera.x, camera.y],
-            zoom: camera.zoom,
-            _pad: 0.0,
-            target: [target.0.max(1) as f32, target.1.max(1) as f32],
-            _pad2: [0.0; 2],
-        };
+        let g = TileGlobals::new(camera, target).map_err(RenderError::Setup)?;
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&g));
-        Ok(std::mem::size_of::<Globals>() as u64)
+        Ok(std::mem::size_of::<TileGlobals>() as u64)
     }
 
     /// Upload `batches` back to back into the per-frame buffer (growing it), one

@@ -28,9 +28,10 @@ use crate::spatial::BroadphaseError;
 use glam::Vec2;
 
 /// One textured quad: a tile image placed in the world, possibly stretched and
-/// rotated. 40 bytes, `repr(C)`, uploaded as is by the GPU pass.
+/// rotated. 40 bytes, `repr(C)` with no padding (`Pod`), uploaded as is by the GPU
+/// passes (Terrane's and the Bevy plugin's).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct TileQuad {
     /// World position of the quad's top-left corner, map pixels (y down); the quad is
     /// rotated about this corner.

@@ -22,6 +22,7 @@ mod map;
 mod object_art;
 mod object_outline;
 mod objects;
+mod pass;
 mod software;
 mod stagger;
 #[cfg(feature = "tiled")]
@@ -57,6 +58,7 @@ pub use objects::{
     ArtQuad, DrawOrder, MapObject, ObjectLayer, ObjectShape, TextAlign, TextObject, TextVAlign,
     DEFAULT_OBJECT_COLOR,
 };
+pub use pass::{TileGlobals, TILES_WGSL};
 pub use software::{rasterize, render_view, Atlas, TileRenderError, View2};
 pub use text::{
     em_scale, is_embedded_family, layout_text, text_coverage, text_decorations, text_face,

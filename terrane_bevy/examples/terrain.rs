@@ -51,12 +51,12 @@ fn parse_args() -> Result<Args, String> {
     Ok(a)
 }
 
-fn main() {
+fn main() -> AppExit {
     let args = match parse_args() {
         Ok(a) => a,
         Err(e) => {
             eprintln!("terrain example: {e}");
-            std::process::exit(2);
+            return AppExit::error();
         }
     };
     App::new()
@@ -76,7 +76,7 @@ fn main() {
         .insert_resource(ClearColor(Color::srgb(0.62, 0.74, 0.88)))
         .add_systems(Startup, setup)
         .add_systems(Update, (fly, edit_keys, report, frames))
-        .run();
+        .run()
 }
 
 #[derive(Component)]
@@ -249,7 +249,7 @@ fn fly(
 
 fn report(stats: Query<&TerrainFrameStats, Changed<TerrainFrameStats>>, mut n: Local<u32>) {
     *n += 1;
-    if *n % 120 != 0 {
+    if !(*n).is_multiple_of(120) {
         return;
     }
     for s in &stats {
@@ -265,9 +265,16 @@ fn frames(
     args: Res<Args>,
     mut n: Local<u32>,
     mut exit: MessageWriter<AppExit>,
+    stats: Query<&TerrainFrameStats>,
+    failed: Query<&terrane_bevy::TerrainLoadError>,
 ) {
     let Some(total) = args.frames else { return };
     *n += 1;
+    if let Some(e) = failed.iter().next() {
+        error!("terrain example: {}", e.0);
+        exit.write(AppExit::error());
+        return;
+    }
     if *n == total {
         if let Some(path) = &args.screenshot {
             commands
@@ -276,6 +283,16 @@ fn frames(
         }
     }
     if *n >= total + 5 {
-        exit.write(AppExit::Success);
+        // A scripted run checks its result: the terrain was selected and drawn.
+        match stats.iter().next() {
+            Some(s) if s.drawn > 0 && s.instances > 0 => {
+                info!("terrain example: {} nodes drawn in the last frame", s.drawn);
+                exit.write(AppExit::Success);
+            }
+            s => {
+                error!("terrain example: nothing drawn ({s:?})");
+                exit.write(AppExit::error());
+            }
+        }
     }
 }

@@ -16,6 +16,8 @@
 //!   Terrane's exact hit, ordered against Bevy's mesh picking by distance.
 //! - [`TerrainQuery`]: heights, normals, ray casts and box queries for gameplay.
 //! - Editing: [`TerrainEdit`] messages (brush strokes, undo, redo, save).
+//! - [`TileMapPlugin`]: Tiled maps in Bevy's 2D, drawn from Terrane's draw list with
+//!   chunks kept on the GPU, animated, with their objects and colliders as entities.
 //!
 //! Frames: the terrain entity's `GlobalTransform` places the terrain's local frame
 //! (sample (0, 0) at the local origin, heights along +Y in metres) in the Bevy world;
@@ -29,6 +31,8 @@ pub mod picking;
 pub mod query;
 mod render;
 pub mod source;
+pub mod tiles;
+mod tiles_render;
 
 pub use edit::{TerrainEdit, TerrainEdited};
 pub use frame::TerrainFrameStats;
@@ -36,6 +40,10 @@ pub use picking::{TerrainHit, TerrainPickingPlugin};
 pub use query::TerrainQuery;
 pub use source::{TerrainCamera, TerrainLoadError, TerrainSettings, TerrainSource, TerrainState};
 pub use terrane;
+pub use tiles::{
+    TileCollider, TileFrameStats, TileMapLoadError, TileMapPlugin, TileMapSettings, TileMapSource,
+    TileMapState, TileObject,
+};
 
 use bevy::prelude::*;
 

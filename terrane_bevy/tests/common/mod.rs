@@ -15,7 +15,7 @@ use bevy::render::view::Msaa;
 use bevy::window::ExitCondition;
 use bevy::winit::WinitPlugin;
 use std::sync::{Arc, Mutex};
-use terrane_bevy::{TerrainSettings, TerrainSource, TerranePlugin};
+use terrane_bevy::{TerrainSettings, TerrainSource, TerranePlugin, TileMapPlugin};
 
 /// Whether a GPU adapter exists (Terrane's own probe: Vulkan first, lavapipe in CI).
 /// Without one, print why and return `false`, or panic under `TERRANE_REQUIRE_GPU=1`.
@@ -34,6 +34,62 @@ pub fn have_gpu() -> bool {
 
 /// The clear colour (magenta: never a terrain colour).
 pub const CLEAR: [u8; 3] = [255, 0, 255];
+
+/// A headless Bevy app (no window opens) with Terrane's plugins, ready to update.
+pub fn headless_app() -> App {
+    let mut app = App::new();
+    app.add_plugins(
+        DefaultPlugins
+            // A primary window entity that never opens (no winit): Bevy's picking
+            // only maps pointers to cameras when one exists.
+            .set(WindowPlugin {
+                primary_window: Some(Window::default()),
+                exit_condition: ExitCondition::DontExit,
+                ..default()
+            })
+            .disable::<WinitPlugin>()
+            .disable::<LogPlugin>(),
+    )
+    .add_plugins((TerranePlugin, TileMapPlugin, MeshPickingPlugin))
+    .insert_resource(ClearColor(Color::srgb_u8(CLEAR[0], CLEAR[1], CLEAR[2])));
+    while app.plugins_state() == PluginsState::Adding {
+        bevy::tasks::tick_global_task_pools_on_main_thread();
+    }
+    app.finish();
+    app.cleanup();
+    app
+}
+
+/// A `w × h` RGBA8 sRGB image a camera can draw into and a screenshot can read.
+pub fn image_target(app: &mut App, w: u32, h: u32) -> Handle<Image> {
+    let mut img = Image::new_target_texture(w, h, TextureFormat::Rgba8UnormSrgb, None);
+    img.texture_descriptor.usage |= TextureUsages::COPY_SRC;
+    app.world_mut().resource_mut::<Assets<Image>>().add(img)
+}
+
+/// Draw frames until a screenshot of `target` comes back: RGBA8 (sRGB) rows, top to
+/// bottom.
+pub fn capture(app: &mut App, target: &Handle<Image>) -> Vec<u8> {
+    let got: Arc<Mutex<Option<Vec<u8>>>> = Arc::default();
+    let sink = got.clone();
+    app.world_mut()
+        .spawn(Screenshot::image(target.clone()))
+        .observe(move |shot: On<ScreenshotCaptured>| {
+            let img = shot
+                .image
+                .clone()
+                .try_into_dynamic()
+                .expect("an RGBA8 image");
+            *sink.lock().unwrap() = Some(img.to_rgba8().into_raw());
+        });
+    for _ in 0..30 {
+        app.update();
+        if let Some(px) = got.lock().unwrap().take() {
+            return px;
+        }
+    }
+    panic!("no screenshot after 30 frames");
+}
 
 /// A headless app with the plugin, a terrain and a camera drawing into a `w × h` image.
 pub struct Harness {
@@ -55,29 +111,8 @@ impl Harness {
         proj: PerspectiveProjection,
         (w, h): (u32, u32),
     ) -> Self {
-        let mut app = App::new();
-        app.add_plugins(
-            DefaultPlugins
-                // A primary window entity that never opens (no winit): Bevy's picking
-                // only maps pointers to cameras when one exists.
-                .set(WindowPlugin {
-                    primary_window: Some(Window::default()),
-                    exit_condition: ExitCondition::DontExit,
-                    ..default()
-                })
-                .disable::<WinitPlugin>()
-                .disable::<LogPlugin>(),
-        )
-        .add_plugins((TerranePlugin, MeshPickingPlugin))
-        .insert_resource(ClearColor(Color::srgb_u8(CLEAR[0], CLEAR[1], CLEAR[2])));
-        while app.plugins_state() == PluginsState::Adding {
-            bevy::tasks::tick_global_task_pools_on_main_thread();
-        }
-        app.finish();
-        app.cleanup();
-        let mut img = Image::new_target_texture(w, h, TextureFormat::Rgba8UnormSrgb, None);
-        img.texture_descriptor.usage |= TextureUsages::COPY_SRC;
-        let target = app.world_mut().resource_mut::<Assets<Image>>().add(img);
+        let mut app = headless_app();
+        let target = image_target(&mut app, w, h);
         let camera = app
             .world_mut()
             .spawn((
@@ -117,29 +152,9 @@ impl Harness {
         }
     }
 
-    /// Draw frames until a screenshot of the camera's image comes back: RGBA8 (sRGB)
-    /// rows, top to bottom.
+    /// Draw frames until a screenshot of the camera's image comes back.
     pub fn capture(&mut self) -> Vec<u8> {
-        let got: Arc<Mutex<Option<Vec<u8>>>> = Arc::default();
-        let sink = got.clone();
-        self.app
-            .world_mut()
-            .spawn(Screenshot::image(self.target.clone()))
-            .observe(move |shot: On<ScreenshotCaptured>| {
-                let img = shot
-                    .image
-                    .clone()
-                    .try_into_dynamic()
-                    .expect("an RGBA8 image");
-                *sink.lock().unwrap() = Some(img.to_rgba8().into_raw());
-            });
-        for _ in 0..30 {
-            self.app.update();
-            if let Some(px) = got.lock().unwrap().take() {
-                return px;
-            }
-        }
-        panic!("no screenshot after 30 frames");
+        capture(&mut self.app, &self.target)
     }
 }
 

@@ -1,0 +1,222 @@
+//! The tile-map plugin against Terrane's CPU renderer: the same Tiled map and view give
+//! the same pixels (within one step per channel where the CPU image is opaque), also
+//! after the camera moves (chunks that appear are uploaded to the pool, the others
+//! stay) and with animated tiles at a fixed clock; the map's objects and colliders are
+//! entities. Headless Bevy on whatever adapter exists (lavapipe in CI); without one the
+//! tests print why and pass, unless `TERRANE_REQUIRE_GPU=1`.
+
+mod common;
+use common::*;
+
+use bevy::camera::RenderTarget;
+use bevy::core_pipeline::tonemapping::Tonemapping;
+use bevy::prelude::*;
+use bevy::render::view::Msaa;
+use std::path::PathBuf;
+use terrane::tiles::{render_view, View2};
+use terrane_bevy::{
+    TileCollider, TileFrameStats, TileMapSettings, TileMapSource, TileMapState, TileObject,
+};
+
+const W: u32 = 320;
+const H: u32 = 200;
+
+fn demo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/demo.tmj")
+}
+
+/// The camera transform whose view's top-left is map pixel `(x, y)` at zoom 1 (a map
+/// entity at the origin; Bevy's default orthographic projection, one world unit per
+/// pixel).
+fn camera_at(x: f32, y: f32) -> Transform {
+    Transform::from_xyz(x + W as f32 / 2.0, -(y + H as f32 / 2.0), 0.0)
+}
+
+/// A headless app drawing the demo map (with or without object art) at a fixed clock.
+fn map_app(object_art: bool, time_ms: u64) -> (App, Handle<Image>, Entity, Entity) {
+    let mut app = headless_app();
+    let target = image_target(&mut app, W, H);
+    let cam = app
+        .world_mut()
+        .spawn((
+            Camera2d,
+            RenderTarget::Image(target.clone().into()),
+            Msaa::Off,
+            Tonemapping::None,
+            camera_at(0.0, 0.0),
+        ))
+        .id();
+    let map = app
+        .world_mut()
+        .spawn((
+            TileMapSource::new(demo()),
+            TileMapSettings {
+                time_ms: Some(time_ms),
+                object_art,
+                ..default()
+            },
+        ))
+        .id();
+    app.update();
+    assert!(
+        app.world().get::<TileMapState>(map).is_some(),
+        "the map loaded"
+    );
+    // The first frame uploads the visible chunks to the pool.
+    let first = *app.world().get::<TileFrameStats>(map).unwrap();
+    assert!(
+        first.cache.uploaded_chunks > 0 && first.cache.uploaded_chunks == first.cache.cached_chunks,
+        "the first frame uploads what it draws from the pool: {first:?}"
+    );
+    (app, target, cam, map)
+}
+
+/// The plugin's pixels and the CPU renderer's for three views (the camera moving, so
+/// chunks come into view), compared where `compare(pixel, cpu_pixel)` says; returns
+/// the uploads per frame.
+fn compare_views(object_art: bool) -> Vec<u32> {
+    let time_ms = 700;
+    let (mut app, target, cam, map) = map_app(object_art, time_ms);
+    let mut tiled = terrane::tiles::load_map(demo()).unwrap();
+    tiled.load_images().unwrap();
+    if object_art {
+        tiled.draw_objects(Some(&terrane::tiles::ObjectStyle::default()));
+    }
+    let atlases = tiled.loaded_atlases().unwrap();
+    let sets: Vec<_> = atlases.iter().map(|a| a.set.clone()).collect();
+    let art = sets
+        .iter()
+        .position(|t| t.name == terrane::tiles::OBJECT_ART_TILESET);
+    let mut uploaded = Vec::new();
+    for (i, (x, y)) in [(0.0, 0.0), (37.0, 21.0), (160.0, 96.0)]
+        .into_iter()
+        .enumerate()
+    {
+        *app.world_mut().get_mut::<Transform>(cam).unwrap() = camera_at(x, y);
+        let bevy = capture(&mut app, &target);
+        let stats = *app.world().get::<TileFrameStats>(map).unwrap();
+        uploaded.push(stats.cache.uploaded_chunks);
+        let view = View2 { x, y, zoom: 1.0 };
+        let cpu = render_view(&tiled.map, &atlases, W, H, view, time_ms).unwrap();
+        let cpu = cpu.data();
+        let tag = if object_art { "art" } else { "tiles" };
+        save(&format!("{tag}{i}-bevy.png"), &bevy, W, H);
+        save(&format!("{tag}{i}-cpu.png"), cpu, W, H);
+        // Object art fills shapes with partial alpha, which blends in linear light on
+        // the GPU's sRGB target and in sRGB values on the CPU: compare the pixels where
+        // every art quad is fully opaque or fully transparent.
+        let mut partial = vec![false; (W * H) as usize];
+        if let Some(art) = art {
+            let mut quads = Vec::new();
+            terrane::tiles::quads_in_range(
+                &tiled.map,
+                &sets,
+                view.world_rect(W, H),
+                time_ms,
+                &mut quads,
+            );
+            for q in quads.iter().filter(|q| q.atlas as usize == art) {
+                let alone = terrane::tiles::rasterize(&[*q], &atlases, W, H, view).unwrap();
+                for (p, a) in partial.iter_mut().zip(alone.data().chunks_exact(4)) {
+                    *p |= a[3] != 0 && a[3] != 255;
+                }
+            }
+        }
+        let (mut compared, mut worst, mut off) = (0, 0u8, 0);
+        for ((b, c), p) in bevy.chunks_exact(4).zip(cpu.chunks_exact(4)).zip(&partial) {
+            if c[3] != 255 || *p {
+                continue;
+            }
+            compared += 1;
+            let d = (0..3).map(|k| b[k].abs_diff(c[k])).max().unwrap();
+            worst = worst.max(d);
+            off += (d > 1) as u32;
+        }
+        println!(
+            "{tag} view {i} at ({x}, {y}): {compared} opaque pixels compared, worst {worst} steps, {off} over one; {stats:?}"
+        );
+        let min = if object_art { W * H / 8 } else { W * H / 2 };
+        assert!(
+            compared > min as usize,
+            "{tag} view {i}: {compared} pixels compared"
+        );
+        assert_eq!(
+            off, 0,
+            "{tag} view {i}: {off} opaque pixels differ by more than one step (worst {worst})"
+        );
+    }
+    if !object_art {
+        // The objects and colliders are entities under the map.
+        let objects = app
+            .world_mut()
+            .query::<(&TileObject, &ChildOf)>()
+            .iter(app.world())
+            .filter(|(_, p)| p.parent() == map)
+            .count();
+        let want_objects: usize = tiled
+            .map
+            .layers
+            .iter()
+            .map(|l| match l {
+                terrane::tiles::Layer::Objects(o) => o.objects.len(),
+                _ => 0,
+            })
+            .sum();
+        assert!(want_objects > 0, "the demo has objects");
+        assert_eq!(objects, want_objects, "one entity per object");
+        let colliders = app
+            .world_mut()
+            .query::<&TileCollider>()
+            .iter(app.world())
+            .count();
+        let want = terrane::tiles::map_colliders(&tiled.map, &tiled.tilesets, "solid");
+        assert!(!want.rects.is_empty(), "the demo has solid tiles");
+        assert_eq!(
+            colliders,
+            want.rects.len() + want.circles.len(),
+            "one entity per collider"
+        );
+        println!("{objects} objects, {colliders} colliders");
+    }
+    uploaded
+}
+
+#[test]
+fn the_plugin_draws_the_cpu_renderers_pixels() {
+    if !have_gpu() {
+        return;
+    }
+    let uploads = compare_views(false);
+    // The demo's chunks stay in the pool while the camera moves over them.
+    assert_eq!(uploads, [0, 0, 0], "no chunk uploaded again");
+}
+
+#[test]
+fn the_plugin_draws_the_object_art_where_the_cpu_does() {
+    if !have_gpu() {
+        return;
+    }
+    compare_views(true);
+}
+
+#[test]
+fn a_missing_map_is_an_error_on_the_entity() {
+    if !have_gpu() {
+        return;
+    }
+    let mut app = headless_app();
+    let map = app
+        .world_mut()
+        .spawn(TileMapSource::new("/nonexistent/map.tmx"))
+        .id();
+    app.update();
+    let err = app
+        .world()
+        .get::<terrane_bevy::TileMapLoadError>(map)
+        .expect("an error component");
+    assert!(
+        err.0.contains("/nonexistent/map.tmx"),
+        "the error names the file: {}",
+        err.0
+    );
+}
