@@ -42,7 +42,7 @@ pub use source::{TerrainCamera, TerrainLoadError, TerrainSettings, TerrainSource
 pub use terrane;
 pub use tiles::{
     TileCollider, TileFrameStats, TileMapLoadError, TileMapPlugin, TileMapSettings, TileMapSource,
-    TileMapState, TileObject,
+    TileMapState, TileObject, TileSprite,
 };
 
 use bevy::prelude::*;

@@ -18,8 +18,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
 use terrane::tiles::{
-    load_map, map_colliders, open_map, CachePlan, CacheStats, ChunkCache, DrawStats, Layer,
-    MapObject, TileGlobals, TileScene, View2, DEFAULT_POOL_BYTES,
+    load_map, map_colliders, open_map, sort_by_bottom, CachePlan, CacheStats, ChunkCache,
+    DrawStats, Layer, MapObject, Tile, TileGlobals, TileQuad, TileScene, View2, DEFAULT_POOL_BYTES,
 };
 
 /// Tiled maps in Bevy's 2D (see the module docs). Add it after `DefaultPlugins`.
@@ -117,6 +117,18 @@ pub enum TileCollider {
     },
 }
 
+/// A game sprite drawn by the map's pass over its layers: the image of tile `gid` of
+/// the map's tilesets (animated like the map's tiles), its top-left at the entity's
+/// world position (Bevy coordinates; map pixels relative to the map entity). Sprites
+/// of every map draw over that map, sorted by their bottom edge (top-down games' "sort
+/// by y").
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+#[require(Transform)]
+pub struct TileSprite {
+    /// Global tile id (as in the map's layers; flip bits allowed).
+    pub gid: u32,
+}
+
 /// What the plugin did for a map in the last frame.
 #[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
 pub struct TileFrameStats {
@@ -124,7 +136,9 @@ pub struct TileFrameStats {
     pub draw: DrawStats,
     /// The chunk pool's (cached, uploaded and evicted chunks, per-frame quads).
     pub cache: CacheStats,
-    /// The frame on the CPU (view, plan), microseconds.
+    /// [`TileSprite`]s drawn.
+    pub sprites: u32,
+    /// The frame on the CPU (view, plan, sprites), microseconds.
     pub frame_us: f64,
 }
 
@@ -174,6 +188,8 @@ pub(crate) struct TileDrawFrame {
     pub resync: Arc<AtomicBool>,
     pub globals: TileGlobals,
     pub plan: Arc<CachePlan>,
+    /// [`TileSprite`]s, drawn after the plan.
+    pub sprites: Arc<[TileQuad]>,
     pub atlases: Arc<TileAtlases>,
     /// Sort key among 2D items (the map entity's world z).
     pub z: f32,
@@ -343,6 +359,7 @@ fn map_frames(
     time: Res<Time>,
     cams: Query<(&Camera, &GlobalTransform, &Projection), With<Camera2d>>,
     maps: Query<(Entity, &TileMapState, &TileMapSettings, &GlobalTransform)>,
+    sprites: Query<(&TileSprite, &GlobalTransform)>,
 ) {
     *frame_no += 1;
     let cam = cams
@@ -381,12 +398,22 @@ fn map_frames(
                 continue;
             }
         };
+        let mut quads: Vec<TileQuad> = sprites
+            .iter()
+            .filter_map(|(s, g)| {
+                let p = g.translation();
+                core.scene
+                    .sprite_quad(Tile::new(s.gid), p.x - at.x, at.y - p.y, time_ms)
+            })
+            .collect();
+        sort_by_bottom(&mut quads);
         let frame = TileDrawFrame {
             frame: *frame_no,
             base: core.sent,
             resync: core.resync.clone(),
             globals,
             plan: Arc::new(core.plan.clone()),
+            sprites: quads.into(),
             atlases: core.atlases.clone(),
             z: at.z,
         };
@@ -394,6 +421,7 @@ fn map_frames(
         let stats = TileFrameStats {
             draw,
             cache: core.plan.cache,
+            sprites: frame.sprites.len() as u32,
             frame_us: t0.elapsed().as_secs_f64() * 1e6,
         };
         drop(guard);

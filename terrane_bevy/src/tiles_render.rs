@@ -376,16 +376,23 @@ fn apply(device: &RenderDevice, queue: &RenderQueue, gpu: &mut TileGpu, f: &Tile
             }
         }
     }
+    // The per-frame buffer: the plan's quads, then the sprites.
+    let n_plan = plan.dynamic.len() as u64;
     ensure(
         device,
         queue,
         &mut gpu.dynamic,
-        plan.dynamic.len() as u64,
+        n_plan + f.sprites.len() as u64,
         "terrane tile frame quads",
         false,
     );
-    if let (Some((buf, _)), false) = (&gpu.dynamic, plan.dynamic.is_empty()) {
-        queue.write_buffer(buf, 0, bytemuck::cast_slice(&plan.dynamic));
+    if let Some((buf, _)) = &gpu.dynamic {
+        if !plan.dynamic.is_empty() {
+            queue.write_buffer(buf, 0, bytemuck::cast_slice(&plan.dynamic));
+        }
+        if !f.sprites.is_empty() {
+            queue.write_buffer(buf, n_plan * QUAD_BYTES, bytemuck::cast_slice(&f.sprites));
+        }
     }
     gpu.draws.clear();
     for d in &plan.draws {
@@ -406,6 +413,12 @@ fn apply(device: &RenderDevice, queue: &RenderQueue, gpu: &mut TileGpu, f: &Tile
             }),
             PlanDraw::Dynamic(_) => {}
         }
+    }
+    if !f.sprites.is_empty() {
+        gpu.draws.push(TileDraw::Frame {
+            first: n_plan as u32,
+            count: f.sprites.len() as u32,
+        });
     }
 }
 

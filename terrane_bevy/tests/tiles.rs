@@ -220,3 +220,119 @@ fn a_missing_map_is_an_error_on_the_entity() {
         err.0
     );
 }
+
+/// Animated tiles follow the clock: at two times the plugin draws the CPU renderer's
+/// frames, and they differ.
+#[test]
+fn animated_tiles_follow_the_clock() {
+    if !have_gpu() {
+        return;
+    }
+    let (mut app, target, _cam, map) = map_app(false, 0);
+    let mut tiled = terrane::tiles::load_map(demo()).unwrap();
+    tiled.load_images().unwrap();
+    let atlases = tiled.loaded_atlases().unwrap();
+    let mut frames = Vec::new();
+    // The demo animates a tile: 400 ms of one image, 250 ms of another.
+    for t in [0u64, 500, 1000] {
+        app.world_mut()
+            .get_mut::<TileMapSettings>(map)
+            .unwrap()
+            .time_ms = Some(t);
+        let bevy = capture(&mut app, &target);
+        let view = View2 {
+            x: 0.0,
+            y: 0.0,
+            zoom: 1.0,
+        };
+        let cpu = render_view(&tiled.map, &atlases, W, H, view, t).unwrap();
+        let off = bevy
+            .chunks_exact(4)
+            .zip(cpu.data().chunks_exact(4))
+            .filter(|(b, c)| c[3] == 255 && (0..3).any(|k| b[k].abs_diff(c[k]) > 1))
+            .count();
+        assert_eq!(
+            off, 0,
+            "at {t} ms: {off} pixels differ from the CPU's frame"
+        );
+        frames.push(bevy);
+    }
+    let changed = |a: &[u8], b: &[u8]| {
+        a.chunks_exact(4)
+            .zip(b.chunks_exact(4))
+            .filter(|(x, y)| x != y)
+            .count()
+    };
+    let (c1, c2) = (
+        changed(&frames[0], &frames[1]),
+        changed(&frames[1], &frames[2]),
+    );
+    println!("animation: {c1} and {c2} pixels changed between the three times");
+    assert!(c1 > 0 && c2 > 0, "the animated tiles changed at each time");
+}
+
+/// `TileSprite` entities draw over the map, sorted by their bottom edge, as the CPU
+/// renderer draws the same quads.
+#[test]
+fn sprites_draw_over_the_map_as_the_cpu_draws_them() {
+    if !have_gpu() {
+        return;
+    }
+    let (mut app, target, _cam, map) = map_app(false, 0);
+    let spots: Vec<(u32, f32, f32)> = (0..12)
+        .map(|i| {
+            (
+                7 + i % 2,
+                20.0 + i as f32 * 23.0,
+                30.0 + (i * 37 % 90) as f32,
+            )
+        })
+        .collect();
+    for &(gid, x, y) in &spots {
+        // Map pixel (x, y) is Bevy (x, -y) with the map at the origin.
+        app.world_mut().spawn((
+            terrane_bevy::TileSprite { gid },
+            Transform::from_xyz(x, -y, 0.0),
+        ));
+    }
+    let bevy = capture(&mut app, &target);
+    assert_eq!(
+        app.world().get::<TileFrameStats>(map).unwrap().sprites,
+        spots.len() as u32
+    );
+    let mut tiled = terrane::tiles::load_map(demo()).unwrap();
+    tiled.load_images().unwrap();
+    let atlases = tiled.loaded_atlases().unwrap();
+    let scene = terrane::tiles::TileScene::new(tiled.map.clone(), &tiled.tilesets).unwrap();
+    let view = View2 {
+        x: 0.0,
+        y: 0.0,
+        zoom: 1.0,
+    };
+    let mut quads = Vec::new();
+    let sets: Vec<_> = atlases.iter().map(|a| a.set.clone()).collect();
+    terrane::tiles::quads_in_range(&tiled.map, &sets, view.world_rect(W, H), 0, &mut quads);
+    let mut sprites: Vec<_> = spots
+        .iter()
+        .map(|&(g, x, y)| {
+            scene
+                .sprite_quad(terrane::tiles::Tile::new(g), x, y, 0)
+                .unwrap()
+        })
+        .collect();
+    terrane::tiles::sort_by_bottom(&mut sprites);
+    quads.extend(sprites);
+    let cpu = terrane::tiles::rasterize(&quads, &atlases, W, H, view).unwrap();
+    save("sprites-bevy.png", &bevy, W, H);
+    let mut compared = 0;
+    for (b, c) in bevy.chunks_exact(4).zip(cpu.data().chunks_exact(4)) {
+        if c[3] == 255 {
+            compared += 1;
+            assert!(
+                (0..3).all(|k| b[k].abs_diff(c[k]) <= 1),
+                "Bevy {b:?}, CPU {c:?}"
+            );
+        }
+    }
+    assert!(compared > (W * H / 2) as usize);
+}
