@@ -1,4 +1,4 @@
-//! Fly over a Terrane terrain in Bevy: a generated 1025² terrain, or
+//! Fly over a Terrane terrain in Bevy: a generated 1025² terrain (4 km square), or
 //! `-- --heightmap big.tif` (a tiled GeoTIFF is streamed). Lit by Bevy's sun with
 //! shadows, in Bevy's distance fog; a Bevy cube stands in it.
 //!
@@ -9,7 +9,7 @@
 //!
 //! `-- --frames N --screenshot out.png` renders N frames, saves the last and exits (CI).
 
-use bevy::camera::{Exposure, Projection};
+use bevy::camera::Projection;
 use bevy::input::mouse::AccumulatedMouseMotion;
 use bevy::light::CascadeShadowConfigBuilder;
 use bevy::pbr::{DistanceFog, FogFalloff};
@@ -93,7 +93,13 @@ fn setup(
 ) {
     let source = match &args.heightmap {
         Some(p) => TerrainSource::file(p),
-        None => TerrainSource::Procedural(GenerateParams::new(1025, 1025, 7)),
+        // 4 km square, 300 m of relief.
+        None => TerrainSource::Procedural(GenerateParams {
+            spacing: 4.0,
+            amplitude: 300.0,
+            feature_size: 1500.0,
+            ..GenerateParams::new(1025, 1025, 7)
+        }),
     };
     commands
         .spawn((source, TerrainSettings::default(), Terrain))
@@ -105,14 +111,14 @@ fn setup(
             near: 0.5,
             ..default()
         }),
-        Exposure::SUNLIGHT,
-        Transform::from_xyz(120.0, 380.0, 160.0).looking_at(Vec3::new(600.0, 60.0, 640.0), Vec3::Y),
+        Transform::from_xyz(700.0, 650.0, 800.0)
+            .looking_at(Vec3::new(2000.0, 50.0, 2300.0), Vec3::Y),
         DistanceFog {
             color: Color::srgb(0.62, 0.74, 0.88),
             directional_light_color: Color::srgba(1.0, 0.95, 0.85, 0.5),
             directional_light_exponent: 30.0,
             falloff: FogFalloff::from_visibility_colors(
-                4000.0,
+                9000.0,
                 Color::srgb(0.35, 0.5, 0.66),
                 Color::srgb(0.8, 0.84, 1.0),
             ),
@@ -120,7 +126,7 @@ fn setup(
     ));
     commands.spawn((
         DirectionalLight {
-            illuminance: light_consts::lux::RAW_SUNLIGHT,
+            illuminance: 10_000.0,
             shadow_maps_enabled: true,
             ..default()
         },
@@ -135,7 +141,7 @@ fn setup(
     commands.spawn((
         Mesh3d(meshes.add(Cuboid::new(40.0, 40.0, 40.0))),
         MeshMaterial3d(materials.add(Color::srgb(0.8, 0.2, 0.15))),
-        Transform::from_xyz(512.0, 60.0, 512.0),
+        Transform::from_xyz(1600.0, 60.0, 1800.0),
     ));
     commands.spawn((
         Mesh3d(meshes.add(Sphere::new(4.0))),

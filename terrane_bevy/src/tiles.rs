@@ -200,19 +200,17 @@ fn to_local(x: f32, y: f32) -> Vec2 {
     Vec2::new(x, -y)
 }
 
-fn open(
-    src: &TileMapSource,
-    s: &TileMapSettings,
-) -> Result<
-    (
-        TileMapCore,
-        Vec<String>,
-        Vec<(String, MapObject)>,
-        Vec<TileCollider>,
-        Vec<Vec2>,
-    ),
-    String,
-> {
+/// An opened map: its state, the import's warnings, and what to spawn under it.
+struct Opened {
+    core: TileMapCore,
+    warnings: Vec<String>,
+    /// (layer name, object).
+    objects: Vec<(String, MapObject)>,
+    /// Colliders and their centres (Bevy local).
+    colliders: Vec<(TileCollider, Vec2)>,
+}
+
+fn open(src: &TileMapSource, s: &TileMapSettings) -> Result<Opened, String> {
     let path = src.path.display();
     let tiled = if s.object_art {
         open_map(&src.path)
@@ -257,19 +255,20 @@ fn open(
             }
         }
     }
-    let (mut colliders, mut centres) = (Vec::new(), Vec::new());
+    let mut colliders = Vec::new();
     if s.spawn_colliders {
         let c = map_colliders(&tiled.map, &tiled.tilesets, &s.solid_property);
         for r in &c.rects {
             let (min, max) = (r.min, r.max);
-            colliders.push(TileCollider::Box {
-                half_size: Vec2::new(max.x - min.x, max.y - min.y) * 0.5,
-            });
-            centres.push(to_local((min.x + max.x) * 0.5, (min.y + max.y) * 0.5));
+            colliders.push((
+                TileCollider::Box {
+                    half_size: Vec2::new(max.x - min.x, max.y - min.y) * 0.5,
+                },
+                to_local((min.x + max.x) * 0.5, (min.y + max.y) * 0.5),
+            ));
         }
         for &(c, r) in &c.circles {
-            colliders.push(TileCollider::Circle { radius: r });
-            centres.push(to_local(c.x, c.y));
+            colliders.push((TileCollider::Circle { radius: r }, to_local(c.x, c.y)));
         }
     }
     let core = TileMapCore {
@@ -280,7 +279,12 @@ fn open(
         sent: 0,
         resync: Arc::default(),
     };
-    Ok((core, tiled.warnings, objects, colliders, centres))
+    Ok(Opened {
+        core,
+        warnings: tiled.warnings,
+        objects,
+        colliders,
+    })
 }
 
 /// Open every new (or changed) [`TileMapSource`].
@@ -290,7 +294,12 @@ fn load_maps(
 ) {
     for (e, src, s) in &new {
         match open(src, s) {
-            Ok((core, warnings, objects, colliders, centres)) => {
+            Ok(Opened {
+                core,
+                warnings,
+                objects,
+                colliders,
+            }) => {
                 for w in &warnings {
                     warn!("tile map {}: {w}", src.path.display());
                 }
@@ -309,7 +318,7 @@ fn load_maps(
                             Transform::from_translation(at.extend(0.0)),
                         ));
                     }
-                    for (c, at) in colliders.into_iter().zip(centres) {
+                    for (c, at) in colliders {
                         p.spawn((c, Transform::from_translation(at.extend(0.0))));
                     }
                 });
