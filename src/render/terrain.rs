@@ -19,7 +19,7 @@ use crate::heightfield::{Heightfield, SampleRect};
 use crate::look::{LightParams, LightPlan, LightTexel, LookSettings, Materials, SplatMap};
 use crate::stream::{Placed, SourceInfo, TileKey};
 use crate::terrain::draw::{
-    drawable_nodes, patch_instances, place_pages, DrawGlobals as Globals,
+    atlas_slots, drawn_instances, patch_instances, place_pages, DrawGlobals as Globals,
     PatchInstance as Instance, PatchMesh, PatchParams, TERRAIN_VERTEX_WGSL,
 };
 use crate::terrain::{LodSelection, SelectedNode, Terrain};
@@ -289,19 +289,7 @@ impl TerrainRenderer {
         atlas_bytes: u64,
     ) -> Result<Self, RenderError> {
         let info = t.cache().source().info().clone();
-        let total: u64 = info
-            .levels
-            .iter()
-            .map(|l| l.tiles_x as u64 * l.tiles_z as u64)
-            .sum();
-        let page_bytes = info.tile_samples() as u64 * 4;
-        let slots = (atlas_bytes / page_bytes).min(total);
-        if slots < 16.min(total) {
-            return Err(RenderError::Setup(format!(
-                "a page atlas of {atlas_bytes} bytes holds {slots} pages of {page_bytes} bytes: \
-                 give it at least 16"
-            )));
-        }
+        let slots = atlas_slots(&info, atlas_bytes).map_err(RenderError::Setup)?;
         let [lo, hi] = t.tree().min_max(t.tree().root());
         let mut r = Self::with_pages(
             device,
@@ -310,7 +298,7 @@ impl TerrainRenderer {
             depth_format,
             &info,
             t.tree().leaf_size(),
-            slots.min(u32::MAX as u64) as u32,
+            slots,
             (lo, hi),
             None,
         )?;
@@ -866,19 +854,18 @@ impl TerrainRenderer {
         pf.uploads = placed.uploads;
         pf.missing = placed.missing;
         pf.bytes += self.pages.flush_table(queue);
-        if pf.missing == 0 {
-            self.build_instances(drawn.nodes.iter(), fallback);
-        } else {
-            let ok = drawable_nodes(t, &self.pages.atlas, &drawn.nodes);
-            pf.skipped = ok.iter().filter(|&&o| !o).count() as u32;
-            let nodes = drawn
-                .nodes
-                .iter()
-                .zip(&ok)
-                .filter(|(_, &o)| o)
-                .map(|(n, _)| n);
-            self.build_instances(nodes, fallback);
-        }
+        let p = self.patch_params();
+        let (skirts, skipped) = drawn_instances(
+            t,
+            &self.pages.atlas,
+            &drawn.nodes,
+            &placed,
+            &p,
+            fallback,
+            &mut self.instance_data,
+        );
+        self.skirts = skirts;
+        pf.skipped = skipped;
         self.page_list = list;
         self.finish(device, queue, camera, settings, lines, pf, t0)
     }
@@ -890,14 +877,19 @@ impl TerrainRenderer {
         nodes: impl Iterator<Item = &'a SelectedNode>,
         skirt_all: bool,
     ) {
-        let p = PatchParams {
+        let p = self.patch_params();
+        self.skirts = patch_instances(nodes, &p, skirt_all, &mut self.instance_data);
+    }
+
+    /// What [`patch_instances`] needs (the apron in the game look).
+    fn patch_params(&self) -> PatchParams {
+        PatchParams {
             leaf_size: self.leaf_size,
             dims: self.dims,
             spacing: self.spacing,
             height_range: self.height_range,
             apron: !self.settings.look.debug,
-        };
-        self.skirts = patch_instances(nodes, &p, skirt_all, &mut self.instance_data);
+        }
     }
 
     /// Upload the instances, lines and globals; the frame's stats.

@@ -407,6 +407,48 @@ pub fn drawable_nodes(t: &Terrain, atlas: &PageAtlas, nodes: &[SelectedNode]) ->
         .collect()
 }
 
+/// The instances of `nodes` (this frame's drawn nodes) into `out`, leaving out the nodes
+/// whose pages have no slot when `placed` says some are missing ([`drawable_nodes`]);
+/// returns whether some instance has a skirt (see [`patch_instances`]) and how many
+/// nodes were left out.
+pub fn drawn_instances(
+    t: &Terrain,
+    atlas: &PageAtlas,
+    nodes: &[SelectedNode],
+    placed: &PagePlacement,
+    p: &PatchParams,
+    skirt_all: bool,
+    out: &mut Vec<PatchInstance>,
+) -> (bool, u32) {
+    if placed.missing == 0 {
+        return (patch_instances(nodes.iter(), p, skirt_all, out), 0);
+    }
+    let ok = drawable_nodes(t, atlas, nodes);
+    let skipped = ok.iter().filter(|&&o| !o).count() as u32;
+    let kept = nodes.iter().zip(&ok).filter(|(_, &o)| o).map(|(n, _)| n);
+    (patch_instances(kept, p, skirt_all, out), skipped)
+}
+
+/// Slots of a page atlas of at most `atlas_bytes` for the pages of `info` (never more
+/// than the source has); an error naming the sizes when that is under 16 pages (or
+/// under all of them, for a source with fewer).
+pub fn atlas_slots(info: &SourceInfo, atlas_bytes: u64) -> Result<u32, String> {
+    let total: u64 = info
+        .levels
+        .iter()
+        .map(|l| l.tiles_x as u64 * l.tiles_z as u64)
+        .sum();
+    let page_bytes = info.tile_samples() as u64 * 4;
+    let slots = (atlas_bytes / page_bytes.max(1)).min(total);
+    if slots < 16.min(total) {
+        return Err(format!(
+            "a page atlas of {atlas_bytes} bytes holds {slots} pages of {page_bytes} bytes: \
+             give it at least 16"
+        ));
+    }
+    u32::try_from(slots).map_err(|_| format!("a page atlas of {slots} pages is too many"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

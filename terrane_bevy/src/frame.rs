@@ -11,8 +11,8 @@ use std::sync::Arc;
 use std::time::Instant;
 use terrane::stream::PageAtlas;
 use terrane::terrain::draw::{
-    drawable_nodes, level_records, patch_instances, place_pages, AtlasLayout, DrawGlobals,
-    PatchInstance, PatchParams, MAX_DRAW_LEVELS,
+    drawn_instances, level_records, place_pages, AtlasLayout, DrawGlobals, PatchInstance,
+    PatchParams, MAX_DRAW_LEVELS,
 };
 
 /// What the plugin did for a terrain in the last frame (a component on the terrain
@@ -34,6 +34,8 @@ pub struct TerrainFrameStats {
     pub page_uploads: u32,
     /// Pages with no atlas slot or no data (their nodes are not drawn).
     pub pages_missing: u32,
+    /// Drawn nodes left out because a page they read had no slot.
+    pub nodes_skipped: u32,
     /// Bytes queued for the GPU this frame (pages, table, instances, uniforms).
     pub upload_bytes: u64,
     /// LOD selection time, microseconds.
@@ -171,18 +173,15 @@ pub(crate) fn terrain_frames(
         // Fallback nodes meet finer neighbours with T-junctions: skirts on all.
         let fallback = core.terrain.fallback_error() > 0.0;
         let params = PatchParams::of(&core.terrain, settings.apron);
-        let skirts = if placed.missing == 0 {
-            patch_instances(drawn.nodes.iter(), &params, fallback, &mut core.instances)
-        } else {
-            let ok = drawable_nodes(&core.terrain, &core.atlas, &drawn.nodes);
-            let nodes = drawn
-                .nodes
-                .iter()
-                .zip(&ok)
-                .filter(|(_, &o)| o)
-                .map(|(n, _)| n);
-            patch_instances(nodes, &params, fallback, &mut core.instances)
-        };
+        let (skirts, skipped) = drawn_instances(
+            &core.terrain,
+            &core.atlas,
+            &drawn.nodes,
+            &placed,
+            &params,
+            fallback,
+            &mut core.instances,
+        );
         let info = core.terrain.cache().source().info();
         let globals = DrawGlobals {
             view_proj: tcam.view_projection(origin).to_cols_array_2d(),
@@ -213,6 +212,7 @@ pub(crate) fn terrain_frames(
             pages: placed.pages,
             page_uploads: placed.uploads,
             pages_missing: placed.missing,
+            nodes_skipped: skipped,
             upload_bytes,
             select_us: st.select_us,
             frame_us: 0.0,

@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use terrane::heightfield::{GenerateParams, HeightFormat, Heightfield, LoadOptions};
 use terrane::picking::{PickerParams, TerrainPicker, DEFAULT_CHUNK_BUDGET};
 use terrane::stream::{PageAtlas, TiffSourceOptions, TileKey};
-use terrane::terrain::draw::{AtlasLayout, PatchInstance};
+use terrane::terrain::draw::{atlas_slots, AtlasLayout, PatchInstance};
 use terrane::terrain::{EditHistory, LodSelection, LodSettings, QuadTree, StreamOptions, Terrain};
 
 /// Where a terrain's heights come from. Spawn it on an entity (with a `Transform`
@@ -143,13 +143,7 @@ impl TerrainState {
     /// A state over `terrain` (atlas sized by `settings`).
     pub fn new(terrain: Terrain, settings: &TerrainSettings) -> Result<Self, String> {
         let info = terrain.cache().source().info().clone();
-        let total: u64 = info
-            .levels
-            .iter()
-            .map(|l| l.tiles_x as u64 * l.tiles_z as u64)
-            .sum();
-        let page_bytes = info.tile_samples() as u64 * 4;
-        let slots = (settings.atlas_bytes / page_bytes).clamp(16.min(total), total) as u32;
+        let slots = atlas_slots(&info, settings.atlas_bytes)?;
         // WebGPU's guaranteed limits (8192² texels, 256 layers): every adapter has them.
         let layout = AtlasLayout::new((info.tile_width, info.tile_height), slots, 8192, 256)?;
         let picker =
