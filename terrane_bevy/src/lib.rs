@@ -76,7 +76,8 @@ impl Plugin for TerranePlugin {
                     TerraneSystems::Frame,
                 )
                     .chain()
-                    .after(bevy::transform::TransformSystems::Propagate),
+                    .after(bevy::transform::TransformSystems::Propagate)
+                    .after(bevy::camera::CameraUpdateSystems),
             )
             .add_systems(
                 PostUpdate,

@@ -31,7 +31,9 @@ impl Plugin for TileMapPlugin {
             PostUpdate,
             (load_maps, map_frames)
                 .chain()
-                .after(bevy::transform::TransformSystems::Propagate),
+                .after(bevy::transform::TransformSystems::Propagate)
+                // The camera's projection area is this frame's.
+                .after(bevy::camera::CameraUpdateSystems),
         )
         .add_plugins(crate::tiles_render::TileRenderPlugin);
     }

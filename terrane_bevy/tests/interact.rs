@@ -328,6 +328,35 @@ fn a_brush_changes_the_image_and_undo_restores_it() {
         .count();
     println!("the brush changed {changed} pixels");
     assert_ne!(hash0, hash1, "the brush changed the heights");
+    // Save: the file holds the edited heights, answered by `TerrainEdited::Saved`.
+    let dir = std::env::temp_dir().join(format!("terrane-bevy-save-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("edited.tif");
+    h.app.world_mut().write_message(TerrainEdit::Save {
+        terrain,
+        path: Some(path.clone()),
+    });
+    h.frames(1);
+    let saved = h
+        .app
+        .world()
+        .resource::<Messages<terrane_bevy::TerrainEdited>>()
+        .iter_current_update_messages()
+        .any(|m| matches!(m, terrane_bevy::TerrainEdited::Saved { path: p, .. } if *p == path));
+    assert!(saved, "the save was answered");
+    let (back, _) =
+        Heightfield::load(&path, &terrane::heightfield::LoadOptions::default()).unwrap();
+    {
+        let state = h.app.world().get::<TerrainState>(terrain).unwrap();
+        let core = state.lock();
+        let now = core.terrain.heightfield().unwrap();
+        assert_eq!(
+            back.heights(),
+            now.heights(),
+            "the file holds the edited heights"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
     assert!(
         changed > 200,
         "the brush changed the image ({changed} pixels)"
