@@ -18,16 +18,20 @@ pub struct TerrainPickingPlugin;
 
 impl Plugin for TerrainPickingPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(PreUpdate, terrain_hits.in_set(PickingSystems::Backend));
+        // (Registered by Bevy's picking plugins too; here for apps without them.)
+        app.add_message::<PointerHits>()
+            .add_systems(PreUpdate, terrain_hits.in_set(PickingSystems::Backend));
     }
 }
 
 fn terrain_hits(
-    rays: Res<RayMap>,
+    // Absent without Bevy's picking plugins (then there are no pointers).
+    rays: Option<Res<RayMap>>,
     cameras: Query<&Camera>,
     terrains: Query<(Entity, &TerrainState, &GlobalTransform, Option<&Pickable>)>,
     mut out: MessageWriter<PointerHits>,
 ) {
+    let Some(rays) = rays else { return };
     for (&id, &ray) in rays.iter() {
         let Ok(camera) = cameras.get(id.camera) else {
             continue;

@@ -61,6 +61,11 @@ impl ExtractComponent for TerrainDrawFrame {
 
 impl Plugin for TerrainRenderPlugin {
     fn build(&self, app: &mut App) {
+        // Without a renderer (a server, a benchmark) terrains are selected, queried and
+        // edited, not drawn.
+        if app.get_sub_app(RenderApp).is_none() {
+            return;
+        }
         app.add_plugins(ExtractComponentPlugin::<TerrainDrawFrame>::default());
         let handle = app
             .world_mut()

@@ -48,6 +48,10 @@ struct TileShader(Handle<Shader>);
 
 impl Plugin for TileRenderPlugin {
     fn build(&self, app: &mut App) {
+        // Without a renderer maps load and plan their frames, and draw nothing.
+        if app.get_sub_app(RenderApp).is_none() {
+            return;
+        }
         app.add_plugins(ExtractComponentPlugin::<TileDrawFrame>::default());
         let handle = app
             .world_mut()
