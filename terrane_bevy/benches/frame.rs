@@ -149,7 +149,10 @@ fn frame(c: &mut Criterion) {
         assert_eq!(got, want, "camera {i}: plugin {got} instances, core {want}");
         seeing += (want > 0) as usize;
     }
-    assert!(seeing >= CAMERAS / 2, "{seeing} of {CAMERAS} cameras see the terrain");
+    assert!(
+        seeing >= CAMERAS / 2,
+        "{seeing} of {CAMERAS} cameras see the terrain"
+    );
     let mut g = c.benchmark_group("terrain_frame");
     g.throughput(Throughput::Elements(cams.len() as u64));
     g.bench_function("core", |b| {

@@ -56,7 +56,8 @@ pub struct TerrainSettings {
     pub tiff: TiffSourceOptions,
     /// Reading other heightmaps (height scale of PNGs, spacing).
     pub load: LoadOptions,
-    /// GPU memory of the page atlas, bytes (no more pages than the source has).
+    /// GPU memory of the page atlas, bytes (no more pages than the source has; under 16
+    /// pages is a [`TerrainLoadError`]).
     pub atlas_bytes: u64,
     /// Picker chunk cache budget, bytes.
     pub picker_bytes: u64,

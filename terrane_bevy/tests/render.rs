@@ -352,3 +352,65 @@ fn a_streamed_file_shows_no_sky_through_the_terrain() {
     assert!(t.uploads > 24, "the atlas reused its slots");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Bevy's `DistanceFog` reaches the terrain: with a linear fog that is complete 1 m from
+/// the camera, every terrain pixel is the fog's colour.
+#[test]
+fn distance_fog_covers_the_terrain() {
+    if !have_gpu() {
+        return;
+    }
+    let hf = heightfield();
+    let tr =
+        Transform::from_xyz(600.0, 500.0, 1300.0).looking_at(Vec3::new(400.0, 0.0, 300.0), Vec3::Y);
+    let proj = PerspectiveProjection {
+        fov: 1.0,
+        near: 0.5,
+        far: 5000.0,
+        ..default()
+    };
+    let mut h = Harness::new(
+        TerrainSource::Heightfield(Arc::new(hf)),
+        TerrainSettings::default(),
+        tr,
+        proj,
+        (W, H),
+    );
+    h.frames(2);
+    let clear = h.capture();
+    let fog = [40u8, 200, 90];
+    h.app
+        .world_mut()
+        .entity_mut(h.camera)
+        .insert(bevy::pbr::DistanceFog {
+            color: Color::srgb_u8(fog[0], fog[1], fog[2]),
+            falloff: bevy::pbr::FogFalloff::Linear {
+                start: 0.0,
+                end: 1.0,
+            },
+            ..default()
+        });
+    h.frames(2);
+    let fogged = h.capture();
+    let terrain = mask_not(&clear, CLEAR, 2);
+    let n = terrain.iter().filter(|m| **m).count();
+    assert!(n > (W * H / 4) as usize, "the terrain is in view");
+    let (mut off, mut unfogged_like) = (0, 0);
+    for ((a, b), t) in clear
+        .chunks_exact(4)
+        .zip(fogged.chunks_exact(4))
+        .zip(&terrain)
+    {
+        if !*t {
+            continue;
+        }
+        off += (0..3).any(|k| b[k].abs_diff(fog[k]) > 2) as usize;
+        unfogged_like += (0..3).all(|k| a[k].abs_diff(fog[k]) <= 2) as usize;
+    }
+    println!("fog: {off} of {n} terrain pixels off the fog colour");
+    assert_eq!(off, 0, "every terrain pixel is the fog colour");
+    assert!(
+        unfogged_like < n / 100,
+        "without fog the terrain is not that colour"
+    );
+}
