@@ -3,9 +3,11 @@
 //! wireframe overlay from a line index buffer; skirts; debug lines.
 //!
 //! One concern, one struct: the pipelines, the constructors (in-memory and streamed)
-//! and the per-frame `prepare`/`render` share `TerrainRenderer`'s state. The mesh is in
-//! `patch.rs`, the page atlas (texture, table, uploads) in `pages.rs`, and the light
-//! pages' computation and relighting in `terrain/light.rs`.
+//! and the per-frame `prepare`/`render` share `TerrainRenderer`'s state. What needs no
+//! GPU (the mesh, instances, atlas layout, page placement, the vertex shader) is the
+//! core's `terrain::draw`, shared with the Bevy plugin; the page atlas's GPU side
+//! (texture, table, uploads) is in `pages.rs`, and the light pages' computation and
+//! relighting in `terrain/light.rs`.
 
 mod light;
 

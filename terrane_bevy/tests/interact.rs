@@ -16,7 +16,7 @@ use bevy::picking::hover::HoverMap;
 use bevy::picking::pointer::{Location, PointerId, PointerLocation};
 use bevy::prelude::*;
 use std::sync::Arc;
-use terrane::heightfield::{GenerateParams, Heightfield};
+use terrane::heightfield::Heightfield;
 use terrane::picking::{PickerParams, TerrainPicker, WorldRay};
 use terrane::rng::SplitMix64;
 use terrane::terrain::{Brush, BrushKind, Terrain};
@@ -26,13 +26,7 @@ const W: u32 = 320;
 const H: u32 = 180;
 
 fn heightfield() -> Heightfield {
-    Heightfield::generate(&GenerateParams {
-        spacing: 4.0,
-        amplitude: 300.0,
-        feature_size: 1500.0,
-        ..GenerateParams::new(257, 257, 9)
-    })
-    .unwrap()
+    hills(257, 9)
 }
 
 fn proj() -> PerspectiveProjection {

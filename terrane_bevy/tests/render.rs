@@ -8,7 +8,7 @@ use common::*;
 
 use bevy::prelude::*;
 use std::sync::Arc;
-use terrane::heightfield::{GenerateParams, Heightfield};
+use terrane::heightfield::Heightfield;
 use terrane::render::{GpuContext, HeadlessRenderer, RenderSettings, ShadeMode};
 use terrane::terrain::{LodSelection, Terrain};
 use terrane_bevy::{TerrainSettings, TerrainSource};
@@ -17,13 +17,7 @@ const W: u32 = 320;
 const H: u32 = 180;
 
 fn heightfield() -> Heightfield {
-    Heightfield::generate(&GenerateParams {
-        spacing: 4.0,
-        amplitude: 300.0,
-        feature_size: 1500.0,
-        ..GenerateParams::new(257, 257, 5)
-    })
-    .unwrap()
+    hills(257, 5)
 }
 
 /// Terrane's camera for a Bevy camera at `t` (same pose, FOV, planes, viewport).
@@ -258,13 +252,7 @@ fn a_streamed_file_shows_no_sky_through_the_terrain() {
     if !have_gpu() {
         return;
     }
-    let hf = Heightfield::generate(&GenerateParams {
-        spacing: 4.0,
-        amplitude: 300.0,
-        feature_size: 1500.0,
-        ..GenerateParams::new(1025, 1025, 7)
-    })
-    .unwrap();
+    let hf = hills(1025, 7);
     let dir = std::env::temp_dir().join(format!("terrane-bevy-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("stream.tif");

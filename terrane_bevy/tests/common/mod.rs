@@ -32,6 +32,17 @@ pub fn have_gpu() -> bool {
     }
 }
 
+/// The tests' terrain: `size²` samples 4 m apart, 300 m of relief.
+pub fn hills(size: u32, seed: u64) -> terrane::heightfield::Heightfield {
+    terrane::heightfield::Heightfield::generate(&terrane::heightfield::GenerateParams {
+        spacing: 4.0,
+        amplitude: 300.0,
+        feature_size: 1500.0,
+        ..terrane::heightfield::GenerateParams::new(size, size, seed)
+    })
+    .unwrap()
+}
+
 /// The clear colour (magenta: never a terrain colour).
 pub const CLEAR: [u8; 3] = [255, 0, 255];
 
