@@ -15,7 +15,8 @@ struct Look {
     fog: vec4<f32>,
     // x: water level (m); y: clarity (m); z: ripple strength; w: 1 if water is on.
     water: vec4<f32>,
-    // x: debug look; y: materials; z: shadows; w: ambient occlusion (1 on, 0 off).
+    // x: 1 debug look, 2 albedo only, 0 the game look; y: materials; z: shadows; w:
+    // ambient occlusion (1 on, 0 off).
     flags: vec4<u32>,
 };
 

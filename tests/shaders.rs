@@ -14,9 +14,10 @@ fn every_shader_parses_and_validates() {
         // look.wgsl is the shared module the 3D passes are prepended with (as the
         // renderers build them), terrain_vertex.wgsl the vertex stage appended to
         // terrain.wgsl (and to the Bevy plugin's shader); alone they have no entry
-        // point (and terrain_vertex.wgsl no bindings: it is checked with terrain.wgsl).
-        let shared = name == "look.wgsl" || name == "terrain_vertex.wgsl";
-        if name == "terrain_vertex.wgsl" {
+        // point (and terrain_vertex.wgsl and materials.wgsl no bindings: they are
+        // checked with terrain.wgsl).
+        let shared = name == "look.wgsl";
+        if name == "terrain_vertex.wgsl" || name == "materials.wgsl" {
             continue;
         }
         let mut src = if !shared && own.contains("Look") {
@@ -25,7 +26,11 @@ fn every_shader_parses_and_validates() {
             own
         };
         if name == "terrain.wgsl" {
-            src = format!("{src}\n{}", terrane::terrain::draw::TERRAIN_VERTEX_WGSL);
+            src = format!(
+                "{src}\n{}\n{}",
+                terrane::look::MATERIALS_WGSL,
+                terrane::terrain::draw::TERRAIN_VERTEX_WGSL
+            );
         }
         let module = naga::front::wgsl::parse_str(&src)
             .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));

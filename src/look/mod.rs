@@ -11,12 +11,14 @@ mod materials;
 mod splat;
 mod sun;
 mod texgen;
+mod upload;
 
 pub use light::{LightParams, LightPlan, LightTexel, MAX_MARGIN};
 pub use materials::{band, LayerRule, LayerSource, MaterialLayer, Materials, Pattern, MAX_LAYERS};
 pub use splat::SplatMap;
 pub use sun::Sun;
 pub use texgen::{layer_texture, LayerTexture};
+pub use upload::{LayerUniform, MaterialTextures, MaterialsUniform, MATERIALS_WGSL};
 
 /// Largest image (texels) a layer texture or splat map is read from: bounds the
 /// memory before decoding.
@@ -96,6 +98,10 @@ pub struct LookSettings {
     pub sun: Sun,
     /// Material layers (default on).
     pub materials: bool,
+    /// Draw the surface's albedo unlit: no light, shadows, fog, water or tone curve
+    /// (default off). A debug view of the material layers, and what the Bevy
+    /// plugin's layers are compared against.
+    pub albedo: bool,
     /// Sun shadows (default on).
     pub shadows: bool,
     /// Ambient occlusion (default on).
@@ -119,6 +125,7 @@ impl Default for LookSettings {
             debug: false,
             sun: Sun::default(),
             materials: true,
+            albedo: false,
             shadows: true,
             ao: true,
             light: LightParams::default(),

@@ -5,7 +5,7 @@
 use super::pass::uniform_entry;
 use super::RenderError;
 use crate::camera::Camera;
-use crate::look::{layer_texture, LookSettings, Materials, SplatMap, MAX_LAYERS};
+use crate::look::{LookSettings, MaterialTextures, Materials, SplatMap};
 use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
 use wgpu::util::DeviceExt;
@@ -65,7 +65,11 @@ impl LookUniform {
                 water.is_some() as u32 as f32,
             ],
             flags: [
-                look.debug as u32,
+                if look.debug {
+                    1
+                } else {
+                    2 * look.albedo as u32
+                },
                 look.materials as u32,
                 look.shadows as u32,
                 look.ao as u32,
@@ -74,28 +78,9 @@ impl LookUniform {
     }
 }
 
-/// One layer of look.wgsl's `Materials` (80 bytes).
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct LayerGpu {
-    tint: [f32; 4],
-    height: [f32; 4],
-    slope: [f32; 4],
-    curv: [f32; 4],
-    mean: [f32; 4],
-}
-
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct MaterialsGpu {
-    layers: [LayerGpu; MAX_LAYERS],
-    params: [f32; 4],
-    detail: [f32; 4],
-    extent: [f32; 4],
-}
-
 /// The material layers on the GPU: albedo/height and normal texture arrays (one
-/// layer per material layer, every mip), the rules, the splat maps and samplers.
+/// layer per material layer, every mip), the rules, the splat maps and samplers,
+/// uploaded from the core's [`MaterialTextures`] (as the Bevy plugin does).
 pub(crate) struct MaterialGpu {
     pub(crate) uniform: wgpu::Buffer,
     pub(crate) albedo: wgpu::TextureView,
@@ -107,59 +92,8 @@ pub(crate) struct MaterialGpu {
     pub(crate) bytes: u64,
     /// Milliseconds the textures took to generate (or load) and upload.
     pub(crate) build_ms: f64,
-    /// What the textures were made from (layer sources, seed, size): rules may change
-    /// without them while this stays.
-    made_from: (Vec<crate::look::LayerSource>, u64, u32),
-    /// Each layer's mean albedo (linear).
-    means: Vec<[f32; 3]>,
-    /// Splat layers bound (0: none).
-    splat_layers: f32,
-    /// 1 / the terrain's extent (1/m).
-    inv_extent: [f32; 2],
-}
-
-/// The `Materials` uniform for `m`'s rules.
-fn rules_uniform(
-    m: &Materials,
-    means: &[[f32; 3]],
-    splat_layers: f32,
-    inv_extent: [f32; 2],
-) -> MaterialsGpu {
-    let mut u = MaterialsGpu::zeroed();
-    for (i, (l, mean)) in m.layers.iter().zip(means).enumerate() {
-        let r = &l.rule;
-        u.layers[i] = LayerGpu {
-            tint: [l.tint[0], l.tint[1], l.tint[2], 1.0 / l.scale_m],
-            height: [
-                finite(r.height_m[0]),
-                finite(r.height_m[1]),
-                r.height_soft_m,
-                r.above_water as u32 as f32,
-            ],
-            slope: [r.slope_deg[0], r.slope_deg[1], r.slope_soft_deg, r.weight],
-            curv: [
-                finite(r.curvature[0]),
-                finite(r.curvature[1]),
-                r.curvature_soft,
-                0.0,
-            ],
-            mean: [mean[0], mean[1], mean[2], 1.0],
-        };
-    }
-    u.params = [
-        m.layers.len() as f32,
-        m.blend_depth,
-        m.border_noise,
-        m.triplanar_deg.to_radians().cos(),
-    ];
-    u.detail = [m.detail_near_m, m.detail_far_m, splat_layers, 0.0];
-    u.extent = [inv_extent[0], inv_extent[1], 0.0, 0.0];
-    u
-}
-
-/// A clamp to the f32 range WGSL's uniforms can hold without infinities.
-fn finite(v: f32) -> f32 {
-    v.clamp(-1e30, 1e30)
+    /// The textures' source data (its rules may change without new textures).
+    textures: MaterialTextures,
 }
 
 impl MaterialGpu {
@@ -173,29 +107,17 @@ impl MaterialGpu {
         extent_m: [f32; 2],
     ) -> Result<Self, RenderError> {
         let t0 = std::time::Instant::now();
-        m.validate()
-            .map_err(|e| RenderError::Setup(e.to_string()))?;
-        if let Some(s) = splat {
-            if s.layers() > MAX_LAYERS {
-                return Err(RenderError::Setup(format!(
-                    "{} splat layers: at most {MAX_LAYERS}",
-                    s.layers()
-                )));
-            }
+        let setup = |e: crate::look::LookError| RenderError::Setup(e.to_string());
+        let t = MaterialTextures::build(m, splat, extent_m).map_err(setup)?;
+        let [sw, sh] = t.splat_size;
+        let max = device.limits().max_texture_dimension_2d;
+        if sw > max || sh > max {
+            return Err(RenderError::Setup(format!(
+                "a {sw}×{sh} splat map is larger than this device's {max}-texel textures"
+            )));
         }
-        let size = m.texture_size;
-        // Every layer's textures, in parallel (deterministic: one seed per layer).
-        let textures: Vec<_> = {
-            use rayon::prelude::*;
-            m.layers
-                .par_iter()
-                .enumerate()
-                .map(|(i, l)| layer_texture(&l.source, m.seed.wrapping_add(i as u64 * 1013), size))
-                .collect::<Result<_, _>>()
-                .map_err(|e| RenderError::Setup(e.to_string()))?
-        };
-        let mips = textures[0].albedo_height.len() as u32;
-        let layers = textures.len() as u32;
+        let u = t.uniform(m).map_err(setup)?;
+        let (size, mips, layers) = (t.size, t.mips, t.layers.len() as u32);
         let make = |label: &str, format: wgpu::TextureFormat| {
             device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
@@ -214,15 +136,15 @@ impl MaterialGpu {
         };
         let albedo = make("terrane layer albedo", wgpu::TextureFormat::Rgba8UnormSrgb);
         let normal = make("terrane layer normals", wgpu::TextureFormat::Rgba8Unorm);
-        let mut bytes = 0u64;
-        for (li, t) in textures.iter().enumerate() {
-            for mip in 0..mips as usize {
-                let side = (size >> mip).max(1);
-                for (tex, data) in [(&albedo, &t.albedo_height[mip]), (&normal, &t.normal[mip])] {
+        for (li, lt) in t.layers.iter().enumerate() {
+            for mip in 0..mips {
+                let side = t.mip_side(mip);
+                let m = mip as usize;
+                for (tex, data) in [(&albedo, &lt.albedo_height[m]), (&normal, &lt.normal[m])] {
                     queue.write_texture(
                         wgpu::TexelCopyTextureInfo {
                             texture: tex,
-                            mip_level: mip as u32,
+                            mip_level: mip,
                             origin: wgpu::Origin3d {
                                 x: 0,
                                 y: 0,
@@ -242,20 +164,8 @@ impl MaterialGpu {
                             depth_or_array_layers: 1,
                         },
                     );
-                    bytes += data.len() as u64 * 4;
                 }
             }
-        }
-        // Splat maps (a 1×1 empty one without).
-        let (sw, sh, simgs): (u32, u32, Vec<Vec<[u8; 4]>>) = match splat {
-            Some(s) => (s.width, s.height, s.images.clone()),
-            None => (1, 1, vec![vec![[0; 4]]]),
-        };
-        let max = device.limits().max_texture_dimension_2d;
-        if sw > max || sh > max {
-            return Err(RenderError::Setup(format!(
-                "a {sw}×{sh} splat map is larger than this device's {max}-texel textures"
-            )));
         }
         let splat_tex = device.create_texture_with_data(
             queue,
@@ -264,7 +174,7 @@ impl MaterialGpu {
                 size: wgpu::Extent3d {
                     width: sw,
                     height: sh,
-                    depth_or_array_layers: simgs.len() as u32,
+                    depth_or_array_layers: t.splat_images.len() as u32,
                 },
                 mip_level_count: 1,
                 sample_count: 1,
@@ -274,14 +184,8 @@ impl MaterialGpu {
                 view_formats: &[],
             },
             wgpu::util::TextureDataOrder::LayerMajor,
-            &simgs
-                .concat()
-                .iter()
-                .flatten()
-                .copied()
-                .collect::<Vec<u8>>(),
+            bytemuck::cast_slice(&t.splat_images.concat()),
         );
-        bytes += sw as u64 * sh as u64 * 4 * simgs.len() as u64;
         let array = |t: &wgpu::Texture| {
             t.create_view(&wgpu::TextureViewDescriptor {
                 dimension: Some(wgpu::TextureViewDimension::D2Array),
@@ -303,11 +207,6 @@ impl MaterialGpu {
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
-        let means: Vec<[f32; 3]> = textures.iter().map(|t| t.mean_linear).collect();
-        let splat_layers =
-            splat.map_or(0, |s| s.layers().min(m.layers.len().div_ceil(4) * 4)) as f32;
-        let inv_extent = [1.0 / extent_m[0].max(1e-3), 1.0 / extent_m[1].max(1e-3)];
-        let u = rules_uniform(m, &means, splat_layers, inv_extent);
         let uniform = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("terrane materials"),
             contents: bytemuck::bytes_of(&u),
@@ -320,16 +219,9 @@ impl MaterialGpu {
             splat: array(&splat_tex),
             repeat,
             clamp,
-            bytes,
+            bytes: t.bytes(),
             build_ms: t0.elapsed().as_secs_f64() * 1e3,
-            made_from: (
-                m.layers.iter().map(|l| l.source.clone()).collect(),
-                m.seed,
-                m.texture_size,
-            ),
-            means,
-            splat_layers,
-            inv_extent,
+            textures: t,
         })
     }
 
@@ -341,16 +233,10 @@ impl MaterialGpu {
         queue: &wgpu::Queue,
         m: &Materials,
     ) -> Result<(), RenderError> {
-        m.validate()
-            .map_err(|e| RenderError::Setup(e.to_string()))?;
-        let from: Vec<_> = m.layers.iter().map(|l| l.source.clone()).collect();
-        if (from, m.seed, m.texture_size) != self.made_from {
-            return Err(RenderError::Setup(
-                "set_rules: these layers' textures differ from the ones made (use set_materials)"
-                    .into(),
-            ));
-        }
-        let u = rules_uniform(m, &self.means, self.splat_layers, self.inv_extent);
+        let u = self
+            .textures
+            .uniform(m)
+            .map_err(|e| RenderError::Setup(format!("set_rules: {e} (use set_materials)")))?;
         queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&u));
         Ok(())
     }

@@ -18,7 +18,9 @@ use super::RenderError;
 use crate::camera::Camera;
 use crate::debug::DebugLine;
 use crate::heightfield::{Heightfield, SampleRect};
-use crate::look::{LightParams, LightPlan, LightTexel, LookSettings, Materials, SplatMap};
+use crate::look::{
+    LightParams, LightPlan, LightTexel, LookSettings, Materials, SplatMap, MATERIALS_WGSL,
+};
 use crate::stream::{Placed, SourceInfo, TileKey};
 use crate::terrain::draw::{
     atlas_slots, drawn_instances, patch_instances, place_pages, DrawGlobals as Globals,
@@ -413,7 +415,10 @@ impl TerrainRenderer {
         let terrain_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("terrain.wgsl"),
             source: wgpu::ShaderSource::Wgsl(
-                with_look(&format!("{TERRAIN_WGSL}\n{TERRAIN_VERTEX_WGSL}")).into(),
+                with_look(&format!(
+                    "{TERRAIN_WGSL}\n{MATERIALS_WGSL}\n{TERRAIN_VERTEX_WGSL}"
+                ))
+                .into(),
             ),
         });
         let lines_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {

@@ -243,6 +243,8 @@ fn look_ui(ui: &mut egui::Ui, st: &mut PanelState, d: &PanelData) {
             ui.add_enabled_ui(!lk.debug, |ui| {
                 ui.checkbox(&mut lk.materials, "materials")
                     .on_hover_text("Grass, dirt, rock, snow and sand layers by height (m), slope and curvature, height-blended.");
+                ui.checkbox(&mut lk.albedo, "albedo only")
+                    .on_hover_text("The surface colour unlit: no sun, shadows, fog, water or tone curve.");
                 ui.checkbox(&mut lk.sky, "sky").on_hover_text("Sky gradient and sun disc.");
                 let mut fog = lk.fog.is_some();
                 ui.checkbox(&mut fog, "fog").on_hover_text("Height fog with aerial perspective.");

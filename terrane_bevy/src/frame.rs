@@ -6,9 +6,11 @@ use crate::convert::{quat_to_t, vec3_to_t};
 use crate::source::{TerrainCamera, TerrainSettings, TerrainState};
 use bevy::camera::Projection;
 use bevy::prelude::*;
+use bytemuck::Zeroable;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
+use terrane::look::{MaterialTextures, MaterialsUniform};
 use terrane::stream::PageAtlas;
 use terrane::terrain::draw::{
     drawn_instances, level_records, place_pages, AtlasLayout, DrawGlobals, PatchInstance,
@@ -67,7 +69,15 @@ pub(crate) struct TerrainDrawFrame {
     pub table: Option<Arc<[u32]>>,
     pub globals: DrawGlobals,
     pub world_from_local: Mat4,
-    pub roughness: f32,
+    /// x: perceptual roughness; y: reflectance; z: 1 with material layers; w: 1 to
+    /// draw the albedo unlit.
+    pub shading: [f32; 4],
+    /// x: water level (m); y: clarity (m); z: ripple strength; w: 1 with water.
+    pub water: [f32; 4],
+    /// The material layers' textures (with their generation), if any.
+    pub materials: Option<(u64, Arc<MaterialTextures>)>,
+    /// This frame's material rules.
+    pub rules: MaterialsUniform,
 }
 
 /// The camera the terrain is selected for: one marked [`TerrainCamera`], else the
@@ -145,6 +155,19 @@ pub(crate) fn terrain_frames(
             core.table_dirty = true;
             core.sent = 0;
         }
+        let (materials, rules) = match core.material_frame(settings) {
+            Ok(Some((generation, t, u))) => (Some((generation, t)), u),
+            Ok(None) => (None, MaterialsUniform::zeroed()),
+            Err(msg) => {
+                if !msg.is_empty() {
+                    error!("terrain {e}: {msg}");
+                }
+                (None, MaterialsUniform::zeroed())
+            }
+        };
+        let water = settings.water.map_or([0.0, 3.0, 0.0, 0.0], |w| {
+            [w.level_m, w.clarity_m.max(0.01), w.waves, 1.0]
+        });
         let mut drawn = std::mem::take(&mut core.drawn);
         let st = match core.terrain.frame(&tcam, &settings.lod, &mut drawn) {
             Ok(s) => s,
@@ -231,7 +254,15 @@ pub(crate) fn terrain_frames(
             table,
             globals,
             world_from_local: gt.to_matrix(),
-            roughness: settings.roughness,
+            shading: [
+                settings.roughness,
+                0.3,
+                materials.is_some() as u32 as f32,
+                settings.albedo_only as u32 as f32,
+            ],
+            water,
+            materials,
+            rules,
         };
         core.drawn = drawn;
         core.sent = *frame_no;

@@ -33,11 +33,16 @@ use bevy::render::{Render, RenderApp, RenderStartup, RenderSystems};
 use bevy::shader::{Shader, ShaderDefVal};
 use bytemuck::{Pod, Zeroable};
 use std::sync::atomic::Ordering;
+use terrane::look::{MaterialTextures, MaterialsUniform, MATERIALS_WGSL};
 use terrane::terrain::draw::{DrawGlobals, PatchInstance, PatchMesh, TERRAIN_VERTEX_WGSL};
 
-/// The plugin's shader: its own entry points joined with Terrane's vertex stage.
+/// The plugin's shader: its own entry points joined with Terrane's material layers
+/// and vertex stage.
 pub(crate) fn shader_source() -> String {
-    format!("{}\n{TERRAIN_VERTEX_WGSL}", include_str!("terrain.wgsl"))
+    format!(
+        "{}\n{MATERIALS_WGSL}\n{TERRAIN_VERTEX_WGSL}",
+        include_str!("terrain.wgsl")
+    )
 }
 
 #[derive(Resource, Clone)]
@@ -99,11 +104,15 @@ impl Plugin for TerrainRenderPlugin {
 struct BevyTerrainUniform {
     world_from_local: [[f32; 4]; 4],
     shading: [f32; 4],
+    water: [f32; 4],
 }
 
 #[derive(Resource)]
 struct TerrainPipeline {
     mesh_pipeline: MeshPipeline,
+    /// The layers' sampler (repeating, trilinear) and the splat maps' (clamped).
+    repeat: Sampler,
+    clamp: Sampler,
     shader: Handle<Shader>,
     layout: BindGroupLayoutDescriptor,
     /// A position-only mesh layout, for Bevy's mesh pipeline to specialise from (its
@@ -113,6 +122,7 @@ struct TerrainPipeline {
 
 fn init_pipeline(
     mut commands: Commands,
+    device: Res<RenderDevice>,
     mesh_pipeline: Res<MeshPipeline>,
     shader: Res<TerrainShader>,
     mut layouts: ResMut<MeshVertexBufferLayouts>,
@@ -144,6 +154,22 @@ fn init_pipeline(
         },
         count: None,
     };
+    let layers = |binding| BindGroupLayoutEntry {
+        binding,
+        visibility: ShaderStages::FRAGMENT,
+        ty: BindingType::Texture {
+            sample_type: TextureSampleType::Float { filterable: true },
+            view_dimension: TextureViewDimension::D2Array,
+            multisampled: false,
+        },
+        count: None,
+    };
+    let sampler = |binding| BindGroupLayoutEntry {
+        binding,
+        visibility: ShaderStages::FRAGMENT,
+        ty: BindingType::Sampler(SamplerBindingType::Filtering),
+        count: None,
+    };
     let layout = BindGroupLayoutDescriptor::new(
         "terrane terrain",
         &[
@@ -162,10 +188,34 @@ fn init_pipeline(
             uniform(3, ShaderStages::VERTEX),
             pages(4),
             uniform(5, vf),
+            uniform(6, ShaderStages::FRAGMENT),
+            layers(7),
+            layers(8),
+            sampler(9),
+            layers(10),
+            sampler(11),
         ],
     );
+    // As Terrane's renderer samples the layers (render/look.rs).
+    let repeat = device.create_sampler(&SamplerDescriptor {
+        label: Some("terrane layers"),
+        address_mode_u: AddressMode::Repeat,
+        address_mode_v: AddressMode::Repeat,
+        mag_filter: FilterMode::Linear,
+        min_filter: FilterMode::Linear,
+        mipmap_filter: MipmapFilterMode::Linear,
+        ..default()
+    });
+    let clamp = device.create_sampler(&SamplerDescriptor {
+        label: Some("terrane splat"),
+        mag_filter: FilterMode::Linear,
+        min_filter: FilterMode::Linear,
+        ..default()
+    });
     commands.insert_resource(TerrainPipeline {
         mesh_pipeline: mesh_pipeline.clone(),
+        repeat,
+        clamp,
         shader: shader.0.clone(),
         layout,
         mesh_layout,
@@ -249,7 +299,6 @@ impl SpecializedMeshPipeline for TerrainPipeline {
 pub(crate) struct TerrainGpu {
     atlas: Texture,
     globals: Buffer,
-    _levels: Buffer,
     bevy: Buffer,
     table: Buffer,
     table_len: usize,
@@ -264,7 +313,121 @@ pub(crate) struct TerrainGpu {
     frame: u64,
     layout_key: terrane::terrain::draw::AtlasLayout,
     bind_group: BindGroup,
-    _light: Texture,
+    light: Texture,
+    levels: Buffer,
+    layers: LayersGpu,
+}
+
+/// The material layers on the GPU, uploaded from the core's [`MaterialTextures`]
+/// (the bytes Terrane's renderer uploads): albedo + height and normal arrays with
+/// every mip, the splat maps, the rules.
+struct LayersGpu {
+    /// The textures' generation (0: none, 1×1 placeholders).
+    generation: u64,
+    rules: Buffer,
+    albedo: Texture,
+    normal: Texture,
+    splat: Texture,
+}
+
+fn upload_layers(
+    device: &RenderDevice,
+    queue: &RenderQueue,
+    made: Option<&(u64, std::sync::Arc<MaterialTextures>)>,
+    rules: &MaterialsUniform,
+) -> LayersGpu {
+    let (size, mips, layers) =
+        made.map_or((1, 1, 1), |(_, t)| (t.size, t.mips, t.layers.len() as u32));
+    let make = |label: &str, format: TextureFormat, [w, h]: [u32; 2], layers: u32, mips: u32| {
+        device.create_texture(&TextureDescriptor {
+            label: Some(label),
+            size: Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: layers,
+            },
+            mip_level_count: mips,
+            sample_count: 1,
+            dimension: TextureDimension::D2,
+            format,
+            usage: TextureUsages::TEXTURE_BINDING | TextureUsages::COPY_DST,
+            view_formats: &[],
+        })
+    };
+    let albedo = make(
+        "terrane layer albedo",
+        TextureFormat::Rgba8UnormSrgb,
+        [size; 2],
+        layers,
+        mips,
+    );
+    let normal = make(
+        "terrane layer normals",
+        TextureFormat::Rgba8Unorm,
+        [size; 2],
+        layers,
+        mips,
+    );
+    let (splat_size, splat_layers) = made.map_or(([1, 1], 1), |(_, t)| {
+        (t.splat_size, t.splat_images.len() as u32)
+    });
+    let splat = make(
+        "terrane splat maps",
+        TextureFormat::Rgba8Unorm,
+        splat_size,
+        splat_layers,
+        1,
+    );
+    let write = |tex: &Texture, mip: u32, layer: u32, [w, h]: [u32; 2], data: &[[u8; 4]]| {
+        queue.write_texture(
+            TexelCopyTextureInfo {
+                texture: tex,
+                mip_level: mip,
+                origin: Origin3d {
+                    x: 0,
+                    y: 0,
+                    z: layer,
+                },
+                aspect: TextureAspect::All,
+            },
+            bytemuck::cast_slice(data),
+            TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(w * 4),
+                rows_per_image: None,
+            },
+            Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+        );
+    };
+    if let Some((_, t)) = made {
+        for (li, lt) in t.layers.iter().enumerate() {
+            for mip in 0..t.mips {
+                let side = t.mip_side(mip);
+                write(
+                    &albedo,
+                    mip,
+                    li as u32,
+                    [side; 2],
+                    &lt.albedo_height[mip as usize],
+                );
+                write(&normal, mip, li as u32, [side; 2], &lt.normal[mip as usize]);
+            }
+        }
+        for (f, img) in t.splat_images.iter().enumerate() {
+            write(&splat, 0, f as u32, t.splat_size, img);
+        }
+    }
+    LayersGpu {
+        generation: made.map_or(0, |m| m.0),
+        rules: uniform_buffer(device, "terrane materials", bytemuck::bytes_of(rules)),
+        albedo,
+        normal,
+        splat,
+    }
 }
 
 fn uniform_buffer(device: &RenderDevice, label: &str, bytes: &[u8]) -> Buffer {
@@ -284,6 +447,7 @@ fn instance_buffer(device: &RenderDevice, cap: usize) -> Buffer {
     })
 }
 
+/// The terrain's group 2 (see terrain.wgsl's bindings).
 #[allow(clippy::too_many_arguments)]
 fn bind_group(
     device: &RenderDevice,
@@ -295,42 +459,40 @@ fn bind_group(
     table: &Buffer,
     levels: &Buffer,
     bevy: &Buffer,
+    layers: &LayersGpu,
 ) -> BindGroup {
     let array = TextureViewDescriptor {
         dimension: Some(TextureViewDimension::D2Array),
         ..default()
     };
-    let atlas_view = atlas.create_view(&array);
-    let light_view = light.create_view(&array);
+    let views = [atlas, light, &layers.albedo, &layers.normal, &layers.splat]
+        .map(|t| t.create_view(&array));
+    let res = [
+        globals.as_entire_binding(),
+        BindingResource::TextureView(&views[0]),
+        table.as_entire_binding(),
+        levels.as_entire_binding(),
+        BindingResource::TextureView(&views[1]),
+        bevy.as_entire_binding(),
+        layers.rules.as_entire_binding(),
+        BindingResource::TextureView(&views[2]),
+        BindingResource::TextureView(&views[3]),
+        BindingResource::Sampler(&pipeline.repeat),
+        BindingResource::TextureView(&views[4]),
+        BindingResource::Sampler(&pipeline.clamp),
+    ];
+    let entries: Vec<BindGroupEntry> = res
+        .into_iter()
+        .enumerate()
+        .map(|(i, resource)| BindGroupEntry {
+            binding: i as u32,
+            resource,
+        })
+        .collect();
     device.create_bind_group(
         "terrane terrain",
         &cache.get_bind_group_layout(&pipeline.layout),
-        &[
-            BindGroupEntry {
-                binding: 0,
-                resource: globals.as_entire_binding(),
-            },
-            BindGroupEntry {
-                binding: 1,
-                resource: BindingResource::TextureView(&atlas_view),
-            },
-            BindGroupEntry {
-                binding: 2,
-                resource: table.as_entire_binding(),
-            },
-            BindGroupEntry {
-                binding: 3,
-                resource: levels.as_entire_binding(),
-            },
-            BindGroupEntry {
-                binding: 4,
-                resource: BindingResource::TextureView(&light_view),
-            },
-            BindGroupEntry {
-                binding: 5,
-                resource: bevy.as_entire_binding(),
-            },
-        ],
+        &entries,
     )
 }
 
@@ -350,7 +512,8 @@ fn prepare_terrain(
     for (e, f, gpu) in &mut terrains {
         let bevy_u = BevyTerrainUniform {
             world_from_local: f.world_from_local.to_cols_array_2d(),
-            shading: [f.roughness, 0.3, 0.0, 0.0],
+            shading: f.shading,
+            water: f.water,
         };
         let mut fresh = None;
         let gpu = match gpu {
@@ -409,13 +572,15 @@ fn prepare_terrain(
                     contents: bytemuck::cast_slice(&idx),
                     usage: BufferUsages::INDEX,
                 });
+                let layers = upload_layers(&device, &queue, f.materials.as_ref(), &f.rules);
                 let bind_group = bind_group(
                     &device, &cache, &pipeline, &atlas, &light, &globals, &table, &levels, &bevy,
+                    &layers,
                 );
                 fresh.insert(TerrainGpu {
                     atlas,
                     globals,
-                    _levels: levels,
+                    levels,
                     bevy,
                     table,
                     table_len: f.table_len,
@@ -430,10 +595,26 @@ fn prepare_terrain(
                     frame: 0,
                     layout_key: f.layout,
                     bind_group,
-                    _light: light,
+                    light,
+                    layers,
                 })
             }
         };
+        if gpu.layers.generation != f.materials.as_ref().map_or(0, |m| m.0) {
+            gpu.layers = upload_layers(&device, &queue, f.materials.as_ref(), &f.rules);
+            gpu.bind_group = bind_group(
+                &device,
+                &cache,
+                &pipeline,
+                &gpu.atlas,
+                &gpu.light,
+                &gpu.globals,
+                &gpu.table,
+                &gpu.levels,
+                &gpu.bevy,
+                &gpu.layers,
+            );
+        }
         if gpu.frame != f.frame && f.base != 0 && gpu.frame != f.base {
             // This frame's uploads build on a frame this GPU copy never saw (a frame
             // the render world skipped, or a new copy): draw nothing until the main
@@ -478,6 +659,7 @@ fn prepare_terrain(
             }
             queue.write_buffer(&gpu.globals, 0, bytemuck::bytes_of(&f.globals));
             queue.write_buffer(&gpu.bevy, 0, bytemuck::bytes_of(&bevy_u));
+            queue.write_buffer(&gpu.layers.rules, 0, bytemuck::bytes_of(&f.rules));
             gpu.count = f.instances.len() as u32;
             gpu.skirts = f.skirts;
         }

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex, MutexGuard};
 use terrane::heightfield::{GenerateParams, HeightFormat, Heightfield, LoadOptions};
+use terrane::look::{MaterialTextures, Materials, SplatMap, Water};
 use terrane::picking::{PickerParams, TerrainPicker, DEFAULT_CHUNK_BUDGET};
 use terrane::stream::{PageAtlas, TiffSourceOptions, TileKey};
 use terrane::terrain::draw::{atlas_slots, AtlasLayout, PatchInstance};
@@ -69,6 +70,21 @@ pub struct TerrainSettings {
     /// height, so the terrain reads as a solid block from outside (Terrane's game look
     /// does; default on).
     pub apron: bool,
+    /// Terrane's material layers, shaded by the same WGSL as Terrane's renderer
+    /// (default: `Materials::default()`, grass, dirt, rock, snow and sand by height and
+    /// slope). `None`: plain height-and-slope colours. Changing the rules only
+    /// rewrites a uniform; changing a layer's source, the seed or the texture size
+    /// regenerates the textures (tens of milliseconds per layer at 256²).
+    pub materials: Option<Materials>,
+    /// User splat maps: their weights replace the rules where painted (default none).
+    pub splat: Option<Arc<SplatMap>>,
+    /// A water plane at a height of the heightfield's (m), shaded as Terrane's water
+    /// (absorption along the view ray's path through the water, Bevy's lights
+    /// reflected; default none).
+    pub water: Option<Water>,
+    /// Draw the surface's albedo unlit: no light, shadows, fog or water (a debug view
+    /// of the layers, as Terrane's `LookSettings::albedo`; default off).
+    pub albedo_only: bool,
 }
 
 impl Default for TerrainSettings {
@@ -83,6 +99,10 @@ impl Default for TerrainSettings {
             history_bytes: terrane::terrain::DEFAULT_HISTORY_BUDGET,
             roughness: 0.92,
             apron: true,
+            materials: Some(Materials::default()),
+            splat: None,
+            water: None,
+            albedo_only: false,
         }
     }
 }
@@ -132,6 +152,71 @@ pub struct TerrainCore {
     /// Set by the render world when it missed a frame's uploads: the next frame starts
     /// from an empty atlas and uploads every page it draws again.
     pub(crate) resync: Arc<AtomicBool>,
+    /// The material layers' textures, if made.
+    pub(crate) materials: Option<MaterialSet>,
+    /// Materials that could not be made (not tried again until they change).
+    pub(crate) materials_failed: Option<Materials>,
+}
+
+/// Material textures made for a terrain, with what they were made from.
+pub(crate) struct MaterialSet {
+    /// Counts the sets made (process-wide), so the render world uploads each once.
+    pub generation: u64,
+    pub textures: Arc<MaterialTextures>,
+    pub splat: Option<Arc<SplatMap>>,
+}
+
+impl TerrainCore {
+    /// The textures and uniform of `settings`' materials, making the textures when
+    /// there are none yet or the layers' sources, seed, size or splat maps changed.
+    /// `Err`: the materials cannot be made (invalid rules, an unreadable layer image;
+    /// an empty message when these materials already failed).
+    pub(crate) fn material_frame(
+        &mut self,
+        settings: &TerrainSettings,
+    ) -> Result<Option<(u64, Arc<MaterialTextures>, terrane::look::MaterialsUniform)>, String> {
+        use std::sync::atomic::{AtomicU64, Ordering};
+        static GENERATION: AtomicU64 = AtomicU64::new(1);
+        let Some(m) = &settings.materials else {
+            return Ok(None);
+        };
+        let same_splat = |s: &MaterialSet| match (&s.splat, &settings.splat) {
+            (Some(a), Some(b)) => Arc::ptr_eq(a, b),
+            (None, None) => true,
+            _ => false,
+        };
+        if let Some(set) = self.materials.as_ref().filter(|s| same_splat(s)) {
+            if let Ok(u) = set.textures.uniform(m) {
+                return Ok(Some((set.generation, set.textures.clone(), u)));
+            }
+        }
+        if self.materials_failed.as_ref() == Some(m) {
+            return Err(String::new());
+        }
+        let info = self.terrain.cache().source().info();
+        let extent = [
+            (info.width.max(2) - 1) as f32 * info.spacing,
+            (info.depth.max(2) - 1) as f32 * info.spacing,
+        ];
+        let made = MaterialTextures::build(m, settings.splat.as_deref(), extent)
+            .and_then(|t| t.uniform(m).map(|u| (t, u)));
+        let (textures, u) = match made {
+            Ok(x) => x,
+            Err(e) => {
+                self.materials_failed = Some(m.clone());
+                return Err(format!("materials: {e}"));
+            }
+        };
+        self.materials_failed = None;
+        let set = MaterialSet {
+            generation: GENERATION.fetch_add(1, Ordering::Relaxed),
+            textures: Arc::new(textures),
+            splat: settings.splat.clone(),
+        };
+        let out = (set.generation, set.textures.clone(), u);
+        self.materials = Some(set);
+        Ok(Some(out))
+    }
 }
 
 impl TerrainState {
@@ -164,6 +249,8 @@ impl TerrainState {
                 slots,
                 sent: 0,
                 resync: Arc::default(),
+                materials: None,
+                materials_failed: None,
             })),
             path: None,
             warnings: Vec::new(),

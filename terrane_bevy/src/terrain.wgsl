@@ -1,12 +1,14 @@
 // Terrane's terrain in Bevy's main pass. The vertex stage is Terrane's own
 // (terrain_vertex.wgsl, appended by the plugin): page-table fetches, CDLOD morphing,
 // normals, skirts; here the terrain-local position goes through the terrain entity's
-// transform and Bevy's view. The fragment stage lights the surface with Bevy's PBR
-// functions (every light and its shadows, ambient and environment light) and applies
-// Bevy's DistanceFog and tone mapping.
+// transform and Bevy's view. The surface is Terrane's material layers
+// (materials.wgsl, appended too: the same WGSL, textures and rules as Terrane's
+// renderer), lit with Bevy's PBR functions (every light and its shadows, ambient and
+// environment light), with Terrane's water over it, then Bevy's DistanceFog and tone
+// mapping.
 
 #import bevy_pbr::{
-    mesh_view_bindings::view,
+    mesh_view_bindings::{view, globals},
     pbr_types,
     pbr_functions,
     mesh_types::MESH_FLAGS_SHADOW_RECEIVER_BIT,
@@ -15,8 +17,11 @@
 // The plugin's own values: where the terrain's local frame is, how it is shaded.
 struct BevyTerrain {
     world_from_local: mat4x4<f32>,
-    // x: perceptual roughness; y: reflectance; z, w: unused.
+    // x: perceptual roughness; y: reflectance; z: 1 with material layers; w: 1 to
+    // draw the albedo unlit.
     shading: vec4<f32>,
+    // x: water level (m); y: clarity (m); z: ripple strength; w: 1 with water.
+    water: vec4<f32>,
 };
 
 @group(2) @binding(0) var<uniform> g: Globals;
@@ -25,13 +30,22 @@ struct BevyTerrain {
 @group(2) @binding(3) var<uniform> levels: Levels;
 @group(2) @binding(4) var light_atlas: texture_2d_array<f32>;
 @group(2) @binding(5) var<uniform> bt: BevyTerrain;
+// The material layers, as Terrane's terrain pass binds them (group 0, 6..11 there).
+@group(2) @binding(6) var<uniform> mats: Materials;
+@group(2) @binding(7) var albedo_tex: texture_2d_array<f32>;
+@group(2) @binding(8) var normal_tex: texture_2d_array<f32>;
+@group(2) @binding(9) var repeat_sampler: sampler;
+@group(2) @binding(10) var splat_tex: texture_2d_array<f32>;
+@group(2) @binding(11) var clamp_sampler: sampler;
 
 struct BevyOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) world_pos: vec3<f32>,
-    @location(1) world_normal: vec3<f32>,
-    // x: height (terrain-local m), y: slope (1 - n.y, local).
-    @location(2) shape: vec2<f32>,
+    // Terrain-local position and normal (Terrane's frame: what the layers read).
+    @location(1) pos: vec3<f32>,
+    @location(2) normal: vec3<f32>,
+    // x: curvature; y: 1 on a skirt's hanging wall.
+    @location(3) extra: vec2<f32>,
 };
 
 @vertex
@@ -41,13 +55,15 @@ fn vertex(v: VsIn) -> BevyOut {
     var out: BevyOut;
     out.clip = view.clip_from_world * wp;
     out.world_pos = wp.xyz;
-    out.world_normal = normalize((bt.world_from_local * vec4<f32>(o.normal, 0.0)).xyz);
-    out.shape = vec2<f32>(o.height, 1.0 - o.normal.y);
+    out.pos = o.pos;
+    out.normal = o.normal;
+    out.extra = o.extra.zw;
     return out;
 }
 
-// Height-and-slope albedo (linear): grass low, earth and rock on slopes, snow high.
-fn albedo(height: f32, slope: f32) -> vec3<f32> {
+// Height-and-slope albedo (linear), without material layers: grass low, earth and
+// rock on slopes, snow high.
+fn plain_albedo(height: f32, slope: f32) -> vec3<f32> {
     let t = clamp((height - g.params.y) / max(g.params.z - g.params.y, 1e-3), 0.0, 1.0);
     let grass = mix(vec3<f32>(0.063, 0.168, 0.027), vec3<f32>(0.171, 0.147, 0.051), t);
     let rock = vec3<f32>(0.147, 0.120, 0.095);
@@ -56,22 +72,94 @@ fn albedo(height: f32, slope: f32) -> vec3<f32> {
     return mix(base, vec3<f32>(0.85, 0.87, 0.9), snow);
 }
 
-@fragment
-fn fragment(in: BevyOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
-    var n = normalize(in.world_normal);
+fn to_world(n: vec3<f32>) -> vec3<f32> {
+    return normalize((bt.world_from_local * vec4<f32>(n, 0.0)).xyz);
+}
+
+// Bevy's lighting of a surface at world `wp` with world normal `n`.
+fn lit(albedo: vec3<f32>, n: vec3<f32>, wp: vec3<f32>, clip: vec4<f32>, rough: f32, refl: f32) -> pbr_types::PbrInput {
     var pbr = pbr_types::pbr_input_new();
-    pbr.material.base_color = vec4<f32>(albedo(in.shape.x, in.shape.y), 1.0);
-    pbr.material.perceptual_roughness = bt.shading.x;
-    pbr.material.reflectance = vec3<f32>(bt.shading.y);
+    pbr.material.base_color = vec4<f32>(albedo, 1.0);
+    pbr.material.perceptual_roughness = rough;
+    pbr.material.reflectance = vec3<f32>(refl);
     pbr.material.metallic = 0.0;
     pbr.material.flags = pbr.material.flags | pbr_types::STANDARD_MATERIAL_FLAGS_FOG_ENABLED_BIT;
-    pbr.frag_coord = in.clip;
-    pbr.world_position = vec4<f32>(in.world_pos, 1.0);
+    pbr.frag_coord = clip;
+    pbr.world_position = vec4<f32>(wp, 1.0);
     pbr.world_normal = n;
     pbr.N = n;
     pbr.V = pbr_functions::calculate_view(pbr.world_position, false);
     pbr.flags = MESH_FLAGS_SHADOW_RECEIVER_BIT;
+    return pbr;
+}
+
+@fragment
+fn fragment(in: BevyOut) -> @location(0) vec4<f32> {
+    let n = normalize(in.normal);
+    let cam = g.camera.xyz;
+    let dpx = dpdx(in.pos);
+    let dpy = dpdy(in.pos);
+    let on_water = bt.water.w > 0.5;
+    var surf = Surface(plain_albedo(in.pos.y, 1.0 - n.y), n);
+    if (in.extra.y > 0.0) {
+        // The skirt: earth in soft strata 20 m apart, as in Terrane's game look.
+        let band_ = 0.5 + 0.5 * sin(in.pos.y * 0.314);
+        surf.albedo = mix(vec3<f32>(0.13, 0.1, 0.07), vec3<f32>(0.2, 0.15, 0.1), band_);
+    } else if (bt.shading.z > 0.5) {
+        surf = materials(in.pos, n, in.extra.x, distance(in.pos, cam), dpx, dpy, vec2<f32>(bt.water.x, bt.water.w));
+    }
+    if (bt.shading.w > 0.5) {
+        return vec4<f32>(surf.albedo, 1.0);
+    }
+    let pbr = lit(surf.albedo, to_world(surf.normal), in.world_pos, in.clip, bt.shading.x, bt.shading.y);
     var c = pbr_functions::apply_pbr_lighting(pbr);
+    // Water over the terrain, seen from above: the light from the bed absorbed along
+    // the view ray's path through the water (red first), the water's own scattering,
+    // Bevy's lights reflected by the rippled surface, foam at the shore. The ray must
+    // cross the surface inside the terrain's extent.
+    let level = bt.water.x;
+    let extent = (vec2<f32>(g.dims.xy) - vec2<f32>(1.0)) * g.params.x;
+    if (on_water && in.pos.y < level && cam.y > level) {
+        let v = normalize(in.pos - cam);
+        let t = (level - cam.y) / v.y;
+        let at = cam + v * t;
+        if (all(at.xz >= vec2<f32>(0.0)) && all(at.xz <= extent)) {
+            let path = max(distance(in.pos, at), 0.0);
+            let depth = max(level - in.pos.y, 0.0);
+            let ext = exp(-path / bt.water.y * vec3<f32>(1.0, 0.42, 0.26));
+            var nw = vec3<f32>(0.0, 1.0, 0.0);
+            var foam = 0.0;
+            if (bt.shading.z > 0.5) {
+                // Ripples: two drifting samples of the rock layer's normal map, mip by
+                // distance so far ripples average out.
+                let time = globals.time;
+                let rl = i32(min(2u, u32(mats.params.x) - 1u));
+                let lod = clamp(log2(max(t, 1.0) * 256.0 / (9.0 * g.extra.x)), 0.0, 8.0);
+                let r1 = textureSampleLevel(normal_tex, repeat_sampler, at.xz / 9.0 + vec2<f32>(time * 0.01, 0.0), rl, lod).xy * 2.0 - vec2<f32>(1.0);
+                let r2 = textureSampleLevel(normal_tex, repeat_sampler, at.xz / 23.0 + vec2<f32>(0.0, time * 0.007), rl, max(lod - 1.3, 0.0)).xy * 2.0 - vec2<f32>(1.0);
+                let fadew = 1.0 - smoothstep(30.0, 900.0, t);
+                let rip = (r1 + r2 * 0.7) * bt.water.z * 0.35 * fadew;
+                nw = normalize(vec3<f32>(rip.x, 1.0, rip.y));
+                let fn_ = textureSampleLevel(albedo_tex, repeat_sampler, at.xz / 3.0, 0, 0.0).a;
+                foam = (1.0 - smoothstep(0.0, 0.35, depth)) * smoothstep(0.35, 0.6, fn_ + 0.25 * (1.0 - depth / 0.35));
+            }
+            let cosv = max(dot(-v, nw), 0.0);
+            let fres = 0.02 + 0.98 * pow(1.0 - cosv, 5.0);
+            let deep = vec3<f32>(0.01, 0.045, 0.06) * (vec3<f32>(1.0) - ext);
+            let albedo_w = mix(deep, vec3<f32>(0.85, 0.88, 0.9), foam * 0.8);
+            let wp = (bt.world_from_local * vec4<f32>(at, 1.0)).xyz;
+            let wpbr = lit(albedo_w, to_world(nw), wp, in.clip, mix(0.06, 0.9, foam), 0.35);
+            let water = pbr_functions::apply_pbr_lighting(wpbr);
+            c = vec4<f32>(c.rgb * ext * (1.0 - fres) * (1.0 - foam * 0.8) + water.rgb, 1.0);
+            c = pbr_functions::main_pass_post_lighting_processing(wpbr, c);
+            return vec4<f32>(c.rgb, 1.0);
+        }
+    }
+    if (on_water && in.pos.y < level && cam.y <= level) {
+        // Under water: the path from the eye.
+        let ext = exp(-distance(in.pos, cam) / bt.water.y * vec3<f32>(1.0, 0.42, 0.26));
+        c = vec4<f32>(c.rgb * ext + vec3<f32>(0.01, 0.05, 0.065) * (vec3<f32>(1.0) - ext), 1.0);
+    }
     c = pbr_functions::main_pass_post_lighting_processing(pbr, c);
     return vec4<f32>(c.rgb, 1.0);
 }

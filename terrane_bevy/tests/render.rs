@@ -130,6 +130,136 @@ fn the_plugin_covers_the_pixels_terranes_renderer_covers() {
     }
 }
 
+/// Terrane's image of `hf` in the albedo view (`LookSettings::albedo`: the material
+/// layers unlit) with `s`'s materials and splat maps.
+fn terrane_albedo(hf: &Heightfield, cam: &terrane::Camera, s: &TerrainSettings) -> Vec<u8> {
+    let tree = terrane::terrain::QuadTree::build(hf, s.stream.leaf_size).unwrap();
+    let mut t = Terrain::resident(hf.clone(), tree, &s.stream).unwrap();
+    let ctx = GpuContext::headless(true).unwrap();
+    let mut r = HeadlessRenderer::new(ctx, &t, W, H).unwrap();
+    r.set_materials(s.materials.as_ref().unwrap(), s.splat.as_deref())
+        .unwrap();
+    let mut sel = LodSelection::default();
+    t.frame(cam, &s.lod, &mut sel).unwrap();
+    let mut settings = RenderSettings::default();
+    settings.look.albedo = true;
+    r.render(cam, &sel, &settings, &[]).unwrap().0
+}
+
+/// Per-pixel comparison on `mask` less its border: (pixels, pixels with a channel
+/// more than `tol` steps off, mean absolute step over the channels).
+fn compare(a: &[u8], b: &[u8], mask: &[bool], tol: u8) -> (usize, usize, f64) {
+    let (w, h) = (W as usize, H as usize);
+    let (mut n, mut off, mut sum) = (0, 0, 0u64);
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let i = y * w + x;
+            if ![i - 1, i + 1, i - w, i + w, i].iter().all(|&j| mask[j]) {
+                continue;
+            }
+            n += 1;
+            let d: Vec<u8> = (0..3)
+                .map(|c| a[i * 4 + c].abs_diff(b[i * 4 + c]))
+                .collect();
+            off += (d.iter().any(|&v| v > tol)) as usize;
+            sum += d.iter().map(|&v| v as u64).sum::<u64>();
+        }
+    }
+    (n, off, sum as f64 / (3 * n.max(1)) as f64)
+}
+
+/// Terrane's material layers come along: the plugin's albedo (the layers unlit,
+/// `TerrainSettings::albedo_only`) equals Terrane's renderer's albedo view
+/// (`LookSettings::albedo`) pixel for pixel, within 2 steps per channel on all but
+/// 0.5 % of the terrain's inner pixels, for the default rules and for a user splat map;
+/// and both differ from the plain colours and from each other, so the comparison sees
+/// the layers.
+#[test]
+fn the_plugin_draws_terranes_material_layers() {
+    if !have_gpu() {
+        return;
+    }
+    let hf = heightfield();
+    // Splat: left half of the terrain in stripes of rock (layer 2) and dirt (layer 1),
+    // the right half left to the rules.
+    let img: Vec<[u8; 4]> = (0..64 * 64)
+        .map(|i| {
+            let (x, y) = (i % 64, i / 64);
+            match (x < 32, (y / 6) % 2 == 0) {
+                (true, true) => [0, 0, 255, 0],
+                (true, false) => [0, 255, 0, 0],
+                _ => [0; 4],
+            }
+        })
+        .collect();
+    let splat = terrane::look::SplatMap {
+        width: 64,
+        height: 64,
+        images: vec![img],
+    };
+    let tr = Transform::from_xyz(-150.0, 420.0, -150.0)
+        .looking_at(Vec3::new(512.0, 80.0, 512.0), Vec3::Y);
+    let proj = PerspectiveProjection {
+        fov: 1.0,
+        near: 0.5,
+        far: 5000.0,
+        ..default()
+    };
+    let cam = terrane_camera(&tr, &proj);
+    let mut images = Vec::new();
+    for (case, splat) in [("rules", None), ("splat", Some(Arc::new(splat)))] {
+        let settings = TerrainSettings {
+            albedo_only: true,
+            splat,
+            ..Default::default()
+        };
+        let ours = terrane_albedo(&hf, &cam, &settings);
+        let mut h = Harness::new(
+            TerrainSource::Heightfield(Arc::new(hf.clone())),
+            settings.clone(),
+            tr,
+            proj.clone(),
+            (W, H),
+        );
+        h.frames(3);
+        let bevy = h.capture();
+        save(&format!("albedo-{case}-bevy.png"), &bevy, W, H);
+        save(&format!("albedo-{case}-terrane.png"), &ours, W, H);
+        let mask = mask_not(&bevy, CLEAR, 2);
+        let (n, off, mean) = compare(&bevy, &ours, &mask, 2);
+        println!(
+            "{case}: {n} inner terrain pixels, {off} more than 2 steps off ({:.3} %), mean {mean:.3} steps",
+            off as f64 * 100.0 / n as f64
+        );
+        assert!(n > 10_000, "{case}: the terrain is in view ({n} pixels)");
+        assert!(
+            (off as f64) < n as f64 * 0.005,
+            "{case}: {off} of {n} pixels more than 2 steps off"
+        );
+        images.push((bevy, mask));
+    }
+    // The plain height-and-slope colours, for contrast.
+    let plain = TerrainSettings {
+        albedo_only: true,
+        materials: None,
+        ..Default::default()
+    };
+    let mut h = Harness::new(
+        TerrainSource::Heightfield(Arc::new(hf.clone())),
+        plain,
+        tr,
+        proj,
+        (W, H),
+    );
+    h.frames(3);
+    let plain = h.capture();
+    let (_, _, vs_plain) = compare(&images[0].0, &plain, &images[0].1, 2);
+    let (_, changed, vs_splat) = compare(&images[0].0, &images[1].0, &images[0].1, 8);
+    println!("layers against plain colours: mean {vs_plain:.1} steps; splat against rules: {changed} pixels, mean {vs_splat:.1}");
+    assert!(vs_plain > 5.0, "the layers change the ground");
+    assert!(changed > 5_000, "the splat map changes the ground");
+}
+
 /// Depth: a Bevy mesh (an unlit red plane at the terrain's middle height) and the
 /// terrain hide each other where Terrane's depth says. The terrain is drawn at full
 /// resolution (SSE with a 0.01 px error), so its surface is the heightfield's
