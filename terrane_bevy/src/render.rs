@@ -9,20 +9,24 @@
 //! first, the terrain depth-tests against them, and transparent meshes blend over it.
 
 use crate::frame::TerrainDrawFrame;
+use bevy::core_pipeline::core_3d::CORE_3D_DEPTH_FORMAT;
 use bevy::core_pipeline::core_3d::{Transparent3d, TransparentSortingInfo3d};
 use bevy::ecs::query::QueryItem;
 use bevy::ecs::system::lifetimeless::{Read, SRes};
 use bevy::ecs::system::SystemParamItem;
 use bevy::mesh::{MeshVertexBufferLayoutRef, MeshVertexBufferLayouts, VertexBufferLayout};
 use bevy::pbr::{
-    MeshPipeline, MeshPipelineKey, MeshPipelineSystems, SetMeshViewBindGroup,
-    SetMeshViewBindingArrayBindGroup, ViewKeyCache,
+    LightEntity, MeshPipeline, MeshPipelineKey, MeshPipelineSystems, PrepassPipeline,
+    SetMeshViewBindGroup, SetMeshViewBindingArrayBindGroup, SetPrepassViewBindGroup,
+    SetPrepassViewEmptyBindGroup, Shadow, ShadowBatchSetKey, ShadowBinKey, ViewKeyCache,
 };
 use bevy::prelude::*;
 use bevy::render::extract_component::{ExtractComponent, ExtractComponentPlugin};
+use bevy::render::mesh::allocator::MeshSlabs;
 use bevy::render::render_phase::{
-    AddRenderCommand, DrawFunctions, PhaseItem, PhaseItemExtraIndex, RenderCommand,
-    RenderCommandResult, SetItemPipeline, TrackedRenderPass, ViewSortedRenderPhases,
+    AddRenderCommand, BinnedRenderPhaseType, DrawFunctions, InputUniformIndex, PhaseItem,
+    PhaseItemExtraIndex, RenderCommand, RenderCommandResult, SetItemPipeline, TrackedRenderPass,
+    ViewBinnedRenderPhases, ViewSortedRenderPhases,
 };
 use bevy::render::render_resource::*;
 use bevy::render::renderer::{RenderDevice, RenderQueue};
@@ -36,17 +40,21 @@ use std::sync::atomic::Ordering;
 use terrane::look::{MaterialTextures, MaterialsUniform, MATERIALS_WGSL};
 use terrane::terrain::draw::{DrawGlobals, PatchInstance, PatchMesh, TERRAIN_VERTEX_WGSL};
 
-/// The plugin's shader: its own entry points joined with Terrane's material layers
-/// and vertex stage.
-pub(crate) fn shader_source() -> String {
+/// A shader of the plugin's: its own entry points (`own`) joined with the terrain's
+/// bindings, Terrane's material layers and Terrane's vertex stage.
+fn shader_source(own: &str) -> String {
     format!(
-        "{}\n{MATERIALS_WGSL}\n{TERRAIN_VERTEX_WGSL}",
-        include_str!("terrain.wgsl")
+        "{own}\n{}\n{MATERIALS_WGSL}\n{TERRAIN_VERTEX_WGSL}",
+        include_str!("bindings.wgsl")
     )
 }
 
+/// The main pass's shader and the shadow pass's.
 #[derive(Resource, Clone)]
-struct TerrainShader(Handle<Shader>);
+struct TerrainShader {
+    main: Handle<Shader>,
+    shadow: Handle<Shader>,
+}
 
 pub(crate) struct TerrainRenderPlugin;
 
@@ -72,20 +80,26 @@ impl Plugin for TerrainRenderPlugin {
             return;
         }
         app.add_plugins(ExtractComponentPlugin::<TerrainDrawFrame>::default());
-        let handle = app
-            .world_mut()
-            .resource_mut::<Assets<Shader>>()
-            .add(Shader::from_wgsl(
-                shader_source(),
+        let mut shaders = app.world_mut().resource_mut::<Assets<Shader>>();
+        let shader = TerrainShader {
+            main: shaders.add(Shader::from_wgsl(
+                shader_source(include_str!("terrain.wgsl")),
                 "terrane_bevy/terrain.wgsl",
-            ));
-        app.insert_resource(TerrainShader(handle.clone()));
+            )),
+            shadow: shaders.add(Shader::from_wgsl(
+                shader_source(include_str!("shadow.wgsl")),
+                "terrane_bevy/shadow.wgsl",
+            )),
+        };
+        app.insert_resource(shader.clone());
         let Some(render_app) = app.get_sub_app_mut(RenderApp) else {
             return;
         };
         render_app
-            .insert_resource(TerrainShader(handle))
+            .insert_resource(shader)
+            .init_resource::<ShadowPipelineId>()
             .add_render_command::<Transparent3d, DrawTerrain>()
+            .add_render_command::<Shadow, DrawTerrainShadow>()
             .init_resource::<SpecializedMeshPipelines<TerrainPipeline>>()
             .add_systems(RenderStartup, init_pipeline.after(MeshPipelineSystems))
             .add_systems(
@@ -93,6 +107,7 @@ impl Plugin for TerrainRenderPlugin {
                 (
                     prepare_terrain.in_set(RenderSystems::PrepareResources),
                     queue_terrain.in_set(RenderSystems::QueueMeshes),
+                    queue_terrain_shadows.in_set(RenderSystems::QueueMeshes),
                 ),
             );
     }
@@ -110,6 +125,7 @@ struct BevyTerrainUniform {
 #[derive(Resource)]
 struct TerrainPipeline {
     mesh_pipeline: MeshPipeline,
+    shadow_shader: Handle<Shader>,
     /// The layers' sampler (repeating, trilinear) and the splat maps' (clamped).
     repeat: Sampler,
     clamp: Sampler,
@@ -216,7 +232,8 @@ fn init_pipeline(
         mesh_pipeline: mesh_pipeline.clone(),
         repeat,
         clamp,
-        shader: shader.0.clone(),
+        shader: shader.main.clone(),
+        shadow_shader: shader.shadow.clone(),
         layout,
         mesh_layout,
     });
@@ -237,48 +254,7 @@ impl SpecializedMeshPipeline for TerrainPipeline {
         d.vertex.shader = self.shader.clone();
         d.vertex.entry_point = Some("vertex".into());
         d.vertex.shader_defs.extend(defs.iter().cloned());
-        d.vertex.buffers = vec![
-            VertexBufferLayout {
-                array_stride: 8,
-                step_mode: VertexStepMode::Vertex,
-                attributes: vec![VertexAttribute {
-                    format: VertexFormat::Uint32x2,
-                    offset: 0,
-                    shader_location: 0,
-                }],
-            },
-            VertexBufferLayout {
-                array_stride: std::mem::size_of::<PatchInstance>() as u64,
-                step_mode: VertexStepMode::Instance,
-                attributes: vec![
-                    VertexAttribute {
-                        format: VertexFormat::Uint32x2,
-                        offset: 0,
-                        shader_location: 1,
-                    },
-                    VertexAttribute {
-                        format: VertexFormat::Uint32x2,
-                        offset: 8,
-                        shader_location: 2,
-                    },
-                    VertexAttribute {
-                        format: VertexFormat::Float32x2,
-                        offset: 16,
-                        shader_location: 3,
-                    },
-                    VertexAttribute {
-                        format: VertexFormat::Uint32,
-                        offset: 24,
-                        shader_location: 4,
-                    },
-                    VertexAttribute {
-                        format: VertexFormat::Float32,
-                        offset: 28,
-                        shader_location: 5,
-                    },
-                ],
-            },
-        ];
+        d.vertex.buffers = patch_buffers();
         let frag = d
             .fragment
             .as_mut()
@@ -292,6 +268,53 @@ impl SpecializedMeshPipeline for TerrainPipeline {
         d.primitive.cull_mode = None;
         Ok(d)
     }
+}
+
+/// The vertex buffers of the patch grid and the instances (terrain_vertex.wgsl's
+/// `VsIn`).
+fn patch_buffers() -> Vec<VertexBufferLayout> {
+    vec![
+        VertexBufferLayout {
+            array_stride: 8,
+            step_mode: VertexStepMode::Vertex,
+            attributes: vec![VertexAttribute {
+                format: VertexFormat::Uint32x2,
+                offset: 0,
+                shader_location: 0,
+            }],
+        },
+        VertexBufferLayout {
+            array_stride: std::mem::size_of::<PatchInstance>() as u64,
+            step_mode: VertexStepMode::Instance,
+            attributes: vec![
+                VertexAttribute {
+                    format: VertexFormat::Uint32x2,
+                    offset: 0,
+                    shader_location: 1,
+                },
+                VertexAttribute {
+                    format: VertexFormat::Uint32x2,
+                    offset: 8,
+                    shader_location: 2,
+                },
+                VertexAttribute {
+                    format: VertexFormat::Float32x2,
+                    offset: 16,
+                    shader_location: 3,
+                },
+                VertexAttribute {
+                    format: VertexFormat::Uint32,
+                    offset: 24,
+                    shader_location: 4,
+                },
+                VertexAttribute {
+                    format: VertexFormat::Float32,
+                    offset: 28,
+                    shader_location: 5,
+                },
+            ],
+        },
+    ]
 }
 
 /// The terrain's GPU resources (a component on its render entity).
@@ -725,6 +748,102 @@ fn queue_terrain(
         }
     }
 }
+
+/// The shadow pipeline, once queued (it needs Bevy's prepass view layout).
+#[derive(Resource, Default)]
+struct ShadowPipelineId(Option<CachedRenderPipelineId>);
+
+/// The terrain's shadow pipeline: Terrane's vertex stage through the light's view,
+/// depth only, as Bevy's own shadow casters are drawn (reverse Z, `GreaterEqual`).
+fn shadow_pipeline(
+    pipeline: &TerrainPipeline,
+    prepass: &PrepassPipeline,
+) -> RenderPipelineDescriptor {
+    RenderPipelineDescriptor {
+        label: Some("terrane terrain shadows".into()),
+        layout: vec![
+            prepass.view_layout_no_motion_vectors.clone(),
+            prepass.empty_layout.clone(),
+            pipeline.layout.clone(),
+        ],
+        vertex: VertexState {
+            shader: pipeline.shadow_shader.clone(),
+            entry_point: Some("shadow_vertex".into()),
+            buffers: patch_buffers(),
+            ..default()
+        },
+        primitive: PrimitiveState {
+            topology: PrimitiveTopology::TriangleList,
+            cull_mode: None,
+            ..default()
+        },
+        depth_stencil: Some(DepthStencilState {
+            format: CORE_3D_DEPTH_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(CompareFunction::GreaterEqual),
+            stencil: StencilState::default(),
+            bias: DepthBiasState::default(),
+        }),
+        ..default()
+    }
+}
+
+/// Queue every terrain with instances in every shadow-casting light's views (each
+/// directional cascade, spot light, point light face): the terrain casts shadows on
+/// itself and on Bevy's meshes. The nodes are those selected for the camera.
+#[allow(clippy::too_many_arguments)]
+fn queue_terrain_shadows(
+    draw_functions: Res<DrawFunctions<Shadow>>,
+    pipeline: Option<Res<TerrainPipeline>>,
+    prepass: Option<Res<PrepassPipeline>>,
+    mut id: ResMut<ShadowPipelineId>,
+    cache: Res<PipelineCache>,
+    terrains: Query<(Entity, &MainEntity, &TerrainGpu)>,
+    mut phases: ResMut<ViewBinnedRenderPhases<Shadow>>,
+    lights: Query<&ExtractedView, With<LightEntity>>,
+) {
+    let (Some(pipeline), Some(prepass)) = (pipeline, prepass) else {
+        return;
+    };
+    let id = *id
+        .0
+        .get_or_insert_with(|| cache.queue_render_pipeline(shadow_pipeline(&pipeline, &prepass)));
+    let draw = draw_functions.read().id::<DrawTerrainShadow>();
+    for view in &lights {
+        let Some(phase) = phases.get_mut(&view.retained_view_entity) else {
+            continue;
+        };
+        for (e, main, gpu) in &terrains {
+            // Binned phases are retained between frames: take the item out, and put it
+            // back while the terrain draws something.
+            phase.remove(*main);
+            if gpu.count == 0 {
+                continue;
+            }
+            phase.add(
+                ShadowBatchSetKey {
+                    pipeline: id,
+                    draw_function: draw,
+                    material_bind_group_index: None,
+                    slabs: MeshSlabs::default(),
+                },
+                ShadowBinKey {
+                    asset_id: AssetId::<Mesh>::invalid().untyped(),
+                },
+                (e, *main),
+                InputUniformIndex::default(),
+                BinnedRenderPhaseType::NonMesh,
+            );
+        }
+    }
+}
+
+type DrawTerrainShadow = (
+    SetItemPipeline,
+    SetPrepassViewBindGroup<0>,
+    SetPrepassViewEmptyBindGroup<1>,
+    DrawTerrainPatches,
+);
 
 type DrawTerrain = (
     SetItemPipeline,

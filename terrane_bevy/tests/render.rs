@@ -532,3 +532,167 @@ fn distance_fog_covers_the_terrain() {
         "without fog the terrain is not that colour"
     );
 }
+
+/// Shadows: the terrain is drawn into Bevy's shadow maps, so it shades itself (and
+/// Bevy's meshes) where the sun is blocked. Over two ridges under a low sun (24° up) the plugin's frame
+/// with shadow maps is compared with the same frame without: a pixel is in shadow
+/// where it lost at least 35 % of its light. The reference is exact: per pixel centre,
+/// the core picker's terrain hit, and from there a ray towards the sun that meets the
+/// terrain again. Pixels facing the sun at under 8° are left out (unlit either way),
+/// and so are pixels within 2 of a reference shadow edge (the shadow map's texels,
+/// its filtering and Bevy's depth and normal biases move the edges); there the two
+/// shadow masks must agree (IoU ≥ 0.85).
+#[test]
+fn the_terrain_casts_shadows_where_the_sun_is_blocked() {
+    use bevy::light::{CascadeShadowConfigBuilder, DirectionalLightShadowMap};
+    if !have_gpu() {
+        return;
+    }
+    // Gentle hills with two ridges 100 m high along Z, the sun low in the east: each
+    // ridge throws a shadow about 200 m long to the west.
+    let base = heightfield();
+    let n = base.width();
+    let heights: Vec<f32> = (0..n * n)
+        .map(|i| {
+            let x = (i % n) as f32 * 4.0;
+            let ridge = |c: f32| 100.0 * (-((x - c) / 25.0).powi(2)).exp();
+            base.heights()[i as usize] * 0.2 + ridge(450.0) + ridge(850.0)
+        })
+        .collect();
+    let hf = Heightfield::new(n, n, 4.0, glam::DVec3::ZERO, heights).unwrap();
+    let settings = TerrainSettings {
+        materials: None,
+        lod: terrane::terrain::LodSettings::sse(0.5, 1 << 16),
+        ..Default::default()
+    };
+    let sun = Vec3::new(0.9, 0.42, 0.15).normalize();
+    let tr =
+        Transform::from_xyz(512.0, 650.0, -100.0).looking_at(Vec3::new(512.0, 0.0, 600.0), Vec3::Y);
+    let proj = PerspectiveProjection {
+        fov: 1.0,
+        near: 0.5,
+        far: 5000.0,
+        ..default()
+    };
+    let cam = terrane_camera(&tr, &proj);
+    let mut frames = Vec::new();
+    for shadows in [true, false] {
+        let mut h = Harness::new(
+            TerrainSource::Heightfield(Arc::new(hf.clone())),
+            settings.clone(),
+            tr,
+            proj.clone(),
+            (W, H),
+        );
+        let w = h.app.world_mut();
+        w.insert_resource(DirectionalLightShadowMap { size: 4096 });
+        let lights: Vec<Entity> = w
+            .query_filtered::<Entity, With<DirectionalLight>>()
+            .iter(w)
+            .collect();
+        for e in lights {
+            w.entity_mut(e).insert((
+                DirectionalLight {
+                    illuminance: 10_000.0,
+                    shadow_maps_enabled: shadows,
+                    ..default()
+                },
+                Transform::from_translation(sun).looking_at(Vec3::ZERO, Vec3::Y),
+                CascadeShadowConfigBuilder {
+                    num_cascades: 1,
+                    minimum_distance: 0.1,
+                    maximum_distance: 3000.0,
+                    first_cascade_far_bound: 3000.0,
+                    overlap_proportion: 0.2,
+                }
+                .build(),
+            ));
+        }
+        h.frames(3);
+        let px = h.capture();
+        save(&format!("shadows-{shadows}.png"), &px, W, H);
+        frames.push(px);
+    }
+    let t = Terrain::new(hf.clone(), settings.stream.leaf_size).unwrap();
+    let mut picker = terrane::picking::TerrainPicker::for_terrain(
+        &t,
+        terrane::picking::PickerParams::default(),
+        64 << 20,
+    )
+    .unwrap();
+    let to_sun = glam::Vec3::new(sun.x, sun.y, sun.z);
+    let lum = |p: &[u8]| p[0] as f32 * 0.2126 + p[1] as f32 * 0.7152 + p[2] as f32 * 0.0722;
+    // The reference: per pixel, None off the terrain or facing away from the sun, else
+    // whether the sun is blocked.
+    let mut blocked = vec![None; (W * H) as usize];
+    for py in 0..H {
+        for px in 0..W {
+            let ray = terrane::picking::WorldRay {
+                origin: cam.position,
+                dir: cam.pixel_ray(px as f32 + 0.5, py as f32 + 0.5),
+                t_max: f32::INFINITY,
+            };
+            let Some(hit) = picker.closest_hit(&ray).unwrap() else {
+                continue;
+            };
+            if hit.normal.dot(to_sun) < 0.14 {
+                continue;
+            }
+            let from = hit.position + hit.normal.as_dvec3() * 0.05;
+            let sun_ray = terrane::picking::WorldRay {
+                origin: from,
+                dir: to_sun,
+                t_max: f32::INFINITY,
+            };
+            blocked[(py * W + px) as usize] = Some(picker.closest_hit(&sun_ray).unwrap().is_some());
+        }
+    }
+    // Compared where the reference is the same over the pixel's 5×5 neighbourhood (away
+    // from shadow edges, which the shadow map's texels and filtering blur).
+    let (mut counted, mut both, mut only_bevy, mut only_ref) = (0, 0, 0, 0);
+    let mut diff = vec![0u8; (W * H * 4) as usize];
+    for py in 2..H - 2 {
+        for px in 2..W - 2 {
+            let i = (py * W + px) as usize;
+            let Some(b) = blocked[i] else {
+                continue;
+            };
+            let edge = (-2i32..=2).any(|dy| {
+                (-2i32..=2).any(|dx| {
+                    let j = ((py as i32 + dy) * W as i32 + px as i32 + dx) as usize;
+                    blocked[j] == Some(!b)
+                })
+            });
+            if edge {
+                continue;
+            }
+            let (on, off) = (&frames[0][i * 4..i * 4 + 4], &frames[1][i * 4..i * 4 + 4]);
+            let dark = lum(on) < 0.65 * lum(off);
+            counted += 1;
+            match (dark, b) {
+                (true, true) => both += 1,
+                (true, false) => only_bevy += 1,
+                (false, true) => only_ref += 1,
+                _ => {}
+            }
+            diff[i * 4..i * 4 + 4].copy_from_slice(&match (dark, b) {
+                (true, true) => [90, 90, 90, 255],
+                (true, false) => [255, 0, 0, 255],
+                (false, true) => [0, 255, 0, 255],
+                _ => [0, 0, 0, 255],
+            });
+        }
+    }
+    save("shadows-diff.png", &diff, W, H);
+    let j = both as f64 / (both + only_bevy + only_ref).max(1) as f64;
+    println!(
+        "shadows: {counted} sunlit-facing terrain pixels away from shadow edges, {} in the terrain's shadow (picker), {} dark in Bevy; IoU {j:.3} ({only_bevy} only Bevy, {only_ref} only the picker)",
+        both + only_ref,
+        both + only_bevy
+    );
+    assert!(
+        both + only_ref > counted / 20,
+        "the view has shadows to find"
+    );
+    assert!(j >= 0.85, "shadow IoU {j:.3} < 0.85");
+}
