@@ -696,3 +696,99 @@ fn the_terrain_casts_shadows_where_the_sun_is_blocked() {
     );
     assert!(j >= 0.85, "shadow IoU {j:.3} < 0.85");
 }
+
+/// Water: with `TerrainSettings::water` the plugin draws Terrane's water where the
+/// view ray crosses the water plane inside the terrain before it meets the ground:
+/// the pixels that change against the same frame without water are those (the
+/// reference: the core picker's hit below the level, the crossing inside the
+/// terrain's extent), away from the shore (2 pixels), with IoU ≥ 0.95.
+#[test]
+fn water_covers_the_terrain_below_its_level() {
+    if !have_gpu() {
+        return;
+    }
+    let hf = heightfield();
+    let (lo, hi) = hf.height_range();
+    let level = lo + 0.55 * (hi - lo);
+    let tr = Transform::from_xyz(1300.0, 550.0, -200.0)
+        .looking_at(Vec3::new(600.0, lo, 500.0), Vec3::Y);
+    let proj = PerspectiveProjection {
+        fov: 1.0,
+        near: 0.5,
+        far: 5000.0,
+        ..default()
+    };
+    let cam = terrane_camera(&tr, &proj);
+    let mut frames = Vec::new();
+    for water in [Some(terrane::look::Water::at(level).unwrap()), None] {
+        // Without material layers: Terrane's sand lies within 2 m of the water, so
+        // with layers the dry shore changes too.
+        let settings = TerrainSettings {
+            water,
+            materials: None,
+            ..Default::default()
+        };
+        let mut h = Harness::new(
+            TerrainSource::Heightfield(Arc::new(hf.clone())),
+            settings,
+            tr,
+            proj.clone(),
+            (W, H),
+        );
+        h.frames(3);
+        let px = h.capture();
+        save(&format!("water-{}.png", water.is_some()), &px, W, H);
+        frames.push(px);
+    }
+    let t = Terrain::new(hf.clone(), 32).unwrap();
+    let mut picker = terrane::picking::TerrainPicker::for_terrain(
+        &t,
+        terrane::picking::PickerParams::default(),
+        64 << 20,
+    )
+    .unwrap();
+    let extent = (hf.width() - 1) as f64 * 4.0;
+    let mut wet = vec![false; (W * H) as usize];
+    for py in 0..H {
+        for px in 0..W {
+            let ray = terrane::picking::WorldRay {
+                origin: cam.position,
+                dir: cam.pixel_ray(px as f32 + 0.5, py as f32 + 0.5),
+                t_max: f32::INFINITY,
+            };
+            let Some(hit) = picker.closest_hit(&ray).unwrap() else {
+                continue;
+            };
+            let d = ray.dir.as_dvec3();
+            let at = cam.position + d * ((level as f64 - cam.position.y) / d.y);
+            let inside = (0.0..=extent).contains(&at.x) && (0.0..=extent).contains(&at.z);
+            wet[(py * W + px) as usize] = hit.position.y < level as f64 && inside;
+        }
+    }
+    let (mut both, mut only_bevy, mut only_ref, mut n_wet) = (0, 0, 0, 0);
+    for py in 2..H - 2 {
+        for px in 2..W - 2 {
+            let i = (py * W + px) as usize;
+            let shore = (-2i32..=2).any(|dy| {
+                (-2i32..=2).any(|dx| {
+                    wet[((py as i32 + dy) * W as i32 + px as i32 + dx) as usize] != wet[i]
+                })
+            });
+            if shore {
+                continue;
+            }
+            let changed = (0..3).any(|c| frames[0][i * 4 + c].abs_diff(frames[1][i * 4 + c]) > 4);
+            n_wet += wet[i] as usize;
+            match (changed, wet[i]) {
+                (true, true) => both += 1,
+                (true, false) => only_bevy += 1,
+                (false, true) => only_ref += 1,
+                _ => {}
+            }
+        }
+    }
+    let j = both as f64 / (both + only_bevy + only_ref).max(1) as f64;
+    println!("water: {n_wet} wet pixels away from the shore (picker); IoU {j:.4} ({only_bevy} only Bevy, {only_ref} only the picker)");
+    assert!(n_wet > 2_000, "the view has water ({n_wet} pixels)");
+    assert!(j >= 0.95, "water IoU {j:.4} < 0.95");
+}
