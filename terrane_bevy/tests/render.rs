@@ -710,8 +710,8 @@ fn water_covers_the_terrain_below_its_level() {
     let hf = heightfield();
     let (lo, hi) = hf.height_range();
     let level = lo + 0.55 * (hi - lo);
-    let tr = Transform::from_xyz(1300.0, 550.0, -200.0)
-        .looking_at(Vec3::new(600.0, lo, 500.0), Vec3::Y);
+    let tr =
+        Transform::from_xyz(1300.0, 550.0, -200.0).looking_at(Vec3::new(600.0, lo, 500.0), Vec3::Y);
     let proj = PerspectiveProjection {
         fov: 1.0,
         near: 0.5,

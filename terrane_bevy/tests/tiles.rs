@@ -336,3 +336,170 @@ fn sprites_draw_over_the_map_as_the_cpu_draws_them() {
     }
     assert!(compared > (W * H / 2) as usize);
 }
+
+/// A generated `w × h` map of `orientation` over the demo's tileset (its animations
+/// and solid tiles included), written as Tiled JSON with the tileset image beside it:
+/// a ground layer of every cell and a sparse top layer, from a seeded hash.
+fn big_map(dir: &std::path::Path, orientation: &str, w: u32, h: u32, tile: (u32, u32)) -> PathBuf {
+    let demo: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(demo()).unwrap()).unwrap();
+    let hash = |i: u32, salt: u32| {
+        let mut x = (i as u64 ^ (salt as u64) << 32).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        x ^= x >> 29;
+        x = x.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        (x ^ (x >> 32)) as u32
+    };
+    let ground: Vec<u32> = (0..w * h).map(|i| 1 + hash(i, 1) % 4).collect();
+    let top: Vec<u32> = (0..w * h)
+        .map(|i| {
+            if hash(i, 2) % 7 == 0 {
+                5 + hash(i, 3) % 3
+            } else {
+                0
+            }
+        })
+        .collect();
+    let layer = |name: &str, data: &[u32]| {
+        serde_json::json!({
+            "type": "tilelayer", "name": name, "x": 0, "y": 0, "width": w, "height": h,
+            "opacity": 1, "visible": true, "data": data,
+        })
+    };
+    let mut map = serde_json::json!({
+        "type": "map", "orientation": orientation, "renderorder": "right-down",
+        "infinite": false, "width": w, "height": h, "tilewidth": tile.0, "tileheight": tile.1,
+        "layers": [layer("ground", &ground), layer("top", &top)],
+        "tilesets": demo["tilesets"].clone(),
+    });
+    if orientation == "staggered" {
+        map["staggeraxis"] = "y".into();
+        map["staggerindex"] = "odd".into();
+    }
+    std::fs::create_dir_all(dir).unwrap();
+    let assets = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets");
+    std::fs::copy(assets.join("demo_tiles.png"), dir.join("demo_tiles.png")).unwrap();
+    let path = dir.join(format!("big_{orientation}.tmj"));
+    std::fs::write(&path, serde_json::to_string(&map).unwrap()).unwrap();
+    path
+}
+
+/// A map far bigger than the pool, orthogonal, isometric and staggered: a camera
+/// flying over it makes the pool evict chunks and upload others (orthogonal; the
+/// other layouts are drawn from the per-frame list, as the core plans them), and
+/// every frame equals Terrane's CPU renderer's within one step per channel on opaque
+/// pixels.
+#[test]
+fn a_flight_over_a_big_map_evicts_chunks_and_draws_the_cpu_pixels() {
+    if !have_gpu() {
+        return;
+    }
+    let dir =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/terrane_bevy_tests/big_maps");
+    let time_ms = 300;
+    for (orientation, tile) in [
+        ("orthogonal", (16, 16)),
+        ("isometric", (16, 8)),
+        ("staggered", (16, 8)),
+    ] {
+        let path = big_map(&dir, orientation, 300, 200, tile);
+        let mut tiled = terrane::tiles::load_map(&path).unwrap();
+        tiled.load_images().unwrap();
+        let atlases = tiled.loaded_atlases().unwrap();
+        let mut app = headless_app();
+        let target = image_target(&mut app, W, H);
+        let cam = app
+            .world_mut()
+            .spawn((
+                Camera2d,
+                RenderTarget::Image(target.clone().into()),
+                Msaa::Off,
+                Tonemapping::None,
+                camera_at(0.0, 0.0),
+            ))
+            .id();
+        let map = app
+            .world_mut()
+            .spawn((
+                TileMapSource::new(&path),
+                TileMapSettings {
+                    time_ms: Some(time_ms),
+                    // A pool for about two views' chunks.
+                    pool_bytes: 256 << 10,
+                    spawn_colliders: false,
+                    ..default()
+                },
+            ))
+            .id();
+        app.update();
+        assert!(
+            app.world().get::<TileMapState>(map).is_some(),
+            "{orientation}: the map loaded"
+        );
+        // Over the map's pixels, diagonally (isometric maps are a diamond: its middle
+        // band).
+        let (mw, mh) = match orientation {
+            "isometric" => ((300 + 200) * tile.0 / 2, (300 + 200) * tile.1 / 2),
+            _ => (
+                300 * tile.0,
+                200 * tile.1 / if orientation == "staggered" { 2 } else { 1 },
+            ),
+        };
+        let (mut evicted, mut uploaded, mut frames, mut dynamic) = (0, 0, 0, 0);
+        for i in 0..10 {
+            let f = i as f32 / 9.0;
+            let (x, y) = match orientation {
+                "isometric" => (
+                    (mw as f32 * (0.2 + 0.6 * f)).round(),
+                    (mh as f32 * 0.5 - H as f32 / 2.0).round(),
+                ),
+                _ => (((mw - W) as f32 * f).round(), ((mh - H) as f32 * f).round()),
+            };
+            let x = x - if orientation == "isometric" {
+                mw as f32 / 2.0
+            } else {
+                0.0
+            };
+            *app.world_mut().get_mut::<Transform>(cam).unwrap() = camera_at(x, y);
+            // The frame that sees the new view plans the pool (the capture's further
+            // frames at the same view upload nothing).
+            app.update();
+            let stats = *app.world().get::<TileFrameStats>(map).unwrap();
+            let bevy = capture(&mut app, &target);
+            evicted += stats.cache.evicted_chunks;
+            dynamic += stats.cache.dynamic_quads;
+            uploaded += stats.cache.uploaded_chunks;
+            frames += 1;
+            let view = View2 { x, y, zoom: 1.0 };
+            let cpu = render_view(&tiled.map, &atlases, W, H, view, time_ms).unwrap();
+            let cpu = cpu.data();
+            let (mut compared, mut off, mut worst) = (0, 0, 0u8);
+            for (b, c) in bevy.chunks_exact(4).zip(cpu.chunks_exact(4)) {
+                if c[3] != 255 {
+                    continue;
+                }
+                compared += 1;
+                let d = (0..3).map(|k| b[k].abs_diff(c[k])).max().unwrap();
+                worst = worst.max(d);
+                off += (d > 1) as u32;
+            }
+            if i == 5 {
+                save(&format!("big-{orientation}-bevy.png"), &bevy, W, H);
+                save(&format!("big-{orientation}-cpu.png"), cpu, W, H);
+            }
+            assert!(
+                compared > (W * H / 2) as usize,
+                "{orientation} frame {i} at ({x}, {y}): {compared} opaque pixels"
+            );
+            assert_eq!(off, 0, "{orientation} frame {i} at ({x}, {y}): {off} pixels more than one step off (worst {worst})");
+        }
+        println!("{orientation}: {frames} frames equal the CPU renderer's; {uploaded} chunk uploads, {evicted} evictions, {dynamic} per-frame quads");
+        if orientation == "orthogonal" {
+            assert!(evicted > 0, "{orientation}: the pool evicted chunks");
+        } else {
+            // The core caches only layers whose tiles cannot overlap (orthogonal):
+            // the others are drawn from the per-frame list.
+            assert_eq!(uploaded, 0, "{orientation}: no layer cached");
+            assert!(dynamic > 0, "{orientation}: drawn per frame");
+        }
+    }
+}
