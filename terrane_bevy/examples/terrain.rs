@@ -1,6 +1,8 @@
 //! Fly over a Terrane terrain in Bevy: a generated 1025² terrain (4 km square), or
 //! `-- --heightmap big.tif` (a tiled GeoTIFF is streamed). Lit by Bevy's sun with
-//! shadows, in Bevy's distance fog; a Bevy cube stands in it.
+//! shadows (the terrain casts them too), in Bevy's distance fog, shaded with
+//! Terrane's material layers; `-- --water 120` floods it to 120 m. A Bevy cube stands
+//! in it.
 //!
 //! Controls: W/A/S/D and Q/E fly (Shift: faster), right mouse drag looks; click the
 //! terrain to pick it (a marker sphere goes to the hit); hold B and click (or drag) to
@@ -28,6 +30,7 @@ use terrane_bevy::{
 #[derive(Resource, Default)]
 struct Args {
     heightmap: Option<PathBuf>,
+    water: Option<f32>,
     frames: Option<u32>,
     screenshot: Option<PathBuf>,
 }
@@ -39,11 +42,12 @@ fn parse_args() -> Result<Args, String> {
         let mut value = || it.next().ok_or(format!("{flag} needs a value"));
         match flag.as_str() {
             "--heightmap" => a.heightmap = Some(value()?.into()),
+            "--water" => a.water = Some(value()?.parse().map_err(|e| format!("--water: {e}"))?),
             "--frames" => a.frames = Some(value()?.parse().map_err(|e| format!("--frames: {e}"))?),
             "--screenshot" => a.screenshot = Some(value()?.into()),
             other => {
                 return Err(format!(
-                    "unknown flag {other} (--heightmap, --frames, --screenshot)"
+                    "unknown flag {other} (--heightmap, --water, --frames, --screenshot)"
                 ))
             }
         }
@@ -101,8 +105,16 @@ fn setup(
             ..GenerateParams::new(1025, 1025, 7)
         }),
     };
+    let water = match args.water.map(terrane::look::Water::at).transpose() {
+        Ok(w) => w,
+        Err(e) => {
+            error!("--water: {e}");
+            None
+        }
+    };
+    let settings = TerrainSettings { water, ..default() };
     commands
-        .spawn((source, TerrainSettings::default(), Terrain))
+        .spawn((source, settings, Terrain))
         .observe(on_terrain_click);
     commands.spawn((
         Camera3d::default(),
@@ -111,14 +123,14 @@ fn setup(
             near: 0.5,
             ..default()
         }),
-        Transform::from_xyz(700.0, 650.0, 800.0)
-            .looking_at(Vec3::new(2000.0, 50.0, 2300.0), Vec3::Y),
+        Transform::from_xyz(700.0, 420.0, 800.0)
+            .looking_at(Vec3::new(2000.0, 0.0, 2300.0), Vec3::Y),
         DistanceFog {
             color: Color::srgb(0.62, 0.74, 0.88),
             directional_light_color: Color::srgba(1.0, 0.95, 0.85, 0.5),
             directional_light_exponent: 30.0,
             falloff: FogFalloff::from_visibility_colors(
-                9000.0,
+                20_000.0,
                 Color::srgb(0.35, 0.5, 0.66),
                 Color::srgb(0.8, 0.84, 1.0),
             ),

@@ -136,6 +136,7 @@ pub(crate) fn terrain_frames(
     mut frame_no: Local<u64>,
     cams: Query<(&Camera, &GlobalTransform, &Projection, Has<TerrainCamera>), With<Camera3d>>,
     terrains: Query<(Entity, &TerrainState, &TerrainSettings, &GlobalTransform)>,
+    drawing: Option<Res<crate::render::TerrainDrawing>>,
 ) {
     *frame_no += 1;
     let Some((cam, cam_gt, proj)) = pick_camera(cams.iter()) else {
@@ -155,7 +156,12 @@ pub(crate) fn terrain_frames(
             core.table_dirty = true;
             core.sent = 0;
         }
-        let (materials, rules) = match core.material_frame(settings) {
+        // Without a renderer, no textures to make.
+        let made = match drawing {
+            Some(_) => core.material_frame(settings),
+            None => Ok(None),
+        };
+        let (materials, rules) = match made {
             Ok(Some((generation, t, u))) => (Some((generation, t)), u),
             Ok(None) => (None, MaterialsUniform::zeroed()),
             Err(msg) => {

@@ -58,6 +58,11 @@ struct TerrainShader {
 
 pub(crate) struct TerrainRenderPlugin;
 
+/// Present in the main world when a renderer draws the terrains (so the material
+/// layers' textures are made only then).
+#[derive(Resource, Default)]
+pub(crate) struct TerrainDrawing;
+
 impl SyncComponent for TerrainDrawFrame {
     type Target = Self;
 }
@@ -79,7 +84,8 @@ impl Plugin for TerrainRenderPlugin {
         if app.get_sub_app(RenderApp).is_none() {
             return;
         }
-        app.add_plugins(ExtractComponentPlugin::<TerrainDrawFrame>::default());
+        app.add_plugins(ExtractComponentPlugin::<TerrainDrawFrame>::default())
+            .init_resource::<TerrainDrawing>();
         let mut shaders = app.world_mut().resource_mut::<Assets<Shader>>();
         let shader = TerrainShader {
             main: shaders.add(Shader::from_wgsl(
