@@ -1,9 +1,11 @@
 // Terrane's material layers (look::Materials): blended by rules on height, slope and
 // curvature with height blending and noise-broken borders (or a user splat map),
-// triplanar on steep slopes, detail fading with distance. Shared by Terrane's terrain
-// pass (shaders/terrain.wgsl) and the Bevy plugin's; each declares the bindings read
-// here: `mats` (Materials), `albedo_tex`, `normal_tex` (texture_2d_array<f32>),
-// `repeat_sampler`, `splat_tex` (texture_2d_array<f32>), `clamp_sampler`.
+// triplanar on steep slopes, detail fading with distance; the skirts' earth; and the
+// water's absorption, ripples, foam and Fresnel term (each renderer lights the water
+// its own way). Shared by Terrane's terrain pass (shaders/terrain.wgsl) and the Bevy
+// plugin's; each declares the bindings read here: `mats` (Materials), `albedo_tex`,
+// `normal_tex` (texture_2d_array<f32>), `repeat_sampler`, `splat_tex`
+// (texture_2d_array<f32>), `clamp_sampler`.
 
 // One material layer (see look::MaterialLayer).
 struct Layer {
@@ -171,4 +173,43 @@ fn materials(p: vec3<f32>, n: vec3<f32>, curv: f32, dist: f32, dpx: vec3<f32>, d
     albedo /= max(bsum, 1e-6) / macro_;
     dn /= max(bsum, 1e-6);
     return Surface(albedo, normalize(n + dn * fade * 1.5));
+}
+
+// A skirt's earth at height `y` (m): soft strata 20 m apart (a sine, so distant bands
+// blur instead of aliasing).
+fn skirt_albedo(y: f32) -> vec3<f32> {
+    let band_ = 0.5 + 0.5 * sin(y * 0.314);
+    return mix(vec3<f32>(0.13, 0.1, 0.07), vec3<f32>(0.2, 0.15, 0.1), band_);
+}
+
+// The light left after `path` metres through water of `clarity` (m): red goes first.
+fn water_extinction(path: f32, clarity: f32) -> vec3<f32> {
+    return exp(-path / max(clarity, 0.01) * vec3<f32>(1.0, 0.42, 0.26));
+}
+
+// The rippled water normal at surface point `at` (terrain-local), `t` metres along the
+// view ray, at `time` seconds, ripple strength `waves`, `pixel_scale` pixels per metre
+// at 1 m: two drifting samples of the rock layer's normal map, their mip chosen by
+// distance (one texel of the 9 m repeat about a pixel), so far ripples average out
+// instead of sparkling.
+fn water_normal(at: vec3<f32>, t: f32, time: f32, waves: f32, pixel_scale: f32) -> vec3<f32> {
+    let rl = i32(min(2u, u32(mats.params.x) - 1u));
+    let lod = clamp(log2(max(t, 1.0) * 256.0 / (9.0 * pixel_scale)), 0.0, 8.0);
+    let r1 = textureSampleLevel(normal_tex, repeat_sampler, at.xz / 9.0 + vec2<f32>(time * 0.01, 0.0), rl, lod).xy * 2.0 - vec2<f32>(1.0);
+    let r2 = textureSampleLevel(normal_tex, repeat_sampler, at.xz / 23.0 + vec2<f32>(0.0, time * 0.007), rl, max(lod - 1.3, 0.0)).xy * 2.0 - vec2<f32>(1.0);
+    let fadew = 1.0 - smoothstep(30.0, 900.0, t);
+    let rip = (r1 + r2 * 0.7) * waves * 0.35 * fadew;
+    return normalize(vec3<f32>(rip.x, 1.0, rip.y));
+}
+
+// Foam where the water at `at` is only a few decimetres deep (`depth` m), broken by
+// noise.
+fn water_foam(at: vec3<f32>, depth: f32) -> f32 {
+    let fn_ = textureSampleLevel(albedo_tex, repeat_sampler, at.xz / 3.0, 0, 0.0).a;
+    return (1.0 - smoothstep(0.0, 0.35, depth)) * smoothstep(0.35, 0.6, fn_ + 0.25 * (1.0 - depth / 0.35));
+}
+
+// Schlick's Fresnel term of water (F0 0.02) at `cosv` = cos(view, normal).
+fn water_fresnel(cosv: f32) -> f32 {
+    return 0.02 + 0.98 * pow(1.0 - cosv, 5.0);
 }

@@ -90,30 +90,17 @@ fn water_shade(bed: vec3<f32>, p: vec3<f32>, cam: vec3<f32>, vis: f32) -> vec4<f
     let surf = cam + v * t;
     let path = max(distance(p, surf), 0.0);
     let depth = max(level - p.y, 0.0);
-    // Ripples: two drifting samples of the rock layer's normal map.
-    let time = look.camera.w;
-    // Mip by distance (one texel of the 9 m repeat about a pixel), so far ripples
-    // average out instead of sparkling.
-    let rl = i32(min(2u, u32(mats.params.x) - 1u));
-    let lod = clamp(log2(max(t, 1.0) * 256.0 / (9.0 * look.fog.w)), 0.0, 8.0);
-    let r1 = textureSampleLevel(normal_tex, repeat_sampler, surf.xz / 9.0 + vec2<f32>(time * 0.01, 0.0), rl, lod).xy * 2.0 - vec2<f32>(1.0);
-    let r2 = textureSampleLevel(normal_tex, repeat_sampler, surf.xz / 23.0 + vec2<f32>(0.0, time * 0.007), rl, max(lod - 1.3, 0.0)).xy * 2.0 - vec2<f32>(1.0);
-    let fadew = 1.0 - smoothstep(30.0, 900.0, t);
-    let rip = (r1 + r2 * 0.7) * look.water.z * 0.35 * fadew;
-    let nw = normalize(vec3<f32>(rip.x, 1.0, rip.y));
-    let clarity = max(look.water.y, 0.01);
-    let ext = exp(-path / clarity * vec3<f32>(1.0, 0.42, 0.26));
+    let nw = water_normal(surf, t, look.camera.w, look.water.z, look.fog.w);
+    let ext = water_extinction(path, look.water.y);
     let deep = vec3<f32>(0.01, 0.045, 0.06) * (ambient(look, vec3<f32>(0.0, 1.0, 0.0)) + sun_colour(look) * 0.25 * vis);
     var c = bed * ext + deep * (1.0 - ext);
     let cosv = max(dot(-v, nw), 0.0);
-    let fres = 0.02 + 0.98 * pow(1.0 - cosv, 5.0);
+    let fres = water_fresnel(cosv);
     let r = reflect(v, nw);
     var refl = sky_colour(look, normalize(vec3<f32>(r.x, abs(r.y), r.z)));
     refl += sun_colour(look) * pow(max(dot(r, look.sun.xyz), 0.0), 400.0) * 3.0 * vis;
     c = mix(c, refl, fres);
-    // Foam where the water is only a few decimetres deep, broken by noise.
-    let fn_ = textureSampleLevel(albedo_tex, repeat_sampler, surf.xz / 3.0, 0, 0.0).a;
-    let foam = (1.0 - smoothstep(0.0, 0.35, depth)) * smoothstep(0.35, 0.6, fn_ + 0.25 * (1.0 - depth / 0.35));
+    let foam = water_foam(surf, depth);
     c = mix(c, vec3<f32>(0.85, 0.88, 0.9) * (ambient(look, nw) + sun_colour(look) * 0.3 * vis), foam * 0.8);
     return vec4<f32>(c, t);
 }
@@ -133,9 +120,7 @@ fn fs_main(i: VsOut) -> @location(0) vec4<f32> {
         surf.albedo = lod_colour(i.level) * 0.6;
     } else if (i.extra.w > 0.0) {
         // The skirt: earth in bands.
-        // Soft strata 20 m apart (a sine, so distant bands blur instead of aliasing).
-        let band_ = 0.5 + 0.5 * sin(i.pos.y * 0.314);
-        surf.albedo = mix(vec3<f32>(0.13, 0.1, 0.07), vec3<f32>(0.2, 0.15, 0.1), band_);
+        surf.albedo = skirt_albedo(i.pos.y);
         // A vertical cut: its real normal faces outwards, which the skirt does not
         // know; shaded as ground seen side-on (mostly sky light).
         surf.normal = normalize(vec3<f32>(0.0, 1.0, 0.0) - look.sun.xyz * 0.5);
@@ -175,7 +160,7 @@ fn fs_main(i: VsOut) -> @location(0) vec4<f32> {
             fog_at = cam + normalize(i.pos - cam) * ws.w;
         } else {
             // Under water: the path from the eye.
-            let ext = exp(-dist / max(look.water.y, 0.01) * vec3<f32>(1.0, 0.42, 0.26));
+            let ext = water_extinction(dist, look.water.y);
             c = c * ext + vec3<f32>(0.01, 0.05, 0.065) * (1.0 - ext);
         }
     }

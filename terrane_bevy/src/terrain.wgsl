@@ -80,9 +80,8 @@ fn fragment(in: BevyOut) -> @location(0) vec4<f32> {
     let on_water = bt.water.w > 0.5;
     var surf = Surface(plain_albedo(in.pos.y, 1.0 - n.y), n);
     if (in.extra.y > 0.0) {
-        // The skirt: earth in soft strata 20 m apart, as in Terrane's game look.
-        let band_ = 0.5 + 0.5 * sin(in.pos.y * 0.314);
-        surf.albedo = mix(vec3<f32>(0.13, 0.1, 0.07), vec3<f32>(0.2, 0.15, 0.1), band_);
+        // The skirt: earth in strata, as in Terrane's game look.
+        surf.albedo = skirt_albedo(in.pos.y);
     } else if (bt.shading.z > 0.5) {
         surf = materials(in.pos, n, in.extra.x, distance(in.pos, cam), dpx, dpy, vec2<f32>(bt.water.x, bt.water.w));
     }
@@ -104,25 +103,15 @@ fn fragment(in: BevyOut) -> @location(0) vec4<f32> {
         if (all(at.xz >= vec2<f32>(0.0)) && all(at.xz <= extent)) {
             let path = max(distance(in.pos, at), 0.0);
             let depth = max(level - in.pos.y, 0.0);
-            let ext = exp(-path / bt.water.y * vec3<f32>(1.0, 0.42, 0.26));
+            let ext = water_extinction(path, bt.water.y);
             var nw = vec3<f32>(0.0, 1.0, 0.0);
             var foam = 0.0;
             if (bt.shading.z > 0.5) {
-                // Ripples: two drifting samples of the rock layer's normal map, mip by
-                // distance so far ripples average out.
-                let time = globals.time;
-                let rl = i32(min(2u, u32(mats.params.x) - 1u));
-                let lod = clamp(log2(max(t, 1.0) * 256.0 / (9.0 * g.extra.x)), 0.0, 8.0);
-                let r1 = textureSampleLevel(normal_tex, repeat_sampler, at.xz / 9.0 + vec2<f32>(time * 0.01, 0.0), rl, lod).xy * 2.0 - vec2<f32>(1.0);
-                let r2 = textureSampleLevel(normal_tex, repeat_sampler, at.xz / 23.0 + vec2<f32>(0.0, time * 0.007), rl, max(lod - 1.3, 0.0)).xy * 2.0 - vec2<f32>(1.0);
-                let fadew = 1.0 - smoothstep(30.0, 900.0, t);
-                let rip = (r1 + r2 * 0.7) * bt.water.z * 0.35 * fadew;
-                nw = normalize(vec3<f32>(rip.x, 1.0, rip.y));
-                let fn_ = textureSampleLevel(albedo_tex, repeat_sampler, at.xz / 3.0, 0, 0.0).a;
-                foam = (1.0 - smoothstep(0.0, 0.35, depth)) * smoothstep(0.35, 0.6, fn_ + 0.25 * (1.0 - depth / 0.35));
+                nw = water_normal(at, t, globals.time, bt.water.z, g.extra.x);
+                foam = water_foam(at, depth);
             }
             let cosv = max(dot(-v, nw), 0.0);
-            let fres = 0.02 + 0.98 * pow(1.0 - cosv, 5.0);
+            let fres = water_fresnel(cosv);
             let deep = vec3<f32>(0.01, 0.045, 0.06) * (vec3<f32>(1.0) - ext);
             let albedo_w = mix(deep, vec3<f32>(0.85, 0.88, 0.9), foam * 0.8);
             let wp = (bt.world_from_local * vec4<f32>(at, 1.0)).xyz;
@@ -135,7 +124,7 @@ fn fragment(in: BevyOut) -> @location(0) vec4<f32> {
     }
     if (on_water && in.pos.y < level && cam.y <= level) {
         // Under water: the path from the eye.
-        let ext = exp(-distance(in.pos, cam) / bt.water.y * vec3<f32>(1.0, 0.42, 0.26));
+        let ext = water_extinction(distance(in.pos, cam), bt.water.y);
         c = vec4<f32>(c.rgb * ext + vec3<f32>(0.01, 0.05, 0.065) * (vec3<f32>(1.0) - ext), 1.0);
     }
     c = pbr_functions::main_pass_post_lighting_processing(pbr, c);

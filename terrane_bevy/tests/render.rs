@@ -168,6 +168,66 @@ fn compare(a: &[u8], b: &[u8], mask: &[bool], tol: u8) -> (usize, usize, f64) {
     (n, off, sum as f64 / (3 * n.max(1)) as f64)
 }
 
+/// The core picker over `hf` (the exact reference for depth, shadows and water).
+fn picker_of(hf: &Heightfield) -> terrane::picking::TerrainPicker {
+    let t = Terrain::new(hf.clone(), 32).unwrap();
+    terrane::picking::TerrainPicker::for_terrain(
+        &t,
+        terrane::picking::PickerParams::default(),
+        64 << 20,
+    )
+    .unwrap()
+}
+
+/// The picker's hit through every pixel centre of `cam` (row by row; `None`: sky).
+fn pixel_hits(
+    picker: &mut terrane::picking::TerrainPicker,
+    cam: &terrane::Camera,
+) -> Vec<Option<terrane::picking::PickHit>> {
+    let mut out = Vec::with_capacity((W * H) as usize);
+    for py in 0..H {
+        for px in 0..W {
+            let ray = terrane::picking::WorldRay {
+                origin: cam.position,
+                dir: cam.pixel_ray(px as f32 + 0.5, py as f32 + 0.5),
+                t_max: f32::INFINITY,
+            };
+            out.push(picker.closest_hit(&ray).unwrap());
+        }
+    }
+    out
+}
+
+/// Over `pixels`: (both `got` and `want`, only `got`, only `want`).
+fn agreement(
+    pixels: &[usize],
+    got: impl Fn(usize) -> bool,
+    want: impl Fn(usize) -> bool,
+) -> (usize, usize, usize) {
+    let (mut both, mut only_got, mut only_want) = (0, 0, 0);
+    for &i in pixels {
+        match (got(i), want(i)) {
+            (true, true) => both += 1,
+            (true, false) => only_got += 1,
+            (false, true) => only_want += 1,
+            _ => {}
+        }
+    }
+    (both, only_got, only_want)
+}
+
+/// The inner pixels (2 from the border) with no pixel of their 5×5 neighbourhood
+/// where `other(j)` holds: pixels away from an edge of the reference.
+fn away_from(other: impl Fn(usize, usize) -> bool) -> impl Iterator<Item = usize> {
+    (2..H - 2)
+        .flat_map(move |py| (2..W - 2).map(move |px| (py * W + px) as usize))
+        .filter(move |&i| {
+            let (px, py) = ((i as u32 % W) as i32, (i as u32 / W) as i32);
+            !(-2i32..=2)
+                .any(|dy| (-2i32..=2).any(|dx| other(i, ((py + dy) * W as i32 + px + dx) as usize)))
+        })
+}
+
 /// Terrane's material layers come along: the plugin's albedo (the layers unlit,
 /// `TerrainSettings::albedo_only`) equals Terrane's renderer's albedo view
 /// (`LookSettings::albedo`) pixel for pixel, within 2 steps per channel on all but
@@ -279,13 +339,7 @@ fn bevy_meshes_meet_the_terrain_where_terranes_depth_says() {
         lod: terrane::terrain::LodSettings::sse(0.01, 1 << 20),
         ..Default::default()
     };
-    let t = Terrain::new(hf.clone(), settings.stream.leaf_size).unwrap();
-    let mut picker = terrane::picking::TerrainPicker::for_terrain(
-        &t,
-        terrane::picking::PickerParams::default(),
-        64 << 20,
-    )
-    .unwrap();
+    let mut picker = picker_of(&hf);
     let views = [
         (
             Vec3::new(300.0, 700.0, 200.0),
@@ -334,26 +388,20 @@ fn bevy_meshes_meet_the_terrain_where_terranes_depth_says() {
             .chunks_exact(4)
             .map(|p| p[0] > 200 && p[1] < 40 && p[2] < 40)
             .collect();
-        let mut plane_ref = Vec::with_capacity((W * H) as usize);
-        for py in 0..H {
-            for px in 0..W {
-                let d = cam.pixel_ray(px as f32 + 0.5, py as f32 + 0.5);
+        let plane_ref: Vec<bool> = pixel_hits(&mut picker, &cam)
+            .iter()
+            .enumerate()
+            .map(|(i, hit)| {
+                let d = cam.pixel_ray((i as u32 % W) as f32 + 0.5, (i as u32 / W) as f32 + 0.5);
                 let o = cam.position;
                 let t_plane = (level as f64 - o.y) / d.y as f64;
-                let t_terrain = picker
-                    .closest_hit(&terrane::picking::WorldRay {
-                        origin: o,
-                        dir: d,
-                        t_max: f32::INFINITY,
-                    })
-                    .unwrap()
-                    .map_or(f64::INFINITY, |h| h.t as f64);
+                let t_terrain = hit.as_ref().map_or(f64::INFINITY, |h| h.t as f64);
                 // The plane is 4 km square around (512, 512).
                 let at = o + d.as_dvec3() * t_plane;
                 let on_plane = (at.x - 512.0).abs() <= 2000.0 && (at.z - 512.0).abs() <= 2000.0;
-                plane_ref.push(t_plane > 0.0 && on_plane && t_plane < t_terrain);
-            }
-        }
+                t_plane > 0.0 && on_plane && t_plane < t_terrain
+            })
+            .collect();
         let differ = plane_bevy
             .iter()
             .zip(&plane_ref)
@@ -613,77 +661,34 @@ fn the_terrain_casts_shadows_where_the_sun_is_blocked() {
         save(&format!("shadows-{shadows}.png"), &px, W, H);
         frames.push(px);
     }
-    let t = Terrain::new(hf.clone(), settings.stream.leaf_size).unwrap();
-    let mut picker = terrane::picking::TerrainPicker::for_terrain(
-        &t,
-        terrane::picking::PickerParams::default(),
-        64 << 20,
-    )
-    .unwrap();
+    let mut picker = picker_of(&hf);
     let to_sun = glam::Vec3::new(sun.x, sun.y, sun.z);
     let lum = |p: &[u8]| p[0] as f32 * 0.2126 + p[1] as f32 * 0.7152 + p[2] as f32 * 0.0722;
     // The reference: per pixel, None off the terrain or facing away from the sun, else
     // whether the sun is blocked.
-    let mut blocked = vec![None; (W * H) as usize];
-    for py in 0..H {
-        for px in 0..W {
-            let ray = terrane::picking::WorldRay {
-                origin: cam.position,
-                dir: cam.pixel_ray(px as f32 + 0.5, py as f32 + 0.5),
-                t_max: f32::INFINITY,
-            };
-            let Some(hit) = picker.closest_hit(&ray).unwrap() else {
-                continue;
-            };
-            if hit.normal.dot(to_sun) < 0.14 {
-                continue;
-            }
-            let from = hit.position + hit.normal.as_dvec3() * 0.05;
+    let hits = pixel_hits(&mut picker, &cam);
+    let blocked: Vec<Option<bool>> = hits
+        .iter()
+        .map(|h| {
+            let hit = h.as_ref().filter(|hit| hit.normal.dot(to_sun) >= 0.14)?;
             let sun_ray = terrane::picking::WorldRay {
-                origin: from,
+                origin: hit.position + hit.normal.as_dvec3() * 0.05,
                 dir: to_sun,
                 t_max: f32::INFINITY,
             };
-            blocked[(py * W + px) as usize] = Some(picker.closest_hit(&sun_ray).unwrap().is_some());
-        }
-    }
+            Some(picker.closest_hit(&sun_ray).unwrap().is_some())
+        })
+        .collect();
     // Compared where the reference is the same over the pixel's 5×5 neighbourhood (away
     // from shadow edges, which the shadow map's texels and filtering blur).
-    let (mut counted, mut both, mut only_bevy, mut only_ref) = (0, 0, 0, 0);
-    let mut diff = vec![0u8; (W * H * 4) as usize];
-    for py in 2..H - 2 {
-        for px in 2..W - 2 {
-            let i = (py * W + px) as usize;
-            let Some(b) = blocked[i] else {
-                continue;
-            };
-            let edge = (-2i32..=2).any(|dy| {
-                (-2i32..=2).any(|dx| {
-                    let j = ((py as i32 + dy) * W as i32 + px as i32 + dx) as usize;
-                    blocked[j] == Some(!b)
-                })
-            });
-            if edge {
-                continue;
-            }
-            let (on, off) = (&frames[0][i * 4..i * 4 + 4], &frames[1][i * 4..i * 4 + 4]);
-            let dark = lum(on) < 0.65 * lum(off);
-            counted += 1;
-            match (dark, b) {
-                (true, true) => both += 1,
-                (true, false) => only_bevy += 1,
-                (false, true) => only_ref += 1,
-                _ => {}
-            }
-            diff[i * 4..i * 4 + 4].copy_from_slice(&match (dark, b) {
-                (true, true) => [90, 90, 90, 255],
-                (true, false) => [255, 0, 0, 255],
-                (false, true) => [0, 255, 0, 255],
-                _ => [0, 0, 0, 255],
-            });
-        }
-    }
-    save("shadows-diff.png", &diff, W, H);
+    let compared: Vec<usize> =
+        away_from(|i, j| blocked[i].is_some() && blocked[j] == blocked[i].map(|b| !b))
+            .filter(|&i| blocked[i].is_some())
+            .collect();
+    let counted = compared.len();
+    let dark =
+        |i: usize| lum(&frames[0][i * 4..i * 4 + 4]) < 0.65 * lum(&frames[1][i * 4..i * 4 + 4]);
+    let (both, only_bevy, only_ref) = agreement(&compared, dark, |i| blocked[i] == Some(true));
     let j = both as f64 / (both + only_bevy + only_ref).max(1) as f64;
     println!(
         "shadows: {counted} sunlit-facing terrain pixels away from shadow edges, {} in the terrain's shadow (picker), {} dark in Bevy; IoU {j:.3} ({only_bevy} only Bevy, {only_ref} only the picker)",
@@ -740,53 +745,26 @@ fn water_covers_the_terrain_below_its_level() {
         save(&format!("water-{}.png", water.is_some()), &px, W, H);
         frames.push(px);
     }
-    let t = Terrain::new(hf.clone(), 32).unwrap();
-    let mut picker = terrane::picking::TerrainPicker::for_terrain(
-        &t,
-        terrane::picking::PickerParams::default(),
-        64 << 20,
-    )
-    .unwrap();
+    let mut picker = picker_of(&hf);
     let extent = (hf.width() - 1) as f64 * 4.0;
-    let mut wet = vec![false; (W * H) as usize];
-    for py in 0..H {
-        for px in 0..W {
-            let ray = terrane::picking::WorldRay {
-                origin: cam.position,
-                dir: cam.pixel_ray(px as f32 + 0.5, py as f32 + 0.5),
-                t_max: f32::INFINITY,
-            };
-            let Some(hit) = picker.closest_hit(&ray).unwrap() else {
-                continue;
-            };
-            let d = ray.dir.as_dvec3();
+    let wet: Vec<bool> = pixel_hits(&mut picker, &cam)
+        .iter()
+        .enumerate()
+        .map(|(i, h)| {
+            let d = cam
+                .pixel_ray((i as u32 % W) as f32 + 0.5, (i as u32 / W) as f32 + 0.5)
+                .as_dvec3();
             let at = cam.position + d * ((level as f64 - cam.position.y) / d.y);
             let inside = (0.0..=extent).contains(&at.x) && (0.0..=extent).contains(&at.z);
-            wet[(py * W + px) as usize] = hit.position.y < level as f64 && inside;
-        }
-    }
-    let (mut both, mut only_bevy, mut only_ref, mut n_wet) = (0, 0, 0, 0);
-    for py in 2..H - 2 {
-        for px in 2..W - 2 {
-            let i = (py * W + px) as usize;
-            let shore = (-2i32..=2).any(|dy| {
-                (-2i32..=2).any(|dx| {
-                    wet[((py as i32 + dy) * W as i32 + px as i32 + dx) as usize] != wet[i]
-                })
-            });
-            if shore {
-                continue;
-            }
-            let changed = (0..3).any(|c| frames[0][i * 4 + c].abs_diff(frames[1][i * 4 + c]) > 4);
-            n_wet += wet[i] as usize;
-            match (changed, wet[i]) {
-                (true, true) => both += 1,
-                (true, false) => only_bevy += 1,
-                (false, true) => only_ref += 1,
-                _ => {}
-            }
-        }
-    }
+            h.as_ref()
+                .is_some_and(|h| h.position.y < level as f64 && inside)
+        })
+        .collect();
+    let compared: Vec<usize> = away_from(|i, j| wet[j] != wet[i]).collect();
+    let n_wet = compared.iter().filter(|&&i| wet[i]).count();
+    let changed =
+        |i: usize| (0..3).any(|c| frames[0][i * 4 + c].abs_diff(frames[1][i * 4 + c]) > 4);
+    let (both, only_bevy, only_ref) = agreement(&compared, changed, |i| wet[i]);
     let j = both as f64 / (both + only_bevy + only_ref).max(1) as f64;
     println!("water: {n_wet} wet pixels away from the shore (picker); IoU {j:.4} ({only_bevy} only Bevy, {only_ref} only the picker)");
     assert!(n_wet > 2_000, "the view has water ({n_wet} pixels)");
