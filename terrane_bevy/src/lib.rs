@@ -8,9 +8,11 @@
 //!   selection ([`TerrainSettings::lod`]), keeps the pages the nodes read resident, and
 //!   draws the selected nodes as instanced patches in a render pipeline of its own:
 //!   heights in a page-atlas texture array found through a page table, morphed in the
-//!   vertex shader (Terrane's own `terrain_vertex.wgsl`), lit in the fragment shader by
-//!   Bevy's PBR functions (directional, point and spot lights, their shadows,
-//!   `DistanceFog`), writing depth so Bevy meshes intersect it.
+//!   vertex shader (Terrane's own `terrain_vertex.wgsl`), shaded with Terrane's
+//!   material layers and water (`materials.wgsl`, the module Terrane's renderer runs)
+//!   and lit by Bevy's PBR functions (directional, point and spot lights, their
+//!   shadows, `DistanceFog`), writing depth so Bevy meshes intersect it, and drawn into
+//!   every light's shadow maps, so it casts shadows on itself and on Bevy's meshes.
 //! - Picking: a `bevy_picking` backend ([`TerrainPickingPlugin`], in
 //!   [`TerranePlugin`]): `Pointer<Click>` and hover events on the terrain carry
 //!   Terrane's exact hit, ordered against Bevy's mesh picking by distance.

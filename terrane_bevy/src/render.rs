@@ -7,6 +7,9 @@
 //! The terrain is queued in the `Transparent3d` phase, sorted before every
 //! transparent item (it is opaque and writes depth): Bevy's opaque meshes are drawn
 //! first, the terrain depth-tests against them, and transparent meshes blend over it.
+//! It is also a `NonMesh` item of every light view's `Shadow` phase, drawn depth only
+//! by Terrane's vertex stage (`shadow.wgsl`). The material layers' textures are
+//! uploaded from the core's `MaterialTextures` when a new set is made.
 
 use crate::frame::TerrainDrawFrame;
 use bevy::core_pipeline::core_3d::CORE_3D_DEPTH_FORMAT;
