@@ -186,6 +186,8 @@ impl Ranges<'_, '_> {
         let cam = [ctx.cam.x, ctx.cam.y, ctx.cam.z].map(Vec4::splat);
         let d = [0, 1, 2].map(|a| (lo[a] - cam[a]).max(cam[a] - hi[a]).max(Vec4::ZERO));
         let dist_sq = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).to_array();
+        // Lanes as scalars once (a vector indexed by a variable goes through memory).
+        let (lo, hi) = (lo.map(|v| v.to_array()), hi.map(|v| v.to_array()));
         let mut draw = 0u8;
         for q in 0..4 {
             if existing & (1 << q) == 0 || culled & (1 << q) != 0 {
