@@ -18,7 +18,7 @@
 use super::error_metric::{cell_error, cell_error_in, for_each_coarse_cell, Samples, Window};
 use crate::heightfield::{Heightfield, SampleRect};
 use crate::math::Aabb3;
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 /// Most levels a tree may have.
@@ -31,6 +31,18 @@ const LEVEL_SLOTS: usize = 32;
 #[inline(always)]
 fn slot(level: u32) -> usize {
     level as usize & (LEVEL_SLOTS - 1)
+}
+
+/// The four children of a node for a four-wide test ([`QuadTree::child_boxes`]).
+pub(crate) struct ChildBoxes {
+    /// Box minima along x, y, z; lane `q` is child `q`.
+    pub lo: [Vec4; 3],
+    /// Box maxima along x, y, z.
+    pub hi: [Vec4; 3],
+    /// Cell rectangles.
+    pub rects: [(u32, u32, u32, u32); 4],
+    /// Dense indices (meaningful for the children that exist).
+    pub idx: [usize; 4],
 }
 
 /// Identifies one node: its level and its index within the level.
@@ -298,6 +310,75 @@ impl QuadTree {
             max: Vec3::new(x1 as f32 * s, hi, z1 as f32 * s),
         }
     }
+    /// The boxes, cell rectangles and dense indices of the children of `n` (cell
+    /// rectangle `rect`) whose quadrant bits are set in `existing`, for a four-wide
+    /// test: lane `q` of `lo`/`hi` is child `q`'s box (x, y, z minima and maxima;
+    /// zero for a child that does not exist). When all four exist (every node off the
+    /// far borders) nothing goes through memory lane by lane: the x and z bounds come
+    /// from the parent's rectangle (a child's [`QuadTree::cell_rect`] is clipped at the
+    /// same border) and the heights from two 16-byte rows of the children's level
+    /// (siblings are adjacent there). Bit for bit [`QuadTree::aabb_of`] of each child.
+    #[inline]
+    pub(crate) fn child_boxes(
+        &self,
+        n: NodeId,
+        (x0, z0, x1, z1): (u32, u32, u32, u32),
+        existing: u8,
+    ) -> ChildBoxes {
+        let level = n.level as u32 - 1;
+        let i = self.node_index(n.child(0));
+        let row = self.dims[slot(level)].0 as usize;
+        let idx = [i, i + 1, i + row, i + row + 1];
+        if existing != 0b1111 {
+            let mut rects = [(0u32, 0u32, 0u32, 0u32); 4];
+            let (mut lo, mut hi) = ([[0f32; 4]; 3], [[0f32; 4]; 3]);
+            for q in 0..4 {
+                if existing & (1 << q) == 0 {
+                    continue;
+                }
+                let r = self.cell_rect(n.child(q as u8));
+                let b = self.aabb_at(idx[q], r);
+                rects[q] = r;
+                for a in 0..3 {
+                    lo[a][q] = b.min[a];
+                    hi[a][q] = b.max[a];
+                }
+            }
+            return ChildBoxes {
+                lo: lo.map(Vec4::from_array),
+                hi: hi.map(Vec4::from_array),
+                rects,
+                idx,
+            };
+        }
+        let half = self.node_cells(level);
+        let (xm, zm) = (x0 + half, z0 + half);
+        let top = &self.minmax[i..i + 2];
+        let bottom = &self.minmax[i + row..i + row + 2];
+        let s = self.spacing;
+        let (fx0, fxm, fx1) = (x0 as f32 * s, xm as f32 * s, x1 as f32 * s);
+        let (fz0, fzm, fz1) = (z0 as f32 * s, zm as f32 * s, z1 as f32 * s);
+        ChildBoxes {
+            lo: [
+                Vec4::new(fx0, fxm, fx0, fxm),
+                Vec4::new(top[0][0], top[1][0], bottom[0][0], bottom[1][0]),
+                Vec4::new(fz0, fz0, fzm, fzm),
+            ],
+            hi: [
+                Vec4::new(fxm, fx1, fxm, fx1),
+                Vec4::new(top[0][1], top[1][1], bottom[0][1], bottom[1][1]),
+                Vec4::new(fzm, fzm, fz1, fz1),
+            ],
+            rects: [
+                (x0, z0, xm, zm),
+                (xm, z0, x1, zm),
+                (x0, zm, xm, z1),
+                (xm, zm, x1, z1),
+            ],
+            idx,
+        }
+    }
+
     /// Largest node box height (`max - min`) at `level`, metres. After edits this is an
     /// upper bound (it only grows until the tree is rebuilt).
     pub fn level_max_extent(&self, level: u32) -> f32 {

@@ -9,7 +9,7 @@
 
 use super::context::Rect;
 use super::context::SelectCtx;
-use super::quadtree::QuadTree;
+use super::quadtree::ChildBoxes;
 use super::quadtree::{NodeId, MAX_LEVELS};
 use super::selection::{LodSelection, LodSettings};
 use crate::math::{frustum::ALL_PLANES, Aabb3, Containment, PlaneMask};
@@ -149,26 +149,7 @@ impl Ranges<'_, '_> {
         let tree = ctx.tree;
         let level = n.level as usize - 1;
         let kids = [0, 1, 2, 3].map(|q| n.child(q));
-        let (lo, hi, rects) = if existing == 0b1111 {
-            child_boxes4(tree, n, rect, level)
-        } else {
-            let mut rects = [(0u32, 0u32, 0u32, 0u32); 4];
-            let (mut lo, mut hi) = ([[0f32; 4]; 3], [[0f32; 4]; 3]);
-            for q in 0..4 {
-                if existing & (1 << q) == 0 {
-                    continue;
-                }
-                let c = kids[q];
-                let r = tree.cell_rect(c);
-                let b = tree.aabb_of(c, r);
-                rects[q] = r;
-                for a in 0..3 {
-                    lo[a][q] = b.min[a];
-                    hi[a][q] = b.max[a];
-                }
-            }
-            (lo.map(Vec4::from_array), hi.map(Vec4::from_array), rects)
-        };
+        let ChildBoxes { lo, hi, rects, .. } = tree.child_boxes(n, rect, existing);
         let count = existing.count_ones();
         let stats = &mut self.out.stats;
         stats.visited += count;
@@ -205,45 +186,4 @@ impl Ranges<'_, '_> {
         }
         draw
     }
-}
-
-/// The boxes (lane `q`: child `q`, as `[x, y, z]` vectors of minima and maxima) and
-/// cell rectangles of the four children of `n` (cell rectangle `rect`, all four
-/// existing), read without going through memory lane by lane: the x and z bounds
-/// from the parent's rectangle (a child's `cell_rect` is clipped at the same border),
-/// the heights as two 16-byte rows of the children's level (siblings are adjacent
-/// there). The same values, bit for bit, as [`QuadTree::aabb_of`] of each child.
-#[inline]
-fn child_boxes4(
-    tree: &QuadTree,
-    n: NodeId,
-    (x0, z0, x1, z1): Rect,
-    level: usize,
-) -> ([Vec4; 3], [Vec4; 3], [Rect; 4]) {
-    let half = tree.node_cells(level as u32);
-    let (xm, zm) = (x0 + half, z0 + half);
-    let i = tree.node_index(n.child(0));
-    let row = tree.dims[level].0 as usize;
-    let top = &tree.minmax[i..i + 2];
-    let bottom = &tree.minmax[i + row..i + row + 2];
-    let s = tree.spacing();
-    let (fx0, fxm, fx1) = (x0 as f32 * s, xm as f32 * s, x1 as f32 * s);
-    let (fz0, fzm, fz1) = (z0 as f32 * s, zm as f32 * s, z1 as f32 * s);
-    let lo = [
-        Vec4::new(fx0, fxm, fx0, fxm),
-        Vec4::new(top[0][0], top[1][0], bottom[0][0], bottom[1][0]),
-        Vec4::new(fz0, fz0, fzm, fzm),
-    ];
-    let hi = [
-        Vec4::new(fxm, fx1, fxm, fx1),
-        Vec4::new(top[0][1], top[1][1], bottom[0][1], bottom[1][1]),
-        Vec4::new(fzm, fzm, fz1, fz1),
-    ];
-    let rects = [
-        (x0, z0, xm, zm),
-        (xm, z0, x1, zm),
-        (x0, zm, xm, z1),
-        (xm, zm, x1, z1),
-    ];
-    (lo, hi, rects)
 }

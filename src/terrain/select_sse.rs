@@ -18,8 +18,8 @@
 //! the selection redone in largest-error-first order with a binary heap. Both passes
 //! are deterministic functions of the inputs (no state carries over between frames).
 
-use super::context::SelectCtx;
-use super::quadtree::NodeId;
+use super::context::{Rect, SelectCtx};
+use super::quadtree::{ChildBoxes, NodeId};
 use super::selection::{LodSelection, LodSettings, LodStats};
 use super::sse_scratch::{NodeState, SseScratch, IN_CUT, SPLIT};
 use crate::math::{frustum::ALL_PLANES, Aabb3, Containment, PlaneMask};
@@ -196,8 +196,9 @@ impl Sse<'_, '_> {
         }
         let idx = tree.node_index(n);
         let mask = self.sc.nodes[idx].mask;
-        let existing = self.ctx.existing_quadrants(n, tree.cell_rect(n));
-        let (visible, count, vis) = self.classify_children(n, existing, mask);
+        let rect = tree.cell_rect(n);
+        let existing = self.ctx.existing_quadrants(n, rect);
+        let (visible, count, vis) = self.classify_children(n, rect, existing, mask);
         if self.sc.count - 1 + count > self.budget as usize {
             return false;
         }
@@ -218,28 +219,13 @@ impl Sse<'_, '_> {
     fn classify_children(
         &mut self,
         n: NodeId,
+        rect: Rect,
         existing: u8,
         mask: PlaneMask,
     ) -> ([VisibleChild; 4], usize, u8) {
         let tree = self.ctx.tree;
         let level = n.level as usize - 1;
-        let mut kids = [(n, 0usize); 4];
-        let (mut lo, mut hi) = ([[0f32; 4]; 3], [[0f32; 4]; 3]);
-        for q in 0..4 {
-            if existing & (1 << q) == 0 {
-                continue;
-            }
-            let c = n.child(q as u8);
-            let ci = tree.node_index(c);
-            let b = tree.aabb_at(ci, tree.cell_rect(c));
-            kids[q] = (c, ci);
-            for a in 0..3 {
-                lo[a][q] = b.min[a];
-                hi[a][q] = b.max[a];
-            }
-        }
-        let lo = lo.map(Vec4::from_array);
-        let hi = hi.map(Vec4::from_array);
+        let ChildBoxes { lo, hi, idx, .. } = tree.child_boxes(n, rect, existing);
         let n_existing = existing.count_ones();
         self.stats.visited += n_existing;
         self.stats.visited_per_level[level] += n_existing;
@@ -260,7 +246,7 @@ impl Sse<'_, '_> {
         let (mut count, mut vis) = (0usize, 0u8);
         for q in 0..4 {
             if existing & (1 << q) != 0 && culled & (1 << q) == 0 {
-                let (c, ci) = kids[q];
+                let (c, ci) = (n.child(q as u8), idx[q]);
                 let rho = self.ctx.pixel_error_at(c, dist_sq[q]);
                 visible[count] = (c, masks[q], ci, rho);
                 count += 1;
