@@ -93,15 +93,7 @@ fn the_plugin_covers_the_pixels_terranes_renderer_covers() {
         };
         let cam = terrane_camera(&tr, &proj);
         let (ours, ours_mask) = terrane_image(&hf, &cam, &settings);
-        let mut h = Harness::new(
-            TerrainSource::Heightfield(Arc::new(hf.clone())),
-            settings.clone(),
-            tr,
-            proj,
-            (W, H),
-        );
-        h.frames(3);
-        let bevy = h.capture();
+        let bevy = bevy_frame(&hf, settings.clone(), tr, proj);
         save(&format!("view{i}-bevy.png"), &bevy, W, H);
         save(&format!("view{i}-terrane.png"), &ours, W, H);
         let bevy_mask = mask_not(&bevy, CLEAR, 2);
@@ -128,6 +120,24 @@ fn the_plugin_covers_the_pixels_terranes_renderer_covers() {
         assert!(covered > 0.2, "view {i}: the terrain is in view");
         assert!(j >= 0.99, "view {i}: IoU {j:.4} < 0.99");
     }
+}
+
+/// The plugin's image of `hf` under `settings` from a camera at `tr` (after 3 frames).
+fn bevy_frame(
+    hf: &Heightfield,
+    settings: TerrainSettings,
+    tr: Transform,
+    proj: PerspectiveProjection,
+) -> Vec<u8> {
+    let mut h = Harness::new(
+        TerrainSource::Heightfield(Arc::new(hf.clone())),
+        settings,
+        tr,
+        proj,
+        (W, H),
+    );
+    h.frames(3);
+    h.capture()
 }
 
 /// Terrane's image of `hf` in the albedo view (`LookSettings::albedo`: the material
@@ -274,15 +284,7 @@ fn the_plugin_draws_terranes_material_layers() {
             ..Default::default()
         };
         let ours = terrane_albedo(&hf, &cam, &settings);
-        let mut h = Harness::new(
-            TerrainSource::Heightfield(Arc::new(hf.clone())),
-            settings.clone(),
-            tr,
-            proj.clone(),
-            (W, H),
-        );
-        h.frames(3);
-        let bevy = h.capture();
+        let bevy = bevy_frame(&hf, settings.clone(), tr, proj.clone());
         save(&format!("albedo-{case}-bevy.png"), &bevy, W, H);
         save(&format!("albedo-{case}-terrane.png"), &ours, W, H);
         let mask = mask_not(&bevy, CLEAR, 2);
@@ -304,15 +306,7 @@ fn the_plugin_draws_terranes_material_layers() {
         materials: None,
         ..Default::default()
     };
-    let mut h = Harness::new(
-        TerrainSource::Heightfield(Arc::new(hf.clone())),
-        plain,
-        tr,
-        proj,
-        (W, H),
-    );
-    h.frames(3);
-    let plain = h.capture();
+    let plain = bevy_frame(&hf, plain, tr, proj);
     let (_, _, vs_plain) = compare(&images[0].0, &plain, &images[0].1, 2);
     let (_, changed, vs_splat) = compare(&images[0].0, &images[1].0, &images[0].1, 8);
     println!("layers against plain colours: mean {vs_plain:.1} steps; splat against rules: {changed} pixels, mean {vs_splat:.1}");
@@ -733,15 +727,7 @@ fn water_covers_the_terrain_below_its_level() {
             materials: None,
             ..Default::default()
         };
-        let mut h = Harness::new(
-            TerrainSource::Heightfield(Arc::new(hf.clone())),
-            settings,
-            tr,
-            proj.clone(),
-            (W, H),
-        );
-        h.frames(3);
-        let px = h.capture();
+        let px = bevy_frame(&hf, settings, tr, proj.clone());
         save(&format!("water-{}.png", water.is_some()), &px, W, H);
         frames.push(px);
     }
