@@ -362,6 +362,38 @@ struct LayersGpu {
     splat: Texture,
 }
 
+/// Write a `w × h` rectangle of 4-byte texels (`bytes`, row by row) into mip `mip` of
+/// `tex` at `origin` (x, y, array layer): the page uploads, the material layers and
+/// the tile atlases all go up this way.
+pub(crate) fn write_texels(
+    queue: &RenderQueue,
+    tex: &Texture,
+    mip: u32,
+    [x, y, z]: [u32; 3],
+    [w, h]: [u32; 2],
+    bytes: &[u8],
+) {
+    queue.write_texture(
+        TexelCopyTextureInfo {
+            texture: tex,
+            mip_level: mip,
+            origin: Origin3d { x, y, z },
+            aspect: TextureAspect::All,
+        },
+        bytes,
+        TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(w * 4),
+            rows_per_image: None,
+        },
+        Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: 1,
+        },
+    );
+}
+
 fn upload_layers(
     device: &RenderDevice,
     queue: &RenderQueue,
@@ -410,29 +442,14 @@ fn upload_layers(
         splat_layers,
         1,
     );
-    let write = |tex: &Texture, mip: u32, layer: u32, [w, h]: [u32; 2], data: &[[u8; 4]]| {
-        queue.write_texture(
-            TexelCopyTextureInfo {
-                texture: tex,
-                mip_level: mip,
-                origin: Origin3d {
-                    x: 0,
-                    y: 0,
-                    z: layer,
-                },
-                aspect: TextureAspect::All,
-            },
+    let write = |tex: &Texture, mip: u32, layer: u32, size: [u32; 2], data: &[[u8; 4]]| {
+        write_texels(
+            queue,
+            tex,
+            mip,
+            [0, 0, layer],
+            size,
             bytemuck::cast_slice(data),
-            TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(w * 4),
-                rows_per_image: None,
-            },
-            Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 1,
-            },
         );
     };
     if let Some((_, t)) = made {
@@ -658,25 +675,14 @@ fn prepare_terrain(
             gpu.frame = f.frame;
             let (tw, th) = f.layout.tile;
             for (slot, data) in f.uploads.iter() {
-                let [x, y, z] = f.layout.slot_origin(*slot);
-                queue.write_texture(
-                    TexelCopyTextureInfo {
-                        texture: &gpu.atlas,
-                        mip_level: 0,
-                        origin: Origin3d { x, y, z },
-                        aspect: TextureAspect::All,
-                    },
+                let origin = f.layout.slot_origin(*slot);
+                write_texels(
+                    &queue,
+                    &gpu.atlas,
+                    0,
+                    origin,
+                    [tw, th],
                     bytemuck::cast_slice(data),
-                    TexelCopyBufferLayout {
-                        offset: 0,
-                        bytes_per_row: Some(tw * 4),
-                        rows_per_image: None,
-                    },
-                    Extent3d {
-                        width: tw,
-                        height: th,
-                        depth_or_array_layers: 1,
-                    },
                 );
             }
             if let Some(t) = &f.table {

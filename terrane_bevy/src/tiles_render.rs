@@ -254,29 +254,7 @@ fn prepare_tiles(
                     if w == 0 || h == 0 {
                         continue;
                     }
-                    queue.write_texture(
-                        TexelCopyTextureInfo {
-                            texture: &atlas,
-                            mip_level: 0,
-                            origin: Origin3d {
-                                x: 0,
-                                y: 0,
-                                z: i as u32,
-                            },
-                            aspect: TextureAspect::All,
-                        },
-                        px,
-                        TexelCopyBufferLayout {
-                            offset: 0,
-                            bytes_per_row: Some(w * 4),
-                            rows_per_image: None,
-                        },
-                        Extent3d {
-                            width: w,
-                            height: h,
-                            depth_or_array_layers: 1,
-                        },
-                    );
+                    crate::render::write_texels(&queue, &atlas, 0, [0, 0, i as u32], [w, h], px);
                 }
                 let globals = device.create_buffer_with_data(&BufferInitDescriptor {
                     label: Some("terrane tile globals"),

@@ -20,6 +20,20 @@ fn heightfield() -> Heightfield {
     hills(257, 5)
 }
 
+/// A camera at `eye` looking at `at` (1 rad vertical FOV, planes 0.5 m and 5 km): its
+/// Bevy transform and projection, and Terrane's camera for them.
+fn view(eye: Vec3, at: Vec3) -> (Transform, PerspectiveProjection, terrane::Camera) {
+    let tr = Transform::from_translation(eye).looking_at(at, Vec3::Y);
+    let proj = PerspectiveProjection {
+        fov: 1.0,
+        near: 0.5,
+        far: 5000.0,
+        ..default()
+    };
+    let cam = terrane_camera(&tr, &proj);
+    (tr, proj, cam)
+}
+
 /// Terrane's camera for a Bevy camera at `t` (same pose, FOV, planes, viewport).
 fn terrane_camera(t: &Transform, p: &PerspectiveProjection) -> terrane::Camera {
     let q = t.rotation;
@@ -84,14 +98,7 @@ fn the_plugin_covers_the_pixels_terranes_renderer_covers() {
         ),
     ];
     for (i, (eye, at)) in views.into_iter().enumerate() {
-        let tr = Transform::from_translation(eye).looking_at(at, Vec3::Y);
-        let proj = PerspectiveProjection {
-            fov: 1.0,
-            near: 0.5,
-            far: 5000.0,
-            ..default()
-        };
-        let cam = terrane_camera(&tr, &proj);
+        let (tr, proj, cam) = view(eye, at);
         let (ours, ours_mask) = terrane_image(&hf, &cam, &settings);
         let bevy = bevy_frame(&hf, settings.clone(), tr, proj);
         save(&format!("view{i}-bevy.png"), &bevy, W, H);
@@ -267,15 +274,10 @@ fn the_plugin_draws_terranes_material_layers() {
         height: 64,
         images: vec![img],
     };
-    let tr = Transform::from_xyz(-150.0, 420.0, -150.0)
-        .looking_at(Vec3::new(512.0, 80.0, 512.0), Vec3::Y);
-    let proj = PerspectiveProjection {
-        fov: 1.0,
-        near: 0.5,
-        far: 5000.0,
-        ..default()
-    };
-    let cam = terrane_camera(&tr, &proj);
+    let (tr, proj, cam) = view(
+        Vec3::new(-150.0, 420.0, -150.0),
+        Vec3::new(512.0, 80.0, 512.0),
+    );
     let mut images = Vec::new();
     for (case, splat) in [("rules", None), ("splat", Some(Arc::new(splat)))] {
         let settings = TerrainSettings {
@@ -342,14 +344,7 @@ fn bevy_meshes_meet_the_terrain_where_terranes_depth_says() {
         (Vec3::new(900.0, 450.0, 950.0), Vec3::new(400.0, lo, 300.0)),
     ];
     for (i, (eye, at)) in views.into_iter().enumerate() {
-        let tr = Transform::from_translation(eye).looking_at(at, Vec3::Y);
-        let proj = PerspectiveProjection {
-            fov: 1.0,
-            near: 0.5,
-            far: 5000.0,
-            ..default()
-        };
-        let cam = terrane_camera(&tr, &proj);
+        let (tr, proj, cam) = view(eye, at);
         let mut h = Harness::new(
             TerrainSource::Heightfield(Arc::new(hf.clone())),
             settings.clone(),
@@ -521,14 +516,10 @@ fn distance_fog_covers_the_terrain() {
         return;
     }
     let hf = heightfield();
-    let tr =
-        Transform::from_xyz(600.0, 500.0, 1300.0).looking_at(Vec3::new(400.0, 0.0, 300.0), Vec3::Y);
-    let proj = PerspectiveProjection {
-        fov: 1.0,
-        near: 0.5,
-        far: 5000.0,
-        ..default()
-    };
+    let (tr, proj, _) = view(
+        Vec3::new(600.0, 500.0, 1300.0),
+        Vec3::new(400.0, 0.0, 300.0),
+    );
     let mut h = Harness::new(
         TerrainSource::Heightfield(Arc::new(hf)),
         TerrainSettings::default(),
@@ -608,15 +599,10 @@ fn the_terrain_casts_shadows_where_the_sun_is_blocked() {
         ..Default::default()
     };
     let sun = Vec3::new(0.9, 0.42, 0.15).normalize();
-    let tr =
-        Transform::from_xyz(512.0, 650.0, -100.0).looking_at(Vec3::new(512.0, 0.0, 600.0), Vec3::Y);
-    let proj = PerspectiveProjection {
-        fov: 1.0,
-        near: 0.5,
-        far: 5000.0,
-        ..default()
-    };
-    let cam = terrane_camera(&tr, &proj);
+    let (tr, proj, cam) = view(
+        Vec3::new(512.0, 650.0, -100.0),
+        Vec3::new(512.0, 0.0, 600.0),
+    );
     let mut frames = Vec::new();
     for shadows in [true, false] {
         let mut h = Harness::new(
@@ -709,15 +695,10 @@ fn water_covers_the_terrain_below_its_level() {
     let hf = heightfield();
     let (lo, hi) = hf.height_range();
     let level = lo + 0.55 * (hi - lo);
-    let tr =
-        Transform::from_xyz(1300.0, 550.0, -200.0).looking_at(Vec3::new(600.0, lo, 500.0), Vec3::Y);
-    let proj = PerspectiveProjection {
-        fov: 1.0,
-        near: 0.5,
-        far: 5000.0,
-        ..default()
-    };
-    let cam = terrane_camera(&tr, &proj);
+    let (tr, proj, cam) = view(
+        Vec3::new(1300.0, 550.0, -200.0),
+        Vec3::new(600.0, lo, 500.0),
+    );
     let mut frames = Vec::new();
     for water in [Some(terrane::look::Water::at(level).unwrap()), None] {
         // Without material layers: Terrane's sand lies within 2 m of the water, so

@@ -32,8 +32,12 @@ fn camera_at(x: f32, y: f32) -> Transform {
     Transform::from_xyz(x + W as f32 / 2.0, -(y + H as f32 / 2.0), 0.0)
 }
 
-/// A headless app drawing the demo map (with or without object art) at a fixed clock.
-fn map_app(object_art: bool, time_ms: u64) -> (App, Handle<Image>, Entity, Entity) {
+/// A headless app drawing the map at `path` under `settings` into a `W × H` image, its
+/// camera's view at map pixel (0, 0), after one frame: (app, image, camera, map).
+fn tile_app(
+    path: &std::path::Path,
+    settings: TileMapSettings,
+) -> (App, Handle<Image>, Entity, Entity) {
     let mut app = headless_app();
     let target = image_target(&mut app, W, H);
     let cam = app
@@ -48,16 +52,22 @@ fn map_app(object_art: bool, time_ms: u64) -> (App, Handle<Image>, Entity, Entit
         .id();
     let map = app
         .world_mut()
-        .spawn((
-            TileMapSource::new(demo()),
-            TileMapSettings {
-                time_ms: Some(time_ms),
-                object_art,
-                ..default()
-            },
-        ))
+        .spawn((TileMapSource::new(path), settings))
         .id();
     app.update();
+    (app, target, cam, map)
+}
+
+/// A headless app drawing the demo map (with or without object art) at a fixed clock.
+fn map_app(object_art: bool, time_ms: u64) -> (App, Handle<Image>, Entity, Entity) {
+    let (app, target, cam, map) = tile_app(
+        &demo(),
+        TileMapSettings {
+            time_ms: Some(time_ms),
+            object_art,
+            ..default()
+        },
+    );
     assert!(
         app.world().get::<TileMapState>(map).is_some(),
         "the map loaded"
@@ -405,32 +415,16 @@ fn a_flight_over_a_big_map_evicts_chunks_and_draws_the_cpu_pixels() {
         let mut tiled = terrane::tiles::load_map(&path).unwrap();
         tiled.load_images().unwrap();
         let atlases = tiled.loaded_atlases().unwrap();
-        let mut app = headless_app();
-        let target = image_target(&mut app, W, H);
-        let cam = app
-            .world_mut()
-            .spawn((
-                Camera2d,
-                RenderTarget::Image(target.clone().into()),
-                Msaa::Off,
-                Tonemapping::None,
-                camera_at(0.0, 0.0),
-            ))
-            .id();
-        let map = app
-            .world_mut()
-            .spawn((
-                TileMapSource::new(&path),
-                TileMapSettings {
-                    time_ms: Some(time_ms),
-                    // A pool for about two views' chunks.
-                    pool_bytes: 256 << 10,
-                    spawn_colliders: false,
-                    ..default()
-                },
-            ))
-            .id();
-        app.update();
+        let (mut app, target, cam, map) = tile_app(
+            &path,
+            TileMapSettings {
+                time_ms: Some(time_ms),
+                // A pool for about two views' chunks.
+                pool_bytes: 256 << 10,
+                spawn_colliders: false,
+                ..default()
+            },
+        );
         assert!(
             app.world().get::<TileMapState>(map).is_some(),
             "{orientation}: the map loaded"
