@@ -14,12 +14,14 @@ use glam::Vec3;
 #[derive(Clone, Copy, Debug)]
 pub struct WatertightRay {
     org: Vec3,
-    kx: usize,
-    ky: usize,
-    kz: usize,
-    sx: f32,
-    sy: f32,
-    sz: f32,
+    /// The ray frame's axes as rows: a point `p` relative to the origin maps to
+    /// `(p·mx, p·my, p·mz)` = `(p[kx] − sx·p[kz], p[ky] − sy·p[kz], sz·p[kz])`. Each row
+    /// has one or two non-zero entries, so the dot products round exactly as the
+    /// permuted expressions do (adding a zero term is exact), with no per-vertex
+    /// indexing by the permutation.
+    mx: Vec3,
+    my: Vec3,
+    mz: Vec3,
 }
 
 /// A ray–triangle hit: `t` along the ray and the barycentric weights of the second and
@@ -51,15 +53,29 @@ impl WatertightRay {
         if d[kz] < 0.0 {
             std::mem::swap(&mut kx, &mut ky);
         }
+        let row = |k: usize, s: f32| {
+            let mut m = Vec3::ZERO;
+            m[kz] = s;
+            if k != kz {
+                m[k] = 1.0;
+            }
+            m
+        };
         Self {
             org: ray.origin,
-            kx,
-            ky,
-            kz,
-            sx: d[kx] / d[kz],
-            sy: d[ky] / d[kz],
-            sz: 1.0 / d[kz],
+            mx: row(kx, -(d[kx] / d[kz])),
+            my: row(ky, -(d[ky] / d[kz])),
+            mz: row(kz, 1.0 / d[kz]),
         }
+    }
+
+    /// `p − org` in the ray's frame (x, y across the ray; z along it, unscaled by the
+    /// edge functions' determinant).
+    #[inline(always)]
+    fn frame(&self, p: Vec3) -> (f32, f32, f32) {
+        let a = p - self.org;
+        let dot = |m: Vec3| a.x * m.x + a.y * m.y + a.z * m.z;
+        (dot(self.mx), dot(self.my), dot(self.mz))
     }
 
     /// The same ray constants for a ray with the same direction from `org`.
@@ -79,16 +95,9 @@ impl WatertightRay {
         t_min: f32,
         t_max: f32,
     ) -> Option<TriangleHit> {
-        let a = v0 - self.org;
-        let b = v1 - self.org;
-        let c = v2 - self.org;
-        let (kx, ky, kz) = (self.kx, self.ky, self.kz);
-        let ax = a[kx] - self.sx * a[kz];
-        let ay = a[ky] - self.sy * a[kz];
-        let bx = b[kx] - self.sx * b[kz];
-        let by = b[ky] - self.sy * b[kz];
-        let cx = c[kx] - self.sx * c[kz];
-        let cy = c[ky] - self.sy * c[kz];
+        let (ax, ay, az) = self.frame(v0);
+        let (bx, by, bz) = self.frame(v1);
+        let (cx, cy, cz) = self.frame(v2);
         let mut u = cx * by - cy * bx;
         let mut v = ax * cy - ay * cx;
         let mut w = bx * ay - by * ax;
@@ -107,9 +116,6 @@ impl WatertightRay {
         if det == 0.0 {
             return None;
         }
-        let az = self.sz * a[kz];
-        let bz = self.sz * b[kz];
-        let cz = self.sz * c[kz];
         let t = (u * az + v * bz + w * cz) / det;
         if !(t >= t_min && t <= t_max) {
             return None;
