@@ -251,6 +251,7 @@ impl GridWide {
 pub(crate) struct CellDir {
     inv: [f32; 3],
     zero: [bool; 3],
+    any_zero: bool,
 }
 
 impl CellDir {
@@ -260,6 +261,7 @@ impl CellDir {
         Self {
             inv: d.map(|v| if v == 0.0 { 0.0 } else { 1.0 / v }),
             zero: d.map(|v| v == 0.0),
+            any_zero: d.contains(&0.0),
         }
     }
 }
@@ -269,6 +271,8 @@ pub(crate) struct CellRay {
     org: [Vec4; 3],
     inv: [Vec4; 3],
     zero: [bool; 3],
+    /// Any zero lane (one per-ray branch, as in the generic wide test).
+    any_zero: bool,
     /// Cells by which rectangles are widened (rounding of the scaled ray and grid).
     eps: Vec4,
 }
@@ -284,6 +288,7 @@ impl CellRay {
             org: o.map(Vec4::splat),
             inv: dir.inv.map(Vec4::splat),
             zero: dir.zero,
+            any_zero: dir.any_zero,
             eps: Vec4::splat(slack * inv_step[0].max(inv_step[1]) + 2e-3),
         }
     }
@@ -301,10 +306,19 @@ impl Lanes for GridNode {
         let mut near = Vec4::splat(t_min);
         let mut far = Vec4::splat(t_max);
         let mut inside = BVec4A::splat(true);
-        for a in 0..3 {
-            if ray.zero[a] {
-                inside &= ray.org[a].cmpge(lo[a]) & ray.org[a].cmple(hi[a]);
-            } else {
+        if ray.any_zero {
+            for a in 0..3 {
+                if ray.zero[a] {
+                    inside &= ray.org[a].cmpge(lo[a]) & ray.org[a].cmple(hi[a]);
+                } else {
+                    let t1 = (lo[a] - ray.org[a]) * ray.inv[a];
+                    let t2 = (hi[a] - ray.org[a]) * ray.inv[a];
+                    near = near.max(t1.min(t2));
+                    far = far.min(t1.max(t2));
+                }
+            }
+        } else {
+            for a in 0..3 {
                 let t1 = (lo[a] - ray.org[a]) * ray.inv[a];
                 let t2 = (hi[a] - ray.org[a]) * ray.inv[a];
                 near = near.max(t1.min(t2));

@@ -11,6 +11,7 @@ use super::node::BvhNode;
 use super::ray::{BoxRay, FAR_SCALE};
 use crate::hint::prefetch;
 use glam::{BVec4A, Vec4};
+use std::mem::MaybeUninit;
 
 /// What a slot of a [`WideNode`] holds.
 pub(crate) const EMPTY_SLOT: u32 = 0;
@@ -237,7 +238,9 @@ pub(crate) fn walk_lanes<N: Lanes>(
     // Deferred entries: (child, kind, entry t), near entries on top. A tree deeper
     // than the fixed stack spills its oldest entries to the heap (never for the
     // terrain). The nearest entered child is visited next without a stack round trip.
-    let mut stack = [(0u32, INNER_SLOT, 0f32); 32];
+    // Uninitialised: entries below `sp` are always written before they are read (a
+    // zeroed 384-byte array cost more per chunk walk than the rest of its setup).
+    let mut stack = [MaybeUninit::<(u32, u32, f32)>::uninit(); 32];
     let mut spill: Vec<(u32, u32, f32)> = Vec::new();
     let mut sp = 0usize;
     let mut next = Some((0u32, INNER_SLOT));
@@ -247,7 +250,8 @@ pub(crate) fn walk_lanes<N: Lanes>(
             None => {
                 let (c, kind, t_enter) = if sp > 0 {
                     sp -= 1;
-                    stack[sp]
+                    // SAFETY: every entry below `sp` was written by a push.
+                    unsafe { stack[sp].assume_init() }
                 } else if let Some(e) = spill.pop() {
                     e
                 } else {
@@ -307,13 +311,14 @@ pub(crate) fn walk_lanes<N: Lanes>(
             }
         }
         if sp + 4 > stack.len() {
-            spill.extend_from_slice(&stack[..sp]);
+            // SAFETY: as above, the entries below `sp` were written.
+            spill.extend(stack[..sp].iter().map(|e| unsafe { e.assume_init() }));
             sp = 0;
         }
         let (nearest, rest) = hits.split_last().expect("two or more entries");
         // One entry at a time: a variable-length slice copy would call memcpy.
         for &e in rest {
-            stack[sp] = e;
+            stack[sp] = MaybeUninit::new(e);
             sp += 1;
         }
         next = Some((nearest.0, nearest.1));
@@ -407,6 +412,9 @@ pub(crate) struct WideRay {
     org: [Vec4; 3],
     inv: [Vec4; 3],
     zero: [bool; 3],
+    /// Any zero lane: one per-ray branch picks the slab test with the zero lanes'
+    /// origin test; the common case runs three slabs with no branch.
+    any_zero: bool,
 }
 
 impl WideRay {
@@ -416,6 +424,7 @@ impl WideRay {
             org: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
             inv: [Vec4::splat(inv.x), Vec4::splat(inv.y), Vec4::splat(inv.z)],
             zero: [zero.x, zero.y, zero.z],
+            any_zero: zero.any(),
         }
     }
 
@@ -427,11 +436,20 @@ impl WideRay {
         let mut near = Vec4::splat(t_min);
         let mut far = Vec4::splat(t_max);
         let mut inside = BVec4A::splat(true);
-        for a in 0..3 {
-            if self.zero[a] {
-                // Parallel to this slab: inside it for all t or never.
-                inside &= self.org[a].cmpge(n.lo[a]) & self.org[a].cmple(n.hi[a]);
-            } else {
+        if self.any_zero {
+            for a in 0..3 {
+                if self.zero[a] {
+                    // Parallel to this slab: inside it for all t or never.
+                    inside &= self.org[a].cmpge(n.lo[a]) & self.org[a].cmple(n.hi[a]);
+                } else {
+                    let t1 = (n.lo[a] - self.org[a]) * self.inv[a];
+                    let t2 = (n.hi[a] - self.org[a]) * self.inv[a];
+                    near = near.max(t1.min(t2));
+                    far = far.min(t1.max(t2));
+                }
+            }
+        } else {
+            for a in 0..3 {
                 let t1 = (n.lo[a] - self.org[a]) * self.inv[a];
                 let t2 = (n.hi[a] - self.org[a]) * self.inv[a];
                 near = near.max(t1.min(t2));
