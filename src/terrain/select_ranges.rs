@@ -120,23 +120,41 @@ impl Ranges<'_, '_> {
     fn in_range(
         &mut self,
         n: NodeId,
-        rect: (u32, u32, u32, u32),
+        rect: Rect,
         aabb: &Aabb3,
         child_mask: PlaneMask,
         dist_sq: f32,
     ) {
         let ctx = self.ctx;
         let level = n.level as usize;
+        if !self.subdivides(level, dist_sq) {
+            return self.draw_whole(n, rect, aabb, dist_sq);
+        }
         let existing = ctx.existing_quadrants(n, rect);
-        let draw = if level == 0 || dist_sq > self.range_sq[level - 1] {
-            existing
-        } else {
-            self.children(n, rect, existing, child_mask)
-        };
+        let draw = self.children(n, rect, existing, child_mask);
         if draw != 0 {
             let rho = ctx.pixel_error_at(n, dist_sq);
             ctx.push_node(n, rect, aabb, draw, self.r.morph[level], rho, self.out);
         }
+    }
+
+    /// Whether a node at `level`, in range and `dist_sq` m² from the camera, reaches
+    /// into the next finer range (and so is subdivided).
+    #[inline(always)]
+    fn subdivides(&self, level: usize, dist_sq: f32) -> bool {
+        level > 0 && dist_sq <= self.range_sq[level - 1]
+    }
+
+    /// Draw `n` with all its existing quadrants: a node in range that is not
+    /// subdivided. Inlined where the children are tested, so most selected nodes cost
+    /// no recursive call.
+    #[inline(always)]
+    fn draw_whole(&mut self, n: NodeId, rect: Rect, aabb: &Aabb3, dist_sq: f32) {
+        let ctx = self.ctx;
+        let existing = ctx.existing_quadrants(n, rect);
+        let rho = ctx.pixel_error_at(n, dist_sq);
+        let morph = self.r.morph[n.level as usize];
+        ctx.push_node(n, rect, aabb, existing, morph, rho, self.out);
     }
 
     /// Visit the existing children of `n` (quadrant bits `existing`): their four boxes
@@ -182,7 +200,11 @@ impl Ranges<'_, '_> {
                 min: Vec3::new(lo[0][q], lo[1][q], lo[2][q]),
                 max: Vec3::new(hi[0][q], hi[1][q], hi[2][q]),
             };
-            self.in_range(kids[q], rects[q], &b, masks[q], dist_sq[q]);
+            if self.subdivides(level, dist_sq[q]) {
+                self.in_range(kids[q], rects[q], &b, masks[q], dist_sq[q]);
+            } else {
+                self.draw_whole(kids[q], rects[q], &b, dist_sq[q]);
+            }
         }
         draw
     }
