@@ -9,9 +9,8 @@
 //! binary tree; heights are copied from the binary nodes on every refit.
 
 use super::node::BvhNode;
-use super::ray::FAR_SCALE;
-use super::wide::{validate_collapse, Lanes, Wide, EMPTY_SLOT, INNER_SLOT, LEAF_SLOT};
-use glam::{BVec4A, Vec4};
+use super::wide::{validate_collapse, Lanes, Wide, WideRay, EMPTY_SLOT, INNER_SLOT, LEAF_SLOT};
+use glam::Vec4;
 
 /// A cell rectangle `[x0, x1] × [z0, z1]`, last cells inclusive.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -251,7 +250,6 @@ impl GridWide {
 pub(crate) struct CellDir {
     inv: [f32; 3],
     zero: [bool; 3],
-    any_zero: bool,
 }
 
 impl CellDir {
@@ -261,18 +259,14 @@ impl CellDir {
         Self {
             inv: d.map(|v| if v == 0.0 { 0.0 } else { 1.0 / v }),
             zero: d.map(|v| v == 0.0),
-            any_zero: d.contains(&0.0),
         }
     }
 }
 
 /// Per-grid constants of the grid node test, splatted across lanes.
 pub(crate) struct CellRay {
-    org: [Vec4; 3],
-    inv: [Vec4; 3],
-    zero: [bool; 3],
-    /// Any zero lane (one per-ray branch, as in the generic wide test).
-    any_zero: bool,
+    /// The ray in cell units across x and z.
+    ray: WideRay,
     /// Cells by which rectangles are widened (rounding of the scaled ray and grid).
     eps: Vec4,
 }
@@ -283,12 +277,9 @@ impl CellRay {
     /// allow for.
     #[inline(always)]
     pub(crate) fn new(org: glam::Vec3, dir: &CellDir, inv_step: [f32; 2], slack: f32) -> Self {
-        let o = [org.x * inv_step[0], org.y, org.z * inv_step[1]];
+        let o = glam::Vec3::new(org.x * inv_step[0], org.y, org.z * inv_step[1]);
         Self {
-            org: o.map(Vec4::splat),
-            inv: dir.inv.map(Vec4::splat),
-            zero: dir.zero,
-            any_zero: dir.any_zero,
+            ray: WideRay::from_parts(o, dir.inv.into(), dir.zero),
             eps: Vec4::splat(slack * inv_step[0].max(inv_step[1]) + 2e-3),
         }
     }
@@ -303,31 +294,9 @@ impl Lanes for GridNode {
         let [x0, x1, z0, z1] = self.rect_lanes();
         let lo = [x0 - ray.eps, self.ylo, z0 - ray.eps];
         let hi = [x1 + one, self.yhi, z1 + one];
-        let mut near = Vec4::splat(t_min);
-        let mut far = Vec4::splat(t_max);
-        let mut inside = BVec4A::splat(true);
-        if ray.any_zero {
-            for a in 0..3 {
-                if ray.zero[a] {
-                    inside &= ray.org[a].cmpge(lo[a]) & ray.org[a].cmple(hi[a]);
-                } else {
-                    let t1 = (lo[a] - ray.org[a]) * ray.inv[a];
-                    let t2 = (hi[a] - ray.org[a]) * ray.inv[a];
-                    near = near.max(t1.min(t2));
-                    far = far.min(t1.max(t2));
-                }
-            }
-        } else {
-            for a in 0..3 {
-                let t1 = (lo[a] - ray.org[a]) * ray.inv[a];
-                let t2 = (hi[a] - ray.org[a]) * ray.inv[a];
-                near = near.max(t1.min(t2));
-                far = far.min(t1.max(t2));
-            }
-        }
+        let (mask, near) = ray.ray.slabs(&lo, &hi, t_min, t_max);
         // Empty slots have ylo = +∞ > yhi = −∞.
-        let valid = self.ylo.cmple(self.yhi);
-        let mask = near.cmple(far * FAR_SCALE) & inside & valid;
+        let mask = mask & self.ylo.cmple(self.yhi);
         (mask.bitmask(), near.to_array())
     }
 

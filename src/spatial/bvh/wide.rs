@@ -10,7 +10,7 @@
 use super::node::BvhNode;
 use super::ray::{BoxRay, FAR_SCALE};
 use crate::hint::prefetch;
-use glam::{BVec4A, Vec4};
+use glam::{BVec4A, Vec3, Vec4};
 use std::mem::MaybeUninit;
 
 /// What a slot of a [`WideNode`] holds.
@@ -407,7 +407,8 @@ fn children(bin: &[BvhNode], i: usize) -> [u32; 2] {
     [l as u32, bin[l].skip]
 }
 
-/// Per-ray constants of the 4-wide slab test, splatted across lanes.
+/// Per-ray constants of the 4-wide slab test, splatted across lanes (one test for both
+/// 4-wide node layouts: [`WideNode`] and the height-grid nodes).
 pub(crate) struct WideRay {
     org: [Vec4; 3],
     inv: [Vec4; 3],
@@ -420,19 +421,32 @@ pub(crate) struct WideRay {
 impl WideRay {
     pub(crate) fn new(br: &BoxRay) -> Self {
         let (o, inv, zero) = br.parts();
+        Self::from_parts(o, inv, [zero.x, zero.y, zero.z])
+    }
+
+    /// From an origin, the reciprocal direction and its zero lanes (where `inv` is
+    /// unused), in whatever units the boxes are.
+    #[inline(always)]
+    pub(crate) fn from_parts(o: Vec3, inv: Vec3, zero: [bool; 3]) -> Self {
         Self {
             org: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
             inv: [Vec4::splat(inv.x), Vec4::splat(inv.y), Vec4::splat(inv.z)],
-            zero: [zero.x, zero.y, zero.z],
-            any_zero: zero.any(),
+            zero,
+            any_zero: zero.contains(&true),
         }
     }
 
-    /// Which of the four boxes the ray enters within `[t_min, t_max]`, and where (the
-    /// same conservative test as [`BoxRay::enter`], four boxes at once; empty slots have
-    /// inverted boxes and never pass).
+    /// Which of the four boxes `lo`/`hi` (per axis, four lanes) the ray enters within
+    /// `[t_min, t_max]`, and where: the conservative test of [`BoxRay::enter`], four
+    /// boxes at once. Boxes with `lo = +∞` and `hi = −∞` never pass.
     #[inline(always)]
-    fn enter4(&self, n: &WideNode, t_min: f32, t_max: f32) -> (BVec4A, Vec4) {
+    pub(crate) fn slabs(
+        &self,
+        lo: &[Vec4; 3],
+        hi: &[Vec4; 3],
+        t_min: f32,
+        t_max: f32,
+    ) -> (BVec4A, Vec4) {
         let mut near = Vec4::splat(t_min);
         let mut far = Vec4::splat(t_max);
         let mut inside = BVec4A::splat(true);
@@ -440,25 +454,31 @@ impl WideRay {
             for a in 0..3 {
                 if self.zero[a] {
                     // Parallel to this slab: inside it for all t or never.
-                    inside &= self.org[a].cmpge(n.lo[a]) & self.org[a].cmple(n.hi[a]);
+                    inside &= self.org[a].cmpge(lo[a]) & self.org[a].cmple(hi[a]);
                 } else {
-                    let t1 = (n.lo[a] - self.org[a]) * self.inv[a];
-                    let t2 = (n.hi[a] - self.org[a]) * self.inv[a];
+                    let t1 = (lo[a] - self.org[a]) * self.inv[a];
+                    let t2 = (hi[a] - self.org[a]) * self.inv[a];
                     near = near.max(t1.min(t2));
                     far = far.min(t1.max(t2));
                 }
             }
         } else {
             for a in 0..3 {
-                let t1 = (n.lo[a] - self.org[a]) * self.inv[a];
-                let t2 = (n.hi[a] - self.org[a]) * self.inv[a];
+                let t1 = (lo[a] - self.org[a]) * self.inv[a];
+                let t2 = (hi[a] - self.org[a]) * self.inv[a];
                 near = near.max(t1.min(t2));
                 far = far.min(t1.max(t2));
             }
         }
+        (near.cmple(far * FAR_SCALE) & inside, near)
+    }
+
+    /// [`WideRay::slabs`] on a [`WideNode`]; empty slots (inverted boxes) never pass.
+    #[inline(always)]
+    fn enter4(&self, n: &WideNode, t_min: f32, t_max: f32) -> (BVec4A, Vec4) {
+        let (mask, near) = self.slabs(&n.lo, &n.hi, t_min, t_max);
         // Empty slots: lo = +inf, hi = -inf; with a zero lane `inside` is false, and
         // otherwise t1, t2 are ±inf with near = +inf or far = -inf.
-        let valid = n.lo[0].cmple(n.hi[0]);
-        (near.cmple(far * FAR_SCALE) & inside & valid, near)
+        (mask & n.lo[0].cmple(n.hi[0]), near)
     }
 }
