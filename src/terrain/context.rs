@@ -107,7 +107,7 @@ impl<'a> SelectCtx<'a> {
     }
 
     /// Append a node to the selection and count it in the stats.
-    #[inline]
+    #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub fn push_node(
         &self,
