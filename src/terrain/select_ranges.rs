@@ -139,10 +139,12 @@ impl Ranges<'_, '_> {
     }
 
     /// Whether a node at `level`, in range and `dist_sq` m² from the camera, reaches
-    /// into the next finer range (and so is subdivided).
+    /// into the next finer range (and so is subdivided). Written as "not beyond the
+    /// range" so that a NaN distance subdivides, as it always has.
     #[inline(always)]
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     fn subdivides(&self, level: usize, dist_sq: f32) -> bool {
-        level > 0 && dist_sq <= self.range_sq[level - 1]
+        level > 0 && !(dist_sq > self.range_sq[level - 1])
     }
 
     /// Draw `n` with all its existing quadrants: a node in range that is not
